@@ -1,0 +1,33 @@
+"""Run benchmarks: ``python -m benchmarks [NAME ...]`` (all of them without names).
+
+Each ``benchmarks/<name>.py`` module provides ``main(argv)``.
+"""
+
+import sys
+from importlib import import_module
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def available():
+    return sorted(p.stem for p in HERE.glob("*.py") if not p.stem.startswith("_"))
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    names = [a for a in argv if not a.startswith("-")]
+    rest = [a for a in argv if a.startswith("-")]
+    valid = available()
+    unknown = [n for n in names if n not in valid]
+    if unknown:
+        print(f"unknown benchmark(s) {unknown}; valid: {valid}", file=sys.stderr)
+        return 2
+    for name in names or valid:
+        print(f"== benchmark {name}", flush=True)
+        import_module(f"benchmarks.{name}").main(rest)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``milpgrasp`` command (see :mod:`milpgrasp.cli`)."""

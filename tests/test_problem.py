@@ -1,0 +1,93 @@
+import numpy as np
+import pytest
+
+from milpgrasp import SelectionProblem, Status, solve, methods
+from milpgrasp.result import relative_gap
+from milpgrasp.solvers import make_result
+
+
+def small():
+    support = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5], [0.2, 0.2, 0.9]])
+    return support
+
+
+def test_margin_qinf_and_q1_by_hand():
+    p = SelectionProblem.from_table(small(), 2)
+    assert p.margin([0, 1]) == pytest.approx(0.4)  # rows: 1, 1, 0.4
+    assert p.values([0, 2]).tolist() == pytest.approx([1.5, 0.5, 1.1])
+    q1 = SelectionProblem.from_table(small(), 2, metric="q1")
+    assert q1.margin([0, 1]) == pytest.approx(0.2)
+    assert q1.margin([1, 2]) == pytest.approx(0.5)
+
+
+def test_offset_and_negative_margin_clipped_quality():
+    p = SelectionProblem.from_table(small(), 1, offset=[2.0, 0.0, 0.0])
+    assert p.margin([0]) == pytest.approx(-1.0)
+    assert p.quality([0]) == 0.0
+
+
+def test_tables_are_read_only_copies():
+    s = small()
+    p = SelectionProblem.from_table(s, 2)
+    s[0, 0] = 99.0
+    assert p.support[0, 0] == 1.0
+    with pytest.raises(ValueError):
+        p.support[0, 0] = 3.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(support=[[np.nan, 1.0]], k=1), "`support` must contain only finite"),
+        (dict(support=[1.0, 2.0], k=1), "`support` must be a 2-D"),
+        (dict(support=np.zeros((0, 3)), k=1), "at least one direction"),
+        (dict(support=small(), k=0), "`k` must be >= 1"),
+        (dict(support=small(), k=4), "`k` must be <= 3"),
+        (dict(support=small(), k=1, metric="q2"), "`metric` must be one of"),
+        (dict(support=small(), k=1, offset=[1.0, 2.0]), "`offset` must have shape"),
+    ],
+)
+def test_from_table_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SelectionProblem.from_table(**kwargs)
+
+
+def test_k_must_be_integer():
+    with pytest.raises(TypeError, match="`k` must be an integer"):
+        SelectionProblem.from_table(small(), 1.5)
+
+
+@pytest.mark.parametrize(
+    "selected, match",
+    [([0, 0], "distinct"), ([0, 3], r"lie in \[0, 2\]"), ([0], "exactly k=2"), ([[0, 1]], "1-D")],
+)
+def test_check_selection(selected, match):
+    p = SelectionProblem.from_table(small(), 2)
+    with pytest.raises(ValueError, match=match):
+        p.check_selection(selected)
+
+
+def test_relative_gap_conventions():
+    assert relative_gap(1.0, None) == float("inf")
+    assert relative_gap(1.0, 1.0) == 0.0
+    assert relative_gap(0.0, 0.0) == 0.0
+    assert relative_gap(1.0, 2.0) == pytest.approx(0.5)
+    assert relative_gap(-2.0, -1.0) == pytest.approx(0.5)
+
+
+def test_make_result_re_evaluates_and_rejects_invalid_bounds():
+    import time
+
+    p = SelectionProblem.from_table(small(), 2)
+    r = make_result(p, [1, 0], method="x", status=Status.OPTIMAL, bound=0.4 + 1e-12, start_time=time.perf_counter())
+    assert r.selected.tolist() == [0, 1]
+    assert r.margin == pytest.approx(0.4) and r.bound >= r.margin and r.gap < 1e-9
+    with pytest.raises(RuntimeError, match="below the re-evaluated margin"):
+        make_result(p, [0, 1], method="x", status=Status.OPTIMAL, bound=0.3, start_time=time.perf_counter())
+
+
+def test_unknown_method_lists_valid_ones():
+    p = SelectionProblem.from_table(small(), 2)
+    with pytest.raises(ValueError, match="`method` must be one of 'saturate'"):
+        solve(p, method="simplex")
+    assert "bnb" in methods() and "saturate" in methods()
