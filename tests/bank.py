@@ -39,3 +39,8 @@ def random_bank():
         # a large offset: no k-set reaches the disturbance centre, every margin is negative
         bank.append((f"unreachable-{metric}", random_table(300, k=3, metric=metric, offset_scale=50.0)))
     return bank
+
+
+def bank():
+    """Every instance of the shared bank (extended as geometric front ends land)."""
+    return random_bank()
