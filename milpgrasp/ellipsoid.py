@@ -1,0 +1,282 @@
+"""The minimum-volume enclosing ellipsoid and the paper's "natural" wrench norm (Section 3).
+
+Convention (the paper's eq. (7)-(8)): the ellipsoid is ``{w : ||A w - x_c|| <= 1}`` with
+``A`` symmetric positive definite, and normalised coordinates are ``x = A w``, in which the
+ellipsoid is the unit ball about ``x_c``. :func:`min_volume_ellipsoid` returns ``(A, center)``
+with ``center = A^{-1} x_c`` in the original coordinates, i.e. ``||A (w - center)|| <= 1``;
+:func:`normalized_center` gives ``x_c = A @ center`` and :func:`normalize` maps wrenches or
+wrench bases to ``x = A w``.
+
+Two methods compute the same ellipsoid:
+
+* ``"khachiyan"`` (default): Khachiyan's first-order algorithm with the Todd-Yildirim away
+  ("drop") steps, rank-one updates of the inverse moment matrix, in numpy. Stops when every
+  lifted point satisfies ``omega_i <= (1 + tol) (dim + 1)``, which bounds the volume excess.
+* ``"cvxpy"``: ``maximize log_det(A)`` subject to ``||A x_i - b|| <= 1``, solved by Clarabel;
+  the independent cross-check.
+
+Both results are finally scaled so that every point satisfies ``||A (x - center)|| <= 1``
+(up to floating-point rounding), whatever the solver tolerance.
+
+Rank-deficient point sets (fewer than ``dim + 1`` affinely independent points, e.g. all
+wrenches in one hyperplane) have no bounded-volume-minimising ellipsoid: they raise a
+ValueError, unless ``regularize=eps > 0`` is given, in which case the minimum-volume
+ellipsoid is computed within the points' affine hull and the flat directions get the
+semi-axis ``eps`` times the largest in-hull semi-axis.
+"""
+
+import warnings
+
+import numpy as np
+
+from ._validation import as_float_array, check_choice, check_int, check_real
+from .tolerances import TOL
+
+__all__ = ["min_volume_ellipsoid", "normalized_center", "normalize", "ellipsoid_contains"]
+
+METHODS = ("khachiyan", "cvxpy")
+
+
+def min_volume_ellipsoid(points, *, method="khachiyan", tol=1e-7, max_iter=100_000, regularize=None):
+    """Minimum-volume ellipsoid enclosing a point set.
+
+    Parameters
+    ----------
+    points : (n_points, dim) float
+        The points (task wrenches, or contact wrenches when no disturbances are known).
+    method : {"khachiyan", "cvxpy"}, default "khachiyan"
+        Khachiyan/Todd-Yildirim in numpy, or the log-det conic program solved by Clarabel.
+    tol : float, default 1e-7
+        Khachiyan's stopping tolerance ``epsilon`` (the ellipsoid inflated by ``1 + tol``
+        contains the points before the final scaling); ignored by ``"cvxpy"``.
+    max_iter : int, default 100000
+        Iteration cap for ``"khachiyan"``; a RuntimeWarning is issued when it is reached
+        (the returned ellipsoid still contains every point).
+    regularize : float, optional
+        For rank-deficient point sets only: the semi-axis of the flat directions, relative to
+        the largest semi-axis within the affine hull. Without it such sets raise ValueError.
+
+    Returns
+    -------
+    A : (dim, dim) float
+        Symmetric positive definite shape matrix.
+    center : (dim,) float
+        Centre of the ellipsoid; ``||A @ (p - center)|| <= 1`` for every point ``p``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 2.0], [0.0, -2.0]])
+    >>> A, c = min_volume_ellipsoid(pts)
+    >>> np.round(A, 4).tolist(), np.round(c, 6).tolist()
+    ([[1.0, 0.0], [0.0, 0.5]], [0.0, 0.0])
+    """
+    pts = as_float_array(points, "points", ndim=2)
+    n_points, dim = pts.shape
+    if dim < 1:
+        raise ValueError(f"`points` must have at least one coordinate, got shape {pts.shape}")
+    if n_points == 0:
+        raise ValueError("`points` must hold at least one point")
+    method = check_choice(method, "method", METHODS)
+    tol = check_real(tol, "tol", low=0.0, low_open=True)
+    max_iter = check_int(max_iter, "max_iter", low=1)
+    if regularize is not None:
+        regularize = check_real(regularize, "regularize", low=0.0, low_open=True)
+
+    # condition: translate to the mean, scale to unit spread
+    mean = pts.mean(axis=0)
+    centred = pts - mean
+    scale = float(np.max(np.abs(centred)))
+    if scale <= TOL.zero * max(1.0, float(np.max(np.abs(pts)))):
+        raise ValueError("`points` must contain at least two distinct points (all points coincide)")
+    centred = centred / scale
+
+    _, sing, vt = np.linalg.svd(centred, full_matrices=True)
+    rank = int(np.sum(sing > TOL.rank * max(1.0, np.sqrt(n_points)) * sing[0]))
+    if rank < dim:
+        if regularize is None:
+            raise ValueError(
+                f"`points` span an affine subspace of dimension {rank} < {dim} (need at least dim+1 affinely "
+                "independent points); pass `regularize=eps` to inflate the flat directions"
+            )
+        basis = vt[:rank].T  # (dim, rank): the affine hull's directions
+        null = vt[rank:].T
+        sub = centred @ basis
+        a_sub, c_sub = _solve(sub, method, tol, max_iter)
+        largest = 1.0 / float(np.min(np.linalg.eigvalsh(a_sub)))
+        a_full = basis @ a_sub @ basis.T + null @ null.T / (regularize * largest)
+        c_full = basis @ c_sub
+    else:
+        a_full, c_full = _solve(centred, method, tol, max_iter)
+
+    A = _symmetrize(a_full) / scale
+    center = mean + scale * c_full
+    # guarantee containment up to rounding
+    worst = float(np.max(np.linalg.norm((pts - center) @ A.T, axis=1)))
+    if worst > 1.0:
+        A = A / worst
+    return A, center
+
+
+def _symmetrize(a):
+    return 0.5 * (a + a.T)
+
+
+def _solve(pts, method, tol, max_iter):
+    """(A, center) for a full-rank, well-scaled point set; A scaled for containment."""
+    if method == "khachiyan":
+        A, center = _khachiyan(pts, tol, max_iter)
+    else:
+        A, center = _cvxpy(pts)
+    worst = float(np.max(np.linalg.norm((pts - center) @ A.T, axis=1)))
+    return A / worst, center
+
+
+def _sqrtm_psd(m):
+    vals, vecs = np.linalg.eigh(_symmetrize(m))
+    vals = np.maximum(vals, 0.0)
+    return (vecs * np.sqrt(vals)) @ vecs.T
+
+
+def _khachiyan(pts, tol, max_iter):
+    n_points, dim = pts.shape
+    q = np.hstack([pts, np.ones((n_points, 1))])  # lifted points, (N, d+1)
+    lifted = dim + 1
+    u = np.full(n_points, 1.0 / n_points)
+    converged = False
+    xinv = omega = None
+    for it in range(max_iter):
+        if it % 200 == 0:  # refresh to stop rank-one drift
+            x = (q * u[:, None]).T @ q
+            xinv = np.linalg.inv(x)
+            omega = np.einsum("ij,jk,ik->i", q, xinv, q)
+        j = int(np.argmax(omega))
+        kappa = omega[j]
+        active = u > 0
+        om_active = np.where(active, omega, np.inf)
+        low = int(np.argmin(om_active))
+        lam = om_active[low]
+        up_gap = kappa / lifted - 1.0
+        down_gap = 1.0 - lam / lifted
+        if up_gap <= tol and down_gap <= tol:
+            converged = True
+            break
+        if up_gap >= down_gap:
+            idx, om = j, kappa
+            tau = (om / lifted - 1.0) / (om - 1.0)
+        else:
+            idx, om = low, lam
+            tau = (om / lifted - 1.0) / (om - 1.0)  # negative: an away step
+            if u[idx] < 1.0:
+                tau = max(tau, -u[idx] / (1.0 - u[idx]))
+            if tau == 0.0:
+                break
+        # X <- (1 - tau) X + tau q q^T, and the matching rank-one updates
+        beta = tau / (1.0 - tau)
+        xq = xinv @ q[idx]
+        g = q @ xq
+        denom = 1.0 + beta * om
+        xinv = (xinv - (beta / denom) * np.outer(xq, xq)) / (1.0 - tau)
+        omega = (omega - (beta / denom) * g * g) / (1.0 - tau)
+        u *= 1.0 - tau
+        u[idx] += tau
+        if u[idx] < 1e-14:
+            u[idx] = 0.0
+    if not converged:
+        warnings.warn(
+            f"min_volume_ellipsoid: Khachiyan stopped after max_iter={max_iter} iterations before reaching "
+            f"tol={tol}; the ellipsoid contains the points but may be larger than the minimum",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+    center = u @ pts
+    diff = pts - center
+    sigma = (diff * u[:, None]).T @ diff
+    shape = np.linalg.inv(_symmetrize(sigma)) / dim  # (x-c)^T shape (x-c) <= 1 (approximately)
+    return _sqrtm_psd(shape), center
+
+
+def _cvxpy(pts):
+    import cvxpy as cp
+
+    n_points, dim = pts.shape
+    a = cp.Variable((dim, dim), PSD=True)
+    b = cp.Variable(dim)
+    residual = pts @ a - np.ones((n_points, 1)) @ cp.reshape(b, (1, dim), order="C")
+    prob = cp.Problem(cp.Maximize(cp.log_det(a)), [cp.norm(residual, 2, axis=1) <= 1])
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:  # pragma: no cover - depends on the solver build
+        raise RuntimeError(f"min_volume_ellipsoid(method='cvxpy'): Clarabel failed ({exc})") from None
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or a.value is None:
+        raise RuntimeError(f"min_volume_ellipsoid(method='cvxpy'): solver status {prob.status!r}")
+    A = _symmetrize(np.asarray(a.value))
+    vals, vecs = np.linalg.eigh(A)
+    A = (vecs * np.maximum(vals, 1e-12 * vals.max())) @ vecs.T
+    center = np.linalg.solve(A, np.asarray(b.value))
+    return A, center
+
+
+def normalized_center(A, center):
+    """The disturbance centre in normalised coordinates, ``x_c = A @ center``.
+
+    Parameters
+    ----------
+    A : (dim, dim) float
+    center : (dim,) float
+
+    Returns
+    -------
+    x_c : (dim,) float
+        The ellipsoid is ``{w : ||A w - x_c|| <= 1}``.
+    """
+    A = as_float_array(A, "A", ndim=2)
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"`A` must be a square matrix, got shape {A.shape}")
+    center = as_float_array(center, "center", shape=(A.shape[0],))
+    return A @ center
+
+
+def normalize(wrenches, A):
+    """Map wrenches (or wrench bases) to normalised coordinates ``x = A w``.
+
+    Parameters
+    ----------
+    wrenches : (k, dim) or (k, dim, m) float
+        Wrench vectors (rows), or per-contact bases whose columns are wrenches.
+    A : (dim, dim) float
+
+    Returns
+    -------
+    normalised : same shape as `wrenches`
+    """
+    A = as_float_array(A, "A", ndim=2)
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"`A` must be a square matrix, got shape {A.shape}")
+    dim = A.shape[0]
+    w = as_float_array(wrenches, "wrenches", ndim=(2, 3))
+    if w.shape[1] != dim:
+        raise ValueError(f"`wrenches` must have {dim} rows per wrench (axis 1), got shape {w.shape}")
+    if w.ndim == 2:
+        return w @ A.T
+    return np.einsum("ab,kbm->kam", A, w)
+
+
+def ellipsoid_contains(A, center, points, *, tol=1e-9):
+    """Boolean mask: which points satisfy ``||A (p - center)|| <= 1 + tol``.
+
+    Parameters
+    ----------
+    A : (dim, dim) float
+    center : (dim,) float
+    points : (n_points, dim) float
+    tol : float, default 1e-9
+
+    Returns
+    -------
+    inside : (n_points,) bool
+    """
+    A = as_float_array(A, "A", ndim=2)
+    center = as_float_array(center, "center", shape=(A.shape[0],))
+    pts = as_float_array(points, "points", shape=(None, A.shape[0]))
+    return np.linalg.norm((pts - center) @ A.T, axis=1) <= 1.0 + tol

@@ -1,0 +1,329 @@
+"""Friction models: the wrench set W_i of one contact and its support function.
+
+Every model works on a *wrench basis* per contact, ``basis`` of shape
+``(n_contacts, dim, m)``: column 0 is the object wrench of a unit normal force, columns
+``1 .. m-1`` the wrenches of unit tangential forces (one column for planar objects, two for
+spatial ones), and for :class:`SoftFinger` the last column is the wrench of a unit
+torsional moment about the normal. In the paper's notation ``G_i = [G_perp | G_par]``.
+
+``W_i = {G_i f : f in F}`` where ``F`` is the model's set of admissible contact forces, always
+truncated at a unit normal component ``f_perp <= 1`` (the effort budget of eqs. (20)-(21)):
+
+* :class:`Frictionless`: ``F = {(f_perp, 0) : 0 <= f_perp <= 1}``, so ``W_i = [0, G_perp]``.
+* :class:`Coulomb`: ``||f_par|| <= mu f_perp <= mu``. Its support function is the corrected
+  eq. (21) (errata 1) ``h(y) = max(0, y.G_perp + mu ||G_par^T y||)``: the printed condition
+  "if y.G_perp > 0" drops the directions the cone reaches although its axis does not.
+* :class:`PyramidFriction`: the cone replaced by a pyramid with ``edges`` edges, inscribed
+  (edge length ``mu``, inside the cone) or circumscribed (edge length ``mu / cos(pi/edges)``,
+  containing it), so that inner <= Coulomb <= outer for every direction.
+* :class:`SoftFinger`: elliptic soft-finger model
+  ``||(f_par / mu, tau / torsional_mu)|| <= f_perp <= 1`` with ``tau`` the torsional moment,
+  whose support is ``max(0, y.G_perp + ||(mu G_par^T y, torsional_mu G_tau^T y)||)``.
+
+``support(basis, directions)`` returns the table ``H[j, i] = h_{W_i}(y_j)``,
+``(n_directions, n_contacts)``, nonnegative because ``0 in W_i``. Polyhedral models also give
+``generators(basis)`` with ``W_i = ConvexHull(0, generators[i])``, used for exact quality.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
+from .sphere import as_directions
+
+__all__ = [
+    "FrictionModel",
+    "Frictionless",
+    "Coulomb",
+    "PyramidFriction",
+    "SoftFinger",
+    "friction_model",
+    "FRICTION_MODELS",
+]
+
+
+def _as_basis(basis, min_columns, max_columns=None, *, model):
+    arr = as_float_array(basis, "basis", ndim=(2, 3))
+    if arr.ndim == 2:  # (n_contacts, dim): one column per contact (frictionless generators)
+        arr = arr[:, :, None]
+    n_contacts, dim, m = arr.shape
+    if dim < 2:
+        raise ValueError(f"`basis` must have dim >= 2 wrench coordinates (axis 1), got shape {arr.shape}")
+    if m < min_columns or (max_columns is not None and m > max_columns):
+        want = f"{min_columns}" if max_columns == min_columns else (
+            f">= {min_columns}" if max_columns is None else f"{min_columns}..{max_columns}")
+        raise ValueError(
+            f"`basis` for {model} must have {want} columns (axis 2: normal, tangential"
+            f"{', torsional' if model == 'SoftFinger' else ''}), got shape {arr.shape}"
+        )
+    return arr
+
+
+def _as_dirs(directions, dim):
+    return as_directions(directions, dim)
+
+
+def _project(basis, dirs):
+    """``P[j, i, c] = y_j . basis[i, :, c]``, one batched matmul, shape (M, n, m)."""
+    n_contacts, dim, m = basis.shape
+    flat = basis.transpose(1, 0, 2).reshape(dim, n_contacts * m)
+    return (dirs @ flat).reshape(dirs.shape[0], n_contacts, m)
+
+
+class FrictionModel:
+    """Base class: a friction model maps wrench bases to support tables.
+
+    Attributes
+    ----------
+    name : str
+        Registry name.
+    min_columns : int
+        Fewest basis columns the model uses.
+    polyhedral : bool
+        Whether ``W_i`` is a polytope with :meth:`generators`.
+    """
+
+    name = "base"
+    min_columns = 1
+    max_columns = None
+    polyhedral = False
+
+    def columns(self, dim):
+        """Number of basis columns this model expects for wrench dimension `dim` (3 planar, 6 spatial)."""
+        dim = check_int(dim, "dim", low=2)
+        tangential = 1 if dim <= 3 else 2
+        return self._columns(tangential)
+
+    def _columns(self, tangential):
+        return 1 + tangential
+
+    def check_basis(self, basis):
+        """Return `basis` as a float ``(n_contacts, dim, m)`` array, or raise ValueError."""
+        return _as_basis(basis, self.min_columns, self.max_columns, model=type(self).__name__)
+
+    def support(self, basis, directions):
+        """Support table ``H[j, i] = h_{W_i}(y_j)``.
+
+        Parameters
+        ----------
+        basis : (n_contacts, dim, m) float
+            Wrench bases (see the module docstring).
+        directions : int or (n_directions, dim) float
+            Unit directions, or a grid resolution for :func:`milpgrasp.sphere_directions`.
+
+        Returns
+        -------
+        support : (n_directions, n_contacts) float
+            Nonnegative.
+        """
+        b = self.check_basis(basis)
+        dirs = _as_dirs(directions, b.shape[1])
+        return self._support(b, dirs)
+
+    def radius(self, basis):
+        """Upper bound on ``max ||x||`` over each ``W_i``, shape ``(n_contacts,)``."""
+        b = self.check_basis(basis)
+        return self._radius(b)
+
+
+@dataclass(frozen=True)
+class Frictionless(FrictionModel):
+    """No friction: a contact pushes along its normal only, ``W_i = [0, G_perp]``.
+
+    Only column 0 of the basis is used (extra columns are ignored), and a 2-D array of
+    generators ``(n_contacts, dim)`` is accepted as well.
+    """
+
+    name = "frictionless"
+    min_columns = 1
+    polyhedral = True
+
+    def _columns(self, tangential):
+        return 1
+
+    def _support(self, b, dirs):
+        return np.maximum(dirs @ b[:, :, 0].T, 0.0)
+
+    def _radius(self, b):
+        return np.linalg.norm(b[:, :, 0], axis=1)
+
+    def generators(self, basis):
+        """Vertices other than the origin: ``(n_contacts, 1, dim)``, the normal wrenches."""
+        b = self.check_basis(basis)
+        return np.ascontiguousarray(b[:, :, 0][:, None, :])
+
+
+@dataclass(frozen=True)
+class Coulomb(FrictionModel):
+    """Coulomb friction cone ``||f_par|| <= mu f_perp``, truncated at ``f_perp <= 1``.
+
+    Parameters
+    ----------
+    mu : float
+        Friction coefficient, ``mu >= 0``.
+
+    Notes
+    -----
+    Support (corrected eq. (21), errata 1): ``h(y) = max(0, y.G_perp + mu ||G_par^T y||)``.
+    Any number ``m - 1 >= 1`` of tangential columns is accepted.
+    """
+
+    mu: float = 0.5
+    name = "coulomb"
+    min_columns = 2
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
+
+    def _support(self, b, dirs):
+        p = _project(b, dirs)
+        tang = np.sqrt(np.einsum("jic,jic->ji", p[:, :, 1:], p[:, :, 1:]))
+        return np.maximum(p[:, :, 0] + self.mu * tang, 0.0)
+
+    def _radius(self, b):
+        return np.linalg.norm(b[:, :, 0], axis=1) + self.mu * np.linalg.norm(b[:, :, 1:], ord=2, axis=(1, 2))
+
+
+@dataclass(frozen=True)
+class PyramidFriction(FrictionModel):
+    """Polyhedral approximation of the Coulomb cone with `edges` edges.
+
+    Parameters
+    ----------
+    mu : float
+        Friction coefficient, ``mu >= 0``.
+    edges : int, default 4
+        Number of pyramid edges, ``edges >= 3`` (spatial contacts, two tangential columns).
+    inscribed : bool, default True
+        Inscribed pyramid (edges ``G_perp + mu (cos a_k G_1 + sin a_k G_2)``,
+        ``a_k = 2 pi k / edges``: inside the cone), or circumscribed (edge length
+        ``mu / cos(pi / edges)``: its faces touch the cone, so it contains it).
+
+    Notes
+    -----
+    With a single tangential column (planar contacts) the cone is exactly the two edges
+    ``G_perp +- mu G_1``; `edges` and `inscribed` then make no difference.
+    """
+
+    mu: float = 0.5
+    edges: int = 4
+    inscribed: bool = True
+    name = "pyramid"
+    min_columns = 2
+    max_columns = 3
+    polyhedral = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
+        object.__setattr__(self, "edges", check_int(self.edges, "edges", low=3))
+        object.__setattr__(self, "inscribed", check_bool(self.inscribed, "inscribed"))
+
+    @property
+    def edge_length(self):
+        """Tangential length of each edge per unit normal force."""
+        return self.mu if self.inscribed else self.mu / np.cos(np.pi / self.edges)
+
+    def _coefficients(self, m):
+        """``(n_gen, m)`` force coordinates of the edges (unit normal component)."""
+        if m == 2:
+            return np.array([[1.0, self.mu], [1.0, -self.mu]])
+        a = 2.0 * np.pi * np.arange(self.edges) / self.edges
+        r = self.edge_length
+        return np.column_stack([np.ones(self.edges), r * np.cos(a), r * np.sin(a)])
+
+    def generators(self, basis):
+        """Edge wrenches ``(n_contacts, n_gen, dim)``: ``W_i = ConvexHull(0, generators[i])``."""
+        b = self.check_basis(basis)
+        coef = self._coefficients(b.shape[2])
+        return np.einsum("idm,gm->igd", b, coef)
+
+    def _support(self, b, dirs):
+        gens = self.generators(b)  # (n, g, dim)
+        n, g, dim = gens.shape
+        vals = (dirs @ gens.reshape(n * g, dim).T).reshape(dirs.shape[0], n, g)
+        return np.maximum(vals.max(axis=2), 0.0)
+
+    def _radius(self, b):
+        return np.linalg.norm(self.generators(b), axis=2).max(axis=1)
+
+
+@dataclass(frozen=True)
+class SoftFinger(FrictionModel):
+    """Elliptic soft-finger model: friction plus a torsional moment about the normal.
+
+    Parameters
+    ----------
+    mu : float
+        Tangential friction coefficient, ``mu >= 0``.
+    torsional_mu : float
+        Torsional coefficient (a length in the basis' units: the largest torsional moment
+        per unit normal force when there is no tangential force), ``>= 0``.
+
+    Notes
+    -----
+    Basis columns: 0 normal, ``1 .. m-2`` tangential, ``m-1`` the wrench of a unit
+    torsional moment. Admissible forces ``||(f_par / mu, tau / torsional_mu)|| <= f_perp <= 1``
+    (a zero coefficient forbids that component). Support:
+    ``h(y) = max(0, y.G_perp + ||(mu G_par^T y, torsional_mu G_tau^T y)||)``.
+    """
+
+    mu: float = 0.5
+    torsional_mu: float = 0.1
+    name = "soft"
+    min_columns = 3
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
+        object.__setattr__(self, "torsional_mu", check_real(self.torsional_mu, "torsional_mu", low=0.0))
+
+    def _columns(self, tangential):
+        return 2 + tangential
+
+    def _scales(self, m):
+        return np.concatenate([np.full(m - 2, self.mu), [self.torsional_mu]])
+
+    def _support(self, b, dirs):
+        p = _project(b, dirs)
+        t = p[:, :, 1:] * self._scales(b.shape[2])
+        return np.maximum(p[:, :, 0] + np.sqrt(np.einsum("jic,jic->ji", t, t)), 0.0)
+
+    def _radius(self, b):
+        scaled = b[:, :, 1:] * self._scales(b.shape[2])
+        return np.linalg.norm(b[:, :, 0], axis=1) + np.linalg.norm(scaled, ord=2, axis=(1, 2))
+
+
+FRICTION_MODELS = ("frictionless", "none", "coulomb", "pyramid", "soft", "softfinger")
+
+
+def friction_model(name, *, mu=0.5, edges=4, inscribed=True, torsional_mu=0.1):
+    """A friction model from its name (for the command line and configuration files).
+
+    Parameters
+    ----------
+    name : {"frictionless", "none", "coulomb", "pyramid", "soft", "softfinger"} or FrictionModel
+        A model instance is returned unchanged.
+    mu, edges, inscribed, torsional_mu
+        Passed to the model that uses them.
+
+    Returns
+    -------
+    model : FrictionModel
+
+    Examples
+    --------
+    >>> friction_model("coulomb", mu=0.3)
+    Coulomb(mu=0.3)
+    """
+    if isinstance(name, FrictionModel):
+        return name
+    if not isinstance(name, str):
+        raise TypeError(f"`name` must be a friction model name or a FrictionModel, got {type(name).__name__}")
+    key = check_choice(name, "name", FRICTION_MODELS)
+    if key in ("frictionless", "none"):
+        return Frictionless()
+    if key == "coulomb":
+        return Coulomb(mu)
+    if key == "pyramid":
+        return PyramidFriction(mu, edges, inscribed)
+    return SoftFinger(mu, torsional_mu)
