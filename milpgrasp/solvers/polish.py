@@ -1,0 +1,184 @@
+"""Polish: a best-improvement swap local search on the max-min objective.
+
+Starting from a ``k``-set, every exchange of one selected candidate ``o`` with one
+unselected candidate ``i`` is evaluated at once (vectorised over ``i`` for each ``o``:
+``f(S - o + i)`` is ``f(S) - H[:, o] + H[:, i]`` for ``"qinf"``, and for ``"q1"`` the
+row maximum without ``o`` comes from the per-row top two of ``S``). The swap with the
+largest margin is taken when it raises the margin; otherwise, to walk across plateaus
+(several rows tied at the minimum, common on symmetric meshes and with ties in the
+table), a swap that keeps the margin and strictly reduces the number of rows at the
+minimum is taken. Each accepted swap strictly raises the key ``(margin, -rows at the
+minimum)``, so the search cannot cycle; it stops at a local optimum for that key or
+after ``max_swaps`` swaps. Ties go to the lowest ``(o, i)`` pair. The margin never goes
+down: the final set is re-evaluated from the table and the starting set is kept if
+rounding made the search's set worse.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from .._validation import check_int
+from ..result import SelectionResult, Status
+
+__all__ = ["polish_result", "polish_indices"]
+
+_DEFAULT_MAX_SWAPS = 1000
+
+
+def _count_at_min(w, level, tol):
+    return (w <= level + tol).sum(axis=-1)
+
+
+def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None):
+    """Swap local search from `selected`, never moving `include` out or `exclude` in.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    selected : (k,) int array_like
+        The starting set (it must contain `include` and avoid `exclude`).
+    include, exclude : sequence of int, optional
+        Candidates that stay in, and candidates that stay out.
+    max_swaps : int, optional
+        Cap on the number of accepted swaps (default 1000).
+    on_improve : callable, optional
+        Called with the new margin after each accepted swap.
+
+    Returns
+    -------
+    selected : (k,) int ndarray
+        Sorted indices of the polished set.
+    n_swaps : int
+        Swaps accepted.
+    """
+    max_swaps = _DEFAULT_MAX_SWAPS if max_swaps is None else check_int(max_swaps, "max_swaps", low=0)
+    start_sel = problem.check_selection(selected)
+    include = np.asarray(include, dtype=np.intp).reshape(-1)
+    exclude = np.asarray(exclude, dtype=np.intp).reshape(-1)
+    if np.setdiff1d(include, start_sel).size or np.intersect1d(exclude, start_sel).size:
+        raise ValueError("`selected` must contain every index of `include` and none of `exclude`")
+    support = problem.support
+    n_directions, n_candidates = support.shape
+    is_sum = problem.metric == "qinf"
+    # cols[i]: candidate i's contribution (offset folded in for "q1")
+    if is_sum:
+        cols = np.ascontiguousarray(support.T)
+        empty = -problem.offset
+    else:
+        g = support - problem.offset[:, None]
+        cols = np.ascontiguousarray(g.T)
+        empty = np.full(n_directions, float(g.min()))
+    fixed_in = np.zeros(n_candidates, dtype=bool)
+    fixed_in[include] = True
+    fixed_out = np.zeros(n_candidates, dtype=bool)
+    fixed_out[exclude] = True
+
+    def values(sel):
+        return empty + cols[sel].sum(axis=0) if is_sum else np.maximum(empty, cols[sel].max(axis=0))
+
+    sel = start_sel.copy()
+    v = values(sel)
+    margin = float(v.min())
+    scale = max(1.0, float(np.abs(cols).max()))
+    tol = 1e-9 * scale
+    count = int(_count_at_min(v, margin, tol))
+    n_swaps = 0
+    while n_swaps < max_swaps:
+        in_set = np.zeros(n_candidates, dtype=bool)
+        in_set[sel] = True
+        outs = [p for p in range(sel.size) if not fixed_in[sel[p]]]
+        ins = np.flatnonzero(~in_set & ~fixed_out)
+        if not outs or ins.size == 0:
+            break
+        cand = cols[ins]
+        if not is_sum:
+            block = cols[sel]
+            top_pos = np.argmax(block, axis=0)
+            first = block.max(axis=0)
+            if sel.size > 1:
+                second = np.partition(block, sel.size - 2, axis=0)[sel.size - 2]
+            else:
+                second = empty
+        bases = []
+        margins = np.empty((len(outs), ins.size))
+        for r, p in enumerate(outs):
+            base = v - cols[sel[p]] if is_sum else np.where(top_pos == p, second, first)
+            bases.append(base)
+            w = cand + base if is_sum else np.maximum(cand, base)
+            margins[r] = w.min(axis=1)
+        flat = int(np.argmax(margins))
+        best = float(margins.flat[flat])
+        choice = None
+        if best > margin + 1e-12 * scale:
+            r, c = divmod(flat, ins.size)
+            choice = (r, c, best)
+        else:
+            # plateau: same margin, fewer rows at the minimum
+            rr, cc = np.nonzero(margins >= margin)
+            best_count = count
+            for r in np.unique(rr):
+                cs = cc[rr == r]
+                base = bases[r]
+                w = cand[cs] + base if is_sum else np.maximum(cand[cs], base)
+                cnt = _count_at_min(w, margin, tol)
+                j = int(np.argmin(cnt))
+                if cnt[j] < best_count:
+                    best_count = int(cnt[j])
+                    choice = (r, int(cs[j]), float(margins[r, cs[j]]))
+        if choice is None:
+            break
+        r, c, new_margin = choice
+        sel = sel.copy()
+        sel[outs[r]] = ins[c]
+        sel.sort()
+        v = values(sel)  # recomputed from scratch: no drift
+        margin = float(v.min())
+        count = int(_count_at_min(v, margin, tol))
+        n_swaps += 1
+        if on_improve is not None:
+            on_improve(margin)
+    if problem.margin(sel) < problem.margin(start_sel):
+        return start_sel, 0
+    return sel, n_swaps
+
+
+def polish_result(problem, result, *, max_swaps=None, method=None):
+    """Polish a heuristic's :class:`SelectionResult` with the swap local search.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        The problem `result` answers.
+    result : SelectionResult
+        A heuristic result (status HEURISTIC).
+    max_swaps : int, optional
+        Cap on the number of swaps (default 1000).
+    method : str, optional
+        The method name of the new result; default ``result.method + "+polish"``.
+
+    Returns
+    -------
+    SelectionResult
+        A new result whose margin is at least ``result.margin``; its history is
+        ``result.history`` followed by one entry per accepted swap, and its wall time
+        includes the original method's.
+    """
+    from . import make_result
+
+    if not isinstance(result, SelectionResult):
+        raise TypeError(f"`result` must be a SelectionResult, got {type(result).__name__}")
+    if result.status is not Status.HEURISTIC:
+        raise ValueError(f"`result` must be a heuristic result to polish, got status {result.status.value}")
+    start = time.perf_counter() - result.wall_time
+    history = list(result.history)
+    sel, n_swaps = polish_indices(
+        problem, result.selected, max_swaps=max_swaps,
+        on_improve=lambda m: history.append((time.perf_counter() - start, m, math.inf)),
+    )
+    name = method if method is not None else result.method + "+polish"
+    message = (result.message + "; " if result.message else "") + f"polished with {n_swaps} swap(s)"
+    return make_result(
+        problem, sel, method=name, status=Status.HEURISTIC, start_time=start, message=message, history=history,
+    )

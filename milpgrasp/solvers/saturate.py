@@ -1,0 +1,507 @@
+"""SATURATE (the paper's Algorithm 2) on a support table, and its alpha-relaxed variant.
+
+For a set ``S`` the per-direction objectives are ``f_j(S) = agg_{i in S} support[j, i] -
+offset[j]`` with ``agg`` the sum (``"qinf"``) or the max (``"q1"``). SATURATE bisects on
+a level ``c`` between a lower value (the margin of a set in hand) and an upper value (a
+valid bound on the optimum) and, at each level, runs the greedy algorithm on the
+truncated objective ``sum_j min(f_j(S), c)`` until exactly ``k`` elements are chosen.
+A level is *saturated* when the greedy set reaches ``f_j(S) >= c`` for every ``j``: the
+lower value moves up to ``c``, otherwise the upper value moves down to ``c``.
+
+Corrections and choices (see ``docs/errata.md``):
+
+* errata 6: the published implementation returned the last set it tried, even when that
+  set failed to saturate. Here every greedy set is evaluated and the best one across all
+  levels (and the initial lower-bound set) is returned.
+* the upper value is ``min_j`` of the best any ``k``-set can do in row ``j`` (the sum of
+  the ``k`` largest entries for ``"qinf"``, the largest entry for ``"q1"``), a valid
+  bound for any table, also one with negative entries where "all ``N`` elements" (the
+  paper's choice, which assumes monotone objectives) is not;
+* the lower value starts at the margin of ``k`` fixed elements (those with the largest
+  column sums, ties to the lowest index) and never falls below the best margin found:
+  when the best set already reaches the upper value the bisection stops;
+* once a greedy run saturates its level before ``k`` elements are chosen, the remaining
+  picks continue the greedy at the upper value (and beyond it, untruncated), so that
+  the surplus elements raise the margin instead of being arbitrary;
+* ``"q1"`` and the empty set: ``max`` over an empty set is ``-inf``. The greedy starts
+  from ``f_j(empty) = min(support - offset)`` (a value below every entry, so that
+  ``max(f_j(empty), support[j, i] - offset[j])`` is the true value of every non-empty
+  set). Any such value gives the same choices, because the first step's gains differ
+  from each other by a constant.
+
+Ties are broken deterministically: the largest truncated gain, then the lowest index.
+
+The greedy is incremental: it keeps the per-direction vector ``v = f(S)`` and computes
+all candidates' truncated gains in one vectorised step, ``sum_j min(H[j, i], c - v_j)^+``
+for ``"qinf"`` with a non-negative table (saturated rows contribute nothing) and
+``sum_j (min(G[j, i], c) - v_j)^+`` with ``G = support - offset`` for ``"q1"``. When the
+truncated objective is submodular (``"q1"`` always, ``"qinf"`` when the table has no
+negative entry) the greedy is *lazy* by default: stale gains are upper bounds on the
+current ones, so only the few candidates whose stale gain could still win are
+re-evaluated; it selects exactly the element the full evaluation would select.
+"""
+
+import math
+import time
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import check_bool, check_int, check_real
+from ..problem import SelectionProblem
+from ..result import Status
+
+__all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed", "RelaxedSaturateResult"]
+
+# candidates re-evaluated together by the lazy greedy when the stale leader is not fresh
+_LAZY_BATCH = 8
+
+_TABLES = weakref.WeakKeyDictionary()
+
+
+class _Table:
+    """Per-problem arrays laid out for the greedy (cached on the problem object)."""
+
+    def __init__(self, problem):
+        support = problem.support
+        offset = problem.offset
+        self.support = support
+        self.offset = offset
+        self.metric = problem.metric
+        self.n_directions, self.n_candidates = support.shape
+        if self.metric == "qinf":
+            # cols[i] is what adding candidate i adds to v
+            self.cols = np.ascontiguousarray(support.T)
+            self.empty = -offset
+            self.nonneg = bool(support.min() >= 0.0)
+            self.submodular = self.nonneg
+        else:
+            g = support - offset[:, None]
+            # cols[i] is candidate i's contribution to the max, already offset
+            self.cols = np.ascontiguousarray(g.T)
+            self.empty = np.full(self.n_directions, float(g.min()))
+            self.nonneg = True
+            self.submodular = True
+        self.column_sums = self.cols.sum(axis=1)
+
+    # -- evaluation -------------------------------------------------------------------
+    def values(self, idx):
+        """``f(S)`` for the index array `idx` (possibly empty)."""
+        if len(idx) == 0:
+            return self.empty.copy()
+        if self.metric == "qinf":
+            return self.empty + self.cols[idx].sum(axis=0)
+        return np.maximum(self.empty, self.cols[idx].max(axis=0))
+
+    def add(self, v, i):
+        return v + self.cols[i] if self.metric == "qinf" else np.maximum(v, self.cols[i])
+
+    def gains(self, v, c, rows=None):
+        """Truncated gains ``sum_j min(f_j(S+i), c) - min(f_j(S), c)`` of candidates `rows`."""
+        cols = self.cols if rows is None else self.cols[rows]
+        if self.metric == "qinf":
+            if self.nonneg:
+                residual = np.maximum(c - v, 0.0)
+                return np.minimum(cols, residual).sum(axis=1)
+            return np.minimum(cols + v, c).sum(axis=1) - np.minimum(v, c).sum()
+        return np.maximum(np.minimum(cols, c) - v, 0.0).sum(axis=1)
+
+    def upper_value(self, include, free, k):
+        """``min_j`` of the best value any admissible ``k``-set reaches in row ``j``."""
+        n_free = k - len(include)
+        base = self.values(include)
+        if n_free == 0:
+            return float(base.min())
+        sub = self.support[:, free]
+        if self.metric == "qinf":
+            if n_free == sub.shape[1]:
+                top = sub.sum(axis=1)
+            else:
+                top = np.partition(sub, sub.shape[1] - n_free, axis=1)[:, -n_free:].sum(axis=1)
+            return float((base + top).min())
+        best = sub.max(axis=1) - self.offset
+        return float(np.maximum(base, best).min())
+
+
+def _table(problem):
+    tab = _TABLES.get(problem)
+    if tab is None or tab.support is not problem.support or tab.metric != problem.metric:
+        tab = _Table(problem)
+        _TABLES[problem] = tab
+    return tab
+
+
+# -- the greedy at one level ------------------------------------------------------------
+def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
+    """Greedy on ``sum_j min(f_j(S), c)`` from ``S = include``, adding `n_pick` elements.
+
+    `avail` is a boolean mask of the candidates that may be added (it is not modified).
+    When every row reaches the level before the set is full, the level moves to
+    `c_fill`, then to +inf.
+    """
+    avail = avail.copy()
+    chosen = list(include)
+    v = tab.values(np.asarray(chosen, dtype=np.intp))
+    levels = [c, c_fill, math.inf] if c_fill > c else [c, math.inf]
+    level_pos = 0
+    level = levels[0]
+    use_lazy = lazy and tab.submodular
+    bounds = None
+    for _ in range(n_pick):
+        while level_pos + 1 < len(levels) and v.min() >= level:
+            level_pos += 1
+            level = levels[level_pos]
+            bounds = None  # a higher level can raise gains: stale bounds are invalid
+        if not use_lazy or bounds is None:
+            g = tab.gains(v, level)
+            g[~avail] = -np.inf
+            i = int(np.argmax(g))
+            if use_lazy:
+                bounds = g
+        else:
+            fresh = np.zeros(tab.n_candidates, dtype=bool)
+            while True:
+                i = int(np.argmax(bounds))
+                if fresh[i]:
+                    break
+                n_left = int(avail.sum())
+                if n_left <= _LAZY_BATCH:
+                    batch = np.flatnonzero(avail & ~fresh)
+                else:
+                    stale = np.where(fresh, -np.inf, bounds)
+                    batch = np.argpartition(stale, -_LAZY_BATCH)[-_LAZY_BATCH:]
+                    batch = batch[np.isfinite(stale[batch])]
+                bounds[batch] = tab.gains(v, level, batch)
+                fresh[batch] = True
+        chosen.append(i)
+        avail[i] = False
+        if bounds is not None:
+            bounds[i] = -np.inf
+        v = tab.add(v, i)
+    return np.asarray(chosen, dtype=np.intp), v
+
+
+# -- option checking ----------------------------------------------------------------------
+def _index_set(values, name, n_candidates):
+    arr = np.asarray(values)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    if arr.ndim != 1 or not (np.issubdtype(arr.dtype, np.integer) or np.all(np.mod(arr, 1) == 0)):
+        raise ValueError(f"`{name}` must be a 1-D sequence of candidate indices, got {values!r}")
+    arr = arr.astype(np.intp)
+    if arr.min() < 0 or arr.max() >= n_candidates:
+        raise ValueError(f"`{name}` indices must lie in [0, {n_candidates - 1}], got {arr.tolist()}")
+    if np.unique(arr).size != arr.size:
+        raise ValueError(f"`{name}` indices must be distinct, got {arr.tolist()}")
+    return np.sort(arr)
+
+
+def _check_problem(problem):
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+
+
+def _check_include_exclude(problem, include, exclude):
+    n = problem.n_candidates
+    inc = _index_set(include, "include", n)
+    exc = _index_set(exclude, "exclude", n)
+    both = np.intersect1d(inc, exc)
+    if both.size:
+        raise ValueError(f"`include` and `exclude` overlap at {both.tolist()}")
+    if inc.size > problem.k:
+        raise ValueError(f"`include` holds {inc.size} indices, more than k={problem.k}")
+    if n - exc.size < problem.k:
+        raise ValueError(
+            f"`exclude` leaves {n - exc.size} candidates, fewer than k={problem.k}"
+        )
+    return inc, exc
+
+
+def _check_n_iter(n_iter, tol):
+    n_iter = check_int(n_iter, "n_iter", low=1)
+    if tol is not None:
+        tol = check_real(tol, "tol", low=0.0)
+    return n_iter, tol
+
+
+# -- Algorithm 2 ---------------------------------------------------------------------------
+@dataclass
+class _Trace:
+    """One greedy run of the bisection (kept for the errata-6 test and diagnostics)."""
+
+    level: float
+    selected: np.ndarray
+    margin: float
+    saturated: bool
+
+
+def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None, trace=None):
+    tab = _table(problem)
+    k = problem.k
+    avail = np.ones(tab.n_candidates, dtype=bool)
+    avail[include] = False
+    avail[exclude] = False
+    free = np.flatnonzero(avail)
+    n_pick = k - include.size
+
+    # lower value: k fixed elements (largest column sums, lowest index first)
+    order = free[np.lexsort((free, -tab.column_sums[free]))]
+    best = np.sort(np.concatenate([include, order[:n_pick]])).astype(np.intp)
+    best_margin = float(tab.values(best).min())
+    if on_improve is not None:
+        on_improve(best_margin)
+    if n_pick == 0:
+        return best, best_margin
+    lb = best_margin
+    ub = tab.upper_value(include, free, k)
+    if trace is not None:
+        trace.append(_Trace(math.nan, best.copy(), best_margin, True))
+    for _ in range(n_iter):
+        if best_margin >= ub or (tol is not None and ub - lb <= tol):
+            break
+        c = 0.5 * (lb + ub)
+        chosen, v = _greedy(tab, c, ub, include, avail, n_pick, lazy)
+        margin = float(v.min())
+        saturated = margin >= c
+        if trace is not None:
+            trace.append(_Trace(c, np.sort(chosen), margin, saturated))
+        if margin > best_margin:
+            best, best_margin = np.sort(chosen), margin
+            if on_improve is not None:
+                on_improve(best_margin)
+        if saturated:
+            lb = c
+        else:
+            ub = c
+        lb = max(lb, min(best_margin, ub))
+    return best, best_margin
+
+
+def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False):
+    """SATURATE restricted to sets that contain `include` and avoid `exclude`.
+
+    The lower-bound heuristic of the branch-and-bound: fast, deterministic, no result
+    object.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    include : sequence of int, optional
+        Candidates that must be selected (at most ``k``).
+    exclude : sequence of int, optional
+        Candidates that must not be selected (disjoint from `include`).
+    n_iter : int, default 10
+        Bisection steps on the level.
+    polish : bool, default False
+        Finish with the swap local search of :mod:`milpgrasp.solvers.polish`, swapping
+        only free candidates (never an included one out, never an excluded one in).
+
+    Returns
+    -------
+    selected : (k,) int ndarray
+        Sorted indices of the best set found: every index of `include`, none of
+        `exclude`.
+    """
+    _check_problem(problem)
+    inc, exc = _check_include_exclude(problem, include, exclude)
+    n_iter, _ = _check_n_iter(n_iter, None)
+    polish = check_bool(polish, "polish")
+    best, _ = _saturate_core(problem, inc, exc, n_iter, None, True)
+    if polish:
+        from .polish import polish_indices
+
+        best, _ = polish_indices(problem, best, include=inc, exclude=exc)
+    return best
+
+
+def saturate(problem, *, n_iter=10, tol=None, lazy=True):
+    """Select ``k`` candidates with SATURATE (Algorithm 2, errata 6 corrected).
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    n_iter : int, default 10
+        Number of bisection steps on the level (the paper used 10).
+    tol : float, optional
+        Stop earlier once the bisection interval is at most `tol` wide (absolute).
+    lazy : bool, default True
+        Use the lazy greedy where the truncated objective is submodular (the same
+        choices, fewer gain evaluations); False re-evaluates every candidate each step.
+
+    Returns
+    -------
+    SelectionResult
+        The best set found over all levels; ``status`` HEURISTIC, no bound.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import SelectionProblem, solve
+    >>> p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2)
+    >>> solve(p, "saturate").selected.tolist()
+    [0, 1]
+    """
+    from . import make_result
+
+    start = time.perf_counter()
+    _check_problem(problem)
+    n_iter, tol = _check_n_iter(n_iter, tol)
+    lazy = check_bool(lazy, "lazy")
+    history = []
+    empty = np.zeros(0, dtype=np.intp)
+    best, best_margin = _saturate_core(
+        problem, empty, empty, n_iter, tol, lazy,
+        on_improve=lambda m: history.append((time.perf_counter() - start, m, math.inf)),
+    )
+    return make_result(
+        problem, best, method="saturate", status=Status.HEURISTIC, start_time=start,
+        message=f"SATURATE, {n_iter} bisection steps, best set over all levels", history=history,
+    )
+
+
+def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None):
+    """SATURATE followed by the best-improvement swap local search.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    n_iter, tol, lazy
+        As for :func:`saturate`.
+    max_swaps : int, optional
+        Cap on the number of swaps of the local search (see
+        :func:`milpgrasp.solvers.polish.polish_result`).
+
+    Returns
+    -------
+    SelectionResult
+        Method ``"saturate+polish"``; its margin is never below SATURATE's.
+    """
+    from .polish import polish_result
+
+    res = saturate(problem, n_iter=n_iter, tol=tol, lazy=lazy)
+    return polish_result(problem, res, max_swaps=max_swaps, method="saturate+polish")
+
+
+# -- the alpha-relaxed variant (Krause et al.) ------------------------------------------
+@dataclass(frozen=True)
+class RelaxedSaturateResult:
+    """The answer of :func:`saturate_relaxed`.
+
+    Attributes
+    ----------
+    selected : (m,) int ndarray
+        Sorted indices, ``m <= floor(alpha * k)`` (possibly more than ``k``).
+    scaled_value : int
+        ``min_j F_j(selected) - round(scale * offset_j)`` on the rounded integer table
+        ``F = round(scale * support)``; at least the optimum of the ``k``-problem on
+        that integer table (Krause et al.'s guarantee).
+    margin : float
+        ``min_j f_j(selected)`` on the original table.
+    alpha : float
+        ``1 + log(max_i sum_j F[j, i])`` (eq. 42).
+    scale : float
+        The factor applied before rounding.
+    """
+
+    selected: np.ndarray
+    scaled_value: int
+    margin: float
+    alpha: float
+    scale: float
+
+
+def saturate_relaxed(problem, *, scale=None):
+    """Krause et al.'s SATURATE with its guarantee: up to ``alpha * k`` elements.
+
+    The table is rescaled and rounded to integers, ``F = round(scale * support)`` and
+    ``b = round(scale * offset)``, so that the objectives ``F_j(S) = agg_{i in S}
+    F[j, i]`` (sum or max; ``F_j(empty) = 0``, the hull with the origin for ``"q1"``)
+    are integer, monotone and submodular. Bisection on integer levels ``c``: the greedy
+    partial cover adds the element of largest gain in ``sum_j min(F_j(S), (c +
+    b_j)^+)`` until every row is covered, and the level counts as reached when that
+    happens within ``floor(alpha * k)`` elements. By the greedy set-cover bound for
+    integer submodular coverage (Wolsey 1982) every level that some ``k``-set reaches is
+    reached, so the returned set is at least as good as the optimal ``k``-set *of the
+    integer problem*: ``scaled_value >= max_{|S| = k} min_j F_j(S) - b_j``. On the
+    original table the rounding costs up to ``|S| / (2 * scale)`` per row for ``"qinf"``
+    (``1 / (2 * scale)`` for ``"q1"``) on each side.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        Its support must be non-negative (the objectives must be monotone).
+    scale : float, optional
+        Rounding scale; default ``100 / max(support)`` (entries rounded to 1% of the
+        largest). ``alpha`` grows with the log of the scale.
+
+    Returns
+    -------
+    RelaxedSaturateResult
+    """
+    _check_problem(problem)
+    support = problem.support
+    if support.min() < 0:
+        raise ValueError("`problem` must have a non-negative support table for saturate_relaxed")
+    top = float(support.max())
+    if scale is None:
+        scale = 100.0 / top if top > 0 else 1.0
+    else:
+        scale = check_real(scale, "scale", low=0.0, low_open=True)
+    F = np.rint(support * scale).astype(np.int64)
+    b = np.rint(problem.offset * scale).astype(np.int64)
+    n_directions, n_candidates = F.shape
+    k = problem.k
+    alpha = 1.0 + math.log(max(int(F.sum(axis=0).max()), 1))
+    limit = min(int(math.floor(alpha * k + 1e-9)), n_candidates)
+    cols = np.ascontiguousarray(F.T)
+    is_sum = problem.metric == "qinf"
+
+    def cover(c):
+        """Greedy partial cover at level c: the set, or None when it needs more than limit."""
+        target = np.maximum(c + b, 0)
+        v = np.zeros(n_directions, dtype=np.int64)
+        avail = np.ones(n_candidates, dtype=bool)
+        chosen = []
+        while True:
+            short = target - np.minimum(v, target)
+            if not short.any():
+                return chosen
+            if len(chosen) >= limit:
+                return None
+            if is_sum:
+                g = np.minimum(cols, short).sum(axis=1)
+            else:
+                g = np.minimum(np.maximum(cols - v, 0), short).sum(axis=1)
+            g[~avail] = -1
+            i = int(np.argmax(g))
+            if g[i] <= 0:
+                return None
+            chosen.append(i)
+            avail[i] = False
+            v = v + cols[i] if is_sum else np.maximum(v, cols[i])
+
+    # integer bisection: the empty set reaches c_lo, nothing reaches c_hi
+    c_lo = int((-b).min())
+    best = []
+    all_v = F.sum(axis=1) if is_sum else F.max(axis=1)
+    c_hi = int((all_v - b).min()) + 1
+    while c_hi - c_lo > 1:
+        c = (c_lo + c_hi) // 2
+        found = cover(c)
+        if found is None:
+            c_hi = c
+        else:
+            c_lo, best = c, found
+    sel = np.sort(np.asarray(best, dtype=np.intp))
+    if sel.size:
+        agg = F[:, sel].sum(axis=1) if is_sum else F[:, sel].max(axis=1)
+    else:
+        agg = np.zeros(n_directions, dtype=np.int64)
+    scaled_value = int((agg - b).min())
+    if sel.size:
+        margin = problem.margin(sel)
+    else:
+        margin = float((np.zeros(n_directions) - problem.offset).min())
+    sel.flags.writeable = False
+    return RelaxedSaturateResult(selected=sel, scaled_value=scaled_value, margin=margin, alpha=alpha, scale=scale)
