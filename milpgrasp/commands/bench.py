@@ -1,0 +1,132 @@
+"""``milpgrasp bench``: a resumable solver comparison sweep (see :mod:`milpgrasp.bench`)."""
+
+import json
+
+HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
+
+EPILOG = """\
+Settings come from CONFIG (.toml or .json, schema in `python -c "import milpgrasp.bench as b; help(b)"`)
+and/or the list options below (a list option overrides the config's key). Lists are comma
+separated; k also takes start:stop:step with the stop inclusive (the paper's 7:39:4).
+
+examples:
+  milpgrasp bench --models airplane,brain --k 7:39:4 --methods saturate,random,bnb --time-limit 60
+  milpgrasp bench sweep.toml --workers 2 --results runs.jsonl
+  milpgrasp bench sweep.toml --scheduler tcp://10.0.0.5:8786
+Rerunning the same command skips the runs already in the results file.
+"""
+
+
+def register(subparsers):
+    import argparse
+
+    p = subparsers.add_parser(
+        "bench", help=HELP, description=HELP, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("config", nargs="?", help="sweep config file (.toml or .json)")
+    p.add_argument("--models", help="bundled model names, mesh paths or 'random-table'")
+    p.add_argument("--k", help="numbers of contacts: 7,11,15 or 7:39:4")
+    p.add_argument("--methods", help="method names, e.g. saturate,saturate+polish,bnb,milp")
+    p.add_argument("--seeds", help="candidate sample seeds (default 0)")
+    p.add_argument("--metrics", help="qinf and/or q1 (default qinf)")
+    p.add_argument("--frictions", help="frictionless, coulomb:MU, pyramid:MU:EDGES, softfinger:MU:TORSION")
+    p.add_argument("--gravity", help="gravity magnitudes (default 0)")
+    p.add_argument("--candidates", type=int, help="candidate contacts per instance (default 100)")
+    p.add_argument("--resolution", type=int, help="direction grid resolution n (default 3)")
+    p.add_argument(
+        "--option",
+        "-o",
+        action="append",
+        default=[],
+        metavar="[METHOD.]KEY=VALUE",
+        help="a method option (VALUE parsed as JSON when it can be), repeatable",
+    )
+    p.add_argument("--time-limit", type=float, help="time limit in seconds for every method that takes one")
+    p.add_argument("--results", help="JSON-lines results file (default: the config's, else results.jsonl)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: number of CPUs)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS instead")
+    p.add_argument("--threads", type=int, default=1, help="HiGHS/BLAS threads per run (default 1)")
+    p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded with status 'error'")
+    p.add_argument("--dry-run", action="store_true", help="list the pending runs and exit")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+    return p
+
+
+def _parse_value(text):
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def _options(items, time_limit):
+    options = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"`--option` must look like KEY=VALUE or METHOD.KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        key = key.strip()
+        if not key:
+            raise ValueError(f"`--option` must look like KEY=VALUE or METHOD.KEY=VALUE, got {item!r}")
+        if "." in key:
+            method, key = key.rsplit(".", 1)
+            options.setdefault(method, {})
+            if not isinstance(options[method], dict):
+                raise ValueError(f"`--option`: {method!r} is both an option and a method")
+            options[method][key] = _parse_value(value)
+        else:
+            options[key] = _parse_value(value)
+    if time_limit is not None:
+        options["time_limit"] = time_limit
+    return options
+
+
+def run(args):
+    import sys
+
+    from ..bench import Sweep, load_config, run_sweep
+
+    config = load_config(args.config) if args.config else {}
+    for name in ("models", "k", "methods", "seeds", "metrics", "frictions", "gravity", "candidates", "resolution"):
+        value = getattr(args, name)
+        if value is not None:
+            config[name] = value
+    cli_options = _options(args.option, args.time_limit)
+    if cli_options:
+        merged = dict(config.get("options", {}))
+        for key, value in cli_options.items():
+            if isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+        config["options"] = merged
+    results = args.results or config.pop("results", None) or "results.jsonl"
+    config.pop("results", None)
+    if not args.config and not all(key in config for key in ("models", "k", "methods")):
+        raise ValueError("give a CONFIG file or at least --models, --k and --methods")
+    sweep = Sweep.from_config(config)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"`--workers` must be >= 1, got {args.workers}")
+    if args.dry_run:
+        from ..bench import read_results
+
+        done = {row["key"] for row in read_results(results)}
+        runs = sweep.runs()
+        pending = [r for r in runs if r.key not in done]
+        for spec in pending:
+            print(f"{spec.key}  {spec.label()}")
+        print(f"{len(pending)} of {len(runs)} runs pending ({results})", file=sys.stderr)
+        return 0
+    rows = run_sweep(
+        sweep,
+        results,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        threads=args.threads,
+        progress=not args.quiet,
+        retry_errors=args.retry_errors,
+    )
+    errors = sum(row["status"] == "error" for row in rows)
+    print(f"{len(rows)} runs written to {results}" + (f" ({errors} with status 'error')" if errors else ""))
+    return 0

@@ -1,0 +1,381 @@
+"""The paper's figures from sweep results (:mod:`milpgrasp.bench` rows).
+
+* :func:`figure_quality` -- Figure 2: Q∞ against k per method, averaged over the objects,
+  with the spread over the objects shaded;
+* :func:`figure_time` -- Figure 3: wall time against k per method, log scale;
+* :func:`figure_anytime` -- incumbent and proven bound against time for the exact methods
+  ("bnb", "milp") on the instances where they took longest;
+* :func:`figure_gravity` -- Figure 4: the contacts SATURATE chooses on an object without
+  and with gravity.
+
+:func:`plot_results` writes the first three (and Figure 4 on request) as PNGs. Every
+function takes the rows as dictionaries (see :func:`milpgrasp.bench.read_results`) and
+returns the matplotlib Figure; nothing is shown on screen.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "method_color",
+    "select_rows",
+    "figure_quality",
+    "figure_time",
+    "figure_anytime",
+    "figure_gravity",
+    "plot_results",
+]
+
+_COLORS = {
+    "saturate": "#1f77b4",
+    "saturate+polish": "#17becf",
+    "greedy": "#9467bd",
+    "random": "#7f7f7f",
+    "uniform": "#bcbd22",
+    "bnb": "#d62728",
+    "milp": "#ff7f0e",
+    "cover": "#8c564b",
+    "cvxpy": "#e377c2",
+    "pyomo": "#2ca02c",
+    "brute": "#000000",
+}
+_ORDER = list(_COLORS)
+_MARKERS = {"bnb": "s", "milp": "D", "saturate": "o", "saturate+polish": "^", "random": "x", "uniform": "v"}
+_QLABEL = {"qinf": "Q∞", "q1": "Q1"}
+
+
+def method_color(method):
+    """The colour a method has in every figure."""
+    if method in _COLORS:
+        return _COLORS[method]
+    return f"C{abs(hash(method)) % 10}"
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "module://matplotlib_inline.backend_inline"):
+        try:
+            matplotlib.use("Agg")
+        except Exception:  # pragma: no cover - backend already fixed by the user
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def select_rows(rows, **where):
+    """Rows without errors whose settings equal every ``where`` value.
+
+    A ``where`` value of None is ignored. Example: ``select_rows(rows, metric="qinf",
+    gravity=0.0)``.
+    """
+    out = []
+    for row in rows:
+        if row.get("status") == "error" or row.get("quality") is None:
+            continue
+        if all(v is None or row.get(k) == v for k, v in where.items()):
+            out.append(row)
+    return out
+
+
+def _methods_in(rows):
+    found = {row["method"] for row in rows}
+    return [m for m in _ORDER if m in found] + sorted(found - set(_ORDER))
+
+
+def _per_model(rows, value):
+    """{method: {k: {model: mean over seeds of value(row)}}}"""
+    acc = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for row in rows:
+        v = value(row)
+        if v is not None and np.isfinite(v):
+            acc[row["method"]][row["k"]][row["model"]].append(v)
+    return {m: {k: {o: float(np.mean(v)) for o, v in byk.items()} for k, byk in d.items()} for m, d in acc.items()}
+
+
+def _title_suffix(rows):
+    models = sorted({row["model"] for row in rows})
+    cands = sorted({row.get("candidates") for row in rows})
+    return f"{len(models)} object{'s' if len(models) != 1 else ''}, {'/'.join(map(str, cands))} candidates"
+
+
+def _single_setting(rows):
+    """The metric of the rows (the figures compare methods at one setting)."""
+    metrics = sorted({row["metric"] for row in rows})
+    if len(metrics) != 1:
+        raise ValueError(f"`rows` mix metrics {metrics}: select one with select_rows(rows, metric=...)")
+    return metrics[0]
+
+
+def figure_quality(rows, *, ax=None):
+    """Figure 2: mean quality against k per method, shaded between the objects' min and max.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Sweep rows at one metric (filter with :func:`select_rows`).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    rows = select_rows(rows)
+    if not rows:
+        raise ValueError("`rows` holds no successful runs to plot")
+    metric = _single_setting(rows)
+    plt = _plt()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4.5), dpi=120)
+    ax = ax or fig.add_subplot()
+    data = _per_model(rows, lambda r: r["quality"])
+    for method in _methods_in(rows):
+        ks = sorted(data[method])
+        vals = [list(data[method][k].values()) for k in ks]
+        mean = [np.mean(v) for v in vals]
+        color = method_color(method)
+        ax.plot(ks, mean, marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
+        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.12, lw=0)
+    ax.set_xlabel("k, number of contacts")
+    ax.set_ylabel(f"{_QLABEL.get(metric, metric)} (normalised wrench units)")
+    ax.set_title(f"Quality against k: mean over {_title_suffix(rows)}; shaded: min-max over objects", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper left", fontsize=9, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def figure_time(rows, *, ax=None):
+    """Figure 3: wall time against k per method (median over the objects, shaded min-max), log scale.
+
+    Parameters
+    ----------
+    rows : list of dict
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    rows = select_rows(rows)
+    if not rows:
+        raise ValueError("`rows` holds no successful runs to plot")
+    plt = _plt()
+    fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4.5), dpi=120)
+    ax = ax or fig.add_subplot()
+    data = _per_model(rows, lambda r: max(r["wall_time"], 1e-5))
+    limits = sorted({r["options"].get("time_limit") for r in rows if r.get("options", {}).get("time_limit")})
+    for method in _methods_in(rows):
+        ks = sorted(data[method])
+        vals = [list(data[method][k].values()) for k in ks]
+        color = method_color(method)
+        ax.plot(ks, [np.median(v) for v in vals], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
+        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.12, lw=0)
+    for limit in limits:
+        ax.axhline(limit, color="k", ls=":", lw=1)
+        ax.annotate(f"time limit {limit:g} s", (ax.get_xlim()[0], limit), xytext=(4, 3), textcoords="offset points", fontsize=8)
+    ax.set_yscale("log")
+    ax.set_xlabel("k, number of contacts")
+    ax.set_ylabel("wall time per run (s, log scale)")
+    ax.set_title(f"Run time against k: median over {_title_suffix(rows)}; shaded: min-max", fontsize=10)
+    ax.grid(True, which="both", alpha=0.25)
+    ax.legend(loc="upper left", fontsize=9, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def _instance(row):
+    return (row["model"], row["k"], row["seed"], row["metric"], row["friction"], row["gravity"])
+
+
+def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
+    """Incumbent and proven bound against time for the exact methods.
+
+    Panels show the instances where the slowest of `methods` took longest (those with a
+    history for at least one of them): the incumbent margin as a solid step line, the
+    upper bound as a dashed one.
+
+    Parameters
+    ----------
+    rows : list of dict
+    methods : sequence of str, default ("bnb", "milp")
+    n_panels : int, default 4
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    rows = [r for r in select_rows(rows) if r["method"] in methods and r.get("history")]
+    if not rows:
+        raise ValueError(f"`rows` holds no runs of {list(methods)} with an anytime history")
+    by_instance = defaultdict(dict)
+    for row in rows:
+        by_instance[_instance(row)][row["method"]] = row
+    ranked = sorted(by_instance.items(), key=lambda kv: -max(r["wall_time"] for r in kv[1].values()))
+    ranked = ranked[:n_panels]
+    plt = _plt()
+    ncols = min(2, len(ranked))
+    nrows = math.ceil(len(ranked) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6 * ncols, 3.6 * nrows), dpi=110, squeeze=False)
+    for ax, (inst, per_method) in zip(axes.flat, ranked):
+        tmin = 1e-3
+        for method in [m for m in methods if m in per_method]:
+            row = per_method[method]
+            hist = np.array([[t, a if a is not None else np.nan, b if b is not None else np.nan] for t, a, b in row["history"]], dtype=float)
+            end = max(row["wall_time"], hist[-1, 0])
+            t = np.append(np.maximum(hist[:, 0], tmin), max(end, tmin))
+            inc = np.append(hist[:, 1], hist[-1, 1])
+            bnd = np.append(hist[:, 2], hist[-1, 2])
+            color = method_color(method)
+            ax.step(t, inc, where="post", color=color, lw=1.8, label=f"{method} incumbent")
+            ax.step(t, bnd, where="post", color=color, lw=1.4, ls="--", label=f"{method} bound")
+            ax.plot([t[-1]], [inc[-1]], marker="o" if row["status"] == "optimal" else "x", color=color, ms=6)
+        ax.set_xscale("log")
+        model, k, seed = inst[:3]
+        ax.set_title(f"{model}, k={k}, seed {seed} ({inst[3]})", fontsize=10)
+        ax.set_xlabel("elapsed time (s, log scale)")
+        ax.set_ylabel(f"{_QLABEL.get(inst[3], inst[3])} margin (normalised units)")
+        ax.grid(True, which="both", alpha=0.25)
+    for ax in list(axes.flat)[len(ranked):]:
+        ax.set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=9, frameon=False)
+    fig.suptitle("Anytime behaviour: incumbent (solid) and proven upper bound (dashed); o = proven optimal, x = stopped", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    return fig
+
+
+def _draw_object(ax, obj, points, normals, title):
+    mesh_v = np.asarray(obj.vertices)
+    faces = np.asarray(obj.mesh.faces) if hasattr(obj, "mesh") else None
+    if faces is not None and mesh_v.shape[1] == 3:
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+        tris = mesh_v[faces]
+        light = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+        n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        shade = 0.45 + 0.45 * np.abs(n @ light)
+        coll = Poly3DCollection(tris, facecolors=np.c_[shade, shade, shade, np.full(len(shade), 0.35)], edgecolors="none")
+        ax.add_collection3d(coll)
+    scale = float(np.ptp(mesh_v, axis=0).max())
+    ax.scatter(*points.T, color="#d62728", s=28, depthshade=False, zorder=5)
+    ax.quiver(*(points - 0.15 * scale * normals).T, *normals.T, length=0.15 * scale, color="#d62728", lw=1.2, normalize=True)
+    lo, hi = mesh_v.min(axis=0), mesh_v.max(axis=0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
+    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+        setter(m - half, m + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z (up)")
+    ax.set_title(title, fontsize=10)
+
+
+def figure_gravity(model="brain", *, gravity=(0.0, 1.0), k=12, candidates=100, method="saturate", resolution=3, rng=0):
+    """Figure 4: the contacts `method` chooses on `model` for each gravity magnitude.
+
+    Parameters
+    ----------
+    model : str
+        A bundled model name or a mesh path.
+    gravity : sequence of float, default (0.0, 1.0)
+        Gravity magnitudes, one panel each (as :meth:`SelectionProblem.from_contacts`
+        takes them; 0 draws the no-gravity case).
+    k, candidates, resolution, rng
+        The instance: `candidates` random faces (seed `rng`), `k` contacts, the direction
+        grid resolution.
+    method : str, default "saturate"
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .bench import build_problem
+    from .contacts import sample_contacts
+    from .objects import load_object
+    from .solvers import solve
+
+    obj = load_object(model)
+    contacts = sample_contacts(obj, candidates, rng=rng)
+    plt = _plt()
+    fig = plt.figure(figsize=(5.2 * len(gravity), 5.2), dpi=110)
+    for i, g in enumerate(gravity):
+        problem = build_problem(model, k=k, seed=rng, gravity=g, candidates=candidates, resolution=resolution)
+        result = solve(problem, method)
+        sel = np.asarray(result.selected)
+        ax = fig.add_subplot(1, len(gravity), i + 1, projection="3d")
+        ax.view_init(elev=18, azim=-60)
+        label = "no gravity" if not g else f"gravity {g:g} (along -z)"
+        _draw_object(
+            ax,
+            obj,
+            np.asarray(contacts.points)[sel],
+            np.asarray(contacts.normals)[sel],
+            f"{model}: {label}\n{method}, k={k}, {_QLABEL['qinf']}={result.quality:.3g}",
+        )
+    fig.suptitle("Contacts chosen as gravity varies (red: contact points and inward normals)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 1.0), verbose=False):
+    """Write the figures for the sweep rows to directory `out`; returns the PNG paths.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Sweep rows (several settings are fine: Figures 2 and 3 use the rows at `metric`,
+        frictionless and without gravity when there are such rows, else all rows at
+        `metric`).
+    out : str or Path
+        Output directory (created).
+    metric : {"qinf", "q1"}, default "qinf"
+    gravity_model : str, optional
+        Also draw Figure 4 on this model.
+    gravity : sequence of float
+        Figure 4's gravity magnitudes.
+
+    Returns
+    -------
+    dict of str -> Path
+        ``{"quality": ..., "time": ..., "anytime": ..., "gravity": ...}`` for the figures
+        drawn (the anytime plot only when there are exact runs with a history).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    plt = _plt()
+    chosen = select_rows(rows, metric=metric)
+    plain = [r for r in chosen if r.get("friction") == "frictionless" and not r.get("gravity")]
+    chosen = plain or chosen
+    if not chosen:
+        raise ValueError(f"`rows` holds no successful runs at metric {metric!r}")
+    written = {}
+    for name, func in (("quality", figure_quality), ("time", figure_time)):
+        fig = func(chosen)
+        path = out / f"fig{2 if name == 'quality' else 3}_{name}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written[name] = path
+    if any(r["method"] in ("bnb", "milp") and r.get("history") for r in chosen):
+        fig = figure_anytime(chosen)
+        path = out / "anytime.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written["anytime"] = path
+    if gravity_model is not None:
+        fig = figure_gravity(gravity_model, gravity=gravity)
+        path = out / "fig4_gravity.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written["gravity"] = path
+    if verbose:
+        for path in written.values():
+            print(path)
+    return written
