@@ -1,0 +1,416 @@
+"""Exact selection with the HiGHS MILP solver: ``"milp"`` (both metrics) and ``"cover"`` (Q1).
+
+``"milp"`` solves the models of :mod:`milpgrasp.solvers._highs` (Q∞: ``support @ z - t
+>= offset``; Q1: the assignment model with continuous ``u``) warm-started with the
+SATURATE set. ``"cover"`` solves Q1 exactly by bisection over the distinct values of
+``support - offset``: the optimum is one of them, and a level ``c`` is reachable by
+some k-set iff the rows' cover sets ``{i : support[j, i] - offset[j] >= c}`` admit a
+hitting set of size ``k`` (a set-cover feasibility MILP, the p-center technique).
+
+Both report the margin re-evaluated from the table, the bound HiGHS proves, and
+TIME_LIMIT (never an exception) when the time limit stops them.
+"""
+
+import time
+
+import numpy as np
+
+from .._validation import check_bool, check_int, check_real
+from ..result import Status, relative_gap
+from . import _highs
+from . import make_result
+from .saturate import saturate_indices
+
+__all__ = ["milp", "cover", "trivial_bound"]
+
+
+def trivial_bound(problem):
+    """A cheap valid upper bound on the optimal margin.
+
+    ``"qinf"``: ``min_j`` (sum of the ``k`` largest entries of row ``j``) ``- offset[j]``;
+    ``"q1"``: ``min_j max_i support[j, i] - offset[j]``.
+    """
+    s = problem.support
+    if problem.metric == "qinf":
+        k = problem.k
+        top = np.partition(s, s.shape[1] - k, axis=1)[:, s.shape[1] - k :] if k < s.shape[1] else s
+        per_row = top.sum(axis=1)
+    else:
+        per_row = s.max(axis=1)
+    return float((per_row - problem.offset).min())
+
+
+def _check_common(time_limit, rel_gap, abs_gap, threads, verbose):
+    if time_limit is not None:
+        time_limit = check_real(time_limit, "time_limit", low=0.0)
+    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
+    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
+    if threads is not None:
+        threads = check_int(threads, "threads", low=1)
+    verbose = check_bool(verbose, "verbose")
+    return time_limit, rel_gap, abs_gap, threads, verbose
+
+
+def _gap_closed(margin, bound, rel_gap, abs_gap):
+    if bound is None or not np.isfinite(bound):
+        return False
+    return bound - margin <= abs_gap or relative_gap(margin, bound) <= rel_gap
+
+
+def _top_k(values, k):
+    """The k indices with the largest values (a MILP incumbent rounded to a k-set)."""
+    values = np.asarray(values, dtype=np.float64)
+    order = np.argsort(-values, kind="stable")
+    return np.sort(order[:k])
+
+
+# HiGHS proves its bounds only up to its feasibility tolerances (1e-6 on rows and on
+# integrality, scaled by the objective's size): a bound within this of the exactly
+# re-evaluated margin is no evidence of a better set.
+HIGHS_SLACK = 1e-6
+
+
+def _lift_bound(bound, margin, *, closed):
+    """Lift a HiGHS bound that is within its tolerance of the margin (or, when HiGHS
+    declared the gap closed, within its tolerance above it) to the margin."""
+    slack = HIGHS_SLACK * max(1.0, abs(margin))
+    if margin - slack <= bound < margin or (closed and margin <= bound <= margin + slack):
+        return margin
+    return bound
+
+
+def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, verbose=False, warm_start=True):
+    """Solve the selection MILP with HiGHS.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    time_limit : float, optional
+        Seconds for the whole call (the warm start included); None for no limit.
+    rel_gap : float, default 1e-4
+        Stop when ``relative_gap(margin, bound) <= rel_gap`` (milpgrasp's definition,
+        :func:`milpgrasp.result.relative_gap`; checked on the re-evaluated margin, and
+        HiGHS is re-run with a tighter gap if its own test was looser).
+    abs_gap : float, default 1e-9
+        ...or when ``bound - margin <= abs_gap``.
+    threads : int, optional
+        HiGHS threads (None: HiGHS's default).
+    verbose : bool, default False
+        Show the HiGHS log.
+    warm_start : bool, default True
+        Start HiGHS from the SATURATE set (``saturate_indices``).
+
+    Returns
+    -------
+    SelectionResult
+        OPTIMAL when the gap is proven; TIME_LIMIT with the incumbent and HiGHS's dual
+        bound when the time limit stopped the search. ``history`` records the warm start,
+        every improving solution and bound change HiGHS reports, and the end point.
+    """
+    start = time.perf_counter()
+    time_limit, rel_gap, abs_gap, threads, verbose = _check_common(time_limit, rel_gap, abs_gap, threads, verbose)
+    warm_start = check_bool(warm_start, "warm_start")
+    k = problem.k
+    model = _highs.selection_arrays(problem)
+    bound = trivial_bound(problem)
+
+    if warm_start:
+        best_set = np.asarray(saturate_indices(problem), dtype=np.int64)
+    else:
+        best_set = np.argsort(-problem.support.sum(axis=0), kind="stable")[:k]
+    best_set = problem.check_selection(best_set)
+    best_margin = problem.margin(best_set)
+    history = [(time.perf_counter() - start, best_margin, bound)]
+
+    def record(elapsed, candidate, new_bound):
+        # candidate: a k-set HiGHS reports (re-evaluated here), or None
+        nonlocal best_set, best_margin, bound
+        changed = False
+        if candidate is not None:
+            value = problem.margin(candidate)
+            if value > best_margin:
+                best_set, best_margin = candidate, value
+                changed = True
+        if new_bound is not None and np.isfinite(new_bound) and new_bound < bound:
+            bound = float(new_bound)
+            changed = True
+        if changed:
+            history.append((elapsed, best_margin, max(bound, best_margin)))
+
+    def on_solution(event):
+        z = np.asarray(event.data_out.mip_solution)[model.z]
+        record(time.perf_counter() - start, _top_k(z, k), event.data_out.mip_dual_bound)
+
+    def on_interrupt(event):
+        record(time.perf_counter() - start, None, event.data_out.mip_dual_bound)
+
+    messages = []
+    status = None
+    nodes = 0
+    target_abs, target_rel = abs_gap, rel_gap
+    for attempt in range(4):
+        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
+        if remaining is not None and remaining <= 0:
+            status = Status.TIME_LIMIT
+            messages.append("time limit reached before HiGHS could (re)start")
+            break
+        h = _highs.new_highs(
+            threads=threads,
+            time_limit=remaining,
+            verbose=verbose,
+            mip_rel_gap=float(target_rel),
+            mip_abs_gap=float(target_abs),
+        )
+        _highs.pass_model(h, model)
+        x0 = np.zeros(model.n_cols)
+        x0[best_set] = 1.0
+        x0[model.t] = best_margin
+        if model.u is not None:
+            x0[model.u] = _assignment_start(problem, best_set).ravel()
+        h.setSolution(_solution(x0))
+        h.cbMipImprovingSolution.subscribe(on_solution)
+        h.cbMipInterrupt.subscribe(on_interrupt)
+        status, message, model_status = _highs.run_highs(h)
+        info = h.getInfo()
+        nodes += max(int(info.mip_node_count), 0)
+        messages.append(message)
+        sol = h.getSolution()
+        if info.primal_solution_status == 2 and sol.value_valid:
+            candidate = _top_k(np.asarray(sol.col_value)[model.z], k)
+            value = problem.margin(candidate)
+            if value > best_margin:
+                best_set, best_margin = candidate, value
+        if status is not None and np.isfinite(info.mip_dual_bound):
+            bound = min(bound, float(info.mip_dual_bound))
+        h.clearCallbacks()
+        bound = _lift_bound(bound, best_margin, closed=status is Status.OPTIMAL)
+        if status is None:
+            # the selection model is always feasible: an error status keeps the warm start
+            status = Status.HEURISTIC
+            break
+        if status is not Status.OPTIMAL:
+            break
+        if _gap_closed(best_margin, bound, rel_gap, abs_gap):
+            break
+        # HiGHS's relative gap is measured differently: ask for an absolute gap that
+        # meets ours and run again from the incumbent.
+        target_abs = max(min(abs_gap, rel_gap * abs(best_margin)), 1e-12) if best_margin else abs_gap
+        target_rel = 0.0
+        messages.append("gap not met on the re-evaluated margin; re-running with a tighter gap")
+        status = None
+    if _gap_closed(best_margin, bound, rel_gap, abs_gap):
+        status = Status.OPTIMAL
+    elif status is Status.OPTIMAL or status is None:
+        status = Status.HEURISTIC
+    history.append((time.perf_counter() - start, best_margin, max(bound, best_margin)))
+    return make_result(
+        problem,
+        best_set,
+        method="milp",
+        status=status,
+        start_time=start,
+        bound=bound,
+        message="; ".join(messages),
+        nodes=nodes,
+        history=_monotone(history),
+    )
+
+
+def _solution(x):
+    sol = _highs.highspy.HighsSolution()
+    sol.col_value = np.asarray(x, dtype=np.float64)
+    sol.value_valid = True
+    return sol
+
+
+def _assignment_start(problem, selected):
+    """The assignment ``u`` of the Q1 model for a set: each row to its best selected column."""
+    m, n = problem.n_directions, problem.n_candidates
+    u = np.zeros((m, n))
+    sel = np.asarray(selected)
+    best = sel[np.argmax(problem.support[:, sel], axis=1)]
+    u[np.arange(m), best] = 1.0
+    return u
+
+
+def _monotone(history):
+    out = []
+    best, bound = -np.inf, np.inf
+    for t, inc, b in sorted(history, key=lambda h: h[0]):
+        best = max(best, inc)
+        bound = min(bound, b)
+        out.append((t, best, max(bound, best)))
+    return out
+
+
+# ----------------------------------------------------------------------------- cover
+def _reduce_rows(covers):
+    """Drop duplicate rows and rows implied by another (a superset cover set)."""
+    packed = np.packbits(covers, axis=1)
+    _, first = np.unique(packed, axis=0, return_index=True)
+    rows = covers[np.sort(first)]
+    if rows.shape[0] <= 4000:
+        a = rows.astype(np.float32)
+        inter = a @ a.T  # |A_l ∩ A_j|
+        sizes = a.sum(axis=1)
+        contains = inter >= sizes[None, :] - 0.5  # A_j ⊆ A_l, entry [l, j]
+        np.fill_diagonal(contains, False)
+        rows = rows[~contains.any(axis=1)]
+    return rows
+
+
+def _greedy_cover(rows, k):
+    """Greedy hitting set of size at most k, or None."""
+    uncovered = np.ones(rows.shape[0], dtype=bool)
+    chosen = []
+    while uncovered.any():
+        if len(chosen) == k:
+            return None
+        counts = rows[uncovered].sum(axis=0)
+        best = int(np.argmax(counts))
+        if counts[best] == 0:
+            return None
+        chosen.append(best)
+        uncovered &= ~rows[:, best]
+    return chosen
+
+
+def _pad(problem, chosen):
+    """Complete a set of at most k indices to exactly k, greedily by margin."""
+    chosen = list(dict.fromkeys(int(i) for i in chosen))
+    values = problem.support - problem.offset[:, None]
+    while len(chosen) < problem.k:
+        rest = np.setdiff1d(np.arange(problem.n_candidates), chosen)
+        current = values[:, chosen].max(axis=1) if chosen else np.full(problem.n_directions, -np.inf)
+        gains = np.minimum.reduce(np.maximum(current[:, None], values[:, rest]), axis=0)
+        chosen.append(int(rest[int(np.argmax(gains))]))
+    return np.sort(np.array(chosen, dtype=np.int64))
+
+
+def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=True):
+    """Exact Q1 by bisection over threshold levels with a set-cover MILP at each level.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        ``metric`` must be ``"q1"``.
+    time_limit : float, optional
+        Seconds for the whole call; None for no limit.
+    threads : int, optional
+        HiGHS threads.
+    verbose : bool, default False
+        Print one line per level, and the HiGHS logs.
+    warm_start : bool, default True
+        Start the bisection from the SATURATE set's margin (a feasible level).
+
+    Returns
+    -------
+    SelectionResult
+        OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT with the
+        best level reached and the largest level not yet refuted as the bound.
+    """
+    start = time.perf_counter()
+    if problem.metric != "q1":
+        raise ValueError(f"method 'cover' solves the 'q1' metric only; `problem.metric` is {problem.metric!r}")
+    time_limit, _, _, threads, verbose = _check_common(time_limit, 0.0, 0.0, threads, verbose)
+    warm_start = check_bool(warm_start, "warm_start")
+    k = problem.k
+    values = problem.support - problem.offset[:, None]
+    if warm_start:
+        best_set = problem.check_selection(np.asarray(saturate_indices(problem), dtype=np.int64))
+    else:
+        best_set = _pad(problem, [])
+    best_margin = problem.margin(best_set)
+    upper = trivial_bound(problem)
+    levels = np.unique(values)
+    levels = levels[(levels >= best_margin) & (levels <= upper)]
+    lo = int(np.searchsorted(levels, best_margin))  # levels[lo] == best_margin: reached
+    hi = len(levels) - 1  # levels above levels[hi] are refuted
+    history = [(time.perf_counter() - start, best_margin, float(levels[hi]))]
+    status = None
+    messages = []
+    nodes = 0
+    n_milp = 0
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        level = levels[mid]
+        rows = _reduce_rows(values >= level)
+        chosen = _greedy_cover(rows, k)
+        outcome = "greedy"
+        if chosen is None:
+            remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
+            if remaining is not None and remaining <= 0:
+                status = Status.TIME_LIMIT
+                messages.append("time limit reached")
+                break
+            chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose)
+            nodes += n
+            n_milp += 1
+            outcome = message
+            if level_status == "limit":
+                status = Status.TIME_LIMIT
+                messages.append(message)
+                break
+        if chosen is None:
+            hi = mid - 1
+        else:
+            candidate = _pad(problem, chosen)
+            value = problem.margin(candidate)
+            if value > best_margin:
+                best_set, best_margin = candidate, value
+            lo = int(np.searchsorted(levels, best_margin, side="right")) - 1
+            lo = max(lo, mid)
+            hi = max(hi, lo)  # a level refuted only within HiGHS's tolerances
+        if verbose:
+            print(f"cover: level {level:.6g} {'reached' if chosen is not None else 'refuted'} ({outcome})")
+        history.append((time.perf_counter() - start, best_margin, float(levels[hi])))
+    bound = float(levels[hi])
+    if status is None:
+        status = Status.OPTIMAL
+        messages.append(f"bisection closed after {n_milp} set-cover MILPs")
+    return make_result(
+        problem,
+        best_set,
+        method="cover",
+        status=status,
+        start_time=start,
+        bound=max(bound, best_margin),
+        message="; ".join(messages),
+        nodes=nodes,
+        history=_monotone(history),
+    )
+
+
+def _cover_milp(rows, k, time_limit, threads, verbose):
+    """Is there a hitting set of size <= k for the rows' cover sets? -> (chosen or None, kind, message, nodes)."""
+    import scipy.sparse as sp
+
+    n_rows, n = rows.shape
+    a = sp.csc_matrix(np.vstack([rows, np.ones((1, n), dtype=bool)]).astype(np.float64))
+    model = _highs.LinearModel(
+        cost=-np.ones(n),  # maximised: minimise the cover size, a guide for the search
+        col_lower=np.zeros(n),
+        col_upper=np.ones(n),
+        integrality=np.ones(n, dtype=bool),
+        matrix=a,
+        row_lower=np.concatenate([np.ones(n_rows), [0.0]]),
+        row_upper=np.concatenate([np.full(n_rows, _highs.INF), [float(k)]]),
+        z=slice(0, n),
+        t=-1,
+    )
+    h = _highs.new_highs(threads=threads, time_limit=time_limit, verbose=verbose, mip_max_improving_sols=1)
+    _highs.pass_model(h, model)
+    status, message, model_status = _highs.run_highs(h)
+    info = h.getInfo()
+    nodes = max(int(info.mip_node_count), 0)
+    sol = h.getSolution()
+    if info.primal_solution_status == 2 and sol.value_valid:
+        z = np.asarray(sol.col_value)
+        chosen = np.flatnonzero(z > 0.5)
+        if len(chosen) <= k and rows[:, chosen].any(axis=1).all():
+            return chosen, "feasible", message, nodes
+    if _highs.is_infeasible(model_status):
+        return None, "infeasible", message, nodes
+    if status in (Status.TIME_LIMIT, Status.INTERRUPTED, Status.NODE_LIMIT):
+        return None, "limit", message, nodes
+    raise RuntimeError(f"cover: HiGHS returned no usable answer for a set-cover level ({message})")
