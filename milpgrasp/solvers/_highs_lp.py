@@ -1,0 +1,176 @@
+"""A persistent highspy LP for branch-and-bound: the cardinality-constrained max-min LP.
+
+The model, over columns ``z`` (one per candidate) and ``t``::
+
+    maximise    t
+    subject to  sum_i z_i = k                         (row 0)
+                t <= a_r . z - b_r      for every active row r
+                lo_i <= z_i <= hi_i                   (the node's GOOD/BAD fixings)
+
+It is built once per branch-and-bound solve. Nodes change only the column bounds
+(``changeColsBounds``) and the solver re-optimises with the dual simplex, warm-started
+from the current basis (a dive) or from a stored parent basis (``get_basis`` /
+``set_basis``). Rows are only ever added (row generation), so a stored basis with fewer
+rows is extended by making the new rows' slacks basic, which keeps it a valid basis.
+
+The row duals ``lam`` of the ``t`` rows are returned clipped at zero and normalised to
+sum 1: dual feasibility on the free column ``t`` (cost 1, coefficient 1 in every ``t``
+row) makes them a probability vector at an optimum, and the branch-and-bound only ever
+uses them through the always-valid Lagrangian bound, so a slightly inexact dual can
+weaken a bound but never invalidate it.
+"""
+
+import numpy as np
+
+__all__ = ["CardinalityLP", "LPSolution"]
+
+
+class LPSolution:
+    """What one LP solve returns.
+
+    Attributes
+    ----------
+    ok : bool
+        True when HiGHS reports an optimal solution.
+    status : str
+        HiGHS's raw model status, for messages.
+    value : float
+        The LP objective ``t`` over the active rows (nan when not ok).
+    z : (n,) float
+        Primal values of the candidate columns.
+    lam : (n_rows,) float
+        Normalised nonnegative duals of the active ``t`` rows, in the order they were added.
+    iterations : int
+        Simplex iterations of this solve.
+    """
+
+    __slots__ = ("ok", "status", "value", "z", "lam", "iterations")
+
+    def __init__(self, ok, status, value, z, lam, iterations):
+        self.ok = ok
+        self.status = status
+        self.value = value
+        self.z = z
+        self.lam = lam
+        self.iterations = iterations
+
+
+class CardinalityLP:
+    """The persistent LP ``max t : t <= A z - b (active rows), sum z = k, lo <= z <= hi``.
+
+    Parameters
+    ----------
+    n : int
+        Number of candidate columns.
+    k : int
+        Right-hand side of the cardinality row.
+    threads : int, default 1
+        HiGHS threads (the LPs are tiny; 1 avoids scheduler overhead).
+    """
+
+    def __init__(self, n, k, *, threads=1):
+        import highspy
+
+        self._hs = highspy
+        self.n = int(n)
+        self.k = int(k)
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("presolve", "off")
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("simplex_strategy", 1)  # dual simplex: bound changes keep dual feasibility
+        h.setOptionValue("threads", int(threads))
+        inf = highspy.kHighsInf
+        self._inf = inf
+        cost = np.zeros(self.n + 1)
+        cost[self.n] = 1.0
+        lower = np.zeros(self.n + 1)
+        upper = np.ones(self.n + 1)
+        lower[self.n] = -inf
+        upper[self.n] = inf
+        empty_i = np.zeros(0, dtype=np.int32)
+        h.addCols(self.n + 1, cost, lower, upper, 0, empty_i, empty_i, np.zeros(0))
+        h.changeObjectiveSense(highspy.ObjSense.kMaximize)
+        h.addRows(
+            1,
+            np.array([float(k)]),
+            np.array([float(k)]),
+            self.n,
+            np.array([0], dtype=np.int32),
+            np.arange(self.n, dtype=np.int32),
+            np.ones(self.n),
+        )
+        self._h = h
+        self.n_rows = 0  # number of t rows
+        self._col_idx = np.arange(self.n, dtype=np.int32)
+        self._row_cols = np.arange(self.n + 1, dtype=np.int32)
+        self._basic = highspy.HighsBasisStatus.kBasic
+        self._optimal = highspy.HighsModelStatus.kOptimal
+
+    def add_rows(self, a, b):
+        """Add rows ``t <= a[r] . z - b[r]``; `a` is (m, n), `b` is (m,)."""
+        a = np.atleast_2d(np.asarray(a, dtype=np.float64))
+        b = np.atleast_1d(np.asarray(b, dtype=np.float64))
+        m = a.shape[0]
+        if m == 0:
+            return
+        values = np.empty((m, self.n + 1))
+        values[:, : self.n] = -a
+        values[:, self.n] = 1.0
+        indices = np.tile(self._row_cols, m)
+        starts = np.arange(0, m * (self.n + 1), self.n + 1, dtype=np.int32)
+        self._h.addRows(
+            m,
+            np.full(m, -self._inf),
+            -b,
+            m * (self.n + 1),
+            starts,
+            indices,
+            values.ravel(),
+        )
+        self.n_rows += m
+
+    def set_bounds(self, lower, upper):
+        """Set the bounds of every candidate column."""
+        self._h.changeColsBounds(
+            self.n, self._col_idx, np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+        )
+
+    def get_basis(self):
+        """The current basis, with the number of ``t`` rows it covers."""
+        return (self._h.getBasis(), self.n_rows)
+
+    def set_basis(self, stored):
+        """Restore a basis from :meth:`get_basis`, extending it over rows added since."""
+        basis, n_rows = stored
+        if not basis.valid:
+            return
+        if n_rows < self.n_rows:
+            extended = self._hs.HighsBasis()
+            extended.col_status = basis.col_status
+            extended.row_status = list(basis.row_status) + [self._basic] * (self.n_rows - n_rows)
+            extended.valid = True
+            basis = extended
+        self._h.setBasis(basis)
+
+    def solve(self):
+        """Re-optimise and return an :class:`LPSolution`."""
+        h = self._h
+        h.run()
+        status = h.getModelStatus()
+        info = h.getInfo()
+        iterations = int(info.simplex_iteration_count)
+        if status != self._optimal:
+            return LPSolution(False, h.modelStatusToString(status), float("nan"), None, None, iterations)
+        sol = h.getSolution()
+        col = np.asarray(sol.col_value)
+        z = np.clip(col[: self.n], 0.0, 1.0)
+        dual = np.maximum(np.asarray(sol.row_dual)[1:], 0.0)
+        total = dual.sum()
+        if not np.isfinite(total) or total <= 0.0:
+            return LPSolution(False, "degenerate duals", float("nan"), None, None, iterations)
+        return LPSolution(True, "Optimal", float(col[self.n]), z, dual / total, iterations)
+
+    def reset(self):
+        """Forget the basis (the next solve starts from scratch)."""
+        self._h.clearSolver()

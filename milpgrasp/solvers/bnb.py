@@ -1,0 +1,880 @@
+"""Method "bnb": exact contact selection by branch-and-bound (the paper's Algorithm 3, corrected).
+
+The search
+----------
+A node is a pair (GOOD, BAD) of candidates forced in and out; the others are free and
+``r = k - |GOOD|`` of them remain to be chosen. A node is bounded by the LP relaxation of
+the max-min model (one persistent highspy LP, :mod:`._highs_lp`), branched as in
+Algorithm 3 -- with the free candidates ordered by the node's LP solution, largest ``z``
+first, child ``i`` adds ``MAYBE_i`` to GOOD and ``MAYBE_1 .. MAYBE_{i-1}`` to BAD, so the
+children partition the node's k-sets -- and searched best-bound first with depth-first
+dives into the first surviving child (its LP warm-starts from the current basis; a node
+taken from the queue warm-starts from its parent's stored basis).
+
+Bounds
+------
+Every bound the search trusts is a *Lagrangian bound* (see :func:`lagrangian_bound`):
+for rows ``t <= a_r . z - b_r`` and any ``lam >= 0`` with ``sum lam = 1``,
+
+    max over the node's k-sets S of  min_r (a_r(S) - b_r)
+        <=  sum_{i in GOOD} g_i + (sum of the r largest g_i over the free candidates) - lam . b,
+
+with ``g = lam^T A``. The node's LP duals give the lam that makes this equal to the LP
+bound; the same lam bounds every child *before its LP is solved* and drives the variable
+fixing (``forced_bounds``). Because the bound is recomputed from lam and the table, an
+inexact LP or an incomplete set of generated rows can weaken it but never make it invalid.
+
+Rows are generated: the LP starts from a few directions, and after every solve the LP
+point is checked against EVERY direction; the most violated ones are added until none is
+violated (only then does the LP value equal the full relaxation; the Lagrangian bound is
+valid at every stage).
+
+For Q1 the same machinery runs on *virtual rows* ``(j, nu)``: for any ``nu``,
+``max_{i in S} H[j, i] <= nu + sum_{i in S} (H[j, i] - nu)^+``, with equality at
+``nu = max_{i in S} H[j, i]``, so Q1 is exactly the Q∞ problem over the rows
+``a_i = (H[j, i] - H[j, l])^+, b = h_c[j] - H[j, l]`` (one per direction ``j`` and
+breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment model.
+
+Fixing (errata 8)
+-----------------
+Exact mode never fixes a candidate because the LP left it at 0 or 1. A free candidate is
+fixed out (in) only when the Lagrangian bound of the region that forces it in (out) is
+within the gap tolerance of the incumbent; that region's bound is recorded so that the
+reported global bound stays a proof. The paper's published fixing of LP-integral
+components is available as the heuristic option ``fix_lp_integral=True``, whose result
+has status HEURISTIC and no bound.
+
+Incumbents
+----------
+Errata 3: the greatest lower bound is kept (``if Q_lower > Q_glb``). Incumbents come from
+SATURATE + swap polish on the sub-problem that fixes the LP's integral components (a
+heuristic seed, as in Algorithm 3, which is safe), run at the root and then within a time
+share, and from rounding every LP solution (GOOD plus the top-r free ``z``).
+"""
+
+import heapq
+import time
+
+import numpy as np
+
+from .._validation import check_bool, check_int, check_real
+from ..problem import SelectionProblem
+from ..result import Status, relative_gap
+
+__all__ = ["branch_and_bound", "lagrangian_bound", "child_bounds", "forced_bounds"]
+
+FREE, GOOD, BAD = 0, 1, 2
+
+
+# ---------------------------------------------------------------------------------------
+# Lagrangian bounds
+# ---------------------------------------------------------------------------------------
+def _top_sum(values, r):
+    if r <= 0:
+        return 0.0
+    if r >= values.size:
+        return float(values.sum())
+    return float(np.partition(values, values.size - r)[values.size - r :].sum())
+
+
+def lagrangian_bound(g, lam_b, good, free, r):
+    """The Lagrangian bound of a node from row weights ``lam``.
+
+    Parameters
+    ----------
+    g : (n_candidates,) float
+        ``lam^T A``, the weighted column sums of the rows ``t <= A z - b``.
+    lam_b : float
+        ``lam . b``.
+    good : (n_candidates,) bool
+        Candidates forced in.
+    free : (n_candidates,) bool
+        Candidates neither forced in nor out.
+    r : int
+        Number of free candidates still to choose, ``k - |GOOD|``.
+
+    Returns
+    -------
+    float
+        An upper bound on ``min_r (A z - b)_r`` over every 0/1 ``z`` with ``z = 1`` on
+        GOOD, ``z = 0`` off GOOD and free, and ``r`` ones among the free candidates.
+
+    Notes
+    -----
+    Proof. For such a ``z`` and any ``lam >= 0`` with ``sum lam = 1``, a minimum is at
+    most a weighted mean: ``min_r (A z - b)_r <= lam^T (A z - b) = g . z - lam . b``,
+    and ``g . z = sum_{GOOD} g_i + sum_{chosen free} g_i`` is at most the GOOD part plus
+    the ``r`` largest free ``g_i``. By LP duality the smallest such bound over ``lam`` is
+    the LP relaxation (the cardinality polytope is integral), attained at the LP's row
+    duals; the bound holds for every ``lam``, in particular for the parent's duals at a
+    child, and for duals of a restricted row set (zero weight on the others).
+    """
+    if r < 0 or r > int(free.sum()):
+        return -np.inf
+    return float(g[good].sum()) + _top_sum(g[free], r) - lam_b
+
+
+def child_bounds(g, lam_b, good_sum, maybe, r):
+    """Lagrangian bounds of Algorithm 3's children, before any of their LPs is solved.
+
+    Parameters
+    ----------
+    g : (n_candidates,) float
+        ``lam^T A`` for the parent's row duals ``lam``.
+    lam_b : float
+        ``lam . b``.
+    good_sum : float
+        ``sum_{i in GOOD} g_i``.
+    maybe : (m,) int
+        The parent's free candidates in branching order; child ``i`` forces
+        ``maybe[i]`` in and ``maybe[:i]`` out.
+    r : int
+        Candidates still to choose at the parent (``>= 1``).
+
+    Returns
+    -------
+    (m,) float
+        ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]]) - lam_b`` for every child
+        (the bound of :func:`lagrangian_bound` at the child), ``-inf`` for children with
+        fewer than ``r - 1`` free candidates left (they hold no k-set).
+    """
+    gm = g[maybe]
+    m = gm.size
+    out = np.full(m, -np.inf)
+    need = r - 1
+    heap = []
+    total = 0.0
+    # walk from the end: `total` is the sum of the `need` largest of gm[i+1:]
+    for i in range(m - 1, -1, -1):
+        if len(heap) >= need:
+            out[i] = gm[i] + total
+        v = gm[i]
+        if need > 0:
+            if len(heap) < need:
+                heapq.heappush(heap, v)
+                total += v
+            elif v > heap[0]:
+                total += v - heapq.heapreplace(heap, v)
+    return out + (good_sum - lam_b)
+
+
+def forced_bounds(g, lam_b, good, free, r):
+    """Lagrangian bounds of forcing each free candidate in, and out.
+
+    Returns
+    -------
+    bound_in, bound_out : (n_candidates,) float
+        For free ``i``: the bound of the node with ``i`` added to GOOD, and with ``i``
+        added to BAD (``-inf`` when that region holds no k-set); ``nan`` elsewhere.
+        A region whose bound is below the incumbent holds no better set, so the
+        candidate can be fixed the other way (reduced-cost fixing in Lagrangian form).
+    """
+    n = g.size
+    bound_in = np.full(n, np.nan)
+    bound_out = np.full(n, np.nan)
+    idx = np.flatnonzero(free)
+    m = idx.size
+    if m == 0:
+        return bound_in, bound_out
+    gf = g[idx]
+    order = np.argsort(-gf, kind="stable")
+    gs = gf[order]
+    base = float(g[good].sum()) - lam_b
+    top_r = float(gs[:r].sum()) if r > 0 else 0.0
+    rank = np.empty(m, dtype=np.int64)
+    rank[order] = np.arange(m)
+    in_top = rank < r
+    # forced in: i plus the r-1 best of the others
+    if r >= 1:
+        b_in = np.where(in_top, base + top_r, base + top_r - gs[r - 1] + gf)
+    else:
+        b_in = np.full(m, -np.inf)
+    # forced out: the r best of the others
+    if m > r:
+        b_out = np.where(in_top, base + top_r - gf + gs[r] if r < m else -np.inf, base + top_r)
+    else:
+        b_out = np.full(m, -np.inf)
+    bound_in[idx] = b_in
+    bound_out[idx] = b_out
+    return bound_in, bound_out
+
+
+# ---------------------------------------------------------------------------------------
+# Rows: the directions (Q∞) or the virtual (direction, breakpoint) rows (Q1)
+# ---------------------------------------------------------------------------------------
+class _QinfRows:
+    """Rows ``t <= H[j] . z - h_c[j]``, one per direction."""
+
+    def __init__(self, problem):
+        self.support = np.ascontiguousarray(problem.support)
+        self.offset = problem.offset
+        self.n_total = self.support.shape[0]
+
+    def values(self, z):
+        return self.support @ z - self.offset
+
+    def most_violated(self, z, level, tol, limit):
+        v = self.values(z)
+        minv = float(v.min())
+        if minv >= level - tol:
+            return minv, np.zeros(0, dtype=np.int64)
+        viol = np.flatnonzero(v < level - tol)
+        if viol.size > limit:
+            viol = viol[np.argpartition(v[viol], limit)[:limit]]
+        return minv, viol
+
+    def rows(self, ids):
+        return self.support[ids], self.offset[ids]
+
+
+class _Q1Rows:
+    """Virtual rows ``t <= sum_i (H[j,i] - nu)^+ z_i - (h_c[j] - nu)``, ``nu = H[j, l]``."""
+
+    def __init__(self, problem):
+        h = np.ascontiguousarray(problem.support)
+        self.support = h
+        self.offset = problem.offset
+        self.n_dir, self.n = h.shape
+        self.order = np.argsort(-h, axis=1, kind="stable")
+        self.sorted = np.take_along_axis(h, self.order, axis=1)
+        self.n_total = self.n_dir * self.n
+
+    def values(self, z):
+        """Values of every virtual row, shape ``(n_directions * n_candidates,)``."""
+        zs = z[self.order]
+        zh = zs * self.sorted
+        cz = np.cumsum(zs, axis=1) - zs
+        czh = np.cumsum(zh, axis=1) - zh
+        nu = self.sorted
+        return (nu + czh - nu * cz - self.offset[:, None]).ravel()
+
+    def most_violated(self, z, level, tol, limit):
+        v = self.values(z).reshape(self.n_dir, self.n)
+        per_dir = v.argmin(axis=1)  # the most violated breakpoint of each direction
+        vmin = v[np.arange(self.n_dir), per_dir]
+        minv = float(vmin.min())
+        if minv >= level - tol:
+            return minv, np.zeros(0, dtype=np.int64)
+        viol = np.flatnonzero(vmin < level - tol)
+        if viol.size > limit:
+            viol = viol[np.argpartition(vmin[viol], limit)[:limit]]
+        return minv, viol * self.n + per_dir[viol]
+
+    def rows(self, ids):
+        j, l = np.divmod(np.asarray(ids, dtype=np.int64), self.n)
+        nu = self.sorted[j, l]
+        a = np.maximum(self.support[j] - nu[:, None], 0.0)
+        return a, self.offset[j] - nu
+
+
+# ---------------------------------------------------------------------------------------
+# Incumbent heuristics
+# ---------------------------------------------------------------------------------------
+def _margin_of(support_t, offset, metric, sel):
+    cols = support_t[sel]
+    agg = cols.sum(axis=0) if metric == "qinf" else cols.max(axis=0)
+    return float((agg - offset).min())
+
+
+def _local_saturate(problem, include, exclude, n_iter=10):
+    """SATURATE (Algorithm 2) on the sub-problem with `include` forced in, `exclude` out."""
+    k = problem.k
+    h = problem.support
+    c = problem.offset
+    n = problem.n_candidates
+    allowed = np.ones(n, dtype=bool)
+    allowed[list(exclude)] = False
+    allowed[list(include)] = False
+    base = list(include)
+
+    def aggregate(sel):
+        if not sel:
+            return np.full(h.shape[0], 0.0 if problem.metric == "qinf" else -np.inf)
+        cols = h[:, sel]
+        return cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
+
+    def greedy(level):
+        sel = list(base)
+        cur = aggregate(sel)
+        avail = allowed.copy()
+        while len(sel) < k:
+            cand = np.flatnonzero(avail)
+            if problem.metric == "qinf":
+                new = cur[:, None] + h[:, cand]
+            else:
+                new = np.maximum(cur[:, None], h[:, cand])
+            gain = np.minimum(new - c[:, None], level).sum(axis=0)
+            j = int(cand[int(np.argmax(gain))])
+            sel.append(j)
+            avail[j] = False
+            cur = new[:, int(np.argmax(gain))]
+        return sel, float((cur - c).min())
+
+    # bracket the level: any k-set is a lower bound; all allowed candidates an upper one
+    pool = base + np.flatnonzero(allowed).tolist()
+    lo_sel = pool[:k]
+    lo = problem.margin(lo_sel)
+    hi = float((aggregate(pool) - c).min())
+    best_sel, best = lo_sel, lo
+    for _ in range(n_iter):
+        level = 0.5 * (lo + hi)
+        sel, val = greedy(level)
+        if val > best:
+            best_sel, best = sel, val
+        if val >= level:
+            lo = level
+        else:
+            hi = level
+    return np.sort(np.asarray(best_sel, dtype=np.int64))
+
+
+def _swap_polish(problem, sel, fixed=(), max_passes=50):
+    """Best-improvement swap local search from `sel` (candidates in `fixed` stay in)."""
+    h = problem.support
+    c = problem.offset
+    n = problem.n_candidates
+    sel = list(int(i) for i in sel)
+    fixed = set(int(i) for i in fixed)
+    if problem.metric == "qinf":
+        cur = h[:, sel].sum(axis=1)
+        best = float((cur - c).min())
+        for _ in range(max_passes):
+            outside = np.setdiff1d(np.arange(n), sel)
+            if outside.size == 0:
+                break
+            move, move_val = None, best
+            for pos, i in enumerate(sel):
+                if i in fixed:
+                    continue
+                vals = ((cur - h[:, i] - c)[:, None] + h[:, outside]).min(axis=0)
+                j = int(np.argmax(vals))
+                if vals[j] > move_val:
+                    move, move_val = (pos, int(outside[j])), float(vals[j])
+            if move is None:
+                break
+            pos, j = move
+            cur = cur - h[:, sel[pos]] + h[:, j]
+            sel[pos] = j
+            best = float((cur - c).min())
+    else:
+        best = problem.margin(sel)
+        for _ in range(max_passes):
+            outside = np.setdiff1d(np.arange(n), sel)
+            move, move_val = None, best
+            for pos, i in enumerate(sel):
+                if i in fixed:
+                    continue
+                rest = [s for s in sel if s != i]
+                base = h[:, rest].max(axis=1) if rest else np.full(h.shape[0], -np.inf)
+                vals = (np.maximum(base[:, None], h[:, outside]) - c[:, None]).min(axis=0)
+                j = int(np.argmax(vals))
+                if vals[j] > move_val:
+                    move, move_val = (pos, int(outside[j])), float(vals[j])
+            if move is None:
+                break
+            pos, j = move
+            sel[pos] = j
+            best = problem.margin(sel)
+    return np.sort(np.asarray(sel, dtype=np.int64))
+
+
+def _saturate_heuristic(problem, include, exclude):
+    """SATURATE + polish on a sub-problem: the shared implementation when it exists."""
+    try:
+        from .saturate import saturate_indices
+    except ImportError:
+        saturate_indices = None
+    if saturate_indices is not None:
+        sel = saturate_indices(problem, include=include, exclude=exclude, n_iter=10, polish=True)
+    else:
+        sel = _local_saturate(problem, include, exclude)
+        sel = _swap_polish(problem, sel, fixed=include)
+    return np.sort(np.asarray(sel, dtype=np.int64))
+
+
+# ---------------------------------------------------------------------------------------
+# The search
+# ---------------------------------------------------------------------------------------
+class _Search:
+    def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
+                 heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases):
+        from ._highs_lp import CardinalityLP
+
+        self.problem = problem
+        self.k = problem.k
+        self.n = problem.n_candidates
+        self.metric = problem.metric
+        self.support_t = np.ascontiguousarray(problem.support.T)
+        self.offset = problem.offset
+        self.rel_gap = rel_gap
+        self.abs_gap = abs_gap
+        self.time_limit = time_limit
+        self.node_limit = node_limit
+        self.verbose = verbose
+        self.fix_lp_integral = fix_lp_integral
+        self.heuristic_share = heuristic_share
+        self.rows_per_round = rows_per_round
+        self.initial_rows = initial_rows
+        self.dive = dive
+        self.warm_start_bases = warm_start_bases
+        self.rows = _QinfRows(problem) if self.metric == "qinf" else _Q1Rows(problem)
+        self.lp = CardinalityLP(self.n, self.k)
+        self.active = np.zeros(self.rows.n_total, dtype=bool)
+        self.a = np.zeros((0, self.n))
+        self.b = np.zeros(0)
+        self.incumbent = None
+        self.inc_value = -np.inf
+        self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
+        self.heap = []
+        self.seq = 0
+        self.nodes = 0
+        self.lp_solves = 0
+        self.lp_iterations = 0
+        self.heuristic_time = 0.0
+        self.history = []
+        self.start = time.perf_counter()
+        self.last_print = self.start
+        self.lp_failures = 0
+
+    # -- bookkeeping ----------------------------------------------------------------------
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def tolerance(self, bound):
+        inc = self.inc_value
+        scale = max(abs(bound), abs(inc))
+        return max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale))
+
+    def prunable(self, bound):
+        """True when a region with this bound cannot beat the incumbent by the gap tolerance."""
+        if self.incumbent is None:
+            return bound == -np.inf
+        if bound <= self.inc_value:
+            return True
+        if bound - self.inc_value <= self.tolerance(bound):
+            self.pruned_max = max(self.pruned_max, bound)
+            return True
+        return False
+
+    def prunable_many(self, bounds):
+        if self.incumbent is None:
+            return bounds == -np.inf
+        inc = self.inc_value
+        scale = np.maximum(np.abs(bounds), abs(inc))
+        tol = np.maximum(np.maximum(self.abs_gap, self.rel_gap * scale), 1e-10 * np.maximum(1.0, scale))
+        out = bounds - inc <= tol
+        above = out & (bounds > inc)
+        if above.any():
+            self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
+        return out
+
+    def offer(self, sel, value=None):
+        """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``)."""
+        sel = np.sort(np.asarray(sel, dtype=np.int64))
+        if value is None:
+            value = _margin_of(self.support_t, self.offset, self.metric, sel)
+        if value > self.inc_value:
+            self.inc_value = value
+            self.incumbent = sel
+            self.history.append((self.elapsed(), value, self.global_bound()))
+            return True
+        return False
+
+    def global_bound(self, current=None):
+        ub = max(self.inc_value, self.pruned_max)
+        if self.heap:
+            ub = max(ub, -self.heap[0][0])
+        if current is not None:
+            ub = max(ub, current)
+        return ub
+
+    def progress(self, current_bound, force=False):
+        now = time.perf_counter()
+        if self.verbose and (force or now - self.last_print >= 1.0):
+            self.last_print = now
+            ub = self.global_bound(current_bound)
+            gap = relative_gap(self.inc_value, ub) if self.incumbent is not None else float("inf")
+            print(
+                f"bnb: nodes {self.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
+                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.lp.n_rows}  elapsed {now - self.start:.1f}s",
+                flush=True,
+            )
+
+    # -- rows -----------------------------------------------------------------------------
+    def add_rows(self, ids):
+        ids = np.asarray(ids, dtype=np.int64)
+        ids = ids[~self.active[ids]]
+        if ids.size == 0:
+            return 0
+        self.active[ids] = True
+        a, b = self.rows.rows(ids)
+        self.lp.add_rows(a, b)
+        self.a = np.vstack([self.a, a])
+        self.b = np.concatenate([self.b, b])
+        return ids.size
+
+    # -- heuristics -----------------------------------------------------------------------
+    def run_heuristic(self, include, exclude, force=False):
+        if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
+            return
+        t0 = time.perf_counter()
+        try:
+            sel = _saturate_heuristic(self.problem, sorted(include), sorted(exclude))
+            self.offer(sel)
+        finally:
+            self.heuristic_time += time.perf_counter() - t0
+
+    def polish(self, sel):
+        if self.heuristic_time > self.heuristic_share * self.elapsed():
+            return
+        t0 = time.perf_counter()
+        try:
+            self.offer(_swap_polish(self.problem, sel))
+        finally:
+            self.heuristic_time += time.perf_counter() - t0
+
+    # -- the node -------------------------------------------------------------------------
+    def push(self, bound, state, depth, basis):
+        self.seq += 1
+        heapq.heappush(self.heap, (-bound, self.seq, state, depth, basis))
+
+    def solve_node_lp(self, state, bound):
+        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned."""
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        lower = good.astype(np.float64)
+        upper = (state != BAD).astype(np.float64)
+        self.lp.set_bounds(lower, upper)
+        z = g = None
+        lam_b = 0.0
+        converged = False
+        for _ in range(200):
+            sol = self.lp.solve()
+            self.lp_solves += 1
+            self.lp_iterations += sol.iterations
+            if not sol.ok:
+                self.lp_failures += 1
+                self.lp.reset()
+                sol = self.lp.solve()
+                self.lp_solves += 1
+                if not sol.ok:
+                    break
+            z = sol.z
+            g = sol.lam @ self.a
+            lam_b = float(sol.lam @ self.b)
+            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+            # rounding: GOOD plus the r free candidates with the largest z (ties by g)
+            if r > 0:
+                fidx = np.flatnonzero(free)
+                key = np.lexsort((-g[fidx], -z[fidx]))
+                sel = np.concatenate([np.flatnonzero(good), fidx[key[:r]]])
+            else:
+                sel = np.flatnonzero(good)
+            self.offer(sel)
+            if self.prunable(bound):
+                return None
+            tol = 1e-9 * max(1.0, abs(sol.value))
+            _, ids = self.rows.most_violated(z, sol.value, tol, self.rows_per_round)
+            if ids.size == 0 or self.add_rows(ids) == 0:
+                converged = True
+                break
+        if z is None:
+            return bound, None, None, 0.0, False
+        return bound, z, g, lam_b, converged
+
+    def process(self, bound, state, depth, basis):
+        """Bound, fix and branch one node; returns the child to dive into (or None)."""
+        self.nodes += 1
+        state = state.copy()
+        n_good = int((state == GOOD).sum())
+        r = self.k - n_good
+        free = state == FREE
+        n_free = int(free.sum())
+        if r == 0 or n_free == r:
+            sel = np.flatnonzero(state != BAD) if r else np.flatnonzero(state == GOOD)
+            self.offer(sel)
+            return None
+        if r == 1:
+            # the children are single k-sets: evaluate them all exactly
+            good_idx = np.flatnonzero(state == GOOD)
+            fidx = np.flatnonzero(free)
+            cols = self.support_t[good_idx]
+            if self.metric == "qinf":
+                base = cols.sum(axis=0)
+                vals = (base[None, :] + self.support_t[fidx] - self.offset).min(axis=1)
+            else:
+                base = cols.max(axis=0) if good_idx.size else np.full(self.offset.size, -np.inf)
+                vals = (np.maximum(base[None, :], self.support_t[fidx]) - self.offset).min(axis=1)
+            j = int(np.argmax(vals))
+            self.offer(np.concatenate([good_idx, [fidx[j]]]), float(vals[j]))
+            return None
+        if basis is not None and self.warm_start_bases:
+            self.lp.set_basis(basis)
+        for _round in range(4):
+            out = self.solve_node_lp(state, bound)
+            if out is None:
+                return None
+            bound, z, g, lam_b, converged = out
+            if z is None:
+                break
+            if self.fix_lp_integral:
+                fr = state == FREE
+                state[fr & (z >= 1.0 - 1e-6)] = GOOD
+                state[fr & (z <= 1e-6)] = BAD
+                break
+            good = state == GOOD
+            free = state == FREE
+            r = self.k - int(good.sum())
+            b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+            fidx = np.flatnonzero(free)
+            fix_out = fidx[self.prunable_many(b_in[fidx])]
+            fix_in = fidx[self.prunable_many(b_out[fidx])]
+            both = np.intersect1d(fix_in, fix_out)
+            if both.size:
+                return None  # every k-set of the node is within the tolerance
+            if fix_out.size == 0 and fix_in.size == 0:
+                break
+            state[fix_out] = BAD
+            state[fix_in] = GOOD
+            n_good = int((state == GOOD).sum())
+            r = self.k - n_good
+            n_free = int((state == FREE).sum())
+            if r < 0 or n_free < r:
+                return None  # cannot happen with exact fixing; guard anyway
+            if r == 0 or n_free == r or r == 1:
+                return self.process_fixed(bound, state, depth)
+        good = state == GOOD
+        free = state == FREE
+        n_good = int(good.sum())
+        r = self.k - n_good
+        n_free = int(free.sum())
+        if r == 0 or n_free == r or r == 1:
+            return self.process_fixed(bound, state, depth)
+        # heuristic seed on the sub-problem fixing the LP's integral components (safe)
+        if z is not None:
+            include = np.flatnonzero(good | (free & (z >= 1.0 - 1e-6)))
+            exclude = np.flatnonzero((state == BAD) | (free & (z <= 1e-6)))
+            if include.size <= self.k and self.n - exclude.size >= self.k:
+                self.run_heuristic(include, exclude, force=self.nodes == 1)
+        # branch (Algorithm 3): MAYBE ordered by the LP solution, largest z first
+        fidx = np.flatnonzero(free)
+        if z is not None:
+            order = np.lexsort((-g[fidx], -z[fidx]))
+            maybe = fidx[order]
+            cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
+            cb = np.minimum(cb, bound)
+        else:
+            maybe = fidx
+            cb = np.full(fidx.size, bound)
+            cb[fidx.size - r + 1 :] = -np.inf
+        keep = ~self.prunable_many(cb)
+        if not keep.any():
+            return None
+        stored = self.lp.get_basis() if self.warm_start_bases else None
+        dive_child = None
+        first = int(np.flatnonzero(keep)[0]) if self.dive else -1
+        for i in np.flatnonzero(keep):
+            child = state.copy()
+            child[maybe[i]] = GOOD
+            child[maybe[:i]] = BAD
+            if i == first:
+                dive_child = (float(cb[i]), child, depth + 1, None)
+            else:
+                self.push(float(cb[i]), child.tobytes(), depth + 1, stored)
+        return dive_child
+
+    def process_fixed(self, bound, state, depth):
+        """A node whose fixings left it a leaf or a last-choice node: count it once."""
+        self.nodes -= 1
+        return self.process(bound, state, depth, None)
+
+    # -- main loop ------------------------------------------------------------------------
+    def initial(self):
+        problem = self.problem
+        k = self.k
+        self.run_heuristic([], [], force=True)
+        # the per-direction bound (lam a unit vector) is a valid root bound
+        h = problem.support
+        if self.metric == "qinf":
+            top = np.partition(h, h.shape[1] - k, axis=1)[:, h.shape[1] - k :].sum(axis=1)
+        else:
+            top = h.max(axis=1)
+        root_bound = float((top - problem.offset).min())
+        # initial rows: the tightest rows of the incumbent and of the uniform point
+        z0 = np.full(self.n, k / self.n)
+        v0 = self.rows.values(z0)
+        ids = [np.argsort(v0, kind="stable")[: self.initial_rows]]
+        if self.incumbent is not None:
+            zi = np.zeros(self.n)
+            zi[self.incumbent] = 1.0
+            vi = self.rows.values(zi)
+            ids.append(np.argsort(vi, kind="stable")[: self.initial_rows])
+        self.add_rows(np.unique(np.concatenate(ids)))
+        return root_bound
+
+    def run(self):
+        root_bound = self.initial()
+        self.history.append((self.elapsed(), self.inc_value, root_bound))
+        current = (root_bound, np.zeros(self.n, dtype=np.int8), 0, None)
+        status = Status.OPTIMAL
+        try:
+            while True:
+                if current is None:
+                    while self.heap:
+                        negb, _, state_bytes, depth, basis = heapq.heappop(self.heap)
+                        if self.prunable(-negb):
+                            continue
+                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis)
+                        break
+                    if current is None:
+                        break
+                if self.time_limit is not None and self.elapsed() >= self.time_limit:
+                    status = Status.TIME_LIMIT
+                    break
+                if self.node_limit is not None and self.nodes >= self.node_limit:
+                    status = Status.NODE_LIMIT
+                    break
+                bound = current[0]
+                if self.prunable(bound):
+                    current = None
+                    continue
+                self.progress(bound)
+                current = self.process(*current)
+        except KeyboardInterrupt:
+            status = Status.INTERRUPTED
+        open_bound = current[0] if current is not None else None
+        if status is not Status.OPTIMAL and current is not None:
+            self.push(current[0], current[1].tobytes(), current[2], None)
+        ub = self.global_bound(open_bound)
+        self.history.append((self.elapsed(), self.inc_value, ub))
+        self.progress(open_bound, force=True)
+        return status, ub
+
+
+def branch_and_bound(
+    problem,
+    *,
+    rel_gap=1e-4,
+    abs_gap=0.0,
+    time_limit=None,
+    node_limit=None,
+    verbose=False,
+    fix_lp_integral=False,
+    heuristic_share=0.1,
+    rows_per_round=25,
+    initial_rows=20,
+    dive=True,
+    warm_start_bases=True,
+):
+    """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        The table, either metric.
+    rel_gap : float, default 1e-4
+        Stop when ``relative_gap(incumbent, bound) <= rel_gap`` (the HiGHS default).
+    abs_gap : float, default 0.0
+        ... or when ``bound - incumbent <= abs_gap`` (0.01 reproduces the paper's runs).
+    time_limit : float, optional
+        Seconds; on expiry the result has status TIME_LIMIT, the incumbent and a proven
+        global bound.
+    node_limit : int, optional
+        Nodes; on expiry the status is NODE_LIMIT.
+    verbose : bool, default False
+        Print one progress line about every second (nodes, open nodes, incumbent,
+        bound, gap, elapsed).
+    fix_lp_integral : bool, default False
+        HEURISTIC: fix every free candidate the node's LP leaves at 0 or 1, as the
+        published code did (errata 8: this can cut off every optimum). The result then
+        has status HEURISTIC and no bound.
+    heuristic_share : float, default 0.1
+        Fraction of the run time that SATURATE + polish may take after the root.
+    rows_per_round : int, default 25
+        Most violated rows added per row-generation round.
+    initial_rows : int, default 20
+        Rows the LP starts from (the tightest at the uniform point and at the incumbent).
+    dive : bool, default True
+        Dive depth-first into the first surviving child; otherwise pure best-bound.
+    warm_start_bases : bool, default True
+        Store each branched node's basis and restore it for children taken from the queue.
+
+    Returns
+    -------
+    SelectionResult
+        ``bound`` is the largest of the incumbent, the open nodes' bounds and the bounds
+        of regions discarded within the gap tolerance: a proof that no k-set beats it.
+    """
+    from . import make_result
+
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
+    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
+    if time_limit is not None:
+        time_limit = check_real(time_limit, "time_limit", low=0.0, low_open=True)
+    if node_limit is not None:
+        node_limit = check_int(node_limit, "node_limit", low=1)
+    verbose = check_bool(verbose, "verbose")
+    fix_lp_integral = check_bool(fix_lp_integral, "fix_lp_integral")
+    heuristic_share = check_real(heuristic_share, "heuristic_share", low=0.0, high=1.0)
+    rows_per_round = check_int(rows_per_round, "rows_per_round", low=1)
+    initial_rows = check_int(initial_rows, "initial_rows", low=1)
+    dive = check_bool(dive, "dive")
+    warm_start_bases = check_bool(warm_start_bases, "warm_start_bases")
+
+    search = _Search(
+        problem,
+        rel_gap=rel_gap,
+        abs_gap=abs_gap,
+        time_limit=time_limit,
+        node_limit=node_limit,
+        verbose=verbose,
+        fix_lp_integral=fix_lp_integral,
+        heuristic_share=heuristic_share,
+        rows_per_round=rows_per_round,
+        initial_rows=initial_rows,
+        dive=dive,
+        warm_start_bases=warm_start_bases,
+    )
+    status, ub = search.run()
+    detail = (
+        f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
+        f"{search.lp.n_rows} of {search.rows.n_total} rows generated"
+    )
+    if search.lp_failures:
+        detail += f", {search.lp_failures} LP failures recovered"
+    if fix_lp_integral:
+        return make_result(
+            problem,
+            search.incumbent,
+            method="bnb",
+            status=Status.HEURISTIC,
+            start_time=search.start,
+            bound=None,
+            message="heuristic search fixing LP-integral components (fix_lp_integral=True; no proof); " + detail,
+            nodes=search.nodes,
+            history=[(t, v, np.inf) for t, v, _ in search.history],
+        )
+    messages = {
+        Status.OPTIMAL: "optimal within the gap tolerance",
+        Status.TIME_LIMIT: "time limit reached",
+        Status.NODE_LIMIT: "node limit reached",
+        Status.INTERRUPTED: "interrupted",
+    }
+    if status is Status.OPTIMAL:
+        gap = relative_gap(search.inc_value, ub)
+        if not (gap <= rel_gap or ub - search.inc_value <= abs_gap or ub - search.inc_value <= 1e-10 * max(1.0, abs(ub))):
+            raise RuntimeError(f"bnb: search closed with an unproven gap {gap!r}")  # pragma: no cover
+    return make_result(
+        problem,
+        search.incumbent,
+        method="bnb",
+        status=status,
+        start_time=search.start,
+        bound=ub,
+        message=f"{messages[status]}; {detail}",
+        nodes=search.nodes,
+        history=search.history,
+    )
