@@ -13,13 +13,19 @@ disturbance centre) is ``max(margin, 0)`` (errata 5: the margin goes negative wh
 set does not reach the centre, the residual radius is then 0).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ._validation import as_float_array, check_choice, check_int
+from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
 
-__all__ = ["SelectionProblem", "METRICS"]
+__all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes"]
 
 METRICS = ("qinf", "q1")
+
+
+#: Default memory limit for the support table and its working arrays (1 GiB).
+DEFAULT_MAX_TABLE_BYTES = 2**30
 
 
 def _frozen(arr):
@@ -87,6 +93,240 @@ class SelectionProblem:
         """
         return cls(support, k, metric=metric, offset=offset)
 
+    @classmethod
+    def from_contacts(
+        cls,
+        contacts,
+        k,
+        *,
+        metric="qinf",
+        friction=None,
+        disturbances=None,
+        gravity=None,
+        resolution=3,
+        directions=None,
+        center_of_mass=None,
+        normalize=True,
+        max_table_bytes=DEFAULT_MAX_TABLE_BYTES,
+    ):
+        """The support table of candidate contacts (the paper's Sections 3-5).
+
+        Parameters
+        ----------
+        contacts : ContactSet
+            Candidate contacts (:func:`milpgrasp.sample_contacts` or user arrays).
+        k : int
+            Number of contacts to select, ``1 <= k <= len(contacts)``.
+        metric : {"qinf", "q1"}, default "qinf"
+        friction : FrictionModel or str, default Frictionless()
+            ``Frictionless()``, ``Coulomb(mu)``, ``PyramidFriction(mu, edges)``,
+            ``SoftFinger(mu, torsional_mu)`` (spatial contacts only), or a name accepted by
+            :func:`milpgrasp.friction.friction_model`.
+        disturbances : (n_disturbances, dim) float, optional
+            Wrenches that will be *applied to* the object (``dim`` = 6 for spatial contacts,
+            ``(fx, fy, fz, tx, ty, tz)`` with torques about the centre of mass; 3 for planar,
+            ``(fx, fy, torque)``). Their minimum-volume ellipsoid defines the wrench norm and,
+            through its centre, the mean load. Without them the norm comes from the ellipsoid
+            of the contacts' normal wrenches and the mean load is zero.
+        gravity : float or (dim_space,) float, optional
+            The object's weight, applied at the centre of mass: a force vector (3 components,
+            2 for planar contacts) or a magnitude ``g >= 0`` meaning ``(0, 0, -g)``
+            (``(0, -g)`` planar). Units: one contact's effort budget (a unit normal force).
+        resolution : int, default 3
+            Grid resolution ``n`` of :func:`milpgrasp.sphere_directions`:
+            ``2 dim n^(dim-1)`` directions (2916 in 6-D for n = 3).
+        directions : (n_directions, dim) float, optional
+            Explicit directions instead of the grid (normalised to unit rows).
+        center_of_mass : (dim_space,) float, optional
+            The point torques are taken about; default ``contacts.center_of_mass``.
+        normalize : bool, default True
+            Apply the ellipsoid normalisation ``x = A w``; False keeps raw wrenches
+            (``A = I``), whose quality depends on the units and on where the origin is.
+        max_table_bytes : int, default 1 GiB
+            Refuse (ValueError, with the estimate) a table whose working memory would exceed
+            this.
+
+        Returns
+        -------
+        SelectionProblem
+            With ``geometry`` a :class:`ProblemGeometry`.
+
+        Notes
+        -----
+        Wrench bases, per contact ``i`` with ``r = point - center_of_mass``: column 0 is
+        ``(n, r x n)``, the wrench of a unit normal force; columns 1.. are ``(t, r x t)``
+        for the unit tangents; for the soft finger the last column is ``(0, n)``, a unit
+        torsional moment. Planar: ``(fx, fy, r_x f_y - r_y f_x)``.
+
+        Sign convention: the contacts must *supply* the opposite of the applied load, so
+        the ball the selected set must cover is centred at ``x_c = -A (c_d + w_g)``, where
+        ``{w : ||A (w - c_d)|| <= 1}`` is the disturbances' ellipsoid (``c_d = 0`` without
+        disturbances) and ``w_g = (gravity force, 0)`` is the weight's wrench (no torque
+        about the centre of mass). With gravity along -z the centre moves to +z force,
+        which favours contacts under the object pushing up (the paper's Figure 4).
+        ``support[j, i] = h_{W_i}(y_j)`` in normalised coordinates and
+        ``offset[j] = y_j . x_c``.
+        """
+        from .contacts import ContactSet
+        from .ellipsoid import min_volume_ellipsoid
+        from .friction import FrictionModel, Frictionless, SoftFinger, friction_model
+        from .sphere import as_directions, covering_angle
+
+        if not isinstance(contacts, ContactSet):
+            raise TypeError(f"`contacts` must be a ContactSet (see sample_contacts), got {type(contacts).__name__}")
+        n = len(contacts)
+        metric = check_choice(metric, "metric", METRICS)
+        k = check_int(k, "k", low=1, high=n)
+        if friction is None:
+            friction = Frictionless()
+        elif not isinstance(friction, FrictionModel):
+            friction = friction_model(friction)
+        normalize = check_bool(normalize, "normalize")
+        max_table_bytes = check_int(max_table_bytes, "max_table_bytes", low=1)
+        space = contacts.dim
+        dim = contacts.wrench_dim
+        if isinstance(friction, SoftFinger) and space == 2:
+            raise ValueError("`friction` SoftFinger needs spatial (3-D) contacts: a torsional moment has no planar wrench")
+
+        if center_of_mass is None:
+            center_of_mass = contacts.center_of_mass
+        if center_of_mass is None:
+            raise ValueError("`center_of_mass` is required when `contacts` carry none (made from user arrays)")
+        com = as_float_array(center_of_mass, "center_of_mass", shape=(space,))
+
+        full = contact_wrench_bases(contacts.points - com, contacts.normals, contacts.tangents)
+        m = friction.columns(dim)
+        bases = full[:, :, :m]
+
+        # gravity: the weight acts at the centre of mass, so it has no torque about it
+        g_wrench = np.zeros(dim)
+        if gravity is not None:
+            if np.ndim(gravity) == 0:
+                g = check_real(gravity, "gravity", low=0.0)
+                force = np.zeros(space)
+                force[-1] = -g
+            else:
+                force = as_float_array(gravity, "gravity", shape=(space,))
+            g_wrench[:space] = force
+
+        if disturbances is not None:
+            dist = as_float_array(disturbances, "disturbances", ndim=2)
+            if dist.shape[1] != dim:
+                raise ValueError(
+                    f"`disturbances` must be wrenches of dimension {dim} ({'fx, fy, fz, tx, ty, tz' if dim == 6 else 'fx, fy, torque'}), "
+                    f"got shape {dist.shape}"
+                )
+            if normalize:
+                A, dist_center = _ellipsoid(min_volume_ellipsoid, dist, "disturbances")
+            else:
+                A, dist_center = np.eye(dim), dist.mean(axis=0)
+        else:
+            dist_center = np.zeros(dim)
+            A = _ellipsoid(min_volume_ellipsoid, bases[:, :, 0], "contacts")[0] if normalize else np.eye(dim)
+        required = -(dist_center + g_wrench)
+        x_c = A @ required
+
+        if directions is None:
+            resolution = check_int(resolution, "resolution", low=1)
+            n_dirs = 2 * dim * resolution ** (dim - 1)
+            what = f"`resolution`={resolution} ({n_dirs} directions in {dim}-D)"
+        else:
+            n_dirs = None
+            what = "`directions`"
+        if n_dirs is not None:
+            _check_memory(n_dirs, n, dim, friction, max_table_bytes, what)
+        dirs = as_directions(resolution if directions is None else directions, dim,
+                             name="resolution" if directions is None else "directions")
+        _check_memory(len(dirs), n, dim, friction, max_table_bytes, what)
+
+        norm_bases = np.einsum("ab,kbm->kam", A, bases)
+        support = friction.support(norm_bases, dirs)
+        offset = dirs @ x_c
+        angle = covering_angle(resolution, dim) if directions is None else None
+        radii = friction.radius(norm_bases)
+        top = np.sort(radii)[::-1][:k]
+        lipschitz = float(np.linalg.norm(x_c) + (top.sum() if metric == "qinf" else top[0]))
+        geometry = ProblemGeometry(
+            directions=_frozen(dirs),
+            bases=_frozen(norm_bases),
+            raw_bases=_frozen(bases),
+            transform=_frozen(A),
+            center=_frozen(x_c),
+            required_wrench=_frozen(required),
+            gravity_wrench=_frozen(g_wrench),
+            friction=friction,
+            contacts=contacts,
+            face_ids=contacts.face_ids,
+            object_name=contacts.name,
+            center_of_mass=_frozen(com),
+            resolution=None if directions is not None else resolution,
+            covering_angle=angle,
+            lipschitz=lipschitz,
+            radii=_frozen(radii),
+            normalized=normalize,
+        )
+        return cls(support, k, metric=metric, offset=offset, geometry=geometry)
+
+    def _need_geometry(self, what):
+        if not isinstance(self.geometry, ProblemGeometry):
+            raise ValueError(f"{what} needs a problem built by SelectionProblem.from_contacts (this one has no geometry)")
+        return self.geometry
+
+    def exact_quality(self, selected):
+        """The exact residual radius of `selected` (no direction sampling).
+
+        Available where the wrench sets are polytopes: frictionless contacts (Q1 and Q∞)
+        and :class:`~milpgrasp.PyramidFriction` (Q1, the hull of the origin and every
+        edge wrench). Uses :func:`milpgrasp.quality` with ``exact=True`` about the same
+        disturbance centre; the sampled :meth:`quality` is never below it.
+
+        Parameters
+        ----------
+        selected : sequence of int
+            Candidate indices (any number >= 1; not only ``k``).
+
+        Returns
+        -------
+        float
+        """
+        from .friction import Frictionless
+        from .quality import quality
+
+        geo = self._need_geometry("`exact_quality`")
+        sel = self.check_selection(selected, exact_k=False)
+        if sel.size == 0:
+            raise ValueError("`selected` must hold at least one index")
+        if isinstance(geo.friction, Frictionless):
+            return float(quality(geo.wrenches[sel], self.metric, center=geo.center, exact=True))
+        if geo.friction.polyhedral and self.metric == "q1":
+            return float(
+                quality(geo.bases[sel], self.metric, center=geo.center, exact=True, friction=geo.friction)
+            )
+        raise ValueError(
+            f"`exact_quality` is available for frictionless contacts, and for polyhedral friction with "
+            f"metric 'q1'; got {type(geo.friction).__name__} with metric {self.metric!r} "
+            "(use certified_interval for a bracket)"
+        )
+
+    def certified_interval(self, selected):
+        """A certified bracket ``(lower, upper)`` on the true quality of `selected` (errata 2).
+
+        ``upper`` is the sampled :meth:`quality`; ``lower = max(0, margin - L * 2 sin(theta / 2))``
+        with ``theta`` the grid's covering angle and ``L`` a bound on ``||x - x_c||`` over the
+        selected set (:func:`milpgrasp.quality.lipschitz_bound`). Needs a problem built on
+        the direction grid (not on explicit directions).
+        """
+        from .quality import lipschitz_bound
+
+        geo = self._need_geometry("`certified_interval`")
+        if geo.covering_angle is None:
+            raise ValueError("`certified_interval` needs the direction grid (`resolution`), not explicit `directions`")
+        sel = self.check_selection(selected, exact_k=False)
+        lip = lipschitz_bound(geo.bases[sel], self.metric, center=geo.center, friction=geo.friction)
+        margin = self.margin(sel)
+        width = lip * 2.0 * np.sin(geo.covering_angle / 2.0)
+        return max(margin - width, 0.0), max(margin, 0.0)
+
     def with_k(self, k):
         """The same table with another ``k``."""
         return type(self)(self.support, k, metric=self.metric, offset=self.offset, geometry=self.geometry)
@@ -145,4 +385,133 @@ class SelectionProblem:
         return (
             f"SelectionProblem(metric={self.metric!r}, k={self.k}, n_directions={self.n_directions}, "
             f"n_candidates={self.n_candidates})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemGeometry:
+    """Where a :class:`SelectionProblem`'s table came from (made by :meth:`~SelectionProblem.from_contacts`).
+
+    Attributes
+    ----------
+    directions : (n_directions, dim) float
+        Unit directions ``y_j`` (rows of the table).
+    bases : (n_candidates, dim, m) float
+        Normalised wrench bases ``A @ basis`` (column 0 the unit normal force).
+    raw_bases : (n_candidates, dim, m) float
+        The same before normalisation, torques about ``center_of_mass``.
+    transform : (dim, dim) float
+        The normalisation ``A`` (identity when ``normalized`` is False).
+    center : (dim,) float
+        The disturbance centre ``x_c`` in normalised coordinates.
+    required_wrench : (dim,) float
+        The raw wrench the contacts must supply on average, ``-(c_d + w_g)``.
+    gravity_wrench : (dim,) float
+        The weight's wrench ``w_g`` (zeros without gravity).
+    friction : FrictionModel
+    contacts : ContactSet
+    face_ids : (n_candidates,) int
+    object_name : str or None
+    center_of_mass : (dim_space,) float
+    resolution : int or None
+        Grid resolution (None for explicit directions).
+    covering_angle : float or None
+        Rigorous covering angle of the grid (:func:`milpgrasp.covering_angle`).
+    lipschitz : float
+        An upper bound on ``max ||x - x_c||`` over the wrench set of *any* ``k``-subset:
+        the constant ``L`` of the certified interval ``[Q - L 2 sin(theta/2), Q]``.
+    radii : (n_candidates,) float
+        Per-candidate bound on ``max ||x||`` over its normalised wrench set.
+    normalized : bool
+    """
+
+    directions: np.ndarray
+    bases: np.ndarray
+    raw_bases: np.ndarray
+    transform: np.ndarray
+    center: np.ndarray
+    required_wrench: np.ndarray
+    gravity_wrench: np.ndarray
+    friction: object
+    contacts: object
+    face_ids: np.ndarray
+    object_name: object
+    center_of_mass: np.ndarray
+    resolution: object
+    covering_angle: object
+    lipschitz: float
+    radii: np.ndarray
+    normalized: bool = True
+
+    @property
+    def wrenches(self):
+        """(n_candidates, dim) float: normalised wrenches of the unit normal forces."""
+        return self.bases[:, :, 0]
+
+    @property
+    def dim(self):
+        """Wrench-space dimension (3 planar, 6 spatial)."""
+        return self.bases.shape[1]
+
+
+def contact_wrench_bases(arms, normals, tangents):
+    """Raw wrench bases ``(n, dim, m_full)`` of contacts with lever arms `arms`.
+
+    Columns: the unit normal force, the unit tangential forces, and (spatial only) a unit
+    torsional moment about the normal, ``(0, n)``.
+
+    Parameters
+    ----------
+    arms : (n, 2) or (n, 3) float
+        ``point - center_of_mass``.
+    normals : (n, space) float
+    tangents : (n, space - 1, space) float
+    """
+    forces = np.concatenate([normals[:, None, :], tangents], axis=1)  # (n, c, space)
+    if arms.shape[1] == 2:
+        torque = arms[:, None, 0] * forces[:, :, 1] - arms[:, None, 1] * forces[:, :, 0]
+        wrench = np.concatenate([forces, torque[:, :, None]], axis=2)  # (n, c, 3)
+    else:
+        torque = np.cross(arms[:, None, :], forces)
+        wrench = np.concatenate([forces, torque], axis=2)  # (n, c, 6)
+        torsion = np.concatenate([np.zeros_like(normals), normals], axis=1)[:, None, :]
+        wrench = np.concatenate([wrench, torsion], axis=1)
+    return np.ascontiguousarray(wrench.transpose(0, 2, 1))
+
+
+def _ellipsoid(mve, points, name):
+    try:
+        return mve(points)
+    except ValueError as exc:
+        if name == "contacts":
+            raise ValueError(
+                "the normal wrenches of `contacts` do not span the wrench space, so they define no "
+                f"ellipsoid norm ({exc}); pass `disturbances` or normalize=False"
+            ) from None
+        raise ValueError(f"`disturbances` define no ellipsoid: {exc}") from None
+
+
+def table_bytes(n_directions, n_candidates, dim, friction):
+    """Estimated peak bytes of building a support table: directions, table and work arrays."""
+    work = 1
+    if getattr(friction, "name", "") == "pyramid":
+        work = 2 * int(getattr(friction, "edges", 4))
+    elif getattr(friction, "name", "") != "frictionless":
+        work = 2 * friction.columns(dim)
+    return 8 * int(n_directions) * (int(n_candidates) * (1 + work) + 2 * dim)
+
+
+def _format_bytes(b):
+    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b} bytes"
+
+
+def _check_memory(n_dirs, n_candidates, dim, friction, limit, what):
+    need = table_bytes(n_dirs, n_candidates, dim, friction)
+    if need > limit:
+        raise ValueError(
+            f"{what} needs about {_format_bytes(need)} for the support table of {n_candidates} candidates, "
+            f"above the limit of {_format_bytes(limit)} (`max_table_bytes`); use a smaller resolution"
         )

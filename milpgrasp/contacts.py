@@ -1,0 +1,254 @@
+"""Candidate contacts: points on an object's boundary with inward normals and tangent frames.
+
+A :class:`ContactSet` is the input of :meth:`milpgrasp.SelectionProblem.from_contacts`.
+Make one from an object with :func:`sample_contacts`, or from your own arrays.
+
+Frames
+------
+At each contact the unit normal ``n`` points *into* the object (the direction in which a
+finger pushes). The tangents complete a right-handed orthonormal frame:
+
+* 3-D: ``tangents[i] = (t1, t2)`` with ``t1 x t2 = n``, i.e. ``det[t1, t2, n] = +1``;
+* 2-D: ``tangents[i] = (t,)`` with ``det[t, n] = +1``, i.e. ``t = (n_y, -n_x)``.
+
+Sampling schemes
+----------------
+``"faces"`` (the paper's, Section 7)
+    The centres of ``n_candidates`` distinct faces drawn uniformly at random (every face
+    equally likely, whatever its area). For a polygon, whose few edges could not supply
+    many distinct candidates, ``n_candidates`` points evenly spaced along the perimeter
+    with a random phase (corners skipped).
+``"surface"``
+    Points drawn uniformly with respect to area (perimeter length for a polygon): a face
+    with probability proportional to its area, then a uniform point in it. Several
+    candidates may share a face.
+"""
+
+import numpy as np
+
+from ._validation import as_float_array, as_rng, check_choice, check_int
+
+__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames"]
+
+SCHEMES = ("faces", "surface")
+
+
+def _readonly(arr):
+    arr = np.array(arr, copy=True)
+    arr.flags.writeable = False
+    return arr
+
+
+def tangent_frames(normals):
+    """Right-handed orthonormal tangents for unit normals.
+
+    Parameters
+    ----------
+    normals : (n, 2) or (n, 3) float
+        Unit normals.
+
+    Returns
+    -------
+    tangents : (n, 1, 2) or (n, 2, 3) float
+        ``det[t, n] = 1`` in 2-D, ``t1 x t2 = n`` in 3-D.
+    """
+    normals = np.asarray(normals, dtype=np.float64)
+    if normals.shape[1] == 2:
+        return np.stack([normals[:, 1], -normals[:, 0]], axis=1)[:, None, :]
+    # the coordinate axis least aligned with n keeps t1 well conditioned
+    axis = np.argmin(np.abs(normals), axis=1)
+    helper = np.zeros_like(normals)
+    helper[np.arange(len(normals)), axis] = 1.0
+    t1 = helper - np.einsum("ij,ij->i", helper, normals)[:, None] * normals
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(normals, t1)
+    return np.stack([t1, t2], axis=1)
+
+
+class ContactSet:
+    """Candidate contacts: points, inward unit normals, tangent frames and source faces.
+
+    Parameters
+    ----------
+    points : (n_contacts, dim) float
+        Contact positions, ``dim`` 2 (planar) or 3.
+    normals : (n_contacts, dim) float
+        Normals pointing into the object; normalised here (a zero normal is an error).
+    tangents : (n_contacts, dim - 1, dim) float, optional
+        Tangent frames (see the module docstring); computed when absent, checked for
+        orthonormality and handedness when given.
+    face_ids : (n_contacts,) int, optional
+        The face (triangle or polygon edge) each contact lies on; -1 when unknown.
+    center_of_mass : (dim,) float, optional
+        The point torques are taken about; :meth:`SelectionProblem.from_contacts` uses it
+        unless given one explicitly.
+    name : str, optional
+        The object's name.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import ContactSet
+    >>> c = ContactSet([[1.0, 0.0, 0.0]], [[-2.0, 0.0, 0.0]])
+    >>> c.normals.tolist(), np.cross(*c.tangents[0]).tolist()
+    ([[-1.0, 0.0, 0.0]], [-1.0, 0.0, 0.0])
+    """
+
+    def __init__(self, points, normals, tangents=None, face_ids=None, *, center_of_mass=None, name=None):
+        points = as_float_array(points, "points", ndim=2)
+        n, dim = points.shape
+        if dim not in (2, 3):
+            raise ValueError(f"`points` must have 2 or 3 columns (planar or spatial contacts), got shape {points.shape}")
+        if n == 0:
+            raise ValueError("`points` must hold at least one contact")
+        normals = as_float_array(normals, "normals", shape=(n, dim))
+        length = np.linalg.norm(normals, axis=1)
+        if np.any(length <= 1e-12):
+            raise ValueError(f"`normals` must be nonzero vectors; row {int(np.argmin(length))} is zero")
+        normals = normals / length[:, None]
+        if tangents is None:
+            tangents = tangent_frames(normals)
+        else:
+            tangents = as_float_array(tangents, "tangents", shape=(n, dim - 1, dim))
+            frame = np.concatenate([tangents, normals[:, None, :]], axis=1)  # rows t.., n
+            gram = np.einsum("nij,nkj->nik", frame, frame)
+            if not np.allclose(gram, np.eye(dim), atol=1e-6):
+                raise ValueError("`tangents` must be unit vectors orthogonal to each other and to the normal")
+            if np.any(np.linalg.det(frame) < 0):
+                raise ValueError("`tangents` must form a right-handed frame with the normal (det[t..., n] = +1)")
+        if face_ids is None:
+            face_ids = np.full(n, -1, dtype=np.int64)
+        else:
+            ids = np.asarray(face_ids)
+            if ids.shape != (n,) or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+                raise ValueError(f"`face_ids` must be an integer array of shape ({n},), got {ids.shape} {ids.dtype}")
+            face_ids = ids.astype(np.int64)
+        if center_of_mass is not None:
+            center_of_mass = _readonly(as_float_array(center_of_mass, "center_of_mass", shape=(dim,)))
+        self.points = _readonly(points)
+        self.normals = _readonly(normals)
+        self.tangents = _readonly(tangents)
+        self.face_ids = _readonly(face_ids)
+        self.center_of_mass = center_of_mass
+        self.name = None if name is None else str(name)
+
+    @property
+    def dim(self):
+        """Dimension of the object's space (2 or 3)."""
+        return self.points.shape[1]
+
+    @property
+    def wrench_dim(self):
+        """Dimension of the wrench space: 3 for planar contacts, 6 for spatial ones."""
+        return 3 if self.dim == 2 else 6
+
+    def __len__(self):
+        return len(self.points)
+
+    def subset(self, indices):
+        """The contacts at `indices`, in that order."""
+        idx = np.asarray(indices, dtype=np.int64)
+        return ContactSet(
+            self.points[idx],
+            self.normals[idx],
+            self.tangents[idx],
+            self.face_ids[idx],
+            center_of_mass=self.center_of_mass,
+            name=self.name,
+        )
+
+    def transformed(self, rotation=None, translation=None):
+        """The contacts moved rigidly, ``x -> rotation @ x + translation`` (frames rotated)."""
+        d = self.dim
+        rot = np.eye(d) if rotation is None else as_float_array(rotation, "rotation", shape=(d, d))
+        shift = np.zeros(d) if translation is None else as_float_array(translation, "translation", shape=(d,))
+        com = None if self.center_of_mass is None else rot @ self.center_of_mass + shift
+        return ContactSet(
+            self.points @ rot.T + shift,
+            self.normals @ rot.T,
+            self.tangents @ rot.T,
+            self.face_ids,
+            center_of_mass=com,
+            name=self.name,
+        )
+
+    def __repr__(self):
+        return f"ContactSet(n_contacts={len(self)}, dim={self.dim}, name={self.name!r})"
+
+
+def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
+    """Candidate contacts on a :class:`RigidObject`'s boundary.
+
+    Parameters
+    ----------
+    obj : RigidObject
+        From :func:`milpgrasp.load_object` or :func:`milpgrasp.planar_object`.
+    n_candidates : int, default 100
+        Number of candidates. For ``scheme="faces"`` on a mesh at most the number of faces.
+    scheme : {"faces", "surface"}, default "faces"
+        ``"faces"``: centres of distinct faces drawn uniformly (the paper's scheme);
+        ``"surface"``: area-weighted uniform surface points. See the module docstring.
+    rng : int, numpy Generator or None, default 0
+        Seed or generator.
+
+    Returns
+    -------
+    ContactSet
+        With ``face_ids`` (sorted for ``"faces"`` on a mesh), the object's centre of mass
+        and name.
+
+    Examples
+    --------
+    >>> from milpgrasp import load_object, sample_contacts
+    >>> c = sample_contacts(load_object("brain"), 50, rng=1)
+    >>> len(c), c.dim
+    (50, 3)
+    """
+    from .objects import RigidObject
+
+    if not isinstance(obj, RigidObject):
+        raise TypeError(f"`obj` must be a RigidObject (see load_object, planar_object), got {type(obj).__name__}")
+    n_candidates = check_int(n_candidates, "n_candidates", low=1)
+    scheme = check_choice(scheme, "scheme", SCHEMES)
+    gen = as_rng(rng)
+    if obj.is_planar:
+        points, normals, ids = _sample_polygon(obj, n_candidates, scheme, gen)
+    elif scheme == "faces":
+        n_faces = obj.n_faces
+        if n_candidates > n_faces:
+            raise ValueError(
+                f"`n_candidates` must be <= the number of faces of {obj.name!r} ({n_faces}) for "
+                f"scheme='faces', got {n_candidates} (use scheme='surface' for more)"
+            )
+        ids = np.sort(gen.choice(n_faces, size=n_candidates, replace=False))
+        points = obj.face_centers[ids]
+        normals = obj.inward_normals[ids]
+    else:
+        areas = obj.face_areas
+        ids = gen.choice(len(areas), size=n_candidates, p=areas / areas.sum())
+        u, v = gen.random(n_candidates), gen.random(n_candidates)
+        flip = u + v > 1.0
+        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+        tri = np.asarray(obj.mesh.triangles)[ids]
+        points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+        normals = obj.inward_normals[ids]
+    return ContactSet(points, normals, None, ids, center_of_mass=obj.center_of_mass, name=obj.name)
+
+
+def _sample_polygon(obj, n, scheme, gen):
+    poly = obj.polygon
+    edges = np.roll(poly, -1, axis=0) - poly
+    lengths = np.linalg.norm(edges, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    perimeter = cum[-1]
+    if scheme == "faces":
+        s = (gen.random() + np.arange(n)) / n * perimeter
+    else:
+        s = np.sort(gen.random(n)) * perimeter
+    ids = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(poly) - 1)
+    frac = (s - cum[ids]) / lengths[ids]
+    # keep clear of the corners, where the normal is undefined
+    frac = np.clip(frac, 1e-6, 1 - 1e-6)
+    points = poly[ids] + frac[:, None] * edges[ids]
+    normals = obj.inward_normals[ids]
+    return points, normals, ids

@@ -1,0 +1,530 @@
+"""Rigid objects: triangle meshes loaded through trimesh, and planar polygons.
+
+A :class:`RigidObject` is what the contact samplers (:mod:`milpgrasp.contacts`) and
+:meth:`milpgrasp.SelectionProblem.from_contacts` need from a shape: its boundary (the
+triangles of a mesh, or the edges of a polygon), its centre of mass (the point torques
+are taken about) and a length scale.
+
+Centre of mass (errata 7: never the mean of the face centres)
+--------------------------------------------------------------
+* A watertight mesh: the centroid of the enclosed volume (uniform density), which is
+  trimesh's ``Trimesh.center_mass``. An inconsistently wound watertight mesh is rewound
+  first and an inside-out one inverted, so that its faces point outwards.
+* A mesh that is not watertight has no inside: the fallback is the area-weighted
+  centroid of its surface (a uniform thin shell), with a :class:`MeshWarning`.
+* A polygon: the centroid of its area.
+
+Scale
+-----
+``scale`` is the largest distance from the centre of mass to a vertex: the radius of the
+smallest ball about the centre of mass that holds the object. It is used for plots and
+for relative tolerances only; the wrench norm comes from the ellipsoid normalisation.
+
+Bundled models
+--------------
+``load_object("brain")`` loads a model shipped in the repository's top-level
+``models/`` folder (made by ``models/generate.py``; :func:`bundled_models` lists them).
+The folder is found, in this order, through the environment variable
+``MILPGRASP_MODELS``, a ``milpgrasp/models`` folder inside the installed package (present
+when a wheel ships the models), and the ``models/`` folder beside the package in a source
+checkout (an editable install, ``pip install -e .``).
+"""
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._validation import as_float_array, check_bool
+from .tolerances import TOL
+
+__all__ = [
+    "RigidObject",
+    "MeshWarning",
+    "load_object",
+    "planar_object",
+    "bundled_models",
+    "models_dir",
+    "MESH_FORMATS",
+]
+
+#: File extensions load_object reads (through trimesh).
+MESH_FORMATS = ("obj", "stl", "off", "ply", "glb", "gltf")
+
+_MODEL_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".glb")
+
+
+class MeshWarning(UserWarning):
+    """A mesh was usable but not as expected (not watertight, rewound, inverted)."""
+
+
+@dataclass(frozen=True, eq=False)
+class RigidObject:
+    """A rigid body to be grasped or fixtured: a triangle mesh or a planar polygon.
+
+    Make one with :func:`load_object` or :func:`planar_object` rather than directly.
+
+    Attributes
+    ----------
+    name : str
+        A short name (the model name or the file's stem).
+    center_of_mass : (dim,) float
+        The point torques are taken about (see the module docstring for how it is found).
+    scale : float
+        Largest distance from the centre of mass to a vertex.
+    mesh : trimesh.Trimesh or None
+        The triangle mesh (3-D objects), faces wound outwards when watertight.
+    polygon : (n_vertices, 2) float or None
+        The polygon's vertices, counter-clockwise (planar objects).
+    watertight : bool
+        True for a watertight mesh and for every polygon.
+    com_method : {"volume", "surface", "area"}
+        How ``center_of_mass`` was computed.
+    source : str or None
+        The file the object was loaded from.
+    """
+
+    name: str
+    center_of_mass: np.ndarray
+    scale: float
+    mesh: object = None
+    polygon: np.ndarray = None
+    watertight: bool = True
+    com_method: str = "volume"
+    source: str = None
+
+    # -- kind and sizes ------------------------------------------------------------
+    @property
+    def is_planar(self):
+        """True for a polygon (wrenches (fx, fy, torque))."""
+        return self.polygon is not None
+
+    @property
+    def dim(self):
+        """Dimension of the object's space: 2 for polygons, 3 for meshes."""
+        return 2 if self.is_planar else 3
+
+    @property
+    def wrench_dim(self):
+        """Dimension of its wrench space: 3 for polygons, 6 for meshes."""
+        return 3 if self.is_planar else 6
+
+    @property
+    def n_faces(self):
+        """Number of boundary elements: triangles of a mesh, edges of a polygon."""
+        return len(self.polygon) if self.is_planar else len(self.mesh.faces)
+
+    @property
+    def vertices(self):
+        """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
+        return self.polygon if self.is_planar else np.asarray(self.mesh.vertices)
+
+    # -- boundary elements -----------------------------------------------------------
+    @property
+    def face_centers(self):
+        """(n_faces, dim) float: triangle centroids, or edge midpoints of a polygon."""
+        if self.is_planar:
+            return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
+        return np.asarray(self.mesh.triangles_center)
+
+    @property
+    def face_areas(self):
+        """(n_faces,) float: triangle areas, or edge lengths of a polygon."""
+        if self.is_planar:
+            return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
+        return np.asarray(self.mesh.area_faces)
+
+    @property
+    def inward_normals(self):
+        """(n_faces, dim) float: unit normals pointing into the object.
+
+        For a mesh that is not watertight the winding is taken as given (faces assumed
+        to point outwards).
+        """
+        if self.is_planar:
+            edges = np.roll(self.polygon, -1, axis=0) - self.polygon
+            inward = np.column_stack([-edges[:, 1], edges[:, 0]])  # left of a CCW edge
+            return inward / np.linalg.norm(inward, axis=1, keepdims=True)
+        return -np.asarray(self.mesh.face_normals)
+
+    @property
+    def size(self):
+        """Volume of a watertight mesh, area of a polygon, surface area otherwise."""
+        if self.is_planar:
+            return abs(_shoelace(self.polygon))
+        return float(self.mesh.volume) if self.watertight else float(self.mesh.area)
+
+    # -- transformations ---------------------------------------------------------------
+    def transformed(self, rotation=None, translation=None):
+        """The same object moved rigidly: ``x -> rotation @ x + translation``.
+
+        Parameters
+        ----------
+        rotation : (dim, dim) float, optional
+            A rotation matrix (orthogonal, determinant +1); identity by default.
+        translation : (dim,) float, optional
+            Zero by default.
+
+        Returns
+        -------
+        RigidObject
+            Face order is kept, so ``sample_contacts`` with the same seed picks the
+            same faces.
+        """
+        d = self.dim
+        rot = np.eye(d) if rotation is None else as_float_array(rotation, "rotation", shape=(d, d))
+        if not np.allclose(rot @ rot.T, np.eye(d), atol=1e-9) or np.linalg.det(rot) < 0:
+            raise ValueError("`rotation` must be a proper rotation matrix (orthogonal, determinant +1)")
+        shift = np.zeros(d) if translation is None else as_float_array(translation, "translation", shape=(d,))
+        if self.is_planar:
+            return planar_object(self.polygon @ rot.T + shift, name=self.name)
+        matrix = np.eye(4)
+        matrix[:3, :3] = rot
+        matrix[:3, 3] = shift
+        mesh = self.mesh.copy()
+        mesh.apply_transform(matrix)
+        return _from_mesh(mesh, self.name, self.source, repair=False, stacklevel=3)
+
+    def __repr__(self):
+        kind = "polygon" if self.is_planar else ("watertight mesh" if self.watertight else "open mesh")
+        com = np.array2string(np.asarray(self.center_of_mass), precision=4)
+        return f"RigidObject({self.name!r}, {kind}, n_faces={self.n_faces}, center_of_mass={com}, scale={self.scale:.4g})"
+
+
+# -- bundled models ------------------------------------------------------------------
+def models_dir():
+    """The folder the bundled models are read from, or None when none is found.
+
+    See the module docstring for the search order.
+    """
+    candidates = []
+    env = os.environ.get("MILPGRASP_MODELS")
+    if env:
+        candidates.append(Path(env))
+    here = Path(__file__).resolve().parent
+    candidates += [here / "models", here.parent / "models"]
+    for folder in candidates:
+        if folder.is_dir() and any(p.suffix.lower() in _MODEL_SUFFIXES for p in folder.iterdir()):
+            return folder
+    return None
+
+
+def _model_files():
+    folder = models_dir()
+    if folder is None:
+        return {}
+    found = {}
+    for suffix in _MODEL_SUFFIXES:  # the first suffix wins when a name has two files
+        for p in sorted(folder.glob(f"*{suffix}")):
+            found.setdefault(p.stem.lower(), p)
+    return found
+
+
+def bundled_models():
+    """Names of the bundled models, sorted (e.g. ``["airplane", "brain", ...]``).
+
+    Examples
+    --------
+    >>> from milpgrasp import bundled_models
+    >>> "brain" in bundled_models()
+    True
+    """
+    return sorted(_model_files())
+
+
+# -- loading -------------------------------------------------------------------------
+def _one_line(text):
+    return " ".join(str(text).split())
+
+
+def load_object(source, *, repair=False):
+    """Load a triangle mesh (or a bundled model by name) as a :class:`RigidObject`.
+
+    Parameters
+    ----------
+    source : str or path-like
+        A mesh file (OBJ, STL, OFF, PLY, GLB/GLTF; a file holding several objects, a
+        scene, is concatenated into one mesh with its transforms applied), or the name of
+        a bundled model (see :func:`bundled_models`).
+    repair : bool, default False
+        Drop faces with zero area or non-finite vertices, and duplicate faces, instead of
+        refusing the mesh. Face ids then refer to the repaired mesh.
+
+    Returns
+    -------
+    RigidObject
+        Vertices are merged (STL stores each triangle's corners separately), the centre
+        of mass is the volume centroid when the mesh is watertight, otherwise the
+        area-weighted surface centroid with a :class:`MeshWarning`.
+
+    Raises
+    ------
+    OSError
+        When the file does not exist, is a directory, or cannot be read.
+    ValueError
+        When the file is empty, is not a mesh trimesh can read, holds no triangles, has
+        non-finite vertices or zero-area faces (unless ``repair=True``).
+
+    Examples
+    --------
+    >>> from milpgrasp import load_object
+    >>> obj = load_object("vase")
+    >>> obj.watertight, obj.dim
+    (True, 3)
+    """
+    repair = check_bool(repair, "repair")
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(f"`source` must be a file path or a model name, got {type(source).__name__}")
+    path = Path(source).expanduser()
+    text = str(source)
+    if not path.exists():
+        models = _model_files()
+        key = text.lower()
+        if key in models:
+            return _load_file(models[key], name=key, repair=repair)
+        names = ", ".join(sorted(models)) or "none found"
+        raise FileNotFoundError(
+            f"`source` {text!r}: no such mesh file, and not a bundled model name (bundled models: {names})"
+        )
+    return _load_file(path, name=path.stem, repair=repair)
+
+
+def _load_file(path, *, name, repair):
+    import trimesh
+
+    if path.is_dir():
+        raise IsADirectoryError(f"`source` {str(path)!r} is a directory; expected a mesh file")
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in MESH_FORMATS:
+        raise ValueError(
+            f"`source` {str(path)!r}: unknown mesh format {suffix!r}; expected one of "
+            + ", ".join(MESH_FORMATS)
+        )
+    try:
+        size = path.stat().st_size
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise OSError(f"`source` {str(path)!r} cannot be read ({_one_line(exc.strerror or exc)})") from None
+    if size == 0:
+        raise ValueError(f"`source` {str(path)!r} is empty; expected a {suffix.upper()} mesh")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loaded = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as exc:  # trimesh's loaders raise anything from IndexError to KeyError
+        raise ValueError(
+            f"`source` {str(path)!r} is not a readable {suffix.upper()} mesh "
+            f"({type(exc).__name__}: {_one_line(exc)[:200]})"
+        ) from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(getattr(loaded, "faces", ())) == 0:
+        raise ValueError(f"`source` {str(path)!r} holds no triangles; expected a {suffix.upper()} triangle mesh")
+    vertices = np.asarray(loaded.vertices, dtype=np.float64)
+    faces = np.asarray(loaded.faces, dtype=np.int64)
+    return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}")
+
+
+def _build(vertices, faces, *, name, source, repair, label):
+    import trimesh
+
+    bad_vertex = ~np.all(np.isfinite(vertices), axis=1)
+    if bad_vertex.any():
+        if not repair:
+            raise ValueError(
+                f"{label} has {int(bad_vertex.sum())} vertices with NaN or infinite coordinates; "
+                "expected finite coordinates (or pass repair=True to drop their faces)"
+            )
+        faces = faces[~bad_vertex[faces].any(axis=1)]
+        if len(faces) == 0:
+            raise ValueError(f"{label} has no face with finite vertices")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
+    if len(mesh.faces) == 0:
+        raise ValueError(f"{label} holds no triangles after merging vertices")
+    extent = float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+    areas = np.asarray(mesh.area_faces)
+    degenerate = areas <= TOL.rank * max(extent, TOL.zero) ** 2
+    if degenerate.any():
+        if not repair:
+            raise ValueError(
+                f"{label} has {int(degenerate.sum())} zero-area faces (of {len(areas)}); "
+                "expected triangles with positive area (or pass repair=True to drop them)"
+            )
+        keep = ~degenerate
+        if not keep.any():
+            raise ValueError(f"{label} has only zero-area faces; expected triangles with positive area")
+        mesh.update_faces(keep)
+        mesh.remove_unreferenced_vertices()
+    if repair:
+        mesh.update_faces(mesh.unique_faces())
+        mesh.remove_unreferenced_vertices()
+    return _from_mesh(mesh, name, source, repair=repair, stacklevel=4)
+
+
+def _from_mesh(mesh, name, source, *, repair, stacklevel):
+    import trimesh
+
+    watertight = bool(mesh.is_watertight)
+    if watertight:
+        if not mesh.is_winding_consistent:
+            trimesh.repair.fix_winding(mesh)
+            warnings.warn(f"mesh {name!r}: inconsistent face winding was fixed", MeshWarning, stacklevel=stacklevel)
+        if mesh.volume < 0:
+            mesh.invert()
+        watertight = bool(mesh.is_winding_consistent) and mesh.volume > 0
+    if watertight:
+        com = np.asarray(mesh.center_mass, dtype=np.float64)
+        method = "volume"
+    else:
+        areas = np.asarray(mesh.area_faces)
+        com = (areas[:, None] * np.asarray(mesh.triangles_center)).sum(axis=0) / areas.sum()
+        method = "surface"
+        warnings.warn(
+            f"mesh {name!r} is not watertight: its centre of mass is taken as the area-weighted "
+            "surface centroid, and its faces are assumed to point outwards",
+            MeshWarning,
+            stacklevel=stacklevel,
+        )
+    com.flags.writeable = False
+    scale = float(np.linalg.norm(np.asarray(mesh.vertices) - com, axis=1).max())
+    return RigidObject(
+        name=str(name),
+        center_of_mass=com,
+        scale=scale,
+        mesh=mesh,
+        watertight=watertight,
+        com_method=method,
+        source=source,
+    )
+
+
+def mesh_object(vertices, faces, *, name="mesh", repair=False):
+    """A :class:`RigidObject` from vertex and face arrays (validated as by :func:`load_object`).
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 3) float
+    faces : (n_faces, 3) int
+    name : str, default "mesh"
+    repair : bool, default False
+    """
+    vertices = as_float_array(vertices, "vertices", shape=(None, 3), finite=False)
+    faces_arr = np.asarray(faces)
+    if faces_arr.ndim != 2 or faces_arr.shape[1] != 3 or not np.issubdtype(faces_arr.dtype, np.integer):
+        raise ValueError(f"`faces` must be an (n_faces, 3) integer array, got shape {faces_arr.shape}")
+    if faces_arr.size == 0:
+        raise ValueError("`faces` must hold at least one triangle")
+    if faces_arr.min() < 0 or faces_arr.max() >= len(vertices):
+        raise ValueError(f"`faces` must index vertices in [0, {len(vertices) - 1}]")
+    return _build(vertices, faces_arr.astype(np.int64), name=name, source=None, repair=check_bool(repair, "repair"), label="`vertices`/`faces`")
+
+
+# -- polygons --------------------------------------------------------------------------
+def _shoelace(poly):
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _cross2(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _check_simple(poly, tol):
+    """Raise ValueError when two edges of the closed polygon meet other than at a shared vertex."""
+    n = len(poly)
+    p, q = poly, np.roll(poly, -1, axis=0)
+    d = q - p
+    # adjacent edges folding back onto each other (a spike)
+    nxt = np.roll(d, -1, axis=0)
+    fold = (np.abs(_cross2(d, nxt)) <= tol * np.linalg.norm(d, axis=1) * np.linalg.norm(nxt, axis=1)) & (
+        np.einsum("ij,ij->i", d, nxt) < 0
+    )
+    if fold.any():
+        i = int(np.argmax(fold))
+        raise ValueError(f"`vertices` must form a simple polygon; edges {i} and {(i + 1) % n} fold back onto each other")
+    if n < 4:
+        return
+    i, j = np.triu_indices(n, k=2)
+    keep = ~((i == 0) & (j == n - 1))  # the first and last edges share vertex 0
+    i, j = i[keep], j[keep]
+    # segment p_i + s d_i against p_j + u d_j, closed segments, with a small tolerance
+    r = p[j] - p[i]
+    denom = _cross2(d[i], d[j])
+    scale = np.linalg.norm(d[i], axis=1) * np.linalg.norm(d[j], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = _cross2(r, d[j]) / denom
+        u = _cross2(r, d[i]) / denom
+    proper = (np.abs(denom) > tol * scale) & (s >= -tol) & (s <= 1 + tol) & (u >= -tol) & (u <= 1 + tol)
+    # collinear overlapping edges
+    col = (np.abs(denom) <= tol * scale) & (np.abs(_cross2(r, d[i])) <= tol * scale)
+    if col.any():
+        dd = np.einsum("ij,ij->i", d[i], d[i])
+        t0 = np.einsum("ij,ij->i", r, d[i]) / dd
+        t1 = t0 + np.einsum("ij,ij->i", d[j], d[i]) / dd
+        lo, hi = np.minimum(t0, t1), np.maximum(t0, t1)
+        col &= (hi >= -tol) & (lo <= 1 + tol)
+    hit = proper | col
+    if hit.any():
+        a = int(np.argmax(hit))
+        raise ValueError(f"`vertices` must form a simple polygon; edges {int(i[a])} and {int(j[a])} intersect")
+
+
+def planar_object(vertices, *, name="polygon"):
+    """A planar rigid object from the vertices of a simple polygon.
+
+    Its wrenches live in 3-D: ``(fx, fy, torque)`` with ``torque = r x f`` (the z
+    component) about the polygon's area centroid.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 2) float
+        At least 3 vertices, in either orientation (stored counter-clockwise); a closing
+        vertex equal to the first is dropped.
+    name : str, default "polygon"
+
+    Returns
+    -------
+    RigidObject
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 distinct vertices, repeated consecutive vertices, zero area, or
+        edges that cross (the polygon is not simple).
+
+    Examples
+    --------
+    >>> from milpgrasp import planar_object
+    >>> sq = planar_object([[0, 0], [0, 2], [2, 2], [2, 0]])  # clockwise in, CCW stored
+    >>> sq.center_of_mass.tolist(), sq.polygon[1].tolist()
+    ([1.0, 1.0], [2.0, 0.0])
+    """
+    poly = as_float_array(vertices, "vertices", shape=(None, 2), copy=True)
+    if len(poly) >= 2 and np.array_equal(poly[0], poly[-1]):
+        poly = poly[:-1]
+    if len(poly) < 3:
+        raise ValueError(f"`vertices` must hold at least 3 distinct vertices of a polygon, got {len(poly)}")
+    extent = float(np.linalg.norm(poly.max(axis=0) - poly.min(axis=0)))
+    edge_len = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
+    if np.any(edge_len <= TOL.rank * max(extent, TOL.zero)):
+        i = int(np.argmin(edge_len))
+        raise ValueError(f"`vertices` must not repeat consecutive vertices (vertex {i} and {(i + 1) % len(poly)} coincide)")
+    area = _shoelace(poly)
+    if abs(area) <= TOL.rank * extent**2:
+        raise ValueError(f"`vertices` must enclose a nonzero area, got area {area:.3g}")
+    _check_simple(poly, 1e-12)
+    if area < 0:  # clockwise: reverse, keeping vertex 0 first
+        poly = np.roll(poly[::-1], 1, axis=0)
+        area = -area
+    # area centroid
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    com = np.array([np.dot(x + xn, c), np.dot(y + yn, c)]) / (6.0 * area)
+    com.flags.writeable = False
+    poly.flags.writeable = False
+    scale = float(np.linalg.norm(poly - com, axis=1).max())
+    return RigidObject(name=str(name), center_of_mass=com, scale=scale, polygon=poly, watertight=True, com_method="area")
