@@ -90,19 +90,28 @@ def _methods_in(rows):
 
 
 def _per_model(rows, value):
-    """{method: {k: {model: mean over seeds of value(row)}}}"""
+    """{method: {k: {instance: value}}}: the spread is over objects, or over seeds when
+    there is a single object (several seeds of one object are averaged per object)."""
     acc = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    single = len({row["model"] for row in rows}) == 1
     for row in rows:
         v = value(row)
         if v is not None and np.isfinite(v):
-            acc[row["method"]][row["k"]][row["model"]].append(v)
+            acc[row["method"]][row["k"]][row["seed"] if single else row["model"]].append(v)
     return {m: {k: {o: float(np.mean(v)) for o, v in byk.items()} for k, byk in d.items()} for m, d in acc.items()}
 
 
 def _title_suffix(rows):
     models = sorted({row["model"] for row in rows})
+    seeds = sorted({row["seed"] for row in rows})
     cands = sorted({row.get("candidates") for row in rows})
-    return f"{len(models)} object{'s' if len(models) != 1 else ''}, {'/'.join(map(str, cands))} candidates"
+    if len(models) == 1:
+        over = f"{models[0]}, {len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
+        spread = "seeds"
+    else:
+        over = f"{len(models)} objects" + (f" x {len(seeds)} seeds" if len(seeds) > 1 else "")
+        spread = "objects"
+    return f"{over}, {'/'.join(map(str, cands))} candidates", spread
 
 
 def _single_setting(rows):
@@ -131,7 +140,7 @@ def figure_quality(rows, *, ax=None):
         raise ValueError("`rows` holds no successful runs to plot")
     metric = _single_setting(rows)
     plt = _plt()
-    fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4.5), dpi=120)
+    fig = ax.figure if ax is not None else plt.figure(figsize=(8.2, 4.6), dpi=120)
     ax = ax or fig.add_subplot()
     data = _per_model(rows, lambda r: r["quality"])
     for method in _methods_in(rows):
@@ -143,10 +152,11 @@ def figure_quality(rows, *, ax=None):
         ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.12, lw=0)
     ax.set_xlabel("k, number of contacts")
     ax.set_ylabel(f"{_QLABEL.get(metric, metric)} (normalised wrench units)")
-    ax.set_title(f"Quality against k: mean over {_title_suffix(rows)}; shaded: min-max over objects", fontsize=10)
+    over, spread = _title_suffix(rows)
+    ax.set_title(f"Quality against k: mean over {over}\nshaded: min-max over {spread}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.set_ylim(bottom=0)
-    ax.legend(loc="upper left", fontsize=9, ncol=2)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -167,7 +177,7 @@ def figure_time(rows, *, ax=None):
     if not rows:
         raise ValueError("`rows` holds no successful runs to plot")
     plt = _plt()
-    fig = ax.figure if ax is not None else plt.figure(figsize=(7, 4.5), dpi=120)
+    fig = ax.figure if ax is not None else plt.figure(figsize=(8.2, 4.6), dpi=120)
     ax = ax or fig.add_subplot()
     data = _per_model(rows, lambda r: max(r["wall_time"], 1e-5))
     limits = sorted({r["options"].get("time_limit") for r in rows if r.get("options", {}).get("time_limit")})
@@ -183,9 +193,10 @@ def figure_time(rows, *, ax=None):
     ax.set_yscale("log")
     ax.set_xlabel("k, number of contacts")
     ax.set_ylabel("wall time per run (s, log scale)")
-    ax.set_title(f"Run time against k: median over {_title_suffix(rows)}; shaded: min-max", fontsize=10)
+    over, spread = _title_suffix(rows)
+    ax.set_title(f"Run time against k: median over {over}\nshaded: min-max over {spread}", fontsize=10)
     ax.grid(True, which="both", alpha=0.25)
-    ax.legend(loc="upper left", fontsize=9, ncol=2)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
     fig.tight_layout()
     return fig
 
