@@ -21,7 +21,7 @@ from . import _highs
 from . import make_result
 from .saturate import saturate_indices
 
-__all__ = ["milp", "cover", "trivial_bound"]
+__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result"]
 
 
 def trivial_bound(problem):
@@ -77,6 +77,50 @@ def _lift_bound(bound, margin, *, closed):
     if margin - slack <= bound < margin or (closed and margin <= bound <= margin + slack):
         return margin
     return bound
+
+
+def finish_highs_result(
+    problem, z, bound, model_status, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
+):
+    """A :class:`SelectionResult` from what a modelling layer got back from HiGHS.
+
+    The shared tail of ``"cvxpy"`` and ``"pyomo"``: `z` (HiGHS's selection values, or
+    None without a solution) is rounded to its ``k`` largest entries; without one the
+    SATURATE set stands in. The bound is HiGHS's dual bound capped by
+    :func:`trivial_bound`; the status comes from :func:`milpgrasp.solvers._highs.map_status`
+    and is OPTIMAL only when milpgrasp's gap test holds on the re-evaluated margin.
+    """
+    status, message = _highs.map_status(model_status)
+    if prefix:
+        message = f"{prefix}; {message}"
+    if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
+        selected = _top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k)
+    else:
+        selected = saturate_indices(problem)
+        message += "; no HiGHS solution, the SATURATE set stands in"
+    selected = problem.check_selection(selected)
+    margin = problem.margin(selected)
+    upper = trivial_bound(problem)
+    if status is not None and bound is not None and np.isfinite(bound):
+        upper = min(upper, float(bound))
+    upper = _lift_bound(upper, margin, closed=status is Status.OPTIMAL)
+    if _gap_closed(margin, upper, rel_gap, abs_gap):
+        status = Status.OPTIMAL
+    elif status is Status.OPTIMAL or status is None:
+        message += "; gap not proven on the re-evaluated margin"
+        status = Status.HEURISTIC
+    elapsed = time.perf_counter() - start_time
+    return make_result(
+        problem,
+        selected,
+        method=method,
+        status=status,
+        start_time=start_time,
+        bound=upper,
+        message=message,
+        nodes=max(int(nodes or 0), 0),
+        history=((elapsed, margin, max(upper, margin)),),
+    )
 
 
 def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, verbose=False, warm_start=True):

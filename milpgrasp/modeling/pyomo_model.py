@@ -1,0 +1,208 @@
+"""The selection models stated in Pyomo, solved with HiGHS through Pyomo (method ``"pyomo"``).
+
+The same models as :mod:`milpgrasp.modeling.cvxpy_model`, with named components:
+
+* ``z[i]`` (Binary, or UnitInterval when relaxed), ``t`` (Reals), for Q1 ``u[j, i]``
+  (continuous in ``[0, 1]``);
+* ``margin[j]``: ``sum_i support[j, i] z[i] - t >= offset[j]`` (Q1: ``u[j, i]`` in
+  place of ``z[i]``), ``cardinality``: ``sum_i z[i] == k``, and for Q1 ``assign[j]``:
+  ``sum_i u[j, i] == 1`` and ``link[j, i]``: ``u[j, i] - z[i] <= 0``;
+* ``objective``: maximise ``t``.
+
+Rows are built as :class:`pyomo.core.expr.numeric_expr.LinearExpression` objects from
+coefficient and variable lists (zero coefficients dropped) and passed as
+``(lower, body, upper)`` tuples: summing ``coef * var`` terms one by one builds a
+nested expression tree per row, several times slower at thousands of rows (measured in
+``benchmarks/models.py``).
+"""
+
+import time
+
+from .._validation import check_bool, check_real
+from ..problem import SelectionProblem
+
+__all__ = ["to_pyomo", "solve_pyomo"]
+
+
+def _import_pyomo():
+    try:
+        import pyomo.environ as pyo
+        from pyomo.core.expr.numeric_expr import LinearExpression
+    except ImportError as exc:
+        raise ImportError("the Pyomo model needs pyomo: `pip install pyomo highspy`") from exc
+    return pyo, LinearExpression
+
+
+def to_pyomo(problem, relax=False):
+    """The selection model of `problem` as a :class:`pyomo.environ.ConcreteModel`.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    relax : bool, default False
+        ``z`` in ``[0, 1]`` instead of binary (for Q∞ this is the paper's eq. 27).
+
+    Returns
+    -------
+    pyomo.environ.ConcreteModel
+        With the components listed in the module docstring.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import SelectionProblem
+    >>> from milpgrasp.modeling import to_pyomo
+    >>> p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 1)
+    >>> m = to_pyomo(p)
+    >>> len(m.z), len(m.margin)
+    (3, 2)
+    """
+    pyo, LinearExpression = _import_pyomo()
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    relax = check_bool(relax, "relax")
+    m, n = problem.n_directions, problem.n_candidates
+    support, offset = problem.support, problem.offset
+    model = pyo.ConcreteModel(name=f"selection_{problem.metric}")
+    model.I = pyo.RangeSet(0, n - 1)
+    model.J = pyo.RangeSet(0, m - 1)
+    model.z = pyo.Var(model.I, domain=pyo.UnitInterval if relax else pyo.Binary)
+    model.t = pyo.Var(domain=pyo.Reals)
+    z = [model.z[i] for i in range(n)]
+    t = model.t
+    k = float(problem.k)
+    model.cardinality = pyo.Constraint(expr=(k, LinearExpression(constant=0.0, linear_coefs=[1.0] * n, linear_vars=z), k))
+
+    if problem.metric == "qinf":
+
+        def margin_rule(_, j):
+            row = support[j]
+            nz = row.nonzero()[0]
+            body = LinearExpression(
+                constant=0.0,
+                linear_coefs=row[nz].tolist() + [-1.0],
+                linear_vars=[z[i] for i in nz] + [t],
+            )
+            return (float(offset[j]), body, None)
+
+        model.margin = pyo.Constraint(model.J, rule=margin_rule)
+    else:
+        model.u = pyo.Var(model.J, model.I, bounds=(0.0, 1.0))
+        u = model.u
+
+        def margin_rule(_, j):
+            row = support[j]
+            nz = row.nonzero()[0]
+            body = LinearExpression(
+                constant=0.0,
+                linear_coefs=row[nz].tolist() + [-1.0],
+                linear_vars=[u[j, i] for i in nz] + [t],
+            )
+            return (float(offset[j]), body, None)
+
+        def assign_rule(_, j):
+            body = LinearExpression(constant=0.0, linear_coefs=[1.0] * n, linear_vars=[u[j, i] for i in range(n)])
+            return (1.0, body, 1.0)
+
+        def link_rule(_, j, i):
+            return (None, LinearExpression(constant=0.0, linear_coefs=[1.0, -1.0], linear_vars=[u[j, i], z[i]]), 0.0)
+
+        model.margin = pyo.Constraint(model.J, rule=margin_rule)
+        model.assign = pyo.Constraint(model.J, rule=assign_rule)
+        model.link = pyo.Constraint(model.J, model.I, rule=link_rule)
+    model.objective = pyo.Objective(expr=model.t, sense=pyo.maximize)
+    return model
+
+
+def _highs_status(opt, results):
+    """The HiGHS model status behind a Pyomo solve."""
+    from ..solvers import _highs
+
+    # Pyomo's HiGHS interface keeps its highspy instance; prefer its raw status to
+    # Pyomo's coarser termination condition.
+    inner = getattr(opt, "_solver_model", None)
+    if inner is not None and hasattr(inner, "getModelStatus"):
+        return inner.getModelStatus()
+    fallback = {
+        "convergenceCriteriaSatisfied": "kOptimal",
+        "maxTimeLimit": "kTimeLimit",
+        "iterationLimit": "kSolutionLimit",
+        "provenInfeasible": "kInfeasible",
+        "infeasibleOrUnbounded": "kUnboundedOrInfeasible",
+        "unbounded": "kUnbounded",
+        "interrupted": "kInterrupt",
+    }
+    name = getattr(results.termination_condition, "name", str(results.termination_condition))
+    return _highs.highspy.HighsModelStatus.__members__[fallback.get(name, "kUnknown")]
+
+
+def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose=False):
+    """Solve the Pyomo statement of the selection model with HiGHS (a cross-check of ``"milp"``).
+
+    Uses Pyomo's highspy-based interface (``pyomo.contrib.solver``'s ``Highs``, the
+    ``"highs"`` solver of Pyomo >= 6.9).
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    time_limit : float, optional
+        Seconds for the whole call (the model build included); None for no limit.
+    rel_gap, abs_gap : float
+        HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
+        re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
+    verbose : bool, default False
+        Show the HiGHS log.
+
+    Returns
+    -------
+    SelectionResult
+    """
+    from ..solvers import _highs
+    from ..solvers.milp import finish_highs_result
+
+    start = time.perf_counter()
+    if time_limit is not None:
+        time_limit = check_real(time_limit, "time_limit", low=0.0)
+    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
+    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
+    verbose = check_bool(verbose, "verbose")
+    pyo, _ = _import_pyomo()
+    try:
+        from pyomo.contrib.solver.common.results import SolutionStatus
+        from pyomo.contrib.solver.solvers.highs import Highs
+    except ImportError as exc:  # pragma: no cover - older Pyomo
+        raise ImportError("the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`") from exc
+    opt = Highs()
+    if not opt.available():  # pragma: no cover - highspy is a dependency
+        raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
+    _highs.new_highs()  # absorbs HiGHS's banner before Pyomo creates its instance
+    model = to_pyomo(problem)
+    options = {"rel_gap": rel_gap, "abs_gap": abs_gap}
+    if time_limit is not None:
+        options["time_limit"] = max(time_limit - (time.perf_counter() - start), 0.0)
+    results = opt.solve(
+        model,
+        tee=verbose,
+        load_solutions=False,
+        raise_exception_on_nonoptimal_result=False,
+        **options,
+    )
+    model_status = _highs_status(opt, results)
+    z = None
+    if results.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible):
+        results.solution_loader.load_vars([model.z[i] for i in model.I])
+        z = [pyo.value(model.z[i]) for i in model.I]
+    bound = results.objective_bound
+    nodes = getattr(results.extra_info, "mip_node_count", 0)
+    return finish_highs_result(
+        problem,
+        z,
+        bound,
+        model_status,
+        method="pyomo",
+        start_time=start,
+        rel_gap=rel_gap,
+        abs_gap=abs_gap,
+        nodes=nodes,
+        prefix=f"Pyomo {getattr(results.termination_condition, 'name', results.termination_condition)}",
+    )
