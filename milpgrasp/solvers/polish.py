@@ -173,9 +173,15 @@ def polish_result(problem, result, *, max_swaps=None, method=None):
         raise ValueError(f"`result` must be a heuristic result to polish, got status {result.status.value}")
     start = time.perf_counter() - result.wall_time
     history = list(result.history)
+    incumbent = [result.margin]
+
+    def record(m):
+        if m > incumbent[0]:  # plateau swaps keep the margin: not an improvement
+            incumbent[0] = m
+            history.append((time.perf_counter() - start, m, math.inf))
     sel, n_swaps = polish_indices(
         problem, result.selected, max_swaps=max_swaps,
-        on_improve=lambda m: history.append((time.perf_counter() - start, m, math.inf)),
+        on_improve=lambda m: record(m),
     )
     name = method if method is not None else result.method + "+polish"
     message = (result.message + "; " if result.message else "") + f"polished with {n_swaps} swap(s)"

@@ -18,8 +18,10 @@ Corrections and choices (see ``docs/errata.md``):
   bound for any table, also one with negative entries where "all ``N`` elements" (the
   paper's choice, which assumes monotone objectives) is not;
 * the lower value starts at the margin of ``k`` fixed elements (those with the largest
-  column sums, ties to the lowest index) and never falls below the best margin found:
-  when the best set already reaches the upper value the bisection stops;
+  column sums, ties to the lowest index; the paper takes ``k`` arbitrary ones); the
+  bisection then follows the paper (``lb = c`` on success, ``ub = c`` on failure) and
+  stops early once the best set found reaches the upper value, or (option ``tol``) the
+  interval is narrower than ``tol``;
 * once a greedy run saturates its level before ``k`` elements are chosen, the remaining
   picks continue the greedy at the upper value (and beyond it, untruncated), so that
   the surplus elements raise the margin instead of being arbitrary;
@@ -84,6 +86,9 @@ class _Table:
             self.nonneg = True
             self.submodular = True
         self.column_sums = self.cols.sum(axis=1)
+        # gains only rank candidates: single precision halves the memory traffic of the
+        # hot loop; every value that is compared or returned is float64
+        self.cols32 = self.cols.astype(np.float32)
 
     # -- evaluation -------------------------------------------------------------------
     def values(self, idx):
@@ -98,14 +103,20 @@ class _Table:
         return v + self.cols[i] if self.metric == "qinf" else np.maximum(v, self.cols[i])
 
     def gains(self, v, c, rows=None):
-        """Truncated gains ``sum_j min(f_j(S+i), c) - min(f_j(S), c)`` of candidates `rows`."""
-        cols = self.cols if rows is None else self.cols[rows]
+        """Truncated gains ``sum_j min(f_j(S+i), c) - min(f_j(S), c)`` of candidates `rows`.
+
+        Computed in single precision (they only rank the candidates).
+        """
+        cols = self.cols32 if rows is None else self.cols32[rows]
         if self.metric == "qinf":
             if self.nonneg:
-                residual = np.maximum(c - v, 0.0)
+                residual = np.maximum(c - v, 0.0).astype(np.float32)
                 return np.minimum(cols, residual).sum(axis=1)
-            return np.minimum(cols + v, c).sum(axis=1) - np.minimum(v, c).sum()
-        return np.maximum(np.minimum(cols, c) - v, 0.0).sum(axis=1)
+            vv = v.astype(np.float32)
+            cc = np.float32(c) if math.isfinite(c) else np.float32(np.inf)
+            return np.minimum(cols + vv, cc).sum(axis=1) - np.minimum(vv, cc).sum()
+        cc = np.float32(c) if math.isfinite(c) else np.float32(np.inf)
+        return np.maximum(np.minimum(cols, cc) - v.astype(np.float32), np.float32(0)).sum(axis=1)
 
     def upper_value(self, include, free, k):
         """``min_j`` of the best value any admissible ``k``-set reaches in row ``j``."""
@@ -113,15 +124,19 @@ class _Table:
         base = self.values(include)
         if n_free == 0:
             return float(base.min())
-        sub = self.support[:, free]
+        sub = self.support if free.size == self.n_candidates else self.support[:, free]
         if self.metric == "qinf":
             if n_free == sub.shape[1]:
-                top = sub.sum(axis=1)
-            else:
-                top = np.partition(sub, sub.shape[1] - n_free, axis=1)[:, -n_free:].sum(axis=1)
-            return float((base + top).min())
+                return float((base + sub.sum(axis=1)).min())
+            return _min_top_sum(sub, n_free, base)
         best = sub.max(axis=1) - self.offset
         return float(np.maximum(base, best).min())
+
+
+def _min_top_sum(sub, m, base):
+    """``min_j base_j + (sum of the m largest entries of sub[j])``."""
+    n = sub.shape[1]
+    return float((base + np.partition(sub, n - m, axis=1)[:, n - m :].sum(axis=1)).min())
 
 
 def _table(problem):
@@ -160,20 +175,23 @@ def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
             if use_lazy:
                 bounds = g
         else:
+            # evaluate the leaders by stale gain (an upper bound on the fresh one) in
+            # batches of doubling size until the overall leader is fresh
             fresh = np.zeros(tab.n_candidates, dtype=bool)
+            size = _LAZY_BATCH
             while True:
+                stale = np.where(fresh | ~avail, -np.inf, bounds)
+                n_stale = int(np.isfinite(stale).sum())
+                if n_stale <= size:
+                    batch = np.flatnonzero(np.isfinite(stale))
+                else:
+                    batch = np.argpartition(stale, -size)[-size:]
+                bounds[batch] = tab.gains(v, level, batch)
+                fresh[batch] = True
                 i = int(np.argmax(bounds))
                 if fresh[i]:
                     break
-                n_left = int(avail.sum())
-                if n_left <= _LAZY_BATCH:
-                    batch = np.flatnonzero(avail & ~fresh)
-                else:
-                    stale = np.where(fresh, -np.inf, bounds)
-                    batch = np.argpartition(stale, -_LAZY_BATCH)[-_LAZY_BATCH:]
-                    batch = batch[np.isfinite(stale[batch])]
-                bounds[batch] = tab.gains(v, level, batch)
-                fresh[batch] = True
+                size *= 2
         chosen.append(i)
         avail[i] = False
         if bounds is not None:
@@ -274,7 +292,6 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
             lb = c
         else:
             ub = c
-        lb = max(lb, min(best_margin, ub))
     return best, best_margin
 
 
