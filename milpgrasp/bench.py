@@ -38,7 +38,8 @@ except ``models``, ``k`` and ``methods``::
 The model ``"random-table"`` is a synthetic instance that needs no mesh: ``candidates``
 random frictionless 6-D wrenches (standard normal) against as many random unit directions
 as the grid of the given resolution has, with the support ``max(0, y . w)``; gravity
-shifts the disturbance centre by ``gravity`` along the -z force axis.
+shifts the disturbance centre by ``gravity`` along +z force (the contacts must push up
+against a weight along -z, as in :meth:`SelectionProblem.from_contacts`).
 
 Examples
 --------
@@ -507,7 +508,7 @@ def _random_table(seed, candidates, resolution, metric, gravity):
     w = rng.normal(size=(dim, candidates))
     support = np.maximum(y @ w, 0.0)
     centre = np.zeros(dim)
-    centre[2] = -gravity
+    centre[2] = gravity  # the contacts must supply the opposite of the weight (see from_contacts)
     from .problem import SelectionProblem
 
     return SelectionProblem.from_table(support, 1, metric=metric, offset=y @ centre)

@@ -272,7 +272,7 @@ def _draw_object(ax, obj, points, normals, title):
         light = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
         n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        shade = 0.45 + 0.45 * np.abs(n @ light)
+        shade = 0.35 + 0.5 * np.abs(n @ light)
         coll = Poly3DCollection(tris, facecolors=np.c_[shade, shade, shade, np.full(len(shade), 0.35)], edgecolors="none")
         ax.add_collection3d(coll)
     scale = float(np.ptp(mesh_v, axis=0).max())
@@ -289,14 +289,14 @@ def _draw_object(ax, obj, points, normals, title):
     ax.set_title(title, fontsize=10)
 
 
-def figure_gravity(model="brain", *, gravity=(0.0, 1.0), k=12, candidates=100, method="saturate", resolution=3, rng=0):
+def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, method="saturate", resolution=3, rng=0):
     """Figure 4: the contacts `method` chooses on `model` for each gravity magnitude.
 
     Parameters
     ----------
     model : str
         A bundled model name or a mesh path.
-    gravity : sequence of float, default (0.0, 1.0)
+    gravity : sequence of float, default (0.0, 3.0)
         Gravity magnitudes, one panel each (as :meth:`SelectionProblem.from_contacts`
         takes them; 0 draws the no-gravity case).
     k, candidates, resolution, rng
@@ -323,20 +323,23 @@ def figure_gravity(model="brain", *, gravity=(0.0, 1.0), k=12, candidates=100, m
         sel = np.asarray(result.selected)
         ax = fig.add_subplot(1, len(gravity), i + 1, projection="3d")
         ax.view_init(elev=18, azim=-60)
-        label = "no gravity" if not g else f"gravity {g:g} (along -z)"
+        label = "no gravity" if not g else f"weight {g:g} unit contact forces, along -z"
+        pts = np.asarray(contacts.points)[sel]
+        height = float(np.mean(pts[:, 2] - np.asarray(obj.center_of_mass)[2]))
         _draw_object(
             ax,
             obj,
-            np.asarray(contacts.points)[sel],
+            pts,
             np.asarray(contacts.normals)[sel],
-            f"{model}: {label}\n{method}, k={k}, {_QLABEL['qinf']}={result.quality:.3g}",
+            f"{model}: {label}\n{method}, k={k}, {_QLABEL['qinf']}={result.quality:.3g}, "
+            f"mean contact height {height:+.2f} (z above centre of mass)",
         )
     fig.suptitle("Contacts chosen as gravity varies (red: contact points and inward normals)", fontsize=10)
     fig.tight_layout()
     return fig
 
 
-def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 1.0), verbose=False):
+def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 3.0), verbose=False):
     """Write the figures for the sweep rows to directory `out`; returns the PNG paths.
 
     Parameters

@@ -11,8 +11,8 @@ def register(subparsers):
     p.add_argument("--gravity-model", metavar="MODEL", help="also draw Figure 4 (contacts without/with gravity) on MODEL")
     p.add_argument(
         "--gravity",
-        default="0,1",
-        help="gravity magnitudes of Figure 4's panels, comma separated (default 0,1)",
+        default="0,3",
+        help="weights (in unit contact forces) of Figure 4's panels, comma separated (default 0,3)",
     )
     p.set_defaults(run=run)
     return p

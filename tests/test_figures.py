@@ -1,0 +1,107 @@
+"""Figures from sweep rows: the plotted values are the sweep's aggregates, PNGs are written."""
+
+import statistics
+
+import numpy as np
+import pytest
+
+from milpgrasp.bench import Sweep, read_results, run_sweep
+from milpgrasp.cli import main
+from milpgrasp.figures import figure_anytime, figure_gravity, figure_quality, figure_time, plot_results, select_rows
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    path = tmp_path_factory.mktemp("fig") / "r.jsonl"
+    sweep = Sweep(
+        ["random-table"],
+        [3, 5, 7],
+        ["saturate", "random", "uniform", "milp"],
+        seeds=[0, 1],
+        candidates=16,
+        resolution=2,
+        options={"time_limit": 10},
+    )
+    run_sweep(sweep, path, workers=1, progress=False)
+    out = read_results(path)
+    assert all(r["status"] != "error" for r in out)
+    return out
+
+
+def _line(ax, label):
+    (line,) = [ln for ln in ax.lines if ln.get_label() == label]
+    return line
+
+
+def test_figure_quality_plots_the_mean_over_instances(rows):
+    fig = figure_quality(rows)
+    ax = fig.axes[0]
+    for method in ("saturate", "random", "uniform", "milp"):
+        line = _line(ax, method)
+        ks = sorted({r["k"] for r in rows})
+        want = [statistics.mean(r["quality"] for r in rows if r["method"] == method and r["k"] == k) for k in ks]
+        np.testing.assert_allclose(line.get_xdata(), ks)
+        np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12)
+    assert "Q∞" in ax.get_ylabel() and "k" in ax.get_xlabel()
+    # the exact method is never below a heuristic on any instance
+    by = {(r["seed"], r["k"], r["method"]): r["quality"] for r in rows}
+    assert all(by[(s, k, "milp")] >= by[(s, k, m)] - 1e-9 for (s, k, m) in by)
+
+
+def test_figure_time_is_log_scale_median(rows):
+    fig = figure_time(rows)
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log"
+    assert "(s" in ax.get_ylabel()
+    line = _line(ax, "milp")
+    want = [statistics.median(r["wall_time"] for r in rows if r["method"] == "milp" and r["k"] == k) for k in (3, 5, 7)]
+    np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12)
+
+
+def test_figure_anytime_draws_incumbent_and_bound(rows):
+    fig = figure_anytime(rows, methods=("milp",), n_panels=2)
+    ax = fig.axes[0]
+    labels = [ln.get_label() for ln in ax.lines]
+    assert "milp incumbent" in labels and "milp bound" in labels
+    assert ax.get_xscale() == "log"
+    inc = _line(ax, "milp incumbent").get_ydata()
+    bnd = _line(ax, "milp bound").get_ydata()
+    finite = np.isfinite(bnd) & np.isfinite(inc)
+    assert np.all(bnd[finite] >= inc[finite] - 1e-7)
+
+
+def test_plot_results_writes_pngs(rows, tmp_path):
+    written = plot_results(rows, tmp_path / "figs")
+    assert set(written) == {"quality", "time", "anytime"}
+    for path in written.values():
+        data = path.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_plot_command(rows, tmp_path, capsys):
+    import json
+
+    path = tmp_path / "r.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["plot", str(path), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "fig2_quality.png").exists()
+    assert main(["plot", str(tmp_path / "missing.jsonl")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_figure_gravity_shows_the_selected_contacts():
+    fig = figure_gravity("brain", gravity=(0.0, 3.0), k=8, candidates=30, resolution=2)
+    axes = [ax for ax in fig.axes if ax.name == "3d"]
+    assert len(axes) == 2
+    assert "no gravity" in axes[0].get_title() and "weight 3" in axes[1].get_title()
+
+
+def test_errors():
+    with pytest.raises(ValueError, match="no successful runs"):
+        figure_quality([])
+    row = {"model": "m", "k": 3, "method": "saturate", "seed": 0, "quality": 1.0, "wall_time": 0.1, "status": "heuristic", "candidates": 9}
+    with pytest.raises(ValueError, match="mix metrics"):
+        figure_quality([{**row, "metric": "qinf"}, {**row, "metric": "q1"}])
+    with pytest.raises(ValueError, match="anytime history"):
+        figure_anytime([{**row, "metric": "qinf", "history": []}])
+    assert select_rows([{**row, "status": "error", "quality": None}]) == []
