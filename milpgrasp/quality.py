@@ -25,6 +25,8 @@ disturbance centre, while the quality (residual radius) is then 0.
 :func:`center_offset`): ``values[j] = agg_i support[j, i] - offset[j]``.
 """
 
+import sys
+import types
 from dataclasses import dataclass
 from functools import lru_cache
 from math import comb
@@ -480,3 +482,19 @@ def certified_quality(wrenches, metric="qinf", *, center=None, directions=3, fri
     upper = max(margin, 0.0)
     lower = max(0.0, margin - lip * 2.0 * np.sin(theta / 2.0))
     return lower, upper
+
+
+class _CallableModule(types.ModuleType):
+    """Makes ``milpgrasp.quality(...)`` call :func:`quality`.
+
+    The package exports the name ``quality`` lazily, and importing this submodule binds
+    ``milpgrasp.quality`` to the module itself; a callable module keeps both
+    ``milpgrasp.quality(wrenches, ...)`` and ``milpgrasp.quality.exact_q1`` working
+    whatever the import order.
+    """
+
+    def __call__(self, *args, **kwargs):
+        return quality(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
