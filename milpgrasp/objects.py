@@ -374,7 +374,7 @@ def _from_mesh(mesh, name, source, *, repair, stacklevel):
             warnings.warn(f"mesh {name!r}: inconsistent face winding was fixed", MeshWarning, stacklevel=stacklevel)
         if mesh.volume < 0:
             mesh.invert()
-        watertight = bool(mesh.is_winding_consistent) and mesh.volume > 0
+        watertight = bool(mesh.is_winding_consistent) and bool(mesh.volume > 0)
     if watertight:
         com = np.asarray(mesh.center_mass, dtype=np.float64)
         method = "volume"

@@ -176,7 +176,9 @@ class SelectionProblem:
             raise TypeError(f"`contacts` must be a ContactSet (see sample_contacts), got {type(contacts).__name__}")
         n = len(contacts)
         metric = check_choice(metric, "metric", METRICS)
-        k = check_int(k, "k", low=1, high=n)
+        k = check_int(k, "k", low=1)
+        if k > n:
+            raise ValueError(f"`k` must be <= the number of candidate contacts ({n}), got {k}")
         if friction is None:
             friction = Frictionless()
         elif not isinstance(friction, FrictionModel):

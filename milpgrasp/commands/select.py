@@ -1,0 +1,204 @@
+"""``milpgrasp select [MODEL]``: choose k contacts on a mesh and report their quality.
+
+MODEL is a mesh file (OBJ, STL, OFF, PLY, GLB) or the name of a bundled model (default
+``brain``). The command samples candidate contacts, builds the support table
+(:meth:`milpgrasp.SelectionProblem.from_contacts`), runs a method of the solver registry,
+prints a short summary, and optionally writes the selection as JSON (``--json``) and a
+picture of it (``--plot``).
+"""
+
+import argparse
+import sys
+
+__all__ = ["register", "run", "DEFAULT_MODEL", "DEFAULT_METHOD"]
+
+DEFAULT_MODEL = "brain"
+DEFAULT_METHOD = "saturate+polish"
+FRICTION_CHOICES = ("none", "coulomb", "pyramid", "soft")
+
+
+def _gravity(text):
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a magnitude G or a vector X,Y,Z, got {text!r}") from None
+    if len(values) not in (1, 2, 3):
+        raise argparse.ArgumentTypeError(f"expected a magnitude G or a vector X,Y,Z, got {text!r}")
+    return values[0] if len(values) == 1 else values
+
+
+def register(subparsers):
+    """Add the ``select`` subcommand to `subparsers`."""
+    from ..solvers import methods
+
+    p = subparsers.add_parser(
+        "select",
+        help="choose k contacts on an object (mesh file or bundled model) and report their quality",
+        description=__doc__.split("\n\n")[1].replace("\n", " "),
+    )
+    p.add_argument("model", nargs="?", default=DEFAULT_MODEL, metavar="MODEL",
+                   help=f"mesh file or bundled model name (default {DEFAULT_MODEL})")
+    p.add_argument("--k", type=int, default=11, help="number of contacts to choose (default 11)")
+    p.add_argument("--metric", choices=("qinf", "q1"), default="qinf", help="quality metric (default qinf)")
+    p.add_argument("--method", choices=methods(), default=DEFAULT_METHOD, metavar="METHOD",
+                   help=f"one of {', '.join(methods())} (default {DEFAULT_METHOD})")
+    p.add_argument("--friction", choices=FRICTION_CHOICES, default="none", help="friction model (default none)")
+    p.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
+    p.add_argument("--edges", type=int, default=4, help="pyramid edges for --friction pyramid (default 4)")
+    p.add_argument("--torsional-mu", type=float, default=0.1, help="torsional coefficient for --friction soft")
+    p.add_argument("--candidates", type=int, default=100, help="number of candidate contacts (default 100)")
+    p.add_argument("--scheme", choices=("faces", "surface"), default="faces",
+                   help="candidate sampling: face centres (the paper's) or area-weighted points")
+    p.add_argument("--resolution", type=int, default=3, help="direction grid resolution n (default 3)")
+    p.add_argument("--gravity", type=_gravity, default=None, metavar="G|X,Y,Z",
+                   help="the object's weight in contact-force units: a magnitude along -z or a force vector")
+    p.add_argument("--seed", type=int, default=0, help="seed for candidate sampling and randomised methods")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds, for methods that take a time limit")
+    p.add_argument("--repair", action="store_true", help="drop zero-area and duplicate faces instead of refusing")
+    p.add_argument("--json", metavar="FILE", help="write the selection and its settings as JSON")
+    p.add_argument("--plot", metavar="FILE", help="write a PNG of the object with the chosen contacts")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(run=run)
+    return p
+
+
+def _fmt(x, spec=".6g"):
+    if x is None:
+        return "none"
+    return format(float(x), spec)
+
+
+def _versions():
+    import platform
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for name in ("milpgrasp", "numpy", "scipy", "trimesh", "highspy", "matplotlib"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def build_problem(args, warn=None):
+    """Object, contacts and problem from parsed arguments (also used to re-evaluate JSON)."""
+    import warnings
+
+    from ..contacts import sample_contacts
+    from ..friction import friction_model
+    from ..objects import load_object
+    from ..problem import SelectionProblem
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = load_object(args.model, repair=args.repair)
+    for w in caught:
+        if warn is not None:
+            warn(str(w.message))
+    name = {"none": "frictionless"}.get(args.friction, args.friction)
+    friction = friction_model(name, mu=args.mu, edges=args.edges, torsional_mu=args.torsional_mu)
+    contacts = sample_contacts(obj, args.candidates, scheme=args.scheme, rng=args.seed)
+    problem = SelectionProblem.from_contacts(
+        contacts, args.k, metric=args.metric, friction=friction, gravity=args.gravity, resolution=args.resolution
+    )
+    return obj, contacts, problem
+
+
+def run(args):
+    """Run ``milpgrasp select`` with parsed arguments; returns the exit status."""
+    import inspect
+    import json
+    import time
+
+    import numpy as np
+
+    from ..solvers import _resolve, solve
+
+    def say(text):
+        if not args.quiet:
+            print(text)
+
+    def warn(text):
+        if not args.quiet:
+            print(f"milpgrasp select: warning: {' '.join(text.split())}", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    obj, contacts, problem = build_problem(args, warn)
+    setup = time.perf_counter() - t0
+
+    accepted = {n for n, p in inspect.signature(_resolve(args.method)).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    options = {}
+    if args.time_limit is not None:
+        if "time_limit" in accepted:
+            options["time_limit"] = args.time_limit
+        else:
+            warn(f"--time-limit ignored: method {args.method!r} takes no time limit")
+    if "rng" in accepted:
+        options["rng"] = args.seed
+    result = solve(problem, args.method, **options)
+
+    exact = None
+    if problem.geometry.friction.polyhedral and (args.friction == "none" or args.metric == "q1"):
+        exact = problem.exact_quality(result.selected)
+    lower, upper = problem.certified_interval(result.selected)
+    geo = problem.geometry
+    sel = result.selected
+
+    kind = "polygon" if obj.is_planar else ("watertight mesh" if obj.watertight else "open mesh")
+    friction_text = args.friction if args.friction == "none" else f"{args.friction} mu={args.mu:g}"
+    say(f"object    {obj.name} ({kind}, {obj.n_faces} faces), {len(contacts)} candidates "
+        f"({args.scheme}, seed {args.seed})")
+    say(f"problem   {args.metric}, k={problem.k}, {problem.n_directions} directions (resolution "
+        f"{args.resolution}), friction {friction_text}, gravity {args.gravity if args.gravity is not None else 0}")
+    say(f"method    {result.method}  status {result.status.value}  nodes {result.nodes}")
+    say(f"quality   {_fmt(result.quality)}  margin {_fmt(result.margin)}  bound {_fmt(result.bound)}  "
+        f"gap {'inf' if not np.isfinite(result.gap) else _fmt(result.gap, '.3g')}")
+    say(f"certified [{_fmt(lower, '.4g')}, {_fmt(upper, '.4g')}]" + ("" if exact is None else f"  exact {_fmt(exact)}"))
+    say(f"time      {result.wall_time:.3f} s solve, {setup:.3f} s setup")
+    say(f"selected  {' '.join(str(int(i)) for i in sel)}")
+
+    if args.json:
+        settings = {
+            "model": str(args.model), "k": problem.k, "metric": args.metric, "method": args.method,
+            "friction": args.friction, "mu": args.mu, "edges": args.edges, "torsional_mu": args.torsional_mu,
+            "candidates": args.candidates, "scheme": args.scheme, "resolution": args.resolution,
+            "gravity": args.gravity, "seed": args.seed, "time_limit": args.time_limit, "repair": args.repair,
+        }
+        doc = {
+            "object": {
+                "name": obj.name, "source": obj.source, "n_faces": obj.n_faces, "watertight": obj.watertight,
+                "center_of_mass": np.asarray(obj.center_of_mass).tolist(), "com_method": obj.com_method,
+                "scale": obj.scale,
+            },
+            "settings": settings,
+            "selected": [int(i) for i in sel],
+            "face_ids": [int(f) for f in geo.face_ids[sel]],
+            "points": contacts.points[sel].tolist(),
+            "normals": contacts.normals[sel].tolist(),
+            "quality": float(result.quality),
+            "margin": float(result.margin),
+            "bound": None if result.bound is None else float(result.bound),
+            "gap": None if not np.isfinite(result.gap) else float(result.gap),
+            "status": result.status.value,
+            "exact_quality": exact,
+            "certified_interval": [float(lower), float(upper)],
+            "n_directions": problem.n_directions,
+            "disturbance_center": geo.center.tolist(),
+            "result": result.to_dict(),
+            "versions": _versions(),
+        }
+        with open(args.json, "w") as fh:
+            json.dump(doc, fh, indent=2)
+        say(f"wrote     {args.json}")
+    if args.plot:
+        from ..plotting import plot_selection
+
+        title = (f"{obj.name}: {args.method}, k={problem.k}, {args.metric} = {result.quality:.4g}"
+                 + (f", gravity {args.gravity}" if args.gravity is not None else ""))
+        gravity = geo.gravity_wrench[: obj.dim] if args.gravity is not None else None
+        plot_selection(obj, contacts, sel, path=args.plot, title=title, gravity=gravity)
+        say(f"wrote     {args.plot}")
+    return 0

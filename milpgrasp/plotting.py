@@ -1,0 +1,196 @@
+"""Pictures of an object with its chosen contacts (the paper's Figure 4).
+
+:func:`plot_selection` draws the object (a shaded mesh, or a filled polygon), every
+candidate as a small grey dot, and the chosen contacts as red dots with arrows along
+their inward normals (the direction the finger pushes). The 3-D viewpoint is the
+direction from which most chosen contacts face the viewer (their outward normals point
+towards the eye); contacts on the far side are drawn hollow and faded, since matplotlib
+has no depth test between a mesh and markers.
+
+matplotlib is imported inside the functions, with the Agg backend when none is chosen.
+"""
+
+import numpy as np
+
+__all__ = ["plot_selection", "best_view"]
+
+
+def _fibonacci_sphere(m):
+    i = np.arange(m) + 0.5
+    z = 1.0 - 2.0 * i / m
+    phi = np.pi * (1.0 + 5.0**0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def best_view(normals, *, max_elevation=40.0):
+    """The viewing direction that sees the most contacts (3-D).
+
+    Parameters
+    ----------
+    normals : (n, 3) float
+        Inward unit normals of the contacts to show.
+    max_elevation : float, default 40
+        Views steeper than this (degrees) are not considered: they flatten the picture.
+
+    Returns
+    -------
+    elev, azim : float
+        matplotlib's ``view_init`` angles, in degrees. A contact counts as seen when its
+        outward normal makes an angle below 80 degrees with the direction to the eye; ties
+        go to the view that faces them most squarely on average.
+    """
+    views = _fibonacci_sphere(400)
+    views = views[np.abs(views[:, 2]) <= np.sin(np.radians(max_elevation))]
+    facing = -np.asarray(normals) @ views.T  # cos(angle) between outward normal and eye
+    seen = (facing > np.cos(np.radians(80.0))).sum(axis=0)
+    score = seen + 1e-3 * np.clip(facing, 0, None).mean(axis=0)
+    v = views[int(np.argmax(score))]
+    return float(np.degrees(np.arcsin(np.clip(v[2], -1, 1)))), float(np.degrees(np.arctan2(v[1], v[0])))
+
+
+def _view_vector(elev, azim):
+    e, a = np.radians(elev), np.radians(azim)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_candidates=True, view=None,
+                   gravity=None, dpi=120):
+    """Draw `obj` with its candidate contacts and the `selected` ones with their normals.
+
+    Parameters
+    ----------
+    obj : RigidObject
+    contacts : ContactSet
+        The candidates (indices in `selected` refer to them).
+    selected : sequence of int, default ()
+    path : str or path-like, optional
+        Write the figure there (PNG by the file's extension) and close it.
+    title : str, optional
+    show_candidates : bool, default True
+        Draw the unselected candidates as small grey dots.
+    view : (float, float), optional
+        ``(elev, azim)`` in degrees of the first panel; default :func:`best_view` of the
+        selected contacts. A 3-D object gets a second panel from the opposite side.
+    gravity : (dim,) float, optional
+        Draw the direction of gravity as a blue arrow through the object.
+    dpi : int, default 120
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline") and path:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sel = np.asarray(selected, dtype=np.int64).reshape(-1)
+    if sel.size and (sel.min() < 0 or sel.max() >= len(contacts)):
+        raise ValueError(f"`selected` indices must lie in [0, {len(contacts) - 1}]")
+    if obj.is_planar:
+        fig = _plot_planar(plt, obj, contacts, sel, show_candidates)
+    else:
+        fig = _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+    return fig
+
+
+def _plot_planar(plt, obj, contacts, sel, show_candidates):
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    poly = np.vstack([obj.polygon, obj.polygon[:1]])
+    ax.fill(poly[:, 0], poly[:, 1], color="0.85", edgecolor="0.3", linewidth=1.2)
+    com = obj.center_of_mass
+    ax.plot(*com, marker="+", color="k", markersize=10, label="centre of mass")
+    rest = np.setdiff1d(np.arange(len(contacts)), sel)
+    if show_candidates and rest.size:
+        ax.plot(*contacts.points[rest].T, ".", color="0.45", markersize=4, label="candidates")
+    if sel.size:
+        p, n = contacts.points[sel], contacts.normals[sel]
+        length = 0.18 * obj.scale
+        tail = p - length * n
+        ax.quiver(tail[:, 0], tail[:, 1], length * n[:, 0], length * n[:, 1], angles="xy", scale_units="xy",
+                  scale=1.0, color="tab:red", width=0.006)
+        ax.plot(*p.T, "o", color="tab:red", markersize=6, label=f"selected ({sel.size})")
+    ax.set_aspect("equal")
+    pad = 0.3 * obj.scale
+    lo, hi = obj.polygon.min(axis=0) - pad, obj.polygon.max(axis=0) + pad
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity):
+    fig = plt.figure(figsize=(11, 5.6))
+    if view is None:
+        normals_for_view = contacts.normals[sel] if sel.size else contacts.normals
+        view = best_view(normals_for_view)
+    elev, azim = view
+    views = [(elev, azim), (-elev, azim + 180.0)]
+    for i, (e, a) in enumerate(views):
+        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+        _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, e, a, gravity, legend=(i == 0))
+        ax.set_title(("best view" if i == 0 else "opposite side") + f" (elev {e:.0f}, azim {a % 360:.0f})",
+                     fontsize=9)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.9, wspace=0.0)
+    return fig
+
+
+def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gravity, legend):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    ax.computed_zorder = False
+    mesh = obj.mesh
+    eye = _view_vector(elev, azim)
+    light = eye + np.array([0.0, 0.0, 0.6])
+    light /= np.linalg.norm(light)
+    outward = np.asarray(mesh.face_normals)
+    shade = 0.35 + 0.6 * np.clip(outward @ light, 0.0, 1.0)
+    colors = plt.cm.Greys_r(0.15 + 0.7 * shade)
+    colors[:, 3] = 1.0
+    tri = np.asarray(mesh.triangles)
+    # painter's order within the mesh: far faces first
+    order = np.argsort(tri.mean(axis=1) @ eye)
+    ax.add_collection3d(Poly3DCollection(tri[order], facecolors=colors[order], edgecolors="none", zorder=1))
+
+    pts, nrm = contacts.points, contacts.normals
+    facing = -(nrm @ eye) > 0.0
+    rest = np.setdiff1d(np.arange(len(contacts)), sel)
+    if show_candidates and rest.size:
+        front = rest[facing[rest]]
+        ax.scatter(*pts[front].T, s=6, color="0.2", depthshade=False, zorder=3, label="candidates")
+    if sel.size:
+        length = 0.25 * obj.scale
+        front, back = sel[facing[sel]], sel[~facing[sel]]
+        if front.size:
+            tail = pts[front] - length * nrm[front]
+            ax.quiver(*tail.T, *(length * nrm[front]).T, color="tab:red", linewidth=1.8,
+                      arrow_length_ratio=0.3, zorder=4)
+            ax.scatter(*pts[front].T, s=40, color="tab:red", edgecolor="k", linewidth=0.6, depthshade=False,
+                       zorder=5, label="chosen contact + normal force")
+        if back.size:
+            ax.scatter(*pts[back].T, s=30, facecolor="none", edgecolor="tab:red", alpha=0.45, linewidth=1.0,
+                       depthshade=False, zorder=5, label="chosen, far side")
+    lo, hi = mesh.bounds
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * float(np.max(hi - lo)) * 1.0 + 0.1 * obj.scale
+    if gravity is not None and np.linalg.norm(gravity) > 0:
+        g = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
+        start = centre - 0.5 * half * g
+        ax.quiver(*start, *(0.9 * half * g), color="tab:blue", linewidth=2.2, arrow_length_ratio=0.2, zorder=6,
+                  label="gravity")
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1), zoom=1.25)
+    ax.set_axis_off()
+    if legend:
+        ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
