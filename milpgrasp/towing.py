@@ -650,7 +650,7 @@ def disturbance_wrenches(load, *, force_scale=0.5, torque_scale=0.5):
     return np.vstack([w, w + steps, w - steps])
 
 
-def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9):
+def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9, return_direction=False):
     """The largest multiple of the load wrench that the vehicles can supply together (exact).
 
     Solves ``max s`` such that ``sum_v W_v t_v = s * load`` with ``t_v >= 0`` and
@@ -669,11 +669,17 @@ def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9):
         See :func:`rope_directions`.
     tol : float, default 1e-9
         Clarabel's gap and feasibility tolerances.
+    return_direction : bool, default False
+        Also return the dual direction ``y`` (physical wrench coordinates, scaled to
+        ``y . load = 1``) that certifies the value: ``sum_v h_{W_v}(y) = capacity``. When the
+        capacity is below 1 it separates the load from what the vehicles can supply.
 
     Returns
     -------
-    float
+    capacity : float
         ``inf`` for a zero load; 0 when no positive multiple of the load is reachable.
+    direction : (6,) float
+        Only with `return_direction` (None for a zero load).
 
     Examples
     --------
@@ -688,8 +694,9 @@ def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9):
     w_load = _as_load(load)
     tol = check_real(tol, "tol", low=0.0, low_open=True)
     w = rope_wrenches(positions, points, min_rope_elevation=min_rope_elevation)  # (k, 6, R)
+    return_direction = check_bool(return_direction, "return_direction")
     if np.linalg.norm(w_load) == 0.0:
-        return float("inf")
+        return (float("inf"), None) if return_direction else float("inf")
     k, _, n_ropes = w.shape
     nt = k * n_ropes
     # variables (t_1 .. t_k, s); rows: 6 equalities, nt + 1 sign rows, k SOC(4) blocks
@@ -713,7 +720,16 @@ def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9):
     status = str(sol.status)
     if status not in ("Solved", "AlmostSolved"):
         raise RuntimeError(f"Clarabel did not solve the lift-capacity programme: status {status}")
-    return max(float(sol.x[-1]), 0.0)
+    ratio = max(float(sol.x[-1]), 0.0)
+    if not return_direction:
+        return ratio
+    # The multiplier of the 6 equalities is the gauge-dual direction: ratio = min over y with
+    # y . load = 1 of sum_v h_{W_v}(y); scale it so that y . load = 1.
+    y = -np.asarray(sol.z[:6], dtype=np.float64)
+    dot = float(y @ w_load)
+    if abs(dot) > 1e-12:
+        y = y / dot
+    return ratio, y
 
 
 # ----------------------------------------------------------------------------------------
@@ -869,6 +885,8 @@ class TowingPlan:
     lift_ratio : float
         :func:`lift_capacity` of the chosen positions: the largest multiple of the load
         wrench they can supply (``inf`` for a zero load).
+    n_cuts : int
+        Directions added to the table by the refinement (see :func:`plan_from_problem`).
     problem : SelectionProblem
         The table (its ``geometry`` is a :class:`TowingGeometry`).
     """
@@ -878,6 +896,7 @@ class TowingPlan:
     elevations: np.ndarray
     can_lift: bool
     lift_ratio: float
+    n_cuts: int
     problem: object = field(repr=False)
 
     @property
@@ -914,13 +933,14 @@ class TowingPlan:
             "attachment_points": g.points.tolist(),
             "n_candidates": int(g.positions.shape[0]),
             "n_directions": int(g.directions.shape[0]),
+            "n_cuts": int(self.n_cuts),
         }
 
 
 def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", disturbances=None, force_scale=0.5,
          torque_scale=0.5, positions=None, n_candidates=60, radius=4.0, min_elevation=np.radians(20.0),
          directions=2, axis_directions=True, support_method="exact", min_rope_elevation=0.0, payload_size=None,
-         tie_break=True, **solve_options):
+         tie_break=True, refine=10, **solve_options):
     """Choose where ``n_vehicles`` vehicles should fly to carry a payload.
 
     Builds :func:`towing_problem` and selects with :func:`milpgrasp.solve`.
@@ -933,7 +953,7 @@ def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", dist
         See :func:`towing_problem`.
     method : str, default "saturate+polish"
         Any method of :func:`milpgrasp.methods`.
-    tie_break : bool, default True
+    tie_break, refine :
         See :func:`plan_from_problem`.
     **solve_options
         Passed to :func:`milpgrasp.solve` (e.g. ``time_limit``, ``rng``).
@@ -957,7 +977,7 @@ def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", dist
         support_method=support_method,
         min_rope_elevation=min_rope_elevation, payload_size=payload_size,
     )
-    return plan_from_problem(problem, method=method, tie_break=tie_break, **solve_options)
+    return plan_from_problem(problem, method=method, tie_break=tie_break, refine=refine, **solve_options)
 
 
 def indifferent_rows(problem, *, tol=1e-12):
@@ -1016,7 +1036,24 @@ def _select_discriminating(problem, method, solve_options):
     )
 
 
-def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, **solve_options):
+def _with_direction(problem, y):
+    """The towing problem with one more table row: the physical direction `y` (normalised)."""
+    from dataclasses import replace
+
+    from .problem import SelectionProblem
+
+    g = problem.geometry
+    u = np.linalg.solve(g.A.T, y)  # h_{A W}(u) = h_W(A^T u) = h_W(y)
+    u = u / np.linalg.norm(u)
+    if np.max(g.directions @ u) > 1 - 1e-12:
+        return None  # already sampled: no progress possible
+    row = vehicle_support(u[None, :], g.positions, g.points, A=g.A, min_rope_elevation=g.min_rope_elevation)
+    geometry = replace(g, directions=np.vstack([g.directions, u]))
+    return SelectionProblem(np.vstack([problem.support, row]), problem.k, metric=problem.metric,
+                            offset=np.append(problem.offset, u @ g.x_c), geometry=geometry)
+
+
+def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, refine=10, **solve_options):
     """Select on a towing problem built by :func:`towing_problem` and wrap it in a :class:`TowingPlan`.
 
     Parameters
@@ -1028,20 +1065,43 @@ def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, **so
         Solve on the rows that discriminate selections (:func:`indifferent_rows` dropped),
         re-evaluating the result on the full table. Without it, light loads tie at the
         cap set by the downward direction and the method returns any of the tied sets.
+    refine : int, default 10
+        Cutting-direction rounds: while the chosen set cannot supply the load exactly
+        (:func:`lift_capacity` below 1) although the sampled margin says it can, add the
+        dual direction that separates the load from the set to the table and select
+        again, at most `refine` times. Each added row is one more direction of the sphere
+        (the sampled margin can only fall towards the true one).
     **solve_options
         Passed to :func:`milpgrasp.solve`.
+
+    Returns
+    -------
+    TowingPlan
+        Its ``problem`` is the (possibly refined) table the answer was selected on.
     """
     if not isinstance(getattr(problem, "geometry", None), TowingGeometry):
         raise TypeError("`problem` must be a SelectionProblem built by towing_problem (its geometry is TowingGeometry)")
-    if check_bool(tie_break, "tie_break"):
-        result = _select_discriminating(problem, method, solve_options)
-    else:
-        from .solvers import solve
+    tie_break = check_bool(tie_break, "tie_break")
+    refine = check_int(refine, "refine", low=0)
+    n_cuts = 0
+    while True:
+        if tie_break:
+            result = _select_discriminating(problem, method, solve_options)
+        else:
+            from .solvers import solve
 
-        result = solve(problem, method=method, **solve_options)
-    g = problem.geometry
-    pos = g.positions[result.selected]
-    ratio = lift_capacity(pos, g.points, g.load, min_rope_elevation=g.min_rope_elevation)
+            result = solve(problem, method=method, **solve_options)
+        g = problem.geometry
+        pos = g.positions[result.selected]
+        ratio, y = lift_capacity(pos, g.points, g.load, min_rope_elevation=g.min_rope_elevation,
+                                 return_direction=True)
+        if ratio >= 1.0 - 1e-7 or result.margin < 0 or n_cuts >= refine or y is None:
+            break
+        refined = _with_direction(problem, y)
+        if refined is None:
+            break
+        problem = refined
+        n_cuts += 1
     can_lift = bool(result.margin >= 0.0 and ratio >= 1.0 - 1e-7)
     if not can_lift:
         warnings.warn(
@@ -1052,7 +1112,7 @@ def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, **so
             stacklevel=3,
         )
     return TowingPlan(result=result, positions=pos, elevations=elevation_angles(pos), can_lift=can_lift,
-                      lift_ratio=ratio, problem=problem)
+                      lift_ratio=ratio, n_cuts=n_cuts, problem=problem)
 
 
 # ----------------------------------------------------------------------------------------
@@ -1103,7 +1163,7 @@ def plot_arrangements(plans, *, titles=None, path=None, show_candidates=True, ve
             raise ValueError(f"`titles` must hold one title per plan ({len(plans)}), got {len(titles)}")
     show_candidates = check_bool(show_candidates, "show_candidates")
     n = len(plans)
-    fig = plt.figure(figsize=figsize or (5.2 * n, 5.4), dpi=dpi)
+    fig = plt.figure(figsize=figsize or (5.0 * n, 5.0), dpi=dpi)
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 10j]
     sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
     for k, p in enumerate(plans):
@@ -1114,39 +1174,46 @@ def plot_arrangements(plans, *, titles=None, path=None, show_candidates=True, ve
         if size is None:
             lo, hi = g.points.min(axis=0), g.points.max(axis=0)
             size = np.maximum(2 * np.maximum(np.abs(lo), np.abs(hi)), 0.1 * extent)
+        size = np.asarray(size, dtype=float)
         ax.add_collection3d(
-            Poly3DCollection(_box_faces(size), facecolor=(0.55, 0.42, 0.25, 0.55), edgecolor="k", linewidth=0.6)
+            Poly3DCollection(_box_faces(size), facecolor=(0.72, 0.55, 0.33, 0.6), edgecolor="0.2", linewidth=0.7)
         )
         if show_candidates:
             c = g.positions
-            ax.scatter(c[:, 0], c[:, 1], c[:, 2], s=4, c="0.6", depthshade=False, label="candidates")
-        ax.scatter(g.points[:, 0], g.points[:, 1], g.points[:, 2], s=18, c="crimson", depthshade=False,
-                   label="attachment points")
+            ax.scatter(c[:, 0], c[:, 1], c[:, 2], s=5, c="0.65", depthshade=False, label="candidate positions")
+        ax.scatter(g.points[:, 0], g.points[:, 1], g.points[:, 2], s=22, c="crimson", depthshade=False,
+                   label="attachment points", zorder=5)
         rad = vehicle_radius if vehicle_radius is not None else 0.06 * extent
-        for q in p.positions:
-            for r in g.points:
-                ax.plot([q[0], r[0]], [q[1], r[1]], [q[2], r[2]], color="0.25", linewidth=0.8)
-            ax.plot_surface(q[0] + rad * sphere[0], q[1] + rad * sphere[1], q[2] + rad * sphere[2], color="0.55",
+        for i, q in enumerate(p.positions):
+            for j, r in enumerate(g.points):
+                ax.plot([q[0], r[0]], [q[1], r[1]], [q[2], r[2]], color="0.3", linewidth=0.8,
+                        label="ropes" if i == 0 and j == 0 else None)
+            ax.plot_surface(q[0] + rad * sphere[0], q[1] + rad * sphere[1], q[2] + rad * sphere[2], color="0.6",
                             shade=True, linewidth=0)
         lim = 1.05 * extent
+        z_low = -0.6 * float(size[2]) - 0.05 * lim
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
-        ax.set_zlim(min(-0.5 * lim, float(-np.max(size))), lim)
-        ax.set_box_aspect((1, 1, (lim - ax.get_zlim()[0]) / (2 * lim)))
-        ax.view_init(elev=18, azim=-60)
+        ax.set_zlim(z_low, lim)
+        ax.set_box_aspect((1, 1, (lim - z_low) / (2 * lim)), zoom=0.95)
+        ax.view_init(elev=22, azim=-62)
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_zlabel("z")
+        ax.tick_params(labelsize=7)
         if titles is None:
             weight = float(g.load[2])
-            title = (f"load {weight:.3g} (k = {len(p.positions)})\nmean elevation "
-                     f"{np.degrees(p.mean_elevation):.1f} deg, margin {p.margin:.3g}")
+            title = (f"load {weight:.3g} with k = {len(p.positions)} vehicles\n"
+                     f"mean elevation {np.degrees(p.mean_elevation):.1f} deg, margin {p.margin:.3g}")
             if not p.can_lift:
-                title += " (cannot lift)"
+                title += "\nCANNOT LIFT"
         else:
             title = titles[k]
-        ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+        ax.set_title(title, fontsize=10, pad=0)
+        if k == 0:
+            ax.scatter([], [], [], s=60, c="0.6", edgecolors="0.35", label="vehicles")
+            ax.legend(loc="upper left", fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.02, top=0.92, wspace=0.05)
     if path is not None:
         fig.savefig(path)
     return fig

@@ -1,0 +1,115 @@
+"""``milpgrasp tow``: where should aerial vehicles fly to carry a payload (Section 8)."""
+
+HELP = "place aerial vehicles that tow a payload on ropes (the paper's Section 8)"
+
+EPILOG = """\
+Forces are in units of one vehicle's maximum thrust: k vehicles can never lift a weight above k.
+Several --load values are planned one after the other and drawn side by side (the paper's Figure 6).
+Exit status 0 when every chosen arrangement can hold its load, 1 when some cannot, 2 on bad input.
+
+examples:
+  milpgrasp tow --vehicles 4 --load 0.4 3.6 --plot towing.png
+  milpgrasp tow --vehicles 3 --load 2.0 --ropes triangle --method milp --json plan.json
+"""
+
+
+def register(subparsers):
+    import argparse
+
+    p = subparsers.add_parser(
+        "tow", help=HELP, description=HELP, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--vehicles", "-k", type=int, default=4, help="number of vehicles to place (default 4)")
+    p.add_argument("--load", type=float, nargs="+", default=[1.0], metavar="WEIGHT",
+                   help="payload weight(s) in vehicle-thrust units (default 1.0)")
+    p.add_argument("--acceleration", type=float, nargs=3, metavar=("AX", "AY", "AZ"),
+                   help="expected payload acceleration in units of g (adds inertial load)")
+    p.add_argument("--candidates", type=int, default=60, help="candidate positions on the hemisphere (default 60)")
+    p.add_argument("--radius", type=float, default=4.0, help="hemisphere radius (default 4.0)")
+    p.add_argument("--min-elevation", type=float, default=20.0, help="lowest ring's elevation in degrees (default 20)")
+    p.add_argument("--ropes", default="corners", choices=("corners", "center", "pair", "triangle"),
+                   help="attachment-point layout on the payload's top face (default corners)")
+    p.add_argument("--size", type=float, nargs=3, default=(2.0, 1.2, 0.8), metavar=("X", "Y", "Z"),
+                   help="payload box edge lengths (default 2.0 1.2 0.8)")
+    p.add_argument("--directions", type=int, default=2,
+                   help="direction grid resolution n (12 n^5 directions plus the 12 axes; default 2)")
+    p.add_argument("--force-scale", type=float, default=0.5, help="expected force disturbance (default 0.5)")
+    p.add_argument("--torque-scale", type=float, default=0.5, help="expected torque disturbance (default 0.5)")
+    p.add_argument("--method", default="saturate+polish", help="selection method (default saturate+polish)")
+    p.add_argument("--time-limit", type=float, help="time limit in seconds (methods that take one)")
+    p.add_argument("--seed", type=int, help="random seed (methods that take an rng)")
+    p.add_argument("--refine", type=int, default=10, help="cutting-direction rounds for the lift check (default 10)")
+    p.add_argument("--plot", metavar="FILE", help="draw the arrangement(s) to FILE (PNG, PDF, SVG)")
+    p.add_argument("--json", metavar="FILE", help="write the plan(s) to FILE as JSON")
+    p.set_defaults(run=run)
+    return p
+
+
+def _method_options(method, args):
+    import inspect
+
+    from ..solvers import _resolve
+
+    accepted = {
+        n for n, prm in inspect.signature(_resolve(method)).parameters.items() if prm.kind is prm.KEYWORD_ONLY
+    }
+    options = {}
+    if args.time_limit is not None:
+        if "time_limit" not in accepted:
+            raise ValueError(f"`--time-limit`: method {method!r} takes no time limit")
+        options["time_limit"] = args.time_limit
+    if args.seed is not None:
+        if "rng" not in accepted:
+            raise ValueError(f"`--seed`: method {method!r} takes no random seed")
+        options["rng"] = args.seed
+    return options
+
+
+def run(args):
+    import json
+    import warnings
+
+    import numpy as np
+
+    from .. import towing
+
+    if not args.load:
+        raise ValueError("`--load` needs at least one weight")
+    options = _method_options(args.method, args)
+    points = towing.attachment_points(args.ropes, size=args.size)
+    plans = []
+    for weight in args.load:
+        wrench = towing.load_wrench(weight, acceleration=args.acceleration)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", towing.LiftWarning)  # reported below, once per load
+            plan = towing.plan(
+                points, args.vehicles, load=wrench, method=args.method, n_candidates=args.candidates,
+                radius=args.radius, min_elevation=np.radians(args.min_elevation), directions=args.directions,
+                force_scale=args.force_scale, torque_scale=args.torque_scale, payload_size=args.size,
+                refine=args.refine, **options,
+            )
+        plans.append(plan)
+        elev = ", ".join(f"{e:.1f}" for e in np.degrees(plan.elevations))
+        print(f"load {weight:g}: {args.vehicles} vehicles at candidates {plan.selected.tolist()} "
+              f"(elevations {elev} deg, mean {np.degrees(plan.mean_elevation):.1f} deg)")
+        print(f"  margin {plan.margin:.4g}, lift capacity {plan.lift_ratio:.4g} x load, "
+              f"status {plan.result.status.value}, {plan.result.wall_time:.3g} s"
+              + ("" if plan.can_lift else "  ** CANNOT LIFT: use more vehicles or a lighter load **"))
+    if args.json:
+        payload = {
+            "vehicles": args.vehicles, "ropes": args.ropes, "size": list(args.size), "method": args.method,
+            "plans": [p.to_dict() for p in plans],
+        }
+        with open(args.json, "w") as fh:
+            json.dump(payload, fh, indent=2)
+        print(f"wrote {args.json}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = towing.plot_arrangements(plans, path=args.plot)
+        plt.close(fig)
+        print(f"wrote {args.plot}")
+    return 0 if all(p.can_lift for p in plans) else 1
