@@ -41,6 +41,142 @@ def random_bank():
     return bank
 
 
+# -- geometry-derived instances --------------------------------------------------------
+def _surface_contacts(rng, n_contacts, dim, shape):
+    """Random contact points and inward unit normals on an ellipse/ellipsoid or box surface.
+
+    ``dim`` is the wrench dimension: 3 (planar object, points in 2-D) or 6 (points in 3-D).
+    """
+    space = 2 if dim == 3 else 3
+    semi = np.array([1.0, 0.7, 0.5][:space])
+    if shape == "ellipsoid":
+        u = rng.normal(size=(n_contacts, space))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        points = u * semi
+        normals = -u / semi**2  # gradient of sum (x/a)^2, pointing inwards
+    else:  # box with half-widths `semi`: a random face, a random point on it (many ties)
+        axis = rng.integers(space, size=n_contacts)
+        sign = rng.choice([-1.0, 1.0], size=n_contacts)
+        points = np.round(rng.uniform(-1.0, 1.0, size=(n_contacts, space)), 1) * semi
+        points[np.arange(n_contacts), axis] = sign * semi[axis]
+        normals = np.zeros((n_contacts, space))
+        normals[np.arange(n_contacts), axis] = -sign
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return points, normals
+
+
+def _wrench(points, forces):
+    """Object wrenches ``(f, p x f)`` of forces at points: (n, 3) planar or (n, 6) spatial."""
+    if points.shape[1] == 2:
+        torque = points[:, 0] * forces[:, 1] - points[:, 1] * forces[:, 0]
+        return np.column_stack([forces, torque])
+    return np.column_stack([forces, np.cross(points, forces)])
+
+
+def _wrench_basis(points, normals):
+    """Per-contact wrench bases (n, dim, m): the normal force, then unit tangential forces."""
+    if points.shape[1] == 2:
+        tangents = [np.column_stack([-normals[:, 1], normals[:, 0]])]
+    else:
+        helper = np.where(np.abs(normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t1 = np.cross(normals, helper)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        tangents = [t1, np.cross(normals, t1)]
+    columns = [_wrench(points, normals)] + [_wrench(points, t) for t in tangents]
+    return np.stack(columns, axis=2)
+
+
+def geometry_problem(
+    seed,
+    *,
+    dim=3,
+    friction="frictionless",
+    gravity=0.0,
+    shape="ellipsoid",
+    n_candidates=12,
+    k=4,
+    metric="qinf",
+    n_directions=None,
+):
+    """A support table from random contacts on a surface, as the geometric front ends build it.
+
+    Contacts on an ellipse/ellipsoid (or box) surface with inward normals give wrench bases
+    ``(n, r x n)`` (and tangential columns); the wrenches are normalised by the
+    minimum-volume ellipsoid of the normal wrenches and their negatives (centred at 0);
+    ``gravity`` adds a disturbance centre ``x_c = gravity * A @ g`` with ``g`` the wrench of
+    a unit downward force at a point off the centroid, and ``offset = directions @ x_c``.
+
+    Parameters
+    ----------
+    seed : int
+    dim : {3, 6}
+        Planar (3) or spatial (6) wrenches.
+    friction : {"frictionless", "coulomb", "pyramid"}
+    gravity : float
+        Scale of the disturbance centre (0: centred; large: unreachable).
+    shape : {"ellipsoid", "box"}
+    n_candidates, k : int
+    metric : {"qinf", "q1"}
+    n_directions : int, optional
+        Planar: ``sphere_directions(2, 3)`` (24 rows) by default; spatial: this many
+        random directions (48 by default).
+    """
+    from milpgrasp.ellipsoid import min_volume_ellipsoid
+    from milpgrasp.friction import Coulomb, Frictionless, PyramidFriction
+    from milpgrasp.sphere import random_directions, sphere_directions
+
+    rng = np.random.default_rng(seed)
+    points, normals = _surface_contacts(rng, n_candidates, dim, shape)
+    basis = _wrench_basis(points, normals)
+    normal_wrenches = basis[:, :, 0]
+    A, _ = min_volume_ellipsoid(np.vstack([normal_wrenches, -normal_wrenches]))
+    basis = np.einsum("ab,kbm->kam", A, basis)
+    model = {"frictionless": Frictionless(), "coulomb": Coulomb(0.5), "pyramid": PyramidFriction(0.5, 4)}[friction]
+    if friction == "frictionless":
+        basis = basis[:, :, :1]
+    if dim == 3:
+        directions = sphere_directions(2, 3) if n_directions is None else random_directions(n_directions, 3, rng=seed)
+    else:
+        directions = random_directions(48 if n_directions is None else n_directions, 6, rng=seed)
+    support = model.support(basis, directions)
+    offset = None
+    if gravity:
+        space = points.shape[1]
+        down = np.zeros((1, space))
+        down[0, -1] = -1.0
+        com = np.full((1, space), 0.1)
+        x_c = gravity * (A @ _wrench(com, down)[0])
+        offset = directions @ x_c
+    return SelectionProblem.from_table(support, k, metric=metric, offset=offset)
+
+
+def geometry_bank():
+    """Planar and spatial tables with and without friction and gravity, ties, an unreachable centre.
+
+    Each has at most C(12, 4) = 495 subsets and at most 48 directions.
+    """
+    out = []
+    seed = 1000
+    for metric in ("qinf", "q1"):
+        for dim in (3, 6):
+            for friction in ("frictionless", "coulomb", "pyramid"):
+                for gravity in (0.0, 0.3):
+                    seed += 1
+                    # spatial frictionless Q-inf needs 7 contacts to reach the centre
+                    k = 7 if (dim == 6 and friction == "frictionless" and metric == "qinf") else (4 if dim == 3 else 3)
+                    n = 10 if k == 7 else 12
+                    name = f"geom-{metric}-{dim}d-{friction}-g{gravity:g}"
+                    out.append((name, geometry_problem(seed, dim=dim, friction=friction, gravity=gravity, k=k,
+                                                       n_candidates=n, metric=metric)))
+            seed += 1
+            out.append((f"box-{metric}-{dim}d", geometry_problem(seed, dim=dim, friction="pyramid", shape="box",
+                                                                 k=3, metric=metric)))
+        seed += 1
+        out.append((f"geom-unreachable-{metric}", geometry_problem(seed, dim=3, friction="coulomb", gravity=20.0,
+                                                                   k=3, metric=metric)))
+    return out
+
+
 def bank():
-    """Every instance of the shared bank (extended as geometric front ends land)."""
-    return random_bank()
+    """Every instance of the shared bank: :func:`random_bank` and :func:`geometry_bank`."""
+    return random_bank() + geometry_bank()

@@ -21,6 +21,7 @@ Q1, ``"u"``.
 """
 
 import time
+import warnings
 
 from .._validation import check_bool, check_real
 from ..problem import SelectionProblem
@@ -144,7 +145,11 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     if time_limit is not None:
         options["time_limit"] = max(time_limit - (time.perf_counter() - start), 0.0)
     try:
-        model.solve(solver=cp.HIGHS, verbose=verbose, **options)
+        with warnings.catch_warnings():
+            # a time limit makes cvxpy warn "Solution may be inaccurate": the status
+            # and the bound below say what the solution is
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            model.solve(solver=cp.HIGHS, verbose=verbose, **options)
     except cp.error.SolverError as exc:
         raise RuntimeError(f"cvxpy/HiGHS failed on the selection model: {exc}") from None
     model_status = _highs_status(model, model.status)

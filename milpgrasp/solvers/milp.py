@@ -376,17 +376,17 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     nodes = 0
     n_milp = 0
     while lo < hi:
+        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
+        if remaining is not None and remaining <= 0:
+            status = Status.TIME_LIMIT
+            messages.append("time limit reached")
+            break
         mid = (lo + hi + 1) // 2
         level = levels[mid]
         rows = _reduce_rows(values >= level)
         chosen = _greedy_cover(rows, k)
         outcome = "greedy"
         if chosen is None:
-            remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-            if remaining is not None and remaining <= 0:
-                status = Status.TIME_LIMIT
-                messages.append("time limit reached")
-                break
             chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose)
             nodes += n
             n_milp += 1

@@ -1,0 +1,214 @@
+"""Exact methods against brute force on the shared bank, limits as results, refusals."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from bank import bank, random_table
+from milpgrasp.problem import SelectionProblem
+from milpgrasp.result import Status
+from milpgrasp.solvers import solve
+from milpgrasp.solvers import _highs
+from milpgrasp.solvers.brute import brute_force
+from milpgrasp.solvers.milp import trivial_bound
+
+BANK = bank()
+BANK_IDS = [name for name, _ in BANK]
+AGREE = 1e-7
+# exact answers: HiGHS asked for a zero relative gap (its 1e-4 default may stop early)
+EXACT_OPTIONS = {"milp": {"rel_gap": 0.0}, "cvxpy": {"rel_gap": 0.0}, "pyomo": {"rel_gap": 0.0}}
+
+
+@pytest.fixture(scope="module")
+def optima():
+    return {name: brute_force(p) for name, p in BANK}
+
+
+def test_bank_is_large_and_varied():
+    assert len(BANK) >= 50
+    metrics = {p.metric for _, p in BANK}
+    assert metrics == {"qinf", "q1"}
+    margins = [brute_force(p).margin for _, p in BANK]
+    assert min(margins) < 0 < max(margins)  # both reachable and unreachable centres
+    assert any(name.startswith("geom") and "coulomb" in name for name in BANK_IDS)
+
+
+def test_brute_force_is_the_optimum_by_plain_enumeration():
+    # an independent loop over itertools.combinations on a few instances
+    for name, p in BANK[::9]:
+        best = max(p.margin(list(c)) for c in itertools.combinations(range(p.n_candidates), p.k))
+        r = brute_force(p)
+        assert r.margin == pytest.approx(best, abs=1e-12), name
+        assert r.status is Status.OPTIMAL and r.bound == r.margin
+
+
+CASES = [
+    pytest.param(method, name, p, id=f"{name}-{method}")
+    for method in ("milp", "cvxpy", "pyomo", "cover")
+    for name, p in BANK
+    if method != "cover" or p.metric == "q1"
+]
+
+
+@pytest.mark.parametrize("method, name, problem", CASES)
+def test_exact_methods_agree_with_brute_force(method, name, problem, optima):
+    best = optima[name]
+    r = solve(problem, method, **EXACT_OPTIONS.get(method, {}))
+    assert r.method == method
+    assert r.status is Status.OPTIMAL, r.message
+    assert abs(r.margin - best.margin) <= AGREE, (r.margin, best.margin, r.message)
+    assert r.margin == pytest.approx(problem.margin(r.selected), abs=0)
+    # the bound is proven: never below the optimum, and closed on it
+    assert r.bound >= best.margin - AGREE
+    assert r.bound - best.margin <= 1e-6 * max(1.0, abs(best.margin))
+    assert len(r.selected) == problem.k
+
+
+def test_milp_default_gap_is_within_tolerance():
+    for name, p in BANK[::5]:
+        r = solve(p, "milp")
+        best = brute_force(p).margin
+        assert r.status is Status.OPTIMAL
+        assert best - r.margin <= 1e-4 * max(abs(best), abs(r.bound)) + 1e-9, name
+
+
+def test_milp_without_warm_start_and_with_threads():
+    name, p = BANK[3]
+    best = brute_force(p).margin
+    for options in ({"warm_start": False}, {"threads": 1}, {"threads": 2}, {"threads": 1}):
+        r = solve(p, "milp", rel_gap=0.0, **options)
+        assert r.optimal and abs(r.margin - best) <= AGREE, options
+
+
+def test_milp_history_is_monotone():
+    for _, p in BANK[:: 7]:
+        r = solve(p, "milp", rel_gap=0.0)
+        h = np.array(r.history)
+        assert h.shape[1] == 3 and len(h) >= 2
+        assert np.all(np.diff(h[:, 0]) >= 0)
+        assert np.all(np.diff(h[:, 1]) >= 0)  # incumbent never worsens
+        assert np.all(np.diff(h[:, 2]) <= 1e-12)  # bound never loosens
+        assert np.all(h[:, 2] >= h[:, 1])
+        assert h[-1, 1] == r.margin
+
+
+# -- limits are results ----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def hard_qinf():
+    # HiGHS needs well over 2 s to close this one (gap ~10% after 2 s on the dev machine)
+    return random_table(7, n_directions=400, n_candidates=60, k=8, metric="qinf")
+
+
+@pytest.fixture(scope="module")
+def hard_q1():
+    # the assignment model is large (24,000 u variables): no node done in 2 s
+    return random_table(7, n_directions=400, n_candidates=60, k=8, metric="q1")
+
+
+def _check_limited(problem, r, best_known):
+    assert r.status is Status.TIME_LIMIT, r.message
+    assert r.bound is not None and np.isfinite(r.bound)
+    assert r.bound >= best_known - AGREE  # a valid bound is above every feasible margin
+    assert r.bound <= trivial_bound(problem) + 1e-12
+    assert r.gap > 0
+    assert len(r.selected) == problem.k
+
+
+@pytest.mark.parametrize("method", ["milp", "cvxpy", "pyomo"])
+def test_time_limit_returns_incumbent_and_bound(method, hard_qinf):
+    known = solve(hard_qinf, "saturate+polish").margin
+    r = solve(hard_qinf, method, time_limit=0.3)
+    _check_limited(hard_qinf, r, known)
+    assert r.wall_time < 5.0
+    assert "kTimeLimit" in r.message
+
+
+def test_time_limit_zero_gives_the_warm_start_and_the_trivial_bound(hard_qinf, hard_q1):
+    for p in (hard_qinf, hard_q1):
+        r = solve(p, "milp", time_limit=0.0)
+        _check_limited(p, r, solve(p, "saturate").margin)
+        assert r.bound == pytest.approx(trivial_bound(p))
+        assert r.margin >= solve(p, "saturate").margin - 1e-12
+
+
+def test_q1_milp_time_limit_and_cover_solves_it(hard_q1):
+    r = solve(hard_q1, "milp", time_limit=0.5)
+    c = solve(hard_q1, "cover")
+    assert c.status is Status.OPTIMAL and c.bound == c.margin
+    _check_limited(hard_q1, r, c.margin)
+    assert r.margin <= c.margin + AGREE
+
+
+def test_cover_time_limit(hard_q1):
+    r = solve(hard_q1, "cover", time_limit=0.0)
+    _check_limited(hard_q1, r, solve(hard_q1, "saturate").margin)
+
+
+def test_trivial_bound_is_valid(optima):
+    for name, p in BANK:
+        assert trivial_bound(p) >= optima[name].margin - 1e-12, name
+
+
+# -- refusals and option checks --------------------------------------------------------
+def test_brute_refuses_large_instances():
+    p = random_table(0, n_directions=5, n_candidates=40, k=10)
+    with pytest.raises(ValueError, match=r"C\(40, 10\) = 847660528 subsets, more than `max_subsets`=2000000"):
+        solve(p, "brute")
+    small = random_table(0, n_directions=5, n_candidates=10, k=3)  # 120 subsets
+    with pytest.raises(ValueError, match="more than `max_subsets`=100"):
+        solve(small, "brute", max_subsets=100)
+    assert solve(small, "brute", max_subsets=120).optimal
+    with pytest.raises(ValueError, match="`max_subsets` must be >= 1"):
+        solve(small, "brute", max_subsets=0)
+
+
+def test_cover_refuses_qinf():
+    p = random_table(0, k=3, metric="qinf")
+    with pytest.raises(ValueError, match="method 'cover' solves the 'q1' metric only; `problem.metric` is 'qinf'"):
+        solve(p, "cover")
+
+
+@pytest.mark.parametrize("method", ["milp", "cvxpy", "pyomo", "cover"])
+def test_option_errors(method):
+    p = random_table(0, k=3, metric="q1")
+    with pytest.raises(ValueError, match="`time_limit` must be >= 0.0"):
+        solve(p, method, time_limit=-1)
+    with pytest.raises(TypeError, match="`verbose` must be True or False"):
+        solve(p, method, verbose="yes")
+    if method != "cover":
+        with pytest.raises(ValueError, match="`rel_gap` must be >= 0.0"):
+            solve(p, method, rel_gap=-0.1)
+        with pytest.raises(ValueError, match="`abs_gap` must be >= 0.0"):
+            solve(p, method, abs_gap=-1.0)
+    if method in ("milp", "cover"):
+        with pytest.raises(ValueError, match="`threads` must be >= 1"):
+            solve(p, method, threads=0)
+        with pytest.raises(TypeError, match="`warm_start` must be True or False"):
+            solve(p, method, warm_start=1)
+
+
+# -- the HiGHS status table ------------------------------------------------------------
+def test_every_highs_status_is_in_the_table():
+    for name, member in _highs.highspy.HighsModelStatus.__members__.items():
+        status, message = _highs.map_status(member)
+        assert member in _highs.STATUS_TABLE, name
+        assert message.startswith(f"HiGHS {name}: ")
+        assert status is None or isinstance(status, Status)
+    assert _highs.map_status(_highs.highspy.HighsModelStatus.kOptimal)[0] is Status.OPTIMAL
+    assert _highs.map_status(_highs.highspy.HighsModelStatus.kTimeLimit)[0] is Status.TIME_LIMIT
+    assert _highs.map_status(_highs.highspy.HighsModelStatus.kInfeasible)[0] is None
+    assert _highs.is_infeasible(_highs.highspy.HighsModelStatus.kInfeasible)
+
+
+def test_highs_refuses_a_bad_option():
+    with pytest.raises(ValueError, match="HiGHS refused option no_such_option=1"):
+        _highs.new_highs(no_such_option=1)
+
+
+def test_solvers_print_nothing(capfd):
+    p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2, metric="q1")
+    for method in ("milp", "cvxpy", "pyomo", "cover", "brute"):
+        solve(p, method)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
