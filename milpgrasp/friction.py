@@ -64,11 +64,50 @@ def _as_dirs(directions, dim):
     return as_directions(directions, dim)
 
 
-def _project(basis, dirs):
-    """``P[j, i, c] = y_j . basis[i, :, c]``, one batched matmul, shape (M, n, m)."""
+def _blocks(basis):
+    """Basis columns grouped by column: ``(dim, m * n_contacts)``, column ``c * n + i`` = ``basis[i, :, c]``."""
     n_contacts, dim, m = basis.shape
-    flat = basis.transpose(1, 0, 2).reshape(dim, n_contacts * m)
-    return (dirs @ flat).reshape(dirs.shape[0], n_contacts, m)
+    return np.ascontiguousarray(basis.transpose(1, 2, 0).reshape(dim, m * n_contacts))
+
+
+_ROWS = 256  # directions per chunk: keeps the (rows, m * n) projections in cache
+
+
+def _chunked(dirs, flat, n_out, fill):
+    """Evaluate ``fill(P, out)`` on chunks of directions, ``P = dirs[chunk] @ flat``.
+
+    One batched matmul per chunk; the chunking avoids allocating (and page-faulting) the
+    full ``(n_directions, m * n_contacts)`` projection array.
+    """
+    out = np.empty((dirs.shape[0], n_out))
+    for start in range(0, dirs.shape[0], _ROWS):
+        block = dirs[start:start + _ROWS] @ flat
+        fill(block, out[start:start + _ROWS])
+    return out
+
+
+def _cone_support(basis, dirs, scales):
+    """``max(0, y.G_0 + ||(s_c y.G_c)_c||)``: scaled columns 1..m-1, computed in place per chunk."""
+    n = basis.shape[0]
+    m = basis.shape[2]
+    sq = np.asarray(scales, dtype=np.float64) ** 2
+    flat = _blocks(basis)
+
+    def fill(p, o):
+        np.multiply(p[:, n:2 * n], p[:, n:2 * n], out=o)
+        if sq[0] != 1.0:
+            o *= sq[0]
+        tmp = np.empty_like(o)
+        for c in range(2, m):
+            np.multiply(p[:, c * n:(c + 1) * n], p[:, c * n:(c + 1) * n], out=tmp)
+            if sq[c - 1] != 1.0:
+                tmp *= sq[c - 1]
+            o += tmp
+        np.sqrt(o, out=o)
+        o += p[:, :n]
+        np.maximum(o, 0.0, out=o)
+
+    return _chunked(dirs, flat, n, fill)
 
 
 class FrictionModel:
@@ -143,7 +182,8 @@ class Frictionless(FrictionModel):
         return 1
 
     def _support(self, b, dirs):
-        return np.maximum(dirs @ b[:, :, 0].T, 0.0)
+        table = dirs @ b[:, :, 0].T
+        return np.maximum(table, 0.0, out=table)
 
     def _radius(self, b):
         return np.linalg.norm(b[:, :, 0], axis=1)
@@ -177,9 +217,7 @@ class Coulomb(FrictionModel):
         object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
 
     def _support(self, b, dirs):
-        p = _project(b, dirs)
-        tang = np.sqrt(np.einsum("jic,jic->ji", p[:, :, 1:], p[:, :, 1:]))
-        return np.maximum(p[:, :, 0] + self.mu * tang, 0.0)
+        return _cone_support(b, dirs, np.full(b.shape[2] - 1, self.mu))
 
     def _radius(self, b):
         return np.linalg.norm(b[:, :, 0], axis=1) + self.mu * np.linalg.norm(b[:, :, 1:], ord=2, axis=(1, 2))
@@ -241,8 +279,14 @@ class PyramidFriction(FrictionModel):
     def _support(self, b, dirs):
         gens = self.generators(b)  # (n, g, dim)
         n, g, dim = gens.shape
-        vals = (dirs @ gens.reshape(n * g, dim).T).reshape(dirs.shape[0], n, g)
-        return np.maximum(vals.max(axis=2), 0.0)
+        flat = np.ascontiguousarray(gens.transpose(2, 1, 0).reshape(dim, g * n))  # column e * n + i
+
+        def fill(p, o):
+            np.maximum(p[:, :n], 0.0, out=o)
+            for e in range(1, g):
+                np.maximum(o, p[:, e * n:(e + 1) * n], out=o)
+
+        return _chunked(dirs, flat, n, fill)
 
     def _radius(self, b):
         return np.linalg.norm(self.generators(b), axis=2).max(axis=1)
@@ -284,9 +328,7 @@ class SoftFinger(FrictionModel):
         return np.concatenate([np.full(m - 2, self.mu), [self.torsional_mu]])
 
     def _support(self, b, dirs):
-        p = _project(b, dirs)
-        t = p[:, :, 1:] * self._scales(b.shape[2])
-        return np.maximum(p[:, :, 0] + np.sqrt(np.einsum("jic,jic->ji", t, t)), 0.0)
+        return _cone_support(b, dirs, self._scales(b.shape[2]))
 
     def _radius(self, b):
         scaled = b[:, :, 1:] * self._scales(b.shape[2])

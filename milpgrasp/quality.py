@@ -35,7 +35,7 @@ import numpy as np
 
 from ._validation import as_float_array, check_bool, check_choice, check_real
 from .friction import Frictionless, FrictionModel, friction_model
-from .sphere import as_directions, covering_angle
+from .sphere import _directions_view, covering_angle
 from .tolerances import TOL
 
 __all__ = [
@@ -52,7 +52,7 @@ __all__ = [
 ]
 
 METRICS = ("qinf", "q1")
-_MAX_SUBSETS = 3_000_000  # exact Q∞ enumerates C(k, dim - 1) subsets
+_MAX_SUBSETS = 5_000_000  # exact Q∞ enumerates C(k, dim - 1) subsets
 _CHUNK = 100_000
 
 
@@ -146,7 +146,7 @@ def support_table(wrenches, directions=3, *, friction=None):
     support : (n_directions, k) float
     """
     model, basis = _prepare(wrenches, friction)
-    dirs = as_directions(directions, basis.shape[1])
+    dirs = _directions_view(directions, basis.shape[1])
     return model._support(basis, dirs)
 
 
@@ -164,12 +164,20 @@ def center_offset(directions, center):
     offset : (n_directions,) float
     """
     c = as_float_array(center, "center", ndim=1)
-    dirs = as_directions(directions, c.shape[0])
+    dirs = _directions_view(directions, c.shape[0])
     return dirs @ c
 
 
 def _aggregate(table, metric):
-    return table.sum(axis=1) if metric == "qinf" else table.max(axis=1)
+    # a matrix-vector product sums rows much faster than a short-axis reduction
+    return table @ np.ones(table.shape[1]) if metric == "qinf" else table.max(axis=1)
+
+
+def _values(model, basis, dirs, c, metric):
+    values = _aggregate(model._support(basis, dirs), metric)
+    if np.any(c):
+        values -= dirs @ c
+    return values
 
 
 def direction_values(wrenches, metric="qinf", *, center=None, directions=3, friction=None):
@@ -195,8 +203,8 @@ def direction_values(wrenches, metric="qinf", *, center=None, directions=3, fric
     model, basis = _prepare(wrenches, friction)
     dim = basis.shape[1]
     c = _center(center, dim)
-    dirs = as_directions(directions, dim)
-    return _aggregate(model._support(basis, dirs), metric) - dirs @ c
+    dirs = _directions_view(directions, dim)
+    return _values(model, basis, dirs, c, metric)
 
 
 # -- sampled, exact, certified -----------------------------------------------------------
@@ -260,8 +268,8 @@ def quality_report(wrenches, metric="qinf", *, center=None, directions=3, exact=
             raise ValueError(f"`exact=True` with metric 'qinf' supports frictionless generators only, got {model!r}; "
                              "use certified_quality for an interval")
         return exact_qinf(basis[:, :, 0], center=c)
-    dirs = as_directions(directions, dim)
-    values = _aggregate(model._support(basis, dirs), metric) - dirs @ c
+    dirs = _directions_view(directions, dim)
+    values = _values(model, basis, dirs, c, metric)
     margin = float(values.min())
     reason = None if margin > 0 else "the sampled directions do not all reach beyond the disturbance centre"
     return QualityReport(max(margin, 0.0), margin, metric, False, reason, dirs.shape[0])
@@ -354,25 +362,37 @@ def _column_tables(d, r):
 
 
 def _zonotope_normals(gens):
-    """Unit normals of every hyperplane spanned by dim-1 generators (generalised cross products)."""
+    """Unit normals of every hyperplane spanned by dim-1 generators, in chunks.
+
+    Generalised cross products by a vectorised Laplace expansion: the minors of every
+    l-subset of generators on every l-subset of columns are built from those of its
+    (l-1)-prefix, level by level; the last level is processed in chunks to bound memory.
+    Exactly dependent subsets give a zero vector and are dropped (nearly dependent ones
+    give some unit direction, which is harmless: any direction's value bounds the minimum
+    from above, and every facet is also spanned by an independent subset).
+    """
     k, dim = gens.shape
     r = dim - 1
     tree = _subset_tree(k, r)
     cols = _column_tables(dim, r)
     minors = np.ones((1, 1))
-    for (parent, new), (sub, col, sign, _) in zip(tree, cols):
-        # Laplace expansion along the last row of each (level x level) minor
-        w_sel = gens[new][:, col]  # (C_l, n_sets, level)
-        m_par = minors[parent][:, sub]  # (C_l, n_sets, level)
-        minors = np.einsum("csl,csl,l->cs", w_sel, m_par, sign)
-    # minors[:, T] with T the (dim-1)-sets in lex order: T = all columns but c, c = dim-1-index
-    sets = cols[-1][3]
-    missing = np.array([sorted(set(range(dim)) - set(s))[0] for s in sets])
-    normals = np.empty((minors.shape[0], dim))
-    normals[:, missing] = minors * ((-1.0) ** (dim - 1 + missing))
-    norms = np.linalg.norm(normals, axis=1)
-    keep = norms > 0.0  # exactly dependent subsets give zero; noisy ones are valid directions anyway
-    return normals[keep] / norms[keep, None]
+    for (parent, new), (sub, col, sign, _) in zip(tree[:-1], cols[:-1]):
+        minors = np.einsum("csl,csl,l->cs", gens[new][:, col], minors[parent][:, sub], sign)
+    parent, new = tree[-1]
+    sub, col, sign, sets = cols[-1]
+    # (dim-1)-column sets in lex order: set T misses column c; n_c = (-1)^(dim-1+c) minor_T
+    missing = np.array([sorted(set(range(dim)) - set(t))[0] for t in sets])
+    signs = sign[None, None, :]
+    col_sign = (-1.0) ** (dim - 1 + missing)
+    for start in range(0, parent.size, _CHUNK):
+        p_chunk = parent[start:start + _CHUNK]
+        n_chunk = new[start:start + _CHUNK]
+        last = ((gens[n_chunk][:, col] * minors[p_chunk][:, sub]) * signs).sum(axis=2)
+        normals = np.empty((last.shape[0], dim))
+        normals[:, missing] = last * col_sign
+        norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        keep = norms > 0.0
+        yield normals[keep] / norms[keep, None]
 
 
 def exact_qinf(generators, *, center=None):
@@ -405,14 +425,22 @@ def exact_qinf(generators, *, center=None):
             f"`generators`: exact Q∞ would enumerate C({k}, {dim - 1}) = {n_subsets} subsets (limit {_MAX_SUBSETS}); "
             "use the sampled or certified quality"
         )
-    normals = _zonotope_normals(gens)
-    proj = normals @ gens.T
-    h_plus = np.maximum(proj, 0.0).sum(axis=1)
-    h_minus = h_plus - proj.sum(axis=1)  # sum max(0, -p) = sum max(0, p) - sum p
-    off = normals @ c
-    margin = float(min((h_plus - off).min(), (h_minus + off).min()))
+    margin = np.inf
+    n_normals = 0
+    ones = np.ones(k)
+    for normals in _zonotope_normals(gens):
+        proj = normals @ gens.T
+        total = proj @ ones
+        np.maximum(proj, 0.0, out=proj)
+        h_plus = proj @ ones
+        h_minus = h_plus - total  # sum max(0, -p) = sum max(0, p) - sum p
+        off = normals @ c
+        if normals.shape[0]:
+            margin = min(margin, float((h_plus - off).min()), float((h_minus + off).min()))
+        n_normals += normals.shape[0]
+    margin = float(margin) if n_normals else 0.0
     reason = None if margin > 0 else "the disturbance centre lies on or outside the zonotope"
-    return QualityReport(max(margin, 0.0), margin, "qinf", True, reason, 2 * normals.shape[0], rank)
+    return QualityReport(max(margin, 0.0), margin, "qinf", True, reason, 2 * n_normals, rank)
 
 
 def lipschitz_bound(wrenches, metric="qinf", *, center=None, friction=None):
@@ -466,15 +494,15 @@ def certified_quality(wrenches, metric="qinf", *, center=None, directions=3, fri
     dim = basis.shape[1]
     c = _center(center, dim)
     if isinstance(directions, (int, np.integer)) and not isinstance(directions, bool):
-        dirs = as_directions(directions, dim)
+        dirs = _directions_view(directions, dim)
         theta = covering_angle(int(directions), dim) if angle is None else check_real(angle, "angle", low=0.0, high=np.pi)
     else:
         if angle is None:
             raise ValueError("`angle` (the covering angle of the explicit `directions`) is required when "
                              "`directions` is an array")
         theta = check_real(angle, "angle", low=0.0, high=np.pi)
-        dirs = as_directions(directions, dim)
-    values = _aggregate(model._support(basis, dirs), metric) - dirs @ c
+        dirs = _directions_view(directions, dim)
+    values = _values(model, basis, dirs, c, metric)
     margin = float(values.min())
     lip = lipschitz_bound(basis if friction is not None else basis[:, :, 0], metric, center=c, friction=friction)
     if theta < np.pi / 2:

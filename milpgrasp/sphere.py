@@ -99,12 +99,17 @@ def sphere_directions(n, dim):
     >>> sphere_directions(1, 3).tolist()[:2]
     [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]
     """
-    n = check_int(n, "n", low=1)
+    return _checked_grid(n, dim).copy()
+
+
+def _checked_grid(n, dim, name="n"):
+    """The (possibly cached, read-only) grid after validating `n` and `dim`."""
+    n = check_int(n, name, low=1)
     dim = check_int(dim, "dim", low=2)
     size = 2 * dim * n ** (dim - 1)
     if size > 50_000_000:
-        raise ValueError(f"`n`={n} in `dim`={dim} would give {size} directions; choose a smaller `n`")
-    return _grid(n, dim).copy()
+        raise ValueError(f"`{name}`={n} in `dim`={dim} would give {size} directions; choose a smaller `{name}`")
+    return _grid(n, dim)
 
 
 def covering_angle(n, dim):
@@ -211,11 +216,17 @@ def as_directions(directions, dim, *, name="directions"):
     directions : (n_directions, dim) float
         A new array of unit rows.
     """
+    out = _directions_view(directions, dim, name=name)
+    return out.copy() if not out.flags.writeable else out
+
+
+def _directions_view(directions, dim, *, name="directions"):
+    """Like :func:`as_directions`, but a grid resolution returns the shared read-only grid (no copy)."""
     dim = check_int(dim, "dim", low=2)
     if isinstance(directions, (int, np.integer)) and not isinstance(directions, bool):
         if directions < 1:
             raise ValueError(f"`{name}` as a grid resolution must be >= 1, got {directions}")
-        return sphere_directions(int(directions), dim)
+        return _checked_grid(int(directions), dim, name=name)
     if isinstance(directions, (bool, float, np.floating, str)):
         raise TypeError(f"`{name}` must be a grid resolution (int) or an (n_directions, {dim}) array, "
                         f"got {type(directions).__name__} {directions!r}")
