@@ -812,7 +812,8 @@ def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, f
         A grid resolution for :func:`milpgrasp.sphere_directions` (2 gives 384
         directions, 3 gives 2916) or explicit directions.
     axis_directions : bool, default True
-        Append the 12 coordinate directions ``+-e_i``. The cell-centred grid misses them
+        Append the 12 coordinate directions ``+-e_i`` (those not already sampled). The
+        cell-centred grid misses them for ``n >= 2``
         (its nearest direction to ``e_z`` is 48 degrees away for ``n = 2``), and ``+e_z``
         is the direction that decides whether the vehicles can lift the load at all.
     support_method : {"exact", "nnls", "conic"}, default "exact"
@@ -856,7 +857,9 @@ def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, f
     A, center = min_volume_ellipsoid(dist)
     y = as_directions(directions, 6, name="directions")
     if check_bool(axis_directions, "axis_directions"):
-        y = np.vstack([y, np.eye(6), -np.eye(6)])
+        axes = np.vstack([np.eye(6), -np.eye(6)])
+        missing = (y @ axes.T).max(axis=0) < 1 - 1e-12
+        y = np.vstack([y, axes[missing]])
     support = vehicle_support(y, pos, pts, A=A, method=support_method, min_rope_elevation=min_rope_elevation)
     offset = y @ (A @ center)
     geometry = TowingGeometry(
@@ -977,7 +980,7 @@ def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", dist
         support_method=support_method,
         min_rope_elevation=min_rope_elevation, payload_size=payload_size,
     )
-    return plan_from_problem(problem, method=method, tie_break=tie_break, refine=refine, **solve_options)
+    return _plan(problem, method, tie_break, refine, solve_options, stacklevel=3)
 
 
 def indifferent_rows(problem, *, tol=1e-12):
@@ -1079,6 +1082,10 @@ def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, refi
     TowingPlan
         Its ``problem`` is the (possibly refined) table the answer was selected on.
     """
+    return _plan(problem, method, tie_break, refine, solve_options, stacklevel=3)
+
+
+def _plan(problem, method, tie_break, refine, solve_options, *, stacklevel):
     if not isinstance(getattr(problem, "geometry", None), TowingGeometry):
         raise TypeError("`problem` must be a SelectionProblem built by towing_problem (its geometry is TowingGeometry)")
     tie_break = check_bool(tie_break, "tie_break")
@@ -1109,7 +1116,7 @@ def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, refi
             f"(must be >= 0), lift capacity {ratio:.4g} x the load (must be >= 1), method {result.method!r}; "
             "use more vehicles or a lighter load",
             LiftWarning,
-            stacklevel=3,
+            stacklevel=stacklevel,
         )
     return TowingPlan(result=result, positions=pos, elevations=elevation_angles(pos), can_lift=can_lift,
                       lift_ratio=ratio, n_cuts=n_cuts, problem=problem)
