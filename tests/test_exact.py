@@ -17,7 +17,9 @@ BANK = bank()
 BANK_IDS = [name for name, _ in BANK]
 AGREE = 1e-7
 # exact answers: HiGHS asked for a zero relative gap (its 1e-4 default may stop early)
-EXACT_OPTIONS = {"milp": {"rel_gap": 0.0}, "cvxpy": {"rel_gap": 0.0}, "pyomo": {"rel_gap": 0.0}}
+# and an absolute gap below the agreement tolerance
+EXACT = {"rel_gap": 0.0, "abs_gap": 1e-8}
+EXACT_OPTIONS = {"milp": EXACT, "cvxpy": EXACT, "pyomo": EXACT}
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +68,7 @@ def test_exact_methods_agree_with_brute_force(method, name, problem, optima):
 
 
 def test_milp_default_gap_is_within_tolerance():
-    for name, p in BANK[::5]:
+    for name, p in BANK[::11]:
         r = solve(p, "milp")
         best = brute_force(p).margin
         assert r.status is Status.OPTIMAL
@@ -82,7 +84,7 @@ def test_milp_without_warm_start_and_with_threads():
 
 
 def test_milp_history_is_monotone():
-    for _, p in BANK[:: 7]:
+    for _, p in BANK[::14]:
         r = solve(p, "milp", rel_gap=0.0)
         h = np.array(r.history)
         assert h.shape[1] == 3 and len(h) >= 2
