@@ -276,120 +276,20 @@ def _margin_of(support_t, offset, metric, sel):
     return float((agg - offset).min())
 
 
-def _local_saturate(problem, include, exclude, n_iter=10):
-    """SATURATE (Algorithm 2) on the sub-problem with `include` forced in, `exclude` out."""
-    k = problem.k
-    h = problem.support
-    c = problem.offset
-    n = problem.n_candidates
-    allowed = np.ones(n, dtype=bool)
-    allowed[list(exclude)] = False
-    allowed[list(include)] = False
-    base = list(include)
-
-    def aggregate(sel):
-        if not sel:
-            return np.full(h.shape[0], 0.0 if problem.metric == "qinf" else -np.inf)
-        cols = h[:, sel]
-        return cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
-
-    def greedy(level):
-        sel = list(base)
-        cur = aggregate(sel)
-        avail = allowed.copy()
-        while len(sel) < k:
-            cand = np.flatnonzero(avail)
-            if problem.metric == "qinf":
-                new = cur[:, None] + h[:, cand]
-            else:
-                new = np.maximum(cur[:, None], h[:, cand])
-            gain = np.minimum(new - c[:, None], level).sum(axis=0)
-            j = int(cand[int(np.argmax(gain))])
-            sel.append(j)
-            avail[j] = False
-            cur = new[:, int(np.argmax(gain))]
-        return sel, float((cur - c).min())
-
-    # bracket the level: any k-set is a lower bound; all allowed candidates an upper one
-    pool = base + np.flatnonzero(allowed).tolist()
-    lo_sel = pool[:k]
-    lo = problem.margin(lo_sel)
-    hi = float((aggregate(pool) - c).min())
-    best_sel, best = lo_sel, lo
-    for _ in range(n_iter):
-        level = 0.5 * (lo + hi)
-        sel, val = greedy(level)
-        if val > best:
-            best_sel, best = sel, val
-        if val >= level:
-            lo = level
-        else:
-            hi = level
-    return np.sort(np.asarray(best_sel, dtype=np.int64))
-
-
-def _swap_polish(problem, sel, fixed=(), max_passes=50):
-    """Best-improvement swap local search from `sel` (candidates in `fixed` stay in)."""
-    h = problem.support
-    c = problem.offset
-    n = problem.n_candidates
-    sel = list(int(i) for i in sel)
-    fixed = set(int(i) for i in fixed)
-    if problem.metric == "qinf":
-        cur = h[:, sel].sum(axis=1)
-        best = float((cur - c).min())
-        for _ in range(max_passes):
-            outside = np.setdiff1d(np.arange(n), sel)
-            if outside.size == 0:
-                break
-            move, move_val = None, best
-            for pos, i in enumerate(sel):
-                if i in fixed:
-                    continue
-                vals = ((cur - h[:, i] - c)[:, None] + h[:, outside]).min(axis=0)
-                j = int(np.argmax(vals))
-                if vals[j] > move_val:
-                    move, move_val = (pos, int(outside[j])), float(vals[j])
-            if move is None:
-                break
-            pos, j = move
-            cur = cur - h[:, sel[pos]] + h[:, j]
-            sel[pos] = j
-            best = float((cur - c).min())
-    else:
-        best = problem.margin(sel)
-        for _ in range(max_passes):
-            outside = np.setdiff1d(np.arange(n), sel)
-            move, move_val = None, best
-            for pos, i in enumerate(sel):
-                if i in fixed:
-                    continue
-                rest = [s for s in sel if s != i]
-                base = h[:, rest].max(axis=1) if rest else np.full(h.shape[0], -np.inf)
-                vals = (np.maximum(base[:, None], h[:, outside]) - c[:, None]).min(axis=0)
-                j = int(np.argmax(vals))
-                if vals[j] > move_val:
-                    move, move_val = (pos, int(outside[j])), float(vals[j])
-            if move is None:
-                break
-            pos, j = move
-            sel[pos] = j
-            best = problem.margin(sel)
-    return np.sort(np.asarray(sel, dtype=np.int64))
-
-
 def _saturate_heuristic(problem, include, exclude):
-    """SATURATE + polish on a sub-problem: the shared implementation when it exists."""
-    try:
-        from .saturate import saturate_indices
-    except ImportError:
-        saturate_indices = None
-    if saturate_indices is not None:
-        sel = saturate_indices(problem, include=include, exclude=exclude, n_iter=10, polish=True)
-    else:
-        sel = _local_saturate(problem, include, exclude)
-        sel = _swap_polish(problem, sel, fixed=include)
+    """SATURATE + polish on a sub-problem (the shared :func:`saturate_indices`)."""
+    from .saturate import saturate_indices
+
+    sel = saturate_indices(problem, include=include, exclude=exclude, n_iter=10, polish=True)
     return np.sort(np.asarray(sel, dtype=np.int64))
+
+
+def _polish(problem, sel):
+    """Swap local search from `sel` over all candidates (the shared :func:`polish_indices`)."""
+    from .polish import polish_indices
+
+    out, _ = polish_indices(problem, sel)
+    return np.sort(np.asarray(out, dtype=np.int64))
 
 
 # ---------------------------------------------------------------------------------------
@@ -435,6 +335,12 @@ class _Search:
         self.start = time.perf_counter()
         self.last_print = self.start
         self.lp_failures = 0
+        self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
+        self.pool = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
+        self.in_global_fix = False
+        self.closed = False
+        self.root_rounds = 30
+        self.pool_size = 8
 
     # -- bookkeeping ----------------------------------------------------------------------
     def elapsed(self):
@@ -477,8 +383,66 @@ class _Search:
             self.inc_value = value
             self.incumbent = sel
             self.history.append((self.elapsed(), value, self.global_bound()))
+            self.global_fix()
             return True
         return False
+
+    def global_fix(self):
+        """Fix candidates for the whole search with the root duals against the incumbent.
+
+        Every k-set lies in the root region, so a root Lagrangian bound of forcing a
+        candidate in (out) that is within the tolerance of the incumbent excludes (includes)
+        it everywhere; the discarded regions' bounds are recorded in ``pruned_max``.
+        """
+        if self.in_global_fix or self.fix_lp_integral or not self.pool or self.incumbent is None:
+            return 0
+        self.in_global_fix = True
+        total = 0
+        try:
+            changed = True
+            while changed:
+                changed = False
+                for g, lam_b in self.pool:
+                    good = self.gstate == GOOD
+                    free = self.gstate == FREE
+                    r = self.k - int(good.sum())
+                    if r <= 0 or int(free.sum()) <= r:
+                        return total
+                    b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+                    fidx = np.flatnonzero(free)
+                    fix_out = fidx[self.prunable_many(b_in[fidx])]
+                    fix_in = fidx[self.prunable_many(b_out[fidx])]
+                    if np.intersect1d(fix_in, fix_out).size:
+                        # every remaining k-set is within the tolerance: close the search
+                        self.closed = True
+                        return total
+                    if fix_out.size or fix_in.size:
+                        self.gstate[fix_out] = BAD
+                        self.gstate[fix_in] = GOOD
+                        total += fix_out.size + fix_in.size
+                        changed = True
+        finally:
+            self.in_global_fix = False
+        return total
+
+    def apply_global(self, state):
+        """The node state with the global fixings, or None if they contradict it."""
+        gbad = self.gstate == BAD
+        ggood = self.gstate == GOOD
+        if np.any(gbad & (state == GOOD)) or np.any(ggood & (state == BAD)):
+            return None
+        state = state.copy()
+        state[gbad] = BAD
+        state[ggood] = GOOD
+        return state
+
+    def pool_bound(self, state, bound):
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        for g, lam_b in self.pool:
+            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+        return bound
 
     def global_bound(self, current=None):
         ub = max(self.inc_value, self.pruned_max)
@@ -524,12 +488,12 @@ class _Search:
         finally:
             self.heuristic_time += time.perf_counter() - t0
 
-    def polish(self, sel):
-        if self.heuristic_time > self.heuristic_share * self.elapsed():
+    def polish(self, sel, force=False):
+        if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
             return
         t0 = time.perf_counter()
         try:
-            self.offer(_swap_polish(self.problem, sel))
+            self.offer(_polish(self.problem, sel))
         finally:
             self.heuristic_time += time.perf_counter() - t0
 
@@ -586,7 +550,13 @@ class _Search:
     def process(self, bound, state, depth, basis):
         """Bound, fix and branch one node; returns the child to dive into (or None)."""
         self.nodes += 1
-        state = state.copy()
+        state = self.apply_global(state)
+        if state is None or self.closed:
+            return None
+        if self.pool:
+            bound = self.pool_bound(state, bound)
+            if self.prunable(bound):
+                return None
         n_good = int((state == GOOD).sum())
         r = self.k - n_good
         free = state == FREE
@@ -672,16 +642,24 @@ class _Search:
         if not keep.any():
             return None
         stored = self.lp.get_basis() if self.warm_start_bases else None
+        kept = np.flatnonzero(keep)
+        m = maybe.size
+        # child i: maybe[i] in, maybe[:i] out (vectorised over the kept children)
+        states = np.repeat(state[None, :], kept.size, axis=0)
+        earlier = np.arange(m)[None, :] < kept[:, None]
+        block = states[:, maybe]
+        block[earlier] = BAD
+        block[np.arange(kept.size), kept] = GOOD
+        states[:, maybe] = block
         dive_child = None
-        first = int(np.flatnonzero(keep)[0]) if self.dive else -1
-        for i in np.flatnonzero(keep):
-            child = state.copy()
-            child[maybe[i]] = GOOD
-            child[maybe[:i]] = BAD
-            if i == first:
-                dive_child = (float(cb[i]), child, depth + 1, None)
-            else:
-                self.push(float(cb[i]), child.tobytes(), depth + 1, stored)
+        start = 0
+        if self.dive:
+            dive_child = (float(cb[kept[0]]), states[0], depth + 1, None)
+            start = 1
+        buf = states.tobytes()
+        n = self.n
+        for row in range(start, kept.size):
+            self.push(float(cb[kept[row]]), buf[row * n : (row + 1) * n], depth + 1, stored)
         return dive_child
 
     def process_fixed(self, bound, state, depth):
@@ -713,13 +691,47 @@ class _Search:
         self.add_rows(np.unique(np.concatenate(ids)))
         return root_bound
 
+    def root_phase(self, bound):
+        """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
+        for round_ in range(self.root_rounds):
+            before = self.gstate.copy()
+            out = self.solve_node_lp(self.gstate, bound)
+            if out is None:
+                self.closed = True
+                return bound
+            bound, z, g, lam_b, _ = out
+            if z is None:
+                return bound
+            self.pool.append((g, lam_b))
+            del self.pool[: -self.pool_size]
+            good = self.gstate == GOOD
+            free = self.gstate == FREE
+            r = self.k - int(good.sum())
+            fidx = np.flatnonzero(free)
+            sel = np.concatenate([np.flatnonzero(good), fidx[np.lexsort((-g[fidx], -z[fidx]))[:r]]])
+            self.polish(sel, force=round_ < 2)
+            include = np.flatnonzero(good | (free & (z >= 1.0 - 1e-6)))
+            exclude = np.flatnonzero((self.gstate == BAD) | (free & (z <= 1e-6)))
+            self.run_heuristic(include, exclude, force=round_ < 2)
+            self.global_fix()
+            if self.closed or np.array_equal(before, self.gstate):
+                break
+        return bound
+
     def run(self):
         root_bound = self.initial()
         self.history.append((self.elapsed(), self.inc_value, root_bound))
-        current = (root_bound, np.zeros(self.n, dtype=np.int8), 0, None)
         status = Status.OPTIMAL
+        current = None
         try:
+            root_bound = self.root_phase(root_bound)
+            if not self.closed:
+                current = (root_bound, self.gstate.copy(), 0, None)
             while True:
+                if self.closed:
+                    self.heap.clear()
+                    current = None
+                    break
                 if current is None:
                     while self.heap:
                         negb, _, state_bytes, depth, basis = heapq.heappop(self.heap)
