@@ -459,7 +459,11 @@ def test_plot_arrangements(tmp_path):
     out = tmp_path / "arrangements.png"
     fig = towing.plot_arrangements([light, heavy], path=out)
     assert out.stat().st_size > 10_000
-    assert len(fig.axes) == 2 and "mean elevation" in fig.axes[1].get_title()
+    assert len(fig.axes) == 4 and "mean elevation" in fig.axes[2].get_title()  # 3-D and plan view per plan
+    assert [t.get_text() for t in fig.axes[1].texts] == [f"{e:.0f}\N{DEGREE SIGN}" for e in np.degrees(light.elevations)]
+    plt.close(fig)
+    fig = towing.plot_arrangements(heavy, top_view=False)
+    assert len(fig.axes) == 1
     plt.close(fig)
     with pytest.raises(ValueError, match=r"`titles` must hold one title per plan \(2\), got 1"):
         towing.plot_arrangements([light, heavy], titles=["one"])
