@@ -35,12 +35,22 @@ Ties are broken deterministically: the largest truncated gain, then the lowest i
 
 The greedy is incremental: it keeps the per-direction vector ``v = f(S)`` and computes
 all candidates' truncated gains in one vectorised step, ``sum_j min(H[j, i], c - v_j)^+``
-for ``"qinf"`` with a non-negative table (saturated rows contribute nothing) and
-``sum_j (min(G[j, i], c) - v_j)^+`` with ``G = support - offset`` for ``"q1"``. When the
-truncated objective is submodular (``"q1"`` always, ``"qinf"`` when the table has no
-negative entry) the greedy is *lazy* by default: stale gains are upper bounds on the
-current ones, so only the few candidates whose stale gain could still win are
-re-evaluated; it selects exactly the element the full evaluation would select.
+for ``"qinf"`` with a non-negative table and ``sum_j (min(G[j, i], c) - v_j)^+`` with
+``G = support - offset`` for ``"q1"`` (a table with negative entries uses the general
+``sum_j min(v_j + H[j, i], c) - min(v_j, c)``). Measured refinements (see
+``benchmarks/saturate.py``):
+
+* saturated rows contribute nothing (non-negative table, or ``"q1"``): once fewer than
+  70% of the rows in the working block are below the level, the active rows are gathered
+  into a smaller contiguous block (about 2x on mesh tables);
+* gains are computed in single precision (they only rank candidates; every margin that
+  is compared or returned is recomputed in double precision);
+* lazy evaluation (option ``lazy``, default on, submodular objectives only): the gains of
+  the previous step bound the current ones, so the 16 candidates with the largest stale
+  gains are re-evaluated first; if one of them is the overall leader it is chosen,
+  otherwise every candidate is re-evaluated. The choice is the one full evaluation
+  makes (up to single-precision rounding in near-ties). Measured: 10-30% faster on mesh
+  tables, up to 20% slower on random Gaussian tables, whose gains hardly decay.
 """
 
 import math
@@ -57,7 +67,9 @@ from ..result import Status
 __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed", "RelaxedSaturateResult"]
 
 # candidates re-evaluated together by the lazy greedy when the stale leader is not fresh
-_LAZY_BATCH = 8
+_LAZY_BATCH = 16
+# gather the active rows once fewer than this fraction of the current block is active
+_COMPACT = 0.7
 
 _TABLES = weakref.WeakKeyDictionary()
 
@@ -87,8 +99,13 @@ class _Table:
             self.submodular = True
         self.column_sums = self.cols.sum(axis=1)
         # gains only rank candidates: single precision halves the memory traffic of the
-        # hot loop; every value that is compared or returned is float64
-        self.cols32 = self.cols.astype(np.float32)
+        # hot loop; every value that is compared or returned is float64. The row layout
+        # (directions x candidates) lets the greedy drop saturated rows by gathering the
+        # active ones into a smaller contiguous block.
+        self.rows32 = np.ascontiguousarray(self.cols.T, dtype=np.float32)
+        # rows that reach the level stop contributing to any gain only when entries
+        # cannot be negative (always for the max)
+        self.compactable = self.nonneg
 
     # -- evaluation -------------------------------------------------------------------
     def values(self, idx):
@@ -102,21 +119,24 @@ class _Table:
     def add(self, v, i):
         return v + self.cols[i] if self.metric == "qinf" else np.maximum(v, self.cols[i])
 
-    def gains(self, v, c, rows=None):
-        """Truncated gains ``sum_j min(f_j(S+i), c) - min(f_j(S), c)`` of candidates `rows`.
+    def gains(self, block, v, c, batch=None):
+        """Truncated gains ``sum_j min(f_j(S+i), c) - min(f_j(S), c)``.
 
-        Computed in single precision (they only rank the candidates).
+        `block` holds table rows (single precision, shape ``(n_rows, n_candidates)``),
+        `v` the current values on those rows; `batch` selects candidates (all by
+        default). Rows left out of `block` must be saturated (``v_j >= c``) and, unless
+        :attr:`compactable`, none may be left out. Computed in single precision: the
+        gains only rank the candidates.
         """
-        cols = self.cols32 if rows is None else self.cols32[rows]
+        w = block if batch is None else block[:, batch]
+        cc = np.float32(c)  # +inf stays +inf
         if self.metric == "qinf":
             if self.nonneg:
                 residual = np.maximum(c - v, 0.0).astype(np.float32)
-                return np.minimum(cols, residual).sum(axis=1)
-            vv = v.astype(np.float32)
-            cc = np.float32(c) if math.isfinite(c) else np.float32(np.inf)
-            return np.minimum(cols + vv, cc).sum(axis=1) - np.minimum(vv, cc).sum()
-        cc = np.float32(c) if math.isfinite(c) else np.float32(np.inf)
-        return np.maximum(np.minimum(cols, cc) - v.astype(np.float32), np.float32(0)).sum(axis=1)
+                return np.minimum(w, residual[:, None]).sum(axis=0)
+            vv = v.astype(np.float32)[:, None]
+            return np.minimum(w + vv, cc).sum(axis=0) - np.minimum(vv, cc).sum()
+        return np.maximum(np.minimum(w, cc) - v.astype(np.float32)[:, None], np.float32(0)).sum(axis=0)
 
     def upper_value(self, include, free, k):
         """``min_j`` of the best value any admissible ``k``-set reaches in row ``j``."""
@@ -163,35 +183,45 @@ def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
     level = levels[0]
     use_lazy = lazy and tab.submodular
     bounds = None
+    rows = None  # active row indices of `block`; None: every row
+    block = tab.rows32
     for _ in range(n_pick):
         while level_pos + 1 < len(levels) and v.min() >= level:
             level_pos += 1
             level = levels[level_pos]
             bounds = None  # a higher level can raise gains: stale bounds are invalid
+            rows, block = None, tab.rows32
+        if tab.compactable:
+            vr = v if rows is None else v[rows]
+            active = vr < level
+            n_active = int(active.sum())
+            if n_active < _COMPACT * vr.size:
+                rows = np.flatnonzero(v < level)
+                block = tab.rows32[rows]
+        vr = v if rows is None else v[rows]
         if not use_lazy or bounds is None:
-            g = tab.gains(v, level)
+            g = tab.gains(block, vr, level).astype(np.float64)
             g[~avail] = -np.inf
             i = int(np.argmax(g))
             if use_lazy:
                 bounds = g
         else:
-            # evaluate the leaders by stale gain (an upper bound on the fresh one) in
-            # batches of doubling size until the overall leader is fresh
-            fresh = np.zeros(tab.n_candidates, dtype=bool)
-            size = _LAZY_BATCH
-            while True:
-                stale = np.where(fresh | ~avail, -np.inf, bounds)
-                n_stale = int(np.isfinite(stale).sum())
-                if n_stale <= size:
-                    batch = np.flatnonzero(np.isfinite(stale))
-                else:
-                    batch = np.argpartition(stale, -size)[-size:]
-                bounds[batch] = tab.gains(v, level, batch)
-                fresh[batch] = True
+            # evaluate the few leaders by stale gain (an upper bound on the fresh one);
+            # when the overall leader is still stale, evaluate everyone
+            stale = np.where(avail, bounds, -np.inf)
+            if int(avail.sum()) <= _LAZY_BATCH:
+                batch = np.flatnonzero(avail)
+            else:
+                batch = np.argpartition(stale, -_LAZY_BATCH)[-_LAZY_BATCH:]
+            fresh_gains = tab.gains(block, vr, level, batch)
+            stale[batch] = fresh_gains
+            i = int(np.argmax(stale))
+            if i in batch:
+                bounds = stale
+            else:
+                bounds = tab.gains(block, vr, level).astype(np.float64)
+                bounds[~avail] = -np.inf
                 i = int(np.argmax(bounds))
-                if fresh[i]:
-                    break
-                size *= 2
         chosen.append(i)
         avail[i] = False
         if bounds is not None:
