@@ -138,29 +138,60 @@ def _sqrtm_psd(m):
     return (vecs * np.sqrt(vals)) @ vecs.T
 
 
-def _khachiyan(pts, tol, max_iter):
+def _kumar_yildirim_start(pts):
+    """Initial weights on at most 2 dim extreme points (Kumar and Yildirim, 2005).
+
+    Along ``dim`` mutually orthogonal directions, each orthogonal to the differences of the
+    extreme pairs found so far, take the two extreme points; the pairs are affinely
+    independent, so the initial moment matrix is nonsingular. Starting from them, rather than
+    from uniform weights, spares thousands of away steps on interior points.
+    """
     n_points, dim = pts.shape
-    q = np.hstack([pts, np.ones((n_points, 1))])  # lifted points, (N, d+1)
-    lifted = dim + 1
-    u = np.full(n_points, 1.0 / n_points)
-    converged = False
+    chosen = []
+    span = np.zeros((0, dim))
+    for _ in range(dim):
+        # the coordinate axis with the largest residual orthogonal to the current span
+        resid = np.eye(dim) - span.T @ span
+        b = resid[int(np.argmax(np.linalg.norm(resid, axis=0)))]
+        proj = pts @ b
+        hi, lo = int(np.argmax(proj)), int(np.argmin(proj))
+        chosen.extend((hi, lo))
+        diff = pts[hi] - pts[lo]
+        diff = diff - span.T @ (span @ diff)
+        norm = np.linalg.norm(diff)
+        if norm > 0:
+            span = np.vstack([span, diff / norm])
+    u = np.zeros(n_points)
+    u[np.unique(chosen)] = 1.0
+    return u / u.sum()
+
+
+def _omega(q, u):
+    x = (q * u[:, None]).T @ q
+    xinv = np.linalg.inv(_symmetrize(x))
+    return xinv, np.einsum("ij,jk,ik->i", q, xinv, q)
+
+
+def _away_steps(q, u, tol, budget):
+    """Khachiyan / Todd-Yildirim coordinate steps (forward and away) until the gap is <= tol.
+
+    Returns ``(u, converged, iterations)``. The inverse moment matrix and the ``omega_i``
+    are updated by rank-one formulas and refreshed every 200 steps.
+    """
+    lifted = q.shape[1]
     xinv = omega = None
-    for it in range(max_iter):
-        if it % 200 == 0:  # refresh to stop rank-one drift
-            x = (q * u[:, None]).T @ q
-            xinv = np.linalg.inv(x)
-            omega = np.einsum("ij,jk,ik->i", q, xinv, q)
+    for it in range(budget):
+        if it % 200 == 0:
+            xinv, omega = _omega(q, u)
         j = int(np.argmax(omega))
         kappa = omega[j]
-        active = u > 0
-        om_active = np.where(active, omega, np.inf)
+        om_active = np.where(u > 0, omega, np.inf)
         low = int(np.argmin(om_active))
         lam = om_active[low]
         up_gap = kappa / lifted - 1.0
         down_gap = 1.0 - lam / lifted
         if up_gap <= tol and down_gap <= tol:
-            converged = True
-            break
+            return u, True, it
         if up_gap >= down_gap:
             idx, om = j, kappa
             tau = (om / lifted - 1.0) / (om - 1.0)
@@ -170,7 +201,7 @@ def _khachiyan(pts, tol, max_iter):
             if u[idx] < 1.0:
                 tau = max(tau, -u[idx] / (1.0 - u[idx]))
             if tau == 0.0:
-                break
+                return u, False, it
         # X <- (1 - tau) X + tau q q^T, and the matching rank-one updates
         beta = tau / (1.0 - tau)
         xq = xinv @ q[idx]
@@ -182,6 +213,94 @@ def _khachiyan(pts, tol, max_iter):
         u[idx] += tau
         if u[idx] < 1e-14:
             u[idx] = 0.0
+    return u, False, budget
+
+
+def _newton_polish(q, u, tol, max_steps=60):
+    """Newton's method on log det X(u) over the weights of the current support (simplex, u >= 0).
+
+    The support of the optimal design is small (at most (d+1)(d+2)/2 points), so once the
+    coordinate steps have (nearly) found it, a few Newton steps on those weights converge
+    quadratically where the coordinate steps converge linearly. Weights that reach zero with
+    a descent direction pointing below zero are fixed at zero (an active-set method); the
+    caller re-checks the optimality gap over all points.
+    """
+    lifted = q.shape[1]
+    _, omega = _omega(q, u)
+    support = np.flatnonzero((u > 0) | (omega >= lifted))
+    qs = q[support]
+    us = u[support].copy()
+    free = np.ones(support.size, dtype=bool)
+
+    def objective(w):
+        sign, logdet = np.linalg.slogdet((qs * w[:, None]).T @ qs)
+        return logdet if sign > 0 else -np.inf
+
+    f = objective(us)
+    for _ in range(max_steps):
+        xinv = np.linalg.inv(_symmetrize((qs * us[:, None]).T @ qs))
+        k = qs @ xinv @ qs.T
+        om = np.diag(k)
+        live = us > 0
+        if np.all(np.abs(om[live] / lifted - 1.0) <= 0.1 * tol) and np.all(om[~live] <= lifted * (1 + 0.1 * tol)):
+            break
+        idx = np.flatnonzero(free)
+        s = idx.size
+        kkt = np.ones((s + 1, s + 1))
+        kkt[s, s] = 0.0
+        kkt[:s, :s] = k[np.ix_(idx, idx)] ** 2
+        rhs = np.zeros(s + 1)
+        rhs[:s] = om[idx]
+        delta = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:s]
+        blocked = (us[idx] <= 0) & (delta < 0)
+        if np.any(blocked):
+            free[idx[blocked]] = False
+            continue
+        neg = delta < 0
+        ratios = np.where(neg, us[idx] / np.where(neg, -delta, 1.0), np.inf)
+        hit = int(np.argmin(ratios))
+        t_max = float(ratios[hit])
+        t = min(1.0, t_max)
+        while t > 1e-12:
+            trial = us.copy()
+            trial[idx] += t * delta
+            if t == t_max:
+                trial[idx[hit]] = 0.0
+            trial = np.maximum(trial, 0.0)
+            trial /= trial.sum()
+            f_trial = objective(trial)
+            if f_trial >= f - 1e-14 * abs(f):
+                break
+            t *= 0.5
+        else:
+            break
+        us, f = trial, f_trial
+    out = np.zeros_like(u)
+    out[support] = us
+    return out
+
+
+def _khachiyan(pts, tol, max_iter):
+    n_points, dim = pts.shape
+    q = np.hstack([pts, np.ones((n_points, 1))])  # lifted points, (N, d+1)
+    u = _kumar_yildirim_start(pts)
+    used = 0
+    converged = False
+    coarse = max(tol, 1e-2)
+    while used < max_iter:
+        u, converged, it = _away_steps(q, u, coarse, max_iter - used)
+        used += it
+        if coarse == tol and converged:
+            break
+        if converged:  # near the optimum: identify the support, polish, check the full gap
+            u = _newton_polish(q, u, tol)
+            u, converged, it = _away_steps(q, u, tol, min(50, max_iter - used))
+            used += it
+            if converged:
+                break
+            coarse = max(tol, coarse * 0.1)
+        elif it == 0 or used >= max_iter:
+            break
     if not converged:
         warnings.warn(
             f"min_volume_ellipsoid: Khachiyan stopped after max_iter={max_iter} iterations before reaching "
