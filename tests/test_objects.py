@@ -245,6 +245,12 @@ def test_stanford_bunny_scan_loads_with_fallback_and_repairs_to_trimesh_com():
     with pytest.warns(MeshWarning, match="not watertight"):
         scan = load_object(path)
     assert scan.n_faces > 50_000 and scan.com_method == "surface"
+    # a new user's first run on it: candidates, table, SATURATE
+    from milpgrasp import SelectionProblem, sample_contacts, solve
+
+    problem = SelectionProblem.from_contacts(sample_contacts(scan, 100, rng=7), 11)
+    result = solve(problem, "saturate")
+    assert result.quality > 0 and result.quality == pytest.approx(problem.quality(result.selected))
     areas = scan.face_areas
     np.testing.assert_allclose(scan.center_of_mass, (areas[:, None] * scan.face_centers).sum(0) / areas.sum())
     # the scan has holes; MeshFix closes them, and then the volume centroid is trimesh's
