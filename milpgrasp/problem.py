@@ -222,9 +222,13 @@ class SelectionProblem:
                 A, dist_center = _ellipsoid(min_volume_ellipsoid, dist, "disturbances")
             else:
                 A, dist_center = np.eye(dim), dist.mean(axis=0)
+            fitted_center = dist_center
         else:
             dist_center = np.zeros(dim)
-            A = _ellipsoid(min_volume_ellipsoid, bases[:, :, 0], "contacts")[0] if normalize else np.eye(dim)
+            if normalize:
+                A, fitted_center = _ellipsoid(min_volume_ellipsoid, bases[:, :, 0], "contacts")
+            else:
+                A, fitted_center = np.eye(dim), np.zeros(dim)
         required = -(dist_center + g_wrench)
         x_c = A @ required
 
@@ -253,6 +257,7 @@ class SelectionProblem:
             bases=_frozen(norm_bases),
             raw_bases=_frozen(bases),
             transform=_frozen(A),
+            ellipsoid_center=_frozen(fitted_center),
             center=_frozen(x_c),
             required_wrench=_frozen(required),
             gravity_wrench=_frozen(g_wrench),
@@ -404,6 +409,10 @@ class ProblemGeometry:
         The same before normalisation, torques about ``center_of_mass``.
     transform : (dim, dim) float
         The normalisation ``A`` (identity when ``normalized`` is False).
+    ellipsoid_center : (dim,) float
+        Raw centre ``c`` of the fitted ellipsoid ``{w : ||A (w - c)|| <= 1}`` (of the
+        disturbances, or of the contact normal wrenches when none are given; only the
+        former moves the disturbance centre).
     center : (dim,) float
         The disturbance centre ``x_c`` in normalised coordinates.
     required_wrench : (dim,) float
@@ -431,6 +440,7 @@ class ProblemGeometry:
     bases: np.ndarray
     raw_bases: np.ndarray
     transform: np.ndarray
+    ellipsoid_center: np.ndarray
     center: np.ndarray
     required_wrench: np.ndarray
     gravity_wrench: np.ndarray

@@ -245,10 +245,9 @@ def test_friction_tables_match_the_models(brain_contacts):
         geo = prob.geometry
         np.testing.assert_allclose(geo.bases, np.einsum("ab,kbm->kam", geo.transform, geo.raw_bases), atol=1e-12)
         np.testing.assert_allclose(prob.support, friction.support(geo.bases, geo.directions))
-        # the normalisation is the ellipsoid of the contacts' normal wrenches
-        x = geo.raw_bases[:, :, 0] @ geo.transform.T
-        assert np.linalg.norm(x - x.mean(0), axis=1).max() > 0 and np.linalg.norm(
-            x - np.linalg.solve(geo.transform, np.zeros(6)), axis=1).max() >= 0
+        # the normalisation is the ellipsoid of the contacts' normal wrenches: all inside, some on it
+        r = np.linalg.norm((geo.raw_bases[:, :, 0] - geo.ellipsoid_center) @ geo.transform.T, axis=1)
+        assert r.max() == pytest.approx(1.0, abs=1e-9) and (r > 1 - 1e-3).sum() >= 7
     # friction never lowers the table: the frictionless set is inside each cone
     base = SelectionProblem.from_contacts(brain_contacts, 6, resolution=2)
     cone = SelectionProblem.from_contacts(brain_contacts, 6, friction="coulomb", resolution=2)
