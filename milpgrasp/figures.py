@@ -262,47 +262,26 @@ def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
     return fig
 
 
-def _draw_object(ax, obj, points, normals, title):
-    mesh_v = np.asarray(obj.vertices)
-    faces = np.asarray(obj.mesh.faces) if hasattr(obj, "mesh") else None
-    if faces is not None and mesh_v.shape[1] == 3:
-        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-        tris = mesh_v[faces]
-        light = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
-        n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        shade = 0.35 + 0.5 * np.abs(n @ light)
-        coll = Poly3DCollection(tris, facecolors=np.c_[shade, shade, shade, np.full(len(shade), 0.35)], edgecolors="none")
-        ax.add_collection3d(coll)
-    scale = float(np.ptp(mesh_v, axis=0).max())
-    ax.scatter(*points.T, color="#d62728", s=28, depthshade=False, zorder=5)
-    ax.quiver(*(points - 0.15 * scale * normals).T, *normals.T, length=0.15 * scale, color="#d62728", lw=1.2, normalize=True)
-    lo, hi = mesh_v.min(axis=0), mesh_v.max(axis=0)
-    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
-    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
-        setter(m - half, m + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z (up)")
-    ax.set_title(title, fontsize=10)
-
-
-def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, method="saturate", resolution=3, rng=0):
+def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, method="saturate", resolution=3, rng=0, view=(12.0, -60.0)):
     """Figure 4: the contacts `method` chooses on `model` for each gravity magnitude.
+
+    Each row is drawn by :func:`milpgrasp.plotting.plot_selection` (the picture of
+    ``milpgrasp select --plot``) from the same side view, so that "up" is up in every
+    row and the contacts moving under the object as the weight grows are visible.
 
     Parameters
     ----------
     model : str
         A bundled model name or a mesh path.
     gravity : sequence of float, default (0.0, 3.0)
-        Gravity magnitudes, one panel each (as :meth:`SelectionProblem.from_contacts`
-        takes them; 0 draws the no-gravity case).
+        Weights in unit contact forces, along -z, one panel each (as
+        :meth:`SelectionProblem.from_contacts` takes them; 0 is the no-gravity case).
     k, candidates, resolution, rng
         The instance: `candidates` random faces (seed `rng`), `k` contacts, the direction
         grid resolution.
     method : str, default "saturate"
+    view : (float, float), default (12, -60)
+        ``(elev, azim)`` in degrees, the same for every panel.
 
     Returns
     -------
@@ -311,31 +290,39 @@ def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, m
     from .bench import build_problem
     from .contacts import sample_contacts
     from .objects import load_object
+    from .plotting import plot_selection
     from .solvers import solve
 
     obj = load_object(model)
     contacts = sample_contacts(obj, candidates, rng=rng)
     plt = _plt()
-    fig = plt.figure(figsize=(5.2 * len(gravity), 5.2), dpi=110)
-    for i, g in enumerate(gravity):
+    images, info = [], []
+    for g in gravity:
         problem = build_problem(model, k=k, seed=rng, gravity=g, candidates=candidates, resolution=resolution)
         result = solve(problem, method)
         sel = np.asarray(result.selected)
-        ax = fig.add_subplot(1, len(gravity), i + 1, projection="3d")
-        ax.view_init(elev=18, azim=-60)
+        height = float(np.mean(np.asarray(contacts.points)[sel, 2] - np.asarray(obj.center_of_mass)[2]))
         label = "no gravity" if not g else f"weight {g:g} unit contact forces, along -z"
-        pts = np.asarray(contacts.points)[sel]
-        height = float(np.mean(pts[:, 2] - np.asarray(obj.center_of_mass)[2]))
-        _draw_object(
-            ax,
-            obj,
-            pts,
-            np.asarray(contacts.normals)[sel],
+        title = (
             f"{model}: {label}\n{method}, k={k}, {_QLABEL['qinf']}={result.quality:.3g}, "
-            f"mean contact height {height:+.2f} (z above centre of mass)",
+            f"mean contact height {height:+.2f} (z above centre of mass)"
         )
-    fig.suptitle("Contacts chosen as gravity varies (red: contact points and inward normals)", fontsize=10)
+        panel = plot_selection(obj, contacts, sel, view=view)
+        panel.canvas.draw()
+        images.append(np.asarray(panel.canvas.buffer_rgba()).copy())
+        plt.close(panel)
+        info.append((g, result, height, title))
+    h, w = images[0].shape[:2]
+    scale = min(1.0, 1400 / w)
+    fig = plt.figure(figsize=(w * scale / 110, len(images) * (h * scale / 110 + 0.5)), dpi=110)
+    for i, img in enumerate(images):
+        ax = fig.add_subplot(len(images), 1, i + 1)
+        ax.imshow(img)
+        ax.set_axis_off()
+        ax.set_title(info[i][3], fontsize=10)
+    fig.suptitle("Contacts chosen as gravity varies (the paper's Figure 4); red: chosen contacts and normals", fontsize=10)
     fig.tight_layout()
+    fig.gravity_info = [i[:3] for i in info]  # (gravity, SelectionResult, mean contact height) per panel
     return fig
 
 

@@ -89,11 +89,14 @@ def test_plot_command(rows, tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
-def test_figure_gravity_shows_the_selected_contacts():
-    fig = figure_gravity("brain", gravity=(0.0, 3.0), k=8, candidates=30, resolution=2)
-    axes = [ax for ax in fig.axes if ax.name == "3d"]
-    assert len(axes) == 2
-    assert "no gravity" in axes[0].get_title() and "weight 3" in axes[1].get_title()
+def test_figure_gravity_contacts_move_under_a_heavy_object():
+    fig = figure_gravity("brain", gravity=(0.0, 3.0), k=12, candidates=100, resolution=2)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert "no gravity" in titles[0] and "weight 3" in titles[1]
+    (g0, r0, h0), (g3, r3, h3) = fig.gravity_info
+    assert (g0, g3) == (0.0, 3.0)
+    assert h3 < h0 - 0.1  # the paper's Figure 4: with weight, contacts go under the object
+    assert r3.quality < r0.quality  # and the ball that must be covered is off-centre
 
 
 def test_errors():
