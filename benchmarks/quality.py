@@ -9,6 +9,7 @@ Instances (seeded): contacts on the surface of an ellipsoidal object with semi-a
 ellipsoid of 100 candidates' wrenches, as in the paper's Algorithm 1.
 """
 
+import os
 import sys
 import warnings
 from itertools import combinations, islice
@@ -125,14 +126,14 @@ def main(argv=None):
     dirs = sphere_directions(4, 6)
 
     # 1. sampled Q∞, 20 contacts, n = 4 (12,288 directions)
-    fast = median_time(lambda: quality(w20, "qinf", directions=4), repeat=21)
+    fast = median_time(lambda: quality(w20, "qinf", directions=4), repeat=51)
     base = median_time(lambda: naive_sampled_qinf(w20, dirs), repeat=3)
     assert abs(quality(w20, "qinf", directions=4) - naive_sampled_qinf(w20, dirs)) < 1e-9
     rows.append(("sampled Q∞, 20 contacts, 12,288 directions", "< 5 ms", fmt(fast),
                  "per-direction Python loop", fmt(base), f"{base / fast:.0f}x"))
 
     # 2. exact Q1, 20 contacts: Qhull facets vs brute-force hyperplane enumeration (extrapolated)
-    fast = median_time(lambda: exact_q1(w20), repeat=21)
+    fast = median_time(lambda: exact_q1(w20), repeat=51)
     n_part = 2000
     total = comb(21, 6)
     part = median_time(lambda: brute_force_q1_partial(w20, n_part), repeat=3)
@@ -142,7 +143,7 @@ def main(argv=None):
                  f"{base / fast:.0f}x"))
 
     # 3. exact Q∞, 20 contacts: vectorised Laplace expansion vs one SVD per subset
-    fast = median_time(lambda: exact_qinf(w20), repeat=11)
+    fast = median_time(lambda: exact_qinf(w20), repeat=21)
     base = median_time(lambda: per_subset_qinf(w20), repeat=1, warmup=0)
     assert abs(exact_qinf(w20).value - per_subset_qinf(w20)) < 1e-9
     rows.append(("exact Q∞, 20 contacts (15,504 facet normals ±)", "< 50 ms", fmt(fast),
@@ -150,7 +151,7 @@ def main(argv=None):
 
     # 4. Coulomb table, 100 contacts x 12,288 directions
     model = Coulomb(0.5)
-    fast = median_time(lambda: model.support(b100, dirs), repeat=11)
+    fast = median_time(lambda: model.support(b100, dirs), repeat=21)
     base = median_time(lambda: per_contact_coulomb(b100, dirs, 0.5), repeat=5)
     assert np.allclose(model.support(b100, dirs), per_contact_coulomb(b100, dirs, 0.5))
     n_conic = 20
@@ -175,7 +176,10 @@ def main(argv=None):
     headers = ["measurement", "target", "median", "baseline (same process)", "baseline median", "speed-up"]
     body = table(headers, rows)
     print(body)
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     note = (
+        f"Load average during the run: {load} (2 cores shared with other jobs; OpenBLAS threads stall "
+        "under load, so the absolute figures are pessimistic when the load is high).\n\n"
         "Instances: 100 seeded contacts on an ellipsoidal object (semi-axes 1, 0.7, 0.4), wrenches "
         "normalised by their minimum-volume ellipsoid; 20 of them for the quality rows. Every baseline "
         "computes the same value (checked in the benchmark) except the partial enumerations, whose "

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
-from .sphere import as_directions
+from .sphere import _directions_view
 
 __all__ = [
     "FrictionModel",
@@ -61,7 +61,7 @@ def _as_basis(basis, min_columns, max_columns=None, *, model):
 
 
 def _as_dirs(directions, dim):
-    return as_directions(directions, dim)
+    return _directions_view(directions, dim)  # read-only shared grid for a resolution: no copy
 
 
 def _blocks(basis):
