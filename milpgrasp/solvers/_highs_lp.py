@@ -64,22 +64,18 @@ class CardinalityLP:
         Number of candidate columns.
     k : int
         Right-hand side of the cardinality row.
-    threads : int, default 1
-        HiGHS threads (the LPs are tiny; 1 avoids scheduler overhead).
     """
 
-    def __init__(self, n, k, *, threads=1):
+    def __init__(self, n, k):
         import highspy
+
+        from ._highs import new_highs
 
         self._hs = highspy
         self.n = int(n)
         self.k = int(k)
-        h = highspy.Highs()
-        h.setOptionValue("output_flag", False)
-        h.setOptionValue("presolve", "off")
-        h.setOptionValue("solver", "simplex")
-        h.setOptionValue("simplex_strategy", 1)  # dual simplex: bound changes keep dual feasibility
-        h.setOptionValue("threads", int(threads))
+        # dual simplex: bound changes keep the basis dual feasible
+        h = new_highs(presolve="off", solver="simplex", simplex_strategy=1)
         inf = highspy.kHighsInf
         self._inf = inf
         cost = np.zeros(self.n + 1)
@@ -155,9 +151,10 @@ class CardinalityLP:
 
     def solve(self):
         """Re-optimise and return an :class:`LPSolution`."""
+        from ._highs import run_highs
+
         h = self._h
-        h.run()
-        status = h.getModelStatus()
+        _, _, status = run_highs(h)
         info = h.getInfo()
         iterations = int(info.simplex_iteration_count)
         if status != self._optimal:

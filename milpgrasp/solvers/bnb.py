@@ -297,7 +297,7 @@ def _polish(problem, sel):
 # ---------------------------------------------------------------------------------------
 class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
-                 heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases):
+                 heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -313,6 +313,7 @@ class _Search:
         self.verbose = verbose
         self.fix_lp_integral = fix_lp_integral
         self.heuristic_share = heuristic_share
+        self.heuristics = heuristics
         self.rows_per_round = rows_per_round
         self.initial_rows = initial_rows
         self.dive = dive
@@ -339,6 +340,7 @@ class _Search:
         self.pool = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
         self.in_global_fix = False
         self.closed = False
+        self.current_bound = None  # bound of the node being processed (not in the heap)
         self.root_rounds = 30
         self.pool_size = 8
 
@@ -366,9 +368,11 @@ class _Search:
         if self.incumbent is None:
             return bounds == -np.inf
         inc = self.inc_value
-        scale = np.maximum(np.abs(bounds), abs(inc))
+        out = bounds <= inc
+        finite = np.isfinite(bounds)
+        scale = np.maximum(np.abs(np.where(finite, bounds, 0.0)), abs(inc))
         tol = np.maximum(np.maximum(self.abs_gap, self.rel_gap * scale), 1e-10 * np.maximum(1.0, scale))
-        out = bounds - inc <= tol
+        out |= finite & (bounds - inc <= tol)
         above = out & (bounds > inc)
         if above.any():
             self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
@@ -446,6 +450,8 @@ class _Search:
 
     def global_bound(self, current=None):
         ub = max(self.inc_value, self.pruned_max)
+        if self.current_bound is not None:
+            ub = max(ub, self.current_bound)
         if self.heap:
             ub = max(ub, -self.heap[0][0])
         if current is not None:
@@ -479,6 +485,8 @@ class _Search:
 
     # -- heuristics -----------------------------------------------------------------------
     def run_heuristic(self, include, exclude, force=False):
+        if not self.heuristics:
+            return
         if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
             return
         t0 = time.perf_counter()
@@ -489,6 +497,8 @@ class _Search:
             self.heuristic_time += time.perf_counter() - t0
 
     def polish(self, sel, force=False):
+        if not self.heuristics:
+            return
         if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
             return
         t0 = time.perf_counter()
@@ -671,7 +681,6 @@ class _Search:
     def initial(self):
         problem = self.problem
         k = self.k
-        self.run_heuristic([], [], force=True)
         # the per-direction bound (lam a unit vector) is a valid root bound
         h = problem.support
         if self.metric == "qinf":
@@ -679,6 +688,8 @@ class _Search:
         else:
             top = h.max(axis=1)
         root_bound = float((top - problem.offset).min())
+        self.current_bound = root_bound
+        self.run_heuristic([], [], force=True)
         # initial rows: the tightest rows of the incumbent and of the uniform point
         z0 = np.full(self.n, k / self.n)
         v0 = self.rows.values(z0)
@@ -694,6 +705,8 @@ class _Search:
     def root_phase(self, bound):
         """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
         for round_ in range(self.root_rounds):
+            if round_ and self.time_limit is not None and self.elapsed() >= self.time_limit:
+                break
             before = self.gstate.copy()
             out = self.solve_node_lp(self.gstate, bound)
             if out is None:
@@ -725,6 +738,7 @@ class _Search:
         current = None
         try:
             root_bound = self.root_phase(root_bound)
+            self.current_bound = root_bound
             if not self.closed:
                 current = (root_bound, self.gstate.copy(), 0, None)
             while True:
@@ -751,10 +765,13 @@ class _Search:
                 if self.prunable(bound):
                     current = None
                     continue
+                self.current_bound = bound
                 self.progress(bound)
                 current = self.process(*current)
+                self.current_bound = None if current is None else current[0]
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
+        self.current_bound = None
         open_bound = current[0] if current is not None else None
         if status is not Status.OPTIMAL and current is not None:
             self.push(current[0], current[1].tobytes(), current[2], None)
@@ -778,6 +795,7 @@ def branch_and_bound(
     initial_rows=20,
     dive=True,
     warm_start_bases=True,
+    heuristics=True,
 ):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 
@@ -811,6 +829,9 @@ def branch_and_bound(
         Dive depth-first into the first surviving child; otherwise pure best-bound.
     warm_start_bases : bool, default True
         Store each branched node's basis and restore it for children taken from the queue.
+    heuristics : bool, default True
+        Run SATURATE + polish; False keeps only the rounding of the LP solutions (for
+        studying the search itself).
 
     Returns
     -------
@@ -835,6 +856,7 @@ def branch_and_bound(
     initial_rows = check_int(initial_rows, "initial_rows", low=1)
     dive = check_bool(dive, "dive")
     warm_start_bases = check_bool(warm_start_bases, "warm_start_bases")
+    heuristics = check_bool(heuristics, "heuristics")
 
     search = _Search(
         problem,
@@ -849,6 +871,7 @@ def branch_and_bound(
         initial_rows=initial_rows,
         dive=dive,
         warm_start_bases=warm_start_bases,
+        heuristics=heuristics,
     )
     status, ub = search.run()
     detail = (

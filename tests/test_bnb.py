@@ -1,0 +1,366 @@
+"""Tests of the branch-and-bound method "bnb" (Algorithm 3, errata 3 and 8 corrected)."""
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from bank import bank, random_table
+from milpgrasp.problem import SelectionProblem
+from milpgrasp.result import Status
+from milpgrasp.solvers import solve
+from milpgrasp.solvers._highs_lp import CardinalityLP
+from milpgrasp.solvers.bnb import (
+    BAD,
+    FREE,
+    GOOD,
+    _Q1Rows,
+    _Search,
+    branch_and_bound,
+    child_bounds,
+    forced_bounds,
+    lagrangian_bound,
+)
+
+BANK = bank()
+IDS = [name for name, _ in BANK]
+
+
+# -- an independent oracle -------------------------------------------------------------
+def all_margins(problem, candidates=None, include=(), k=None):
+    """Margins of every k-set (itertools), optionally restricted to a candidate pool."""
+    k = problem.k if k is None else k
+    include = list(include)
+    pool = [i for i in (range(problem.n_candidates) if candidates is None else candidates) if i not in include]
+    h = problem.support
+    out = []
+    for rest in itertools.combinations(pool, k - len(include)):
+        sel = include + list(rest)
+        cols = h[:, sel]
+        agg = cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
+        out.append((float((agg - problem.offset).min()), tuple(sorted(sel))))
+    return out
+
+
+def brute_optimum(problem):
+    return max(v for v, _ in all_margins(problem))
+
+
+def root_lp(problem):
+    """The Q∞ LP relaxation (eq. 27) solved from scratch with scipy, for the errata-8 premise."""
+    h, c, k = problem.support, problem.offset, problem.k
+    m, n = h.shape
+    res = linprog(
+        np.r_[np.zeros(n), -1.0],
+        A_ub=np.hstack([-h, np.ones((m, 1))]),
+        b_ub=-c,
+        A_eq=np.r_[np.ones(n), 0.0][None],
+        b_eq=[k],
+        bounds=[(0, 1)] * n + [(None, None)],
+        method="highs",
+    )
+    assert res.status == 0
+    return res.x[:n], -res.fun
+
+
+def tol(value):
+    return 1e-9 * max(1.0, abs(value))
+
+
+# -- agreement with brute force and with HiGHS MILP ----------------------------------------
+@pytest.mark.parametrize("name, problem", BANK, ids=IDS)
+def test_bank_matches_brute_force(name, problem):
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0)
+    assert res.status is Status.OPTIMAL
+    assert res.method == "bnb"
+    assert abs(res.margin - opt) <= tol(opt), name
+    assert res.bound >= opt - tol(opt)  # the bound is a proof: never below the optimum
+    assert res.bound - res.margin <= 1e-9 * max(1.0, abs(opt))
+
+
+@pytest.mark.parametrize("name, problem", BANK[::3], ids=IDS[::3])
+def test_bank_matches_milp(name, problem):
+    ours = solve(problem, "bnb", rel_gap=1e-9)
+    theirs = solve(problem, "milp", rel_gap=1e-9)
+    assert theirs.status is Status.OPTIMAL
+    assert ours.margin == pytest.approx(theirs.margin, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_default_rel_gap_certificate(metric):
+    problem = random_table(7, n_directions=60, n_candidates=14, k=5, metric=metric, offset_scale=0.2)
+    opt = brute_optimum(problem)
+    res = solve(problem, "bnb")
+    assert res.status is Status.OPTIMAL
+    assert res.gap <= 1e-4
+    assert res.bound >= opt - tol(opt)
+    assert res.margin >= opt - 1e-4 * abs(opt) - tol(opt)
+
+
+def test_paper_absolute_gap():
+    problem = random_table(11, n_directions=60, n_candidates=16, k=5)
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0, abs_gap=0.01)
+    assert res.status is Status.OPTIMAL
+    assert res.margin >= opt - 0.01 - tol(opt)
+    assert res.bound >= opt - tol(opt)
+    assert res.bound - res.margin <= 0.01 + tol(opt)
+
+
+@pytest.mark.parametrize("options", [dict(dive=False), dict(warm_start_bases=False), dict(heuristics=False),
+                                     dict(rows_per_round=1, initial_rows=1)])
+def test_search_variants_agree(options):
+    for seed in (3, 4):
+        problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
+        opt = brute_optimum(problem)
+        res = branch_and_bound(problem, rel_gap=0.0, **options)
+        assert res.status is Status.OPTIMAL
+        assert abs(res.margin - opt) <= tol(opt)
+
+
+# -- the Lagrangian bounds -----------------------------------------------------------------
+def _random_node(rng, n, k):
+    state = np.zeros(n, dtype=np.int8)
+    perm = rng.permutation(n)
+    n_good = rng.integers(0, k)
+    n_bad = rng.integers(0, n - k + 1)
+    state[perm[:n_good]] = GOOD
+    state[perm[n_good : n_good + n_bad]] = BAD
+    return state
+
+
+def test_lagrangian_bounds_are_valid(rng):
+    """Every bound is >= the brute-force optimum of its region, for random weights lam."""
+    for trial in range(40):
+        problem = random_table(trial, n_directions=30, n_candidates=9, k=int(rng.integers(2, 6)), offset_scale=0.3)
+        h, c, k, n = problem.support, problem.offset, problem.k, problem.n_candidates
+        lam = rng.dirichlet(np.full(h.shape[0], 0.3))
+        g, lam_b = lam @ h, float(lam @ c)
+        state = _random_node(rng, n, k)
+        good, free = state == GOOD, state == FREE
+        r = k - int(good.sum())
+        region = [v for v, s in all_margins(problem) if all(state[i] != BAD for i in s) and good[list(s)].sum() == good.sum()]
+        node_bound = lagrangian_bound(g, lam_b, good, free, r)
+        if region:
+            assert node_bound >= max(region) - 1e-12
+            # with lam the node's own LP duals, the bound equals the LP value; here any lam works
+        else:
+            assert node_bound == -np.inf
+        # children of Algorithm 3 before their LPs: maybe in a random order
+        maybe = rng.permutation(np.flatnonzero(free))
+        if r >= 1:
+            cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
+            for i, b in enumerate(cb):
+                child = state.copy()
+                child[maybe[i]] = GOOD
+                child[maybe[:i]] = BAD
+                vals = [v for v, s in all_margins(problem) if all(child[j] != BAD for j in s) and all(j in s for j in np.flatnonzero(child == GOOD))]
+                if vals:
+                    assert b >= max(vals) - 1e-12
+                else:
+                    assert b == -np.inf
+        b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+        for i in np.flatnonzero(free):
+            for forced, b in ((GOOD, b_in[i]), (BAD, b_out[i])):
+                child = state.copy()
+                child[i] = forced
+                vals = [v for v, s in all_margins(problem) if all(child[j] != BAD for j in s) and all(j in s for j in np.flatnonzero(child == GOOD))]
+                if vals:
+                    assert b >= max(vals) - 1e-12
+                else:
+                    assert b == -np.inf
+
+
+def test_lagrangian_bound_with_lp_duals_is_the_lp_value():
+    problem = random_table(5, n_directions=40, n_candidates=12, k=4)
+    _, lp_value = root_lp(problem)
+    lp = CardinalityLP(problem.n_candidates, problem.k)
+    lp.add_rows(problem.support, problem.offset)
+    lp.set_bounds(np.zeros(12), np.ones(12))
+    sol = lp.solve()
+    assert sol.ok and sol.lam.min() >= 0 and sol.lam.sum() == pytest.approx(1.0)
+    g = sol.lam @ problem.support
+    bound = lagrangian_bound(g, float(sol.lam @ problem.offset), np.zeros(12, bool), np.ones(12, bool), 4)
+    assert bound == pytest.approx(lp_value, abs=1e-7)
+    assert sol.value == pytest.approx(lp_value, abs=1e-7)
+
+
+def test_persistent_lp_basis_survives_added_rows():
+    problem = random_table(8, n_directions=60, n_candidates=15, k=5)
+    h, c = problem.support, problem.offset
+    lp = CardinalityLP(15, 5)
+    lp.add_rows(h[:10], c[:10])
+    lp.set_bounds(np.zeros(15), np.ones(15))
+    lp.solve()
+    stored = lp.get_basis()
+    lp.add_rows(h[10:], c[10:])
+    lower = np.zeros(15)
+    lower[3] = 1.0
+    lp.set_bounds(lower, np.ones(15))
+    lp.set_basis(stored)
+    warm = lp.solve()
+    fresh = CardinalityLP(15, 5)
+    fresh.add_rows(h, c)
+    fresh.set_bounds(lower, np.ones(15))
+    cold = fresh.solve()
+    assert warm.ok and cold.ok
+    assert warm.value == pytest.approx(cold.value, abs=1e-8)
+
+
+def test_q1_virtual_rows_reproduce_the_metric(rng):
+    """Q1 as Q∞ over rows (j, nu): the minimum over the virtual rows is the Q1 margin."""
+    problem = random_table(9, n_directions=25, n_candidates=8, k=3, metric="q1", offset_scale=0.4)
+    rows = _Q1Rows(problem)
+    for _ in range(20):
+        sel = rng.choice(8, size=3, replace=False)
+        z = np.zeros(8)
+        z[sel] = 1.0
+        assert rows.values(z).min() == pytest.approx(problem.margin(sel), abs=1e-12)
+        a, b = rows.rows(np.arange(rows.n_total))
+        assert (a @ z - b).min() == pytest.approx(problem.margin(sel), abs=1e-12)
+    # for fractional z every virtual row is a valid upper bound of the assignment value
+    z = rng.dirichlet(np.ones(8)) * 3
+    z = np.minimum(z, 1.0)
+    assert np.all(np.isfinite(rows.values(z)))
+
+
+# -- errata 3: keep the GREATEST lower bound ------------------------------------------------
+def test_incumbent_keeps_the_greatest_lower_bound():
+    """The printed test ``if Q_lower < Q_glb`` would keep the worst set offered."""
+    problem = random_table(2, n_directions=30, n_candidates=10, k=3)
+    margins = sorted(all_margins(problem))
+    worst, middle, best = margins[0], margins[len(margins) // 2], margins[-1]
+    search = _Search(problem, rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
+                     fix_lp_integral=False, heuristic_share=0.0, rows_per_round=5, initial_rows=5,
+                     dive=True, warm_start_bases=True)
+    for value, sel in (middle, best, worst):
+        search.offer(list(sel))
+    assert search.inc_value == pytest.approx(best[0])
+    assert tuple(search.incumbent) == best[1]
+    # and the whole search: the anytime incumbent only ever increases
+    res = branch_and_bound(problem, heuristics=False)
+    incumbents = [h[1] for h in res.history]
+    assert incumbents == sorted(incumbents)
+    assert res.margin == pytest.approx(best[0])
+
+
+# -- errata 8: never fix a variable because the LP left it at 0 or 1 ----------------------------
+def test_lp_integral_fixing_cuts_off_optima_exact_mode_does_not():
+    cut_off, unsafe_missed = [], []
+    for seed in range(20):
+        problem = random_table(seed, n_candidates=12, k=4)
+        z, _ = root_lp(problem)
+        ones = set(np.flatnonzero(z > 1 - 1e-7).tolist())
+        zeros = set(np.flatnonzero(z < 1e-7).tolist())
+        margins = all_margins(problem)
+        opt = max(v for v, _ in margins)
+        optima = [set(s) for v, s in margins if v >= opt - 1e-9]
+        if all(not ones <= o or o & zeros for o in optima):
+            cut_off.append(seed)
+            exact = branch_and_bound(problem, rel_gap=0.0, heuristics=False)
+            assert exact.status is Status.OPTIMAL
+            assert abs(exact.margin - opt) <= tol(opt), seed
+            unsafe = branch_and_bound(problem, rel_gap=0.0, heuristics=False, fix_lp_integral=True)
+            assert unsafe.status is Status.HEURISTIC and unsafe.bound is None
+            if unsafe.margin < opt - 1e-6:
+                unsafe_missed.append(seed)
+    # the premise of errata 8 holds on many of these tables, and the unsafe fixing shows it
+    assert len(cut_off) >= 5
+    assert len(unsafe_missed) >= 3
+
+
+# -- limits, history, progress ----------------------------------------------------------------------
+def _medium():
+    return random_table(21, n_directions=120, n_candidates=24, k=6)
+
+
+def test_node_limit_returns_valid_bound():
+    problem = _medium()
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, node_limit=1, heuristics=False, rel_gap=0.0)
+    assert res.status is Status.NODE_LIMIT
+    assert res.nodes <= 1
+    assert res.bound >= opt - tol(opt)
+    assert res.margin <= opt + tol(opt)
+    assert res.gap > 0
+
+
+def test_time_limit_returns_valid_bound():
+    problem = _medium()
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, time_limit=1e-9, heuristics=False, rel_gap=0.0)
+    assert res.status is Status.TIME_LIMIT
+    assert res.bound >= opt - tol(opt)
+    assert res.selected.size == problem.k
+
+
+def test_history_is_a_valid_anytime_record():
+    problem = _medium()
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem)
+    assert res.status is Status.OPTIMAL
+    times = [h[0] for h in res.history]
+    assert times == sorted(times)
+    for _, inc, ub in res.history:
+        assert inc <= opt + tol(opt)
+        assert ub >= inc
+    assert res.history[-1][1] == pytest.approx(res.margin)
+    assert res.history[0][2] >= opt - tol(opt)
+
+
+def test_verbose_progress_lines(capsys):
+    branch_and_bound(_medium(), verbose=True)
+    out = capsys.readouterr().out
+    line = out.strip().splitlines()[-1]
+    for word in ("nodes", "open", "incumbent", "bound", "gap", "elapsed"):
+        assert word in line
+
+
+def test_quiet_by_default(capsys):
+    branch_and_bound(_medium())
+    assert capsys.readouterr().out == ""
+
+
+# -- input errors -----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "options, exc, match",
+    [
+        (dict(rel_gap=-1.0), ValueError, "`rel_gap`"),
+        (dict(abs_gap=-0.1), ValueError, "`abs_gap`"),
+        (dict(time_limit=0.0), ValueError, "`time_limit`"),
+        (dict(node_limit=0), ValueError, "`node_limit`"),
+        (dict(node_limit=1.5), TypeError, "`node_limit`"),
+        (dict(verbose="yes"), TypeError, "`verbose`"),
+        (dict(fix_lp_integral=1), TypeError, "`fix_lp_integral`"),
+        (dict(heuristic_share=2.0), ValueError, "`heuristic_share`"),
+        (dict(rows_per_round=0), ValueError, "`rows_per_round`"),
+        (dict(initial_rows=0), ValueError, "`initial_rows`"),
+        (dict(dive=None), TypeError, "`dive`"),
+        (dict(warm_start_bases="no"), TypeError, "`warm_start_bases`"),
+        (dict(heuristics=0), TypeError, "`heuristics`"),
+    ],
+)
+def test_option_errors(options, exc, match):
+    with pytest.raises(exc, match=match):
+        branch_and_bound(random_table(0), **options)
+
+
+def test_problem_type_error():
+    with pytest.raises(TypeError, match="`problem`"):
+        branch_and_bound(np.zeros((3, 3)))
+
+
+def test_unknown_option_through_solve():
+    with pytest.raises(ValueError, match="unknown option"):
+        solve(random_table(0), "bnb", gap=0.1)
+
+
+def test_single_candidate_and_all_candidates():
+    table = np.array([[1.0, 0.2, 0.5], [0.0, 1.0, 0.5], [0.3, 0.3, 0.1]])
+    for k in (1, 3):
+        problem = SelectionProblem.from_table(table, k)
+        res = branch_and_bound(problem)
+        assert res.status is Status.OPTIMAL
+        assert res.margin == pytest.approx(brute_optimum(problem))
