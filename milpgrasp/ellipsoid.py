@@ -9,9 +9,13 @@ wrench bases to ``x = A w``.
 
 Two methods compute the same ellipsoid:
 
-* ``"khachiyan"`` (default): Khachiyan's first-order algorithm with the Todd-Yildirim away
-  ("drop") steps, rank-one updates of the inverse moment matrix, in numpy. Stops when every
-  lifted point satisfies ``omega_i <= (1 + tol) (dim + 1)``, which bounds the volume excess.
+* ``"khachiyan"`` (default): Khachiyan's first-order algorithm on the lifted points
+  ``q_i = (x_i, 1)`` in numpy, started from the Kumar-Yildirim extreme points, with the
+  Todd-Yildirim away ("drop") steps and rank-one updates of the inverse moment matrix; once a
+  coarse gap (1e-2) is reached, Newton's method on the weights of the (small) support set
+  finishes the job. Stops when ``omega_i <= (1 + tol) (dim + 1)`` for every point and
+  ``omega_i >= (1 - tol) (dim + 1)`` on the support, which bounds the volume excess (about
+  ``3 tol`` relative in practice).
 * ``"cvxpy"``: ``maximize log_det(A)`` subject to ``||A x_i - b|| <= 1``, solved by Clarabel;
   the independent cross-check.
 
