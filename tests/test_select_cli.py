@@ -1,0 +1,197 @@
+"""`milpgrasp select`: summary, JSON round trip, plot, every registered method, errors without tracebacks."""
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from milpgrasp import methods
+from milpgrasp.cli import main
+from milpgrasp.commands.select import DEFAULT_MODEL, build_problem
+
+SMALL = ["--candidates", "30", "--k", "6"]
+
+
+def _run(capsys, *argv):
+    rc = main(["select", *argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_no_arguments_runs_on_a_bundled_model(capsys):
+    rc, out, err = _run(capsys)
+    assert rc == 0, err
+    assert out.startswith(f"object    {DEFAULT_MODEL} (watertight mesh, 5120 faces), 100 candidates")
+    for label in ("problem   qinf, k=11, 2916 directions", "method    saturate+polish", "quality ", "bound ",
+                  "gap ", "certified [", "time ", "selected "):
+        assert label in out
+    assert len(re.search(r"selected  (.*)", out).group(1).split()) == 11
+
+
+def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
+    path = tmp_path / "sel.json"
+    rc, out, err = _run(capsys, "shark", "--k", "9", "--gravity", "1.5", "--friction", "coulomb", "--mu", "0.3",
+                        "--seed", "4", "--json", str(path))
+    assert rc == 0, err
+    doc = json.loads(path.read_text())
+    printed = float(re.search(r"quality   (\S+)", out).group(1))
+    assert doc["quality"] == pytest.approx(printed, rel=1e-5)
+    # rebuild the problem from the recorded settings alone and re-evaluate the recorded set
+    settings = doc["settings"]
+    args = argparse.Namespace(**settings)
+    obj, contacts, problem = build_problem(args)
+    assert problem.margin(doc["selected"]) == doc["margin"]
+    assert problem.quality(doc["selected"]) == doc["quality"]
+    np.testing.assert_allclose(doc["points"], contacts.points[doc["selected"]])
+    np.testing.assert_allclose(doc["normals"], contacts.normals[doc["selected"]])
+    assert doc["face_ids"] == [int(f) for f in contacts.face_ids[doc["selected"]]]
+    assert doc["object"]["name"] == "shark" and doc["object"]["watertight"] is True
+    assert settings["gravity"] == 1.5 and settings["friction"] == "coulomb" and settings["k"] == 9
+    assert doc["versions"]["milpgrasp"] and doc["versions"]["numpy"] == np.__version__
+    assert doc["exact_quality"] is None  # a cone: no exact value
+    lower, upper = doc["certified_interval"]
+    assert lower <= doc["quality"] == upper
+
+
+def test_frictionless_json_has_exact_quality_and_a_plot(capsys, tmp_path):
+    png, js = tmp_path / "fig.png", tmp_path / "sel.json"
+    rc, out, err = _run(capsys, "vase", *SMALL, "--gravity", "0,0,-2", "--plot", str(png), "--json", str(js))
+    assert rc == 0, err
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    doc = json.loads(js.read_text())
+    assert doc["settings"]["gravity"] == [0.0, 0.0, -2.0]
+    lower, upper = doc["certified_interval"]
+    assert lower - 1e-9 <= doc["exact_quality"] <= upper + 1e-9
+    assert "exact " in out
+
+
+def test_quiet_prints_nothing(capsys):
+    rc, out, err = _run(capsys, "gun", *SMALL, "--quiet")
+    assert rc == 0 and out == "" and err == ""
+
+
+@pytest.mark.parametrize("method", methods())
+def test_every_registered_method_runs(capsys, tmp_path, method):
+    metric = "q1" if method == "cover" else "qinf"
+    path = tmp_path / "r.json"
+    rc, out, err = _run(capsys, "brain", "--candidates", "12", "--k", "4", "--resolution", "2", "--metric", metric,
+                        "--method", method, "--time-limit", "20", "--json", str(path))
+    assert rc == 0, err
+    doc = json.loads(path.read_text())
+    assert doc["result"]["method"] == method and len(doc["selected"]) == 4
+    _, _, problem = build_problem(argparse.Namespace(**doc["settings"]))
+    assert problem.margin(doc["selected"]) == pytest.approx(doc["margin"], abs=1e-12)
+
+
+def test_exact_methods_agree_with_brute_force(capsys, tmp_path):
+    values = {}
+    for method in ("brute", "milp", "bnb"):
+        path = tmp_path / f"{method}.json"
+        rc, _, err = _run(capsys, "airplane", "--candidates", "12", "--k", "4", "--resolution", "2", "--method",
+                          method, "--json", str(path))
+        assert rc == 0, err
+        values[method] = json.loads(path.read_text())["margin"]
+    assert values["milp"] == pytest.approx(values["brute"], abs=1e-6)
+    assert values["bnb"] == pytest.approx(values["brute"], abs=1e-6)
+
+
+def test_open_mesh_warns_on_one_line_and_runs(capsys, tmp_path):
+    path = tmp_path / "open.obj"
+    # an open box (no top): not watertight
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                    "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    rc, out, err = _run(capsys, str(path), "--candidates", "10", "--k", "5", "--resolution", "2")
+    assert rc == 0
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("milpgrasp select: warning: mesh 'open' is not watertight")
+    assert "open mesh, 10 faces" in out
+
+
+def _garbage(tmp_path):
+    p = tmp_path / "garbage.stl"
+    p.write_bytes(bytes(range(256)) * 2)
+    return p
+
+
+def _empty(tmp_path):
+    p = tmp_path / "empty.obj"
+    p.write_bytes(b"")
+    return p
+
+
+def _nan(tmp_path):
+    p = tmp_path / "nan.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 nan 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    return p
+
+
+def _sliver(tmp_path):
+    p = tmp_path / "sliver.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\nf 1 2 2\n")
+    return p
+
+
+@pytest.mark.parametrize(
+    "make, extra, match",
+    [
+        (lambda t: t / "missing.ply", [], r"`source` '.*missing\.ply': no such mesh file"),
+        (None, ["nosuchmodel"], r"not a bundled model name \(bundled models: airplane, brain"),
+        (_empty, [], r"is empty; expected a OBJ mesh"),
+        (_garbage, [], r"garbage\.stl' is not a readable STL mesh"),
+        (lambda t: t, [], "is a directory; expected a mesh file"),
+        (_nan, [], "vertices with NaN or infinite coordinates"),
+        (_sliver, [], r"has 1 zero-area faces \(of 5\)"),
+        (None, ["brain", "--k", "0"], "`k` must be >= 1"),
+        (None, ["brain", "--k", "101"], r"`k` must be <= the number of candidate contacts \(100\), got 101"),
+        (None, ["brain", "--candidates", "6000"], r"`n_candidates` must be <= the number of faces of 'brain' \(5120\)"),
+        (None, ["brain", "--friction", "coulomb", "--mu", "-0.5"], "`mu` must be >= 0"),
+        (None, ["brain", "--resolution", "12"], r"`resolution`=12 .* needs about .* GB .* above the limit of"),
+        (None, ["brain", "--gravity", "-3"], "`gravity` must be >= 0"),
+        (None, ["brain", "--metric", "qinf", "--method", "cover", "--candidates", "12", "--k", "3"],
+         "method 'cover' solves the 'q1' metric only"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, tmp_path, make, extra, match):
+    argv = ([str(make(tmp_path))] if make is not None else []) + extra
+    rc, out, err = _run(capsys, *argv)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("milpgrasp select: error: ")
+    assert re.search(match, lines[0]), lines[0]
+    assert "Traceback" not in err
+
+
+def test_argparse_rejects_unknown_choices(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["select", "--friction", "glue"])
+    assert info.value.code == 2
+    assert "invalid choice: 'glue'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["select", "--gravity", "1,2,3,4"])
+    assert "expected a magnitude G or a vector X,Y,Z" in capsys.readouterr().err
+
+
+def _console_script():
+    here = Path(sys.executable).parent / "milpgrasp"
+    return str(here) if here.exists() else shutil.which("milpgrasp")
+
+
+def test_console_script_subprocess(tmp_path):
+    script = _console_script()
+    assert script, "the milpgrasp console script is not installed"
+    js = tmp_path / "out.json"
+    ok = subprocess.run([script, "select", "vase", "--k", "7", "--candidates", "40", "--json", str(js)],
+                        capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert "object    vase" in ok.stdout and json.loads(js.read_text())["settings"]["k"] == 7
+    bad = subprocess.run([script, "select", str(tmp_path / "nope.obj")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert bad.stderr.count("\n") == 1 and "no such mesh file" in bad.stderr and "Traceback" not in bad.stderr
