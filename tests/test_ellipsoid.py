@@ -31,10 +31,13 @@ def test_regular_simplex_gets_its_circumscribed_ball():
     np.testing.assert_allclose(A, np.eye(3) / np.sqrt(3), atol=1e-6)
 
 
-@pytest.mark.parametrize("seed, n_points, dim", [(0, 40, 3), (1, 200, 6), (2, 13, 6), (3, 60, 2), (4, 300, 3)])
-def test_khachiyan_matches_cvxpy(seed, n_points, dim):
+@pytest.mark.parametrize("seed, n_points, dim, heavy", [(0, 40, 3, False), (1, 200, 6, False), (2, 13, 6, False),
+                                                       (3, 60, 2, False), (4, 300, 3, False), (5, 150, 6, True),
+                                                       (6, 30, 7, True), (7, 500, 4, True)])
+def test_khachiyan_matches_cvxpy(seed, n_points, dim, heavy):
     rng = np.random.default_rng(seed)
-    pts = rng.normal(size=(n_points, dim)) @ rng.normal(size=(dim, dim)) + 5.0 * rng.normal(size=dim)
+    pts = rng.standard_t(2, size=(n_points, dim)) if heavy else rng.normal(size=(n_points, dim))
+    pts = pts @ rng.normal(size=(dim, dim)) + 5.0 * rng.normal(size=dim)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # cvxpy's "solution may be inaccurate" chatter
         results = {m: min_volume_ellipsoid(pts, method=m) for m in ("khachiyan", "cvxpy")}
@@ -45,7 +48,8 @@ def test_khachiyan_matches_cvxpy(seed, n_points, dim):
         assert _radii(A, c, pts).max() >= 1.0 - 1e-9  # and the ellipsoid touches some point
     vk = _volume_factor(results["khachiyan"][0])
     vc = _volume_factor(results["cvxpy"][0])
-    assert abs(vk - vc) <= 1e-3 * vc
+    assert abs(vk - vc) <= 1e-3 * vc  # the requirement
+    assert abs(vk - vc) <= 1e-5 * vc  # what the Newton polish actually delivers (about 3 tol)
 
 
 def test_affine_equivariance():
