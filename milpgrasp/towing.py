@@ -292,21 +292,46 @@ def _pinv_stack(m):
 
 
 def _exact(gains, forces):
+    """Vectorised active-set enumeration of ``min ||u|| s.t. F^T u >= g`` (see the module notes).
+
+    Every point of the polyhedron has ``||u|| >= f_i . u >= g_i``, so ``max(g, 0)`` is a
+    lower bound, attained when the single-rope candidate ``u = g_i f_i`` of the largest
+    gain is feasible (most entries). Pairs and triples are enumerated for the rest only.
+    """
     n, m, n_ropes = gains.shape
-    scale = 1.0 + np.abs(gains).max(axis=2)  # (n, m)
-    tol = _FEAS_TOL * scale
-    best = np.where(np.all(gains <= tol[:, :, None], axis=2), 0.0, np.inf)
-    for size in range(1, min(3, n_ropes) + 1):
-        for subset in combinations(range(n_ropes), size):
-            idx = list(subset)
-            pinv, ok = _pinv_stack(forces[:, :, idx].transpose(0, 2, 1))  # (n, 3, s)
-            if not ok.any():
-                continue
-            u = np.einsum("nms,nks->nmk", gains[:, :, idx], pinv)  # (n, m, 3)
-            slack = np.einsum("nmk,nkr->nmr", u, forces) - gains
-            feasible = np.all(slack >= -tol[:, :, None], axis=2) & ok[:, None]
-            norm = np.linalg.norm(u, axis=2)
-            best = np.where(feasible, np.minimum(best, norm), best)
+    g = np.ascontiguousarray(np.moveaxis(gains, 2, 0))  # (R, n, m): operations act on (n, m) planes
+    tol = _FEAS_TOL * (1.0 + np.abs(g).max(axis=0))
+    lower = g - tol  # F^T u >= g - tol
+    floor = np.maximum(g.max(axis=0), 0.0)
+    best = np.where(np.all(g <= tol, axis=0), 0.0, np.inf)
+    gram = np.einsum("nki,nkj->nij", forces, forces)  # f_i . f_j
+    for i in range(n_ropes):  # u = g_i f_i
+        feasible = np.ones((n, m), dtype=bool)
+        for r in range(n_ropes):
+            if r != i:
+                feasible &= g[i] * gram[:, i, r, None] >= lower[r]
+        np.minimum(best, np.where(feasible, np.abs(g[i]), np.inf), out=best)
+    todo = best > floor + tol
+    if n_ropes >= 2 and todo.any():
+        veh, col = np.nonzero(todo)
+        gt, lt, bt = g[:, veh, col], lower[:, veh, col], best[veh, col]
+        ft = forces[veh]  # (N, 3, R)
+        for size in range(2, min(3, n_ropes) + 1):
+            for subset in combinations(range(n_ropes), size):
+                idx = list(subset)
+                pinv, ok = _pinv_stack(forces[:, :, idx].transpose(0, 2, 1))  # (n, 3, s)
+                if not ok.any():
+                    continue
+                p = pinv[veh]
+                # u = pinv(F_A^T) g_A, the projection of the origin onto {f_i . u = g_i, i in A}
+                u = [sum(p[:, a, b] * gt[i] for b, i in enumerate(idx)) for a in range(3)]
+                feasible = ok[veh].copy()
+                for r in range(n_ropes):
+                    if r not in subset:  # the active ropes hold with equality by construction
+                        feasible &= ft[:, 0, r] * u[0] + ft[:, 1, r] * u[1] + ft[:, 2, r] * u[2] >= lt[r]
+                norm = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+                np.minimum(bt, np.where(feasible, norm, np.inf), out=bt)
+        best[veh, col] = bt
     missing = ~np.isfinite(best)
     if missing.any():  # numerically degenerate entries (or an unbounded set): the NNLS route
         v_idx, j_idx = np.nonzero(missing)
@@ -440,7 +465,11 @@ def rope_support(gains, forces, *, method="exact", batch_size=4096, tol=1e-10):
     if gains.shape[1] == 0:
         out = np.zeros((forces.shape[0], 0))
     elif method == "exact":
-        out = _exact(gains, forces)
+        # blocks of about 2**16 entries keep the working planes in cache
+        per = max(1, (1 << 16) // gains.shape[1])
+        out = np.empty(gains.shape[:2])
+        for start in range(0, gains.shape[0], per):
+            out[start : start + per] = _exact(gains[start : start + per], forces[start : start + per])
     elif method == "nnls":
         out = _nnls(gains, forces)
     else:

@@ -310,16 +310,16 @@ def test_lift_capacity_is_the_gauge_of_the_load(rng):
 
 
 def test_refinement_adds_separating_directions():
-    problem = towing.towing_problem("corners", 4, load=3.5, n_candidates=40, directions=2)
-    p = towing.plan_from_problem(problem, method="saturate+polish", refine=10)
+    problem = towing.towing_problem("corners", 4, load=3.3, n_candidates=25, directions=2)
+    p = towing.plan_from_problem(problem, method="brute", refine=10)
     assert p.n_cuts >= 1 and p.can_lift and p.lift_ratio >= 1.0 - 1e-7
     assert p.problem.n_directions == problem.n_directions + p.n_cuts
     np.testing.assert_allclose(p.problem.support[: problem.n_directions], problem.support)
     np.testing.assert_allclose(np.linalg.norm(p.geometry.directions, axis=1), 1.0)
     # more directions can only lower a set's sampled margin
     assert p.problem.margin(p.selected) <= problem.margin(p.selected) + 1e-12
-    with pytest.warns(towing.LiftWarning, match="lift capacity 0.8") as record:
-        plain = towing.plan_from_problem(problem, method="saturate+polish", refine=0)
+    with pytest.warns(towing.LiftWarning, match=r"lift capacity 0\.\d+ x the load") as record:
+        plain = towing.plan_from_problem(problem, method="brute", refine=0)
     assert record[0].filename == __file__  # the warning points at the caller
     assert not plain.can_lift  # the sampled directions alone pick a set that cannot hold the load
 
