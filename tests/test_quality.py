@@ -301,3 +301,14 @@ def test_package_level_quality_is_callable_whatever_the_import_order():
     from milpgrasp import quality as q
 
     assert q(w, "q1", exact=True) == pytest.approx(1 / np.sqrt(3))
+
+
+@pytest.mark.parametrize("eps", [1e-6, 1e-8, 1e-9, 1e-12, 0.0])
+def test_nearly_flat_sets_never_raise(eps):
+    w = np.random.default_rng(0).normal(size=(10, 3))
+    w[:, 2] *= eps
+    for metric in ("q1", "qinf"):
+        rep = quality_report(w, metric, exact=True)
+        assert 0.0 <= rep.value <= 10 * eps  # the thickness bounds the residual radius
+        if rep.value == 0.0:
+            assert rep.reason is not None
