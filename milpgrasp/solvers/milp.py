@@ -150,6 +150,17 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         OPTIMAL when the gap is proven; TIME_LIMIT with the incumbent and HiGHS's dual
         bound when the time limit stopped the search. ``history`` records the warm start,
         every improving solution and bound change HiGHS reports, and the end point.
+
+    Notes
+    -----
+    Every set HiGHS reports is rounded to its ``k`` largest ``z`` and re-evaluated on the
+    table; the best of these and the warm start is returned. The bound is the smaller
+    of HiGHS's ``mip_dual_bound`` and :func:`trivial_bound`. HiGHS proves bounds only to
+    its feasibility tolerances: a bound within ``HIGHS_SLACK * max(1, |margin|)`` of the
+    re-evaluated margin (below it, or above it when HiGHS declared the gap closed) is
+    set to the margin. For Q1 the assignment model is large (``n_directions *
+    n_candidates`` columns) and weak; ``"cover"`` solves the same problem exactly and
+    much faster.
     """
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, threads, verbose = _check_common(time_limit, rel_gap, abs_gap, threads, verbose)
