@@ -25,12 +25,14 @@ Bundled models
 ``load_object("brain")`` loads a model shipped in the repository's top-level
 ``models/`` folder (made by ``models/generate.py``; :func:`bundled_models` lists them).
 The folder is found, in this order, through the environment variable
-``MILPGRASP_MODELS``, a ``milpgrasp/models`` folder inside the installed package (present
-when a wheel ships the models), and the ``models/`` folder beside the package in a source
-checkout (an editable install, ``pip install -e .``).
+``MILPGRASP_MODELS``, a ``milpgrasp/models`` folder inside the installed package, the
+``share/milpgrasp/models`` folder of the Python prefix (where a wheel's data files go),
+and the ``models/`` folder beside the package in a source checkout (an editable install,
+``pip install -e .``).
 """
 
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -204,7 +206,7 @@ def models_dir():
     if env:
         candidates.append(Path(env))
     here = Path(__file__).resolve().parent
-    candidates += [here / "models", here.parent / "models"]
+    candidates += [here / "models", Path(sys.prefix) / "share" / "milpgrasp" / "models", here.parent / "models"]
     for folder in candidates:
         if folder.is_dir() and any(p.suffix.lower() in _MODEL_SUFFIXES for p in folder.iterdir()):
             return folder
@@ -244,10 +246,10 @@ def load_object(source, *, repair=False):
 
     Parameters
     ----------
-    source : str or path-like
+    source : str, path-like or trimesh.Trimesh
         A mesh file (OBJ, STL, OFF, PLY, GLB/GLTF; a file holding several objects, a
-        scene, is concatenated into one mesh with its transforms applied), or the name of
-        a bundled model (see :func:`bundled_models`).
+        scene, is concatenated into one mesh with its transforms applied), the name of
+        a bundled model (see :func:`bundled_models`), or a trimesh mesh already in hand.
     repair : bool, default False
         Drop faces with zero area or non-finite vertices, and duplicate faces, instead of
         refusing the mesh. Face ids then refer to the repaired mesh.
@@ -275,6 +277,9 @@ def load_object(source, *, repair=False):
     (True, 3)
     """
     repair = check_bool(repair, "repair")
+    if type(source).__module__.startswith("trimesh") and hasattr(source, "faces"):
+        return _build(np.asarray(source.vertices, dtype=np.float64), np.asarray(source.faces, dtype=np.int64),
+                      name=str(source.metadata.get("name", "mesh")), source=None, repair=repair, label="`source` mesh")
     if not isinstance(source, (str, os.PathLike)):
         raise TypeError(f"`source` must be a file path or a model name, got {type(source).__name__}")
     path = Path(source).expanduser()

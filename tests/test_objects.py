@@ -135,6 +135,12 @@ def test_hand_written_cube_in_each_format(cube_files, kind):
     assert np.all(np.einsum("ij,ij->i", obj.inward_normals, obj.center_of_mass - obj.face_centers) > 0)
 
 
+def test_a_trimesh_in_hand_is_accepted():
+    obj = load_object(trimesh.creation.box(extents=(1, 2, 3)))
+    assert obj.watertight and obj.size == pytest.approx(6.0)
+    np.testing.assert_allclose(obj.center_of_mass, 0.0, atol=1e-12)
+
+
 def test_glb_scene_is_concatenated_with_transforms(cube_files):
     obj = load_object(cube_files["glb"])
     assert obj.n_faces == 24
