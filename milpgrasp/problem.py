@@ -251,7 +251,7 @@ class SelectionProblem:
         angle = covering_angle(resolution, dim) if directions is None else None
         radii = friction.radius(norm_bases)
         top = np.sort(radii)[::-1][:k]
-        lipschitz = float(np.linalg.norm(x_c) + (top.sum() if metric == "qinf" else top[0]))
+        lipschitz = float(np.linalg.norm(x_c) + (top.sum() if metric == "qinf" else top[0]))  # = lipschitz_for(k, metric)
         geometry = ProblemGeometry(
             directions=_frozen(dirs),
             bases=_frozen(norm_bases),
@@ -429,8 +429,9 @@ class ProblemGeometry:
     covering_angle : float or None
         Rigorous covering angle of the grid (:func:`milpgrasp.covering_angle`).
     lipschitz : float
-        An upper bound on ``max ||x - x_c||`` over the wrench set of *any* ``k``-subset:
-        the constant ``L`` of the certified interval ``[Q - L 2 sin(theta/2), Q]``.
+        An upper bound on ``max ||x - x_c||`` over the wrench set of *any* ``k``-subset
+        (``k`` and metric as built; :meth:`lipschitz_for` for others): the constant ``L``
+        of the certified interval ``[Q - L 2 sin(theta/2), Q]``.
     radii : (n_candidates,) float
         Per-candidate bound on ``max ||x||`` over its normalised wrench set.
     normalized : bool
@@ -454,6 +455,16 @@ class ProblemGeometry:
     lipschitz: float
     radii: np.ndarray
     normalized: bool = True
+
+    def lipschitz_for(self, k, metric="qinf"):
+        """The bound ``lipschitz`` for any `k`-subset under `metric`.
+
+        ``||x_c|| + sum`` (Q∞) or ``max`` (Q1) of the ``k`` largest per-candidate radii.
+        """
+        k = check_int(k, "k", low=1, high=len(self.radii))
+        metric = check_choice(metric, "metric", METRICS)
+        top = np.sort(self.radii)[::-1][:k]
+        return float(np.linalg.norm(self.center) + (top.sum() if metric == "qinf" else top[0]))
 
     @property
     def wrenches(self):

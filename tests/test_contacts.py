@@ -236,6 +236,13 @@ def test_frictionless_table_reproduces_sampled_quality(brain_contacts, metric):
         lower, upper = prob.certified_interval(sel)
         assert lower - 1e-9 <= exact <= upper + 1e-9
     assert geo.wrenches.shape == (60, 6) and geo.dim == 6
+    # the stored Lipschitz constant bounds ||x - x_c|| over every k-subset's wrench set
+    assert geo.lipschitz == geo.lipschitz_for(8, metric)
+    from milpgrasp.quality import lipschitz_bound
+
+    for _ in range(5):
+        sel = rng.choice(len(brain_contacts), 8, replace=False)
+        assert lipschitz_bound(geo.wrenches[sel], metric, center=geo.center) <= geo.lipschitz + 1e-12
     np.testing.assert_allclose(prob.offset, geo.directions @ geo.center)
 
 
