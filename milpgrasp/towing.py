@@ -344,6 +344,10 @@ def _ldp_one(g, f):
     """``min ||u|| s.t. f^T u >= g`` by Lawson and Hanson's LDP -> NNLS reduction."""
     from scipy.optimize import nnls
 
+    scale = float(np.abs(g).max())
+    if scale == 0.0:
+        return 0.0
+    g = g / scale  # h is positively homogeneous; the reduction is accurate for |g| ~ 1
     e = np.vstack([f, g[None, :]])  # (4, R)
     target = np.zeros(4)
     target[3] = 1.0
@@ -351,7 +355,7 @@ def _ldp_one(g, f):
     r = e @ z - target
     if np.linalg.norm(r) <= 1e-12:
         return np.inf  # the constraints are inconsistent: the wrench set is unbounded
-    return float(np.linalg.norm(r[:3]) / abs(r[3]))
+    return scale * float(np.linalg.norm(r[:3]) / abs(r[3]))
 
 
 def _nnls(gains, forces):

@@ -103,6 +103,29 @@ def test_support_methods_agree(rng, n_ropes):
     np.testing.assert_allclose(exact, conic, atol=1e-6)
 
 
+def test_support_exact_vs_nnls_stress(rng):
+    # many small random instances, ropes clustered (as from one vehicle) or spread, R = 1..7
+    for n_ropes in range(1, 8):
+        for spread in (0.05, 0.5, 3.0):
+            f = rng.normal(size=(6, 3, n_ropes)) * spread
+            f[:, 2, :] += 1.0
+            f[:, 2, :] = np.abs(f[:, 2, :]) + 1e-3
+            f /= np.linalg.norm(f, axis=1, keepdims=True)
+            gains = rng.normal(size=(6, 40, n_ropes)) * rng.choice([1e-3, 1.0, 1e3])
+            exact = towing.rope_support(gains, f)
+            ldp = towing.rope_support(gains, f, method="nnls")
+            np.testing.assert_allclose(exact, ldp, rtol=1e-8, atol=1e-10 * np.abs(gains).max())
+
+
+def test_support_shared_gains(rng):
+    forces = upper_ropes(rng, 3, 2)
+    gains = rng.normal(size=(10, 2))
+    shared = towing.rope_support(gains, forces)
+    assert shared.shape == (3, 10)
+    for v in range(3):
+        np.testing.assert_allclose(shared[v], towing.rope_support(gains, forces[v]))
+
+
 def test_support_one_rope_closed_form(rng):
     forces = upper_ropes(rng, 1, 1)[0]
     g = rng.normal(size=(50, 1))
