@@ -34,7 +34,10 @@ KKT condition ``u = F_A lambda``, ``lambda >= 0``), so ``h`` is exactly the smal
 among the *feasible* points ``u_A = pinv(F_A^T) g_A`` over the subsets ``A`` of at most
 three independent ropes (plus ``u = 0`` when ``g <= 0``). That enumeration is
 :func:`rope_support` with ``method="exact"``; it is vectorised over directions and
-vehicles and holds for every ``R`` (collinear ropes, ``R = 1``, ``R > 3``). For ``R <= 3``
+vehicles and holds for every ``R`` (collinear ropes, ``R = 1``, ``R > 3``). Every point of
+``P`` has ``||u|| >= f_i . u >= g_i``, so ``max(g, 0)`` is a lower bound; it is attained
+by the single-rope candidate of the largest gain for most entries, and only the others go
+on to pairs and triples. For ``R <= 3``
 independent ropes it is the closed form ``h = ||Proj_K(F^{-T} g)||`` with ``K`` the cone
 spanned by the ropes (the subsets are the faces of ``K``). ``method="nnls"`` solves the
 same least-distance problem per entry through Lawson and Hanson's reduction to a
@@ -64,6 +67,15 @@ wrenches become ``A w_i`` while the thrust budget ``||F t|| <= 1`` is unchanged,
 centre is ``x_c = A center``. The table is ``support[j, i] = h_{A W_i}(y_j)`` with
 ``offset[j] = y_j . x_c`` and the metric is ``"qinf"`` (each vehicle has its own thrust
 budget: a Minkowski sum). :func:`plan` builds it and selects ``k`` vehicles.
+
+**Ties and cuts.** No rope can push down, so in the straight-down direction every vehicle's
+support is 0 and every selection gets the same value (the weight over the downward
+disturbance): for light loads that row caps every margin alike. :func:`plan` selects on the
+rows that tell selections apart (:func:`indifferent_rows` dropped; an optimum of the reduced
+table is an optimum of the full one) and re-evaluates on the full table. It then checks
+exactly, without direction sampling, that the chosen vehicles can supply the load
+(:func:`lift_capacity`); when they cannot, the dual direction separating the load from
+their wrench sets is added to the table and the selection repeats.
 
 All forces are in units of one vehicle's maximum thrust: ``k`` vehicles can never lift a
 weight above ``k``.
@@ -109,7 +121,7 @@ _RANK_TOL = 1e-9  # smallest singular value of a usable active set (rope directi
 
 
 class LiftWarning(UserWarning):
-    """The chosen vehicles cannot hold the load: the selection's margin is negative."""
+    """The chosen vehicles cannot hold the load (negative margin or lift capacity below 1)."""
 
 
 # ----------------------------------------------------------------------------------------
