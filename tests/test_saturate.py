@@ -307,3 +307,31 @@ def test_relaxed_on_wrench_tables_and_errors():
         saturate_relaxed(SelectionProblem.from_table([[1.0, -1.0]], 1))
     with pytest.raises(ValueError, match="`scale` must be > 0"):
         saturate_relaxed(p, scale=0.0)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_polish_screening_on_many_rows_reaches_a_local_optimum(metric):
+    # more rows than the screen (2 x 48): the screened search must still end at a
+    # true swap local optimum, checked by enumerating every exchange
+    for seed in range(3):
+        p = wrench_table(seed, n_candidates=16, k=4, n_directions=300, metric=metric)
+        sel, _ = polish_indices(p, np.arange(4))
+        m = p.margin(sel)
+        s = set(sel.tolist())
+        for o in s:
+            for i in set(range(16)) - s:
+                assert p.margin(sorted(s - {o} | {i})) <= m + 1e-12
+
+
+def test_saturate_polish_starts():
+    for seed in range(4):
+        p = wrench_table(seed, n_candidates=30, k=5)
+        one = solve(p, "saturate+polish", n_starts=1)
+        sat_sel = solve(p, "saturate").selected
+        ref, _ = polish_indices(p, sat_sel)
+        assert one.selected.tolist() == ref.tolist()
+        margins = [solve(p, "saturate+polish", n_starts=n).margin for n in (1, 2, 3, 10)]
+        assert margins == sorted(margins)
+        assert margins[0] >= solve(p, "saturate").margin
+    with pytest.raises(ValueError, match="`n_starts` must be >= 1"):
+        solve(p, "saturate+polish", n_starts=0)

@@ -12,6 +12,11 @@ minimum)``, so the search cannot cycle; it stops at a local optimum for that key
 after ``max_swaps`` swaps. Ties go to the lowest ``(o, i)`` pair. The margin never goes
 down: the final set is re-evaluated from the table and the starting set is kept if
 rounding made the search's set worse.
+
+Swaps are screened before they are evaluated in full: for each ``o`` the minimum over
+the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every swap
+``(o, i)``, and only the swaps whose bound reaches the current margin are evaluated on
+every row (the rest can neither improve nor tie).
 """
 
 import math
@@ -25,6 +30,8 @@ from ..result import SelectionResult, Status
 __all__ = ["polish_result", "polish_indices"]
 
 _DEFAULT_MAX_SWAPS = 1000
+# rows used to screen swaps before evaluating them on every row
+_SCREEN_ROWS = 48
 
 
 def _count_at_min(w, level, tol):
@@ -106,8 +113,21 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         for r, p in enumerate(outs):
             base = v - cols[sel[p]] if is_sum else np.where(top_pos == p, second, first)
             bases.append(base)
-            w = cand + base if is_sum else np.maximum(cand, base)
-            margins[r] = w.min(axis=1)
+            if n_directions > 2 * _SCREEN_ROWS:
+                # screen on the rows where the set without p is weakest: the minimum over
+                # a subset of rows bounds the swap's margin from above (same arithmetic)
+                rows = np.argpartition(base, _SCREEN_ROWS)[:_SCREEN_ROWS]
+                sub = cand[:, rows]
+                w = sub + base[rows] if is_sum else np.maximum(sub, base[rows])
+                upper = w.min(axis=1)
+                keep = np.flatnonzero(upper >= margin)
+                margins[r] = upper
+                if keep.size:
+                    w = cand[keep] + base if is_sum else np.maximum(cand[keep], base)
+                    margins[r, keep] = w.min(axis=1)
+            else:
+                w = cand + base if is_sum else np.maximum(cand, base)
+                margins[r] = w.min(axis=1)
         flat = int(np.argmax(margins))
         best = float(margins.flat[flat])
         choice = None

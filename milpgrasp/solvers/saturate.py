@@ -407,8 +407,15 @@ def saturate(problem, *, n_iter=10, tol=None, lazy=True):
     )
 
 
-def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None):
-    """SATURATE followed by the best-improvement swap local search.
+def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3):
+    """SATURATE followed by the best-improvement swap local search, from several sets.
+
+    The bisection produces one greedy set per level; the `n_starts` distinct sets of
+    largest margin (the best one first) are each polished by
+    :func:`milpgrasp.solvers.polish.polish_indices` and the best polished set is
+    returned. Several starts matter at small ``k``: on the bundled meshes at ``k = 7``
+    the best SATURATE set often polishes to a worse local optimum than the second or
+    third one (see the "saturate" benchmark).
 
     Parameters
     ----------
@@ -416,18 +423,55 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None):
     n_iter, tol, lazy
         As for :func:`saturate`.
     max_swaps : int, optional
-        Cap on the number of swaps of the local search (see
-        :func:`milpgrasp.solvers.polish.polish_result`).
+        Cap on the number of swaps of each local search (default 1000).
+    n_starts : int, default 3
+        Number of SATURATE sets to polish (1: polish the best set only).
 
     Returns
     -------
     SelectionResult
         Method ``"saturate+polish"``; its margin is never below SATURATE's.
     """
-    from .polish import polish_result
+    from . import make_result
+    from .polish import polish_indices
 
-    res = saturate(problem, n_iter=n_iter, tol=tol, lazy=lazy)
-    return polish_result(problem, res, max_swaps=max_swaps, method="saturate+polish")
+    start = time.perf_counter()
+    _check_problem(problem)
+    n_iter, tol = _check_n_iter(n_iter, tol)
+    lazy = check_bool(lazy, "lazy")
+    n_starts = check_int(n_starts, "n_starts", low=1)
+    if max_swaps is not None:
+        max_swaps = check_int(max_swaps, "max_swaps", low=0)
+    history = []
+    incumbent = [-math.inf]
+
+    def record(m):
+        if m > incumbent[0]:
+            incumbent[0] = m
+            history.append((time.perf_counter() - start, m, math.inf))
+
+    empty = np.zeros(0, dtype=np.intp)
+    trace = []
+    best, _ = _saturate_core(problem, empty, empty, n_iter, tol, lazy, on_improve=record, trace=trace)
+    distinct = {}
+    for t in trace:
+        distinct.setdefault(tuple(t.selected.tolist()), t.margin)
+    starts = sorted(distinct.items(), key=lambda item: -item[1])[:n_starts]
+    best_margin = problem.margin(best)
+    total_swaps = 0
+    for sel, _ in starts:
+        polished, n_swaps = polish_indices(problem, np.asarray(sel), max_swaps=max_swaps, on_improve=record)
+        total_swaps += n_swaps
+        m = problem.margin(polished)
+        if m > best_margin:
+            best, best_margin = polished, m
+    return make_result(
+        problem, best, method="saturate+polish", status=Status.HEURISTIC, start_time=start, history=history,
+        message=(
+            f"SATURATE, {n_iter} bisection steps; {len(starts)} of its sets polished "
+            f"({total_swaps} swap(s) in all)"
+        ),
+    )
 
 
 # -- the alpha-relaxed variant (Krause et al.) ------------------------------------------
