@@ -328,10 +328,11 @@ def _load_file(path, *, name, repair):
         raise ValueError(f"`source` {str(path)!r} holds no triangles; expected a {suffix.upper()} triangle mesh")
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     faces = np.asarray(loaded.faces, dtype=np.int64)
-    return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}")
+    return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}",
+                  stacklevel=5)
 
 
-def _build(vertices, faces, *, name, source, repair, label):
+def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
     import trimesh
 
     bad_vertex = ~np.all(np.isfinite(vertices), axis=1)
@@ -368,12 +369,10 @@ def _build(vertices, faces, *, name, source, repair, label):
     if repair:
         mesh.update_faces(mesh.unique_faces())
         mesh.remove_unreferenced_vertices()
-    return _from_mesh(mesh, name, source, repair=repair, stacklevel=4)
+    return _from_mesh(mesh, name, source, repair=repair, stacklevel=stacklevel)
 
 
 def _from_mesh(mesh, name, source, *, repair, stacklevel):
-    import trimesh
-
     watertight = bool(mesh.is_watertight)
     if watertight:
         if not mesh.is_winding_consistent:

@@ -325,7 +325,7 @@ def test_gravity_shifts_the_centre_to_the_supporting_wrench(brain_contacts):
     np.testing.assert_allclose(geo.center, geo.transform @ [0, 0, 2.0, 0, 0, 0])
     vec = SelectionProblem.from_contacts(brain_contacts, 8, gravity=[0.0, 0.0, -2.0])
     np.testing.assert_allclose(vec.offset, prob.offset)
-    none = SelectionProblem.from_contacts(brain_contacts, 8)
+    none = SelectionProblem.from_contacts(brain_contacts, 8, friction=Frictionless())
     np.testing.assert_allclose(none.offset, 0.0)
     np.testing.assert_allclose(none.support, prob.support)  # gravity only moves the centre
 
