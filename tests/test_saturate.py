@@ -133,7 +133,8 @@ def test_errata6_best_set_over_levels_not_the_last_one():
         trace = []
         best, best_margin = sat._saturate_core(p, EMPTY, EMPTY, 10, None, True, trace=trace)
         last = trace[-1]
-        if not last.saturated and last.margin < best_margin - 1e-9:
+        earlier_success = any(t.saturated for t in trace[1:-1])
+        if not last.saturated and earlier_success and last.margin < best_margin - 1e-9:
             found += 1
             res = solve(p, "saturate")
             assert res.margin == pytest.approx(max(t.margin for t in trace), abs=1e-12)

@@ -46,7 +46,7 @@ for ``"qinf"`` with a non-negative table and ``sum_j (min(G[j, i], c) - v_j)^+``
 * gains are computed in single precision (they only rank candidates; every margin that
   is compared or returned is recomputed in double precision);
 * lazy evaluation (option ``lazy``, default on, submodular objectives only): the gains of
-  the previous step bound the current ones, so the 16 candidates with the largest stale
+  the previous step bound the current ones, so the 8 candidates with the largest stale
   gains are re-evaluated first; if one of them is the overall leader it is chosen,
   otherwise every candidate is re-evaluated. The choice is the one full evaluation
   makes (up to single-precision rounding in near-ties). Measured: 10-30% faster on mesh
@@ -67,7 +67,7 @@ from ..result import Status
 __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed", "RelaxedSaturateResult"]
 
 # candidates re-evaluated together by the lazy greedy when the stale leader is not fresh
-_LAZY_BATCH = 16
+_LAZY_BATCH = 8
 # gather the active rows once fewer than this fraction of the current block is active
 _COMPACT = 0.7
 
@@ -106,6 +106,7 @@ class _Table:
         # rows that reach the level stop contributing to any gain only when entries
         # cannot be negative (always for the max)
         self.compactable = self.nonneg
+        self.ones32 = np.ones(self.n_directions, dtype=np.float32)
 
     # -- evaluation -------------------------------------------------------------------
     def values(self, idx):
@@ -129,14 +130,16 @@ class _Table:
         gains only rank the candidates.
         """
         w = block if batch is None else block[:, batch]
+        ones = self.ones32[: w.shape[0]]  # column sums as a BLAS matrix-vector product
         cc = np.float32(c)  # +inf stays +inf
         if self.metric == "qinf":
             if self.nonneg:
-                residual = np.maximum(c - v, 0.0).astype(np.float32)
-                return np.minimum(w, residual[:, None]).sum(axis=0)
+                residual = (c - v).astype(np.float32)
+                np.maximum(residual, np.float32(0), out=residual)
+                return ones @ np.minimum(w, residual[:, None])
             vv = v.astype(np.float32)[:, None]
-            return np.minimum(w + vv, cc).sum(axis=0) - np.minimum(vv, cc).sum()
-        return np.maximum(np.minimum(w, cc) - v.astype(np.float32)[:, None], np.float32(0)).sum(axis=0)
+            return ones @ np.minimum(w + vv, cc) - np.minimum(vv, cc).sum()
+        return ones @ np.maximum(np.minimum(w, cc) - v.astype(np.float32)[:, None], np.float32(0))
 
     def upper_value(self, include, free, k):
         """``min_j`` of the best value any admissible ``k``-set reaches in row ``j``."""
