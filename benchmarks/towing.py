@@ -97,10 +97,11 @@ def main(argv=None):
         selection = _selection_rows(3, ("saturate", "saturate+polish", "greedy", "milp"), (0.4, 3.6), time_limit=60.0)
     body = (
         "Support of the vehicles' wrench sets (eq. 28-30), every candidate against every direction. "
-        "`exact`: the vectorised active-set enumeration of the dual least-distance problem; `nnls`: "
-        "Lawson-Hanson per entry (timed on a slice, scaled); `conic`: the batched Clarabel SOCP, the reference.\n\n"
+        "`exact`: the vectorised active-set enumeration of the dual least-distance problem (median of repeats); "
+        "`nnls`: Lawson-Hanson per entry (timed on a slice, scaled); `conic`: the batched Clarabel SOCP, the "
+        "reference (one run); `max abs diff`: the largest difference between exact and conic.\n\n"
         + table(["ropes", "R", "vehicles x directions", "exact (ms)", "nnls (s)", "conic (s)",
-                 "conic / exact", "max |exact - conic|", "exact ns/entry"], support)
+                 "conic / exact", "max abs diff", "exact ns/entry"], support)
         + "\n\nPlanning with `towing.plan_from_problem` (60 candidates, k = 4, corners): the table build, then the "
         "selection with the lift check and cutting-direction rounds (`cuts`).\n\n"
         + table(["load", "method", "directions", "table (s)", "plan (s)", "cuts", "margin", "status",
