@@ -70,19 +70,37 @@ def _blocks(basis):
     return np.ascontiguousarray(basis.transpose(1, 2, 0).reshape(dim, m * n_contacts))
 
 
-_ROWS = 256  # directions per chunk: keeps the (rows, m * n) projections in cache
+# OpenBLAS runs a matrix product on several threads once m * n * k exceeds about 2.6e5; on a
+# loaded machine a descheduled helper thread then stalls the call for a whole time slice
+# (measured: 23 ms instead of 0.12 ms for 12,288 x 6 @ 6 x 20). Products are therefore done in
+# row blocks small enough to stay single-threaded, which is as fast when the machine is idle.
+_SINGLE_THREAD_WORK = 200_000
+
+
+def _block_rows(n_cols, inner):
+    return max(16, _SINGLE_THREAD_WORK // max(1, n_cols * inner))
+
+
+def matmul_rows(a, b):
+    """``a @ b`` for a tall ``a`` (rows, inner) and a small ``b`` (inner, cols), in row blocks."""
+    out = np.empty((a.shape[0], b.shape[1]))
+    rows = _block_rows(b.shape[1], b.shape[0])
+    for start in range(0, a.shape[0], rows):
+        np.matmul(a[start:start + rows], b, out=out[start:start + rows])
+    return out
 
 
 def _chunked(dirs, flat, n_out, fill):
-    """Evaluate ``fill(P, out)`` on chunks of directions, ``P = dirs[chunk] @ flat``.
+    """Evaluate ``fill(P, out)`` on row blocks of directions, ``P = dirs[block] @ flat``.
 
-    One batched matmul per chunk; the chunking avoids allocating (and page-faulting) the
-    full ``(n_directions, m * n_contacts)`` projection array.
+    One matrix product per block; the blocking keeps the products single-threaded (see
+    above) and avoids allocating the full ``(n_directions, m * n_contacts)`` projections.
     """
     out = np.empty((dirs.shape[0], n_out))
-    for start in range(0, dirs.shape[0], _ROWS):
-        block = dirs[start:start + _ROWS] @ flat
-        fill(block, out[start:start + _ROWS])
+    rows = _block_rows(flat.shape[1], flat.shape[0])
+    for start in range(0, dirs.shape[0], rows):
+        block = dirs[start:start + rows] @ flat
+        fill(block, out[start:start + rows])
     return out
 
 
@@ -182,7 +200,7 @@ class Frictionless(FrictionModel):
         return 1
 
     def _support(self, b, dirs):
-        table = dirs @ b[:, :, 0].T
+        table = matmul_rows(dirs, np.ascontiguousarray(b[:, :, 0].T))
         return np.maximum(table, 0.0, out=table)
 
     def _radius(self, b):

@@ -34,7 +34,7 @@ from math import comb
 import numpy as np
 
 from ._validation import as_float_array, check_bool, check_choice, check_real
-from .friction import Frictionless, FrictionModel, friction_model
+from .friction import Frictionless, FrictionModel, friction_model, matmul_rows
 from .sphere import _directions_view, covering_angle
 from .tolerances import TOL
 
@@ -377,17 +377,18 @@ def _zonotope_normals(gens):
     cols = _column_tables(dim, r)
     minors = np.ones((1, 1))
     for (parent, new), (sub, col, sign, _) in zip(tree[:-1], cols[:-1]):
-        minors = np.einsum("csl,csl,l->cs", gens[new][:, col], minors[parent][:, sub], sign)
+        minors = np.einsum("csl,csl->cs", (gens[:, col] * sign)[new], minors[:, sub][parent])
     parent, new = tree[-1]
     sub, col, sign, sets = cols[-1]
     # (dim-1)-column sets in lex order: set T misses column c; n_c = (-1)^(dim-1+c) minor_T
     missing = np.array([sorted(set(range(dim)) - set(t))[0] for t in sets])
-    signs = sign[None, None, :]
     col_sign = (-1.0) ** (dim - 1 + missing)
+    g_cols = gens[:, col] * sign  # (k, n_sets, dim-1): each generator's entries, signed
+    m_cols = minors[:, sub]  # (C(k, dim-2), n_sets, dim-1): the prefixes' complementary minors
     for start in range(0, parent.size, _CHUNK):
         p_chunk = parent[start:start + _CHUNK]
         n_chunk = new[start:start + _CHUNK]
-        last = ((gens[n_chunk][:, col] * minors[p_chunk][:, sub]) * signs).sum(axis=2)
+        last = np.einsum("csl,csl->cs", g_cols[n_chunk], m_cols[p_chunk])
         normals = np.empty((last.shape[0], dim))
         normals[:, missing] = last * col_sign
         norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
@@ -428,8 +429,9 @@ def exact_qinf(generators, *, center=None):
     margin = np.inf
     n_normals = 0
     ones = np.ones(k)
+    gens_t = np.ascontiguousarray(gens.T)
     for normals in _zonotope_normals(gens):
-        proj = normals @ gens.T
+        proj = matmul_rows(normals, gens_t)
         total = proj @ ones
         np.maximum(proj, 0.0, out=proj)
         h_plus = proj @ ones
