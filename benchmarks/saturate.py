@@ -115,6 +115,15 @@ def saturate_plain(problem, n_iter=10):
     return sorted(best), float(best_m)
 
 
+def _times(func, repeat):
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        func()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
 # -- sections --------------------------------------------------------------------------------
 def _slope(xs, ts):
     return float(np.polyfit(np.log(xs), np.log(ts), 1)[0])
@@ -128,6 +137,7 @@ def speed(models, repeat, baseline_repeat):
     for name in models:
         p = instance(name)
         t_sat = median_time(lambda: solve(p, "saturate"), repeat=repeat)
+        t_min = min(_times(lambda: solve(p, "saturate"), repeat))
         t_full = median_time(lambda: solve(p, "saturate", lazy=False), repeat=repeat)
         t_pol = median_time(lambda: solve(p, "saturate+polish"), repeat=max(3, repeat // 3))
         m_sat = solve(p, "saturate").margin
@@ -140,50 +150,63 @@ def speed(models, repeat, baseline_repeat):
         else:
             plain = ("-", "-", "-")
         rows.append(
-            (name or "stand-in", f"{t_sat * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
+            (name or "stand-in", f"{t_sat * 1e3:.1f}", f"{t_min * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
         )
         print(f"  speed {name}: saturate {t_sat * 1e3:.1f} ms, plain {plain[0]} ms, ratio {plain[1]}", flush=True)
     body = table(
-        ["model", "saturate (ms)", "lazy=False (ms)", "saturate+polish (ms)", "plain Alg. 2 (ms)", "speed-up",
+        ["model", "saturate (ms)", "saturate, fastest run (ms)", "lazy=False (ms)", "saturate+polish (ms)", "plain Alg. 2 (ms)", "speed-up",
          "plain margin", "saturate margin"],
         rows,
     )
     return body, ratios
 
 
+def _levels(p):
+    """Number of greedy runs (bisection levels) SATURATE makes on `p`."""
+    from milpgrasp.solvers.saturate import _saturate_core
+
+    empty = np.zeros(0, dtype=np.intp)
+    trace = []
+    _saturate_core(p, empty, empty, 10, None, True, trace=trace)
+    return len(trace) - 1
+
+
 def scaling(model, repeat):
+    import milpgrasp
     from milpgrasp import solve
 
-    out = []
-    lines = []
-    # N at k = 20
-    ns = [25, 50, 100, 200, 400]
-    ts = []
-    for n in ns:
-        p = instance(model, n, 20)
-        ts.append(median_time(lambda: solve(p, "saturate"), repeat=repeat))
-    out.append(("N (k = 20, 2,916 directions)", ns, ts))
-    ks = [5, 10, 20, 40, 80]
     p100 = instance(model, 100, 20)
-    ts = []
-    for k in ks:
-        p = p100.with_k(k)
-        ts.append(median_time(lambda: solve(p, "saturate"), repeat=repeat))
-    out.append(("k (N = 100, 2,916 directions)", ks, ts))
-    import milpgrasp
-
-    ds = [500, 1000, 2000, 4000, 8000]
-    ts = []
-    for d in ds:
-        p = instance(model, 100, 20, directions=milpgrasp.random_directions(d, 6, rng=0))
-        ts.append(median_time(lambda: solve(p, "saturate"), repeat=repeat))
-    out.append(("n_directions (N = 100, k = 20, random directions)", ds, ts))
+    series = [
+        ("N (k = 20, 2,916 directions)", [25, 50, 100, 200, 400], lambda n: instance(model, n, 20)),
+        ("k (N = 100, 2,916 directions)", [5, 10, 20, 40, 80], lambda k: p100.with_k(k)),
+        (
+            "n_directions (N = 100, k = 20, random directions)",
+            [500, 1000, 2000, 4000, 8000],
+            lambda d: instance(model, 100, 20, directions=milpgrasp.random_directions(d, 6, rng=0)),
+        ),
+    ]
     rows = []
-    for label, xs, ts in out:
-        rows.append((label, ", ".join(str(x) for x in xs), ", ".join(f"{t * 1e3:.1f}" for t in ts), f"{_slope(xs, ts):.2f}"))
-        lines.append(f"  scaling {label}: slope {_slope(xs, ts):.2f}")
-    print("\n".join(lines), flush=True)
-    return table(["grows with", "values", "saturate time (ms)", "log-log slope"], rows)
+    for label, xs, make in series:
+        ts, per = [], []
+        for x in xs:
+            p = make(x)
+            t = median_time(lambda: solve(p, "saturate"), repeat=repeat)
+            ts.append(t)
+            per.append(t / max(_levels(p), 1))
+        rows.append(
+            (
+                label,
+                ", ".join(str(x) for x in xs),
+                ", ".join(f"{t * 1e3:.1f}" for t in ts),
+                f"{_slope(xs, ts):.2f}",
+                ", ".join(f"{t * 1e3:.2f}" for t in per),
+                f"{_slope(xs, per):.2f}",
+            )
+        )
+        print(f"  scaling {label}: slope {_slope(xs, ts):.2f} (per level {_slope(xs, per):.2f})", flush=True)
+    return table(
+        ["grows with", "values", "time (ms)", "slope", "time per level (ms)", "slope per level"], rows
+    )
 
 
 def quality(models, ks, exact_time, seed=0):
@@ -262,7 +285,9 @@ def main(argv=()):
             "**Speed** (median wall time; the plain transcription of Algorithm 2 re-evaluates every "
             "candidate's truncated objective from the table at each greedy step):",
             speed_body,
-            "**Scaling** of SATURATE (median times; slope of log time against log size):",
+            "**Scaling** of SATURATE (median times; slope of log time against log size; the bisection "
+            "stops early once its best set reaches the upper value, so the time per greedy run, "
+            "*per level*, is the cleaner measure of the O(N k D) cost):",
             scale_body,
             f"**Quality**: margin as a percentage of the best known value, mean over {len(q_models)} "
             f"model(s); {q_label}.",
