@@ -7,8 +7,10 @@ time limit and relative gap: the time to proof, or the gap left at the limit.
 
 Usage::
 
-    python -m benchmarks bnb [--quick] [--time-limit S] [--models a,b] [--ks 7,11]
-                             [--abs-gap G] [--no-milp] [--no-write]
+    python -m benchmarks bnb [--quick] [--time-limit=S] [--models=a,b] [--ks=7,11]
+                             [--abs-gap=G] [--no-milp] [--no-write]
+
+(write options with ``=``: ``python -m benchmarks`` treats bare words as benchmark names).
 
 When the geometric front end (``milpgrasp.load_object``, ``sample_contacts``,
 ``SelectionProblem.from_contacts``) is not available, the benchmark builds a stand-in of

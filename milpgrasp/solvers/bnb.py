@@ -336,6 +336,7 @@ class _Search:
         self.start = time.perf_counter()
         self.last_print = self.start
         self.lp_failures = 0
+        self.lp_reused = 0
         self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
         self.pool = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
         self.in_global_fix = False
@@ -557,7 +558,7 @@ class _Search:
             return bound, None, None, 0.0, False
         return bound, z, g, lam_b, converged
 
-    def process(self, bound, state, depth, basis):
+    def process(self, bound, state, depth, basis, reuse=None):
         """Bound, fix and branch one node; returns the child to dive into (or None)."""
         self.nodes += 1
         state = self.apply_global(state)
@@ -591,11 +592,22 @@ class _Search:
             return None
         if basis is not None and self.warm_start_bases:
             self.lp.set_basis(basis)
+        converged = reuse is not None
         for _round in range(4):
-            out = self.solve_node_lp(state, bound)
-            if out is None:
-                return None
-            bound, z, g, lam_b, converged = out
+            if reuse is not None and _round == 0:
+                # the first child forces in a candidate the parent's LP already had at 1:
+                # the parent's LP point stays optimal, so its solution is reused as is
+                z, g, lam_b = reuse
+                good = state == GOOD
+                bound = min(bound, lagrangian_bound(g, lam_b, good, state == FREE, self.k - int(good.sum())))
+                if self.prunable(bound):
+                    return None
+                self.lp_reused += 1
+            else:
+                out = self.solve_node_lp(state, bound)
+                if out is None:
+                    return None
+                bound, z, g, lam_b, converged = out
             if z is None:
                 break
             if self.fix_lp_integral:
@@ -664,7 +676,10 @@ class _Search:
         dive_child = None
         start = 0
         if self.dive:
-            dive_child = (float(cb[kept[0]]), states[0], depth + 1, None)
+            reuse = None
+            if kept[0] == 0 and converged and z[maybe[0]] >= 1.0 - 1e-9 and not self.fix_lp_integral:
+                reuse = (z, g, lam_b)
+            dive_child = (float(cb[kept[0]]), states[0], depth + 1, None, reuse)
             start = 1
         buf = states.tobytes()
         n = self.n
@@ -675,7 +690,7 @@ class _Search:
     def process_fixed(self, bound, state, depth):
         """A node whose fixings left it a leaf or a last-choice node: count it once."""
         self.nodes -= 1
-        return self.process(bound, state, depth, None)
+        return self.process(bound, state, depth, None)  # leaves and last choices need no LP
 
     # -- main loop ------------------------------------------------------------------------
     def initial(self):
@@ -740,7 +755,7 @@ class _Search:
             root_bound = self.root_phase(root_bound)
             self.current_bound = root_bound
             if not self.closed:
-                current = (root_bound, self.gstate.copy(), 0, None)
+                current = (root_bound, self.gstate.copy(), 0, None, None)
             while True:
                 if self.closed:
                     self.heap.clear()
@@ -751,7 +766,7 @@ class _Search:
                         negb, _, state_bytes, depth, basis = heapq.heappop(self.heap)
                         if self.prunable(-negb):
                             continue
-                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis)
+                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis, None)
                         break
                     if current is None:
                         break
@@ -876,7 +891,7 @@ def branch_and_bound(
     status, ub = search.run()
     detail = (
         f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
-        f"{search.lp.n_rows} of {search.rows.n_total} rows generated"
+        f"{search.lp.n_rows} of {search.rows.n_total} rows generated, {search.lp_reused} parent LPs reused"
     )
     if search.lp_failures:
         detail += f", {search.lp_failures} LP failures recovered"
