@@ -212,7 +212,15 @@ def scaling(model, repeat):
 def quality(models, ks, exact_time, seed=0):
     from milpgrasp import solve
 
-    heur = ["saturate", "saturate+polish", "greedy", "random", "uniform"]
+    runs = {
+        "saturate": lambda p: solve(p, "saturate"),
+        "saturate, polish=True": lambda p: solve(p, "saturate", polish=True),
+        "saturate+polish (3 starts)": lambda p: solve(p, "saturate+polish"),
+        "greedy": lambda p: solve(p, "greedy"),
+        "random (100)": lambda p: solve(p, "random", rng=seed),
+        "uniform": lambda p: solve(p, "uniform"),
+    }
+    heur = list(runs)
     exact = None
     if exact_time:
         try:
@@ -231,8 +239,7 @@ def quality(models, ks, exact_time, seed=0):
             p = base.with_k(k)
             margins = {}
             for m in heur:
-                opts = {"rng": seed} if m == "random" else {}
-                r = solve(p, m, **opts)
+                r = runs[m](p)
                 margins[m] = r.margin
                 times[m].append(r.wall_time)
             if exact:
