@@ -31,7 +31,9 @@ Corrections and choices (see ``docs/errata.md``):
   set). Any such value gives the same choices, because the first step's gains differ
   from each other by a constant.
 
-Ties are broken deterministically: the largest truncated gain, then the lowest index.
+Ties are broken deterministically: the largest truncated gain, then the lowest index
+(gains are single-precision sums taken by BLAS, so the answer is reproducible for a
+given numpy/BLAS build; another build may round near-ties differently).
 
 The greedy is incremental: it keeps the per-direction vector ``v = f(S)`` and computes
 all candidates' truncated gains in one vectorised step, ``sum_j min(H[j, i], c - v_j)^+``
@@ -66,7 +68,7 @@ from ..result import Status
 
 __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed", "RelaxedSaturateResult"]
 
-# candidates re-evaluated together by the lazy greedy when the stale leader is not fresh
+# candidates (largest stale gains) re-evaluated first by the lazy greedy at each step
 _LAZY_BATCH = 8
 # gather the active rows once fewer than this fraction of the current block is active
 _COMPACT = 0.7
