@@ -495,8 +495,26 @@ def _versions():
                 out[dist] = version(dist)
             except PackageNotFoundError:  # pragma: no cover - dependencies
                 pass
+        commit = _git_commit()
+        if commit:
+            out["milpgrasp_commit"] = commit
         _VERSIONS = out
     return dict(_VERSIONS)
+
+
+def _git_commit():
+    """The checkout's commit (with ``+dirty`` when the package files differ), or None."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=10", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=here, capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def _random_table(seed, candidates, resolution, metric, gravity):
