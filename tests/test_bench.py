@@ -197,6 +197,31 @@ def test_run_one_matches_a_direct_solve():
     assert row["versions"]["milpgrasp"] and row["versions"]["numpy"] == np.__version__
 
 
+def test_run_on_a_bundled_model_matches_from_contacts():
+    import milpgrasp as mg
+
+    sweep = Sweep(["brain"], [7], ["saturate"], frictions=["coulomb:0.5"], gravity=[2.0], candidates=20, resolution=2)
+    (spec,) = sweep.runs()
+    row = run_one(spec.settings())
+    contacts = mg.sample_contacts(mg.load_object("brain"), 20, rng=0)
+    problem = mg.SelectionProblem.from_contacts(contacts, 7, friction=mg.Coulomb(0.5), gravity=2.0, resolution=2)
+    direct = mg.solve(problem, "saturate")
+    assert row["status"] == "heuristic" and row["n_directions"] == problem.n_directions
+    assert row["selected"] == direct.selected.tolist()
+    assert row["margin"] == pytest.approx(direct.margin, abs=1e-12)
+
+
+def test_dry_run_lists_pending_runs(tmp_path, capsys):
+    results = tmp_path / "r.jsonl"
+    run_sweep(small_sweep(k=[3]), results, workers=1, progress=False)
+    argv = ["bench", "--models", "random-table", "--k", "3,4", "--methods", "saturate,random", "--seeds", "0,1"]
+    argv += ["--candidates", "14", "--resolution", "2", "--results", str(results), "--dry-run"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert len(captured.out.splitlines()) == 4 and all(" k=4 " in line for line in captured.out.splitlines())
+    assert "4 of 8 runs pending" in captured.err
+
+
 def test_failed_run_is_a_row_with_status_error():
     spec = small_sweep(methods=["saturate"]).runs()[0]
     settings = {**spec.settings(), "k": 15}  # more than the 14 candidates: the problem refuses
