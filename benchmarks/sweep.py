@@ -134,6 +134,13 @@ def findings(s, time_limit):
             f"reaches on average {100 * r_all:.1f}% of the best value any method found ({100 * r7:.1f}% at k = {ks[0]}, "
             f"{100 * r39:.1f}% at k = {ks[-1]}); the best value is proven optimal on {len(proven_keys)} of {len(inst)} instances."
         )
+        lb = [per["saturate"]["quality"] / s["bound"][key] for key, per in inst.items() if "saturate" in per and key in s["bound"] and s["bound"][key] > 0]
+        if lb:
+            out.append(
+                f"Against the proven upper bounds of the exact methods (valid even where they stopped at the time limit), "
+                f"SATURATE is within {100 * statistics.mean(lb):.1f}% of the optimum on average at least "
+                f"(worst instance {100 * min(lb):.1f}%)."
+            )
         if "saturate+polish" in present:
             rp, rp7 = ratio("saturate+polish"), ratio("saturate+polish", ks[0])
             out.append(
