@@ -52,7 +52,7 @@ __all__ = [
 ]
 
 METRICS = ("qinf", "q1")
-_MAX_SUBSETS = 5_000_000  # exact Q∞ enumerates C(k, dim - 1) subsets
+_MAX_SUBSETS = 1_000_000  # exact Q∞ enumerates C(k, dim - 1) subsets (memory ~ 100 MB at the limit)
 _CHUNK = 100_000
 
 

@@ -17,7 +17,7 @@ from milpgrasp.quality import (
     quality_report,
     support_table,
 )
-from milpgrasp.sphere import covering_angle, random_directions
+from milpgrasp.sphere import random_directions
 
 
 def plus_minus_e(dim):
