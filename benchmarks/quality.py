@@ -20,7 +20,7 @@ import numpy as np
 from benchmarks._report import median_time, table, write_section
 from milpgrasp.ellipsoid import min_volume_ellipsoid, normalize
 from milpgrasp.friction import Coulomb
-from milpgrasp.quality import exact_q1, exact_qinf, quality
+from milpgrasp.metrics import exact_q1, exact_qinf, quality
 from milpgrasp.sphere import sphere_directions
 
 SEMI_AXES = np.array([1.0, 0.7, 0.4])

@@ -25,14 +25,18 @@ _LAZY = {
     "random_directions": "milpgrasp.sphere",
     "fibonacci_directions": "milpgrasp.sphere",
     "min_volume_ellipsoid": "milpgrasp.ellipsoid",
+    "as_directions": "milpgrasp.sphere",
     # friction models
     "Frictionless": "milpgrasp.friction",
     "Coulomb": "milpgrasp.friction",
     "PyramidFriction": "milpgrasp.friction",
     "SoftFinger": "milpgrasp.friction",
+    "friction_model": "milpgrasp.friction",
     # quality metrics
-    "quality": "milpgrasp.quality",
-    "certified_quality": "milpgrasp.quality",
+    "quality": "milpgrasp.metrics",
+    "certified_quality": "milpgrasp.metrics",
+    "quality_report": "milpgrasp.metrics",
+    "QualityReport": "milpgrasp.metrics",
     # objects and contacts
     "RigidObject": "milpgrasp.objects",
     "load_object": "milpgrasp.objects",
@@ -52,6 +56,7 @@ _LAZY = {
     "solve": "milpgrasp.solvers",
     "methods": "milpgrasp.solvers",
     # subpackages and modules
+    "metrics": "milpgrasp.metrics",
     "modeling": "milpgrasp.modeling",
     "towing": "milpgrasp.towing",
     "bench": "milpgrasp.bench",

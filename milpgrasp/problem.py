@@ -297,7 +297,7 @@ class SelectionProblem:
         float
         """
         from .friction import Frictionless
-        from .quality import quality
+        from .metrics import quality
 
         geo = self._need_geometry("`exact_quality`")
         sel = self.check_selection(selected, exact_k=False)
@@ -320,10 +320,10 @@ class SelectionProblem:
 
         ``upper`` is the sampled :meth:`quality`; ``lower = max(0, margin - L * 2 sin(theta / 2))``
         with ``theta`` the grid's covering angle and ``L`` a bound on ``||x - x_c||`` over the
-        selected set (:func:`milpgrasp.quality.lipschitz_bound`). Needs a problem built on
+        selected set (:func:`milpgrasp.metrics.lipschitz_bound`). Needs a problem built on
         the direction grid (not on explicit directions).
         """
-        from .quality import lipschitz_bound
+        from .metrics import lipschitz_bound
 
         geo = self._need_geometry("`certified_interval`")
         if geo.covering_angle is None:

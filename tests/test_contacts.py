@@ -238,7 +238,7 @@ def test_frictionless_table_reproduces_sampled_quality(brain_contacts, metric):
     assert geo.wrenches.shape == (60, 6) and geo.dim == 6
     # the stored Lipschitz constant bounds ||x - x_c|| over every k-subset's wrench set
     assert geo.lipschitz == geo.lipschitz_for(8, metric)
-    from milpgrasp.quality import lipschitz_bound
+    from milpgrasp.metrics import lipschitz_bound
 
     for _ in range(5):
         sel = rng.choice(len(brain_contacts), 8, replace=False)

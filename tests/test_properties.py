@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from milpgrasp import Coulomb
-from milpgrasp.quality import certified_quality, quality
+from milpgrasp.metrics import certified_quality, quality
 
 SETTINGS = settings(derandomize=True, max_examples=40, deadline=None)
 
