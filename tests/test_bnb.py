@@ -69,10 +69,11 @@ def tol(value):
 
 
 # -- agreement with brute force and with HiGHS MILP ----------------------------------------
+@pytest.mark.parametrize("branching", ["strong", "lp"])
 @pytest.mark.parametrize("name, problem", BANK, ids=IDS)
-def test_bank_matches_brute_force(name, problem):
+def test_bank_matches_brute_force(name, problem, branching):
     opt = brute_optimum(problem)
-    res = branch_and_bound(problem, rel_gap=0.0)
+    res = branch_and_bound(problem, rel_gap=0.0, branching=branching)
     assert res.status is Status.OPTIMAL
     assert res.method == "bnb"
     assert abs(res.margin - opt) <= tol(opt), name
@@ -110,7 +111,9 @@ def test_paper_absolute_gap():
 
 
 @pytest.mark.parametrize("options", [dict(dive=False), dict(warm_start_bases=False), dict(heuristics=False),
-                                     dict(rows_per_round=1, initial_rows=1)])
+                                     dict(rows_per_round=1, initial_rows=1), dict(branching="lp"),
+                                     dict(lazy_children=False), dict(branching="lp", lazy_children=False),
+                                     dict(reliability=1), dict(strong_candidates=1)])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
@@ -340,6 +343,10 @@ def test_quiet_by_default(capsys):
         (dict(dive=None), TypeError, "`dive`"),
         (dict(warm_start_bases="no"), TypeError, "`warm_start_bases`"),
         (dict(heuristics=0), TypeError, "`heuristics`"),
+        (dict(lazy_children=1), TypeError, "`lazy_children`"),
+        (dict(branching="best"), ValueError, "`branching`"),
+        (dict(strong_candidates=0), ValueError, "`strong_candidates`"),
+        (dict(reliability=0), ValueError, "`reliability`"),
     ],
 )
 def test_option_errors(options, exc, match):

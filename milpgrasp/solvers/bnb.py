@@ -57,7 +57,7 @@ import time
 
 import numpy as np
 
-from .._validation import check_bool, check_int, check_real
+from .._validation import check_bool, check_choice, check_int, check_real
 from ..problem import SelectionProblem
 from ..result import Status, relative_gap
 
@@ -297,7 +297,8 @@ def _polish(problem, sel):
 # ---------------------------------------------------------------------------------------
 class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
-                 heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True):
+                 heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
+                 lazy_children=True, branching="strong", strong_candidates=12, reliability=None):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -314,6 +315,13 @@ class _Search:
         self.fix_lp_integral = fix_lp_integral
         self.heuristic_share = heuristic_share
         self.heuristics = heuristics
+        self.lazy_children = lazy_children
+        self.branch_order = branching
+        self.strong_candidates = strong_candidates
+        self.strong_solves = 0
+        self.reliability = np.inf if reliability is None else reliability
+        self.lookahead = 4
+        self.pseudocosts = np.zeros((4, self.n))  # sum/count of "in" and "out" bound drops per unit
         self.rows_per_round = rows_per_round
         self.initial_rows = initial_rows
         self.dive = dive
@@ -509,9 +517,9 @@ class _Search:
             self.heuristic_time += time.perf_counter() - t0
 
     # -- the node -------------------------------------------------------------------------
-    def push(self, bound, state, depth, basis):
+    def push(self, bound, state, depth, basis, order=None):
         self.seq += 1
-        heapq.heappush(self.heap, (-bound, self.seq, state, depth, basis))
+        heapq.heappush(self.heap, (-bound, self.seq, state, depth, basis, order))
 
     def solve_node_lp(self, state, bound):
         """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned."""
@@ -558,8 +566,14 @@ class _Search:
             return bound, None, None, 0.0, False
         return bound, z, g, lam_b, converged
 
-    def process(self, bound, state, depth, basis, reuse=None):
-        """Bound, fix and branch one node; returns the child to dive into (or None)."""
+    def process(self, bound, state, depth, basis, reuse=None, order=None):
+        """Bound, fix and branch one node; returns the child to dive into (or None).
+
+        ``order`` is None for a node of Algorithm 3 (its MAYBE order comes from its own LP)
+        and the inherited MAYBE order for a *remainder*: the union of a node's children
+        ``i, i+1, ...`` (GOOD, BAD + MAYBE_1..MAYBE_{i-1}), bounded by one LP before any of
+        those children is created.
+        """
         self.nodes += 1
         state = self.apply_global(state)
         if state is None or self.closed:
@@ -643,6 +657,20 @@ class _Search:
         n_free = int(free.sum())
         if r == 0 or n_free == r or r == 1:
             return self.process_fixed(bound, state, depth)
+        # strong branching: LP bounds of forcing each fractional candidate in and out;
+        # a branch within the tolerance fixes the candidate the other way (valid)
+        strong = None
+        if self.branch_order == "strong" and order is None and z is not None and converged:
+            strong = self.strong_branching(state, z, bound)
+            if strong is None:
+                return None
+            fix_in, fix_out, strong = strong
+            if fix_in.size or fix_out.size:
+                state = state.copy()
+                state[fix_in] = GOOD
+                state[fix_out] = BAD
+                self.nodes -= 1
+                return self.process(bound, state, depth, None)
         # heuristic seed on the sub-problem fixing the LP's integral components (safe)
         if z is not None:
             include = np.flatnonzero(good | (free & (z >= 1.0 - 1e-6)))
@@ -651,20 +679,48 @@ class _Search:
                 self.run_heuristic(include, exclude, force=self.nodes == 1)
         # branch (Algorithm 3): MAYBE ordered by the LP solution, largest z first
         fidx = np.flatnonzero(free)
+        if order is not None:
+            # a remainder keeps its parent's order, restricted to what is still free
+            maybe = order[state[order] == FREE]
+        elif strong is not None:
+            cand, scores = strong
+            rest = np.setdiff1d(fidx, cand)
+            rest = rest[np.lexsort((-g[rest], -z[rest]))]
+            maybe = np.concatenate([cand[np.argsort(-scores, kind="stable")], rest])
+        elif z is not None:
+            maybe = fidx[np.lexsort((-g[fidx], -z[fidx]))]
+        else:
+            maybe = fidx
         if z is not None:
-            order = np.lexsort((-g[fidx], -z[fidx]))
-            maybe = fidx[order]
             cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
             cb = np.minimum(cb, bound)
         else:
-            maybe = fidx
-            cb = np.full(fidx.size, bound)
-            cb[fidx.size - r + 1 :] = -np.inf
+            cb = np.full(maybe.size, bound)
+            cb[maybe.size - r + 1 :] = -np.inf
         keep = ~self.prunable_many(cb)
         if not keep.any():
             return None
         stored = self.lp.get_basis() if self.warm_start_bases else None
         kept = np.flatnonzero(keep)
+        if self.lazy_children:
+            # the first surviving child, and one remainder node for all later children
+            j = int(kept[0])
+            child = state.copy()
+            child[maybe[:j]] = BAD
+            child[maybe[j]] = GOOD
+            later = kept[1:]
+            if later.size:
+                rem = state.copy()
+                rem[maybe[: j + 1]] = BAD
+                rem_order = maybe[j + 1 :].astype(np.int16)
+                self.push(float(cb[later].max()), rem.tobytes(), depth, stored, rem_order.tobytes())
+            reuse = None
+            if j == 0 and converged and z is not None and z[maybe[0]] >= 1.0 - 1e-9 and not self.fix_lp_integral:
+                reuse = (z, g, lam_b)
+            if self.dive:
+                return (float(cb[j]), child, depth + 1, None, reuse, None)
+            self.push(float(cb[j]), child.tobytes(), depth + 1, stored)
+            return None
         m = maybe.size
         # child i: maybe[i] in, maybe[:i] out (vectorised over the kept children)
         states = np.repeat(state[None, :], kept.size, axis=0)
@@ -677,15 +733,83 @@ class _Search:
         start = 0
         if self.dive:
             reuse = None
-            if kept[0] == 0 and converged and z[maybe[0]] >= 1.0 - 1e-9 and not self.fix_lp_integral:
+            if kept[0] == 0 and converged and z is not None and z[maybe[0]] >= 1.0 - 1e-9 and not self.fix_lp_integral:
                 reuse = (z, g, lam_b)
-            dive_child = (float(cb[kept[0]]), states[0], depth + 1, None, reuse)
+            dive_child = (float(cb[kept[0]]), states[0], depth + 1, None, reuse, None)
             start = 1
         buf = states.tobytes()
         n = self.n
         for row in range(start, kept.size):
             self.push(float(cb[kept[row]]), buf[row * n : (row + 1) * n], depth + 1, stored)
         return dive_child
+
+    def strong_branching(self, state, z, bound):
+        """Reliability branching over the fractional free candidates.
+
+        A candidate's branches are scored by the LP bounds of forcing it in and out:
+        solved (strong branching) until its pseudocosts -- the average bound decrease
+        per unit change of ``z`` -- rest on ``reliability`` samples each way, estimated
+        from them afterwards. Returns ``(fix_in, fix_out, (candidates, scores))`` --
+        candidates whose solved "out" (resp. "in") branch is within the tolerance of the
+        incumbent, and the product score of the bound decreases -- or None when both
+        solved branches of one candidate are.
+        """
+        free = state == FREE
+        cand = np.flatnonzero(free & (z > 1e-6) & (z < 1.0 - 1e-6))
+        if cand.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), (cand, np.zeros(0))
+        zc = z[cand]
+        eps = 1e-9 * max(1.0, abs(bound))
+        pc = self.pseudocosts
+        mean_in = np.where(pc[1, cand] > 0, pc[0, cand] / np.maximum(pc[1, cand], 1), np.nan)
+        mean_out = np.where(pc[3, cand] > 0, pc[2, cand] / np.maximum(pc[3, cand], 1), np.nan)
+        avg_in = np.nanmean(mean_in) if np.any(pc[1, cand] > 0) else 1.0
+        avg_out = np.nanmean(mean_out) if np.any(pc[3, cand] > 0) else 1.0
+        est_in = np.where(np.isnan(mean_in), avg_in, mean_in) * (1.0 - zc)
+        est_out = np.where(np.isnan(mean_out), avg_out, mean_out) * zc
+        scores = np.maximum(est_in, eps) * np.maximum(est_out, eps)
+        reliable = (pc[1, cand] >= self.reliability) & (pc[3, cand] >= self.reliability)
+        # strong-branch the unreliable candidates, most promising first
+        todo = np.flatnonzero(~reliable)
+        todo = todo[np.argsort(-scores[todo], kind="stable")][: self.strong_candidates]
+        basis = self.lp.get_basis() if todo.size else None
+        dead_in = np.zeros(cand.size, dtype=bool)
+        dead_out = np.zeros(cand.size, dtype=bool)
+        best, stall = -np.inf, 0
+        for pos in todo:
+            i = cand[pos]
+            res = []
+            for forced in (GOOD, BAD):
+                child = state.copy()
+                child[i] = forced
+                self.lp.set_basis(basis)
+                out = self.solve_node_lp(child, bound)
+                res.append(-np.inf if out is None else out[0])
+            self.strong_solves += 2
+            b_in, b_out = res
+            dead_in[pos] = b_in == -np.inf or self.prunable(b_in)
+            dead_out[pos] = b_out == -np.inf or self.prunable(b_out)
+            if dead_in[pos] and dead_out[pos]:
+                self.lp.set_basis(basis)
+                return None
+            d_in = max(bound - b_in, 0.0) if np.isfinite(b_in) else max(bound - self.inc_value, 0.0)
+            d_out = max(bound - b_out, 0.0) if np.isfinite(b_out) else max(bound - self.inc_value, 0.0)
+            pc[0, i] += d_in / max(1.0 - zc[pos], 1e-6)
+            pc[1, i] += 1
+            pc[2, i] += d_out / max(zc[pos], 1e-6)
+            pc[3, i] += 1
+            scores[pos] = max(d_in, eps) * max(d_out, eps)
+            if dead_in[pos] or dead_out[pos]:
+                scores[pos] = np.inf
+            if scores[pos] > best:
+                best, stall = scores[pos], 0
+            else:
+                stall += 1
+                if stall >= self.lookahead:
+                    break
+        if basis is not None:
+            self.lp.set_basis(basis)
+        return cand[dead_out], cand[dead_in], (cand, scores)
 
     def process_fixed(self, bound, state, depth):
         """A node whose fixings left it a leaf or a last-choice node: count it once."""
@@ -755,7 +879,7 @@ class _Search:
             root_bound = self.root_phase(root_bound)
             self.current_bound = root_bound
             if not self.closed:
-                current = (root_bound, self.gstate.copy(), 0, None, None)
+                current = (root_bound, self.gstate.copy(), 0, None, None, None)
             while True:
                 if self.closed:
                     self.heap.clear()
@@ -763,10 +887,12 @@ class _Search:
                     break
                 if current is None:
                     while self.heap:
-                        negb, _, state_bytes, depth, basis = heapq.heappop(self.heap)
+                        negb, _, state_bytes, depth, basis, order = heapq.heappop(self.heap)
                         if self.prunable(-negb):
                             continue
-                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis, None)
+                        if order is not None:
+                            order = np.frombuffer(order, dtype=np.int16).astype(np.int64)
+                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis, None, order)
                         break
                     if current is None:
                         break
@@ -789,7 +915,8 @@ class _Search:
         self.current_bound = None
         open_bound = current[0] if current is not None else None
         if status is not Status.OPTIMAL and current is not None:
-            self.push(current[0], current[1].tobytes(), current[2], None)
+            order = None if current[5] is None else current[5].astype(np.int16).tobytes()
+            self.push(current[0], current[1].tobytes(), current[2], None, order)
         ub = self.global_bound(open_bound)
         self.history.append((self.elapsed(), self.inc_value, ub))
         self.progress(open_bound, force=True)
@@ -811,6 +938,10 @@ def branch_and_bound(
     dive=True,
     warm_start_bases=True,
     heuristics=True,
+    lazy_children=True,
+    branching="strong",
+    strong_candidates=12,
+    reliability=None,
 ):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 
@@ -847,6 +978,24 @@ def branch_and_bound(
     heuristics : bool, default True
         Run SATURATE + polish; False keeps only the rounding of the LP solutions (for
         studying the search itself).
+    lazy_children : bool, default True
+        Create Algorithm 3's children one at a time: the first surviving child, plus one
+        *remainder* node standing for all later children (the same partition), whose
+        own LP bounds them together before any is created. False pushes every surviving
+        child at once, bounded only by the parent's duals.
+    branching : {"strong", "lp"}, default "strong"
+        How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
+        largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the
+        fractional candidates ranked by strong branching -- the product of the LP bound
+        decreases of forcing each in and out -- and then the rest in the paper's order;
+        a strong-branching LP within the tolerance also fixes its candidate (valid).
+        Either way the children partition the node as Algorithm 3's do.
+    strong_candidates : int, default 12
+        Fractional candidates strong-branched per node, at most (with a lookahead of 4
+        candidates without improvement).
+    reliability : int, optional
+        Strong-branch a candidate only until it has this many samples each way, then use
+        its pseudocosts (reliability branching); None always strong-branches.
 
     Returns
     -------
@@ -872,6 +1021,11 @@ def branch_and_bound(
     dive = check_bool(dive, "dive")
     warm_start_bases = check_bool(warm_start_bases, "warm_start_bases")
     heuristics = check_bool(heuristics, "heuristics")
+    lazy_children = check_bool(lazy_children, "lazy_children")
+    branching = check_choice(branching, "branching", ("strong", "lp"))
+    strong_candidates = check_int(strong_candidates, "strong_candidates", low=1)
+    if reliability is not None:
+        reliability = check_int(reliability, "reliability", low=1)
 
     search = _Search(
         problem,
@@ -887,11 +1041,16 @@ def branch_and_bound(
         dive=dive,
         warm_start_bases=warm_start_bases,
         heuristics=heuristics,
+        lazy_children=lazy_children,
+        branching=branching,
+        strong_candidates=strong_candidates,
+        reliability=reliability,
     )
     status, ub = search.run()
     detail = (
         f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
-        f"{search.lp.n_rows} of {search.rows.n_total} rows generated, {search.lp_reused} parent LPs reused"
+        f"{search.lp.n_rows} of {search.rows.n_total} rows generated, {search.lp_reused} parent LPs reused, "
+        f"{search.strong_solves} strong-branching LPs"
     )
     if search.lp_failures:
         detail += f", {search.lp_failures} LP failures recovered"
