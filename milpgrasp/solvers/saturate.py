@@ -72,6 +72,8 @@ __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed"
 _LAZY_BATCH = 8
 # gather the active rows once fewer than this fraction of the current block is active
 _COMPACT = 0.7
+# entries per BLAS call when summing columns (below OpenBLAS's threading threshold)
+_CHUNK = 65536
 
 _TABLES = weakref.WeakKeyDictionary()
 
@@ -132,16 +134,34 @@ class _Table:
         gains only rank the candidates.
         """
         w = block if batch is None else block[:, batch]
-        ones = self.ones32[: w.shape[0]]  # column sums as a BLAS matrix-vector product
         cc = np.float32(c)  # +inf stays +inf
         if self.metric == "qinf":
             if self.nonneg:
                 residual = (c - v).astype(np.float32)
                 np.maximum(residual, np.float32(0), out=residual)
-                return ones @ np.minimum(w, residual[:, None])
+                return self._column_sums(np.minimum(w, residual[:, None]))
             vv = v.astype(np.float32)[:, None]
-            return ones @ np.minimum(w + vv, cc) - np.minimum(vv, cc).sum()
-        return ones @ np.maximum(np.minimum(w, cc) - v.astype(np.float32)[:, None], np.float32(0))
+            return self._column_sums(np.minimum(w + vv, cc)) - np.minimum(vv, cc).sum()
+        return self._column_sums(np.maximum(np.minimum(w, cc) - v.astype(np.float32)[:, None], np.float32(0)))
+
+    def _column_sums(self, m):
+        """``m.sum(axis=0)`` as matrix-vector products on row chunks.
+
+        A BLAS product is several times faster than numpy's axis-0 reduction, but above
+        a size threshold OpenBLAS splits it over threads, which costs a scheduler tick
+        on a busy machine (16 ms instead of 0.1 ms measured on 2 shared cores); chunks
+        of at most 65,536 entries stay single-threaded.
+        """
+        n_rows, n_cols = m.shape
+        step = max(1, _CHUNK // max(n_cols, 1))
+        ones = self.ones32
+        if n_rows <= step:
+            return ones[:n_rows] @ m
+        out = ones[:step] @ m[:step]
+        for a in range(step, n_rows, step):
+            b = min(a + step, n_rows)
+            out += ones[: b - a] @ m[a:b]
+        return out
 
     def upper_value(self, include, free, k):
         """``min_j`` of the best value any admissible ``k``-set reaches in row ``j``."""
