@@ -273,6 +273,7 @@ def main(argv=()):
     parser.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")
     parser.add_argument("--exact-time", type=float, default=5.0, help="bnb time limit per quality instance")
     parser.add_argument("--no-exact", action="store_true", help="best known = best heuristic")
+    parser.add_argument("--no-quality", action="store_true", help="skip the quality table (implies --no-write)")
     args = parser.parse_args(list(argv))
     models = _front_end()
     source = "bundled models" if models else "stand-in (ellipsoids)"
@@ -284,7 +285,11 @@ def main(argv=()):
     scale_body = scaling(models[0], 3 if args.quick else 7)
     ks = KS[::4] if args.quick else KS
     q_models = models[:2] if args.quick else models
-    q_body, q_label = quality(q_models, ks, None if args.no_exact else args.exact_time)
+    if args.no_quality:
+        args.no_write = True
+        q_body, q_label = "(skipped)", "not run"
+    else:
+        q_body, q_label = quality(q_models, ks, None if args.no_exact else args.exact_time)
     body = "\n\n".join(
         [
             f"Instances: {source}; 100 random faces (seed 0), frictionless Q∞, resolution 3 "

@@ -374,6 +374,14 @@ def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False
     selected : (k,) int ndarray
         Sorted indices of the best set found: every index of `include`, none of
         `exclude`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import SelectionProblem
+    >>> p = SelectionProblem.from_table(np.array([[2.0, 0.0, 1.0], [0.0, 2.0, 1.0]]), 1)
+    >>> saturate_indices(p).tolist(), saturate_indices(p, exclude=[2]).tolist()
+    ([2], [0])
     """
     _check_problem(problem)
     inc, exc = _check_include_exclude(problem, include, exclude)
@@ -554,6 +562,15 @@ def saturate_relaxed(problem, *, scale=None):
     Returns
     -------
     RelaxedSaturateResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import SelectionProblem
+    >>> p = SelectionProblem.from_table(np.array([[2.0, 0.0, 1.0], [0.0, 2.0, 1.0]]), 1)
+    >>> out = saturate_relaxed(p, scale=1.0)
+    >>> out.selected.tolist(), out.scaled_value, round(out.alpha, 3)
+    ([2], 1, 1.693)
     """
     _check_problem(problem)
     support = problem.support
