@@ -566,14 +566,21 @@ def build_problem(model, *, k, seed=0, metric="qinf", friction="frictionless", g
 
 
 _WORKER_READY = False
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _init_worker(threads=1):
-    """Once per worker process: pin numerical libraries to `threads` threads."""
+    """Once per worker process: the thread settings every run of this worker uses.
+
+    Local workers are spawned with ``OMP/OPENBLAS/MKL_NUM_THREADS = threads`` in their
+    environment (see :func:`run_sweep`), so BLAS reads the limit when numpy loads; here
+    the variables are only filled in where missing, for the solvers' own subprocesses.
+    HiGHS gets ``threads`` through each method's ``threads`` option (see :func:`run_one`).
+    """
     global _WORKER_READY
     if _WORKER_READY:
         return
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    for var in _THREAD_VARS:
         os.environ.setdefault(var, str(threads))
     _WORKER_READY = True
 
@@ -799,23 +806,39 @@ def _run_local(tasks, workers, threads, on_row):
         for settings in tasks:
             on_row(run_one(settings, threads=threads))
         return
+    import multiprocessing
+
     window = 2 * workers
     it = iter(tasks)
-    with cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(threads,)) as pool:
-        running = set()
-        try:
-            for settings in itertools.islice(it, window):
-                running.add(pool.submit(run_one, settings, threads=threads))
-            while running:
-                finished, running = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                for fut in finished:
-                    on_row(fut.result())
-                for settings in itertools.islice(it, len(finished)):
+    # Fresh (spawned) workers that inherit the thread limits in their environment, so that
+    # BLAS/OpenMP read them when numpy loads; a forked worker would inherit the parent's
+    # already-initialised thread pools instead.
+    limits = {var: str(threads) for var in _THREAD_VARS}
+    saved = {var: os.environ.get(var) for var in limits}
+    os.environ.update(limits)
+    try:
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,)) as pool:
+            running = set()
+            try:
+                for settings in itertools.islice(it, window):
                     running.add(pool.submit(run_one, settings, threads=threads))
-        except BaseException:
-            for fut in running:
-                fut.cancel()
-            raise
+                while running:
+                    finished, running = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                    for fut in finished:
+                        on_row(fut.result())
+                    for settings in itertools.islice(it, len(finished)):
+                        running.add(pool.submit(run_one, settings, threads=threads))
+            except BaseException:
+                for fut in running:
+                    fut.cancel()
+                raise
+    finally:
+        for var, value in saved.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
 
 
 def _dask_client(scheduler):
