@@ -263,8 +263,13 @@ def _method_function(method):
 
 
 def _accepted_options(method):
+    from .solvers import HEURISTIC_METHODS
+
     params = inspect.signature(_method_function(method)).parameters
-    return {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    accepted = {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    if method in HEURISTIC_METHODS:
+        accepted.add("polish")  # handled by milpgrasp.solve for every heuristic
+    return accepted
 
 
 def _known_models():

@@ -89,10 +89,13 @@ def test_sweep_product_order_and_duplicates():
 
 
 def test_options_reach_only_methods_that_accept_them():
-    sweep = small_sweep(options={"rng": 3})
+    sweep = small_sweep(options={"rng": 3, "saturate": {"polish": True}})
     by_method = {r.method: r.options for r in sweep.runs()}
     assert by_method["random"] == {"rng": 3}
-    assert by_method["saturate"] == {}
+    assert by_method["saturate"] == {"polish": True}
+    rows = [run_one(spec.settings()) for spec in sweep.runs()[:2]]
+    plain = run_one(small_sweep().runs()[0].settings())
+    assert rows[0]["margin"] >= plain["margin"] - 1e-12  # polish never lowers the value
 
 
 # -- validation before any run ----------------------------------------------------------
