@@ -25,6 +25,7 @@ frictionless wrenches normalised by their minimum-volume ellipsoid.
 """
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -290,8 +291,11 @@ def main(argv=()):
         q_body, q_label = "(skipped)", "not run"
     else:
         q_body, q_label = quality(q_models, ks, None if args.no_exact else args.exact_time)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     body = "\n\n".join(
         [
+            f"Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores (other jobs share "
+            "the machine: read the ratios and the fastest runs rather than absolute medians).",
             f"Instances: {source}; 100 random faces (seed 0), frictionless Q∞, resolution 3 "
             "(2,916 directions in 6-D), k = 20 unless stated.",
             "**Speed** (median wall time; the plain transcription of Algorithm 2 re-evaluates every "
