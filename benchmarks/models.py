@@ -185,7 +185,7 @@ def main(argv=None):
     parser.add_argument("--q1-time-limit", type=float, default=30.0, help="seconds per Q1 solve (default 30)")
     parser.add_argument("--models", default=None, help="comma-separated bundled models (default all five)")
     parser.add_argument("--ks", default=None, help="comma-separated k for the Q-inf suite (default 7,11,...,39)")
-    parser.add_argument("--q1-ks", default="7,23", help="comma-separated k for the Q1 comparison")
+    parser.add_argument("--q1-ks", default="7,11", help="comma-separated k for the Q1 comparison")
     parser.add_argument("--q1-models", default=None, help="models for the Q1 comparison (default: --models)")
     parser.add_argument("--repeat", type=int, default=3, help="timing repeats for the route table")
     parser.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")

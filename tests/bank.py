@@ -1,8 +1,17 @@
 """A shared bank of small selection problems with known structure, for every solver's tests.
 
 Each entry is ``(name, SelectionProblem)``. The bank is deterministic (fixed seeds) and
-small enough for brute force (at most a few thousand k-subsets). Later modules extend it
-with mesh- and friction-derived instances; keep every instance brute-forceable.
+small enough for brute force (at most a few thousand k-subsets); keep every instance
+brute-forceable.
+
+* :func:`random_bank`: random wrench-like tables, both metrics: plain, ties, offsets, an
+  unreachable centre;
+* :func:`geometry_bank`: tables built like the geometric front ends do
+  (:func:`geometry_problem`): contacts on an ellipse/ellipsoid or box surface with inward
+  normals, wrenches ``(n, r x n)`` in 3-D (planar) or 6-D, normalised by
+  :func:`milpgrasp.ellipsoid.min_volume_ellipsoid`, frictionless / Coulomb / pyramid
+  friction, with and without gravity (an offset), and an unreachable centre;
+* :func:`bank`: both.
 """
 
 import numpy as np

@@ -203,7 +203,9 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     status = None
     nodes = 0
     target_abs, target_rel = abs_gap, rel_gap
-    for attempt in range(4):
+    if _gap_closed(best_margin, bound, rel_gap, abs_gap):
+        messages.append("the warm start meets the trivial bound: HiGHS not needed")
+    for attempt in range(0 if messages else 4):
         remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
         if remaining is not None and remaining <= 0:
             status = Status.TIME_LIMIT
@@ -249,7 +251,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             break
         # HiGHS's relative gap is measured differently: ask for an absolute gap that
         # meets ours and run again from the incumbent.
-        target_abs = max(min(abs_gap, rel_gap * abs(best_margin)), 1e-12) if best_margin else abs_gap
+        # (half of what our test needs, measured on HiGHS's floating objective)
+        target_abs = max(0.5 * max(abs_gap, rel_gap * abs(best_margin)), 1e-12)
         target_rel = 0.0
         messages.append("gap not met on the re-evaluated margin; re-running with a tighter gap")
         status = None
@@ -363,6 +366,18 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     SelectionResult
         OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT with the
         best level reached and the largest level not yet refuted as the bound.
+
+    Notes
+    -----
+    The optimal margin ``min_j max_{i in S} v[j, i]`` (``v = support - offset``) is an
+    entry of ``v``, so the bisection runs over the sorted distinct entries between the
+    warm start's margin (reached) and :func:`trivial_bound`. At a level ``c`` the rows
+    ``a_j = {i : v[j, i] >= c}`` are deduplicated and rows containing another row's set
+    dropped (implied); a greedy hitting set of size <= k settles the level when it
+    finds one, else HiGHS solves ``min sum z`` s.t. ``sum_{i in a_j} z_i >= 1``,
+    ``sum z <= k``, z binary, stopping at the first feasible set. A reached level's set
+    is padded to exactly ``k`` (greedily by margin, which never lowers it) and its
+    re-evaluated margin may skip several levels at once.
     """
     start = time.perf_counter()
     if problem.metric != "q1":
