@@ -214,3 +214,10 @@ def test_solvers_print_nothing(capfd):
         solve(p, method)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_milp_stops_when_the_warm_start_meets_the_trivial_bound():
+    p = SelectionProblem.from_table(np.eye(3), 3, metric="q1")  # every row reaches 1
+    r = solve(p, "milp")
+    assert r.optimal and r.margin == r.bound == 1.0 and r.nodes == 0
+    assert "HiGHS not needed" in r.message
