@@ -18,6 +18,7 @@ rerunning the same command skips the runs already there.
 
 import argparse
 import math
+import os
 import statistics
 import sys
 from collections import defaultdict
@@ -95,6 +96,13 @@ def summarise(rows, methods):
                 for m in present
             ]
         )
+    gap_rows = []
+    for k in ks:
+        row = [k]
+        for m in [m for m in EXACT if m in present]:
+            v = cell(m, k, lambda r, _: r["gap"] if r.get("gap") is not None else None)
+            row.append(f"{100 * statistics.median(v):.2f}%" if v else "-")
+        gap_rows.append(row)
     status_rows = []
     for m in [m for m in EXACT if m in present]:
         rs = [per[m] for per in inst.values() if m in per]
@@ -110,7 +118,7 @@ def summarise(rows, methods):
                 sum(r["nodes"] for r in rs),
             ]
         )
-    return dict(inst=inst, ks=ks, models=models, best=best, bound=bound, present=present, q_rows=q_rows, t_rows=t_rows, r_rows=r_rows, status_rows=status_rows)
+    return dict(inst=inst, ks=ks, models=models, best=best, bound=bound, present=present, q_rows=q_rows, t_rows=t_rows, r_rows=r_rows, gap_rows=gap_rows, status_rows=status_rows)
 
 
 def findings(s, time_limit):
@@ -138,8 +146,8 @@ def findings(s, time_limit):
         if lb:
             out.append(
                 f"Against the proven upper bounds of the exact methods (valid even where they stopped at the time limit), "
-                f"SATURATE is within {100 * statistics.mean(lb):.1f}% of the optimum on average at least "
-                f"(worst instance {100 * min(lb):.1f}%)."
+                f"SATURATE's value is on average at least {100 * statistics.mean(lb):.1f}% of the optimum "
+                f"(worst instance: at least {100 * min(lb):.1f}%)."
             )
         if "saturate+polish" in present:
             rp, rp7 = ratio("saturate+polish"), ratio("saturate+polish", ks[0])
@@ -165,25 +173,71 @@ def findings(s, time_limit):
         tm = times(m)
         if not tm:
             continue
-        b = _slope(list(tm), list(tm.values()))
         rs = [per[m] for per in inst.values() if m in per]
-        proven = sum(r["status"] == "optimal" for r in rs)
-        sat = times("saturate") if "saturate" in present else {}
-        ratios = [tm[k] / sat[k] for k in tm if k in sat and sat[k] > 0]
-        line = (
-            f"`{m}` proves {proven} of {len(rs)} instances within the {time_limit:g} s limit; its median time goes from "
-            f"{_fmt(tm[ks[0]], 2)} s at k = {ks[0]} to {_fmt(tm[ks[-1]], 2)} s at k = {ks[-1]} (fitted exponent {b:.2f}; the paper "
-            "found branch-and-bound no more expensive as k grows)"
-        )
-        if ratios:
-            line += f", {statistics.median(ratios):.0f}x the SATURATE time (median over k; the paper: a couple of orders of magnitude)"
+        proven = [r for r in rs if r["status"] == "optimal"]
+        stopped = [r for r in rs if r["status"] != "optimal" and r.get("gap") is not None]
+        line = f"`{m}` proves {len(proven)} of {len(rs)} instances within the {time_limit:g} s limit"
+        if len(proven) == 1:
+            line += f" ({proven[0]['model']} k = {proven[0]['k']}, in {_fmt(proven[0]['wall_time'], 2)} s)"
+        elif proven:
+            line += f" (in {_fmt(min(r['wall_time'] for r in proven), 2)} s to {_fmt(max(r['wall_time'] for r in proven), 2)} s)"
+        if stopped:
+            gaps = sorted(r["gap"] for r in stopped)
+            paper_rule = sum((r["bound"] - r["margin"]) <= 0.01 for r in stopped)
+            line += (
+                f"; where it stops at the limit the relative gap left has median {100 * statistics.median(gaps):.1f}% "
+                f"(largest {100 * gaps[-1]:.1f}%, on k = {min((r for r in stopped), key=lambda r: -r['gap'])['k']}), "
+                f"and {paper_rule} of those {len(stopped)} already meet the published code's stopping rule "
+                "(bound - incumbent <= 0.01, absolute)"
+            )
+            by_k = defaultdict(list)
+            for r in stopped:
+                by_k[r["k"]].append(r["gap"])
+            if len(by_k) >= 2:
+                k0, k1 = min(by_k), max(by_k)
+                line += (
+                    f"; the median gap left falls from {100 * statistics.median(by_k[k0]):.1f}% at k = {k0} to "
+                    f"{100 * statistics.median(by_k[k1]):.1f}% at k = {k1}, so here the small k are the hard instances"
+                )
+        if len(proven) >= max(3, len(rs) // 2):
+            pk = defaultdict(list)
+            for r in proven:
+                pk[r["k"]].append(r["wall_time"])
+            kk = sorted(pk)
+            b = _slope(kk, [statistics.median(pk[k]) for k in kk])
+            line += f"; the time to proof grows like k^{b:.2f} (the paper found branch-and-bound no more expensive as k grows)"
+        else:
+            line += (
+                "; with most runs stopped by the limit, the times in the Figure 3 table are the limit, not a measurement, "
+                "and the paper's claims that branch-and-bound finishes in minutes and gets no harder with k can be "
+                "neither confirmed nor refuted at this limit"
+            )
         out.append(line + ".")
     if "bnb" in present and "milp" in present:
-        both = [(per["bnb"]["wall_time"], per["milp"]["wall_time"]) for per in inst.values() if "bnb" in per and "milp" in per and per["bnb"]["status"] == "optimal" and per["milp"]["status"] == "optimal"]
+        pairs = [(per["bnb"], per["milp"]) for per in inst.values() if "bnb" in per and "milp" in per]
+        both = [(b["wall_time"], m["wall_time"]) for b, m in pairs if b["status"] == m["status"] == "optimal"]
         if both:
-            out.append(f"On the {len(both)} instances both exact methods prove, HiGHS MILP takes {statistics.median([m / b for b, m in both]):.2g}x the time of `bnb` (median ratio).")
-        disagree = [key for key, per in inst.items() if "bnb" in per and "milp" in per and per["bnb"]["status"] == per["milp"]["status"] == "optimal" and abs(per["bnb"]["margin"] - per["milp"]["margin"]) > 1e-6 * max(1, abs(per["milp"]["margin"])) + max(per["bnb"]["gap"] or 0, per["milp"]["gap"] or 0) * abs(per["milp"]["margin"])]
-        out.append(f"Where both prove optimality they agree on the optimal value within their gaps on {len(both) - len(disagree)} of {len(both)} instances.")
+            out.append(
+                f"On the {len(both)} instance(s) both exact methods prove, HiGHS MILP takes "
+                f"{statistics.median([m / b for b, m in both]):.2g}x the time of `bnb` (median ratio)."
+            )
+        better_inc = sum(b["margin"] > m["margin"] + 1e-9 for b, m in pairs)
+        worse_inc = sum(b["margin"] < m["margin"] - 1e-9 for b, m in pairs)
+        tighter = sum(b["bound"] is not None and m["bound"] is not None and b["bound"] < m["bound"] - 1e-9 for b, m in pairs)
+        out.append(
+            f"At the limit `bnb` holds the better incumbent on {better_inc} of {len(pairs)} instances (HiGHS on {worse_inc}) "
+            f"and the tighter proven bound on {tighter}."
+        )
+        conflict = [
+            key
+            for key, per in inst.items()
+            if "bnb" in per and "milp" in per and per["bnb"]["bound"] is not None and per["milp"]["bound"] is not None
+            and (per["bnb"]["margin"] > per["milp"]["bound"] + 1e-7 or per["milp"]["margin"] > per["bnb"]["bound"] + 1e-7)
+        ]
+        out.append(
+            f"The two exact methods' certificates are consistent on {len(pairs) - len(conflict)} of {len(pairs)} instances "
+            "(neither incumbent above the other's proven bound)."
+        )
     return out
 
 
@@ -202,7 +256,9 @@ def main(argv=()):
     options = {"time_limit": limit} if any(m in EXACT for m in methods) else {}
     sweep = Sweep(models, k, methods, seeds=[0], candidates=args.candidates, resolution=args.resolution, options=options)
     print(f"paper sweep: {len(sweep.runs())} runs, results in {args.results}", file=sys.stderr)
-    run_sweep(sweep, args.results, workers=args.workers)
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    written = run_sweep(sweep, args.results, workers=args.workers)
+    load_after = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     keys = {r.key for r in sweep.runs()}
     rows = [r for r in read_results(args.results) if r["key"] in keys]
     errors = [r for r in rows if r["status"] == "error"]
@@ -213,7 +269,16 @@ def main(argv=()):
         f"{args.candidates} random faces (seed 0), frictionless Q∞, resolution n = {args.resolution} "
         f"({rows[0].get('n_directions', '?') if rows else '?'} directions), k = {', '.join(map(str, s['ks']))}; "
         f"exact methods with a {limit:g} s time limit and their default relative gap; one run at a time "
-        f"(`--workers {args.workers}`). {len(rows)} runs" + (f", {len(errors)} failed: " + "; ".join(f"{r['model']} k={r['k']} {r['method']}: {r['message'][:100]}" for r in errors[:5]) if errors else "") + ".",
+        f"(`--workers {args.workers}`, one thread each). {len(rows)} runs" + (f", {len(errors)} failed: " + "; ".join(f"{r['model']} k={r['k']} {r['method']}: {r['message'][:100]}" for r in errors[:5]) if errors else "") + ".",
+        "",
+        (
+            f"This invocation ran {len(written)} new runs (1-min load average {load_before:.1f} before, {load_after:.1f} after, "
+            f"on {os.cpu_count()} cores shared with other work: times are noisy and exact runs got less than a full core). "
+            if written
+            else "This invocation found every run already in the results file and only summarised it. "
+        )
+        + "Versions and commit of each run are in its row of the results file "
+        f"(`{Path(args.results).resolve().relative_to(ROOT) if Path(args.results).resolve().is_relative_to(ROOT) else args.results}`).",
         "",
         "**Figure 2: Q∞ against k** (mean over the objects, normalised wrench units):",
         "",
@@ -233,6 +298,10 @@ def main(argv=()):
             "**Exact methods:**",
             "",
             table(["method", "proven", "median s (proven)", "max s (proven)", "largest gap left", "nodes"], s["status_rows"]),
+            "",
+            "**Relative gap (bound - incumbent) / bound left at the end** (median over the objects; 0.01% is the target):",
+            "",
+            table(["k"] + [m for m in EXACT if m in s["present"]], s["gap_rows"]),
             "",
         ]
     body += ["**Against the paper.**", ""] + [f"- {line}" for line in findings(s, limit)]
