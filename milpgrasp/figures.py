@@ -143,17 +143,23 @@ def figure_quality(rows, *, ax=None):
     fig = ax.figure if ax is not None else plt.figure(figsize=(8.2, 4.6), dpi=120)
     ax = ax or fig.add_subplot()
     data = _per_model(rows, lambda r: r["quality"])
-    for method in _methods_in(rows):
+    methods = _methods_in(rows)
+    all_k = sorted({k for m in methods for k in data.get(m, {})})
+    step = min(np.diff(all_k)) if len(all_k) > 1 else 1.0
+    for i, method in enumerate(methods):
         ks = sorted(data[method])
         vals = [list(data[method][k].values()) for k in ks]
-        mean = [np.mean(v) for v in vals]
+        mean = np.array([np.mean(v) for v in vals])
         color = method_color(method)
-        ax.plot(ks, mean, marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
-        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.12, lw=0)
+        ax.plot(ks, mean, marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8, zorder=3)
+        # the spread as dodged min-max bars, so that six methods stay readable
+        dodge = (i - (len(methods) - 1) / 2) * 0.09 * step
+        lo, hi = mean - [min(v) for v in vals], [max(v) for v in vals] - mean
+        ax.errorbar(np.asarray(ks) + dodge, mean, yerr=[lo, hi], fmt="none", ecolor=color, elinewidth=1, capsize=2, alpha=0.6)
     ax.set_xlabel("k, number of contacts")
     ax.set_ylabel(f"{_QLABEL.get(metric, metric)} (normalised wrench units)")
     over, spread = _title_suffix(rows)
-    ax.set_title(f"Quality against k: mean over {over}\nshaded: min-max over {spread}", fontsize=10)
+    ax.set_title(f"Quality against k: mean over {over}\nbars: min-max over {spread}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.set_ylim(bottom=0)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
@@ -186,7 +192,7 @@ def figure_time(rows, *, ax=None):
         vals = [list(data[method][k].values()) for k in ks]
         color = method_color(method)
         ax.plot(ks, [np.median(v) for v in vals], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
-        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.12, lw=0)
+        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.08, lw=0)
     for limit in limits:
         ax.axhline(limit, color="k", ls=":", lw=1)
         ax.annotate(f"time limit {limit:g} s", (ax.get_xlim()[0], limit), xytext=(4, 3), textcoords="offset points", fontsize=8)
@@ -208,9 +214,9 @@ def _instance(row):
 def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
     """Incumbent and proven bound against time for the exact methods.
 
-    Panels show the instances where the slowest of `methods` took longest (those with a
-    history for at least one of them): the incumbent margin as a solid step line, the
-    upper bound as a dashed one.
+    Panels are spread over k (for each chosen k, the instance where `methods` took longest
+    or left the largest gap): the incumbent margin as a solid step line, the proven upper
+    bound as a dashed one.
 
     Parameters
     ----------
@@ -228,8 +234,19 @@ def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
     by_instance = defaultdict(dict)
     for row in rows:
         by_instance[_instance(row)][row["method"]] = row
-    ranked = sorted(by_instance.items(), key=lambda kv: -max(r["wall_time"] for r in kv[1].values()))
-    ranked = ranked[:n_panels]
+    def hardness(item):
+        runs = item[1].values()
+        return (max(r["wall_time"] for r in runs), max((r.get("gap") or 0.0) for r in runs))
+
+    # panels spread over k: for each chosen k, the instance where the exact methods struggled most
+    ks = sorted({inst[1] for inst in by_instance})
+    picks = [ks[int(round(i))] for i in np.linspace(0, len(ks) - 1, min(n_panels, len(ks)))]
+    ranked = []
+    for k in dict.fromkeys(picks):
+        ranked.append(max(((i, pm) for i, pm in by_instance.items() if i[1] == k), key=hardness))
+    if len(ranked) < n_panels:  # fewer distinct k than panels: fill with the hardest others
+        rest = sorted((it for it in by_instance.items() if it not in ranked), key=hardness, reverse=True)
+        ranked += rest[: n_panels - len(ranked)]
     plt = _plt()
     ncols = min(2, len(ranked))
     nrows = math.ceil(len(ranked) / ncols)
