@@ -221,3 +221,22 @@ def test_milp_stops_when_the_warm_start_meets_the_trivial_bound():
     r = solve(p, "milp")
     assert r.optimal and r.margin == r.bound == 1.0 and r.nodes == 0
     assert "HiGHS not needed" in r.message
+
+
+def test_ctrl_c_interrupts_milp_with_incumbent_and_bound(hard_qinf):
+    import os
+    import signal
+    import threading
+
+    timer = threading.Timer(0.5, os.kill, args=(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = solve(hard_qinf, "milp", time_limit=20.0)  # the limit is only a safety net
+    finally:
+        timer.cancel()
+    assert r.status is Status.INTERRUPTED, r.message
+    assert "kInterrupt" in r.message
+    assert r.wall_time < 10.0
+    assert r.bound >= solve(hard_qinf, "saturate").margin - AGREE
+    assert r.bound >= r.margin and np.isfinite(r.bound)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -11,6 +11,8 @@ Both report the margin re-evaluated from the table, the bound HiGHS proves, and
 TIME_LIMIT (never an exception) when the time limit stops them.
 """
 
+import signal
+import threading
 import time
 
 import numpy as np
@@ -166,7 +168,6 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     time_limit, rel_gap, abs_gap, threads, verbose = _check_common(time_limit, rel_gap, abs_gap, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
     k = problem.k
-    model = _highs.selection_arrays(problem)
     bound = trivial_bound(problem)
 
     if warm_start:
@@ -192,11 +193,16 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         if changed:
             history.append((elapsed, best_margin, max(bound, best_margin)))
 
+    z_cols = slice(0, problem.n_candidates)
+    ctrl_c = _CtrlC()
+
     def on_solution(event):
-        z = np.asarray(event.data_out.mip_solution)[model.z]
+        z = np.asarray(event.data_out.mip_solution)[z_cols]
         record(time.perf_counter() - start, _top_k(z, k), event.data_out.mip_dual_bound)
 
     def on_interrupt(event):
+        if ctrl_c.pressed:
+            event.interrupt()
         record(time.perf_counter() - start, None, event.data_out.mip_dual_bound)
 
     messages = []
@@ -205,6 +211,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     target_abs, target_rel = abs_gap, rel_gap
     if _gap_closed(best_margin, bound, rel_gap, abs_gap):
         messages.append("the warm start meets the trivial bound: HiGHS not needed")
+    model = None if messages else _highs.selection_arrays(problem)
     for attempt in range(0 if messages else 4):
         remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
         if remaining is not None and remaining <= 0:
@@ -227,7 +234,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         h.setSolution(_solution(x0))
         h.cbMipImprovingSolution.subscribe(on_solution)
         h.cbMipInterrupt.subscribe(on_interrupt)
-        status, message, model_status = _highs.run_highs(h)
+        with ctrl_c:
+            status, message, model_status = _highs.run_highs(h)
         info = h.getInfo()
         nodes += max(int(info.mip_node_count), 0)
         messages.append(message)
@@ -245,7 +253,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             # the selection model is always feasible: an error status keeps the warm start
             status = Status.HEURISTIC
             break
-        if status is not Status.OPTIMAL:
+        if status is not Status.OPTIMAL or ctrl_c.pressed:
             break
         if _gap_closed(best_margin, bound, rel_gap, abs_gap):
             break
@@ -272,6 +280,32 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         nodes=nodes,
         history=_monotone(history),
     )
+
+
+class _CtrlC:
+    """While active (in the main thread), Ctrl-C sets `pressed` instead of raising.
+
+    HiGHS runs in C++; the MIP interrupt callback sees the flag and stops the search,
+    which then ends as Status.INTERRUPTED with its incumbent and bound.
+    """
+
+    def __init__(self):
+        self.pressed = False
+        self._previous = None
+
+    def _handler(self, signum, frame):
+        self.pressed = True
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+        return False
 
 
 def _solution(x):
