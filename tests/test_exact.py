@@ -240,3 +240,21 @@ def test_ctrl_c_interrupts_milp_with_incumbent_and_bound(hard_qinf):
     assert r.bound >= solve(hard_qinf, "saturate").margin - AGREE
     assert r.bound >= r.margin and np.isfinite(r.bound)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_ctrl_c_interrupts_cover(hard_q1):
+    import os
+    import signal
+    import threading
+
+    p = hard_q1.with_k(4)  # hard set-cover levels: over 20 s on the dev machine
+    timer = threading.Timer(0.5, os.kill, args=(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = solve(p, "cover", time_limit=30.0)  # the limit is only a safety net
+    finally:
+        timer.cancel()
+    assert r.status is Status.INTERRUPTED, r.message
+    assert r.wall_time < 10.0
+    assert r.bound > r.margin >= solve(p, "saturate").margin
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

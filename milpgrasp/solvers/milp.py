@@ -418,7 +418,6 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
         raise ValueError(f"method 'cover' solves the 'q1' metric only; `problem.metric` is {problem.metric!r}")
     time_limit, _, _, threads, verbose = _check_common(time_limit, 0.0, 0.0, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
-    k = problem.k
     values = problem.support - problem.offset[:, None]
     if warm_start:
         best_set = problem.check_selection(np.asarray(saturate_indices(problem), dtype=np.int64))
@@ -431,43 +430,13 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     lo = int(np.searchsorted(levels, best_margin))  # levels[lo] == best_margin: reached
     hi = len(levels) - 1  # levels above levels[hi] are refuted
     history = [(time.perf_counter() - start, best_margin, float(levels[hi]))]
-    status = None
     messages = []
-    nodes = 0
-    n_milp = 0
-    while lo < hi:
-        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if remaining is not None and remaining <= 0:
-            status = Status.TIME_LIMIT
-            messages.append("time limit reached")
-            break
-        mid = (lo + hi + 1) // 2
-        level = levels[mid]
-        rows = _reduce_rows(values >= level)
-        chosen = _greedy_cover(rows, k)
-        outcome = "greedy"
-        if chosen is None:
-            chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose)
-            nodes += n
-            n_milp += 1
-            outcome = message
-            if level_status == "limit":
-                status = Status.TIME_LIMIT
-                messages.append(message)
-                break
-        if chosen is None:
-            hi = mid - 1
-        else:
-            candidate = _pad(problem, chosen)
-            value = problem.margin(candidate)
-            if value > best_margin:
-                best_set, best_margin = candidate, value
-            lo = int(np.searchsorted(levels, best_margin, side="right")) - 1
-            lo = max(lo, mid)
-            hi = max(hi, lo)  # a level refuted only within HiGHS's tolerances
-        if verbose:
-            print(f"cover: level {level:.6g} {'reached' if chosen is not None else 'refuted'} ({outcome})")
-        history.append((time.perf_counter() - start, best_margin, float(levels[hi])))
+    ctrl_c = _CtrlC()
+    with ctrl_c:
+        best_set, best_margin, hi, status, nodes, n_milp = _bisect(
+            problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c,
+            start=start, time_limit=time_limit, threads=threads, verbose=verbose,
+        )
     bound = float(levels[hi])
     if status is None:
         status = Status.OPTIMAL
@@ -485,8 +454,63 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     )
 
 
-def _cover_milp(rows, k, time_limit, threads, verbose):
-    """Is there a hitting set of size <= k for the rows' cover sets? -> (chosen or None, kind, message, nodes)."""
+def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c, *, start,
+            time_limit, threads, verbose):
+    """The bisection of :func:`cover` -> ``(best_set, best_margin, hi, status, nodes, n_milp)``.
+
+    Invariant: ``levels[lo]`` is reached by `best_set`, levels above ``levels[hi]`` are
+    refuted; `status` is None when the bracket closed, else the limit that stopped it.
+    """
+    k = problem.k
+    status = None
+    nodes = 0
+    n_milp = 0
+    while lo < hi:
+        if ctrl_c.pressed:
+            status = Status.INTERRUPTED
+            messages.append("interrupted")
+            break
+        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
+        if remaining is not None and remaining <= 0:
+            status = Status.TIME_LIMIT
+            messages.append("time limit reached")
+            break
+        mid = (lo + hi + 1) // 2
+        level = levels[mid]
+        rows = _reduce_rows(values >= level)
+        chosen = _greedy_cover(rows, k)
+        outcome = "greedy"
+        if chosen is None:
+            chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose, ctrl_c)
+            nodes += n
+            n_milp += 1
+            outcome = message
+            if isinstance(level_status, Status):
+                status = level_status
+                messages.append(message)
+                break
+        if chosen is None:
+            hi = mid - 1
+        else:
+            candidate = _pad(problem, chosen)
+            value = problem.margin(candidate)
+            if value > best_margin:
+                best_set, best_margin = candidate, value
+            lo = int(np.searchsorted(levels, best_margin, side="right")) - 1
+            lo = max(lo, mid)
+            hi = max(hi, lo)  # a level refuted only within HiGHS's tolerances
+        if verbose:
+            print(f"cover: level {level:.6g} {'reached' if chosen is not None else 'refuted'} ({outcome})")
+        history.append((time.perf_counter() - start, best_margin, float(levels[hi])))
+    return best_set, best_margin, hi, status, nodes, n_milp
+
+
+def _cover_milp(rows, k, time_limit, threads, verbose, ctrl_c):
+    """Is there a hitting set of size <= k for the rows' cover sets?
+
+    Returns ``(chosen or None, kind, message, nodes)``; `kind` is "feasible",
+    "infeasible", or the Status of a limit (TIME_LIMIT, INTERRUPTED, NODE_LIMIT).
+    """
     import scipy.sparse as sp
 
     n_rows, n = rows.shape
@@ -504,7 +528,14 @@ def _cover_milp(rows, k, time_limit, threads, verbose):
     )
     h = _highs.new_highs(threads=threads, time_limit=time_limit, verbose=verbose, mip_max_improving_sols=1)
     _highs.pass_model(h, model)
+
+    def on_interrupt(event):
+        if ctrl_c.pressed:
+            event.interrupt()
+
+    h.cbMipInterrupt.subscribe(on_interrupt)
     status, message, model_status = _highs.run_highs(h)
+    h.clearCallbacks()
     info = h.getInfo()
     nodes = max(int(info.mip_node_count), 0)
     sol = h.getSolution()
@@ -516,5 +547,5 @@ def _cover_milp(rows, k, time_limit, threads, verbose):
     if _highs.is_infeasible(model_status):
         return None, "infeasible", message, nodes
     if status in (Status.TIME_LIMIT, Status.INTERRUPTED, Status.NODE_LIMIT):
-        return None, "limit", message, nodes
+        return None, status, message, nodes
     raise RuntimeError(f"cover: HiGHS returned no usable answer for a set-cover level ({message})")
