@@ -116,12 +116,12 @@ def saturate_plain(problem, n_iter=10):
     return sorted(best), float(best_m)
 
 
-def _times(func, repeat):
+def _times(func, repeat, clock=time.perf_counter):
     out = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         func()
-        out.append(time.perf_counter() - t0)
+        out.append(clock() - t0)
     return out
 
 
@@ -139,6 +139,7 @@ def speed(models, repeat, baseline_repeat):
         p = instance(name)
         t_sat = median_time(lambda: solve(p, "saturate"), repeat=repeat)
         t_min = min(_times(lambda: solve(p, "saturate"), repeat))
+        t_cpu = statistics.median(_times(lambda: solve(p, "saturate"), repeat, clock=time.process_time))
         t_full = median_time(lambda: solve(p, "saturate", lazy=False), repeat=repeat)
         t_pol = median_time(lambda: solve(p, "saturate+polish"), repeat=max(3, repeat // 3))
         m_sat = solve(p, "saturate").margin
@@ -151,11 +152,11 @@ def speed(models, repeat, baseline_repeat):
         else:
             plain = ("-", "-", "-")
         rows.append(
-            (name or "stand-in", f"{t_sat * 1e3:.1f}", f"{t_min * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
+            (name or "stand-in", f"{t_sat * 1e3:.1f}", f"{t_min * 1e3:.1f}", f"{t_cpu * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
         )
         print(f"  speed {name}: saturate {t_sat * 1e3:.1f} ms, plain {plain[0]} ms, ratio {plain[1]}", flush=True)
     body = table(
-        ["model", "saturate (ms)", "saturate, fastest run (ms)", "lazy=False (ms)", "saturate+polish (ms)", "plain Alg. 2 (ms)", "speed-up",
+        ["model", "saturate (ms)", "saturate, fastest run (ms)", "saturate, median CPU time (ms)", "lazy=False (ms)", "saturate+polish (ms)", "plain Alg. 2 (ms)", "speed-up",
          "plain margin", "saturate margin"],
         rows,
     )
