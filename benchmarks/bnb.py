@@ -8,7 +8,7 @@ time limit and relative gap: the time to proof, or the gap left at the limit.
 Usage::
 
     python -m benchmarks bnb [--quick] [--time-limit=S] [--models=a,b] [--ks=7,11]
-                             [--abs-gap=G] [--no-milp] [--no-write]
+                             [--abs-gap=G] [--abs-time-limit=S] [--no-milp] [--no-write]
 
 (write options with ``=``: ``python -m benchmarks`` treats bare words as benchmark names).
 
@@ -143,6 +143,7 @@ def main(argv=()):
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--ks", default=",".join(str(k) for k in KS))
     parser.add_argument("--abs-gap", type=float, default=None, help="also run bnb with this absolute gap")
+    parser.add_argument("--abs-time-limit", type=float, default=None, help="time limit of the absolute-gap runs")
     parser.add_argument("--no-milp", action="store_true", help="skip the HiGHS MILP baseline")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     parser.add_argument("--seed", type=int, default=0)
@@ -153,6 +154,7 @@ def main(argv=()):
         models, ks = models[:2], [k for k in ks if k in (7, 19)] or ks[:2]
     from milpgrasp.solvers import methods  # noqa: F401  (fail early if the package is broken)
 
+    abs_limit = args.time_limit if args.abs_time_limit is None else args.abs_time_limit
     rows, ratios = [], []
     sources = set()
     n_bnb_proved = n_milp_proved = n_total = 0
@@ -165,7 +167,7 @@ def main(argv=()):
             n_bnb_proved += res_b.optimal
             res_a = t_a = None
             if args.abs_gap is not None:
-                res_a, t_a = _run("bnb", problem, time_limit=args.time_limit, rel_gap=0.0, abs_gap=args.abs_gap)
+                res_a, t_a = _run("bnb", problem, time_limit=abs_limit, rel_gap=0.0, abs_gap=args.abs_gap)
             res_m = t_m = None
             if not args.no_milp:
                 try:
@@ -197,7 +199,7 @@ def main(argv=()):
             print(" | ".join(str(c) for c in row), flush=True)
     headers = ["model", "k", "margin (bnb)", "bnb (rel 1e-4)", "bnb nodes", "milp (rel 1e-4)", "milp/bnb", "milp - bnb margin"]
     if args.abs_gap is not None:
-        headers.insert(5, f"bnb (abs {args.abs_gap:g})")
+        headers.insert(5, f"bnb (abs {args.abs_gap:g}, limit {abs_limit:g} s)")
     summary = [
         f"Instances: {n_total} ({', '.join(sorted(sources))} tables; 100 candidates, 2,916 directions, "
         f"frictionless Q∞); time limit {args.time_limit:g} s per method and instance.",

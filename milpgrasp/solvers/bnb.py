@@ -4,12 +4,22 @@ The search
 ----------
 A node is a pair (GOOD, BAD) of candidates forced in and out; the others are free and
 ``r = k - |GOOD|`` of them remain to be chosen. A node is bounded by the LP relaxation of
-the max-min model (one persistent highspy LP, :mod:`._highs_lp`), branched as in
-Algorithm 3 -- with the free candidates ordered by the node's LP solution, largest ``z``
-first, child ``i`` adds ``MAYBE_i`` to GOOD and ``MAYBE_1 .. MAYBE_{i-1}`` to BAD, so the
-children partition the node's k-sets -- and searched best-bound first with depth-first
-dives into the first surviving child (its LP warm-starts from the current basis; a node
-taken from the queue warm-starts from its parent's stored basis).
+the max-min model (one persistent highspy LP per solve, :mod:`._highs_lp`) and branched
+as in Algorithm 3: with the free candidates in an order MAYBE, child ``i`` adds
+``MAYBE_i`` to GOOD and ``MAYBE_1 .. MAYBE_{i-1}`` to BAD, so the children partition the
+node's k-sets (for any order). The paper orders MAYBE by the node's LP solution, largest
+``z`` first (``branching="lp"``); the default ``branching="strong"`` puts first the
+fractional candidates ranked by strong branching (the LP bounds of forcing each in and
+out, which also fix candidates when a side is within the tolerance) and then the rest in
+the paper's order.
+
+The children are created lazily: the first surviving child, plus one *remainder* node
+standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)`` with the inherited
+order, which the LP bounds as a whole before any of those children exists. Nodes are
+searched best-bound first with depth-first dives into the first surviving child (its LP
+warm-starts from the current basis, and is skipped outright when the child forces in a
+candidate the parent's LP already had at 1); a node taken from the queue warm-starts
+from its parent's stored basis.
 
 Bounds
 ------
@@ -298,7 +308,8 @@ def _polish(problem, sel):
 class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
                  heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
-                 lazy_children=True, branching="strong", strong_candidates=12, reliability=None):
+                 lazy_children=True, branching="strong", strong_candidates=12, reliability=None,
+                 nested=False):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -316,11 +327,15 @@ class _Search:
         self.heuristic_share = heuristic_share
         self.heuristics = heuristics
         self.lazy_children = lazy_children
+        self.nested = nested
+        self.sub_searches = 0
         self.branch_order = branching
         self.strong_candidates = strong_candidates
         self.strong_solves = 0
         self.reliability = np.inf if reliability is None else reliability
         self.lookahead = 4
+        self.solved_first = True
+        self.sub_budget = 2.0
         self.pseudocosts = np.zeros((4, self.n))  # sum/count of "in" and "out" bound drops per unit
         self.rows_per_round = rows_per_round
         self.initial_rows = initial_rows
@@ -345,6 +360,7 @@ class _Search:
         self.last_print = self.start
         self.lp_failures = 0
         self.lp_reused = 0
+        self.strong_lps = {}
         self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
         self.pool = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
         self.in_global_fix = False
@@ -505,6 +521,38 @@ class _Search:
         finally:
             self.heuristic_time += time.perf_counter() - t0
 
+    def sub_search(self, include, exclude, budget):
+        """Incumbent heuristic: solve the sub-problem fixing `include` in and `exclude` out
+        with a short, nested search (Q∞ only; like a sub-MIP, it is only a seed)."""
+        if not self.heuristics or self.metric != "qinf" or self.nested or budget <= 0:
+            return
+        include = np.asarray(include, dtype=np.int64)
+        allowed = np.setdiff1d(np.arange(self.n), np.union1d(include, exclude))
+        r = self.k - include.size
+        if r <= 1 or allowed.size <= r:
+            return
+        t0 = time.perf_counter()
+        try:
+            h = self.problem.support
+            sub = SelectionProblem.from_table(
+                h[:, allowed], r, offset=self.offset - h[:, include].sum(axis=1)
+            )
+            inner = _Search(
+                sub, rel_gap=self.rel_gap, abs_gap=self.abs_gap, time_limit=budget, node_limit=None,
+                verbose=False, fix_lp_integral=False, heuristic_share=self.heuristic_share,
+                rows_per_round=self.rows_per_round, initial_rows=self.initial_rows, dive=True,
+                warm_start_bases=self.warm_start_bases, heuristics=True, lazy_children=True,
+                branching=self.branch_order, strong_candidates=self.strong_candidates,
+                reliability=None if not np.isfinite(self.reliability) else int(self.reliability),
+                nested=True,
+            )
+            inner.run()
+            if inner.incumbent is not None:
+                self.offer(np.concatenate([include, allowed[inner.incumbent]]))
+            self.sub_searches += 1
+        finally:
+            self.heuristic_time += time.perf_counter() - t0
+
     def polish(self, sel, force=False):
         if not self.heuristics:
             return
@@ -517,9 +565,9 @@ class _Search:
             self.heuristic_time += time.perf_counter() - t0
 
     # -- the node -------------------------------------------------------------------------
-    def push(self, bound, state, depth, basis, order=None):
+    def push(self, bound, state, depth, basis, order=None, reuse=None):
         self.seq += 1
-        heapq.heappush(self.heap, (-bound, self.seq, state, depth, basis, order))
+        heapq.heappush(self.heap, (-bound, self.seq, state, depth, basis, order, reuse))
 
     def solve_node_lp(self, state, bound):
         """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned."""
@@ -609,8 +657,9 @@ class _Search:
         converged = reuse is not None
         for _round in range(4):
             if reuse is not None and _round == 0:
-                # the first child forces in a candidate the parent's LP already had at 1:
-                # the parent's LP point stays optimal, so its solution is reused as is
+                # this node's LP was already solved: by the parent (a first child forcing in
+                # a candidate the parent's LP had at 1, whose LP point stays optimal) or by
+                # the parent's strong branching (the same bounds)
                 z, g, lam_b = reuse
                 good = state == GOOD
                 bound = min(bound, lagrangian_bound(g, lam_b, good, state == FREE, self.k - int(good.sum())))
@@ -677,6 +726,8 @@ class _Search:
             exclude = np.flatnonzero((state == BAD) | (free & (z <= 1e-6)))
             if include.size <= self.k and self.n - exclude.size >= self.k:
                 self.run_heuristic(include, exclude, force=self.nodes == 1)
+                if self.nodes % 64 == 0 and self.heuristic_time <= self.heuristic_share * self.elapsed():
+                    self.sub_search(include, exclude, 0.25 * self.sub_budget)
         # branch (Algorithm 3): MAYBE ordered by the LP solution, largest z first
         fidx = np.flatnonzero(free)
         if order is not None:
@@ -697,6 +748,19 @@ class _Search:
         else:
             cb = np.full(maybe.size, bound)
             cb[maybe.size - r + 1 :] = -np.inf
+        sb_out = None
+        if strong is not None and self.strong_lps:
+            # the strong-branching LPs bound the children exactly: "i in" bounds the child
+            # that forces i in, "i out" every region that excludes i
+            sb_out = np.full(maybe.size, np.inf)
+            for pos, i in enumerate(maybe):
+                got_in = self.strong_lps.get((int(i), GOOD))
+                got_out = self.strong_lps.get((int(i), BAD))
+                if got_in is not None:
+                    cb[pos] = min(cb[pos], got_in[0])
+                if got_out is not None:
+                    sb_out[pos] = got_out[0]
+            sb_out = np.minimum.accumulate(sb_out)
         keep = ~self.prunable_many(cb)
         if not keep.any():
             return None
@@ -713,10 +777,20 @@ class _Search:
                 rem = state.copy()
                 rem[maybe[: j + 1]] = BAD
                 rem_order = maybe[j + 1 :].astype(np.int16)
-                self.push(float(cb[later].max()), rem.tobytes(), depth, stored, rem_order.tobytes())
+                rem_bound = float(cb[later].max())
+                rem_reuse = None
+                if sb_out is not None:
+                    rem_bound = min(rem_bound, float(sb_out[j]))
+                    if j == 0 and (int(maybe[0]), BAD) in self.strong_lps:
+                        # the remainder excludes exactly maybe[0]: its LP was solved
+                        rem_reuse = self.strong_lps[(int(maybe[0]), BAD)][1:]
+                if not self.prunable(rem_bound):
+                    self.push(rem_bound, rem.tobytes(), depth, stored, rem_order.tobytes(), rem_reuse)
             reuse = None
             if j == 0 and converged and z is not None and z[maybe[0]] >= 1.0 - 1e-9 and not self.fix_lp_integral:
                 reuse = (z, g, lam_b)
+            elif j == 0 and strong is not None and (int(maybe[0]), GOOD) in self.strong_lps:
+                reuse = self.strong_lps[(int(maybe[0]), GOOD)][1:]
             if self.dive:
                 return (float(cb[j]), child, depth + 1, None, reuse, None)
             self.push(float(cb[j]), child.tobytes(), depth + 1, stored)
@@ -755,6 +829,7 @@ class _Search:
         solved branches of one candidate are.
         """
         free = state == FREE
+        self.strong_lps = {}
         cand = np.flatnonzero(free & (z > 1e-6) & (z < 1.0 - 1e-6))
         if cand.size == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), (cand, np.zeros(0))
@@ -776,8 +851,10 @@ class _Search:
         dead_in = np.zeros(cand.size, dtype=bool)
         dead_out = np.zeros(cand.size, dtype=bool)
         best, stall = -np.inf, 0
+        solved = np.zeros(cand.size, dtype=bool)
         for pos in todo:
             i = cand[pos]
+            solved[pos] = True
             res = []
             for forced in (GOOD, BAD):
                 child = state.copy()
@@ -785,6 +862,8 @@ class _Search:
                 self.lp.set_basis(basis)
                 out = self.solve_node_lp(child, bound)
                 res.append(-np.inf if out is None else out[0])
+                if out is not None and out[4]:
+                    self.strong_lps[(int(i), forced)] = (out[0], out[1], out[2], out[3])
             self.strong_solves += 2
             b_in, b_out = res
             dead_in[pos] = b_in == -np.inf or self.prunable(b_in)
@@ -809,6 +888,9 @@ class _Search:
                     break
         if basis is not None:
             self.lp.set_basis(basis)
+        if self.solved_first:
+            # rank the candidates whose branches were solved ahead of mere estimates
+            scores = np.where(solved, scores, -1.0 / (1.0 + np.maximum(scores, 0.0)))
         return cand[dead_out], cand[dead_in], (cand, scores)
 
     def process_fixed(self, bound, state, depth):
@@ -865,6 +947,9 @@ class _Search:
             include = np.flatnonzero(good | (free & (z >= 1.0 - 1e-6)))
             exclude = np.flatnonzero((self.gstate == BAD) | (free & (z <= 1e-6)))
             self.run_heuristic(include, exclude, force=round_ < 2)
+            if round_ == 0:
+                budget = self.sub_budget if self.time_limit is None else min(self.sub_budget, 0.05 * self.time_limit)
+                self.sub_search(include, exclude, budget)
             self.global_fix()
             if self.closed or np.array_equal(before, self.gstate):
                 break
@@ -887,12 +972,12 @@ class _Search:
                     break
                 if current is None:
                     while self.heap:
-                        negb, _, state_bytes, depth, basis, order = heapq.heappop(self.heap)
+                        negb, _, state_bytes, depth, basis, order, reuse = heapq.heappop(self.heap)
                         if self.prunable(-negb):
                             continue
                         if order is not None:
                             order = np.frombuffer(order, dtype=np.int16).astype(np.int64)
-                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis, None, order)
+                        current = (-negb, np.frombuffer(state_bytes, dtype=np.int8), depth, basis, reuse, order)
                         break
                     if current is None:
                         break
@@ -1050,7 +1135,7 @@ def branch_and_bound(
     detail = (
         f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
         f"{search.lp.n_rows} of {search.rows.n_total} rows generated, {search.lp_reused} parent LPs reused, "
-        f"{search.strong_solves} strong-branching LPs"
+        f"{search.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
     )
     if search.lp_failures:
         detail += f", {search.lp_failures} LP failures recovered"
