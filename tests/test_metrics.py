@@ -100,6 +100,16 @@ def test_centre_outside_and_shifted_centre():
     assert quality(w, "q1", exact=True, center=[0.1, 0.1, 0.1]) == pytest.approx((1 - 0.3) / np.sqrt(3))
 
 
+def test_q1_hull_includes_the_origin_errata_4():
+    # ConvexHull(0, e1, e2) holds the ball of radius 0.2 about (0.2, 0.2); the hull of the
+    # generators alone, as eq. (3) prints it, is a segment with no interior at all.
+    w = np.eye(2)
+    c = [0.2, 0.2]
+    assert quality(w, "q1", exact=True, center=c) == pytest.approx(0.2)
+    assert quality(w, "q1", center=c, directions=64) == pytest.approx(0.2, abs=1e-2)
+    assert quality(w, "q1", center=c, directions=64) >= 0.2 - 1e-12
+
+
 # -- independent oracles --------------------------------------------------------------
 
 
