@@ -46,6 +46,7 @@ def parse(argv):
     ap.add_argument("--figures", default=str(ROOT / "docs" / "figures"))
     ap.add_argument("--quick", action="store_true", help="two models, k = 7, 23, 39, 5 s limit (a smoke run)")
     ap.add_argument("--no-write", action="store_true", help="do not touch docs/")
+    ap.add_argument("--note", default="", help="a sentence on how the runs were made, added to the section")
     return ap.parse_args(argv)
 
 
@@ -268,8 +269,8 @@ def main(argv=()):
         f"The paper's Section 7 experiment: {len(s['models'])} model(s) ({', '.join(s['models'])}), "
         f"{args.candidates} random faces (seed 0), frictionless Q∞, resolution n = {args.resolution} "
         f"({rows[0].get('n_directions', '?') if rows else '?'} directions), k = {', '.join(map(str, s['ks']))}; "
-        f"exact methods with a {limit:g} s time limit and their default relative gap; one run at a time "
-        f"(`--workers {args.workers}`, one thread each). {len(rows)} runs" + (f", {len(errors)} failed: " + "; ".join(f"{r['model']} k={r['k']} {r['method']}: {r['message'][:100]}" for r in errors[:5]) if errors else "") + ".",
+        f"exact methods with a {limit:g} s time limit and their default relative gap (1e-4); "
+        f"{args.workers} run(s) at a time (`--workers {args.workers}`, one thread each). {len(rows)} runs" + (f", {len(errors)} failed: " + "; ".join(f"{r['model']} k={r['k']} {r['method']}: {r['message'][:100]}" for r in errors[:5]) if errors else "") + ".",
         "",
         (
             f"This invocation ran {len(written)} new runs (1-min load average {load_before:.1f} before, {load_after:.1f} after, "
@@ -277,6 +278,7 @@ def main(argv=()):
             if written
             else "This invocation found every run already in the results file and only summarised it. "
         )
+        + (args.note.strip() + " " if args.note else "")
         + "Versions and commit of each run are in its row of the results file "
         f"(`{Path(args.results).resolve().relative_to(ROOT) if Path(args.results).resolve().is_relative_to(ROOT) else args.results}`).",
         "",
