@@ -60,6 +60,7 @@ _LAZY = {
     "modeling": "milpgrasp.modeling",
     "towing": "milpgrasp.towing",
     "bench": "milpgrasp.bench",
+    "figures": "milpgrasp.figures",
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]
