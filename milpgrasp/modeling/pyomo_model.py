@@ -18,7 +18,7 @@ nested expression tree per row, several times slower at thousands of rows (measu
 
 import time
 
-from .._validation import check_bool, check_real
+from .._validation import check_bool
 from ..problem import SelectionProblem
 
 __all__ = ["to_pyomo", "solve_pyomo"]
@@ -158,14 +158,10 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     SelectionResult
     """
     from ..solvers import _highs
-    from ..solvers.milp import finish_highs_result
+    from ..solvers.milp import check_limits, finish_highs_result
 
     start = time.perf_counter()
-    if time_limit is not None:
-        time_limit = check_real(time_limit, "time_limit", low=0.0)
-    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
-    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
-    verbose = check_bool(verbose, "verbose")
+    time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
     pyo, _ = _import_pyomo()
     try:
         from pyomo.contrib.solver.common.results import SolutionStatus

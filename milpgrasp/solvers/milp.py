@@ -42,7 +42,8 @@ def trivial_bound(problem):
     return float((per_row - problem.offset).min())
 
 
-def _check_common(time_limit, rel_gap, abs_gap, threads, verbose):
+def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):
+    """Validate the options every HiGHS-backed method shares."""
     if time_limit is not None:
         time_limit = check_real(time_limit, "time_limit", low=0.0)
     rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
@@ -165,7 +166,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     much faster.
     """
     start = time.perf_counter()
-    time_limit, rel_gap, abs_gap, threads, verbose = _check_common(time_limit, rel_gap, abs_gap, threads, verbose)
+    time_limit, rel_gap, abs_gap, threads, verbose = check_limits(time_limit, rel_gap, abs_gap, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
     k = problem.k
     bound = trivial_bound(problem)
@@ -416,7 +417,7 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     start = time.perf_counter()
     if problem.metric != "q1":
         raise ValueError(f"method 'cover' solves the 'q1' metric only; `problem.metric` is {problem.metric!r}")
-    time_limit, _, _, threads, verbose = _check_common(time_limit, 0.0, 0.0, threads, verbose)
+    time_limit, _, _, threads, verbose = check_limits(time_limit, 0.0, 0.0, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
     values = problem.support - problem.offset[:, None]
     if warm_start:
