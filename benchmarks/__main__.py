@@ -1,4 +1,4 @@
-"""Run benchmarks: ``python -m benchmarks [NAME ...]`` (all of them without names).
+"""Run benchmarks: ``python -m benchmarks [NAME ...] [OPTIONS]`` (all of them without names).
 
 Each ``benchmarks/<name>.py`` module provides ``main(argv)``.
 """
@@ -16,8 +16,9 @@ def available():
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    names = [a for a in argv if not a.startswith("-")]
-    rest = [a for a in argv if a.startswith("-")]
+    # leading words name benchmarks; everything from the first option on goes to each of them
+    split = next((i for i, a in enumerate(argv) if a.startswith("-")), len(argv))
+    names, rest = argv[:split], argv[split:]
     valid = available()
     unknown = [n for n in names if n not in valid]
     if unknown:
