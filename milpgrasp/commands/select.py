@@ -138,6 +138,8 @@ def run(args):
             warn(f"--time-limit ignored: method {args.method!r} takes no time limit")
     if "rng" in accepted:
         options["rng"] = args.seed
+    if "verbose" in accepted and not args.quiet:
+        options["verbose"] = True  # exact methods report progress about once a second
     result = solve(problem, args.method, **options)
 
     exact = None
