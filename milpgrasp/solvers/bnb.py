@@ -212,6 +212,17 @@ def forced_bounds(g, lam_b, good, free, r):
 # ---------------------------------------------------------------------------------------
 # Rows: the directions (Q∞) or the virtual (direction, breakpoint) rows (Q1)
 # ---------------------------------------------------------------------------------------
+def _most_violated(values, level, tol, limit):
+    """The smallest row value and the indices of the (at most `limit`) most violated rows below ``level - tol``."""
+    minv = float(values.min())
+    if minv >= level - tol:
+        return minv, np.zeros(0, dtype=np.int64)
+    viol = np.flatnonzero(values < level - tol)
+    if viol.size > limit:
+        viol = viol[np.argpartition(values[viol], limit)[:limit]]
+    return minv, viol
+
+
 class _QinfRows:
     """Rows ``t <= H[j] . z - h_c[j]``, one per direction."""
 
@@ -224,14 +235,7 @@ class _QinfRows:
         return self.support @ z - self.offset
 
     def most_violated(self, z, level, tol, limit):
-        v = self.values(z)
-        minv = float(v.min())
-        if minv >= level - tol:
-            return minv, np.zeros(0, dtype=np.int64)
-        viol = np.flatnonzero(v < level - tol)
-        if viol.size > limit:
-            viol = viol[np.argpartition(v[viol], limit)[:limit]]
-        return minv, viol
+        return _most_violated(self.values(z), level, tol, limit)
 
     def rows(self, ids):
         return self.support[ids], self.offset[ids]
@@ -262,12 +266,7 @@ class _Q1Rows:
         v = self.values(z).reshape(self.n_dir, self.n)
         per_dir = v.argmin(axis=1)  # the most violated breakpoint of each direction
         vmin = v[np.arange(self.n_dir), per_dir]
-        minv = float(vmin.min())
-        if minv >= level - tol:
-            return minv, np.zeros(0, dtype=np.int64)
-        viol = np.flatnonzero(vmin < level - tol)
-        if viol.size > limit:
-            viol = viol[np.argpartition(vmin[viol], limit)[:limit]]
+        minv, viol = _most_violated(vmin, level, tol, limit)
         return minv, viol * self.n + per_dir[viol]
 
     def rows(self, ids):
