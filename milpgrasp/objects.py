@@ -373,10 +373,12 @@ def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
 
 
 def _from_mesh(mesh, name, source, *, repair, stacklevel):
+    import trimesh
+
     watertight = bool(mesh.is_watertight)
     if watertight:
         if not mesh.is_winding_consistent:
-            _fix_winding(mesh)
+            trimesh.repair.fix_winding(mesh)
             warnings.warn(f"mesh {name!r}: inconsistent face winding was fixed", MeshWarning, stacklevel=stacklevel)
         if mesh.volume < 0:
             mesh.invert()
@@ -405,52 +407,6 @@ def _from_mesh(mesh, name, source, *, repair, stacklevel):
         com_method=method,
         source=source,
     )
-
-
-def _fix_winding(mesh):
-    """Make the winding consistent across shared edges (in place; no networkx needed).
-
-    Within each edge-connected component the orientation agreeing with most of the
-    original faces is kept; the caller inverts the whole mesh if its volume is negative.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order, connected_components
-
-    faces = np.asarray(mesh.faces)
-    n = len(faces)
-    directed = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
-    owner = np.repeat(np.arange(n), 3)
-    key = np.sort(directed, axis=1)
-    forward = directed[:, 0] < directed[:, 1]
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    order = np.argsort(inverse.ravel(), kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    two = counts == 2  # a watertight mesh has only these
-    first, second = order[starts[two]], order[starts[two] + 1]
-    a, b = owner[first], owner[second]
-    # adjacent faces agree when they run along the shared edge in opposite directions
-    parity = (forward[first] == forward[second]).astype(np.int8)
-    weight = np.concatenate([parity, parity]) + 1
-    graph = coo_matrix((weight, (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(n, n)).tocsr()
-    n_comp, labels = connected_components(graph, directed=False)
-    flip = np.zeros(n, dtype=bool)
-    done = np.zeros(n, dtype=bool)
-    for root in range(n):
-        if done[root]:
-            continue
-        visit, pred = breadth_first_order(graph, root, directed=False, return_predecessors=True)
-        rest = visit[1:]
-        par = np.asarray(graph[rest, pred[rest]]).ravel() == 2
-        for f, p, x in zip(rest.tolist(), pred[rest].tolist(), par.tolist()):
-            flip[f] = flip[p] ^ x
-        done[visit] = True
-    for c in range(n_comp):
-        members = labels == c
-        if flip[members].sum() * 2 > members.sum():
-            flip[members] = ~flip[members]
-    new_faces = faces.copy()
-    new_faces[flip] = new_faces[flip][:, ::-1]
-    mesh.faces = new_faces
 
 
 def mesh_object(vertices, faces, *, name="mesh", repair=False):
