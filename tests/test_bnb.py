@@ -1,6 +1,7 @@
 """Tests of the branch-and-bound method "bnb" (Algorithm 3, errata 3 and 8 corrected)."""
 
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -113,7 +114,8 @@ def test_paper_absolute_gap():
 @pytest.mark.parametrize("options", [dict(dive=False), dict(warm_start_bases=False), dict(heuristics=False),
                                      dict(rows_per_round=1, initial_rows=1), dict(branching="lp"),
                                      dict(lazy_children=False), dict(branching="lp", lazy_children=False),
-                                     dict(reliability=1), dict(strong_candidates=1)])
+                                     dict(reliability=1), dict(reliability=None), dict(strong_candidates=1),
+                                     dict(max_rows=4), dict(max_rows=None)])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
@@ -210,6 +212,48 @@ def test_persistent_lp_basis_survives_added_rows():
     cold = fresh.solve()
     assert warm.ok and cold.ok
     assert warm.value == pytest.approx(cold.value, abs=1e-8)
+
+
+def test_deleting_basic_rows_keeps_the_optimal_basis():
+    problem = random_table(8, n_directions=60, n_candidates=15, k=5)
+    h, c = problem.support, problem.offset
+    lp = CardinalityLP(15, 5)
+    lp.add_rows(h, c)
+    lp.set_bounds(np.zeros(15), np.ones(15))
+    before = lp.solve()
+    stored = lp.get_basis()
+    basic = lp.basic_rows()
+    assert basic.sum() > 10 and (~basic).sum() >= 1
+    with pytest.raises(ValueError, match="`rows` must have basic slacks"):
+        lp.delete_rows(np.flatnonzero(~basic)[:1])
+    with pytest.raises(ValueError, match="`rows` must lie in"):
+        lp.delete_rows([60])
+    lp.delete_rows(np.flatnonzero(basic))
+    assert lp.n_rows == int((~basic).sum())
+    after = lp.solve()
+    assert after.ok and after.iterations == 0
+    assert after.value == pytest.approx(before.value, abs=1e-10)
+    # a basis stored before the deletion no longer matches the rows: it is not restored
+    assert lp.set_basis(stored) is False
+    assert lp.set_basis(lp.get_basis()) is True
+
+
+@pytest.mark.parametrize("name, problem", BANK[::2], ids=IDS[::2])
+def test_bank_with_row_deletion_matches_brute_force(name, problem):
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0, max_rows=3)
+    assert res.status is Status.OPTIMAL
+    assert abs(res.margin - opt) <= tol(opt), name
+    assert res.bound >= opt - tol(opt)
+
+
+def test_row_deletion_happens_on_a_larger_table():
+    problem = random_table(21, n_directions=300, n_candidates=20, k=6)
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0, max_rows=10, heuristics=False)
+    deleted = int(re.search(r"\((\d+) deleted\)", res.message).group(1))
+    assert deleted > 0
+    assert abs(res.margin - opt) <= tol(opt)
 
 
 def test_q1_virtual_rows_reproduce_the_metric(rng):
@@ -347,6 +391,8 @@ def test_quiet_by_default(capsys):
         (dict(branching="best"), ValueError, "`branching`"),
         (dict(strong_candidates=0), ValueError, "`strong_candidates`"),
         (dict(reliability=0), ValueError, "`reliability`"),
+        (dict(max_rows=1), ValueError, "`max_rows`"),
+        (dict(max_rows=2.5), TypeError, "`max_rows`"),
     ],
 )
 def test_option_errors(options, exc, match):

@@ -10,8 +10,13 @@ The model, over columns ``z`` (one per candidate) and ``t``::
 It is built once per branch-and-bound solve. Nodes change only the column bounds
 (``changeColsBounds``) and the solver re-optimises with the dual simplex, warm-started
 from the current basis (a dive) or from a stored parent basis (``get_basis`` /
-``set_basis``). Rows are only ever added (row generation), so a stored basis with fewer
-rows is extended by making the new rows' slacks basic, which keeps it a valid basis.
+``set_basis``). Rows are added by row generation, and a stored basis with fewer rows is
+extended by making the new rows' slacks basic, which keeps it a valid basis. Rows whose
+slack is basic can be deleted (:meth:`CardinalityLP.delete_rows`): the current basis stays
+valid and optimal, while bases stored before the deletion no longer match the rows and are
+ignored by ``set_basis`` (each deletion starts a new *epoch*). Deleting rows matters for
+speed: a call to HiGHS's ``run`` costs about 1.5 ms at 500 dense rows even when nothing
+changed, and about 0.13 ms at 100.
 
 The row duals ``lam`` of the ``t`` rows are returned clipped at zero and normalised to
 sum 1: dual feasibility on the free column ``t`` (cost 1, coefficient 1 in every ``t``
@@ -98,6 +103,7 @@ class CardinalityLP:
         )
         self._h = h
         self.n_rows = 0  # number of t rows
+        self.epoch = 0  # incremented by every deletion of rows
         self._col_idx = np.arange(self.n, dtype=np.int32)
         self._row_cols = np.arange(self.n + 1, dtype=np.int32)
         self._basic = highspy.HighsBasisStatus.kBasic
@@ -126,6 +132,30 @@ class CardinalityLP:
         )
         self.n_rows += m
 
+    def basic_rows(self):
+        """(n_rows,) bool: which ``t`` rows have a basic slack in the current basis."""
+        status = self._h.getBasis().row_status
+        basic = self._basic
+        return np.fromiter((s == basic for s in status), dtype=bool, count=self.n_rows + 1)[1:]
+
+    def delete_rows(self, rows):
+        """Delete ``t`` rows (indices in the order added) whose slacks are basic.
+
+        The current basis stays valid; stored bases of the previous epoch are ignored
+        from now on. Raises ValueError for a row whose slack is not basic (deleting it
+        would lose the basis).
+        """
+        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        if rows.size == 0:
+            return
+        if rows[0] < 0 or rows[-1] >= self.n_rows:
+            raise ValueError(f"`rows` must lie in [0, {self.n_rows}), got {rows[0]}..{rows[-1]}")
+        if not self.basic_rows()[rows].all():
+            raise ValueError("`rows` must have basic slacks: deleting a tight row would lose the basis")
+        self._h.deleteRows(rows.size, (rows + 1).astype(np.int32))
+        self.n_rows -= rows.size
+        self.epoch += 1
+
     def set_bounds(self, lower, upper):
         """Set the bounds of every candidate column."""
         self._h.changeColsBounds(
@@ -133,14 +163,18 @@ class CardinalityLP:
         )
 
     def get_basis(self):
-        """The current basis, with the number of ``t`` rows it covers."""
-        return (self._h.getBasis(), self.n_rows)
+        """The current basis, with the number of ``t`` rows it covers and its epoch."""
+        return (self._h.getBasis(), self.n_rows, self.epoch)
 
     def set_basis(self, stored):
-        """Restore a basis from :meth:`get_basis`, extending it over rows added since."""
-        basis, n_rows = stored
-        if not basis.valid:
-            return
+        """Restore a basis from :meth:`get_basis`, extending it over rows added since.
+
+        A basis stored before rows were deleted (another epoch) is ignored: the solve
+        then starts from the current basis. Returns True when the basis was restored.
+        """
+        basis, n_rows, epoch = stored
+        if not basis.valid or epoch != self.epoch:
+            return False
         if n_rows < self.n_rows:
             extended = self._hs.HighsBasis()
             extended.col_status = basis.col_status
@@ -148,6 +182,7 @@ class CardinalityLP:
             extended.valid = True
             basis = extended
         self._h.setBasis(basis)
+        return True
 
     def solve(self):
         """Re-optimise and return an :class:`LPSolution`."""

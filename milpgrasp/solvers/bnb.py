@@ -308,7 +308,7 @@ class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
                  heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
                  lazy_children=True, branching="strong", strong_candidates=12, reliability=None,
-                 nested=False):
+                 nested=False, max_rows=None):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -345,6 +345,10 @@ class _Search:
         self.active = np.zeros(self.rows.n_total, dtype=bool)
         self.a = np.zeros((0, self.n))
         self.b = np.zeros(0)
+        self.row_ids = np.zeros(0, dtype=np.int64)  # the row behind each LP row
+        self.row_used = np.zeros(0, dtype=np.int64)  # LP solve that last gave it a positive dual
+        self.max_rows = max_rows
+        self.rows_deleted = 0
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -505,7 +509,34 @@ class _Search:
         self.lp.add_rows(a, b)
         self.a = np.vstack([self.a, a])
         self.b = np.concatenate([self.b, b])
+        self.row_ids = np.concatenate([self.row_ids, ids])
+        self.row_used = np.concatenate([self.row_used, np.full(ids.size, self.lp_solves)])
         return ids.size
+
+    def purge_rows(self):
+        """Keep the LP small: past `max_rows`, delete the rows idle longest.
+
+        A row is idle while its dual stays zero; only rows with basic slacks are deleted,
+        so the current basis stays optimal. A deleted row returns through row generation
+        when the LP violates it again, and every bound is checked against every row
+        before it is trusted, so deleting rows changes only speed.
+        """
+        if self.max_rows is None or self.lp.n_rows <= self.max_rows:
+            return 0
+        keep = self.max_rows // 2
+        candidates = np.flatnonzero(self.lp.basic_rows())
+        n_del = min(self.lp.n_rows - keep, candidates.size)
+        if n_del <= 0:
+            return 0
+        drop = candidates[np.argsort(self.row_used[candidates], kind="stable")[:n_del]]
+        self.lp.delete_rows(drop)
+        mask = np.ones(self.a.shape[0], dtype=bool)
+        mask[drop] = False
+        self.active[self.row_ids[drop]] = False
+        self.a, self.b = self.a[mask], self.b[mask]
+        self.row_ids, self.row_used = self.row_ids[mask], self.row_used[mask]
+        self.rows_deleted += drop.size
+        return drop.size
 
     # -- heuristics -----------------------------------------------------------------------
     def run_heuristic(self, include, exclude, force=False):
@@ -543,7 +574,7 @@ class _Search:
                 warm_start_bases=self.warm_start_bases, heuristics=True, lazy_children=True,
                 branching=self.branch_order, strong_candidates=self.strong_candidates,
                 reliability=None if not np.isfinite(self.reliability) else int(self.reliability),
-                nested=True,
+                nested=True, max_rows=self.max_rows,
             )
             inner.run()
             if inner.incumbent is not None:
@@ -592,6 +623,7 @@ class _Search:
                     break
             z = sol.z
             g = sol.lam @ self.a
+            self.row_used[sol.lam > 0] = self.lp_solves
             lam_b = float(sol.lam @ self.b)
             bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
             # rounding: GOOD plus the r free candidates with the largest z (ties by g)
@@ -670,6 +702,7 @@ class _Search:
                 if out is None:
                     return None
                 bound, z, g, lam_b, converged = out
+                self.purge_rows()
             if z is None:
                 break
             if self.fix_lp_integral:
@@ -1025,7 +1058,8 @@ def branch_and_bound(
     lazy_children=True,
     branching="strong",
     strong_candidates=12,
-    reliability=None,
+    reliability=2,
+    max_rows=200,
 ):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 
@@ -1077,9 +1111,16 @@ def branch_and_bound(
     strong_candidates : int, default 12
         Fractional candidates strong-branched per node, at most (with a lookahead of 4
         candidates without improvement).
-    reliability : int, optional
+    reliability : int or None, default 2
         Strong-branch a candidate only until it has this many samples each way, then use
-        its pseudocosts (reliability branching); None always strong-branches.
+        its pseudocosts (reliability branching); None always strong-branches. Measured on
+        the paper-like suite: always strong-branching spends about 90% of the LP solves
+        there and processes 10x fewer nodes, leaving larger gaps at a time limit.
+    max_rows : int, optional
+        Largest number of direction rows kept in the LP: past it, the rows whose duals
+        have been zero longest are deleted (they return through row generation when
+        violated again), down to half of it. A HiGHS re-solve costs about 1.5 ms at 500
+        rows and 0.13 ms at 100 even when nothing changes. None never deletes.
 
     Returns
     -------
@@ -1110,6 +1151,8 @@ def branch_and_bound(
     strong_candidates = check_int(strong_candidates, "strong_candidates", low=1)
     if reliability is not None:
         reliability = check_int(reliability, "reliability", low=1)
+    if max_rows is not None:
+        max_rows = check_int(max_rows, "max_rows", low=2)
 
     search = _Search(
         problem,
@@ -1129,11 +1172,13 @@ def branch_and_bound(
         branching=branching,
         strong_candidates=strong_candidates,
         reliability=reliability,
+        max_rows=max_rows,
     )
     status, ub = search.run()
     detail = (
         f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
-        f"{search.lp.n_rows} of {search.rows.n_total} rows generated, {search.lp_reused} parent LPs reused, "
+        f"{search.lp.n_rows} of {search.rows.n_total} rows in the LP ({search.rows_deleted} deleted), "
+        f"{search.lp_reused} parent LPs reused, "
         f"{search.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
     )
     if search.lp_failures:
