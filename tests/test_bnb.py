@@ -70,7 +70,7 @@ def tol(value):
 
 
 # -- agreement with brute force and with HiGHS MILP ----------------------------------------
-@pytest.mark.parametrize("branching", ["strong", "lp"])
+@pytest.mark.parametrize("branching", ["strong", "lp", "row"])
 @pytest.mark.parametrize("name, problem", BANK, ids=IDS)
 def test_bank_matches_brute_force(name, problem, branching):
     opt = brute_optimum(problem)
@@ -176,6 +176,34 @@ def test_lagrangian_bounds_are_valid(rng):
                     assert b >= max(vals) - 1e-12
                 else:
                     assert b == -np.inf
+
+
+def test_row_order_bounds_hold_for_every_child(rng):
+    for seed in range(6):
+        problem = random_table(30 + seed, n_directions=50, n_candidates=11, k=4, offset_scale=0.3)
+        search = _Search(problem, rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
+                         fix_lp_integral=False, heuristic_share=0.0, rows_per_round=5, initial_rows=5,
+                         dive=True, warm_start_bases=True, branching="row")
+        search.offer(np.arange(problem.k))  # an incumbent, so that some children are pruned
+        state = _random_node(rng, problem.n_candidates, problem.k)
+        r = problem.k - int((state == GOOD).sum())
+        free = np.flatnonzero(state == FREE)
+        if r < 1 or free.size < r:
+            continue
+        z = np.zeros(problem.n_candidates)
+        z[state == GOOD] = 1.0
+        z[free] = r / free.size
+        maybe, bounds = search.row_order(state, z, r)
+        assert sorted(maybe.tolist()) == free.tolist()
+        margins = all_margins(problem)
+        for i, b in enumerate(bounds):
+            inside = [v for v, sel in margins
+                      if set(np.flatnonzero(state == GOOD)) | {maybe[i]} <= set(sel)
+                      and not set(maybe[:i]) & set(sel) and not set(np.flatnonzero(state == BAD)) & set(sel)]
+            if inside:
+                assert b >= max(inside) - 1e-9
+            else:
+                assert b == -np.inf
 
 
 def test_lagrangian_bound_with_lp_duals_is_the_lp_value():

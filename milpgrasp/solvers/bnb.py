@@ -9,9 +9,11 @@ as in Algorithm 3: with the free candidates in an order MAYBE, child ``i`` adds
 ``MAYBE_i`` to GOOD and ``MAYBE_1 .. MAYBE_{i-1}`` to BAD, so the children partition the
 node's k-sets (for any order). The paper orders MAYBE by the node's LP solution, largest
 ``z`` first (``branching="lp"``); the default ``branching="strong"`` puts first the
-fractional candidates ranked by strong branching (the LP bounds of forcing each in and
-out, which also fix candidates when a side is within the tolerance) and then the rest in
-the paper's order.
+fractional candidates ranked by reliability branching (the LP bounds of forcing each in
+and out, solved until a candidate has two samples each way and estimated from
+pseudocosts afterwards; a solved side within the tolerance also fixes the candidate)
+and then the rest in the paper's order; ``branching="row"`` orders MAYBE by one tight
+row's coefficients.
 
 The children are created lazily: the first surviving child, plus one *remainder* node
 standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)`` with the inherited
@@ -37,7 +39,9 @@ inexact LP or an incomplete set of generated rows can weaken it but never make i
 Rows are generated: the LP starts from a few directions, and after every solve the LP
 point is checked against EVERY direction; the most violated ones are added until none is
 violated (only then does the LP value equal the full relaxation; the Lagrangian bound is
-valid at every stage).
+valid at every stage). Past ``max_rows`` rows, the rows whose duals have stayed zero
+longest are deleted again (only rows with basic slacks, so the basis stays optimal): a
+HiGHS re-solve costs about 1.5 ms at 500 dense rows and 0.13 ms at 100.
 
 For Q1 the same machinery runs on *virtual rows* ``(j, nu)``: for any ``nu``,
 ``max_{i in S} H[j, i] <= nu + sum_{i in S} (H[j, i] - nu)^+``, with equality at
@@ -59,7 +63,9 @@ Incumbents
 Errata 3: the greatest lower bound is kept (``if Q_lower > Q_glb``). Incumbents come from
 SATURATE + swap polish on the sub-problem that fixes the LP's integral components (a
 heuristic seed, as in Algorithm 3, which is safe), run at the root and then within a time
-share, and from rounding every LP solution (GOOD plus the top-r free ``z``).
+share, and from rounding every LP solution (GOOD plus the top-r free ``z``); a rounding
+within 10% of the incumbent is also swap-polished (each distinct set once, within the
+same time share).
 """
 
 import heapq
@@ -370,6 +376,9 @@ class _Search:
         self.closed = False
         self.current_bound = None  # bound of the node being processed (not in the heap)
         self.root_rounds = 30
+        self.row_candidates = 32
+        self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
+        self.polished = set()
         self.pool_size = 8
 
     # -- bookkeeping ----------------------------------------------------------------------
@@ -633,7 +642,14 @@ class _Search:
                 sel = np.concatenate([np.flatnonzero(good), fidx[key[:r]]])
             else:
                 sel = np.flatnonzero(good)
-            self.offer(sel)
+            sel = np.sort(sel)
+            value = _margin_of(self.support_t, self.offset, self.metric, sel)
+            self.offer(sel, value)
+            if value >= self.inc_value - self.polish_window * abs(self.inc_value):
+                key = sel.tobytes()
+                if key not in self.polished:
+                    self.polished.add(key)
+                    self.polish(sel)
             if self.prunable(bound):
                 return None
             tol = 1e-9 * max(1.0, abs(sol.value))
@@ -741,6 +757,7 @@ class _Search:
         # strong branching: LP bounds of forcing each fractional candidate in and out;
         # a branch within the tolerance fixes the candidate the other way (valid)
         strong = None
+        row_branch = self.row_order(state, z, r) if self.branch_order == "row" and z is not None else None
         if self.branch_order == "strong" and order is None and z is not None and converged:
             strong = self.strong_branching(state, z, bound)
             if strong is None:
@@ -762,7 +779,10 @@ class _Search:
                     self.sub_search(include, exclude, 0.25 * self.sub_budget)
         # branch (Algorithm 3): MAYBE ordered by the LP solution, largest z first
         fidx = np.flatnonzero(free)
-        if order is not None:
+        row_cb = None
+        if row_branch is not None:
+            maybe, row_cb = row_branch
+        elif order is not None:
             # a remainder keeps its parent's order, restricted to what is still free
             maybe = order[state[order] == FREE]
         elif strong is not None:
@@ -777,6 +797,8 @@ class _Search:
         if z is not None:
             cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
             cb = np.minimum(cb, bound)
+            if row_cb is not None:
+                cb = np.minimum(cb, row_cb)
         else:
             cb = np.full(maybe.size, bound)
             cb[maybe.size - r + 1 :] = -np.inf
@@ -848,6 +870,38 @@ class _Search:
         for row in range(start, kept.size):
             self.push(float(cb[kept[row]]), buf[row * n : (row + 1) * n], depth + 1, stored)
         return dive_child
+
+    def row_order(self, state, z, r):
+        """Branch on the row that leaves the fewest children (``branching="row"``).
+
+        For a row ``t <= a . z - b`` and the free candidates in decreasing ``a``, child
+        ``i`` (forcing the ``i``-th in and the earlier ones out) can reach at most
+        ``a(GOOD) + a_i + (the next r - 1 values) - b`` in that row: a valid bound on the
+        child, which prunes every child past some position. Among the rows tightest at
+        the LP point, the one with the fewest surviving children gives MAYBE; the row
+        bounds are returned with it.
+        """
+        good = state == GOOD
+        fidx = np.flatnonzero(state == FREE)
+        values = self.rows.values(z)
+        n_cand = min(self.row_candidates, values.size)
+        ids = np.argpartition(values, n_cand - 1)[:n_cand]
+        a, b = self.rows.rows(ids)
+        base = a[:, good].sum(axis=1) - b
+        af = a[:, fidx]
+        order = np.argsort(-af, axis=1, kind="stable")
+        sa = np.take_along_axis(af, order, axis=1)
+        m = fidx.size
+        csum = np.zeros((n_cand, m + r))
+        np.cumsum(sa, axis=1, out=csum[:, 1 : m + 1])
+        csum[:, m + 1 :] = csum[:, m : m + 1]
+        pos = np.arange(m)
+        bounds = base[:, None] + csum[:, pos + r] - csum[:, pos]
+        bounds[:, m - r + 1 :] = -np.inf  # fewer than r candidates left
+        alive = ~self.prunable_many(bounds.ravel()).reshape(bounds.shape)
+        count = alive.sum(axis=1)
+        best = int(np.argmin(count))
+        return fidx[order[best]], bounds[best]
 
     def strong_branching(self, state, z, bound):
         """Reliability branching over the fractional free candidates.
@@ -1101,13 +1155,18 @@ def branch_and_bound(
         *remainder* node standing for all later children (the same partition), whose
         own LP bounds them together before any is created. False pushes every surviving
         child at once, bounded only by the parent's duals.
-    branching : {"strong", "lp"}, default "strong"
+    branching : {"strong", "lp", "row"}, default "strong"
         How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
         largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the
         fractional candidates ranked by strong branching -- the product of the LP bound
         decreases of forcing each in and out -- and then the rest in the paper's order;
         a strong-branching LP within the tolerance also fixes its candidate (valid).
-        Either way the children partition the node as Algorithm 3's do.
+        ``"row"`` takes, among the 32 rows tightest at the LP point, the one whose
+        single-row bounds leave the fewest children alive, and orders MAYBE by its
+        coefficients (decreasing); those bounds also prune the children. Either way the
+        children partition the node as Algorithm 3's do. Measured at k = 7 and 11 on the
+        paper-like suite, ``"row"`` proved some instances up to 1.8x sooner and others
+        6x later than ``"strong"``: the default stays ``"strong"``.
     strong_candidates : int, default 12
         Fractional candidates strong-branched per node, at most (with a lookahead of 4
         candidates without improvement).
@@ -1147,7 +1206,7 @@ def branch_and_bound(
     warm_start_bases = check_bool(warm_start_bases, "warm_start_bases")
     heuristics = check_bool(heuristics, "heuristics")
     lazy_children = check_bool(lazy_children, "lazy_children")
-    branching = check_choice(branching, "branching", ("strong", "lp"))
+    branching = check_choice(branching, "branching", ("strong", "lp", "row"))
     strong_candidates = check_int(strong_candidates, "strong_candidates", low=1)
     if reliability is not None:
         reliability = check_int(reliability, "reliability", low=1)
