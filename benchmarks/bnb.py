@@ -20,6 +20,7 @@ minimum-volume ellipsoid, and positive parts against the same 2,916 directions.
 """
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -210,6 +211,15 @@ def main(argv=()):
             f"Median milp/bnb time ratio over the {len(ratios)} instances both proved: "
             f"{statistics.median(ratios):.1f}x (min {min(ratios):.1f}x, max {max(ratios):.1f}x)."
         )
+    met_all = n_bnb_proved == n_total
+    met_ratio = bool(ratios) and statistics.median(ratios) >= 10.0
+    summary.append(
+        f"Target (every instance proven within the limit, median ratio >= 10x): "
+        f"{'met' if met_all and met_ratio else 'NOT met'} "
+        f"({n_bnb_proved}/{n_total} proven; ratio {'met' if met_ratio else 'not met'})."
+    )
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    summary.append(f"Load average at the end: {load} (HiGHS uses both cores, bnb one).")
     body = "\n\n".join([" ".join(summary), table(headers, rows)])
     print(body)
     if not args.no_write:

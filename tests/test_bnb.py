@@ -115,7 +115,8 @@ def test_paper_absolute_gap():
                                      dict(rows_per_round=1, initial_rows=1), dict(branching="lp"),
                                      dict(lazy_children=False), dict(branching="lp", lazy_children=False),
                                      dict(reliability=1), dict(reliability=None), dict(strong_candidates=1),
-                                     dict(max_rows=4), dict(max_rows=None)])
+                                     dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=None),
+                                     dict(strong_fix_rate=0.0)])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
@@ -420,6 +421,7 @@ def test_quiet_by_default(capsys):
         (dict(strong_candidates=0), ValueError, "`strong_candidates`"),
         (dict(reliability=0), ValueError, "`reliability`"),
         (dict(max_rows=1), ValueError, "`max_rows`"),
+        (dict(strong_fix_rate=1.5), ValueError, "`strong_fix_rate`"),
         (dict(max_rows=2.5), TypeError, "`max_rows`"),
     ],
 )

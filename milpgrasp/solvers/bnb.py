@@ -11,7 +11,8 @@ node's k-sets (for any order). The paper orders MAYBE by the node's LP solution,
 ``z`` first (``branching="lp"``); the default ``branching="strong"`` puts first the
 fractional candidates ranked by reliability branching (the LP bounds of forcing each in
 and out, solved until a candidate has two samples each way and estimated from
-pseudocosts afterwards; a solved side within the tolerance also fixes the candidate)
+pseudocosts afterwards, unless strong branching keeps fixing candidates; a solved side
+within the tolerance fixes the candidate)
 and then the rest in the paper's order; ``branching="row"`` orders MAYBE by one tight
 row's coefficients.
 
@@ -314,7 +315,7 @@ class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
                  heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
                  lazy_children=True, branching="strong", strong_candidates=12, reliability=None,
-                 nested=False, max_rows=None):
+                 nested=False, max_rows=None, strong_fix_rate=None):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -377,6 +378,8 @@ class _Search:
         self.current_bound = None  # bound of the node being processed (not in the heap)
         self.root_rounds = 30
         self.row_candidates = 32
+        self.strong_tried = self.strong_fixed = 0  # strong-branched candidates, and those fixed
+        self.strong_fix_rate = strong_fix_rate
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
         self.pool_size = 8
@@ -583,7 +586,7 @@ class _Search:
                 warm_start_bases=self.warm_start_bases, heuristics=True, lazy_children=True,
                 branching=self.branch_order, strong_candidates=self.strong_candidates,
                 reliability=None if not np.isfinite(self.reliability) else int(self.reliability),
-                nested=True, max_rows=self.max_rows,
+                nested=True, max_rows=self.max_rows, strong_fix_rate=self.strong_fix_rate,
             )
             inner.run()
             if inner.incumbent is not None:
@@ -930,6 +933,9 @@ class _Search:
         est_out = np.where(np.isnan(mean_out), avg_out, mean_out) * zc
         scores = np.maximum(est_in, eps) * np.maximum(est_out, eps)
         reliable = (pc[1, cand] >= self.reliability) & (pc[3, cand] >= self.reliability)
+        if self.strong_fix_rate is not None and self.strong_tried >= 20:
+            if self.strong_fixed >= self.strong_fix_rate * self.strong_tried:
+                reliable[:] = False  # strong branching keeps fixing candidates: keep solving it
         # strong-branch the unreliable candidates, most promising first
         todo = np.flatnonzero(~reliable)
         todo = todo[np.argsort(-scores[todo], kind="stable")][: self.strong_candidates]
@@ -954,6 +960,8 @@ class _Search:
             b_in, b_out = res
             dead_in[pos] = b_in == -np.inf or self.prunable(b_in)
             dead_out[pos] = b_out == -np.inf or self.prunable(b_out)
+            self.strong_tried += 1
+            self.strong_fixed += bool(dead_in[pos] or dead_out[pos])
             if dead_in[pos] and dead_out[pos]:
                 self.lp.set_basis(basis)
                 return None
@@ -1113,6 +1121,7 @@ def branch_and_bound(
     branching="strong",
     strong_candidates=12,
     reliability=2,
+    strong_fix_rate=0.1,
     max_rows=200,
 ):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
@@ -1175,6 +1184,13 @@ def branch_and_bound(
         its pseudocosts (reliability branching); None always strong-branches. Measured on
         the paper-like suite: always strong-branching spends about 90% of the LP solves
         there and processes 10x fewer nodes, leaving larger gaps at a time limit.
+    strong_fix_rate : float or None, default 0.1
+        Keep strong-branching every fractional candidate, reliable or not, while at least
+        this fraction of the strong-branched candidates (after 20) had a side within the
+        tolerance and were fixed: near a small gap strong branching pays for itself by
+        fixing. Measured on airplane (paper-like suite): k = 39 proved in 6.1 s CPU
+        against 13.9 s with pseudocosts after two samples and 4.3 s always
+        strong-branching; k = 7 in 30 s against 28 s and more than 60 s. None disables it.
     max_rows : int, optional
         Largest number of direction rows kept in the LP: past it, the rows whose duals
         have been zero longest are deleted (they return through row generation when
@@ -1212,6 +1228,8 @@ def branch_and_bound(
         reliability = check_int(reliability, "reliability", low=1)
     if max_rows is not None:
         max_rows = check_int(max_rows, "max_rows", low=2)
+    if strong_fix_rate is not None:
+        strong_fix_rate = check_real(strong_fix_rate, "strong_fix_rate", low=0.0, high=1.0)
 
     search = _Search(
         problem,
@@ -1232,6 +1250,7 @@ def branch_and_bound(
         strong_candidates=strong_candidates,
         reliability=reliability,
         max_rows=max_rows,
+        strong_fix_rate=strong_fix_rate,
     )
     status, ub = search.run()
     detail = (
