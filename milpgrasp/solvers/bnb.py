@@ -12,9 +12,8 @@ node's k-sets (for any order). The paper orders MAYBE by the node's LP solution,
 fractional candidates ranked by reliability branching (the LP bounds of forcing each in
 and out, solved until a candidate has two samples each way and estimated from
 pseudocosts afterwards, unless strong branching keeps fixing candidates; a solved side
-within the tolerance fixes the candidate)
-and then the rest in the paper's order; ``branching="row"`` orders MAYBE by one tight
-row's coefficients.
+within the tolerance fixes the candidate) and then the rest in the paper's order;
+``branching="row"`` orders MAYBE by one tight row's coefficients.
 
 The children are created lazily: the first surviving child, plus one *remainder* node
 standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)`` with the inherited
@@ -1168,13 +1167,15 @@ def branch_and_bound(
         How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
         largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the
         fractional candidates ranked by strong branching -- the product of the LP bound
-        decreases of forcing each in and out -- and then the rest in the paper's order;
-        a strong-branching LP within the tolerance also fixes its candidate (valid).
+        decreases of forcing each in and out, solved or estimated from pseudocosts as
+        `reliability` and `strong_fix_rate` say -- and then the rest in the paper's
+        order; a strong-branching LP within the tolerance also fixes its candidate
+        (valid).
         ``"row"`` takes, among the 32 rows tightest at the LP point, the one whose
         single-row bounds leave the fewest children alive, and orders MAYBE by its
         coefficients (decreasing); those bounds also prune the children. Either way the
         children partition the node as Algorithm 3's do. Measured at k = 7 and 11 on the
-        paper-like suite, ``"row"`` proved some instances up to 1.8x sooner and others
+        paper-like suite, ``"row"`` proved some instances up to 1.7x sooner and others
         6x later than ``"strong"``: the default stays ``"strong"``.
     strong_candidates : int, default 12
         Fractional candidates strong-branched per node, at most (with a lookahead of 4
