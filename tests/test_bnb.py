@@ -180,6 +180,7 @@ def test_lagrangian_bounds_are_valid(rng):
 
 
 def test_row_order_bounds_hold_for_every_child(rng):
+    checked = 0
     for seed in range(6):
         problem = random_table(30 + seed, n_directions=50, n_candidates=11, k=4, offset_scale=0.3)
         search = _Search(problem, rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
@@ -203,8 +204,10 @@ def test_row_order_bounds_hold_for_every_child(rng):
                       and not set(maybe[:i]) & set(sel) and not set(np.flatnonzero(state == BAD)) & set(sel)]
             if inside:
                 assert b >= max(inside) - 1e-9
+                checked += 1
             else:
                 assert b == -np.inf
+    assert checked >= 10
 
 
 def test_lagrangian_bound_with_lp_duals_is_the_lp_value():
