@@ -336,3 +336,15 @@ def test_saturate_polish_starts():
         assert margins[0] >= solve(p, "saturate").margin
     with pytest.raises(ValueError, match="`n_starts` must be >= 1"):
         solve(p, "saturate+polish", n_starts=0)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (7, 6), (48, 6), (300, 13), (2000, 100)])
+def test_single_precision_column_sums_match_numpy(shape):
+    # chunked BLAS products (the last shape spans several chunks) against numpy's reduction,
+    # with RuntimeWarnings from milpgrasp raised as errors (pyproject filterwarnings)
+    rng = np.random.default_rng(shape[0])
+    m = np.maximum(rng.normal(size=shape), 0.0).astype(np.float32)
+    tab = sat._Table(random_table(0, n_directions=shape[0], n_candidates=3, k=1))
+    got = tab._column_sums(m)
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got, m.astype(np.float64).sum(axis=0), rtol=1e-5, atol=1e-5)

@@ -344,7 +344,8 @@ def _reduce_rows(covers):
     rows = covers[np.sort(first)]
     if rows.shape[0] <= 4000:
         a = rows.astype(np.float32)
-        inter = a @ a.T  # |A_l ∩ A_j|
+        with np.errstate(invalid="ignore"):  # OpenBLAS syrk can raise FE_INVALID on 0/1 inputs
+            inter = a @ a.T  # |A_l ∩ A_j|
         sizes = a.sum(axis=1)
         contains = inter >= sizes[None, :] - 0.5  # A_j ⊆ A_l, entry [l, j]
         np.fill_diagonal(contains, False)

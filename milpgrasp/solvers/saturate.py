@@ -155,12 +155,19 @@ class _Table:
         n_rows, n_cols = m.shape
         step = max(1, _CHUNK // max(n_cols, 1))
         ones = self.ones32
-        if n_rows <= step:
-            return ones[:n_rows] @ m
-        out = ones[:step] @ m[:step]
-        for a in range(step, n_rows, step):
-            b = min(a + step, n_rows)
-            out += ones[: b - a] @ m[a:b]
+        # OpenBLAS's single-precision gemv can raise FE_INVALID on finite inputs (seen
+        # here on small blocks, nondeterministically; cf. numpy#24067): the flag is
+        # ignored, and a non-finite result falls back to numpy's own reduction
+        with np.errstate(invalid="ignore"):
+            if n_rows <= step:
+                out = ones[:n_rows] @ m
+            else:
+                out = ones[:step] @ m[:step]
+                for a in range(step, n_rows, step):
+                    b = min(a + step, n_rows)
+                    out += ones[: b - a] @ m[a:b]
+        if not np.isfinite(out).all():
+            out = m.sum(axis=0, dtype=np.float32)
         return out
 
     def upper_value(self, include, free, k):
