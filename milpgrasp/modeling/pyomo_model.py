@@ -73,17 +73,21 @@ def to_pyomo(problem, relax=False):
     k = float(problem.k)
     model.cardinality = pyo.Constraint(expr=(k, LinearExpression(constant=0.0, linear_coefs=[1.0] * n, linear_vars=z), k))
 
+    def margin_row(j, var):
+        # offset[j] <= sum_i support[j, i] var(i) - t, over the nonzero entries of row j
+        row = support[j]
+        nz = row.nonzero()[0]
+        body = LinearExpression(
+            constant=0.0,
+            linear_coefs=row[nz].tolist() + [-1.0],
+            linear_vars=[var(i) for i in nz] + [t],
+        )
+        return (float(offset[j]), body, None)
+
     if problem.metric == "qinf":
 
         def margin_rule(_, j):
-            row = support[j]
-            nz = row.nonzero()[0]
-            body = LinearExpression(
-                constant=0.0,
-                linear_coefs=row[nz].tolist() + [-1.0],
-                linear_vars=[z[i] for i in nz] + [t],
-            )
-            return (float(offset[j]), body, None)
+            return margin_row(j, lambda i: z[i])
 
         model.margin = pyo.Constraint(model.J, rule=margin_rule)
     else:
@@ -91,14 +95,7 @@ def to_pyomo(problem, relax=False):
         u = model.u
 
         def margin_rule(_, j):
-            row = support[j]
-            nz = row.nonzero()[0]
-            body = LinearExpression(
-                constant=0.0,
-                linear_coefs=row[nz].tolist() + [-1.0],
-                linear_vars=[u[j, i] for i in nz] + [t],
-            )
-            return (float(offset[j]), body, None)
+            return margin_row(j, lambda i: u[j, i])
 
         def assign_rule(_, j):
             body = LinearExpression(constant=0.0, linear_coefs=[1.0] * n, linear_vars=[u[j, i] for i in range(n)])
