@@ -550,17 +550,20 @@ class _Search:
         return drop.size
 
     # -- heuristics -----------------------------------------------------------------------
-    def run_heuristic(self, include, exclude, force=False):
+    def timed_heuristic(self, find, force=False):
+        """Offer ``find()``'s set, within the heuristics' time share unless `force`."""
         if not self.heuristics:
             return
         if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
             return
         t0 = time.perf_counter()
         try:
-            sel = _saturate_heuristic(self.problem, sorted(include), sorted(exclude))
-            self.offer(sel)
+            self.offer(find())
         finally:
             self.heuristic_time += time.perf_counter() - t0
+
+    def run_heuristic(self, include, exclude, force=False):
+        self.timed_heuristic(lambda: _saturate_heuristic(self.problem, sorted(include), sorted(exclude)), force)
 
     def sub_search(self, include, exclude, budget):
         """Incumbent heuristic: solve the sub-problem fixing `include` in and `exclude` out
@@ -595,15 +598,7 @@ class _Search:
             self.heuristic_time += time.perf_counter() - t0
 
     def polish(self, sel, force=False):
-        if not self.heuristics:
-            return
-        if not force and self.heuristic_time > self.heuristic_share * self.elapsed():
-            return
-        t0 = time.perf_counter()
-        try:
-            self.offer(_polish(self.problem, sel))
-        finally:
-            self.heuristic_time += time.perf_counter() - t0
+        self.timed_heuristic(lambda: _polish(self.problem, sel), force)
 
     # -- the node -------------------------------------------------------------------------
     def push(self, bound, state, depth, basis, order=None, reuse=None):
