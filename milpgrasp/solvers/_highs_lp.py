@@ -25,11 +25,14 @@ uses them through the always-valid Lagrangian bound, so a slightly inexact dual 
 weaken a bound but never invalidate it.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = ["CardinalityLP", "LPSolution"]
 
 
+@dataclass(slots=True, eq=False)
 class LPSolution:
     """What one LP solve returns.
 
@@ -49,15 +52,12 @@ class LPSolution:
         Simplex iterations of this solve.
     """
 
-    __slots__ = ("ok", "status", "value", "z", "lam", "iterations")
-
-    def __init__(self, ok, status, value, z, lam, iterations):
-        self.ok = ok
-        self.status = status
-        self.value = value
-        self.z = z
-        self.lam = lam
-        self.iterations = iterations
+    ok: bool
+    status: str
+    value: float
+    z: object
+    lam: object
+    iterations: int
 
 
 class CardinalityLP:
