@@ -122,6 +122,15 @@ def _single_setting(rows):
     return metrics[0]
 
 
+def _sweep_axes(rows, ax):
+    """The successful rows, and the figure and axes of a k-sweep plot (new ones unless `ax`)."""
+    rows = select_rows(rows)
+    if not rows:
+        raise ValueError("`rows` holds no successful runs to plot")
+    fig = ax.figure if ax is not None else _plt().figure(figsize=(8.2, 4.6), dpi=120)
+    return rows, fig, ax or fig.add_subplot()
+
+
 def figure_quality(rows, *, ax=None):
     """Figure 2: mean quality against k per method, shaded between the objects' min and max.
 
@@ -135,13 +144,8 @@ def figure_quality(rows, *, ax=None):
     -------
     matplotlib.figure.Figure
     """
-    rows = select_rows(rows)
-    if not rows:
-        raise ValueError("`rows` holds no successful runs to plot")
+    rows, fig, ax = _sweep_axes(rows, ax)
     metric = _single_setting(rows)
-    plt = _plt()
-    fig = ax.figure if ax is not None else plt.figure(figsize=(8.2, 4.6), dpi=120)
-    ax = ax or fig.add_subplot()
     data = _per_model(rows, lambda r: r["quality"])
     methods = _methods_in(rows)
     all_k = sorted({k for m in methods for k in data.get(m, {})})
@@ -179,12 +183,7 @@ def figure_time(rows, *, ax=None):
     -------
     matplotlib.figure.Figure
     """
-    rows = select_rows(rows)
-    if not rows:
-        raise ValueError("`rows` holds no successful runs to plot")
-    plt = _plt()
-    fig = ax.figure if ax is not None else plt.figure(figsize=(8.2, 4.6), dpi=120)
-    ax = ax or fig.add_subplot()
+    rows, fig, ax = _sweep_axes(rows, ax)
     data = _per_model(rows, lambda r: max(r["wall_time"], 1e-5))
     limits = sorted({r["options"].get("time_limit") for r in rows if r.get("options", {}).get("time_limit")})
     for method in _methods_in(rows):
