@@ -12,11 +12,7 @@ Usage::
 
 (write options with ``=``: ``python -m benchmarks`` treats bare words as benchmark names).
 
-When the geometric front end (``milpgrasp.load_object``, ``sample_contacts``,
-``SelectionProblem.from_contacts``) is not available, the benchmark builds a stand-in of
-the same shape: random points on irregular closed surfaces (anisotropic bumpy spheres)
-with inward normals, frictionless wrenches ``(n, r x n)`` normalised by their
-minimum-volume ellipsoid, and positive parts against the same 2,916 directions.
+The instances come from :mod:`benchmarks._suite` (shared with the "models" benchmark).
 """
 
 import argparse
@@ -25,100 +21,10 @@ import statistics
 import sys
 import time
 
-import numpy as np
-
 from ._report import table, write_section
+from ._suite import KS, suite_contacts, suite_problem
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
-KS = tuple(range(7, 40, 4))
-
-
-# -- stand-in instances ------------------------------------------------------------------
-def _cube_directions(n, p):
-    """Cell-centred n x ... x n grids on the faces of [-1, 1]^p, normalised (2 p n^(p-1))."""
-    centres = -1.0 + (2.0 * np.arange(n) + 1.0) / n
-    grid = np.stack(np.meshgrid(*([centres] * (p - 1)), indexing="ij"), axis=-1).reshape(-1, p - 1)
-    out = []
-    for axis in range(p):
-        for sign in (-1.0, 1.0):
-            d = np.insert(grid, axis, sign, axis=1)
-            out.append(d)
-    d = np.concatenate(out)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def _khachiyan(points, tol=1e-7, max_iter=10000):
-    """Minimum-volume enclosing ellipsoid {x : (x - c)^T E (x - c) <= 1} of (m, p) points."""
-    m, p = points.shape
-    q = np.vstack([points.T, np.ones(m)])
-    u = np.full(m, 1.0 / m)
-    for _ in range(max_iter):
-        x = q @ (u[:, None] * q.T)
-        mval = np.einsum("ij,ji->i", q.T, np.linalg.solve(x, q))
-        j = int(np.argmax(mval))
-        step = (mval[j] - p - 1.0) / ((p + 1.0) * (mval[j] - 1.0))
-        new_u = (1.0 - step) * u
-        new_u[j] += step
-        if np.linalg.norm(new_u - u) < tol:
-            u = new_u
-            break
-        u = new_u
-    c = points.T @ u
-    cov = points.T @ (u[:, None] * points) - np.outer(c, c)
-    return np.linalg.inv(cov) / p, c
-
-
-def _standin_contacts(name, n_candidates, seed):
-    """Points and inward normals on an irregular closed surface named after a model."""
-    shape_rng = np.random.default_rng(1000 + (MODELS.index(name) if name in MODELS else len(MODELS)))
-    axes = shape_rng.uniform(0.5, 2.0, size=3)
-    n_bumps = 6
-    w = shape_rng.normal(size=(n_bumps, 3)) * shape_rng.uniform(1.0, 4.0, size=(n_bumps, 1))
-    amp = shape_rng.uniform(0.05, 0.2, size=n_bumps)
-    phase = shape_rng.uniform(0, 2 * np.pi, size=n_bumps)
-    rng = np.random.default_rng(seed)
-    u = rng.normal(size=(n_candidates, 3))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    arg = u @ w.T + phase
-    radius = 1.0 + np.cos(arg) @ amp
-    grad = -(np.sin(arg) * amp) @ w  # gradient of R(u) in R^3
-    grad_t = grad - np.sum(grad * u, axis=1, keepdims=True) * u
-    outward = u - grad_t / radius[:, None]
-    points0 = radius[:, None] * u
-    points = points0 * axes
-    normals = outward / axes  # inverse-transpose of the axis scaling
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    centre = points.mean(axis=0)
-    return points - centre, -normals
-
-
-def standin_problem(name, k, *, n_candidates=100, seed=0, resolution=3):
-    """A paper-like frictionless Q∞ problem built without the geometric front end."""
-    from milpgrasp.problem import SelectionProblem
-
-    points, normals = _standin_contacts(name, n_candidates, seed)
-    wrenches = np.hstack([normals, np.cross(points, normals)])
-    e, c = _khachiyan(wrenches)
-    a = np.linalg.cholesky(e).T  # (w - c)^T E (w - c) = ||A (w - c)||^2
-    x = wrenches @ a.T
-    x_c = a @ c
-    y = _cube_directions(resolution, 6)
-    support = np.maximum(y @ x.T, 0.0)
-    return SelectionProblem.from_table(support, k, metric="qinf", offset=y @ x_c)
-
-
-def suite_problem(name, k, *, seed=0):
-    """The suite instance from the real front end when it exists, else the stand-in."""
-    try:
-        import milpgrasp
-        from milpgrasp.problem import SelectionProblem
-
-        obj = milpgrasp.load_object(name)
-        contacts = milpgrasp.sample_contacts(obj, 100, rng=seed)
-        return SelectionProblem.from_contacts(contacts, k, metric="qinf", resolution=3), "mesh"
-    except (ImportError, AttributeError, ModuleNotFoundError, ValueError, OSError):
-        return standin_problem(name, k, seed=seed), "stand-in"
-
 
 # -- runner -------------------------------------------------------------------------------
 def _run(method, problem, **options):
@@ -128,14 +34,12 @@ def _run(method, problem, **options):
     res = solve(problem, method, **options)
     return res, time.perf_counter() - t0
 
-
 def _fmt_run(res, elapsed):
     if res is None:
         return "-"
     if res.optimal:
         return f"{elapsed:.2f} s"
     return f"gap {res.gap:.2g} @ {elapsed:.0f} s"
-
 
 def main(argv=()):
     parser = argparse.ArgumentParser(prog="python -m benchmarks bnb")
@@ -157,12 +61,11 @@ def main(argv=()):
 
     abs_limit = args.time_limit if args.abs_time_limit is None else args.abs_time_limit
     rows, ratios = [], []
-    sources = set()
+    contacts = suite_contacts(models, seed=args.seed)
     n_bnb_proved = n_milp_proved = n_total = 0
     for name in models:
         for k in ks:
-            problem, source = suite_problem(name, k, seed=args.seed)
-            sources.add(source)
+            problem = suite_problem(contacts, name, k)
             n_total += 1
             res_b, t_b = _run("bnb", problem, time_limit=args.time_limit, rel_gap=1e-4)
             n_bnb_proved += res_b.optimal
@@ -202,7 +105,7 @@ def main(argv=()):
     if args.abs_gap is not None:
         headers.insert(5, f"bnb (abs {args.abs_gap:g}, limit {abs_limit:g} s)")
     summary = [
-        f"Instances: {n_total} ({', '.join(sorted(sources))} tables; 100 candidates, 2,916 directions, "
+        f"Instances: {n_total} (mesh tables; 100 candidates, 2,916 directions, "
         f"frictionless Q∞); time limit {args.time_limit:g} s per method and instance.",
         f"bnb proved {n_bnb_proved}/{n_total}" + ("" if args.no_milp else f", milp proved {n_milp_proved}/{n_total}") + ".",
     ]
@@ -226,7 +129,6 @@ def main(argv=()):
         command = "python -m benchmarks bnb " + " ".join(argv)
         write_section("bnb", body, command=command.strip())
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv[1:]))

@@ -18,48 +18,14 @@ import argparse
 import sys
 import time
 
-import numpy as np
-
 from ._report import median_time, table, write_section
+from ._suite import KS as SUITE_KS
+from ._suite import suite_contacts, suite_problem
 
-SUITE_KS = tuple(range(7, 40, 4))
 
 
 def _log(*args):
     print(*args, flush=True)
-
-
-# -- instances -------------------------------------------------------------------------
-def suite_contacts(seed=0):
-    """Contacts for the bundled models ``{name: ContactSet}`` (100 random faces each), or None."""
-    try:
-        import milpgrasp
-
-        return {name: milpgrasp.sample_contacts(milpgrasp.load_object(name), 100, rng=seed)
-                for name in milpgrasp.bundled_models()}
-    except (ImportError, AttributeError, OSError) as exc:  # front end not available
-        _log(f"paper-like front end unavailable ({exc}); using synthetic tables")
-        return None
-
-
-def synthetic_problem(k, metric, seed=0):
-    """A stand-in of the same size: 2,916 grid directions x 100 random frictionless wrenches."""
-    from milpgrasp.problem import SelectionProblem
-    from milpgrasp.sphere import sphere_directions
-
-    rng = np.random.default_rng(seed)
-    y = sphere_directions(3, 6)
-    w = rng.normal(size=(6, 100))
-    w /= np.linalg.norm(w, axis=0, keepdims=True)
-    return SelectionProblem.from_table(np.maximum(y @ w, 0.0), k, metric=metric)
-
-
-def suite_problem(contacts, name, k, metric):
-    from milpgrasp.problem import SelectionProblem
-
-    if contacts is None:
-        return synthetic_problem(k, metric, seed=sum(map(ord, name)))
-    return SelectionProblem.from_contacts(contacts[name], k, metric=metric, resolution=3)
 
 
 # -- 1. model routes -------------------------------------------------------------------
@@ -197,16 +163,14 @@ def main(argv=None):
         args.no_write = True
 
     contacts = suite_contacts(seed=0)
-    import milpgrasp
-
-    all_models = list(contacts) if contacts is not None else list(milpgrasp.bundled_models())
+    all_models = list(contacts)
     models = args.models.split(",") if args.models else (all_models[:1] if args.quick else all_models)
     q1_models = args.q1_models.split(",") if args.q1_models else models
     ks = [int(k) for k in args.ks.split(",")] if args.ks else ([7, 39] if args.quick else list(SUITE_KS))
     q1_ks = [int(k) for k in args.q1_ks.split(",")] if not args.quick else [7]
 
     route_problem = suite_problem(contacts, models[0], 7, "qinf")
-    source = "synthetic stand-in tables" if contacts is None else "milpgrasp.load_object + sample_contacts(100, rng=0)"
+    source = "milpgrasp.load_object + sample_contacts(100, rng=0)"
     _log(f"routes on {models[0]} k=7: {route_problem}")
     t0 = time.perf_counter()
     routes = bench_routes(route_problem, repeat=args.repeat, milp_time_limit=args.time_limit)
