@@ -18,10 +18,6 @@ Instance (the issue's): 100 random faces of a bundled model, frictionless Q∞, 
 Usage::
 
     python -m benchmarks saturate [--quick] [--no-write] [--exact-time S] [--no-exact]
-
-Without the geometric front end (``milpgrasp.load_object`` etc.) the instances fall back
-to a stand-in of the same shape: random points on ellipsoids with inward normals,
-frictionless wrenches normalised by their minimum-volume ellipsoid.
 """
 
 import argparse
@@ -38,40 +34,8 @@ KS = tuple(range(7, 40, 4))
 
 
 # -- instances ----------------------------------------------------------------------------
-def _stand_in(n_candidates, k, *, seed=0, resolution=3, directions=None, axes=(1.0, 0.7, 0.4)):
-    import milpgrasp
-    from milpgrasp import SelectionProblem
-
-    rng = np.random.default_rng(seed)
-    axes = np.asarray(axes)
-    u = rng.normal(size=(n_candidates, 3))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    p = u * axes
-    nrm = -p / axes**2
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    w = np.hstack([nrm, np.cross(p, nrm)])
-    A, _ = milpgrasp.min_volume_ellipsoid(w)
-    y = milpgrasp.sphere_directions(resolution, 6) if directions is None else directions
-    return SelectionProblem.from_table(np.maximum(y @ (w @ A.T).T, 0.0), k)
-
-
-def _front_end():
-    try:
-        import milpgrasp
-
-        milpgrasp.load_object, milpgrasp.sample_contacts  # noqa: B018 - probe the lazy names
-        from milpgrasp import SelectionProblem
-
-        SelectionProblem.from_contacts  # noqa: B018
-        return list(milpgrasp.bundled_models())
-    except (ImportError, AttributeError):
-        return None
-
-
 def instance(model, n_candidates=100, k=20, *, seed=0, resolution=3, directions=None):
-    """The issue's instance on `model` (or the stand-in when `model` is None)."""
-    if model is None:
-        return _stand_in(n_candidates, k, seed=seed, resolution=resolution, directions=directions)
+    """The issue's instance on bundled model `model`."""
     import milpgrasp
 
     obj = milpgrasp.load_object(model)
@@ -152,7 +116,7 @@ def speed(models, repeat, baseline_repeat):
         else:
             plain = ("-", "-", "-")
         rows.append(
-            (name or "stand-in", f"{t_sat * 1e3:.1f}", f"{t_min * 1e3:.1f}", f"{t_cpu * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
+            (name, f"{t_sat * 1e3:.1f}", f"{t_min * 1e3:.1f}", f"{t_cpu * 1e3:.1f}", f"{t_full * 1e3:.1f}", f"{t_pol * 1e3:.1f}", *plain, f"{m_sat:.4f}")
         )
         print(f"  speed {name}: saturate {t_sat * 1e3:.1f} ms, plain {plain[0]} ms, ratio {plain[1]}", flush=True)
     body = table(
@@ -277,10 +241,10 @@ def main(argv=()):
     parser.add_argument("--no-exact", action="store_true", help="best known = best heuristic")
     parser.add_argument("--no-quality", action="store_true", help="skip the quality table (implies --no-write)")
     args = parser.parse_args(list(argv))
-    models = _front_end()
-    source = "bundled models" if models else "stand-in (ellipsoids)"
-    if not models:
-        models = [None]
+    import milpgrasp
+
+    models = list(milpgrasp.bundled_models())
+    source = "bundled models"
     repeat = 5 if args.quick else 21
     speed_models = models[:1] if args.quick else models
     speed_body, ratios = speed(speed_models, repeat, baseline_repeat=1 if args.quick else 3)
