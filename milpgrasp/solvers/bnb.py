@@ -41,7 +41,8 @@ point is checked against EVERY direction; the most violated ones are added until
 violated (only then does the LP value equal the full relaxation; the Lagrangian bound is
 valid at every stage). Past ``max_rows`` rows, the rows whose duals have stayed zero
 longest are deleted again (only rows with basic slacks, so the basis stays optimal): a
-HiGHS re-solve costs about 1.5 ms at 500 dense rows and 0.13 ms at 100.
+HiGHS re-solve costs about 1.55 ms at 500 dense rows and 0.20 ms at 100 even when
+nothing changed (``docs/benchmarks.md``, section "bnb_options").
 
 For Q1 the same machinery runs on *virtual rows* ``(j, nu)``: for any ``nu``,
 ``max_{i in S} H[j, i] <= nu + sum_{i in S} (H[j, i] - nu)^+``, with equality at
@@ -1169,29 +1170,26 @@ def branch_and_bound(
         ``"row"`` takes, among the 32 rows tightest at the LP point, the one whose
         single-row bounds leave the fewest children alive, and orders MAYBE by its
         coefficients (decreasing); those bounds also prune the children. Either way the
-        children partition the node as Algorithm 3's do. Measured at k = 7 and 11 on the
-        paper-like suite, ``"row"`` proved some instances up to 1.7x sooner and others
-        6x later than ``"strong"``: the default stays ``"strong"``.
+        children partition the node as Algorithm 3's do. ``"row"`` is much faster on some
+        suite instances and much slower on others (section "bnb_options" of
+        ``docs/benchmarks.md``), so the default stays ``"strong"``.
     strong_candidates : int, default 12
         Fractional candidates strong-branched per node, at most (with a lookahead of 4
         candidates without improvement).
     reliability : int or None, default 2
         Strong-branch a candidate only until it has this many samples each way, then use
-        its pseudocosts (reliability branching); None always strong-branches. Measured on
-        the paper-like suite: always strong-branching spends about 90% of the LP solves
-        there and processes 10x fewer nodes, leaving larger gaps at a time limit.
+        its pseudocosts (reliability branching); None always strong-branches.
     strong_fix_rate : float or None, default 0.1
         Keep strong-branching every fractional candidate, reliable or not, while at least
         this fraction of the strong-branched candidates (after 20) had a side within the
         tolerance and were fixed: near a small gap strong branching pays for itself by
-        fixing. Measured on airplane (paper-like suite): k = 39 proved in 6.1 s CPU
-        against 13.9 s with pseudocosts after two samples and 4.3 s always
-        strong-branching; k = 7 in 30 s against 28 s and more than 60 s. None disables it.
+        fixing (section "bnb_options" of ``docs/benchmarks.md``: 3x on airplane k = 39).
+        None disables it.
     max_rows : int, optional
         Largest number of direction rows kept in the LP: past it, the rows whose duals
         have been zero longest are deleted (they return through row generation when
-        violated again), down to half of it. A HiGHS re-solve costs about 1.5 ms at 500
-        rows and 0.13 ms at 100 even when nothing changes. None never deletes.
+        violated again), down to half of it; the LP re-solves get several times faster
+        (section "bnb_options" of ``docs/benchmarks.md``). None never deletes.
 
     Returns
     -------
