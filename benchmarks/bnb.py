@@ -122,7 +122,7 @@ def main(argv=()):
         f"({n_bnb_proved}/{n_total} proven; ratio {'met' if met_ratio else 'not met'})."
     )
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    summary.append(f"Load average at the end: {load} (HiGHS uses both cores, bnb one).")
+    summary.append(f"Load average at the end: {load} (HiGHS uses both cores; bnb races its second search on the other core).")
     body = "\n\n".join([" ".join(summary), table(headers, rows)])
     print(body)
     if not args.no_write:

@@ -28,7 +28,8 @@ VARIANTS = (
     ("reliability=None (strong branching at every node)", {"reliability": None}),
     ("strong_fix_rate=None (pseudocosts after 2 samples)", {"strong_fix_rate": None}),
     ("max_rows=None (keep every generated row)", {"max_rows": None}),
-    ('branching="row"', {"branching": "row"}),
+    ("race=None (one search: reliability branching alone, one core)", {"race": None}),
+    ('branching="row", race=None (row branching alone, one core)', {"branching": "row", "race": None}),
 )
 
 

@@ -426,6 +426,11 @@ def test_quiet_by_default(capsys):
         (dict(max_rows=1), ValueError, "`max_rows`"),
         (dict(strong_fix_rate=1.5), ValueError, "`strong_fix_rate`"),
         (dict(max_rows=2.5), TypeError, "`max_rows`"),
+        (dict(race="fast"), ValueError, "`race` must be one of"),
+        (dict(race="strong"), ValueError, "`race` must differ from `branching`"),
+        (dict(branching="row", race="row"), ValueError, "`race` must differ"),
+        (dict(race_delay=-1.0), ValueError, "`race_delay`"),
+        (dict(race_delay="soon"), TypeError, "`race_delay`"),
     ],
 )
 def test_option_errors(options, exc, match):

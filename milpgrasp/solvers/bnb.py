@@ -50,6 +50,13 @@ For Q1 the same machinery runs on *virtual rows* ``(j, nu)``: for any ``nu``,
 ``a_i = (H[j, i] - H[j, l])^+, b = h_c[j] - H[j, l]`` (one per direction ``j`` and
 breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment model.
 
+Two searches
+------------
+No ordering of MAYBE wins everywhere, so a solve still running after ``race_delay``
+starts a second search with the other ordering in a subprocess (``race="auto"``, module
+:mod:`._race`); the two exchange incumbents and proven bounds, the first proof ends both,
+and the smaller of the two bounds is reported.
+
 Fixing (errata 8)
 -----------------
 Exact mode never fixes a candidate because the LP left it at 0 or 1. A free candidate is
@@ -74,6 +81,7 @@ import time
 
 import numpy as np
 
+from . import _race
 from .._validation import check_bool, check_choice, check_int, check_real
 from ..problem import SelectionProblem
 from ..result import Status, relative_gap
@@ -315,7 +323,7 @@ class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
                  heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
                  lazy_children=True, branching="strong", strong_candidates=12, reliability=None,
-                 nested=False, max_rows=None, strong_fix_rate=None):
+                 nested=False, max_rows=None, strong_fix_rate=None, race=None, race_delay=1.0):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -383,6 +391,18 @@ class _Search:
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
         self.pool_size = 8
+        # the raced search (module ``_race``): `link` is the channel, `peer` its process
+        self.race = race
+        self.race_delay = race_delay
+        self.options = None  # _Search keyword arguments, for the raced search
+        self.link = None
+        self.peer = None
+        self.peer_bound = np.inf
+        self.peer_nodes = 0
+        self.peer_result = None
+        self.race_note = ""
+        self.stop_requested = False
+        self.last_share = -np.inf
 
     # -- bookkeeping ----------------------------------------------------------------------
     def elapsed(self):
@@ -418,8 +438,11 @@ class _Search:
             self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
         return out
 
-    def offer(self, sel, value=None):
-        """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``)."""
+    def offer(self, sel, value=None, shared=False):
+        """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``).
+
+        A new incumbent goes to the raced search, unless it came from there (`shared`).
+        """
         sel = np.sort(np.asarray(sel, dtype=np.int64))
         if value is None:
             value = _margin_of(self.support_t, self.offset, self.metric, sel)
@@ -427,9 +450,81 @@ class _Search:
             self.inc_value = value
             self.incumbent = sel
             self.history.append((self.elapsed(), value, self.global_bound()))
+            if self.link is not None and not shared:
+                self.link.send(("inc", sel))
             self.global_fix()
             return True
         return False
+
+    # -- the raced search (module ``_race``) ----------------------------------------------
+    def receive(self, msgs):
+        """Take in the other search's messages: incumbents (re-evaluated from the table,
+        never trusted), proven bounds, its result, a request to stop."""
+        for msg in msgs:
+            kind = msg[0]
+            if kind == "inc":
+                self.offer(msg[1], shared=True)
+            elif kind == "bound":
+                self.peer_bound = min(self.peer_bound, float(msg[1]))
+                self.peer_nodes = int(msg[2])
+            elif kind == "result":
+                self.peer_result = msg
+                self.peer_bound = min(self.peer_bound, float(msg[2]))
+                self.peer_nodes = int(msg[4])
+                if msg[3] is not None:
+                    self.offer(msg[3], shared=True)
+            elif kind == "stop":
+                self.stop_requested = True
+
+    def sync(self):
+        """Start the raced search when due; exchange messages with it."""
+        if self.race is not None and self.peer is None and self.elapsed() >= self.race_delay:
+            self.start_peer()
+        if self.link is None:
+            return
+        self.receive(self.link.poll())
+        now = self.elapsed()
+        if now - self.last_share >= _race.SHARE_EVERY:
+            self.last_share = now
+            self.link.send(("bound", self.own_bound(), self.nodes))
+
+    def start_peer(self):
+        options = dict(self.options, branching=self.race, verbose=False)
+        self.race = None  # once
+        if self.time_limit is not None:
+            options["time_limit"] = self.time_limit - self.elapsed()
+            if options["time_limit"] <= 0:
+                return
+        try:
+            self.peer = _race.Peer(self.problem, options, self.incumbent)
+        except OSError as exc:
+            self.race_note = f"; the raced search could not start ({exc})"
+            return
+        self.link = self.peer
+        self.race_note = f"; raced a branching={options['branching']!r} search from {self.elapsed():.2f} s"
+
+    def finish_peer(self):
+        """Stop the raced search and take in its last incumbent and bound."""
+        if self.peer is None:
+            return
+        self.peer.finish(self.receive, lambda: self.peer_result is not None)
+        self.link = None
+        result = self.peer_result
+        if result is None:
+            err = self.peer.error_text()
+            self.race_note += " (it ended without a report" + (f": {err}" if err else "") + ")"
+        else:
+            self.race_note += f" ({self.peer_nodes} nodes, bound {self.peer_bound:.6g}, {result[1].lower()})"
+
+    def peer_closes(self):
+        """True when the raced search's bound is within the tolerance of the incumbent;
+        the regions this search then drops are recorded as bounded by it."""
+        if self.incumbent is None or not np.isfinite(self.peer_bound):
+            return False
+        if self.peer_bound - self.inc_value > self.tolerance(self.peer_bound):
+            return False
+        self.pruned_max = max(self.pruned_max, self.peer_bound)
+        return True
 
     def global_fix(self):
         """Fix candidates for the whole search with the root duals against the incumbent.
@@ -489,6 +584,13 @@ class _Search:
         return bound
 
     def global_bound(self, current=None):
+        """The proven bound: this search's, or the raced search's where that is smaller."""
+        ub = self.own_bound(current)
+        if self.peer_bound < ub:
+            ub = max(self.peer_bound, self.inc_value)
+        return ub
+
+    def own_bound(self, current=None):
         ub = max(self.inc_value, self.pruned_max)
         if self.current_bound is not None:
             ub = max(ub, self.current_bound)
@@ -505,7 +607,7 @@ class _Search:
             ub = self.global_bound(current_bound)
             gap = relative_gap(self.inc_value, ub) if self.incumbent is not None else float("inf")
             print(
-                f"bnb: nodes {self.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
+                f"bnb: nodes {self.nodes + self.peer_nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
                 f"bound {ub:.6g}  gap {gap:.3g}  rows {self.lp.n_rows}  elapsed {now - self.start:.1f}s",
                 flush=True,
             )
@@ -1055,9 +1157,13 @@ class _Search:
             if not self.closed:
                 current = (root_bound, self.gstate.copy(), 0, None, None, None)
             while True:
-                if self.closed:
+                self.sync()
+                if self.closed or self.peer_closes():
                     self.heap.clear()
                     current = None
+                    break
+                if self.stop_requested:
+                    status = Status.INTERRUPTED
                     break
                 if current is None:
                     while self.heap:
@@ -1086,6 +1192,10 @@ class _Search:
                 self.current_bound = None if current is None else current[0]
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
+        finally:
+            self.finish_peer()
+        if status is not Status.OPTIMAL and self.peer_closes():
+            status = Status.OPTIMAL  # the raced search's last bound closes the gap
         self.current_bound = None
         open_bound = current[0] if current is not None else None
         if status is not Status.OPTIMAL and current is not None:
@@ -1118,6 +1228,8 @@ def branch_and_bound(
     reliability=2,
     strong_fix_rate=0.1,
     max_rows=200,
+    race="auto",
+    race_delay=0.25,
 ):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 
@@ -1172,7 +1284,8 @@ def branch_and_bound(
         coefficients (decreasing); those bounds also prune the children. Either way the
         children partition the node as Algorithm 3's do. ``"row"`` is much faster on some
         suite instances and much slower on others (section "bnb_options" of
-        ``docs/benchmarks.md``), so the default stays ``"strong"``.
+        ``docs/benchmarks.md``), so the default stays ``"strong"`` and races ``"row"``
+        (`race`).
     strong_candidates : int, default 12
         Fractional candidates strong-branched per node, at most (with a lookahead of 4
         candidates without improvement).
@@ -1190,6 +1303,18 @@ def branch_and_bound(
         have been zero longest are deleted (they return through row generation when
         violated again), down to half of it; the LP re-solves get several times faster
         (section "bnb_options" of ``docs/benchmarks.md``). None never deletes.
+    race : {"auto", "strong", "lp", "row"} or None, default "auto"
+        Branching of a second search raced in a subprocess (module ``_race``) once the
+        solve has run `race_delay` seconds: ``"auto"`` is ``"row"``, or ``"strong"``
+        when `branching` is ``"row"``; None searches alone. The two searches share every
+        new incumbent (re-evaluated from the table on arrival) and their proven bounds;
+        the first proof ends both, and the result has the best incumbent, the smaller
+        of the two bounds (each is a proof) and both searches' nodes. The raced search
+        gets the remaining `time_limit` and its own `node_limit`. Ignored with
+        ``fix_lp_integral=True`` and off POSIX systems. It must differ from `branching`.
+    race_delay : float, default 0.25
+        Seconds before the raced search starts, so that quick solves never start a
+        process (0 starts it at once).
 
     Returns
     -------
@@ -1224,9 +1349,13 @@ def branch_and_bound(
         max_rows = check_int(max_rows, "max_rows", low=2)
     if strong_fix_rate is not None:
         strong_fix_rate = check_real(strong_fix_rate, "strong_fix_rate", low=0.0, high=1.0)
+    if race is not None:
+        race = check_choice(race, "race", ("auto", "strong", "lp", "row"))
+        if race == branching:
+            raise ValueError(f"`race` must differ from `branching` (both are {race!r}); None searches alone")
+    race_delay = check_real(race_delay, "race_delay", low=0.0)
 
-    search = _Search(
-        problem,
+    options = dict(
         rel_gap=rel_gap,
         abs_gap=abs_gap,
         time_limit=time_limit,
@@ -1246,12 +1375,19 @@ def branch_and_bound(
         max_rows=max_rows,
         strong_fix_rate=strong_fix_rate,
     )
+    if race == "auto":
+        race = "strong" if branching == "row" else "row"
+    if fix_lp_integral or not _race.available():
+        race = None
+    search = _Search(problem, **options, race=race, race_delay=race_delay)
+    search.options = options
     status, ub = search.run()
     detail = (
         f"{search.nodes} nodes, {search.lp_solves} LP solves ({search.lp_iterations} simplex iterations), "
         f"{search.lp.n_rows} of {search.rows.n_total} rows in the LP ({search.rows_deleted} deleted), "
         f"{search.lp_reused} parent LPs reused, "
         f"{search.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
+        f"{search.race_note}"
     )
     if search.lp_failures:
         detail += f", {search.lp_failures} LP failures recovered"
@@ -1285,6 +1421,6 @@ def branch_and_bound(
         start_time=search.start,
         bound=ub,
         message=f"{messages[status]}; {detail}",
-        nodes=search.nodes,
+        nodes=search.nodes + search.peer_nodes,
         history=search.history,
     )

@@ -1,0 +1,107 @@
+"""Tests of bnb's raced search (module ``_race``): a second search in a subprocess."""
+
+import numpy as np
+import pytest
+
+from bank import bank, random_table
+from milpgrasp.result import Status
+from milpgrasp.solvers import _race
+from milpgrasp.solvers.bnb import _Search, branch_and_bound
+from test_bnb import brute_optimum, tol
+
+pytestmark = pytest.mark.skipif(not _race.available(), reason="the raced search needs POSIX")
+
+BANK = bank()[::3]
+IDS = [name for name, _ in BANK]
+
+
+def _search(problem, **options):
+    base = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
+                fix_lp_integral=False, heuristic_share=0.1, rows_per_round=5, initial_rows=5,
+                dive=True, warm_start_bases=True)
+    base.update(options)
+    search = _Search(problem, **base)
+    search.options = {key: value for key, value in base.items() if key not in ("race", "race_delay")}
+    return search
+
+
+@pytest.mark.parametrize("branching", ["strong", "row"])
+@pytest.mark.parametrize("name, problem", BANK, ids=IDS)
+def test_raced_search_matches_brute_force(name, problem, branching):
+    """The race starts at once (race_delay=0), so even the bank's small problems use it."""
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0, branching=branching, race_delay=0.0)
+    assert res.status is Status.OPTIMAL
+    assert abs(res.margin - opt) <= tol(opt), name
+    assert res.bound >= opt - tol(opt)
+    other = "row" if branching == "strong" else "strong"
+    assert f"raced a branching={other!r} search" in res.message
+    assert "ended without a report" not in res.message
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_raced_search_under_a_node_limit_keeps_a_proof(metric):
+    problem = random_table(21, n_directions=80, n_candidates=16, k=6, metric=metric, offset_scale=0.2)
+    opt = brute_optimum(problem)
+    res = branch_and_bound(problem, rel_gap=0.0, node_limit=2, heuristics=False, race_delay=0.0)
+    assert res.status in (Status.NODE_LIMIT, Status.OPTIMAL)
+    assert res.margin <= opt + tol(opt)
+    assert res.bound >= opt - tol(opt)
+    assert "raced a branching='row' search" in res.message
+
+
+def test_race_none_and_the_heuristic_mode_search_alone():
+    problem = random_table(5, n_directions=50, n_candidates=12, k=4)
+    for options in (dict(race=None), dict(fix_lp_integral=True)):
+        res = branch_and_bound(problem, race_delay=0.0, **options)
+        assert "raced" not in res.message
+
+
+def test_a_dead_raced_search_leaves_the_main_search_alone():
+    """A subprocess that fails (here: an option it does not know) is reported, not fatal."""
+    problem = random_table(8, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem, race="row", race_delay=0.0)
+    search.options = dict(no_such_option=1)
+    status, bound = search.run()
+    opt = brute_optimum(problem)
+    assert status is Status.OPTIMAL
+    assert abs(search.inc_value - opt) <= tol(opt)
+    assert bound >= opt - tol(opt)
+    assert "ended without a report" in search.race_note
+    assert "no_such_option" in search.race_note
+
+
+def test_shared_incumbents_are_re_evaluated_and_shared_bounds_recorded():
+    problem = random_table(9, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem)
+    sel = np.array([4, 0, 7, 2, 9])
+    search.receive([("inc", sel)])
+    assert search.inc_value == problem.margin(sel)  # from the table, not from the message
+    assert search.incumbent.tolist() == sorted(sel.tolist())
+    opt = brute_optimum(problem)
+    search.current_bound = opt + 5.0  # as if a node with a weak bound were open
+    search.receive([("bound", opt, 17)])
+    assert search.peer_nodes == 17
+    assert search.global_bound() == opt
+    # a larger bound from the other side never loosens a smaller one
+    search.receive([("bound", opt + 1.0, 20)])
+    assert search.peer_bound == opt
+    # once the other side's bound is within the tolerance, the regions dropped are bounded by it
+    search.receive([("inc", np.array(max((v, s) for v, s in _margins(problem))[1]))])
+    assert search.peer_closes()
+    assert search.pruned_max >= opt
+
+
+def test_stop_request_ends_a_search_with_its_bound():
+    problem = random_table(10, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem)
+    search.receive([("stop",)])
+    status, bound = search.run()
+    assert status is Status.INTERRUPTED
+    assert bound >= brute_optimum(problem) - tol(bound)
+
+
+def _margins(problem):
+    from test_bnb import all_margins
+
+    return all_margins(problem)
