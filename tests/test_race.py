@@ -105,3 +105,19 @@ def _margins(problem):
     from test_bnb import all_margins
 
     return all_margins(problem)
+
+
+def test_a_raced_search_whose_main_search_vanished_stops():
+    """The subprocess's side: when the channel to the main search closes, it stops."""
+    import socket
+    from multiprocessing.connection import Connection
+
+    problem = random_table(12, n_directions=80, n_candidates=18, k=6)
+    search = _search(problem, heuristics=False)
+    ours, theirs = socket.socketpair()
+    search.link = _race.Link(Connection(ours.detach()))
+    theirs.close()
+    status, bound = search.run()
+    assert status is Status.INTERRUPTED
+    assert search.nodes == 0
+    assert bound >= brute_optimum(problem) - tol(bound)

@@ -96,6 +96,7 @@ class Peer(Link):
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             env.setdefault(var, "1")
         self.stderr = tempfile.TemporaryFile()
+        self.error_text = ""  # the tail of its standard error, once it has ended
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "milpgrasp.solvers._race", str(theirs.fileno())],
@@ -105,7 +106,7 @@ class Peer(Link):
                 stderr=self.stderr,
                 env=env,
             )
-        except BaseException:
+        except BaseException:  # OSError, ValueError (no usable interpreter), interrupts
             ours.close()
             self.stderr.close()
             raise
@@ -128,17 +129,16 @@ class Peer(Link):
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        self.error_text = self._read_stderr()
 
-    def error_text(self, limit=400):
-        """The tail of the subprocess's standard error (for a message when it failed)."""
+    def _read_stderr(self, limit=400):
         try:
             self.stderr.seek(0)
-            text = self.stderr.read().decode("utf-8", "replace").strip()
+            return self.stderr.read().decode("utf-8", "replace").strip()[-limit:]
         except (OSError, ValueError):
             return ""
         finally:
             self.stderr.close()
-        return text[-limit:]
 
 
 def main(argv):

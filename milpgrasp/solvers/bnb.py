@@ -323,7 +323,7 @@ class _Search:
     def __init__(self, problem, *, rel_gap, abs_gap, time_limit, node_limit, verbose, fix_lp_integral,
                  heuristic_share, rows_per_round, initial_rows, dive, warm_start_bases, heuristics=True,
                  lazy_children=True, branching="strong", strong_candidates=12, reliability=None,
-                 nested=False, max_rows=None, strong_fix_rate=None, race=None, race_delay=1.0):
+                 nested=False, max_rows=None, strong_fix_rate=None, race=None, race_delay=0.25):
         from ._highs_lp import CardinalityLP
 
         self.problem = problem
@@ -483,6 +483,8 @@ class _Search:
         if self.link is None:
             return
         self.receive(self.link.poll())
+        if not self.link.alive and self.peer is None:
+            self.stop_requested = True  # the raced search lost its main search: stop, never orphan
         now = self.elapsed()
         if now - self.last_share >= _race.SHARE_EVERY:
             self.last_share = now
@@ -497,7 +499,7 @@ class _Search:
                 return
         try:
             self.peer = _race.Peer(self.problem, options, self.incumbent)
-        except OSError as exc:
+        except (OSError, ValueError) as exc:
             self.race_note = f"; the raced search could not start ({exc})"
             return
         self.link = self.peer
@@ -511,7 +513,7 @@ class _Search:
         self.link = None
         result = self.peer_result
         if result is None:
-            err = self.peer.error_text()
+            err = self.peer.error_text
             self.race_note += " (it ended without a report" + (f": {err}" if err else "") + ")"
         else:
             self.race_note += f" ({self.peer_nodes} nodes, bound {self.peer_bound:.6g}, {result[1].lower()})"
