@@ -31,7 +31,6 @@ from multiprocessing.connection import Connection
 __all__ = ["available", "Link", "Peer"]
 
 SHARE_EVERY = 0.25  # seconds between bound messages
-_FINISH_TIMEOUT = 10.0
 
 
 def available():
@@ -97,6 +96,7 @@ class Peer(Link):
             env.setdefault(var, "1")
         self.stderr = tempfile.TemporaryFile()
         self.error_text = ""  # the tail of its standard error, once it has ended
+        self.killed = False  # True when `finish` had to kill it
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "milpgrasp.solvers._race", str(theirs.fileno())],
@@ -116,19 +116,21 @@ class Peer(Link):
         self.started = time.perf_counter()
         self.send(("start", problem, options, incumbent))
 
-    def finish(self, handle, done):
+    def finish(self, handle, done, timeout):
         """Ask the subprocess to stop, pass its messages (lists) to `handle` until `done()`
-        (its result has arrived) or the channel closes, and reap the process."""
+        (its result has arrived), the channel closes or `timeout` seconds have passed,
+        and reap the process (killed if it has not exited by then)."""
         self.send(("stop",))
-        deadline = time.perf_counter() + _FINISH_TIMEOUT
+        deadline = time.perf_counter() + timeout
         while not done() and self.alive and time.perf_counter() < deadline:
             handle(self.poll(0.05))
         self.close()
         try:
-            self.proc.wait(timeout=2.0)
+            self.proc.wait(timeout=0.5)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+            self.killed = True
         self.error_text = self._read_stderr()
 
     def _read_stderr(self, limit=400):

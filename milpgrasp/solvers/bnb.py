@@ -505,18 +505,24 @@ class _Search:
         self.link = self.peer
         self.race_note = f"; raced a branching={options['branching']!r} search from {self.elapsed():.2f} s"
 
-    def finish_peer(self):
-        """Stop the raced search and take in its last incumbent and bound."""
+    def finish_peer(self, proven):
+        """Stop the raced search and take in its last incumbent and bound.
+
+        After a proof only its node count is missing, so it is not waited for long; after
+        a limit its final bound may be the better one (it stops within a node or two).
+        """
         if self.peer is None:
             return
-        self.peer.finish(self.receive, lambda: self.peer_result is not None)
+        self.peer.finish(self.receive, lambda: self.peer_result is not None, timeout=0.1 if proven else 5.0)
         self.link = None
         result = self.peer_result
-        if result is None:
+        if result is not None:
+            self.race_note += f" ({self.peer_nodes} nodes, bound {self.peer_bound:.6g}, {result[1].lower()})"
+        elif self.peer.killed or self.peer.proc.returncode == 0:
+            self.race_note += f" (stopped after {self.peer_nodes} nodes)"
+        else:
             err = self.peer.error_text
             self.race_note += " (it ended without a report" + (f": {err}" if err else "") + ")"
-        else:
-            self.race_note += f" ({self.peer_nodes} nodes, bound {self.peer_bound:.6g}, {result[1].lower()})"
 
     def peer_closes(self):
         """True when the raced search's bound is within the tolerance of the incumbent;
@@ -1195,7 +1201,7 @@ class _Search:
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
         finally:
-            self.finish_peer()
+            self.finish_peer(status is Status.OPTIMAL)
         if status is not Status.OPTIMAL and self.peer_closes():
             status = Status.OPTIMAL  # the raced search's last bound closes the gap
         self.current_bound = None
