@@ -113,7 +113,6 @@ class Peer(Link):
         finally:
             theirs.close()
         super().__init__(Connection(ours.detach()))
-        self.started = time.perf_counter()
         self.send(("start", problem, options, incumbent))
 
     def finish(self, handle, done, timeout):
@@ -126,7 +125,7 @@ class Peer(Link):
             handle(self.poll(0.05))
         self.close()
         try:
-            self.proc.wait(timeout=0.5)
+            self.proc.wait(timeout=0.2)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
