@@ -1,5 +1,9 @@
 """Tests of bnb's raced search (module ``_race``): a second search in a subprocess."""
 
+import socket
+import time
+from multiprocessing.connection import Connection
+
 import numpy as np
 import pytest
 
@@ -7,7 +11,7 @@ from bank import bank, random_table
 from milpgrasp.result import Status
 from milpgrasp.solvers import _race
 from milpgrasp.solvers.bnb import _Search, branch_and_bound
-from test_bnb import brute_optimum, tol
+from test_bnb import all_margins, brute_optimum, tol
 
 pytestmark = pytest.mark.skipif(not _race.available(), reason="the raced search needs POSIX")
 
@@ -15,11 +19,13 @@ BANK = bank()[::3]
 IDS = [name for name, _ in BANK]
 
 
+BASE = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
+            fix_lp_integral=False, heuristic_share=0.1, rows_per_round=5, initial_rows=5,
+            dive=True, warm_start_bases=True)
+
+
 def _search(problem, **options):
-    base = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
-                fix_lp_integral=False, heuristic_share=0.1, rows_per_round=5, initial_rows=5,
-                dive=True, warm_start_bases=True)
-    base.update(options)
+    base = dict(BASE, **options)
     search = _Search(problem, **base)
     search.options = {key: value for key, value in base.items() if key not in ("race", "race_delay")}
     return search
@@ -87,7 +93,7 @@ def test_shared_incumbents_are_re_evaluated_and_shared_bounds_recorded():
     search.receive([("bound", opt + 1.0, 20)])
     assert search.peer_bound == opt
     # once the other side's bound is within the tolerance, the regions dropped are bounded by it
-    search.receive([("inc", np.array(max((v, s) for v, s in _margins(problem))[1]))])
+    search.receive([("inc", np.array(max(all_margins(problem))[1]))])
     assert search.peer_closes()
     assert search.pruned_max >= opt
 
@@ -101,17 +107,8 @@ def test_stop_request_ends_a_search_with_its_bound():
     assert bound >= brute_optimum(problem) - tol(bound)
 
 
-def _margins(problem):
-    from test_bnb import all_margins
-
-    return all_margins(problem)
-
-
 def test_a_raced_search_whose_main_search_vanished_stops():
     """The subprocess's side: when the channel to the main search closes, it stops."""
-    import socket
-    from multiprocessing.connection import Connection
-
     problem = random_table(12, n_directions=80, n_candidates=18, k=6)
     search = _search(problem, heuristics=False)
     ours, theirs = socket.socketpair()
@@ -121,3 +118,26 @@ def test_a_raced_search_whose_main_search_vanished_stops():
     assert status is Status.INTERRUPTED
     assert search.nodes == 0
     assert bound >= brute_optimum(problem) - tol(bound)
+
+
+def test_the_subprocess_proves_and_its_result_closes_the_main_search():
+    """End to end through a real subprocess: its report is a proof the main search accepts."""
+    problem = random_table(13, n_directions=60, n_candidates=14, k=5, offset_scale=0.2)
+    opt = brute_optimum(problem)
+    peer = _race.Peer(problem, dict(BASE, branching="row"), None)
+    msgs = []
+    deadline = time.monotonic() + 60.0
+    while not any(m[0] == "result" for m in msgs) and peer.alive and time.monotonic() < deadline:
+        msgs += peer.poll(0.1)
+    peer.finish(msgs.extend, lambda: True, timeout=0.0)
+    (result,) = [m for m in msgs if m[0] == "result"]
+    assert result[1] == "OPTIMAL"
+    assert result[2] >= opt - tol(opt)
+    assert problem.margin(result[3]) == pytest.approx(opt, abs=tol(opt))
+    search = _search(problem, heuristics=False)
+    search.receive(msgs)
+    status, bound = search.run()
+    assert status is Status.OPTIMAL
+    assert search.nodes == 0  # closed by the other search's bound before branching
+    assert abs(search.inc_value - opt) <= tol(opt)
+    assert bound >= opt - tol(opt)
