@@ -595,7 +595,9 @@ def run_one(settings, *, threads=1):
 
     A run that raises is recorded, not propagated: its row has status ``"error"`` and
     the exception in ``message``. Methods that accept ``threads`` get `threads` unless
-    the sweep sets it; methods that accept ``rng`` get the run's seed.
+    the sweep sets it; with ``threads=1`` the branch-and-bound searches alone
+    (``race=None``: its raced search would be a second process); methods that accept
+    ``rng`` get the run's seed.
     """
     _init_worker(threads)
     from .solvers import solve
@@ -619,6 +621,8 @@ def run_one(settings, *, threads=1):
         accepted = _accepted_options(settings["method"])
         if "threads" in accepted:
             opts.setdefault("threads", threads)
+        if "race" in accepted and threads < 2:
+            opts.setdefault("race", None)  # bnb's raced search is a second process
         if "rng" in accepted:
             opts.setdefault("rng", settings["seed"])
         if "verbose" in accepted:
@@ -894,7 +898,7 @@ def run_sweep(sweep, results, *, workers=None, scheduler=None, threads=1, progre
         Run on a Dask cluster at this address instead of local workers.
     threads : int, default 1
         Threads per run for methods that accept ``threads`` (HiGHS), and the BLAS/OpenMP
-        threads of each worker.
+        threads of each worker; ``bnb`` races its second search only with 2 or more.
     progress : bool, default True
         Show a progress bar on `stream` (stderr).
     retry_errors : bool, default False

@@ -348,3 +348,12 @@ def test_missing_distributed_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(ImportError, match=r"pip install milpgrasp\[dask\]"):
         run_sweep(small_sweep(), tmp_path / "r.jsonl", scheduler="tcp://127.0.0.1:1", progress=False)
+
+
+@pytest.mark.parametrize("threads, raced", [(1, False), (2, True)])
+def test_run_one_races_bnb_only_with_two_threads(threads, raced):
+    """A sweep run's CPU budget is `threads`: bnb's raced search is a second process."""
+    (spec,) = small_sweep(methods=["bnb"], options={"race_delay": 0.0}).runs()[:1]
+    row = run_one(spec.settings(), threads=threads)
+    assert row["status"] == "optimal"
+    assert ("raced a branching='row' search" in row["message"]) is raced
