@@ -238,7 +238,22 @@ def _most_violated(values, level, tol, limit):
     return minv, viol
 
 
-class _QinfRows:
+class _Rows:
+    """What both row families share: the values of every row at ``z``, kept for the last
+    ``z`` seen (row generation and ``branching="row"`` read the same LP point; LP points
+    are fresh arrays, never changed in place)."""
+
+    _last = (None, None)
+
+    def values(self, z):
+        last_z, last_values = self._last
+        if z is not last_z:
+            last_values = self._values(z)
+            self._last = (z, last_values)
+        return last_values
+
+
+class _QinfRows(_Rows):
     """Rows ``t <= H[j] . z - h_c[j]``, one per direction."""
 
     def __init__(self, problem):
@@ -246,7 +261,7 @@ class _QinfRows:
         self.offset = problem.offset
         self.n_total = self.support.shape[0]
 
-    def values(self, z):
+    def _values(self, z):
         return self.support @ z - self.offset
 
     def most_violated(self, z, level, tol, limit):
@@ -256,7 +271,7 @@ class _QinfRows:
         return self.support[ids], self.offset[ids]
 
 
-class _Q1Rows:
+class _Q1Rows(_Rows):
     """Virtual rows ``t <= sum_i (H[j,i] - nu)^+ z_i - (h_c[j] - nu)``, ``nu = H[j, l]``."""
 
     def __init__(self, problem):
@@ -268,7 +283,7 @@ class _Q1Rows:
         self.sorted = np.take_along_axis(h, self.order, axis=1)
         self.n_total = self.n_dir * self.n
 
-    def values(self, z):
+    def _values(self, z):
         """Values of every virtual row, shape ``(n_directions * n_candidates,)``."""
         zs = z[self.order]
         zh = zs * self.sorted
@@ -464,21 +479,20 @@ class _Search:
             kind = msg[0]
             if kind == "inc":
                 self.offer(msg[1], shared=True)
-            elif kind == "bound":
-                self.peer_bound = min(self.peer_bound, float(msg[1]))
-                self.peer_nodes = int(msg[2])
-            elif kind == "result":
-                self.peer_result = msg
-                self.peer_bound = min(self.peer_bound, float(msg[2]))
-                self.peer_nodes = int(msg[4])
-                if msg[3] is not None:
-                    self.offer(msg[3], shared=True)
+            elif kind in ("bound", "result"):
+                bound, nodes = (msg[1], msg[2]) if kind == "bound" else (msg[2], msg[4])
+                self.peer_bound = min(self.peer_bound, float(bound))
+                self.peer_nodes = int(nodes)
+                if kind == "result":
+                    self.peer_result = msg
+                    if msg[3] is not None:
+                        self.offer(msg[3], shared=True)
             elif kind == "stop":
                 self.stop_requested = True
 
     def sync(self):
         """Start the raced search when due; exchange messages with it."""
-        if self.race is not None and self.peer is None and self.elapsed() >= self.race_delay:
+        if self.race is not None and self.elapsed() >= self.race_delay:
             self.start_peer()
         if self.link is None:
             return
