@@ -15,8 +15,8 @@ extended by making the new rows' slacks basic, which keeps it a valid basis. Row
 slack is basic can be deleted (:meth:`CardinalityLP.delete_rows`): the current basis stays
 valid and optimal, while bases stored before the deletion no longer match the rows and are
 ignored by ``set_basis`` (each deletion starts a new *epoch*). Deleting rows matters for
-speed: a call to HiGHS's ``run`` costs about 1.55 ms at 500 dense rows even when nothing
-changed, and 0.20 ms at 100 (``docs/benchmarks.md``, section "bnb_options").
+speed: a call to HiGHS's ``run`` is several times cheaper at 100 dense rows than at 500,
+even when nothing changed (``docs/benchmarks.md``, section "bnb_options").
 
 The row duals ``lam`` of the ``t`` rows are returned clipped at zero and normalised to
 sum 1: dual feasibility on the free column ``t`` (cost 1, coefficient 1 in every ``t``

@@ -41,8 +41,8 @@ point is checked against EVERY direction; the most violated ones are added until
 violated (only then does the LP value equal the full relaxation; the Lagrangian bound is
 valid at every stage). Past ``max_rows`` rows, the rows whose duals have stayed zero
 longest are deleted again (only rows with basic slacks, so the basis stays optimal): a
-HiGHS re-solve costs about 1.55 ms at 500 dense rows and 0.20 ms at 100 even when
-nothing changed (``docs/benchmarks.md``, section "bnb_options").
+HiGHS re-solve is several times cheaper at 100 dense rows than at 500, even when nothing
+changed (``docs/benchmarks.md``, section "bnb_options").
 
 For Q1 the same machinery runs on *virtual rows* ``(j, nu)``: for any ``nu``,
 ``max_{i in S} H[j, i] <= nu + sum_{i in S} (H[j, i] - nu)^+``, with equality at
@@ -1318,8 +1318,8 @@ def branch_and_bound(
         Keep strong-branching every fractional candidate, reliable or not, while at least
         this fraction of the strong-branched candidates (after 20) had a side within the
         tolerance and were fixed: near a small gap strong branching pays for itself by
-        fixing (section "bnb_options" of ``docs/benchmarks.md``: 3x on airplane k = 39).
-        None disables it.
+        fixing (measured in section "bnb_options" of ``docs/benchmarks.md``). None
+        disables it.
     max_rows : int, optional
         Largest number of direction rows kept in the LP: past it, the rows whose duals
         have been zero longest are deleted (they return through row generation when
