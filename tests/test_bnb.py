@@ -69,6 +69,11 @@ def tol(value):
     return 1e-9 * max(1.0, abs(value))
 
 
+# the options of a bare search (no heuristics share), for the tests that drive _Search
+SEARCH = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False, fix_lp_integral=False,
+              heuristic_share=0.0, rows_per_round=5, initial_rows=5, dive=True, warm_start_bases=True)
+
+
 # -- agreement with brute force and with HiGHS MILP ----------------------------------------
 @pytest.mark.parametrize("branching", ["strong", "lp", "row"])
 @pytest.mark.parametrize("name, problem", BANK, ids=IDS)
@@ -183,9 +188,7 @@ def test_row_order_bounds_hold_for_every_child(rng):
     checked = 0
     for seed in range(6):
         problem = random_table(30 + seed, n_directions=50, n_candidates=11, k=4, offset_scale=0.3)
-        search = _Search(problem, rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
-                         fix_lp_integral=False, heuristic_share=0.0, rows_per_round=5, initial_rows=5,
-                         dive=True, warm_start_bases=True, branching="row")
+        search = _Search(problem, **SEARCH, branching="row")
         search.offer(np.arange(problem.k))  # an incumbent, so that some children are pruned
         state = _random_node(rng, problem.n_candidates, problem.k)
         r = problem.k - int((state == GOOD).sum())
@@ -311,9 +314,7 @@ def test_incumbent_keeps_the_greatest_lower_bound():
     problem = random_table(2, n_directions=30, n_candidates=10, k=3)
     margins = sorted(all_margins(problem))
     worst, middle, best = margins[0], margins[len(margins) // 2], margins[-1]
-    search = _Search(problem, rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
-                     fix_lp_integral=False, heuristic_share=0.0, rows_per_round=5, initial_rows=5,
-                     dive=True, warm_start_bases=True)
+    search = _Search(problem, **SEARCH)
     for value, sel in (middle, best, worst):
         search.offer(list(sel))
     assert search.inc_value == pytest.approx(best[0])

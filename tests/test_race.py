@@ -11,7 +11,7 @@ from bank import bank, random_table
 from milpgrasp.result import Status
 from milpgrasp.solvers import _race
 from milpgrasp.solvers.bnb import _Search, branch_and_bound
-from test_bnb import all_margins, brute_optimum, tol
+from test_bnb import SEARCH, all_margins, brute_optimum, tol
 
 pytestmark = pytest.mark.skipif(not _race.available(), reason="the raced search needs POSIX")
 
@@ -19,9 +19,7 @@ BANK = bank()[::3]
 IDS = [name for name, _ in BANK]
 
 
-BASE = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False,
-            fix_lp_integral=False, heuristic_share=0.1, rows_per_round=5, initial_rows=5,
-            dive=True, warm_start_bases=True)
+BASE = dict(SEARCH, heuristic_share=0.1)
 
 
 def _search(problem, **options):
