@@ -19,27 +19,11 @@ import argparse
 import os
 import statistics
 import sys
-import time
 
 from ._report import table, write_section
-from ._suite import KS, suite_contacts, suite_problem
+from ._suite import KS, fmt_proof, suite_contacts, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
-
-# -- runner -------------------------------------------------------------------------------
-def _run(method, problem, **options):
-    from milpgrasp.solvers import solve
-
-    t0 = time.perf_counter()
-    res = solve(problem, method, **options)
-    return res, time.perf_counter() - t0
-
-def _fmt_run(res, elapsed):
-    if res is None:
-        return "-"
-    if res.optimal:
-        return f"{elapsed:.2f} s"
-    return f"gap {res.gap:.2g} @ {elapsed:.0f} s"
 
 def main(argv=()):
     parser = argparse.ArgumentParser(prog="python -m benchmarks bnb")
@@ -67,15 +51,15 @@ def main(argv=()):
         for k in ks:
             problem = suite_problem(contacts, name, k)
             n_total += 1
-            res_b, t_b = _run("bnb", problem, time_limit=args.time_limit, rel_gap=1e-4)
+            res_b, t_b = timed_solve(problem, "bnb", time_limit=args.time_limit, rel_gap=1e-4)
             n_bnb_proved += res_b.optimal
             res_a = t_a = None
             if args.abs_gap is not None:
-                res_a, t_a = _run("bnb", problem, time_limit=abs_limit, rel_gap=0.0, abs_gap=args.abs_gap)
+                res_a, t_a = timed_solve(problem, "bnb", time_limit=abs_limit, rel_gap=0.0, abs_gap=args.abs_gap)
             res_m = t_m = None
             if not args.no_milp:
                 try:
-                    res_m, t_m = _run("milp", problem, time_limit=args.time_limit, rel_gap=1e-4)
+                    res_m, t_m = timed_solve(problem, "milp", time_limit=args.time_limit, rel_gap=1e-4)
                     n_milp_proved += res_m.optimal
                 except (ImportError, ModuleNotFoundError, AttributeError) as exc:
                     print(f"milp unavailable: {exc}", file=sys.stderr)
@@ -91,14 +75,14 @@ def main(argv=()):
                 name,
                 k,
                 f"{res_b.margin:.5f}",
-                _fmt_run(res_b, t_b),
+                fmt_proof(res_b, t_b),
                 res_b.nodes,
-                _fmt_run(res_m, t_m),
+                fmt_proof(res_m, t_m),
                 ratio,
                 agree,
             ]
             if args.abs_gap is not None:
-                row.insert(5, _fmt_run(res_a, t_a))
+                row.insert(5, fmt_proof(res_a, t_a))
             rows.append(row)
             print(" | ".join(str(c) for c in row), flush=True)
     headers = ["model", "k", "margin (bnb)", "bnb (rel 1e-4)", "bnb nodes", "milp (rel 1e-4)", "milp/bnb", "milp - bnb margin"]

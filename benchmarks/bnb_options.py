@@ -15,12 +15,11 @@ Usage::
 
 import argparse
 import sys
-import time
 
 import numpy as np
 
 from ._report import median_time, table, write_section
-from ._suite import suite_contacts, suite_problem
+from ._suite import fmt_proof, suite_contacts, suite_problem, timed_solve
 
 INSTANCES = (("airplane", 7), ("airplane", 39), ("shark", 7))
 VARIANTS = (
@@ -67,25 +66,17 @@ def bench_lp(problem):
     return table(headers, out)
 
 
-def _fmt(res, elapsed):
-    return f"{elapsed:.2f} s" if res.optimal else f"gap {res.gap:.2g} @ {elapsed:.0f} s"
-
-
 def bench_variants(contacts, time_limit):
-    from milpgrasp.solvers import solve
-
     rows = []
     for name, k in INSTANCES:
         problem = suite_problem(contacts, name, k)
         base = None
         for label, options in VARIANTS:
-            t0 = time.perf_counter()
-            res = solve(problem, "bnb", time_limit=time_limit, rel_gap=1e-4, **options)
-            elapsed = time.perf_counter() - t0
+            res, elapsed = timed_solve(problem, "bnb", time_limit=time_limit, rel_gap=1e-4, **options)
             if base is None:
                 base = elapsed if res.optimal else None
             ratio = f"{elapsed / base:.2f}" if (base is not None and res.optimal) else "-"
-            rows.append([f"{name} k={k}", label, _fmt(res, elapsed), res.nodes, f"{res.margin:.5f}", ratio])
+            rows.append([f"{name} k={k}", label, fmt_proof(res, elapsed), res.nodes, f"{res.margin:.5f}", ratio])
             print(" | ".join(map(str, rows[-1])), flush=True)
     headers = ["instance", "options", "result", "nodes", "incumbent", "time / default time"]
     return table(headers, rows)
