@@ -108,6 +108,20 @@ def hard_q1():
     return random_table(7, n_directions=400, n_candidates=60, k=8, metric="q1")
 
 
+@pytest.fixture
+def default_sigint():
+    """SIGINT at Python's default handler for the test, whatever the runner inherited.
+
+    A runner started as a background job inherits SIGINT ignored; the Ctrl-C tests need
+    the handler an interactive user has.
+    """
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def _check_limited(problem, r, best_known):
     assert r.status is Status.TIME_LIMIT, r.message
     assert r.bound is not None and np.isfinite(r.bound)
@@ -223,7 +237,7 @@ def test_milp_stops_when_the_warm_start_meets_the_trivial_bound():
     assert "HiGHS not needed" in r.message
 
 
-def test_ctrl_c_interrupts_milp_with_incumbent_and_bound(hard_qinf):
+def test_ctrl_c_interrupts_milp_with_incumbent_and_bound(hard_qinf, default_sigint):
     import os
     import signal
     import threading
@@ -239,10 +253,27 @@ def test_ctrl_c_interrupts_milp_with_incumbent_and_bound(hard_qinf):
     assert r.wall_time < 10.0
     assert r.bound >= solve(hard_qinf, "saturate").margin - AGREE
     assert r.bound >= r.margin and np.isfinite(r.bound)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
-def test_ctrl_c_interrupts_cover(hard_q1):
+def test_an_ignored_sigint_stays_ignored(hard_qinf):
+    import os
+    import signal
+    import threading
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as in a background job
+    timer = threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = solve(hard_qinf, "milp", time_limit=1.0)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert r.status is Status.TIME_LIMIT, r.message  # not INTERRUPTED
+
+
+def test_ctrl_c_interrupts_cover(hard_q1, default_sigint):
     import os
     import signal
     import threading
@@ -257,4 +288,4 @@ def test_ctrl_c_interrupts_cover(hard_q1):
     assert r.status is Status.INTERRUPTED, r.message
     assert r.wall_time < 10.0
     assert r.bound > r.margin >= solve(p, "saturate").margin
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

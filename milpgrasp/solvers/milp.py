@@ -287,7 +287,9 @@ class _CtrlC:
     """While active (in the main thread), Ctrl-C sets `pressed` instead of raising.
 
     HiGHS runs in C++; the MIP interrupt callback sees the flag and stops the search,
-    which then ends as Status.INTERRUPTED with its incumbent and bound.
+    which then ends as Status.INTERRUPTED with its incumbent and bound. A process that
+    ignores SIGINT (a background job, ``nohup``) keeps ignoring it: the handler is only
+    swapped in for the default one or a caller's own handler.
     """
 
     def __init__(self):
@@ -298,7 +300,8 @@ class _CtrlC:
         self.pressed = True
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
+        main = threading.current_thread() is threading.main_thread()
+        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
             self._previous = signal.signal(signal.SIGINT, self._handler)
         return self
 
