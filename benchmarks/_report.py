@@ -72,9 +72,13 @@ def table(headers, rows):
     return "\n".join(out)
 
 
-def write_section(name, body, *, command=None, path=DOCS):
-    """Replace (or append) section `name` of docs/benchmarks.md with `body`."""
-    command = command or "python -m benchmarks " + name
+def write_section(name, body, *, command=None, argv=(), path=DOCS):
+    """Replace (or append) section `name` of docs/benchmarks.md with `body`.
+
+    The section names the command that made it: `command`, or by default
+    ``python -m benchmarks <name>`` followed by the benchmark's arguments `argv`.
+    """
+    command = command or " ".join(["python -m benchmarks", name, *argv])
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     block = (
         f"<!-- BEGIN {name} -->\n"

@@ -110,8 +110,7 @@ def main(argv=()):
     body = "\n\n".join([" ".join(summary), table(headers, rows)])
     print(body)
     if not args.no_write:
-        command = "python -m benchmarks bnb " + " ".join(argv)
-        write_section("bnb", body, command=command.strip())
+        write_section("bnb", body, argv=argv)
     return 0
 
 if __name__ == "__main__":

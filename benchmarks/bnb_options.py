@@ -98,7 +98,7 @@ def main(argv=()):
     )
     print(body)
     if not args.no_write:
-        write_section("bnb_options", body, command=("python -m benchmarks bnb_options " + " ".join(argv)).strip())
+        write_section("bnb_options", body, argv=argv)
     return 0
 
 

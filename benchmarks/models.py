@@ -203,8 +203,7 @@ Total benchmark time {total / 60:.1f} min.
 """
     _log(body)
     if not args.no_write:
-        argv_text = " ".join(argv if argv is not None else sys.argv[1:])
-        write_section("models", body, command=f"python -m benchmarks models {argv_text}".strip())
+        write_section("models", body, argv=argv if argv is not None else sys.argv[1:])
     return 0
 
 

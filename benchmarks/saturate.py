@@ -277,7 +277,7 @@ def main(argv=()):
     )
     print(body)
     if not args.no_write:
-        write_section("saturate", body, command=" ".join(["python -m benchmarks saturate", *argv]))
+        write_section("saturate", body, argv=argv)
     if ratios:
         print(f"speed-up over the plain transcription: min {min(ratios):.0f}x", file=sys.stderr)
 
