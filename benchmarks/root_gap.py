@@ -75,6 +75,7 @@ def cardinality_cuts(support, offset, k, level, sizes=CUT_SIZES):
     n_dirs, n = support.shape
     need = level + offset
     order = np.argsort(-support, axis=1, kind="stable")
+    rank = np.argsort(order, axis=1)  # rank[d, i]: the place of candidate i in row d's order
     s = np.take_along_axis(support, order, axis=1)
     cs = np.concatenate([np.zeros((n_dirs, 1)), np.cumsum(s, axis=1)], axis=1)
     if np.any(cs[:, min(k, n)] < need - 1e-12):
@@ -88,12 +89,10 @@ def cardinality_cuts(support, offset, k, level, sizes=CUT_SIZES):
         reach = cs[:, r] + cs[:, tail] - cs[:, [m]]  # (n_dirs, k+1): best sum with r members in M
         ok = reach >= need[:, None] - 1e-12
         r_m = np.where(ok.any(axis=1), ok.argmax(axis=1), k + 1)
-        for d in np.flatnonzero(r_m > 0):
-            row = np.zeros(n)
-            row[order[d, :m]] = -1.0
-            rows.append(row)
-            rhs.append(-float(r_m[d]))
-    return rows, rhs
+        cut = r_m > 0
+        rows.append(-(rank[cut] < m).astype(float))
+        rhs.append(-r_m[cut].astype(float))
+    return np.vstack(rows) if rows else np.zeros((0, n)), np.concatenate(rhs) if rhs else np.zeros(0)
 
 
 def cut_level_feasible(support, offset, k, level):
@@ -103,7 +102,7 @@ def cut_level_feasible(support, offset, k, level):
         return False
     rows, rhs = cuts
     n = support.shape[1]
-    a_ub = np.vstack([-support] + ([np.array(rows)] if rows else []))
+    a_ub = np.vstack([-support, rows])
     b_ub = np.r_[-(level + offset), rhs]
     res = _linprog(np.zeros(n), A_ub=a_ub, b_ub=b_ub, A_eq=np.ones((1, n)), b_eq=[k], bounds=[(0, 1)] * n)
     return res.status == 0
@@ -137,7 +136,7 @@ def main(argv=()):
     if args.quick:
         models, ks = models[:1], ks[:2]
     contacts = suite_contacts(models)
-    rows, closed_by_k = [], {}
+    rows, closed_by_k, ratio_by_k = [], {}, {}
     for name in models:
         for k in ks:
             problem = suite_problem(contacts, name, k)
@@ -153,6 +152,8 @@ def main(argv=()):
             t_cut = time.perf_counter() - t0
             share = (root - cut) / (root - inc) if root > inc + 1e-9 else 1.0
             closed_by_k.setdefault(k, []).append(share)
+            if inc > 0:
+                ratio_by_k.setdefault(k, []).append(root / inc)
             row = [
                 name, k, f"{root:.5f}", f"{cut:.5f}", f"{inc:.5f}", f"{res.bound:.5f}",
                 f"{root / inc:.2f}" if inc > 0 else "-", f"{100 * share:.1f}%",
@@ -164,14 +165,8 @@ def main(argv=()):
         "model", "k", "root LP bound", "root LP + cuts", f"bnb incumbent ({args.time_limit:g} s)",
         "bnb bound", "root / incumbent", "closed by cuts", "time (root / cuts)",
     ]
-    per_k = ", ".join(
-        f"k = {k}: {100 * statistics.median(v):.1f}%" for k, v in sorted(closed_by_k.items())
-    )
-    ratios = {}
-    for row in rows:
-        if row[6] != "-":
-            ratios.setdefault(row[1], []).append(float(row[6]))
-    per_k_ratio = ", ".join(f"k = {k}: {statistics.median(v):.2f}" for k, v in sorted(ratios.items()))
+    per_k = ", ".join(f"k = {k}: {100 * statistics.median(v):.1f}%" for k, v in sorted(closed_by_k.items()))
+    per_k_ratio = ", ".join(f"k = {k}: {statistics.median(v):.2f}" for k, v in sorted(ratio_by_k.items()))
     summary = (
         f"Instances: {len(rows)} (the suite of the \"bnb\" section). Root LP bound over the bnb "
         f"incumbent, median per k: {per_k_ratio}. Share of that gap closed by the "
@@ -180,7 +175,7 @@ def main(argv=()):
     body = "\n\n".join([summary, table(headers, rows)])
     print(body)
     if not args.no_write:
-        write_section("root_gap", body, command=("python -m benchmarks root_gap " + " ".join(argv)).strip())
+        write_section("root_gap", body, argv=argv)
     return 0
 
 
