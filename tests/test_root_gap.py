@@ -34,7 +34,7 @@ def test_cuts_hold_for_every_selection_reaching_the_level(seed, k):
     for level in np.quantile(margins, [0.5, 0.9, 1.0]):
         cuts = cardinality_cuts(support, offset, k, level, sizes=(1, 2, 3, 4, 6))
         assert cuts is not None  # the best selection reaches the top quantile
-        rows, rhs = np.array(cuts[0]).reshape(-1, support.shape[1]), np.array(cuts[1])
+        rows, rhs = cuts
         for s, m in zip(subsets, margins):
             if m >= level:
                 z = np.zeros(support.shape[1])
