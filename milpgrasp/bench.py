@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
-import inspect
 import itertools
 import json
 import os
@@ -263,13 +262,10 @@ def _method_function(method):
 
 
 def _accepted_options(method):
-    from .solvers import HEURISTIC_METHODS
+    from .solvers import method_options
 
-    params = inspect.signature(_method_function(method)).parameters
-    accepted = {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
-    if method in HEURISTIC_METHODS:
-        accepted.add("polish")  # handled by milpgrasp.solve for every heuristic
-    return accepted
+    _method_function(method)  # a registered method whose module cannot be imported is refused here
+    return set(method_options(method))
 
 
 def _known_models():

@@ -1,11 +1,14 @@
 """The outcome of a contact selection: :class:`Status` and :class:`SelectionResult`."""
 
 import enum
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Status", "SelectionResult", "relative_gap"]
+from .tolerances import TOL
+
+__all__ = ["Status", "SelectionResult", "relative_gap", "gap_closed", "make_result"]
 
 
 class Status(enum.Enum):
@@ -47,6 +50,19 @@ def relative_gap(incumbent, bound):
     if scale < 1e-12:
         return 0.0
     return diff / scale
+
+
+def gap_closed(incumbent, bound, rel_gap, abs_gap):
+    """True when ``bound`` proves ``incumbent`` optimal within ``rel_gap`` or ``abs_gap``.
+
+    The one convergence test of every exact method: ``bound - incumbent <= abs_gap``, or
+    ``relative_gap(incumbent, bound) <= rel_gap``, or the two agree to within ``1e-10``
+    relative (so that a zero requested gap is met by a bound equal up to rounding).
+    """
+    if bound is None:
+        return False
+    diff = bound - incumbent
+    return diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= 1e-10 * max(1.0, abs(bound))
 
 
 @dataclass(frozen=True)
@@ -122,3 +138,47 @@ class SelectionResult:
             f"gap={self.gap:.3g}, k={len(self.selected)}, nodes={self.nodes}, "
             f"wall_time={self.wall_time:.3g}s)"
         )
+
+
+def make_result(
+    problem,
+    selected,
+    *,
+    method,
+    status,
+    start_time,
+    bound=None,
+    message="",
+    nodes=0,
+    history=(),
+):
+    """Build a :class:`SelectionResult`, re-evaluating the margin from the table.
+
+    The margin is never taken from a solver's floating objective: it is recomputed as
+    ``problem.margin(selected)``. A bound below the re-evaluated margin by more than
+    ``TOL.bound`` is a solver bug and raises RuntimeError; within that slack it is
+    lifted to the margin.
+    """
+    sel = problem.check_selection(selected)
+    margin = problem.margin(sel)
+    if bound is not None:
+        bound = float(bound)
+        if bound < margin - TOL.bound * max(1.0, abs(margin)):
+            raise RuntimeError(
+                f"{method}: reported bound {bound!r} is below the re-evaluated margin {margin!r}"
+            )
+        bound = max(bound, margin)
+    sel.flags.writeable = False
+    return SelectionResult(
+        selected=sel,
+        quality=max(margin, 0.0),
+        margin=margin,
+        bound=bound,
+        gap=relative_gap(margin, bound),
+        status=status,
+        message=message,
+        method=method,
+        nodes=int(nodes),
+        wall_time=time.perf_counter() - start_time,
+        history=tuple(tuple(float(v) for v in h) for h in history),
+    )

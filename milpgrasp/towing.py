@@ -1064,7 +1064,8 @@ def _select_discriminating(problem, method, solve_options):
     import time
 
     from .problem import SelectionProblem
-    from .solvers import make_result, solve
+    from .result import make_result
+    from .solvers import solve
 
     flat = indifferent_rows(problem)
     if not flat.any() or flat.all():

@@ -108,13 +108,12 @@ def build_problem(args, warn=None):
 
 def run(args):
     """Run ``milpgrasp select`` with parsed arguments; returns the exit status."""
-    import inspect
     import json
     import time
 
     import numpy as np
 
-    from ..solvers import _resolve, solve
+    from ..solvers import method_options, solve
 
     def say(text):
         if not args.quiet:
@@ -128,8 +127,7 @@ def run(args):
     obj, contacts, problem = build_problem(args, warn)
     setup = time.perf_counter() - t0
 
-    accepted = {n for n, p in inspect.signature(_resolve(args.method)).parameters.items()
-                if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    accepted = method_options(args.method)
     options = {}
     if args.time_limit is not None:
         if "time_limit" in accepted:

@@ -46,13 +46,9 @@ def register(subparsers):
 
 
 def _method_options(method, args):
-    import inspect
+    from ..solvers import method_options
 
-    from ..solvers import _resolve
-
-    accepted = {
-        n for n, prm in inspect.signature(_resolve(method)).parameters.items() if prm.kind is prm.KEYWORD_ONLY
-    }
+    accepted = method_options(method)
     options = {}
     if args.time_limit is not None:
         if "time_limit" not in accepted:

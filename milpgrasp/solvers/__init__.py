@@ -6,35 +6,60 @@ that listing the methods, or refusing an unknown one, imports nothing heavy.
 """
 
 import inspect
-import time
+from dataclasses import dataclass
+from functools import lru_cache
 from importlib import import_module
 
 import numpy as np
 
 from ..problem import SelectionProblem
-from ..result import SelectionResult, Status, relative_gap
-from ..tolerances import TOL
+from ..result import SelectionResult, Status, make_result  # noqa: F401  (make_result re-exported)
 
-__all__ = ["solve", "methods", "make_result", "EXACT_METHODS", "HEURISTIC_METHODS"]
+__all__ = ["solve", "methods", "method_info", "method_options", "MethodInfo", "make_result", "EXACT_METHODS", "HEURISTIC_METHODS"]
+
+@dataclass(frozen=True)
+class MethodInfo:
+    """What the registry knows of one method, without importing it.
+
+    Attributes
+    ----------
+    name : str
+        The registry name, as passed to :func:`solve`.
+    target : str
+        ``"module:function"`` of the implementation.
+    exact : bool
+        True for methods that return a proven bound (status OPTIMAL when it is closed).
+    metrics : tuple of str
+        The metrics the method accepts.
+    """
+
+    name: str
+    target: str
+    exact: bool
+    metrics: tuple = ("qinf", "q1")
+
 
 _REGISTRY = {
-    # heuristics (Algorithm 2 and the paper's baselines)
-    "saturate": "milpgrasp.solvers.saturate:saturate",
-    "saturate+polish": "milpgrasp.solvers.saturate:saturate_polish",
-    "greedy": "milpgrasp.solvers.heuristics:greedy",
-    "random": "milpgrasp.solvers.heuristics:random_selection",
-    "uniform": "milpgrasp.solvers.heuristics:uniform_selection",
-    # exact methods
-    "bnb": "milpgrasp.solvers.bnb:branch_and_bound",
-    "milp": "milpgrasp.solvers.milp:milp",
-    "cover": "milpgrasp.solvers.milp:cover",
-    "cvxpy": "milpgrasp.modeling.cvxpy_model:solve_cvxpy",
-    "pyomo": "milpgrasp.modeling.pyomo_model:solve_pyomo",
-    "brute": "milpgrasp.solvers.brute:brute_force",
+    info.name: info
+    for info in (
+        # heuristics (Algorithm 2 and the paper's baselines)
+        MethodInfo("saturate", "milpgrasp.solvers.saturate:saturate", exact=False),
+        MethodInfo("saturate+polish", "milpgrasp.solvers.saturate:saturate_polish", exact=False),
+        MethodInfo("greedy", "milpgrasp.solvers.heuristics:greedy", exact=False),
+        MethodInfo("random", "milpgrasp.solvers.heuristics:random_selection", exact=False),
+        MethodInfo("uniform", "milpgrasp.solvers.heuristics:uniform_selection", exact=False),
+        # exact methods
+        MethodInfo("bnb", "milpgrasp.solvers.bnb:branch_and_bound", exact=True),
+        MethodInfo("milp", "milpgrasp.solvers.milp:milp", exact=True),
+        MethodInfo("cover", "milpgrasp.solvers.milp:cover", exact=True, metrics=("q1",)),
+        MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True),
+        MethodInfo("pyomo", "milpgrasp.modeling.pyomo_model:solve_pyomo", exact=True),
+        MethodInfo("brute", "milpgrasp.solvers.brute:brute_force", exact=True),
+    )
 }
 
-EXACT_METHODS = ("bnb", "milp", "cover", "cvxpy", "pyomo", "brute")
-HEURISTIC_METHODS = ("saturate", "saturate+polish", "greedy", "random", "uniform")
+EXACT_METHODS = tuple(name for name, info in _REGISTRY.items() if info.exact)
+HEURISTIC_METHODS = tuple(name for name, info in _REGISTRY.items() if not info.exact)
 
 
 def methods():
@@ -42,11 +67,39 @@ def methods():
     return list(_REGISTRY)
 
 
-def _resolve(method):
+def method_info(method):
+    """The :class:`MethodInfo` of a registered method (ValueError naming the valid ones)."""
     if not isinstance(method, str) or method.lower() not in _REGISTRY:
         valid = ", ".join(repr(m) for m in _REGISTRY)
         raise ValueError(f"`method` must be one of {valid}; got {method!r}")
-    module_name, func_name = _REGISTRY[method.lower()].split(":")
+    return _REGISTRY[method.lower()]
+
+
+@lru_cache(maxsize=None)
+def method_options(method):
+    """The keyword options `method` accepts, as a sorted tuple of names.
+
+    Read once from the implementation's signature (the one place each option is named),
+    plus ``polish`` for heuristics (:func:`solve` applies it to any of them). The CLI verbs
+    and the sweeps use this to decide which of their flags to pass.
+
+    Examples
+    --------
+    >>> "time_limit" in method_options("bnb")
+    True
+    >>> "time_limit" in method_options("saturate")
+    False
+    """
+    info = method_info(method)
+    params = inspect.signature(_resolve(info.name)).parameters
+    names = {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    if not info.exact:
+        names.add("polish")
+    return tuple(sorted(names))
+
+
+def _resolve(method):
+    module_name, func_name = method_info(method).target.split(":")
     return getattr(import_module(module_name), func_name)
 
 
@@ -78,8 +131,9 @@ def solve(problem, method="saturate", **options):
     polish = options.pop("polish", False)
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
-    params = inspect.signature(func).parameters
-    accepted = [n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY]
+    if polish and method_info(method).exact:
+        raise ValueError(f"`polish` applies to heuristic methods only; {method!r} is exact")
+    accepted = [n for n in method_options(method) if n != "polish"]
     unknown = sorted(set(options) - set(accepted))
     if unknown:
         raise ValueError(
@@ -88,53 +142,7 @@ def solve(problem, method="saturate", **options):
         )
     result = func(problem, **options)
     if polish:
-        if result.status is not Status.HEURISTIC:
-            raise ValueError(f"`polish` applies to heuristic methods only; {method!r} is exact")
         from .polish import polish_result
 
         result = polish_result(problem, result)
     return result
-
-
-def make_result(
-    problem,
-    selected,
-    *,
-    method,
-    status,
-    start_time,
-    bound=None,
-    message="",
-    nodes=0,
-    history=(),
-):
-    """Build a :class:`SelectionResult`, re-evaluating the margin from the table.
-
-    The margin is never taken from a solver's floating objective: it is recomputed as
-    ``problem.margin(selected)``. A bound below the re-evaluated margin by more than
-    ``TOL.bound`` is a solver bug and raises RuntimeError; within that slack it is
-    lifted to the margin.
-    """
-    sel = problem.check_selection(selected)
-    margin = problem.margin(sel)
-    if bound is not None:
-        bound = float(bound)
-        if bound < margin - TOL.bound * max(1.0, abs(margin)):
-            raise RuntimeError(
-                f"{method}: reported bound {bound!r} is below the re-evaluated margin {margin!r}"
-            )
-        bound = max(bound, margin)
-    sel.flags.writeable = False
-    return SelectionResult(
-        selected=sel,
-        quality=max(margin, 0.0),
-        margin=margin,
-        bound=bound,
-        gap=relative_gap(margin, bound),
-        status=status,
-        message=message,
-        method=method,
-        nodes=int(nodes),
-        wall_time=time.perf_counter() - start_time,
-        history=tuple(tuple(float(v) for v in h) for h in history),
-    )

@@ -84,7 +84,7 @@ import numpy as np
 from . import _race
 from .._validation import check_bool, check_choice, check_int, check_real
 from ..problem import SelectionProblem
-from ..result import Status, relative_gap
+from ..result import Status, gap_closed, make_result, relative_gap
 
 __all__ = ["branch_and_bound", "lagrangian_bound", "child_bounds", "forced_bounds"]
 
@@ -1344,7 +1344,6 @@ def branch_and_bound(
         ``bound`` is the largest of the incumbent, the open nodes' bounds and the bounds
         of regions discarded within the gap tolerance: a proof that no k-set beats it.
     """
-    from . import make_result
 
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
@@ -1432,9 +1431,8 @@ def branch_and_bound(
         Status.INTERRUPTED: "interrupted",
     }
     if status is Status.OPTIMAL:
-        gap = relative_gap(search.inc_value, ub)
-        if not (gap <= rel_gap or ub - search.inc_value <= abs_gap or ub - search.inc_value <= 1e-10 * max(1.0, abs(ub))):
-            raise RuntimeError(f"bnb: search closed with an unproven gap {gap!r}")  # pragma: no cover
+        if not gap_closed(search.inc_value, ub, rel_gap, abs_gap):
+            raise RuntimeError(f"bnb: search closed with an unproven gap {relative_gap(search.inc_value, ub)!r}")  # pragma: no cover
     return make_result(
         problem,
         search.incumbent,

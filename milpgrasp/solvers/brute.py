@@ -7,8 +7,7 @@ import time
 import numpy as np
 
 from .._validation import check_int
-from ..result import Status
-from . import make_result
+from ..result import Status, make_result
 
 __all__ = ["brute_force", "n_subsets"]
 

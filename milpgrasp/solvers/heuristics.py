@@ -25,7 +25,7 @@ import numpy as np
 
 from .._validation import as_rng, check_int
 from ..problem import SelectionProblem
-from ..result import Status
+from ..result import Status, make_result
 
 __all__ = ["greedy", "random_selection", "uniform_selection"]
 
@@ -55,7 +55,6 @@ def greedy(problem):
     SelectionResult
         Status HEURISTIC, no bound.
     """
-    from . import make_result
 
     start = time.perf_counter()
     _check_problem(problem)
@@ -96,7 +95,6 @@ def random_selection(problem, *, n_samples=100, rng=None):
     SelectionResult
         The best sampled set (the first one on ties); status HEURISTIC, no bound.
     """
-    from . import make_result
 
     start = time.perf_counter()
     _check_problem(problem)
@@ -153,7 +151,6 @@ def uniform_selection(problem):
     SelectionResult
         Status HEURISTIC, no bound.
     """
-    from . import make_result
 
     start = time.perf_counter()
     _check_problem(problem)

@@ -18,9 +18,8 @@ import time
 import numpy as np
 
 from .._validation import check_bool, check_int, check_real
-from ..result import Status, relative_gap
+from ..result import Status, gap_closed, make_result
 from . import _highs
-from . import make_result
 from .saturate import saturate_indices
 
 __all__ = ["milp", "cover", "trivial_bound", "finish_highs_result"]
@@ -55,9 +54,7 @@ def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):
 
 
 def _gap_closed(margin, bound, rel_gap, abs_gap):
-    if bound is None or not np.isfinite(bound):
-        return False
-    return bound - margin <= abs_gap or relative_gap(margin, bound) <= rel_gap
+    return bound is not None and np.isfinite(bound) and gap_closed(margin, bound, rel_gap, abs_gap)
 
 
 def _top_k(values, k):

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .._validation import check_int
-from ..result import SelectionResult, Status
+from ..result import SelectionResult, Status, make_result
 
 __all__ = ["polish_result", "polish_indices"]
 
@@ -185,7 +185,6 @@ def polish_result(problem, result, *, max_swaps=None, method=None):
         ``result.history`` followed by one entry per accepted swap, and its wall time
         includes the original method's.
     """
-    from . import make_result
 
     if not isinstance(result, SelectionResult):
         raise TypeError(f"`result` must be a SelectionResult, got {type(result).__name__}")

@@ -64,7 +64,7 @@ import numpy as np
 
 from .._validation import check_bool, check_int, check_real
 from ..problem import SelectionProblem
-from ..result import Status
+from ..result import Status, make_result
 
 __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_relaxed", "RelaxedSaturateResult"]
 
@@ -429,7 +429,6 @@ def saturate(problem, *, n_iter=10, tol=None, lazy=True):
     >>> solve(p, "saturate").selected.tolist()
     [0, 1]
     """
-    from . import make_result
 
     start = time.perf_counter()
     _check_problem(problem)
@@ -472,7 +471,6 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
     SelectionResult
         Method ``"saturate+polish"``; its margin is never below SATURATE's.
     """
-    from . import make_result
     from .polish import polish_indices
 
     start = time.perf_counter()
