@@ -250,6 +250,11 @@ def quality(wrenches, metric="qinf", *, center=None, directions=3, exact=False, 
 
 def quality_report(wrenches, metric="qinf", *, center=None, directions=3, exact=False, friction=None):
     """Like :func:`quality`, returning a :class:`QualityReport` (value, margin, reason)."""
+    if hasattr(wrenches, "support") and hasattr(wrenches, "k"):  # a SelectionProblem, a common slip
+        raise TypeError(
+            "`wrenches` must be an array of contact wrenches, got a SelectionProblem; for a selection of "
+            "a problem use milpgrasp.true_quality(problem, selected) or problem.margin(selected)"
+        )
     metric = check_choice(metric, "metric", METRICS)
     exact = check_bool(exact, "exact")
     model, basis = _prepare(wrenches, friction)

@@ -81,7 +81,8 @@ class SelectionResult:
     bound : float or None
         A proven upper bound on the optimal margin, or None for a heuristic.
     gap : float
-        ``relative_gap(margin, bound)``; ``inf`` without a bound.
+        ``relative_gap(margin, bound)``; ``inf`` without a bound (``None`` in the repr,
+        ``null`` in :meth:`to_dict`).
     status : Status
         How the solve ended; OPTIMAL only when the gap is proven.
     message : str
@@ -115,29 +116,96 @@ class SelectionResult:
         return self.status is Status.OPTIMAL
 
     def to_dict(self):
-        """A JSON-ready dictionary of the result."""
+        """A JSON-ready dictionary of the result (strict JSON: no NaN or infinity).
+
+        A missing bound, and so an infinite gap, is written as ``null``;
+        :meth:`from_dict` reads it back as ``bound=None``, ``gap=inf``.
+        """
         return {
             "selected": [int(i) for i in self.selected],
             "quality": float(self.quality),
             "margin": float(self.margin),
             "bound": None if self.bound is None else float(self.bound),
-            "gap": None if not np.isfinite(self.gap) else float(self.gap),
+            "gap": _finite_or_none(self.gap),
             "status": self.status.value,
             "message": self.message,
             "method": self.method,
             "nodes": int(self.nodes),
             "wall_time": float(self.wall_time),
-            "history": [[float(t), float(a), None if not np.isfinite(b) else float(b)] for t, a, b in self.history],
+            "history": [[float(t), float(a), _finite_or_none(b)] for t, a, b in self.history],
         }
+
+    @classmethod
+    def from_dict(cls, data):
+        """The result written by :meth:`to_dict` (or found under ``"result"`` in the CLI's JSON).
+
+        Parameters
+        ----------
+        data : dict
+            As produced by :meth:`to_dict`; unknown keys are ignored.
+
+        Returns
+        -------
+        SelectionResult
+
+        Examples
+        --------
+        >>> import json, numpy as np
+        >>> import milpgrasp as mg
+        >>> p = mg.SelectionProblem.from_table(np.eye(3), 2)
+        >>> r = mg.solve(p, "brute")
+        >>> mg.SelectionResult.from_dict(json.loads(json.dumps(r.to_dict()))) == r
+        True
+        """
+        if not isinstance(data, dict):
+            raise TypeError(f"`data` must be a dict as written by SelectionResult.to_dict, got {type(data).__name__}")
+        missing = [key for key in ("selected", "quality", "margin", "bound", "status", "method") if key not in data]
+        if missing:
+            raise ValueError(f"`data` lacks the key(s) {', '.join(repr(m) for m in missing)} of a SelectionResult")
+        try:
+            status = Status(data["status"])
+        except ValueError:
+            valid = ", ".join(repr(s.value) for s in Status)
+            raise ValueError(f"`data['status']` must be one of {valid}, got {data['status']!r}") from None
+        selected = np.array(data["selected"], dtype=np.int64)
+        selected.flags.writeable = False
+        bound = None if data["bound"] is None else float(data["bound"])
+        gap = data.get("gap")
+        return cls(
+            selected=selected,
+            quality=float(data["quality"]),
+            margin=float(data["margin"]),
+            bound=bound,
+            gap=float("inf") if gap is None else float(gap),
+            status=status,
+            message=str(data.get("message", "")),
+            method=str(data["method"]),
+            nodes=int(data.get("nodes", 0)),
+            wall_time=float(data.get("wall_time", 0.0)),
+            history=tuple(
+                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in data.get("history", ())
+            ),
+        )
+
+    def __eq__(self, other):
+        if not isinstance(other, SelectionResult):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None
 
     def __repr__(self):
         bound = "None" if self.bound is None else f"{self.bound:.6g}"
+        gap = "None" if not np.isfinite(self.gap) else f"{self.gap:.3g}"
         return (
             f"SelectionResult(method={self.method!r}, status={self.status.value}, "
-            f"quality={self.quality:.6g}, margin={self.margin:.6g}, bound={bound}, "
-            f"gap={self.gap:.3g}, k={len(self.selected)}, nodes={self.nodes}, "
-            f"wall_time={self.wall_time:.3g}s)"
+            f"selected={self.selected.tolist()}, quality={self.quality:.6g}, margin={self.margin:.6g}, "
+            f"bound={bound}, gap={gap}, nodes={self.nodes}, wall_time={self.wall_time:.3g}s)"
         )
+
+
+def _finite_or_none(value):
+    return float(value) if np.isfinite(value) else None
 
 
 def make_result(

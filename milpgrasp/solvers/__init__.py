@@ -15,7 +15,10 @@ import numpy as np
 from ..problem import SelectionProblem
 from ..result import SelectionResult, Status, make_result  # noqa: F401  (make_result re-exported)
 
-__all__ = ["solve", "methods", "method_info", "method_options", "MethodInfo", "make_result", "EXACT_METHODS", "HEURISTIC_METHODS"]
+__all__ = [
+    "solve", "methods", "method_info", "method_options", "MethodInfo", "make_result",
+    "DEFAULT_METHOD", "EXACT_METHODS", "HEURISTIC_METHODS",
+]
 
 @dataclass(frozen=True)
 class MethodInfo:
@@ -103,14 +106,18 @@ def _resolve(method):
     return getattr(import_module(module_name), func_name)
 
 
-def solve(problem, method="saturate", **options):
+#: The method :func:`solve` and ``milpgrasp select`` use when none is named.
+DEFAULT_METHOD = "saturate+polish"
+
+
+def solve(problem, method=DEFAULT_METHOD, *, polish=False, **options):
     """Select ``problem.k`` candidates with the named method.
 
     Parameters
     ----------
     problem : SelectionProblem
         The table to select from.
-    method : str, default "saturate"
+    method : str, default "saturate+polish"
         One of :func:`methods`: ``"saturate"``, ``"saturate+polish"``, ``"greedy"``,
         ``"random"``, ``"uniform"`` (heuristics), ``"bnb"``, ``"milp"``, ``"cover"``
         (Q1 only), ``"cvxpy"``, ``"pyomo"``, ``"brute"`` (exact).
@@ -128,7 +135,6 @@ def solve(problem, method="saturate", **options):
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
     func = _resolve(method)
-    polish = options.pop("polish", False)
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
     if polish and method_info(method).exact:

@@ -1,0 +1,92 @@
+"""SelectionResult: JSON round trip, repr, and the one convergence test."""
+
+import json
+
+import numpy as np
+import pytest
+
+import milpgrasp as mg
+from milpgrasp.result import gap_closed, relative_gap
+from milpgrasp.solvers import DEFAULT_METHOD, method_info, method_options
+
+
+def _table_problem(k=2):
+    rng = np.random.default_rng(3)
+    return mg.SelectionProblem.from_table(rng.random((12, 6)), k, offset=0.1 * rng.random(12))
+
+
+@pytest.mark.parametrize("method", ["saturate", "brute", "milp", "random"])
+def test_json_round_trip(method):
+    res = mg.solve(_table_problem(), method)
+    text = json.dumps(res.to_dict(), allow_nan=False)
+    back = mg.SelectionResult.from_dict(json.loads(text))
+    assert back == res
+    assert back.status is res.status
+    np.testing.assert_array_equal(back.selected, res.selected)
+    assert back.gap == res.gap  # inf survives as null -> inf
+
+
+def test_heuristic_gap_is_none_in_repr_and_json():
+    res = mg.solve(_table_problem(), "saturate")
+    assert res.bound is None and res.gap == float("inf")
+    assert res.to_dict()["gap"] is None
+    assert "gap=None" in repr(res)
+
+
+def test_repr_shows_selected():
+    res = mg.solve(_table_problem(), "brute")
+    assert f"selected={res.selected.tolist()}" in repr(res)
+
+
+def test_from_dict_errors():
+    with pytest.raises(TypeError, match="`data` must be a dict"):
+        mg.SelectionResult.from_dict([1, 2])
+    with pytest.raises(ValueError, match="lacks the key"):
+        mg.SelectionResult.from_dict({"selected": [0]})
+    good = mg.solve(_table_problem(), "brute").to_dict()
+    with pytest.raises(ValueError, match=r"`data\['status'\]` must be one of"):
+        mg.SelectionResult.from_dict({**good, "status": "done"})
+
+
+def test_one_default_method():
+    p = _table_problem()
+    assert DEFAULT_METHOD == "saturate+polish"
+    assert mg.solve(p).method == mg.solve(p, DEFAULT_METHOD).method
+
+
+def test_polish_is_refused_for_exact_methods_before_solving():
+    with pytest.raises(ValueError, match="`polish` applies to heuristic methods only"):
+        mg.solve(_table_problem(), "milp", polish=True)
+    with pytest.raises(TypeError, match="`polish` must be True or False"):
+        mg.solve(_table_problem(), "saturate", polish="yes")
+
+
+def test_registry_capabilities():
+    assert method_info("cover").metrics == ("q1",)
+    assert method_info("bnb").exact and not method_info("greedy").exact
+    assert "polish" in method_options("greedy") and "polish" not in method_options("milp")
+    with pytest.raises(ValueError, match="`method` must be one of"):
+        method_options("gurobi")
+
+
+@pytest.mark.parametrize(
+    "incumbent, bound, rel, abs_, closed",
+    [
+        (1.0, 1.0, 0.0, 0.0, True),
+        (1.0, 1.0 + 5e-11, 0.0, 0.0, True),  # equal up to rounding
+        (1.0, 1.01, 0.0, 0.0, False),
+        (1.0, 1.01, 0.0, 0.011, True),
+        (1.0, 1.01, 0.01, 0.0, True),
+        (1.0, None, 1.0, 1.0, False),
+    ],
+)
+def test_gap_closed(incumbent, bound, rel, abs_, closed):
+    assert gap_closed(incumbent, bound, rel, abs_) is closed
+    if bound is not None:
+        assert relative_gap(incumbent, bound) >= 0
+
+
+def test_quality_report_on_a_problem_says_what_to_call():
+    p = _table_problem()
+    with pytest.raises(TypeError, match="got a SelectionProblem"):
+        mg.quality_report(p, [0, 1])
