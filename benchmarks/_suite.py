@@ -1,7 +1,8 @@
 """The paper-like suite shared by the benchmarks: the bundled models, 100 random faces each.
 
 Frictionless contacts at resolution n = 3 (2,916 directions in 6-D), wrenches normalised
-by their minimum-volume ellipsoid (``SelectionProblem.from_contacts``'s default).
+by their minimum-volume ellipsoid (``SelectionProblem.from_contacts``'s default), built
+by :func:`milpgrasp.problem_from_model` as ``milpgrasp select`` and the sweeps build them.
 """
 
 import time
@@ -9,19 +10,11 @@ import time
 KS = tuple(range(7, 40, 4))
 
 
-def suite_contacts(models=None, seed=0):
-    """``{name: ContactSet}``: 100 random faces (seed `seed`) of each bundled model."""
+def suite_problem(name, k, metric="qinf", *, seed=0):
+    """The suite instance for bundled model `name` at `k` contacts (100 random faces, seed `seed`)."""
     import milpgrasp
 
-    names = milpgrasp.bundled_models() if models is None else models
-    return {name: milpgrasp.sample_contacts(milpgrasp.load_object(name), 100, rng=seed) for name in names}
-
-
-def suite_problem(contacts, name, k, metric="qinf"):
-    """The suite instance for model `name` at `k` contacts."""
-    from milpgrasp.problem import SelectionProblem
-
-    return SelectionProblem.from_contacts(contacts[name], k, metric=metric, resolution=3)
+    return milpgrasp.problem_from_model(name, k=k, n_candidates=100, metric=metric, resolution=3, seed=seed)
 
 
 def timed_solve(problem, method, **options):

@@ -21,7 +21,7 @@ import statistics
 import sys
 
 from ._report import table, write_section
-from ._suite import KS, fmt_proof, suite_contacts, suite_problem, timed_solve
+from ._suite import KS, fmt_proof, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 
@@ -45,11 +45,10 @@ def main(argv=()):
 
     abs_limit = args.time_limit if args.abs_time_limit is None else args.abs_time_limit
     rows, ratios = [], []
-    contacts = suite_contacts(models, seed=args.seed)
     n_bnb_proved = n_milp_proved = n_total = 0
     for name in models:
         for k in ks:
-            problem = suite_problem(contacts, name, k)
+            problem = suite_problem(name, k, seed=args.seed)
             n_total += 1
             res_b, t_b = timed_solve(problem, "bnb", time_limit=args.time_limit, rel_gap=1e-4)
             n_bnb_proved += res_b.optimal

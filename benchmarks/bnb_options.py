@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from ._report import median_time, table, write_section
-from ._suite import fmt_proof, suite_contacts, suite_problem, timed_solve
+from ._suite import fmt_proof, suite_problem, timed_solve
 
 INSTANCES = (("airplane", 7), ("airplane", 39), ("shark", 7))
 VARIANTS = (
@@ -66,10 +66,10 @@ def bench_lp(problem):
     return table(headers, out)
 
 
-def bench_variants(contacts, time_limit):
+def bench_variants(time_limit):
     rows = []
     for name, k in INSTANCES:
-        problem = suite_problem(contacts, name, k)
+        problem = suite_problem(name, k)
         base = None
         for label, options in VARIANTS:
             res, elapsed = timed_solve(problem, "bnb", time_limit=time_limit, rel_gap=1e-4, **options)
@@ -87,9 +87,8 @@ def main(argv=()):
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(list(argv))
-    contacts = suite_contacts(sorted({name for name, _ in INSTANCES}))
-    lp_body = bench_lp(suite_problem(contacts, "airplane", 7))
-    var_body = bench_variants(contacts, args.time_limit)
+    lp_body = bench_lp(suite_problem("airplane", 7))
+    var_body = bench_variants(args.time_limit)
     body = (
         "**The persistent LP: HiGHS re-solve time against rows** (airplane k = 7 table rows, "
         "101 columns; medians of 50):\n\n" + lp_body

@@ -20,7 +20,7 @@ import time
 
 from ._report import median_time, table, write_section
 from ._suite import KS as SUITE_KS
-from ._suite import suite_contacts, suite_problem
+from ._suite import suite_problem
 
 
 
@@ -105,13 +105,13 @@ def bench_routes(problem, *, repeat, milp_time_limit):
 
 
 # -- 2. the paper-like suite -----------------------------------------------------------
-def bench_suite(contacts, models, ks, *, time_limit):
+def bench_suite(models, ks, *, time_limit):
     from milpgrasp.solvers import solve
 
     rows = []
     for name in models:
         for k in ks:
-            p = suite_problem(contacts, name, k, "qinf")
+            p = suite_problem(name, k, "qinf")
             sat = solve(p, "saturate")
             r = solve(p, "milp", time_limit=time_limit, rel_gap=1e-4)
             proven = r.status.value == "optimal"
@@ -126,13 +126,13 @@ def bench_suite(contacts, models, ks, *, time_limit):
 
 
 # -- 3. Q1: cover vs assignment --------------------------------------------------------
-def bench_q1(contacts, models, ks, *, time_limit):
+def bench_q1(models, ks, *, time_limit):
     from milpgrasp.solvers import solve
 
     rows = []
     for name in models:
         for k in ks:
-            p = suite_problem(contacts, name, k, "q1")
+            p = suite_problem(name, k, "q1")
             c = solve(p, "cover", time_limit=time_limit)
             a = solve(p, "milp", time_limit=time_limit)
             rows.append([name, k, f"{c.wall_time:.1f}", c.status.value, f"{c.margin:.5f}", f"{c.bound:.5f}",
@@ -162,20 +162,21 @@ def main(argv=None):
         args.repeat = 1
         args.no_write = True
 
-    contacts = suite_contacts(seed=0)
-    all_models = list(contacts)
+    from milpgrasp import bundled_models
+
+    all_models = bundled_models()
     models = args.models.split(",") if args.models else (all_models[:1] if args.quick else all_models)
     q1_models = args.q1_models.split(",") if args.q1_models else models
     ks = [int(k) for k in args.ks.split(",")] if args.ks else ([7, 39] if args.quick else list(SUITE_KS))
     q1_ks = [int(k) for k in args.q1_ks.split(",")] if not args.quick else [7]
 
-    route_problem = suite_problem(contacts, models[0], 7, "qinf")
+    route_problem = suite_problem(models[0], 7, "qinf")
     source = "milpgrasp.load_object + sample_contacts(100, rng=0)"
     _log(f"routes on {models[0]} k=7: {route_problem}")
     t0 = time.perf_counter()
     routes = bench_routes(route_problem, repeat=args.repeat, milp_time_limit=args.time_limit)
-    suite = bench_suite(contacts, models, ks, time_limit=args.time_limit)
-    q1 = bench_q1(contacts, q1_models, q1_ks, time_limit=args.q1_time_limit)
+    suite = bench_suite(models, ks, time_limit=args.time_limit)
+    q1 = bench_q1(q1_models, q1_ks, time_limit=args.q1_time_limit)
     total = time.perf_counter() - t0
 
     full = models == all_models and ks == list(SUITE_KS)

@@ -40,7 +40,7 @@ import time
 import numpy as np
 
 from ._report import table, write_section
-from ._suite import suite_contacts, suite_problem, timed_solve
+from ._suite import suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 KS = (7, 11, 23, 39)
@@ -135,11 +135,10 @@ def main(argv=()):
     ks = [int(k) for k in args.ks.split(",") if k]
     if args.quick:
         models, ks = models[:1], ks[:2]
-    contacts = suite_contacts(models)
     rows, closed_by_k, ratio_by_k = [], {}, {}
     for name in models:
         for k in ks:
-            problem = suite_problem(contacts, name, k)
+            problem = suite_problem(name, k)
             support = np.asarray(problem.support, dtype=float)
             offset = np.asarray(problem.offset, dtype=float)
             t0 = time.perf_counter()

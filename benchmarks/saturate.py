@@ -2,8 +2,9 @@
 
 Instance (the issue's): 100 random faces of a bundled model, frictionless Q∞, the
 2,916 directions of resolution n = 3 in 6-D, k = 20, built with
+``problem_from_model(name, k=20, n_candidates=100, resolution=3, seed=seed)`` (that is
 ``load_object(name)``, ``sample_contacts(obj, 100, rng=seed)`` and
-``SelectionProblem.from_contacts(contacts, 20, metric="qinf", resolution=3)``.
+``SelectionProblem.from_contacts(contacts, 20, metric="qinf", resolution=3)``).
 
 1. Speed: median time of ``solve(problem, "saturate")`` on each bundled model against a
    plain NumPy transcription of Algorithm 2 run in the same process (each greedy step
@@ -38,10 +39,9 @@ def instance(model, n_candidates=100, k=20, *, seed=0, resolution=3, directions=
     """The issue's instance on bundled model `model`."""
     import milpgrasp
 
-    obj = milpgrasp.load_object(model)
-    contacts = milpgrasp.sample_contacts(obj, n_candidates, rng=seed)
-    kwargs = {"resolution": resolution} if directions is None else {"directions": directions}
-    return milpgrasp.SelectionProblem.from_contacts(contacts, k, metric="qinf", **kwargs)
+    return milpgrasp.problem_from_model(
+        model, k=k, n_candidates=n_candidates, metric="qinf", resolution=resolution, directions=directions, seed=seed
+    )
 
 
 # -- the baseline: a plain transcription of Algorithm 2 --------------------------------------

@@ -1,4 +1,4 @@
-"""Benchmark "sweep" (section "paper"): the paper's Section 7 experiment through milpgrasp.bench.
+"""Benchmark "sweep" (section "paper"): the paper's Section 7 experiment through milpgrasp.sweeps.
 
 Five bundled models, 100 random faces (seed 0), frictionless Q∞ at resolution n = 3
 (2,916 directions in 6-D), k = 7, 11, ..., 39, methods saturate, saturate+polish, random,
@@ -244,7 +244,7 @@ def findings(s, time_limit):
 
 def main(argv=()):
     args = parse(list(argv))
-    from milpgrasp.bench import Sweep, read_results, run_sweep
+    from milpgrasp.sweeps import Sweep, read_results, run_sweep
     from milpgrasp.objects import bundled_models
 
     if args.quick:

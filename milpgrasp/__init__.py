@@ -55,11 +55,12 @@ _LAZY = {
     "Tolerances": "milpgrasp.tolerances",
     "solve": "milpgrasp.solvers",
     "methods": "milpgrasp.solvers",
+    "problem_from_model": "milpgrasp.instances",
     # subpackages and modules
     "metrics": "milpgrasp.metrics",
     "modeling": "milpgrasp.modeling",
     "towing": "milpgrasp.towing",
-    "bench": "milpgrasp.bench",
+    "sweeps": "milpgrasp.sweeps",
     "figures": "milpgrasp.figures",
 }
 

@@ -1,4 +1,4 @@
-"""The paper's figures from sweep results (:mod:`milpgrasp.bench` rows).
+"""The paper's figures from sweep results (:mod:`milpgrasp.sweeps` rows).
 
 * :func:`figure_quality` -- Figure 2: Q∞ against k per method, averaged over the objects,
   with the spread over the objects shaded;
@@ -9,7 +9,7 @@
   and with gravity.
 
 :func:`plot_results` writes the first three (and Figure 4 on request) as PNGs. Every
-function takes the rows as dictionaries (see :func:`milpgrasp.bench.read_results`) and
+function takes the rows as dictionaries (see :func:`milpgrasp.sweeps.read_results`) and
 returns the matplotlib Figure; nothing is shown on screen.
 """
 
@@ -303,18 +303,17 @@ def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, m
     -------
     matplotlib.figure.Figure
     """
-    from .bench import build_problem
-    from .contacts import sample_contacts
+    from .instances import problem_from_model
     from .objects import load_object
     from .plotting import plot_selection
     from .solvers import solve
 
     obj = load_object(model)
-    contacts = sample_contacts(obj, candidates, rng=rng)
     plt = _plt()
     images, info = [], []
     for g in gravity:
-        problem = build_problem(model, k=k, seed=rng, gravity=g, candidates=candidates, resolution=resolution)
+        problem = problem_from_model(obj, k=k, n_candidates=candidates, seed=rng, gravity=g or None, resolution=resolution)
+        contacts = problem.geometry.contacts  # the same sample for every weight (one seed)
         result = solve(problem, method)
         sel = np.asarray(result.selected)
         height = float(np.mean(np.asarray(contacts.points)[sel, 2] - np.asarray(obj.center_of_mass)[2]))

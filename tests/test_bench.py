@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from milpgrasp import solve
-from milpgrasp.bench import (
+from milpgrasp.sweeps import (
     ProgressBar,
     Sweep,
     build_problem,

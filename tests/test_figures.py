@@ -5,7 +5,7 @@ import statistics
 import numpy as np
 import pytest
 
-from milpgrasp.bench import Sweep, read_results, run_sweep
+from milpgrasp.sweeps import Sweep, read_results, run_sweep
 from milpgrasp.cli import main
 from milpgrasp.figures import figure_anytime, figure_gravity, figure_quality, figure_time, plot_results, select_rows
 

@@ -1,6 +1,5 @@
 """`milpgrasp select`: summary, JSON round trip, plot, every registered method, errors without tracebacks."""
 
-import argparse
 import json
 import re
 import shutil
@@ -13,9 +12,16 @@ import pytest
 
 from milpgrasp import methods
 from milpgrasp.cli import main
-from milpgrasp.commands.select import DEFAULT_MODEL, build_problem
+from milpgrasp import problem_from_model
+from milpgrasp.commands.select import DEFAULT_MODEL
 
 SMALL = ["--candidates", "30", "--k", "6"]
+
+
+def rebuild(settings):
+    """The problem the settings recorded by ``--json`` describe, built from them alone."""
+    names = ("k", "metric", "friction", "mu", "edges", "torsional_mu", "gravity", "resolution", "scheme", "seed", "repair")
+    return problem_from_model(settings["model"], n_candidates=settings["candidates"], **{n: settings[n] for n in names})
 
 
 def _run(capsys, *argv):
@@ -44,8 +50,8 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
     assert doc["quality"] == pytest.approx(printed, rel=1e-5)
     # rebuild the problem from the recorded settings alone and re-evaluate the recorded set
     settings = doc["settings"]
-    args = argparse.Namespace(**settings)
-    obj, contacts, problem = build_problem(args)
+    problem = rebuild(settings)
+    contacts = problem.geometry.contacts
     assert problem.margin(doc["selected"]) == doc["margin"]
     assert problem.quality(doc["selected"]) == doc["quality"]
     np.testing.assert_allclose(doc["points"], contacts.points[doc["selected"]])
@@ -86,7 +92,7 @@ def test_every_registered_method_runs(capsys, tmp_path, method):
     assert rc == 0, err
     doc = json.loads(path.read_text())
     assert doc["result"]["method"] == method and len(doc["selected"]) == 4
-    _, _, problem = build_problem(argparse.Namespace(**doc["settings"]))
+    problem = rebuild(doc["settings"])
     assert problem.margin(doc["selected"]) == pytest.approx(doc["margin"], abs=1e-12)
 
 

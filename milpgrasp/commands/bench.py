@@ -1,11 +1,11 @@
-"""``milpgrasp bench``: a resumable solver comparison sweep (see :mod:`milpgrasp.bench`)."""
+"""``milpgrasp bench``: a resumable solver comparison sweep (the library: :mod:`milpgrasp.sweeps`)."""
 
 import json
 
 HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
 
 EPILOG = """\
-Settings come from CONFIG (.toml or .json, schema in `python -c "import milpgrasp.bench as b; help(b)"`)
+Settings come from CONFIG (.toml or .json, schema in `python -c "import milpgrasp.sweeps as s; help(s)"`)
 and/or the list options below (a list option overrides the config's key). Lists are comma
 separated; k also takes start:stop:step with the stop inclusive (the paper's 7:39:4).
 
@@ -85,7 +85,7 @@ def _options(items, time_limit):
 def run(args):
     import sys
 
-    from ..bench import Sweep, load_config, run_sweep
+    from ..sweeps import Sweep, load_config, run_sweep
 
     config = load_config(args.config) if args.config else {}
     for name in ("models", "k", "methods", "seeds", "metrics", "frictions", "gravity", "candidates", "resolution"):
@@ -109,7 +109,7 @@ def run(args):
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"`--workers` must be >= 1, got {args.workers}")
     if args.dry_run:
-        from ..bench import read_results
+        from ..sweeps import read_results
 
         done = {row["key"] for row in read_results(results)}
         runs = sweep.runs()

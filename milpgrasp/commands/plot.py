@@ -21,7 +21,7 @@ def register(subparsers):
 def run(args):
     from pathlib import Path
 
-    from ..bench import read_results
+    from ..sweeps import read_results
     from ..figures import plot_results
 
     if not Path(args.results).is_file():

@@ -82,28 +82,29 @@ def _versions():
     return out
 
 
-def build_problem(args, warn=None):
-    """Object, contacts and problem from parsed arguments (also used to re-evaluate JSON)."""
+def _load_object(args, warn):
+    """The object of `args.model`, its load warnings (e.g. not watertight) passed to `warn`."""
     import warnings
 
-    from ..contacts import sample_contacts
-    from ..friction import friction_model
     from ..objects import load_object
-    from ..problem import SelectionProblem
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         obj = load_object(args.model, repair=args.repair)
     for w in caught:
-        if warn is not None:
-            warn(str(w.message))
-    name = {"none": "frictionless"}.get(args.friction, args.friction)
-    friction = friction_model(name, mu=args.mu, edges=args.edges, torsional_mu=args.torsional_mu)
-    contacts = sample_contacts(obj, args.candidates, scheme=args.scheme, rng=args.seed)
-    problem = SelectionProblem.from_contacts(
-        contacts, args.k, metric=args.metric, friction=friction, gravity=args.gravity, resolution=args.resolution
+        warn(str(w.message))
+    return obj
+
+
+def _problem(obj, args):
+    """The problem of the parsed arguments on the loaded `obj` (settings as ``--json`` records them)."""
+    from ..instances import problem_from_model
+
+    return problem_from_model(
+        obj, k=args.k, n_candidates=args.candidates, metric=args.metric, friction=args.friction, mu=args.mu,
+        edges=args.edges, torsional_mu=args.torsional_mu, gravity=args.gravity, resolution=args.resolution,
+        scheme=args.scheme, seed=args.seed,
     )
-    return obj, contacts, problem
 
 
 def run(args):
@@ -124,7 +125,9 @@ def run(args):
             print(f"milpgrasp select: warning: {' '.join(text.split())}", file=sys.stderr)
 
     t0 = time.perf_counter()
-    obj, contacts, problem = build_problem(args, warn)
+    obj = _load_object(args, warn)
+    problem = _problem(obj, args)
+    contacts = problem.geometry.contacts
     setup = time.perf_counter() - t0
 
     accepted = method_options(args.method)
