@@ -96,8 +96,10 @@ def problem_from_model(
     ------
     ValueError
         An unknown friction name; friction, a gravity vector or `directions` on
-        ``"random-table"``; and
-        the errors of the steps it calls (an unknown model, `k` above `n_candidates`, ...).
+        ``"random-table"``; and the errors of the steps it calls (`k` above `n_candidates`,
+        a mesh that cannot be used, ...).
+    OSError
+        A model that is neither a bundled name nor a mesh file (``FileNotFoundError``).
     TypeError
         A `model` or `friction` of another type.
 
