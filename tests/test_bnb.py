@@ -2,6 +2,7 @@
 
 import itertools
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from milpgrasp.solvers import solve
 from milpgrasp.solvers._highs_lp import CardinalityLP
 from milpgrasp.solvers.bnb import (
     BAD,
+    BnbOptions,
     FREE,
     GOOD,
     _Q1Rows,
@@ -69,9 +71,9 @@ def tol(value):
     return 1e-9 * max(1.0, abs(value))
 
 
-# the options of a bare search (no heuristics share), for the tests that drive _Search
-SEARCH = dict(rel_gap=0.0, abs_gap=0.0, time_limit=None, node_limit=None, verbose=False, fix_lp_integral=False,
-              heuristic_share=0.0, rows_per_round=5, initial_rows=5, dive=True, warm_start_bases=True)
+# the options of a bare search (no heuristics share, no race), for the tests that drive _Search
+SEARCH = BnbOptions(rel_gap=0.0, heuristic_share=0.0, rows_per_round=5, initial_rows=5, reliability=None,
+                    strong_fix_rate=None, max_rows=None, race=None)
 
 
 # -- agreement with brute force and with HiGHS MILP ----------------------------------------
@@ -188,7 +190,7 @@ def test_row_order_bounds_hold_for_every_child(rng):
     checked = 0
     for seed in range(6):
         problem = random_table(30 + seed, n_directions=50, n_candidates=11, k=4, offset_scale=0.3)
-        search = _Search(problem, **SEARCH, branching="row")
+        search = _Search(problem, replace(SEARCH, branching="row"))
         search.offer(np.arange(problem.k))  # an incumbent, so that some children are pruned
         state = _random_node(rng, problem.n_candidates, problem.k)
         r = problem.k - int((state == GOOD).sum())
@@ -198,7 +200,7 @@ def test_row_order_bounds_hold_for_every_child(rng):
         z = np.zeros(problem.n_candidates)
         z[state == GOOD] = 1.0
         z[free] = r / free.size
-        maybe, bounds = search.row_order(state, z, r)
+        maybe, bounds = search.branching.order(search, state, z, r)
         assert sorted(maybe.tolist()) == free.tolist()
         margins = all_margins(problem)
         for i, b in enumerate(bounds):
@@ -314,7 +316,7 @@ def test_incumbent_keeps_the_greatest_lower_bound():
     problem = random_table(2, n_directions=30, n_candidates=10, k=3)
     margins = sorted(all_margins(problem))
     worst, middle, best = margins[0], margins[len(margins) // 2], margins[-1]
-    search = _Search(problem, **SEARCH)
+    search = _Search(problem, SEARCH)
     for value, sel in (middle, best, worst):
         search.offer(list(sel))
     assert search.inc_value == pytest.approx(best[0])

@@ -1,5 +1,6 @@
-"""Tests of bnb's raced search (module ``_race``): a second search in a subprocess."""
+"""Tests of bnb's raced search (module ``bnb.race``): a second search in a subprocess."""
 
+import dataclasses
 import socket
 import time
 from multiprocessing.connection import Connection
@@ -9,24 +10,21 @@ import pytest
 
 from bank import bank, random_table
 from milpgrasp.result import Status
-from milpgrasp.solvers import _race
-from milpgrasp.solvers.bnb import _Search, branch_and_bound
+from milpgrasp.solvers.bnb import _Search, branch_and_bound, race
+from milpgrasp.solvers.bnb.race import Bound, Incumbent, Result, Stop
 from test_bnb import SEARCH, all_margins, brute_optimum, tol
 
-pytestmark = pytest.mark.skipif(not _race.available(), reason="the raced search needs POSIX")
+pytestmark = pytest.mark.skipif(not race.available(), reason="the raced search needs POSIX")
 
 BANK = bank()[::3]
 IDS = [name for name, _ in BANK]
 
 
-BASE = dict(SEARCH, heuristic_share=0.1)
+BASE = dataclasses.replace(SEARCH, heuristic_share=0.1)
 
 
 def _search(problem, **options):
-    base = dict(BASE, **options)
-    search = _Search(problem, **base)
-    search.options = {key: value for key, value in base.items() if key not in ("race", "race_delay")}
-    return search
+    return _Search(problem, dataclasses.replace(BASE, **options))
 
 
 @pytest.mark.parametrize("branching", ["strong", "row"])
@@ -62,44 +60,51 @@ def test_race_none_and_the_heuristic_mode_search_alone():
 
 
 def test_a_dead_raced_search_leaves_the_main_search_alone():
-    """A subprocess that fails (here: an option it does not know) is reported, not fatal."""
+    """A subprocess that fails (here: an option it does not know) is reported, not fatal.
+
+    The subprocess is given time to fail before the search starts: this small problem is
+    proven in less time than a fresh interpreter needs to read its options, and a proven
+    search stops its raced search at once, whatever it would have reported.
+    """
     problem = random_table(8, n_directions=60, n_candidates=14, k=5)
-    search = _search(problem, race="row", race_delay=0.0)
-    search.options = dict(no_such_option=1)
+    peer = race.Peer(problem, dict(no_such_option=1), None)
+    peer.proc.wait(timeout=60.0)
+    search = _search(problem)
+    search.race.peer = search.race.link = peer
     status, bound = search.run()
     opt = brute_optimum(problem)
     assert status is Status.OPTIMAL
     assert abs(search.inc_value - opt) <= tol(opt)
     assert bound >= opt - tol(opt)
-    assert "ended without a report" in search.race_note
-    assert "no_such_option" in search.race_note
+    assert "ended without a report" in search.race.note
+    assert "no_such_option" in search.race.note
 
 
 def test_shared_incumbents_are_re_evaluated_and_shared_bounds_recorded():
     problem = random_table(9, n_directions=60, n_candidates=14, k=5)
     search = _search(problem)
     sel = np.array([4, 0, 7, 2, 9])
-    search.receive([("inc", sel)])
+    search.race.receive([Incumbent(sel)])
     assert search.inc_value == problem.margin(sel)  # from the table, not from the message
     assert search.incumbent.tolist() == sorted(sel.tolist())
     opt = brute_optimum(problem)
     search.current_bound = opt + 5.0  # as if a node with a weak bound were open
-    search.receive([("bound", opt, 17)])
-    assert search.peer_nodes == 17
+    search.race.receive([Bound(opt, 17)])
+    assert search.race.nodes == 17
     assert search.global_bound() == opt
     # a larger bound from the other side never loosens a smaller one
-    search.receive([("bound", opt + 1.0, 20)])
-    assert search.peer_bound == opt
+    search.race.receive([Bound(opt + 1.0, 20)])
+    assert search.race.bound == opt
     # once the other side's bound is within the tolerance, the regions dropped are bounded by it
-    search.receive([("inc", np.array(max(all_margins(problem))[1]))])
-    assert search.peer_closes()
+    search.race.receive([Incumbent(np.array(max(all_margins(problem))[1]))])
+    assert search.race.closes()
     assert search.pruned_max >= opt
 
 
 def test_stop_request_ends_a_search_with_its_bound():
     problem = random_table(10, n_directions=60, n_candidates=14, k=5)
     search = _search(problem)
-    search.receive([("stop",)])
+    search.race.receive([Stop()])
     status, bound = search.run()
     assert status is Status.INTERRUPTED
     assert bound >= brute_optimum(problem) - tol(bound)
@@ -110,7 +115,7 @@ def test_a_raced_search_whose_main_search_vanished_stops():
     problem = random_table(12, n_directions=80, n_candidates=18, k=6)
     search = _search(problem, heuristics=False)
     ours, theirs = socket.socketpair()
-    search.link = _race.Link(Connection(ours.detach()))
+    search.race.link = race.Link(Connection(ours.detach()))
     theirs.close()
     status, bound = search.run()
     assert status is Status.INTERRUPTED
@@ -122,18 +127,18 @@ def test_the_subprocess_proves_and_its_result_closes_the_main_search():
     """End to end through a real subprocess: its report is a proof the main search accepts."""
     problem = random_table(13, n_directions=60, n_candidates=14, k=5, offset_scale=0.2)
     opt = brute_optimum(problem)
-    peer = _race.Peer(problem, dict(BASE, branching="row"), None)
+    peer = race.Peer(problem, dataclasses.asdict(dataclasses.replace(BASE, branching="row")), None)
     msgs = []
     deadline = time.monotonic() + 60.0
-    while not any(m[0] == "result" for m in msgs) and peer.alive and time.monotonic() < deadline:
+    while not any(isinstance(m, Result) for m in msgs) and peer.alive and time.monotonic() < deadline:
         msgs += peer.poll(0.1)
     peer.finish(msgs.extend, lambda: True, timeout=0.0)
-    (result,) = [m for m in msgs if m[0] == "result"]
-    assert result[1] == "OPTIMAL"
-    assert result[2] >= opt - tol(opt)
-    assert problem.margin(result[3]) == pytest.approx(opt, abs=tol(opt))
+    (result,) = [m for m in msgs if isinstance(m, Result)]
+    assert result.status == "OPTIMAL"
+    assert result.bound >= opt - tol(opt)
+    assert problem.margin(result.selected) == pytest.approx(opt, abs=tol(opt))
     search = _search(problem, heuristics=False)
-    search.receive(msgs)
+    search.race.receive(msgs)
     status, bound = search.run()
     assert status is Status.OPTIMAL
     assert search.nodes == 0  # closed by the other search's bound before branching

@@ -1,0 +1,181 @@
+"""Method "bnb": exact contact selection by branch-and-bound (the paper's Algorithm 3, corrected).
+
+A node is a pair (GOOD, BAD) of candidates forced in and out; it is bounded by the LP
+relaxation of the max-min model and by Lagrangian bounds from its duals, and branched as
+in Algorithm 3 (its children partition the node's k-sets for any order of its free
+candidates). The package, one concept per module:
+
+- :mod:`.options`: :class:`BnbOptions`, every option named and checked once;
+- :mod:`.bounds`: the Lagrangian bounds of a node, its children and its fixings;
+- :mod:`.rows`: the row families of the two metrics and the pool of rows in the LP;
+- :mod:`.branching`: the branching rules ``"strong"``, ``"lp"`` and ``"row"``;
+- :mod:`.node`: the node type; :mod:`.heuristics`: the incumbent heuristics;
+- :mod:`.search`: the search loop;
+- :mod:`.race`: the second search raced in a subprocess, :mod:`.worker` its process.
+"""
+
+import inspect
+
+import numpy as np
+
+from ...problem import SelectionProblem
+from ...result import Status, gap_closed, make_result, relative_gap
+from .bounds import _top_sum, child_bounds, forced_bounds, lagrangian_bound
+from .node import BAD, FREE, GOOD, Node
+from .options import BnbOptions, public_fields
+from .rows import RowPool, _Q1Rows, _QinfRows
+from .search import _Search
+
+__all__ = ["branch_and_bound", "BnbOptions", "lagrangian_bound", "child_bounds", "forced_bounds"]
+
+_MESSAGES = {
+    Status.OPTIMAL: "optimal within the gap tolerance",
+    Status.TIME_LIMIT: "time limit reached",
+    Status.NODE_LIMIT: "node limit reached",
+    Status.INTERRUPTED: "interrupted",
+}
+
+
+def branch_and_bound(problem, **options):
+    """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        The table, either metric.
+    rel_gap : float, default 1e-4
+        Stop when ``relative_gap(incumbent, bound) <= rel_gap`` (the HiGHS default).
+    abs_gap : float, default 0.0
+        ... or when ``bound - incumbent <= abs_gap`` (0.01 reproduces the paper's runs).
+    time_limit : float, optional
+        Seconds; on expiry the result has status TIME_LIMIT, the incumbent and a proven
+        global bound.
+    node_limit : int, optional
+        Nodes; on expiry the status is NODE_LIMIT.
+    verbose : bool, default False
+        Print one progress line about every second (nodes, open nodes, incumbent,
+        bound, gap, elapsed).
+    fix_lp_integral : bool, default False
+        HEURISTIC: fix every free candidate the node's LP leaves at 0 or 1, as the
+        published code did (errata 8: this can cut off every optimum). The result then
+        has status HEURISTIC and no bound.
+    heuristic_share : float, default 0.1
+        Fraction of the run time that SATURATE + polish may take after the root.
+    rows_per_round : int, default 25
+        Most violated rows added per row-generation round.
+    initial_rows : int, default 20
+        Rows the LP starts from (the tightest at the uniform point and at the incumbent).
+    dive : bool, default True
+        Dive depth-first into the first surviving child; otherwise pure best-bound.
+    warm_start_bases : bool, default True
+        Store each branched node's basis and restore it for children taken from the queue.
+    heuristics : bool, default True
+        Run SATURATE + polish; False keeps only the rounding of the LP solutions (for
+        studying the search itself).
+    lazy_children : bool, default True
+        Create Algorithm 3's children one at a time: the first surviving child, plus one
+        *remainder* node standing for all later children (the same partition), whose
+        own LP bounds them together before any is created. False pushes every surviving
+        child at once, bounded only by the parent's duals.
+    branching : {"strong", "lp", "row"}, default "strong"
+        How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
+        largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the
+        fractional candidates ranked by strong branching -- the product of the LP bound
+        decreases of forcing each in and out, solved or estimated from pseudocosts as
+        `reliability` and `strong_fix_rate` say -- and then the rest in the paper's
+        order; a strong-branching LP within the tolerance also fixes its candidate
+        (valid).
+        ``"row"`` takes, among the 32 rows tightest at the LP point, the one whose
+        single-row bounds leave the fewest children alive, and orders MAYBE by its
+        coefficients (decreasing); those bounds also prune the children. Either way the
+        children partition the node as Algorithm 3's do. ``"row"`` is much faster on some
+        suite instances and much slower on others (section "bnb_options" of
+        ``docs/benchmarks.md``), so the default stays ``"strong"`` and races ``"row"``
+        (`race`).
+    strong_candidates : int, default 12
+        Fractional candidates strong-branched per node, at most (with a lookahead of 4
+        candidates without improvement).
+    reliability : int or None, default 2
+        Strong-branch a candidate only until it has this many samples each way, then use
+        its pseudocosts (reliability branching); None always strong-branches.
+    strong_fix_rate : float or None, default 0.1
+        Keep strong-branching every fractional candidate, reliable or not, while at least
+        this fraction of the strong-branched candidates (after 20) had a side within the
+        tolerance and were fixed: near a small gap strong branching pays for itself by
+        fixing (measured in section "bnb_options" of ``docs/benchmarks.md``). None
+        disables it.
+    max_rows : int, optional
+        Largest number of direction rows kept in the LP: past it, the rows whose duals
+        have been zero longest are deleted (they return through row generation when
+        violated again), down to half of it; the LP re-solves get several times faster
+        (section "bnb_options" of ``docs/benchmarks.md``). None never deletes.
+    race : {"auto", "strong", "lp", "row"} or None, default "auto"
+        Branching of a second search raced in a subprocess (module :mod:`.race`) once the
+        solve has run `race_delay` seconds: ``"auto"`` is ``"row"``, or ``"strong"``
+        when `branching` is ``"row"``; None searches alone. The two searches share every
+        new incumbent (re-evaluated from the table on arrival) and their proven bounds;
+        the first proof ends both, and the result has the best incumbent, the smaller
+        of the two bounds (each is a proof) and both searches' nodes. The raced search
+        gets the remaining `time_limit` and its own `node_limit`. Ignored with
+        ``fix_lp_integral=True`` and off POSIX systems. It must differ from `branching`.
+    race_delay : float, default 0.25
+        Seconds before the raced search starts, so that quick solves never start a
+        process (0 starts it at once).
+
+    Returns
+    -------
+    SelectionResult
+        ``bound`` is the largest of the incumbent, the open nodes' bounds and the bounds
+        of regions discarded within the gap tolerance: a proof that no k-set beats it.
+    """
+
+    branch_and_bound.__signature__.bind(problem, **options)  # an unknown or internal option: TypeError
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    opts = BnbOptions(**options)
+    search = _Search(problem, opts)
+    status, ub = search.run()
+    pool = search.rows
+    detail = (
+        f"{search.nodes} nodes, {pool.solves} LP solves ({pool.iterations} simplex iterations), "
+        f"{pool.lp.n_rows} of {pool.family.n_total} rows in the LP ({pool.deleted} deleted), "
+        f"{search.lp_reused} parent LPs reused, "
+        f"{search.branching.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
+        f"{search.race.note}"
+    )
+    if pool.failures:
+        detail += f", {pool.failures} LP failures recovered"
+    if opts.fix_lp_integral:
+        return make_result(
+            problem,
+            search.incumbent,
+            method="bnb",
+            status=Status.HEURISTIC,
+            start_time=search.start,
+            bound=None,
+            message="heuristic search fixing LP-integral components (fix_lp_integral=True; no proof); " + detail,
+            nodes=search.nodes,
+            history=[(t, v, np.inf) for t, v, _ in search.history],
+        )
+    if status is Status.OPTIMAL:
+        if not gap_closed(search.inc_value, ub, opts.rel_gap, opts.abs_gap):
+            raise RuntimeError(f"bnb: search closed with an unproven gap {relative_gap(search.inc_value, ub)!r}")  # pragma: no cover
+    return make_result(
+        problem,
+        search.incumbent,
+        method="bnb",
+        status=status,
+        start_time=search.start,
+        bound=ub,
+        message=f"{_MESSAGES[status]}; {detail}",
+        nodes=search.nodes + search.race.nodes,
+        history=search.history,
+    )
+
+
+# the options are named once, in BnbOptions: the signature (read by `method_options`,
+# `solve` and help()) is built from its public fields
+branch_and_bound.__signature__ = inspect.Signature(
+    [inspect.Parameter("problem", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    + [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default) for f in public_fields()]
+)

@@ -1,0 +1,313 @@
+"""A second branch-and-bound search raced in a subprocess (``bnb``'s ``race`` option).
+
+No single branching rule wins on the paper-like suite: ordering MAYBE by a tight row
+(``branching="row"``) proves some instances ten times sooner than reliability branching
+and others six times later (``docs/benchmarks.md``, section "bnb_options"). HiGHS MILP
+uses both cores of a two-core machine; ``bnb`` uses the second one for the other rule:
+a solve still running after ``race_delay`` starts a second search with the other rule.
+
+The two searches solve the same problem and talk over a private socket pair, one
+message type per kind:
+
+- :class:`Start`: the problem, the raced search's options and the current incumbent;
+- :class:`Incumbent`: a new incumbent (the receiver re-evaluates it from its table);
+- :class:`Bound`: the sender's proven global bound, about four times a second;
+- :class:`Result`: the subprocess's last word;
+- :class:`Stop`: the main search is done, the subprocess reports and exits.
+
+Each side prunes against the better incumbent and may close on the other's bound: both
+bounds are proofs for the same table, so their minimum is one too; the first proof ends
+both, and the smaller of the two bounds is reported. The subprocess is a fresh
+interpreter (:mod:`.worker`), never a fork: a forked HiGHS thread pool can deadlock, and
+spawning through :mod:`multiprocessing` would re-import the caller's main module. POSIX
+only (it passes a descriptor to the child).
+"""
+
+import dataclasses
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from multiprocessing.connection import Connection
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["available", "raced_branching", "Link", "Peer", "Race", "Start", "Incumbent", "Bound", "Result", "Stop"]
+
+SHARE_EVERY = 0.25  # seconds between bound messages
+
+
+class Start(NamedTuple):
+    """The main search's first message: what to solve, how, and its incumbent so far."""
+
+    problem: object  # SelectionProblem
+    options: dict  # BnbOptions fields, rebuilt (and checked) by the subprocess
+    incumbent: np.ndarray | None
+
+
+class Incumbent(NamedTuple):
+    """A new incumbent of the sender (indices; the receiver re-evaluates it)."""
+
+    selected: np.ndarray
+
+
+class Bound(NamedTuple):
+    """The sender's proven global bound and its node count so far."""
+
+    bound: float
+    nodes: int
+
+
+class Result(NamedTuple):
+    """The subprocess's last word: its status (a ``Status`` name), bound, incumbent, nodes."""
+
+    status: str
+    bound: float
+    selected: np.ndarray | None
+    nodes: int
+
+
+class Stop(NamedTuple):
+    """The main search is done: report and exit."""
+
+
+def available():
+    """True where a raced search can run (POSIX: a descriptor is passed to the child)."""
+    return os.name == "posix"
+
+
+def raced_branching(options):
+    """The branching of the search to race (``options.race`` resolved), or None."""
+    if options.race is None or options.fix_lp_integral or not available():
+        return None
+    if options.race == "auto":
+        return "strong" if options.branching == "row" else "row"
+    return options.race
+
+
+class Link:
+    """One end of the channel: a send that never raises, a receive that never blocks.
+
+    A peer that died or closed its end is simply gone (``alive`` turns False): the
+    search on this side goes on alone.
+    """
+
+    def __init__(self, conn):
+        self.conn = conn
+        self.alive = True
+
+    def send(self, msg):
+        if not self.alive:
+            return
+        try:
+            self.conn.send(msg)
+        except (OSError, ValueError):
+            self.alive = False
+
+    def poll(self, timeout=0.0):
+        """Every message already waiting (after waiting up to `timeout` for the first)."""
+        out = []
+        while self.alive:
+            try:
+                if not self.conn.poll(timeout):
+                    break
+                out.append(self.conn.recv())
+            except (EOFError, OSError):
+                self.alive = False
+            timeout = 0.0
+        return out
+
+    def close(self):
+        self.alive = False
+        self.conn.close()
+
+
+class Peer(Link):
+    """The main search's end: starts the subprocess and stops it again.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    options : dict
+        The raced search's ``BnbOptions`` fields (branching included).
+    incumbent : (k,) int ndarray or None
+        The main search's incumbent, handed over at the start.
+    """
+
+    def __init__(self, problem, options, incumbent):
+        ours, theirs = socket.socketpair()
+        env = dict(os.environ)
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            env.setdefault(var, "1")
+        self.stderr = tempfile.TemporaryFile()
+        self.error_text = ""  # the tail of its standard error, once it has ended
+        self.killed = False  # True when `finish` had to kill it
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "milpgrasp.solvers.bnb.worker", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=self.stderr,
+                env=env,
+            )
+        except BaseException:  # OSError, ValueError (no usable interpreter), interrupts
+            ours.close()
+            self.stderr.close()
+            raise
+        finally:
+            theirs.close()
+        super().__init__(Connection(ours.detach()))
+        self.send(Start(problem, options, incumbent))
+
+    def finish(self, handle, done, timeout):
+        """Ask the subprocess to stop, pass its messages (lists) to `handle` until `done()`
+        (its result has arrived), the channel closes or `timeout` seconds have passed,
+        and reap the process (killed if it has not exited by then)."""
+        self.send(Stop())
+        deadline = time.perf_counter() + timeout
+        while not done() and self.alive and time.perf_counter() < deadline:
+            handle(self.poll(0.05))
+        self.close()
+        try:
+            self.proc.wait(timeout=0.2)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            self.killed = True
+        self.error_text = self._read_stderr()
+
+    def _read_stderr(self, limit=400):
+        try:
+            self.stderr.seek(0)
+            return self.stderr.read().decode("utf-8", "replace").strip()[-limit:]
+        except (OSError, ValueError):
+            return ""
+        finally:
+            self.stderr.close()
+
+
+class Race:
+    """A search's side of the race: starts the raced search when due, exchanges messages.
+
+    Parameters
+    ----------
+    search : _Search
+        This side's search (its incumbent, bounds and tolerance are read and offered to).
+    branching : str or None
+        The raced search's branching (:func:`raced_branching`); None searches alone, as
+        does the subprocess's own side (its `link` is set by the worker).
+    delay : float
+        Seconds of `search` before the raced search starts.
+
+    Attributes
+    ----------
+    bound : float
+        The smallest proven bound received (``inf`` before any).
+    nodes : int
+        The other search's node count, last reported.
+    note : str
+        What happened, for the result message (empty when alone).
+    stop_requested : bool
+        The other side asked this search to stop, or vanished.
+    """
+
+    def __init__(self, search, branching, delay):
+        self.search = search
+        self.branching = branching
+        self.delay = delay
+        self.link = None  # the channel
+        self.peer = None  # the subprocess (main side only)
+        self.bound = np.inf
+        self.nodes = 0
+        self.result = None
+        self.note = ""
+        self.stop_requested = False
+        self.last_share = -np.inf
+
+    def share(self, selected):
+        """Send a new incumbent of this search to the other one."""
+        if self.link is not None:
+            self.link.send(Incumbent(selected))
+
+    def receive(self, msgs):
+        """Take in the other search's messages: incumbents (re-evaluated from the table,
+        never trusted), proven bounds, its result, a request to stop."""
+        for msg in msgs:
+            if isinstance(msg, Incumbent):
+                self.search.offer(msg.selected, shared=True)
+            elif isinstance(msg, (Bound, Result)):
+                self.bound = min(self.bound, float(msg.bound))
+                self.nodes = int(msg.nodes)
+                if isinstance(msg, Result):
+                    self.result = msg
+                    if msg.selected is not None:
+                        self.search.offer(msg.selected, shared=True)
+            elif isinstance(msg, Stop):
+                self.stop_requested = True
+
+    def sync(self):
+        """Start the raced search when due; exchange messages with it."""
+        search = self.search
+        if self.branching is not None and search.elapsed() >= self.delay:
+            self.start()
+        if self.link is None:
+            return
+        self.receive(self.link.poll())
+        if not self.link.alive and self.peer is None:
+            self.stop_requested = True  # the raced search lost its main search: stop, never orphan
+        now = search.elapsed()
+        if now - self.last_share >= SHARE_EVERY:
+            self.last_share = now
+            self.link.send(Bound(search.own_bound(), search.nodes))
+
+    def start(self):
+        search = self.search
+        options = dataclasses.replace(search.options, branching=self.branching, race=None, verbose=False)
+        self.branching = None  # once
+        if options.time_limit is not None:
+            remaining = options.time_limit - search.elapsed()
+            if remaining <= 0:
+                return
+            options = dataclasses.replace(options, time_limit=remaining)
+        try:
+            self.peer = Peer(search.problem, dataclasses.asdict(options), search.incumbent)
+        except (OSError, ValueError) as exc:
+            self.note = f"; the raced search could not start ({exc})"
+            return
+        self.link = self.peer
+        self.note = f"; raced a branching={options.branching!r} search from {search.elapsed():.2f} s"
+
+    def finish(self, proven):
+        """Stop the raced search and take in its last incumbent and bound.
+
+        After a proof only its node count is missing, so it is not waited for long; after
+        a limit its final bound may be the better one (it stops within a node or two).
+        """
+        if self.peer is None:
+            return
+        self.peer.finish(self.receive, lambda: self.result is not None, timeout=0.1 if proven else 5.0)
+        self.link = None
+        if self.result is not None:
+            self.note += f" ({self.nodes} nodes, bound {self.bound:.6g}, {self.result.status.lower()})"
+        elif self.peer.killed or self.peer.proc.returncode == 0:
+            self.note += f" (stopped after {self.nodes} nodes)"
+        else:
+            err = self.peer.error_text
+            self.note += " (it ended without a report" + (f": {err}" if err else "") + ")"
+
+    def closes(self):
+        """True when the other search's bound is within the tolerance of the incumbent;
+        the regions this search then drops are recorded as bounded by it."""
+        search = self.search
+        if search.incumbent is None or not np.isfinite(self.bound):
+            return False
+        if self.bound - search.inc_value > search.tolerance(self.bound):
+            return False
+        search.pruned_max = max(search.pruned_max, self.bound)
+        return True

@@ -1,0 +1,623 @@
+"""The search of method "bnb": Algorithm 3 of the paper, corrected.
+
+A node (:class:`~.node.Node`) is a pair (GOOD, BAD) of candidates forced in and out; the
+others are free and ``r = k - |GOOD|`` of them remain to be chosen. A node is bounded by
+the LP relaxation of the max-min model over generated rows (:mod:`.rows`) and by the
+Lagrangian bounds of its duals (:mod:`.bounds`), and branched as in Algorithm 3 with the
+free candidates in the order of a branching rule (:mod:`.branching`).
+
+The children are created lazily: the first surviving child, plus one *remainder* node
+standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)`` with the inherited
+order, which the LP bounds as a whole before any of those children exists. Nodes are
+searched best-bound first with depth-first dives into the first surviving child (its LP
+warm-starts from the current basis, and is skipped outright when the child forces in a
+candidate the parent's LP already had at 1); a node taken from the queue warm-starts
+from its parent's stored basis.
+
+Fixing (errata 8)
+-----------------
+Exact mode never fixes a candidate because the LP left it at 0 or 1. A free candidate is
+fixed out (in) only when the Lagrangian bound of the region that forces it in (out) is
+within the gap tolerance of the incumbent; that region's bound is recorded so that the
+reported global bound stays a proof. The paper's published fixing of LP-integral
+components is available as the heuristic option ``fix_lp_integral=True``, whose result
+has status HEURISTIC and no bound.
+Incumbents come from :mod:`.heuristics`.
+"""
+
+import dataclasses
+import heapq
+import time
+
+import numpy as np
+
+from ...problem import SelectionProblem
+from ...result import Status, relative_gap
+from ...tolerances import TOL
+from .bounds import child_bounds, forced_bounds, lagrangian_bound
+from .branching import Fixing, branching_rule
+from .heuristics import integral_parts, margin_of, polish_set, saturate_heuristic
+from .node import BAD, FREE, GOOD, Node
+from .race import Race, raced_branching
+from .rows import RowPool
+
+__all__ = ["_Search"]
+
+
+class _Search:
+    """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``)."""
+
+    def __init__(self, problem, options):
+        self.problem = problem
+        self.options = options
+        self.k = problem.k
+        self.n = problem.n_candidates
+        self.metric = problem.metric
+        self.support_t = np.ascontiguousarray(problem.support.T)
+        self.offset = problem.offset
+        self.rel_gap = options.rel_gap
+        self.abs_gap = options.abs_gap
+        self.time_limit = options.time_limit
+        self.sub_searches = 0
+        self.sub_budget = 2.0
+        self.branching = branching_rule(options, self.n)
+        self.rows = RowPool(problem, options.max_rows)
+        self.incumbent = None
+        self.inc_value = -np.inf
+        self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
+        self.heap = []  # (-bound, seq, Node)
+        self.seq = 0
+        self.nodes = 0
+        self.heuristic_time = 0.0
+        self.history = []
+        self.start = time.perf_counter()
+        self.last_print = self.start
+        self.lp_reused = 0
+        self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
+        self.root_duals = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
+        self.root_duals_kept = 8
+        self.in_global_fix = False
+        self.closed = False
+        self.current_bound = None  # bound of the node being processed (not in the heap)
+        self.root_rounds = 30
+        self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
+        self.polished = set()
+        self.race = Race(self, raced_branching(options), options.race_delay)
+
+    # -- bookkeeping ----------------------------------------------------------------------
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def tolerance(self, bound):
+        inc = self.inc_value
+        scale = max(abs(bound), abs(inc))
+        return max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale))
+
+    def prunable(self, bound):
+        """True when a region with this bound cannot beat the incumbent by the gap tolerance."""
+        if self.incumbent is None:
+            return bound == -np.inf
+        if bound <= self.inc_value:
+            return True
+        if bound - self.inc_value <= self.tolerance(bound):
+            self.pruned_max = max(self.pruned_max, bound)
+            return True
+        return False
+
+    def prunable_many(self, bounds):
+        if self.incumbent is None:
+            return bounds == -np.inf
+        inc = self.inc_value
+        out = bounds <= inc
+        finite = np.isfinite(bounds)
+        scale = np.maximum(np.abs(np.where(finite, bounds, 0.0)), abs(inc))
+        tol = np.maximum(np.maximum(self.abs_gap, self.rel_gap * scale), 1e-10 * np.maximum(1.0, scale))
+        out |= finite & (bounds - inc <= tol)
+        above = out & (bounds > inc)
+        if above.any():
+            self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
+        return out
+
+    def offer(self, sel, value=None, shared=False):
+        """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``).
+
+        A new incumbent goes to the raced search, unless it came from there (`shared`).
+        """
+        sel = np.sort(np.asarray(sel, dtype=np.int64))
+        if value is None:
+            value = margin_of(self.support_t, self.offset, self.metric, sel)
+        if value > self.inc_value:
+            self.inc_value = value
+            self.incumbent = sel
+            self.history.append((self.elapsed(), value, self.global_bound()))
+            if not shared:
+                self.race.share(sel)
+            self.global_fix()
+            return True
+        return False
+
+    def global_fix(self):
+        """Fix candidates for the whole search with the root duals against the incumbent.
+
+        Every k-set lies in the root region, so a root Lagrangian bound of forcing a
+        candidate in (out) that is within the tolerance of the incumbent excludes (includes)
+        it everywhere; the discarded regions' bounds are recorded in ``pruned_max``.
+        """
+        if self.in_global_fix or self.options.fix_lp_integral or not self.root_duals or self.incumbent is None:
+            return 0
+        self.in_global_fix = True
+        total = 0
+        try:
+            changed = True
+            while changed:
+                changed = False
+                for g, lam_b in self.root_duals:
+                    good = self.gstate == GOOD
+                    free = self.gstate == FREE
+                    r = self.k - int(good.sum())
+                    if r <= 0 or int(free.sum()) <= r:
+                        return total
+                    b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+                    fidx = np.flatnonzero(free)
+                    fix_out = fidx[self.prunable_many(b_in[fidx])]
+                    fix_in = fidx[self.prunable_many(b_out[fidx])]
+                    if np.intersect1d(fix_in, fix_out).size:
+                        # every remaining k-set is within the tolerance: close the search
+                        self.closed = True
+                        return total
+                    if fix_out.size or fix_in.size:
+                        self.gstate[fix_out] = BAD
+                        self.gstate[fix_in] = GOOD
+                        total += fix_out.size + fix_in.size
+                        changed = True
+        finally:
+            self.in_global_fix = False
+        return total
+
+    def apply_global(self, state):
+        """The node state with the global fixings, or None if they contradict it."""
+        gbad = self.gstate == BAD
+        ggood = self.gstate == GOOD
+        if np.any(gbad & (state == GOOD)) or np.any(ggood & (state == BAD)):
+            return None
+        state = state.copy()
+        state[gbad] = BAD
+        state[ggood] = GOOD
+        return state
+
+    def root_duals_bound(self, state, bound):
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        for g, lam_b in self.root_duals:
+            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+        return bound
+
+    def global_bound(self, current=None):
+        """The proven bound: this search's, or the raced search's where that is smaller."""
+        ub = self.own_bound(current)
+        if self.race.bound < ub:
+            ub = max(self.race.bound, self.inc_value)
+        return ub
+
+    def own_bound(self, current=None):
+        ub = max(self.inc_value, self.pruned_max)
+        if self.current_bound is not None:
+            ub = max(ub, self.current_bound)
+        if self.heap:
+            ub = max(ub, -self.heap[0][0])
+        if current is not None:
+            ub = max(ub, current)
+        return ub
+
+    def progress(self, current_bound, force=False):
+        now = time.perf_counter()
+        if self.options.verbose and (force or now - self.last_print >= 1.0):
+            self.last_print = now
+            ub = self.global_bound(current_bound)
+            gap = relative_gap(self.inc_value, ub) if self.incumbent is not None else float("inf")
+            print(
+                f"bnb: nodes {self.nodes + self.race.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
+                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s",
+                flush=True,
+            )
+
+    # -- heuristics -----------------------------------------------------------------------
+    def timed_heuristic(self, find, force=False):
+        """Offer ``find()``'s set, within the heuristics' time share unless `force`."""
+        if not self.options.heuristics:
+            return
+        if not force and self.heuristic_time > self.options.heuristic_share * self.elapsed():
+            return
+        t0 = time.perf_counter()
+        try:
+            self.offer(find())
+        finally:
+            self.heuristic_time += time.perf_counter() - t0
+
+    def run_heuristic(self, include, exclude, force=False):
+        self.timed_heuristic(lambda: saturate_heuristic(self.problem, sorted(include), sorted(exclude)), force)
+
+    def sub_search(self, include, exclude, budget):
+        """Incumbent heuristic: solve the sub-problem fixing `include` in and `exclude` out
+        with a short, nested search (Q∞ only; like a sub-MIP, it is only a seed)."""
+        if not self.options.heuristics or self.metric != "qinf" or self.options.nested or budget <= 0:
+            return
+        include = np.asarray(include, dtype=np.int64)
+        allowed = np.setdiff1d(np.arange(self.n), np.union1d(include, exclude))
+        r = self.k - include.size
+        if r <= 1 or allowed.size <= r:
+            return
+        t0 = time.perf_counter()
+        try:
+            h = self.problem.support
+            sub = SelectionProblem.from_table(
+                h[:, allowed], r, offset=self.offset - h[:, include].sum(axis=1)
+            )
+            options = dataclasses.replace(
+                self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
+                dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
+            )
+            inner = _Search(sub, options)
+            inner.run()
+            if inner.incumbent is not None:
+                self.offer(np.concatenate([include, allowed[inner.incumbent]]))
+            self.sub_searches += 1
+        finally:
+            self.heuristic_time += time.perf_counter() - t0
+
+    def polish(self, sel, force=False):
+        self.timed_heuristic(lambda: polish_set(self.problem, sel), force)
+
+    # -- the node -------------------------------------------------------------------------
+    def push(self, node):
+        self.seq += 1
+        heapq.heappush(self.heap, (-node.bound, self.seq, node))
+
+    def solve_node_lp(self, state, bound):
+        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned."""
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        lower = good.astype(np.float64)
+        upper = (state != BAD).astype(np.float64)
+        z = g = None
+        lam_b = 0.0
+        converged = False
+        for round_ in range(200):
+            out = self.rows.solve(lower, upper) if round_ == 0 else self.rows.resolve()
+            if out is None:
+                break
+            sol, g, lam_b = out
+            z = sol.z
+            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+            # rounding: GOOD plus the r free candidates with the largest z (ties by g)
+            if r > 0:
+                fidx = np.flatnonzero(free)
+                key = np.lexsort((-g[fidx], -z[fidx]))
+                sel = np.concatenate([np.flatnonzero(good), fidx[key[:r]]])
+            else:
+                sel = np.flatnonzero(good)
+            sel = np.sort(sel)
+            value = margin_of(self.support_t, self.offset, self.metric, sel)
+            self.offer(sel, value)
+            if value >= self.inc_value - self.polish_window * abs(self.inc_value):
+                key = sel.tobytes()
+                if key not in self.polished:
+                    self.polished.add(key)
+                    self.polish(sel)
+            if self.prunable(bound):
+                return None
+            if self.rows.separate(z, sol.value, self.options.rows_per_round) == 0:
+                converged = True
+                break
+        if z is None:
+            return bound, None, None, 0.0, False
+        return bound, z, g, lam_b, converged
+
+    def settle(self, state):
+        """Evaluate a node whose k-sets are few enough to list: a leaf (no choice left)
+        or a last choice (``r == 1``, one k-set per free candidate). Returns True if it was one."""
+        r = self.k - int((state == GOOD).sum())
+        free = state == FREE
+        n_free = int(free.sum())
+        if r == 0 or n_free == r:
+            sel = np.flatnonzero(state != BAD) if r else np.flatnonzero(state == GOOD)
+            self.offer(sel)
+            return True
+        if r == 1:
+            good_idx = np.flatnonzero(state == GOOD)
+            fidx = np.flatnonzero(free)
+            cols = self.support_t[good_idx]
+            if self.metric == "qinf":
+                base = cols.sum(axis=0)
+                vals = (base[None, :] + self.support_t[fidx] - self.offset).min(axis=1)
+            else:
+                base = cols.max(axis=0) if good_idx.size else np.full(self.offset.size, -np.inf)
+                vals = (np.maximum(base[None, :], self.support_t[fidx]) - self.offset).min(axis=1)
+            j = int(np.argmax(vals))
+            self.offer(np.concatenate([good_idx, [fidx[j]]]), float(vals[j]))
+            return True
+        return False
+
+    def process(self, node):
+        """Bound, fix and branch one node; returns the child to dive into (or None)."""
+        bound, state, depth, basis, order, reuse = node
+        self.nodes += 1
+        state = self.apply_global(state)
+        if state is None or self.closed:
+            return None
+        if self.root_duals:
+            bound = self.root_duals_bound(state, bound)
+            if self.prunable(bound):
+                return None
+        if self.settle(state):
+            return None
+        if basis is not None and self.options.warm_start_bases:
+            self.rows.lp.set_basis(basis)
+        converged = reuse is not None
+        for round_ in range(4):
+            if reuse is not None and round_ == 0:
+                # this node's LP was already solved: by the parent (a first child forcing in
+                # a candidate the parent's LP had at 1, whose LP point stays optimal) or by
+                # the parent's strong branching (the same bounds)
+                z, g, lam_b = reuse
+                good = state == GOOD
+                bound = min(bound, lagrangian_bound(g, lam_b, good, state == FREE, self.k - int(good.sum())))
+                if self.prunable(bound):
+                    return None
+                self.lp_reused += 1
+            else:
+                out = self.solve_node_lp(state, bound)
+                if out is None:
+                    return None
+                bound, z, g, lam_b, converged = out
+                self.rows.purge()
+            if z is None:
+                break
+            if self.options.fix_lp_integral:
+                fr = state == FREE
+                state[fr & (z >= 1.0 - TOL.integrality)] = GOOD
+                state[fr & (z <= TOL.integrality)] = BAD
+                break
+            good = state == GOOD
+            free = state == FREE
+            r = self.k - int(good.sum())
+            b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+            fidx = np.flatnonzero(free)
+            fix_out = fidx[self.prunable_many(b_in[fidx])]
+            fix_in = fidx[self.prunable_many(b_out[fidx])]
+            if np.intersect1d(fix_in, fix_out).size:
+                return None  # every k-set of the node is within the tolerance
+            if fix_out.size == 0 and fix_in.size == 0:
+                break
+            state[fix_out] = BAD
+            state[fix_in] = GOOD
+            r = self.k - int((state == GOOD).sum())
+            n_free = int((state == FREE).sum())
+            if r < 0 or n_free < r:
+                return None  # cannot happen with exact fixing; guard anyway
+            if r == 0 or n_free == r or r == 1:
+                return self.process_fixed(bound, state, depth)
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        n_free = int(free.sum())
+        if r == 0 or n_free == r or r == 1:
+            return self.process_fixed(bound, state, depth)
+        decision = self.branching.branch(self, state, z, g, bound, r, order, converged)
+        if decision is None:
+            return None
+        if isinstance(decision, Fixing):
+            # strong branching proved candidates fixable: the node again, with them fixed
+            state = state.copy()
+            state[decision.fix_in] = GOOD
+            state[decision.fix_out] = BAD
+            return self.process_fixed(bound, state, depth)
+        # heuristic seed on the sub-problem fixing the LP's integral components (safe)
+        if z is not None:
+            include, exclude = integral_parts(good, free, state == BAD, z)
+            if include.size <= self.k and self.n - exclude.size >= self.k:
+                self.run_heuristic(include, exclude, force=self.nodes == 1)
+                if self.nodes % 64 == 0 and self.heuristic_time <= self.options.heuristic_share * self.elapsed():
+                    self.sub_search(include, exclude, 0.25 * self.sub_budget)
+        return self.branch(bound, state, depth, decision, z, g, lam_b, converged)
+
+    def branch(self, bound, state, depth, decision, z, g, lam_b, converged):
+        """Algorithm 3's children of a node in the rule's order (child ``i``: ``maybe[i]``
+        in, ``maybe[:i]`` out), bounded and pruned; returns the child to dive into."""
+        good = state == GOOD
+        r = self.k - int(good.sum())
+        maybe, rule_bounds, solved = decision
+        if z is not None:
+            cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
+            cb = np.minimum(cb, bound)
+            if rule_bounds is not None:
+                cb = np.minimum(cb, rule_bounds)
+        else:
+            cb = np.full(maybe.size, bound)
+            cb[maybe.size - r + 1 :] = -np.inf
+        sb_out = None
+        if solved:
+            # the strong-branching LPs bound the children exactly: "i in" bounds the child
+            # that forces i in, "i out" every region that excludes i
+            sb_out = np.full(maybe.size, np.inf)
+            for pos, i in enumerate(maybe):
+                got_in = solved.get((int(i), GOOD))
+                got_out = solved.get((int(i), BAD))
+                if got_in is not None:
+                    cb[pos] = min(cb[pos], got_in[0])
+                if got_out is not None:
+                    sb_out[pos] = got_out[0]
+            sb_out = np.minimum.accumulate(sb_out)
+        keep = ~self.prunable_many(cb)
+        if not keep.any():
+            return None
+        stored = self.rows.lp.get_basis() if self.options.warm_start_bases else None
+        kept = np.flatnonzero(keep)
+        # the parent's LP point stays optimal for a first child forcing in a candidate at 1
+        first_reuse = None
+        if kept[0] == 0 and converged and z is not None and z[maybe[0]] >= 1.0 - 1e-9 and not self.options.fix_lp_integral:
+            first_reuse = (z, g, lam_b)
+        if self.options.lazy_children:
+            # the first surviving child, and one remainder node for all later children
+            j = int(kept[0])
+            child = state.copy()
+            child[maybe[:j]] = BAD
+            child[maybe[j]] = GOOD
+            later = kept[1:]
+            if later.size:
+                rem = state.copy()
+                rem[maybe[: j + 1]] = BAD
+                rem_bound = float(cb[later].max())
+                rem_reuse = None
+                if sb_out is not None:
+                    rem_bound = min(rem_bound, float(sb_out[j]))
+                    if j == 0 and (int(maybe[0]), BAD) in solved:
+                        # the remainder excludes exactly maybe[0]: its LP was solved
+                        rem_reuse = solved[(int(maybe[0]), BAD)][1:]
+                if not self.prunable(rem_bound):
+                    self.push(Node(rem_bound, rem, depth, stored, maybe[j + 1 :], rem_reuse))
+            reuse = first_reuse
+            if reuse is None and j == 0 and solved is not None and (int(maybe[0]), GOOD) in solved:
+                reuse = solved[(int(maybe[0]), GOOD)][1:]
+            if self.options.dive:
+                return Node(float(cb[j]), child, depth + 1, reuse=reuse)
+            self.push(Node(float(cb[j]), child, depth + 1, stored))
+            return None
+        m = maybe.size
+        # child i: maybe[i] in, maybe[:i] out (vectorised over the kept children)
+        states = np.repeat(state[None, :], kept.size, axis=0)
+        earlier = np.arange(m)[None, :] < kept[:, None]
+        block = states[:, maybe]
+        block[earlier] = BAD
+        block[np.arange(kept.size), kept] = GOOD
+        states[:, maybe] = block
+        dive_child = None
+        start = 0
+        if self.options.dive:
+            dive_child = Node(float(cb[kept[0]]), states[0], depth + 1, reuse=first_reuse)
+            start = 1
+        for row in range(start, kept.size):
+            self.push(Node(float(cb[kept[row]]), states[row], depth + 1, stored))
+        return dive_child
+
+    def process_fixed(self, bound, state, depth):
+        """A node whose fixings changed it: processed again as the same node (counted once)."""
+        self.nodes -= 1
+        return self.process(Node(bound, state, depth))
+
+    # -- main loop ------------------------------------------------------------------------
+    def initial(self):
+        problem = self.problem
+        k = self.k
+        # the per-direction bound (lam a unit vector) is a valid root bound
+        h = problem.support
+        if self.metric == "qinf":
+            top = np.partition(h, h.shape[1] - k, axis=1)[:, h.shape[1] - k :].sum(axis=1)
+        else:
+            top = h.max(axis=1)
+        root_bound = float((top - problem.offset).min())
+        self.current_bound = root_bound
+        self.run_heuristic([], [], force=True)
+        # initial rows: the tightest rows of the incumbent and of the uniform point
+        n_rows = self.options.initial_rows
+        z0 = np.full(self.n, k / self.n)
+        v0 = self.rows.family.values(z0)
+        ids = [np.argsort(v0, kind="stable")[:n_rows]]
+        if self.incumbent is not None:
+            zi = np.zeros(self.n)
+            zi[self.incumbent] = 1.0
+            vi = self.rows.family.values(zi)
+            ids.append(np.argsort(vi, kind="stable")[:n_rows])
+        self.rows.add(np.unique(np.concatenate(ids)))
+        return root_bound
+
+    def root_phase(self, bound):
+        """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
+        for round_ in range(self.root_rounds):
+            if round_ and self.time_limit is not None and self.elapsed() >= self.time_limit:
+                break
+            before = self.gstate.copy()
+            out = self.solve_node_lp(self.gstate, bound)
+            if out is None:
+                self.closed = True
+                return bound
+            bound, z, g, lam_b, _ = out
+            if z is None:
+                return bound
+            self.root_duals.append((g, lam_b))
+            del self.root_duals[: -self.root_duals_kept]
+            good = self.gstate == GOOD
+            free = self.gstate == FREE
+            r = self.k - int(good.sum())
+            fidx = np.flatnonzero(free)
+            sel = np.concatenate([np.flatnonzero(good), fidx[np.lexsort((-g[fidx], -z[fidx]))[:r]]])
+            self.polish(sel, force=round_ < 2)
+            include, exclude = integral_parts(good, free, self.gstate == BAD, z)
+            self.run_heuristic(include, exclude, force=round_ < 2)
+            if round_ == 0:
+                budget = self.sub_budget if self.time_limit is None else min(self.sub_budget, 0.05 * self.time_limit)
+                self.sub_search(include, exclude, budget)
+            self.global_fix()
+            if self.closed or np.array_equal(before, self.gstate):
+                break
+        return bound
+
+    def run(self):
+        """Search until proven, a limit, a stop request or Ctrl-C; returns ``(status, bound)``."""
+        root_bound = self.initial()
+        self.history.append((self.elapsed(), self.inc_value, root_bound))
+        status = Status.OPTIMAL
+        current = None
+        node_limit = self.options.node_limit
+        try:
+            root_bound = self.root_phase(root_bound)
+            self.current_bound = root_bound
+            if not self.closed:
+                current = Node(root_bound, self.gstate.copy(), 0)
+            while True:
+                self.race.sync()
+                if self.closed or self.race.closes():
+                    self.heap.clear()
+                    current = None
+                    break
+                if self.race.stop_requested:
+                    status = Status.INTERRUPTED
+                    break
+                if current is None:
+                    while self.heap:
+                        negb, _, node = heapq.heappop(self.heap)
+                        if self.prunable(-negb):
+                            continue
+                        current = node
+                        break
+                    if current is None:
+                        break
+                if self.time_limit is not None and self.elapsed() >= self.time_limit:
+                    status = Status.TIME_LIMIT
+                    break
+                if node_limit is not None and self.nodes >= node_limit:
+                    status = Status.NODE_LIMIT
+                    break
+                if self.prunable(current.bound):
+                    current = None
+                    continue
+                self.current_bound = current.bound
+                self.progress(current.bound)
+                current = self.process(current)
+                self.current_bound = None if current is None else current.bound
+        except KeyboardInterrupt:
+            status = Status.INTERRUPTED
+        finally:
+            self.race.finish(status is Status.OPTIMAL)
+        if status is not Status.OPTIMAL and self.race.closes():
+            status = Status.OPTIMAL  # the raced search's last bound closes the gap
+        self.current_bound = None
+        open_bound = current.bound if current is not None else None
+        if status is not Status.OPTIMAL and current is not None:
+            self.push(current._replace(basis=None, reuse=None))
+        ub = self.global_bound(open_bound)
+        self.history.append((self.elapsed(), self.inc_value, ub))
+        self.progress(open_bound, force=True)
+        return status, ub
