@@ -441,6 +441,15 @@ def test_option_errors(options, exc, match):
         branch_and_bound(random_table(0), **options)
 
 
+def test_options_are_checked_on_replace_and_internal_ones_are_not_public():
+    with pytest.raises(ValueError, match="`rel_gap`"):
+        replace(BnbOptions(), rel_gap=-1.0)
+    with pytest.raises(ValueError, match="`race` must differ"):
+        replace(BnbOptions(), branching="row", race="row")
+    with pytest.raises(TypeError, match="nested"):
+        branch_and_bound(random_table(0), nested=True)
+
+
 def test_problem_type_error():
     with pytest.raises(TypeError, match="`problem`"):
         branch_and_bound(np.zeros((3, 3)))

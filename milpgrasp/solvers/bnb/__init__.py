@@ -20,10 +20,10 @@ import numpy as np
 
 from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
-from .bounds import _top_sum, child_bounds, forced_bounds, lagrangian_bound
-from .node import BAD, FREE, GOOD, Node
+from .bounds import child_bounds, forced_bounds, lagrangian_bound
+from .node import BAD, FREE, GOOD  # noqa: F401  (re-exported: the tests build nodes)
 from .options import BnbOptions, public_fields
-from .rows import RowPool, _Q1Rows, _QinfRows
+from .rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
 from .search import _Search
 
 __all__ = ["branch_and_bound", "BnbOptions", "lagrangian_bound", "child_bounds", "forced_bounds"]
