@@ -14,6 +14,9 @@ brute-forceable.
 * :func:`bank`: both.
 """
 
+import itertools
+import math
+
 import numpy as np
 
 from milpgrasp.problem import SelectionProblem
@@ -189,3 +192,53 @@ def geometry_bank():
 def bank():
     """Every instance of the shared bank: :func:`random_bank` and :func:`geometry_bank`."""
     return random_bank() + geometry_bank()
+
+
+# -- independent oracles: enumeration of every k-set (no solver involved) -------------------
+def all_margins(problem, candidates=None, include=(), k=None):
+    """Margins of every k-set (itertools), optionally restricted to a candidate pool."""
+    k = problem.k if k is None else k
+    include = list(include)
+    pool = [i for i in (range(problem.n_candidates) if candidates is None else candidates) if i not in include]
+    h = problem.support
+    out = []
+    for rest in itertools.combinations(pool, k - len(include)):
+        sel = include + list(rest)
+        cols = h[:, sel]
+        agg = cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
+        out.append((float((agg - problem.offset).min()), tuple(sorted(sel))))
+    return out
+
+
+def brute_optimum(problem):
+    """The optimal table margin over all k-sets."""
+    return max(v for v, _ in all_margins(problem))
+
+
+def brute_best(problem, include=(), exclude=()):
+    """``(optimum, a best set)`` over k-sets containing `include` and avoiding `exclude`."""
+    inc, exc = set(include), set(exclude)
+    free = [i for i in range(problem.n_candidates) if i not in inc and i not in exc]
+    best, best_set = -math.inf, None
+    for rest in itertools.combinations(free, problem.k - len(inc)):
+        sel = sorted(inc | set(rest))
+        m = problem.margin(sel)
+        if m > best:
+            best, best_set = m, sel
+    return best, best_set
+
+
+def tol(value):
+    """The comparison tolerance of the exact-method tests: ``1e-9`` relative."""
+    return 1e-9 * max(1.0, abs(value))
+
+
+# bnb: the options of a bare search (no heuristics share, no race), for the tests that drive _Search
+def _bare_search():
+    from milpgrasp.solvers.bnb import BnbOptions
+
+    return BnbOptions(rel_gap=0.0, heuristic_share=0.0, rows_per_round=5, initial_rows=5, reliability=None,
+                      strong_fix_rate=None, max_rows=None, race=None)
+
+
+SEARCH = _bare_search()

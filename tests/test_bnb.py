@@ -1,6 +1,5 @@
 """Tests of the branch-and-bound method "bnb" (Algorithm 3, errata 3 and 8 corrected)."""
 
-import itertools
 import re
 from dataclasses import replace
 
@@ -8,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from bank import bank, random_table
+from bank import SEARCH, all_margins, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
@@ -30,26 +29,6 @@ BANK = bank()
 IDS = [name for name, _ in BANK]
 
 
-# -- an independent oracle -------------------------------------------------------------
-def all_margins(problem, candidates=None, include=(), k=None):
-    """Margins of every k-set (itertools), optionally restricted to a candidate pool."""
-    k = problem.k if k is None else k
-    include = list(include)
-    pool = [i for i in (range(problem.n_candidates) if candidates is None else candidates) if i not in include]
-    h = problem.support
-    out = []
-    for rest in itertools.combinations(pool, k - len(include)):
-        sel = include + list(rest)
-        cols = h[:, sel]
-        agg = cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
-        out.append((float((agg - problem.offset).min()), tuple(sorted(sel))))
-    return out
-
-
-def brute_optimum(problem):
-    return max(v for v, _ in all_margins(problem))
-
-
 def root_lp(problem):
     """The Q∞ LP relaxation (eq. 27) solved from scratch with scipy, for the errata-8 premise."""
     h, c, k = problem.support, problem.offset, problem.k
@@ -67,13 +46,6 @@ def root_lp(problem):
     return res.x[:n], -res.fun
 
 
-def tol(value):
-    return 1e-9 * max(1.0, abs(value))
-
-
-# the options of a bare search (no heuristics share, no race), for the tests that drive _Search
-SEARCH = BnbOptions(rel_gap=0.0, heuristic_share=0.0, rows_per_round=5, initial_rows=5, reliability=None,
-                    strong_fix_rate=None, max_rows=None, race=None)
 
 
 # -- agreement with brute force and with HiGHS MILP ----------------------------------------

@@ -1,12 +1,11 @@
 """The baselines: plain greedy, random and uniform (farthest-point) selection."""
 
-import itertools
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from bank import bank
+from bank import bank, brute_optimum
 from milpgrasp import SelectionProblem, Status, solve
 
 BANK = bank()
@@ -15,11 +14,7 @@ PROBLEMS = [p for _, p in BANK]
 METHODS = ["greedy", "random", "uniform"]
 
 
-def brute(problem):
-    return max(problem.margin(list(c)) for c in itertools.combinations(range(problem.n_candidates), problem.k))
-
-
-OPT = {id(p): brute(p) for p in PROBLEMS}
+OPT = {id(p): brute_optimum(p) for p in PROBLEMS}
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -108,7 +103,7 @@ def test_random_seeded_and_monotone_in_samples():
     assert m128 >= m64
     # many samples on a tiny problem find the optimum (missing it has probability ~e^-40)
     small = SelectionProblem.from_table(p.support[:, :10], 2)
-    assert solve(small, "random", rng=0, n_samples=2000).margin == brute(small)
+    assert solve(small, "random", rng=0, n_samples=2000).margin == brute_optimum(small)
     vals = [h[1] for h in solve(p, "random", rng=1, n_samples=500).history]
     assert all(y > x for x, y in zip(vals, vals[1:]))
 
@@ -148,4 +143,4 @@ def test_greedy_is_worse_than_saturate_on_flat_minima():
     g = solve(p, "greedy")
     assert g.selected.tolist()[:1] == [0] and 3 in g.selected.tolist()
     assert g.margin == pytest.approx(0.6)
-    assert solve(p, "saturate").margin == brute(p) == 1.0
+    assert solve(p, "saturate").margin == brute_optimum(p) == 1.0

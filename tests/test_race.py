@@ -8,11 +8,10 @@ from multiprocessing.connection import Connection
 import numpy as np
 import pytest
 
-from bank import bank, random_table
+from bank import SEARCH, all_margins, bank, brute_optimum, random_table, tol
 from milpgrasp.result import Status
 from milpgrasp.solvers.bnb import _Search, branch_and_bound, race
 from milpgrasp.solvers.bnb.race import Bound, Incumbent, Result, Stop
-from test_bnb import SEARCH, all_margins, brute_optimum, tol
 
 pytestmark = pytest.mark.skipif(not race.available(), reason="the raced search needs POSIX")
 

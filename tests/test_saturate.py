@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bank import bank, random_table
+from bank import bank, brute_best, random_table
 from milpgrasp import SelectionProblem, Status, solve
 from milpgrasp.solvers import saturate as sat
 from milpgrasp.solvers.polish import polish_indices, polish_result
@@ -18,20 +18,7 @@ PROBLEMS = [p for _, p in BANK]
 EMPTY = np.zeros(0, dtype=np.intp)
 
 
-def brute(problem, include=(), exclude=()):
-    """The optimum over k-sets by enumeration (independent of every solver)."""
-    inc, exc = set(include), set(exclude)
-    free = [i for i in range(problem.n_candidates) if i not in inc and i not in exc]
-    best, best_set = -math.inf, None
-    for rest in itertools.combinations(free, problem.k - len(inc)):
-        s = sorted(inc | set(rest))
-        m = problem.margin(s)
-        if m > best:
-            best, best_set = m, s
-    return best, best_set
-
-
-OPT = {name: brute(p)[0] for name, p in BANK}
+OPT = {name: brute_best(p)[0] for name, p in BANK}
 
 
 def wrench_table(seed, n_candidates=40, k=8, n_directions=300, metric="qinf"):
@@ -116,7 +103,7 @@ def test_negative_entries_table_is_handled():
         table = rng.normal(size=(30, 9))
         p = SelectionProblem.from_table(table, 3)
         res = solve(p, "saturate")
-        opt = brute(p)[0]
+        opt = brute_best(p)[0]
         assert res.margin <= opt + 1e-12
         tab = sat._table(p)
         assert not tab.submodular
@@ -157,10 +144,10 @@ def test_include_exclude_respected(polish):
         assert len(sel) == k
         assert set(inc.tolist()) <= set(sel.tolist())
         assert not set(exc.tolist()) & set(sel.tolist())
-        assert p.margin(sel) <= brute(p, inc, exc)[0] + 1e-12
+        assert p.margin(sel) <= brute_best(p, inc, exc)[0] + 1e-12
         tab = sat._table(p)
         free = np.setdiff1d(np.arange(n), np.concatenate([inc, exc]))
-        assert tab.upper_value(np.sort(inc), free, k) >= brute(p, inc, exc)[0] - 1e-12
+        assert tab.upper_value(np.sort(inc), free, k) >= brute_best(p, inc, exc)[0] - 1e-12
 
 
 def test_include_everything_returns_it():
@@ -263,7 +250,7 @@ def test_polish_escapes_a_plateau():
         assert p.margin(sorted({0, 1} - {o} | {i})) == 1.0
     sel, n_swaps = polish_indices(p, [0, 1])
     assert sel.tolist() == [2, 3] and n_swaps == 2
-    assert p.margin(sel) == brute(p)[0] == 2.0
+    assert p.margin(sel) == brute_best(p)[0] == 2.0
 
 
 def test_polish_result_checks_its_input():
@@ -289,7 +276,7 @@ def test_relaxed_guarantee_against_brute_force(metric):
         offset = rng.integers(-1, 3, size=d).astype(float) if trial % 2 else None
         p = SelectionProblem.from_table(table, k, metric=metric, offset=offset)
         out = saturate_relaxed(p, scale=1.0)
-        opt = brute(p)[0]
+        opt = brute_best(p)[0]
         assert out.alpha == pytest.approx(1 + math.log(max(table.sum(axis=0).max(), 1)))
         assert len(out.selected) <= math.floor(out.alpha * k)
         assert out.scaled_value >= opt  # integer table: the guarantee is exact
