@@ -37,6 +37,8 @@ _LAZY = {
     "certified_quality": "milpgrasp.metrics",
     "quality_report": "milpgrasp.metrics",
     "QualityReport": "milpgrasp.metrics",
+    "true_quality": "milpgrasp.oracle",
+    "TrueQuality": "milpgrasp.oracle",
     # objects and contacts
     "RigidObject": "milpgrasp.objects",
     "load_object": "milpgrasp.objects",

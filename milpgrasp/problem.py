@@ -282,10 +282,11 @@ class SelectionProblem:
     def exact_quality(self, selected):
         """The exact residual radius of `selected` (no direction sampling).
 
-        Available where the wrench sets are polytopes: frictionless contacts (Q1 and Q∞)
-        and :class:`~milpgrasp.PyramidFriction` (Q1, the hull of the origin and every
-        edge wrench). Uses :func:`milpgrasp.quality` with ``exact=True`` about the same
-        disturbance centre; the sampled :meth:`quality` is never below it.
+        Available where the wrench sets are polytopes: frictionless contacts and
+        :class:`~milpgrasp.PyramidFriction`, Q1 (the hull of the origin and every edge wrench)
+        and Q∞ (the Minkowski sum of the pyramids). Computed by
+        :func:`milpgrasp.oracle.true_quality` about the same disturbance centre; the sampled
+        :meth:`quality` is never below it.
 
         Parameters
         ----------
@@ -296,24 +297,51 @@ class SelectionProblem:
         -------
         float
         """
-        from .friction import Frictionless
-        from .metrics import quality
+        from .friction import Frictionless, PyramidFriction
+        from .oracle import true_quality
 
         geo = self._need_geometry("`exact_quality`")
         sel = self.check_selection(selected, exact_k=False)
         if sel.size == 0:
             raise ValueError("`selected` must hold at least one index")
-        if isinstance(geo.friction, Frictionless):
-            return float(quality(geo.wrenches[sel], self.metric, center=geo.center, exact=True))
-        if geo.friction.polyhedral and self.metric == "q1":
-            return float(
-                quality(geo.bases[sel], self.metric, center=geo.center, exact=True, friction=geo.friction)
+        if not isinstance(geo.friction, (Frictionless, PyramidFriction)):
+            raise ValueError(
+                f"`exact_quality` is available for frictionless contacts and pyramid friction (Q1 and Q∞); "
+                f"got {type(geo.friction).__name__} with metric {self.metric!r} "
+                "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
             )
-        raise ValueError(
-            f"`exact_quality` is available for frictionless contacts, and for polyhedral friction with "
-            f"metric 'q1'; got {type(geo.friction).__name__} with metric {self.metric!r} "
-            "(use certified_interval for a bracket)"
-        )
+        return true_quality(self, sel).quality
+
+    def with_directions(self, extra_directions):
+        """The same problem with rows for more directions appended to the table.
+
+        Parameters
+        ----------
+        extra_directions : (m, dim) float
+            Nonzero directions (normalised here), e.g. from
+            :func:`milpgrasp.oracle.worst_directions`.
+
+        Returns
+        -------
+        SelectionProblem
+            Same ``k``, metric and friction; ``support`` and ``offset`` gain ``m`` rows at the
+            end (``friction.support(bases, y)`` and ``y . x_c``) and ``geometry.directions``
+            the same directions. The geometry's ``resolution`` and ``covering_angle`` still
+            describe the grid the table started from (a covering angle stays valid for a
+            superset of directions).
+        """
+        from dataclasses import replace
+
+        from .oracle import direction_rows
+        from .sphere import _directions_view
+
+        geo = self._need_geometry("`with_directions`")
+        extra = np.array(_directions_view(as_float_array(extra_directions, "extra_directions", ndim=2), geo.dim,
+                                          name="extra_directions"))
+        rows, offsets = direction_rows(self, extra)
+        geometry = replace(geo, directions=_frozen(np.vstack([geo.directions, extra])))
+        return type(self)(np.vstack([self.support, rows]), self.k, metric=self.metric,
+                          offset=np.concatenate([self.offset, offsets]), geometry=geometry)
 
     def certified_interval(self, selected):
         """A certified bracket ``(lower, upper)`` on the true quality of `selected` (errata 2).
