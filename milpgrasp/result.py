@@ -1,5 +1,7 @@
 """The outcome of a contact selection: :class:`Status` and :class:`SelectionResult`."""
 
+import contextlib
+import contextvars
 import enum
 import time
 from dataclasses import dataclass, field
@@ -8,7 +10,10 @@ import numpy as np
 
 from .tolerances import TOL
 
-__all__ = ["Status", "SelectionResult", "relative_gap", "gap_closed", "make_result"]
+__all__ = ["Status", "SelectionResult", "relative_gap", "gap_closed", "make_result", "table_results", "OBJECTIVES"]
+
+#: What ``bound``, ``gap`` and ``status`` of a result refer to (see :class:`SelectionResult`).
+OBJECTIVES = ("true", "grid", "table")
 
 
 class Status(enum.Enum):
@@ -74,15 +79,24 @@ class SelectionResult:
     selected : (k,) int ndarray
         Sorted indices of the chosen candidates, exactly ``k`` distinct ones.
     quality : float
-        The residual radius of the chosen set, ``max(margin, 0)``.
+        The residual radius of the chosen set, ``max(margin, 0)``: its TRUE quality (the
+        minimum over the whole sphere of directions) when the problem has geometry, the
+        certified lower end when only a bracket is known (see `margin_upper`). 0 means the
+        set cannot resist every disturbance near the centre (not force closure when the
+        centre is the origin).
     margin : float
-        The raw max-min value ``min_j f_j(selected)`` re-evaluated from the table;
-        negative when the chosen set does not reach the disturbance centre.
+        The raw max-min value over the whole sphere (certified lower end), negative when
+        the chosen set does not reach the disturbance centre. For a problem without
+        geometry (:meth:`SelectionProblem.from_table`) the table is the whole problem and
+        this is ``min_j f_j(selected)``.
     bound : float or None
-        A proven upper bound on the optimal margin, or None for a heuristic.
+        A proven upper bound on the optimal value of `objective`, or None for a heuristic.
+        Any finite direction set over-estimates every set's true margin, so a bound on
+        the grid optimum is also a bound on the true optimum.
     gap : float
-        ``relative_gap(margin, bound)``; ``inf`` without a bound (``None`` in the repr,
-        ``null`` in :meth:`to_dict`).
+        ``relative_gap(value, bound)`` with ``value`` the margin of `objective` (`margin`
+        for "true" and "table", `grid_margin` for "grid"); ``inf`` without a bound
+        (``None`` in the repr, ``null`` in :meth:`to_dict`).
     status : Status
         How the solve ended; OPTIMAL only when the gap is proven.
     message : str
@@ -94,8 +108,18 @@ class SelectionResult:
     wall_time : float
         Seconds spent in the solve.
     history : tuple of (float, float, float)
-        Anytime record of ``(elapsed seconds, incumbent margin, bound)``; the bound is
-        ``inf`` while none is known.
+        Anytime record of ``(elapsed seconds, incumbent margin, bound)`` in the terms of
+        `objective`; the bound is ``inf`` while none is known.
+    margin_upper : float
+        Upper end of the certified bracket ``[margin, margin_upper]`` on the true margin
+        (equal to `margin` when it is exact).
+    grid_margin : float
+        The margin on the problem's own table (the sampled directions: the "grid value"),
+        never below the true margin.
+    objective : {"true", "grid", "table"}
+        What `bound`, `gap` and `status` are about: the true metric (directions added on
+        demand), the problem's direction grid (``directions="grid"``, the paper's setting),
+        or a bare table.
     """
 
     selected: np.ndarray
@@ -109,11 +133,46 @@ class SelectionResult:
     nodes: int = 0
     wall_time: float = 0.0
     history: tuple = field(default_factory=tuple)
+    margin_upper: float | None = None
+    grid_margin: float | None = None
+    objective: str = "table"
+
+    def __post_init__(self):
+        # results built directly (not by make_result) are about a bare table
+        if self.margin_upper is None:
+            object.__setattr__(self, "margin_upper", float(self.margin))
+        if self.grid_margin is None:
+            object.__setattr__(self, "grid_margin", float(self.margin_upper))
 
     @property
     def optimal(self):
         """True when the result is proven optimal within the requested gap."""
         return self.status is Status.OPTIMAL
+
+    @property
+    def quality_bracket(self):
+        """``(lower, upper)``: the certified bracket on the true quality."""
+        return max(self.margin, 0.0), max(self.margin_upper, 0.0)
+
+    @property
+    def exact(self):
+        """True when `quality` is the exact true quality (not only a bracket)."""
+        return self.margin_upper - self.margin <= 1e-9 * max(1.0, abs(self.margin_upper))
+
+    @property
+    def force_closure(self):
+        """Whether the set resists every small disturbance about the centre.
+
+        True when the certified true margin is positive, False when even its upper end is
+        not, None when the bracket straddles 0. With no disturbances or gravity the centre
+        is the origin and this is force closure.
+        """
+        slack = 1e-9 * max(1.0, abs(self.margin_upper))  # a boundary value computed as +-1e-17
+        if self.margin > slack:
+            return True
+        if self.margin_upper <= slack:
+            return False
+        return None
 
     def to_dict(self):
         """A JSON-ready dictionary of the result (strict JSON: no NaN or infinity).
@@ -133,6 +192,9 @@ class SelectionResult:
             "nodes": int(self.nodes),
             "wall_time": float(self.wall_time),
             "history": [[float(t), float(a), _finite_or_none(b)] for t, a, b in self.history],
+            "margin_upper": float(self.margin_upper),
+            "grid_margin": float(self.grid_margin),
+            "objective": self.objective,
         }
 
     @classmethod
@@ -185,6 +247,9 @@ class SelectionResult:
             history=tuple(
                 (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in data.get("history", ())
             ),
+            margin_upper=None if data.get("margin_upper") is None else float(data["margin_upper"]),
+            grid_margin=None if data.get("grid_margin") is None else float(data["grid_margin"]),
+            objective=_check_objective(data.get("objective", "table")),
         )
 
     def __eq__(self, other):
@@ -197,15 +262,76 @@ class SelectionResult:
     def __repr__(self):
         bound = "None" if self.bound is None else f"{self.bound:.6g}"
         gap = "None" if not np.isfinite(self.gap) else f"{self.gap:.3g}"
+        quality = f"{self.quality:.6g}" if self.exact else f"[{self.quality:.6g}, {max(self.margin_upper, 0.0):.6g}]"
+        grid = "" if self.objective == "table" else f", grid_margin={self.grid_margin:.6g}"
         return (
             f"SelectionResult(method={self.method!r}, status={self.status.value}, "
-            f"selected={self.selected.tolist()}, quality={self.quality:.6g}, margin={self.margin:.6g}, "
-            f"bound={bound}, gap={gap}, nodes={self.nodes}, wall_time={self.wall_time:.3g}s)"
+            f"selected={self.selected.tolist()}, quality={quality}, margin={self.margin:.6g}{grid}, "
+            f"bound={bound}, gap={gap}, objective={self.objective!r}, nodes={self.nodes}, "
+            f"wall_time={self.wall_time:.3g}s)"
         )
 
 
 def _finite_or_none(value):
     return float(value) if np.isfinite(value) else None
+
+
+def _check_objective(objective):
+    if objective not in OBJECTIVES:
+        raise ValueError(f"`objective` must be one of {', '.join(map(repr, OBJECTIVES))}, got {objective!r}")
+    return objective
+
+
+# results made while this is False skip the true-quality evaluation (internal sub-solves)
+_EVALUATE_TRUTH = contextvars.ContextVar("milpgrasp_evaluate_truth", default=True)
+
+
+@contextlib.contextmanager
+def table_results():
+    """Within this block :func:`make_result` reports table values only (no oracle call).
+
+    For solvers that run other methods as sub-steps (a heuristic inside a search, the
+    rounds of the true-metric loop): their intermediate results are never shown to a
+    user, and evaluating the true quality of each would cost more than the sub-step.
+    """
+    token = _EVALUATE_TRUTH.set(False)
+    try:
+        yield
+    finally:
+        _EVALUATE_TRUTH.reset(token)
+
+
+def evaluate_truth(problem, selected):
+    """The oracle's bracket on the true margin of `selected`, or None without geometry.
+
+    Never raises for a valid selection: an oracle failure gives the certified interval of
+    the grid (or ``[-inf, grid]``) with the reason, so a solve's selection is always
+    reported.
+    """
+    if getattr(problem, "geometry", None) is None or not hasattr(problem.geometry, "bases"):
+        return None
+    from .oracle import true_quality
+
+    try:
+        return true_quality(problem, selected)
+    except (ValueError, RuntimeError, MemoryError, ArithmeticError) as exc:
+        return _FallbackTruth(problem, selected, exc)
+
+
+class _FallbackTruth:
+    """A bracket from the grid alone, when the oracle could not run."""
+
+    exact = False
+
+    def __init__(self, problem, selected, exc):
+        grid = problem.margin(selected)
+        try:
+            low, _ = problem.certified_interval(selected)
+            lower = low if low > 0 else -np.inf
+        except ValueError:
+            lower = -np.inf
+        self.lower, self.upper = float(lower), float(grid)
+        self.message = f"true quality not evaluated ({exc}); bracket from the grid's covering angle"
 
 
 def make_result(
@@ -219,34 +345,60 @@ def make_result(
     message="",
     nodes=0,
     history=(),
+    truth=None,
+    objective=None,
 ):
-    """Build a :class:`SelectionResult`, re-evaluating the margin from the table.
+    """Build a :class:`SelectionResult`, re-evaluating the margins of `selected`.
 
-    The margin is never taken from a solver's floating objective: it is recomputed as
-    ``problem.margin(selected)``. A bound below the re-evaluated margin by more than
-    ``TOL.bound`` is a solver bug and raises RuntimeError; within that slack it is
-    lifted to the margin.
+    The margins are never taken from a solver's floating objective: the grid margin is
+    ``problem.margin(selected)`` and the true margin comes from the oracle
+    (:func:`milpgrasp.true_quality`) when the problem has geometry (or from `truth`, a
+    :class:`~milpgrasp.oracle.TrueQuality` the caller already has). A bound below the
+    re-evaluated margin of its `objective` by more than ``TOL.bound`` is a solver bug and
+    raises RuntimeError; within that slack it is lifted to that margin.
+
+    Parameters
+    ----------
+    objective : {"true", "grid", "table"}, optional
+        What `bound` is about; default "grid" for a problem with geometry, "table" without.
     """
     sel = problem.check_selection(selected)
-    margin = problem.margin(sel)
+    grid = problem.margin(sel)
+    has_geometry = getattr(problem, "geometry", None) is not None and hasattr(problem.geometry, "bases")
+    if objective is None:
+        objective = "grid" if has_geometry else "table"
+    _check_objective(objective)
+    if truth is None and has_geometry and _EVALUATE_TRUTH.get():
+        truth = evaluate_truth(problem, sel)
+    if truth is None:
+        lower = upper = grid
+    else:
+        # the grid is an upper bound too; an inexact bracket may not have found a worse direction
+        upper = min(float(truth.upper), grid)
+        lower = min(float(truth.lower), upper)
+        note = getattr(truth, "message", "") if not truth.exact else ""
+        if note and isinstance(truth, _FallbackTruth):
+            message = f"{message}; {note}" if message else note
+    value = grid if objective == "grid" else lower
     if bound is not None:
         bound = float(bound)
-        if bound < margin - TOL.bound * max(1.0, abs(margin)):
-            raise RuntimeError(
-                f"{method}: reported bound {bound!r} is below the re-evaluated margin {margin!r}"
-            )
-        bound = max(bound, margin)
+        if bound < value - TOL.bound * max(1.0, abs(value)):
+            raise RuntimeError(f"{method}: reported bound {bound!r} is below the re-evaluated margin {value!r}")
+        bound = max(bound, value)
     sel.flags.writeable = False
     return SelectionResult(
         selected=sel,
-        quality=max(margin, 0.0),
-        margin=margin,
+        quality=max(lower, 0.0),
+        margin=lower,
         bound=bound,
-        gap=relative_gap(margin, bound),
+        gap=relative_gap(value, bound),
         status=status,
         message=message,
         method=method,
         nodes=int(nodes),
         wall_time=time.perf_counter() - start_time,
         history=tuple(tuple(float(v) for v in h) for h in history),
+        margin_upper=upper,
+        grid_margin=grid,
+        objective=objective,
     )

@@ -401,7 +401,7 @@ def test_contacts_whose_wrenches_are_flat_get_a_clear_error():
     with pytest.raises(ValueError, match="normal wrenches of `contacts` do not span the wrench space"):
         SelectionProblem.from_contacts(c, 7)
     prob = SelectionProblem.from_contacts(c, 7, normalize=False, resolution=2)
-    sel = solve(prob, "saturate").selected
+    sel = solve(prob, "saturate", directions="grid").selected
     # no torque, no force closure: exactly 0, though the cell-centred grid (no pure-torque direction)
     # samples a positive value; the certified interval brackets the truth
     assert prob.exact_quality(sel) == 0.0 and prob.quality(sel) > 0

@@ -253,10 +253,13 @@ def test_stanford_bunny_scan_loads_with_fallback_and_repairs_to_trimesh_com():
     assert scan.n_faces > 50_000 and scan.com_method == "surface"
     # a new user's first run on it: candidates, table, SATURATE
     from milpgrasp import SelectionProblem, sample_contacts, solve
+    from milpgrasp.oracle import true_quality as mg_true_quality
 
     problem = SelectionProblem.from_contacts(sample_contacts(scan, 100, rng=7), 11)
     result = solve(problem, "saturate")
-    assert result.quality > 0 and result.quality == pytest.approx(problem.quality(result.selected))
+    assert result.quality > 0 and result.grid_margin == pytest.approx(problem.margin(result.selected))
+    assert result.exact and result.quality == pytest.approx(mg_true_quality(problem, result.selected).quality)
+    assert result.quality <= result.grid_margin + 1e-12
     areas = scan.face_areas
     np.testing.assert_allclose(scan.center_of_mass, (areas[:, None] * scan.face_centers).sum(0) / areas.sum())
     # the scan has holes; MeshFix closes them, and then the volume centroid is trimesh's

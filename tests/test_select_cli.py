@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import milpgrasp as mg
 from milpgrasp import methods
+from milpgrasp.oracle import true_quality
 from milpgrasp.cli import main
 from milpgrasp import problem_from_model
 from milpgrasp.commands.select import DEFAULT_MODEL
@@ -35,7 +37,7 @@ def test_no_arguments_runs_on_a_bundled_model(capsys):
     assert rc == 0, err
     assert out.startswith(f"object    {DEFAULT_MODEL} (watertight mesh, 5120 faces), 100 candidates")
     for label in ("problem   qinf, k=11, 2916 directions", "method    saturate+polish", "quality ", "bound ",
-                  "gap ", "certified [", "time ", "selected "):
+                  "gap ", "grid value ", "(true, exact)", "objective true", "time ", "selected "):
         assert label in out
     assert len(re.search(r"selected  (.*)", out).group(1).split()) == 11
 
@@ -46,26 +48,28 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
                         "--seed", "4", "--json", str(path))
     assert rc == 0, err
     doc = json.loads(path.read_text())
-    printed = float(re.search(r"quality   (\S+)", out).group(1))
-    assert doc["quality"] == pytest.approx(printed, rel=1e-5)
+    # a cone: the true quality is a certified bracket, printed as such
+    lower, upper = (float(v) for v in re.search(r"quality   in \[(\S+), (\S+)\]", out).groups())
+    assert doc["quality_bracket"] == pytest.approx([lower, upper], rel=1e-3)
+    assert doc["quality"] == doc["quality_bracket"][0] and doc["quality_exact"] is False
     # rebuild the problem from the recorded settings alone and re-evaluate the recorded set
     settings = doc["settings"]
     problem = rebuild(settings)
     contacts = problem.geometry.contacts
-    assert problem.margin(doc["selected"]) == doc["margin"]
-    assert problem.quality(doc["selected"]) == doc["quality"]
+    assert problem.margin(doc["selected"]) == doc["grid_margin"]
+    truth = true_quality(problem, doc["selected"])
+    assert truth.lower - 1e-9 <= max(doc["margin"], 0.0) and doc["margin"] <= truth.upper + 1e-9
     np.testing.assert_allclose(doc["points"], contacts.points[doc["selected"]])
     np.testing.assert_allclose(doc["normals"], contacts.normals[doc["selected"]])
     assert doc["face_ids"] == [int(f) for f in contacts.face_ids[doc["selected"]]]
     assert doc["object"]["name"] == "shark" and doc["object"]["watertight"] is True
     assert settings["gravity"] == 1.5 and settings["friction"] == "coulomb" and settings["k"] == 9
     assert doc["versions"]["milpgrasp"] and doc["versions"]["numpy"] == np.__version__
-    assert doc["exact_quality"] is None  # a cone: no exact value
-    lower, upper = doc["certified_interval"]
-    assert lower <= doc["quality"] == upper
+    assert doc["objective"] == "grid"  # a cone: the grid is optimised, the truth bracketed
+    assert mg.SelectionResult.from_dict(doc["result"]).quality == doc["quality"]
 
 
-def test_frictionless_json_has_exact_quality_and_a_plot(capsys, tmp_path):
+def test_frictionless_json_has_the_exact_true_quality_and_a_plot(capsys, tmp_path):
     png, js = tmp_path / "fig.png", tmp_path / "sel.json"
     rc, out, err = _run(capsys, "vase", *SMALL, "--gravity", "0,0,-2", "--plot", str(png), "--json", str(js))
     assert rc == 0, err
@@ -73,14 +77,23 @@ def test_frictionless_json_has_exact_quality_and_a_plot(capsys, tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     doc = json.loads(js.read_text())
     assert doc["settings"]["gravity"] == [0.0, 0.0, -2.0]
-    lower, upper = doc["certified_interval"]
-    assert lower - 1e-9 <= doc["exact_quality"] <= upper + 1e-9
-    assert "exact " in out
+    assert doc["quality_exact"] is True and doc["objective"] == "true"
+    assert doc["quality_bracket"] == [doc["quality"], doc["quality"]]
+    problem = rebuild(doc["settings"])
+    assert doc["quality"] == pytest.approx(true_quality(problem, doc["selected"]).quality, abs=1e-9)
+    assert doc["grid_margin"] >= doc["margin"] - 1e-12
+    assert "(true, exact)" in out
 
 
 def test_quiet_prints_nothing(capsys):
-    rc, out, err = _run(capsys, "gun", *SMALL, "--quiet")
+    rc, out, err = _run(capsys, "gun", *SMALL, "--k", "7", "--quiet")
     assert rc == 0 and out == "" and err == ""
+
+
+def test_quiet_keeps_the_warning_that_no_set_can_hold_the_object(capsys):
+    rc, out, err = _run(capsys, "gun", *SMALL, "--quiet")  # k = 6 frictionless in 6-D
+    assert rc == 0 and out == ""
+    assert "force closure needs at least 7" in err and "cannot hold the object" in err
 
 
 @pytest.mark.parametrize("method", methods())
@@ -93,14 +106,17 @@ def test_every_registered_method_runs(capsys, tmp_path, method):
     doc = json.loads(path.read_text())
     assert doc["result"]["method"] == method and len(doc["selected"]) == 4
     problem = rebuild(doc["settings"])
-    assert problem.margin(doc["selected"]) == pytest.approx(doc["margin"], abs=1e-12)
+    assert problem.margin(doc["selected"]) == pytest.approx(doc["grid_margin"], abs=1e-12)
+    # k = 4 frictionless in 6-D: never force closure, and said so before and after solving
+    assert doc["force_closure"] is False and doc["quality"] == 0.0
+    assert "force closure needs at least 7" in err and "not force closure" in out
 
 
 def test_exact_methods_agree_with_brute_force(capsys, tmp_path):
     values = {}
     for method in ("brute", "milp", "bnb"):
         path = tmp_path / f"{method}.json"
-        rc, _, err = _run(capsys, "airplane", "--candidates", "12", "--k", "4", "--resolution", "2", "--method",
+        rc, _, err = _run(capsys, "airplane", "--candidates", "12", "--k", "7", "--resolution", "2", "--method",
                           method, "--json", str(path))
         assert rc == 0, err
         values[method] = json.loads(path.read_text())["margin"]
@@ -116,7 +132,9 @@ def test_open_mesh_warns_on_one_line_and_runs(capsys, tmp_path):
     rc, out, err = _run(capsys, str(path), "--candidates", "10", "--k", "5", "--resolution", "2")
     assert rc == 0
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("milpgrasp select: warning: mesh 'open' is not watertight")
+    assert lines[0].startswith("milpgrasp select: warning: mesh 'open' is not watertight")
+    # one line per warning; the others say that no 5 frictionless contacts hold it
+    assert all(line.startswith("milpgrasp select: warning: ") for line in lines) and len(lines) <= 3
     assert "open mesh, 10 faces" in out
 
 

@@ -69,6 +69,16 @@ def _fmt(x, spec=".6g"):
     return format(float(x), spec)
 
 
+def _quality_text(result):
+    """The true quality, exact or as its certified bracket, and what it is."""
+    lower, upper = result.quality_bracket
+    if result.exact:
+        text = f"{_fmt(lower, '.4g')} (true, exact)"
+    else:
+        text = f"in [{_fmt(lower, '.4g')}, {_fmt(upper, '.4g')}] (true, certified bracket)"
+    return text + ("" if result.force_closure is not False else ", not force closure")
+
+
 def _versions():
     import platform
     from importlib import metadata
@@ -114,14 +124,16 @@ def run(args):
 
     import numpy as np
 
-    from ..solvers import method_options, solve
+    import warnings
+
+    from ..solvers import QualityWarning, method_options, solve
 
     def say(text):
         if not args.quiet:
             print(text)
 
-    def warn(text):
-        if not args.quiet:
+    def warn(text, always=False):
+        if always or not args.quiet:
             print(f"milpgrasp select: warning: {' '.join(text.split())}", file=sys.stderr)
 
     t0 = time.perf_counter()
@@ -141,12 +153,15 @@ def run(args):
         options["rng"] = args.seed
     if "verbose" in accepted and not args.quiet:
         options["verbose"] = True  # exact methods report progress about once a second
-    result = solve(problem, args.method, **options)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", QualityWarning)
+        result = solve(problem, args.method, **options)
+    for w in caught:
+        if issubclass(w.category, QualityWarning):
+            warn(str(w.message), always=True)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
-    exact = None
-    if problem.geometry.friction.polyhedral and (args.friction == "none" or args.metric == "q1"):
-        exact = problem.exact_quality(result.selected)
-    lower, upper = problem.certified_interval(result.selected)
     geo = problem.geometry
     sel = result.selected
 
@@ -156,12 +171,19 @@ def run(args):
         f"({args.scheme}, seed {args.seed})")
     say(f"problem   {args.metric}, k={problem.k}, {problem.n_directions} directions (resolution "
         f"{args.resolution}), friction {friction_text}, gravity {args.gravity if args.gravity is not None else 0}")
-    say(f"method    {result.method}  status {result.status.value}  nodes {result.nodes}")
-    say(f"quality   {_fmt(result.quality)}  margin {_fmt(result.margin)}  bound {_fmt(result.bound)}  "
+    say(f"method    {result.method}  status {result.status.value}  nodes {result.nodes}  "
+        f"objective {result.objective}")
+    say(f"quality   {_quality_text(result)}")
+    say(f"margin    {_fmt(result.margin)}  grid value {_fmt(result.grid_margin)}  bound {_fmt(result.bound)}  "
         f"gap {'inf' if not np.isfinite(result.gap) else _fmt(result.gap, '.3g')}")
-    say(f"certified [{_fmt(lower, '.4g')}, {_fmt(upper, '.4g')}]" + ("" if exact is None else f"  exact {_fmt(exact)}"))
     say(f"time      {result.wall_time:.3f} s solve, {setup:.3f} s setup")
     say(f"selected  {' '.join(str(int(i)) for i in sel)}")
+    if result.force_closure is False:
+        warn(f"the selected set cannot hold the object against every disturbance near the centre "
+             f"(true quality 0, margin {_fmt(result.margin)}): "
+             + ("it is not force closure" if not np.any(geo.center) else
+                "it does not even reach the load's centre (gravity or loads too large for these contacts)"),
+             always=True)
 
     if args.json:
         settings = {
@@ -182,12 +204,15 @@ def run(args):
             "points": contacts.points[sel].tolist(),
             "normals": contacts.normals[sel].tolist(),
             "quality": float(result.quality),
+            "quality_bracket": [float(v) for v in result.quality_bracket],
+            "quality_exact": bool(result.exact),
+            "force_closure": result.force_closure,
             "margin": float(result.margin),
+            "grid_margin": float(result.grid_margin),
+            "objective": result.objective,
             "bound": None if result.bound is None else float(result.bound),
             "gap": None if not np.isfinite(result.gap) else float(result.gap),
             "status": result.status.value,
-            "exact_quality": exact,
-            "certified_interval": [float(lower), float(upper)],
             "n_directions": problem.n_directions,
             "disturbance_center": geo.center.tolist(),
             "result": result.to_dict(),
@@ -199,7 +224,8 @@ def run(args):
     if args.plot:
         from ..plotting import plot_selection
 
-        title = (f"{obj.name}: {args.method}, k={problem.k}, {args.metric} = {result.quality:.4g}"
+        title = (f"{obj.name}: {args.method} ({result.status.value}), k={problem.k}, {args.metric} "
+                 f"{_quality_text(result)}, friction {friction_text}"
                  + (f", gravity {args.gravity}" if args.gravity is not None else ""))
         gravity = geo.gravity_wrench[: obj.dim] if args.gravity is not None else None
         plot_selection(obj, contacts, sel, path=args.plot, title=title, gravity=gravity)

@@ -6,6 +6,7 @@ that listing the methods, or refusing an unknown one, imports nothing heavy.
 """
 
 import inspect
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import import_module
@@ -17,7 +18,7 @@ from ..result import SelectionResult, Status, make_result  # noqa: F401  (make_r
 
 __all__ = [
     "solve", "methods", "method_info", "method_options", "MethodInfo", "make_result",
-    "DEFAULT_METHOD", "EXACT_METHODS", "HEURISTIC_METHODS",
+    "DEFAULT_METHOD", "EXACT_METHODS", "HEURISTIC_METHODS", "QualityWarning",
 ]
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ def _resolve(method):
 DEFAULT_METHOD = "saturate+polish"
 
 
-def solve(problem, method=DEFAULT_METHOD, *, polish=False, **options):
+def solve(problem, method=DEFAULT_METHOD, *, polish=False, directions=None, **options):
     """Select ``problem.k`` candidates with the named method.
 
     Parameters
@@ -124,6 +125,15 @@ def solve(problem, method=DEFAULT_METHOD, *, polish=False, **options):
     polish : bool, default False
         Finish the method's answer with a best-improvement swap local search
         (heuristics only; it never lowers the margin).
+    directions : {None, "true", "grid"}, default None
+        ``"true"``: optimise the true quality (the minimum over the whole sphere), adding
+        the worst directions of the sets found as rows until the chosen set's table value
+        equals its true value (:mod:`milpgrasp.solvers.lazy`); for exact methods the bound
+        is then a proof for the true metric. ``"grid"``: optimise the problem's own table
+        (the paper's setting); the result still reports the set's true quality, with
+        ``grid_margin`` the table's value. None: "true" wherever the true quality is exact
+        (frictionless and pyramid contacts), otherwise "grid"; a bare table
+        (:meth:`SelectionProblem.from_table`) is its own problem.
     **options
         Keyword options of the method (see its docstring), for example
         ``time_limit``, ``rel_gap`` or ``rng``. An unknown option is a ValueError.
@@ -146,9 +156,42 @@ def solve(problem, method=DEFAULT_METHOD, *, polish=False, **options):
             f"unknown option(s) {', '.join(f'`{u}`' for u in unknown)} for method {method!r}; "
             f"valid options: {', '.join(accepted) or 'none'}"
         )
+    from .lazy import choose_directions, solve_true_metric
+
+    mode = choose_directions(problem, directions)
+    _warn_no_closure(problem)
+    info = method_info(method)
+    if mode == "true":
+        continues = polish or info.name == "saturate+polish"
+        if polish:
+            from .polish import polish_result
+
+            first = lambda p, **o: polish_result(p, func(p, **o))  # noqa: E731
+        else:
+            first = func
+        return solve_true_metric(problem, info.name, first, options, exact=info.exact, polish=continues)
     result = func(problem, **options)
     if polish:
         from .polish import polish_result
 
         result = polish_result(problem, result)
     return result
+
+
+def _warn_no_closure(problem):
+    """Warn before solving when no k-set can be force closure (frictionless, k <= dim)."""
+    geometry = getattr(problem, "geometry", None)
+    if geometry is None or not hasattr(geometry, "friction") or geometry.friction.name != "frictionless":
+        return
+    if problem.k <= geometry.dim:
+        warnings.warn(
+            f"k={problem.k} frictionless contacts cannot hold an object whose wrench space has dim "
+            f"{geometry.dim}: force closure needs at least {geometry.dim + 1}, so every set has true "
+            "quality 0; choose a larger `k` or a friction model",
+            QualityWarning,
+            stacklevel=3,
+        )
+
+
+class QualityWarning(UserWarning):
+    """A selection that cannot be (or is not) force closure, said before or after solving."""

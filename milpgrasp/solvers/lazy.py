@@ -1,0 +1,251 @@
+"""Solving for the true metric: directions generated on demand (lazy rows).
+
+A problem's table samples the sphere of directions, so the table value of a set (its
+*grid margin*) over-estimates its true margin, the minimum over the whole sphere. Any
+finite direction set over-estimates every set at once, so the optimum of any table is an
+upper bound on the true optimum. This loop turns every method into one for the true
+metric:
+
+1. solve the current table with the method (a heuristic, or an exact method, within what
+   is left of the time and node limits);
+2. ask the oracle (:func:`milpgrasp.true_quality`) for the true margin of the set found and
+   the directions where it is weakest;
+3. if the set's table value equals its true value, stop: for an exact method the table's
+   proven bound then bounds the true optimum and the set attains it within the gap;
+   otherwise append those directions as rows (:meth:`SelectionProblem.with_directions`)
+   and go back to 1.
+
+The incumbent is the best set by true value over all rounds and the reported bound the
+smallest round bound, so the result's bound is a proof for the true metric whenever the
+method gives one; a limit reached between or within rounds returns both with the limit's
+status. The rows only grow: each round's table is a superset of the previous one.
+"""
+
+import inspect
+import math
+import time
+
+import numpy as np
+
+from .._validation import check_choice
+from ..result import Status, gap_closed, make_result, relative_gap, table_results
+from ..tolerances import TOL
+
+__all__ = ["DIRECTIONS", "choose_directions", "solve_true_metric"]
+
+#: Values of ``solve(..., directions=...)``.
+DIRECTIONS = ("true", "grid")
+
+# rows added per round: the worst directions of the round's set
+_ROWS_PER_ROUND = 8
+# heuristics stop after this many rounds even if the set's table value is still above its truth
+_HEURISTIC_ROUNDS = 200
+# seconds of oracle effort per heuristic round, and for the reported value of the final set
+_HEURISTIC_ORACLE_BUDGET = 0.25
+_FINAL_ORACLE_BUDGET = 2.0
+
+
+def choose_directions(problem, directions):
+    """``"true"`` or ``"grid"`` for `problem`, checking an explicit choice.
+
+    The default (None) is ``"true"`` wherever the oracle is exact (frictionless and pyramid
+    contacts), ``"grid"`` for cones (Coulomb, soft finger), whose true quality is reported as
+    a certified bracket, and ``"grid"`` for a bare table (which is the whole problem).
+    """
+    geometry = getattr(problem, "geometry", None)
+    has_geometry = geometry is not None and hasattr(geometry, "bases")
+    if directions is None:
+        if not has_geometry:
+            return "grid"
+        return "true" if geometry.friction.polyhedral else "grid"
+    directions = check_choice(directions, "directions", DIRECTIONS)
+    if directions == "true" and not has_geometry:
+        raise ValueError(
+            "`directions` 'true' needs a problem built by SelectionProblem.from_contacts "
+            "(a bare table has no sphere of directions behind it); use directions='grid'"
+        )
+    return directions
+
+
+def _defaults(func):
+    params = inspect.signature(func).parameters
+    return {n: p.default for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+
+
+def _converged(table_margin, truth):
+    """The set's table value equals its true value (for a bracket: lies inside it)."""
+    return table_margin <= truth.upper + TOL.bound * max(1.0, abs(truth.upper))
+
+
+class _Loop:
+    """The state of one true-metric solve: the grown table, the incumbent, the bound."""
+
+    def __init__(self, problem, deadline):
+        self.problem = problem
+        self.current = problem
+        self.deadline = deadline
+        self.best = None  # (selected, truth), by certified true margin
+        self.bound = math.inf
+        self.nodes = 0
+        self.rounds = 0
+        self.history = []
+        self.start = time.perf_counter()
+
+    def remaining(self):
+        return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
+
+    def expired(self):
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
+    def truth(self, selected, budget):
+        """The oracle on `selected`, within `budget` seconds and what is left of the limit."""
+        from ..oracle import true_quality
+
+        left = self.remaining()
+        limit = budget if left is None else (left if budget is None else min(budget, left))
+        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=limit)
+
+    def look(self, selected, budget):
+        """Evaluate `selected`, keep it if best, grow the table; True when it has converged."""
+        self.rounds += 1
+        truth = self.truth(selected, budget)
+        if self.best is None or truth.lower > self.best[1].lower:
+            self.best = (selected, truth)
+        self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
+        table_margin = self.current.margin(selected)
+        if _converged(table_margin, truth):
+            return True
+        if truth.directions.size:
+            self.current = self.current.with_directions(truth.directions)
+        return False
+
+    def heuristic(self, first, options, *, polish):
+        """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one."""
+        from .polish import polish_indices
+
+        with table_results():
+            res = first(self.current, **options)
+        selected = res.selected
+        while not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
+            if self.rounds >= _HEURISTIC_ROUNDS or self.expired():
+                return f"stopped after {self.rounds} rounds with the set's table value above its true value"
+            previous = selected
+            if polish:
+                selected, _ = polish_indices(self.current, selected)
+            else:
+                with table_results():
+                    selected = first(self.current, **options).selected
+            if not polish and np.array_equal(previous, selected):
+                return "the method's set no longer changes as directions are added"
+        return ""
+
+    def exact(self, func, options, accepted, node_limit):
+        """Rounds of an exact method until its set's table value is its true value, or a limit."""
+        while True:
+            round_options = dict(options)
+            if self.deadline is not None and "time_limit" in accepted:
+                round_options["time_limit"] = self.remaining()
+            if node_limit is not None and "node_limit" in accepted:
+                round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
+            with table_results():
+                res = func(self.current, **round_options)
+            self.nodes += res.nodes
+            if res.bound is not None:
+                self.bound = min(self.bound, res.bound)
+            converged = self.look(res.selected, None)
+            if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED):
+                return res.status, converged
+            if self.expired():
+                return Status.TIME_LIMIT, False
+
+
+def solve_true_metric(problem, method, func, options, *, exact, polish=False):
+    """Run `func` (a registry method) in the lazy-row loop of the module docstring.
+
+    Exact methods start from the table and the incumbent of a ``saturate+polish`` loop (a
+    second or so): its rows are the directions where good sets are weak, which the exact
+    rounds would otherwise have to discover one solve at a time.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        With geometry (:meth:`SelectionProblem.from_contacts`).
+    method : str
+        The registry name (for the result).
+    func : callable
+        ``func(problem, **options) -> SelectionResult``.
+    options : dict
+        The method's options, already checked against its signature.
+    exact : bool
+        Whether the method returns proven bounds.
+    polish : bool
+        For heuristics: after the first round, continue with the swap local search from
+        the incumbent on the grown table (the polish then compares candidates by the
+        table as it learns the true metric) instead of re-running the method.
+
+    Returns
+    -------
+    SelectionResult
+        ``objective="true"``: `quality` and `margin` are the true values of the set,
+        `bound` (exact methods) a proven upper bound on the true optimum.
+    """
+    defaults = _defaults(func)
+    accepted = set(defaults)
+    time_limit = options.get("time_limit", defaults.get("time_limit"))
+    node_limit = options.get("node_limit", defaults.get("node_limit"))
+    rel_gap = options.get("rel_gap", defaults.get("rel_gap", 1e-4))
+    abs_gap = options.get("abs_gap", defaults.get("abs_gap", 0.0))
+    start = time.perf_counter()
+    loop = _Loop(problem, None if time_limit is None else start + float(time_limit))
+    notes = []
+    status, converged = Status.HEURISTIC, False
+    try:
+        if exact:
+            from .saturate import saturate_polish
+
+            notes.append(loop.heuristic(saturate_polish, {}, polish=True))
+            if not loop.expired():
+                status, converged = loop.exact(func, options, accepted, node_limit)
+            else:
+                status = Status.TIME_LIMIT
+        else:
+            notes.append(loop.heuristic(func, options, polish=polish))
+    except KeyboardInterrupt:
+        if loop.best is None:
+            raise
+        status = Status.INTERRUPTED
+
+    selected, truth = loop.best
+    if not truth.exact and status is not Status.INTERRUPTED:
+        # the reported value deserves more effort than one round's look
+        final = loop.truth(selected, None if exact else _FINAL_ORACLE_BUDGET)
+        if final.upper - final.lower < truth.upper - truth.lower:
+            truth = final
+    added = loop.current.n_directions - problem.n_directions
+    notes.insert(0, f"true metric: {loop.rounds} round(s), {added} direction(s) added to the "
+                    f"{problem.n_directions} of the grid")
+    if not truth.exact:
+        notes.append(truth.message)
+    bound = loop.bound
+    if exact:
+        slack = TOL.bound * max(1.0, abs(truth.upper))  # the table and the oracle agree to this
+        closed = math.isfinite(bound) and gap_closed(truth.lower, bound, rel_gap, abs_gap + slack)
+        if status is Status.OPTIMAL and not closed:
+            # the table is solved but the oracle's bracket (cones) leaves the gap open
+            status = Status.HEURISTIC
+            notes.append(f"proven bound {bound:.6g}, gap {relative_gap(truth.lower, bound):.3g} left by the bracket")
+        elif closed and converged:
+            status = Status.OPTIMAL
+    return make_result(
+        problem,
+        selected,
+        method=method,
+        status=status if exact else Status.HEURISTIC,
+        start_time=start,
+        bound=bound if exact and math.isfinite(bound) else None,
+        message="; ".join(n for n in notes if n),
+        nodes=loop.nodes,
+        history=loop.history,
+        truth=truth,
+        objective="true",
+    )
