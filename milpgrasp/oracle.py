@@ -48,7 +48,7 @@ The table rows of new directions are ``friction.support(bases, y)`` with offsets
 import heapq
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from math import comb
 
 import numpy as np
@@ -71,6 +71,7 @@ _CHUNK = 20_000
 _DEFAULT_MAX_CELLS = 200_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
 _LP_MAX_LOSS = 0.05  # cells wider than this relative norm loss are split without an LP
+_CONE_START = 16  # vertices of the first inscribed polygon of a cone's cross-section (twice that in 3-D)
 _DESCENTS = 4  # local descents from the best seed directions before the branch-and-bound
 
 
@@ -88,7 +89,7 @@ class TrueQuality:
         ``max(margin, 0)``, the residual radius (the upper end: see `lower`).
     lower, upper : float
         A certified bracket on the true margin, ``lower <= min_y phi(y) <= upper = margin``;
-        equal to ``1e-9`` when `exact`.
+        equal to within ``1e-9 * max(1, |upper|)`` when `exact`.
     exact : bool
         Whether ``upper - lower <= 1e-9 * max(1, |upper|)``.
     directions : (m, dim) float
@@ -144,7 +145,6 @@ class _Sets:
     polyhedral: bool
     tangential: object = None  # (k, g, q) unit tangential points of the inner polytopes (cones only)
     scales: object = None  # (q,) the cone's tangential scales
-    n_phi: int = field(default=0)
 
     @property
     def dim(self):
@@ -152,7 +152,6 @@ class _Sets:
 
     def phi(self, dirs):
         """The true ``phi`` at unit directions ``dirs`` (n, dim)."""
-        self.n_phi += dirs.shape[0]
         table = self.friction._support(self.bases, dirs)
         agg = table @ np.ones(table.shape[1]) if self.metric == "qinf" else table.max(axis=1)
         return agg - dirs @ self.center
@@ -256,7 +255,8 @@ def _make_sets(bases, friction, center, metric, *, inner_points=None):
             gens = bases[:, :, 0][:, None, :] + np.einsum("kd,g->kgd", bases[:, :, 1] * scales[0], pts[:, 0])
             return _Sets(bases, friction, center, metric, gens, _pyramid_edges(gens), True)
         if inner_points is None:
-            inner_points = np.broadcast_to(_cone_points(q, 8 if q == 2 else 14), (k, 8 if q == 2 else 14, q))
+            start = _CONE_START if q == 2 else 2 * _CONE_START
+            inner_points = np.broadcast_to(_cone_points(q, start), (k, start, q))
         return _inner_sets(bases, friction, center, metric, scales, np.array(inner_points))
     raise TypeError(f"`friction`: no oracle for {type(friction).__name__}")
 
@@ -674,7 +674,7 @@ def _corner_directions(axis, sign, corners, dim):
     return v
 
 
-def _cheap_bound(sets, x0, over, centre, corner_dirs):
+def _cheap_bound(x0, over, centre, corner_dirs):
     """``min phi / |y|`` >= the linear-fractional minimum of ``x0 . y`` over the cell's corners."""
     num = corner_dirs @ x0
     return float(np.minimum(num / (corner_dirs @ over), num / (corner_dirs @ centre)).min())
@@ -687,6 +687,32 @@ def _face_coordinates(y):
     return axis, sign, y[others] / abs(y[axis])
 
 
+class _Bounds:
+    """Upper bounds of a cell search: ``phi_poly`` at every direction seen, and for cones also the
+    true ``phi`` (then cells are pruned against the true value, to the cone's wider tolerance)."""
+
+    def __init__(self, sets, best, tol, true_best=None, true_tol=None):
+        self.sets, self.best, self.tol = sets, best, tol
+        self.true_best = true_best if true_best is not None else best
+        self.true_tol = true_tol if true_tol is not None else tol
+        self.cone = true_best is not None
+
+    def observe(self, dirs, poly_values=None):
+        values = self.sets.phi_poly(dirs) if poly_values is None else poly_values
+        self.best.add(values, dirs)
+        if self.cone:
+            self.true_best.add(self.sets.phi(dirs), dirs)
+        return values
+
+    def threshold(self):
+        """Cells whose lower bound reaches this cannot matter."""
+        return self.true_best.value - self.true_tol(self.true_best.value)
+
+    def converged(self, lower):
+        """Whether no cell can lower ``phi_poly``'s minimum any more (the polytope is solved)."""
+        return lower >= self.best.value - self.tol(self.best.value)
+
+
 def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
     """Local descent on ``phi_poly`` by LPs on small cells around the current direction.
 
@@ -695,8 +721,7 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
     Returns the number of LPs solved.
     """
     dim = sets.dim
-    current = float(sets.phi_poly(y[None, :])[0])
-    best.add(np.array([current]), y[None, :])
+    current = float(best.observe(y[None, :])[0])
     steps = 0
     while half > min_half and steps < max_steps:
         steps += 1
@@ -708,16 +733,15 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
         if y_lp is None or np.linalg.norm(y_lp) == 0.0:
             break
         y_lp = y_lp / np.linalg.norm(y_lp)
-        value = float(sets.phi_poly(y_lp[None, :])[0])
+        value = float(best.observe(y_lp[None, :])[0])
         if value < current - 1e-15 * max(1.0, abs(current)):
-            best.add(np.array([value]), y_lp[None, :])
             y, current = y_lp, value
         else:
             half *= 0.5
     return steps
 
 
-def _close_cell(sets, best, edges, axis, sign, lo, hi):
+def _close_cell(sets, bounds, edges, axis, sign, lo, hi):
     """The least ``phi_poly`` over the facet normals in a cell (inf when it holds none)."""
     from .metrics import _zonotope_normals
 
@@ -729,8 +753,7 @@ def _close_cell(sets, best, edges, axis, sign, lo, hi):
     slack = 1e-9
     for normals in _zonotope_normals(edges):
         both = np.vstack([normals, -normals])
-        values = sets.phi_poly(both)
-        best.add(values, both)
+        values = bounds.observe(both)
         lead = both[:, axis] * sign
         ok = lead > 0
         u = both[ok][:, others] / lead[ok, None]
@@ -740,7 +763,7 @@ def _close_cell(sets, best, edges, axis, sign, lo, hi):
     return least
 
 
-def _coarse_cells(sets, best, axis, sign, lo, hi, *, tol, deadline):
+def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
     """Refine the cells of one cube face on the cheap bound alone, all at once, until they are
     narrow enough for an LP (or pruned).
 
@@ -766,7 +789,7 @@ def _coarse_cells(sets, best, axis, sign, lo, hi, *, tol, deadline):
             centre[:, axis] = sign
             centre[:, others] = u0
             centre /= np.linalg.norm(centre, axis=1, keepdims=True)
-            best.add(sets.phi_poly(centre), centre)
+            bounds.observe(centre)
             f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
             grad = u0 / f0[:, None]
             corners = u0[:, None, :] + half[:, None, :] * signs[None]
@@ -784,7 +807,7 @@ def _coarse_cells(sets, best, axis, sign, lo, hi, *, tol, deadline):
             d_under = np.einsum("nmd,nd->nm", cdirs, centre)
             cheap = np.minimum(num / np.einsum("nmd,nd->nm", cdirs, over), num / d_under).min(axis=1)
             cheap = np.maximum(cheap, par)
-            gone = cheap >= best.value - tol(best.value)
+            gone = cheap >= bounds.threshold()
             if gone.any():
                 least = min(least, float(cheap[gone].min()))
             narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= _LP_MAX_LOSS  # 1 / cos(radius) - 1
@@ -805,16 +828,21 @@ def _coarse_cells(sets, best, axis, sign, lo, hi, *, tol, deadline):
     return fine, pending, least
 
 
-def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs):
-    """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None)."""
+def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None):
+    """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
+
+    With `true_best` (cones), cells are pruned against the true ``phi``'s best value less
+    `true_tol`, and the search also stops once ``phi_poly`` itself is solved to `tol`.
+    """
     dim = sets.dim
+    bounds = _Bounds(sets, best, tol, true_best, true_tol)
     lp = _CellLP(sets)
     n0 = 2 if dim > 3 else 4
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     heap = []
     counter = itertools.count()
     if seed_dirs is not None:
-        best.add(sets.phi_poly(seed_dirs), seed_dirs)
+        seed_values = bounds.observe(seed_dirs)
     n_cells = 0
     message = None
     pruned = [np.inf]  # the least lower bound of a discarded cell
@@ -824,8 +852,8 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs):
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         x0 = sets.subgradients(centre[None, :])[0]
-        cheap = max(_cheap_bound(sets, x0, over, centre, cdirs), parent)
-        if cheap >= best.value - tol(best.value):
+        cheap = max(_cheap_bound(x0, over, centre, cdirs), parent)
+        if cheap >= bounds.threshold():
             pruned[0] = min(pruned[0], cheap)
             return
         spread = float((cdirs @ centre / np.linalg.norm(cdirs, axis=1)).min())  # cos of the cell's radius
@@ -838,28 +866,26 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs):
         local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
         if local is not None:
             # few edges can be active here: the cell's facet normals, enumerated, close it
-            pruned[0] = min(pruned[0], _close_cell(sets, best, local, axis, sign, lo, hi))
+            pruned[0] = min(pruned[0], _close_cell(sets, bounds, local, axis, sign, lo, hi))
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
         lb = cheap if value is None else max(value, cheap)
         if y is not None and np.linalg.norm(y) > 0:
-            yn = (y / np.linalg.norm(y))[None, :]
-            best.add(sets.phi_poly(yn), yn)
-        if lb < best.value - tol(best.value):
+            bounds.observe((y / np.linalg.norm(y))[None, :])
+        if lb < bounds.threshold():
             heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
         else:
             pruned[0] = min(pruned[0], lb)
 
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
-        values = sets.phi_poly(seed_dirs)
-        for j in np.argsort(values)[:_DESCENTS]:
-            n_cells += _descend(lp, sets, seed_dirs[j], best, max_steps=min(60, max(max_cells - n_cells, 0)))
+        for j in np.argsort(seed_values)[:_DESCENTS]:
+            n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(60, max(max_cells - n_cells, 0)))
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     for axis in range(dim):
         for sign in (1.0, -1.0):
-            fine, pending, least = _coarse_cells(sets, best, axis, sign, edges[boxes], edges[boxes + 1],
-                                                 tol=tol, deadline=deadline)
+            fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
+                                                 deadline=deadline)
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
@@ -867,7 +893,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs):
                 bound(axis, sign, lo, hi, lb)
     while heap:
         lb, _, axis, sign, lo, hi = heap[0]
-        if lb >= best.value - tol(best.value):
+        if lb >= bounds.threshold() or bounds.converged(lb):
             break
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
@@ -890,7 +916,8 @@ def _tol(value):
     return EXACT_WIDTH * max(1.0, abs(value))
 
 
-def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None, tol=None):
+def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None, tol=None, true_best=None,
+                      true_tol=None):
     """Exact (or bracketed) ``min phi_poly`` for the polytope model: (lower, method, count, message)."""
     dim = sets.dim
     k = sets.verts.shape[0]
@@ -912,7 +939,7 @@ def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None,
         count = _facets(sets, best)
         return best.value, "facets", count, None
     lower, count, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=tol or _tol,
-                                   seed_dirs=seed_dirs)
+                                   seed_dirs=seed_dirs, true_best=true_best, true_tol=true_tol)
     return lower, "cells", count, message
 
 
@@ -977,18 +1004,25 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
     def inner_tol(value):
         return max(_tol(value), 0.25 * rel_tol * abs(value))
 
+    def true_tol(value):
+        return max(_tol(value), 0.5 * rel_tol * abs(value))
+
     rounds = 0
     lower = -np.inf
     message = None
     total = 0
+    cells_used = 0
     while True:
         rounds += 1
         inner_best = _Best(count)
         remaining = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
-        inner_lower, _, n, inner_message = _polytope_minimum(
+        inner_lower, inner_method, n, inner_message = _polytope_minimum(
             sets, inner_best, deadline=None if remaining is None else time.perf_counter() + remaining,
-            max_cells=max(max_cells - total, 1), seed_dirs=seed, force=force, tol=inner_tol)
+            max_cells=max(max_cells - cells_used, 1), seed_dirs=seed, force=force, tol=inner_tol, true_best=best,
+            true_tol=true_tol)
         total += n
+        if inner_method == "cells":
+            cells_used += n
         lower = max(lower, inner_lower)
         if inner_best.dirs is not None:
             best.add(sets.phi(inner_best.dirs), inner_best.dirs)
