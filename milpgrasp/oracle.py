@@ -64,11 +64,11 @@ METRICS = ("qinf", "q1")
 #: Absolute-and-relative width below which a bracket counts as exact.
 EXACT_WIDTH = 1e-9
 #: Facet enumeration is used while it visits at most this many (dim-1)-subsets of edges.
-_MAX_ENUMERATED = 400_000
+_MAX_ENUMERATED = 1_500_000
 #: Qhull is used for Q1 while the hull has at most this many points.
 _MAX_HULL_POINTS = 500
 _CHUNK = 20_000
-_DEFAULT_MAX_CELLS = 200_000
+_DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
 _LP_MAX_LOSS = 0.05  # cells wider than this relative norm loss are split without an LP
 _CONE_START = 16  # vertices of the first inscribed polygon of a cone's cross-section (twice that in 3-D)
@@ -973,11 +973,13 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         lower, upper, y = _projection(sets)
         if y is not None:
             best.add(np.array([upper]), y[None, :])
-        else:  # the centre is on the boundary: margin 0 at the worst direction found
+            text = "the disturbance centre lies outside the wrench set: margin = -distance, by projection"
+        else:
             lower = min(lower, 0.0)
+            text = ("the disturbance centre lies on the boundary of the wrench set (not force closure "
+                    "about it): margin 0")
         lower = min(lower, best.value)
-        return finish(lower, "projection", evaluations,
-                      "the disturbance centre lies outside the wrench set: margin = -distance, by projection")
+        return finish(lower, "projection", evaluations, text)
 
     best.add(sets.phi(seed), seed)
     points = sets.verts.reshape(-1, sets.dim)
@@ -1096,11 +1098,11 @@ def true_quality(problem, selected, *, rel_tol=0.01, time_limit=None, max_cells=
         Candidate indices (any number >= 1).
     rel_tol : float, default 0.01
         For Coulomb and soft-finger cones: stop refining once ``upper - lower <= rel_tol * |upper|``.
-        Polytopes are always solved to ``1e-9``.
+        Polytopes are solved to ``1e-9`` (unless an effort limit is reached).
     time_limit : float, optional
         Seconds of effort; when reached, the bracket so far is returned with ``exact=False``
         and the message says so (it never raises).
-    max_cells : int, default 200000
+    max_cells : int, default 20000
         Cell (LP) budget of the branch-and-bound, same behaviour as `time_limit`.
     count : int, default 1
         Number of worst directions to return.

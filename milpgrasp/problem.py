@@ -296,7 +296,11 @@ class SelectionProblem:
         Returns
         -------
         float
+            The exact value; if the oracle's effort limit is reached (nearly symmetric sets of
+            many pyramids), the upper end of its certified bracket, with a RuntimeWarning.
         """
+        import warnings
+
         from .friction import Frictionless, PyramidFriction
         from .oracle import true_quality
 
@@ -310,7 +314,11 @@ class SelectionProblem:
                 f"got {type(geo.friction).__name__} with metric {self.metric!r} "
                 "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
             )
-        return true_quality(self, sel).quality
+        result = true_quality(self, sel)
+        if not result.exact:
+            warnings.warn(f"exact_quality: {result.message}; the true quality lies in "
+                          f"[{max(result.lower, 0.0):.6g}, {result.quality:.6g}]", RuntimeWarning, stacklevel=2)
+        return result.quality
 
     def with_directions(self, extra_directions):
         """The same problem with rows for more directions appended to the table.
