@@ -18,10 +18,19 @@ weight along -z, as in :meth:`SelectionProblem.from_contacts`).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._validation import check_choice, check_int, check_real
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from .friction import FrictionModel
+    from .objects import RigidObject
+    from .problem import SelectionProblem
 
 __all__ = ["problem_from_model", "SYNTHETIC_MODELS"]
 
@@ -29,22 +38,22 @@ SYNTHETIC_MODELS = ("random-table",)
 
 
 def problem_from_model(
-    model,
+    model: str | os.PathLike[str] | RigidObject,
     *,
-    k,
-    n_candidates=100,
-    metric="qinf",
-    friction="frictionless",
-    mu=0.5,
-    edges=4,
-    torsional_mu=0.1,
-    gravity=None,
-    resolution=3,
-    directions=None,
-    scheme="faces",
-    seed=0,
-    repair=False,
-):
+    k: int,
+    n_candidates: int = 100,
+    metric: str = "qinf",
+    friction: str | FrictionModel = "frictionless",
+    mu: float = 0.5,
+    edges: int = 4,
+    torsional_mu: float = 0.1,
+    gravity: float | Sequence[float] | None = None,
+    resolution: int = 3,
+    directions: ArrayLike | None = None,
+    scheme: str = "faces",
+    seed: int | None = 0,
+    repair: bool = False,
+) -> SelectionProblem:
     """The selection problem of `k` contacts among candidates sampled on a model.
 
     Parameters

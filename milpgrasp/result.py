@@ -1,10 +1,14 @@
 """The outcome of a contact selection: :class:`Status` and :class:`SelectionResult`."""
 
+from __future__ import annotations
+
 import contextlib
 import contextvars
 import enum
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -38,11 +42,11 @@ class Status(enum.Enum):
     NODE_LIMIT = "node_limit"
     INTERRUPTED = "interrupted"
 
-    def __str__(self):
+    def __str__(self) -> str:
         return self.value
 
 
-def relative_gap(incumbent, bound):
+def relative_gap(incumbent: float, bound: float | None) -> float:
     """Relative optimality gap ``(bound - incumbent) / max(|bound|, |incumbent|)``.
 
     The convention every exact method uses for its ``rel_gap`` stopping test: 0 when the
@@ -57,7 +61,7 @@ def relative_gap(incumbent, bound):
     return diff / scale
 
 
-def gap_closed(incumbent, bound, rel_gap, abs_gap):
+def gap_closed(incumbent: float, bound: float | None, rel_gap: float, abs_gap: float) -> bool:
     """True when ``bound`` proves ``incumbent`` optimal within ``rel_gap`` or ``abs_gap``.
 
     The one convergence test of every exact method: ``bound - incumbent <= abs_gap``, or
@@ -67,7 +71,7 @@ def gap_closed(incumbent, bound, rel_gap, abs_gap):
     if bound is None:
         return False
     diff = bound - incumbent
-    return diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= 1e-10 * max(1.0, abs(bound))
+    return bool(diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= 1e-10 * max(1.0, abs(bound)))
 
 
 @dataclass(frozen=True)
@@ -132,35 +136,35 @@ class SelectionResult:
     method: str
     nodes: int = 0
     wall_time: float = 0.0
-    history: tuple = field(default_factory=tuple)
-    margin_upper: float | None = None
-    grid_margin: float | None = None
+    history: tuple[tuple[float, float, float], ...] = field(default_factory=tuple)
+    margin_upper: float = float("nan")
+    grid_margin: float = float("nan")
     objective: str = "table"
 
-    def __post_init__(self):
-        # results built directly (not by make_result) are about a bare table
-        if self.margin_upper is None:
+    def __post_init__(self) -> None:
+        # results built directly (not by make_result) are about a bare table: NaN means "as the margin"
+        if self.margin_upper != self.margin_upper:
             object.__setattr__(self, "margin_upper", float(self.margin))
-        if self.grid_margin is None:
+        if self.grid_margin != self.grid_margin:
             object.__setattr__(self, "grid_margin", float(self.margin_upper))
 
     @property
-    def optimal(self):
+    def optimal(self) -> bool:
         """True when the result is proven optimal within the requested gap."""
         return self.status is Status.OPTIMAL
 
     @property
-    def quality_bracket(self):
+    def quality_bracket(self) -> tuple[float, float]:
         """``(lower, upper)``: the certified bracket on the true quality."""
         return max(self.margin, 0.0), max(self.margin_upper, 0.0)
 
     @property
-    def exact(self):
+    def exact(self) -> bool:
         """True when `quality` is the exact true quality (not only a bracket)."""
         return self.margin_upper - self.margin <= 1e-9 * max(1.0, abs(self.margin_upper))
 
     @property
-    def force_closure(self):
+    def force_closure(self) -> bool | None:
         """Whether the set resists every small disturbance about the centre.
 
         True when the certified true margin is positive, False when even its upper end is
@@ -174,7 +178,7 @@ class SelectionResult:
             return False
         return None
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary of the result (strict JSON: no NaN or infinity).
 
         A missing bound, and so an infinite gap, is written as ``null``;
@@ -198,7 +202,7 @@ class SelectionResult:
         }
 
     @classmethod
-    def from_dict(cls, data):
+    def from_dict(cls, data: dict[str, Any]) -> SelectionResult:
         """The result written by :meth:`to_dict` (or found under ``"result"`` in the CLI's JSON).
 
         Parameters
@@ -247,19 +251,19 @@ class SelectionResult:
             history=tuple(
                 (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in data.get("history", ())
             ),
-            margin_upper=None if data.get("margin_upper") is None else float(data["margin_upper"]),
-            grid_margin=None if data.get("grid_margin") is None else float(data["grid_margin"]),
+            margin_upper=float("nan") if data.get("margin_upper") is None else float(data["margin_upper"]),
+            grid_margin=float("nan") if data.get("grid_margin") is None else float(data["grid_margin"]),
             objective=_check_objective(data.get("objective", "table")),
         )
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         if not isinstance(other, SelectionResult):
             return NotImplemented
         return self.to_dict() == other.to_dict()
 
-    __hash__ = None
+    __hash__ = None  # type: ignore[assignment]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         bound = "None" if self.bound is None else f"{self.bound:.6g}"
         gap = "None" if not np.isfinite(self.gap) else f"{self.gap:.3g}"
         quality = f"{self.quality:.6g}" if self.exact else f"[{self.quality:.6g}, {max(self.margin_upper, 0.0):.6g}]"
@@ -272,11 +276,11 @@ class SelectionResult:
         )
 
 
-def _finite_or_none(value):
+def _finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
-def _check_objective(objective):
+def _check_objective(objective: str) -> str:
     if objective not in OBJECTIVES:
         raise ValueError(f"`objective` must be one of {', '.join(map(repr, OBJECTIVES))}, got {objective!r}")
     return objective
@@ -287,7 +291,7 @@ _EVALUATE_TRUTH = contextvars.ContextVar("milpgrasp_evaluate_truth", default=Tru
 
 
 @contextlib.contextmanager
-def table_results():
+def table_results() -> Iterator[None]:
     """Within this block :func:`make_result` reports table values only (no oracle call).
 
     For solvers that run other methods as sub-steps (a heuristic inside a search, the
@@ -301,7 +305,7 @@ def table_results():
         _EVALUATE_TRUTH.reset(token)
 
 
-def evaluate_truth(problem, selected):
+def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
     """The oracle's bracket on the true margin of `selected`, or None without geometry.
 
     Never raises for a valid selection: an oracle failure gives the certified interval of
@@ -323,7 +327,7 @@ class _FallbackTruth:
 
     exact = False
 
-    def __init__(self, problem, selected, exc):
+    def __init__(self, problem: Any, selected: Sequence[int] | np.ndarray, exc: Exception) -> None:
         grid = problem.margin(selected)
         try:
             low, _ = problem.certified_interval(selected)
@@ -335,19 +339,19 @@ class _FallbackTruth:
 
 
 def make_result(
-    problem,
-    selected,
+    problem: Any,
+    selected: Sequence[int] | np.ndarray,
     *,
-    method,
-    status,
-    start_time,
-    bound=None,
-    message="",
-    nodes=0,
-    history=(),
-    truth=None,
-    objective=None,
-):
+    method: str,
+    status: Status,
+    start_time: float,
+    bound: float | None = None,
+    message: str = "",
+    nodes: int = 0,
+    history: Sequence[Sequence[float]] = (),
+    truth: Any = None,
+    objective: str | None = None,
+) -> SelectionResult:
     """Build a :class:`SelectionResult`, re-evaluating the margins of `selected`.
 
     The margins are never taken from a solver's floating objective: the grid margin is
@@ -397,7 +401,7 @@ def make_result(
         method=method,
         nodes=int(nodes),
         wall_time=time.perf_counter() - start_time,
-        history=tuple(tuple(float(v) for v in h) for h in history),
+        history=tuple((float(t), float(v), float(b)) for t, v, b in history),
         margin_upper=upper,
         grid_margin=grid,
         objective=objective,

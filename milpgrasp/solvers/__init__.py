@@ -5,8 +5,11 @@ options keyword-only. The registry maps each method's name to ``"module:function
 that listing the methods, or refusing an unknown one, imports nothing heavy.
 """
 
+from __future__ import annotations
+
 import inspect
 import warnings
+from typing import Any
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import import_module
@@ -40,7 +43,7 @@ class MethodInfo:
     name: str
     target: str
     exact: bool
-    metrics: tuple = ("qinf", "q1")
+    metrics: tuple[str, ...] = ("qinf", "q1")
 
 
 _REGISTRY = {
@@ -66,12 +69,12 @@ EXACT_METHODS = tuple(name for name, info in _REGISTRY.items() if info.exact)
 HEURISTIC_METHODS = tuple(name for name, info in _REGISTRY.items() if not info.exact)
 
 
-def methods():
+def methods() -> list[str]:
     """The names of the registered methods, exact ones last."""
     return list(_REGISTRY)
 
 
-def method_info(method):
+def method_info(method: str) -> MethodInfo:
     """The :class:`MethodInfo` of a registered method (ValueError naming the valid ones)."""
     if not isinstance(method, str) or method.lower() not in _REGISTRY:
         valid = ", ".join(repr(m) for m in _REGISTRY)
@@ -80,7 +83,7 @@ def method_info(method):
 
 
 @lru_cache(maxsize=None)
-def method_options(method):
+def method_options(method: str) -> tuple[str, ...]:
     """The keyword options `method` accepts, as a sorted tuple of names.
 
     Read once from the implementation's signature (the one place each option is named),
@@ -102,7 +105,7 @@ def method_options(method):
     return tuple(sorted(names))
 
 
-def _resolve(method):
+def _resolve(method: str) -> Any:
     module_name, func_name = method_info(method).target.split(":")
     return getattr(import_module(module_name), func_name)
 
@@ -111,7 +114,14 @@ def _resolve(method):
 DEFAULT_METHOD = "saturate+polish"
 
 
-def solve(problem, method=DEFAULT_METHOD, *, polish=False, directions=None, **options):
+def solve(
+    problem: SelectionProblem,
+    method: str = DEFAULT_METHOD,
+    *,
+    polish: bool = False,
+    directions: str | None = None,
+    **options: Any,
+) -> SelectionResult:
     """Select ``problem.k`` candidates with the named method.
 
     Parameters
@@ -178,7 +188,7 @@ def solve(problem, method=DEFAULT_METHOD, *, polish=False, directions=None, **op
     return result
 
 
-def _warn_no_closure(problem):
+def _warn_no_closure(problem: SelectionProblem) -> None:
     """Warn before solving when no k-set can be force closure (frictionless, k <= dim)."""
     geometry = getattr(problem, "geometry", None)
     if geometry is None or not hasattr(geometry, "friction") or geometry.friction.name != "frictionless":
