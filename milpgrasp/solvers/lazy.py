@@ -37,7 +37,7 @@ __all__ = ["DIRECTIONS", "choose_directions", "solve_true_metric"]
 DIRECTIONS = ("true", "grid")
 
 # rows added per round: the worst directions of the round's set
-_ROWS_PER_ROUND = 8
+_ROWS_PER_ROUND = 4
 # heuristics stop after this many rounds even if the set's table value is still above its truth
 _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
@@ -119,25 +119,42 @@ class _Loop:
             self.current = self.current.with_directions(truth.directions)
         return False
 
-    def heuristic(self, first, options, *, polish):
-        """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one."""
+    def heuristic(self, first, options, *, polish, starts=None):
+        """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
+
+        With `polish`, the swap search continues from the set on the grown table until the
+        set's table value meets its truth (a local optimum of the true metric); `starts`
+        (a function of the table giving several sets, e.g. SATURATE's best levels) runs that
+        from each set in turn on the same, growing table, which makes the later ones cheap.
+        """
         from .polish import polish_indices
 
-        with table_results():
-            res = first(self.current, **options)
-        selected = res.selected
-        while not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
-            if self.rounds >= _HEURISTIC_ROUNDS or self.expired():
-                return f"stopped after {self.rounds} rounds with the set's table value above its true value"
-            previous = selected
-            if polish:
-                selected, _ = polish_indices(self.current, selected)
-            else:
-                with table_results():
-                    selected = first(self.current, **options).selected
-            if not polish and np.array_equal(previous, selected):
-                return "the method's set no longer changes as directions are added"
-        return ""
+        if starts is not None:
+            with table_results():
+                queue = list(starts(self.current))
+        else:
+            with table_results():
+                queue = [first(self.current, **options).selected]
+        note = ""
+        for selected in queue:
+            rounds = 0
+            while not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
+                rounds += 1
+                if rounds >= _HEURISTIC_ROUNDS or self.expired():
+                    note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
+                    break
+                previous = selected
+                if polish:
+                    selected, _ = polish_indices(self.current, selected)
+                else:
+                    with table_results():
+                        selected = first(self.current, **options).selected
+                    if np.array_equal(previous, selected):
+                        note = "the method's set no longer changes as directions are added"
+                        break
+            if self.expired():
+                break
+        return note
 
     def exact(self, func, options, accepted, node_limit):
         """Rounds of an exact method until its set's table value is its true value, or a limit."""
@@ -157,6 +174,14 @@ class _Loop:
                 return res.status, converged
             if self.expired():
                 return Status.TIME_LIMIT, False
+
+
+def _saturate_starts(options):
+    """SATURATE's `n_starts` best sets on a table (saturate+polish's starting points)."""
+    from .saturate import saturate_starts
+
+    keep = {n: options[n] for n in ("n_iter", "tol", "lazy") if n in options}
+    return lambda table: saturate_starts(table, options.get("n_starts", 3), **keep)[1]
 
 
 def solve_true_metric(problem, method, func, options, *, exact, polish=False):
@@ -201,15 +226,14 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     status, converged = Status.HEURISTIC, False
     try:
         if exact:
-            from .saturate import saturate_polish
-
-            notes.append(loop.heuristic(saturate_polish, {}, polish=True))
+            notes.append(loop.heuristic(None, {}, polish=True, starts=_saturate_starts({})))
             if not loop.expired():
                 status, converged = loop.exact(func, options, accepted, node_limit)
             else:
                 status = Status.TIME_LIMIT
         else:
-            notes.append(loop.heuristic(func, options, polish=polish))
+            starts = _saturate_starts(options) if method == "saturate+polish" else None
+            notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
     except KeyboardInterrupt:
         if loop.best is None:
             raise

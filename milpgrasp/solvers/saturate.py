@@ -446,6 +446,27 @@ def saturate(problem, *, n_iter=10, tol=None, lazy=True):
     )
 
 
+def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_improve=None):
+    """SATURATE's best set and its `n_starts` distinct sets of largest margin (best first).
+
+    The starting sets of :func:`saturate_polish` (and of its true-metric loop,
+    :mod:`milpgrasp.solvers.lazy`): one greedy set per bisection level.
+
+    Returns
+    -------
+    best : (k,) int ndarray
+    starts : list of (k,) int ndarray
+    """
+    empty = np.zeros(0, dtype=np.intp)
+    trace = []
+    best, _ = _saturate_core(problem, empty, empty, n_iter, tol, lazy, on_improve=on_improve, trace=trace)
+    distinct = {}
+    for t in trace:
+        distinct.setdefault(tuple(t.selected.tolist()), t.margin)
+    ranked = sorted(distinct.items(), key=lambda item: -item[1])[:n_starts]
+    return best, [np.asarray(sel, dtype=np.intp) for sel, _ in ranked]
+
+
 def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3):
     """SATURATE followed by the best-improvement swap local search, from several sets.
 
@@ -488,16 +509,10 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
             incumbent[0] = m
             history.append((time.perf_counter() - start, m, math.inf))
 
-    empty = np.zeros(0, dtype=np.intp)
-    trace = []
-    best, _ = _saturate_core(problem, empty, empty, n_iter, tol, lazy, on_improve=record, trace=trace)
-    distinct = {}
-    for t in trace:
-        distinct.setdefault(tuple(t.selected.tolist()), t.margin)
-    starts = sorted(distinct.items(), key=lambda item: -item[1])[:n_starts]
+    best, starts = saturate_starts(problem, n_starts, n_iter=n_iter, tol=tol, lazy=lazy, on_improve=record)
     best_margin = problem.margin(best)
     total_swaps = 0
-    for sel, _ in starts:
+    for sel in starts:
         polished, n_swaps = polish_indices(problem, np.asarray(sel), max_swaps=max_swaps, on_improve=record)
         total_swaps += n_swaps
         m = problem.margin(polished)
