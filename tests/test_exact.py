@@ -137,7 +137,7 @@ def test_time_limit_returns_incumbent_and_bound(method, hard_qinf):
     r = solve(hard_qinf, method, time_limit=0.3)
     _check_limited(hard_qinf, r, known)
     assert r.wall_time < 5.0
-    assert "kTimeLimit" in r.message
+    assert "time limit" in r.message  # HiGHS's own clock (kTimeLimit) or milpgrasp's
 
 
 def test_time_limit_zero_gives_the_warm_start_and_the_trivial_bound(hard_qinf, hard_q1):

@@ -24,7 +24,10 @@ to branch on. ``binary_assignment=True`` builds the binary version for compariso
 
 import ctypes
 import os
+import signal
 import sys
+import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +45,8 @@ __all__ = [
     "selection_arrays",
     "pass_model",
     "INF",
+    "SolveGuard",
+    "Stopped",
 ]
 
 try:
@@ -167,19 +172,175 @@ def new_highs(*, threads=None, time_limit=None, verbose=False, **options):
     return h
 
 
-def run_highs(h):
+class Stopped(Exception):
+    """Raised inside a solve when its :class:`SolveGuard` says stop; `status` says why."""
+
+    def __init__(self, status):
+        super().__init__(status.value)
+        self.status = status
+
+
+class SolveGuard:
+    """The clock and the Ctrl-C flag of one solve, checked while models are built and run.
+
+    While active (``with guard:``, in the main thread) Ctrl-C sets `pressed` instead of
+    raising, so that a solve stopped at any moment still returns its incumbent and a
+    valid bound (status INTERRUPTED). A process that ignores SIGINT (a background job,
+    ``nohup``) keeps ignoring it: the handler is only swapped in for the default one or
+    a caller's own handler.
+
+    Parameters
+    ----------
+    time_limit : float or None
+        Seconds from `start`; None for no limit.
+    start : float, optional
+        ``time.perf_counter()`` at the start of the solve (default: now).
+    """
+
+    def __init__(self, time_limit=None, *, start=None):
+        self.start = time.perf_counter() if start is None else float(start)
+        self.deadline = None if time_limit is None else self.start + float(time_limit)
+        self.pressed = False
+        self._previous = None
+
+    def remaining(self):
+        """Seconds left (never negative), or None without a limit."""
+        if self.deadline is None:
+            return None
+        return max(self.deadline - time.perf_counter(), 0.0)
+
+    def stop_reason(self):
+        """Status.INTERRUPTED after Ctrl-C, Status.TIME_LIMIT past the deadline, else None."""
+        if self.pressed:
+            return Status.INTERRUPTED
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            return Status.TIME_LIMIT
+        return None
+
+    def check(self):
+        """Raise :class:`Stopped` when the solve must stop."""
+        reason = self.stop_reason()
+        if reason is not None:
+            raise Stopped(reason)
+
+    def _handler(self, signum, frame):
+        self.pressed = True
+
+    def __enter__(self):
+        main = threading.current_thread() is threading.main_thread()
+        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+        return False
+
+
+# How often the waiting thread looks at the guard, and how long a HiGHS run that was
+# asked to stop may take to reach one of its interrupt checks before the call returns
+# without it. HiGHS checks for interrupts in its simplex, IPM and MIP loops but not in
+# presolve nor in the MIP's root LP (measured: 5.5 s of presolve and > 100 s of root LP
+# without a single callback on the 291,701-column Q1 model of brain, 100 faces).
+_POLL_SECONDS = 0.05
+_GRACE_SECONDS = 0.25
+
+# HiGHS runs that were left behind (asked to stop, still running): the next guarded run
+# waits for them, since HiGHS keeps one thread scheduler per process.
+_left_running = []
+
+
+def _wait_for_left_runs(guard):
+    """Wait until no earlier run is left running; False if `guard` stopped first."""
+    while _left_running:
+        thread = _left_running[0]
+        thread.join(_POLL_SECONDS)
+        if not thread.is_alive():
+            _left_running.pop(0)
+        elif guard.stop_reason() is not None:
+            return False
+    return True
+
+
+def _run_in_thread(h, guard):
+    """``h.run()`` in a worker thread, stopped through interrupt callbacks when `guard` says.
+
+    Returns the HighsStatus, or None when the run did not end within the grace period
+    after the guard stopped (it is then left to stop at its next interrupt check, and
+    `h` must not be read).
+    """
+
+    def interrupt_if_stopped(event):
+        if guard.stop_reason() is not None:
+            event.interrupt()
+
+    for callback in (h.cbSimplexInterrupt, h.cbIpmInterrupt, h.cbMipInterrupt):
+        callback.subscribe(interrupt_if_stopped)
+    outcome = {}
+
+    def target():
+        try:
+            outcome["status"] = h.run()
+        except BaseException as exc:  # pragma: no cover - re-raised in the caller
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=target, name="milpgrasp-highs", daemon=True)
+    thread.start()
+    stopped_at = None
+    while True:
+        thread.join(_POLL_SECONDS)
+        if not thread.is_alive():
+            break
+        if stopped_at is None:
+            if guard.stop_reason() is not None:
+                stopped_at = time.perf_counter()
+        elif time.perf_counter() - stopped_at > _GRACE_SECONDS:
+            _left_running.append(thread)
+            return None
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["status"]
+
+
+def run_highs(h, guard=None):
     """Run `h`; return ``(Status or None, message, model_status)``.
 
     HiGHS keeps one thread scheduler per process and refuses to run when an instance
     asks for a different number of threads; the scheduler is then reset and the run
     retried once.
+
+    With a :class:`SolveGuard` the run happens in a worker thread while the calling
+    thread watches the guard: a stop (Ctrl-C or the deadline) interrupts HiGHS at its
+    next interrupt check, and when HiGHS is in a phase without one (presolve, the MIP's
+    root LP) the call returns within about half a second anyway, with the guard's status
+    and ``model_status`` None; `h` must then not be read (it stops by itself later).
     """
-    run_status = h.run()
+    if guard is None:
+        run = h.run
+    else:
+        if not _wait_for_left_runs(guard):
+            return guard.stop_reason(), "HiGHS not started: an earlier run is still stopping", None
+
+        def run():
+            return _run_in_thread(h, guard)
+
+    run_status = run()
+    if run_status is None:
+        status = guard.stop_reason()
+        return status, f"HiGHS left to stop by itself ({status.value} in a phase without interrupt checks)", None
     if run_status == highspy.HighsStatus.kError and h.getModelStatus() == _MS.kNotset:
         highspy.Highs.resetGlobalScheduler(True)
-        run_status = h.run()
+        run_status = run()
+        if run_status is None:
+            status = guard.stop_reason()
+            return status, f"HiGHS left to stop by itself ({status.value})", None
     model_status = h.getModelStatus()
     status, message = map_status(model_status)
+    if guard is not None and status is Status.INTERRUPTED and guard.stop_reason() is Status.TIME_LIMIT:
+        # the guard's deadline interrupted HiGHS before HiGHS's own clock ran out
+        status, message = Status.TIME_LIMIT, "HiGHS kInterrupt: stopped at the time limit by milpgrasp's clock"
     return status, message, model_status
 
 
@@ -322,12 +483,15 @@ def pass_model(h, model, *, maximize=True):
     lp.a_matrix_.start_ = np.ascontiguousarray(a.indptr, dtype=np.int32)
     lp.a_matrix_.index_ = np.ascontiguousarray(a.indices, dtype=np.int32)
     lp.a_matrix_.value_ = np.ascontiguousarray(a.data, dtype=np.float64)
-    if model.integrality.any():
-        lp.integrality_ = [
-            highspy.HighsVarType.kInteger if flag else highspy.HighsVarType.kContinuous for flag in model.integrality
-        ]
     lp.sense_ = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
     status = h.passModel(lp)
     if status == highspy.HighsStatus.kError:
         raise RuntimeError("HiGHS refused the model (passModel returned kError)")
+    integer = np.flatnonzero(model.integrality).astype(np.int32)
+    if integer.size:
+        # one call on the integer columns: a Python list of n_cols enums costs about 1 s
+        # on a 300,000-column Q1 model
+        kinds = np.full(integer.size, int(highspy.HighsVarType.kInteger), dtype=np.uint8)
+        if h.changeColsIntegrality(integer.size, integer, kinds) == highspy.HighsStatus.kError:
+            raise RuntimeError("HiGHS refused the model's integrality (changeColsIntegrality returned kError)")
     return lp

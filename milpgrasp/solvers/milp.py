@@ -11,8 +11,6 @@ Both report the margin re-evaluated from the table, the bound HiGHS proves, and
 TIME_LIMIT (never an exception) when the time limit stops them.
 """
 
-import signal
-import threading
 import time
 
 import numpy as np
@@ -165,6 +163,14 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, threads, verbose = check_limits(time_limit, rel_gap, abs_gap, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
+    with _highs.SolveGuard(time_limit, start=start) as guard:
+        return _milp(problem, guard, rel_gap=rel_gap, abs_gap=abs_gap, threads=threads, verbose=verbose,
+                     warm_start=warm_start)
+
+
+def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
+    """The body of :func:`milp` under its guard (Ctrl-C and the clock checked throughout)."""
+    start = guard.start
     k = problem.k
     bound = trivial_bound(problem)
 
@@ -175,10 +181,13 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     best_set = problem.check_selection(best_set)
     best_margin = problem.margin(best_set)
     history = [(time.perf_counter() - start, best_margin, bound)]
+    finished = False  # a HiGHS run left behind must not touch the result once it is made
 
     def record(elapsed, candidate, new_bound):
         # candidate: a k-set HiGHS reports (re-evaluated here), or None
         nonlocal best_set, best_margin, bound
+        if finished:
+            return
         changed = False
         if candidate is not None:
             value = problem.margin(candidate)
@@ -192,15 +201,12 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             history.append((elapsed, best_margin, max(bound, best_margin)))
 
     z_cols = slice(0, problem.n_candidates)
-    ctrl_c = _CtrlC()
 
     def on_solution(event):
         z = np.asarray(event.data_out.mip_solution)[z_cols]
         record(time.perf_counter() - start, _top_k(z, k), event.data_out.mip_dual_bound)
 
     def on_interrupt(event):
-        if ctrl_c.pressed:
-            event.interrupt()
         record(time.perf_counter() - start, None, event.data_out.mip_dual_bound)
 
     messages = []
@@ -209,21 +215,26 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     target_abs, target_rel = abs_gap, rel_gap
     if _gap_closed(best_margin, bound, rel_gap, abs_gap):
         messages.append("the warm start meets the trivial bound: HiGHS not needed")
-    model = None if messages else _highs.selection_arrays(problem)
+    model = None
+    if not messages and guard.stop_reason() is None:
+        model = _highs.selection_arrays(problem)
     for attempt in range(0 if messages else 4):
-        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if remaining is not None and remaining <= 0:
-            status = Status.TIME_LIMIT
-            messages.append("time limit reached before HiGHS could (re)start")
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append(f"{status.value} before HiGHS could (re)start")
             break
         h = _highs.new_highs(
             threads=threads,
-            time_limit=remaining,
+            time_limit=guard.remaining(),
             verbose=verbose,
             mip_rel_gap=float(target_rel),
             mip_abs_gap=float(target_abs),
         )
         _highs.pass_model(h, model)
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append(f"{status.value} while loading the model into HiGHS")
+            break
         x0 = np.zeros(model.n_cols)
         x0[best_set] = 1.0
         x0[model.t] = best_margin
@@ -232,11 +243,12 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         h.setSolution(_solution(x0))
         h.cbMipImprovingSolution.subscribe(on_solution)
         h.cbMipInterrupt.subscribe(on_interrupt)
-        with ctrl_c:
-            status, message, model_status = _highs.run_highs(h)
+        status, message, model_status = _highs.run_highs(h, guard)
+        messages.append(message)
+        if model_status is None:  # left running: stopped from outside, nothing to read
+            break
         info = h.getInfo()
         nodes += max(int(info.mip_node_count), 0)
-        messages.append(message)
         sol = h.getSolution()
         if info.primal_solution_status == 2 and sol.value_valid:
             candidate = _top_k(np.asarray(sol.col_value)[model.z], k)
@@ -251,7 +263,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             # the selection model is always feasible: an error status keeps the warm start
             status = Status.HEURISTIC
             break
-        if status is not Status.OPTIMAL or ctrl_c.pressed:
+        if status is not Status.OPTIMAL or guard.pressed:
             break
         if _gap_closed(best_margin, bound, rel_gap, abs_gap):
             break
@@ -262,8 +274,11 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         target_rel = 0.0
         messages.append("gap not met on the re-evaluated margin; re-running with a tighter gap")
         status = None
+    finished = True
     if _gap_closed(best_margin, bound, rel_gap, abs_gap):
         status = Status.OPTIMAL
+    elif guard.pressed:
+        status = Status.INTERRUPTED
     elif status is Status.OPTIMAL or status is None:
         status = Status.HEURISTIC
     history.append((time.perf_counter() - start, best_margin, max(bound, best_margin)))
@@ -278,35 +293,6 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         nodes=nodes,
         history=_monotone(history),
     )
-
-
-class _CtrlC:
-    """While active (in the main thread), Ctrl-C sets `pressed` instead of raising.
-
-    HiGHS runs in C++; the MIP interrupt callback sees the flag and stops the search,
-    which then ends as Status.INTERRUPTED with its incumbent and bound. A process that
-    ignores SIGINT (a background job, ``nohup``) keeps ignoring it: the handler is only
-    swapped in for the default one or a caller's own handler.
-    """
-
-    def __init__(self):
-        self.pressed = False
-        self._previous = None
-
-    def _handler(self, signum, frame):
-        self.pressed = True
-
-    def __enter__(self):
-        main = threading.current_thread() is threading.main_thread()
-        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        return False
 
 
 def _solution(x):
@@ -393,7 +379,7 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     threads : int, optional
         HiGHS threads.
     verbose : bool, default False
-        Print one line per level, and the HiGHS logs.
+        Print one line per level (HiGHS's own logs stay off).
     warm_start : bool, default True
         Start the bisection from the SATURATE set's margin (a feasible level).
 
@@ -433,11 +419,10 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     hi = len(levels) - 1  # levels above levels[hi] are refuted
     history = [(time.perf_counter() - start, best_margin, float(levels[hi]))]
     messages = []
-    ctrl_c = _CtrlC()
-    with ctrl_c:
+    with _highs.SolveGuard(time_limit, start=start) as guard:
         best_set, best_margin, hi, status, nodes, n_milp = _bisect(
-            problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c,
-            start=start, time_limit=time_limit, threads=threads, verbose=verbose,
+            problem, values, levels, lo, hi, best_set, best_margin, history, messages, guard,
+            threads=threads, verbose=verbose,
         )
     bound = float(levels[hi])
     if status is None:
@@ -456,8 +441,8 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     )
 
 
-def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c, *, start,
-            time_limit, threads, verbose):
+def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, messages, guard, *, threads,
+            verbose):
     """The bisection of :func:`cover` -> ``(best_set, best_margin, hi, status, nodes, n_milp)``.
 
     Invariant: ``levels[lo]`` is reached by `best_set`, levels above ``levels[hi]`` are
@@ -467,15 +452,11 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     status = None
     nodes = 0
     n_milp = 0
+    start = guard.start
     while lo < hi:
-        if ctrl_c.pressed:
-            status = Status.INTERRUPTED
-            messages.append("interrupted")
-            break
-        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if remaining is not None and remaining <= 0:
-            status = Status.TIME_LIMIT
-            messages.append("time limit reached")
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append("interrupted" if status is Status.INTERRUPTED else "time limit reached")
             break
         mid = (lo + hi + 1) // 2
         level = levels[mid]
@@ -483,7 +464,7 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
         chosen = _greedy_cover(rows, k)
         outcome = "greedy"
         if chosen is None:
-            chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose, ctrl_c)
+            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads)
             nodes += n
             n_milp += 1
             outcome = message
@@ -507,7 +488,7 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     return best_set, best_margin, hi, status, nodes, n_milp
 
 
-def _cover_milp(rows, k, time_limit, threads, verbose, ctrl_c):
+def _cover_milp(rows, k, guard, threads):
     """Is there a hitting set of size <= k for the rows' cover sets?
 
     Returns ``(chosen or None, kind, message, nodes)``; `kind` is "feasible",
@@ -528,15 +509,12 @@ def _cover_milp(rows, k, time_limit, threads, verbose, ctrl_c):
         z=slice(0, n),
         t=-1,
     )
-    h = _highs.new_highs(threads=threads, time_limit=time_limit, verbose=verbose, mip_max_improving_sols=1)
+    # HiGHS stays quiet even with verbose: one MIP log per level buries the level lines
+    h = _highs.new_highs(threads=threads, time_limit=guard.remaining(), mip_max_improving_sols=1)
     _highs.pass_model(h, model)
-
-    def on_interrupt(event):
-        if ctrl_c.pressed:
-            event.interrupt()
-
-    h.cbMipInterrupt.subscribe(on_interrupt)
-    status, message, model_status = _highs.run_highs(h)
+    status, message, model_status = _highs.run_highs(h, guard)
+    if model_status is None:  # left running: stopped from outside, nothing to read
+        return None, status, message, 0
     h.clearCallbacks()
     info = h.getInfo()
     nodes = max(int(info.mip_node_count), 0)
