@@ -23,6 +23,8 @@ Q1, ``"u"``.
 import time
 import warnings
 
+import numpy as np
+
 from .._validation import check_bool
 from ..problem import SelectionProblem
 
@@ -89,26 +91,79 @@ def to_cvxpy(problem, relax=False):
     return cp.Problem(cp.Maximize(t), constraints)
 
 
-def _highs_status(model, cvxpy_status):
-    """The HiGHS model status behind a cvxpy solve."""
+def _guarded_highs(cp, guard, verbose):
+    """A cvxpy solver (custom-solver interface) running HiGHS through milpgrasp's backend.
+
+    cvxpy's own HIGHS interface runs a HiGHS instance the caller cannot reach, so Ctrl-C
+    and the clock would wait for HiGHS to finish. This subclass keeps cvxpy's reductions
+    and its translation of the answer, and runs the compiled data under `guard` with
+    :func:`milpgrasp.solvers._highs.run_highs`. After a solve, ``outcome`` holds
+    ``(Status or None, message, HiGHS model status or None)`` and ``solution_valid``
+    says whether HiGHS has a primal solution to unpack.
+    """
+    import cvxpy.settings as s
+    from cvxpy.reductions.solvers.conic_solvers.conic_solver import dims_to_solver_dict
+    from cvxpy.reductions.solvers.conic_solvers.highs_conif import HIGHS
+    import scipy.sparse as sp
+
     from ..solvers import _highs
 
-    # cvxpy keeps the HiGHS results of the last solve in its solver cache; use the raw
-    # status when it is there, else translate cvxpy's summary.
-    cached = getattr(model, "_solver_cache", {}).get("HIGHS")
-    if cached is not None:
-        try:
-            return _highs.highspy.HighsModelStatus.__members__[cached[2]["model_status"]]
-        except (KeyError, IndexError, TypeError):
-            pass
-    fallback = {
-        "optimal": "kOptimal",
-        "optimal_inaccurate": "kOptimal",
-        "user_limit": "kTimeLimit",
-        "infeasible": "kInfeasible",
-        "unbounded": "kUnbounded",
-    }
-    return _highs.highspy.HighsModelStatus.__members__[fallback.get(cvxpy_status, "kUnknown")]
+    class GuardedHighs(HIGHS):
+        # cvxpy has one word, user_limit, for a run stopped early with a solution
+        STATUS_MAP = {**HIGHS.STATUS_MAP, "kInterrupt": s.USER_LIMIT, "kHighsInterrupt": s.USER_LIMIT}
+        outcome = (None, "HiGHS not run", None)
+        solution_valid = False
+
+        def name(self):
+            return "MILPGRASP_HIGHS"
+
+        def solve_via_data(self, data, warm_start, verbose_flag, solver_opts, solver_cache=None):
+            dims = dims_to_solver_dict(data[s.DIMS])
+            a = sp.csc_matrix(data[s.A])
+            b = np.asarray(data[s.B], dtype=np.float64)
+            n_eq, n_leq = dims[s.EQ_DIM], dims[s.LEQ_DIM]
+            n = a.shape[1]
+            lower = np.full(n, -_highs.INF) if data[s.LOWER_BOUNDS] is None else np.array(data[s.LOWER_BOUNDS], float)
+            upper = np.full(n, _highs.INF) if data[s.UPPER_BOUNDS] is None else np.array(data[s.UPPER_BOUNDS], float)
+            integrality = np.zeros(n, dtype=bool)
+            boolean = np.asarray(data[s.BOOL_IDX], dtype=np.int64)
+            integrality[boolean] = True
+            integrality[np.asarray(data[s.INT_IDX], dtype=np.int64)] = True
+            lower[boolean] = np.maximum(lower[boolean], 0.0)
+            upper[boolean] = np.minimum(upper[boolean], 1.0)
+            model = _highs.LinearModel(
+                cost=np.asarray(data[s.C], dtype=np.float64),
+                col_lower=lower,
+                col_upper=upper,
+                integrality=integrality,
+                matrix=a,
+                row_lower=np.concatenate([b[:n_eq], np.full(n_leq, -_highs.INF)]),
+                row_upper=b[: n_eq + n_leq],
+                z=slice(0, 0),
+                t=-1,
+            )
+            h = _highs.new_highs(time_limit=guard.remaining(), verbose=verbose, **solver_opts)
+            _highs.pass_model(h, model, maximize=False)  # cvxpy minimises -t
+            status, message, model_status = _highs.run_highs(h, guard)
+            self.outcome = (status, message, model_status)
+            if model_status is None:  # left running: nothing may be read from h
+                self.solution_valid = False
+                return None
+            info = h.getInfo()
+            self.solution_valid = (
+                info.primal_solution_status == 2 and self.STATUS_MAP.get(model_status.name) in s.SOLUTION_PRESENT
+            )
+            results = {
+                "solution": h.getSolution(),
+                "info": info,
+                "model_status": model_status.name,
+                "run_time": h.getRunTime(),
+            }
+            if model_status.name == "kInfeasible":
+                results["dual_ray"] = h.getDualRay()
+            return results
+
+    return GuardedHighs()
 
 
 def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose=False):
@@ -118,7 +173,8 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     ----------
     problem : SelectionProblem
     time_limit : float, optional
-        Seconds given to HiGHS (the model build is not counted); None for no limit.
+        Seconds for the whole call (the model build and cvxpy's compilation included);
+        None for no limit.
     rel_gap, abs_gap : float
         HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
         re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
@@ -135,35 +191,56 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
     cp = _import_cvxpy()
-    _highs.new_highs()  # absorbs HiGHS's banner before cvxpy creates its instance
+    work, factor = _highs.scaled_for_highs(problem)
+    with _highs.SolveGuard(time_limit, start=start) as guard:
+        result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
+                              finish=finish_highs_result)
+    return _highs.unscaled_result(problem, result, factor, start_time=start)
+
+
+def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
+    """The body of :func:`solve_cvxpy` under its guard."""
+    from ..solvers import _highs
+
+    def stopped(status, message):
+        return finish(problem, None, None, status, message, method="cvxpy", start_time=guard.start,
+                      rel_gap=rel_gap, abs_gap=abs_gap)
+
     model = to_cvxpy(problem)
-    options = {"mip_rel_gap": rel_gap, "mip_abs_gap": abs_gap}
-    if time_limit is not None:
-        options["time_limit"] = max(time_limit - (time.perf_counter() - start), 0.0)
+    solver = _guarded_highs(cp, guard, verbose)
     try:
+        # cvxpy's compilation cannot be interrupted: it runs in a worker thread that is
+        # left to finish (and dropped) when Ctrl-C or the clock stops the solve first
+        data, chain, inverse_data = _highs.call_guarded(
+            lambda: model.get_problem_data(solver, verbose=verbose), guard
+        )
+    except _highs.Stopped as stop:
+        return stopped(stop.status, f"cvxpy: {stop.status.value} while compiling the model")
+    options = {"mip_rel_gap": rel_gap, "mip_abs_gap": abs_gap}
+    raw = chain.solve_via_data(model, data, warm_start=False, verbose=verbose, solver_opts=options)
+    status, message, model_status = solver.outcome
+    if model_status is None:
+        return stopped(status, f"cvxpy: {message}")
+    z = None
+    if solver.solution_valid:
         with warnings.catch_warnings():
             # a time limit makes cvxpy warn "Solution may be inaccurate": the status
             # and the bound below say what the solution is
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            model.solve(solver=cp.HIGHS, verbose=verbose, **options)
-    except cp.error.SolverError as exc:
-        raise RuntimeError(f"cvxpy/HiGHS failed on the selection model: {exc}") from None
-    model_status = _highs_status(model, model.status)
-    z = model.var_dict["z"].value
-    info = getattr(model.solver_stats, "extra_stats", None)
-    bound = getattr(info, "mip_dual_bound", None) if info is not None else None
-    if bound is not None:
-        bound = -bound  # cvxpy hands HiGHS "minimise -t" for Maximize(t)
-    nodes = getattr(info, "mip_node_count", 0) if info is not None else 0
-    return finish_highs_result(
+            model.unpack_results(raw, chain, inverse_data)
+        z = model.var_dict["z"].value
+    info = raw["info"]
+    bound = -info.mip_dual_bound  # cvxpy hands HiGHS "minimise -t" for Maximize(t)
+    return finish(
         problem,
         z,
         bound,
-        model_status,
+        status,
+        message,
         method="cvxpy",
-        start_time=start,
+        start_time=guard.start,
         rel_gap=rel_gap,
         abs_gap=abs_gap,
-        nodes=nodes,
-        prefix=f"cvxpy {model.status}",
+        nodes=info.mip_node_count,
+        prefix=f"cvxpy {model.status if solver.solution_valid else 'no solution'}",
     )

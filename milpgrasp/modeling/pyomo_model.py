@@ -57,10 +57,15 @@ def to_pyomo(problem, relax=False):
     >>> len(m.z), len(m.margin)
     (3, 2)
     """
-    pyo, LinearExpression = _import_pyomo()
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
     relax = check_bool(relax, "relax")
+    return _build(problem, relax, check=None)
+
+
+def _build(problem, relax, *, check):
+    """:func:`to_pyomo`'s body; `check` (or None) is called once per row, to stop a long build."""
+    pyo, LinearExpression = _import_pyomo()
     m, n = problem.n_directions, problem.n_candidates
     support, offset = problem.support, problem.offset
     model = pyo.ConcreteModel(name=f"selection_{problem.metric}")
@@ -75,6 +80,8 @@ def to_pyomo(problem, relax=False):
 
     def margin_row(j, var):
         # offset[j] <= sum_i support[j, i] var(i) - t, over the nonzero entries of row j
+        if check is not None:
+            check()
         row = support[j]
         nz = row.nonzero()[0]
         body = LinearExpression(
@@ -98,10 +105,14 @@ def to_pyomo(problem, relax=False):
             return margin_row(j, lambda i: u[j, i])
 
         def assign_rule(_, j):
+            if check is not None:
+                check()
             body = LinearExpression(constant=0.0, linear_coefs=[1.0] * n, linear_vars=[u[j, i] for i in range(n)])
             return (1.0, body, 1.0)
 
         def link_rule(_, j, i):
+            if check is not None and i == 0:
+                check()
             return (None, LinearExpression(constant=0.0, linear_coefs=[1.0, -1.0], linear_vars=[u[j, i], z[i]]), 0.0)
 
         model.margin = pyo.Constraint(model.J, rule=margin_rule)
@@ -109,28 +120,6 @@ def to_pyomo(problem, relax=False):
         model.link = pyo.Constraint(model.J, model.I, rule=link_rule)
     model.objective = pyo.Objective(expr=model.t, sense=pyo.maximize)
     return model
-
-
-def _highs_status(opt, results):
-    """The HiGHS model status behind a Pyomo solve."""
-    from ..solvers import _highs
-
-    # Pyomo's HiGHS interface keeps its highspy instance; prefer its raw status to
-    # Pyomo's coarser termination condition.
-    inner = getattr(opt, "_solver_model", None)
-    if inner is not None and hasattr(inner, "getModelStatus"):
-        return inner.getModelStatus()
-    fallback = {
-        "convergenceCriteriaSatisfied": "kOptimal",
-        "maxTimeLimit": "kTimeLimit",
-        "iterationLimit": "kSolutionLimit",
-        "provenInfeasible": "kInfeasible",
-        "infeasibleOrUnbounded": "kUnboundedOrInfeasible",
-        "unbounded": "kUnbounded",
-        "interrupted": "kInterrupt",
-    }
-    name = getattr(results.termination_condition, "name", str(results.termination_condition))
-    return _highs.highspy.HighsModelStatus.__members__[fallback.get(name, "kUnknown")]
 
 
 def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose=False):
@@ -159,9 +148,8 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
-    pyo, _ = _import_pyomo()
+    _import_pyomo()
     try:
-        from pyomo.contrib.solver.common.results import SolutionStatus
         from pyomo.contrib.solver.solvers.highs import Highs
     except ImportError as exc:  # pragma: no cover - older Pyomo
         raise ImportError("the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`") from exc
@@ -169,31 +157,85 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     if not opt.available():  # pragma: no cover - highspy is a dependency
         raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
     _highs.new_highs()  # absorbs HiGHS's banner before Pyomo creates its instance
-    model = to_pyomo(problem)
+    work, factor = _highs.scaled_for_highs(problem)
+    with _highs.SolveGuard(time_limit, start=start) as guard:
+        result = _solve_pyomo(opt, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
+                              finish=finish_highs_result)
+    return _highs.unscaled_result(problem, result, factor, start_time=start)
+
+
+# rows handed to Pyomo's HiGHS interface per call while loading, the clock checked between
+_LOAD_CHUNK = 2000
+
+
+def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
+    """The body of :func:`solve_pyomo` under its guard."""
+    from pyomo.contrib.solver.common.results import SolutionStatus
+
+    from ..solvers import _highs
+
+    pyo, _ = _import_pyomo()
+    try:
+        model = _build(problem, False, check=guard.check)
+        # Pyomo's set_instance loads every row in one uninterruptible pass (17 s for the
+        # Q1 model of brain, 100 faces): load the variables, the objective and the
+        # cardinality row first, then the row blocks in chunks through the persistent
+        # interface's add_constraints, checking the clock and Ctrl-C in between.
+        blocks = [model.margin] + ([model.assign, model.link] if problem.metric == "q1" else [])
+        for block in blocks:
+            block.deactivate()
+        opt.set_instance(model)
+        for block in blocks:
+            block.activate()
+            rows = list(block.values())
+            for first in range(0, len(rows), _LOAD_CHUNK):
+                guard.check()
+                opt.add_constraints(rows[first : first + _LOAD_CHUNK])
+        guard.check()
+    except _highs.Stopped as stop:
+        return finish(problem, None, None, stop.status, f"{stop.status.value} while building the Pyomo model",
+                      method="pyomo", start_time=guard.start, rel_gap=rel_gap, abs_gap=abs_gap)
+    # Pyomo runs HiGHS on this thread; the guard's callback interrupts it at HiGHS's
+    # interrupt checks (not in presolve nor in the root LP, which HiGHS's own time
+    # limit bounds). Pyomo keeps its highspy instance in `_solver_model`.
+    highs = opt._solver_model
+
+    def interrupt_if_stopped(event):
+        if guard.stop_reason() is not None:
+            event.interrupt()
+
+    for callback in (highs.cbSimplexInterrupt, highs.cbIpmInterrupt, highs.cbMipInterrupt):
+        callback.subscribe(interrupt_if_stopped)
     options = {"rel_gap": rel_gap, "abs_gap": abs_gap}
-    if time_limit is not None:
-        options["time_limit"] = max(time_limit - (time.perf_counter() - start), 0.0)
+    if guard.remaining() is not None:
+        options["time_limit"] = guard.remaining()
+    off = {name: False for name in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
+                                    "check_for_new_or_removed_params", "check_for_new_objective",
+                                    "update_constraints", "update_vars", "update_parameters",
+                                    "update_named_expressions", "update_objective")}
     results = opt.solve(
         model,
         tee=verbose,
         load_solutions=False,
         raise_exception_on_nonoptimal_result=False,
+        auto_updates=off,  # the instance is loaded already: no rescan of 300,000 rows
         **options,
     )
-    model_status = _highs_status(opt, results)
+    status, message = _highs.guarded_status(highs.getModelStatus(), guard)
     z = None
     if results.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible):
         results.solution_loader.load_vars([model.z[i] for i in model.I])
         z = [pyo.value(model.z[i]) for i in model.I]
     bound = results.objective_bound
     nodes = getattr(results.extra_info, "mip_node_count", 0)
-    return finish_highs_result(
+    return finish(
         problem,
         z,
         bound,
-        model_status,
+        status,
+        message,
         method="pyomo",
-        start_time=start,
+        start_time=guard.start,
         rel_gap=rel_gap,
         abs_gap=abs_gap,
         nodes=nodes,

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..result import Status
+from ..result import Status, make_result
 
 __all__ = [
     "STATUS_TABLE",
@@ -47,6 +47,8 @@ __all__ = [
     "INF",
     "SolveGuard",
     "Stopped",
+    "scaled_for_highs",
+    "unscaled_result",
 ]
 
 try:
@@ -337,11 +339,44 @@ def run_highs(h, guard=None):
             status = guard.stop_reason()
             return status, f"HiGHS left to stop by itself ({status.value})", None
     model_status = h.getModelStatus()
+    status, message = guarded_status(model_status, guard)
+    return status, message, model_status
+
+
+def guarded_status(model_status, guard=None):
+    """:func:`map_status`, with an interrupt at the guard's deadline read as the time limit."""
     status, message = map_status(model_status)
     if guard is not None and status is Status.INTERRUPTED and guard.stop_reason() is Status.TIME_LIMIT:
         # the guard's deadline interrupted HiGHS before HiGHS's own clock ran out
         status, message = Status.TIME_LIMIT, "HiGHS kInterrupt: stopped at the time limit by milpgrasp's clock"
-    return status, message, model_status
+    return status, message
+
+
+def call_guarded(func, guard):
+    """``func()`` in a worker thread, or :class:`Stopped` as soon as `guard` says stop.
+
+    For a step that cannot be interrupted from inside (a modelling layer's compilation):
+    when the guard stops first, the worker is left to finish and its answer dropped.
+    """
+    outcome = {}
+
+    def target():
+        try:
+            outcome["value"] = func()
+        except BaseException as exc:  # re-raised in the caller
+            outcome["error"] = exc
+
+    guard.check()
+    thread = threading.Thread(target=target, name="milpgrasp-build", daemon=True)
+    thread.start()
+    while True:
+        thread.join(_POLL_SECONDS)
+        if not thread.is_alive():
+            break
+        guard.check()
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
 
 
 @dataclass
@@ -495,3 +530,55 @@ def pass_model(h, model, *, maximize=True):
         if h.changeColsIntegrality(integer.size, integer, kinds) == highspy.HighsStatus.kError:
             raise RuntimeError("HiGHS refused the model's integrality (changeColsIntegrality returned kError)")
     return lp
+
+
+# HiGHS reads |values| >= 1e20 as infinite and drops matrix entries below 1e-9: a table
+# whose largest entry is outside this range is solved as an exact power-of-two rescaling
+# (the margin is positively homogeneous in (support, offset), so the same sets are
+# optimal and every margin and bound scales by the same factor).
+_SCALE_RANGE = (2.0**-10, 2.0**10)
+
+
+def scaled_for_highs(problem):
+    """``(problem to solve, factor)``: `problem` itself (factor 1), or a copy divided by a power of two.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+
+    Returns
+    -------
+    work : SelectionProblem
+        The problem HiGHS sees: entries of ``support`` and ``offset`` at most 1 in
+        absolute value when `problem`'s largest entry is outside ``[2**-10, 2**10]``.
+    factor : float
+        A power of two; margins and bounds of `work` times `factor` are those of
+        `problem` (exactly, barring underflow of entries ``2**-1000`` below the largest).
+    """
+    from ..problem import SelectionProblem
+
+    size = max(float(np.abs(problem.support).max()), float(np.abs(problem.offset).max()))
+    if size == 0.0 or _SCALE_RANGE[0] <= size <= _SCALE_RANGE[1]:
+        return problem, 1.0
+    factor = 2.0 ** int(np.ceil(np.log2(size)))
+    work = SelectionProblem.from_table(problem.support / factor, problem.k, metric=problem.metric,
+                                       offset=problem.offset / factor)
+    return work, factor
+
+
+def unscaled_result(problem, result, factor, *, start_time):
+    """The result of the rescaled problem of :func:`scaled_for_highs` as a result of `problem`."""
+    if factor == 1.0:
+        return result
+    bound = None if result.bound is None else result.bound * factor
+    return make_result(
+        problem,
+        result.selected,
+        method=result.method,
+        status=result.status,
+        start_time=start_time,
+        bound=bound,
+        message=f"{result.message}; solved on the table divided by 2**{int(np.log2(factor))} (HiGHS's range)",
+        nodes=result.nodes,
+        history=[(t, margin * factor, b * factor) for t, margin, b in result.history],
+    )

@@ -78,26 +78,30 @@ def _lift_bound(bound, margin, *, closed):
 
 
 def finish_highs_result(
-    problem, z, bound, model_status, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
+    problem, z, bound, status, message, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
 ):
     """A :class:`SelectionResult` from what a modelling layer got back from HiGHS.
 
     The shared tail of ``"cvxpy"`` and ``"pyomo"``: `z` (HiGHS's selection values, or
     None without a solution) is rounded to its ``k`` largest entries; without one the
-    SATURATE set stands in. The bound is HiGHS's dual bound capped by
-    :func:`trivial_bound`; the status comes from :func:`milpgrasp.solvers._highs.map_status`
-    and is OPTIMAL only when milpgrasp's gap test holds on the re-evaluated margin.
+    SATURATE set stands in. `status` and `message` are those of
+    :func:`milpgrasp.solvers._highs.run_highs` (or of the guard that stopped the solve
+    before HiGHS ran). The bound is HiGHS's dual bound capped by :func:`trivial_bound`
+    (the trivial bound alone when HiGHS did not answer); the status is OPTIMAL only when
+    milpgrasp's gap test holds on the re-evaluated margin.
     """
-    status, message = _highs.map_status(model_status)
     if prefix:
         message = f"{prefix}; {message}"
-    if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
-        selected = _top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k)
-    else:
-        selected = saturate_indices(problem)
-        message += "; no HiGHS solution, the SATURATE set stands in"
-    selected = problem.check_selection(selected)
+    selected = problem.check_selection(saturate_indices(problem))
     margin = problem.margin(selected)
+    if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
+        candidate = problem.check_selection(_top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k))
+        if problem.margin(candidate) >= margin:
+            selected, margin = candidate, problem.margin(candidate)
+        else:
+            message += "; the SATURATE set beats HiGHS's"
+    else:
+        message += "; no HiGHS solution, the SATURATE set stands in"
     upper = trivial_bound(problem)
     if status is not None and bound is not None and np.isfinite(bound):
         upper = min(upper, float(bound))
@@ -163,9 +167,11 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, threads, verbose = check_limits(time_limit, rel_gap, abs_gap, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
+    work, factor = _highs.scaled_for_highs(problem)
     with _highs.SolveGuard(time_limit, start=start) as guard:
-        return _milp(problem, guard, rel_gap=rel_gap, abs_gap=abs_gap, threads=threads, verbose=verbose,
-                     warm_start=warm_start)
+        result = _milp(work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, threads=threads, verbose=verbose,
+                       warm_start=warm_start)
+    return _highs.unscaled_result(problem, result, factor, start_time=start)
 
 
 def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
