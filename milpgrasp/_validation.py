@@ -41,6 +41,9 @@ def as_float_array(value, name, *, ndim=None, shape=None, finite=True, copy=Fals
     copy : bool, default False
         Always return a new array.
     """
+    if np.iscomplexobj(value):
+        # numpy would drop the imaginary part with only a ComplexWarning
+        raise ValueError(f"`{name}` must be an array of real numbers, got complex values")
     try:
         arr = np.array(value, dtype=np.float64, copy=True) if copy else np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

@@ -289,3 +289,26 @@ def test_ctrl_c_interrupts_cover(hard_q1, default_sigint):
     assert r.wall_time < 10.0
     assert r.bound > r.margin >= solve(p, "saturate").margin
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+@pytest.mark.parametrize("method", ["milp", "cvxpy", "pyomo"])
+@pytest.mark.parametrize("scale", [1e20, 1e-20, 1e300])
+def test_tables_outside_highs_range_are_solved_exactly(method, scale):
+    name, p = BANK[0]
+    optimum = brute_force(p)
+    scaled = SelectionProblem.from_table(p.support * scale, p.k, metric=p.metric, offset=p.offset * scale)
+    r = solve(scaled, method, rel_gap=0.0, abs_gap=0.0)
+    assert r.status is Status.OPTIMAL, r.message
+    assert r.margin == pytest.approx(optimum.margin * scale, rel=1e-9)
+    assert r.bound >= brute_force(scaled).margin
+    assert "divided by 2**" in r.message
+
+
+@pytest.mark.parametrize("method", ["milp", "cvxpy", "pyomo"])
+def test_a_tight_relative_gap_is_proven_by_every_highs_route(method):
+    # HiGHS's relative gap divides by max(1, |objective|): with margins below 1 it is
+    # looser than milpgrasp's, and a HiGHS "optimal" must still be OPTIMAL here
+    for name, p in BANK[:12]:
+        r = solve(p, method, rel_gap=1e-9, abs_gap=0.0)
+        assert r.status is Status.OPTIMAL, (name, r.message)
+        assert r.bound >= brute_force(p).margin - AGREE

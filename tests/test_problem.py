@@ -91,3 +91,15 @@ def test_unknown_method_lists_valid_ones():
     with pytest.raises(ValueError, match="`method` must be one of 'saturate'"):
         solve(p, method="simplex")
     assert "bnb" in methods() and "saturate" in methods()
+
+
+@pytest.mark.parametrize("name", ["support", "offset"])
+def test_complex_tables_are_refused_naming_the_parameter(name):
+    import warnings
+
+    tables = {"support": small(), "offset": np.zeros(3)}
+    tables[name] = tables[name] + 1j
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning on the way to the error
+        with pytest.raises(ValueError, match=f"`{name}` must be an array of real numbers, got complex"):
+            SelectionProblem.from_table(tables["support"], 2, offset=tables["offset"])

@@ -190,9 +190,9 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
-    cp = _import_cvxpy()
     work, factor = _highs.scaled_for_highs(problem)
-    with _highs.SolveGuard(time_limit, start=start) as guard:
+    with _highs.SolveGuard(time_limit, start=start) as guard:  # Ctrl-C during the import too
+        cp = _import_cvxpy()
         result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
     return _highs.unscaled_result(problem, result, factor, start_time=start)
@@ -201,6 +201,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
 def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     """The body of :func:`solve_cvxpy` under its guard."""
     from ..solvers import _highs
+    from ..solvers.milp import highs_gaps
 
     def stopped(status, message):
         return finish(problem, None, None, status, message, method="cvxpy", start_time=guard.start,
@@ -216,7 +217,8 @@ def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
         )
     except _highs.Stopped as stop:
         return stopped(stop.status, f"cvxpy: {stop.status.value} while compiling the model")
-    options = {"mip_rel_gap": rel_gap, "mip_abs_gap": abs_gap}
+    highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
+    options = {"mip_rel_gap": highs_rel, "mip_abs_gap": highs_abs}
     raw = chain.solve_via_data(model, data, warm_start=False, verbose=verbose, solver_opts=options)
     status, message, model_status = solver.outcome
     if model_status is None:

@@ -16,6 +16,7 @@ nested expression tree per row, several times slower at thousands of rows (measu
 ``benchmarks/models.py``).
 """
 
+import logging
 import time
 
 from .._validation import check_bool
@@ -148,20 +149,33 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
-    _import_pyomo()
-    try:
-        from pyomo.contrib.solver.solvers.highs import Highs
-    except ImportError as exc:  # pragma: no cover - older Pyomo
-        raise ImportError("the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`") from exc
-    opt = Highs()
-    if not opt.available():  # pragma: no cover - highspy is a dependency
-        raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
-    _highs.new_highs()  # absorbs HiGHS's banner before Pyomo creates its instance
     work, factor = _highs.scaled_for_highs(problem)
-    with _highs.SolveGuard(time_limit, start=start) as guard:
+    with _highs.SolveGuard(time_limit, start=start) as guard:  # Ctrl-C during the imports too
+        _import_pyomo()
+        try:
+            from pyomo.contrib.solver.solvers.highs import Highs
+        except ImportError as exc:  # pragma: no cover - older Pyomo
+            raise ImportError(
+                "the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`"
+            ) from exc
+        opt = Highs()
+        if not opt.available():  # pragma: no cover - highspy is a dependency
+            raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
+        _highs.new_highs()  # absorbs HiGHS's banner before Pyomo creates its instance
         result = _solve_pyomo(opt, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
     return _highs.unscaled_result(problem, result, factor, start_time=start)
+
+
+class _QuietWhenStopped(logging.Filter):
+    """Drop Pyomo's "Rule failed" log records once the guard has stopped the build on purpose."""
+
+    def __init__(self, guard):
+        super().__init__()
+        self.guard = guard
+
+    def filter(self, record):
+        return self.guard.stop_reason() is None
 
 
 # rows handed to Pyomo's HiGHS interface per call while loading, the clock checked between
@@ -173,8 +187,14 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     from pyomo.contrib.solver.common.results import SolutionStatus
 
     from ..solvers import _highs
+    from ..solvers.milp import highs_gaps
 
     pyo, _ = _import_pyomo()
+    quiet = _QuietWhenStopped(guard)
+    pyomo_log = logging.getLogger("pyomo.core")
+    pyomo_log.addFilter(quiet)  # its "Rule failed" records for a build stopped on purpose
+    highs_log = logging.getLogger("pyomo.contrib.solver.solvers.highs")
+    highs_log.addFilter(quiet)  # its "unhandled status kInterrupt" for a run stopped on purpose
     try:
         model = _build(problem, False, check=guard.check)
         # Pyomo's set_instance loads every row in one uninterruptible pass (17 s for the
@@ -195,6 +215,8 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     except _highs.Stopped as stop:
         return finish(problem, None, None, stop.status, f"{stop.status.value} while building the Pyomo model",
                       method="pyomo", start_time=guard.start, rel_gap=rel_gap, abs_gap=abs_gap)
+    finally:
+        pyomo_log.removeFilter(quiet)
     # Pyomo runs HiGHS on this thread; the guard's callback interrupts it at HiGHS's
     # interrupt checks (not in presolve nor in the root LP, which HiGHS's own time
     # limit bounds). Pyomo keeps its highspy instance in `_solver_model`.
@@ -206,21 +228,25 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
 
     for callback in (highs.cbSimplexInterrupt, highs.cbIpmInterrupt, highs.cbMipInterrupt):
         callback.subscribe(interrupt_if_stopped)
-    options = {"rel_gap": rel_gap, "abs_gap": abs_gap}
+    highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
+    options = {"rel_gap": highs_rel, "abs_gap": highs_abs}
     if guard.remaining() is not None:
         options["time_limit"] = guard.remaining()
     off = {name: False for name in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
                                     "check_for_new_or_removed_params", "check_for_new_objective",
                                     "update_constraints", "update_vars", "update_parameters",
                                     "update_named_expressions", "update_objective")}
-    results = opt.solve(
-        model,
-        tee=verbose,
-        load_solutions=False,
-        raise_exception_on_nonoptimal_result=False,
-        auto_updates=off,  # the instance is loaded already: no rescan of 300,000 rows
-        **options,
-    )
+    try:
+        results = opt.solve(
+            model,
+            tee=verbose,
+            load_solutions=False,
+            raise_exception_on_nonoptimal_result=False,
+            auto_updates=off,  # the instance is loaded already: no rescan of 300,000 rows
+            **options,
+        )
+    finally:
+        highs_log.removeFilter(quiet)
     status, message = _highs.guarded_status(highs.getModelStatus(), guard)
     z = None
     if results.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible):

@@ -20,7 +20,7 @@ from ..result import Status, gap_closed, make_result
 from . import _highs
 from .saturate import saturate_indices
 
-__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result"]
+__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "highs_gaps"]
 
 
 def trivial_bound(problem):
@@ -49,6 +49,21 @@ def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):
         threads = check_int(threads, "threads", low=1)
     verbose = check_bool(verbose, "verbose")
     return time_limit, rel_gap, abs_gap, threads, verbose
+
+
+def highs_gaps(problem, rel_gap, abs_gap):
+    """``(mip_rel_gap, mip_abs_gap)`` for HiGHS such that HiGHS's gap test implies milpgrasp's.
+
+    HiGHS divides its gap by ``max(1, |objective|)``, milpgrasp by ``max(|bound|,
+    |margin|)`` (:func:`milpgrasp.result.relative_gap`): for margins below 1 HiGHS's
+    test is the looser one, and a run HiGHS calls optimal would end HEURISTIC here. The
+    relative gap is therefore shrunk by the SATURATE margin (a lower bound on the
+    optimum) when that is below 1; ``"milp"`` re-runs HiGHS instead.
+    """
+    floor = problem.margin(saturate_indices(problem))
+    if 0.0 < floor < 1.0:
+        return rel_gap * floor, abs_gap
+    return rel_gap, abs_gap
 
 
 def _gap_closed(margin, bound, rel_gap, abs_gap):
