@@ -191,8 +191,15 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
     work, factor = _highs.scaled_for_highs(problem)
-    with _highs.SolveGuard(time_limit, start=start) as guard:  # Ctrl-C during the import too
-        cp = _import_cvxpy()
+    with _highs.SolveGuard(time_limit, start=start) as guard:
+        try:
+            # a first import of cvxpy takes seconds: in a worker thread, so that Ctrl-C
+            # and the clock stop the call meanwhile
+            cp = _highs.call_guarded(_import_cvxpy, guard)
+        except _highs.Stopped as stop:
+            return _highs.unscaled_result(problem, finish_highs_result(
+                work, None, None, stop.status, f"{stop.status.value} while importing cvxpy", method="cvxpy",
+                start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
         result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
     return _highs.unscaled_result(problem, result, factor, start_time=start)

@@ -150,14 +150,15 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
     work, factor = _highs.scaled_for_highs(problem)
-    with _highs.SolveGuard(time_limit, start=start) as guard:  # Ctrl-C during the imports too
-        _import_pyomo()
+    with _highs.SolveGuard(time_limit, start=start) as guard:
         try:
-            from pyomo.contrib.solver.solvers.highs import Highs
-        except ImportError as exc:  # pragma: no cover - older Pyomo
-            raise ImportError(
-                "the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`"
-            ) from exc
+            # a first import of Pyomo takes seconds: in a worker thread, so that Ctrl-C
+            # and the clock stop the call meanwhile
+            Highs = _highs.call_guarded(_import_highs_interface, guard)
+        except _highs.Stopped as stop:
+            return _highs.unscaled_result(problem, finish_highs_result(
+                work, None, None, stop.status, f"{stop.status.value} while importing Pyomo", method="pyomo",
+                start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
         opt = Highs()
         if not opt.available():  # pragma: no cover - highspy is a dependency
             raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
@@ -178,6 +179,15 @@ class _QuietWhenStopped(logging.Filter):
         return self.guard.stop_reason() is None
 
 
+def _import_highs_interface():
+    _import_pyomo()
+    try:
+        from pyomo.contrib.solver.solvers.highs import Highs
+    except ImportError as exc:  # pragma: no cover - older Pyomo
+        raise ImportError("the Pyomo route needs Pyomo >= 6.9 (its highspy interface): `pip install -U pyomo`") from exc
+    return Highs
+
+
 # rows handed to Pyomo's HiGHS interface per call while loading, the clock checked between
 _LOAD_CHUNK = 2000
 
@@ -196,7 +206,9 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     highs_log = logging.getLogger("pyomo.contrib.solver.solvers.highs")
     highs_log.addFilter(quiet)  # its "unhandled status kInterrupt" for a run stopped on purpose
     try:
-        model = _build(problem, False, check=guard.check)
+        # built in a worker thread: Pyomo's construction of the u variables (180,000 for
+        # Q1 at 1,800 directions) is one uninterruptible step; the rows check the guard
+        model = _highs.call_guarded(lambda: _build(problem, False, check=guard.check), guard)
         # Pyomo's set_instance loads every row in one uninterruptible pass (17 s for the
         # Q1 model of brain, 100 faces): load the variables, the objective and the
         # cardinality row first, then the row blocks in chunks through the persistent
