@@ -184,6 +184,16 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     Returns
     -------
     SelectionResult
+        TIME_LIMIT or INTERRUPTED (Ctrl-C) with the best of HiGHS's set and the SATURATE
+        set and a valid bound when the call was stopped, at any stage.
+
+    Notes
+    -----
+    cvxpy compiles the statement; the compiled data is run by a cvxpy custom solver on
+    milpgrasp's HiGHS backend (:func:`milpgrasp.solvers._highs.run_highs` under a
+    :class:`~milpgrasp.solvers._highs.SolveGuard`), and the answer is read through
+    cvxpy's public ``Problem.status`` and ``unpack_results``. Tables whose entries HiGHS
+    cannot take (beyond about ``1e±3``) are solved on an exact power-of-two rescaling.
     """
     from ..solvers import _highs
     from ..solvers.milp import check_limits, finish_highs_result

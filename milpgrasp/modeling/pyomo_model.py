@@ -17,6 +17,7 @@ nested expression tree per row, several times slower at thousands of rows (measu
 """
 
 import logging
+import re
 import time
 
 from .._validation import check_bool
@@ -143,6 +144,15 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     Returns
     -------
     SelectionResult
+        TIME_LIMIT or INTERRUPTED (Ctrl-C) with the best of HiGHS's set and the SATURATE
+        set and a valid bound when the call was stopped.
+
+    Notes
+    -----
+    The clock and Ctrl-C are checked while the model is built (per row) and loaded (per
+    chunk of rows). Pyomo runs HiGHS on the calling thread: there a stop is seen at
+    HiGHS's interrupt checks, which HiGHS's presolve and MIP root LP do not make (the
+    time limit is still held there by HiGHS's own clock, to within about 2 s).
     """
     from ..solvers import _highs
     from ..solvers.milp import check_limits, finish_highs_result
@@ -168,8 +178,20 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     return _highs.unscaled_result(problem, result, factor, start_time=start)
 
 
+def _drop_stopped_builds(record):
+    # Pyomo logs "Rule failed ... Stopped: time_limit" when a rule raises; a build
+    # thread left behind may do so after the call has returned
+    return re.search(r"Stopped: (time_limit|interrupted)", record.getMessage()) is None
+
+
+def _install_build_filter():
+    logger = logging.getLogger("pyomo.core")
+    if _drop_stopped_builds not in logger.filters:
+        logger.addFilter(_drop_stopped_builds)
+
+
 class _QuietWhenStopped(logging.Filter):
-    """Drop Pyomo's "Rule failed" log records once the guard has stopped the build on purpose."""
+    """Drop Pyomo's log records once the guard has stopped the run on purpose."""
 
     def __init__(self, guard):
         super().__init__()
@@ -200,9 +222,8 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     from ..solvers.milp import highs_gaps
 
     pyo, _ = _import_pyomo()
+    _install_build_filter()
     quiet = _QuietWhenStopped(guard)
-    pyomo_log = logging.getLogger("pyomo.core")
-    pyomo_log.addFilter(quiet)  # its "Rule failed" records for a build stopped on purpose
     highs_log = logging.getLogger("pyomo.contrib.solver.solvers.highs")
     highs_log.addFilter(quiet)  # its "unhandled status kInterrupt" for a run stopped on purpose
     try:
@@ -227,8 +248,6 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     except _highs.Stopped as stop:
         return finish(problem, None, None, stop.status, f"{stop.status.value} while building the Pyomo model",
                       method="pyomo", start_time=guard.start, rel_gap=rel_gap, abs_gap=abs_gap)
-    finally:
-        pyomo_log.removeFilter(quiet)
     # Pyomo runs HiGHS on this thread; the guard's callback interrupts it at HiGHS's
     # interrupt checks (not in presolve nor in the root LP, which HiGHS's own time
     # limit bounds). Pyomo keeps its highspy instance in `_solver_model`.

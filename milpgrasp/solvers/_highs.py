@@ -247,7 +247,7 @@ class SolveGuard:
 # presolve nor in the MIP's root LP (measured: 5.5 s of presolve and > 100 s of root LP
 # without a single callback on the 291,701-column Q1 model of brain, 100 faces).
 _POLL_SECONDS = 0.05
-_GRACE_SECONDS = 0.25
+_GRACE_SECONDS = 0.5
 
 # HiGHS runs that were left behind (asked to stop, still running): the next guarded run
 # waits for them, since HiGHS keeps one thread scheduler per process.

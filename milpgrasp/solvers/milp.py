@@ -8,7 +8,11 @@ some k-set iff the rows' cover sets ``{i : support[j, i] - offset[j] >= c}`` adm
 hitting set of size ``k`` (a set-cover feasibility MILP, the p-center technique).
 
 Both report the margin re-evaluated from the table, the bound HiGHS proves, and
-TIME_LIMIT (never an exception) when the time limit stops them.
+TIME_LIMIT or INTERRUPTED (never an exception) when the time limit or Ctrl-C stops them:
+the whole call runs under a :class:`milpgrasp.solvers._highs.SolveGuard`, checked while
+the model is built and loaded and while HiGHS runs, so a stop ends the call within about
+a second with the incumbent (at least the SATURATE set) and a valid bound (at least
+:func:`trivial_bound`).
 """
 
 import time
@@ -147,7 +151,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     ----------
     problem : SelectionProblem
     time_limit : float, optional
-        Seconds for the whole call (the warm start included); None for no limit.
+        Seconds for the whole call (the warm start and the model build included); None
+        for no limit. Held to within about a second.
     rel_gap : float, default 1e-4
         Stop when ``relative_gap(margin, bound) <= rel_gap`` (milpgrasp's definition,
         :func:`milpgrasp.result.relative_gap`; checked on the re-evaluated margin, and
@@ -164,8 +169,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     Returns
     -------
     SelectionResult
-        OPTIMAL when the gap is proven; TIME_LIMIT with the incumbent and HiGHS's dual
-        bound when the time limit stopped the search. ``history`` records the warm start,
+        OPTIMAL when the gap is proven; TIME_LIMIT (or INTERRUPTED after Ctrl-C) with the
+        incumbent and HiGHS's dual bound when the search was stopped. ``history`` records the warm start,
         every improving solution and bound change HiGHS reports, and the end point.
 
     Notes
@@ -407,8 +412,9 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     Returns
     -------
     SelectionResult
-        OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT with the
-        best level reached and the largest level not yet refuted as the bound.
+        OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT (INTERRUPTED
+        after Ctrl-C) with the best level reached and the largest level not yet refuted
+        as the bound.
 
     Notes
     -----
