@@ -118,6 +118,9 @@ def _guarded_highs(cp, guard, verbose):
             return "MILPGRASP_HIGHS"
 
         def solve_via_data(self, data, warm_start, verbose_flag, solver_opts, solver_cache=None):
+            if guard.stop_reason() is not None:
+                self.outcome = (guard.stop_reason(), "HiGHS not started", None)
+                return None
             dims = dims_to_solver_dict(data[s.DIMS])
             a = sp.csc_matrix(data[s.A])
             b = np.asarray(data[s.B], dtype=np.float64)
@@ -144,6 +147,9 @@ def _guarded_highs(cp, guard, verbose):
             )
             h = _highs.new_highs(time_limit=guard.remaining(), verbose=verbose, **solver_opts)
             _highs.pass_model(h, model, maximize=False)  # cvxpy minimises -t
+            if guard.stop_reason() is not None:
+                self.outcome = (guard.stop_reason(), "stopped while loading the model into HiGHS", None)
+                return None
             status, message, model_status = _highs.run_highs(h, guard)
             self.outcome = (status, message, model_status)
             if model_status is None:  # left running: nothing may be read from h

@@ -322,6 +322,8 @@ def run_highs(h, guard=None):
     if guard is None:
         run = h.run
     else:
+        if guard.stop_reason() is not None:
+            return guard.stop_reason(), f"HiGHS not started ({guard.stop_reason().value} first)", None
         if not _wait_for_left_runs(guard):
             return guard.stop_reason(), "HiGHS not started: an earlier run is still stopping", None
 
