@@ -8,11 +8,13 @@ some k-set iff the rows' cover sets ``{i : support[j, i] - offset[j] >= c}`` adm
 hitting set of size ``k`` (a set-cover feasibility MILP, the p-center technique).
 
 Both report the margin re-evaluated from the table, the bound HiGHS proves, and
-TIME_LIMIT (never an exception) when the time limit stops them.
+TIME_LIMIT or INTERRUPTED (never an exception) when the time limit or Ctrl-C stops them:
+the whole call runs under a :class:`milpgrasp.solvers._highs.SolveGuard`, checked while
+the model is built and loaded and while HiGHS runs, so a stop ends the call within about
+a second with the incumbent (at least the SATURATE set) and a valid bound (at least
+:func:`trivial_bound`).
 """
 
-import signal
-import threading
 import time
 
 import numpy as np
@@ -22,7 +24,7 @@ from ..result import Status, gap_closed, make_result
 from . import _highs
 from .saturate import saturate_indices
 
-__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result"]
+__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "highs_gaps"]
 
 
 def trivial_bound(problem):
@@ -53,6 +55,21 @@ def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):
     return time_limit, rel_gap, abs_gap, threads, verbose
 
 
+def highs_gaps(problem, rel_gap, abs_gap):
+    """``(mip_rel_gap, mip_abs_gap)`` for HiGHS such that HiGHS's gap test implies milpgrasp's.
+
+    HiGHS divides its gap by ``max(1, |objective|)``, milpgrasp by ``max(|bound|,
+    |margin|)`` (:func:`milpgrasp.result.relative_gap`): for margins below 1 HiGHS's
+    test is the looser one, and a run HiGHS calls optimal would end HEURISTIC here. The
+    relative gap is therefore shrunk by the SATURATE margin (a lower bound on the
+    optimum) when that is below 1; ``"milp"`` re-runs HiGHS instead.
+    """
+    floor = problem.margin(saturate_indices(problem))
+    if 0.0 < floor < 1.0:
+        return rel_gap * floor, abs_gap
+    return rel_gap, abs_gap
+
+
 def _gap_closed(margin, bound, rel_gap, abs_gap):
     return bound is not None and np.isfinite(bound) and gap_closed(margin, bound, rel_gap, abs_gap)
 
@@ -80,26 +97,30 @@ def _lift_bound(bound, margin, *, closed):
 
 
 def finish_highs_result(
-    problem, z, bound, model_status, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
+    problem, z, bound, status, message, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
 ):
     """A :class:`SelectionResult` from what a modelling layer got back from HiGHS.
 
     The shared tail of ``"cvxpy"`` and ``"pyomo"``: `z` (HiGHS's selection values, or
     None without a solution) is rounded to its ``k`` largest entries; without one the
-    SATURATE set stands in. The bound is HiGHS's dual bound capped by
-    :func:`trivial_bound`; the status comes from :func:`milpgrasp.solvers._highs.map_status`
-    and is OPTIMAL only when milpgrasp's gap test holds on the re-evaluated margin.
+    SATURATE set stands in. `status` and `message` are those of
+    :func:`milpgrasp.solvers._highs.run_highs` (or of the guard that stopped the solve
+    before HiGHS ran). The bound is HiGHS's dual bound capped by :func:`trivial_bound`
+    (the trivial bound alone when HiGHS did not answer); the status is OPTIMAL only when
+    milpgrasp's gap test holds on the re-evaluated margin.
     """
-    status, message = _highs.map_status(model_status)
     if prefix:
         message = f"{prefix}; {message}"
-    if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
-        selected = _top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k)
-    else:
-        selected = saturate_indices(problem)
-        message += "; no HiGHS solution, the SATURATE set stands in"
-    selected = problem.check_selection(selected)
+    selected = problem.check_selection(saturate_indices(problem))
     margin = problem.margin(selected)
+    if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
+        candidate = problem.check_selection(_top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k))
+        if problem.margin(candidate) >= margin:
+            selected, margin = candidate, problem.margin(candidate)
+        else:
+            message += "; the SATURATE set beats HiGHS's"
+    else:
+        message += "; no HiGHS solution, the SATURATE set stands in"
     upper = trivial_bound(problem)
     if status is not None and bound is not None and np.isfinite(bound):
         upper = min(upper, float(bound))
@@ -130,7 +151,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     ----------
     problem : SelectionProblem
     time_limit : float, optional
-        Seconds for the whole call (the warm start included); None for no limit.
+        Seconds for the whole call (the warm start and the model build included); None
+        for no limit. Held to within about a second.
     rel_gap : float, default 1e-4
         Stop when ``relative_gap(margin, bound) <= rel_gap`` (milpgrasp's definition,
         :func:`milpgrasp.result.relative_gap`; checked on the re-evaluated margin, and
@@ -147,8 +169,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     Returns
     -------
     SelectionResult
-        OPTIMAL when the gap is proven; TIME_LIMIT with the incumbent and HiGHS's dual
-        bound when the time limit stopped the search. ``history`` records the warm start,
+        OPTIMAL when the gap is proven; TIME_LIMIT (or INTERRUPTED after Ctrl-C) with the
+        incumbent and HiGHS's dual bound when the search was stopped. ``history`` records the warm start,
         every improving solution and bound change HiGHS reports, and the end point.
 
     Notes
@@ -165,6 +187,16 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, threads, verbose = check_limits(time_limit, rel_gap, abs_gap, threads, verbose)
     warm_start = check_bool(warm_start, "warm_start")
+    work, factor = _highs.scaled_for_highs(problem)
+    with _highs.SolveGuard(time_limit, start=start) as guard:
+        result = _milp(work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, threads=threads, verbose=verbose,
+                       warm_start=warm_start)
+    return _highs.unscaled_result(problem, result, factor, start_time=start)
+
+
+def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
+    """The body of :func:`milp` under its guard (Ctrl-C and the clock checked throughout)."""
+    start = guard.start
     k = problem.k
     bound = trivial_bound(problem)
 
@@ -175,10 +207,13 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     best_set = problem.check_selection(best_set)
     best_margin = problem.margin(best_set)
     history = [(time.perf_counter() - start, best_margin, bound)]
+    finished = False  # a HiGHS run left behind must not touch the result once it is made
 
     def record(elapsed, candidate, new_bound):
         # candidate: a k-set HiGHS reports (re-evaluated here), or None
         nonlocal best_set, best_margin, bound
+        if finished:
+            return
         changed = False
         if candidate is not None:
             value = problem.margin(candidate)
@@ -192,15 +227,12 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             history.append((elapsed, best_margin, max(bound, best_margin)))
 
     z_cols = slice(0, problem.n_candidates)
-    ctrl_c = _CtrlC()
 
     def on_solution(event):
         z = np.asarray(event.data_out.mip_solution)[z_cols]
         record(time.perf_counter() - start, _top_k(z, k), event.data_out.mip_dual_bound)
 
     def on_interrupt(event):
-        if ctrl_c.pressed:
-            event.interrupt()
         record(time.perf_counter() - start, None, event.data_out.mip_dual_bound)
 
     messages = []
@@ -209,21 +241,26 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     target_abs, target_rel = abs_gap, rel_gap
     if _gap_closed(best_margin, bound, rel_gap, abs_gap):
         messages.append("the warm start meets the trivial bound: HiGHS not needed")
-    model = None if messages else _highs.selection_arrays(problem)
+    model = None
+    if not messages and guard.stop_reason() is None:
+        model = _highs.selection_arrays(problem)
     for attempt in range(0 if messages else 4):
-        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if remaining is not None and remaining <= 0:
-            status = Status.TIME_LIMIT
-            messages.append("time limit reached before HiGHS could (re)start")
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append(f"{status.value} before HiGHS could (re)start")
             break
         h = _highs.new_highs(
             threads=threads,
-            time_limit=remaining,
+            time_limit=guard.remaining(),
             verbose=verbose,
             mip_rel_gap=float(target_rel),
             mip_abs_gap=float(target_abs),
         )
         _highs.pass_model(h, model)
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append(f"{status.value} while loading the model into HiGHS")
+            break
         x0 = np.zeros(model.n_cols)
         x0[best_set] = 1.0
         x0[model.t] = best_margin
@@ -232,11 +269,12 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         h.setSolution(_solution(x0))
         h.cbMipImprovingSolution.subscribe(on_solution)
         h.cbMipInterrupt.subscribe(on_interrupt)
-        with ctrl_c:
-            status, message, model_status = _highs.run_highs(h)
+        status, message, model_status = _highs.run_highs(h, guard)
+        messages.append(message)
+        if model_status is None:  # left running: stopped from outside, nothing to read
+            break
         info = h.getInfo()
         nodes += max(int(info.mip_node_count), 0)
-        messages.append(message)
         sol = h.getSolution()
         if info.primal_solution_status == 2 and sol.value_valid:
             candidate = _top_k(np.asarray(sol.col_value)[model.z], k)
@@ -251,7 +289,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
             # the selection model is always feasible: an error status keeps the warm start
             status = Status.HEURISTIC
             break
-        if status is not Status.OPTIMAL or ctrl_c.pressed:
+        if status is not Status.OPTIMAL or guard.pressed:
             break
         if _gap_closed(best_margin, bound, rel_gap, abs_gap):
             break
@@ -262,8 +300,11 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         target_rel = 0.0
         messages.append("gap not met on the re-evaluated margin; re-running with a tighter gap")
         status = None
+    finished = True
     if _gap_closed(best_margin, bound, rel_gap, abs_gap):
         status = Status.OPTIMAL
+    elif guard.pressed:
+        status = Status.INTERRUPTED
     elif status is Status.OPTIMAL or status is None:
         status = Status.HEURISTIC
     history.append((time.perf_counter() - start, best_margin, max(bound, best_margin)))
@@ -278,35 +319,6 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         nodes=nodes,
         history=_monotone(history),
     )
-
-
-class _CtrlC:
-    """While active (in the main thread), Ctrl-C sets `pressed` instead of raising.
-
-    HiGHS runs in C++; the MIP interrupt callback sees the flag and stops the search,
-    which then ends as Status.INTERRUPTED with its incumbent and bound. A process that
-    ignores SIGINT (a background job, ``nohup``) keeps ignoring it: the handler is only
-    swapped in for the default one or a caller's own handler.
-    """
-
-    def __init__(self):
-        self.pressed = False
-        self._previous = None
-
-    def _handler(self, signum, frame):
-        self.pressed = True
-
-    def __enter__(self):
-        main = threading.current_thread() is threading.main_thread()
-        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        return False
 
 
 def _solution(x):
@@ -393,15 +405,16 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     threads : int, optional
         HiGHS threads.
     verbose : bool, default False
-        Print one line per level, and the HiGHS logs.
+        Print one line per level (HiGHS's own logs stay off).
     warm_start : bool, default True
         Start the bisection from the SATURATE set's margin (a feasible level).
 
     Returns
     -------
     SelectionResult
-        OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT with the
-        best level reached and the largest level not yet refuted as the bound.
+        OPTIMAL (the bisection is exact: ``bound == margin``), or TIME_LIMIT (INTERRUPTED
+        after Ctrl-C) with the best level reached and the largest level not yet refuted
+        as the bound.
 
     Notes
     -----
@@ -433,11 +446,10 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     hi = len(levels) - 1  # levels above levels[hi] are refuted
     history = [(time.perf_counter() - start, best_margin, float(levels[hi]))]
     messages = []
-    ctrl_c = _CtrlC()
-    with ctrl_c:
+    with _highs.SolveGuard(time_limit, start=start) as guard:
         best_set, best_margin, hi, status, nodes, n_milp = _bisect(
-            problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c,
-            start=start, time_limit=time_limit, threads=threads, verbose=verbose,
+            problem, values, levels, lo, hi, best_set, best_margin, history, messages, guard,
+            threads=threads, verbose=verbose,
         )
     bound = float(levels[hi])
     if status is None:
@@ -456,8 +468,8 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     )
 
 
-def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, messages, ctrl_c, *, start,
-            time_limit, threads, verbose):
+def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, messages, guard, *, threads,
+            verbose):
     """The bisection of :func:`cover` -> ``(best_set, best_margin, hi, status, nodes, n_milp)``.
 
     Invariant: ``levels[lo]`` is reached by `best_set`, levels above ``levels[hi]`` are
@@ -467,15 +479,11 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     status = None
     nodes = 0
     n_milp = 0
+    start = guard.start
     while lo < hi:
-        if ctrl_c.pressed:
-            status = Status.INTERRUPTED
-            messages.append("interrupted")
-            break
-        remaining = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if remaining is not None and remaining <= 0:
-            status = Status.TIME_LIMIT
-            messages.append("time limit reached")
+        status = guard.stop_reason()
+        if status is not None:
+            messages.append("interrupted" if status is Status.INTERRUPTED else "time limit reached")
             break
         mid = (lo + hi + 1) // 2
         level = levels[mid]
@@ -483,7 +491,7 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
         chosen = _greedy_cover(rows, k)
         outcome = "greedy"
         if chosen is None:
-            chosen, level_status, message, n = _cover_milp(rows, k, remaining, threads, verbose, ctrl_c)
+            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads)
             nodes += n
             n_milp += 1
             outcome = message
@@ -507,7 +515,7 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     return best_set, best_margin, hi, status, nodes, n_milp
 
 
-def _cover_milp(rows, k, time_limit, threads, verbose, ctrl_c):
+def _cover_milp(rows, k, guard, threads):
     """Is there a hitting set of size <= k for the rows' cover sets?
 
     Returns ``(chosen or None, kind, message, nodes)``; `kind` is "feasible",
@@ -528,15 +536,12 @@ def _cover_milp(rows, k, time_limit, threads, verbose, ctrl_c):
         z=slice(0, n),
         t=-1,
     )
-    h = _highs.new_highs(threads=threads, time_limit=time_limit, verbose=verbose, mip_max_improving_sols=1)
+    # HiGHS stays quiet even with verbose: one MIP log per level buries the level lines
+    h = _highs.new_highs(threads=threads, time_limit=guard.remaining(), mip_max_improving_sols=1)
     _highs.pass_model(h, model)
-
-    def on_interrupt(event):
-        if ctrl_c.pressed:
-            event.interrupt()
-
-    h.cbMipInterrupt.subscribe(on_interrupt)
-    status, message, model_status = _highs.run_highs(h)
+    status, message, model_status = _highs.run_highs(h, guard)
+    if model_status is None:  # left running: stopped from outside, nothing to read
+        return None, status, message, 0
     h.clearCallbacks()
     info = h.getInfo()
     nodes = max(int(info.mip_node_count), 0)
