@@ -214,7 +214,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
             cp = _highs.call_guarded(_import_cvxpy, guard)
         except _highs.Stopped as stop:
             return _highs.unscaled_result(problem, finish_highs_result(
-                work, None, None, stop.status, f"{stop.status.value} while importing cvxpy", method="cvxpy",
+                work, None, None, stop.status, f"{stop.reason} while importing cvxpy", method="cvxpy",
                 start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
         result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
@@ -239,7 +239,7 @@ def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
             lambda: model.get_problem_data(solver, verbose=verbose), guard
         )
     except _highs.Stopped as stop:
-        return stopped(stop.status, f"cvxpy: {stop.status.value} while compiling the model")
+        return stopped(stop.status, f"cvxpy: {stop.reason} while compiling the model")
     highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
     options = {"mip_rel_gap": highs_rel, "mip_abs_gap": highs_abs}
     raw = chain.solve_via_data(model, data, warm_start=False, verbose=verbose, solver_opts=options)

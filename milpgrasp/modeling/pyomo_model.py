@@ -167,7 +167,7 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
             Highs = _highs.call_guarded(_import_highs_interface, guard)
         except _highs.Stopped as stop:
             return _highs.unscaled_result(problem, finish_highs_result(
-                work, None, None, stop.status, f"{stop.status.value} while importing Pyomo", method="pyomo",
+                work, None, None, stop.status, f"{stop.reason} while importing Pyomo", method="pyomo",
                 start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
         opt = Highs()
         if not opt.available():  # pragma: no cover - highspy is a dependency
@@ -246,7 +246,7 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
                 opt.add_constraints(rows[first : first + _LOAD_CHUNK])
         guard.check()
     except _highs.Stopped as stop:
-        return finish(problem, None, None, stop.status, f"{stop.status.value} while building the Pyomo model",
+        return finish(problem, None, None, stop.status, f"{stop.reason} while building the Pyomo model",
                       method="pyomo", start_time=guard.start, rel_gap=rel_gap, abs_gap=abs_gap)
     # Pyomo runs HiGHS on this thread; the guard's callback interrupts it at HiGHS's
     # interrupt checks (not in presolve nor in the root LP, which HiGHS's own time

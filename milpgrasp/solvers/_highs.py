@@ -174,12 +174,19 @@ def new_highs(*, threads=None, time_limit=None, verbose=False, **options):
     return h
 
 
+def stop_reason(status):
+    """The words for why a solve stopped early: "time limit reached", "interrupted", ..."""
+    return {Status.TIME_LIMIT: "time limit reached", Status.NODE_LIMIT: "node limit reached",
+            Status.INTERRUPTED: "interrupted"}.get(status, status.value)
+
+
 class Stopped(Exception):
     """Raised inside a solve when its :class:`SolveGuard` says stop; `status` says why."""
 
     def __init__(self, status):
-        super().__init__(status.value)
+        super().__init__(stop_reason(status))
         self.status = status
+        self.reason = stop_reason(status)
 
 
 class SolveGuard:
@@ -333,13 +340,13 @@ def run_highs(h, guard=None):
     run_status = run()
     if run_status is None:
         status = guard.stop_reason()
-        return status, f"HiGHS left to stop by itself ({status.value} in a phase without interrupt checks)", None
+        return status, f"HiGHS left to stop by itself ({stop_reason(status)} in a phase without interrupt checks)", None
     if run_status == highspy.HighsStatus.kError and h.getModelStatus() == _MS.kNotset:
         highspy.Highs.resetGlobalScheduler(True)
         run_status = run()
         if run_status is None:
             status = guard.stop_reason()
-            return status, f"HiGHS left to stop by itself ({status.value})", None
+            return status, f"HiGHS left to stop by itself ({stop_reason(status)})", None
     model_status = h.getModelStatus()
     status, message = guarded_status(model_status, guard)
     return status, message, model_status

@@ -105,14 +105,19 @@ class _Loop:
         limit = budget if left is None else (left if budget is None else min(budget, left))
         return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=limit)
 
-    def look(self, selected, budget):
-        """Evaluate `selected`, keep it if best, grow the table; True when it has converged."""
+    def look(self, selected, budget, table_margin=None):
+        """Evaluate `selected`, keep it if best, grow the table; True when it has converged.
+
+        `table_margin` is the set's value on the table the method solved, when that is not
+        `current` (a method that grew its own table through `separate`).
+        """
         self.rounds += 1
         truth = self.truth(selected, budget)
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
-        table_margin = self.current.margin(selected)
+        if table_margin is None:
+            table_margin = self.current.margin(selected)
         if _converged(table_margin, truth):
             return True
         if truth.directions.size:
@@ -156,20 +161,53 @@ class _Loop:
                 break
         return note
 
+    def separator(self):
+        """``separate(selected)`` for methods that add rows inside their own search.
+
+        The exact oracle's worst directions of `selected` as ``(rows, offsets)``, or None
+        when the set's value on the method's table is its true value. The method's table
+        is the current one plus every row handed out so far, which this keeps in step.
+        """
+        table = [self.current]
+
+        def separate(selected):
+            sel = np.sort(np.asarray(selected, dtype=np.intp))
+            truth = self.truth(sel, None)
+            if self.best is None or truth.lower > self.best[1].lower:
+                self.best = (sel, truth)
+            if _converged(table[0].margin(sel), truth) or not truth.directions.size:
+                return None
+            grown = table[0].with_directions(truth.directions)
+            rows = grown.support[table[0].n_directions:]
+            offsets = grown.offset[table[0].n_directions:]
+            table[0] = grown
+            return rows, offsets
+
+        return separate
+
     def exact(self, func, options, accepted, node_limit):
-        """Rounds of an exact method until its set's table value is its true value, or a limit."""
+        """Rounds of an exact method until its set's table value is its true value, or a limit.
+
+        A method that takes `separate` (``dsearch``) adds the rows inside its own search
+        and starts from the incumbent so far; one round then suffices.
+        """
         while True:
             round_options = dict(options)
             if self.deadline is not None and "time_limit" in accepted:
                 round_options["time_limit"] = self.remaining()
             if node_limit is not None and "node_limit" in accepted:
                 round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
+            lazy_rows = "separate" in accepted
+            if lazy_rows:
+                round_options["separate"] = self.separator()
+                if "incumbent" in accepted and self.best is not None and "incumbent" not in options:
+                    round_options["incumbent"] = self.best[0]
             with table_results():
                 res = func(self.current, **round_options)
             self.nodes += res.nodes
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
-            converged = self.look(res.selected, None)
+            converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
             if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED):
                 return res.status, converged
             if self.expired():

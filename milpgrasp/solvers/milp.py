@@ -247,7 +247,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
     for attempt in range(0 if messages else 4):
         status = guard.stop_reason()
         if status is not None:
-            messages.append(f"{status.value} before HiGHS could (re)start")
+            messages.append(f"{_highs.stop_reason(status)} before HiGHS could (re)start")
             break
         h = _highs.new_highs(
             threads=threads,
@@ -259,7 +259,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
         _highs.pass_model(h, model)
         status = guard.stop_reason()
         if status is not None:
-            messages.append(f"{status.value} while loading the model into HiGHS")
+            messages.append(f"{_highs.stop_reason(status)} while loading the model into HiGHS")
             break
         x0 = np.zeros(model.n_cols)
         x0[best_set] = 1.0
