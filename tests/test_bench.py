@@ -260,6 +260,7 @@ def test_torn_last_line_is_repaired(tmp_path):
     assert len(read_results(path)) == 6  # readers ignore the torn tail
     assert repair_results(path) == len(b'{"key": "abc", "model": "ran')
     assert path.read_bytes() == good
+    assert (tmp_path / "r.jsonl.quarantine").read_bytes() == b'{"key": "abc", "model": "ran\n'  # kept, not lost
     # a complete row missing only its newline is kept
     last = good.splitlines()[-1]
     path.write_bytes(good[: -len(last) - 1])
@@ -274,11 +275,15 @@ def test_torn_last_line_is_repaired(tmp_path):
     assert len(keys) == len(set(keys)) == 12
 
 
-def test_corrupt_middle_line_is_an_error(tmp_path):
+def test_corrupt_middle_line_is_an_error_for_readers(tmp_path):
     path = tmp_path / "r.jsonl"
-    path.write_text('{"key": "a"}\nnot json\n{"key": "b"}\n')
-    with pytest.raises(ValueError, match="line 2 is not a results row"):
+    run_sweep(small_sweep(seeds=[0], k=[3]), path, workers=1, progress=False)
+    first, second = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(first + b"not json\n" + second)
+    with pytest.raises(ValueError, match=r"line 2 is not a results row .*r\.jsonl\.quarantine"):
         read_results(path)
+    assert len(read_results(path, repair=True)) == 2
+    assert path.read_bytes() == first + second
 
 
 def test_progress_bar_shows_done_left_and_latest(tmp_path):

@@ -13,7 +13,11 @@ examples:
   milpgrasp bench --models airplane,brain --k 7:39:4 --methods saturate,random,bnb --time-limit 60
   milpgrasp bench sweep.toml --workers 2 --results runs.jsonl
   milpgrasp bench sweep.toml --scheduler tcp://10.0.0.5:8786
-Rerunning the same command skips the runs already in the results file.
+Rerunning the same command skips the runs already in the results file. One sweep at a
+time holds a results file: a second one refuses (exit 2), or waits with --wait. Lines of
+the file that are not results rows go to RESULTS.quarantine; a file with no results row
+is refused untouched. Ctrl-C stops the sweep with exit status 130; the runs that were in
+flight have no row and run on the next invocation. Guarantees: docs/guarantees.md.
 """
 
 
@@ -46,6 +50,7 @@ def register(subparsers):
     p.add_argument("--workers", type=int, help="local worker processes (default: number of CPUs)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS instead")
     p.add_argument("--threads", type=int, default=1, help="HiGHS/BLAS threads per run (default 1)")
+    p.add_argument("--wait", action="store_true", help="wait for another sweep on the results file instead of refusing")
     p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded with status 'error'")
     p.add_argument("--dry-run", action="store_true", help="list the pending runs and exit")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
@@ -85,7 +90,7 @@ def _options(items, time_limit):
 def run(args):
     import sys
 
-    from ..sweeps import Sweep, load_config, run_sweep
+    from ..sweeps import Sweep, SweepInterrupted, load_config, run_sweep
 
     config = load_config(args.config) if args.config else {}
     for name in ("models", "k", "methods", "seeds", "metrics", "frictions", "gravity", "candidates", "resolution"):
@@ -109,24 +114,32 @@ def run(args):
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"`--workers` must be >= 1, got {args.workers}")
     if args.dry_run:
-        from ..sweeps import read_results
+        from ..sweeps.results import pending_runs
 
-        done = {row["key"] for row in read_results(results)}
         runs = sweep.runs()
-        pending = [r for r in runs if r.key not in done]
+        pending = pending_runs(sweep, results, retry_errors=args.retry_errors)
         for spec in pending:
             print(f"{spec.key}  {spec.label()}")
         print(f"{len(pending)} of {len(runs)} runs pending ({results})", file=sys.stderr)
         return 0
-    rows = run_sweep(
-        sweep,
-        results,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        threads=args.threads,
-        progress=not args.quiet,
-        retry_errors=args.retry_errors,
-    )
+    try:
+        rows = run_sweep(
+            sweep,
+            results,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            threads=args.threads,
+            progress=not args.quiet,
+            retry_errors=args.retry_errors,
+            wait=args.wait,
+        )
+    except SweepInterrupted as stop:
+        print(
+            f"interrupted: {len(stop.rows)} runs written to {results}; the runs in flight are pending, "
+            "rerun the same command to resume",
+            file=sys.stderr,
+        )
+        return 130
     errors = sum(row["status"] == "error" for row in rows)
     print(f"{len(rows)} runs written to {results}" + (f" ({errors} with status 'error')" if errors else ""))
     return 0

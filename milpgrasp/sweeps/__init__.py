@@ -7,10 +7,17 @@ file, one row per run, flushed and fsynced; the row carries its settings, a stab
 key (a hash of the settings), the result (quality, margin, bound, gap, status, nodes,
 wall time, anytime history, selected set) and the versions of the software that produced
 it. Running the same sweep again skips the runs whose key is already in the file, so a
-sweep killed at any moment loses at most the runs that were in flight; a torn last line
-(the writer killed in the middle of a row) is detected and cut off before resuming.
+sweep killed at any moment loses at most the runs that were in flight.
 
-Runs go to local worker processes (:class:`concurrent.futures.ProcessPoolExecutor`) by
+A sweep holds the results file's lock (``<results>.lock``) while it runs: a second sweep
+on the file refuses at once (or waits, with ``wait=True``). Lines that are not rows (one
+torn by a kill, a foreign line) are moved to ``<results>.quarantine`` before resuming; a
+file with no row at all is not a results file and is refused untouched. Ctrl-C stops the
+sweep (:class:`SweepInterrupted`); the runs in flight get no row and are pending on the
+next run. Local workers die with their parent. ``docs/guarantees.md`` states all this
+precisely.
+
+Runs go to local worker processes (see :mod:`milpgrasp.sweeps.worker`) by
 default, or to a Dask distributed cluster with ``scheduler=ADDRESS``. Only the parent
 process writes the results file.
 
@@ -41,8 +48,10 @@ frictionless 6-D wrenches, see :mod:`milpgrasp.instances`).
 
 The package's modules: :mod:`~milpgrasp.sweeps.config` (the settings, validated),
 :mod:`~milpgrasp.sweeps.run` (one run: problem, solve, row), :mod:`~milpgrasp.sweeps.results`
-(the results file: reading, appending, resuming), :mod:`~milpgrasp.sweeps.progress` and
-:mod:`~milpgrasp.sweeps.executors` (local processes or Dask, and :func:`run_sweep`).
+(the results file: reading, appending, quarantining, resuming), :mod:`~milpgrasp.sweeps.lock`
+(one sweep per results file), :mod:`~milpgrasp.sweeps.progress`,
+:mod:`~milpgrasp.sweeps.worker` (a local worker process) and
+:mod:`~milpgrasp.sweeps.executors` (here, local processes or Dask, and :func:`run_sweep`).
 
 Examples
 --------
@@ -54,9 +63,10 @@ Examples
 
 from ..instances import SYNTHETIC_MODELS
 from .config import RunSpec, Sweep, load_config, parse_friction, parse_k, run_key
-from .executors import run_sweep
+from .executors import SweepInterrupted, run_sweep
+from .lock import ResultsFileLocked
 from .progress import ProgressBar
-from .results import read_results, repair_results
+from .results import NotAResultsFile, read_results, repair_results
 from .run import build_problem, run_one
 
 __all__ = [
@@ -68,6 +78,9 @@ __all__ = [
     "build_problem",
     "run_one",
     "run_sweep",
+    "SweepInterrupted",
+    "ResultsFileLocked",
+    "NotAResultsFile",
     "read_results",
     "repair_results",
     "run_key",

@@ -167,19 +167,32 @@ def run_one(settings, *, threads=1):
         row["build_time"] = build_time
         row["n_directions"] = problem.n_directions
     except Exception as exc:  # a failed run is a result of the sweep
-        row.update(
-            selected=None,
-            quality=None,
-            margin=None,
-            bound=None,
-            gap=None,
-            status="error",
-            message=f"{type(exc).__name__}: {exc}",
-            nodes=0,
-            wall_time=time.perf_counter() - start,
-            history=[],
-        )
+        return _error_row(settings, exc, time.perf_counter() - start)
+    return _stamp(row)
+
+
+def _stamp(row):
     row["versions"] = _versions()
     row["host"] = socket.gethostname()
     row["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     return row
+
+
+def _error_row(settings, exc, wall_time):
+    """The row of a run that failed with `exc` (an exception, or a message string)."""
+    settings = {f: settings[f] for f in SETTING_FIELDS}
+    message = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
+    row = {"key": run_key(settings), **settings}
+    row.update(
+        selected=None,
+        quality=None,
+        margin=None,
+        bound=None,
+        gap=None,
+        status="error",
+        message=message,
+        nodes=0,
+        wall_time=wall_time,
+        history=[],
+    )
+    return _stamp(row)
