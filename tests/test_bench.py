@@ -362,3 +362,63 @@ def test_run_one_races_bnb_only_with_two_threads(threads, raced):
     row = run_one(spec.settings(), threads=threads)
     assert row["status"] == "optimal"
     assert ("raced a branching='row' search" in row["message"]) is raced
+
+
+# -- the results file's lock, foreign files, interrupted rows -----------------------------
+def test_a_locked_results_file_is_refused_or_waited_for(tmp_path):
+    import threading
+
+    from milpgrasp.sweeps import ResultsFileLocked
+    from milpgrasp.sweeps.lock import ResultsLock
+
+    path = tmp_path / "r.jsonl"
+    with ResultsLock(path):
+        with pytest.raises(ResultsFileLocked, match=rf"r\.jsonl' is in use by another sweep \(pid {os.getpid()} on .*--wait"):
+            run_sweep(small_sweep(), path, workers=1, progress=False)
+    assert not path.exists() and not (tmp_path / "r.jsonl.lock").exists()
+    lock = ResultsLock(path).acquire()
+    threading.Timer(0.5, lock.release).start()
+    stream = io.StringIO()
+    start = time.monotonic()
+    rows = run_sweep(small_sweep(), path, workers=1, progress=False, wait=True, stream=stream)
+    assert time.monotonic() - start >= 0.4 and len(rows) == 12
+    assert stream.getvalue().startswith(f"waiting for the sweep that holds {path} (pid {os.getpid()}")
+
+
+def test_a_foreign_file_is_refused_untouched(tmp_path):
+    from milpgrasp.sweeps import NotAResultsFile
+
+    path = tmp_path / "notes.txt"
+    path.write_bytes(b"shopping: 3 grippers\n")
+    with pytest.raises(NotAResultsFile, match="is not a milpgrasp results file"):
+        run_sweep(small_sweep(), path, workers=1, progress=False)
+    with pytest.raises(NotAResultsFile):
+        repair_results(path)
+    assert path.read_bytes() == b"shopping: 3 grippers\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_interrupted_rows_of_older_versions_are_run_again(tmp_path):
+    from milpgrasp.sweeps.results import pending_runs
+
+    path = tmp_path / "r.jsonl"
+    run_sweep(small_sweep(), path, workers=1, progress=False)
+    rows = [json.loads(line) for line in path.read_bytes().splitlines()]
+    rows[4]["status"] = "interrupted"
+    path.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    assert [spec.key for spec in pending_runs(small_sweep(), path)] == [rows[4]["key"]]
+    (again,) = run_sweep(small_sweep(), path, workers=1, progress=False)
+    assert again["key"] == rows[4]["key"] and again["status"] == "heuristic"
+
+
+def test_ctrl_c_during_a_write_waits_for_the_end_of_the_row():
+    from milpgrasp.sweeps.executors import _Interrupts
+
+    done = []
+    with _Interrupts() as interrupts:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.hold():
+                signal.raise_signal(signal.SIGINT)
+                done.append("the row")
+    assert done == ["the row"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -262,3 +262,26 @@ def test_a_second_sweep_on_the_same_file_refuses_or_waits_and_each_run_is_writte
         first.finish(60)
     assert first.returncode == 0
     assert_each_run_once(results, SLOW)
+
+
+@pytest.mark.skipif(not HAVE_PROC, reason="needs /proc to find the workers")
+def test_a_worker_killed_mid_run_gives_an_error_row_and_the_sweep_goes_on(tmp_path):
+    results = tmp_path / "r.jsonl"
+    proc = start(bench(results, SLOW, "--workers", "2"), tmp_path)
+    try:
+        wait_for_rows(results, 1, proc)
+        time.sleep(0.3)  # both workers are in a solve (a bnb run takes 1 s)
+        victim = descendants(proc.pid)[0]
+        os.kill(victim, signal.SIGKILL)
+        out, err = proc.finish(60)
+    finally:
+        proc.finish(10)
+    assert proc.returncode == 0, err
+    rows = [json.loads(line) for line in results.read_bytes().splitlines()]
+    failed = [row for row in rows if row["status"] == "error"]
+    assert len(failed) == 1 and failed[0]["message"] == "the worker process died (killed by SIGKILL)"
+    assert_each_run_once(results, SLOW)
+    retried = run(bench(results, SLOW, "--workers", "1", "--retry-errors"), tmp_path)
+    assert retried.returncode == 0 and "1 runs written" in retried.stdout
+    last = {json.loads(line)["key"]: json.loads(line) for line in results.read_bytes().splitlines()}
+    assert last[failed[0]["key"]]["status"] != "error"
