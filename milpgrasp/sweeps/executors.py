@@ -51,11 +51,14 @@ class _Interrupts:
     def __init__(self):
         self.pressed = False
         self.holding = False
+        self.deferred = False
         self._previous = None
 
     def _handler(self, signum, frame):
         self.pressed = True
-        if not self.holding:
+        if self.holding:
+            self.deferred = True
+        else:
             raise KeyboardInterrupt
 
     def __enter__(self):
@@ -72,12 +75,13 @@ class _Interrupts:
 
     @contextmanager
     def hold(self):
-        self.holding = True
+        self.holding, self.deferred = True, False
         try:
             yield
         finally:
             self.holding = False
-        if self.pressed:
+        if self.deferred:
+            self.deferred = False
             raise KeyboardInterrupt
 
 
@@ -192,10 +196,25 @@ def _run_local(tasks, workers, threads, on_row):
                 worker.send(*todo.popleft())
             else:
                 worker.close()
+    except KeyboardInterrupt:
+        _salvage(answers, on_row)
+        raise
     finally:
         deadline = time.monotonic() + _STOP_GRACE
         for worker in pool:
             worker.stop(deadline)
+
+
+def _salvage(answers, on_row):
+    """After Ctrl-C: write the rows that had already arrived (done runs, not in flight)."""
+    while True:
+        try:
+            worker, message = answers.get_nowait()
+        except queue.Empty:
+            return
+        if message and "row" in message and worker.task is not None and message.get("id") == worker.task[0]:
+            worker.task = None
+            on_row(message["row"])
 
 
 def _dask_client(scheduler):
