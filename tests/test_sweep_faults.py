@@ -180,7 +180,8 @@ def test_ctrl_c_stops_the_sweep_with_130_and_the_runs_in_flight_run_on_resume(tm
         proc.proc.send_signal(signal.SIGINT)
         _, err = proc.finish(10)
         took = time.monotonic() - sent
-        assert proc.returncode == 130, err
+        # 130; Python >= 3.12 may end the process by SIGINT instead (see commands/bench.py), which a shell reports as 130
+        assert proc.returncode == 130 or (sys.version_info >= (3, 12) and proc.returncode == -signal.SIGINT), err
         assert "interrupted:" in err and "rerun the same command to resume" in err
         assert took < 3.0
         assert wait_until_dead(workers_seen) == []
@@ -273,7 +274,7 @@ def test_a_worker_killed_mid_run_gives_an_error_row_and_the_sweep_goes_on(tmp_pa
         time.sleep(0.3)  # both workers are in a solve (a bnb run takes 1 s)
         victim = descendants(proc.pid)[0]
         os.kill(victim, signal.SIGKILL)
-        out, err = proc.finish(60)
+        _, err = proc.finish(60)
     finally:
         proc.finish(10)
     assert proc.returncode == 0, err

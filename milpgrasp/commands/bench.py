@@ -1,6 +1,7 @@
 """``milpgrasp bench``: a resumable solver comparison sweep (the library: :mod:`milpgrasp.sweeps`)."""
 
 import json
+import sys
 
 HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
 
@@ -87,9 +88,26 @@ def _options(items, time_limit):
     return options
 
 
-def run(args):
-    import sys
+def _forget_handled_interrupt():
+    """Let ``python -m milpgrasp`` end with our exit status 130 after a handled Ctrl-C.
 
+    CPython (3.11 and earlier here) sets a global flag when a KeyboardInterrupt passes
+    through code run by ``exec`` of a string (numba and dataclasses generate such code),
+    even when the interrupt is caught later, and a ``python -m`` process with the flag set
+    kills itself with SIGINT at exit instead of returning its status. The flag moved into
+    the runtime's private state in 3.12, out of reach; there a shell still sees 130.
+    """
+    if sys.version_info >= (3, 12):
+        return
+    try:
+        import ctypes
+
+        ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0
+    except (ImportError, AttributeError, ValueError, OSError):  # not CPython, or another build
+        pass
+
+
+def run(args):
     from ..sweeps import Sweep, SweepInterrupted, load_config, run_sweep
 
     config = load_config(args.config) if args.config else {}
@@ -139,6 +157,7 @@ def run(args):
             "rerun the same command to resume",
             file=sys.stderr,
         )
+        _forget_handled_interrupt()
         return 130
     errors = sum(row["status"] == "error" for row in rows)
     print(f"{len(rows)} runs written to {results}" + (f" ({errors} with status 'error')" if errors else ""))

@@ -115,8 +115,7 @@ def _quarantine(path):
         return ""
     side = quarantine_path(path)
     with open(side, "ab") as fh:
-        for _, line, _ in bad:
-            fh.write(line + b"\n")
+        fh.writelines(line + b"\n" for _, line, _ in bad)
         fh.flush()
         os.fsync(fh.fileno())
     target = Path(os.path.realpath(scan.path))
