@@ -2,7 +2,7 @@
 foreign results files, two sweeps on one file. After any of them every finished run is
 in the results file exactly once, and the rest run on the next invocation.
 
-The slow runs are ``bnb`` on the random table with a 1 s time limit (it never proves
+The slow runs are ``bnb`` on the random table with a 0.6 s time limit (it never proves
 optimality there in that time), so a fault reliably lands in the middle of a solve.
 """
 
@@ -21,7 +21,7 @@ from milpgrasp.sweeps import Sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 HAVE_PROC = Path("/proc/self/task").is_dir()
-SLOW = dict(models="random-table", k="3:7", methods="saturate,bnb", candidates=40, resolution=3, time_limit=1.0)
+SLOW = dict(models="random-table", k="3:7", methods="saturate,bnb", candidates=40, resolution=3, time_limit=0.6)
 FAST = dict(models="random-table", k="3:5", methods="saturate,random", candidates=14, resolution=2, time_limit=None)
 
 
@@ -271,7 +271,7 @@ def test_a_worker_killed_mid_run_gives_an_error_row_and_the_sweep_goes_on(tmp_pa
     proc = start(bench(results, SLOW, "--workers", "2"), tmp_path)
     try:
         wait_for_rows(results, 1, proc)
-        time.sleep(0.3)  # both workers are in a solve (a bnb run takes 1 s)
+        time.sleep(0.3)  # both workers are in a solve (a bnb run takes 0.6 s)
         victim = descendants(proc.pid)[0]
         os.kill(victim, signal.SIGKILL)
         _, err = proc.finish(60)
