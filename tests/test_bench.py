@@ -260,6 +260,7 @@ def test_torn_last_line_is_repaired(tmp_path):
     assert len(read_results(path)) == 6  # readers ignore the torn tail
     assert repair_results(path) == len(b'{"key": "abc", "model": "ran')
     assert path.read_bytes() == good
+    assert (tmp_path / "r.jsonl.quarantine").read_bytes() == b'{"key": "abc", "model": "ran\n'  # kept, not lost
     # a complete row missing only its newline is kept
     last = good.splitlines()[-1]
     path.write_bytes(good[: -len(last) - 1])
@@ -274,11 +275,15 @@ def test_torn_last_line_is_repaired(tmp_path):
     assert len(keys) == len(set(keys)) == 12
 
 
-def test_corrupt_middle_line_is_an_error(tmp_path):
+def test_corrupt_middle_line_is_an_error_for_readers(tmp_path):
     path = tmp_path / "r.jsonl"
-    path.write_text('{"key": "a"}\nnot json\n{"key": "b"}\n')
-    with pytest.raises(ValueError, match="line 2 is not a results row"):
+    run_sweep(small_sweep(seeds=[0], k=[3]), path, workers=1, progress=False)
+    first, second = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(first + b"not json\n" + second)
+    with pytest.raises(ValueError, match=r"line 2 is not a results row .*r\.jsonl\.quarantine"):
         read_results(path)
+    assert len(read_results(path, repair=True)) == 2
+    assert path.read_bytes() == first + second
 
 
 def test_progress_bar_shows_done_left_and_latest(tmp_path):
@@ -357,3 +362,63 @@ def test_run_one_races_bnb_only_with_two_threads(threads, raced):
     row = run_one(spec.settings(), threads=threads)
     assert row["status"] == "optimal"
     assert ("raced a branching='row' search" in row["message"]) is raced
+
+
+# -- the results file's lock, foreign files, interrupted rows -----------------------------
+def test_a_locked_results_file_is_refused_or_waited_for(tmp_path):
+    import threading
+
+    from milpgrasp.sweeps import ResultsFileLocked
+    from milpgrasp.sweeps.lock import ResultsLock
+
+    path = tmp_path / "r.jsonl"
+    with ResultsLock(path):
+        with pytest.raises(ResultsFileLocked, match=rf"r\.jsonl' is in use by another sweep \(pid {os.getpid()} on .*--wait"):
+            run_sweep(small_sweep(), path, workers=1, progress=False)
+    assert not path.exists() and not (tmp_path / "r.jsonl.lock").exists()
+    lock = ResultsLock(path).acquire()
+    threading.Timer(0.5, lock.release).start()
+    stream = io.StringIO()
+    start = time.monotonic()
+    rows = run_sweep(small_sweep(), path, workers=1, progress=False, wait=True, stream=stream)
+    assert time.monotonic() - start >= 0.4 and len(rows) == 12
+    assert stream.getvalue().startswith(f"waiting for the sweep that holds {path} (pid {os.getpid()}")
+
+
+def test_a_foreign_file_is_refused_untouched(tmp_path):
+    from milpgrasp.sweeps import NotAResultsFile
+
+    path = tmp_path / "notes.txt"
+    path.write_bytes(b"shopping: 3 grippers\n")
+    with pytest.raises(NotAResultsFile, match="is not a milpgrasp results file"):
+        run_sweep(small_sweep(), path, workers=1, progress=False)
+    with pytest.raises(NotAResultsFile):
+        repair_results(path)
+    assert path.read_bytes() == b"shopping: 3 grippers\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_interrupted_rows_of_older_versions_are_run_again(tmp_path):
+    from milpgrasp.sweeps.results import pending_runs
+
+    path = tmp_path / "r.jsonl"
+    run_sweep(small_sweep(), path, workers=1, progress=False)
+    rows = [json.loads(line) for line in path.read_bytes().splitlines()]
+    rows[4]["status"] = "interrupted"
+    path.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    assert [spec.key for spec in pending_runs(small_sweep(), path)] == [rows[4]["key"]]
+    (again,) = run_sweep(small_sweep(), path, workers=1, progress=False)
+    assert again["key"] == rows[4]["key"] and again["status"] == "heuristic"
+
+
+def test_ctrl_c_during_a_write_waits_for_the_end_of_the_row():
+    from milpgrasp.sweeps.executors import _Interrupts
+
+    done = []
+    with _Interrupts() as interrupts:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.hold():
+                signal.raise_signal(signal.SIGINT)
+                done.append("the row")
+    assert done == ["the row"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
