@@ -87,8 +87,9 @@ def method_options(method: str) -> tuple[str, ...]:
     """The keyword options `method` accepts, as a sorted tuple of names.
 
     Read once from the implementation's signature (the one place each option is named),
-    plus ``polish`` for heuristics (:func:`solve` applies it to any of them). The CLI verbs
-    and the sweeps use this to decide which of their flags to pass.
+    plus what :func:`solve` itself applies: ``directions`` for every method and ``polish``
+    for heuristics. The CLI verbs and the sweeps use this to decide which of their flags
+    to pass.
 
     Examples
     --------
@@ -100,6 +101,7 @@ def method_options(method: str) -> tuple[str, ...]:
     info = method_info(method)
     params = inspect.signature(_resolve(info.name)).parameters
     names = {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    names.add("directions")
     if not info.exact:
         names.add("polish")
     return tuple(sorted(names))
@@ -159,7 +161,7 @@ def solve(
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
     if polish and method_info(method).exact:
         raise ValueError(f"`polish` applies to heuristic methods only; {method!r} is exact")
-    accepted = [n for n in method_options(method) if n != "polish"]
+    accepted = [n for n in method_options(method) if n not in ("polish", "directions")]
     unknown = sorted(set(options) - set(accepted))
     if unknown:
         raise ValueError(

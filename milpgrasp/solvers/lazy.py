@@ -289,6 +289,10 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     if not truth.exact:
         notes.append(truth.message)
     bound = loop.bound
+    if exact and not math.isfinite(bound):
+        from .milp import trivial_bound  # no round finished: any table bounds the true optimum
+
+        bound = trivial_bound(loop.current)
     if exact:
         slack = TOL.bound * max(1.0, abs(truth.upper))  # the table and the oracle agree to this
         closed = math.isfinite(bound) and gap_closed(truth.lower, bound, rel_gap, abs_gap + slack)

@@ -187,6 +187,8 @@ def _error_row(settings, exc, wall_time):
         selected=None,
         quality=None,
         margin=None,
+        grid_margin=None,
+        objective=None,
         bound=None,
         gap=None,
         status="error",

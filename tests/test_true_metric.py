@@ -1,0 +1,130 @@
+"""Solving for the true metric (directions added on demand) against brute force over exact values.
+
+The independent oracle here is enumeration: every k-subset of a small set of real contacts,
+each evaluated by the exact oracle (facets or hulls), gives the true optimum; every method
+run with ``directions="true"`` must report a set that reaches it (exact methods, proven) and
+never a quality above its set's true quality.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import milpgrasp as mg
+from milpgrasp.oracle import true_quality
+from milpgrasp.result import Status
+
+EXACT = ["brute", "milp", "bnb", "cvxpy", "pyomo"]
+HEURISTICS = ["saturate", "saturate+polish", "greedy"]
+
+
+def _planar(k, metric="qinf", friction=None, n=9, seed=0, gravity=None):
+    # an irregular hexagon: no symmetry, so optima are unique enough to compare
+    obj = mg.planar_object([[0, 0], [3, 0], [4, 1.5], [3, 3.2], [0.5, 2.8], [-0.8, 1.2]])
+    contacts = mg.sample_contacts(obj, n, scheme="surface", rng=seed)
+    return mg.SelectionProblem.from_contacts(contacts, k, metric=metric, friction=friction, resolution=2,
+                                             gravity=gravity)
+
+
+def _spatial(k, metric="qinf", n=11):
+    return mg.problem_from_model("airplane", k=k, n_candidates=n, metric=metric, resolution=2, seed=2)
+
+
+def true_optimum(problem):
+    """The best true margin over all k-subsets, each evaluated exactly."""
+    best = -np.inf
+    for sel in itertools.combinations(range(problem.n_candidates), problem.k):
+        t = true_quality(problem, sel)
+        assert t.exact
+        best = max(best, t.margin)
+    return best
+
+
+CASES = {
+    "planar-qinf": lambda: _planar(4),
+    "planar-q1": lambda: _planar(4, metric="q1"),
+    "planar-qinf-gravity": lambda: _planar(5, gravity=0.4),
+    "planar-pyramid-qinf": lambda: _planar(2, friction="pyramid"),
+    "spatial-qinf": lambda: _spatial(7),
+}
+OPTIMA = {}
+
+
+def _case(name):
+    problem = CASES[name]()
+    if name not in OPTIMA:
+        OPTIMA[name] = true_optimum(problem)
+    return problem, OPTIMA[name]
+
+
+@pytest.mark.parametrize("method", EXACT)
+@pytest.mark.parametrize("name", list(CASES))
+def test_exact_methods_prove_the_true_optimum(name, method):
+    problem, opt = _case(name)
+    res = mg.solve(problem, method, directions="true", **({} if method == "brute" else {"time_limit": 60}))
+    assert res.objective == "true" and res.exact
+    assert res.status is Status.OPTIMAL, res.message
+    assert res.margin == pytest.approx(opt, abs=1e-7), res.message
+    assert res.bound >= opt - 1e-7
+    # the reported value is the set's exact value, and the grid never under-estimates it
+    assert res.margin == pytest.approx(true_quality(problem, res.selected).margin, abs=1e-9)
+    assert res.grid_margin == pytest.approx(problem.margin(res.selected)) and res.grid_margin >= res.margin - 1e-9
+
+
+@pytest.mark.parametrize("method", HEURISTICS)
+@pytest.mark.parametrize("name", list(CASES))
+def test_heuristics_report_their_sets_true_quality(name, method):
+    problem, opt = _case(name)
+    res = mg.solve(problem, method, directions="true")
+    truth = true_quality(problem, res.selected)
+    assert res.status is Status.HEURISTIC and res.bound is None and res.objective == "true"
+    assert res.quality <= truth.quality + 1e-12 and res.quality == pytest.approx(truth.quality, abs=1e-9)
+    assert res.margin <= opt + 1e-9
+
+
+@pytest.mark.parametrize("name", ["planar-qinf", "spatial-qinf"])
+def test_grid_mode_optimises_the_grid_and_reports_the_truth(name):
+    problem, opt = _case(name)
+    res = mg.solve(problem, "brute", directions="grid")
+    assert res.objective == "grid" and res.status is Status.OPTIMAL
+    assert res.grid_margin == pytest.approx(max(problem.margin(s) for s in
+                                                itertools.combinations(range(problem.n_candidates), problem.k)))
+    assert res.margin == pytest.approx(true_quality(problem, res.selected).margin, abs=1e-9)
+    assert res.margin <= opt + 1e-9 and res.bound >= res.grid_margin - 1e-12
+
+
+def test_the_default_is_the_true_metric_where_it_is_exact():
+    assert mg.solve(_planar(4), "saturate").objective == "true"
+    coulomb = _planar(3, friction="coulomb")
+    res = mg.solve(coulomb, "saturate")
+    assert res.objective == "grid"  # cones: the grid is optimised, the truth bracketed
+    lower, upper = res.quality_bracket
+    assert lower <= upper <= max(res.grid_margin, 0.0) + 1e-12
+
+
+@pytest.mark.parametrize("limit", [{"node_limit": 1}, {"time_limit": 0.0}])
+def test_a_limit_in_the_loop_keeps_a_valid_bound(limit):
+    problem, opt = _case("spatial-qinf")
+    res = mg.solve(problem, "bnb", directions="true", race=None, **limit)
+    assert res.bound is not None and res.bound >= opt - 1e-7
+    assert res.margin <= opt + 1e-9
+
+
+def test_bad_directions_are_refused():
+    table = mg.SelectionProblem.from_table(np.eye(3), 2)
+    with pytest.raises(ValueError, match="`directions` 'true' needs a problem built by"):
+        mg.solve(table, "saturate", directions="true")
+    with pytest.raises(ValueError, match="`directions` must be one of"):
+        mg.solve(_planar(4), "saturate", directions="sphere")
+    assert mg.solve(table, "saturate").objective == "table"
+
+
+def test_no_force_closure_is_warned_before_solving():
+    with pytest.warns(mg.solvers.QualityWarning, match="force closure needs at least 4"):
+        res = mg.solve(_planar(3), "saturate")
+    assert res.force_closure is False and res.quality == 0.0
+
+
+def test_the_spatial_case_is_not_degenerate():
+    assert _case("spatial-qinf")[1] > 0.1  # a force-closure optimum, so the comparisons mean something
