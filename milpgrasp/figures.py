@@ -47,6 +47,8 @@ _COLORS = {
 _ORDER = list(_COLORS)
 _MARKERS = {"bnb": "s", "milp": "D", "saturate": "o", "saturate+polish": "^", "random": "x", "uniform": "v"}
 _QLABEL = {"qinf": "Q∞", "q1": "Q1"}
+# what figure_quality can plot, and its name on the axis
+_VALUES = {"quality": "true value", "grid_margin": "grid value"}
 
 
 def method_color(method):
@@ -131,7 +133,7 @@ def _sweep_axes(rows, ax):
     return rows, fig, ax or fig.add_subplot()
 
 
-def figure_quality(rows, *, ax=None):
+def figure_quality(rows, *, ax=None, value="quality"):
     """Figure 2: mean quality against k per method, shaded between the objects' min and max.
 
     Parameters
@@ -139,15 +141,22 @@ def figure_quality(rows, *, ax=None):
     rows : list of dict
         Sweep rows at one metric (filter with :func:`select_rows`).
     ax : matplotlib Axes, optional
+    value : {"quality", "grid_margin"}, default "quality"
+        The value plotted: the chosen sets' true quality, or their margin on the sampled
+        directions (the grid value the paper's Figure 2 shows).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
+    if value not in _VALUES:
+        raise ValueError(f"`value` must be one of {', '.join(map(repr, _VALUES))}, got {value!r}")
     rows, fig, ax = _sweep_axes(rows, ax)
     metric = _single_setting(rows)
-    data = _per_model(rows, lambda r: r["quality"])
-    methods = _methods_in(rows)
+    data = _per_model(rows, lambda r: r.get(value))
+    methods = [m for m in _methods_in(rows) if m in data]  # rows written before grid_margin existed lack it
+    if not methods:
+        raise ValueError(f"`rows` hold no {value!r} values to plot")
     all_k = sorted({k for m in methods for k in data.get(m, {})})
     step = min(np.diff(all_k)) if len(all_k) > 1 else 1.0
     for i, method in enumerate(methods):
@@ -161,9 +170,9 @@ def figure_quality(rows, *, ax=None):
         lo, hi = mean - [min(v) for v in vals], [max(v) for v in vals] - mean
         ax.errorbar(np.asarray(ks) + dodge, mean, yerr=[lo, hi], fmt="none", ecolor=color, elinewidth=1, capsize=2, alpha=0.6)
     ax.set_xlabel("k, number of contacts")
-    ax.set_ylabel(f"{_QLABEL.get(metric, metric)} (normalised wrench units)")
+    ax.set_ylabel(f"{_QLABEL.get(metric, metric)}, {_VALUES[value]} (normalised wrench units)")
     over, spread = _title_suffix(rows)
-    ax.set_title(f"Quality against k: mean over {over}\nbars: min-max over {spread}", fontsize=10)
+    ax.set_title(f"Quality ({_VALUES[value]}) against k: mean over {over}\nbars: min-max over {spread}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.set_ylim(bottom=0)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)

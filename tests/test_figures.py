@@ -48,6 +48,23 @@ def test_figure_quality_plots_the_mean_over_instances(rows):
     assert all(by[(s, k, "milp")] >= by[(s, k, m)] - 1e-9 for (s, k, m) in by)
 
 
+def test_figure_quality_plots_the_grid_value_on_request():
+    base = {"model": "m", "method": "saturate", "metric": "qinf", "status": "heuristic", "candidates": 9, "wall_time": 0.1}
+    rows = [
+        {**base, "k": k, "seed": s, "quality": 0.1 * k + s, "grid_margin": 0.3 * k + 2 * s} for k in (3, 5) for s in (0, 1)
+    ]
+    grid = _line(figure_quality(rows, value="grid_margin").axes[0], "saturate")
+    np.testing.assert_allclose(grid.get_ydata(), [0.9 + 1, 1.5 + 1], rtol=1e-12)
+    assert "grid value" in grid.axes.get_ylabel()
+    true = _line(figure_quality(rows).axes[0], "saturate")
+    np.testing.assert_allclose(true.get_ydata(), [0.3 + 0.5, 0.5 + 0.5], rtol=1e-12)
+    assert "true value" in true.axes.get_ylabel()
+    with pytest.raises(ValueError, match="no 'grid_margin' values"):
+        figure_quality([{k: v for k, v in r.items() if k != "grid_margin"} for r in rows], value="grid_margin")
+    with pytest.raises(ValueError, match="`value` must be one of"):
+        figure_quality(rows, value="margin")
+
+
 def test_figure_time_is_log_scale_median(rows):
     fig = figure_time(rows)
     ax = fig.axes[0]

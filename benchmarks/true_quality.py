@@ -1,0 +1,298 @@
+"""Benchmark "true_quality": every method's grid value against its true value, and the best known.
+
+Instances: the suite's (``benchmarks/_suite.py``): each bundled model, 100 random faces
+(seed 0), frictionless Q∞, the 2,916 directions of resolution 3 in 6-D, k = 7, 11, ..., 39.
+
+For each instance every method runs once:
+
+* the heuristics ``saturate``, ``saturate+polish``, ``greedy`` and ``random`` (the paper's
+  baseline: the best of 100 random sets, ``rng`` = the seed), each with
+  ``directions="grid"`` (the paper's setting: optimise the sampled table) and
+  ``directions="true"`` (directions added on demand until the set's table value is its true
+  value);
+* the exact methods ``bnb`` and ``milp`` with ``directions="true"`` at a short time limit
+  (``--exact-time-limit``, default 10 s; 0 skips them).
+
+A run records its set's **grid value** (``grid_margin``: the margin on the 2,916 sampled
+directions), its **true value** (``quality``: the exact minimum over the whole sphere, by
+:func:`milpgrasp.true_quality`) and its wall time. The **best known** true value of an
+instance is the maximum over every method run and the optima proven by an independent
+search (:data:`KNOWN_OPTIMA`); each method's ratio is its true value over that.
+
+Usage::
+
+    python -m benchmarks true_quality [--models airplane,gun] [--k 7,11 | --k 7:39:4]
+                                      [--exact-time-limit S] [--no-write] [--figure PNG]
+
+With ``--figure`` (default ``docs/figures/fig2_true.png`` when the section is written) the
+paper's Figure 2 is drawn from the same runs in two panels: the grid value of the sets
+chosen with ``directions="grid"`` (the paper's figure) and the true value of the sets
+chosen for the true metric (:func:`milpgrasp.figures.figure_quality` with ``value=``).
+"""
+
+import argparse
+import os
+import statistics
+import sys
+from pathlib import Path
+
+from ._report import table, write_section
+from ._suite import KS, suite_problem, timed_solve
+
+MODELS = ("airplane", "shark", "brain", "gun", "vase")
+
+#: True optima (frictionless Q∞, 100 faces, seed 0) proven by an independent exhaustive search
+#: on the true metric (issue 15); they enter the best known value of their instance.
+KNOWN_OPTIMA = {
+    ("gun", 7): 0.284355,
+    ("airplane", 7): 0.377514,
+    ("airplane", 11): 0.656286,
+    ("gun", 11): 0.969291,
+}
+
+HEURISTICS = ("saturate", "saturate+polish", "greedy", "random")
+EXACT = ("bnb", "milp")
+
+FIGURE = Path(__file__).resolve().parent.parent / "docs" / "figures" / "fig2_true.png"
+
+#: The method the issue's target is about: at least 95% of the best known, under 1 s.
+TARGET = "saturate+polish (true)"
+
+
+def parse_ks(text):
+    """``"7,11,15"`` or ``"7:39:4"`` (stop inclusive) to a tuple of ints."""
+    if ":" in text:
+        start, stop, step = (int(x) for x in text.split(":"))
+        return tuple(range(start, stop + 1, step))
+    return tuple(int(x) for x in text.split(","))
+
+
+def runs(exact_time_limit, *, seed=0):
+    """``[(label, method, options)]``: the runs made on every instance."""
+    out = []
+    for method in HEURISTICS:
+        extra = {"rng": seed} if method == "random" else {}
+        for directions in ("grid", "true"):
+            out.append((f"{method} ({directions})", method, {"directions": directions, **extra}))
+    if exact_time_limit > 0:
+        for method in EXACT:
+            out.append((f"{method} (true, {exact_time_limit:g} s)", method, {"directions": "true", "time_limit": exact_time_limit}))
+    return out
+
+
+def measure(models, ks, exact_time_limit, *, seed=0):
+    """``{(model, k): {label: record}}`` with record = dict(grid, true, exact, time, status)."""
+    plan = runs(exact_time_limit, seed=seed)
+    data = {}
+    for name in models:
+        for k in ks:
+            problem = suite_problem(name, k, seed=seed)
+            cell = {}
+            for label, method, options in plan:
+                res, elapsed = timed_solve(problem, method, **options)
+                cell[label] = dict(
+                    grid=res.grid_margin, true=res.quality, upper=res.quality_bracket[1], exact=res.exact,
+                    time=elapsed, status=res.status.value, optimal=res.optimal,
+                )
+            data[name, k] = cell
+            print(
+                f"  {name} k={k}: " + ", ".join(f"{lab} {r['true']:.3f}/{r['grid']:.3f} {r['time']:.2f}s" for lab, r in cell.items()),
+                flush=True,
+            )
+    return data, plan
+
+
+def best_known(data):
+    """``{(model, k): (value, source)}``: the largest true value run or proven."""
+    out = {}
+    for key, cell in data.items():
+        label, rec = max(cell.items(), key=lambda item: item[1]["true"])
+        value, source = rec["true"], label
+        known = KNOWN_OPTIMA.get(key)
+        if known is not None and known > value + 1e-6:
+            value, source = known, "proven optimum"
+        elif known is not None:
+            source = f"{label} (= proven optimum)"
+        out[key] = (value, source)
+    return out
+
+
+def _ratio(value, best):
+    return value / best if best > 0 else float("nan")
+
+
+def _pct(x):
+    return "-" if x != x else f"{100 * x:.1f}%"
+
+
+def report(data, labels, exact_time_limit):
+    best = best_known(data)
+    keys = list(data)
+    # per instance: true value (ratio to best) of every method
+    rows_true, rows_grid = [], []
+    for key in keys:
+        b, source = best[key]
+        cell = data[key]
+        rows_true.append(
+            [key[0], key[1], f"{b:.4f}", source]
+            + [f"{cell[lab]['true']:.4f}{'' if cell[lab]['exact'] else '+'} ({_pct(_ratio(cell[lab]['true'], b))})" for lab in labels]
+        )
+        rows_grid.append([key[0], key[1]] + [f"{cell[lab]['grid']:.4f}" for lab in labels])
+    # per method: ratios and times over the instances
+    rows_sum = []
+    for lab in labels:
+        ratios = [_ratio(data[key][lab]["true"], best[key][0]) for key in keys]
+        ratios = [r for r in ratios if r == r]
+        times = [data[key][lab]["time"] for key in keys]
+        over = [data[key][lab]["grid"] / data[key][lab]["true"] for key in keys if data[key][lab]["true"] > 0]
+        closed = sum(data[key][lab]["true"] <= 0 for key in keys)
+        proven = sum(data[key][lab]["optimal"] for key in keys)
+        rows_sum.append(
+            [
+                lab,
+                _pct(min(ratios)) if ratios else "-",
+                _pct(statistics.median(ratios)) if ratios else "-",
+                f"{statistics.median(times):.2f}",
+                f"{max(times):.2f}",
+                f"{statistics.median(over):.2f}" if over else "-",
+                f"{closed}/{len(keys)}",
+                f"{proven}/{len(keys)}" if lab.startswith(EXACT) else "-",
+            ]
+        )
+    target = None
+    if TARGET in labels:
+        ratios = [(_ratio(data[key][TARGET]["true"], best[key][0]), key) for key in keys]
+        times = [data[key][TARGET]["time"] for key in keys]
+        worst, worst_key = min(ratios)
+        per_k = {}
+        for r, key in ratios:
+            per_k.setdefault(key[1], []).append(r)
+        target = (
+            f"**{TARGET}**: min ratio to the best known {_pct(worst)} ({worst_key[0]} k = {worst_key[1]}), "
+            f"{sum(r >= 0.95 for r, _ in ratios)}/{len(ratios)} instances at >= 95% "
+            f"(min per k: {', '.join(f'{k}: {_pct(min(v))}' for k, v in sorted(per_k.items()))}); "
+            f"time median {statistics.median(times):.2f} s, max {max(times):.2f} s, "
+            f"{sum(t < 1.0 for t in times)}/{len(times)} under 1 s. Issue 15's target: >= 95% at every k, < 1 s."
+        )
+    return rows_true, rows_grid, rows_sum, target
+
+
+def sweep_rows(data, plan, *, seed=0):
+    """The runs as sweep-like rows (:mod:`milpgrasp.sweeps` fields the figures read), per mode.
+
+    ``{"grid": rows, "true": rows}``: the runs with ``directions="grid"`` and those for the
+    true metric (the exact methods included), each row named by its plain method.
+    """
+    out = {"grid": [], "true": []}
+    for (model, k), cell in data.items():
+        for label, method, options in plan:
+            rec = cell[label]
+            out[options["directions"]].append(
+                dict(model=model, k=k, seed=seed, method=method, metric="qinf", candidates=100, status=rec["status"],
+                     quality=rec["true"], grid_margin=rec["grid"], wall_time=rec["time"])
+            )
+    return out
+
+
+def draw_figure(data, plan, path, *, seed=0):
+    """Figure 2 in grid values (sets chosen on the grid) beside true values (sets chosen for the truth)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from milpgrasp.figures import figure_quality
+
+    rows = sweep_rows(data, plan, seed=seed)
+    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(17, 4.8), dpi=100, sharey=True)
+    figure_quality(rows["grid"], ax=left, value="grid_margin")
+    figure_quality(rows["grid"], ax=middle, value="quality")
+    figure_quality(rows["true"], ax=right, value="quality")
+    for ax in (left, middle):
+        ax.get_legend().remove()
+    left.set_title('grid value of the sets chosen with directions="grid"\n(the paper\'s Figure 2)', fontsize=10)
+    middle.set_title('true value of the same sets\n(directions="grid")', fontsize=10)
+    right.set_title("true value of the sets chosen for the true metric\n(the default)", fontsize=10)
+    for ax in (middle, right):
+        ax.yaxis.set_tick_params(labelleft=True)
+    fig.suptitle(
+        f"Q∞ against k, mean over {len({m for m, _ in data})} objects (bars: min-max), 100 faces, seed {seed}, "
+        "frictionless, 2,916 directions",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    print(f"wrote {path}", file=sys.stderr)
+
+
+def main(argv=()):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks true_quality")
+    parser.add_argument("--models", default=",".join(MODELS), help="bundled models, comma separated")
+    parser.add_argument("--k", default=f"{KS[0]}:{KS[-1]}:{KS[1] - KS[0]}", help="7,11,15 or 7:39:4 (stop inclusive)")
+    parser.add_argument("--seed", type=int, default=0, help="candidate sample seed")
+    parser.add_argument(
+        "--exact-time-limit", type=float, default=10.0, help="time limit of bnb and milp per instance; 0 skips them"
+    )
+    parser.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")
+    parser.add_argument(
+        "--figure", type=Path, default=None,
+        help=f"where to draw Figure 2 in grid and true values (default {FIGURE} unless --no-write)",
+    )
+    args = parser.parse_args(list(argv))
+    models = [m for m in args.models.split(",") if m]
+    ks = parse_ks(args.k)
+    data, plan = measure(models, ks, args.exact_time_limit, seed=args.seed)
+    labels = [label for label, _, _ in plan]
+    figure = args.figure or (None if args.no_write else FIGURE)
+    rows_true, rows_grid, rows_sum, target = report(data, labels, args.exact_time_limit)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    exact_note = (
+        f"`bnb` and `milp` on the true metric at {args.exact_time_limit:g} s each (defaults otherwise: `bnb` races a "
+        "second search on the other core after 0.25 s)"
+        if args.exact_time_limit > 0
+        else "exact methods not run (`--exact-time-limit 0`)"
+    )
+    body = "\n\n".join(
+        part
+        for part in [
+            f"Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores (times are wall times of one run "
+            "on a shared machine).",
+            f"Instances: {', '.join(models)}; 100 random faces (seed {args.seed}), frictionless Q∞, resolution 3 "
+            f"(2,916 directions in 6-D), k = {', '.join(map(str, ks))}. Each heuristic runs with "
+            "`directions=\"grid\"` (optimise the sampled table, the paper's setting) and `directions=\"true\"` "
+            f"(directions added on demand); {exact_note}. *True value*: the set's exact quality over the whole "
+            "sphere (`result.quality`); *grid value*: its margin on the 2,916 directions (`result.grid_margin`); "
+            "*best known*: the largest true value any run found, or the optimum proven by an independent search "
+            f"({', '.join(f'{m} k = {k}' for m, k in KNOWN_OPTIMA)}).",
+            target,
+            "**Per method** (ratio = true value / best known; overstatement = grid value / true value, median over "
+            "the sets with a positive true value; *not closure*: sets with true quality 0, which cannot hold the "
+            "object against every disturbance):",
+            table(
+                ["method", "min ratio", "median ratio", "median time (s)", "max time (s)", "grid overstatement",
+                 "not closure", "proven optimal"],
+                rows_sum,
+            ),
+            "**True value** per instance (ratio to the best known in brackets; `+` marks a certified lower end):",
+            table(["model", "k", "best known", "found by"] + labels, rows_true),
+            "**Grid value** per instance (the number the paper's setting reports for the same sets):",
+            table(["model", "k"] + labels, rows_grid),
+            "**Figure 2** of the paper redrawn from these runs (`docs/figures/fig2_true.png`, drawn by the same "
+            "command): left, the grid value of the sets chosen with `directions=\"grid\"` (what the paper plots); "
+            "middle, the true value of those same sets; right, the true value of the sets chosen for the true "
+            "metric (the default).\n\n"
+            "![Figure 2 in grid values and in true values](figures/fig2_true.png)",
+        ]
+        if part
+    )
+    print(body)
+    if figure is not None:
+        draw_figure(data, plan, figure, seed=args.seed)
+    if not args.no_write:
+        write_section("true_quality", body, argv=argv)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
