@@ -23,6 +23,7 @@ Usage::
 
     python -m benchmarks true_quality [--models airplane,gun] [--k 7,11 | --k 7:39:4]
                                       [--exact-time-limit S] [--no-write] [--figure PNG]
+                                      [--section NAME]
 
 With ``--figure`` (default ``docs/figures/fig2_true.png`` when the section is written) the
 paper's Figure 2 is drawn from the same runs in two panels: the grid value of the sets
@@ -31,6 +32,7 @@ chosen for the true metric (:func:`milpgrasp.figures.figure_quality` with ``valu
 """
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -122,7 +124,7 @@ def _ratio(value, best):
 
 
 def _pct(x):
-    return "-" if x != x else f"{100 * x:.1f}%"
+    return "-" if math.isnan(x) else f"{100 * x:.1f}%"
 
 
 def report(data, labels, exact_time_limit):
@@ -142,7 +144,7 @@ def report(data, labels, exact_time_limit):
     rows_sum = []
     for lab in labels:
         ratios = [_ratio(data[key][lab]["true"], best[key][0]) for key in keys]
-        ratios = [r for r in ratios if r == r]
+        ratios = [r for r in ratios if not math.isnan(r)]
         times = [data[key][lab]["time"] for key in keys]
         over = [data[key][lab]["grid"] / data[key][lab]["true"] for key in keys if data[key][lab]["true"] > 0]
         closed = sum(data[key][lab]["true"] <= 0 for key in keys)
@@ -237,6 +239,10 @@ def main(argv=()):
     )
     parser.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")
     parser.add_argument(
+        "--section", default="true_quality",
+        help="the section of docs/benchmarks.md to write (another name keeps a partial run beside the full one)",
+    )
+    parser.add_argument(
         "--figure", type=Path, default=None,
         help=f"where to draw Figure 2 in grid and true values (default {FIGURE} unless --no-write)",
     )
@@ -245,7 +251,7 @@ def main(argv=()):
     ks = parse_ks(args.k)
     data, plan = measure(models, ks, args.exact_time_limit, seed=args.seed)
     labels = [label for label, _, _ in plan]
-    figure = args.figure or (None if args.no_write else FIGURE)
+    figure = args.figure or (None if args.no_write or args.section != "true_quality" else FIGURE)
     rows_true, rows_grid, rows_sum, target = report(data, labels, args.exact_time_limit)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     exact_note = (
@@ -279,7 +285,9 @@ def main(argv=()):
             table(["model", "k", "best known", "found by"] + labels, rows_true),
             "**Grid value** per instance (the number the paper's setting reports for the same sets):",
             table(["model", "k"] + labels, rows_grid),
-            "**Figure 2** of the paper redrawn from these runs (`docs/figures/fig2_true.png`, drawn by the same "
+            None
+            if figure != FIGURE
+            else "**Figure 2** of the paper redrawn from these runs (`docs/figures/fig2_true.png`, drawn by the same "
             "command): left, the grid value of the sets chosen with `directions=\"grid\"` (what the paper plots); "
             "middle, the true value of those same sets; right, the true value of the sets chosen for the true "
             "metric (the default).\n\n"
@@ -291,7 +299,7 @@ def main(argv=()):
     if figure is not None:
         draw_figure(data, plan, figure, seed=args.seed)
     if not args.no_write:
-        write_section("true_quality", body, argv=argv)
+        write_section(args.section, body, command=" ".join(["python -m benchmarks true_quality", *argv]))
 
 
 if __name__ == "__main__":
