@@ -26,9 +26,10 @@ Usage::
                                       [--section NAME]
 
 With ``--figure`` (default ``docs/figures/fig2_true.png`` when the section is written) the
-paper's Figure 2 is drawn from the same runs in two panels: the grid value of the sets
-chosen with ``directions="grid"`` (the paper's figure) and the true value of the sets
-chosen for the true metric (:func:`milpgrasp.figures.figure_quality` with ``value=``).
+paper's Figure 2 is drawn from the same runs in three panels: the grid value of the sets
+chosen with ``directions="grid"`` (the paper's figure), the true value of those same sets,
+and the true value of the sets chosen for the true metric
+(:func:`milpgrasp.figures.figure_quality` with ``value=``).
 """
 
 import argparse
