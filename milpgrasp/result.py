@@ -286,6 +286,9 @@ def _check_objective(objective: str) -> str:
     return objective
 
 
+#: Seconds of oracle effort for the true quality reported with a result (cones: a bracket).
+_REPORT_ORACLE_BUDGET = 3.0
+
 # results made while this is False skip the true-quality evaluation (internal sub-solves)
 _EVALUATE_TRUTH = contextvars.ContextVar("milpgrasp_evaluate_truth", default=True)
 
@@ -317,7 +320,8 @@ def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
     from .oracle import true_quality
 
     try:
-        return true_quality(problem, selected)
+        # cones refine a bracket for as long as they are let: a report waits a few seconds at most
+        return true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
     except (ValueError, RuntimeError, MemoryError, ArithmeticError) as exc:
         return _FallbackTruth(problem, selected, exc)
 

@@ -22,6 +22,7 @@ status. The rows only grow: each round's table is a superset of the previous one
 """
 
 import inspect
+import itertools
 import math
 import time
 
@@ -43,6 +44,8 @@ _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
 _HEURISTIC_ORACLE_BUDGET = 0.25
 _FINAL_ORACLE_BUDGET = 2.0
+# above this many facet subsets a round first tries the local search of _near_facets
+_CHEAP_FACETS = 50_000
 
 
 def choose_directions(problem, directions):
@@ -89,6 +92,7 @@ class _Loop:
         self.nodes = 0
         self.rounds = 0
         self.history = []
+        self.last_message = ""
         self.start = time.perf_counter()
 
     def remaining(self):
@@ -124,6 +128,30 @@ class _Loop:
             self.current = self.current.with_directions(truth.directions)
         return False
 
+    def facet_count(self, selected):
+        """The number of edge subsets a full facet enumeration of `selected` visits."""
+        geo = self.problem.geometry
+        g = geo.friction.generators(geo.bases[selected[:1]]).shape[1]
+        n_edges = len(selected) * (g if g == 1 else 2 * g)
+        return math.comb(n_edges, geo.dim - 1)
+
+    def local_cut(self, selected):
+        """Rows from a cheap local search for a violated facet; True when some were added.
+
+        The full oracle enumerates every facet of the set; between two polish rounds a few
+        facets near the table's weakest directions usually suffice to show the set is
+        weaker than the table says (:func:`_near_facets`). Only when they do not is the
+        full oracle asked (it is the one that may declare convergence).
+        """
+        if self.facet_count(selected) <= _CHEAP_FACETS:
+            return False  # the full oracle is as cheap, and its worst direction is the global one
+        dirs = _near_facets(self.problem, selected, self.current)
+        if dirs is None:
+            return False
+        self.rounds += 1
+        self.current = self.current.with_directions(dirs)
+        return True
+
     def heuristic(self, first, options, *, polish, starts=None):
         """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
 
@@ -143,7 +171,7 @@ class _Loop:
         note = ""
         for selected in queue:
             rounds = 0
-            while not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
+            while self.local_cut(selected) or not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
@@ -204,6 +232,7 @@ class _Loop:
                     round_options["incumbent"] = self.best[0]
             with table_results():
                 res = func(self.current, **round_options)
+            self.last_message = res.message
             self.nodes += res.nodes
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
@@ -212,6 +241,48 @@ class _Loop:
                 return res.status, converged
             if self.expired():
                 return Status.TIME_LIMIT, False
+
+
+def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
+    """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
+
+    Q∞ of polytopes only (frictionless, pyramid): every facet of the Minkowski sum is
+    orthogonal to ``dim - 1`` independent edge directions of the summands, and a facet
+    near a direction ``y`` is spanned by edges nearly orthogonal to ``y``. For each of the
+    `n_starts` weakest rows of `table`, the normals of every ``(dim-1)``-subset of its
+    `n_near` most orthogonal edges are tried. Returns the unit directions whose value is
+    below the set's table margin (at most ``_ROWS_PER_ROUND``), or None. Any direction is a
+    valid row, so this may only miss a violation, never report a false one.
+    """
+    geo = problem.geometry
+    if problem.metric != "qinf" or not geo.friction.polyhedral:
+        return None
+    gens = geo.friction.generators(geo.bases[selected])  # (k, g, dim)
+    dim = gens.shape[2]
+    if gens.shape[1] > 1:  # a pyramid: its apex edges and the edges of its base
+        gens = np.concatenate([gens, gens - np.roll(gens, 1, axis=1)], axis=1)
+    edges = gens.reshape(-1, dim)
+    edges = edges[np.linalg.norm(edges, axis=1) > TOL.zero]
+    if len(edges) < dim - 1:
+        return None
+    unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    values = table.values(selected)
+    margin = float(values.min())
+    near_sets = []
+    for j in np.argsort(values)[:n_starts]:
+        near = np.argsort(np.abs(unit @ table.geometry.directions[j]))[: min(n_near, len(unit))]
+        near_sets.extend(itertools.combinations(near.tolist(), dim - 1))
+    subsets = unit[np.array(sorted(set(near_sets)), dtype=np.intp)]  # (m, dim-1, dim)
+    _, sing, vt = np.linalg.svd(subsets, full_matrices=True)
+    normals = vt[sing[:, -1] > TOL.rank, -1, :]  # the rows that span dim - 1 dimensions
+    if not len(normals):
+        return None
+    normals = np.vstack([normals, -normals])
+    phi = geo.friction.support(geo.bases[selected], normals).sum(axis=1) - normals @ geo.center
+    below = np.flatnonzero(phi < margin - TOL.bound * max(1.0, abs(margin)))
+    if not below.size:
+        return None
+    return normals[below[np.argsort(phi[below])][:_ROWS_PER_ROUND]]
 
 
 def _saturate_starts(options):
@@ -288,6 +359,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     f"{problem.n_directions} of the grid")
     if not truth.exact:
         notes.append(truth.message)
+    if exact and loop.last_message:
+        notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
     if exact and not math.isfinite(bound):
         from .milp import trivial_bound  # no round finished: any table bounds the true optimum
