@@ -50,6 +50,7 @@ _REGISTRY = {
         MethodInfo("uniform", "milpgrasp.solvers.heuristics:uniform_selection", exact=False),
         # exact methods
         MethodInfo("bnb", "milpgrasp.solvers.bnb:branch_and_bound", exact=True),
+        MethodInfo("dsearch", "milpgrasp.solvers.dsearch:direction_search", exact=True),
         MethodInfo("milp", "milpgrasp.solvers.milp:milp", exact=True),
         MethodInfo("cover", "milpgrasp.solvers.milp:cover", exact=True, metrics=("q1",)),
         MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True),

@@ -1,0 +1,290 @@
+"""Method "dsearch": exact selection by a depth-first search that branches on directions.
+
+The search proves levels
+------------------------
+With the incumbent's margin at ``v`` (first from SATURATE + swap polish) the search fixes
+the level ``T`` just above it (the smallest step that :func:`~milpgrasp.result.gap_closed`
+accepts, see :func:`.driver.level_above`) and decides whether some k-set has margin
+``>= T``. If one is found it becomes the incumbent and ``T`` rises above it (the part
+already searched stays proven, it was below a lower level); when the search is exhausted
+no set reaches ``T``, so ``T`` is a proven bound within the gap of the incumbent.
+
+A node is a set of selected and of excluded candidates, ``r`` contacts still to choose.
+Q∞: direction ``j`` needs ``need_j = T + offset_j - sum of its selected entries`` from
+the ``r`` contacts to come. A node dies when some row's ``r`` largest free entries
+cannot meet its need (the directions that pruned recently are tried first), or when the
+joint test of an antipodal pair fails (below). Otherwise it branches on the most
+constrained direction: among the eight rows with the least slack, the one with the
+fewest live children. Its children are that row's free candidates in decreasing value;
+child ``p`` takes ``p`` and excludes those before it, so the children partition the
+node's sets, and a child lives only if its entry plus the next ``r - 1`` free entries
+meet the need (the later children's sets cannot do better).
+
+Q1: direction ``j`` is met once a selected candidate has ``support[j, i] >= T +
+offset_j``. A node dies when an unmet direction has no free such candidate, or when more
+than ``r`` unmet directions have pairwise disjoint sets of them (each needs its own
+contact); it branches on the unmet direction with the fewest, its children being those
+candidates in decreasing value (a hitting-set search). When every direction is met, any
+completion reaches the level.
+
+Antipodal pairs (Q∞)
+--------------------
+For frictionless contacts ``support = max(0, y . w)``, so the rows of ``d`` and ``-d``
+have disjoint positive supports: of the ``r`` contacts to come, the ``q`` that add to
+row ``d`` add nothing to row ``-d``. The node lives only if for some ``q``,
+``top_q(row d) >= need_d`` and ``top_{r-q}(row -d) >= need_{-d}`` (free entries). The
+pairs are read off the table (:func:`.kernels.disjoint_partners`: each row's disjoint
+partner covering the most candidates, kept when the choice is mutual), so the test is
+valid for any table, with or without geometry. With friction there is no analogue:
+a cone's support in ``y`` and ``-y`` are both positive for every contact that can push
+or pull sideways (their sum is the set's width along ``y``), the supports are never
+disjoint and no split of the contacts between the two rows exists; the only joint
+statement left, that the sum of the two rows must meet the sum of the needs, is a
+single-row test on an aggregated row and is weaker than the two tests it replaces, so
+friction tables simply find no pairs.
+
+Bounds
+------
+When the level is proven the bound is ``T``. On a stop (limits, Ctrl-C) it is the
+largest of ``T`` (everything searched is below it), the upper bound of the part not yet
+searched (at each level of the depth-first stack, the node with the children taken so
+far excluded: selected entries plus the ``r`` largest free ones, minimised over
+directions) and of the root's children not yet started; never more than the root's
+bound. Kernel tests carry a slack above the rounding error of a sum of ``k`` entries
+(:func:`.search.rounding_slack`), so rounding never prunes a set that reaches the level.
+
+Compiled code
+-------------
+The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, about
+ten seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
+so the time limit, Ctrl-C and the messages of the second process are checked between
+slices. ``compiled=False`` runs the same kernel source interpreted (``py_func``): the
+reference path the tests compare with the compiled one, node for node.
+
+Modules: :mod:`.kernels` (numba), :mod:`.search` (tables, the resumable search of one
+sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits, the
+two processes), :mod:`.worker` (the second process).
+"""
+
+import os
+import time
+
+import numpy as np
+
+from ..._validation import check_bool, check_int, check_real
+from ...problem import SelectionProblem
+from ...result import Status, gap_closed, make_result, relative_gap
+from .driver import Driver, level_above
+from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
+from .search import prove_level as _prove_level
+
+__all__ = ["direction_search", "prove_level", "level_above", "LevelOutcome", "LevelSearch", "Tables",
+           "node_upper_bound"]
+
+
+def _check_problem(problem):
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+
+
+def _check_limits(time_limit, node_limit):
+    if time_limit is not None:
+        time_limit = check_real(time_limit, "time_limit", low=0.0, low_open=True)
+    if node_limit is not None:
+        node_limit = check_int(node_limit, "node_limit", low=1)
+    return time_limit, node_limit
+
+
+def _index_array(values, name, n):
+    if values is None:
+        return np.zeros(0, dtype=np.int64)
+    arr = np.asarray(values)
+    if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
+        raise ValueError(f"`{name}` must be a 1-D sequence of candidate indices, got {values!r}")
+    arr = arr.astype(np.int64)
+    if arr.size and (arr.min() < 0 or arr.max() >= n):
+        raise ValueError(f"`{name}` indices must lie in [0, {n - 1}], got {arr.tolist()}")
+    if np.unique(arr).size != arr.size:
+        raise ValueError(f"`{name}` indices must be distinct, got {arr.tolist()}")
+    return arr
+
+
+def _check_prove_level(problem, level, include, exclude, node_limit, time_limit, pairs):
+    _check_problem(problem)
+    level = check_real(level, "level")
+    n = problem.n_candidates
+    include = _index_array(include, "include", n)
+    exclude = _index_array(exclude, "exclude", n)
+    if np.intersect1d(include, exclude).size:
+        raise ValueError(f"`include` and `exclude` share candidates {np.intersect1d(include, exclude).tolist()}")
+    if include.size > problem.k:
+        raise ValueError(f"`include` holds {include.size} candidates, more than k={problem.k}")
+    time_limit, node_limit = _check_limits(time_limit, node_limit)
+    return level, include, exclude, node_limit, time_limit, check_bool(pairs, "pairs")
+
+
+def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, time_limit=None, pairs=True):
+    """Decide whether a set of a sub-problem reaches `level` (the hybrid's entry point).
+
+    The direction search of the k-sets that contain every candidate of `include` and
+    none of `exclude` (a branch-and-bound node's GOOD and BAD sets), at a fixed level,
+    within a node budget. Stops at the first set found.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    level : float
+        The margin to reach (a caller proving its incumbent optimal passes
+        ``level_above(incumbent, rel_gap, abs_gap)``).
+    include : (n_in,) int, optional
+        Candidates forced into every set (at most ``k``).
+    exclude : (n_out,) int, optional
+        Candidates no set contains.
+    node_limit : int, optional
+        Node evaluations at most.
+    time_limit : float, optional
+        Seconds at most (checked every 2,000 nodes).
+    pairs : bool, default True
+        Use the joint test of antipodal rows (Q∞).
+
+    Returns
+    -------
+    LevelOutcome
+        ``proven`` (no set of the sub-problem reaches `level`), ``selected`` (a set that
+        does, or None), ``bound`` (an upper bound on every margin in the sub-problem:
+        `level` when proven) and ``nodes``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from milpgrasp import SelectionProblem
+    >>> p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2)
+    >>> prove_level(p, 1.0).selected
+    array([0, 1])
+    >>> prove_level(p, 1.0, exclude=[0]).proven
+    True
+    """
+    level, include, exclude, node_limit, time_limit, pairs = _check_prove_level(
+        problem, level, include, exclude, node_limit, time_limit, pairs)
+    return _prove_level(problem, level, include=include, exclude=exclude, node_limit=node_limit,
+                        time_limit=time_limit, pairs=pairs)
+
+
+def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
+                            pairs, compiled, spawn_delay):
+    _check_problem(problem)
+    time_limit, node_limit = _check_limits(time_limit, node_limit)
+    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
+    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
+    verbose = check_bool(verbose, "verbose")
+    if workers is None:
+        workers = 2 if (os.cpu_count() or 1) >= 2 and os.name == "posix" else 1
+    workers = check_int(workers, "workers", low=1, high=2)
+    if incumbent is not None:
+        incumbent = problem.check_selection(incumbent)
+    if separate is not None and not callable(separate):
+        raise TypeError(f"`separate` must be a callable or None, got {type(separate).__name__}")
+    pairs = check_bool(pairs, "pairs")
+    compiled = check_bool(compiled, "compiled")
+    spawn_delay = check_real(spawn_delay, "spawn_delay", low=0.0)
+    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, compiled, spawn_delay
+
+
+def direction_search(
+    problem,
+    *,
+    time_limit=None,
+    node_limit=None,
+    rel_gap=1e-4,
+    abs_gap=0.0,
+    verbose=False,
+    workers=None,
+    incumbent=None,
+    separate=None,
+    pairs=True,
+    compiled=True,
+    spawn_delay=0.5,
+):
+    """Exact selection by a depth-first search that branches on directions (method "dsearch").
+
+    See the module docstring for the search. Both metrics, any offsets.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    time_limit : float, optional
+        Seconds; on expiry the status is TIME_LIMIT with a proven bound (held to within
+        about 0.1 s).
+    node_limit : int, optional
+        Node evaluations (both processes together); status NODE_LIMIT past it.
+    rel_gap : float, default 1e-4
+        Prove the incumbent within this relative gap (:func:`~milpgrasp.result.gap_closed`).
+    abs_gap : float, default 0.0
+        ... or within this absolute gap.
+    verbose : bool, default False
+        One progress line a second.
+    workers : {1, 2}, optional
+        Processes: 2 (default when there are two cores, POSIX) hands the root's children
+        out one at a time to this process and to a second interpreter started after
+        `spawn_delay`, sharing incumbents (an idle side takes the untried siblings of the
+        other's current search); 1 searches here alone. With `separate` the search
+        always runs here alone (the callable stays in this process).
+    incumbent : (k,) int, optional
+        A starting set instead of SATURATE + swap polish.
+    separate : callable, optional
+        True-metric mode: ``separate(selected) -> (rows, offsets)`` with shapes
+        ``(n_new, n_candidates)`` and ``(n_new,)`` -- directions on which `selected` is
+        lower than on the table -- or None when its table value is its true value. Called
+        on the first incumbent and on every set the search accepts; the rows are appended
+        to the table (the search continues: more rows only lower margins, so what was
+        proven stays proven) and a set that falls below its level is rejected. The
+        result is then over the grown table (its margin is the true value of the set).
+    pairs : bool, default True
+        The joint test of antipodal rows (Q∞; rows with disjoint supports).
+    compiled : bool, default True
+        False runs the kernel's Python source (the test reference; slow).
+    spawn_delay : float, default 0.5
+        Seconds before the second process starts (quick solves never start one).
+
+    Returns
+    -------
+    SelectionResult
+        ``bound`` is the proven level, or on a stop the bound of the part not searched.
+    """
+    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, compiled,
+     spawn_delay) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
+                                            incumbent, separate, pairs, compiled, spawn_delay)
+    start = time.perf_counter()
+    driver = Driver(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
+                    verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
+                    compiled=compiled, spawn_delay=spawn_delay)
+    driver.start = start
+    status, bound = driver.run()
+    result_problem = problem
+    if driver.rows_added:
+        t = driver.tables
+        result_problem = SelectionProblem(t.rows, problem.k, metric=problem.metric, offset=t.offset,
+                                          geometry=problem.geometry)
+    messages = {
+        Status.OPTIMAL: "optimal within the gap tolerance",
+        Status.TIME_LIMIT: "time limit reached",
+        Status.NODE_LIMIT: "node limit reached",
+        Status.INTERRUPTED: "interrupted",
+    }
+    if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, rel_gap, abs_gap):
+        raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover
+    pairs_note = (f"{int((driver.tables.partner >= 0).sum()) // 2} antipodal row pairs "
+                  f"({driver.pair_cuts} nodes cut by them alone)") if driver.tables.use_pairs else "no row pairs"
+    rows_note = f", {driver.rows_added} rows added by `separate`" if separate is not None else ""
+    return make_result(
+        result_problem,
+        driver.incumbent,
+        method="dsearch",
+        status=status,
+        start_time=start,
+        bound=bound,
+        message=f"{messages[status]}; {driver.nodes()} nodes, level {driver.level:.9g}, {pairs_note}{rows_note}"
+                f"{driver.note}",
+        nodes=driver.nodes(),
+        history=driver.history,
+    )

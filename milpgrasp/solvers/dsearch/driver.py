@@ -1,0 +1,466 @@
+"""The driver of method "dsearch": incumbent, levels, limits, Ctrl-C, the second process.
+
+The search proves levels: with the incumbent at value ``v`` the level is
+``T = level_above(v)``, the smallest value above ``v`` that :func:`gap_closed` accepts as a
+bound for ``v``. A set found at ``T`` becomes the incumbent and ``T`` rises; the part of
+the search already done stays proven (it was below a lower level). When the search of
+``T`` is exhausted no set reaches ``T``, so ``T`` is the bound.
+
+With ``workers=2`` the root's children (split once more when there are few of them) are
+tasks handed out one at a time to this process and to a fresh interpreter
+(:mod:`.worker`), which share every new incumbent; the bound on a stop is the largest of
+the level, the open bounds of the two searches in progress and the bounds of the tasks
+nobody started.
+"""
+
+import collections
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from ...result import Status, gap_closed
+from .kernels import EXCLUDED, EXHAUSTED, FOUND, SELECTED
+from .search import LevelSearch, Tables, node_upper_bound
+
+__all__ = ["level_above", "Driver"]
+
+SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
+MIN_TASKS_PER_WORKER = 6
+
+
+def level_above(value, rel_gap, abs_gap, slack=0.0):
+    """The level to prove next when the incumbent's value is `value`.
+
+    The largest step ``g`` such that ``gap_closed(value, value + g, rel_gap, abs_gap)``
+    holds (halved until it does), but at least four rounding slacks, so that a set the
+    kernel accepts at the level is strictly better than the incumbent.
+    """
+    step = max(abs_gap, rel_gap * abs(value), 1e-10 * max(1.0, abs(value)))
+    for _ in range(200):
+        if gap_closed(value, value + step, rel_gap, abs_gap):
+            break
+        step *= 0.5
+    return value + max(step, 4.0 * slack)
+
+
+class Driver:
+    """One solve: the incumbent, the level, the searches, the history."""
+
+    def __init__(self, problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
+                 pairs, compiled, spawn_delay):
+        self.problem = problem
+        self.k = problem.k
+        self.time_limit = time_limit
+        self.node_limit = node_limit
+        self.rel_gap = rel_gap
+        self.abs_gap = abs_gap
+        self.verbose = verbose
+        self.workers = workers
+        self.separate = separate
+        self.pairs = pairs
+        self.compiled = compiled
+        self.spawn_delay = spawn_delay
+        self.start = time.perf_counter()
+        self.tables = Tables(problem.support, problem.offset, problem.k, problem.metric, pairs=pairs)
+        self.rows_added = 0
+        self.history = []
+        self.nodes_done = 0  # nodes of finished searches (this process)
+        self.peer_nodes = 0
+        self.pair_cuts = 0
+        self.incumbent = None
+        self.inc_value = -np.inf
+        self.level = -np.inf
+        self.proven_level = -np.inf  # a level no set reaches (a restart keeps it)
+        self.root_bound = node_upper_bound(self.tables, np.zeros(problem.n_candidates, dtype=np.int8))
+        self.initial_incumbent = incumbent
+        self.budget = 200
+        self.last_print = self.start
+        self.note = ""
+
+    # -- bookkeeping ---------------------------------------------------------------------
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def out_of_time(self):
+        return self.time_limit is not None and self.elapsed() >= self.time_limit
+
+    def nodes(self, search=None):
+        return self.nodes_done + self.peer_nodes + (0 if search is None else search.nodes)
+
+    def out_of_nodes(self, search=None):
+        return self.node_limit is not None and self.nodes(search) >= self.node_limit
+
+    def slice_budget(self, search):
+        budget = self.budget
+        if self.node_limit is not None:
+            budget = min(budget, max(1, self.node_limit - self.nodes(search)))
+        if self.time_limit is not None:
+            left = self.time_limit - self.elapsed()
+            budget = min(budget, max(1, int(self.budget * max(left, 0.0) / SLICE_SECONDS)))
+        return budget
+
+    def adapt(self, nodes, seconds):
+        """Aim each kernel call at SLICE_SECONDS from the last call's speed."""
+        if nodes > 0 and seconds > 0:
+            rate = nodes / seconds
+            self.budget = int(min(max(rate * SLICE_SECONDS, 1), 4 * self.budget + 1))
+
+    def progress(self, bound, force=False):
+        if not self.verbose:
+            return
+        now = time.perf_counter()
+        if force or now - self.last_print >= 1.0:
+            self.last_print = now
+            print(f"dsearch: {self.nodes(self.current):>10d} nodes  incumbent {self.inc_value:.6g}  level {self.level:.6g}  "
+                  f"bound {bound:.6g}  {self.elapsed():.1f} s", flush=True)
+
+    # -- incumbents ----------------------------------------------------------------------
+    def certify(self, sel):
+        """The set's margin after the separator has revealed its missing rows (true-metric mode)."""
+        margin = self.tables.margin(sel)
+        if self.separate is None:
+            return margin
+        for _ in range(100):
+            out = self.separate(np.array(sel, dtype=np.int64))
+            if out is None:
+                break
+            new_rows, new_offset = out
+            new_rows = np.atleast_2d(np.asarray(new_rows, dtype=np.float64))
+            new_offset = np.atleast_1d(np.asarray(new_offset, dtype=np.float64))
+            if new_rows.shape != (new_offset.size, self.tables.n_candidates) or new_rows.shape[0] == 0:
+                raise ValueError(
+                    f"`separate` must return None or (rows, offsets) of shapes (n_new, {self.tables.n_candidates}) "
+                    f"and (n_new,), got {new_rows.shape} and {new_offset.shape}"
+                )
+            self.tables = self.tables.grow(new_rows, new_offset)
+            self.rows_added += new_rows.shape[0]
+            for s in self.searches():
+                s.retable(self.tables)
+            lower = self.tables.margin(sel)
+            if not lower < margin:
+                margin = lower
+                break  # rows that do not lower the set: its value is known
+            margin = lower
+        if self.incumbent is not None:
+            self.inc_value = min(self.inc_value, self.tables.margin(self.incumbent))
+        return margin
+
+    def searches(self):
+        return [] if self.current is None else [self.current]
+
+    def offer(self, sel, value=None):
+        """Keep the better set; the level rises above it. True when it is the new incumbent."""
+        sel = np.sort(np.asarray(sel, dtype=np.int64))
+        if value is None:
+            value = self.certify(sel)
+        if value > self.inc_value:
+            self.incumbent = sel
+            self.inc_value = value
+            self.level = max(self.level, level_above(value, self.rel_gap, self.abs_gap, self.tables.slack))
+            self.history.append((self.elapsed(), value, max(self.level, self.root_bound)))
+            return True
+        return False
+
+    def initial(self):
+        if self.initial_incumbent is not None:
+            sel = self.problem.check_selection(self.initial_incumbent)
+        else:
+            from .. import solve
+
+            sel = solve(self.problem, "saturate+polish").selected
+        self.offer(sel)
+        self.history[-1] = (self.elapsed(), self.inc_value, self.root_bound)
+
+    # -- the search ----------------------------------------------------------------------
+    def run(self):
+        """Search until proven or stopped: ``(status, bound)``."""
+        self.current = None
+        self.initial()
+        if self.workers >= 2 and self.separate is None:
+            return self.run_tasks()
+        return self.run_single()
+
+    def run_single(self):
+        status = None
+        self.current = LevelSearch(self.tables)
+        try:
+            while status is None:
+                if self.out_of_time():
+                    status = Status.TIME_LIMIT
+                    break
+                if self.out_of_nodes(self.current):
+                    status = Status.NODE_LIMIT
+                    break
+                before, t0 = self.current.nodes, time.perf_counter()
+                code = self.current.run(self.level, self.slice_budget(self.current), compiled=self.compiled)
+                self.adapt(self.current.nodes - before, time.perf_counter() - t0)
+                if code == FOUND:
+                    self.offer(self.current.found.copy())
+                elif code == EXHAUSTED:
+                    self.proven_level = max(self.proven_level, self.level)
+                    if gap_closed(self.inc_value, self.proven_level, self.rel_gap, self.abs_gap):
+                        status = Status.OPTIMAL
+                        break
+                    # rows revealed by the separator lowered a set below the level it was
+                    # accepted at: search again, from the level above the incumbent
+                    self.nodes_done += self.current.nodes
+                    self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
+                    self.current = LevelSearch(self.tables)
+                self.progress(self.bound_single())
+        except KeyboardInterrupt:
+            status = Status.INTERRUPTED
+        bound = self.proven_level if status is Status.OPTIMAL else self.bound_single()
+        self.pair_cuts += self.current.pair_cuts
+        self.nodes_done += self.current.nodes
+        self.history.append((self.elapsed(), self.inc_value, bound))
+        self.progress(bound, force=True)
+        return status, bound
+
+    def bound_single(self):
+        """Everything searched is below the level; the rest is below the search's open bound."""
+        open_bound = self.current.open_bound() if self.current is not None else -np.inf
+        bound = max(self.level, open_bound, self.inc_value)
+        if self.proven_level > -np.inf:
+            bound = min(bound, self.proven_level)  # an earlier search's proof (after a restart)
+        return min(bound, max(self.root_bound, self.inc_value))
+
+    # -- two processes -------------------------------------------------------------------
+    def make_tasks(self):
+        """The root's children (and their children when there are few) as (include, exclude) pairs."""
+        frontier = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))]
+        for depth in range(2):
+            nxt = []
+            for include, exclude in frontier:
+                search = LevelSearch(self.tables, include, exclude)
+                while True:
+                    code = search.run(self.level, 1, compiled=self.compiled)
+                    self.nodes_done += 1
+                    if code == FOUND:
+                        self.offer(search.found.copy())
+                        continue
+                    break
+                if code == EXHAUSTED:
+                    continue
+                kids = search.children[0, : int(search.nch[0])].copy()
+                for t, p in enumerate(kids):
+                    nxt.append((np.append(include, p), np.concatenate([exclude, kids[:t]])))
+            frontier = nxt
+            if len(frontier) >= MIN_TASKS_PER_WORKER * self.workers:
+                break
+        return frontier
+
+    def task(self, include, exclude):
+        status = np.zeros(self.tables.n_candidates, dtype=np.int8)
+        status[exclude] = EXCLUDED
+        status[include] = SELECTED
+        return (include, exclude, node_upper_bound(self.tables, status))
+
+    def run_tasks(self):
+        status = None
+        peer = None
+        worker_task = None  # the task the worker is on (its bound covers what it gives back)
+        worker_idle = False
+        split_asked = False
+        peer_bound = None
+        gifts_late = []
+        self.current = None
+        tasks = None
+        try:
+            tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
+            while status is None:
+                if peer is None and self.elapsed() >= self.spawn_delay and (tasks or self.current is not None):
+                    peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent)
+                    self.note = "; two processes"
+                if peer is not None:
+                    for msg in peer.poll():
+                        kind = msg[0]
+                        if kind == "inc":
+                            self.offer(msg[1])
+                        elif kind == "nodes":
+                            self.peer_nodes = max(self.peer_nodes, msg[1])
+                        elif kind == "want":
+                            self.peer_nodes = max(self.peer_nodes, msg[1])
+                            worker_task = None
+                            worker_idle = True
+                        elif kind == "gift":
+                            split_asked = False
+                            tasks.extend(self.task(i, e) for i, e in msg[1])
+                    if not peer.alive and not worker_idle:
+                        if worker_task is not None:
+                            tasks.appendleft(worker_task)  # the worker died: its task comes back
+                            worker_task = None
+                        worker_idle = True
+                    if worker_idle and peer.alive:
+                        if not tasks and self.current is not None:
+                            tasks.extend(self.task(i, e) for i, e in self.current.split())
+                        if tasks:
+                            worker_task = tasks.popleft()
+                            peer.send(("task", worker_task[0], worker_task[1]))
+                            worker_idle = False
+                if self.current is None:
+                    if tasks:
+                        include, exclude, _ = tasks.popleft()
+                        self.current = LevelSearch(self.tables, include, exclude)
+                    elif peer is None or worker_idle:
+                        status = Status.OPTIMAL
+                        break
+                    else:
+                        if not split_asked:
+                            peer.send(("split",))
+                            split_asked = True
+                        for msg in peer.poll(0.01):
+                            peer.pending.append(msg)
+                        if self.out_of_time():
+                            status = Status.TIME_LIMIT
+                        elif self.out_of_nodes():
+                            status = Status.NODE_LIMIT
+                        continue
+                if self.out_of_time():
+                    status = Status.TIME_LIMIT
+                    break
+                if self.out_of_nodes(self.current):
+                    status = Status.NODE_LIMIT
+                    break
+                before, t0 = self.current.nodes, time.perf_counter()
+                code = self.current.run(self.level, self.slice_budget(self.current), compiled=self.compiled)
+                self.adapt(self.current.nodes - before, time.perf_counter() - t0)
+                if code == FOUND:
+                    if self.offer(self.current.found.copy()) and peer is not None:
+                        peer.send(("inc", self.incumbent))
+                elif code == EXHAUSTED:
+                    self.nodes_done += self.current.nodes
+                    self.pair_cuts += self.current.pair_cuts
+                    self.current = None
+                self.progress(self.level)
+        except KeyboardInterrupt:
+            status = Status.INTERRUPTED
+        finally:
+            if peer is not None:
+                peer_bound, peer_nodes, late = peer.finish(status is Status.OPTIMAL)
+                self.peer_nodes = max(self.peer_nodes, peer_nodes)
+                self.note += f" ({self.peer_nodes} nodes in the second)" + peer.error_note()
+                for msg in late:
+                    if msg[0] == "inc":
+                        self.offer(msg[1])
+                    elif msg[0] == "gift":
+                        gifts_late.extend(self.task(i, e) for i, e in msg[1])
+        if status is Status.OPTIMAL:
+            bound = self.level
+        elif tasks is None:
+            bound = max(self.root_bound, self.inc_value)  # stopped before the root was split
+        else:
+            parts = [self.level, self.inc_value]
+            if self.current is not None:
+                parts.append(self.current.open_bound())
+                self.nodes_done += self.current.nodes
+            if worker_task is not None:
+                parts.append(worker_task[2] if peer_bound is None else peer_bound)
+            parts.extend(t[2] for t in tasks)
+            parts.extend(t[2] for t in gifts_late)
+            bound = min(max(parts), max(self.root_bound, self.inc_value))
+        self.history.append((self.elapsed(), self.inc_value, bound))
+        self.progress(bound, force=True)
+        return status, bound
+
+
+class WorkerProcess:
+    """The second search: a fresh interpreter (``python -m milpgrasp.solvers.dsearch.worker FD``).
+
+    Never a fork: a forked HiGHS thread pool can deadlock. Messages (pickled tuples over a
+    socket pair): to the worker ``("task", include, exclude)``, ``("inc", selected)``,
+    ``("stop",)``; from it ``("want", nodes)`` (ready for a task; the previous one is
+    exhausted), ``("inc", selected)``, ``("nodes", nodes)`` and, after a stop,
+    ``("stopped", open_bound, nodes)``.
+    """
+
+    def __init__(self, tables, k, rel_gap, abs_gap, incumbent):
+        ours, theirs = socket.socketpair()
+        env = dict(os.environ)
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            env.setdefault(var, "1")
+        self.stderr = tempfile.TemporaryFile()
+        self.pending = []
+        self.alive = True
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "milpgrasp.solvers.dsearch.worker", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                stderr=self.stderr, env=env,
+            )
+        except BaseException:
+            ours.close()
+            self.stderr.close()
+            raise
+        finally:
+            theirs.close()
+        self.conn = Connection(ours.detach())
+        self.send(("start", tables.rows, tables.offset, k, tables.metric, tables.use_pairs or not tables.q1,
+                   rel_gap, abs_gap, incumbent))
+
+    def send(self, msg):
+        if not self.alive:
+            return
+        try:
+            self.conn.send(msg)
+        except (OSError, ValueError):
+            self.alive = False
+
+    def poll(self, timeout=0.0):
+        out, self.pending = self.pending, []
+        while self.alive:
+            try:
+                if not self.conn.poll(timeout):
+                    break
+                out.append(self.conn.recv())
+            except (EOFError, OSError):
+                self.alive = False
+            timeout = 0.0
+        return out
+
+    def finish(self, proven, timeout=1.0):
+        """Stop the worker: ``(open bound of its task or None, its nodes, other messages)``; the
+        process is reaped."""
+        bound, nodes, late = None, 0, []
+        self.send(("stop",))
+        deadline = time.perf_counter() + (0.05 if proven else timeout)
+        while self.alive and time.perf_counter() < deadline:
+            for msg in self.poll(0.02):
+                if msg[0] == "stopped":
+                    bound, nodes = msg[1], msg[2]
+                    deadline = 0.0
+                elif msg[0] in ("nodes", "want"):
+                    nodes = max(nodes, msg[1])
+                else:
+                    late.append(msg)
+        self.alive = False
+        self.conn.close()
+        try:
+            self.proc.wait(timeout=0.2)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        late.extend(self.pending)
+        return bound, nodes, late
+
+    def error_note(self):
+        try:
+            self.stderr.seek(0)
+            text = self.stderr.read().decode("utf-8", "replace").strip()
+        except (OSError, ValueError):
+            text = ""
+        finally:
+            self.stderr.close()
+        return f" (its error output: {text[-300:]})" if text else ""
+
+
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -1,0 +1,493 @@
+"""The compiled per-node work of the direction search (numba, ``cache=True``).
+
+One call of :func:`search_slice` runs the depth-first search at a fixed level for at most
+``budget`` node evaluations and returns; all of its state lives in preallocated arrays
+(:class:`~milpgrasp.solvers.dsearch.search.LevelSearch` owns them), so the next call
+resumes where this one stopped. The driver checks the clock, Ctrl-C and the other process
+between calls.
+
+Array conventions (``m`` directions, ``n`` candidates)
+------------------------------------------------------
+``rows``     (m, n) float64, the support table (row j = direction j);
+``cols``     (n, m) float64, its transpose (one candidate's column, contiguous);
+``order``    (m, n) int32, each row's candidates by decreasing value;
+``partner``  (m,) int64, the row whose positive support is disjoint from row j's (the
+             antipodal direction for frictionless contacts), or -1;
+``status``   (n,) int8, FREE / SELECTED / EXCLUDED;
+``ist``      int64 scalars of the search (see the ``I_*`` indices).
+
+Stack: level ``d`` is a branched node; ``brow[d]`` its direction, ``children[d, :nch[d]]``
+its live children (candidates of that row in decreasing value) and ``chi[d]`` the child
+whose subtree is being searched. Child ``t`` selects ``children[d, t]`` with
+``children[d, :t]`` excluded, so the children partition the node's sets.
+"""
+
+import numpy as np
+from numba import njit
+
+FREE, SELECTED, EXCLUDED = 0, 1, 2
+EXHAUSTED, FOUND, BUDGET = 0, 1, 2
+
+# ist indices
+I_SP = 0  # levels on the stack
+I_EXPAND = 1  # 1 when the current node still has to be evaluated
+I_NODES = 2  # node evaluations so far
+I_NSEL = 3  # selected candidates (forced ones included)
+I_KILL = 4  # next slot of the killer ring
+I_PAIR_CUTS = 5  # nodes killed by the antipodal joint test only
+N_IST = 8
+
+N_KILLERS = 16  # directions that pruned recently, tried first
+N_PACK = 32  # Q1: rows in the disjoint packing bound
+
+
+@njit(cache=True)
+def _select(p, sign, cols, status, cur, metc, thr, ist, q1):
+    col = cols[p]
+    m = col.shape[0]
+    if sign > 0:
+        status[p] = SELECTED
+        ist[I_NSEL] += 1
+        if q1:
+            for j in range(m):
+                if col[j] >= thr[j]:
+                    metc[j] += 1
+        else:
+            for j in range(m):
+                cur[j] += col[j]
+    else:
+        status[p] = FREE
+        ist[I_NSEL] -= 1
+        if q1:
+            for j in range(m):
+                if col[j] >= thr[j]:
+                    metc[j] -= 1
+        else:
+            for j in range(m):
+                cur[j] -= col[j]
+
+
+@njit(cache=True)
+def _remember(j, killers, ist):
+    for t in range(N_KILLERS):
+        if killers[t] == j:
+            return
+    killers[ist[I_KILL] % N_KILLERS] = j
+    ist[I_KILL] += 1
+
+
+@njit(cache=True)
+def _row_prefix(j, r, rows, order, status, prefix):
+    """prefix[j, q] = sum of the q largest free entries of row j, q = 0..r; False if < r free."""
+    n = rows.shape[1]
+    prefix[j, 0] = 0.0
+    cnt = 0
+    t = 0
+    s = 0.0
+    while cnt < r and t < n:
+        i = order[j, t]
+        t += 1
+        if status[i] == FREE:
+            s += rows[j, i]
+            cnt += 1
+            prefix[j, cnt] = s
+    return cnt == r
+
+
+@njit(cache=True)
+def _pair_alive(j, jp, r, need_j, need_jp, prefix, slack):
+    """Joint test of two rows with disjoint positive supports: q of the r contacts serve j."""
+    for q in range(r + 1):
+        if prefix[j, q] >= need_j - slack and prefix[jp, r - q] >= need_jp - slack:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _live_children(j, r, need, rows, order, status, slack, out):
+    """Fill `out` with row j's live children (free candidates, decreasing value); their count.
+
+    Child t (the t-th free entry) lives when its entry plus the next r - 1 free entries
+    of the row can meet the need, the others being excluded.
+    """
+    n = rows.shape[1]
+    # the free entries of the row in decreasing order, into `out` (indices)
+    f = 0
+    for t in range(n):
+        i = order[j, t]
+        if status[i] == FREE:
+            out[f] = i
+            f += 1
+    window = 0.0
+    for t in range(min(r, f)):
+        window += rows[j, out[t]]
+    live = 0
+    for t in range(f - r + 1):
+        if window < need - slack:
+            break
+        live += 1
+        if t + r < f:
+            window += rows[j, out[t + r]] - rows[j, out[t]]
+    return live
+
+
+@njit(cache=True, inline="always")
+def _walk(j, r, need, rows, order, status, prefix, vals, limit):
+    """Row j's free entries in decreasing order: fills prefix[j, :r + 1] and counts live
+    children, stopping once there are more than `limit`. Returns (count, slack), count -1
+    when the row cannot meet `need` (the node dies) and -2 when fewer than r are free."""
+    n = rows.shape[1]
+    f = 0
+    window = 0.0
+    live = 0
+    prefix[j, 0] = 0.0
+    for t in range(n):
+        i = order[j, t]
+        if status[i] != FREE:
+            continue
+        v = rows[j, i]
+        vals[f] = v
+        f += 1
+        if f <= r:
+            window += v
+            prefix[j, f] = window
+            if f == r:
+                if window < need:
+                    return -1, 0.0
+                live = 1
+                if live > limit:
+                    break
+        else:
+            window += v - vals[f - 1 - r]
+            if window < need:
+                break
+            live += 1
+            if live > limit:
+                break
+    if f < r:
+        return -2, 0.0
+    return live, prefix[j, r] - need
+
+
+@njit(cache=True)
+def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow, nch, chi,
+                   children, ist, found, use_pairs):
+    """-1: dead; 1: found (a complete set reaching the level, in `found`); 0: branched."""
+    m, n = rows.shape
+    r = k - ist[I_NSEL]
+    if r == 0:
+        for j in range(m):
+            if cur[j] < level + off[j] - slack:
+                _remember(j, killers, ist)
+                return -1
+        c = 0
+        for i in range(n):
+            if status[i] == SELECTED:
+                found[c] = i
+                c += 1
+        return 1
+    # the directions that pruned recently first (most nodes die here)
+    for t in range(N_KILLERS):
+        j = killers[t]
+        if j < 0 or j >= m:
+            continue
+        if not _row_prefix(j, r, rows, order, status, prefix):
+            return -1
+        need = level + off[j] - cur[j]
+        if prefix[j, r] < need - slack:
+            return -1
+        jp = partner[j]
+        if use_pairs and jp >= 0:
+            _row_prefix(jp, r, rows, order, status, prefix)
+            if not _pair_alive(j, jp, r, need, level + off[jp] - cur[jp], prefix, slack):
+                return -1
+    # every row: the top-r test, and its live children counted (up to the best count so far);
+    # the parent's branching row and the recent killers first, so that the count stops early
+    d = ist[I_SP]
+    buf = children[d]
+    vals = prefix[m]  # scratch row (prefix has m + 1 rows)
+    best = -1
+    best_live = n + 1
+    best_slack = np.inf
+    for pass_ in range(2):
+        n_seed = N_KILLERS + 1 if pass_ == 0 else m
+        for u in range(n_seed):
+            if pass_ == 0:
+                if u == N_KILLERS:
+                    j = brow[d - 1] if d > 0 else -1
+                else:
+                    j = killers[u]
+                if j < 0 or j >= m:
+                    continue
+            else:
+                j = u
+            need = level + off[j] - cur[j] - slack
+            f = 0
+            window = 0.0
+            live = 0
+            for t in range(n):
+                i = order[j, t]
+                if status[i] != FREE:
+                    continue
+                v = rows[j, i]
+                vals[f] = v
+                f += 1
+                if f <= r:
+                    window += v
+                    prefix[j, f] = window
+                    if f == r:
+                        if window < need:
+                            _remember(j, killers, ist)
+                            return -1
+                        live = 1
+                        if live > best_live:
+                            break
+                else:
+                    window += v - vals[f - 1 - r]
+                    if window < need:
+                        break
+                    live += 1
+                    if live > best_live:
+                        break
+            if f < r:
+                return -1
+            s = prefix[j, r] - need
+            if pass_ == 1 and use_pairs:
+                jp = partner[j]
+                if 0 <= jp < j and not _pair_alive(j, jp, r, level + off[j] - cur[j], level + off[jp] - cur[jp],
+                                                   prefix, slack):
+                    _remember(j, killers, ist)
+                    ist[I_PAIR_CUTS] += 1
+                    return -1
+            if live < best_live or (live == best_live and s < best_slack):
+                best_live = live
+                best_slack = s
+                best = j
+    _live_children(best, r, level + off[best] - cur[best], rows, order, status, slack, buf)
+    brow[d] = best
+    nch[d] = best_live
+    chi[d] = -1
+    ist[I_SP] = d + 1
+    return 0
+
+
+@njit(cache=True)
+def _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, children, stamp, ist, found):
+    """Q1 at a level: every direction needs one selected candidate at or above its threshold."""
+    m, n = rows.shape
+    r = k - ist[I_NSEL]
+    for t in range(N_KILLERS):
+        j = killers[t]
+        if j < 0 or j >= m or metc[j] > 0:
+            continue
+        if r == 0:
+            return -1
+        alive = False
+        for u in range(n):
+            i = order[j, u]
+            if rows[j, i] < thr[j]:
+                break
+            if status[i] == FREE:
+                alive = True
+                break
+        if not alive:
+            return -1
+    pack_rows = np.empty(N_PACK, dtype=np.int64)
+    pack_cnt = np.empty(N_PACK, dtype=np.int64)
+    n_pack = 0
+    best = -1
+    best_cnt = n + 1
+    for j in range(m):
+        if metc[j] > 0:
+            continue
+        if r == 0:
+            _remember(j, killers, ist)
+            return -1
+        cnt = 0
+        for u in range(n):
+            i = order[j, u]
+            if rows[j, i] < thr[j]:
+                break
+            if status[i] == FREE:
+                cnt += 1
+        if cnt == 0:
+            _remember(j, killers, ist)
+            return -1
+        if cnt < best_cnt:
+            best_cnt = cnt
+            best = j
+        if n_pack < N_PACK or cnt < pack_cnt[n_pack - 1]:
+            pos = n_pack if n_pack < N_PACK else N_PACK - 1
+            while pos > 0 and pack_cnt[pos - 1] > cnt:
+                if pos < N_PACK:
+                    pack_cnt[pos] = pack_cnt[pos - 1]
+                    pack_rows[pos] = pack_rows[pos - 1]
+                pos -= 1
+            pack_cnt[pos] = cnt
+            pack_rows[pos] = j
+            if n_pack < N_PACK:
+                n_pack += 1
+    if best < 0:
+        # every direction is met: any completion reaches the level
+        c = 0
+        for i in range(n):
+            if status[i] == SELECTED:
+                found[c] = i
+                c += 1
+        for i in range(n):
+            if c >= k:
+                break
+            if status[i] == FREE:
+                found[c] = i
+                c += 1
+        return 1
+    # packing bound: rows whose free good sets are pairwise disjoint each need their own contact
+    stamp[n] += 1
+    mark = stamp[n]
+    picked = 0
+    for c in range(n_pack):
+        j = pack_rows[c]
+        clash = False
+        for u in range(n):
+            i = order[j, u]
+            if rows[j, i] < thr[j]:
+                break
+            if status[i] == FREE and stamp[i] == mark:
+                clash = True
+                break
+        if clash:
+            continue
+        for u in range(n):
+            i = order[j, u]
+            if rows[j, i] < thr[j]:
+                break
+            if status[i] == FREE:
+                stamp[i] = mark
+        picked += 1
+        if picked > r:
+            _remember(j, killers, ist)
+            return -1
+    d = ist[I_SP]
+    c = 0
+    for u in range(n):
+        i = order[best, u]
+        if rows[best, i] < thr[best]:
+            break
+        if status[i] == FREE:
+            children[d, c] = i
+            c += 1
+    brow[d] = best
+    nch[d] = c
+    chi[d] = -1
+    ist[I_SP] = d + 1
+    return 0
+
+
+@njit(cache=True)
+def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, status, cur, metc, thr, prefix,
+                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs):
+    """Run the search at `level` for at most `budget` node evaluations.
+
+    Returns EXHAUSTED (no set of the sub-problem reaches the level: proven), FOUND (a set
+    reaching it is in ``found[:k]``; the node is evaluated again on the next call, at the
+    level the caller sets then) or BUDGET (resume with another call).
+    """
+    m, n = rows.shape
+    # derived state, rebuilt on entry: the level or the table may have changed
+    for j in range(m):
+        thr[j] = level + off[j] - slack
+        cur[j] = 0.0
+        metc[j] = 0
+    for i in range(n):
+        if status[i] == SELECTED:
+            col = cols[i]
+            for j in range(m):
+                cur[j] += col[j]
+                if col[j] >= thr[j]:
+                    metc[j] += 1
+    count = 0
+    while True:
+        if ist[I_EXPAND] == 1:
+            if count >= budget:
+                return BUDGET
+            count += 1
+            ist[I_NODES] += 1
+            ist[I_EXPAND] = 0
+            if q1:
+                res = _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, children, stamp, ist,
+                                   found)
+            else:
+                res = _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow,
+                                     nch, chi, children, ist, found, use_pairs)
+            if res == 1:
+                ist[I_EXPAND] = 1
+                return FOUND
+        sp = ist[I_SP]
+        if sp == 0:
+            return EXHAUSTED
+        d = sp - 1
+        c = chi[d]
+        if c >= 0:
+            p = children[d, c]
+            _select(p, -1, cols, status, cur, metc, thr, ist, q1)
+            status[p] = EXCLUDED
+        c += 1
+        if c < nch[d]:
+            chi[d] = c
+            _select(children[d, c], 1, cols, status, cur, metc, thr, ist, q1)
+            ist[I_EXPAND] = 1
+        else:
+            for t in range(nch[d]):
+                status[children[d, t]] = FREE
+            ist[I_SP] = d
+
+
+@njit(cache=True)
+def sort_rows(rows):
+    """(m, n) int32: each row's candidates by decreasing value (ties by index)."""
+    m, n = rows.shape
+    out = np.empty((m, n), dtype=np.int32)
+    for j in range(m):
+        out[j] = np.argsort(-rows[j], kind="mergesort").astype(np.int32)
+    return out
+
+
+@njit(cache=True)
+def disjoint_partners(rows, tol):
+    """For each row, the row whose positive support is disjoint from its own (-1: none).
+
+    Among the disjoint rows the one covering the most candidates is taken (for frictionless
+    contacts, the antipodal direction covers every candidate the row misses). Partners
+    are made symmetric: a row keeps a partner only if it is that partner's choice too.
+    """
+    m, n = rows.shape
+    words = (n + 63) // 64
+    bits = np.zeros((m, words), dtype=np.uint64)
+    count = np.zeros(m, dtype=np.int64)
+    for j in range(m):
+        for i in range(n):
+            if rows[j, i] > tol:
+                bits[j, i // 64] |= np.uint64(1) << np.uint64(i % 64)
+                count[j] += 1
+    best = np.full(m, -1, dtype=np.int64)
+    for j in range(m):
+        if count[j] == 0:
+            continue
+        top = -1
+        for jj in range(m):
+            if jj == j or count[jj] == 0:
+                continue
+            ok = True
+            for w in range(words):
+                if bits[j, w] & bits[jj, w]:
+                    ok = False
+                    break
+            if ok and count[jj] > top:
+                top = count[jj]
+                best[j] = jj
+    out = np.full(m, -1, dtype=np.int64)
+    for j in range(m):
+        jj = best[j]
+        if jj >= 0 and best[jj] == j:
+            out[j] = jj
+    return out

@@ -1,0 +1,304 @@
+"""The direction search on one table: tables, one resumable level search, node bounds.
+
+:class:`Tables` holds the arrays the kernel reads (built once per table; rebuilt when
+rows are added); :class:`LevelSearch` is the search of one sub-problem (some candidates
+forced in, some excluded) at a level, resumable in node-budget slices; it is both the
+unit of work of the driver and the entry point for a hybrid (:func:`prove_level`).
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+from .kernels import BUDGET, EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
+
+__all__ = ["Tables", "LevelSearch", "LevelOutcome", "prove_level", "node_upper_bound", "rounding_slack"]
+
+EPS = np.finfo(float).eps
+
+
+def rounding_slack(support, offset, k):
+    """An absolute slack above the rounding error of any sum of ``k`` table entries and an offset.
+
+    A test ``value >= need`` in the kernel passes whenever ``value >= need - slack``, so a
+    set whose exact margin reaches the level is never pruned by rounding.
+    """
+    scale = k * float(np.abs(support).max(initial=0.0)) + float(np.abs(offset).max(initial=0.0)) + 1.0
+    return 8.0 * (k + 2) * EPS * scale
+
+
+class Tables:
+    """The arrays of one table for the kernel.
+
+    Parameters
+    ----------
+    support : (n_directions, n_candidates) float
+    offset : (n_directions,) float
+    k : int
+    metric : {"qinf", "q1"}
+    pairs : bool
+        Detect rows with disjoint positive supports (antipodal directions of frictionless
+        contacts) for the joint test (Q∞ only).
+    """
+
+    def __init__(self, support, offset, k, metric, *, pairs=True):
+        self.rows = np.ascontiguousarray(support, dtype=np.float64)
+        self.cols = np.ascontiguousarray(self.rows.T)
+        self.offset = np.ascontiguousarray(offset, dtype=np.float64)
+        self.k = int(k)
+        self.metric = metric
+        self.q1 = metric == "q1"
+        self.order = kernels.sort_rows(self.rows)
+        self.use_pairs = bool(pairs) and not self.q1
+        if self.use_pairs:
+            self.partner = kernels.disjoint_partners(self.rows, 0.0)
+            self.use_pairs = bool((self.partner >= 0).any())
+        else:
+            self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
+        self.slack = rounding_slack(self.rows, self.offset, self.k)
+
+    @property
+    def n_directions(self):
+        return self.rows.shape[0]
+
+    @property
+    def n_candidates(self):
+        return self.rows.shape[1]
+
+    def margin(self, selected):
+        sel = np.asarray(selected, dtype=np.int64)
+        block = self.rows[:, sel]
+        agg = block.max(axis=1) if self.q1 else block.sum(axis=1)
+        return float((agg - self.offset).min())
+
+    def grow(self, new_rows, new_offset):
+        """The same table with rows appended (true-metric mode)."""
+        return Tables(np.vstack([self.rows, new_rows]), np.concatenate([self.offset, new_offset]), self.k,
+                      self.metric, pairs=self.use_pairs or not self.q1)
+
+
+def node_upper_bound(tables, status):
+    """An upper bound on the margin of every k-set of a node (``status``: FREE/SELECTED/EXCLUDED).
+
+    Q∞: ``min_j (sum of the selected entries + the r largest free ones - offset)``; Q1:
+    ``min_j (largest selected or free entry - offset)``. ``-inf`` for an empty node.
+    """
+    sel = np.flatnonzero(status == SELECTED)
+    free = np.flatnonzero(status == FREE)
+    r = tables.k - sel.size
+    if r < 0 or free.size < r:
+        return -np.inf
+    rows = tables.rows
+    if tables.q1:
+        pool = np.concatenate([sel, free]) if r > 0 else sel
+        return float((rows[:, pool].max(axis=1) - tables.offset).min())
+    value = rows[:, sel].sum(axis=1)
+    if r > 0:
+        block = rows[:, free]
+        if r < free.size:
+            block = np.partition(block, free.size - r, axis=1)[:, free.size - r:]
+        value = value + block.sum(axis=1)
+    return float((value - tables.offset).min())
+
+
+class LevelSearch:
+    """A resumable depth-first direction search of one sub-problem.
+
+    Parameters
+    ----------
+    tables : Tables
+    include : (n_in,) int, optional
+        Candidates forced into every set.
+    exclude : (n_out,) int, optional
+        Candidates excluded from every set.
+    """
+
+    def __init__(self, tables, include=(), exclude=()):
+        self.include = np.unique(np.asarray(include, dtype=np.int64))
+        self.exclude = np.unique(np.asarray(exclude, dtype=np.int64))
+        self._allocate(tables)
+        self.status[:] = FREE
+        self.status[self.exclude] = EXCLUDED
+        self.status[self.include] = SELECTED
+        self.ist[:] = 0
+        self.ist[kernels.I_EXPAND] = 1
+        self.ist[kernels.I_NSEL] = self.include.size
+        if self.include.size > tables.k:
+            self.ist[kernels.I_EXPAND] = 0  # an empty sub-problem
+
+    def _allocate(self, tables):
+        self.tables = tables
+        m, n, k = tables.n_directions, tables.n_candidates, tables.k
+        if not hasattr(self, "status"):
+            self.status = np.zeros(n, dtype=np.int8)
+            self.brow = np.zeros(k + 1, dtype=np.int64)
+            self.nch = np.zeros(k + 1, dtype=np.int64)
+            self.chi = np.zeros(k + 1, dtype=np.int64)
+            self.children = np.zeros((k + 1, n), dtype=np.int64)
+            self.stamp = np.zeros(n + 1, dtype=np.int64)
+            self.ist = np.zeros(kernels.N_IST, dtype=np.int64)
+            self.found = np.zeros(k, dtype=np.int64)
+        self.killers = np.full(kernels.N_KILLERS, -1, dtype=np.int64)
+        self.cur = np.zeros(m)
+        self.metc = np.zeros(m, dtype=np.int64)
+        self.thr = np.zeros(m)
+        self.prefix = np.zeros((m + 1, max(k + 1, n)))  # the last row: scratch
+
+    def retable(self, tables):
+        """Continue on a table with rows appended (the explored part stays proven: more rows
+        only lower the margins)."""
+        self._allocate(tables)
+
+    @property
+    def nodes(self):
+        return int(self.ist[kernels.I_NODES])
+
+    @property
+    def pair_cuts(self):
+        return int(self.ist[kernels.I_PAIR_CUTS])
+
+    @property
+    def exhausted(self):
+        return self.ist[kernels.I_SP] == 0 and self.ist[kernels.I_EXPAND] == 0
+
+    def run(self, level, budget, *, compiled=True):
+        """Search at `level` for at most `budget` nodes: EXHAUSTED, FOUND (``self.found``) or BUDGET."""
+        t = self.tables
+        func = kernels.search_slice if compiled else kernels.search_slice.py_func
+        return int(func(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
+                        int(budget), self.status, self.cur, self.metc, self.thr, self.prefix, self.killers,
+                        self.brow, self.nch, self.chi, self.children, self.stamp, self.ist, self.found,
+                        t.use_pairs))
+
+    def split(self):
+        """Hand over the untaken children of the shallowest level that has some, as sub-problems.
+
+        Returns a list of ``(include, exclude)``; this search then stops after the child it
+        is on at that level. The handed-over children and what this search keeps still
+        partition the sub-problem.
+        """
+        include = list(self.include)
+        exclude = list(self.exclude)
+        sp = int(self.ist[kernels.I_SP])
+        for d in range(sp):
+            c = int(self.chi[d])
+            n_kids = int(self.nch[d])
+            kids = self.children[d, :n_kids]
+            if c + 1 < n_kids and c >= 0:
+                out = [
+                    (np.array(include + [int(kids[t])], dtype=np.int64),
+                     np.array(exclude + [int(i) for i in kids[:t]], dtype=np.int64))
+                    for t in range(c + 1, n_kids)
+                ]
+                self.nch[d] = c + 1
+                return out
+            if c < 0:
+                return []
+            exclude.extend(int(i) for i in kids[:c])
+            include.append(int(kids[c]))
+        return []
+
+    def open_bound(self):
+        """An upper bound on the margin of every set this search has not yet ruled out.
+
+        The unexplored part is the current node when it awaits evaluation, plus at each
+        stack level the later children (the level's node with the children up to the
+        current one excluded); ``-inf`` when nothing is left.
+        """
+        if self.exhausted:
+            return -np.inf
+        status = np.full(self.tables.n_candidates, FREE, dtype=np.int8)
+        status[self.exclude] = EXCLUDED
+        status[self.include] = SELECTED
+        best = -np.inf
+        sp = int(self.ist[kernels.I_SP])
+        for d in range(sp):
+            c = int(self.chi[d])
+            kids = self.children[d, : int(self.nch[d])]
+            if c + 1 < kids.size:
+                rest = status.copy()
+                rest[kids[: c + 1]] = EXCLUDED
+                best = max(best, node_upper_bound(self.tables, rest))
+            status[kids[:c]] = EXCLUDED
+            if c >= 0:
+                status[kids[c]] = SELECTED
+        if self.ist[kernels.I_EXPAND] == 1:
+            best = max(best, node_upper_bound(self.tables, status))
+        return best
+
+
+@dataclass(frozen=True)
+class LevelOutcome:
+    """What :func:`prove_level` established.
+
+    Attributes
+    ----------
+    proven : bool
+        True when no set of the sub-problem reaches the level.
+    selected : (k,) int ndarray or None
+        A set of the sub-problem reaching the level (when one was found first).
+    bound : float
+        An upper bound on every margin of the sub-problem: below `level` when proven
+        (reported as `level`), else the bound of the part not yet searched (at least the
+        found set's margin when one was found).
+    nodes : int
+    """
+
+    proven: bool
+    selected: object
+    bound: float
+    nodes: int
+
+
+def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, time_limit=None, pairs=True,
+                tables=None):
+    """Decide whether some set of a sub-problem reaches `level`, within a node budget.
+
+    The entry point for a hybrid search: a branch-and-bound node (``include`` = GOOD,
+    ``exclude`` = BAD) is handed to the direction search with ``level`` = incumbent plus
+    the gap tolerance.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    level : float
+        The margin to reach.
+    include, exclude : (n,) int, optional
+        Candidates forced in and out.
+    node_limit : int, optional
+        Node evaluations at most (``proven`` False and a valid ``bound`` past it).
+    time_limit : float, optional
+        Seconds at most (checked every few thousand nodes).
+    pairs : bool, default True
+        Use the joint test of rows with disjoint supports (Q∞).
+    tables : Tables, optional
+        The problem's prepared arrays, to reuse across calls.
+
+    Returns
+    -------
+    LevelOutcome
+    """
+    start = time.perf_counter()
+    if tables is None:
+        tables = Tables(problem.support, problem.offset, problem.k, problem.metric, pairs=pairs)
+    inc = () if include is None else include
+    exc = () if exclude is None else exclude
+    search = LevelSearch(tables, inc, exc)
+    budget = 2000
+    while True:
+        step = budget if node_limit is None else min(budget, node_limit - search.nodes)
+        if step <= 0:
+            return LevelOutcome(False, None, max(level, search.open_bound()), search.nodes)
+        code = search.run(level, step)
+        if code == EXHAUSTED:
+            return LevelOutcome(True, None, float(level), search.nodes)
+        if code == FOUND:
+            sel = np.sort(search.found.copy())
+            return LevelOutcome(False, sel, max(level, search.open_bound(), tables.margin(sel)), search.nodes)
+        if time_limit is not None and time.perf_counter() - start >= time_limit:
+            return LevelOutcome(False, None, max(level, search.open_bound()), search.nodes)
+
+
+__all__ += ["BUDGET", "EXHAUSTED", "FOUND"]

@@ -1,0 +1,95 @@
+"""The second process of method "dsearch" (``python -m milpgrasp.solvers.dsearch.worker FD``).
+
+It receives the table and the incumbent, then asks for tasks (sub-problems of the root)
+one at a time and searches each at the level above the best incumbent it knows, sending
+every set it finds. Ctrl-C is ignored here: the main process catches it and stops us.
+See :class:`~milpgrasp.solvers.dsearch.driver.WorkerProcess` for the messages.
+"""
+
+import signal
+import sys
+import time
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+NODES_EVERY = 0.25  # seconds between node-count messages
+
+
+def main(argv):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from .driver import SLICE_SECONDS, level_above
+    from .kernels import EXHAUSTED, FOUND
+    from .search import LevelSearch, Tables, node_upper_bound  # noqa: F401
+
+    conn = Connection(int(argv[1]))
+    if not conn.poll(60.0):
+        return 1
+    msg = conn.recv()
+    if msg[0] != "start":
+        return 1
+    _, rows, offset, k, metric, pairs, rel_gap, abs_gap, incumbent = msg
+    tables = Tables(rows, offset, k, metric, pairs=pairs)
+    inc_value = -np.inf
+    level = -np.inf
+
+    def offer(sel):
+        nonlocal inc_value, level
+        value = tables.margin(sel)
+        if value > inc_value:
+            inc_value = value
+            level = max(level, level_above(value, rel_gap, abs_gap, tables.slack))
+            return True
+        return False
+
+    if incumbent is not None:
+        offer(np.asarray(incumbent, dtype=np.int64))
+    nodes_done = 0
+    search = None
+    budget = 200
+    conn.send(("want", 0))
+    last_nodes = time.perf_counter()
+    while True:
+        try:
+            waiting = conn.poll(0.0 if search is not None else 0.05)
+            msgs = []
+            while waiting:
+                msgs.append(conn.recv())
+                waiting = conn.poll(0.0)
+        except (EOFError, OSError):
+            return 0
+        for m in msgs:
+            if m[0] == "task":
+                search = LevelSearch(tables, m[1], m[2])
+            elif m[0] == "inc":
+                offer(np.asarray(m[1], dtype=np.int64))
+            elif m[0] == "split":
+                gifts = search.split() if search is not None else []
+                conn.send(("gift", gifts))
+            elif m[0] == "stop":
+                total = nodes_done + (0 if search is None else search.nodes)
+                bound = None if search is None else float(search.open_bound())
+                conn.send(("stopped", bound, total))
+                return 0
+        if search is None:
+            continue
+        before, t0 = search.nodes, time.perf_counter()
+        code = search.run(level, budget)
+        took = time.perf_counter() - t0
+        if search.nodes > before and took > 0:
+            budget = int(min(max((search.nodes - before) / took * SLICE_SECONDS, 1), 4 * budget + 1))
+        if code == FOUND:
+            sel = np.sort(search.found.copy())
+            if offer(sel):
+                conn.send(("inc", sel))
+        elif code == EXHAUSTED:
+            nodes_done += search.nodes
+            search = None
+            conn.send(("want", nodes_done))
+        if time.perf_counter() - last_nodes >= NODES_EVERY:
+            last_nodes = time.perf_counter()
+            conn.send(("nodes", nodes_done + (0 if search is None else search.nodes)))
+
+
+if __name__ == "__main__":  # pragma: no cover - runs in the subprocess
+    sys.exit(main(sys.argv))
