@@ -58,8 +58,8 @@ Compiled code
 The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, about
 ten seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
 so the time limit, Ctrl-C and the messages of the second process are checked between
-slices. ``compiled=False`` runs the same kernel source interpreted (``py_func``): the
-reference path the tests compare with the compiled one, node for node.
+slices. The tests run the same kernel source interpreted (``NUMBA_DISABLE_JIT=1`` in a
+subprocess) as the reference path and compare it with the compiled one, node for node.
 
 Modules: :mod:`.kernels` (numba), :mod:`.search` (tables, the resumable search of one
 sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits, the
@@ -171,7 +171,7 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
 
 
 def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                            pairs, compiled, spawn_delay):
+                            pairs, spawn_delay):
     _check_problem(problem)
     time_limit, node_limit = _check_limits(time_limit, node_limit)
     rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
@@ -185,9 +185,8 @@ def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, v
     if separate is not None and not callable(separate):
         raise TypeError(f"`separate` must be a callable or None, got {type(separate).__name__}")
     pairs = check_bool(pairs, "pairs")
-    compiled = check_bool(compiled, "compiled")
     spawn_delay = check_real(spawn_delay, "spawn_delay", low=0.0)
-    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, compiled, spawn_delay
+    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay
 
 
 def direction_search(
@@ -202,7 +201,6 @@ def direction_search(
     incumbent=None,
     separate=None,
     pairs=True,
-    compiled=True,
     spawn_delay=0.5,
 ):
     """Exact selection by a depth-first search that branches on directions (method "dsearch").
@@ -241,8 +239,6 @@ def direction_search(
         result is then over the grown table (its margin is the true value of the set).
     pairs : bool, default True
         The joint test of antipodal rows (Q∞; rows with disjoint supports).
-    compiled : bool, default True
-        False runs the kernel's Python source (the test reference; slow).
     spawn_delay : float, default 0.5
         Seconds before the second process starts (quick solves never start one).
 
@@ -251,13 +247,13 @@ def direction_search(
     SelectionResult
         ``bound`` is the proven level, or on a stop the bound of the part not searched.
     """
-    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, compiled,
+    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs,
      spawn_delay) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
-                                            incumbent, separate, pairs, compiled, spawn_delay)
+                                            incumbent, separate, pairs, spawn_delay)
     start = time.perf_counter()
     driver = Driver(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
                     verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
-                    compiled=compiled, spawn_delay=spawn_delay)
+                    spawn_delay=spawn_delay)
     driver.start = start
     status, bound = driver.run()
     result_problem = problem

@@ -54,7 +54,7 @@ class Driver:
     """One solve: the incumbent, the level, the searches, the history."""
 
     def __init__(self, problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                 pairs, compiled, spawn_delay):
+                 pairs, spawn_delay):
         self.problem = problem
         self.k = problem.k
         self.time_limit = time_limit
@@ -65,10 +65,11 @@ class Driver:
         self.workers = workers
         self.separate = separate
         self.pairs = pairs
-        self.compiled = compiled
         self.spawn_delay = spawn_delay
         self.start = time.perf_counter()
-        self.tables = Tables(problem.support, problem.offset, problem.k, problem.metric, pairs=pairs)
+        directions = getattr(problem.geometry, "directions", None)
+        self.tables = Tables(problem.support, problem.offset, problem.k, problem.metric, pairs=pairs,
+                             directions=directions)
         self.rows_added = 0
         self.history = []
         self.nodes_done = 0  # nodes of finished searches (this process)
@@ -168,6 +169,17 @@ class Driver:
             return True
         return False
 
+    def found(self, sel):
+        """A set the search accepted: offered, then swap-polished and offered again."""
+        improved = self.offer(sel)
+        if improved and self.separate is None:
+            from ..polish import polish_indices
+
+            polished, swaps = polish_indices(self.problem, self.incumbent)
+            if swaps:
+                self.offer(polished)
+        return improved
+
     def initial(self):
         if self.initial_incumbent is not None:
             sel = self.problem.check_selection(self.initial_incumbent)
@@ -182,7 +194,14 @@ class Driver:
     def run(self):
         """Search until proven or stopped: ``(status, bound)``."""
         self.current = None
-        self.initial()
+        try:
+            self.initial()
+        except KeyboardInterrupt:
+            if self.incumbent is None:  # stopped inside the heuristic: the best single columns
+                self.offer(np.argsort(-self.tables.rows.min(axis=0), kind="stable")[: self.k])
+            bound = max(self.root_bound, self.inc_value)
+            self.history.append((self.elapsed(), self.inc_value, bound))
+            return Status.INTERRUPTED, bound
         if self.workers >= 2 and self.separate is None:
             return self.run_tasks()
         return self.run_single()
@@ -199,10 +218,10 @@ class Driver:
                     status = Status.NODE_LIMIT
                     break
                 before, t0 = self.current.nodes, time.perf_counter()
-                code = self.current.run(self.level, self.slice_budget(self.current), compiled=self.compiled)
+                code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
                 if code == FOUND:
-                    self.offer(self.current.found.copy())
+                    self.found(self.current.found.copy())
                 elif code == EXHAUSTED:
                     self.proven_level = max(self.proven_level, self.level)
                     if gap_closed(self.inc_value, self.proven_level, self.rel_gap, self.abs_gap):
@@ -219,6 +238,7 @@ class Driver:
         bound = self.proven_level if status is Status.OPTIMAL else self.bound_single()
         self.pair_cuts += self.current.pair_cuts
         self.nodes_done += self.current.nodes
+        self.current = None
         self.history.append((self.elapsed(), self.inc_value, bound))
         self.progress(bound, force=True)
         return status, bound
@@ -240,10 +260,10 @@ class Driver:
             for include, exclude in frontier:
                 search = LevelSearch(self.tables, include, exclude)
                 while True:
-                    code = search.run(self.level, 1, compiled=self.compiled)
+                    code = search.run(self.level, 1)
                     self.nodes_done += 1
                     if code == FOUND:
-                        self.offer(search.found.copy())
+                        self.found(search.found.copy())
                         continue
                     break
                 if code == EXHAUSTED:
@@ -276,7 +296,8 @@ class Driver:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
                 if peer is None and self.elapsed() >= self.spawn_delay and (tasks or self.current is not None):
-                    peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent)
+                    peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
+                                         getattr(self.problem.geometry, "directions", None))
                     self.note = "; two processes"
                 if peer is not None:
                     for msg in peer.poll():
@@ -329,10 +350,10 @@ class Driver:
                     status = Status.NODE_LIMIT
                     break
                 before, t0 = self.current.nodes, time.perf_counter()
-                code = self.current.run(self.level, self.slice_budget(self.current), compiled=self.compiled)
+                code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
                 if code == FOUND:
-                    if self.offer(self.current.found.copy()) and peer is not None:
+                    if self.found(self.current.found.copy()) and peer is not None:
                         peer.send(("inc", self.incumbent))
                 elif code == EXHAUSTED:
                     self.nodes_done += self.current.nodes
@@ -360,6 +381,7 @@ class Driver:
             if self.current is not None:
                 parts.append(self.current.open_bound())
                 self.nodes_done += self.current.nodes
+                self.current = None
             if worker_task is not None:
                 parts.append(worker_task[2] if peer_bound is None else peer_bound)
             parts.extend(t[2] for t in tasks)
@@ -380,7 +402,7 @@ class WorkerProcess:
     ``("stopped", open_bound, nodes)``.
     """
 
-    def __init__(self, tables, k, rel_gap, abs_gap, incumbent):
+    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None):
         ours, theirs = socket.socketpair()
         env = dict(os.environ)
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
@@ -390,6 +412,7 @@ class WorkerProcess:
         self.stderr = tempfile.TemporaryFile()
         self.pending = []
         self.alive = True
+        self.spoke = False
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "milpgrasp.solvers.dsearch.worker", str(theirs.fileno())],
@@ -404,7 +427,7 @@ class WorkerProcess:
             theirs.close()
         self.conn = Connection(ours.detach())
         self.send(("start", tables.rows, tables.offset, k, tables.metric, tables.use_pairs or not tables.q1,
-                   rel_gap, abs_gap, incumbent))
+                   rel_gap, abs_gap, incumbent, directions))
 
     def send(self, msg):
         if not self.alive:
@@ -421,17 +444,19 @@ class WorkerProcess:
                 if not self.conn.poll(timeout):
                     break
                 out.append(self.conn.recv())
+                self.spoke = True
             except (EOFError, OSError):
                 self.alive = False
             timeout = 0.0
         return out
 
-    def finish(self, proven, timeout=1.0):
+    def finish(self, proven, timeout=0.3):
         """Stop the worker: ``(open bound of its task or None, its nodes, other messages)``; the
         process is reaped."""
         bound, nodes, late = None, 0, []
         self.send(("stop",))
-        deadline = time.perf_counter() + (0.05 if proven else timeout)
+        # a worker that never spoke is still importing: no bound to wait for
+        deadline = time.perf_counter() + (0.05 if proven or not self.spoke else timeout)
         while self.alive and time.perf_counter() < deadline:
             for msg in self.poll(0.02):
                 if msg[0] == "stopped":

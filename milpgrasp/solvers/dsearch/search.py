@@ -41,12 +41,18 @@ class Tables:
     pairs : bool
         Detect rows with disjoint positive supports (antipodal directions of frictionless
         contacts) for the joint test (Q∞ only).
+    directions : (n_directions, dim) float, optional
+        The rows' directions: each row is paired with its antipode where their supports
+        are disjoint; without them (or for rows left unpaired) the pairs are read off
+        the table (:func:`.kernels.disjoint_partners`).
     """
 
-    def __init__(self, support, offset, k, metric, *, pairs=True):
-        self.rows = np.ascontiguousarray(support, dtype=np.float64)
+    def __init__(self, support, offset, k, metric, *, pairs=True, directions=None):
+        # a fresh writeable copy: numba compiles (and caches) one specialisation per array
+        # type, and a read-only table would make a second one
+        self.rows = np.array(support, dtype=np.float64, order="C", copy=True)
         self.cols = np.ascontiguousarray(self.rows.T)
-        self.offset = np.ascontiguousarray(offset, dtype=np.float64)
+        self.offset = np.array(offset, dtype=np.float64, order="C", copy=True)
         self.k = int(k)
         self.metric = metric
         self.q1 = metric == "q1"
@@ -54,10 +60,25 @@ class Tables:
         self.use_pairs = bool(pairs) and not self.q1
         if self.use_pairs:
             self.partner = kernels.disjoint_partners(self.rows, 0.0)
+            if directions is not None and len(directions) == self.rows.shape[0]:
+                self._antipodes(np.asarray(directions, dtype=np.float64))
             self.use_pairs = bool((self.partner >= 0).any())
         else:
             self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
         self.slack = rounding_slack(self.rows, self.offset, self.k)
+
+    def _antipodes(self, directions):
+        keys = {tuple(np.round(d, 9)): j for j, d in enumerate(directions)}
+        for j, d in enumerate(directions):
+            jp = keys.get(tuple(np.round(-d, 9)))
+            if jp is None or jp == j:
+                continue
+            if np.all(np.minimum(self.rows[j], self.rows[jp]) <= 0.0):
+                for a in (j, jp):  # drop the table's own choice for either row
+                    other = self.partner[a]
+                    if other >= 0:
+                        self.partner[other] = -1
+                self.partner[j], self.partner[jp] = jp, j
 
     @property
     def n_directions(self):
@@ -163,11 +184,10 @@ class LevelSearch:
     def exhausted(self):
         return self.ist[kernels.I_SP] == 0 and self.ist[kernels.I_EXPAND] == 0
 
-    def run(self, level, budget, *, compiled=True):
+    def run(self, level, budget):
         """Search at `level` for at most `budget` nodes: EXHAUSTED, FOUND (``self.found``) or BUDGET."""
         t = self.tables
-        func = kernels.search_slice if compiled else kernels.search_slice.py_func
-        return int(func(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
+        return int(kernels.search_slice(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
                         int(budget), self.status, self.cur, self.metc, self.thr, self.prefix, self.killers,
                         self.brow, self.nch, self.chi, self.children, self.stamp, self.ist, self.found,
                         t.use_pairs))

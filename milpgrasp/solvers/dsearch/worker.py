@@ -28,8 +28,12 @@ def main(argv):
     msg = conn.recv()
     if msg[0] != "start":
         return 1
-    _, rows, offset, k, metric, pairs, rel_gap, abs_gap, incumbent = msg
-    tables = Tables(rows, offset, k, metric, pairs=pairs)
+    _, rows, offset, k, metric, pairs, rel_gap, abs_gap, incumbent, directions = msg
+    tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
+    from ...problem import SelectionProblem
+    from ..polish import polish_indices
+
+    problem = SelectionProblem.from_table(rows, k, metric=metric, offset=offset)
     inc_value = -np.inf
     level = -np.inf
 
@@ -81,6 +85,9 @@ def main(argv):
         if code == FOUND:
             sel = np.sort(search.found.copy())
             if offer(sel):
+                polished, swaps = polish_indices(problem, sel)
+                if swaps and offer(np.sort(polished)):
+                    sel = np.sort(polished)
                 conn.send(("inc", sel))
         elif code == EXHAUSTED:
             nodes_done += search.nodes

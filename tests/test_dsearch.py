@@ -1,0 +1,376 @@
+"""Method "dsearch": the direction search against brute force, limits, Ctrl-C, both processes."""
+
+import itertools
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import milpgrasp
+from milpgrasp.problem import SelectionProblem
+from milpgrasp.result import Status
+from milpgrasp.solvers import method_options, solve
+from milpgrasp.solvers.dsearch import LevelSearch, Tables, direction_search, level_above, prove_level
+from milpgrasp.solvers.dsearch.kernels import EXHAUSTED, FOUND, disjoint_partners
+
+from bank import bank, random_table
+
+AGREE = 1e-9
+
+
+def _table(seed, *, metric, n=9, m=24, k=None, offset_scale=0.0, ties=False, negative=False):
+    rng = np.random.default_rng(seed)
+    y = rng.normal(size=(m, 4))
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    support = y @ rng.normal(size=(4, n))
+    if not negative:
+        support = np.maximum(support, 0.0)
+    if ties:
+        support = np.round(support, 1)
+        support[:, 1] = support[:, 0]
+    offset = offset_scale * (y @ rng.normal(size=4))
+    k = int(rng.integers(1, n + 1)) if k is None else k
+    return SelectionProblem.from_table(support, k, metric=metric, offset=offset)
+
+
+def _random_tables(metric, count, seed0):
+    out = []
+    for s in range(count):
+        seed = seed0 + s
+        kind = s % 5
+        k = 1 if s % 17 == 0 else (9 if s % 19 == 0 else None)  # k = 1 and k = n now and then
+        out.append(_table(seed, metric=metric, k=k, offset_scale=0.0 if kind < 2 else 0.4, ties=kind == 1,
+                          negative=kind == 4))
+    return out
+
+
+def _check_optimal(problem, result, best):
+    assert result.status is Status.OPTIMAL, result.message
+    assert result.margin == pytest.approx(best, abs=AGREE)
+    assert result.bound >= best - AGREE
+    assert len(result.selected) == problem.k
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_matches_brute_force_on_random_tables(metric):
+    for problem in _random_tables(metric, 150, 1000 if metric == "qinf" else 5000):
+        best = solve(problem, "brute").margin
+        _check_optimal(problem, direction_search(problem, workers=1, rel_gap=0.0), best)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_matches_brute_force_from_a_poor_start(metric):
+    # starting from the worst single set makes the search climb through many levels
+    for problem in _random_tables(metric, 40, 9000):
+        brute = solve(problem, "brute")
+        worst = np.argsort(problem.support.sum(axis=0))[: problem.k]
+        _check_optimal(problem, direction_search(problem, workers=1, rel_gap=0.0, incumbent=worst), brute.margin)
+
+
+def test_matches_brute_force_on_the_shared_bank():
+    for name, problem in bank():
+        best = solve(problem, "brute").margin
+        result = direction_search(problem, workers=1)
+        assert result.status is Status.OPTIMAL, name
+        assert result.margin >= best - 1e-4 * max(1.0, abs(best)), name  # within rel_gap 1e-4
+        assert result.bound >= best - AGREE, name
+
+
+@pytest.fixture(scope="module")
+def contact_problems():
+    """Frictionless tables on the direction grid (antipodal rows) from a few mesh contacts."""
+    out = []
+    for name, n, k in [("gun", 11, 4), ("airplane", 12, 5), ("vase", 11, 7), ("shark", 12, 6)]:
+        mesh = milpgrasp.load_object(name)
+        for seed in range(20):  # a few samples have flat normal wrenches (no ellipsoid norm)
+            contacts = milpgrasp.sample_contacts(mesh, n, rng=seed)
+            try:
+                tables = [SelectionProblem.from_contacts(contacts, k, metric=metric, resolution=2)
+                          for metric in ("qinf", "q1")]
+            except ValueError:
+                continue
+            out.extend(tables)
+            out.append(SelectionProblem.from_contacts(contacts, k, resolution=2, gravity=0.3))
+            break
+    assert len(out) == 12
+    return out
+
+
+def test_matches_brute_force_on_antipodal_contact_tables(contact_problems):
+    for problem in contact_problems:
+        best = solve(problem, "brute").margin
+        result = direction_search(problem, workers=1, rel_gap=0.0)
+        _check_optimal(problem, result, best)
+        if problem.metric == "qinf":
+            assert "antipodal row pairs" in result.message and "no row pairs" not in result.message
+            without = direction_search(problem, workers=1, rel_gap=0.0, pairs=False)
+            _check_optimal(problem, without, best)
+            assert result.nodes <= without.nodes
+
+
+def test_partners_are_antipodal_directions_for_frictionless_rows(contact_problems):
+    problem = contact_problems[0]
+    dirs = problem.geometry.directions
+    partner = Tables(problem.support, problem.offset, problem.k, "qinf", directions=dirs).partner
+    from_table = disjoint_partners(np.array(problem.support), 0.0)
+    ok = from_table >= 0
+    assert ok.any() and np.all(np.minimum(problem.support[ok], problem.support[from_table[ok]]) <= 0.0)
+    paired = np.flatnonzero(partner >= 0)
+    assert paired.size == len(dirs)  # every grid direction has its antipode
+    assert np.all(partner[partner[paired]] == paired)  # symmetric
+    sup = problem.support
+    assert np.all(np.minimum(sup[paired], sup[partner[paired]]) <= 0.0)  # disjoint supports
+    antipodal = np.isclose(dirs[paired] @ dirs[partner[paired]].T, -1.0).diagonal()
+    assert antipodal.all()
+
+
+_REFERENCE_SCRIPT = """
+import sys, json
+import numpy as np
+from milpgrasp.solvers.dsearch.search import LevelSearch, Tables
+cases = json.loads(sys.stdin.read())
+out = []
+for c in cases:
+    tables = Tables(np.array(c["support"]), np.array(c["offset"]), c["k"], c["metric"])
+    search = LevelSearch(tables)
+    codes = []
+    while True:
+        code = search.run(c["level"], 7)
+        codes.append([code, sorted(int(i) for i in search.found) if code == 1 else []])
+        if code != 2:
+            break
+    out.append([codes, search.nodes, search.pair_cuts])
+print(json.dumps(out))
+"""
+
+
+def _level_runs(cases):
+    out = []
+    for c in cases:
+        tables = Tables(np.array(c["support"]), np.array(c["offset"]), c["k"], c["metric"])
+        search = LevelSearch(tables)
+        codes = []
+        while True:
+            code = search.run(c["level"], 7)
+            codes.append([code, sorted(int(i) for i in search.found) if code == FOUND else []])
+            if code != 2:
+                break
+        out.append([codes, search.nodes, search.pair_cuts])
+    return out
+
+
+def test_compiled_kernel_agrees_with_its_interpreted_source():
+    """The same kernels run by CPython (NUMBA_DISABLE_JIT=1): same answers, same nodes."""
+    import json
+    import subprocess
+    import sys
+
+    cases = []
+    for metric in ("qinf", "q1"):
+        for problem in _random_tables(metric, 10, 700):
+            brute = solve(problem, "brute").margin
+            slack = Tables(problem.support, problem.offset, problem.k, metric).slack
+            for level in (brute, level_above(brute, 0.0, 0.0, slack), brute - 0.05):
+                cases.append({"support": problem.support.tolist(), "offset": problem.offset.tolist(),
+                              "k": problem.k, "metric": metric, "level": level, "brute": brute})
+    compiled = _level_runs(cases)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                         env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-c", _REFERENCE_SCRIPT], input=json.dumps(cases), env=env,
+                          capture_output=True, text=True, timeout=120, check=True)
+    reference = json.loads(proc.stdout)
+    assert compiled == reference
+    for case, (codes, nodes, _) in zip(cases, compiled):
+        assert (codes[-1][0] == EXHAUSTED) == (case["level"] > case["brute"] + 1e-12)
+        assert nodes >= 1
+
+
+def _best_restricted(problem, include, exclude):
+    n, k = problem.n_candidates, problem.k
+    pool = [i for i in range(n) if i not in set(include) | set(exclude)]
+    best = -np.inf
+    for rest in itertools.combinations(pool, k - len(include)):
+        best = max(best, problem.margin(list(include) + list(rest)))
+    return best
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_prove_level_on_sub_problems(metric):
+    rng = np.random.default_rng(3)
+    for s in range(40):
+        problem = _table(400 + s, metric=metric, n=9, k=4, offset_scale=0.3 * (s % 2))
+        perm = rng.permutation(9)
+        include, exclude = perm[: s % 3], perm[3: 3 + s % 4]
+        best = _best_restricted(problem, include, exclude)
+        for level in (best, best + 1e-6, best - 0.1):
+            out = prove_level(problem, level, include=include, exclude=exclude)
+            assert out.proven == (level > best + 1e-12)
+            assert out.bound >= best - AGREE
+            if out.selected is not None:
+                assert set(include) <= set(out.selected) and not set(exclude) & set(out.selected)
+                assert problem.margin(out.selected) >= level - 1e-12
+
+
+def test_node_limit_gives_a_valid_bound():
+    for metric in ("qinf", "q1"):
+        for s, problem in enumerate(_random_tables(metric, 40, 3000)):
+            best = solve(problem, "brute").margin
+            worst = np.argsort(problem.support.sum(axis=0))[: problem.k]
+            for workers, limit in ((1, 1), (1, 2), (1, 3), (1, 6), (2, 1 + s % 4)) if s < 4 else ((1, 1 + s % 7),):
+                r = direction_search(problem, node_limit=limit, workers=workers, spawn_delay=0.0, rel_gap=0.0,
+                                     incumbent=worst if s % 2 else None)
+                assert r.status in (Status.NODE_LIMIT, Status.OPTIMAL), r.message
+                assert r.bound >= best - AGREE
+                assert r.bound >= r.margin
+                if r.status is Status.OPTIMAL:
+                    assert r.margin == pytest.approx(best, abs=AGREE)
+
+
+@pytest.fixture(scope="module")
+def hard_problem():
+    """A 100-candidate suite table that takes the search well over a second (gun, k = 11)."""
+    contacts = milpgrasp.sample_contacts(milpgrasp.load_object("gun"), 100, rng=0)
+    return SelectionProblem.from_contacts(contacts, 11, resolution=3)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_time_limit_is_held_with_a_valid_bound(hard_problem, workers):
+    r = direction_search(hard_problem, time_limit=1.0, workers=workers, spawn_delay=0.0)
+    assert r.status is Status.TIME_LIMIT, r.message
+    assert r.wall_time < 1.0 + 0.6  # the heuristic start and the worker's start-up included
+    assert r.bound >= r.margin and np.isfinite(r.bound)
+    assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
+    times = [h[0] for h in r.history]
+    assert times == sorted(times)
+    if workers == 2:
+        assert "two processes" in r.message
+
+
+def node_upper_bound_of_root(problem):
+    top = np.sort(problem.support, axis=1)[:, -problem.k:]
+    return float((top.sum(axis=1) - problem.offset).min())
+
+
+@pytest.fixture
+def default_sigint():
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ctrl_c_returns_the_incumbent_and_a_valid_bound(default_sigint, hard_problem, workers):
+    known = solve(hard_problem, "saturate+polish").margin
+    timer = threading.Timer(1.2, os.kill, args=(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = direction_search(hard_problem, workers=workers, spawn_delay=0.0, time_limit=30.0)
+    finally:
+        timer.cancel()
+    assert r.status is Status.INTERRUPTED, r.message
+    assert r.bound >= max(known, r.margin) and np.isfinite(r.bound)
+    assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
+    assert r.wall_time < 1.2 + 0.5
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_two_processes_match_brute_force(contact_problems):
+    for problem in contact_problems[:6]:
+        best = solve(problem, "brute").margin
+        r = direction_search(problem, workers=2, spawn_delay=0.0, rel_gap=0.0)
+        _check_optimal(problem, r, best)
+
+
+def test_two_processes_share_the_root_children():
+    contacts = milpgrasp.sample_contacts(milpgrasp.load_object("shark"), 40, rng=1)
+    problem = SelectionProblem.from_contacts(contacts, 7, resolution=2)
+    single = direction_search(problem, workers=1)
+    double = direction_search(problem, workers=2, spawn_delay=0.0)
+    assert single.optimal and double.optimal
+    assert double.margin == pytest.approx(single.margin, rel=1e-4)
+    assert "two processes" in double.message
+
+
+def _hidden_rows_problem(seed, metric):
+    big = _table(seed, metric=metric, n=10, m=60, k=4, offset_scale=0.3)
+    shown = np.arange(0, 60, 6)  # a tenth of the rows visible
+    small = SelectionProblem.from_table(big.support[shown], 4, metric=metric, offset=big.offset[shown])
+    return big, small
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric):
+    for seed in range(12):
+        big, small = _hidden_rows_problem(600 + seed, metric)
+        calls = []
+        revealed = {"rows": small.support, "offset": small.offset}
+
+        def separate(selected):
+            # the hidden row most below the set's margin on the rows revealed so far
+            calls.append(tuple(selected))
+            shown = float(np.min(_agg(revealed["rows"][:, selected], metric) - revealed["offset"]))
+            values = big.values(selected)
+            j = int(np.argmin(values))
+            if values[j] >= shown - 1e-12:
+                return None
+            revealed["rows"] = np.vstack([revealed["rows"], big.support[[j]]])
+            revealed["offset"] = np.concatenate([revealed["offset"], big.offset[[j]]])
+            return big.support[[j]], big.offset[[j]]
+
+        r = direction_search(small, workers=1, separate=separate, rel_gap=0.0)
+        best = solve(big, "brute").margin
+        assert r.status is Status.OPTIMAL, r.message
+        assert big.margin(r.selected) == pytest.approx(best, abs=AGREE)
+        assert r.margin == pytest.approx(best, abs=AGREE)  # the result's table is the grown one
+        assert r.bound >= best - AGREE
+        assert calls, "the separator was never called"
+        assert r.nodes > 0 and "rows added by `separate`" in r.message
+
+
+def _agg(block, metric):
+    return block.max(axis=1) if metric == "q1" else block.sum(axis=1)
+
+
+def test_registry_and_options():
+    assert "workers" in method_options("dsearch") and "separate" in method_options("dsearch")
+    problem = random_table(1, k=3)
+    assert solve(problem, "dsearch", workers=1).optimal
+
+
+@pytest.mark.parametrize(
+    "options, error, match",
+    [
+        ({"time_limit": 0.0}, ValueError, "`time_limit`"),
+        ({"node_limit": 0}, ValueError, "`node_limit`"),
+        ({"rel_gap": -1.0}, ValueError, "`rel_gap`"),
+        ({"workers": 3}, ValueError, "`workers`"),
+        ({"separate": 3}, TypeError, "`separate`"),
+        ({"incumbent": [0, 1]}, ValueError, "`selected`"),
+        ({"verbose": 2}, TypeError, "`verbose`"),
+    ],
+)
+def test_validation(options, error, match):
+    with pytest.raises(error, match=match):
+        direction_search(random_table(1, k=3), **options)
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"include": [0, 1], "exclude": [1]}, "share"),
+        ({"include": [0, 1, 2, 3]}, "more than k"),
+        ({"exclude": [99]}, r"`exclude` indices"),
+        ({"include": [0.5]}, "`include`"),
+    ],
+)
+def test_prove_level_validation(options, match):
+    with pytest.raises(ValueError, match=match):
+        prove_level(random_table(1, k=3), 0.5, **options)
+
+
+def test_direction_search_rejects_a_non_problem():
+    with pytest.raises(TypeError, match="`problem`"):
+        direction_search(np.ones((3, 3)))
