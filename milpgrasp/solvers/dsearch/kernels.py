@@ -171,7 +171,7 @@ def _walk(j, r, need, rows, order, status, prefix, vals, limit):
 
 @njit(cache=True)
 def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow, nch, chi,
-                   children, ist, found, use_pairs):
+                   children, ist, found, use_pairs, nonneg):
     """-1: dead; 1: found (a complete set reaching the level, in `found`); 0: branched."""
     m, n = rows.shape
     r = k - ist[I_NSEL]
@@ -222,6 +222,8 @@ def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, pref
             else:
                 j = u
             need = level + off[j] - cur[j] - slack
+            if nonneg[j] and need <= 0.0:
+                continue  # met already, and no entry can lower it: it neither prunes nor branches
             f = 0
             window = 0.0
             live = 0
@@ -254,15 +256,32 @@ def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, pref
             s = prefix[j, r] - need
             if pass_ == 1 and use_pairs:
                 jp = partner[j]
-                if 0 <= jp < j and not _pair_alive(j, jp, r, level + off[j] - cur[j], level + off[jp] - cur[jp],
-                                                   prefix, slack):
-                    _remember(j, killers, ist)
-                    ist[I_PAIR_CUTS] += 1
-                    return -1
+                if 0 <= jp < j:
+                    need_jp = level + off[jp] - cur[jp]
+                    # a met partner was skipped: the joint test is then row j's own
+                    if not (nonneg[jp] and need_jp - slack <= 0.0) and not _pair_alive(
+                            j, jp, r, level + off[j] - cur[j], need_jp, prefix, slack):
+                        _remember(j, killers, ist)
+                        ist[I_PAIR_CUTS] += 1
+                        return -1
             if live < best_live or (live == best_live and s < best_slack):
                 best_live = live
                 best_slack = s
                 best = j
+    if best < 0:
+        # every direction is met and no entry is negative: any completion reaches the level
+        c = 0
+        for i in range(n):
+            if status[i] == SELECTED:
+                found[c] = i
+                c += 1
+        for i in range(n):
+            if c >= k:
+                break
+            if status[i] == FREE:
+                found[c] = i
+                c += 1
+        return 1
     _live_children(best, r, level + off[best] - cur[best], rows, order, status, slack, buf)
     brow[d] = best
     nch[d] = best_live
@@ -385,7 +404,7 @@ def _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, chi
 
 @njit(cache=True)
 def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, status, cur, metc, thr, prefix,
-                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs):
+                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs, nonneg):
     """Run the search at `level` for at most `budget` node evaluations.
 
     Returns EXHAUSTED (no set of the sub-problem reaches the level: proven), FOUND (a set
@@ -418,7 +437,7 @@ def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, s
                                    found)
             else:
                 res = _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow,
-                                     nch, chi, children, ist, found, use_pairs)
+                                     nch, chi, children, ist, found, use_pairs, nonneg)
             if res == 1:
                 ist[I_EXPAND] = 1
                 return FOUND

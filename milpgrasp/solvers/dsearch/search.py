@@ -57,6 +57,7 @@ class Tables:
         self.metric = metric
         self.q1 = metric == "q1"
         self.order = kernels.sort_rows(self.rows)
+        self.nonneg = self.rows.min(axis=1) >= 0.0
         self.use_pairs = bool(pairs) and not self.q1
         if self.use_pairs:
             self.partner = kernels.disjoint_partners(self.rows, 0.0)
@@ -190,7 +191,7 @@ class LevelSearch:
         return int(kernels.search_slice(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
                         int(budget), self.status, self.cur, self.metc, self.thr, self.prefix, self.killers,
                         self.brow, self.nch, self.chi, self.children, self.stamp, self.ist, self.found,
-                        t.use_pairs))
+                        t.use_pairs, t.nonneg))
 
     def split(self):
         """Hand over the untaken children of the shallowest level that has some, as sub-problems.
