@@ -38,6 +38,7 @@ I_PAIR_CUTS = 5  # nodes killed by the antipodal joint test only
 N_IST = 8
 
 N_KILLERS = 16  # directions that pruned recently, tried first
+N_TIGHT = 64  # rows counted exactly for branching, besides the killers and the parent's row
 N_PACK = 32  # Q1: rows in the disjoint packing bound
 
 
@@ -131,16 +132,13 @@ def _live_children(j, r, need, rows, order, status, slack, out):
     return live
 
 
-@njit(cache=True, inline="always")
-def _walk(j, r, need, rows, order, status, prefix, vals, limit):
-    """Row j's free entries in decreasing order: fills prefix[j, :r + 1] and counts live
-    children, stopping once there are more than `limit`. Returns (count, slack), count -1
-    when the row cannot meet `need` (the node dies) and -2 when fewer than r are free."""
+@njit(cache=True)
+def _count_live(j, w, need, limit, rows, order, status, vals):
+    """Row j's live children with windows of `w` free entries, counted up to limit + 1."""
     n = rows.shape[1]
     f = 0
     window = 0.0
     live = 0
-    prefix[j, 0] = 0.0
     for t in range(n):
         i = order[j, t]
         if status[i] != FREE:
@@ -148,31 +146,32 @@ def _walk(j, r, need, rows, order, status, prefix, vals, limit):
         v = rows[j, i]
         vals[f] = v
         f += 1
-        if f <= r:
+        if f <= w:
             window += v
-            prefix[j, f] = window
-            if f == r:
+            if f == w:
                 if window < need:
-                    return -1, 0.0
+                    return 0
                 live = 1
                 if live > limit:
                     break
         else:
-            window += v - vals[f - 1 - r]
+            window += v - vals[f - 1 - w]
             if window < need:
                 break
             live += 1
             if live > limit:
                 break
-    if f < r:
-        return -2, 0.0
-    return live, prefix[j, r] - need
+    return live
 
 
 @njit(cache=True)
 def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow, nch, chi,
-                   children, ist, found, use_pairs, nonneg):
-    """-1: dead; 1: found (a complete set reaching the level, in `found`); 0: branched."""
+                   children, ist, found, use_pairs, nonneg, wsize):
+    """-1: dead; 1: found (a complete set reaching the level, in `found`); 0: branched.
+
+    ``wsize[j]``: how many of the r contacts to come can add to row j (-1: row met). It is
+    r, or with an antipodal partner the most the partner's need leaves to row j.
+    """
     m, n = rows.shape
     r = k - ist[I_NSEL]
     if r == 0:
@@ -201,73 +200,90 @@ def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, pref
             _row_prefix(jp, r, rows, order, status, prefix)
             if not _pair_alive(j, jp, r, need, level + off[jp] - cur[jp], prefix, slack):
                 return -1
-    # every row: the top-r test, and its live children counted (up to the best count so far);
-    # the parent's branching row and the recent killers first, so that the count stops early
+    # every row: the top-r test
+    for j in range(m):
+        need = level + off[j] - cur[j] - slack
+        if nonneg[j] and need <= 0.0:
+            wsize[j] = -1  # met, and no entry can lower it: it neither prunes nor branches
+            continue
+        if not _row_prefix(j, r, rows, order, status, prefix):
+            return -1
+        if prefix[j, r] < need:
+            _remember(j, killers, ist)
+            return -1
+        wsize[j] = r
+    # antipodal pairs: q of the r contacts add to row j, the others to its partner
+    if use_pairs:
+        for j in range(m):
+            jp = partner[j]
+            if jp <= j or wsize[j] < 0 or wsize[jp] < 0:
+                continue
+            need_j = level + off[j] - cur[j] - slack
+            need_jp = level + off[jp] - cur[jp] - slack
+            if nonneg[j] and nonneg[jp]:
+                # prefixes grow with q: the largest q the partner allows is the best for row j
+                qj = r
+                while qj > 0 and prefix[jp, r - qj] < need_jp:
+                    qj -= 1
+                qjp = r
+                while qjp > 0 and prefix[j, r - qjp] < need_j:
+                    qjp -= 1
+                if prefix[j, qj] < need_j or prefix[jp, qjp] < need_jp:
+                    _remember(j, killers, ist)
+                    ist[I_PAIR_CUTS] += 1
+                    return -1
+                wsize[j] = qj
+                wsize[jp] = qjp
+            elif not _pair_alive(j, jp, r, need_j + slack, need_jp + slack, prefix, slack):
+                _remember(j, killers, ist)
+                ist[I_PAIR_CUTS] += 1
+                return -1
+    # the branching row: fewest live children (the parent's row and the killers first, so
+    # that the counts stop early), ties to the least slack
     d = ist[I_SP]
     buf = children[d]
     vals = prefix[m]  # scratch row (prefix has m + 1 rows)
+    # the tightest rows (least slack with their window) are counted exactly
+    cand_rows = np.empty(N_TIGHT, dtype=np.int64)
+    cand_slack = np.empty(N_TIGHT)
+    n_cand = 0
+    for j in range(m):
+        if wsize[j] <= 0:
+            continue
+        sl = prefix[j, wsize[j]] - (level + off[j] - cur[j])
+        if n_cand < N_TIGHT or sl < cand_slack[n_cand - 1]:
+            pos = n_cand if n_cand < N_TIGHT else N_TIGHT - 1
+            while pos > 0 and cand_slack[pos - 1] > sl:
+                if pos < N_TIGHT:
+                    cand_slack[pos] = cand_slack[pos - 1]
+                    cand_rows[pos] = cand_rows[pos - 1]
+                pos -= 1
+            cand_slack[pos] = sl
+            cand_rows[pos] = j
+            if n_cand < N_TIGHT:
+                n_cand += 1
     best = -1
     best_live = n + 1
     best_slack = np.inf
-    for pass_ in range(2):
-        n_seed = N_KILLERS + 1 if pass_ == 0 else m
-        for u in range(n_seed):
-            if pass_ == 0:
-                if u == N_KILLERS:
-                    j = brow[d - 1] if d > 0 else -1
-                else:
-                    j = killers[u]
-                if j < 0 or j >= m:
-                    continue
-            else:
-                j = u
-            need = level + off[j] - cur[j] - slack
-            if nonneg[j] and need <= 0.0:
-                continue  # met already, and no entry can lower it: it neither prunes nor branches
-            f = 0
-            window = 0.0
-            live = 0
-            for t in range(n):
-                i = order[j, t]
-                if status[i] != FREE:
-                    continue
-                v = rows[j, i]
-                vals[f] = v
-                f += 1
-                if f <= r:
-                    window += v
-                    prefix[j, f] = window
-                    if f == r:
-                        if window < need:
-                            _remember(j, killers, ist)
-                            return -1
-                        live = 1
-                        if live > best_live:
-                            break
-                else:
-                    window += v - vals[f - 1 - r]
-                    if window < need:
-                        break
-                    live += 1
-                    if live > best_live:
-                        break
-            if f < r:
-                return -1
-            s = prefix[j, r] - need
-            if pass_ == 1 and use_pairs:
-                jp = partner[j]
-                if 0 <= jp < j:
-                    need_jp = level + off[jp] - cur[jp]
-                    # a met partner was skipped: the joint test is then row j's own
-                    if not (nonneg[jp] and need_jp - slack <= 0.0) and not _pair_alive(
-                            j, jp, r, level + off[j] - cur[j], need_jp, prefix, slack):
-                        _remember(j, killers, ist)
-                        ist[I_PAIR_CUTS] += 1
-                        return -1
-            if live < best_live or (live == best_live and s < best_slack):
-                best_live = live
-                best_slack = s
-                best = j
+    for u in range(N_KILLERS + 1 + n_cand):
+        if u < N_KILLERS:
+            j = killers[u]
+        elif u == N_KILLERS:
+            j = brow[d - 1] if d > 0 else -1
+        else:
+            j = cand_rows[u - N_KILLERS - 1]
+        if j < 0 or j >= m or wsize[j] <= 0:
+            continue
+        need = level + off[j] - cur[j] - slack
+        live = _count_live(j, wsize[j], need, best_live, rows, order, status, vals)
+        if live == 0:
+            _remember(j, killers, ist)
+            return -1
+        sl = prefix[j, wsize[j]] - need
+        if live < best_live or (live == best_live and sl < best_slack):
+            best_live = live
+            best_slack = sl
+            best = j
     if best < 0:
         # every direction is met and no entry is negative: any completion reaches the level
         c = 0
@@ -282,7 +298,7 @@ def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, pref
                 found[c] = i
                 c += 1
         return 1
-    _live_children(best, r, level + off[best] - cur[best], rows, order, status, slack, buf)
+    _live_children(best, wsize[best], level + off[best] - cur[best], rows, order, status, slack, buf)
     brow[d] = best
     nch[d] = best_live
     chi[d] = -1
@@ -404,7 +420,7 @@ def _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, chi
 
 @njit(cache=True)
 def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, status, cur, metc, thr, prefix,
-                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs, nonneg):
+                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs, nonneg, wsize):
     """Run the search at `level` for at most `budget` node evaluations.
 
     Returns EXHAUSTED (no set of the sub-problem reaches the level: proven), FOUND (a set
@@ -437,7 +453,7 @@ def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, s
                                    found)
             else:
                 res = _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow,
-                                     nch, chi, children, ist, found, use_pairs, nonneg)
+                                     nch, chi, children, ist, found, use_pairs, nonneg, wsize)
             if res == 1:
                 ist[I_EXPAND] = 1
                 return FOUND

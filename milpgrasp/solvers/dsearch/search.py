@@ -167,6 +167,7 @@ class LevelSearch:
         self.metc = np.zeros(m, dtype=np.int64)
         self.thr = np.zeros(m)
         self.prefix = np.zeros((m + 1, max(k + 1, n)))  # the last row: scratch
+        self.wsize = np.zeros(m, dtype=np.int64)
 
     def retable(self, tables):
         """Continue on a table with rows appended (the explored part stays proven: more rows
@@ -191,7 +192,7 @@ class LevelSearch:
         return int(kernels.search_slice(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
                         int(budget), self.status, self.cur, self.metc, self.thr, self.prefix, self.killers,
                         self.brow, self.nch, self.chi, self.children, self.stamp, self.ist, self.found,
-                        t.use_pairs, t.nonneg))
+                        t.use_pairs, t.nonneg, self.wsize))
 
     def split(self):
         """Hand over the untaken children of the shallowest level that has some, as sub-problems.
