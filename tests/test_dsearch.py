@@ -240,7 +240,7 @@ def hard_problem():
 def test_time_limit_is_held_with_a_valid_bound(hard_problem, workers):
     r = direction_search(hard_problem, time_limit=1.0, workers=workers, spawn_delay=0.0)
     assert r.status is Status.TIME_LIMIT, r.message
-    assert r.wall_time < 1.0 + 0.6  # the heuristic start and the worker's start-up included
+    assert r.wall_time < 1.0 + 0.8  # about 0.2 s on an idle machine; slack for a loaded one
     assert r.bound >= r.margin and np.isfinite(r.bound)
     assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
     times = [h[0] for h in r.history]

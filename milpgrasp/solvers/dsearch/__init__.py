@@ -55,8 +55,8 @@ bound. Kernel tests carry a slack above the rounding error of a sum of ``k`` ent
 
 Compiled code
 -------------
-The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, about
-ten seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
+The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, some
+tens of seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
 so the time limit, Ctrl-C and the messages of the second process are checked between
 slices. The tests run the same kernel source interpreted (``NUMBA_DISABLE_JIT=1`` in a
 subprocess) as the reference path and compare it with the compiled one, node for node.

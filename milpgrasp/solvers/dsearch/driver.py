@@ -165,7 +165,7 @@ class Driver:
             self.incumbent = sel
             self.inc_value = value
             self.level = max(self.level, level_above(value, self.rel_gap, self.abs_gap, self.tables.slack))
-            self.history.append((self.elapsed(), value, max(self.level, self.root_bound)))
+            self.history.append((self.elapsed(), value, max(self.root_bound, value)))
             return True
         return False
 
