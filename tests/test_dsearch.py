@@ -245,6 +245,7 @@ def test_time_limit_is_held_with_a_valid_bound(hard_problem, workers):
     assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
     times = [h[0] for h in r.history]
     assert times == sorted(times)
+    assert "root LP bound" in r.message  # half the time gone: the LP relaxation bounds the rest
     if workers == 2:
         assert "two processes" in r.message
 

@@ -82,6 +82,8 @@ class Driver:
         self.root_bound = node_upper_bound(self.tables, np.zeros(problem.n_candidates, dtype=np.int8))
         self.initial_incumbent = incumbent
         self.budget = 200
+        self.lp_bound = np.inf  # the root LP relaxation's bound, computed once half the time is gone
+        self.lp_tried = False
         self.last_print = self.start
         self.note = ""
 
@@ -121,6 +123,26 @@ class Driver:
             self.last_print = now
             print(f"dsearch: {self.nodes(self.current):>10d} nodes  incumbent {self.inc_value:.6g}  level {self.level:.6g}  "
                   f"bound {bound:.6g}  {self.elapsed():.1f} s", flush=True)
+
+    def root_lp(self):
+        """Once half of the time limit is gone, bound the whole problem by its LP relaxation.
+
+        The level search proves nothing until a level is exhausted, and the bound of its
+        unsearched part (top-r sums) is weak near the root; a search likely to hit its
+        limit spends about 0.3 s on the root LP of "bnb" (rows generated, Lagrangian
+        bound), a valid bound for every set. True when that bound closes the gap.
+        """
+        if self.lp_tried or self.time_limit is None or self.elapsed() < 0.5 * self.time_limit:
+            return False
+        self.lp_tried = True
+        from .. import solve
+
+        left = self.time_limit - self.elapsed()
+        lp = solve(self.problem, "bnb", node_limit=1, race=None, heuristics=False, time_limit=max(0.25 * left, 0.05))
+        if lp.bound is not None:
+            self.lp_bound = max(float(lp.bound), self.inc_value)
+            self.note += f"; root LP bound {lp.bound:.6g}"
+        return gap_closed(self.inc_value, self.lp_bound, self.rel_gap, self.abs_gap)
 
     # -- incumbents ----------------------------------------------------------------------
     def certify(self, sel):
@@ -217,6 +239,11 @@ class Driver:
                 if self.out_of_nodes(self.current):
                     status = Status.NODE_LIMIT
                     break
+                if self.root_lp():
+                    status = Status.OPTIMAL
+                    self.proven_level = min(self.proven_level, self.lp_bound) if self.proven_level > -np.inf \
+                        else self.lp_bound
+                    break
                 before, t0 = self.current.nodes, time.perf_counter()
                 code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
@@ -249,7 +276,7 @@ class Driver:
         bound = max(self.level, open_bound, self.inc_value)
         if self.proven_level > -np.inf:
             bound = min(bound, self.proven_level)  # an earlier search's proof (after a restart)
-        return min(bound, max(self.root_bound, self.inc_value))
+        return min(bound, max(min(self.root_bound, self.lp_bound), self.inc_value))
 
     # -- two processes -------------------------------------------------------------------
     def make_tasks(self):
@@ -349,6 +376,9 @@ class Driver:
                 if self.out_of_nodes(self.current):
                     status = Status.NODE_LIMIT
                     break
+                if self.root_lp():
+                    status = Status.OPTIMAL
+                    break
                 before, t0 = self.current.nodes, time.perf_counter()
                 code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
@@ -366,16 +396,17 @@ class Driver:
             if peer is not None:
                 peer_bound, peer_nodes, late = peer.finish(status is Status.OPTIMAL)
                 self.peer_nodes = max(self.peer_nodes, peer_nodes)
-                self.note += f" ({self.peer_nodes} nodes in the second)" + peer.error_note()
+                self.note = self.note.replace("; two processes", f"; two processes ({self.peer_nodes} nodes in the second)"
+                                              + peer.error_note())
                 for msg in late:
                     if msg[0] == "inc":
                         self.offer(msg[1])
                     elif msg[0] == "gift":
                         gifts_late.extend(self.task(i, e) for i, e in msg[1])
         if status is Status.OPTIMAL:
-            bound = self.level
+            bound = min(self.level, self.lp_bound)
         elif tasks is None:
-            bound = max(self.root_bound, self.inc_value)  # stopped before the root was split
+            bound = max(min(self.root_bound, self.lp_bound), self.inc_value)  # stopped before the root was split
         else:
             parts = [self.level, self.inc_value]
             if self.current is not None:
@@ -386,7 +417,7 @@ class Driver:
                 parts.append(worker_task[2] if peer_bound is None else peer_bound)
             parts.extend(t[2] for t in tasks)
             parts.extend(t[2] for t in gifts_late)
-            bound = min(max(parts), max(self.root_bound, self.inc_value))
+            bound = min(max(parts), max(min(self.root_bound, self.lp_bound), self.inc_value))
         self.history.append((self.elapsed(), self.inc_value, bound))
         self.progress(bound, force=True)
         return status, bound
