@@ -427,7 +427,8 @@ class WorkerProcess:
     """The second search: a fresh interpreter (``python -m milpgrasp.solvers.dsearch.worker FD``).
 
     Never a fork: a forked HiGHS thread pool can deadlock. Messages (pickled tuples over a
-    socket pair): to the worker ``("task", include, exclude)``, ``("inc", selected)``,
+    socket pair; the table itself in a temporary ``.npz`` file): to the worker
+    ``("start", path, ...)``, ``("task", include, exclude)``, ``("inc", selected)``,
     ``("stop",)``; from it ``("want", nodes)`` (ready for a task; the previous one is
     exhausted), ``("inc", selected)``, ``("nodes", nodes)`` and, after a stop,
     ``("stopped", open_bound, nodes)``.
@@ -457,8 +458,16 @@ class WorkerProcess:
         finally:
             theirs.close()
         self.conn = Connection(ours.detach())
-        self.send(("start", tables.rows, tables.offset, k, tables.metric, tables.use_pairs or not tables.q1,
-                   rel_gap, abs_gap, incumbent, directions))
+        # the table goes through a file: a 2 MB message would block this process in the
+        # send until the worker, still importing, reads it
+        fd, self.table_path = tempfile.mkstemp(suffix=".npz", prefix="dsearch-")
+        with os.fdopen(fd, "wb") as fh:
+            arrays = {"rows": tables.rows, "offset": tables.offset}
+            if directions is not None:
+                arrays["directions"] = np.asarray(directions)
+            np.savez(fh, **arrays)
+        self.send(("start", self.table_path, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
+                   incumbent))
 
     def send(self, msg):
         if not self.alive:
@@ -505,6 +514,10 @@ class WorkerProcess:
             self.proc.kill()
             self.proc.wait()
         late.extend(self.pending)
+        try:
+            os.unlink(self.table_path)
+        except OSError:
+            pass
         return bound, nodes, late
 
     def error_note(self):

@@ -28,7 +28,10 @@ def main(argv):
     msg = conn.recv()
     if msg[0] != "start":
         return 1
-    _, rows, offset, k, metric, pairs, rel_gap, abs_gap, incumbent, directions = msg
+    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent = msg
+    with np.load(path) as data:
+        rows, offset = data["rows"], data["offset"]
+        directions = data["directions"] if "directions" in data else None
     tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
     from ...problem import SelectionProblem
     from ..polish import polish_indices
