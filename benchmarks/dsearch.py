@@ -45,6 +45,7 @@ def main(argv=()):
     per_method = {m: {"proved": 0, "times": [], "gaps": []} for m in methods}
     wrong = 0
     n_total = 0
+    small_proved = 0  # dsearch proofs at k <= 11 (the target)
     for name in models:
         for k in ks:
             problem = suite_problem(contacts, name, k)
@@ -57,6 +58,7 @@ def main(argv=()):
                 stats = per_method[method]
                 if res.optimal:
                     stats["proved"] += 1
+                    small_proved += method == "dsearch" and k <= 11
                     stats["times"].append(elapsed)
                 else:
                     stats["gaps"].append(res.gap)
@@ -79,21 +81,23 @@ def main(argv=()):
         med_g = f"{statistics.median(stats['gaps']):.2g}" if stats["gaps"] else "-"
         summary_rows.append([method, f"{stats['proved']}/{n_total}", med_t, med_g])
     small = [(r[0], r[1]) for r in rows if r[1] <= 11]
-    small_proved = sum(1 for r in rows if r[1] <= 11 and "dsearch" in methods and r[3].endswith(" s")
-                       and not r[3].startswith("gap"))
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     text = [
-        f"Instances: {n_total} (models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}; 100 candidates, "
-        f"2,916 directions, frictionless Q∞); time limit {args.time_limit:g} s per method and instance, "
-        f"relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}.",
+        (
+            f"Instances: {n_total} (models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}; "
+            f"100 candidates, 2,916 directions, frictionless Q∞); time limit {args.time_limit:g} s per method "
+            f"and instance, relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}."
+        ),
     ]
     if small and "dsearch" in methods:
         text.append(
             f"Target (every instance with k <= 11 proven by dsearch within the limit): "
             f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)})."
         )
-    text.append(f"Load average at the end: {load} (a shared 2-core machine; dsearch and bnb use both cores, "
-                "HiGHS its own threads).")
+    text.append(
+        f"Load average at the end: {load} (a shared 2-core machine; dsearch and bnb use both cores, "
+        "HiGHS its own threads)."
+    )
     body = "\n\n".join([" ".join(text), table(["method", "proven", "median time to proof", "median gap left"],
                                               summary_rows), table(headers, rows)])
     print(body)

@@ -7,15 +7,20 @@ import threading
 
 import numpy as np
 import pytest
+from bank import bank, random_table
 
 import milpgrasp
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import method_options, solve
-from milpgrasp.solvers.dsearch import LevelSearch, Tables, direction_search, level_above, prove_level
+from milpgrasp.solvers.dsearch import (
+    LevelSearch,
+    Tables,
+    direction_search,
+    level_above,
+    prove_level,
+)
 from milpgrasp.solvers.dsearch.kernels import EXHAUSTED, FOUND, disjoint_partners
-
-from bank import bank, random_table
 
 AGREE = 1e-9
 
@@ -297,6 +302,27 @@ def test_two_processes_share_the_root_children():
     assert "two processes" in double.message
 
 
+class _Revealer:
+    """A separator that knows the big table: the hidden row most below the set's margin on
+    the rows revealed so far, or None."""
+
+    def __init__(self, big, small):
+        self.big = big
+        self.rows, self.offset = small.support, small.offset
+        self.calls = 0
+
+    def __call__(self, selected):
+        self.calls += 1
+        shown = float(np.min(_agg(self.rows[:, selected], self.big.metric) - self.offset))
+        values = self.big.values(selected)
+        j = int(np.argmin(values))
+        if values[j] >= shown - 1e-12:
+            return None
+        self.rows = np.vstack([self.rows, self.big.support[[j]]])
+        self.offset = np.concatenate([self.offset, self.big.offset[[j]]])
+        return self.big.support[[j]], self.big.offset[[j]]
+
+
 def _hidden_rows_problem(seed, metric):
     big = _table(seed, metric=metric, n=10, m=60, k=4, offset_scale=0.3)
     shown = np.arange(0, 60, 6)  # a tenth of the rows visible
@@ -308,28 +334,14 @@ def _hidden_rows_problem(seed, metric):
 def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric):
     for seed in range(12):
         big, small = _hidden_rows_problem(600 + seed, metric)
-        calls = []
-        revealed = {"rows": small.support, "offset": small.offset}
-
-        def separate(selected):
-            # the hidden row most below the set's margin on the rows revealed so far
-            calls.append(tuple(selected))
-            shown = float(np.min(_agg(revealed["rows"][:, selected], metric) - revealed["offset"]))
-            values = big.values(selected)
-            j = int(np.argmin(values))
-            if values[j] >= shown - 1e-12:
-                return None
-            revealed["rows"] = np.vstack([revealed["rows"], big.support[[j]]])
-            revealed["offset"] = np.concatenate([revealed["offset"], big.offset[[j]]])
-            return big.support[[j]], big.offset[[j]]
-
+        separate = _Revealer(big, small)
         r = direction_search(small, workers=1, separate=separate, rel_gap=0.0)
         best = solve(big, "brute").margin
         assert r.status is Status.OPTIMAL, r.message
         assert big.margin(r.selected) == pytest.approx(best, abs=AGREE)
         assert r.margin == pytest.approx(best, abs=AGREE)  # the result's table is the grown one
         assert r.bound >= best - AGREE
-        assert calls, "the separator was never called"
+        assert separate.calls, "the separator was never called"
         assert r.nodes > 0 and "rows added by `separate`" in r.message
 
 

@@ -58,7 +58,9 @@ Compiled code
 The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, some
 tens of seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
 so the time limit, Ctrl-C and the messages of the second process are checked between
-slices. The tests run the same kernel source interpreted (``NUMBA_DISABLE_JIT=1`` in a
+slices. A fresh process pays numba's start before its first node (1-2 s to load the
+cached kernels, more on a loaded machine; the time limit counts it). The tests run the
+same kernel source interpreted (``NUMBA_DISABLE_JIT=1`` in a
 subprocess) as the reference path and compare it with the compiled one, node for node.
 
 Modules: :mod:`.kernels` (numba), :mod:`.search` (tables, the resumable search of one
@@ -78,8 +80,8 @@ from .driver import Driver, level_above
 from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
 
-__all__ = ["direction_search", "prove_level", "level_above", "LevelOutcome", "LevelSearch", "Tables",
-           "node_upper_bound"]
+__all__ = ["LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
+           "prove_level"]
 
 
 def _check_problem(problem):

@@ -29,7 +29,7 @@ from ...result import Status, gap_closed
 from .kernels import EXCLUDED, EXHAUSTED, FOUND, SELECTED
 from .search import LevelSearch, Tables, node_upper_bound
 
-__all__ = ["level_above", "Driver"]
+__all__ = ["Driver", "level_above"]
 
 SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
 MIN_TASKS_PER_WORKER = 6
@@ -441,7 +441,7 @@ class WorkerProcess:
         env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env.setdefault(var, "1")
-        self.stderr = tempfile.TemporaryFile()
+        self.stderr = tempfile.TemporaryFile()  # noqa: SIM115  (read and closed in error_note)
         self.pending = []
         self.alive = True
         self.spoke = False

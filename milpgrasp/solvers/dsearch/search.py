@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .kernels import BUDGET, EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
+from .kernels import EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
 
-__all__ = ["Tables", "LevelSearch", "LevelOutcome", "prove_level", "node_upper_bound", "rounding_slack"]
+__all__ = ["LevelOutcome", "LevelSearch", "Tables", "node_upper_bound", "prove_level", "rounding_slack"]
 
 EPS = np.finfo(float).eps
 
@@ -322,5 +322,3 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
         if time_limit is not None and time.perf_counter() - start >= time_limit:
             return LevelOutcome(False, None, max(level, search.open_bound()), search.nodes)
 
-
-__all__ += ["BUDGET", "EXHAUSTED", "FOUND"]

@@ -20,7 +20,7 @@ def main(argv):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from .driver import SLICE_SECONDS, level_above
     from .kernels import EXHAUSTED, FOUND
-    from .search import LevelSearch, Tables, node_upper_bound  # noqa: F401
+    from .search import LevelSearch, Tables
 
     conn = Connection(int(argv[1]))
     if not conn.poll(60.0):
@@ -31,7 +31,7 @@ def main(argv):
     _, path, k, metric, pairs, rel_gap, abs_gap, incumbent = msg
     with np.load(path) as data:
         rows, offset = data["rows"], data["offset"]
-        directions = data["directions"] if "directions" in data else None
+        directions = data.get("directions")
     tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
     from ...problem import SelectionProblem
     from ..polish import polish_indices
