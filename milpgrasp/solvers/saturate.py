@@ -316,7 +316,7 @@ class _Trace:
     saturated: bool
 
 
-def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None, trace=None):
+def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None, trace=None, stop=None):
     tab = _table(problem)
     k = problem.k
     avail = np.ones(tab.n_candidates, dtype=bool)
@@ -340,6 +340,8 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
     for _ in range(n_iter):
         if best_margin >= ub or (tol is not None and ub - lb <= tol):
             break
+        if stop is not None and stop():
+            break
         c = 0.5 * (lb + ub)
         chosen, v = _greedy(tab, c, ub, include, avail, n_pick, lazy)
         margin = float(v.min())
@@ -357,7 +359,7 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
     return best, best_margin
 
 
-def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False):
+def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False, stop=None):
     """SATURATE restricted to sets that contain `include` and avoid `exclude`.
 
     The lower-bound heuristic of the branch-and-bound: fast, deterministic, no result
@@ -375,6 +377,9 @@ def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False
     polish : bool, default False
         Finish with the swap local search of :mod:`milpgrasp.solvers.polish`, swapping
         only free candidates (never an included one out, never an excluded one in).
+    stop : callable, optional
+        Called before each bisection step; when it returns True the bisection ends with
+        the best set so far (the branch-and-bound's clock and Ctrl-C).
 
     Returns
     -------
@@ -394,7 +399,7 @@ def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False
     inc, exc = _check_include_exclude(problem, include, exclude)
     n_iter, _ = _check_n_iter(n_iter, None)
     polish = check_bool(polish, "polish")
-    best, _ = _saturate_core(problem, inc, exc, n_iter, None, True)
+    best, _ = _saturate_core(problem, inc, exc, n_iter, None, True, stop=stop)
     if polish:
         from .polish import polish_indices
 

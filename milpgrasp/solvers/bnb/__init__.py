@@ -11,7 +11,8 @@ candidates). The package, one concept per module:
 - :mod:`.branching`: the branching rules ``"strong"``, ``"lp"`` and ``"row"``;
 - :mod:`.node`: the node type; :mod:`.heuristics`: the incumbent heuristics;
 - :mod:`.search`: the search loop;
-- :mod:`.race`: the second search raced in a subprocess, :mod:`.worker` its process.
+- :mod:`.race`: the second search raced in a subprocess, :mod:`.worker` its process;
+- :mod:`.stopping`: Ctrl-C as a flag, and the check points where a search stops.
 """
 
 import inspect
@@ -25,6 +26,7 @@ from .node import BAD, FREE, GOOD  # noqa: F401  (re-exported: the tests build n
 from .options import BnbOptions, public_fields
 from .rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
 from .search import _Search
+from .stopping import CtrlC
 
 __all__ = ["branch_and_bound", "BnbOptions", "lagrangian_bound", "child_bounds", "forced_bounds"]
 
@@ -133,8 +135,16 @@ def branch_and_bound(problem, **options):
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
     opts = BnbOptions(**options)
-    search = _Search(problem, opts)
-    status, ub = search.run()
+    # Ctrl-C is a flag read at the search's check points (module .stopping) until the
+    # result is made: a KeyboardInterrupt landing anywhere could leave a bound that a set beats
+    with CtrlC() as ctrl_c:
+        search = _Search(problem, opts, ctrl_c)
+        status, ub = search.run()
+        return _result(problem, opts, search, status, ub)
+
+
+def _result(problem, opts, search, status, ub):
+    """The SelectionResult of a finished search."""
     pool = search.rows
     detail = (
         f"{search.nodes} nodes, {pool.solves} LP solves ({pool.iterations} simplex iterations), "

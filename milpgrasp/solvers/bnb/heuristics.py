@@ -1,7 +1,8 @@
 """Incumbent heuristics of bnb, and the margin of a set.
 
 Errata 3: the greatest lower bound is kept (``if Q_lower > Q_glb``). Incumbents come from
-SATURATE + swap polish on the sub-problem that fixes the LP's integral components (a
+SATURATE + swap polish (the SATURATE set is offered before it is polished, and both stop
+at the search's check points) on the sub-problem that fixes the LP's integral components (a
 heuristic seed, as in Algorithm 3, which is safe), run at the root and then within a time
 share, from short nested searches on that sub-problem, and from rounding every LP
 solution (GOOD plus the top-r free ``z``); a rounding within 10% of the incumbent is also
@@ -21,19 +22,28 @@ def margin_of(support_t, offset, metric, sel):
     return float((agg - offset).min())
 
 
-def saturate_heuristic(problem, include, exclude):
-    """SATURATE + polish on a sub-problem (the shared :func:`saturate_indices`)."""
+def saturate_heuristic(problem, include, exclude, stop=None):
+    """SATURATE on a sub-problem (the shared :func:`saturate_indices`), unpolished.
+
+    `stop` is called between bisection steps; True ends SATURATE with its best set so far.
+    """
     from ..saturate import saturate_indices
 
-    sel = saturate_indices(problem, include=include, exclude=exclude, n_iter=10, polish=True)
+    sel = saturate_indices(problem, include=include, exclude=exclude, n_iter=10, stop=stop)
     return np.sort(np.asarray(sel, dtype=np.int64))
 
 
-def polish_set(problem, sel):
-    """Swap local search from `sel` over all candidates (the shared :func:`polish_indices`)."""
+def polish_set(problem, sel, include=(), exclude=(), checkpoint=None):
+    """Swap local search from `sel` (the shared :func:`polish_indices`), never moving
+    `include` out or `exclude` in.
+
+    `checkpoint` is called after every accepted swap; it may raise to abandon the polish
+    (the caller has offered `sel` before).
+    """
     from ..polish import polish_indices
 
-    out, _ = polish_indices(problem, sel)
+    on_improve = None if checkpoint is None else (lambda _margin: checkpoint())
+    out, _ = polish_indices(problem, sel, include=include, exclude=exclude, on_improve=on_improve)
     return np.sort(np.asarray(out, dtype=np.int64))
 
 

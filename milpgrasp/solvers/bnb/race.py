@@ -29,6 +29,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from multiprocessing.connection import Connection
 from typing import NamedTuple
@@ -38,6 +39,11 @@ import numpy as np
 __all__ = ["available", "raced_branching", "Link", "Peer", "Race", "Start", "Incumbent", "Bound", "Result", "Stop"]
 
 SHARE_EVERY = 0.25  # seconds between bound messages
+POLL_EVERY = 0.05  # seconds between the raced search's looks for a Stop at its check points
+# seconds the main search waits for the raced search's result: after its proof only the
+# node count is missing; after a limit or Ctrl-C, the result must come within the second
+# the caller allows for stopping (the last Bound received is a proof anyway)
+FINISH_WAIT = {True: 0.1, False: 0.5}
 
 
 class Start(NamedTuple):
@@ -135,6 +141,11 @@ class Peer(Link):
         The raced search's ``BnbOptions`` fields (branching included).
     incumbent : (k,) int ndarray or None
         The main search's incumbent, handed over at the start.
+
+    The Start message is sent from a thread: the socket takes only a part of a large
+    table before the subprocess reads it, which is after its imports (a second or
+    more), and the main search must not wait for that. Until the Start is through,
+    the newest Incumbent is held back and Bound messages are dropped.
     """
 
     def __init__(self, problem, options, incumbent):
@@ -163,16 +174,37 @@ class Peer(Link):
         finally:
             theirs.close()
         super().__init__(Connection(ours.detach()))
-        self.send(Start(problem, options, incumbent))
+        self.held = None  # the newest Incumbent, while the Start is being sent
+        self.starting = threading.Thread(
+            target=Link.send, args=(self, Start(problem, options, incumbent)), name="bnb-race-start", daemon=True
+        )
+        self.starting.start()
+
+    def send(self, msg):
+        if self.starting.is_alive():
+            if isinstance(msg, Incumbent):
+                self.held = msg
+            return
+        if self.held is not None:
+            held, self.held = self.held, None
+            super().send(held)
+        super().send(msg)
 
     def finish(self, handle, done, timeout):
         """Ask the subprocess to stop, pass its messages (lists) to `handle` until `done()`
         (its result has arrived), the channel closes or `timeout` seconds have passed,
         and reap the process (killed if it has not exited by then)."""
-        self.send(Stop())
-        deadline = time.perf_counter() + timeout
-        while not done() and self.alive and time.perf_counter() < deadline:
-            handle(self.poll(0.05))
+        if self.starting.is_alive():
+            # it has not read its problem yet: nothing to wait for; killing it ends the
+            # sending thread's write (a broken pipe) before the socket is closed under it
+            self.proc.kill()
+            self.killed = True
+            self.starting.join(timeout=2.0)
+        else:
+            self.send(Stop())
+            deadline = time.perf_counter() + timeout
+            while not done() and self.alive and time.perf_counter() < deadline:
+                handle(self.poll(0.05))
         self.close()
         try:
             self.proc.wait(timeout=0.2)
@@ -229,6 +261,8 @@ class Race:
         self.note = ""
         self.stop_requested = False
         self.last_share = -np.inf
+        self.last_poll = -np.inf
+        self.backlog = []  # messages read at a check point, taken in at the next sync
 
     def share(self, selected):
         """Send a new incumbent of this search to the other one."""
@@ -258,13 +292,32 @@ class Race:
             self.start()
         if self.link is None:
             return
-        self.receive(self.link.poll())
+        backlog, self.backlog = self.backlog, []
+        self.receive(backlog + self.link.poll())
         if not self.link.alive and self.peer is None:
             self.stop_requested = True  # the raced search lost its main search: stop, never orphan
         now = search.elapsed()
         if now - self.last_share >= SHARE_EVERY:
             self.last_share = now
             self.link.send(Bound(search.own_bound(), search.nodes))
+
+    def stop_due(self):
+        """True when the other side asked this search to stop (or vanished).
+
+        The raced search looks at its channel every `POLL_EVERY` seconds from its check
+        points, so a Stop reaches it inside long root loops and heuristics too; what it
+        reads there waits in the backlog for the next :meth:`sync`.
+        """
+        if self.stop_requested or self.peer is not None or self.link is None:
+            return self.stop_requested
+        now = time.perf_counter()
+        if now - self.last_poll >= POLL_EVERY:
+            self.last_poll = now
+            msgs = self.link.poll()
+            if any(isinstance(msg, Stop) for msg in msgs) or not self.link.alive:
+                self.stop_requested = True
+            self.backlog.extend(msg for msg in msgs if not isinstance(msg, Stop))
+        return self.stop_requested
 
     def start(self):
         search = self.search
@@ -287,11 +340,12 @@ class Race:
         """Stop the raced search and take in its last incumbent and bound.
 
         After a proof only its node count is missing, so it is not waited for long; after
-        a limit its final bound may be the better one (it stops within a node or two).
+        a limit or Ctrl-C its final bound may be the better one (it stops at its next
+        check point), but it is waited for at most half a second.
         """
         if self.peer is None:
             return
-        self.peer.finish(self.receive, lambda: self.result is not None, timeout=0.1 if proven else 5.0)
+        self.peer.finish(self.receive, lambda: self.result is not None, timeout=FINISH_WAIT[bool(proven)])
         self.link = None
         if self.result is not None:
             self.note += f" ({self.nodes} nodes, bound {self.bound:.6g}, {self.result.status.lower()})"

@@ -40,14 +40,22 @@ from .heuristics import integral_parts, margin_of, polish_set, saturate_heuristi
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .rows import RowPool
+from .stopping import CtrlC, SearchStopped
 
 __all__ = ["_Search"]
 
 
 class _Search:
-    """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``)."""
+    """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
-    def __init__(self, problem, options):
+    `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
+    every check point; the caller installs it as the SIGINT handler.
+    """
+
+    def __init__(self, problem, options, ctrl_c=None):
+        # the clock starts before the row family is built (sorting a large Q1 table takes seconds)
+        self.start = time.perf_counter()
+        self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c
         self.problem = problem
         self.options = options
         self.k = problem.k
@@ -70,7 +78,6 @@ class _Search:
         self.nodes = 0
         self.heuristic_time = 0.0
         self.history = []
-        self.start = time.perf_counter()
         self.last_print = self.start
         self.lp_reused = 0
         self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
@@ -78,7 +85,9 @@ class _Search:
         self.root_duals_kept = 8
         self.in_global_fix = False
         self.closed = False
-        self.current_bound = None  # bound of the node being processed (not in the heap)
+        # bound of the region being processed, in neither the heap nor pruned_max: the
+        # root (unbounded until `initial`), then the node taken from the heap
+        self.current_bound = np.inf
         self.root_rounds = 30
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
@@ -87,6 +96,25 @@ class _Search:
     # -- bookkeeping ----------------------------------------------------------------------
     def elapsed(self):
         return time.perf_counter() - self.start
+
+    def stop_due(self):
+        """The status of a stop that is due (Ctrl-C, the other search's request, the time
+        limit), or None."""
+        if self.ctrl_c.check() or self.race.stop_due():
+            return Status.INTERRUPTED
+        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+            return Status.TIME_LIMIT
+        return None
+
+    def checkpoint(self):
+        """Raise :class:`~.stopping.SearchStopped` if a stop is due.
+
+        Called only where every region not yet searched is in the heap, in
+        ``current_bound`` or in ``pruned_max``, so the bound reported after it is a proof.
+        """
+        status = self.stop_due()
+        if status is not None:
+            raise SearchStopped(status)
 
     def tolerance(self, bound):
         inc = self.inc_value
@@ -236,7 +264,15 @@ class _Search:
             self.heuristic_time += time.perf_counter() - t0
 
     def run_heuristic(self, include, exclude, force=False):
-        self.timed_heuristic(lambda: saturate_heuristic(self.problem, sorted(include), sorted(exclude)), force)
+        include, exclude = sorted(include), sorted(exclude)
+
+        def find():
+            sel = saturate_heuristic(self.problem, include, exclude, stop=lambda: self.stop_due() is not None)
+            self.offer(sel)  # before the polish, which a check point may abandon
+            self.checkpoint()
+            return polish_set(self.problem, sel, include, exclude, checkpoint=self.checkpoint)
+
+        self.timed_heuristic(find, force)
 
     def sub_search(self, include, exclude, budget):
         """Incumbent heuristic: solve the sub-problem fixing `include` in and `exclude` out
@@ -248,6 +284,10 @@ class _Search:
         r = self.k - include.size
         if r <= 1 or allowed.size <= r:
             return
+        if self.time_limit is not None:
+            budget = min(budget, self.time_limit - self.elapsed())
+            if budget <= 0:
+                return
         t0 = time.perf_counter()
         try:
             h = self.problem.support
@@ -258,16 +298,17 @@ class _Search:
                 self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
                 dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
             )
-            inner = _Search(sub, options)
-            inner.run()
+            inner = _Search(sub, options, self.ctrl_c)
+            inner.run()  # it stops at its own check points, Ctrl-C included, with a status
             if inner.incumbent is not None:
                 self.offer(np.concatenate([include, allowed[inner.incumbent]]))
             self.sub_searches += 1
         finally:
             self.heuristic_time += time.perf_counter() - t0
+        self.checkpoint()
 
     def polish(self, sel, force=False):
-        self.timed_heuristic(lambda: polish_set(self.problem, sel), force)
+        self.timed_heuristic(lambda: polish_set(self.problem, sel, checkpoint=self.checkpoint), force)
 
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
@@ -285,6 +326,7 @@ class _Search:
         lam_b = 0.0
         converged = False
         for round_ in range(200):
+            self.checkpoint()
             out = self.rows.solve(lower, upper) if round_ == 0 else self.rows.resolve()
             if out is None:
                 break
@@ -536,14 +578,14 @@ class _Search:
     def root_phase(self, bound):
         """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
         for round_ in range(self.root_rounds):
-            if round_ and self.time_limit is not None and self.elapsed() >= self.time_limit:
-                break
+            self.checkpoint()
             before = self.gstate.copy()
             out = self.solve_node_lp(self.gstate, bound)
             if out is None:
                 self.closed = True
                 return bound
             bound, z, g, lam_b, _ = out
+            self.current_bound = min(self.current_bound, bound)
             if z is None:
                 return bound
             self.root_duals.append((g, lam_b))
@@ -566,12 +608,12 @@ class _Search:
 
     def run(self):
         """Search until proven, a limit, a stop request or Ctrl-C; returns ``(status, bound)``."""
-        root_bound = self.initial()
-        self.history.append((self.elapsed(), self.inc_value, root_bound))
         status = Status.OPTIMAL
         current = None
         node_limit = self.options.node_limit
         try:
+            root_bound = self.initial()
+            self.history.append((self.elapsed(), self.inc_value, root_bound))
             root_bound = self.root_phase(root_bound)
             self.current_bound = root_bound
             if not self.closed:
@@ -582,11 +624,9 @@ class _Search:
                     self.heap.clear()
                     current = None
                     break
-                if self.race.stop_requested:
-                    status = Status.INTERRUPTED
-                    break
                 if current is None:
                     while self.heap:
+                        self.current_bound = -self.heap[0][0]  # the node in transit stays counted
                         negb, _, node = heapq.heappop(self.heap)
                         if self.prunable(-negb):
                             continue
@@ -594,9 +634,7 @@ class _Search:
                         break
                     if current is None:
                         break
-                if self.time_limit is not None and self.elapsed() >= self.time_limit:
-                    status = Status.TIME_LIMIT
-                    break
+                self.checkpoint()
                 if node_limit is not None and self.nodes >= node_limit:
                     status = Status.NODE_LIMIT
                     break
@@ -607,15 +645,21 @@ class _Search:
                 self.progress(current.bound)
                 current = self.process(current)
                 self.current_bound = None if current is None else current.bound
-        except KeyboardInterrupt:
+        except SearchStopped as stop:
+            status = stop.status
+        except KeyboardInterrupt:  # a SIGINT handler other than ours raised it
             status = Status.INTERRUPTED
         finally:
             self.race.finish(status is Status.OPTIMAL)
+        if self.incumbent is None:
+            # stopped before the first heuristic finished: any k-set is an incumbent
+            self.offer(np.argsort(-self.support_t.sum(axis=1), kind="stable")[: self.k])
         if status is not Status.OPTIMAL and self.race.closes():
             status = Status.OPTIMAL  # the raced search's last bound closes the gap
-        self.current_bound = None
         open_bound = current.bound if current is not None else None
-        if status is not Status.OPTIMAL and current is not None:
+        if status is Status.OPTIMAL:
+            self.current_bound = None
+        elif current is not None:
             self.push(current._replace(basis=None, reuse=None))
         ub = self.global_bound(open_bound)
         self.history.append((self.elapsed(), self.inc_value, ub))
