@@ -38,7 +38,7 @@ def _count_at_min(w, level, tol):
     return (w <= level + tol).sum(axis=-1)
 
 
-def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None):
+def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None):
     """Swap local search from `selected`, never moving `include` out or `exclude` in.
 
     Parameters
@@ -52,6 +52,9 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         Cap on the number of accepted swaps (default 1000).
     on_improve : callable, optional
         Called with the new margin after each accepted swap.
+    stop : callable, optional
+        Called before each swap is searched for; when it returns True the search ends with
+        the set so far (the branch-and-bound's clock and Ctrl-C).
 
     Returns
     -------
@@ -93,6 +96,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     count = int(_count_at_min(v, margin, tol))
     n_swaps = 0
     while n_swaps < max_swaps:
+        if stop is not None and stop():
+            break
         in_set = np.zeros(n_candidates, dtype=bool)
         in_set[sel] = True
         outs = [p for p in range(sel.size) if not fixed_in[sel[p]]]

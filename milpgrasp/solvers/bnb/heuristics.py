@@ -33,17 +33,15 @@ def saturate_heuristic(problem, include, exclude, stop=None):
     return np.sort(np.asarray(sel, dtype=np.int64))
 
 
-def polish_set(problem, sel, include=(), exclude=(), checkpoint=None):
+def polish_set(problem, sel, include=(), exclude=(), stop=None):
     """Swap local search from `sel` (the shared :func:`polish_indices`), never moving
     `include` out or `exclude` in.
 
-    `checkpoint` is called after every accepted swap; it may raise to abandon the polish
-    (the caller has offered `sel` before).
+    `stop` is called before each swap; True ends the polish with the set so far.
     """
     from ..polish import polish_indices
 
-    on_improve = None if checkpoint is None else (lambda _margin: checkpoint())
-    out, _ = polish_indices(problem, sel, include=include, exclude=exclude, on_improve=on_improve)
+    out, _ = polish_indices(problem, sel, include=include, exclude=exclude, stop=stop)
     return np.sort(np.asarray(out, dtype=np.int64))
 
 

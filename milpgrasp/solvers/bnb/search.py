@@ -106,6 +106,10 @@ class _Search:
             return Status.TIME_LIMIT
         return None
 
+    def stopping(self):
+        """True if a stop is due (the heuristics' `stop` callback: they end with their set)."""
+        return self.stop_due() is not None
+
     def checkpoint(self):
         """Raise :class:`~.stopping.SearchStopped` if a stop is due.
 
@@ -262,15 +266,18 @@ class _Search:
             self.offer(find())
         finally:
             self.heuristic_time += time.perf_counter() - t0
+        self.checkpoint()  # the heuristics end early when a stop is due: stop here
 
-    def run_heuristic(self, include, exclude, force=False):
+    def run_heuristic(self, include, exclude, force=False, until=None):
+        """SATURATE + polish on the sub-problem; the polish also ends at `until` seconds."""
         include, exclude = sorted(include), sorted(exclude)
 
+        def polish_stop():
+            return self.stopping() or (until is not None and self.elapsed() >= until)
+
         def find():
-            sel = saturate_heuristic(self.problem, include, exclude, stop=lambda: self.stop_due() is not None)
-            self.offer(sel)  # before the polish, which a check point may abandon
-            self.checkpoint()
-            return polish_set(self.problem, sel, include, exclude, checkpoint=self.checkpoint)
+            sel = saturate_heuristic(self.problem, include, exclude, stop=self.stopping)
+            return polish_set(self.problem, sel, include, exclude, stop=polish_stop)
 
         self.timed_heuristic(find, force)
 
@@ -308,15 +315,20 @@ class _Search:
         self.checkpoint()
 
     def polish(self, sel, force=False):
-        self.timed_heuristic(lambda: polish_set(self.problem, sel, checkpoint=self.checkpoint), force)
+        self.timed_heuristic(lambda: polish_set(self.problem, sel, stop=self.stopping), force)
 
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
         self.seq += 1
         heapq.heappush(self.heap, (-node.bound, self.seq, node))
 
-    def solve_node_lp(self, state, bound):
-        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned."""
+    def solve_node_lp(self, state, bound, current=False):
+        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned.
+
+        With `current` (the node being processed, not a strong-branching child), every
+        round's bound also tightens ``current_bound``, so a stop inside a long row
+        generation keeps what it has proven.
+        """
         good = state == GOOD
         free = state == FREE
         r = self.k - int(good.sum())
@@ -333,6 +345,8 @@ class _Search:
             sol, g, lam_b = out
             z = sol.z
             bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+            if current and self.current_bound is not None:
+                self.current_bound = min(self.current_bound, bound)
             # rounding: GOOD plus the r free candidates with the largest z (ties by g)
             if r > 0:
                 fidx = np.flatnonzero(free)
@@ -410,7 +424,7 @@ class _Search:
                     return None
                 self.lp_reused += 1
             else:
-                out = self.solve_node_lp(state, bound)
+                out = self.solve_node_lp(state, bound, current=True)
                 if out is None:
                     return None
                 bound, z, g, lam_b, converged = out
@@ -561,7 +575,8 @@ class _Search:
             top = h.max(axis=1)
         root_bound = float((top - problem.offset).min())
         self.current_bound = root_bound
-        self.run_heuristic([], [], force=True)
+        # on a large table the first polish can take the whole limit: leave the root LP half
+        self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
         # initial rows: the tightest rows of the incumbent and of the uniform point
         n_rows = self.options.initial_rows
         z0 = np.full(self.n, k / self.n)
@@ -580,7 +595,7 @@ class _Search:
         for round_ in range(self.root_rounds):
             self.checkpoint()
             before = self.gstate.copy()
-            out = self.solve_node_lp(self.gstate, bound)
+            out = self.solve_node_lp(self.gstate, bound, current=True)
             if out is None:
                 self.closed = True
                 return bound
