@@ -43,7 +43,7 @@ POLL_EVERY = 0.05  # seconds between the raced search's looks for a Stop at its 
 # seconds the main search waits for the raced search's result: after its proof only the
 # node count is missing; after a limit or Ctrl-C, the result must come within the second
 # the caller allows for stopping (the last Bound received is a proof anyway)
-FINISH_WAIT = {True: 0.1, False: 0.5}
+FINISH_WAIT = {True: 0.1, False: 0.3}
 
 
 class Start(NamedTuple):
@@ -207,7 +207,9 @@ class Peer(Link):
                 handle(self.poll(0.05))
         self.close()
         try:
-            self.proc.wait(timeout=0.2)
+            # after its result it exits at once; without one it is stuck (a long LP, its
+            # imports): it is killed, not waited for
+            self.proc.wait(timeout=0.2 if done() else 0.0)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
@@ -341,7 +343,7 @@ class Race:
 
         After a proof only its node count is missing, so it is not waited for long; after
         a limit or Ctrl-C its final bound may be the better one (it stops at its next
-        check point), but it is waited for at most half a second.
+        check point), but it is waited for at most `FINISH_WAIT` seconds.
         """
         if self.peer is None:
             return
