@@ -230,7 +230,20 @@ class SelectionProblem:
             else:
                 A, fitted_center = np.eye(dim), np.zeros(dim)
         required = -(dist_center + g_wrench)
-        x_c = A @ required
+        with np.errstate(over="ignore", invalid="ignore"):
+            x_c = A @ required
+            centre_square = float(np.dot(x_c, x_c))
+        if not np.isfinite(centre_square):
+            # a load beyond floating-point range in normalised coordinates: every offset,
+            # margin and Lipschitz constant would overflow (numpy warnings, then inf or nan)
+            with np.errstate(over="ignore", invalid="ignore"):
+                g_part = A @ g_wrench
+                gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
+            name = "gravity" if gravity is not None and gravity_overflows else "disturbances"
+            raise ValueError(
+                f"`{name}` is too large: it moves the disturbance centre beyond floating-point range "
+                f"(|x_c| overflows in normalised wrench coordinates); give loads comparable to the contact wrenches"
+            )
 
         if directions is None:
             resolution = check_int(resolution, "resolution", low=1)

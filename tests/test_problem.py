@@ -91,3 +91,17 @@ def test_unknown_method_lists_valid_ones():
     with pytest.raises(ValueError, match="`method` must be one of 'saturate'"):
         solve(p, method="simplex")
     assert "bnb" in methods() and "saturate" in methods()
+
+
+@pytest.mark.parametrize("gravity", [1e300, (0.0, 0.0, -1e300), 1e160])
+def test_from_contacts_refuses_an_overflowing_gravity(gravity):
+    import warnings
+
+    from milpgrasp.instances import problem_from_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # it was a numpy overflow warning, then a margin of -inf
+        with pytest.raises(ValueError, match=r"`gravity` is too large"):
+            problem_from_model("brain", k=3, n_candidates=12, resolution=2, gravity=gravity)
+        problem = problem_from_model("brain", k=3, n_candidates=12, resolution=2, gravity=9.81)
+    assert np.all(np.isfinite(problem.offset))
