@@ -49,13 +49,15 @@ class _Search:
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
-    every check point; the caller installs it as the SIGINT handler.
+    every check point; the caller installs it as the SIGINT handler. A nested search
+    has its `outer` search, whose stops (its limit, the raced search's Stop) end it too.
     """
 
-    def __init__(self, problem, options, ctrl_c=None):
+    def __init__(self, problem, options, ctrl_c=None, outer=None):
         # the clock starts before the row family is built (sorting a large Q1 table takes seconds)
         self.start = time.perf_counter()
         self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c
+        self.outer = outer
         self.problem = problem
         self.options = options
         self.k = problem.k
@@ -104,7 +106,7 @@ class _Search:
             return Status.INTERRUPTED
         if self.time_limit is not None and self.elapsed() >= self.time_limit:
             return Status.TIME_LIMIT
-        return None
+        return None if self.outer is None else self.outer.stop_due()
 
     def stopping(self):
         """True if a stop is due (the heuristics' `stop` callback: they end with their set)."""
@@ -305,7 +307,7 @@ class _Search:
                 self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
                 dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
             )
-            inner = _Search(sub, options, self.ctrl_c)
+            inner = _Search(sub, options, self.ctrl_c, outer=self)
             inner.run()  # it stops at its own check points, Ctrl-C included, with a status
             if inner.incumbent is not None:
                 self.offer(np.concatenate([include, allowed[inner.incumbent]]))
