@@ -219,3 +219,20 @@ def test_time_limit_holds_on_large_tables(model, n_candidates, metric, limit):
     assert res.status in (Status.TIME_LIMIT, Status.OPTIMAL)
     assert wall <= limit + 2.0, wall  # generous: a shared CI machine
     assert res.bound >= problem.margin(res.selected) - tol(res.bound)
+
+
+def test_sigint_ignored_stays_ignored():
+    """A background job ignores SIGINT: bnb must not take it over (nor give back another)."""
+    name, problem = SMALL[-1]
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        timer = threading.Timer(0.01, os.kill, args=(os.getpid(), signal.SIGINT))
+        timer.start()
+        res = branch_and_bound(problem, rel_gap=0.0, race=None, node_limit=10**6)
+        timer.join()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert res.status is Status.OPTIMAL, name
+    optimum = brute_optimum(problem)
+    assert problem.margin(res.selected) == pytest.approx(optimum, abs=tol(optimum))  # the table's value

@@ -50,8 +50,10 @@ def branch_and_bound(problem, **options):
     abs_gap : float, default 0.0
         ... or when ``bound - incumbent <= abs_gap`` (0.01 reproduces the paper's runs).
     time_limit : float, optional
-        Seconds; on expiry the result has status TIME_LIMIT, the incumbent and a proven
-        global bound.
+        Seconds from the call, read inside the root loops and the heuristics too; on
+        expiry the result has status TIME_LIMIT, the incumbent and a proven global bound.
+        Ctrl-C (SIGINT, in the main thread) likewise stops the search at its next check
+        point, within about a second, with status INTERRUPTED (module :mod:`.stopping`).
     node_limit : int, optional
         Nodes; on expiry the status is NODE_LIMIT.
     verbose : bool, default False
