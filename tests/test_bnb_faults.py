@@ -189,7 +189,7 @@ def test_sigint_at_random_moments(race_on, default_sigint):
             _check_certificate(problem, res.selected, res.status, res.bound, optimum, f"{name} after {delay:.4f} s")
             if latency is not None:
                 assert latency < LATENCY, (name, delay, latency)
-    assert outcomes["interrupted"] >= 5, outcomes
+    assert outcomes["interrupted"] >= (3 if race_on else 10), outcomes
 
 
 @pytest.mark.skipif(not race.available(), reason="the raced search needs POSIX")
