@@ -602,7 +602,6 @@ class _Search:
                 self.closed = True
                 return bound
             bound, z, g, lam_b, _ = out
-            self.current_bound = min(self.current_bound, bound)
             if z is None:
                 return bound
             self.root_duals.append((g, lam_b))
