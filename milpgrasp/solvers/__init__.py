@@ -7,8 +7,13 @@ that listing the methods, or refusing an unknown one, imports nothing heavy.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import signal
+import threading
+import time
 import warnings
+from collections.abc import Iterator
 from typing import Any
 from dataclasses import dataclass
 from functools import lru_cache
@@ -17,7 +22,7 @@ from importlib import import_module
 import numpy as np
 
 from ..problem import SelectionProblem
-from ..result import SelectionResult, Status, make_result  # noqa: F401  (make_result re-exported)
+from ..result import SelectionResult, Status, make_result, table_results  # noqa: F401  (make_result re-exported)
 
 __all__ = [
     "solve", "methods", "method_info", "method_options", "MethodInfo", "make_result",
@@ -110,7 +115,48 @@ def method_options(method: str) -> tuple[str, ...]:
 
 def _resolve(method: str) -> Any:
     module_name, func_name = method_info(method).target.split(":")
-    return getattr(import_module(module_name), func_name)
+    with deferred_interrupt():  # a Ctrl-C inside an import would leave the module half made
+        return getattr(import_module(module_name), func_name)
+
+
+@contextlib.contextmanager
+def deferred_interrupt() -> Iterator[None]:
+    """Within this block Ctrl-C waits: it is raised (KeyboardInterrupt) when the block ends.
+
+    For steps that must not be torn: importing a module (cvxpy, Pyomo, numba) or loading
+    compiled code, after which a partly initialised package breaks every later call in
+    the process. Only in the main thread, and never when SIGINT is ignored.
+    """
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) in (
+        signal.SIG_IGN, None
+    ):
+        yield
+        return
+    pressed = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if pressed:
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            else:
+                raise KeyboardInterrupt
+
+
+_WARMED: set[str] = set()
+
+
+def _warm_up(method: str) -> None:
+    """Load a compiled method's code once per process, with Ctrl-C deferred (see above)."""
+    if method != "dsearch" or method in _WARMED:
+        return
+    func = _resolve(method)
+    with deferred_interrupt(), table_results():
+        for metric in ("qinf", "q1"):
+            func(SelectionProblem(np.array([[1.0, 0.0], [0.0, 1.0]]), 1, metric=metric), workers=1)
+    _WARMED.add(method)
 
 
 #: The method :func:`solve` and ``milpgrasp select`` use when none is named.
@@ -157,6 +203,14 @@ def solve(
     """
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    try:
+        return _solve(problem, method, polish, directions, options)
+    except KeyboardInterrupt:
+        # a Ctrl-C that no method caught (before its search began): still a result
+        return _interrupted_before_a_set(problem, method_info(method))
+
+
+def _solve(problem, method, polish, directions, options):
     func = _resolve(method)
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
@@ -174,6 +228,7 @@ def solve(
     mode = choose_directions(problem, directions)
     _warn_no_closure(problem)
     info = method_info(method)
+    _warm_up(info.name)
     if mode == "true":
         continues = polish or info.name == "saturate+polish"
         if polish:
@@ -189,6 +244,23 @@ def solve(
 
         result = polish_result(problem, result)
     return result
+
+
+def _interrupted_before_a_set(problem: SelectionProblem, info: MethodInfo) -> SelectionResult:
+    """The result of a solve stopped by Ctrl-C before its method had a set of its own.
+
+    The ``k`` columns of largest sum stand in; an exact method's bound is the table's
+    trivial bound (valid for the true metric too).
+    """
+    from .milp import trivial_bound
+
+    start = time.perf_counter()
+    first = np.sort(np.argsort(-problem.support.sum(axis=0), kind="stable")[: problem.k])
+    return make_result(
+        problem, first, method=info.name, status=Status.INTERRUPTED, start_time=start,
+        bound=trivial_bound(problem) if info.exact else None,
+        message="interrupted before the method had a set: the k columns of largest sum stand in",
+    )
 
 
 def _warn_no_closure(problem: SelectionProblem) -> None:

@@ -344,9 +344,12 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
             starts = _saturate_starts(options) if method == "saturate+polish" else None
             notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
     except KeyboardInterrupt:
-        if loop.best is None:
-            raise
         status = Status.INTERRUPTED
+        if loop.best is None:
+            # interrupted before any set: the k columns of largest sum stand in, so that a
+            # Ctrl-C at any moment still returns a set and (exact methods) a valid bound
+            first = np.sort(np.argsort(-problem.support.sum(axis=0), kind="stable")[: problem.k])
+            loop.best = (first, loop.truth(first, 0.1))
 
     selected, truth = loop.best
     if not truth.exact and status is not Status.INTERRUPTED:
@@ -379,7 +382,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
         problem,
         selected,
         method=method,
-        status=status if exact else Status.HEURISTIC,
+        status=status if exact or status is Status.INTERRUPTED else Status.HEURISTIC,
         start_time=start,
         bound=bound if exact and math.isfinite(bound) else None,
         message="; ".join(n for n in notes if n),
