@@ -7,13 +7,9 @@ that listing the methods, or refusing an unknown one, imports nothing heavy.
 
 from __future__ import annotations
 
-import contextlib
 import inspect
-import signal
-import threading
 import time
 import warnings
-from collections.abc import Iterator
 from typing import Any
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,6 +17,7 @@ from importlib import import_module
 
 import numpy as np
 
+from .._interrupt import Deferred
 from ..problem import SelectionProblem
 from ..result import SelectionResult, Status, make_result, table_results  # noqa: F401  (make_result re-exported)
 
@@ -115,34 +112,8 @@ def method_options(method: str) -> tuple[str, ...]:
 
 def _resolve(method: str) -> Any:
     module_name, func_name = method_info(method).target.split(":")
-    with deferred_interrupt():  # a Ctrl-C inside an import would leave the module half made
+    with Deferred():  # a Ctrl-C inside an import would leave the module half made
         return getattr(import_module(module_name), func_name)
-
-
-@contextlib.contextmanager
-def deferred_interrupt() -> Iterator[None]:
-    """Within this block Ctrl-C waits: it is raised (KeyboardInterrupt) when the block ends.
-
-    For steps that must not be torn: importing a module (cvxpy, Pyomo, numba) or loading
-    compiled code, after which a partly initialised package breaks every later call in
-    the process. Only in the main thread, and never when SIGINT is ignored.
-    """
-    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) in (
-        signal.SIG_IGN, None
-    ):
-        yield
-        return
-    pressed = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if pressed:
-            if callable(previous):
-                previous(signal.SIGINT, None)
-            else:
-                raise KeyboardInterrupt
 
 
 _WARMED: set[str] = set()
@@ -153,7 +124,7 @@ def _warm_up(method: str) -> None:
     if method != "dsearch" or method in _WARMED:
         return
     func = _resolve(method)
-    with deferred_interrupt(), table_results():
+    with Deferred(), table_results():
         for metric in ("qinf", "q1"):
             func(SelectionProblem(np.array([[1.0, 0.0], [0.0, 1.0]]), 1, metric=metric), workers=1)
     _WARMED.add(method)

@@ -24,7 +24,6 @@ to branch on. ``binary_assignment=True`` builds the binary version for compariso
 
 import ctypes
 import os
-import signal
 import sys
 import threading
 import time
@@ -33,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .._interrupt import SigintCatcher
 from ..result import Status, make_result
 
 __all__ = [
@@ -189,7 +189,7 @@ class Stopped(Exception):
         self.reason = stop_reason(status)
 
 
-class SolveGuard:
+class SolveGuard(SigintCatcher):
     """The clock and the Ctrl-C flag of one solve, checked while models are built and run.
 
     While active (``with guard:``, in the main thread) Ctrl-C sets `pressed` instead of
@@ -207,6 +207,7 @@ class SolveGuard:
     """
 
     def __init__(self, time_limit=None, *, start=None):
+        super().__init__()
         self.start = time.perf_counter() if start is None else float(start)
         self.deadline = None if time_limit is None else self.start + float(time_limit)
         self.pressed = False
@@ -232,20 +233,6 @@ class SolveGuard:
         if reason is not None:
             raise Stopped(reason)
 
-    def _handler(self, signum, frame):
-        self.pressed = True
-
-    def __enter__(self):
-        main = threading.current_thread() is threading.main_thread()
-        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        return False
 
 
 # How often the waiting thread looks at the guard, and how long a HiGHS run that was

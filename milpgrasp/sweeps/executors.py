@@ -20,6 +20,7 @@ import threading
 import time
 from contextlib import contextmanager
 
+from .._interrupt import SigintCatcher
 from .._validation import check_bool, check_int
 from .config import Sweep
 from .lock import ResultsLock
@@ -42,36 +43,23 @@ class SweepInterrupted(KeyboardInterrupt):
         self.rows = rows
 
 
-class _Interrupts:
+class _Interrupts(SigintCatcher):
     """While active (in the main thread): Ctrl-C raises KeyboardInterrupt as usual and sets
     `pressed`, except inside :meth:`hold` (a row being written), where it waits for the end
     of the block, so that no row is torn by Ctrl-C. A process that ignores SIGINT keeps
     ignoring it."""
 
     def __init__(self):
-        self.pressed = False
+        super().__init__()
         self.holding = False
         self.deferred = False
-        self._previous = None
 
-    def _handler(self, signum, frame):
+    def on_sigint(self, signum, frame):
         self.pressed = True
         if self.holding:
             self.deferred = True
         else:
             raise KeyboardInterrupt
-
-    def __enter__(self):
-        main = threading.current_thread() is threading.main_thread()
-        if main and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        return False
 
     @contextmanager
     def hold(self):

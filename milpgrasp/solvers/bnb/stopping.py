@@ -10,8 +10,7 @@ between nodes), where every region not yet searched is accounted for. A check po
 raises :class:`SearchStopped`, which the search loop turns into a status.
 """
 
-import signal
-import threading
+from ..._interrupt import SigintCatcher
 
 __all__ = ["CtrlC", "SearchStopped"]
 
@@ -30,7 +29,7 @@ class SearchStopped(Exception):
         self.status = status
 
 
-class CtrlC:
+class CtrlC(SigintCatcher):
     """While active (in the main thread), Ctrl-C sets `pressed` instead of raising.
 
     A process that ignores SIGINT (a background job, ``nohup``, the raced search's
@@ -47,25 +46,14 @@ class CtrlC:
     """
 
     def __init__(self):
-        self.pressed = False
+        super().__init__()
         self.checks = 0
-        self._previous = None
 
     def press(self, *_):
         """Record a Ctrl-C (the signal handler; also callable directly)."""
         self.pressed = True
 
-    def __enter__(self):
-        main = threading.current_thread() is threading.main_thread()
-        if main and signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, None):
-            self._previous = signal.signal(signal.SIGINT, self.press)
-        return self
-
-    def __exit__(self, *exc):
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
-        return False
+    on_sigint = press
 
     def check(self):
         """True once pressed; called at every check point of the searches (counted in `checks`)."""

@@ -1,0 +1,62 @@
+"""Ctrl-C caught in one place: a context manager that swaps in a SIGINT handler.
+
+Every part of milpgrasp that must not be torn by Ctrl-C (a solve that returns its
+incumbent, a sweep writing a row, an import) subclasses :class:`SigintCatcher` and
+overrides :meth:`~SigintCatcher.on_sigint`. The rules are the same everywhere: the
+handler is only swapped in the main thread (no other thread runs signal handlers), never
+over an ignored SIGINT (a background job or ``nohup`` keeps ignoring it), and the
+previous handler is put back on exit.
+"""
+
+import signal
+import threading
+
+__all__ = ["SigintCatcher", "Deferred"]
+
+
+class SigintCatcher:
+    """While active (``with catcher:``), SIGINT calls :meth:`on_sigint` instead of raising.
+
+    Attributes
+    ----------
+    pressed : bool
+        A SIGINT arrived while active.
+    """
+
+    def __init__(self):
+        self.pressed = False
+        self._previous = None
+
+    def on_sigint(self, signum, frame):
+        """The handler; the base class only records the press."""
+        self.pressed = True
+
+    def __enter__(self):
+        main = threading.current_thread() is threading.main_thread()
+        if main and signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, None):
+            self._previous = signal.signal(signal.SIGINT, self.on_sigint)
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+        return False
+
+
+class Deferred(SigintCatcher):
+    """Within the block Ctrl-C waits; it is raised (KeyboardInterrupt) when the block ends.
+
+    For steps that must not be torn: importing a module (cvxpy, Pyomo, numba) or loading
+    compiled code, after which a partly initialised package breaks every later call.
+    """
+
+    def __exit__(self, *exc):
+        previous = self._previous
+        super().__exit__(*exc)
+        if self.pressed and previous is not None:
+            if callable(previous) and previous is not signal.default_int_handler:
+                previous(signal.SIGINT, None)
+            else:
+                raise KeyboardInterrupt
+        return False
