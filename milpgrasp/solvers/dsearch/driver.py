@@ -26,6 +26,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from ...result import Status, gap_closed
+from .._link import Link
 from .kernels import EXCLUDED, EXHAUSTED, FOUND, SELECTED
 from .search import LevelSearch, Tables, node_upper_bound
 
@@ -423,7 +424,7 @@ class Driver:
         return status, bound
 
 
-class WorkerProcess:
+class WorkerProcess(Link):
     """The second search: a fresh interpreter (``python -m milpgrasp.solvers.dsearch.worker FD``).
 
     Never a fork: a forked HiGHS thread pool can deadlock. Messages (pickled tuples over a
@@ -457,7 +458,7 @@ class WorkerProcess:
             raise
         finally:
             theirs.close()
-        self.conn = Connection(ours.detach())
+        Link.__init__(self, Connection(ours.detach()))
         # the table goes through a file: a 2 MB message would block this process in the
         # send until the worker, still importing, reads it
         fd, self.table_path = tempfile.mkstemp(suffix=".npz", prefix="dsearch-")
@@ -469,26 +470,11 @@ class WorkerProcess:
         self.send(("start", self.table_path, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
                    incumbent))
 
-    def send(self, msg):
-        if not self.alive:
-            return
-        try:
-            self.conn.send(msg)
-        except (OSError, ValueError):
-            self.alive = False
-
     def poll(self, timeout=0.0):
         out, self.pending = self.pending, []
-        while self.alive:
-            try:
-                if not self.conn.poll(timeout):
-                    break
-                out.append(self.conn.recv())
-                self.spoke = True
-            except (EOFError, OSError):
-                self.alive = False
-            timeout = 0.0
-        return out
+        got = super().poll(timeout)
+        self.spoke = self.spoke or bool(got)
+        return out + got
 
     def finish(self, proven, timeout=0.3):
         """Stop the worker: ``(open bound of its task or None, its nodes, other messages)``; the
