@@ -1,0 +1,299 @@
+"""The public entry points and the dispatch between the methods (see the package docstring)."""
+
+import time
+from math import comb
+
+import numpy as np
+
+from .._validation import as_float_array, check_choice, check_int, check_real
+from ..tolerances import TOL
+from .cells import _DEFAULT_MAX_CELLS, _cells
+from .facets import _MAX_ENUMERATED, _facets, _rank
+from .hull import _MAX_HULL_POINTS, _hull
+from .projection import _projection
+from .result import TrueQuality, _Best, _tol
+from .sets import _make_sets, _refine
+
+METRICS = ("qinf", "q1")
+
+
+def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None, tol=None, true_best=None,
+                      true_tol=None):
+    """Exact (or bracketed) ``min phi_poly`` for the polytope model: (lower, method, count, message)."""
+    dim = sets.dim
+    k = sets.verts.shape[0]
+    method = force
+    if method is None:
+        if sets.metric == "q1":
+            method = "hull" if k * sets.verts.shape[1] + 1 <= _MAX_HULL_POINTS else "cells"
+        else:
+            ok = sets.edges is not None and comb(sets.edges.shape[0], dim - 1) <= _MAX_ENUMERATED
+            method = "facets" if ok else "cells"
+    if method == "hull":
+        count = _hull(sets, best)
+        if count is not None:
+            return best.value, "hull", count, None
+        method = "cells"
+    if method == "facets":
+        if _rank(sets.edges) < dim:  # flat: no facets; the value is <= 0 and found by projection
+            return -np.inf, "facets", 0, None
+        count = _facets(sets, best)
+        return best.value, "facets", count, None
+    lower, count, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=tol or _tol,
+                                   seed_dirs=seed_dirs, true_best=true_best, true_tol=true_tol)
+    return lower, "cells", count, message
+
+
+def _seed_directions(dim):
+    from ..sphere import sphere_directions
+
+    return np.asarray(sphere_directions(3 if dim > 3 else 8, dim))
+
+
+def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
+    start = time.perf_counter()
+    deadline = None if time_limit is None else start + time_limit
+    best = _Best(count)
+    seed = _seed_directions(sets.dim)
+
+    def finish(lower, method, evaluations, message):
+        # report the true phi (the table's definition) at the directions found
+        values = sets.phi(best.dirs)
+        order = np.argsort(values, kind="stable")
+        best.values, best.dirs = values[order], best.dirs[order]
+        upper = best.value
+        lower = min(lower, upper)
+        exact = upper - lower <= 1.01 * _tol(upper)
+        return TrueQuality(
+            margin=upper, quality=max(upper, 0.0), lower=float(lower), upper=upper, exact=bool(exact),
+            directions=best.dirs.copy(), message=message, method=method, evaluations=int(evaluations),
+            wall_time=time.perf_counter() - start,
+        )
+
+    def outside(evaluations):
+        lower, upper, y = _projection(sets)
+        if y is not None:
+            best.add(np.array([upper]), y[None, :])
+            text = "the disturbance centre lies outside the wrench set: margin = -distance, by projection"
+        else:
+            lower = min(lower, 0.0)
+            text = ("the disturbance centre lies on the boundary of the wrench set (not force closure "
+                    "about it): margin 0")
+        lower = min(lower, best.value)
+        return finish(lower, "projection", evaluations, text)
+
+    best.add(sets.phi(seed), seed)
+    points = sets.verts.reshape(-1, sets.dim)
+    if _rank(points) < sets.dim:
+        # a flat set: a normal n of its span has phi(+-n) = -+n . x_c, so the margin is <= 0
+        normal = np.linalg.svd(np.vstack([points, np.zeros((1, sets.dim))]))[2][-1]
+        both = np.vstack([normal, -normal])
+        best.add(sets.phi(both), both)
+    if best.value <= 0.0:
+        return outside(0)
+
+    if sets.polyhedral:
+        lower, method, n, message = _polytope_minimum(sets, best, deadline=deadline, max_cells=max_cells,
+                                                      seed_dirs=seed, force=force)
+        if best.value <= _tol(0.0):
+            return outside(n)
+        text = f"exact ({method}, {n} {'cells' if method == 'cells' else 'facet normals'})"
+        if message is not None:
+            text = f"effort limit reached ({message}): certified bracket only ({method}, {n} cells)"
+        return finish(lower, method, n, text)
+
+    # cones: inner polytopes refined at the worst direction; each needs solving only to a
+    # fraction of the requested width
+    def inner_tol(value):
+        return max(_tol(value), 0.25 * rel_tol * abs(value))
+
+    def true_tol(value):
+        return max(_tol(value), 0.5 * rel_tol * abs(value))
+
+    rounds = 0
+    lower = -np.inf
+    message = None
+    total = 0
+    cells_used = 0
+    while True:
+        rounds += 1
+        inner_best = _Best(count)
+        remaining = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
+        inner_lower, inner_method, n, inner_message = _polytope_minimum(
+            sets, inner_best, deadline=None if remaining is None else time.perf_counter() + remaining,
+            max_cells=max(max_cells - cells_used, 1), seed_dirs=seed, force=force, tol=inner_tol, true_best=best,
+            true_tol=true_tol)
+        total += n
+        if inner_method == "cells":
+            cells_used += n
+        lower = max(lower, inner_lower)
+        if inner_best.dirs is not None:
+            best.add(sets.phi(inner_best.dirs), inner_best.dirs)
+        if best.value <= 0.0:
+            return outside(total)
+        width = best.value - lower
+        if width <= rel_tol * abs(best.value) or width <= _tol(best.value):
+            break
+        if inner_message is not None:
+            message = inner_message
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            message = "time limit"
+            break
+        if rounds >= 64:
+            message = "refinement round limit (64)"
+            break
+        sets = _refine(sets, np.vstack([best.dirs[:1], inner_best.dirs[:1]]))
+    text = (f"certified bracket from inscribed polytopes ({rounds} rounds, width "
+            f"{(best.value - lower) / max(abs(best.value), TOL.zero):.2%} of the value)")
+    if message is not None:
+        text = f"effort limit reached ({message}): " + text
+    return finish(lower, "inner", total, text)
+
+
+def _check_options(rel_tol, time_limit, max_cells, count):
+    rel_tol = check_real(rel_tol, "rel_tol", low=0.0)
+    if time_limit is not None:
+        time_limit = check_real(time_limit, "time_limit", low=0.0)
+    max_cells = check_int(max_cells, "max_cells", low=1)
+    count = check_int(count, "count", low=1)
+    return rel_tol, time_limit, max_cells, count
+
+
+def _problem_sets(problem, selected):
+    from ..problem import ProblemGeometry, SelectionProblem
+
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    geo = problem.geometry
+    if not isinstance(geo, ProblemGeometry):
+        raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
+    sel = problem.check_selection(selected, exact_k=False)
+    if sel.size == 0:
+        raise ValueError("`selected` must hold at least one index")
+    return _make_sets(np.ascontiguousarray(geo.bases[sel]), geo.friction, np.asarray(geo.center), problem.metric)
+
+
+def true_quality(problem, selected, *, rel_tol=0.01, time_limit=None, max_cells=_DEFAULT_MAX_CELLS, count=1):
+    """The true quality of `selected`: ``min`` of ``phi`` over the whole sphere, and where.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        Built by :meth:`SelectionProblem.from_contacts` (its geometry supplies the bases, the
+        friction model and the disturbance centre; its table is not used).
+    selected : sequence of int
+        Candidate indices (any number >= 1).
+    rel_tol : float, default 0.01
+        For Coulomb and soft-finger cones: stop refining once ``upper - lower <= rel_tol * |upper|``.
+        Polytopes are solved to ``1e-9`` (unless an effort limit is reached).
+    time_limit : float, optional
+        Seconds of effort; when reached, the bracket so far is returned with ``exact=False``
+        and the message says so (it never raises).
+    max_cells : int, default 20000
+        Cell (LP) budget of the branch-and-bound, same behaviour as `time_limit`.
+    count : int, default 1
+        Number of worst directions to return.
+
+    Returns
+    -------
+    TrueQuality
+
+    Examples
+    --------
+    >>> from milpgrasp import SelectionProblem, load_object, sample_contacts
+    >>> p = SelectionProblem.from_contacts(sample_contacts(load_object("gun"), 40, rng=0), 7)
+    >>> t = true_quality(p, [0, 5, 9, 14, 20, 27, 33])
+    >>> t.exact, t.quality <= p.quality([0, 5, 9, 14, 20, 27, 33])
+    (True, True)
+    """
+    rel_tol, time_limit, max_cells, count = _check_options(rel_tol, time_limit, max_cells, count)
+    sets = _problem_sets(problem, selected)
+    return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count)
+
+
+def set_true_quality(wrenches, metric="qinf", *, center=None, friction=None, rel_tol=0.01, time_limit=None,
+                     max_cells=_DEFAULT_MAX_CELLS, count=1, method=None):
+    """:func:`true_quality` of explicit wrench sets (no :class:`SelectionProblem`).
+
+    Parameters
+    ----------
+    wrenches : (k, dim) or (k, dim, m) float
+        Frictionless generators, or wrench bases when `friction` is given (as for
+        :func:`milpgrasp.quality`).
+    metric : {"qinf", "q1"}, default "qinf"
+    center : (dim,) float, optional
+        The disturbance centre; default the origin.
+    friction : FrictionModel or str, optional
+    rel_tol, time_limit, max_cells, count
+        As for :func:`true_quality`.
+    method : {None, "facets", "hull", "cells"}, default None
+        Force one exact method for the polytopes (None: chosen by size). For tests and timing.
+
+    Returns
+    -------
+    TrueQuality
+    """
+    from ..metrics import _center, _prepare
+
+    metric = check_choice(metric, "metric", METRICS)
+    rel_tol, time_limit, max_cells, count = _check_options(rel_tol, time_limit, max_cells, count)
+    if method is not None:
+        method = check_choice(method, "method", ("facets", "hull", "cells"))
+    model, basis = _prepare(wrenches, friction)
+    c = _center(center, basis.shape[1])
+    sets = _make_sets(np.ascontiguousarray(basis), model, c, metric)
+    if method == "facets" and (metric != "qinf" or sets.edges is None):
+        raise ValueError("`method` 'facets' needs metric 'qinf'")
+    return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count, force=method)
+
+
+def worst_directions(problem, selected, *, count=4, rel_tol=0.01, time_limit=None, max_cells=_DEFAULT_MAX_CELLS):
+    """Unit directions where `selected` is weakest (the worst first), to append as table rows.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts`.
+    selected : sequence of int
+    count : int, default 4
+        At most this many distinct directions (the lowest values of ``phi`` found).
+    rel_tol, time_limit, max_cells
+        As for :func:`true_quality`.
+
+    Returns
+    -------
+    directions : (m, dim) float
+        ``1 <= m <= count``; see :func:`direction_rows` for their rows.
+    """
+    return true_quality(problem, selected, count=count, rel_tol=rel_tol, time_limit=time_limit,
+                        max_cells=max_cells).directions
+
+
+def direction_rows(problem, directions):
+    """Table rows of new directions for every candidate: ``(support, offset)`` ready to append.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts`.
+    directions : (m, dim) float
+        Nonzero directions (normalised here).
+
+    Returns
+    -------
+    support : (m, n_candidates) float
+        ``friction.support(bases, y)``.
+    offset : (m,) float
+        ``y . x_c``.
+    """
+    from ..problem import ProblemGeometry, SelectionProblem
+    from ..sphere import _directions_view
+
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    geo = problem.geometry
+    if not isinstance(geo, ProblemGeometry):
+        raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
+    dirs = np.array(_directions_view(as_float_array(directions, "directions", ndim=2), geo.dim))
+    return geo.friction.support(geo.bases, dirs), dirs @ geo.center
