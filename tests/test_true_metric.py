@@ -7,6 +7,7 @@ never a quality above its set's true quality.
 """
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -128,3 +129,17 @@ def test_no_force_closure_is_warned_before_solving():
 
 def test_the_spatial_case_is_not_degenerate():
     assert _case("spatial-qinf")[1] > 0.1  # a force-closure optimum, so the comparisons mean something
+
+
+@pytest.mark.parametrize("method", ["greedy", "saturate+polish"])
+def test_large_sets_take_cheap_local_cuts_and_still_report_the_truth(method):
+    # k = 27 frictionless: C(27, 5) facet subsets, above the threshold of the local search
+    from milpgrasp.solvers import lazy
+
+    problem = mg.problem_from_model("airplane", k=27, n_candidates=60)
+    assert math.comb(27, 5) > lazy._CHEAP_FACETS
+    res = mg.solve(problem, method)
+    truth = true_quality(problem, res.selected)
+    assert res.quality <= truth.quality + 1e-12
+    assert truth.lower - 1e-9 <= res.margin <= truth.upper + 1e-9
+    assert res.grid_margin >= res.margin - 1e-9

@@ -187,6 +187,8 @@ class _Loop:
                         break
             if self.expired():
                 break
+        if self.best is None:  # only cheap cuts so far: the answer still needs its true value
+            self.look(selected, _HEURISTIC_ORACLE_BUDGET)
         return note
 
     def separator(self):
