@@ -15,6 +15,8 @@ heavy modelling layers (cvxpy, pyomo) are imported only when used.
 
 from importlib import import_module
 
+from . import _logging  # noqa: F401  (the package logger and its NullHandler)
+
 __version__ = "0.1.0"
 
 # public name -> module that defines it

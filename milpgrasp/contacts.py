@@ -20,15 +20,22 @@ Sampling schemes
     with a random phase (corners skipped).
 ``"surface"``
     Points drawn uniformly with respect to area (perimeter length for a polygon): a face
-    with probability proportional to its area, then a uniform point in it. Several
-    candidates may share a face.
+    with probability proportional to its area, then a uniform point in it, by
+    :func:`trimesh.sample.sample_surface` with the sampler's generator as its ``seed``
+    (deterministic for a seed). Several candidates may share a face.
+
+Which to use: on scanned meshes (many small faces of similar size) face centres are
+close to uniform over the surface. CAD meshes (a few large triangles on flat sides, thin
+strips around curved ones) put most face centres on the strips, often on a few rings or
+planes; ``"surface"`` spreads the candidates over the area instead. ``milpgrasp select``
+says so when the face-centre candidates crowd onto few planes (:func:`shared_plane_fraction`).
 """
 
 import numpy as np
 
 from ._validation import as_float_array, as_rng, check_choice, check_int
 
-__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames"]
+__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames", "shared_plane_fraction"]
 
 SCHEMES = ("faces", "surface")
 
@@ -187,7 +194,8 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
         Number of candidates. For ``scheme="faces"`` on a mesh at most the number of faces.
     scheme : {"faces", "surface"}, default "faces"
         ``"faces"``: centres of distinct faces drawn uniformly (the paper's scheme);
-        ``"surface"``: area-weighted uniform surface points. See the module docstring.
+        ``"surface"``: area-weighted uniform surface points
+        (:func:`trimesh.sample.sample_surface`). See the module docstring.
     rng : int, numpy Generator or None, default 0
         Seed or generator.
 
@@ -224,13 +232,12 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
         points = obj.face_centers[ids]
         normals = obj.inward_normals[ids]
     else:
-        areas = obj.face_areas
-        ids = gen.choice(len(areas), size=n_candidates, p=areas / areas.sum())
-        u, v = gen.random(n_candidates), gen.random(n_candidates)
-        flip = u + v > 1.0
-        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-        tri = np.asarray(obj.mesh.triangles)[ids]
-        points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+        import trimesh.sample
+
+        # trimesh draws from the Generator it is given (numpy returns a Generator unaltered
+        # from default_rng), so a seed gives the same points everywhere
+        points, ids = trimesh.sample.sample_surface(obj.mesh, n_candidates, seed=gen)
+        ids = np.asarray(ids, dtype=np.int64)
         normals = obj.inward_normals[ids]
     return ContactSet(points, normals, None, ids, center_of_mass=obj.center_of_mass, name=obj.name)
 
@@ -252,3 +259,34 @@ def _sample_polygon(obj, n, scheme, gen):
     points = poly[ids] + frac[:, None] * edges[ids]
     normals = obj.inward_normals[ids]
     return points, normals, ids
+
+
+def shared_plane_fraction(contacts, *, scale=None, decimals=3):
+    """The fraction of contacts that share their tangent plane with another contact.
+
+    Face-centre candidates on a CAD mesh (large flat triangles, fans around curved
+    sides) crowd onto a few planes, where they add no new wrench directions; a high
+    fraction (``milpgrasp select`` says so above 0.5) suggests ``scheme="surface"``.
+
+    Parameters
+    ----------
+    contacts : ContactSet
+    scale : float, optional
+        Length the plane offsets are compared in; default the largest distance of a
+        contact from the centre of mass (or the origin).
+    decimals : int, default 3
+        Normals and offsets/scale agreeing to this many decimals count as one plane.
+
+    Returns
+    -------
+    float
+        In [0, 1].
+    """
+    pts, nrm = contacts.points, contacts.normals
+    ref = contacts.center_of_mass if contacts.center_of_mass is not None else np.zeros(contacts.dim)
+    if scale is None:
+        scale = float(np.linalg.norm(pts - ref, axis=1).max()) or 1.0
+    offset = np.einsum("ij,ij->i", nrm, pts - ref) / scale
+    keys = np.round(np.column_stack([nrm, offset]), decimals) + 0.0  # +0.0: one key for -0.0 and 0.0
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    return float(np.mean(counts[inverse.reshape(-1)] > 1))

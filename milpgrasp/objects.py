@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._logging import get_logger
 from ._validation import as_float_array, check_bool
 from .tolerances import TOL
 
@@ -50,10 +51,13 @@ __all__ = [
     "bundled_models",
     "models_dir",
     "MESH_FORMATS",
+    "sniff_format",
 ]
 
 #: File extensions load_object reads (through trimesh).
 MESH_FORMATS = ("obj", "stl", "off", "ply", "glb", "gltf")
+
+_log = get_logger(__name__)
 
 _MODEL_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".glb")
 
@@ -267,7 +271,9 @@ def load_object(source, *, repair=False):
         When the file does not exist, is a directory, or cannot be read.
     ValueError
         When the file is empty, is not a mesh trimesh can read, holds no triangles, has
-        non-finite vertices or zero-area faces (unless ``repair=True``).
+        non-finite vertices, zero-area or duplicate faces (unless ``repair=True``), or
+        when its content is no mesh format (the format is read from the content, so a PLY
+        file named ``.stl`` loads as PLY).
 
     Examples
     --------
@@ -315,13 +321,26 @@ def _load_file(path, *, name, repair):
         raise OSError(f"`source` {str(path)!r} cannot be read ({_one_line(exc.strerror or exc)})") from None
     if size == 0:
         raise ValueError(f"`source` {str(path)!r} is empty; expected a {suffix.upper()} mesh")
+    file_type = sniff_format(path)
+    if file_type is None:
+        raise ValueError(
+            f"`source` {str(path)!r} does not look like a mesh file: its first bytes are those of none of "
+            "PLY, OFF, OBJ, STL (ASCII or binary), GLB or GLTF"
+        )
+    if file_type != suffix and {file_type, suffix} != {"glb", "gltf"}:
+        _log.info("%s holds a %s mesh despite its .%s name; reading it as %s", path, file_type.upper(), suffix,
+                  file_type.upper())
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            loaded = trimesh.load(str(path), force="mesh", process=False)
+            if file_type == "gltf":  # may reference side files: let trimesh resolve them from the path
+                loaded = trimesh.load(str(path), force="mesh", process=False)
+            else:
+                with open(path, "rb") as fh:
+                    loaded = trimesh.load(fh, file_type=file_type, force="mesh", process=False)
     except Exception as exc:  # trimesh's loaders raise anything from IndexError to KeyError
         raise ValueError(
-            f"`source` {str(path)!r} is not a readable {suffix.upper()} mesh "
+            f"`source` {str(path)!r} is not a readable {file_type.upper()} mesh "
             f"({type(exc).__name__}: {_one_line(exc)[:200]})"
         ) from None
     if not isinstance(loaded, trimesh.Trimesh) or len(getattr(loaded, "faces", ())) == 0:
@@ -330,6 +349,53 @@ def _load_file(path, *, name, repair):
     faces = np.asarray(loaded.faces, dtype=np.int64)
     return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}",
                   stacklevel=5)
+
+
+_OBJ_KEYWORDS = (b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl")
+
+
+def sniff_format(path):
+    """The mesh format of the file at `path` from its first bytes, or None.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    {"ply", "off", "glb", "gltf", "stl", "obj"} or None
+        A binary STL is recognised by its size (84 bytes plus 50 per triangle, the count
+        stored at byte 80), an ASCII one by ``solid`` followed by ``facet``; OBJ by its
+        first statements (``v``, ``f``, ``o``, ...); None when nothing matches. The
+        file's extension is not consulted: a PLY file named ``.stl`` is a PLY mesh.
+    """
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"glTF"):
+        return "glb"
+    if size >= 84:
+        count = int.from_bytes(head[80:84], "little")
+        if 84 + 50 * count == size:
+            return "stl"
+    text = head.lstrip()
+    if text.startswith(b"ply") and text[3:4] in (b"\n", b"\r"):
+        return "ply"
+    first = text.split(None, 1)[0] if text else b""
+    if first in (b"OFF", b"COFF", b"NOFF", b"CNOFF", b"STOFF", b"4OFF", b"nOFF"):
+        return "off"
+    if first == b"solid" and b"facet" in text:
+        return "stl"
+    if text.startswith(b"{") and b'"asset"' in head:
+        return "gltf"
+    statements = [line.split(None, 1)[0] for line in text.splitlines()[:-1] if line.strip()
+                  and not line.lstrip().startswith(b"#")]
+    if statements and all(s in _OBJ_KEYWORDS for s in statements) and (b"v" in statements or b"f" in statements):
+        return "obj"
+    if not statements and text.startswith(b"#") and b"\nv " in head:
+        return "obj"
+    return None
 
 
 def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
@@ -366,8 +432,16 @@ def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
             raise ValueError(f"{label} has only zero-area faces; expected triangles with positive area")
         mesh.update_faces(keep)
         mesh.remove_unreferenced_vertices()
-    if repair:
-        mesh.update_faces(mesh.unique_faces())
+    unique = np.asarray(mesh.unique_faces(), dtype=bool)  # a mask: the first copy of each face
+    if not unique.all():
+        # a repeated triangle breaks watertightness and weights its area twice: the centre
+        # of mass would move without a word
+        if not repair:
+            raise ValueError(
+                f"{label} has {int((~unique).sum())} duplicate faces (of {len(mesh.faces)}); "
+                "expected each triangle once (or pass repair=True to drop the copies)"
+            )
+        mesh.update_faces(unique)
         mesh.remove_unreferenced_vertices()
     return _from_mesh(mesh, name, source, repair=repair, stacklevel=stacklevel)
 

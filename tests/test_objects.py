@@ -316,7 +316,7 @@ def test_empty_file(tmp_path, suffix):
 def test_garbage_file_is_one_line_error(tmp_path, suffix, payload):
     p = tmp_path / f"garbage.{suffix}"
     p.write_bytes(payload)
-    with pytest.raises(ValueError, match=rf"`source` '.*garbage\.{suffix}' (is not a readable|holds no triangles)") as info:
+    with pytest.raises(ValueError, match=rf"`source` '.*garbage\.{suffix}' (is not a readable|holds no triangles|does not look like a mesh file)") as info:
         load_object(p)
     assert "\n" not in str(info.value)
 
@@ -416,3 +416,50 @@ def test_transformed_keeps_faces_and_moves_com():
     assert moved.scale == pytest.approx(obj.scale)
     with pytest.raises(ValueError, match="`rotation` must be a proper rotation"):
         obj.transformed(np.diag([1.0, 1.0, -1.0]))
+
+
+@pytest.mark.parametrize("fmt", ["ply", "off", "obj", "stl", "glb"])
+def test_format_is_read_from_content(tmp_path, fmt):
+    import trimesh
+
+    from milpgrasp.objects import sniff_format
+
+    box = trimesh.creation.box()
+    p = tmp_path / f"box.{fmt}"
+    box.export(p)
+    assert sniff_format(p) == fmt
+    misnamed = tmp_path / ("box.stl" if fmt != "stl" else "box.ply")
+    p.rename(misnamed)
+    obj = load_object(misnamed)
+    assert obj.n_faces == 12 and obj.watertight
+    np.testing.assert_allclose(obj.center_of_mass, 0.0, atol=1e-12)
+
+
+def test_ascii_stl_is_recognised(tmp_path):
+    import trimesh
+
+    from milpgrasp.objects import sniff_format
+
+    p = tmp_path / "box.obj"
+    p.write_text(trimesh.exchange.stl.export_stl_ascii(trimesh.creation.box()))
+    assert sniff_format(p) == "stl"
+    assert load_object(p).n_faces == 12
+
+
+def test_unrecognised_content_is_a_clear_error(tmp_path):
+    p = tmp_path / "notes.stl"
+    p.write_text("shopping list\neggs\n")
+    with pytest.raises(ValueError, match=r"`source` '.*notes\.stl' does not look like a mesh file.*PLY, OFF, OBJ, STL"):
+        load_object(p)
+
+
+def test_duplicate_faces_are_refused_without_repair():
+    import trimesh
+
+    box = trimesh.creation.box()
+    faces = np.vstack([box.faces, box.faces[:4]])
+    with pytest.raises(ValueError, match=r"has 4 duplicate faces \(of 16\).*repair=True"):
+        mesh_object(box.vertices, faces)
+    repaired = mesh_object(box.vertices, faces, repair=True)
+    assert repaired.n_faces == 12 and repaired.watertight
+    np.testing.assert_allclose(repaired.center_of_mass, 0.0, atol=1e-12)

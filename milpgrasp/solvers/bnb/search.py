@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
 from ...result import Status, relative_gap
 from ...tolerances import TOL
@@ -40,6 +41,8 @@ from .heuristics import integral_parts, margin_of, polish_set, saturate_heuristi
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .rows import RowPool
+
+_log = get_logger(__name__)
 
 __all__ = ["_Search"]
 
@@ -216,11 +219,10 @@ class _Search:
             self.last_print = now
             ub = self.global_bound(current_bound)
             gap = relative_gap(self.inc_value, ub) if self.incumbent is not None else float("inf")
-            print(
+            progress(_log, (
                 f"bnb: nodes {self.nodes + self.race.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
-                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s",
-                flush=True,
-            )
+                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
+            ), verbose=self.options.verbose)
 
     # -- heuristics -----------------------------------------------------------------------
     def timed_heuristic(self, find, force=False):
