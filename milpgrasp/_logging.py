@@ -141,19 +141,33 @@ class _CliFilter(logging.Filter):
         return record.levelno >= self.level or getattr(record, "important", False)
 
 
-def configure_cli(verbose=0, quiet=False, *, stream=None):
+class _CliFormatter(logging.Formatter):
+    def __init__(self, prefix, show_names):
+        super().__init__()
+        self.prefix = prefix
+        self.show_names = show_names
+
+    def format(self, record):
+        level = "" if record.levelno < logging.WARNING else record.levelname.lower() + ": "
+        where = f"[{record.name}] " if self.show_names else ""
+        return f"{self.prefix}{where}{level}{' '.join(record.getMessage().split()) if level else record.getMessage()}"
+
+
+def configure_cli(verbose=0, quiet=False, *, command=None, stream=None):
     """Send the ``milpgrasp`` loggers to stderr for one command-line run; returns the handler.
 
     The level follows :func:`cli_level`; records logged with ``extra={"important": True}``
     (not watertight, not force closure, the k <= dim warning) pass even with ``-q``.
+    Lines read ``milpgrasp COMMAND: warning: ...`` (warnings and errors on one line), and
+    progress lines ``milpgrasp COMMAND: bnb: nodes ...``; with ``-vv`` the logger's name
+    is shown too.
     Call :func:`unconfigure_cli` with the handler when the run ends.
     """
     level = cli_level(verbose, quiet)
     handler = _CurrentStderr() if stream is None else logging.StreamHandler(stream)
     handler.setLevel(logging.DEBUG)
     handler.addFilter(_CliFilter(level))
-    handler.setFormatter(logging.Formatter("milpgrasp: %(message)s" if level > logging.DEBUG
-                                           else "milpgrasp [%(name)s]: %(message)s"))
+    handler.setFormatter(_CliFormatter(f"milpgrasp {command}: " if command else "milpgrasp: ", level <= logging.DEBUG))
     logger = logging.getLogger(LOGGER_NAME)
     handler._milpgrasp_saved_level = logger.level  # restored by unconfigure_cli
     logger.setLevel(min(level, logging.WARNING))

@@ -28,14 +28,14 @@ Which to use: on scanned meshes (many small faces of similar size) face centres 
 close to uniform over the surface. CAD meshes (a few large triangles on flat sides, thin
 strips around curved ones) put most face centres on the strips, often on a few rings or
 planes; ``"surface"`` spreads the candidates over the area instead. ``milpgrasp select``
-says so when the face-centre candidates crowd onto few planes (:func:`shared_plane_fraction`).
+says so when most of a mesh's area is on few faces (:func:`face_area_concentration`).
 """
 
 import numpy as np
 
 from ._validation import as_float_array, as_rng, check_choice, check_int
 
-__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames", "shared_plane_fraction"]
+__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames", "face_area_concentration"]
 
 SCHEMES = ("faces", "surface")
 
@@ -261,32 +261,31 @@ def _sample_polygon(obj, n, scheme, gen):
     return points, normals, ids
 
 
-def shared_plane_fraction(contacts, *, scale=None, decimals=3):
-    """The fraction of contacts that share their tangent plane with another contact.
 
-    Face-centre candidates on a CAD mesh (large flat triangles, fans around curved
-    sides) crowd onto a few planes, where they add no new wrench directions; a high
-    fraction (``milpgrasp select`` says so above 0.5) suggests ``scheme="surface"``.
+def face_area_concentration(obj, fraction=0.1):
+    """The share of a mesh's area held by its largest `fraction` of faces.
+
+    Face-centre candidates (``scheme="faces"``) fall on faces in proportion to their
+    number, not their area. On a CAD mesh (large flat triangles on plane sides, fans and
+    thin strips on curved ones) most of the area is on a few faces, so the candidates
+    crowd onto the small faces of edges and rings and miss the large ones;
+    ``scheme="surface"`` samples by area. ``milpgrasp select`` says so above 0.5 (half
+    the area on a tenth of the faces; the bundled scanned models are at 0.15-0.41).
 
     Parameters
     ----------
-    contacts : ContactSet
-    scale : float, optional
-        Length the plane offsets are compared in; default the largest distance of a
-        contact from the centre of mass (or the origin).
-    decimals : int, default 3
-        Normals and offsets/scale agreeing to this many decimals count as one plane.
+    obj : RigidObject
+        A mesh (for a polygon the answer is 0: its candidates are spaced by length).
+    fraction : float, default 0.1
+        The share of the faces, largest first, whose area is summed.
 
     Returns
     -------
     float
-        In [0, 1].
+        In (0, 1]; `fraction` itself when every face has the same area.
     """
-    pts, nrm = contacts.points, contacts.normals
-    ref = contacts.center_of_mass if contacts.center_of_mass is not None else np.zeros(contacts.dim)
-    if scale is None:
-        scale = float(np.linalg.norm(pts - ref, axis=1).max()) or 1.0
-    offset = np.einsum("ij,ij->i", nrm, pts - ref) / scale
-    keys = np.round(np.column_stack([nrm, offset]), decimals) + 0.0  # +0.0: one key for -0.0 and 0.0
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    return float(np.mean(counts[inverse.reshape(-1)] > 1))
+    if obj.is_planar:
+        return 0.0
+    areas = np.sort(np.asarray(obj.face_areas))[::-1]
+    top = max(1, int(round(fraction * len(areas))))
+    return float(areas[:top].sum() / areas.sum())

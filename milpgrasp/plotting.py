@@ -2,7 +2,11 @@
 
 :func:`plot_selection` draws the object (a shaded mesh, or a filled polygon), every
 candidate as a small grey dot, and the chosen contacts as red dots with arrows along
-their inward normals (the direction the finger pushes). The 3-D viewpoint is the
+their inward normals (the direction the finger pushes) and, with friction, the friction
+cone of half-angle ``atan(mu)`` about that normal (two rays in the plane), drawn ending at
+the contact like the arrow. The title says what was solved and how well:
+:func:`selection_title` builds it from the method, status, k, metric, true quality,
+friction and gravity. The 3-D viewpoint is the
 direction from which most chosen contacts face the viewer (their outward normals point
 towards the eye); contacts on the far side are drawn hollow and faded, since matplotlib
 has no depth test between a mesh and markers.
@@ -12,7 +16,70 @@ matplotlib is imported inside the functions, with the Agg backend when none is c
 
 import numpy as np
 
-__all__ = ["plot_selection", "best_view"]
+__all__ = ["plot_selection", "best_view", "selection_title"]
+
+_METRIC_LABEL = {"qinf": "Q∞", "q1": "Q1"}
+
+
+def _short(x):
+    return "none" if x is None else format(float(x), ".4g")
+
+
+def selection_title(name=None, *, method=None, status=None, k=None, metric=None, quality=None, exact=None,
+                    force_closure=None, friction=None, mu=None, gravity=None):
+    """A two-line title for a picture of a selection.
+
+    Parameters
+    ----------
+    name : str, optional
+        The object's name (a short one: a file's stem, not its path).
+    method, status : str, optional
+        The method and the result's status (``"optimal"``, ``"interrupted"``, ...).
+    k : int, optional
+    metric : {"qinf", "q1"}, optional
+    quality : float or (float, float), optional
+        The true quality, or its certified bracket ``(lower, upper)``.
+    exact : bool, optional
+        Whether `quality` is exact (else "certified" is said of the bracket).
+    force_closure : bool, optional
+        False adds "not force closure".
+    friction : str, optional
+        ``"none"``, ``"coulomb"``, ``"pyramid"``, ``"soft"`` (or any label).
+    mu : float, optional
+        Shown with the friction model.
+    gravity : float or sequence, optional
+        The load's weight, shown when given.
+
+    Returns
+    -------
+    str
+        Line 1 the instance (object, k, metric, friction, gravity), line 2 the answer
+        (method, status, quality). Pieces left as None are left out.
+    """
+    head = [p for p in (
+        None if name is None else str(name),
+        None if k is None else f"k={int(k)}",
+        None if metric is None else _METRIC_LABEL.get(metric, str(metric)),
+        None if friction is None else ("frictionless" if friction in ("none", "frictionless") else
+                                       f"{friction} μ={mu:g}" if mu is not None else str(friction)),
+        None if gravity is None else "gravity " + (f"{gravity:g}" if np.ndim(gravity) == 0 else
+                                                   "(" + ", ".join(f"{g:g}" for g in np.ravel(gravity)) + ")"),
+    ) if p]
+    answer = []
+    if method is not None:
+        answer.append(str(method) + ("" if status is None else f" ({status})"))
+    elif status is not None:
+        answer.append(str(status))
+    if quality is not None:
+        if np.ndim(quality) == 0 or (exact and np.ndim(quality) == 1 and quality[0] == quality[-1]):
+            value = float(np.ravel(quality)[0])
+            answer.append(f"quality {_short(value)}" + (" (exact)" if exact else ""))
+        else:
+            lo, hi = (float(v) for v in quality)
+            answer.append(f"quality in [{_short(lo)}, {_short(hi)}]" + ("" if exact else " (certified)"))
+    if force_closure is False:
+        answer.append("not force closure")
+    return "\n".join(line for line in (", ".join(head), ", ".join(answer)) if line)
 
 
 def _fibonacci_sphere(m):
@@ -55,7 +122,7 @@ def _view_vector(elev, azim):
 
 
 def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_candidates=True, view=None,
-                   gravity=None, dpi=120):
+                   gravity=None, mu=None, dpi=120, **title_pieces):
     """Draw `obj` with its candidate contacts and the `selected` ones with their normals.
 
     Parameters
@@ -67,6 +134,7 @@ def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_ca
     path : str or path-like, optional
         Write the figure there (PNG by the file's extension) and close it.
     title : str, optional
+        Default :func:`selection_title` of `title_pieces` (none: no title).
     show_candidates : bool, default True
         Draw the unselected candidates as small grey dots.
     view : (float, float), optional
@@ -74,7 +142,14 @@ def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_ca
         selected contacts. A 3-D object gets a second panel from the opposite side.
     gravity : (dim,) float, optional
         Draw the direction of gravity as a blue arrow through the object.
+    mu : float, optional
+        Friction coefficient: draw the friction cone (half-angle ``atan(mu)``) about the
+        inward normal of each chosen contact. None or 0: normals only.
     dpi : int, default 120
+    **title_pieces
+        ``name``, ``method``, ``status``, ``k``, ``metric``, ``quality``, ``exact``,
+        ``force_closure``, ``friction``, passed to :func:`selection_title` with `mu`
+        (``name`` defaults to the object's name).
 
     Returns
     -------
@@ -89,19 +164,48 @@ def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_ca
     sel = np.asarray(selected, dtype=np.int64).reshape(-1)
     if sel.size and (sel.min() < 0 or sel.max() >= len(contacts)):
         raise ValueError(f"`selected` indices must lie in [0, {len(contacts) - 1}]")
+    unknown = set(title_pieces) - {"name", "method", "status", "k", "metric", "quality", "exact", "force_closure",
+                                   "friction"}
+    if unknown:
+        raise TypeError(f"plot_selection() got unexpected keyword argument(s) {', '.join(sorted(unknown))}")
+    if mu is not None and not (np.isfinite(mu) and mu >= 0):
+        raise ValueError(f"`mu` must be a finite number >= 0, got {mu!r}")
+    cone = float(mu) if mu else None
     if obj.is_planar:
-        fig = _plot_planar(plt, obj, contacts, sel, show_candidates)
+        fig = _plot_planar(plt, obj, contacts, sel, show_candidates, cone)
     else:
-        fig = _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity)
+        fig = _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, cone)
+    if title is None and title_pieces:
+        friction = title_pieces.get("friction")
+        title_pieces.setdefault("name", obj.name)
+        title = selection_title(**title_pieces, mu=mu if friction not in (None, "none", "frictionless") else None,
+                                gravity=None)
     if title:
-        fig.suptitle(title, fontsize=11)
+        fig.suptitle(title, fontsize=10.5)
     if path is not None:
         fig.savefig(path, dpi=dpi)
         plt.close(fig)
     return fig
 
 
-def _plot_planar(plt, obj, contacts, sel, show_candidates):
+def _cone_rays(normal, mu):
+    """The two unit directions, outwards from a planar contact, of its friction cone's edges."""
+    t = np.array([normal[1], -normal[0]])
+    c = 1.0 / np.hypot(1.0, mu)
+    return [-(c * normal + s * c * mu * t) for s in (1.0, -1.0)]
+
+
+def _cone_surface(point, normal, mu, height, segments=18):
+    """Triangles of the friction cone with apex at `point`, opening outwards along -`normal`."""
+    from .contacts import tangent_frames
+
+    t1, t2 = tangent_frames(normal[None, :])[0]
+    phi = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    rim = point - height * normal + height * mu * (np.cos(phi)[:, None] * t1 + np.sin(phi)[:, None] * t2)
+    return [np.array([point, rim[i], rim[i + 1]]) for i in range(segments)]
+
+
+def _plot_planar(plt, obj, contacts, sel, show_candidates, mu=None):
     fig, ax = plt.subplots(figsize=(6.5, 6))
     poly = np.vstack([obj.polygon, obj.polygon[:1]])
     ax.fill(poly[:, 0], poly[:, 1], color="0.85", edgecolor="0.3", linewidth=1.2)
@@ -116,6 +220,12 @@ def _plot_planar(plt, obj, contacts, sel, show_candidates):
         tail = p - length * n
         ax.quiver(tail[:, 0], tail[:, 1], length * n[:, 0], length * n[:, 1], angles="xy", scale_units="xy",
                   scale=1.0, color="tab:red", width=0.006)
+        if mu is not None:
+            for i, (pi, ni) in enumerate(zip(p, n)):
+                for j, ray in enumerate(_cone_rays(ni, mu)):
+                    end = pi + 0.8 * length * ray
+                    ax.plot([pi[0], end[0]], [pi[1], end[1]], color="tab:orange", linewidth=1.3,
+                            label=f"friction cone (μ={mu:g})" if i == j == 0 else None)
         ax.plot(*p.T, "o", color="tab:red", markersize=6, label=f"selected ({sel.size})")
     ax.set_aspect("equal")
     pad = 0.3 * obj.scale
@@ -127,7 +237,7 @@ def _plot_planar(plt, obj, contacts, sel, show_candidates):
     return fig
 
 
-def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity):
+def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, mu=None):
     fig = plt.figure(figsize=(11, 5.6))
     if view is None:
         normals_for_view = contacts.normals[sel] if sel.size else contacts.normals
@@ -136,14 +246,14 @@ def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity):
     views = [(elev, azim), (-elev, azim + 180.0)]
     for i, (e, a) in enumerate(views):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
-        _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, e, a, gravity, legend=(i == 0))
+        _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, e, a, gravity, legend=(i == 0), mu=mu)
         ax.set_title(("best view" if i == 0 else "opposite side") + f" (elev {e:.0f}, azim {a % 360:.0f})",
                      fontsize=9)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.9, wspace=0.0)
     return fig
 
 
-def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gravity, legend):
+def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gravity, legend, mu=None):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax.computed_zorder = False
@@ -173,6 +283,11 @@ def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gr
             tail = pts[front] - length * nrm[front]
             ax.quiver(*tail.T, *(length * nrm[front]).T, color="tab:red", linewidth=1.8,
                       arrow_length_ratio=0.3, zorder=4)
+            if mu is not None:
+                cones = [tri for i in front for tri in _cone_surface(pts[i], nrm[i], mu, 0.8 * length)]
+                ax.add_collection3d(Poly3DCollection(cones, facecolors=(1.0, 0.55, 0.1, 0.35),
+                                                     edgecolors=(0.8, 0.4, 0.0, 0.5), linewidths=0.3, zorder=4))
+                ax.plot([], [], color="tab:orange", alpha=0.6, linewidth=6, label=f"friction cone (μ={mu:g})")
             ax.scatter(*pts[front].T, s=40, color="tab:red", edgecolor="k", linewidth=0.6, depthshade=False,
                        zorder=5, label="chosen contact + normal force")
         if back.size:

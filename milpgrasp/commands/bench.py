@@ -48,7 +48,6 @@ def register(subparsers):
     p.add_argument("--threads", type=int, default=1, help="HiGHS/BLAS threads per run (default 1)")
     p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded with status 'error'")
     p.add_argument("--dry-run", action="store_true", help="list the pending runs and exit")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
     return p
 

@@ -1,20 +1,62 @@
 """``milpgrasp select [MODEL]``: choose k contacts on a mesh and report their quality.
 
-MODEL is a mesh file (OBJ, STL, OFF, PLY, GLB) or the name of a bundled model (default
-``brain``). The command samples candidate contacts, builds the support table
+The command samples candidate contacts, builds the support table
 (:meth:`milpgrasp.SelectionProblem.from_contacts`), runs a method of the solver registry,
-prints a short summary, and optionally writes the selection as JSON (``--json``) and a
-picture of it (``--plot``).
+prints a short summary on stdout, and optionally writes the selection as JSON (``--json``)
+and a picture of it (``--plot``). Progress and warnings go to stderr (the ``milpgrasp``
+logger; ``-v``, ``-vv``, ``-q``). Ctrl-C stops the solve: what it found is still
+summarised and written, and the exit status is 130.
 """
 
 import argparse
 import sys
 
-__all__ = ["register", "run", "DEFAULT_MODEL", "DEFAULT_METHOD"]
+__all__ = ["register", "run", "DEFAULT_MODEL", "DEFAULT_METHOD", "FLAGS", "REWRITES"]
 
 DEFAULT_MODEL = "brain"
 DEFAULT_METHOD = "saturate+polish"
 FRICTION_CHOICES = ("none", "coulomb", "pyramid", "soft")
+
+DESCRIPTION = """\
+Choose k contacts on an object and report how well they hold it.
+
+MODEL is a mesh file (OBJ, STL, OFF, PLY, GLB; the format is read from the content) or
+the name of a bundled model (airplane, brain, gun, shark, vase; default brain). The
+command samples candidate contacts, builds the support table, runs METHOD, and prints a
+summary on stdout. The quality reported is the true one (exact, or a certified bracket).
+"""
+
+EPILOG = """\
+examples:
+  milpgrasp select brain -k 7
+  milpgrasp select part.stl -k 6 --friction coulomb --mu 0.4 --plot part.png
+  milpgrasp select vase -k 9 --method bnb --time-limit 30 -v --json vase.json
+  milpgrasp select gun -k 8 --scheme surface --json - | python -m json.tool
+
+Exit status 0 on success, 2 on bad input, 130 when interrupted (Ctrl-C; the summary, JSON
+and picture of what was found are still written). Progress (-v), solver logs (-vv) and
+warnings go to stderr; -q keeps the warnings that matter (not watertight, not force
+closure, too few contacts) and errors.
+"""
+
+#: Library parameter names -> the flag a user of this command typed.
+FLAGS = {
+    "source": "MODEL", "k": "-k/--k", "n_candidates": "--candidates", "metric": "--metric", "method": "--method",
+    "friction": "--friction", "mu": "--mu", "edges": "--edges", "torsional_mu": "--torsional-mu",
+    "gravity": "--gravity", "resolution": "--resolution", "scheme": "--scheme", "rng": "--seed", "seed": "--seed",
+    "time_limit": "--time-limit", "repair": "--repair", "obj": "MODEL",
+}
+
+#: Messages about parameters with no flag of their own, in the flags' terms.
+REWRITES = (
+    (r"^`resolution`=(\d+)", r"`--resolution` \1 is too large:"),
+    (r" \(`max_table_bytes`\); use a smaller resolution", r"; use a smaller `--resolution` or fewer `--candidates`"),
+    (r"more than `max_subsets`=(\d+); raise `max_subsets` or use an exact method such as 'milp'",
+     r"more than its limit of \1; use a smaller `-k` or `--candidates`, or `--method milp`"),
+)
+
+#: Methods whose ``verbose`` is a raw solver log (shown with -vv); bnb's is a progress line (-v).
+_SOLVER_LOG_METHODS = ("milp", "cover", "cvxpy", "pyomo")
 
 
 def _gravity(text):
@@ -35,11 +77,11 @@ def register(subparsers):
     p = subparsers.add_parser(
         "select",
         help="choose k contacts on an object (mesh file or bundled model) and report their quality",
-        description=__doc__.split("\n\n")[1].replace("\n", " "),
+        description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("model", nargs="?", default=DEFAULT_MODEL, metavar="MODEL",
                    help=f"mesh file or bundled model name (default {DEFAULT_MODEL})")
-    p.add_argument("--k", type=int, default=11, help="number of contacts to choose (default 11)")
+    p.add_argument("-k", "--k", type=int, default=11, help="number of contacts to choose (default 11)")
     p.add_argument("--metric", choices=("qinf", "q1"), default="qinf", help="quality metric (default qinf)")
     p.add_argument("--method", choices=methods(), default=DEFAULT_METHOD, metavar="METHOD",
                    help=f"one of {', '.join(methods())} (default {DEFAULT_METHOD})")
@@ -49,16 +91,15 @@ def register(subparsers):
     p.add_argument("--torsional-mu", type=float, default=0.1, help="torsional coefficient for --friction soft")
     p.add_argument("--candidates", type=int, default=100, help="number of candidate contacts (default 100)")
     p.add_argument("--scheme", choices=("faces", "surface"), default="faces",
-                   help="candidate sampling: face centres (the paper's) or area-weighted points")
+                   help="candidate sampling: face centres (the paper's) or area-weighted points (better on CAD meshes)")
     p.add_argument("--resolution", type=int, default=3, help="direction grid resolution n (default 3)")
     p.add_argument("--gravity", type=_gravity, default=None, metavar="G|X,Y,Z",
                    help="the object's weight in contact-force units: a magnitude along -z or a force vector")
     p.add_argument("--seed", type=int, default=0, help="seed for candidate sampling and randomised methods")
     p.add_argument("--time-limit", type=float, default=None, help="seconds, for methods that take a time limit")
     p.add_argument("--repair", action="store_true", help="drop zero-area and duplicate faces instead of refusing")
-    p.add_argument("--json", metavar="FILE", help="write the selection and its settings as JSON")
+    p.add_argument("--json", metavar="FILE", help="write the selection and its settings as JSON ('-': stdout)")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the object with the chosen contacts")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run)
     return p
 
@@ -102,7 +143,7 @@ def _load_object(args, warn):
         warnings.simplefilter("always")
         obj = load_object(args.model, repair=args.repair)
     for w in caught:
-        warn(str(w.message))
+        warn(str(w.message), always=True)  # not watertight: the centre of mass is a guess
     return obj
 
 
@@ -117,30 +158,66 @@ def _problem(obj, args):
     )
 
 
+def _solver_stdout_to_stderr():
+    """A context in which file descriptor 1 is stderr: HiGHS's C-level log must not reach stdout."""
+    import contextlib
+    import os
+
+    @contextlib.contextmanager
+    def swap():
+        try:
+            out, err = sys.__stdout__.fileno(), sys.__stderr__.fileno()
+        except (AttributeError, OSError, ValueError):  # no real descriptors (embedded, captured)
+            yield
+            return
+        sys.stdout.flush()
+        saved = os.dup(out)
+        try:
+            os.dup2(err, out)
+            yield
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, out)
+            os.close(saved)
+
+    return swap()
+
+
 def run(args):
     """Run ``milpgrasp select`` with parsed arguments; returns the exit status."""
+    import contextlib
     import json
+    import logging
     import time
+    import warnings
 
     import numpy as np
 
-    import warnings
-
+    from .._logging import get_logger
+    from ..contacts import face_area_concentration
+    from ..result import Status
     from ..solvers import QualityWarning, method_options, solve
+
+    log = get_logger("milpgrasp.commands.select")
+    json_to_stdout = args.json == "-"
+    summary = sys.stderr if json_to_stdout else sys.stdout  # stdout then carries the JSON only
 
     def say(text):
         if not args.quiet:
-            print(text)
+            print(text, file=summary)
 
     def warn(text, always=False):
-        if always or not args.quiet:
-            print(f"milpgrasp select: warning: {' '.join(text.split())}", file=sys.stderr)
+        log.warning(" ".join(str(text).split()), extra={"important": always})
 
     t0 = time.perf_counter()
     obj = _load_object(args, warn)
     problem = _problem(obj, args)
     contacts = problem.geometry.contacts
     setup = time.perf_counter() - t0
+    concentration = face_area_concentration(obj)
+    if args.scheme == "faces" and concentration > 0.5:
+        warn(f"{concentration:.0%} of the surface is on the largest tenth of the faces (a CAD mesh?): face-centre "
+             "candidates crowd onto the small faces; --scheme surface samples by area")
 
     accepted = method_options(args.method)
     options = {}
@@ -148,19 +225,24 @@ def run(args):
         if "time_limit" in accepted:
             options["time_limit"] = args.time_limit
         else:
-            warn(f"--time-limit ignored: method {args.method!r} takes no time limit")
+            warn(f"--time-limit ignored: method {args.method!r} takes no time limit", always=True)
     if "rng" in accepted:
         options["rng"] = args.seed
-    if "verbose" in accepted and not args.quiet:
-        options["verbose"] = True  # exact methods report progress about once a second
+    solver_log = args.method in _SOLVER_LOG_METHODS
+    # bnb's verbose is a progress line (INFO, -v); the others' is the raw solver log (DEBUG, -vv)
+    if "verbose" in accepted and log.isEnabledFor(logging.DEBUG if solver_log else logging.INFO):
+        options["verbose"] = True
+    guard = _solver_stdout_to_stderr() if options.get("verbose") and solver_log else contextlib.nullcontext()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", QualityWarning)
-        result = solve(problem, args.method, **options)
+        with guard:
+            result = solve(problem, args.method, **options)
     for w in caught:
         if issubclass(w.category, QualityWarning):
             warn(str(w.message), always=True)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    interrupted = result.status is Status.INTERRUPTED
 
     geo = problem.geometry
     sel = result.selected
@@ -218,16 +300,26 @@ def run(args):
             "result": result.to_dict(),
             "versions": _versions(),
         }
-        with open(args.json, "w") as fh:
-            json.dump(doc, fh, indent=2)
-        say(f"wrote     {args.json}")
+        if json_to_stdout:
+            json.dump(doc, sys.stdout, indent=2)
+            sys.stdout.write("\n")
+            sys.stdout.flush()
+        else:
+            with open(args.json, "w") as fh:
+                json.dump(doc, fh, indent=2)
+            say(f"wrote     {args.json}")
     if args.plot:
         from ..plotting import plot_selection
 
-        title = (f"{obj.name}: {args.method} ({result.status.value}), k={problem.k}, {args.metric} "
-                 f"{_quality_text(result)}, friction {friction_text}"
-                 + (f", gravity {args.gravity}" if args.gravity is not None else ""))
         gravity = geo.gravity_wrench[: obj.dim] if args.gravity is not None else None
-        plot_selection(obj, contacts, sel, path=args.plot, title=title, gravity=gravity)
+        plot_selection(
+            obj, contacts, sel, path=args.plot, gravity=gravity, mu=args.mu if args.friction != "none" else None,
+            name=obj.name, method=args.method, status=result.status.value, k=problem.k, metric=args.metric,
+            quality=result.quality_bracket, exact=bool(result.exact), force_closure=result.force_closure,
+            friction=args.friction,
+        )
         say(f"wrote     {args.plot}")
+    if interrupted:
+        log.warning("interrupted: the result above is the best set found before Ctrl-C", extra={"important": True})
+        return 130
     return 0
