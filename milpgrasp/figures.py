@@ -21,6 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ._logging import get_logger, progress
+
+_log = get_logger(__name__)
+
 __all__ = [
     "method_color",
     "select_rows",
@@ -29,6 +33,7 @@ __all__ = [
     "figure_anytime",
     "figure_gravity",
     "plot_results",
+    "short_name",
 ]
 
 _COLORS = {
@@ -101,8 +106,23 @@ def _per_model(rows, value):
     return {m: {k: {o: float(np.mean(v)) for o, v in byk.items()} for k, byk in d.items()} for m, d in acc.items()}
 
 
+def short_name(model):
+    """A model's name for a title: a mesh path's file stem, a bundled name as it is."""
+    text = str(model)
+    path = Path(text)
+    if "/" in text or "\\" in text or path.suffix.lower().lstrip(".") in ("obj", "stl", "off", "ply", "glb", "gltf"):
+        return path.stem
+    return text
+
+
+def _integer_k_axis(ax):
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
 def _title_suffix(rows):
-    models = sorted({row["model"] for row in rows})
+    models = sorted({short_name(row["model"]) for row in rows})
     seeds = sorted({row["seed"] for row in rows})
     cands = sorted({row.get("candidates") for row in rows})
     if len(models) == 1:
@@ -161,6 +181,7 @@ def figure_quality(rows, *, ax=None):
         lo, hi = mean - [min(v) for v in vals], [max(v) for v in vals] - mean
         ax.errorbar(np.asarray(ks) + dodge, mean, yerr=[lo, hi], fmt="none", ecolor=color, elinewidth=1, capsize=2, alpha=0.6)
     ax.set_xlabel("k, number of contacts")
+    _integer_k_axis(ax)
     ax.set_ylabel(f"{_QLABEL.get(metric, metric)} (normalised wrench units)")
     over, spread = _title_suffix(rows)
     ax.set_title(f"Quality against k: mean over {over}\nbars: min-max over {spread}", fontsize=10)
@@ -197,6 +218,7 @@ def figure_time(rows, *, ax=None):
         ax.annotate(f"time limit {limit:g} s", (ax.get_xlim()[0], limit), xytext=(4, 3), textcoords="offset points", fontsize=8)
     ax.set_yscale("log")
     ax.set_xlabel("k, number of contacts")
+    _integer_k_axis(ax)
     ax.set_ylabel("wall time per run (s, log scale)")
     over, spread = _title_suffix(rows)
     ax.set_title(f"Run time against k: median over {over}\nshaded: min-max over {spread}", fontsize=10)
@@ -265,7 +287,7 @@ def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
             ax.plot([t[-1]], [inc[-1]], marker="o" if row["status"] == "optimal" else "x", color=color, ms=6)
         ax.set_xscale("log")
         model, k, seed = inst[:3]
-        ax.set_title(f"{model}, k={k}, seed {seed} ({inst[3]})", fontsize=10)
+        ax.set_title(f"{short_name(model)}, k={k}, seed {seed} ({inst[3]})", fontsize=10)
         ax.set_xlabel("elapsed time (s, log scale)")
         ax.set_ylabel(f"{_QLABEL.get(inst[3], inst[3])} margin (normalised units)")
         ax.grid(True, which="both", alpha=0.25)
@@ -357,6 +379,9 @@ def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 
         Also draw Figure 4 on this model.
     gravity : sequence of float
         Figure 4's gravity magnitudes.
+    verbose : bool, default False
+        Also show each path written when logging is not configured (the paths are
+        logged at INFO on ``milpgrasp.figures`` either way).
 
     Returns
     -------
@@ -391,7 +416,6 @@ def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 
         fig.savefig(path)
         plt.close(fig)
         written["gravity"] = path
-    if verbose:
-        for path in written.values():
-            print(path)
+    for path in written.values():
+        progress(_log, f"wrote {path}", verbose=verbose)
     return written

@@ -249,7 +249,7 @@ def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, mu=None)
         _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, e, a, gravity, legend=(i == 0), mu=mu)
         ax.set_title(("best view" if i == 0 else "opposite side") + f" (elev {e:.0f}, azim {a % 360:.0f})",
                      fontsize=9)
-    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.9, wspace=0.0)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.86, wspace=0.0)  # room for a two-line title
     return fig
 
 
@@ -286,7 +286,7 @@ def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gr
             if mu is not None:
                 cones = [tri for i in front for tri in _cone_surface(pts[i], nrm[i], mu, 0.8 * length)]
                 ax.add_collection3d(Poly3DCollection(cones, facecolors=(1.0, 0.55, 0.1, 0.35),
-                                                     edgecolors=(0.8, 0.4, 0.0, 0.5), linewidths=0.3, zorder=4))
+                                                     edgecolors="none", zorder=4))
                 ax.plot([], [], color="tab:orange", alpha=0.6, linewidth=6, label=f"friction cone (μ={mu:g})")
             ax.scatter(*pts[front].T, s=40, color="tab:red", edgecolor="k", linewidth=0.6, depthshade=False,
                        zorder=5, label="chosen contact + normal force")

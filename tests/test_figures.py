@@ -108,3 +108,31 @@ def test_errors():
     with pytest.raises(ValueError, match="anytime history"):
         figure_anytime([{**row, "metric": "qinf", "history": []}])
     assert select_rows([{**row, "status": "error", "quality": None}]) == []
+
+
+def test_k_axes_have_integer_ticks(rows):
+    for figure in (figure_quality, figure_time):
+        ax = figure(rows).axes[0]
+        ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+        assert ticks and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_anytime_panels_carry_a_short_model_name(rows):
+    from milpgrasp.figures import short_name
+
+    assert short_name("/home/me/meshes/part-7.stl") == "part-7"
+    assert short_name("brain") == "brain" and short_name("random-table") == "random-table"
+    renamed = [dict(r, model="/very/long/absolute/path/to/widget.ply") for r in rows]
+    fig = figure_anytime(renamed, methods=("milp",), n_panels=2)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
+    assert titles and all(t.startswith("widget, k=") for t in titles), titles
+    assert "/very/long" not in figure_quality(renamed).axes[0].get_title()
+
+
+def test_plot_results_logs_paths_instead_of_printing(rows, tmp_path, capsys, caplog):
+    import logging
+
+    with caplog.at_level(logging.INFO, logger="milpgrasp"):
+        written = plot_results(rows, tmp_path / "figs")
+    assert capsys.readouterr().out == ""
+    assert {f"wrote {p}" for p in written.values()} <= {r.getMessage() for r in caplog.records}

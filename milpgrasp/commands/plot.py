@@ -1,11 +1,24 @@
 """``milpgrasp plot``: the paper's figures from a sweep's results (see :mod:`milpgrasp.figures`)."""
 
-HELP = "draw Figures 2-4 and the anytime plot from `milpgrasp bench` results"
+HELP = "draw Figures 2-4 and the anytime plot from 'milpgrasp bench' results"
+
+EPILOG = """\
+Writes fig2_quality.png, fig3_time.png and anytime.png to --out (and fig4_gravity.png with
+--gravity-model), one per figure, and prints where each went.
+
+examples:
+  milpgrasp plot results.jsonl
+  milpgrasp plot results.jsonl --out figs --metric q1
+  milpgrasp plot results.jsonl --gravity-model brain --gravity 0,3
+"""
 
 
 def register(subparsers):
-    p = subparsers.add_parser("plot", help=HELP, description=HELP)
-    p.add_argument("results", help="JSON-lines results file written by `milpgrasp bench`")
+    import argparse
+
+    p = subparsers.add_parser("plot", help=HELP, description=HELP, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("results", help="JSON-lines results file written by 'milpgrasp bench'")
     p.add_argument("--out", default="figures", help="output directory for the PNGs (default: figures)")
     p.add_argument("--metric", default="qinf", choices=("qinf", "q1"), help="metric of Figures 2 and 3 (default qinf)")
     p.add_argument("--gravity-model", metavar="MODEL", help="also draw Figure 4 (contacts without/with gravity) on MODEL")

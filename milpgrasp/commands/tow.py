@@ -5,12 +5,28 @@ HELP = "place aerial vehicles that tow a payload on ropes (the paper's Section 8
 EPILOG = """\
 Forces are in units of one vehicle's maximum thrust: k vehicles can never lift a weight above k.
 Several --load values are planned one after the other and drawn side by side (the paper's Figure 6).
-Exit status 0 when every chosen arrangement can hold its load, 1 when some cannot, 2 on bad input.
+Exit status 0 when every chosen arrangement can hold its load, 1 when some cannot, 2 on bad input,
+130 when interrupted (Ctrl-C: the plans found so far are still printed and written; loads not
+reached are skipped).
 
 examples:
   milpgrasp tow --vehicles 4 --load 0.4 3.6 --plot towing.png
   milpgrasp tow --vehicles 3 --load 2.0 --ropes triangle --method milp --json plan.json
 """
+
+#: Library parameter names -> the flag a user of this command typed.
+FLAGS = {
+    "n_vehicles": "-k/--vehicles", "k": "-k/--vehicles", "weight": "--load", "load": "--load",
+    "acceleration": "--acceleration", "n_candidates": "--candidates", "radius": "--radius",
+    "min_elevation": "--min-elevation", "layout": "--ropes", "ropes": "--ropes", "size": "--size",
+    "payload_size": "--size", "directions": "--directions", "force_scale": "--force-scale",
+    "torque_scale": "--torque-scale", "method": "--method", "time_limit": "--time-limit", "rng": "--seed",
+    "seed": "--seed", "refine": "--refine",
+}
+
+#: `-k/--vehicles` above the candidates is reported as a bare number: say which.
+REWRITES = ((r"^`n_vehicles` must be <= (\d+), got (\d+)$",
+             r"`-k/--vehicles` must be <= the number of `--candidates` (\1), got \2"),)
 
 
 def register(subparsers):
@@ -73,7 +89,10 @@ def run(args):
         raise ValueError("`--load` needs at least one weight")
     options = _method_options(args.method, args)
     points = towing.attachment_points(args.ropes, size=args.size)
+    from ..result import Status
+
     plans = []
+    interrupted = False
     for weight in args.load:
         wrench = towing.load_wrench(weight, acceleration=args.acceleration)
         with warnings.catch_warnings():
@@ -91,6 +110,9 @@ def run(args):
         print(f"  margin {plan.margin:.4g}, lift capacity {plan.lift_ratio:.4g} x load, "
               f"status {plan.result.status.value}, {plan.result.wall_time:.3g} s"
               + ("" if plan.can_lift else "  ** CANNOT LIFT: use more vehicles or a lighter load **"))
+        if plan.result.status is Status.INTERRUPTED:
+            interrupted = True  # keep what was found; the loads after this one are not planned
+            break
     if args.json:
         payload = {
             "vehicles": args.vehicles, "ropes": args.ropes, "size": list(args.size), "method": args.method,
@@ -108,4 +130,11 @@ def run(args):
         fig = towing.plot_arrangements(plans, path=args.plot)
         plt.close(fig)
         print(f"wrote {args.plot}")
+    if interrupted:
+        from .._logging import get_logger
+
+        get_logger("milpgrasp.commands.tow").warning(
+            f"interrupted: planned {len(plans)} of {len(args.load)} loads, the last one with the best arrangement "
+            "found before Ctrl-C", extra={"important": True})
+        return 130
     return 0 if all(p.can_lift for p in plans) else 1
