@@ -282,7 +282,8 @@ def face_area_concentration(obj, fraction=0.1):
     Returns
     -------
     float
-        In (0, 1]; `fraction` itself when every face has the same area.
+        In (0, 1]; about `fraction` when every face has the same area (the number of
+        faces summed is rounded, at least one).
     """
     if obj.is_planar:
         return 0.0

@@ -406,3 +406,34 @@ def test_contacts_whose_wrenches_are_flat_get_a_clear_error():
     # samples a positive value; the certified interval brackets the truth
     assert prob.exact_quality(sel) == 0.0 and prob.quality(sel) > 0
     assert prob.certified_interval(sel)[0] == 0.0
+
+
+def test_surface_scheme_is_trimesh_sample_surface_with_the_seed():
+    import trimesh.sample
+
+    from milpgrasp import load_object
+
+    obj = load_object("vase")
+    c = sample_contacts(obj, 64, scheme="surface", rng=5)
+    points, faces = trimesh.sample.sample_surface(obj.mesh, 64, seed=np.random.default_rng(5))
+    np.testing.assert_array_equal(c.points, points)
+    np.testing.assert_array_equal(c.face_ids, faces)
+    np.testing.assert_allclose(c.normals, obj.inward_normals[faces], atol=1e-12)
+    again = sample_contacts(obj, 64, scheme="surface", rng=5)
+    np.testing.assert_array_equal(again.points, c.points)  # deterministic for a seed
+    assert not np.array_equal(sample_contacts(obj, 64, scheme="surface", rng=6).points, c.points)
+    # every point lies on its face's plane
+    offset = np.einsum("ij,ij->i", c.points - obj.face_centers[faces], obj.inward_normals[faces])
+    assert np.max(np.abs(offset)) < 1e-9 * obj.scale
+
+
+def test_face_area_concentration():
+    import trimesh
+
+    from milpgrasp import load_object
+    from milpgrasp.contacts import face_area_concentration
+
+    assert face_area_concentration(load_object(trimesh.creation.box())) == pytest.approx(1 / 12)  # 1 face of 12
+    assert face_area_concentration(load_object(trimesh.creation.icosphere(subdivisions=2))) < 0.15
+    assert face_area_concentration(load_object("brain")) < 0.5
+    assert face_area_concentration(planar_object([[0, 0], [1, 0], [0, 1]])) == 0.0

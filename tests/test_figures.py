@@ -136,3 +136,58 @@ def test_plot_results_logs_paths_instead_of_printing(rows, tmp_path, capsys, cap
         written = plot_results(rows, tmp_path / "figs")
     assert capsys.readouterr().out == ""
     assert {f"wrote {p}" for p in written.values()} <= {r.getMessage() for r in caplog.records}
+
+
+# -- pictures of a selection (milpgrasp.plotting) -----------------------------------------
+
+
+def test_selection_title_is_built_from_its_pieces():
+    from milpgrasp.plotting import selection_title
+
+    title = selection_title("brain", method="bnb", status="interrupted", k=7, metric="qinf", quality=(0.38, 0.41),
+                            exact=False, friction="coulomb", mu=0.4, gravity=3.0)
+    assert title == "brain, k=7, Q∞, coulomb μ=0.4, gravity 3\nbnb (interrupted), quality in [0.38, 0.41] (certified)"
+    exact = selection_title("vase", method="saturate", status="heuristic", k=9, metric="q1", quality=(0.25, 0.25),
+                            exact=True, force_closure=False, friction="none")
+    assert exact == "vase, k=9, Q1, frictionless\nsaturate (heuristic), quality 0.25 (exact), not force closure"
+    assert selection_title(k=3) == "k=3"
+
+
+def _cone_collections(fig):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    return [c for ax in fig.axes for c in ax.collections
+            if isinstance(c, Poly3DCollection) and len(c.get_facecolor()) and c.get_facecolor()[0][0] == 1.0]
+
+
+def test_friction_cones_are_drawn_at_the_chosen_contacts():
+    import matplotlib.pyplot as plt
+
+    from milpgrasp import load_object, planar_object, sample_contacts
+    from milpgrasp.plotting import _cone_rays, _cone_surface, plot_selection
+
+    obj = load_object("brain")
+    contacts = sample_contacts(obj, 40, rng=0)
+    chosen = [1, 5, 9, 20, 33]
+    with_cones = plot_selection(obj, contacts, chosen, mu=0.5, friction="coulomb", method="bnb", status="optimal",
+                                k=5, metric="qinf", quality=0.2, exact=True)
+    assert _cone_collections(with_cones)
+    assert with_cones._suptitle.get_text().startswith("brain, k=5, Q∞, coulomb μ=0.5\n")
+    without = plot_selection(obj, contacts, chosen)
+    assert not _cone_collections(without) and without._suptitle is None
+    plt.close("all")
+    # the cone's half-angle is atan(mu) about the normal, apex at the contact, opening outwards
+    p, n = np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, -1.0])
+    for tri in _cone_surface(p, n, 0.5, 2.0):
+        np.testing.assert_array_equal(tri[0], p)
+        for rim in tri[1:]:
+            d = rim - p
+            assert np.degrees(np.arccos(-d @ n / np.linalg.norm(d))) == pytest.approx(np.degrees(np.arctan(0.5)))
+    for ray in _cone_rays(np.array([0.0, 1.0]), 0.3):
+        assert np.arccos(ray @ np.array([0.0, -1.0])) == pytest.approx(np.arctan(0.3))
+    square = planar_object([[0, 0], [1, 0], [1, 1], [0, 1]])
+    fig = plot_selection(square, sample_contacts(square, 12, rng=0), [0, 3, 6, 9], mu=0.3)
+    assert sum(line.get_color() == "tab:orange" for line in fig.axes[0].lines) == 8  # two rays per contact
+    with pytest.raises(ValueError, match="`mu` must be a finite number >= 0"):
+        plot_selection(square, sample_contacts(square, 12, rng=0), [0], mu=-1.0)
+    plt.close("all")

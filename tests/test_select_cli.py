@@ -219,3 +219,149 @@ def test_console_script_subprocess(tmp_path):
     bad = subprocess.run([script, "select", str(tmp_path / "nope.obj")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "no such mesh file" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# -- output channels, help, flags, Ctrl-C (issue 18) ---------------------------------------
+
+
+def test_help_is_plain_text_with_examples(capsys):
+    for command in ("select", "tow", "bench", "plot"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        assert "examples:\n  milpgrasp " + command in text, command
+        assert not re.search(r":(func|meth|class|mod):|``", text), command
+        assert "-v, --verbose" in text and "-q, --quiet" in text
+
+
+def test_short_k(capsys):
+    rc, out, err = _run(capsys, "vase", "--candidates", "30", "-k", "8")
+    assert rc == 0, err
+    assert "k=8," in out and len(re.search(r"selected  (.*)", out).group(1).split()) == 8
+
+
+def test_json_dash_writes_the_document_to_stdout(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = _run(capsys, "vase", "--candidates", "30", "-k", "8", "--json", "-")
+    assert rc == 0, err
+    doc = json.loads(out)  # stdout is the JSON and nothing else
+    assert len(doc["selected"]) == 8
+    assert not (tmp_path / "-").exists()
+    assert err.startswith("object    vase")  # the summary moved to stderr
+
+
+def test_verbose_keeps_stdout_for_the_summary(capsys):
+    rc, out, err = _run(capsys, "vase", "--candidates", "30", "-k", "8", "-vv")
+    assert rc == 0, err
+    assert [line[:10].rstrip() for line in out.splitlines()] == [
+        "object", "problem", "method", "quality", "margin", "time", "selected"]
+
+
+def test_quiet_keeps_the_not_watertight_warning(capsys, tmp_path):
+    path = tmp_path / "open.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                    "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2", "-q")
+    assert rc == 0 and out == ""
+    assert "milpgrasp select: warning: mesh 'open' is not watertight" in err
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        (["brain", "--method", "brute", "-k", "8"],
+         r"more than its limit of \d+; use a smaller `-k` or `--candidates`, or `--method milp`$"),
+        (["brain", "--resolution", "12"], r"^milpgrasp select: error: `--resolution` 12 is too large: "),
+        (["brain", "--friction", "pyramid", "--edges", "2"], r"`--edges`"),
+    ],
+)
+def test_errors_name_the_flag_typed(capsys, extra, match):
+    rc, out, err = _run(capsys, *extra)
+    assert rc == 2
+    assert re.search(match, err.strip()), err
+    assert not re.search(r"`(max_subsets|max_table_bytes|source|n_candidates)`", err)
+
+
+def test_duplicate_faces_are_refused_with_the_flag_to_use(capsys, tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    path = tmp_path / "dup.ply"
+    trimesh.Trimesh(box.vertices, np.vstack([box.faces, box.faces[:4]]), process=False).export(path)
+    rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2")
+    assert rc == 2 and "has 4 duplicate faces (of 16)" in err and "(or pass `--repair` to drop the copies)" in err
+    rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2", "--repair")
+    assert rc == 0, err
+    assert "(watertight mesh, 12 faces)" in out
+
+
+def test_misnamed_ply_loads(capsys, tmp_path):
+    import trimesh
+
+    path = tmp_path / "part.stl"
+    path.write_bytes(trimesh.exchange.ply.export_ply(trimesh.creation.icosphere(subdivisions=2)))
+    rc, out, err = _run(capsys, str(path), "--candidates", "30", "-k", "7", "--resolution", "2")
+    assert rc == 0, err
+    assert "part (watertight mesh, 320 faces)" in out
+
+
+def _plate(path, strips=20):
+    """A 4 x 4 x 0.2 plate as CAD exports it: two triangles per face, the rim cut into strips."""
+    import trimesh
+
+    corners = np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]])
+    heights = np.linspace(0.0, 0.2, strips + 1)
+    vertices = np.array([[x, y, z] for z in heights for x, y in corners])
+    faces = [[0, 2, 1], [0, 3, 2], [4 * strips, 4 * strips + 1, 4 * strips + 2], [4 * strips, 4 * strips + 2, 4 * strips + 3]]
+    for j in range(strips):
+        for c in range(4):
+            a, b = 4 * j + c, 4 * j + (c + 1) % 4
+            faces += [[a, b, b + 4], [a, b + 4, a + 4]]
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    trimesh.repair.fix_normals(mesh)
+    mesh.export(path)
+    return path
+
+
+def test_cad_mesh_suggests_scheme_surface(capsys, tmp_path):
+    from milpgrasp.contacts import face_area_concentration
+
+    path = _plate(tmp_path / "plate.stl")
+    assert face_area_concentration(mg.load_object(path)) > 0.9  # the 4 large triangles hold about 91% of the area
+    rc, out, err = _run(capsys, str(path), "--candidates", "40", "-k", "7", "--resolution", "2")
+    assert rc == 0, err
+    (hint,) = [line for line in err.splitlines() if "--scheme surface" in line]
+    assert re.match(r"milpgrasp select: warning: 9\d% of the surface is on the largest tenth of the faces", hint)
+    rc, out, err = _run(capsys, str(path), "--candidates", "40", "-k", "7", "--resolution", "2", "--scheme", "surface")
+    assert rc == 0 and "--scheme surface" not in err
+    rc, out, err = _run(capsys, "brain", "--candidates", "40", "-k", "7", "--resolution", "2")
+    assert rc == 0 and "--scheme surface" not in err  # a scanned mesh: faces of similar size
+
+
+def test_ctrl_c_writes_the_result_and_exits_130(tmp_path):
+    import os
+    import signal
+
+    js, png = tmp_path / "int.json", tmp_path / "int.png"
+    env = dict(os.environ, PYTHONPATH=str(Path(mg.__file__).resolve().parents[1]))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "milpgrasp", "select", "brain", "-k", "7", "--method", "bnb", "--time-limit", "60",
+         "-v", "--json", str(js), "--plot", str(png)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        seen = 0
+        for line in proc.stderr:
+            seen += "bnb: nodes" in line
+            if seen == 2:  # the search is under way
+                proc.send_signal(signal.SIGINT)
+                break
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert seen == 2
+    assert proc.returncode == 130, err
+    assert "status interrupted" in out and "interrupted" in err
+    doc = json.loads(js.read_text())
+    assert doc["status"] == "interrupted" and len(doc["selected"]) == 7
+    assert png.read_bytes()[:4] == b"\x89PNG"

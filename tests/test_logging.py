@@ -1,0 +1,108 @@
+"""The milpgrasp logger: silent by default, progress at INFO, the CLI's -v/-q on stderr."""
+
+import io
+import logging
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import milpgrasp as mg
+from milpgrasp import _logging
+from bank import random_table
+
+
+def test_package_logger_has_a_null_handler_and_modules_log_below_it():
+    logger = logging.getLogger("milpgrasp")
+    assert any(isinstance(h, logging.NullHandler) for h in logger.handlers)
+    assert _logging.get_logger("milpgrasp.solvers.bnb.search").parent.name.startswith("milpgrasp")
+    assert _logging.get_logger("figures").name == "milpgrasp.figures"
+
+
+def test_a_library_user_sees_nothing_by_default():
+    # a fresh interpreter, no logging configured: a solve and a record on a module logger print nothing
+    # (without the NullHandler, logging's last-resort handler would write the warning to stderr)
+    code = ("import logging, milpgrasp as mg, sys; sys.path.insert(0, 'tests'); from bank import random_table; "
+            "mg.solve(random_table(0, n_candidates=12, k=4), 'bnb'); "
+            "logging.getLogger('milpgrasp.objects').warning('hidden')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          cwd=Path(__file__).resolve().parents[1],
+                          env={"PYTHONPATH": str(Path(mg.__file__).resolve().parents[1]), "PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "" and proc.stderr == ""
+
+
+def test_bnb_progress_is_logged_at_info_and_never_printed(capsys, caplog):
+    problem = random_table(1, n_directions=60, n_candidates=16, k=5)
+    with caplog.at_level(logging.INFO, logger="milpgrasp"):
+        result = mg.solve(problem, "bnb", verbose=True, race=None)
+    assert result.status.value == "optimal"
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = [r for r in caplog.records if r.name == "milpgrasp.solvers.bnb.search"]
+    assert lines and all(r.levelno == logging.INFO and r.getMessage().startswith("bnb: nodes") for r in lines)
+
+
+def test_verbose_without_logging_configured_shows_progress_on_stderr(capsys):
+    logger = logging.getLogger("milpgrasp")
+    assert not [h for h in logger.handlers if not isinstance(h, logging.NullHandler)]
+    _logging.progress(_logging.get_logger("milpgrasp.test"), "step 1", verbose=True)
+    _logging.progress(_logging.get_logger("milpgrasp.test"), "step 2", verbose=False)
+    out, err = capsys.readouterr()
+    assert out == "" and err == "step 1\n"
+
+
+def test_solver_log_callback_sends_highs_lines_to_debug(caplog):
+    import highspy
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", True)
+    h.setOptionValue("log_to_console", False)
+    h.setCallback(_logging.solver_log_callback(prefix="lp: "), None)
+    h.startCallback(highspy.cb.HighsCallbackType.kCallbackLogging)
+    h.addVars(2, np.zeros(2), np.ones(2))
+    h.changeColsCost(2, np.array([0, 1], dtype=np.int32), np.array([-1.0, -1.0]))
+    h.addRow(-highspy.kHighsInf, 1.5, 2, np.array([0, 1], dtype=np.int32), np.array([1.0, 1.0]))
+    with caplog.at_level(logging.DEBUG, logger="milpgrasp"):
+        h.run()
+    lines = [r for r in caplog.records if r.name == "milpgrasp.solvers.highs"]
+    assert lines and all(r.levelno == logging.DEBUG and r.getMessage().startswith("lp: ") for r in lines)
+    assert any("2 cols" in r.getMessage() for r in lines)
+
+
+@pytest.mark.parametrize(
+    "verbose, quiet, shown",
+    [
+        (0, False, {"warning", "important"}),
+        (1, False, {"info", "warning", "important"}),
+        (2, False, {"debug", "info", "warning", "important"}),
+        (0, True, {"important"}),
+    ],
+)
+def test_cli_levels(verbose, quiet, shown):
+    stream = io.StringIO()
+    handler = _logging.configure_cli(verbose, quiet, command="select", stream=stream)
+    try:
+        log = _logging.get_logger("milpgrasp.commands.select")
+        log.debug("debug")
+        log.info("info")
+        log.warning("warning")
+        log.warning("important", extra={"important": True})
+    finally:
+        _logging.unconfigure_cli(handler)
+    lines = stream.getvalue().splitlines()
+    assert {line.rsplit(" ", 1)[-1] for line in lines} == shown
+    assert all(line.startswith("milpgrasp select: ") for line in lines)
+    assert any(line.endswith("warning: important") for line in lines)
+    assert handler not in logging.getLogger("milpgrasp").handlers
+
+
+def test_quiet_cli_keeps_the_k_le_dim_warning(capsys):
+    from milpgrasp.cli import main
+
+    rc = main(["select", "gun", "--candidates", "30", "-k", "6", "-q"])
+    out, err = capsys.readouterr()
+    assert rc == 0 and out == ""
+    assert "force closure needs at least 7" in err
