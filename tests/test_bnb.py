@@ -366,8 +366,9 @@ def test_history_is_a_valid_anytime_record():
 
 def test_verbose_progress_lines(capsys):
     branch_and_bound(_medium(), verbose=True)
-    out = capsys.readouterr().out
-    line = out.strip().splitlines()[-1]
+    out, err = capsys.readouterr()  # logging not configured: verbose=True shows the lines on stderr
+    assert out == ""
+    line = err.strip().splitlines()[-1]
     for word in ("nodes", "open", "incumbent", "bound", "gap", "elapsed"):
         assert word in line
 

@@ -106,3 +106,18 @@ def test_quiet_cli_keeps_the_k_le_dim_warning(capsys):
     out, err = capsys.readouterr()
     assert rc == 0 and out == ""
     assert "force closure needs at least 7" in err
+
+
+def test_sweep_progress_lines_go_to_the_logger_off_a_terminal(caplog):
+    from milpgrasp.sweeps.progress import ProgressBar
+
+    stream = io.StringIO()  # not a terminal: one line per update
+    bar = ProgressBar(3, stream=stream)
+    bar.update("first")
+    assert stream.getvalue().startswith("[") and "1/3 done" in stream.getvalue()
+    with caplog.at_level(logging.INFO, logger="milpgrasp"):
+        before = stream.getvalue()
+        bar.update("second")
+    assert stream.getvalue() == before
+    (record,) = [r for r in caplog.records if r.name == "milpgrasp.sweeps"]
+    assert "2/3 done" in record.getMessage() and record.getMessage().endswith("| second")

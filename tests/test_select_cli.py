@@ -365,3 +365,9 @@ def test_ctrl_c_writes_the_result_and_exits_130(tmp_path):
     doc = json.loads(js.read_text())
     assert doc["status"] == "interrupted" and len(doc["selected"]) == 7
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_tow_errors_name_its_flags(capsys):
+    assert main(["tow", "--candidates", "3", "--directions", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "milpgrasp tow: error: `-k/--vehicles` must be <= the number of `--candidates` (3), got 4"

@@ -516,7 +516,7 @@ def test_cli_tow_cannot_lift(capsys):
 
 def test_cli_tow_bad_input(capsys):
     assert main(["tow", "--load", "-1", "--candidates", "10", "--directions", "1"]) == 2
-    assert "`weight` must be >= 0" in capsys.readouterr().err
+    assert "`--load` must be >= 0" in capsys.readouterr().err
     assert main(["tow", "--method", "greedy", "--seed", "3", "--candidates", "10", "--directions", "1"]) == 2
     assert "`--seed`: method 'greedy' takes no random seed" in capsys.readouterr().err
     with pytest.raises(SystemExit):

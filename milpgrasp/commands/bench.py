@@ -4,12 +4,6 @@ import json
 
 HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
 
-#: Library parameter names -> the flag a user of this command typed.
-FLAGS = {"models": "--models", "k": "--k", "methods": "--methods", "seeds": "--seeds", "metrics": "--metrics",
-         "frictions": "--frictions", "gravity": "--gravity", "candidates": "--candidates",
-         "n_candidates": "--candidates", "resolution": "--resolution", "workers": "--workers",
-         "scheduler": "--scheduler", "threads": "--threads", "time_limit": "--time-limit", "options": "--option"}
-
 EPILOG = """\
 Settings come from CONFIG (.toml or .json, schema: python -c "import milpgrasp.sweeps as s; help(s)")
 and/or the list options below (a list option overrides the config's key). Lists are comma

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
+
+from .._logging import _has_handler, get_logger
+
+_log = get_logger("milpgrasp.sweeps")
 
 __all__ = ["ProgressBar"]
 
@@ -12,7 +17,9 @@ class ProgressBar:
     """A one-line progress bar on a stream (stderr by default).
 
     Shows runs done, runs left, elapsed time and the latest result. On a terminal it
-    redraws one line; elsewhere (logs, pipes) it prints one line per update.
+    redraws one line; elsewhere (logs, pipes) it writes one line per update, through the
+    ``milpgrasp.sweeps`` logger at INFO when logging is configured to show it, else on
+    the stream.
     """
 
     def __init__(self, total, *, stream=None, width=24, skipped=0):
@@ -39,6 +46,9 @@ class ProgressBar:
         text = self.line(latest)
         if self.tty:
             self.stream.write("\r" + text[:200].ljust(120))
+        elif _log.isEnabledFor(logging.INFO) and _has_handler(_log, logging.INFO):
+            _log.info(text)
+            return
         else:
             self.stream.write(text + "\n")
         self.stream.flush()
