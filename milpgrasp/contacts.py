@@ -20,15 +20,22 @@ Sampling schemes
     with a random phase (corners skipped).
 ``"surface"``
     Points drawn uniformly with respect to area (perimeter length for a polygon): a face
-    with probability proportional to its area, then a uniform point in it. Several
-    candidates may share a face.
+    with probability proportional to its area, then a uniform point in it, by
+    :func:`trimesh.sample.sample_surface` with the sampler's generator as its ``seed``
+    (deterministic for a seed). Several candidates may share a face.
+
+Which to use: on scanned meshes (many small faces of similar size) face centres are
+close to uniform over the surface. CAD meshes (a few large triangles on flat sides, thin
+strips around curved ones) put most face centres on the strips, often on a few rings or
+planes; ``"surface"`` spreads the candidates over the area instead. ``milpgrasp select``
+says so when most of a mesh's area is on few faces (:func:`face_area_concentration`).
 """
 
 import numpy as np
 
 from ._validation import as_float_array, as_rng, check_choice, check_int
 
-__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames"]
+__all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames", "face_area_concentration"]
 
 SCHEMES = ("faces", "surface")
 
@@ -187,7 +194,8 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
         Number of candidates. For ``scheme="faces"`` on a mesh at most the number of faces.
     scheme : {"faces", "surface"}, default "faces"
         ``"faces"``: centres of distinct faces drawn uniformly (the paper's scheme);
-        ``"surface"``: area-weighted uniform surface points. See the module docstring.
+        ``"surface"``: area-weighted uniform surface points
+        (:func:`trimesh.sample.sample_surface`). See the module docstring.
     rng : int, numpy Generator or None, default 0
         Seed or generator.
 
@@ -224,13 +232,12 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
         points = obj.face_centers[ids]
         normals = obj.inward_normals[ids]
     else:
-        areas = obj.face_areas
-        ids = gen.choice(len(areas), size=n_candidates, p=areas / areas.sum())
-        u, v = gen.random(n_candidates), gen.random(n_candidates)
-        flip = u + v > 1.0
-        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-        tri = np.asarray(obj.mesh.triangles)[ids]
-        points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+        import trimesh.sample
+
+        # trimesh draws from the Generator it is given (numpy returns a Generator unaltered
+        # from default_rng), so a seed gives the same points everywhere
+        points, ids = trimesh.sample.sample_surface(obj.mesh, n_candidates, seed=gen)
+        ids = np.asarray(ids, dtype=np.int64)
         normals = obj.inward_normals[ids]
     return ContactSet(points, normals, None, ids, center_of_mass=obj.center_of_mass, name=obj.name)
 
@@ -252,3 +259,34 @@ def _sample_polygon(obj, n, scheme, gen):
     points = poly[ids] + frac[:, None] * edges[ids]
     normals = obj.inward_normals[ids]
     return points, normals, ids
+
+
+
+def face_area_concentration(obj, fraction=0.1):
+    """The share of a mesh's area held by its largest `fraction` of faces.
+
+    Face-centre candidates (``scheme="faces"``) fall on faces in proportion to their
+    number, not their area. On a CAD mesh (large flat triangles on plane sides, fans and
+    thin strips on curved ones) most of the area is on a few faces, so the candidates
+    crowd onto the small faces of edges and rings and miss the large ones;
+    ``scheme="surface"`` samples by area. ``milpgrasp select`` says so above 0.5 (half
+    the area on a tenth of the faces; the bundled scanned models are at 0.15-0.41).
+
+    Parameters
+    ----------
+    obj : RigidObject
+        A mesh (for a polygon the answer is 0: its candidates are spaced by length).
+    fraction : float, default 0.1
+        The share of the faces, largest first, whose area is summed.
+
+    Returns
+    -------
+    float
+        In (0, 1]; about `fraction` when every face has the same area (the number of
+        faces summed is rounded, at least one).
+    """
+    if obj.is_planar:
+        return 0.0
+    areas = np.sort(np.asarray(obj.face_areas))[::-1]
+    top = max(1, int(round(fraction * len(areas))))
+    return float(areas[:top].sum() / areas.sum())

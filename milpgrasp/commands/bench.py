@@ -6,7 +6,7 @@ import sys
 HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
 
 EPILOG = """\
-Settings come from CONFIG (.toml or .json, schema in `python -c "import milpgrasp.sweeps as s; help(s)"`)
+Settings come from CONFIG (.toml or .json, schema: python -c "import milpgrasp.sweeps as s; help(s)")
 and/or the list options below (a list option overrides the config's key). Lists are comma
 separated; k also takes start:stop:step with the stop inclusive (the paper's 7:39:4).
 
@@ -54,7 +54,6 @@ def register(subparsers):
     p.add_argument("--wait", action="store_true", help="wait for another sweep on the results file instead of refusing")
     p.add_argument("--retry-errors", action="store_true", help="rerun runs recorded with status 'error'")
     p.add_argument("--dry-run", action="store_true", help="list the pending runs and exit")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
     return p
 

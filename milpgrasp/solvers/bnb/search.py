@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
 from ...result import Status, relative_gap
 from ...tolerances import TOL
@@ -41,6 +42,8 @@ from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .rows import RowPool
 from .stopping import CtrlC, SearchStopped
+
+_log = get_logger(__name__)
 
 __all__ = ["_Search"]
 
@@ -250,11 +253,10 @@ class _Search:
             self.last_print = now
             ub = self.global_bound(current_bound)
             gap = relative_gap(self.inc_value, ub) if self.incumbent is not None else float("inf")
-            print(
+            progress(_log, (
                 f"bnb: nodes {self.nodes + self.race.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
-                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s",
-                flush=True,
-            )
+                f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
+            ), verbose=self.options.verbose)
 
     # -- heuristics -----------------------------------------------------------------------
     def timed_heuristic(self, find, force=False):
