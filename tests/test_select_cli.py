@@ -371,3 +371,16 @@ def test_tow_errors_name_its_flags(capsys):
     assert main(["tow", "--candidates", "3", "--directions", "1"]) == 2
     err = capsys.readouterr().err
     assert err.strip() == "milpgrasp tow: error: `-k/--vehicles` must be <= the number of `--candidates` (3), got 4"
+
+
+def test_exact_methods_get_a_default_time_limit_on_the_command_line(capsys, tmp_path, monkeypatch):
+    import milpgrasp.commands.select as select_cmd
+
+    monkeypatch.setattr(select_cmd, "EXACT_TIME_LIMIT", 0.5)
+    path = tmp_path / "c.json"
+    rc, out, err = _run(capsys, "brain", "--candidates", "60", "-k", "7", "--metric", "q1", "--method", "cover",
+                        "--json", str(path))
+    assert rc == 0, err
+    doc = json.loads(path.read_text())
+    assert doc["result"]["wall_time"] < 10.0
+    assert doc["status"] in ("optimal", "time_limit") and doc["bound"] is not None

@@ -11,10 +11,13 @@ summarised and written, and the exit status is 130.
 import argparse
 import sys
 
+from ..solvers import DEFAULT_METHOD  # one default for the API and the CLI
+
 __all__ = ["register", "run", "DEFAULT_MODEL", "DEFAULT_METHOD", "FLAGS", "REWRITES"]
 
 DEFAULT_MODEL = "brain"
-DEFAULT_METHOD = "saturate+polish"
+#: Seconds an exact method gets when ``--time-limit`` is not given (every exact method alike).
+EXACT_TIME_LIMIT = 60.0
 FRICTION_CHOICES = ("none", "coulomb", "pyramid", "soft")
 
 DESCRIPTION = """\
@@ -96,7 +99,10 @@ def register(subparsers):
     p.add_argument("--gravity", type=_gravity, default=None, metavar="G|X,Y,Z",
                    help="the object's weight in contact-force units: a magnitude along -z or a force vector")
     p.add_argument("--seed", type=int, default=0, help="seed for candidate sampling and randomised methods")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds, for methods that take a time limit")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help=f"seconds, for methods that take a time limit (default {EXACT_TIME_LIMIT:g} for the exact "
+                        "methods: bnb, dsearch, milp, cover, cvxpy, pyomo; the result then holds the best set and a "
+                        "proven bound)")
     p.add_argument("--repair", action="store_true", help="drop zero-area and duplicate faces instead of refusing")
     p.add_argument("--json", metavar="FILE", help="write the selection and its settings as JSON ('-': stdout)")
     p.add_argument("--plot", metavar="FILE", help="write a PNG of the object with the chosen contacts")
@@ -196,7 +202,7 @@ def run(args):
     from .._logging import get_logger
     from ..contacts import face_area_concentration
     from ..result import Status
-    from ..solvers import QualityWarning, method_options, solve
+    from ..solvers import QualityWarning, method_info, method_options, solve
 
     log = get_logger("milpgrasp.commands.select")
     json_to_stdout = args.json == "-"
@@ -221,6 +227,8 @@ def run(args):
 
     accepted = method_options(args.method)
     options = {}
+    if args.time_limit is None and "time_limit" in accepted and method_info(args.method).exact:
+        options["time_limit"] = EXACT_TIME_LIMIT  # an exact solve on the command line ends
     if args.time_limit is not None:
         if "time_limit" in accepted:
             options["time_limit"] = args.time_limit
