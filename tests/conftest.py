@@ -1,4 +1,5 @@
 import os
+import signal
 
 import matplotlib
 import numpy as np
@@ -11,3 +12,15 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def default_sigint():
+    """SIGINT at Python's default handler for the test, whatever the runner inherited.
+
+    A runner started as a background job inherits SIGINT ignored; the Ctrl-C tests need
+    the handler an interactive user has.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

@@ -31,16 +31,6 @@ LATENCY = 1.5
 BRAIN_SET = [8, 20, 31, 44, 63, 80, 96]
 
 
-@pytest.fixture
-def default_sigint():
-    """SIGINT at Python's default handler for the test, whatever the runner inherited.
-
-    A runner started as a background job inherits SIGINT ignored; the Ctrl-C tests need
-    the handler an interactive user has.
-    """
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
 
 
 @pytest.fixture(scope="module")

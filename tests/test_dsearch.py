@@ -262,11 +262,6 @@ def node_upper_bound_of_root(problem):
     return float((top.sum(axis=1) - problem.offset).min())
 
 
-@pytest.fixture
-def default_sigint():
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
 
 
 @pytest.mark.parametrize("workers", [1, 2])

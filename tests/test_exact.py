@@ -108,18 +108,6 @@ def hard_q1():
     return random_table(7, n_directions=400, n_candidates=60, k=8, metric="q1")
 
 
-@pytest.fixture
-def default_sigint():
-    """SIGINT at Python's default handler for the test, whatever the runner inherited.
-
-    A runner started as a background job inherits SIGINT ignored; the Ctrl-C tests need
-    the handler an interactive user has.
-    """
-    import signal
-
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
 
 
 def _check_limited(problem, r, best_known):

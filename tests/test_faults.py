@@ -47,12 +47,6 @@ def optima():
     return {metric: brute_force(p) for metric, p in PROBLEMS.items()}
 
 
-@pytest.fixture
-def default_sigint():
-    """SIGINT at Python's default handler, whatever the runner inherited (see test_exact.py)."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
 
 
 def _solve_with_sigint_at(problem, method, delay):

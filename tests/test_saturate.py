@@ -10,7 +10,8 @@ from bank import bank, brute_best, random_table
 from milpgrasp import SelectionProblem, Status, solve
 from milpgrasp.solvers import saturate as sat
 from milpgrasp.solvers.polish import polish_indices, polish_result
-from milpgrasp.solvers.saturate import saturate_indices, saturate_relaxed
+from milpgrasp.solvers.saturate import saturate_indices
+from milpgrasp.solvers.saturate_relaxed import saturate_relaxed
 
 BANK = bank()
 IDS = [name for name, _ in BANK]

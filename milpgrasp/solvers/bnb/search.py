@@ -25,19 +25,17 @@ has status HEURISTIC and no bound.
 Incumbents come from :mod:`.heuristics`.
 """
 
-import dataclasses
 import heapq
 import time
 
 import numpy as np
 
 from ..._logging import get_logger, progress
-from ...problem import SelectionProblem
 from ...result import Status, relative_gap
 from ...tolerances import TOL
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
 from .branching import Fixing, branching_rule
-from .heuristics import integral_parts, margin_of, polish_set, saturate_heuristic
+from .heuristics import IncumbentHeuristics, integral_parts, margin_of
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .rows import RowPool
@@ -48,7 +46,7 @@ _log = get_logger(__name__)
 __all__ = ["_Search"]
 
 
-class _Search:
+class _Search(IncumbentHeuristics):
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
@@ -259,68 +257,6 @@ class _Search:
             ), verbose=self.options.verbose)
 
     # -- heuristics -----------------------------------------------------------------------
-    def timed_heuristic(self, find, force=False):
-        """Offer ``find()``'s set, within the heuristics' time share unless `force`."""
-        if not self.options.heuristics:
-            return
-        if not force and self.heuristic_time > self.options.heuristic_share * self.elapsed():
-            return
-        t0 = time.perf_counter()
-        try:
-            self.offer(find())
-        finally:
-            self.heuristic_time += time.perf_counter() - t0
-        self.checkpoint()  # the heuristics end early when a stop is due: stop here
-
-    def run_heuristic(self, include, exclude, force=False, until=None):
-        """SATURATE + polish on the sub-problem; the polish also ends at `until` seconds."""
-        include, exclude = sorted(include), sorted(exclude)
-
-        def polish_stop():
-            return self.stopping() or (until is not None and self.elapsed() >= until)
-
-        def find():
-            sel = saturate_heuristic(self.problem, include, exclude, stop=self.stopping)
-            return polish_set(self.problem, sel, include, exclude, stop=polish_stop)
-
-        self.timed_heuristic(find, force)
-
-    def sub_search(self, include, exclude, budget):
-        """Incumbent heuristic: solve the sub-problem fixing `include` in and `exclude` out
-        with a short, nested search (Q∞ only; like a sub-MIP, it is only a seed)."""
-        if not self.options.heuristics or self.metric != "qinf" or self.options.nested or budget <= 0:
-            return
-        include = np.asarray(include, dtype=np.int64)
-        allowed = np.setdiff1d(np.arange(self.n), np.union1d(include, exclude))
-        r = self.k - include.size
-        if r <= 1 or allowed.size <= r:
-            return
-        if self.time_limit is not None:
-            budget = min(budget, self.time_limit - self.elapsed())
-            if budget <= 0:
-                return
-        t0 = time.perf_counter()
-        try:
-            h = self.problem.support
-            sub = SelectionProblem.from_table(
-                h[:, allowed], r, offset=self.offset - h[:, include].sum(axis=1)
-            )
-            options = dataclasses.replace(
-                self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
-                dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
-            )
-            inner = _Search(sub, options, self.ctrl_c, outer=self)
-            inner.run()  # it stops at its own check points, Ctrl-C included, with a status
-            if inner.incumbent is not None:
-                self.offer(np.concatenate([include, allowed[inner.incumbent]]))
-            self.sub_searches += 1
-        finally:
-            self.heuristic_time += time.perf_counter() - t0
-        self.checkpoint()
-
-    def polish(self, sel, force=False):
-        self.timed_heuristic(lambda: polish_set(self.problem, sel, stop=self.stopping), force)
-
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
         self.seq += 1
