@@ -93,6 +93,7 @@ class _Loop:
         self.rounds = 0
         self.history = []
         self.last_message = ""
+        self.exact_rounds = 0
         self.start = time.perf_counter()
 
     def remaining(self):
@@ -235,6 +236,7 @@ class _Loop:
             with table_results():
                 res = func(self.current, **round_options)
             self.last_message = res.message
+            self.exact_rounds += 1
             self.nodes += res.nodes
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
@@ -367,7 +369,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
-    if exact and not math.isfinite(bound):
+    if exact and not loop.exact_rounds:
         from .milp import trivial_bound  # no round finished: any table bounds the true optimum
 
         bound = trivial_bound(loop.current)
