@@ -383,6 +383,33 @@ class SelectionProblem:
         width = lip * 2.0 * np.sin(geo.covering_angle / 2.0)
         return max(margin - width, 0.0), max(margin, 0.0)
 
+    @property
+    def has_geometry(self):
+        """True when the table was built from contacts (:meth:`from_contacts`): its true
+        quality, over the whole sphere of directions, can then be computed."""
+        return isinstance(self.geometry, ProblemGeometry)
+
+    def trivial_bound(self):
+        """A cheap valid upper bound on the optimal margin of this table.
+
+        ``"qinf"``: ``min_j`` (sum of the ``k`` largest entries of row ``j``) ``- offset[j]``;
+        ``"q1"``: ``min_j max_i support[j, i] - offset[j]``. Any table's bound also bounds
+        the true optimum (the table over-estimates every set).
+        """
+        s = self.support
+        if self.metric == "qinf":
+            k = self.k
+            top = np.partition(s, s.shape[1] - k, axis=1)[:, s.shape[1] - k :] if k < s.shape[1] else s
+            per_row = top.sum(axis=1)
+        else:
+            per_row = s.max(axis=1)
+        return float((per_row - self.offset).min())
+
+    def largest_columns(self):
+        """The ``k`` candidates of largest column sum, sorted: the set a method stands in
+        with before it has one of its own (a stop at time 0, a Ctrl-C before the search)."""
+        return np.sort(np.argsort(-self.support.sum(axis=0), kind="stable")[: self.k])
+
     def with_k(self, k):
         """The same table with another ``k``."""
         return type(self)(self.support, k, metric=self.metric, offset=self.offset, geometry=self.geometry)

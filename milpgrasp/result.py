@@ -315,7 +315,7 @@ def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
     the grid (or ``[-inf, grid]``) with the reason, so a solve's selection is always
     reported.
     """
-    if getattr(problem, "geometry", None) is None or not hasattr(problem.geometry, "bases"):
+    if not problem.has_geometry:
         return None
     from .oracle import true_quality
 
@@ -372,11 +372,10 @@ def make_result(
     """
     sel = problem.check_selection(selected)
     grid = problem.margin(sel)
-    has_geometry = getattr(problem, "geometry", None) is not None and hasattr(problem.geometry, "bases")
     if objective is None:
-        objective = "grid" if has_geometry else "table"
+        objective = "grid" if problem.has_geometry else "table"
     _check_objective(objective)
-    if truth is None and has_geometry and _EVALUATE_TRUTH.get():
+    if truth is None and problem.has_geometry and _EVALUATE_TRUTH.get():
         truth = evaluate_truth(problem, sel)
     if truth is None:
         lower = upper = grid
@@ -384,9 +383,8 @@ def make_result(
         # the grid is an upper bound too; an inexact bracket may not have found a worse direction
         upper = min(float(truth.upper), grid)
         lower = min(float(truth.lower), upper)
-        note = getattr(truth, "message", "") if not truth.exact else ""
-        if note and isinstance(truth, _FallbackTruth):
-            message = f"{message}; {note}" if message else note
+        if isinstance(truth, _FallbackTruth):  # the oracle failed: say why the bracket is wide
+            message = f"{message}; {truth.message}" if message else truth.message
     value = grid if objective == "grid" else lower
     if bound is not None:
         bound = float(bound)

@@ -202,7 +202,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     cannot take (beyond about ``1e±3``) are solved on an exact power-of-two rescaling.
     """
     from ..solvers import _highs
-    from ..solvers.milp import check_limits, finish_highs_result
+    from ..solvers.milp import check_limits, finish_highs_result, stopped_before_highs
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
@@ -213,9 +213,8 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
             # and the clock stop the call meanwhile
             cp = _highs.call_guarded(_import_cvxpy, guard)
         except _highs.Stopped as stop:
-            return _highs.unscaled_result(problem, finish_highs_result(
-                work, None, None, stop.status, f"{stop.reason} while importing cvxpy", method="cvxpy",
-                start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
+            return stopped_before_highs(problem, work, factor, stop, "while importing cvxpy", method="cvxpy",
+                                        start_time=start, rel_gap=rel_gap, abs_gap=abs_gap)
         result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
     return _highs.unscaled_result(problem, result, factor, start_time=start)

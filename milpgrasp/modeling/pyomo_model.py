@@ -155,7 +155,7 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     time limit is still held there by HiGHS's own clock, to within about 2 s).
     """
     from ..solvers import _highs
-    from ..solvers.milp import check_limits, finish_highs_result
+    from ..solvers.milp import check_limits, finish_highs_result, stopped_before_highs
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
@@ -166,9 +166,8 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
             # and the clock stop the call meanwhile
             Highs = _highs.call_guarded(_import_highs_interface, guard)
         except _highs.Stopped as stop:
-            return _highs.unscaled_result(problem, finish_highs_result(
-                work, None, None, stop.status, f"{stop.reason} while importing Pyomo", method="pyomo",
-                start_time=start, rel_gap=rel_gap, abs_gap=abs_gap / factor), factor, start_time=start)
+            return stopped_before_highs(problem, work, factor, stop, "while importing Pyomo", method="pyomo",
+                                        start_time=start, rel_gap=rel_gap, abs_gap=abs_gap)
         opt = Highs()
         if not opt.available():  # pragma: no cover - highspy is a dependency
             raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")

@@ -223,22 +223,19 @@ def _interrupted_before_a_set(problem: SelectionProblem, info: MethodInfo) -> Se
     The ``k`` columns of largest sum stand in; an exact method's bound is the table's
     trivial bound (valid for the true metric too).
     """
-    from .milp import trivial_bound
-
     start = time.perf_counter()
-    first = np.sort(np.argsort(-problem.support.sum(axis=0), kind="stable")[: problem.k])
     return make_result(
-        problem, first, method=info.name, status=Status.INTERRUPTED, start_time=start,
-        bound=trivial_bound(problem) if info.exact else None,
+        problem, problem.largest_columns(), method=info.name, status=Status.INTERRUPTED, start_time=start,
+        bound=problem.trivial_bound() if info.exact else None,
         message="interrupted before the method had a set: the k columns of largest sum stand in",
     )
 
 
 def _warn_no_closure(problem: SelectionProblem) -> None:
     """Warn before solving when no k-set can be force closure (frictionless, k <= dim)."""
-    geometry = getattr(problem, "geometry", None)
-    if geometry is None or not hasattr(geometry, "friction") or geometry.friction.name != "frictionless":
+    if not problem.has_geometry or problem.geometry.friction.name != "frictionless":
         return
+    geometry = problem.geometry
     if problem.k <= geometry.dim:
         warnings.warn(
             f"k={problem.k} frictionless contacts cannot hold an object whose wrench space has dim "

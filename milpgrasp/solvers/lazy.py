@@ -55,14 +55,12 @@ def choose_directions(problem, directions):
     contacts), ``"grid"`` for cones (Coulomb, soft finger), whose true quality is reported as
     a certified bracket, and ``"grid"`` for a bare table (which is the whole problem).
     """
-    geometry = getattr(problem, "geometry", None)
-    has_geometry = geometry is not None and hasattr(geometry, "bases")
     if directions is None:
-        if not has_geometry:
+        if not problem.has_geometry:
             return "grid"
-        return "true" if geometry.friction.polyhedral else "grid"
+        return "true" if problem.geometry.friction.polyhedral else "grid"
     directions = check_choice(directions, "directions", DIRECTIONS)
-    if directions == "true" and not has_geometry:
+    if directions == "true" and not problem.has_geometry:
         raise ValueError(
             "`directions` 'true' needs a problem built by SelectionProblem.from_contacts "
             "(a bare table has no sphere of directions behind it); use directions='grid'"
@@ -352,7 +350,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
         if loop.best is None:
             # interrupted before any set: the k columns of largest sum stand in, so that a
             # Ctrl-C at any moment still returns a set and (exact methods) a valid bound
-            first = np.sort(np.argsort(-problem.support.sum(axis=0), kind="stable")[: problem.k])
+            first = problem.largest_columns()
             loop.best = (first, loop.truth(first, 0.1))
 
     selected, truth = loop.best
@@ -370,9 +368,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
     if exact and not loop.exact_rounds:
-        from .milp import trivial_bound  # no round finished: any table bounds the true optimum
-
-        bound = trivial_bound(loop.current)
+        bound = loop.current.trivial_bound()  # no round finished: any table bounds the true optimum
     if exact:
         slack = TOL.bound * max(1.0, abs(truth.upper))  # the table and the oracle agree to this
         closed = math.isfinite(bound) and gap_closed(truth.lower, bound, rel_gap, abs_gap + slack)

@@ -24,23 +24,23 @@ from ..result import Status, gap_closed, make_result
 from . import _highs
 from .saturate import saturate_indices
 
-__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "highs_gaps"]
+__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "stopped_before_highs", "highs_gaps"]
 
 
 def trivial_bound(problem):
-    """A cheap valid upper bound on the optimal margin.
+    """A cheap valid upper bound on the optimal margin: :meth:`SelectionProblem.trivial_bound`."""
+    return problem.trivial_bound()
 
-    ``"qinf"``: ``min_j`` (sum of the ``k`` largest entries of row ``j``) ``- offset[j]``;
-    ``"q1"``: ``min_j max_i support[j, i] - offset[j]``.
+
+def stopped_before_highs(problem, work, factor, stop, what, *, method, start_time, rel_gap, abs_gap):
+    """The result of a HiGHS route that `stop` (a :class:`_highs.Stopped`) ended before HiGHS ran.
+
+    `work` is `problem` rescaled by `factor` (:func:`_highs.scaled_for_highs`); the result has
+    the warm start (SATURATE) and the trivial bound, in `problem`'s scale.
     """
-    s = problem.support
-    if problem.metric == "qinf":
-        k = problem.k
-        top = np.partition(s, s.shape[1] - k, axis=1)[:, s.shape[1] - k :] if k < s.shape[1] else s
-        per_row = top.sum(axis=1)
-    else:
-        per_row = s.max(axis=1)
-    return float((per_row - problem.offset).min())
+    result = finish_highs_result(work, None, None, stop.status, f"{stop.reason} {what}", method=method,
+                                 start_time=start_time, rel_gap=rel_gap, abs_gap=abs_gap / factor)
+    return _highs.unscaled_result(problem, result, factor, start_time=start_time)
 
 
 def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):
@@ -203,7 +203,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
     if warm_start:
         best_set = np.asarray(saturate_indices(problem), dtype=np.int64)
     else:
-        best_set = np.argsort(-problem.support.sum(axis=0), kind="stable")[:k]
+        best_set = problem.largest_columns()
     best_set = problem.check_selection(best_set)
     best_margin = problem.margin(best_set)
     history = [(time.perf_counter() - start, best_margin, bound)]

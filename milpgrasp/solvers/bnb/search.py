@@ -505,15 +505,9 @@ class _Search(IncumbentHeuristics):
 
     # -- main loop ------------------------------------------------------------------------
     def initial(self):
-        problem = self.problem
         k = self.k
         # the per-direction bound (lam a unit vector) is a valid root bound
-        h = problem.support
-        if self.metric == "qinf":
-            top = np.partition(h, h.shape[1] - k, axis=1)[:, h.shape[1] - k :].sum(axis=1)
-        else:
-            top = h.max(axis=1)
-        root_bound = float((top - problem.offset).min())
+        root_bound = self.problem.trivial_bound()
         self.current_bound = root_bound
         # on a large table the first polish can take the whole limit: leave the root LP half
         self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
