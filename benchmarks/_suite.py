@@ -17,12 +17,23 @@ def suite_problem(name, k, metric="qinf", *, seed=0):
     return milpgrasp.problem_from_model(name, k=k, n_candidates=100, metric=metric, resolution=3, seed=seed)
 
 
-def timed_solve(problem, method, **options):
-    """``(result, wall seconds)`` of one :func:`milpgrasp.solve`."""
+def grid_solve(problem, method, *, directions="grid", **options):
+    """:func:`milpgrasp.solve` on the problem's own direction grid by default.
+
+    The solver sections of docs/benchmarks.md (bnb, dsearch, models, saturate, ...) measure
+    the methods on the grid table, the paper's setting, and compare grid margins; the
+    sections "true_quality" and "dsearch_true" measure the true metric
+    (``directions="true"``).
+    """
     from milpgrasp.solvers import solve
 
+    return solve(problem, method, directions=directions, **options)
+
+
+def timed_solve(problem, method, **options):
+    """``(result, wall seconds)`` of one :func:`grid_solve`."""
     t0 = time.perf_counter()
-    res = solve(problem, method, **options)
+    res = grid_solve(problem, method, **options)
     return res, time.perf_counter() - t0
 
 

@@ -69,11 +69,11 @@ def main(argv=()):
                 ratio = f"{r:.1f}x"
             agree = "-"
             if res_m is not None:
-                agree = f"{res_m.margin - res_b.margin:+.1e}"
+                agree = f"{res_m.grid_margin - res_b.grid_margin:+.1e}"
             row = [
                 name,
                 k,
-                f"{res_b.margin:.5f}",
+                f"{res_b.grid_margin:.5f}",
                 fmt_proof(res_b, t_b),
                 res_b.nodes,
                 fmt_proof(res_m, t_m),

@@ -76,7 +76,7 @@ def bench_variants(time_limit):
             if base is None:
                 base = elapsed if res.optimal else None
             ratio = f"{elapsed / base:.2f}" if (base is not None and res.optimal) else "-"
-            rows.append([f"{name} k={k}", label, fmt_proof(res, elapsed), res.nodes, f"{res.margin:.5f}", ratio])
+            rows.append([f"{name} k={k}", label, fmt_proof(res, elapsed), res.nodes, f"{res.grid_margin:.5f}", ratio])
             print(" | ".join(map(str, rows[-1])), flush=True)
     headers = ["instance", "options", "result", "nodes", "incumbent", "time / default time"]
     return table(headers, rows)

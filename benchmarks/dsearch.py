@@ -20,7 +20,7 @@ import statistics
 import sys
 
 from ._report import table, write_section
-from ._suite import KS, fmt_proof, suite_contacts, suite_problem, timed_solve
+from ._suite import KS, fmt_proof, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 METHODS = ("dsearch", "bnb", "milp")
@@ -34,12 +34,14 @@ def main(argv=()):
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--workers", type=int, default=None, help="dsearch processes (default: its own)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--directions", choices=("grid", "true"), default="grid",
+                        help="grid: the problem's table (section dsearch); true: the true metric, directions "
+                             "added on demand (section dsearch_true)")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.ks.split(",") if k]
     methods = [m for m in args.methods.split(",") if m]
-    contacts = suite_contacts(models, seed=args.seed)
     options = {"dsearch": {} if args.workers is None else {"workers": args.workers}}
     rows = []
     per_method = {m: {"proved": 0, "times": [], "gaps": []} for m in methods}
@@ -48,12 +50,12 @@ def main(argv=()):
     small_proved = 0  # dsearch proofs at k <= 11 (the target)
     for name in models:
         for k in ks:
-            problem = suite_problem(contacts, name, k)
+            problem = suite_problem(name, k, seed=args.seed)
             n_total += 1
             results = {}
             for method in methods:
                 res, elapsed = timed_solve(problem, method, time_limit=args.time_limit, rel_gap=1e-4,
-                                           **options.get(method, {}))
+                                           directions=args.directions, **options.get(method, {}))
                 results[method] = (res, elapsed)
                 stats = per_method[method]
                 if res.optimal:
@@ -62,7 +64,9 @@ def main(argv=()):
                     stats["times"].append(elapsed)
                 else:
                     stats["gaps"].append(res.gap)
-            best = max(res.margin for res, _ in results.values())
+            # the value each method's bound is about: the grid's, or the true one
+            value = (lambda r: r.grid_margin) if args.directions == "grid" else (lambda r: r.margin)
+            best = max(value(res) for res, _ in results.values())
             bad = [m for m, (res, _) in results.items() if res.bound is not None and res.bound < best - 1e-7]
             wrong += len(bad)
             row = [name, k, f"{best:.6f}"]
@@ -85,7 +89,7 @@ def main(argv=()):
     text = [
         (
             f"Instances: {n_total} (models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}; "
-            f"100 candidates, 2,916 directions, frictionless Q∞); time limit {args.time_limit:g} s per method "
+            f"100 candidates, 2,916 directions, frictionless Q∞; objective: the {args.directions} metric); time limit {args.time_limit:g} s per method "
             f"and instance, relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}."
         ),
     ]
@@ -102,7 +106,7 @@ def main(argv=()):
                                               summary_rows), table(headers, rows)])
     print(body)
     if not args.no_write:
-        write_section("dsearch", body, argv=argv)
+        write_section("dsearch" if args.directions == "grid" else "dsearch_true", body, argv=argv)
     return 0
 
 

@@ -52,7 +52,9 @@ def bench_routes(problem, *, repeat, milp_time_limit):
     import pyomo.environ as pyo
 
     from milpgrasp.modeling import to_cvxpy, to_pyomo
-    from milpgrasp.solvers import _highs, solve
+    from milpgrasp.solvers import _highs
+
+    from ._suite import grid_solve as solve  # the grid table, as this section always measured
 
     def highspy_build(relax=False):
         h = _highs.new_highs()
@@ -94,7 +96,7 @@ def bench_routes(problem, *, repeat, milp_time_limit):
         _log(f"routes: {route}: build {build:.3f} s, LP {lp:.3f} s; MILP ({milp_time_limit:g} s limit) ...")
         r = solve(problem, method, time_limit=milp_time_limit)
         rows.append([route, f"{build:.3f}", f"{build / base_build:.1f}", f"{lp:.3f}", f"{lp / base_lp:.1f}",
-                     f"{lp_values[route]:.6f}", f"{r.wall_time:.1f}", r.status.value, f"{r.margin:.6f}",
+                     f"{lp_values[route]:.6f}", f"{r.wall_time:.1f}", r.status.value, f"{r.grid_margin:.6f}",
                      f"{r.gap:.2e}"])
         _log("   ", rows[-1])
     rows.append(["pyomo, naive sum(coef * var) rows", f"{naive:.3f}", f"{naive / base_build:.1f}", "", "", "", "",
@@ -106,7 +108,7 @@ def bench_routes(problem, *, repeat, milp_time_limit):
 
 # -- 2. the paper-like suite -----------------------------------------------------------
 def bench_suite(models, ks, *, time_limit):
-    from milpgrasp.solvers import solve
+    from ._suite import grid_solve as solve  # the grid table, as this section always measured
 
     rows = []
     for name in models:
@@ -115,9 +117,9 @@ def bench_suite(models, ks, *, time_limit):
             sat = solve(p, "saturate")
             r = solve(p, "milp", time_limit=time_limit, rel_gap=1e-4)
             proven = r.status.value == "optimal"
-            ratio = r.margin / sat.margin if sat.margin > 0 else float("nan")
+            ratio = r.grid_margin / sat.grid_margin if sat.grid_margin > 0 else float("nan")
             rows.append([name, k, f"{r.wall_time:.1f}" if proven else f"> {time_limit:g}", r.status.value,
-                         f"{r.gap:.2e}", f"{r.margin:.5f}", f"{r.bound:.5f}", f"{sat.margin:.5f}",
+                         f"{r.gap:.2e}", f"{r.grid_margin:.5f}", f"{r.bound:.5f}", f"{sat.grid_margin:.5f}",
                          f"{ratio:.3f}", r.nodes])
             _log("suite:", rows[-1])
     headers = ["model", "k", "time to gap 1e-4 (s)", "status", "gap at end", "MILP margin", "bound",
@@ -127,7 +129,7 @@ def bench_suite(models, ks, *, time_limit):
 
 # -- 3. Q1: cover vs assignment --------------------------------------------------------
 def bench_q1(models, ks, *, time_limit):
-    from milpgrasp.solvers import solve
+    from ._suite import grid_solve as solve  # the grid table, as this section always measured
 
     rows = []
     for name in models:
@@ -135,8 +137,8 @@ def bench_q1(models, ks, *, time_limit):
             p = suite_problem(name, k, "q1")
             c = solve(p, "cover", time_limit=time_limit)
             a = solve(p, "milp", time_limit=time_limit)
-            rows.append([name, k, f"{c.wall_time:.1f}", c.status.value, f"{c.margin:.5f}", f"{c.bound:.5f}",
-                         f"{a.wall_time:.1f}", a.status.value, f"{a.margin:.5f}", f"{a.bound:.5f}",
+            rows.append([name, k, f"{c.wall_time:.1f}", c.status.value, f"{c.grid_margin:.5f}", f"{c.bound:.5f}",
+                         f"{a.wall_time:.1f}", a.status.value, f"{a.grid_margin:.5f}", f"{a.bound:.5f}",
                          f"{a.wall_time / c.wall_time:.1f}" if c.optimal else ""])
             _log("q1:", rows[-1])
     headers = ["model", "k", "cover s", "cover status", "cover margin", "cover bound", "assignment MILP s",

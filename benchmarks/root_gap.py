@@ -145,7 +145,7 @@ def main(argv=()):
             root = root_lp_bound(support, offset, k)
             t_root = time.perf_counter() - t0
             res, t_b = timed_solve(problem, "bnb", time_limit=args.time_limit, rel_gap=1e-4)
-            inc = res.margin
+            inc = res.grid_margin
             t0 = time.perf_counter()
             cut = cut_bound(support, offset, k, inc, root, args.bisect) if root > inc + 1e-9 else root
             t_cut = time.perf_counter() - t0

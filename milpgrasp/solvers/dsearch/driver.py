@@ -25,7 +25,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
-from ...result import Status, gap_closed
+from ...result import Status, gap_closed, table_results
 from .._link import Link
 from .kernels import EXCLUDED, EXHAUSTED, FOUND, SELECTED
 from .search import LevelSearch, Tables, node_upper_bound
@@ -136,10 +136,14 @@ class Driver:
         if self.lp_tried or self.time_limit is None or self.elapsed() < 0.5 * self.time_limit:
             return False
         self.lp_tried = True
-        from .. import solve
+        from ..bnb import branch_and_bound
 
         left = self.time_limit - self.elapsed()
-        lp = solve(self.problem, "bnb", node_limit=1, race=None, heuristics=False, time_limit=max(0.25 * left, 0.05))
+        with table_results():  # the LP of this table: not solve(), whose default is the true-metric loop
+            lp = branch_and_bound(self.problem, node_limit=1, race=None, heuristics=False,
+                                  time_limit=max(0.25 * left, 0.05))
+        if lp.status is Status.INTERRUPTED:
+            raise KeyboardInterrupt  # bnb took this search's Ctrl-C: hand it on
         if lp.bound is not None:
             self.lp_bound = max(float(lp.bound), self.inc_value)
             self.note += f"; root LP bound {lp.bound:.6g}"
@@ -207,9 +211,10 @@ class Driver:
         if self.initial_incumbent is not None:
             sel = self.problem.check_selection(self.initial_incumbent)
         else:
-            from .. import solve
+            from ..saturate import saturate_polish
 
-            sel = solve(self.problem, "saturate+polish").selected
+            with table_results():  # a seed on this table: no true-metric loop, no oracle
+                sel = saturate_polish(self.problem).selected
         self.offer(sel)
         self.history[-1] = (self.elapsed(), self.inc_value, self.root_bound)
 
