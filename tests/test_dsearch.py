@@ -53,7 +53,9 @@ def _random_tables(metric, count, seed0):
 
 def _check_optimal(problem, result, best):
     assert result.status is Status.OPTIMAL, result.message
-    assert result.margin == pytest.approx(best, abs=AGREE)
+    # dsearch proves the optimum of the table it is given (its grid margin; equal to the
+    # margin for a bare table)
+    assert result.grid_margin == pytest.approx(best, abs=AGREE)
     assert result.bound >= best - AGREE
     assert len(result.selected) == problem.k
 
@@ -61,7 +63,7 @@ def _check_optimal(problem, result, best):
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_matches_brute_force_on_random_tables(metric):
     for problem in _random_tables(metric, 150, 1000 if metric == "qinf" else 5000):
-        best = solve(problem, "brute").margin
+        best = solve(problem, "brute", directions="grid").grid_margin
         _check_optimal(problem, direction_search(problem, workers=1, rel_gap=0.0), best)
 
 
@@ -76,7 +78,7 @@ def test_matches_brute_force_from_a_poor_start(metric):
 
 def test_matches_brute_force_on_the_shared_bank():
     for name, problem in bank():
-        best = solve(problem, "brute").margin
+        best = solve(problem, "brute", directions="grid").grid_margin
         result = direction_search(problem, workers=1)
         assert result.status is Status.OPTIMAL, name
         assert result.margin >= best - 1e-4 * max(1.0, abs(best)), name  # within rel_gap 1e-4
@@ -105,7 +107,7 @@ def contact_problems():
 
 def test_matches_brute_force_on_antipodal_contact_tables(contact_problems):
     for problem in contact_problems:
-        best = solve(problem, "brute").margin
+        best = solve(problem, "brute", directions="grid").grid_margin
         result = direction_search(problem, workers=1, rel_gap=0.0)
         _check_optimal(problem, result, best)
         if problem.metric == "qinf":
@@ -175,7 +177,7 @@ def test_compiled_kernel_agrees_with_its_interpreted_source():
     cases = []
     for metric in ("qinf", "q1"):
         for problem in _random_tables(metric, 10, 700):
-            brute = solve(problem, "brute").margin
+            brute = solve(problem, "brute", directions="grid").grid_margin
             slack = Tables(problem.support, problem.offset, problem.k, metric).slack
             for level in (brute, level_above(brute, 0.0, 0.0, slack), brute - 0.05):
                 cases.append({"support": problem.support.tolist(), "offset": problem.offset.tolist(),
@@ -222,7 +224,7 @@ def test_prove_level_on_sub_problems(metric):
 def test_node_limit_gives_a_valid_bound():
     for metric in ("qinf", "q1"):
         for s, problem in enumerate(_random_tables(metric, 40, 3000)):
-            best = solve(problem, "brute").margin
+            best = solve(problem, "brute", directions="grid").grid_margin
             worst = np.argsort(problem.support.sum(axis=0))[: problem.k]
             for workers, limit in ((1, 1), (1, 2), (1, 3), (1, 6), (2, 1 + s % 4)) if s < 4 else ((1, 1 + s % 7),):
                 r = direction_search(problem, node_limit=limit, workers=workers, spawn_delay=0.0, rel_gap=0.0,
@@ -282,7 +284,7 @@ def test_ctrl_c_returns_the_incumbent_and_a_valid_bound(default_sigint, hard_pro
 
 def test_two_processes_match_brute_force(contact_problems):
     for problem in contact_problems[:6]:
-        best = solve(problem, "brute").margin
+        best = solve(problem, "brute", directions="grid").grid_margin
         r = direction_search(problem, workers=2, spawn_delay=0.0, rel_gap=0.0)
         _check_optimal(problem, r, best)
 
@@ -331,7 +333,7 @@ def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric):
         big, small = _hidden_rows_problem(600 + seed, metric)
         separate = _Revealer(big, small)
         r = direction_search(small, workers=1, separate=separate, rel_gap=0.0)
-        best = solve(big, "brute").margin
+        best = solve(big, "brute", directions="grid").grid_margin
         assert r.status is Status.OPTIMAL, r.message
         assert big.margin(r.selected) == pytest.approx(best, abs=AGREE)
         assert r.margin == pytest.approx(best, abs=AGREE)  # the result's table is the grown one
