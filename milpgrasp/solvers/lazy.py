@@ -81,10 +81,11 @@ def _converged(table_margin, truth):
 class _Loop:
     """The state of one true-metric solve: the grown table, the incumbent, the bound."""
 
-    def __init__(self, problem, deadline):
+    def __init__(self, problem, start, time_limit):
         self.problem = problem
         self.current = problem
-        self.deadline = deadline
+        self.start = start
+        self.deadline = None if time_limit is None else start + float(time_limit)
         self.best = None  # (selected, truth), by certified true margin
         self.bound = math.inf
         self.nodes = 0
@@ -92,7 +93,6 @@ class _Loop:
         self.history = []
         self.last_message = ""
         self.exact_rounds = 0
-        self.start = time.perf_counter()
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -108,6 +108,11 @@ class _Loop:
         limit = budget if left is None else (left if budget is None else min(budget, left))
         return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=limit)
 
+    def keep(self, selected, truth):
+        """Make `selected` the incumbent when its certified true margin is the best yet."""
+        if self.best is None or truth.lower > self.best[1].lower:
+            self.best = (selected, truth)
+
     def look(self, selected, budget, table_margin=None):
         """Evaluate `selected`, keep it if best, grow the table; True when it has converged.
 
@@ -116,8 +121,7 @@ class _Loop:
         """
         self.rounds += 1
         truth = self.truth(selected, budget)
-        if self.best is None or truth.lower > self.best[1].lower:
-            self.best = (selected, truth)
+        self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
         if table_margin is None:
             table_margin = self.current.margin(selected)
@@ -202,8 +206,7 @@ class _Loop:
         def separate(selected):
             sel = np.sort(np.asarray(selected, dtype=np.intp))
             truth = self.truth(sel, None)
-            if self.best is None or truth.lower > self.best[1].lower:
-                self.best = (sel, truth)
+            self.keep(sel, truth)
             if _converged(table[0].margin(sel), truth) or not truth.directions.size:
                 return None
             grown = table[0].with_directions(truth.directions)
@@ -332,7 +335,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     rel_gap = options.get("rel_gap", defaults.get("rel_gap", 1e-4))
     abs_gap = options.get("abs_gap", defaults.get("abs_gap", 0.0))
     start = time.perf_counter()
-    loop = _Loop(problem, None if time_limit is None else start + float(time_limit))
+    loop = _Loop(problem, start, time_limit)
     notes = []
     status, converged = Status.HEURISTIC, False
     try:
