@@ -4,10 +4,15 @@ Each checker raises :class:`ValueError` (or :class:`TypeError` for a value of th
 kind) with a message that names the parameter in backticks and says what was expected.
 """
 
+from __future__ import annotations
+
 import numbers
 import operator
+from collections.abc import Collection, Sequence
+from typing import TypeVar, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "as_float_array",
@@ -16,14 +21,29 @@ __all__ = [
     "check_choice",
     "check_bool",
     "as_rng",
+    "SeedLike",
 ]
 
+#: What an ``rng`` / ``seed`` argument accepts: None, a non-negative integer seed, a
+#: :class:`numpy.random.SeedSequence` or a :class:`numpy.random.Generator` (used as is).
+SeedLike = int | np.integer | np.random.SeedSequence | np.random.Generator | None
 
-def _shape_text(shape):
+_T = TypeVar("_T")
+
+
+def _shape_text(shape: Sequence[int | None]) -> str:
     return "(" + ", ".join("*" if s is None else str(s) for s in shape) + (",)" if len(shape) == 1 else ")")
 
 
-def as_float_array(value, name, *, ndim=None, shape=None, finite=True, copy=False):
+def as_float_array(
+    value: ArrayLike,
+    name: str,
+    *,
+    ndim: int | Sequence[int] | None = None,
+    shape: Sequence[int | None] | None = None,
+    finite: bool = True,
+    copy: bool = False,
+) -> NDArray[np.float64]:
     """Return `value` as a float64 array, checked for dimension, shape and finiteness.
 
     Parameters
@@ -58,21 +78,22 @@ def as_float_array(value, name, *, ndim=None, shape=None, finite=True, copy=Fals
                 want += f" of shape {_shape_text(shape)}"
             raise ValueError(f"`{name}` must be a {want} array, got shape {arr.shape}")
     if shape is not None:
-        for got, want in zip(arr.shape, shape):
-            if want is not None and got != want:
+        for got, length in zip(arr.shape, shape):
+            if length is not None and got != length:
                 raise ValueError(f"`{name}` must have shape {_shape_text(shape)}, got {arr.shape}")
     if finite and arr.size and not np.all(np.isfinite(arr)):
         raise ValueError(f"`{name}` must contain only finite values (found NaN or inf)")
     return arr
 
 
-def check_int(value, name, *, low=None, high=None):
+def check_int(value: object, name: str, *, low: int | None = None, high: int | None = None) -> int:
     """Return `value` as an int, requiring ``low <= value <= high`` where given."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
         try:
             if isinstance(value, bool):
                 raise TypeError
-            as_int = operator.index(value)
+            # any object may come in: operator.index's TypeError is the test
+            as_int = operator.index(value)  # type: ignore[arg-type]
         except TypeError:
             raise TypeError(f"`{name}` must be an integer, got {type(value).__name__} {value!r}") from None
         value = as_int
@@ -84,7 +105,15 @@ def check_int(value, name, *, low=None, high=None):
     return value
 
 
-def check_real(value, name, *, low=None, high=None, low_open=False, high_open=False):
+def check_real(
+    value: object,
+    name: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
     """Return `value` as a finite float within the given (closed or open) bounds."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}")
@@ -98,7 +127,7 @@ def check_real(value, name, *, low=None, high=None, low_open=False, high_open=Fa
     return value
 
 
-def check_choice(value, name, choices):
+def check_choice(value: object, name: str, choices: Collection[_T]) -> _T:
     """Return `value` if it is one of `choices` (compared case-insensitively for strings)."""
     if isinstance(value, str):
         lowered = value.lower()
@@ -106,19 +135,19 @@ def check_choice(value, name, choices):
             if isinstance(choice, str) and choice.lower() == lowered:
                 return choice
     elif value in choices:
-        return value
+        return cast(_T, value)  # equal to one of `choices`
     valid = ", ".join(repr(c) for c in choices)
     raise ValueError(f"`{name}` must be one of {valid}; got {value!r}")
 
 
-def check_bool(value, name):
+def check_bool(value: object, name: str) -> bool:
     """Return `value` if it is a bool (numpy bools included)."""
     if not isinstance(value, (bool, np.bool_)):
         raise TypeError(f"`{name}` must be True or False, got {type(value).__name__} {value!r}")
     return bool(value)
 
 
-def as_rng(rng, name="rng"):
+def as_rng(rng: SeedLike, name: str = "rng") -> np.random.Generator:
     """Return a :class:`numpy.random.Generator` from a seed, a Generator or None."""
     if isinstance(rng, np.random.Generator):
         return rng

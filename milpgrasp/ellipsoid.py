@@ -29,9 +29,12 @@ ellipsoid is computed within the points' affine hull and the flat directions get
 semi-axis ``eps`` times the largest in-hull semi-axis.
 """
 
+from __future__ import annotations
+
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_choice, check_int, check_real
 from .tolerances import TOL
@@ -41,7 +44,14 @@ __all__ = ["min_volume_ellipsoid", "normalized_center", "normalize", "ellipsoid_
 METHODS = ("khachiyan", "cvxpy")
 
 
-def min_volume_ellipsoid(points, *, method="khachiyan", tol=1e-7, max_iter=100_000, regularize=None):
+def min_volume_ellipsoid(
+    points: ArrayLike,
+    *,
+    method: str = "khachiyan",
+    tol: float = 1e-7,
+    max_iter: int = 100_000,
+    regularize: float | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Minimum-volume ellipsoid enclosing a point set.
 
     Parameters
@@ -122,11 +132,11 @@ def min_volume_ellipsoid(points, *, method="khachiyan", tol=1e-7, max_iter=100_0
     return A, center
 
 
-def _symmetrize(a):
+def _symmetrize(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return 0.5 * (a + a.T)
 
 
-def _solve(pts, method, tol, max_iter):
+def _solve(pts: NDArray[np.float64], method: str, tol: float, max_iter: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(A, center) for a full-rank, well-scaled point set; A scaled for containment."""
     if method == "khachiyan":
         A, center = _khachiyan(pts, tol, max_iter)
@@ -136,13 +146,13 @@ def _solve(pts, method, tol, max_iter):
     return A / worst, center
 
 
-def _sqrtm_psd(m):
+def _sqrtm_psd(m: NDArray[np.float64]) -> NDArray[np.float64]:
     vals, vecs = np.linalg.eigh(_symmetrize(m))
     vals = np.maximum(vals, 0.0)
     return (vecs * np.sqrt(vals)) @ vecs.T
 
 
-def _kumar_yildirim_start(pts):
+def _kumar_yildirim_start(pts: NDArray[np.float64]) -> NDArray[np.float64]:
     """Initial weights on at most 2 dim extreme points (Kumar and Yildirim, 2005).
 
     Along ``dim`` mutually orthogonal directions, each orthogonal to the differences of the
@@ -151,7 +161,7 @@ def _kumar_yildirim_start(pts):
     from uniform weights, spares thousands of away steps on interior points.
     """
     n_points, dim = pts.shape
-    chosen = []
+    chosen: list[int] = []
     span = np.zeros((0, dim))
     for _ in range(dim):
         # the coordinate axis with the largest residual orthogonal to the current span
@@ -170,20 +180,22 @@ def _kumar_yildirim_start(pts):
     return u / u.sum()
 
 
-def _omega(q, u):
+def _omega(q: NDArray[np.float64], u: NDArray[np.float64]) -> tuple[NDArray[np.floating], NDArray[np.float64]]:
     x = (q * u[:, None]).T @ q
     xinv = np.linalg.inv(_symmetrize(x))
     return xinv, np.einsum("ij,jk,ik->i", q, xinv, q)
 
 
-def _away_steps(q, u, tol, budget):
+def _away_steps(q: NDArray[np.float64], u: NDArray[np.float64], tol: float, budget: int) -> tuple[NDArray[np.float64], bool, int]:
     """Khachiyan / Todd-Yildirim coordinate steps (forward and away) until the gap is <= tol.
 
     Returns ``(u, converged, iterations)``. The inverse moment matrix and the ``omega_i``
     are updated by rank-one formulas and refreshed every 200 steps.
     """
     lifted = q.shape[1]
-    xinv = omega = None
+    # both set at it == 0
+    xinv: NDArray[np.floating] = np.empty((0, 0))
+    omega: NDArray[np.float64] = np.empty(0)
     for it in range(budget):
         if it % 200 == 0:
             xinv, omega = _omega(q, u)
@@ -220,7 +232,7 @@ def _away_steps(q, u, tol, budget):
     return u, False, budget
 
 
-def _newton_polish(q, u, tol, max_steps=60):
+def _newton_polish(q: NDArray[np.float64], u: NDArray[np.float64], tol: float, max_steps: int = 60) -> NDArray[np.float64]:
     """Newton's method on log det X(u) over the weights of the current support (simplex, u >= 0).
 
     The support of the optimal design is small (at most (d+1)(d+2)/2 points), so once the
@@ -236,7 +248,7 @@ def _newton_polish(q, u, tol, max_steps=60):
     us = u[support].copy()
     free = np.ones(support.size, dtype=bool)
 
-    def objective(w):
+    def objective(w: NDArray[np.float64]) -> float:
         sign, logdet = np.linalg.slogdet((qs * w[:, None]).T @ qs)
         return logdet if sign > 0 else -np.inf
 
@@ -284,7 +296,7 @@ def _newton_polish(q, u, tol, max_steps=60):
     return out
 
 
-def _khachiyan(pts, tol, max_iter):
+def _khachiyan(pts: NDArray[np.float64], tol: float, max_iter: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     n_points, dim = pts.shape
     q = np.hstack([pts, np.ones((n_points, 1))])  # lifted points, (N, d+1)
     u = _kumar_yildirim_start(pts)
@@ -319,7 +331,7 @@ def _khachiyan(pts, tol, max_iter):
     return _sqrtm_psd(shape), center
 
 
-def _cvxpy(pts):
+def _cvxpy(pts: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     import cvxpy as cp
 
     n_points, dim = pts.shape
@@ -340,7 +352,7 @@ def _cvxpy(pts):
     return A, center
 
 
-def normalized_center(A, center):
+def normalized_center(A: ArrayLike, center: ArrayLike) -> NDArray[np.float64]:
     """The disturbance centre in normalised coordinates, ``x_c = A @ center``.
 
     Parameters
@@ -360,7 +372,7 @@ def normalized_center(A, center):
     return A @ center
 
 
-def normalize(wrenches, A):
+def normalize(wrenches: ArrayLike, A: ArrayLike) -> NDArray[np.float64]:
     """Map wrenches (or wrench bases) to normalised coordinates ``x = A w``.
 
     Parameters
@@ -385,7 +397,7 @@ def normalize(wrenches, A):
     return np.einsum("ab,kbm->kam", A, w)
 
 
-def ellipsoid_contains(A, center, points, *, tol=1e-9):
+def ellipsoid_contains(A: ArrayLike, center: ArrayLike, points: ArrayLike, *, tol: float = 1e-9) -> NDArray[np.bool_]:
     """Boolean mask: which points satisfy ``||A (p - center)|| <= 1 + tol``.
 
     Parameters

@@ -25,9 +25,14 @@ truncated at a unit normal component ``f_perp <= 1`` (the effort budget of eqs. 
 ``generators(basis)`` with ``W_i = ConvexHull(0, generators[i])``, used for exact quality.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
 from .sphere import _directions_view
@@ -43,7 +48,7 @@ __all__ = [
 ]
 
 
-def _as_basis(basis, min_columns, max_columns=None, *, model):
+def _as_basis(basis: ArrayLike, min_columns: int, max_columns: int | None = None, *, model: str) -> NDArray[np.float64]:
     arr = as_float_array(basis, "basis", ndim=(2, 3))
     if arr.ndim == 2:  # (n_contacts, dim): one column per contact (frictionless generators)
         arr = arr[:, :, None]
@@ -60,11 +65,11 @@ def _as_basis(basis, min_columns, max_columns=None, *, model):
     return arr
 
 
-def _as_dirs(directions, dim):
+def _as_dirs(directions: int | ArrayLike, dim: int) -> NDArray[np.float64]:
     return _directions_view(directions, dim)  # read-only shared grid for a resolution: no copy
 
 
-def _blocks(basis):
+def _blocks(basis: NDArray[np.float64]) -> NDArray[np.float64]:
     """Basis columns grouped by column: ``(dim, m * n_contacts)``, column ``c * n + i`` = ``basis[i, :, c]``."""
     n_contacts, dim, m = basis.shape
     return np.ascontiguousarray(basis.transpose(1, 2, 0).reshape(dim, m * n_contacts))
@@ -76,12 +81,15 @@ def _blocks(basis):
 # row blocks small enough to stay single-threaded, which is as fast when the machine is idle.
 _SINGLE_THREAD_WORK = 200_000
 
+#: ``fill(P, out)``: writes the support of one block of projections ``P`` into ``out``.
+_Fill = Callable[[NDArray[np.float64], NDArray[np.float64]], None]
 
-def _block_rows(n_cols, inner):
+
+def _block_rows(n_cols: int, inner: int) -> int:
     return max(16, _SINGLE_THREAD_WORK // max(1, n_cols * inner))
 
 
-def matmul_rows(a, b):
+def matmul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """``a @ b`` for a tall ``a`` (rows, inner) and a small ``b`` (inner, cols), in row blocks."""
     out = np.empty((a.shape[0], b.shape[1]))
     rows = _block_rows(b.shape[1], b.shape[0])
@@ -90,7 +98,7 @@ def matmul_rows(a, b):
     return out
 
 
-def _chunked(dirs, flat, n_out, fill):
+def _chunked(dirs: NDArray[np.float64], flat: NDArray[np.float64], n_out: int, fill: _Fill) -> NDArray[np.float64]:
     """Evaluate ``fill(P, out)`` on row blocks of directions, ``P = dirs[block] @ flat``.
 
     One matrix product per block; the blocking keeps the products single-threaded (see
@@ -104,14 +112,14 @@ def _chunked(dirs, flat, n_out, fill):
     return out
 
 
-def _cone_support(basis, dirs, scales):
+def _cone_support(basis: NDArray[np.float64], dirs: NDArray[np.float64], scales: ArrayLike) -> NDArray[np.float64]:
     """``max(0, y.G_0 + ||(s_c y.G_c)_c||)``: scaled columns 1..m-1, computed in place per chunk."""
     n = basis.shape[0]
     m = basis.shape[2]
     sq = np.asarray(scales, dtype=np.float64) ** 2
     flat = _blocks(basis)
 
-    def fill(p, o):
+    def fill(p: NDArray[np.float64], o: NDArray[np.float64]) -> None:
         np.multiply(p[:, n:2 * n], p[:, n:2 * n], out=o)
         if sq[0] != 1.0:
             o *= sq[0]
@@ -141,25 +149,31 @@ class FrictionModel:
         Whether ``W_i`` is a polytope with :meth:`generators`.
     """
 
-    name = "base"
-    min_columns = 1
-    max_columns = None
-    polyhedral = False
+    name: ClassVar[str] = "base"
+    min_columns: ClassVar[int] = 1
+    max_columns: ClassVar[int | None] = None
+    polyhedral: ClassVar[bool] = False
 
-    def columns(self, dim):
+    def columns(self, dim: int) -> int:
         """Number of basis columns this model expects for wrench dimension `dim` (3 planar, 6 spatial)."""
         dim = check_int(dim, "dim", low=2)
         tangential = 1 if dim <= 3 else 2
         return self._columns(tangential)
 
-    def _columns(self, tangential):
+    def _columns(self, tangential: int) -> int:
         return 1 + tangential
 
-    def check_basis(self, basis):
+    def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
+        raise NotImplementedError(f"{type(self).__name__} does not define its support function")
+
+    def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        raise NotImplementedError(f"{type(self).__name__} does not define its radius")
+
+    def check_basis(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Return `basis` as a float ``(n_contacts, dim, m)`` array, or raise ValueError."""
         return _as_basis(basis, self.min_columns, self.max_columns, model=type(self).__name__)
 
-    def support(self, basis, directions):
+    def support(self, basis: ArrayLike, directions: int | ArrayLike) -> NDArray[np.float64]:
         """Support table ``H[j, i] = h_{W_i}(y_j)``.
 
         Parameters
@@ -178,7 +192,7 @@ class FrictionModel:
         dirs = _as_dirs(directions, b.shape[1])
         return self._support(b, dirs)
 
-    def radius(self, basis):
+    def radius(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Upper bound on ``max ||x||`` over each ``W_i``, shape ``(n_contacts,)``."""
         b = self.check_basis(basis)
         return self._radius(b)
@@ -196,17 +210,17 @@ class Frictionless(FrictionModel):
     min_columns = 1
     polyhedral = True
 
-    def _columns(self, tangential):
+    def _columns(self, tangential: int) -> int:
         return 1
 
-    def _support(self, b, dirs):
+    def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
         table = matmul_rows(dirs, np.ascontiguousarray(b[:, :, 0].T))
         return np.maximum(table, 0.0, out=table)
 
-    def _radius(self, b):
+    def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.linalg.norm(b[:, :, 0], axis=1)
 
-    def generators(self, basis):
+    def generators(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Vertices other than the origin: ``(n_contacts, 1, dim)``, the normal wrenches."""
         b = self.check_basis(basis)
         return np.ascontiguousarray(b[:, :, 0][:, None, :])
@@ -231,13 +245,13 @@ class Coulomb(FrictionModel):
     name = "coulomb"
     min_columns = 2
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
 
-    def _support(self, b, dirs):
+    def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
         return _cone_support(b, dirs, np.full(b.shape[2] - 1, self.mu))
 
-    def _radius(self, b):
+    def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.linalg.norm(b[:, :, 0], axis=1) + self.mu * np.linalg.norm(b[:, :, 1:], ord=2, axis=(1, 2))
 
 
@@ -270,17 +284,17 @@ class PyramidFriction(FrictionModel):
     max_columns = 3
     polyhedral = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
         object.__setattr__(self, "edges", check_int(self.edges, "edges", low=3))
         object.__setattr__(self, "inscribed", check_bool(self.inscribed, "inscribed"))
 
     @property
-    def edge_length(self):
+    def edge_length(self) -> float:
         """Tangential length of each edge per unit normal force."""
         return self.mu if self.inscribed else self.mu / np.cos(np.pi / self.edges)
 
-    def _coefficients(self, m):
+    def _coefficients(self, m: int) -> NDArray[np.float64]:
         """``(n_gen, m)`` force coordinates of the edges (unit normal component)."""
         if m == 2:
             return np.array([[1.0, self.mu], [1.0, -self.mu]])
@@ -288,25 +302,25 @@ class PyramidFriction(FrictionModel):
         r = self.edge_length
         return np.column_stack([np.ones(self.edges), r * np.cos(a), r * np.sin(a)])
 
-    def generators(self, basis):
+    def generators(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Edge wrenches ``(n_contacts, n_gen, dim)``: ``W_i = ConvexHull(0, generators[i])``."""
         b = self.check_basis(basis)
         coef = self._coefficients(b.shape[2])
         return np.einsum("idm,gm->igd", b, coef)
 
-    def _support(self, b, dirs):
+    def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
         gens = self.generators(b)  # (n, g, dim)
         n, g, dim = gens.shape
         flat = np.ascontiguousarray(gens.transpose(2, 1, 0).reshape(dim, g * n))  # column e * n + i
 
-        def fill(p, o):
+        def fill(p: NDArray[np.float64], o: NDArray[np.float64]) -> None:
             np.maximum(p[:, :n], 0.0, out=o)
             for e in range(1, g):
                 np.maximum(o, p[:, e * n:(e + 1) * n], out=o)
 
         return _chunked(dirs, flat, n, fill)
 
-    def _radius(self, b):
+    def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.linalg.norm(self.generators(b), axis=2).max(axis=1)
 
 
@@ -335,20 +349,20 @@ class SoftFinger(FrictionModel):
     name = "soft"
     min_columns = 3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
         object.__setattr__(self, "torsional_mu", check_real(self.torsional_mu, "torsional_mu", low=0.0))
 
-    def _columns(self, tangential):
+    def _columns(self, tangential: int) -> int:
         return 2 + tangential
 
-    def _scales(self, m):
+    def _scales(self, m: int) -> NDArray[np.float64]:
         return np.concatenate([np.full(m - 2, self.mu), [self.torsional_mu]])
 
-    def _support(self, b, dirs):
+    def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
         return _cone_support(b, dirs, self._scales(b.shape[2]))
 
-    def _radius(self, b):
+    def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         scaled = b[:, :, 1:] * self._scales(b.shape[2])
         return np.linalg.norm(b[:, :, 0], axis=1) + np.linalg.norm(scaled, ord=2, axis=(1, 2))
 
@@ -356,7 +370,14 @@ class SoftFinger(FrictionModel):
 FRICTION_MODELS = ("frictionless", "none", "coulomb", "pyramid", "soft", "softfinger")
 
 
-def friction_model(name, *, mu=0.5, edges=4, inscribed=True, torsional_mu=0.1):
+def friction_model(
+    name: str | FrictionModel,
+    *,
+    mu: float = 0.5,
+    edges: int = 4,
+    inscribed: bool = True,
+    torsional_mu: float = 0.1,
+) -> FrictionModel:
     """A friction model from its name (for the command line and configuration files).
 
     Parameters

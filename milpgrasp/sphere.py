@@ -24,12 +24,15 @@ The bound is nearly tight: a unit vector through a face centre (``n`` even) is
 ``atan(sqrt(dim - 1) / n)`` from its nearest sample.
 """
 
+from __future__ import annotations
+
 from functools import lru_cache
 from itertools import product
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ._validation import as_float_array, as_rng, check_int
+from ._validation import SeedLike, as_float_array, as_rng, check_int
 from .tolerances import TOL
 
 __all__ = [
@@ -42,7 +45,7 @@ __all__ = [
 ]
 
 
-def _grid(n, dim):
+def _grid(n: int, dim: int) -> NDArray[np.float64]:
     # small grids (the common n = 3..5) are cached; the caller copies
     if 2 * dim * n ** (dim - 1) <= 200_000:
         return _grid_cached(n, dim)
@@ -50,11 +53,11 @@ def _grid(n, dim):
 
 
 @lru_cache(maxsize=16)
-def _grid_cached(n, dim):
+def _grid_cached(n: int, dim: int) -> NDArray[np.float64]:
     return _grid_build(n, dim)
 
 
-def _grid_build(n, dim):
+def _grid_build(n: int, dim: int) -> NDArray[np.float64]:
     ticks = (2.0 * np.arange(n) + 1.0) / n - 1.0  # cell centres of [-1, 1] cut in n cells
     face = np.array(list(product(ticks, repeat=dim - 1))) if dim > 1 else np.zeros((1, 0))
     face = face.reshape(n ** (dim - 1), dim - 1)
@@ -71,7 +74,7 @@ def _grid_build(n, dim):
     return out
 
 
-def sphere_directions(n, dim):
+def sphere_directions(n: int, dim: int) -> NDArray[np.float64]:
     """The paper's direction set: a cell-centred grid on each face of the cube, normalised.
 
     Parameters
@@ -102,7 +105,7 @@ def sphere_directions(n, dim):
     return _checked_grid(n, dim).copy()
 
 
-def _checked_grid(n, dim, name="n"):
+def _checked_grid(n: int, dim: int, name: str = "n") -> NDArray[np.float64]:
     """The (possibly cached, read-only) grid after validating `n` and `dim`."""
     n = check_int(n, name, low=1)
     dim = check_int(dim, "dim", low=2)
@@ -112,7 +115,7 @@ def _checked_grid(n, dim, name="n"):
     return _grid(n, dim)
 
 
-def covering_angle(n, dim):
+def covering_angle(n: int, dim: int) -> float:
     """A rigorous upper bound on the angle from any unit vector to its nearest grid direction.
 
     Parameters
@@ -137,7 +140,7 @@ def covering_angle(n, dim):
     return float(2.0 * np.arctan(np.sqrt(dim - 1.0) / (2.0 * n)))
 
 
-def printed_covering_angle(n, dim):
+def printed_covering_angle(n: int, dim: int) -> float:
     """The angle printed in the paper's Proposition 2, ``sqrt(dim) / (2 n)``: NOT a valid bound.
 
     Kept only to document errata 2: for ``dim = 3, n = 4`` it is 0.217 rad, while unit
@@ -148,7 +151,7 @@ def printed_covering_angle(n, dim):
     return float(np.sqrt(dim) / (2.0 * n))
 
 
-def random_directions(m, dim, *, rng=0):
+def random_directions(m: int, dim: int, *, rng: SeedLike = 0) -> NDArray[np.float64]:
     """``m`` independent uniformly distributed unit vectors.
 
     Parameters
@@ -176,7 +179,7 @@ def random_directions(m, dim, *, rng=0):
     return out / norms
 
 
-def fibonacci_directions(m):
+def fibonacci_directions(m: int) -> NDArray[np.float64]:
     """``m`` nearly evenly spread unit vectors in 3-D on a Fibonacci (golden-angle) spiral.
 
     Parameters
@@ -198,7 +201,7 @@ def fibonacci_directions(m):
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def as_directions(directions, dim, *, name="directions"):
+def as_directions(directions: int | ArrayLike, dim: int, *, name: str = "directions") -> NDArray[np.float64]:
     """Unit direction rows from a grid resolution or an explicit array.
 
     Parameters
@@ -220,7 +223,7 @@ def as_directions(directions, dim, *, name="directions"):
     return out.copy() if not out.flags.writeable else out
 
 
-def _directions_view(directions, dim, *, name="directions"):
+def _directions_view(directions: int | ArrayLike, dim: int, *, name: str = "directions") -> NDArray[np.float64]:
     """Like :func:`as_directions`, but a grid resolution returns the shared read-only grid (no copy)."""
     dim = check_int(dim, "dim", low=2)
     if isinstance(directions, (int, np.integer)) and not isinstance(directions, bool):
