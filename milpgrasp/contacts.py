@@ -31,22 +31,32 @@ planes; ``"surface"`` spreads the candidates over the area instead. ``milpgrasp 
 says so when most of a mesh's area is on few faces (:func:`face_area_concentration`).
 """
 
-import numpy as np
+from __future__ import annotations
 
-from ._validation import as_float_array, as_rng, check_choice, check_int
+from typing import TYPE_CHECKING, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import SeedLike, as_float_array, as_rng, check_choice, check_int
+
+if TYPE_CHECKING:
+    from .objects import RigidObject
 
 __all__ = ["ContactSet", "sample_contacts", "SCHEMES", "tangent_frames", "face_area_concentration"]
 
 SCHEMES = ("faces", "surface")
 
+_S = TypeVar("_S", bound=np.generic)
 
-def _readonly(arr):
+
+def _readonly(arr: NDArray[_S]) -> NDArray[_S]:
     arr = np.array(arr, copy=True)
     arr.flags.writeable = False
     return arr
 
 
-def tangent_frames(normals):
+def tangent_frames(normals: ArrayLike) -> NDArray[np.float64]:
     """Right-handed orthonormal tangents for unit normals.
 
     Parameters
@@ -101,7 +111,16 @@ class ContactSet:
     ([[-1.0, 0.0, 0.0]], [-1.0, 0.0, 0.0])
     """
 
-    def __init__(self, points, normals, tangents=None, face_ids=None, *, center_of_mass=None, name=None):
+    def __init__(
+        self,
+        points: ArrayLike,
+        normals: ArrayLike,
+        tangents: ArrayLike | None = None,
+        face_ids: ArrayLike | None = None,
+        *,
+        center_of_mass: ArrayLike | None = None,
+        name: str | None = None,
+    ) -> None:
         points = as_float_array(points, "points", ndim=2)
         n, dim = points.shape
         if dim not in (2, 3):
@@ -132,27 +151,27 @@ class ContactSet:
             face_ids = ids.astype(np.int64)
         if center_of_mass is not None:
             center_of_mass = _readonly(as_float_array(center_of_mass, "center_of_mass", shape=(dim,)))
-        self.points = _readonly(points)
-        self.normals = _readonly(normals)
-        self.tangents = _readonly(tangents)
-        self.face_ids = _readonly(face_ids)
-        self.center_of_mass = center_of_mass
-        self.name = None if name is None else str(name)
+        self.points: NDArray[np.float64] = _readonly(points)
+        self.normals: NDArray[np.float64] = _readonly(normals)
+        self.tangents: NDArray[np.float64] = _readonly(tangents)
+        self.face_ids: NDArray[np.int64] = _readonly(face_ids)
+        self.center_of_mass: NDArray[np.float64] | None = center_of_mass
+        self.name: str | None = None if name is None else str(name)
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Dimension of the object's space (2 or 3)."""
         return self.points.shape[1]
 
     @property
-    def wrench_dim(self):
+    def wrench_dim(self) -> int:
         """Dimension of the wrench space: 3 for planar contacts, 6 for spatial ones."""
         return 3 if self.dim == 2 else 6
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.points)
 
-    def subset(self, indices):
+    def subset(self, indices: ArrayLike) -> ContactSet:
         """The contacts at `indices`, in that order."""
         idx = np.asarray(indices, dtype=np.int64)
         return ContactSet(
@@ -164,7 +183,7 @@ class ContactSet:
             name=self.name,
         )
 
-    def transformed(self, rotation=None, translation=None):
+    def transformed(self, rotation: ArrayLike | None = None, translation: ArrayLike | None = None) -> ContactSet:
         """The contacts moved rigidly, ``x -> rotation @ x + translation`` (frames rotated)."""
         d = self.dim
         rot = np.eye(d) if rotation is None else as_float_array(rotation, "rotation", shape=(d, d))
@@ -179,11 +198,11 @@ class ContactSet:
             name=self.name,
         )
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"ContactSet(n_contacts={len(self)}, dim={self.dim}, name={self.name!r})"
 
 
-def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
+def sample_contacts(obj: RigidObject, n_candidates: int = 100, *, scheme: str = "faces", rng: SeedLike = 0) -> ContactSet:
     """Candidate contacts on a :class:`RigidObject`'s boundary.
 
     Parameters
@@ -234,6 +253,7 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
     else:
         import trimesh.sample
 
+        assert obj.mesh is not None  # a RigidObject that is not planar has a mesh
         # trimesh draws from the Generator it is given (numpy returns a Generator unaltered
         # from default_rng), so a seed gives the same points everywhere
         points, ids = trimesh.sample.sample_surface(obj.mesh, n_candidates, seed=gen)
@@ -242,8 +262,10 @@ def sample_contacts(obj, n_candidates=100, *, scheme="faces", rng=0):
     return ContactSet(points, normals, None, ids, center_of_mass=obj.center_of_mass, name=obj.name)
 
 
-def _sample_polygon(obj, n, scheme, gen):
-    poly = obj.polygon
+def _sample_polygon(
+    obj: RigidObject, n: int, scheme: str, gen: np.random.Generator
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]]:
+    poly = obj.vertices  # the polygon
     edges = np.roll(poly, -1, axis=0) - poly
     lengths = np.linalg.norm(edges, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(lengths)])
@@ -262,7 +284,7 @@ def _sample_polygon(obj, n, scheme, gen):
 
 
 
-def face_area_concentration(obj, fraction=0.1):
+def face_area_concentration(obj: RigidObject, fraction: float = 0.1) -> float:
     """The share of a mesh's area held by its largest `fraction` of faces.
 
     Face-centre candidates (``scheme="faces"``) fall on faces in proportion to their

@@ -169,6 +169,13 @@ class FrictionModel:
     def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         raise NotImplementedError(f"{type(self).__name__} does not define its radius")
 
+    def generators(self, basis: ArrayLike) -> NDArray[np.float64]:
+        """Generators ``(n_contacts, n_gen, dim)`` with ``W_i = ConvexHull(0, generators[i])``.
+
+        Only the polyhedral models (``polyhedral = True``) have them; the others raise TypeError.
+        """
+        raise TypeError(f"{type(self).__name__} is not polyhedral: its wrench sets have no finite generators")
+
     def check_basis(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Return `basis` as a float ``(n_contacts, dim, m)`` array, or raise ValueError."""
         return _as_basis(basis, self.min_columns, self.max_columns, model=type(self).__name__)

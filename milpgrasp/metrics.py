@@ -25,11 +25,15 @@ disturbance centre, while the quality (residual radius) is then 0.
 :func:`center_offset`): ``values[j] = agg_i support[j, i] - offset[j]``.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from math import comb
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_bool, check_choice, check_real
 from .friction import Frictionless, FrictionModel, friction_model, matmul_rows
@@ -87,15 +91,16 @@ class QualityReport:
     n_directions: int = 0
     rank: int = -1
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.value)
 
 
 # -- input handling -------------------------------------------------------------------
 
 
-def _prepare(wrenches, friction):
+def _prepare(wrenches: ArrayLike, friction: FrictionModel | str | None) -> tuple[FrictionModel, NDArray[np.float64]]:
     """(model, basis (k, dim, m)) from generators or bases and a friction model."""
+    model: FrictionModel
     if friction is None:
         w = as_float_array(wrenches, "wrenches", ndim=(2, 3))
         if w.ndim == 3:
@@ -120,13 +125,15 @@ def _prepare(wrenches, friction):
     return model, basis
 
 
-def _center(center, dim):
+def _center(center: ArrayLike | None, dim: int) -> NDArray[np.float64]:
     if center is None:
         return np.zeros(dim)
     return as_float_array(center, "center", shape=(dim,))
 
 
-def support_table(wrenches, directions=3, *, friction=None):
+def support_table(
+    wrenches: ArrayLike, directions: int | ArrayLike = 3, *, friction: FrictionModel | str | None = None
+) -> NDArray[np.float64]:
     """The support table ``H[j, i] = h_{W_i}(y_j)`` (nonnegative).
 
     Parameters
@@ -148,7 +155,7 @@ def support_table(wrenches, directions=3, *, friction=None):
     return model._support(basis, dirs)
 
 
-def center_offset(directions, center):
+def center_offset(directions: int | ArrayLike, center: ArrayLike) -> NDArray[np.float64]:
     """The offset ``h_c[j] = y_j . x_c`` of the disturbance centre.
 
     Parameters
@@ -166,19 +173,26 @@ def center_offset(directions, center):
     return dirs @ c
 
 
-def _aggregate(table, metric):
+def _aggregate(table: NDArray[np.float64], metric: str) -> NDArray[np.float64]:
     # a matrix-vector product sums rows much faster than a short-axis reduction
     return table @ np.ones(table.shape[1]) if metric == "qinf" else table.max(axis=1)
 
 
-def _values(model, basis, dirs, c, metric):
+def _values(model: FrictionModel, basis: NDArray[np.float64], dirs: NDArray[np.float64], c: NDArray[np.float64], metric: str) -> NDArray[np.float64]:
     values = _aggregate(model._support(basis, dirs), metric)
     if np.any(c):
         values -= dirs @ c
     return values
 
 
-def direction_values(wrenches, metric="qinf", *, center=None, directions=3, friction=None):
+def direction_values(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    directions: int | ArrayLike = 3,
+    friction: FrictionModel | str | None = None,
+) -> NDArray[np.float64]:
     """Per-direction objective ``f_j = agg_i H[j, i] - y_j . x_c`` (the quantity minimised).
 
     Identical to :meth:`milpgrasp.SelectionProblem.values` on the table
@@ -208,7 +222,15 @@ def direction_values(wrenches, metric="qinf", *, center=None, directions=3, fric
 # -- sampled, exact, certified -----------------------------------------------------------
 
 
-def quality(wrenches, metric="qinf", *, center=None, directions=3, exact=False, friction=None):
+def quality(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    directions: int | ArrayLike = 3,
+    exact: bool = False,
+    friction: FrictionModel | str | None = None,
+) -> float:
     """Grasp quality Q1 or Q∞: the residual radius about the disturbance centre.
 
     Parameters
@@ -248,7 +270,15 @@ def quality(wrenches, metric="qinf", *, center=None, directions=3, exact=False, 
                           friction=friction).value
 
 
-def quality_report(wrenches, metric="qinf", *, center=None, directions=3, exact=False, friction=None):
+def quality_report(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    directions: int | ArrayLike = 3,
+    exact: bool = False,
+    friction: FrictionModel | str | None = None,
+) -> QualityReport:
     """Like :func:`quality`, returning a :class:`QualityReport` (value, margin, reason)."""
     if hasattr(wrenches, "support") and hasattr(wrenches, "k"):  # a SelectionProblem, a common slip
         raise TypeError(
@@ -278,7 +308,7 @@ def quality_report(wrenches, metric="qinf", *, center=None, directions=3, exact=
     return QualityReport(max(margin, 0.0), margin, metric, False, reason, dirs.shape[0])
 
 
-def _rank(gens):
+def _rank(gens: NDArray[np.float64]) -> int:
     if gens.shape[0] == 0:
         return 0
     sing = np.linalg.svd(gens, compute_uv=False)
@@ -287,14 +317,14 @@ def _rank(gens):
     return int(np.sum(sing > TOL.rank * sing[0]))
 
 
-def _flat_margin(gens, c):
+def _flat_margin(gens: NDArray[np.float64], c: NDArray[np.float64]) -> float:
     """Margin of a flat (rank-deficient) set: a normal ``n`` of its linear span has ``h(+-n) = 0``."""
     _, _, vt = np.linalg.svd(np.vstack([gens, np.zeros((1, gens.shape[1]))]), full_matrices=True)
     n = vt[-1]
     return -abs(float(n @ c)) + 0.0
 
 
-def exact_q1(generators, *, center=None):
+def exact_q1(generators: ArrayLike, *, center: ArrayLike | None = None) -> QualityReport:
     """Exact Q1: residual radius of ``ConvexHull(0, generators)`` about `center`.
 
     Parameters
@@ -331,7 +361,7 @@ def exact_q1(generators, *, center=None):
 
 
 @lru_cache(maxsize=16)
-def _subset_tree(k, r):
+def _subset_tree(k: int, r: int) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
     """Combinations of r of k items, level by level: per level (parent index, last element)."""
     levels = []
     last = np.array([-1])
@@ -347,12 +377,14 @@ def _subset_tree(k, r):
 
 
 @lru_cache(maxsize=16)
-def _column_tables(d, r):
+def _column_tables(
+    d: int, r: int
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], list[tuple[int, ...]]]]:
     """Per level l = 1..r: column sets T (lex) and, per position p, (index of T without t_p, t_p)."""
     from itertools import combinations
 
     tables = []
-    prev_index = {(): 0}
+    prev_index: dict[tuple[int, ...], int] = {(): 0}
     for level in range(1, r + 1):
         sets = list(combinations(range(d), level))
         index = {s: i for i, s in enumerate(sets)}
@@ -364,7 +396,7 @@ def _column_tables(d, r):
     return tables
 
 
-def _zonotope_normals(gens):
+def _zonotope_normals(gens: NDArray[np.float64]) -> Iterator[NDArray[np.float64]]:
     """Unit normals of every hyperplane spanned by dim-1 generators, in chunks.
 
     Generalised cross products by a vectorised Laplace expansion: the minors of every
@@ -399,7 +431,7 @@ def _zonotope_normals(gens):
         yield normals[keep] / norms[keep, None]
 
 
-def exact_qinf(generators, *, center=None):
+def exact_qinf(generators: ArrayLike, *, center: ArrayLike | None = None) -> QualityReport:
     """Exact Q∞: residual radius of the zonotope ``sum_i [0, w_i]`` about `center`.
 
     Every facet of the zonotope is orthogonal to ``dim - 1`` linearly independent generators;
@@ -448,7 +480,13 @@ def exact_qinf(generators, *, center=None):
     return QualityReport(max(margin, 0.0), margin, "qinf", True, reason, 2 * n_normals, rank)
 
 
-def lipschitz_bound(wrenches, metric="qinf", *, center=None, friction=None):
+def lipschitz_bound(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    friction: FrictionModel | str | None = None,
+) -> float:
     """An upper bound ``L`` on ``max ||x - x_c||`` over the set (the Lipschitz constant of errata 2).
 
     Frictionless Q1: exact, ``max(||c||, max_i ||w_i - c||)``; polyhedral Q1: the same over the
@@ -471,7 +509,15 @@ def lipschitz_bound(wrenches, metric="qinf", *, center=None, friction=None):
     return cn + float(radii.sum() if metric == "qinf" else radii.max())
 
 
-def certified_quality(wrenches, metric="qinf", *, center=None, directions=3, friction=None, angle=None):
+def certified_quality(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    directions: int | ArrayLike = 3,
+    friction: FrictionModel | str | None = None,
+    angle: float | None = None,
+) -> tuple[float, float]:
     """A certified interval ``(lower, upper)`` for the true quality (errata 2).
 
     ``upper`` is the sampled quality and ``lower = max(0, margin - L * 2 sin(theta / 2))``,

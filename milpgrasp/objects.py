@@ -31,17 +31,24 @@ and the ``models/`` folder beside the package in a source checkout (an editable 
 ``pip install -e .``).
 """
 
+from __future__ import annotations
+
 import os
 import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._logging import get_logger
 from ._validation import as_float_array, check_bool
 from .tolerances import TOL
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "RigidObject",
@@ -93,77 +100,84 @@ class RigidObject:
     """
 
     name: str
-    center_of_mass: np.ndarray
+    center_of_mass: NDArray[np.float64]
     scale: float
-    mesh: object = None
-    polygon: np.ndarray = None
+    mesh: trimesh.Trimesh | None = None
+    polygon: NDArray[np.float64] | None = None
     watertight: bool = True
     com_method: str = "volume"
-    source: str = None
+    source: str | None = None
 
     # -- kind and sizes ------------------------------------------------------------
     @property
-    def is_planar(self):
+    def is_planar(self) -> bool:
         """True for a polygon (wrenches (fx, fy, torque))."""
         return self.polygon is not None
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Dimension of the object's space: 2 for polygons, 3 for meshes."""
         return 2 if self.is_planar else 3
 
     @property
-    def wrench_dim(self):
+    def wrench_dim(self) -> int:
         """Dimension of its wrench space: 3 for polygons, 6 for meshes."""
         return 3 if self.is_planar else 6
 
     @property
-    def n_faces(self):
-        """Number of boundary elements: triangles of a mesh, edges of a polygon."""
-        return len(self.polygon) if self.is_planar else len(self.mesh.faces)
+    def _trimesh(self) -> trimesh.Trimesh:
+        """The mesh of a 3-D object (a polygon has none)."""
+        if self.mesh is None:
+            raise ValueError(f"object {self.name!r} has no mesh (neither a polygon nor a mesh was given)")
+        return self.mesh
 
     @property
-    def vertices(self):
+    def n_faces(self) -> int:
+        """Number of boundary elements: triangles of a mesh, edges of a polygon."""
+        return len(self.polygon) if self.polygon is not None else len(self._trimesh.faces)
+
+    @property
+    def vertices(self) -> NDArray[np.float64]:
         """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
-        return self.polygon if self.is_planar else np.asarray(self.mesh.vertices)
+        return self.polygon if self.polygon is not None else np.asarray(self._trimesh.vertices)
 
     # -- boundary elements -----------------------------------------------------------
     @property
-    def face_centers(self):
+    def face_centers(self) -> NDArray[np.float64]:
         """(n_faces, dim) float: triangle centroids, or edge midpoints of a polygon."""
-        if self.is_planar:
+        if self.polygon is not None:
             return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
-        return np.asarray(self.mesh.triangles_center)
+        return np.asarray(self._trimesh.triangles_center)
 
     @property
-    def face_areas(self):
+    def face_areas(self) -> NDArray[np.float64]:
         """(n_faces,) float: triangle areas, or edge lengths of a polygon."""
-        if self.is_planar:
+        if self.polygon is not None:
             return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
-        return np.asarray(self.mesh.area_faces)
+        return np.asarray(self._trimesh.area_faces)
 
     @property
-    def inward_normals(self):
+    def inward_normals(self) -> NDArray[np.float64]:
         """(n_faces, dim) float: unit normals pointing into the object.
 
         For a mesh that is not watertight the winding is taken as given (faces assumed
         to point outwards).
         """
-        if self.is_planar:
+        if self.polygon is not None:
             edges = np.roll(self.polygon, -1, axis=0) - self.polygon
             inward = np.column_stack([-edges[:, 1], edges[:, 0]])  # left of a CCW edge
             return inward / np.linalg.norm(inward, axis=1, keepdims=True)
-        return -np.asarray(self.mesh.face_normals)
+        return -np.asarray(self._trimesh.face_normals)
 
     @property
-    def size(self):
+    def size(self) -> float:
         """Volume of a watertight mesh, area of a polygon, surface area otherwise."""
-        if self.is_planar:
+        if self.polygon is not None:
             return abs(_shoelace(self.polygon))
-        return float(self.mesh.volume) if self.watertight else float(self.mesh.area)
+        return float(self._trimesh.volume) if self.watertight else float(self._trimesh.area)
 
     # -- transformations ---------------------------------------------------------------
-    def transformed(self, rotation=None, translation=None):
+    def transformed(self, rotation: ArrayLike | None = None, translation: ArrayLike | None = None) -> RigidObject:
         """The same object moved rigidly: ``x -> rotation @ x + translation``.
 
         Parameters
@@ -184,28 +198,28 @@ class RigidObject:
         if not np.allclose(rot @ rot.T, np.eye(d), atol=1e-9) or np.linalg.det(rot) < 0:
             raise ValueError("`rotation` must be a proper rotation matrix (orthogonal, determinant +1)")
         shift = np.zeros(d) if translation is None else as_float_array(translation, "translation", shape=(d,))
-        if self.is_planar:
+        if self.polygon is not None:
             return planar_object(self.polygon @ rot.T + shift, name=self.name)
         matrix = np.eye(4)
         matrix[:3, :3] = rot
         matrix[:3, 3] = shift
-        mesh = self.mesh.copy()
+        mesh = self._trimesh.copy()
         mesh.apply_transform(matrix)
         return _from_mesh(mesh, self.name, self.source, repair=False, stacklevel=3)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         kind = "polygon" if self.is_planar else ("watertight mesh" if self.watertight else "open mesh")
         com = np.array2string(np.asarray(self.center_of_mass), precision=4)
         return f"RigidObject({self.name!r}, {kind}, n_faces={self.n_faces}, center_of_mass={com}, scale={self.scale:.4g})"
 
 
 # -- bundled models ------------------------------------------------------------------
-def models_dir():
+def models_dir() -> Path | None:
     """The folder the bundled models are read from, or None when none is found.
 
     See the module docstring for the search order.
     """
-    candidates = []
+    candidates: list[Path] = []
     env = os.environ.get("MILPGRASP_MODELS")
     if env:
         candidates.append(Path(env))
@@ -217,18 +231,18 @@ def models_dir():
     return None
 
 
-def _model_files():
+def _model_files() -> dict[str, Path]:
     folder = models_dir()
     if folder is None:
         return {}
-    found = {}
+    found: dict[str, Path] = {}
     for suffix in _MODEL_SUFFIXES:  # the first suffix wins when a name has two files
         for p in sorted(folder.glob(f"*{suffix}")):
             found.setdefault(p.stem.lower(), p)
     return found
 
 
-def bundled_models():
+def bundled_models() -> list[str]:
     """Names of the bundled models, sorted (e.g. ``["airplane", "brain", ...]``).
 
     Examples
@@ -241,11 +255,11 @@ def bundled_models():
 
 
 # -- loading -------------------------------------------------------------------------
-def _one_line(text):
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
-def load_object(source, *, repair=False):
+def load_object(source: str | os.PathLike[str] | trimesh.Trimesh, *, repair: bool = False) -> RigidObject:
     """Load a triangle mesh (or a bundled model by name) as a :class:`RigidObject`.
 
     Parameters
@@ -283,10 +297,11 @@ def load_object(source, *, repair=False):
     (True, 3)
     """
     repair = check_bool(repair, "repair")
-    if type(source).__module__.startswith("trimesh") and hasattr(source, "faces"):
-        return _build(np.asarray(source.vertices, dtype=np.float64), np.asarray(source.faces, dtype=np.int64),
-                      name=str(source.metadata.get("name", "mesh")), source=None, repair=repair, label="`source` mesh")
     if not isinstance(source, (str, os.PathLike)):
+        if type(source).__module__.startswith("trimesh") and hasattr(source, "faces"):
+            return _build(np.asarray(source.vertices, dtype=np.float64), np.asarray(source.faces, dtype=np.int64),
+                          name=str(source.metadata.get("name", "mesh")), source=None, repair=repair,
+                          label="`source` mesh")
         raise TypeError(f"`source` must be a file path or a model name, got {type(source).__name__}")
     path = Path(source).expanduser()
     text = str(source)
@@ -302,7 +317,7 @@ def load_object(source, *, repair=False):
     return _load_file(path, name=path.stem, repair=repair)
 
 
-def _load_file(path, *, name, repair):
+def _load_file(path: Path, *, name: str, repair: bool) -> RigidObject:
     import trimesh
 
     if path.is_dir():
@@ -354,7 +369,7 @@ def _load_file(path, *, name, repair):
 _OBJ_KEYWORDS = (b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl")
 
 
-def sniff_format(path):
+def sniff_format(path: str | os.PathLike[str]) -> str | None:
     """The mesh format of the file at `path` from its first bytes, or None.
 
     Parameters
@@ -398,7 +413,16 @@ def sniff_format(path):
     return None
 
 
-def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
+def _build(
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    *,
+    name: str,
+    source: str | None,
+    repair: bool,
+    label: str,
+    stacklevel: int = 4,
+) -> RigidObject:
     import trimesh
 
     bad_vertex = ~np.all(np.isfinite(vertices), axis=1)
@@ -446,7 +470,7 @@ def _build(vertices, faces, *, name, source, repair, label, stacklevel=4):
     return _from_mesh(mesh, name, source, repair=repair, stacklevel=stacklevel)
 
 
-def _from_mesh(mesh, name, source, *, repair, stacklevel):
+def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: bool, stacklevel: int) -> RigidObject:
     import trimesh
 
     watertight = bool(mesh.is_watertight)
@@ -483,7 +507,7 @@ def _from_mesh(mesh, name, source, *, repair, stacklevel):
     )
 
 
-def mesh_object(vertices, faces, *, name="mesh", repair=False):
+def mesh_object(vertices: ArrayLike, faces: ArrayLike, *, name: str = "mesh", repair: bool = False) -> RigidObject:
     """A :class:`RigidObject` from vertex and face arrays (validated as by :func:`load_object`).
 
     Parameters
@@ -505,16 +529,16 @@ def mesh_object(vertices, faces, *, name="mesh", repair=False):
 
 
 # -- polygons --------------------------------------------------------------------------
-def _shoelace(poly):
+def _shoelace(poly: NDArray[np.float64]) -> float:
     x, y = poly[:, 0], poly[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _cross2(a, b):
+def _cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _check_simple(poly, tol):
+def _check_simple(poly: NDArray[np.float64], tol: float) -> None:
     """Raise ValueError when two edges of the closed polygon meet other than at a shared vertex."""
     n = len(poly)
     p, q = poly, np.roll(poly, -1, axis=0)
@@ -525,8 +549,10 @@ def _check_simple(poly, tol):
         np.einsum("ij,ij->i", d, nxt) < 0
     )
     if fold.any():
-        i = int(np.argmax(fold))
-        raise ValueError(f"`vertices` must form a simple polygon; edges {i} and {(i + 1) % n} fold back onto each other")
+        first = int(np.argmax(fold))
+        raise ValueError(
+            f"`vertices` must form a simple polygon; edges {first} and {(first + 1) % n} fold back onto each other"
+        )
     if n < 4:
         return
     i, j = np.triu_indices(n, k=2)
@@ -554,7 +580,7 @@ def _check_simple(poly, tol):
         raise ValueError(f"`vertices` must form a simple polygon; edges {int(i[a])} and {int(j[a])} intersect")
 
 
-def planar_object(vertices, *, name="polygon"):
+def planar_object(vertices: ArrayLike, *, name: str = "polygon") -> RigidObject:
     """A planar rigid object from the vertices of a simple polygon.
 
     Its wrenches live in 3-D: ``(fx, fy, torque)`` with ``torque = r x f`` (the z
