@@ -1,9 +1,14 @@
 """The public entry points and the dispatch between the methods (see the package docstring)."""
 
+from __future__ import annotations
+
 import time
+from collections.abc import Sequence
 from math import comb
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_choice, check_int, check_real
 from ..tolerances import TOL
@@ -13,6 +18,10 @@ from .hull import _MAX_HULL_POINTS, _hull
 from .projection import _projection
 from .result import TrueQuality, _Best, _tol
 from .sets import _make_sets, _refine
+
+if TYPE_CHECKING:
+    from ..friction import FrictionModel
+    from ..problem import SelectionProblem
 
 METRICS = ("qinf", "q1")
 
@@ -151,7 +160,9 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
     return finish(lower, "inner", total, text)
 
 
-def _check_options(rel_tol, time_limit, max_cells, count):
+def _check_options(
+    rel_tol: float, time_limit: float | None, max_cells: int, count: int
+) -> tuple[float, float | None, int, int]:
     rel_tol = check_real(rel_tol, "rel_tol", low=0.0)
     if time_limit is not None:
         time_limit = check_real(time_limit, "time_limit", low=0.0)
@@ -174,7 +185,15 @@ def _problem_sets(problem, selected):
     return _make_sets(np.ascontiguousarray(geo.bases[sel]), geo.friction, np.asarray(geo.center), problem.metric)
 
 
-def true_quality(problem, selected, *, rel_tol=0.01, time_limit=None, max_cells=_DEFAULT_MAX_CELLS, count=1):
+def true_quality(
+    problem: SelectionProblem,
+    selected: Sequence[int] | NDArray[np.integer],
+    *,
+    rel_tol: float = 0.01,
+    time_limit: float | None = None,
+    max_cells: int = _DEFAULT_MAX_CELLS,
+    count: int = 1,
+) -> TrueQuality:
     """The true quality of `selected`: ``min`` of ``phi`` over the whole sphere, and where.
 
     Parameters
@@ -212,8 +231,18 @@ def true_quality(problem, selected, *, rel_tol=0.01, time_limit=None, max_cells=
     return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count)
 
 
-def set_true_quality(wrenches, metric="qinf", *, center=None, friction=None, rel_tol=0.01, time_limit=None,
-                     max_cells=_DEFAULT_MAX_CELLS, count=1, method=None):
+def set_true_quality(
+    wrenches: ArrayLike,
+    metric: str = "qinf",
+    *,
+    center: ArrayLike | None = None,
+    friction: FrictionModel | str | None = None,
+    rel_tol: float = 0.01,
+    time_limit: float | None = None,
+    max_cells: int = _DEFAULT_MAX_CELLS,
+    count: int = 1,
+    method: str | None = None,
+) -> TrueQuality:
     """:func:`true_quality` of explicit wrench sets (no :class:`SelectionProblem`).
 
     Parameters
@@ -248,7 +277,15 @@ def set_true_quality(wrenches, metric="qinf", *, center=None, friction=None, rel
     return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count, force=method)
 
 
-def worst_directions(problem, selected, *, count=4, rel_tol=0.01, time_limit=None, max_cells=_DEFAULT_MAX_CELLS):
+def worst_directions(
+    problem: SelectionProblem,
+    selected: Sequence[int] | NDArray[np.integer],
+    *,
+    count: int = 4,
+    rel_tol: float = 0.01,
+    time_limit: float | None = None,
+    max_cells: int = _DEFAULT_MAX_CELLS,
+) -> NDArray[np.float64]:
     """Unit directions where `selected` is weakest (the worst first), to append as table rows.
 
     Parameters
@@ -270,7 +307,7 @@ def worst_directions(problem, selected, *, count=4, rel_tol=0.01, time_limit=Non
                         max_cells=max_cells).directions
 
 
-def direction_rows(problem, directions):
+def direction_rows(problem: SelectionProblem, directions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Table rows of new directions for every candidate: ``(support, offset)`` ready to append.
 
     Parameters
@@ -296,4 +333,5 @@ def direction_rows(problem, directions):
     if not isinstance(geo, ProblemGeometry):
         raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
     dirs = np.array(_directions_view(as_float_array(directions, "directions", ndim=2), geo.dim))
-    return geo.friction.support(geo.bases, dirs), dirs @ geo.center
+    # ProblemGeometry.friction is declared `object` in problem.py (it holds a FrictionModel)
+    return geo.friction.support(geo.bases, dirs), dirs @ geo.center  # type: ignore[attr-defined]

@@ -1,8 +1,11 @@
 """What the oracle reports: :class:`TrueQuality`, the exactness width, and the lowest values seen."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 #: Absolute-and-relative width below which a bracket counts as exact.
 EXACT_WIDTH = 1e-9
@@ -43,22 +46,22 @@ class TrueQuality:
     lower: float
     upper: float
     exact: bool
-    directions: np.ndarray
+    directions: NDArray[np.float64]
     message: str
     method: str
     evaluations: int = 0
     wall_time: float = 0.0
 
     @property
-    def lower_quality(self):
+    def lower_quality(self) -> float:
         """``max(lower, 0)``: the certified lower end of the quality."""
         return max(self.lower, 0.0)
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.quality)
 
 
-def _tol(value):
+def _tol(value: float) -> float:
     return EXACT_WIDTH * max(1.0, abs(value))
 
 
