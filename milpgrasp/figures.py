@@ -16,14 +16,24 @@ returns the matplotlib Figure; nothing is shown on screen.
 from __future__ import annotations
 
 import math
+import os
 from collections import defaultdict
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 from ._logging import get_logger, progress
 
 _log = get_logger(__name__)
+
+#: A sweep row (see :mod:`milpgrasp.sweeps`): settings and outcome of one run, as read from JSON.
+Row = dict[str, Any]
 
 __all__ = [
     "method_color",
@@ -56,14 +66,14 @@ _QLABEL = {"qinf": "Q∞", "q1": "Q1"}
 _VALUES = {"quality": "true value", "grid_margin": "grid value"}
 
 
-def method_color(method):
+def method_color(method: str) -> str:
     """The colour a method has in every figure."""
     if method in _COLORS:
         return _COLORS[method]
     return f"C{abs(hash(method)) % 10}"
 
 
-def _plt():
+def _plt() -> Any:
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "module://matplotlib_inline.backend_inline"):
@@ -76,7 +86,7 @@ def _plt():
     return plt
 
 
-def select_rows(rows, **where):
+def select_rows(rows: Iterable[Row], **where: Any) -> list[Row]:
     """Rows without errors whose settings equal every ``where`` value.
 
     A ``where`` value of None is ignored. Example: ``select_rows(rows, metric="qinf",
@@ -91,15 +101,18 @@ def select_rows(rows, **where):
     return out
 
 
-def _methods_in(rows):
+def _methods_in(rows: Iterable[Row]) -> list[str]:
     found = {row["method"] for row in rows}
     return [m for m in _ORDER if m in found] + sorted(found - set(_ORDER))
 
 
-def _per_model(rows, value):
+def _per_model(
+    rows: Sequence[Row], value: Callable[[Row], float | None]
+) -> dict[str, dict[int, dict[Any, float]]]:
     """{method: {k: {instance: value}}}: the spread is over objects, or over seeds when
     there is a single object (several seeds of one object are averaged per object)."""
-    acc = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    acc: defaultdict[str, defaultdict[int, defaultdict[Any, list[float]]]] = defaultdict(
+        lambda: defaultdict(lambda: defaultdict(list)))
     single = len({row["model"] for row in rows}) == 1
     for row in rows:
         v = value(row)
@@ -108,7 +121,7 @@ def _per_model(rows, value):
     return {m: {k: {o: float(np.mean(v)) for o, v in byk.items()} for k, byk in d.items()} for m, d in acc.items()}
 
 
-def short_name(model):
+def short_name(model: str | os.PathLike[str]) -> str:
     """A model's name for a title: a mesh path's file stem, a bundled name as it is."""
     text = str(model)
     path = Path(text)
@@ -117,16 +130,17 @@ def short_name(model):
     return text
 
 
-def _integer_k_axis(ax):
+def _integer_k_axis(ax: Axes) -> None:
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
 
-def _title_suffix(rows):
+def _title_suffix(rows: Sequence[Row]) -> tuple[str, str]:
     models = sorted({short_name(row["model"]) for row in rows})
     seeds = sorted({row["seed"] for row in rows})
-    cands = sorted({row.get("candidates") for row in rows})
+    # rows without a candidate count (None) last: None and int do not compare
+    cands = sorted({row.get("candidates") for row in rows}, key=lambda c: (c is None, c or 0))
     if len(models) == 1:
         over = f"{models[0]}, {len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
         spread = "seeds"
@@ -136,7 +150,7 @@ def _title_suffix(rows):
     return f"{over}, {'/'.join(map(str, cands))} candidates", spread
 
 
-def _single_setting(rows):
+def _single_setting(rows: Sequence[Row]) -> str:
     """The metric of the rows (the figures compare methods at one setting)."""
     metrics = sorted({row["metric"] for row in rows})
     if len(metrics) != 1:
@@ -144,16 +158,17 @@ def _single_setting(rows):
     return metrics[0]
 
 
-def _sweep_axes(rows, ax):
+def _sweep_axes(rows: Iterable[Row], ax: Axes | None) -> tuple[list[Row], Figure, Axes]:
     """The successful rows, and the figure and axes of a k-sweep plot (new ones unless `ax`)."""
     rows = select_rows(rows)
     if not rows:
         raise ValueError("`rows` holds no successful runs to plot")
-    fig = ax.figure if ax is not None else _plt().figure(figsize=(8.2, 4.6), dpi=120)
+    # an Axes of a SubFigure is not supported: the figures call the root figure's tight_layout
+    fig = cast("Figure", ax.figure) if ax is not None else _plt().figure(figsize=(8.2, 4.6), dpi=120)
     return rows, fig, ax or fig.add_subplot()
 
 
-def figure_quality(rows, *, ax=None, value="quality"):
+def figure_quality(rows: Iterable[Row], *, ax: Axes | None = None, value: str = "quality") -> Figure:
     """Figure 2: mean quality against k per method, shaded between the objects' min and max.
 
     Parameters
@@ -201,7 +216,7 @@ def figure_quality(rows, *, ax=None, value="quality"):
     return fig
 
 
-def figure_time(rows, *, ax=None):
+def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
     """Figure 3: wall time against k per method (median over the objects, shaded min-max), log scale.
 
     Parameters
@@ -237,11 +252,11 @@ def figure_time(rows, *, ax=None):
     return fig
 
 
-def _instance(row):
+def _instance(row: Row) -> tuple[Any, ...]:
     return (row["model"], row["k"], row["seed"], row["metric"], row["friction"], row["gravity"])
 
 
-def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
+def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "milp"), n_panels: int = 4) -> Figure:
     """Incumbent and proven bound against time for the exact methods.
 
     Panels are spread over k (for each chosen k, the instance where `methods` took longest
@@ -261,10 +276,10 @@ def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
     rows = [r for r in select_rows(rows) if r["method"] in methods and r.get("history")]
     if not rows:
         raise ValueError(f"`rows` holds no runs of {list(methods)} with an anytime history")
-    by_instance = defaultdict(dict)
+    by_instance: defaultdict[tuple[Any, ...], dict[str, Row]] = defaultdict(dict)
     for row in rows:
         by_instance[_instance(row)][row["method"]] = row
-    def hardness(item):
+    def hardness(item: tuple[tuple[Any, ...], dict[str, Row]]) -> tuple[float, float]:
         runs = item[1].values()
         return (max(r["wall_time"] for r in runs), max((r.get("gap") or 0.0) for r in runs))
 
@@ -309,7 +324,17 @@ def figure_anytime(rows, *, methods=("bnb", "milp"), n_panels=4):
     return fig
 
 
-def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, method="saturate", resolution=3, rng=0, view=(12.0, -60.0)):
+def figure_gravity(
+    model: str = "brain",
+    *,
+    gravity: Sequence[float] = (0.0, 3.0),
+    k: int = 12,
+    candidates: int = 100,
+    method: str = "saturate",
+    resolution: int = 3,
+    rng: int | None = 0,
+    view: tuple[float, float] = (12.0, -60.0),
+) -> Figure:
     """Figure 4: the contacts `method` chooses on `model` for each gravity magnitude.
 
     Each row is drawn by :func:`milpgrasp.plotting.plot_selection` (the picture of
@@ -334,6 +359,8 @@ def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, m
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     from .instances import problem_from_model
     from .objects import load_object
     from .plotting import plot_selection
@@ -354,8 +381,10 @@ def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, m
             f"mean contact height {height:+.2f} (z above centre of mass)"
         )
         panel = plot_selection(obj, contacts, sel, view=view)
-        panel.canvas.draw()
-        images.append(np.asarray(panel.canvas.buffer_rgba()).copy())
+        # rasterised by Agg whatever the backend (a PDF or SVG canvas has no pixel buffer)
+        canvas = FigureCanvasAgg(panel)
+        canvas.draw()
+        images.append(np.asarray(canvas.buffer_rgba()).copy())
         plt.close(panel)
         info.append((g, result, height, title))
     h, w = images[0].shape[:2]
@@ -368,11 +397,20 @@ def figure_gravity(model="brain", *, gravity=(0.0, 3.0), k=12, candidates=100, m
         ax.set_title(info[i][3], fontsize=10)
     fig.suptitle("Contacts chosen as gravity varies (the paper's Figure 4); red: chosen contacts and normals", fontsize=10)
     fig.tight_layout()
-    fig.gravity_info = [i[:3] for i in info]  # (gravity, SelectionResult, mean contact height) per panel
+    # (gravity, SelectionResult, mean contact height) per panel, an attribute of our own on the Figure
+    fig.gravity_info = [i[:3] for i in info]
     return fig
 
 
-def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 3.0), verbose=False):
+def plot_results(
+    rows: Iterable[Row],
+    out: str | os.PathLike[str],
+    *,
+    metric: str = "qinf",
+    gravity_model: str | None = None,
+    gravity: Sequence[float] = (0.0, 3.0),
+    verbose: bool = False,
+) -> dict[str, Path]:
     """Write the figures for the sweep rows to directory `out`; returns the PNG paths.
 
     Parameters
@@ -398,30 +436,30 @@ def plot_results(rows, out, *, metric="qinf", gravity_model=None, gravity=(0.0, 
         ``{"quality": ..., "time": ..., "anytime": ..., "gravity": ...}`` for the figures
         drawn (the anytime plot only when there are exact runs with a history).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
     plt = _plt()
     chosen = select_rows(rows, metric=metric)
     plain = [r for r in chosen if r.get("friction") == "frictionless" and not r.get("gravity")]
     chosen = plain or chosen
     if not chosen:
         raise ValueError(f"`rows` holds no successful runs at metric {metric!r}")
-    written = {}
+    written: dict[str, Path] = {}
     for name, func in (("quality", figure_quality), ("time", figure_time)):
         fig = func(chosen)
-        path = out / f"fig{2 if name == 'quality' else 3}_{name}.png"
+        path = folder / f"fig{2 if name == 'quality' else 3}_{name}.png"
         fig.savefig(path)
         plt.close(fig)
         written[name] = path
     if any(r["method"] in ("bnb", "milp") and r.get("history") for r in chosen):
         fig = figure_anytime(chosen)
-        path = out / "anytime.png"
+        path = folder / "anytime.png"
         fig.savefig(path)
         plt.close(fig)
         written["anytime"] = path
     if gravity_model is not None:
         fig = figure_gravity(gravity_model, gravity=gravity)
-        path = out / "fig4_gravity.png"
+        path = folder / "fig4_gravity.png"
         fig.savefig(path)
         plt.close(fig)
         written["gravity"] = path

@@ -14,19 +14,45 @@ has no depth test between a mesh and markers.
 matplotlib is imported inside the functions, with the Agg backend when none is chosen.
 """
 
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+
+    from .contacts import ContactSet
+    from .objects import RigidObject
 
 __all__ = ["plot_selection", "best_view", "selection_title"]
 
 _METRIC_LABEL = {"qinf": "Q∞", "q1": "Q1"}
 
 
-def _short(x):
+def _short(x: float | None) -> str:
     return "none" if x is None else format(float(x), ".4g")
 
 
-def selection_title(name=None, *, method=None, status=None, k=None, metric=None, quality=None, exact=None,
-                    force_closure=None, friction=None, mu=None, gravity=None):
+def selection_title(
+    name: str | None = None,
+    *,
+    method: str | None = None,
+    status: object | None = None,
+    k: int | None = None,
+    metric: str | None = None,
+    quality: float | tuple[float, float] | None = None,
+    exact: bool | None = None,
+    force_closure: bool | None = None,
+    friction: str | None = None,
+    mu: float | None = None,
+    gravity: float | ArrayLike | None = None,
+) -> str:
     """A two-line title for a picture of a selection.
 
     Parameters
@@ -71,18 +97,19 @@ def selection_title(name=None, *, method=None, status=None, k=None, metric=None,
     elif status is not None:
         answer.append(str(status))
     if quality is not None:
-        if np.ndim(quality) == 0 or (exact and np.ndim(quality) == 1 and quality[0] == quality[-1]):
-            value = float(np.ravel(quality)[0])
+        q = np.asarray(quality, dtype=np.float64)
+        if q.ndim == 0 or (exact and q.ndim == 1 and q[0] == q[-1]):
+            value = float(np.ravel(q)[0])
             answer.append(f"quality {_short(value)}" + (" (exact)" if exact else ""))
         else:
-            lo, hi = (float(v) for v in quality)
+            lo, hi = (float(v) for v in q)
             answer.append(f"quality in [{_short(lo)}, {_short(hi)}]" + ("" if exact else " (certified)"))
     if force_closure is False:
         answer.append("not force closure")
     return "\n".join(line for line in (", ".join(head), ", ".join(answer)) if line)
 
 
-def _fibonacci_sphere(m):
+def _fibonacci_sphere(m: int) -> NDArray[np.float64]:
     i = np.arange(m) + 0.5
     z = 1.0 - 2.0 * i / m
     phi = np.pi * (1.0 + 5.0**0.5) * i
@@ -90,7 +117,7 @@ def _fibonacci_sphere(m):
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def best_view(normals, *, max_elevation=40.0):
+def best_view(normals: ArrayLike, *, max_elevation: float = 40.0) -> tuple[float, float]:
     """The viewing direction that sees the most contacts (3-D).
 
     Parameters
@@ -116,13 +143,25 @@ def best_view(normals, *, max_elevation=40.0):
     return float(np.degrees(np.arcsin(np.clip(v[2], -1, 1)))), float(np.degrees(np.arctan2(v[1], v[0])))
 
 
-def _view_vector(elev, azim):
+def _view_vector(elev: float, azim: float) -> NDArray[np.float64]:
     e, a = np.radians(elev), np.radians(azim)
     return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
-def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_candidates=True, view=None,
-                   gravity=None, mu=None, dpi=120, **title_pieces):
+def plot_selection(
+    obj: RigidObject,
+    contacts: ContactSet,
+    selected: Sequence[int] | NDArray[np.integer] = (),
+    *,
+    path: str | os.PathLike[str] | None = None,
+    title: str | None = None,
+    show_candidates: bool = True,
+    view: tuple[float, float] | None = None,
+    gravity: ArrayLike | None = None,
+    mu: float | None = None,
+    dpi: int = 120,
+    **title_pieces: Any,
+) -> Figure:
     """Draw `obj` with its candidate contacts and the `selected` ones with their normals.
 
     Parameters
@@ -188,14 +227,14 @@ def plot_selection(obj, contacts, selected=(), *, path=None, title=None, show_ca
     return fig
 
 
-def _cone_rays(normal, mu):
+def _cone_rays(normal: NDArray[np.float64], mu: float) -> list[NDArray[np.float64]]:
     """The two unit directions, outwards from a planar contact, of its friction cone's edges."""
     t = np.array([normal[1], -normal[0]])
     c = 1.0 / np.hypot(1.0, mu)
     return [-(c * normal + s * c * mu * t) for s in (1.0, -1.0)]
 
 
-def _cone_surface(point, normal, mu, height, segments=18):
+def _cone_surface(point: NDArray[np.float64], normal: NDArray[np.float64], mu: float, height: float, segments: int = 18) -> list[NDArray[np.float64]]:
     """Triangles of the friction cone with apex at `point`, opening outwards along -`normal`."""
     from .contacts import tangent_frames
 
@@ -205,9 +244,13 @@ def _cone_surface(point, normal, mu, height, segments=18):
     return [np.array([point, rim[i], rim[i + 1]]) for i in range(segments)]
 
 
-def _plot_planar(plt, obj, contacts, sel, show_candidates, mu=None):
+def _plot_planar(
+    plt: Any, obj: RigidObject, contacts: ContactSet, sel: NDArray[np.int64], show_candidates: bool,
+    mu: float | None = None,
+) -> Figure:
     fig, ax = plt.subplots(figsize=(6.5, 6))
-    poly = np.vstack([obj.polygon, obj.polygon[:1]])
+    polygon = obj.vertices  # a planar object's vertices are its polygon
+    poly = np.vstack([polygon, polygon[:1]])
     ax.fill(poly[:, 0], poly[:, 1], color="0.85", edgecolor="0.3", linewidth=1.2)
     com = obj.center_of_mass
     ax.plot(*com, marker="+", color="k", markersize=10, label="centre of mass")
@@ -229,7 +272,7 @@ def _plot_planar(plt, obj, contacts, sel, show_candidates, mu=None):
         ax.plot(*p.T, "o", color="tab:red", markersize=6, label=f"selected ({sel.size})")
     ax.set_aspect("equal")
     pad = 0.3 * obj.scale
-    lo, hi = obj.polygon.min(axis=0) - pad, obj.polygon.max(axis=0) + pad
+    lo, hi = polygon.min(axis=0) - pad, polygon.max(axis=0) + pad
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.legend(loc="upper right", fontsize=8)
@@ -237,7 +280,10 @@ def _plot_planar(plt, obj, contacts, sel, show_candidates, mu=None):
     return fig
 
 
-def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, mu=None):
+def _plot_mesh(
+    plt: Any, obj: RigidObject, contacts: ContactSet, sel: NDArray[np.int64], show_candidates: bool,
+    view: tuple[float, float] | None, gravity: ArrayLike | None, mu: float | None = None,
+) -> Figure:
     fig = plt.figure(figsize=(11, 5.6))
     if view is None:
         normals_for_view = contacts.normals[sel] if sel.size else contacts.normals
@@ -253,11 +299,15 @@ def _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, mu=None)
     return fig
 
 
-def _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, elev, azim, gravity, legend, mu=None):
+def _draw_mesh_view(
+    ax: Axes3D, plt: Any, obj: RigidObject, contacts: ContactSet, sel: NDArray[np.int64], show_candidates: bool,
+    elev: float, azim: float, gravity: ArrayLike | None, legend: bool, mu: float | None = None,
+) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax.computed_zorder = False
     mesh = obj.mesh
+    assert mesh is not None  # a 3-D object
     eye = _view_vector(elev, azim)
     light = eye + np.array([0.0, 0.0, 0.6])
     light /= np.linalg.norm(light)
