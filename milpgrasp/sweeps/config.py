@@ -9,8 +9,12 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import os
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +43,7 @@ _CONFIG_KEYS = (
 
 
 
-def parse_k(value, name="k", *, low=1):
+def parse_k(value: int | str | Sequence[int], name: str = "k", *, low: int = 1) -> list[int]:
     """A list of k values from an int, a list of ints, ``"7,11,15"`` or ``"7:39:4"``.
 
     In ``"start:stop:step"`` the stop is inclusive (the paper's k = 7..39 step 4 is
@@ -78,7 +82,7 @@ def parse_k(value, name="k", *, low=1):
 _FRICTION_ARITY = {"frictionless": 0, "coulomb": 1, "pyramid": 2, "softfinger": 2}
 
 
-def parse_friction(text):
+def parse_friction(text: str) -> tuple[str, tuple[float, ...]]:
     """``(kind, params)`` from a friction setting such as ``"coulomb:0.5"``.
 
     Accepted: ``"frictionless"``, ``"coulomb:MU"``, ``"pyramid:MU:EDGES"``,
@@ -93,7 +97,7 @@ def parse_friction(text):
             f"'softfinger:MU:TORSIONAL_MU'; got {text!r}"
         )
     try:
-        values = [float(p) for p in params]
+        values: list[float] = [float(p) for p in params]
     except ValueError:
         raise ValueError(f"`frictions` entry {text!r}: parameters must be numbers") from None
     if values and (values[0] < 0 or not np.isfinite(values[0])):
@@ -107,7 +111,7 @@ def parse_friction(text):
 
 
 
-def run_key(settings):
+def run_key(settings: dict[str, Any]) -> str:
     """A stable 16-hex-digit key of a run's settings (order of keys does not matter)."""
     canon = json.dumps({f: settings[f] for f in SETTING_FIELDS}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canon.encode()).hexdigest()[:16]
@@ -126,9 +130,9 @@ class RunSpec:
     gravity: float
     candidates: int
     resolution: int
-    options: dict = field(default_factory=dict, hash=False, compare=False)
+    options: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
 
-    def settings(self):
+    def settings(self) -> dict[str, Any]:
         """The settings as a JSON-ready dictionary (the columns that identify the run)."""
         return {
             "model": self.model,
@@ -144,11 +148,11 @@ class RunSpec:
         }
 
     @property
-    def key(self):
+    def key(self) -> str:
         """The run key, :func:`run_key` of :meth:`settings`."""
         return run_key(self.settings())
 
-    def label(self):
+    def label(self) -> str:
         """A short human-readable description."""
         extra = []
         if self.metric != "qinf":
@@ -161,7 +165,8 @@ class RunSpec:
         return f"{self.model} k={self.k} {self.method} seed={self.seed}{tail}"
 
 
-def _as_list(value, name, kind):
+def _as_list(value: object, name: str, kind: type) -> list[Any]:
+    items: list[Any]
     if isinstance(value, str) and kind is str:
         items = [v.strip() for v in value.split(",") if v.strip()]
     elif isinstance(value, (list, tuple)):
@@ -173,7 +178,7 @@ def _as_list(value, name, kind):
     return items
 
 
-def _method_function(method):
+def _method_function(method: str) -> Callable[..., Any]:
     from .. import solvers
 
     try:
@@ -182,14 +187,14 @@ def _method_function(method):
         raise ImportError(f"method {method!r} is registered but its module cannot be imported: {exc}") from None
 
 
-def _accepted_options(method):
+def _accepted_options(method: str) -> set[str]:
     from ..solvers import method_options
 
     _method_function(method)  # a registered method whose module cannot be imported is refused here
     return set(method_options(method))
 
 
-def _known_models():
+def _known_models() -> list[str]:
     try:
         from ..objects import bundled_models
     except ImportError:
@@ -235,18 +240,18 @@ class Sweep:
 
     def __init__(
         self,
-        models,
-        k,
-        methods,
+        models: str | Sequence[str],
+        k: int | str | Sequence[int],
+        methods: str | Sequence[str],
         *,
-        seeds=(0,),
-        metrics=("qinf",),
-        frictions=("frictionless",),
-        gravity=(0.0,),
-        candidates=100,
-        resolution=3,
-        options=None,
-    ):
+        seeds: int | str | Sequence[int] = (0,),
+        metrics: str | Sequence[str] = ("qinf",),
+        frictions: str | Sequence[str] = ("frictionless",),
+        gravity: float | str | Sequence[float] = (0.0,),
+        candidates: int = 100,
+        resolution: int = 3,
+        options: dict[str, Any] | None = None,
+    ) -> None:
         from .. import solvers
 
         self.candidates = check_int(candidates, "candidates", low=1)
@@ -286,7 +291,7 @@ class Sweep:
             raise ValueError("`frictions`: the synthetic model 'random-table' is frictionless only")
         self.options = self._check_options(options or {})
 
-    def _check_options(self, options):
+    def _check_options(self, options: object) -> dict[str, Any]:
         if not isinstance(options, dict):
             raise ValueError(f"`options` must be a table/dict of method options, got {options!r}")
         accepted = {m: _accepted_options(m) for m in self.methods}
@@ -306,20 +311,21 @@ class Sweep:
                 raise ValueError(f"`options`: no method of the sweep accepts option `{opt}`")
         return {"common": common, "per_method": per_method, "accepted": accepted}
 
-    def method_options(self, method):
+    def method_options(self, method: str) -> dict[str, Any]:
         """The options one method receives (common ones it accepts, then its own)."""
         opts = {k: v for k, v in self.options["common"].items() if k in self.options["accepted"][method]}
         opts.update(self.options["per_method"].get(method, {}))
         return opts
 
-    def runs(self):
+    def runs(self) -> list[RunSpec]:
         """Every :class:`RunSpec` of the sweep, in a fixed order.
 
         Models vary slowest, methods fastest (in the order given), so that a worker's
         instance cache is reused and a sweep cut short has every method on the instances
         it reached.
         """
-        out, seen = [], set()
+        out: list[RunSpec] = []
+        seen: set[str] = set()
         for model, metric, friction, gravity, seed, k, method in itertools.product(
             self.models, self.metrics, self.frictions, self.gravity, self.seeds, self.k, self.methods
         ):
@@ -341,7 +347,7 @@ class Sweep:
         return out
 
     @classmethod
-    def from_config(cls, config):
+    def from_config(cls, config: dict[str, Any]) -> Sweep:
         """A sweep from a dict read from a config file (schema: :mod:`milpgrasp.sweeps`)."""
         if not isinstance(config, dict):
             raise ValueError("the config must be a table (a JSON object) of sweep settings")
@@ -355,7 +361,7 @@ class Sweep:
         return cls(config["models"], config["k"], config["methods"], **kwargs)
 
 
-def load_config(path):
+def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a sweep config file (``.toml`` or ``.json``); returns the dict.
 
     Raises ValueError with the file name and the parser's message for a malformed file.
@@ -367,9 +373,9 @@ def load_config(path):
         raise FileNotFoundError(f"config file {str(path)!r} does not exist") from None
     suffix = path.suffix.lower()
     if suffix == ".toml":
-        try:
+        if sys.version_info >= (3, 11):
             import tomllib
-        except ImportError:  # Python 3.10
+        else:  # Python 3.10
             try:
                 import tomli as tomllib
             except ImportError:

@@ -18,7 +18,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from types import FrameType
+from typing import IO, TYPE_CHECKING, Any
 
 from .._interrupt import SigintCatcher
 from .._validation import check_bool, check_int
@@ -29,6 +32,13 @@ from .results import _quarantine, _Writer, pending_runs
 from .run import _THREAD_VARS, _error_row, run_one
 from .worker import BOOT, PARENT_VAR, PATH_VAR, THREADS_VAR
 
+if TYPE_CHECKING:
+    import distributed
+
+#: A row of the results file (see :mod:`milpgrasp.sweeps.results`), and what receives one.
+Row = dict[str, Any]
+OnRow = Callable[[Row], None]
+
 __all__ = ["run_sweep", "SweepInterrupted"]
 
 _STOP_GRACE = 1.0  # seconds the workers of an interrupted sweep get to exit before SIGKILL
@@ -38,7 +48,7 @@ class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped a sweep. ``rows`` are the rows it wrote before; the runs that were
     in flight have no row and are pending on the next run of the sweep."""
 
-    def __init__(self, rows):
+    def __init__(self, rows: list[Row]) -> None:
         super().__init__(f"sweep interrupted after writing {len(rows)} rows")
         self.rows = rows
 
@@ -49,12 +59,12 @@ class _Interrupts(SigintCatcher):
     of the block, so that no row is torn by Ctrl-C. A process that ignores SIGINT keeps
     ignoring it."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__()
         self.holding = False
         self.deferred = False
 
-    def on_sigint(self, signum, frame):
+    def on_sigint(self, signum: int, frame: FrameType | None) -> None:
         self.pressed = True
         if self.holding:
             self.deferred = True
@@ -62,7 +72,7 @@ class _Interrupts(SigintCatcher):
             raise KeyboardInterrupt
 
     @contextmanager
-    def hold(self):
+    def hold(self) -> Iterator[None]:
         self.holding, self.deferred = True, False
         try:
             yield
@@ -73,7 +83,7 @@ class _Interrupts(SigintCatcher):
             raise KeyboardInterrupt
 
 
-def _run_here(tasks, threads, on_row, interrupts):
+def _run_here(tasks: Sequence[Row], threads: int, on_row: OnRow, interrupts: _Interrupts) -> None:
     for settings in tasks:
         row = run_one(settings, threads=threads)
         # a solver that catches Ctrl-C returns its incumbent: not the run's result
@@ -82,7 +92,7 @@ def _run_here(tasks, threads, on_row, interrupts):
         on_row(row)
 
 
-def _exit_text(code):
+def _exit_text(code: int | None) -> str:
     if code is not None and code < 0:
         try:
             return f"killed by {signal.Signals(-code).name}"
@@ -94,7 +104,7 @@ def _exit_text(code):
 class _Worker:
     """One local worker process and the thread that reads its answers into `answers`."""
 
-    def __init__(self, threads, answers):
+    def __init__(self, threads: int, answers: queue.Queue[tuple[_Worker, dict[str, Any] | None]]) -> None:
         env = dict(os.environ)
         # BLAS/OpenMP read these when numpy loads in the fresh process
         env.update({var: str(threads) for var in _THREAD_VARS})
@@ -102,36 +112,41 @@ class _Worker:
         self.proc = subprocess.Popen(
             [sys.executable, "-c", BOOT], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, close_fds=True
         )
+        # both are pipes (PIPE above)
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.stdin: IO[bytes] = self.proc.stdin
+        self.stdout: IO[bytes] = self.proc.stdout
         self.ready = False
-        self.task = None
-        self.sent_at = None
+        self.task: tuple[int, Row] | None = None
+        self.sent_at = 0.0  # set by send
         self.reader = threading.Thread(target=self._read, args=(answers,), name="milpgrasp-sweep-reader", daemon=True)
         self.reader.start()
 
-    def _read(self, answers):
-        for line in self.proc.stdout:
+    def _read(self, answers: queue.Queue[tuple[_Worker, dict[str, Any] | None]]) -> None:
+        # a worker answers {"ready": true}, then {"id": ..., "row": ...} per run; None: it ended
+        for line in self.stdout:
             try:
                 answers.put((self, json.loads(line)))
             except ValueError:
                 continue
         answers.put((self, None))
 
-    def send(self, task_id, settings):
+    def send(self, task_id: int, settings: Row) -> None:
         self.task = (task_id, settings)
         self.sent_at = time.perf_counter()
         try:
-            self.proc.stdin.write((json.dumps({"id": task_id, "settings": settings}) + "\n").encode())
-            self.proc.stdin.flush()
+            self.stdin.write((json.dumps({"id": task_id, "settings": settings}) + "\n").encode())
+            self.stdin.flush()
         except OSError:
             pass  # it died: its reader reports the end
 
-    def close(self):
+    def close(self) -> None:
         try:
-            self.proc.stdin.close()
+            self.stdin.close()
         except OSError:
             pass
 
-    def stop(self, deadline):
+    def stop(self, deadline: float) -> None:
         """Close its lifeline; a busy worker is told to stop (SIGTERM), killed at `deadline`."""
         self.close()
         if self.task is not None and self.proc.poll() is None:
@@ -142,13 +157,13 @@ class _Worker:
             self.proc.kill()
             self.proc.wait()
         self.reader.join(1.0)
-        self.proc.stdout.close()
+        self.stdout.close()
 
 
-def _run_local(tasks, workers, threads, on_row):
-    answers = queue.Queue()
+def _run_local(tasks: Sequence[Row], workers: int, threads: int, on_row: OnRow) -> None:
+    answers: queue.Queue[tuple[_Worker, dict[str, Any] | None]] = queue.Queue()
     todo = collections.deque(enumerate(tasks))
-    pool = []
+    pool: list[_Worker] = []
     try:
         for _ in range(min(workers, len(todo))):
             worker = _Worker(threads, answers)
@@ -193,7 +208,7 @@ def _run_local(tasks, workers, threads, on_row):
             worker.stop(deadline)
 
 
-def _salvage(answers, on_row):
+def _salvage(answers: queue.Queue[tuple[_Worker, dict[str, Any] | None]], on_row: OnRow) -> None:
     """After Ctrl-C: write the rows that had already arrived (done runs, not in flight)."""
     while True:
         try:
@@ -205,7 +220,7 @@ def _salvage(answers, on_row):
             on_row(message["row"])
 
 
-def _dask_client(scheduler):
+def _dask_client(scheduler: str | distributed.Client) -> tuple[distributed.Client, bool]:
     try:
         import distributed
     except ImportError:
@@ -220,7 +235,7 @@ def _dask_client(scheduler):
         raise OSError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
 
 
-def _run_dask(tasks, scheduler, threads, on_row):
+def _run_dask(tasks: Sequence[Row], scheduler: str | distributed.Client, threads: int, on_row: OnRow) -> None:
     client, own = _dask_client(scheduler)
     import distributed
 
@@ -239,8 +254,17 @@ def _run_dask(tasks, scheduler, threads, on_row):
 
 
 def run_sweep(
-    sweep, results, *, workers=None, scheduler=None, threads=1, progress=True, retry_errors=False, wait=False, stream=None
-):
+    sweep: Sweep,
+    results: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | distributed.Client | None = None,
+    threads: int = 1,
+    progress: bool = True,
+    retry_errors: bool = False,
+    wait: bool = False,
+    stream: IO[str] | None = None,
+) -> list[Row]:
     """Run every pending run of `sweep`, appending one row per finished run to `results`.
 
     For its whole duration the sweep holds the results file's lock (the sidecar
@@ -294,34 +318,34 @@ def run_sweep(
     wait = check_bool(wait, "wait")
     if workers is not None:
         workers = check_int(workers, "workers", low=1)
-    stream = stream if stream is not None else sys.stderr
-    written = []
+    out: IO[str] = stream if stream is not None else sys.stderr
+    written: list[Row] = []
 
-    def waiting(holder):
-        stream.write(f"waiting for the sweep that holds {results} ({holder}) to finish\n")
-        stream.flush()
+    def waiting(holder: str) -> None:
+        out.write(f"waiting for the sweep that holds {results} ({holder}) to finish\n")
+        out.flush()
 
     interrupts = _Interrupts()
     try:
         with interrupts, ResultsLock(results, wait=wait, on_wait=waiting):
             report = _quarantine(results)
             if report:
-                stream.write(report + "\n")
-                stream.flush()
+                out.write(report + "\n")
+                out.flush()
             todo = pending_runs(sweep, results, retry_errors=retry_errors)
             if workers is None:
                 workers = max(1, min(os.cpu_count() or 1, len(todo)))
             total = len(sweep.runs())
-            bar = ProgressBar(total, stream=stream) if progress else None
+            bar = ProgressBar(total, stream=out) if progress else None
             if bar is not None:
                 bar.done = total - len(todo)
                 if total - len(todo):
-                    stream.write(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go\n")
+                    out.write(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go\n")
             if not todo:
                 return written
             writer = _Writer(results)
 
-            def on_row(row):
+            def on_row(row: Row) -> None:
                 if row["status"] == "interrupted":  # Ctrl-C reached the solve: not the run's result
                     raise KeyboardInterrupt
                 with interrupts.hold():

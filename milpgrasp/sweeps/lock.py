@@ -12,14 +12,17 @@ from __future__ import annotations
 import os
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 __all__ = ["ResultsFileLocked", "ResultsLock", "lock_path"]
 
 try:
     import fcntl
 except ImportError:  # pragma: no cover - Windows
-    fcntl = None
+    # the optional-module idiom: `fcntl is None` selects msvcrt below
+    fcntl = None  # type: ignore[assignment]
     import msvcrt
 
 
@@ -27,13 +30,13 @@ class ResultsFileLocked(OSError):
     """Another sweep (another process) holds the lock of the results file."""
 
 
-def lock_path(results):
+def lock_path(results: str | os.PathLike[str]) -> Path:
     """The sidecar lock file of a results file: ``<results>.lock`` next to it."""
-    results = Path(results)
-    return results.with_name(results.name + ".lock")
+    file = Path(results)
+    return file.with_name(file.name + ".lock")
 
 
-def _try_lock(fd):
+def _try_lock(fd: int) -> bool:
     try:
         if fcntl is not None:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -44,7 +47,7 @@ def _try_lock(fd):
     return True
 
 
-def _holder(path):
+def _holder(path: str | os.PathLike[str]) -> str:
     try:
         text = Path(path).read_text(encoding="utf-8", errors="replace").split()
     except OSError:
@@ -77,15 +80,22 @@ class ResultsLock:
         lock and `wait` is false.
     """
 
-    def __init__(self, results, *, wait=False, poll=0.2, on_wait=None):
+    def __init__(
+        self,
+        results: str | os.PathLike[str],
+        *,
+        wait: bool = False,
+        poll: float = 0.2,
+        on_wait: Callable[[str], object] | None = None,
+    ) -> None:
         self.results = Path(results)
         self.path = lock_path(results)
         self.wait = bool(wait)
         self.poll = float(poll)
         self.on_wait = on_wait
-        self.fd = None
+        self.fd: int | None = None
 
-    def acquire(self):
+    def acquire(self) -> ResultsLock:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         told = False
         while True:
@@ -117,7 +127,7 @@ class ResultsLock:
         self.fd = fd
         return self
 
-    def release(self):
+    def release(self) -> None:
         if self.fd is None:
             return
         try:
@@ -129,9 +139,9 @@ class ResultsLock:
             os.close(self.fd)  # closing the descriptor lets go of the lock
             self.fd = None
 
-    def __enter__(self):
+    def __enter__(self) -> ResultsLock:
         return self.acquire()
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         self.release()
         return False

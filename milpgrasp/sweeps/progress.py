@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from typing import IO, Any
 
 from .._logging import _has_handler, get_logger
 
@@ -22,16 +23,16 @@ class ProgressBar:
     the stream.
     """
 
-    def __init__(self, total, *, stream=None, width=24, skipped=0):
+    def __init__(self, total: int, *, stream: IO[str] | None = None, width: int = 24, skipped: int = 0) -> None:
         self.total = total
         self.done = 0
         self.skipped = skipped
-        self.stream = stream if stream is not None else sys.stderr
+        self.stream: IO[str] = stream if stream is not None else sys.stderr
         self.width = width
         self.start = time.perf_counter()
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
 
-    def line(self, latest=""):
+    def line(self, latest: str = "") -> str:
         frac = self.done / self.total if self.total else 1.0
         filled = int(round(frac * self.width))
         bar = "#" * filled + "." * (self.width - filled)
@@ -41,7 +42,7 @@ class ProgressBar:
             text += f" | {latest}"
         return text
 
-    def update(self, latest=""):
+    def update(self, latest: str = "") -> None:
         self.done += 1
         text = self.line(latest)
         if self.tty:
@@ -53,13 +54,13 @@ class ProgressBar:
             self.stream.write(text + "\n")
         self.stream.flush()
 
-    def close(self):
+    def close(self) -> None:
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()
 
 
-def _describe(row):
+def _describe(row: dict[str, Any]) -> str:
     head = f"{row['model']} k={row['k']} {row['method']}"
     if row["status"] == "error":
         return f"{head}: error {row['message'][:80]}"

@@ -16,8 +16,17 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .config import RunSpec, Sweep
+
+#: A path argument: a string or a path-like object.
+PathLike = str | os.PathLike[str]
+#: A results row, as read from its JSON line.
+Row = dict[str, Any]
 
 __all__ = ["read_results", "repair_results", "pending_runs", "quarantine_path", "NotAResultsFile"]
 
@@ -29,13 +38,13 @@ class NotAResultsFile(ValueError):
     """The file given as a results file holds something else (no line is a results row)."""
 
 
-def quarantine_path(path):
+def quarantine_path(path: PathLike) -> Path:
     """The side file that receives the lines of `path` that are not rows: ``<path>.quarantine``."""
     path = Path(path)
     return path.with_name(path.name + ".quarantine")
 
 
-def _as_row(line):
+def _as_row(line: bytes) -> Row | None:
     """The row a line holds, or None."""
     try:
         row = json.loads(line.decode("utf-8"))
@@ -52,29 +61,29 @@ class _Scan:
     ``lines`` are ``(number, bytes, row_or_None, terminated)`` for every non-blank line.
     """
 
-    def __init__(self, path):
+    def __init__(self, path: PathLike) -> None:
         self.path = Path(path)
         self.data = self.path.read_bytes() if self.path.exists() else b""
         parts = self.data.split(b"\n")
-        self.lines = []
+        self.lines: list[tuple[int, bytes, Row | None, bool]] = []
         for number, line in enumerate(parts, 1):
             if not line.strip():
                 continue
             self.lines.append((number, line, _as_row(line), number < len(parts)))
 
     @property
-    def rows(self):
+    def rows(self) -> list[Row]:
         return [row for _, _, row, _ in self.lines if row is not None]
 
     @property
-    def bad(self):
+    def bad(self) -> list[tuple[int, bytes, bool]]:
         return [(number, line, terminated) for number, line, row, terminated in self.lines if row is None]
 
-    def foreign(self):
+    def foreign(self) -> bool:
         """True when the file is neither empty nor a results file (see the module docstring)."""
         return bool(self.lines) and not self.rows and not self.data.lstrip().startswith(_ROW_START)
 
-    def refuse_foreign(self):
+    def refuse_foreign(self) -> None:
         if self.foreign():
             raise NotAResultsFile(
                 f"results file {str(self.path)!r} is not a milpgrasp results file (no line is a results row); "
@@ -82,7 +91,7 @@ class _Scan:
             )
 
 
-def _fsync_dir(directory):
+def _fsync_dir(directory: PathLike) -> None:
     try:
         fd = os.open(directory, os.O_RDONLY)
     except OSError:  # pragma: no cover - Windows cannot open directories
@@ -95,7 +104,7 @@ def _fsync_dir(directory):
         os.close(fd)
 
 
-def _quarantine(path):
+def _quarantine(path: PathLike) -> str:
     """Move the lines of `path` that are not rows to its quarantine file; returns a one-line
     report, or "" when there was nothing to do. Needs the file's lock (see :func:`repair_results`).
 
@@ -141,7 +150,7 @@ def _quarantine(path):
     return f"moved {len(numbers)} {word} that are not results rows ({word} {shown}) from {scan.path} to {side}"
 
 
-def repair_results(path, *, wait=False):
+def repair_results(path: PathLike, *, wait: bool = False) -> int:
     """Move the lines of a results file that are not rows (a line torn by a kill, a foreign
     line) to ``<path>.quarantine``; returns the number of lines moved.
 
@@ -166,7 +175,7 @@ def repair_results(path, *, wait=False):
     return moved
 
 
-def read_results(path, *, repair=False):
+def read_results(path: PathLike, *, repair: bool = False) -> list[Row]:
     """The rows of a results file, one dict per run (the last row wins for a repeated key).
 
     Parameters
@@ -195,28 +204,28 @@ def read_results(path, *, repair=False):
                 "(the next sweep on the file, or milpgrasp.sweeps.repair_results, moves such lines "
                 f"to {quarantine_path(path).name})"
             )
-    rows = {}
+    rows: dict[str, Row] = {}
     for row in scan.rows:
         rows[row["key"]] = row
     return list(rows.values())
 
 
 class _Writer:
-    def __init__(self, path):
+    def __init__(self, path: PathLike) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fh = open(self.path, "ab")
 
-    def write(self, row):
+    def write(self, row: Row) -> None:
         self.fh.write((json.dumps(row, sort_keys=False, allow_nan=False, default=_json_default) + "\n").encode())
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
-    def close(self):
+    def close(self) -> None:
         self.fh.close()
 
 
-def _json_default(value):
+def _json_default(value: object) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
@@ -224,13 +233,13 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def _still_to_do(row, retry_errors):
+def _still_to_do(row: Row | None, retry_errors: bool) -> bool:
     if row is None or row.get("status") == "interrupted":  # rows of older versions
         return True
     return retry_errors and row.get("status") == "error"
 
 
-def pending_runs(sweep, path, *, retry_errors=False):
+def pending_runs(sweep: Sweep, path: PathLike, *, retry_errors: bool = False) -> list[RunSpec]:
     """The :class:`~milpgrasp.sweeps.RunSpec` of `sweep` still to do, in the sweep's order:
     those whose key has no row in the results file `path`, or only a row with status
     ``"interrupted"``; with `retry_errors` also those whose row has status ``"error"``.

@@ -9,22 +9,28 @@ import platform
 import socket
 import threading
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..instances import problem_from_model
 from .config import SETTING_FIELDS, _accepted_options, parse_friction, run_key
 
+if TYPE_CHECKING:
+    from ..problem import SelectionProblem
+
 __all__ = ["build_problem", "run_one"]
 
-_CACHE = {}
+# (model, seed, metric, friction, gravity, candidates, resolution) -> the problem at k = 1
+_CACHE: dict[tuple[Any, ...], SelectionProblem] = {}
 _CACHE_LOCK = threading.Lock()
 _CACHE_SIZE = 8
-_VERSIONS = None
+_VERSIONS: dict[str, str] | None = None
 
 
-def _versions():
+def _versions() -> dict[str, str]:
     global _VERSIONS
     if _VERSIONS is None:
         import scipy
@@ -46,7 +52,7 @@ def _versions():
     return dict(_VERSIONS)
 
 
-def _git_commit():
+def _git_commit() -> str | None:
     """The checkout's commit (with ``+dirty`` when the package files differ), or None."""
     import subprocess
 
@@ -61,7 +67,7 @@ def _git_commit():
     return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
-def _friction_settings(text):
+def _friction_settings(text: str) -> dict[str, Any]:
     """The friction keywords of :func:`~milpgrasp.problem_from_model` for a sweep's friction
     setting such as ``"pyramid:0.3:4"`` (see :func:`~milpgrasp.sweeps.parse_friction`)."""
     kind, params = parse_friction(text)
@@ -74,7 +80,17 @@ def _friction_settings(text):
     return {"friction": kind, "mu": params[0], "torsional_mu": params[1]}
 
 
-def build_problem(model, *, k, seed=0, metric="qinf", friction="frictionless", gravity=0.0, candidates=100, resolution=3):
+def build_problem(
+    model: str,
+    *,
+    k: int,
+    seed: int = 0,
+    metric: str = "qinf",
+    friction: str = "frictionless",
+    gravity: float = 0.0,
+    candidates: int = 100,
+    resolution: int = 3,
+) -> SelectionProblem:
     """The :class:`~milpgrasp.SelectionProblem` of one run.
 
     :func:`milpgrasp.problem_from_model` with the run's settings (``n_candidates`` =
@@ -108,7 +124,7 @@ _WORKER_READY = False
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _init_worker(threads=1):
+def _init_worker(threads: int = 1) -> None:
     """Once per worker process: the thread settings every run of this worker uses.
 
     Local workers are spawned with ``OMP/OPENBLAS/MKL_NUM_THREADS = threads`` in their
@@ -124,7 +140,7 @@ def _init_worker(threads=1):
     _WORKER_READY = True
 
 
-def run_one(settings, *, threads=1):
+def run_one(settings: Mapping[str, Any], *, threads: int = 1) -> dict[str, Any]:
     """Run one sweep row from its settings dict; returns the row (a dict).
 
     A run that raises is recorded, not propagated: its row has status ``"error"`` and
@@ -137,7 +153,7 @@ def run_one(settings, *, threads=1):
     from ..solvers import solve
 
     settings = {f: settings[f] for f in SETTING_FIELDS}
-    row = {"key": run_key(settings), **settings}
+    row: dict[str, Any] = {"key": run_key(settings), **settings}
     start = time.perf_counter()
     try:
         problem = build_problem(
@@ -171,18 +187,18 @@ def run_one(settings, *, threads=1):
     return _stamp(row)
 
 
-def _stamp(row):
+def _stamp(row: dict[str, Any]) -> dict[str, Any]:
     row["versions"] = _versions()
     row["host"] = socket.gethostname()
     row["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     return row
 
 
-def _error_row(settings, exc, wall_time):
+def _error_row(settings: Mapping[str, Any], exc: BaseException | str, wall_time: float) -> dict[str, Any]:
     """The row of a run that failed with `exc` (an exception, or a message string)."""
     settings = {f: settings[f] for f in SETTING_FIELDS}
     message = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
-    row = {"key": run_key(settings), **settings}
+    row: dict[str, Any] = {"key": run_key(settings), **settings}
     row.update(
         selected=None,
         quality=None,

@@ -28,6 +28,8 @@ import signal
 import sys
 import threading
 import time
+from types import FrameType
+from typing import NoReturn
 
 __all__ = ["BOOT", "main"]
 
@@ -58,11 +60,11 @@ main()
 _GRACE = 2.0  # seconds a worker whose parent is gone has to stop by SIGTERM before os._exit
 
 
-def _stop(signum, frame):
+def _stop(signum: int, frame: FrameType | None) -> NoReturn:
     raise SystemExit(128 + signum)
 
 
-def main():
+def main() -> None:
     """The worker's loop (see the module docstring)."""
     from .results import _json_default
     from .run import _error_row, _init_worker, run_one
@@ -71,10 +73,10 @@ def main():
     channel = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     signal.signal(signal.SIGTERM, _stop)
-    tasks = queue.Queue()
+    tasks: queue.Queue[bytes | None] = queue.Queue()
     state = {"busy": False}
 
-    def lifeline():
+    def lifeline() -> None:
         for line in sys.stdin.buffer:
             tasks.put(line)
         tasks.put(None)
