@@ -288,6 +288,9 @@ def _check_objective(objective: str) -> str:
 
 #: Seconds of oracle effort for the true quality reported with a result (cones: a bracket).
 _REPORT_ORACLE_BUDGET = 3.0
+#: ... and for a second try when that bracket cannot tell whether the set holds the object at all
+#: (lower end <= 0 < upper end): a slow or loaded machine may need it to certify force closure.
+_REPORT_ORACLE_RETRY = 15.0
 
 # results made while this is False skip the true-quality evaluation (internal sub-solves)
 _EVALUATE_TRUTH = contextvars.ContextVar("milpgrasp_evaluate_truth", default=True)
@@ -321,7 +324,10 @@ def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
 
     try:
         # cones refine a bracket for as long as they are let: a report waits a few seconds at most
-        return true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
+        truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
+        if not truth.exact and truth.lower <= 0.0 < truth.upper:
+            truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_RETRY)
+        return truth
     except (ValueError, RuntimeError, MemoryError, ArithmeticError) as exc:
         return _FallbackTruth(problem, selected, exc)
 

@@ -211,7 +211,10 @@ def test_run_on_a_bundled_model_matches_from_contacts():
     direct = mg.solve(problem, "saturate")
     assert row["status"] == "heuristic" and row["n_directions"] == problem.n_directions
     assert row["selected"] == direct.selected.tolist()
-    assert row["margin"] == pytest.approx(direct.margin, abs=1e-12)
+    # the grid value is deterministic; the cone's certified bracket depends on the oracle's time
+    # budget (wider under load), so the two runs' brackets need only intersect
+    assert row["grid_margin"] == pytest.approx(direct.grid_margin, abs=1e-12)
+    assert row["margin"] <= direct.margin_upper + 1e-9 and direct.margin <= row["margin_upper"] + 1e-9
 
 
 def test_dry_run_lists_pending_runs(tmp_path, capsys):

@@ -57,8 +57,12 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
     problem = rebuild(settings)
     contacts = problem.geometry.contacts
     assert problem.margin(doc["selected"]) == doc["grid_margin"]
-    truth = true_quality(problem, doc["selected"])
-    assert truth.lower - 1e-9 <= max(doc["margin"], 0.0) and doc["margin"] <= truth.upper + 1e-9
+    # both brackets contain the true margin, whatever effort each got (the report's is a time
+    # budget, so under load it may be wider): they intersect, and the upper ends agree on the grid
+    truth = true_quality(problem, doc["selected"], time_limit=3.0)
+    recorded = mg.SelectionResult.from_dict(doc["result"])
+    assert truth.lower - 1e-9 <= recorded.margin_upper and recorded.margin <= truth.upper + 1e-9
+    assert np.isfinite(recorded.margin) and recorded.margin <= recorded.margin_upper <= doc["grid_margin"] + 1e-9
     np.testing.assert_allclose(doc["points"], contacts.points[doc["selected"]])
     np.testing.assert_allclose(doc["normals"], contacts.normals[doc["selected"]])
     assert doc["face_ids"] == [int(f) for f in contacts.face_ids[doc["selected"]]]

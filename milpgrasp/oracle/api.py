@@ -64,6 +64,9 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
     deadline = None if time_limit is None else start + time_limit
     best = _Best(count)
     seed = _seed_directions(sets.dim)
+    # every support is >= 0 (each wrench set holds the origin), so phi(u) >= -u . x_c >= -|x_c|:
+    # a finite certified floor even when an effort limit stops the search before its first bound
+    floor = 0.0 - float(np.linalg.norm(sets.center))
 
     def finish(lower, method, evaluations, message):
         # report the true phi (the table's definition) at the directions found
@@ -71,7 +74,7 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         order = np.argsort(values, kind="stable")
         best.values, best.dirs = values[order], best.dirs[order]
         upper = best.value
-        lower = min(lower, upper)
+        lower = min(max(lower, floor), upper)
         exact = upper - lower <= 1.01 * _tol(upper)
         return TrueQuality(
             margin=upper, quality=max(upper, 0.0), lower=float(lower), upper=upper, exact=bool(exact),
@@ -120,7 +123,7 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         return max(_tol(value), 0.5 * rel_tol * abs(value))
 
     rounds = 0
-    lower = -np.inf
+    lower = floor
     message = None
     total = 0
     cells_used = 0
