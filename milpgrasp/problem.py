@@ -11,9 +11,17 @@ per-direction objectives are
 the *margin* is ``min_j f_j(S)`` and the *quality* (the residual radius about the
 disturbance centre) is ``max(margin, 0)`` (errata 5: the margin goes negative when the
 set does not reach the centre, the residual radius is then 0).
+
+An optional set of *conflicts* (pairs of candidates that may not both be selected, e.g.
+vehicles closer than a minimum separation) restricts the feasible ``k``-sets; every
+method honours it (see :attr:`SelectionProblem.conflicts`).
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +40,100 @@ def _frozen(arr):
     arr = np.array(arr, dtype=np.float64, copy=True, order="C")
     arr.flags.writeable = False
     return arr
+
+
+def _conflict_pairs(conflicts, n_candidates):
+    """`conflicts` checked: an (m, 2) int64 array of sorted, distinct, in-range pairs (read-only)."""
+    if conflicts is None:
+        out = np.zeros((0, 2), dtype=np.int64)
+    else:
+        arr = np.asarray(conflicts)
+        if arr.size == 0:
+            arr = arr.reshape(0, 2)
+        if arr.ndim != 2 or arr.shape[1] != 2:
+            raise ValueError(f"`conflicts` must be an (m, 2) array of candidate index pairs, got shape {arr.shape}")
+        if arr.size and not np.issubdtype(arr.dtype, np.integer):
+            if not (np.issubdtype(arr.dtype, np.number) and np.all(np.isfinite(arr)) and np.all(np.mod(arr, 1) == 0)):
+                raise ValueError(f"`conflicts` must hold integer candidate indices, got dtype {arr.dtype}")
+        arr = arr.astype(np.int64)
+        if arr.size and (arr.min() < 0 or arr.max() >= n_candidates):
+            raise ValueError(f"`conflicts` indices must lie in [0, {n_candidates - 1}], got "
+                             f"{int(arr.min())}..{int(arr.max())}")
+        same = arr[:, 0] == arr[:, 1]
+        if same.any():
+            raise ValueError(f"`conflicts` pairs must hold two distinct candidates, got {arr[same][0].tolist()}")
+        out = np.unique(np.sort(arr, axis=1), axis=0).reshape(-1, 2)
+    out = np.ascontiguousarray(out, dtype=np.int64)
+    out.flags.writeable = False
+    return out
+
+
+def _adjacency(pairs, n):
+    """CSR adjacency ``(indptr, indices)`` of the undirected graph with edges `pairs`."""
+    both = np.concatenate([pairs, pairs[:, ::-1]]) if pairs.size else np.zeros((0, 2), dtype=np.int64)
+    order = np.lexsort((both[:, 1], both[:, 0]))
+    both = both[order]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(indptr, both[:, 0] + 1, 1)
+    indptr = np.cumsum(indptr)
+    indices = np.ascontiguousarray(both[:, 1], dtype=np.int64)
+    indptr.flags.writeable = False
+    indices.flags.writeable = False
+    return indptr, indices
+
+
+def _greedy_independent(indptr, indices, order, avail, size):
+    """Take candidates in `order` that are available, dropping their neighbours; `size` of them or None."""
+    avail = avail.copy()
+    taken = []
+    for i in order:
+        if len(taken) == size:
+            break
+        if avail[i]:
+            taken.append(int(i))
+            avail[i] = False
+            avail[indices[indptr[i] : indptr[i + 1]]] = False
+    return np.array(taken, dtype=np.int64) if len(taken) == size else None
+
+
+def _independent_set(indptr, indices, avail, size):
+    """`size` pairwise non-adjacent candidates among `avail`, or None when there are none (exact).
+
+    A greedy pass by fewest free neighbours first, then a depth-first search: pick the
+    free candidate ``v`` of fewest free neighbours; with at most one it is taken (some
+    solution takes it: swap it for its neighbour), otherwise branch on taking it
+    (dropping its neighbours) or dropping it. A branch ends when fewer free candidates
+    remain than picks are still needed.
+    """
+    if size <= 0:
+        return np.zeros(0, dtype=np.int64)
+    degree = np.diff(indptr)
+    free = np.flatnonzero(avail)
+    found = _greedy_independent(indptr, indices, free[np.argsort(degree[free], kind="stable")], avail, size)
+    if found is not None:
+        return found
+    stack = [(avail.copy(), [])]
+    while stack:
+        mask, taken = stack.pop()
+        while True:
+            need = size - len(taken)
+            if need == 0:
+                return np.array(taken, dtype=np.int64)
+            free = np.flatnonzero(mask)
+            if free.size < need:
+                break
+            counts = np.array([int(mask[indices[indptr[i] : indptr[i + 1]]].sum()) for i in free])
+            v = int(free[int(np.argmin(counts))])
+            nbrs = indices[indptr[v] : indptr[v + 1]]
+            if counts.min() > 1:
+                drop = mask.copy()
+                drop[v] = False
+                stack.append((drop, list(taken)))
+            mask = mask.copy()
+            mask[v] = False
+            mask[nbrs] = False
+            taken = taken + [v]
+    return None
 
 
 class SelectionProblem:
@@ -55,9 +157,26 @@ class SelectionProblem:
     geometry : object, optional
         Where the table came from (directions, normalised wrenches, friction model,
         contacts); kept for exact re-evaluation and plots. Solvers never look at it.
+    conflicts : (m, 2) int, optional
+        Pairs of candidates that may not both be selected. Each row holds two distinct
+        indices in ``[0, n_candidates)``; the pairs are stored as :attr:`conflicts`
+        (each pair sorted, duplicates dropped, rows in lexicographic order). A selection
+        holding both ends of a pair is infeasible: :meth:`check_selection` refuses it and
+        every method returns a conflict-free set. Whether a conflict-free ``k``-set exists
+        at all is decided exactly by :meth:`find_feasible_set`
+        (:func:`milpgrasp.solve` raises ValueError before solving when none does).
     """
 
-    def __init__(self, support, k, *, metric="qinf", offset=None, geometry=None):
+    def __init__(
+        self,
+        support: Any,
+        k: int,
+        *,
+        metric: str = "qinf",
+        offset: Any = None,
+        geometry: Any = None,
+        conflicts: Any = None,
+    ) -> None:
         support = as_float_array(support, "support", ndim=2)
         n_directions, n_candidates = support.shape
         if n_directions == 0 or n_candidates == 0:
@@ -70,10 +189,15 @@ class SelectionProblem:
         self.support = _frozen(support)
         self.offset = _frozen(offset)
         self.geometry = geometry
+        self.conflicts = _conflict_pairs(conflicts, n_candidates)
+        self._graph: tuple[np.ndarray, np.ndarray] | None = None
+        self._feasible: np.ndarray | None | bool = False  # False: not searched yet
 
     # -- construction ---------------------------------------------------------------
     @classmethod
-    def from_table(cls, support, k, *, metric="qinf", offset=None):
+    def from_table(
+        cls, support: Any, k: int, *, metric: str = "qinf", offset: Any = None, conflicts: Any = None
+    ) -> SelectionProblem:
         """A problem from any table, with no geometry behind it.
 
         Parameters
@@ -82,6 +206,8 @@ class SelectionProblem:
         k : int
         metric : {"qinf", "q1"}
         offset : (n_directions,) float, optional
+        conflicts : (m, 2) int, optional
+            Pairs of candidates that may not both be selected.
 
         Examples
         --------
@@ -90,8 +216,11 @@ class SelectionProblem:
         >>> p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2)
         >>> p.margin([0, 1])
         1.0
+        >>> q = SelectionProblem.from_table(p.support, 2, conflicts=[[1, 0]])
+        >>> q.conflicts.tolist(), q.feasible([0, 1]), q.feasible([0, 2])
+        ([[0, 1]], False, True)
         """
-        return cls(support, k, metric=metric, offset=offset)
+        return cls(support, k, metric=metric, offset=offset, conflicts=conflicts)
 
     @classmethod
     def from_contacts(
@@ -292,7 +421,7 @@ class SelectionProblem:
             raise ValueError(f"{what} needs a problem built by SelectionProblem.from_contacts (this one has no geometry)")
         return self.geometry
 
-    def exact_quality(self, selected):
+    def exact_quality(self, selected: Sequence[int] | np.ndarray) -> float:
         """The exact residual radius of `selected` (no direction sampling).
 
         Available where the wrench sets are polytopes: frictionless contacts and
@@ -318,7 +447,7 @@ class SelectionProblem:
         from .oracle import true_quality
 
         geo = self._need_geometry("`exact_quality`")
-        sel = self.check_selection(selected, exact_k=False)
+        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
         if sel.size == 0:
             raise ValueError("`selected` must hold at least one index")
         if not isinstance(geo.friction, (Frictionless, PyramidFriction)):
@@ -333,7 +462,7 @@ class SelectionProblem:
                           f"[{max(result.lower, 0.0):.6g}, {result.quality:.6g}]", RuntimeWarning, stacklevel=2)
         return result.quality
 
-    def with_directions(self, extra_directions):
+    def with_directions(self, extra_directions: Any) -> SelectionProblem:
         """The same problem with rows for more directions appended to the table.
 
         Parameters
@@ -362,9 +491,10 @@ class SelectionProblem:
         rows, offsets = direction_rows(self, extra)
         geometry = replace(geo, directions=_frozen(np.vstack([geo.directions, extra])))
         return type(self)(np.vstack([self.support, rows]), self.k, metric=self.metric,
-                          offset=np.concatenate([self.offset, offsets]), geometry=geometry)
+                          offset=np.concatenate([self.offset, offsets]), geometry=geometry,
+                          conflicts=self.conflicts)
 
-    def certified_interval(self, selected):
+    def certified_interval(self, selected: Sequence[int] | np.ndarray) -> tuple[float, float]:
         """A certified bracket ``(lower, upper)`` on the true quality of `selected` (errata 2).
 
         ``upper`` is the sampled :meth:`quality`; ``lower = max(0, margin - L * 2 sin(theta / 2))``
@@ -377,24 +507,25 @@ class SelectionProblem:
         geo = self._need_geometry("`certified_interval`")
         if geo.covering_angle is None:
             raise ValueError("`certified_interval` needs the direction grid (`resolution`), not explicit `directions`")
-        sel = self.check_selection(selected, exact_k=False)
+        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
         lip = lipschitz_bound(geo.bases[sel], self.metric, center=geo.center, friction=geo.friction)
         margin = self.margin(sel)
         width = lip * 2.0 * np.sin(geo.covering_angle / 2.0)
         return max(margin - width, 0.0), max(margin, 0.0)
 
     @property
-    def has_geometry(self):
+    def has_geometry(self) -> bool:
         """True when the table was built from contacts (:meth:`from_contacts`): its true
         quality, over the whole sphere of directions, can then be computed."""
         return isinstance(self.geometry, ProblemGeometry)
 
-    def trivial_bound(self):
+    def trivial_bound(self) -> float:
         """A cheap valid upper bound on the optimal margin of this table.
 
         ``"qinf"``: ``min_j`` (sum of the ``k`` largest entries of row ``j``) ``- offset[j]``;
         ``"q1"``: ``min_j max_i support[j, i] - offset[j]``. Any table's bound also bounds
-        the true optimum (the table over-estimates every set).
+        the true optimum (the table over-estimates every set). Conflicts are ignored: the
+        bound stays valid (it bounds a superset of the feasible sets).
         """
         s = self.support
         if self.metric == "qinf":
@@ -405,32 +536,141 @@ class SelectionProblem:
             per_row = s.max(axis=1)
         return float((per_row - self.offset).min())
 
-    def largest_columns(self):
+    def largest_columns(self) -> np.ndarray:
         """The ``k`` candidates of largest column sum, sorted: the set a method stands in
-        with before it has one of its own (a stop at time 0, a Ctrl-C before the search)."""
-        return np.sort(np.argsort(-self.support.sum(axis=0), kind="stable")[: self.k])
+        with before it has one of its own (a stop at time 0, a Ctrl-C before the search).
 
-    def with_k(self, k):
-        """The same table with another ``k``."""
-        return type(self)(self.support, k, metric=self.metric, offset=self.offset, geometry=self.geometry)
+        With conflicts: taken greedily in that order, skipping candidates that conflict with
+        those taken, and :meth:`check_feasible`'s set when that greedy falls short.
+        """
+        order = np.argsort(-self.support.sum(axis=0), kind="stable")
+        if not self.has_conflicts:
+            return np.sort(order[: self.k])
+        found = _greedy_independent(*self.conflict_graph(), order, np.ones(self.n_candidates, dtype=bool), self.k)
+        return np.sort(found) if found is not None else self.check_feasible()
+
+    def with_k(self, k: int) -> SelectionProblem:
+        """The same table (and conflicts) with another ``k``."""
+        return type(self)(self.support, k, metric=self.metric, offset=self.offset, geometry=self.geometry,
+                          conflicts=self.conflicts)
+
+    def with_conflicts(self, conflicts: Any) -> SelectionProblem:
+        """The same table with another set of conflicts (None or an empty array: none)."""
+        return type(self)(self.support, self.k, metric=self.metric, offset=self.offset, geometry=self.geometry,
+                          conflicts=conflicts)
+
+    # -- conflicts ------------------------------------------------------------------
+    @property
+    def has_conflicts(self) -> bool:
+        """True when some pairs of candidates may not both be selected."""
+        return self.conflicts.shape[0] > 0
+
+    def conflict_graph(self) -> tuple[np.ndarray, np.ndarray]:
+        """The conflicts as adjacency lists ``(indptr, indices)`` (CSR, both directions).
+
+        The candidates in conflict with ``i`` are ``indices[indptr[i]:indptr[i + 1]]``.
+        """
+        if self._graph is None:
+            self._graph = _adjacency(self.conflicts, self.n_candidates)
+        return self._graph
+
+    def conflict_neighbors(self, i: int) -> np.ndarray:
+        """The candidates that may not be selected together with candidate `i` (sorted)."""
+        i = check_int(i, "i", low=0, high=self.n_candidates - 1)
+        indptr, indices = self.conflict_graph()
+        return indices[indptr[i] : indptr[i + 1]]
+
+    def violated_conflicts(self, selected: Sequence[int] | np.ndarray) -> np.ndarray:
+        """The conflict pairs (rows of :attr:`conflicts`) that `selected` holds, shape ``(p, 2)``."""
+        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
+        if not self.has_conflicts or sel.size < 2:
+            return np.zeros((0, 2), dtype=np.int64)
+        chosen = np.zeros(self.n_candidates, dtype=bool)
+        chosen[sel] = True
+        both = chosen[self.conflicts[:, 0]] & chosen[self.conflicts[:, 1]]
+        return self.conflicts[both]
+
+    def feasible(self, selected: Sequence[int] | np.ndarray) -> bool:
+        """True when `selected` is exactly ``k`` distinct candidates with no conflicting pair.
+
+        Raises ValueError only for malformed input (non-integer or out-of-range indices).
+        """
+        arr = np.asarray(selected)
+        if arr.ndim == 1 and arr.size and np.unique(arr).size != arr.size:
+            return False
+        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
+        return bool(sel.size == self.k and self.violated_conflicts(sel).shape[0] == 0)
+
+    def find_feasible_set(
+        self, *, include: Sequence[int] | np.ndarray = (), exclude: Sequence[int] | np.ndarray = ()
+    ) -> np.ndarray | None:
+        """A conflict-free ``k``-set containing `include` and avoiding `exclude`, or None if none exists.
+
+        Exact: a greedy pass (fewest conflicts first) settles the common case; when it
+        fails, a depth-first search over the conflict graph (include the candidate with
+        fewest free neighbours, or exclude it; a candidate with at most one free
+        neighbour is always included, which loses no solution) decides the question.
+        The search is exponential in the worst case (it decides whether the conflict
+        graph has an independent set of size ``k``, an NP-complete question) and fast on
+        the sparse graphs of geometric conflicts. Without conflicts the answer is the
+        ``k - len(include)`` lowest free indices added to `include`.
+
+        Returns
+        -------
+        (k,) int ndarray (sorted) or None
+        """
+        inc = self.check_selection(include, exact_k=False, allow_conflicts=True)
+        exc = self.check_selection(exclude, exact_k=False, allow_conflicts=True)
+        if not inc.size and not exc.size and self._feasible is not False:
+            return None if self._feasible is None else self._feasible.copy()
+        avail = np.ones(self.n_candidates, dtype=bool)
+        avail[exc] = False
+        if np.any(~avail[inc]) or inc.size > self.k:
+            found = None
+        elif self.violated_conflicts(inc).shape[0]:
+            found = None
+        else:
+            indptr, indices = self.conflict_graph()
+            avail[inc] = False
+            for i in inc:
+                avail[indices[indptr[i] : indptr[i + 1]]] = False
+            found = _independent_set(indptr, indices, avail, self.k - inc.size)
+            if found is not None:
+                found = np.sort(np.concatenate([inc, found]).astype(np.int64))
+        if not inc.size and not exc.size:
+            self._feasible = found
+        return None if found is None else found.copy()
+
+    def check_feasible(self) -> np.ndarray:
+        """A conflict-free ``k``-set (:meth:`find_feasible_set`); ValueError when none exists."""
+        found = self.find_feasible_set()
+        if found is None:
+            raise ValueError(
+                f"no set of k={self.k} of the {self.n_candidates} candidates avoids the {self.conflicts.shape[0]} "
+                "`conflicts` (every k-set holds a conflicting pair); lower `k` or relax the conflicts"
+            )
+        return found
 
     # -- sizes ----------------------------------------------------------------------
     @property
-    def n_directions(self):
+    def n_directions(self) -> int:
         """Number of rows (sampled directions) of the table."""
         return self.support.shape[0]
 
     @property
-    def n_candidates(self):
+    def n_candidates(self) -> int:
         """Number of columns (candidate contacts) of the table."""
         return self.support.shape[1]
 
     # -- evaluation -----------------------------------------------------------------
-    def check_selection(self, selected, *, exact_k=True):
+    def check_selection(
+        self, selected: Sequence[int] | np.ndarray, *, exact_k: bool = True, allow_conflicts: bool = False
+    ) -> np.ndarray:
         """Return `selected` as a sorted int array of distinct valid indices.
 
-        Raises ValueError when an index is out of range or repeated, or (with
-        ``exact_k``) when there are not exactly ``k`` of them.
+        Raises ValueError when an index is out of range or repeated, (with ``exact_k``)
+        when there are not exactly ``k`` of them, or (unless ``allow_conflicts``) when it
+        holds both candidates of a pair of :attr:`conflicts`.
         """
         arr = np.asarray(selected)
         if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
@@ -445,29 +685,39 @@ class SelectionProblem:
             raise ValueError(f"`selected` indices must be distinct, got {arr.tolist()}")
         if exact_k and arr.size != self.k:
             raise ValueError(f"`selected` must hold exactly k={self.k} indices, got {arr.size}")
+        if not allow_conflicts and self.has_conflicts and arr.size > 1:
+            bad = self.violated_conflicts(arr)
+            if bad.shape[0]:
+                pairs = ", ".join(f"({a}, {b})" for a, b in bad[:5].tolist())
+                more = f" and {bad.shape[0] - 5} more" if bad.shape[0] > 5 else ""
+                raise ValueError(
+                    f"`selected` {arr.tolist()} violates the problem's `conflicts`: it holds both candidates of "
+                    f"{pairs}{more}"
+                )
         return arr
 
-    def values(self, selected):
-        """Per-direction objectives ``f_j(selected)``, shape ``(n_directions,)``."""
-        sel = self.check_selection(selected, exact_k=False)
+    def values(self, selected: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Per-direction objectives ``f_j(selected)``, shape ``(n_directions,)`` (conflicts are not checked)."""
+        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
         if sel.size == 0:
             return -self.offset.copy() if self.metric == "qinf" else np.full(self.n_directions, -np.inf)
         cols = self.support[:, sel]
         agg = cols.sum(axis=1) if self.metric == "qinf" else cols.max(axis=1)
         return agg - self.offset
 
-    def margin(self, selected):
+    def margin(self, selected: Sequence[int] | np.ndarray) -> float:
         """The raw max-min value ``min_j f_j(selected)`` (negative if the centre is not reached)."""
         return float(self.values(selected).min())
 
-    def quality(self, selected):
+    def quality(self, selected: Sequence[int] | np.ndarray) -> float:
         """The sampled residual radius about the disturbance centre, ``max(margin, 0)``."""
         return max(self.margin(selected), 0.0)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
+        conflicts = f", n_conflicts={self.conflicts.shape[0]}" if self.has_conflicts else ""
         return (
             f"SelectionProblem(metric={self.metric!r}, k={self.k}, n_directions={self.n_directions}, "
-            f"n_candidates={self.n_candidates})"
+            f"n_candidates={self.n_candidates}{conflicts})"
         )
 
 

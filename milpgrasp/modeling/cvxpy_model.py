@@ -13,6 +13,9 @@ The statement follows the paper: with ``z`` the selection, ``t`` the margin,
                         sum(u, axis=1) == 1,  0 <= u <= z (broadcast over rows),
                         sum(z) == k,  z in {0, 1}^n
 
+* conflicts (:attr:`SelectionProblem.conflicts`), both metrics: ``z[a] + z[b] <= 1`` for
+  every pair ``(a, b)``.
+
   ``u`` is continuous: for binary ``z`` its optimum is the 0/1 assignment of each row to
   its best selected column (see :mod:`milpgrasp.solvers._highs`).
 
@@ -88,6 +91,9 @@ def to_cvxpy(problem, relax=False):
             u >= 0,
             u <= cp.reshape(z, (1, n), order="C"),
         ]
+    if problem.has_conflicts:
+        pairs = problem.conflicts
+        constraints.append(z[pairs[:, 0]] + z[pairs[:, 1]] <= 1)
     return cp.Problem(cp.Maximize(t), constraints)
 
 

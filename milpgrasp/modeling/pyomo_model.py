@@ -7,6 +7,8 @@ The same models as :mod:`milpgrasp.modeling.cvxpy_model`, with named components:
 * ``margin[j]``: ``sum_i support[j, i] z[i] - t >= offset[j]`` (Q1: ``u[j, i]`` in
   place of ``z[i]``), ``cardinality``: ``sum_i z[i] == k``, and for Q1 ``assign[j]``:
   ``sum_i u[j, i] == 1`` and ``link[j, i]``: ``u[j, i] - z[i] <= 0``;
+* ``conflict[p]``, only for a problem with conflicts: ``z[a] + z[b] <= 1`` for its
+  ``p``-th pair ``(a, b)`` (:attr:`SelectionProblem.conflicts`);
 * ``objective``: maximise ``t``.
 
 Rows are built as :class:`pyomo.core.expr.numeric_expr.LinearExpression` objects from
@@ -120,6 +122,15 @@ def _build(problem, relax, *, check):
         model.margin = pyo.Constraint(model.J, rule=margin_rule)
         model.assign = pyo.Constraint(model.J, rule=assign_rule)
         model.link = pyo.Constraint(model.J, model.I, rule=link_rule)
+    if problem.has_conflicts:
+        pairs = problem.conflicts.tolist()
+        model.P = pyo.RangeSet(0, len(pairs) - 1)
+
+        def conflict_rule(_, p):
+            a, b = pairs[p]
+            return (None, LinearExpression(constant=0.0, linear_coefs=[1.0, 1.0], linear_vars=[z[a], z[b]]), 1.0)
+
+        model.conflict = pyo.Constraint(model.P, rule=conflict_rule)
     model.objective = pyo.Objective(expr=model.t, sense=pyo.maximize)
     return model
 

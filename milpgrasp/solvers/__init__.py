@@ -40,12 +40,16 @@ class MethodInfo:
         True for methods that return a proven bound (status OPTIMAL when it is closed).
     metrics : tuple of str
         The metrics the method accepts.
+    conflicts : bool
+        True when the method honours a problem's conflicts itself; :func:`solve` runs the
+        others through :func:`milpgrasp.solvers.conflicts.solve_with_conflicts`.
     """
 
     name: str
     target: str
     exact: bool
     metrics: tuple[str, ...] = ("qinf", "q1")
+    conflicts: bool = True
 
 
 _REGISTRY = {
@@ -58,8 +62,8 @@ _REGISTRY = {
         MethodInfo("random", "milpgrasp.solvers.heuristics:random_selection", exact=False),
         MethodInfo("uniform", "milpgrasp.solvers.heuristics:uniform_selection", exact=False),
         # exact methods
-        MethodInfo("bnb", "milpgrasp.solvers.bnb:branch_and_bound", exact=True),
-        MethodInfo("dsearch", "milpgrasp.solvers.dsearch:direction_search", exact=True),
+        MethodInfo("bnb", "milpgrasp.solvers.bnb:branch_and_bound", exact=True, conflicts=False),
+        MethodInfo("dsearch", "milpgrasp.solvers.dsearch:direction_search", exact=True, conflicts=False),
         MethodInfo("milp", "milpgrasp.solvers.milp:milp", exact=True),
         MethodInfo("cover", "milpgrasp.solvers.milp:cover", exact=True, metrics=("q1",)),
         MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True),
@@ -171,6 +175,11 @@ def solve(
     Returns
     -------
     SelectionResult
+        With conflicts (:attr:`SelectionProblem.conflicts`) a conflict-free set: every
+        method honours them, natively or (``bnb``, ``dsearch``) by branching on violated
+        pairs (:mod:`milpgrasp.solvers.conflicts`). When no conflict-free ``k``-set exists
+        (decided exactly by :meth:`SelectionProblem.find_feasible_set`), ValueError
+        before solving.
     """
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
@@ -197,8 +206,14 @@ def _solve(problem, method, polish, directions, options):
     from .lazy import choose_directions, solve_true_metric
 
     mode = choose_directions(problem, directions)
-    _warn_no_closure(problem)
     info = method_info(method)
+    if problem.has_conflicts:
+        problem.check_feasible()
+        if not info.conflicts:
+            from .conflicts import conflict_wrapper
+
+            func = conflict_wrapper(func, info.name)
+    _warn_no_closure(problem)
     _warm_up(info.name)
     if mode == "true":
         continues = polish or info.name == "saturate+polish"

@@ -558,7 +558,7 @@ def scaled_for_highs(problem):
         return problem, 1.0
     factor = 2.0 ** int(np.ceil(np.log2(size)))
     work = SelectionProblem.from_table(problem.support / factor, problem.k, metric=problem.metric,
-                                       offset=problem.offset / factor)
+                                       offset=problem.offset / factor, conflicts=problem.conflicts)
     return work, factor
 
 

@@ -26,7 +26,8 @@ def brute_force(problem, *, max_subsets=2_000_000):
     The subsets are enumerated in chunks and evaluated with vectorised numpy: for a chunk
     of ``c`` subsets the ``(c, k, n_directions)`` gather of the selected columns is summed
     (``"qinf"``) or maximised (``"q1"``) over the set, and the margin is its row-wise
-    minimum after the offset.
+    minimum after the offset. Subsets that hold both candidates of a conflict
+    (:attr:`SelectionProblem.conflicts`) are skipped.
 
     Parameters
     ----------
@@ -37,7 +38,8 @@ def brute_force(problem, *, max_subsets=2_000_000):
     Returns
     -------
     SelectionResult
-        Status OPTIMAL, with ``bound`` equal to the optimal margin.
+        Status OPTIMAL, with ``bound`` equal to the optimal margin (over the
+        conflict-free subsets). ValueError when every subset holds a conflict.
     """
     start = time.perf_counter()
     max_subsets = check_int(max_subsets, "max_subsets", low=1)
@@ -53,6 +55,12 @@ def brute_force(problem, *, max_subsets=2_000_000):
     chunk = max(1, _CHUNK_ENTRIES // (k * m))
     combos = itertools.combinations(range(n), k)
     best_margin, best_set = -np.inf, None
+    adjacency = None
+    if problem.has_conflicts:
+        adjacency = np.zeros((n, n), dtype=bool)
+        adjacency[problem.conflicts[:, 0], problem.conflicts[:, 1]] = True
+        adjacency |= adjacency.T
+    n_feasible = 0
     while True:
         flat = np.fromiter(itertools.chain.from_iterable(itertools.islice(combos, chunk)), dtype=np.int64)
         if flat.size == 0:
@@ -61,9 +69,20 @@ def brute_force(problem, *, max_subsets=2_000_000):
         cols = columns[idx]  # (c, k, m)
         agg = cols.sum(axis=1) if problem.metric == "qinf" else cols.max(axis=1)
         margins = (agg - offset).min(axis=1)
+        if adjacency is not None:
+            clash = np.zeros(len(idx), dtype=bool)
+            for a in range(k):
+                for b in range(a + 1, k):
+                    clash |= adjacency[idx[:, a], idx[:, b]]
+            margins[clash] = -np.inf
+            n_feasible += int((~clash).sum())
+            if clash.all():
+                continue
         pos = int(np.argmax(margins))
         if margins[pos] > best_margin:
             best_margin, best_set = float(margins[pos]), idx[pos].copy()
+    if best_set is None:
+        problem.check_feasible()  # every subset holds a conflict: raises its ValueError
     result_margin = problem.margin(best_set)
     return make_result(
         problem,
@@ -72,7 +91,8 @@ def brute_force(problem, *, max_subsets=2_000_000):
         status=Status.OPTIMAL,
         start_time=start,
         bound=result_margin,
-        message=f"enumerated all {total} subsets",
+        message=f"enumerated all {total} subsets"
+        + (f" ({n_feasible} without conflicts)" if adjacency is not None else ""),
         nodes=0,
         history=((time.perf_counter() - start, result_margin, result_margin),),
     )

@@ -16,6 +16,12 @@
   sampled on the directions, which for frictionless contacts is a faithful, if
   distorted, picture of its wrench). The seed point is the candidate farthest from the
   mean of all points (ties to the lowest index).
+
+Conflicts (:attr:`SelectionProblem.conflicts`): greedy and uniform skip the candidates in
+conflict with those chosen; when that leaves too few, the set is completed (or, if it
+cannot be, replaced) by a conflict-free set of :meth:`SelectionProblem.find_feasible_set`,
+as the result's message says. Random draws each set as a random order taken greedily
+without conflicts (not uniform over the feasible sets) and skips draws that fall short.
 """
 
 import math
@@ -33,6 +39,23 @@ __all__ = ["greedy", "random_selection", "uniform_selection"]
 def _check_problem(problem):
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+
+
+def _drop_conflicts(problem, avail, i):
+    """Mark candidate `i` and those in conflict with it unavailable."""
+    avail[i] = False
+    if problem.has_conflicts:
+        avail[problem.conflict_neighbors(i)] = False
+
+
+def _complete(problem, chosen):
+    """``(k-set, note)``: `chosen` when it is full, else completed or replaced conflict-free."""
+    if len(chosen) == problem.k:
+        return chosen, ""
+    found = problem.find_feasible_set(include=chosen)
+    if found is not None:
+        return found, "; the conflicts left too few candidates: completed by a conflict-free search"
+    return problem.check_feasible(), "; the conflicts left too few candidates: a conflict-free set stands in"
 
 
 def _cols(problem):
@@ -63,6 +86,8 @@ def greedy(problem):
     avail = np.ones(problem.n_candidates, dtype=bool)
     chosen = []
     for _ in range(problem.k):
+        if not avail.any():
+            break
         w = cols + v if is_sum else np.maximum(cols, v)
         mins = w.min(axis=1)
         sums = w.sum(axis=1)
@@ -70,11 +95,12 @@ def greedy(problem):
         # largest min, then largest sum, then lowest index
         i = int(idx[np.lexsort((idx, -sums[idx], -mins[idx]))[0]])
         chosen.append(i)
-        avail[i] = False
+        _drop_conflicts(problem, avail, i)
         v = w[i]
+    chosen, note = _complete(problem, chosen)
     return make_result(
         problem, chosen, method="greedy", status=Status.HEURISTIC, start_time=start,
-        message="plain greedy on min_j f_j (ties: sum_j f_j, then lowest index)",
+        message="plain greedy on min_j f_j (ties: sum_j f_j, then lowest index)" + note,
         history=[(time.perf_counter() - start, problem.margin(chosen), math.inf)],
     )
 
@@ -86,7 +112,8 @@ def random_selection(problem, *, n_samples=100, rng=None):
     ----------
     problem : SelectionProblem
     n_samples : int, default 100
-        Number of random sets drawn (each uniform over the ``k``-subsets).
+        Number of random sets drawn (each uniform over the ``k``-subsets; with conflicts,
+        a random order taken greedily without conflicts).
     rng : None, int or numpy.random.Generator
         Seed or generator; the same seed gives the same answer.
 
@@ -106,9 +133,18 @@ def random_selection(problem, *, n_samples=100, rng=None):
     history = []
     chunk = 64
     done = 0
+    skipped = 0
     while done < n_samples:
-        m = min(chunk, n_samples - done)
-        sets = np.argsort(gen.random((m, n)), axis=1)[:, :k]
+        drawn = min(chunk, n_samples - done)
+        done += drawn
+        if problem.has_conflicts:
+            sets, short = _conflict_free_draws(problem, drawn, gen)
+            skipped += short
+            if not len(sets):
+                continue
+        else:
+            sets = np.argsort(gen.random((drawn, n)), axis=1)[:, :k]
+        m = len(sets)
         if problem.metric == "qinf":
             z = np.zeros((m, n))
             np.put_along_axis(z, sets, 1.0, axis=1)
@@ -120,11 +156,35 @@ def random_selection(problem, *, n_samples=100, rng=None):
         if margins[j] > best_margin:
             best, best_margin = np.sort(sets[j]), float(margins[j])
             history.append((time.perf_counter() - start, best_margin, math.inf))
-        done += m
+    note = ""
+    if skipped:
+        note = f" ({skipped} draw(s) fell short of k without conflicts and were skipped)"
+    if best is None:
+        best = problem.check_feasible()
+        note += "; no draw was conflict-free: a conflict-free set stands in"
     return make_result(
         problem, best, method="random", status=Status.HEURISTIC, start_time=start,
-        message=f"best of {n_samples} random {k}-sets", history=history,
+        message=f"best of {n_samples} random {k}-sets" + note, history=history,
     )
+
+
+def _conflict_free_draws(problem, drawn, gen):
+    """`drawn` random orders, each taken greedily without conflicts.
+
+    Returns the conflict-free k-sets and the number of draws that fell short of k.
+    """
+    from ..problem import _greedy_independent
+
+    graph = problem.conflict_graph()
+    n, k = problem.n_candidates, problem.k
+    avail = np.ones(n, dtype=bool)
+    out = []
+    for _ in range(drawn):
+        found = _greedy_independent(*graph, gen.permutation(n), avail, k)
+        if found is not None:
+            out.append(found)
+    short = drawn - len(out)
+    return (np.array(out, dtype=np.int64).reshape(-1, k), short)
 
 
 def _points(problem):
@@ -161,15 +221,18 @@ def uniform_selection(problem):
     chosen = [first]
     nearest = np.linalg.norm(pts - pts[first], axis=1)
     avail = np.ones(problem.n_candidates, dtype=bool)
-    avail[first] = False
+    _drop_conflicts(problem, avail, first)
     for _ in range(problem.k - 1):
+        if not avail.any():
+            break
         d = np.where(avail, nearest, -np.inf)
         i = int(np.argmax(d))
         chosen.append(i)
-        avail[i] = False
+        _drop_conflicts(problem, avail, i)
         nearest = np.minimum(nearest, np.linalg.norm(pts - pts[i], axis=1))
+    chosen, note = _complete(problem, chosen)
     return make_result(
         problem, chosen, method="uniform", status=Status.HEURISTIC, start_time=start,
-        message=f"farthest-point selection on the {what}, seeded farthest from their mean",
+        message=f"farthest-point selection on the {what}, seeded farthest from their mean" + note,
         history=[(time.perf_counter() - start, problem.margin(chosen), math.inf)],
     )

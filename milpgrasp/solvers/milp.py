@@ -7,6 +7,10 @@ SATURATE set. ``"cover"`` solves Q1 exactly by bisection over the distinct value
 some k-set iff the rows' cover sets ``{i : support[j, i] - offset[j] >= c}`` admit a
 hitting set of size ``k`` (a set-cover feasibility MILP, the p-center technique).
 
+Conflicts (:attr:`SelectionProblem.conflicts`) are rows ``z_i + z_j <= 1`` of both
+models (for ``"cover"`` the level's MILP then asks for a conflict-free hitting set of
+exactly ``k`` candidates, since a smaller one may not extend to a feasible ``k``-set).
+
 Both report the margin re-evaluated from the table, the bound HiGHS proves, and
 TIME_LIMIT or INTERRUPTED (never an exception) when the time limit or Ctrl-C stops them:
 the whole call runs under a :class:`milpgrasp.solvers._highs.SolveGuard`, checked while
@@ -24,7 +28,8 @@ from ..result import Status, gap_closed, make_result
 from . import _highs
 from .saturate import saturate_indices
 
-__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "stopped_before_highs", "highs_gaps"]
+__all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "stopped_before_highs", "highs_gaps",
+           "with_conflict_rows"]
 
 
 def trivial_bound(problem):
@@ -74,6 +79,31 @@ def _gap_closed(margin, bound, rel_gap, abs_gap):
     return bound is not None and np.isfinite(bound) and gap_closed(margin, bound, rel_gap, abs_gap)
 
 
+def with_conflict_rows(model, problem):
+    """`model` (a :class:`_highs.LinearModel`) with one row ``z_i + z_j <= 1`` per conflict of `problem`.
+
+    The rows are appended after the model's own; `model` itself is returned when the
+    problem has no conflicts.
+    """
+    import scipy.sparse as sp
+
+    pairs = problem.conflicts
+    if not pairs.shape[0]:
+        return model
+    m = pairs.shape[0]
+    z0 = model.z.start or 0
+    rows = sp.csr_matrix(
+        (np.ones(2 * m), (np.repeat(np.arange(m), 2), (pairs + z0).ravel())), shape=(m, model.n_cols)
+    )
+    matrix = sp.vstack([model.matrix, rows], format="csc")
+    matrix.sort_indices()
+    return _highs.LinearModel(
+        cost=model.cost, col_lower=model.col_lower, col_upper=model.col_upper, integrality=model.integrality,
+        matrix=matrix, row_lower=np.concatenate([model.row_lower, np.full(m, -_highs.INF)]),
+        row_upper=np.concatenate([model.row_upper, np.ones(m)]), z=model.z, t=model.t, u=model.u,
+    )
+
+
 def _top_k(values, k):
     """The k indices with the largest values (a MILP incumbent rounded to a k-set)."""
     values = np.asarray(values, dtype=np.float64)
@@ -114,9 +144,11 @@ def finish_highs_result(
     selected = problem.check_selection(saturate_indices(problem))
     margin = problem.margin(selected)
     if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
-        candidate = problem.check_selection(_top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k))
-        if problem.margin(candidate) >= margin:
-            selected, margin = candidate, problem.margin(candidate)
+        candidate = _top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k)
+        if not problem.feasible(candidate):
+            message += "; HiGHS's set, rounded, violates a conflict: the SATURATE set stands in"
+        elif problem.margin(candidate) >= margin:
+            selected, margin = problem.check_selection(candidate), problem.margin(candidate)
         else:
             message += "; the SATURATE set beats HiGHS's"
     else:
@@ -215,7 +247,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
         if finished:
             return
         changed = False
-        if candidate is not None:
+        if candidate is not None and problem.feasible(candidate):
             value = problem.margin(candidate)
             if value > best_margin:
                 best_set, best_margin = candidate, value
@@ -243,7 +275,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
         messages.append("the warm start meets the trivial bound: HiGHS not needed")
     model = None
     if not messages and guard.stop_reason() is None:
-        model = _highs.selection_arrays(problem)
+        model = with_conflict_rows(_highs.selection_arrays(problem), problem)
     for attempt in range(0 if messages else 4):
         status = guard.stop_reason()
         if status is not None:
@@ -278,7 +310,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
         sol = h.getSolution()
         if info.primal_solution_status == 2 and sol.value_valid:
             candidate = _top_k(np.asarray(sol.col_value)[model.z], k)
-            value = problem.margin(candidate)
+            value = problem.margin(candidate) if problem.feasible(candidate) else -np.inf
             if value > best_margin:
                 best_set, best_margin = candidate, value
         if status is not None and np.isfinite(info.mip_dual_bound):
@@ -365,28 +397,46 @@ def _reduce_rows(covers):
     return rows
 
 
-def _greedy_cover(rows, k):
-    """Greedy hitting set of size at most k, or None."""
+def _greedy_cover(rows, k, problem=None):
+    """Greedy hitting set of size at most k, or None.
+
+    With a `problem` that has conflicts, candidates in conflict with those chosen are
+    skipped and the set must extend to a conflict-free k-set (else None).
+    """
     uncovered = np.ones(rows.shape[0], dtype=bool)
+    avail = np.ones(rows.shape[1], dtype=bool)
+    conflicts = problem is not None and problem.has_conflicts
     chosen = []
     while uncovered.any():
         if len(chosen) == k:
             return None
-        counts = rows[uncovered].sum(axis=0)
+        counts = np.where(avail, rows[uncovered].sum(axis=0), 0)
         best = int(np.argmax(counts))
         if counts[best] == 0:
             return None
         chosen.append(best)
+        avail[best] = False
+        if conflicts:
+            avail[problem.conflict_neighbors(best)] = False
         uncovered &= ~rows[:, best]
+    if conflicts and problem.find_feasible_set(include=chosen) is None:
+        return None
     return chosen
 
 
 def _pad(problem, chosen):
-    """Complete a set of at most k indices to exactly k, greedily by margin."""
+    """Complete a set of at most k indices to exactly k, greedily by margin.
+
+    With conflicts the set must be conflict-free and extend to a feasible k-set: a
+    candidate is added only if the set stays extendable (:meth:`find_feasible_set`).
+    """
     chosen = list(dict.fromkeys(int(i) for i in chosen))
     values = problem.support - problem.offset[:, None]
     while len(chosen) < problem.k:
         rest = np.setdiff1d(np.arange(problem.n_candidates), chosen)
+        if problem.has_conflicts:
+            rest = np.array([i for i in rest if problem.find_feasible_set(include=chosen + [int(i)]) is not None],
+                            dtype=np.int64)
         current = values[:, chosen].max(axis=1) if chosen else np.full(problem.n_directions, -np.inf)
         gains = np.minimum.reduce(np.maximum(current[:, None], values[:, rest]), axis=0)
         chosen.append(int(rest[int(np.argmax(gains))]))
@@ -488,10 +538,10 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
         mid = (lo + hi + 1) // 2
         level = levels[mid]
         rows = _reduce_rows(values >= level)
-        chosen = _greedy_cover(rows, k)
+        chosen = _greedy_cover(rows, k, problem)
         outcome = "greedy"
         if chosen is None:
-            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads)
+            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads, problem.conflicts)
             nodes += n
             n_milp += 1
             outcome = message
@@ -515,8 +565,11 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     return best_set, best_margin, hi, status, nodes, n_milp
 
 
-def _cover_milp(rows, k, guard, threads):
+def _cover_milp(rows, k, guard, threads, conflicts=None):
     """Is there a hitting set of size <= k for the rows' cover sets?
+
+    With `conflicts` ((m, 2) pairs, at least one), a conflict-free hitting set of exactly
+    k candidates (one row ``z_i + z_j <= 1`` per pair).
 
     Returns ``(chosen or None, kind, message, nodes)``; `kind` is "feasible",
     "infeasible", or the Status of a limit (TIME_LIMIT, INTERRUPTED, NODE_LIMIT).
@@ -524,15 +577,20 @@ def _cover_milp(rows, k, guard, threads):
     import scipy.sparse as sp
 
     n_rows, n = rows.shape
-    a = sp.csc_matrix(np.vstack([rows, np.ones((1, n), dtype=bool)]).astype(np.float64))
+    pairs = np.zeros((0, 2), dtype=np.int64) if conflicts is None else np.asarray(conflicts, dtype=np.int64)
+    m = pairs.shape[0]
+    a = sp.vstack([
+        sp.csr_matrix(np.vstack([rows, np.ones((1, n), dtype=bool)]).astype(np.float64)),
+        sp.csr_matrix((np.ones(2 * m), (np.repeat(np.arange(m), 2), pairs.ravel())), shape=(m, n)),
+    ], format="csc")
     model = _highs.LinearModel(
         cost=-np.ones(n),  # maximised: minimise the cover size, a guide for the search
         col_lower=np.zeros(n),
         col_upper=np.ones(n),
         integrality=np.ones(n, dtype=bool),
         matrix=a,
-        row_lower=np.concatenate([np.ones(n_rows), [0.0]]),
-        row_upper=np.concatenate([np.full(n_rows, _highs.INF), [float(k)]]),
+        row_lower=np.concatenate([np.ones(n_rows), [float(k) if m else 0.0], np.full(m, -_highs.INF)]),
+        row_upper=np.concatenate([np.full(n_rows, _highs.INF), [float(k)], np.ones(m)]),
         z=slice(0, n),
         t=-1,
     )
@@ -549,7 +607,9 @@ def _cover_milp(rows, k, guard, threads):
     if info.primal_solution_status == 2 and sol.value_valid:
         z = np.asarray(sol.col_value)
         chosen = np.flatnonzero(z > 0.5)
-        if len(chosen) <= k and rows[:, chosen].any(axis=1).all():
+        chosen_mask = z > 0.5
+        clean = not m or not np.any(chosen_mask[pairs[:, 0]] & chosen_mask[pairs[:, 1]])
+        if len(chosen) <= k and clean and rows[:, chosen].any(axis=1).all():
             return chosen, "feasible", message, nodes
     if _highs.is_infeasible(model_status):
         return None, "infeasible", message, nodes

@@ -17,6 +17,9 @@ Swaps are screened before they are evaluated in full: for each ``o`` the minimum
 the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every swap
 ``(o, i)``, and only the swaps whose bound reaches the current margin are evaluated on
 every row (the rest can neither improve nor tie).
+
+Conflicts (:attr:`SelectionProblem.conflicts`): a swap ``(o, i)`` is allowed only when
+``i`` conflicts with no member of ``S - o``, so a conflict-free start stays conflict-free.
 """
 
 import math
@@ -84,6 +87,7 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     fixed_in[include] = True
     fixed_out = np.zeros(n_candidates, dtype=bool)
     fixed_out[exclude] = True
+    graph = problem.conflict_graph() if problem.has_conflicts else None
 
     def values(sel):
         return empty + cols[sel].sum(axis=0) if is_sum else np.maximum(empty, cols[sel].max(axis=0))
@@ -104,6 +108,18 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         ins = np.flatnonzero(~in_set & ~fixed_out)
         if not outs or ins.size == 0:
             break
+        blocked = None
+        if graph is not None:
+            # hits[i]: members of S in conflict with i; a swap (o, i) is allowed when the
+            # only such member, if any, is o
+            indptr, indices = graph
+            members = np.concatenate([indices[indptr[o] : indptr[o + 1]] for o in sel])
+            hits = np.bincount(members, minlength=n_candidates)[ins]
+            blocked = []
+            for p in outs:
+                o_nbrs = np.zeros(n_candidates, dtype=np.int64)
+                o_nbrs[indices[indptr[sel[p]] : indptr[sel[p] + 1]]] = 1
+                blocked.append(hits - o_nbrs[ins] > 0)
         cand = cols[ins]
         if not is_sum:
             block = cols[sel]
@@ -133,6 +149,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
             else:
                 w = cand + base if is_sum else np.maximum(cand, base)
                 margins[r] = w.min(axis=1)
+            if blocked is not None:
+                margins[r, blocked[r]] = -np.inf
         flat = int(np.argmax(margins))
         best = float(margins.flat[flat])
         choice = None

@@ -31,6 +31,12 @@ Corrections and choices (see ``docs/errata.md``):
   set). Any such value gives the same choices, because the first step's gains differ
   from each other by a constant.
 
+Conflicts (:attr:`SelectionProblem.conflicts`): each greedy step skips the candidates in
+conflict with those already chosen. A greedy run that runs out of candidates before
+``k`` are chosen yields no set and counts as a failed level; the starting set is the
+largest-column-sum one taken greedily without conflicts (or any conflict-free set,
+:meth:`SelectionProblem.find_feasible_set`), so every set returned is conflict-free.
+
 Ties are broken deterministically: the largest truncated gain, then the lowest index
 (gains are single-precision sums taken by BLAS, so the answer is reproducible for a
 given numpy/BLAS build; another build may round near-ties differently).
@@ -200,12 +206,14 @@ def _table(problem):
 
 
 # -- the greedy at one level ------------------------------------------------------------
-def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
+def _greedy(tab, c, c_fill, include, avail, n_pick, lazy, graph=None):
     """Greedy on ``sum_j min(f_j(S), c)`` from ``S = include``, adding `n_pick` elements.
 
     `avail` is a boolean mask of the candidates that may be added (it is not modified).
     When every row reaches the level before the set is full, the level moves to
-    `c_fill`, then to +inf.
+    `c_fill`, then to +inf. With `graph` (the conflict adjacency ``(indptr, indices)``)
+    a chosen candidate's neighbours leave `avail` (`avail` must already exclude those of
+    `include`); returns ``(None, None)`` when no candidate is left before the set is full.
     """
     avail = avail.copy()
     chosen = list(include)
@@ -218,6 +226,8 @@ def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
     rows = None  # active row indices of `block`; None: every row
     block = tab.rows32
     for _ in range(n_pick):
+        if graph is not None and not avail.any():
+            return None, None
         while level_pos + 1 < len(levels) and v.min() >= level:
             level_pos += 1
             level = levels[level_pos]
@@ -256,6 +266,11 @@ def _greedy(tab, c, c_fill, include, avail, n_pick, lazy):
                 i = int(np.argmax(bounds))
         chosen.append(i)
         avail[i] = False
+        if graph is not None:
+            nbrs = graph[1][graph[0][i] : graph[0][i + 1]]
+            avail[nbrs] = False
+            if bounds is not None:
+                bounds[nbrs] = -np.inf
         if bounds is not None:
             bounds[i] = -np.inf
         v = tab.add(v, i)
@@ -324,10 +339,18 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
     avail[exclude] = False
     free = np.flatnonzero(avail)
     n_pick = k - include.size
+    graph = None
+    if problem.has_conflicts:
+        graph = problem.conflict_graph()
+        for i in include:
+            avail[graph[1][graph[0][i] : graph[0][i + 1]]] = False
 
     # lower value: k fixed elements (largest column sums, lowest index first)
     order = free[np.lexsort((free, -tab.column_sums[free]))]
-    best = np.sort(np.concatenate([include, order[:n_pick]])).astype(np.intp)
+    if graph is None:
+        best = np.sort(np.concatenate([include, order[:n_pick]])).astype(np.intp)
+    else:
+        best = _conflict_free_start(problem, include, exclude, order, avail, n_pick)
     best_margin = float(tab.values(best).min())
     if on_improve is not None:
         on_improve(best_margin)
@@ -343,7 +366,10 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
         if stop is not None and stop():
             break
         c = 0.5 * (lb + ub)
-        chosen, v = _greedy(tab, c, ub, include, avail, n_pick, lazy)
+        chosen, v = _greedy(tab, c, ub, include, avail, n_pick, lazy, graph)
+        if chosen is None:  # the conflicts left too few candidates: no set at this level
+            ub = c
+            continue
         margin = float(v.min())
         saturated = margin >= c
         if trace is not None:
@@ -357,6 +383,26 @@ def _saturate_core(problem, include, exclude, n_iter, tol, lazy, on_improve=None
         else:
             ub = c
     return best, best_margin
+
+
+def _conflict_free_start(problem, include, exclude, order, avail, n_pick):
+    """The starting set under conflicts: `include` and the free candidates in `order`
+    taken greedily without conflicts, or any conflict-free set with `include` and without
+    `exclude` (ValueError when there is none)."""
+    from ..problem import _greedy_independent
+
+    taken = _greedy_independent(*problem.conflict_graph(), order, avail, n_pick)
+    if taken is not None:
+        return np.sort(np.concatenate([include, taken])).astype(np.intp)
+    found = problem.find_feasible_set(include=include, exclude=exclude)
+    if found is None:
+        if include.size or exclude.size:
+            raise ValueError(
+                f"no conflict-free set of k={problem.k} holds `include` {include.tolist()} and avoids `exclude` "
+                f"{exclude.tolist()}"
+            )
+        problem.check_feasible()  # raises with the problem's own message
+    return found.astype(np.intp)
 
 
 def saturate_indices(problem, *, include=(), exclude=(), n_iter=10, polish=False, stop=None):

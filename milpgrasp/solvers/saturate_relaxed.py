@@ -67,6 +67,13 @@ def saturate_relaxed(problem, *, scale=None):
         Rounding scale; default ``100 / max(support)`` (entries rounded to 1% of the
         largest). ``alpha`` grows with the log of the scale.
 
+    Notes
+    -----
+    With conflicts (:attr:`SelectionProblem.conflicts`) the greedy cover skips the
+    candidates in conflict with those chosen, so the set returned is conflict-free; the
+    guarantee above then no longer holds (the greedy cover bound assumes every element
+    stays available).
+
     Returns
     -------
     RelaxedSaturateResult
@@ -97,6 +104,7 @@ def saturate_relaxed(problem, *, scale=None):
     limit = min(int(math.floor(alpha * k + 1e-9)), n_candidates)
     cols = np.ascontiguousarray(F.T)
     is_sum = problem.metric == "qinf"
+    graph = problem.conflict_graph() if problem.has_conflicts else None
 
     def cover(c):
         """Greedy partial cover at level c: the set, or None when it needs more than limit."""
@@ -120,6 +128,8 @@ def saturate_relaxed(problem, *, scale=None):
                 return None
             chosen.append(i)
             avail[i] = False
+            if graph is not None:
+                avail[graph[1][graph[0][i] : graph[0][i + 1]]] = False
             v = v + cols[i] if is_sum else np.maximum(v, cols[i])
 
     # integer bisection: the empty set reaches c_lo, nothing reaches c_hi
