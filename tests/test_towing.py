@@ -521,3 +521,81 @@ def test_cli_tow_bad_input(capsys):
     assert "`--seed`: method 'greedy' takes no random seed" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["tow", "--ropes", "hexagon"])
+
+
+# ----------------------------------------------------------------------------------------------
+# minimum separation between vehicles
+# ----------------------------------------------------------------------------------------------
+def _closest(positions):
+    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2)
+    return float(d[np.triu_indices(len(positions), k=1)].min())
+
+
+def test_separation_conflicts_are_the_close_pairs():
+    pos = towing.candidate_positions(20)
+    pairs = towing.problem.separation_conflicts(pos, 2.0)
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    expected = [[i, j] for i in range(20) for j in range(i + 1, 20) if d[i, j] < 2.0]
+    assert pairs.tolist() == expected
+    assert towing.problem.separation_conflicts(pos, 0.0).shape == (0, 2)
+
+
+def test_min_separation_on_the_tiny_table_every_method(tiny):
+    # the tiny table without and with a separation that binds (its optimum has a close pair)
+    d = 3.0
+    problem = towing.towing_problem("corners", 3, load=1.5, n_candidates=12, directions=1, min_separation=d)
+    assert problem.has_conflicts and problem.geometry.min_separation == d
+    pos = problem.geometry.positions
+    feasible = [s for s in itertools.combinations(range(12), 3) if _closest(pos[list(s)]) >= d]
+    best = max(problem.margin(list(s)) for s in feasible)
+    assert best < exhaustive(tiny)[0] - 1e-6  # the separation costs margin here
+    for method in [m for m in methods() if m != "cover"]:
+        res = milpgrasp.solve(problem, method=method, **({"rng": 0} if method == "random" else {}))
+        assert _closest(pos[res.selected]) >= d, method
+        assert res.margin <= best + 1e-9
+        if method in EXACT_METHODS:
+            np.testing.assert_allclose(res.margin, best, atol=1e-6, err_msg=method)
+
+
+@pytest.mark.parametrize("method", ["saturate+polish", "milp"])
+def test_plan_with_min_separation(method):
+    # five vehicles, a light load: without a minimum both put two vehicles less than 3 apart
+    points = towing.attachment_points("corners")
+    positions = towing.candidate_positions(36, radius=4.0, min_elevation=np.radians(20))
+    free = towing.plan(points, 5, load=0.4, positions=positions, directions=1, method=method)
+    spaced = towing.plan(points, 5, load=0.4, positions=positions, directions=1, method=method, min_separation=3.0)
+    assert _closest(free.positions) < 3.0 <= _closest(spaced.positions)
+    assert spaced.closest_distance == pytest.approx(_closest(spaced.positions))
+    assert spaced.can_lift
+    assert spaced.to_dict()["min_separation"] == 3.0 and free.to_dict()["min_separation"] is None
+    assert spaced.to_dict()["closest_distance"] == pytest.approx(_closest(spaced.positions))
+    # the refined table (cuts) and the tie-break table keep the conflicts
+    assert spaced.problem.has_conflicts and not free.problem.has_conflicts
+    if method == "milp":
+        assert spaced.result.status is milpgrasp.Status.OPTIMAL
+        assert spaced.margin <= free.margin + 1e-9
+
+
+def test_min_separation_validation():
+    for bad, kind, match in ((-1.0, ValueError, "`min_separation` must be >= 0"),
+                             (float("inf"), ValueError, "`min_separation` must be finite"),
+                             (float("nan"), ValueError, "min_separation"),
+                             ("far", TypeError, "min_separation")):
+        with pytest.raises(kind, match=match):
+            towing.towing_problem("corners", 3, n_candidates=12, directions=1, min_separation=bad)
+    with pytest.raises(ValueError, match="avoids the"):
+        towing.plan("corners", 4, n_candidates=12, directions=1, min_separation=50.0)
+
+
+def test_cli_tow_min_separation(tmp_path, capsys):
+    js = tmp_path / "plan.json"
+    rc = main(["tow", "--vehicles", "3", "--load", "0.3", "--candidates", "15", "--directions", "1",
+               "--min-separation", "3.5", "--json", str(js)])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "(--min-separation 3.5)" in out
+    data = json.loads(js.read_text())
+    assert data["min_separation"] == 3.5 and data["plans"][0]["min_separation"] == 3.5
+    assert _closest(np.array(data["plans"][0]["positions"])) >= 3.5
+    assert main(["tow", "--min-separation", "-2", "--candidates", "10", "--directions", "1"]) == 2
+    assert "`--min-separation` must be >= 0" in capsys.readouterr().err

@@ -21,7 +21,7 @@ FLAGS = {
     "min_elevation": "--min-elevation", "layout": "--ropes", "ropes": "--ropes", "size": "--size",
     "payload_size": "--size", "directions": "--directions", "force_scale": "--force-scale",
     "torque_scale": "--torque-scale", "method": "--method", "time_limit": "--time-limit", "rng": "--seed",
-    "seed": "--seed", "refine": "--refine",
+    "seed": "--seed", "refine": "--refine", "min_separation": "--min-separation",
 }
 
 #: `-k/--vehicles` above the candidates is reported as a bare number: say which.
@@ -55,6 +55,8 @@ def register(subparsers):
     p.add_argument("--time-limit", type=float, help="time limit in seconds (methods that take one)")
     p.add_argument("--seed", type=int, help="random seed (methods that take an rng)")
     p.add_argument("--refine", type=int, default=10, help="cutting-direction rounds for the lift check (default 10)")
+    p.add_argument("--min-separation", type=float, metavar="DISTANCE",
+                   help="no two vehicles closer than DISTANCE (same units as --radius; default: no minimum)")
     p.add_argument("--plot", metavar="FILE", help="draw the arrangement(s) to FILE (PNG, PDF, SVG)")
     p.add_argument("--json", metavar="FILE", help="write the plan(s) to FILE as JSON")
     p.set_defaults(run=run)
@@ -101,12 +103,15 @@ def run(args):
                 points, args.vehicles, load=wrench, method=args.method, n_candidates=args.candidates,
                 radius=args.radius, min_elevation=np.radians(args.min_elevation), directions=args.directions,
                 force_scale=args.force_scale, torque_scale=args.torque_scale, payload_size=args.size,
-                refine=args.refine, **options,
+                refine=args.refine, min_separation=args.min_separation, **options,
             )
         plans.append(plan)
         elev = ", ".join(f"{e:.1f}" for e in np.degrees(plan.elevations))
         print(f"load {weight:g}: {args.vehicles} vehicles at candidates {plan.selected.tolist()} "
               f"(elevations {elev} deg, mean {np.degrees(plan.mean_elevation):.1f} deg)")
+        if args.min_separation is not None and args.vehicles > 1:
+            print(f"  closest pair of vehicles {plan.closest_distance:.4g} apart "
+                  f"(--min-separation {args.min_separation:g})")
         print(f"  margin {plan.margin:.4g}, lift capacity {plan.lift_ratio:.4g} x load, "
               f"status {plan.result.status.value}, {plan.result.wall_time:.3g} s"
               + ("" if plan.can_lift else "  ** CANNOT LIFT: use more vehicles or a lighter load **"))
@@ -116,6 +121,7 @@ def run(args):
     if args.json:
         payload = {
             "vehicles": args.vehicles, "ropes": args.ropes, "size": list(args.size), "method": args.method,
+            "min_separation": args.min_separation,
             "plans": [p.to_dict() for p in plans],
         }
         with open(args.json, "w") as fh:

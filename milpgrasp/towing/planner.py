@@ -6,11 +6,15 @@ every selection gets the same value: for light loads that row caps every margin 
 dropped; an optimum of the reduced table is an optimum of the full one) and re-evaluates on
 the full table. It then checks exactly that the chosen vehicles can supply the load
 (:func:`~milpgrasp.towing.lift_capacity`); when they cannot, the dual direction separating
-the load from their wrench sets is added to the table and the selection repeats.
+the load from their wrench sets is added to the table and the selection repeats. A minimum
+separation between vehicles (the table's conflicts) is kept through both steps.
 """
+
+from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -81,6 +85,15 @@ class TowingPlan:
         """The :class:`TowingGeometry` of the table."""
         return self.problem.geometry
 
+    @property
+    def closest_distance(self):
+        """The smallest distance between two chosen vehicles (``inf`` for one vehicle)."""
+        if len(self.positions) < 2:
+            return float("inf")
+        diff = self.positions[:, None, :] - self.positions[None, :, :]
+        dist = np.sqrt((diff**2).sum(axis=2))
+        return float(dist[np.triu_indices(len(self.positions), k=1)].min())
+
     def to_dict(self):
         """A JSON-ready dictionary."""
         g = self.geometry
@@ -96,13 +109,17 @@ class TowingPlan:
             "n_candidates": int(g.positions.shape[0]),
             "n_directions": int(g.directions.shape[0]),
             "n_cuts": int(self.n_cuts),
+            "min_separation": g.min_separation,
+            "closest_distance": None if not np.isfinite(self.closest_distance) else self.closest_distance,
         }
 
 
-def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", disturbances=None, force_scale=0.5,
-         torque_scale=0.5, positions=None, n_candidates=60, radius=4.0, min_elevation=np.radians(20.0),
-         directions=2, axis_directions=True, support_method="exact", min_rope_elevation=0.0, payload_size=None,
-         tie_break=True, refine=10, **solve_options):
+def plan(payload_points: Any, n_vehicles: int, *, load: Any = 1.0, method: str = "saturate+polish",
+         disturbances: Any = None, force_scale: float = 0.5, torque_scale: float = 0.5, positions: Any = None,
+         n_candidates: int = 60, radius: float = 4.0, min_elevation: float = np.radians(20.0),
+         directions: Any = 2, axis_directions: bool = True, support_method: str = "exact",
+         min_rope_elevation: float = 0.0, payload_size: Any = None, min_separation: float | None = None,
+         tie_break: bool = True, refine: int = 10, **solve_options: Any) -> TowingPlan:
     """Choose where ``n_vehicles`` vehicles should fly to carry a payload.
 
     Builds :func:`towing_problem` and selects with :func:`milpgrasp.solve`.
@@ -111,8 +128,9 @@ def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", dist
     ----------
     payload_points, n_vehicles, load, disturbances, force_scale, torque_scale, positions,
     n_candidates, radius, min_elevation, directions, axis_directions, support_method,
-    min_rope_elevation, payload_size :
-        See :func:`towing_problem`.
+    min_rope_elevation, payload_size, min_separation :
+        See :func:`towing_problem` (`min_separation`: no two chosen vehicles closer than
+        this; every method honours it).
     method : str, default "saturate+polish"
         Any method of :func:`milpgrasp.methods`.
     tie_break, refine :
@@ -137,7 +155,7 @@ def plan(payload_points, n_vehicles, *, load=1.0, method="saturate+polish", dist
         torque_scale=torque_scale, positions=positions, n_candidates=n_candidates, radius=radius,
         min_elevation=min_elevation, directions=directions, axis_directions=axis_directions,
         support_method=support_method,
-        min_rope_elevation=min_rope_elevation, payload_size=payload_size,
+        min_rope_elevation=min_rope_elevation, payload_size=payload_size, min_separation=min_separation,
     )
     return _plan(problem, method, tie_break, refine, solve_options, stacklevel=3)
 
@@ -186,7 +204,7 @@ def _select_discriminating(problem, method, solve_options):
         return solve(problem, method=method, **solve_options)
     keep = ~flat
     reduced = SelectionProblem(problem.support[keep], problem.k, metric=problem.metric,
-                               offset=problem.offset[keep], geometry=problem.geometry)
+                               offset=problem.offset[keep], geometry=problem.geometry, conflicts=problem.conflicts)
     res = solve(reduced, method=method, **solve_options)
     full_values = problem.values(res.selected)
     cap = float(full_values[flat].min())
@@ -213,10 +231,12 @@ def _with_direction(problem, y):
     row = vehicle_support(u[None, :], g.positions, g.points, A=g.A, min_rope_elevation=g.min_rope_elevation)
     geometry = replace(g, directions=np.vstack([g.directions, u]))
     return SelectionProblem(np.vstack([problem.support, row]), problem.k, metric=problem.metric,
-                            offset=np.append(problem.offset, u @ g.x_c), geometry=geometry)
+                            offset=np.append(problem.offset, u @ g.x_c), geometry=geometry,
+                            conflicts=problem.conflicts)
 
 
-def plan_from_problem(problem, *, method="saturate+polish", tie_break=True, refine=10, **solve_options):
+def plan_from_problem(problem: Any, *, method: str = "saturate+polish", tie_break: bool = True, refine: int = 10,
+                      **solve_options: Any) -> TowingPlan:
     """Select on a towing problem built by :func:`towing_problem` and wrap it in a :class:`TowingPlan`.
 
     Parameters

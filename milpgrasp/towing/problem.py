@@ -5,20 +5,27 @@ expected disturbance wrenches. In normalised coordinates ``x = A w`` a vehicle's
 ``A W`` with ``h_{A W}(y) = h_W(A^T y)``, and the centre is ``x_c = A center``. The table
 is ``support[j, i] = h_{A W_i}(y_j)`` with ``offset[j] = y_j . x_c`` and the metric is
 ``"qinf"`` (each vehicle has its own thrust budget: a Minkowski sum).
+
+With a minimum separation ``d`` the pairs of candidate positions closer than ``d`` are
+the problem's conflicts (:attr:`SelectionProblem.conflicts`): no two vehicles of a plan
+are then closer than ``d``.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .._validation import as_float_array, check_bool, check_int
+from .._validation import as_float_array, check_bool, check_int, check_real
 from ..tolerances import TOL
 from .loads import _as_load, disturbance_wrenches
 from .positions import _as_positions, candidate_positions, elevation_angles
 from .ropes import _DEFAULT_SIZE, _as_points, attachment_points
 from .support import vehicle_support
 
-__all__ = ["TowingGeometry", "towing_problem"]
+__all__ = ["TowingGeometry", "towing_problem", "separation_conflicts"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +52,9 @@ class TowingGeometry:
         Edge lengths of the payload box (for pictures), None when unknown.
     min_rope_elevation : float
         The taut-rope threshold used (radians).
+    min_separation : float or None
+        The minimum distance between two vehicles the table's conflicts enforce (None:
+        no minimum).
     """
 
     points: np.ndarray
@@ -56,6 +66,7 @@ class TowingGeometry:
     disturbances: np.ndarray
     payload_size: np.ndarray | None = None
     min_rope_elevation: float = 0.0
+    min_separation: float | None = None
 
     @property
     def x_c(self):
@@ -68,10 +79,42 @@ class TowingGeometry:
         return elevation_angles(self.positions)
 
 
-def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, force_scale=0.5,
-                   torque_scale=0.5, positions=None, n_candidates=60, radius=4.0,
-                   min_elevation=np.radians(20.0), directions=2, axis_directions=True,
-                   support_method="exact", min_rope_elevation=0.0, payload_size=None):
+def separation_conflicts(positions: Any, min_separation: float) -> np.ndarray:
+    """The pairs of `positions` closer than `min_separation`: ``(m, 2)`` int, ``i < j``.
+
+    Parameters
+    ----------
+    positions : (n, 3) float
+    min_separation : float
+        A distance ``>= 0``; pairs at exactly this distance are allowed.
+
+    Examples
+    --------
+    >>> separation_conflicts([[0, 0, 1], [0.5, 0, 1], [3, 0, 1]], 1.0).tolist()
+    [[0, 1]]
+    """
+    pos = as_float_array(positions, "positions", shape=(None, 3))
+    d = check_min_separation(min_separation)
+    diff = pos[:, None, :] - pos[None, :, :]
+    dist = np.sqrt((diff**2).sum(axis=2))
+    i, j = np.nonzero(np.triu(dist < d, k=1))
+    return np.stack([i, j], axis=1).astype(np.int64).reshape(-1, 2)
+
+
+def check_min_separation(min_separation: Any) -> float:
+    """`min_separation` as a float: finite and non-negative (ValueError/TypeError otherwise)."""
+    value = check_real(min_separation, "min_separation", low=0.0)
+    if not np.isfinite(value):
+        raise ValueError(f"`min_separation` must be finite, got {min_separation!r}")
+    return float(value)
+
+
+def towing_problem(payload_points: Any, n_vehicles: int, *, load: Any = 1.0, disturbances: Any = None,
+                   force_scale: float = 0.5, torque_scale: float = 0.5, positions: Any = None,
+                   n_candidates: int = 60, radius: float = 4.0, min_elevation: float = np.radians(20.0),
+                   directions: Any = 2, axis_directions: bool = True, support_method: str = "exact",
+                   min_rope_elevation: float = 0.0, payload_size: Any = None,
+                   min_separation: float | None = None) -> Any:
     """The towing :class:`~milpgrasp.SelectionProblem`: choose ``n_vehicles`` positions.
 
     Parameters
@@ -108,12 +151,16 @@ def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, f
         See :func:`rope_directions`.
     payload_size : (3,) float, optional
         Edge lengths of the payload box, for layouts and pictures.
+    min_separation : float, optional
+        No two vehicles closer than this (same units as `radius`): the pairs of candidate
+        positions closer than it become the problem's conflicts
+        (:func:`separation_conflicts`). None (default) or 0: no minimum.
 
     Returns
     -------
     SelectionProblem
-        Metric ``"qinf"``, ``support[j, i] = h_{A W_i}(y_j)``, ``offset[j] = y_j . A center``
-        and ``geometry`` a :class:`TowingGeometry`.
+        Metric ``"qinf"``, ``support[j, i] = h_{A W_i}(y_j)``, ``offset[j] = y_j . A center``,
+        ``geometry`` a :class:`TowingGeometry` and, with `min_separation`, ``conflicts``.
     """
     from ..ellipsoid import min_volume_ellipsoid
     from ..problem import SelectionProblem
@@ -131,6 +178,10 @@ def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, f
         positions = candidate_positions(n_candidates, radius=radius, min_elevation=min_elevation)
     pos = _as_positions(positions, "positions")
     n_vehicles = check_int(n_vehicles, "n_vehicles", low=1, high=pos.shape[0])
+    conflicts = None
+    if min_separation is not None:
+        min_separation = check_min_separation(min_separation)
+        conflicts = separation_conflicts(pos, min_separation)
     w_load = _as_load(load)
     if disturbances is None:
         dist = disturbance_wrenches(w_load, force_scale=force_scale, torque_scale=torque_scale)
@@ -151,5 +202,7 @@ def towing_problem(payload_points, n_vehicles, *, load=1.0, disturbances=None, f
     geometry = TowingGeometry(
         points=pts, positions=pos, directions=y, A=np.asarray(A), center=np.asarray(center), load=w_load,
         disturbances=dist, payload_size=payload_size, min_rope_elevation=float(min_rope_elevation),
+        min_separation=min_separation,
     )
-    return SelectionProblem(support, n_vehicles, metric="qinf", offset=offset, geometry=geometry)
+    return SelectionProblem(support, n_vehicles, metric="qinf", offset=offset, geometry=geometry,
+                            conflicts=conflicts)
