@@ -191,7 +191,8 @@ class SelectionProblem:
         self.geometry = geometry
         self.conflicts = _conflict_pairs(conflicts, n_candidates)
         self._graph: tuple[np.ndarray, np.ndarray] | None = None
-        self._feasible: np.ndarray | None | bool = False  # False: not searched yet
+        self._feasible: np.ndarray | None = None  # the conflict-free k-set found, once searched
+        self._feasible_searched = False
 
     # -- construction ---------------------------------------------------------------
     @classmethod
@@ -225,19 +226,19 @@ class SelectionProblem:
     @classmethod
     def from_contacts(
         cls,
-        contacts,
-        k,
+        contacts: Any,
+        k: int,
         *,
-        metric="qinf",
-        friction=None,
-        disturbances=None,
-        gravity=None,
-        resolution=3,
-        directions=None,
-        center_of_mass=None,
-        normalize=True,
-        max_table_bytes=DEFAULT_MAX_TABLE_BYTES,
-    ):
+        metric: str = "qinf",
+        friction: Any = None,
+        disturbances: Any = None,
+        gravity: Any = None,
+        resolution: int = 3,
+        directions: Any = None,
+        center_of_mass: Any = None,
+        normalize: bool = True,
+        max_table_bytes: int = DEFAULT_MAX_TABLE_BYTES,
+    ) -> SelectionProblem:
         """The support table of candidate contacts (the paper's Sections 3-5).
 
         Parameters
@@ -621,7 +622,7 @@ class SelectionProblem:
         """
         inc = self.check_selection(include, exact_k=False, allow_conflicts=True)
         exc = self.check_selection(exclude, exact_k=False, allow_conflicts=True)
-        if not inc.size and not exc.size and self._feasible is not False:
+        if not inc.size and not exc.size and self._feasible_searched:
             return None if self._feasible is None else self._feasible.copy()
         avail = np.ones(self.n_candidates, dtype=bool)
         avail[exc] = False
@@ -638,7 +639,7 @@ class SelectionProblem:
             if found is not None:
                 found = np.sort(np.concatenate([inc, found]).astype(np.int64))
         if not inc.size and not exc.size:
-            self._feasible = found
+            self._feasible, self._feasible_searched = found, True
         return None if found is None else found.copy()
 
     def check_feasible(self) -> np.ndarray:
@@ -782,7 +783,7 @@ class ProblemGeometry:
     radii: np.ndarray
     normalized: bool = True
 
-    def lipschitz_for(self, k, metric="qinf"):
+    def lipschitz_for(self, k: int, metric: str = "qinf") -> float:
         """The bound ``lipschitz`` for any `k`-subset under `metric`.
 
         ``||x_c|| + sum`` (Q∞) or ``max`` (Q1) of the ``k`` largest per-candidate radii.
@@ -793,17 +794,17 @@ class ProblemGeometry:
         return float(np.linalg.norm(self.center) + (top.sum() if metric == "qinf" else top[0]))
 
     @property
-    def wrenches(self):
+    def wrenches(self) -> np.ndarray:
         """(n_candidates, dim) float: normalised wrenches of the unit normal forces."""
         return self.bases[:, :, 0]
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Wrench-space dimension (3 planar, 6 spatial)."""
         return self.bases.shape[1]
 
 
-def contact_wrench_bases(arms, normals, tangents):
+def contact_wrench_bases(arms: np.ndarray, normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
     """Raw wrench bases ``(n, dim, m_full)`` of contacts with lever arms `arms`.
 
     Columns: the unit normal force, the unit tangential forces, and (spatial only) a unit
@@ -840,7 +841,7 @@ def _ellipsoid(mve, points, name):
         raise ValueError(f"`disturbances` define no ellipsoid: {exc}") from None
 
 
-def table_bytes(n_directions, n_candidates, dim, friction):
+def table_bytes(n_directions: int, n_candidates: int, dim: int, friction: Any) -> int:
     """Estimated peak bytes of building a support table: directions, table and work arrays."""
     work = 1
     if getattr(friction, "name", "") == "pyramid":
