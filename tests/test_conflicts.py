@@ -272,3 +272,20 @@ def test_feasibility_search_is_exact():
 def test_largest_columns_is_conflict_free():
     p = SelectionProblem.from_table(np.array([[3.0, 2.0, 1.0, 0.5]]), 2, conflicts=[[0, 1]])
     assert p.largest_columns().tolist() == [0, 2]
+
+
+def test_saturate_relaxed_and_saturate_indices_avoid_conflicts():
+    from milpgrasp.solvers.saturate import saturate_indices
+    from milpgrasp.solvers.saturate_relaxed import saturate_relaxed
+
+    for name, p in INSTANCES:
+        out = saturate_relaxed(p)
+        assert p.violated_conflicts(out.selected).shape[0] == 0, name
+        for include in ([0], [1]):
+            found = p.find_feasible_set(include=include)
+            if found is None:
+                with pytest.raises(ValueError, match="no conflict-free set"):
+                    saturate_indices(p, include=include)
+                continue
+            sel = saturate_indices(p, include=include, polish=True)
+            assert p.feasible(sel) and include[0] in sel, name
