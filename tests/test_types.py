@@ -12,8 +12,6 @@ ANNOTATED = [
     "milpgrasp/result.py",
     "milpgrasp/solvers/__init__.py",
     "milpgrasp/instances.py",
-    "milpgrasp/problem.py",
-    "milpgrasp/solvers/conflicts.py",
 ]
 
 
