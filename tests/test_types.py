@@ -37,10 +37,11 @@ ANNOTATED = [
     "milpgrasp/sweeps/progress.py",
     "milpgrasp/sweeps/executors.py",
     "milpgrasp/sweeps/worker.py",
+    "milpgrasp/problem.py",
+    "milpgrasp/solvers/conflicts.py",
 ]
 #: Modules not annotated yet (patterns); their public names are skipped. Empty it as they are done.
 NOT_YET_ANNOTATED = [
-    "milpgrasp/problem.py",
     "milpgrasp/towing/*",
     "milpgrasp/solvers/*",  # but solvers/__init__.py, which is in ANNOTATED
     "milpgrasp/modeling/*",
