@@ -8,7 +8,12 @@ direction sampling, how large a multiple of the load a set of vehicles can suppl
 All forces are in units of one vehicle's maximum thrust.
 """
 
+from __future__ import annotations
+
+from typing import Literal, overload
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_bool, check_real
 from ..tolerances import TOL
@@ -17,7 +22,7 @@ from .ropes import rope_wrenches
 __all__ = ["load_wrench", "disturbance_wrenches", "lift_capacity"]
 
 
-def load_wrench(weight, *, acceleration=None, torque=None):
+def load_wrench(weight: float, *, acceleration: ArrayLike | None = None, torque: ArrayLike | None = None) -> NDArray[np.float64]:
     """The wrench the vehicles must apply to carry the payload: lift plus inertial loads.
 
     Parameters
@@ -49,7 +54,7 @@ def load_wrench(weight, *, acceleration=None, torque=None):
     return np.concatenate([force, tau])
 
 
-def _as_load(load):
+def _as_load(load: ArrayLike) -> NDArray[np.float64]:
     if np.ndim(load) == 0:
         if isinstance(load, (bool, np.bool_)) or not isinstance(load, (int, float, np.integer, np.floating)):
             raise TypeError(f"`load` must be a weight (float) or a (6,) wrench, got {type(load).__name__} {load!r}")
@@ -59,7 +64,7 @@ def _as_load(load):
     return as_float_array(load, "load", shape=(6,))
 
 
-def disturbance_wrenches(load, *, force_scale=0.5, torque_scale=0.5):
+def disturbance_wrenches(load: ArrayLike, *, force_scale: float = 0.5, torque_scale: float = 0.5) -> NDArray[np.float64]:
     """The default set of expected disturbance wrenches around the load.
 
     The load wrench plus ``+-force_scale`` along each force axis and ``+-torque_scale``
@@ -88,7 +93,17 @@ def disturbance_wrenches(load, *, force_scale=0.5, torque_scale=0.5):
     return np.vstack([w, w + steps, w - steps])
 
 
-def lift_capacity(positions, points, load, *, min_rope_elevation=0.0, tol=1e-9, return_direction=False):
+@overload
+def lift_capacity(positions: ArrayLike, points: ArrayLike, load: ArrayLike, *, min_rope_elevation: float = ...,
+                  tol: float = ..., return_direction: Literal[False] = ...) -> float: ...
+@overload
+def lift_capacity(positions: ArrayLike, points: ArrayLike, load: ArrayLike, *, min_rope_elevation: float = ...,
+                  tol: float = ..., return_direction: Literal[True]) -> tuple[float, NDArray[np.float64] | None]: ...
+@overload
+def lift_capacity(positions: ArrayLike, points: ArrayLike, load: ArrayLike, *, min_rope_elevation: float = ...,
+                  tol: float = ..., return_direction: bool = ...) -> float | tuple[float, NDArray[np.float64] | None]: ...
+def lift_capacity(positions: ArrayLike, points: ArrayLike, load: ArrayLike, *, min_rope_elevation: float = 0.0,
+                  tol: float = 1e-9, return_direction: bool = False) -> float | tuple[float, NDArray[np.float64] | None]:
     """The largest multiple of the load wrench that the vehicles can supply together (exact).
 
     Solves ``max s`` such that ``sum_v W_v t_v = s * load`` with ``t_v >= 0`` and

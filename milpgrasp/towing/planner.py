@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._validation import check_bool, check_int
 from ..tolerances import TOL
@@ -24,6 +25,10 @@ from .loads import lift_capacity
 from .positions import elevation_angles
 from .problem import TowingGeometry, towing_problem
 from .support import vehicle_support
+
+if TYPE_CHECKING:
+    from ..problem import SelectionProblem
+    from ..result import SelectionResult
 
 __all__ = ["LiftWarning", "TowingPlan", "plan", "plan_from_problem", "indifferent_rows"]
 
@@ -57,36 +62,36 @@ class TowingPlan:
         The table (its ``geometry`` is a :class:`TowingGeometry`).
     """
 
-    result: object
-    positions: np.ndarray
-    elevations: np.ndarray
+    result: SelectionResult
+    positions: NDArray[np.float64]
+    elevations: NDArray[np.float64]
     can_lift: bool
     lift_ratio: float
     n_cuts: int
-    problem: object = field(repr=False)
+    problem: SelectionProblem = field(repr=False)
 
     @property
-    def selected(self):
+    def selected(self) -> NDArray[np.int64]:
         """Indices of the chosen candidate positions."""
         return self.result.selected
 
     @property
-    def margin(self):
+    def margin(self) -> float:
         """The selection's margin (negative when the load cannot be held)."""
         return self.result.margin
 
     @property
-    def mean_elevation(self):
+    def mean_elevation(self) -> float:
         """Mean elevation angle (radians) of the chosen positions."""
         return float(np.mean(self.elevations))
 
     @property
-    def geometry(self):
+    def geometry(self) -> TowingGeometry:
         """The :class:`TowingGeometry` of the table."""
         return self.problem.geometry
 
     @property
-    def closest_distance(self):
+    def closest_distance(self) -> float:
         """The smallest distance between two chosen vehicles (``inf`` for one vehicle)."""
         if len(self.positions) < 2:
             return float("inf")
@@ -94,7 +99,7 @@ class TowingPlan:
         dist = np.sqrt((diff**2).sum(axis=2))
         return float(dist[np.triu_indices(len(self.positions), k=1)].min())
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary."""
         g = self.geometry
         return {
@@ -160,7 +165,7 @@ def plan(payload_points: Any, n_vehicles: int, *, load: Any = 1.0, method: str =
     return _plan(problem, method, tie_break, refine, solve_options, stacklevel=3)
 
 
-def indifferent_rows(problem, *, tol=1e-12):
+def indifferent_rows(problem: SelectionProblem, *, tol: float = 1e-12) -> NDArray[np.bool_]:
     """Rows of the table on which every candidate has the same support.
 
     Such a direction contributes the same value ``k h_j - offset_j`` to every selection:
@@ -184,7 +189,7 @@ def indifferent_rows(problem, *, tol=1e-12):
     return spread <= tol * (1.0 + np.abs(h).max(axis=1))
 
 
-def _select_discriminating(problem, method, solve_options):
+def _select_discriminating(problem: SelectionProblem, method: str, solve_options: dict[str, Any]) -> SelectionResult:
     """Solve on the rows that tell selections apart; report on the full table.
 
     Every optimum of the reduced table is an optimum of the full one (the dropped rows
@@ -217,7 +222,7 @@ def _select_discriminating(problem, method, solve_options):
     )
 
 
-def _with_direction(problem, y):
+def _with_direction(problem: SelectionProblem, y: NDArray[np.float64]) -> SelectionProblem | None:
     """The towing problem with one more table row: the physical direction `y` (normalised)."""
     from dataclasses import replace
 
@@ -265,7 +270,8 @@ def plan_from_problem(problem: Any, *, method: str = "saturate+polish", tie_brea
     return _plan(problem, method, tie_break, refine, solve_options, stacklevel=3)
 
 
-def _plan(problem, method, tie_break, refine, solve_options, *, stacklevel):
+def _plan(problem: Any, method: str, tie_break: bool, refine: int, solve_options: dict[str, Any], *,
+          stacklevel: int) -> TowingPlan:
     if not isinstance(getattr(problem, "geometry", None), TowingGeometry):
         raise TypeError("`problem` must be a SelectionProblem built by towing_problem (its geometry is TowingGeometry)")
     tie_break = check_bool(tie_break, "tie_break")

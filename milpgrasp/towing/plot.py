@@ -1,21 +1,32 @@
 """Pictures of towing arrangements (the paper's Figure 6)."""
 
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_bool
 from .planner import TowingPlan
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 __all__ = ["plot_arrangements"]
 
 
-def _box_faces(size):
+def _box_faces(size: ArrayLike) -> list[NDArray[np.float64]]:
     a, b, c = np.asarray(size) / 2
     v = np.array([[x, y, z] for x in (-a, a) for y in (-b, b) for z in (-c, c)])
     idx = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
     return [v[i] for i in idx]
 
 
-def _plan_view(ax, p, size, rad, show_candidates):
+def _plan_view(ax: Axes, p: TowingPlan, size: NDArray[np.float64], rad: float, show_candidates: bool) -> None:
     """The arrangement seen from above, vehicles labelled with their elevation angles."""
     from matplotlib.patches import Circle, Rectangle
 
@@ -45,8 +56,10 @@ def _plan_view(ax, p, size, rad, show_candidates):
     ax.tick_params(labelsize=7)
 
 
-def plot_arrangements(plans, *, titles=None, path=None, show_candidates=True, top_view=True, vehicle_radius=None,
-                      figsize=None, dpi=120):
+def plot_arrangements(plans: TowingPlan | Sequence[TowingPlan], *, titles: Sequence[str] | None = None,
+                      path: str | os.PathLike[str] | None = None, show_candidates: bool = True,
+                      top_view: bool = True, vehicle_radius: float | None = None,
+                      figsize: tuple[float, float] | None = None, dpi: int = 120) -> Figure:
     """Draw towing arrangements side by side (the paper's Figure 6).
 
     Each panel shows the payload box, its attachment points (red), the candidate positions

@@ -5,7 +5,10 @@ Positions are in the payload frame (origin at the payload's centre of mass).
 :func:`elevation_angles` measures their elevation about a centre.
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_int, check_real
 from ..tolerances import TOL
@@ -13,7 +16,7 @@ from ..tolerances import TOL
 __all__ = ["candidate_positions", "elevation_angles"]
 
 
-def _as_positions(positions, name="positions", *, distinct=True):
+def _as_positions(positions: ArrayLike, name: str = "positions", *, distinct: bool = True) -> NDArray[np.float64]:
     pos = as_float_array(positions, name, ndim=(1, 2))
     if pos.ndim == 1:
         pos = pos[None, :]
@@ -31,7 +34,8 @@ def _as_positions(positions, name="positions", *, distinct=True):
     return pos
 
 
-def candidate_positions(n_candidates, *, radius=4.0, min_elevation=np.radians(20.0), center=(0.0, 0.0, 0.0)):
+def candidate_positions(n_candidates: int, *, radius: float = 4.0, min_elevation: float = np.radians(20.0),
+                        center: ArrayLike = (0.0, 0.0, 0.0)) -> NDArray[np.float64]:
     """Candidate vehicle positions on a hemisphere above the payload, in rings by elevation.
 
     The zenith is always a candidate; the other ``n_candidates - 1`` points lie on rings at
@@ -78,9 +82,9 @@ def candidate_positions(n_candidates, *, radius=4.0, min_elevation=np.radians(20
     counts = np.floor(share).astype(int)
     counts[np.argsort(-(share - counts))[: rest - counts.sum()]] += 1
     if np.any(counts == 0):  # every ring gets a point: take from the fullest rings
-        for r in np.flatnonzero(counts == 0):
+        for empty in np.flatnonzero(counts == 0):
             counts[np.argmax(counts)] -= 1
-            counts[r] = 1
+            counts[empty] = 1
     rows = []
     for r, (e, c) in enumerate(zip(elev, counts)):
         az = 2 * np.pi * (np.arange(c) + 0.5 * (r % 2)) / c
@@ -91,7 +95,7 @@ def candidate_positions(n_candidates, *, radius=4.0, min_elevation=np.radians(20
     return center + radius * unit
 
 
-def elevation_angles(positions, *, center=(0.0, 0.0, 0.0)):
+def elevation_angles(positions: ArrayLike, *, center: ArrayLike = (0.0, 0.0, 0.0)) -> NDArray[np.float64]:
     """Elevation angles (radians) of positions seen from `center`: ``atan2(z, hypot(x, y))``.
 
     Parameters

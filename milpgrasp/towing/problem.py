@@ -14,9 +14,10 @@ are then closer than ``d``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_bool, check_int, check_real
 from ..tolerances import TOL
@@ -24,6 +25,9 @@ from .loads import _as_load, disturbance_wrenches
 from .positions import _as_positions, candidate_positions, elevation_angles
 from .ropes import _DEFAULT_SIZE, _as_points, attachment_points
 from .support import vehicle_support
+
+if TYPE_CHECKING:
+    from ..problem import SelectionProblem
 
 __all__ = ["TowingGeometry", "towing_problem", "separation_conflicts"]
 
@@ -57,29 +61,29 @@ class TowingGeometry:
         no minimum).
     """
 
-    points: np.ndarray
-    positions: np.ndarray
-    directions: np.ndarray
-    A: np.ndarray
-    center: np.ndarray
-    load: np.ndarray
-    disturbances: np.ndarray
-    payload_size: np.ndarray | None = None
+    points: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    directions: NDArray[np.float64]
+    A: NDArray[np.float64]
+    center: NDArray[np.float64]
+    load: NDArray[np.float64]
+    disturbances: NDArray[np.float64]
+    payload_size: NDArray[np.float64] | None = None
     min_rope_elevation: float = 0.0
     min_separation: float | None = None
 
     @property
-    def x_c(self):
+    def x_c(self) -> NDArray[np.float64]:
         """The disturbance centre in normalised coordinates, ``A @ center``."""
         return self.A @ self.center
 
     @property
-    def elevations(self):
+    def elevations(self) -> NDArray[np.float64]:
         """Elevation angles (radians) of the candidate positions about the centre of mass."""
         return elevation_angles(self.positions)
 
 
-def separation_conflicts(positions: Any, min_separation: float) -> np.ndarray:
+def separation_conflicts(positions: ArrayLike, min_separation: float) -> NDArray[np.int64]:
     """The pairs of `positions` closer than `min_separation`: ``(m, 2)`` int, ``i < j``.
 
     Parameters
@@ -101,7 +105,7 @@ def separation_conflicts(positions: Any, min_separation: float) -> np.ndarray:
     return np.stack([i, j], axis=1).astype(np.int64).reshape(-1, 2)
 
 
-def check_min_separation(min_separation: Any) -> float:
+def check_min_separation(min_separation: object) -> float:
     """`min_separation` as a float: finite and non-negative (ValueError/TypeError otherwise)."""
     value = check_real(min_separation, "min_separation", low=0.0)
     if not np.isfinite(value):
@@ -109,12 +113,12 @@ def check_min_separation(min_separation: Any) -> float:
     return float(value)
 
 
-def towing_problem(payload_points: Any, n_vehicles: int, *, load: Any = 1.0, disturbances: Any = None,
-                   force_scale: float = 0.5, torque_scale: float = 0.5, positions: Any = None,
-                   n_candidates: int = 60, radius: float = 4.0, min_elevation: float = np.radians(20.0),
-                   directions: Any = 2, axis_directions: bool = True, support_method: str = "exact",
-                   min_rope_elevation: float = 0.0, payload_size: Any = None,
-                   min_separation: float | None = None) -> Any:
+def towing_problem(payload_points: ArrayLike | str, n_vehicles: int, *, load: ArrayLike = 1.0,
+                   disturbances: ArrayLike | None = None, force_scale: float = 0.5, torque_scale: float = 0.5,
+                   positions: ArrayLike | None = None, n_candidates: int = 60, radius: float = 4.0,
+                   min_elevation: float = np.radians(20.0), directions: int | ArrayLike = 2,
+                   axis_directions: bool = True, support_method: str = "exact", min_rope_elevation: float = 0.0,
+                   payload_size: ArrayLike | None = None, min_separation: float | None = None) -> SelectionProblem:
     """The towing :class:`~milpgrasp.SelectionProblem`: choose ``n_vehicles`` positions.
 
     Parameters

@@ -15,7 +15,10 @@ by pulling down or sideways. Taut configurations have bounded wrench sets (every
 has a positive vertical component). Anything else is refused with a ValueError.
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_choice, check_real
 from ..tolerances import TOL
@@ -23,12 +26,12 @@ from .positions import _as_positions
 
 __all__ = ["LAYOUTS", "attachment_points", "rope_directions", "rope_wrenches"]
 
-LAYOUTS = ("corners", "center", "pair", "triangle")
+LAYOUTS: tuple[str, ...] = ("corners", "center", "pair", "triangle")
 
 _DEFAULT_SIZE = (2.0, 1.2, 0.8)
 
 
-def attachment_points(layout="corners", *, size=_DEFAULT_SIZE):
+def attachment_points(layout: str = "corners", *, size: ArrayLike = _DEFAULT_SIZE) -> NDArray[np.float64]:
     """Attachment points on the top face of a box-shaped payload centred at its COM.
 
     Parameters
@@ -67,7 +70,7 @@ def attachment_points(layout="corners", *, size=_DEFAULT_SIZE):
     return np.array(pts, dtype=np.float64)
 
 
-def _as_points(points, name="points"):
+def _as_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64]:
     pts = as_float_array(points, name, ndim=2)
     if pts.shape[1] != 3:
         raise ValueError(f"`{name}` must have shape (R, 3), got {pts.shape}")
@@ -76,7 +79,9 @@ def _as_points(points, name="points"):
     return pts
 
 
-def rope_directions(positions, points, *, min_rope_elevation=0.0):
+def rope_directions(
+    positions: ArrayLike, points: ArrayLike, *, min_rope_elevation: float = 0.0
+) -> NDArray[np.float64]:
     """Unit rope directions ``f_i = (q - r_i) / ||q - r_i||`` for every vehicle and rope.
 
     Parameters
@@ -122,7 +127,9 @@ def rope_directions(positions, points, *, min_rope_elevation=0.0):
     return np.ascontiguousarray(f.transpose(0, 2, 1))
 
 
-def rope_wrenches(positions, points, *, min_rope_elevation=0.0):
+def rope_wrenches(
+    positions: ArrayLike, points: ArrayLike, *, min_rope_elevation: float = 0.0
+) -> NDArray[np.float64]:
     """Wrenches per unit tension ``w_i = (f_i, r_i x f_i)`` about the centre of mass.
 
     Parameters

@@ -33,9 +33,12 @@ The set is bounded exactly when no non-zero ``t >= 0`` has ``F t = 0`` (ropes pu
 against each other from one vehicle would otherwise carry unbounded tension).
 """
 
+from __future__ import annotations
+
 from itertools import combinations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_choice, check_int, check_real
 from ..tolerances import TOL
@@ -43,10 +46,10 @@ from .ropes import rope_wrenches
 
 __all__ = ["SUPPORT_METHODS", "rope_support", "vehicle_support"]
 
-SUPPORT_METHODS = ("exact", "nnls", "conic")
+SUPPORT_METHODS: tuple[str, ...] = ("exact", "nnls", "conic")
 
 
-def _as_gains_forces(gains, forces):
+def _as_gains_forces(gains: ArrayLike, forces: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
     forces = as_float_array(forces, "forces", ndim=(2, 3))
     single = forces.ndim == 2
     if single:
@@ -71,7 +74,7 @@ def _as_gains_forces(gains, forces):
     return np.ascontiguousarray(gains), forces, single
 
 
-def _pinv_stack(m):
+def _pinv_stack(m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Pseudo-inverses of a stack of full-row-rank (s, 3) matrices, and a usable-rank mask."""
     u, s, vt = np.linalg.svd(m, full_matrices=False)  # (n, s, s), (n, s), (n, s, 3)
     ok = s[:, -1] > TOL.support_rank
@@ -79,7 +82,7 @@ def _pinv_stack(m):
     return np.einsum("nka,na,nba->nkb", vt.transpose(0, 2, 1), inv, u), ok
 
 
-def _exact(gains, forces):
+def _exact(gains: NDArray[np.float64], forces: NDArray[np.float64]) -> NDArray[np.float64]:
     """Vectorised active-set enumeration of ``min ||u|| s.t. F^T u >= g`` (see the module notes).
 
     Every point of the polyhedron has ``||u|| >= f_i . u >= g_i``, so ``max(g, 0)`` is a
@@ -128,7 +131,7 @@ def _exact(gains, forces):
     return best
 
 
-def _ldp_one(g, f):
+def _ldp_one(g: NDArray[np.float64], f: NDArray[np.float64]) -> float:
     """``min ||u|| s.t. f^T u >= g`` by Lawson and Hanson's LDP -> NNLS reduction."""
     from scipy.optimize import nnls
 
@@ -146,7 +149,7 @@ def _ldp_one(g, f):
     return scale * float(np.linalg.norm(r[:3]) / abs(r[3]))
 
 
-def _nnls(gains, forces):
+def _nnls(gains: NDArray[np.float64], forces: NDArray[np.float64]) -> NDArray[np.float64]:
     n, m, _ = gains.shape
     out = np.empty((n, m))
     for v in range(n):
@@ -155,7 +158,7 @@ def _nnls(gains, forces):
     return out
 
 
-def _conic(gains, forces, *, batch_size, tol):
+def _conic(gains: NDArray[np.float64], forces: NDArray[np.float64], *, batch_size: int, tol: float) -> NDArray[np.float64]:
     import clarabel
     import scipy.sparse as sp
 
@@ -199,7 +202,7 @@ def _conic(gains, forces, *, batch_size, tol):
     return out.reshape(n, m)
 
 
-def _unbounded_vehicles(forces):
+def _unbounded_vehicles(forces: NDArray[np.float64]) -> list[int]:
     """Indices of vehicles whose ropes admit t >= 0, t != 0 with F t = 0 (unbounded set)."""
     bad = []
     for v in range(forces.shape[0]):
@@ -208,7 +211,9 @@ def _unbounded_vehicles(forces):
     return bad
 
 
-def rope_support(gains, forces, *, method="exact", batch_size=4096, tol=1e-10):
+def rope_support(
+    gains: ArrayLike, forces: ArrayLike, *, method: str = "exact", batch_size: int = 4096, tol: float = 1e-10
+) -> NDArray[np.float64]:
     """Support ``h(g) = max { g^T t : t >= 0, ||F t|| <= 1 }`` for many gains and vehicles.
 
     Parameters
@@ -254,6 +259,7 @@ def rope_support(gains, forces, *, method="exact", batch_size=4096, tol=1e-10):
             f"`forces` of vehicle(s) {bad[:5]} pull against each other (some tensions t >= 0, t != 0 give "
             "zero thrust): the wrench set is unbounded; rope directions must lie in an open half-space"
         )
+    out: NDArray[np.float64]
     if gains.shape[1] == 0:
         out = np.zeros((forces.shape[0], 0))
     elif method == "exact":
@@ -271,8 +277,9 @@ def rope_support(gains, forces, *, method="exact", batch_size=4096, tol=1e-10):
     return out[0] if single else out
 
 
-def vehicle_support(directions, positions, points, *, A=None, method="exact", min_rope_elevation=0.0,
-                    batch_size=4096, tol=1e-10, chunk=2_000_000):
+def vehicle_support(directions: ArrayLike, positions: ArrayLike, points: ArrayLike, *, A: ArrayLike | None = None,
+                    method: str = "exact", min_rope_elevation: float = 0.0, batch_size: int = 4096,
+                    tol: float = 1e-10, chunk: int = 2_000_000) -> NDArray[np.float64]:
     """Support table ``h_{A W_v}(y_j)`` of the vehicles' wrench sets, in normalised coordinates.
 
     Parameters
