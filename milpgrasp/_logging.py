@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
+from typing import TextIO
 
 __all__ = [
     "LOGGER_NAME", "get_logger", "progress", "solver_log_callback", "solver_log_enabled", "configure_cli",
@@ -47,14 +49,14 @@ _FALLBACK = _CurrentStderr()
 _FALLBACK.setFormatter(logging.Formatter("%(message)s"))
 
 
-def get_logger(name):
+def get_logger(name: str) -> logging.Logger:
     """The logger of module `name` (``milpgrasp.x.y``), a child of ``milpgrasp``."""
     if name != LOGGER_NAME and not name.startswith(LOGGER_NAME + "."):
         name = f"{LOGGER_NAME}.{name}"
     return logging.getLogger(name)
 
 
-def _has_handler(logger, level):
+def _has_handler(logger: logging.Logger | None, level: int) -> bool:
     """Whether a handler other than a NullHandler would emit a `level` record of `logger`."""
     current = logger
     while current is not None:
@@ -67,7 +69,7 @@ def _has_handler(logger, level):
     return False
 
 
-def progress(logger, message, *, verbose=False):
+def progress(logger: logging.Logger, message: str, *, verbose: bool = False) -> None:
     """Log `message` at INFO on `logger`.
 
     With `verbose` (a method's ``verbose=True``) the line is shown on stderr even when
@@ -76,10 +78,12 @@ def progress(logger, message, *, verbose=False):
     if logger.isEnabledFor(logging.INFO) and _has_handler(logger, logging.INFO):
         logger.info(message)
     elif verbose:
-        _FALLBACK.handle(logger.makeRecord(logger.name, logging.INFO, "(progress)", 0, message, None, None))
+        _FALLBACK.handle(logger.makeRecord(logger.name, logging.INFO, "(progress)", 0, message, (), None))
 
 
-def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix=""):
+def solver_log_callback(
+    logger: logging.Logger | None = None, *, level: int = logging.DEBUG, prefix: str = ""
+) -> Callable[..., None]:
     """A highspy logging callback that sends HiGHS's log lines to `logger` at `level`.
 
     Parameters
@@ -106,7 +110,8 @@ def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix=""):
     """
     log = logger if logger is not None else get_logger("milpgrasp.solvers.highs")
 
-    def callback(callback_type, message, data_out=None, data_in=None, user_data=None):
+    def callback(callback_type: object, message: object, data_out: object = None, data_in: object = None,
+                 user_data: object = None) -> None:
         text = str(message).rstrip("\n")
         if text.strip() and log.isEnabledFor(level):
             log.log(level, "%s%s", prefix, text)
@@ -114,14 +119,14 @@ def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix=""):
     return callback
 
 
-def solver_log_enabled(logger=None, level=logging.DEBUG):
+def solver_log_enabled(logger: logging.Logger | None = None, level: int = logging.DEBUG) -> bool:
     """Whether solver logs sent to `logger` at `level` would be shown (worth turning on)."""
     log = logger if logger is not None else get_logger("milpgrasp.solvers.highs")
     return log.isEnabledFor(level) and _has_handler(log, level)
 
 
 
-def cli_level(verbose=0, quiet=False):
+def cli_level(verbose: int = 0, quiet: bool = False) -> int:
     """The stderr log level of the command line: WARNING, INFO with ``-v``, DEBUG with ``-vv``.
 
     ``-q`` shows errors and the warnings that matter only: those are logged at WARNING
@@ -153,7 +158,9 @@ class _CliFormatter(logging.Formatter):
         return f"{self.prefix}{where}{level}{' '.join(record.getMessage().split()) if level else record.getMessage()}"
 
 
-def configure_cli(verbose=0, quiet=False, *, command=None, stream=None):
+def configure_cli(
+    verbose: int = 0, quiet: bool = False, *, command: str | None = None, stream: TextIO | None = None
+) -> logging.Handler:
     """Send the ``milpgrasp`` loggers to stderr for one command-line run; returns the handler.
 
     The level follows :func:`cli_level`; records logged with ``extra={"important": True}``
@@ -169,13 +176,13 @@ def configure_cli(verbose=0, quiet=False, *, command=None, stream=None):
     handler.addFilter(_CliFilter(level))
     handler.setFormatter(_CliFormatter(f"milpgrasp {command}: " if command else "milpgrasp: ", level <= logging.DEBUG))
     logger = logging.getLogger(LOGGER_NAME)
-    handler._milpgrasp_saved_level = logger.level  # restored by unconfigure_cli
+    handler._milpgrasp_saved_level = logger.level  # type: ignore[union-attr]  # our mark, for unconfigure_cli
     logger.setLevel(min(level, logging.WARNING))
     logger.addHandler(handler)
     return handler
 
 
-def unconfigure_cli(handler):
+def unconfigure_cli(handler: logging.Handler) -> None:
     """Undo :func:`configure_cli`."""
     logger = logging.getLogger(LOGGER_NAME)
     logger.removeHandler(handler)
