@@ -39,13 +39,20 @@ ANNOTATED = [
     "milpgrasp/sweeps/worker.py",
     "milpgrasp/problem.py",
     "milpgrasp/solvers/conflicts.py",
+    "milpgrasp/towing/__init__.py",
+    "milpgrasp/towing/positions.py",
+    "milpgrasp/towing/ropes.py",
+    "milpgrasp/towing/support.py",
+    "milpgrasp/towing/loads.py",
+    "milpgrasp/towing/problem.py",
+    "milpgrasp/towing/planner.py",
+    "milpgrasp/towing/plot.py",
+    "milpgrasp/_logging.py",
 ]
 #: Modules not annotated yet (patterns); their public names are skipped. Empty it as they are done.
 NOT_YET_ANNOTATED = [
-    "milpgrasp/towing/*",
     "milpgrasp/solvers/*",  # but solvers/__init__.py, which is in ANNOTATED
     "milpgrasp/modeling/*",
-    "milpgrasp/_logging.py",
     "milpgrasp/commands/*",
 ]
 
@@ -145,7 +152,9 @@ def test_public_entry_points_are_annotated():
                      "milpgrasp.result.SelectionResult", "milpgrasp.objects.load_object",
                      "milpgrasp.contacts.sample_contacts", "milpgrasp.metrics.certified_quality",
                      "milpgrasp.oracle.api.true_quality", "milpgrasp.sweeps.executors.run_sweep",
-                     "milpgrasp.figures.figure_quality", "milpgrasp.friction.Coulomb"):
+                     "milpgrasp.figures.figure_quality", "milpgrasp.friction.Coulomb",
+                     "milpgrasp.towing.planner.plan", "milpgrasp.towing.planner.TowingPlan",
+                     "milpgrasp._logging.configure_cli"):
         assert expected in names, expected
     missing = [m for _, obj in objects for func in _callables(obj) for m in _missing_annotations(func)]
     assert not missing, "public functions without annotations: " + ", ".join(missing)
