@@ -386,3 +386,63 @@ def test_prove_level_validation(options, match):
 def test_direction_search_rejects_a_non_problem():
     with pytest.raises(TypeError, match="`problem`"):
         direction_search(np.ones((3, 3)))
+
+
+_FIRST_CALL_SCRIPT = r"""
+import json, os, signal, sys, threading, time
+import numpy as np
+from milpgrasp.problem import SelectionProblem
+from milpgrasp.solvers import solve
+import milpgrasp.solvers.dsearch  # noqa: F401  (imports no numba: the kernels load in the solve)
+from milpgrasp.solvers.dsearch import loader
+
+case = json.loads(sys.stdin.read())
+problem = SelectionProblem.from_table(np.array(case["support"]), case["k"], metric=case["metric"],
+                                      offset=np.array(case["offset"]))
+numba_before = "numba" in sys.modules
+fired = {}
+
+def fire():
+    fired["at"] = time.perf_counter()
+    os.kill(os.getpid(), signal.SIGINT)
+
+timer = threading.Timer(case["delay"], fire)
+timer.start()
+r = solve(problem, "dsearch", time_limit=60.0)
+back = time.perf_counter()
+timer.join()
+loaded_then = loader.ready()
+again = solve(problem, "dsearch", time_limit=60.0)  # the load finished harmlessly
+print(json.dumps({"status": r.status.name, "late": back - fired["at"], "bound": r.bound, "margin": r.margin,
+                  "k": len(r.selected), "message": r.message, "numba_before": numba_before,
+                  "loaded_then": loaded_then, "again": again.status.name, "again_margin": again.grid_margin}))
+"""
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_ctrl_c_while_the_kernels_load_returns_within_a_second(metric):
+    """SIGINT during the first dsearch call of a fresh process (numba loading its kernels)."""
+    import json
+    import subprocess
+    import sys
+
+    problem = random_table(5, n_directions=60, n_candidates=12, k=4, metric=metric, offset_scale=0.2)
+    best = solve(problem, "brute", directions="grid").grid_margin
+    case = {"support": problem.support.tolist(), "offset": problem.offset.tolist(), "k": problem.k,
+            "metric": metric, "delay": 0.2}
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                         env.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-c", _FIRST_CALL_SCRIPT], input=json.dumps(case), env=env,
+                          capture_output=True, text=True, timeout=120, check=True)
+    out = json.loads(proc.stdout)
+    assert not out["numba_before"]
+    assert not out["loaded_then"], "the signal came after the load: the test did not test it"
+    assert out["status"] == "INTERRUPTED", out["message"]
+    assert out["late"] <= 1.0, f"returned {out['late']:.2f} s after the signal"
+    assert out["k"] == problem.k
+    assert out["margin"] <= best + AGREE
+    assert out["bound"] >= best - AGREE  # the root bound: valid
+    assert out["bound"] <= problem.trivial_bound() + 1e-12
+    assert out["again"] == "OPTIMAL"
+    assert out["again_margin"] == pytest.approx(best, abs=AGREE)

@@ -120,20 +120,6 @@ def _resolve(method: str) -> Any:
         return getattr(import_module(module_name), func_name)
 
 
-_WARMED: set[str] = set()
-
-
-def _warm_up(method: str) -> None:
-    """Load a compiled method's code once per process, with Ctrl-C deferred (see above)."""
-    if method != "dsearch" or method in _WARMED:
-        return
-    func = _resolve(method)
-    with Deferred(), table_results():
-        for metric in ("qinf", "q1"):
-            func(SelectionProblem(np.array([[1.0, 0.0], [0.0, 1.0]]), 1, metric=metric), workers=1)
-    _WARMED.add(method)
-
-
 #: The method :func:`solve` and ``milpgrasp select`` use when none is named.
 DEFAULT_METHOD = "saturate+polish"
 
@@ -214,7 +200,6 @@ def _solve(problem, method, polish, directions, options):
 
             func = conflict_wrapper(func, info.name)
     _warn_no_closure(problem)
-    _warm_up(info.name)
     if mode == "true":
         continues = polish or info.name == "saturate+polish"
         if polish:

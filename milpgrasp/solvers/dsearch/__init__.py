@@ -58,12 +58,15 @@ Compiled code
 The per-node work is numba (``@njit(cache=True)``: a fresh install compiles once, some
 tens of seconds, then loads the cache). The kernel runs in slices of about 0.05 s of nodes,
 so the time limit, Ctrl-C and the messages of the second process are checked between
-slices. A fresh process pays numba's start before its first node (1-2 s to load the
-cached kernels, more on a loaded machine; the time limit counts it). The tests run the
+slices. A fresh process pays numba's start before its first node (1-2 s to import numba
+and load the cached kernels, more on a loaded machine; the time limit counts it): it runs
+in a background thread (:mod:`.loader`) while SATURATE seeds the incumbent, and a Ctrl-C
+or the time limit while it runs returns the seed with the root bound at once. The tests run the
 same kernel source interpreted (``NUMBA_DISABLE_JIT=1`` in a
 subprocess) as the reference path and compare it with the compiled one, node for node.
 
-Modules: :mod:`.kernels` (numba), :mod:`.search` (tables, the resumable search of one
+Modules: :mod:`.kernels` (numba), :mod:`.codes` (their constants), :mod:`.loader` (their
+load in the background), :mod:`.search` (tables, the resumable search of one
 sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits, the
 two processes), :mod:`.worker` (the second process).
 """
@@ -271,8 +274,13 @@ def direction_search(
     }
     if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, rel_gap, abs_gap):
         raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover
-    pairs_note = (f"{int((driver.tables.partner >= 0).sum()) // 2} antipodal row pairs "
-                  f"({driver.pair_cuts} nodes cut by them alone)") if driver.tables.use_pairs else "no row pairs"
+    if driver.tables is None:
+        pairs_note = "stopped while the compiled kernels loaded"
+    elif driver.tables.use_pairs:
+        pairs_note = (f"{int((driver.tables.partner >= 0).sum()) // 2} antipodal row pairs "
+                      f"({driver.pair_cuts} nodes cut by them alone)")
+    else:
+        pairs_note = "no row pairs"
     rows_note = f", {driver.rows_added} rows added by `separate`" if separate is not None else ""
     return make_result(
         result_problem,

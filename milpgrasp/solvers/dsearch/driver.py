@@ -27,8 +27,9 @@ import numpy as np
 
 from ...result import Status, gap_closed, table_results
 from .._link import Link
-from .kernels import EXCLUDED, EXHAUSTED, FOUND, SELECTED
-from .search import LevelSearch, Tables, node_upper_bound
+from .codes import EXCLUDED, EXHAUSTED, FOUND, SELECTED
+from . import loader
+from .search import LevelSearch, Tables, node_upper_bound, rounding_slack
 
 __all__ = ["Driver", "level_above"]
 
@@ -68,9 +69,8 @@ class Driver:
         self.pairs = pairs
         self.spawn_delay = spawn_delay
         self.start = time.perf_counter()
-        directions = getattr(problem.geometry, "directions", None)
-        self.tables = Tables(problem.support, problem.offset, problem.k, problem.metric, pairs=pairs,
-                             directions=directions)
+        self.tables = None  # built once the kernels are loaded (`load`)
+        self.slack = rounding_slack(problem.support, problem.offset, problem.k)
         self.rows_added = 0
         self.history = []
         self.nodes_done = 0  # nodes of finished searches (this process)
@@ -80,7 +80,7 @@ class Driver:
         self.inc_value = -np.inf
         self.level = -np.inf
         self.proven_level = -np.inf  # a level no set reaches (a restart keeps it)
-        self.root_bound = node_upper_bound(self.tables, np.zeros(problem.n_candidates, dtype=np.int8))
+        self.root_bound = problem.trivial_bound()  # the root's node_upper_bound
         self.initial_incumbent = incumbent
         self.budget = 200
         self.lp_bound = np.inf  # the root LP relaxation's bound, computed once half the time is gone
@@ -191,7 +191,7 @@ class Driver:
         if value > self.inc_value:
             self.incumbent = sel
             self.inc_value = value
-            self.level = max(self.level, level_above(value, self.rel_gap, self.abs_gap, self.tables.slack))
+            self.level = max(self.level, level_above(value, self.rel_gap, self.abs_gap, self.slack))
             self.history.append((self.elapsed(), value, max(self.root_bound, value)))
             return True
         return False
@@ -207,29 +207,56 @@ class Driver:
                 self.offer(polished)
         return improved
 
-    def initial(self):
+    def seed(self):
+        """The starting set: the caller's, or SATURATE + swap polish on this table."""
         if self.initial_incumbent is not None:
-            sel = self.problem.check_selection(self.initial_incumbent)
-        else:
-            from ..saturate import saturate_polish
+            return self.problem.check_selection(self.initial_incumbent)
+        from ..saturate import saturate_polish
 
-            with table_results():  # a seed on this table: no true-metric loop, no oracle
-                sel = saturate_polish(self.problem).selected
+        with table_results():  # a seed on this table: no true-metric loop, no oracle
+            return saturate_polish(self.problem).selected
+
+    def load(self, sel):
+        """Wait for the compiled kernels (:mod:`.loader`), then build the tables and offer
+        the seed `sel`. False when the time limit ran out first (a Ctrl-C raises)."""
+        if not loader.wait(self.out_of_time):
+            return False
+        directions = getattr(self.problem.geometry, "directions", None)
+        self.tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
+                             pairs=self.pairs, directions=directions)
+        self.slack = self.tables.slack
+        # the seed again, now certified by the separator (true-metric mode)
+        self.incumbent, self.inc_value, self.level = None, -np.inf, -np.inf
         self.offer(sel)
         self.history[-1] = (self.elapsed(), self.inc_value, self.root_bound)
+        return True
 
     # -- the search ----------------------------------------------------------------------
     def run(self):
-        """Search until proven or stopped: ``(status, bound)``."""
+        """Search until proven or stopped: ``(status, bound)``.
+
+        The kernels load in the background (:mod:`.loader`) while SATURATE seeds the
+        incumbent; a Ctrl-C or the time limit while they load (1-2 s in a fresh process)
+        returns the seed with the root bound.
+        """
         self.current = None
+        loader.start()
+        status = None
         try:
-            self.initial()
+            sel = self.seed()
+            self.incumbent, self.inc_value = np.sort(sel), self.problem.margin(sel)  # until `load` certifies it
+            self.history.append((self.elapsed(), self.inc_value, self.root_bound))
+            if not self.load(sel):
+                status = Status.TIME_LIMIT
         except KeyboardInterrupt:
-            if self.incumbent is None:  # stopped inside the heuristic: the best single columns
-                self.offer(np.argsort(-self.tables.rows.min(axis=0), kind="stable")[: self.k])
+            status = Status.INTERRUPTED
+        if status is not None:
+            if self.incumbent is None:  # stopped inside the heuristic: the k columns of largest sum
+                self.incumbent = self.problem.largest_columns()
+                self.inc_value = self.problem.margin(self.incumbent)
             bound = max(self.root_bound, self.inc_value)
             self.history.append((self.elapsed(), self.inc_value, bound))
-            return Status.INTERRUPTED, bound
+            return status, bound
         if self.workers >= 2 and self.separate is None:
             return self.run_tasks()
         return self.run_single()

@@ -25,21 +25,24 @@ whose subtree is being searched. Child ``t`` selects ``children[d, t]`` with
 import numpy as np
 from numba import njit
 
-FREE, SELECTED, EXCLUDED = 0, 1, 2
-EXHAUSTED, FOUND, BUDGET = 0, 1, 2
-
-# ist indices
-I_SP = 0  # levels on the stack
-I_EXPAND = 1  # 1 when the current node still has to be evaluated
-I_NODES = 2  # node evaluations so far
-I_NSEL = 3  # selected candidates (forced ones included)
-I_KILL = 4  # next slot of the killer ring
-I_PAIR_CUTS = 5  # nodes killed by the antipodal joint test only
-N_IST = 8
-
-N_KILLERS = 16  # directions that pruned recently, tried first
-N_TIGHT = 64  # rows counted exactly for branching, besides the killers and the parent's row
-N_PACK = 32  # Q1: rows in the disjoint packing bound
+from .codes import (  # noqa: F401  (module globals: numba compiles them in as constants)
+    BUDGET,
+    EXCLUDED,
+    EXHAUSTED,
+    FOUND,
+    FREE,
+    I_EXPAND,
+    I_KILL,
+    I_NODES,
+    I_NSEL,
+    I_PAIR_CUTS,
+    I_SP,
+    N_IST,
+    N_KILLERS,
+    N_PACK,
+    N_TIGHT,
+    SELECTED,
+)
 
 
 @njit(cache=True)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
-from .kernels import EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
+from . import codes, loader
+from .codes import EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
 
 __all__ = ["LevelOutcome", "LevelSearch", "Tables", "node_upper_bound", "prove_level", "rounding_slack"]
 
@@ -56,11 +56,11 @@ class Tables:
         self.k = int(k)
         self.metric = metric
         self.q1 = metric == "q1"
-        self.order = kernels.sort_rows(self.rows)
+        self.order = loader.kernels().sort_rows(self.rows)
         self.nonneg = self.rows.min(axis=1) >= 0.0
         self.use_pairs = bool(pairs) and not self.q1
         if self.use_pairs:
-            self.partner = kernels.disjoint_partners(self.rows, 0.0)
+            self.partner = loader.kernels().disjoint_partners(self.rows, 0.0)
             if directions is not None and len(directions) == self.rows.shape[0]:
                 self._antipodes(np.asarray(directions, dtype=np.float64))
             self.use_pairs = bool((self.partner >= 0).any())
@@ -145,10 +145,10 @@ class LevelSearch:
         self.status[self.exclude] = EXCLUDED
         self.status[self.include] = SELECTED
         self.ist[:] = 0
-        self.ist[kernels.I_EXPAND] = 1
-        self.ist[kernels.I_NSEL] = self.include.size
+        self.ist[codes.I_EXPAND] = 1
+        self.ist[codes.I_NSEL] = self.include.size
         if self.include.size > tables.k:
-            self.ist[kernels.I_EXPAND] = 0  # an empty sub-problem
+            self.ist[codes.I_EXPAND] = 0  # an empty sub-problem
 
     def _allocate(self, tables):
         self.tables = tables
@@ -160,9 +160,9 @@ class LevelSearch:
             self.chi = np.zeros(k + 1, dtype=np.int64)
             self.children = np.zeros((k + 1, n), dtype=np.int64)
             self.stamp = np.zeros(n + 1, dtype=np.int64)
-            self.ist = np.zeros(kernels.N_IST, dtype=np.int64)
+            self.ist = np.zeros(codes.N_IST, dtype=np.int64)
             self.found = np.zeros(k, dtype=np.int64)
-        self.killers = np.full(kernels.N_KILLERS, -1, dtype=np.int64)
+        self.killers = np.full(codes.N_KILLERS, -1, dtype=np.int64)
         self.cur = np.zeros(m)
         self.metc = np.zeros(m, dtype=np.int64)
         self.thr = np.zeros(m)
@@ -176,23 +176,23 @@ class LevelSearch:
 
     @property
     def nodes(self):
-        return int(self.ist[kernels.I_NODES])
+        return int(self.ist[codes.I_NODES])
 
     @property
     def pair_cuts(self):
-        return int(self.ist[kernels.I_PAIR_CUTS])
+        return int(self.ist[codes.I_PAIR_CUTS])
 
     @property
     def exhausted(self):
-        return self.ist[kernels.I_SP] == 0 and self.ist[kernels.I_EXPAND] == 0
+        return self.ist[codes.I_SP] == 0 and self.ist[codes.I_EXPAND] == 0
 
     def run(self, level, budget):
         """Search at `level` for at most `budget` nodes: EXHAUSTED, FOUND (``self.found``) or BUDGET."""
         t = self.tables
-        return int(kernels.search_slice(t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack,
-                        int(budget), self.status, self.cur, self.metc, self.thr, self.prefix, self.killers,
-                        self.brow, self.nch, self.chi, self.children, self.stamp, self.ist, self.found,
-                        t.use_pairs, t.nonneg, self.wsize))
+        return int(loader.kernels().search_slice(
+            t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack, int(budget), self.status,
+            self.cur, self.metc, self.thr, self.prefix, self.killers, self.brow, self.nch, self.chi, self.children,
+            self.stamp, self.ist, self.found, t.use_pairs, t.nonneg, self.wsize))
 
     def split(self):
         """Hand over the untaken children of the shallowest level that has some, as sub-problems.
@@ -203,7 +203,7 @@ class LevelSearch:
         """
         include = list(self.include)
         exclude = list(self.exclude)
-        sp = int(self.ist[kernels.I_SP])
+        sp = int(self.ist[codes.I_SP])
         for d in range(sp):
             c = int(self.chi[d])
             n_kids = int(self.nch[d])
@@ -235,7 +235,7 @@ class LevelSearch:
         status[self.exclude] = EXCLUDED
         status[self.include] = SELECTED
         best = -np.inf
-        sp = int(self.ist[kernels.I_SP])
+        sp = int(self.ist[codes.I_SP])
         for d in range(sp):
             c = int(self.chi[d])
             kids = self.children[d, : int(self.nch[d])]
@@ -246,7 +246,7 @@ class LevelSearch:
             status[kids[:c]] = EXCLUDED
             if c >= 0:
                 status[kids[c]] = SELECTED
-        if self.ist[kernels.I_EXPAND] == 1:
+        if self.ist[codes.I_EXPAND] == 1:
             best = max(best, node_upper_bound(self.tables, status))
         return best
 

@@ -19,7 +19,7 @@ NODES_EVERY = 0.25  # seconds between node-count messages
 def main(argv):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from .driver import SLICE_SECONDS, level_above
-    from .kernels import EXHAUSTED, FOUND
+    from .codes import EXHAUSTED, FOUND
     from .search import LevelSearch, Tables
 
     conn = Connection(int(argv[1]))
