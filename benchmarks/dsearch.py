@@ -1,21 +1,32 @@
-"""Benchmark "dsearch": the direction search against bnb and HiGHS MILP on the paper-like suite.
+"""Benchmark "dsearch": the direction search against bnb (both engines) and HiGHS MILP on the suite.
 
 The suite of :mod:`benchmarks._suite`: bundled models, 100 random faces (seed 0),
 frictionless Q∞, directions at resolution n = 3 (2,916 in 6-D). Every instance is solved
-by "dsearch", "bnb" and "milp" in the same run, each with the same time limit and
-relative gap 1e-4: the time to proof or the gap left, and per method the proven count,
-the median time to proof and the median gap left at the limit. A bound below a margin
-that another method found would be a wrong certificate: the column "certificates"
-checks every bound against the best margin of the three.
+by each method column in the same run, each with the same time limit and relative gap
+1e-4: the time to proof or the gap left, and per column the proven count, the median
+time to proof and the median gap left at the limit. The columns:
+
+- ``dsearch``: the direction search;
+- ``bnb``: method "bnb" with its defaults (``engine="auto"``: the direction search when
+  the root LP leaves a large gap, else the LP search handing small nodes to it);
+- ``bnb-lp``: ``engine="lp", handoff=None``, the LP search alone (bnb before the hybrid);
+- ``bnb-hybrid``: ``engine="lp"``, the LP search with its default hand-off;
+- ``milp``: HiGHS.
+
+The column "root gap" is the relative gap between the root LP bound and the incumbent
+of a one-node LP search (the quantity engine "auto" decides on). A bound below a margin
+that another column found would be a wrong certificate: the column "certificates"
+checks every bound against the best margin of all columns.
 
 Usage::
 
-    python -m benchmarks dsearch [--time-limit=S] [--models=a,b] [--ks=7,11] [--methods=dsearch,bnb,milp]
-                                 [--workers=N] [--no-write]
+    python -m benchmarks dsearch [--time-limit=S] [--models=a,b] [--ks=7,11]
+                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp] [--workers=N] [--no-write]
 """
 
 import argparse
 import os
+import re
 import statistics
 import sys
 
@@ -23,7 +34,28 @@ from ._report import table, write_section
 from ._suite import KS, fmt_proof, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
-METHODS = ("dsearch", "bnb", "milp")
+METHODS = ("dsearch", "bnb", "bnb-lp", "milp")
+#: method column -> (registry method, options)
+COLUMNS = {
+    "dsearch": ("dsearch", {}),
+    "bnb": ("bnb", {}),
+    "bnb-lp": ("bnb", {"engine": "lp", "handoff": None}),
+    "bnb-hybrid": ("bnb", {"engine": "lp"}),
+    "milp": ("milp", {}),
+}
+
+
+def root_gap(problem):
+    """The relative gap between the root LP bound and the incumbent of a one-node LP search."""
+    res, _ = timed_solve(problem, "bnb", engine="lp", handoff=None, race=None, node_limit=1, time_limit=20.0)
+    from milpgrasp.result import relative_gap
+
+    return relative_gap(res.grid_margin, res.bound)
+
+
+def engine_of(res):
+    """Which engine a "bnb" result ran ("directions" or "lp"), read off its message."""
+    return "directions" if re.search(r"engine '(auto|directions)' chose|engine 'directions'", res.message) else "lp"
 
 
 def main(argv=()):
@@ -38,11 +70,17 @@ def main(argv=()):
                         help="grid: the problem's table (section dsearch); true: the true metric, directions "
                              "added on demand (section dsearch_true)")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
+    parser.add_argument("--root-gap", action="store_true", help="add the column 'root gap' (a one-node LP search)")
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.ks.split(",") if k]
     methods = [m for m in args.methods.split(",") if m]
-    options = {"dsearch": {} if args.workers is None else {"workers": args.workers}}
+    unknown = [m for m in methods if m not in COLUMNS]
+    if unknown:
+        parser.error(f"unknown --methods {', '.join(unknown)}; choose from {', '.join(COLUMNS)}")
+    options = {m: dict(COLUMNS[m][1]) for m in methods}
+    if args.workers is not None and "dsearch" in options:
+        options["dsearch"]["workers"] = args.workers
     rows = []
     per_method = {m: {"proved": 0, "times": [], "gaps": []} for m in methods}
     wrong = 0
@@ -54,8 +92,8 @@ def main(argv=()):
             n_total += 1
             results = {}
             for method in methods:
-                res, elapsed = timed_solve(problem, method, time_limit=args.time_limit, rel_gap=1e-4,
-                                           directions=args.directions, **options.get(method, {}))
+                res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
+                                           directions=args.directions, **options[method])
                 results[method] = (res, elapsed)
                 stats = per_method[method]
                 if res.optimal:
@@ -70,14 +108,20 @@ def main(argv=()):
             bad = [m for m, (res, _) in results.items() if res.bound is not None and res.bound < best - 1e-7]
             wrong += len(bad)
             row = [name, k, f"{best:.6f}"]
+            if args.root_gap:
+                row.append(f"{root_gap(problem):.3f}")
             for method in methods:
                 res, elapsed = results[method]
-                row.append(fmt_proof(res, elapsed))
+                cell = fmt_proof(res, elapsed)
+                if method == "bnb":
+                    cell += f" ({engine_of(res)})"
+                row.append(cell)
             row.append(results["dsearch"][0].nodes if "dsearch" in results else "-")
             row.append("ok" if not bad else "WRONG: " + ", ".join(bad))
             rows.append(row)
             print(" | ".join(str(c) for c in row), flush=True)
-    headers = ["model", "k", "best margin"] + list(methods) + ["dsearch nodes", "certificates"]
+    headers = ["model", "k", "best margin"] + (["root gap"] if args.root_gap else []) + list(methods) + [
+        "dsearch nodes", "certificates"]
     summary_rows = []
     for method in methods:
         stats = per_method[method]
@@ -85,12 +129,16 @@ def main(argv=()):
         med_g = f"{statistics.median(stats['gaps']):.2g}" if stats["gaps"] else "-"
         summary_rows.append([method, f"{stats['proved']}/{n_total}", med_t, med_g])
     small = [(r[0], r[1]) for r in rows if r[1] <= 11]
+    engines = ""
+    if "bnb" in methods:
+        engines = " Engine of `bnb` (default, `engine=\"auto\"`) per instance in brackets."
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     text = [
         (
             f"Instances: {n_total} (models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}; "
             f"100 candidates, 2,916 directions, frictionless Q∞; objective: the {args.directions} metric); time limit {args.time_limit:g} s per method "
             f"and instance, relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}."
+            + engines
         ),
     ]
     if small and "dsearch" in methods:
@@ -100,7 +148,8 @@ def main(argv=()):
         )
     text.append(
         f"Load average at the end: {load} (a shared 2-core machine; dsearch and bnb use both cores, "
-        "HiGHS its own threads)."
+        "HiGHS its own threads). Columns: bnb = the default (engine auto), bnb-lp = engine='lp', handoff=None "
+        "(bnb before the hybrid), bnb-hybrid = engine='lp' with the default hand-off."
     )
     body = "\n\n".join([" ".join(text), table(["method", "proven", "median time to proof", "median gap left"],
                                               summary_rows), table(headers, rows)])

@@ -259,7 +259,7 @@ def test_bank_with_row_deletion_matches_brute_force(name, problem):
 def test_row_deletion_happens_on_a_larger_table():
     problem = random_table(21, n_directions=300, n_candidates=20, k=6)
     opt = brute_optimum(problem)
-    res = branch_and_bound(problem, rel_gap=0.0, max_rows=10, heuristics=False)
+    res = branch_and_bound(problem, rel_gap=0.0, max_rows=10, heuristics=False, engine="lp")
     deleted = int(re.search(r"\((\d+) deleted\)", res.message).group(1))
     assert deleted > 0
     assert abs(res.margin - opt) <= tol(opt)
@@ -365,7 +365,7 @@ def test_history_is_a_valid_anytime_record():
 
 
 def test_verbose_progress_lines(capsys):
-    branch_and_bound(_medium(), verbose=True)
+    branch_and_bound(_medium(), verbose=True, engine="lp")
     out, err = capsys.readouterr()  # logging not configured: verbose=True shows the lines on stderr
     assert out == ""
     line = err.strip().splitlines()[-1]

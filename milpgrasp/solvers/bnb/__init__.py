@@ -13,12 +13,22 @@ candidates). The package, one concept per module:
 - :mod:`.search`: the search loop;
 - :mod:`.race`: the second search raced in a subprocess, :mod:`.worker` its process;
 - :mod:`.stopping`: Ctrl-C as a flag, and the check points where a search stops.
+
+Engines (option ``engine``): ``"lp"`` is the LP search above, handing nodes with few
+contacts left to choose to the direction search of method "dsearch" (option ``handoff``,
+:mod:`.search`); ``"directions"`` runs the direction search on the whole problem (its own
+driver, both cores); ``"auto"`` (the default) solves the LP search's root and continues
+with the direction search when the root bound is more than ``AUTO_ROOT_GAP`` (relative)
+above the incumbent -- the LP relaxation is weak there, typically at small k -- else with
+the LP search. The result's message says which engine ran.
 """
 
 import inspect
+import time
 
 import numpy as np
 
+from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
@@ -28,7 +38,10 @@ from .rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
 from .search import _Search
 from .stopping import CtrlC
 
-__all__ = ["branch_and_bound", "BnbOptions", "lagrangian_bound", "child_bounds", "forced_bounds"]
+__all__ = ["branch_and_bound", "BnbOptions", "AUTO_ROOT_GAP", "auto_rule", "lagrangian_bound", "child_bounds",
+           "forced_bounds"]
+
+_log = get_logger(__name__)
 
 _MESSAGES = {
     Status.OPTIMAL: "optimal within the gap tolerance",
@@ -125,6 +138,25 @@ def branch_and_bound(problem, **options):
     race_delay : float, default 0.25
         Seconds before the raced search starts, so that quick solves never start a
         process (0 starts it at once).
+    engine : {"auto", "lp", "directions"}, default "auto"
+        ``"lp"``: the LP-based search described here (with the hand-off below).
+        ``"directions"``: the direction search of method "dsearch" on the whole problem
+        (its own two processes; the LP options are then unused). ``"auto"``: the LP
+        search's root first (SATURATE, root LP, fixing), then the direction search from
+        the root's incumbent when the relative gap between the root bound and the
+        incumbent exceeds ``AUTO_ROOT_GAP`` (0.2), else the LP search goes on; the bound
+        is then the smaller of the two proofs. The message names the engine that ran.
+        ``fix_lp_integral=True`` always runs ``"lp"``.
+    handoff : int or None, default 4
+        Hand a node with ``r = k - |GOOD| <= handoff`` contacts left to choose to the
+        direction search at the level just above the incumbent (:mod:`.search`): proven,
+        the node is pruned; a better set found becomes the incumbent; out of
+        `handoff_nodes`, LP branching goes on there. The threshold then adapts to the
+        outcomes (up after cheap proofs, down after a budget runs out). Hand-offs start
+        once numba's kernels have loaded in the background (1-2 s in a fresh process).
+        None never hands off (the LP search alone, as before the hybrid).
+    handoff_nodes : int, default 5000
+        Direction-search nodes per hand-off, at most.
 
     Returns
     -------
@@ -137,23 +169,128 @@ def branch_and_bound(problem, **options):
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
     opts = BnbOptions(**options)
+    engine = "lp" if opts.fix_lp_integral else opts.engine
+    if engine == "directions":
+        return _directions(problem, opts, None, None)
     # Ctrl-C is a flag read at the search's check points (module .stopping) until the
     # result is made: a KeyboardInterrupt landing anywhere could leave a bound that a set beats
-    with CtrlC() as ctrl_c:
-        search = _Search(problem, opts, ctrl_c)
-        status, ub = search.run()
-        return _result(problem, opts, search, status, ub)
+    search = None
+    try:
+        with CtrlC() as ctrl_c:
+            search = _Search(problem, opts, ctrl_c, after_root=auto_rule if engine == "auto" else None)
+            status, ub = search.run()
+            if status is None and ctrl_c.pressed:  # after the root's last check point
+                status = Status.INTERRUPTED
+            if status is not None:
+                return _result(problem, opts, search, status, ub, engine)
+        # engine "auto" chose the direction search, which catches KeyboardInterrupt itself
+        return _directions(problem, opts, search, ub)
+    except KeyboardInterrupt:  # between the two searches: the root's result
+        if search is None or not search.handed_over:
+            raise
+        return _root_interrupted(problem, search, ub)
 
 
-def _result(problem, opts, search, status, ub):
+#: engine "auto": the direction search takes over after the root when the root bound is
+#: more than this relative gap above the incumbent. Measured on the suite (airplane, gun,
+#: shark; k = 7, 11, 15, 23; 15 s and 45 s, `python -m benchmarks dsearch --root-gap`):
+#: every k = 7 instance has a root gap of 0.26 or more, and there the direction search
+#: proves (gun 13.9 s) what the LP search with hand-off cannot (gap 0.45 left); at 0.18
+#: and below (k >= 11) the LP search with hand-off left the smaller gap on every
+#: instance, at 45 s too, and proved airplane k = 11 where the direction search did not.
+AUTO_ROOT_GAP = 0.2
+
+
+def auto_rule(search, root_bound):
+    """Engine "auto" after the root: True hands the problem to the direction search.
+
+    The LP bound is weak when the relative gap between the root bound and the incumbent
+    is large (small k); the direction search then proves what the LP search cannot.
+    """
+    if search.incumbent is None:
+        return False
+    search.root_gap = relative_gap(search.inc_value, root_bound)
+    return search.root_gap > AUTO_ROOT_GAP
+
+
+def _directions(problem, opts, search, lp_bound):
+    """The direction search of method "dsearch" on the whole problem, as a "bnb" result.
+
+    After the LP search's root (engine "auto"; `search` and its bound `lp_bound`), it
+    starts from the root's incumbent with the time and nodes left, and the bound is the
+    smaller of the two proofs.
+    """
+    from ..dsearch import direction_search
+
+    start = time.perf_counter() if search is None else search.start
+    time_limit, node_limit = opts.time_limit, opts.node_limit
+    lp_nodes = 0 if search is None else search.nodes
+    incumbent = None if search is None else search.incumbent
+    if time_limit is not None:
+        time_limit = max(time_limit - (time.perf_counter() - start), 1e-3)
+    if node_limit is not None:
+        node_limit = max(node_limit - lp_nodes, 1)
+    if search is not None and opts.verbose:
+        progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} (relative gap "
+                       f"{search.root_gap:.3g} > {AUTO_ROOT_GAP:g}): the direction search takes over", verbose=True)
+    try:
+        res = direction_search(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap,
+                               abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent)
+    except KeyboardInterrupt:  # before the direction search had a result: the root's
+        if search is None:
+            raise
+        return _root_interrupted(problem, search, lp_bound)
+    if search is None:
+        return make_result(problem, res.selected, method="bnb", status=res.status, start_time=start, bound=res.bound,
+                           message=f"engine 'directions' (the direction search of method dsearch): {res.message}",
+                           nodes=res.nodes, history=res.history)
+    # both bounds are proofs for this table: keep the smaller, never below the set found
+    value = problem.margin(res.selected)
+    bound = max(min(res.bound, lp_bound), value)
+    status = res.status
+    if status is not Status.OPTIMAL and gap_closed(value, bound, opts.rel_gap, opts.abs_gap):
+        status = Status.OPTIMAL
+    shift = (time.perf_counter() - start) - res.wall_time  # the direction search's start, on this clock
+    history = list(search.history) + [(t + shift, v, max(min(b, lp_bound), v)) for t, v, b in res.history]
+    message = (f"engine 'auto' chose the direction search: root LP bound {lp_bound:.6g} over incumbent "
+               f"{search.inc_value:.6g} (relative gap {relative_gap(search.inc_value, lp_bound):.3g} > "
+               f"{AUTO_ROOT_GAP:g}) after {search.nodes} LP nodes; dsearch: {res.message}")
+    return make_result(problem, res.selected, method="bnb", status=status, start_time=start, bound=bound,
+                       message=message, nodes=search.nodes + res.nodes, history=history)
+
+
+def _root_interrupted(problem, search, lp_bound):
+    """The result of engine "auto" stopped by Ctrl-C after the LP root: its incumbent and bound."""
+    ub = max(lp_bound, search.inc_value)
+    return make_result(problem, search.incumbent, method="bnb", status=Status.INTERRUPTED, start_time=search.start,
+                       bound=ub, message="interrupted; engine 'auto' had chosen the direction search after the "
+                       f"LP root (bound {lp_bound:.6g}, {search.nodes} LP nodes)", nodes=search.nodes,
+                       history=list(search.history) + [(search.elapsed(), search.inc_value, ub)])
+
+
+def _engine_note(search, engine):
+    if engine != "auto":
+        return ""
+    gap = getattr(search, "root_gap", None)
+    if gap is None:
+        return "engine 'auto' made no choice (the search ended in its root); "
+    return f"engine 'auto' kept the LP search (root relative gap {gap:.3g} <= {AUTO_ROOT_GAP:g}); "
+
+
+def _result(problem, opts, search, status, ub, engine="lp"):
     """The SelectionResult of a finished search."""
     pool = search.rows
     detail = (
+        _engine_note(search, engine)
+        + 
         f"{search.nodes} nodes, {pool.solves} LP solves ({pool.iterations} simplex iterations), "
         f"{pool.lp.n_rows} of {pool.family.n_total} rows in the LP ({pool.deleted} deleted), "
         f"{search.lp_reused} parent LPs reused, "
         f"{search.branching.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
-        f"{search.race.note}"
+        + (f", {search.handoffs} nodes handed to the direction search ({search.handoff_proofs} proven, "
+           f"{search.handoff_found} sets found, {search.handoff_nodes} of its nodes, threshold r <= {search.handoff} "
+           "at the end)" if search.handoff else "")
+        + f"{search.race.note}"
     )
     if pool.failures:
         detail += f", {pool.failures} LP failures recovered"

@@ -10,9 +10,10 @@ from dataclasses import dataclass, field, fields
 
 from ..._validation import check_bool, check_choice, check_int, check_real
 
-__all__ = ["BnbOptions", "BRANCHINGS", "public_fields"]
+__all__ = ["BnbOptions", "BRANCHINGS", "ENGINES", "public_fields"]
 
 BRANCHINGS = ("strong", "lp", "row")
+ENGINES = ("auto", "lp", "directions")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,9 @@ class BnbOptions:
     max_rows: int | None = 200
     race: str | None = "auto"
     race_delay: float = 0.25
+    engine: str = "auto"
+    handoff: int | None = 4
+    handoff_nodes: int = 5000
     nested: bool = field(default=False, metadata={"internal": True})
 
     def __post_init__(self):
@@ -61,6 +65,8 @@ class BnbOptions:
             branching=check_choice(self.branching, "branching", BRANCHINGS),
             strong_candidates=check_int(self.strong_candidates, "strong_candidates", low=1),
             race_delay=check_real(self.race_delay, "race_delay", low=0.0),
+            engine=check_choice(self.engine, "engine", ENGINES),
+            handoff_nodes=check_int(self.handoff_nodes, "handoff_nodes", low=1),
             nested=check_bool(self.nested, "nested"),
         )
         if self.time_limit is not None:
@@ -73,6 +79,13 @@ class BnbOptions:
             checked["max_rows"] = check_int(self.max_rows, "max_rows", low=2)
         if self.strong_fix_rate is not None:
             checked["strong_fix_rate"] = check_real(self.strong_fix_rate, "strong_fix_rate", low=0.0, high=1.0)
+        if self.handoff is not None:
+            checked["handoff"] = check_int(self.handoff, "handoff", low=1)
+        if checked["engine"] == "directions" and checked["fix_lp_integral"]:
+            raise ValueError(
+                "`fix_lp_integral=True` is a heuristic of the LP search: it needs `engine` 'lp' or 'auto', "
+                "got 'directions'"
+            )
         if self.race is not None:
             checked["race"] = check_choice(self.race, "race", ("auto",) + BRANCHINGS)
             if checked["race"] == checked["branching"]:

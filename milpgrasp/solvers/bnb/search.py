@@ -23,6 +23,20 @@ reported global bound stays a proof. The paper's published fixing of LP-integral
 components is available as the heuristic option ``fix_lp_integral=True``, whose result
 has status HEURISTIC and no bound.
 Incumbents come from :mod:`.heuristics`.
+
+Hand-off to the direction search
+--------------------------------
+A node with few contacts left to choose (``r <= handoff``, once numba has loaded in the
+background) is handed to the direction search of method "dsearch"
+(:class:`~milpgrasp.solvers.dsearch.LevelSearch` with GOOD forced in and BAD out) at the
+level just above the incumbent that the gap tolerance accepts, for at most
+``handoff_nodes`` of its nodes (10-60 microseconds each, against about a millisecond per
+LP). Exhausted: no set of the node reaches the level, the node is settled and its bound
+recorded as at most the level (within the tolerance of the incumbent, so the reported
+bound stays a proof). A set found on the way becomes the incumbent and the level rises.
+Out of budget: the node is branched by the LP as before, its bound lowered to the larger
+of the level and the bound of the part the direction search did not reach. The threshold
+adapts: four cheap proofs in a row at it raise it by one, a budget run out lowers it.
 """
 
 import heapq
@@ -31,7 +45,7 @@ import time
 import numpy as np
 
 from ..._logging import get_logger, progress
-from ...result import Status, relative_gap
+from ...result import Status, gap_closed, relative_gap
 from ...tolerances import TOL
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
 from .branching import Fixing, branching_rule
@@ -40,6 +54,8 @@ from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .rows import RowPool
 from .stopping import CtrlC, SearchStopped
+
+HANDOFF_SLICE = 1000  # direction-search nodes between two check points of a hand-off
 
 _log = get_logger(__name__)
 
@@ -54,7 +70,7 @@ class _Search(IncumbentHeuristics):
     has its `outer` search, whose stops (its limit, the raced search's Stop) end it too.
     """
 
-    def __init__(self, problem, options, ctrl_c=None, outer=None):
+    def __init__(self, problem, options, ctrl_c=None, outer=None, after_root=None):
         # the clock starts before the row family is built (sorting a large Q1 table takes seconds)
         self.start = time.perf_counter()
         self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c
@@ -95,6 +111,18 @@ class _Search(IncumbentHeuristics):
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
         self.race = Race(self, raced_branching(options), options.race_delay)
+        # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
+        self.after_root = after_root
+        self.handed_over = False
+        # the hand-off of small nodes to the direction search (module docstring)
+        self.handoff = None if options.nested or options.fix_lp_integral else options.handoff
+        self.ds_tables = None
+        self.handoff_streak = 0  # cheap proofs in a row at the current threshold
+        self.handoffs = self.handoff_proofs = self.handoff_found = self.handoff_nodes = 0
+        if self.handoff is not None:
+            from ..dsearch import loader
+
+            loader.start()  # numba loads in the background while the root is solved
 
     # -- bookkeeping ----------------------------------------------------------------------
     def elapsed(self):
@@ -401,6 +429,10 @@ class _Search(IncumbentHeuristics):
         n_free = int(free.sum())
         if r == 0 or n_free == r or r == 1:
             return self.process_fixed(bound, state, depth)
+        if self.handoff is not None and r <= self.handoff:
+            settled, bound = self.hand_off(state, bound)
+            if settled:
+                return None
         decision = self.branching.branch(self, state, z, g, bound, r, order, converged)
         if decision is None:
             return None
@@ -418,6 +450,68 @@ class _Search(IncumbentHeuristics):
                 if self.nodes % 64 == 0 and self.heuristic_time <= self.options.heuristic_share * self.elapsed():
                     self.sub_search(include, exclude, 0.25 * self.sub_budget)
         return self.branch(bound, state, depth, decision, z, g, lam_b, converged)
+
+    def hand_off(self, state, bound):
+        """Decide the node by the direction search at the level above the incumbent.
+
+        Returns ``(settled, bound)``. The level search of the node's k-sets (GOOD in,
+        BAD out) runs for at most ``handoff_nodes`` nodes: exhausted, no set of the node
+        reaches the level, which is within the gap tolerance of the incumbent, so the node
+        is settled and its bound recorded as ``min(level, bound)``; a set found on the way
+        is offered and the level rises above it (the part searched stays below the old
+        level); out of budget, the node goes on to LP branching with its bound lowered to
+        that of the part not searched (or the level). Before numba has loaded
+        (:mod:`~milpgrasp.solvers.dsearch.loader`), nothing is handed off.
+        """
+        from ..dsearch import LevelSearch, Tables, level_above, loader
+        from ..dsearch.codes import EXHAUSTED, FOUND
+
+        if self.incumbent is None or not loader.ready():
+            return False, bound
+        if self.ds_tables is None:
+            self.ds_tables = Tables(self.problem.support, self.offset, self.k, self.metric, pairs=True,
+                                    directions=getattr(self.problem.geometry, "directions", None))
+        tables = self.ds_tables
+        level = level_above(self.inc_value, self.rel_gap, self.abs_gap, tables.slack)
+        if not gap_closed(self.inc_value, level, self.rel_gap, self.abs_gap):
+            return False, bound  # the gap asked for is below the kernel's rounding slack
+        self.handoffs += 1
+        search = LevelSearch(tables, np.flatnonzero(state == GOOD), np.flatnonzero(state == BAD))
+        budget = self.options.handoff_nodes
+        try:
+            while search.nodes < budget:
+                code = search.run(level, min(HANDOFF_SLICE, budget - search.nodes))
+                if code == EXHAUSTED:
+                    self.handoff_proofs += 1
+                    self.adapt_handoff(state, search.nodes <= budget // 8)
+                    if bound > self.inc_value:
+                        self.pruned_max = max(self.pruned_max, min(level, bound))
+                    return True, bound
+                if code == FOUND:
+                    self.handoff_found += 1
+                    self.offer(search.found.copy())
+                    if self.prunable(bound):
+                        return True, bound
+                    level = max(level, level_above(self.inc_value, self.rel_gap, self.abs_gap, tables.slack))
+                self.checkpoint()  # a stop leaves the node in `current_bound` at its bound
+        finally:
+            self.handoff_nodes += search.nodes
+        self.adapt_handoff(state, None)
+        return False, min(bound, max(level, search.open_bound()))
+
+    def adapt_handoff(self, state, cheap):
+        """The hand-off threshold follows its outcomes: four cheap proofs in a row (at most
+        an eighth of the budget each) at the threshold raise it by one, up to ``k - 1``;
+        a budget run out lowers it below the node's ``r`` (down to 2)."""
+        r = self.k - int((state == GOOD).sum())
+        if cheap is None:
+            self.handoff = max(2, min(self.handoff, r - 1))
+            self.handoff_streak = 0
+        elif cheap and r == self.handoff:
+            self.handoff_streak += 1
+            if self.handoff_streak >= 4 and self.handoff < self.k - 1:
+                self.handoff += 1
+                self.handoff_streak = 0
 
     def branch(self, bound, state, depth, decision, z, g, lam_b, converged):
         """Algorithm 3's children of a node in the rule's order (child ``i``: ``maybe[i]``
@@ -564,6 +658,9 @@ class _Search(IncumbentHeuristics):
             self.history.append((self.elapsed(), self.inc_value, root_bound))
             root_bound = self.root_phase(root_bound)
             self.current_bound = root_bound
+            if self.after_root is not None and not self.closed and self.after_root(self, root_bound):
+                self.handed_over = True  # the root region stays in `current_bound`
+                return None, self.global_bound()
             if not self.closed:
                 current = Node(root_bound, self.gstate.copy(), 0)
             while True:

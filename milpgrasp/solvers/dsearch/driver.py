@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, table_results
 from .._link import Link
 from .codes import EXCLUDED, EXHAUSTED, FOUND, SELECTED
@@ -32,6 +33,8 @@ from . import loader
 from .search import LevelSearch, Tables, node_upper_bound, rounding_slack
 
 __all__ = ["Driver", "level_above"]
+
+_log = get_logger(__name__)
 
 SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
 MIN_TASKS_PER_WORKER = 6
@@ -122,8 +125,8 @@ class Driver:
         now = time.perf_counter()
         if force or now - self.last_print >= 1.0:
             self.last_print = now
-            print(f"dsearch: {self.nodes(self.current):>10d} nodes  incumbent {self.inc_value:.6g}  level {self.level:.6g}  "
-                  f"bound {bound:.6g}  {self.elapsed():.1f} s", flush=True)
+            progress(_log, f"dsearch: {self.nodes(self.current):>10d} nodes  incumbent {self.inc_value:.6g}  "
+                     f"level {self.level:.6g}  bound {bound:.6g}  {self.elapsed():.1f} s", verbose=True)
 
     def root_lp(self):
         """Once half of the time limit is gone, bound the whole problem by its LP relaxation.
@@ -317,7 +320,9 @@ class Driver:
         frontier = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))]
         for depth in range(2):
             nxt = []
-            for include, exclude in frontier:
+            for pos, (include, exclude) in enumerate(frontier):
+                if self.out_of_nodes():
+                    return nxt + frontier[pos:]  # the rest unsplit: the tasks still cover the root
                 search = LevelSearch(self.tables, include, exclude)
                 while True:
                     code = search.run(self.level, 1)

@@ -1,0 +1,217 @@
+"""Method "bnb" with its engines: the LP search handing small nodes to the direction search
+(``engine="lp"``, ``handoff``), the direction search for the whole problem
+(``engine="directions"``) and the rule choosing between them after the root
+(``engine="auto"``), all against brute force; limits and Ctrl-C leave valid bounds."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from bank import bank, brute_optimum, random_table, tol
+from milpgrasp.problem import SelectionProblem
+from milpgrasp.result import Status
+from milpgrasp.solvers import solve
+from milpgrasp.solvers.bnb import AUTO_ROOT_GAP, BnbOptions, _Search, branch_and_bound
+from milpgrasp.solvers.dsearch import loader
+
+
+@pytest.fixture(scope="module", autouse=True)
+def kernels_loaded():
+    """The hand-off only starts once numba has loaded (it never waits for it): load it first."""
+    loader.wait()
+
+
+def _tables(metric, count, seed0, n=12):
+    """Random tables, every other one with an offset; k from 2 to 6."""
+    out = []
+    for s in range(count):
+        k = 2 + s % 5
+        out.append(random_table(seed0 + s, n_directions=40, n_candidates=n, k=k, metric=metric,
+                                offset_scale=0.3 if s % 2 else 0.0, ties=s % 7 == 3))
+    return out
+
+
+def _check(problem, res, best, where):
+    assert res.status is Status.OPTIMAL, f"{where}: {res.message}"
+    assert res.method == "bnb"
+    assert res.margin == pytest.approx(best, abs=tol(best)), where
+    assert res.bound >= best - tol(best), where
+    assert len(res.selected) == problem.k
+    assert res.margin == problem.margin(res.selected)
+
+
+def _search(problem, **options):
+    base = dict(rel_gap=0.0, race=None, engine="lp")
+    base.update(options)
+    search = _Search(problem, BnbOptions(**base))
+    status, bound = search.run()
+    return search, status, bound
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_hand_off_matches_brute_force(metric):
+    """Every node with r <= k - 1 goes to the direction search (and its budget)."""
+    handed = proven = 0
+    for i, problem in enumerate(_tables(metric, 40, 1000)):
+        best = brute_optimum(problem)
+        search, status, bound = _search(problem, handoff=max(1, problem.k - 1), heuristics=i % 3 != 0)
+        where = f"{metric} table {i} (k={problem.k})"
+        assert status is Status.OPTIMAL, where
+        assert search.inc_value == pytest.approx(best, abs=tol(best)), where
+        assert bound >= best - tol(best), where
+        assert bound >= search.inc_value
+        handed += search.handoffs
+        proven += search.handoff_proofs
+    assert handed >= 20 and proven >= 10, (handed, proven)  # the hand-off was exercised
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_hand_off_out_of_budget_goes_on_with_lp_branching(metric):
+    """A budget of one node: every hand-off runs out and the node is branched (bound lowered)."""
+    handed = 0
+    for i, problem in enumerate(_tables(metric, 24, 2000)):
+        best = brute_optimum(problem)
+        search, status, bound = _search(problem, handoff=max(1, problem.k - 1), handoff_nodes=1, heuristics=False)
+        assert status is Status.OPTIMAL
+        assert search.inc_value == pytest.approx(best, abs=tol(best)), i
+        assert bound >= best - tol(best), i
+        handed += search.handoffs
+    assert handed >= 10
+
+
+@pytest.mark.parametrize("engine", ["auto", "directions", "lp"])
+def test_engines_match_brute_force_on_the_shared_bank(engine):
+    for name, problem in bank():
+        best = brute_optimum(problem)
+        res = branch_and_bound(problem, engine=engine, rel_gap=0.0, race=None)
+        _check(problem, res, best, f"{engine} on {name}")
+        if engine == "directions":
+            assert "engine 'directions'" in res.message
+        elif engine == "auto":
+            assert "engine 'auto'" in res.message, res.message
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_auto_matches_brute_force_on_random_tables(metric):
+    chosen = {"directions": 0, "lp": 0}
+    for i, problem in enumerate(_tables(metric, 30, 3000, n=13)):
+        best = brute_optimum(problem)
+        res = solve(problem, "bnb", rel_gap=0.0, race=None)
+        _check(problem, res, best, f"{metric} table {i}")
+        chosen["directions" if "chose the direction search" in res.message else "lp"] += 1
+    assert chosen["directions"] > 0  # small k: the root gap is large
+
+
+def test_auto_chooses_by_the_root_gap():
+    """The rule: the direction search exactly when the root's relative gap exceeds AUTO_ROOT_GAP."""
+    from milpgrasp.result import relative_gap
+
+    seen = set()
+    for i, problem in enumerate(_tables("qinf", 12, 4000, n=14)):
+        decided = {}
+
+        def spy(search, root_bound):
+            from milpgrasp.solvers.bnb import auto_rule
+
+            decided["gap"] = relative_gap(search.inc_value, root_bound)
+            decided["choice"] = auto_rule(search, root_bound)
+            return decided["choice"]
+
+        search = _Search(problem, BnbOptions(rel_gap=0.0, race=None), after_root=spy)
+        search.run()
+        if "gap" in decided:
+            assert decided["choice"] == (decided["gap"] > AUTO_ROOT_GAP), i
+            seen.add(decided["choice"])
+    assert seen == {True, False}
+
+
+def test_limits_return_valid_bounds():
+    for i, problem in enumerate(_tables("qinf", 8, 5000, n=14) + _tables("q1", 8, 5100, n=14)):
+        best = brute_optimum(problem)
+        for engine in ("auto", "lp", "directions"):
+            for limits in ({"node_limit": 1}, {"node_limit": 3}, {"time_limit": 1e-3}):
+                res = branch_and_bound(problem, engine=engine, rel_gap=0.0, race=None,
+                                       handoff=max(1, problem.k - 1), **limits)
+                where = f"table {i}, {engine}, {limits}: {res.message}"
+                assert res.status in (Status.OPTIMAL, Status.NODE_LIMIT, Status.TIME_LIMIT), where
+                assert res.bound >= best - tol(best), where
+                assert res.bound >= res.margin, where
+                assert res.bound <= problem.trivial_bound() + 1e-9, where
+                assert res.margin <= best + tol(best)
+
+
+@pytest.fixture(scope="module")
+def gun():
+    """Two suite tables: k = 7 (root gap 0.56, engine "auto" takes the direction search)
+    and k = 11 (root gap 0.18, it keeps the LP search)."""
+    import milpgrasp
+
+    contacts = milpgrasp.sample_contacts(milpgrasp.load_object("gun"), 100, rng=0)
+    return {k: SelectionProblem.from_contacts(contacts, k, resolution=3) for k in (7, 11)}
+
+
+@pytest.mark.parametrize("k,engine,chosen", [(7, "auto", "chose the direction search"),
+                                             (11, "auto", "kept the LP search"), (11, "lp", "handed")])
+def test_time_limit_holds_on_a_hard_problem(gun, k, engine, chosen):
+    problem = gun[k]
+    known = solve(problem, "saturate+polish", directions="grid").grid_margin
+    res = solve(problem, "bnb", directions="grid", engine=engine, time_limit=2.0)
+    assert res.status is Status.TIME_LIMIT, res.message
+    assert chosen in res.message
+    assert res.wall_time < 2.0 + 1.5  # slack for a loaded machine
+    assert res.bound >= max(known, res.grid_margin) - 1e-9 and np.isfinite(res.bound)
+    assert res.bound <= problem.trivial_bound() + 1e-9
+
+
+@pytest.mark.parametrize("k,engine,delay", [(11, "auto", 0.1), (11, "auto", 1.5), (11, "lp", 1.5), (7, "auto", 0.4),
+                                            (7, "auto", 1.5), (7, "directions", 0.8)])
+def test_ctrl_c_returns_a_valid_bound_within_a_second(gun, default_sigint, k, engine, delay):
+    problem = gun[k]
+    known = solve(problem, "saturate+polish", directions="grid").grid_margin
+    fired = []
+
+    def fire():
+        fired.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(delay, fire)
+    timer.start()
+    try:
+        res = branch_and_bound(problem, engine=engine, time_limit=30.0)
+        done = time.perf_counter()
+    finally:
+        timer.cancel()
+        timer.join()
+    assert res.status is Status.INTERRUPTED, res.message
+    assert fired and done - fired[0] < 1.5, done - fired[0]
+    assert res.bound >= max(known, problem.margin(res.selected)) - 1e-9
+    assert res.bound <= problem.trivial_bound() + 1e-9
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.parametrize(
+    "options, error, match",
+    [
+        ({"engine": "simplex"}, ValueError, "`engine`"),
+        ({"engine": 3}, (TypeError, ValueError), "`engine`"),
+        ({"handoff": 0}, ValueError, "`handoff`"),
+        ({"handoff": 2.5}, TypeError, "`handoff`"),
+        ({"handoff_nodes": 0}, ValueError, "`handoff_nodes`"),
+        ({"engine": "directions", "fix_lp_integral": True}, ValueError, "`fix_lp_integral=True`"),
+    ],
+)
+def test_validation(options, error, match):
+    problem = random_table(1, k=3)
+    with pytest.raises(error, match=match):
+        branch_and_bound(problem, **options)
+
+
+def test_options_are_public():
+    from milpgrasp.solvers import method_options
+
+    for name in ("engine", "handoff", "handoff_nodes"):
+        assert name in method_options("bnb")
