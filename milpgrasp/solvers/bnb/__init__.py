@@ -141,7 +141,7 @@ def branch_and_bound(problem, **options):
     engine : {"auto", "lp", "directions"}, default "auto"
         ``"lp"``: the LP-based search described here (with the hand-off below).
         ``"directions"``: the direction search of method "dsearch" on the whole problem
-        (its own two processes; the LP options are then unused). ``"auto"``: the LP
+        (its own two processes, one with ``race=None``; the LP options are then unused). ``"auto"``: the LP
         search's root first (SATURATE, root LP, fixing), then the direction search from
         the root's incumbent when the relative gap between the root bound and the
         incumbent exceeds ``AUTO_ROOT_GAP`` (0.2), else the LP search goes on; the bound
@@ -235,7 +235,8 @@ def _directions(problem, opts, search, lp_bound):
                        f"{search.root_gap:.3g} > {AUTO_ROOT_GAP:g}): the direction search takes over", verbose=True)
     try:
         res = direction_search(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap,
-                               abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent)
+                               abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent,
+                               workers=1 if opts.race is None else None)
     except KeyboardInterrupt:  # before the direction search had a result: the root's
         if search is None:
             raise

@@ -143,7 +143,7 @@ class Driver:
 
         left = self.time_limit - self.elapsed()
         with table_results():  # the LP of this table: not solve(), whose default is the true-metric loop
-            lp = branch_and_bound(self.problem, node_limit=1, race=None, heuristics=False,
+            lp = branch_and_bound(self.problem, node_limit=1, race=None, heuristics=False, engine="lp", handoff=None,
                                   time_limit=max(0.25 * left, 0.05))
         if lp.status is Status.INTERRUPTED:
             raise KeyboardInterrupt  # bnb took this search's Ctrl-C: hand it on
