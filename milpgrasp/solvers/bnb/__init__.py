@@ -272,7 +272,7 @@ def _root_interrupted(problem, search, lp_bound):
 def _engine_note(search, engine):
     if engine != "auto":
         return ""
-    gap = getattr(search, "root_gap", None)
+    gap = search.root_gap
     if gap is None:
         return "engine 'auto' made no choice (the search ended in its root); "
     return f"engine 'auto' kept the LP search (root relative gap {gap:.3g} <= {AUTO_ROOT_GAP:g}); "
@@ -283,8 +283,7 @@ def _result(problem, opts, search, status, ub, engine="lp"):
     pool = search.rows
     detail = (
         _engine_note(search, engine)
-        + 
-        f"{search.nodes} nodes, {pool.solves} LP solves ({pool.iterations} simplex iterations), "
+        + f"{search.nodes} nodes, {pool.solves} LP solves ({pool.iterations} simplex iterations), "
         f"{pool.lp.n_rows} of {pool.family.n_total} rows in the LP ({pool.deleted} deleted), "
         f"{search.lp_reused} parent LPs reused, "
         f"{search.branching.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"

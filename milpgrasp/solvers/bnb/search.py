@@ -113,16 +113,13 @@ class _Search(IncumbentHeuristics):
         self.race = Race(self, raced_branching(options), options.race_delay)
         # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
         self.after_root = after_root
+        self.root_gap = None  # the root's relative gap, once `after_root` has looked at it
         self.handed_over = False
         # the hand-off of small nodes to the direction search (module docstring)
         self.handoff = None if options.nested or options.fix_lp_integral else options.handoff
         self.ds_tables = None
         self.handoff_streak = 0  # cheap proofs in a row at the current threshold
         self.handoffs = self.handoff_proofs = self.handoff_found = self.handoff_nodes = 0
-        if self.handoff is not None:
-            from ..dsearch import loader
-
-            loader.start()  # numba loads in the background while the root is solved
 
     # -- bookkeeping ----------------------------------------------------------------------
     def elapsed(self):
@@ -663,6 +660,12 @@ class _Search(IncumbentHeuristics):
                 return None, self.global_bound()
             if not self.closed:
                 current = Node(root_bound, self.gstate.copy(), 0)
+                if self.handoff is not None:
+                    from ..dsearch import loader
+
+                    # numba loads in the background during the first nodes (a solve that
+                    # ends in its root never imports it)
+                    loader.start()
             while True:
                 self.race.sync()
                 if self.closed or self.race.closes():
