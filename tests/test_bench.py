@@ -361,7 +361,7 @@ def test_missing_distributed_says_what_to_install(tmp_path, monkeypatch):
 @pytest.mark.parametrize("threads, raced", [(1, False), (2, True)])
 def test_run_one_races_bnb_only_with_two_threads(threads, raced):
     """A sweep run's CPU budget is `threads`: bnb's raced search is a second process."""
-    (spec,) = small_sweep(methods=["bnb"], options={"race_delay": 0.0}).runs()[:1]
+    (spec,) = small_sweep(methods=["bnb"], options={"race_delay": 0.0, "engine": "lp"}).runs()[:1]
     row = run_one(spec.settings(), threads=threads)
     assert row["status"] == "optimal"
     assert ("raced a branching='row' search" in row["message"]) is raced

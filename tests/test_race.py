@@ -31,7 +31,7 @@ def _search(problem, **options):
 def test_raced_search_matches_brute_force(name, problem, branching):
     """The race starts at once (race_delay=0), so even the bank's small problems use it."""
     opt = brute_optimum(problem)
-    res = branch_and_bound(problem, rel_gap=0.0, branching=branching, race_delay=0.0)
+    res = branch_and_bound(problem, rel_gap=0.0, branching=branching, race_delay=0.0, engine="lp")
     assert res.status is Status.OPTIMAL
     assert abs(res.margin - opt) <= tol(opt), name
     assert res.bound >= opt - tol(opt)
@@ -44,7 +44,7 @@ def test_raced_search_matches_brute_force(name, problem, branching):
 def test_raced_search_under_a_node_limit_keeps_a_proof(metric):
     problem = random_table(21, n_directions=80, n_candidates=16, k=6, metric=metric, offset_scale=0.2)
     opt = brute_optimum(problem)
-    res = branch_and_bound(problem, rel_gap=0.0, node_limit=2, heuristics=False, race_delay=0.0)
+    res = branch_and_bound(problem, rel_gap=0.0, node_limit=2, heuristics=False, race_delay=0.0, engine="lp")
     assert res.status in (Status.NODE_LIMIT, Status.OPTIMAL)
     assert res.margin <= opt + tol(opt)
     assert res.bound >= opt - tol(opt)

@@ -356,7 +356,7 @@ def test_ctrl_c_writes_the_result_and_exits_130(tmp_path):
     try:
         seen = 0
         for line in proc.stderr:
-            seen += "bnb: nodes" in line
+            seen += "bnb: nodes" in line or "dsearch:" in line  # engine "auto" may take the direction search
             if seen == 2:  # the search is under way
                 proc.send_signal(signal.SIGINT)
                 break
