@@ -248,6 +248,7 @@ class Driver:
         try:
             sel = self.seed()
             self.incumbent, self.inc_value = np.sort(sel), self.problem.margin(sel)  # until `load` certifies it
+            self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.slack)
             self.history.append((self.elapsed(), self.inc_value, self.root_bound))
             if not self.load(sel):
                 status = Status.TIME_LIMIT
