@@ -184,15 +184,15 @@ def test_sigint_at_check_points_of_the_hand_off_leaves_a_certificate(metric, def
 @pytest.fixture(scope="module")
 def gun():
     """Two suite tables: k = 7 (root gap 0.56, engine "auto" takes the direction search)
-    and k = 11 (root gap 0.18, it keeps the LP search)."""
+    and k = 23 (root gap 0.105, it keeps the LP search)."""
     import milpgrasp
 
     contacts = milpgrasp.sample_contacts(milpgrasp.load_object("gun"), 100, rng=0)
-    return {k: SelectionProblem.from_contacts(contacts, k, resolution=3) for k in (7, 11)}
+    return {k: SelectionProblem.from_contacts(contacts, k, resolution=3) for k in (7, 23)}
 
 
 @pytest.mark.parametrize("k,engine,chosen", [(7, "auto", "chose the direction search"),
-                                             (11, "auto", "kept the LP search"), (11, "lp", "handed")])
+                                             (23, "auto", "kept the LP search"), (23, "lp", "handed")])
 def test_time_limit_holds_on_a_hard_problem(gun, k, engine, chosen):
     problem = gun[k]
     known = solve(problem, "saturate+polish", directions="grid").grid_margin
@@ -204,7 +204,7 @@ def test_time_limit_holds_on_a_hard_problem(gun, k, engine, chosen):
     assert res.bound <= problem.trivial_bound() + 1e-9
 
 
-@pytest.mark.parametrize("k,engine,delay", [(11, "auto", 0.1), (11, "auto", 1.5), (11, "lp", 1.5), (7, "auto", 0.4),
+@pytest.mark.parametrize("k,engine,delay", [(23, "auto", 0.1), (23, "auto", 1.5), (23, "lp", 1.5), (7, "auto", 0.4),
                                             (7, "auto", 1.5), (7, "directions", 0.8)])
 def test_ctrl_c_returns_a_valid_bound_within_a_second(gun, default_sigint, k, engine, delay):
     problem = gun[k]

@@ -144,7 +144,7 @@ def branch_and_bound(problem, **options):
         (its own two processes, one with ``race=None``; the LP options are then unused). ``"auto"``: the LP
         search's root first (SATURATE, root LP, fixing), then the direction search from
         the root's incumbent when the relative gap between the root bound and the
-        incumbent exceeds ``AUTO_ROOT_GAP`` (0.2), else the LP search goes on; the bound
+        incumbent exceeds ``AUTO_ROOT_GAP`` (0.13), else the LP search goes on; the bound
         is then the smaller of the two proofs. The message names the engine that ran.
         ``fix_lp_integral=True`` always runs ``"lp"``.
     handoff : int or None, default 4
@@ -195,10 +195,12 @@ def branch_and_bound(problem, **options):
 #: more than this relative gap above the incumbent. Measured on the suite (airplane, gun,
 #: shark; k = 7, 11, 15, 23; 15 s and 45 s, `python -m benchmarks dsearch --root-gap`):
 #: every k = 7 instance has a root gap of 0.26 or more, and there the direction search
-#: proves (gun 13.9 s) what the LP search with hand-off cannot (gap 0.45 left); at 0.18
-#: and below (k >= 11) the LP search with hand-off left the smaller gap on every
-#: instance, at 45 s too, and proved airplane k = 11 where the direction search did not.
-AUTO_ROOT_GAP = 0.2
+#: proves (gun 13.9 s) what the LP search with hand-off cannot (gap 0.45 left). At k = 11
+#: (root gaps 0.09-0.18) the direction search proved shark, brain and gun in 31-55 s at
+#: 60 s (section "dsearch" of docs/benchmarks.md) where the LP search with hand-off had not
+#: at 45 s, while airplane k = 11 (0.092) and every k >= 15 (0.124 and below: gun 15,
+#: gun 23 0.105) did better with the LP search and its hand-off.
+AUTO_ROOT_GAP = 0.13
 
 
 def auto_rule(search, root_bound):
