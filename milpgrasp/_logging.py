@@ -10,8 +10,15 @@ until they configure logging, as with scipy or trimesh::
     logging.basicConfig(level=logging.INFO)     # bnb progress
     logging.getLogger("milpgrasp").setLevel(logging.DEBUG)   # and the HiGHS log
 
-A method's ``verbose=True`` still shows its progress when logging is not configured:
-the lines then go to stderr through a fallback handler (never to stdout).
+Raw solver logs: HiGHS's log of ``milp``, ``cover``, ``cvxpy`` and ``pyomo`` on
+``milpgrasp.solvers.highs``, cvxpy's compilation log on ``milpgrasp.modeling.cvxpy``; the
+HiGHS logs of the many small LPs of ``bnb`` and of the oracle on
+``milpgrasp.solvers.highs.lp`` at :data:`TRACE` (below DEBUG: set that logger to
+``TRACE`` to see them). Nothing of them reaches stdout: HiGHS's console output is off and
+its lines come through a callback (:func:`solver_log_callback`).
+
+A method's ``verbose=True`` still shows its progress (and its solver log) when logging is
+not configured: the lines then go to stderr through a fallback handler (never to stdout).
 
 The ``milpgrasp`` command configures a stderr handler from ``-v``/``-q``
 (:func:`configure_cli`).
@@ -23,8 +30,8 @@ import logging
 import sys
 
 __all__ = [
-    "LOGGER_NAME", "get_logger", "progress", "solver_log_callback", "solver_log_enabled", "configure_cli",
-    "unconfigure_cli", "cli_level",
+    "LOGGER_NAME", "TRACE", "get_logger", "progress", "solver_log_callback", "solver_log_enabled",
+    "ForwardRecords", "emit_log_line", "configure_cli", "unconfigure_cli", "cli_level",
 ]
 
 LOGGER_NAME = "milpgrasp"
@@ -79,7 +86,21 @@ def progress(logger, message, *, verbose=False):
         _FALLBACK.handle(logger.makeRecord(logger.name, logging.INFO, "(progress)", 0, message, None, None))
 
 
-def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix=""):
+#: Below DEBUG: the HiGHS logs of the many small LPs of ``bnb`` and of the oracle, shown only
+#: when their logger (``milpgrasp.solvers.highs.lp``) is set to this level or lower.
+TRACE = 5
+logging.addLevelName(TRACE, "TRACE")
+
+
+def emit_log_line(logger, level, text, verbose=False):
+    """`text` on `logger` at `level` when that would be shown, else on stderr when `verbose`."""
+    if logger.isEnabledFor(level) and _has_handler(logger, level):
+        logger.log(level, "%s", text)
+    elif verbose:
+        _FALLBACK.handle(logger.makeRecord(logger.name, level, "(solver log)", 0, text, None, None))
+
+
+def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix="", verbose=False):
     """A highspy logging callback that sends HiGHS's log lines to `logger` at `level`.
 
     Parameters
@@ -89,28 +110,53 @@ def solver_log_callback(logger=None, *, level=logging.DEBUG, prefix=""):
     level : int, default logging.DEBUG
     prefix : str, default ""
         Put before every line (e.g. ``"cover level 3: "``).
+    verbose : bool, default False
+        A method's ``verbose=True``: when `logger` would not show the lines (logging not
+        configured for `level`), they go to stderr through the fallback handler
+        (:func:`progress` does the same for progress lines). Never to stdout.
 
     Returns
     -------
     callable
-        ``callback(callback_type, message, data_out, data_in, user_data)``, the signature
-        :meth:`highspy.Highs.setCallback` expects. Use it as::
+        Accepts both of highspy's callback signatures: the single
+        ``HighsCallbackEvent`` of ``Highs.cbLogging.subscribe`` (what milpgrasp uses:
+        it leaves the interrupt callbacks of :func:`milpgrasp.solvers._highs.run_highs`
+        in place) and ``(callback_type, message, data_out, data_in, user_data)`` of the
+        low-level ``Highs.setCallback``. Use it as::
 
             h.setOptionValue("output_flag", True)
             h.setOptionValue("log_to_console", False)  # nothing on stdout
-            h.setCallback(solver_log_callback(), None)
-            h.startCallback(highspy.cb.HighsCallbackType.kCallbackLogging)
+            h.cbLogging.subscribe(solver_log_callback())
 
-        and only when ``logger.isEnabledFor(level)`` (:func:`solver_log_enabled`), since
-        HiGHS formats every line it logs.
+        and only when the lines are wanted (:func:`solver_log_enabled`, or `verbose`),
+        since HiGHS formats every line it logs. HiGHS may hand over a line in pieces:
+        text after the last newline is kept until the line is complete (``callback.flush()``
+        emits it).
     """
     log = logger if logger is not None else get_logger("milpgrasp.solvers.highs")
+    pending = []
 
-    def callback(callback_type, message, data_out=None, data_in=None, user_data=None):
-        text = str(message).rstrip("\n")
-        if text.strip() and log.isEnabledFor(level):
-            log.log(level, "%s%s", prefix, text)
+    def emit(text):
+        text = text.rstrip()
+        if text.strip():
+            emit_log_line(log, level, f"{prefix}{text}", verbose)
 
+    def callback(*args):
+        message = args[0].message if len(args) == 1 else args[1]
+        text = "".join(pending) + str(message)
+        pending.clear()
+        *lines, rest = text.split("\n")
+        if rest:
+            pending.append(rest)
+        for line in lines:
+            emit(line)
+
+    def flush():
+        text = "".join(pending)
+        pending.clear()
+        emit(text)
+
+    callback.flush = flush
     return callback
 
 
@@ -119,6 +165,38 @@ def solver_log_enabled(logger=None, level=logging.DEBUG):
     log = logger if logger is not None else get_logger("milpgrasp.solvers.highs")
     return log.isEnabledFor(level) and _has_handler(log, level)
 
+
+class ForwardRecords(logging.Filter):
+    """A filter for another library's logger that hands its records to a milpgrasp logger.
+
+    Installed on e.g. cvxpy's ``__cvxpy__`` logger (which writes to stderr through its own
+    handler and does not propagate), it takes the records that `claim` accepts, logs their
+    text on `logger` at `level` (or on stderr when `verbose`, as :func:`solver_log_callback`)
+    and drops them from the library's own handlers; other records pass untouched.
+
+    Parameters
+    ----------
+    logger : logging.Logger
+    claim : callable
+        ``claim(record) -> bool``.
+    level : int, default logging.DEBUG
+    verbose : bool, default False
+    """
+
+    def __init__(self, logger, claim, *, level=logging.DEBUG, verbose=False):
+        super().__init__()
+        self.logger = logger
+        self.claim = claim
+        self.level = level
+        self.verbose = verbose
+
+    def filter(self, record):
+        if not self.claim(record):
+            return True
+        for line in record.getMessage().splitlines():
+            if line.strip():
+                emit_log_line(self.logger, self.level, line.rstrip(), self.verbose)
+        return False
 
 
 def cli_level(verbose=0, quiet=False):

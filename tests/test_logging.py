@@ -121,3 +121,113 @@ def test_sweep_progress_lines_go_to_the_logger_off_a_terminal(caplog):
     assert stream.getvalue() == before
     (record,) = [r for r in caplog.records if r.name == "milpgrasp.sweeps"]
     assert "2/3 done" in record.getMessage() and record.getMessage().endswith("| second")
+
+
+# -- solver logs: on the DEBUG logger, never on stdout (issue 18) ---------------------------
+SOLVER_LOG_CASES = [("milp", "qinf"), ("milp", "q1"), ("cover", "q1"), ("cvxpy", "qinf"), ("pyomo", "qinf")]
+
+
+def _small(metric):
+    return random_table(3, n_directions=120, n_candidates=14, k=4, metric=metric)
+
+
+@pytest.mark.parametrize("method, metric", SOLVER_LOG_CASES)
+def test_solver_logs_are_debug_records_and_never_reach_stdout(method, metric, capfd, caplog):
+    from milpgrasp.solvers import solve
+
+    capfd.readouterr()
+    with caplog.at_level(logging.DEBUG, logger="milpgrasp"):
+        result = solve(_small(metric), method)
+    out, err = capfd.readouterr()  # file descriptors 1 and 2: HiGHS's C-level output included
+    assert result.status.value == "optimal", result.message
+    assert out == "" and err == ""
+    lines = [r for r in caplog.records if r.name == "milpgrasp.solvers.highs"]
+    assert lines and all(r.levelno == logging.DEBUG for r in lines)
+    text = "\n".join(r.getMessage() for r in lines)
+    assert "MIP has" in text and "Presolv" in text, text[:500]  # (HiGHS's banner comes once a process)
+    if method == "cover":
+        assert all(r.getMessage().startswith("cover level ") for r in lines)
+
+
+@pytest.mark.parametrize("method, metric", SOLVER_LOG_CASES)
+def test_solver_logs_are_off_at_the_default_level(method, metric, capfd, caplog):
+    from milpgrasp.solvers import solve
+
+    capfd.readouterr()
+    with caplog.at_level(logging.WARNING, logger="milpgrasp"):
+        solve(_small(metric), method)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert not [r for r in caplog.records if r.name.startswith("milpgrasp.solvers.highs")]
+
+
+def test_verbose_without_logging_shows_the_highs_log_on_stderr_only(capfd):
+    from milpgrasp.solvers import solve
+
+    logger = logging.getLogger("milpgrasp")
+    assert not [h for h in logger.handlers if not isinstance(h, logging.NullHandler)]
+    capfd.readouterr()
+    solve(_small("qinf"), "milp", verbose=True)
+    out, err = capfd.readouterr()
+    assert out == ""
+    assert "MIP has" in err and "Presolv" in err
+
+
+def test_cvxpy_compilation_log_goes_to_the_logger_not_to_stderr(capfd, caplog):
+    from milpgrasp.solvers import solve
+
+    capfd.readouterr()
+    with caplog.at_level(logging.DEBUG, logger="milpgrasp"):
+        solve(_small("qinf"), "cvxpy")
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    lines = [r.getMessage() for r in caplog.records if r.name == "milpgrasp.modeling.cvxpy"]
+    assert "Compilation" in lines and any(line.startswith("Compiling problem") for line in lines), lines[:5]
+    assert not logging.getLogger("__cvxpy__").filters  # the forwarding ends with the call
+
+
+def test_bnb_node_lps_stay_quiet_at_debug(caplog):
+    from milpgrasp.solvers import solve
+
+    with caplog.at_level(logging.DEBUG, logger="milpgrasp"):
+        solve(_small("qinf"), "bnb", race=None)
+    assert not [r for r in caplog.records if r.name.startswith("milpgrasp.solvers.highs")]
+
+
+def test_highs_lines_handed_over_in_pieces_are_joined():
+    records = []
+
+    class Keep(logging.Handler):
+        def emit(self, record):
+            records.append(record.getMessage())
+
+    logger = logging.getLogger("milpgrasp.test.pieces")
+    handler = Keep(level=logging.DEBUG)
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    try:
+        callback = _logging.solver_log_callback(logger, prefix="p: ")
+        for piece in ("Presolving ", "model\n201 rows", ", 17 cols\n", "\n", "last"):
+            callback(0, piece, None, None, None)
+        assert records == ["p: Presolving model", "p: 201 rows, 17 cols"]
+        callback.flush()
+        assert records[-1] == "p: last"
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(logging.NOTSET)
+
+
+@pytest.mark.parametrize("method", ["milp", "cover"])
+def test_select_vv_shows_solver_logs_on_stderr_and_keeps_stdout_for_the_summary(method, capfd):
+    from milpgrasp.cli import main
+
+    capfd.readouterr()
+    rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", method,
+               "--time-limit", "20", "-vv"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    assert [line[:10].rstrip() for line in out.splitlines()] == [
+        "object", "problem", "method", "quality", "margin", "time", "selected"]
+    assert "[milpgrasp.solvers.highs] " in err and "MIP has" in err
+    if method == "cover":
+        assert "cover: level" in err  # the level lines (progress, INFO)

@@ -58,8 +58,9 @@ REWRITES = (
      r"more than its limit of \1; use a smaller `-k` or `--candidates`, or `--method milp`"),
 )
 
-#: Methods whose ``verbose`` is a raw solver log (shown with -vv); bnb's is a progress line (-v).
-_SOLVER_LOG_METHODS = ("milp", "cover", "cvxpy", "pyomo")
+#: Methods whose ``verbose`` is only their raw solver log, which is on the DEBUG logger (-vv)
+#: anyway; the others' (bnb, cover's levels) is a progress line, shown from -v.
+_SOLVER_LOG_METHODS = ("milp", "cvxpy", "pyomo")
 
 
 def _gravity(text):
@@ -164,34 +165,8 @@ def _problem(obj, args):
     )
 
 
-def _solver_stdout_to_stderr():
-    """A context in which file descriptor 1 is stderr: HiGHS's C-level log must not reach stdout."""
-    import contextlib
-    import os
-
-    @contextlib.contextmanager
-    def swap():
-        try:
-            out, err = sys.__stdout__.fileno(), sys.__stderr__.fileno()
-        except (AttributeError, OSError, ValueError):  # no real descriptors (embedded, captured)
-            yield
-            return
-        sys.stdout.flush()
-        saved = os.dup(out)
-        try:
-            os.dup2(err, out)
-            yield
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, out)
-            os.close(saved)
-
-    return swap()
-
-
 def run(args):
     """Run ``milpgrasp select`` with parsed arguments; returns the exit status."""
-    import contextlib
     import json
     import logging
     import time
@@ -236,15 +211,13 @@ def run(args):
             warn(f"--time-limit ignored: method {args.method!r} takes no time limit", always=True)
     if "rng" in accepted:
         options["rng"] = args.seed
-    solver_log = args.method in _SOLVER_LOG_METHODS
-    # bnb's verbose is a progress line (INFO, -v); the others' is the raw solver log (DEBUG, -vv)
-    if "verbose" in accepted and log.isEnabledFor(logging.DEBUG if solver_log else logging.INFO):
+    # a progress line (bnb, cover's levels) is shown from -v; the raw solver logs reach the
+    # DEBUG logger (-vv) by themselves, never stdout
+    if "verbose" in accepted and args.method not in _SOLVER_LOG_METHODS and log.isEnabledFor(logging.INFO):
         options["verbose"] = True
-    guard = _solver_stdout_to_stderr() if options.get("verbose") and solver_log else contextlib.nullcontext()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", QualityWarning)
-        with guard:
-            result = solve(problem, args.method, **options)
+        result = solve(problem, args.method, **options)
     for w in caught:
         if issubclass(w.category, QualityWarning):
             warn(str(w.message), always=True)

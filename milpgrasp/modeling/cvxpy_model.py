@@ -20,13 +20,54 @@ The variables are reachable through ``cvxpy_problem.var_dict``: ``"z"``, ``"t"``
 Q1, ``"u"``.
 """
 
+import logging
+import sys
+import threading
 import time
 import warnings
 
 import numpy as np
 
+from .._logging import ForwardRecords, emit_log_line, get_logger, solver_log_enabled
 from .._validation import check_bool
 from ..problem import SelectionProblem
+
+_cvxpy_log = get_logger("milpgrasp.modeling.cvxpy")
+
+
+class _BuildThreadStdout:
+    """``sys.stdout`` while cvxpy compiles: what the build thread prints goes to the logger.
+
+    cvxpy prints its "Compilation" banner with ``print`` (its other lines go through its
+    logger); lines written from the ``milpgrasp-build`` thread become DEBUG records of
+    ``milpgrasp.modeling.cvxpy`` (rules of dashes dropped), every other thread's output
+    goes to the real stdout untouched.
+    """
+
+    def __init__(self, original, verbose):
+        self._original = original
+        self._verbose = verbose
+
+    def write(self, text):
+        if threading.current_thread().name != "milpgrasp-build":
+            return self._original.write(text)
+        for line in str(text).splitlines():
+            if line.strip(" -"):
+                emit_log_line(_cvxpy_log, logging.DEBUG, line.strip(), self._verbose)
+        return len(text)
+
+    def flush(self):
+        self._original.flush()
+
+    def __getattr__(self, name):
+        return getattr(self._original, name)
+
+
+def _forward_cvxpy_log(verbose):
+    """A filter for cvxpy's ``__cvxpy__`` logger: this call's records to ``milpgrasp.modeling.cvxpy``."""
+    caller = threading.get_ident()
+    return ForwardRecords(_cvxpy_log, lambda record: record.thread == caller or record.threadName == "milpgrasp-build",
+                          verbose=verbose)
 
 __all__ = ["to_cvxpy", "solve_cvxpy"]
 
@@ -145,8 +186,9 @@ def _guarded_highs(cp, guard, verbose):
                 z=slice(0, 0),
                 t=-1,
             )
-            h = _highs.new_highs(time_limit=guard.remaining(), verbose=verbose, **solver_opts)
-            _highs.pass_model(h, model, maximize=False)  # cvxpy minimises -t
+            h = _highs.new_highs(time_limit=guard.remaining(), verbose=verbose, log_level=logging.DEBUG,
+                                 **solver_opts)
+            _highs.pass_model(h, model, maximize=False, guard=guard)  # cvxpy minimises -t
             if guard.stop_reason() is not None:
                 self.outcome = (guard.stop_reason(), "stopped while loading the model into HiGHS", None)
                 return None
@@ -185,7 +227,9 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
         HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
         re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
     verbose : bool, default False
-        Show the cvxpy and HiGHS logs.
+        Show cvxpy's compilation log and the HiGHS log on stderr even when logging is not
+        configured (they are always on the ``milpgrasp.modeling.cvxpy`` and
+        ``milpgrasp.solvers.highs`` loggers at DEBUG; never on stdout).
 
     Returns
     -------
@@ -231,14 +275,26 @@ def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
 
     model = to_cvxpy(problem)
     solver = _guarded_highs(cp, guard, verbose)
+    # cvxpy's compilation log goes to the milpgrasp logger (DEBUG), not to cvxpy's stderr handler
+    compile_log = verbose or solver_log_enabled(_cvxpy_log)
+    forward = _forward_cvxpy_log(verbose)
+    cvxpy_logger = logging.getLogger("__cvxpy__")
+    stdout = sys.stdout
+    if compile_log:
+        cvxpy_logger.addFilter(forward)
+        sys.stdout = _BuildThreadStdout(stdout, verbose)
     try:
         # cvxpy's compilation cannot be interrupted: it runs in a worker thread that is
-        # left to finish (and dropped) when Ctrl-C or the clock stops the solve first
+        # ended (and its work dropped) when Ctrl-C or the clock stops the solve first
         data, chain, inverse_data = _highs.call_guarded(
-            lambda: model.get_problem_data(solver, verbose=verbose), guard
+            lambda: model.get_problem_data(solver, verbose=compile_log), guard, cancel=True
         )
     except _highs.Stopped as stop:
         return stopped(stop.status, f"cvxpy: {stop.reason} while compiling the model")
+    finally:
+        cvxpy_logger.removeFilter(forward)
+        if compile_log:
+            sys.stdout = stdout
     highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
     options = {"mip_rel_gap": highs_rel, "mip_abs_gap": highs_abs}
     raw = chain.solve_via_data(model, data, warm_start=False, verbose=verbose, solver_opts=options)

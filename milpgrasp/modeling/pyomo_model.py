@@ -16,8 +16,11 @@ nested expression tree per row, several times slower at thousands of rows (measu
 ``benchmarks/models.py``).
 """
 
+import contextlib
+import gc
 import logging
 import re
+import threading
 import time
 
 from .._validation import check_bool
@@ -139,7 +142,8 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
         HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
         re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
     verbose : bool, default False
-        Show the HiGHS log.
+        Show the HiGHS log on stderr even when logging is not configured (it is always
+        on the ``milpgrasp.solvers.highs`` logger at DEBUG; never on stdout).
 
     Returns
     -------
@@ -150,9 +154,12 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     Notes
     -----
     The clock and Ctrl-C are checked while the model is built (per row) and loaded (per
-    chunk of rows). Pyomo runs HiGHS on the calling thread: there a stop is seen at
-    HiGHS's interrupt checks, which HiGHS's presolve and MIP root LP do not make (the
-    time limit is still held there by HiGHS's own clock, to within about 2 s).
+    chunk of rows). HiGHS runs on Pyomo's highspy instance as for ``"milp"``
+    (:func:`milpgrasp.solvers._highs.run_highs`: in a worker thread, so that a stop in
+    presolve or the root LP, where HiGHS makes no interrupt checks, returns within a
+    second); Pyomo then reads HiGHS's answer. Python's cyclic garbage collector is
+    kept from its full passes during the call (over a large Pyomo model each holds the
+    GIL for over half a second).
     """
     from ..solvers import _highs
     from ..solvers.milp import check_limits, finish_highs_result, stopped_before_highs
@@ -172,15 +179,53 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
         if not opt.available():  # pragma: no cover - highspy is a dependency
             raise ImportError("Pyomo cannot find HiGHS: `pip install highspy`")
         _highs.new_highs()  # absorbs HiGHS's banner before Pyomo creates its instance
-        result = _solve_pyomo(opt, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
-                              finish=finish_highs_result)
+        with _full_collections_paused():
+            result = _solve_pyomo(opt, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
+                                  finish=finish_highs_result)
     return _highs.unscaled_result(problem, result, factor, start_time=start)
 
 
+_gc_lock = threading.Lock()
+_gc_pauses = [0, None]  # pauses in progress, the thresholds before the first
+
+
+@contextlib.contextmanager
+def _full_collections_paused():
+    """No full (oldest-generation) pass of Python's cyclic garbage collector meanwhile.
+
+    A full pass walks every live object holding the GIL: among the millions of
+    components of a large Pyomo model each took up to 0.64 s (brain Q1, 400 candidates:
+    15 of them while building, freeing 23 objects in all), during which neither Ctrl-C
+    nor the clock is seen. The young generations are still collected (cheap: they hold
+    only recent objects), so nothing piles up; the oldest generation's threshold is
+    restored when the last pause ends (the solve's, or that of a build thread left
+    running after a stop).
+    """
+    with _gc_lock:
+        if _gc_pauses[0] == 0:
+            _gc_pauses[1] = gc.get_threshold()
+            gc.set_threshold(*_gc_pauses[1][:2], 2**30)
+        _gc_pauses[0] += 1
+    try:
+        yield
+    finally:
+        with _gc_lock:
+            _gc_pauses[0] -= 1
+            if _gc_pauses[0] == 0:
+                gc.set_threshold(*_gc_pauses[1])
+
+
+def _paused_build(problem, guard):
+    # the pause lasts as long as the build, also when the solve has returned without it
+    with _full_collections_paused():
+        return _build(problem, False, check=guard.check)
+
+
 def _drop_stopped_builds(record):
-    # Pyomo logs "Rule failed ... Stopped: time_limit" when a rule raises; a build
-    # thread left behind may do so after the call has returned
-    return re.search(r"Stopped: (time_limit|interrupted)", record.getMessage()) is None
+    # Pyomo logs "Rule failed ... Stopped: time_limit" when a rule raises, and
+    # "... BuildCancelled" when call_guarded ends the build thread; the thread may do so
+    # after the call has returned
+    return re.search(r"Stopped: (time_limit|interrupted)|BuildCancelled", record.getMessage()) is None
 
 
 def _install_build_filter():
@@ -222,13 +267,10 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
 
     pyo, _ = _import_pyomo()
     _install_build_filter()
-    quiet = _QuietWhenStopped(guard)
-    highs_log = logging.getLogger("pyomo.contrib.solver.solvers.highs")
-    highs_log.addFilter(quiet)  # its "unhandled status kInterrupt" for a run stopped on purpose
     try:
         # built in a worker thread: Pyomo's construction of the u variables (180,000 for
         # Q1 at 1,800 directions) is one uninterruptible step; the rows check the guard
-        model = _highs.call_guarded(lambda: _build(problem, False, check=guard.check), guard)
+        model = _highs.call_guarded(lambda: _paused_build(problem, guard), guard, cancel=True)
         # Pyomo's set_instance loads every row in one uninterruptible pass (17 s for the
         # Q1 model of brain, 100 faces): load the variables, the objective and the
         # cardinality row first, then the row blocks in chunks through the persistent
@@ -247,37 +289,44 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     except _highs.Stopped as stop:
         return finish(problem, None, None, stop.status, f"{stop.reason} while building the Pyomo model",
                       method="pyomo", start_time=guard.start, rel_gap=rel_gap, abs_gap=abs_gap)
-    # Pyomo runs HiGHS on this thread; the guard's callback interrupts it at HiGHS's
-    # interrupt checks (not in presolve nor in the root LP, which HiGHS's own time
-    # limit bounds). Pyomo keeps its highspy instance in `_solver_model`.
+    # HiGHS runs under milpgrasp's guard, as for "milp" (in a worker thread, stopped at
+    # HiGHS's interrupt checks, or left behind after a grace when it is in presolve or
+    # the root LP, which make none), on Pyomo's own highspy instance (`_solver_model`),
+    # with its log routed to the milpgrasp logger. Pyomo then reads the answer through
+    # its solve(), the instance's run() standing for the run just made. (Pyomo's solve()
+    # would run HiGHS on this thread, where Ctrl-C waits for presolve and the root LP,
+    # and capture file descriptors 1 and 2 meanwhile, swallowing the log.)
     highs = opt._solver_model
-
-    def interrupt_if_stopped(event):
-        if guard.stop_reason() is not None:
-            event.interrupt()
-
-    for callback in (highs.cbSimplexInterrupt, highs.cbIpmInterrupt, highs.cbMipInterrupt):
-        callback.subscribe(interrupt_if_stopped)
+    _highs.route_log(highs, verbose=verbose, level=logging.DEBUG)
     highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
-    options = {"rel_gap": highs_rel, "abs_gap": highs_abs}
+    highs.setOptionValue("mip_rel_gap", float(highs_rel))
+    highs.setOptionValue("mip_abs_gap", float(highs_abs))
     if guard.remaining() is not None:
-        options["time_limit"] = guard.remaining()
+        highs.setOptionValue("time_limit", float(guard.remaining()))
+    status, message, model_status = _highs.run_highs(highs, guard)
+    if model_status is None:  # left running: nothing may be read from the instance
+        return finish(problem, None, None, status, message, method="pyomo", start_time=guard.start,
+                      rel_gap=rel_gap, abs_gap=abs_gap)
     off = {name: False for name in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
                                     "check_for_new_or_removed_params", "check_for_new_objective",
                                     "update_constraints", "update_vars", "update_parameters",
                                     "update_named_expressions", "update_objective")}
+    quiet = _QuietWhenStopped(guard)
+    highs_log = logging.getLogger("pyomo.contrib.solver.solvers.highs")
+    highs_log.addFilter(quiet)  # its "unhandled status kInterrupt" for a run stopped on purpose
+    done = _highs.highspy.HighsStatus.kOk
+    highs.run = lambda: done  # what Pyomo's solve() calls: HiGHS has run already
     try:
         results = opt.solve(
             model,
-            tee=verbose,
+            tee=False,
             load_solutions=False,
             raise_exception_on_nonoptimal_result=False,
             auto_updates=off,  # the instance is loaded already: no rescan of 300,000 rows
-            **options,
         )
     finally:
+        del highs.run
         highs_log.removeFilter(quiet)
-    status, message = _highs.guarded_status(highs.getModelStatus(), guard)
     z = None
     if results.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible):
         results.solution_loader.load_vars([model.z[i] for i in model.I])

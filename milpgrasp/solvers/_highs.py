@@ -23,6 +23,7 @@ to branch on. ``binary_assignment=True`` builds the binary version for compariso
 """
 
 import ctypes
+import logging
 import os
 import sys
 import threading
@@ -33,12 +34,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._interrupt import SigintCatcher
+from .._logging import TRACE, get_logger, solver_log_callback, solver_log_enabled
 from ..result import Status, make_result
 
 __all__ = [
     "STATUS_TABLE",
     "map_status",
     "new_highs",
+    "route_log",
     "run_highs",
     "is_infeasible",
     "LinearModel",
@@ -47,6 +50,10 @@ __all__ = [
     "INF",
     "SolveGuard",
     "Stopped",
+    "BuildCancelled",
+    "call_guarded",
+    "runs_left_running",
+    "exit_if_left_running",
     "scaled_for_highs",
     "unscaled_result",
 ]
@@ -145,7 +152,7 @@ def _absorb_banner():
         os.close(saved)
 
 
-def new_highs(*, threads=None, time_limit=None, verbose=False, **options):
+def new_highs(*, threads=None, time_limit=None, verbose=False, log_level=None, log_prefix="", **options):
     """A quiet :class:`highspy.Highs` instance with the common options set.
 
     Parameters
@@ -156,14 +163,26 @@ def new_highs(*, threads=None, time_limit=None, verbose=False, **options):
     time_limit : float, optional
         Seconds (HiGHS ``time_limit``); None for no limit.
     verbose : bool, default False
-        Let HiGHS log to the console.
+        Show the HiGHS log on stderr even when logging is not configured for it.
+    log_level : int, optional
+        The level of HiGHS's log lines: ``logging.DEBUG`` for a method's own solve (on
+        the ``milpgrasp.solvers.highs`` logger). The default, :data:`milpgrasp._logging.TRACE`
+        on ``milpgrasp.solvers.highs.lp``, suits the small LPs that ``bnb`` and the
+        oracle run thousands of times: their logs stay off at DEBUG.
+    log_prefix : str, default ""
+        Put before every log line.
     **options
         Further HiGHS options, passed to ``setOptionValue``.
+
+    Notes
+    -----
+    HiGHS never writes to the console (stdout): its log, when wanted (`verbose`, or the
+    logger enabled for `log_level`; see :func:`route_log`), comes line by line through a
+    logging callback to the logger.
     """
     _absorb_banner()
     h = highspy.Highs()
-    h.setOptionValue("output_flag", bool(verbose))
-    h.setOptionValue("log_to_console", bool(verbose))
+    route_log(h, verbose=verbose, level=TRACE if log_level is None else log_level, prefix=log_prefix)
     if threads is not None:
         h.setOptionValue("threads", int(threads))
     if time_limit is not None:
@@ -172,6 +191,25 @@ def new_highs(*, threads=None, time_limit=None, verbose=False, **options):
         if h.setOptionValue(name, value) != highspy.HighsStatus.kOk:
             raise ValueError(f"HiGHS refused option {name}={value!r}")
     return h
+
+
+def route_log(h, *, verbose=False, level=logging.DEBUG, prefix=""):
+    """Send the log of the Highs instance `h` to the milpgrasp logger, never to stdout.
+
+    HiGHS's console output is turned off. When the lines would be shown (the logger
+    ``milpgrasp.solvers.highs`` (``.lp`` below DEBUG) is enabled for `level` with a
+    handler, or `verbose`), HiGHS's output is turned on and its lines reach the logger
+    through ``h.cbLogging`` (:func:`milpgrasp._logging.solver_log_callback`); otherwise
+    HiGHS does not format them at all. Call again before a run when `h` was made
+    elsewhere (Pyomo's instance). Returns whether the log is on.
+    """
+    logger = get_logger("milpgrasp.solvers.highs" if level >= logging.DEBUG else "milpgrasp.solvers.highs.lp")
+    on = bool(verbose) or solver_log_enabled(logger, level)
+    h.setOptionValue("log_to_console", False)
+    h.setOptionValue("output_flag", on)
+    if on:
+        h.cbLogging.subscribe(solver_log_callback(logger, level=level, prefix=prefix, verbose=verbose))
+    return on
 
 
 def stop_reason(status):
@@ -248,6 +286,31 @@ _GRACE_SECONDS = 0.5
 _left_running = []
 
 
+def runs_left_running():
+    """How many HiGHS runs that a guard stopped are still running in this process."""
+    return sum(thread.is_alive() for thread in _left_running)
+
+
+def exit_if_left_running(status):
+    """End the process now with `status` when a HiGHS run is still left running; else return.
+
+    A process whose interpreter shuts down while HiGHS still runs in a worker thread
+    aborts in HiGHS's static destructors (``terminate called without an active
+    exception``, status 134) or hangs when HiGHS calls back into Python. The command
+    line calls this with its exit status once everything is written: stdout, stderr and
+    the log handlers are flushed, and the process ends by ``os._exit``.
+    """
+    if not runs_left_running():
+        return
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    os._exit(int(status))
+
+
 def _wait_for_left_runs(guard):
     """Wait until no earlier run is left running; False if `guard` stopped first."""
     while _left_running:
@@ -282,7 +345,11 @@ def _run_in_thread(h, guard):
         except BaseException as exc:  # pragma: no cover - re-raised in the caller
             outcome["error"] = exc
 
-    thread = threading.Thread(target=target, name="milpgrasp-highs", daemon=True)
+    # not a daemon: an interpreter that shuts down while HiGHS still runs aborts in
+    # HiGHS's static destructors (status 134); Python waits for this thread instead,
+    # which ends at HiGHS's next interrupt check (the guard stays stopped). The command
+    # line does not wait (:func:`exit_if_left_running`).
+    thread = threading.Thread(target=target, name="milpgrasp-highs", daemon=False)
     thread.start()
     stopped_at = None
     while True:
@@ -348,28 +415,61 @@ def guarded_status(model_status, guard=None):
     return status, message
 
 
-def call_guarded(func, guard):
+class BuildCancelled(Exception):
+    """Raised inside a worker thread of :func:`call_guarded` to end a step nobody awaits."""
+
+
+# how long call_guarded waits for a cancelled worker to end (it runs Python code, where an
+# asynchronous exception lands at the next bytecode)
+_CANCEL_WAIT = 0.3
+
+
+def call_guarded(func, guard, *, cancel=False):
     """``func()`` in a worker thread, or :class:`Stopped` as soon as `guard` says stop.
 
-    For a step that cannot be interrupted from inside (a modelling layer's compilation):
-    when the guard stops first, the worker is left to finish and its answer dropped.
+    For a step that cannot be interrupted from inside (a modelling layer's compilation).
+
+    Parameters
+    ----------
+    func : callable
+    guard : SolveGuard
+    cancel : bool, default False
+        When the guard stops first, end the worker by raising :class:`BuildCancelled` in
+        it (``PyThreadState_SetAsyncExc``: it lands at the worker's next Python bytecode)
+        and wait up to ``_CANCEL_WAIT`` s for it: a worker left running competes for the
+        GIL with the caller, whose own return (pure Python and many small numpy calls)
+        then took several times longer. Only for a `func` whose partial work is thrown
+        away (a model build); without `cancel`, the worker is left to finish and its
+        answer dropped (an import, which must not be torn).
     """
     outcome = {}
+    state = {"abandoned": False}
 
     def target():
         try:
             outcome["value"] = func()
         except BaseException as exc:  # re-raised in the caller
             outcome["error"] = exc
+        finally:
+            if state["abandoned"]:
+                outcome.clear()  # nobody reads it: no cycle (exception, traceback, frame) kept
 
     guard.check()
     thread = threading.Thread(target=target, name="milpgrasp-build", daemon=True)
     thread.start()
-    while True:
-        thread.join(_POLL_SECONDS)
-        if not thread.is_alive():
-            break
-        guard.check()
+    try:
+        while True:
+            thread.join(_POLL_SECONDS)
+            if not thread.is_alive():
+                break
+            guard.check()
+    except Stopped:
+        state["abandoned"] = True
+        if cancel and thread.is_alive():
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread.ident), ctypes.py_object(BuildCancelled))
+            thread.join(_CANCEL_WAIT)
+        outcome.clear()
+        raise
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]
@@ -497,27 +597,64 @@ def selection_arrays(problem, *, relax=False, binary_assignment=False):
     )
 
 
-def pass_model(h, model, *, maximize=True):
-    """Load a :class:`LinearModel` into the Highs instance `h` (column-wise, in one call)."""
-    lp = highspy.HighsLp()
-    lp.num_col_ = int(model.n_cols)
-    lp.num_row_ = int(model.n_rows)
-    lp.col_cost_ = np.ascontiguousarray(model.cost, dtype=np.float64)
-    lp.col_lower_ = np.ascontiguousarray(model.col_lower, dtype=np.float64)
-    lp.col_upper_ = np.ascontiguousarray(model.col_upper, dtype=np.float64)
-    lp.row_lower_ = np.ascontiguousarray(model.row_lower, dtype=np.float64)
-    lp.row_upper_ = np.ascontiguousarray(model.row_upper, dtype=np.float64)
-    a = model.matrix
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.num_col_ = int(model.n_cols)
-    lp.a_matrix_.num_row_ = int(model.n_rows)
-    lp.a_matrix_.start_ = np.ascontiguousarray(a.indptr, dtype=np.int32)
-    lp.a_matrix_.index_ = np.ascontiguousarray(a.indices, dtype=np.int32)
-    lp.a_matrix_.value_ = np.ascontiguousarray(a.data, dtype=np.float64)
-    lp.sense_ = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
-    status = h.passModel(lp)
-    if status == highspy.HighsStatus.kError:
-        raise RuntimeError("HiGHS refused the model (passModel returned kError)")
+# columns handed to HiGHS per call while loading a model: the clock and Ctrl-C are
+# checked in between (HiGHS holds the GIL while it copies; a block of 100,000 columns of
+# the Q1 model takes about 0.04 s)
+_LOAD_COLUMNS = 100_000
+
+
+def pass_model(h, model, *, maximize=True, guard=None):
+    """Load a :class:`LinearModel` into the empty Highs instance `h`.
+
+    The rows (bounds only) first, then the columns with their matrix entries in blocks of
+    ``_LOAD_COLUMNS``, straight from the arrays (a ``HighsLp`` built attribute by
+    attribute costs a second per million columns in conversions, and its ``passModel``
+    cannot be interrupted).
+
+    Parameters
+    ----------
+    h : highspy.Highs
+    model : LinearModel
+    maximize : bool, default True
+    guard : SolveGuard, optional
+        Checked between blocks: when it says stop, loading ends there (`h` then holds a
+        part of the model and must not be run).
+
+    Returns
+    -------
+    bool
+        True when the whole model was loaded, False when `guard` stopped it.
+
+    Raises
+    ------
+    RuntimeError
+        When HiGHS refuses the model (a call returns kError).
+    """
+    def checked(status, what):
+        if status == highspy.HighsStatus.kError:
+            raise RuntimeError(f"HiGHS refused the model ({what} returned kError)")
+
+    n_rows, n_cols = int(model.n_rows), int(model.n_cols)
+    checked(h.changeObjectiveSense(highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize),
+            "changeObjectiveSense")
+    no_entries = np.zeros(0, dtype=np.int32)
+    checked(h.addRows(n_rows, np.ascontiguousarray(model.row_lower, dtype=np.float64),
+                      np.ascontiguousarray(model.row_upper, dtype=np.float64), 0, np.zeros(n_rows, dtype=np.int32),
+                      no_entries, np.zeros(0)), "addRows")
+    a = sp.csc_matrix(model.matrix)
+    indptr = np.asarray(a.indptr, dtype=np.int64)
+    indices = np.ascontiguousarray(a.indices, dtype=np.int32)
+    data = np.ascontiguousarray(a.data, dtype=np.float64)
+    cost = np.ascontiguousarray(model.cost, dtype=np.float64)
+    lower = np.ascontiguousarray(model.col_lower, dtype=np.float64)
+    upper = np.ascontiguousarray(model.col_upper, dtype=np.float64)
+    for first in range(0, n_cols, _LOAD_COLUMNS):
+        if guard is not None and guard.stop_reason() is not None:
+            return False
+        last = min(first + _LOAD_COLUMNS, n_cols)
+        lo, hi = int(indptr[first]), int(indptr[last])
+        checked(h.addCols(last - first, cost[first:last], lower[first:last], upper[first:last], hi - lo,
+                          (indptr[first:last] - lo).astype(np.int32), indices[lo:hi], data[lo:hi]), "addCols")
     integer = np.flatnonzero(model.integrality).astype(np.int32)
     if integer.size:
         # one call on the integer columns: a Python list of n_cols enums costs about 1 s
@@ -525,7 +662,7 @@ def pass_model(h, model, *, maximize=True):
         kinds = np.full(integer.size, int(highspy.HighsVarType.kInteger), dtype=np.uint8)
         if h.changeColsIntegrality(integer.size, integer, kinds) == highspy.HighsStatus.kError:
             raise RuntimeError("HiGHS refused the model's integrality (changeColsIntegrality returned kError)")
-    return lp
+    return True
 
 
 # HiGHS reads |values| >= 1e20 as infinite and drops matrix entries below 1e-9: a table

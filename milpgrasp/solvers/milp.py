@@ -15,16 +15,20 @@ a second with the incumbent (at least the SATURATE set) and a valid bound (at le
 :func:`trivial_bound`).
 """
 
+import logging
 import time
 
 import numpy as np
 
+from .._logging import get_logger, progress
 from .._validation import check_bool, check_int, check_real
 from ..result import Status, gap_closed, make_result
 from . import _highs
 from .saturate import saturate_indices
 
 __all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "stopped_before_highs", "highs_gaps"]
+
+_log = get_logger(__name__)
 
 
 def trivial_bound(problem):
@@ -162,7 +166,8 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
     threads : int, optional
         HiGHS threads (None: HiGHS's default).
     verbose : bool, default False
-        Show the HiGHS log.
+        Show the HiGHS log on stderr even when logging is not configured (it is always
+        on the ``milpgrasp.solvers.highs`` logger at DEBUG; never on stdout).
     warm_start : bool, default True
         Start HiGHS from the SATURATE set (``saturate_indices``).
 
@@ -253,10 +258,12 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
             threads=threads,
             time_limit=guard.remaining(),
             verbose=verbose,
+            log_level=logging.DEBUG,
+            log_prefix="" if attempt == 0 else f"milp run {attempt + 1}: ",
             mip_rel_gap=float(target_rel),
             mip_abs_gap=float(target_abs),
         )
-        _highs.pass_model(h, model)
+        _highs.pass_model(h, model, guard=guard)
         status = guard.stop_reason()
         if status is not None:
             messages.append(f"{_highs.stop_reason(status)} while loading the model into HiGHS")
@@ -405,7 +412,9 @@ def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=T
     threads : int, optional
         HiGHS threads.
     verbose : bool, default False
-        Print one line per level (HiGHS's own logs stay off).
+        Show one line per level (logged at INFO on ``milpgrasp.solvers.milp``, on stderr
+        when logging is not configured). HiGHS's log of each level's MILP is on the
+        ``milpgrasp.solvers.highs`` logger at DEBUG.
     warm_start : bool, default True
         Start the bisection from the SATURATE set's margin (a feasible level).
 
@@ -491,7 +500,8 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
         chosen = _greedy_cover(rows, k)
         outcome = "greedy"
         if chosen is None:
-            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads)
+            chosen, level_status, message, n = _cover_milp(rows, k, guard, threads,
+                                                           log_prefix=f"cover level {level:.6g}: ")
             nodes += n
             n_milp += 1
             outcome = message
@@ -509,13 +519,13 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
             lo = int(np.searchsorted(levels, best_margin, side="right")) - 1
             lo = max(lo, mid)
             hi = max(hi, lo)  # a level refuted only within HiGHS's tolerances
-        if verbose:
-            print(f"cover: level {level:.6g} {'reached' if chosen is not None else 'refuted'} ({outcome})")
+        progress(_log, f"cover: level {level:.6g} {'reached' if chosen is not None else 'refuted'} ({outcome})",
+                 verbose=verbose)
         history.append((time.perf_counter() - start, best_margin, float(levels[hi])))
     return best_set, best_margin, hi, status, nodes, n_milp
 
 
-def _cover_milp(rows, k, guard, threads):
+def _cover_milp(rows, k, guard, threads, *, log_prefix=""):
     """Is there a hitting set of size <= k for the rows' cover sets?
 
     Returns ``(chosen or None, kind, message, nodes)``; `kind` is "feasible",
@@ -536,9 +546,13 @@ def _cover_milp(rows, k, guard, threads):
         z=slice(0, n),
         t=-1,
     )
-    # HiGHS stays quiet even with verbose: one MIP log per level buries the level lines
-    h = _highs.new_highs(threads=threads, time_limit=guard.remaining(), mip_max_improving_sols=1)
-    _highs.pass_model(h, model)
+    # verbose shows the level lines only (one MIP log per level would bury them): the MIP
+    # logs are on the DEBUG logger
+    h = _highs.new_highs(threads=threads, time_limit=guard.remaining(), log_level=logging.DEBUG,
+                         log_prefix=log_prefix, mip_max_improving_sols=1)
+    if not _highs.pass_model(h, model, guard=guard):
+        status = guard.stop_reason()
+        return None, status, f"{_highs.stop_reason(status)} while loading a set-cover level into HiGHS", 0
     status, message, model_status = _highs.run_highs(h, guard)
     if model_status is None:  # left running: stopped from outside, nothing to read
         return None, status, message, 0
