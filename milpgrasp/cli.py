@@ -71,6 +71,15 @@ def flag_message(message, flags, rewrites=()):
 
 
 def main(argv=None):
+    status = _main(argv)
+    if argv is None and "milpgrasp.solvers._highs" in sys.modules:
+        # the command line (not a call with arguments): a HiGHS run that Ctrl-C or a
+        # limit left running must not abort the interpreter's shutdown
+        sys.modules["milpgrasp.solvers._highs"].exit_if_left_running(status)
+    return status
+
+
+def _main(argv):
     from ._logging import configure_cli, unconfigure_cli
 
     parser = build_parser()

@@ -158,3 +158,44 @@ def test_sigint_while_the_large_model_is_built_and_presolved(big_q1, default_sig
         assert r.status is Status.INTERRUPTED, (method, r.message)
         assert late is not None and late <= STOP_SLACK, (method, late, r.message)
         assert r.bound >= solve(big_q1, "saturate").margin - AGREE
+
+
+# -- the tow command under Ctrl-C ----------------------------------------------------------
+@pytest.mark.parametrize("delay", [0.0, 0.6])
+def test_tow_ctrl_c_writes_the_plan_and_exits_130_at_once(tmp_path, delay):
+    # a heavy load: an arrangement that cannot lift starts a refining round, which Ctrl-C
+    # must not (it went on solving for the rest of the rounds)
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import milpgrasp
+
+    js = tmp_path / "tow.json"
+    env = dict(os.environ, PYTHONPATH=str(Path(milpgrasp.__file__).resolve().parents[1]))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "milpgrasp", "tow", "--vehicles", "6", "--load", "5", "--candidates", "200",
+         "--directions", "3", "--method", "milp", "--time-limit", "60", "--json", str(js), "-vv"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True,
+    )
+    try:
+        started = False
+        for line in proc.stderr:  # HiGHS's log (-vv): the solve is under way
+            if "[milpgrasp.solvers.highs] Presolving model" in line:
+                started = True
+                break
+        time.sleep(delay)
+        sent = time.perf_counter()
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        elapsed = time.perf_counter() - sent
+    finally:
+        proc.kill()
+    assert started
+    assert proc.returncode == 130, err[-3000:]
+    assert elapsed <= STOP_SLACK + 1.0, f"exited {elapsed:.2f} s after the signal"
+    assert "status interrupted" in out and f"wrote {js}" in out
+    assert "interrupted: planned 1 of 1 loads" in err
+    (plan,) = json.loads(js.read_text())["plans"]
+    assert plan["result"]["status"] == "interrupted" and len(plan["result"]["selected"]) == 6

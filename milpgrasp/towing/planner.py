@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_bool, check_int
+from ..result import Status
 from ..tolerances import TOL
 from .loads import lift_capacity
 from .positions import elevation_angles
@@ -263,6 +264,8 @@ def _plan(problem, method, tie_break, refine, solve_options, *, stacklevel):
         ratio, y = lift_capacity(pos, g.points, g.load, min_rope_elevation=g.min_rope_elevation,
                                  return_direction=True)
         if ratio >= 1.0 - TOL.lift or result.margin < 0 or n_cuts >= refine or y is None:
+            break
+        if result.status is Status.INTERRUPTED:  # Ctrl-C ends the planning, not only this round
             break
         refined = _with_direction(problem, y)
         if refined is None:
