@@ -199,3 +199,37 @@ def test_tow_ctrl_c_writes_the_plan_and_exits_130_at_once(tmp_path, delay):
     assert "interrupted: planned 1 of 1 loads" in err
     (plan,) = json.loads(js.read_text())["plans"]
     assert plan["result"]["status"] == "interrupted" and len(plan["result"]["selected"]) == 6
+
+
+def test_sigint_while_highs_runs_under_pyomo(default_sigint, monkeypatch):
+    # Pyomo's solve() ran HiGHS on the calling thread, where Ctrl-C waited for presolve and
+    # the root LP (1.4-3.8 s on brain Q1 at 400 candidates); now HiGHS runs on Pyomo's
+    # instance under the guard. The signal is sent 1 s after HiGHS starts (the real
+    # run_highs, wrapped to see that moment).
+    from milpgrasp.solvers import _highs
+
+    problem = random_table(5, n_directions=600, n_candidates=60, k=7, metric="q1")
+    real = _highs.run_highs
+    sent = {}
+
+    def run_highs(h, guard=None):
+        def fire():
+            sent["at"] = time.perf_counter()
+            os.kill(os.getpid(), signal.SIGINT)
+
+        timer = threading.Timer(1.0, fire)
+        timer.start()
+        try:
+            return real(h, guard)
+        finally:
+            timer.cancel()  # HiGHS done within the second: no signal outside the solve
+            sent["timer"] = timer
+
+    monkeypatch.setattr(_highs, "run_highs", run_highs)
+    r = solve(problem, "pyomo", time_limit=120)
+    returned = time.perf_counter()
+    sent["timer"].join()
+    assert "at" in sent, r.message  # HiGHS ran for a second
+    assert r.status is Status.INTERRUPTED, r.message
+    assert returned - sent["at"] <= STOP_SLACK, (returned - sent["at"], r.message)
+    assert r.bound >= solve(problem, "saturate").margin - AGREE

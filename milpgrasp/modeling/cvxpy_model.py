@@ -286,8 +286,11 @@ def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     try:
         # cvxpy's compilation cannot be interrupted: it runs in a worker thread that is
         # ended (and its work dropped) when Ctrl-C or the clock stops the solve first
+        # (the SciPy back end: cvxpy's default C++ one held the GIL for 2.5 s at a stretch on
+        # the Q1 model of brain at 400 candidates, so that neither Ctrl-C nor the clock was
+        # seen meanwhile; the SciPy one compiles it in half the time with no pause over 0.05 s)
         data, chain, inverse_data = _highs.call_guarded(
-            lambda: model.get_problem_data(solver, verbose=compile_log), guard, cancel=True
+            lambda: model.get_problem_data(solver, verbose=compile_log, canon_backend="SCIPY"), guard, cancel=True
         )
     except _highs.Stopped as stop:
         return stopped(stop.status, f"cvxpy: {stop.reason} while compiling the model")

@@ -415,8 +415,12 @@ def guarded_status(model_status, guard=None):
     return status, message
 
 
-class BuildCancelled(Exception):
-    """Raised inside a worker thread of :func:`call_guarded` to end a step nobody awaits."""
+class BuildCancelled(BaseException):
+    """Raised inside a worker thread of :func:`call_guarded` to end a step nobody awaits.
+
+    A BaseException, as KeyboardInterrupt: a library's ``except Exception`` must not take it
+    for a failure and go on another way.
+    """
 
 
 # how long call_guarded waits for a cancelled worker to end (it runs Python code, where an
