@@ -231,3 +231,18 @@ def test_select_vv_shows_solver_logs_on_stderr_and_keeps_stdout_for_the_summary(
     assert "[milpgrasp.solvers.highs] " in err and "MIP has" in err
     if method == "cover":
         assert "cover: level" in err  # the level lines (progress, INFO)
+
+
+def test_select_json_dash_with_solver_logs_keeps_stdout_for_the_json(capfd, tmp_path, monkeypatch):
+    import json
+
+    from milpgrasp.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    capfd.readouterr()
+    rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", "milp",
+               "--time-limit", "20", "--json", "-", "-vv"])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    assert len(json.loads(out)["selected"]) == 7  # stdout is the JSON and nothing else
+    assert "[milpgrasp.solvers.highs] " in err and err.count("\n") > 20
