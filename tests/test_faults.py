@@ -158,3 +158,78 @@ def test_sigint_while_the_large_model_is_built_and_presolved(big_q1, default_sig
         assert r.status is Status.INTERRUPTED, (method, r.message)
         assert late is not None and late <= STOP_SLACK, (method, late, r.message)
         assert r.bound >= solve(big_q1, "saturate").margin - AGREE
+
+
+# -- the tow command under Ctrl-C ----------------------------------------------------------
+@pytest.mark.parametrize("delay", [0.0, 0.6])
+def test_tow_ctrl_c_writes_the_plan_and_exits_130_at_once(tmp_path, delay):
+    # a heavy load: an arrangement that cannot lift starts a refining round, which Ctrl-C
+    # must not (it went on solving for the rest of the rounds)
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import milpgrasp
+
+    js = tmp_path / "tow.json"
+    env = dict(os.environ, PYTHONPATH=str(Path(milpgrasp.__file__).resolve().parents[1]))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "milpgrasp", "tow", "--vehicles", "6", "--load", "5", "--candidates", "200",
+         "--directions", "3", "--method", "milp", "--time-limit", "60", "--json", str(js), "-vv"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True,
+    )
+    try:
+        started = False
+        for line in proc.stderr:  # HiGHS's log (-vv): the solve is under way
+            if "[milpgrasp.solvers.highs] Presolving model" in line:
+                started = True
+                break
+        time.sleep(delay)
+        sent = time.perf_counter()
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        elapsed = time.perf_counter() - sent
+    finally:
+        proc.kill()
+    assert started
+    assert proc.returncode == 130, err[-3000:]
+    assert elapsed <= STOP_SLACK + 1.0, f"exited {elapsed:.2f} s after the signal"
+    assert "status interrupted" in out and f"wrote {js}" in out
+    assert "interrupted: planned 1 of 1 loads" in err
+    (plan,) = json.loads(js.read_text())["plans"]
+    assert plan["result"]["status"] == "interrupted" and len(plan["result"]["selected"]) == 6
+
+
+def test_sigint_while_highs_runs_under_pyomo(default_sigint, monkeypatch):
+    # Pyomo's solve() ran HiGHS on the calling thread, where Ctrl-C waited for presolve and
+    # the root LP (1.4-3.8 s on brain Q1 at 400 candidates); now HiGHS runs on Pyomo's
+    # instance under the guard. The signal is sent 1 s after HiGHS starts (the real
+    # run_highs, wrapped to see that moment).
+    from milpgrasp.solvers import _highs
+
+    problem = random_table(5, n_directions=600, n_candidates=60, k=7, metric="q1")
+    real = _highs.run_highs
+    sent = {}
+
+    def run_highs(h, guard=None):
+        def fire():
+            sent["at"] = time.perf_counter()
+            os.kill(os.getpid(), signal.SIGINT)
+
+        timer = threading.Timer(1.0, fire)
+        timer.start()
+        try:
+            return real(h, guard)
+        finally:
+            timer.cancel()  # HiGHS done within the second: no signal outside the solve
+            sent["timer"] = timer
+
+    monkeypatch.setattr(_highs, "run_highs", run_highs)
+    r = solve(problem, "pyomo", time_limit=120)
+    returned = time.perf_counter()
+    sent["timer"].join()
+    assert "at" in sent, r.message  # HiGHS ran for a second
+    assert r.status is Status.INTERRUPTED, r.message
+    assert returned - sent["at"] <= STOP_SLACK, (returned - sent["at"], r.message)
+    assert r.bound >= solve(problem, "saturate").margin - AGREE

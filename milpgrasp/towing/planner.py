@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validation import check_bool, check_int
+from ..result import Status
 from ..tolerances import TOL
 from .loads import lift_capacity
 from .positions import elevation_angles
@@ -289,6 +290,8 @@ def _plan(problem: Any, method: str, tie_break: bool, refine: int, solve_options
         ratio, y = lift_capacity(pos, g.points, g.load, min_rope_elevation=g.min_rope_elevation,
                                  return_direction=True)
         if ratio >= 1.0 - TOL.lift or result.margin < 0 or n_cuts >= refine or y is None:
+            break
+        if result.status is Status.INTERRUPTED:  # Ctrl-C ends the planning, not only this round
             break
         refined = _with_direction(problem, y)
         if refined is None:
