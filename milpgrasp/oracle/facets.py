@@ -1,11 +1,24 @@
-"""Facet enumeration for Q∞ of polytopes (method ``"facets"``), and the rank test for flat sets."""
+"""Facet enumeration for Q∞ of polytopes (method ``"facets"``), and the rank test for flat sets.
+
+Two implementations visit the same normals: the compiled scan of :mod:`.kernels` (used once
+the enumeration is large enough for numba's one-time start, about half a second per process,
+to pay) and the vectorised numpy expansion of :func:`milpgrasp.metrics._zonotope_normals`
+(the reference, and the path for small sets). The tests compare them.
+"""
+
+from math import comb
 
 import numpy as np
 
+from .._interrupt import Deferred
 from ..tolerances import TOL
 
 #: Facet enumeration is used while it visits at most this many (dim-1)-subsets of edges.
 _MAX_ENUMERATED = 1_500_000
+#: From this many (dim-1)-subsets on, the compiled scan is used.
+_COMPILED_FROM = 3_000
+#: Lowest values the compiled scan keeps (duplicates of one facet among them are merged later).
+_KEEP = 64
 
 
 def _rank(x):
@@ -15,8 +28,21 @@ def _rank(x):
     return 0 if s[0] <= TOL.zero else int(np.sum(s > TOL.rank * s[0]))
 
 
-def _facets(sets, best):
-    """Q∞ of polytopes: ``phi_poly`` at +-every normal of ``dim - 1`` edge directions."""
+def _facets(sets, best, *, compiled=None):
+    """Q∞ of polytopes: ``phi_poly`` at +-every normal of ``dim - 1`` edge directions.
+
+    `compiled` None chooses by size (``_COMPILED_FROM``); True or False forces a path.
+    Returns the number of normals evaluated.
+    """
+    if compiled is None:
+        compiled = comb(sets.edges.shape[0], sets.dim - 1) >= _COMPILED_FROM
+    if compiled:
+        return _facets_compiled(sets, best)
+    return _facets_reference(sets, best)
+
+
+def _facets_reference(sets, best):
+    """The numpy path: every normal in chunks, evaluated by ``sets.phi_poly``."""
     from ..metrics import _zonotope_normals
 
     n = 0
@@ -25,3 +51,117 @@ def _facets(sets, best):
         best.add(sets.phi_poly(both), both)
         n += both.shape[0]
     return n
+
+
+def _kernels():
+    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+        from . import kernels
+    return kernels
+
+
+def _facets_compiled(sets, best):
+    """The compiled scan; its lowest values are re-evaluated by ``sets.phi_poly`` (numpy)."""
+    kernels = _kernels()
+    dim = sets.dim
+    keep = max(_KEEP, 8 * best.count)
+    vals = np.full(keep, np.inf)
+    dirs = np.zeros((keep, dim))
+    # fresh writeable copies: numba compiles (and caches) one specialisation per array type
+    n, _ = kernels.facet_scan(np.array(sets.edges, dtype=np.float64, order="C"),
+                              np.array(sets.verts, dtype=np.float64, order="C"),
+                              np.array(sets.center, dtype=np.float64, order="C"), vals, dirs, np.inf, -np.inf, 1)
+    found = np.isfinite(vals)
+    if found.any():
+        d = dirs[found]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        best.add(sets.phi_poly(d), d)
+    return int(n)
+
+
+def _separation_applies(sets):
+    """Whether :func:`separate`'s compiled threshold scan applies (Q∞ of polytopes, enumerable)."""
+    if sets.metric != "qinf" or not sets.polyhedral or sets.edges is None:
+        return False
+    n = comb(sets.edges.shape[0], sets.dim - 1)
+    return _COMPILED_FROM <= n <= _MAX_ENUMERATED
+
+
+def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4):
+    """The true quality of `selected` where it matters to a lazy-row loop, by a thresholded scan.
+
+    Q∞ of polytopes (frictionless, pyramid) with an enumerable facet set: the compiled scan
+    examines only facets whose value can go below `threshold` (a known value of the set, e.g.
+    its table margin, attained at the unit `direction`), and stops early once it holds
+    `count` of them and the lowest is at most `stop_below` (the set then cannot beat an
+    incumbent worth `stop_below`). Otherwise, and whenever the disturbance centre may lie on
+    or outside the set, this is :func:`milpgrasp.oracle.true_quality` with `count`.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts`.
+    selected : sequence of int
+    threshold : float
+        ``phi(direction)``: an upper bound on the set's true margin.
+    direction : (dim,) float
+        A unit direction where ``phi`` is `threshold`.
+    stop_below : float, default -inf
+    count : int, default 4
+
+    Returns
+    -------
+    TrueQuality
+        When the scan completed (always when `stop_below` is ``-inf``), exact as
+        :func:`true_quality` is: ``lower == upper`` up to the exactness width, and
+        `directions` the lowest facet normals below `threshold` (or `direction` when none
+        is). When it stopped early, ``exact=False`` with ``lower = -inf``, `upper` the
+        lowest value found and `directions` the facet normals below `threshold` found.
+    """
+    import time
+
+    from .api import _problem_sets, true_quality
+    from .result import TrueQuality, _Best, _tol
+
+    start = time.perf_counter()
+    sets = _problem_sets(problem, selected)
+    threshold = float(threshold)
+    if (not _separation_applies(sets) or not np.isfinite(threshold) or threshold <= _tol(0.0)
+            or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
+        return true_quality(problem, selected, count=count)
+    kernels = _kernels()
+    keep = max(16, 4 * count)
+    vals = np.full(keep, np.inf)
+    dirs = np.zeros((keep, sets.dim))
+    n, complete = kernels.facet_scan(np.array(sets.edges, dtype=np.float64, order="C"),
+                                     np.array(sets.verts, dtype=np.float64, order="C"),
+                                     np.array(sets.center, dtype=np.float64, order="C"), vals, dirs,
+                                     threshold, float(stop_below), count)
+    best = _Best(count)
+    found = np.isfinite(vals)
+    if found.any():
+        d = dirs[found] / np.linalg.norm(dirs[found], axis=1, keepdims=True)
+        best.add(sets.phi(d), d)
+    if best.value <= _tol(0.0):
+        # the centre on or outside the set: the projection decides (the full oracle)
+        return true_quality(problem, selected, count=count)
+    if not complete:
+        upper = best.value
+        return TrueQuality(margin=upper, quality=max(upper, 0.0), lower=-np.inf, upper=upper, exact=False,
+                           directions=best.dirs.copy(), method="facets", evaluations=int(n),
+                           message=f"stopped early at a value <= {stop_below:.6g} ({n} facet normals)",
+                           wall_time=time.perf_counter() - start)
+    y = np.asarray(direction, dtype=np.float64).reshape(1, -1)
+    y = y / np.linalg.norm(y)
+    at_direction = float(sets.phi(y)[0])
+    if best.dirs is None:
+        # no facet below the threshold: the minimum is the threshold, attained at `direction`
+        best.add(np.array([at_direction]), y)
+        lower = min(threshold, at_direction)
+    else:
+        lower = best.value
+    upper = best.value
+    return TrueQuality(margin=upper, quality=max(upper, 0.0), lower=float(min(lower, upper)), upper=upper,
+                       exact=bool(upper - min(lower, upper) <= 1.01 * _tol(upper)), directions=best.dirs.copy(),
+                       method="facets", evaluations=int(n),
+                       message=f"exact (facets, {n} facet normals, those above {threshold:.6g} abandoned early)",
+                       wall_time=time.perf_counter() - start)

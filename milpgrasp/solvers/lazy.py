@@ -22,7 +22,6 @@ status. The rows only grow: each round's table is a superset of the previous one
 """
 
 import inspect
-import itertools
 import math
 import time
 
@@ -113,6 +112,22 @@ class _Loop:
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
 
+    def threshold_truth(self, selected, values):
+        """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.facets.separate`).
+
+        `values` are the set's rows on `current`. Only facets below the set's table margin
+        are examined; the scan stops early once the set is shown not to beat the incumbent
+        (its value is then only bounded, and :meth:`keep` passes it over, as it would the
+        exact value). For the other wrench-set models this is :meth:`truth`.
+        """
+        from ..oracle.facets import separate
+
+        j = int(np.argmin(values))
+        stop_below = self.best[1].lower if self.best is not None else -np.inf
+        return separate(self.problem, selected, threshold=float(values[j]),
+                        direction=self.current.geometry.directions[j], stop_below=stop_below,
+                        count=_ROWS_PER_ROUND)
+
     def look(self, selected, budget, table_margin=None):
         """Evaluate `selected`, keep it if best, grow the table; True when it has converged.
 
@@ -120,11 +135,14 @@ class _Loop:
         `current` (a method that grew its own table through `separate`).
         """
         self.rounds += 1
-        truth = self.truth(selected, budget)
+        if table_margin is None:
+            values = self.current.values(selected)
+            table_margin = float(values.min())
+            truth = self.threshold_truth(selected, values)
+        else:
+            truth = self.truth(selected, budget)
         self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
-        if table_margin is None:
-            table_margin = self.current.margin(selected)
         if _converged(table_margin, truth):
             return True
         if truth.directions.size:
@@ -181,7 +199,7 @@ class _Loop:
                     break
                 previous = selected
                 if polish:
-                    selected, _ = polish_indices(self.current, selected)
+                    selected, _ = polish_indices(self.current, selected, compiled=True)
                 else:
                     with table_results():
                         selected = first(self.current, **options).selected
@@ -258,11 +276,18 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     `n_near` most orthogonal edges are tried. Returns the unit directions whose value is
     below the set's table margin (at most ``_ROWS_PER_ROUND``), or None. Any direction is a
     valid row, so this may only miss a violation, never report a false one.
+
+    The normals of each row's subsets and their values come from the compiled facet scan
+    (:func:`milpgrasp.oracle.kernels.facet_scan` on the row's near edges); the values of
+    those returned are recomputed from the support function.
     """
+    from ..oracle.facets import _kernels
+
     geo = problem.geometry
     if problem.metric != "qinf" or not geo.friction.polyhedral:
         return None
     gens = geo.friction.generators(geo.bases[selected])  # (k, g, dim)
+    verts = np.array(gens, dtype=np.float64, order="C")
     dim = gens.shape[2]
     if gens.shape[1] > 1:  # a pyramid: its apex edges and the edges of its base
         gens = np.concatenate([gens, gens - np.roll(gens, 1, axis=1)], axis=1)
@@ -273,16 +298,22 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
     values = table.values(selected)
     margin = float(values.min())
-    near_sets = []
+    limit = margin - TOL.bound * max(1.0, abs(margin))
+    kernels = _kernels()
+    center = np.array(geo.center, dtype=np.float64)
+    found = []
     for j in np.argsort(values)[:n_starts]:
         near = np.argsort(np.abs(unit @ table.geometry.directions[j]))[: min(n_near, len(unit))]
-        near_sets.extend(itertools.combinations(near.tolist(), dim - 1))
-    subsets = unit[np.array(sorted(set(near_sets)), dtype=np.intp)]  # (m, dim-1, dim)
-    _, sing, vt = np.linalg.svd(subsets, full_matrices=True)
-    normals = vt[sing[:, -1] > TOL.rank, -1, :]  # the rows that span dim - 1 dimensions
+        vals = np.full(_ROWS_PER_ROUND, np.inf)
+        dirs = np.zeros((_ROWS_PER_ROUND, dim))
+        kernels.facet_scan(np.array(unit[near], order="C"), verts, center, vals, dirs, limit, -np.inf, 1)
+        found.append(dirs[np.isfinite(vals)])
+    normals = np.vstack(found)
     if not len(normals):
         return None
-    normals = np.vstack([normals, -normals])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    _, first = np.unique(np.round(normals, 12), axis=0, return_index=True)
+    normals = normals[np.sort(first)]  # one row per facet (the rows' near edges overlap)
     phi = geo.friction.support(geo.bases[selected], normals).sum(axis=1) - normals @ geo.center
     below = np.flatnonzero(phi < margin - TOL.bound * max(1.0, abs(margin)))
     if not below.size:

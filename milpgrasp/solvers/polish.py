@@ -16,7 +16,10 @@ rounding made the search's set worse.
 Swaps are screened before they are evaluated in full: for each ``o`` the minimum over
 the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every swap
 ``(o, i)``, and only the swaps whose bound reaches the current margin are evaluated on
-every row (the rest can neither improve nor tie).
+every row (the rest can neither improve nor tie). With ``compiled=True`` (``"qinf"`` only) the
+same margins are computed by :func:`._polish_kernel.swap_margins` (numba): each swap is
+abandoned at the first row that puts it below the current margin, which gives the same
+choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it.
 """
 
 import math
@@ -38,7 +41,59 @@ def _count_at_min(w, level, tol):
     return (w <= level + tol).sum(axis=-1)
 
 
-def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None):
+class _Columns:
+    """``cols[idx]``: the columns ``idx`` of a table as rows (``support[:, idx].T``), without
+    transposing the whole table."""
+
+    def __init__(self, support):
+        self.support = support
+
+    def __getitem__(self, idx):
+        return self.support[:, idx].T
+
+
+class _LazyBases:
+    """``bases[r] = v - cols[sel[outs[r]]]`` on demand (the plateau step needs only a few)."""
+
+    def __init__(self, v, cols, sel, outs):
+        self.v, self.cols, self.sel, self.outs = v, cols, sel, outs
+
+    def __getitem__(self, r):
+        return self.v - self.cols[self.sel[self.outs[r]]]
+
+
+def _visit_order(v, head=256):
+    """Row order for the kernel: the `head` weakest rows by value, then the others as stored
+    (any permutation gives the same margins; the weakest rows first abandon most swaps)."""
+    if v.size <= head:
+        return np.argsort(v).astype(np.int64)
+    first = np.argpartition(v, head - 1)[:head]
+    first = first[np.argsort(v[first])]
+    rest = np.ones(v.size, dtype=bool)
+    rest[first] = False
+    return np.concatenate([first, np.flatnonzero(rest)]).astype(np.int64)
+
+
+def _readonly(a):
+    """`a` as a read-only C-contiguous float64 array (no copy when it is one already): numba
+    compiles (and caches) one specialisation per array type, so the kernels always get this one."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
+def _kernel():
+    from .._interrupt import Deferred
+
+    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+        from . import _polish_kernel
+    return _polish_kernel
+
+
+def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None,
+                   compiled=False):
     """Swap local search from `selected`, never moving `include` out or `exclude` in.
 
     Parameters
@@ -55,6 +110,9 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     stop : callable, optional
         Called before each swap is searched for; when it returns True the search ends with
         the set so far (the branch-and-bound's clock and Ctrl-C).
+    compiled : bool, default False
+        Evaluate the swaps of a ``"qinf"`` table with the compiled kernel (same result; it
+        pays numba's one-time start, about half a second per process). Ignored for ``"q1"``.
 
     Returns
     -------
@@ -72,8 +130,14 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     support = problem.support
     n_directions, n_candidates = support.shape
     is_sum = problem.metric == "qinf"
-    # cols[i]: candidate i's contribution (offset folded in for "q1")
-    if is_sum:
+    kernel = _kernel() if compiled and is_sum else None
+    # cols[i]: candidate i's contribution (offset folded in for "q1"); the kernel reads the table
+    # as stored, cols gives candidate i's column as its row
+    if kernel is not None:
+        cols = _Columns(_readonly(support))
+        offset = _readonly(problem.offset)
+        empty = -problem.offset
+    elif is_sum:
         cols = np.ascontiguousarray(support.T)
         empty = -problem.offset
     else:
@@ -86,12 +150,19 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     fixed_out[exclude] = True
 
     def values(sel):
+        if kernel is not None:
+            out = np.empty(n_directions)
+            kernel.set_values(cols.support, offset, sel.astype(np.int64), out)
+            return out
         return empty + cols[sel].sum(axis=0) if is_sum else np.maximum(empty, cols[sel].max(axis=0))
 
     sel = start_sel.copy()
     v = values(sel)
     margin = float(v.min())
-    scale = max(1.0, float(np.abs(cols).max()))
+    if kernel is not None:
+        scale = max(1.0, float(support.max()), -float(support.min()))
+    else:
+        scale = max(1.0, float(np.abs(cols).max()))
     tol = 1e-9 * scale
     count = int(_count_at_min(v, margin, tol))
     n_swaps = 0
@@ -104,7 +175,7 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         ins = np.flatnonzero(~in_set & ~fixed_out)
         if not outs or ins.size == 0:
             break
-        cand = cols[ins]
+        cand = cols[ins] if kernel is None else None
         if not is_sum:
             block = cols[sel]
             top_pos = np.argmax(block, axis=0)
@@ -115,7 +186,11 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
                 second = empty
         bases = []
         margins = np.empty((len(outs), ins.size))
-        for r, p in enumerate(outs):
+        if kernel is not None:
+            order = _visit_order(v)
+            kernel.swap_margins(cols.support, v, order, sel[outs].astype(np.int64), ins.astype(np.int64), margin, margins)
+            bases = _LazyBases(v, cols, sel, outs)
+        for r, p in enumerate(outs if kernel is None else ()):
             base = v - cols[sel[p]] if is_sum else np.where(top_pos == p, second, first)
             bases.append(base)
             if n_directions > 2 * _SCREEN_ROWS:
@@ -146,7 +221,12 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
             for r in np.unique(rr):
                 cs = cc[rr == r]
                 base = bases[r]
-                w = cand[cs] + base if is_sum else np.maximum(cand[cs], base)
+                if kernel is not None:
+                    w = cols[ins[cs]] + base
+                elif is_sum:
+                    w = cand[cs] + base
+                else:
+                    w = np.maximum(cand[cs], base)
                 cnt = _count_at_min(w, margin, tol)
                 j = int(np.argmin(cnt))
                 if cnt[j] < best_count:
