@@ -23,7 +23,12 @@ Usage::
 
     python -m benchmarks true_quality [--models airplane,gun] [--k 7,11 | --k 7:39:4]
                                       [--exact-time-limit S] [--no-write] [--figure PNG]
-                                      [--section NAME]
+                                      [--section NAME] [--methods saturate+polish]
+
+The true-metric loop runs compiled code (numba: the facet scan of the oracle and the polish's
+swap evaluation); its one-time load in a fresh process (about half a second on an idle
+machine) is paid once before the timed runs (:func:`warm_up`) and reported on its own.
+``--methods`` restricts the heuristics run (a quick timing of the target method alone).
 
 With ``--figure`` (default ``docs/figures/fig2_true.png`` when the section is written) the
 paper's Figure 2 is drawn from the same runs in three panels: the grid value of the sets
@@ -70,10 +75,29 @@ def parse_ks(text):
     return tuple(int(x) for x in text.split(","))
 
 
-def runs(exact_time_limit, *, seed=0):
+def warm_up():
+    """Load the compiled code of the true-metric loop once (seconds): the facet scan of a set
+    large enough to take it, and the compiled polish on a small table."""
+    import time
+
+    import numpy as np
+
+    from milpgrasp import SelectionProblem
+    from milpgrasp.oracle import set_true_quality
+    from milpgrasp.solvers.polish import polish_indices
+
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    set_true_quality(rng.normal(size=(15, 6)), center=np.zeros(6))  # C(15, 5) subsets: the compiled scan
+    table = SelectionProblem(rng.random((8, 5)), 2)
+    polish_indices(table, [0, 1], compiled=True)
+    return time.perf_counter() - t0
+
+
+def runs(exact_time_limit, *, seed=0, methods=HEURISTICS):
     """``[(label, method, options)]``: the runs made on every instance."""
     out = []
-    for method in HEURISTICS:
+    for method in methods:
         extra = {"rng": seed} if method == "random" else {}
         for directions in ("grid", "true"):
             out.append((f"{method} ({directions})", method, {"directions": directions, **extra}))
@@ -83,9 +107,9 @@ def runs(exact_time_limit, *, seed=0):
     return out
 
 
-def measure(models, ks, exact_time_limit, *, seed=0):
+def measure(models, ks, exact_time_limit, *, seed=0, methods=HEURISTICS):
     """``{(model, k): {label: record}}`` with record = dict(grid, true, exact, time, status)."""
-    plan = runs(exact_time_limit, seed=seed)
+    plan = runs(exact_time_limit, seed=seed, methods=methods)
     data = {}
     for name in models:
         for k in ks:
@@ -240,6 +264,9 @@ def main(argv=()):
     )
     parser.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")
     parser.add_argument(
+        "--methods", default=",".join(HEURISTICS), help="the heuristics to run, comma separated (default: all)"
+    )
+    parser.add_argument(
         "--section", default="true_quality",
         help="the section of docs/benchmarks.md to write (another name keeps a partial run beside the full one)",
     )
@@ -250,7 +277,13 @@ def main(argv=()):
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = parse_ks(args.k)
-    data, plan = measure(models, ks, args.exact_time_limit, seed=args.seed)
+    methods = tuple(m for m in args.methods.split(",") if m)
+    unknown = sorted(set(methods) - set(HEURISTICS))
+    if unknown:
+        parser.error(f"--methods: unknown {', '.join(unknown)}; choose from {', '.join(HEURISTICS)}")
+    warm = warm_up()
+    print(f"compiled code loaded in {warm:.2f} s (before the timed runs)", flush=True)
+    data, plan = measure(models, ks, args.exact_time_limit, seed=args.seed, methods=methods)
     labels = [label for label, _, _ in plan]
     figure = args.figure or (None if args.no_write or args.section != "true_quality" else FIGURE)
     rows_true, rows_grid, rows_sum, target = report(data, labels, args.exact_time_limit)
@@ -265,7 +298,8 @@ def main(argv=()):
         part
         for part in [
             f"Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores (times are wall times of one run "
-            "on a shared machine).",
+            f"on a shared machine). The compiled code of the true-metric loop (numba) was loaded once before the "
+            f"timed runs, in {warm:.2f} s; a fresh process pays that once.",
             f"Instances: {', '.join(models)}; 100 random faces (seed {args.seed}), frictionless Q∞, resolution 3 "
             f"(2,916 directions in 6-D), k = {', '.join(map(str, ks))}. Each heuristic runs with "
             "`directions=\"grid\"` (optimise the sampled table, the paper's setting) and `directions=\"true\"` "

@@ -19,6 +19,14 @@ The incumbent is the best set by true value over all rounds and the reported bou
 smallest round bound, so the result's bound is a proof for the true metric whenever the
 method gives one; a limit reached between or within rounds returns both with the limit's
 status. The rows only grow: each round's table is a superset of the previous one.
+
+Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
+only what the loop needs (:func:`milpgrasp.oracle.facets.separate`): the compiled scan
+abandons every facet whose value cannot go below the set's table margin, and stops once it
+holds a few violated facets and the set is shown not to beat the incumbent (its exact value
+could not change the incumbent, so it is not computed); every set that is kept, and every
+converged one, still has its exact true value. Between looks, cheap cuts from facets near the
+table's weakest rows (:func:`_near_facets`), and the polish evaluates its swaps compiled.
 """
 
 import inspect
