@@ -86,7 +86,7 @@ def _separation_applies(sets):
     return _COMPILED_FROM <= n <= _MAX_ENUMERATED
 
 
-def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4):
+def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4, time_limit=None):
     """The true quality of `selected` where it matters to a lazy-row loop, by a thresholded scan.
 
     Q∞ of polytopes (frictionless, pyramid) with an enumerable facet set: the compiled scan
@@ -107,6 +107,9 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
         A unit direction where ``phi`` is `threshold`.
     stop_below : float, default -inf
     count : int, default 4
+    time_limit : float, optional
+        Passed to :func:`true_quality` when that answers (the scan itself is not timed: it
+        visits at most ``_MAX_ENUMERATED`` subsets, well under a second).
 
     Returns
     -------
@@ -127,7 +130,7 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     threshold = float(threshold)
     if (not _separation_applies(sets) or not np.isfinite(threshold) or threshold <= _tol(0.0)
             or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
-        return true_quality(problem, selected, count=count)
+        return true_quality(problem, selected, count=count, time_limit=time_limit)
     kernels = _kernels()
     keep = max(16, 4 * count)
     vals = np.full(keep, np.inf)
@@ -143,7 +146,7 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
         best.add(sets.phi(d), d)
     if best.value <= _tol(0.0):
         # the centre on or outside the set: the projection decides (the full oracle)
-        return true_quality(problem, selected, count=count)
+        return true_quality(problem, selected, count=count, time_limit=time_limit)
     if not complete:
         upper = best.value
         return TrueQuality(margin=upper, quality=max(upper, 0.0), lower=-np.inf, upper=upper, exact=False,
@@ -165,3 +168,4 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
                        method="facets", evaluations=int(n),
                        message=f"exact (facets, {n} facet normals, those above {threshold:.6g} abandoned early)",
                        wall_time=time.perf_counter() - start)
+

@@ -107,26 +107,29 @@ class _Loop:
     def expired(self):
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
+    def oracle_limit(self, budget):
+        """Seconds for one oracle call: `budget` and what is left of the limit (None: no limit)."""
+        left = self.remaining()
+        return budget if left is None else (left if budget is None else min(budget, left))
+
     def truth(self, selected, budget):
         """The oracle on `selected`, within `budget` seconds and what is left of the limit."""
         from ..oracle import true_quality
 
-        left = self.remaining()
-        limit = budget if left is None else (left if budget is None else min(budget, left))
-        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=limit)
+        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
 
-    def threshold_truth(self, selected, values):
+    def threshold_truth(self, selected, values, budget):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.facets.separate`).
 
         `values` are the set's rows on `current`. Only facets below the set's table margin
         are examined; the scan stops early once the set is shown not to beat the incumbent
         (its value is then only bounded, and :meth:`keep` passes it over, as it would the
-        exact value). For the other wrench-set models this is :meth:`truth`.
+        exact value). For the other wrench-set models this is :meth:`truth` (with `budget`).
         """
         from ..oracle.facets import separate
 
@@ -134,7 +137,7 @@ class _Loop:
         stop_below = self.best[1].lower if self.best is not None else -np.inf
         return separate(self.problem, selected, threshold=float(values[j]),
                         direction=self.current.geometry.directions[j], stop_below=stop_below,
-                        count=_ROWS_PER_ROUND)
+                        count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
 
     def look(self, selected, budget, table_margin=None):
         """Evaluate `selected`, keep it if best, grow the table; True when it has converged.
@@ -146,7 +149,7 @@ class _Loop:
         if table_margin is None:
             values = self.current.values(selected)
             table_margin = float(values.min())
-            truth = self.threshold_truth(selected, values)
+            truth = self.threshold_truth(selected, values, budget)
         else:
             truth = self.truth(selected, budget)
         self.keep(selected, truth)
