@@ -599,3 +599,19 @@ def test_cli_tow_min_separation(tmp_path, capsys):
     assert _closest(np.array(data["plans"][0]["positions"])) >= 3.5
     assert main(["tow", "--min-separation", "-2", "--candidates", "10", "--directions", "1"]) == 2
     assert "`--min-separation` must be >= 0" in capsys.readouterr().err
+
+
+def test_one_time_limit_covers_every_refining_round():
+    # a heavy load: the first set cannot lift it exactly, so the plan refines the table and
+    # selects again; the rounds share the limit (each used to get the whole limit again)
+    import time
+    import warnings
+
+    problem = towing.towing_problem("corners", 6, load=5, n_candidates=200)
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", towing.LiftWarning)
+        p = towing.plan_from_problem(problem, method="milp", time_limit=2.0)
+    elapsed = time.perf_counter() - start
+    assert p.result.status.value == "time_limit" and p.n_cuts >= 1  # it did refine
+    assert elapsed < 2.0 + 1.2, elapsed  # two full rounds would take 4 s

@@ -52,7 +52,7 @@ ANNOTATED = [
 #: Modules not annotated yet (patterns); their public names are skipped. Empty it as they are done.
 NOT_YET_ANNOTATED = [
     "milpgrasp/solvers/*",  # but solvers/__init__.py, which is in ANNOTATED
-    "milpgrasp/modeling/*",
+    "milpgrasp/modeling/*",  # but modeling/__init__.py (to_cvxpy, to_pyomo), which is in ANNOTATED
     "milpgrasp/commands/*",
 ]
 

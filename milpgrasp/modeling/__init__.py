@@ -11,17 +11,24 @@ one of these functions is called; a missing layer raises ImportError saying what
 install.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..problem import SelectionProblem
+
 __all__ = ["to_cvxpy", "to_pyomo"]
 
 
-def to_cvxpy(problem, relax=False):
+def to_cvxpy(problem: SelectionProblem, relax: bool = False) -> Any:
     """The selection model as a :class:`cvxpy.Problem`; see :func:`milpgrasp.modeling.cvxpy_model.to_cvxpy`."""
     from .cvxpy_model import to_cvxpy as build
 
     return build(problem, relax=relax)
 
 
-def to_pyomo(problem, relax=False):
+def to_pyomo(problem: SelectionProblem, relax: bool = False) -> Any:
     """The selection model as a Pyomo ``ConcreteModel``; see :func:`milpgrasp.modeling.pyomo_model.to_pyomo`."""
     from .pyomo_model import to_pyomo as build
 

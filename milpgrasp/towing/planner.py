@@ -12,6 +12,7 @@ separation between vehicles (the table's conflicts) is kept through both steps.
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -142,7 +143,8 @@ def plan(payload_points: Any, n_vehicles: int, *, load: Any = 1.0, method: str =
     tie_break, refine :
         See :func:`plan_from_problem`.
     **solve_options
-        Passed to :func:`milpgrasp.solve` (e.g. ``time_limit``, ``rng``).
+        Passed to :func:`milpgrasp.solve` (e.g. ``time_limit``, ``rng``); a ``time_limit`` covers
+        the whole plan, its refining rounds included.
 
     Returns
     -------
@@ -199,8 +201,6 @@ def _select_discriminating(problem: SelectionProblem, method: str, solve_options
     re-evaluated on the full table and a bound ``b`` of the reduced problem becomes
     ``min(b, c)``.
     """
-    import time
-
     from ..problem import SelectionProblem
     from ..result import make_result
     from ..solvers import solve
@@ -261,7 +261,7 @@ def plan_from_problem(problem: Any, *, method: str = "saturate+polish", tie_brea
         again, at most `refine` times. Each added row is one more direction of the sphere
         (the sampled margin can only fall towards the true one).
     **solve_options
-        Passed to :func:`milpgrasp.solve`.
+        Passed to :func:`milpgrasp.solve`; a ``time_limit`` covers every refining round together.
 
     Returns
     -------
@@ -278,13 +278,19 @@ def _plan(problem: Any, method: str, tie_break: bool, refine: int, solve_options
     tie_break = check_bool(tie_break, "tie_break")
     refine = check_int(refine, "refine", low=0)
     n_cuts = 0
+    # one time limit for the whole plan: each refining round gets what the earlier ones left
+    time_limit = solve_options.get("time_limit")
+    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
     while True:
+        options = dict(solve_options)
+        if deadline is not None:
+            options["time_limit"] = max(deadline - time.perf_counter(), 1e-3)
         if tie_break:
-            result = _select_discriminating(problem, method, solve_options)
+            result = _select_discriminating(problem, method, options)
         else:
             from ..solvers import solve
 
-            result = solve(problem, method=method, **solve_options)
+            result = solve(problem, method=method, **options)
         g = problem.geometry
         pos = g.positions[result.selected]
         ratio, y = lift_capacity(pos, g.points, g.load, min_rope_elevation=g.min_rope_elevation,
@@ -292,6 +298,8 @@ def _plan(problem: Any, method: str, tie_break: bool, refine: int, solve_options
         if ratio >= 1.0 - TOL.lift or result.margin < 0 or n_cuts >= refine or y is None:
             break
         if result.status is Status.INTERRUPTED:  # Ctrl-C ends the planning, not only this round
+            break
+        if deadline is not None and time.perf_counter() >= deadline:  # no time left for another round
             break
         refined = _with_direction(problem, y)
         if refined is None:
