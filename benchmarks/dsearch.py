@@ -71,9 +71,20 @@ def main(argv=()):
                              "added on demand (section dsearch_true)")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     parser.add_argument("--root-gap", action="store_true", help="add the column 'root gap' (a one-node LP search)")
+    parser.add_argument("--instances", default="",
+                        help="model:k pairs, e.g. airplane:7,gun:23 (instead of --models x --ks)")
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.ks.split(",") if k]
+    try:
+        pairs = [(m, int(k)) for m, k in (p.split(":") for p in args.instances.split(",") if p)]
+    except ValueError:
+        parser.error(f"--instances: expected model:k pairs separated by commas, got {args.instances!r}")
+    if pairs:
+        models = list(dict.fromkeys(m for m, _ in pairs))
+        ks = sorted(set(k for _, k in pairs))
+    else:
+        pairs = [(m, k) for m in models for k in ks]
     methods = [m for m in args.methods.split(",") if m]
     unknown = [m for m in methods if m not in COLUMNS]
     if unknown:
@@ -86,40 +97,41 @@ def main(argv=()):
     wrong = 0
     n_total = 0
     small_proved = 0  # dsearch proofs at k <= 11 (the target)
-    for name in models:
-        for k in ks:
-            problem = suite_problem(name, k, seed=args.seed)
-            n_total += 1
-            results = {}
-            for method in methods:
-                res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
-                                           directions=args.directions, **options[method])
-                results[method] = (res, elapsed)
-                stats = per_method[method]
-                if res.optimal:
-                    stats["proved"] += 1
-                    small_proved += method == "dsearch" and k <= 11
-                    stats["times"].append(elapsed)
-                else:
-                    stats["gaps"].append(res.gap)
-            # the value each method's bound is about: the grid's, or the true one
-            value = (lambda r: r.grid_margin) if args.directions == "grid" else (lambda r: r.margin)
-            best = max(value(res) for res, _ in results.values())
-            bad = [m for m, (res, _) in results.items() if res.bound is not None and res.bound < best - 1e-7]
-            wrong += len(bad)
-            row = [name, k, f"{best:.6f}"]
-            if args.root_gap:
-                row.append(f"{root_gap(problem):.3f}")
-            for method in methods:
-                res, elapsed = results[method]
-                cell = fmt_proof(res, elapsed)
-                if method == "bnb":
-                    cell += f" ({engine_of(res)})"
-                row.append(cell)
-            row.append(results["dsearch"][0].nodes if "dsearch" in results else "-")
-            row.append("ok" if not bad else "WRONG: " + ", ".join(bad))
-            rows.append(row)
-            print(" | ".join(str(c) for c in row), flush=True)
+    small_any = 0  # instances with k <= 11 that some column proved
+    for name, k in pairs:
+        problem = suite_problem(name, k, seed=args.seed)
+        n_total += 1
+        results = {}
+        for method in methods:
+            res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
+                                       directions=args.directions, **options[method])
+            results[method] = (res, elapsed)
+            stats = per_method[method]
+            if res.optimal:
+                stats["proved"] += 1
+                small_proved += method == "dsearch" and k <= 11
+                stats["times"].append(elapsed)
+            else:
+                stats["gaps"].append(res.gap)
+        small_any += k <= 11 and any(res.optimal for res, _ in results.values())
+        # the value each method's bound is about: the grid's, or the true one
+        value = (lambda r: r.grid_margin) if args.directions == "grid" else (lambda r: r.margin)
+        best = max(value(res) for res, _ in results.values())
+        bad = [m for m, (res, _) in results.items() if res.bound is not None and res.bound < best - 1e-7]
+        wrong += len(bad)
+        row = [name, k, f"{best:.6f}"]
+        if args.root_gap:
+            row.append(f"{root_gap(problem):.3f}")
+        for method in methods:
+            res, elapsed = results[method]
+            cell = fmt_proof(res, elapsed)
+            if method == "bnb":
+                cell += f" ({engine_of(res)})"
+            row.append(cell)
+        row.append(results["dsearch"][0].nodes if "dsearch" in results else "-")
+        row.append("ok" if not bad else "WRONG: " + ", ".join(bad))
+        rows.append(row)
+        print(" | ".join(str(c) for c in row), flush=True)
     headers = ["model", "k", "best margin"] + (["root gap"] if args.root_gap else []) + list(methods) + [
         "dsearch nodes", "certificates"]
     summary_rows = []
@@ -133,9 +145,11 @@ def main(argv=()):
     if "bnb" in methods:
         engines = " Engine of `bnb` (default, `engine=\"auto\"`) per instance in brackets."
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    scope = (", ".join(f"{m} k = {k}" for m, k in pairs) if args.instances
+             else f"models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}")
     text = [
         (
-            f"Instances: {n_total} (models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}; "
+            f"Instances: {n_total} ({scope}; "
             f"100 candidates, 2,916 directions, frictionless Q∞; objective: the {args.directions} metric); time limit {args.time_limit:g} s per method "
             f"and instance, relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}."
             + engines
@@ -144,7 +158,8 @@ def main(argv=()):
     if small and "dsearch" in methods:
         text.append(
             f"Target (every instance with k <= 11 proven by dsearch within the limit): "
-            f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)})."
+            f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)}); "
+            f"proven by some column: {small_any}/{len(small)}."
         )
     text.append(
         f"Load average at the end: {load} (a shared 2-core machine; dsearch and bnb use both cores, "
