@@ -42,6 +42,44 @@ def _frozen(arr):
     return arr
 
 
+class _Rows:
+    """Arrays that gain rows at the end, shared by a chain of :meth:`SelectionProblem.with_directions`.
+
+    Each problem of the chain holds read-only views of the first ``n`` rows of the same
+    buffers. Appending to the newest one writes past its ``n`` (no view sees those rows) and
+    doubles the capacity when full; appending to an older one (a branch of the chain) copies.
+    """
+
+    def __init__(self, buffers: list[np.ndarray], n: int) -> None:
+        self.buffers = buffers
+        self.n = n  # rows written; every view of these buffers has at most this many
+        self.views = [self._view(b, n) for b in buffers]
+
+    @staticmethod
+    def _view(buffer: np.ndarray, n: int) -> np.ndarray:
+        view = buffer[:n]
+        view.flags.writeable = False
+        return view
+
+    @classmethod
+    def append(cls, owner: Any, arrays: list[np.ndarray], extra: list[np.ndarray]) -> _Rows:
+        n, m = arrays[0].shape[0], extra[0].shape[0]
+        rows: _Rows | None = owner._rows
+        if rows is None or rows.n != n or rows.buffers[0].shape[0] < n + m:
+            capacity = max(2 * (n + m), 64)
+            buffers = [np.empty((capacity,) + a.shape[1:], dtype=np.float64) for a in arrays]
+            for b, a in zip(buffers, arrays):
+                b[:n] = a
+        else:
+            buffers = rows.buffers
+        for b, e in zip(buffers, extra):
+            b[n:n + m] = e
+        grown = cls(buffers, n + m)
+        if rows is not None and rows.buffers is buffers:
+            rows.n = n + m  # the owner's views keep their n rows; the rows past them are taken
+        return grown
+
+
 def _conflict_pairs(conflicts, n_candidates):
     """`conflicts` checked: an (m, 2) int64 array of sorted, distinct, in-range pairs (read-only)."""
     if conflicts is None:
@@ -193,6 +231,7 @@ class SelectionProblem:
         self._graph: tuple[np.ndarray, np.ndarray] | None = None
         self._feasible: np.ndarray | None = None  # the conflict-free k-set found, once searched
         self._feasible_searched = False
+        self._rows: _Rows | None = None  # the growable buffers of with_directions' chain
 
     # -- construction ---------------------------------------------------------------
     @classmethod
@@ -490,10 +529,16 @@ class SelectionProblem:
         extra = np.array(_directions_view(as_float_array(extra_directions, "extra_directions", ndim=2), geo.dim,
                                           name="extra_directions"))
         rows, offsets = direction_rows(self, extra)
-        geometry = replace(geo, directions=_frozen(np.vstack([geo.directions, extra])))
-        return type(self)(np.vstack([self.support, rows]), self.k, metric=self.metric,
-                          offset=np.concatenate([self.offset, offsets]), geometry=geometry,
-                          conflicts=self.conflicts)
+        # the rows come from the problem's own geometry (finite, the right shapes): the new
+        # problem shares everything else, and its arrays grow in place (amortised O(m) per call,
+        # where a copy of the whole table per call made the true-metric loop quadratic)
+        grown = _Rows.append(self, [self.support, self.offset, geo.directions], [rows, offsets, extra])
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.support, new.offset, directions = grown.views
+        new.geometry = replace(geo, directions=directions)
+        new._rows = grown
+        return new
 
     def certified_interval(self, selected: Sequence[int] | np.ndarray) -> tuple[float, float]:
         """A certified bracket ``(lower, upper)`` on the true quality of `selected` (errata 2).
@@ -713,6 +758,20 @@ class SelectionProblem:
     def quality(self, selected: Sequence[int] | np.ndarray) -> float:
         """The sampled residual radius about the disturbance centre, ``max(margin, 0)``."""
         return max(self.margin(selected), 0.0)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # a pickle (a worker process, a cache) carries the table, not the spare capacity of its buffers
+        state = self.__dict__.copy()
+        state.pop("_rows", None)
+        for name in ("support", "offset"):
+            state[name] = np.array(state[name])
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name in ("support", "offset"):
+            state[name].flags.writeable = False
+        state["_rows"] = None
+        self.__dict__.update(state)
 
     def __repr__(self) -> str:
         conflicts = f", n_conflicts={self.conflicts.shape[0]}" if self.has_conflicts else ""

@@ -117,3 +117,35 @@ def test_from_contacts_refuses_an_overflowing_gravity(gravity):
             problem_from_model("brain", k=3, n_candidates=12, resolution=2, gravity=gravity)
         problem = problem_from_model("brain", k=3, n_candidates=12, resolution=2, gravity=9.81)
     assert np.all(np.isfinite(problem.offset))
+
+
+def test_with_directions_chains_and_branches_share_nothing_they_should_not():
+    # the rows grow in shared buffers: a branch of the chain (appending to an older problem)
+    # must copy, and every problem keeps exactly its own rows, read-only, through a pickle too
+    import pickle
+
+    from milpgrasp.instances import problem_from_model
+    from milpgrasp.oracle import direction_rows
+
+    p = problem_from_model("shark", k=5, resolution=2)
+    rng = np.random.default_rng(0)
+    a = p.with_directions(rng.normal(size=(3, 6)))
+    b = a.with_directions(rng.normal(size=(2, 6)))
+    c = a.with_directions(rng.normal(size=(4, 6)))  # a branch: must not overwrite b's rows
+    e = b.with_directions(rng.normal(size=(1, 6)))
+    n0 = p.n_directions
+    assert [q.n_directions for q in (a, b, c, e)] == [n0 + 3, n0 + 5, n0 + 7, n0 + 6]
+    for q in (a, b, c, e):
+        assert not q.support.flags.writeable and not q.offset.flags.writeable
+        assert np.array_equal(q.support[:n0], p.support)
+        rows, offsets = direction_rows(p, q.geometry.directions[n0:])
+        np.testing.assert_allclose(q.support[n0:], rows, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(q.offset[n0:], offsets, rtol=1e-12, atol=1e-12)
+        assert q.geometry.directions.shape == (q.n_directions, 6)
+    assert np.array_equal(b.support[: a.n_directions], a.support)
+    assert np.array_equal(e.support[: b.n_directions], b.support)
+    back = pickle.loads(pickle.dumps(e))
+    assert np.array_equal(back.support, e.support) and not back.support.flags.writeable
+    assert back.margin([0, 1, 2, 3, 4]) == e.margin([0, 1, 2, 3, 4])
+    more = back.with_directions(rng.normal(size=(2, 6)))  # an unpickled problem grows too
+    assert np.array_equal(more.support[: e.n_directions], e.support)
