@@ -4,6 +4,7 @@ import itertools
 import os
 import signal
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -446,3 +447,17 @@ def test_ctrl_c_while_the_kernels_load_returns_within_a_second(metric):
     assert out["bound"] <= problem.trivial_bound() + 1e-12
     assert out["again"] == "OPTIMAL"
     assert out["again_margin"] == pytest.approx(best, abs=AGREE)
+
+
+def test_time_limit_holds_with_thousands_of_candidates():
+    # the root has a task per candidate, and each task's own bound partitions the whole
+    # table: at 2,000 candidates those bounds alone took a minute under a 2 s limit
+    from milpgrasp.instances import problem_from_model
+
+    problem = problem_from_model("random-table", k=7, n_candidates=2000, metric="qinf")
+    t0 = time.perf_counter()
+    res = direction_search(problem, time_limit=2.0)
+    wall = time.perf_counter() - t0
+    assert res.status in (Status.TIME_LIMIT, Status.OPTIMAL)
+    assert wall <= 2.0 + 2.0, wall  # generous: a shared machine
+    assert res.bound >= problem.margin(res.selected) - 1e-9 and np.isfinite(res.bound)

@@ -38,6 +38,8 @@ _log = get_logger(__name__)
 
 SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
 MIN_TASKS_PER_WORKER = 6
+#: Tables with more entries than this give their tasks no bound of their own (see `task`).
+_TASK_BOUND_MAX_ENTRIES = 4_000_000
 
 
 def level_above(value, rel_gap, abs_gap, slack=0.0):
@@ -343,6 +345,12 @@ class Driver:
         return frontier
 
     def task(self, include, exclude):
+        # a task's bound tightens the bound reported at a stop; +inf leaves it to the root's
+        # (valid: every task is a part of the root). It costs a partition of the whole table,
+        # so it is skipped once the time is up and on big tables (2,000 candidates: 50 ms per
+        # task, and the root has a task per candidate: a 2 s limit took 60 s)
+        if self.out_of_time() or self.tables.rows.size > _TASK_BOUND_MAX_ENTRIES:
+            return (include, exclude, np.inf)
         status = np.zeros(self.tables.n_candidates, dtype=np.int8)
         status[exclude] = EXCLUDED
         status[include] = SELECTED
