@@ -16,10 +16,12 @@ brute-forceable.
 
 import itertools
 import math
+import signal
 
 import numpy as np
 
 from milpgrasp.problem import SelectionProblem
+from milpgrasp.solvers.bnb.stopping import CtrlC
 
 
 def random_table(seed, n_directions=40, n_candidates=10, k=3, metric="qinf", *, offset_scale=0.0, ties=False):
@@ -242,3 +244,19 @@ def _bare_search():
 
 
 SEARCH = _bare_search()
+
+
+class SigintAt(CtrlC):
+    """A bnb ``CtrlC`` that raises a real SIGINT at its `at`-th check point (None: never).
+
+    Deterministic fault injection: the search's check points are counted (``CtrlC.checks``).
+    """
+
+    def __init__(self, at=None):
+        super().__init__()
+        self.at = at
+
+    def check(self):
+        if self.checks + 1 == self.at:
+            signal.raise_signal(signal.SIGINT)  # our handler has run when this returns
+        return super().check()

@@ -19,11 +19,10 @@ import time
 import numpy as np
 import pytest
 
-from bank import bank, brute_optimum, tol
+from bank import SigintAt, bank, brute_optimum, tol
 from milpgrasp.instances import problem_from_model
 from milpgrasp.result import Status
 from milpgrasp.solvers.bnb import BnbOptions, _Search, branch_and_bound, race
-from milpgrasp.solvers.bnb.stopping import CtrlC
 
 # seconds from a SIGINT to the return: the target is 1 s; the margin is for a loaded CI machine
 LATENCY = 1.5
@@ -50,19 +49,6 @@ def _small_problems():
 
 SMALL = _small_problems()
 SMALL_IDS = [name for name, _ in SMALL]
-
-
-class SigintAt(CtrlC):
-    """Raises a real SIGINT at the `at`-th check point (None: never)."""
-
-    def __init__(self, at=None):
-        super().__init__()
-        self.at = at
-
-    def check(self):
-        if self.checks + 1 == self.at:
-            signal.raise_signal(signal.SIGINT)  # our handler has run when this returns
-        return super().check()
 
 
 def _run_search(problem, options, at):

@@ -11,12 +11,11 @@ import time
 import numpy as np
 import pytest
 
-from bank import bank, brute_optimum, random_table, tol
+from bank import SigintAt, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
 from milpgrasp.solvers.bnb import AUTO_ROOT_GAP, BnbOptions, _Search, branch_and_bound
-from milpgrasp.solvers.bnb.stopping import CtrlC
 from milpgrasp.solvers.dsearch import loader
 
 
@@ -145,30 +144,17 @@ def test_limits_return_valid_bounds():
                 assert res.margin <= best + tol(best)
 
 
-class _SigintAt(CtrlC):
-    """Raises a real SIGINT at the `at`-th check point (as tests/test_bnb_faults.py does)."""
-
-    def __init__(self, at=None):
-        super().__init__()
-        self.at = at
-
-    def check(self):
-        if self.checks + 1 == self.at:
-            signal.raise_signal(signal.SIGINT)  # our handler has run when this returns
-        return super().check()
-
-
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_sigint_at_check_points_of_the_hand_off_leaves_a_certificate(metric, default_sigint):
     interrupted = 0
     for i, problem in enumerate(_tables(metric, 6, 6000, n=14)):
         best = brute_optimum(problem)
         options = BnbOptions(rel_gap=0.0, race=None, engine="lp", handoff=max(1, problem.k - 1), handoff_nodes=50)
-        counted = _SigintAt()
+        counted = SigintAt()
         with counted:
             _Search(problem, options, counted).run()
         for at in range(1, counted.checks + 1, max(1, counted.checks // 12)):
-            ctrl_c = _SigintAt(at)
+            ctrl_c = SigintAt(at)
             with ctrl_c:
                 search = _Search(problem, options, ctrl_c)
                 status, bound = search.run()
