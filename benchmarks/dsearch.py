@@ -170,7 +170,8 @@ def main(argv=()):
                                               summary_rows), table(headers, rows)])
     print(body)
     if not args.no_write:
-        write_section("dsearch" if args.directions == "grid" else "dsearch_true", body, argv=argv)
+        write_section("dsearch" if args.directions == "grid" else "dsearch_true", body,
+                      command=" ".join(["python -m benchmarks dsearch", *argv]))
     return 0
 
 
