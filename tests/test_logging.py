@@ -223,7 +223,7 @@ def test_select_vv_shows_solver_logs_on_stderr_and_keeps_stdout_for_the_summary(
 
     capfd.readouterr()
     rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", method,
-               "--time-limit", "20", "-vv"])
+               "--time-limit", "4", "-vv"])
     out, err = capfd.readouterr()
     assert rc == 0, err
     assert [line[:10].rstrip() for line in out.splitlines()] == [
@@ -241,7 +241,7 @@ def test_select_json_dash_with_solver_logs_keeps_stdout_for_the_json(capfd, tmp_
     monkeypatch.chdir(tmp_path)
     capfd.readouterr()
     rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", "milp",
-               "--time-limit", "20", "--json", "-", "-vv"])
+               "--time-limit", "4", "--json", "-", "-vv"])
     out, err = capfd.readouterr()
     assert rc == 0, err
     assert len(json.loads(out)["selected"]) == 7  # stdout is the JSON and nothing else
