@@ -323,7 +323,7 @@ def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
     from .oracle import true_quality
 
     try:
-        # cones refine a bracket for as long as they are let: a report waits a few seconds at most
+        # cones refine a bracket for as long as they are let: a report waits 3 s, 18 s at most
         truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
         if not truth.exact and truth.lower <= 0.0 < truth.upper:
             truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_RETRY)
