@@ -407,6 +407,10 @@ def test_quiet_by_default(capsys):
         (dict(branching="row", race="row"), ValueError, "`race` must differ"),
         (dict(race_delay=-1.0), ValueError, "`race_delay`"),
         (dict(race_delay="soon"), TypeError, "`race_delay`"),
+        (dict(incumbent=[0, 1]), ValueError, "`incumbent` is not a k-set.*exactly k="),
+        (dict(incumbent=[0, 99, 2]), ValueError, "`incumbent` is not a k-set.*must lie in"),
+        (dict(incumbent=[[0, 1, 2]]), ValueError, "`incumbent`"),
+        (dict(separate=3), TypeError, "`separate` must be a callable"),
     ],
 )
 def test_option_errors(options, exc, match):
@@ -421,6 +425,20 @@ def test_options_are_checked_on_replace_and_internal_ones_are_not_public():
         replace(BnbOptions(), branching="row", race="row")
     with pytest.raises(TypeError, match="nested"):
         branch_and_bound(random_table(0), nested=True)
+
+
+def test_a_given_incumbent_is_kept_when_no_search_beats_it():
+    # without it, one node and no heuristics end at a set of margin 0 here (the optimum is 0.93)
+    problem = random_table(0, n_candidates=14, k=4)
+    best = solve(problem, "brute").selected
+    for engine in ("lp", "directions"):
+        res = branch_and_bound(problem, incumbent=best[::-1], node_limit=1, heuristics=False, race=None,
+                               engine=engine, handoff=None)
+        assert res.grid_margin == pytest.approx(problem.margin(best), abs=1e-12), engine
+        assert res.bound >= res.grid_margin
+    assert BnbOptions(incumbent=np.array([3, 1])).incumbent == (3, 1)  # hashable
+    with pytest.raises(ValueError, match="`incumbent` must be a 1-D sequence"):
+        BnbOptions(incumbent=[0.5, 1.0])
 
 
 def test_problem_type_error():

@@ -328,12 +328,14 @@ def _hidden_rows_problem(seed, metric):
     return big, small
 
 
+@pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
-def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric):
+def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric, workers):
+    # two workers: the second process sends its sets here to be certified (spawned at once)
     for seed in range(12):
         big, small = _hidden_rows_problem(600 + seed, metric)
         separate = _Revealer(big, small)
-        r = direction_search(small, workers=1, separate=separate, rel_gap=0.0)
+        r = direction_search(small, workers=workers, separate=separate, rel_gap=0.0, spawn_delay=0.0)
         best = solve(big, "brute", directions="grid").grid_margin
         assert r.status is Status.OPTIMAL, r.message
         assert big.margin(r.selected) == pytest.approx(best, abs=AGREE)
@@ -341,6 +343,31 @@ def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric):
         assert r.bound >= best - AGREE
         assert separate.calls, "the separator was never called"
         assert r.nodes > 0 and "rows added by `separate`" in r.message
+
+
+@pytest.mark.parametrize("engine", ["directions", "auto"])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_bnb_hands_its_separator_to_the_direction_search(metric, engine, monkeypatch):
+    from milpgrasp.solvers import bnb
+
+    monkeypatch.setattr(bnb, "AUTO_ROOT_GAP", -1.0)  # "auto" hands over unless its root closes
+    handed = 0
+    for seed in range(8):
+        big, small = _hidden_rows_problem(700 + seed, metric)
+        separate = _Revealer(big, small)
+        r = bnb.branch_and_bound(small, engine=engine, race=None, separate=separate, rel_gap=0.0)
+        assert r.status is Status.OPTIMAL, r.message
+        if engine == "auto" and "chose the direction search" not in r.message:
+            # the LP search proved the small table in its root: its result is about that table
+            assert r.margin == pytest.approx(solve(small, "brute").grid_margin, abs=AGREE)
+            continue
+        handed += 1
+        best = solve(big, "brute", directions="grid").grid_margin
+        assert big.margin(r.selected) == pytest.approx(best, abs=AGREE)
+        assert r.margin == pytest.approx(best, abs=AGREE)  # the result is over the grown table
+        assert r.bound >= best - AGREE
+        assert separate.calls and "rows added by `separate`" in r.message
+    assert handed >= (4 if metric == "qinf" or engine == "directions" else 1)
 
 
 def _agg(block, metric):

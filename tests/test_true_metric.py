@@ -16,7 +16,9 @@ import milpgrasp as mg
 from milpgrasp.oracle import true_quality
 from milpgrasp.result import Status
 
-EXACT = ["brute", "milp", "bnb", "cvxpy", "pyomo"]
+EXACT = ["brute", "milp", "bnb", "cvxpy", "pyomo", "dsearch", "bnb-directions"]
+# a name of EXACT that is not a method: (method, options)
+VARIANTS = {"bnb-directions": ("bnb", {"engine": "directions"})}
 HEURISTICS = ["saturate", "saturate+polish", "greedy"]
 
 
@@ -63,7 +65,8 @@ def _case(name):
 @pytest.mark.parametrize("name", list(CASES))
 def test_exact_methods_prove_the_true_optimum(name, method):
     problem, opt = _case(name)
-    res = mg.solve(problem, method, directions="true", **({} if method == "brute" else {"time_limit": 60}))
+    method, options = VARIANTS.get(method, (method, {}))
+    res = mg.solve(problem, method, directions="true", **options, **({} if method == "brute" else {"time_limit": 60}))
     assert res.objective == "true" and res.exact
     assert res.status is Status.OPTIMAL, res.message
     assert res.margin == pytest.approx(opt, abs=1e-7), res.message

@@ -157,6 +157,16 @@ def branch_and_bound(problem, **options):
         None never hands off (the LP search alone, as before the hybrid).
     handoff_nodes : int, default 5000
         Direction-search nodes per hand-off, at most.
+    incumbent : (k,) int, optional
+        A starting set, offered before SATURATE's (the direction search starts from the
+        best of them).
+    separate : callable, optional
+        True-metric mode (what ``solve(..., directions="true")`` passes): the separator of
+        method "dsearch" (``separate(selected) -> (rows, offsets)`` or None), used by the
+        direction search when it runs (engine ``"directions"``, or ``"auto"`` when it
+        takes over), which then adds the rows inside its search and returns a result over
+        the grown table. The LP search solves the table as given; the true-metric loop
+        adds its rows between rounds.
 
     Returns
     -------
@@ -168,6 +178,11 @@ def branch_and_bound(problem, **options):
     branch_and_bound.__signature__.bind(problem, **options)  # an unknown or internal option: TypeError
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    if options.get("incumbent") is not None:
+        try:
+            options["incumbent"] = problem.check_selection(options["incumbent"])
+        except ValueError as exc:
+            raise ValueError(f"`incumbent` is not a k-set of this problem: {exc}") from None
     opts = BnbOptions(**options)
     engine = "lp" if opts.fix_lp_integral else opts.engine
     if engine == "directions":
@@ -220,14 +235,16 @@ def _directions(problem, opts, search, lp_bound):
 
     After the LP search's root (engine "auto"; `search` and its bound `lp_bound`), it
     starts from the root's incumbent with the time and nodes left, and the bound is the
-    smaller of the two proofs.
+    smaller of the two proofs. With `separate` (true-metric mode) the direction search
+    grows its table, and the result is over the grown table: the LP bound of the table
+    given is a bound there too (more rows only lower margins).
     """
-    from ..dsearch import direction_search
+    from ..dsearch import search_and_table
 
     start = time.perf_counter() if search is None else search.start
     time_limit, node_limit = opts.time_limit, opts.node_limit
     lp_nodes = 0 if search is None else search.nodes
-    incumbent = None if search is None else search.incumbent
+    incumbent = opts.incumbent if search is None else search.incumbent
     if time_limit is not None:
         time_limit = max(time_limit - (time.perf_counter() - start), 1e-3)
     if node_limit is not None:
@@ -236,19 +253,20 @@ def _directions(problem, opts, search, lp_bound):
         progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} (relative gap "
                        f"{search.root_gap:.3g} > {AUTO_ROOT_GAP:g}): the direction search takes over", verbose=True)
     try:
-        res = direction_search(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap,
-                               abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent,
-                               workers=1 if opts.race is None else None)
+        res, table = search_and_table(
+            problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap, abs_gap=opts.abs_gap,
+            verbose=opts.verbose, incumbent=incumbent, separate=opts.separate,
+            workers=1 if opts.race is None else None, pairs=True, spawn_delay=0.5)
     except KeyboardInterrupt:  # before the direction search had a result: the root's
         if search is None:
             raise
         return _root_interrupted(problem, search, lp_bound)
     if search is None:
-        return make_result(problem, res.selected, method="bnb", status=res.status, start_time=start, bound=res.bound,
+        return make_result(table, res.selected, method="bnb", status=res.status, start_time=start, bound=res.bound,
                            message=f"engine 'directions' (the direction search of method dsearch): {res.message}",
                            nodes=res.nodes, history=res.history)
     # both bounds are proofs for this table: keep the smaller, never below the set found
-    value = problem.margin(res.selected)
+    value = table.margin(res.selected)
     bound = max(min(res.bound, lp_bound), value)
     status = res.status
     if status is not Status.OPTIMAL and gap_closed(value, bound, opts.rel_gap, opts.abs_gap):
@@ -258,7 +276,7 @@ def _directions(problem, opts, search, lp_bound):
     message = (f"engine 'auto' chose the direction search: root LP bound {lp_bound:.6g} over incumbent "
                f"{search.inc_value:.6g} (relative gap {relative_gap(search.inc_value, lp_bound):.3g} > "
                f"{AUTO_ROOT_GAP:g}) after {search.nodes} LP nodes; dsearch: {res.message}")
-    return make_result(problem, res.selected, method="bnb", status=status, start_time=start, bound=bound,
+    return make_result(table, res.selected, method="bnb", status=status, start_time=start, bound=bound,
                        message=message, nodes=search.nodes + res.nodes, history=history)
 
 

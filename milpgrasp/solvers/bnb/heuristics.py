@@ -112,6 +112,7 @@ class IncumbentHeuristics:
             options = dataclasses.replace(
                 self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
                 dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
+                incumbent=None, separate=None,  # the sub-problem's columns are not the problem's
             )
             inner = type(self)(sub, options, self.ctrl_c, outer=self)
             inner.run()  # it stops at its own check points, Ctrl-C included, with a status

@@ -6,7 +6,11 @@ search and the nested sub-searches are derived with :func:`dataclasses.replace`,
 checks the changed options again.
 """
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
 
 from ..._validation import check_bool, check_choice, check_int, check_real
 
@@ -47,6 +51,8 @@ class BnbOptions:
     engine: str = "auto"
     handoff: int | None = 4
     handoff_nodes: int = 5000
+    incumbent: Sequence[int] | None = None
+    separate: Callable[..., Any] | None = None
     nested: bool = field(default=False, metadata={"internal": True})
 
     def __post_init__(self):
@@ -81,6 +87,15 @@ class BnbOptions:
             checked["strong_fix_rate"] = check_real(self.strong_fix_rate, "strong_fix_rate", low=0.0, high=1.0)
         if self.handoff is not None:
             checked["handoff"] = check_int(self.handoff, "handoff", low=1)
+        if self.incumbent is not None:
+            # its range and size are checked against the problem by branch_and_bound; a
+            # tuple keeps the options hashable
+            arr = np.asarray(self.incumbent)
+            if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
+                raise ValueError(f"`incumbent` must be a 1-D sequence of candidate indices, got {self.incumbent!r}")
+            checked["incumbent"] = tuple(int(i) for i in arr)
+        if self.separate is not None and not callable(self.separate):
+            raise TypeError(f"`separate` must be a callable or None, got {type(self.separate).__name__}")
         if checked["engine"] == "directions" and checked["fix_lp_integral"]:
             raise ValueError(
                 "`fix_lp_integral=True` is a heuristic of the LP search: it needs `engine` 'lp' or 'auto', "

@@ -288,7 +288,10 @@ class Race:
 
     def start(self):
         search = self.search
-        options = dataclasses.replace(search.options, branching=self.branching, race=None, verbose=False)
+        # the raced search gets the current incumbent; `separate` (a callable of this process)
+        # is the direction search's, which never runs there
+        options = dataclasses.replace(search.options, branching=self.branching, race=None, verbose=False,
+                                      incumbent=None, separate=None)
         self.branching = None  # once
         if options.time_limit is not None:
             remaining = options.time_limit - search.elapsed()

@@ -600,6 +600,8 @@ class _Search(IncumbentHeuristics):
         # the per-direction bound (lam a unit vector) is a valid root bound
         root_bound = self.problem.trivial_bound()
         self.current_bound = root_bound
+        if self.options.incumbent is not None:  # the caller's starting set
+            self.offer(np.asarray(self.options.incumbent, dtype=np.int64))
         # on a large table the first polish can take the whole limit: leave the root LP half
         self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
         # initial rows: the tightest rows of the incumbent and of the uniform point

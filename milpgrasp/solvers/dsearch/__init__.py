@@ -84,7 +84,7 @@ from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
 
 __all__ = ["LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
-           "prove_level"]
+           "prove_level", "search_and_table"]
 
 
 def _check_problem(problem):
@@ -230,8 +230,9 @@ def direction_search(
         Processes: 2 (default when there are two cores, POSIX) hands the root's children
         out one at a time to this process and to a second interpreter started after
         `spawn_delay`, sharing incumbents (an idle side takes the untried siblings of the
-        other's current search); 1 searches here alone. With `separate` the search
-        always runs here alone (the callable stays in this process).
+        other's current search); 1 searches here alone. With `separate` the callable
+        stays in this process: the second one sends every set it finds here to be
+        certified and receives the rows added (:class:`.driver.WorkerProcess`).
     incumbent : (k,) int, optional
         A starting set instead of SATURATE + swap polish.
     separate : callable, optional
@@ -251,6 +252,19 @@ def direction_search(
     -------
     SelectionResult
         ``bound`` is the proven level, or on a stop the bound of the part not searched.
+    """
+    return search_and_table(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
+                            verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
+                            spawn_delay=spawn_delay)[0]
+
+
+def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
+                     pairs, spawn_delay):
+    """:func:`direction_search` (same arguments) and the table its result is about.
+
+    The table is `problem` itself, or with `separate` the problem with every row the
+    separator added (the result's margins and bound are over it). Method "bnb" hands its
+    problem over through this, so that its result is about the same table.
     """
     (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs,
      spawn_delay) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
@@ -282,7 +296,7 @@ def direction_search(
     else:
         pairs_note = "no row pairs"
     rows_note = f", {driver.rows_added} rows added by `separate`" if separate is not None else ""
-    return make_result(
+    result = make_result(
         result_problem,
         driver.incumbent,
         method="dsearch",
@@ -294,3 +308,4 @@ def direction_search(
         nodes=driver.nodes(),
         history=driver.history,
     )
+    return result, result_problem

@@ -37,6 +37,9 @@ __all__ = ["Driver", "level_above"]
 _log = get_logger(__name__)
 
 SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
+#: ... in true-metric mode with a second process, which waits for this one to certify each
+#: set it finds: the messages are read between calls (0.05 s made it 4x slower than one process)
+LAZY_SLICE_SECONDS = 0.005
 MIN_TASKS_PER_WORKER = 6
 #: Tables with more entries than this give their tasks no bound of their own (see `task`).
 _TASK_BOUND_MAX_ENTRIES = 4_000_000
@@ -88,6 +91,7 @@ class Driver:
         self.root_bound = problem.trivial_bound()  # the root's node_upper_bound
         self.initial_incumbent = incumbent
         self.budget = 200
+        self.slice_seconds = SLICE_SECONDS
         self.lp_bound = np.inf  # the root LP relaxation's bound, computed once half the time is gone
         self.lp_tried = False
         self.last_print = self.start
@@ -112,14 +116,14 @@ class Driver:
             budget = min(budget, max(1, self.node_limit - self.nodes(search)))
         if self.time_limit is not None:
             left = self.time_limit - self.elapsed()
-            budget = min(budget, max(1, int(self.budget * max(left, 0.0) / SLICE_SECONDS)))
+            budget = min(budget, max(1, int(self.budget * max(left, 0.0) / self.slice_seconds)))
         return budget
 
     def adapt(self, nodes, seconds):
-        """Aim each kernel call at SLICE_SECONDS from the last call's speed."""
+        """Aim each kernel call at `slice_seconds` from the last call's speed."""
         if nodes > 0 and seconds > 0:
             rate = nodes / seconds
-            self.budget = int(min(max(rate * SLICE_SECONDS, 1), 4 * self.budget + 1))
+            self.budget = int(min(max(rate * self.slice_seconds, 1), 4 * self.budget + 1))
 
     def progress(self, bound, force=False):
         if not self.verbose:
@@ -263,8 +267,14 @@ class Driver:
             bound = max(self.root_bound, self.inc_value)
             self.history.append((self.elapsed(), self.inc_value, bound))
             return status, bound
-        if self.workers >= 2 and self.separate is None:
-            return self.run_tasks()
+        if self.workers >= 2:
+            status, bound = self.run_tasks()
+            if status is not Status.OPTIMAL or gap_closed(self.inc_value, bound, self.rel_gap, self.abs_gap):
+                return status, bound
+            # true-metric mode: rows revealed later lowered the incumbent below the value the
+            # level was raised for (an inexact separator); the level stays proven, search below it
+            self.proven_level = bound
+            self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
         return self.run_single()
 
     def run_single(self):
@@ -298,7 +308,8 @@ class Driver:
                     self.nodes_done += self.current.nodes
                     self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
                     self.current = LevelSearch(self.tables)
-                self.progress(self.bound_single())
+                if self.verbose:  # the open bound costs a pass over the table
+                    self.progress(self.bound_single())
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
         bound = self.proven_level if status is Status.OPTIMAL else self.bound_single()
@@ -318,6 +329,14 @@ class Driver:
         return min(bound, max(min(self.root_bound, self.lp_bound), self.inc_value))
 
     # -- two processes -------------------------------------------------------------------
+    def send_table(self, peer, peer_rows, verdict=False):
+        """True-metric mode: the rows the worker lacks and the level (above the certified
+        incumbent: the worker's own table would over-estimate it); `verdict` when this answers
+        the worker's set. Returns the worker's row count."""
+        t = self.tables
+        peer.send(("table", t.rows[peer_rows:], t.offset[peer_rows:], self.level, verdict))
+        return t.n_directions
+
     def make_tasks(self):
         """The root's children (and their children when there are few) as (include, exclude) pairs."""
         frontier = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))]
@@ -331,7 +350,10 @@ class Driver:
                     code = search.run(self.level, 1)
                     self.nodes_done += 1
                     if code == FOUND:
+                        tables = self.tables
                         self.found(search.found.copy())
+                        if self.tables is not tables:  # the separator added rows
+                            search.retable(self.tables)
                         continue
                     break
                 if code == EXHAUSTED:
@@ -359,6 +381,7 @@ class Driver:
     def run_tasks(self):
         status = None
         peer = None
+        peer_rows = 0  # rows of the worker's table (true-metric mode)
         worker_task = None  # the task the worker is on (its bound covers what it gives back)
         worker_idle = False
         split_asked = False
@@ -371,13 +394,20 @@ class Driver:
             while status is None:
                 if peer is None and self.elapsed() >= self.spawn_delay and (tasks or self.current is not None):
                     peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
-                                         getattr(self.problem.geometry, "directions", None))
+                                         getattr(self.problem.geometry, "directions", None),
+                                         lazy_level=self.level if self.separate is not None else None)
+                    peer_rows = self.tables.n_directions
+                    if self.separate is not None:
+                        self.slice_seconds = LAZY_SLICE_SECONDS
                     self.note = "; two processes"
                 if peer is not None:
                     for msg in peer.poll():
                         kind = msg[0]
                         if kind == "inc":
                             self.offer(msg[1])
+                        elif kind == "cand":  # true-metric mode: certify it, answer with the verdict
+                            self.found(msg[1])
+                            peer_rows = self.send_table(peer, peer_rows, verdict=True)
                         elif kind == "nodes":
                             self.peer_nodes = max(self.peer_nodes, msg[1])
                         elif kind == "want":
@@ -430,7 +460,12 @@ class Driver:
                 code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
                 if code == FOUND:
-                    if self.found(self.current.found.copy()) and peer is not None:
+                    rows_before = self.tables.n_directions
+                    improved = self.found(self.current.found.copy())
+                    if peer is not None and self.separate is not None:
+                        if improved or self.tables.n_directions > rows_before:
+                            peer_rows = self.send_table(peer, peer_rows)
+                    elif improved and peer is not None:
                         peer.send(("inc", self.incumbent))
                 elif code == EXHAUSTED:
                     self.nodes_done += self.current.nodes
@@ -446,7 +481,7 @@ class Driver:
                 self.note = self.note.replace("; two processes", f"; two processes ({self.peer_nodes} nodes in the second)"
                                               + peer.error_note())
                 for msg in late:
-                    if msg[0] == "inc":
+                    if msg[0] in ("inc", "cand"):
                         self.offer(msg[1])
                     elif msg[0] == "gift":
                         gifts_late.extend(self.task(i, e) for i, e in msg[1])
@@ -479,9 +514,18 @@ class WorkerProcess(Link):
     ``("stop",)``; from it ``("want", nodes)`` (ready for a task; the previous one is
     exhausted), ``("inc", selected)``, ``("nodes", nodes)`` and, after a stop,
     ``("stopped", open_bound, nodes)``.
+
+    True-metric mode (``lazy_level``, the driver has a separator): the worker never trusts its
+    own table's value of a set, and searches at the driver's level (``lazy_level`` at the
+    start). It sends a set it finds as ``("cand", selected)`` and waits for ``("table", rows,
+    offsets, level, True)``: the rows the separator added since its last table (appended to
+    its own; its search goes on over them) and the driver's level, above the certified
+    incumbent. The driver sends the same message with False (not the verdict on a set of
+    the worker's) whenever its own finds grow the table or raise the level. A worker's table is always a subset of the driver's rows, so its proofs
+    and bounds hold on the driver's.
     """
 
-    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None):
+    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None, *, lazy_level=None):
         ours, theirs = socket.socketpair()
         env = dict(os.environ)
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
@@ -514,7 +558,7 @@ class WorkerProcess(Link):
                 arrays["directions"] = np.asarray(directions)
             np.savez(fh, **arrays)
         self.send(("start", self.table_path, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
-                   incumbent))
+                   incumbent, lazy_level))
 
     def poll(self, timeout=0.0):
         out, self.pending = self.pending, []

@@ -96,9 +96,25 @@ class Tables:
         return float((agg - self.offset).min())
 
     def grow(self, new_rows, new_offset):
-        """The same table with rows appended (true-metric mode)."""
-        return Tables(np.vstack([self.rows, new_rows]), np.concatenate([self.offset, new_offset]), self.k,
-                      self.metric, pairs=self.use_pairs or not self.q1)
+        """The same table with rows appended (true-metric mode).
+
+        Only the new rows are sorted; they get no antipodal partner (the pair test is a cut,
+        valid for any set of disjoint pairs), so a grow costs a copy, not a rebuild (which
+        searched every pair of rows again: 0.003 s a grow at 3,000 rows, hundreds of grows).
+        """
+        new_rows = np.array(np.atleast_2d(new_rows), dtype=np.float64, order="C")
+        new_offset = np.array(np.atleast_1d(new_offset), dtype=np.float64)
+        grown = object.__new__(Tables)
+        grown.rows = np.vstack([self.rows, new_rows])
+        grown.cols = np.ascontiguousarray(grown.rows.T)
+        grown.offset = np.concatenate([self.offset, new_offset])
+        grown.k, grown.metric, grown.q1 = self.k, self.metric, self.q1
+        grown.order = np.vstack([self.order, loader.kernels().sort_rows(new_rows)])
+        grown.nonneg = np.concatenate([self.nonneg, new_rows.min(axis=1) >= 0.0])
+        grown.use_pairs = self.use_pairs
+        grown.partner = np.concatenate([self.partner, np.full(new_rows.shape[0], -1, dtype=np.int64)])
+        grown.slack = rounding_slack(grown.rows, grown.offset, grown.k)
+        return grown
 
 
 def node_upper_bound(tables, status):

@@ -2,7 +2,7 @@
 
 It receives the table and the incumbent, then asks for tasks (sub-problems of the root)
 one at a time and searches each at the level above the best incumbent it knows, sending
-every set it finds. Ctrl-C is ignored here: the main process catches it and stops us.
+every set it finds (in true-metric mode, for the driver to certify first). Ctrl-C is ignored here: the main process catches it and stops us.
 See :class:`~milpgrasp.solvers.dsearch.driver.WorkerProcess` for the messages.
 """
 
@@ -28,7 +28,8 @@ def main(argv):
     msg = conn.recv()
     if msg[0] != "start":
         return 1
-    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent = msg
+    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level = msg
+    lazy = lazy_level is not None
     with np.load(path) as data:
         rows, offset = data["rows"], data["offset"]
         directions = data.get("directions")
@@ -49,16 +50,19 @@ def main(argv):
             return True
         return False
 
-    if incumbent is not None:
+    if lazy:  # true-metric mode: the level is the driver's, never from this table's values
+        level = lazy_level
+    elif incumbent is not None:
         offer(np.asarray(incumbent, dtype=np.int64))
     nodes_done = 0
     search = None
+    verdict_due = False  # true-metric mode: a set found awaits the driver's verdict
     budget = 200
     conn.send(("want", 0))
     last_nodes = time.perf_counter()
     while True:
         try:
-            waiting = conn.poll(0.0 if search is not None else 0.05)
+            waiting = conn.poll(0.0 if search is not None and not verdict_due else 0.05)
             msgs = []
             while waiting:
                 msgs.append(conn.recv())
@@ -70,6 +74,13 @@ def main(argv):
                 search = LevelSearch(tables, m[1], m[2])
             elif m[0] == "inc":
                 offer(np.asarray(m[1], dtype=np.int64))
+            elif m[0] == "table":  # true-metric mode: new rows, the driver's level
+                _, new_rows, new_offset, level, verdict = m
+                if len(new_offset):
+                    tables = tables.grow(new_rows, new_offset)
+                    if search is not None:
+                        search.retable(tables)
+                verdict_due = verdict_due and not verdict
             elif m[0] == "split":
                 gifts = search.split() if search is not None else []
                 conn.send(("gift", gifts))
@@ -78,14 +89,17 @@ def main(argv):
                 bound = None if search is None else float(search.open_bound())
                 conn.send(("stopped", bound, total))
                 return 0
-        if search is None:
+        if search is None or verdict_due:
             continue
         before, t0 = search.nodes, time.perf_counter()
         code = search.run(level, budget)
         took = time.perf_counter() - t0
         if search.nodes > before and took > 0:
             budget = int(min(max((search.nodes - before) / took * SLICE_SECONDS, 1), 4 * budget + 1))
-        if code == FOUND:
+        if code == FOUND and lazy:
+            conn.send(("cand", np.sort(search.found.copy())))
+            verdict_due = True
+        elif code == FOUND:
             sel = np.sort(search.found.copy())
             if offer(sel):
                 polished, swaps = polish_indices(problem, sel)
