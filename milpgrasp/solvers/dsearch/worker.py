@@ -115,5 +115,12 @@ def main(argv):
             conn.send(("nodes", nodes_done + (0 if search is None else search.nodes)))
 
 
+def _run(argv):
+    try:
+        return main(argv)
+    except (BrokenPipeError, ConnectionResetError, EOFError):
+        return 0  # the driver closed the connection first (it stopped us): nothing to say
+
+
 if __name__ == "__main__":  # pragma: no cover - runs in the subprocess
-    sys.exit(main(sys.argv))
+    sys.exit(_run(sys.argv))
