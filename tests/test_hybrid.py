@@ -15,7 +15,8 @@ from bank import SigintAt, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
-from milpgrasp.solvers.bnb import AUTO_ROOT_GAP, BnbOptions, _Search, branch_and_bound
+from milpgrasp.solvers.bnb import AUTO_K, AUTO_ROOT_GAP, BnbOptions, _Search, auto_rule, auto_threshold, branch_and_bound
+from milpgrasp.solvers.bnb.search import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM
 from milpgrasp.solvers.dsearch import loader
 
 
@@ -54,7 +55,8 @@ def _search(problem, **options):
 
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_hand_off_matches_brute_force(metric):
-    """Every node with r <= k - 1 goes to the direction search (and its budget)."""
+    """Every node with r <= k - 1 may go to the direction search (and its budget): the
+    trials at each r alternate the hand-off with LP branching before either wins."""
     handed = proven = 0
     for i, problem in enumerate(_tables(metric, 40, 1000)):
         best = brute_optimum(problem)
@@ -64,6 +66,10 @@ def test_hand_off_matches_brute_force(metric):
         assert search.inc_value == pytest.approx(best, abs=tol(best)), where
         assert bound >= best - tol(best), where
         assert bound >= search.inc_value
+        # every hand-off is a trial's node or the descendant of one out of budget
+        decided = sum(arms[HANDOFF_ARM][1] for arms in search.handoff_trials.values())
+        assert decided <= search.handoffs <= decided + search.handoff_budget_outs * problem.n_candidates, where
+        assert all(arms[arm][0] >= 0.0 for arms in search.handoff_trials.values() for arm in (0, 1)), where
         handed += search.handoffs
         proven += search.handoff_proofs
     assert handed >= 20 and proven >= 10, (handed, proven)  # the hand-off was exercised
@@ -124,9 +130,85 @@ def test_auto_chooses_by_the_root_gap():
         search = _Search(problem, BnbOptions(rel_gap=0.0, race=None), after_root=spy)
         search.run()
         if "gap" in decided:
-            assert decided["choice"] == (decided["gap"] > AUTO_ROOT_GAP), i
+            assert decided["choice"] == (decided["gap"] > auto_threshold(problem.k)), i
             seen.add(decided["choice"])
     assert seen == {True, False}
+
+
+def test_auto_threshold_grows_with_k_above_auto_k():
+    """vase k = 15 (root gap 0.135) did better with the LP search: above AUTO_K the gap
+    must be larger in proportion to k; at k <= AUTO_K the threshold is AUTO_ROOT_GAP."""
+    from types import SimpleNamespace
+
+    assert auto_threshold(7) == auto_threshold(AUTO_K) == AUTO_ROOT_GAP
+    assert auto_threshold(15) == pytest.approx(AUTO_ROOT_GAP * 15 / AUTO_K)
+    assert auto_threshold(39) > auto_threshold(27) > auto_threshold(15)
+    from milpgrasp.result import relative_gap
+
+    inc, root = 1.0, 1.16  # a relative gap between 0.13 and 0.13 * 15 / 11
+    gap = relative_gap(inc, root)
+    assert AUTO_ROOT_GAP < gap < auto_threshold(15)
+    for k, chosen in ((11, True), (15, False), (7, True)):
+        search = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None)
+        assert auto_rule(search, root) is chosen, k
+        assert search.root_gap == pytest.approx(gap)
+    search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None)
+    assert auto_rule(search, root) is False
+
+
+def _arm_search(k=6, handoff=3):
+    problem = random_table(7, n_directions=30, n_candidates=12, k=k, metric="qinf")
+    return _Search(problem, BnbOptions(rel_gap=0.0, race=None, engine="lp", handoff=handoff))
+
+
+def test_choose_arm_alternates_then_takes_the_faster_and_explores():
+    search = _arm_search()
+    # the trials: hand-off first, alternating until each arm has HANDOFF_TRIALS nodes
+    arms = [search.choose_arm(2) for _ in range(2 * HANDOFF_TRIALS)]
+    assert arms == [HANDOFF_ARM, LP_ARM] * HANDOFF_TRIALS
+    trials = search.handoff_trials[2]
+    # the LP arm is ten times slower per node: the hand-off wins ...
+    trials[LP_ARM][0], trials[HANDOFF_ARM][0] = 1.0, 0.1
+    assert search.choose_arm(2) == HANDOFF_ARM
+    # ... until the LP's total time falls under HANDOFF_EXPLORE of the hand-off's: a check
+    trials[HANDOFF_ARM][0] = 1.01 / HANDOFF_EXPLORE * trials[LP_ARM][0]
+    trials[HANDOFF_ARM][1] = 10_000  # still the faster per node
+    assert search.choose_arm(2) == LP_ARM
+    # the LP faster per node: it wins
+    search.handoff_trials[2] = [[0.1, 5], [1.0, 5]]
+    assert search.choose_arm(2) == LP_ARM
+
+
+def test_threshold_follows_the_arms_times():
+    search = _arm_search(handoff=3)
+    search.handoff_trials[3] = [[0.3, HANDOFF_TRIALS], [0.6, HANDOFF_TRIALS]]  # the LP faster at r = 3
+    search.adapt_handoff()
+    assert search.handoff == 2
+    search.handoff_trials[2] = [[0.3, HANDOFF_TRIALS], [0.6, HANDOFF_TRIALS]]
+    search.adapt_handoff()
+    assert search.handoff == 2  # never below 2
+    search.handoff_trials[2] = [[0.3, HANDOFF_TRIALS], [0.1, HANDOFF_TRIALS]]  # the hand-off 3 x faster
+    search.adapt_handoff()
+    assert search.handoff == 2  # but the LP was faster at r = 3, the threshold above
+    search.handoff_trials[3] = [[0.3, HANDOFF_TRIALS], [0.1, HANDOFF_TRIALS]]
+    search.adapt_handoff()
+    assert search.handoff == 3
+    search.handoff_trials[4] = [[0.1, HANDOFF_TRIALS], [0.3, HANDOFF_TRIALS]]
+    search.adapt_handoff()
+    assert search.handoff == 3  # the LP faster at r = 4
+    search.handoff_trials[4] = [[0.3, HANDOFF_TRIALS], [0.1, HANDOFF_TRIALS]]
+    search.adapt_handoff()
+    assert search.handoff == 4
+    search.handoff_trials[4] = [[0.3, HANDOFF_TRIALS], [0.2, HANDOFF_TRIALS]]  # faster, not twice
+    search.adapt_handoff()
+    assert search.handoff == 4
+    search.handoff_trials[4] = [[0.3, HANDOFF_TRIALS - 1], [0.001, HANDOFF_TRIALS]]  # trials not done
+    search.adapt_handoff()
+    assert search.handoff == 4
+    search.handoff = 5  # k - 1: never above
+    search.handoff_trials[5] = [[0.3, HANDOFF_TRIALS], [0.1, HANDOFF_TRIALS]]
+    search.adapt_handoff()
+    assert search.handoff == 5
 
 
 def test_limits_return_valid_bounds():

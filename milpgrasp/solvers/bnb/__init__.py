@@ -18,9 +18,10 @@ Engines (option ``engine``): ``"lp"`` is the LP search above, handing nodes with
 contacts left to choose to the direction search of method "dsearch" (option ``handoff``,
 :mod:`.search`); ``"directions"`` runs the direction search on the whole problem (its own
 driver, both cores); ``"auto"`` (the default) solves the LP search's root and continues
-with the direction search when the root bound is more than ``AUTO_ROOT_GAP`` (relative)
-above the incumbent -- the LP relaxation is weak there, typically at small k -- else with
-the LP search. The result's message says which engine ran.
+with the direction search when the root bound is more than ``auto_threshold(k)``
+(relative; ``AUTO_ROOT_GAP`` up to k = ``AUTO_K``, growing with k above) above the
+incumbent -- the LP relaxation is weak there, typically at small k -- else with the LP
+search. The result's message says which engine ran.
 """
 
 import inspect
@@ -38,8 +39,8 @@ from .rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
 from .search import _Search
 from .stopping import CtrlC
 
-__all__ = ["branch_and_bound", "BnbOptions", "AUTO_ROOT_GAP", "auto_rule", "lagrangian_bound", "child_bounds",
-           "forced_bounds"]
+__all__ = ["branch_and_bound", "BnbOptions", "AUTO_ROOT_GAP", "AUTO_K", "auto_threshold", "auto_rule",
+           "lagrangian_bound", "child_bounds", "forced_bounds"]
 
 _log = get_logger(__name__)
 
@@ -144,15 +145,22 @@ def branch_and_bound(problem, **options):
         (its own two processes, one with ``race=None``; the LP options are then unused). ``"auto"``: the LP
         search's root first (SATURATE, root LP, fixing), then the direction search from
         the root's incumbent when the relative gap between the root bound and the
-        incumbent exceeds ``AUTO_ROOT_GAP`` (0.13), else the LP search goes on; the bound
+        incumbent exceeds ``auto_threshold(k)`` (0.13 up to k = 11, ``0.13 k / 11``
+        above), else the LP search goes on; the bound
         is then the smaller of the two proofs. The message names the engine that ran.
         ``fix_lp_integral=True`` always runs ``"lp"``.
     handoff : int or None, default 4
-        Hand a node with ``r = k - |GOOD| <= handoff`` contacts left to choose to the
-        direction search at the level just above the incumbent (:mod:`.search`): proven,
-        the node is pruned; a better set found becomes the incumbent; out of
-        `handoff_nodes`, LP branching goes on there. The threshold then adapts to the
-        outcomes (up after cheap proofs, down after a budget runs out). Hand-offs start
+        The starting threshold for handing a node with ``r = k - |GOOD| <= handoff``
+        contacts left to choose to the direction search at the level just above the
+        incumbent (:mod:`.search`): proven, the node is pruned; a better set found becomes
+        the incumbent; out of `handoff_nodes`, LP branching goes on there. Whether a node
+        is handed off is decided by measured time, per ``r``: the first nodes at each
+        ``r`` alternate between the hand-off and LP branching, then the faster of the two
+        takes the nodes at that ``r`` (the slower one keeps a tenth of the time as a
+        check), and the threshold moves down where LP branching is faster and up where the
+        hand-off is twice as fast. At k >= 15 the LP settles a node at r = 4 in 3-6 ms
+        against 30-90 ms for a hand-off (gun 15, brain 27, shark 27), so hand-offs there
+        are rare; at airplane k = 11, 169 ms against 44 ms, they stay. Hand-offs start
         once numba's kernels have loaded in the background (1-2 s in a fresh process).
         None never hands off (the LP search alone, as before the hybrid).
     handoff_nodes : int, default 5000
@@ -201,18 +209,32 @@ def branch_and_bound(problem, **options):
 #: at 45 s, while airplane k = 11 (0.092) and every k >= 15 (0.124 and below: gun 15,
 #: gun 23 0.105) did better with the LP search and its hand-off.
 AUTO_ROOT_GAP = 0.13
+#: ... and above this k the threshold grows in proportion to k (``auto_threshold``): the
+#: direction search's tree grows with k, so it needs a weaker LP bound to pay off. At
+#: k = 15 the direction search proved nothing in 60 s on the suite (gaps 0.051-0.13 left);
+#: vase 15, root gap 0.135, left 0.12 with it against 0.087 with the LP search alone
+#: (section "dsearch" of docs/benchmarks.md, 2026-12-21), and goes to the LP search under
+#: the threshold 0.13 * 15 / 11 = 0.177. k <= 11 keeps 0.13.
+AUTO_K = 11
+
+
+def auto_threshold(k):
+    """The root relative gap above which engine "auto" runs the direction search at `k`:
+    ``AUTO_ROOT_GAP * max(1, k / AUTO_K)``."""
+    return AUTO_ROOT_GAP * max(1.0, k / AUTO_K)
 
 
 def auto_rule(search, root_bound):
     """Engine "auto" after the root: True hands the problem to the direction search.
 
     The LP bound is weak when the relative gap between the root bound and the incumbent
-    is large (small k); the direction search then proves what the LP search cannot.
+    is large (small k); the direction search then proves what the LP search cannot. The
+    gap must exceed :func:`auto_threshold` of the problem's k.
     """
     if search.incumbent is None:
         return False
     search.root_gap = relative_gap(search.inc_value, root_bound)
-    return search.root_gap > AUTO_ROOT_GAP
+    return search.root_gap > auto_threshold(search.k)
 
 
 def _directions(problem, opts, search, lp_bound):
@@ -277,7 +299,7 @@ def _engine_note(search, engine):
     gap = search.root_gap
     if gap is None:
         return "engine 'auto' made no choice (the search ended in its root); "
-    return f"engine 'auto' kept the LP search (root relative gap {gap:.3g} <= {AUTO_ROOT_GAP:g}); "
+    return f"engine 'auto' kept the LP search (root relative gap {gap:.3g} <= {auto_threshold(search.k):.3g}); "
 
 
 def _result(problem, opts, search, status, ub, engine="lp"):
@@ -290,8 +312,10 @@ def _result(problem, opts, search, status, ub, engine="lp"):
         f"{search.lp_reused} parent LPs reused, "
         f"{search.branching.strong_solves} strong-branching LPs, {search.sub_searches} nested sub-searches"
         + (f", {search.handoffs} nodes handed to the direction search ({search.handoff_proofs} proven, "
-           f"{search.handoff_found} sets found, {search.handoff_nodes} of its nodes, threshold r <= {search.handoff} "
-           "at the end)" if search.handoff else "")
+           f"{search.handoff_found} sets found, {search.handoff_budget_outs} out of budget, "
+           f"{search.handoff_nodes} of its nodes in {search.handoff_time:.1f} s, threshold r <= {search.handoff} "
+           "at the end; trials "
+           f"{search.trials_note() or 'none'})" if search.handoff else "")
         + f"{search.race.note}"
     )
     if pool.failures:

@@ -29,6 +29,11 @@ class Node(NamedTuple):
     reuse : (z, g, lam_b) or None
         The node's LP solution when it is already known (from the parent's LP or its
         strong branching), so that its first LP solve is skipped.
+    trial : (int, int) or None
+        The hand-off trial the node belongs to (:mod:`.search`): ``(threshold, arm)`` of
+        the node with at most ``threshold`` contacts left that it descends from, where arm
+        ``0`` is settled by the LP search and ``1`` by the direction search; None above
+        the threshold. The node's processing time is charged to that trial.
     """
 
     bound: float
@@ -37,3 +42,4 @@ class Node(NamedTuple):
     basis: tuple | None = None
     order: np.ndarray | None = None
     reuse: tuple | None = None
+    trial: tuple | None = None
