@@ -37,8 +37,8 @@ bound stays a proof). A set found on the way becomes the incumbent and the level
 Out of budget: the node is branched by the LP as before, its bound lowered to the larger
 of the level and the bound of the part the direction search did not reach.
 
-Whether a node is handed off is decided by measured cost, per ``r`` (:meth:`_Search.choose_arm`):
-the first node at ``r`` on each path decides for its subtree, and the time of every node
+Whether a node is handed off is decided by measured cost, per ``r``
+(:meth:`_Search.choose_arm`): the first node at ``r`` on each path decides for its subtree, and the time of every node
 (heuristics excluded) is charged to the decisions of its path, so each arm's mean time to
 settle a node at ``r`` is known; after three nodes each (alternating), the faster arm
 takes the nodes at ``r``, the other one still getting a node while its total time is
@@ -52,8 +52,8 @@ took the LP search 2-3 nodes and 3-6 ms at k >= 15 (gun 15, brain 27, shark 27) 
 handoff``, the threshold raised after cheap proofs to 6-10) spent 15-65 % of the run in
 the direction search and left larger gaps than the LP search alone; at airplane k = 11
 the LP took 8 nodes and 169 ms against 44 ms for a hand-off. The measured choice keeps
-the hand-off where it pays (airplane 11 proven in 5.8 s, 6.7 s before) and drops it where
-it does not.
+the hand-off where it pays (airplane 11 proven in 5.8 s against 6.7 s, one run each)
+and drops it where it does not.
 """
 
 import heapq
@@ -74,7 +74,7 @@ from .stopping import CtrlC, SearchStopped
 
 HANDOFF_SLICE = 1000  # direction-search nodes between two check points of a hand-off
 LP_ARM, HANDOFF_ARM = 0, 1  # the two ways to settle a node at or below the hand-off threshold
-HANDOFF_TRIALS = 3  # nodes each arm settles at a threshold before the two are compared
+HANDOFF_TRIALS = 3  # nodes each arm settles at an r before the two are compared
 HANDOFF_EXPLORE = 0.1  # the slower arm still gets a node while its time is below this share of the faster's
 HANDOFF_RAISE = 2.0  # the threshold rises when the hand-off is this many times cheaper than the LP
 
@@ -139,7 +139,7 @@ class _Search(IncumbentHeuristics):
         # the hand-off of small nodes to the direction search (module docstring)
         self.handoff = None if options.nested or options.fix_lp_integral else options.handoff
         self.ds_tables = None
-        # threshold -> [[seconds, nodes] of the LP arm, [seconds, nodes] of the hand-off arm]
+        # r -> [[seconds, nodes] of the LP arm, [seconds, nodes] of the hand-off arm] (choose_arm)
         self.handoff_trials = {}
         self.node_trial = None  # the trial of the node being processed
         self.handoffs = self.handoff_proofs = self.handoff_found = self.handoff_nodes = 0
