@@ -38,9 +38,9 @@ Out of budget: the node is branched by the LP as before, its bound lowered to th
 of the level and the bound of the part the direction search did not reach.
 
 Whether a node is handed off is decided by measured cost, per ``r``
-(:meth:`_Search.choose_arm`): the first node at ``r`` on each path decides for its subtree, and the time of every node
-(heuristics excluded) is charged to the decisions of its path, so each arm's mean time to
-settle a node at ``r`` is known; after three nodes each (alternating), the faster arm
+(:meth:`_Search.choose_arm`): the first node at ``r`` on each path decides for its
+subtree, and the time of every node (heuristics excluded) is charged to the decisions of
+its path, so each arm's mean time to settle a node at ``r`` is known; after three nodes each (alternating), the faster arm
 takes the nodes at ``r``, the other one still getting a node while its total time is
 under a tenth of the faster's. The threshold ``handoff`` moves with the arms' times at it:
 down by one (to 2) where the LP is faster, up by one (to ``k - 1``) where the hand-off is
