@@ -149,10 +149,14 @@ def test_auto_threshold_grows_with_k_above_auto_k():
     gap = relative_gap(inc, root)
     assert AUTO_ROOT_GAP < gap < auto_threshold(15)
     for k, chosen in ((11, True), (15, False), (7, True)):
-        search = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None)
+        search = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None, options=BnbOptions())
         assert auto_rule(search, root) is chosen, k
         assert search.root_gap == pytest.approx(gap)
-    search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None)
+        # true-metric mode: the direction search takes over whatever the gap
+        lazy = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None,
+                               options=BnbOptions(separate=lambda sel: None))
+        assert auto_rule(lazy, 1.001) is True and auto_rule(lazy, root) is True, k
+    search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None, options=BnbOptions())
     assert auto_rule(search, root) is False
 
 

@@ -146,7 +146,8 @@ def branch_and_bound(problem, **options):
         search's root first (SATURATE, root LP, fixing), then the direction search from
         the root's incumbent when the relative gap between the root bound and the
         incumbent exceeds ``auto_threshold(k)`` (0.13 up to k = 11, ``0.13 k / 11``
-        above), else the LP search goes on; the bound
+        above), or with `separate` whenever the root has not closed (:func:`auto_rule`),
+        else the LP search goes on; the bound
         is then the smaller of the two proofs. The message names the engine that ran.
         ``fix_lp_integral=True`` always runs ``"lp"``.
     handoff : int or None, default 4
@@ -245,11 +246,26 @@ def auto_rule(search, root_bound):
     The LP bound is weak when the relative gap between the root bound and the incumbent
     is large (small k); the direction search then proves what the LP search cannot. The
     gap must exceed :func:`auto_threshold` of the problem's k.
+
+    In true-metric mode (option ``separate``) the direction search takes over whenever the
+    root has not closed the problem: it adds the separator's rows inside one search, while
+    the LP search solves a fixed table, so every true-metric round restarts it. Measured
+    (true metric, 60 s, 2026-12-21, load 4): airplane k = 11, 15, 27 (root gaps 0.06,
+    0.021, 0.009) proven by the direction search in 10, 7 and 5 s, by the LP search in
+    -, 32 and 12 s; where neither proves, the LP search leaves a somewhat smaller gap
+    (gun 15: 0.17 against 0.21; shark 19: 0.058 against 0.076).
     """
     if search.incumbent is None:
         return False
     search.root_gap = relative_gap(search.inc_value, root_bound)
-    return search.root_gap > auto_threshold(search.k)
+    return search.options.separate is not None or search.root_gap > auto_threshold(search.k)
+
+
+def _auto_reason(search):
+    """Why engine "auto" chose the direction search, for the messages."""
+    if search.options.separate is not None:
+        return f"relative gap {search.root_gap:.3g}; true-metric mode"
+    return f"relative gap {search.root_gap:.3g} > {auto_threshold(search.k):.3g}"
 
 
 def _directions(problem, opts, search, lp_bound):
@@ -272,8 +288,8 @@ def _directions(problem, opts, search, lp_bound):
     if node_limit is not None:
         node_limit = max(node_limit - lp_nodes, 1)
     if search is not None and opts.verbose:
-        progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} (relative gap "
-                       f"{search.root_gap:.3g} > {AUTO_ROOT_GAP:g}): the direction search takes over", verbose=True)
+        progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} ({_auto_reason(search)}): "
+                       "the direction search takes over", verbose=True)
     try:
         res, table = search_and_table(
             problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap, abs_gap=opts.abs_gap,
@@ -296,8 +312,7 @@ def _directions(problem, opts, search, lp_bound):
     shift = (time.perf_counter() - start) - res.wall_time  # the direction search's start, on this clock
     history = list(search.history) + [(t + shift, v, max(min(b, lp_bound), v)) for t, v, b in res.history]
     message = (f"engine 'auto' chose the direction search: root LP bound {lp_bound:.6g} over incumbent "
-               f"{search.inc_value:.6g} (relative gap {relative_gap(search.inc_value, lp_bound):.3g} > "
-               f"{AUTO_ROOT_GAP:g}) after {search.nodes} LP nodes; dsearch: {res.message}")
+               f"{search.inc_value:.6g} ({_auto_reason(search)}) after {search.nodes} LP nodes; dsearch: {res.message}")
     return make_result(table, res.selected, method="bnb", status=status, start_time=start, bound=bound,
                        message=message, nodes=search.nodes + res.nodes, history=history)
 
