@@ -77,3 +77,171 @@ def swap_margins(support, v, order, outs, ins, margin, out):
             a += 1
     for p in range(n_pairs):
         out[p // n_ins, p % n_ins] = m[p]
+
+
+@njit(cache=True)
+def _count_at(v, level):
+    c = 0
+    for j in range(v.shape[0]):
+        if v[j] <= level:
+            c += 1
+    return c
+
+
+#: Rows every swap is checked on before the survivors are evaluated one at a time.
+_HEAD = 32
+
+
+@njit(cache=True)
+def _best_swap(support, v, order, outs, ins, margin, step, out):
+    """The best swap (largest margin, then lowest ``(r, c)``): ``(margin, r, c)``.
+
+    `out` as :func:`swap_margins` fills it, except that a swap below ``max(margin, b - step)``,
+    `b` the best margin found so far, may be abandoned there too: every swap that could be
+    chosen (at least the best when it improves by more than `step`, else at least `margin`)
+    gets its exact margin. All swaps are checked on the `_HEAD` weakest rows first; the
+    survivors are then finished one at a time, largest running minimum first, so the best
+    is found early and raises the bar for the others.
+    """
+    n_rows = v.shape[0]
+    n_ins = ins.shape[0]
+    n_pairs = outs.shape[0] * n_ins
+    head = min(_HEAD, n_rows)
+    alive = np.empty(n_pairs, dtype=np.int64)
+    m = np.full(n_pairs, np.inf)
+    n_alive = 0
+    for p in range(n_pairs):
+        o = outs[p // n_ins]
+        i = ins[p % n_ins]
+        mp = np.inf
+        for t in range(head):
+            j = order[t]
+            x = (v[j] - support[j, o]) + support[j, i]
+            if x < mp:
+                mp = x
+                if x < margin:
+                    break
+        m[p] = mp
+        if mp >= margin:
+            alive[n_alive] = p
+            n_alive += 1
+    live = alive[:n_alive]
+    ranked = live[np.argsort(-m[live], kind="mergesort")]
+    best = -np.inf
+    bp = -1
+    bar = margin
+    for a in range(n_alive):
+        p = ranked[a]
+        if m[p] < bar:
+            break  # the rest are below too (ranked by running minimum, an upper bound)
+        o = outs[p // n_ins]
+        i = ins[p % n_ins]
+        mp = m[p]
+        done = True
+        for t in range(head, n_rows):
+            j = order[t]
+            x = (v[j] - support[j, o]) + support[j, i]
+            if x < mp:
+                mp = x
+                if x < bar:
+                    done = False
+                    break
+        m[p] = mp
+        if done and (mp > best or (mp == best and p < bp)):
+            best = mp
+            bp = p
+            bar = max(margin, best - step)
+    for p in range(n_pairs):
+        out[p // n_ins, p % n_ins] = m[p]
+    if bp < 0:
+        return -np.inf, -1, -1
+    return best, bp // n_ins, bp % n_ins
+
+
+@njit(cache=True)
+def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step):
+    """The whole swap search of :func:`milpgrasp.solvers.polish.polish_indices` (``"qinf"``, no
+    conflicts), compiled: the same swaps, in the same order, as its numpy loop.
+
+    Each step evaluates every swap with :func:`swap_margins` (rows visited weakest first) and
+    takes the one of largest margin when it beats the current margin by more than `step`;
+    otherwise the first swap (by position in the set, then by candidate) that keeps the margin
+    and has the fewest rows within `tol` of it, when that is fewer than the set's own.
+
+    Parameters
+    ----------
+    support : (n_rows, n_candidates) float64
+    offset : (n_rows,) float64
+    sel : (k,) int64
+        In/out: the set, sorted; replaced by the polished set (sorted).
+    fixed_in, fixed_out : (n_candidates,) bool
+        Candidates that never leave, and never enter.
+    max_swaps : int
+    tol, step : float
+        The tie tolerance of the row counts, and the least improvement of an improving swap.
+
+    Returns
+    -------
+    int
+        Swaps accepted.
+    """
+    n_rows, n_cand = support.shape
+    k = sel.shape[0]
+    v = np.empty(n_rows)
+    set_values(support, offset, sel, v)
+    margin = v.min()
+    count = _count_at(v, margin + tol)
+    in_set = np.zeros(n_cand, dtype=np.bool_)
+    outs = np.empty(k, dtype=np.int64)
+    ins = np.empty(n_cand, dtype=np.int64)
+    w = np.empty(n_rows)
+    n_swaps = 0
+    while n_swaps < max_swaps:
+        in_set[:] = False
+        for t in range(k):
+            in_set[sel[t]] = True
+        n_out = 0
+        for t in range(k):
+            if not fixed_in[sel[t]]:
+                outs[n_out] = sel[t]
+                n_out += 1
+        n_in = 0
+        for i in range(n_cand):
+            if not in_set[i] and not fixed_out[i]:
+                ins[n_in] = i
+                n_in += 1
+        if n_out == 0 or n_in == 0:
+            break
+        order = np.argsort(v)
+        margins = np.empty((n_out, n_in))
+        best, br, bc = _best_swap(support, v, order, outs[:n_out], ins[:n_in], margin, step, margins)
+        if not best > margin + step:
+            # plateau: same margin, fewer rows at the minimum
+            br = -1
+            best_count = count
+            for r in range(n_out):
+                o = outs[r]
+                for c in range(n_in):
+                    if margins[r, c] >= margin:
+                        i = ins[c]
+                        cnt = 0
+                        for j in range(n_rows):
+                            if (v[j] - support[j, o]) + support[j, i] <= margin + tol:
+                                cnt += 1
+                        if cnt < best_count:
+                            best_count = cnt
+                            br = r
+                            bc = c
+            if br < 0:
+                break
+        o = outs[br]
+        for t in range(k):
+            if sel[t] == o:
+                sel[t] = ins[bc]
+        sel.sort()
+        set_values(support, offset, sel, w)
+        v[:] = w
+        margin = v.min()
+        count = _count_at(v, margin + tol)
+        n_swaps += 1
+    return n_swaps

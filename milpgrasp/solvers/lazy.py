@@ -100,6 +100,9 @@ class _Loop:
         self.history = []
         self.last_message = ""
         self.exact_rounds = 0
+        # what the oracle has shown of each set it looked at: the smallest upper end of its true
+        # value, and whether that is its exact value (a set's truth does not depend on the table)
+        self.known = {}
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -120,6 +123,9 @@ class _Loop:
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
+        key = tuple(int(i) for i in selected)
+        upper, exact = self.known.get(key, (math.inf, False))
+        self.known[key] = (min(upper, float(truth.upper)), exact or bool(truth.exact))
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
 
@@ -145,12 +151,16 @@ class _Loop:
         `table_margin` is the set's value on the table the method solved, when that is not
         `current` (a method that grew its own table through `separate`).
         """
-        self.rounds += 1
         if table_margin is None:
             values = self.current.values(selected)
             table_margin = float(values.min())
+            upper, exact = self.known.get(tuple(int(i) for i in selected), (math.inf, False))
+            if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
+                return True  # its exact value is known (and kept or passed over) and the table has it
+            self.rounds += 1
             truth = self.threshold_truth(selected, values, budget)
         else:
+            self.rounds += 1
             truth = self.truth(selected, budget)
         self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
@@ -191,6 +201,8 @@ class _Loop:
         set's table value meets its truth (a local optimum of the true metric); `starts`
         (a function of the table giving several sets, e.g. SATURATE's best levels) runs that
         from each set in turn on the same, growing table, which makes the later ones cheap.
+        Each start is polished on the current table before its first look (the later ones
+        then begin from a table that knows the weak directions of the earlier ones).
         """
         from .polish import polish_indices
 
@@ -202,6 +214,8 @@ class _Loop:
                 queue = [first(self.current, **options).selected]
         note = ""
         for selected in queue:
+            if polish:
+                selected, _ = polish_indices(self.current, selected, compiled=True)
             rounds = 0
             while self.local_cut(selected) or not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
                 rounds += 1

@@ -19,7 +19,9 @@ the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every 
 every row (the rest can neither improve nor tie). With ``compiled=True`` (``"qinf"`` only) the
 same margins are computed by :func:`._polish_kernel.swap_margins` (numba): each swap is
 abandoned at the first row that puts it below the current margin, which gives the same
-choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it.
+choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it
+(there, with nothing to call back between swaps, the whole search runs compiled:
+:func:`._polish_kernel.local_search`, the same swaps in the same order).
 
 Conflicts (:attr:`SelectionProblem.conflicts`): a swap ``(o, i)`` is allowed only when
 ``i`` conflicts with no member of ``S - o``, so a conflict-free start stays conflict-free.
@@ -115,7 +117,9 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         the set so far (the branch-and-bound's clock and Ctrl-C).
     compiled : bool, default False
         Evaluate the swaps of a ``"qinf"`` table with the compiled kernel (same result; it
-        pays numba's one-time start, about half a second per process). Ignored for ``"q1"``.
+        pays numba's one-time start, about half a second per process); without conflicts,
+        `stop` or `on_improve` the whole search runs compiled
+        (:func:`._polish_kernel.local_search`). Ignored for ``"q1"``.
 
     Returns
     -------
@@ -152,6 +156,17 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     fixed_out = np.zeros(n_candidates, dtype=bool)
     fixed_out[exclude] = True
     graph = problem.conflict_graph() if problem.has_conflicts else None
+
+    if kernel is not None and graph is None and stop is None and on_improve is None:
+        # nothing to call back between swaps: the whole search runs compiled
+        scale = max(1.0, float(support.max()), -float(support.min()))
+        sel = start_sel.astype(np.int64)
+        n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
+                                          1e-9 * scale, 1e-12 * scale))
+        sel = sel.astype(np.intp)
+        if n_swaps and problem.margin(sel) < problem.margin(start_sel):
+            return start_sel, 0
+        return sel, n_swaps
 
     def values(sel):
         if kernel is not None:
