@@ -118,6 +118,16 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
     pv = np.empty((k, g, 2))
     a = np.empty(dim)
     n2 = np.empty(2)
+    ext0 = np.empty(n_edges)
+    ext1 = np.empty(n_edges)
+    ext_pos = np.empty(n_edges)
+    px = np.empty(k)
+    py = np.empty(k)
+    vt = np.empty((dim, k))  # the vertices of frictionless sets, dimension-major
+    if g == 1:
+        for i in range(k):
+            for d in range(dim):
+                vt[d, i] = verts[i, 0, d]
     threshold = keep_vals[0]
     for t in range(1, keep_vals.shape[0]):
         if keep_vals[t] > threshold:
@@ -165,7 +175,21 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             u[d, 1] = bases[r, r + 1, d]
         t0 = 0.0
         t1 = 0.0
-        for i in range(k):
+        if g == 1:
+            # dimension by dimension over the vertices (vectorised; each sum in the same order)
+            for i in range(k):
+                px[i] = 0.0
+                py[i] = 0.0
+            for d in range(dim):
+                w0 = u[d, 0]
+                w1 = u[d, 1]
+                for i in range(k):
+                    px[i] += vt[d, i] * w0
+                    py[i] += vt[d, i] * w1
+            for i in range(k):
+                t0 += px[i]
+                t1 += py[i]
+        for i in range(k if g > 1 else 0):
             for v in range(g):
                 a0 = 0.0
                 a1 = 0.0
@@ -182,6 +206,54 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             c0 += center[d] * u[d, 0]
             c1 += center[d] * u[d, 1]
         first = idx[r - 1] + 1 if r > 0 else 0
+        if g == 1:
+            # frictionless: every extension's positive part at once, vertex by vertex (the
+            # inner loop runs over the extensions, which the compiler vectorises; the sums,
+            # and so every value and decision, are those of the loop below, term for term)
+            nj = 0
+            for j in range(first, n_edges):
+                z0 = 0.0
+                z1 = 0.0
+                for d in range(dim):
+                    z0 += edges[j, d] * u[d, 0]
+                    z1 += edges[j, d] * u[d, 1]
+                s = np.sqrt(z0 * z0 + z1 * z1)
+                if s <= DEPENDENT * norms[j]:
+                    continue
+                ext0[nj] = -z1 / s
+                ext1[nj] = z0 / s
+                ext_pos[nj] = 0.0
+                nj += 1
+            for i in range(k):
+                x = px[i]
+                y = py[i]
+                for t in range(nj):
+                    p = ext0[t] * x + ext1[t] * y
+                    ext_pos[t] += p if p > 0.0 else 0.0
+            for t in range(nj):
+                n2[0] = ext0[t]
+                n2[1] = ext1[t]
+                nc = n2[0] * c0 + n2[1] * c1
+                n_normals += 2
+                total = n2[0] * t0 + n2[1] * t1
+                pos = ext_pos[t]
+                if pos >= threshold + max(nc, total - nc):
+                    continue  # both values at least the threshold
+                neg = pos - total
+                if pos - nc < threshold:
+                    threshold = min(_insert(pos - nc, 1.0, u, n2, keep_vals, keep_dirs), limit)
+                    n_kept += 1
+                    lowest = min(lowest, pos - nc)
+                if neg + nc < threshold:
+                    threshold = min(_insert(neg + nc, -1.0, u, n2, keep_vals, keep_dirs), limit)
+                    n_kept += 1
+                    lowest = min(lowest, neg + nc)
+                if n_kept >= want and lowest <= stop_below:
+                    return n_normals, False
+            if r == 0:
+                break
+            level = r - 1
+            continue
         for j in range(first, n_edges):
             z0 = 0.0
             z1 = 0.0
