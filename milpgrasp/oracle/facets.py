@@ -79,11 +79,13 @@ def _facets_compiled(sets, best):
 
 
 def _separation_applies(sets):
-    """Whether :func:`separate`'s compiled threshold scan applies (Q∞ of polytopes, enumerable)."""
+    """Whether :func:`separate`'s compiled threshold scan applies (Q∞ of polytopes, enumerable).
+
+    At any size: its caller (the true-metric loop) runs compiled code anyway, so the one-time
+    start that :data:`_COMPILED_FROM` weighs is paid already."""
     if sets.metric != "qinf" or not sets.polyhedral or sets.edges is None:
         return False
-    n = comb(sets.edges.shape[0], sets.dim - 1)
-    return _COMPILED_FROM <= n <= _MAX_ENUMERATED
+    return comb(sets.edges.shape[0], sets.dim - 1) <= _MAX_ENUMERATED
 
 
 def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4, time_limit=None):

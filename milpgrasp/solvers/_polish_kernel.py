@@ -88,6 +88,29 @@ def _count_at(v, level):
     return c
 
 
+@njit(cache=True)
+def _visit_order(v, head=256):
+    """The `head` weakest rows by value, then the others as stored (as the numpy loop's
+    ``_visit_order``; any permutation gives the same margins)."""
+    n = v.shape[0]
+    if n <= head:
+        return np.argsort(v)
+    level = np.partition(v, head - 1)[head - 1]
+    weak = np.flatnonzero(v <= level)
+    first = weak[np.argsort(v[weak])]
+    order = np.empty(n, dtype=np.int64)
+    taken = np.zeros(n, dtype=np.bool_)
+    for t in range(first.shape[0]):
+        order[t] = first[t]
+        taken[first[t]] = True
+    a = first.shape[0]
+    for j in range(n):
+        if not taken[j]:
+            order[a] = j
+            a += 1
+    return order
+
+
 #: Rows every swap is checked on before the survivors are evaluated one at a time.
 _HEAD = 32
 
@@ -212,7 +235,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
                 n_in += 1
         if n_out == 0 or n_in == 0:
             break
-        order = np.argsort(v)
+        order = _visit_order(v)
         margins = np.empty((n_out, n_in))
         best, br, bc = _best_swap(support, v, order, outs[:n_out], ins[:n_in], margin, step, margins)
         if not best > margin + step:
@@ -228,6 +251,8 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
                         for j in range(n_rows):
                             if (v[j] - support[j, o]) + support[j, i] <= margin + tol:
                                 cnt += 1
+                                if cnt >= best_count:
+                                    break  # not fewer: it cannot be chosen
                         if cnt < best_count:
                             best_count = cnt
                             br = r
