@@ -182,7 +182,7 @@ def _best_swap(support, v, order, outs, ins, margin, step, out):
 
 
 @njit(cache=True)
-def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step):
+def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step, margins):
     """The whole swap search of :func:`milpgrasp.solvers.polish.polish_indices` (``"qinf"``, no
     conflicts), compiled: the same swaps, in the same order, as its numpy loop.
 
@@ -202,6 +202,8 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
     max_swaps : int
     tol, step : float
         The tie tolerance of the row counts, and the least improvement of an improving swap.
+    margins : (2,) float64
+        Out: the margins of the starting and of the polished set.
 
     Returns
     -------
@@ -213,6 +215,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
     v = np.empty(n_rows)
     set_values(support, offset, sel, v)
     margin = v.min()
+    margins[0] = margin
     count = _count_at(v, margin + tol)
     in_set = np.zeros(n_cand, dtype=np.bool_)
     outs = np.empty(k, dtype=np.int64)
@@ -236,8 +239,8 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
         if n_out == 0 or n_in == 0:
             break
         order = _visit_order(v)
-        margins = np.empty((n_out, n_in))
-        best, br, bc = _best_swap(support, v, order, outs[:n_out], ins[:n_in], margin, step, margins)
+        swaps = np.empty((n_out, n_in))
+        best, br, bc = _best_swap(support, v, order, outs[:n_out], ins[:n_in], margin, step, swaps)
         if not best > margin + step:
             # plateau: same margin, fewer rows at the minimum
             br = -1
@@ -245,7 +248,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
             for r in range(n_out):
                 o = outs[r]
                 for c in range(n_in):
-                    if margins[r, c] >= margin:
+                    if swaps[r, c] >= margin:
                         i = ins[c]
                         cnt = 0
                         for j in range(n_rows):
@@ -269,4 +272,5 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
         margin = v.min()
         count = _count_at(v, margin + tol)
         n_swaps += 1
+    margins[1] = margin
     return n_swaps

@@ -152,7 +152,7 @@ class _Loop:
         `current` (a method that grew its own table through `separate`).
         """
         if table_margin is None:
-            values = self.current.values(selected)
+            values = _table_values(self.current, selected)
             table_margin = float(values.min())
             upper, exact = self.known.get(tuple(int(i) for i in selected), (math.inf, False))
             if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
@@ -291,6 +291,19 @@ class _Loop:
                 return Status.TIME_LIMIT, False
 
 
+def _table_values(table, selected):
+    """``table.values(selected)`` of a ``"qinf"`` table by the polish's compiled sum (no gathered
+    copy of the columns; the same values up to rounding), else by the table."""
+    if table.metric != "qinf":
+        return table.values(selected)
+    from .polish import _kernel, _readonly
+
+    out = np.empty(table.n_directions)
+    _kernel().set_values(_readonly(table.support), _readonly(table.offset),
+                         np.asarray(selected, dtype=np.int64), out)
+    return out
+
+
 def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
 
@@ -321,7 +334,7 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     if len(edges) < dim - 1:
         return None
     unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
-    values = table.values(selected)
+    values = _table_values(table, selected)
     margin = float(values.min())
     limit = margin - TOL.bound * max(1.0, abs(margin))
     kernels = _kernels()

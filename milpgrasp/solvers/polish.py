@@ -161,10 +161,13 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         # nothing to call back between swaps: the whole search runs compiled
         scale = max(1.0, float(support.max()), -float(support.min()))
         sel = start_sel.astype(np.int64)
+        margins = np.empty(2)
         n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
-                                          1e-9 * scale, 1e-12 * scale))
+                                          1e-9 * scale, 1e-12 * scale, margins))
         sel = sel.astype(np.intp)
-        if n_swaps and problem.margin(sel) < problem.margin(start_sel):
+        # a gain above the tie tolerance is far beyond any rounding of the table's own sums;
+        # only a search of plateau swaps alone is checked against them
+        if n_swaps and margins[1] - margins[0] <= 1e-9 * scale and problem.margin(sel) < problem.margin(start_sel):
             return start_sel, 0
         return sel, n_swaps
 
