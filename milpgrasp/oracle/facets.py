@@ -137,7 +137,14 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     keep = max(16, 4 * count)
     vals = np.full(keep, np.inf)
     dirs = np.zeros((keep, sets.dim))
-    n, complete = kernels.facet_scan(np.array(sets.edges, dtype=np.float64, order="C"),
+    # the edges most nearly orthogonal to `direction` first: the facets near it (where the set
+    # is weak, and an early stop finds what it needs) come first; the order changes no normal
+    edges = np.array(sets.edges, dtype=np.float64)
+    y = np.asarray(direction, dtype=np.float64).reshape(-1)
+    lengths = np.linalg.norm(edges, axis=1)
+    lean = np.abs(edges @ y) / np.where(lengths > 0, lengths, 1.0)
+    edges = np.ascontiguousarray(edges[np.argsort(lean, kind="stable")])
+    n, complete = kernels.facet_scan(edges,
                                      np.array(sets.verts, dtype=np.float64, order="C"),
                                      np.array(sets.center, dtype=np.float64, order="C"), vals, dirs,
                                      threshold, float(stop_below), count)

@@ -251,7 +251,8 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
                     if swaps[r, c] >= margin:
                         i = ins[c]
                         cnt = 0
-                        for j in range(n_rows):
+                        for t in range(n_rows):  # weakest first: the count reaches the bar soonest
+                            j = order[t]
                             if (v[j] - support[j, o]) + support[j, i] <= margin + tol:
                                 cnt += 1
                                 if cnt >= best_count:
