@@ -26,7 +26,10 @@ abandons every facet whose value cannot go below the set's table margin, and sto
 holds a few violated facets and the set is shown not to beat the incumbent (its exact value
 could not change the incumbent, so it is not computed); every set that is kept, and every
 converged one, still has its exact true value. Between looks, cheap cuts from facets near the
-table's weakest rows (:func:`_near_facets`), and the polish evaluates its swaps compiled.
+table's weakest rows (:func:`_near_facets`), and the polish runs compiled. A set whose exact
+value is known is not scanned again, and a heuristic's set that the cheap cuts leave alone
+while its table value is already at most the incumbent's true value ends its polish without
+the full scan (it could not become the incumbent; :meth:`_Loop.passed_over`).
 """
 
 import inspect
@@ -194,6 +197,15 @@ class _Loop:
         self.current = self.current.with_directions(dirs)
         return True
 
+    def passed_over(self, selected):
+        """True when the full oracle is not worth asking about `selected`: its enumeration is
+        large (:meth:`local_cut` applies, and found nothing) and the set's table value is at
+        most the incumbent's certified true value, so its exact value could not change the
+        incumbent; the scan would only say whether to go on polishing it."""
+        if self.best is None or self.facet_count(selected) <= _CHEAP_FACETS:
+            return False
+        return float(_table_values(self.current, selected).min()) <= self.best[1].lower
+
     def heuristic(self, first, options, *, polish, starts=None):
         """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
 
@@ -202,7 +214,8 @@ class _Loop:
         (a function of the table giving several sets, e.g. SATURATE's best levels) runs that
         from each set in turn on the same, growing table, which makes the later ones cheap.
         Each start is polished on the current table before its first look (the later ones
-        then begin from a table that knows the weak directions of the earlier ones).
+        then begin from a table that knows the weak directions of the earlier ones), and
+        with `polish` a start ends early when :meth:`passed_over`.
         """
         from .polish import polish_indices
 
@@ -217,7 +230,8 @@ class _Loop:
             if polish:
                 selected, _ = polish_indices(self.current, selected, compiled=True)
             rounds = 0
-            while self.local_cut(selected) or not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
+            while self.local_cut(selected) or not ((polish and self.passed_over(selected))
+                                                   or self.look(selected, _HEURISTIC_ORACLE_BUDGET)):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
