@@ -9,6 +9,7 @@
 """
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -190,3 +191,53 @@ def test_compiled_polish_on_a_real_table(gun_problem):
         fast = polish_indices(p, start, compiled=True)
         assert np.array_equal(ref[0], fast[0]) and ref[1] == fast[1]
 
+
+
+def test_separation_of_small_sets_takes_the_compiled_scan_and_is_exact():
+    """Below the oracle's compiled size (C(n, 5) < 3,000 edge subsets) the separation still scans
+    compiled; with no stop it returns the exact value, and every row it gives is below the table."""
+    from milpgrasp.oracle import facets
+
+    contacts = sample_contacts(load_object("gun"), 40, rng=3)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for k in (7, 9, 11):
+        p = SelectionProblem.from_contacts(contacts, k, resolution=2)
+        for _ in range(4):
+            # polished on the table: sets good enough to hold the centre inside (a positive value)
+            sel = polish_indices(p, rng.choice(p.n_candidates, k, replace=False))[0]
+            assert math.comb(k, 5) < facets._COMPILED_FROM
+            truth = true_quality(p, sel)
+            if truth.margin <= 0.01:
+                continue  # the centre outside: the full oracle answers (tested elsewhere)
+            values = p.values(sel)
+            j = int(np.argmin(values))
+            got = separate(p, sel, threshold=float(values[j]), direction=p.geometry.directions[j])
+            assert got.method == "facets" and "abandoned early" in got.message
+            assert got.exact and abs(got.margin - truth.margin) <= TOL * max(1.0, abs(truth.margin))
+            phi = p.with_directions(got.directions).values(sel)[p.n_directions:]
+            assert np.all(phi <= values[j] + TOL * max(1.0, abs(values[j])))
+            checked += 1
+    assert checked >= 4
+
+
+def test_the_whole_compiled_search_equals_the_per_swap_compiled_search():
+    """The compiled search runs whole (local_search) unless a callback needs the loop between
+    swaps; both take the numpy loop's swaps, on tables with ties and tall tables alike."""
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        n = int(rng.integers(5, 40))
+        m = int(rng.integers(2, 700))
+        k = int(rng.integers(1, n))
+        support = rng.random((m, n))
+        if trial % 2 == 0:
+            support = np.round(3 * support) / 3  # ties and plateaus
+        p = SelectionProblem(support, k, offset=rng.random(m))
+        start = rng.choice(n, k, replace=False)
+        gains = []
+        whole = polish_indices(p, start, compiled=True)
+        per_swap = polish_indices(p, start, compiled=True, on_improve=gains.append)
+        ref = polish_indices(p, start)
+        assert np.array_equal(whole[0], per_swap[0]) and whole[1] == per_swap[1] == len(gains), trial
+        assert np.array_equal(whole[0], ref[0]) and whole[1] == ref[1], trial
+        assert p.margin(whole[0]) >= p.margin(start)

@@ -143,3 +143,28 @@ def test_large_sets_take_cheap_local_cuts_and_still_report_the_truth(method):
     assert res.quality <= truth.quality + 1e-12
     assert truth.lower - 1e-9 <= res.margin <= truth.upper + 1e-9
     assert res.grid_margin >= res.margin - 1e-9
+
+
+def test_the_heuristic_loop_keeps_the_best_exactly_evaluated_set():
+    """saturate+polish's loop at k = 27 (cheap cuts, sets passed over without the full scan):
+    every value it recorded as exact is the oracle's, every recorded upper end bounds the
+    truth, and the incumbent is the best set it evaluated exactly."""
+    import time
+
+    from milpgrasp.solvers import lazy
+
+    problem = mg.problem_from_model("airplane", k=27, n_candidates=60)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.heuristic(None, {}, polish=True, starts=lazy._saturate_starts({}))
+    assert loop.best is not None and loop.best[1].exact
+    exact_values = []
+    for key, (upper, exact) in loop.known.items():
+        truth = true_quality(problem, list(key))
+        slack = 1e-9 * max(1.0, abs(truth.margin))
+        assert truth.margin <= upper + slack
+        if exact:
+            assert abs(truth.margin - upper) <= slack
+            exact_values.append(upper)
+    assert loop.best[1].lower >= max(exact_values) - 1e-12
+    # the incumbent's table value is its true value: it converged
+    assert loop.current.margin(loop.best[0]) <= loop.best[1].upper + 1e-9 * max(1.0, loop.best[1].upper)
