@@ -54,9 +54,15 @@ def _facets_reference(sets, best):
 
 
 def _kernels():
-    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-        from . import kernels
+    kernels = _loaded.get("kernels")
+    if kernels is None:  # the first call imports (the true-metric loop calls this every round)
+        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+            from . import kernels
+        _loaded["kernels"] = kernels
     return kernels
+
+
+_loaded = {}
 
 
 def _facets_compiled(sets, best):

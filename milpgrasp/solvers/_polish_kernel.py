@@ -80,6 +80,21 @@ def swap_margins(support, v, order, outs, ins, margin, out):
 
 
 @njit(cache=True)
+def extremes(support):
+    """``(support.max(), -support.min())`` in one pass."""
+    hi = -np.inf
+    lo = np.inf
+    for j in range(support.shape[0]):
+        for i in range(support.shape[1]):
+            x = support[j, i]
+            if x > hi:
+                hi = x
+            if x < lo:
+                lo = x
+    return hi, -lo
+
+
+@njit(cache=True)
 def _count_at(v, level):
     c = 0
     for j in range(v.shape[0]):

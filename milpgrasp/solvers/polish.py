@@ -90,11 +90,17 @@ def _readonly(a):
 
 
 def _kernel():
-    from .._interrupt import Deferred
+    kernel = _loaded.get("kernel")
+    if kernel is None:  # the first call imports (the true-metric loop polishes every round)
+        from .._interrupt import Deferred
 
-    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-        from . import _polish_kernel
-    return _polish_kernel
+        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+            from . import _polish_kernel as kernel
+        _loaded["kernel"] = kernel
+    return kernel
+
+
+_loaded = {}
 
 
 def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None,
@@ -132,7 +138,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     start_sel = problem.check_selection(selected)
     include = np.asarray(include, dtype=np.intp).reshape(-1)
     exclude = np.asarray(exclude, dtype=np.intp).reshape(-1)
-    if np.setdiff1d(include, start_sel).size or np.intersect1d(exclude, start_sel).size:
+    if ((include.size and np.setdiff1d(include, start_sel).size)
+            or (exclude.size and np.intersect1d(exclude, start_sel).size)):
         raise ValueError("`selected` must contain every index of `include` and none of `exclude`")
     support = problem.support
     n_directions, n_candidates = support.shape
@@ -159,7 +166,7 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
 
     if kernel is not None and graph is None and stop is None and on_improve is None:
         # nothing to call back between swaps: the whole search runs compiled
-        scale = max(1.0, float(support.max()), -float(support.min()))
+        scale = max(1.0, *kernel.extremes(cols.support))  # as below, in one pass
         sel = start_sel.astype(np.int64)
         margins = np.empty(2)
         n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
