@@ -77,20 +77,24 @@ def parse_ks(text):
 
 def warm_up():
     """Load the compiled code of the true-metric loop once (seconds): the facet scan of a set
-    large enough to take it, and the compiled polish on a small table."""
+    large enough to take it, the compiled polish on a small table, and a small true-metric
+    ``saturate+polish`` (the loop's own calls: the thresholded scan, the table sums)."""
     import time
 
     import numpy as np
 
+    import milpgrasp
     from milpgrasp import SelectionProblem
     from milpgrasp.oracle import set_true_quality
     from milpgrasp.solvers.polish import polish_indices
 
+    small = milpgrasp.problem_from_model("gun", k=7, n_candidates=20, resolution=2, seed=0)  # (not timed)
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)
     set_true_quality(rng.normal(size=(15, 6)), center=np.zeros(6))  # C(15, 5) subsets: the compiled scan
     table = SelectionProblem(rng.random((8, 5)), 2)
     polish_indices(table, [0, 1], compiled=True)
+    milpgrasp.solve(small, method="saturate+polish", directions="true")
     return time.perf_counter() - t0
 
 
