@@ -22,6 +22,16 @@ from numba import njit
 DEPENDENT = 1e-12
 
 
+@njit(cache=True, fastmath={"reassoc", "nsz", "nnan", "ninf"})
+def _positive_sum(px, py, n0, n1, k):
+    """``sum_i max(0, n0 px[i] + n1 py[i])`` (the sum vectorised, in any order)."""
+    s = 0.0
+    for i in range(k):
+        p = n0 * px[i] + n1 * py[i]
+        s += max(p, 0.0)
+    return s
+
+
 @njit(cache=True)
 def _insert(value, sign, u, n2, keep_vals, keep_dirs):
     """Put ``(value, sign * U n2)`` in place of the largest kept value (the caller checked it is lower)."""
@@ -176,7 +186,7 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
         t0 = 0.0
         t1 = 0.0
         if g == 1:
-            # dimension by dimension over the vertices (vectorised; each sum in the same order)
+            # dimension by dimension over the vertices (vectorised)
             for i in range(k):
                 px[i] = 0.0
                 py[i] = 0.0
@@ -207,9 +217,8 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             c1 += center[d] * u[d, 1]
         first = idx[r - 1] + 1 if r > 0 else 0
         if g == 1:
-            # frictionless: every extension's positive part at once, vertex by vertex (the
-            # inner loop runs over the extensions, which the compiler vectorises; the sums,
-            # and so every value and decision, are those of the loop below, term for term)
+            # frictionless: each extension's positive part in one vectorised sum (the same
+            # values as the loop below up to rounding; the caller recomputes those it keeps)
             nj = 0
             for j in range(first, n_edges):
                 z0 = 0.0
@@ -224,12 +233,8 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
                 ext1[nj] = z0 / s
                 ext_pos[nj] = 0.0
                 nj += 1
-            for i in range(k):
-                x = px[i]
-                y = py[i]
-                for t in range(nj):
-                    p = ext0[t] * x + ext1[t] * y
-                    ext_pos[t] += p if p > 0.0 else 0.0
+            for t in range(nj):
+                ext_pos[t] = _positive_sum(px, py, ext0[t], ext1[t], k)
             for t in range(nj):
                 n2[0] = ext0[t]
                 n2[1] = ext1[t]
