@@ -241,3 +241,15 @@ def test_the_whole_compiled_search_equals_the_per_swap_compiled_search():
         assert np.array_equal(whole[0], per_swap[0]) and whole[1] == per_swap[1] == len(gains), trial
         assert np.array_equal(whole[0], ref[0]) and whole[1] == ref[1], trial
         assert p.margin(whole[0]) >= p.margin(start)
+
+
+def test_a_known_scale_gives_the_same_polish_and_is_checked():
+    rng = np.random.default_rng(12)
+    support = np.round(3 * rng.random((400, 25)), 1)
+    p = SelectionProblem(support, 6, offset=rng.random(400))
+    start = rng.choice(25, 6, replace=False)
+    scale = max(1.0, float(support.max()), -float(support.min()))
+    assert np.array_equal(polish_indices(p, start, compiled=True, scale=scale)[0],
+                          polish_indices(p, start, compiled=True)[0])
+    with pytest.raises(ValueError, match="scale"):
+        polish_indices(p, start, compiled=True, scale=0.5)

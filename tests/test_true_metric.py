@@ -166,5 +166,8 @@ def test_the_heuristic_loop_keeps_the_best_exactly_evaluated_set():
             assert abs(truth.margin - upper) <= slack
             exact_values.append(upper)
     assert loop.best[1].lower >= max(exact_values) - 1e-12
+    # the polish's tolerance scale, kept up to date row block by row block, is the table's
+    support = loop.current.support
+    assert loop.table_scale() == max(1.0, float(support.max()), -float(support.min()))
     # the incumbent's table value is its true value: it converged
     assert loop.current.margin(loop.best[0]) <= loop.best[1].upper + 1e-9 * max(1.0, loop.best[1].upper)

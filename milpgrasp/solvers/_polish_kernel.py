@@ -79,18 +79,17 @@ def swap_margins(support, v, order, outs, ins, margin, out):
         out[p // n_ins, p % n_ins] = m[p]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz"})
 def extremes(support):
-    """``(support.max(), -support.min())`` in one pass."""
+    """``(support.max(), -support.min())`` in one pass (a finite table: the flags only let the
+    comparisons vectorise; maximum and minimum are exact in any order)."""
     hi = -np.inf
     lo = np.inf
     for j in range(support.shape[0]):
-        for i in range(support.shape[1]):
-            x = support[j, i]
-            if x > hi:
-                hi = x
-            if x < lo:
-                lo = x
+        row = support[j]
+        for i in range(row.shape[0]):
+            hi = max(hi, row[i])
+            lo = min(lo, row[i])
     return hi, -lo
 
 

@@ -106,6 +106,7 @@ class _Loop:
         # what the oracle has shown of each set it looked at: the smallest upper end of its true
         # value, and whether that is its exact value (a set's truth does not depend on the table)
         self.known = {}
+        self._scale = (0, 1.0)  # (rows read, max(1, |entry|) over them): see table_scale
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -197,6 +198,19 @@ class _Loop:
         self.current = self.current.with_directions(dirs)
         return True
 
+    def table_scale(self):
+        """``max(1, |entry|)`` over `current` (the polish's tolerance scale), kept up to date
+        as rows are appended: only the rows added since the last call are read."""
+        support = self.current.support
+        seen, scale = self._scale
+        if seen > support.shape[0]:  # not a growth of the table seen (cannot happen in the loop)
+            seen, scale = 0, 1.0
+        if support.shape[0] > seen:
+            new = support[seen:]
+            scale = max(scale, float(new.max()), -float(new.min()))
+        self._scale = (support.shape[0], scale)
+        return scale
+
     def passed_over(self, selected):
         """True when the full oracle is not worth asking about `selected`: its enumeration is
         large (:meth:`local_cut` applies, and found nothing) and the set's table value is at
@@ -219,6 +233,9 @@ class _Loop:
         """
         from .polish import polish_indices
 
+        def polished(selected):
+            return polish_indices(self.current, selected, compiled=True, scale=self.table_scale())[0]
+
         if starts is not None:
             with table_results():
                 queue = list(starts(self.current))
@@ -228,7 +245,7 @@ class _Loop:
         note = ""
         for selected in queue:
             if polish:
-                selected, _ = polish_indices(self.current, selected, compiled=True)
+                selected = polished(selected)
             rounds = 0
             while self.local_cut(selected) or not ((polish and self.passed_over(selected))
                                                    or self.look(selected, _HEURISTIC_ORACLE_BUDGET)):
@@ -238,7 +255,7 @@ class _Loop:
                     break
                 previous = selected
                 if polish:
-                    selected, _ = polish_indices(self.current, selected, compiled=True)
+                    selected = polished(selected)
                 else:
                     with table_results():
                         selected = first(self.current, **options).selected

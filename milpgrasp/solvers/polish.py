@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from .._validation import check_int
+from .._validation import check_int, check_real
 from ..result import SelectionResult, Status, make_result
 
 __all__ = ["polish_result", "polish_indices"]
@@ -104,7 +104,7 @@ _loaded = {}
 
 
 def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None,
-                   compiled=False):
+                   compiled=False, scale=None):
     """Swap local search from `selected`, never moving `include` out or `exclude` in.
 
     Parameters
@@ -126,6 +126,10 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         pays numba's one-time start, about half a second per process); without conflicts,
         `stop` or `on_improve` the whole search runs compiled
         (:func:`._polish_kernel.local_search`). Ignored for ``"q1"``.
+    scale : float, optional
+        With `compiled` on a ``"qinf"`` table: ``max(1, support.max(), -support.min())`` when
+        the caller knows it (the tolerances are relative to it; the true-metric loop keeps it
+        up to date as its table grows), which saves a pass over the table. Default: computed.
 
     Returns
     -------
@@ -166,7 +170,10 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
 
     if kernel is not None and graph is None and stop is None and on_improve is None:
         # nothing to call back between swaps: the whole search runs compiled
-        scale = max(1.0, *kernel.extremes(cols.support))  # as below, in one pass
+        if scale is None:
+            scale = max(1.0, *kernel.extremes(cols.support))  # as below, in one pass
+        else:
+            scale = check_real(scale, "scale", low=1.0)
         sel = start_sel.astype(np.int64)
         margins = np.empty(2)
         n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
