@@ -54,8 +54,10 @@ _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
 _HEURISTIC_ORACLE_BUDGET = 0.25
 _FINAL_ORACLE_BUDGET = 2.0
-# above this many facet subsets a round first tries the local search of _near_facets
-_CHEAP_FACETS = 50_000
+# above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
+# search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
+# its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
+_CHEAP_FACETS = 10_000
 
 
 def choose_directions(problem, directions):
