@@ -54,9 +54,15 @@ def _facets_reference(sets, best):
 
 
 def _kernels():
-    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-        from . import kernels
+    kernels = _loaded.get("kernels")
+    if kernels is None:  # the first call imports (the true-metric loop calls this every round)
+        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+            from . import kernels
+        _loaded["kernels"] = kernels
     return kernels
+
+
+_loaded = {}
 
 
 def _facets_compiled(sets, best):
@@ -79,11 +85,13 @@ def _facets_compiled(sets, best):
 
 
 def _separation_applies(sets):
-    """Whether :func:`separate`'s compiled threshold scan applies (Q∞ of polytopes, enumerable)."""
+    """Whether :func:`separate`'s compiled threshold scan applies (Q∞ of polytopes, enumerable).
+
+    At any size: its caller (the true-metric loop) runs compiled code anyway, so the one-time
+    start that :data:`_COMPILED_FROM` weighs is paid already."""
     if sets.metric != "qinf" or not sets.polyhedral or sets.edges is None:
         return False
-    n = comb(sets.edges.shape[0], sets.dim - 1)
-    return _COMPILED_FROM <= n <= _MAX_ENUMERATED
+    return comb(sets.edges.shape[0], sets.dim - 1) <= _MAX_ENUMERATED
 
 
 def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4, time_limit=None):
@@ -135,7 +143,14 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     keep = max(16, 4 * count)
     vals = np.full(keep, np.inf)
     dirs = np.zeros((keep, sets.dim))
-    n, complete = kernels.facet_scan(np.array(sets.edges, dtype=np.float64, order="C"),
+    # the edges most nearly orthogonal to `direction` first: the facets near it (where the set
+    # is weak, and an early stop finds what it needs) come first; the order changes no normal
+    edges = np.array(sets.edges, dtype=np.float64)
+    y = np.asarray(direction, dtype=np.float64).reshape(-1)
+    lengths = np.linalg.norm(edges, axis=1)
+    lean = np.abs(edges @ y) / np.where(lengths > 0, lengths, 1.0)
+    edges = np.ascontiguousarray(edges[np.argsort(lean, kind="stable")])
+    n, complete = kernels.facet_scan(edges,
                                      np.array(sets.verts, dtype=np.float64, order="C"),
                                      np.array(sets.center, dtype=np.float64, order="C"), vals, dirs,
                                      threshold, float(stop_below), count)

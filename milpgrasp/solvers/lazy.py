@@ -26,7 +26,10 @@ abandons every facet whose value cannot go below the set's table margin, and sto
 holds a few violated facets and the set is shown not to beat the incumbent (its exact value
 could not change the incumbent, so it is not computed); every set that is kept, and every
 converged one, still has its exact true value. Between looks, cheap cuts from facets near the
-table's weakest rows (:func:`_near_facets`), and the polish evaluates its swaps compiled.
+table's weakest rows (:func:`_near_facets`), and the polish runs compiled. A set whose exact
+value is known is not scanned again, and a heuristic's set that the cheap cuts leave alone
+while its table value is already at most the incumbent's true value ends its polish without
+the full scan (it could not become the incumbent; :meth:`_Loop.passed_over`).
 """
 
 import inspect
@@ -51,8 +54,10 @@ _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
 _HEURISTIC_ORACLE_BUDGET = 0.25
 _FINAL_ORACLE_BUDGET = 2.0
-# above this many facet subsets a round first tries the local search of _near_facets
-_CHEAP_FACETS = 50_000
+# above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
+# search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
+# its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
+_CHEAP_FACETS = 10_000
 
 
 def choose_directions(problem, directions):
@@ -100,6 +105,10 @@ class _Loop:
         self.history = []
         self.last_message = ""
         self.exact_rounds = 0
+        # what the oracle has shown of each set it looked at: the smallest upper end of its true
+        # value, and whether that is its exact value (a set's truth does not depend on the table)
+        self.known = {}
+        self._scale = (0, 1.0)  # (rows read, max(1, |entry|) over them): see table_scale
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -120,6 +129,9 @@ class _Loop:
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
+        key = tuple(int(i) for i in selected)
+        upper, exact = self.known.get(key, (math.inf, False))
+        self.known[key] = (min(upper, float(truth.upper)), exact or bool(truth.exact))
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
 
@@ -145,12 +157,16 @@ class _Loop:
         `table_margin` is the set's value on the table the method solved, when that is not
         `current` (a method that grew its own table through `separate`).
         """
-        self.rounds += 1
         if table_margin is None:
-            values = self.current.values(selected)
+            values = _table_values(self.current, selected)
             table_margin = float(values.min())
+            upper, exact = self.known.get(tuple(int(i) for i in selected), (math.inf, False))
+            if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
+                return True  # its exact value is known (and kept or passed over) and the table has it
+            self.rounds += 1
             truth = self.threshold_truth(selected, values, budget)
         else:
+            self.rounds += 1
             truth = self.truth(selected, budget)
         self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
@@ -184,6 +200,28 @@ class _Loop:
         self.current = self.current.with_directions(dirs)
         return True
 
+    def table_scale(self):
+        """``max(1, |entry|)`` over `current` (the polish's tolerance scale), kept up to date
+        as rows are appended: only the rows added since the last call are read."""
+        support = self.current.support
+        seen, scale = self._scale
+        if seen > support.shape[0]:  # not a growth of the table seen (cannot happen in the loop)
+            seen, scale = 0, 1.0
+        if support.shape[0] > seen:
+            new = support[seen:]
+            scale = max(scale, float(new.max()), -float(new.min()))
+        self._scale = (support.shape[0], scale)
+        return scale
+
+    def passed_over(self, selected):
+        """True when the full oracle is not worth asking about `selected`: its enumeration is
+        large (:meth:`local_cut` applies, and found nothing) and the set's table value is at
+        most the incumbent's certified true value, so its exact value could not change the
+        incumbent; the scan would only say whether to go on polishing it."""
+        if self.best is None or self.facet_count(selected) <= _CHEAP_FACETS:
+            return False
+        return float(_table_values(self.current, selected).min()) <= self.best[1].lower
+
     def heuristic(self, first, options, *, polish, starts=None):
         """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
 
@@ -191,8 +229,14 @@ class _Loop:
         set's table value meets its truth (a local optimum of the true metric); `starts`
         (a function of the table giving several sets, e.g. SATURATE's best levels) runs that
         from each set in turn on the same, growing table, which makes the later ones cheap.
+        Each start is polished on the current table before its first look (the later ones
+        then begin from a table that knows the weak directions of the earlier ones), and
+        with `polish` a start ends early when :meth:`passed_over`.
         """
         from .polish import polish_indices
+
+        def polished(selected):
+            return polish_indices(self.current, selected, compiled=True, scale=self.table_scale())[0]
 
         if starts is not None:
             with table_results():
@@ -202,15 +246,18 @@ class _Loop:
                 queue = [first(self.current, **options).selected]
         note = ""
         for selected in queue:
+            if polish:
+                selected = polished(selected)
             rounds = 0
-            while self.local_cut(selected) or not self.look(selected, _HEURISTIC_ORACLE_BUDGET):
+            while self.local_cut(selected) or not ((polish and self.passed_over(selected))
+                                                   or self.look(selected, _HEURISTIC_ORACLE_BUDGET)):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
                     break
                 previous = selected
                 if polish:
-                    selected, _ = polish_indices(self.current, selected, compiled=True)
+                    selected = polished(selected)
                 else:
                     with table_results():
                         selected = first(self.current, **options).selected
@@ -277,6 +324,19 @@ class _Loop:
                 return Status.TIME_LIMIT, False
 
 
+def _table_values(table, selected):
+    """``table.values(selected)`` of a ``"qinf"`` table by the polish's compiled sum (no gathered
+    copy of the columns; the same values up to rounding), else by the table."""
+    if table.metric != "qinf":
+        return table.values(selected)
+    from .polish import _kernel, _readonly
+
+    out = np.empty(table.n_directions)
+    _kernel().set_values(_readonly(table.support), _readonly(table.offset),
+                         np.asarray(selected, dtype=np.int64), out)
+    return out
+
+
 def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
 
@@ -307,7 +367,7 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     if len(edges) < dim - 1:
         return None
     unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
-    values = table.values(selected)
+    values = _table_values(table, selected)
     margin = float(values.min())
     limit = margin - TOL.bound * max(1.0, abs(margin))
     kernels = _kernels()

@@ -19,7 +19,9 @@ the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every 
 every row (the rest can neither improve nor tie). With ``compiled=True`` (``"qinf"`` only) the
 same margins are computed by :func:`._polish_kernel.swap_margins` (numba): each swap is
 abandoned at the first row that puts it below the current margin, which gives the same
-choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it.
+choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it
+(there, with nothing to call back between swaps, the whole search runs compiled:
+:func:`._polish_kernel.local_search`, the same swaps in the same order).
 
 Conflicts (:attr:`SelectionProblem.conflicts`): a swap ``(o, i)`` is allowed only when
 ``i`` conflicts with no member of ``S - o``, so a conflict-free start stays conflict-free.
@@ -30,7 +32,7 @@ import time
 
 import numpy as np
 
-from .._validation import check_int
+from .._validation import check_int, check_real
 from ..result import SelectionResult, Status, make_result
 
 __all__ = ["polish_result", "polish_indices"]
@@ -88,15 +90,21 @@ def _readonly(a):
 
 
 def _kernel():
-    from .._interrupt import Deferred
+    kernel = _loaded.get("kernel")
+    if kernel is None:  # the first call imports (the true-metric loop polishes every round)
+        from .._interrupt import Deferred
 
-    with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-        from . import _polish_kernel
-    return _polish_kernel
+        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
+            from . import _polish_kernel as kernel
+        _loaded["kernel"] = kernel
+    return kernel
+
+
+_loaded = {}
 
 
 def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None,
-                   compiled=False):
+                   compiled=False, scale=None):
     """Swap local search from `selected`, never moving `include` out or `exclude` in.
 
     Parameters
@@ -115,7 +123,13 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         the set so far (the branch-and-bound's clock and Ctrl-C).
     compiled : bool, default False
         Evaluate the swaps of a ``"qinf"`` table with the compiled kernel (same result; it
-        pays numba's one-time start, about half a second per process). Ignored for ``"q1"``.
+        pays numba's one-time start, about half a second per process); without conflicts,
+        `stop` or `on_improve` the whole search runs compiled
+        (:func:`._polish_kernel.local_search`). Ignored for ``"q1"``.
+    scale : float, optional
+        With `compiled` on a ``"qinf"`` table: ``max(1, support.max(), -support.min())`` when
+        the caller knows it (the tolerances are relative to it; the true-metric loop keeps it
+        up to date as its table grows), which saves a pass over the table. Default: computed.
 
     Returns
     -------
@@ -128,7 +142,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     start_sel = problem.check_selection(selected)
     include = np.asarray(include, dtype=np.intp).reshape(-1)
     exclude = np.asarray(exclude, dtype=np.intp).reshape(-1)
-    if np.setdiff1d(include, start_sel).size or np.intersect1d(exclude, start_sel).size:
+    if ((include.size and np.setdiff1d(include, start_sel).size)
+            or (exclude.size and np.intersect1d(exclude, start_sel).size)):
         raise ValueError("`selected` must contain every index of `include` and none of `exclude`")
     support = problem.support
     n_directions, n_candidates = support.shape
@@ -152,6 +167,23 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     fixed_out = np.zeros(n_candidates, dtype=bool)
     fixed_out[exclude] = True
     graph = problem.conflict_graph() if problem.has_conflicts else None
+
+    if kernel is not None and graph is None and stop is None and on_improve is None:
+        # nothing to call back between swaps: the whole search runs compiled
+        if scale is None:
+            scale = max(1.0, *kernel.extremes(cols.support))  # as below, in one pass
+        else:
+            scale = check_real(scale, "scale", low=1.0)
+        sel = start_sel.astype(np.int64)
+        margins = np.empty(2)
+        n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
+                                          1e-9 * scale, 1e-12 * scale, margins))
+        sel = sel.astype(np.intp)
+        # a gain above the tie tolerance is far beyond any rounding of the table's own sums;
+        # only a search of plateau swaps alone is checked against them
+        if n_swaps and margins[1] - margins[0] <= 1e-9 * scale and problem.margin(sel) < problem.margin(start_sel):
+            return start_sel, 0
+        return sel, n_swaps
 
     def values(sel):
         if kernel is not None:
