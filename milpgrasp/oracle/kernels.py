@@ -50,6 +50,21 @@ def _insert(value, sign, u, n2, keep_vals, keep_dirs):
 
 
 @njit(cache=True)
+def _keep_both(pos_value, neg_value, threshold, limit, u, n2, keep_vals, keep_dirs, n_kept, lowest):
+    """Keep the normal ``n2`` (in the plane ``u``) and its opposite when their values are
+    below the threshold: ``(threshold, n_kept, lowest)`` updated."""
+    if pos_value < threshold:
+        threshold = min(_insert(pos_value, 1.0, u, n2, keep_vals, keep_dirs), limit)
+        n_kept += 1
+        lowest = min(lowest, pos_value)
+    if neg_value < threshold:
+        threshold = min(_insert(neg_value, -1.0, u, n2, keep_vals, keep_dirs), limit)
+        n_kept += 1
+        lowest = min(lowest, neg_value)
+    return threshold, n_kept, lowest
+
+
+@njit(cache=True)
 def _reflect(b, level, a, dim):
     """Rows ``level..`` of ``b`` (an orthonormal basis) times the Householder reflection that maps the
     coefficients `a` of a new edge on them to a multiple of the first: row `level` then spans the
@@ -244,15 +259,8 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
                 pos = ext_pos[t]
                 if pos >= threshold + max(nc, total - nc):
                     continue  # both values at least the threshold
-                neg = pos - total
-                if pos - nc < threshold:
-                    threshold = min(_insert(pos - nc, 1.0, u, n2, keep_vals, keep_dirs), limit)
-                    n_kept += 1
-                    lowest = min(lowest, pos - nc)
-                if neg + nc < threshold:
-                    threshold = min(_insert(neg + nc, -1.0, u, n2, keep_vals, keep_dirs), limit)
-                    n_kept += 1
-                    lowest = min(lowest, neg + nc)
+                threshold, n_kept, lowest = _keep_both(pos - nc, pos - total + nc, threshold, limit, u, n2, keep_vals,
+                                                       keep_dirs, n_kept, lowest)
                 if n_kept >= want and lowest <= stop_below:
                     return n_normals, False
             if r == 0:
@@ -274,41 +282,22 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             neg = 0.0
             nc = n2[0] * c0 + n2[1] * c1
             n_normals += 2
-            if g == 1:
-                # sum max(0, -p) = sum max(0, p) - sum p: both values are pos less a constant
-                total = n2[0] * t0 + n2[1] * t1
-                enough = threshold + max(nc, total - nc)
-                for i in range(k):
-                    p = n2[0] * pv[i, 0, 0] + n2[1] * pv[i, 0, 1]
-                    if p > 0.0:
-                        pos += p
-                        if pos >= enough:
-                            break
-                if pos >= enough:
-                    continue
-                neg = pos - total
-            else:
-                for i in range(k):
-                    hi = 0.0
-                    lo = 0.0
-                    for v in range(g):
-                        p = n2[0] * pv[i, v, 0] + n2[1] * pv[i, v, 1]
-                        if p > hi:
-                            hi = p
-                        if p < lo:
-                            lo = p
-                    pos += hi
-                    neg -= lo
-                    if pos - nc >= threshold and neg + nc >= threshold:
-                        break
-            if pos - nc < threshold:
-                threshold = min(_insert(pos - nc, 1.0, u, n2, keep_vals, keep_dirs), limit)
-                n_kept += 1
-                lowest = min(lowest, pos - nc)
-            if neg + nc < threshold:
-                threshold = min(_insert(neg + nc, -1.0, u, n2, keep_vals, keep_dirs), limit)
-                n_kept += 1
-                lowest = min(lowest, neg + nc)
+            # pyramids (frictionless sets took the branch above)
+            for i in range(k):
+                hi = 0.0
+                lo = 0.0
+                for v in range(g):
+                    p = n2[0] * pv[i, v, 0] + n2[1] * pv[i, v, 1]
+                    if p > hi:
+                        hi = p
+                    if p < lo:
+                        lo = p
+                pos += hi
+                neg -= lo
+                if pos - nc >= threshold and neg + nc >= threshold:
+                    break
+            threshold, n_kept, lowest = _keep_both(pos - nc, neg + nc, threshold, limit, u, n2, keep_vals, keep_dirs,
+                                                   n_kept, lowest)
             if n_kept >= want and lowest <= stop_below:
                 return n_normals, False
         if r == 0:
