@@ -16,8 +16,9 @@ For each instance every method runs once:
 A run records its set's **grid value** (``grid_margin``: the margin on the 2,916 sampled
 directions), its **true value** (``quality``: the exact minimum over the whole sphere, by
 :func:`milpgrasp.true_quality`) and its wall time. The **best known** true value of an
-instance is the maximum over every method run and the optima proven by an independent
-search (:data:`KNOWN_OPTIMA`); each method's ratio is its true value over that.
+instance is the maximum over every method run, the optima proven (:data:`KNOWN_OPTIMA`) and
+the best values earlier runs found (:data:`BEST_FOUND`); each method's ratio is its true
+value over that.
 
 Usage::
 
@@ -49,13 +50,63 @@ from ._suite import KS, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 
-#: True optima (frictionless Q∞, 100 faces, seed 0) proven by an independent exhaustive search
-#: on the true metric (issue 15); they enter the best known value of their instance.
+#: True optima (frictionless Q∞, 100 faces, seed 0, resolution 3) proven on the true metric:
+#: gun k = 7, 11 and airplane k = 7, 11 first by an independent exhaustive search (issue 15),
+#: all of these by the default ``bnb`` (section "dsearch_true" of ``docs/benchmarks.md``,
+#: 2026-12-21: ``python -m benchmarks dsearch --directions=true ...``). They enter the best
+#: known value of their instance.
 KNOWN_OPTIMA = {
-    ("gun", 7): 0.284355,
     ("airplane", 7): 0.377514,
     ("airplane", 11): 0.656286,
+    ("airplane", 15): 0.723318,
+    ("airplane", 19): 0.76204,
+    ("airplane", 23): 0.790836,
+    ("airplane", 27): 0.812947,
+    ("airplane", 31): 0.828864,
+    ("airplane", 35): 0.837326,
+    ("airplane", 39): 0.839033,
+    ("shark", 7): 0.503468,
+    ("brain", 7): 0.393927,
+    ("gun", 7): 0.284355,
     ("gun", 11): 0.969291,
+    ("gun", 35): 3.337334,
+    ("gun", 39): 3.337334,
+    ("vase", 7): 0.569105,
+}
+
+#: The best true values found by earlier runs on the other instances (sections "true_quality",
+#: "true_quality_fast" and "dsearch_true" of ``docs/benchmarks.md``, 2026-12-21; 4 or 6
+#: digits as printed there), so that a run is compared with what is known, not with itself.
+BEST_FOUND = {
+    ("shark", 11): 0.990697,
+    ("shark", 15): 1.3436,
+    ("shark", 19): 1.6311,
+    ("shark", 23): 1.9185,
+    ("shark", 27): 2.1551,
+    ("shark", 31): 2.378717,
+    ("shark", 35): 2.6153,
+    ("shark", 39): 2.820255,
+    ("brain", 11): 1.0119,
+    ("brain", 15): 1.497563,
+    ("brain", 19): 1.928,
+    ("brain", 23): 2.357408,
+    ("brain", 27): 2.7603,
+    ("brain", 31): 3.126566,
+    ("brain", 35): 3.4148,
+    ("brain", 39): 3.7062,
+    ("gun", 15): 1.385733,
+    ("gun", 19): 1.838237,
+    ("gun", 23): 2.210144,
+    ("gun", 27): 2.6839,
+    ("gun", 31): 3.067647,
+    ("vase", 11): 1.0744,
+    ("vase", 15): 1.693,
+    ("vase", 19): 2.18183,
+    ("vase", 23): 2.7388,
+    ("vase", 27): 3.290217,
+    ("vase", 31): 3.8131,
+    ("vase", 35): 4.325602,
+    ("vase", 39): 4.8551,
 }
 
 HEURISTICS = ("saturate", "saturate+polish", "greedy", "random")
@@ -134,7 +185,7 @@ def measure(models, ks, exact_time_limit, *, seed=0, methods=HEURISTICS):
 
 
 def best_known(data):
-    """``{(model, k): (value, source)}``: the largest true value run or proven."""
+    """``{(model, k): (value, source)}``: the largest true value run, found earlier or proven."""
     out = {}
     for key, cell in data.items():
         label, rec = max(cell.items(), key=lambda item: item[1]["true"])
@@ -144,6 +195,8 @@ def best_known(data):
             value, source = known, "proven optimum"
         elif known is not None:
             source = f"{label} (= proven optimum)"
+        elif BEST_FOUND.get(key, -math.inf) > value + 1e-6:
+            value, source = BEST_FOUND[key], "an earlier run"
         out[key] = (value, source)
     return out
 
@@ -309,8 +362,9 @@ def main(argv=()):
             "`directions=\"grid\"` (optimise the sampled table, the paper's setting) and `directions=\"true\"` "
             f"(directions added on demand); {exact_note}. *True value*: the set's exact quality over the whole "
             "sphere (`result.quality`); *grid value*: its margin on the 2,916 directions (`result.grid_margin`); "
-            "*best known*: the largest true value any run found, or the optimum proven by an independent search "
-            f"({', '.join(f'{m} k = {k}' for m, k in KNOWN_OPTIMA)}).",
+            "*best known*: the largest true value this run found, an earlier run found (`BEST_FOUND` in "
+            "`benchmarks/true_quality.py`), or the optimum proven on the true metric "
+            f"({len(KNOWN_OPTIMA)} instances: {', '.join(f'{m} {k}' for m, k in KNOWN_OPTIMA)}).",
             target,
             "**Per method** (ratio = true value / best known; overstatement = grid value / true value, median over "
             "the sets with a positive true value; *not closure*: sets with true quality 0, which cannot hold the "
