@@ -179,26 +179,33 @@ def test_the_heuristic_loop_keeps_the_best_exactly_evaluated_set():
     assert loop.current.margin(loop.best[0]) <= loop.best[1].upper + 1e-9 * max(1.0, loop.best[1].upper)
 
 
-def test_ctrl_c_during_the_true_metric_direction_search_keeps_a_valid_bound():
+def test_ctrl_c_during_the_true_metric_direction_search_keeps_a_valid_bound(monkeypatch):
     """gun k = 7 (100 faces, seed 0): its true optimum 0.284355 is proven (section
-    "dsearch_true" of docs/benchmarks.md, 11 s); a Ctrl-C 4 s into the solve lands in the
-    direction search on both cores (separator in this process), which returns at once with
-    a set and a bound that is still above that optimum."""
-    from milpgrasp.solvers.dsearch import loader
+    "dsearch_true" of docs/benchmarks.md, 11 s); a Ctrl-C 1 s into the direction search on
+    both cores (the separator in this process, the second one certifying through it) returns
+    at once with a set and a bound that is still above that optimum."""
+    from milpgrasp.solvers.dsearch import driver
 
-    loader.start()
-    loader.wait()  # the kernels loaded: the signal lands in the search, not in their load
+    run_tasks = driver.Driver.run_tasks
+    sent = {}
+
+    def ctrl_c_after_a_second(self):
+        assert self.separate is not None  # the true-metric mode of the direction search
+        sent["timer"] = threading.Timer(1.0, signal.raise_signal, args=(signal.SIGINT,))
+        sent["timer"].start()
+        sent["at"] = time.perf_counter() + 1.0
+        return run_tasks(self)
+
+    monkeypatch.setattr(driver.Driver, "run_tasks", ctrl_c_after_a_second)
     problem = mg.problem_from_model("gun", k=7, n_candidates=100, seed=0)
-    timer = threading.Timer(4.0, signal.raise_signal, args=(signal.SIGINT,))
-    start = time.perf_counter()
-    timer.start()
     try:
-        res = mg.solve(problem, "bnb", directions="true", time_limit=60)
+        res = mg.solve(problem, "bnb", directions="true", time_limit=120)
     finally:
-        timer.cancel()
-    elapsed = time.perf_counter() - start
+        if "timer" in sent:
+            sent["timer"].cancel()
+    assert "at" in sent, res.message
     assert res.status is Status.INTERRUPTED, res.message
     assert "dsearch: interrupted" in res.message, res.message
-    assert elapsed < 4.0 + 3.0, elapsed
+    assert time.perf_counter() - sent["at"] < 3.0
     assert res.margin <= 0.284355 + 1e-6 <= res.bound + 2e-6
     assert res.margin == pytest.approx(true_quality(problem, res.selected).margin, abs=1e-9)
