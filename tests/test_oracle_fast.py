@@ -164,19 +164,25 @@ def test_separation_falls_back_to_the_oracle_when_the_centre_is_outside():
     assert got.exact and abs(got.margin - truth.margin) <= TOL * max(1.0, abs(truth.margin))
 
 
+def _random_polish_case(rng, n_low, n_high, m_high, ties, levels):
+    """A random table (with `ties`: entries rounded to `levels` steps, ties and plateaus)
+    and a random start."""
+    n = int(rng.integers(n_low, n_high))
+    m = int(rng.integers(2, m_high))
+    k = int(rng.integers(1, n))
+    support = rng.random((m, n))
+    if ties:
+        support = np.round(levels * support) / levels
+    p = SelectionProblem(support, k, offset=rng.random(m))
+    return p, rng.choice(n, k, replace=False)
+
+
 def test_compiled_polish_equals_the_numpy_polish():
     rng = np.random.default_rng(1)
     for trial in range(150):
-        n = int(rng.integers(4, 30))
-        m = int(rng.integers(2, 300))
-        k = int(rng.integers(1, n))
-        support = rng.random((m, n))
-        if trial % 3 == 0:
-            support = np.round(4 * support) / 4  # ties and plateaus
-        p = SelectionProblem(support, k, offset=rng.random(m))
-        start = rng.choice(n, k, replace=False)
+        p, start = _random_polish_case(rng, 4, 30, 300, trial % 3 == 0, 4)
         include = start[:1] if trial % 4 == 1 else ()
-        exclude = np.setdiff1d(np.arange(n), start)[:2] if trial % 5 == 2 else ()
+        exclude = np.setdiff1d(np.arange(p.n_candidates), start)[:2] if trial % 5 == 2 else ()
         ref = polish_indices(p, start, include=include, exclude=exclude)
         fast = polish_indices(p, start, include=include, exclude=exclude, compiled=True)
         assert np.array_equal(ref[0], fast[0]) and ref[1] == fast[1], trial
@@ -226,14 +232,7 @@ def test_the_whole_compiled_search_equals_the_per_swap_compiled_search():
     swaps; both take the numpy loop's swaps, on tables with ties and tall tables alike."""
     rng = np.random.default_rng(11)
     for trial in range(60):
-        n = int(rng.integers(5, 40))
-        m = int(rng.integers(2, 700))
-        k = int(rng.integers(1, n))
-        support = rng.random((m, n))
-        if trial % 2 == 0:
-            support = np.round(3 * support) / 3  # ties and plateaus
-        p = SelectionProblem(support, k, offset=rng.random(m))
-        start = rng.choice(n, k, replace=False)
+        p, start = _random_polish_case(rng, 5, 40, 700, trial % 2 == 0, 3)
         gains = []
         whole = polish_indices(p, start, compiled=True)
         per_swap = polish_indices(p, start, compiled=True, on_improve=gains.append)

@@ -50,6 +50,21 @@ def _insert(value, sign, u, n2, keep_vals, keep_dirs):
 
 
 @njit(cache=True)
+def _edge_normal(edges, j, u, dim, norm):
+    """The unit normal, in the plane of ``u``'s two columns, to edge `j`'s projection there:
+    ``(n0, n1, True)``, or ``(0, 0, False)`` when the edge is (nearly) orthogonal to the plane."""
+    z0 = 0.0
+    z1 = 0.0
+    for d in range(dim):
+        z0 += edges[j, d] * u[d, 0]
+        z1 += edges[j, d] * u[d, 1]
+    s = np.sqrt(z0 * z0 + z1 * z1)
+    if s <= DEPENDENT * norm:
+        return 0.0, 0.0, False
+    return -z1 / s, z0 / s, True
+
+
+@njit(cache=True)
 def _keep_both(pos_value, neg_value, threshold, limit, u, n2, keep_vals, keep_dirs, n_kept, lowest):
     """Keep the normal ``n2`` (in the plane ``u``) and its opposite when their values are
     below the threshold: ``(threshold, n_kept, lowest)`` updated."""
@@ -236,16 +251,11 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             # values as the loop below up to rounding; the caller recomputes those it keeps)
             nj = 0
             for j in range(first, n_edges):
-                z0 = 0.0
-                z1 = 0.0
-                for d in range(dim):
-                    z0 += edges[j, d] * u[d, 0]
-                    z1 += edges[j, d] * u[d, 1]
-                s = np.sqrt(z0 * z0 + z1 * z1)
-                if s <= DEPENDENT * norms[j]:
+                e0, e1, independent = _edge_normal(edges, j, u, dim, norms[j])
+                if not independent:
                     continue
-                ext0[nj] = -z1 / s
-                ext1[nj] = z0 / s
+                ext0[nj] = e0
+                ext1[nj] = e1
                 ext_pos[nj] = 0.0
                 nj += 1
             for t in range(nj):
@@ -268,16 +278,11 @@ def facet_scan(edges, verts, center, keep_vals, keep_dirs, limit, stop_below, wa
             level = r - 1
             continue
         for j in range(first, n_edges):
-            z0 = 0.0
-            z1 = 0.0
-            for d in range(dim):
-                z0 += edges[j, d] * u[d, 0]
-                z1 += edges[j, d] * u[d, 1]
-            s = np.sqrt(z0 * z0 + z1 * z1)
-            if s <= DEPENDENT * norms[j]:
+            e0, e1, independent = _edge_normal(edges, j, u, dim, norms[j])
+            if not independent:
                 continue
-            n2[0] = -z1 / s
-            n2[1] = z0 / s
+            n2[0] = e0
+            n2[1] = e1
             pos = 0.0
             neg = 0.0
             nc = n2[0] * c0 + n2[1] * c1
