@@ -8,10 +8,11 @@ over an ignored SIGINT (a background job or ``nohup`` keeps ignoring it), and th
 previous handler is put back on exit.
 """
 
+import importlib
 import signal
 import threading
 
-__all__ = ["SigintCatcher", "Deferred"]
+__all__ = ["SigintCatcher", "Deferred", "import_deferred"]
 
 
 class SigintCatcher:
@@ -60,3 +61,18 @@ class Deferred(SigintCatcher):
             else:
                 raise KeyboardInterrupt
         return False
+
+
+_IMPORTED = {}
+
+
+def import_deferred(name):
+    """The module `name`, imported the first time within :class:`Deferred` (numba modules: a
+    Ctrl-C while their compiled code loads would leave them half made); later calls, from
+    loops that run every round, return it from a dict."""
+    module = _IMPORTED.get(name)
+    if module is None:
+        with Deferred():
+            module = importlib.import_module(name)
+        _IMPORTED[name] = module
+    return module

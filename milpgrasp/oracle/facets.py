@@ -10,7 +10,7 @@ from math import comb
 
 import numpy as np
 
-from .._interrupt import Deferred
+from .._interrupt import import_deferred
 from ..tolerances import TOL
 
 #: Facet enumeration is used while it visits at most this many (dim-1)-subsets of edges.
@@ -54,28 +54,25 @@ def _facets_reference(sets, best):
 
 
 def _kernels():
-    kernels = _loaded.get("kernels")
-    if kernels is None:  # the first call imports (the true-metric loop calls this every round)
-        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-            from . import kernels
-        _loaded["kernels"] = kernels
-    return kernels
+    return import_deferred("milpgrasp.oracle.kernels")
 
 
-_loaded = {}
+def _scan(sets, edges, keep, threshold=np.inf, stop_below=-np.inf, want=1):
+    """The compiled scan of `sets` over `edges` (:func:`.kernels.facet_scan`): ``(normals
+    evaluated, complete, values, directions)``, the `keep` lowest values and their normals."""
+    vals = np.full(keep, np.inf)
+    dirs = np.zeros((keep, sets.dim))
+    # fresh writeable copies: numba compiles (and caches) one specialisation per array type
+    n, complete = _kernels().facet_scan(np.array(edges, dtype=np.float64, order="C"),
+                                        np.array(sets.verts, dtype=np.float64, order="C"),
+                                        np.array(sets.center, dtype=np.float64, order="C"), vals, dirs,
+                                        threshold, stop_below, want)
+    return n, complete, vals, dirs
 
 
 def _facets_compiled(sets, best):
     """The compiled scan; its lowest values are re-evaluated by ``sets.phi_poly`` (numpy)."""
-    kernels = _kernels()
-    dim = sets.dim
-    keep = max(_KEEP, 8 * best.count)
-    vals = np.full(keep, np.inf)
-    dirs = np.zeros((keep, dim))
-    # fresh writeable copies: numba compiles (and caches) one specialisation per array type
-    n, _ = kernels.facet_scan(np.array(sets.edges, dtype=np.float64, order="C"),
-                              np.array(sets.verts, dtype=np.float64, order="C"),
-                              np.array(sets.center, dtype=np.float64, order="C"), vals, dirs, np.inf, -np.inf, 1)
+    n, _, vals, dirs = _scan(sets, sets.edges, max(_KEEP, 8 * best.count))
     found = np.isfinite(vals)
     if found.any():
         d = dirs[found]
@@ -139,21 +136,14 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     if (not _separation_applies(sets) or not np.isfinite(threshold) or threshold <= _tol(0.0)
             or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
         return true_quality(problem, selected, count=count, time_limit=time_limit)
-    kernels = _kernels()
-    keep = max(16, 4 * count)
-    vals = np.full(keep, np.inf)
-    dirs = np.zeros((keep, sets.dim))
     # the edges most nearly orthogonal to `direction` first: the facets near it (where the set
     # is weak, and an early stop finds what it needs) come first; the order changes no normal
     edges = np.array(sets.edges, dtype=np.float64)
     y = np.asarray(direction, dtype=np.float64).reshape(-1)
     lengths = np.linalg.norm(edges, axis=1)
     lean = np.abs(edges @ y) / np.where(lengths > 0, lengths, 1.0)
-    edges = np.ascontiguousarray(edges[np.argsort(lean, kind="stable")])
-    n, complete = kernels.facet_scan(edges,
-                                     np.array(sets.verts, dtype=np.float64, order="C"),
-                                     np.array(sets.center, dtype=np.float64, order="C"), vals, dirs,
-                                     threshold, float(stop_below), count)
+    n, complete, vals, dirs = _scan(sets, edges[np.argsort(lean, kind="stable")], max(16, 4 * count), threshold,
+                                    float(stop_below), count)
     best = _Best(count)
     found = np.isfinite(vals)
     if found.any():
