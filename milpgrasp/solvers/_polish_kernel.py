@@ -103,9 +103,9 @@ def _count_at(v, level):
 
 
 @njit(cache=True)
-def _visit_order(v, head=256):
-    """The `head` weakest rows by value, then the others as stored (as the numpy loop's
-    ``_visit_order``; any permutation gives the same margins)."""
+def visit_order(v, head=256):
+    """The row order of the swap kernels: the `head` weakest rows by value, then the others as
+    stored (any permutation gives the same margins; the weakest rows first abandon most swaps)."""
     n = v.shape[0]
     if n <= head:
         return np.argsort(v)
@@ -200,7 +200,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
     """The whole swap search of :func:`milpgrasp.solvers.polish.polish_indices` (``"qinf"``, no
     conflicts), compiled: the same swaps, in the same order, as its numpy loop.
 
-    Each step evaluates every swap with :func:`swap_margins` (rows visited weakest first) and
+    Each step evaluates the swaps with :func:`_best_swap` (rows visited weakest first) and
     takes the one of largest margin when it beats the current margin by more than `step`;
     otherwise the first swap (by position in the set, then by candidate) that keeps the margin
     and has the fewest rows within `tol` of it, when that is fewer than the set's own.
@@ -234,7 +234,6 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
     in_set = np.zeros(n_cand, dtype=np.bool_)
     outs = np.empty(k, dtype=np.int64)
     ins = np.empty(n_cand, dtype=np.int64)
-    w = np.empty(n_rows)
     n_swaps = 0
     while n_swaps < max_swaps:
         in_set[:] = False
@@ -252,7 +251,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
                 n_in += 1
         if n_out == 0 or n_in == 0:
             break
-        order = _visit_order(v)
+        order = visit_order(v)
         swaps = np.empty((n_out, n_in))
         best, br, bc = _best_swap(support, v, order, outs[:n_out], ins[:n_in], margin, step, swaps)
         if not best > margin + step:
@@ -282,8 +281,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
             if sel[t] == o:
                 sel[t] = ins[bc]
         sel.sort()
-        set_values(support, offset, sel, w)
-        v[:] = w
+        set_values(support, offset, sel, v)
         margin = v.min()
         count = _count_at(v, margin + tol)
         n_swaps += 1

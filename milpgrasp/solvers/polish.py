@@ -32,6 +32,7 @@ import time
 
 import numpy as np
 
+from .._interrupt import import_deferred
 from .._validation import check_int, check_real
 from ..result import SelectionResult, Status, make_result
 
@@ -67,18 +68,6 @@ class _LazyBases:
         return self.v - self.cols[self.sel[self.outs[r]]]
 
 
-def _visit_order(v, head=256):
-    """Row order for the kernel: the `head` weakest rows by value, then the others as stored
-    (any permutation gives the same margins; the weakest rows first abandon most swaps)."""
-    if v.size <= head:
-        return np.argsort(v).astype(np.int64)
-    first = np.argpartition(v, head - 1)[:head]
-    first = first[np.argsort(v[first])]
-    rest = np.ones(v.size, dtype=bool)
-    rest[first] = False
-    return np.concatenate([first, np.flatnonzero(rest)]).astype(np.int64)
-
-
 def _readonly(a):
     """`a` as a read-only C-contiguous float64 array (no copy when it is one already): numba
     compiles (and caches) one specialisation per array type, so the kernels always get this one."""
@@ -90,17 +79,7 @@ def _readonly(a):
 
 
 def _kernel():
-    kernel = _loaded.get("kernel")
-    if kernel is None:  # the first call imports (the true-metric loop polishes every round)
-        from .._interrupt import Deferred
-
-        with Deferred():  # a Ctrl-C while numba loads would leave the module half made
-            from . import _polish_kernel as kernel
-        _loaded["kernel"] = kernel
-    return kernel
-
-
-_loaded = {}
+    return import_deferred("milpgrasp.solvers._polish_kernel")
 
 
 def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None, on_improve=None, stop=None,
@@ -168,12 +147,10 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     fixed_out[exclude] = True
     graph = problem.conflict_graph() if problem.has_conflicts else None
 
+    if kernel is not None:  # the tolerance scale, max(1, |entry|), in one pass (or the caller's)
+        scale = max(1.0, *kernel.extremes(cols.support)) if scale is None else check_real(scale, "scale", low=1.0)
     if kernel is not None and graph is None and stop is None and on_improve is None:
         # nothing to call back between swaps: the whole search runs compiled
-        if scale is None:
-            scale = max(1.0, *kernel.extremes(cols.support))  # as below, in one pass
-        else:
-            scale = check_real(scale, "scale", low=1.0)
         sel = start_sel.astype(np.int64)
         margins = np.empty(2)
         n_swaps = int(kernel.local_search(cols.support, offset, sel, fixed_in, fixed_out, max_swaps,
@@ -195,9 +172,7 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     sel = start_sel.copy()
     v = values(sel)
     margin = float(v.min())
-    if kernel is not None:
-        scale = max(1.0, float(support.max()), -float(support.min()))
-    else:
+    if kernel is None:
         scale = max(1.0, float(np.abs(cols).max()))
     tol = 1e-9 * scale
     count = int(_count_at_min(v, margin, tol))
@@ -235,7 +210,7 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         bases = []
         margins = np.empty((len(outs), ins.size))
         if kernel is not None:
-            order = _visit_order(v)
+            order = kernel.visit_order(v)
             kernel.swap_margins(cols.support, v, order, sel[outs].astype(np.int64), ins.astype(np.int64), margin, margins)
             bases = _LazyBases(v, cols, sel, outs)
         for r, p in enumerate(outs if kernel is None else ()):
