@@ -504,11 +504,12 @@ class _Search(IncumbentHeuristics):
         first (:meth:`adapt_handoff`).
         """
         self.adapt_handoff()
-        (t_lp, n_lp), (t_ho, n_ho) = arms = self.handoff_trials.setdefault(r, [[0.0, 0], [0.0, 0]])
-        if min(n_lp, n_ho) < HANDOFF_TRIALS:
-            arm = HANDOFF_ARM if n_ho <= n_lp else LP_ARM
+        arms = self.handoff_trials.setdefault(r, [[0.0, 0], [0.0, 0]])
+        means = self.arm_means(r)
+        if means is None:
+            arm = HANDOFF_ARM if arms[HANDOFF_ARM][1] <= arms[LP_ARM][1] else LP_ARM
         else:
-            best = HANDOFF_ARM if t_ho / n_ho <= t_lp / n_lp else LP_ARM
+            best = HANDOFF_ARM if means[HANDOFF_ARM] <= means[LP_ARM] else LP_ARM
             other = 1 - best
             arm = other if arms[other][0] < HANDOFF_EXPLORE * arms[best][0] else best
         arms[arm][1] += 1
