@@ -18,10 +18,16 @@ of a one-node LP search (the quantity engine "auto" decides on). A bound below a
 that another column found would be a wrong certificate: the column "certificates"
 checks every bound against the best margin of all columns.
 
+Each solve is a row of a JSON-lines results file (``--results``), appended as the solve
+ends; a run with the same settings skips the solves already in the file, so a long run
+(the whole suite, four columns, 60 s: about 2.5 hours) can be stopped and resumed. The
+report names the code commits and the time span of its rows.
+
 Usage::
 
     python -m benchmarks dsearch [--time-limit=S] [--models=a,b] [--ks=7,11]
-                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp] [--workers=N] [--no-write]
+                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp] [--workers=N]
+                                 [--results=FILE] [--no-write]
 """
 
 import argparse
@@ -29,9 +35,12 @@ import os
 import re
 import statistics
 import sys
+import tempfile
+import time
+from pathlib import Path
 
 from ._report import table, write_section
-from ._suite import KS, fmt_proof, suite_problem, timed_solve
+from ._suite import KS, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 METHODS = ("dsearch", "bnb", "bnb-lp", "milp")
@@ -58,6 +67,100 @@ def engine_of(res):
     return "directions" if re.search(r"engine '(auto|directions)' chose|engine 'directions'", res.message) else "lp"
 
 
+def _row_key(name, k, method, args):
+    """The results-file key of one solve: the instance, the column and the run's settings."""
+    workers = "" if args.workers is None else f"|workers={args.workers}"
+    return f"dsearch|{args.directions}|{name}|k={k}|seed={args.seed}|limit={args.time_limit:g}|{method}{workers}"
+
+
+def _solve_row(problem, name, k, method, options, args):
+    """Solve one instance with one column; the results-file row."""
+    from milpgrasp.sweeps.run import _versions
+
+    res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
+                               directions=args.directions, **options)
+    return {
+        "key": _row_key(name, k, method, args), "model": name, "k": k, "method": method,
+        "status": res.status.value, "optimal": bool(res.optimal), "elapsed": elapsed, "gap": res.gap,
+        "bound": res.bound, "grid_margin": res.grid_margin, "margin": res.margin, "nodes": res.nodes,
+        "engine": engine_of(res) if method == "bnb" else None,
+        "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "load": os.getloadavg()[0],
+        "versions": _versions(),
+    }
+
+
+def _run(pairs, methods, options, args):
+    """Solve every (instance, column) not yet in the results file; the rows of this run.
+
+    Each row is appended (and fsynced) as soon as its solve returns, so a stopped run
+    loses at most the solve in progress and the next one with the same settings resumes.
+    """
+    from milpgrasp.sweeps import read_results, repair_results
+    from milpgrasp.sweeps.lock import ResultsLock
+    from milpgrasp.sweeps.results import ResultsWriter
+
+    path = Path(args.results)
+    repair_results(path)  # a line torn by a kill goes to the quarantine file, not under the next row
+    with ResultsLock(path):
+        done = {r["key"]: r for r in read_results(path)} if path.exists() else {}
+        writer = ResultsWriter(path)
+        new = 0
+        try:
+            for name, k in pairs:
+                keys = [_row_key(name, k, m, args) for m in methods + (["root-gap"] if args.root_gap else [])]
+                if all(key in done for key in keys):
+                    continue
+                problem = suite_problem(name, k, seed=args.seed)
+                for method in methods:
+                    key = _row_key(name, k, method, args)
+                    if key not in done:
+                        done[key] = _solve_row(problem, name, k, method, options[method], args)
+                        writer.write(done[key])
+                        new += 1
+                if args.root_gap and keys[-1] not in done:
+                    done[keys[-1]] = {"key": keys[-1], "model": name, "k": k, "method": "root-gap", "status": "done",
+                                      "root_gap": root_gap(problem)}
+                    writer.write(done[keys[-1]])
+                cells = [done[key] for key in keys if key in done]
+                print(" | ".join([name, str(k)] + [f"{r['method']}: {_cell(r)}" for r in cells]), flush=True)
+        finally:
+            writer.close()
+    print(f"{new} new solves; results in {path}", file=sys.stderr)
+    return done
+
+
+def _cell(row):
+    if "root_gap" in row:
+        return f"{row['root_gap']:.3f}"
+    if row["optimal"]:
+        return f"{row['elapsed']:.2f} s"
+    return f"gap {row['gap']:.2g} @ {row['elapsed']:.0f} s"
+
+
+def _median(values, fmt):
+    return fmt.format(statistics.median(values)) if values else "-"
+
+
+def _per_k(rows_of, pairs, methods):
+    """Per k and column: the proven count and the median gap left (over every instance of that k)."""
+    out = []
+    verdicts = []
+    for k in sorted(set(k for _, k in pairs)):
+        names = [n for n, kk in pairs if kk == k]
+        line = [k]
+        stats = {}
+        for method in methods:
+            rs = [rows_of[(n, k, method)] for n in names]
+            stats[method] = (sum(r["optimal"] for r in rs), statistics.median(r["gap"] for r in rs))
+            line.append(f"{stats[method][0]}/{len(rs)}, {stats[method][1]:.2g}")
+        out.append(line)
+        if k >= 15 and "bnb" in stats and "bnb-lp" in stats:
+            (p, g), (p0, g0) = stats["bnb"], stats["bnb-lp"]
+            word = ("better" if (p, -g) != (p0, -g0) else "equal") if p >= p0 and g <= g0 else "NOT better"
+            verdicts.append(f"k = {k}: {word} ({p} vs {p0} proven, median gap {g:.2g} vs {g0:.2g})")
+    return out, verdicts
+
+
 def main(argv=()):
     parser = argparse.ArgumentParser(prog="python -m benchmarks dsearch")
     parser.add_argument("--time-limit", type=float, default=60.0)
@@ -73,6 +176,10 @@ def main(argv=()):
     parser.add_argument("--root-gap", action="store_true", help="add the column 'root gap' (a one-node LP search)")
     parser.add_argument("--instances", default="",
                         help="model:k pairs, e.g. airplane:7,gun:23 (instead of --models x --ks)")
+    parser.add_argument("--results", default=None,
+                        help="JSON-lines file of the solves: a row per solve, appended as it ends; a run with "
+                             "the same settings skips the solves already in it (resume). Default: a fresh "
+                             "temporary file")
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.ks.split(",") if k]
@@ -92,64 +199,57 @@ def main(argv=()):
     options = {m: dict(COLUMNS[m][1]) for m in methods}
     if args.workers is not None and "dsearch" in options:
         options["dsearch"]["workers"] = args.workers
+    if args.results is None:
+        args.results = tempfile.mkstemp(prefix="dsearch-", suffix=".jsonl")[1]
+    done = _run(pairs, methods, options, args)
+    rows_of = {(r["model"], r["k"], r["method"]): r for r in done.values()
+               if r["key"] == _row_key(r["model"], r["k"], r["method"], args)}
+    # the value each method's bound is about: the grid's, or the true one
+    value = "grid_margin" if args.directions == "grid" else "margin"
     rows = []
     per_method = {m: {"proved": 0, "times": [], "gaps": []} for m in methods}
     wrong = 0
-    n_total = 0
     small_proved = 0  # dsearch proofs at k <= 11 (the issue's target)
     small_any = 0  # instances with k <= 11 that some column proved
     for name, k in pairs:
-        problem = suite_problem(name, k, seed=args.seed)
-        n_total += 1
-        results = {}
-        for method in methods:
-            res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
-                                       directions=args.directions, **options[method])
-            results[method] = (res, elapsed)
+        results = {m: rows_of[(name, k, m)] for m in methods}
+        for method, r in results.items():
             stats = per_method[method]
-            if res.optimal:
+            if r["optimal"]:
                 stats["proved"] += 1
                 small_proved += method == "dsearch" and k <= 11
-                stats["times"].append(elapsed)
+                stats["times"].append(r["elapsed"])
             else:
-                stats["gaps"].append(res.gap)
-        small_any += k <= 11 and any(res.optimal for res, _ in results.values())
-        # the value each method's bound is about: the grid's, or the true one
-        value = (lambda r: r.grid_margin) if args.directions == "grid" else (lambda r: r.margin)
-        best = max(value(res) for res, _ in results.values())
-        bad = [m for m, (res, _) in results.items() if res.bound is not None and res.bound < best - 1e-7]
+                stats["gaps"].append(r["gap"])
+        small_any += k <= 11 and any(r["optimal"] for r in results.values())
+        best = max(r[value] for r in results.values())
+        bad = [m for m, r in results.items() if r["bound"] is not None and r["bound"] < best - 1e-7]
         wrong += len(bad)
         row = [name, k, f"{best:.6f}"]
         if args.root_gap:
-            row.append(f"{root_gap(problem):.3f}")
+            row.append(_cell(rows_of[(name, k, "root-gap")]))
         for method in methods:
-            res, elapsed = results[method]
-            cell = fmt_proof(res, elapsed)
-            if method == "bnb":
-                cell += f" ({engine_of(res)})"
-            row.append(cell)
-        row.append(results["dsearch"][0].nodes if "dsearch" in results else "-")
+            row.append(_cell(results[method]) + (f" ({results[method]['engine']})" if method == "bnb" else ""))
+        row.append(results["dsearch"]["nodes"] if "dsearch" in results else "-")
         row.append("ok" if not bad else "WRONG: " + ", ".join(bad))
         rows.append(row)
-        print(" | ".join(str(c) for c in row), flush=True)
     headers = ["model", "k", "best margin"] + (["root gap"] if args.root_gap else []) + list(methods) + [
         "dsearch nodes", "certificates"]
-    summary_rows = []
-    for method in methods:
-        stats = per_method[method]
-        med_t = f"{statistics.median(stats['times']):.2f} s" if stats["times"] else "-"
-        med_g = f"{statistics.median(stats['gaps']):.2g}" if stats["gaps"] else "-"
-        summary_rows.append([method, f"{stats['proved']}/{n_total}", med_t, med_g])
+    summary_rows = [[m, f"{s['proved']}/{len(pairs)}", _median(s["times"], "{:.2f} s"), _median(s["gaps"], "{:.2g}")]
+                    for m, s in per_method.items()]
+    per_k, verdicts = _per_k(rows_of, pairs, methods)
     small = [(r[0], r[1]) for r in rows if r[1] <= 11]
     engines = ""
     if "bnb" in methods:
         engines = " Engine of `bnb` (default, `engine=\"auto\"`) per instance in brackets."
-    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    loads = [rows_of[(n, k, m)]["load"] for n, k in pairs for m in methods]
+    commits = sorted(set(rows_of[(n, k, m)]["versions"].get("milpgrasp_commit", "?") for n, k in pairs for m in methods))
+    finished = sorted(rows_of[(n, k, m)]["finished"] for n, k in pairs for m in methods)
     scope = (", ".join(f"{m} k = {k}" for m, k in pairs) if args.instances
              else f"models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}")
     text = [
         (
-            f"Instances: {n_total} ({scope}; "
+            f"Instances: {len(pairs)} ({scope}; "
             f"100 candidates, 2,916 directions, frictionless Q∞; objective: the {args.directions} metric); time limit {args.time_limit:g} s per method "
             f"and instance, relative gap 1e-4. Bounds below the best margin found (wrong certificates): {wrong}."
             + engines
@@ -161,13 +261,23 @@ def main(argv=()):
             f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)}); "
             f"proven by some column: {small_any}/{len(small)}."
         )
+    if verdicts:
+        text.append("Target (at k >= 15, bnb better than bnb-lp in proven count and median gap on every k): "
+                    + ("met" if all(v.split(": ")[1].startswith("better") for v in verdicts) else "NOT met")
+                    + "; " + "; ".join(verdicts) + ".")
     text.append(
-        f"Load average at the end: {load} (a shared 2-core machine; dsearch and bnb use both cores, "
-        "HiGHS its own threads). Columns: bnb = the default (engine auto), bnb-lp = engine='lp', handoff=None "
-        "(bnb before the hybrid), bnb-hybrid = engine='lp' with the default hand-off."
+        f"Solves from {finished[0]} to {finished[-1]}, code {', '.join(commits)}; 1-min load average at the end of "
+        f"each solve: median {statistics.median(loads):.1f}, max {max(loads):.1f} (a shared 2-core machine; dsearch "
+        "and bnb use both cores, HiGHS its own threads). Columns: bnb = the default (engine auto), bnb-lp = "
+        "engine='lp', handoff=None (bnb before the hybrid), bnb-hybrid = engine='lp' with the default hand-off."
     )
-    body = "\n\n".join([" ".join(text), table(["method", "proven", "median time to proof", "median gap left"],
-                                              summary_rows), table(headers, rows)])
+    body = "\n\n".join([
+        " ".join(text),
+        table(["method", "proven", "median time to proof", "median gap left"], summary_rows),
+        "**Per k** (proven count, median gap left over the k's instances, a proof counting its own gap):",
+        table(["k"] + list(methods), per_k),
+        table(headers, rows),
+    ])
     print(body)
     if not args.no_write:
         write_section("dsearch" if args.directions == "grid" else "dsearch_true", body,

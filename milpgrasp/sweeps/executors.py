@@ -28,7 +28,7 @@ from .._validation import check_bool, check_int
 from .config import Sweep
 from .lock import ResultsLock
 from .progress import ProgressBar, _describe
-from .results import _quarantine, _Writer, pending_runs
+from .results import _quarantine, ResultsWriter, pending_runs
 from .run import _THREAD_VARS, _error_row, run_one
 from .worker import BOOT, PARENT_VAR, PATH_VAR, THREADS_VAR
 
@@ -343,7 +343,7 @@ def run_sweep(
                     out.write(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go\n")
             if not todo:
                 return written
-            writer = _Writer(results)
+            writer = ResultsWriter(results)
 
             def on_row(row: Row) -> None:
                 if row["status"] == "interrupted":  # Ctrl-C reached the solve: not the run's result

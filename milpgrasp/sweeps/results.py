@@ -28,7 +28,7 @@ PathLike = str | os.PathLike[str]
 #: A results row, as read from its JSON line.
 Row = dict[str, Any]
 
-__all__ = ["read_results", "repair_results", "pending_runs", "quarantine_path", "NotAResultsFile"]
+__all__ = ["read_results", "repair_results", "pending_runs", "quarantine_path", "NotAResultsFile", "ResultsWriter"]
 
 ROW_FIELDS = ("key", "model", "k", "method", "status")
 _ROW_START = b'{"key": "'
@@ -210,7 +210,10 @@ def read_results(path: PathLike, *, repair: bool = False) -> list[Row]:
     return list(rows.values())
 
 
-class _Writer:
+class ResultsWriter:
+    """Appends rows to a results file, each flushed and fsynced as it is written (the
+    caller holds the file's :class:`~milpgrasp.sweeps.lock.ResultsLock`)."""
+
     def __init__(self, path: PathLike) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,40 @@
+"""The "dsearch" benchmark's results file: a row per solve, resumed without re-solving."""
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks import dsearch as bench  # noqa: E402
+
+
+def test_rows_are_appended_and_a_rerun_resumes(tmp_path, capsys):
+    results = tmp_path / "runs.jsonl"
+    argv = ["--time-limit=1", "--instances=airplane:7", "--methods=dsearch,bnb-lp", "--no-write",
+            f"--results={results}"]
+    assert bench.main(argv) == 0
+    rows = [json.loads(line) for line in results.read_text().splitlines()]
+    assert [r["method"] for r in rows] == ["dsearch", "bnb-lp"]
+    assert all(r["model"] == "airplane" and r["k"] == 7 and r["elapsed"] <= 5.0 for r in rows)
+    first = capsys.readouterr()
+    assert "2 new solves" in first.err and "**Per k**" in first.out
+    # the same settings again: nothing is solved, the report is rebuilt from the file
+    assert bench.main(argv) == 0
+    assert len(results.read_text().splitlines()) == 2
+    again = capsys.readouterr()
+    assert "0 new solves" in again.err
+    assert again.out.split("Solves from")[1] == first.out.split("Solves from")[1]
+    # another time limit is another run: its solves are added beside the first ones
+    assert bench.main([a if not a.startswith("--time-limit") else "--time-limit=0.5" for a in argv]) == 0
+    assert len(results.read_text().splitlines()) == 4
+
+
+def test_a_torn_last_line_is_quarantined_not_glued_to_the_next_row(tmp_path, capsys):
+    results = tmp_path / "runs.jsonl"
+    results.write_bytes(b'{"key": "dsearch|grid|airplane|k=7|se')  # a kill mid-write
+    assert bench.main(["--time-limit=0.5", "--instances=airplane:7", "--methods=bnb-lp", "--no-write",
+                       f"--results={results}"]) == 0
+    lines = results.read_text().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["method"] == "bnb-lp"
+    assert (tmp_path / "runs.jsonl.quarantine").exists()
