@@ -11,6 +11,8 @@ time to proof and the median gap left at the limit. The columns:
   the root LP leaves a large gap, else the LP search handing small nodes to it);
 - ``bnb-lp``: ``engine="lp", handoff=None``, the LP search alone (bnb before the hybrid);
 - ``bnb-hybrid``: ``engine="lp"``, the LP search with its default hand-off;
+- ``bnb-filed``: method "bnb" as it was when issue 16 was filed (the issue's "today's
+  bnb"), run from that commit's own code in a fresh interpreter (:mod:`._filed`);
 - ``milp``: HiGHS.
 
 The column "root gap" is the relative gap between the root LP bound and the incumbent
@@ -26,7 +28,7 @@ report names the code commits and the time span of its rows.
 Usage::
 
     python -m benchmarks dsearch [--time-limit=S] [--models=a,b] [--ks=7,11]
-                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp] [--workers=N]
+                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp,bnb-filed] [--workers=N]
                                  [--results=FILE] [--no-write]
 """
 
@@ -43,13 +45,14 @@ from ._report import table, write_section
 from ._suite import KS, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
-METHODS = ("dsearch", "bnb", "bnb-lp", "milp")
+METHODS = ("dsearch", "bnb", "bnb-lp", "milp", "bnb-filed")
 #: method column -> (registry method, options)
 COLUMNS = {
     "dsearch": ("dsearch", {}),
     "bnb": ("bnb", {}),
     "bnb-lp": ("bnb", {"engine": "lp", "handoff": None}),
     "bnb-hybrid": ("bnb", {"engine": "lp"}),
+    "bnb-filed": ("bnb", None),  # the old commit's code: benchmarks/_filed.py
     "milp": ("milp", {}),
 }
 
@@ -77,16 +80,23 @@ def _solve_row(problem, name, k, method, options, args):
     """Solve one instance with one column; the results-file row."""
     from milpgrasp.sweeps.run import _versions
 
-    res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
-                               directions=args.directions, **options)
-    return {
-        "key": _row_key(name, k, method, args), "model": name, "k": k, "method": method,
-        "status": res.status.value, "optimal": bool(res.optimal), "elapsed": elapsed, "gap": res.gap,
-        "bound": res.bound, "grid_margin": res.grid_margin, "margin": res.margin, "nodes": res.nodes,
-        "engine": engine_of(res) if method == "bnb" else None,
+    row = {"key": _row_key(name, k, method, args), "model": name, "k": k, "method": method}
+    if method == "bnb-filed":
+        from ._filed import FILED_COMMIT, solve_filed
+
+        fields, elapsed = solve_filed(problem, name, k, time_limit=args.time_limit, seed=args.seed)
+        row.update(fields, elapsed=elapsed, grid_margin=fields["margin"], engine="lp", code=FILED_COMMIT)
+    else:
+        res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
+                                   directions=args.directions, **options)
+        row.update(status=res.status.value, optimal=bool(res.optimal), elapsed=elapsed, gap=res.gap, bound=res.bound,
+                   grid_margin=res.grid_margin, margin=res.margin, nodes=res.nodes,
+                   engine=engine_of(res) if method == "bnb" else None)
+    row.update({
         "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "load": os.getloadavg()[0],
         "versions": _versions(),
-    }
+    })
+    return row
 
 
 def _run(pairs, methods, options, args):
@@ -141,8 +151,43 @@ def _median(values, fmt):
     return fmt.format(statistics.median(values)) if values else "-"
 
 
-def _per_k(rows_of, pairs, methods):
-    """Per k and column: the proven count and the median gap left (over every instance of that k)."""
+#: method "bnb" when issue 16 was filed (section "bnb" of docs/benchmarks.md, 2026-12-15):
+#: the issue's "today's bnb", a baseline for the grid, 60 s, seed 0 only
+FILED = Path(__file__).resolve().parent / "results" / "bnb_at_filing.json"
+
+
+def _filed_baseline(args):
+    """``{(model, k): row}`` of bnb as filed, when this run has the baseline's settings."""
+    import json
+
+    if not FILED.exists():
+        return None
+    doc = json.loads(FILED.read_text())
+    want = doc["settings"]
+    if (args.directions, args.time_limit, args.seed) != (want["directions"], want["time_limit"], want["seed"]):
+        return None
+    return {(r["model"], r["k"]): r for r in doc["rows"]}
+
+
+def _verdict(k, mine, theirs, label, n):
+    """One k of the target: "better", "equal (all proven)" (nothing left to improve) or "NOT better"."""
+    (p, g), (p0, g0) = mine, theirs
+    if p == p0 == n:
+        word = "equal (all proven)"
+    elif p >= p0 and g <= g0 and (p, g) != (p0, g0):
+        word = "better"
+    else:
+        word = "NOT better"
+    return f"k = {k} against {label}: {word} ({p} vs {p0} proven, median gap {g:.2g} vs {g0:.2g})"
+
+
+def _per_k(rows_of, pairs, methods, filed=None):
+    """Per k and column: the proven count and the median gap left over every instance of that k
+    (0 for a proven one: its gap is within the tolerance).
+
+    Also the verdicts of the issue's target at k >= 15 (bnb against bnb-lp of this run and
+    against bnb as filed, `filed`, when given).
+    """
     out = []
     verdicts = []
     for k in sorted(set(k for _, k in pairs)):
@@ -151,13 +196,18 @@ def _per_k(rows_of, pairs, methods):
         stats = {}
         for method in methods:
             rs = [rows_of[(n, k, method)] for n in names]
-            stats[method] = (sum(r["optimal"] for r in rs), statistics.median(r["gap"] for r in rs))
+            stats[method] = (sum(r["optimal"] for r in rs), statistics.median(0.0 if r["optimal"] else r["gap"] for r in rs))
             line.append(f"{stats[method][0]}/{len(rs)}, {stats[method][1]:.2g}")
+        if filed is not None:
+            rs = [filed[(n, k)] for n in names if (n, k) in filed]
+            stats["filed"] = (sum(r["optimal"] for r in rs),
+                              statistics.median(0.0 if r["optimal"] else r["gap"] for r in rs)) if rs else None
+            line.append(f"{stats['filed'][0]}/{len(rs)}, {stats['filed'][1]:.2g}" if rs else "-")
         out.append(line)
-        if k >= 15 and "bnb" in stats and "bnb-lp" in stats:
-            (p, g), (p0, g0) = stats["bnb"], stats["bnb-lp"]
-            word = ("better" if (p, -g) != (p0, -g0) else "equal") if p >= p0 and g <= g0 else "NOT better"
-            verdicts.append(f"k = {k}: {word} ({p} vs {p0} proven, median gap {g:.2g} vs {g0:.2g})")
+        if k >= 15 and "bnb" in stats:
+            for other, label in (("bnb-lp", "bnb-lp"), ("bnb-filed", "bnb-filed"), ("filed", "bnb as filed")):
+                if stats.get(other) is not None:
+                    verdicts.append(_verdict(k, stats["bnb"], stats[other], label, len(names)))
     return out, verdicts
 
 
@@ -196,7 +246,9 @@ def main(argv=()):
     unknown = [m for m in methods if m not in COLUMNS]
     if unknown:
         parser.error(f"unknown --methods {', '.join(unknown)}; choose from {', '.join(COLUMNS)}")
-    options = {m: dict(COLUMNS[m][1]) for m in methods}
+    if "bnb-filed" in methods and args.directions != "grid":
+        parser.error("--methods bnb-filed needs --directions=grid (the filed code knew only the grid)")
+    options = {m: dict(COLUMNS[m][1] or {}) for m in methods}
     if args.workers is not None and "dsearch" in options:
         options["dsearch"]["workers"] = args.workers
     if args.results is None:
@@ -237,7 +289,8 @@ def main(argv=()):
         "dsearch nodes", "certificates"]
     summary_rows = [[m, f"{s['proved']}/{len(pairs)}", _median(s["times"], "{:.2f} s"), _median(s["gaps"], "{:.2g}")]
                     for m, s in per_method.items()]
-    per_k, verdicts = _per_k(rows_of, pairs, methods)
+    filed = None if "bnb-filed" in methods else _filed_baseline(args)  # the column, when run, is the baseline
+    per_k, verdicts = _per_k(rows_of, pairs, methods, filed)
     small = [(r[0], r[1]) for r in rows if r[1] <= 11]
     engines = ""
     if "bnb" in methods:
@@ -261,10 +314,13 @@ def main(argv=()):
             f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)}); "
             f"proven by some column: {small_any}/{len(small)}."
         )
-    if verdicts:
-        text.append("Target (at k >= 15, bnb better than bnb-lp in proven count and median gap on every k): "
-                    + ("met" if all(v.split(": ")[1].startswith("better") for v in verdicts) else "NOT met")
-                    + "; " + "; ".join(verdicts) + ".")
+    for label in ("bnb-lp", "bnb-filed", "bnb as filed"):
+        mine = [v for v in verdicts if f" against {label}: " in v]
+        if mine:
+            met = not any(": NOT better" in v for v in mine)
+            text.append(f"Target (at k >= 15, bnb better than {label} in proven count and median gap on every k): "
+                        + ("met" if met else "NOT met") + "; " + "; ".join(v.replace(f" against {label}", "")
+                                                                       for v in mine) + ".")
     text.append(
         f"Solves from {finished[0]} to {finished[-1]}, code {', '.join(commits)}; 1-min load average at the end of "
         f"each solve: median {statistics.median(loads):.1f}, max {max(loads):.1f} (a shared 2-core machine; dsearch "
@@ -274,8 +330,11 @@ def main(argv=()):
     body = "\n\n".join([
         " ".join(text),
         table(["method", "proven", "median time to proof", "median gap left"], summary_rows),
-        "**Per k** (proven count, median gap left over the k's instances, a proof counting its own gap):",
-        table(["k"] + list(methods), per_k),
+        "**Per k** (proven count, median gap left over the k's instances, 0 for a proof)"
+        + (f"; *bnb as filed*: method bnb when issue 16 was filed, from `{FILED.relative_to(FILED.parents[2])}` "
+           "(section \"bnb\", run 2026-12-15, not this run; its gaps rounded to 2 digits)"
+           if filed is not None else "") + ":",
+        table(["k"] + list(methods) + (["bnb as filed"] if filed is not None else []), per_k),
         table(headers, rows),
     ])
     print(body)

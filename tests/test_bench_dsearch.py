@@ -38,3 +38,31 @@ def test_a_torn_last_line_is_quarantined_not_glued_to_the_next_row(tmp_path, cap
     lines = results.read_text().splitlines()
     assert len(lines) == 1 and json.loads(lines[0])["method"] == "bnb-lp"
     assert (tmp_path / "runs.jsonl.quarantine").exists()
+
+
+def _has_commit(commit):
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        return subprocess.run(["git", "cat-file", "-e", f"{commit}^{{commit}}"], cwd=root,
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
+def test_the_filed_bnb_runs_from_its_own_commit_on_the_same_table(tmp_path, capsys):
+    import pytest
+
+    from benchmarks._filed import FILED_COMMIT
+
+    if not _has_commit(FILED_COMMIT):
+        pytest.skip(f"the repository's history lacks commit {FILED_COMMIT} (a shallow clone)")
+    results = tmp_path / "runs.jsonl"
+    assert bench.main(["--time-limit=0.5", "--instances=shark:7", "--methods=bnb-filed", "--no-write",
+                       f"--results={results}"]) == 0
+    (row,) = [json.loads(line) for line in results.read_text().splitlines()]
+    assert row["method"] == "bnb-filed" and row["code"] == FILED_COMMIT
+    # the old code solved today's table (its hash is checked) and reports a valid bound
+    assert row["bound"] is None or row["bound"] >= row["grid_margin"] - 1e-9
+    assert "bnb-filed" in capsys.readouterr().out
