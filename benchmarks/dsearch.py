@@ -92,6 +92,8 @@ def _solve_row(problem, name, k, method, options, args):
         row.update(status=res.status.value, optimal=bool(res.optimal), elapsed=elapsed, gap=res.gap, bound=res.bound,
                    grid_margin=res.grid_margin, margin=res.margin, nodes=res.nodes,
                    engine=engine_of(res) if method == "bnb" else None)
+    if row["status"] == "interrupted":
+        raise KeyboardInterrupt  # a stopped solve is no measurement: not written, solved again on resume
     row.update({
         "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "load": os.getloadavg()[0],
         "versions": _versions(),
@@ -112,7 +114,8 @@ def _run(pairs, methods, options, args):
     path = Path(args.results)
     repair_results(path)  # a line torn by a kill goes to the quarantine file, not under the next row
     with ResultsLock(path):
-        done = {r["key"]: r for r in read_results(path)} if path.exists() else {}
+        # rows of interrupted solves (none are written now) are solved again
+        done = {r["key"]: r for r in read_results(path) if r["status"] != "interrupted"} if path.exists() else {}
         writer = ResultsWriter(path)
         new = 0
         try:

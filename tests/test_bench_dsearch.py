@@ -66,3 +66,25 @@ def test_the_filed_bnb_runs_from_its_own_commit_on_the_same_table(tmp_path, caps
     # the old code solved today's table (its hash is checked) and reports a valid bound
     assert row["bound"] is None or row["bound"] >= row["grid_margin"] - 1e-9
     assert "bnb-filed" in capsys.readouterr().out
+
+
+def test_a_ctrl_c_writes_no_row_for_the_stopped_solve(tmp_path):
+    import os
+    import signal
+    import threading
+
+    import pytest
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    results = tmp_path / "runs.jsonl"
+    timer = threading.Timer(1.0, os.kill, args=(os.getpid(), signal.SIGINT))
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            bench.main(["--time-limit=30", "--instances=gun:15", "--methods=bnb-lp", "--no-write",
+                        f"--results={results}"])
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    # the stopped solve is no measurement: nothing written, and the next run solves it again
+    assert not results.exists() or results.read_text() == ""
