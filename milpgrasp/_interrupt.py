@@ -67,9 +67,13 @@ _IMPORTED = {}
 
 
 def import_deferred(name):
-    """The module `name`, imported the first time within :class:`Deferred` (numba modules: a
-    Ctrl-C while their compiled code loads would leave them half made); later calls, from
-    loops that run every round, return it from a dict."""
+    """The module `name`, imported the first time within :class:`Deferred`; later calls, from
+    loops that run every round, return it from a dict.
+
+    For numba modules (a Ctrl-C while their compiled code loads would leave them half made)
+    and for trimesh, whose package imports its optional parts in ``except BaseException``
+    blocks: a Ctrl-C during ``import trimesh`` was swallowed, the mesh loaded without the
+    part, and the solve after it ran to its limit as if no key had been pressed."""
     module = _IMPORTED.get(name)
     if module is None:
         with Deferred():

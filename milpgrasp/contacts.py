@@ -251,12 +251,14 @@ def sample_contacts(obj: RigidObject, n_candidates: int = 100, *, scheme: str = 
         points = obj.face_centers[ids]
         normals = obj.inward_normals[ids]
     else:
-        import trimesh.sample
+        from ._interrupt import import_deferred
+
+        sample = import_deferred("trimesh.sample")  # trimesh's imports swallow a Ctrl-C
 
         assert obj.mesh is not None  # a RigidObject that is not planar has a mesh
         # trimesh draws from the Generator it is given (numpy returns a Generator unaltered
         # from default_rng), so a seed gives the same points everywhere
-        points, ids = trimesh.sample.sample_surface(obj.mesh, n_candidates, seed=gen)
+        points, ids = sample.sample_surface(obj.mesh, n_candidates, seed=gen)
         ids = np.asarray(ids, dtype=np.int64)
         normals = obj.inward_normals[ids]
     return ContactSet(points, normals, None, ids, center_of_mass=obj.center_of_mass, name=obj.name)

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._interrupt import import_deferred
 from ._logging import get_logger
 from ._validation import as_float_array, check_bool
 from .tolerances import TOL
@@ -318,7 +319,7 @@ def load_object(source: str | os.PathLike[str] | trimesh.Trimesh, *, repair: boo
 
 
 def _load_file(path: Path, *, name: str, repair: bool) -> RigidObject:
-    import trimesh
+    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
 
     if path.is_dir():
         raise IsADirectoryError(f"`source` {str(path)!r} is a directory; expected a mesh file")
@@ -423,7 +424,7 @@ def _build(
     label: str,
     stacklevel: int = 4,
 ) -> RigidObject:
-    import trimesh
+    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
 
     bad_vertex = ~np.all(np.isfinite(vertices), axis=1)
     if bad_vertex.any():
@@ -471,7 +472,7 @@ def _build(
 
 
 def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: bool, stacklevel: int) -> RigidObject:
-    import trimesh
+    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
 
     watertight = bool(mesh.is_watertight)
     if watertight:
