@@ -173,11 +173,13 @@ def _filed_baseline(args):
 
 
 def _verdict(k, mine, theirs, label, n):
-    """One k of the target: "better", "equal (all proven)" (nothing left to improve) or "NOT better"."""
+    """One k of the target: "better", "equal (all proven)" (nothing left to improve), "equal" or "NOT better"."""
     (p, g), (p0, g0) = mine, theirs
     if p == p0 == n:
         word = "equal (all proven)"
-    elif p >= p0 and g <= g0 and (p, g) != (p0, g0):
+    elif (p, g) == (p0, g0):
+        word = "equal"
+    elif p >= p0 and g <= g0:
         word = "better"
     else:
         word = "NOT better"
@@ -320,7 +322,7 @@ def main(argv=()):
     for label in ("bnb-lp", "bnb-filed", "bnb as filed"):
         mine = [v for v in verdicts if f" against {label}: " in v]
         if mine:
-            met = not any(": NOT better" in v for v in mine)
+            met = all(": better" in v or ": equal (all proven)" in v for v in mine)
             text.append(f"Target (at k >= 15, bnb better than {label} in proven count and median gap on every k): "
                         + ("met" if met else "NOT met") + "; " + "; ".join(v.replace(f" against {label}", "")
                                                                        for v in mine) + ".")
