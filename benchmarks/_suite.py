@@ -41,6 +41,11 @@ def fmt_proof(res, elapsed):
     """A table cell: the time to proof, or the gap left at the limit ("-" without a run)."""
     if res is None:
         return "-"
-    if res.optimal:
+    return proof_cell(res.optimal, res.gap, elapsed)
+
+
+def proof_cell(optimal, gap, elapsed):
+    """The cell of :func:`fmt_proof` from a result's fields (a results-file row, say)."""
+    if optimal:
         return f"{elapsed:.2f} s"
-    return f"gap {res.gap:.2g} @ {elapsed:.0f} s"
+    return f"gap {gap:.2g} @ {elapsed:.0f} s"

@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 
 from ._report import table, write_section
-from ._suite import KS, suite_problem, timed_solve
+from ._suite import KS, proof_cell, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 METHODS = ("dsearch", "bnb", "bnb-lp", "milp", "bnb-filed")
@@ -145,9 +145,7 @@ def _run(pairs, methods, options, args):
 def _cell(row):
     if "root_gap" in row:
         return f"{row['root_gap']:.3f}"
-    if row["optimal"]:
-        return f"{row['elapsed']:.2f} s"
-    return f"gap {row['gap']:.2g} @ {row['elapsed']:.0f} s"
+    return proof_cell(row["optimal"], row["gap"], row["elapsed"])
 
 
 def _median(values, fmt):
@@ -172,18 +170,19 @@ def _filed_baseline(args):
     return {(r["model"], r["k"]): r for r in doc["rows"]}
 
 
-def _verdict(k, mine, theirs, label, n):
+def _verdict(mine, theirs, n):
     """One k of the target: "better", "equal (all proven)" (nothing left to improve), "equal" or "NOT better"."""
     (p, g), (p0, g0) = mine, theirs
     if p == p0 == n:
-        word = "equal (all proven)"
-    elif (p, g) == (p0, g0):
-        word = "equal"
-    elif p >= p0 and g <= g0:
-        word = "better"
-    else:
-        word = "NOT better"
-    return f"k = {k} against {label}: {word} ({p} vs {p0} proven, median gap {g:.2g} vs {g0:.2g})"
+        return "equal (all proven)"
+    if (p, g) == (p0, g0):
+        return "equal"
+    return "better" if p >= p0 and g <= g0 else "NOT better"
+
+
+def _k_stats(rows):
+    """(proven count, median gap with 0 for a proof) of some rows."""
+    return sum(r["optimal"] for r in rows), statistics.median(0.0 if r["optimal"] else r["gap"] for r in rows)
 
 
 def _per_k(rows_of, pairs, methods, filed=None):
@@ -194,25 +193,27 @@ def _per_k(rows_of, pairs, methods, filed=None):
     against bnb as filed, `filed`, when given).
     """
     out = []
-    verdicts = []
+    verdicts = {}  # baseline label -> [(word, text with a slot for the word)] per k
     for k in sorted(set(k for _, k in pairs)):
         names = [n for n, kk in pairs if kk == k]
         line = [k]
         stats = {}
         for method in methods:
             rs = [rows_of[(n, k, method)] for n in names]
-            stats[method] = (sum(r["optimal"] for r in rs), statistics.median(0.0 if r["optimal"] else r["gap"] for r in rs))
+            stats[method] = _k_stats(rs)
             line.append(f"{stats[method][0]}/{len(rs)}, {stats[method][1]:.2g}")
         if filed is not None:
             rs = [filed[(n, k)] for n in names if (n, k) in filed]
-            stats["filed"] = (sum(r["optimal"] for r in rs),
-                              statistics.median(0.0 if r["optimal"] else r["gap"] for r in rs)) if rs else None
+            stats["filed"] = _k_stats(rs) if rs else None
             line.append(f"{stats['filed'][0]}/{len(rs)}, {stats['filed'][1]:.2g}" if rs else "-")
         out.append(line)
         if k >= 15 and "bnb" in stats:
             for other, label in (("bnb-lp", "bnb-lp"), ("bnb-filed", "bnb-filed"), ("filed", "bnb as filed")):
                 if stats.get(other) is not None:
-                    verdicts.append(_verdict(k, stats["bnb"], stats[other], label, len(names)))
+                    (p, g), (p0, g0) = stats["bnb"], stats[other]
+                    verdicts.setdefault(label, []).append(
+                        (_verdict(stats["bnb"], stats[other], len(names)),
+                         f"k = {k}: {{}} ({p} vs {p0} proven, median gap {g:.2g} vs {g0:.2g})"))
     return out, verdicts
 
 
@@ -300,9 +301,10 @@ def main(argv=()):
     engines = ""
     if "bnb" in methods:
         engines = " Engine of `bnb` (default, `engine=\"auto\"`) per instance in brackets."
-    loads = [rows_of[(n, k, m)]["load"] for n, k in pairs for m in methods]
-    commits = sorted(set(rows_of[(n, k, m)]["versions"].get("milpgrasp_commit", "?") for n, k in pairs for m in methods))
-    finished = sorted(rows_of[(n, k, m)]["finished"] for n, k in pairs for m in methods)
+    solves = [rows_of[(n, k, m)] for n, k in pairs for m in methods]
+    loads = [r["load"] for r in solves]
+    commits = sorted(set(r["versions"].get("milpgrasp_commit", "?") for r in solves))
+    finished = sorted(r["finished"] for r in solves)
     scope = (", ".join(f"{m} k = {k}" for m, k in pairs) if args.instances
              else f"models {', '.join(models)}; k in {', '.join(str(k) for k in ks)}")
     text = [
@@ -319,13 +321,10 @@ def main(argv=()):
             f"{'met' if small_proved == len(small) else 'NOT met'} ({small_proved}/{len(small)}); "
             f"proven by some column: {small_any}/{len(small)}."
         )
-    for label in ("bnb-lp", "bnb-filed", "bnb as filed"):
-        mine = [v for v in verdicts if f" against {label}: " in v]
-        if mine:
-            met = all(": better" in v or ": equal (all proven)" in v for v in mine)
-            text.append(f"Target (at k >= 15, bnb better than {label} in proven count and median gap on every k): "
-                        + ("met" if met else "NOT met") + "; " + "; ".join(v.replace(f" against {label}", "")
-                                                                       for v in mine) + ".")
+    for label, mine in verdicts.items():
+        met = all(word in ("better", "equal (all proven)") for word, _ in mine)
+        text.append(f"Target (at k >= 15, bnb better than {label} in proven count and median gap on every k): "
+                    + ("met" if met else "NOT met") + "; " + "; ".join(t.format(word) for word, t in mine) + ".")
     text.append(
         f"Solves from {finished[0]} to {finished[-1]}, code {', '.join(commits)}; 1-min load average at the end of "
         f"each solve: median {statistics.median(loads):.1f}, max {max(loads):.1f} (a shared 2-core machine; dsearch "
