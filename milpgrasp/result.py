@@ -291,6 +291,9 @@ _REPORT_ORACLE_BUDGET = 3.0
 #: ... and for a second try when that bracket cannot tell whether the set holds the object at all
 #: (lower end <= 0 < upper end): a slow or loaded machine may need it to certify force closure.
 _REPORT_ORACLE_RETRY = 15.0
+#: The effort for the report of an interrupted solve (no retry): Ctrl-C returns promptly, with a
+#: bracket where the exact value would take longer.
+_INTERRUPTED_ORACLE_BUDGET = 0.3
 
 # results made while this is False skip the true-quality evaluation (internal sub-solves)
 _EVALUATE_TRUTH = contextvars.ContextVar("milpgrasp_evaluate_truth", default=True)
@@ -311,18 +314,20 @@ def table_results() -> Iterator[None]:
         _EVALUATE_TRUTH.reset(token)
 
 
-def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray) -> Any:
+def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray, *, interrupted: bool = False) -> Any:
     """The oracle's bracket on the true margin of `selected`, or None without geometry.
 
     Never raises for a valid selection: an oracle failure gives the certified interval of
     the grid (or ``[-inf, grid]``) with the reason, so a solve's selection is always
-    reported.
+    reported. For the report of an `interrupted` solve the oracle gets 0.3 s, no retry.
     """
     if not problem.has_geometry:
         return None
     from .oracle import true_quality
 
     try:
+        if interrupted:
+            return true_quality(problem, selected, time_limit=_INTERRUPTED_ORACLE_BUDGET)
         # cones refine a bracket for as long as they are let: a report waits 3 s, 18 s at most
         truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
         if not truth.exact and truth.lower <= 0.0 < truth.upper:
@@ -382,7 +387,7 @@ def make_result(
         objective = "grid" if problem.has_geometry else "table"
     _check_objective(objective)
     if truth is None and problem.has_geometry and _EVALUATE_TRUTH.get():
-        truth = evaluate_truth(problem, sel)
+        truth = evaluate_truth(problem, sel, interrupted=Status(status) is Status.INTERRUPTED)
     if truth is None:
         lower = upper = grid
     else:

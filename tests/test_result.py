@@ -104,3 +104,30 @@ def test_an_effort_limited_cone_bracket_is_finite_and_contains_the_truth():
     longer = mg.true_quality(p, sel, time_limit=5.0)
     assert longer.lower >= quick.lower - 1e-9 and longer.upper <= quick.upper + 1e-9
     assert longer.lower <= quick.upper + 1e-9 and quick.lower <= longer.upper + 1e-9
+
+
+def test_the_report_of_an_interrupted_solve_waits_for_the_oracle_briefly():
+    """Ctrl-C returns promptly: the oracle gets 0.3 s for an interrupted solve's set.
+
+    The set is one a bnb interrupted 1.2 ms in reported (brain, 14 contacts, Q1, k = 4):
+    its exact true quality takes about 2 s, most of it in one cell's facet enumeration,
+    which now stops at the deadline and leaves the cell open.
+    """
+    import time
+
+    from test_bnb_faults import SMALL
+
+    from milpgrasp.result import Status, make_result
+
+    problem = dict(SMALL)["brain-14-k4-q1"]
+    sel = [2, 6, 9, 12]
+    t0 = time.perf_counter()
+    quick = make_result(problem, sel, method="bnb", status=Status.INTERRUPTED, start_time=t0)
+    quick_seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    full = make_result(problem, sel, method="bnb", status=Status.TIME_LIMIT, start_time=t0)
+    full_seconds = time.perf_counter() - t0
+    assert quick_seconds < 1.0, quick_seconds
+    assert full.exact and full_seconds > quick_seconds
+    # the quick bracket holds the exact value
+    assert quick.margin <= full.margin + 1e-9 and full.margin <= quick.margin_upper + 1e-9

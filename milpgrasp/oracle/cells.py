@@ -267,8 +267,12 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
     return steps
 
 
-def _close_cell(sets, bounds, edges, axis, sign, lo, hi):
-    """The least ``phi_poly`` over the facet normals in a cell (inf when it holds none)."""
+def _close_cell(sets, bounds, edges, axis, sign, lo, hi, deadline=None):
+    """The least ``phi_poly`` over the facet normals in a cell (inf when it holds none).
+
+    None when the deadline passed before every normal was seen (the cell is not closed:
+    its least value may lie among the normals not enumerated).
+    """
     from ..metrics import _zonotope_normals
 
     dim = sets.dim
@@ -278,6 +282,8 @@ def _close_cell(sets, bounds, edges, axis, sign, lo, hi):
     least = np.inf
     slack = 1e-9
     for normals in _zonotope_normals(edges):
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
         both = np.vstack([normals, -normals])
         values = bounds.observe(both)
         lead = both[:, axis] * sign
@@ -392,7 +398,11 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
         if local is not None:
             # few edges can be active here: the cell's facet normals, enumerated, close it
-            pruned[0] = min(pruned[0], _close_cell(sets, bounds, local, axis, sign, lo, hi))
+            least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
+            if least is None:  # out of time in the enumeration: the cell stays open
+                heapq.heappush(heap, (cheap, next(counter), axis, sign, lo, hi))
+            else:
+                pruned[0] = min(pruned[0], least)
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
         lb = cheap if value is None else max(value, cheap)
