@@ -176,7 +176,7 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
 
 
 def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                            pairs, spawn_delay):
+                            pairs, spawn_delay, node_lp):
     _check_problem(problem)
     time_limit, node_limit = _check_limits(time_limit, node_limit)
     rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
@@ -191,7 +191,11 @@ def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, v
         raise TypeError(f"`separate` must be a callable or None, got {type(separate).__name__}")
     pairs = check_bool(pairs, "pairs")
     spawn_delay = check_real(spawn_delay, "spawn_delay", low=0.0)
-    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay
+    if isinstance(node_lp, (bool, np.bool_)):
+        node_lp = bool(node_lp)
+    else:
+        node_lp = check_int(node_lp, "node_lp", low=1, high=problem.k)
+    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay, node_lp
 
 
 def direction_search(
@@ -207,6 +211,7 @@ def direction_search(
     separate=None,
     pairs=True,
     spawn_delay=0.5,
+    node_lp=True,
 ):
     """Exact selection by a depth-first search that branches on directions (method "dsearch").
 
@@ -247,6 +252,12 @@ def direction_search(
         The joint test of antipodal rows (Q∞; rows with disjoint supports).
     spawn_delay : float, default 0.5
         Seconds before the second process starts (quick solves never start one).
+    node_lp : bool or int, default True
+        LP relaxations at the top levels of the tree (:mod:`.nodelp`): a node with at
+        least ``lp_r`` contacts left to choose is pruned when its LP bound is below the
+        level, and its LP point, rounded, is offered as an incumbent. True tunes ``lp_r``
+        as the search runs; an int in ``[1, k]`` fixes it; False solves no LP below the
+        root.
 
     Returns
     -------
@@ -255,24 +266,24 @@ def direction_search(
     """
     return search_and_table(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
                             verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
-                            spawn_delay=spawn_delay)[0]
+                            spawn_delay=spawn_delay, node_lp=node_lp)[0]
 
 
 def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                     pairs, spawn_delay):
+                     pairs, spawn_delay, node_lp=True):
     """:func:`direction_search` (same arguments) and the table its result is about.
 
     The table is `problem` itself, or with `separate` the problem with every row the
     separator added (the result's margins and bound are over it). Method "bnb" hands its
     problem over through this, so that its result is about the same table.
     """
-    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs,
-     spawn_delay) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
-                                            incumbent, separate, pairs, spawn_delay)
+    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay,
+     node_lp) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
+                                        incumbent, separate, pairs, spawn_delay, node_lp)
     start = time.perf_counter()
     driver = Driver(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
                     verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
-                    spawn_delay=spawn_delay)
+                    spawn_delay=spawn_delay, node_lp=node_lp)
     driver.start = start
     status, bound = driver.run()
     result_problem = problem
@@ -296,6 +307,10 @@ def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbo
     else:
         pairs_note = "no row pairs"
     rows_note = f", {driver.rows_added} rows added by `separate`" if separate is not None else ""
+    lp = driver.nodelp
+    if lp is not None and lp.checks:
+        rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.seconds:.1f} s; "
+                      f"checked from {lp.lp_r} contacts left)")
     result = make_result(
         result_problem,
         driver.incumbent,

@@ -5,12 +5,13 @@ numba (the kernels are loaded in the background, :mod:`.loader`).
 """
 
 __all__ = [
-    "FREE", "SELECTED", "EXCLUDED", "EXHAUSTED", "FOUND", "BUDGET", "I_SP", "I_EXPAND", "I_NODES", "I_NSEL",
-    "I_KILL", "I_PAIR_CUTS", "N_IST", "N_KILLERS", "N_TIGHT", "N_PACK",
+    "FREE", "SELECTED", "EXCLUDED", "EXHAUSTED", "FOUND", "BUDGET", "LPCHECK", "I_SP", "I_EXPAND", "I_NODES",
+    "I_NSEL", "I_KILL", "I_PAIR_CUTS", "I_LPOK", "I_LP_CUTS", "N_IST", "N_KILLERS", "N_TIGHT", "N_PACK",
 ]
 
 FREE, SELECTED, EXCLUDED = 0, 1, 2
 EXHAUSTED, FOUND, BUDGET = 0, 1, 2
+LPCHECK = 3  # the node to evaluate next has many contacts left: the caller checks its LP first
 
 # ist indices
 I_SP = 0  # levels on the stack
@@ -19,6 +20,8 @@ I_NODES = 2  # node evaluations so far
 I_NSEL = 3  # selected candidates (forced ones included)
 I_KILL = 4  # next slot of the killer ring
 I_PAIR_CUTS = 5  # nodes killed by the antipodal joint test only
+I_LPOK = 6  # 1 when the caller's LP check kept the node to evaluate next
+I_LP_CUTS = 7  # nodes pruned by the caller's LP check
 N_IST = 8
 
 N_KILLERS = 16  # directions that pruned recently, tried first

@@ -30,6 +30,7 @@ from ...result import Status, gap_closed, table_results
 from .._link import Link
 from .codes import EXCLUDED, EXHAUSTED, FOUND, SELECTED
 from . import loader
+from .nodelp import make_node_lp
 from .search import LevelSearch, Tables, node_upper_bound, rounding_slack
 
 __all__ = ["Driver", "level_above"]
@@ -64,7 +65,7 @@ class Driver:
     """One solve: the incumbent, the level, the searches, the history."""
 
     def __init__(self, problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                 pairs, spawn_delay):
+                 pairs, spawn_delay, node_lp=True):
         self.problem = problem
         self.k = problem.k
         self.time_limit = time_limit
@@ -76,6 +77,8 @@ class Driver:
         self.separate = separate
         self.pairs = pairs
         self.spawn_delay = spawn_delay
+        self.node_lp = node_lp  # True (tuned), an int (fixed lp_r) or False
+        self.nodelp = None  # the NodeLP of this process, built with the tables
         self.start = time.perf_counter()
         self.tables = None  # built once the kernels are loaded (`load`)
         self.slack = rounding_slack(problem.support, problem.offset, problem.k)
@@ -180,6 +183,8 @@ class Driver:
             self.rows_added += new_rows.shape[0]
             for s in self.searches():
                 s.retable(self.tables)
+            if self.nodelp is not None:
+                self.nodelp.retable(self.tables)
             lower = self.tables.margin(sel)
             if not lower < margin:
                 margin = lower
@@ -234,6 +239,7 @@ class Driver:
         self.tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
                              pairs=self.pairs, directions=directions)
         self.slack = self.tables.slack
+        self.nodelp = make_node_lp(self.tables, self.node_lp)
         # the seed again, now certified by the separator (true-metric mode)
         self.incumbent, self.inc_value, self.level = None, -np.inf, -np.inf
         self.offer(sel)
@@ -279,7 +285,7 @@ class Driver:
 
     def run_single(self):
         status = None
-        self.current = LevelSearch(self.tables)
+        self.current = LevelSearch(self.tables, lp=self.nodelp)
         try:
             while status is None:
                 if self.out_of_time():
@@ -307,7 +313,7 @@ class Driver:
                     # accepted at: search again, from the level above the incumbent
                     self.nodes_done += self.current.nodes
                     self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
-                    self.current = LevelSearch(self.tables)
+                    self.current = LevelSearch(self.tables, lp=self.nodelp)
                 if self.verbose:  # the open bound costs a pass over the table
                     self.progress(self.bound_single())
         except KeyboardInterrupt:
@@ -345,10 +351,11 @@ class Driver:
             for pos, (include, exclude) in enumerate(frontier):
                 if self.out_of_nodes():
                     return nxt + frontier[pos:]  # the rest unsplit: the tasks still cover the root
-                search = LevelSearch(self.tables, include, exclude)
+                search = LevelSearch(self.tables, include, exclude, lp=self.nodelp)
                 while True:
-                    code = search.run(self.level, 1)
-                    self.nodes_done += 1
+                    before = search.nodes
+                    code = search.run(self.level, 1)  # the node's LP check, if any, and the node
+                    self.nodes_done += search.nodes - before
                     if code == FOUND:
                         tables = self.tables
                         self.found(search.found.copy())
@@ -395,7 +402,8 @@ class Driver:
                 if peer is None and self.elapsed() >= self.spawn_delay and (tasks or self.current is not None):
                     peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
                                          getattr(self.problem.geometry, "directions", None),
-                                         lazy_level=self.level if self.separate is not None else None)
+                                         lazy_level=self.level if self.separate is not None else None,
+                                         node_lp=self.node_lp)
                     peer_rows = self.tables.n_directions
                     if self.separate is not None:
                         self.slice_seconds = LAZY_SLICE_SECONDS
@@ -432,7 +440,7 @@ class Driver:
                 if self.current is None:
                     if tasks:
                         include, exclude, _ = tasks.popleft()
-                        self.current = LevelSearch(self.tables, include, exclude)
+                        self.current = LevelSearch(self.tables, include, exclude, lp=self.nodelp)
                     elif peer is None or worker_idle:
                         status = Status.OPTIMAL
                         break
@@ -525,7 +533,7 @@ class WorkerProcess(Link):
     and bounds hold on the driver's.
     """
 
-    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None, *, lazy_level=None):
+    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None, *, lazy_level=None, node_lp=True):
         ours, theirs = socket.socketpair()
         env = dict(os.environ)
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
@@ -558,7 +566,7 @@ class WorkerProcess(Link):
                 arrays["directions"] = np.asarray(directions)
             np.savez(fh, **arrays)
         self.send(("start", self.table_path, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
-                   incumbent, lazy_level))
+                   incumbent, lazy_level, node_lp))
 
     def poll(self, timeout=0.0):
         out, self.pending = self.pending, []

@@ -33,10 +33,12 @@ from .codes import (  # noqa: F401  (module globals: numba compiles them in as c
     FREE,
     I_EXPAND,
     I_KILL,
+    I_LPOK,
     I_NODES,
     I_NSEL,
     I_PAIR_CUTS,
     I_SP,
+    LPCHECK,
     N_IST,
     N_KILLERS,
     N_PACK,
@@ -423,12 +425,15 @@ def _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, chi
 
 @njit(cache=True)
 def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, status, cur, metc, thr, prefix,
-                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs, nonneg, wsize):
+                 killers, brow, nch, chi, children, stamp, ist, found, use_pairs, nonneg, wsize, lp_r, rcount):
     """Run the search at `level` for at most `budget` node evaluations.
 
     Returns EXHAUSTED (no set of the sub-problem reaches the level: proven), FOUND (a set
     reaching it is in ``found[:k]``; the node is evaluated again on the next call, at the
-    level the caller sets then) or BUDGET (resume with another call).
+    level the caller sets then), BUDGET (resume with another call) or LPCHECK: the node
+    to evaluate next has at least `lp_r` contacts left to choose (``status`` is that node);
+    the caller prunes it (``ist[I_EXPAND] = 0``) or keeps it (``ist[I_LPOK] = 1``) and calls
+    again. ``rcount[r]`` counts the nodes evaluated with ``r`` contacts left.
     """
     m, n = rows.shape
     # derived state, rebuilt on entry: the level or the table may have changed
@@ -448,8 +453,12 @@ def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, s
         if ist[I_EXPAND] == 1:
             if count >= budget:
                 return BUDGET
+            if ist[I_LPOK] == 0 and k - ist[I_NSEL] >= lp_r:
+                return LPCHECK
+            ist[I_LPOK] = 0
             count += 1
             ist[I_NODES] += 1
+            rcount[k - ist[I_NSEL]] += 1
             ist[I_EXPAND] = 0
             if q1:
                 res = _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, children, stamp, ist,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import codes, loader
-from .codes import EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
+from .codes import BUDGET, EXCLUDED, EXHAUSTED, FOUND, FREE, LPCHECK, SELECTED
 
 __all__ = ["LevelOutcome", "LevelSearch", "Tables", "node_upper_bound", "prove_level", "rounding_slack"]
 
@@ -151,9 +151,15 @@ class LevelSearch:
         Candidates forced into every set.
     exclude : (n_out,) int, optional
         Candidates excluded from every set.
+    lp : NodeLP, optional
+        LP verdicts on the nodes with at least ``lp.lp_r`` contacts left to choose
+        (:mod:`.nodelp`); without it the search solves no LP.
     """
 
-    def __init__(self, tables, include=(), exclude=()):
+    def __init__(self, tables, include=(), exclude=(), *, lp=None):
+        self.lp = lp
+        if lp is not None:
+            lp.retable(tables)
         self.include = np.unique(np.asarray(include, dtype=np.int64))
         self.exclude = np.unique(np.asarray(exclude, dtype=np.int64))
         self._allocate(tables)
@@ -184,6 +190,7 @@ class LevelSearch:
         self.thr = np.zeros(m)
         self.prefix = np.zeros((m + 1, max(k + 1, n)))  # the last row: scratch
         self.wsize = np.zeros(m, dtype=np.int64)
+        self.rcount = np.zeros(k + 1, dtype=np.int64)  # nodes evaluated per contacts left (without an LP)
 
     def retable(self, tables):
         """Continue on a table with rows appended (the explored part stays proven: more rows
@@ -199,16 +206,52 @@ class LevelSearch:
         return int(self.ist[codes.I_PAIR_CUTS])
 
     @property
+    def lp_cuts(self):
+        return int(self.ist[codes.I_LP_CUTS])
+
+    @property
     def exhausted(self):
         return self.ist[codes.I_SP] == 0 and self.ist[codes.I_EXPAND] == 0
 
     def run(self, level, budget):
-        """Search at `level` for at most `budget` nodes: EXHAUSTED, FOUND (``self.found``) or BUDGET."""
+        """Search at `level` for at most `budget` nodes: EXHAUSTED, FOUND (``self.found``) or BUDGET.
+
+        With an LP (`lp`), the nodes with at least ``lp.lp_r`` contacts left are checked
+        before the kernel evaluates them: pruned when their LP bound is below the level,
+        and their LP point rounded to a set, returned as FOUND when it reaches the level.
+        A node is one node whether the LP prunes it or the kernel evaluates it after its
+        check: ``run(level, 1)`` settles the node it is on and stops before the next.
+        """
         t = self.tables
-        return int(loader.kernels().search_slice(
-            t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack, int(budget), self.status,
-            self.cur, self.metc, self.thr, self.prefix, self.killers, self.brow, self.nch, self.chi, self.children,
-            self.stamp, self.ist, self.found, t.use_pairs, t.nonneg, self.wsize))
+        ist = self.ist
+        lp = self.lp
+        left = int(budget)
+        while True:
+            before, t0 = self.nodes, time.perf_counter()
+            code = int(loader.kernels().search_slice(
+                t.rows, t.cols, t.order, t.partner, t.offset, t.k, t.q1, float(level), t.slack, left,
+                self.status, self.cur, self.metc, self.thr, self.prefix, self.killers, self.brow, self.nch, self.chi,
+                self.children, self.stamp, ist, self.found, t.use_pairs, t.nonneg, self.wsize,
+                t.k + 1 if lp is None else lp.lp_r, self.rcount if lp is None else lp.rcount))
+            left -= self.nodes - before
+            if lp is not None:
+                lp.kernel_time(self.nodes - before, time.perf_counter() - t0)
+            if code != LPCHECK:
+                return code
+            if left <= 0:
+                return BUDGET  # the node awaits its check
+            pruned, rounded = lp.check(self.status, level, t.slack)
+            lp.tune()
+            if pruned:  # a node settled; the next kernel call backtracks from it, even with no budget left
+                ist[codes.I_EXPAND] = 0
+                ist[codes.I_NODES] += 1
+                ist[codes.I_LP_CUTS] += 1
+                left -= 1
+            elif rounded is not None and t.margin(rounded) >= level:
+                self.found[:] = rounded
+                return FOUND  # the node is checked again at the caller's next level
+            else:
+                ist[codes.I_LPOK] = 1
 
     def split(self):
         """Hand over the untaken children of the shallowest level that has some, as sub-problems.

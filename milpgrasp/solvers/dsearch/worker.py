@@ -20,6 +20,7 @@ def main(argv):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from .driver import SLICE_SECONDS, level_above
     from .codes import EXHAUSTED, FOUND
+    from .nodelp import make_node_lp
     from .search import LevelSearch, Tables
 
     conn = Connection(int(argv[1]))
@@ -28,12 +29,13 @@ def main(argv):
     msg = conn.recv()
     if msg[0] != "start":
         return 1
-    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level = msg
+    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msg
     lazy = lazy_level is not None
     with np.load(path) as data:
         rows, offset = data["rows"], data["offset"]
         directions = data.get("directions")
     tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
+    nodelp = make_node_lp(tables, node_lp)
     from ...problem import SelectionProblem
     from ..polish import polish_indices
 
@@ -71,7 +73,7 @@ def main(argv):
             return 0
         for m in msgs:
             if m[0] == "task":
-                search = LevelSearch(tables, m[1], m[2])
+                search = LevelSearch(tables, m[1], m[2], lp=nodelp)
             elif m[0] == "inc":
                 offer(np.asarray(m[1], dtype=np.int64))
             elif m[0] == "table":  # true-metric mode: new rows, the driver's level
@@ -80,6 +82,8 @@ def main(argv):
                     tables = tables.grow(new_rows, new_offset)
                     if search is not None:
                         search.retable(tables)
+                    if nodelp is not None:
+                        nodelp.retable(tables)
                 verdict_due = verdict_due and not verdict
             elif m[0] == "split":
                 gifts = search.split() if search is not None else []

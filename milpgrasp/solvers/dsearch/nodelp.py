@@ -1,0 +1,220 @@
+"""LP bounds at the top levels of the direction search.
+
+The direction search's own tests (each row's top-r sum, antipodal pairs) are cheap and
+local; near the root they let through nodes whose LP relaxation is far below the level.
+On vase k = 11 at the level 1.5, the LP bound of the nodes the plain search visits was
+below the level at all of 60 sampled nodes with 5, 6 or 7 contacts left to choose, at
+97% of those with 8 and at 88% of those with 9 left, while such a node roots a subtree of
+200-8,000 nodes (``docs/benchmarks.md``, after section "dsearch"). So the search asks for
+an LP verdict (:meth:`NodeLP.check`) before it evaluates a node with many contacts left
+(the kernel's ``LPCHECK`` return), and prunes the node when the LP bound is below the
+level (section "dsearch_lp" measures the effect).
+
+The LP is bnb's persistent one (:class:`~milpgrasp.solvers.bnb.rows.RowPool`: rows
+generated, idle ones deleted, warm-started dual simplex). The verdict rests on the
+Lagrangian bound of the LP's row duals (:func:`~milpgrasp.solvers.bnb.bounds.lagrangian_bound`),
+recomputed from the table: an inexact LP or an unconverged row set can weaken it, never
+make it invalid. Each check also rounds its LP point to a set (the selected candidates and
+the free ones of largest LP value), which the search offers as an incumbent.
+
+Where the LP pays depends on the instance: at k = 7 its bound is weak (the root LP is
+1.4x the optimum) and a check costs 2 ms against 10-50 us a node, so checks below the top
+levels cost more than they save; at k = 11 they save 2-20x. So the depth is tuned as the
+search runs (:meth:`NodeLP.tune`): ``lp_r``, the fewest contacts left at which a node is
+checked, starts at 1 and is raised past the lowest checked level, for good, as soon as
+the checks there cost more than they save (their cut rate times the mean kernel time of
+a subtree there). Starting low matters: the search is depth-first, and levels checked
+only later would find most of the tree already searched without them.
+"""
+
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from .codes import EXCLUDED, SELECTED
+
+__all__ = ["NodeLP", "make_node_lp"]
+
+
+def make_node_lp(tables, node_lp):
+    """The NodeLP of a search for the option `node_lp` (True: tuned; an int: fixed ``lp_r``;
+    False: None, no LP)."""
+    if node_lp is False:
+        return None
+    return NodeLP(tables, lp_r=None if node_lp is True else int(node_lp))
+
+
+class NodeLP:
+    """LP verdicts on direction-search nodes of one table.
+
+    Parameters
+    ----------
+    tables : Tables
+    max_rows : int, default 200
+        Rows kept in the LP (the idle ones are deleted past it).
+    rows_per_round : int, default 25
+        Violated rows added per row-generation round.
+    max_rounds : int, default 20
+        Row-generation rounds per check at most (the verdict is "keep" past them).
+
+    lp_r : int, optional
+        Check the nodes with at least this many contacts left, fixed; default: tuned,
+        starting at 1.
+
+    Attributes
+    ----------
+    checks, cuts : int
+        Nodes checked and nodes pruned.
+    seconds : float
+        Time spent in checks.
+    lp_r : int
+        The fewest contacts left at which nodes are checked now.
+    rcount : (k + 1,) int64
+        Nodes the kernel evaluated with r contacts left (filled by the kernel).
+    """
+
+    MIN_CHECKS = 10  # checks at a level before its verdict is trusted
+    SUBTREE_SHARE = 1.0  # a pruned node's subtree, as a share of the mean subtree of its level
+
+    def __init__(self, tables, *, max_rows=200, rows_per_round=25, max_rounds=20, lp_r=None):
+        from ..bnb.rows import RowPool
+
+        self.max_rows = max_rows
+        self.rows_per_round = int(rows_per_round)
+        self.max_rounds = int(max_rounds)
+        self.tables = tables
+        self.pool = RowPool(self._problem(tables), max_rows)
+        n, k = tables.n_candidates, tables.k
+        # initial rows: the tightest at the uniform point
+        v0 = self.pool.family.values(np.full(n, k / n))
+        self.pool.add(np.argsort(v0, kind="stable")[: min(20, v0.size)])
+        self.checks = 0
+        self.cuts = 0
+        self.seconds = 0.0
+        self.fixed = lp_r is not None
+        self.lp_r = int(lp_r) if self.fixed else 1
+        self.rcount = np.zeros(k + 1, dtype=np.int64)
+        self.r_checks = np.zeros(k + 1, dtype=np.int64)
+        self.r_cuts = np.zeros(k + 1, dtype=np.int64)
+        self.r_seconds = np.zeros(k + 1)
+        self.kernel_calls = 0
+        self.kernel_nodes = 0
+        self.kernel_seconds = 0.0
+        self.idle_calls = 0
+        self.idle_seconds = 0.0
+
+    @staticmethod
+    def _problem(tables):
+        return SimpleNamespace(support=tables.rows, offset=tables.offset, n_candidates=tables.n_candidates,
+                               k=tables.k, metric=tables.metric)
+
+    def retable(self, tables):
+        """Continue on a table with rows appended: they join the family the rows are generated from."""
+        if tables is self.tables:
+            return
+        from ..bnb.rows import row_family
+
+        family = row_family(self._problem(tables))
+        grown = family.n_total - self.pool.family.n_total
+        if grown < 0:
+            raise ValueError("a NodeLP's table can only grow")
+        self.pool.family = family
+        self.pool.active = np.concatenate([self.pool.active, np.zeros(grown, dtype=bool)])
+        self.tables = tables
+
+    def check(self, status, level, slack):
+        """The LP verdict on a node: ``(pruned, rounded)``.
+
+        `pruned` is True when the Lagrangian bound of the node's LP is below
+        ``level - slack`` (no set of the node reaches the level); `rounded` is the
+        LP point rounded to a k-set of the node (None when no LP was solved).
+        """
+        from ..bnb.bounds import lagrangian_bound
+
+        start = time.perf_counter()
+        self.checks += 1
+        good = status == SELECTED
+        free = ~good & (status != EXCLUDED)
+        r = self.tables.k - int(good.sum())
+        pool = self.pool
+        pruned, rounded = False, None
+        try:
+            if r < 0 or r > int(free.sum()):
+                pruned = True
+                return pruned, rounded
+            out = pool.solve(good.astype(np.float64), (good | free).astype(np.float64))
+            for _ in range(self.max_rounds):
+                if out is None:
+                    break
+                sol, g, lam_b = out
+                if lagrangian_bound(g, lam_b, good, free, r) < level - slack:
+                    pruned = True
+                    break
+                if pool.separate(sol.z, sol.value, self.rows_per_round) == 0:
+                    break
+                out = pool.resolve()
+            if out is not None:
+                sol, g, _ = out
+                fidx = np.flatnonzero(free)
+                pick = fidx[np.lexsort((-g[fidx], -sol.z[fidx]))[:r]]
+                rounded = np.sort(np.concatenate([np.flatnonzero(good), pick]))
+            pool.purge()
+            return pruned, rounded
+        finally:
+            spent = time.perf_counter() - start
+            self.seconds += spent
+            if 0 <= r <= self.tables.k:
+                self.r_checks[r] += 1
+                self.r_seconds[r] += spent
+                if pruned:
+                    self.r_cuts[r] += 1
+            if pruned:
+                self.cuts += 1
+
+    def kernel_time(self, nodes, seconds):
+        """Report the work of a kernel call (for the tuning).
+
+        A call costs a fixed overhead (the arguments, the state rebuilt on entry: tens of
+        microseconds on a 3,000-row table) besides its nodes; calls that evaluated no
+        node (a check right after backtracking) measure it, and it is taken out of the
+        others, so that a search interrupted by checks every few nodes still gets its
+        time per node right.
+        """
+        if nodes <= 0:
+            self.idle_calls += 1
+            self.idle_seconds += float(seconds)
+        else:
+            self.kernel_calls += 1
+            self.kernel_nodes += int(nodes)
+            self.kernel_seconds += float(seconds)
+
+    def call_overhead(self):
+        """Seconds a kernel call costs besides its nodes (0 until measured)."""
+        return self.idle_seconds / self.idle_calls if self.idle_calls else 0.0
+
+    def node_seconds(self):
+        """Kernel seconds per node, the calls' overhead taken out (None until measured)."""
+        if self.kernel_nodes <= 0:
+            return None
+        work = self.kernel_seconds - self.kernel_calls * self.call_overhead()
+        return max(work, 0.1 * self.kernel_seconds) / self.kernel_nodes
+
+    def _saving(self, r, cut_rate):
+        """Kernel seconds a check at level r is expected to save, at this cut rate."""
+        below = int(self.rcount[: r + 1].sum())
+        if self.rcount[r] <= 0:
+            return 0.0  # every node of the level was pruned: nothing to save below it
+        per_node = self.node_seconds()
+        if per_node is None:
+            return np.inf  # no kernel time measured yet: keep checking
+        return cut_rate * self.SUBTREE_SHARE * below / self.rcount[r] * per_node
+
+    def tune(self):
+        """Raise ``lp_r`` past the lowest checked level if its checks cost more than they save."""
+        r0 = self.lp_r
+        if self.fixed or r0 > self.tables.k or self.r_checks[r0] < self.MIN_CHECKS:
+            return
+        cost = self.r_seconds[r0] / self.r_checks[r0] + self.call_overhead()  # a check re-enters the kernel
+        if self._saving(r0, self.r_cuts[r0] / self.r_checks[r0]) < cost:
+            self.lp_r = r0 + 1
