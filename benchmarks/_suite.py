@@ -49,3 +49,19 @@ def proof_cell(optimal, gap, elapsed):
     if optimal:
         return f"{elapsed:.2f} s"
     return f"gap {gap:.2g} @ {elapsed:.0f} s"
+
+
+def variant_rows(instance, problem, method, variants, *, time_limit, digits=5):
+    """One method's variants on one instance, the first the baseline: table rows
+    ``[instance, label, result, nodes, incumbent, time / baseline time]`` (the ratio only
+    when both proved), printed as they come."""
+    rows = []
+    base = None
+    for label, options in variants:
+        res, elapsed = timed_solve(problem, method, time_limit=time_limit, **options)
+        if base is None:
+            base = elapsed if res.optimal else None
+        ratio = f"{elapsed / base:.2f}" if (base is not None and res.optimal) else "-"
+        rows.append([instance, label, fmt_proof(res, elapsed), res.nodes, f"{res.grid_margin:.{digits}f}", ratio])
+        print(" | ".join(map(str, rows[-1])), flush=True)
+    return rows

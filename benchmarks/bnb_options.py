@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from ._report import median_time, table, write_section
-from ._suite import fmt_proof, suite_problem, timed_solve
+from ._suite import suite_problem, variant_rows
 
 INSTANCES = (("airplane", 7), ("airplane", 39), ("shark", 7))
 VARIANTS = (
@@ -69,15 +69,8 @@ def bench_lp(problem):
 def bench_variants(time_limit):
     rows = []
     for name, k in INSTANCES:
-        problem = suite_problem(name, k)
-        base = None
-        for label, options in VARIANTS:
-            res, elapsed = timed_solve(problem, "bnb", time_limit=time_limit, rel_gap=1e-4, **options)
-            if base is None:
-                base = elapsed if res.optimal else None
-            ratio = f"{elapsed / base:.2f}" if (base is not None and res.optimal) else "-"
-            rows.append([f"{name} k={k}", label, fmt_proof(res, elapsed), res.nodes, f"{res.grid_margin:.5f}", ratio])
-            print(" | ".join(map(str, rows[-1])), flush=True)
+        variants = [(label, dict(options, rel_gap=1e-4)) for label, options in VARIANTS]
+        rows += variant_rows(f"{name} k={k}", suite_problem(name, k), "bnb", variants, time_limit=time_limit)
     headers = ["instance", "options", "result", "nodes", "incumbent", "time / default time"]
     return table(headers, rows)
 

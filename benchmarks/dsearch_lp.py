@@ -21,7 +21,7 @@ import sys
 import time
 
 from ._report import table, write_section
-from ._suite import fmt_proof, suite_problem, timed_solve
+from ._suite import suite_problem, variant_rows
 
 # (model, k, level): levels just above the best margins of the side-by-side run (section
 # "dsearch"), and for vase k = 11 (best known 1.313518, not provable here) three above it
@@ -70,12 +70,12 @@ def bench_levels(time_limit):
                 f"open after {elapsed:.0f} s"
             if base is None:
                 base = (elapsed if done else None, nodes)
-            ratio = f"{base[0] / elapsed:.1f}x" if (done and base[0] is not None) else (
-                f"> {time_limit / elapsed:.1f}x" if done else "-")
+            ratio = f"{elapsed / base[0]:.2f}" if (done and base[0] is not None) else (
+                f"< {elapsed / time_limit:.2f}" if done else "-")
             rows.append([f"{name} k={k}", f"{level:g}", label, result, nodes, checks, cuts, ratio])
             print(" | ".join(map(str, rows[-1])), flush=True)
     headers = ["instance", "level", "checks", "result", "nodes", "LP checks", "pruned by LP",
-               "speed-up vs no checks"]
+               "time / baseline time"]
     return table(headers, rows)
 
 
@@ -83,16 +83,10 @@ def bench_solves(instances, time_limit):
     rows = []
     for spec in instances:
         name, k = spec.split(":")
-        problem = suite_problem(name, int(k))
-        base = None
-        for label, node_lp in (("no checks (baseline)", False), ("tuned (default)", True)):
-            res, elapsed = timed_solve(problem, "dsearch", time_limit=time_limit, node_lp=node_lp)
-            if base is None:
-                base = elapsed if res.optimal else None
-            ratio = f"{base / elapsed:.2f}x" if (base is not None and res.optimal) else "-"
-            rows.append([f"{name} k={k}", label, fmt_proof(res, elapsed), res.nodes, f"{res.grid_margin:.6f}", ratio])
-            print(" | ".join(map(str, rows[-1])), flush=True)
-    headers = ["instance", "checks", "result", "nodes", "incumbent", "speed-up vs no checks"]
+        variants = (("no checks (baseline)", {"node_lp": False}), ("tuned (default)", {"node_lp": True}))
+        rows += variant_rows(f"{name} k={k}", suite_problem(name, int(k)), "dsearch", variants, time_limit=time_limit,
+                             digits=6)
+    headers = ["instance", "checks", "result", "nodes", "incumbent", "time / baseline time"]
     return table(headers, rows)
 
 
@@ -111,7 +105,7 @@ def main(argv=()):
             parser.error(f"--solves: expected model:k items, got {s!r}")
     levels = bench_levels(args.time_limit)
     body = ("**Level searches** (one process; the tables of the suite, 100 candidates, 2,916 directions; "
-            f"at most {args.time_limit:g} s each; a node pruned by its check counts as a node; speed-up = baseline time / time):\n\n"
+            f"at most {args.time_limit:g} s each; a node pruned by its check counts as a node; "<": the baseline did not finish):\n\n"
             + levels)
     if solves:
         body += (f"\n\n**Whole solves** (`dsearch`, both cores, time limit {args.time_limit:g} s, rel gap 1e-4; "
