@@ -133,6 +133,10 @@ def test_tuning_raises_the_level_where_checks_cost_more_than_they_save():
     lp.r_checks[3] = 20
     lp.tune()
     assert lp.lp_r == 3
+    # costly checks that prune every node of their level (no subtree to measure): kept
+    lp.r_cuts[3], lp.r_seconds[3], lp.rcount[3] = 20, 1.0, 0
+    lp.tune()
+    assert lp.lp_r == 3
     fixed = NodeLP(tables, lp_r=2)
     fixed.r_checks[2], fixed.r_seconds[2] = 100, 10.0
     fixed.tune()

@@ -57,7 +57,6 @@ class NodeLP:
         Violated rows added per row-generation round.
     max_rounds : int, default 20
         Row-generation rounds per check at most (the verdict is "keep" past them).
-
     lp_r : int, optional
         Check the nodes with at least this many contacts left, fixed; default: tuned,
         starting at 1.
@@ -80,7 +79,6 @@ class NodeLP:
     def __init__(self, tables, *, max_rows=200, rows_per_round=25, max_rounds=20, lp_r=None):
         from ..bnb.rows import RowPool
 
-        self.max_rows = max_rows
         self.rows_per_round = int(rows_per_round)
         self.max_rounds = int(max_rounds)
         self.tables = tables
@@ -203,8 +201,8 @@ class NodeLP:
     def _saving(self, r, cut_rate):
         """Kernel seconds a check at level r is expected to save, at this cut rate."""
         below = int(self.rcount[: r + 1].sum())
-        if self.rcount[r] <= 0:
-            return 0.0  # every node of the level was pruned: nothing to save below it
+        if self.rcount[r] <= 0:  # no node of the level got past its check: no subtree measured
+            return np.inf if cut_rate > 0 else 0.0
         per_node = self.node_seconds()
         if per_node is None:
             return np.inf  # no kernel time measured yet: keep checking
