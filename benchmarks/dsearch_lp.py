@@ -105,7 +105,8 @@ def main(argv=()):
             parser.error(f"--solves: expected model:k items, got {s!r}")
     levels = bench_levels(args.time_limit)
     body = ("**Level searches** (one process; the tables of the suite, 100 candidates, 2,916 directions; "
-            f"at most {args.time_limit:g} s each; a node pruned by its check counts as a node; "<": the baseline did not finish):\n\n"
+            f"about {args.time_limit:g} s each at most; a node pruned by its check counts as a node; "
+            "'<': the baseline did not finish):\n\n"
             + levels)
     if solves:
         body += (f"\n\n**Whole solves** (`dsearch`, both cores, time limit {args.time_limit:g} s, rel gap 1e-4; "

@@ -4,6 +4,8 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks import dsearch as bench  # noqa: E402
@@ -88,3 +90,19 @@ def test_a_ctrl_c_writes_no_row_for_the_stopped_solve(tmp_path):
         signal.signal(signal.SIGINT, previous)
     # the stopped solve is no measurement: nothing written, and the next run solves it again
     assert not results.exists() or results.read_text() == ""
+
+
+def test_the_node_lp_benchmark_prints_both_parts(monkeypatch, capsys):
+    from benchmarks import dsearch_lp
+
+    monkeypatch.setattr(dsearch_lp, "LEVELS", (("shark", 7, 0.66670), ("shark", 11, 1.2113)))
+    assert dsearch_lp.main(["--time-limit=2", "--solves=shark:7", "--no-write"]) == 0
+    out = capsys.readouterr().out
+    body = out[out.index("**Level searches**"):]
+    assert "**Whole solves**" in body
+    # shark k = 7 at a level above its optimum: proven with and without checks; k = 11: the
+    # fixed depth too
+    assert body.count("| shark k=7 | 0.6667 |") == 2 and body.count("| shark k=11 | 1.2113 |") == 3
+    assert "no checks (baseline)" in body and "tuned (default)" in body
+    with pytest.raises(SystemExit):
+        dsearch_lp.main(["--solves=shark", "--no-write"])
