@@ -150,3 +150,11 @@ def test_tuning_raises_the_level_where_checks_cost_more_than_they_save():
 def test_node_lp_validation(value, error, match):
     with pytest.raises(error, match=f"`node_lp`.*{match}"):
         direction_search(random_table(1, k=3), node_lp=value)
+
+
+def test_state_codes_match_bnb():
+    # NodeLP orders a node's free candidates with bnb's lp_order, on the dsearch status array
+    from milpgrasp.solvers.bnb.node import BAD, GOOD
+    from milpgrasp.solvers.bnb.node import FREE as BNB_FREE
+
+    assert (FREE, SELECTED, EXCLUDED) == (BNB_FREE, GOOD, BAD)

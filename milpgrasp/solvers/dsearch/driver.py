@@ -182,9 +182,7 @@ class Driver:
             self.tables = self.tables.grow(new_rows, new_offset)
             self.rows_added += new_rows.shape[0]
             for s in self.searches():
-                s.retable(self.tables)
-            if self.nodelp is not None:
-                self.nodelp.retable(self.tables)
+                s.retable(self.tables)  # and the NodeLP with them (a new search retables it too)
             lower = self.tables.margin(sel)
             if not lower < margin:
                 margin = lower

@@ -129,6 +129,7 @@ class NodeLP:
         LP point rounded to a k-set of the node (None when no LP was solved).
         """
         from ..bnb.bounds import lagrangian_bound
+        from ..bnb.branching import lp_order  # the same state codes: FREE 0, SELECTED = GOOD 1, EXCLUDED = BAD 2
 
         start = time.perf_counter()
         self.checks += 1
@@ -154,8 +155,7 @@ class NodeLP:
                 out = pool.resolve()
             if out is not None:
                 sol, g, _ = out
-                fidx = np.flatnonzero(free)
-                pick = fidx[np.lexsort((-g[fidx], -sol.z[fidx]))[:r]]
+                pick = lp_order(status, sol.z, g, None)[:r]  # bnb's order: largest z, ties by g
                 rounded = np.sort(np.concatenate([np.flatnonzero(good), pick]))
             pool.purge()
             return pruned, rounded

@@ -81,9 +81,7 @@ def main(argv):
                 if len(new_offset):
                     tables = tables.grow(new_rows, new_offset)
                     if search is not None:
-                        search.retable(tables)
-                    if nodelp is not None:
-                        nodelp.retable(tables)
+                        search.retable(tables)  # the NodeLP too (and the next task's search)
                 verdict_due = verdict_due and not verdict
             elif m[0] == "split":
                 gifts = search.split() if search is not None else []
