@@ -23,6 +23,7 @@ from bank import SigintAt, bank, brute_optimum, tol
 from milpgrasp.instances import problem_from_model
 from milpgrasp.result import Status
 from milpgrasp.solvers.bnb import BnbOptions, _Search, branch_and_bound, race
+from milpgrasp.solvers.dsearch import loader
 
 # seconds from a SIGINT to the return: the target is 1 s; the margin is for a loaded CI machine
 LATENCY = 1.5
@@ -182,15 +183,20 @@ def test_brain_k7_sigint_stops_within_a_second_with_a_valid_bound(brain7, defaul
 
 
 @pytest.mark.parametrize(
-    "model, n_candidates, metric, limit",
-    [("brain", 400, "q1", 2.0), ("random-table", 2000, "qinf", 2.0)],
+    "model, n_candidates, metric, limit, engine",
+    [("brain", 400, "q1", 2.0, "auto"), ("random-table", 2000, "qinf", 2.0, "auto"),
+     ("random-table", 2000, "qinf", 1.0, "directions"), ("random-table", 2000, "qinf", 3.0, "directions")],
 )
-def test_time_limit_holds_on_large_tables(model, n_candidates, metric, limit):
+def test_time_limit_holds_on_large_tables(model, n_candidates, metric, limit, engine):
     """The clock is read inside the root loops and the heuristics (it was 8 s for 3 s on
-    brain at 400 candidates, Q1, spent in strong branching and the root row generation)."""
+    brain at 400 candidates, Q1, spent in strong branching and the root row generation),
+    and in the direction search's seed, table build, LP checks, polish and second process
+    (a switch to it with 0.3 s left, its LP check and its bound ran 2 s over a 2 s limit;
+    at 1 s the seed alone takes longer, at 3 s the search starts)."""
     problem = problem_from_model(model, k=7, n_candidates=n_candidates, metric=metric)
+    loader.wait()  # numba's start in this process (1-2 s, a compile on a fresh install) is not the search's
     t0 = time.perf_counter()
-    res = branch_and_bound(problem, time_limit=limit)
+    res = branch_and_bound(problem, time_limit=limit, engine=engine)
     wall = time.perf_counter() - t0
     assert res.status in (Status.TIME_LIMIT, Status.OPTIMAL)
     assert wall <= limit + 2.0, wall  # generous: a shared CI machine

@@ -19,8 +19,10 @@ from milpgrasp.solvers.dsearch import (
     Tables,
     direction_search,
     level_above,
+    node_upper_bound,
     prove_level,
 )
+from milpgrasp.solvers.dsearch.codes import FREE, SELECTED
 from milpgrasp.solvers.dsearch.kernels import EXHAUSTED, FOUND, disjoint_partners
 
 AGREE = 1e-9
@@ -488,3 +490,39 @@ def test_time_limit_holds_with_thousands_of_candidates():
     assert res.status in (Status.TIME_LIMIT, Status.OPTIMAL)
     assert wall <= 2.0 + 2.0, wall  # generous: a shared machine
     assert res.bound >= problem.margin(res.selected) - 1e-9 and np.isfinite(res.bound)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_node_upper_bound_is_the_top_r_formula_and_bounds_every_set_of_the_node(metric):
+    """The compiled bound (each row's sorted order, free entries first found) against the
+    formula through a sort of each row, and against brute force over the node's sets;
+    ties, negative entries, offsets, empty and full nodes."""
+    rng = np.random.default_rng(5)
+    seen_empty = 0
+    for s in range(300):
+        n, k = int(rng.integers(1, 8)), int(rng.integers(1, 5))
+        problem = random_table(s, n_directions=int(rng.integers(1, 12)), n_candidates=n, k=min(k, n),
+                               metric=metric, offset_scale=0.5 * (s % 3), ties=s % 4 == 0 and n >= 2)
+        support = problem.support - (0.3 if s % 5 == 0 else 0.0)  # some negative entries
+        tables = Tables(support, problem.offset, problem.k, metric, pairs=False)
+        status = rng.integers(0, 3, size=n).astype(np.int8)
+        sel, free = np.flatnonzero(status == SELECTED), np.flatnonzero(status == FREE)
+        r = problem.k - sel.size
+        got = node_upper_bound(tables, status)
+        if r < 0 or free.size < r:
+            assert got == -np.inf
+            seen_empty += 1
+            continue
+        if metric == "q1":
+            pool = np.concatenate([sel, free]) if r > 0 else sel
+            want = (support[:, pool].max(axis=1) - problem.offset).min()
+        else:
+            top = np.sort(support[:, free], axis=1)[:, free.size - r:]
+            want = (support[:, sel].sum(axis=1) + top.sum(axis=1) - problem.offset).min()
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12), s
+        agg = np.max if metric == "q1" else np.sum
+        for extra in itertools.combinations(free, r):
+            chosen = np.concatenate([sel, np.array(extra, dtype=np.int64)])
+            margin = (agg(support[:, chosen], axis=1) - problem.offset).min()
+            assert margin <= got + tables.slack, s
+    assert seen_empty > 10

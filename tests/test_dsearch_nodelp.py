@@ -96,6 +96,28 @@ def test_checks_prune_a_contact_table_and_agree_with_the_plain_search(contact_ta
             assert tables.margin(np.sort(checked.found)) >= level
 
 
+def test_past_its_deadline_a_check_solves_nothing_and_keeps_the_node(contact_table):
+    """The solve's time limit reaches the checks: one past it returns (kept, no set) without
+    an LP (a check took 0.4 s on a 2,000-candidate table, past a 2 s limit), and a search
+    whose checks have stopped still settles every node by the kernel."""
+    import time
+
+    p = contact_table
+    tables = Tables(p.support, p.offset, p.k, p.metric)
+    best = solve(p, "dsearch", directions="grid", workers=1, rel_gap=0.0, node_lp=False).grid_margin
+    status = np.full(p.n_candidates, FREE, dtype=np.int8)
+    lp = NodeLP(tables, lp_r=5)
+    assert lp.check(status, 10.0 * best, tables.slack)[0]  # in time: the LP prunes a level far above
+    lp.deadline = time.perf_counter() - 1.0
+    solves = lp.pool.solves
+    assert lp.check(status, 10.0 * best, tables.slack) == (False, None)
+    assert lp.pool.solves == solves and lp.checks == 1
+    late = LevelSearch(tables, lp=lp)
+    plain = LevelSearch(tables)
+    assert _run(late, best + 1e-6) == _run(plain, best + 1e-6) == EXHAUSTED
+    assert late.nodes == plain.nodes and late.lp_cuts == 0
+
+
 def test_a_grown_table_joins_the_lp():
     # two candidates; the first table says {0} reaches 1, a row added later says it does not
     support = np.array([[1.0, 0.5], [1.0, 0.5]])

@@ -15,7 +15,8 @@ from bank import SigintAt, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
-from milpgrasp.solvers.bnb import AUTO_K, AUTO_ROOT_GAP, BnbOptions, _Search, auto_rule, auto_threshold, branch_and_bound
+from milpgrasp.solvers.bnb import (AUTO_K, AUTO_MIN_SECONDS, AUTO_ROOT_GAP, BnbOptions, _Search, _engine_note, auto_rule,
+                                  auto_threshold, branch_and_bound)
 from milpgrasp.solvers.bnb.search import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM
 from milpgrasp.solvers.dsearch import loader
 
@@ -158,6 +159,22 @@ def test_auto_threshold_grows_with_k_above_auto_k():
         assert auto_rule(lazy, 1.001) is True and auto_rule(lazy, root) is True, k
     search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None, options=BnbOptions())
     assert auto_rule(search, root) is False
+
+
+def test_auto_keeps_the_lp_search_with_too_little_time_left():
+    """A switch needs the direction search's tables and kernels: with less than
+    AUTO_MIN_SECONDS of the limit left the LP search goes on (a switch with 0.3 s left ran
+    0.7 s over a 2 s limit on a 2,000-candidate table), and the message says why."""
+    from types import SimpleNamespace
+
+    def root_search(elapsed):
+        return SimpleNamespace(incumbent=np.arange(7), inc_value=1.0, k=7, root_gap=None, root_gap_late=False,
+                               options=BnbOptions(time_limit=10.0), elapsed=lambda: elapsed)
+
+    early, late = root_search(1.0), root_search(10.0 - 0.5 * AUTO_MIN_SECONDS)
+    assert auto_rule(early, 2.0) is True and not early.root_gap_late
+    assert auto_rule(late, 2.0) is False and late.root_gap_late
+    assert "less than" in _engine_note(late, "auto") and "kept the LP search" in _engine_note(late, "auto")
 
 
 def _arm_search(k=6, handoff=3):

@@ -326,6 +326,28 @@ def test_saturate_polish_starts():
         solve(p, "saturate+polish", n_starts=0)
 
 
+def test_saturate_polish_stop_ends_the_work_with_the_best_set_so_far():
+    """`stop` (the direction search's clock for its seed) is asked before every bisection
+    step and every swap: True at once leaves the start set (the k largest column sums),
+    never True changes nothing."""
+    p = wrench_table(3, n_candidates=30, k=5)
+    full = sat.saturate_polish(p)
+    assert sat.saturate_polish(p, stop=lambda: False).selected.tolist() == full.selected.tolist()
+    calls = []
+    early = sat.saturate_polish(p, stop=lambda: calls.append(1) or True)
+    assert len(calls) == 2  # before the first bisection step and before the first polish: nothing done
+    start = np.sort(np.argsort(-p.support.sum(axis=0), kind="stable")[: p.k])
+    assert early.selected.tolist() == start.tolist()
+    assert early.margin <= full.margin
+    seen = []
+    later = sat.saturate_polish(p, stop=lambda: seen.append(1) or len(seen) > 12)
+    assert early.margin <= later.margin <= full.margin
+    with pytest.raises(TypeError, match="`stop` must be None or a callable"):
+        sat.saturate_polish(p, stop=1)
+    # polish itself, stopped before its setup, returns its start unchanged
+    assert polish_indices(p, start, stop=lambda: True)[1] == 0
+
+
 @pytest.mark.parametrize("shape", [(1, 1), (7, 6), (48, 6), (300, 13), (2000, 100)])
 def test_single_precision_column_sums_match_numpy(shape):
     # chunked BLAS products (the last shape spans several chunks) against numpy's reduction,

@@ -124,6 +124,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     if ((include.size and np.setdiff1d(include, start_sel).size)
             or (exclude.size and np.intersect1d(exclude, start_sel).size)):
         raise ValueError("`selected` must contain every index of `include` and none of `exclude`")
+    if stop is not None and stop():  # before the setup: a transposed copy of a big table takes 0.2 s
+        return start_sel, 0
     support = problem.support
     n_directions, n_candidates = support.shape
     is_sum = problem.metric == "qinf"

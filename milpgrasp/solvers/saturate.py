@@ -497,11 +497,12 @@ def saturate(problem, *, n_iter=10, tol=None, lazy=True):
     )
 
 
-def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_improve=None):
+def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_improve=None, stop=None):
     """SATURATE's best set and its `n_starts` distinct sets of largest margin (best first).
 
     The starting sets of :func:`saturate_polish` (and of its true-metric loop,
-    :mod:`milpgrasp.solvers.lazy`): one greedy set per bisection level.
+    :mod:`milpgrasp.solvers.lazy`): one greedy set per bisection level. `stop` (a callable)
+    ends the bisection early, as in :func:`saturate_indices`.
 
     Returns
     -------
@@ -510,7 +511,7 @@ def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_imp
     """
     empty = np.zeros(0, dtype=np.intp)
     trace = []
-    best, _ = _saturate_core(problem, empty, empty, n_iter, tol, lazy, on_improve=on_improve, trace=trace)
+    best, _ = _saturate_core(problem, empty, empty, n_iter, tol, lazy, on_improve=on_improve, trace=trace, stop=stop)
     distinct = {}
     for t in trace:
         distinct.setdefault(tuple(t.selected.tolist()), t.margin)
@@ -518,7 +519,7 @@ def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_imp
     return best, [np.asarray(sel, dtype=np.intp) for sel, _ in ranked]
 
 
-def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3):
+def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3, stop=None):
     """SATURATE followed by the best-improvement swap local search, from several sets.
 
     The bisection produces one greedy set per level; the `n_starts` distinct sets of
@@ -537,6 +538,9 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
         Cap on the number of swaps of each local search (default 1000).
     n_starts : int, default 3
         Number of SATURATE sets to polish (1: polish the best set only).
+    stop : callable, optional
+        Called before each bisection step and each swap; True ends the work with the best
+        set so far (a caller's clock: the direction search seeds itself with this).
 
     Returns
     -------
@@ -552,6 +556,8 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
     n_starts = check_int(n_starts, "n_starts", low=1)
     if max_swaps is not None:
         max_swaps = check_int(max_swaps, "max_swaps", low=0)
+    if stop is not None and not callable(stop):
+        raise TypeError(f"`stop` must be None or a callable returning a bool, got {type(stop).__name__}")
     history = []
     incumbent = [-math.inf]
 
@@ -560,11 +566,14 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
             incumbent[0] = m
             history.append((time.perf_counter() - start, m, math.inf))
 
-    best, starts = saturate_starts(problem, n_starts, n_iter=n_iter, tol=tol, lazy=lazy, on_improve=record)
+    best, starts = saturate_starts(problem, n_starts, n_iter=n_iter, tol=tol, lazy=lazy, on_improve=record, stop=stop)
     best_margin = problem.margin(best)
     total_swaps = 0
     for sel in starts:
-        polished, n_swaps = polish_indices(problem, np.asarray(sel), max_swaps=max_swaps, on_improve=record)
+        if stop is not None and stop():
+            break
+        polished, n_swaps = polish_indices(problem, np.asarray(sel), max_swaps=max_swaps, on_improve=record,
+                                           stop=stop)
         total_swaps += n_swaps
         m = problem.margin(polished)
         if m > best_margin:

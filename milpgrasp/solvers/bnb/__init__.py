@@ -232,6 +232,11 @@ AUTO_ROOT_GAP = 0.13
 #: (section "dsearch" of docs/benchmarks.md, 2026-12-21), and goes to the LP search under
 #: the threshold 0.13 * 15 / 11 = 0.177. k <= 11 keeps 0.13.
 AUTO_K = 11
+#: ... and only with at least this many seconds of the time limit left: the direction search
+#: first builds its tables (sorted rows, antipodal pairs: 0.6-1 s on a 2,000 x 3,000 table)
+#: and, in a fresh process, loads its compiled code; a switch with 0.3 s left ran 0.7 s over
+#: a 2 s limit. With less left the LP search goes on to the limit.
+AUTO_MIN_SECONDS = 1.0
 
 
 def auto_threshold(k):
@@ -245,7 +250,8 @@ def auto_rule(search, root_bound):
 
     The LP bound is weak when the relative gap between the root bound and the incumbent
     is large (small k); the direction search then proves what the LP search cannot. The
-    gap must exceed :func:`auto_threshold` of the problem's k.
+    gap must exceed :func:`auto_threshold` of the problem's k, and at least
+    :data:`AUTO_MIN_SECONDS` of the time limit must be left.
 
     In true-metric mode (option ``separate``) the direction search takes over whenever the
     root has not closed the problem: it adds the separator's rows inside one search, while
@@ -258,6 +264,10 @@ def auto_rule(search, root_bound):
     if search.incumbent is None:
         return False
     search.root_gap = relative_gap(search.inc_value, root_bound)
+    limit = search.options.time_limit
+    if limit is not None and limit - search.elapsed() < AUTO_MIN_SECONDS:
+        search.root_gap_late = True
+        return False
     return search.options.separate is not None or search.root_gap > auto_threshold(search.k)
 
 
@@ -332,6 +342,9 @@ def _engine_note(search, engine):
     gap = search.root_gap
     if gap is None:
         return "engine 'auto' made no choice (the search ended in its root); "
+    if search.root_gap_late:
+        return (f"engine 'auto' kept the LP search (root relative gap {gap:.3g}; less than {AUTO_MIN_SECONDS:g} s "
+                "of the time limit left for the direction search); ")
     return f"engine 'auto' kept the LP search (root relative gap {gap:.3g} <= {auto_threshold(search.k):.3g}); "
 
 

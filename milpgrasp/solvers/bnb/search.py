@@ -135,6 +135,7 @@ class _Search(IncumbentHeuristics):
         # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
         self.after_root = after_root
         self.root_gap = None  # the root's relative gap, once `after_root` has looked at it
+        self.root_gap_late = False  # True when `after_root` kept the LP search for lack of time
         self.handed_over = False
         # the hand-off of small nodes to the direction search (module docstring)
         self.handoff = None if options.nested or options.fix_lp_integral else options.handoff

@@ -300,7 +300,7 @@ def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbo
     if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, rel_gap, abs_gap):
         raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover
     if driver.tables is None:
-        pairs_note = "stopped while the compiled kernels loaded"
+        pairs_note = f"stopped {driver.phase}"
     elif driver.tables.use_pairs:
         pairs_note = (f"{int((driver.tables.partner >= 0).sum()) // 2} antipodal row pairs "
                       f"({driver.pair_cuts} nodes cut by them alone)")

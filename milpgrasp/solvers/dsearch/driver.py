@@ -42,8 +42,10 @@ SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks
 #: set it finds: the messages are read between calls (0.05 s made it 4x slower than one process)
 LAZY_SLICE_SECONDS = 0.005
 MIN_TASKS_PER_WORKER = 6
-#: Tables with more entries than this give their tasks no bound of their own (see `task`).
-_TASK_BOUND_MAX_ENTRIES = 4_000_000
+#: The second process is started only with at least this many seconds left: starting it
+#: writes the table to a file (0.3 s for a 2,000 x 3,000 table; a start at the limit ran that
+#: much over a 2 s limit), and it searches nothing before its own start (1-2 s).
+WORKER_MIN_SECONDS = 0.5
 
 
 def level_above(value, rel_gap, abs_gap, slack=0.0):
@@ -99,6 +101,7 @@ class Driver:
         self.lp_tried = False
         self.last_print = self.start
         self.note = ""
+        self.phase = "in the SATURATE seed"  # where a stop before the search lands (`run`, `load`)
 
     # -- bookkeeping ---------------------------------------------------------------------
     def elapsed(self):
@@ -106,6 +109,9 @@ class Driver:
 
     def out_of_time(self):
         return self.time_limit is not None and self.elapsed() >= self.time_limit
+
+    def time_left(self):
+        return np.inf if self.time_limit is None else self.time_limit - self.elapsed()
 
     def nodes(self, search=None):
         return self.nodes_done + self.peer_nodes + (0 if search is None else search.nodes)
@@ -214,7 +220,7 @@ class Driver:
         if improved and self.separate is None:
             from ..polish import polish_indices
 
-            polished, swaps = polish_indices(self.problem, self.incumbent)
+            polished, swaps = polish_indices(self.problem, self.incumbent, stop=self.out_of_time)
             if swaps:
                 self.offer(polished)
         return improved
@@ -226,18 +232,27 @@ class Driver:
         from ..saturate import saturate_polish
 
         with table_results():  # a seed on this table: no true-metric loop, no oracle
-            return saturate_polish(self.problem).selected
+            return saturate_polish(self.problem, stop=self.out_of_time).selected
 
     def load(self, sel):
         """Wait for the compiled kernels (:mod:`.loader`), then build the tables and offer
         the seed `sel`. False when the time limit ran out first (a Ctrl-C raises)."""
+        if self.out_of_time():  # in the seed
+            return False
+        self.phase = "while the compiled kernels loaded"
         if not loader.wait(self.out_of_time):
             return False
+        self.phase = "while its tables were built"
         directions = getattr(self.problem.geometry, "directions", None)
-        self.tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
-                             pairs=self.pairs, directions=directions)
+        tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
+                        pairs=self.pairs, directions=directions)
+        if self.out_of_time():  # a big table (1 s at 2,000 x 3,000): the seed stands
+            return False
+        self.tables = tables
         self.slack = self.tables.slack
         self.nodelp = make_node_lp(self.tables, self.node_lp)
+        if self.nodelp is not None and self.time_limit is not None:
+            self.nodelp.deadline = self.start + self.time_limit
         # the seed again, now certified by the separator (true-metric mode)
         self.incumbent, self.inc_value, self.level = None, -np.inf, -np.inf
         self.offer(sel)
@@ -373,10 +388,10 @@ class Driver:
 
     def task(self, include, exclude):
         # a task's bound tightens the bound reported at a stop; +inf leaves it to the root's
-        # (valid: every task is a part of the root). It costs a partition of the whole table,
-        # so it is skipped once the time is up and on big tables (2,000 candidates: 50 ms per
-        # task, and the root has a task per candidate: a 2 s limit took 60 s)
-        if self.out_of_time() or self.tables.rows.size > _TASK_BOUND_MAX_ENTRIES:
+        # (valid: every task is a part of the root). Compiled, it costs 0.2 ms on a 2,000 x
+        # 3,000 table (a partition of the table took 50 ms, and the root has a task per
+        # candidate: a 2 s limit took 60 s); still skipped once the time is up
+        if self.out_of_time():
             return (include, exclude, np.inf)
         status = np.zeros(self.tables.n_candidates, dtype=np.int8)
         status[exclude] = EXCLUDED
@@ -397,7 +412,11 @@ class Driver:
         try:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
-                if peer is None and self.elapsed() >= self.spawn_delay and (tasks or self.current is not None):
+                if self.out_of_time():
+                    status = Status.TIME_LIMIT
+                    break
+                if (peer is None and self.elapsed() >= self.spawn_delay and self.time_left() >= WORKER_MIN_SECONDS
+                        and (tasks or self.current is not None)):
                     peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
                                          getattr(self.problem.geometry, "directions", None),
                                          lazy_level=self.level if self.separate is not None else None,

@@ -500,6 +500,57 @@ def sort_rows(rows):
 
 
 @njit(cache=True)
+def node_bound(rows, order, off, k, q1, status):
+    """:func:`~.search.node_upper_bound` from the sorted rows: each row's r largest free
+    entries are the first free ones of its order, so a row costs r entries plus the
+    excluded and selected ones before them, not a partition of the whole row."""
+    m, n = rows.shape
+    sel = np.empty(k + 1, dtype=np.int64)
+    n_sel = 0
+    n_free = 0
+    for i in range(n):
+        if status[i] == SELECTED:
+            if n_sel <= k:
+                sel[n_sel] = i
+            n_sel += 1
+        elif status[i] == FREE:
+            n_free += 1
+    r = k - n_sel
+    if r < 0 or n_free < r:
+        return -np.inf  # an empty node
+    best = np.inf
+    for j in range(m):
+        if q1:  # the largest selected entry, or free one when some are still to choose
+            value = -np.inf
+            for t in range(n_sel):
+                if rows[j, sel[t]] > value:
+                    value = rows[j, sel[t]]
+            if r > 0:
+                for t in range(n):
+                    i = order[j, t]
+                    if status[i] == FREE:
+                        if rows[j, i] > value:
+                            value = rows[j, i]
+                        break
+        else:
+            value = 0.0
+            for t in range(n_sel):
+                value += rows[j, sel[t]]
+            taken = 0
+            t = 0
+            while taken < r:
+                i = order[j, t]
+                if status[i] == FREE:
+                    value += rows[j, i]
+                    taken += 1
+                t += 1
+        value -= off[j]
+        if value < best:
+            best = value
+    return best
+
+
+@njit(cache=True)
 def disjoint_partners(rows, tol):
     """For each row, the row whose positive support is disjoint from its own (-1: none).
 

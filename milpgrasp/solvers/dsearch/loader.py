@@ -31,11 +31,12 @@ _error = None  # what the thread raised, re-raised to every waiter
 
 
 def _warm(module):
-    from .search import LevelSearch, Tables
+    from .search import LevelSearch, Tables, node_upper_bound
 
     for metric in ("qinf", "q1"):
         tables = Tables(np.array([[1.0, 0.0], [0.0, 1.0]]), np.zeros(2), 1, metric, pairs=True)
         LevelSearch(tables).run(0.5, 100)
+        node_upper_bound(tables, np.zeros(2, dtype=np.int8))
 
 
 def _load():

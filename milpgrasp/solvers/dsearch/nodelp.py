@@ -71,6 +71,10 @@ class NodeLP:
         The fewest contacts left at which nodes are checked now.
     rcount : (k + 1,) int64
         Nodes the kernel evaluated with r contacts left (filled by the kernel).
+    deadline : float or None
+        A :func:`time.perf_counter` time (the solve's time limit) past which a check solves
+        no further LP and keeps its node (the kernel evaluates it): one row-generation
+        round takes up to 0.05 s on a 2,000 x 3,000 table, a whole check 0.4 s.
     """
 
     MIN_CHECKS = 10  # checks at a level before its verdict is trusted
@@ -101,6 +105,10 @@ class NodeLP:
         self.kernel_seconds = 0.0
         self.idle_calls = 0
         self.idle_seconds = 0.0
+        self.deadline = None
+
+    def _late(self):
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     @staticmethod
     def _problem(tables):
@@ -126,11 +134,15 @@ class NodeLP:
 
         `pruned` is True when the Lagrangian bound of the node's LP is below
         ``level - slack`` (no set of the node reaches the level); `rounded` is the
-        LP point rounded to a k-set of the node (None when no LP was solved).
+        LP point rounded to a k-set of the node (None when no LP was solved). Past the
+        `deadline` the check ends after the LP solve it is in, keeping the node unless a
+        bound already prunes it.
         """
         from ..bnb.bounds import lagrangian_bound
         from ..bnb.branching import lp_order  # the same state codes: FREE 0, SELECTED = GOOD 1, EXCLUDED = BAD 2
 
+        if self._late():
+            return False, None  # not a check: no LP solved, the node kept
         start = time.perf_counter()
         self.checks += 1
         good = status == SELECTED
@@ -150,7 +162,7 @@ class NodeLP:
                 if lagrangian_bound(g, lam_b, good, free, r) < level - slack:
                     pruned = True
                     break
-                if pool.separate(sol.z, sol.value, self.rows_per_round) == 0:
+                if self._late() or pool.separate(sol.z, sol.value, self.rows_per_round) == 0:
                     break
                 out = pool.resolve()
             if out is not None:

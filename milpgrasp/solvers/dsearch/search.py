@@ -122,23 +122,12 @@ def node_upper_bound(tables, status):
 
     Q∞: ``min_j (sum of the selected entries + the r largest free ones - offset)``; Q1:
     ``min_j (largest selected or free entry - offset)``. ``-inf`` for an empty node.
+    Compiled (:func:`.kernels.node_bound`): it walks each row's sorted order, a few
+    milliseconds on a 2,000 x 3,000 table where a partition of the rows took 0.2 s (and
+    a stopped search's bound needs one per level of its stack).
     """
-    sel = np.flatnonzero(status == SELECTED)
-    free = np.flatnonzero(status == FREE)
-    r = tables.k - sel.size
-    if r < 0 or free.size < r:
-        return -np.inf
-    rows = tables.rows
-    if tables.q1:
-        pool = np.concatenate([sel, free]) if r > 0 else sel
-        return float((rows[:, pool].max(axis=1) - tables.offset).min())
-    value = rows[:, sel].sum(axis=1)
-    if r > 0:
-        block = rows[:, free]
-        if r < free.size:
-            block = np.partition(block, free.size - r, axis=1)[:, free.size - r:]
-        value = value + block.sum(axis=1)
-    return float((value - tables.offset).min())
+    status = np.ascontiguousarray(status, dtype=np.int8)
+    return float(loader.kernels().node_bound(tables.rows, tables.order, tables.offset, tables.k, tables.q1, status))
 
 
 class LevelSearch:
