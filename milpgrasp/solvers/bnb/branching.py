@@ -64,6 +64,16 @@ def lp_order(state, z, g, order):
     return fidx[np.lexsort((-g[fidx], -z[fidx]))]
 
 
+def lp_rounding(state, z, g, k):
+    """The LP point rounded to a k-set of the node (sorted indices): GOOD and, for the
+    ``r = k - |GOOD|`` still to choose, the first free candidates of :func:`lp_order`."""
+    good = np.flatnonzero(state == GOOD)
+    r = k - good.size
+    if r <= 0:
+        return good
+    return np.sort(np.concatenate([good, lp_order(state, z, g, None)[:r]]))
+
+
 class LpOrder:
     """``branching="lp"``: Algorithm 3's order."""
 

@@ -65,7 +65,7 @@ from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, relative_gap
 from ...tolerances import TOL
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
-from .branching import Fixing, branching_rule
+from .branching import Fixing, branching_rule, lp_rounding
 from .heuristics import IncumbentHeuristics, integral_parts, margin_of
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
@@ -338,14 +338,7 @@ class _Search(IncumbentHeuristics):
             bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
             if current and self.current_bound is not None:
                 self.current_bound = min(self.current_bound, bound)
-            # rounding: GOOD plus the r free candidates with the largest z (ties by g)
-            if r > 0:
-                fidx = np.flatnonzero(free)
-                key = np.lexsort((-g[fidx], -z[fidx]))
-                sel = np.concatenate([np.flatnonzero(good), fidx[key[:r]]])
-            else:
-                sel = np.flatnonzero(good)
-            sel = np.sort(sel)
+            sel = lp_rounding(state, z, g, self.k)  # GOOD and the r free candidates of largest z
             value = margin_of(self.support_t, self.offset, self.metric, sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
@@ -724,9 +717,7 @@ class _Search(IncumbentHeuristics):
             del self.root_duals[: -self.root_duals_kept]
             good = self.gstate == GOOD
             free = self.gstate == FREE
-            r = self.k - int(good.sum())
-            fidx = np.flatnonzero(free)
-            sel = np.concatenate([np.flatnonzero(good), fidx[np.lexsort((-g[fidx], -z[fidx]))[:r]]])
+            sel = lp_rounding(self.gstate, z, g, self.k)
             self.polish(sel, force=round_ < 2)
             include, exclude = integral_parts(good, free, self.gstate == BAD, z)
             self.run_heuristic(include, exclude, force=round_ < 2)

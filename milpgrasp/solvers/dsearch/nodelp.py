@@ -139,7 +139,7 @@ class NodeLP:
         bound already prunes it.
         """
         from ..bnb.bounds import lagrangian_bound
-        from ..bnb.branching import lp_order  # the same state codes: FREE 0, SELECTED = GOOD 1, EXCLUDED = BAD 2
+        from ..bnb.branching import lp_rounding  # the same state codes: FREE 0, SELECTED = GOOD 1, EXCLUDED = BAD 2
 
         if self._late():
             return False, None  # not a check: no LP solved, the node kept
@@ -167,8 +167,7 @@ class NodeLP:
                 out = pool.resolve()
             if out is not None:
                 sol, g, _ = out
-                pick = lp_order(status, sol.z, g, None)[:r]  # bnb's order: largest z, ties by g
-                rounded = np.sort(np.concatenate([np.flatnonzero(good), pick]))
+                rounded = lp_rounding(status, sol.z, g, self.tables.k)  # bnb's: largest z, ties by g
             pool.purge()
             return pruned, rounded
         finally:
