@@ -8,6 +8,7 @@ import pytest
 
 from bank import bank, brute_best, random_table
 from milpgrasp import SelectionProblem, Status, solve
+from milpgrasp.solvers import method_options
 from milpgrasp.solvers import saturate as sat
 from milpgrasp.solvers.polish import polish_indices, polish_result
 from milpgrasp.solvers.saturate import saturate_indices
@@ -327,23 +328,23 @@ def test_saturate_polish_starts():
 
 
 def test_saturate_polish_stop_ends_the_work_with_the_best_set_so_far():
-    """`stop` (the direction search's clock for its seed) is asked before every bisection
-    step and every swap: True at once leaves the start set (the k largest column sums),
-    never True changes nothing."""
+    """The direction search's seed on its clock: `stop` is asked before every bisection
+    step, every polish and every swap; True at once leaves the start set (the k largest
+    column sums) and says so, never True is saturate_polish itself."""
     p = wrench_table(3, n_candidates=30, k=5)
     full = sat.saturate_polish(p)
-    assert sat.saturate_polish(p, stop=lambda: False).selected.tolist() == full.selected.tolist()
+    never = sat.stoppable_saturate_polish(p, stop=lambda: False)
+    assert never.selected.tolist() == full.selected.tolist() and never.message == full.message
     calls = []
-    early = sat.saturate_polish(p, stop=lambda: calls.append(1) or True)
-    assert len(calls) == 2  # before the first bisection step and before the first polish: nothing done
+    early = sat.stoppable_saturate_polish(p, stop=lambda: calls.append(1) or True)
+    assert len(calls) == 1  # asked once: the answer stands for the rest
     start = np.sort(np.argsort(-p.support.sum(axis=0), kind="stable")[: p.k])
     assert early.selected.tolist() == start.tolist()
-    assert early.margin <= full.margin
+    assert "0 of its sets polished" in early.message and "stopped early" in early.message
     seen = []
-    later = sat.saturate_polish(p, stop=lambda: seen.append(1) or len(seen) > 12)
+    later = sat.stoppable_saturate_polish(p, stop=lambda: seen.append(1) or len(seen) > 12)
     assert early.margin <= later.margin <= full.margin
-    with pytest.raises(TypeError, match="`stop` must be None or a callable"):
-        sat.saturate_polish(p, stop=1)
+    assert "stop" not in method_options("saturate+polish")  # a caller's clock, not a user option
     # polish itself, stopped before its setup, returns its start unchanged
     assert polish_indices(p, start, stop=lambda: True)[1] == 0
 

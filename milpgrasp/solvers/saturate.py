@@ -519,7 +519,7 @@ def saturate_starts(problem, n_starts, *, n_iter=10, tol=None, lazy=True, on_imp
     return best, [np.asarray(sel, dtype=np.intp) for sel, _ in ranked]
 
 
-def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3, stop=None):
+def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3):
     """SATURATE followed by the best-improvement swap local search, from several sets.
 
     The bisection produces one greedy set per level; the `n_starts` distinct sets of
@@ -538,26 +538,29 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
         Cap on the number of swaps of each local search (default 1000).
     n_starts : int, default 3
         Number of SATURATE sets to polish (1: polish the best set only).
-    stop : callable, optional
-        Called before each bisection step and each swap; True ends the work with the best
-        set so far (a caller's clock: the direction search seeds itself with this).
 
     Returns
     -------
     SelectionResult
         Method ``"saturate+polish"``; its margin is never below SATURATE's.
     """
-    from .polish import polish_indices
-
-    start = time.perf_counter()
     _check_problem(problem)
     n_iter, tol = _check_n_iter(n_iter, tol)
     lazy = check_bool(lazy, "lazy")
     n_starts = check_int(n_starts, "n_starts", low=1)
     if max_swaps is not None:
         max_swaps = check_int(max_swaps, "max_swaps", low=0)
-    if stop is not None and not callable(stop):
-        raise TypeError(f"`stop` must be None or a callable returning a bool, got {type(stop).__name__}")
+    return stoppable_saturate_polish(problem, n_iter=n_iter, tol=tol, lazy=lazy, max_swaps=max_swaps,
+                                     n_starts=n_starts)
+
+
+def stoppable_saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, n_starts=3, stop=None):
+    """:func:`saturate_polish` on checked options, ended early by `stop` (the direction
+    search's seed, on its clock): called before each bisection step, each start's polish
+    and each swap; True ends the work with the best set so far, and the message says so."""
+    from .polish import polish_indices
+
+    start = time.perf_counter()
     history = []
     incumbent = [-math.inf]
 
@@ -566,14 +569,24 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
             incumbent[0] = m
             history.append((time.perf_counter() - start, m, math.inf))
 
-    best, starts = saturate_starts(problem, n_starts, n_iter=n_iter, tol=tol, lazy=lazy, on_improve=record, stop=stop)
+    stopped = False
+
+    def asked():
+        nonlocal stopped
+        stopped = stopped or (stop is not None and bool(stop()))
+        return stopped
+
+    best, starts = saturate_starts(problem, n_starts, n_iter=n_iter, tol=tol, lazy=lazy, on_improve=record,
+                                   stop=asked)
     best_margin = problem.margin(best)
     total_swaps = 0
+    polished_starts = 0
     for sel in starts:
-        if stop is not None and stop():
+        if asked():
             break
         polished, n_swaps = polish_indices(problem, np.asarray(sel), max_swaps=max_swaps, on_improve=record,
-                                           stop=stop)
+                                           stop=asked)
+        polished_starts += 1
         total_swaps += n_swaps
         m = problem.margin(polished)
         if m > best_margin:
@@ -581,7 +594,7 @@ def saturate_polish(problem, *, n_iter=10, tol=None, lazy=True, max_swaps=None, 
     return make_result(
         problem, best, method="saturate+polish", status=Status.HEURISTIC, start_time=start, history=history,
         message=(
-            f"SATURATE, {n_iter} bisection steps; {len(starts)} of its sets polished "
-            f"({total_swaps} swap(s) in all)"
+            f"SATURATE, {n_iter} bisection steps; {polished_starts} of its sets polished "
+            f"({total_swaps} swap(s) in all)" + ("; stopped early by the caller's clock" if stopped else "")
         ),
     )

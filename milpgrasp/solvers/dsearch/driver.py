@@ -229,10 +229,10 @@ class Driver:
         """The starting set: the caller's, or SATURATE + swap polish on this table."""
         if self.initial_incumbent is not None:
             return self.problem.check_selection(self.initial_incumbent)
-        from ..saturate import saturate_polish
+        from ..saturate import stoppable_saturate_polish
 
         with table_results():  # a seed on this table: no true-metric loop, no oracle
-            return saturate_polish(self.problem, stop=self.out_of_time).selected
+            return stoppable_saturate_polish(self.problem, stop=self.out_of_time).selected
 
     def load(self, sel):
         """Wait for the compiled kernels (:mod:`.loader`), then build the tables and offer
