@@ -479,8 +479,9 @@ def test_ctrl_c_while_the_kernels_load_returns_within_a_second(metric):
 
 
 def test_time_limit_holds_with_thousands_of_candidates():
-    # the root has a task per candidate, and each task's own bound partitions the whole
-    # table: at 2,000 candidates those bounds alone took a minute under a 2 s limit
+    # the root has a task per candidate, and each task has its own bound: when those were
+    # partitions of the whole table, at 2,000 candidates they alone took a minute under a
+    # 2 s limit (compiled now: 0.2 ms each)
     from milpgrasp.instances import problem_from_model
 
     problem = problem_from_model("random-table", k=7, n_candidates=2000, metric="qinf")
