@@ -24,6 +24,7 @@ from milpgrasp.solvers.dsearch import (
 )
 from milpgrasp.solvers.dsearch.codes import FREE, SELECTED
 from milpgrasp.solvers.dsearch.kernels import EXHAUSTED, FOUND, disjoint_partners
+from milpgrasp.solvers.dsearch.loader import POLL_SECONDS
 
 AGREE = 1e-9
 
@@ -442,10 +443,15 @@ r = solve(problem, "dsearch", time_limit=60.0)
 back = time.perf_counter()
 timer.join()
 loaded_then = loader.ready()
+looks = [0]  # the wait's looks at its stop test: one per poll, not a spin (a Ctrl-C broke Thread.join)
+t_wait = time.perf_counter()
+loader.wait(stop=lambda: looks.__setitem__(0, looks[0] + 1))
+waited = time.perf_counter() - t_wait
 again = solve(problem, "dsearch", time_limit=60.0)  # the load finished harmlessly
 print(json.dumps({"status": r.status.name, "late": back - fired["at"], "bound": r.bound, "margin": r.margin,
                   "k": len(r.selected), "message": r.message, "numba_before": numba_before,
-                  "loaded_then": loaded_then, "again": again.status.name, "again_margin": again.grid_margin}))
+                  "loaded_then": loaded_then, "again": again.status.name, "again_margin": again.grid_margin,
+                  "looks": looks[0], "waited": waited}))
 """
 
 
@@ -476,6 +482,8 @@ def test_ctrl_c_while_the_kernels_load_returns_within_a_second(metric):
     assert out["bound"] <= problem.trivial_bound() + 1e-12
     assert out["again"] == "OPTIMAL"
     assert out["again_margin"] == pytest.approx(best, abs=AGREE)
+    # after the Ctrl-C the wait sleeps between its looks (it spun, starving the load: 13-17 s)
+    assert out["looks"] <= 3 * out["waited"] / POLL_SECONDS + 5, out
 
 
 def test_time_limit_holds_with_thousands_of_candidates():

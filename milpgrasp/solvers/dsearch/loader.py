@@ -28,6 +28,11 @@ _thread = None
 _module = None  # the kernels module, once imported
 _ready = False  # True once the kernels are warm
 _error = None  # what the thread raised, re-raised to every waiter
+#: Set when the thread ends. The waiters poll this Event, never ``Thread.join``: a Ctrl-C
+#: that interrupts a join (Python 3.11) leaves the thread reported dead while it runs, and
+#: every later timed join returns at once; the waiters then spun holding the GIL and the
+#: load took 13-17 s instead of under 1 s (a second solve after a Ctrl-C in the first).
+_done = threading.Event()
 
 
 def _warm(module):
@@ -49,6 +54,8 @@ def _load():
         _ready = True
     except BaseException as exc:  # noqa: BLE001  (handed to the waiters)
         _error = exc
+    finally:
+        _done.set()
 
 
 def start():
@@ -83,10 +90,10 @@ def wait(stop=None, poll=POLL_SECONDS):
         Whatever the load raised (numba missing, a compilation error), on every call.
     """
     start()
-    while not _ready and _error is None:
+    while not _done.is_set():
         if stop is not None and stop():
             return False
-        _thread.join(poll)
+        _done.wait(poll)
     if _error is not None:
         raise _error
     return True
