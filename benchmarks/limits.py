@@ -22,7 +22,10 @@ from ._suite import timed_solve
 METHODS = ("bnb", "dsearch", "milp", "cover", "cvxpy", "pyomo")
 #: (label, model, metric, candidates, k)
 INSTANCES = (("brain Q1 k=7, 100", "brain", "q1", 100, 7), ("brain Q1 k=7, 400", "brain", "q1", 400, 7),
-             ("brain Q-inf k=7, 100", "brain", "qinf", 100, 7))
+             ("brain Q-inf k=7, 100", "brain", "qinf", 100, 7),
+             # a big table: bnb's switch to the direction search, its table build, LP checks
+             # and polish ran 2 s over a 2 s limit here (2026-12-23)
+             ("random Q-inf k=7, 2000", "random-table", "qinf", 2000, 7))
 
 
 def _interrupted(problem, method, after, limit):
@@ -69,7 +72,8 @@ def main(argv=()):
             print(" | ".join(rows[-1]), flush=True)
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     text = (
-        f"Every exact method on {len(INSTANCES)} instances (grid table, resolution 3): wall time with "
+        f"Every exact method on {len(INSTANCES)} instances (grid table, resolution 3; the random table has "
+        f"2,000 candidates and 2,916 rows): wall time with "
         f"`time_limit={args.time_limit:g}` (including building the model, excluding building the table), and the "
         f"seconds from a SIGINT sent {args.interrupt_after:g} s into the solve until it returned. Over the limit: "
         f"median {statistics.median(overruns):+.2f} s, max {max(overruns):+.2f} s; after Ctrl-C: median "
