@@ -131,11 +131,16 @@ def hard_qinf():
 
 @pytest.mark.parametrize("method", ["milp", "cvxpy", "pyomo"])
 @pytest.mark.parametrize("limit", [0.0, 1.0])
-def test_time_limits_hold_on_a_large_q1_model(method, limit, big_q1):
+def test_time_limits_hold_on_a_large_q1_model(method, limit, big_q1, capfd):
     known = solve(big_q1, "saturate").margin
+    capfd.readouterr()
     t0 = time.perf_counter()
     r = solve(big_q1, method, time_limit=limit)
     elapsed = time.perf_counter() - t0
+    # a build stopped on purpose is no error: Pyomo's "ERROR: Rule failed ... Stopped: time
+    # limit reached" got through once the guard's words had changed
+    err = capfd.readouterr().err
+    assert "ERROR" not in err and "Rule failed" not in err, err
     assert elapsed <= limit + 2.0, r.message
     assert r.status is Status.TIME_LIMIT, r.message
     assert r.margin >= known - AGREE  # at least the SATURATE incumbent

@@ -8,6 +8,7 @@ import pytest
 from bank import bank, random_table
 from milpgrasp.modeling import to_cvxpy, to_pyomo
 from milpgrasp.problem import SelectionProblem
+from milpgrasp.result import Status
 from milpgrasp.solvers import _highs
 from milpgrasp.solvers.brute import brute_force
 
@@ -183,3 +184,22 @@ def test_missing_pyomo_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyomo.environ", None)
     with pytest.raises(ImportError, match=r"needs pyomo: `pip install pyomo highspy`"):
         to_pyomo(TINY)
+
+
+def test_pyomo_log_filter_drops_the_records_of_a_build_stopped_on_purpose():
+    """Pyomo logs a rule that raises as an ERROR; for the guard's own stops (its exception's
+    words, whatever they are now) the filter drops the record, and keeps any other error."""
+    import logging
+
+    from milpgrasp.modeling.pyomo_model import _drop_stopped_builds
+    from milpgrasp.solvers._highs import BuildCancelled, Stopped
+
+    def record(exc):
+        return logging.makeLogRecord({"name": "pyomo.core", "levelno": logging.ERROR,
+                                      "msg": f"Rule failed when generating expression for Constraint link with "
+                                             f"index (405, 0): {type(exc).__name__}: {exc}"})
+
+    for status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED):
+        assert not _drop_stopped_builds(record(Stopped(status))), status
+    assert not _drop_stopped_builds(record(BuildCancelled()))
+    assert _drop_stopped_builds(record(ValueError("a real error in a rule")))

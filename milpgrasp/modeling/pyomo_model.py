@@ -19,6 +19,7 @@ nested expression tree per row, several times slower at thousands of rows (measu
 """
 
 import contextlib
+import functools
 import gc
 import logging
 import re
@@ -232,11 +233,21 @@ def _paused_build(problem, guard):
         return _build(problem, False, check=guard.check)
 
 
+@functools.lru_cache(maxsize=1)
+def _stopped_build_pattern():
+    from ..result import Status
+    from ..solvers._highs import stop_reason
+
+    reasons = "|".join(re.escape(stop_reason(s)) for s in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED))
+    return re.compile(rf"Stopped: ({reasons})|BuildCancelled")
+
+
 def _drop_stopped_builds(record):
-    # Pyomo logs "Rule failed ... Stopped: time_limit" when a rule raises, and
-    # "... BuildCancelled" when call_guarded ends the build thread; the thread may do so
-    # after the call has returned
-    return re.search(r"Stopped: (time_limit|interrupted)|BuildCancelled", record.getMessage()) is None
+    # Pyomo logs "Rule failed ... Stopped: time limit reached" (the guard's words, from
+    # `stop_reason`: a pattern of its own went stale and let these through as ERRORs) when a
+    # rule raises, and "... BuildCancelled" when call_guarded ends the build thread; the
+    # thread may do so after the call has returned
+    return _stopped_build_pattern().search(record.getMessage()) is None
 
 
 def _install_build_filter():
