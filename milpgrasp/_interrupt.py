@@ -12,7 +12,7 @@ import importlib
 import signal
 import threading
 
-__all__ = ["SigintCatcher", "Deferred", "import_deferred"]
+__all__ = ["SigintCatcher", "Sticky", "Deferred", "import_deferred"]
 
 
 class SigintCatcher:
@@ -43,6 +43,26 @@ class SigintCatcher:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None
         return False
+
+
+class Sticky(SigintCatcher):
+    """Ctrl-C raises KeyboardInterrupt at once, as by default, and is also remembered.
+
+    Python swallows an exception raised inside a finalizer or a weakref callback ("Exception
+    ignored in ..."), and a SIGINT handler runs wherever the main thread is, a garbage
+    collection included: a Ctrl-C 1 s into a dsearch solve was lost that way and the solve
+    ran 29 s to its time limit. A search under this catcher calls :meth:`check` at its check
+    points, which raises again what was swallowed.
+    """
+
+    def on_sigint(self, signum, frame):
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def check(self):
+        """Raise KeyboardInterrupt if a Ctrl-C arrived while active (call it at check points)."""
+        if self.pressed:
+            raise KeyboardInterrupt
 
 
 class Deferred(SigintCatcher):

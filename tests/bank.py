@@ -260,3 +260,17 @@ class SigintAt(CtrlC):
         if self.checks + 1 == self.at:
             signal.raise_signal(signal.SIGINT)  # our handler has run when this returns
         return super().check()
+
+
+class SigintInAFinalizer:
+    """Dropped, it sends SIGINT and runs until the handler has run: the KeyboardInterrupt
+    lands in ``__del__``, where Python swallows it ("Exception ignored in ...")."""
+
+    ran = missed = False
+
+    def __del__(self):
+        type(self).ran = True
+        signal.raise_signal(signal.SIGINT)
+        for _ in range(100_000):  # the handler runs at the next check of the eval loop
+            pass
+        type(self).missed = True  # not reached: the KeyboardInterrupt ended the loop

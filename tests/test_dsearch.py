@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from bank import bank, random_table
+from bank import SigintInAFinalizer, bank, random_table
 
 import milpgrasp
 from milpgrasp.problem import SelectionProblem
@@ -283,6 +283,33 @@ def test_ctrl_c_returns_the_incumbent_and_a_valid_bound(default_sigint, hard_pro
     assert r.bound >= max(known, r.margin) and np.isfinite(r.bound)
     assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
     assert r.wall_time < 1.2 + 0.8  # about 0.2 s on an idle machine; slack for a loaded one
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_ctrl_c_swallowed_by_a_finalizer_still_stops_the_search(default_sigint, hard_problem, monkeypatch,
+                                                                  workers):
+    """A Ctrl-C 1 s into a dsearch solve landed in a weakref callback of a garbage
+    collection and the solve ran 29 s to its limit; the search remembers it and its check
+    points raise it again."""
+    from milpgrasp.solvers.dsearch.driver import Driver
+
+    adapt = Driver.adapt
+    start = time.perf_counter()
+
+    def adapt_then_collect(self, nodes, seconds):
+        adapt(self, nodes, seconds)
+        if time.perf_counter() - start > 0.3 and not SigintInAFinalizer.ran:
+            SigintInAFinalizer()  # dropped at once: its __del__ runs here, in the main thread
+
+    monkeypatch.setattr(Driver, "adapt", adapt_then_collect)
+    SigintInAFinalizer.ran = SigintInAFinalizer.missed = False
+    r = direction_search(hard_problem, workers=workers, spawn_delay=0.0, time_limit=10.0)
+    assert SigintInAFinalizer.ran and not SigintInAFinalizer.missed  # it was swallowed there
+    assert r.status is Status.INTERRUPTED, r.message
+    assert r.wall_time < 0.3 + 1.5, r.wall_time  # not the 10 s limit
+    assert r.bound >= r.margin and np.isfinite(r.bound)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 

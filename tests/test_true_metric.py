@@ -209,3 +209,30 @@ def test_ctrl_c_during_the_true_metric_direction_search_keeps_a_valid_bound(monk
     assert time.perf_counter() - sent["at"] < 3.0
     assert res.margin <= 0.284355 + 1e-6 <= res.bound + 2e-6
     assert res.margin == pytest.approx(true_quality(problem, res.selected).margin, abs=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_ctrl_c_swallowed_by_a_finalizer_still_stops_the_true_metric_loop(default_sigint, monkeypatch):
+    """The loop remembers a Ctrl-C whose KeyboardInterrupt Python swallowed (it landed in
+    a finalizer) and stops at its next check point with a set and a valid bound."""
+    from bank import SigintInAFinalizer
+
+    from milpgrasp.solvers import lazy
+
+    local_cut = lazy._Loop.local_cut
+    calls = []
+
+    def cut_then_collect(self, selected):
+        calls.append(1)
+        if len(calls) == 1:  # the loop's own SATURATE rounds, before any method's catcher
+            SigintInAFinalizer()  # dropped at once: its __del__ runs here
+        return local_cut(self, selected)
+
+    monkeypatch.setattr(lazy._Loop, "local_cut", cut_then_collect)
+    SigintInAFinalizer.ran = SigintInAFinalizer.missed = False
+    problem = mg.problem_from_model("gun", k=7, n_candidates=100, seed=0)
+    res = mg.solve(problem, "bnb", directions="true", time_limit=60)
+    assert SigintInAFinalizer.ran and not SigintInAFinalizer.missed
+    assert res.status is Status.INTERRUPTED, res.message
+    assert res.margin <= 0.284355 + 1e-6 <= res.bound + 2e-6
+

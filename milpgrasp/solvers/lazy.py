@@ -38,6 +38,7 @@ import time
 
 import numpy as np
 
+from .._interrupt import Sticky
 from .._validation import check_choice
 from ..result import Status, gap_closed, make_result, relative_gap, table_results
 from ..tolerances import TOL
@@ -109,11 +110,15 @@ class _Loop:
         # value, and whether that is its exact value (a set's truth does not depend on the table)
         self.known = {}
         self._scale = (0, 1.0)  # (rows read, max(1, |entry|) over them): see table_scale
+        self.ctrl_c = None  # the Sticky catcher of the loop (`expired` raises what it remembers)
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
 
     def expired(self):
+        """The loop's check point: the clock, and a Ctrl-C a finalizer swallowed (raised again)."""
+        if self.ctrl_c is not None:
+            self.ctrl_c.check()
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def oracle_limit(self, budget):
@@ -440,23 +445,24 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     loop = _Loop(problem, start, time_limit)
     notes = []
     status, converged = Status.HEURISTIC, False
-    try:
-        if exact:
-            notes.append(loop.heuristic(None, {}, polish=True, starts=_saturate_starts({})))
-            if not loop.expired():
-                status, converged = loop.exact(func, options, accepted, node_limit)
+    with Sticky() as loop.ctrl_c:  # Ctrl-C raises, and is remembered: see `_Loop.expired`
+        try:
+            if exact:
+                notes.append(loop.heuristic(None, {}, polish=True, starts=_saturate_starts({})))
+                if not loop.expired():
+                    status, converged = loop.exact(func, options, accepted, node_limit)
+                else:
+                    status = Status.TIME_LIMIT
             else:
-                status = Status.TIME_LIMIT
-        else:
-            starts = _saturate_starts(options) if method == "saturate+polish" else None
-            notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
-    except KeyboardInterrupt:
-        status = Status.INTERRUPTED
-        if loop.best is None:
-            # interrupted before any set: the k columns of largest sum stand in, so that a
-            # Ctrl-C at any moment still returns a set and (exact methods) a valid bound
-            first = problem.largest_columns()
-            loop.best = (first, loop.truth(first, 0.1))
+                starts = _saturate_starts(options) if method == "saturate+polish" else None
+                notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
+        except KeyboardInterrupt:
+            status = Status.INTERRUPTED
+            if loop.best is None:
+                # interrupted before any set: the k columns of largest sum stand in, so that a
+                # Ctrl-C at any moment still returns a set and (exact methods) a valid bound
+                first = problem.largest_columns()
+                loop.best = (first, loop.truth(first, 0.1))
 
     selected, truth = loop.best
     if not truth.exact and status is not Status.INTERRUPTED:

@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from ..._interrupt import Sticky
 from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, table_results
 from .._link import Link
@@ -102,6 +103,7 @@ class Driver:
         self.last_print = self.start
         self.note = ""
         self.phase = "in the SATURATE seed"  # where a stop before the search lands (`run`, `load`)
+        self.ctrl_c = None  # the Sticky catcher while `run` runs
 
     # -- bookkeeping ---------------------------------------------------------------------
     def elapsed(self):
@@ -232,7 +234,7 @@ class Driver:
         from ..saturate import stoppable_saturate_polish
 
         with table_results():  # a seed on this table: no true-metric loop, no oracle
-            return stoppable_saturate_polish(self.problem, stop=self.out_of_time).selected
+            return stoppable_saturate_polish(self.problem, stop=self.stopped).selected
 
     def load(self, sel):
         """Wait for the compiled kernels (:mod:`.loader`), then build the tables and offer
@@ -240,7 +242,7 @@ class Driver:
         if self.out_of_time():  # in the seed
             return False
         self.phase = "while the compiled kernels loaded"
-        if not loader.wait(self.out_of_time):
+        if not loader.wait(self.stopped):
             return False
         self.phase = "while its tables were built"
         directions = getattr(self.problem.geometry, "directions", None)
@@ -265,8 +267,25 @@ class Driver:
 
         The kernels load in the background (:mod:`.loader`) while SATURATE seeds the
         incumbent; a Ctrl-C or the time limit while they load (1-2 s in a fresh process)
-        returns the seed with the root bound.
+        returns the seed with the root bound. A Ctrl-C raises KeyboardInterrupt where it
+        lands and is remembered (:class:`~milpgrasp._interrupt.Sticky`): the check points
+        (:meth:`checkpoint`) raise it again when a finalizer swallowed it.
         """
+        with Sticky() as self.ctrl_c:
+            return self._run()
+
+    def checkpoint(self):
+        """Raise a Ctrl-C that landed where Python swallows exceptions (a finalizer)."""
+        if self.ctrl_c is not None:
+            self.ctrl_c.check()
+
+    def stopped(self):
+        """The stop test of the seed and of the wait for the kernels: the clock (a
+        remembered Ctrl-C raises)."""
+        self.checkpoint()
+        return self.out_of_time()
+
+    def _run(self):
         self.current = None
         loader.start()
         status = None
@@ -301,6 +320,7 @@ class Driver:
         self.current = LevelSearch(self.tables, lp=self.nodelp)
         try:
             while status is None:
+                self.checkpoint()
                 if self.out_of_time():
                     status = Status.TIME_LIMIT
                     break
@@ -366,6 +386,7 @@ class Driver:
                     return nxt + frontier[pos:]  # the rest unsplit: the tasks still cover the root
                 search = LevelSearch(self.tables, include, exclude, lp=self.nodelp)
                 while True:
+                    self.checkpoint()
                     before = search.nodes
                     code = search.run(self.level, 1)  # the node's LP check, if any, and the node
                     self.nodes_done += search.nodes - before
@@ -412,6 +433,7 @@ class Driver:
         try:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
+                self.checkpoint()
                 if self.out_of_time():
                     status = Status.TIME_LIMIT
                     break
