@@ -130,6 +130,12 @@ def _lift_bound(bound, margin, *, closed):
     return bound
 
 
+#: Seconds the SATURATE stand-in of a solve stopped by its limit or Ctrl-C may take (its
+#: bisection ends with the best set so far): 1 s of a full one on a 2,000 x 3,000 table
+#: came on top of a 3 s limit.
+_STAND_IN_SECONDS = 0.25
+
+
 def finish_highs_result(
     problem, z, bound, status, message, *, method, start_time, rel_gap, abs_gap, nodes=0, prefix=""
 ):
@@ -137,7 +143,8 @@ def finish_highs_result(
 
     The shared tail of ``"cvxpy"`` and ``"pyomo"``: `z` (HiGHS's selection values, or
     None without a solution) is rounded to its ``k`` largest entries; without one the
-    SATURATE set stands in. `status` and `message` are those of
+    SATURATE set stands in (its bisection cut to :data:`_STAND_IN_SECONDS` when the solve
+    was stopped). `status` and `message` are those of
     :func:`milpgrasp.solvers._highs.run_highs` (or of the guard that stopped the solve
     before HiGHS ran). The bound is HiGHS's dual bound capped by :func:`trivial_bound`
     (the trivial bound alone when HiGHS did not answer); the status is OPTIMAL only when
@@ -145,7 +152,13 @@ def finish_highs_result(
     """
     if prefix:
         message = f"{prefix}; {message}"
-    selected = problem.check_selection(saturate_indices(problem))
+    until = time.perf_counter() + _STAND_IN_SECONDS
+
+    def late():  # stopped by its limit or Ctrl-C: the stand-in's bisection is cut short
+        return time.perf_counter() >= until
+
+    stop = late if status in (Status.TIME_LIMIT, Status.INTERRUPTED) else None
+    selected = problem.check_selection(saturate_indices(problem, stop=stop))
     margin = problem.margin(selected)
     if z is not None and np.all(np.isfinite(np.asarray(z, dtype=np.float64))):
         candidate = _top_k(np.asarray(z, dtype=np.float64).ravel(), problem.k)
