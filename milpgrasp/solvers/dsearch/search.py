@@ -122,9 +122,9 @@ def node_upper_bound(tables, status):
 
     Q∞: ``min_j (sum of the selected entries + the r largest free ones - offset)``; Q1:
     ``min_j (largest selected or free entry - offset)``. ``-inf`` for an empty node.
-    Compiled (:func:`.kernels.node_bound`): it walks each row's sorted order, a few
-    milliseconds on a 2,000 x 3,000 table where a partition of the rows took 0.2 s (and
-    a stopped search's bound needs one per level of its stack).
+    Compiled (:func:`.kernels.node_bound`): it walks each row's sorted order, 0.2 ms on a
+    2,000 x 3,000 table where a partition of the rows took 0.24 s (and a stopped search's
+    bound needs one per level of its stack).
     """
     status = np.ascontiguousarray(status, dtype=np.int8)
     return float(loader.kernels().node_bound(tables.rows, tables.order, tables.offset, tables.k, tables.q1, status))
