@@ -126,8 +126,7 @@ class Driver:
         if self.node_limit is not None:
             budget = min(budget, max(1, self.node_limit - self.nodes(search)))
         if self.time_limit is not None:
-            left = self.time_limit - self.elapsed()
-            budget = min(budget, max(1, int(self.budget * max(left, 0.0) / self.slice_seconds)))
+            budget = min(budget, max(1, int(self.budget * max(self.time_left(), 0.0) / self.slice_seconds)))
         return budget
 
     def adapt(self, nodes, seconds):
@@ -158,7 +157,7 @@ class Driver:
         self.lp_tried = True
         from ..bnb import branch_and_bound
 
-        left = self.time_limit - self.elapsed()
+        left = self.time_left()
         with table_results():  # the LP of this table: not solve(), whose default is the true-metric loop
             lp = branch_and_bound(self.problem, node_limit=1, race=None, heuristics=False, engine="lp", handoff=None,
                                   time_limit=max(0.25 * left, 0.05))
@@ -434,9 +433,7 @@ class Driver:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
                 self.checkpoint()
-                if self.out_of_time():
-                    status = Status.TIME_LIMIT
-                    break
+                # never started past the limit: time_left() >= WORKER_MIN_SECONDS
                 if (peer is None and self.elapsed() >= self.spawn_delay and self.time_left() >= WORKER_MIN_SECONDS
                         and (tasks or self.current is not None)):
                     peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
