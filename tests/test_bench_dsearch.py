@@ -106,3 +106,12 @@ def test_the_node_lp_benchmark_prints_both_parts(monkeypatch, capsys):
     assert "no checks (baseline)" in body and "tuned (default)" in body
     with pytest.raises(SystemExit):
         dsearch_lp.main(["--solves=shark", "--no-write"])
+
+
+def test_the_node_bound_benchmark_checks_and_times_both_forms(capsys):
+    from benchmarks import node_bound
+
+    assert node_bound.main(["--repeats=1", "--reload-runs=0", "--no-write"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("| random table, 2,000 candidates |") == 3 and out.count("| brain, 100 candidates |") == 3
+    assert "Seconds until the compiled kernels" not in out  # no reload runs asked for
