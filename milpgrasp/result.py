@@ -34,6 +34,11 @@ class Status(enum.Enum):
         Likewise for the node limit.
     INTERRUPTED
         The search was interrupted (Ctrl-C) and returned its incumbent and bound.
+    MEMORY_LIMIT
+        The search ran out of memory (a ``MemoryError`` in ``bnb`` or ``dsearch``,
+        HiGHS's ``kMemoryLimit``, or a search process killed by the system) and returned
+        its incumbent; ``bound`` is the best bound proven before that (never a value the
+        backend reported after failing), or None when there is none.
     """
 
     OPTIMAL = "optimal"
@@ -41,6 +46,7 @@ class Status(enum.Enum):
     TIME_LIMIT = "time_limit"
     NODE_LIMIT = "node_limit"
     INTERRUPTED = "interrupted"
+    MEMORY_LIMIT = "memory_limit"
 
     def __str__(self) -> str:
         return self.value
@@ -50,28 +56,37 @@ def relative_gap(incumbent: float, bound: float | None) -> float:
     """Relative optimality gap ``(bound - incumbent) / max(|bound|, |incumbent|)``.
 
     The convention every exact method uses for its ``rel_gap`` stopping test: 0 when the
-    two agree, ``inf`` when there is no bound, and 0 when both are (numerically) zero.
+    bound does not exceed the incumbent, ``inf`` when there is no bound (or either value
+    is not finite). Relative at every scale: there is no absolute floor (a table of
+    entries about ``1e-12`` has gaps as large as the same table times ``1e12``).
     """
     if bound is None:
         return float("inf")
-    scale = max(abs(bound), abs(incumbent))
-    diff = max(bound - incumbent, 0.0)
-    if scale < 1e-12:
+    bound, incumbent = float(bound), float(incumbent)
+    if not (np.isfinite(bound) and np.isfinite(incumbent)):
+        return float("inf")
+    diff = bound - incumbent
+    if diff <= 0.0:
         return 0.0
-    return diff / scale
+    return diff / max(abs(bound), abs(incumbent))
 
 
-def gap_closed(incumbent: float, bound: float | None, rel_gap: float, abs_gap: float) -> bool:
+def gap_closed(incumbent: float, bound: float | None, rel_gap: float, abs_gap: float, *, scale: float = 1.0) -> bool:
     """True when ``bound`` proves ``incumbent`` optimal within ``rel_gap`` or ``abs_gap``.
 
     The one convergence test of every exact method: ``bound - incumbent <= abs_gap``, or
-    ``relative_gap(incumbent, bound) <= rel_gap``, or the two agree to within ``1e-10``
-    relative (so that a zero requested gap is met by a bound equal up to rounding).
+    ``relative_gap(incumbent, bound) <= rel_gap``, or the two agree to within round-off,
+    ``1e-10 * max(scale, |bound|, |incumbent|)`` (so that a zero requested gap is met by
+    a bound equal up to rounding). `scale` is the size of the table's entries, whose
+    sums the margins are: the exact methods solve tables normalised by a power of two
+    (:mod:`milpgrasp.solvers._scale`) so that it is 1 there, and the test is relative
+    to the table at every scale.
     """
     if bound is None:
         return False
     diff = bound - incumbent
-    return bool(diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= 1e-10 * max(1.0, abs(bound)))
+    floor = 1e-10 * max(float(scale), abs(bound), abs(incumbent))
+    return bool(diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= floor)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ import numpy as np
 from .._logging import ForwardRecords, emit_log_line, get_logger, solver_log_enabled
 from .._validation import check_bool
 from ..problem import SelectionProblem
+from ..solvers._memory import memory_safe
 
 _cvxpy_log = get_logger("milpgrasp.modeling.cvxpy")
 
@@ -220,7 +221,8 @@ def _guarded_highs(cp, guard, verbose):
     return GuardedHighs()
 
 
-def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose=False):
+@memory_safe("cvxpy")
+def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=False):
     """Solve the cvxpy statement of the selection model with HiGHS (a cross-check of ``"milp"``).
 
     Parameters
@@ -230,7 +232,8 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
         Seconds for the whole call (the model build and cvxpy's compilation included);
         None for no limit.
     rel_gap, abs_gap : float
-        HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
+        HiGHS's ``mip_rel_gap`` and ``mip_abs_gap`` (default 1e-4 and 0: absolute gaps are in
+        the table's units, and none keeps the test relative at every scale); the status is OPTIMAL only when the
         re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
     verbose : bool, default False
         Show cvxpy's compilation log and the HiGHS log on stderr even when logging is not

@@ -28,6 +28,7 @@ import time
 
 from .._validation import check_bool
 from ..problem import SelectionProblem
+from ..solvers._memory import memory_safe
 
 __all__ = ["to_pyomo", "solve_pyomo"]
 
@@ -139,7 +140,8 @@ def _build(problem, relax, *, check):
     return model
 
 
-def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose=False):
+@memory_safe("pyomo")
+def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=False):
     """Solve the Pyomo statement of the selection model with HiGHS (a cross-check of ``"milp"``).
 
     Uses Pyomo's highspy-based interface (``pyomo.contrib.solver``'s ``Highs``, the
@@ -151,7 +153,8 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, verbose
     time_limit : float, optional
         Seconds for the whole call (the model build included); None for no limit.
     rel_gap, abs_gap : float
-        HiGHS's ``mip_rel_gap`` and ``mip_abs_gap``; the status is OPTIMAL only when the
+        HiGHS's ``mip_rel_gap`` and ``mip_abs_gap`` (default 1e-4 and 0: absolute gaps are in
+        the table's units, and none keeps the test relative at every scale); the status is OPTIMAL only when the
         re-evaluated margin and HiGHS's bound meet milpgrasp's gap test.
     verbose : bool, default False
         Show the HiGHS log on stderr even when logging is not configured (it is always

@@ -40,6 +40,8 @@ from ..result import Status, make_result
 __all__ = [
     "STATUS_TABLE",
     "map_status",
+    "bound_proven",
+    "PROVEN_STATUSES",
     "new_highs",
     "route_log",
     "run_highs",
@@ -66,31 +68,36 @@ except ImportError as exc:  # pragma: no cover - highspy is a hard dependency
 INF = float(highspy.kHighsInf)
 _MS = highspy.HighsModelStatus
 
-# HiGHS model status -> (our Status, or None when HiGHS has no usable answer; description).
-# None means: infeasible, unbounded, or a HiGHS error; callers decide what that means
-# (an infeasible set-cover level is an answer, an infeasible selection model is a bug).
+# HiGHS model status -> (our Status, or None when HiGHS has no usable answer; description;
+# whether HiGHS's dual bound is a proof). None means: infeasible, unbounded, or a HiGHS
+# error; callers decide what that means (an infeasible set-cover level is an answer, an
+# infeasible selection model is a bug). A bound that is not a proof is never read: the run
+# that ran out of memory reports ``mip_dual_bound`` 0.0, below sets it had found.
 STATUS_TABLE = {
-    _MS.kOptimal: (Status.OPTIMAL, "optimal within the requested gap"),
-    _MS.kTimeLimit: (Status.TIME_LIMIT, "time limit reached"),
-    _MS.kIterationLimit: (Status.NODE_LIMIT, "iteration limit reached"),
-    _MS.kSolutionLimit: (Status.NODE_LIMIT, "node or solution limit reached"),
-    _MS.kInterrupt: (Status.INTERRUPTED, "interrupted"),
-    _MS.kHighsInterrupt: (Status.INTERRUPTED, "interrupted"),
-    _MS.kObjectiveBound: (Status.HEURISTIC, "objective bound reached"),
-    _MS.kObjectiveTarget: (Status.HEURISTIC, "objective target reached"),
-    _MS.kMemoryLimit: (Status.HEURISTIC, "memory limit reached"),
-    _MS.kInfeasible: (None, "infeasible"),
-    _MS.kUnboundedOrInfeasible: (None, "unbounded or infeasible"),
-    _MS.kUnbounded: (None, "unbounded"),
-    _MS.kNotset: (None, "not solved"),
-    _MS.kLoadError: (None, "load error"),
-    _MS.kModelError: (None, "model error"),
-    _MS.kPresolveError: (None, "presolve error"),
-    _MS.kSolveError: (None, "solve error"),
-    _MS.kPostsolveError: (None, "postsolve error"),
-    _MS.kModelEmpty: (None, "empty model"),
-    _MS.kUnknown: (None, "unknown"),
+    _MS.kOptimal: (Status.OPTIMAL, "optimal within the requested gap", True),
+    _MS.kTimeLimit: (Status.TIME_LIMIT, "time limit reached", True),
+    _MS.kIterationLimit: (Status.NODE_LIMIT, "iteration limit reached", True),
+    _MS.kSolutionLimit: (Status.NODE_LIMIT, "node or solution limit reached", True),
+    _MS.kInterrupt: (Status.INTERRUPTED, "interrupted", True),
+    _MS.kHighsInterrupt: (Status.INTERRUPTED, "interrupted", True),
+    _MS.kObjectiveBound: (Status.HEURISTIC, "objective bound reached", False),
+    _MS.kObjectiveTarget: (Status.HEURISTIC, "objective target reached", False),
+    _MS.kMemoryLimit: (Status.MEMORY_LIMIT, "memory limit reached", False),
+    _MS.kInfeasible: (None, "infeasible", False),
+    _MS.kUnboundedOrInfeasible: (None, "unbounded or infeasible", False),
+    _MS.kUnbounded: (None, "unbounded", False),
+    _MS.kNotset: (None, "not solved", False),
+    _MS.kLoadError: (None, "load error", False),
+    _MS.kModelError: (None, "model error", False),
+    _MS.kPresolveError: (None, "presolve error", False),
+    _MS.kSolveError: (None, "solve error", False),
+    _MS.kPostsolveError: (None, "postsolve error", False),
+    _MS.kModelEmpty: (None, "empty model", False),
+    _MS.kUnknown: (None, "unknown (numerical trouble)", False),
 }
+
+#: The statuses after which HiGHS's dual bound is a proof (from :data:`STATUS_TABLE`).
+PROVEN_STATUSES = frozenset(status for status, _, proven in STATUS_TABLE.values() if proven)
 
 _INFEASIBLE = (_MS.kInfeasible, _MS.kUnboundedOrInfeasible)
 
@@ -111,9 +118,20 @@ def map_status(model_status):
         A description that keeps the raw HiGHS status, e.g.
         ``"HiGHS kTimeLimit: time limit reached"``.
     """
-    status, text = STATUS_TABLE.get(model_status, (None, "unrecognised status"))
+    status, text, _ = STATUS_TABLE.get(model_status, (None, "unrecognised status", False))
     name = getattr(model_status, "name", str(model_status))
     return status, f"HiGHS {name}: {text}"
+
+
+def bound_proven(model_status):
+    """True when HiGHS's dual bound after a run that ended with `model_status` is a proof.
+
+    From :data:`STATUS_TABLE`: after the optimum, a limit or an interrupt; not after a
+    memory failure, an objective bound or target, an error or an unknown status (nor for
+    a status HiGHS adds later). Callers then keep the bounds proven before (the trivial
+    bound, the bounds HiGHS reported during its search) and never read ``mip_dual_bound``.
+    """
+    return bool(STATUS_TABLE.get(model_status, (None, "", False))[2])
 
 
 def is_infeasible(model_status):
@@ -669,53 +687,9 @@ def pass_model(h, model, *, maximize=True, guard=None):
     return True
 
 
-# HiGHS reads |values| >= 1e20 as infinite and drops matrix entries below 1e-9: a table
-# whose largest entry is outside this range is solved as an exact power-of-two rescaling
-# (the margin is positively homogeneous in (support, offset), so the same sets are
-# optimal and every margin and bound scales by the same factor).
-_SCALE_RANGE = (2.0**-10, 2.0**10)
-
-
-def scaled_for_highs(problem):
-    """``(problem to solve, factor)``: `problem` itself (factor 1), or a copy divided by a power of two.
-
-    Parameters
-    ----------
-    problem : SelectionProblem
-
-    Returns
-    -------
-    work : SelectionProblem
-        The problem HiGHS sees: entries of ``support`` and ``offset`` at most 1 in
-        absolute value when `problem`'s largest entry is outside ``[2**-10, 2**10]``.
-    factor : float
-        A power of two; margins and bounds of `work` times `factor` are those of
-        `problem` (exactly, barring underflow of entries ``2**-1000`` below the largest).
-    """
-    from ..problem import SelectionProblem
-
-    size = max(float(np.abs(problem.support).max()), float(np.abs(problem.offset).max()))
-    if size == 0.0 or _SCALE_RANGE[0] <= size <= _SCALE_RANGE[1]:
-        return problem, 1.0
-    factor = 2.0 ** int(np.ceil(np.log2(size)))
-    work = SelectionProblem.from_table(problem.support / factor, problem.k, metric=problem.metric,
-                                       offset=problem.offset / factor, conflicts=problem.conflicts)
-    return work, factor
-
-
-def unscaled_result(problem, result, factor, *, start_time):
-    """The result of the rescaled problem of :func:`scaled_for_highs` as a result of `problem`."""
-    if factor == 1.0:
-        return result
-    bound = None if result.bound is None else result.bound * factor
-    return make_result(
-        problem,
-        result.selected,
-        method=result.method,
-        status=result.status,
-        start_time=start_time,
-        bound=bound,
-        message=f"{result.message}; solved on the table divided by 2**{int(np.log2(factor))} (HiGHS's range)",
-        nodes=result.nodes,
-        history=[(t, margin * factor, b * factor) for t, margin, b in result.history],
-    )
+# HiGHS reads |values| >= 1e20 as infinite and drops matrix entries below 1e-9: a table whose
+# largest entry is outside this range is solved as an exact power-of-two rescaling (one
+# implementation for every exact method: :mod:`milpgrasp.solvers._scale`).
+from ._scale import SCALE_RANGE as _SCALE_RANGE  # noqa: E402
+from ._scale import normalised as scaled_for_highs  # noqa: E402
+from ._scale import unscaled_result  # noqa: E402,F401

@@ -28,6 +28,7 @@ from .._logging import get_logger, progress
 from .._validation import check_bool, check_int, check_real
 from ..result import Status, gap_closed, make_result
 from . import _highs
+from ._memory import memory_safe
 from .saturate import saturate_indices
 
 __all__ = ["milp", "cover", "trivial_bound", "finish_highs_result", "stopped_before_highs", "highs_gaps",
@@ -147,7 +148,8 @@ def finish_highs_result(
     was stopped). `status` and `message` are those of
     :func:`milpgrasp.solvers._highs.run_highs` (or of the guard that stopped the solve
     before HiGHS ran). The bound is HiGHS's dual bound capped by :func:`trivial_bound`
-    (the trivial bound alone when HiGHS did not answer); the status is OPTIMAL only when
+    (the trivial bound alone when HiGHS did not answer, or when :data:`_highs.STATUS_TABLE`
+    says its bound is no proof: out of memory, an error); the status is OPTIMAL only when
     milpgrasp's gap test holds on the re-evaluated margin.
     """
     if prefix:
@@ -171,7 +173,7 @@ def finish_highs_result(
     else:
         message += "; no HiGHS solution, the SATURATE set stands in"
     upper = trivial_bound(problem)
-    if status is not None and bound is not None and np.isfinite(bound):
+    if status in _highs.PROVEN_STATUSES and bound is not None and np.isfinite(bound):
         upper = min(upper, float(bound))
     upper = _lift_bound(upper, margin, closed=status is Status.OPTIMAL)
     if _gap_closed(margin, upper, rel_gap, abs_gap):
@@ -193,7 +195,8 @@ def finish_highs_result(
     )
 
 
-def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, verbose=False, warm_start=True):
+@memory_safe("milp")
+def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, threads=None, verbose=False, warm_start=True):
     """Solve the selection MILP with HiGHS.
 
     Parameters
@@ -206,8 +209,9 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=1e-9, threads=None, 
         Stop when ``relative_gap(margin, bound) <= rel_gap`` (milpgrasp's definition,
         :func:`milpgrasp.result.relative_gap`; checked on the re-evaluated margin, and
         HiGHS is re-run with a tighter gap if its own test was looser).
-    abs_gap : float, default 1e-9
-        ...or when ``bound - margin <= abs_gap``.
+    abs_gap : float, default 0.0
+        ...or when ``bound - margin <= abs_gap`` (absolute, in the table's units: the
+        default keeps the test relative at every scale).
     threads : int, optional
         HiGHS threads (None: HiGHS's default).
     verbose : bool, default False
@@ -270,7 +274,9 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
             if value > best_margin:
                 best_set, best_margin = candidate, value
                 changed = True
-        if new_bound is not None and np.isfinite(new_bound) and new_bound < bound:
+        if (new_bound is not None and np.isfinite(new_bound) and new_bound < bound
+                and new_bound >= best_margin - HIGHS_SLACK * max(1.0, abs(best_margin))):
+            # (a bound below a set HiGHS itself reported is no proof: skipped, not trusted)
             bound = float(new_bound)
             changed = True
         if changed:
@@ -333,7 +339,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
             value = problem.margin(candidate) if problem.feasible(candidate) else -np.inf
             if value > best_margin:
                 best_set, best_margin = candidate, value
-        if status is not None and np.isfinite(info.mip_dual_bound):
+        if _highs.bound_proven(model_status) and np.isfinite(info.mip_dual_bound):
             bound = min(bound, float(info.mip_dual_bound))
         h.clearCallbacks()
         bound = _lift_bound(bound, best_margin, closed=status is Status.OPTIMAL)
@@ -463,6 +469,7 @@ def _pad(problem, chosen):
     return np.sort(np.array(chosen, dtype=np.int64))
 
 
+@memory_safe("cover")
 def cover(problem, *, time_limit=None, threads=None, verbose=False, warm_start=True):
     """Exact Q1 by bisection over threshold levels with a set-cover MILP at each level.
 
@@ -640,6 +647,8 @@ def _cover_milp(rows, k, guard, threads, conflicts=None, *, log_prefix=""):
             return chosen, "feasible", message, nodes
     if _highs.is_infeasible(model_status):
         return None, "infeasible", message, nodes
-    if status in (Status.TIME_LIMIT, Status.INTERRUPTED, Status.NODE_LIMIT):
+    if status in (Status.TIME_LIMIT, Status.INTERRUPTED, Status.NODE_LIMIT, Status.MEMORY_LIMIT):
         return None, status, message, nodes
-    raise RuntimeError(f"cover: HiGHS returned no usable answer for a set-cover level ({message})")
+    # an error, an unknown status, an objective bound: the level is neither reached nor
+    # refuted, and the bracket proven so far stands (a heuristic end with a proven bound)
+    return None, Status.HEURISTIC, message, nodes

@@ -32,6 +32,8 @@ import numpy as np
 from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
+from .._memory import memory_safe
+from .._scale import scale_free
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
 from .node import BAD, FREE, GOOD  # noqa: F401  (re-exported: the tests build nodes)
 from .options import BnbOptions, public_fields
@@ -49,9 +51,12 @@ _MESSAGES = {
     Status.TIME_LIMIT: "time limit reached",
     Status.NODE_LIMIT: "node limit reached",
     Status.INTERRUPTED: "interrupted",
+    Status.MEMORY_LIMIT: "out of memory: the incumbent and the bound proven before it",
 }
 
 
+@scale_free
+@memory_safe("bnb")
 def branch_and_bound(problem, **options):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 

@@ -785,6 +785,11 @@ class _Search(IncumbentHeuristics):
             status = stop.status
         except KeyboardInterrupt:  # a SIGINT handler other than ours raised it
             status = Status.INTERRUPTED
+        except MemoryError:
+            # wherever it landed, the node being processed (`current`, or `current_bound` while
+            # one is in transit) still covers its region, and the rest is in the heap or in
+            # `pruned_max`: the bound below stays a proof, as after a stop at a check point
+            status = Status.MEMORY_LIMIT
         finally:
             self.race.finish(status is Status.OPTIMAL)
         if self.incumbent is None:

@@ -79,6 +79,8 @@ import numpy as np
 from ..._validation import check_bool, check_int, check_real
 from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
+from .._memory import memory_safe
+from .._scale import scale_free
 from .driver import Driver, level_above
 from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
@@ -198,6 +200,8 @@ def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, v
     return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay, node_lp
 
 
+@scale_free
+@memory_safe("dsearch")
 def direction_search(
     problem,
     *,
@@ -296,6 +300,7 @@ def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbo
         Status.TIME_LIMIT: "time limit reached",
         Status.NODE_LIMIT: "node limit reached",
         Status.INTERRUPTED: "interrupted",
+        Status.MEMORY_LIMIT: "out of memory: the incumbent and the bound proven before it",
     }
     if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, rel_gap, abs_gap):
         raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover

@@ -271,7 +271,30 @@ class Driver:
         (:meth:`checkpoint`) raise it again when a finalizer swallowed it.
         """
         with Sticky() as self.ctrl_c:
-            return self._run()
+            try:
+                return self._run()
+            except MemoryError:
+                return self.out_of_memory()
+
+    def out_of_memory(self):
+        """``(MEMORY_LIMIT, bound)`` after a MemoryError anywhere in the search.
+
+        The incumbent stays (the k columns of largest sum when there is none yet). The
+        bound is what was proven before, whatever the search's state: the root bound, the
+        root LP's bound, a level an earlier search exhausted; never the open bound of a
+        search that the error may have left half updated.
+        """
+        self.current = None  # its arrays are the likeliest garbage: let them go first
+        if self.incumbent is None:
+            self.incumbent = self.problem.largest_columns()
+            self.inc_value = self.problem.margin(self.incumbent)
+        bound = min(self.root_bound, self.lp_bound)
+        if self.proven_level > -np.inf:
+            bound = min(bound, self.proven_level)
+        bound = max(bound, self.inc_value)
+        self.note += "; out of memory (MemoryError): the bound proven before it"
+        self.history.append((self.elapsed(), self.inc_value, bound))
+        return Status.MEMORY_LIMIT, bound
 
     def checkpoint(self):
         """Raise a Ctrl-C that landed where Python swallows exceptions (a finalizer)."""
@@ -577,31 +600,40 @@ class WorkerProcess(Link):
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env.setdefault(var, "1")
         self.stderr = tempfile.TemporaryFile()  # noqa: SIM115  (read and closed in error_note)
+        # the table goes through a file (a 2 MB message would block this process in the send
+        # until the worker, still importing, reads it): an anonymous one, unlinked from the
+        # start and handed over as a descriptor, so that a killed process (this one or the
+        # worker) leaves nothing in the temporary directory (a named file of up to 47 MB
+        # stayed there after each killed parent); its space is freed when both have closed it
+        self.table_file = tempfile.TemporaryFile(prefix="dsearch-", suffix=".npz")  # noqa: SIM115
         self.pending = []
         self.alive = True
         self.spoke = False
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "milpgrasp.solvers.dsearch.worker", str(theirs.fileno())],
-                pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                pass_fds=(theirs.fileno(), self.table_file.fileno()), stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
                 stderr=self.stderr, env=env,
             )
         except BaseException:
             ours.close()
             self.stderr.close()
+            self.table_file.close()
             raise
         finally:
             theirs.close()
         Link.__init__(self, Connection(ours.detach()))
-        # the table goes through a file: a 2 MB message would block this process in the
-        # send until the worker, still importing, reads it
-        fd, self.table_path = tempfile.mkstemp(suffix=".npz", prefix="dsearch-")
-        with os.fdopen(fd, "wb") as fh:
+        try:
             arrays = {"rows": tables.rows, "offset": tables.offset}
             if directions is not None:
                 arrays["directions"] = np.asarray(directions)
-            np.savez(fh, **arrays)
-        self.send(("start", self.table_path, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
+            np.savez(self.table_file, **arrays)
+            self.table_file.flush()
+            table_fd = self.table_file.fileno()  # the same number in the worker (pass_fds)
+        finally:
+            self.table_file.close()  # the worker's descriptor keeps the file until it has read it
+        self.send(("start", table_fd, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
                    incumbent, lazy_level, node_lp))
 
     def poll(self, timeout=0.0):
@@ -634,10 +666,6 @@ class WorkerProcess(Link):
             self.proc.kill()
             self.proc.wait()
         late.extend(self.pending)
-        try:
-            os.unlink(self.table_path)
-        except OSError:
-            pass
         return bound, nodes, late
 
     def error_note(self):

@@ -6,6 +6,7 @@ every set it finds (in true-metric mode, for the driver to certify first). Ctrl-
 See :class:`~milpgrasp.solvers.dsearch.driver.WorkerProcess` for the messages.
 """
 
+import os
 import signal
 import sys
 import time
@@ -29,11 +30,15 @@ def main(argv):
     msg = conn.recv()
     if msg[0] != "start":
         return 1
-    _, path, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msg
+    _, table_fd, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msg
     lazy = lazy_level is not None
-    with np.load(path) as data:
-        rows, offset = data["rows"], data["offset"]
-        directions = data.get("directions")
+    # the driver's anonymous table file (inherited descriptor, offset shared with the
+    # driver's: read from the start); closing it frees the file, which has no name to remove
+    with os.fdopen(table_fd, "rb") as fh:
+        fh.seek(0)
+        with np.load(fh) as data:
+            rows, offset = data["rows"], data["offset"]
+            directions = data.get("directions")
     tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
     nodelp = make_node_lp(tables, node_lp)
     from ...problem import SelectionProblem

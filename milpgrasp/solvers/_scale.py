@@ -1,0 +1,105 @@
+"""Exact power-of-two rescaling of a table, so that every exact method's tolerances are relative.
+
+The margin is positively homogeneous in ``(support, offset)``: dividing both by a power of
+two ``f`` divides every set's margin and every bound by ``f`` exactly (no rounding, barring
+underflow ``2**-1000`` below the largest entry), and keeps the same sets optimal. The exact
+methods compare values with tolerances that have an absolute floor (``1e-10 * max(1, |x|)``
+in :func:`milpgrasp.result.gap_closed`, the pruning and branching epsilons of ``bnb`` and
+``dsearch``, HiGHS's feasibility tolerances): on a table whose entries are about ``1e-12``
+that floor swallows the whole gap and ``optimal`` would prove nothing. A table whose largest
+entry is outside :data:`SCALE_RANGE` is therefore solved as its rescaled copy, with the
+largest entry in ``(1/2, 1]``, and the result is reported in the caller's units.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..result import SelectionResult, make_result
+
+__all__ = ["SCALE_RANGE", "normalised", "unscaled_result", "scale_free"]
+
+#: Largest absolute entries of ``support`` and ``offset`` solved as they are. HiGHS reads
+#: ``|values| >= 1e20`` as infinite and drops matrix entries below ``1e-9``; the exact
+#: methods' absolute floors (``1e-10``) stay at most ``1e-7`` of the table's size inside.
+SCALE_RANGE = (2.0**-10, 2.0**10)
+
+
+def normalised(problem: Any) -> tuple[Any, float]:
+    """``(problem to solve, factor)``: `problem` itself (factor 1), or a copy divided by a power of two.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+
+    Returns
+    -------
+    work : SelectionProblem
+        `problem` when its largest absolute entry (of ``support`` and ``offset``) is 0 or
+        inside :data:`SCALE_RANGE`; otherwise a table (:meth:`SelectionProblem.from_table`,
+        conflicts kept, no geometry) whose largest entry is in ``(1/2, 1]``.
+    factor : float
+        A power of two; margins and bounds of `work` times `factor` are those of `problem`.
+    """
+    from ..problem import SelectionProblem
+
+    size = max(float(np.abs(problem.support).max()), float(np.abs(problem.offset).max()))
+    if size == 0.0 or SCALE_RANGE[0] <= size <= SCALE_RANGE[1]:
+        return problem, 1.0
+    factor = 2.0 ** int(np.ceil(np.log2(size)))
+    work = SelectionProblem.from_table(problem.support / factor, problem.k, metric=problem.metric,
+                                       offset=problem.offset / factor, conflicts=problem.conflicts)
+    return work, factor
+
+
+def unscaled_result(problem: Any, result: SelectionResult, factor: float, *, start_time: float) -> SelectionResult:
+    """The result of the rescaled problem of :func:`normalised` as a result of `problem`.
+
+    The set and the status are kept; the margins are re-evaluated on `problem`
+    (:func:`milpgrasp.result.make_result`), the bound and the history multiplied by `factor`.
+    """
+    if factor == 1.0:
+        return result
+    bound = None if result.bound is None else result.bound * factor
+    return make_result(
+        problem,
+        result.selected,
+        method=result.method,
+        status=result.status,
+        start_time=start_time,
+        bound=bound,
+        message=f"{result.message}; solved on the table divided by 2**{int(np.log2(factor))}",
+        nodes=result.nodes,
+        history=[(t, margin * factor, b * factor) for t, margin, b in result.history],
+    )
+
+
+def scale_free(func: Callable[..., SelectionResult]) -> Callable[..., SelectionResult]:
+    """``func`` (an exact method) run on the :func:`normalised` table, its result in the caller's units.
+
+    ``abs_gap`` (absolute, in the caller's units) is divided by the factor. A problem with
+    geometry, or a call with a ``separate`` callback (rows in the caller's units), is solved
+    as it is: the geometric front ends produce normalised wrench coordinates.
+    """
+
+    @functools.wraps(func)
+    def wrapper(problem: Any, **options: Any) -> SelectionResult:
+        from ..problem import SelectionProblem
+
+        if (not isinstance(problem, SelectionProblem) or problem.has_geometry
+                or options.get("separate") is not None):
+            return func(problem, **options)  # (the method's own validation names a wrong `problem`)
+        work, factor = normalised(problem)
+        if factor == 1.0:
+            return func(problem, **options)
+        start = time.perf_counter()
+        if options.get("abs_gap"):
+            options = {**options, "abs_gap": float(options["abs_gap"]) / factor}
+        return unscaled_result(problem, func(work, **options), factor, start_time=start)
+
+    return wrapper
