@@ -61,6 +61,11 @@ def as_float_array(
     copy : bool, default False
         Always return a new array.
     """
+    if np.ma.isMaskedArray(value) and np.ma.is_masked(value):
+        # np.asarray would silently use the values under the mask
+        n_masked = int(np.ma.count_masked(value))
+        raise ValueError(f"`{name}` is a masked array with {n_masked} masked entries, which cannot be honoured: "
+                         "fill them (`.filled(value)`) or leave out the rows or columns they are in")
     if np.iscomplexobj(value):
         # numpy would drop the imaginary part with only a ComplexWarning
         raise ValueError(f"`{name}` must be an array of real numbers, got complex values")

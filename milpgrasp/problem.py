@@ -36,6 +36,18 @@ METRICS = ("qinf", "q1")
 DEFAULT_MAX_TABLE_BYTES = 2**30
 
 
+def _check_magnitude(support: np.ndarray, offset: np.ndarray, k: int) -> None:
+    """Refuse a table whose margins overflow: a margin sums ``k`` entries and an offset, and
+    gaps subtract two margins, so ``2 (k max|support| + max|offset|)`` must be finite."""
+    size = float(np.abs(support).max()) * k + float(np.abs(offset).max())
+    if not np.isfinite(2.0 * size):
+        raise ValueError(
+            f"`support` and `offset` are too large for float64: a margin sums k={k} entries of up to "
+            f"{float(np.abs(support).max()):.3g} (and an offset of up to {float(np.abs(offset).max()):.3g}), and "
+            "margins, bounds and gaps would overflow; divide both by a constant (the same sets are optimal)"
+        )
+
+
 def _frozen(arr):
     arr = np.array(arr, dtype=np.float64, copy=True, order="C")
     arr.flags.writeable = False
@@ -224,6 +236,7 @@ class SelectionProblem:
         if offset is None:
             offset = np.zeros(n_directions)
         offset = as_float_array(offset, "offset", shape=(n_directions,))
+        _check_magnitude(support, offset, self.k)
         self.support = _frozen(support)
         self.offset = _frozen(offset)
         self.geometry = geometry

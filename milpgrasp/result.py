@@ -218,16 +218,26 @@ class SelectionResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SelectionResult:
-        """The result written by :meth:`to_dict` (or found under ``"result"`` in the CLI's JSON).
+        """The result written by :meth:`to_dict`, or the JSON that ``milpgrasp select --json`` writes.
 
         Parameters
         ----------
         data : dict
-            As produced by :meth:`to_dict`; unknown keys are ignored.
+            As produced by :meth:`to_dict`; unknown keys are ignored. The command line's
+            document (``milpgrasp select ... --json out.json``) is accepted as it is: its
+            result is the dictionary under ``"result"``, and the rest of the document (the
+            object, the settings, the contacts' points and normals, the versions) is
+            ignored.
 
         Returns
         -------
         SelectionResult
+
+        Raises
+        ------
+        ValueError
+            Naming the key, for a missing key, an unknown status or objective, a NaN number,
+            or a `selected` that is not a 1-D list of distinct non-negative integers.
 
         Examples
         --------
@@ -240,6 +250,8 @@ class SelectionResult:
         """
         if not isinstance(data, dict):
             raise TypeError(f"`data` must be a dict as written by SelectionResult.to_dict, got {type(data).__name__}")
+        if isinstance(data.get("result"), dict):  # the command line's document: its result part
+            data = data["result"]
         missing = [key for key in ("selected", "quality", "margin", "bound", "status", "method") if key not in data]
         if missing:
             raise ValueError(f"`data` lacks the key(s) {', '.join(repr(m) for m in missing)} of a SelectionResult")
@@ -248,26 +260,29 @@ class SelectionResult:
         except ValueError:
             valid = ", ".join(repr(s.value) for s in Status)
             raise ValueError(f"`data['status']` must be one of {valid}, got {data['status']!r}") from None
-        selected = np.array(data["selected"], dtype=np.int64)
-        selected.flags.writeable = False
-        bound = None if data["bound"] is None else float(data["bound"])
-        gap = data.get("gap")
+        selected = _selected_from(data["selected"])
+        bound = _number_from(data, "bound", none=True)
+        gap = _number_from(data, "gap", none=True, default=None)
+        history = data.get("history", ())
+        if not isinstance(history, (list, tuple)) or any(
+                not isinstance(h, (list, tuple)) or len(h) != 3 for h in history):
+            raise ValueError("`data['history']` must be a list of [seconds, incumbent, bound] triples")
         return cls(
             selected=selected,
-            quality=float(data["quality"]),
-            margin=float(data["margin"]),
+            quality=_number_from(data, "quality"),
+            margin=_number_from(data, "margin"),
             bound=bound,
-            gap=float("inf") if gap is None else float(gap),
+            gap=float("inf") if gap is None else gap,
             status=status,
             message=str(data.get("message", "")),
             method=str(data["method"]),
             nodes=int(data.get("nodes", 0)),
             wall_time=float(data.get("wall_time", 0.0)),
             history=tuple(
-                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in data.get("history", ())
+                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in history
             ),
-            margin_upper=float("nan") if data.get("margin_upper") is None else float(data["margin_upper"]),
-            grid_margin=float("nan") if data.get("grid_margin") is None else float(data["grid_margin"]),
+            margin_upper=float("nan") if data.get("margin_upper") is None else _number_from(data, "margin_upper"),
+            grid_margin=float("nan") if data.get("grid_margin") is None else _number_from(data, "grid_margin"),
             objective=_check_objective(data.get("objective", "table")),
         )
 
@@ -289,6 +304,34 @@ class SelectionResult:
             f"bound={bound}, gap={gap}, objective={self.objective!r}, nodes={self.nodes}, "
             f"wall_time={self.wall_time:.3g}s)"
         )
+
+
+def _number_from(data: dict[str, Any], key: str, *, none: bool = False, default: Any = ...) -> Any:
+    """``float(data[key])`` for :meth:`SelectionResult.from_dict`: a ValueError naming the key
+    for a value that is not a number or is NaN (None allowed when `none`)."""
+    value = data.get(key) if default is not ... else data[key]
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"`data[{key!r}]` must be a number, got {value!r}")
+    value = float(value)
+    if value != value:
+        raise ValueError(f"`data[{key!r}]` must be a number, got NaN")
+    return value
+
+
+def _selected_from(value: Any) -> np.ndarray:
+    """`data['selected']` for :meth:`SelectionResult.from_dict`: a read-only 1-D int64 array."""
+    arr = np.asarray(value)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"`data['selected']` must be a non-empty 1-D list of candidate indices, got shape {arr.shape}")
+    if arr.dtype.kind not in "iu" or arr.dtype == np.bool_:
+        raise ValueError(f"`data['selected']` must hold integers, got {arr.dtype} values")
+    if np.any(arr < 0) or np.unique(arr).size != arr.size:
+        raise ValueError(f"`data['selected']` must hold distinct non-negative indices, got {arr.tolist()}")
+    selected = np.sort(arr.astype(np.int64))
+    selected.flags.writeable = False
+    return selected
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -36,7 +36,8 @@ examples:
   milpgrasp select vase -k 9 --method bnb --time-limit 30 -v --json vase.json
   milpgrasp select gun -k 8 --scheme surface --json - | python -m json.tool
 
-Exit status 0 on success, 2 on bad input, 130 when interrupted (Ctrl-C; the summary, JSON
+Exit status 0 on success (also when a time limit or the memory stopped the solve: status
+time_limit or memory_limit), 2 on bad input, 130 when interrupted (Ctrl-C; the summary, JSON
 and picture of what was found are still written). Progress (-v), solver logs (-vv) and
 warnings go to stderr; -q keeps the warnings that matter (not watertight, not force
 closure, too few contacts) and errors.
@@ -303,4 +304,6 @@ def run(args):
     if interrupted:
         log.warning("interrupted: the result above is the best set found before Ctrl-C", extra={"important": True})
         return 130
+    if result.status is Status.MEMORY_LIMIT:  # solved with a limit, as a time limit: exit status 0
+        warn("out of memory: the result above is the best set found, with the bound proven before it", always=True)
     return 0

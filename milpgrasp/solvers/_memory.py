@@ -3,7 +3,8 @@
 ``bnb`` and ``dsearch`` catch ``MemoryError`` inside their searches and return their
 incumbent with the bound proven so far; HiGHS reports ``kMemoryLimit`` through
 :data:`milpgrasp.solvers._highs.STATUS_TABLE`. What is left is a ``MemoryError`` where no
-search state exists yet (building the tables or a model, a modelling layer's compilation):
+search state exists yet (building the tables or a model, a modelling layer's compilation),
+or a thread that cannot be started (its stack refused under ``ulimit -v``):
 :func:`memory_safe` turns it into a result instead of a traceback, with the SATURATE set
 (or the ``k`` columns of largest sum when even that runs out of memory) and the trivial
 bound, which is a proof.
@@ -49,10 +50,13 @@ def memory_safe(method: str) -> Callable[[Callable[..., SelectionResult]], Calla
             start = time.perf_counter()
             try:
                 return func(problem, **options)
-            except MemoryError as exc:
+            except (MemoryError, RuntimeError) as exc:
                 from ..problem import SelectionProblem
 
-                if not isinstance(problem, SelectionProblem):
+                # under an address-space limit a thread's stack is the first thing refused
+                # (the threads that run HiGHS and the model builds): out of memory as well
+                memory = isinstance(exc, MemoryError) or "can't start new thread" in str(exc)
+                if not memory or not isinstance(problem, SelectionProblem):
                     raise
                 where = f"({type(exc).__name__}: {str(exc)[:120]})" if str(exc) else f"({type(exc).__name__})"
                 del exc
