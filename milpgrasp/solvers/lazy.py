@@ -323,7 +323,8 @@ class _Loop:
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
             converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
-            if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED):
+            if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED,
+                                           Status.MEMORY_LIMIT):
                 return res.status, converged
             if self.expired():
                 return Status.TIME_LIMIT, False
