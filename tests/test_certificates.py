@@ -289,3 +289,57 @@ def test_from_dict_reads_the_command_lines_json(tmp_path, capsys):
     assert result.selected.tolist() == doc["selected"]
     assert result.status.value == doc["status"] and result.margin == doc["margin"]
     assert result == SelectionResult.from_dict(doc["result"])
+
+
+def _dsearch_workers():
+    kids = []
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/children") as fh:
+                kids += [int(pid) for pid in fh.read().split()]
+        except OSError:
+            pass
+    out = []
+    for pid in kids:
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                if b"milpgrasp.solvers.dsearch.worker" in fh.read():
+                    out.append(pid)
+        except OSError:
+            pass
+    return out
+
+
+def test_a_second_process_killed_by_sigabrt_loses_nothing():
+    # what std::bad_alloc in the worker's compiled code does: SIGABRT; the parent takes its task
+    # back and returns its own incumbent and a valid bound
+    import threading
+
+    from milpgrasp.solvers.dsearch import direction_search
+
+    q = mg.problem_from_model("brain", k=7, n_candidates=150)
+    problem = mg.SelectionProblem.from_table(q.support, 7, offset=q.offset)
+    seed = mg.solve(problem, "saturate+polish")
+    killed = []
+    done = threading.Event()
+
+    def kill_the_worker():
+        while not done.is_set() and not killed:
+            for pid in _dsearch_workers():
+                time.sleep(0.5)
+                os.kill(pid, signal.SIGABRT)
+                killed.append(pid)
+                break
+            time.sleep(0.02)
+
+    thread = threading.Thread(target=kill_the_worker, daemon=True)
+    thread.start()
+    try:
+        r = direction_search(problem, time_limit=8.0, workers=2, spawn_delay=0.0, incumbent=seed.selected)
+    finally:
+        done.set()
+        thread.join()
+    assert killed, "the second process never started"
+    assert r.status in (Status.TIME_LIMIT, Status.OPTIMAL), r.message
+    assert r.margin >= seed.margin and r.bound >= r.margin
+    assert r.bound <= problem.trivial_bound() * (1 + 1e-12)
