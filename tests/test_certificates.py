@@ -315,9 +315,12 @@ def test_a_second_process_killed_by_sigabrt_loses_nothing():
     # back and returns its own incumbent and a valid bound
     import threading
 
-    from milpgrasp.solvers.dsearch import direction_search
+    from milpgrasp.solvers.dsearch import direction_search, loader
 
-    q = mg.problem_from_model("brain", k=7, n_candidates=150)
+    loader.start()
+    loader.wait()  # the kernels loaded before the clock starts (1-2 s in a fresh process)
+
+    q = mg.problem_from_model("brain", k=7, n_candidates=120)
     problem = mg.SelectionProblem.from_table(q.support, 7, offset=q.offset)
     seed = mg.solve(problem, "saturate+polish")
     killed = []
@@ -335,7 +338,7 @@ def test_a_second_process_killed_by_sigabrt_loses_nothing():
     thread = threading.Thread(target=kill_the_worker, daemon=True)
     thread.start()
     try:
-        r = direction_search(problem, time_limit=8.0, workers=2, spawn_delay=0.0, incumbent=seed.selected)
+        r = direction_search(problem, time_limit=4.0, workers=2, spawn_delay=0.0, incumbent=seed.selected)
     finally:
         done.set()
         thread.join()
