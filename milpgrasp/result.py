@@ -34,6 +34,11 @@ class Status(enum.Enum):
         Likewise for the node limit.
     INTERRUPTED
         The search was interrupted (Ctrl-C) and returned its incumbent and bound.
+    MEMORY_LIMIT
+        The search ran out of memory (a ``MemoryError`` in ``bnb`` or ``dsearch``,
+        HiGHS's ``kMemoryLimit``, or a search process killed by the system) and returned
+        its incumbent; ``bound`` is the best bound proven before that (never a value the
+        backend reported after failing), or None when there is none.
     """
 
     OPTIMAL = "optimal"
@@ -41,6 +46,7 @@ class Status(enum.Enum):
     TIME_LIMIT = "time_limit"
     NODE_LIMIT = "node_limit"
     INTERRUPTED = "interrupted"
+    MEMORY_LIMIT = "memory_limit"
 
     def __str__(self) -> str:
         return self.value
@@ -50,28 +56,37 @@ def relative_gap(incumbent: float, bound: float | None) -> float:
     """Relative optimality gap ``(bound - incumbent) / max(|bound|, |incumbent|)``.
 
     The convention every exact method uses for its ``rel_gap`` stopping test: 0 when the
-    two agree, ``inf`` when there is no bound, and 0 when both are (numerically) zero.
+    bound does not exceed the incumbent, ``inf`` when there is no bound (or either value
+    is not finite). Relative at every scale: there is no absolute floor (a table of
+    entries about ``1e-12`` has gaps as large as the same table times ``1e12``).
     """
     if bound is None:
         return float("inf")
-    scale = max(abs(bound), abs(incumbent))
-    diff = max(bound - incumbent, 0.0)
-    if scale < 1e-12:
+    bound, incumbent = float(bound), float(incumbent)
+    if not (np.isfinite(bound) and np.isfinite(incumbent)):
+        return float("inf")
+    diff = bound - incumbent
+    if diff <= 0.0:
         return 0.0
-    return diff / scale
+    return diff / max(abs(bound), abs(incumbent))
 
 
-def gap_closed(incumbent: float, bound: float | None, rel_gap: float, abs_gap: float) -> bool:
+def gap_closed(incumbent: float, bound: float | None, rel_gap: float, abs_gap: float, *, scale: float = 1.0) -> bool:
     """True when ``bound`` proves ``incumbent`` optimal within ``rel_gap`` or ``abs_gap``.
 
     The one convergence test of every exact method: ``bound - incumbent <= abs_gap``, or
-    ``relative_gap(incumbent, bound) <= rel_gap``, or the two agree to within ``1e-10``
-    relative (so that a zero requested gap is met by a bound equal up to rounding).
+    ``relative_gap(incumbent, bound) <= rel_gap``, or the two agree to within round-off,
+    ``1e-10 * max(scale, |bound|, |incumbent|)`` (so that a zero requested gap is met by
+    a bound equal up to rounding). `scale` is the size of the table's entries, whose
+    sums the margins are: the exact methods solve tables normalised by a power of two
+    (:mod:`milpgrasp.solvers._scale`) so that it is 1 there, and the test is relative
+    to the table at every scale.
     """
     if bound is None:
         return False
     diff = bound - incumbent
-    return bool(diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= 1e-10 * max(1.0, abs(bound)))
+    floor = 1e-10 * max(float(scale), abs(bound), abs(incumbent))
+    return bool(diff <= abs_gap or relative_gap(incumbent, bound) <= rel_gap or diff <= floor)
 
 
 @dataclass(frozen=True)
@@ -203,16 +218,26 @@ class SelectionResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SelectionResult:
-        """The result written by :meth:`to_dict` (or found under ``"result"`` in the CLI's JSON).
+        """The result written by :meth:`to_dict`, or the JSON that ``milpgrasp select --json`` writes.
 
         Parameters
         ----------
         data : dict
-            As produced by :meth:`to_dict`; unknown keys are ignored.
+            As produced by :meth:`to_dict`; unknown keys are ignored. The command line's
+            document (``milpgrasp select ... --json out.json``) is accepted as it is: its
+            result is the dictionary under ``"result"``, and the rest of the document (the
+            object, the settings, the contacts' points and normals, the versions) is
+            ignored.
 
         Returns
         -------
         SelectionResult
+
+        Raises
+        ------
+        ValueError
+            Naming the key, for a missing key, an unknown status or objective, a NaN number,
+            or a `selected` that is not a 1-D list of distinct non-negative integers.
 
         Examples
         --------
@@ -225,6 +250,8 @@ class SelectionResult:
         """
         if not isinstance(data, dict):
             raise TypeError(f"`data` must be a dict as written by SelectionResult.to_dict, got {type(data).__name__}")
+        if isinstance(data.get("result"), dict):  # the command line's document: its result part
+            data = data["result"]
         missing = [key for key in ("selected", "quality", "margin", "bound", "status", "method") if key not in data]
         if missing:
             raise ValueError(f"`data` lacks the key(s) {', '.join(repr(m) for m in missing)} of a SelectionResult")
@@ -233,26 +260,29 @@ class SelectionResult:
         except ValueError:
             valid = ", ".join(repr(s.value) for s in Status)
             raise ValueError(f"`data['status']` must be one of {valid}, got {data['status']!r}") from None
-        selected = np.array(data["selected"], dtype=np.int64)
-        selected.flags.writeable = False
-        bound = None if data["bound"] is None else float(data["bound"])
-        gap = data.get("gap")
+        selected = _selected_from(data["selected"])
+        bound = _number_from(data, "bound", none=True)
+        gap = _number_from(data, "gap", none=True, default=None)
+        history = data.get("history", ())
+        if not isinstance(history, (list, tuple)) or any(
+                not isinstance(h, (list, tuple)) or len(h) != 3 for h in history):
+            raise ValueError("`data['history']` must be a list of [seconds, incumbent, bound] triples")
         return cls(
             selected=selected,
-            quality=float(data["quality"]),
-            margin=float(data["margin"]),
+            quality=_number_from(data, "quality"),
+            margin=_number_from(data, "margin"),
             bound=bound,
-            gap=float("inf") if gap is None else float(gap),
+            gap=float("inf") if gap is None else gap,
             status=status,
             message=str(data.get("message", "")),
             method=str(data["method"]),
             nodes=int(data.get("nodes", 0)),
             wall_time=float(data.get("wall_time", 0.0)),
             history=tuple(
-                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in data.get("history", ())
+                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in history
             ),
-            margin_upper=float("nan") if data.get("margin_upper") is None else float(data["margin_upper"]),
-            grid_margin=float("nan") if data.get("grid_margin") is None else float(data["grid_margin"]),
+            margin_upper=float("nan") if data.get("margin_upper") is None else _number_from(data, "margin_upper"),
+            grid_margin=float("nan") if data.get("grid_margin") is None else _number_from(data, "grid_margin"),
             objective=_check_objective(data.get("objective", "table")),
         )
 
@@ -274,6 +304,34 @@ class SelectionResult:
             f"bound={bound}, gap={gap}, objective={self.objective!r}, nodes={self.nodes}, "
             f"wall_time={self.wall_time:.3g}s)"
         )
+
+
+def _number_from(data: dict[str, Any], key: str, *, none: bool = False, default: Any = ...) -> Any:
+    """``float(data[key])`` for :meth:`SelectionResult.from_dict`: a ValueError naming the key
+    for a value that is not a number or is NaN (None allowed when `none`)."""
+    value = data.get(key) if default is not ... else data[key]
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"`data[{key!r}]` must be a number, got {value!r}")
+    value = float(value)
+    if value != value:
+        raise ValueError(f"`data[{key!r}]` must be a number, got NaN")
+    return value
+
+
+def _selected_from(value: Any) -> np.ndarray:
+    """`data['selected']` for :meth:`SelectionResult.from_dict`: a read-only 1-D int64 array."""
+    arr = np.asarray(value)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"`data['selected']` must be a non-empty 1-D list of candidate indices, got shape {arr.shape}")
+    if arr.dtype.kind not in "iu" or arr.dtype == np.bool_:
+        raise ValueError(f"`data['selected']` must hold integers, got {arr.dtype} values")
+    if np.any(arr < 0) or np.unique(arr).size != arr.size:
+        raise ValueError(f"`data['selected']` must hold distinct non-negative indices, got {arr.tolist()}")
+    selected = np.sort(arr.astype(np.int64))
+    selected.flags.writeable = False
+    return selected
 
 
 def _finite_or_none(value: float) -> float | None:
