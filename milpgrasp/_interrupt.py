@@ -6,13 +6,17 @@ overrides :meth:`~SigintCatcher.on_sigint`. The rules are the same everywhere: t
 handler is only swapped in the main thread (no other thread runs signal handlers), never
 over an ignored SIGINT (a background job or ``nohup`` keeps ignoring it), and the
 previous handler is put back on exit.
+
+:class:`TermAsInterrupt` makes SIGTERM (``kill PID``, a batch system's stop) do what
+Ctrl-C does at that moment, so that the command line keeps the best set found and writes
+it, then exits 143 instead of 130.
 """
 
 import importlib
 import signal
 import threading
 
-__all__ = ["SigintCatcher", "Sticky", "Deferred", "import_deferred"]
+__all__ = ["SigintCatcher", "Sticky", "Deferred", "import_deferred", "TermAsInterrupt"]
 
 
 class SigintCatcher:
@@ -100,3 +104,44 @@ def import_deferred(name):
             module = importlib.import_module(name)
         _IMPORTED[name] = module
     return module
+
+
+class TermAsInterrupt:
+    """While active, SIGTERM does what SIGINT (Ctrl-C) would do at that moment.
+
+    The handler calls the SIGINT handler in force when the signal arrives: a solve's
+    :class:`SigintCatcher` then records the stop and returns its incumbent, a sweep
+    finishes the row it is writing; Python's default handler raises KeyboardInterrupt.
+    Only the main thread swaps handlers, and an ignored SIGTERM stays ignored.
+
+    Attributes
+    ----------
+    received : bool
+        A SIGTERM arrived while active (the command line then exits 143, not 130).
+    """
+
+    def __init__(self):
+        self.received = False
+        self._installed = False
+        self._previous = None
+
+    def on_sigterm(self, signum, frame):
+        self.received = True
+        handler = signal.getsignal(signal.SIGINT)
+        if callable(handler) and handler is not signal.default_int_handler:
+            handler(signal.SIGINT, frame)
+        else:  # the default handler, or SIGINT ignored (nohup): a SIGTERM still stops
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        main = threading.current_thread() is threading.main_thread()
+        if main and hasattr(signal, "SIGTERM") and signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
+            self._previous = signal.signal(signal.SIGTERM, self.on_sigterm)
+            self._installed = True
+        return self
+
+    def __exit__(self, *exc):
+        if self._installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if self._previous is None else self._previous)
+            self._installed = False
+        return False

@@ -27,13 +27,14 @@ The ``milpgrasp`` command configures a stderr handler from ``-v``/``-q``
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from collections.abc import Callable
-from typing import TextIO
+from typing import Any, TextIO
 
 __all__ = [
     "LOGGER_NAME", "TRACE", "get_logger", "progress", "solver_log_callback", "solver_log_enabled",
-    "ForwardRecords", "emit_log_line", "configure_cli", "unconfigure_cli", "cli_level",
+    "ForwardRecords", "emit_log_line", "configure_cli", "unconfigure_cli", "cli_level", "CommandStdout",
 ]
 
 LOGGER_NAME = "milpgrasp"
@@ -267,3 +268,126 @@ def unconfigure_cli(handler: logging.Handler) -> None:
     logger.removeHandler(handler)
     logger.setLevel(getattr(handler, "_milpgrasp_saved_level", logging.NOTSET))
 
+
+
+class _PipeSafe:
+    """A stream whose writes end quietly once its reader has gone (a closed pipe).
+
+    After the first ``BrokenPipeError`` every later write is dropped, and the file
+    descriptor under the stream is pointed at the null device, so that the interpreter's
+    own flush at exit has nowhere to fail either.
+    """
+
+    def __init__(self, stream: Any, owner: CommandStdout) -> None:
+        self._stream = stream
+        self._owner = owner
+
+    def _guarded(self, call: Callable[[], Any], default: Any = None) -> Any:
+        if self._owner.broken:
+            return default
+        try:
+            return call()
+        except BrokenPipeError:
+            self._owner.pipe_closed(self._stream)
+            return default
+
+    def write(self, data: Any) -> int:
+        return self._guarded(lambda: self._stream.write(data), len(data))
+
+    def writelines(self, lines: Any) -> None:
+        self._guarded(lambda: self._stream.writelines(lines))
+
+    def flush(self) -> None:
+        self._guarded(self._stream.flush)
+
+    @property
+    def buffer(self) -> _PipeSafe:
+        return _PipeSafe(self._stream.buffer, self._owner)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+class CommandStdout:
+    """stdout for one command-line run: the result only, and a closed pipe ends quietly.
+
+    While active (``with CommandStdout():``), ``sys.stdout`` is a stream that only the
+    command writes to: when the process's stdout is a real file descriptor, that stream
+    writes to a copy of it, and descriptor 1 itself points at stderr, so that whatever a
+    compiled library prints there (HiGHS's C++ warnings, a banner) lands on stderr and
+    cannot break ``--json -``. Writes after the reader closed the pipe
+    (``milpgrasp select --json - | head -1``) are dropped without an error
+    (:attr:`broken` says so). Everything is put back on exit.
+    """
+
+    def __init__(self) -> None:
+        self.broken = False
+        self._saved_stdout: Any = None
+        self._copy: int | None = None
+        self._stream: Any = None
+
+    def pipe_closed(self, stream: Any) -> None:
+        """The reader has gone: drop further output, and park the descriptor on /dev/null."""
+        self.broken = True
+        for candidate in (stream, getattr(stream, "raw", None)):
+            try:
+                fd = candidate.fileno()
+            except (AttributeError, OSError, ValueError):
+                continue
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, fd)
+                os.close(devnull)
+            except OSError:
+                pass
+            break
+
+    def __enter__(self) -> CommandStdout:
+        self._saved_stdout = sys.stdout
+        stream = sys.stdout
+        try:
+            real = sys.stdout.fileno() == 1 and sys.stderr.fileno() == 2
+        except (AttributeError, OSError, ValueError):  # a test's capture object, or no stdout at all
+            real = False
+        if real:
+            try:
+                sys.stdout.flush()
+            except BrokenPipeError:
+                self.broken = True
+            self._copy = os.dup(1)
+            stream = os.fdopen(self._copy, "w", encoding=getattr(sys.stdout, "encoding", None) or "utf-8",
+                               errors=getattr(sys.stdout, "errors", None) or "strict",
+                               buffering=1 if getattr(sys.stdout, "line_buffering", False) else -1, closefd=False)
+            self._stream = stream
+            os.dup2(2, 1)
+        sys.stdout = _PipeSafe(stream, self)  # type: ignore[assignment]  # a proxy with the stream's methods
+        return self
+
+    def __exit__(self, *exc: object) -> bool:
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
+        if self._copy is not None:
+            _flush_c_stdio()
+            os.dup2(self._copy, 1)
+            try:
+                self._stream.close()
+            except BrokenPipeError:
+                pass
+            os.close(self._copy)
+            self._copy = None
+            if self.broken:
+                self.pipe_closed(self._saved_stdout)
+        sys.stdout = self._saved_stdout
+        return False
+
+
+def _flush_c_stdio() -> None:
+    """Flush C's stdio buffers (what a compiled library printed), where ctypes can."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):  # pragma: no cover - no libc to ask
+        pass

@@ -6,17 +6,23 @@ parsed arguments returning an exit status). Subcommand modules import heavy
 dependencies inside ``run`` only, so that ``milpgrasp --help`` stays fast.
 
 Errors of the user's making (bad input, missing files, a missing optional layer) end in
-a one-line message on stderr and exit status 2, never a traceback.
+a one-line message on stderr and exit status 2, never a traceback; a mistyped option or
+choice gets a "did you mean" (:mod:`difflib`). The exit status follows one rule for every
+subcommand (:data:`milpgrasp.commands.EXIT_RULE`, printed by every ``--help``). SIGTERM is
+handled as Ctrl-C (the result is still written), with exit status 143. stdout carries the
+result only (:class:`milpgrasp._logging.CommandStdout`).
 """
 
 import argparse
+import difflib
 import re
 import sys
 from importlib import import_module
 
 from . import __version__
+from .commands import EXIT_INTERRUPTED, EXIT_RULE, EXIT_TERMINATED, EXIT_USAGE
 
-__all__ = ["main", "build_parser", "flag_message"]
+__all__ = ["main", "build_parser", "flag_message", "suggest"]
 
 SUBCOMMANDS = ("select", "tow", "bench", "plot")
 
@@ -28,13 +34,38 @@ def _add_output_options(p):
                    help="stderr shows errors and the warnings that matter only (no progress bar)")
 
 
+def suggest(word, choices):
+    """`` (did you mean X?)`` for the closest of `choices` to `word`, or ``""``."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with "did you mean" for mistyped options and choices."""
+
+    def _option_strings(self):
+        return [s for action in self._actions for s in action.option_strings if s.startswith("--")]
+
+    def error(self, message):
+        unknown = re.match(r"unrecognized arguments: (.*)", message)
+        if unknown:
+            hints = [suggest(word.split("=", 1)[0], self._option_strings())
+                     for word in unknown.group(1).split() if word.startswith("-")]
+            message += "".join(h for h in hints if h)
+        choice = re.match(r"argument (\S+): invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if choice:
+            options = [c.strip().strip("'") for c in choice.group(3).split(",")]
+            message += suggest(choice.group(2), options)
+        super().error(message)
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="milpgrasp",
         description="Choose contact points (grasps, fixtures, towing vehicles) that hold an object securely.",
     )
     parser.add_argument("--version", action="version", version=f"milpgrasp {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
         try:
             module = import_module(f"milpgrasp.commands.{name}")
@@ -42,7 +73,9 @@ def build_parser():
             if exc.name == f"milpgrasp.commands.{name}":
                 continue
             raise
-        _add_output_options(module.register(subparsers))
+        sub = module.register(subparsers)
+        _add_output_options(sub)
+        sub.epilog = (sub.epilog or "").rstrip("\n") + "\n\n" + EXIT_RULE
     return parser
 
 
@@ -67,6 +100,10 @@ def flag_message(message, flags, rewrites=()):
     text = re.sub(r"`([A-Za-z_][A-Za-z0-9_]*)`", flag, text)
     text = re.sub(r"\b([a-z_]+)=True\b", lambda m: f"`{flags[m.group(1)]}`" if m.group(1) in flags else m.group(0),
                   text)
+    # a hint in Python words (use scheme='surface') in the command line's (use `--scheme surface`)
+    text = re.sub(r"\b([a-z_]+)='([^']*)'",
+                  lambda m: f"`{flags[m.group(1)].split('/')[-1]} {m.group(2)}`"
+                  if flags.get(m.group(1), "").startswith("-") else m.group(0), text)
     return text
 
 
@@ -80,26 +117,33 @@ def main(argv=None):
 
 
 def _main(argv):
-    from ._logging import configure_cli, unconfigure_cli
+    from ._interrupt import TermAsInterrupt
+    from ._logging import CommandStdout, configure_cli, unconfigure_cli
 
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "run", None) is None:
         parser.print_help()
-        return 2
+        return EXIT_USAGE
     handler = configure_cli(args.verbose, args.quiet, command=args.command)
     module = import_module(f"milpgrasp.commands.{args.command}")
+    term = TermAsInterrupt()
     try:
-        return int(args.run(args) or 0)
-    except KeyboardInterrupt:
-        print("milpgrasp: interrupted", file=sys.stderr)
-        return 130
-    except (ValueError, TypeError, OSError, ImportError, MemoryError) as exc:
-        text = flag_message(exc, getattr(module, "FLAGS", {}), getattr(module, "REWRITES", ()))
-        print(f"milpgrasp {args.command}: error: {text}", file=sys.stderr)
-        return 2
+        with term, CommandStdout():
+            try:
+                status = int(args.run(args) or 0)
+            except KeyboardInterrupt:
+                print(f"milpgrasp {args.command}: {'terminated' if term.received else 'interrupted'}", file=sys.stderr)
+                status = EXIT_INTERRUPTED
+            except (ValueError, TypeError, OSError, ImportError, MemoryError) as exc:
+                text = flag_message(exc, getattr(module, "FLAGS", {}), getattr(module, "REWRITES", ()))
+                print(f"milpgrasp {args.command}: error: {text}", file=sys.stderr)
+                status = EXIT_USAGE
     finally:
         unconfigure_cli(handler)
+    if status == EXIT_INTERRUPTED and term.received:
+        return EXIT_TERMINATED  # SIGTERM, handled as Ctrl-C
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,13 +30,43 @@ if TYPE_CHECKING:
     from .contacts import ContactSet
     from .objects import RigidObject
 
-__all__ = ["plot_selection", "best_view", "selection_title"]
+__all__ = ["plot_selection", "best_view", "selection_title", "quality_text"]
 
 _METRIC_LABEL = {"qinf": "Q∞", "q1": "Q1"}
 
 
 def _short(x: float | None) -> str:
     return "none" if x is None else format(float(x), ".4g")
+
+
+def quality_text(quality: float | tuple[float, float], *, exact: bool | None = None) -> str:
+    """The true quality as the summary of ``milpgrasp select`` and a plot's title spell it.
+
+    Parameters
+    ----------
+    quality : float or (float, float)
+        The true quality, or its certified bracket ``(lower, upper)``.
+    exact : bool, optional
+        The quality is exact (:attr:`milpgrasp.SelectionResult.exact`): the lower end is
+        the value, whatever rounding left in the upper one (``(0, 4.96e-16)`` is ``0``).
+
+    Returns
+    -------
+    str
+        ``"0.3912 (exact)"``, or ``"in [0.38, 0.41] (certified)"`` for a bracket.
+
+    Examples
+    --------
+    >>> quality_text((0.0, 4.959e-16), exact=True)
+    '0 (exact)'
+    >>> quality_text((0.38, 0.41), exact=False)
+    'in [0.38, 0.41] (certified)'
+    """
+    q = np.asarray(quality, dtype=np.float64)
+    if q.ndim == 0 or exact:
+        return _short(float(np.ravel(q)[0])) + (" (exact)" if exact else "")
+    lo, hi = (float(v) for v in q)
+    return f"in [{_short(lo)}, {_short(hi)}] (certified)"
 
 
 def selection_title(
@@ -97,13 +127,7 @@ def selection_title(
     elif status is not None:
         answer.append(str(status))
     if quality is not None:
-        q = np.asarray(quality, dtype=np.float64)
-        if q.ndim == 0 or (exact and q.ndim == 1 and q[0] == q[-1]):
-            value = float(np.ravel(q)[0])
-            answer.append(f"quality {_short(value)}" + (" (exact)" if exact else ""))
-        else:
-            lo, hi = (float(v) for v in q)
-            answer.append(f"quality in [{_short(lo)}, {_short(hi)}]" + ("" if exact else " (certified)"))
+        answer.append("quality " + quality_text(quality, exact=exact))  # as the summary spells it
     if force_closure is False:
         answer.append("not force closure")
     return "\n".join(line for line in (", ".join(head), ", ".join(answer)) if line)
@@ -160,6 +184,7 @@ def plot_selection(
     gravity: ArrayLike | None = None,
     mu: float | None = None,
     dpi: int = 120,
+    ax: Any = None,
     **title_pieces: Any,
 ) -> Figure:
     """Draw `obj` with its candidate contacts and the `selected` ones with their normals.
@@ -170,8 +195,9 @@ def plot_selection(
     contacts : ContactSet
         The candidates (indices in `selected` refer to them).
     selected : sequence of int, default ()
-    path : str or path-like, optional
-        Write the figure there (PNG by the file's extension) and close it.
+    path : str or path-like or binary file, optional
+        Write the figure there (the format by the file's extension; PNG for a file
+        object) and close it.
     title : str, optional
         Default :func:`selection_title` of `title_pieces` (none: no title).
     show_candidates : bool, default True
@@ -185,6 +211,10 @@ def plot_selection(
         Friction coefficient: draw the friction cone (half-angle ``atan(mu)``) about the
         inward normal of each chosen contact. None or 0: normals only.
     dpi : int, default 120
+    ax : matplotlib Axes, optional
+        Draw into this axes of an existing figure (a 2-D axes for a planar object, a 3-D
+        one, ``projection="3d"``, for a mesh: one view, from `view` or the best one)
+        instead of a new figure; the title is then the axes' title.
     **title_pieces
         ``name``, ``method``, ``status``, ``k``, ``metric``, ``quality``, ``exact``,
         ``force_closure``, ``friction``, passed to :func:`selection_title` with `mu`
@@ -210,7 +240,21 @@ def plot_selection(
     if mu is not None and not (np.isfinite(mu) and mu >= 0):
         raise ValueError(f"`mu` must be a finite number >= 0, got {mu!r}")
     cone = float(mu) if mu else None
-    if obj.is_planar:
+    if ax is not None:
+        three_d = getattr(ax, "name", "") == "3d"
+        if obj.is_planar == three_d:
+            raise ValueError("`ax` must be a 2-D axes for a planar object and a 3-D axes (projection='3d') "
+                             f"for a mesh; got a {'3-D' if three_d else '2-D'} axes for a "
+                             f"{'planar object' if obj.is_planar else 'mesh'}")
+        fig = ax.figure
+        if obj.is_planar:
+            _draw_planar(ax, obj, contacts, sel, show_candidates, cone)
+        else:
+            if view is None:
+                view = best_view(contacts.normals[sel] if sel.size else contacts.normals)
+            _draw_mesh_view(ax, plt, obj, contacts, sel, show_candidates, view[0], view[1], gravity, legend=True,
+                            mu=cone)
+    elif obj.is_planar:
         fig = _plot_planar(plt, obj, contacts, sel, show_candidates, cone)
     else:
         fig = _plot_mesh(plt, obj, contacts, sel, show_candidates, view, gravity, cone)
@@ -220,10 +264,14 @@ def plot_selection(
         title = selection_title(**title_pieces, mu=mu if friction not in (None, "none", "frictionless") else None,
                                 gravity=None)
     if title:
-        fig.suptitle(title, fontsize=10.5)
+        if ax is not None:
+            ax.set_title(title, fontsize=9)
+        else:
+            fig.suptitle(title, fontsize=10.5)
     if path is not None:
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
+        if ax is None:  # a figure of the caller's stays open
+            plt.close(fig)
     return fig
 
 
@@ -249,6 +297,15 @@ def _plot_planar(
     mu: float | None = None,
 ) -> Figure:
     fig, ax = plt.subplots(figsize=(6.5, 6))
+    _draw_planar(ax, obj, contacts, sel, show_candidates, mu)
+    fig.tight_layout()
+    return fig
+
+
+def _draw_planar(
+    ax: Any, obj: RigidObject, contacts: ContactSet, sel: NDArray[np.int64], show_candidates: bool,
+    mu: float | None = None,
+) -> None:
     polygon = obj.vertices  # a planar object's vertices are its polygon
     poly = np.vstack([polygon, polygon[:1]])
     ax.fill(poly[:, 0], poly[:, 1], color="0.85", edgecolor="0.3", linewidth=1.2)
@@ -276,8 +333,6 @@ def _plot_planar(
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    return fig
 
 
 def _plot_mesh(
