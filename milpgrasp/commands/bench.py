@@ -3,6 +3,8 @@
 import json
 import sys
 
+from . import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, check_output, positive_seconds
+
 HELP = "run a solver comparison sweep (objects x k x methods x seeds), resumable"
 
 EPILOG = """\
@@ -17,8 +19,11 @@ examples:
 Rerunning the same command skips the runs already in the results file. One sweep at a
 time holds a results file: a second one refuses (exit 2), or waits with --wait. Lines of
 the file that are not results rows go to RESULTS.quarantine; a file with no results row
-is refused untouched. Ctrl-C stops the sweep with exit status 130; the runs that were in
-flight have no row and run on the next invocation. Guarantees: docs/guarantees.md.
+is refused untouched. Ctrl-C (or SIGTERM) stops the sweep; the runs that were in flight
+have no row and run on the next invocation. Exit status 1 here means that every run of
+this invocation ended in status 'error'. Friction settings: frictionless, coulomb:MU,
+pyramid:MU:EDGES, softfinger:MU:TORSION ('none' and 'soft' accepted for one release).
+Guarantees: docs/guarantees.md.
 """
 
 
@@ -36,7 +41,8 @@ def register(subparsers):
     p.add_argument("--metrics", help="qinf and/or q1 (default qinf)")
     p.add_argument("--frictions", help="frictionless, coulomb:MU, pyramid:MU:EDGES, softfinger:MU:TORSION")
     p.add_argument("--gravity", help="gravity magnitudes (default 0)")
-    p.add_argument("--candidates", type=int, help="candidate contacts per instance (default 100)")
+    p.add_argument("--candidates", type=int,
+                   help="candidate contacts per instance (default 100; `n_candidates` in the Python API)")
     p.add_argument("--resolution", type=int, help="direction grid resolution n (default 3)")
     p.add_argument(
         "--option",
@@ -46,7 +52,8 @@ def register(subparsers):
         metavar="[METHOD.]KEY=VALUE",
         help="a method option (VALUE parsed as JSON when it can be), repeatable",
     )
-    p.add_argument("--time-limit", type=float, help="time limit in seconds for every method that takes one")
+    p.add_argument("--time-limit", type=positive_seconds, metavar="SECONDS",
+                   help="time limit in seconds (> 0) for every method that takes one")
     p.add_argument("--results", help="JSON-lines results file (default: the config's, else results.jsonl)")
     p.add_argument("--workers", type=int, help="local worker processes (default: number of CPUs)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS instead")
@@ -107,7 +114,12 @@ def _forget_handled_interrupt():
 
 
 def run(args):
+    import warnings
+
+    from .._logging import get_logger
     from ..sweeps import Sweep, SweepInterrupted, load_config, run_sweep
+
+    log = get_logger("milpgrasp.commands.bench")
 
     config = load_config(args.config) if args.config else {}
     for name in ("models", "k", "methods", "seeds", "metrics", "frictions", "gravity", "candidates", "resolution"):
@@ -127,9 +139,16 @@ def run(args):
     config.pop("results", None)
     if not args.config and not all(key in config for key in ("models", "k", "methods")):
         raise ValueError("give a CONFIG file or at least --models, --k and --methods")
-    sweep = Sweep.from_config(config)
+    check_output(results, "--results", stdout=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FutureWarning)
+        sweep = Sweep.from_config(config)
+    for w in caught:  # an old spelling: said in the command's words, once
+        log.warning(str(w.message).replace("config key", "key"), extra={"important": True})
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"`--workers` must be >= 1, got {args.workers}")
+    if args.threads is not None and args.threads < 1:
+        raise ValueError(f"`--threads` must be >= 1, got {args.threads}")
     if args.dry_run:
         from ..sweeps.results import pending_runs
 
@@ -138,7 +157,7 @@ def run(args):
         for spec in pending:
             print(f"{spec.key}  {spec.label()}")
         print(f"{len(pending)} of {len(runs)} runs pending ({results})", file=sys.stderr)
-        return 0
+        return EXIT_OK
     try:
         rows = run_sweep(
             sweep,
@@ -157,7 +176,11 @@ def run(args):
             file=sys.stderr,
         )
         _forget_handled_interrupt()
-        return 130
+        return EXIT_INTERRUPTED
     errors = sum(row["status"] == "error" for row in rows)
     print(f"{len(rows)} runs written to {results}" + (f" ({errors} with status 'error')" if errors else ""))
-    return 0
+    if rows and errors == len(rows):
+        log.warning(f"every run ended in status 'error' (the first: {rows[0].get('message', '')})",
+                    extra={"important": True})
+        return EXIT_FAILED
+    return EXIT_OK

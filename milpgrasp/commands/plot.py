@@ -34,9 +34,12 @@ def register(subparsers):
 def run(args):
     from pathlib import Path
 
+    from . import check_output
+
     from ..sweeps import read_results
     from ..figures import plot_results
 
+    check_output(args.out, "--out", stdout=False, directory=True)
     if not Path(args.results).is_file():
         raise FileNotFoundError(f"results file {args.results!r} does not exist")
     rows = read_results(args.results)

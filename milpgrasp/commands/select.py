@@ -218,6 +218,9 @@ def _friction_settings(args, warn):
 
 def _check_arguments(args):
     """Everything that can be refused before loading the mesh and solving (exit status 2)."""
+    from ..solvers import check_extra
+
+    check_extra(args.method)  # cvxpy, pyomo: the extra to install
     check_output(args.json, "--json")
     check_output(args.plot, "--plot", suffixes=_PLOT_SUFFIXES)
     if is_stdout(args.json) and is_stdout(args.plot):

@@ -1,13 +1,14 @@
 """``milpgrasp tow``: where should aerial vehicles fly to carry a payload (Section 8)."""
 
+from . import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, check_output, is_stdout, positive_seconds
+
 HELP = "place aerial vehicles that tow a payload on ropes (the paper's Section 8)"
 
 EPILOG = """\
 Forces are in units of one vehicle's maximum thrust: k vehicles can never lift a weight above k.
 Several --load values are planned one after the other and drawn side by side (the paper's Figure 6).
-Exit status 0 when every chosen arrangement can hold its load, 1 when some cannot, 2 on bad input,
-130 when interrupted (Ctrl-C: the plans found so far are still printed and written; loads not
-reached are skipped).
+Exit status 1 here means that some chosen arrangement cannot lift its load. Ctrl-C (or SIGTERM)
+stops: the plans found so far are still printed and written; loads not reached are skipped.
 
 examples:
   milpgrasp tow --vehicles 4 --load 0.4 3.6 --plot towing.png
@@ -40,7 +41,8 @@ def register(subparsers):
                    help="payload weight(s) in vehicle-thrust units (default 1.0)")
     p.add_argument("--acceleration", type=float, nargs=3, metavar=("AX", "AY", "AZ"),
                    help="expected payload acceleration in units of g (adds inertial load)")
-    p.add_argument("--candidates", type=int, default=60, help="candidate positions on the hemisphere (default 60)")
+    p.add_argument("--candidates", type=int, default=60,
+                   help="candidate positions on the hemisphere (default 60; `n_candidates` in the Python API)")
     p.add_argument("--radius", type=float, default=4.0, help="hemisphere radius (default 4.0)")
     p.add_argument("--min-elevation", type=float, default=20.0, help="lowest ring's elevation in degrees (default 20)")
     p.add_argument("--ropes", default="corners", choices=("corners", "center", "pair", "triangle"),
@@ -52,13 +54,14 @@ def register(subparsers):
     p.add_argument("--force-scale", type=float, default=0.5, help="expected force disturbance (default 0.5)")
     p.add_argument("--torque-scale", type=float, default=0.5, help="expected torque disturbance (default 0.5)")
     p.add_argument("--method", default="saturate+polish", help="selection method (default saturate+polish)")
-    p.add_argument("--time-limit", type=float, help="time limit in seconds (methods that take one)")
+    p.add_argument("--time-limit", type=positive_seconds, metavar="SECONDS",
+                   help="time limit in seconds, > 0 (methods that take one)")
     p.add_argument("--seed", type=int, help="random seed (methods that take an rng)")
     p.add_argument("--refine", type=int, default=10, help="cutting-direction rounds for the lift check (default 10)")
     p.add_argument("--min-separation", type=float, metavar="DISTANCE",
                    help="no two vehicles closer than DISTANCE (same units as --radius; default: no minimum)")
-    p.add_argument("--plot", metavar="FILE", help="draw the arrangement(s) to FILE (PNG, PDF, SVG)")
-    p.add_argument("--json", metavar="FILE", help="write the plan(s) to FILE as JSON")
+    p.add_argument("--plot", metavar="FILE", help="draw the arrangement(s) to FILE (PNG, PDF, SVG; '-': a PNG on stdout)")
+    p.add_argument("--json", metavar="FILE", help="write the plan(s) to FILE as JSON ('-': stdout)")
     p.set_defaults(run=run)
     return p
 
@@ -81,14 +84,33 @@ def _method_options(method, args):
 
 def run(args):
     import json
+    import sys
     import warnings
 
     import numpy as np
 
     from .. import towing
 
+    from .select import _PLOT_SUFFIXES
+
     if not args.load:
         raise ValueError("`--load` needs at least one weight")
+    check_output(args.json, "--json")
+    check_output(args.plot, "--plot", suffixes=_PLOT_SUFFIXES)
+    if is_stdout(args.json) and is_stdout(args.plot):
+        raise ValueError("`--json` and `--plot` cannot both be stdout ('-')")
+    to_stdout = is_stdout(args.json) or is_stdout(args.plot)
+
+    def say(text):
+        # the summary: stdout, unless stdout carries the JSON or the picture; -q quiets stderr only
+        if not to_stdout:
+            print(text, file=sys.stdout)
+        elif not args.quiet:
+            print(text, file=sys.stderr)
+
+    from ..solvers import check_extra
+
+    check_extra(args.method)  # an unknown method, or one whose extra is missing: refused before any solve
     options = _method_options(args.method, args)
     points = towing.attachment_points(args.ropes, size=args.size)
     from ..result import Status
@@ -107,12 +129,12 @@ def run(args):
             )
         plans.append(plan)
         elev = ", ".join(f"{e:.1f}" for e in np.degrees(plan.elevations))
-        print(f"load {weight:g}: {args.vehicles} vehicles at candidates {plan.selected.tolist()} "
+        say(f"load {weight:g}: {args.vehicles} vehicles at candidates {plan.selected.tolist()} "
               f"(elevations {elev} deg, mean {np.degrees(plan.mean_elevation):.1f} deg)")
         if args.min_separation is not None and args.vehicles > 1:
-            print(f"  closest pair of vehicles {plan.closest_distance:.4g} apart "
+            say(f"  closest pair of vehicles {plan.closest_distance:.4g} apart "
                   f"(--min-separation {args.min_separation:g})")
-        print(f"  margin {plan.margin:.4g}, lift capacity {plan.lift_ratio:.4g} x load, "
+        say(f"  margin {plan.margin:.4g}, lift capacity {plan.lift_ratio:.4g} x load, "
               f"status {plan.result.status.value}, {plan.result.wall_time:.3g} s"
               + ("" if plan.can_lift else "  ** CANNOT LIFT: use more vehicles or a lighter load **"))
         if plan.result.status is Status.INTERRUPTED:
@@ -124,23 +146,32 @@ def run(args):
             "min_separation": args.min_separation,
             "plans": [p.to_dict() for p in plans],
         }
-        with open(args.json, "w") as fh:
-            json.dump(payload, fh, indent=2)
-        print(f"wrote {args.json}")
+        if is_stdout(args.json):
+            json.dump(payload, sys.stdout, indent=2)
+            sys.stdout.write("\n")
+            sys.stdout.flush()
+        else:
+            with open(args.json, "w") as fh:
+                json.dump(payload, fh, indent=2)
+            say(f"wrote {args.json}")
     if args.plot:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig = towing.plot_arrangements(plans, path=args.plot)
+        fig = towing.plot_arrangements(plans, path=None if is_stdout(args.plot) else args.plot)
+        if is_stdout(args.plot):
+            fig.savefig(sys.stdout.buffer, format="png")
+            sys.stdout.flush()
+        else:
+            say(f"wrote {args.plot}")
         plt.close(fig)
-        print(f"wrote {args.plot}")
     if interrupted:
         from .._logging import get_logger
 
         get_logger("milpgrasp.commands.tow").warning(
             f"interrupted: planned {len(plans)} of {len(args.load)} loads, the last one with the best arrangement "
-            "found before Ctrl-C", extra={"important": True})
-        return 130
-    return 0 if all(p.can_lift for p in plans) else 1
+            "found before the stop (Ctrl-C or SIGTERM)", extra={"important": True})
+        return EXIT_INTERRUPTED
+    return EXIT_OK if all(p.can_lift for p in plans) else EXIT_FAILED

@@ -301,6 +301,9 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
         for block in blocks:
             block.deactivate()
         opt.set_instance(model)
+        # HiGHS's log routed before the rows are loaded: its warnings about tiny coefficients
+        # ("HighsSparseMatrix ... at/below tolerance") went to the console, i.e. stdout
+        _highs.route_log(opt._solver_model, verbose=verbose, level=logging.DEBUG)
         for block in blocks:
             block.activate()
             rows = list(block.values())
@@ -318,8 +321,7 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     # its solve(), the instance's run() standing for the run just made. (Pyomo's solve()
     # would run HiGHS on this thread, where Ctrl-C waits for presolve and the root LP,
     # and capture file descriptors 1 and 2 meanwhile, swallowing the log.)
-    highs = opt._solver_model
-    _highs.route_log(highs, verbose=verbose, level=logging.DEBUG)
+    highs = opt._solver_model  # its log already routed (above)
     highs_rel, highs_abs = highs_gaps(problem, rel_gap, abs_gap)
     highs.setOptionValue("mip_rel_gap", float(highs_rel))
     highs.setOptionValue("mip_abs_gap", float(highs_abs))

@@ -23,7 +23,7 @@ from ..result import SelectionResult, Status, make_result, table_results  # noqa
 
 __all__ = [
     "solve", "methods", "method_info", "method_options", "MethodInfo", "make_result",
-    "DEFAULT_METHOD", "EXACT_METHODS", "HEURISTIC_METHODS", "QualityWarning",
+    "DEFAULT_METHOD", "EXACT_METHODS", "HEURISTIC_METHODS", "QualityWarning", "check_extra",
 ]
 
 @dataclass(frozen=True)
@@ -43,6 +43,9 @@ class MethodInfo:
     conflicts : bool
         True when the method honours a problem's conflicts itself; :func:`solve` runs the
         others through :func:`milpgrasp.solvers.conflicts.solve_with_conflicts`.
+    extra : str or None
+        The optional dependency (``pip install "milpgrasp[EXTRA]"``) the method needs, an
+        importable module of the same name; None for the core methods.
     """
 
     name: str
@@ -50,6 +53,7 @@ class MethodInfo:
     exact: bool
     metrics: tuple[str, ...] = ("qinf", "q1")
     conflicts: bool = True
+    extra: str | None = None
 
 
 _REGISTRY = {
@@ -66,8 +70,8 @@ _REGISTRY = {
         MethodInfo("dsearch", "milpgrasp.solvers.dsearch:direction_search", exact=True, conflicts=False),
         MethodInfo("milp", "milpgrasp.solvers.milp:milp", exact=True),
         MethodInfo("cover", "milpgrasp.solvers.milp:cover", exact=True, metrics=("q1",)),
-        MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True),
-        MethodInfo("pyomo", "milpgrasp.modeling.pyomo_model:solve_pyomo", exact=True),
+        MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True, extra="cvxpy"),
+        MethodInfo("pyomo", "milpgrasp.modeling.pyomo_model:solve_pyomo", exact=True, extra="pyomo"),
         MethodInfo("brute", "milpgrasp.solvers.brute:brute_force", exact=True),
     )
 }
@@ -176,7 +180,32 @@ def solve(
         return _interrupted_before_a_set(problem, method_info(method))
 
 
+def check_extra(method: str) -> None:
+    """ImportError naming the optional extra when `method` needs a package that is not installed.
+
+    Examples
+    --------
+    >>> check_extra("saturate")  # a core method: nothing to install
+    """
+    info = method_info(method)
+    if info.extra is None:
+        return
+    import sys
+    from importlib.util import find_spec
+
+    try:
+        missing = sys.modules.get(info.extra, True) is None or find_spec(info.extra) is None
+    except (ImportError, ValueError):  # a module blocked or half made
+        missing = True
+    if missing:
+        raise ImportError(
+            f"method {info.name!r} needs the optional package {info.extra}: "
+            f"pip install \"milpgrasp[{info.extra}]\" (or pip install {info.extra})"
+        )
+
+
 def _solve(problem, method, polish, directions, options):
+    check_extra(method)
     func = _resolve(method)
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
@@ -242,7 +271,7 @@ def _warn_no_closure(problem: SelectionProblem) -> None:
             f"{geometry.dim}: force closure needs at least {geometry.dim + 1}, so every set has true "
             "quality 0; choose a larger `k` or a friction model",
             QualityWarning,
-            stacklevel=3,
+            stacklevel=4,  # the caller of solve(): _warn_no_closure <- _solve <- solve <- caller
         )
 
 

@@ -6,11 +6,13 @@ The configuration schema is in the docstring of :mod:`milpgrasp.sweeps`.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import itertools
 import json
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,6 +82,30 @@ def parse_k(value: int | str | Sequence[int], name: str = "k", *, low: int = 1) 
 
 
 _FRICTION_ARITY = {"frictionless": 0, "coulomb": 1, "pyramid": 2, "softfinger": 2}
+#: Friction kinds accepted for one release, with a FutureWarning (``milpgrasp select`` spelt them so).
+_OLD_FRICTION_KINDS = {"none": "frictionless", "soft": "softfinger"}
+#: Config keys accepted under the Python API's name, for one release: API name -> config key.
+_OLD_CONFIG_KEYS = {"n_candidates": "candidates"}
+
+
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def canonical_friction_setting(text: str) -> str:
+    """`text` (a friction setting) with an old kind (``none``, ``soft``) renamed, with a FutureWarning.
+
+    Only the kind is rewritten (``"soft:0.5:0.1"`` -> ``"softfinger:0.5:0.1"``): the
+    parameters are kept as written, so that run keys of existing results files stay the same.
+    """
+    kind, sep, rest = str(text).strip().lower().partition(":")
+    if kind in _OLD_FRICTION_KINDS:
+        new = _OLD_FRICTION_KINDS[kind]
+        warnings.warn(f"friction {kind!r} is the old spelling of {new!r}; it is accepted in this release only",
+                      FutureWarning, stacklevel=3)
+        return new + sep + rest
+    return str(text).strip().lower()
 
 
 def parse_friction(text: str) -> tuple[str, tuple[float, ...]]:
@@ -91,10 +117,11 @@ def parse_friction(text: str) -> tuple[str, tuple[float, ...]]:
     if not isinstance(text, str):
         raise TypeError(f"`frictions` entries must be strings such as 'coulomb:0.5', got {text!r}")
     kind, *params = text.strip().lower().split(":")
+    kind = _OLD_FRICTION_KINDS.get(kind, kind)
     if kind not in _FRICTION_ARITY or len(params) != _FRICTION_ARITY[kind]:
         raise ValueError(
             "`frictions` entries must be 'frictionless', 'coulomb:MU', 'pyramid:MU:EDGES' or "
-            f"'softfinger:MU:TORSIONAL_MU'; got {text!r}"
+            f"'softfinger:MU:TORSIONAL_MU'; got {text!r}" + _did_you_mean(kind, list(_FRICTION_ARITY))
         )
     try:
         values: list[float] = [float(p) for p in params]
@@ -266,6 +293,7 @@ class Sweep:
         if unknown:
             raise ValueError(
                 f"unknown method(s) {', '.join(map(repr, unknown))} in `methods`; valid: {', '.join(map(repr, registry))}"
+                + _did_you_mean(unknown[0], registry)
             )
         self.models = [str(m).strip() for m in _as_list(models, "models", str)]
         known = _known_models()
@@ -277,7 +305,7 @@ class Sweep:
             )
         self.seeds = parse_k(seeds, "seeds", low=0)
         self.metrics = [check_choice(m.strip() if isinstance(m, str) else m, "metrics", METRICS) for m in _as_list(metrics, "metrics", str)]
-        self.frictions = [str(f).strip().lower() for f in _as_list(frictions, "frictions", str)]
+        self.frictions = [canonical_friction_setting(f) for f in _as_list(frictions, "frictions", str)]
         for f in self.frictions:
             parse_friction(f)
         grav = gravity.split(",") if isinstance(gravity, str) else _as_list(gravity, "gravity", float)
@@ -304,11 +332,16 @@ class Sweep:
             if bad:
                 raise ValueError(
                     f"`options.{name}`: unknown option(s) {', '.join(bad)} for method {name!r}; "
-                    f"valid: {', '.join(sorted(accepted[name])) or 'none'}"
+                    f"valid: {', '.join(sorted(accepted[name])) or 'none'}" + _did_you_mean(bad[0], sorted(accepted[name]))
                 )
         for opt in common:
             if not any(opt in accepted[m] for m in self.methods):
-                raise ValueError(f"`options`: no method of the sweep accepts option `{opt}`")
+                every = sorted(set().union(*accepted.values()))
+                raise ValueError(f"`options`: no method of the sweep accepts option `{opt}`" + _did_you_mean(opt, every))
+        limit = common.get("time_limit")
+        if limit is not None and not (isinstance(limit, (int, float)) and not isinstance(limit, bool)
+                                      and np.isfinite(limit) and limit > 0):
+            raise ValueError(f"`options.time_limit` must be a positive number of seconds, got {limit!r}")
         return {"common": common, "per_method": per_method, "accepted": accepted}
 
     def method_options(self, method: str) -> dict[str, Any]:
@@ -351,9 +384,18 @@ class Sweep:
         """A sweep from a dict read from a config file (schema: :mod:`milpgrasp.sweeps`)."""
         if not isinstance(config, dict):
             raise ValueError("the config must be a table (a JSON object) of sweep settings")
+        config = dict(config)
+        for old, new in _OLD_CONFIG_KEYS.items():
+            if old in config:
+                if new in config:
+                    raise ValueError(f"the config has both {old!r} and {new!r}; keep {new!r}")
+                warnings.warn(f"config key {old!r} is spelt {new!r} in a sweep config; {old!r} is accepted in this "
+                              "release only", FutureWarning, stacklevel=2)
+                config[new] = config.pop(old)
         unknown = sorted(set(config) - set(_CONFIG_KEYS))
         if unknown:
-            raise ValueError(f"unknown config key(s) {', '.join(unknown)}; valid: {', '.join(_CONFIG_KEYS)}")
+            raise ValueError(f"unknown config key(s) {', '.join(unknown)}; valid: {', '.join(_CONFIG_KEYS)}"
+                             + _did_you_mean(unknown[0], _CONFIG_KEYS))
         missing = [key for key in ("models", "k", "methods") if key not in config]
         if missing:
             raise ValueError(f"the config lacks required key(s) {', '.join(missing)}")

@@ -1,10 +1,14 @@
-"""The lock that gives one sweep at a time a results file: an exclusive advisory lock on a
-sidecar file ``<results>.lock`` that names the holder.
+"""The lock that gives one sweep at a time a results file: an exclusive lock on a sidecar
+file ``<results>.lock`` (the :mod:`filelock` package), and a note ``<results>.lock.holder``
+that names the holder.
 
-The lock is the operating system's (``flock`` on POSIX, ``msvcrt.locking`` on Windows), so
-it goes away with its process, even after ``kill -9``: a stale sidecar file is never an
-obstacle. The sidecar holds ``pid host`` of the holder, for the message a second sweep
-prints; the holder removes it when it lets go.
+The lock is the operating system's (``flock`` on POSIX, ``msvcrt.locking`` on Windows,
+through :class:`filelock.FileLock`), so it goes away with its process, even after
+``kill -9``: a stale sidecar file is never an obstacle. The holder's ``pid host`` is kept in
+a second file, for the message a second sweep prints, because :mod:`filelock` may truncate
+the lock file when it opens it (its 3.x releases do); the holder removes both when it lets
+go, the lock file while still holding it (a process that locked the removed file sees that
+it has no link left and starts again: :mod:`filelock` checks).
 """
 
 from __future__ import annotations
@@ -16,14 +20,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
 
-__all__ = ["ResultsFileLocked", "ResultsLock", "lock_path"]
+import filelock
 
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    # the optional-module idiom: `fcntl is None` selects msvcrt below
-    fcntl = None  # type: ignore[assignment]
-    import msvcrt
+__all__ = ["ResultsFileLocked", "ResultsLock", "lock_path"]
 
 
 class ResultsFileLocked(OSError):
@@ -36,20 +35,15 @@ def lock_path(results: str | os.PathLike[str]) -> Path:
     return file.with_name(file.name + ".lock")
 
 
-def _try_lock(fd: int) -> bool:
-    try:
-        if fcntl is not None:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        else:  # pragma: no cover - Windows
-            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
-    except OSError:
-        return False
-    return True
+def _holder_path(lock: Path) -> Path:
+    return lock.with_name(lock.name + ".holder")
 
 
 def _holder(path: str | os.PathLike[str]) -> str:
     try:
         text = Path(path).read_text(encoding="utf-8", errors="replace").split()
+    except FileNotFoundError:  # between the holder's lock and its note
+        return "a process that is starting"
     except OSError:
         return "an unknown process"
     if len(text) >= 2:
@@ -94,50 +88,49 @@ class ResultsLock:
         self.poll = float(poll)
         self.on_wait = on_wait
         self.fd: int | None = None
+        self._lock: filelock.FileLock | None = None
 
     def acquire(self) -> ResultsLock:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        told = False
-        while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            if _try_lock(fd):
-                # the holder before us may have removed the file after we opened it: our lock is
-                # then on a name nobody else can find, so start again on the current file
-                try:
-                    same = os.path.samestat(os.fstat(fd), os.stat(self.path))
-                except FileNotFoundError:
-                    same = False
-                if same:
-                    break
-                os.close(fd)
-                continue
-            os.close(fd)
-            holder = _holder(self.path)
+        lock = filelock.FileLock(str(self.path))
+        try:
+            lock.acquire(timeout=0)
+        except filelock.Timeout:
+            holder = _holder(_holder_path(self.path))
             if not self.wait:
                 raise ResultsFileLocked(
                     f"results file {str(self.results)!r} is in use by another sweep ({holder}); "
                     "wait for it to finish or pass --wait"
-                )
-            if not told and self.on_wait is not None:
+                ) from None
+            if self.on_wait is not None:
                 self.on_wait(holder)
-                told = True
-            time.sleep(self.poll)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-        self.fd = fd
+            # polled here rather than by a blocking acquire: filelock refuses to block on a lock
+            # that another instance in the same thread holds (a deadlock it cannot tell from
+            # a holder in another thread that is about to let go)
+            while True:
+                time.sleep(self.poll)
+                try:
+                    lock.acquire(timeout=0)
+                    break
+                except filelock.Timeout:
+                    continue
+        self._lock = lock
+        note = _holder_path(self.path)
+        note.write_text(f"{os.getpid()} {socket.gethostname()}\n", encoding="utf-8")
+        self.fd = 0  # held (kept for callers that test it)
         return self
 
     def release(self) -> None:
-        if self.fd is None:
+        lock, self._lock = self._lock, None
+        if lock is None:
             return
-        try:
-            if fcntl is not None:
-                os.unlink(self.path)  # while still locked, so no one locks a removed file
-        except OSError:
-            pass
-        finally:
-            os.close(self.fd)  # closing the descriptor lets go of the lock
-            self.fd = None
+        self.fd = None
+        for path in (_holder_path(self.path), self.path):  # while still locked, so no one keeps a removed file
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+        lock.release()
 
     def __enter__(self) -> ResultsLock:
         return self.acquire()

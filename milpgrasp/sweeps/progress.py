@@ -1,4 +1,10 @@
-"""The progress bar of a sweep: runs done and left, elapsed time, the latest result."""
+"""The progress bar of a sweep: runs done and left, elapsed time, rate and ETA, the latest result.
+
+Drawn by :mod:`tqdm` (its rate and remaining-time estimates, its terminal handling). On a
+terminal the bar is redrawn in place; elsewhere (logs, pipes) one line is written per
+finished run, through the ``milpgrasp.sweeps`` logger at INFO when logging is configured
+to show it, else on the stream: a log then keeps every result, not only the last redraw.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,8 @@ import logging
 import sys
 import time
 from typing import IO, Any
+
+from tqdm import tqdm
 
 from .._logging import _has_handler, get_logger
 
@@ -15,12 +23,11 @@ __all__ = ["ProgressBar"]
 
 
 class ProgressBar:
-    """A one-line progress bar on a stream (stderr by default).
+    """A progress bar for `total` runs on a stream (stderr by default).
 
-    Shows runs done, runs left, elapsed time and the latest result. On a terminal it
-    redraws one line; elsewhere (logs, pipes) it writes one line per update, through the
-    ``milpgrasp.sweeps`` logger at INFO when logging is configured to show it, else on
-    the stream.
+    Shows runs done, runs left, elapsed time, the rate, the estimated time left and the
+    latest result. On a terminal it redraws one line (a :class:`tqdm.tqdm`); elsewhere it
+    writes one line per update, formatted by :meth:`tqdm.tqdm.format_meter`.
     """
 
     def __init__(self, total: int, *, stream: IO[str] | None = None, width: int = 24, skipped: int = 0) -> None:
@@ -31,33 +38,37 @@ class ProgressBar:
         self.width = width
         self.start = time.perf_counter()
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._bar = (tqdm(total=total, file=self.stream, unit="run", ascii=".#", dynamic_ncols=True,
+                          bar_format=self._format(total), mininterval=0.2)
+                     if self.tty else None)
+
+    def _format(self, left: int) -> str:
+        return "[{bar:%d}] {n_fmt}/{total_fmt} done, %d left, {elapsed} elapsed, ETA {remaining}, {rate_fmt}" % (
+            self.width, left)
 
     def line(self, latest: str = "") -> str:
-        frac = self.done / self.total if self.total else 1.0
-        filled = int(round(frac * self.width))
-        bar = "#" * filled + "." * (self.width - filled)
-        elapsed = time.perf_counter() - self.start
-        text = f"[{bar}] {self.done}/{self.total} done, {self.total - self.done} left, {elapsed:.1f}s"
-        if latest:
-            text += f" | {latest}"
-        return text
+        """The bar as one line of text."""
+        text = tqdm.format_meter(self.done, self.total, time.perf_counter() - self.start, ascii=".#", unit="run",
+                                 bar_format=self._format(self.total - self.done))
+        return text + (f" | {latest}" if latest else "")
 
     def update(self, latest: str = "") -> None:
         self.done += 1
+        if self._bar is not None:
+            latest = latest[:120].replace("{", "{{").replace("}", "}}")
+            self._bar.bar_format = self._format(self.total - self.done) + (f" | {latest}" if latest else "")
+            self._bar.update(1)
+            return
         text = self.line(latest)
-        if self.tty:
-            self.stream.write("\r" + text[:200].ljust(120))
-        elif _log.isEnabledFor(logging.INFO) and _has_handler(_log, logging.INFO):
+        if _log.isEnabledFor(logging.INFO) and _has_handler(_log, logging.INFO):
             _log.info(text)
             return
-        else:
-            self.stream.write(text + "\n")
+        self.stream.write(text + "\n")
         self.stream.flush()
 
     def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        if self._bar is not None:
+            self._bar.close()
 
 
 def _describe(row: dict[str, Any]) -> str:
