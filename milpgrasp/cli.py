@@ -44,7 +44,14 @@ class _Parser(argparse.ArgumentParser):
     """argparse with "did you mean" for mistyped options and choices."""
 
     def _option_strings(self):
-        return [s for action in self._actions for s in action.option_strings if s.startswith("--")]
+        # the top-level parser reports a subcommand's unknown options: offer the subcommands' too
+        names = []
+        for action in self._actions:
+            names += [s for s in action.option_strings if s.startswith("--")]
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    names += sub._option_strings()
+        return list(dict.fromkeys(names))
 
     def error(self, message):
         unknown = re.match(r"unrecognized arguments: (.*)", message)

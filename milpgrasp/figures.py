@@ -130,10 +130,23 @@ def short_name(model: str | os.PathLike[str]) -> str:
     return text
 
 
-def _integer_k_axis(ax: Axes) -> None:
+def _integer_k_axis(ax: Axes, ks: Sequence[int] = ()) -> None:
+    """Integer ticks on the k axis: the sweep's own k when there are few (one k: 6.96-7.04 otherwise)."""
     from matplotlib.ticker import MaxNLocator
 
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ks = sorted({int(k) for k in ks})
+    if 0 < len(ks) <= 12:
+        ax.set_xticks(ks)
+        if len(ks) == 1:
+            ax.set_xlim(ks[0] - 1, ks[0] + 1)
+    else:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _dodge(i: int, n: int, step: float, one_k: bool) -> float:
+    """The x offset of method `i` of `n`: the bars always, the markers too when the sweep has one k
+    (where every method's marker would sit on the same spot)."""
+    return (i - (n - 1) / 2) * (0.12 if one_k else 0.09) * step
 
 
 def _title_suffix(rows: Sequence[Row]) -> tuple[str, str]:
@@ -194,18 +207,20 @@ def figure_quality(rows: Iterable[Row], *, ax: Axes | None = None, value: str = 
         raise ValueError(f"`rows` hold no {value!r} values to plot")
     all_k = sorted({k for m in methods for k in data.get(m, {})})
     step = min(np.diff(all_k)) if len(all_k) > 1 else 1.0
+    one_k = len(all_k) == 1
     for i, method in enumerate(methods):
         ks = sorted(data[method])
         vals = [list(data[method][k].values()) for k in ks]
         mean = np.array([np.mean(v) for v in vals])
         color = method_color(method)
-        ax.plot(ks, mean, marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8, zorder=3)
         # the spread as dodged min-max bars, so that six methods stay readable
-        dodge = (i - (len(methods) - 1) / 2) * 0.09 * step
+        dodge = _dodge(i, len(methods), step, one_k)
+        ax.plot(np.asarray(ks) + (dodge if one_k else 0.0), mean, marker=_MARKERS.get(method, "."), color=color,
+                label=method, lw=1.8, zorder=3)
         lo, hi = mean - [min(v) for v in vals], [max(v) for v in vals] - mean
         ax.errorbar(np.asarray(ks) + dodge, mean, yerr=[lo, hi], fmt="none", ecolor=color, elinewidth=1, capsize=2, alpha=0.6)
     ax.set_xlabel("k, number of contacts")
-    _integer_k_axis(ax)
+    _integer_k_axis(ax, all_k)
     ax.set_ylabel(f"{_QLABEL.get(metric, metric)}, {_VALUES[value]} (normalised wrench units)")
     over, spread = _title_suffix(rows)
     ax.set_title(f"Quality ({_VALUES[value]}) against k: mean over {over}\nbars: min-max over {spread}", fontsize=10)
@@ -231,10 +246,20 @@ def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
     rows, fig, ax = _sweep_axes(rows, ax)
     data = _per_model(rows, lambda r: max(r["wall_time"], 1e-5))
     limits = sorted({r["options"].get("time_limit") for r in rows if r.get("options", {}).get("time_limit")})
-    for method in _methods_in(rows):
+    methods = _methods_in(rows)
+    all_k = sorted({k for m in methods for k in data.get(m, {})})
+    one_k = len(all_k) == 1
+    for i, method in enumerate(methods):
         ks = sorted(data[method])
         vals = [list(data[method][k].values()) for k in ks]
         color = method_color(method)
+        if one_k:  # one k: dodged markers with min-max bars (a band of zero width shows nothing)
+            x = ks[0] + _dodge(i, len(methods), 1.0, True)
+            med = np.median(vals[0])
+            ax.plot([x], [med], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
+            ax.errorbar([x], [med], yerr=[[med - min(vals[0])], [max(vals[0]) - med]], fmt="none", ecolor=color,
+                        elinewidth=1, capsize=2, alpha=0.6)
+            continue
         ax.plot(ks, [np.median(v) for v in vals], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
         ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.08, lw=0)
     for limit in limits:
@@ -242,7 +267,7 @@ def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
         ax.annotate(f"time limit {limit:g} s", (ax.get_xlim()[0], limit), xytext=(4, 3), textcoords="offset points", fontsize=8)
     ax.set_yscale("log")
     ax.set_xlabel("k, number of contacts")
-    _integer_k_axis(ax)
+    _integer_k_axis(ax, all_k)
     ax.set_ylabel("wall time per run (s, log scale)")
     over, spread = _title_suffix(rows)
     ax.set_title(f"Run time against k: median over {over}\nshaded: min-max over {spread}", fontsize=10)

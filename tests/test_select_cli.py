@@ -32,12 +32,18 @@ def _run(capsys, *argv):
     return rc, out, err
 
 
+def _rule(out):
+    """The exit status the summary calls for: 1 when the set is not force closure, else 0."""
+    (quality,) = [line for line in out.splitlines() if line.startswith("quality ")]
+    return 1 if "not force closure" in quality else 0
+
+
 def test_no_arguments_runs_on_a_bundled_model(capsys):
     rc, out, err = _run(capsys)
-    assert rc == 0, err
+    assert rc == _rule(out), err
     assert out.startswith(f"object    {DEFAULT_MODEL} (watertight mesh, 5120 faces), 100 candidates")
     for label in ("problem   qinf, k=11, 2916 directions", "method    saturate+polish", "quality ", "bound ",
-                  "gap ", "grid value ", "(true, exact)", "objective true", "time ", "selected "):
+                  "gap ", "grid value ", "(exact)", "objective true", "time ", "selected "):
         assert label in out
     assert len(re.search(r"selected  (.*)", out).group(1).split()) == 11
 
@@ -46,7 +52,7 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
     path = tmp_path / "sel.json"
     rc, out, err = _run(capsys, "shark", "--k", "9", "--gravity", "1.5", "--friction", "coulomb", "--mu", "0.3",
                         "--seed", "4", "--json", str(path))
-    assert rc == 0, err
+    assert rc == _rule(out), err
     doc = json.loads(path.read_text())
     # a cone: the true quality is a certified bracket, printed as such
     lower, upper = (float(v) for v in re.search(r"quality   in \[(\S+), (\S+)\]", out).groups())
@@ -76,7 +82,7 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
 def test_frictionless_json_has_the_exact_true_quality_and_a_plot(capsys, tmp_path):
     png, js = tmp_path / "fig.png", tmp_path / "sel.json"
     rc, out, err = _run(capsys, "vase", *SMALL, "--gravity", "0,0,-2", "--plot", str(png), "--json", str(js))
-    assert rc == 0, err
+    assert rc == _rule(out), err
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     doc = json.loads(js.read_text())
@@ -86,43 +92,52 @@ def test_frictionless_json_has_the_exact_true_quality_and_a_plot(capsys, tmp_pat
     problem = rebuild(doc["settings"])
     assert doc["quality"] == pytest.approx(true_quality(problem, doc["selected"]).quality, abs=1e-9)
     assert doc["grid_margin"] >= doc["margin"] - 1e-12
-    assert "(true, exact)" in out
+    assert "(exact)" in out
 
 
-def test_quiet_prints_nothing(capsys):
+def test_quiet_quiets_stderr_only(capsys):
     rc, out, err = _run(capsys, "gun", *SMALL, "--k", "7", "--quiet")
-    assert rc == 0 and out == "" and err == ""
+    assert rc == 0 and err == ""
+    assert out.startswith("object    gun") and "selected  " in out  # the summary is the result: -q keeps it
 
 
 def test_quiet_keeps_the_warning_that_no_set_can_hold_the_object(capsys):
     rc, out, err = _run(capsys, "gun", *SMALL, "--quiet")  # k = 6 frictionless in 6-D
-    assert rc == 0 and out == ""
+    assert rc == 1  # solved, but the set cannot hold the object
+    assert "not force closure" in out
     assert "force closure needs at least 7" in err and "cannot hold the object" in err
 
 
+def _run_fd(capfd, *argv):
+    rc = main(["select", *argv])
+    out, err = capfd.readouterr()
+    return rc, out, err
+
+
 @pytest.mark.parametrize("method", methods())
-def test_every_registered_method_runs(capsys, tmp_path, method):
+def test_every_registered_method_runs(capfd, method):
+    # --json -: stdout (file descriptor 1 included, where HiGHS's C++ code writes) is the JSON only
     metric = "q1" if method == "cover" else "qinf"
-    path = tmp_path / "r.json"
-    rc, out, err = _run(capsys, "brain", "--candidates", "12", "--k", "4", "--resolution", "2", "--metric", metric,
-                        "--method", method, "--time-limit", "20", "--json", str(path))
-    assert rc == 0, err
-    doc = json.loads(path.read_text())
+    rc, out, err = _run_fd(capfd, "brain", "--candidates", "12", "--k", "4", "--resolution", "2", "--metric", metric,
+                           "--method", method, "--time-limit", "20", "--json", "-")
+    assert rc == 1, err  # k = 4 frictionless in 6-D: solved, never force closure
+    doc = json.loads(out)
     assert doc["result"]["method"] == method and len(doc["selected"]) == 4
     problem = rebuild(doc["settings"])
     assert problem.margin(doc["selected"]) == pytest.approx(doc["grid_margin"], abs=1e-12)
     # k = 4 frictionless in 6-D: never force closure, and said so before and after solving
     assert doc["force_closure"] is False and doc["quality"] == 0.0
-    assert "force closure needs at least 7" in err and "not force closure" in out
+    assert "force closure needs at least 7" in err and "not force closure" in err
 
 
 def test_exact_methods_agree_with_brute_force(capsys, tmp_path):
     values = {}
     for method in ("brute", "milp", "bnb"):
         path = tmp_path / f"{method}.json"
-        rc, _, err = _run(capsys, "airplane", "--candidates", "12", "--k", "7", "--resolution", "2", "--method",
-                          method, "--json", str(path))
-        assert rc == 0, err
+        rc, out, err = _run(capsys, "airplane", "--candidates", "12", "--k", "7", "--resolution", "2", "--method",
+                            method, "--json", str(path))
+        assert rc == _rule(out), err
+        assert (rc == 1) == (json.loads(path.read_text())["force_closure"] is False)
         values[method] = json.loads(path.read_text())["margin"]
     assert values["milp"] == pytest.approx(values["brute"], abs=1e-6)
     assert values["bnb"] == pytest.approx(values["brute"], abs=1e-6)
@@ -134,7 +149,7 @@ def test_open_mesh_warns_on_one_line_and_runs(capsys, tmp_path):
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
                     "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
     rc, out, err = _run(capsys, str(path), "--candidates", "10", "--k", "5", "--resolution", "2")
-    assert rc == 0
+    assert rc == 1  # k = 5 frictionless: solved, and no set holds the object
     lines = err.strip().splitlines()
     assert lines[0].startswith("milpgrasp select: warning: mesh 'open' is not watertight")
     # one line per warning; the others say that no 5 frictionless contacts hold it
@@ -240,7 +255,7 @@ def test_help_is_plain_text_with_examples(capsys):
 
 def test_short_k(capsys):
     rc, out, err = _run(capsys, "vase", "--candidates", "30", "-k", "8")
-    assert rc == 0, err
+    assert rc == _rule(out), err
     assert "k=8," in out and len(re.search(r"selected  (.*)", out).group(1).split()) == 8
 
 
@@ -256,7 +271,7 @@ def test_json_dash_writes_the_document_to_stdout(capsys, tmp_path, monkeypatch):
 
 def test_verbose_keeps_stdout_for_the_summary(capsys):
     rc, out, err = _run(capsys, "vase", "--candidates", "30", "-k", "8", "-vv")
-    assert rc == 0, err
+    assert rc == _rule(out), err
     assert [line[:10].rstrip() for line in out.splitlines()] == [
         "object", "problem", "method", "quality", "margin", "time", "selected"]
 
@@ -266,7 +281,7 @@ def test_quiet_keeps_the_not_watertight_warning(capsys, tmp_path):
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
                     "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
     rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2", "-q")
-    assert rc == 0 and out == ""
+    assert rc == _rule(out) and out.startswith("object    open")
     assert "milpgrasp select: warning: mesh 'open' is not watertight" in err
 
 
@@ -295,7 +310,7 @@ def test_duplicate_faces_are_refused_with_the_flag_to_use(capsys, tmp_path):
     rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2")
     assert rc == 2 and "has 4 duplicate faces (of 16)" in err and "(or pass `--repair` to drop the copies)" in err
     rc, out, err = _run(capsys, str(path), "--candidates", "10", "-k", "7", "--resolution", "2", "--repair")
-    assert rc == 0, err
+    assert rc == _rule(out), err
     assert "(watertight mesh, 12 faces)" in out
 
 
@@ -305,7 +320,7 @@ def test_misnamed_ply_loads(capsys, tmp_path):
     path = tmp_path / "part.stl"
     path.write_bytes(trimesh.exchange.ply.export_ply(trimesh.creation.icosphere(subdivisions=2)))
     rc, out, err = _run(capsys, str(path), "--candidates", "30", "-k", "7", "--resolution", "2")
-    assert rc == 0, err
+    assert rc == _rule(out), err
     assert "part (watertight mesh, 320 faces)" in out
 
 
@@ -333,13 +348,13 @@ def test_cad_mesh_suggests_scheme_surface(capsys, tmp_path):
     path = _plate(tmp_path / "plate.stl")
     assert face_area_concentration(mg.load_object(path)) > 0.9  # the 4 large triangles hold about 91% of the area
     rc, out, err = _run(capsys, str(path), "--candidates", "40", "-k", "7", "--resolution", "2")
-    assert rc == 0, err
+    assert rc == _rule(out), err
     (hint,) = [line for line in err.splitlines() if "--scheme surface" in line]
     assert re.match(r"milpgrasp select: warning: 9\d% of the surface is on the largest tenth of the faces", hint)
     rc, out, err = _run(capsys, str(path), "--candidates", "40", "-k", "7", "--resolution", "2", "--scheme", "surface")
-    assert rc == 0 and "--scheme surface" not in err
+    assert rc == _rule(out) and "--scheme surface" not in err
     rc, out, err = _run(capsys, "brain", "--candidates", "40", "-k", "7", "--resolution", "2")
-    assert rc == 0 and "--scheme surface" not in err  # a scanned mesh: faces of similar size
+    assert rc == _rule(out) and "--scheme surface" not in err  # a scanned mesh: faces of similar size
 
 
 def test_ctrl_c_writes_the_result_and_exits_130(tmp_path):
@@ -384,7 +399,7 @@ def test_exact_methods_get_a_default_time_limit_on_the_command_line(capsys, tmp_
     path = tmp_path / "c.json"
     rc, out, err = _run(capsys, "brain", "--candidates", "60", "-k", "7", "--metric", "q1", "--method", "cover",
                         "--json", str(path))
-    assert rc == 0, err
+    assert rc == _rule(out), err
     doc = json.loads(path.read_text())
     assert doc["result"]["wall_time"] < 10.0
     assert doc["status"] in ("optimal", "time_limit") and doc["bound"] is not None
