@@ -30,7 +30,7 @@ import logging
 import os
 import sys
 from collections.abc import Callable
-from typing import Any, TextIO
+from typing import Any, Literal, TextIO
 
 __all__ = [
     "LOGGER_NAME", "TRACE", "get_logger", "progress", "solver_log_callback", "solver_log_enabled",
@@ -329,7 +329,8 @@ class CommandStdout:
     def pipe_closed(self, stream: Any) -> None:
         """The reader has gone: drop further output, and park the descriptor on /dev/null."""
         self.broken = True
-        for candidate in (stream, getattr(stream, "raw", None)):
+        candidates: tuple[Any, ...] = (stream, getattr(stream, "raw", None))
+        for candidate in candidates:
             try:
                 fd = candidate.fileno()
             except (AttributeError, OSError, ValueError):
@@ -363,7 +364,7 @@ class CommandStdout:
         sys.stdout = _PipeSafe(stream, self)  # type: ignore[assignment]  # a proxy with the stream's methods
         return self
 
-    def __exit__(self, *exc: object) -> bool:
+    def __exit__(self, *exc: object) -> Literal[False]:
         try:
             sys.stdout.flush()
         except (OSError, ValueError):

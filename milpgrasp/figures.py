@@ -206,7 +206,7 @@ def figure_quality(rows: Iterable[Row], *, ax: Axes | None = None, value: str = 
     if not methods:
         raise ValueError(f"`rows` hold no {value!r} values to plot")
     all_k = sorted({k for m in methods for k in data.get(m, {})})
-    step = min(np.diff(all_k)) if len(all_k) > 1 else 1.0
+    step = float(min(np.diff(all_k))) if len(all_k) > 1 else 1.0
     one_k = len(all_k) == 1
     for i, method in enumerate(methods):
         ks = sorted(data[method])
