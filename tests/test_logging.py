@@ -104,7 +104,8 @@ def test_quiet_cli_keeps_the_k_le_dim_warning(capsys):
 
     rc = main(["select", "gun", "--candidates", "30", "-k", "6", "-q"])
     out, err = capsys.readouterr()
-    assert rc == 0 and out == ""
+    assert rc == 1  # solved, and no 6 frictionless contacts hold the object
+    assert out.startswith("object    gun")  # -q quiets stderr only: the summary stays
     assert "force closure needs at least 7" in err
 
 
