@@ -31,7 +31,8 @@ def _add_output_options(p):
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="more on stderr: -v progress (bnb's line every second), -vv solver logs")
     p.add_argument("-q", "--quiet", action="store_true",
-                   help="stderr shows errors and the warnings that matter only (no progress bar)")
+                   help="quiet stderr: errors and the warnings that matter only (no progress); the result on "
+                        "stdout stays")
 
 
 def suggest(word, choices):

@@ -103,7 +103,7 @@ def register(subparsers):
     p.add_argument("--metric", choices=("qinf", "q1"), default="qinf", help="quality metric (default qinf)")
     p.add_argument("--method", choices=methods(), default=DEFAULT_METHOD, metavar="METHOD",
                    help=f"one of {', '.join(methods())} (default {DEFAULT_METHOD})")
-    p.add_argument("--friction", choices=FRICTION_CHOICES, default=None, metavar="MODEL",
+    p.add_argument("--friction", choices=FRICTION_CHOICES, default=None, metavar="NAME",
                    help="friction model: frictionless, coulomb, pyramid or softfinger (default frictionless, "
                         "or the one a coefficient below implies)")
     p.add_argument("--mu", type=float, default=None,
