@@ -346,6 +346,8 @@ class CommandStdout:
     def __enter__(self) -> CommandStdout:
         self._saved_stdout = sys.stdout
         stream = sys.stdout
+        if stream is None:  # no stdout at all (pythonw, `>&-`): nothing to guard
+            return self
         try:
             real = sys.stdout.fileno() == 1 and sys.stderr.fileno() == 2
         except (AttributeError, OSError, ValueError):  # a test's capture object, or no stdout at all
@@ -367,7 +369,7 @@ class CommandStdout:
     def __exit__(self, *exc: object) -> Literal[False]:
         try:
             sys.stdout.flush()
-        except (OSError, ValueError):
+        except (OSError, ValueError, AttributeError):
             pass
         if self._copy is not None:
             _flush_c_stdio()
