@@ -257,7 +257,7 @@ def test_summary_json_and_title_agree(capsys, tmp_path, monkeypatch):
     from milpgrasp.plotting import quality_text, selection_title
 
     monkeypatch.chdir(tmp_path)
-    rc, out, err = _run(capsys, "select", *TINY, "--method", "milp", "--time-limit", "3", "--json", "r.json")
+    rc, out, err = _run(capsys, "select", *TINY, "--method", "bnb", "--time-limit", "3", "-v", "--json", "r.json")
     assert rc == (1 if "not force closure" in out else 0), err
     doc = json.loads((tmp_path / "r.json").read_text())
     result = mg.SelectionResult.from_dict(doc)  # the document as written, not only its "result"
@@ -275,6 +275,9 @@ def test_summary_json_and_title_agree(capsys, tmp_path, monkeypatch):
     assert float(margin.group(4)) == pytest.approx(doc["gap"], rel=1e-2, abs=1e-3)
     assert float(margin.group(6)) == pytest.approx(doc["gap_absolute"], rel=1e-2, abs=1e-3)
     assert margin.group(5).replace(" ", "_") == doc["gap_against"]
+    # the last progress line (-v) says what the summary says
+    (done,) = [line for line in err.splitlines() if line.startswith("milpgrasp select: bnb: done: ")]
+    assert done.endswith(f"margin {margin.group(1)}  bound {margin.group(3)}  gap {summary['margin'].split('  gap ')[1]}")
 
 
 def test_missing_values_are_none_in_the_summary_and_null_in_the_json(capsys, tmp_path, monkeypatch):

@@ -318,6 +318,11 @@ def run(args):
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     interrupted = result.status is Status.INTERRUPTED
+    if options.get("verbose"):
+        # the last progress line in the summary's numbers (a search's own lines show its
+        # working table and, for dsearch, the level it tests)
+        log.info(f"{result.method}: done: status {result.status.value}  margin {_fmt(result.margin)}  "
+                 f"bound {_fmt(result.bound)}  gap {_gap_text(result)}")
 
     geo = problem.geometry
     sel = result.selected
