@@ -302,25 +302,25 @@ def test_an_exact_zero_is_zero_in_the_title_as_in_the_summary():
 def test_sigterm_writes_the_result_and_exits_143(tmp_path):
     js = tmp_path / "term.json"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "milpgrasp", "select", "brain", "-k", "7", "--method", "bnb", "--time-limit", "60",
-         "-v", "--json", str(js)],
+        [sys.executable, "-m", "milpgrasp", "select", *TINY, "--method", "bnb", "--time-limit", "60", "-v",
+         "--json", str(js)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )
     try:
         seen = 0
         for line in proc.stderr:
             seen += "bnb: nodes" in line or "dsearch:" in line
-            if seen == 2:  # the search is under way
+            if seen == 1:  # the search is under way
                 proc.send_signal(signal.SIGTERM)
                 break
         out, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert seen == 2
+    assert seen == 1
     assert proc.returncode == 143, err
-    assert "status interrupted" in out and "selected  " in out
+    assert "status interrupted" in out and "selected  " in out and "terminated" not in out
     doc = json.loads(js.read_text())
-    assert doc["status"] == "interrupted" and len(doc["selected"]) == 7
+    assert doc["status"] == "interrupted" and len(doc["selected"]) == 8
 
 
 def test_term_as_interrupt_calls_the_sigint_handler_in_force():
