@@ -226,7 +226,7 @@ def test_select_vv_shows_solver_logs_on_stderr_and_keeps_stdout_for_the_summary(
     rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", method,
                "--time-limit", "4", "-vv"])
     out, err = capfd.readouterr()
-    assert rc == 0, err
+    assert rc == (1 if "not force closure" in out else 0), err  # the set a time limit leaves may not hold
     assert [line[:10].rstrip() for line in out.splitlines()] == [
         "object", "problem", "method", "quality", "margin", "time", "selected"]
     assert "[milpgrasp.solvers.highs] " in err and "MIP has" in err
@@ -244,6 +244,7 @@ def test_select_json_dash_with_solver_logs_keeps_stdout_for_the_json(capfd, tmp_
     rc = main(["select", "vase", "--candidates", "20", "-k", "7", "--metric", "q1", "--method", "milp",
                "--time-limit", "4", "--json", "-", "-vv"])
     out, err = capfd.readouterr()
-    assert rc == 0, err
-    assert len(json.loads(out)["selected"]) == 7  # stdout is the JSON and nothing else
+    doc = json.loads(out)  # stdout is the JSON and nothing else
+    assert rc == (1 if doc["force_closure"] is False else 0), err
+    assert len(doc["selected"]) == 7
     assert "[milpgrasp.solvers.highs] " in err and err.count("\n") > 20
