@@ -280,8 +280,8 @@ def test_from_dict_reads_the_command_lines_json(tmp_path, capsys):
     from milpgrasp.cli import main
 
     out = tmp_path / "out.json"
-    # `python -m milpgrasp select brain -k 6 --candidates 20 --json out.json`, in this process
-    assert main(["select", "brain", "-k", "6", "--candidates", "20", "--json", str(out)]) == 0
+    # `python -m milpgrasp select brain -k 7 --candidates 20 --json out.json`, in this process
+    assert main(["select", "brain", "-k", "7", "--candidates", "20", "--json", str(out)]) == 0
     capsys.readouterr()
     with open(out) as fh:
         doc = json.load(fh)
