@@ -11,6 +11,7 @@ from math import comb
 import numpy as np
 
 from .._interrupt import import_deferred
+from .._jit import available
 from ..tolerances import TOL
 
 #: Facet enumeration is used while it visits at most this many (dim-1)-subsets of edges.
@@ -34,8 +35,8 @@ def _facets(sets, best, *, compiled=None):
     `compiled` None chooses by size (``_COMPILED_FROM``); True or False forces a path.
     Returns the number of normals evaluated.
     """
-    if compiled is None:
-        compiled = comb(sets.edges.shape[0], sets.dim - 1) >= _COMPILED_FROM
+    if compiled is None:  # (and compiled already: NumPy while the scan compiles, milpgrasp._jit)
+        compiled = comb(sets.edges.shape[0], sets.dim - 1) >= _COMPILED_FROM and available(_KERNELS)
     if compiled:
         return _facets_compiled(sets, best)
     return _facets_reference(sets, best)
@@ -53,8 +54,11 @@ def _facets_reference(sets, best):
     return n
 
 
+_KERNELS = "milpgrasp.oracle.kernels"
+
+
 def _kernels():
-    return import_deferred("milpgrasp.oracle.kernels")
+    return import_deferred(_KERNELS)
 
 
 def _scan(sets, edges, keep, threshold=np.inf, stop_below=-np.inf, want=1):
@@ -133,7 +137,7 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     start = time.perf_counter()
     sets = _problem_sets(problem, selected)
     threshold = float(threshold)
-    if (not _separation_applies(sets) or not np.isfinite(threshold) or threshold <= _tol(0.0)
+    if (not _separation_applies(sets) or not available(_KERNELS) or not np.isfinite(threshold) or threshold <= _tol(0.0)
             or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
         return true_quality(problem, selected, count=count, time_limit=time_limit)
     # the edges most nearly orthogonal to `direction` first: the facets near it (where the set

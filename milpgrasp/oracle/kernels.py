@@ -16,7 +16,7 @@ kept values are exact ``phi_poly`` values (recomputed by the caller in numpy).
 """
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 #: Relative residual below which an edge counts as dependent on the prefix before it.
 DEPENDENT = 1e-12

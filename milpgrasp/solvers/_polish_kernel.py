@@ -11,7 +11,7 @@ row by row (``support[j, :]``), as it is stored, so no transposed copy is made.
 """
 
 import numpy as np
-from numba import njit
+from .._jit import njit
 
 @njit(cache=True)
 def set_values(support, offset, sel, out):

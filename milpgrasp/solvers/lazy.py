@@ -39,6 +39,7 @@ import time
 import numpy as np
 
 from .._interrupt import Sticky
+from .._jit import available
 from .._validation import check_choice
 from ..result import Status, gap_closed, make_result, relative_gap, table_results
 from ..tolerances import TOL
@@ -59,6 +60,9 @@ _FINAL_ORACLE_BUDGET = 2.0
 # search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
 # its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
 _CHEAP_FACETS = 10_000
+# the kernel modules the loop calls when they are compiled (milpgrasp._jit.available)
+_POLISH = "milpgrasp.solvers._polish_kernel"
+_FACETS = "milpgrasp.oracle.kernels"
 
 
 def choose_directions(problem, directions):
@@ -240,8 +244,10 @@ class _Loop:
         """
         from .polish import polish_indices
 
-        def polished(selected):
-            return polish_indices(self.current, selected, compiled=True, scale=self.table_scale())[0]
+        def polished(selected):  # compiled once the kernels are (NumPy while they compile: _jit)
+            compiled = available(_POLISH)
+            return polish_indices(self.current, selected, compiled=compiled,
+                                  scale=self.table_scale() if compiled else None)[0]
 
         if starts is not None:
             with table_results():
@@ -332,7 +338,7 @@ class _Loop:
 def _table_values(table, selected):
     """``table.values(selected)`` of a ``"qinf"`` table by the polish's compiled sum (no gathered
     copy of the columns; the same values up to rounding), else by the table."""
-    if table.metric != "qinf":
+    if table.metric != "qinf" or not available(_POLISH):
         return table.values(selected)
     from .polish import _kernel, _readonly
 
@@ -360,8 +366,8 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     from ..oracle.facets import _kernels
 
     geo = problem.geometry
-    if problem.metric != "qinf" or not geo.friction.polyhedral:
-        return None
+    if problem.metric != "qinf" or not geo.friction.polyhedral or not available(_FACETS):
+        return None  # (while the scan compiles: no cheap cuts, the full oracle answers)
     gens = geo.friction.generators(geo.bases[selected])  # (k, g, dim)
     verts = np.array(gens, dtype=np.float64, order="C")
     dim = gens.shape[2]

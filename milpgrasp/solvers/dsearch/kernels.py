@@ -23,7 +23,7 @@ whose subtree is being searched. Child ``t`` selects ``children[d, t]`` with
 """
 
 import numpy as np
-from numba import njit
+from ..._jit import njit
 
 from .codes import (  # noqa: F401  (module globals: numba compiles them in as constants)
     BUDGET,

@@ -22,6 +22,7 @@ import numpy as np
 __all__ = ["kernels", "ready", "start", "wait"]
 
 POLL_SECONDS = 0.05  # longest wait between two looks at the caller's stop test
+KERNELS = "milpgrasp.solvers.dsearch.kernels"
 
 _lock = threading.Lock()
 _thread = None
@@ -47,10 +48,16 @@ def _warm(module):
 def _load():
     global _module, _ready, _error
     try:
+        from ... import _jit
+
+        # a compile (no cache yet) runs in milpgrasp._jit's background process, which outlives
+        # this one, so a run stopped by its time limit still leaves the kernels cached
+        _jit.prepare(KERNELS)
         from . import kernels as module
 
         _module = module
         _warm(module)
+        _jit.loaded(KERNELS)
         _ready = True
     except BaseException as exc:  # noqa: BLE001  (handed to the waiters)
         _error = exc

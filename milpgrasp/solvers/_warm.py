@@ -1,0 +1,53 @@
+"""What compiles each kernel module into the cache: its callers' paths, run on tiny inputs.
+
+numba compiles one specialisation per argument-type signature, so a kernel is warm only
+for the types it was called with. Each function here calls the kernels through the code
+that calls them in a solve (the polish, the true-metric loop's sums, the facet scan's
+wrapper, the direction search's loader), on inputs a few entries large, so that it compiles
+exactly the specialisations a solve asks for. :mod:`milpgrasp._jit` names them in its
+registry and runs them in its background process (``python -m milpgrasp._jit warm``).
+"""
+
+from types import SimpleNamespace
+
+import numpy as np
+
+__all__ = ["polish", "facets", "dsearch"]
+
+
+def _table(rng, n_rows=6, n_candidates=5, k=2):
+    from ..problem import SelectionProblem
+
+    return SelectionProblem.from_table(rng.random((n_rows, n_candidates)) - 0.3, k, offset=np.zeros(n_rows))
+
+
+def polish():
+    """The polish kernels: the whole compiled search (with and without a known scale), the
+    per-swap kernels (with a callback), and the true-metric loop's compiled row sums."""
+    from .lazy import _table_values
+    from .polish import polish_indices
+
+    problem = _table(np.random.default_rng(0))
+    polish_indices(problem, [0, 1], compiled=True)
+    polish_indices(problem, [0, 1], compiled=True, scale=2.0)
+    polish_indices(problem, [0, 1], compiled=True, on_improve=lambda margin: None)
+    _table_values(problem, np.array([0, 1]))
+
+
+def facets():
+    """The facet scan, through the wrapper that every caller's arguments take the types of."""
+    from ..oracle.facets import _scan
+
+    rng = np.random.default_rng(0)
+    dim = 3
+    edges = rng.normal(size=(4, dim))
+    sets = SimpleNamespace(edges=edges, verts=edges.reshape(4, 1, dim), center=np.zeros(dim), dim=dim)
+    _scan(sets, edges, 8)
+    _scan(sets, edges, 8, 1.0, -np.inf, 2)
+
+
+def dsearch():
+    """The direction search's kernels, warmed by its own loader (both metrics)."""
+    from .dsearch import loader
+
+    loader.wait()
