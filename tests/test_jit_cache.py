@@ -1,0 +1,181 @@
+"""Fault injection into the compile cache (:mod:`milpgrasp._jit`): where it goes, and what breaks it.
+
+Every case runs in a fresh interpreter on a copy of the package whose in-package cache
+place cannot be made (its ``__pycache__`` is a regular file: running as root, a chmod
+would not stop a write, so the tests never rely on one), with ``HOME`` and the cache
+variables pointing into the test's temporary directory. The kernel is a one-line module
+compiled through the policy (a second or so); one end-to-end run of ``select`` on an
+empty cache checks the background compile.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+KERNEL = """\
+from milpgrasp._jit import njit
+
+
+@njit(cache=True)
+def add(x, y):
+    return x + 2.0 * y
+"""
+
+# runs in the subprocess: the steps of argv[1] (a JSON list), one line of JSON per step; a
+# "call" (re)defines the kernel (a reload: as a later run would, it looks in the cache) and
+# reports what the cache did, a damage step damages the kernel's cache file of that suffix
+DRIVER = """\
+import importlib, json, os, sys, warnings
+from pathlib import Path
+warnings.simplefilter("always")
+caught = []
+warnings.showwarning = lambda message, category, *rest: caught.append((category, str(message)))
+import tinykern
+from milpgrasp import _jit
+for step in json.loads(sys.argv[1]):
+    if step == "call":
+        importlib.reload(tinykern)
+        value = tinykern.add(1.0, 2.0)
+        stats = tinykern.add.stats
+        print(json.dumps({"value": value, "hits": sum(stats.cache_hits.values()),
+                          "misses": sum(stats.cache_misses.values()), "dir": _jit.module_dir("tinykern"),
+                          "warnings": [m for c, m in caught if issubclass(c, _jit.CacheWarning)]}), flush=True)
+        continue
+    action, suffix = step.split()
+    (target,) = sorted(Path(_jit.module_dir("tinykern")).glob("*." + suffix))
+    if action == "truncate":
+        os.truncate(target, 0)
+    else:  # flip bits through the file
+        blob = bytearray(target.read_bytes())
+        for at in range(len(blob) // 3, len(blob), max(1, len(blob) // 7)):
+            blob[at] ^= 0x5A
+        target.write_bytes(bytes(blob))
+"""
+
+FSIZE = """\
+import resource, signal
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the limit fail (EFBIG) instead of killing
+resource.setrlimit(resource.RLIMIT_FSIZE, (300, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+"""
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory):
+    """A copy of the package whose in-package cache place cannot be created, and the kernel module."""
+    base = tmp_path_factory.mktemp("install")
+    shutil.copytree(ROOT / "milpgrasp", base / "milpgrasp", ignore=shutil.ignore_patterns("__pycache__"))
+    (base / "milpgrasp" / "__pycache__").write_text("a file where the cache directory would go")
+    (base / "tinykern.py").write_text(KERNEL)
+    return base
+
+
+def _env(install, home, **extra):
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MILPGRASP_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "MILPGRASP_JIT")}
+    env.update(PYTHONPATH=str(install), HOME=str(home), PYTHONDONTWRITEBYTECODE="1")
+    env.update({k: str(v) for k, v in extra.items()})
+    return env
+
+
+def _run(install, tmp_path, steps=("call",), prelude="", home=None, **extra):
+    """The reports of the "call" steps of `steps`, run in one fresh interpreter."""
+    if home is None:
+        home = tmp_path / "home"
+        home.mkdir(exist_ok=True)
+    proc = subprocess.run([sys.executable, "-c", prelude + DRIVER, json.dumps(list(steps))],
+                          env=_env(install, home, **extra), capture_output=True, text=True, timeout=120,
+                          cwd=str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    out = [json.loads(line) for line in proc.stdout.strip().splitlines()]
+    assert [o["value"] for o in out] == [5.0] * steps.count("call")
+    return out
+
+
+def test_the_cache_goes_to_milpgrasp_cache_dir_and_a_damaged_entry_is_rebuilt(install, tmp_path):
+    damages = ["truncate nbi", "truncate nbc", "flip nbc", "flip nbi"]
+    steps = ["call", "call"]
+    for damage in damages:
+        steps += [damage, "call", "call"]
+    out = _run(install, tmp_path, steps, MILPGRASP_CACHE_DIR=tmp_path / "c")
+    first, again = out[:2]
+    assert (first["misses"], first["hits"], again["hits"]) == (1, 0, 1)
+    cache = Path(first["dir"])
+    assert cache.parent == tmp_path / "c" and cache.name.startswith("tinykern-")
+    (nbc,) = cache.glob("*.nbc")
+    assert nbc.read_bytes().startswith(b"milpgrasp-jit-1\n")  # sealed: checked before numba reads it
+    for i, damage in enumerate(damages):
+        rebuilt, later = out[2 + 2 * i: 4 + 2 * i]
+        assert (rebuilt["misses"], rebuilt["hits"]) == (1, 0), damage  # detected: compiled again
+        assert later["hits"] == 1, damage  # and cached again
+    assert out[-1]["warnings"] == []
+
+
+def test_a_users_numba_cache_dir_is_respected(install, tmp_path):
+    (out,) = _run(install, tmp_path, NUMBA_CACHE_DIR=tmp_path / "numba")
+    assert Path(out["dir"]).parent == tmp_path / "numba"
+    assert out["warnings"] == []
+
+
+def test_a_read_only_install_caches_once_in_the_users_cache_directory(install, tmp_path):
+    first, second = _run(install, tmp_path, ["call", "call"])
+    assert Path(first["dir"]).parent == tmp_path / "home" / ".cache" / "milpgrasp" / "numba"
+    assert (first["misses"], first["warnings"], second["hits"]) == (1, [], 1)
+
+
+def test_the_users_cache_directory_follows_xdg_cache_home(monkeypatch, tmp_path):
+    from milpgrasp import _jit
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    if sys.platform.startswith("linux"):
+        assert _jit._user_cache_dir() == os.path.join(str(tmp_path), "milpgrasp", "numba")
+
+
+def test_no_writable_place_compiles_in_memory_with_one_warning(install, tmp_path):
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".cache").write_text("not a directory")  # ~/.cache/milpgrasp cannot be made either
+    (tmp_path / "file").write_text("")  # the variable names a place that cannot be created
+    out = _run(install, tmp_path, ["call", "call"], home=home, MILPGRASP_CACHE_DIR=tmp_path / "file" / "sub")
+    assert all(o["dir"] is None and o["hits"] == 0 for o in out)
+    assert len(out[-1]["warnings"]) == 1 and "no writable place for the compile cache" in out[-1]["warnings"][0]
+
+
+def test_failing_writes_degrade_to_no_cache_with_one_warning(install, tmp_path):
+    out = _run(install, tmp_path, ["call", "call"], prelude=FSIZE, MILPGRASP_CACHE_DIR=tmp_path / "c")
+    assert [o["misses"] for o in out] == [1, 1]  # the second definition compiles too: no cache any more
+    assert len(out[-1]["warnings"]) == 1 and "cannot write the compile cache" in out[-1]["warnings"][0]
+    assert not list(Path(out[0]["dir"]).glob("*.nbc*"))  # nothing half-written left to load
+
+
+def test_select_on_an_empty_cache_answers_at_once_and_compiles_in_the_background(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "MILPGRASP_JIT")}
+    env.update(MILPGRASP_CACHE_DIR=str(tmp_path / "c"), PYTHONPATH=str(ROOT))
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "milpgrasp", "select", "-k", "6", "--candidates", "20", "--json",
+                           str(tmp_path / "r.json")], env=env, capture_output=True, text=True, timeout=300)
+    took = time.perf_counter() - start
+    locks = list((tmp_path / "c").glob("*/WARMING"))
+    try:
+        assert proc.returncode == 0, proc.stderr
+        assert "compiling the swap polish kernels in the background" in proc.stderr
+        assert len([line for line in proc.stderr.splitlines() if "compiling" in line]) <= 2
+        result = json.loads((tmp_path / "r.json").read_text())
+        assert len(result["selected"]) == 6 and result["quality"] >= 0
+        assert locks, "no background compile is running"
+        assert took < 60  # generous: the compile alone takes longer than this on a loaded machine
+    finally:
+        for lock in locks:  # the background compiles this test started
+            try:
+                pid = int(float(lock.read_text().split()[0]))
+                os.killpg(pid, signal.SIGTERM)
+            except (OSError, ValueError, IndexError):
+                pass
