@@ -65,9 +65,9 @@ _LOG = logging.getLogger("milpgrasp.jit")
 #: development machine, quiet, for the "about N s" of the message; the function that warms
 #: it: compiles every specialisation its callers use, ``module:function``).
 KERNEL_MODULES = {
-    "milpgrasp.solvers._polish_kernel": ("swap polish", 12, "milpgrasp.solvers._warm:polish"),
-    "milpgrasp.oracle.kernels": ("facet scan", 6, "milpgrasp.solvers._warm:facets"),
-    "milpgrasp.solvers.dsearch.kernels": ("direction search", 20, "milpgrasp.solvers._warm:dsearch"),
+    "milpgrasp.solvers._polish_kernel": ("swap polish", 15, "milpgrasp.solvers._warm:polish"),
+    "milpgrasp.oracle.kernels": ("facet scan", 5, "milpgrasp.solvers._warm:facets"),
+    "milpgrasp.solvers.dsearch.kernels": ("direction search", 15, "milpgrasp.solvers._warm:dsearch"),
 }
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
@@ -339,8 +339,6 @@ def _cache_classes() -> dict[str, Any]:
                 f.write(_seal(self._dump(data)))
 
     class SealedCache(caching.FunctionCache):
-        _impl_class = Impl
-
         def __init__(self, py_func, path):  # as numba's, with our locator and file format
             self._name = repr(py_func)
             self._py_func = py_func
@@ -402,7 +400,7 @@ def njit(*args: Any, **options: Any) -> Any:
     return decorate
 
 
-_watching = []
+_watching: list[Any] = []
 
 
 def _watch_compiles() -> None:
@@ -477,16 +475,23 @@ def _lock_holder(path: str) -> int | None:
     except (OSError, ValueError):
         return None
     alive = True
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        alive = False
-    except OSError:
-        pass
+    if os.name == "posix":  # (on Windows os.kill would end the process: the age decides there)
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            alive = False
+        except OSError:
+            pass
     if alive and time.time() - started < _STALE_SECONDS:
         return int(pid)
     _remove(path)
     return None
+
+
+#: The background process: this package (the directory holding it first on the path while it
+#: is imported, whatever the process's own path finds first), then :func:`_main`.
+_WARMER = ("import sys; sys.path.insert(0, sys.argv[1]); from milpgrasp import _jit; sys.path.remove(sys.argv[1]); "
+           "sys.exit(_jit._main(sys.argv[2:]))")
 
 
 def _spawn(name: str) -> bool:
@@ -507,8 +512,6 @@ def _spawn(name: str) -> bool:
         return False
     env = dict(os.environ)
     env["MILPGRASP_CACHE_DIR"] = str(cache_root())
-    parent = os.path.dirname(_PACKAGE_DIR)
-    env["PYTHONPATH"] = parent + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     try:
         os.makedirs(path, exist_ok=True)
         log = open(os.path.join(path, "warm.log"), "wb")
@@ -521,11 +524,16 @@ def _spawn(name: str) -> bool:
         else:
             kwargs["creationflags"] = getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "milpgrasp._jit", "warm", name], env=env,
-                                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            proc = subprocess.Popen([sys.executable, "-c", _WARMER, os.path.dirname(_PACKAGE_DIR), "warm", name],
+                                    env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                     cwd=path, **kwargs)
         except OSError:
             return False
+    try:  # the warmer writes it too; written here at once, no second warmer starts meanwhile
+        with open(lock, "w") as f:
+            f.write(f"{proc.pid} {time.time()}")
+    except OSError:
+        pass
     _warmers[name] = proc
     _announce(name, True)
     return True
@@ -632,15 +640,17 @@ def warm(name: str) -> float:
 
 
 def _main(argv: list[str]) -> int:
-    """``python -m milpgrasp._jit warm [MODULE ...]``: compile kernel modules into the cache
-    (all by default; what the background process runs, and what an installer may run)."""
+    """``python -m milpgrasp._jit warm [--no-nice] [MODULE ...]``: compile kernel modules into the
+    cache (all by default; what the background process runs, at low priority unless
+    ``--no-nice``, and what an installer may run)."""
     global _in_warmer
     if not argv or argv[0] != "warm":
-        print("usage: python -m milpgrasp._jit warm [MODULE ...]", file=sys.stderr)
+        print("usage: python -m milpgrasp._jit warm [--no-nice] [MODULE ...]", file=sys.stderr)
         return 2
     _in_warmer = True
-    names = argv[1:] or list(KERNEL_MODULES)
-    if os.name == "posix" and "MILPGRASP_JIT_NICE" not in os.environ:
+    nice = "--no-nice" not in argv
+    names = [a for a in argv[1:] if a != "--no-nice"] or list(KERNEL_MODULES)
+    if os.name == "posix" and nice:
         try:
             os.nice(10)  # the run that started it keeps its core
         except OSError:
@@ -670,4 +680,7 @@ def _main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_main(sys.argv[1:]))
+    # the package's own module, not this __main__ copy: the kernels' callers read its state
+    from milpgrasp import _jit as _package_module
+
+    sys.exit(_package_module._main(sys.argv[1:]))

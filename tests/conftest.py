@@ -7,6 +7,9 @@ import pytest
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the kernels compile in the caller (milpgrasp._jit): a test never sees the NumPy stand-ins of a
+# cold cache in one run and the kernels in the next (tests/test_jit_cache.py tests the default)
+os.environ.setdefault("MILPGRASP_JIT", "sync")
 
 
 @pytest.fixture
