@@ -61,14 +61,18 @@ __all__ = [
 
 _LOG = logging.getLogger("milpgrasp.jit")
 
-#: Kernel module -> (what it computes, for the message; measured compile seconds on the
-#: development machine, quiet, for the "about N s" of the message; the function that warms
-#: it: compiles every specialisation its callers use, ``module:function``).
+#: Kernel module -> (what it computes, for the message; the function that warms it: compiles
+#: every specialisation its callers use, ``module:function``).
 KERNEL_MODULES = {
-    "milpgrasp.solvers._polish_kernel": ("swap polish", 15, "milpgrasp.solvers._warm:polish"),
-    "milpgrasp.oracle.kernels": ("facet scan", 5, "milpgrasp.solvers._warm:facets"),
-    "milpgrasp.solvers.dsearch.kernels": ("direction search", 15, "milpgrasp.solvers._warm:dsearch"),
+    "milpgrasp.solvers._polish_kernel": ("swap polish", "milpgrasp.solvers._warm:polish"),
+    "milpgrasp.oracle.kernels": ("facet scan", "milpgrasp.solvers._warm:facets"),
+    "milpgrasp.solvers.dsearch.kernels": ("direction search", "milpgrasp.solvers._warm:dsearch"),
 }
+#: The modules whose callers have no NumPy path (they wait for the compile, within their limits).
+_NO_NUMPY_PATH = ("milpgrasp.solvers.dsearch.kernels",)
+#: How long a compile takes, for the message: each module 5-20 s alone on an idle core
+#: (section "first run" of docs/benchmarks.md), more on a busy machine.
+_ABOUT = "10-30 s"
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 _READY = "READY"
@@ -433,20 +437,26 @@ def _watch_compiles() -> None:
     event.register("numba:compile", _watching[0])
 
 
-_announced: set[str] = set()
+_announced: list[str] = []
 
 
 def _announce(name: str, background: bool) -> None:
-    """The one line per kernel module and process that says a compile is running."""
-    key = name.rsplit(".", 1)[0] if name not in KERNEL_MODULES else name
-    if key in _announced:
+    """The one line per process that says kernels are being compiled (the first compile says it)."""
+    if _announced or _in_warmer:
         return
-    _announced.add(key)
-    what, seconds, _ = KERNEL_MODULES.get(name, ("kernels", 10, ""))
-    where = "in the background" if background else "once"
-    later = "cached for later runs" if cache_root() is not None and not _disk_failed else "not cached: no writable cache"
-    meanwhile = "; NumPy meanwhile" if background and name != "milpgrasp.solvers.dsearch.kernels" else ""
-    _LOG.warning("compiling the %s kernels %s (about %d s; %s%s)", what, where, seconds, later, meanwhile)
+    _announced.append(name)
+    if cache_root() is None or _disk_failed:
+        later = "not cached: no writable cache directory"
+    else:
+        later = "cached for later runs"
+    if not background:
+        _LOG.warning("compiling numba kernels once (about %s; %s)", _ABOUT, later)
+    elif name in _NO_NUMPY_PATH:
+        _LOG.warning("compiling numba kernels once, in the background (about %s; %s); the %s waits for them",
+                     _ABOUT, later, KERNEL_MODULES[name][0])
+    else:
+        _LOG.warning("compiling numba kernels once, in the background (about %s; %s); NumPy meanwhile",
+                     _ABOUT, later)
 
 
 # -- who compiles --------------------------------------------------------------------------
@@ -625,7 +635,7 @@ def warm(name: str) -> float:
     start = time.perf_counter()
     if name not in KERNEL_MODULES:
         raise ValueError(f"`name` must be one of {sorted(KERNEL_MODULES)}, got {name!r}")
-    module, func = KERNEL_MODULES[name][2].split(":")
+    module, func = KERNEL_MODULES[name][1].split(":")
     getattr(importlib.import_module(module), func)()
     seconds = time.perf_counter() - start
     _loaded.add(name)

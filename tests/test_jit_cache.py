@@ -166,8 +166,8 @@ def test_select_on_an_empty_cache_answers_at_once_and_compiles_in_the_background
     locks = list((tmp_path / "c").glob("*/WARMING"))
     try:
         assert proc.returncode == 0, proc.stderr
-        assert "compiling the swap polish kernels in the background" in proc.stderr
-        assert len([line for line in proc.stderr.splitlines() if "compiling" in line]) <= 2
+        assert "compiling numba kernels once, in the background" in proc.stderr
+        assert len([line for line in proc.stderr.splitlines() if "compiling" in line]) == 1
         result = json.loads((tmp_path / "r.json").read_text())
         assert len(result["selected"]) == 6 and result["quality"] >= 0
         assert locks, "no background compile is running"
