@@ -390,6 +390,8 @@ def njit(*args: Any, **options: Any) -> Any:
         import numba
 
         dispatcher = numba.njit(**options)(func)
+        if not hasattr(dispatcher, "enable_caching"):  # NUMBA_DISABLE_JIT=1: the Python function itself
+            return dispatcher
         _watch_compiles()
         if cache:
             path = module_dir(func.__module__)
