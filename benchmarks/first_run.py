@@ -100,7 +100,8 @@ def main(argv=()):
                     print(f"{label:42s} {mode:5s} wall {runs[-1]['wall']:6.2f} s  solve {runs[-1]['solve']:6.2f} s  "
                           f"quality {runs[-1]['quality']:.4f}  nodes {runs[-1]['nodes']}", flush=True)
                 found[mode] = runs
-            ratio = statistics.median(r["wall"] for r in found["sync"]) / statistics.median(r["wall"] for r in found["cold"])
+            ratio = (statistics.median(r["wall"] for r in found["sync"])
+                     / statistics.median(r["wall"] for r in found["cold"]))
             for mode, name in (("cold", "empty cache (background compile, NumPy meanwhile)"),
                                ("sync", "empty cache, compiled in the run (baseline)"), ("warm", "warm cache")):
                 runs = found[mode]

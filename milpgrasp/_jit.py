@@ -55,7 +55,7 @@ import warnings
 from typing import Any, Callable
 
 __all__ = [
-    "KERNEL_MODULES", "njit", "cache_root", "module_dir", "available", "prepare", "is_ready", "warm",
+    "KERNEL_MODULES", "njit", "cache_root", "module_dir", "available", "prepare", "loaded", "is_ready", "warm",
     "CacheWarning",
 ]
 
