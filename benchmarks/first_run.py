@@ -121,4 +121,4 @@ def main(argv=()):
     ])
     print(body)
     if not args.no_write:
-        write_section("first run", body, argv=argv)
+        write_section("first_run", body, argv=argv)

@@ -70,8 +70,8 @@ KERNEL_MODULES = {
 }
 #: The modules whose callers have no NumPy path (they wait for the compile, within their limits).
 _NO_NUMPY_PATH = ("milpgrasp.solvers.dsearch.kernels",)
-#: How long a compile takes, for the message: each module 5-20 s alone on an idle core
-#: (section "first run" of docs/benchmarks.md), more on a busy machine.
+#: How long a compile takes, for the message: the demo's two modules about 19 s on a quiet
+#: machine, all three 82 s on a loaded one (section "first_run" of docs/benchmarks.md).
 _ABOUT = "10-30 s"
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
