@@ -130,8 +130,16 @@ _warned: set[str] = set()
 
 
 def _warn_once(key: str, message: str) -> None:
-    if key not in _warned:
-        _warned.add(key)
+    """One warning per `key` and process: a log line when the ``milpgrasp`` loggers are shown
+    (the command line), else a :class:`CacheWarning`."""
+    if key in _warned:
+        return
+    _warned.add(key)
+    from ._logging import _has_handler
+
+    if _has_handler(_LOG, logging.WARNING):
+        _LOG.warning("%s", message.removeprefix("milpgrasp: "))
+    else:
         warnings.warn(message, CacheWarning, stacklevel=3)
 
 
@@ -155,7 +163,7 @@ def cache_root() -> str | None:
             _root.append(chosen)
             if chosen is None:
                 _warn_once("root", "milpgrasp: no writable place for the compile cache (tried "
-                           + ", ".join(tried) + "); the compiled kernels are compiled in memory, "
+                           + ", ".join(tried) + "); the numba kernels are compiled in memory when needed, "
                            "for this process only (set MILPGRASP_CACHE_DIR to a writable directory)")
         return _root[0]
 
@@ -466,15 +474,12 @@ def _announce(name: str, background: bool) -> None:
 _in_warmer = False  # set in the background process: it compiles in its own thread, silently
 _state_lock = threading.Lock()
 _loaded: set[str] = set()
-_warmers: dict[str, Any] = {}  # name -> Popen (ours) or Thread (no disk cache)
+_warmers: dict[str, Any] = {}  # name -> the Popen of our background compile
 _last_look: dict[str, float] = {}
 
 
-_thread_state = threading.local()  # .sync: this thread compiles (the in-process warmer)
-
-
 def _mode() -> str:
-    if _in_warmer or getattr(_thread_state, "sync", False):
+    if _in_warmer:
         return "sync"
     return os.environ.get("MILPGRASP_JIT", "background").strip().lower() or "background"
 
@@ -509,10 +514,10 @@ _WARMER = ("import sys; sys.path.insert(0, sys.argv[1]); from milpgrasp import _
 def _spawn(name: str) -> bool:
     """Start the background compile of `name` unless one runs (here or in another process).
 
-    False when none runs and none could be started (the caller compiles in a thread).
+    False when none runs and none could be started (no disk cache, or ours failed).
     """
     running = _warmers.get(name)
-    if running is not None and (running.poll() is None if hasattr(running, "poll") else running.is_alive()):
+    if running is not None and running.poll() is None:
         return True
     path = module_dir(name)
     if path is None or _disk_failed:
@@ -551,32 +556,15 @@ def _spawn(name: str) -> bool:
     return True
 
 
-def _thread_warm(name: str) -> None:
-    """No background process: compile `name` in a daemon thread of this process."""
-    running = _warmers.get(name)
-    if isinstance(running, threading.Thread):
-        return
-
-    def run():
-        _thread_state.sync = True
-        try:
-            warm(name)
-        except Exception:  # noqa: BLE001  (the caller's own compile will raise it again)
-            _LOG.debug("background compile of %s failed", name, exc_info=True)
-
-    thread = threading.Thread(target=run, name=f"milpgrasp-jit-{name}", daemon=True)
-    _warmers[name] = thread
-    _announce(name, True)
-    thread.start()
-
-
 def available(name: str) -> bool:
     """Whether the kernels of module `name` can be called now without compiling in this thread.
 
     True when they are loaded in this process, or cached (the module's ``READY`` mark), or
     with ``MILPGRASP_JIT=sync``. Otherwise their compile is started in the background (once)
-    and this returns False at once: the caller takes its NumPy path. Cheap enough for loops
-    (the disk is looked at every 0.1 s at most).
+    and this returns False at once: the caller takes its NumPy path. With no disk cache (or
+    after a failed write) nothing is compiled for such callers: a compile in this process
+    would hold the interpreter for longer than the NumPy path costs a run. Cheap enough for
+    loops (the disk is looked at every 0.1 s at most).
     """
     if name in _loaded:
         return True
@@ -587,17 +575,10 @@ def available(name: str) -> bool:
         return False
     _last_look[name] = now
     with _state_lock:
-        running = _warmers.get(name)
-        if isinstance(running, threading.Thread):
-            if running.is_alive():
-                return False
-            _loaded.add(name)
-            return True
         if is_ready(name):
             _loaded.add(name)
             return True
-        if not _spawn(name):
-            _thread_warm(name)
+        _spawn(name)  # (none started: no disk cache, or the background compile failed: NumPy for good)
     return False
 
 
