@@ -85,7 +85,7 @@ _LOOK_EVERY = 0.1
 _SLOW_COMPILE = 1.0
 
 
-class CacheWarning(RuntimeWarning):
+class CacheWarning(UserWarning):
     """The compile cache cannot be used (no writable place, a failed write): kernels compile in memory."""
 
 
