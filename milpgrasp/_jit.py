@@ -238,10 +238,46 @@ def module_dir(name: str) -> str | None:
     return found
 
 
+_checked: set[str] = set()  # modules whose cache files were checked whole in this process
+
+
 def is_ready(name: str) -> bool:
-    """Whether kernel module `name` is known to be cached (its ``READY`` mark exists)."""
+    """Whether kernel module `name` is known to be cached.
+
+    Its ``READY`` mark exists, and (checked once per process: a few milliseconds for a few
+    megabytes) every cache file the mark lists is there and passes its seal. A missing or
+    damaged file removes the mark (and the damaged file): the module then compiles again in
+    the background, numba reusing the entries that are sound, and this run takes its NumPy
+    path instead of a compile of its own.
+    """
     path = module_dir(name)
-    return path is not None and os.path.exists(os.path.join(path, _READY))
+    if path is None:
+        return False
+    mark = os.path.join(path, _READY)
+    if name in _checked:
+        return os.path.exists(mark)
+    try:
+        with open(mark) as f:
+            files = json.load(f).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return False
+    sound = True
+    for n in files:
+        file = os.path.join(path, str(n))
+        try:
+            with open(file, "rb") as f:
+                _unseal(f.read(), file)
+        except _Damaged:
+            _remove(file)
+            sound = False
+        except OSError:
+            sound = False
+    if not sound:
+        _remove(mark)
+        _LOG.info("the compile cache of %s was incomplete or damaged: it is rebuilt", name)
+        return False
+    _checked.add(name)
+    return True
 
 
 # -- how: the sealed cache files ----------------------------------------------------------------
@@ -626,7 +662,8 @@ def warm(name: str) -> float:
     if path is not None and not _disk_failed:
         try:
             with open(os.path.join(path, _READY), "w") as f:
-                json.dump({"seconds": round(seconds, 2), "numba": _numba_version()}, f)
+                files = sorted(n for n in os.listdir(path) if n.endswith((".nbi", ".nbc")))
+                json.dump({"seconds": round(seconds, 2), "numba": _numba_version(), "files": files}, f)
         except OSError:
             pass
     return seconds

@@ -179,3 +179,25 @@ def test_select_on_an_empty_cache_answers_at_once_and_compiles_in_the_background
                 os.killpg(pid, signal.SIGTERM)
             except (OSError, ValueError, IndexError):
                 pass
+
+
+def test_a_ready_mark_is_trusted_only_while_its_files_are_sound(monkeypatch, tmp_path):
+    """A module marked compiled whose cache file was damaged (or removed) is compiled again in
+    the background, not loaded: the mark and the damaged file go."""
+    from milpgrasp import _jit
+
+    monkeypatch.setattr(_jit, "module_dir", lambda name: str(tmp_path))
+    names = ["k.f-1.py311.nbi", "k.f-1.py311.1.nbc"]
+    for n in names:
+        (tmp_path / n).write_bytes(_jit._seal(b"payload of " + n.encode()))
+    mark = tmp_path / "READY"
+    mark.write_text(json.dumps({"files": names}))
+    assert _jit.is_ready("sound")
+    blob = bytearray((tmp_path / names[1]).read_bytes())
+    blob[-3] ^= 1
+    (tmp_path / names[1]).write_bytes(bytes(blob))
+    assert not _jit.is_ready("damaged")
+    assert not mark.exists() and not (tmp_path / names[1]).exists() and (tmp_path / names[0]).exists()
+    mark.write_text(json.dumps({"files": names}))
+    assert not _jit.is_ready("missing")  # the removed file is not there any more
+    assert not mark.exists()
