@@ -14,7 +14,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -156,27 +155,28 @@ def test_failing_writes_degrade_to_no_cache_with_one_warning(install, tmp_path):
     assert not list(Path(out[0]["dir"]).glob("*.nbc*"))  # nothing half-written left to load
 
 
-def test_select_on_an_empty_cache_answers_at_once_and_compiles_in_the_background(tmp_path):
+def test_select_on_an_empty_cache_answers_within_its_limit_and_compiles_in_the_background(tmp_path):
+    """dsearch on an empty cache: the heuristic start on NumPy paths, the search waits for its
+    kernels within the limit (they compile in a background process that outlives the run)."""
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "MILPGRASP_JIT")}
     env.update(MILPGRASP_CACHE_DIR=str(tmp_path / "c"), PYTHONPATH=str(ROOT))
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "milpgrasp", "select", "-k", "6", "--candidates", "20", "--json",
-                           str(tmp_path / "r.json")], env=env, capture_output=True, text=True, timeout=300)
-    took = time.perf_counter() - start
+    proc = subprocess.run([sys.executable, "-m", "milpgrasp", "select", "-k", "11", "--candidates", "30",
+                           "--method", "dsearch", "--time-limit", "3", "--json", str(tmp_path / "r.json")],
+                          env=env, capture_output=True, text=True, timeout=300)
     locks = list((tmp_path / "c").glob("*/WARMING"))
     try:
         assert proc.returncode == 0, proc.stderr
-        assert "compiling numba kernels once, in the background" in proc.stderr
-        assert len([line for line in proc.stderr.splitlines() if "compiling" in line]) == 1
-        result = json.loads((tmp_path / "r.json").read_text())
-        assert len(result["selected"]) == 6 and result["quality"] >= 0
-        assert locks, "no background compile is running"
-        assert took < 60  # generous: the compile alone takes longer than this on a loaded machine
+        lines = [line for line in proc.stderr.splitlines() if "compiling" in line]
+        assert len(lines) == 1 and "compiling numba kernels once, in the background" in lines[0]
+        result = json.loads((tmp_path / "r.json").read_text())["result"]
+        assert result["status"] == "time_limit" and result["nodes"] == 0  # the search's kernels still compile
+        assert result["wall_time"] < 3 + 5  # the limit held (generous: a loaded machine)
+        assert len(result["selected"]) == 11 and result["bound"] >= result["margin"]
+        assert len(locks) == 3, "a background compile per kernel module"
     finally:
         for lock in locks:  # the background compiles this test started
             try:
-                pid = int(float(lock.read_text().split()[0]))
-                os.killpg(pid, signal.SIGTERM)
+                os.killpg(int(float(lock.read_text().split()[0])), signal.SIGTERM)
             except (OSError, ValueError, IndexError):
                 pass
 
