@@ -1,6 +1,6 @@
 """Fault injection into the compile cache (:mod:`milpgrasp._jit`): where it goes, and what breaks it.
 
-Every case runs in a fresh interpreter on a copy of the package whose in-package cache
+Every case but the check of the ``READY`` mark runs in a fresh interpreter on a copy of the package whose in-package cache
 place cannot be made (its ``__pycache__`` is a regular file: running as root, a chmod
 would not stop a write, so the tests never rely on one), with ``HOME`` and the cache
 variables pointing into the test's temporary directory. The kernel is a one-line module
