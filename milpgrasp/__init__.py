@@ -41,6 +41,7 @@ _LAZY = {
     "QualityReport": "milpgrasp.metrics",
     "true_quality": "milpgrasp.oracle",
     "TrueQuality": "milpgrasp.oracle",
+    "OracleLimitWarning": "milpgrasp.oracle",
     # objects and contacts
     "RigidObject": "milpgrasp.objects",
     "load_object": "milpgrasp.objects",

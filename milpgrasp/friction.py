@@ -39,6 +39,8 @@ from .sphere import _directions_view
 
 __all__ = [
     "FrictionModel",
+    "PolytopeSets",
+    "ConeSets",
     "Frictionless",
     "Coulomb",
     "PyramidFriction",
@@ -136,6 +138,55 @@ def _cone_support(basis: NDArray[np.float64], dirs: NDArray[np.float64], scales:
     return _chunked(dirs, flat, n, fill)
 
 
+@dataclass(frozen=True)
+class PolytopeSets:
+    """Polytope wrench sets ``W_i = conv(0, vertices[i])``, as :meth:`FrictionModel.wrench_sets` describes them.
+
+    Attributes
+    ----------
+    vertices : (n_contacts, n_gen, dim) float
+        The vertices other than the origin.
+    edges : (n_edges, dim) float
+        Directions parallel to every edge of every ``W_i`` (a superset is fine: the facets of a
+        Minkowski sum are orthogonal to ``dim - 1`` of them).
+    """
+
+    vertices: NDArray[np.float64]
+    edges: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ConeSets:
+    """Truncated second-order cones ``W_i = {axis[i] s + tangential[i] u : |u| <= s <= 1}``.
+
+    The support is ``h_i(y) = max(0, y . axis[i] + |tangential[i]^T y|)``.
+
+    Attributes
+    ----------
+    axis : (n_contacts, dim) float
+        The wrench of a unit normal force.
+    tangential : (n_contacts, dim, q) float
+        The scaled tangential (and torsional) wrench columns.
+    """
+
+    axis: NDArray[np.float64]
+    tangential: NDArray[np.float64]
+
+
+def _polygon_edges(vertices: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Edge directions of pyramids ``conv(0, vertices[i])`` whose base vertices run round a polygon."""
+    k, g, dim = vertices.shape
+    apex = vertices.reshape(-1, dim)
+    if g == 1:
+        return apex
+    if g == 2:
+        return np.vstack([apex, vertices[:, 0] - vertices[:, 1]])
+    base = np.roll(vertices, -1, axis=1) - vertices  # (k, g, dim)
+    if g % 2 == 0:
+        base = base[:, : g // 2]  # a centrally symmetric polygon: opposite edges are parallel
+    return np.vstack([apex, base.reshape(-1, dim)])
+
+
 class FrictionModel:
     """Base class: a friction model maps wrench bases to support tables.
 
@@ -175,6 +226,22 @@ class FrictionModel:
         Only the polyhedral models (``polyhedral = True``) have them; the others raise TypeError.
         """
         raise TypeError(f"{type(self).__name__} is not polyhedral: its wrench sets have no finite generators")
+
+    def wrench_sets(self, basis: ArrayLike) -> PolytopeSets | ConeSets:
+        """What the true-quality oracle needs to know of the wrench sets of `basis`.
+
+        A new wrench-set model is one subclass: its support function (``_support``) and this
+        description (polytope vertices with their edge directions, or second-order cones).
+
+        Parameters
+        ----------
+        basis : (n_contacts, dim, m) float
+
+        Returns
+        -------
+        PolytopeSets or ConeSets
+        """
+        raise TypeError(f"{type(self).__name__} does not describe its wrench sets (no `wrench_sets`): no oracle for it")
 
     def check_basis(self, basis: ArrayLike) -> NDArray[np.float64]:
         """Return `basis` as a float ``(n_contacts, dim, m)`` array, or raise ValueError."""
@@ -232,6 +299,11 @@ class Frictionless(FrictionModel):
         b = self.check_basis(basis)
         return np.ascontiguousarray(b[:, :, 0][:, None, :])
 
+    def wrench_sets(self, basis: ArrayLike) -> PolytopeSets:
+        """The segments ``[0, G_perp]``: their vertices are their edges."""
+        verts = self.generators(basis)
+        return PolytopeSets(verts, verts[:, 0, :])
+
 
 @dataclass(frozen=True)
 class Coulomb(FrictionModel):
@@ -260,6 +332,11 @@ class Coulomb(FrictionModel):
 
     def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.linalg.norm(b[:, :, 0], axis=1) + self.mu * np.linalg.norm(b[:, :, 1:], ord=2, axis=(1, 2))
+
+    def wrench_sets(self, basis: ArrayLike) -> ConeSets:
+        """Cones with axis ``G_perp`` and tangential columns ``mu G_par``."""
+        b = self.check_basis(basis)
+        return ConeSets(np.ascontiguousarray(b[:, :, 0]), np.ascontiguousarray(b[:, :, 1:] * self.mu))
 
 
 @dataclass(frozen=True)
@@ -330,6 +407,11 @@ class PyramidFriction(FrictionModel):
     def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.linalg.norm(self.generators(b), axis=2).max(axis=1)
 
+    def wrench_sets(self, basis: ArrayLike) -> PolytopeSets:
+        """The pyramids ``conv(0, generators)``; edges: the generators and the sides of the base polygon."""
+        verts = self.generators(basis)
+        return PolytopeSets(verts, _polygon_edges(verts))
+
 
 @dataclass(frozen=True)
 class SoftFinger(FrictionModel):
@@ -372,6 +454,11 @@ class SoftFinger(FrictionModel):
     def _radius(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         scaled = b[:, :, 1:] * self._scales(b.shape[2])
         return np.linalg.norm(b[:, :, 0], axis=1) + np.linalg.norm(scaled, ord=2, axis=(1, 2))
+
+    def wrench_sets(self, basis: ArrayLike) -> ConeSets:
+        """Cones with axis ``G_perp`` and columns ``(mu G_par, torsional_mu G_tau)``."""
+        b = self.check_basis(basis)
+        return ConeSets(np.ascontiguousarray(b[:, :, 0]), np.ascontiguousarray(b[:, :, 1:] * self._scales(b.shape[2])))
 
 
 FRICTION_MODELS = ("frictionless", "none", "coulomb", "pyramid", "soft", "softfinger")

@@ -479,7 +479,7 @@ class SelectionProblem:
         -------
         float
             The exact value; if the oracle's effort limit is reached (nearly symmetric sets of
-            many pyramids), the upper end of its certified bracket, with a RuntimeWarning.
+            many pyramids), the certified lower end of its bracket, with a RuntimeWarning.
         """
         import warnings
 
@@ -496,10 +496,10 @@ class SelectionProblem:
                 f"got {type(geo.friction).__name__} with metric {self.metric!r} "
                 "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
             )
-        result = true_quality(self, sel)
+        result = true_quality(self, sel, warn=False)
         if not result.exact:
             warnings.warn(f"exact_quality: {result.message}; the true quality lies in "
-                          f"[{max(result.lower, 0.0):.6g}, {result.quality:.6g}]", RuntimeWarning, stacklevel=2)
+                          f"[{result.quality:.6g}, {result.quality_upper:.6g}]", RuntimeWarning, stacklevel=2)
         return result.quality
 
     def with_directions(self, extra_directions: Any) -> SelectionProblem:

@@ -155,8 +155,13 @@ class SelectionResult:
 
     @property
     def quality_bracket(self) -> tuple[float, float]:
-        """``(lower, upper)``: the certified bracket on the true quality."""
+        """``(lower, upper)``: the certified bracket on the true quality (``lower`` is `quality`)."""
         return max(self.margin, 0.0), max(self.margin_upper, 0.0)
+
+    @property
+    def quality_upper(self) -> float:
+        """``max(margin_upper, 0)``: the upper end of the quality bracket (`quality` is the lower)."""
+        return max(self.margin_upper, 0.0)
 
     @property
     def exact(self) -> bool:
@@ -326,12 +331,13 @@ def evaluate_truth(problem: Any, selected: Sequence[int] | np.ndarray, *, interr
     from .oracle import true_quality
 
     try:
+        # an effort limit is said in the result's message (make_result), not by a warning
         if interrupted:
-            return true_quality(problem, selected, time_limit=_INTERRUPTED_ORACLE_BUDGET)
-        # cones refine a bracket for as long as they are let: a report waits 3 s, 18 s at most
-        truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET)
+            return true_quality(problem, selected, time_limit=_INTERRUPTED_ORACLE_BUDGET, warn=False)
+        # a report waits 3 s for the bracket, 18 s at most
+        truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_BUDGET, warn=False)
         if not truth.exact and truth.lower <= 0.0 < truth.upper:
-            truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_RETRY)
+            truth = true_quality(problem, selected, time_limit=_REPORT_ORACLE_RETRY, warn=False)
         return truth
     except (ValueError, RuntimeError, MemoryError, ArithmeticError) as exc:
         return _FallbackTruth(problem, selected, exc)
@@ -394,8 +400,10 @@ def make_result(
         # the grid is an upper bound too; an inexact bracket may not have found a worse direction
         upper = min(float(truth.upper), grid)
         lower = min(float(truth.lower), upper)
-        if isinstance(truth, _FallbackTruth):  # the oracle failed: say why the bracket is wide
-            message = f"{message}; {truth.message}" if message else truth.message
+        if isinstance(truth, _FallbackTruth) or getattr(truth, "limited", False):
+            # the oracle failed or stopped at its effort limit: say why the bracket is wide
+            note = truth.message if isinstance(truth, _FallbackTruth) else f"true quality: {truth.message}"
+            message = f"{message}; {note}" if message else note
     value = grid if objective == "grid" else lower
     if bound is not None:
         bound = float(bound)

@@ -1,6 +1,7 @@
 """The separation oracle: the true quality over the whole sphere, against independent constructions."""
 
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -9,7 +10,14 @@ from scipy.spatial import ConvexHull
 from milpgrasp import SelectionProblem, load_object, planar_object, sample_contacts, solve
 from milpgrasp.friction import Coulomb, Frictionless, PyramidFriction, SoftFinger
 from milpgrasp.metrics import exact_q1, exact_qinf
-from milpgrasp.oracle import TrueQuality, direction_rows, set_true_quality, true_quality, worst_directions
+from milpgrasp.oracle import (
+    OracleLimitWarning,
+    TrueQuality,
+    direction_rows,
+    set_true_quality,
+    true_quality,
+    worst_directions,
+)
 
 
 def _unit(x):
@@ -163,8 +171,8 @@ def test_coulomb_bracket_contains_sampling_and_fine_pyramids():
     mu = 0.5
     center = _interior_center(PyramidFriction(mu, 16).generators(bases), "qinf", shrink=0.3)
     t = set_true_quality(bases, "qinf", center=center, friction=Coulomb(mu), time_limit=4.0)
-    assert t.lower <= t.upper and t.upper > 0 and t.method == "inner"
-    assert (t.upper - t.lower) <= 0.01 * t.upper or "effort limit reached" in t.message, t.message
+    assert t.lower <= t.upper and t.upper > 0 and t.method == "cells"
+    assert (t.upper - t.lower) <= 1e-3 * t.upper and not t.limited, t.message
     # the cone lies between its inscribed and circumscribed pyramids, so its margin does too
     inner = set_true_quality(bases, "qinf", center=center, friction=PyramidFriction(mu, 12)).margin
     outer = set_true_quality(bases, "qinf", center=center, friction=PyramidFriction(mu, 12, inscribed=False)).margin
@@ -180,9 +188,9 @@ def test_soft_finger_bracket_contains_sampling(metric):
     model = SoftFinger(0.5, 0.2)
     bases = rng.normal(size=(2, 6, 4))
     center = 0.15 * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else 2)
-    t = set_true_quality(bases, metric, center=center, friction=model, time_limit=3.0)
+    t = set_true_quality(bases, metric, center=center, friction=model, time_limit=30.0)
     assert t.lower <= t.upper and t.upper > 0
-    assert (t.upper - t.lower) <= 0.01 * t.upper or "effort limit reached" in t.message, t.message
+    assert (t.upper - t.lower) <= 1e-3 * t.upper and not t.limited, t.message
     assert _dense_min(model, bases, center, metric, rng, t.directions[0]) >= t.lower - 1e-12
     assert _phi(model, bases, center, metric, t.directions[:1])[0] == pytest.approx(t.margin, abs=1e-12)
 
@@ -202,14 +210,24 @@ def test_effort_limit_gives_a_flagged_bracket():
     gens = rng.normal(size=(9, 6))
     center = _interior_center(gens[:, None, :], "qinf")
     exact = set_true_quality(gens, "qinf", center=center)
-    limited = set_true_quality(gens, "qinf", center=center, method="cells", max_cells=3)
-    assert not limited.exact and "effort limit" in limited.message
+    with pytest.warns(OracleLimitWarning, match=r"effort limit reached \(cell limit \(3\)\)") as record:
+        limited = set_true_quality(gens, "qinf", center=center, method="cells", max_cells=3)
+    assert record[0].filename == __file__  # the warning points at the caller
+    assert not limited.exact and limited.limited and "effort limit" in limited.message
+    assert limited.quality == max(limited.lower, 0.0) == float(limited)
     assert limited.lower <= exact.margin + 1e-12 <= limited.upper + 2e-12
     bases = rng.normal(size=(4, 6, 3))
     center = _interior_center(PyramidFriction(0.5, 8).generators(bases), "qinf", shrink=0.3)
-    timed = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0)
-    assert not timed.exact and "effort limit reached (time limit)" in timed.message
-    assert timed.lower < timed.upper and timed.upper > 0
+    with pytest.warns(OracleLimitWarning, match=r"effort limit reached \(time limit\)"):
+        timed = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0)
+    assert not timed.exact and timed.limited and "effort limit reached (time limit)" in timed.message
+    assert timed.lower < timed.upper and timed.upper > 0 and np.isfinite(timed.lower)
+    assert timed.quality == max(timed.lower, 0.0) and timed.quality_upper == timed.upper
+    # warn=False: the same bracket, no warning (for callers that report the message themselves)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OracleLimitWarning)
+        quiet = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0, warn=False)
+    assert quiet.limited and quiet.quality == max(quiet.lower, 0.0)
 
 
 def test_bad_options_are_refused():

@@ -268,6 +268,7 @@ def run(args):
             "normals": contacts.normals[sel].tolist(),
             "quality": float(result.quality),
             "quality_bracket": [float(v) for v in result.quality_bracket],
+            "quality_upper": float(result.quality_upper),
             "quality_exact": bool(result.exact),
             "force_closure": result.force_closure,
             "margin": float(result.margin),

@@ -46,6 +46,6 @@ The table rows of new directions are ``friction.support(bases, y)`` with offsets
 """
 
 from .api import direction_rows, set_true_quality, true_quality, worst_directions
-from .result import TrueQuality
+from .result import OracleLimitWarning, TrueQuality
 
-__all__ = ["TrueQuality", "true_quality", "set_true_quality", "worst_directions", "direction_rows"]
+__all__ = ["TrueQuality", "OracleLimitWarning", "true_quality", "set_true_quality", "worst_directions", "direction_rows"]

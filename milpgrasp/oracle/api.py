@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from math import comb
 from typing import TYPE_CHECKING
@@ -16,7 +17,8 @@ from .cells import _DEFAULT_MAX_CELLS, _cells
 from .facets import _MAX_ENUMERATED, _facets, _rank
 from .hull import _MAX_HULL_POINTS, _hull
 from .projection import _projection
-from .result import TrueQuality, _Best, _tol
+from .cones import _CellSOCP
+from .result import OracleLimitWarning, TrueQuality, _Best, _tol
 from .sets import _make_sets, _refine
 
 if TYPE_CHECKING:
@@ -24,6 +26,8 @@ if TYPE_CHECKING:
     from ..problem import SelectionProblem
 
 METRICS = ("qinf", "q1")
+#: Default relative width of a cone bracket (polytopes are exact whatever it is).
+_DEFAULT_REL_TOL = 1e-3
 
 
 def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None, tol=None, true_best=None,
@@ -68,18 +72,18 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
     # a finite certified floor even when an effort limit stops the search before its first bound
     floor = 0.0 - float(np.linalg.norm(sets.center))
 
-    def finish(lower, method, evaluations, message):
+    def finish(lower, method, evaluations, message, limited=False):
         # report the true phi (the table's definition) at the directions found
         values = sets.phi(best.dirs)
         order = np.argsort(values, kind="stable")
         best.values, best.dirs = values[order], best.dirs[order]
         upper = best.value
-        lower = min(max(lower, floor), upper)
+        lower = float(min(max(lower, floor), upper))
         exact = upper - lower <= 1.01 * _tol(upper)
         return TrueQuality(
-            margin=upper, quality=max(upper, 0.0), lower=float(lower), upper=upper, exact=bool(exact),
+            margin=upper, quality=max(lower, 0.0), lower=lower, upper=upper, exact=bool(exact),
             directions=best.dirs.copy(), message=message, method=method, evaluations=int(evaluations),
-            wall_time=time.perf_counter() - start,
+            wall_time=time.perf_counter() - start, limited=bool(limited),
         )
 
     def outside(evaluations):
@@ -95,7 +99,7 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         return finish(lower, "projection", evaluations, text)
 
     best.add(sets.phi(seed), seed)
-    points = sets.verts.reshape(-1, sets.dim)
+    points = sets.points()
     if _rank(points) < sets.dim:
         # a flat set: a normal n of its span has phi(+-n) = -+n . x_c, so the margin is <= 0
         normal = np.linalg.svd(np.vstack([points, np.zeros((1, sets.dim))]))[2][-1]
@@ -111,11 +115,45 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
             return outside(n)
         text = f"exact ({method}, {n} {'cells' if method == 'cells' else 'facet normals'})"
         if message is not None:
-            text = f"effort limit reached ({message}): certified bracket only ({method}, {n} cells)"
-        return finish(lower, method, n, text)
+            text = (f"effort limit reached ({message}): certified bracket only ({method}, {n} cells, width "
+                    f"{_width_text(lower, best.value)})")
+        return finish(lower, method, n, text, limited=message is not None)
+    if force == "inner":
+        return _inner_oracle(sets, best, finish, outside, floor, seed, rel_tol=rel_tol, deadline=deadline,
+                             max_cells=max_cells, count=count)
 
-    # cones: inner polytopes refined at the worst direction; each needs solving only to a
-    # fraction of the requested width
+    # cones: the same cell branch-and-bound, each cell bounded by a second-order cone programme
+    def cone_tol(value):
+        return max(_tol(value), _CONE_WIDTH * rel_tol * abs(value))
+
+    lower, n, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=cone_tol, seed_dirs=seed,
+                               solver=_CellSOCP)
+    if best.value <= _tol(0.0):
+        return outside(n)
+    text = f"certified bracket (cells, {n} cone programmes, width {_width_text(lower, best.value)})"
+    if message is not None:
+        text = f"effort limit reached ({message}): " + text
+    return finish(lower, "cells", n, text, limited=message is not None)
+
+
+#: Cone brackets are solved to this fraction of `rel_tol` (a margin for the re-evaluated ends).
+_CONE_WIDTH = 0.9
+
+
+def _width_text(lower, upper):
+    if not np.isfinite(lower):
+        return "unbounded below"
+    return f"{(upper - lower) / max(abs(upper), TOL.zero):.3%} of the value"
+
+
+def _inner_oracle(sets, best, finish, outside, floor, seed, *, rel_tol, deadline, max_cells, count):
+    """The former cone method (``"inner"``): inscribed polytopes refined at the worst direction.
+
+    Kept for comparison (``set_true_quality(..., method="inner")``); each polytope needs solving
+    only to a fraction of the requested width.
+    """
+    sets = _make_sets(sets.bases, sets.friction, sets.center, sets.metric, inner=True)
+
     def inner_tol(value):
         return max(_tol(value), 0.25 * rel_tol * abs(value))
 
@@ -130,11 +168,9 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
     while True:
         rounds += 1
         inner_best = _Best(count)
-        remaining = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
         inner_lower, inner_method, n, inner_message = _polytope_minimum(
-            sets, inner_best, deadline=None if remaining is None else time.perf_counter() + remaining,
-            max_cells=max(max_cells - cells_used, 1), seed_dirs=seed, force=force, tol=inner_tol, true_best=best,
-            true_tol=true_tol)
+            sets, inner_best, deadline=deadline, max_cells=max(max_cells - cells_used, 1), seed_dirs=seed,
+            tol=inner_tol, true_best=best, true_tol=true_tol)
         total += n
         if inner_method == "cells":
             cells_used += n
@@ -157,10 +193,17 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
             break
         sets = _refine(sets, np.vstack([best.dirs[:1], inner_best.dirs[:1]]))
     text = (f"certified bracket from inscribed polytopes ({rounds} rounds, width "
-            f"{(best.value - lower) / max(abs(best.value), TOL.zero):.2%} of the value)")
+            f"{_width_text(lower, best.value)})")
     if message is not None:
         text = f"effort limit reached ({message}): " + text
-    return finish(lower, "inner", total, text)
+    return finish(lower, "inner", total, text, limited=message is not None)
+
+
+def _warn_limited(result, stacklevel):
+    if result.limited:
+        warnings.warn(f"true quality: {result.message}; the certified quality is {result.quality:.6g} "
+                      f"(upper end {result.quality_upper:.6g})", OracleLimitWarning, stacklevel=stacklevel + 1)
+    return result
 
 
 def _check_options(
@@ -192,10 +235,11 @@ def true_quality(
     problem: SelectionProblem,
     selected: Sequence[int] | NDArray[np.integer],
     *,
-    rel_tol: float = 0.01,
+    rel_tol: float = _DEFAULT_REL_TOL,
     time_limit: float | None = None,
     max_cells: int = _DEFAULT_MAX_CELLS,
     count: int = 1,
+    warn: bool = True,
 ) -> TrueQuality:
     """The true quality of `selected`: ``min`` of ``phi`` over the whole sphere, and where.
 
@@ -206,16 +250,19 @@ def true_quality(
         friction model and the disturbance centre; its table is not used).
     selected : sequence of int
         Candidate indices (any number >= 1).
-    rel_tol : float, default 0.01
-        For Coulomb and soft-finger cones: stop refining once ``upper - lower <= rel_tol * |upper|``.
+    rel_tol : float, default 1e-3
+        For Coulomb and soft-finger cones: stop once ``upper - lower <= rel_tol * |upper|``.
         Polytopes are solved to ``1e-9`` (unless an effort limit is reached).
     time_limit : float, optional
-        Seconds of effort; when reached, the bracket so far is returned with ``exact=False``
-        and the message says so (it never raises).
+        Seconds of effort; when reached, the certified bracket so far is returned with
+        ``exact=False`` and ``limited=True``, the message says so and an
+        :class:`OracleLimitWarning` is issued (it never raises). The lower end is still certified.
     max_cells : int, default 20000
-        Cell (LP) budget of the branch-and-bound, same behaviour as `time_limit`.
+        Cell (LP or cone programme) budget of the branch-and-bound, same behaviour as `time_limit`.
     count : int, default 1
         Number of worst directions to return.
+    warn : bool, default True
+        Whether an effort limit issues the warning (callers that report it otherwise pass False).
 
     Returns
     -------
@@ -231,7 +278,8 @@ def true_quality(
     """
     rel_tol, time_limit, max_cells, count = _check_options(rel_tol, time_limit, max_cells, count)
     sets = _problem_sets(problem, selected)
-    return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count)
+    result = _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count)
+    return _warn_limited(result, 2) if warn else result
 
 
 def set_true_quality(
@@ -240,11 +288,12 @@ def set_true_quality(
     *,
     center: ArrayLike | None = None,
     friction: FrictionModel | str | None = None,
-    rel_tol: float = 0.01,
+    rel_tol: float = _DEFAULT_REL_TOL,
     time_limit: float | None = None,
     max_cells: int = _DEFAULT_MAX_CELLS,
     count: int = 1,
     method: str | None = None,
+    warn: bool = True,
 ) -> TrueQuality:
     """:func:`true_quality` of explicit wrench sets (no :class:`SelectionProblem`).
 
@@ -257,10 +306,11 @@ def set_true_quality(
     center : (dim,) float, optional
         The disturbance centre; default the origin.
     friction : FrictionModel or str, optional
-    rel_tol, time_limit, max_cells, count
+    rel_tol, time_limit, max_cells, count, warn
         As for :func:`true_quality`.
-    method : {None, "facets", "hull", "cells"}, default None
-        Force one exact method for the polytopes (None: chosen by size). For tests and timing.
+    method : {None, "facets", "hull", "cells", "inner"}, default None
+        Force one exact method for the polytopes (None: chosen by size), or for cones the former
+        method ``"inner"`` (inscribed polytopes refined round by round). For tests and timing.
 
     Returns
     -------
@@ -271,13 +321,19 @@ def set_true_quality(
     metric = check_choice(metric, "metric", METRICS)
     rel_tol, time_limit, max_cells, count = _check_options(rel_tol, time_limit, max_cells, count)
     if method is not None:
-        method = check_choice(method, "method", ("facets", "hull", "cells"))
+        method = check_choice(method, "method", ("facets", "hull", "cells", "inner"))
     model, basis = _prepare(wrenches, friction)
     c = _center(center, basis.shape[1])
     sets = _make_sets(np.ascontiguousarray(basis), model, c, metric)
     if method == "facets" and (metric != "qinf" or sets.edges is None):
         raise ValueError("`method` 'facets' needs metric 'qinf'")
-    return _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count, force=method)
+    if method == "inner" and not sets.cone:
+        raise ValueError("`method` 'inner' needs a cone friction model (Coulomb or SoftFinger)")
+    if method is not None and method != "inner" and sets.cone:
+        raise ValueError(f"`method` {method!r} needs polytopes (frictionless or pyramid contacts); cones take None "
+                         "or 'inner'")
+    result = _oracle(sets, rel_tol=rel_tol, time_limit=time_limit, max_cells=max_cells, count=count, force=method)
+    return _warn_limited(result, 2) if warn else result
 
 
 def worst_directions(
@@ -285,7 +341,7 @@ def worst_directions(
     selected: Sequence[int] | NDArray[np.integer],
     *,
     count: int = 4,
-    rel_tol: float = 0.01,
+    rel_tol: float = _DEFAULT_REL_TOL,
     time_limit: float | None = None,
     max_cells: int = _DEFAULT_MAX_CELLS,
 ) -> NDArray[np.float64]:
@@ -307,7 +363,7 @@ def worst_directions(
         ``1 <= m <= count``; see :func:`direction_rows` for their rows.
     """
     return true_quality(problem, selected, count=count, rel_tol=rel_tol, time_limit=time_limit,
-                        max_cells=max_cells).directions
+                        max_cells=max_cells, warn=False).directions
 
 
 def direction_rows(problem: SelectionProblem, directions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

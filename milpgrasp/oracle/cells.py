@@ -206,6 +206,27 @@ def _cheap_bound(x0, over, centre, corner_dirs):
     return float(np.minimum(num / (corner_dirs @ over), num / (corner_dirs @ centre)).min())
 
 
+def _linear_minimum(num, corner_dirs, over, centre):
+    """``min x . y / |y|`` over a cell, from ``num = corner_dirs @ x`` (corners, points): per point.
+
+    Where ``x . c > 0`` at every corner ray ``c`` the minimum is the least ``x . c / |c|``, exact:
+    ``{y : x . y >= m |y|}`` is a convex cone for ``m >= 0``, so holding every corner it holds the
+    cell. Otherwise the linear-fractional bound of :func:`_cheap_bound`.
+    """
+    lengths = np.linalg.norm(corner_dirs, axis=1)[:, None]
+    exact = (num / lengths).min(axis=0)
+    d_over = (corner_dirs @ over)[:, None]
+    d_under = (corner_dirs @ centre)[:, None]
+    loose = np.minimum(num / d_over, num / d_under).min(axis=0)
+    return np.where(exact > 0.0, np.maximum(exact, loose), loose)
+
+
+def _cheap_bound_many(points, over, centre, corner_dirs):
+    """``min phi(y) / |y|`` over a cell >= the best linear bound ``x . y`` over the rows ``x`` of
+    `points` (points of ``K - x_c``), each with the exact normalisation of :func:`_linear_minimum`."""
+    return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
+
+
 def _face_coordinates(y):
     axis = int(np.argmax(np.abs(y)))
     sign = 1.0 if y[axis] > 0 else -1.0
@@ -239,11 +260,13 @@ class _Bounds:
         return lower >= self.best.value - self.tol(self.best.value)
 
 
-def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
+def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0):
     """Local descent on ``phi_poly`` by LPs on small cells around the current direction.
 
     Each LP's minimiser is a vertex of the piecewise-linear ``phi`` (a facet normal of the set,
-    or a cell corner): move there while it improves, halve the cell when it does not.
+    or a cell corner): move there while it improves, halve the cell when it does not (or, with
+    `min_gain`, when it improves by less than that fraction: cones' minima are smooth, and the
+    normalisation's tilt makes a wide cell's minimiser creep towards them).
     Returns the number of LPs solved.
     """
     dim = sets.dim
@@ -260,9 +283,10 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
             break
         y_lp = y_lp / np.linalg.norm(y_lp)
         value = float(best.observe(y_lp[None, :])[0])
-        if value < current - 1e-15 * max(1.0, abs(current)):
+        gain = current - value
+        if gain > 1e-15 * max(1.0, abs(current)):
             y, current = y_lp, value
-        else:
+        if gain <= max(min_gain, 1e-15) * max(1.0, abs(current)):
             half *= 0.5
     return steps
 
@@ -295,7 +319,7 @@ def _close_cell(sets, bounds, edges, axis, sign, lo, hi, deadline=None):
     return least
 
 
-def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
+def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=False):
     """Refine the cells of one cube face on the cheap bound alone, all at once, until they are
     narrow enough for an LP (or pruned).
 
@@ -338,6 +362,9 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
             num = np.einsum("nmd,nd->nm", cdirs, x0)
             d_under = np.einsum("nmd,nd->nm", cdirs, centre)
             cheap = np.minimum(num / np.einsum("nmd,nd->nm", cdirs, over), num / d_under).min(axis=1)
+            if exact_norm:  # the exact minimum of x0 . y / |y| where it is positive (_linear_minimum)
+                exact = (num / corner_norm).min(axis=1)
+                cheap = np.where(exact > 0.0, np.maximum(exact, cheap), cheap)
             cheap = np.maximum(cheap, par)
             gone = cheap >= bounds.threshold()
             if gone.any():
@@ -360,15 +387,17 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
     return fine, pending, least
 
 
-def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None):
+def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None):
     """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
 
-    With `true_best` (cones), cells are pruned against the true ``phi``'s best value less
-    `true_tol`, and the search also stops once ``phi_poly`` itself is solved to `tol`.
+    With `true_best` (inscribed polytopes of cones), cells are pruned against the true ``phi``'s
+    best value less `true_tol`, and the search also stops once ``phi_poly`` itself is solved to
+    `tol`. `solver` builds the per-cell bound (default the LP of :class:`_CellLP`; the cones' SOCP
+    is :class:`.cones._CellSOCP`).
     """
     dim = sets.dim
     bounds = _Bounds(sets, best, tol, true_best, true_tol)
-    lp = _CellLP(sets)
+    lp = (solver or _CellLP)(sets)
     n0 = 2 if dim > 3 else 4
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     heap = []
@@ -379,12 +408,21 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     message = None
     pruned = [np.inf]  # the least lower bound of a discarded cell
 
-    def bound(axis, sign, lo, hi, parent=-np.inf):
+    pooled = getattr(lp, "points", None) is not None
+    parent_points = {}
+
+    def bound(axis, sign, lo, hi, parent=-np.inf, parent_point=None):
         nonlocal n_cells
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         x0 = sets.subgradients(centre[None, :])[0]
-        cheap = max(_cheap_bound(x0, over, centre, cdirs), parent)
+        if pooled:
+            # phi(y) >= x . y for every point x of K - x_c: the centre's subgradient, and the
+            # optimal dual points of the cone programmes solved so far (the parent's first)
+            pts = lp.pool(x0, parent_point)
+            cheap = max(_cheap_bound_many(pts, over, centre, cdirs), parent)
+        else:
+            cheap = max(_cheap_bound(x0, over, centre, cdirs), parent)
         if cheap >= bounds.threshold():
             pruned[0] = min(pruned[0], cheap)
             return
@@ -405,41 +443,51 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 pruned[0] = min(pruned[0], least)
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+        if pooled and value is not None:
+            # the programme's dual point, with the exact normalisation, may say more than its value
+            value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
         lb = cheap if value is None else max(value, cheap)
         if y is not None and np.linalg.norm(y) > 0:
             bounds.observe((y / np.linalg.norm(y))[None, :])
         if lb < bounds.threshold():
-            heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
+            cid = next(counter)
+            if pooled and value is not None:
+                parent_points[cid] = lp.last_point
+            heapq.heappush(heap, (lb, cid, axis, sign, lo, hi))
         else:
             pruned[0] = min(pruned[0], lb)
 
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
-        for j in np.argsort(seed_values)[:_DESCENTS]:
-            n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(60, max(max_cells - n_cells, 0)))
+        descent = dict(getattr(lp, "descent", {}))
+        steps = descent.pop("max_steps", 60)
+        for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
+            n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
+                                **descent)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
-                                                 deadline=deadline)
+                                                 deadline=deadline, exact_norm=pooled)
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
             for lb, lo, hi in fine:
                 bound(axis, sign, lo, hi, lb)
     while heap:
-        lb, _, axis, sign, lo, hi = heap[0]
+        lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
             break
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
         heapq.heappop(heap)
+        point = parent_points.pop(cid, None)
         j = int(np.argmax(hi - lo))
         mid = 0.5 * (lo[j] + hi[j])
         for a, b in ((lo[j], mid), (mid, hi[j])):
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[j], hi2[j] = a, b
-            bound(axis, sign, lo2, hi2, lb)
+            bound(axis, sign, lo2, hi2, lb, point)
     lower = min(best.value, pruned[0], heap[0][0] if heap else np.inf)
     return lower, n_cells, message

@@ -135,7 +135,7 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     threshold = float(threshold)
     if (not _separation_applies(sets) or not np.isfinite(threshold) or threshold <= _tol(0.0)
             or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
-        return true_quality(problem, selected, count=count, time_limit=time_limit)
+        return true_quality(problem, selected, count=count, time_limit=time_limit, warn=False)
     # the edges most nearly orthogonal to `direction` first: the facets near it (where the set
     # is weak, and an early stop finds what it needs) come first; the order changes no normal
     edges = np.array(sets.edges, dtype=np.float64)
@@ -151,10 +151,10 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
         best.add(sets.phi(d), d)
     if best.value <= _tol(0.0):
         # the centre on or outside the set: the projection decides (the full oracle)
-        return true_quality(problem, selected, count=count, time_limit=time_limit)
+        return true_quality(problem, selected, count=count, time_limit=time_limit, warn=False)
     if not complete:
         upper = best.value
-        return TrueQuality(margin=upper, quality=max(upper, 0.0), lower=-np.inf, upper=upper, exact=False,
+        return TrueQuality(margin=upper, quality=0.0, lower=-np.inf, upper=upper, exact=False,
                            directions=best.dirs.copy(), method="facets", evaluations=int(n),
                            message=f"stopped early at a value <= {stop_below:.6g} ({n} facet normals)",
                            wall_time=time.perf_counter() - start)
@@ -168,7 +168,7 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     else:
         lower = best.value
     upper = best.value
-    return TrueQuality(margin=upper, quality=max(upper, 0.0), lower=float(min(lower, upper)), upper=upper,
+    return TrueQuality(margin=upper, quality=max(float(min(lower, upper)), 0.0), lower=float(min(lower, upper)), upper=upper,
                        exact=bool(upper - min(lower, upper) <= 1.01 * _tol(upper)), directions=best.dirs.copy(),
                        method="facets", evaluations=int(n),
                        message=f"exact (facets, {n} facet normals, those above {threshold:.6g} abandoned early)",

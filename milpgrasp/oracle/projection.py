@@ -22,7 +22,8 @@ def _projection(sets):
         gen = sets.verts.reshape(k * g, dim).T  # (dim, k g)
         n_f = k * g
     else:
-        tb = np.concatenate([sets.bases[:, :, :1], sets.bases[:, :, 1:] * sets.scales], axis=2)
+        tb = np.concatenate([sets.axis[:, :, None], sets.tb], axis=2)
+        m = tb.shape[2]
         gen = tb.transpose(1, 0, 2).reshape(dim, k * m)  # (dim, k m): per contact (f0, scaled tangential)
         n_f = k * m
     n = n_f + 1  # the forces and the distance s

@@ -11,6 +11,11 @@ from numpy.typing import NDArray
 EXACT_WIDTH = 1e-9
 
 
+class OracleLimitWarning(UserWarning):
+    """The true-quality oracle stopped at an effort limit (`time_limit`, `max_cells`): its
+    bracket is certified but wider than requested (the message says how wide)."""
+
+
 @dataclass(frozen=True)
 class TrueQuality:
     """The true quality of one selected set (over the whole sphere of directions).
@@ -22,10 +27,12 @@ class TrueQuality:
         direction actually found, so the table row of `directions`\\ [0] has this margin).
         Negative when the disturbance centre is outside the wrench set.
     quality : float
-        ``max(margin, 0)``, the residual radius (the upper end: see `lower`).
+        ``max(lower, 0)``: the certified residual radius (the lower end of the bracket, so
+        always a proven value; `quality_upper` is the upper end). ``float()`` gives it too.
     lower, upper : float
         A certified bracket on the true margin, ``lower <= min_y phi(y) <= upper = margin``;
-        equal to within ``1e-9 * max(1, |upper|)`` when `exact`.
+        equal to within ``1e-9 * max(1, |upper|)`` when `exact`, and (cones) within ``rel_tol``
+        of the value unless `limited`.
     exact : bool
         Whether ``upper - lower <= 1e-9 * max(1, |upper|)``.
     directions : (m, dim) float
@@ -36,9 +43,12 @@ class TrueQuality:
     method : str
         ``"facets"``, ``"hull"``, ``"cells"``, ``"projection"`` or ``"inner"`` (module docstring).
     evaluations : int
-        Facet normals, cells (LPs) or refinement rounds examined.
+        Facet normals, cells (LPs or cone programmes) or refinement rounds examined.
     wall_time : float
         Seconds.
+    limited : bool
+        Whether an effort limit (`time_limit`, `max_cells`) stopped the search before the
+        requested width (the message says which; an :class:`OracleLimitWarning` was issued).
     """
 
     margin: float
@@ -51,11 +61,22 @@ class TrueQuality:
     method: str
     evaluations: int = 0
     wall_time: float = 0.0
+    limited: bool = False
 
     @property
     def lower_quality(self) -> float:
-        """``max(lower, 0)``: the certified lower end of the quality."""
+        """``max(lower, 0)``: the certified lower end of the quality (the same as `quality`)."""
         return max(self.lower, 0.0)
+
+    @property
+    def quality_upper(self) -> float:
+        """``max(upper, 0)``: the upper end of the quality bracket."""
+        return max(self.upper, 0.0)
+
+    @property
+    def width(self) -> float:
+        """``(upper - lower) / max(|upper|, 1e-12)``: the bracket's relative width."""
+        return float((self.upper - self.lower) / max(abs(self.upper), 1e-12))
 
     def __float__(self) -> float:
         return float(self.quality)

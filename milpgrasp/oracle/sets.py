@@ -1,11 +1,17 @@
-"""The selected wrench sets: the true ``phi`` and its polytope model (exact, or inscribed in cones)."""
+"""The selected wrench sets: the true ``phi``, and the polytopes or cones the oracle works on.
+
+What a wrench set is comes from the friction model itself
+(:meth:`milpgrasp.friction.FrictionModel.wrench_sets`): polytope vertices with their edge
+directions, or truncated second-order cones. The polytopes inscribed in cones (method
+``"inner"``, the former default for cones) are kept as an option for comparison.
+"""
 
 import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..friction import Coulomb, Frictionless, FrictionModel, PyramidFriction, SoftFinger, matmul_rows
+from ..friction import ConeSets, FrictionModel, PolytopeSets, matmul_rows
 from ..tolerances import TOL
 
 _CHUNK = 20_000
@@ -16,23 +22,37 @@ _CONE_START = 16  # vertices of the first inscribed polygon of a cone's cross-se
 class _Sets:
     """The selected wrench sets: the true ``phi`` and a polytope model of them.
 
-    ``verts`` (k, g, dim): ``W_i ⊇ conv(0, verts[i])`` (equal when `polyhedral`);
-    ``edges`` (E, dim) or None: directions parallel to every edge of every ``conv(0, verts[i])``.
+    ``verts`` (k, g, dim): ``W_i ⊇ conv(0, verts[i])`` (equal when `polyhedral`; None for the
+    cones themselves, `cone` True); ``edges`` (E, dim) or None: directions parallel to every
+    edge of every ``conv(0, verts[i])``; ``axis`` (k, dim) and ``tb`` (k, dim, q): the cones'
+    description (:class:`milpgrasp.friction.ConeSets`), None for polytopes.
     """
 
     bases: np.ndarray
     friction: FrictionModel
     center: np.ndarray
     metric: str
-    verts: np.ndarray
+    verts: object
     edges: object
     polyhedral: bool
     tangential: object = None  # (k, g, q) unit tangential points of the inner polytopes (cones only)
-    scales: object = None  # (q,) the cone's tangential scales
+    axis: object = None
+    tb: object = None
 
     @property
     def dim(self):
         return self.bases.shape[1]
+
+    @property
+    def cone(self):
+        """Whether these are the cones themselves (no polytope model)."""
+        return self.verts is None
+
+    def points(self):
+        """(n, dim) points whose span is the span of the sets."""
+        if self.cone:
+            return np.vstack([self.axis, self.tb.transpose(0, 2, 1).reshape(-1, self.dim)])
+        return self.verts.reshape(-1, self.dim)
 
     def phi(self, dirs):
         """The true ``phi`` at unit directions ``dirs`` (n, dim)."""
@@ -41,7 +61,9 @@ class _Sets:
         return agg - dirs @ self.center
 
     def phi_poly(self, dirs):
-        """``phi`` of the polytope model (equal to :meth:`phi` when `polyhedral`)."""
+        """``phi`` of the polytope model (equal to :meth:`phi` when `polyhedral` or `cone`)."""
+        if self.cone:
+            return self.phi(dirs)
         k, g, dim = self.verts.shape
         flat = np.ascontiguousarray(self.verts.reshape(k * g, dim).T)
         out = np.empty(dirs.shape[0])
@@ -53,6 +75,8 @@ class _Sets:
 
     def subgradients(self, dirs):
         """Points ``x`` of ``K - x_c`` with ``x . y = phi_poly(y)`` at each direction (n, dim)."""
+        if self.cone:
+            return self._cone_subgradients(dirs)
         k, g, dim = self.verts.shape
         proj = np.einsum("nd,kgd->nkg", dirs, self.verts)
         best = proj.argmax(axis=2)
@@ -66,19 +90,26 @@ class _Sets:
             x = chosen[np.arange(dirs.shape[0]), top]
         return x - self.center
 
+    def _cone_subgradients(self, dirs):
+        # the extreme point of cone i in direction y: axis + tb u, u = tb^T y / |tb^T y| (where h_i > 0)
+        proj = np.einsum("kdq,nd->nkq", self.tb, dirs)
+        norms = np.linalg.norm(proj, axis=2)
+        u = proj / np.where(norms > 0.0, norms, 1.0)[:, :, None]
+        val = dirs @ self.axis.T + norms  # (n, k): the supports before the positive part
+        pts = self.axis[None, :, :] + np.einsum("kdq,nkq->nkd", self.tb, u)
+        if self.metric == "qinf":
+            x = np.einsum("nk,nkd->nd", (val > 0.0).astype(float), pts)
+        else:
+            top = val.argmax(axis=1)
+            x = np.where((val[np.arange(dirs.shape[0]), top] > 0.0)[:, None], pts[np.arange(dirs.shape[0]), top], 0.0)
+        return x - self.center
+
 
 def _pyramid_edges(gens):
     """Edge directions of pyramids ``conv(0, gens[i])`` whose base vertices run round a polygon."""
-    k, g, dim = gens.shape
-    apex = gens.reshape(-1, dim)
-    if g == 1:
-        return apex
-    if g == 2:
-        return np.vstack([apex, gens[:, 0] - gens[:, 1]])
-    base = np.roll(gens, -1, axis=1) - gens  # (k, g, dim)
-    if g % 2 == 0:
-        base = base[:, : g // 2]  # a centrally symmetric polygon: opposite edges are parallel
-    return np.vstack([apex, base.reshape(-1, dim)])
+    from ..friction import _polygon_edges
+
+    return _polygon_edges(gens)
 
 
 def _cone_points(q, count):
@@ -115,52 +146,45 @@ def _hull_edges(points):
     return points[pairs[:, 0]] - points[pairs[:, 1]]
 
 
-def _cone_model(bases, friction):
-    """(scales of the tangential columns, number of tangential columns) of a cone model."""
-    m = bases.shape[2]
-    if isinstance(friction, Coulomb):
-        return np.full(m - 1, friction.mu)
-    return friction._scales(m)
-
-
-def _make_sets(bases, friction, center, metric, *, inner_points=None):
-    k, dim, m = bases.shape
-    if isinstance(friction, Frictionless):
-        verts = np.ascontiguousarray(bases[:, :, 0][:, None, :])
-        return _Sets(bases, friction, center, metric, verts, verts[:, 0, :], True)
-    if isinstance(friction, PyramidFriction):
-        gens = friction.generators(bases)
+def _make_sets(bases, friction, center, metric, *, inner_points=None, inner=False):
+    """The sets of `bases` under `friction`; cones as themselves, or (`inner`) as inscribed polytopes."""
+    desc = friction.wrench_sets(bases)
+    if isinstance(desc, PolytopeSets):
+        verts = np.ascontiguousarray(desc.vertices, dtype=np.float64)
+        return _Sets(bases, friction, center, metric, verts, np.asarray(desc.edges, dtype=np.float64), True)
+    if not isinstance(desc, ConeSets):
+        raise TypeError(f"`friction`: {type(friction).__name__}.wrench_sets returned {type(desc).__name__}, "
+                        "not PolytopeSets or ConeSets")
+    axis = np.ascontiguousarray(desc.axis, dtype=np.float64)
+    tb = np.ascontiguousarray(desc.tangential, dtype=np.float64)
+    q = tb.shape[2]
+    if q == 1:  # a planar cone is exactly its two edges
+        gens = np.stack([axis + tb[:, :, 0], axis - tb[:, :, 0]], axis=1)
         return _Sets(bases, friction, center, metric, gens, _pyramid_edges(gens), True)
-    if isinstance(friction, (Coulomb, SoftFinger)):
-        scales = _cone_model(bases, friction)
-        q = scales.size
-        if q == 1:  # a planar cone is exactly its two edges
-            pts = np.array([[1.0], [-1.0]])
-            gens = bases[:, :, 0][:, None, :] + np.einsum("kd,g->kgd", bases[:, :, 1] * scales[0], pts[:, 0])
-            return _Sets(bases, friction, center, metric, gens, _pyramid_edges(gens), True)
-        if inner_points is None:
-            start = _CONE_START if q == 2 else 2 * _CONE_START
-            inner_points = np.broadcast_to(_cone_points(q, start), (k, start, q))
-        return _inner_sets(bases, friction, center, metric, scales, np.array(inner_points))
-    raise TypeError(f"`friction`: no oracle for {type(friction).__name__}")
+    if not inner:
+        return _Sets(bases, friction, center, metric, None, None, False, axis=axis, tb=tb)
+    k = bases.shape[0]
+    if inner_points is None:
+        start = _CONE_START if q == 2 else 2 * _CONE_START
+        inner_points = np.broadcast_to(_cone_points(q, start), (k, start, q))
+    return _inner_sets(bases, friction, center, metric, axis, tb, np.array(inner_points))
 
 
-def _inner_sets(bases, friction, center, metric, scales, tangential):
-    """The polytopes ``conv(0, G_0 + G_t diag(scales) u)`` over unit tangential points ``u``."""
-    tb = bases[:, :, 1:] * scales  # (k, dim, q)
-    verts = bases[:, :, 0][:, None, :] + np.einsum("kdq,kgq->kgd", tb, tangential)
+def _inner_sets(bases, friction, center, metric, axis, tb, tangential):
+    """The polytopes ``conv(0, axis + tb u)`` over unit tangential points ``u``."""
+    verts = axis[:, None, :] + np.einsum("kdq,kgq->kgd", tb, tangential)
     edges = [verts.reshape(-1, bases.shape[1])]
     for i in range(bases.shape[0]):
         edges.append(_hull_edges(tangential[i]) @ tb[i].T)
     edges = np.vstack(edges)
-    return _Sets(bases, friction, center, metric, verts, edges, False, tangential, scales)
+    return _Sets(bases, friction, center, metric, verts, edges, False, tangential, axis, tb)
 
 
 def _refine(sets, dirs):
     """Add to each contact's inscribed polytope its cone's extreme vertex in each of `dirs`."""
-    tb = sets.bases[:, :, 1:] * sets.scales  # (k, dim, q)
+    tb = sets.tb  # (k, dim, q)
     proj = np.einsum("kdq,nd->knq", tb, dirs)
     norms = np.linalg.norm(proj, axis=2, keepdims=True)
     new = np.where(norms > TOL.zero, proj / np.maximum(norms, TOL.zero), sets.tangential[:, :1, :])
     tangential = np.concatenate([sets.tangential, new], axis=1)
-    return _inner_sets(sets.bases, sets.friction, sets.center, sets.metric, sets.scales, tangential)
+    return _inner_sets(sets.bases, sets.friction, sets.center, sets.metric, sets.axis, tb, tangential)

@@ -130,7 +130,8 @@ class _Loop:
         """The oracle on `selected`, within `budget` seconds and what is left of the limit."""
         from ..oracle import true_quality
 
-        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+                            warn=False)
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""

@@ -1,0 +1,180 @@
+"""The per-cell bound for cones: a second-order cone programme (Clarabel), method ``"cells"``.
+
+On a cell of directions (a box ``lo <= u <= hi`` on the face ``sign * y_axis > 0`` of the cube,
+``u`` the other coordinates over ``|y_axis|``) with a linear normalisation ``N(y) = 1``,
+
+    ``min agg_i t_i - x_c . y``  s.t.  ``t_i >= y . axis_i + |tb_i^T y|``, ``t_i >= 0``,
+    ``lo tau <= y_others <= hi tau`` (``tau = sign y_axis``), ``N . y = 1``
+
+(``agg`` a sum for Q∞ with one ``t_i`` per contact, one shared ``t`` for Q1) is the exact
+minimum of ``phi`` on the slice ``N(y) = 1`` of the cell: a convex programme, because every
+``h_i`` is convex. Its value bounds ``min phi(y) / |y|`` over the cell from below exactly as the
+linear programme of :mod:`.cells` does for polytopes (``N`` an over-estimate of ``|y|`` when the
+value is nonnegative, an under-estimate otherwise), and its minimiser, normalised, is a direction
+whose exact ``phi`` bounds the minimum from above.
+
+The programme is written in the cell's own coordinates ``z = (tau, y_others)``, ``y = P z`` with
+``P`` a signed permutation, so that every cell has the same sparsity pattern: one Clarabel solver
+is built per set and only its values are updated from cell to cell.
+"""
+
+import numpy as np
+
+#: Clarabel's gap and feasibility tolerances; the bound is reduced by a safety margin above them.
+_SOLVER_TOL = 1e-9
+_SAFETY = 1e-7
+#: Dual points kept for the cheap bounds of later cells.
+_POOL = 32
+
+
+class _CellSOCP:
+    """``min phi(y)`` over a cell's slice ``N . y = 1`` for cone sets (interface of ``_CellLP``)."""
+
+    #: Options of the local descents that give the search its first upper bound (:func:`.cells._descend`).
+    descent = {"count": 2, "max_steps": 24, "min_gain": 1e-4, "min_half": 1e-4}
+
+    def __init__(self, sets):
+        import clarabel
+        import scipy.sparse as sp
+
+        self.clarabel = clarabel
+        axis, tb = sets.axis, sets.tb
+        k, dim, q = tb.shape
+        self.dim, self.k, self.q = dim, k, q
+        self.qinf = sets.metric == "qinf"
+        n_t = k if self.qinf else 1
+        self.n_t = n_t
+        n = dim + n_t
+        self.n = n
+        self.center = sets.center
+        self.axis, self.tb = axis, tb
+        n_cell = 2 * (dim - 1)
+        # rows: [norm (zero cone)] [cell rows, t >= 0 (nonnegative)] [per contact: 1 + q (SOC)]
+        self.r_cell = 1
+        self.r_t = 1 + n_cell
+        self.r_soc = 1 + n_cell + n_t
+        m_rows = self.r_soc + k * (1 + q)
+        pattern = np.zeros((m_rows, n), dtype=bool)
+        pattern[0, :dim] = True
+        for j in range(dim - 1):
+            pattern[self.r_cell + 2 * j, [0, j + 1]] = True
+            pattern[self.r_cell + 2 * j + 1, [0, j + 1]] = True
+        for t in range(n_t):
+            pattern[self.r_t + t, dim + t] = True
+        for i in range(k):
+            r = self.r_soc + i * (1 + q)
+            pattern[r:r + 1 + q, :dim] = True
+            pattern[r, dim + (i if self.qinf else 0)] = True
+        self.pattern_t = pattern.T.copy()  # CSC order: column by column, rows ascending
+        self.dense = np.zeros((m_rows, n))
+        for t in range(n_t):
+            self.dense[self.r_t + t, dim + t] = -1.0
+        for i in range(k):
+            self.dense[self.r_soc + i * (1 + q), dim + (i if self.qinf else 0)] = -1.0
+        # the SOC rows in y coordinates, (k, 1 + q, dim): s0 = t - axis . y, s_rest = tb^T y
+        self.soc_y = np.concatenate([axis[:, None, :], -tb.transpose(0, 2, 1)], axis=1)
+        self.b = np.zeros(m_rows)
+        self.b[0] = 1.0
+        self.cones = [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(n_cell + n_t)]
+        self.cones += [clarabel.SecondOrderConeT(1 + q) for _ in range(k)]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+        settings.input_sparse_dropzeros = False
+        settings.tol_gap_abs = _SOLVER_TOL
+        settings.tol_gap_rel = _SOLVER_TOL
+        settings.tol_feas = _SOLVER_TOL
+        settings.max_iter = 100
+        self.settings = settings
+        self.sp = sp
+        self.solver = None
+        rows, cols = np.nonzero(pattern.T)  # (column, row) pairs in CSC order
+        self.csc_indices = cols.astype(np.int64)
+        self.csc_indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))]).astype(np.int64)
+        self.n_lp = 0
+        # optimal dual points of recent programmes (points of K - x_c): cheap bounds for other cells
+        self.points = np.zeros((0, dim))
+        self.last_point = None
+        self.solved = clarabel.SolverStatus.Solved
+        self.almost = getattr(clarabel.SolverStatus, "AlmostSolved", None)
+
+    def pool(self, x0, parent_point):
+        """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
+        rows = [x0[None, :], self.points]
+        if parent_point is not None:
+            rows.append(parent_point[None, :])
+        return np.vstack(rows)
+
+    def _dual_point(self, z):
+        """The point of ``K - x_c`` that a (near-)optimal dual `z` certifies, made exactly feasible.
+
+        Each contact's cone block ``(lam_i, w_i)`` of `z` is the point ``lam_i axis_i - tb_i w_i``
+        of ``K_i`` once ``|w_i| <= lam_i <= 1`` (Q∞) or ``sum lam_i <= 1`` (Q1) is enforced.
+        """
+        k, q = self.k, self.q
+        blocks = z[self.r_soc:].reshape(k, 1 + q)
+        lam = np.maximum(blocks[:, 0], 0.0)
+        if self.qinf:
+            lam = np.minimum(lam, 1.0)
+        else:
+            lam = lam / max(1.0, float(lam.sum()))
+        w = blocks[:, 1:]
+        norms = np.linalg.norm(w, axis=1)
+        w = w * np.minimum(1.0, lam / np.where(norms > 0.0, norms, 1.0))[:, None]
+        return lam @ self.axis - np.einsum("kdq,kq->d", self.tb, w) - self.center
+
+    def local_edges(self, corner_dirs, limit):
+        """Cones have no finite facet set: a cell is never closed by enumeration."""
+        return None
+
+    def _perm(self, axis, sign):
+        others = [b for b in range(self.dim) if b != axis]
+        perm = np.zeros((self.dim, self.dim))  # y = perm @ z
+        perm[axis, 0] = sign
+        perm[others, np.arange(1, self.dim)] = 1.0
+        return perm
+
+    def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
+        """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
+        value, y = self._socp(axis, sign, lo, hi, over)
+        if value is not None and value < 0.0:
+            value, y2 = self._socp(axis, sign, lo, hi, centre)
+            y = y2 if y2 is not None else y
+        if value is None:
+            return None, None
+        return value, y
+
+    def _socp(self, axis, sign, lo, hi, norm_row):
+        dim, dense = self.dim, self.dense
+        perm = self._perm(axis, sign)
+        dense[0, :dim] = norm_row @ perm
+        for j in range(dim - 1):
+            r = self.r_cell + 2 * j
+            dense[r, 0], dense[r, j + 1] = -hi[j], 1.0  # y_b - hi tau <= 0
+            dense[r + 1, 0], dense[r + 1, j + 1] = lo[j], -1.0  # lo tau - y_b <= 0
+        soc = self.soc_y @ perm  # (k, 1 + q, dim)
+        dense[self.r_soc:, :dim] = soc.reshape(-1, dim)
+        data = dense.T[self.pattern_t]
+        cost = np.zeros(self.n)
+        cost[:dim] = -(self.center @ perm)
+        cost[dim:] = 1.0
+        if self.solver is None:
+            a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=dense.shape)
+            p = self.sp.csc_matrix((self.n, self.n))
+            self.solver = self.clarabel.DefaultSolver(p, cost, a, self.b, self.cones, self.settings)
+        else:
+            self.solver.update(q=cost, A=data)
+        sol = self.solver.solve()
+        self.n_lp += 1
+        if sol.status != self.solved and sol.status != self.almost:
+            return None, None
+        x = np.asarray(sol.x)
+        z = np.asarray(sol.z)
+        # the dual objective bounds the minimum from below (up to the dual residual); take the
+        # smaller of the two objectives less a margin above the solver's tolerances
+        primal = float(sol.obj_val)
+        dual = float(-self.b @ z)
+        value = min(primal, dual) - _SAFETY * max(1.0, abs(primal))
+        self.last_point = self._dual_point(z)
+        self.points = np.vstack([self.points[-(_POOL - 1):], self.last_point[None, :]])
+        return value, perm @ x[:dim]
