@@ -209,3 +209,48 @@ def test_wrong_kinds():
         PyramidFriction(0.5, 4.5)
     with pytest.raises(TypeError, match=r"`name` must be a friction model name"):
         friction_model(3)
+
+
+# -- what each model tells the oracle (FrictionModel.wrench_sets) ---------------------------------
+def _support_of_description(desc, dirs):
+    from milpgrasp.friction import ConeSets, PolytopeSets
+
+    if isinstance(desc, PolytopeSets):
+        return np.maximum(np.einsum("jd,igd->jig", dirs, desc.vertices).max(axis=2), 0.0)
+    assert isinstance(desc, ConeSets)
+    proj = np.einsum("jd,idq->jiq", dirs, desc.tangential)
+    return np.maximum(dirs @ desc.axis.T + np.linalg.norm(proj, axis=2), 0.0)
+
+
+@pytest.mark.parametrize("model, m", [(Frictionless(), 1), (Coulomb(0.4), 3), (PyramidFriction(0.5, 7), 3),
+                                      (SoftFinger(0.5, 0.2), 4), (Coulomb(0.3), 5)])
+def test_wrench_sets_describe_the_support(model, m):
+    basis = _random_bases(21, 5, m=m)
+    dirs = random_directions(200, 6, rng=2)
+    desc = model.wrench_sets(basis)
+    np.testing.assert_allclose(_support_of_description(desc, dirs), model.support(basis, dirs), atol=1e-12)
+
+
+def test_cone_description_matches_a_conic_solve():
+    basis = _random_bases(23, 4, m=4)
+    dirs = random_directions(6, 6, rng=5)
+    desc = SoftFinger(0.5, 0.2).wrench_sets(basis)
+    pairs = [(dirs[j], basis[i]) for j in range(6) for i in range(4)]
+    exact = conic_support(pairs, 0.5, torsional_mu=0.2)
+    got = _support_of_description(desc, dirs).ravel()
+    np.testing.assert_allclose(got, exact, atol=1e-6)
+
+
+def test_a_model_without_a_description_is_refused_by_the_oracle():
+    from milpgrasp.friction import FrictionModel
+    from milpgrasp.oracle import set_true_quality
+
+    class Bare(FrictionModel):
+        name = "bare"
+        min_columns = 2
+
+        def _support(self, b, dirs):
+            return Coulomb(0.3)._support(b, dirs)
+
+    with pytest.raises(TypeError, match="does not describe its wrench sets"):
+        set_true_quality(_random_bases(1, 3), friction=Bare(), center=np.zeros(6))

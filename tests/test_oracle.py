@@ -103,7 +103,7 @@ def test_frictionless_q1_equals_the_hull_with_the_origin(dim, k, method):
 
 
 # -- pyramids: Q∞ against the hull of all vertex sums ---------------------------------------------
-@pytest.mark.parametrize("dim, k, edges", [(3, 3, 4), (6, 2, 4), (6, 3, 4), (6, 3, 5)])
+@pytest.mark.parametrize("dim, k, edges", [(3, 3, 4), (6, 2, 4), (6, 3, 4), (6, 3, 5), (6, 2, 8)])
 @pytest.mark.parametrize("method", [None, "facets", "cells"])
 def test_pyramid_qinf_equals_the_hull_of_vertex_sums(dim, k, edges, method):
     rng = np.random.default_rng(dim + 10 * k + edges)
@@ -307,3 +307,96 @@ def test_problem_errors(gun_contacts):
         cone.exact_quality([0, 1, 2, 3])
     t = true_quality(cone, [0, 1, 2, 3])
     assert t.lower <= t.upper
+
+
+# -- cones: the cell programme against cvxpy, brackets against dense sampling --------------------
+def _cone_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
+    from milpgrasp.oracle.sets import _make_sets
+
+    rng = np.random.default_rng(seed)
+    m = 3 if isinstance(model, Coulomb) else 4
+    bases = rng.normal(size=(k, dim, m))
+    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
+    return bases, center, _make_sets(bases, model, center, metric)
+
+
+@pytest.mark.parametrize("model", [Coulomb(0.5), SoftFinger(0.5, 0.2)])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_cell_cone_programme_matches_cvxpy(model, metric):
+    import cvxpy as cp
+
+    from milpgrasp.oracle.cells import _cell_geometry, _corner_directions
+    from milpgrasp.oracle.cones import _SAFETY, _CellSOCP
+
+    bases, center, sets = _cone_sets(model, metric, 31)
+    solver = _CellSOCP(sets)
+    rng = np.random.default_rng(32)
+    dim = 6
+    for _ in range(4):
+        axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
+        lo = rng.uniform(-1.0, 0.7, size=dim - 1)
+        hi = lo + rng.uniform(0.05, 0.3, size=dim - 1)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        value, y = solver._socp(axis, sign, lo, hi, over)
+        # the same programme written independently in cvxpy: min phi(y) on the slice over . y = 1
+        yv = cp.Variable(dim)
+        h = [cp.pos(bases[i, :, 0] @ yv + cp.norm(sets.tb[i].T @ yv)) for i in range(3)]
+        agg = sum(h) if metric == "qinf" else cp.maximum(*h)
+        others = [b for b in range(dim) if b != axis]
+        tau = sign * yv[axis]
+        cons = [over @ yv == 1] + [yv[b] >= lo[j] * tau for j, b in enumerate(others)]
+        cons += [yv[b] <= hi[j] * tau for j, b in enumerate(others)]
+        prob = cp.Problem(cp.Minimize(agg - center @ yv), cons)
+        prob.solve(solver=cp.CLARABEL)
+        assert prob.status == cp.OPTIMAL
+        assert value == pytest.approx(prob.value - _SAFETY * max(1.0, abs(prob.value)), abs=1e-6)
+        assert sets.phi((y / np.linalg.norm(y))[None, :])[0] >= value - 1e-9
+        # its dual point is a point of K - x_c: phi(u) >= x . u everywhere
+        dirs = _unit(rng.normal(size=(2000, dim)))
+        assert np.all(sets.phi(dirs) >= dirs @ solver.last_point - 1e-9)
+        # and the bound holds over the cell: phi(u) / |u| >= value (when it is nonnegative)
+        u = rng.uniform(lo, hi, size=(3000, dim - 1))
+        cell = np.empty((3000, dim))
+        cell[:, axis] = sign
+        cell[:, others] = u
+        if value >= 0:
+            assert sets.phi(_unit(cell)).min() >= value - 1e-12
+
+
+@pytest.mark.parametrize("model, metric, seed", [
+    (Coulomb(0.5), "qinf", 41), (Coulomb(0.3), "qinf", 42), (Coulomb(0.5), "q1", 43),
+    (SoftFinger(0.5, 0.2), "qinf", 44), (SoftFinger(0.4, 0.1), "q1", 45),
+])
+def test_cone_bracket_is_certified_and_within_1e3(model, metric, seed):
+    bases, center, _ = _cone_sets(model, metric, seed)
+    t = set_true_quality(bases, metric, center=center, friction=model)
+    assert t.method == "cells" and not t.limited, t.message
+    assert 0 < t.upper and t.upper - t.lower <= 1e-3 * t.upper
+    assert t.quality == max(t.lower, 0.0) == float(t) and t.quality_upper == t.upper
+    # zero certified lower ends above a dense-sampling upper bound
+    rng = np.random.default_rng(seed)
+    assert _dense_min(model, bases, center, metric, rng, t.directions[0]) >= t.lower - 1e-12
+    assert _phi(model, bases, center, metric, t.directions[:1])[0] == pytest.approx(t.upper, abs=1e-12)
+
+
+def test_cone_bracket_meets_the_inscribed_polytope_method():
+    model = Coulomb(0.5)
+    bases, center, _ = _cone_sets(model, "qinf", 46, k=2)
+    new = set_true_quality(bases, "qinf", center=center, friction=model)
+    old = set_true_quality(bases, "qinf", center=center, friction=model, method="inner", rel_tol=0.05)
+    assert old.method == "inner" and new.method == "cells"
+    assert max(new.lower, old.lower) <= min(new.upper, old.upper) + 1e-12
+    assert new.upper - new.lower <= old.upper - old.lower
+
+
+def test_selection_result_quality_is_the_certified_lower_end(gun_contacts):
+    from milpgrasp.result import Status, make_result
+
+    p = SelectionProblem.from_contacts(gun_contacts, 4, friction=Coulomb(0.5))
+    sel = [0, 12, 28, 37]  # SATURATE's set: force closure, a bracket takes about 150 cone programmes
+    with pytest.warns(OracleLimitWarning):
+        truth = true_quality(p, sel, time_limit=0.0)
+    r = make_result(p, sel, method="saturate", status=Status.HEURISTIC, start_time=0.0, truth=truth)
+    assert r.quality == max(r.margin, 0.0) == r.quality_bracket[0] and r.quality_upper == r.quality_bracket[1]
+    assert r.margin <= truth.upper and "true quality: effort limit reached (time limit)" in r.message
+    assert type(r).from_dict(r.to_dict()) == r

@@ -1,5 +1,6 @@
 """Branch-and-bound over cells of directions, each bounded by a linear programme (method ``"cells"``)."""
 
+import functools
 import heapq
 import itertools
 import time
@@ -171,13 +172,20 @@ class _CellLP:
         return float(h.getInfo().objective_function_value), col[:dim].copy()
 
 
+@functools.lru_cache(maxsize=16)
+def _corner_signs(n):
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+    signs.flags.writeable = False
+    return signs
+
+
 def _cell_geometry(axis, sign, lo, hi, dim):
     """(over, under, centre direction) of a cell: linear ``D >= |y|`` and ``D <= |y|`` on its cone."""
     u0 = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
     f0 = np.sqrt(1.0 + u0 @ u0)
     grad = u0 / f0
-    corners = u0 + half * np.array(list(itertools.product((-1.0, 1.0), repeat=dim - 1)))
+    corners = u0 + half * _corner_signs(dim - 1)
     excess = np.sqrt(1.0 + np.einsum("ij,ij->i", corners, corners)) - (f0 + (corners - u0) @ grad)
     delta = max(float(excess.max()), 0.0) * (1.0 + 1e-12) + 1e-15
     others = [b for b in range(dim) if b != axis]
@@ -188,7 +196,7 @@ def _cell_geometry(axis, sign, lo, hi, dim):
     centre = np.zeros(dim)
     centre[axis] = sign
     centre[others] = u0
-    centre /= np.linalg.norm(centre)
+    centre /= np.sqrt(centre @ centre)
     return over, centre, corners
 
 
@@ -213,7 +221,7 @@ def _linear_minimum(num, corner_dirs, over, centre):
     ``{y : x . y >= m |y|}`` is a convex cone for ``m >= 0``, so holding every corner it holds the
     cell. Otherwise the linear-fractional bound of :func:`_cheap_bound`.
     """
-    lengths = np.linalg.norm(corner_dirs, axis=1)[:, None]
+    lengths = np.sqrt(np.einsum("ij,ij->i", corner_dirs, corner_dirs))[:, None]
     exact = (num / lengths).min(axis=0)
     d_over = (corner_dirs @ over)[:, None]
     d_under = (corner_dirs @ centre)[:, None]

@@ -38,6 +38,7 @@ class _Sets:
     tangential: object = None  # (k, g, q) unit tangential points of the inner polytopes (cones only)
     axis: object = None
     tb: object = None
+    _tb_flat: object = None
 
     @property
     def dim(self):
@@ -90,8 +91,27 @@ class _Sets:
             x = chosen[np.arange(dirs.shape[0]), top]
         return x - self.center
 
+    def _cone_subgradient(self, y):
+        if self._tb_flat is None:
+            k, dim, q = self.tb.shape
+            self._tb_flat = np.ascontiguousarray(self.tb.transpose(1, 0, 2).reshape(dim, k * q))
+        k, dim, q = self.tb.shape
+        proj = (y @ self._tb_flat).reshape(k, q)
+        norms = np.sqrt((proj * proj).sum(axis=1))
+        val = self.axis @ y + norms
+        u = proj / np.where(norms > 0.0, norms, 1.0)[:, None]
+        pts = self.axis + np.einsum("kdq,kq->kd", self.tb, u)
+        if self.metric == "qinf":
+            x = pts[val > 0.0].sum(axis=0)
+        else:
+            top = int(val.argmax())
+            x = pts[top] if val[top] > 0.0 else np.zeros(dim)
+        return x - self.center
+
     def _cone_subgradients(self, dirs):
         # the extreme point of cone i in direction y: axis + tb u, u = tb^T y / |tb^T y| (where h_i > 0)
+        if dirs.shape[0] == 1:
+            return self._cone_subgradient(dirs[0])[None, :]
         proj = np.einsum("kdq,nd->nkq", self.tb, dirs)
         norms = np.linalg.norm(proj, axis=2)
         u = proj / np.where(norms > 0.0, norms, 1.0)[:, :, None]
