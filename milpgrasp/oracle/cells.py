@@ -12,6 +12,15 @@ _DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
 _LP_MAX_LOSS = 0.05  # cells wider than this relative norm loss are split without an LP
 _DESCENTS = 4  # local descents from the best seed directions before the branch-and-bound
+_POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
+_BATCH = 16  # open cells split and bounded together (pooled searches: cones and pyramids)
+
+
+def _pool(solver, x0, parent_point):
+    rows = [x0[None, :], solver.points]
+    if parent_point is not None:
+        rows.append(parent_point[None, :])
+    return np.vstack(rows)
 
 
 class _CellLP:
@@ -46,6 +55,24 @@ class _CellLP:
         self.h = new_highs(presolve="off", primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10)
         self.optimal = highspy.HighsModelStatus.kOptimal
         self.n_lp = 0
+        # pyramids: the supporting points at the LPs' minimisers serve as cheap bounds of other
+        # cells (as the cone programmes' dual points do); frictionless sets keep the plain search
+        self.sets = sets
+        self.points = np.zeros((0, dim)) if g > 1 else None
+        self.last_point = None
+
+    def pool(self, x0, parent_point):
+        """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
+        return _pool(self, x0, parent_point)
+
+    def _remember(self, y):
+        if self.points is None or y is None:
+            return
+        norm = float(np.sqrt(y @ y))
+        if norm == 0.0:
+            return
+        self.last_point = self.sets.subgradients((y / norm)[None, :])[0]
+        self.points = np.vstack([self.points[-(_POOL - 1):], self.last_point[None, :]])
 
     def _kept(self, vals):
         """(n_groups, c) bool: columns not dominated at every corner by a corner-argmax column."""
@@ -110,6 +137,10 @@ class _CellLP:
         if kinked.size == 0:
             num = corner_dirs @ linear
             ratios = np.minimum(num / (corner_dirs @ over), num / (corner_dirs @ centre))
+            if self.points is not None:  # exact where positive (_linear_minimum)
+                exact = num / np.sqrt(np.einsum("ij,ij->i", corner_dirs, corner_dirs))
+                if exact.min() > 0.0:
+                    ratios = np.maximum(exact, ratios.min())
             j = int(ratios.argmin())
             return float(ratios[j]), corner_dirs[j]
         value, y = self._lp(axis, sign, lo, hi, over, linear, kept, kinked)
@@ -118,6 +149,7 @@ class _CellLP:
             y = y2 if y2 is not None else y
         if value is None:
             return None, None
+        self._remember(y)
         return value, y
 
     def _lp(self, axis, sign, lo, hi, norm_row, linear, kept, kinked):
@@ -235,6 +267,50 @@ def _cheap_bound_many(points, over, centre, corner_dirs):
     return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
 
 
+def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
+    """Cell geometry and pooled cheap bounds of `n` cells of one face at once.
+
+    Returns ``(cheap (n,), over (n, dim), centre (n, dim), corner directions (n, 2^(dim-1), dim),
+    loss (n,))`` with ``loss = 1 / cos(radius) - 1``; the bound of each cell is the best of
+    :func:`_linear_minimum` over its centre's supporting point, the solver's pool and its
+    parent's point, and its parent's bound.
+    """
+    n, d1 = lo.shape
+    dim = d1 + 1
+    others = [b for b in range(dim) if b != axis]
+    signs = _corner_signs(d1)
+    u0, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
+    grad = u0 / f0[:, None]
+    corners = u0[:, None, :] + half[:, None, :] * signs[None]
+    cnorm = np.sqrt(1.0 + np.einsum("nmj,nmj->nm", corners, corners))
+    excess = cnorm - (f0[:, None] + np.einsum("nmj,nj->nm", corners - u0[:, None, :], grad))
+    delta = np.maximum(excess.max(axis=1), 0.0) * (1.0 + 1e-12) + 1e-15
+    over = np.empty((n, dim))
+    over[:, axis] = sign * (f0 - np.einsum("ij,ij->i", grad, u0) + delta)
+    over[:, others] = grad
+    centre = np.empty((n, dim))
+    centre[:, axis] = sign
+    centre[:, others] = u0
+    centre /= np.sqrt(np.einsum("ij,ij->i", centre, centre))[:, None]
+    cdirs = np.empty((n, signs.shape[0], dim))
+    cdirs[:, :, axis] = sign
+    cdirs[:, :, others] = corners
+    x0 = sets.subgradients(centre)
+    own = np.stack([x0[i] if p is None else p for i, p in enumerate(parent_points)])
+    pts = np.concatenate([x0[:, None, :], own[:, None, :], np.broadcast_to(lp.points, (n,) + lp.points.shape)],
+                         axis=1)
+    num = np.einsum("ncd,npd->ncp", cdirs, pts)
+    exact = (num / cnorm[:, :, None]).min(axis=1)
+    d_over = np.einsum("ncd,nd->nc", cdirs, over)[:, :, None]
+    d_under = np.einsum("ncd,nd->nc", cdirs, centre)
+    loose = np.minimum(num / d_over, num / d_under[:, :, None]).min(axis=1)
+    lin = np.where(exact > 0.0, np.maximum(exact, loose), loose).max(axis=1)
+    cheap = np.maximum(lin, parents)
+    loss = (cnorm / d_under).max(axis=1) - 1.0
+    return cheap, over, centre, cdirs, loss
+
+
 def _face_coordinates(y):
     axis = int(np.argmax(np.abs(y)))
     sign = 1.0 if y[axis] > 0 else -1.0
@@ -327,7 +403,7 @@ def _close_cell(sets, bounds, edges, axis, sign, lo, hi, deadline=None):
     return least
 
 
-def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=False):
+def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=False, max_loss=_LP_MAX_LOSS):
     """Refine the cells of one cube face on the cheap bound alone, all at once, until they are
     narrow enough for an LP (or pruned).
 
@@ -377,7 +453,7 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             gone = cheap >= bounds.threshold()
             if gone.any():
                 least = min(least, float(cheap[gone].min()))
-            narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= _LP_MAX_LOSS  # 1 / cos(radius) - 1
+            narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= max_loss  # 1 / cos(radius) - 1
             for j in np.flatnonzero(~gone & narrow):
                 fine.append((float(cheap[j]), l[j].copy(), h[j].copy()))
             split = ~gone & ~narrow
@@ -417,6 +493,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     pruned = [np.inf]  # the least lower bound of a discarded cell
 
     pooled = getattr(lp, "points", None) is not None
+    max_loss = getattr(lp, "max_loss", _LP_MAX_LOSS)
     parent_points = {}
 
     def bound(axis, sign, lo, hi, parent=-np.inf, parent_point=None):
@@ -435,8 +512,13 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             pruned[0] = min(pruned[0], cheap)
             return
         spread = float((cdirs @ centre / np.linalg.norm(cdirs, axis=1)).min())  # cos of the cell's radius
+        examine(axis, sign, lo, hi, cheap, over, centre, cdirs, 1.0 / spread - 1.0)
+
+    def examine(axis, sign, lo, hi, cheap, over, centre, cdirs, loss):
+        """A cell whose cheap bound did not prune it: split it later, close it, or bound it by a programme."""
+        nonlocal n_cells
         out_of_effort = n_cells >= max_cells or (deadline is not None and time.perf_counter() > deadline)
-        if out_of_effort or 1.0 / spread - 1.0 > _LP_MAX_LOSS:
+        if out_of_effort or loss > max_loss:
             # too wide for the LP's linear normalisation to prune: split on the cheap bound
             heapq.heappush(heap, (cheap, next(counter), axis, sign, lo, hi))
             return
@@ -451,7 +533,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 pruned[0] = min(pruned[0], least)
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
-        if pooled and value is not None:
+        if pooled and value is not None and lp.last_point is not None:
             # the programme's dual point, with the exact normalisation, may say more than its value
             value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
         lb = cheap if value is None else max(value, cheap)
@@ -465,6 +547,39 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         else:
             pruned[0] = min(pruned[0], lb)
 
+    def batch_step():
+        """Pop up to ``_BATCH`` open cells, split each in two, and bound the children together."""
+        groups = {}
+        while heap and len(groups.get("n", ())) < _BATCH:
+            lb, cid, axis, sign, lo, hi = heap[0]
+            if lb >= bounds.threshold() or bounds.converged(lb):
+                break
+            heapq.heappop(heap)
+            point = parent_points.pop(cid, None)
+            j = int(np.argmax(hi - lo))
+            mid = 0.5 * (lo[j] + hi[j])
+            lo1, hi1, lo2, hi2 = lo.copy(), hi.copy(), lo.copy(), hi.copy()
+            hi1[j] = mid
+            lo2[j] = mid
+            face = groups.setdefault((axis, sign), ([], [], [], []))
+            face[0].extend((lo1, lo2))
+            face[1].extend((hi1, hi2))
+            face[2].extend((lb, lb))
+            face[3].extend((point, point))
+            groups.setdefault("n", []).append(cid)
+        groups.pop("n", None)
+        for (axis, sign), (los, his, parents, points) in groups.items():
+            lo_a, hi_a = np.array(los), np.array(his)
+            cheap, over, centre, cdirs, loss = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a, np.array(parents),
+                                                            points)
+            threshold = bounds.threshold()
+            for i in range(lo_a.shape[0]):
+                if cheap[i] >= threshold:
+                    pruned[0] = min(pruned[0], float(cheap[i]))
+                    continue
+                examine(axis, sign, lo_a[i], hi_a[i], float(cheap[i]), over[i], centre[i], cdirs[i], float(loss[i]))
+                threshold = bounds.threshold()
+
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
         descent = dict(getattr(lp, "descent", {}))
@@ -476,7 +591,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
-                                                 deadline=deadline, exact_norm=pooled)
+                                                 deadline=deadline, exact_norm=pooled, max_loss=max_loss)
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
@@ -489,6 +604,9 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
+        if pooled:
+            batch_step()
+            continue
         heapq.heappop(heap)
         point = parent_points.pop(cid, None)
         j = int(np.argmax(hi - lo))

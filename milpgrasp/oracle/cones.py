@@ -100,10 +100,9 @@ class _CellSOCP:
 
     def pool(self, x0, parent_point):
         """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
-        rows = [x0[None, :], self.points]
-        if parent_point is not None:
-            rows.append(parent_point[None, :])
-        return np.vstack(rows)
+        from .cells import _pool
+
+        return _pool(self, x0, parent_point)
 
     def _dual_point(self, z):
         """The point of ``K - x_c`` that a (near-)optimal dual `z` certifies, made exactly feasible.
