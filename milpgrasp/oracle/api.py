@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_float_array, check_choice, check_int, check_real
 from ..tolerances import TOL
-from .cells import _DEFAULT_MAX_CELLS, _cells
+from .cells import _DEFAULT_MAX_CELLS, _Bounds, _cells, _descend
 from .facets import _MAX_ENUMERATED, _facets, _rank
 from .hull import _MAX_HULL_POINTS, _hull
 from .projection import _projection
@@ -86,8 +86,8 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
             wall_time=time.perf_counter() - start, limited=bool(limited),
         )
 
-    def outside(evaluations):
-        lower, upper, y = _projection(sets)
+    def outside(evaluations, projected=None):
+        lower, upper, y = _projection(sets) if projected is None else projected
         if y is not None:
             best.add(np.array([upper]), y[None, :])
             text = "the disturbance centre lies outside the wrench set: margin = -distance, by projection"
@@ -95,6 +95,12 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
             lower = min(lower, 0.0)
             text = ("the disturbance centre lies on the boundary of the wrench set (not force closure "
                     "about it): margin 0")
+        if sets.cone and y is not None and best.value - lower > _CONE_WIDTH * rel_tol * abs(best.value):
+            # the conic projection is accurate to the solver's tolerance only: descend from its
+            # direction for a tighter upper end
+            bounds = _Bounds(sets, best, _tol)
+            evaluations += _descend(_CellSOCP(sets), sets, best.dirs[0], bounds, half=0.01, min_half=1e-6,
+                                    max_steps=30)
         lower = min(lower, best.value)
         return finish(lower, "projection", evaluations, text)
 
@@ -122,7 +128,12 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         return _inner_oracle(sets, best, finish, outside, floor, seed, rel_tol=rel_tol, deadline=deadline,
                              max_cells=max_cells, count=count)
 
-    # cones: the same cell branch-and-bound, each cell bounded by a second-order cone programme
+    # cones: one projection first (a few ms): a centre outside the set is answered by it, where the
+    # search would first have to bring its upper bound below 0
+    projected = _projection(sets)
+    if projected[2] is not None and projected[1] <= 0.0:
+        return outside(0, projected)
+    # the same cell branch-and-bound as polytopes, each cell bounded by a second-order cone programme
     def cone_tol(value):
         return max(_tol(value), _CONE_WIDTH * rel_tol * abs(value))
 

@@ -596,11 +596,15 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
             for lb, lo, hi in fine:
+                if pooled and bounds.true_best.value <= 0.0:
+                    break
                 bound(axis, sign, lo, hi, lb)
     while heap:
         lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
             break
+        if pooled and bounds.true_best.value <= 0.0:
+            break  # the centre is not inside: the projection answers (the caller's "outside")
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
