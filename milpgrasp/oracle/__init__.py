@@ -28,18 +28,28 @@ Methods (:attr:`TrueQuality.method`):
     Q1 of polytopes: the facets of ``ConvexHull(0, vertices)`` (Qhull).
 ``"cells"``
     Branch-and-bound over the faces of the cube ``[-1, 1]^dim``: a cell is a box on one face, a
-    polyhedral cone of directions; on it ``min phi(y) / |y|`` is bounded below by the LP
-    ``min phi(y)`` subject to ``D(y) = 1`` with ``D`` a linear over-estimate of ``|y|`` on the
-    cone (an under-estimate for negative values). The LP's minimiser, normalised, gives an upper
-    bound; cells are split until the bounds meet to ``1e-9``.
+    polyhedral cone of directions; on it ``min phi(y) / |y|`` is bounded below by the convex
+    programme ``min phi(y)`` subject to ``D(y) = 1`` with ``D`` a linear over-estimate of ``|y|``
+    on the cone (an under-estimate for negative values): a linear programme for polytopes
+    (HiGHS), a second-order cone programme for Coulomb and soft-finger cones (Clarabel,
+    :mod:`.cones`). Any point ``x`` of ``K - x_c`` gives ``phi(y) >= x . y``, whose minimum over
+    a cell is exact at its corners where positive: the supporting points found so far (the
+    cone programmes' dual points) bound most cells without a programme. The programmes'
+    minimisers, normalised, give upper bounds; cells are split until the bounds meet to
+    ``1e-9`` (polytopes) or ``rel_tol`` of the value (cones).
 ``"projection"``
     ``x_c`` outside (or on the boundary of) ``K``: the projection described above.
 ``"inner"``
-    Coulomb and soft-finger cones with ``x_c`` inside: ``phi`` of the polytopes inscribed in the
-    cones is below the true ``phi`` everywhere, so its exact minimum is a lower bound, and the
-    true ``phi`` at its minimiser an upper bound. The inscribed polytopes are refined at the
-    current worst direction (each contact gains the vertex of its cone that is extreme there)
-    until the bracket is narrower than ``rel_tol`` of the value, or the effort runs out.
+    The former method for cones (only on request, ``set_true_quality(..., method="inner")``):
+    ``phi`` of polytopes inscribed in the cones is below the true ``phi`` everywhere, so its exact
+    minimum is a lower bound, and the true ``phi`` at its minimiser an upper bound; the
+    inscribed polytopes are refined at the current worst direction until the bracket is
+    narrower than ``rel_tol`` of the value, or the effort runs out.
+
+What a wrench set is comes from its friction model (:meth:`milpgrasp.friction.FrictionModel.wrench_sets`):
+a new model is one class in :mod:`milpgrasp.friction`. An effort limit (`time_limit`,
+`max_cells`) leaves a certified bracket, flagged by :attr:`TrueQuality.limited`, the message
+and an :class:`OracleLimitWarning`; :attr:`TrueQuality.quality` is always the certified lower end.
 
 The table rows of new directions are ``friction.support(bases, y)`` with offsets ``y . x_c``
 (:func:`direction_rows`), so a solver can append the worst directions of a set as lazy rows.
@@ -48,4 +58,5 @@ The table rows of new directions are ``friction.support(bases, y)`` with offsets
 from .api import direction_rows, set_true_quality, true_quality, worst_directions
 from .result import OracleLimitWarning, TrueQuality
 
-__all__ = ["TrueQuality", "OracleLimitWarning", "true_quality", "set_true_quality", "worst_directions", "direction_rows"]
+__all__ = ["TrueQuality", "OracleLimitWarning", "true_quality", "set_true_quality", "worst_directions",
+           "direction_rows"]

@@ -80,8 +80,10 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         upper = best.value
         lower = float(min(max(lower, floor), upper))
         exact = upper - lower <= 1.01 * _tol(upper)
+        # exact: the value at the direction found (as before, bit for bit); else the certified lower end
+        quality = max(upper if exact else lower, 0.0)
         return TrueQuality(
-            margin=upper, quality=max(lower, 0.0), lower=lower, upper=upper, exact=bool(exact),
+            margin=upper, quality=quality, lower=lower, upper=upper, exact=bool(exact),
             directions=best.dirs.copy(), message=message, method=method, evaluations=int(evaluations),
             wall_time=time.perf_counter() - start, limited=bool(limited),
         )

@@ -168,8 +168,10 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     else:
         lower = best.value
     upper = best.value
-    return TrueQuality(margin=upper, quality=max(float(min(lower, upper)), 0.0), lower=float(min(lower, upper)), upper=upper,
-                       exact=bool(upper - min(lower, upper) <= 1.01 * _tol(upper)), directions=best.dirs.copy(),
+    lower = float(min(lower, upper))
+    exact = bool(upper - lower <= 1.01 * _tol(upper))
+    return TrueQuality(margin=upper, quality=max(upper if exact else lower, 0.0), lower=lower, upper=upper,
+                       exact=exact, directions=best.dirs.copy(),
                        method="facets", evaluations=int(n),
                        message=f"exact (facets, {n} facet normals, those above {threshold:.6g} abandoned early)",
                        wall_time=time.perf_counter() - start)

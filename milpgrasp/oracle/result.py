@@ -28,7 +28,8 @@ class TrueQuality:
         Negative when the disturbance centre is outside the wrench set.
     quality : float
         ``max(lower, 0)``: the certified residual radius (the lower end of the bracket, so
-        always a proven value; `quality_upper` is the upper end). ``float()`` gives it too.
+        always a proven value; `quality_upper` is the upper end); when `exact`, the value at
+        the direction found, ``max(upper, 0)`` (the two agree to ``1e-9``). ``float()`` gives it.
     lower, upper : float
         A certified bracket on the true margin, ``lower <= min_y phi(y) <= upper = margin``;
         equal to within ``1e-9 * max(1, |upper|)`` when `exact`, and (cones) within ``rel_tol``
