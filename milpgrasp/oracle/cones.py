@@ -20,8 +20,9 @@ is built per set and only its values are updated from cell to cell.
 
 import numpy as np
 
-#: Clarabel's gap and feasibility tolerances; the bound is reduced by a safety margin above them.
-_SOLVER_TOL = 1e-9
+#: Clarabel's gap and feasibility tolerances. The bound a cell gets is that of the dual point
+#: made exactly feasible, so the tolerance decides how tight it is, not whether it is valid.
+_SOLVER_TOL = 1e-7
 _SAFETY = 1e-7
 #: Dual points kept for the cheap bounds of later cells.
 _POOL = 32
@@ -135,13 +136,21 @@ class _CellSOCP:
 
     def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
         """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
+        from .cells import _linear_minimum
+
         value, y = self._socp(axis, sign, lo, hi, over)
-        if value is not None and value < 0.0:
-            value, y2 = self._socp(axis, sign, lo, hi, centre)
-            y = y2 if y2 is not None else y
         if value is None:
             return None, None
-        return value, y
+        # the certified bound is that of the dual point (a point of K - x_c, feasible by
+        # construction), whatever the solver's accuracy: exact normalisation where positive
+        bound = float(_linear_minimum((corner_dirs @ self.last_point)[:, None], corner_dirs, over, centre)[0])
+        if value < 0.0:
+            value2, y2 = self._socp(axis, sign, lo, hi, centre)
+            if value2 is not None:
+                y = y2
+                bound = max(bound, float(_linear_minimum((corner_dirs @ self.last_point)[:, None], corner_dirs, over,
+                                                         centre)[0]))
+        return bound, y
 
     def _socp(self, axis, sign, lo, hi, norm_row):
         dim, dense = self.dim, self.dense
