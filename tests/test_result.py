@@ -99,7 +99,9 @@ def test_an_effort_limited_cone_bracket_is_finite_and_contains_the_truth():
     contacts = mg.sample_contacts(mg.load_object("brain"), 30, rng=0)
     p = mg.SelectionProblem.from_contacts(contacts, k=5, friction=mg.Coulomb(0.5), gravity=2.0, resolution=2)
     sel = [0, 5, 11, 17, 23]
-    quick = mg.true_quality(p, sel, time_limit=0.0)
+    with pytest.warns(mg.OracleLimitWarning, match="effort limit reached"):
+        quick = mg.true_quality(p, sel, time_limit=0.0)
+    assert quick.limited and quick.quality == max(quick.lower, 0.0)
     assert np.isfinite(quick.lower) and quick.lower <= quick.upper <= p.margin(sel) + 1e-12
     longer = mg.true_quality(p, sel, time_limit=5.0)
     assert longer.lower >= quick.lower - 1e-9 and longer.upper <= quick.upper + 1e-9

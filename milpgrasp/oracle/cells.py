@@ -11,6 +11,7 @@ import numpy as np
 _DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
 _LP_MAX_LOSS = 0.05  # cells wider than this relative norm loss are split without an LP
+_POOLED_MAX_LOSS = 0.5  # the same for the pooled searches (cones and pyramids)
 _DESCENTS = 4  # local descents from the best seed directions before the branch-and-bound
 _POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
 _BATCH = 16  # open cells split and bounded together (pooled searches: cones and pyramids)
@@ -493,7 +494,10 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     pruned = [np.inf]  # the least lower bound of a discarded cell
 
     pooled = getattr(lp, "points", None) is not None
-    max_loss = getattr(lp, "max_loss", _LP_MAX_LOSS)
+    # pooled searches (cones, pyramids) solve programmes on wider cells: on sets that are long in
+    # one direction (the vase's friction torque about its axis) the cheap bounds prune little, and
+    # refining every cell to a 5% loss first ran out of time before its first programme
+    max_loss = _POOLED_MAX_LOSS if pooled else _LP_MAX_LOSS
     parent_points = {}
 
     def bound(axis, sign, lo, hi, parent=-np.inf, parent_point=None):

@@ -13,6 +13,12 @@ linear programme of :mod:`.cells` does for polytopes (``N`` an over-estimate of 
 value is nonnegative, an under-estimate otherwise), and its minimiser, normalised, is a direction
 whose exact ``phi`` bounds the minimum from above.
 
+The bound a cell is given is not the solver's objective but that of the programme's dual point:
+the cone blocks of the dual give a point ``x`` of ``K - x_c`` (made exactly feasible), and
+``phi(y) >= x . y`` everywhere, whose minimum over the cell (exact at its corners where positive,
+:func:`.cells._linear_minimum`) is a certified bound whatever the solver's accuracy. The dual
+points are also kept (:attr:`_CellSOCP.points`) as cheap bounds for other cells.
+
 The programme is written in the cell's own coordinates ``z = (tau, y_others)``, ``y = P z`` with
 ``P`` a signed permutation, so that every cell has the same sparsity pattern: one Clarabel solver
 is built per set and only its values are updated from cell to cell.
