@@ -115,3 +115,14 @@ def test_the_node_bound_benchmark_checks_and_times_both_forms(capsys):
     out = capsys.readouterr().out
     assert out.count("| random table, 2,000 candidates |") == 3 and out.count("| brain, 100 candidates |") == 3
     assert "Seconds until the compiled kernels" not in out  # no reload runs asked for
+
+
+def test_the_friction_oracle_benchmark_prints_its_tables(monkeypatch, capsys):
+    from benchmarks import friction_oracle
+
+    monkeypatch.setattr(friction_oracle, "FRICTIONS", friction_oracle.FRICTIONS[1:3])  # coulomb 0.5, pyramid 4
+    friction_oracle.main(["--models=gun", "--k=3", "--baseline=none", "--no-write"])
+    out = capsys.readouterr().out
+    body = out[out.index("Targets (issue 25)"):]
+    assert "| **coulomb 0.5** | all | 2 |" in body and "| **pyramid 4** | all | 2 |" in body
+    assert "Baseline" not in body

@@ -383,7 +383,9 @@ def test_cone_bracket_meets_the_inscribed_polytope_method():
     model = Coulomb(0.5)
     bases, center, _ = _cone_sets(model, "qinf", 46, k=2)
     new = set_true_quality(bases, "qinf", center=center, friction=model)
-    old = set_true_quality(bases, "qinf", center=center, friction=model, method="inner", rel_tol=0.05)
+    # the former method, given 1 s: its bracket (certified, if wide) must meet the new one
+    old = set_true_quality(bases, "qinf", center=center, friction=model, method="inner", rel_tol=0.05,
+                           time_limit=1.0, warn=False)
     assert old.method == "inner" and new.method == "cells"
     assert max(new.lower, old.lower) <= min(new.upper, old.upper) + 1e-12
     assert new.upper - new.lower <= old.upper - old.lower
