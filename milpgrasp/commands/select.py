@@ -372,6 +372,7 @@ def run(args):
             "points": contacts.points[sel].tolist(),
             "normals": contacts.normals[sel].tolist(),
             "quality_bracket": [float(v) for v in result.quality_bracket],
+            "quality_upper": float(result.quality_upper),
             "quality_exact": bool(result.exact),
             "force_closure": result.force_closure,
             "gap_absolute": (None if result.bound is None else _json_number(result.bound - _gap_reference(result)[1])),
