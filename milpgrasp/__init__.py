@@ -41,6 +41,13 @@ _LAZY = {
     "QualityReport": "milpgrasp.metrics",
     "true_quality": "milpgrasp.oracle",
     "TrueQuality": "milpgrasp.oracle",
+    # scoring given grasps, robustness
+    "score_grasps": "milpgrasp.scoring",
+    "GraspScores": "milpgrasp.scoring",
+    "robust_quality": "milpgrasp.robust",
+    "RobustScores": "milpgrasp.robust",
+    "critical_mu": "milpgrasp.robust",
+    "robust_problem": "milpgrasp.robust",
     # objects and contacts
     "RigidObject": "milpgrasp.objects",
     "load_object": "milpgrasp.objects",
