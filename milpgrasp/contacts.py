@@ -240,6 +240,15 @@ def sample_contacts(obj: RigidObject, n_candidates: int = 100, *, scheme: str = 
     gen = as_rng(rng)
     if obj.is_planar:
         points, normals, ids = _sample_polygon(obj, n_candidates, scheme, gen)
+    elif obj.is_point_cloud:
+        # a point cloud: its points are the candidates; both schemes draw distinct points
+        # uniformly (a point stands for an equal share of the surface)
+        if n_candidates > obj.n_faces:
+            raise ValueError(f"`n_candidates` must be <= the number of points of {obj.name!r} ({obj.n_faces}), "
+                             f"got {n_candidates}")
+        ids = np.sort(gen.choice(obj.n_faces, size=n_candidates, replace=False))
+        points = obj.face_centers[ids]
+        normals = obj.inward_normals[ids]
     elif scheme == "faces":
         n_faces = obj.n_faces
         if n_candidates > n_faces:

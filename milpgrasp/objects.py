@@ -54,8 +54,10 @@ if TYPE_CHECKING:
 __all__ = [
     "RigidObject",
     "MeshWarning",
+    "PointCloudWarning",
     "load_object",
     "planar_object",
+    "point_cloud_object",
     "bundled_models",
     "models_dir",
     "MESH_FORMATS",
@@ -64,6 +66,10 @@ __all__ = [
 
 #: File extensions load_object reads (through trimesh).
 MESH_FORMATS = ("obj", "stl", "off", "ply", "glb", "gltf")
+#: Point-cloud files load_object reads (a PLY without faces is a point cloud too).
+CLOUD_FORMATS = ("xyz", "txt", "npy")
+#: Neighbours of the local PCA that estimates a point cloud's normals.
+NORMAL_NEIGHBOURS = 16
 
 _log = get_logger(__name__)
 
@@ -71,7 +77,11 @@ _MODEL_SUFFIXES = (".ply", ".stl", ".obj", ".off", ".glb")
 
 
 class MeshWarning(UserWarning):
-    """A mesh was usable but not as expected (not watertight, rewound, inverted)."""
+    """A mesh was usable but not as expected (not watertight, rewound, inverted, several bodies)."""
+
+
+class PointCloudWarning(MeshWarning):
+    """A point cloud was loaded with approximations (estimated normals, centre of mass from its hull)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +108,11 @@ class RigidObject:
         How ``center_of_mass`` was computed.
     source : str or None
         The file the object was loaded from.
+    points : (n_points, 3) float or None
+        A point cloud's points (then ``mesh`` is None): each point is a "face" of the
+        samplers (``face_centers``, ``inward_normals``, ``n_faces``).
+    point_normals : (n_points, 3) float or None
+        A point cloud's unit outward normals (read or estimated).
     """
 
     name: str
@@ -108,8 +123,15 @@ class RigidObject:
     watertight: bool = True
     com_method: str = "volume"
     source: str | None = None
+    points: NDArray[np.float64] | None = None
+    point_normals: NDArray[np.float64] | None = None
 
     # -- kind and sizes ------------------------------------------------------------
+    @property
+    def is_point_cloud(self) -> bool:
+        """True for an object given by surface points (no mesh)."""
+        return self.points is not None
+
     @property
     def is_planar(self) -> bool:
         """True for a polygon (wrenches (fx, fy, torque))."""
@@ -135,11 +157,15 @@ class RigidObject:
     @property
     def n_faces(self) -> int:
         """Number of boundary elements: triangles of a mesh, edges of a polygon."""
+        if self.points is not None:
+            return len(self.points)
         return len(self.polygon) if self.polygon is not None else len(self._trimesh.faces)
 
     @property
     def vertices(self) -> NDArray[np.float64]:
         """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
+        if self.points is not None:
+            return self.points
         return self.polygon if self.polygon is not None else np.asarray(self._trimesh.vertices)
 
     # -- boundary elements -----------------------------------------------------------
@@ -148,6 +174,8 @@ class RigidObject:
         """(n_faces, dim) float: triangle centroids, or edge midpoints of a polygon."""
         if self.polygon is not None:
             return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
+        if self.points is not None:
+            return self.points
         return np.asarray(self._trimesh.triangles_center)
 
     @property
@@ -155,6 +183,8 @@ class RigidObject:
         """(n_faces,) float: triangle areas, or edge lengths of a polygon."""
         if self.polygon is not None:
             return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
+        if self.points is not None:
+            return np.ones(len(self.points))  # a point cloud: every point weighs the same
         return np.asarray(self._trimesh.area_faces)
 
     @property
@@ -168,6 +198,8 @@ class RigidObject:
             edges = np.roll(self.polygon, -1, axis=0) - self.polygon
             inward = np.column_stack([-edges[:, 1], edges[:, 0]])  # left of a CCW edge
             return inward / np.linalg.norm(inward, axis=1, keepdims=True)
+        if self.point_normals is not None:
+            return -self.point_normals
         return -np.asarray(self._trimesh.face_normals)
 
     @property
@@ -175,6 +207,8 @@ class RigidObject:
         """Volume of a watertight mesh, area of a polygon, surface area otherwise."""
         if self.polygon is not None:
             return abs(_shoelace(self.polygon))
+        if self.points is not None:
+            return float(_convex_hull(self.points).volume)
         return float(self._trimesh.volume) if self.watertight else float(self._trimesh.area)
 
     # -- transformations ---------------------------------------------------------------
@@ -201,6 +235,10 @@ class RigidObject:
         shift = np.zeros(d) if translation is None else as_float_array(translation, "translation", shape=(d,))
         if self.polygon is not None:
             return planar_object(self.polygon @ rot.T + shift, name=self.name)
+        if self.points is not None and self.point_normals is not None:
+            return _cloud_object(self.points @ rot.T + shift, self.point_normals @ rot.T, name=self.name,
+                                 source=self.source, center_of_mass=np.asarray(self.center_of_mass) @ rot.T + shift,
+                                 com_method=self.com_method)
         matrix = np.eye(4)
         matrix[:3, :3] = rot
         matrix[:3, 3] = shift
@@ -210,6 +248,8 @@ class RigidObject:
 
     def __repr__(self) -> str:
         kind = "polygon" if self.is_planar else ("watertight mesh" if self.watertight else "open mesh")
+        if self.points is not None:
+            kind = "point cloud"
         com = np.array2string(np.asarray(self.center_of_mass), precision=4)
         return f"RigidObject({self.name!r}, {kind}, n_faces={self.n_faces}, center_of_mass={com}, scale={self.scale:.4g})"
 
@@ -260,18 +300,29 @@ def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
-def load_object(source: str | os.PathLike[str] | trimesh.Trimesh, *, repair: bool = False) -> RigidObject:
-    """Load a triangle mesh (or a bundled model by name) as a :class:`RigidObject`.
+def load_object(
+    source: str | os.PathLike[str] | trimesh.Trimesh,
+    *,
+    repair: bool = False,
+    center_of_mass: ArrayLike | None = None,
+) -> RigidObject:
+    """Load a triangle mesh, a point cloud (or a bundled model by name) as a :class:`RigidObject`.
 
     Parameters
     ----------
     source : str, path-like or trimesh.Trimesh
         A mesh file (OBJ, STL, OFF, PLY, GLB/GLTF; a file holding several objects, a
-        scene, is concatenated into one mesh with its transforms applied), the name of
-        a bundled model (see :func:`bundled_models`), or a trimesh mesh already in hand.
+        scene, is concatenated into one mesh with its transforms applied, with a
+        :class:`MeshWarning` when it holds several separate bodies), a point cloud (a PLY
+        without faces, ``.xyz`` / ``.txt`` with 3 columns ``x y z`` or 6 ``x y z nx ny nz``,
+        ``.npy`` of shape ``(n, 3)`` or ``(n, 6)``: see :func:`point_cloud_object`), the
+        name of a bundled model (see :func:`bundled_models`), or a trimesh mesh in hand.
     repair : bool, default False
         Drop faces with zero area or non-finite vertices, and duplicate faces, instead of
         refusing the mesh. Face ids then refer to the repaired mesh.
+    center_of_mass : (3,) float, optional
+        Point clouds only: the centre of mass (otherwise the volume centroid of the points'
+        convex hull, with a :class:`PointCloudWarning`).
 
     Returns
     -------
@@ -298,6 +349,8 @@ def load_object(source: str | os.PathLike[str] | trimesh.Trimesh, *, repair: boo
     (True, 3)
     """
     repair = check_bool(repair, "repair")
+    if center_of_mass is not None:
+        center_of_mass = as_float_array(center_of_mass, "center_of_mass", shape=(3,))
     if not isinstance(source, (str, os.PathLike)):
         if type(source).__module__.startswith("trimesh") and hasattr(source, "faces"):
             return _build(np.asarray(source.vertices, dtype=np.float64), np.asarray(source.faces, dtype=np.int64),
@@ -315,10 +368,15 @@ def load_object(source: str | os.PathLike[str] | trimesh.Trimesh, *, repair: boo
         raise FileNotFoundError(
             f"`source` {text!r}: no such mesh file, and not a bundled model name (bundled models: {names})"
         )
-    return _load_file(path, name=path.stem, repair=repair)
+    if path.suffix.lower().lstrip(".") in CLOUD_FORMATS:
+        return _load_cloud_text(path, center_of_mass)
+    obj = _load_file(path, name=path.stem, repair=repair, center_of_mass=center_of_mass)
+    if center_of_mass is not None and not obj.is_point_cloud:
+        raise ValueError("`center_of_mass` applies to point clouds only (a mesh's is computed from its volume)")
+    return obj
 
 
-def _load_file(path: Path, *, name: str, repair: bool) -> RigidObject:
+def _load_file(path: Path, *, name: str, repair: bool, center_of_mass: NDArray[np.float64] | None = None) -> RigidObject:
     trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
 
     if path.is_dir():
@@ -346,6 +404,11 @@ def _load_file(path: Path, *, name: str, repair: bool) -> RigidObject:
     if file_type != suffix and {file_type, suffix} != {"glb", "gltf"}:
         _log.info("%s holds a %s mesh despite its .%s name; reading it as %s", path, file_type.upper(), suffix,
                   file_type.upper())
+    if file_type == "ply":
+        cloud = _ply_cloud(path, trimesh)
+        if cloud is not None:
+            return point_cloud_object(cloud[0], cloud[1], center_of_mass=center_of_mass, name=name,
+                                      source=str(path), stacklevel=4)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -365,6 +428,195 @@ def _load_file(path: Path, *, name: str, repair: bool) -> RigidObject:
     faces = np.asarray(loaded.faces, dtype=np.int64)
     return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}",
                   stacklevel=5)
+
+
+def _ply_cloud(path: Path, trimesh: object) -> tuple[NDArray[np.float64], NDArray[np.float64] | None] | None:
+    """A PLY file without faces: ``(points, normals or None)``; None for a mesh."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with open(path, "rb") as fh:
+                loaded = trimesh.load(fh, file_type="ply", process=False)  # type: ignore[attr-defined]
+    except Exception:
+        return None  # the mesh path reports what is wrong
+    if type(loaded).__name__ != "PointCloud":
+        return None
+    points = np.asarray(loaded.vertices, dtype=np.float64)
+    normals = None
+    raw = loaded.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
+    names = (raw.keys() if isinstance(raw, dict) else (getattr(getattr(raw, "dtype", None), "names", None) or ()))
+    if raw is not None and all(c in names for c in ("nx", "ny", "nz")):
+        normals = np.column_stack([np.asarray(raw[c], dtype=np.float64).reshape(-1) for c in ("nx", "ny", "nz")])
+    return points, normals
+
+
+def _load_cloud_text(path: Path, center_of_mass: NDArray[np.float64] | None) -> RigidObject:
+    """A ``.xyz`` / ``.txt`` (3 or 6 columns, whitespace or commas) or ``.npy`` point cloud."""
+    if path.is_dir():
+        raise IsADirectoryError(f"`source` {str(path)!r} is a directory; expected a point-cloud file")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            data = np.load(path, allow_pickle=False)
+        else:
+            text = path.read_text()
+            rows = [line.replace(",", " ").split() for line in text.splitlines()
+                    if line.strip() and not line.lstrip().startswith(("#", "//"))]
+            widths = {len(r) for r in rows}
+            if len(widths) > 1:
+                raise ValueError(f"rows have {sorted(widths)} columns")
+            data = np.array(rows, dtype=np.float64)
+    except OSError as exc:
+        raise OSError(f"`source` {str(path)!r} cannot be read ({_one_line(exc.strerror or exc)})") from None
+    except ValueError as exc:
+        raise ValueError(f"`source` {str(path)!r} is not a point cloud of 3 or 6 numeric columns ({_one_line(exc)})") from None
+    if data.ndim != 2 or data.shape[1] not in (3, 6):
+        raise ValueError(f"`source` {str(path)!r} must hold an (n, 3) or (n, 6) array (x y z [nx ny nz]), "
+                         f"got shape {data.shape}")
+    normals = data[:, 3:6] if data.shape[1] == 6 else None
+    return point_cloud_object(data[:, :3], normals, center_of_mass=center_of_mass, name=path.stem,
+                              source=str(path), stacklevel=4)
+
+
+def _convex_hull(points: NDArray[np.float64]) -> trimesh.Trimesh:
+    trimesh = import_deferred("trimesh")
+    return trimesh.convex.convex_hull(points)
+
+
+def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
+    """Unit normals by local PCA, oriented consistently (Hoppe et al. 1992) and outwards.
+
+    Each normal is the least-variance axis of the point's `neighbours` nearest points. The
+    signs are made to agree along a minimum spanning tree of the neighbour graph weighted by
+    ``1 - |n_i . n_j|`` (smooth turns first), starting from the point farthest from the
+    centroid, whose normal points away from it (outwards on any shape).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    kk = min(neighbours, n)
+    _, idx = cKDTree(points).query(points, k=kk)
+    local = points[idx] - points[idx].mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", local, local)
+    normals = np.linalg.eigh(cov)[1][:, :, 0]
+    rows = np.repeat(np.arange(n), kk - 1)
+    cols = idx[:, 1:].reshape(-1)
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", normals[rows], normals[cols])) + 1e-9
+    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    graph = graph.maximum(graph.T)
+    tree = minimum_spanning_tree(graph)
+    tree = tree.maximum(tree.T)
+    centroid = points.mean(axis=0)
+    n_comp, labels = connected_components(tree, directed=False)
+    for comp in range(n_comp):
+        members = np.flatnonzero(labels == comp)
+        root = int(members[np.argmax(np.linalg.norm(points[members] - centroid, axis=1))])
+        if np.dot(normals[root], points[root] - centroid) < 0:
+            normals[root] = -normals[root]
+        order, parents = breadth_first_order(tree, root, directed=False)
+        for node in order[1:]:
+            if np.dot(normals[node], normals[parents[node]]) < 0:
+                normals[node] = -normals[node]
+    return normals
+
+
+def point_cloud_object(
+    points: ArrayLike,
+    normals: ArrayLike | None = None,
+    *,
+    center_of_mass: ArrayLike | None = None,
+    name: str = "cloud",
+    source: str | None = None,
+    neighbours: int = NORMAL_NEIGHBOURS,
+    stacklevel: int = 2,
+) -> RigidObject:
+    """A :class:`RigidObject` from surface points, with or without outward normals.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Points on the object's surface (at least 4, not all in a plane).
+    normals : (n, 3) float, optional
+        Outward normals (any nonzero length). Without them they are estimated by local PCA
+        over the `neighbours` nearest points and oriented outwards by propagation along a
+        spanning tree of the neighbour graph (Hoppe et al. 1992), with a
+        :class:`PointCloudWarning`.
+    center_of_mass : (3,) float, optional
+        Default: the volume centroid of the convex hull of the points (uniform density,
+        exact for a convex body), with a :class:`PointCloudWarning`.
+    name : str, default "cloud"
+    source : str, optional
+        The file the points came from.
+    neighbours : int, default 16
+    stacklevel : int, default 2
+        Of the warning.
+
+    Returns
+    -------
+    RigidObject
+        With ``points`` and ``point_normals``; every point is a candidate "face" of
+        :func:`milpgrasp.sample_contacts` (``scheme="faces"`` or ``"surface"``).
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from milpgrasp.objects import point_cloud_object
+    >>> u = np.random.default_rng(0).normal(size=(200, 3))
+    >>> u /= np.linalg.norm(u, axis=1, keepdims=True)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     obj = point_cloud_object(u)
+    >>> bool(np.all(np.sum(obj.point_normals * u, axis=1) > 0.9))
+    True
+    """
+    from ._validation import check_int
+
+    pts = as_float_array(points, "points", ndim=2)
+    if pts.shape[1] != 3 or len(pts) < 4:
+        raise ValueError(f"`points` must be an (n, 3) array with n >= 4, got shape {pts.shape}")
+    neighbours = check_int(neighbours, "neighbours", low=3)
+    approximated = []
+    if normals is None:
+        nrm = _estimate_normals(pts, neighbours)
+        approximated.append(f"normals estimated by local PCA ({min(neighbours, len(pts))} neighbours) and oriented "
+                            "outwards by propagation")
+    else:
+        nrm = as_float_array(normals, "normals", shape=(len(pts), 3))
+        length = np.linalg.norm(nrm, axis=1)
+        if np.any(length <= 1e-12):
+            raise ValueError(f"`normals` must be nonzero vectors; row {int(np.argmin(length))} is zero")
+        nrm = nrm / length[:, None]
+    if center_of_mass is None:
+        try:
+            hull = _convex_hull(pts)
+            com = np.asarray(hull.center_mass, dtype=np.float64)
+            if not np.all(np.isfinite(com)) or hull.volume <= 0:
+                raise ValueError("flat hull")
+        except Exception:
+            raise ValueError("`points` span no volume (all in a plane?): give `center_of_mass`") from None
+        method = "hull"
+        approximated.append("centre of mass taken as the volume centroid of the points' convex hull (uniform "
+                            "density; exact only for a convex body): pass `center_of_mass` if you know it")
+    else:
+        com = as_float_array(center_of_mass, "center_of_mass", shape=(3,))
+        method = "given"
+    if approximated:
+        warnings.warn(f"point cloud {name!r}: " + "; ".join(approximated), PointCloudWarning, stacklevel=stacklevel)
+    return _cloud_object(pts, nrm, name=name, source=source, center_of_mass=com, com_method=method)
+
+
+def _cloud_object(points: NDArray[np.float64], normals: NDArray[np.float64], *, name: str, source: str | None,
+                  center_of_mass: NDArray[np.float64], com_method: str) -> RigidObject:
+    pts = np.array(points, dtype=np.float64)
+    nrm = np.array(normals, dtype=np.float64)
+    com = np.array(center_of_mass, dtype=np.float64)
+    for arr in (pts, nrm, com):
+        arr.flags.writeable = False
+    scale = float(np.linalg.norm(pts - com, axis=1).max())
+    return RigidObject(name=str(name), center_of_mass=com, scale=scale, watertight=False, com_method=com_method,
+                       source=source, points=pts, point_normals=nrm)
 
 
 _OBJ_KEYWORDS = (b"v", b"vn", b"vt", b"vp", b"f", b"o", b"g", b"s", b"l", b"p", b"mtllib", b"usemtl")
@@ -492,6 +744,15 @@ def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: 
         warnings.warn(
             f"mesh {name!r} is not watertight: its centre of mass is taken as the area-weighted "
             "surface centroid, and its faces are assumed to point outwards",
+            MeshWarning,
+            stacklevel=stacklevel,
+        )
+    bodies = int(mesh.body_count)
+    if bodies > 1:
+        warnings.warn(
+            f"mesh {name!r} holds {bodies} separate bodies (connected components): they are loaded as one "
+            "rigid object (the centre of mass of their union, contacts on any of them); load each body from "
+            "its own file if they are not rigidly joined",
             MeshWarning,
             stacklevel=stacklevel,
         )

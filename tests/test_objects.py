@@ -142,7 +142,8 @@ def test_a_trimesh_in_hand_is_accepted():
 
 
 def test_glb_scene_is_concatenated_with_transforms(cube_files):
-    obj = load_object(cube_files["glb"])
+    with pytest.warns(MeshWarning, match="2 separate bodies"):
+        obj = load_object(cube_files["glb"])
     assert obj.n_faces == 24
     assert obj.size == pytest.approx(2.0)
     np.testing.assert_allclose(obj.center_of_mass, [1.5, 0.0, 0.0], atol=1e-9)
