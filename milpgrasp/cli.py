@@ -18,7 +18,7 @@ from . import __version__
 
 __all__ = ["main", "build_parser", "flag_message"]
 
-SUBCOMMANDS = ("select", "tow", "bench", "plot")
+SUBCOMMANDS = ("select", "tow", "bench", "plot", "score")
 
 
 def _add_output_options(p):

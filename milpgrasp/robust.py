@@ -305,6 +305,8 @@ def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.floa
     from .scoring import _kernels, grasp_wrenches
 
     idx = np.arange(geo.points.shape[0]) if which is None else which
+    if idx.size == 0:
+        return np.zeros(0, dtype=bool)
     scale = np.where(size[idx] > 0, size[idx], 1.0)
     dim = geo.dim
     space = geo.space

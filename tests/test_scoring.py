@@ -164,3 +164,27 @@ def test_rows_are_json_ready():
     s = mg.score_grasps(p, nout, friction=mg.PyramidFriction(0.5, edges=8), center=[0, 0, 0])
     rows = json.loads(json.dumps(s.rows()))
     assert [r["grasp"] for r in rows] == [0, 1, 2] and len(rows[0]["direction"]) == 6
+
+
+def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
+    import json
+
+    from milpgrasp.cli import main
+
+    p, nout = _random_grasps(4, seed=7)
+    np.savez(tmp_path / "g.npz", points=p, normals=nout)
+    assert main(["score", str(tmp_path / "g.npz"), "--friction", "pyramid", "--center", "0,0,0", "--critical-mu"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    ref = mg.score_grasps(p, nout, friction=mg.PyramidFriction(0.5, edges=8), center=[0, 0, 0])
+    assert [r["quality"] for r in doc["grasps"]] == pytest.approx(ref.quality.tolist(), abs=1e-12)
+    assert all("critical_mu" in r for r in doc["grasps"])
+    rows = [[g, *p[g, i], *nout[g, i]] for g in range(4) for i in range(4)]
+    (tmp_path / "g.csv").write_text("grasp,x,y,z,nx,ny,nz\n" + "\n".join(",".join(map(str, r)) for r in rows))
+    out = tmp_path / "o.csv"
+    assert main(["score", str(tmp_path / "g.csv"), "--friction", "pyramid", "--center", "0,0,0", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 5 and lines[0].startswith("grasp,quality,upper")
+    assert float(lines[1].split(",")[1]) == pytest.approx(ref.quality[0], abs=1e-12)
+    # bad input: one clear error, exit 2
+    assert main(["score", str(tmp_path / "g.npz")]) == 2
+    assert "`--center` (or `--model`) is required" in capsys.readouterr().err
