@@ -55,6 +55,8 @@ _LAZY = {
     "bundled_models": "milpgrasp.objects",
     "mesh_object": "milpgrasp.objects",
     "MeshWarning": "milpgrasp.objects",
+    "PointCloudWarning": "milpgrasp.objects",
+    "point_cloud_object": "milpgrasp.objects",
     "ContactSet": "milpgrasp.contacts",
     "sample_contacts": "milpgrasp.contacts",
     # the table and the solvers

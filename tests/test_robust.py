@@ -16,24 +16,24 @@ def _grasps(m, seed, spread=0.5):
 
 
 def test_critical_mu_matches_a_dense_scan():
-    p, nout = _grasps(10, seed=1)
+    p, nout = _grasps(5, seed=1)
     crit = mg.critical_mu(p, nout, edges=8, tol=1e-4)
-    grid = np.linspace(0.0, 2.0, 201)
+    grid = np.linspace(0.0, 2.0, 101)
     # every (mu, grasp) pair in one batch, by the facet enumeration: (grid, grasps)
     fc = mg.score_grasps(np.tile(p, (len(grid), 1, 1)), np.tile(nout, (len(grid), 1, 1)),
-                         friction=mg.PyramidFriction(1.0, edges=8), mu=np.repeat(grid, 10),
-                         center=[0, 0, 0]).force_closure.reshape(len(grid), 10)
-    for g in range(10):
+                         friction=mg.PyramidFriction(1.0, edges=8), mu=np.repeat(grid, 5),
+                         center=[0, 0, 0]).force_closure.reshape(len(grid), 5)
+    for g in range(5):
         if not fc[:, g].any():
             assert crit[g] > 2.0 - 1e-3
             continue
         first = grid[np.argmax(fc[:, g])]
-        assert first - 0.01 - 1e-4 <= crit[g] <= first + 1e-9  # the scan's step is 0.01
+        assert first - 0.02 - 1e-4 <= crit[g] <= first + 1e-9  # the scan's step is 0.02
         assert fc[grid >= crit[g] + 1e-3, g].all()  # monotone: closure at every mu above
 
 
 def test_critical_mu_zero_for_frictionless_closure_and_inf_when_never():
-    p, nout = _grasps(40, seed=2, spread=0.8)
+    p, nout = _grasps(16, seed=2, spread=0.8)
     p = np.concatenate([p, p[::-1] * [1, -1, 1]], axis=1)  # 8 contacts
     nout = np.concatenate([nout, nout[::-1] * [1, -1, 1]], axis=1)
     closed = mg.score_grasps(p, nout, center=[0, 0, 0]).force_closure

@@ -48,6 +48,8 @@ ANNOTATED = [
     "milpgrasp/towing/planner.py",
     "milpgrasp/towing/plot.py",
     "milpgrasp/_logging.py",
+    "milpgrasp/scoring.py",
+    "milpgrasp/robust.py",
 ]
 #: Modules not annotated yet (patterns); their public names are skipped. Empty it as they are done.
 NOT_YET_ANNOTATED = [
