@@ -107,11 +107,32 @@ def main(argv=None):
     rows.append([f"critical mu (8-edge pyramid, tol 1e-4; median {np.median(mus[np.isfinite(mus)]):.3f})",
                  args.critical, f"{crit:.2f}", "", "", "", f"{np.isfinite(mus).mean():.2f}"])
 
+    # robust selection: S = 20 scenarios, k = 8, 100 candidates, the default method
+    obj = mg.load_object("brain")
+    cands = mg.sample_contacts(obj, 100, rng=0)
+    noise = dict(position_noise=0.02 * obj.scale, normal_noise=0.1)
+    t0 = time.perf_counter()
+    nominal = mg.solve(mg.SelectionProblem.from_contacts(cands, 8), directions="grid")
+    t_nominal = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    stacked = mg.robust_problem(cands, 8, n_scenarios=20, rng=1, **noise)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    robust = mg.solve(stacked)
+    t_solve = time.perf_counter() - t0
+    robust_rows = [["brain, 100 candidates, k = 8, frictionless Q∞, resolution 3", stacked.n_directions,
+                    f"{t_build:.2f}", f"{t_solve:.2f}", robust.method, f"{t_nominal:.2f}",
+                    f"{stacked.margin(list(nominal.selected)):.4f}", f"{robust.margin:.4f}"]]
+
     headers = ["case", "grasps", "batch s", "per-grasp Qhull loop s", "ratio", "max |diff|", "force closure"]
     body = (table(headers, rows) + f"\n\nOne-time load of the compiled kernels: {load:.2f} s (paid before the timed "
             "runs). The Qhull loop is timed on its first grasps and scaled to the whole batch; `max |diff|` "
             "compares the two on those grasps. Figures taken with other jobs running on the 2 cores: read the "
             "ratio, not the absolute times.")
+    body += ("\n\nRobust selection (S = 20 scenarios and the nominal copy, positions slid by 2% of the object's "
+             "size, normals tilted by 0.1 rad; the default method on the stacked table):\n\n"
+             + table(["instance", "rows", "build s", "solve s", "method", "nominal solve s",
+                      "worst-case margin of the nominal choice", "of the robust choice"], robust_rows))
     print(body)
     if not args.no_write:
         extra = [] if args.grasps == 10_000 else [f"--grasps {args.grasps}"]

@@ -15,7 +15,7 @@ The wrench norm, two ways:
   torque_scale)``, unit normal forces, the hull of the (friction-pyramid edge) wrenches: what
   Ferrari-Canny and Dex-Net compute;
 * ``obj``: the object's centre of mass and the package's natural norm, the minimum-volume
-  ellipsoid of the normal wrenches of the object's surface (up to 2,000 face centres drawn
+  ellipsoid of the normal wrenches of the object's surface (up to 500 face centres drawn
   with seed 0, or the points of a point cloud), so the numbers are comparable with
   :meth:`SelectionProblem.from_contacts` on the same object (whose ellipsoid is that of its
   candidates).
@@ -54,7 +54,7 @@ METRICS = ("q1", "qinf")
 #: Relative width of the oracle's bracket for cones.
 CONE_REL_TOL = 1e-3
 #: Surface points used for the ellipsoid norm of an object.
-_NORM_POINTS = 2000
+_NORM_POINTS = 500
 #: The compiled facet enumeration takes at most this many wrench points per grasp.
 _MAX_KERNEL_POINTS = 127
 
