@@ -195,8 +195,6 @@ def prepare_grasps(
     Parameters are those of :func:`score_grasps`. Raises ValueError or TypeError naming the
     parameter.
     """
-    from .contacts import ContactSet  # noqa: F401  (the frames' convention)
-
     pts = as_float_array(points, "points", ndim=(2, 3))
     if pts.ndim == 2:
         pts = pts[None]
