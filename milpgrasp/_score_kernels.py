@@ -271,6 +271,38 @@ def batch_q1(points, values, status, dirs):
 
 
 @njit(cache=True)
+def _solve_small(a, b, n, tiny):
+    """Solve ``a[:n, :n] x = b[:n]`` in place (x into `b`) by Gaussian elimination with partial
+    pivoting; False when a pivot is below `tiny` (then `a` and `b` are spoilt)."""
+    for col in range(n):
+        piv = col
+        for row in range(col + 1, n):
+            if abs(a[row, col]) > abs(a[piv, col]):
+                piv = row
+        if abs(a[piv, col]) <= tiny:
+            return False
+        if piv != col:
+            for t in range(n):
+                tmp = a[col, t]
+                a[col, t] = a[piv, t]
+                a[piv, t] = tmp
+            tmp = b[col]
+            b[col] = b[piv]
+            b[piv] = tmp
+        for row in range(col + 1, n):
+            f = a[row, col] / a[col, col]
+            for t in range(col, n):
+                a[row, t] -= f * a[col, t]
+            b[row] -= f * b[col]
+    for row in range(n - 1, -1, -1):
+        acc = b[row]
+        for t in range(row + 1, n):
+            acc -= a[row, t] * b[t]
+        b[row] = acc / a[row, row]
+    return True
+
+
+@njit(cache=True)
 def min_norm_point(p, out_x):
     """Wolfe's algorithm (1976): the point of ``conv(p)`` nearest the origin, into `out_x`; its norm.
 
@@ -291,6 +323,8 @@ def min_norm_point(p, out_x):
         return 0.0
     eps = TIGHT * scale
     cap = d + 2
+    gram = np.empty((cap, cap))
+    rhs = np.empty(cap)
     active = np.empty(cap, np.int64)
     w = np.zeros(cap)
     v = np.zeros(cap)
@@ -340,16 +374,37 @@ def min_norm_point(p, out_x):
             if na == 1:
                 v[0] = 1.0
             else:
-                q = np.empty((d, na - 1))
-                for c in range(1, na):
+                r = na - 1
+                # normal equations of the differences, G c = -Q^T p0, by Gaussian elimination
+                # (partial pivoting); a (nearly) singular G falls back to least squares
+                for a1 in range(r):
+                    for b1 in range(r):
+                        acc = 0.0
+                        for t in range(d):
+                            acc += (p[active[a1 + 1], t] - p[p0, t]) * (p[active[b1 + 1], t] - p[p0, t])
+                        gram[a1, b1] = acc
+                    acc = 0.0
                     for t in range(d):
-                        q[t, c - 1] = p[active[c], t] - p[p0, t]
-                coef = np.linalg.lstsq(q, -p[p0].copy())[0]
-                total = 0.0
-                for c in range(1, na):
-                    v[c] = coef[c - 1]
-                    total += coef[c - 1]
-                v[0] = 1.0 - total
+                        acc -= (p[active[a1 + 1], t] - p[p0, t]) * p[p0, t]
+                    rhs[a1] = acc
+                ok = _solve_small(gram, rhs, r, 1e-12 * scale)
+                if ok:
+                    total = 0.0
+                    for c in range(1, na):
+                        v[c] = rhs[c - 1]
+                        total += rhs[c - 1]
+                    v[0] = 1.0 - total
+                else:
+                    q = np.empty((d, na - 1))
+                    for c in range(1, na):
+                        for t in range(d):
+                            q[t, c - 1] = p[active[c], t] - p[p0, t]
+                    coef = np.linalg.lstsq(q, -p[p0].copy())[0]
+                    total = 0.0
+                    for c in range(1, na):
+                        v[c] = coef[c - 1]
+                        total += coef[c - 1]
+                    v[0] = 1.0 - total
             if np.min(v[:na]) > 1e-14:
                 for a in range(na):
                     w[a] = v[a]

@@ -260,7 +260,10 @@ def critical_mu(
     # nearest-point test; then the facet test at the answer, and bisection with it above where
     # it fails (a pair of contacts closing a 5-D subspace leaves the origin on the boundary)
     _bisect(geo, size, lo, hi, todo, tol, exact=False)
-    fails = todo[~_closure(geo, hi[todo], size, todo, exact=True)]
+    # closure at the answer: certified at once when a small cross-polytope about the origin lies
+    # in the hull (Wolfe's "inside" is never wrong: its point is in the hull), else by the facets
+    unsure = todo[~_cross_inside(geo, hi[todo], size, todo)]
+    fails = unsure[~_closure(geo, hi[unsure], size, unsure, exact=True)]
     if fails.size:
         at_max = _closure(geo, np.full(fails.size, mu_max), size, fails, exact=True)
         hi[fails[~at_max]] = np.inf
@@ -294,6 +297,44 @@ def as_center(points: ArrayLike) -> NDArray[np.float64]:
     return arr.mean(axis=1)
 
 
+#: Half-width of the cross-polytope of the sufficient interior test, relative to the wrenches' size.
+_CROSS = 1e-6
+
+
+def _cross_inside(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.float64],
+                  which: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Whether ``+-eps e_i`` (every axis) lie in the hull of the edge wrenches: the origin interior."""
+    from .scoring import _kernels
+
+    if which.size == 0:
+        return np.zeros(0, dtype=bool)
+    flat = _edge_wrenches(geo, mus, size, which)
+    m, n, dim = flat.shape
+    eps = _CROSS * np.abs(flat).max(axis=(1, 2))
+    shifts = np.concatenate([np.eye(dim), -np.eye(dim)])  # (2 dim, dim)
+    pts = flat[:, None, :, :] - eps[:, None, None, None] * shifts[None, :, None, :]
+    pts = np.ascontiguousarray(pts.reshape(m * 2 * dim, n, dim))
+    dist = np.empty(pts.shape[0])
+    nearest = np.empty((pts.shape[0], dim))
+    _kernels().batch_min_norm(pts, dist, nearest)
+    inside = dist.reshape(m, 2 * dim) <= 1e-9 * np.maximum(np.abs(flat).max(axis=(1, 2)), 1.0)[:, None]
+    return np.asarray(inside.all(axis=1))
+
+
+def _edge_wrenches(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.float64],
+                   idx: NDArray[np.intp]) -> NDArray[np.float64]:
+    """The pyramid edge wrenches ``(len(idx), k * edges, dim)`` at per-grasp coefficients `mus`,
+    torques over each grasp's size (conditioning only)."""
+    from .scoring import grasp_wrenches
+
+    scale = np.where(size[idx] > 0, size[idx], 1.0)
+    sub = replace(geo, points=geo.points[idx], inward=geo.inward[idx], centers=geo.centers[idx],
+                  mu=np.broadcast_to(mus[:, None], (idx.size, geo.points.shape[1])).copy())
+    w = grasp_wrenches(sub)
+    w[..., geo.space:] /= scale[:, None, None, None]
+    return np.ascontiguousarray(w.reshape(idx.size, -1, geo.dim))
+
+
 def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.float64],
              which: NDArray[np.intp] | None = None, *, exact: bool) -> NDArray[np.bool_]:
     """Force closure of the grasps `which` at per-grasp coefficients `mus` (for each of them).
@@ -302,19 +343,13 @@ def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.floa
     lies in the hull and the wrenches span the space (necessary; the two differ only when the
     origin is on the boundary).
     """
-    from .scoring import _kernels, grasp_wrenches
+    from .scoring import _kernels
 
     idx = np.arange(geo.points.shape[0]) if which is None else which
     if idx.size == 0:
         return np.zeros(0, dtype=bool)
-    scale = np.where(size[idx] > 0, size[idx], 1.0)
     dim = geo.dim
-    space = geo.space
-    sub = replace(geo, points=geo.points[idx], inward=geo.inward[idx], centers=geo.centers[idx],
-                  mu=np.broadcast_to(mus[:, None], (idx.size, geo.points.shape[1])).copy())
-    w = grasp_wrenches(sub)
-    w[..., space:] /= scale[:, None, None, None]
-    flat = np.ascontiguousarray(w.reshape(idx.size, -1, dim))
+    flat = _edge_wrenches(geo, mus, size, idx)
     if exact:
         from .scoring import polytope_q1
 
