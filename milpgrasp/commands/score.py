@@ -12,6 +12,12 @@ header line allowed), and writes one row per grasp as JSON or CSV (see
 HELP = "score given grasps (contact points and outward normals): Q1 / Q-inf, friction, critical mu"
 
 EPILOG = """\
+GRASPS: an .npz with arrays points and normals of shape (M, k, 3), normals pointing out of the
+object (optional mu, (M,) or (M, k)); a JSON file {"points": ..., "normals": ...}, a list of
+them, or the --json of 'milpgrasp select' (one grasp, its normals pointing in); or a CSV file
+with one row per contact: grasp,x,y,z,nx,ny,nz[,mu]. Output: one row per grasp (quality,
+upper, exact, force_closure, margin, method, worst direction).
+
 examples:
   milpgrasp score grasps.npz --friction pyramid --mu 0.5 --edges 8 --center 0,0,0
   milpgrasp score grasps.csv --friction pyramid --model mug.ply --out scores.csv
@@ -29,7 +35,7 @@ def register(subparsers):
 
     p = subparsers.add_parser("score", help=HELP, description=HELP, epilog=EPILOG,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("grasps", metavar="GRASPS", help="grasps file: .npz, .json or .csv (see 'milpgrasp score --help')")
+    p.add_argument("grasps", metavar="GRASPS", help="grasps file: .npz, .json or .csv (formats below)")
     p.add_argument("--friction", default="frictionless", choices=("frictionless", "none", "pyramid", "coulomb", "soft"),
                    help="friction model (default frictionless)")
     p.add_argument("--mu", type=float, help="friction coefficient (overrides the file's mu; default 0.5)")
