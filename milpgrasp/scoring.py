@@ -360,18 +360,35 @@ def polytope_q1(wrench_points: NDArray[np.float64], center: NDArray[np.float64])
     x = np.empty((n_grasps, n + 1, dim))
     x[:, 0] = -center
     x[:, 1:] = wrench_points - center
-    dist = np.empty(n_grasps)
-    nearest = np.empty((n_grasps, dim))
-    kern.batch_min_norm(x, dist, nearest)
-    scale = np.abs(x).max(axis=(1, 2))
-    outside = dist > 1e-9 * np.maximum(scale, 1.0)
+    scale = np.maximum(np.abs(x).max(axis=(1, 2)), 1e-300)
+
+    def separated(points):
+        """Wolfe's nearest points of the hulls, and whether each strictly separates the origin
+        (every point has ``p . nearest > 0``: a certificate, never a rounding verdict)."""
+        dist = np.empty(points.shape[0])
+        nearest = np.empty((points.shape[0], dim))
+        kern.batch_min_norm(points, dist, nearest)
+        gap = np.einsum("mnd,md->mn", points, nearest).min(axis=1)
+        return dist, nearest, (dist > 0) & (gap > 1e-12 * scale[: points.shape[0]] ** 2)
+
+    dist, nearest, outside = separated(x)
     quality = np.zeros(n_grasps)
-    margin = -dist.copy()
+    margin = np.where(outside, -dist, 0.0)
     direction = np.zeros((n_grasps, dim))
     status = np.zeros(n_grasps, np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         direction[outside] = -nearest[outside] / dist[outside, None]
-    inside = np.flatnonzero(~outside)
+    if not np.any(center):
+        # centre at the origin (a vertex of K): interior iff interior to the hull of the wrenches
+        # alone, so a hull of them that misses the origin is not force closure (origin on K's boundary)
+        dv, nv, missed = separated(np.ascontiguousarray(x[:, 1:]))
+        boundary = missed & ~outside
+        with np.errstate(invalid="ignore", divide="ignore"):
+            direction[boundary] = -nv[boundary] / dv[boundary, None]
+        outside_or_boundary = outside | boundary
+    else:
+        outside_or_boundary = outside
+    inside = np.flatnonzero(~outside_or_boundary)
     if inside.size:
         vals = np.empty(inside.size)
         st = np.empty(inside.size, np.int64)
