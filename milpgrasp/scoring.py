@@ -496,7 +496,7 @@ def _score_by_oracle(geo: GraspGeometry, x_c: NDArray[np.float64], time_limit: f
 
     # an oracle that warns when an effort limit cuts a bracket short: the scores' `exact`
     # column says so for the whole batch instead of one warning per grasp
-    quiet = {"warn": False} if "warn" in inspect.signature(set_true_quality).parameters else {}
+    quiet: dict[str, Any] = {"warn": False} if "warn" in inspect.signature(set_true_quality).parameters else {}
     n_grasps = geo.points.shape[0]
     lower = np.empty(n_grasps)
     upper = np.empty(n_grasps)
