@@ -307,10 +307,21 @@ def _draw_mesh_view(
 
     ax.computed_zorder = False
     mesh = obj.mesh
-    assert mesh is not None  # a 3-D object
     eye = _view_vector(elev, azim)
     light = eye + np.array([0.0, 0.0, 0.6])
     light /= np.linalg.norm(light)
+    if mesh is None:  # a point cloud: its points, shaded by their normals, far ones first
+        cloud = np.asarray(obj.vertices)
+        shade = 0.35 + 0.6 * np.clip(-np.asarray(obj.inward_normals) @ light, 0.0, 1.0)
+        order = np.argsort(cloud @ eye)
+        ax.scatter(*cloud[order].T, s=3, c=plt.cm.Greys_r(0.15 + 0.7 * shade[order]), depthshade=False, zorder=1)
+    else:
+        _draw_triangles(ax, plt, mesh, eye, light, Poly3DCollection)
+    _draw_contacts(ax, obj, contacts, sel, show_candidates, eye, gravity, legend, mu, elev, azim, Poly3DCollection)
+
+
+def _draw_triangles(ax: Axes3D, plt: Any, mesh: Any, eye: NDArray[np.float64], light: NDArray[np.float64],
+                    Poly3DCollection: Any) -> None:
     outward = np.asarray(mesh.face_normals)
     shade = 0.35 + 0.6 * np.clip(outward @ light, 0.0, 1.0)
     colors = plt.cm.Greys_r(0.15 + 0.7 * shade)
@@ -320,6 +331,10 @@ def _draw_mesh_view(
     order = np.argsort(tri.mean(axis=1) @ eye)
     ax.add_collection3d(Poly3DCollection(tri[order], facecolors=colors[order], edgecolors="none", zorder=1))
 
+
+def _draw_contacts(ax: Axes3D, obj: RigidObject, contacts: ContactSet, sel: NDArray[np.int64], show_candidates: bool,
+                   eye: NDArray[np.float64], gravity: ArrayLike | None, legend: bool, mu: float | None,
+                   elev: float, azim: float, Poly3DCollection: Any) -> None:
     pts, nrm = contacts.points, contacts.normals
     facing = -(nrm @ eye) > 0.0
     rest = np.setdiff1d(np.arange(len(contacts)), sel)
@@ -343,7 +358,8 @@ def _draw_mesh_view(
         if back.size:
             ax.scatter(*pts[back].T, s=30, facecolor="none", edgecolor="tab:red", alpha=0.45, linewidth=1.0,
                        depthshade=False, zorder=5, label="chosen, far side")
-    lo, hi = mesh.bounds
+    verts = np.asarray(obj.vertices)
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
     centre = 0.5 * (lo + hi)
     half = 0.5 * float(np.max(hi - lo)) * 1.0 + 0.1 * obj.scale
     if gravity is not None and np.linalg.norm(gravity) > 0:
