@@ -122,3 +122,14 @@ def test_two_separate_bodies_warn(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error", MeshWarning)
         mg.load_object("vase")  # one body: no warning
+
+
+def test_plot_selection_draws_a_point_cloud(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    pts, normals = _ellipsoid(150)
+    obj = point_cloud_object(pts, normals, center_of_mass=[0, 0, 0])
+    c = mg.sample_contacts(obj, 30, rng=0)
+    mg.plot_selection(obj, c, [0, 5, 9, 14, 20, 25, 29], path=tmp_path / "cloud.png")
+    assert (tmp_path / "cloud.png").stat().st_size > 1000
