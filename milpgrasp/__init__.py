@@ -42,6 +42,13 @@ _LAZY = {
     "true_quality": "milpgrasp.oracle",
     "TrueQuality": "milpgrasp.oracle",
     "OracleLimitWarning": "milpgrasp.oracle",
+    # scoring given grasps, robustness
+    "score_grasps": "milpgrasp.scoring",
+    "GraspScores": "milpgrasp.scoring",
+    "robust_quality": "milpgrasp.robust",
+    "RobustScores": "milpgrasp.robust",
+    "critical_mu": "milpgrasp.robust",
+    "robust_problem": "milpgrasp.robust",
     # objects and contacts
     "RigidObject": "milpgrasp.objects",
     "load_object": "milpgrasp.objects",
@@ -49,6 +56,8 @@ _LAZY = {
     "bundled_models": "milpgrasp.objects",
     "mesh_object": "milpgrasp.objects",
     "MeshWarning": "milpgrasp.objects",
+    "PointCloudWarning": "milpgrasp.objects",
+    "point_cloud_object": "milpgrasp.objects",
     "ContactSet": "milpgrasp.contacts",
     "sample_contacts": "milpgrasp.contacts",
     # the table and the solvers

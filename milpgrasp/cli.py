@@ -24,7 +24,7 @@ from .commands import EXIT_INTERRUPTED, EXIT_RULE, EXIT_TERMINATED, EXIT_USAGE
 
 __all__ = ["main", "build_parser", "flag_message", "suggest"]
 
-SUBCOMMANDS = ("select", "tow", "bench", "plot")
+SUBCOMMANDS = ("select", "tow", "bench", "plot", "score")
 
 
 def _add_output_options(p):

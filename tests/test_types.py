@@ -49,6 +49,8 @@ ANNOTATED = [
     "milpgrasp/towing/plot.py",
     "milpgrasp/_logging.py",
     "milpgrasp/_jit.py",
+    "milpgrasp/scoring.py",
+    "milpgrasp/robust.py",
 ]
 #: Modules not annotated yet (patterns); their public names are skipped. Empty it as they are done.
 NOT_YET_ANNOTATED = [
