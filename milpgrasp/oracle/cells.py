@@ -537,7 +537,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 pruned[0] = min(pruned[0], least)
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
-        if pooled and value is not None and lp.last_point is not None:
+        if pooled and value is not None and lp.last_point is not None and not getattr(lp, "point_bound", False):
             # the programme's dual point, with the exact normalisation, may say more than its value
             value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
         lb = cheap if value is None else max(value, cheap)

@@ -38,6 +38,8 @@ class _CellSOCP:
     """``min phi(y)`` over a cell's slice ``N . y = 1`` for cone sets (interface of ``_CellLP``)."""
 
     #: Options of the local descents that give the search its first upper bound (:func:`.cells._descend`).
+    #: :meth:`solve` returns the bound of its dual point already (:func:`.cells._cells` need not recompute it).
+    point_bound = True
     descent = {"count": 2, "max_steps": 24, "min_gain": 1e-4, "min_half": 1e-4}
 
     def __init__(self, sets):
@@ -98,6 +100,20 @@ class _CellSOCP:
         rows, cols = np.nonzero(pattern.T)  # (column, row) pairs in CSC order
         self.csc_indices = cols.astype(np.int64)
         self.csc_indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))]).astype(np.int64)
+        # the position in the CSC data of each entry that changes from cell to cell
+        pos = np.full((n, m_rows), -1, dtype=np.int64)
+        pos[self.pattern_t] = np.arange(int(pattern.sum()))
+        pos = pos.T  # (rows, columns)
+        self._pos_norm = pos[0, :dim].copy()
+        cell_rows = self.r_cell + 2 * np.arange(dim - 1)
+        self._pos_hi = pos[cell_rows, 0].copy()
+        self._pos_lo = pos[cell_rows + 1, 0].copy()
+        # the +-1 entries of the cell rows are the same in every cell
+        for j in range(dim - 1):
+            self.dense[self.r_cell + 2 * j, j + 1] = 1.0
+            self.dense[self.r_cell + 2 * j + 1, j + 1] = -1.0
+        self._faces = {}
+        self._current_face = None
         self.n_lp = 0
         # optimal dual points of recent programmes (points of K - x_c): cheap bounds for other cells
         self.points = np.zeros((0, dim))
@@ -140,6 +156,25 @@ class _CellSOCP:
         perm[others, np.arange(1, self.dim)] = 1.0
         return perm
 
+    def _face(self, axis, sign):
+        """(perm, constraint values, cost) of a cube face, computed once per face.
+
+        The values are those of every cell of the face but the normalisation and the cell
+        rows, which :meth:`_socp` writes in place at the positions :attr:`_pos_norm`,
+        :attr:`_pos_hi`, ... of the CSC data."""
+        key = (axis, sign)
+        face = self._faces.get(key)
+        if face is None:
+            perm = self._perm(axis, sign)
+            dense = self.dense.copy()
+            dense[self.r_soc:, :self.dim] = (self.soc_y @ perm).reshape(-1, self.dim)
+            cost = np.zeros(self.n)
+            cost[:self.dim] = -(self.center @ perm)
+            cost[self.dim:] = 1.0
+            face = (perm, dense.T[self.pattern_t], cost)
+            self._faces[key] = face
+        return face
+
     def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
         """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
         from .cells import _linear_minimum
@@ -159,25 +194,21 @@ class _CellSOCP:
         return bound, y
 
     def _socp(self, axis, sign, lo, hi, norm_row):
-        dim, dense = self.dim, self.dense
-        perm = self._perm(axis, sign)
-        dense[0, :dim] = norm_row @ perm
-        for j in range(dim - 1):
-            r = self.r_cell + 2 * j
-            dense[r, 0], dense[r, j + 1] = -hi[j], 1.0  # y_b - hi tau <= 0
-            dense[r + 1, 0], dense[r + 1, j + 1] = lo[j], -1.0  # lo tau - y_b <= 0
-        soc = self.soc_y @ perm  # (k, 1 + q, dim)
-        dense[self.r_soc:, :dim] = soc.reshape(-1, dim)
-        data = dense.T[self.pattern_t]
-        cost = np.zeros(self.n)
-        cost[:dim] = -(self.center @ perm)
-        cost[dim:] = 1.0
+        perm, template, cost = self._face(axis, sign)
+        data = template.copy()
+        data[self._pos_norm] = norm_row @ perm
+        data[self._pos_hi] = -hi  # y_b - hi tau <= 0
+        data[self._pos_lo] = lo  # lo tau - y_b <= 0
+        new_face = self._current_face != (axis, sign)
+        self._current_face = (axis, sign)
         if self.solver is None:
-            a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=dense.shape)
+            a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=self.dense.shape)
             p = self.sp.csc_matrix((self.n, self.n))
             self.solver = self.clarabel.DefaultSolver(p, cost, a, self.b, self.cones, self.settings)
-        else:
+        elif new_face:
             self.solver.update(q=cost, A=data)
+        else:
+            self.solver.update(A=data)
         sol = self.solver.solve()
         self.n_lp += 1
         if sol.status != self.solved and sol.status != self.almost:
@@ -191,4 +222,4 @@ class _CellSOCP:
         value = min(primal, dual) - _SAFETY * max(1.0, abs(primal))
         self.last_point = self._dual_point(z)
         self.points = np.vstack([self.points[-(_POOL - 1):], self.last_point[None, :]])
-        return value, perm @ x[:dim]
+        return value, perm @ x[:self.dim]
