@@ -98,6 +98,8 @@ class _Best:
     def add(self, values, dirs):
         if values.size == 0:
             return
+        if values.size == 1 and self.values.size == self.count and not values[0] < self.values[-1]:
+            return  # not among the `count` lowest (ties keep the earlier direction)
         take = min(self.count, values.size)
         part = np.argpartition(values, take - 1)[:take]
         vals = np.concatenate([self.values, values[part]])

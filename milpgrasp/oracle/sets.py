@@ -64,7 +64,9 @@ class _Sets:
     def phi_poly(self, dirs):
         """``phi`` of the polytope model (equal to :meth:`phi` when `polyhedral` or `cone`)."""
         if self.cone:
-            return self.phi(dirs)
+            # one direction at a time in the searches: the cones' support directly (equal to
+            # :meth:`phi` to rounding; the reported ends are re-evaluated by :meth:`phi`)
+            return np.array([self._cone_phi1(dirs[0])]) if dirs.shape[0] == 1 else self.phi(dirs)
         k, g, dim = self.verts.shape
         flat = np.ascontiguousarray(self.verts.reshape(k * g, dim).T)
         out = np.empty(dirs.shape[0])
@@ -90,6 +92,19 @@ class _Sets:
             top = np.where(val > 0.0, val, 0.0).argmax(axis=1)
             x = chosen[np.arange(dirs.shape[0]), top]
         return x - self.center
+
+    def _cone_phi1(self, y):
+        """``phi`` at one direction of the cones (:meth:`phi` without the friction model's general path).
+
+        ``h_i(y) = max(0, axis_i . y + |tb_i^T y|)``, the support of :class:`milpgrasp.friction.ConeSets`."""
+        if self._tb_flat is None:
+            k, dim, q = self.tb.shape
+            self._tb_flat = np.ascontiguousarray(self.tb.transpose(1, 0, 2).reshape(dim, k * q))
+        k, dim, q = self.tb.shape
+        proj = (y @ self._tb_flat).reshape(k, q)
+        h = np.maximum(self.axis @ y + np.sqrt((proj * proj).sum(axis=1)), 0.0)
+        agg = h.sum() if self.metric == "qinf" else h.max()
+        return float(agg - y @ self.center)
 
     def _cone_subgradient(self, y):
         if self._tb_flat is None:
