@@ -61,6 +61,7 @@ class _CellLP:
         self.sets = sets
         self.points = np.zeros((0, dim)) if g > 1 else None
         self.last_point = None
+        self._geometry = {}
 
     def pool(self, x0, parent_point):
         """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
@@ -153,35 +154,52 @@ class _CellLP:
         self._remember(y)
         return value, y
 
+    def _lp_geometry(self, axis, sign):
+        """(indices, row starts after the vertex rows, row lower, row upper) of the cone and normalisation rows."""
+        key = (axis, sign)
+        if key not in self._geometry:
+            self._geometry[key] = self._new_lp_geometry(axis)
+        return self._geometry[key]
+
+    def _new_lp_geometry(self, axis):
+        dim, inf = self.dim, self.inf
+        others = [b for b in range(dim) if b != axis]
+        n_cone = 2 * (dim - 1)
+        idx = np.concatenate([np.ravel([[b, axis, b, axis] for b in others]), np.arange(dim)]).astype(np.int32)
+        start = np.concatenate([np.arange(0, 2 * n_cone, 2), [2 * n_cone, 2 * n_cone + dim]]).astype(np.int32)
+        lower = np.concatenate([np.tile([0.0, -inf], dim - 1), [1.0]])
+        upper = np.concatenate([np.tile([inf, 0.0], dim - 1), [1.0]])
+        return idx, start, lower, upper
+
     def _lp(self, axis, sign, lo, hi, norm_row, linear, kept, kinked):
         from ..solvers._highs import run_highs
 
         hs, dim, inf = self.hs, self.dim, self.inf
         n_t = kinked.size
         n_cols = dim + n_t
-        rows_v, rows_t = [], []
-        for j, grp in enumerate(kinked):
-            cols = np.flatnonzero(kept[grp, :-1])  # the origin is the bound t >= 0
-            rows_v.append(self.cols[grp, cols])
-            rows_t.append(np.full(cols.size, dim + j))
-        verts = np.vstack(rows_v)
-        t_idx = np.concatenate(rows_t)
+        mask = kept[kinked, :-1]  # the origin is the bound t >= 0
+        verts = self.cols[kinked, :-1][mask]  # group by group, as the groups' rows
+        t_idx = np.broadcast_to((dim + np.arange(n_t))[:, None], mask.shape)[mask]
         n_v = verts.shape[0]
-        others = [b for b in range(dim) if b != axis]
-        n_cone = 2 * (dim - 1)
+        geo = self._lp_geometry(axis, sign)
         # vertex rows: t - v . y >= 0 (dim + 1 entries); cone rows: y_b - bound * sign * y_a (2 entries);
         # the normalisation row (dim entries)
-        val = np.concatenate([np.hstack([-verts, np.ones((n_v, 1))]).ravel(),
-                              np.ravel([[1.0, -lo[j] * sign, 1.0, -hi[j] * sign] for j in range(dim - 1)]),
-                              norm_row])
-        idx = np.concatenate([np.hstack([np.tile(np.arange(dim), (n_v, 1)), t_idx[:, None]]).ravel(),
-                              np.ravel([[b, axis, b, axis] for b in others]),
-                              np.arange(dim)]).astype(np.int32)
-        start = np.concatenate([np.arange(0, n_v * (dim + 1), dim + 1),
-                                n_v * (dim + 1) + np.arange(0, 2 * n_cone, 2),
-                                [n_v * (dim + 1) + 2 * n_cone, n_v * (dim + 1) + 2 * n_cone + dim]]).astype(np.int32)
-        row_lower = np.concatenate([np.zeros(n_v), np.tile([0.0, -inf], dim - 1), [1.0]])
-        row_upper = np.concatenate([np.full(n_v, inf), np.tile([inf, 0.0], dim - 1), [1.0]])
+        rows = np.empty((n_v, dim + 1))
+        rows[:, :dim] = -verts
+        rows[:, dim] = 1.0
+        cone_val = np.empty((dim - 1, 4))
+        cone_val[:, 0] = 1.0
+        cone_val[:, 1] = -lo * sign
+        cone_val[:, 2] = 1.0
+        cone_val[:, 3] = -hi * sign
+        val = np.concatenate([rows.ravel(), cone_val.ravel(), norm_row])
+        v_idx = np.empty((n_v, dim + 1), dtype=np.int32)
+        v_idx[:, :dim] = np.arange(dim)
+        v_idx[:, dim] = t_idx
+        idx = np.concatenate([v_idx.ravel(), geo[0]])
+        start = np.concatenate([np.arange(0, n_v * (dim + 1), dim + 1, dtype=np.int32), n_v * (dim + 1) + geo[1]])
+        row_lower = np.concatenate([np.zeros(n_v), geo[2]])
+        row_upper = np.concatenate([np.full(n_v, inf), geo[3]])
         lp = hs.HighsLp()
         lp.num_col_ = n_cols
         lp.num_row_ = row_lower.size
