@@ -255,7 +255,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=
     cannot take (beyond about ``1e±3``) are solved on an exact power-of-two rescaling.
     """
     from ..solvers import _highs
-    from ..solvers.milp import check_limits, finish_highs_result, stopped_before_highs
+    from ..solvers._highs_common import check_limits, finish_highs_result, stopped_before_highs
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
@@ -276,7 +276,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=
 def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     """The body of :func:`solve_cvxpy` under its guard."""
     from ..solvers import _highs
-    from ..solvers.milp import highs_gaps
+    from ..solvers._highs_common import highs_gaps
 
     def stopped(status, message):
         return finish(problem, None, None, status, message, method="cvxpy", start_time=guard.start,

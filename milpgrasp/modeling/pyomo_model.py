@@ -177,7 +177,7 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=
     GIL for over half a second).
     """
     from ..solvers import _highs
-    from ..solvers.milp import check_limits, finish_highs_result, stopped_before_highs
+    from ..solvers._highs_common import check_limits, finish_highs_result, stopped_before_highs
 
     start = time.perf_counter()
     time_limit, rel_gap, abs_gap, _, verbose = check_limits(time_limit, rel_gap, abs_gap, None, verbose)
@@ -288,7 +288,7 @@ def _solve_pyomo(opt, problem, guard, *, rel_gap, abs_gap, verbose, finish):
     from pyomo.contrib.solver.common.results import SolutionStatus
 
     from ..solvers import _highs
-    from ..solvers.milp import highs_gaps
+    from ..solvers._highs_common import highs_gaps
 
     pyo, _ = _import_pyomo()
     _install_build_filter()

@@ -69,7 +69,7 @@ _REGISTRY = {
         MethodInfo("bnb", "milpgrasp.solvers.bnb:branch_and_bound", exact=True, conflicts=False),
         MethodInfo("dsearch", "milpgrasp.solvers.dsearch:direction_search", exact=True, conflicts=False),
         MethodInfo("milp", "milpgrasp.solvers.milp:milp", exact=True),
-        MethodInfo("cover", "milpgrasp.solvers.milp:cover", exact=True, metrics=("q1",)),
+        MethodInfo("cover", "milpgrasp.solvers.cover:cover", exact=True, metrics=("q1",)),
         MethodInfo("cvxpy", "milpgrasp.modeling.cvxpy_model:solve_cvxpy", exact=True, extra="cvxpy"),
         MethodInfo("pyomo", "milpgrasp.modeling.pyomo_model:solve_pyomo", exact=True, extra="pyomo"),
         MethodInfo("brute", "milpgrasp.solvers.brute:brute_force", exact=True),
