@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from bank import bank, random_table
+from milpgrasp import solvers as registry
 from milpgrasp.problem import SelectionProblem
-from milpgrasp.result import Status
+from milpgrasp.result import Status, make_result
 from milpgrasp.solvers import solve
 from milpgrasp.solvers import _highs
 from milpgrasp.solvers.brute import brute_force
-from milpgrasp.solvers.milp import trivial_bound
+from milpgrasp.solvers._highs_common import trivial_bound
 
 BANK = bank()
 BANK_IDS = [name for name, _ in BANK]
@@ -19,7 +20,32 @@ AGREE = 1e-7
 # exact answers: HiGHS asked for a zero relative gap (its 1e-4 default may stop early)
 # and an absolute gap below the agreement tolerance
 EXACT = {"rel_gap": 0.0, "abs_gap": 1e-8}
-EXACT_OPTIONS = {"milp": EXACT, "cvxpy": EXACT, "pyomo": EXACT}
+ONE_PROCESS = {"dsearch": {"workers": 1}}  # a second process per tiny solve costs its start-up
+
+
+def exact_options(method):
+    """The zero-gap options `method` accepts (its signature, through the registry), plus
+    :data:`ONE_PROCESS`."""
+    accepted = registry.method_options(method)
+    return {**{k: v for k, v in EXACT.items() if k in accepted}, **ONE_PROCESS.get(method, {})}
+REFERENCE = "brute"  # the enumeration every other exact method is checked against
+
+
+def exact_methods():
+    """The registry's exact methods (:class:`MethodInfo` ``exact``), the reference excluded:
+    a method registered as exact is checked against brute force without naming it here."""
+    return [info for info in registry._REGISTRY.values() if info.exact and info.name != REFERENCE]
+
+
+def agreement_cases():
+    """``(method, name, problem)`` for each exact method and each bank instance it accepts
+    (its metrics; conflicts only where it honours them)."""
+    return [
+        pytest.param(info.name, name, p, id=f"{name}-{info.name}")
+        for info in exact_methods()
+        for name, p in BANK
+        if p.metric in info.metrics and (info.conflicts or not p.has_conflicts)
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -45,18 +71,10 @@ def test_brute_force_is_the_optimum_by_plain_enumeration():
         assert r.status is Status.OPTIMAL and r.bound == r.margin
 
 
-CASES = [
-    pytest.param(method, name, p, id=f"{name}-{method}")
-    for method in ("milp", "cvxpy", "pyomo", "cover")
-    for name, p in BANK
-    if method != "cover" or p.metric == "q1"
-]
-
-
-@pytest.mark.parametrize("method, name, problem", CASES)
+@pytest.mark.parametrize("method, name, problem", agreement_cases())
 def test_exact_methods_agree_with_brute_force(method, name, problem, optima):
     best = optima[name]
-    r = solve(problem, method, **EXACT_OPTIONS.get(method, {}))
+    r = solve(problem, method, **exact_options(method))
     assert r.method == method
     assert r.status is Status.OPTIMAL, r.message
     assert abs(r.margin - best.margin) <= AGREE, (r.margin, best.margin, r.message)
@@ -65,6 +83,37 @@ def test_exact_methods_agree_with_brute_force(method, name, problem, optima):
     assert r.bound >= best.margin - AGREE
     assert r.bound - best.margin <= 1e-6 * max(1.0, abs(best.margin))
     assert len(r.selected) == problem.k
+
+
+def toy_enumeration(problem, *, time_limit=None):
+    """A toy exact method: every conflict-free k-set by itertools, the best one with its
+    margin as the bound."""
+    import time
+
+    start = time.perf_counter()
+    sets = (list(c) for c in itertools.combinations(range(problem.n_candidates), problem.k) if problem.feasible(list(c)))
+    best = max(sets, key=problem.margin)
+    return make_result(problem, best, method="toy", status=Status.OPTIMAL, start_time=start,
+                       bound=problem.margin(best), message="enumerated")
+
+
+def test_a_registered_exact_method_is_checked_against_brute_force(optima):
+    # docs/architecture.md, "A new exact method": one module and one registry line
+    assert "toy" not in registry._REGISTRY
+    registry._REGISTRY["toy"] = registry.MethodInfo("toy", f"{__name__}:toy_enumeration", exact=True)
+    try:
+        cases = agreement_cases()
+        toy = [c.values[1] for c in cases if c.values[0] == "toy"]
+        assert toy == BANK_IDS  # every bank instance: both metrics, conflicts honoured
+        assert {c.values[0] for c in cases} >= {"bnb", "dsearch", "milp", "cover", "toy"}
+        assert REFERENCE not in {c.values[0] for c in cases}
+        assert "time_limit" in registry.method_options("toy")
+        for name, p in BANK[::17]:  # what the parametrised test runs on it, on a few instances
+            test_exact_methods_agree_with_brute_force("toy", name, p, optima)
+    finally:
+        del registry._REGISTRY["toy"]
+        registry.method_options.cache_clear()
+    assert "toy" not in {c.values[0] for c in agreement_cases()}
 
 
 def test_milp_default_gap_is_within_tolerance():
