@@ -20,7 +20,7 @@ AGREE = 1e-7
 # exact answers: HiGHS asked for a zero relative gap (its 1e-4 default may stop early)
 # and an absolute gap below the agreement tolerance
 EXACT = {"rel_gap": 0.0, "abs_gap": 1e-8}
-ONE_PROCESS = {"dsearch": {"workers": 1}}  # a second process per tiny solve costs its start-up
+ONE_PROCESS = {"bnb": {"race": None}, "dsearch": {"workers": 1}}  # a second process per tiny solve costs its start-up
 
 
 def exact_options(method):
