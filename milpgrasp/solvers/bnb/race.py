@@ -25,16 +25,11 @@ only (it passes a descriptor to the child).
 
 import dataclasses
 import os
-import socket
-import subprocess
-import sys
-import tempfile
 import threading
 import time
-from multiprocessing.connection import Connection
 from typing import NamedTuple
 
-from .._link import Link
+from .._link import Link, WorkerLink
 
 import numpy as np
 
@@ -96,7 +91,7 @@ def raced_branching(options):
     return options.race
 
 
-class Peer(Link):
+class Peer(WorkerLink):
     """The main search's end: starts the subprocess and stops it again.
 
     Parameters
@@ -114,31 +109,9 @@ class Peer(Link):
     """
 
     def __init__(self, problem, options, incumbent):
-        ours, theirs = socket.socketpair()
-        env = dict(os.environ)
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            env.setdefault(var, "1")
-        self.stderr = tempfile.TemporaryFile()
         self.error_text = ""  # the tail of its standard error, once it has ended
         self.killed = False  # True when `finish` had to kill it
-        try:
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "milpgrasp.solvers.bnb.worker", str(theirs.fileno())],
-                pass_fds=(theirs.fileno(),),
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL,
-                stderr=self.stderr,
-                env=env,
-            )
-        except BaseException:  # OSError, ValueError (no usable interpreter), interrupts
-            ours.close()
-            self.stderr.close()
-            raise
-        finally:
-            theirs.close()
-        super().__init__(Connection(ours.detach()))
+        super().__init__("milpgrasp.solvers.bnb.worker")
         self.held = None  # the newest Incumbent, while the Start is being sent
         self.starting = threading.Thread(
             target=Link.send, args=(self, Start(problem, options, incumbent)), name="bnb-race-start", daemon=True
@@ -171,24 +144,11 @@ class Peer(Link):
             while not done() and self.alive and time.perf_counter() < deadline:
                 handle(self.poll(0.05))
         self.close()
-        try:
-            # after its result it exits at once; without one it is stuck (a long LP, its
-            # imports): it is killed, not waited for
-            self.proc.wait(timeout=0.2 if done() else 0.0)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        # after its result it exits at once; without one it is stuck (a long LP, its
+        # imports): it is killed, not waited for
+        if self.reap(0.2 if done() else 0.0):
             self.killed = True
-        self.error_text = self._read_stderr()
-
-    def _read_stderr(self, limit=400):
-        try:
-            self.stderr.seek(0)
-            return self.stderr.read().decode("utf-8", "replace").strip()[-limit:]
-        except (OSError, ValueError):
-            return ""
-        finally:
-            self.stderr.close()
+        self.error_text = self.stderr_tail(400)
 
 
 class Race:

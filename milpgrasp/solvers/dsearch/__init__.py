@@ -67,8 +67,8 @@ subprocess) as the reference path and compare it with the compiled one, node for
 
 Modules: :mod:`.kernels` (numba), :mod:`.codes` (their constants), :mod:`.loader` (their
 load in the background), :mod:`.search` (tables, the resumable search of one
-sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits, the
-two processes), :mod:`.worker` (the second process).
+sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits),
+:mod:`.parallel` (the two processes), :mod:`.worker` (the second process).
 """
 
 import os
@@ -241,7 +241,7 @@ def direction_search(
         `spawn_delay`, sharing incumbents (an idle side takes the untried siblings of the
         other's current search); 1 searches here alone. With `separate` the callable
         stays in this process: the second one sends every set it finds here to be
-        certified and receives the rows added (:class:`.driver.WorkerProcess`).
+        certified and receives the rows added (:class:`.parallel.WorkerProcess`).
     incumbent : (k,) int, optional
         A starting set instead of SATURATE + swap polish.
     separate : callable, optional

@@ -1,4 +1,4 @@
-"""The driver of method "dsearch": incumbent, levels, limits, Ctrl-C, the second process.
+"""The driver of method "dsearch": incumbent, levels, limits, Ctrl-C.
 
 The search proves levels: with the incumbent at value ``v`` the level is
 ``T = level_above(v)``, the smallest value above ``v`` that :func:`gap_closed` accepts as a
@@ -6,47 +6,27 @@ bound for ``v``. A set found at ``T`` becomes the incumbent and ``T`` rises; the
 the search already done stays proven (it was below a lower level). When the search of
 ``T`` is exhausted no set reaches ``T``, so ``T`` is the bound.
 
-With ``workers=2`` the root's children (split once more when there are few of them) are
-tasks handed out one at a time to this process and to a fresh interpreter
-(:mod:`.worker`), which share every new incumbent; the bound on a stop is the largest of
-the level, the open bounds of the two searches in progress and the bounds of the tasks
-nobody started.
+With ``workers=2`` the levels are searched by two processes (:mod:`.parallel`).
 """
 
-import collections
-import os
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
 import time
-from multiprocessing.connection import Connection
 
 import numpy as np
 
 from ..._interrupt import Sticky
 from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, table_results
-from .._link import Link
-from .codes import EXCLUDED, EXHAUSTED, FOUND, SELECTED
+from .codes import EXHAUSTED, FOUND
 from . import loader
 from .nodelp import make_node_lp
-from .search import LevelSearch, Tables, node_upper_bound, rounding_slack
+from .parallel import ParallelRun
+from .search import LevelSearch, Tables, rounding_slack
 
 __all__ = ["Driver", "level_above"]
 
 _log = get_logger(__name__)
 
 SLICE_SECONDS = 0.05  # one kernel call, at most about this long (Ctrl-C, clocks, messages)
-#: ... in true-metric mode with a second process, which waits for this one to certify each
-#: set it finds: the messages are read between calls (0.05 s made it 4x slower than one process)
-LAZY_SLICE_SECONDS = 0.005
-MIN_TASKS_PER_WORKER = 6
-#: The second process is started only with at least this many seconds left: starting it
-#: writes the table to a file (0.3 s for a 2,000 x 3,000 table; a start at the limit ran that
-#: much over a 2 s limit), and it searches nothing before its own start (1-2 s).
-WORKER_MIN_SECONDS = 0.5
 
 
 def level_above(value, rel_gap, abs_gap, slack=0.0):
@@ -64,7 +44,7 @@ def level_above(value, rel_gap, abs_gap, slack=0.0):
     return value + max(step, 4.0 * slack)
 
 
-class Driver:
+class Driver(ParallelRun):
     """One solve: the incumbent, the level, the searches, the history."""
 
     def __init__(self, problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
@@ -388,296 +368,3 @@ class Driver:
         if self.proven_level > -np.inf:
             bound = min(bound, self.proven_level)  # an earlier search's proof (after a restart)
         return min(bound, max(min(self.root_bound, self.lp_bound), self.inc_value))
-
-    # -- two processes -------------------------------------------------------------------
-    def send_table(self, peer, peer_rows, verdict=False):
-        """True-metric mode: the rows the worker lacks and the level (above the certified
-        incumbent: the worker's own table would over-estimate it); `verdict` when this answers
-        the worker's set. Returns the worker's row count."""
-        t = self.tables
-        peer.send(("table", t.rows[peer_rows:], t.offset[peer_rows:], self.level, verdict))
-        return t.n_directions
-
-    def make_tasks(self):
-        """The root's children (and their children when there are few) as (include, exclude) pairs."""
-        frontier = [(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))]
-        for depth in range(2):
-            nxt = []
-            for pos, (include, exclude) in enumerate(frontier):
-                if self.out_of_nodes():
-                    return nxt + frontier[pos:]  # the rest unsplit: the tasks still cover the root
-                search = LevelSearch(self.tables, include, exclude, lp=self.nodelp)
-                while True:
-                    self.checkpoint()
-                    before = search.nodes
-                    code = search.run(self.level, 1)  # the node's LP check, if any, and the node
-                    self.nodes_done += search.nodes - before
-                    if code == FOUND:
-                        tables = self.tables
-                        self.found(search.found.copy())
-                        if self.tables is not tables:  # the separator added rows
-                            search.retable(self.tables)
-                        continue
-                    break
-                if code == EXHAUSTED:
-                    continue
-                kids = search.children[0, : int(search.nch[0])].copy()
-                for t, p in enumerate(kids):
-                    nxt.append((np.append(include, p), np.concatenate([exclude, kids[:t]])))
-            frontier = nxt
-            if len(frontier) >= MIN_TASKS_PER_WORKER * self.workers:
-                break
-        return frontier
-
-    def task(self, include, exclude):
-        # a task's bound tightens the bound reported at a stop; +inf leaves it to the root's
-        # (valid: every task is a part of the root). Compiled, it costs 0.2 ms on a 2,000 x
-        # 3,000 table (a partition of the table took 50 ms, and the root has a task per
-        # candidate: a 2 s limit took 60 s); still skipped once the time is up
-        if self.out_of_time():
-            return (include, exclude, np.inf)
-        status = np.zeros(self.tables.n_candidates, dtype=np.int8)
-        status[exclude] = EXCLUDED
-        status[include] = SELECTED
-        return (include, exclude, node_upper_bound(self.tables, status))
-
-    def run_tasks(self):
-        status = None
-        peer = None
-        peer_rows = 0  # rows of the worker's table (true-metric mode)
-        worker_task = None  # the task the worker is on (its bound covers what it gives back)
-        worker_idle = False
-        split_asked = False
-        peer_bound = None
-        gifts_late = []
-        self.current = None
-        tasks = None
-        try:
-            tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
-            while status is None:
-                self.checkpoint()
-                # never started past the limit: time_left() >= WORKER_MIN_SECONDS
-                if (peer is None and self.elapsed() >= self.spawn_delay and self.time_left() >= WORKER_MIN_SECONDS
-                        and (tasks or self.current is not None)):
-                    peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
-                                         getattr(self.problem.geometry, "directions", None),
-                                         lazy_level=self.level if self.separate is not None else None,
-                                         node_lp=self.node_lp)
-                    peer_rows = self.tables.n_directions
-                    if self.separate is not None:
-                        self.slice_seconds = LAZY_SLICE_SECONDS
-                    self.note = "; two processes"
-                if peer is not None:
-                    for msg in peer.poll():
-                        kind = msg[0]
-                        if kind == "inc":
-                            self.offer(msg[1])
-                        elif kind == "cand":  # true-metric mode: certify it, answer with the verdict
-                            self.found(msg[1])
-                            peer_rows = self.send_table(peer, peer_rows, verdict=True)
-                        elif kind == "nodes":
-                            self.peer_nodes = max(self.peer_nodes, msg[1])
-                        elif kind == "want":
-                            self.peer_nodes = max(self.peer_nodes, msg[1])
-                            worker_task = None
-                            worker_idle = True
-                        elif kind == "gift":
-                            split_asked = False
-                            tasks.extend(self.task(i, e) for i, e in msg[1])
-                    if not peer.alive and not worker_idle:
-                        if worker_task is not None:
-                            tasks.appendleft(worker_task)  # the worker died: its task comes back
-                            worker_task = None
-                        worker_idle = True
-                    if worker_idle and peer.alive:
-                        if not tasks and self.current is not None:
-                            tasks.extend(self.task(i, e) for i, e in self.current.split())
-                        if tasks:
-                            worker_task = tasks.popleft()
-                            peer.send(("task", worker_task[0], worker_task[1]))
-                            worker_idle = False
-                if self.current is None:
-                    if tasks:
-                        include, exclude, _ = tasks.popleft()
-                        self.current = LevelSearch(self.tables, include, exclude, lp=self.nodelp)
-                    elif peer is None or worker_idle:
-                        status = Status.OPTIMAL
-                        break
-                    else:
-                        if not split_asked:
-                            peer.send(("split",))
-                            split_asked = True
-                        for msg in peer.poll(0.01):
-                            peer.pending.append(msg)
-                        if self.out_of_time():
-                            status = Status.TIME_LIMIT
-                        elif self.out_of_nodes():
-                            status = Status.NODE_LIMIT
-                        continue
-                if self.out_of_time():
-                    status = Status.TIME_LIMIT
-                    break
-                if self.out_of_nodes(self.current):
-                    status = Status.NODE_LIMIT
-                    break
-                if self.root_lp():
-                    status = Status.OPTIMAL
-                    break
-                before, t0 = self.current.nodes, time.perf_counter()
-                code = self.current.run(self.level, self.slice_budget(self.current))
-                self.adapt(self.current.nodes - before, time.perf_counter() - t0)
-                if code == FOUND:
-                    rows_before = self.tables.n_directions
-                    improved = self.found(self.current.found.copy())
-                    if peer is not None and self.separate is not None:
-                        if improved or self.tables.n_directions > rows_before:
-                            peer_rows = self.send_table(peer, peer_rows)
-                    elif improved and peer is not None:
-                        peer.send(("inc", self.incumbent))
-                elif code == EXHAUSTED:
-                    self.nodes_done += self.current.nodes
-                    self.pair_cuts += self.current.pair_cuts
-                    self.current = None
-                self.progress(self.level)
-        except KeyboardInterrupt:
-            status = Status.INTERRUPTED
-        finally:
-            if peer is not None:
-                peer_bound, peer_nodes, late = peer.finish(status is Status.OPTIMAL)
-                self.peer_nodes = max(self.peer_nodes, peer_nodes)
-                self.note = self.note.replace("; two processes", f"; two processes ({self.peer_nodes} nodes in the second)"
-                                              + peer.error_note())
-                for msg in late:
-                    if msg[0] in ("inc", "cand"):
-                        self.offer(msg[1])
-                    elif msg[0] == "gift":
-                        gifts_late.extend(self.task(i, e) for i, e in msg[1])
-        if status is Status.OPTIMAL:
-            bound = min(self.level, self.lp_bound)
-        elif tasks is None:
-            bound = max(min(self.root_bound, self.lp_bound), self.inc_value)  # stopped before the root was split
-        else:
-            parts = [self.level, self.inc_value]
-            if self.current is not None:
-                parts.append(self.current.open_bound())
-                self.nodes_done += self.current.nodes
-                self.current = None
-            if worker_task is not None:
-                parts.append(worker_task[2] if peer_bound is None else peer_bound)
-            parts.extend(t[2] for t in tasks)
-            parts.extend(t[2] for t in gifts_late)
-            bound = min(max(parts), max(min(self.root_bound, self.lp_bound), self.inc_value))
-        self.history.append((self.elapsed(), self.inc_value, bound))
-        self.progress(bound, force=True)
-        return status, bound
-
-
-class WorkerProcess(Link):
-    """The second search: a fresh interpreter (``python -m milpgrasp.solvers.dsearch.worker FD``).
-
-    Never a fork: a forked HiGHS thread pool can deadlock. Messages (pickled tuples over a
-    socket pair; the table itself in a temporary ``.npz`` file): to the worker
-    ``("start", path, ...)``, ``("task", include, exclude)``, ``("inc", selected)``,
-    ``("stop",)``; from it ``("want", nodes)`` (ready for a task; the previous one is
-    exhausted), ``("inc", selected)``, ``("nodes", nodes)`` and, after a stop,
-    ``("stopped", open_bound, nodes)``.
-
-    True-metric mode (``lazy_level``, the driver has a separator): the worker never trusts its
-    own table's value of a set, and searches at the driver's level (``lazy_level`` at the
-    start). It sends a set it finds as ``("cand", selected)`` and waits for ``("table", rows,
-    offsets, level, True)``: the rows the separator added since its last table (appended to
-    its own; its search goes on over them) and the driver's level, above the certified
-    incumbent. The driver sends the same message with False (not the verdict on a set of
-    the worker's) whenever its own finds grow the table or raise the level. A worker's table is always a subset of the driver's rows, so its proofs
-    and bounds hold on the driver's.
-    """
-
-    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None, *, lazy_level=None, node_lp=True):
-        ours, theirs = socket.socketpair()
-        env = dict(os.environ)
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-            env.setdefault(var, "1")
-        self.stderr = tempfile.TemporaryFile()  # noqa: SIM115  (read and closed in error_note)
-        # the table goes through a file (a 2 MB message would block this process in the send
-        # until the worker, still importing, reads it): an anonymous one, unlinked from the
-        # start and handed over as a descriptor, so that a killed process (this one or the
-        # worker) leaves nothing in the temporary directory (a named file of up to 47 MB
-        # stayed there after each killed parent); its space is freed when both have closed it
-        self.table_file = tempfile.TemporaryFile(prefix="dsearch-", suffix=".npz")  # noqa: SIM115
-        self.pending = []
-        self.alive = True
-        self.spoke = False
-        try:
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "milpgrasp.solvers.dsearch.worker", str(theirs.fileno())],
-                pass_fds=(theirs.fileno(), self.table_file.fileno()), stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL,
-                stderr=self.stderr, env=env,
-            )
-        except BaseException:
-            ours.close()
-            self.stderr.close()
-            self.table_file.close()
-            raise
-        finally:
-            theirs.close()
-        Link.__init__(self, Connection(ours.detach()))
-        try:
-            arrays = {"rows": tables.rows, "offset": tables.offset}
-            if directions is not None:
-                arrays["directions"] = np.asarray(directions)
-            np.savez(self.table_file, **arrays)
-            self.table_file.flush()
-            table_fd = self.table_file.fileno()  # the same number in the worker (pass_fds)
-        finally:
-            self.table_file.close()  # the worker's descriptor keeps the file until it has read it
-        self.send(("start", table_fd, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
-                   incumbent, lazy_level, node_lp))
-
-    def poll(self, timeout=0.0):
-        out, self.pending = self.pending, []
-        got = super().poll(timeout)
-        self.spoke = self.spoke or bool(got)
-        return out + got
-
-    def finish(self, proven, timeout=0.3):
-        """Stop the worker: ``(open bound of its task or None, its nodes, other messages)``; the
-        process is reaped."""
-        bound, nodes, late = None, 0, []
-        self.send(("stop",))
-        # a worker that never spoke is still importing: no bound to wait for
-        deadline = time.perf_counter() + (0.05 if proven or not self.spoke else timeout)
-        while self.alive and time.perf_counter() < deadline:
-            for msg in self.poll(0.02):
-                if msg[0] == "stopped":
-                    bound, nodes = msg[1], msg[2]
-                    deadline = 0.0
-                elif msg[0] in ("nodes", "want"):
-                    nodes = max(nodes, msg[1])
-                else:
-                    late.append(msg)
-        self.alive = False
-        self.conn.close()
-        try:
-            self.proc.wait(timeout=0.2)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        late.extend(self.pending)
-        return bound, nodes, late
-
-    def error_note(self):
-        try:
-            self.stderr.seek(0)
-            text = self.stderr.read().decode("utf-8", "replace").strip()
-        except (OSError, ValueError):
-            text = ""
-        finally:
-            self.stderr.close()
-        return f" (its error output: {text[-300:]})" if text else ""
-
-
-def _ignore_sigint():
-    signal.signal(signal.SIGINT, signal.SIG_IGN)

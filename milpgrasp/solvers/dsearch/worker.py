@@ -3,7 +3,7 @@
 It receives the table and the incumbent, then asks for tasks (sub-problems of the root)
 one at a time and searches each at the level above the best incumbent it knows, sending
 every set it finds (in true-metric mode, for the driver to certify first). Ctrl-C is ignored here: the main process catches it and stops us.
-See :class:`~milpgrasp.solvers.dsearch.driver.WorkerProcess` for the messages.
+See :class:`~milpgrasp.solvers.dsearch.parallel.WorkerProcess` for the messages.
 """
 
 import os
