@@ -4,6 +4,7 @@ import itertools
 import os
 import signal
 import threading
+import re
 import time
 
 import numpy as np
@@ -562,3 +563,20 @@ def test_node_upper_bound_is_the_top_r_formula_and_bounds_every_set_of_the_node(
             margin = (agg(support[:, chosen], axis=1) - problem.offset).min()
             assert margin <= got + tables.slack, s
     assert seen_empty > 10
+
+
+def test_the_progress_bound_of_two_processes_is_the_bound_a_stop_reports(caplog):
+    # the progress line printed the level it was testing as "bound" (issue 28: progress and
+    # summary disagreed); every bound printed is a bound on what is left, so none is below
+    # the bound reported at the stop, which only tightens
+    import logging
+
+    problem = milpgrasp.problem_from_model("brain", k=7, n_candidates=60, seed=0)
+    with caplog.at_level(logging.INFO, logger="milpgrasp"):
+        result = milpgrasp.solve(problem, "dsearch", directions="grid", time_limit=2.5, workers=2, spawn_delay=0.0,
+                          verbose=True)
+    bounds = [float(m.group(1)) for r in caplog.records
+              if (m := re.search(r"dsearch: .* bound (\S+)", r.getMessage()))]
+    assert bounds, "no progress line"
+    assert result.bound is not None
+    assert min(bounds) >= result.bound - 1e-12 * max(1.0, abs(result.bound))

@@ -95,6 +95,12 @@ class ParallelRun:
         gifts_late = []
         self.current = None
         tasks = None
+
+        def open_bound(*parts):
+            """The largest bound of what is not yet ruled out, capped by the root's."""
+            found = max(self.level, self.inc_value, *parts, *(t[2] for t in tasks))
+            return min(found, max(min(self.root_bound, self.lp_bound), self.inc_value))
+
         try:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
@@ -181,7 +187,9 @@ class ParallelRun:
                     self.nodes_done += self.current.nodes
                     self.pair_cuts += self.current.pair_cuts
                     self.current = None
-                self.progress(self.level)
+                if self.verbose:  # the same bound a stop would report (the open bound costs a pass)
+                    own = self.current.open_bound() if self.current is not None else -np.inf
+                    self.progress(open_bound(own, worker_task[2] if worker_task is not None else -np.inf))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
         finally:
@@ -200,16 +208,13 @@ class ParallelRun:
         elif tasks is None:
             bound = max(min(self.root_bound, self.lp_bound), self.inc_value)  # stopped before the root was split
         else:
-            parts = [self.level, self.inc_value]
+            own = -np.inf
             if self.current is not None:
-                parts.append(self.current.open_bound())
+                own = self.current.open_bound()
                 self.nodes_done += self.current.nodes
                 self.current = None
-            if worker_task is not None:
-                parts.append(worker_task[2] if peer_bound is None else peer_bound)
-            parts.extend(t[2] for t in tasks)
-            parts.extend(t[2] for t in gifts_late)
-            bound = min(max(parts), max(min(self.root_bound, self.lp_bound), self.inc_value))
+            peer_part = -np.inf if worker_task is None else worker_task[2] if peer_bound is None else peer_bound
+            bound = open_bound(own, peer_part, *(t[2] for t in gifts_late))
         self.history.append((self.elapsed(), self.inc_value, bound))
         self.progress(bound, force=True)
         return status, bound
