@@ -151,8 +151,10 @@ def solve(
         equals its true value (:mod:`milpgrasp.solvers.lazy`); for exact methods the bound
         is then a proof for the true metric. ``"grid"``: optimise the problem's own table
         (the paper's setting); the result still reports the set's true quality, with
-        ``grid_margin`` the table's value. None: "true" wherever the true quality is exact
-        (frictionless and pyramid contacts), otherwise "grid"; a bare table
+        ``grid_margin`` the table's value. None: "true" for every friction model
+        (frictionless, pyramid, Coulomb, soft finger; for cones a set is converged when its
+        table value lies inside the oracle's certified bracket, and ``optimal`` needs the
+        bound within the gap of the bracket's lower end); a bare table
         (:meth:`SelectionProblem.from_table`) is its own problem.
     **options
         Keyword options of the method (see its docstring), for example

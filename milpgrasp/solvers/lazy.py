@@ -10,15 +10,28 @@ metric:
    is left of the time and node limits);
 2. ask the oracle (:func:`milpgrasp.true_quality`) for the true margin of the set found and
    the directions where it is weakest;
-3. if the set's table value equals its true value, stop: for an exact method the table's
-   proven bound then bounds the true optimum and the set attains it within the gap;
-   otherwise append those directions as rows (:meth:`SelectionProblem.with_directions`)
-   and go back to 1.
+3. if the set's table value equals its true value (cones: lies inside the oracle's
+   certified bracket), stop: for an exact method the table's proven bound then bounds the
+   true optimum, and the status is ``optimal`` when that bound is within the gap of the
+   certified *lower* end of the set's true margin; otherwise append those directions as
+   rows (:meth:`SelectionProblem.with_directions`) and go back to 1.
+
+Every friction model works the same way: any direction's exact support values form a valid
+row (frictionless, pyramid, Coulomb and soft-finger contacts). For cones the oracle gives a
+bracket ``[lower, upper]`` to :data:`REL_TOL` of the value (an exact method asks half its
+gap, :func:`exact_rel_tol`); the rows added are its directions at the upper end and near
+the minimum, and the incumbent is the set with the best certified lower end.
 
 The incumbent is the best set by true value over all rounds and the reported bound the
 smallest round bound, so the result's bound is a proof for the true metric whenever the
 method gives one; a limit reached between or within rounds returns both with the limit's
 status. The rows only grow: each round's table is a superset of the previous one.
+
+Cheap looks (every model but small frictionless sets, whose facet scan is as cheap): before
+the oracle, a local descent of the exact ``phi`` on the sphere from the set's weakest rows
+(:mod:`._probe`) looks for any direction below the set's table margin; its directions are
+valid rows, and the oracle is asked only when it finds none (it alone may declare a set
+converged, and only its values rank the incumbents).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.facets.separate`): the compiled scan
@@ -43,13 +56,19 @@ from .._validation import check_choice
 from ..result import Status, gap_closed, make_result, relative_gap, table_results
 from ..tolerances import TOL
 
-__all__ = ["DIRECTIONS", "choose_directions", "solve_true_metric"]
+__all__ = ["DIRECTIONS", "REL_TOL", "choose_directions", "exact_rel_tol", "solve_true_metric"]
 
 #: Values of ``solve(..., directions=...)``.
 DIRECTIONS = ("true", "grid")
 
+#: Relative width of the certified bracket the loop asks of the oracle for cones (Coulomb, soft
+#: finger): a set is converged when its table value lies inside it, and the reported quality is
+#: its lower end. Exact methods ask the final bracket of their set to half their gap when that
+#: is narrower (a proof needs ``bound - lower`` within the gap).
+REL_TOL = 1e-3
+
 # rows added per round: the worst directions of the round's set
-_ROWS_PER_ROUND = 4
+_ROWS_PER_ROUND = 8
 # heuristics stop after this many rounds even if the set's table value is still above its truth
 _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
@@ -64,14 +83,16 @@ _CHEAP_FACETS = 10_000
 def choose_directions(problem, directions):
     """``"true"`` or ``"grid"`` for `problem`, checking an explicit choice.
 
-    The default (None) is ``"true"`` wherever the oracle is exact (frictionless and pyramid
-    contacts), ``"grid"`` for cones (Coulomb, soft finger), whose true quality is reported as
-    a certified bracket, and ``"grid"`` for a bare table (which is the whole problem).
+    The default (None) is ``"true"`` for every wrench-set model of a problem with geometry
+    (frictionless, pyramid, Coulomb and soft-finger contacts: any direction's exact support
+    values form a valid row; for cones the set's true quality is a certified bracket and a
+    set is converged when its table value lies inside it), and ``"grid"`` for a bare table
+    (which is the whole problem).
     """
     if directions is None:
         if not problem.has_geometry:
             return "grid"
-        return "true" if problem.geometry.friction.polyhedral else "grid"
+        return "true"
     directions = check_choice(directions, "directions", DIRECTIONS)
     if directions == "true" and not problem.has_geometry:
         raise ValueError(
@@ -106,11 +127,13 @@ class _Loop:
         self.history = []
         self.last_message = ""
         self.exact_rounds = 0
+        self.cheap_cuts = 0  # rounds whose rows came from the local searches, not the oracle
         # what the oracle has shown of each set it looked at: the smallest upper end of its true
         # value, and whether that is its exact value (a set's truth does not depend on the table)
         self.known = {}
         self._scale = (0, 1.0)  # (rows read, max(1, |entry|) over them): see table_scale
         self.ctrl_c = None  # the Sticky catcher of the loop (`expired` raises what it remembers)
+        self.rel_tol = REL_TOL  # the cones' bracket width asked of the oracle (tightened by `exact`)
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -126,19 +149,33 @@ class _Loop:
         left = self.remaining()
         return budget if left is None else (left if budget is None else min(budget, left))
 
-    def truth(self, selected, budget):
-        """The oracle on `selected`, within `budget` seconds and what is left of the limit."""
+    def truth(self, selected, budget, rel_tol=None):
+        """The oracle on `selected`, within `budget` seconds and what is left of the limit.
+
+        Cones are bracketed to `rel_tol` of the value (default: the loop's, :data:`REL_TOL`
+        or tighter for an exact method's proof); polytopes are exact whatever it is.
+        """
         from ..oracle import true_quality
 
-        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+                            rel_tol=self.rel_tol if rel_tol is None else rel_tol)
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
         key = tuple(int(i) for i in selected)
         upper, exact = self.known.get(key, (math.inf, False))
-        self.known[key] = (min(upper, float(truth.upper)), exact or bool(truth.exact))
+        self.known[key] = (min(upper, float(truth.upper)), exact or self.complete(truth))
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
+
+    def complete(self, truth):
+        """Whether `truth` is what the loop asks of the oracle: exact (polytopes), or for cones a
+        bracket within the loop's `rel_tol` (not one an effort limit cut short)."""
+        if truth.exact:
+            return True
+        if self.problem.geometry.friction.polyhedral or not math.isfinite(truth.lower):
+            return False
+        return truth.upper - truth.lower <= self.rel_tol * abs(truth.upper) + TOL.bound * max(1.0, abs(truth.upper))
 
     def threshold_truth(self, selected, values, budget):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.facets.separate`).
@@ -150,6 +187,8 @@ class _Loop:
         """
         from ..oracle.facets import separate
 
+        if not self.problem.geometry.friction.polyhedral:
+            return self.truth(selected, budget)
         j = int(np.argmin(values))
         stop_below = self.best[1].lower if self.best is not None else -np.inf
         return separate(self.problem, selected, threshold=float(values[j]),
@@ -184,26 +223,54 @@ class _Loop:
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
         geo = self.problem.geometry
+        if not geo.friction.polyhedral:
+            return 0  # cones: no facets to enumerate (the oracle brackets them)
         g = geo.friction.generators(geo.bases[selected[:1]]).shape[1]
         n_edges = len(selected) * (g if g == 1 else 2 * g)
         return math.comb(n_edges, geo.dim - 1)
 
-    def local_cut(self, selected):
-        """Rows from a cheap local search for a violated facet; True when some were added.
+    def cheap(self, selected):
+        """Whether a look at `selected` first tries the cheap local searches (:meth:`local_cut`).
 
-        The full oracle enumerates every facet of the set; between two polish rounds a few
-        facets near the table's weakest directions usually suffice to show the set is
-        weaker than the table says (:func:`_near_facets`). Only when they do not is the
-        full oracle asked (it is the one that may declare convergence).
+        Frictionless sets with few facet subsets skip them: the full facet scan is then as
+        cheap and its worst direction is the global one. Every other set (large frictionless
+        ones, pyramids, cones) tries them: the certified oracle costs far more than they do.
         """
-        if self.facet_count(selected) <= _CHEAP_FACETS:
-            return False  # the full oracle is as cheap, and its worst direction is the global one
-        dirs = _near_facets(self.problem, selected, self.current)
+        geo = self.problem.geometry
+        return not (geo.friction.name == "frictionless" and self.facet_count(selected) <= _CHEAP_FACETS)
+
+    def local_cut(self, selected):
+        """Rows from a cheap local search for a violated direction; True when some were added.
+
+        The full oracle finds the worst direction of the set over the whole sphere; between
+        two polish rounds a direction where the set is below its table margin suffices to
+        show it is weaker than the table says: facets near the table's weakest rows for
+        polytopes (:func:`_near_facets`), then a descent of the exact ``phi`` on the sphere
+        from those rows for every model (:func:`._probe.violated_directions`). Only when
+        they find nothing is the full oracle asked (it is the one that may declare
+        convergence).
+        """
+        dirs = self.probe(self.current, selected)
         if dirs is None:
             return False
-        self.rounds += 1
         self.current = self.current.with_directions(dirs)
         return True
+
+    def probe(self, table, selected):
+        """The cheap searches of :meth:`local_cut` on `table`: directions that cut `selected`, or None."""
+        if not self.cheap(selected):
+            return None
+        dirs = _near_facets(self.problem, selected, table)
+        if dirs is None:
+            from ._probe import violated_directions
+
+            values = _table_values(table, selected)
+            dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
+                                       table.geometry.directions, values, count=_ROWS_PER_ROUND)
+        if dirs is not None:
+            self.rounds += 1
+            self.cheap_cuts += 1
+        return dirs
 
     def table_scale(self):
         """``max(1, |entry|)`` over `current` (the polish's tolerance scale), kept up to date
@@ -219,11 +286,11 @@ class _Loop:
         return scale
 
     def passed_over(self, selected):
-        """True when the full oracle is not worth asking about `selected`: its enumeration is
-        large (:meth:`local_cut` applies, and found nothing) and the set's table value is at
+        """True when the full oracle is not worth asking about `selected`: the cheap searches
+        apply (:meth:`cheap`; :meth:`local_cut` found nothing) and the set's table value is at
         most the incumbent's certified true value, so its exact value could not change the
         incumbent; the scan would only say whether to go on polishing it."""
-        if self.best is None or self.facet_count(selected) <= _CHEAP_FACETS:
+        if self.best is None or not self.cheap(selected):
             return False
         return float(_table_values(self.current, selected).min()) <= self.best[1].lower
 
@@ -286,26 +353,43 @@ class _Loop:
 
         def separate(selected):
             sel = np.sort(np.asarray(selected, dtype=np.intp))
-            truth = self.truth(sel, None)
-            self.keep(sel, truth)
-            if _converged(table[0].margin(sel), truth) or not truth.directions.size:
-                return None
-            grown = table[0].with_directions(truth.directions)
+            dirs = self.probe(table[0], sel)
+            if dirs is None:
+                truth = self.truth(sel, None)
+                self.keep(sel, truth)
+                if _converged(table[0].margin(sel), truth) or not truth.directions.size:
+                    return None
+                dirs = truth.directions
+            grown = table[0].with_directions(dirs)
             rows = grown.support[table[0].n_directions:]
             offsets = grown.offset[table[0].n_directions:]
-            table[0] = grown
+            table[0] = self.current = grown  # a superset of `current`: the later rounds keep the rows
             return rows, offsets
 
         return separate
 
-    def exact(self, func, options, accepted, node_limit):
+    def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
         """Rounds of an exact method until its set's table value is its true value, or a limit.
 
         A method that takes `separate` (``dsearch``) adds the rows inside its own search
         and starts from the incumbent so far; one round then suffices.
+
+        Cones: the proof is ``bound - lower <= gap``, with ``bound - lower`` at most the table's
+        gap (bound over the set's table value) plus the bracket's width (the converged set's
+        table value is at most the bracket's upper end). Each gets half of the gap: the
+        method runs with half of `rel_gap` and `abs_gap`, and the oracle brackets to half
+        of `rel_gap` (:func:`exact_rel_tol`).
         """
+        cone = not self.problem.geometry.friction.polyhedral
+        if cone:
+            self.rel_tol = exact_rel_tol(rel_gap)
         while True:
             round_options = dict(options)
+            if cone:
+                if "rel_gap" in accepted:
+                    round_options["rel_gap"] = 0.5 * rel_gap
+                if "abs_gap" in accepted:
+                    round_options["abs_gap"] = 0.5 * abs_gap
             if self.deadline is not None and "time_limit" in accepted:
                 round_options["time_limit"] = self.remaining()
             if node_limit is not None and "node_limit" in accepted:
@@ -322,7 +406,10 @@ class _Loop:
             self.nodes += res.nodes
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
-            converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
+            if not lazy_rows and self.local_cut(res.selected):
+                converged = False  # cheap rows cut the set: solve again before asking the oracle
+            else:
+                converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
             if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED):
                 return res.status, converged
             if self.expired():
@@ -397,6 +484,12 @@ def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
     return normals[below[np.argsort(phi[below])][:_ROWS_PER_ROUND]]
 
 
+def exact_rel_tol(rel_gap):
+    """The cones' bracket width an exact method's proof asks of the oracle: half of `rel_gap`
+    (see :meth:`_Loop.exact`), at most :data:`REL_TOL` and at least ``1e-6``."""
+    return max(min(REL_TOL, 0.5 * float(rel_gap)), 1e-6)
+
+
 def _saturate_starts(options):
     """SATURATE's `n_starts` best sets on a table (saturate+polish's starting points)."""
     from .saturate import saturate_starts
@@ -450,7 +543,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
             if exact:
                 notes.append(loop.heuristic(None, {}, polish=True, starts=_saturate_starts({})))
                 if not loop.expired():
-                    status, converged = loop.exact(func, options, accepted, node_limit)
+                    status, converged = loop.exact(func, options, accepted, node_limit, rel_gap, abs_gap)
                 else:
                     status = Status.TIME_LIMIT
             else:
@@ -465,7 +558,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                 loop.best = (first, loop.truth(first, 0.1))
 
     selected, truth = loop.best
-    if not truth.exact and status is not Status.INTERRUPTED:
+    if not loop.complete(truth) and status is not Status.INTERRUPTED:
         # the reported value deserves more effort than one round's look
         final = loop.truth(selected, None if exact else _FINAL_ORACLE_BUDGET)
         if final.upper - final.lower < truth.upper - truth.lower:
@@ -486,7 +579,10 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
         if status is Status.OPTIMAL and not closed:
             # the table is solved but the oracle's bracket (cones) leaves the gap open
             status = Status.HEURISTIC
-            notes.append(f"proven bound {bound:.6g}, gap {relative_gap(truth.lower, bound):.3g} left by the bracket")
+            notes.append(f"not proven: the table's bound {bound:.6g} is above the certified lower end "
+                         f"{truth.lower:.6g} of the set's bracket [{truth.lower:.6g}, {truth.upper:.6g}] by more "
+                         f"than the gap (relative gap {relative_gap(truth.lower, bound):.3g} against rel_gap "
+                         f"{rel_gap:g}): the bracket is too wide to certify")
         elif closed and converged:
             status = Status.OPTIMAL
     return make_result(

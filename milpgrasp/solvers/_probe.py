@@ -1,0 +1,174 @@
+"""A cheap look for directions where a set is weaker than its table says (any wrench-set model).
+
+The true-metric loop (:mod:`milpgrasp.solvers.lazy`) needs, between two polish rounds, only
+*some* direction whose exact value is below the set's table margin: any direction's exact
+support values form a valid table row, so such a direction is a valid cut whether or not it
+is the worst one. The certified oracle (:func:`milpgrasp.true_quality`) is asked only when
+this local search finds nothing (it is the one that may declare a set converged).
+
+The search descends ``phi(y) = agg_i h_i(y) - y . x_c`` on the unit sphere from the table's
+weakest rows of the set (a gradient step along the geodesic, with a step that grows on
+success and shrinks on failure); ``h_i`` and its gradient (the support point) are computed
+in closed form for every bundled model: the generator attaining the maximum for polytopes
+(frictionless, pyramid), ``G_0 + G_c s^2 G_c^T y / ||s G_c^T y||`` for Coulomb and
+soft-finger cones. The values reported are recomputed by the model's own support function,
+the one the table rows use, so a direction is returned only if its row truly cuts the set.
+"""
+
+import numpy as np
+
+from ..friction import Coulomb, SoftFinger
+from ..tolerances import TOL
+
+# search effort per look: starts (the set's weakest rows) and descent steps
+_STARTS = 12
+_STEPS = 30
+_FIRST_STEP = 0.2  # radians
+# two directions closer than this (radians) are one row
+_DISTINCT = 1e-3
+
+
+def _cone_scales(friction, m):
+    if isinstance(friction, Coulomb):
+        return np.full(m - 1, friction.mu)
+    if isinstance(friction, SoftFinger):
+        return np.concatenate([np.full(m - 2, friction.mu), [friction.torsional_mu]])
+    return None
+
+
+class SetModel:
+    """``phi`` of one selected set and its gradient at many directions at once.
+
+    Parameters
+    ----------
+    geometry : ProblemGeometry
+    selected : (k,) int
+    metric : {"qinf", "q1"}
+    """
+
+    def __init__(self, geometry, selected, metric):
+        self.friction = geometry.friction
+        self.bases = np.ascontiguousarray(geometry.bases[np.asarray(selected, dtype=np.intp)])
+        self.center = np.asarray(geometry.center, dtype=np.float64)
+        self.metric = metric
+        self.gens = None
+        self.scales = None
+        if self.friction.polyhedral:
+            self.gens = self.friction.generators(self.bases)  # (k, g, dim)
+            columns = self.gens.reshape(-1, self.gens.shape[2])  # row i * g + e
+        else:
+            self.scales = _cone_scales(self.friction, self.bases.shape[2])
+            columns = self.bases.transpose(0, 2, 1).reshape(-1, self.bases.shape[1])  # row i * m + c
+        self.flat = np.ascontiguousarray(columns.T)  # (dim, k * columns)
+
+    @property
+    def supported(self):
+        """Whether the gradient is known in closed form for this model."""
+        return self.gens is not None or self.scales is not None
+
+    def phi(self, dirs):
+        """The exact ``phi`` at unit `dirs` (n, dim), by the model's support function."""
+        table = self.friction.support(self.bases, dirs)
+        agg = table.sum(axis=1) if self.metric == "qinf" else table.max(axis=1)
+        return agg - dirs @ self.center
+
+    def phi_grad(self, dirs):
+        """``(phi, grad)`` at `dirs` (n, dim): values (n,) and Euclidean gradients (n, dim)."""
+        n = dirs.shape[0]
+        if self.gens is not None:
+            k, g, dim = self.gens.shape
+            proj = (dirs @ self.flat).reshape(n, k, g)
+            best = proj.argmax(axis=2)
+            h = np.take_along_axis(proj, best[:, :, None], axis=2)[:, :, 0]
+            active = h > 0.0
+            # the gradient is the sum (or the argmax) of the attaining generators: one-hot weights
+            weights = np.zeros((n, k, g))
+            np.put_along_axis(weights, best[:, :, None], active[:, :, None].astype(np.float64), axis=2)
+        else:
+            k, dim, m = self.bases.shape
+            proj = (dirs @ self.flat).reshape(n, k, m)  # y . G_c for every contact and column
+            t = proj[:, :, 1:] * self.scales
+            norm = np.sqrt((t * t).sum(axis=2))
+            h = proj[:, :, 0] + norm
+            active = h > 0.0
+            # d||s G^T y|| / dy = G s^2 G^T y / ||s G^T y||
+            inv = np.where(active & (norm > TOL.zero), 1.0 / np.maximum(norm, TOL.zero), 0.0)
+            weights = np.empty((n, k, m))
+            weights[:, :, 0] = active
+            weights[:, :, 1:] = t * self.scales * inv[:, :, None]
+        h = np.where(active, h, 0.0)
+        if self.metric == "qinf":
+            value = h.sum(axis=1)
+        else:
+            arg = h.argmax(axis=1)
+            value = h[np.arange(n), arg]
+            keep = np.zeros(h.shape)
+            keep[np.arange(n), arg] = 1.0
+            weights = weights * keep[:, :, None]
+        grad = weights.reshape(n, -1) @ self.flat.T
+        return value - dirs @ self.center, grad - self.center
+
+
+def descend(model, starts, *, steps=_STEPS):
+    """Local minima of ``phi`` on the sphere from `starts` (m, dim): ``(directions, values)``."""
+    y = starts / np.linalg.norm(starts, axis=1, keepdims=True)
+    f, g = model.phi_grad(y)
+    step = np.full(len(y), _FIRST_STEP)
+    for _ in range(steps):
+        tangent = g - (g * y).sum(axis=1, keepdims=True) * y
+        size = np.linalg.norm(tangent, axis=1)
+        live = (size > TOL.zero) & (step > 1e-7)
+        if not live.any():
+            break
+        d = -tangent[live] / size[live, None]
+        s = step[live, None]
+        trial = np.cos(s) * y[live] + np.sin(s) * d
+        trial /= np.linalg.norm(trial, axis=1, keepdims=True)
+        ft, gt = model.phi_grad(trial)
+        better = ft < f[live]
+        idx = np.flatnonzero(live)
+        ok = idx[better]
+        y[ok], f[ok], g[ok] = trial[better], ft[better], gt[better]
+        step[ok] = np.minimum(step[ok] * 1.5, 0.5)
+        step[idx[~better]] *= 0.3
+    return y, f
+
+
+def violated_directions(geometry, metric, selected, table_directions, values, *, count):
+    """Unit directions where `selected` is below its table margin, the worst first, or None.
+
+    Parameters
+    ----------
+    geometry : ProblemGeometry
+    metric : {"qinf", "q1"}
+    selected : (k,) int
+    table_directions : (m, dim) float
+        The table's directions.
+    values : (m,) float
+        The set's value on each row of the table (its margin is the minimum).
+    count : int
+        At most this many directions.
+
+    Returns
+    -------
+    (r, dim) float or None
+        Directions whose exact value is below ``min(values)`` by more than the bound
+        tolerance (``1 <= r <= count``), or None when the local search found none.
+    """
+    model = SetModel(geometry, selected, metric)
+    if not model.supported:
+        return None
+    margin = float(values.min())
+    limit = margin - TOL.bound * max(1.0, abs(margin))
+    n = min(_STARTS, len(values))
+    weakest = np.argpartition(values, n - 1)[:n] if n < len(values) else np.arange(len(values))
+    dirs, _ = descend(model, np.array(table_directions[weakest], dtype=np.float64))
+    phi = model.phi(dirs)  # the rows' own arithmetic
+    order = np.argsort(phi)
+    keep = []
+    for j in order:
+        if phi[j] >= limit or len(keep) == count:
+            break
+        if all(float(dirs[j] @ dirs[i]) < np.cos(_DISTINCT) for i in keep):
+            keep.append(j)
+    return dirs[keep] if keep else None
