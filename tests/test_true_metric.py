@@ -101,13 +101,15 @@ def test_grid_mode_optimises_the_grid_and_reports_the_truth(name):
     assert res.margin <= opt + 1e-9 and res.bound >= res.grid_margin - 1e-12
 
 
-def test_the_default_is_the_true_metric_where_it_is_exact():
+def test_the_default_is_the_true_metric_for_every_friction_model():
     assert mg.solve(_planar(4), "saturate").objective == "true"
     coulomb = _planar(3, friction="coulomb")
     res = mg.solve(coulomb, "saturate")
-    assert res.objective == "grid"  # cones: the grid is optimised, the truth bracketed
+    assert res.objective == "true"  # cones too: the set's table value lies in its certified bracket
     lower, upper = res.quality_bracket
     assert lower <= upper <= max(res.grid_margin, 0.0) + 1e-12
+    grid = mg.solve(coulomb, "saturate", directions="grid")  # the paper's setting stays
+    assert grid.objective == "grid" and grid.margin <= res.margin + 1e-9
 
 
 @pytest.mark.parametrize("limit", [{"node_limit": 1}, {"time_limit": 0.0}])

@@ -1,0 +1,118 @@
+"""Selection with friction, on the grid and on the true metric, against brute force.
+
+The independent references: enumeration of every k-subset of a few candidates, each set's
+true margin bracketed by the oracle (exact for pyramids and planar cones), and a dense
+random sample of directions, whose smallest exact value is an upper bound on any set's true
+margin (no certified lower end may lie above it).
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import milpgrasp as mg
+from milpgrasp.oracle import true_quality
+from milpgrasp.result import Status, relative_gap
+
+REL_GAP = 1e-4  # the exact methods' default
+
+
+def _planar(friction, k=3, n=10):
+    obj = mg.planar_object([[0, 0], [3, 0], [4, 1.5], [3, 3.2], [0.5, 2.8], [-0.8, 1.2]])
+    contacts = mg.sample_contacts(obj, n, scheme="surface", rng=0)
+    return mg.SelectionProblem.from_contacts(contacts, k, friction=friction, resolution=2)
+
+
+def _spatial(friction, k=3, n=8):
+    return mg.problem_from_model("airplane", k=k, n_candidates=n, friction=friction, resolution=2, seed=2)
+
+
+CASES = {
+    "planar-coulomb": lambda: _planar(mg.Coulomb(0.3)),
+    "planar-pyramid": lambda: _planar(mg.PyramidFriction(0.3, 4)),
+    "spatial-coulomb": lambda: _spatial(mg.Coulomb(0.5)),
+    "spatial-pyramid": lambda: _spatial(mg.PyramidFriction(0.5, 4)),
+    "spatial-soft": lambda: _spatial(mg.SoftFinger(0.5, 0.1)),
+}
+_CACHE = {}
+
+
+def _reference(name):
+    """(problem, brackets of every k-subset, grid optimum)."""
+    if name not in _CACHE:
+        problem = CASES[name]()
+        subsets = list(itertools.combinations(range(problem.n_candidates), problem.k))
+        brackets = np.array([(t.lower, t.upper) for t in
+                             (true_quality(problem, s, rel_tol=1e-5) for s in subsets)])
+        grid = max(problem.margin(s) for s in subsets)
+        _CACHE[name] = (problem, brackets, grid)
+    return _CACHE[name]
+
+
+def _sampled_upper(problem, selected, n=20_000, seed=0):
+    """The smallest exact value of the set over dense random directions (and the grid's)."""
+    geo = problem.geometry
+    rng = np.random.default_rng(seed)
+    dirs = rng.standard_normal((n, geo.dim))
+    dirs = np.vstack([dirs / np.linalg.norm(dirs, axis=1, keepdims=True), geo.directions])
+    phi = geo.friction.support(geo.bases[np.asarray(selected)], dirs).sum(axis=1) - dirs @ geo.center
+    return float(phi.min())
+
+
+EXACT = ["brute", "milp", "bnb", "dsearch"]
+
+
+@pytest.mark.parametrize("method", EXACT)
+@pytest.mark.parametrize("name", list(CASES))
+def test_exact_methods_prove_the_grid_optimum_with_friction(name, method):
+    problem, _, grid = _reference(name)
+    res = mg.solve(problem, method, directions="grid", **({} if method == "brute" else {"time_limit": 60}))
+    assert res.objective == "grid" and res.status is Status.OPTIMAL, res.message
+    assert res.grid_margin >= grid - REL_GAP * abs(grid) - 1e-9 and res.bound >= grid - 1e-9
+
+
+@pytest.mark.parametrize("method", EXACT)
+@pytest.mark.parametrize("name", list(CASES))
+def test_exact_methods_prove_the_true_friction_optimum(name, method):
+    problem, brackets, _ = _reference(name)
+    best_lower, best_upper = brackets[:, 0].max(), brackets[:, 1].max()
+    res = mg.solve(problem, method, **({} if method == "brute" else {"time_limit": 60}))
+    assert res.objective == "true"  # the default for every friction model
+    assert res.status is Status.OPTIMAL, res.message
+    # the bound is a proof for the true metric; the certified lower end is within the gap of it
+    assert res.bound >= best_lower - 1e-9
+    assert res.bound - res.margin <= REL_GAP * abs(res.bound) + 1e-9
+    assert res.gap == pytest.approx(relative_gap(res.margin, res.bound))
+    # so the set is optimal within the gap, and its certified value is a true lower bound
+    assert res.margin >= best_lower - REL_GAP * abs(best_lower) - 1e-9
+    assert res.margin <= best_upper + 1e-9
+    assert res.margin <= _sampled_upper(problem, res.selected) + 1e-9
+    assert res.margin <= res.margin_upper <= res.grid_margin + 1e-9
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_default_heuristic_optimises_the_true_metric_with_friction(name):
+    problem, brackets, _ = _reference(name)
+    res = mg.solve(problem)
+    assert res.objective == "true" and res.status is Status.HEURISTIC and res.bound is None
+    assert res.margin <= brackets[:, 1].max() + 1e-9
+    assert res.margin <= _sampled_upper(problem, res.selected) + 1e-9
+    # its bracket is the one the loop asks of the oracle (1e-3 of the value), or exact
+    assert res.margin_upper - res.margin <= 1e-3 * abs(res.margin_upper) + 1e-9
+
+
+def test_no_certified_lower_end_lies_above_a_dense_sample():
+    for name in CASES:
+        problem, brackets, _ = _reference(name)
+        subsets = list(itertools.combinations(range(problem.n_candidates), problem.k))
+        for s, (lower, _) in zip(subsets[::7], brackets[::7]):
+            assert lower <= _sampled_upper(problem, s, n=5_000) + 1e-9, (name, s)
+
+
+def test_a_bracket_too_wide_for_the_gap_is_not_optimal():
+    problem, _, _ = _reference("spatial-coulomb")
+    res = mg.solve(problem, "bnb", rel_gap=1e-9, time_limit=5)
+    assert res.status is not Status.OPTIMAL
+    assert res.bound - res.margin > 1e-9 * abs(res.bound)
+    assert "too wide to certify" in res.message or res.status is Status.TIME_LIMIT, res.message
