@@ -1,6 +1,7 @@
 """The separation oracle: the true quality over the whole sphere, against independent constructions."""
 
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -9,7 +10,14 @@ from scipy.spatial import ConvexHull
 from milpgrasp import SelectionProblem, load_object, planar_object, sample_contacts, solve
 from milpgrasp.friction import Coulomb, Frictionless, PyramidFriction, SoftFinger
 from milpgrasp.metrics import exact_q1, exact_qinf
-from milpgrasp.oracle import TrueQuality, direction_rows, set_true_quality, true_quality, worst_directions
+from milpgrasp.oracle import (
+    OracleLimitWarning,
+    TrueQuality,
+    direction_rows,
+    set_true_quality,
+    true_quality,
+    worst_directions,
+)
 
 
 def _unit(x):
@@ -95,7 +103,7 @@ def test_frictionless_q1_equals_the_hull_with_the_origin(dim, k, method):
 
 
 # -- pyramids: Q∞ against the hull of all vertex sums ---------------------------------------------
-@pytest.mark.parametrize("dim, k, edges", [(3, 3, 4), (6, 2, 4), (6, 3, 4), (6, 3, 5)])
+@pytest.mark.parametrize("dim, k, edges", [(3, 3, 4), (6, 2, 4), (6, 3, 4), (6, 3, 5), (6, 2, 8)])
 @pytest.mark.parametrize("method", [None, "facets", "cells"])
 def test_pyramid_qinf_equals_the_hull_of_vertex_sums(dim, k, edges, method):
     rng = np.random.default_rng(dim + 10 * k + edges)
@@ -163,8 +171,8 @@ def test_coulomb_bracket_contains_sampling_and_fine_pyramids():
     mu = 0.5
     center = _interior_center(PyramidFriction(mu, 16).generators(bases), "qinf", shrink=0.3)
     t = set_true_quality(bases, "qinf", center=center, friction=Coulomb(mu), time_limit=4.0)
-    assert t.lower <= t.upper and t.upper > 0 and t.method == "inner"
-    assert (t.upper - t.lower) <= 0.01 * t.upper or "effort limit reached" in t.message, t.message
+    assert t.lower <= t.upper and t.upper > 0 and t.method == "cells"
+    assert (t.upper - t.lower) <= 1e-3 * t.upper and not t.limited, t.message
     # the cone lies between its inscribed and circumscribed pyramids, so its margin does too
     inner = set_true_quality(bases, "qinf", center=center, friction=PyramidFriction(mu, 12)).margin
     outer = set_true_quality(bases, "qinf", center=center, friction=PyramidFriction(mu, 12, inscribed=False)).margin
@@ -180,9 +188,9 @@ def test_soft_finger_bracket_contains_sampling(metric):
     model = SoftFinger(0.5, 0.2)
     bases = rng.normal(size=(2, 6, 4))
     center = 0.15 * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else 2)
-    t = set_true_quality(bases, metric, center=center, friction=model, time_limit=3.0)
+    t = set_true_quality(bases, metric, center=center, friction=model, time_limit=30.0)
     assert t.lower <= t.upper and t.upper > 0
-    assert (t.upper - t.lower) <= 0.01 * t.upper or "effort limit reached" in t.message, t.message
+    assert (t.upper - t.lower) <= 1e-3 * t.upper and not t.limited, t.message
     assert _dense_min(model, bases, center, metric, rng, t.directions[0]) >= t.lower - 1e-12
     assert _phi(model, bases, center, metric, t.directions[:1])[0] == pytest.approx(t.margin, abs=1e-12)
 
@@ -202,14 +210,24 @@ def test_effort_limit_gives_a_flagged_bracket():
     gens = rng.normal(size=(9, 6))
     center = _interior_center(gens[:, None, :], "qinf")
     exact = set_true_quality(gens, "qinf", center=center)
-    limited = set_true_quality(gens, "qinf", center=center, method="cells", max_cells=3)
-    assert not limited.exact and "effort limit" in limited.message
+    with pytest.warns(OracleLimitWarning, match=r"effort limit reached \(cell limit \(3\)\)") as record:
+        limited = set_true_quality(gens, "qinf", center=center, method="cells", max_cells=3)
+    assert record[0].filename == __file__  # the warning points at the caller
+    assert not limited.exact and limited.limited and "effort limit" in limited.message
+    assert limited.quality == max(limited.lower, 0.0) == float(limited)
     assert limited.lower <= exact.margin + 1e-12 <= limited.upper + 2e-12
     bases = rng.normal(size=(4, 6, 3))
     center = _interior_center(PyramidFriction(0.5, 8).generators(bases), "qinf", shrink=0.3)
-    timed = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0)
-    assert not timed.exact and "effort limit reached (time limit)" in timed.message
-    assert timed.lower < timed.upper and timed.upper > 0
+    with pytest.warns(OracleLimitWarning, match=r"effort limit reached \(time limit\)"):
+        timed = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0)
+    assert not timed.exact and timed.limited and "effort limit reached (time limit)" in timed.message
+    assert timed.lower < timed.upper and timed.upper > 0 and np.isfinite(timed.lower)
+    assert timed.quality == max(timed.lower, 0.0) and timed.quality_upper == timed.upper
+    # warn=False: the same bracket, no warning (for callers that report the message themselves)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OracleLimitWarning)
+        quiet = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.0, warn=False)
+    assert quiet.limited and quiet.quality == max(quiet.lower, 0.0)
 
 
 def test_bad_options_are_refused():
@@ -289,3 +307,96 @@ def test_problem_errors(gun_contacts):
         cone.exact_quality([0, 1, 2, 3])
     t = true_quality(cone, [0, 1, 2, 3])
     assert t.lower <= t.upper
+
+
+# -- cones: the cell programme against cvxpy, brackets against dense sampling --------------------
+def _cone_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
+    from milpgrasp.oracle.sets import _make_sets
+
+    rng = np.random.default_rng(seed)
+    m = 3 if isinstance(model, Coulomb) else 4
+    bases = rng.normal(size=(k, dim, m))
+    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
+    return bases, center, _make_sets(bases, model, center, metric)
+
+
+@pytest.mark.parametrize("model", [Coulomb(0.5), SoftFinger(0.5, 0.2)])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_cell_cone_programme_matches_cvxpy(model, metric):
+    import cvxpy as cp
+
+    from milpgrasp.oracle.cells import _cell_geometry, _corner_directions
+    from milpgrasp.oracle.cones import _SAFETY, _CellSOCP
+
+    bases, center, sets = _cone_sets(model, metric, 31)
+    solver = _CellSOCP(sets)
+    rng = np.random.default_rng(32)
+    dim = 6
+    for _ in range(4):
+        axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
+        lo = rng.uniform(-1.0, 0.7, size=dim - 1)
+        hi = lo + rng.uniform(0.05, 0.3, size=dim - 1)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        value, y = solver._socp(axis, sign, lo, hi, over)
+        # the same programme written independently in cvxpy: min phi(y) on the slice over . y = 1
+        yv = cp.Variable(dim)
+        h = [cp.pos(bases[i, :, 0] @ yv + cp.norm(sets.tb[i].T @ yv)) for i in range(3)]
+        agg = sum(h) if metric == "qinf" else cp.maximum(*h)
+        others = [b for b in range(dim) if b != axis]
+        tau = sign * yv[axis]
+        cons = [over @ yv == 1] + [yv[b] >= lo[j] * tau for j, b in enumerate(others)]
+        cons += [yv[b] <= hi[j] * tau for j, b in enumerate(others)]
+        prob = cp.Problem(cp.Minimize(agg - center @ yv), cons)
+        prob.solve(solver=cp.CLARABEL)
+        assert prob.status == cp.OPTIMAL
+        assert value == pytest.approx(prob.value - _SAFETY * max(1.0, abs(prob.value)), abs=1e-6)
+        assert sets.phi((y / np.linalg.norm(y))[None, :])[0] >= value - 1e-9
+        # its dual point is a point of K - x_c: phi(u) >= x . u everywhere
+        dirs = _unit(rng.normal(size=(2000, dim)))
+        assert np.all(sets.phi(dirs) >= dirs @ solver.last_point - 1e-9)
+        # and the bound holds over the cell: phi(u) / |u| >= value (when it is nonnegative)
+        u = rng.uniform(lo, hi, size=(3000, dim - 1))
+        cell = np.empty((3000, dim))
+        cell[:, axis] = sign
+        cell[:, others] = u
+        if value >= 0:
+            assert sets.phi(_unit(cell)).min() >= value - 1e-12
+
+
+@pytest.mark.parametrize("model, metric, seed", [
+    (Coulomb(0.5), "qinf", 41), (Coulomb(0.3), "qinf", 42), (Coulomb(0.5), "q1", 43),
+    (SoftFinger(0.5, 0.2), "qinf", 44), (SoftFinger(0.4, 0.1), "q1", 45),
+])
+def test_cone_bracket_is_certified_and_within_1e3(model, metric, seed):
+    bases, center, _ = _cone_sets(model, metric, seed)
+    t = set_true_quality(bases, metric, center=center, friction=model)
+    assert t.method == "cells" and not t.limited, t.message
+    assert 0 < t.upper and t.upper - t.lower <= 1e-3 * t.upper
+    assert t.quality == max(t.lower, 0.0) == float(t) and t.quality_upper == t.upper
+    # zero certified lower ends above a dense-sampling upper bound
+    rng = np.random.default_rng(seed)
+    assert _dense_min(model, bases, center, metric, rng, t.directions[0]) >= t.lower - 1e-12
+    assert _phi(model, bases, center, metric, t.directions[:1])[0] == pytest.approx(t.upper, abs=1e-12)
+
+
+def test_cone_bracket_meets_the_inscribed_polytope_method():
+    model = Coulomb(0.5)
+    bases, center, _ = _cone_sets(model, "qinf", 46, k=2)
+    new = set_true_quality(bases, "qinf", center=center, friction=model)
+    old = set_true_quality(bases, "qinf", center=center, friction=model, method="inner", rel_tol=0.05)
+    assert old.method == "inner" and new.method == "cells"
+    assert max(new.lower, old.lower) <= min(new.upper, old.upper) + 1e-12
+    assert new.upper - new.lower <= old.upper - old.lower
+
+
+def test_selection_result_quality_is_the_certified_lower_end(gun_contacts):
+    from milpgrasp.result import Status, make_result
+
+    p = SelectionProblem.from_contacts(gun_contacts, 4, friction=Coulomb(0.5))
+    sel = [0, 12, 28, 37]  # SATURATE's set: force closure, a bracket takes about 150 cone programmes
+    with pytest.warns(OracleLimitWarning):
+        truth = true_quality(p, sel, time_limit=0.0)
+    r = make_result(p, sel, method="saturate", status=Status.HEURISTIC, start_time=0.0, truth=truth)
+    assert r.quality == max(r.margin, 0.0) == r.quality_bracket[0] and r.quality_upper == r.quality_bracket[1]
+    assert r.margin <= truth.upper and "true quality: effort limit reached (time limit)" in r.message
+    assert type(r).from_dict(r.to_dict()) == r

@@ -1,5 +1,6 @@
 """Branch-and-bound over cells of directions, each bounded by a linear programme (method ``"cells"``)."""
 
+import functools
 import heapq
 import itertools
 import time
@@ -11,6 +12,15 @@ _DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
 _LP_MAX_LOSS = 0.05  # cells wider than this relative norm loss are split without an LP
 _DESCENTS = 4  # local descents from the best seed directions before the branch-and-bound
+_POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
+_BATCH = 16  # open cells split and bounded together (pooled searches: cones and pyramids)
+
+
+def _pool(solver, x0, parent_point):
+    rows = [x0[None, :], solver.points]
+    if parent_point is not None:
+        rows.append(parent_point[None, :])
+    return np.vstack(rows)
 
 
 class _CellLP:
@@ -45,6 +55,24 @@ class _CellLP:
         self.h = new_highs(presolve="off", primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10)
         self.optimal = highspy.HighsModelStatus.kOptimal
         self.n_lp = 0
+        # pyramids: the supporting points at the LPs' minimisers serve as cheap bounds of other
+        # cells (as the cone programmes' dual points do); frictionless sets keep the plain search
+        self.sets = sets
+        self.points = np.zeros((0, dim)) if g > 1 else None
+        self.last_point = None
+
+    def pool(self, x0, parent_point):
+        """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
+        return _pool(self, x0, parent_point)
+
+    def _remember(self, y):
+        if self.points is None or y is None:
+            return
+        norm = float(np.sqrt(y @ y))
+        if norm == 0.0:
+            return
+        self.last_point = self.sets.subgradients((y / norm)[None, :])[0]
+        self.points = np.vstack([self.points[-(_POOL - 1):], self.last_point[None, :]])
 
     def _kept(self, vals):
         """(n_groups, c) bool: columns not dominated at every corner by a corner-argmax column."""
@@ -109,6 +137,10 @@ class _CellLP:
         if kinked.size == 0:
             num = corner_dirs @ linear
             ratios = np.minimum(num / (corner_dirs @ over), num / (corner_dirs @ centre))
+            if self.points is not None:  # exact where positive (_linear_minimum)
+                exact = num / np.sqrt(np.einsum("ij,ij->i", corner_dirs, corner_dirs))
+                if exact.min() > 0.0:
+                    ratios = np.maximum(exact, ratios.min())
             j = int(ratios.argmin())
             return float(ratios[j]), corner_dirs[j]
         value, y = self._lp(axis, sign, lo, hi, over, linear, kept, kinked)
@@ -117,6 +149,7 @@ class _CellLP:
             y = y2 if y2 is not None else y
         if value is None:
             return None, None
+        self._remember(y)
         return value, y
 
     def _lp(self, axis, sign, lo, hi, norm_row, linear, kept, kinked):
@@ -171,13 +204,20 @@ class _CellLP:
         return float(h.getInfo().objective_function_value), col[:dim].copy()
 
 
+@functools.lru_cache(maxsize=16)
+def _corner_signs(n):
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+    signs.flags.writeable = False
+    return signs
+
+
 def _cell_geometry(axis, sign, lo, hi, dim):
     """(over, under, centre direction) of a cell: linear ``D >= |y|`` and ``D <= |y|`` on its cone."""
     u0 = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
     f0 = np.sqrt(1.0 + u0 @ u0)
     grad = u0 / f0
-    corners = u0 + half * np.array(list(itertools.product((-1.0, 1.0), repeat=dim - 1)))
+    corners = u0 + half * _corner_signs(dim - 1)
     excess = np.sqrt(1.0 + np.einsum("ij,ij->i", corners, corners)) - (f0 + (corners - u0) @ grad)
     delta = max(float(excess.max()), 0.0) * (1.0 + 1e-12) + 1e-15
     others = [b for b in range(dim) if b != axis]
@@ -188,7 +228,7 @@ def _cell_geometry(axis, sign, lo, hi, dim):
     centre = np.zeros(dim)
     centre[axis] = sign
     centre[others] = u0
-    centre /= np.linalg.norm(centre)
+    centre /= np.sqrt(centre @ centre)
     return over, centre, corners
 
 
@@ -204,6 +244,71 @@ def _cheap_bound(x0, over, centre, corner_dirs):
     """``min phi / |y|`` >= the linear-fractional minimum of ``x0 . y`` over the cell's corners."""
     num = corner_dirs @ x0
     return float(np.minimum(num / (corner_dirs @ over), num / (corner_dirs @ centre)).min())
+
+
+def _linear_minimum(num, corner_dirs, over, centre):
+    """``min x . y / |y|`` over a cell, from ``num = corner_dirs @ x`` (corners, points): per point.
+
+    Where ``x . c > 0`` at every corner ray ``c`` the minimum is the least ``x . c / |c|``, exact:
+    ``{y : x . y >= m |y|}`` is a convex cone for ``m >= 0``, so holding every corner it holds the
+    cell. Otherwise the linear-fractional bound of :func:`_cheap_bound`.
+    """
+    lengths = np.sqrt(np.einsum("ij,ij->i", corner_dirs, corner_dirs))[:, None]
+    exact = (num / lengths).min(axis=0)
+    d_over = (corner_dirs @ over)[:, None]
+    d_under = (corner_dirs @ centre)[:, None]
+    loose = np.minimum(num / d_over, num / d_under).min(axis=0)
+    return np.where(exact > 0.0, np.maximum(exact, loose), loose)
+
+
+def _cheap_bound_many(points, over, centre, corner_dirs):
+    """``min phi(y) / |y|`` over a cell >= the best linear bound ``x . y`` over the rows ``x`` of
+    `points` (points of ``K - x_c``), each with the exact normalisation of :func:`_linear_minimum`."""
+    return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
+
+
+def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
+    """Cell geometry and pooled cheap bounds of `n` cells of one face at once.
+
+    Returns ``(cheap (n,), over (n, dim), centre (n, dim), corner directions (n, 2^(dim-1), dim),
+    loss (n,))`` with ``loss = 1 / cos(radius) - 1``; the bound of each cell is the best of
+    :func:`_linear_minimum` over its centre's supporting point, the solver's pool and its
+    parent's point, and its parent's bound.
+    """
+    n, d1 = lo.shape
+    dim = d1 + 1
+    others = [b for b in range(dim) if b != axis]
+    signs = _corner_signs(d1)
+    u0, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
+    grad = u0 / f0[:, None]
+    corners = u0[:, None, :] + half[:, None, :] * signs[None]
+    cnorm = np.sqrt(1.0 + np.einsum("nmj,nmj->nm", corners, corners))
+    excess = cnorm - (f0[:, None] + np.einsum("nmj,nj->nm", corners - u0[:, None, :], grad))
+    delta = np.maximum(excess.max(axis=1), 0.0) * (1.0 + 1e-12) + 1e-15
+    over = np.empty((n, dim))
+    over[:, axis] = sign * (f0 - np.einsum("ij,ij->i", grad, u0) + delta)
+    over[:, others] = grad
+    centre = np.empty((n, dim))
+    centre[:, axis] = sign
+    centre[:, others] = u0
+    centre /= np.sqrt(np.einsum("ij,ij->i", centre, centre))[:, None]
+    cdirs = np.empty((n, signs.shape[0], dim))
+    cdirs[:, :, axis] = sign
+    cdirs[:, :, others] = corners
+    x0 = sets.subgradients(centre)
+    own = np.stack([x0[i] if p is None else p for i, p in enumerate(parent_points)])
+    pts = np.concatenate([x0[:, None, :], own[:, None, :], np.broadcast_to(lp.points, (n,) + lp.points.shape)],
+                         axis=1)
+    num = np.einsum("ncd,npd->ncp", cdirs, pts)
+    exact = (num / cnorm[:, :, None]).min(axis=1)
+    d_over = np.einsum("ncd,nd->nc", cdirs, over)[:, :, None]
+    d_under = np.einsum("ncd,nd->nc", cdirs, centre)
+    loose = np.minimum(num / d_over, num / d_under[:, :, None]).min(axis=1)
+    lin = np.where(exact > 0.0, np.maximum(exact, loose), loose).max(axis=1)
+    cheap = np.maximum(lin, parents)
+    loss = (cnorm / d_under).max(axis=1) - 1.0
+    return cheap, over, centre, cdirs, loss
 
 
 def _face_coordinates(y):
@@ -239,11 +344,13 @@ class _Bounds:
         return lower >= self.best.value - self.tol(self.best.value)
 
 
-def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
+def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0):
     """Local descent on ``phi_poly`` by LPs on small cells around the current direction.
 
     Each LP's minimiser is a vertex of the piecewise-linear ``phi`` (a facet normal of the set,
-    or a cell corner): move there while it improves, halve the cell when it does not.
+    or a cell corner): move there while it improves, halve the cell when it does not (or, with
+    `min_gain`, when it improves by less than that fraction: cones' minima are smooth, and the
+    normalisation's tilt makes a wide cell's minimiser creep towards them).
     Returns the number of LPs solved.
     """
     dim = sets.dim
@@ -260,9 +367,10 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60):
             break
         y_lp = y_lp / np.linalg.norm(y_lp)
         value = float(best.observe(y_lp[None, :])[0])
-        if value < current - 1e-15 * max(1.0, abs(current)):
+        gain = current - value
+        if gain > 1e-15 * max(1.0, abs(current)):
             y, current = y_lp, value
-        else:
+        if gain <= max(min_gain, 1e-15) * max(1.0, abs(current)):
             half *= 0.5
     return steps
 
@@ -295,7 +403,7 @@ def _close_cell(sets, bounds, edges, axis, sign, lo, hi, deadline=None):
     return least
 
 
-def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
+def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=False, max_loss=_LP_MAX_LOSS):
     """Refine the cells of one cube face on the cheap bound alone, all at once, until they are
     narrow enough for an LP (or pruned).
 
@@ -338,11 +446,14 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
             num = np.einsum("nmd,nd->nm", cdirs, x0)
             d_under = np.einsum("nmd,nd->nm", cdirs, centre)
             cheap = np.minimum(num / np.einsum("nmd,nd->nm", cdirs, over), num / d_under).min(axis=1)
+            if exact_norm:  # the exact minimum of x0 . y / |y| where it is positive (_linear_minimum)
+                exact = (num / corner_norm).min(axis=1)
+                cheap = np.where(exact > 0.0, np.maximum(exact, cheap), cheap)
             cheap = np.maximum(cheap, par)
             gone = cheap >= bounds.threshold()
             if gone.any():
                 least = min(least, float(cheap[gone].min()))
-            narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= _LP_MAX_LOSS  # 1 / cos(radius) - 1
+            narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= max_loss  # 1 / cos(radius) - 1
             for j in np.flatnonzero(~gone & narrow):
                 fine.append((float(cheap[j]), l[j].copy(), h[j].copy()))
             split = ~gone & ~narrow
@@ -360,15 +471,17 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline):
     return fine, pending, least
 
 
-def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None):
+def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None):
     """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
 
-    With `true_best` (cones), cells are pruned against the true ``phi``'s best value less
-    `true_tol`, and the search also stops once ``phi_poly`` itself is solved to `tol`.
+    With `true_best` (inscribed polytopes of cones), cells are pruned against the true ``phi``'s
+    best value less `true_tol`, and the search also stops once ``phi_poly`` itself is solved to
+    `tol`. `solver` builds the per-cell bound (default the LP of :class:`_CellLP`; the cones' SOCP
+    is :class:`.cones._CellSOCP`).
     """
     dim = sets.dim
     bounds = _Bounds(sets, best, tol, true_best, true_tol)
-    lp = _CellLP(sets)
+    lp = (solver or _CellLP)(sets)
     n0 = 2 if dim > 3 else 4
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     heap = []
@@ -379,18 +492,33 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     message = None
     pruned = [np.inf]  # the least lower bound of a discarded cell
 
-    def bound(axis, sign, lo, hi, parent=-np.inf):
+    pooled = getattr(lp, "points", None) is not None
+    max_loss = getattr(lp, "max_loss", _LP_MAX_LOSS)
+    parent_points = {}
+
+    def bound(axis, sign, lo, hi, parent=-np.inf, parent_point=None):
         nonlocal n_cells
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         x0 = sets.subgradients(centre[None, :])[0]
-        cheap = max(_cheap_bound(x0, over, centre, cdirs), parent)
+        if pooled:
+            # phi(y) >= x . y for every point x of K - x_c: the centre's subgradient, and the
+            # optimal dual points of the cone programmes solved so far (the parent's first)
+            pts = lp.pool(x0, parent_point)
+            cheap = max(_cheap_bound_many(pts, over, centre, cdirs), parent)
+        else:
+            cheap = max(_cheap_bound(x0, over, centre, cdirs), parent)
         if cheap >= bounds.threshold():
             pruned[0] = min(pruned[0], cheap)
             return
         spread = float((cdirs @ centre / np.linalg.norm(cdirs, axis=1)).min())  # cos of the cell's radius
+        examine(axis, sign, lo, hi, cheap, over, centre, cdirs, 1.0 / spread - 1.0)
+
+    def examine(axis, sign, lo, hi, cheap, over, centre, cdirs, loss):
+        """A cell whose cheap bound did not prune it: split it later, close it, or bound it by a programme."""
+        nonlocal n_cells
         out_of_effort = n_cells >= max_cells or (deadline is not None and time.perf_counter() > deadline)
-        if out_of_effort or 1.0 / spread - 1.0 > _LP_MAX_LOSS:
+        if out_of_effort or loss > max_loss:
             # too wide for the LP's linear normalisation to prune: split on the cheap bound
             heapq.heappush(heap, (cheap, next(counter), axis, sign, lo, hi))
             return
@@ -405,41 +533,87 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 pruned[0] = min(pruned[0], least)
             return
         value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+        if pooled and value is not None and lp.last_point is not None:
+            # the programme's dual point, with the exact normalisation, may say more than its value
+            value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
         lb = cheap if value is None else max(value, cheap)
         if y is not None and np.linalg.norm(y) > 0:
             bounds.observe((y / np.linalg.norm(y))[None, :])
         if lb < bounds.threshold():
-            heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
+            cid = next(counter)
+            if pooled and value is not None:
+                parent_points[cid] = lp.last_point
+            heapq.heappush(heap, (lb, cid, axis, sign, lo, hi))
         else:
             pruned[0] = min(pruned[0], lb)
 
+    def batch_step():
+        """Pop up to ``_BATCH`` open cells, split each in two, and bound the children together."""
+        groups = {}
+        while heap and len(groups.get("n", ())) < _BATCH:
+            lb, cid, axis, sign, lo, hi = heap[0]
+            if lb >= bounds.threshold() or bounds.converged(lb):
+                break
+            heapq.heappop(heap)
+            point = parent_points.pop(cid, None)
+            j = int(np.argmax(hi - lo))
+            mid = 0.5 * (lo[j] + hi[j])
+            lo1, hi1, lo2, hi2 = lo.copy(), hi.copy(), lo.copy(), hi.copy()
+            hi1[j] = mid
+            lo2[j] = mid
+            face = groups.setdefault((axis, sign), ([], [], [], []))
+            face[0].extend((lo1, lo2))
+            face[1].extend((hi1, hi2))
+            face[2].extend((lb, lb))
+            face[3].extend((point, point))
+            groups.setdefault("n", []).append(cid)
+        groups.pop("n", None)
+        for (axis, sign), (los, his, parents, points) in groups.items():
+            lo_a, hi_a = np.array(los), np.array(his)
+            cheap, over, centre, cdirs, loss = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a, np.array(parents),
+                                                            points)
+            threshold = bounds.threshold()
+            for i in range(lo_a.shape[0]):
+                if cheap[i] >= threshold:
+                    pruned[0] = min(pruned[0], float(cheap[i]))
+                    continue
+                examine(axis, sign, lo_a[i], hi_a[i], float(cheap[i]), over[i], centre[i], cdirs[i], float(loss[i]))
+                threshold = bounds.threshold()
+
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
-        for j in np.argsort(seed_values)[:_DESCENTS]:
-            n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(60, max(max_cells - n_cells, 0)))
+        descent = dict(getattr(lp, "descent", {}))
+        steps = descent.pop("max_steps", 60)
+        for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
+            n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
+                                **descent)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
-                                                 deadline=deadline)
+                                                 deadline=deadline, exact_norm=pooled, max_loss=max_loss)
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
             for lb, lo, hi in fine:
                 bound(axis, sign, lo, hi, lb)
     while heap:
-        lb, _, axis, sign, lo, hi = heap[0]
+        lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
             break
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
+        if pooled:
+            batch_step()
+            continue
         heapq.heappop(heap)
+        point = parent_points.pop(cid, None)
         j = int(np.argmax(hi - lo))
         mid = 0.5 * (lo[j] + hi[j])
         for a, b in ((lo[j], mid), (mid, hi[j])):
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[j], hi2[j] = a, b
-            bound(axis, sign, lo2, hi2, lb)
+            bound(axis, sign, lo2, hi2, lb, point)
     lower = min(best.value, pruned[0], heap[0][0] if heap else np.inf)
     return lower, n_cells, message

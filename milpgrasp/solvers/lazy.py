@@ -158,7 +158,7 @@ class _Loop:
         from ..oracle import true_quality
 
         return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
-                            rel_tol=self.rel_tol if rel_tol is None else rel_tol)
+                            rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
