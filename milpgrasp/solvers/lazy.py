@@ -72,7 +72,7 @@ _ROWS_PER_ROUND = 8
 # heuristics stop after this many rounds even if the set's table value is still above its truth
 _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
-_HEURISTIC_ORACLE_BUDGET = 0.25
+_HEURISTIC_ORACLE_BUDGET = 1.0
 _FINAL_ORACLE_BUDGET = 2.0
 # above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
 # search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
@@ -167,6 +167,31 @@ class _Loop:
         self.known[key] = (min(upper, float(truth.upper)), exact or self.complete(truth))
         if self.best is None or truth.lower > self.best[1].lower:
             self.best = (selected, truth)
+
+    def settle(self, budget):
+        """Spend the final oracle effort on the sets that could still be the best.
+
+        A look's bracket may be cut short by its budget (a slow oracle on a hard set), and the
+        incumbent is ranked by certified lower ends: a set whose upper end is above the
+        incumbent's lower end may be better. The incumbent and up to two such sets (the
+        highest upper ends, each with an incomplete bracket) get `budget` seconds each
+        (None: what is left of the limit); the best certified lower end wins.
+        """
+        selected, truth = self.best
+        rivals = sorted(((upper, key) for key, (upper, complete) in self.known.items()
+                         if not complete and upper > truth.lower and key != tuple(int(i) for i in selected)),
+                        reverse=True)[:2]
+        todo = ([] if self.complete(truth) else [np.asarray(selected)]) + [np.array(key) for _, key in rivals]
+        for n, sel in enumerate(todo):
+            if self.expired():
+                break
+            final = self.truth(sel, budget)
+            if n == 0 and np.array_equal(sel, selected):
+                if final.upper - final.lower < truth.upper - truth.lower:
+                    self.best = (selected, final)  # the same set, a narrower bracket
+                    self.keep(selected, final)
+            else:
+                self.keep(sel, final)
 
     def complete(self, truth):
         """Whether `truth` is what the loop asks of the oracle: exact (polytopes), or for cones a
@@ -557,12 +582,9 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                 first = problem.largest_columns()
                 loop.best = (first, loop.truth(first, 0.1))
 
+    if status is not Status.INTERRUPTED:
+        loop.settle(None if exact else _FINAL_ORACLE_BUDGET)
     selected, truth = loop.best
-    if not loop.complete(truth) and status is not Status.INTERRUPTED:
-        # the reported value deserves more effort than one round's look
-        final = loop.truth(selected, None if exact else _FINAL_ORACLE_BUDGET)
-        if final.upper - final.lower < truth.upper - truth.lower:
-            truth = final
     added = loop.current.n_directions - problem.n_directions
     notes.insert(0, f"true metric: {loop.rounds} round(s), {added} direction(s) added to the "
                     f"{problem.n_directions} of the grid")
