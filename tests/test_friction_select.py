@@ -28,7 +28,7 @@ def _planar(friction, k=3, n=10):
 
 
 def _spatial(friction, k=3, n=7):
-    return mg.problem_from_model("airplane", k=k, n_candidates=n, friction=friction, resolution=2, seed=2)
+    return mg.problem_from_model("gun", k=k, n_candidates=n, friction=friction, resolution=2, seed=1)
 
 
 CASES = {
