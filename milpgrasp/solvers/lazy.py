@@ -72,8 +72,8 @@ _ROWS_PER_ROUND = 8
 # heuristics stop after this many rounds even if the set's table value is still above its truth
 _HEURISTIC_ROUNDS = 200
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
-_HEURISTIC_ORACLE_BUDGET = 1.0
-_FINAL_ORACLE_BUDGET = 2.0
+_HEURISTIC_ORACLE_BUDGET = 5.0
+_FINAL_ORACLE_BUDGET = 5.0
 # above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
 # search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
 # its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
