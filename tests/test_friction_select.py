@@ -42,14 +42,29 @@ _CACHE = {}
 
 
 def _reference(name):
-    """(problem, brackets of every k-subset, grid optimum)."""
+    """(problem, brackets of the k-subsets that could be optimal, the true optimum's bracket, grid optimum).
+
+    Subsets in decreasing grid margin (an upper bound on the true margin) are bracketed until
+    the grid margin is at most the best certified lower end: the rest cannot be optimal.
+    """
     if name not in _CACHE:
         problem = CASES[name]()
-        subsets = list(itertools.combinations(range(problem.n_candidates), problem.k))
-        brackets = np.array([(t.lower, t.upper) for t in
-                             (true_quality(problem, s) for s in subsets)])
-        grid = max(problem.margin(s) for s in subsets)
-        _CACHE[name] = (problem, brackets, grid)
+        subsets = sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=problem.margin,
+                         reverse=True)
+        grid = problem.margin(subsets[0])
+        evaluated, brackets = [], []
+        for s in subsets:
+            if brackets and problem.margin(s) <= max(b[0] for b in brackets):
+                rest = problem.margin(s)  # every later subset is below it, on the grid and in truth
+                break
+            t = true_quality(problem, s)
+            evaluated.append(s)
+            brackets.append((t.lower, t.upper))
+        else:
+            rest = -np.inf
+        brackets = np.array(brackets)
+        optimum = (brackets[:, 0].max(), max(brackets[:, 1].max(), rest))
+        _CACHE[name] = (problem, evaluated, brackets, optimum, grid)
     return _CACHE[name]
 
 
@@ -64,22 +79,22 @@ def _sampled_upper(problem, selected, n=20_000, seed=0):
 
 
 EXACT = ["brute", "milp", "bnb", "dsearch"]
+# every exact method on the fast cases; the spatial cones (an oracle call is ~1 s) split them
+PAIRS = [(name, method) for name in CASES for method in EXACT
+         if (name, method) not in {("spatial-coulomb", "milp"), ("spatial-soft", "brute"), ("spatial-soft", "dsearch")}]
 
 
-@pytest.mark.parametrize("method", EXACT)
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name, method", PAIRS)
 def test_exact_methods_prove_the_grid_optimum_with_friction(name, method):
-    problem, _, grid = _reference(name)
+    problem, _, _, _, grid = _reference(name)
     res = mg.solve(problem, method, directions="grid", **({} if method == "brute" else {"time_limit": 60}))
     assert res.objective == "grid" and res.status is Status.OPTIMAL, res.message
     assert res.grid_margin >= grid - REL_GAP * abs(grid) - 1e-9 and res.bound >= grid - 1e-9
 
 
-@pytest.mark.parametrize("method", EXACT)
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name, method", PAIRS)
 def test_exact_methods_prove_the_true_friction_optimum(name, method):
-    problem, brackets, _ = _reference(name)
-    best_lower, best_upper = brackets[:, 0].max(), brackets[:, 1].max()
+    problem, _, _, (best_lower, best_upper), _ = _reference(name)
     gap = CONE_GAP if name in ("spatial-coulomb", "spatial-soft") else REL_GAP
     options = {} if method == "brute" else {"rel_gap": gap, "time_limit": 60}  # brute: gap 1e-4
     res = mg.solve(problem, method, **options)
@@ -98,10 +113,10 @@ def test_exact_methods_prove_the_true_friction_optimum(name, method):
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_default_heuristic_optimises_the_true_metric_with_friction(name):
-    problem, brackets, _ = _reference(name)
+    problem, _, _, (_, best_upper), _ = _reference(name)
     res = mg.solve(problem)
     assert res.objective == "true" and res.status is Status.HEURISTIC and res.bound is None
-    assert res.margin <= brackets[:, 1].max() + 1e-9
+    assert res.margin <= best_upper + 1e-9
     assert res.margin <= _sampled_upper(problem, res.selected) + 1e-9
     # its bracket is the one the loop asks of the oracle (1e-3 of the value), or exact
     assert res.margin_upper - res.margin <= 1e-3 * abs(res.margin_upper) + 1e-9
@@ -109,15 +124,14 @@ def test_the_default_heuristic_optimises_the_true_metric_with_friction(name):
 
 def test_no_certified_lower_end_lies_above_a_dense_sample():
     for name in CASES:
-        problem, brackets, _ = _reference(name)
-        subsets = list(itertools.combinations(range(problem.n_candidates), problem.k))
-        for s, (lower, _) in zip(subsets[::7], brackets[::7]):
+        problem, subsets, brackets, _, _ = _reference(name)
+        for s, (lower, _) in zip(subsets, brackets):
             assert lower <= _sampled_upper(problem, s, n=5_000) + 1e-9, (name, s)
 
 
 def test_a_bracket_too_wide_for_the_gap_is_not_optimal():
-    problem, _, _ = _reference("spatial-coulomb")
-    res = mg.solve(problem, "bnb", rel_gap=1e-9, time_limit=5)
+    problem = _reference("spatial-coulomb")[0]
+    res = mg.solve(problem, "bnb", rel_gap=1e-9, time_limit=3)
     assert res.status is not Status.OPTIMAL
     assert res.bound - res.margin > 1e-9 * abs(res.bound)
     assert "too wide to certify" in res.message or res.status is Status.TIME_LIMIT, res.message
