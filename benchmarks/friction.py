@@ -30,7 +30,7 @@ is about 1.5 hours alone) can be run in parts and resumed::
 
     python -m benchmarks friction [--models=a,b] [--frictions=coulomb-0.3,...] [--k=3,4,6,8]
                                   [--columns=default,grid,fc,exact] [--time-limit=60]
-                                  [--results=FILE] [--no-write]
+                                  [--results=FILE] [--no-write] [--report-only]
 """
 
 import argparse
@@ -295,6 +295,9 @@ def main(argv=()):
     parser.add_argument("--time-limit", type=float, default=60.0, help="of the exact column")
     parser.add_argument("--results", default=None, help="JSON-lines results file (resume); default a temporary one")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--report-only", action="store_true",
+                        help="solve nothing: report the rows already in --results (e.g. parts run separately, "
+                             "their files concatenated)")
     args = parser.parse_args(list(argv))
     frictions = [f for f in args.frictions.split(",") if f]
     bad = [f for f in frictions if f not in FRICTIONS]
@@ -310,7 +313,12 @@ def main(argv=()):
                  for k in args.k.split(",") if k]
     if args.results is None:
         args.results = tempfile.mkstemp(prefix="friction-", suffix=".jsonl")[1]
-    done = _run(instances, columns, args)
+    if args.report_only:
+        from milpgrasp.sweeps import read_results
+
+        done = {r["key"]: r for r in read_results(Path(args.results)) if r["status"] != "interrupted"}
+    else:
+        done = _run(instances, columns, args)
     # the report covers every instance of the grid found in the results file (earlier parts of a resumed run)
     everything = [(m, f, k) for m in MODELS for f in FRICTIONS for k in KS
                   if any(_key(m, f, k, c, args) in done for c in COLUMNS)]

@@ -128,6 +128,7 @@ class _Loop:
         self.last_message = ""
         self.exact_rounds = 0
         self.cheap_cuts = 0  # rounds whose rows came from the local searches, not the oracle
+        self.limited_looks = 0  # heuristic looks whose bracket the budget cut short
         # what the oracle has shown of each set it looked at: the smallest upper end of its true
         # value, and whether that is its exact value (a set's truth does not depend on the table)
         self.known = {}
@@ -165,7 +166,9 @@ class _Loop:
         key = tuple(int(i) for i in selected)
         upper, exact = self.known.get(key, (math.inf, False))
         self.known[key] = (min(upper, float(truth.upper)), exact or self.complete(truth))
-        if self.best is None or truth.lower > self.best[1].lower:
+        # by certified lower end; on a tie (e.g. two brackets an effort limit left at the same
+        # floor) the higher upper end
+        if self.best is None or (truth.lower, truth.upper) > (self.best[1].lower, self.best[1].upper):
             self.best = (selected, truth)
 
     def settle(self, budget):
@@ -192,6 +195,15 @@ class _Loop:
                     self.keep(selected, final)
             else:
                 self.keep(sel, final)
+
+    def look_budget(self, budget):
+        """A heuristic look's oracle budget: `budget`, or a tenth of it (at least 0.25 s) once
+        two looks were cut short by it. Such a look still yields valid rows (the directions
+        found, at its upper end) but no ranking (its lower end is the floor); the final effort
+        (:meth:`settle`) goes to the sets that matter."""
+        if budget is None or self.limited_looks < 2:
+            return budget
+        return max(0.1 * budget, 0.25)
 
     def complete(self, truth):
         """Whether `truth` is what the loop asks of the oracle: exact (polytopes), or for cones a
@@ -233,10 +245,12 @@ class _Loop:
             if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
                 return True  # its exact value is known (and kept or passed over) and the table has it
             self.rounds += 1
-            truth = self.threshold_truth(selected, values, budget)
+            truth = self.threshold_truth(selected, values, self.look_budget(budget))
         else:
             self.rounds += 1
             truth = self.truth(selected, budget)
+        if budget is not None and not self.complete(truth):
+            self.limited_looks += 1
         self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
         if _converged(table_margin, truth):
