@@ -134,7 +134,7 @@ def descend(model, starts, *, steps=_STEPS):
     return y, f
 
 
-def violated_directions(geometry, metric, selected, table_directions, values, *, count):
+def violated_directions(geometry, metric, selected, table_directions, values, *, count, extra_starts=None):
     """Unit directions where `selected` is below its table margin, the worst first, or None.
 
     Parameters
@@ -148,6 +148,8 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         The set's value on each row of the table (its margin is the minimum).
     count : int
         At most this many directions.
+    extra_starts : (s, dim) float, optional
+        Further starting directions (e.g. where the oracle found other sets weakest).
 
     Returns
     -------
@@ -162,7 +164,10 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
     limit = margin - TOL.bound * max(1.0, abs(margin))
     n = min(_STARTS, len(values))
     weakest = np.argpartition(values, n - 1)[:n] if n < len(values) else np.arange(len(values))
-    dirs, _ = descend(model, np.array(table_directions[weakest], dtype=np.float64))
+    starts = [np.array(table_directions[weakest], dtype=np.float64)]
+    if extra_starts is not None and len(extra_starts):
+        starts.append(np.asarray(extra_starts, dtype=np.float64))
+    dirs, _ = descend(model, np.vstack(starts))
     phi = model.phi(dirs)  # the rows' own arithmetic
     order = np.argsort(phi)
     keep = []

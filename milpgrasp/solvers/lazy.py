@@ -67,6 +67,10 @@ DIRECTIONS = ("true", "grid")
 #: is narrower (a proof needs ``bound - lower`` within the gap).
 REL_TOL = 1e-3
 
+# the cheap look also starts from the last directions where the oracle found sets weakest (the
+# weak directions of similar sets are near each other, and the table's weakest rows may miss them)
+_ORACLE_STARTS = 24
+
 # rows added per round: the worst directions of the round's set
 _ROWS_PER_ROUND = 8
 # heuristics stop after this many rounds even if the set's table value is still above its truth
@@ -129,6 +133,7 @@ class _Loop:
         self.exact_rounds = 0
         self.cheap_cuts = 0  # rounds whose rows came from the local searches, not the oracle
         self.limited_looks = 0  # heuristic looks whose bracket the budget cut short
+        self.oracle_dirs = []  # the worst directions the oracle found, extra starts of the cheap look
         # what the oracle has shown of each set it looked at: the smallest upper end of its true
         # value, and whether that is its exact value (a set's truth does not depend on the table)
         self.known = {}
@@ -251,6 +256,7 @@ class _Loop:
             truth = self.truth(selected, budget)
         if budget is not None and not self.complete(truth):
             self.limited_looks += 1
+        self.oracle_dirs.extend(truth.directions[:2])
         self.keep(selected, truth)
         self.history.append((time.perf_counter() - self.start, self.best[1].lower, self.bound))
         if _converged(table_margin, truth):
@@ -305,7 +311,8 @@ class _Loop:
 
             values = _table_values(table, selected)
             dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
-                                       table.geometry.directions, values, count=_ROWS_PER_ROUND)
+                                       table.geometry.directions, values, count=_ROWS_PER_ROUND,
+                                       extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None)
         if dirs is not None:
             self.rounds += 1
             self.cheap_cuts += 1
