@@ -190,9 +190,11 @@ def _run(instances, columns, args):
                         row = _solve_row(problem, column, args)
                     if row["status"] == "interrupted":
                         raise KeyboardInterrupt
-                    row.update(key=key, model=model, friction=friction, k=k, column=column,
-                               finished=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
-                               load=os.getloadavg()[0], versions=_versions())
+                    # a results-file row starts with its key and names model, k, method and status
+                    row = {"key": key, "model": model, "k": k, "method": column, "friction": friction,
+                           "column": column, **row,
+                           "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+                           "load": os.getloadavg()[0], "versions": _versions()}
                     done[key] = row
                     writer.write(row)
                     new += 1
