@@ -183,7 +183,8 @@ class _Loop:
         incumbent is ranked by certified lower ends: a set whose upper end is above the
         incumbent's lower end may be better. The incumbent and up to two such sets (the
         highest upper ends, each with an incomplete bracket) get `budget` seconds each
-        (None: what is left of the limit); the best certified lower end wins.
+        (None: what is left of the limit); the best certified lower end wins. When that still
+        certifies nothing above 0, the incumbent gets one more try with four times `budget`.
         """
         selected, truth = self.best
         rivals = sorted(((upper, key) for key, (upper, complete) in self.known.items()
@@ -200,6 +201,13 @@ class _Loop:
                     self.keep(selected, final)
             else:
                 self.keep(sel, final)
+        selected, truth = self.best
+        if budget is not None and not self.complete(truth) and truth.lower <= 0.0 < truth.upper and not self.expired():
+            # nothing certified yet (a bracket from the floor): a last, longer try on the incumbent
+            final = self.truth(selected, 4.0 * budget)
+            if final.upper - final.lower < truth.upper - truth.lower:
+                self.best = (selected, final)
+                self.keep(selected, final)
 
     def look_budget(self, budget):
         """A heuristic look's oracle budget: `budget`, or a tenth of it (at least 0.25 s) once
