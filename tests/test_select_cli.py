@@ -75,7 +75,7 @@ def test_json_round_trip_reevaluates_to_the_printed_quality(capsys, tmp_path):
     assert doc["object"]["name"] == "shark" and doc["object"]["watertight"] is True
     assert settings["gravity"] == 1.5 and settings["friction"] == "coulomb" and settings["k"] == 9
     assert doc["versions"]["milpgrasp"] and doc["versions"]["numpy"] == np.__version__
-    assert doc["objective"] == "grid"  # a cone: the grid is optimised, the truth bracketed
+    assert doc["objective"] == "true"  # a cone: the true metric optimised by default, its value bracketed
     assert mg.SelectionResult.from_dict(doc["result"]).quality == doc["quality"]
 
 
