@@ -17,8 +17,13 @@ the one the table rows use, so a direction is returned only if its row truly cut
 
 import numpy as np
 
+from .._jit import available
 from ..friction import Coulomb, SoftFinger
 from ..tolerances import TOL
+
+# the kernel modules the cheap looks call when they are compiled (milpgrasp._jit.available)
+_POLISH = "milpgrasp.solvers._polish_kernel"
+_FACETS = "milpgrasp.oracle.kernels"
 
 # search effort per look: starts (the set's weakest rows) and descent steps
 _STARTS = 12
@@ -177,3 +182,71 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         if all(float(dirs[j] @ dirs[i]) < np.cos(_DISTINCT) for i in keep):
             keep.append(j)
     return dirs[keep] if keep else None
+
+
+def _table_values(table, selected):
+    """``table.values(selected)`` of a ``"qinf"`` table by the polish's compiled sum (no gathered
+    copy of the columns; the same values up to rounding), else by the table."""
+    if table.metric != "qinf" or not available(_POLISH):
+        return table.values(selected)
+    from .polish import _kernel, _readonly
+
+    out = np.empty(table.n_directions)
+    _kernel().set_values(_readonly(table.support), _readonly(table.offset),
+                         np.asarray(selected, dtype=np.int64), out)
+    return out
+
+
+def _near_facets(problem, selected, table, *, count, n_near=9, n_starts=3):
+    """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
+
+    Q∞ of polytopes only (frictionless, pyramid): every facet of the Minkowski sum is
+    orthogonal to ``dim - 1`` independent edge directions of the summands, and a facet
+    near a direction ``y`` is spanned by edges nearly orthogonal to ``y``. For each of the
+    `n_starts` weakest rows of `table`, the normals of every ``(dim-1)``-subset of its
+    `n_near` most orthogonal edges are tried. Returns the unit directions whose value is
+    below the set's table margin (at most `count`), or None. Any direction is a
+    valid row, so this may only miss a violation, never report a false one.
+
+    The normals of each row's subsets and their values come from the compiled facet scan
+    (:func:`milpgrasp.oracle.kernels.facet_scan` on the row's near edges); the values of
+    those returned are recomputed from the support function.
+    """
+    from ..oracle.facets import _kernels
+
+    geo = problem.geometry
+    if problem.metric != "qinf" or not geo.friction.polyhedral or not available(_FACETS):
+        return None  # (while the scan compiles: no cheap cuts, the full oracle answers)
+    gens = geo.friction.generators(geo.bases[selected])  # (k, g, dim)
+    verts = np.array(gens, dtype=np.float64, order="C")
+    dim = gens.shape[2]
+    if gens.shape[1] > 1:  # a pyramid: its apex edges and the edges of its base
+        gens = np.concatenate([gens, gens - np.roll(gens, 1, axis=1)], axis=1)
+    edges = gens.reshape(-1, dim)
+    edges = edges[np.linalg.norm(edges, axis=1) > TOL.zero]
+    if len(edges) < dim - 1:
+        return None
+    unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    values = _table_values(table, selected)
+    margin = float(values.min())
+    limit = margin - TOL.bound * max(1.0, abs(margin))
+    kernels = _kernels()
+    center = np.array(geo.center, dtype=np.float64)
+    found = []
+    for j in np.argsort(values)[:n_starts]:
+        near = np.argsort(np.abs(unit @ table.geometry.directions[j]))[: min(n_near, len(unit))]
+        vals = np.full(count, np.inf)
+        dirs = np.zeros((count, dim))
+        kernels.facet_scan(np.array(unit[near], order="C"), verts, center, vals, dirs, limit, -np.inf, 1)
+        found.append(dirs[np.isfinite(vals)])
+    normals = np.vstack(found)
+    if not len(normals):
+        return None
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    _, first = np.unique(np.round(normals, 12), axis=0, return_index=True)
+    normals = normals[np.sort(first)]  # one row per facet (the rows' near edges overlap)
+    phi = geo.friction.support(geo.bases[selected], normals).sum(axis=1) - normals @ geo.center
+    below = np.flatnonzero(phi < margin - TOL.bound * max(1.0, abs(margin)))
+    if not below.size:
+        return None
+    return normals[below[np.argsort(phi[below])][:count]]

@@ -24,7 +24,7 @@ def _table(rng, n_rows=6, n_candidates=5, k=2):
 def polish():
     """The polish kernels: the whole compiled search (with and without a known scale), the
     per-swap kernels (with a callback), and the true-metric loop's compiled row sums."""
-    from .lazy import _table_values
+    from ._probe import _table_values
     from .polish import polish_indices
 
     problem = _table(np.random.default_rng(0))

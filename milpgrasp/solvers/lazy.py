@@ -56,6 +56,7 @@ from .._jit import available
 from .._validation import check_choice
 from ..result import Status, gap_closed, make_result, relative_gap, table_results
 from ..tolerances import TOL
+from ._probe import _near_facets, _table_values
 
 __all__ = ["DIRECTIONS", "REL_TOL", "choose_directions", "exact_rel_tol", "solve_true_metric"]
 
@@ -83,9 +84,8 @@ _FINAL_ORACLE_BUDGET = 5.0
 # search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
 # its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
 _CHEAP_FACETS = 10_000
-# the kernel modules the loop calls when they are compiled (milpgrasp._jit.available)
+# the kernel module the loop calls when it is compiled (milpgrasp._jit.available)
 _POLISH = "milpgrasp.solvers._polish_kernel"
-_FACETS = "milpgrasp.oracle.kernels"
 
 
 def choose_directions(problem, directions):
@@ -317,7 +317,7 @@ class _Loop:
         """The cheap searches of :meth:`local_cut` on `table`: directions that cut `selected`, or None."""
         if not self.cheap(selected):
             return None
-        dirs = _near_facets(self.problem, selected, table)
+        dirs = _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
         if dirs is None:
             from ._probe import violated_directions
 
@@ -475,74 +475,6 @@ class _Loop:
                 return res.status, converged
             if self.expired():
                 return Status.TIME_LIMIT, False
-
-
-def _table_values(table, selected):
-    """``table.values(selected)`` of a ``"qinf"`` table by the polish's compiled sum (no gathered
-    copy of the columns; the same values up to rounding), else by the table."""
-    if table.metric != "qinf" or not available(_POLISH):
-        return table.values(selected)
-    from .polish import _kernel, _readonly
-
-    out = np.empty(table.n_directions)
-    _kernel().set_values(_readonly(table.support), _readonly(table.offset),
-                         np.asarray(selected, dtype=np.int64), out)
-    return out
-
-
-def _near_facets(problem, selected, table, *, n_near=9, n_starts=3):
-    """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
-
-    Q∞ of polytopes only (frictionless, pyramid): every facet of the Minkowski sum is
-    orthogonal to ``dim - 1`` independent edge directions of the summands, and a facet
-    near a direction ``y`` is spanned by edges nearly orthogonal to ``y``. For each of the
-    `n_starts` weakest rows of `table`, the normals of every ``(dim-1)``-subset of its
-    `n_near` most orthogonal edges are tried. Returns the unit directions whose value is
-    below the set's table margin (at most ``_ROWS_PER_ROUND``), or None. Any direction is a
-    valid row, so this may only miss a violation, never report a false one.
-
-    The normals of each row's subsets and their values come from the compiled facet scan
-    (:func:`milpgrasp.oracle.kernels.facet_scan` on the row's near edges); the values of
-    those returned are recomputed from the support function.
-    """
-    from ..oracle.facets import _kernels
-
-    geo = problem.geometry
-    if problem.metric != "qinf" or not geo.friction.polyhedral or not available(_FACETS):
-        return None  # (while the scan compiles: no cheap cuts, the full oracle answers)
-    gens = geo.friction.generators(geo.bases[selected])  # (k, g, dim)
-    verts = np.array(gens, dtype=np.float64, order="C")
-    dim = gens.shape[2]
-    if gens.shape[1] > 1:  # a pyramid: its apex edges and the edges of its base
-        gens = np.concatenate([gens, gens - np.roll(gens, 1, axis=1)], axis=1)
-    edges = gens.reshape(-1, dim)
-    edges = edges[np.linalg.norm(edges, axis=1) > TOL.zero]
-    if len(edges) < dim - 1:
-        return None
-    unit = edges / np.linalg.norm(edges, axis=1, keepdims=True)
-    values = _table_values(table, selected)
-    margin = float(values.min())
-    limit = margin - TOL.bound * max(1.0, abs(margin))
-    kernels = _kernels()
-    center = np.array(geo.center, dtype=np.float64)
-    found = []
-    for j in np.argsort(values)[:n_starts]:
-        near = np.argsort(np.abs(unit @ table.geometry.directions[j]))[: min(n_near, len(unit))]
-        vals = np.full(_ROWS_PER_ROUND, np.inf)
-        dirs = np.zeros((_ROWS_PER_ROUND, dim))
-        kernels.facet_scan(np.array(unit[near], order="C"), verts, center, vals, dirs, limit, -np.inf, 1)
-        found.append(dirs[np.isfinite(vals)])
-    normals = np.vstack(found)
-    if not len(normals):
-        return None
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    _, first = np.unique(np.round(normals, 12), axis=0, return_index=True)
-    normals = normals[np.sort(first)]  # one row per facet (the rows' near edges overlap)
-    phi = geo.friction.support(geo.bases[selected], normals).sum(axis=1) - normals @ geo.center
-    below = np.flatnonzero(phi < margin - TOL.bound * max(1.0, abs(margin)))
-    if not below.size:
-        return None
-    return normals[below[np.argsort(phi[below])][:_ROWS_PER_ROUND]]
 
 
 def exact_rel_tol(rel_gap):
