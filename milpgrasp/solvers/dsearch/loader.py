@@ -10,16 +10,15 @@ control at once; the thread then finishes harmlessly and the next call finds the
 ready. numba writes its cache files through a temporary file and a rename, so even an
 interpreter that exits while the thread compiles leaves no torn cache behind.
 
-The thread warms the kernels on a 2 x 2 table for both metrics with the array types the
-search uses (:class:`~.search.Tables`, :class:`~.search.LevelSearch`), so that the first
-real call finds every specialisation loaded.
+The thread then warms the kernels with the function the search hands over at its import
+(:func:`set_warm`: a 2 x 2 table for both metrics with the array types the search uses), so
+that the first real call finds every specialisation loaded; the loader itself knows nothing
+of the search, which imports it.
 """
 
 import threading
 
-import numpy as np
-
-__all__ = ["kernels", "ready", "start", "wait"]
+__all__ = ["kernels", "ready", "set_warm", "start", "wait"]
 
 POLL_SECONDS = 0.05  # longest wait between two looks at the caller's stop test
 KERNELS = "milpgrasp.solvers.dsearch.kernels"
@@ -36,13 +35,13 @@ _error = None  # what the thread raised, re-raised to every waiter
 _done = threading.Event()
 
 
-def _warm(module):
-    from .search import LevelSearch, Tables, node_upper_bound
+_warm = None  # called in the load's thread once the module is imported (set_warm)
 
-    for metric in ("qinf", "q1"):
-        tables = Tables(np.array([[1.0, 0.0], [0.0, 1.0]]), np.zeros(2), 1, metric, pairs=True)
-        LevelSearch(tables).run(0.5, 100)
-        node_upper_bound(tables, np.zeros(2, dtype=np.int8))
+
+def set_warm(func):
+    """Have the load call `func()` once the kernels are imported, to load their specialisations."""
+    global _warm
+    _warm = func
 
 
 def _load():
@@ -56,7 +55,8 @@ def _load():
         from . import kernels as module
 
         _module = module
-        _warm(module)
+        if _warm is not None:
+            _warm()
         _jit.loaded(KERNELS)
         _ready = True
     except BaseException as exc:  # noqa: BLE001  (handed to the waiters)

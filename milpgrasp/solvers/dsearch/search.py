@@ -370,3 +370,14 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
         if time_limit is not None and time.perf_counter() - start >= time_limit:
             return LevelOutcome(False, None, max(level, search.open_bound()), search.nodes)
 
+
+
+def _warm_kernels():
+    """Every specialisation the search calls, on a 2 x 2 table of both metrics (run by the loader)."""
+    for metric in ("qinf", "q1"):
+        tables = Tables(np.array([[1.0, 0.0], [0.0, 1.0]]), np.zeros(2), 1, metric, pairs=True)
+        LevelSearch(tables).run(0.5, 100)
+        node_upper_bound(tables, np.zeros(2, dtype=np.int8))
+
+
+loader.set_warm(_warm_kernels)
