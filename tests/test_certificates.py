@@ -346,3 +346,26 @@ def test_a_second_process_killed_by_sigabrt_loses_nothing():
     assert r.status in (Status.TIME_LIMIT, Status.OPTIMAL), r.message
     assert r.margin >= seed.margin and r.bound >= r.margin
     assert r.bound <= problem.trivial_bound() * (1 + 1e-12)
+
+
+def test_out_of_memory_before_the_root_bound_reports_the_trivial_bound(monkeypatch):
+    # a MemoryError that lands before bnb has bounded its root left the bound inf (seen once in
+    # the RLIMIT_AS run above); the trivial bound is a proof whatever the search's state
+    from milpgrasp.problem import SelectionProblem
+
+    problem = SelectionProblem.from_table(np.random.default_rng(7).random((30, 12)), 4)
+    trivial = problem.trivial_bound()
+    calls = []
+    original = SelectionProblem.trivial_bound
+
+    def first_call_out_of_memory(self):
+        calls.append(1)
+        if len(calls) == 1:
+            raise MemoryError
+        return original(self)
+
+    monkeypatch.setattr(SelectionProblem, "trivial_bound", first_call_out_of_memory)
+    result = mg.solve(problem, "bnb", race=None)
+    assert len(calls) >= 2, "the root bound did not ask for the trivial bound"
+    assert result.status is Status.MEMORY_LIMIT
+    assert result.bound is not None and result.margin <= result.bound <= trivial * (1 + 1e-12)

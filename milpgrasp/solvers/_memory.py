@@ -65,3 +65,17 @@ def memory_safe(method: str) -> Callable[[Callable[..., SelectionResult]], Calla
         return wrapper
 
     return decorate
+
+
+def capped_by_trivial(problem: Any, bound: float) -> float:
+    """`bound`, or the table's trivial bound where it is smaller.
+
+    A search out of memory before it bounded its root reports ``inf``; the trivial bound
+    (:meth:`~milpgrasp.SelectionProblem.trivial_bound`) is a proof whatever the search's
+    state. If even that runs out of memory, `bound` stays.
+    """
+    gc.collect()
+    try:
+        return min(bound, problem.trivial_bound())
+    except MemoryError:
+        return bound

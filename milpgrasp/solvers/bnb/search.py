@@ -35,6 +35,7 @@ import numpy as np
 from ..._logging import get_logger, progress
 from ...result import Status, relative_gap
 from ...tolerances import TOL
+from .._memory import capped_by_trivial
 from .bounds import child_bounds, forced_bounds, lagrangian_bound
 from .branching import Fixing, branching_rule, lp_rounding
 # the policy's constants stay importable from here (tests/test_hybrid.py)
@@ -636,6 +637,8 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         elif current is not None:
             self.push(current._replace(basis=None, reuse=None))
         ub = self.global_bound(open_bound)
+        if status is Status.MEMORY_LIMIT:
+            ub = capped_by_trivial(self.problem, ub)
         self.history.append((self.elapsed(), self.inc_value, ub))
         self.progress(open_bound, force=True)
         return status, ub

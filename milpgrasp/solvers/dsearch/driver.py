@@ -16,6 +16,7 @@ import numpy as np
 from ..._interrupt import Sticky
 from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, table_results
+from .._memory import capped_by_trivial
 from .codes import EXHAUSTED, FOUND
 from . import loader
 from .nodelp import make_node_lp
@@ -268,7 +269,7 @@ class Driver(ParallelRun):
         if self.incumbent is None:
             self.incumbent = self.problem.largest_columns()
             self.inc_value = self.problem.margin(self.incumbent)
-        bound = min(self.root_bound, self.lp_bound)
+        bound = capped_by_trivial(self.problem, min(self.root_bound, self.lp_bound))
         if self.proven_level > -np.inf:
             bound = min(bound, self.proven_level)
         bound = max(bound, self.inc_value)
