@@ -37,7 +37,7 @@ LIMIT = 10.0
 
 def _sets(problem, k, seed):
     from milpgrasp import solve
-    from milpgrasp.result import table_results
+    from milpgrasp.report import table_results
 
     with table_results():
         sat = solve(problem, "saturate").selected

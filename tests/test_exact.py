@@ -8,7 +8,8 @@ import pytest
 from bank import bank, random_table
 from milpgrasp import solvers as registry
 from milpgrasp.problem import SelectionProblem
-from milpgrasp.result import Status, make_result
+from milpgrasp.report import make_result
+from milpgrasp.result import Status
 from milpgrasp.solvers import solve
 from milpgrasp.solvers import _highs
 from milpgrasp.solvers.brute import brute_force

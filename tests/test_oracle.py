@@ -392,7 +392,8 @@ def test_cone_bracket_meets_the_inscribed_polytope_method():
 
 
 def test_selection_result_quality_is_the_certified_lower_end(gun_contacts):
-    from milpgrasp.result import Status, make_result
+    from milpgrasp.report import make_result
+    from milpgrasp.result import Status
 
     p = SelectionProblem.from_contacts(gun_contacts, 4, friction=Coulomb(0.5))
     sel = [0, 12, 28, 37]  # SATURATE's set: force closure, a bracket takes about 150 cone programmes

@@ -3,7 +3,7 @@ import pytest
 
 from milpgrasp import SelectionProblem, Status, solve, methods
 from milpgrasp.result import relative_gap
-from milpgrasp.result import make_result
+from milpgrasp.report import make_result
 
 
 def small():

@@ -119,7 +119,8 @@ def test_the_report_of_an_interrupted_solve_waits_for_the_oracle_briefly():
 
     from test_bnb_faults import SMALL
 
-    from milpgrasp.result import Status, make_result
+    from milpgrasp.result import Status
+    from milpgrasp.report import make_result
 
     problem = dict(SMALL)["brain-14-k4-q1"]
     sel = [2, 6, 9, 12]

@@ -19,7 +19,8 @@ import numpy as np
 
 from .._interrupt import Deferred
 from ..problem import SelectionProblem
-from ..result import SelectionResult, Status, make_result, table_results  # noqa: F401  (make_result re-exported)
+from ..report import make_result, table_results  # noqa: F401  (make_result re-exported)
+from ..result import SelectionResult, Status
 
 __all__ = [
     "solve", "methods", "method_info", "method_options", "MethodInfo", "make_result",

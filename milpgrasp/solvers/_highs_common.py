@@ -10,7 +10,8 @@ import time
 import numpy as np
 
 from .._validation import check_bool, check_int, check_real
-from ..result import Status, gap_closed, make_result
+from ..report import make_result
+from ..result import Status, gap_closed
 from . import _highs
 from .saturate import saturate_indices
 

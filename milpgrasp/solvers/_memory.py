@@ -18,7 +18,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from ..result import SelectionResult, Status, make_result, table_results
+from ..report import make_result, table_results
+from ..result import SelectionResult, Status
 
 __all__ = ["memory_safe", "out_of_memory_result"]
 

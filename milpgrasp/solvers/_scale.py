@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..result import SelectionResult, make_result
+from ..report import make_result
+from ..result import SelectionResult
 
 __all__ = ["SCALE_RANGE", "normalised", "unscaled_result", "scale_free"]
 
@@ -61,7 +62,7 @@ def unscaled_result(problem: Any, result: SelectionResult, factor: float, *, sta
     """The result of the rescaled problem of :func:`normalised` as a result of `problem`.
 
     The set and the status are kept; the margins are re-evaluated on `problem`
-    (:func:`milpgrasp.result.make_result`), the bound and the history multiplied by `factor`.
+    (:func:`milpgrasp.report.make_result`), the bound and the history multiplied by `factor`.
     """
     if factor == 1.0:
         return result

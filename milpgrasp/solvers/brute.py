@@ -7,7 +7,8 @@ import time
 import numpy as np
 
 from .._validation import check_int
-from ..result import Status, make_result
+from ..report import make_result
+from ..result import Status
 
 __all__ = ["brute_force", "n_subsets"]
 

@@ -42,7 +42,8 @@ import numpy as np
 from .._interrupt import SigintCatcher
 from .._validation import check_int, check_real
 from ..problem import SelectionProblem
-from ..result import SelectionResult, Status, make_result
+from ..report import make_result
+from ..result import SelectionResult, Status
 
 __all__ = ["solve_with_conflicts", "conflict_wrapper"]
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from .._logging import get_logger, progress
 from .._validation import check_bool
-from ..result import Status, make_result
+from ..report import make_result
+from ..result import Status
 from . import _highs
 from ._highs_common import _monotone, check_limits, trivial_bound
 from ._memory import memory_safe

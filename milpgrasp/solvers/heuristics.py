@@ -31,7 +31,8 @@ import numpy as np
 
 from .._validation import as_rng, check_int
 from ..problem import SelectionProblem
-from ..result import Status, make_result
+from ..report import make_result
+from ..result import Status
 
 __all__ = ["greedy", "random_selection", "uniform_selection"]
 

@@ -54,7 +54,8 @@ import numpy as np
 from .._interrupt import Sticky
 from .._jit import available
 from .._validation import check_choice
-from ..result import Status, gap_closed, make_result, relative_gap, table_results
+from ..report import make_result, table_results
+from ..result import Status, gap_closed, relative_gap
 from ..tolerances import TOL
 from ._probe import _near_facets, _table_values
 

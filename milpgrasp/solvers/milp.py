@@ -25,7 +25,8 @@ import numpy as np
 
 from .._logging import get_logger
 from .._validation import check_bool
-from ..result import Status, make_result
+from ..report import make_result
+from ..result import Status
 from . import _highs
 from ._highs_common import (  # noqa: F401 (finish_highs_result: importable from here, tests)
     HIGHS_SLACK,

@@ -34,7 +34,8 @@ import numpy as np
 
 from .._interrupt import import_deferred
 from .._validation import check_int, check_real
-from ..result import SelectionResult, Status, make_result
+from ..report import make_result
+from ..result import SelectionResult, Status
 
 __all__ = ["polish_result", "polish_indices"]
 

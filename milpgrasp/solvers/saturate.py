@@ -70,7 +70,8 @@ import numpy as np
 
 from .._validation import check_bool, check_int, check_real
 from ..problem import SelectionProblem
-from ..result import Status, make_result
+from ..report import make_result
+from ..result import Status
 
 __all__ = ["saturate", "saturate_polish", "saturate_indices", "saturate_starts"]
 

@@ -202,7 +202,7 @@ def _select_discriminating(problem: SelectionProblem, method: str, solve_options
     ``min(b, c)``.
     """
     from ..problem import SelectionProblem
-    from ..result import make_result
+    from ..report import make_result
     from ..solvers import solve
 
     flat = indifferent_rows(problem)

@@ -31,7 +31,8 @@ import numpy as np
 
 from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
-from ...result import Status, gap_closed, make_result, relative_gap
+from ...report import make_result
+from ...result import Status, gap_closed, relative_gap
 from .._memory import memory_safe
 from .._scale import scale_free
 from .bounds import child_bounds, forced_bounds, lagrangian_bound

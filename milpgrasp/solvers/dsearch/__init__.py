@@ -78,7 +78,8 @@ import numpy as np
 
 from ..._validation import check_bool, check_int, check_real
 from ...problem import SelectionProblem
-from ...result import Status, gap_closed, make_result, relative_gap
+from ...report import make_result
+from ...result import Status, gap_closed, relative_gap
 from .._memory import memory_safe
 from .._scale import scale_free
 from .driver import Driver, level_above

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..._interrupt import Sticky
 from ..._logging import get_logger, progress
-from ...result import Status, gap_closed, table_results
+from ...report import table_results
+from ...result import Status, gap_closed
 from .._memory import capped_by_trivial
 from .codes import EXHAUSTED, FOUND
 from . import loader
