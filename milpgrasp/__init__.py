@@ -40,6 +40,7 @@ _LAZY = {
     "quality_report": "milpgrasp.metrics",
     "QualityReport": "milpgrasp.metrics",
     "true_quality": "milpgrasp.oracle",
+    "exact_quality": "milpgrasp.report",
     "TrueQuality": "milpgrasp.oracle",
     "OracleLimitWarning": "milpgrasp.oracle",
     # scoring given grasps, robustness

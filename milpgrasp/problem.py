@@ -474,47 +474,6 @@ class SelectionProblem:
             raise ValueError(f"{what} needs a problem built by SelectionProblem.from_contacts (this one has no geometry)")
         return self.geometry
 
-    def exact_quality(self, selected: Sequence[int] | np.ndarray) -> float:
-        """The exact residual radius of `selected` (no direction sampling).
-
-        Available where the wrench sets are polytopes: frictionless contacts and
-        :class:`~milpgrasp.PyramidFriction`, Q1 (the hull of the origin and every edge wrench)
-        and Q∞ (the Minkowski sum of the pyramids). Computed by
-        :func:`milpgrasp.oracle.true_quality` about the same disturbance centre; the sampled
-        :meth:`quality` is never below it.
-
-        Parameters
-        ----------
-        selected : sequence of int
-            Candidate indices (any number >= 1; not only ``k``).
-
-        Returns
-        -------
-        float
-            The exact value; if the oracle's effort limit is reached (nearly symmetric sets of
-            many pyramids), the certified lower end of its bracket, with a RuntimeWarning.
-        """
-        import warnings
-
-        from .friction import Frictionless, PyramidFriction
-        from .oracle import true_quality
-
-        geo = self._need_geometry("`exact_quality`")
-        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
-        if sel.size == 0:
-            raise ValueError("`selected` must hold at least one index")
-        if not isinstance(geo.friction, (Frictionless, PyramidFriction)):
-            raise ValueError(
-                f"`exact_quality` is available for frictionless contacts and pyramid friction (Q1 and Q∞); "
-                f"got {type(geo.friction).__name__} with metric {self.metric!r} "
-                "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
-            )
-        result = true_quality(self, sel, warn=False)
-        if not result.exact:
-            warnings.warn(f"exact_quality: {result.message}; the true quality lies in "
-                          f"[{result.quality:.6g}, {result.quality_upper:.6g}]", RuntimeWarning, stacklevel=2)
-        return result.quality
-
     def with_directions(self, extra_directions: Any) -> SelectionProblem:
         """The same problem with rows for more directions appended to the table.
 

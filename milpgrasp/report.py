@@ -16,15 +16,17 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
+from .problem import SelectionProblem
 from .result import SelectionResult, Status, _check_objective, relative_gap
 from .tolerances import TOL
 
-__all__ = ["make_result", "table_results", "evaluate_truth"]
+__all__ = ["make_result", "table_results", "evaluate_truth", "exact_quality"]
 
 
 #: Seconds of oracle effort for the true quality reported with a result (cones: a bracket).
@@ -163,3 +165,49 @@ def make_result(
         grid_margin=grid,
         objective=objective,
     )
+
+
+def exact_quality(problem: SelectionProblem, selected: Sequence[int] | np.ndarray) -> float:
+    """The exact residual radius of `selected` (no direction sampling).
+
+    Available where the wrench sets are polytopes: frictionless contacts and
+    :class:`~milpgrasp.PyramidFriction`, Q1 (the hull of the origin and every edge wrench)
+    and Q∞ (the Minkowski sum of the pyramids). Computed by
+    :func:`milpgrasp.oracle.true_quality` about the same disturbance centre; the sampled
+    :meth:`SelectionProblem.quality <milpgrasp.SelectionProblem.quality>` is never below it.
+    (Formerly the method ``SelectionProblem.exact_quality``: the problem is data below the
+    oracle, so what asks the oracle stands here.)
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts <milpgrasp.SelectionProblem.from_contacts>`.
+    selected : sequence of int
+        Candidate indices (any number >= 1; not only ``k``).
+
+    Returns
+    -------
+    float
+        The exact value; if the oracle's effort limit is reached (nearly symmetric sets of
+        many pyramids), the certified lower end of its bracket, with a RuntimeWarning.
+    """
+    from .friction import Frictionless, PyramidFriction
+    from .oracle import true_quality
+
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    geo = problem._need_geometry("`exact_quality`")
+    sel = problem.check_selection(selected, exact_k=False, allow_conflicts=True)
+    if sel.size == 0:
+        raise ValueError("`selected` must hold at least one index")
+    if not isinstance(geo.friction, (Frictionless, PyramidFriction)):
+        raise ValueError(
+            f"`exact_quality` is available for frictionless contacts and pyramid friction (Q1 and Q∞); "
+            f"got {type(geo.friction).__name__} with metric {problem.metric!r} "
+            "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
+        )
+    result = true_quality(problem, sel, warn=False)
+    if not result.exact:
+        warnings.warn(f"exact_quality: {result.message}; the true quality lies in "
+                      f"[{result.quality:.6g}, {result.quality_upper:.6g}]", RuntimeWarning, stacklevel=2)
+    return result.quality

@@ -6,6 +6,7 @@ import pytest
 import trimesh
 from matplotlib.path import Path as MplPath
 
+import milpgrasp as mg
 from milpgrasp import (
     ContactSet,
     Coulomb,
@@ -20,6 +21,7 @@ from milpgrasp import (
     solve,
 )
 from milpgrasp.objects import mesh_object
+from milpgrasp.report import exact_quality
 
 
 @pytest.fixture(scope="module")
@@ -231,7 +233,7 @@ def test_frictionless_table_reproduces_sampled_quality(brain_contacts, metric):
         sel = np.sort(rng.choice(len(brain_contacts), 8, replace=False))
         want = quality(geo.wrenches[sel], metric, center=geo.center, directions=3, exact=False)
         assert prob.quality(sel) == pytest.approx(want, abs=1e-12)
-        exact = prob.exact_quality(sel)
+        exact = exact_quality(prob, sel)
         assert exact == pytest.approx(quality(geo.wrenches[sel], metric, center=geo.center, exact=True), abs=1e-12)
         lower, upper = prob.certified_interval(sel)
         assert lower - 1e-9 <= exact <= upper + 1e-9
@@ -264,16 +266,19 @@ def test_friction_tables_match_the_models(brain_contacts):
 def test_exact_quality_pyramid_q1_and_refusal_for_cones(brain_contacts):
     prob = SelectionProblem.from_contacts(brain_contacts, 6, metric="q1", friction=PyramidFriction(0.3, 4))
     sel = solve(prob, "saturate").selected
-    exact = prob.exact_quality(sel)
+    exact = exact_quality(prob, sel)
     assert 0 <= exact <= prob.quality(sel) + 1e-12
     lower, _ = prob.certified_interval(sel)
     assert exact >= lower - 1e-9
     cone = SelectionProblem.from_contacts(brain_contacts, 6, friction=Coulomb(0.3))
     with pytest.raises(ValueError, match="`exact_quality` is available for frictionless contacts"):
-        cone.exact_quality(sel)
+        exact_quality(cone, sel)
     table_only = SelectionProblem.from_table(prob.support, 6)
     with pytest.raises(ValueError, match="needs a problem built by SelectionProblem.from_contacts"):
-        table_only.exact_quality(sel)
+        exact_quality(table_only, sel)
+    with pytest.raises(TypeError, match="`problem` must be a SelectionProblem"):
+        exact_quality(prob.support, sel)
+    assert mg.exact_quality is exact_quality  # the package's name for it
 
 
 # -- invariance under rigid motions, and the natural norm's scale invariance ----------------------------
@@ -297,11 +302,11 @@ def test_rigid_motion_leaves_quality_of_the_same_contacts_unchanged():
         p0 = SelectionProblem.from_contacts(c0, 7, metric=metric)
         p1 = SelectionProblem.from_contacts(c1, 7, metric=metric)
         sel = solve(p0, "saturate").selected
-        assert p1.exact_quality(sel) == pytest.approx(p0.exact_quality(sel), rel=1e-6)
+        assert exact_quality(p1, sel) == pytest.approx(exact_quality(p0, sel), rel=1e-6)
         # the direction grid is fixed in space, so sampled values agree within the certified width
         for p in (p0, p1):
             lower, upper = p.certified_interval(sel)
-            assert lower - 1e-9 <= p0.exact_quality(sel) <= upper + 1e-9
+            assert lower - 1e-9 <= exact_quality(p0, sel) <= upper + 1e-9
 
 
 def test_normalisation_makes_quality_independent_of_units():
@@ -309,9 +314,9 @@ def test_normalisation_makes_quality_independent_of_units():
     c = sample_contacts(obj, 40, rng=1)
     big = ContactSet(1000.0 * c.points, c.normals, c.tangents, c.face_ids, center_of_mass=1000.0 * c.center_of_mass)
     sel = solve(SelectionProblem.from_contacts(c, 7), "saturate").selected
-    same = [SelectionProblem.from_contacts(x, 7).exact_quality(sel) for x in (c, big)]
+    same = [exact_quality(SelectionProblem.from_contacts(x, 7), sel) for x in (c, big)]
     assert same[0] == pytest.approx(same[1], rel=1e-6)
-    raw = [SelectionProblem.from_contacts(x, 7, normalize=False).exact_quality(sel) for x in (c, big)]
+    raw = [exact_quality(SelectionProblem.from_contacts(x, 7, normalize=False), sel) for x in (c, big)]
     assert raw[0] != pytest.approx(raw[1], rel=1e-2)
     assert SelectionProblem.from_contacts(c, 7, normalize=False).geometry.transform.tolist() == np.eye(6).tolist()
 
@@ -404,7 +409,7 @@ def test_contacts_whose_wrenches_are_flat_get_a_clear_error():
     sel = solve(prob, "saturate", directions="grid").selected
     # no torque, no force closure: exactly 0, though the cell-centred grid (no pure-torque direction)
     # samples a positive value; the certified interval brackets the truth
-    assert prob.exact_quality(sel) == 0.0 and prob.quality(sel) > 0
+    assert exact_quality(prob, sel) == 0.0 and prob.quality(sel) > 0
     assert prob.certified_interval(sel)[0] == 0.0
 
 

@@ -18,6 +18,7 @@ from milpgrasp.oracle import (
     true_quality,
     worst_directions,
 )
+from milpgrasp.report import exact_quality
 
 
 def _unit(x):
@@ -256,7 +257,7 @@ def test_true_quality_of_real_contacts(gun_contacts, metric):
     old = (exact_qinf if metric == "qinf" else exact_q1)(p.geometry.wrenches[sel], center=p.geometry.center)
     assert t.exact and t.quality == pytest.approx(old.value, abs=1e-9)
     assert t.quality <= p.quality(sel) + 1e-12
-    assert p.exact_quality(sel) == pytest.approx(t.quality, abs=1e-12)
+    assert exact_quality(p, sel) == pytest.approx(t.quality, abs=1e-12)
     # the worst direction, appended as a row, makes the table's margin the true margin
     grown = p.with_directions(t.directions)
     assert grown.n_directions == p.n_directions + t.directions.shape[0]
@@ -272,7 +273,7 @@ def test_true_quality_of_real_contacts(gun_contacts, metric):
 def test_pyramid_qinf_exact_quality_now_works(gun_contacts):
     p = SelectionProblem.from_contacts(gun_contacts, 4, friction=PyramidFriction(0.3), gravity=0.5)
     sel = solve(p, "saturate").selected
-    value = p.exact_quality(sel)
+    value = exact_quality(p, sel)
     assert 0.0 <= value <= p.quality(sel) + 1e-12
     dirs = worst_directions(p, sel, count=2)
     assert 1 <= dirs.shape[0] <= 2
@@ -304,7 +305,7 @@ def test_problem_errors(gun_contacts):
         p.with_directions(np.ones((2, 5)))
     cone = SelectionProblem.from_contacts(gun_contacts, 4, friction=Coulomb(0.3))
     with pytest.raises(ValueError, match="`exact_quality` is available for frictionless contacts"):
-        cone.exact_quality([0, 1, 2, 3])
+        exact_quality(cone, [0, 1, 2, 3])
     t = true_quality(cone, [0, 1, 2, 3])
     assert t.lower <= t.upper
 
