@@ -24,10 +24,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
 
-__all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes"]
+__all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes", "direction_rows"]
 
 METRICS = ("qinf", "q1")
 
@@ -494,7 +495,6 @@ class SelectionProblem:
         """
         from dataclasses import replace
 
-        from .oracle import direction_rows
         from .sphere import _directions_view
 
         geo = self._need_geometry("`with_directions`")
@@ -896,3 +896,32 @@ def _check_memory(n_dirs, n_candidates, dim, friction, limit, what):
             f"{what} needs about {_format_bytes(need)} for the support table of {n_candidates} candidates, "
             f"above the limit of {_format_bytes(limit)} (`max_table_bytes`); use a smaller resolution"
         )
+
+
+def direction_rows(problem: SelectionProblem, directions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Table rows of new directions for every candidate: ``(support, offset)`` ready to append.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts`.
+    directions : (m, dim) float
+        Nonzero directions (normalised here).
+
+    Returns
+    -------
+    support : (m, n_candidates) float
+        ``friction.support(bases, y)``.
+    offset : (m,) float
+        ``y . x_c``.
+    """
+    from .sphere import _directions_view
+
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    geo = problem.geometry
+    if not isinstance(geo, ProblemGeometry):
+        raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
+    dirs = np.array(_directions_view(as_float_array(directions, "directions", ndim=2), geo.dim))
+    # ProblemGeometry.friction is declared `object` (it holds a FrictionModel)
+    return geo.friction.support(geo.bases, dirs), dirs @ geo.center  # type: ignore[attr-defined]

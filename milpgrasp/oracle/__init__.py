@@ -55,7 +55,8 @@ The table rows of new directions are ``friction.support(bases, y)`` with offsets
 (:func:`direction_rows`), so a solver can append the worst directions of a set as lazy rows.
 """
 
-from .api import direction_rows, set_true_quality, true_quality, worst_directions
+from ..problem import direction_rows
+from .api import set_true_quality, true_quality, worst_directions
 from .result import OracleLimitWarning, TrueQuality
 
 __all__ = ["TrueQuality", "OracleLimitWarning", "true_quality", "set_true_quality", "worst_directions",

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import as_float_array, check_choice, check_int, check_real
+from .._validation import check_choice, check_int, check_real
 from ..tolerances import TOL
 from .cells import _DEFAULT_MAX_CELLS, _Bounds, _cells, _descend
 from .facets import _MAX_ENUMERATED, _facets, _rank
@@ -377,33 +377,3 @@ def worst_directions(
     """
     return true_quality(problem, selected, count=count, rel_tol=rel_tol, time_limit=time_limit,
                         max_cells=max_cells, warn=False).directions
-
-
-def direction_rows(problem: SelectionProblem, directions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Table rows of new directions for every candidate: ``(support, offset)`` ready to append.
-
-    Parameters
-    ----------
-    problem : SelectionProblem
-        From :meth:`SelectionProblem.from_contacts`.
-    directions : (m, dim) float
-        Nonzero directions (normalised here).
-
-    Returns
-    -------
-    support : (m, n_candidates) float
-        ``friction.support(bases, y)``.
-    offset : (m,) float
-        ``y . x_c``.
-    """
-    from ..problem import ProblemGeometry, SelectionProblem
-    from ..sphere import _directions_view
-
-    if not isinstance(problem, SelectionProblem):
-        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
-    geo = problem.geometry
-    if not isinstance(geo, ProblemGeometry):
-        raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
-    dirs = np.array(_directions_view(as_float_array(directions, "directions", ndim=2), geo.dim))
-    # ProblemGeometry.friction is declared `object` in problem.py (it holds a FrictionModel)
-    return geo.friction.support(geo.bases, dirs), dirs @ geo.center  # type: ignore[attr-defined]
