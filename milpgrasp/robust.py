@@ -428,7 +428,7 @@ def robust_problem(
     A = np.asarray(geo.transform)
     x_c = np.asarray(geo.center)
     from .contacts import tangent_frames
-    from .problem import contact_wrench_bases
+    from .problem_geometry import contact_wrench_bases
 
     assert model is None or isinstance(model, FrictionModel)
     fm = geo.friction

@@ -165,7 +165,7 @@ def _object_norm(obj: RigidObject) -> NDArray[np.float64]:
     """The ellipsoid norm of an object's surface normal wrenches about its centre of mass."""
     from .contacts import sample_contacts
     from .ellipsoid import min_volume_ellipsoid
-    from .problem import _ellipsoid, contact_wrench_bases
+    from .problem_geometry import _ellipsoid, contact_wrench_bases
 
     n = min(obj.n_faces, _NORM_POINTS)
     c = sample_contacts(obj, n, rng=0)
@@ -323,7 +323,7 @@ def _oracle_model(model: FrictionModel) -> FrictionModel:
 def _oracle_bases(geo: GraspGeometry, g: int) -> NDArray[np.float64]:
     """Normalised wrench bases ``(k, dim, m)`` of grasp `g`, tangential columns times mu_i."""
     from .contacts import tangent_frames
-    from .problem import contact_wrench_bases
+    from .problem_geometry import contact_wrench_bases
 
     pts, n = geo.points[g], geo.inward[g]
     full = contact_wrench_bases(pts - geo.centers[g], n, tangent_frames(n))

@@ -80,7 +80,7 @@ def test_q1_matches_the_oracle_with_the_object_norm_and_gravity(friction):
     x_c = A @ np.r_[0, 0, 0.3, 0, 0, 0]
     model = mg.friction_model(friction)
     from milpgrasp.oracle import set_true_quality
-    from milpgrasp.problem import contact_wrench_bases
+    from milpgrasp.problem_geometry import contact_wrench_bases
 
     for g in range(4):
         sub = c.subset(picks[g])
