@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_choice, check_int
+from .conflict_graph import adjacency, conflict_pairs, greedy_independent, independent_set
 from .problem_geometry import DEFAULT_MAX_TABLE_BYTES, METRICS, ProblemGeometry, _frozen, contact_table, table_bytes
 
 __all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes", "direction_rows"]
@@ -79,100 +80,6 @@ class _Rows:
         if rows is not None and rows.buffers is buffers:
             rows.n = n + m  # the owner's views keep their n rows; the rows past them are taken
         return grown
-
-
-def _conflict_pairs(conflicts, n_candidates):
-    """`conflicts` checked: an (m, 2) int64 array of sorted, distinct, in-range pairs (read-only)."""
-    if conflicts is None:
-        out = np.zeros((0, 2), dtype=np.int64)
-    else:
-        arr = np.asarray(conflicts)
-        if arr.size == 0:
-            arr = arr.reshape(0, 2)
-        if arr.ndim != 2 or arr.shape[1] != 2:
-            raise ValueError(f"`conflicts` must be an (m, 2) array of candidate index pairs, got shape {arr.shape}")
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            if not (np.issubdtype(arr.dtype, np.number) and np.all(np.isfinite(arr)) and np.all(np.mod(arr, 1) == 0)):
-                raise ValueError(f"`conflicts` must hold integer candidate indices, got dtype {arr.dtype}")
-        arr = arr.astype(np.int64)
-        if arr.size and (arr.min() < 0 or arr.max() >= n_candidates):
-            raise ValueError(f"`conflicts` indices must lie in [0, {n_candidates - 1}], got "
-                             f"{int(arr.min())}..{int(arr.max())}")
-        same = arr[:, 0] == arr[:, 1]
-        if same.any():
-            raise ValueError(f"`conflicts` pairs must hold two distinct candidates, got {arr[same][0].tolist()}")
-        out = np.unique(np.sort(arr, axis=1), axis=0).reshape(-1, 2)
-    out = np.ascontiguousarray(out, dtype=np.int64)
-    out.flags.writeable = False
-    return out
-
-
-def _adjacency(pairs, n):
-    """CSR adjacency ``(indptr, indices)`` of the undirected graph with edges `pairs`."""
-    both = np.concatenate([pairs, pairs[:, ::-1]]) if pairs.size else np.zeros((0, 2), dtype=np.int64)
-    order = np.lexsort((both[:, 1], both[:, 0]))
-    both = both[order]
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(indptr, both[:, 0] + 1, 1)
-    indptr = np.cumsum(indptr)
-    indices = np.ascontiguousarray(both[:, 1], dtype=np.int64)
-    indptr.flags.writeable = False
-    indices.flags.writeable = False
-    return indptr, indices
-
-
-def _greedy_independent(indptr, indices, order, avail, size):
-    """Take candidates in `order` that are available, dropping their neighbours; `size` of them or None."""
-    avail = avail.copy()
-    taken = []
-    for i in order:
-        if len(taken) == size:
-            break
-        if avail[i]:
-            taken.append(int(i))
-            avail[i] = False
-            avail[indices[indptr[i] : indptr[i + 1]]] = False
-    return np.array(taken, dtype=np.int64) if len(taken) == size else None
-
-
-def _independent_set(indptr, indices, avail, size):
-    """`size` pairwise non-adjacent candidates among `avail`, or None when there are none (exact).
-
-    A greedy pass by fewest free neighbours first, then a depth-first search: pick the
-    free candidate ``v`` of fewest free neighbours; with at most one it is taken (some
-    solution takes it: swap it for its neighbour), otherwise branch on taking it
-    (dropping its neighbours) or dropping it. A branch ends when fewer free candidates
-    remain than picks are still needed.
-    """
-    if size <= 0:
-        return np.zeros(0, dtype=np.int64)
-    degree = np.diff(indptr)
-    free = np.flatnonzero(avail)
-    found = _greedy_independent(indptr, indices, free[np.argsort(degree[free], kind="stable")], avail, size)
-    if found is not None:
-        return found
-    stack = [(avail.copy(), [])]
-    while stack:
-        mask, taken = stack.pop()
-        while True:
-            need = size - len(taken)
-            if need == 0:
-                return np.array(taken, dtype=np.int64)
-            free = np.flatnonzero(mask)
-            if free.size < need:
-                break
-            counts = np.array([int(mask[indices[indptr[i] : indptr[i + 1]]].sum()) for i in free])
-            v = int(free[int(np.argmin(counts))])
-            nbrs = indices[indptr[v] : indptr[v + 1]]
-            if counts.min() > 1:
-                drop = mask.copy()
-                drop[v] = False
-                stack.append((drop, list(taken)))
-            mask = mask.copy()
-            mask[v] = False
-            mask[nbrs] = False
-            taken = taken + [v]
-    return None
 
 
 class SelectionProblem:
@@ -229,7 +136,7 @@ class SelectionProblem:
         self.support = _frozen(support)
         self.offset = _frozen(offset)
         self.geometry = geometry
-        self.conflicts = _conflict_pairs(conflicts, n_candidates)
+        self.conflicts = conflict_pairs(conflicts, n_candidates)
         self._graph: tuple[np.ndarray, np.ndarray] | None = None
         self._feasible: np.ndarray | None = None  # the conflict-free k-set found, once searched
         self._feasible_searched = False
@@ -439,7 +346,7 @@ class SelectionProblem:
         order = np.argsort(-self.support.sum(axis=0), kind="stable")
         if not self.has_conflicts:
             return np.sort(order[: self.k])
-        found = _greedy_independent(*self.conflict_graph(), order, np.ones(self.n_candidates, dtype=bool), self.k)
+        found = greedy_independent(*self.conflict_graph(), order, np.ones(self.n_candidates, dtype=bool), self.k)
         return np.sort(found) if found is not None else self.check_feasible()
 
     def with_k(self, k: int) -> SelectionProblem:
@@ -464,7 +371,7 @@ class SelectionProblem:
         The candidates in conflict with ``i`` are ``indices[indptr[i]:indptr[i + 1]]``.
         """
         if self._graph is None:
-            self._graph = _adjacency(self.conflicts, self.n_candidates)
+            self._graph = adjacency(self.conflicts, self.n_candidates)
         return self._graph
 
     def conflict_neighbors(self, i: int) -> np.ndarray:
@@ -527,7 +434,7 @@ class SelectionProblem:
             avail[inc] = False
             for i in inc:
                 avail[indices[indptr[i] : indptr[i + 1]]] = False
-            found = _independent_set(indptr, indices, avail, self.k - inc.size)
+            found = independent_set(indptr, indices, avail, self.k - inc.size)
             if found is not None:
                 found = np.sort(np.concatenate([inc, found]).astype(np.int64))
         if not inc.size and not exc.size:

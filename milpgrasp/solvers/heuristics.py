@@ -174,14 +174,14 @@ def _conflict_free_draws(problem, drawn, gen):
 
     Returns the conflict-free k-sets and the number of draws that fell short of k.
     """
-    from ..problem import _greedy_independent
+    from ..conflict_graph import greedy_independent
 
     graph = problem.conflict_graph()
     n, k = problem.n_candidates, problem.k
     avail = np.ones(n, dtype=bool)
     out = []
     for _ in range(drawn):
-        found = _greedy_independent(*graph, gen.permutation(n), avail, k)
+        found = greedy_independent(*graph, gen.permutation(n), avail, k)
         if found is not None:
             out.append(found)
     short = drawn - len(out)

@@ -390,9 +390,9 @@ def _conflict_free_start(problem, include, exclude, order, avail, n_pick):
     """The starting set under conflicts: `include` and the free candidates in `order`
     taken greedily without conflicts, or any conflict-free set with `include` and without
     `exclude` (ValueError when there is none)."""
-    from ..problem import _greedy_independent
+    from ..conflict_graph import greedy_independent
 
-    taken = _greedy_independent(*problem.conflict_graph(), order, avail, n_pick)
+    taken = greedy_independent(*problem.conflict_graph(), order, avail, n_pick)
     if taken is not None:
         return np.sort(np.concatenate([include, taken])).astype(np.intp)
     found = problem.find_feasible_set(include=include, exclude=exclude)
