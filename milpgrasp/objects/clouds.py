@@ -1,0 +1,140 @@
+"""Point clouds as rigid objects: normals estimated by local PCA and oriented outwards, the
+centre of mass from the points' convex hull unless given (a :class:`PointCloudWarning` says
+which were approximated)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import as_float_array, check_int
+from .rigid import PointCloudWarning, RigidObject, _cloud_object, _convex_hull
+
+__all__ = ["point_cloud_object", "NORMAL_NEIGHBOURS"]
+
+#: Neighbours of the local PCA that estimates a point cloud's normals.
+NORMAL_NEIGHBOURS = 16
+
+
+def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
+    """Unit normals by local PCA, oriented consistently (Hoppe et al. 1992) and outwards.
+
+    Each normal is the least-variance axis of the point's `neighbours` nearest points. The
+    signs are made to agree along a minimum spanning tree of the neighbour graph weighted by
+    ``1 - |n_i . n_j|`` (smooth turns first), starting from the point farthest from the
+    centroid, whose normal points away from it (outwards on any shape).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    kk = min(neighbours, n)
+    _, idx = cKDTree(points).query(points, k=kk)
+    local = points[idx] - points[idx].mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", local, local)
+    normals = np.linalg.eigh(cov)[1][:, :, 0]
+    rows = np.repeat(np.arange(n), kk - 1)
+    cols = idx[:, 1:].reshape(-1)
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", normals[rows], normals[cols])) + 1e-9
+    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    graph = graph.maximum(graph.T)
+    tree = minimum_spanning_tree(graph)
+    tree = tree.maximum(tree.T)
+    centroid = points.mean(axis=0)
+    n_comp, labels = connected_components(tree, directed=False)
+    for comp in range(n_comp):
+        members = np.flatnonzero(labels == comp)
+        root = int(members[np.argmax(np.linalg.norm(points[members] - centroid, axis=1))])
+        if np.dot(normals[root], points[root] - centroid) < 0:
+            normals[root] = -normals[root]
+        order, parents = breadth_first_order(tree, root, directed=False)
+        for node in order[1:]:
+            if np.dot(normals[node], normals[parents[node]]) < 0:
+                normals[node] = -normals[node]
+    return normals
+
+
+def point_cloud_object(
+    points: ArrayLike,
+    normals: ArrayLike | None = None,
+    *,
+    center_of_mass: ArrayLike | None = None,
+    name: str = "cloud",
+    source: str | None = None,
+    neighbours: int = NORMAL_NEIGHBOURS,
+    stacklevel: int = 2,
+) -> RigidObject:
+    """A :class:`RigidObject` from surface points, with or without outward normals.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Points on the object's surface (at least 4, not all in a plane).
+    normals : (n, 3) float, optional
+        Outward normals (any nonzero length). Without them they are estimated by local PCA
+        over the `neighbours` nearest points and oriented outwards by propagation along a
+        spanning tree of the neighbour graph (Hoppe et al. 1992), with a
+        :class:`PointCloudWarning`.
+    center_of_mass : (3,) float, optional
+        Default: the volume centroid of the convex hull of the points (uniform density,
+        exact for a convex body), with a :class:`PointCloudWarning`.
+    name : str, default "cloud"
+    source : str, optional
+        The file the points came from.
+    neighbours : int, default 16
+    stacklevel : int, default 2
+        Of the warning.
+
+    Returns
+    -------
+    RigidObject
+        With ``points`` and ``point_normals``; every point is a candidate "face" of
+        :func:`milpgrasp.sample_contacts` (``scheme="faces"`` or ``"surface"``).
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from milpgrasp.objects import point_cloud_object
+    >>> u = np.random.default_rng(0).normal(size=(200, 3))
+    >>> u /= np.linalg.norm(u, axis=1, keepdims=True)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     obj = point_cloud_object(u)
+    >>> bool(np.all(np.sum(obj.point_normals * u, axis=1) > 0.9))
+    True
+    """
+    pts = as_float_array(points, "points", ndim=2)
+    if pts.shape[1] != 3 or len(pts) < 4:
+        raise ValueError(f"`points` must be an (n, 3) array with n >= 4, got shape {pts.shape}")
+    neighbours = check_int(neighbours, "neighbours", low=3)
+    approximated = []
+    if normals is None:
+        nrm = _estimate_normals(pts, neighbours)
+        approximated.append(f"normals estimated by local PCA ({min(neighbours, len(pts))} neighbours) and oriented "
+                            "outwards by propagation")
+    else:
+        nrm = as_float_array(normals, "normals", shape=(len(pts), 3))
+        length = np.linalg.norm(nrm, axis=1)
+        if np.any(length <= 1e-12):
+            raise ValueError(f"`normals` must be nonzero vectors; row {int(np.argmin(length))} is zero")
+        nrm = nrm / length[:, None]
+    if center_of_mass is None:
+        try:
+            hull = _convex_hull(pts)
+            com = np.asarray(hull.center_mass, dtype=np.float64)
+            if not np.all(np.isfinite(com)) or hull.volume <= 0:
+                raise ValueError("flat hull")
+        except Exception:
+            raise ValueError("`points` span no volume (all in a plane?): give `center_of_mass`") from None
+        method = "hull"
+        approximated.append("centre of mass taken as the volume centroid of the points' convex hull (uniform "
+                            "density; exact only for a convex body): pass `center_of_mass` if you know it")
+    else:
+        com = as_float_array(center_of_mass, "center_of_mass", shape=(3,))
+        method = "given"
+    if approximated:
+        warnings.warn(f"point cloud {name!r}: " + "; ".join(approximated), PointCloudWarning, stacklevel=stacklevel)
+    return _cloud_object(pts, nrm, name=name, source=source, center_of_mass=com, com_method=method)

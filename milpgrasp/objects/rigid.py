@@ -1,0 +1,384 @@
+"""A rigid object, :class:`RigidObject`, and the constructors its rigid motions re-run.
+
+What the contact samplers and :meth:`milpgrasp.SelectionProblem.from_contacts` need from a
+shape: its boundary (a mesh's triangles, a polygon's edges, a point cloud's points), its
+centre of mass and a length scale (see :mod:`milpgrasp.objects` for how each is found).
+:meth:`RigidObject.transformed` makes the moved object as its kind is made, so what a kind
+ends in lives here: a finished mesh (outward winding, centre of mass: ``_from_mesh``), a
+point cloud's arrays (``_cloud_object``) and a planar polygon (:func:`planar_object`, all of
+it). A mesh's validation (:mod:`.meshes`), a cloud's normals (:mod:`.clouds`) and reading
+files (:mod:`.files`) stand above.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._interrupt import import_deferred
+from .._validation import as_float_array
+from ..tolerances import TOL
+
+if TYPE_CHECKING:
+    import trimesh
+
+__all__ = ["RigidObject", "MeshWarning", "PointCloudWarning", "planar_object"]
+
+
+class MeshWarning(UserWarning):
+    """A mesh was usable but not as expected (not watertight, rewound, inverted, several bodies)."""
+
+
+class PointCloudWarning(MeshWarning):
+    """A point cloud was loaded with approximations (estimated normals, centre of mass from its hull)."""
+
+
+@dataclass(frozen=True, eq=False)
+class RigidObject:
+    """A rigid body to be grasped or fixtured: a triangle mesh or a planar polygon.
+
+    Make one with :func:`load_object` or :func:`planar_object` rather than directly.
+
+    Attributes
+    ----------
+    name : str
+        A short name (the model name or the file's stem).
+    center_of_mass : (dim,) float
+        The point torques are taken about (see the module docstring for how it is found).
+    scale : float
+        Largest distance from the centre of mass to a vertex.
+    mesh : trimesh.Trimesh or None
+        The triangle mesh (3-D objects), faces wound outwards when watertight.
+    polygon : (n_vertices, 2) float or None
+        The polygon's vertices, counter-clockwise (planar objects).
+    watertight : bool
+        True for a watertight mesh and for every polygon.
+    com_method : {"volume", "surface", "area"}
+        How ``center_of_mass`` was computed.
+    source : str or None
+        The file the object was loaded from.
+    points : (n_points, 3) float or None
+        A point cloud's points (then ``mesh`` is None): each point is a "face" of the
+        samplers (``face_centers``, ``inward_normals``, ``n_faces``).
+    point_normals : (n_points, 3) float or None
+        A point cloud's unit outward normals (read or estimated).
+    """
+
+    name: str
+    center_of_mass: NDArray[np.float64]
+    scale: float
+    mesh: trimesh.Trimesh | None = None
+    polygon: NDArray[np.float64] | None = None
+    watertight: bool = True
+    com_method: str = "volume"
+    source: str | None = None
+    points: NDArray[np.float64] | None = None
+    point_normals: NDArray[np.float64] | None = None
+
+    # -- kind and sizes ------------------------------------------------------------
+    @property
+    def is_point_cloud(self) -> bool:
+        """True for an object given by surface points (no mesh)."""
+        return self.points is not None
+
+    @property
+    def is_planar(self) -> bool:
+        """True for a polygon (wrenches (fx, fy, torque))."""
+        return self.polygon is not None
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the object's space: 2 for polygons, 3 for meshes."""
+        return 2 if self.is_planar else 3
+
+    @property
+    def wrench_dim(self) -> int:
+        """Dimension of its wrench space: 3 for polygons, 6 for meshes."""
+        return 3 if self.is_planar else 6
+
+    @property
+    def _trimesh(self) -> trimesh.Trimesh:
+        """The mesh of a 3-D object (a polygon has none)."""
+        if self.mesh is None:
+            raise ValueError(f"object {self.name!r} has no mesh (neither a polygon nor a mesh was given)")
+        return self.mesh
+
+    @property
+    def n_faces(self) -> int:
+        """Number of boundary elements: triangles of a mesh, edges of a polygon."""
+        if self.points is not None:
+            return len(self.points)
+        return len(self.polygon) if self.polygon is not None else len(self._trimesh.faces)
+
+    @property
+    def vertices(self) -> NDArray[np.float64]:
+        """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
+        if self.points is not None:
+            return self.points
+        return self.polygon if self.polygon is not None else np.asarray(self._trimesh.vertices)
+
+    # -- boundary elements -----------------------------------------------------------
+    @property
+    def face_centers(self) -> NDArray[np.float64]:
+        """(n_faces, dim) float: triangle centroids, or edge midpoints of a polygon."""
+        if self.polygon is not None:
+            return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
+        if self.points is not None:
+            return self.points
+        return np.asarray(self._trimesh.triangles_center)
+
+    @property
+    def face_areas(self) -> NDArray[np.float64]:
+        """(n_faces,) float: triangle areas, or edge lengths of a polygon."""
+        if self.polygon is not None:
+            return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
+        if self.points is not None:
+            return np.ones(len(self.points))  # a point cloud: every point weighs the same
+        return np.asarray(self._trimesh.area_faces)
+
+    @property
+    def inward_normals(self) -> NDArray[np.float64]:
+        """(n_faces, dim) float: unit normals pointing into the object.
+
+        For a mesh that is not watertight the winding is taken as given (faces assumed
+        to point outwards).
+        """
+        if self.polygon is not None:
+            edges = np.roll(self.polygon, -1, axis=0) - self.polygon
+            inward = np.column_stack([-edges[:, 1], edges[:, 0]])  # left of a CCW edge
+            return inward / np.linalg.norm(inward, axis=1, keepdims=True)
+        if self.point_normals is not None:
+            return -self.point_normals
+        return -np.asarray(self._trimesh.face_normals)
+
+    @property
+    def size(self) -> float:
+        """Volume of a watertight mesh, area of a polygon, surface area otherwise."""
+        if self.polygon is not None:
+            return abs(_shoelace(self.polygon))
+        if self.points is not None:
+            return float(_convex_hull(self.points).volume)
+        return float(self._trimesh.volume) if self.watertight else float(self._trimesh.area)
+
+    # -- transformations ---------------------------------------------------------------
+    def transformed(self, rotation: ArrayLike | None = None, translation: ArrayLike | None = None) -> RigidObject:
+        """The same object moved rigidly: ``x -> rotation @ x + translation``.
+
+        Parameters
+        ----------
+        rotation : (dim, dim) float, optional
+            A rotation matrix (orthogonal, determinant +1); identity by default.
+        translation : (dim,) float, optional
+            Zero by default.
+
+        Returns
+        -------
+        RigidObject
+            Face order is kept, so ``sample_contacts`` with the same seed picks the
+            same faces.
+        """
+        d = self.dim
+        rot = np.eye(d) if rotation is None else as_float_array(rotation, "rotation", shape=(d, d))
+        if not np.allclose(rot @ rot.T, np.eye(d), atol=1e-9) or np.linalg.det(rot) < 0:
+            raise ValueError("`rotation` must be a proper rotation matrix (orthogonal, determinant +1)")
+        shift = np.zeros(d) if translation is None else as_float_array(translation, "translation", shape=(d,))
+        if self.polygon is not None:
+            return planar_object(self.polygon @ rot.T + shift, name=self.name)
+        if self.points is not None and self.point_normals is not None:
+            return _cloud_object(self.points @ rot.T + shift, self.point_normals @ rot.T, name=self.name,
+                                 source=self.source, center_of_mass=np.asarray(self.center_of_mass) @ rot.T + shift,
+                                 com_method=self.com_method)
+        matrix = np.eye(4)
+        matrix[:3, :3] = rot
+        matrix[:3, 3] = shift
+        mesh = self._trimesh.copy()
+        mesh.apply_transform(matrix)
+        return _from_mesh(mesh, self.name, self.source, repair=False, stacklevel=3)
+
+    def __repr__(self) -> str:
+        kind = "polygon" if self.is_planar else ("watertight mesh" if self.watertight else "open mesh")
+        if self.points is not None:
+            kind = "point cloud"
+        com = np.array2string(np.asarray(self.center_of_mass), precision=4)
+        return f"RigidObject({self.name!r}, {kind}, n_faces={self.n_faces}, center_of_mass={com}, scale={self.scale:.4g})"
+
+
+# -- what each kind ends in ------------------------------------------------------------
+def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: bool, stacklevel: int) -> RigidObject:
+    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
+
+    watertight = bool(mesh.is_watertight)
+    if watertight:
+        if not mesh.is_winding_consistent:
+            trimesh.repair.fix_winding(mesh)
+            warnings.warn(f"mesh {name!r}: inconsistent face winding was fixed", MeshWarning, stacklevel=stacklevel)
+        if mesh.volume < 0:
+            mesh.invert()
+        watertight = bool(mesh.is_winding_consistent) and bool(mesh.volume > 0)
+    if watertight:
+        com = np.asarray(mesh.center_mass, dtype=np.float64)
+        method = "volume"
+    else:
+        areas = np.asarray(mesh.area_faces)
+        com = (areas[:, None] * np.asarray(mesh.triangles_center)).sum(axis=0) / areas.sum()
+        method = "surface"
+        warnings.warn(
+            f"mesh {name!r} is not watertight: its centre of mass is taken as the area-weighted "
+            "surface centroid, and its faces are assumed to point outwards",
+            MeshWarning,
+            stacklevel=stacklevel,
+        )
+    bodies = int(mesh.body_count)
+    if bodies > 1:
+        warnings.warn(
+            f"mesh {name!r} holds {bodies} separate bodies (connected components): they are loaded as one "
+            "rigid object (the centre of mass of their union, contacts on any of them); load each body from "
+            "its own file if they are not rigidly joined",
+            MeshWarning,
+            stacklevel=stacklevel,
+        )
+    com.flags.writeable = False
+    scale = float(np.linalg.norm(np.asarray(mesh.vertices) - com, axis=1).max())
+    return RigidObject(
+        name=str(name),
+        center_of_mass=com,
+        scale=scale,
+        mesh=mesh,
+        watertight=watertight,
+        com_method=method,
+        source=source,
+    )
+
+
+def _cloud_object(points: NDArray[np.float64], normals: NDArray[np.float64], *, name: str, source: str | None,
+                  center_of_mass: NDArray[np.float64], com_method: str) -> RigidObject:
+    pts = np.array(points, dtype=np.float64)
+    nrm = np.array(normals, dtype=np.float64)
+    com = np.array(center_of_mass, dtype=np.float64)
+    for arr in (pts, nrm, com):
+        arr.flags.writeable = False
+    scale = float(np.linalg.norm(pts - com, axis=1).max())
+    return RigidObject(name=str(name), center_of_mass=com, scale=scale, watertight=False, com_method=com_method,
+                       source=source, points=pts, point_normals=nrm)
+
+
+def _convex_hull(points: NDArray[np.float64]) -> trimesh.Trimesh:
+    trimesh = import_deferred("trimesh")
+    return trimesh.convex.convex_hull(points)
+
+
+# -- polygons --------------------------------------------------------------------------
+def _shoelace(poly: NDArray[np.float64]) -> float:
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _cross2(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _check_simple(poly: NDArray[np.float64], tol: float) -> None:
+    """Raise ValueError when two edges of the closed polygon meet other than at a shared vertex."""
+    n = len(poly)
+    p, q = poly, np.roll(poly, -1, axis=0)
+    d = q - p
+    # adjacent edges folding back onto each other (a spike)
+    nxt = np.roll(d, -1, axis=0)
+    fold = (np.abs(_cross2(d, nxt)) <= tol * np.linalg.norm(d, axis=1) * np.linalg.norm(nxt, axis=1)) & (
+        np.einsum("ij,ij->i", d, nxt) < 0
+    )
+    if fold.any():
+        first = int(np.argmax(fold))
+        raise ValueError(
+            f"`vertices` must form a simple polygon; edges {first} and {(first + 1) % n} fold back onto each other"
+        )
+    if n < 4:
+        return
+    i, j = np.triu_indices(n, k=2)
+    keep = ~((i == 0) & (j == n - 1))  # the first and last edges share vertex 0
+    i, j = i[keep], j[keep]
+    # segment p_i + s d_i against p_j + u d_j, closed segments, with a small tolerance
+    r = p[j] - p[i]
+    denom = _cross2(d[i], d[j])
+    scale = np.linalg.norm(d[i], axis=1) * np.linalg.norm(d[j], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = _cross2(r, d[j]) / denom
+        u = _cross2(r, d[i]) / denom
+    proper = (np.abs(denom) > tol * scale) & (s >= -tol) & (s <= 1 + tol) & (u >= -tol) & (u <= 1 + tol)
+    # collinear overlapping edges
+    col = (np.abs(denom) <= tol * scale) & (np.abs(_cross2(r, d[i])) <= tol * scale)
+    if col.any():
+        dd = np.einsum("ij,ij->i", d[i], d[i])
+        t0 = np.einsum("ij,ij->i", r, d[i]) / dd
+        t1 = t0 + np.einsum("ij,ij->i", d[j], d[i]) / dd
+        lo, hi = np.minimum(t0, t1), np.maximum(t0, t1)
+        col &= (hi >= -tol) & (lo <= 1 + tol)
+    hit = proper | col
+    if hit.any():
+        a = int(np.argmax(hit))
+        raise ValueError(f"`vertices` must form a simple polygon; edges {int(i[a])} and {int(j[a])} intersect")
+
+
+def planar_object(vertices: ArrayLike, *, name: str = "polygon") -> RigidObject:
+    """A planar rigid object from the vertices of a simple polygon.
+
+    Its wrenches live in 3-D: ``(fx, fy, torque)`` with ``torque = r x f`` (the z
+    component) about the polygon's area centroid.
+
+    Parameters
+    ----------
+    vertices : (n_vertices, 2) float
+        At least 3 vertices, in either orientation (stored counter-clockwise); a closing
+        vertex equal to the first is dropped.
+    name : str, default "polygon"
+
+    Returns
+    -------
+    RigidObject
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 distinct vertices, repeated consecutive vertices, zero area, or
+        edges that cross (the polygon is not simple).
+
+    Examples
+    --------
+    >>> from milpgrasp import planar_object
+    >>> sq = planar_object([[0, 0], [0, 2], [2, 2], [2, 0]])  # clockwise in, CCW stored
+    >>> sq.center_of_mass.tolist(), sq.polygon[1].tolist()
+    ([1.0, 1.0], [2.0, 0.0])
+    """
+    poly = as_float_array(vertices, "vertices", shape=(None, 2), copy=True)
+    if len(poly) >= 2 and np.array_equal(poly[0], poly[-1]):
+        poly = poly[:-1]
+    if len(poly) < 3:
+        raise ValueError(f"`vertices` must hold at least 3 distinct vertices of a polygon, got {len(poly)}")
+    extent = float(np.linalg.norm(poly.max(axis=0) - poly.min(axis=0)))
+    edge_len = np.linalg.norm(np.roll(poly, -1, axis=0) - poly, axis=1)
+    if np.any(edge_len <= TOL.rank * max(extent, TOL.zero)):
+        i = int(np.argmin(edge_len))
+        raise ValueError(f"`vertices` must not repeat consecutive vertices (vertex {i} and {(i + 1) % len(poly)} coincide)")
+    sing = np.linalg.svd(poly - poly.mean(axis=0), compute_uv=False)
+    if sing[1] <= TOL.rank * sing[0]:
+        raise ValueError("`vertices` must enclose a nonzero area (all vertices are collinear)")
+    _check_simple(poly, 1e-12)
+    area = _shoelace(poly)
+    if abs(area) <= TOL.rank * extent**2:
+        raise ValueError(f"`vertices` must enclose a nonzero area, got area {area:.3g}")
+    if area < 0:  # clockwise: reverse, keeping vertex 0 first
+        poly = np.roll(poly[::-1], 1, axis=0)
+        area = -area
+    # area centroid
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    com = np.array([np.dot(x + xn, c), np.dot(y + yn, c)]) / (6.0 * area)
+    com.flags.writeable = False
+    poly.flags.writeable = False
+    scale = float(np.linalg.norm(poly - com, axis=1).max())
+    return RigidObject(name=str(name), center_of_mass=com, scale=scale, polygon=poly, watertight=True, com_method="area")
