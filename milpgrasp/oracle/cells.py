@@ -38,7 +38,7 @@ class _CellLP:
     def __init__(self, sets):
         import highspy
 
-        from .._highs_run import new_highs
+        from ..solvers._highs_run import new_highs
 
         self.hs = highspy
         k, g, dim = sets.verts.shape
@@ -172,7 +172,7 @@ class _CellLP:
         return idx, start, lower, upper
 
     def _lp(self, axis, sign, lo, hi, norm_row, linear, kept, kinked):
-        from .._highs_run import run_highs
+        from ..solvers._highs_run import run_highs
 
         hs, dim, inf = self.hs, self.dim, self.inf
         n_t = kinked.size

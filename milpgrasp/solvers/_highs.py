@@ -1,9 +1,8 @@
 """The HiGHS backend: the selection models as arrays, loaded into HiGHS.
 
 The runtime (quiet instances, the status table :data:`STATUS_TABLE`, runs under a clock and
-Ctrl-C) is :mod:`milpgrasp._highs_run`, below the oracle, which takes it from there; its
-names are importable from here too, the one place the exact methods and ``modeling/`` take
-HiGHS from.
+Ctrl-C) is :mod:`milpgrasp.solvers._highs_run`; its names are importable from here too, the
+one place the exact methods, the oracle and ``modeling/`` take HiGHS from.
 
 The models (variables ``z`` (n_candidates), ``t`` (1) and, for ``"q1"``, ``u``
 (n_directions x n_candidates, row-major) in that column order; the objective maximises
@@ -28,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .._highs_run import (  # noqa: F401 (the runtime, importable from here)
+from ._highs_run import (  # noqa: F401 (the runtime, importable from here)
     INF,
     PROVEN_STATUSES,
     STATUS_TABLE,

@@ -1,9 +1,8 @@
 """The HiGHS runtime: quiet solver instances, the status table, runs under a clock and Ctrl-C.
 
-It stands below the oracle and the solvers: the oracle's cell LPs take it from here, the
-solvers through ``solvers/_highs.py`` (the selection models as arrays, which re-exports these
-names) and ``solvers/_highs_lp.py``; they are the only users of :mod:`highspy`. Everything
-HiGHS reports is translated here, through one table, :data:`STATUS_TABLE`, into
+With ``solvers/_highs.py`` (the selection models as arrays, which re-exports these names)
+and ``solvers/_highs_lp.py``, the only users of :mod:`highspy`. Everything HiGHS reports is
+translated here, through one table, :data:`STATUS_TABLE`, into
 :class:`milpgrasp.result.Status`; the raw HiGHS status is kept in the message.
 """
 
@@ -14,9 +13,9 @@ import sys
 import threading
 import time
 
-from ._interrupt import SigintCatcher
-from ._logging import TRACE, get_logger, solver_log_callback, solver_log_enabled
-from .result import Status
+from .._interrupt import SigintCatcher
+from .._logging import TRACE, get_logger, solver_log_callback, solver_log_enabled
+from ..result import Status
 
 __all__ = [
     "STATUS_TABLE",
