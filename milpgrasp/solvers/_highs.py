@@ -2,7 +2,8 @@
 
 The runtime (quiet instances, the status table :data:`STATUS_TABLE`, runs under a clock and
 Ctrl-C) is :mod:`milpgrasp.solvers._highs_run`; its names are importable from here too, the
-one place the exact methods, the oracle and ``modeling/`` take HiGHS from.
+one place the exact methods and ``modeling/`` take HiGHS from (the oracle's cell LPs take the
+runtime from ``_highs_run`` itself: the models here stand above the problem).
 
 The models (variables ``z`` (n_candidates), ``t`` (1) and, for ``"q1"``, ``u``
 (n_directions x n_candidates, row-major) in that column order; the objective maximises
