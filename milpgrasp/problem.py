@@ -20,20 +20,16 @@ method honours it (see :attr:`SelectionProblem.conflicts`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
+from ._validation import as_float_array, check_choice, check_int
+from .conflict_graph import adjacency, conflict_pairs, greedy_independent, independent_set
+from .problem_geometry import DEFAULT_MAX_TABLE_BYTES, METRICS, ProblemGeometry, _frozen, contact_table, table_bytes
 
-__all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes"]
-
-METRICS = ("qinf", "q1")
-
-
-#: Default memory limit for the support table and its working arrays (1 GiB).
-DEFAULT_MAX_TABLE_BYTES = 2**30
+__all__ = ["SelectionProblem", "ProblemGeometry", "METRICS", "DEFAULT_MAX_TABLE_BYTES", "table_bytes", "direction_rows"]
 
 
 def _check_magnitude(support: np.ndarray, offset: np.ndarray, k: int) -> None:
@@ -46,12 +42,6 @@ def _check_magnitude(support: np.ndarray, offset: np.ndarray, k: int) -> None:
             f"{float(np.abs(support).max()):.3g} (and an offset of up to {float(np.abs(offset).max()):.3g}), and "
             "margins, bounds and gaps would overflow; divide both by a constant (the same sets are optimal)"
         )
-
-
-def _frozen(arr):
-    arr = np.array(arr, dtype=np.float64, copy=True, order="C")
-    arr.flags.writeable = False
-    return arr
 
 
 class _Rows:
@@ -90,100 +80,6 @@ class _Rows:
         if rows is not None and rows.buffers is buffers:
             rows.n = n + m  # the owner's views keep their n rows; the rows past them are taken
         return grown
-
-
-def _conflict_pairs(conflicts, n_candidates):
-    """`conflicts` checked: an (m, 2) int64 array of sorted, distinct, in-range pairs (read-only)."""
-    if conflicts is None:
-        out = np.zeros((0, 2), dtype=np.int64)
-    else:
-        arr = np.asarray(conflicts)
-        if arr.size == 0:
-            arr = arr.reshape(0, 2)
-        if arr.ndim != 2 or arr.shape[1] != 2:
-            raise ValueError(f"`conflicts` must be an (m, 2) array of candidate index pairs, got shape {arr.shape}")
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            if not (np.issubdtype(arr.dtype, np.number) and np.all(np.isfinite(arr)) and np.all(np.mod(arr, 1) == 0)):
-                raise ValueError(f"`conflicts` must hold integer candidate indices, got dtype {arr.dtype}")
-        arr = arr.astype(np.int64)
-        if arr.size and (arr.min() < 0 or arr.max() >= n_candidates):
-            raise ValueError(f"`conflicts` indices must lie in [0, {n_candidates - 1}], got "
-                             f"{int(arr.min())}..{int(arr.max())}")
-        same = arr[:, 0] == arr[:, 1]
-        if same.any():
-            raise ValueError(f"`conflicts` pairs must hold two distinct candidates, got {arr[same][0].tolist()}")
-        out = np.unique(np.sort(arr, axis=1), axis=0).reshape(-1, 2)
-    out = np.ascontiguousarray(out, dtype=np.int64)
-    out.flags.writeable = False
-    return out
-
-
-def _adjacency(pairs, n):
-    """CSR adjacency ``(indptr, indices)`` of the undirected graph with edges `pairs`."""
-    both = np.concatenate([pairs, pairs[:, ::-1]]) if pairs.size else np.zeros((0, 2), dtype=np.int64)
-    order = np.lexsort((both[:, 1], both[:, 0]))
-    both = both[order]
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(indptr, both[:, 0] + 1, 1)
-    indptr = np.cumsum(indptr)
-    indices = np.ascontiguousarray(both[:, 1], dtype=np.int64)
-    indptr.flags.writeable = False
-    indices.flags.writeable = False
-    return indptr, indices
-
-
-def _greedy_independent(indptr, indices, order, avail, size):
-    """Take candidates in `order` that are available, dropping their neighbours; `size` of them or None."""
-    avail = avail.copy()
-    taken = []
-    for i in order:
-        if len(taken) == size:
-            break
-        if avail[i]:
-            taken.append(int(i))
-            avail[i] = False
-            avail[indices[indptr[i] : indptr[i + 1]]] = False
-    return np.array(taken, dtype=np.int64) if len(taken) == size else None
-
-
-def _independent_set(indptr, indices, avail, size):
-    """`size` pairwise non-adjacent candidates among `avail`, or None when there are none (exact).
-
-    A greedy pass by fewest free neighbours first, then a depth-first search: pick the
-    free candidate ``v`` of fewest free neighbours; with at most one it is taken (some
-    solution takes it: swap it for its neighbour), otherwise branch on taking it
-    (dropping its neighbours) or dropping it. A branch ends when fewer free candidates
-    remain than picks are still needed.
-    """
-    if size <= 0:
-        return np.zeros(0, dtype=np.int64)
-    degree = np.diff(indptr)
-    free = np.flatnonzero(avail)
-    found = _greedy_independent(indptr, indices, free[np.argsort(degree[free], kind="stable")], avail, size)
-    if found is not None:
-        return found
-    stack = [(avail.copy(), [])]
-    while stack:
-        mask, taken = stack.pop()
-        while True:
-            need = size - len(taken)
-            if need == 0:
-                return np.array(taken, dtype=np.int64)
-            free = np.flatnonzero(mask)
-            if free.size < need:
-                break
-            counts = np.array([int(mask[indices[indptr[i] : indptr[i + 1]]].sum()) for i in free])
-            v = int(free[int(np.argmin(counts))])
-            nbrs = indices[indptr[v] : indptr[v + 1]]
-            if counts.min() > 1:
-                drop = mask.copy()
-                drop[v] = False
-                stack.append((drop, list(taken)))
-            mask = mask.copy()
-            mask[v] = False
-            mask[nbrs] = False
-            taken = taken + [v]
-    return None
 
 
 class SelectionProblem:
@@ -240,7 +136,7 @@ class SelectionProblem:
         self.support = _frozen(support)
         self.offset = _frozen(offset)
         self.geometry = geometry
-        self.conflicts = _conflict_pairs(conflicts, n_candidates)
+        self.conflicts = conflict_pairs(conflicts, n_candidates)
         self._graph: tuple[np.ndarray, np.ndarray] | None = None
         self._feasible: np.ndarray | None = None  # the conflict-free k-set found, once searched
         self._feasible_searched = False
@@ -349,123 +245,10 @@ class SelectionProblem:
         ``support[j, i] = h_{W_i}(y_j)`` in normalised coordinates and
         ``offset[j] = y_j . x_c``.
         """
-        from .contacts import ContactSet
-        from .ellipsoid import min_volume_ellipsoid
-        from .friction import FrictionModel, Frictionless, SoftFinger, friction_model
-        from .sphere import as_directions, covering_angle
-
-        if not isinstance(contacts, ContactSet):
-            raise TypeError(f"`contacts` must be a ContactSet (see sample_contacts), got {type(contacts).__name__}")
-        n = len(contacts)
-        metric = check_choice(metric, "metric", METRICS)
-        k = check_int(k, "k", low=1)
-        if k > n:
-            raise ValueError(f"`k` must be <= the number of candidate contacts ({n}), got {k}")
-        if friction is None:
-            friction = Frictionless()
-        elif not isinstance(friction, FrictionModel):
-            friction = friction_model(friction)
-        normalize = check_bool(normalize, "normalize")
-        max_table_bytes = check_int(max_table_bytes, "max_table_bytes", low=1)
-        space = contacts.dim
-        dim = contacts.wrench_dim
-        if isinstance(friction, SoftFinger) and space == 2:
-            raise ValueError("`friction` SoftFinger needs spatial (3-D) contacts: a torsional moment has no planar wrench")
-
-        if center_of_mass is None:
-            center_of_mass = contacts.center_of_mass
-        if center_of_mass is None:
-            raise ValueError("`center_of_mass` is required when `contacts` carry none (made from user arrays)")
-        com = as_float_array(center_of_mass, "center_of_mass", shape=(space,))
-
-        full = contact_wrench_bases(contacts.points - com, contacts.normals, contacts.tangents)
-        m = friction.columns(dim)
-        bases = full[:, :, :m]
-
-        # gravity: the weight acts at the centre of mass, so it has no torque about it
-        g_wrench = np.zeros(dim)
-        if gravity is not None:
-            if np.ndim(gravity) == 0:
-                g = check_real(gravity, "gravity", low=0.0)
-                force = np.zeros(space)
-                force[-1] = -g
-            else:
-                force = as_float_array(gravity, "gravity", shape=(space,))
-            g_wrench[:space] = force
-
-        if disturbances is not None:
-            dist = as_float_array(disturbances, "disturbances", ndim=2)
-            if dist.shape[1] != dim:
-                raise ValueError(
-                    f"`disturbances` must be wrenches of dimension {dim} ({'fx, fy, fz, tx, ty, tz' if dim == 6 else 'fx, fy, torque'}), "
-                    f"got shape {dist.shape}"
-                )
-            if normalize:
-                A, dist_center = _ellipsoid(min_volume_ellipsoid, dist, "disturbances")
-            else:
-                A, dist_center = np.eye(dim), dist.mean(axis=0)
-            fitted_center = dist_center
-        else:
-            dist_center = np.zeros(dim)
-            if normalize:
-                A, fitted_center = _ellipsoid(min_volume_ellipsoid, bases[:, :, 0], "contacts")
-            else:
-                A, fitted_center = np.eye(dim), np.zeros(dim)
-        required = -(dist_center + g_wrench)
-        with np.errstate(over="ignore", invalid="ignore"):
-            x_c = A @ required
-            centre_square = float(np.dot(x_c, x_c))
-        if not np.isfinite(centre_square):
-            # a load beyond floating-point range in normalised coordinates: every offset,
-            # margin and Lipschitz constant would overflow (numpy warnings, then inf or nan)
-            with np.errstate(over="ignore", invalid="ignore"):
-                g_part = A @ g_wrench
-                gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
-            name = "gravity" if gravity is not None and gravity_overflows else "disturbances"
-            raise ValueError(
-                f"`{name}` is too large: it moves the disturbance centre beyond floating-point range "
-                f"(|x_c| overflows in normalised wrench coordinates); give loads comparable to the contact wrenches"
-            )
-
-        if directions is None:
-            resolution = check_int(resolution, "resolution", low=1)
-            n_dirs = 2 * dim * resolution ** (dim - 1)
-            what = f"`resolution`={resolution} ({n_dirs} directions in {dim}-D)"
-        else:
-            n_dirs = None
-            what = "`directions`"
-        if n_dirs is not None:
-            _check_memory(n_dirs, n, dim, friction, max_table_bytes, what)
-        dirs = as_directions(resolution if directions is None else directions, dim,
-                             name="resolution" if directions is None else "directions")
-        _check_memory(len(dirs), n, dim, friction, max_table_bytes, what)
-
-        norm_bases = np.einsum("ab,kbm->kam", A, bases)
-        support = friction.support(norm_bases, dirs)
-        offset = dirs @ x_c
-        angle = covering_angle(resolution, dim) if directions is None else None
-        radii = friction.radius(norm_bases)
-        top = np.sort(radii)[::-1][:k]
-        lipschitz = float(np.linalg.norm(x_c) + (top.sum() if metric == "qinf" else top[0]))  # = lipschitz_for(k, metric)
-        geometry = ProblemGeometry(
-            directions=_frozen(dirs),
-            bases=_frozen(norm_bases),
-            raw_bases=_frozen(bases),
-            transform=_frozen(A),
-            ellipsoid_center=_frozen(fitted_center),
-            center=_frozen(x_c),
-            required_wrench=_frozen(required),
-            gravity_wrench=_frozen(g_wrench),
-            friction=friction,
-            contacts=contacts,
-            face_ids=contacts.face_ids,
-            object_name=contacts.name,
-            center_of_mass=_frozen(com),
-            resolution=None if directions is not None else resolution,
-            covering_angle=angle,
-            lipschitz=lipschitz,
-            radii=_frozen(radii),
-            normalized=normalize,
+        support, offset, geometry = contact_table(
+            contacts, k, metric=metric, friction=friction, disturbances=disturbances, gravity=gravity,
+            resolution=resolution, directions=directions, center_of_mass=center_of_mass, normalize=normalize,
+            max_table_bytes=max_table_bytes,
         )
         return cls(support, k, metric=metric, offset=offset, geometry=geometry)
 
@@ -473,47 +256,6 @@ class SelectionProblem:
         if not isinstance(self.geometry, ProblemGeometry):
             raise ValueError(f"{what} needs a problem built by SelectionProblem.from_contacts (this one has no geometry)")
         return self.geometry
-
-    def exact_quality(self, selected: Sequence[int] | np.ndarray) -> float:
-        """The exact residual radius of `selected` (no direction sampling).
-
-        Available where the wrench sets are polytopes: frictionless contacts and
-        :class:`~milpgrasp.PyramidFriction`, Q1 (the hull of the origin and every edge wrench)
-        and Q∞ (the Minkowski sum of the pyramids). Computed by
-        :func:`milpgrasp.oracle.true_quality` about the same disturbance centre; the sampled
-        :meth:`quality` is never below it.
-
-        Parameters
-        ----------
-        selected : sequence of int
-            Candidate indices (any number >= 1; not only ``k``).
-
-        Returns
-        -------
-        float
-            The exact value; if the oracle's effort limit is reached (nearly symmetric sets of
-            many pyramids), the certified lower end of its bracket, with a RuntimeWarning.
-        """
-        import warnings
-
-        from .friction import Frictionless, PyramidFriction
-        from .oracle import true_quality
-
-        geo = self._need_geometry("`exact_quality`")
-        sel = self.check_selection(selected, exact_k=False, allow_conflicts=True)
-        if sel.size == 0:
-            raise ValueError("`selected` must hold at least one index")
-        if not isinstance(geo.friction, (Frictionless, PyramidFriction)):
-            raise ValueError(
-                f"`exact_quality` is available for frictionless contacts and pyramid friction (Q1 and Q∞); "
-                f"got {type(geo.friction).__name__} with metric {self.metric!r} "
-                "(use milpgrasp.oracle.true_quality or certified_interval for a bracket)"
-            )
-        result = true_quality(self, sel, warn=False)
-        if not result.exact:
-            warnings.warn(f"exact_quality: {result.message}; the true quality lies in "
-                          f"[{result.quality:.6g}, {result.quality_upper:.6g}]", RuntimeWarning, stacklevel=2)
-        return result.quality
 
     def with_directions(self, extra_directions: Any) -> SelectionProblem:
         """The same problem with rows for more directions appended to the table.
@@ -535,7 +277,6 @@ class SelectionProblem:
         """
         from dataclasses import replace
 
-        from .oracle import direction_rows
         from .sphere import _directions_view
 
         geo = self._need_geometry("`with_directions`")
@@ -605,7 +346,7 @@ class SelectionProblem:
         order = np.argsort(-self.support.sum(axis=0), kind="stable")
         if not self.has_conflicts:
             return np.sort(order[: self.k])
-        found = _greedy_independent(*self.conflict_graph(), order, np.ones(self.n_candidates, dtype=bool), self.k)
+        found = greedy_independent(*self.conflict_graph(), order, np.ones(self.n_candidates, dtype=bool), self.k)
         return np.sort(found) if found is not None else self.check_feasible()
 
     def with_k(self, k: int) -> SelectionProblem:
@@ -630,7 +371,7 @@ class SelectionProblem:
         The candidates in conflict with ``i`` are ``indices[indptr[i]:indptr[i + 1]]``.
         """
         if self._graph is None:
-            self._graph = _adjacency(self.conflicts, self.n_candidates)
+            self._graph = adjacency(self.conflicts, self.n_candidates)
         return self._graph
 
     def conflict_neighbors(self, i: int) -> np.ndarray:
@@ -693,7 +434,7 @@ class SelectionProblem:
             avail[inc] = False
             for i in inc:
                 avail[indices[indptr[i] : indptr[i + 1]]] = False
-            found = _independent_set(indptr, indices, avail, self.k - inc.size)
+            found = independent_set(indptr, indices, avail, self.k - inc.size)
             if found is not None:
                 found = np.sort(np.concatenate([inc, found]).astype(np.int64))
         if not inc.size and not exc.size:
@@ -794,146 +535,30 @@ class SelectionProblem:
         )
 
 
-@dataclass(frozen=True, eq=False)
-class ProblemGeometry:
-    """Where a :class:`SelectionProblem`'s table came from (made by :meth:`~SelectionProblem.from_contacts`).
-
-    Attributes
-    ----------
-    directions : (n_directions, dim) float
-        Unit directions ``y_j`` (rows of the table).
-    bases : (n_candidates, dim, m) float
-        Normalised wrench bases ``A @ basis`` (column 0 the unit normal force).
-    raw_bases : (n_candidates, dim, m) float
-        The same before normalisation, torques about ``center_of_mass``.
-    transform : (dim, dim) float
-        The normalisation ``A`` (identity when ``normalized`` is False).
-    ellipsoid_center : (dim,) float
-        Raw centre ``c`` of the fitted ellipsoid ``{w : ||A (w - c)|| <= 1}`` (of the
-        disturbances, or of the contact normal wrenches when none are given; only the
-        former moves the disturbance centre).
-    center : (dim,) float
-        The disturbance centre ``x_c`` in normalised coordinates.
-    required_wrench : (dim,) float
-        The raw wrench the contacts must supply on average, ``-(c_d + w_g)``.
-    gravity_wrench : (dim,) float
-        The weight's wrench ``w_g`` (zeros without gravity).
-    friction : FrictionModel
-    contacts : ContactSet
-    face_ids : (n_candidates,) int
-    object_name : str or None
-    center_of_mass : (dim_space,) float
-    resolution : int or None
-        Grid resolution (None for explicit directions).
-    covering_angle : float or None
-        Rigorous covering angle of the grid (:func:`milpgrasp.covering_angle`).
-    lipschitz : float
-        An upper bound on ``max ||x - x_c||`` over the wrench set of *any* ``k``-subset
-        (``k`` and metric as built; :meth:`lipschitz_for` for others): the constant ``L``
-        of the certified interval ``[Q - L 2 sin(theta/2), Q]``.
-    radii : (n_candidates,) float
-        Per-candidate bound on ``max ||x||`` over its normalised wrench set.
-    normalized : bool
-    """
-
-    directions: np.ndarray
-    bases: np.ndarray
-    raw_bases: np.ndarray
-    transform: np.ndarray
-    ellipsoid_center: np.ndarray
-    center: np.ndarray
-    required_wrench: np.ndarray
-    gravity_wrench: np.ndarray
-    friction: object
-    contacts: object
-    face_ids: np.ndarray
-    object_name: object
-    center_of_mass: np.ndarray
-    resolution: object
-    covering_angle: object
-    lipschitz: float
-    radii: np.ndarray
-    normalized: bool = True
-
-    def lipschitz_for(self, k: int, metric: str = "qinf") -> float:
-        """The bound ``lipschitz`` for any `k`-subset under `metric`.
-
-        ``||x_c|| + sum`` (Q∞) or ``max`` (Q1) of the ``k`` largest per-candidate radii.
-        """
-        k = check_int(k, "k", low=1, high=len(self.radii))
-        metric = check_choice(metric, "metric", METRICS)
-        top = np.sort(self.radii)[::-1][:k]
-        return float(np.linalg.norm(self.center) + (top.sum() if metric == "qinf" else top[0]))
-
-    @property
-    def wrenches(self) -> np.ndarray:
-        """(n_candidates, dim) float: normalised wrenches of the unit normal forces."""
-        return self.bases[:, :, 0]
-
-    @property
-    def dim(self) -> int:
-        """Wrench-space dimension (3 planar, 6 spatial)."""
-        return self.bases.shape[1]
-
-
-def contact_wrench_bases(arms: np.ndarray, normals: np.ndarray, tangents: np.ndarray) -> np.ndarray:
-    """Raw wrench bases ``(n, dim, m_full)`` of contacts with lever arms `arms`.
-
-    Columns: the unit normal force, the unit tangential forces, and (spatial only) a unit
-    torsional moment about the normal, ``(0, n)``.
+def direction_rows(problem: SelectionProblem, directions: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Table rows of new directions for every candidate: ``(support, offset)`` ready to append.
 
     Parameters
     ----------
-    arms : (n, 2) or (n, 3) float
-        ``point - center_of_mass``.
-    normals : (n, space) float
-    tangents : (n, space - 1, space) float
+    problem : SelectionProblem
+        From :meth:`SelectionProblem.from_contacts`.
+    directions : (m, dim) float
+        Nonzero directions (normalised here).
+
+    Returns
+    -------
+    support : (m, n_candidates) float
+        ``friction.support(bases, y)``.
+    offset : (m,) float
+        ``y . x_c``.
     """
-    forces = np.concatenate([normals[:, None, :], tangents], axis=1)  # (n, c, space)
-    if arms.shape[1] == 2:
-        torque = arms[:, None, 0] * forces[:, :, 1] - arms[:, None, 1] * forces[:, :, 0]
-        wrench = np.concatenate([forces, torque[:, :, None]], axis=2)  # (n, c, 3)
-    else:
-        torque = np.cross(arms[:, None, :], forces)
-        wrench = np.concatenate([forces, torque], axis=2)  # (n, c, 6)
-        torsion = np.concatenate([np.zeros_like(normals), normals], axis=1)[:, None, :]
-        wrench = np.concatenate([wrench, torsion], axis=1)
-    return np.ascontiguousarray(wrench.transpose(0, 2, 1))
+    from .sphere import _directions_view
 
-
-def _ellipsoid(mve, points, name):
-    try:
-        return mve(points)
-    except ValueError as exc:
-        if name == "contacts":
-            raise ValueError(
-                "the normal wrenches of `contacts` do not span the wrench space, so they define no "
-                f"ellipsoid norm ({exc}); pass `disturbances` or normalize=False"
-            ) from None
-        raise ValueError(f"`disturbances` define no ellipsoid: {exc}") from None
-
-
-def table_bytes(n_directions: int, n_candidates: int, dim: int, friction: Any) -> int:
-    """Estimated peak bytes of building a support table: directions, table and work arrays."""
-    work = 1
-    if getattr(friction, "name", "") == "pyramid":
-        work = 2 * int(getattr(friction, "edges", 4))
-    elif getattr(friction, "name", "") != "frictionless":
-        work = 2 * friction.columns(dim)
-    return 8 * int(n_directions) * (int(n_candidates) * (1 + work) + 2 * dim)
-
-
-def _format_bytes(b):
-    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if b >= size:
-            return f"{b / size:.3g} {unit}"
-    return f"{b} bytes"
-
-
-def _check_memory(n_dirs, n_candidates, dim, friction, limit, what):
-    need = table_bytes(n_dirs, n_candidates, dim, friction)
-    if need > limit:
-        raise ValueError(
-            f"{what} needs about {_format_bytes(need)} for the support table of {n_candidates} candidates, "
-            f"above the limit of {_format_bytes(limit)} (`max_table_bytes`); use a smaller resolution"
-        )
+    if not isinstance(problem, SelectionProblem):
+        raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
+    geo = problem.geometry
+    if not isinstance(geo, ProblemGeometry):
+        raise ValueError("`problem` needs the geometry of SelectionProblem.from_contacts (this one is a bare table)")
+    dirs = np.array(_directions_view(as_float_array(directions, "directions", ndim=2), geo.dim))
+    # ProblemGeometry.friction is declared `object` (it holds a FrictionModel)
+    return geo.friction.support(geo.bases, dirs), dirs @ geo.center  # type: ignore[attr-defined]
