@@ -67,6 +67,7 @@ KERNEL_MODULES = {
     "milpgrasp.solvers._polish_kernel": ("swap polish", "milpgrasp.solvers._warm:polish"),
     "milpgrasp.oracle.kernels": ("facet scan", "milpgrasp.solvers._warm:facets"),
     "milpgrasp.solvers.dsearch.kernels": ("direction search", "milpgrasp.solvers._warm:dsearch"),
+    "milpgrasp.solvers._probe_kernel": ("descent of the true metric's cheap looks", "milpgrasp.solvers._warm:probe"),
 }
 #: The modules whose callers have no NumPy path (they wait for the compile, within their limits).
 _NO_NUMPY_PATH = ("milpgrasp.solvers.dsearch.kernels",)

@@ -166,7 +166,7 @@ def test_the_heuristic_loop_keeps_the_best_exactly_evaluated_set():
     loop.heuristic(None, {}, polish=True, starts=lazy._saturate_starts({}))
     assert loop.best is not None and loop.best[1].exact
     exact_values = []
-    for key, (upper, exact) in loop.known.items():
+    for key, (upper, _, exact, _) in loop.known.items():
         truth = true_quality(problem, list(key))
         slack = 1e-9 * max(1.0, abs(truth.margin))
         assert truth.margin <= upper + slack

@@ -24,10 +24,18 @@ from ..tolerances import TOL
 # the kernel modules the cheap looks call when they are compiled (milpgrasp._jit.available)
 _POLISH = "milpgrasp.solvers._polish_kernel"
 _FACETS = "milpgrasp.oracle.kernels"
+_DESCENT = "milpgrasp.solvers._probe_kernel"
 
 # search effort per look: starts (the set's weakest rows) and descent steps
 _STARTS = 12
 _STEPS = 30
+# the deep look, asked only when the quick one found nothing and the certified oracle would be
+# next (it costs a few tens of ms where an oracle call on a cone costs about a second): more of
+# the weakest rows, random directions (the violated region of a set whose table already knows
+# its weak directions is often far from its weakest rows) and longer descents
+DEEP_STARTS = 200
+DEEP_RANDOM = 128
+DEEP_STEPS = 60
 _FIRST_STEP = 0.2  # radians
 # two directions closer than this (radians) are one row
 _DISTINCT = 1e-3
@@ -114,8 +122,16 @@ class SetModel:
         return value - dirs @ self.center, grad - self.center
 
 
-def descend(model, starts, *, steps=_STEPS):
-    """Local minima of ``phi`` on the sphere from `starts` (m, dim): ``(directions, values)``."""
+def descend(model, starts, *, steps=_STEPS, compiled=None):
+    """Local minima of ``phi`` on the sphere from `starts` (m, dim): ``(directions, values)``.
+
+    `compiled` None: the compiled descent (:mod:`._probe_kernel`, start by start) once its
+    kernels are cached, the vectorised NumPy one below meanwhile; True or False forces a path.
+    """
+    if compiled is None:
+        compiled = model.supported and available(_DESCENT)
+    if compiled:
+        return _descend_compiled(model, starts, steps)
     y = starts / np.linalg.norm(starts, axis=1, keepdims=True)
     f, g = model.phi_grad(y)
     step = np.full(len(y), _FIRST_STEP)
@@ -139,7 +155,26 @@ def descend(model, starts, *, steps=_STEPS):
     return y, f
 
 
-def violated_directions(geometry, metric, selected, table_directions, values, *, count, extra_starts=None):
+def _descend_compiled(model, starts, steps):
+    from .._interrupt import import_deferred
+
+    kernel = import_deferred(_DESCENT)
+    starts = np.array(starts, dtype=np.float64, order="C")
+    n, dim = starts.shape
+    cone = model.gens is None
+    width = model.bases.shape[2] if cone else model.gens.shape[1]
+    k = model.bases.shape[0]
+    scales = np.array(model.scales if cone else np.zeros(1), dtype=np.float64)
+    dirs = np.empty((n, dim))
+    values = np.empty(n)
+    kernel.descend(starts, np.ascontiguousarray(model.flat, dtype=np.float64), k, width, cone, scales,
+                   model.metric == "q1", np.ascontiguousarray(model.center, dtype=np.float64), int(steps),
+                   float(_FIRST_STEP), float(TOL.zero), dirs, values)
+    return dirs, values
+
+
+def violated_directions(geometry, metric, selected, table_directions, values, *, count, extra_starts=None,
+                        n_starts=_STARTS, steps=_STEPS, random_starts=0, rng=None):
     """Unit directions where `selected` is below its table margin, the worst first, or None.
 
     Parameters
@@ -155,6 +190,14 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         At most this many directions.
     extra_starts : (s, dim) float, optional
         Further starting directions (e.g. where the oracle found other sets weakest).
+    n_starts : int, default 12
+        Descents from this many of the set's weakest rows.
+    steps : int, default 30
+        Descent steps from each start.
+    random_starts : int, default 0
+        Further descents from this many uniformly random directions (drawn from `rng`).
+    rng : numpy.random.Generator, optional
+        The random directions' source (required when `random_starts` > 0).
 
     Returns
     -------
@@ -167,12 +210,14 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         return None
     margin = float(values.min())
     limit = margin - TOL.bound * max(1.0, abs(margin))
-    n = min(_STARTS, len(values))
+    n = min(int(n_starts), len(values))
     weakest = np.argpartition(values, n - 1)[:n] if n < len(values) else np.arange(len(values))
     starts = [np.array(table_directions[weakest], dtype=np.float64)]
     if extra_starts is not None and len(extra_starts):
         starts.append(np.asarray(extra_starts, dtype=np.float64))
-    dirs, _ = descend(model, np.vstack(starts))
+    if random_starts:
+        starts.append(rng.standard_normal((int(random_starts), starts[0].shape[1])))
+    dirs, _ = descend(model, np.vstack(starts), steps=steps)
     phi = model.phi(dirs)  # the rows' own arithmetic
     order = np.argsort(phi)
     keep = []

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["polish", "facets", "dsearch"]
+__all__ = ["polish", "facets", "dsearch", "probe"]
 
 
 def _table(rng, n_rows=6, n_candidates=5, k=2):
@@ -51,3 +51,22 @@ def dsearch():
     from .dsearch import loader
 
     loader.wait()
+
+
+def probe():
+    """The cheap looks' compiled descent of ``phi``, through its wrapper (cones and polytopes, both
+    metrics: one specialisation)."""
+    from ._probe import _descend_compiled
+
+    rng = np.random.default_rng(0)
+    dim, k, m = 3, 2, 3
+    bases = rng.normal(size=(k, dim, m))
+    flat = np.ascontiguousarray(bases.transpose(0, 2, 1).reshape(-1, dim).T)
+    for metric in ("qinf", "q1"):
+        cone = SimpleNamespace(gens=None, bases=bases, scales=np.full(m - 1, 0.5), flat=flat, center=np.zeros(dim),
+                               metric=metric)
+        _descend_compiled(cone, rng.normal(size=(2, dim)), 2)
+        gens = rng.normal(size=(k, 4, dim))
+        poly = SimpleNamespace(gens=gens, bases=bases, scales=None, flat=np.ascontiguousarray(gens.reshape(-1, dim).T),
+                               center=np.zeros(dim), metric=metric)
+        _descend_compiled(poly, rng.normal(size=(2, dim)), 2)

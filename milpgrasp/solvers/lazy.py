@@ -73,6 +73,9 @@ REL_TOL = 1e-3
 # weak directions of similar sets are near each other, and the table's weakest rows may miss them)
 _ORACLE_STARTS = 24
 
+# a set the oracle has not looked at: see _Loop.known
+_UNKNOWN = (math.inf, -math.inf, False, False)
+
 # rows added per round: the worst directions of the round's set
 _ROWS_PER_ROUND = 8
 # heuristics stop after this many rounds even if the set's table value is still above its truth
@@ -138,12 +141,15 @@ class _Loop:
         self.cheap_cuts = 0  # rounds whose rows came from the local searches, not the oracle
         self.limited_looks = 0  # heuristic looks whose bracket the budget cut short
         self.oracle_dirs = []  # the worst directions the oracle found, extra starts of the cheap look
-        # what the oracle has shown of each set it looked at: the smallest upper end of its true
-        # value, and whether that is its exact value (a set's truth does not depend on the table)
+        # what the oracle has shown of each set it looked at (a set's truth does not depend on the
+        # table): the smallest upper end and the largest certified lower end of its true value over
+        # the looks, whether one was exact, and whether an effort limit cut one short
         self.known = {}
         self._scale = (0, 1.0)  # (rows read, max(1, |entry|) over them): see table_scale
         self.ctrl_c = None  # the Sticky catcher of the loop (`expired` raises what it remembers)
         self.rel_tol = REL_TOL  # the cones' bracket width asked of the oracle (tightened by `exact`)
+        self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
+        self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
 
     def remaining(self):
         return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
@@ -173,8 +179,9 @@ class _Loop:
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
         key = tuple(int(i) for i in selected)
-        upper, exact = self.known.get(key, (math.inf, False))
-        self.known[key] = (min(upper, float(truth.upper)), exact or self.complete(truth))
+        upper, lower, exact, limited = self.known.get(key, _UNKNOWN)
+        self.known[key] = (min(upper, float(truth.upper)), max(lower, float(truth.lower)), exact or bool(truth.exact),
+                           limited or bool(truth.limited))
         # by certified lower end; on a tie (e.g. two brackets an effort limit left at the same
         # floor) the higher upper end
         if self.best is None or (truth.lower, truth.upper) > (self.best[1].lower, self.best[1].upper):
@@ -191,8 +198,8 @@ class _Loop:
         certifies nothing above 0, the incumbent gets one more try with four times `budget`.
         """
         selected, truth = self.best
-        rivals = sorted(((upper, key) for key, (upper, complete) in self.known.items()
-                         if not complete and upper > truth.lower and key != tuple(int(i) for i in selected)),
+        rivals = sorted(((known[0], key) for key, known in self.known.items()
+                         if not self.known_complete(known) and known[0] > truth.lower and key != tuple(int(i) for i in selected)),
                         reverse=True)[:2]
         todo = ([] if self.complete(truth) else [np.asarray(selected)]) + [np.array(key) for _, key in rivals]
         for n, sel in enumerate(todo):
@@ -225,29 +232,47 @@ class _Loop:
     def complete(self, truth):
         """Whether `truth` is what the loop asks of the oracle: exact (polytopes), or for cones a
         bracket within the loop's `rel_tol` (not one an effort limit cut short)."""
-        if truth.exact:
-            return True
-        if self.problem.geometry.friction.polyhedral or not math.isfinite(truth.lower):
-            return False
-        return truth.upper - truth.lower <= self.rel_tol * abs(truth.upper) + TOL.bound * max(1.0, abs(truth.upper))
+        return self.known_complete((truth.upper, truth.lower, truth.exact, truth.limited))
 
-    def threshold_truth(self, selected, values, budget):
+    def known_complete(self, known, rel_tol=None):
+        """:meth:`complete` of a record of :attr:`known` ``(upper, lower, exact, limited)``, to
+        `rel_tol` (default the loop's)."""
+        upper, lower, exact, _ = known
+        if exact:
+            return True
+        if self.problem.geometry.friction.polyhedral or not math.isfinite(lower):
+            return False
+        tol = self.rel_tol if rel_tol is None else rel_tol
+        return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
+
+    def threshold_truth(self, selected, values, budget, *, table=None, tight=True):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.facets.separate`).
 
-        `values` are the set's rows on `current`. Only facets below the set's table margin
-        are examined; the scan stops early once the set is shown not to beat the incumbent
-        (its value is then only bounded, and :meth:`keep` passes it over, as it would the
-        exact value). For the other wrench-set models this is :meth:`truth` (with `budget`).
+        `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
+        is examined, and the search stops early once the set is shown not to beat the
+        incumbent (its value is then only bounded above, ``lower = -inf``, and :meth:`keep`
+        passes it over, as it would the exact value). Every wrench-set model goes through
+        `separate` (which answers by :func:`milpgrasp.true_quality` where it has no
+        thresholded search). Cones: its bracket is the oracle's default width (:data:`REL_TOL`);
+        an exact method's proof asks a narrower one (`rel_tol`), so with `tight` a converged
+        set whose bracket is wider than that is asked again by :meth:`truth` (within what is
+        left of `budget`).
         """
         from ..oracle.facets import separate
 
-        if not self.problem.geometry.friction.polyhedral:
-            return self.truth(selected, budget)
+        started = time.perf_counter()
         j = int(np.argmin(values))
         stop_below = self.best[1].lower if self.best is not None else -np.inf
-        return separate(self.problem, selected, threshold=float(values[j]),
-                        direction=self.current.geometry.directions[j], stop_below=stop_below,
-                        count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        truth = separate(self.problem, selected, threshold=float(values[j]),
+                         direction=(self.current if table is None else table).geometry.directions[j],
+                         stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
+                and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
+            left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
+            tight = self.truth(selected, left)
+            if tight.upper - tight.lower < truth.upper - truth.lower:
+                truth = tight
+        return truth
 
     def look(self, selected, budget, table_margin=None):
         """Evaluate `selected`, keep it if best, grow the table; True when it has converged.
@@ -258,7 +283,8 @@ class _Loop:
         if table_margin is None:
             values = _table_values(self.current, selected)
             table_margin = float(values.min())
-            upper, exact = self.known.get(tuple(int(i) for i in selected), (math.inf, False))
+            known = self.known.get(tuple(int(i) for i in selected), _UNKNOWN)
+            upper, exact = known[0], self.known_complete(known)
             if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
                 return True  # its exact value is known (and kept or passed over) and the table has it
             self.rounds += 1
@@ -266,7 +292,7 @@ class _Loop:
         else:
             self.rounds += 1
             truth = self.truth(selected, budget)
-        if budget is not None and not self.complete(truth):
+        if budget is not None and truth.limited:
             self.limited_looks += 1
         self.oracle_dirs.extend(truth.directions[:2])
         self.keep(selected, truth)
@@ -307,28 +333,74 @@ class _Loop:
         they find nothing is the full oracle asked (it is the one that may declare
         convergence).
         """
-        dirs = self.probe(self.current, selected)
+        return self._cut(self.probe(self.current, selected))
+
+    def deep_cut(self, selected):
+        """:meth:`local_cut` by the deep look (:meth:`probe`), asked right before the oracle."""
+        return self._cut(self.probe(self.current, selected, deep=True))
+
+    def _cut(self, dirs):
         if dirs is None:
             return False
         self.current = self.current.with_directions(dirs)
         return True
 
-    def probe(self, table, selected):
-        """The cheap searches of :meth:`local_cut` on `table`: directions that cut `selected`, or None."""
+    def probe(self, table, selected, deep=False):
+        """The cheap searches of :meth:`local_cut` on `table`: directions that cut `selected`, or None.
+
+        The quick look between two polish steps: facets near the weakest rows (polytopes),
+        then short descents of ``phi`` from the set's few weakest rows and the oracle's last
+        worst directions. `deep` (asked only when the certified oracle would be next, i.e.
+        after a quick look found nothing): the descents from many more weakest rows and from
+        random directions (:data:`._probe.DEEP_STARTS`); a cut it finds saves an oracle call.
+        """
         if not self.cheap(selected):
             return None
-        dirs = _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
-        if dirs is None:
-            from ._probe import violated_directions
+        from ._probe import DEEP_RANDOM, DEEP_STARTS, DEEP_STEPS, violated_directions
 
+        dirs = None if deep else _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
+        if dirs is None:
             values = _table_values(table, selected)
+            effort = dict(n_starts=DEEP_STARTS, steps=DEEP_STEPS, random_starts=DEEP_RANDOM, rng=self.rng) if deep else {}
             dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
                                        table.geometry.directions, values, count=_ROWS_PER_ROUND,
-                                       extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None)
+                                       extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None,
+                                       **effort)
         if dirs is not None:
             self.rounds += 1
             self.cheap_cuts += 1
+            self.deep_cuts += deep
         return dirs
+
+    def settled(self, selected, table=None, *, limited=False, rel_tol=None):
+        """Whether `table` (default `current`) already holds a row as low as the lowest value
+        the oracle found for `selected`, and that value is exact (or a bracket complete to
+        `rel_tol`, default the loop's), so no look can cut the set further; with `limited`,
+        also when an effort limit cut a look at it short (another look of the same effort
+        would most likely add nothing: the heuristic leaves such a set to the final effort,
+        :meth:`settle`)."""
+        known = self.known.get(tuple(int(i) for i in selected), _UNKNOWN)
+        if not (self.known_complete(known, rel_tol) or (limited and known[3])):
+            return False
+        upper = known[0]
+        margin = float(_table_values(self.current if table is None else table, selected).min())
+        return margin <= upper + TOL.bound * max(1.0, abs(upper))
+
+    def advance(self, selected, polish):
+        """One heuristic round's looks at `selected`; True when the heuristic goes on (rows were added).
+
+        The quick look (:meth:`local_cut`); when it finds nothing, the set is done if it cannot
+        beat the incumbent (:meth:`passed_over`, with `polish`) or its value is known
+        (:meth:`settled`); otherwise the deep look, and only when that finds nothing too the
+        oracle (:meth:`look`).
+        """
+        if self.local_cut(selected):
+            return True
+        if (polish and self.passed_over(selected)) or self.settled(selected, limited=True):
+            return False
+        if self.deep_cut(selected):
+            return True
+        return not self.look(selected, _HEURISTIC_ORACLE_BUDGET)
 
     def table_scale(self):
         """``max(1, |entry|)`` over `current` (the polish's tolerance scale), kept up to date
@@ -381,8 +453,7 @@ class _Loop:
             if polish:
                 selected = polished(selected)
             rounds = 0
-            while self.local_cut(selected) or not ((polish and self.passed_over(selected))
-                                                   or self.look(selected, _HEURISTIC_ORACLE_BUDGET)):
+            while self.advance(selected, polish):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
@@ -405,19 +476,40 @@ class _Loop:
     def separator(self):
         """``separate(selected)`` for methods that add rows inside their own search.
 
-        The exact oracle's worst directions of `selected` as ``(rows, offsets)``, or None
-        when the set's value on the method's table is its true value. The method's table
-        is the current one plus every row handed out so far, which this keeps in step.
+        Directions where `selected` is below its value on the method's table, as ``(rows,
+        offsets)``, or None when that value is its true value (cones: lies in its bracket) or
+        cannot matter: it is at most the certified lower end of the incumbent, so the set
+        could not become the method's incumbent whatever its true value (the direction search
+        rejects a set whose value does not beat its incumbent's table value, which is at
+        least that lower end; its second process sends the sets of its own, lower levels).
+        The method's proven bound is over its table, which holds valid rows only, so it
+        stays a proof. The method's table is the current one plus every row handed out so
+        far, which this keeps in step.
+
+        The rows come from the cheap looks when they find any (:meth:`probe`, quick then
+        deep), else from the oracle, thresholded at the set's table value and stopped once
+        the set is shown below the incumbent (:meth:`threshold_truth`); cones are bracketed
+        to :data:`REL_TOL` here, and the final set of the method to the proof's width
+        (:meth:`exact`).
         """
         table = [self.current]
 
         def separate(selected):
             sel = np.sort(np.asarray(selected, dtype=np.intp))
+            values = _table_values(table[0], sel)
+            margin = float(values.min())
+            if self.best is not None and margin <= self.best[1].lower + TOL.bound * max(1.0, abs(margin)):
+                return None  # cannot beat the incumbent's certified value: not worth an oracle call
+            if self.settled(sel, table[0], rel_tol=REL_TOL):
+                return None
             dirs = self.probe(table[0], sel)
             if dirs is None:
-                truth = self.truth(sel, None)
+                dirs = self.probe(table[0], sel, deep=True)
+            if dirs is None:
+                self.rounds += 1
+                truth = self.threshold_truth(sel, values, None, table=table[0], tight=False)
                 self.keep(sel, truth)
-                if _converged(table[0].margin(sel), truth) or not truth.directions.size:
+                if _converged(margin, truth) or not truth.directions.size:
                     return None
                 dirs = truth.directions
             grown = table[0].with_directions(dirs)
@@ -466,7 +558,8 @@ class _Loop:
             self.nodes += res.nodes
             if res.bound is not None:
                 self.bound = min(self.bound, res.bound)
-            if not lazy_rows and self.local_cut(res.selected):
+            if not lazy_rows and (self.local_cut(res.selected)
+                                  or (not self.settled(res.selected) and self.deep_cut(res.selected))):
                 converged = False  # cheap rows cut the set: solve again before asking the oracle
             else:
                 converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
