@@ -31,7 +31,21 @@ Cheap looks (every model but small frictionless sets, whose facet scan is as che
 the oracle, a local descent of the exact ``phi`` on the sphere from the set's weakest rows
 (:mod:`._probe`) looks for any direction below the set's table margin; its directions are
 valid rows, and the oracle is asked only when it finds none (it alone may declare a set
-converged, and only its values rank the incumbents).
+converged, and only its values rank the incumbents). When that quick look finds nothing, a
+deep one (many more of the weakest rows, random starts, longer descents; compiled) comes
+first: a set whose table already knows its weak directions is often violated far from its
+weakest rows, and the deep look costs tens of milliseconds where a cone's oracle call costs
+about a second. So the certified oracle is asked, in practice, only of sets that have
+converged on the table (and could still beat the incumbent: :meth:`_Loop.passed_over`).
+
+Oracle economy: every model's look goes through the thresholded
+:func:`milpgrasp.oracle.facets.separate` (stopped once the set is shown below the incumbent);
+a set whose look an effort limit cut short is not asked again at the same effort during the
+polish (the final effort, :meth:`_Loop.settle`, decides between such sets); inside an exact
+method's search (:meth:`_Loop.separator`) a set whose table value is at most the incumbent's
+certified lower end, or whose value the oracle has already given, costs no oracle call, and
+cones are bracketed to :data:`REL_TOL` there (only the method's final set to the proof's
+width).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.facets.separate`): the compiled scan
@@ -57,21 +71,20 @@ from .._validation import check_choice
 from ..result import Status, gap_closed, make_result, relative_gap, table_results
 from ..tolerances import TOL
 from ._probe import _near_facets, _table_values
+from ._lazy_exact import REL_TOL, ExactRounds, _converged, exact_rel_tol
 
 __all__ = ["DIRECTIONS", "REL_TOL", "choose_directions", "exact_rel_tol", "solve_true_metric"]
 
 #: Values of ``solve(..., directions=...)``.
 DIRECTIONS = ("true", "grid")
 
-#: Relative width of the certified bracket the loop asks of the oracle for cones (Coulomb, soft
-#: finger): a set is converged when its table value lies inside it, and the reported quality is
-#: its lower end. Exact methods ask the final bracket of their set to half their gap when that
-#: is narrower (a proof needs ``bound - lower`` within the gap).
-REL_TOL = 1e-3
-
 # the cheap look also starts from the last directions where the oracle found sets weakest (the
 # weak directions of similar sets are near each other, and the table's weakest rows may miss them)
 _ORACLE_STARTS = 24
+
+# with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
+# certified value is not worth an oracle call: it could beat the incumbent by at most this much
+_NEAR_TIE = 5e-3
 
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
@@ -118,12 +131,7 @@ def _defaults(func):
     return {n: p.default for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
-def _converged(table_margin, truth):
-    """The set's table value equals its true value (for a bracket: lies inside it)."""
-    return table_margin <= truth.upper + TOL.bound * max(1.0, abs(truth.upper))
-
-
-class _Loop:
+class _Loop(ExactRounds):
     """The state of one true-metric solve: the grown table, the incumbent, the bound."""
 
     def __init__(self, problem, start, time_limit):
@@ -419,10 +427,19 @@ class _Loop:
         """True when the full oracle is not worth asking about `selected`: the cheap searches
         apply (:meth:`cheap`; :meth:`local_cut` found nothing) and the set's table value is at
         most the incumbent's certified true value, so its exact value could not change the
-        incumbent; the scan would only say whether to go on polishing it."""
+        incumbent; the scan would only say whether to go on polishing it.
+
+        With friction the oracle costs far more (a cone's or a large pyramid's certified
+        bracket, about a second), and a set whose table value is within :data:`_NEAR_TIE` of
+        the incumbent's certified value could beat it by at most that much: it is passed over
+        too (a heuristic's economy; the incumbent stays a set with a certified value).
+        """
         if self.best is None or not self.cheap(selected):
             return False
-        return float(_table_values(self.current, selected).min()) <= self.best[1].lower
+        lower = self.best[1].lower
+        if self.problem.geometry.friction.name != "frictionless":
+            lower += _NEAR_TIE * abs(lower)
+        return float(_table_values(self.current, selected).min()) <= lower
 
     def heuristic(self, first, options, *, polish, starts=None):
         """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
@@ -472,108 +489,6 @@ class _Loop:
         if self.best is None:  # only cheap cuts so far: the answer still needs its true value
             self.look(selected, _HEURISTIC_ORACLE_BUDGET)
         return note
-
-    def separator(self):
-        """``separate(selected)`` for methods that add rows inside their own search.
-
-        Directions where `selected` is below its value on the method's table, as ``(rows,
-        offsets)``, or None when that value is its true value (cones: lies in its bracket) or
-        cannot matter: it is at most the certified lower end of the incumbent, so the set
-        could not become the method's incumbent whatever its true value (the direction search
-        rejects a set whose value does not beat its incumbent's table value, which is at
-        least that lower end; its second process sends the sets of its own, lower levels).
-        The method's proven bound is over its table, which holds valid rows only, so it
-        stays a proof. The method's table is the current one plus every row handed out so
-        far, which this keeps in step.
-
-        The rows come from the cheap looks when they find any (:meth:`probe`, quick then
-        deep), else from the oracle, thresholded at the set's table value and stopped once
-        the set is shown below the incumbent (:meth:`threshold_truth`); cones are bracketed
-        to :data:`REL_TOL` here, and the final set of the method to the proof's width
-        (:meth:`exact`).
-        """
-        table = [self.current]
-
-        def separate(selected):
-            sel = np.sort(np.asarray(selected, dtype=np.intp))
-            values = _table_values(table[0], sel)
-            margin = float(values.min())
-            if self.best is not None and margin <= self.best[1].lower + TOL.bound * max(1.0, abs(margin)):
-                return None  # cannot beat the incumbent's certified value: not worth an oracle call
-            if self.settled(sel, table[0], rel_tol=REL_TOL):
-                return None
-            dirs = self.probe(table[0], sel)
-            if dirs is None:
-                dirs = self.probe(table[0], sel, deep=True)
-            if dirs is None:
-                self.rounds += 1
-                truth = self.threshold_truth(sel, values, None, table=table[0], tight=False)
-                self.keep(sel, truth)
-                if _converged(margin, truth) or not truth.directions.size:
-                    return None
-                dirs = truth.directions
-            grown = table[0].with_directions(dirs)
-            rows = grown.support[table[0].n_directions:]
-            offsets = grown.offset[table[0].n_directions:]
-            table[0] = self.current = grown  # a superset of `current`: the later rounds keep the rows
-            return rows, offsets
-
-        return separate
-
-    def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
-        """Rounds of an exact method until its set's table value is its true value, or a limit.
-
-        A method that takes `separate` (``dsearch``) adds the rows inside its own search
-        and starts from the incumbent so far; one round then suffices.
-
-        Cones: the proof is ``bound - lower <= gap``, with ``bound - lower`` at most the table's
-        gap (bound over the set's table value) plus the bracket's width (the converged set's
-        table value is at most the bracket's upper end). Each gets half of the gap: the
-        method runs with half of `rel_gap` and `abs_gap`, and the oracle brackets to half
-        of `rel_gap` (:func:`exact_rel_tol`).
-        """
-        cone = not self.problem.geometry.friction.polyhedral
-        if cone:
-            self.rel_tol = exact_rel_tol(rel_gap)
-        while True:
-            round_options = dict(options)
-            if cone:
-                if "rel_gap" in accepted:
-                    round_options["rel_gap"] = 0.5 * rel_gap
-                if "abs_gap" in accepted:
-                    round_options["abs_gap"] = 0.5 * abs_gap
-            if self.deadline is not None and "time_limit" in accepted:
-                round_options["time_limit"] = self.remaining()
-            if node_limit is not None and "node_limit" in accepted:
-                round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
-            lazy_rows = "separate" in accepted
-            if lazy_rows:
-                round_options["separate"] = self.separator()
-                if "incumbent" in accepted and self.best is not None and "incumbent" not in options:
-                    round_options["incumbent"] = self.best[0]
-            with table_results():
-                res = func(self.current, **round_options)
-            self.last_message = res.message
-            self.exact_rounds += 1
-            self.nodes += res.nodes
-            if res.bound is not None:
-                self.bound = min(self.bound, res.bound)
-            if not lazy_rows and (self.local_cut(res.selected)
-                                  or (not self.settled(res.selected) and self.deep_cut(res.selected))):
-                converged = False  # cheap rows cut the set: solve again before asking the oracle
-            else:
-                converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
-            if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED,
-                                           Status.MEMORY_LIMIT):
-                return res.status, converged
-            if self.expired():
-                return Status.TIME_LIMIT, False
-
-
-def exact_rel_tol(rel_gap):
-    """The cones' bracket width an exact method's proof asks of the oracle: half of `rel_gap`
-    (see :meth:`_Loop.exact`), at most :data:`REL_TOL` and at least ``1e-6``."""
-    return max(min(REL_TOL, 0.5 * float(rel_gap)), 1e-6)
 
 
 def _saturate_starts(options):

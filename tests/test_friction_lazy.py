@@ -1,0 +1,133 @@
+"""The true-metric loop's cheap looks and oracle economy with friction (solvers/lazy.py, _probe.py).
+
+Independent references: the oracle's certified brackets (no direction a look finds may lie
+below a certified lower end; a look's rows must be the model's exact support values), the
+NumPy descent against the compiled one, and dense random sampling.
+"""
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+
+import milpgrasp as mg
+from milpgrasp.oracle import direction_rows, true_quality
+from milpgrasp.solvers import _probe, lazy
+from milpgrasp.tolerances import TOL
+
+FRICTIONS = {
+    "coulomb": lambda: mg.Coulomb(0.5),
+    "soft": lambda: mg.SoftFinger(0.5, 0.1),
+    "pyramid": lambda: mg.PyramidFriction(0.5, 4),
+}
+
+
+def _spatial(friction, k=3, n=10, metric="qinf"):
+    return mg.problem_from_model("gun", k=k, n_candidates=n, friction=friction, resolution=2, seed=1, metric=metric)
+
+
+def _grid_best(problem):
+    """The grid optimum (brute force on the table): a force-closure set the grid over-estimates."""
+    return np.array(max(itertools.combinations(range(problem.n_candidates), problem.k), key=problem.margin))
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+@pytest.mark.parametrize("name", list(FRICTIONS))
+def test_the_compiled_descent_follows_the_numpy_one(name, metric):
+    problem = _spatial(FRICTIONS[name](), metric=metric)
+    model = _probe.SetModel(problem.geometry, _grid_best(problem), metric)
+    starts = np.random.default_rng(3).standard_normal((16, problem.geometry.dim))
+    d0, f0 = _probe.descend(model, starts.copy(), steps=20, compiled=False)
+    d1, f1 = _probe.descend(model, starts.copy(), steps=20, compiled=True)
+    np.testing.assert_allclose(f1, f0, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(d1, d0, rtol=0, atol=1e-6)
+    # the closed-form value is the model's support function, the one the table rows use
+    np.testing.assert_allclose(f1, model.phi(d1), rtol=0, atol=1e-10)
+    assert np.all(f1 <= model.phi(starts / np.linalg.norm(starts, axis=1, keepdims=True)) + 1e-12)  # a descent
+
+
+@pytest.mark.parametrize("name", list(FRICTIONS))
+def test_the_deep_look_finds_valid_cuts_never_below_the_certified_value(name):
+    problem = _spatial(FRICTIONS[name]())
+    geo = problem.geometry
+    sel = _grid_best(problem)
+    values = problem.values(sel)
+    margin = float(values.min())
+    truth = true_quality(problem, sel)
+    assert truth.upper < margin - 1e-6  # the coarse grid over-estimates the set: there is a cut to find
+    dirs = _probe.violated_directions(geo, problem.metric, sel, geo.directions, values, count=8,
+                                      n_starts=_probe.DEEP_STARTS, steps=_probe.DEEP_STEPS,
+                                      random_starts=_probe.DEEP_RANDOM, rng=np.random.default_rng(0))
+    assert dirs is not None and 1 <= len(dirs) <= 8
+    support, offset = direction_rows(problem, dirs)
+    row_values = support[:, sel].sum(axis=1) - offset
+    assert np.all(row_values < margin - TOL.bound * max(1.0, abs(margin)))  # each a valid cut of the set
+    assert np.all(row_values >= truth.lower - 1e-9)  # and none below the certified lower end
+
+
+def test_the_separator_spends_no_oracle_call_on_sets_that_cannot_matter(monkeypatch):
+    """Inside an exact method's search: a set whose table value is at most the incumbent's certified
+    lower end, and the converged incumbent itself, are answered without the oracle; a set
+    above it gets rows that are the exact support values, each cutting it."""
+    import milpgrasp.oracle as oracle
+    import milpgrasp.oracle.facets as facets
+
+    problem = _spatial(mg.Coulomb(0.5), k=3, n=10)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.heuristic(None, {}, polish=True, starts=lazy._saturate_starts({}))
+    best, truth = loop.best
+    assert loop.complete(truth)
+    calls = []
+    for module, name in ((oracle, "true_quality"), (facets, "separate")):
+        func = getattr(module, name)
+        monkeypatch.setattr(module, name, lambda *a, _f=func, **kw: calls.append(1) or _f(*a, **kw))
+    separate = loop.separator()
+    table = loop.current
+    sets = sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=table.margin)
+    low = np.array(sets[0])
+    assert table.margin(low) <= truth.lower
+    assert separate(low) is None and separate(best) is None and not calls
+    # a set above the incumbent on the table: rows that cut it (the exact support), or its value is in its bracket
+    high = np.array(sets[-1])
+    margin = table.margin(high)
+    assert margin > truth.lower
+    out = separate(high)
+    if out is None:
+        t = true_quality(problem, high)
+        assert margin <= t.upper + TOL.bound * max(1.0, abs(t.upper))
+    else:
+        rows, offsets = out
+        support, offset = direction_rows(problem, loop.current.geometry.directions[table.n_directions:])
+        np.testing.assert_array_equal(rows, support)
+        np.testing.assert_array_equal(offsets, offset)
+        assert np.all(rows[:, high].sum(axis=1) - offsets < margin)
+
+
+def test_a_look_cut_short_by_its_effort_limit_is_left_to_the_final_effort():
+    problem = _spatial(mg.Coulomb(0.5), k=3, n=10)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    sel = _grid_best(problem)
+    short = true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
+    assert short.limited
+    loop.keep(sel, short)
+    loop.current = loop.current.with_directions(short.directions)
+    assert not loop.settled(sel) and loop.settled(sel, limited=True)
+    # the final effort brackets it properly, and the lower end stays certified
+    loop.settle(None)
+    final = loop.best[1]
+    assert loop.complete(final) and not final.limited
+    sampled = np.random.default_rng(0).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    assert final.lower <= float((support[:, sel].sum(axis=1) - offset).min()) + 1e-9
+
+
+@pytest.mark.parametrize("name", list(FRICTIONS))
+def test_the_default_solve_with_friction_is_certified_and_below_a_dense_sample(name):
+    problem = _spatial(FRICTIONS[name](), k=3, n=12)
+    res = mg.solve(problem)
+    assert res.objective == "true"
+    assert res.margin_upper - res.margin <= lazy.REL_TOL * abs(res.margin_upper) + 1e-9
+    sampled = np.random.default_rng(1).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    assert res.margin <= float((support[:, res.selected].sum(axis=1) - offset).min()) + 1e-9
