@@ -107,10 +107,12 @@ def _solve_row(problem, column, args):
     row = {}
     if column in ("default", "grid"):
         with _OracleClock() as clock:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = mg.solve(problem) if column == "default" else mg.solve(problem, directions="grid")
-            elapsed = time.perf_counter() - t0
-        row.update(oracle_times=clock.times)
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+        # CPU seconds of this process: on a loaded machine, close to what the solve takes idle (the
+        # heuristic's work is single-threaded)
+        row.update(oracle_times=clock.times, cpu=cpu)
     else:
         t0 = time.perf_counter()
         res = mg.solve(problem, EXACT_METHOD, time_limit=args.time_limit)
@@ -248,9 +250,10 @@ def report(done, instances, args):
                 exact_small[0] += er["optimal"]
                 exact_small[1] += 1
             detail.append([m, friction, k]
-                          + ([f"{dr['elapsed']:.2f}", f"{dr['lower']:.4f}", f"{_width(dr):.1e}",
+                          + ([f"{dr['elapsed']:.2f}", f"{dr['cpu']:.2f}" if "cpu" in dr else "-", f"{dr['lower']:.4f}",
+                              f"{_width(dr):.1e}",
                               f"{max(dr['oracle_times']) * 1e3:.0f}" if dr["oracle_times"] else "-"]
-                             if dr else ["-"] * 4)
+                             if dr else ["-"] * 5)
                           + ([f"{cols[1]['elapsed']:.2f}", f"{cols[1]['lower']:.4f}"] if cols[1] else ["-"] * 2)
                           + ([("proven " if er["optimal"] else f"gap {er['gap']:.2g} ") + f"{er['elapsed']:.0f} s",
                               f"{er['lower']:.4f}"] if er else ["-"] * 2)
@@ -260,6 +263,7 @@ def report(done, instances, args):
         per_friction.append([
             friction, len(d),
             _med([r["elapsed"] for r in d]), f"{max(r['elapsed'] for r in d):.2f}" if d else "-",
+            _med([r["cpu"] for r in d if "cpu" in r]),
             _med(otimes, "{:.0f}") if not otimes else f"{statistics.median(otimes) * 1e3:.0f}",
             f"{max(otimes) * 1e3:.0f}" if otimes else "-",
             f"{max(_width(r) for r in d):.1e}" if d else "-",
@@ -271,18 +275,24 @@ def report(done, instances, args):
         ])
     n = len(all_default)
     fast = sum(r["elapsed"] < 2.0 for r, _ in all_default)
+    with_cpu = [r for r, _ in all_default if "cpu" in r]
+    fast_cpu = sum(r["cpu"] < 2.0 for r in with_cpu)
     tight = sum(_width(r) <= 1e-3 + 1e-12 for r, _ in all_default)
     good = sum(s is not None and s >= 0.95 for _, s in all_default)
     targets = (
-        f"Targets (issue 25). Default solve, 100 candidates, k <= 8: under 2 s in {fast}/{n}, certified to 1e-3 in "
+        f"Targets (issue 25). Default solve, 100 candidates, k <= 8: under 2 s in {fast}/{n}"
+        + (f" (under 2 CPU s in {fast_cpu}/{len(with_cpu)}: CPU time {_med([r['cpu'] for r in with_cpu])} s "
+           f"median, its wall time on a loaded machine {_med([r['elapsed'] for r in with_cpu])} s)" if with_cpu else "")
+        + f", certified to 1e-3 in "
         f"{tight}/{n}, at least 95% of the best true value known in {good}/{n}. Default exact method ({EXACT_METHOD}, "
         f"true metric, {args.time_limit:g} s): {exact_small[0]}/{exact_small[1]} of the k <= 6 instances run proven."
     )
-    summary = table(["friction", "instances", "default median s", "default max s", "oracle median ms",
+    summary = table(["friction", "instances", "default median s", "default max s", "default median CPU s",
+                     "oracle median ms",
                      "oracle max ms", "widest bracket", "min share of best", "median share", "grid median s",
                      f"{EXACT_METHOD} proven", "Dex-Net hull ms", "certified Q1 ms",
                      "median (sampled - certified) / certified"], per_friction)
-    details = table(["model", "friction", "k", "default s", "default lower", "width", "oracle max ms", "grid s",
+    details = table(["model", "friction", "k", "default s", "default CPU s", "default lower", "width", "oracle max ms", "grid s",
                      "grid lower", f"{EXACT_METHOD}", f"{EXACT_METHOD} lower", "best known", "default / best"],
                     detail)
     return targets, summary, details
