@@ -359,11 +359,12 @@ class _Loop(ExactRounds):
         The quick look between two polish steps: facets near the weakest rows (polytopes),
         then short descents of ``phi`` from the set's few weakest rows and the oracle's last
         worst directions. `deep` (asked only when the certified oracle would be next, i.e.
-        after a quick look found nothing): the descents from many more weakest rows and from
-        random directions (:data:`._probe.DEEP_STARTS`); a cut it finds saves an oracle call.
+        after a quick look found nothing; with friction only): the descents from many more
+        weakest rows and from random directions (:data:`._probe.DEEP_STARTS`); a cut it finds
+        saves an oracle call.
         """
-        if not self.cheap(selected):
-            return None
+        if not self.cheap(selected) or (deep and self.problem.geometry.friction.name == "frictionless"):
+            return None  # (frictionless: the thresholded facet scan is itself cheap, no deep look before it)
         from ._probe import DEEP_RANDOM, DEEP_STARTS, DEEP_STEPS, violated_directions
 
         dirs = None if deep else _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
