@@ -8,7 +8,8 @@ final set's certified bracket to half of the method's gap (:func:`exact_rel_tol`
 
 import numpy as np
 
-from ..result import Status, table_results
+from ..report import table_results
+from ..result import Status
 from ..tolerances import TOL
 from ._probe import _table_values
 
