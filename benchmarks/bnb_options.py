@@ -1,6 +1,6 @@
 """Benchmark "bnb_options": what the branch-and-bound's speed options buy, measured.
 
-1. The persistent LP (:class:`milpgrasp.solvers._highs_lp.CardinalityLP`): the median time
+1. The persistent LP (:class:`milpgrasp.solvers.relax.CardinalityLP`): the median time
    of a HiGHS re-solve against the number of direction rows in the LP, with nothing
    changed and after one column-bound change (rows: the suite table of airplane, k = 7).
    The baseline is the 500-row LP, the ratio is baseline / time: why ``max_rows`` exists.
@@ -33,7 +33,7 @@ VARIANTS = (
 
 
 def bench_lp(problem):
-    from milpgrasp.solvers._highs_lp import CardinalityLP
+    from milpgrasp.solvers.relax import CardinalityLP
 
     n = problem.n_candidates
     rng = np.random.default_rng(0)

@@ -11,7 +11,7 @@ from bank import SEARCH, all_margins, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
-from milpgrasp.solvers._highs_lp import CardinalityLP
+from milpgrasp.solvers.relax import CardinalityLP
 from milpgrasp.solvers.bnb import (
     BAD,
     BnbOptions,
@@ -268,7 +268,7 @@ def test_row_deletion_happens_on_a_larger_table():
 def test_q1_virtual_rows_reproduce_the_metric(rng):
     """Q1 as Q∞ over rows (j, nu): the minimum over the virtual rows is the Q1 margin."""
     problem = random_table(9, n_directions=25, n_candidates=8, k=3, metric="q1", offset_scale=0.4)
-    rows = _Q1Rows(problem)
+    rows = _Q1Rows(problem.support, problem.offset)
     for _ in range(20):
         sel = rng.choice(8, size=3, replace=False)
         z = np.zeros(8)

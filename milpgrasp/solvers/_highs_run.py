@@ -1,7 +1,7 @@
 """The HiGHS runtime: quiet solver instances, the status table, runs under a clock and Ctrl-C.
 
 With ``solvers/_highs.py`` (the selection models as arrays, which re-exports these names)
-and ``solvers/_highs_lp.py``, the only users of :mod:`highspy`. Everything HiGHS reports is
+and ``solvers/relax/lp.py`` (the node LP of the exact searches), the only users of :mod:`highspy`. Everything HiGHS reports is
 translated here, through one table, :data:`STATUS_TABLE`, into
 :class:`milpgrasp.result.Status`; the raw HiGHS status is kept in the message.
 """

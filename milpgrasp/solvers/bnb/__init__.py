@@ -6,8 +6,8 @@ in Algorithm 3 (its children partition the node's k-sets for any order of its fr
 candidates). The package, one concept per module:
 
 - :mod:`.options`: :class:`BnbOptions`, every option named and checked once;
-- :mod:`.bounds`: the Lagrangian bounds of a node, its children and its fixings;
-- :mod:`.rows`: the row families of the two metrics and the pool of rows in the LP;
+- the LP relaxation (the LP, its rows, the Lagrangian bounds, the node-LP loop) is the
+  kit shared with method "dsearch", :mod:`milpgrasp.solvers.relax`;
 - :mod:`.branching`: the branching rules ``"strong"``, ``"lp"`` and ``"row"``;
 - :mod:`.node`: the node type; :mod:`.heuristics`: the incumbent heuristics;
 - :mod:`.search`: the search loop;
@@ -34,10 +34,10 @@ from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
 from .._memory import memory_safe
 from .._scale import scale_free
-from .bounds import child_bounds, forced_bounds, lagrangian_bound
+from ..relax import child_bounds, forced_bounds, lagrangian_bound
 from .node import BAD, FREE, GOOD  # noqa: F401  (re-exported: the tests build nodes)
 from .options import BnbOptions, public_fields
-from .rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
+from ..relax.rows import _Q1Rows  # noqa: F401  (re-exported for the tests)
 from .search import _Search
 from .stopping import CtrlC
 

@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ...tolerances import TOL
+from ..relax.node import lp_order
 from .node import BAD, FREE, GOOD
 
 __all__ = ["Branch", "Fixing", "LpOrder", "RowOrder", "StrongBranching", "branching_rule"]
@@ -51,27 +52,6 @@ class Fixing(NamedTuple):
 
     fix_in: np.ndarray
     fix_out: np.ndarray
-
-
-def lp_order(state, z, g, order):
-    """The paper's order (largest ``z`` first, ties by ``g``), or the inherited `order`
-    of a remainder, restricted to what is still free."""
-    if order is not None:
-        return order[state[order] == FREE]
-    fidx = np.flatnonzero(state == FREE)
-    if z is None:
-        return fidx
-    return fidx[np.lexsort((-g[fidx], -z[fidx]))]
-
-
-def lp_rounding(state, z, g, k):
-    """The LP point rounded to a k-set of the node (sorted indices): GOOD and, for the
-    ``r = k - |GOOD|`` still to choose, the first free candidates of :func:`lp_order`."""
-    good = np.flatnonzero(state == GOOD)
-    r = k - good.size
-    if r <= 0:
-        return good
-    return np.sort(np.concatenate([good, lp_order(state, z, g, None)[:r]]))
 
 
 class LpOrder:

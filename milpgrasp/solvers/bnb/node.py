@@ -6,7 +6,7 @@ import numpy as np
 
 __all__ = ["FREE", "GOOD", "BAD", "Node"]
 
-FREE, GOOD, BAD = 0, 1, 2
+from ..relax.node import BAD, FREE, GOOD  # the kit's state codes
 
 
 class Node(NamedTuple):

@@ -36,14 +36,13 @@ from ..._logging import get_logger, progress
 from ...result import Status, relative_gap
 from ...tolerances import TOL
 from .._memory import capped_by_trivial
-from .bounds import child_bounds, forced_bounds, lagrangian_bound
-from .branching import Fixing, branching_rule, lp_rounding
+from ..relax import RowPool, child_bounds, forced_bounds, lagrangian_bound, lp_rounding, solve_node
+from .branching import Fixing, branching_rule
 # the policy's constants stay importable from here (tests/test_hybrid.py)
 from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, HandoffPolicy  # noqa: F401
 from .heuristics import IncumbentHeuristics, integral_parts, margin_of
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
-from .rows import RowPool
 from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
@@ -77,7 +76,7 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
-        self.rows = RowPool(problem, options.max_rows)
+        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows)
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -274,31 +273,19 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         heapq.heappush(self.heap, (-node.bound, self.seq, node))
 
     def solve_node_lp(self, state, bound, current=False):
-        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned.
+        """Row-generated LP of a node (the kit's :func:`~..relax.solve_node`). Returns
+        (bound, z, g, lam_b, converged) or None if pruned.
 
-        With `current` (the node being processed, not a strong-branching child), every
-        round's bound also tightens ``current_bound``, so a stop inside a long row
-        generation keeps what it has proven.
+        Every round's LP point is rounded and offered (and polished when close to the
+        incumbent). With `current` (the node being processed, not a strong-branching
+        child), every round's bound also tightens ``current_bound``, so a stop inside a long
+        row generation keeps what it has proven.
         """
-        good = state == GOOD
-        free = state == FREE
-        r = self.k - int(good.sum())
-        lower = good.astype(np.float64)
-        upper = (state != BAD).astype(np.float64)
-        z = g = None
-        lam_b = 0.0
-        converged = False
-        for round_ in range(200):
-            self.checkpoint()
-            out = self.rows.solve(lower, upper) if round_ == 0 else self.rows.resolve()
-            if out is None:
-                break
-            sol, g, lam_b = out
-            z = sol.z
-            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+
+        def on_round(rnd):
             if current and self.current_bound is not None:
-                self.current_bound = min(self.current_bound, bound)
-            sel = lp_rounding(state, z, g, self.k)  # GOOD and the r free candidates of largest z
+                self.current_bound = min(self.current_bound, rnd.bound)
+            sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
             value = margin_of(self.support_t, self.offset, self.metric, sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
@@ -306,14 +293,15 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
                 if key not in self.polished:
                     self.polished.add(key)
                     self.polish(sel)
-            if self.prunable(bound):
-                return None
-            if self.rows.separate(z, sol.value, self.options.rows_per_round) == 0:
-                converged = True
-                break
-        if z is None:
+            return self.prunable(rnd.bound)
+
+        run = solve_node(self.rows, state, self.k, rows_per_round=self.options.rows_per_round, bound=bound,
+                         before_solve=self.checkpoint, on_round=on_round)
+        if run.ended:
+            return None
+        if run.last is None:
             return bound, None, None, 0.0, False
-        return bound, z, g, lam_b, converged
+        return run.last.bound, run.last.sol.z, run.last.g, run.last.lam_b, run.converged
 
     def settle(self, state):
         """Evaluate a node whose k-sets are few enough to list: a leaf (no choice left)
@@ -524,14 +512,11 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
         # initial rows: the tightest rows of the incumbent and of the uniform point
         n_rows = self.options.initial_rows
-        z0 = np.full(self.n, k / self.n)
-        v0 = self.rows.family.values(z0)
-        ids = [np.argsort(v0, kind="stable")[:n_rows]]
+        ids = [self.rows.tightest(np.full(self.n, k / self.n), n_rows)]
         if self.incumbent is not None:
             zi = np.zeros(self.n)
             zi[self.incumbent] = 1.0
-            vi = self.rows.family.values(zi)
-            ids.append(np.argsort(vi, kind="stable")[:n_rows])
+            ids.append(self.rows.tightest(zi, n_rows))
         self.rows.add(np.unique(np.concatenate(ids)))
         return root_bound
 

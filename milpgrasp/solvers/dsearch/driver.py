@@ -16,6 +16,7 @@ import numpy as np
 from ..._interrupt import Sticky
 from ..._logging import get_logger, progress
 from ...result import Status, gap_closed, table_results
+from ..relax import root_bound
 from .._memory import capped_by_trivial
 from .codes import EXHAUSTED, FOUND
 from . import loader
@@ -130,23 +131,20 @@ class Driver(ParallelRun):
 
         The level search proves nothing until a level is exhausted, and the bound of its
         unsearched part (top-r sums) is weak near the root; a search likely to hit its
-        limit spends about 0.3 s on the root LP of "bnb" (rows generated, Lagrangian
-        bound), a valid bound for every set. True when that bound closes the gap.
+        limit spends a quarter of the time left at most (0.3 s on the suite) on the root
+        LP of the relaxation kit (:func:`~milpgrasp.solvers.relax.root_bound`: rows
+        generated, Lagrangian bound), a valid bound for every set. True when that bound
+        closes the gap.
         """
         if self.lp_tried or self.time_limit is None or self.elapsed() < 0.5 * self.time_limit:
             return False
         self.lp_tried = True
-        from ..bnb import branch_and_bound
-
-        left = self.time_left()
-        with table_results():  # the LP of this table: not solve(), whose default is the true-metric loop
-            lp = branch_and_bound(self.problem, node_limit=1, race=None, heuristics=False, engine="lp", handoff=None,
-                                  time_limit=max(0.25 * left, 0.05))
-        if lp.status is Status.INTERRUPTED:
-            raise KeyboardInterrupt  # bnb took this search's Ctrl-C: hand it on
-        if lp.bound is not None:
-            self.lp_bound = max(float(lp.bound), self.inc_value)
-            self.note += f"; root LP bound {lp.bound:.6g}"
+        t = self.tables
+        until = time.perf_counter() + max(0.25 * self.time_left(), 0.05)
+        bound, _ = root_bound(t.rows, t.offset, self.k, t.metric, stop=lambda: time.perf_counter() >= until)
+        if np.isfinite(bound):
+            self.lp_bound = max(bound, self.inc_value)
+            self.note += f"; root LP bound {bound:.6g}"
         return gap_closed(self.inc_value, self.lp_bound, self.rel_gap, self.abs_gap)
 
     # -- incumbents ----------------------------------------------------------------------

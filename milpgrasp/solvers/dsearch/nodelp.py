@@ -10,11 +10,12 @@ an LP verdict (:meth:`NodeLP.check`) before it evaluates a node with many contac
 (the kernel's ``LPCHECK`` return), and prunes the node when the LP bound is below the
 level (section "dsearch_lp" measures the effect).
 
-The LP is bnb's persistent one (:class:`~milpgrasp.solvers.bnb.rows.RowPool`: rows
-generated, idle ones deleted, warm-started dual simplex). The verdict rests on the
-Lagrangian bound of the LP's row duals (:func:`~milpgrasp.solvers.bnb.bounds.lagrangian_bound`),
-recomputed from the table: an inexact LP or an unconverged row set can weaken it, never
-make it invalid. Each check also rounds its LP point to a set (the selected candidates and
+The LP is the relaxation kit's (:mod:`milpgrasp.solvers.relax`, shared with method
+"bnb": a :class:`~milpgrasp.solvers.relax.RowPool` of generated rows, idle ones deleted,
+warm-started dual simplex, and its one row-generation loop
+:func:`~milpgrasp.solvers.relax.solve_node`). The verdict rests on the Lagrangian bound of
+the LP's row duals (:func:`~milpgrasp.solvers.relax.lagrangian_bound`), recomputed from
+the table: an inexact LP or an unconverged row set can weaken it, never make it invalid. Each check also rounds its LP point to a set (the selected candidates and
 the free ones of largest LP value), which the search offers as an incumbent.
 
 Where the LP pays depends on the instance: at k = 7 its bound is weak (the root LP is
@@ -28,11 +29,15 @@ only later would find most of the tree already searched without them.
 """
 
 import time
-from types import SimpleNamespace
 
 import numpy as np
 
-from .codes import EXCLUDED, SELECTED
+from ..relax import RowPool, lp_rounding, row_family, solve_node
+from ..relax.node import BAD, GOOD
+from .codes import EXCLUDED, FREE, SELECTED
+
+# a kernel's status array is a node state of the kit as it stands
+assert (SELECTED, EXCLUDED) == (GOOD, BAD)
 
 __all__ = ["NodeLP", "make_node_lp"]
 
@@ -81,16 +86,13 @@ class NodeLP:
     SUBTREE_SHARE = 1.0  # a pruned node's subtree, as a share of the mean subtree of its level
 
     def __init__(self, tables, *, max_rows=200, rows_per_round=25, max_rounds=20, lp_r=None):
-        from ..bnb.rows import RowPool
-
         self.rows_per_round = int(rows_per_round)
         self.max_rounds = int(max_rounds)
         self.tables = tables
-        self.pool = RowPool(self._problem(tables), max_rows)
+        self.pool = RowPool.of(tables.rows, tables.offset, tables.k, tables.metric, max_rows)
         n, k = tables.n_candidates, tables.k
         # initial rows: the tightest at the uniform point
-        v0 = self.pool.family.values(np.full(n, k / n))
-        self.pool.add(np.argsort(v0, kind="stable")[: min(20, v0.size)])
+        self.pool.add(self.pool.tightest(np.full(n, k / n), 20))
         self.checks = 0
         self.cuts = 0
         self.seconds = 0.0
@@ -110,23 +112,11 @@ class NodeLP:
     def _late(self):
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
-    @staticmethod
-    def _problem(tables):
-        return SimpleNamespace(support=tables.rows, offset=tables.offset, n_candidates=tables.n_candidates,
-                               k=tables.k, metric=tables.metric)
-
     def retable(self, tables):
         """Continue on a table with rows appended: they join the family the rows are generated from."""
         if tables is self.tables:
             return
-        from ..bnb.rows import row_family
-
-        family = row_family(self._problem(tables))
-        grown = family.n_total - self.pool.family.n_total
-        if grown < 0:
-            raise ValueError("a NodeLP's table can only grow")
-        self.pool.family = family
-        self.pool.active = np.concatenate([self.pool.active, np.zeros(grown, dtype=bool)])
+        self.pool.grow(row_family(tables.rows, tables.offset, tables.metric))
         self.tables = tables
 
     def check(self, status, level, slack):
@@ -138,37 +128,28 @@ class NodeLP:
         `deadline` the check ends after the LP solve it is in, keeping the node unless a
         bound already prunes it.
         """
-        from ..bnb.bounds import lagrangian_bound
-        from ..bnb.branching import lp_rounding  # the same state codes: FREE 0, SELECTED = GOOD 1, EXCLUDED = BAD 2
-
         if self._late():
             return False, None  # not a check: no LP solved, the node kept
         start = time.perf_counter()
         self.checks += 1
         good = status == SELECTED
-        free = ~good & (status != EXCLUDED)
         r = self.tables.k - int(good.sum())
-        pool = self.pool
         pruned, rounded = False, None
         try:
-            if r < 0 or r > int(free.sum()):
+            if r < 0 or r > int((status == FREE).sum()):
                 pruned = True
                 return pruned, rounded
-            out = pool.solve(good.astype(np.float64), (good | free).astype(np.float64))
-            for _ in range(self.max_rounds):
-                if out is None:
-                    break
-                sol, g, lam_b = out
-                if lagrangian_bound(g, lam_b, good, free, r) < level - slack:
-                    pruned = True
-                    break
-                if self._late() or pool.separate(sol.z, sol.value, self.rows_per_round) == 0:
-                    break
-                out = pool.resolve()
-            if out is not None:
-                sol, g, _ = out
-                rounded = lp_rounding(status, sol.z, g, self.tables.k)  # bnb's: largest z, ties by g
-            pool.purge()
+
+            def on_round(rnd):
+                return rnd.bound < level - slack or self._late()
+
+            # the first solve and max_rounds rounds of rows, each solve's bound tested
+            run = solve_node(self.pool, status, self.tables.k, rows_per_round=self.rows_per_round,
+                             max_solves=self.max_rounds + 1, on_round=on_round)
+            pruned = run.last is not None and run.last.bound < level - slack
+            if run.last is not None:
+                rounded = lp_rounding(status, run.last.sol.z, run.last.g, self.tables.k)  # largest z, ties by g
+            self.pool.purge()
             return pruned, rounded
         finally:
             spent = time.perf_counter() - start

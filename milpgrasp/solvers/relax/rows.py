@@ -1,4 +1,4 @@
-"""The LP rows of bnb: the row families of the two metrics and the pool of rows in the LP.
+"""The LP rows of the relaxation kit: the row families of the two metrics and the pool of rows in the LP.
 
 Rows are generated: the LP starts from a few rows, and after every solve the LP point is
 checked against EVERY row of the family; the most violated ones are added until none is
@@ -17,7 +17,7 @@ breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment mo
 
 import numpy as np
 
-from .._highs_lp import CardinalityLP
+from .lp import CardinalityLP
 
 __all__ = ["RowPool", "row_family"]
 
@@ -51,9 +51,10 @@ class _Rows:
 class _QinfRows(_Rows):
     """Rows ``t <= H[j] . z - h_c[j]``, one per direction."""
 
-    def __init__(self, problem):
-        self.support = np.ascontiguousarray(problem.support)
-        self.offset = problem.offset
+    def __init__(self, support, offset):
+        self.support = np.ascontiguousarray(support)
+        self.offset = offset
+        self.n = self.support.shape[1]
         self.n_total = self.support.shape[0]
 
     def _values(self, z):
@@ -69,10 +70,10 @@ class _QinfRows(_Rows):
 class _Q1Rows(_Rows):
     """Virtual rows ``t <= sum_i (H[j,i] - nu)^+ z_i - (h_c[j] - nu)``, ``nu = H[j, l]``."""
 
-    def __init__(self, problem):
-        h = np.ascontiguousarray(problem.support)
+    def __init__(self, support, offset):
+        h = np.ascontiguousarray(support)
         self.support = h
-        self.offset = problem.offset
+        self.offset = offset
         self.n_dir, self.n = h.shape
         self.order = np.argsort(-h, axis=1, kind="stable")
         self.sorted = np.take_along_axis(h, self.order, axis=1)
@@ -102,18 +103,22 @@ class _Q1Rows(_Rows):
 
 
 
-def row_family(problem):
-    """The rows of `problem`'s metric: directions (Q∞) or virtual rows (Q1)."""
-    return _QinfRows(problem) if problem.metric == "qinf" else _Q1Rows(problem)
+def row_family(support, offset, metric):
+    """The rows of a table ``support`` (directions x candidates) with `offset` for `metric`:
+    directions (``"qinf"``) or virtual rows (``"q1"``)."""
+    return _QinfRows(support, offset) if metric == "qinf" else _Q1Rows(support, offset)
 
 
 class RowPool:
     """The rows in the node LP: adds the violated rows of the family, deletes idle ones,
-    and solves the LP (one persistent highspy LP per search, :mod:`.._highs_lp`).
+    and solves the LP (one persistent highspy LP per search, :mod:`.lp`).
 
     Parameters
     ----------
-    problem : SelectionProblem
+    family : _QinfRows or _Q1Rows
+        Every row the LP may hold (:func:`row_family`).
+    k : int
+        Candidates to choose (the cardinality row).
     max_rows : int or None
         Rows kept in the LP at most before the idle ones are deleted (None never deletes).
 
@@ -128,10 +133,10 @@ class RowPool:
         LP solves, simplex iterations, solves that failed and were recovered, rows deleted.
     """
 
-    def __init__(self, problem, max_rows):
-        n = problem.n_candidates
-        self.family = row_family(problem)
-        self.lp = CardinalityLP(n, problem.k)
+    def __init__(self, family, k, max_rows):
+        n = family.n
+        self.family = family
+        self.lp = CardinalityLP(n, k)
         self.max_rows = max_rows
         self.active = np.zeros(self.family.n_total, dtype=bool)
         self.a = np.zeros((0, n))
@@ -142,6 +147,24 @@ class RowPool:
         self.iterations = 0
         self.failures = 0
         self.deleted = 0
+
+    @classmethod
+    def of(cls, support, offset, k, metric, max_rows):
+        """The pool of the table ``support`` (directions x candidates) for `metric`."""
+        return cls(row_family(support, offset, metric), k, max_rows)
+
+    def tightest(self, z, count):
+        """The family's `count` rows of smallest value at the point `z` (the rows an LP starts from)."""
+        return np.argsort(self.family.values(z), kind="stable")[:count]
+
+    def grow(self, family):
+        """Continue with a family of more rows (a table with rows appended): the rows
+        in the LP stay, the new ones can be generated."""
+        grown = family.n_total - self.family.n_total
+        if grown < 0:
+            raise ValueError("a row pool's family can only grow")
+        self.family = family
+        self.active = np.concatenate([self.active, np.zeros(grown, dtype=bool)])
 
     def add(self, ids):
         """Add the family rows `ids` not in the LP yet; returns how many were added."""

@@ -1,4 +1,4 @@
-"""A persistent highspy LP for branch-and-bound: the cardinality-constrained max-min LP.
+"""The LP wrapper of the relaxation kit: a persistent highspy LP, the cardinality-constrained max-min LP.
 
 The model, over columns ``z`` (one per candidate) and ``t``::
 
@@ -7,7 +7,7 @@ The model, over columns ``z`` (one per candidate) and ``t``::
                 t <= a_r . z - b_r      for every active row r
                 lo_i <= z_i <= hi_i                   (the node's GOOD/BAD fixings)
 
-It is built once per branch-and-bound solve. Nodes change only the column bounds
+It is built once per search (one per branch-and-bound solve, one per direction-search process). Nodes change only the column bounds
 (``changeColsBounds``) and the solver re-optimises with the dual simplex, warm-started
 from the current basis (a dive) or from a stored parent basis (``get_basis`` /
 ``set_basis``). Rows are added by row generation, and a stored basis with fewer rows is
@@ -74,7 +74,7 @@ class CardinalityLP:
     def __init__(self, n, k):
         import highspy
 
-        from ._highs import new_highs
+        from .._highs import new_highs
 
         self._hs = highspy
         self.n = int(n)
@@ -186,7 +186,7 @@ class CardinalityLP:
 
     def solve(self):
         """Re-optimise and return an :class:`LPSolution`."""
-        from ._highs import run_highs
+        from .._highs import run_highs
 
         h = self._h
         _, _, status = run_highs(h)
