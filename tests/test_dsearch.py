@@ -579,4 +579,5 @@ def test_the_progress_bound_of_two_processes_is_the_bound_a_stop_reports(caplog)
               if (m := re.search(r"dsearch: .* bound (\S+)", r.getMessage()))]
     assert bounds, "no progress line"
     assert result.bound is not None
-    assert min(bounds) >= result.bound - 1e-12 * max(1.0, abs(result.bound))
+    # (printed with 6 significant digits: the root LP's bound, when it is the one reported, prints rounded down)
+    assert min(bounds) >= result.bound - 5e-6 * max(1.0, abs(result.bound))

@@ -15,6 +15,7 @@ from bank import SigintAt, bank, brute_optimum, random_table, tol
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.result import Status
 from milpgrasp.solvers import solve
+from milpgrasp.solvers._budget import Budget
 from milpgrasp.solvers.bnb import (AUTO_K, AUTO_MIN_SECONDS, AUTO_ROOT_GAP, BnbOptions, _Search, _engine_note, auto_rule,
                                   auto_threshold, branch_and_bound)
 from milpgrasp.solvers.bnb.search import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM
@@ -150,14 +151,16 @@ def test_auto_threshold_grows_with_k_above_auto_k():
     gap = relative_gap(inc, root)
     assert AUTO_ROOT_GAP < gap < auto_threshold(15)
     for k, chosen in ((11, True), (15, False), (7, True)):
-        search = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None, options=BnbOptions())
+        search = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None, options=BnbOptions(),
+                                 budget=Budget())
         assert auto_rule(search, root) is chosen, k
         assert search.root_gap == pytest.approx(gap)
         # true-metric mode: the direction search takes over whatever the gap
         lazy = SimpleNamespace(incumbent=np.arange(k), inc_value=inc, k=k, root_gap=None,
-                               options=BnbOptions(separate=lambda sel: None))
+                               options=BnbOptions(separate=lambda sel: None), budget=Budget())
         assert auto_rule(lazy, 1.001) is True and auto_rule(lazy, root) is True, k
-    search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None, options=BnbOptions())
+    search = SimpleNamespace(incumbent=None, inc_value=-np.inf, k=11, root_gap=None, options=BnbOptions(),
+                             budget=Budget())
     assert auto_rule(search, root) is False
 
 
@@ -169,7 +172,8 @@ def test_auto_keeps_the_lp_search_with_too_little_time_left():
 
     def root_search(elapsed):
         return SimpleNamespace(incumbent=np.arange(7), inc_value=1.0, k=7, root_gap=None, root_gap_late=False,
-                               options=BnbOptions(time_limit=10.0), elapsed=lambda: elapsed)
+                               options=BnbOptions(time_limit=10.0),
+                               budget=Budget(10.0, start=time.perf_counter() - elapsed))
 
     early, late = root_search(1.0), root_search(10.0 - 0.5 * AUTO_MIN_SECONDS)
     assert auto_rule(early, 2.0) is True and not early.root_gap_late

@@ -192,7 +192,7 @@ def test_ctrl_c_during_the_true_metric_direction_search_keeps_a_valid_bound(monk
     sent = {}
 
     def ctrl_c_after_a_second(self):
-        assert self.separate is not None  # the true-metric mode of the direction search
+        assert self.options.separate is not None  # the true-metric mode of the direction search
         sent["timer"] = threading.Timer(1.0, signal.raise_signal, args=(signal.SIGINT,))
         sent["timer"].start()
         sent["at"] = time.perf_counter() + 1.0

@@ -16,6 +16,7 @@ import time
 from .._interrupt import SigintCatcher
 from .._logging import TRACE, get_logger, solver_log_callback, solver_log_enabled
 from ..result import Status
+from ._budget import Budget, stop_words
 
 __all__ = [
     "STATUS_TABLE",
@@ -207,10 +208,8 @@ def route_log(h, *, verbose=False, level=logging.DEBUG, prefix=""):
     return on
 
 
-def stop_reason(status):
-    """The words for why a solve stopped early: "time limit reached", "interrupted", ..."""
-    return {Status.TIME_LIMIT: "time limit reached", Status.NODE_LIMIT: "node limit reached",
-            Status.INTERRUPTED: "interrupted"}.get(status, status.value)
+#: the words for why a solve stopped early: "time limit reached", "interrupted", ... (the budget's)
+stop_reason = stop_words
 
 
 class Stopped(Exception):
@@ -241,24 +240,19 @@ class SolveGuard(SigintCatcher):
 
     def __init__(self, time_limit=None, *, start=None):
         super().__init__()
-        self.start = time.perf_counter() if start is None else float(start)
-        self.deadline = None if time_limit is None else self.start + float(time_limit)
         self.pressed = False
         self._previous = None
+        #: the solve's clock and this catcher (:class:`~._budget.Budget`)
+        self.budget = Budget(time_limit, start=start, catcher=self)
+        self.start = self.budget.start
 
     def remaining(self):
-        """Seconds left (never negative), or None without a limit."""
-        if self.deadline is None:
-            return None
-        return max(self.deadline - time.perf_counter(), 0.0)
+        """Seconds left (never negative), or None without a limit (the budget's)."""
+        return self.budget.remaining()
 
     def stop_reason(self):
         """Status.INTERRUPTED after Ctrl-C, Status.TIME_LIMIT past the deadline, else None."""
-        if self.pressed:
-            return Status.INTERRUPTED
-        if self.deadline is not None and time.perf_counter() >= self.deadline:
-            return Status.TIME_LIMIT
-        return None
+        return self.budget.stop_status()
 
     def check(self):
         """Raise :class:`Stopped` when the solve must stop."""

@@ -1,5 +1,6 @@
 """One end of a channel between two searches (a send that never raises, a receive that never
 blocks), and the worker process at its other end: spawned, reaped, its error output kept.
+Messages are named tuples, one type per kind; the two both searches send are here.
 
 Shared by the raced search of ``bnb`` (:mod:`milpgrasp.solvers.bnb.race`) and the second
 process of ``dsearch`` (:mod:`milpgrasp.solvers.dsearch.parallel`).
@@ -11,11 +12,24 @@ import subprocess
 import sys
 import tempfile
 from multiprocessing.connection import Connection
+from typing import NamedTuple
 
-__all__ = ["Link", "WorkerLink"]
+import numpy as np
+
+__all__ = ["Incumbent", "Link", "Stop", "WorkerLink"]
 
 #: the thread pools a worker process runs with one thread (the two searches share the cores)
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class Incumbent(NamedTuple):
+    """A new incumbent of the sender (indices; the receiver re-evaluates it): a message of both searches."""
+
+    selected: np.ndarray
+
+
+class Stop(NamedTuple):
+    """The main side is done: the worker reports and exits (a message of both searches)."""
 
 
 class Link:

@@ -34,6 +34,7 @@ from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
 from .._memory import memory_safe
 from .._scale import scale_free
+from .._budget import STOP_WORDS, Budget
 from ..relax import child_bounds, forced_bounds, lagrangian_bound
 from .node import BAD, FREE, GOOD  # noqa: F401  (re-exported: the tests build nodes)
 from .options import BnbOptions, public_fields
@@ -45,15 +46,6 @@ __all__ = ["branch_and_bound", "BnbOptions", "AUTO_ROOT_GAP", "AUTO_K", "auto_th
            "lagrangian_bound", "child_bounds", "forced_bounds"]
 
 _log = get_logger(__name__)
-
-_MESSAGES = {
-    Status.OPTIMAL: "optimal within the gap tolerance",
-    Status.TIME_LIMIT: "time limit reached",
-    Status.NODE_LIMIT: "node limit reached",
-    Status.INTERRUPTED: "interrupted",
-    Status.MEMORY_LIMIT: "out of memory: the incumbent and the bound proven before it",
-}
-
 
 @scale_free
 @memory_safe("bnb")
@@ -198,22 +190,25 @@ def branch_and_bound(problem, **options):
         except ValueError as exc:
             raise ValueError(f"`incumbent` is not a k-set of this problem: {exc}") from None
     opts = BnbOptions(**options)
+    budget = Budget(opts.time_limit, opts.node_limit)  # the solve's limits, from here on
     engine = "lp" if opts.fix_lp_integral else opts.engine
     if engine == "directions":
-        return _directions(problem, opts, None, None)
+        return _directions(problem, opts, budget, None, None)
     # Ctrl-C is a flag read at the search's check points (module .stopping) until the
     # result is made: a KeyboardInterrupt landing anywhere could leave a bound that a set beats
     search = None
     try:
         with CtrlC() as ctrl_c:
-            search = _Search(problem, opts, ctrl_c, after_root=auto_rule if engine == "auto" else None)
+            budget.catcher = ctrl_c
+            search = _Search(problem, opts, ctrl_c, after_root=auto_rule if engine == "auto" else None, budget=budget)
             status, ub = search.run()
             if status is None and ctrl_c.pressed:  # after the root's last check point
                 status = Status.INTERRUPTED
             if status is not None:
                 return _result(problem, opts, search, status, ub, engine)
         # engine "auto" chose the direction search, which catches KeyboardInterrupt itself
-        return _directions(problem, opts, search, ub)
+        budget.catcher = None
+        return _directions(problem, opts, budget, search, ub)
     except KeyboardInterrupt:  # between the two searches: the root's result
         if search is None or not search.handed_over:
             raise
@@ -269,8 +264,7 @@ def auto_rule(search, root_bound):
     if search.incumbent is None:
         return False
     search.root_gap = relative_gap(search.inc_value, root_bound)
-    limit = search.options.time_limit
-    if limit is not None and limit - search.elapsed() < AUTO_MIN_SECONDS:
+    if search.budget.left() < AUTO_MIN_SECONDS:
         search.root_gap_late = True
         return False
     return search.options.separate is not None or search.root_gap > auto_threshold(search.k)
@@ -283,33 +277,29 @@ def _auto_reason(search):
     return f"relative gap {search.root_gap:.3g} > {auto_threshold(search.k):.3g}"
 
 
-def _directions(problem, opts, search, lp_bound):
+def _directions(problem, opts, budget, search, lp_bound):
     """The direction search of method "dsearch" on the whole problem, as a "bnb" result.
 
     After the LP search's root (engine "auto"; `search` and its bound `lp_bound`), it
-    starts from the root's incumbent with the time and nodes left, and the bound is the
+    starts from the root's incumbent with the time and nodes left of `budget`, and the bound is the
     smaller of the two proofs. With `separate` (true-metric mode) the direction search
     grows its table, and the result is over the grown table: the LP bound of the table
     given is a bound there too (more rows only lower margins).
     """
-    from ..dsearch import search_and_table
+    from ..dsearch import DsearchOptions, search_and_table
 
-    start = time.perf_counter() if search is None else search.start
-    time_limit, node_limit = opts.time_limit, opts.node_limit
+    start = budget.start
     lp_nodes = 0 if search is None else search.nodes
     incumbent = opts.incumbent if search is None else search.incumbent
-    if time_limit is not None:
-        time_limit = max(time_limit - (time.perf_counter() - start), 1e-3)
-    if node_limit is not None:
-        node_limit = max(node_limit - lp_nodes, 1)
     if search is not None and opts.verbose:
         progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} ({_auto_reason(search)}): "
                        "the direction search takes over", verbose=True)
     try:
-        res, table = search_and_table(
-            problem, time_limit=time_limit, node_limit=node_limit, rel_gap=opts.rel_gap, abs_gap=opts.abs_gap,
-            verbose=opts.verbose, incumbent=incumbent, separate=opts.separate,
-            workers=1 if opts.race is None else None, pairs=True, spawn_delay=0.5)
+        rest = budget.rest(lp_nodes)  # what the LP search left, from now
+        ds_options = DsearchOptions(time_limit=rest.time_limit, node_limit=rest.node_limit, rel_gap=opts.rel_gap,
+                                    abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent,
+                                    separate=opts.separate, workers=1 if opts.race is None else None)
+        res, table = search_and_table(problem, ds_options, rest)
     except KeyboardInterrupt:  # before the direction search had a result: the root's
         if search is None:
             raise
@@ -393,7 +383,7 @@ def _result(problem, opts, search, status, ub, engine="lp"):
         status=status,
         start_time=search.start,
         bound=ub,
-        message=f"{_MESSAGES[status]}; {detail}",
+        message=f"{STOP_WORDS[status]}; {detail}",
         nodes=search.nodes + search.race.nodes,
         history=search.history,
     )

@@ -99,10 +99,9 @@ class IncumbentHeuristics:
         r = self.k - include.size
         if r <= 1 or allowed.size <= r:
             return
-        if self.time_limit is not None:
-            budget = min(budget, self.time_limit - self.elapsed())
-            if budget <= 0:
-                return
+        part = self.budget.within(budget)
+        if part is None:
+            return
         t0 = time.perf_counter()
         try:
             h = self.problem.support
@@ -110,11 +109,11 @@ class IncumbentHeuristics:
                 h[:, allowed], r, offset=self.offset - h[:, include].sum(axis=1)
             )
             options = dataclasses.replace(
-                self.options, time_limit=budget, node_limit=None, verbose=False, fix_lp_integral=False,
+                self.options, time_limit=part.time_limit, node_limit=None, verbose=False, fix_lp_integral=False,
                 dive=True, heuristics=True, lazy_children=True, race=None, nested=True,
                 incumbent=None, separate=None,  # the sub-problem's columns are not the problem's
             )
-            inner = type(self)(sub, options, self.ctrl_c, outer=self)
+            inner = type(self)(sub, options, self.ctrl_c, outer=self, budget=part)
             inner.run()  # it stops at its own check points, Ctrl-C included, with a status
             if inner.incumbent is not None:
                 self.offer(np.concatenate([include, allowed[inner.incumbent]]))

@@ -29,7 +29,7 @@ import threading
 import time
 from typing import NamedTuple
 
-from .._link import Link, WorkerLink
+from .._link import Incumbent, Link, Stop, WorkerLink
 
 import numpy as np
 
@@ -51,12 +51,6 @@ class Start(NamedTuple):
     incumbent: np.ndarray | None
 
 
-class Incumbent(NamedTuple):
-    """A new incumbent of the sender (indices; the receiver re-evaluates it)."""
-
-    selected: np.ndarray
-
-
 class Bound(NamedTuple):
     """The sender's proven global bound and its node count so far."""
 
@@ -71,10 +65,6 @@ class Result(NamedTuple):
     bound: float
     selected: np.ndarray | None
     nodes: int
-
-
-class Stop(NamedTuple):
-    """The main search is done: report and exit."""
 
 
 def available():
@@ -253,8 +243,8 @@ class Race:
         options = dataclasses.replace(search.options, branching=self.branching, race=None, verbose=False,
                                       incumbent=None, separate=None)
         self.branching = None  # once
-        if options.time_limit is not None:
-            remaining = options.time_limit - search.elapsed()
+        remaining = search.budget.remaining()
+        if remaining is not None:
             if remaining <= 0:
                 return
             options = dataclasses.replace(options, time_limit=remaining)

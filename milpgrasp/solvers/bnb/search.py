@@ -35,6 +35,7 @@ import numpy as np
 from ..._logging import get_logger, progress
 from ...result import Status, relative_gap
 from ...tolerances import TOL
+from .._budget import Budget
 from .._memory import capped_by_trivial
 from ..relax import RowPool, child_bounds, forced_bounds, lagrangian_bound, lp_rounding, solve_node
 from .branching import Fixing, branching_rule
@@ -43,6 +44,7 @@ from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, Hando
 from .heuristics import IncumbentHeuristics, integral_parts, margin_of
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
+from .root import RootPhase
 from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
@@ -50,18 +52,21 @@ _log = get_logger(__name__)
 __all__ = ["_Search"]
 
 
-class _Search(IncumbentHeuristics, HandoffPolicy):
+class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
     every check point; the caller installs it as the SIGINT handler. A nested search
     has its `outer` search, whose stops (its limit, the raced search's Stop) end it too.
+    `budget` (a :class:`~.._budget.Budget`) holds the time and node limits, by default
+    those of `options` from now.
     """
 
-    def __init__(self, problem, options, ctrl_c=None, outer=None, after_root=None):
+    def __init__(self, problem, options, ctrl_c=None, outer=None, after_root=None, budget=None):
         # the clock starts before the row family is built (sorting a large Q1 table takes seconds)
-        self.start = time.perf_counter()
         self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c
+        self.budget = Budget(options.time_limit, options.node_limit, catcher=self.ctrl_c) if budget is None else budget
+        self.start = self.budget.start
         self.outer = outer
         self.problem = problem
         self.options = options
@@ -72,7 +77,6 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         self.offset = problem.offset
         self.rel_gap = options.rel_gap
         self.abs_gap = options.abs_gap
-        self.time_limit = options.time_limit
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
@@ -115,7 +119,7 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         limit), or None."""
         if self.ctrl_c.check() or self.race.stop_due():
             return Status.INTERRUPTED
-        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+        if self.budget.expired():
             return Status.TIME_LIMIT
         return None if self.outer is None else self.outer.stop_due()
 
@@ -180,63 +184,6 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
             self.global_fix()
             return True
         return False
-
-    def global_fix(self):
-        """Fix candidates for the whole search with the root duals against the incumbent.
-
-        Every k-set lies in the root region, so a root Lagrangian bound of forcing a
-        candidate in (out) that is within the tolerance of the incumbent excludes (includes)
-        it everywhere; the discarded regions' bounds are recorded in ``pruned_max``.
-        """
-        if self.in_global_fix or self.options.fix_lp_integral or not self.root_duals or self.incumbent is None:
-            return 0
-        self.in_global_fix = True
-        total = 0
-        try:
-            changed = True
-            while changed:
-                changed = False
-                for g, lam_b in self.root_duals:
-                    good = self.gstate == GOOD
-                    free = self.gstate == FREE
-                    r = self.k - int(good.sum())
-                    if r <= 0 or int(free.sum()) <= r:
-                        return total
-                    b_in, b_out = forced_bounds(g, lam_b, good, free, r)
-                    fidx = np.flatnonzero(free)
-                    fix_out = fidx[self.prunable_many(b_in[fidx])]
-                    fix_in = fidx[self.prunable_many(b_out[fidx])]
-                    if np.intersect1d(fix_in, fix_out).size:
-                        # every remaining k-set is within the tolerance: close the search
-                        self.closed = True
-                        return total
-                    if fix_out.size or fix_in.size:
-                        self.gstate[fix_out] = BAD
-                        self.gstate[fix_in] = GOOD
-                        total += fix_out.size + fix_in.size
-                        changed = True
-        finally:
-            self.in_global_fix = False
-        return total
-
-    def apply_global(self, state):
-        """The node state with the global fixings, or None if they contradict it."""
-        gbad = self.gstate == BAD
-        ggood = self.gstate == GOOD
-        if np.any(gbad & (state == GOOD)) or np.any(ggood & (state == BAD)):
-            return None
-        state = state.copy()
-        state[gbad] = BAD
-        state[ggood] = GOOD
-        return state
-
-    def root_duals_bound(self, state, bound):
-        good = state == GOOD
-        free = state == FREE
-        r = self.k - int(good.sum())
-        for g, lam_b in self.root_duals:
-            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
-        return bound
 
     def global_bound(self, current=None):
         """The proven bound: this search's, or the raced search's where that is smaller."""
@@ -501,58 +448,10 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         return self.process(Node(bound, state, depth, trial=self.node_trial))
 
     # -- main loop ------------------------------------------------------------------------
-    def initial(self):
-        k = self.k
-        # the per-direction bound (lam a unit vector) is a valid root bound
-        root_bound = self.problem.trivial_bound()
-        self.current_bound = root_bound
-        if self.options.incumbent is not None:  # the caller's starting set
-            self.offer(np.asarray(self.options.incumbent, dtype=np.int64))
-        # on a large table the first polish can take the whole limit: leave the root LP half
-        self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
-        # initial rows: the tightest rows of the incumbent and of the uniform point
-        n_rows = self.options.initial_rows
-        ids = [self.rows.tightest(np.full(self.n, k / self.n), n_rows)]
-        if self.incumbent is not None:
-            zi = np.zeros(self.n)
-            zi[self.incumbent] = 1.0
-            ids.append(self.rows.tightest(zi, n_rows))
-        self.rows.add(np.unique(np.concatenate(ids)))
-        return root_bound
-
-    def root_phase(self, bound):
-        """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
-        for round_ in range(self.root_rounds):
-            self.checkpoint()
-            before = self.gstate.copy()
-            out = self.solve_node_lp(self.gstate, bound, current=True)
-            if out is None:
-                self.closed = True
-                return bound
-            bound, z, g, lam_b, _ = out
-            if z is None:
-                return bound
-            self.root_duals.append((g, lam_b))
-            del self.root_duals[: -self.root_duals_kept]
-            good = self.gstate == GOOD
-            free = self.gstate == FREE
-            sel = lp_rounding(self.gstate, z, g, self.k)
-            self.polish(sel, force=round_ < 2)
-            include, exclude = integral_parts(good, free, self.gstate == BAD, z)
-            self.run_heuristic(include, exclude, force=round_ < 2)
-            if round_ == 0:
-                budget = self.sub_budget if self.time_limit is None else min(self.sub_budget, 0.05 * self.time_limit)
-                self.sub_search(include, exclude, budget)
-            self.global_fix()
-            if self.closed or np.array_equal(before, self.gstate):
-                break
-        return bound
-
     def run(self):
         """Search until proven, a limit, a stop request or Ctrl-C; returns ``(status, bound)``."""
         status = Status.OPTIMAL
         current = None
-        node_limit = self.options.node_limit
         try:
             root_bound = self.initial()
             self.history.append((self.elapsed(), self.inc_value, root_bound))
@@ -586,7 +485,7 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
                     if current is None:
                         break
                 self.checkpoint()
-                if node_limit is not None and self.nodes >= node_limit:
+                if self.budget.out_of_nodes(self.nodes):
                     status = Status.NODE_LIMIT
                     break
                 if self.prunable(current.bound):

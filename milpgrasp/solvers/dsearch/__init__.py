@@ -68,24 +68,26 @@ subprocess) as the reference path and compare it with the compiled one, node for
 Modules: :mod:`.kernels` (numba), :mod:`.codes` (their constants), :mod:`.loader` (their
 load in the background), :mod:`.search` (tables, the resumable search of one
 sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits),
-:mod:`.parallel` (the two processes), :mod:`.worker` (the second process).
+:mod:`.parallel` (the two processes), :mod:`.worker` (the second process), :mod:`.options`
+(:class:`DsearchOptions`, every option named and checked once).
 """
 
-import os
-import time
+import inspect
 
 import numpy as np
 
 from ..._validation import check_bool, check_int, check_real
 from ...problem import SelectionProblem
 from ...result import Status, gap_closed, make_result, relative_gap
+from .._budget import STOP_WORDS, Budget
 from .._memory import memory_safe
 from .._scale import scale_free
 from .driver import Driver, level_above
+from .options import DsearchOptions, public_fields
 from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
 
-__all__ = ["LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
+__all__ = ["DsearchOptions", "LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
            "prove_level", "search_and_table"]
 
 
@@ -177,46 +179,9 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
                         time_limit=time_limit, pairs=pairs)
 
 
-def _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                            pairs, spawn_delay, node_lp):
-    _check_problem(problem)
-    time_limit, node_limit = _check_limits(time_limit, node_limit)
-    rel_gap = check_real(rel_gap, "rel_gap", low=0.0)
-    abs_gap = check_real(abs_gap, "abs_gap", low=0.0)
-    verbose = check_bool(verbose, "verbose")
-    if workers is None:
-        workers = 2 if (os.cpu_count() or 1) >= 2 and os.name == "posix" else 1
-    workers = check_int(workers, "workers", low=1, high=2)
-    if incumbent is not None:
-        incumbent = problem.check_selection(incumbent)
-    if separate is not None and not callable(separate):
-        raise TypeError(f"`separate` must be a callable or None, got {type(separate).__name__}")
-    pairs = check_bool(pairs, "pairs")
-    spawn_delay = check_real(spawn_delay, "spawn_delay", low=0.0)
-    if isinstance(node_lp, (bool, np.bool_)):
-        node_lp = bool(node_lp)
-    else:
-        node_lp = check_int(node_lp, "node_lp", low=1, high=problem.k)
-    return time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay, node_lp
-
-
 @scale_free
 @memory_safe("dsearch")
-def direction_search(
-    problem,
-    *,
-    time_limit=None,
-    node_limit=None,
-    rel_gap=1e-4,
-    abs_gap=0.0,
-    verbose=False,
-    workers=None,
-    incumbent=None,
-    separate=None,
-    pairs=True,
-    spawn_delay=0.5,
-    node_lp=True,
-):
+def direction_search(problem, **options):
     """Exact selection by a depth-first search that branches on directions (method "dsearch").
 
     See the module docstring for the search. Both metrics, any offsets.
@@ -268,41 +233,33 @@ def direction_search(
     SelectionResult
         ``bound`` is the proven level, or on a stop the bound of the part not searched.
     """
-    return search_and_table(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
-                            verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
-                            spawn_delay=spawn_delay, node_lp=node_lp)[0]
+    direction_search.__signature__.bind(problem, **options)  # an unknown option: TypeError
+    _check_problem(problem)
+    return search_and_table(problem, DsearchOptions(**options))[0]
 
 
-def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                     pairs, spawn_delay, node_lp=True):
-    """:func:`direction_search` (same arguments) and the table its result is about.
+def search_and_table(problem, options, budget=None):
+    """:func:`direction_search` with its `options` (a :class:`DsearchOptions`) and the table
+    its result is about.
 
     The table is `problem` itself, or with `separate` the problem with every row the
     separator added (the result's margins and bound are over it). Method "bnb" hands its
-    problem over through this, so that its result is about the same table.
+    problem over through this, so that its result is about the same table, with what is
+    left of its `budget` (:class:`~.._budget.Budget`; default: the options' limits from now).
     """
-    (time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate, pairs, spawn_delay,
-     node_lp) = _check_direction_search(problem, time_limit, node_limit, rel_gap, abs_gap, verbose, workers,
-                                        incumbent, separate, pairs, spawn_delay, node_lp)
-    start = time.perf_counter()
-    driver = Driver(problem, time_limit=time_limit, node_limit=node_limit, rel_gap=rel_gap, abs_gap=abs_gap,
-                    verbose=verbose, workers=workers, incumbent=incumbent, separate=separate, pairs=pairs,
-                    spawn_delay=spawn_delay, node_lp=node_lp)
-    driver.start = start
+    _check_problem(problem)
+    options = options.for_problem(problem)
+    if budget is None:
+        budget = Budget(options.time_limit, options.node_limit)
+    start = budget.start
+    driver = Driver(problem, options, budget)
     status, bound = driver.run()
     result_problem = problem
     if driver.rows_added:
         t = driver.tables
         result_problem = SelectionProblem(t.rows, problem.k, metric=problem.metric, offset=t.offset,
                                           geometry=problem.geometry)
-    messages = {
-        Status.OPTIMAL: "optimal within the gap tolerance",
-        Status.TIME_LIMIT: "time limit reached",
-        Status.NODE_LIMIT: "node limit reached",
-        Status.INTERRUPTED: "interrupted",
-        Status.MEMORY_LIMIT: "out of memory: the incumbent and the bound proven before it",
-    }
-    if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, rel_gap, abs_gap):
+    if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, options.rel_gap, options.abs_gap):
         raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover
     if driver.tables is None:
         pairs_note = f"stopped {driver.phase}"
@@ -311,7 +268,7 @@ def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbo
                       f"({driver.pair_cuts} nodes cut by them alone)")
     else:
         pairs_note = "no row pairs"
-    rows_note = f", {driver.rows_added} rows added by `separate`" if separate is not None else ""
+    rows_note = f", {driver.rows_added} rows added by `separate`" if options.separate is not None else ""
     lp = driver.nodelp
     if lp is not None and lp.checks:
         rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.seconds:.1f} s; "
@@ -323,9 +280,17 @@ def search_and_table(problem, *, time_limit, node_limit, rel_gap, abs_gap, verbo
         status=status,
         start_time=start,
         bound=bound,
-        message=f"{messages[status]}; {driver.nodes()} nodes, level {driver.level:.9g}, {pairs_note}{rows_note}"
+        message=f"{STOP_WORDS[status]}; {driver.nodes()} nodes, level {driver.level:.9g}, {pairs_note}{rows_note}"
                 f"{driver.note}",
         nodes=driver.nodes(),
         history=driver.history,
     )
     return result, result_problem
+
+
+# the options are named once, in DsearchOptions: the signature (read by `method_options`,
+# `solve` and help()) is built from its fields
+direction_search.__signature__ = inspect.Signature(
+    [inspect.Parameter("problem", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    + [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default) for f in public_fields()]
+)

@@ -49,22 +49,13 @@ def level_above(value, rel_gap, abs_gap, slack=0.0):
 class Driver(ParallelRun):
     """One solve: the incumbent, the level, the searches, the history."""
 
-    def __init__(self, problem, *, time_limit, node_limit, rel_gap, abs_gap, verbose, workers, incumbent, separate,
-                 pairs, spawn_delay, node_lp=True):
+    def __init__(self, problem, options, budget):
         self.problem = problem
         self.k = problem.k
-        self.time_limit = time_limit
-        self.node_limit = node_limit
-        self.rel_gap = rel_gap
-        self.abs_gap = abs_gap
-        self.verbose = verbose
-        self.workers = workers
-        self.separate = separate
-        self.pairs = pairs
-        self.spawn_delay = spawn_delay
-        self.node_lp = node_lp  # True (tuned), an int (fixed lp_r) or False
+        self.options = options  # a DsearchOptions, checked against the problem
+        self.budget = budget  # the time and node limits (a Budget)
         self.nodelp = None  # the NodeLP of this process, built with the tables
-        self.start = time.perf_counter()
+        self.start = budget.start
         self.tables = None  # built once the kernels are loaded (`load`)
         self.slack = rounding_slack(problem.support, problem.offset, problem.k)
         self.rows_added = 0
@@ -77,8 +68,7 @@ class Driver(ParallelRun):
         self.level = -np.inf
         self.proven_level = -np.inf  # a level no set reaches (a restart keeps it)
         self.root_bound = problem.trivial_bound()  # the root's node_upper_bound
-        self.initial_incumbent = incumbent
-        self.budget = 200
+        self.slice_nodes = 200  # nodes of the next kernel call (`adapt`)
         self.slice_seconds = SLICE_SECONDS
         self.lp_bound = np.inf  # the root LP relaxation's bound, computed once half the time is gone
         self.lp_tried = False
@@ -91,34 +81,30 @@ class Driver(ParallelRun):
     def elapsed(self):
         return time.perf_counter() - self.start
 
-    def out_of_time(self):
-        return self.time_limit is not None and self.elapsed() >= self.time_limit
-
-    def time_left(self):
-        return np.inf if self.time_limit is None else self.time_limit - self.elapsed()
-
     def nodes(self, search=None):
         return self.nodes_done + self.peer_nodes + (0 if search is None else search.nodes)
 
     def out_of_nodes(self, search=None):
-        return self.node_limit is not None and self.nodes(search) >= self.node_limit
+        return self.budget.out_of_nodes(self.nodes(search))
 
     def slice_budget(self, search):
-        budget = self.budget
-        if self.node_limit is not None:
-            budget = min(budget, max(1, self.node_limit - self.nodes(search)))
-        if self.time_limit is not None:
-            budget = min(budget, max(1, int(self.budget * max(self.time_left(), 0.0) / self.slice_seconds)))
-        return budget
+        """Nodes of the next kernel call: about `slice_seconds` of them, within the limits."""
+        nodes = self.slice_nodes
+        left = self.budget.nodes_left(self.nodes(search))
+        if left is not None:
+            nodes = min(nodes, left)
+        if self.budget.deadline is not None:
+            nodes = min(nodes, max(1, int(self.slice_nodes * max(self.budget.left(), 0.0) / self.slice_seconds)))
+        return nodes
 
     def adapt(self, nodes, seconds):
         """Aim each kernel call at `slice_seconds` from the last call's speed."""
         if nodes > 0 and seconds > 0:
             rate = nodes / seconds
-            self.budget = int(min(max(rate * self.slice_seconds, 1), 4 * self.budget + 1))
+            self.slice_nodes = int(min(max(rate * self.slice_seconds, 1), 4 * self.slice_nodes + 1))
 
     def progress(self, bound, force=False):
-        if not self.verbose:
+        if not self.options.verbose:
             return
         now = time.perf_counter()
         if force or now - self.last_print >= 1.0:
@@ -136,25 +122,26 @@ class Driver(ParallelRun):
         generated, Lagrangian bound), a valid bound for every set. True when that bound
         closes the gap.
         """
-        if self.lp_tried or self.time_limit is None or self.elapsed() < 0.5 * self.time_limit:
+        limit = self.budget.time_limit
+        if self.lp_tried or limit is None or self.budget.elapsed() < 0.5 * limit:
             return False
         self.lp_tried = True
         t = self.tables
-        until = time.perf_counter() + max(0.25 * self.time_left(), 0.05)
+        until = time.perf_counter() + max(0.25 * self.budget.left(), 0.05)
         bound, _ = root_bound(t.rows, t.offset, self.k, t.metric, stop=lambda: time.perf_counter() >= until)
         if np.isfinite(bound):
             self.lp_bound = max(bound, self.inc_value)
             self.note += f"; root LP bound {bound:.6g}"
-        return gap_closed(self.inc_value, self.lp_bound, self.rel_gap, self.abs_gap)
+        return gap_closed(self.inc_value, self.lp_bound, self.options.rel_gap, self.options.abs_gap)
 
     # -- incumbents ----------------------------------------------------------------------
     def certify(self, sel):
         """The set's margin after the separator has revealed its missing rows (true-metric mode)."""
         margin = self.tables.margin(sel)
-        if self.separate is None:
+        if self.options.separate is None:
             return margin
         for _ in range(100):
-            out = self.separate(np.array(sel, dtype=np.int64))
+            out = self.options.separate(np.array(sel, dtype=np.int64))
             if out is None:
                 break
             new_rows, new_offset = out
@@ -189,7 +176,7 @@ class Driver(ParallelRun):
         if value > self.inc_value:
             self.incumbent = sel
             self.inc_value = value
-            self.level = max(self.level, level_above(value, self.rel_gap, self.abs_gap, self.slack))
+            self.level = max(self.level, level_above(value, self.options.rel_gap, self.options.abs_gap, self.slack))
             self.history.append((self.elapsed(), value, max(self.root_bound, value)))
             return True
         return False
@@ -197,18 +184,18 @@ class Driver(ParallelRun):
     def found(self, sel):
         """A set the search accepted: offered, then swap-polished and offered again."""
         improved = self.offer(sel)
-        if improved and self.separate is None:
+        if improved and self.options.separate is None:
             from ..polish import polish_indices
 
-            polished, swaps = polish_indices(self.problem, self.incumbent, stop=self.out_of_time)
+            polished, swaps = polish_indices(self.problem, self.incumbent, stop=self.budget.expired)
             if swaps:
                 self.offer(polished)
         return improved
 
     def seed(self):
         """The starting set: the caller's, or SATURATE + swap polish on this table."""
-        if self.initial_incumbent is not None:
-            return self.problem.check_selection(self.initial_incumbent)
+        if self.options.incumbent is not None:
+            return self.problem.check_selection(self.options.incumbent)
         from ..saturate import stoppable_saturate_polish
 
         with table_results():  # a seed on this table: no true-metric loop, no oracle
@@ -217,7 +204,7 @@ class Driver(ParallelRun):
     def load(self, sel):
         """Wait for the compiled kernels (:mod:`.loader`), then build the tables and offer
         the seed `sel`. False when the time limit ran out first (a Ctrl-C raises)."""
-        if self.out_of_time():  # in the seed
+        if self.budget.expired():  # in the seed
             return False
         self.phase = "while the compiled kernels loaded"
         if not loader.wait(self.stopped):
@@ -225,14 +212,14 @@ class Driver(ParallelRun):
         self.phase = "while its tables were built"
         directions = getattr(self.problem.geometry, "directions", None)
         tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
-                        pairs=self.pairs, directions=directions)
-        if self.out_of_time():  # a big table (1 s at 2,000 x 3,000): the seed stands
+                        pairs=self.options.pairs, directions=directions)
+        if self.budget.expired():  # a big table (1 s at 2,000 x 3,000): the seed stands
             return False
         self.tables = tables
         self.slack = self.tables.slack
-        self.nodelp = make_node_lp(self.tables, self.node_lp)
-        if self.nodelp is not None and self.time_limit is not None:
-            self.nodelp.deadline = self.start + self.time_limit
+        self.nodelp = make_node_lp(self.tables, self.options.node_lp)
+        if self.nodelp is not None:
+            self.nodelp.deadline = self.budget.deadline
         # the seed again, now certified by the separator (true-metric mode)
         self.incumbent, self.inc_value, self.level = None, -np.inf, -np.inf
         self.offer(sel)
@@ -284,7 +271,7 @@ class Driver(ParallelRun):
         """The stop test of the seed and of the wait for the kernels: the clock (a
         remembered Ctrl-C raises)."""
         self.checkpoint()
-        return self.out_of_time()
+        return self.budget.expired()
 
     def _run(self):
         self.current = None
@@ -293,7 +280,7 @@ class Driver(ParallelRun):
         try:
             sel = self.seed()
             self.incumbent, self.inc_value = np.sort(sel), self.problem.margin(sel)  # until `load` certifies it
-            self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.slack)
+            self.level = level_above(self.inc_value, self.options.rel_gap, self.options.abs_gap, self.slack)
             self.history.append((self.elapsed(), self.inc_value, self.root_bound))
             if not self.load(sel):
                 status = Status.TIME_LIMIT
@@ -306,14 +293,14 @@ class Driver(ParallelRun):
             bound = max(self.root_bound, self.inc_value)
             self.history.append((self.elapsed(), self.inc_value, bound))
             return status, bound
-        if self.workers >= 2:
+        if self.options.workers >= 2:
             status, bound = self.run_tasks()
-            if status is not Status.OPTIMAL or gap_closed(self.inc_value, bound, self.rel_gap, self.abs_gap):
+            if status is not Status.OPTIMAL or gap_closed(self.inc_value, bound, self.options.rel_gap, self.options.abs_gap):
                 return status, bound
             # true-metric mode: rows revealed later lowered the incumbent below the value the
             # level was raised for (an inexact separator); the level stays proven, search below it
             self.proven_level = bound
-            self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
+            self.level = level_above(self.inc_value, self.options.rel_gap, self.options.abs_gap, self.tables.slack)
         return self.run_single()
 
     def run_single(self):
@@ -322,7 +309,7 @@ class Driver(ParallelRun):
         try:
             while status is None:
                 self.checkpoint()
-                if self.out_of_time():
+                if self.budget.expired():
                     status = Status.TIME_LIMIT
                     break
                 if self.out_of_nodes(self.current):
@@ -340,15 +327,15 @@ class Driver(ParallelRun):
                     self.found(self.current.found.copy())
                 elif code == EXHAUSTED:
                     self.proven_level = max(self.proven_level, self.level)
-                    if gap_closed(self.inc_value, self.proven_level, self.rel_gap, self.abs_gap):
+                    if gap_closed(self.inc_value, self.proven_level, self.options.rel_gap, self.options.abs_gap):
                         status = Status.OPTIMAL
                         break
                     # rows revealed by the separator lowered a set below the level it was
                     # accepted at: search again, from the level above the incumbent
                     self.nodes_done += self.current.nodes
-                    self.level = level_above(self.inc_value, self.rel_gap, self.abs_gap, self.tables.slack)
+                    self.level = level_above(self.inc_value, self.options.rel_gap, self.options.abs_gap, self.tables.slack)
                     self.current = LevelSearch(self.tables, lp=self.nodelp)
-                if self.verbose:  # the open bound costs a pass over the table
+                if self.options.verbose:  # the open bound costs a pass over the table
                     self.progress(self.bound_single())
         except KeyboardInterrupt:
             status = Status.INTERRUPTED

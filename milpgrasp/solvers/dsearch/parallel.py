@@ -15,6 +15,7 @@ import numpy as np
 from ...result import Status
 from .._link import THREAD_VARS, WorkerLink
 from .codes import EXCLUDED, EXHAUSTED, FOUND, SELECTED
+from .messages import Candidate, Gift, Incumbent, Nodes, Split, Start, Stop, Stopped, Table, Task, Want
 from .search import LevelSearch, node_upper_bound
 
 __all__ = ["ParallelRun", "WorkerProcess"]
@@ -38,7 +39,7 @@ class ParallelRun:
         incumbent: the worker's own table would over-estimate it); `verdict` when this answers
         the worker's set. Returns the worker's row count."""
         t = self.tables
-        peer.send(("table", t.rows[peer_rows:], t.offset[peer_rows:], self.level, verdict))
+        peer.send(Table(t.rows[peer_rows:], t.offset[peer_rows:], self.level, verdict))
         return t.n_directions
 
     def make_tasks(self):
@@ -68,7 +69,7 @@ class ParallelRun:
                 for t, p in enumerate(kids):
                     nxt.append((np.append(include, p), np.concatenate([exclude, kids[:t]])))
             frontier = nxt
-            if len(frontier) >= MIN_TASKS_PER_WORKER * self.workers:
+            if len(frontier) >= MIN_TASKS_PER_WORKER * self.options.workers:
                 break
         return frontier
 
@@ -77,7 +78,7 @@ class ParallelRun:
         # (valid: every task is a part of the root). Compiled, it costs 0.2 ms on a 2,000 x
         # 3,000 table (a partition of the table took 50 ms, and the root has a task per
         # candidate: a 2 s limit took 60 s); still skipped once the time is up
-        if self.out_of_time():
+        if self.budget.expired():
             return (include, exclude, np.inf)
         status = np.zeros(self.tables.n_candidates, dtype=np.int8)
         status[exclude] = EXCLUDED
@@ -105,34 +106,33 @@ class ParallelRun:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
                 self.checkpoint()
-                # never started past the limit: time_left() >= WORKER_MIN_SECONDS
-                if (peer is None and self.elapsed() >= self.spawn_delay and self.time_left() >= WORKER_MIN_SECONDS
+                # never started past the limit: budget.left() >= WORKER_MIN_SECONDS
+                if (peer is None and self.elapsed() >= self.options.spawn_delay and self.budget.left() >= WORKER_MIN_SECONDS
                         and (tasks or self.current is not None)):
-                    peer = WorkerProcess(self.tables, self.k, self.rel_gap, self.abs_gap, self.incumbent,
+                    peer = WorkerProcess(self.tables, self.k, self.options.rel_gap, self.options.abs_gap, self.incumbent,
                                          getattr(self.problem.geometry, "directions", None),
-                                         lazy_level=self.level if self.separate is not None else None,
-                                         node_lp=self.node_lp)
+                                         lazy_level=self.level if self.options.separate is not None else None,
+                                         node_lp=self.options.node_lp)
                     peer_rows = self.tables.n_directions
-                    if self.separate is not None:
+                    if self.options.separate is not None:
                         self.slice_seconds = LAZY_SLICE_SECONDS
                     self.note = "; two processes"
                 if peer is not None:
                     for msg in peer.poll():
-                        kind = msg[0]
-                        if kind == "inc":
-                            self.offer(msg[1])
-                        elif kind == "cand":  # true-metric mode: certify it, answer with the verdict
-                            self.found(msg[1])
+                        if isinstance(msg, Incumbent):
+                            self.offer(msg.selected)
+                        elif isinstance(msg, Candidate):  # true-metric mode: certify it, answer with the verdict
+                            self.found(msg.selected)
                             peer_rows = self.send_table(peer, peer_rows, verdict=True)
-                        elif kind == "nodes":
-                            self.peer_nodes = max(self.peer_nodes, msg[1])
-                        elif kind == "want":
-                            self.peer_nodes = max(self.peer_nodes, msg[1])
+                        elif isinstance(msg, Nodes):
+                            self.peer_nodes = max(self.peer_nodes, msg.nodes)
+                        elif isinstance(msg, Want):
+                            self.peer_nodes = max(self.peer_nodes, msg.nodes)
                             worker_task = None
                             worker_idle = True
-                        elif kind == "gift":
+                        elif isinstance(msg, Gift):
                             split_asked = False
-                            tasks.extend(self.task(i, e) for i, e in msg[1])
+                            tasks.extend(self.task(i, e) for i, e in msg.tasks)
                     if not peer.alive and not worker_idle:
                         if worker_task is not None:
                             tasks.appendleft(worker_task)  # the worker died: its task comes back
@@ -143,7 +143,7 @@ class ParallelRun:
                             tasks.extend(self.task(i, e) for i, e in self.current.split())
                         if tasks:
                             worker_task = tasks.popleft()
-                            peer.send(("task", worker_task[0], worker_task[1]))
+                            peer.send(Task(worker_task[0], worker_task[1]))
                             worker_idle = False
                 if self.current is None:
                     if tasks:
@@ -154,16 +154,16 @@ class ParallelRun:
                         break
                     else:
                         if not split_asked:
-                            peer.send(("split",))
+                            peer.send(Split())
                             split_asked = True
                         for msg in peer.poll(0.01):
                             peer.pending.append(msg)
-                        if self.out_of_time():
+                        if self.budget.expired():
                             status = Status.TIME_LIMIT
                         elif self.out_of_nodes():
                             status = Status.NODE_LIMIT
                         continue
-                if self.out_of_time():
+                if self.budget.expired():
                     status = Status.TIME_LIMIT
                     break
                 if self.out_of_nodes(self.current):
@@ -178,16 +178,16 @@ class ParallelRun:
                 if code == FOUND:
                     rows_before = self.tables.n_directions
                     improved = self.found(self.current.found.copy())
-                    if peer is not None and self.separate is not None:
+                    if peer is not None and self.options.separate is not None:
                         if improved or self.tables.n_directions > rows_before:
                             peer_rows = self.send_table(peer, peer_rows)
                     elif improved and peer is not None:
-                        peer.send(("inc", self.incumbent))
+                        peer.send(Incumbent(self.incumbent))
                 elif code == EXHAUSTED:
                     self.nodes_done += self.current.nodes
                     self.pair_cuts += self.current.pair_cuts
                     self.current = None
-                if self.verbose:  # the same bound a stop would report (the open bound costs a pass)
+                if self.options.verbose:  # the same bound a stop would report (the open bound costs a pass)
                     own = self.current.open_bound() if self.current is not None else -np.inf
                     self.progress(open_bound(own, worker_task[2] if worker_task is not None else -np.inf))
         except KeyboardInterrupt:
@@ -199,10 +199,10 @@ class ParallelRun:
                 self.note = self.note.replace("; two processes", f"; two processes ({self.peer_nodes} nodes in the second)"
                                               + peer.error_note())
                 for msg in late:
-                    if msg[0] in ("inc", "cand"):
-                        self.offer(msg[1])
-                    elif msg[0] == "gift":
-                        gifts_late.extend(self.task(i, e) for i, e in msg[1])
+                    if isinstance(msg, (Incumbent, Candidate)):
+                        self.offer(msg.selected)
+                    elif isinstance(msg, Gift):
+                        gifts_late.extend(self.task(i, e) for i, e in msg.tasks)
         if status is Status.OPTIMAL:
             bound = min(self.level, self.lp_bound)
         elif tasks is None:
@@ -223,16 +223,16 @@ class ParallelRun:
 class WorkerProcess(WorkerLink):
     """The second search: a fresh interpreter (``python -m milpgrasp.solvers.dsearch.worker FD``).
 
-    Never a fork: a forked HiGHS thread pool can deadlock. Messages (pickled tuples over a
-    socket pair; the table itself in a temporary ``.npz`` file): to the worker
-    ``("start", path, ...)``, ``("task", include, exclude)``, ``("inc", selected)``,
-    ``("stop",)``; from it ``("want", nodes)`` (ready for a task; the previous one is
-    exhausted), ``("inc", selected)``, ``("nodes", nodes)`` and, after a stop,
-    ``("stopped", open_bound, nodes)``.
+    Never a fork: a forked HiGHS thread pool can deadlock. Messages (named tuples of
+    :mod:`.messages` over a socket pair; the table itself in a temporary ``.npz`` file): to
+    the worker ``Start``, ``Task(include, exclude)``, ``Incumbent(selected)``, ``Split()``,
+    ``Stop()``; from it ``Want(nodes)`` (ready for a task; the previous one is exhausted),
+    ``Incumbent(selected)``, ``Nodes(nodes)``, ``Gift(tasks)`` and, after a stop,
+    ``Stopped(open_bound, nodes)``.
 
     True-metric mode (``lazy_level``, the driver has a separator): the worker never trusts its
     own table's value of a set, and searches at the driver's level (``lazy_level`` at the
-    start). It sends a set it finds as ``("cand", selected)`` and waits for ``("table", rows,
+    start). It sends a set it finds as ``Candidate(selected)`` and waits for ``Table(rows,
     offsets, level, True)``: the rows the separator added since its last table (appended to
     its own; its search goes on over them) and the driver's level, above the certified
     incumbent. The driver sends the same message with False (not the verdict on a set of
@@ -264,8 +264,8 @@ class WorkerProcess(WorkerLink):
             table_fd = self.table_file.fileno()  # the same number in the worker (pass_fds)
         finally:
             self.table_file.close()  # the worker's descriptor keeps the file until it has read it
-        self.send(("start", table_fd, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
-                   incumbent, lazy_level, node_lp))
+        self.send(Start(table_fd, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
+                        incumbent, lazy_level, node_lp))
 
     def poll(self, timeout=0.0):
         out, self.pending = self.pending, []
@@ -277,16 +277,16 @@ class WorkerProcess(WorkerLink):
         """Stop the worker: ``(open bound of its task or None, its nodes, other messages)``; the
         process is reaped."""
         bound, nodes, late = None, 0, []
-        self.send(("stop",))
+        self.send(Stop())
         # a worker that never spoke is still importing: no bound to wait for
         deadline = time.perf_counter() + (0.05 if proven or not self.spoke else timeout)
         while self.alive and time.perf_counter() < deadline:
             for msg in self.poll(0.02):
-                if msg[0] == "stopped":
-                    bound, nodes = msg[1], msg[2]
+                if isinstance(msg, Stopped):
+                    bound, nodes = msg.bound, msg.nodes
                     deadline = 0.0
-                elif msg[0] in ("nodes", "want"):
-                    nodes = max(nodes, msg[1])
+                elif isinstance(msg, (Nodes, Want)):
+                    nodes = max(nodes, msg.nodes)
                 else:
                     late.append(msg)
         self.close()

@@ -2,8 +2,10 @@
 
 It receives the table and the incumbent, then asks for tasks (sub-problems of the root)
 one at a time and searches each at the level above the best incumbent it knows, sending
-every set it finds (in true-metric mode, for the driver to certify first). Ctrl-C is ignored here: the main process catches it and stops us.
-See :class:`~milpgrasp.solvers.dsearch.parallel.WorkerProcess` for the messages.
+every set it finds (in true-metric mode, for the driver to certify first). Ctrl-C is
+ignored here: the main process catches it and stops us. The messages are the named tuples
+of :mod:`.messages` over a :class:`~milpgrasp.solvers._link.Link` (see
+:class:`~milpgrasp.solvers.dsearch.parallel.WorkerProcess`).
 """
 
 import os
@@ -14,6 +16,8 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from .._link import Link
+
 NODES_EVERY = 0.25  # seconds between node-count messages
 
 
@@ -22,15 +26,15 @@ def main(argv):
     from .driver import SLICE_SECONDS, level_above
     from .codes import EXHAUSTED, FOUND
     from .nodelp import make_node_lp
+    from .messages import Candidate, Gift, Incumbent, Nodes, Split, Start, Stop, Stopped, Table, Task, Want
     from .search import LevelSearch, Tables
 
-    conn = Connection(int(argv[1]))
-    if not conn.poll(60.0):
+    conn = Link(Connection(int(argv[1])))
+    msgs = conn.poll(60.0)
+    if not msgs or not isinstance(msgs[0], Start):
         return 1
-    msg = conn.recv()
-    if msg[0] != "start":
-        return 1
-    _, table_fd, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msg
+    table_fd, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msgs[0]
+    early = msgs[1:]  # what came with the Start
     lazy = lazy_level is not None
     # the driver's anonymous table file (inherited descriptor, offset shared with the
     # driver's: read from the start); closing it frees the file, which has no name to remove
@@ -65,36 +69,31 @@ def main(argv):
     search = None
     verdict_due = False  # true-metric mode: a set found awaits the driver's verdict
     budget = 200
-    conn.send(("want", 0))
+    conn.send(Want(0))
     last_nodes = time.perf_counter()
     while True:
-        try:
-            waiting = conn.poll(0.0 if search is not None and not verdict_due else 0.05)
-            msgs = []
-            while waiting:
-                msgs.append(conn.recv())
-                waiting = conn.poll(0.0)
-        except (EOFError, OSError):
-            return 0
+        msgs, early = early + conn.poll(0.0 if search is not None and not verdict_due else 0.05), []
+        if not conn.alive:
+            return 0  # the driver closed the connection first (it stopped us)
         for m in msgs:
-            if m[0] == "task":
-                search = LevelSearch(tables, m[1], m[2], lp=nodelp)
-            elif m[0] == "inc":
-                offer(np.asarray(m[1], dtype=np.int64))
-            elif m[0] == "table":  # true-metric mode: new rows, the driver's level
-                _, new_rows, new_offset, level, verdict = m
-                if len(new_offset):
-                    tables = tables.grow(new_rows, new_offset)
+            if isinstance(m, Task):
+                search = LevelSearch(tables, m.include, m.exclude, lp=nodelp)
+            elif isinstance(m, Incumbent):
+                offer(np.asarray(m.selected, dtype=np.int64))
+            elif isinstance(m, Table):  # true-metric mode: new rows, the driver's level
+                level = m.level
+                if len(m.offset):
+                    tables = tables.grow(m.rows, m.offset)
                     if search is not None:
                         search.retable(tables)  # the NodeLP too (and the next task's search)
-                verdict_due = verdict_due and not verdict
-            elif m[0] == "split":
+                verdict_due = verdict_due and not m.verdict
+            elif isinstance(m, Split):
                 gifts = search.split() if search is not None else []
-                conn.send(("gift", gifts))
-            elif m[0] == "stop":
+                conn.send(Gift(gifts))
+            elif isinstance(m, Stop):
                 total = nodes_done + (0 if search is None else search.nodes)
                 bound = None if search is None else float(search.open_bound())
-                conn.send(("stopped", bound, total))
+                conn.send(Stopped(bound, total))
                 return 0
         if search is None or verdict_due:
             continue
@@ -104,7 +103,7 @@ def main(argv):
         if search.nodes > before and took > 0:
             budget = int(min(max((search.nodes - before) / took * SLICE_SECONDS, 1), 4 * budget + 1))
         if code == FOUND and lazy:
-            conn.send(("cand", np.sort(search.found.copy())))
+            conn.send(Candidate(np.sort(search.found.copy())))
             verdict_due = True
         elif code == FOUND:
             sel = np.sort(search.found.copy())
@@ -112,14 +111,14 @@ def main(argv):
                 polished, swaps = polish_indices(problem, sel)
                 if swaps and offer(np.sort(polished)):
                     sel = np.sort(polished)
-                conn.send(("inc", sel))
+                conn.send(Incumbent(sel))
         elif code == EXHAUSTED:
             nodes_done += search.nodes
             search = None
-            conn.send(("want", nodes_done))
+            conn.send(Want(nodes_done))
         if time.perf_counter() - last_nodes >= NODES_EVERY:
             last_nodes = time.perf_counter()
-            conn.send(("nodes", nodes_done + (0 if search is None else search.nodes)))
+            conn.send(Nodes(nodes_done + (0 if search is None else search.nodes)))
 
 
 def _run(argv):
