@@ -28,11 +28,9 @@ class Start(NamedTuple):
     k: int
     metric: str
     pairs: bool
-    rel_gap: float
-    abs_gap: float
+    options: object  # DsearchOptions: its gaps and node_lp (the limits and the separator stay with the driver)
     incumbent: np.ndarray | None
     lazy_level: float | None
-    node_lp: bool | int
 
 
 class Task(NamedTuple):

@@ -7,6 +7,7 @@ searches in progress and the bounds of the tasks nobody started.
 """
 
 import collections
+import dataclasses
 import tempfile
 import time
 
@@ -109,10 +110,9 @@ class ParallelRun:
                 # never started past the limit: budget.left() >= WORKER_MIN_SECONDS
                 if (peer is None and self.elapsed() >= self.options.spawn_delay and self.budget.left() >= WORKER_MIN_SECONDS
                         and (tasks or self.current is not None)):
-                    peer = WorkerProcess(self.tables, self.k, self.options.rel_gap, self.options.abs_gap, self.incumbent,
+                    peer = WorkerProcess(self.tables, self.k, self.options, self.incumbent,
                                          getattr(self.problem.geometry, "directions", None),
-                                         lazy_level=self.level if self.options.separate is not None else None,
-                                         node_lp=self.options.node_lp)
+                                         lazy_level=self.level if self.options.separate is not None else None)
                     peer_rows = self.tables.n_directions
                     if self.options.separate is not None:
                         self.slice_seconds = LAZY_SLICE_SECONDS
@@ -240,7 +240,7 @@ class WorkerProcess(WorkerLink):
     and bounds hold on the driver's.
     """
 
-    def __init__(self, tables, k, rel_gap, abs_gap, incumbent, directions=None, *, lazy_level=None, node_lp=True):
+    def __init__(self, tables, k, options, incumbent, directions=None, *, lazy_level=None):
         # the table goes through a file (a 2 MB message would block this process in the send
         # until the worker, still importing, reads it): an anonymous one, unlinked from the
         # start and handed over as a descriptor, so that a killed process (this one or the
@@ -264,8 +264,10 @@ class WorkerProcess(WorkerLink):
             table_fd = self.table_file.fileno()  # the same number in the worker (pass_fds)
         finally:
             self.table_file.close()  # the worker's descriptor keeps the file until it has read it
-        self.send(Start(table_fd, k, tables.metric, tables.use_pairs or not tables.q1, rel_gap, abs_gap,
-                        incumbent, lazy_level, node_lp))
+        # the options the worker reads (`separate`, a callable of this process, stays here)
+        options = dataclasses.replace(options, incumbent=None, separate=None, verbose=False, time_limit=None,
+                                      node_limit=None)
+        self.send(Start(table_fd, k, tables.metric, tables.use_pairs or not tables.q1, options, incumbent, lazy_level))
 
     def poll(self, timeout=0.0):
         out, self.pending = self.pending, []

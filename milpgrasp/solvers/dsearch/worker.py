@@ -33,7 +33,7 @@ def main(argv):
     msgs = conn.poll(60.0)
     if not msgs or not isinstance(msgs[0], Start):
         return 1
-    table_fd, k, metric, pairs, rel_gap, abs_gap, incumbent, lazy_level, node_lp = msgs[0]
+    table_fd, k, metric, pairs, options, incumbent, lazy_level = msgs[0]
     early = msgs[1:]  # what came with the Start
     lazy = lazy_level is not None
     # the driver's anonymous table file (inherited descriptor, offset shared with the
@@ -44,7 +44,7 @@ def main(argv):
             rows, offset = data["rows"], data["offset"]
             directions = data.get("directions")
     tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
-    nodelp = make_node_lp(tables, node_lp)
+    nodelp = make_node_lp(tables, options.node_lp)
     from ...problem import SelectionProblem
     from ..polish import polish_indices
 
@@ -57,7 +57,7 @@ def main(argv):
         value = tables.margin(sel)
         if value > inc_value:
             inc_value = value
-            level = max(level, level_above(value, rel_gap, abs_gap, tables.slack))
+            level = max(level, level_above(value, options.rel_gap, options.abs_gap, tables.slack))
             return True
         return False
 
