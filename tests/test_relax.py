@@ -41,7 +41,8 @@ def test_the_caller_ends_the_loop_with_a_valid_bound():
     pool = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, None)
     pool.add(pool.tightest(np.full(12, 4 / 12), 1))
     seen = []
-    run = solve_node(pool, np.zeros(12, dtype=np.int8), 4, rows_per_round=1, on_round=lambda rnd: seen.append(rnd) or True)
+    run = solve_node(pool, np.zeros(12, dtype=np.int8), 4, rows_per_round=1,
+                     on_round=lambda rnd: seen.append(rnd) or True)
     assert run.ended and not run.converged and len(seen) == 1 and pool.solves == 1
     assert run.last.bound >= scipy_lp(problem) - 1e-9  # a Lagrangian bound of a partial row set
 

@@ -108,8 +108,8 @@ class ParallelRun:
             while status is None:
                 self.checkpoint()
                 # never started past the limit: budget.left() >= WORKER_MIN_SECONDS
-                if (peer is None and self.elapsed() >= self.options.spawn_delay and self.budget.left() >= WORKER_MIN_SECONDS
-                        and (tasks or self.current is not None)):
+                if (peer is None and self.elapsed() >= self.options.spawn_delay
+                        and self.budget.left() >= WORKER_MIN_SECONDS and (tasks or self.current is not None)):
                     peer = WorkerProcess(self.tables, self.k, self.options, self.incumbent,
                                          getattr(self.problem.geometry, "directions", None),
                                          lazy_level=self.level if self.options.separate is not None else None)

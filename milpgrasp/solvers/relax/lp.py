@@ -1,4 +1,4 @@
-"""The LP wrapper of the relaxation kit: a persistent highspy LP, the cardinality-constrained max-min LP.
+"""The LP wrapper of the relaxation kit: the persistent, cardinality-constrained max-min highspy LP.
 
 The model, over columns ``z`` (one per candidate) and ``t``::
 
@@ -7,9 +7,10 @@ The model, over columns ``z`` (one per candidate) and ``t``::
                 t <= a_r . z - b_r      for every active row r
                 lo_i <= z_i <= hi_i                   (the node's GOOD/BAD fixings)
 
-It is built once per search (one per branch-and-bound solve, one per direction-search process). Nodes change only the column bounds
-(``changeColsBounds``) and the solver re-optimises with the dual simplex, warm-started
-from the current basis (a dive) or from a stored parent basis (``get_basis`` /
+It is built once per search (a branch-and-bound solve, a direction-search process). Nodes
+change only the column bounds (``changeColsBounds``) and the solver re-optimises with the
+dual simplex, warm-started from the current basis (a dive) or from a stored parent basis
+(``get_basis`` /
 ``set_basis``). Rows are added by row generation, and a stored basis with fewer rows is
 extended by making the new rows' slacks basic, which keeps it a valid basis. Rows whose
 slack is basic can be deleted (:meth:`CardinalityLP.delete_rows`): the current basis stays
