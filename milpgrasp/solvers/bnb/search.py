@@ -35,15 +35,16 @@ import numpy as np
 from ..._logging import get_logger, progress
 from ...result import Status, relative_gap
 from ...tolerances import TOL
+from .._budget import Budget
 from .._memory import capped_by_trivial
-from .bounds import child_bounds, forced_bounds, lagrangian_bound
-from .branching import Fixing, branching_rule, lp_rounding
+from ..relax import RowPool, child_bounds, forced_bounds, lagrangian_bound, lp_rounding, solve_node
+from .branching import Fixing, branching_rule
 # the policy's constants stay importable from here (tests/test_hybrid.py)
 from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, HandoffPolicy  # noqa: F401
 from .heuristics import IncumbentHeuristics, integral_parts, margin_of
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
-from .rows import RowPool
+from .root import RootPhase
 from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
@@ -51,18 +52,21 @@ _log = get_logger(__name__)
 __all__ = ["_Search"]
 
 
-class _Search(IncumbentHeuristics, HandoffPolicy):
+class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
     every check point; the caller installs it as the SIGINT handler. A nested search
     has its `outer` search, whose stops (its limit, the raced search's Stop) end it too.
+    `budget` (a :class:`~.._budget.Budget`) holds the time and node limits, by default
+    those of `options` from now.
     """
 
-    def __init__(self, problem, options, ctrl_c=None, outer=None, after_root=None):
+    def __init__(self, problem, options, ctrl_c=None, outer=None, after_root=None, budget=None):
         # the clock starts before the row family is built (sorting a large Q1 table takes seconds)
-        self.start = time.perf_counter()
         self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c
+        self.budget = Budget(options.time_limit, options.node_limit, catcher=self.ctrl_c) if budget is None else budget
+        self.start = self.budget.start
         self.outer = outer
         self.problem = problem
         self.options = options
@@ -73,11 +77,10 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         self.offset = problem.offset
         self.rel_gap = options.rel_gap
         self.abs_gap = options.abs_gap
-        self.time_limit = options.time_limit
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
-        self.rows = RowPool(problem, options.max_rows)
+        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows)
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -116,7 +119,7 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         limit), or None."""
         if self.ctrl_c.check() or self.race.stop_due():
             return Status.INTERRUPTED
-        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+        if self.budget.expired():
             return Status.TIME_LIMIT
         return None if self.outer is None else self.outer.stop_due()
 
@@ -182,63 +185,6 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
             return True
         return False
 
-    def global_fix(self):
-        """Fix candidates for the whole search with the root duals against the incumbent.
-
-        Every k-set lies in the root region, so a root Lagrangian bound of forcing a
-        candidate in (out) that is within the tolerance of the incumbent excludes (includes)
-        it everywhere; the discarded regions' bounds are recorded in ``pruned_max``.
-        """
-        if self.in_global_fix or self.options.fix_lp_integral or not self.root_duals or self.incumbent is None:
-            return 0
-        self.in_global_fix = True
-        total = 0
-        try:
-            changed = True
-            while changed:
-                changed = False
-                for g, lam_b in self.root_duals:
-                    good = self.gstate == GOOD
-                    free = self.gstate == FREE
-                    r = self.k - int(good.sum())
-                    if r <= 0 or int(free.sum()) <= r:
-                        return total
-                    b_in, b_out = forced_bounds(g, lam_b, good, free, r)
-                    fidx = np.flatnonzero(free)
-                    fix_out = fidx[self.prunable_many(b_in[fidx])]
-                    fix_in = fidx[self.prunable_many(b_out[fidx])]
-                    if np.intersect1d(fix_in, fix_out).size:
-                        # every remaining k-set is within the tolerance: close the search
-                        self.closed = True
-                        return total
-                    if fix_out.size or fix_in.size:
-                        self.gstate[fix_out] = BAD
-                        self.gstate[fix_in] = GOOD
-                        total += fix_out.size + fix_in.size
-                        changed = True
-        finally:
-            self.in_global_fix = False
-        return total
-
-    def apply_global(self, state):
-        """The node state with the global fixings, or None if they contradict it."""
-        gbad = self.gstate == BAD
-        ggood = self.gstate == GOOD
-        if np.any(gbad & (state == GOOD)) or np.any(ggood & (state == BAD)):
-            return None
-        state = state.copy()
-        state[gbad] = BAD
-        state[ggood] = GOOD
-        return state
-
-    def root_duals_bound(self, state, bound):
-        good = state == GOOD
-        free = state == FREE
-        r = self.k - int(good.sum())
-        for g, lam_b in self.root_duals:
-            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
-        return bound
-
     def global_bound(self, current=None):
         """The proven bound: this search's, or the raced search's where that is smaller."""
         ub = self.own_bound(current)
@@ -274,31 +220,19 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         heapq.heappush(self.heap, (-node.bound, self.seq, node))
 
     def solve_node_lp(self, state, bound, current=False):
-        """Row-generated LP of a node. Returns (bound, z, g, lam_b, converged) or None if pruned.
+        """Row-generated LP of a node (the kit's :func:`~..relax.solve_node`). Returns
+        (bound, z, g, lam_b, converged) or None if pruned.
 
-        With `current` (the node being processed, not a strong-branching child), every
-        round's bound also tightens ``current_bound``, so a stop inside a long row
-        generation keeps what it has proven.
+        Every round's LP point is rounded and offered (and polished when close to the
+        incumbent). With `current` (the node being processed, not a strong-branching
+        child), every round's bound also tightens ``current_bound``, so a stop inside a long
+        row generation keeps what it has proven.
         """
-        good = state == GOOD
-        free = state == FREE
-        r = self.k - int(good.sum())
-        lower = good.astype(np.float64)
-        upper = (state != BAD).astype(np.float64)
-        z = g = None
-        lam_b = 0.0
-        converged = False
-        for round_ in range(200):
-            self.checkpoint()
-            out = self.rows.solve(lower, upper) if round_ == 0 else self.rows.resolve()
-            if out is None:
-                break
-            sol, g, lam_b = out
-            z = sol.z
-            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+
+        def on_round(rnd):
             if current and self.current_bound is not None:
-                self.current_bound = min(self.current_bound, bound)
-            sel = lp_rounding(state, z, g, self.k)  # GOOD and the r free candidates of largest z
+                self.current_bound = min(self.current_bound, rnd.bound)
+            sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
             value = margin_of(self.support_t, self.offset, self.metric, sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
@@ -306,14 +240,15 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
                 if key not in self.polished:
                     self.polished.add(key)
                     self.polish(sel)
-            if self.prunable(bound):
-                return None
-            if self.rows.separate(z, sol.value, self.options.rows_per_round) == 0:
-                converged = True
-                break
-        if z is None:
+            return self.prunable(rnd.bound)
+
+        run = solve_node(self.rows, state, self.k, rows_per_round=self.options.rows_per_round, bound=bound,
+                         before_solve=self.checkpoint, on_round=on_round)
+        if run.ended:
+            return None
+        if run.last is None:
             return bound, None, None, 0.0, False
-        return bound, z, g, lam_b, converged
+        return run.last.bound, run.last.sol.z, run.last.g, run.last.lam_b, run.converged
 
     def settle(self, state):
         """Evaluate a node whose k-sets are few enough to list: a leaf (no choice left)
@@ -513,61 +448,10 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
         return self.process(Node(bound, state, depth, trial=self.node_trial))
 
     # -- main loop ------------------------------------------------------------------------
-    def initial(self):
-        k = self.k
-        # the per-direction bound (lam a unit vector) is a valid root bound
-        root_bound = self.problem.trivial_bound()
-        self.current_bound = root_bound
-        if self.options.incumbent is not None:  # the caller's starting set
-            self.offer(np.asarray(self.options.incumbent, dtype=np.int64))
-        # on a large table the first polish can take the whole limit: leave the root LP half
-        self.run_heuristic([], [], force=True, until=None if self.time_limit is None else 0.5 * self.time_limit)
-        # initial rows: the tightest rows of the incumbent and of the uniform point
-        n_rows = self.options.initial_rows
-        z0 = np.full(self.n, k / self.n)
-        v0 = self.rows.family.values(z0)
-        ids = [np.argsort(v0, kind="stable")[:n_rows]]
-        if self.incumbent is not None:
-            zi = np.zeros(self.n)
-            zi[self.incumbent] = 1.0
-            vi = self.rows.family.values(zi)
-            ids.append(np.argsort(vi, kind="stable")[:n_rows])
-        self.rows.add(np.unique(np.concatenate(ids)))
-        return root_bound
-
-    def root_phase(self, bound):
-        """Root LP, incumbent seeds, global fixing; re-solve until the fixing stops."""
-        for round_ in range(self.root_rounds):
-            self.checkpoint()
-            before = self.gstate.copy()
-            out = self.solve_node_lp(self.gstate, bound, current=True)
-            if out is None:
-                self.closed = True
-                return bound
-            bound, z, g, lam_b, _ = out
-            if z is None:
-                return bound
-            self.root_duals.append((g, lam_b))
-            del self.root_duals[: -self.root_duals_kept]
-            good = self.gstate == GOOD
-            free = self.gstate == FREE
-            sel = lp_rounding(self.gstate, z, g, self.k)
-            self.polish(sel, force=round_ < 2)
-            include, exclude = integral_parts(good, free, self.gstate == BAD, z)
-            self.run_heuristic(include, exclude, force=round_ < 2)
-            if round_ == 0:
-                budget = self.sub_budget if self.time_limit is None else min(self.sub_budget, 0.05 * self.time_limit)
-                self.sub_search(include, exclude, budget)
-            self.global_fix()
-            if self.closed or np.array_equal(before, self.gstate):
-                break
-        return bound
-
     def run(self):
         """Search until proven, a limit, a stop request or Ctrl-C; returns ``(status, bound)``."""
         status = Status.OPTIMAL
         current = None
-        node_limit = self.options.node_limit
         try:
             root_bound = self.initial()
             self.history.append((self.elapsed(), self.inc_value, root_bound))
@@ -601,7 +485,7 @@ class _Search(IncumbentHeuristics, HandoffPolicy):
                     if current is None:
                         break
                 self.checkpoint()
-                if node_limit is not None and self.nodes >= node_limit:
+                if self.budget.out_of_nodes(self.nodes):
                     status = Status.NODE_LIMIT
                     break
                 if self.prunable(current.bound):
