@@ -286,6 +286,57 @@ def _cheap_bound_many(points, over, centre, corner_dirs):
     return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
 
 
+def _floor_over_cell(values, cos_max):
+    """``min f(y)`` over the unit directions of a cell, from below, for a linear ``f`` known at the
+    cell's unit corner rays: `values` (..., c) there, `cos_max` (...) the least cosine between the
+    cell's unit centre and a corner ray.
+
+    A unit ``y`` of the cell is ``s / |s|`` with ``s`` a convex combination of the unit corners, and
+    ``cos_max <= centre . s <= |s| <= 1``; ``f(s) >= m = min(values)``, so ``f(y) = f(s) / |s|`` is
+    ``>= m`` when ``m >= 0`` (exact: attained at a corner) and ``>= m / cos_max`` otherwise.
+    """
+    m = values.min(axis=-1)
+    return np.where(m >= 0.0, m, np.where(cos_max > 0.0, m / np.maximum(cos_max, 1e-300), -np.inf))
+
+
+def _contact_bound(sets, centre, cdirs, cnorm):
+    """Per-contact cheap bounds of ``min phi`` over `n` cells: (n,) lower bounds.
+
+    `centre` (n, dim) unit centres, `cdirs` (n, c, dim) corner rays, `cnorm` (n, c) their norms.
+
+    Every support is ``h_i(y) = max_{g in W_i} g . y >= max(0, g . y)`` for any point ``g`` of
+    ``W_i`` (which holds the origin). The point used per contact is its supporting point ``g_i(c)``
+    at the cell's centre (:meth:`.sets._Sets.contact_points`; the corners' points were tried and
+    added nothing); the least ``g . y`` over the cell is bounded by :func:`_floor_over_cell` (exact
+    where positive). So per contact ``b_i = max(0, floor(g_i(c)))`` bounds ``h_i`` on the whole
+    cell, and
+
+    - Q∞: ``phi(y) = sum_i h_i(y) - x_c . y >= sum_i b_i + floor(-x_c)``; and also, keeping
+      together the contacts ``S`` whose centre point is positive at every corner (so that their
+      first-order variations cancel as in the pooled bound), ``phi(y) >= floor(sum_{i in S} g_i(c)
+      - x_c) + sum_{i not in S} b_i``: both sums of lower bounds of the summands over the cell.
+    - Q1: ``phi(y) = max_i h_i(y) - x_c . y >= max_i b_i + floor(-x_c)``.
+
+    The ``max(0, .)`` kept per contact is what the pooled point of the whole set (one linear
+    function) cannot say: far from the minimum, where some contacts push nothing, it is much
+    stronger.
+    """
+    n, c, dim = cdirs.shape
+    unit = cdirs / cnorm[:, :, None]
+    cos_max = np.einsum("ncd,nd->nc", unit, centre).min(axis=1)
+    pts = sets.contact_points(centre)  # (n, k, dim)
+    floors = _floor_over_cell(np.matmul(pts, unit.transpose(0, 2, 1)), cos_max[:, None])  # (n, k)
+    best = np.maximum(floors, 0.0)
+    xterm = _floor_over_cell(-(unit @ sets.center), cos_max)
+    if sets.metric != "qinf":
+        return best.max(axis=1) + xterm
+    sep = best.sum(axis=1) + xterm
+    together = floors > 0.0
+    g = np.einsum("nk,nkd->nd", together.astype(float), pts) - sets.center
+    grouped = _floor_over_cell(np.einsum("ncd,nd->nc", unit, g), cos_max) + np.where(together, 0.0, best).sum(axis=1)
+    return np.maximum(sep, grouped)
+
+
 def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
     """Cell geometry and pooled cheap bounds of `n` cells of one face at once.
 
@@ -327,7 +378,7 @@ def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
     lin = np.where(exact > 0.0, np.maximum(exact, loose), loose).max(axis=1)
     cheap = np.maximum(lin, parents)
     loss = (cnorm / d_under).max(axis=1) - 1.0
-    return cheap, over, centre, cdirs, loss
+    return cheap, over, centre, cdirs, loss, np.einsum("nd,nd->n", x0, centre)
 
 
 def _face_coordinates(y):
@@ -363,7 +414,7 @@ class _Bounds:
         return lower >= self.best.value - self.tol(self.best.value)
 
 
-def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0):
+def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0, deadline=None):
     """Local descent on ``phi_poly`` by LPs on small cells around the current direction.
 
     Each LP's minimiser is a vertex of the piecewise-linear ``phi`` (a facet normal of the set,
@@ -376,6 +427,8 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_g
     current = float(best.observe(y[None, :])[0])
     steps = 0
     while half > min_half and steps < max_steps:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         steps += 1
         axis, sign, u = _face_coordinates(y)
         lo = np.maximum(u - half, -1.0)
@@ -436,9 +489,8 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     fine, pending = [], []
     least = np.inf
     while lo.shape[0]:
-        if deadline is not None and time.perf_counter() > deadline:
-            pending = list(zip(parent, lo, hi))
-            break
+        # past the deadline, one last pass bounds the cells left (so that each has a finite bound)
+        late = deadline is not None and time.perf_counter() > deadline
         keep_lo, keep_hi, keep_lb = [], [], []
         for start in range(0, lo.shape[0], 2048):
             l, h, par = lo[start:start + 2048], hi[start:start + 2048], parent[start:start + 2048]
@@ -468,10 +520,15 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             if exact_norm:  # the exact minimum of x0 . y / |y| where it is positive (_linear_minimum)
                 exact = (num / corner_norm).min(axis=1)
                 cheap = np.where(exact > 0.0, np.maximum(exact, cheap), cheap)
+            if late or exact_norm:  # the per-contact bound as well (late: these cells are the anytime lower end)
+                cheap = np.maximum(cheap, _contact_bound(sets, centre, cdirs, corner_norm))
             cheap = np.maximum(cheap, par)
             gone = cheap >= bounds.threshold()
             if gone.any():
                 least = min(least, float(cheap[gone].min()))
+            if late:
+                pending.extend((float(cheap[j]), l[j].copy(), h[j].copy()) for j in np.flatnonzero(~gone))
+                continue
             narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= max_loss  # 1 / cos(radius) - 1
             for j in np.flatnonzero(~gone & narrow):
                 fine.append((float(cheap[j]), l[j].copy(), h[j].copy()))
@@ -479,6 +536,8 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             keep_lo.append(l[split])
             keep_hi.append(h[split])
             keep_lb.append(cheap[split])
+        if late:
+            break
         lo, hi, lbs = np.vstack(keep_lo), np.vstack(keep_hi), np.concatenate(keep_lb)
         rows = np.arange(lo.shape[0])
         j = np.argmax(hi - lo, axis=1)
@@ -498,6 +557,10 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     `tol`. `solver` builds the per-cell bound (default the LP of :class:`_CellLP`; the cones' SOCP
     is :class:`.cones._CellSOCP`).
     """
+    # the last 5% of a time limit is kept for raising the open cells' bounds should it stop the search
+    final = deadline
+    if deadline is not None:
+        deadline = deadline - 0.05 * max(deadline - time.perf_counter(), 0.0)
     dim = sets.dim
     bounds = _Bounds(sets, best, tol, true_best, true_tol)
     lp = (solver or _CellLP)(sets)
@@ -592,8 +655,9 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         groups.pop("n", None)
         for (axis, sign), (los, his, parents, points) in groups.items():
             lo_a, hi_a = np.array(los), np.array(his)
-            cheap, over, centre, cdirs, loss = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a, np.array(parents),
-                                                            points)
+            cheap, over, centre, cdirs, loss, at_centre = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a,
+                                                                       np.array(parents), points)
+            bounds.observe(centre, at_centre)
             threshold = bounds.threshold()
             for i in range(lo_a.shape[0]):
                 if cheap[i] >= threshold:
@@ -608,8 +672,13 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         steps = descent.pop("max_steps", 60)
         for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
             n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
+                                deadline=deadline,
                                 **descent)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+    # every face refined on the cheap bounds first, then the programmes of all faces' cells, the
+    # lowest cheap bound first: a limit then leaves open the cells already known to be highest
+    # (an anytime lower end), not whole faces never looked at
+    fine_all = []
     for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
@@ -617,10 +686,12 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
-            for lb, lo, hi in fine:
-                if pooled and bounds.true_best.value <= 0.0:
-                    break
-                bound(axis, sign, lo, hi, lb)
+            fine_all.extend((lb, axis, sign, lo, hi) for lb, lo, hi in fine)
+    fine_all.sort(key=lambda cell: cell[0])
+    for lb, axis, sign, lo, hi in fine_all:
+        if pooled and bounds.true_best.value <= 0.0:
+            break
+        bound(axis, sign, lo, hi, lb)
     while heap:
         lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
@@ -641,5 +712,69 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[j], hi2[j] = a, b
             bound(axis, sign, lo2, hi2, lb, point)
-    lower = min(best.value, pruned[0], heap[0][0] if heap else np.inf)
+    if message is not None and heap:
+        # stopped by a limit: the open cells' bounds are the certified lower end; raise the lowest
+        # by splitting them on the per-contact bound alone (microseconds a cell) for a short while
+        until = time.perf_counter() + 0.01 if final is None else max(final, time.perf_counter() + 0.005)
+        open_lower, least = _refine_open(sets, heap, bounds.threshold(), until)
+        pruned[0] = min(pruned[0], least)
+    else:
+        open_lower = heap[0][0] if heap else np.inf
+    lower = min(best.value, pruned[0], open_lower)
     return lower, n_cells, message
+
+
+def _cell_batch_geometry(axis, sign, lo, hi):
+    """(unit centres (n, dim), corner rays (n, c, dim), their norms (n, c)) of `n` cells of one face."""
+    n, d1 = lo.shape
+    dim = d1 + 1
+    others = [b for b in range(dim) if b != axis]
+    u0, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    corners = u0[:, None, :] + half[:, None, :] * _corner_signs(d1)[None]
+    centre = np.empty((n, dim))
+    centre[:, axis] = sign
+    centre[:, others] = u0
+    centre /= np.sqrt(np.einsum("ij,ij->i", centre, centre))[:, None]
+    cdirs = np.empty((n, corners.shape[1], dim))
+    cdirs[:, :, axis] = sign
+    cdirs[:, :, others] = corners
+    return centre, cdirs, np.sqrt(np.einsum("nmj,nmj->nm", cdirs, cdirs))
+
+
+def _refine_open(sets, heap, threshold, until, batch=256):
+    """Raise the least bound of the open cells of `heap` (consumed) by splitting the lowest cells on
+    the per-contact bound (:func:`_contact_bound`, or the parent's bound if higher) until `until`.
+
+    Returns ``(least open bound, least bound of a cell pruned here)``: every direction of the
+    sphere lies in an open or a pruned cell, so the smaller of the two (and the upper end) is a
+    certified lower end of the search that an effort limit stopped. One round always runs.
+    """
+    least_pruned = np.inf
+    counter = itertools.count()
+    work = [(lb, next(counter), axis, sign, lo, hi) for lb, _, axis, sign, lo, hi in heap]
+    heapq.heapify(work)
+    first = True
+    while work and (first or time.perf_counter() < until):
+        first = False
+        faces = {}
+        for _ in range(min(batch, len(work))):
+            lb, _, axis, sign, lo, hi = heapq.heappop(work)
+            j = int(np.argmax(hi - lo))
+            mid = 0.5 * (lo[j] + hi[j])
+            lo1, hi1, lo2, hi2 = lo.copy(), hi.copy(), lo.copy(), hi.copy()
+            hi1[j] = mid
+            lo2[j] = mid
+            face = faces.setdefault((axis, sign), ([], [], []))
+            face[0].extend((lo1, lo2))
+            face[1].extend((hi1, hi2))
+            face[2].extend((lb, lb))
+        for (axis, sign), (los, his, lbs) in faces.items():
+            los, his = np.array(los), np.array(his)
+            centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, los, his)
+            child = np.maximum(np.array(lbs), _contact_bound(sets, centre, cdirs, cnorm))
+            for i in range(child.size):
+                if child[i] >= threshold:
+                    least_pruned = min(least_pruned, float(child[i]))
+                else:
+                    heapq.heappush(work, (float(child[i]), next(counter), axis, sign, los[i], his[i]))
+    return (work[0][0] if work else np.inf), least_pruned

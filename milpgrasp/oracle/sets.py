@@ -93,6 +93,28 @@ class _Sets:
             x = chosen[np.arange(dirs.shape[0]), top]
         return x - self.center
 
+    def contact_points(self, dirs):
+        """(n, k, dim) points ``g_i`` of each contact's set ``W_i`` with ``g_i . y = h_i(y)`` at each
+        unit direction of `dirs` (n, dim): the supporting points of the contacts one by one (0 where
+        ``h_i(y) = 0``), for the per-contact cheap bounds of :func:`.cells._contact_bound`."""
+        n = dirs.shape[0]
+        if self.cone:
+            k, dim, q = self.tb.shape
+            if self._tb_flat is None:
+                self._tb_flat = np.ascontiguousarray(self.tb.transpose(1, 0, 2).reshape(dim, k * q))
+            proj = (dirs @ self._tb_flat).reshape(n, k, q)
+            norms = np.sqrt((proj * proj).sum(axis=2))
+            u = proj / np.where(norms > 0.0, norms, 1.0)[:, :, None]
+            val = dirs @ self.axis.T + norms
+            pts = self.axis[None, :, :] + np.matmul(self.tb[None], u[:, :, :, None])[:, :, :, 0]
+        else:
+            k, g, dim = self.verts.shape
+            proj = (dirs @ self.verts.reshape(k * g, dim).T).reshape(n, k, g)
+            best = proj.argmax(axis=2)
+            val = np.take_along_axis(proj, best[:, :, None], axis=2)[:, :, 0]
+            pts = self.verts[np.arange(self.verts.shape[0])[None, :], best]
+        return np.where((val > 0.0)[:, :, None], pts, 0.0)
+
     def _cone_phi1(self, y):
         """``phi`` at one direction of the cones (:meth:`phi` without the friction model's general path).
 
