@@ -31,7 +31,7 @@ _DEFAULT_REL_TOL = 1e-3
 
 
 def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None, tol=None, true_best=None,
-                      true_tol=None):
+                      true_tol=None, stop_below=-np.inf):
     """Exact (or bracketed) ``min phi_poly`` for the polytope model: (lower, method, count, message)."""
     dim = sets.dim
     k = sets.verts.shape[0]
@@ -53,7 +53,8 @@ def _polytope_minimum(sets, best, *, deadline, max_cells, seed_dirs, force=None,
         count = _facets(sets, best)
         return best.value, "facets", count, None
     lower, count, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=tol or _tol,
-                                   seed_dirs=seed_dirs, true_best=true_best, true_tol=true_tol)
+                                   seed_dirs=seed_dirs, true_best=true_best, true_tol=true_tol,
+                                   stop_below=stop_below, want=best.count)
     return lower, "cells", count, message
 
 
@@ -63,11 +64,17 @@ def _seed_directions(dim):
     return np.asarray(sphere_directions(3 if dim > 3 else 8, dim))
 
 
-def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
+def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None, direction=None, stop_below=-np.inf):
+    """The oracle on `sets`; `direction` (dim,) a known weak direction (a seed of the search),
+    `stop_below` an early stop of the cell searches (:func:`.facets.separate`)."""
+    from .cells import STOPPED
+
     start = time.perf_counter()
     deadline = None if time_limit is None else start + time_limit
     best = _Best(count)
     seed = _seed_directions(sets.dim)
+    if direction is not None:
+        seed = np.vstack([np.asarray(direction, dtype=np.float64).reshape(1, -1), seed])
     # every support is >= 0 (each wrench set holds the origin), so phi(u) >= -u . x_c >= -|x_c|:
     # a finite certified floor even when an effort limit stops the search before its first bound
     floor = 0.0 - float(np.linalg.norm(sets.center))
@@ -87,6 +94,16 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
             directions=best.dirs.copy(), message=message, method=method, evaluations=int(evaluations),
             wall_time=time.perf_counter() - start, limited=bool(limited),
         )
+
+    def stopped(method, evaluations):
+        # the early stop of a cell search: only the upper end and the directions below it are known
+        values = sets.phi(best.dirs)
+        order = np.argsort(values, kind="stable")
+        best.values, best.dirs = values[order], best.dirs[order]
+        return TrueQuality(margin=best.value, quality=0.0, lower=-np.inf, upper=best.value, exact=False,
+                           directions=best.dirs.copy(), method=method, evaluations=int(evaluations),
+                           message=f"stopped early at a value <= {stop_below:.6g} ({method}, {evaluations} cells)",
+                           wall_time=time.perf_counter() - start)
 
     def outside(evaluations, projected=None):
         lower, upper, y = _projection(sets) if projected is None else projected
@@ -118,9 +135,11 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
 
     if sets.polyhedral:
         lower, method, n, message = _polytope_minimum(sets, best, deadline=deadline, max_cells=max_cells,
-                                                      seed_dirs=seed, force=force)
+                                                      seed_dirs=seed, force=force, stop_below=stop_below)
         if best.value <= _tol(0.0):
             return outside(n)
+        if message == STOPPED:
+            return stopped(method, n)
         text = f"exact ({method}, {n} {'cells' if method == 'cells' else 'facet normals'})"
         if message is not None:
             text = (f"effort limit reached ({message}): certified bracket only ({method}, {n} cells, width "
@@ -140,9 +159,11 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None):
         return max(_tol(value), _CONE_WIDTH * rel_tol * abs(value))
 
     lower, n, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=cone_tol, seed_dirs=seed,
-                               solver=_CellSOCP)
+                               solver=_CellSOCP, stop_below=stop_below, want=count)
     if best.value <= _tol(0.0):
         return outside(n)
+    if message == STOPPED:
+        return stopped("cells", n)
     text = f"certified bracket (cells, {n} cone programmes, width {_width_text(lower, best.value)})"
     if message is not None:
         text = f"effort limit reached ({message}): " + text

@@ -549,13 +549,20 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     return fine, pending, least
 
 
-def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None):
+#: The message of :func:`_cells` when it stopped early at `stop_below` (not an effort limit).
+STOPPED = "stopped early"
+
+
+def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None,
+           stop_below=-np.inf, want=1):
     """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
 
     With `true_best` (inscribed polytopes of cones), cells are pruned against the true ``phi``'s
     best value less `true_tol`, and the search also stops once ``phi_poly`` itself is solved to
     `tol`. `solver` builds the per-cell bound (default the LP of :class:`_CellLP`; the cones' SOCP
-    is :class:`.cones._CellSOCP`).
+    is :class:`.cones._CellSOCP`). The search stops early (message :data:`STOPPED`, the lower end
+    then only that of the cells closed so far) once it holds `want` directions and the lowest
+    value is at most `stop_below`.
     """
     # the last 5% of a time limit is kept for raising the open cells' bounds should it stop the search
     final = deadline
@@ -666,14 +673,22 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 examine(axis, sign, lo_a[i], hi_a[i], float(cheap[i]), over[i], centre[i], cdirs[i], float(loss[i]))
                 threshold = bounds.threshold()
 
+    def stopped():
+        found = bounds.true_best
+        return found.value <= stop_below and found.values.size >= min(want, found.count)
+
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
         descent = dict(getattr(lp, "descent", {}))
         steps = descent.pop("max_steps", 60)
         for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
+            if stopped():
+                break
             n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
                                 deadline=deadline,
                                 **descent)
+    if stopped():
+        return -np.inf, n_cells, STOPPED
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     # every face refined on the cheap bounds first, then the programmes of all faces' cells, the
     # lowest cheap bound first: a limit then leaves open the cells already known to be highest
@@ -691,13 +706,19 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     for lb, axis, sign, lo, hi in fine_all:
         if pooled and bounds.true_best.value <= 0.0:
             break
+        if stopped():
+            message = STOPPED
+            break
         bound(axis, sign, lo, hi, lb)
-    while heap:
+    while heap and message is None:
         lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
             break
         if pooled and bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
+        if stopped():
+            message = STOPPED
+            break
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
@@ -712,6 +733,8 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[j], hi2[j] = a, b
             bound(axis, sign, lo2, hi2, lb, point)
+    if message == STOPPED:
+        return -np.inf, n_cells, STOPPED
     if message is not None and heap:
         # stopped by a limit: the open cells' bounds are the certified lower end; raise the lowest
         # by splitting them on the per-contact bound alone (microseconds a cell) for a short while

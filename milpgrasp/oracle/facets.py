@@ -102,8 +102,11 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     examines only facets whose value can go below `threshold` (a known value of the set, e.g.
     its table margin, attained at the unit `direction`), and stops early once it holds
     `count` of them and the lowest is at most `stop_below` (the set then cannot beat an
-    incumbent worth `stop_below`). Otherwise, and whenever the disturbance centre may lie on
-    or outside the set, this is :func:`milpgrasp.oracle.true_quality` with `count`.
+    incumbent worth `stop_below`). Every other set (Coulomb and soft-finger cones, pyramids
+    with too many edges, Q1) is :func:`milpgrasp.oracle.true_quality` seeded at `direction`:
+    its cell search prunes against the threshold from the start and stops early the same way
+    (at `stop_below` with `count` directions held; cones to the default ``rel_tol``). When the
+    threshold is not positive, this is :func:`milpgrasp.oracle.true_quality` with `count`.
 
     Parameters
     ----------
@@ -117,8 +120,9 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
     stop_below : float, default -inf
     count : int, default 4
     time_limit : float, optional
-        Passed to :func:`true_quality` when that answers (the scan itself is not timed: it
-        visits at most ``_MAX_ENUMERATED`` subsets, well under a second).
+        The oracle's effort limit when it answers (the scan itself is not timed: it visits at
+        most ``_MAX_ENUMERATED`` subsets, well under a second); as for :func:`true_quality`
+        (``limited=True``, the certified lower end of the open cells; no warning here).
 
     Returns
     -------
@@ -127,19 +131,27 @@ def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, cou
         :func:`true_quality` is: ``lower == upper`` up to the exactness width, and
         `directions` the lowest facet normals below `threshold` (or `direction` when none
         is). When it stopped early, ``exact=False`` with ``lower = -inf``, `upper` the
-        lowest value found and `directions` the facet normals below `threshold` found.
+        lowest value found and `directions` the facet normals below `threshold` found (for the
+        cell searches, the directions found, lowest first; ``limited=False``).
     """
     import time
 
-    from .api import _problem_sets, true_quality
+    from .api import _DEFAULT_REL_TOL, _oracle, _problem_sets, true_quality
+    from .cells import _DEFAULT_MAX_CELLS
     from .result import TrueQuality, _Best, _tol
 
     start = time.perf_counter()
     sets = _problem_sets(problem, selected)
     threshold = float(threshold)
-    if (not _separation_applies(sets) or not available(_KERNELS) or not np.isfinite(threshold) or threshold <= _tol(0.0)
-            or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim):
+    if not np.isfinite(threshold) or threshold <= _tol(0.0):
         return true_quality(problem, selected, count=count, time_limit=time_limit, warn=False)
+    if not _separation_applies(sets) or not available(_KERNELS) or _rank(sets.verts.reshape(-1, sets.dim)) < sets.dim:
+        # cones, Q1 and pyramids too many for the scan: the oracle seeded at `direction` (its cell
+        # searches prune against the threshold it attains and stop early at `stop_below`)
+        y = np.asarray(direction, dtype=np.float64).reshape(-1)
+        y = y / np.linalg.norm(y)
+        return _oracle(sets, rel_tol=_DEFAULT_REL_TOL, time_limit=time_limit, max_cells=_DEFAULT_MAX_CELLS,
+                       count=count, direction=y, stop_below=float(stop_below))
     # the edges most nearly orthogonal to `direction` first: the facets near it (where the set
     # is weak, and an early stop finds what it needs) come first; the order changes no normal
     edges = np.array(sets.edges, dtype=np.float64)
