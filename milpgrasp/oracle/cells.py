@@ -520,7 +520,7 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             if exact_norm:  # the exact minimum of x0 . y / |y| where it is positive (_linear_minimum)
                 exact = (num / corner_norm).min(axis=1)
                 cheap = np.where(exact > 0.0, np.maximum(exact, cheap), cheap)
-            if late or exact_norm:  # the per-contact bound as well (late: these cells are the anytime lower end)
+            if late:  # the per-contact bound as well: these cells are the anytime lower end
                 cheap = np.maximum(cheap, _contact_bound(sets, centre, cdirs, corner_norm))
             cheap = np.maximum(cheap, par)
             gone = cheap >= bounds.threshold()
