@@ -11,9 +11,15 @@ The former cone method (inscribed polytopes refined round by round, kept as
 the same process (``--baseline MODEL``; ``--baseline none`` skips it), with its own default
 width of that time (``rel_tol=0.01``).
 
+``--limits`` instead measures the effort limit (section "friction oracle limits"): the k = 6 and
+8 (unless ``--k`` says otherwise) SATURATE sets of every model and friction model under ``time_limit`` 0.1 s and 0.5 s, the wall
+time over the limit, whether the result says ``limited``, and the certified lower end over the
+upper end (0 when the limit left ``[0, U]``).
+
 Run::
 
     python -m benchmarks friction_oracle [--models gun,shark] [--k 3,4,6,8] [--metric qinf] [--no-write]
+    python -m benchmarks friction_oracle --limits [--models ...] [--no-write]
 """
 
 import argparse
@@ -83,6 +89,59 @@ def measure(models, ks, metric, baseline_model):
     return rows, base
 
 
+LIMITS = (0.1, 0.5)
+
+
+def measure_limits(models, ks, metric):
+    import warnings
+
+    from milpgrasp import problem_from_model
+    from milpgrasp.oracle import OracleLimitWarning, true_quality
+
+    rows = []
+    for model in models:
+        for label, kw in FRICTIONS:
+            for k in ks:
+                problem = problem_from_model(model, k=k, metric=metric, **kw)
+                sel = _sets(problem, k, seed=1000 * k + 7)[0][1]
+                for limit in LIMITS:
+                    with warnings.catch_warnings(record=True) as caught:
+                        warnings.simplefilter("always", OracleLimitWarning)
+                        start = time.perf_counter()
+                        t = true_quality(problem, sel, time_limit=limit)
+                        wall = time.perf_counter() - start
+                    if t.method == "projection":
+                        continue
+                    warned = any(issubclass(w.category, OracleLimitWarning) for w in caught)
+                    rows.append(dict(model=model, friction=label, k=k, limit=limit, wall=wall, limited=t.limited,
+                                     warned=warned, said="effort limit" in t.message,
+                                     ratio=max(t.lower, 0.0) / t.upper if t.upper > 0 else 0.0))
+                    print(f"{model:9s} {label:12s} k={k} limit {limit:g}: {wall:6.3f} s "
+                          f"{'limited' if t.limited else 'done   '} lower/upper {rows[-1]['ratio']:.3f}", flush=True)
+    return rows
+
+
+def report_limits(rows):
+    from benchmarks._report import table
+
+    out = []
+    for limit in LIMITS:
+        for label, _ in FRICTIONS:
+            sub = [r for r in rows if r["limit"] == limit and r["friction"] == label]
+            if not sub:
+                continue
+            over = np.array([r["wall"] / limit for r in sub])
+            lim = [r for r in sub if r["limited"]]
+            ratios = np.array([r["ratio"] for r in lim]) if lim else np.array([np.nan])
+            out.append([f"{limit:g}", label, str(len(sub)), str(len(lim)), f"{np.median(over):.2f}", f"{over.max():.2f}",
+                        str(sum(r["limited"] and r["warned"] and r["said"] for r in sub)),
+                        f"{np.nanmedian(ratios):.3f}", f"{np.nanmin(ratios):.3f}",
+                        str(int(np.sum(ratios <= 0.0)))])
+    return table(["time limit s", "friction", "sets", "limited", "median wall / limit", "max wall / limit",
+                  "limited with warning and message", "median lower / upper (limited)", "min lower / upper",
+                  "lower end 0"], out)
+
+
 def report(rows, base):
     from benchmarks._report import table
 
@@ -125,9 +184,29 @@ def main(argv=()):
     parser.add_argument("--metric", default="qinf", choices=("qinf", "q1"))
     parser.add_argument("--baseline", default="gun", help="model whose cone sets also run the former method")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--limits", action="store_true", help="measure the effort limit instead")
     args = parser.parse_args(list(argv))
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.k.split(",") if k]
+    if args.limits:
+        ks = [6, 8] if args.k == ",".join(map(str, KS)) else ks  # the larger sets unless told
+        rows = measure_limits(models, ks, args.metric)
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        body = "\n\n".join([
+            f"Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores (wall times of one run on a "
+            "shared machine, with other jobs running).",
+            f"Instances: {', '.join(models)}; 100 random faces (seed 0), {args.metric}, k = {', '.join(map(str, ks))}; "
+            "per instance the set SATURATE picks on the grid, under `mg.true_quality(..., time_limit=T)` "
+            "(sets whose centre lies outside, answered by the projection, left out). Target (issue 25): the limit "
+            "held to about 10% + 50 ms, and a certified lower end (never a silent `[0, U]`), said by `limited`, "
+            "the `OracleLimitWarning` and the message.",
+            report_limits(rows),
+        ])
+        print(body)
+        if not args.no_write:
+            write_section("friction oracle limits", body,
+                          command=" ".join(["python -m benchmarks friction_oracle", *argv]))
+        return
     rows, base = measure(models, ks, args.metric, args.baseline)
     main_table, base_table = report(rows, base)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")

@@ -172,3 +172,14 @@ def test_separate_serves_pyramids_too_many_for_the_scan():
         assert got.exact and got.margin == pytest.approx(full.margin, abs=1e-8)
         return
     pytest.skip("no random set needed the cell search")
+
+
+def test_the_limits_benchmark_prints_its_table(monkeypatch, capsys):
+    from benchmarks import friction_oracle
+
+    monkeypatch.setattr(friction_oracle, "FRICTIONS", friction_oracle.FRICTIONS[1:2])  # coulomb 0.5
+    monkeypatch.setattr(friction_oracle, "LIMITS", (0.05,))
+    friction_oracle.main(["--limits", "--models=gun", "--k=3", "--no-write"])
+    out = capsys.readouterr().out
+    body = out[out.index("Target (issue 25)"):]
+    assert "| 0.05 | coulomb 0.5 | 1 |" in body
