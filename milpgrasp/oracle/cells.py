@@ -564,10 +564,13 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     then only that of the cells closed so far) once it holds `want` directions and the lowest
     value is at most `stop_below`.
     """
-    # the last 5% of a time limit is kept for raising the open cells' bounds should it stop the search
-    final = deadline
+    # the last 10% of a time limit is kept for raising the open cells' bounds should it stop the
+    # search, and the local descents get at most 30% of it (the cells then have time to be bounded)
+    final = descent_deadline = deadline
     if deadline is not None:
-        deadline = deadline - 0.05 * max(deadline - time.perf_counter(), 0.0)
+        now = time.perf_counter()
+        deadline = deadline - 0.1 * max(deadline - now, 0.0)
+        descent_deadline = now + 0.3 * max(final - now, 0.0)
     dim = sets.dim
     bounds = _Bounds(sets, best, tol, true_best, true_tol)
     lp = (solver or _CellLP)(sets)
@@ -685,7 +688,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             if stopped():
                 break
             n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
-                                deadline=deadline,
+                                deadline=descent_deadline,
                                 **descent)
     if stopped():
         return -np.inf, n_cells, STOPPED
@@ -703,11 +706,16 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
             fine_all.extend((lb, axis, sign, lo, hi) for lb, lo, hi in fine)
     fine_all.sort(key=lambda cell: cell[0])
-    for lb, axis, sign, lo, hi in fine_all:
+    for n_fine, (lb, axis, sign, lo, hi) in enumerate(fine_all):
         if pooled and bounds.true_best.value <= 0.0:
             break
         if stopped():
             message = STOPPED
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            # out of time: the cells left stay open with their coarse bounds (raised below)
+            for lb2, axis2, sign2, lo2, hi2 in fine_all[n_fine:]:
+                heapq.heappush(heap, (lb2, next(counter), axis2, sign2, lo2, hi2))
             break
         bound(axis, sign, lo, hi, lb)
     while heap and message is None:
