@@ -746,8 +746,29 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     if message is not None and heap:
         # stopped by a limit: the open cells' bounds are the certified lower end; raise the lowest
         # by splitting them on the per-contact bound alone (microseconds a cell) for a short while
-        until = time.perf_counter() + 0.01 if final is None else max(final, time.perf_counter() + 0.005)
-        open_lower, least = _refine_open(sets, heap, bounds.threshold(), until)
+        now = time.perf_counter()
+        until = now + 0.01 if final is None else max(final, now + 0.005)
+        work, least = _refine_open(sets, heap, bounds.threshold(), now + 0.5 * (until - now))
+        # then the cell programmes of the lowest open cells (wide cells whose cheap bounds say 0)
+        while work and time.perf_counter() < until:
+            lb, _, axis, sign, lo, hi = heapq.heappop(work)
+            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
+            if y is not None and np.linalg.norm(y) > 0:
+                bounds.observe((y / np.linalg.norm(y))[None, :])
+            if value is not None and value >= bounds.threshold():
+                least = min(least, max(value, lb))
+            elif value is not None and value > lb:
+                heapq.heappush(work, (value, next(counter), axis, sign, lo, hi))
+            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
+                j = int(np.argmax(hi - lo))
+                mid = 0.5 * (lo[j] + hi[j])
+                lo2, hi1 = lo.copy(), hi.copy()
+                hi1[j] = mid
+                lo2[j] = mid
+                heapq.heappush(work, (lb, next(counter), axis, sign, lo, hi1))
+                heapq.heappush(work, (lb, next(counter), axis, sign, lo2, hi))
+        open_lower = work[0][0] if work else np.inf
         pruned[0] = min(pruned[0], least)
     else:
         open_lower = heap[0][0] if heap else np.inf
@@ -776,9 +797,10 @@ def _refine_open(sets, heap, threshold, until, batch=256):
     """Raise the least bound of the open cells of `heap` (consumed) by splitting the lowest cells on
     the per-contact bound (:func:`_contact_bound`, or the parent's bound if higher) until `until`.
 
-    Returns ``(least open bound, least bound of a cell pruned here)``: every direction of the
-    sphere lies in an open or a pruned cell, so the smaller of the two (and the upper end) is a
-    certified lower end of the search that an effort limit stopped. One round always runs.
+    Returns ``(open cells, least bound of a cell pruned here)``, the open cells as a heap of
+    ``(bound, id, axis, sign, lo, hi)``: every direction of the sphere lies in an open or a pruned
+    cell, so the least of their bounds (and the upper end) is a certified lower end of the search
+    that an effort limit stopped. One round always runs.
     """
     least_pruned = np.inf
     counter = itertools.count()
@@ -808,4 +830,4 @@ def _refine_open(sets, heap, threshold, until, batch=256):
                     least_pruned = min(least_pruned, float(child[i]))
                 else:
                     heapq.heappush(work, (float(child[i]), next(counter), axis, sign, los[i], his[i]))
-    return (work[0][0] if work else np.inf), least_pruned
+    return work, least_pruned
