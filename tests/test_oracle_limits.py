@@ -1,7 +1,7 @@
 """The friction oracle under limits and thresholds: its cheap per-contact bound, its anytime lower
 end, and the thresholded separation of cone and pyramid sets.
 
-* :func:`milpgrasp.oracle.cells._contact_bound` and :func:`~milpgrasp.oracle.cells._floor_over_cell`
+* :func:`milpgrasp.oracle.bounds._contact_bound` and :func:`~milpgrasp.oracle.bounds._floor_over_cell`
   against dense sampling of random cells (never above the sampled minimum);
 * a time limit is held (generously: no timing asserts beyond a limit check) and leaves a finite,
   certified lower end (below a dense-sampled upper bound), with the warning and the message;
@@ -17,7 +17,7 @@ import pytest
 from milpgrasp import SelectionProblem, load_object, sample_contacts
 from milpgrasp.friction import Coulomb, Frictionless, PyramidFriction, SoftFinger
 from milpgrasp.oracle import OracleLimitWarning, set_true_quality, true_quality
-from milpgrasp.oracle.cells import _cell_batch_geometry, _contact_bound, _floor_over_cell
+from milpgrasp.oracle.bounds import _cell_batch_geometry, _contact_bound, _floor_over_cell
 from milpgrasp.oracle.facets import separate
 from milpgrasp.oracle.sets import _make_sets
 

@@ -1,12 +1,13 @@
 """Branch-and-bound over cells of directions, each bounded by a linear programme (method ``"cells"``)."""
 
-import functools
 import heapq
 import itertools
 import time
 from math import comb
 
 import numpy as np
+
+from .bounds import _contact_bound, _corner_signs, _refine_open
 
 _DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
@@ -223,13 +224,6 @@ class _CellLP:
         return float(h.getInfo().objective_function_value), col[:dim].copy()
 
 
-@functools.lru_cache(maxsize=16)
-def _corner_signs(n):
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
-    signs.flags.writeable = False
-    return signs
-
-
 def _cell_geometry(axis, sign, lo, hi, dim):
     """(over, under, centre direction) of a cell: linear ``D >= |y|`` and ``D <= |y|`` on its cone."""
     u0 = 0.5 * (lo + hi)
@@ -284,57 +278,6 @@ def _cheap_bound_many(points, over, centre, corner_dirs):
     """``min phi(y) / |y|`` over a cell >= the best linear bound ``x . y`` over the rows ``x`` of
     `points` (points of ``K - x_c``), each with the exact normalisation of :func:`_linear_minimum`."""
     return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
-
-
-def _floor_over_cell(values, cos_max):
-    """``min f(y)`` over the unit directions of a cell, from below, for a linear ``f`` known at the
-    cell's unit corner rays: `values` (..., c) there, `cos_max` (...) the least cosine between the
-    cell's unit centre and a corner ray.
-
-    A unit ``y`` of the cell is ``s / |s|`` with ``s`` a convex combination of the unit corners, and
-    ``cos_max <= centre . s <= |s| <= 1``; ``f(s) >= m = min(values)``, so ``f(y) = f(s) / |s|`` is
-    ``>= m`` when ``m >= 0`` (exact: attained at a corner) and ``>= m / cos_max`` otherwise.
-    """
-    m = values.min(axis=-1)
-    return np.where(m >= 0.0, m, np.where(cos_max > 0.0, m / np.maximum(cos_max, 1e-300), -np.inf))
-
-
-def _contact_bound(sets, centre, cdirs, cnorm):
-    """Per-contact cheap bounds of ``min phi`` over `n` cells: (n,) lower bounds.
-
-    `centre` (n, dim) unit centres, `cdirs` (n, c, dim) corner rays, `cnorm` (n, c) their norms.
-
-    Every support is ``h_i(y) = max_{g in W_i} g . y >= max(0, g . y)`` for any point ``g`` of
-    ``W_i`` (which holds the origin). The point used per contact is its supporting point ``g_i(c)``
-    at the cell's centre (:meth:`.sets._Sets.contact_points`; the corners' points were tried and
-    added nothing); the least ``g . y`` over the cell is bounded by :func:`_floor_over_cell` (exact
-    where positive). So per contact ``b_i = max(0, floor(g_i(c)))`` bounds ``h_i`` on the whole
-    cell, and
-
-    - Q∞: ``phi(y) = sum_i h_i(y) - x_c . y >= sum_i b_i + floor(-x_c)``; and also, keeping
-      together the contacts ``S`` whose centre point is positive at every corner (so that their
-      first-order variations cancel as in the pooled bound), ``phi(y) >= floor(sum_{i in S} g_i(c)
-      - x_c) + sum_{i not in S} b_i``: both sums of lower bounds of the summands over the cell.
-    - Q1: ``phi(y) = max_i h_i(y) - x_c . y >= max_i b_i + floor(-x_c)``.
-
-    The ``max(0, .)`` kept per contact is what the pooled point of the whole set (one linear
-    function) cannot say: far from the minimum, where some contacts push nothing, it is much
-    stronger.
-    """
-    n, c, dim = cdirs.shape
-    unit = cdirs / cnorm[:, :, None]
-    cos_max = np.einsum("ncd,nd->nc", unit, centre).min(axis=1)
-    pts = sets.contact_points(centre)  # (n, k, dim)
-    floors = _floor_over_cell(np.matmul(pts, unit.transpose(0, 2, 1)), cos_max[:, None])  # (n, k)
-    best = np.maximum(floors, 0.0)
-    xterm = _floor_over_cell(-(unit @ sets.center), cos_max)
-    if sets.metric != "qinf":
-        return best.max(axis=1) + xterm
-    sep = best.sum(axis=1) + xterm
-    together = floors > 0.0
-    g = np.einsum("nk,nkd->nd", together.astype(float), pts) - sets.center
-    grouped = _floor_over_cell(np.einsum("ncd,nd->nc", unit, g), cos_max) + np.where(together, 0.0, best).sum(axis=1)
-    return np.maximum(sep, grouped)
 
 
 def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
@@ -776,58 +719,3 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     return lower, n_cells, message
 
 
-def _cell_batch_geometry(axis, sign, lo, hi):
-    """(unit centres (n, dim), corner rays (n, c, dim), their norms (n, c)) of `n` cells of one face."""
-    n, d1 = lo.shape
-    dim = d1 + 1
-    others = [b for b in range(dim) if b != axis]
-    u0, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    corners = u0[:, None, :] + half[:, None, :] * _corner_signs(d1)[None]
-    centre = np.empty((n, dim))
-    centre[:, axis] = sign
-    centre[:, others] = u0
-    centre /= np.sqrt(np.einsum("ij,ij->i", centre, centre))[:, None]
-    cdirs = np.empty((n, corners.shape[1], dim))
-    cdirs[:, :, axis] = sign
-    cdirs[:, :, others] = corners
-    return centre, cdirs, np.sqrt(np.einsum("nmj,nmj->nm", cdirs, cdirs))
-
-
-def _refine_open(sets, heap, threshold, until, batch=256):
-    """Raise the least bound of the open cells of `heap` (consumed) by splitting the lowest cells on
-    the per-contact bound (:func:`_contact_bound`, or the parent's bound if higher) until `until`.
-
-    Returns ``(open cells, least bound of a cell pruned here)``, the open cells as a heap of
-    ``(bound, id, axis, sign, lo, hi)``: every direction of the sphere lies in an open or a pruned
-    cell, so the least of their bounds (and the upper end) is a certified lower end of the search
-    that an effort limit stopped. One round always runs.
-    """
-    least_pruned = np.inf
-    counter = itertools.count()
-    work = [(lb, next(counter), axis, sign, lo, hi) for lb, _, axis, sign, lo, hi in heap]
-    heapq.heapify(work)
-    first = True
-    while work and (first or time.perf_counter() < until):
-        first = False
-        faces = {}
-        for _ in range(min(batch, len(work))):
-            lb, _, axis, sign, lo, hi = heapq.heappop(work)
-            j = int(np.argmax(hi - lo))
-            mid = 0.5 * (lo[j] + hi[j])
-            lo1, hi1, lo2, hi2 = lo.copy(), hi.copy(), lo.copy(), hi.copy()
-            hi1[j] = mid
-            lo2[j] = mid
-            face = faces.setdefault((axis, sign), ([], [], []))
-            face[0].extend((lo1, lo2))
-            face[1].extend((hi1, hi2))
-            face[2].extend((lb, lb))
-        for (axis, sign), (los, his, lbs) in faces.items():
-            los, his = np.array(los), np.array(his)
-            centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, los, his)
-            child = np.maximum(np.array(lbs), _contact_bound(sets, centre, cdirs, cnorm))
-            for i in range(child.size):
-                if child[i] >= threshold:
-                    least_pruned = min(least_pruned, float(child[i]))
-                else:
-                    heapq.heappush(work, (float(child[i]), next(counter), axis, sign, los[i], his[i]))
-    return work, least_pruned

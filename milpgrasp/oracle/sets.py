@@ -96,7 +96,7 @@ class _Sets:
     def contact_points(self, dirs):
         """(n, k, dim) points ``g_i`` of each contact's set ``W_i`` with ``g_i . y = h_i(y)`` at each
         unit direction of `dirs` (n, dim): the supporting points of the contacts one by one (0 where
-        ``h_i(y) = 0``), for the per-contact cheap bounds of :func:`.cells._contact_bound`."""
+        ``h_i(y) = 0``), for the per-contact cheap bounds of :func:`.bounds._contact_bound`."""
         n = dirs.shape[0]
         if self.cone:
             k, dim, q = self.tb.shape
