@@ -1,12 +1,13 @@
 """Branch-and-bound over cells of directions, each bounded by a linear programme (method ``"cells"``)."""
 
-import functools
 import heapq
 import itertools
 import time
 from math import comb
 
 import numpy as np
+
+from .bounds import _contact_bound, _corner_signs, _refine_open
 
 _DEFAULT_MAX_CELLS = 20_000
 _LOCAL_SUBSETS = 3000  # a cell whose active edges have at most this many (dim-1)-subsets is enumerated
@@ -223,13 +224,6 @@ class _CellLP:
         return float(h.getInfo().objective_function_value), col[:dim].copy()
 
 
-@functools.lru_cache(maxsize=16)
-def _corner_signs(n):
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
-    signs.flags.writeable = False
-    return signs
-
-
 def _cell_geometry(axis, sign, lo, hi, dim):
     """(over, under, centre direction) of a cell: linear ``D >= |y|`` and ``D <= |y|`` on its cone."""
     u0 = 0.5 * (lo + hi)
@@ -327,7 +321,7 @@ def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
     lin = np.where(exact > 0.0, np.maximum(exact, loose), loose).max(axis=1)
     cheap = np.maximum(lin, parents)
     loss = (cnorm / d_under).max(axis=1) - 1.0
-    return cheap, over, centre, cdirs, loss
+    return cheap, over, centre, cdirs, loss, np.einsum("nd,nd->n", x0, centre)
 
 
 def _face_coordinates(y):
@@ -363,7 +357,7 @@ class _Bounds:
         return lower >= self.best.value - self.tol(self.best.value)
 
 
-def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0):
+def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_gain=0.0, deadline=None):
     """Local descent on ``phi_poly`` by LPs on small cells around the current direction.
 
     Each LP's minimiser is a vertex of the piecewise-linear ``phi`` (a facet normal of the set,
@@ -376,6 +370,8 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_g
     current = float(best.observe(y[None, :])[0])
     steps = 0
     while half > min_half and steps < max_steps:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         steps += 1
         axis, sign, u = _face_coordinates(y)
         lo = np.maximum(u - half, -1.0)
@@ -436,9 +432,8 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     fine, pending = [], []
     least = np.inf
     while lo.shape[0]:
-        if deadline is not None and time.perf_counter() > deadline:
-            pending = list(zip(parent, lo, hi))
-            break
+        # past the deadline, one last pass bounds the cells left (so that each has a finite bound)
+        late = deadline is not None and time.perf_counter() > deadline
         keep_lo, keep_hi, keep_lb = [], [], []
         for start in range(0, lo.shape[0], 2048):
             l, h, par = lo[start:start + 2048], hi[start:start + 2048], parent[start:start + 2048]
@@ -468,10 +463,15 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             if exact_norm:  # the exact minimum of x0 . y / |y| where it is positive (_linear_minimum)
                 exact = (num / corner_norm).min(axis=1)
                 cheap = np.where(exact > 0.0, np.maximum(exact, cheap), cheap)
+            if late:  # the per-contact bound as well: these cells are the anytime lower end
+                cheap = np.maximum(cheap, _contact_bound(sets, centre, cdirs, corner_norm))
             cheap = np.maximum(cheap, par)
             gone = cheap >= bounds.threshold()
             if gone.any():
                 least = min(least, float(cheap[gone].min()))
+            if late:
+                pending.extend((float(cheap[j]), l[j].copy(), h[j].copy()) for j in np.flatnonzero(~gone))
+                continue
             narrow = (corner_norm / d_under).max(axis=1) - 1.0 <= max_loss  # 1 / cos(radius) - 1
             for j in np.flatnonzero(~gone & narrow):
                 fine.append((float(cheap[j]), l[j].copy(), h[j].copy()))
@@ -479,6 +479,8 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             keep_lo.append(l[split])
             keep_hi.append(h[split])
             keep_lb.append(cheap[split])
+        if late:
+            break
         lo, hi, lbs = np.vstack(keep_lo), np.vstack(keep_hi), np.concatenate(keep_lb)
         rows = np.arange(lo.shape[0])
         j = np.argmax(hi - lo, axis=1)
@@ -490,14 +492,28 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     return fine, pending, least
 
 
-def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None):
+#: The message of :func:`_cells` when it stopped early at `stop_below` (not an effort limit).
+STOPPED = "stopped early"
+
+
+def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None,
+           stop_below=-np.inf, want=1):
     """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
 
     With `true_best` (inscribed polytopes of cones), cells are pruned against the true ``phi``'s
     best value less `true_tol`, and the search also stops once ``phi_poly`` itself is solved to
     `tol`. `solver` builds the per-cell bound (default the LP of :class:`_CellLP`; the cones' SOCP
-    is :class:`.cones._CellSOCP`).
+    is :class:`.cones._CellSOCP`). The search stops early (message :data:`STOPPED`, the lower end
+    then only that of the cells closed so far) once it holds `want` directions and the lowest
+    value is at most `stop_below`.
     """
+    # the last 10% of a time limit is kept for raising the open cells' bounds should it stop the
+    # search, and the local descents get at most 30% of it (the cells then have time to be bounded)
+    final = descent_deadline = deadline
+    if deadline is not None:
+        now = time.perf_counter()
+        deadline = deadline - 0.1 * max(deadline - now, 0.0)
+        descent_deadline = now + 0.3 * max(final - now, 0.0)
     dim = sets.dim
     bounds = _Bounds(sets, best, tol, true_best, true_tol)
     lp = (solver or _CellLP)(sets)
@@ -592,8 +608,9 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         groups.pop("n", None)
         for (axis, sign), (los, his, parents, points) in groups.items():
             lo_a, hi_a = np.array(los), np.array(his)
-            cheap, over, centre, cdirs, loss = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a, np.array(parents),
-                                                            points)
+            cheap, over, centre, cdirs, loss, at_centre = _batch_cheap(sets, lp, axis, sign, lo_a, hi_a,
+                                                                       np.array(parents), points)
+            bounds.observe(centre, at_centre)
             threshold = bounds.threshold()
             for i in range(lo_a.shape[0]):
                 if cheap[i] >= threshold:
@@ -602,14 +619,27 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                 examine(axis, sign, lo_a[i], hi_a[i], float(cheap[i]), over[i], centre[i], cdirs[i], float(loss[i]))
                 threshold = bounds.threshold()
 
+    def stopped():
+        found = bounds.true_best
+        return found.value <= stop_below and found.values.size >= min(want, found.count)
+
     if seed_dirs is not None:
         # a good upper bound first: descend from the best seeds (cells prune against it)
         descent = dict(getattr(lp, "descent", {}))
         steps = descent.pop("max_steps", 60)
         for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
+            if stopped():
+                break
             n_cells += _descend(lp, sets, seed_dirs[j], bounds, max_steps=min(steps, max(max_cells - n_cells, 0)),
+                                deadline=descent_deadline,
                                 **descent)
+    if stopped():
+        return -np.inf, n_cells, STOPPED
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+    # every face refined on the cheap bounds first, then the programmes of all faces' cells, the
+    # lowest cheap bound first: a limit then leaves open the cells already known to be highest
+    # (an anytime lower end), not whole faces never looked at
+    fine_all = []
     for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
@@ -617,16 +647,29 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             pruned[0] = min(pruned[0], least)
             for lb, lo, hi in pending:
                 heapq.heappush(heap, (lb, next(counter), axis, sign, lo, hi))
-            for lb, lo, hi in fine:
-                if pooled and bounds.true_best.value <= 0.0:
-                    break
-                bound(axis, sign, lo, hi, lb)
-    while heap:
+            fine_all.extend((lb, axis, sign, lo, hi) for lb, lo, hi in fine)
+    fine_all.sort(key=lambda cell: cell[0])
+    for n_fine, (lb, axis, sign, lo, hi) in enumerate(fine_all):
+        if pooled and bounds.true_best.value <= 0.0:
+            break
+        if stopped():
+            message = STOPPED
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            # out of time: the cells left stay open with their coarse bounds (raised below)
+            for lb2, axis2, sign2, lo2, hi2 in fine_all[n_fine:]:
+                heapq.heappush(heap, (lb2, next(counter), axis2, sign2, lo2, hi2))
+            break
+        bound(axis, sign, lo, hi, lb)
+    while heap and message is None:
         lb, cid, axis, sign, lo, hi = heap[0]
         if lb >= bounds.threshold() or bounds.converged(lb):
             break
         if pooled and bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
+        if stopped():
+            message = STOPPED
+            break
         if (deadline is not None and time.perf_counter() > deadline) or n_cells >= max_cells:
             message = "time limit" if n_cells < max_cells else f"cell limit ({max_cells})"
             break
@@ -641,5 +684,38 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[j], hi2[j] = a, b
             bound(axis, sign, lo2, hi2, lb, point)
-    lower = min(best.value, pruned[0], heap[0][0] if heap else np.inf)
+    if message == STOPPED:
+        return -np.inf, n_cells, STOPPED
+    if message is not None and heap:
+        # stopped by a limit: the open cells' bounds are the certified lower end; raise the lowest
+        # by splitting them on the per-contact bound alone (microseconds a cell) for a short while
+        now = time.perf_counter()
+        until = now + 0.01 if final is None else max(final, now + 0.005)
+        work, least = _refine_open(sets, heap, bounds.threshold(), now + 0.5 * (until - now))
+        # then the cell programmes of the lowest open cells (wide cells whose cheap bounds say 0)
+        while work and time.perf_counter() < until:
+            lb, _, axis, sign, lo, hi = heapq.heappop(work)
+            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
+            if y is not None and np.linalg.norm(y) > 0:
+                bounds.observe((y / np.linalg.norm(y))[None, :])
+            if value is not None and value >= bounds.threshold():
+                least = min(least, max(value, lb))
+            elif value is not None and value > lb:
+                heapq.heappush(work, (value, next(counter), axis, sign, lo, hi))
+            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
+                j = int(np.argmax(hi - lo))
+                mid = 0.5 * (lo[j] + hi[j])
+                lo2, hi1 = lo.copy(), hi.copy()
+                hi1[j] = mid
+                lo2[j] = mid
+                heapq.heappush(work, (lb, next(counter), axis, sign, lo, hi1))
+                heapq.heappush(work, (lb, next(counter), axis, sign, lo2, hi))
+        open_lower = work[0][0] if work else np.inf
+        pruned[0] = min(pruned[0], least)
+    else:
+        open_lower = heap[0][0] if heap else np.inf
+    lower = min(best.value, pruned[0], open_lower)
     return lower, n_cells, message
+
+
