@@ -134,6 +134,7 @@ def solve(
     *,
     polish: bool = False,
     directions: str | None = None,
+    cluster: Any = None,
     **options: Any,
 ) -> SelectionResult:
     """Select ``problem.k`` candidates with the named method.
@@ -160,6 +161,12 @@ def solve(
         table value lies inside the oracle's certified bracket, and ``optimal`` needs the
         bound within the gap of the bracket's lower end); a bare table
         (:meth:`SelectionProblem.from_table`) is its own problem.
+    cluster : distributed.Client, str or ClusterOptions, optional
+        Methods ``"bnb"`` and ``"dsearch"`` only: spread the one exact search over a Dask
+        cluster (a client, a scheduler address, or
+        :class:`milpgrasp.solvers.cluster.ClusterOptions` for the slice length and the
+        task record), one core per task (:mod:`milpgrasp.solvers.cluster`,
+        ``docs/cluster.md``). Needs ``pip install "milpgrasp[dask]"``.
     **options
         Keyword options of the method (see its docstring), for example
         ``time_limit``, ``rel_gap`` or ``rng``. An unknown option is a ValueError.
@@ -176,7 +183,7 @@ def solve(
     if not isinstance(problem, SelectionProblem):
         raise TypeError(f"`problem` must be a SelectionProblem, got {type(problem).__name__}")
     try:
-        return _solve(problem, method, polish, directions, options)
+        return _solve(problem, method, polish, directions, options, cluster)
     except KeyboardInterrupt:
         # a Ctrl-C that no method caught (before its search began): still a result
         return _interrupted_before_a_set(problem, method_info(method))
@@ -206,9 +213,13 @@ def check_extra(method: str) -> None:
         )
 
 
-def _solve(problem, method, polish, directions, options):
+def _solve(problem, method, polish, directions, options, cluster=None):
     check_extra(method)
     func = _resolve(method)
+    if cluster is not None:
+        from .cluster import check_cluster, cluster_wrapper
+
+        func = cluster_wrapper(func, method_info(method).name, check_cluster(cluster, method_info(method).name))
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
     if polish and method_info(method).exact:

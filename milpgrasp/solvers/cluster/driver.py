@@ -1,0 +1,399 @@
+"""The client side of a cluster solve: the open subtrees, the queue, the proof.
+
+The driver holds every open subtree (module :mod:`.subtree`). It splits the root
+breadth-first, best bound first, until there are ``subtrees`` of them (four per worker
+thread by default), then keeps at most two tasks per worker thread in flight on the
+cluster and the rest in its own queue, best bound first: a worker that finishes takes the
+next subtree there (the cluster's own work stealing moves tasks queued on a busy worker to
+an idle one). A task searches its subtree for one slice (``slice_seconds``); what it
+returns decides the subtree's fate:
+
+* proven within the gap of the best margin known (or pruned by its trivial bound): closed,
+  its bound kept;
+* proven at a level that the best margin has since overtaken: searched again from its
+  best set (its bound stays);
+* stopped by the slice: split into two children (a free column IN and OUT), each with the
+  smaller of its parent's proven bound and its own trivial bound. A long task is thus
+  re-split into pieces that idle workers take.
+
+Every improvement of the best margin is written to a :class:`distributed.Variable` that
+tasks read when they start. A task lost with its worker (``KilledWorker``, a cancelled
+future after ``client.restart()``) leaves its subtree open: it is submitted again, and
+nothing it had proven was counted before its result arrived. The bound, at any moment and
+at the end, is the largest of the best margin, the closed subtrees' bounds and the open
+(queued or running) subtrees' bounds: a proof, since the subtrees, closed and open,
+partition the k-sets. The time limit and Ctrl-C (in the main thread) stop the loop within
+a quarter of a second: the running tasks are cancelled and the result carries that bound.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..._interrupt import SigintCatcher
+from ...problem import SelectionProblem
+from ...result import SelectionResult, Status, gap_closed, make_result, table_results
+from .subtree import Subtree, in_subtree, run_subtree, sub_problem
+
+__all__ = ["ClusterOptions", "cluster_solve"]
+
+#: options the driver applies itself; the rest go to each task's method call
+OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
+
+
+@dataclass
+class ClusterOptions:
+    """Where and how a cluster solve runs (``solve(..., cluster=ClusterOptions(...))``).
+
+    Attributes
+    ----------
+    scheduler : str or distributed.Client
+        A scheduler address (``"tcp://host:8786"``) or a connected client.
+    slice_seconds : float, default 4.0
+        A task's time on its subtree before the subtree is split in two.
+    subtrees : int, optional
+        Open subtrees the root is split into before the first task (default: four per
+        worker thread, at least 4).
+    record : list, optional
+        Each finished task appends a dict (its id, parent, subtree, cost, start, worker,
+        outcome; see :mod:`.replay`) here: the task tree the scaling replay schedules.
+    verbose : bool, default False
+        One progress line a second.
+    """
+
+    scheduler: Any
+    slice_seconds: float = 4.0
+    subtrees: int | None = None
+    record: list[dict[str, Any]] | None = None
+    verbose: bool = False
+
+
+@dataclass(order=True)
+class _Queued:
+    priority: float
+    order: int
+    tree: Subtree = field(compare=False)
+
+
+class _Driver:
+    def __init__(self, problem, method, options, spec, client):
+        self.problem = problem
+        self.method = method
+        self.spec = spec
+        self.client = client
+        self.start = time.perf_counter()
+        self.epoch = time.time()
+        self.time_limit = options.get("time_limit")
+        self.node_limit = options.get("node_limit")
+        self.rel_gap = float(options.get("rel_gap", 1e-4))
+        self.abs_gap = float(options.get("abs_gap", 0.0))
+        self.task_options = {n: v for n, v in options.items() if n not in OWN}
+        self.scale = float(np.abs(problem.support).max()) if problem.support.size else 1.0
+        self.queue: list[_Queued] = []
+        self.counter = itertools.count()
+        self.task_ids = itertools.count()
+        self.running: dict[Any, tuple[int, Subtree, float]] = {}  # future -> (task id, subtree, submitted)
+        self.closed_bound = -math.inf
+        self.nodes = 0
+        self.tasks = 0
+        self.lost = 0
+        self.splits = 0
+        self.history: list[tuple[float, float, float]] = []
+        self.last_print = self.start
+        self.level_name = f"milpgrasp-level-{uuid.uuid4().hex}"
+        self.level_var = None
+        self.data = None
+        self.best_set = np.zeros(0, dtype=np.int64)
+        self.best = -math.inf
+        self.n_threads = 1
+        self.column_score = np.zeros(problem.n_candidates)
+
+    # -- the incumbent --------------------------------------------------------------------
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def offer(self, selected):
+        margin = self.problem.margin(selected)
+        if margin > self.best:
+            self.best_set, self.best = np.sort(np.asarray(selected, dtype=np.int64)), float(margin)
+            self.history.append((self.elapsed(), self.best, self.bound()))
+            if self.level_var is not None:
+                self.level_var.set(self.best)
+            return True
+        return False
+
+    def closed(self, bound):
+        return gap_closed(self.best, bound, self.rel_gap, self.abs_gap, scale=self.scale)
+
+    def bound(self):
+        open_bounds = [q.tree.bound for q in self.queue] + [t.bound for _, t, _ in self.running.values()]
+        return max([self.best, self.closed_bound] + open_bounds)
+
+    # -- subtrees -------------------------------------------------------------------------
+    def trivial(self, tree):
+        """The subtree's trivial bound, or its exact value when it holds a single set (None: empty)."""
+        k_left = self.problem.k - tree.inside.size
+        if k_left < 0 or tree.cols.size < k_left:
+            return None
+        if k_left == 0 or tree.cols.size == k_left:
+            only = np.concatenate([tree.inside, tree.cols]) if k_left else tree.inside
+            self.offer(only)
+            return -math.inf  # settled: its one set is offered
+        return sub_problem(self.problem, tree.inside, tree.cols).trivial_bound()
+
+    def push(self, tree):
+        """Queue `tree` unless its bound closes it (then its bound counts as closed)."""
+        value = self.trivial(tree)
+        if value is None:
+            return
+        tree.bound = min(tree.bound, value)
+        if value == -math.inf or self.closed(tree.bound):
+            if value != -math.inf:
+                self.closed_bound = max(self.closed_bound, tree.bound)
+            return
+        heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+
+    def branch_column(self, tree):
+        """The free column to split `tree` on: one of its best set's, the largest column sum first."""
+        cols = tree.cols
+        if tree.best is not None:
+            members = np.intersect1d(tree.best, cols)
+            if members.size:
+                cols = members
+        return int(cols[np.argmax(self.column_score[cols])])
+
+    def split(self, tree, parent):
+        c = self.branch_column(tree)
+        rest = tree.cols[tree.cols != c]
+        self.splits += 1
+        best_in = tree.best if tree.best is not None and c in tree.best else None
+        best_out = tree.best if best_in is None else None
+        for inside, best in ((np.sort(np.append(tree.inside, c)), best_in), (tree.inside, best_out)):
+            self.push(Subtree(inside, rest, bound=tree.bound, best=best, depth=tree.depth + 1, parent=parent))
+
+    def first_split(self, count):
+        root = Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set)
+        self.push(root)
+        while self.queue and len(self.queue) < count:
+            tree = heapq.heappop(self.queue).tree
+            if tree.cols.size <= self.problem.k - tree.inside.size:
+                heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+                break
+            self.split(tree, None)
+
+    # -- tasks ----------------------------------------------------------------------------
+    def threads(self):
+        try:
+            return max(1, sum(self.client.nthreads().values()))
+        except Exception:
+            return 1
+
+    def seconds_left(self):
+        if self.time_limit is None:
+            return math.inf
+        return self.time_limit - self.elapsed()
+
+    def submit(self, tree):
+        seed = None
+        for candidate in (tree.best, self.best_set):
+            if candidate is not None and in_subtree(candidate, tree.inside, tree.cols) is not None:
+                if seed is None or self.problem.margin(candidate) > self.problem.margin(seed):
+                    seed = candidate
+        seconds = min(self.spec.slice_seconds, max(self.seconds_left(), 0.05))
+        task = next(self.task_ids)
+        future = self.client.submit(
+            run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=self.task_options,
+            seconds=seconds, level=self.best, level_name=self.level_name, seed=seed, pure=False,
+            key=f"milpgrasp-subtree-{self.level_name[-8:]}-{task}",
+        )
+        self.running[future] = (task, tree, self.elapsed())
+        self.tasks += 1
+
+    def fill(self):
+        room = 2 * self.threads() - len(self.running)
+        while room > 0 and self.queue:
+            tree = heapq.heappop(self.queue).tree
+            if self.closed(tree.bound):  # the best margin rose while it waited
+                self.closed_bound = max(self.closed_bound, tree.bound)
+                continue
+            self.submit(tree)
+            room -= 1
+
+    def scatter(self):
+        self.data = self.client.scatter(self.problem, broadcast=True, hash=False)
+
+    def record(self, task, tree, submitted, out, outcome):
+        if self.spec.record is None:
+            return
+        self.spec.record.append({
+            "task": task, "parent": tree.parent, "depth": tree.depth, "inside": int(tree.inside.size),
+            "free": int(tree.cols.size), "priority": float(tree.bound), "submitted": submitted,
+            "start": None if out is None else out["start"] - self.epoch,
+            "cost": None if out is None else out["cost"],
+            "finished": self.elapsed(), "worker": None if out is None else out["worker"],
+            "outcome": outcome, "status": None if out is None else out["status"],
+            "bound": None if out is None else float(out["bound"]),
+            "nodes": 0 if out is None else out["nodes"],
+        })
+
+    def lost_task(self, future, task, tree, submitted):
+        self.lost += 1
+        tree.lost += 1
+        self.record(task, tree, submitted, None, "lost")
+        if tree.lost > 20:
+            raise RuntimeError(f"a subtree's task was lost {tree.lost} times: the cluster keeps losing workers")
+        if self.data is None or self.data.status != "finished":
+            self.scatter()  # the workers holding the problem went (client.restart())
+        heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+
+    def take(self, future):
+        task, tree, submitted = self.running.pop(future)
+        try:
+            out = future.result()
+        except Exception as exc:
+            if _is_lost(exc):
+                self.lost_task(future, task, tree, submitted)
+                return
+            raise
+        self.nodes += int(out["nodes"])
+        if out["selected"] is not None:
+            self.offer(out["selected"])
+            if tree.best is None or self.problem.margin(out["selected"]) >= self.problem.margin(tree.best):
+                tree.best = out["selected"]
+        tree.bound = min(tree.bound, float(out["bound"]))
+        if self.closed(tree.bound):
+            self.closed_bound = max(self.closed_bound, tree.bound)
+            outcome = out["outcome"] if out["outcome"] == "pruned" else "closed"
+        elif out["status"] == Status.OPTIMAL.value and tree.reruns < 3:
+            tree.reruns += 1  # proven at a level the best margin has overtaken: search on from its best set
+            tree.parent = task
+            heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+            outcome = "rerun"
+        else:
+            self.split(tree, task)
+            outcome = "split"
+        self.record(task, tree, submitted, out, outcome)
+
+    def progress(self, force=False):
+        now = time.perf_counter()
+        if not self.spec.verbose or (not force and now - self.last_print < 1.0):
+            return
+        self.last_print = now
+        print(f"cluster: {self.tasks} tasks, {len(self.running)} running, {len(self.queue)} queued, "
+              f"best {self.best:.6g}, bound {self.bound():.6g}, {self.elapsed():.1f} s", flush=True)
+
+    # -- the loop -------------------------------------------------------------------------
+    def seed(self, incumbent):
+        from ..saturate import saturate_polish
+
+        if incumbent is not None:
+            self.offer(self.problem.check_selection(incumbent))
+        with table_results():
+            self.offer(saturate_polish(self.problem).selected)
+
+    def run(self, incumbent):
+        from distributed import Variable, wait
+
+        self.seed(incumbent)
+        self.column_score = self.problem.support.sum(axis=0)
+        self.level_var = Variable(self.level_name, client=self.client)
+        self.level_var.set(self.best)
+        self.scatter()
+        self.n_threads = self.threads()
+        count = self.spec.subtrees or max(4, 4 * self.n_threads)
+        self.first_split(count)
+        status = None
+        catcher = SigintCatcher()
+        with catcher:
+            while self.queue or self.running:
+                self.fill()
+                if catcher.pressed:
+                    status = Status.INTERRUPTED
+                    break
+                if self.seconds_left() <= 0:
+                    status = Status.TIME_LIMIT
+                    break
+                if self.node_limit is not None and self.nodes >= self.node_limit:
+                    status = Status.NODE_LIMIT
+                    break
+                if not self.running:
+                    continue
+                try:
+                    done, _ = wait(list(self.running), timeout=0.25, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                for future in done:
+                    self.take(future)
+                self.progress()
+        bound = self.bound()
+        if self.running:
+            self.client.cancel(list(self.running))
+        if status is None:
+            status = Status.OPTIMAL if self.closed(bound) else Status.TIME_LIMIT
+        self.history.append((self.elapsed(), self.best, bound))
+        self.progress(force=True)
+        return status, bound
+
+    def close(self):
+        if self.level_var is not None:
+            try:
+                self.level_var.delete()
+            except Exception:
+                pass
+
+
+def _is_lost(exc):
+    """A task that died with its worker (or was cancelled by a restart), not a failure of its own."""
+    from concurrent.futures import CancelledError
+
+    names = {type(exc).__name__} | {c.__name__ for c in type(exc).__mro__}
+    return isinstance(exc, CancelledError) or bool(names & {"KilledWorker", "CommClosedError", "CancelledError",
+                                                              "FutureCancelledError"})
+
+
+def cluster_solve(problem: SelectionProblem, method: str, options: dict[str, Any],
+                  spec: ClusterOptions) -> SelectionResult:
+    """One exact solve of `problem` by `method` ("bnb" or "dsearch") spread over a Dask cluster.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        Without conflicts (:func:`milpgrasp.solve` runs a problem with conflicts through
+        :mod:`milpgrasp.solvers.conflicts`, whose sub-problems come here).
+    method : {"bnb", "dsearch"}
+    options : dict
+        The method's options: ``time_limit``, ``node_limit`` (the tasks' nodes, summed),
+        ``incumbent``, ``rel_gap`` and ``abs_gap`` apply to the whole solve; the rest go to
+        each task's call (``race`` and ``workers`` are set to one core per task).
+    spec : ClusterOptions
+
+    Returns
+    -------
+    SelectionResult
+        OPTIMAL when every subtree was closed; else the status of the stop, with the bound
+        of module :mod:`.driver`.
+    """
+    from ...sweeps.executors import _dask_client
+
+    client, own = _dask_client(spec.scheduler)
+    driver = _Driver(problem, method, options, spec, client)
+    try:
+        status, bound = driver.run(options.get("incumbent"))
+    finally:
+        driver.close()
+        if own:
+            client.close()
+    message = (f"cluster: {driver.tasks} task(s) of {method} on {driver.n_threads} worker thread(s), "
+               f"{driver.splits} split(s), {driver.lost} lost and run again")
+    if status is not Status.OPTIMAL:
+        message += f"; stopped ({status.value}) with {len(driver.queue) + len(driver.running)} subtree(s) open"
+    return make_result(problem, driver.best_set, method=method, status=status, start_time=driver.start,
+                       bound=bound, message=message, nodes=driver.nodes, history=driver.history)
