@@ -114,7 +114,6 @@ class _Driver:
         self.best_set = np.zeros(0, dtype=np.int64)
         self.best = -math.inf
         self.n_threads = 1
-        self.column_score = np.zeros(problem.n_candidates)
 
     # -- the incumbent --------------------------------------------------------------------
     def elapsed(self):
@@ -161,23 +160,46 @@ class _Driver:
             return
         heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
 
-    def branch_column(self, tree):
-        """The free column to split `tree` on: one of its best set's, the largest column sum first."""
-        cols = tree.cols
-        if tree.best is not None:
-            members = np.intersect1d(tree.best, cols)
-            if members.size:
-                cols = members
-        return int(cols[np.argmax(self.column_score[cols])])
+    def row_values(self, tree):
+        """Each row's bound on the subtree (its trivial bound is their minimum), the sub-table's
+        rows ordered as the problem's."""
+        k_left = self.problem.k - tree.inside.size
+        sub = sub_problem(self.problem, tree.inside, tree.cols)
+        if self.problem.metric == "qinf":
+            top = np.partition(sub.support, sub.support.shape[1] - k_left, axis=1)[:, -k_left:].sum(axis=1)
+        else:
+            top = sub.support.max(axis=1)
+        return sub, top - sub.offset
 
     def split(self, tree, parent):
-        c = self.branch_column(tree)
-        rest = tree.cols[tree.cols != c]
+        """Split `tree` on its most constrained row, as the direction search branches.
+
+        The row ``j`` of smallest bound orders the free columns by ``support[j]``,
+        decreasing: ``c_1, c_2, ...``; child ``t`` holds the sets whose first column in that
+        order is ``c_t`` (``c_t`` IN, ``c_1 .. c_{t-1}`` OUT). The children partition the
+        subtree's sets, and their bound on row ``j`` does not increase with ``t``: once it
+        is within the gap of the best margin, that child and every later one are closed by it.
+        """
+        sub, values = self.row_values(tree)
+        j = int(np.argmin(values))
+        k_left = self.problem.k - tree.inside.size
+        row = sub.support[j]
+        order = tree.cols[np.argsort(-row, kind="stable")]
+        ranked = np.sort(row)[::-1]
+        fixed = values[j] - ranked[:k_left].sum() if self.problem.metric == "qinf" else None
         self.splits += 1
-        best_in = tree.best if tree.best is not None and c in tree.best else None
-        best_out = tree.best if best_in is None else None
-        for inside, best in ((np.sort(np.append(tree.inside, c)), best_in), (tree.inside, best_out)):
-            self.push(Subtree(inside, rest, bound=tree.bound, best=best, depth=tree.depth + 1, parent=parent))
+        for t in range(order.size - k_left + 1):
+            if self.problem.metric == "qinf":
+                row_bound = fixed + ranked[t:t + k_left].sum()
+            else:
+                row_bound = ranked[t] - (ranked[0] - values[j])  # the clamped row's entry less its offset
+            if self.closed(min(tree.bound, row_bound)):
+                self.closed_bound = max(self.closed_bound, min(tree.bound, row_bound))
+                break
+            inside = np.sort(np.append(tree.inside, order[t]))
+            cols = np.sort(order[t + 1:])
+            best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
+            self.push(Subtree(inside, cols, bound=tree.bound, best=best, depth=tree.depth + 1, parent=parent))
 
     def first_split(self, count):
         root = Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set)
@@ -230,11 +252,11 @@ class _Driver:
     def scatter(self):
         self.data = self.client.scatter(self.problem, broadcast=True, hash=False)
 
-    def record(self, task, tree, submitted, out, outcome):
+    def record(self, task, tree, submitted, out, outcome, parent=None):
         if self.spec.record is None:
             return
         self.spec.record.append({
-            "task": task, "parent": tree.parent, "depth": tree.depth, "inside": int(tree.inside.size),
+            "task": task, "parent": tree.parent if parent is None else parent, "depth": tree.depth, "inside": int(tree.inside.size),
             "free": int(tree.cols.size), "priority": float(tree.bound), "submitted": submitted,
             "start": None if out is None else out["start"] - self.epoch,
             "cost": None if out is None else out["cost"],
@@ -256,6 +278,7 @@ class _Driver:
 
     def take(self, future):
         task, tree, submitted = self.running.pop(future)
+        parent = tree.parent
         try:
             out = future.result()
         except Exception as exc:
@@ -280,7 +303,7 @@ class _Driver:
         else:
             self.split(tree, task)
             outcome = "split"
-        self.record(task, tree, submitted, out, outcome)
+        self.record(task, tree, submitted, out, outcome, parent=parent)
 
     def progress(self, force=False):
         now = time.perf_counter()
@@ -303,7 +326,6 @@ class _Driver:
         from distributed import Variable, wait
 
         self.seed(incumbent)
-        self.column_score = self.problem.support.sum(axis=0)
         self.level_var = Variable(self.level_name, client=self.client)
         self.level_var.set(self.best)
         self.scatter()
