@@ -1,8 +1,9 @@
 """The client side of a cluster solve: the open subtrees, the queue, the proof.
 
-The driver holds every open subtree (module :mod:`.subtree`). It splits the root
-breadth-first, best bound first, until there are ``subtrees`` of them (four per worker
-thread by default), then keeps at most two tasks per worker thread in flight on the
+The driver holds every open subtree (module :mod:`.subtree`). The root is the first
+task (a solve shorter than a slice is one task); when its slice runs out the driver
+splits it, then the piece of largest bound, until there are ``subtrees`` pieces (four per
+worker thread by default), and keeps at most two tasks per worker thread in flight on the
 cluster and the rest in its own queue, best bound first: a worker that finishes takes the
 next subtree there (the cluster's own work stealing moves tasks queued on a busy worker to
 an idle one). A task searches its subtree for one slice (``slice_seconds``); what it
@@ -60,8 +61,8 @@ class ClusterOptions:
     slice_seconds : float, default 4.0
         A task's time on its subtree before the subtree is split in two.
     subtrees : int, optional
-        Open subtrees the root is split into before the first task (default: four per
-        worker thread, at least 4).
+        Pieces the root is split into when its own first slice runs out (default: four
+        per worker thread, at least 4).
     record : list, optional
         Each finished task appends a dict (its id, parent, subtree, cost, start, worker,
         outcome; see :mod:`.replay`) here: the task tree the scaling replay schedules.
@@ -171,14 +172,17 @@ class _Driver:
             top = sub.support.max(axis=1)
         return sub, top - sub.offset
 
-    def split(self, tree, parent):
+    def split(self, tree, parent, pieces=2):
         """Split `tree` on its most constrained row, as the direction search branches.
 
         The row ``j`` of smallest bound orders the free columns by ``support[j]``,
         decreasing: ``c_1, c_2, ...``; child ``t`` holds the sets whose first column in that
         order is ``c_t`` (``c_t`` IN, ``c_1 .. c_{t-1}`` OUT). The children partition the
         subtree's sets, and their bound on row ``j`` does not increase with ``t``: once it
-        is within the gap of the best margin, that child and every later one are closed by it.
+        is within the gap of the best margin, that child and every later one are closed by
+        it. The first ``pieces - 1`` children become subtrees of their own, the rest one
+        subtree together (``c_1 .. c_{pieces-1}`` OUT, nothing more IN): few, coarse tasks,
+        each split again only when its slice runs out.
         """
         sub, values = self.row_values(tree)
         j = int(np.argmin(values))
@@ -188,28 +192,34 @@ class _Driver:
         ranked = np.sort(row)[::-1]
         fixed = values[j] - ranked[:k_left].sum() if self.problem.metric == "qinf" else None
         self.splits += 1
-        for t in range(order.size - k_left + 1):
+        last = order.size - k_left  # the last child's t
+        for t in range(last + 1):
             if self.problem.metric == "qinf":
                 row_bound = fixed + ranked[t:t + k_left].sum()
             else:
                 row_bound = ranked[t] - (ranked[0] - values[j])  # the clamped row's entry less its offset
-            if self.closed(min(tree.bound, row_bound)):
-                self.closed_bound = max(self.closed_bound, min(tree.bound, row_bound))
-                break
-            inside = np.sort(np.append(tree.inside, order[t]))
-            cols = np.sort(order[t + 1:])
+            bound = min(tree.bound, float(row_bound))
+            if self.closed(bound):
+                self.closed_bound = max(self.closed_bound, bound)
+                return
+            if t == pieces - 1 and t < last:  # children t.. together: c_1 .. c_t OUT
+                inside, cols = tree.inside, np.sort(order[t:])
+            else:
+                inside, cols = np.sort(np.append(tree.inside, order[t])), np.sort(order[t + 1:])
             best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
-            self.push(Subtree(inside, cols, bound=tree.bound, best=best, depth=tree.depth + 1, parent=parent))
+            self.push(Subtree(inside, cols, bound=bound, best=best, depth=tree.depth + 1, parent=parent))
+            if t == pieces - 1:
+                return
 
-    def first_split(self, count):
-        root = Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set)
-        self.push(root)
+    def first_split(self, root, parent):
+        """The root's slice ran out: split it, then the piece of largest bound, until there
+        are ``subtrees`` pieces (the root itself is the first task, so that a solve shorter
+        than a slice is one task)."""
+        count = self.spec.subtrees or max(4, 4 * self.n_threads)
+        self.split(root, parent)
         while self.queue and len(self.queue) < count:
             tree = heapq.heappop(self.queue).tree
-            if tree.cols.size <= self.problem.k - tree.inside.size:
-                heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
-                break
-            self.split(tree, None)
+            self.split(tree, parent)
 
     # -- tasks ----------------------------------------------------------------------------
     def threads(self):
@@ -301,7 +311,11 @@ class _Driver:
             heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
             outcome = "rerun"
         else:
-            self.split(tree, task)
+            if tree.depth == 0:
+                self.first_split(tree, task)
+            else:
+                idle = self.n_threads - len(self.running) - len(self.queue)
+                self.split(tree, task, pieces=max(2, idle + 1))
             outcome = "split"
         self.record(task, tree, submitted, out, outcome, parent=parent)
 
@@ -330,8 +344,7 @@ class _Driver:
         self.level_var.set(self.best)
         self.scatter()
         self.n_threads = self.threads()
-        count = self.spec.subtrees or max(4, 4 * self.n_threads)
-        self.first_split(count)
+        self.push(Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set))
         status = None
         catcher = SigintCatcher()
         with catcher:

@@ -1,0 +1,178 @@
+"""One exact solve over a Dask cluster (milpgrasp.solvers.cluster): brute force, the
+single-machine search, a worker killed and a restart mid-solve, the time limit, Ctrl-C."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from milpgrasp.problem import SelectionProblem  # noqa: E402
+from milpgrasp.result import Status  # noqa: E402
+from milpgrasp.solvers import solve  # noqa: E402
+from milpgrasp.solvers.cluster import ClusterOptions  # noqa: E402
+from milpgrasp.solvers.cluster.replay import critical_path, replay  # noqa: E402
+from milpgrasp.solvers.cluster.subtree import sub_problem  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def client():
+    """Two worker processes of one thread each, created once for the module."""
+    os.environ["PYTHONPATH"] = ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def _table(seed, n, k, metric, rows=40):
+    rng = np.random.default_rng(seed)
+    return SelectionProblem.from_table(rng.standard_normal((rows, n)), k, metric=metric,
+                                       offset=0.3 * rng.standard_normal(rows))
+
+
+def _hard(seed=1):
+    """A table whose search takes a few seconds on one core (many subtrees at slices of 0.3 s)."""
+    rng = np.random.default_rng(seed)
+    return SelectionProblem.from_table(rng.random((200, 30)), 6, offset=np.full(200, 1.5))
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_a_subtree_is_the_problem_with_contacts_fixed(metric):
+    problem = _table(3, 9, 4, metric)
+    inside, cols = np.array([2, 5]), np.array([0, 1, 4, 7, 8])
+    sub = sub_problem(problem, inside, cols)
+    for rest in ([0, 1], [4, 8], [1, 7]):
+        full = np.concatenate([inside, cols[np.searchsorted(cols, rest)]])
+        assert sub.margin(np.searchsorted(cols, rest)) == pytest.approx(problem.margin(full), abs=1e-12)
+
+
+@pytest.mark.parametrize("method", ["bnb", "dsearch"])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_cluster_solve_agrees_with_brute_force(client, method, metric):
+    for seed in (0, 1):
+        problem = _table(seed, 13, 4, metric)
+        truth = solve(problem, "brute")
+        res = solve(problem, method, cluster=ClusterOptions(client, subtrees=6))
+        assert res.status is Status.OPTIMAL
+        assert res.margin == pytest.approx(truth.margin, abs=1e-9)
+        assert truth.margin - 1e-9 <= res.bound <= truth.margin + 1e-4 * max(1.0, abs(truth.margin))
+
+
+def test_cluster_solve_agrees_with_the_single_machine_search(client):
+    import milpgrasp as mg
+
+    problem = mg.problem_from_model("brain", k=6, n_candidates=24, resolution=2)
+    single = solve(problem, "dsearch", directions="grid", workers=1)
+    spread = solve(problem, "dsearch", directions="grid", cluster=client)
+    assert single.status is Status.OPTIMAL and spread.status is Status.OPTIMAL
+    assert spread.grid_margin == pytest.approx(single.grid_margin, rel=1e-4)
+    assert spread.bound >= single.grid_margin * (1 - 1e-9)
+
+
+def _kill_a_busy_worker(client, done):
+    """Kill the process of a worker that is running one of the solve's tasks (os._exit)."""
+    while not done.is_set():
+        busy = [w for w, keys in client.processing().items() if any("milpgrasp-subtree" in k for k in keys)]
+        if busy:
+            try:
+                client.run(os._exit, 1, workers=busy[:1])
+            except Exception:  # the worker died answering
+                pass
+            return busy[0]
+        time.sleep(0.02)
+    return None
+
+
+def test_a_worker_killed_mid_task_loses_no_proof(client):
+    problem = _hard()
+    truth = solve(problem, "dsearch", workers=1)
+    assert truth.status is Status.OPTIMAL
+    done, killed = threading.Event(), []
+    killer = threading.Thread(target=lambda: killed.append(_kill_a_busy_worker(client, done)))
+    killer.start()
+    try:
+        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.3))
+    finally:
+        done.set()
+        killer.join()
+    assert killed and killed[0] is not None  # a worker was killed while it ran a subtree
+    assert res.status is Status.OPTIMAL
+    assert res.margin == pytest.approx(truth.margin, rel=1e-4)
+    assert res.bound >= truth.margin - 1e-9
+    client.wait_for_workers(2, timeout=60)
+
+
+def test_a_restart_mid_solve_submits_the_lost_subtrees_again(client):
+    problem = _hard(2)
+    truth = solve(problem, "bnb", race=None)
+    timer = threading.Timer(1.0, client.restart)
+    timer.start()
+    try:
+        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.3))
+    finally:
+        timer.join()
+    assert res.status is Status.OPTIMAL
+    assert res.margin == pytest.approx(truth.margin, rel=1e-4)
+    assert res.bound >= truth.margin - 1e-9
+
+
+def test_the_time_limit_gives_a_valid_bound(client):
+    problem = _hard(3)
+    truth = solve(problem, "dsearch", workers=1)
+    start = time.perf_counter()
+    res = solve(problem, "dsearch", time_limit=0.5, cluster=ClusterOptions(client, slice_seconds=0.2))
+    assert time.perf_counter() - start < 30.0  # generous: the limit is honoured, not hung on
+    assert res.status in (Status.TIME_LIMIT, Status.OPTIMAL)
+    assert res.bound >= truth.margin - 1e-9
+    assert res.margin <= truth.margin + 1e-9
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGINT to this process")
+def test_ctrl_c_gives_a_valid_bound(client):
+    problem = _hard(4)
+    truth = solve(problem, "bnb", race=None)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2))
+    finally:
+        timer.join()
+    assert res.status in (Status.INTERRUPTED, Status.OPTIMAL)
+    assert res.bound >= truth.margin - 1e-9
+
+
+def test_cluster_errors_name_the_parameter(client):
+    problem = _table(0, 8, 3, "qinf")
+    with pytest.raises(ValueError, match="`cluster` applies to the exact searches"):
+        solve(problem, "milp", cluster=client)
+    with pytest.raises(TypeError, match="`cluster` must be a distributed.Client"):
+        solve(problem, "bnb", cluster=42)
+    with pytest.raises(ValueError, match="`cluster.subtrees` must be a positive int"):
+        solve(problem, "bnb", cluster=ClusterOptions(client, subtrees=0))
+
+
+def _record(task, parent, cost, priority=1.0):
+    return {"task": task, "parent": parent, "cost": cost, "priority": priority, "submitted": 0.0,
+            "start": 0.0, "finished": cost, "outcome": "closed"}
+
+
+def test_the_replay_schedules_the_recorded_tree():
+    # two first tasks; task 1's result makes tasks 2 and 3; task 3's makes 4
+    records = [_record(0, None, 3.0, 2.0), _record(1, None, 1.0, 1.0), _record(2, 1, 2.0), _record(3, 1, 1.0),
+               _record(4, 3, 4.0)]
+    assert replay(records, 1, latency=0.0) == pytest.approx(11.0)  # the sum of the costs
+    assert replay(records, 64, latency=0.0) == pytest.approx(6.0)  # the chain 1 -> 3 -> 4
+    assert critical_path(records, latency=0.0) == pytest.approx(6.0)
+    # two workers: 0 on one (0-3), 1 on the other (0-1), then 2 (1-3) and 3 (3-4) and 4 (4-8)
+    assert replay(records, 2, latency=0.0) == pytest.approx(8.0)
+    assert replay(records, 2, latency=0.5) == pytest.approx(9.0)  # 1.5-3.5, 3-4, 4.5-8.5, +0.5
+    lost = dict(_record(5, None, 100.0), outcome="lost")
+    assert replay(records + [lost], 1, latency=0.0) == pytest.approx(11.0)
