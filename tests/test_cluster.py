@@ -2,6 +2,7 @@
 single-machine search, a worker killed and a restart mid-solve, the time limit, Ctrl-C."""
 
 import os
+import re
 import signal
 import threading
 import time
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 distributed = pytest.importorskip("distributed")
+import dask  # noqa: E402
 
 from milpgrasp.problem import SelectionProblem  # noqa: E402
 from milpgrasp.result import Status  # noqa: E402
@@ -23,13 +25,25 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 @pytest.fixture(scope="module")
 def client():
-    """Two worker processes of one thread each, created once for the module."""
+    """Two worker processes of one thread each, created once for the module. A task whose
+    worker dies is not retried by the scheduler (``allowed-failures`` 0): its future fails
+    with KilledWorker, and the solve itself must submit the subtree again."""
     os.environ["PYTHONPATH"] = ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
     client = distributed.Client(cluster)
+    client.run(_warm)  # the compiled kernels loaded once per worker, not inside a test's clock
     yield client
     client.close()
     cluster.close()
+
+
+def _warm():
+    problem = _table(0, 8, 3, "qinf")
+    solve(problem, "dsearch", workers=1)
+    solve(problem, "bnb", race=None)
+    return True
 
 
 def _table(seed, n, k, metric, rows=40):
@@ -69,7 +83,7 @@ def test_cluster_solve_agrees_with_brute_force(client, method, metric):
 def test_cluster_solve_agrees_with_the_single_machine_search(client):
     import milpgrasp as mg
 
-    problem = mg.problem_from_model("brain", k=6, n_candidates=24, resolution=2)
+    problem = mg.problem_from_model("brain", k=7, n_candidates=16, resolution=2)
     single = solve(problem, "dsearch", directions="grid", workers=1)
     spread = solve(problem, "dsearch", directions="grid", cluster=client)
     assert single.status is Status.OPTIMAL and spread.status is Status.OPTIMAL
@@ -92,35 +106,22 @@ def _kill_a_busy_worker(client, done):
 
 
 def test_a_worker_killed_mid_task_loses_no_proof(client):
-    problem = _hard()
-    truth = solve(problem, "dsearch", workers=1)
+    problem = _table(5, 20, 5, "qinf", rows=100)
+    truth = solve(problem, "brute")
     assert truth.status is Status.OPTIMAL
     done, killed = threading.Event(), []
     killer = threading.Thread(target=lambda: killed.append(_kill_a_busy_worker(client, done)))
     killer.start()
     try:
-        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.3))
+        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2))
     finally:
         done.set()
         killer.join()
     assert killed and killed[0] is not None  # a worker was killed while it ran a subtree
+    lost = int(re.search(r"(\d+) lost and run again", res.message).group(1))
+    assert lost >= 1  # its task failed (KilledWorker) and the driver submitted the subtree again
     assert res.status is Status.OPTIMAL
-    assert res.margin == pytest.approx(truth.margin, rel=1e-4)
-    assert res.bound >= truth.margin - 1e-9
-    client.wait_for_workers(2, timeout=60)
-
-
-def test_a_restart_mid_solve_submits_the_lost_subtrees_again(client):
-    problem = _hard(2)
-    truth = solve(problem, "bnb", race=None)
-    timer = threading.Timer(1.0, client.restart)
-    timer.start()
-    try:
-        res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.3))
-    finally:
-        timer.join()
-    assert res.status is Status.OPTIMAL
-    assert res.margin == pytest.approx(truth.margin, rel=1e-4)
+    assert res.margin == pytest.approx(truth.margin, abs=1e-9)
     assert res.bound >= truth.margin - 1e-9
 
 

@@ -365,6 +365,10 @@ class _Driver:
                     done, _ = wait(list(self.running), timeout=0.25, return_when="FIRST_COMPLETED")
                 except TimeoutError:
                     done = set()
+                except Exception:  # a cancelled future (client.restart()) makes the wait raise
+                    done = {f for f in self.running if f.status != "pending"}
+                    if not done:
+                        raise
                 for future in done:
                     self.take(future)
                 self.progress()
