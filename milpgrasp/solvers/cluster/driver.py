@@ -46,6 +46,12 @@ from .subtree import Subtree, in_subtree, run_subtree, sub_problem
 
 __all__ = ["ClusterOptions", "cluster_solve"]
 
+#: a subtree whose slice ran out is split in this many pieces (its first children, one
+#: each, and the rest together), or one per idle worker thread when there are more: in
+#: two pieces, the rest is hardly easier than the subtree (gun k = 7: 44 of 48 tasks ran
+#: out of their slice)
+PIECES = 8
+
 #: options the driver applies itself; the rest go to each task's method call
 OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
 
@@ -274,6 +280,9 @@ class _Driver:
             "outcome": outcome, "status": None if out is None else out["status"],
             "bound": None if out is None else float(out["bound"]),
             "nodes": 0 if out is None else out["nodes"],
+            "level": None if out is None else float(out["level"]),
+            "margin": None if out is None or out["selected"] is None else float(out["margin"]),
+            "best": self.best,
         })
 
     def lost_task(self, future, task, tree, submitted):
@@ -315,7 +324,7 @@ class _Driver:
                 self.first_split(tree, task)
             else:
                 idle = self.n_threads - len(self.running) - len(self.queue)
-                self.split(tree, task, pieces=max(2, idle + 1))
+                self.split(tree, task, pieces=max(PIECES, idle + 1))
             outcome = "split"
         self.record(task, tree, submitted, out, outcome, parent=parent)
 

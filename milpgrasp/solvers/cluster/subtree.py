@@ -149,7 +149,8 @@ def run_subtree(
     level_name : str or None
         The shared :class:`distributed.Variable` holding the best margin known now.
     seed : (k,) int or None
-        A k-set of the subtree (original indices) to start from; else SATURATE + polish.
+        A k-set of the subtree (original indices) to start from; else the subtree's k
+        columns of largest sum.
 
     Returns
     -------
@@ -169,14 +170,14 @@ def run_subtree(
     if trivial <= level:
         out.update(outcome="pruned", status="optimal", bound=trivial, cost=time.perf_counter() - t0)
         return out
-    from ..saturate import saturate_polish
     from ...result import table_results
     from .. import _resolve
 
     start_set = in_subtree(seed, inside, cols)
     if start_set is None:
-        with table_results():
-            start_set = saturate_polish(sub).selected
+        # the level, not the seed, sets what the search must prove (the gap below): the k
+        # columns of largest sum cost nothing, where SATURATE + polish costs 0.05-0.2 s a task
+        start_set = sub.largest_columns()
     value = sub.margin(start_set)
     opts = dict(options)
     user_abs = float(opts.get("abs_gap", 0.0))
@@ -190,6 +191,10 @@ def run_subtree(
         opts["race"] = None
     else:
         opts["workers"] = 1
+        # LP checks near a sub-search's root: 0.33 -> 0.16 s on a gun k = 7 piece with 3
+        # contacts fixed, and 1.2 -> 1.1 s with 1 (the tuning of `node_lp=True` needs a
+        # longer search than a slice to pay off); the caller's value wins
+        opts.setdefault("node_lp", False)
     with table_results():
         res = _resolve(method)(sub, **opts)
     selected = np.sort(np.concatenate([inside, cols[np.asarray(res.selected)]])).astype(np.int64)
