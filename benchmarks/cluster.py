@@ -170,7 +170,7 @@ def main(argv=()):
         + table(["instance", "recorded on", "tasks", "task s", "measured s"] + [f"P={p}" for p in SCALES]
                 + ["critical path s"], replayed)
     )
-    write_section("cluster", body, command="python -m benchmarks cluster", argv=argv)
+    write_section("exact at scale", "**Exact at scale.** " + body, command=" ".join(["python -m benchmarks cluster", *argv]))
 
 
 if __name__ == "__main__":
