@@ -17,7 +17,8 @@ Q∞, the grid objective at resolution 3, 2,916 directions).
 Usage::
 
     python -m benchmarks cluster [--models=gun] [--ks=11] [--method=dsearch] [--time-limit=S]
-                                 [--slice=S] [--subtrees=N] [--replay-only] [--no-write]
+                                 [--slice=S] [--subtrees=N] [--replay-only] [--extrapolate=CORE_S]
+                                 [--no-write]
 """
 
 import argparse
@@ -128,6 +129,8 @@ def main(argv=()):
     parser.add_argument("--slice", type=float, default=4.0)
     parser.add_argument("--subtrees", type=int, default=None)
     parser.add_argument("--replay-only", action="store_true", help="replay the results files, run nothing")
+    parser.add_argument("--extrapolate", type=float, default=1000.0,
+                        help="core-seconds of a solve not recorded (default: vase k = 11's estimate)")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     args = parser.parse_args(list(argv))
     outs = []
@@ -153,6 +156,18 @@ def main(argv=()):
         replayed += replay_rows(out)
     for row in measured + replayed:
         print(" | ".join(row))
+    # the work a cluster solve did, over the single-machine one-core search's time
+    factors = []
+    for out in outs:
+        base = next(r for r in out["rows"] if "1 core" in r["column"])
+        for n, rec in out["records"].items():
+            cost = sum(r["cost"] for r in rec["record"] if r.get("cost") is not None)
+            row = next(r for r in out["rows"] if r["column"] == f"cluster, {n} worker(s)")
+            if base["status"] == "optimal" and row["status"] == "optimal":
+                factors.append(cost / base["wall"])
+    factor = statistics.median(factors) if factors else float("nan")
+    core_seconds = args.extrapolate
+    extrapolated = {p: core_seconds * factor / p for p in SCALES}
     if args.no_write or not outs:
         return
     load = statistics.median(out["load"] for out in outs)
@@ -169,6 +184,14 @@ def main(argv=()):
         "the critical path (the longest chain of tasks, which no number of workers beats).\n\n"
         + table(["instance", "recorded on", "tasks", "task s", "measured s"] + [f"P={p}" for p in SCALES]
                 + ["critical path s"], replayed)
+        + f"\n\nThe cluster solves' task seconds over the one-core search's time, where both proved: median "
+        f"{factor:.1f}x ({', '.join(f'{f:.1f}' for f in factors)}): the price of the split (each task's set-up, "
+        "slices that run out, incumbents seen only when a task starts). At that price a solve of "
+        f"{core_seconds:g} core-seconds on one core (vase k = 11 by the measured growth of the direction search, "
+        "issue 30; not recorded here: it does not fit in this session on 2 shared cores) needs about "
+        f"{core_seconds * factor:,.0f} task-seconds: at best "
+        + ", ".join(f"{extrapolated[p]:.0f} s on {p}" for p in SCALES if p >= 8)
+        + " workers (perfect balance; the critical path of that tree is not known without recording it)."
     )
     write_section("exact at scale", "**Exact at scale.** " + body, command=" ".join(["python -m benchmarks cluster", *argv]))
 

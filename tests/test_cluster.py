@@ -91,6 +91,17 @@ def test_cluster_solve_agrees_with_the_single_machine_search(client):
     assert spread.bound >= single.grid_margin * (1 - 1e-9)
 
 
+def test_a_scheduler_address_and_the_true_metric(client):
+    import milpgrasp as mg
+
+    problem = mg.problem_from_model("brain", k=7, n_candidates=12, resolution=2)
+    single = solve(problem, "dsearch", workers=1)  # the true metric (the default with geometry)
+    spread = solve(problem, "dsearch", cluster=client.scheduler.address)
+    assert single.status is Status.OPTIMAL and spread.status is Status.OPTIMAL
+    assert spread.margin == pytest.approx(single.margin, rel=1e-3, abs=1e-9)
+    assert spread.bound >= single.margin - 1e-3 * max(1.0, abs(single.margin))
+
+
 def _kill_a_busy_worker(client, done):
     """Kill the process of a worker that is running one of the solve's tasks (os._exit)."""
     while not done.is_set():

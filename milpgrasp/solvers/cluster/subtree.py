@@ -191,10 +191,10 @@ def run_subtree(
         opts["race"] = None
     else:
         opts["workers"] = 1
-        # LP checks near a sub-search's root: 0.33 -> 0.16 s on a gun k = 7 piece with 3
-        # contacts fixed, and 1.2 -> 1.1 s with 1 (the tuning of `node_lp=True` needs a
-        # longer search than a slice to pay off); the caller's value wins
-        opts.setdefault("node_lp", False)
+        # node LPs stay as the method's default: off, a gun k = 7 piece with 3 contacts
+        # fixed took 0.16 s instead of 0.33, but gun k = 11 (where the single search's node
+        # LPs prune 1,153 of 1,881 nodes checked) ran 1.6 M nodes in 150 s without proving
+        # what one core proves in 692 k nodes (benchmarks/results/cluster_gun_k11_nodelp_off.json)
     with table_results():
         res = _resolve(method)(sub, **opts)
     selected = np.sort(np.concatenate([inside, cols[np.asarray(res.selected)]])).astype(np.int64)
