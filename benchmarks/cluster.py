@@ -114,7 +114,9 @@ def replay_rows(out):
         tail = max(0.0, rec["wall"] - max(r["finished"] for r in record))
         cost = sum(r["cost"] for r in record if r.get("cost") is not None)
         predicted = [replay(record, p, tail=tail) for p in SCALES]
+        nodes = sum(r.get("nodes", 0) for r in record)
         rows.append([f"{out['model']} {out['k']}", f"{n} worker(s)", str(len(record)), f"{cost:.0f}",
+                     f"{nodes / 1e3:.0f} k", f"{nodes / max(cost, 1e-9) / 1e3:.1f} k",
                      f"{rec['wall']:.1f}"] + [f"{t:.1f}" for t in predicted]
                     + [f"{critical_path(record):.1f}"])
     return rows
@@ -182,7 +184,8 @@ def main(argv=()):
         "clock (list scheduling, best bound first; the same tasks and costs, so the same tree: on more workers "
         "the incumbent could come sooner or later and prune other subtrees): predicted seconds on P workers, and "
         "the critical path (the longest chain of tasks, which no number of workers beats).\n\n"
-        + table(["instance", "recorded on", "tasks", "task s", "measured s"] + [f"P={p}" for p in SCALES]
+        + table(["instance", "recorded on", "tasks", "task s", "nodes", "nodes / task s", "measured s"]
+                + [f"P={p}" for p in SCALES]
                 + ["critical path s"], replayed)
         + f"\n\nThe cluster solves' task seconds over the one-core search's time, where both proved: median "
         f"{factor:.1f}x ({', '.join(f'{f:.1f}' for f in factors)}): the price of the split (each task's set-up, "
@@ -193,7 +196,7 @@ def main(argv=()):
         + ", ".join(f"{extrapolated[p]:.0f} s on {p}" for p in SCALES if p >= 8)
         + " workers (perfect balance; the critical path of that tree is not known without recording it)."
     )
-    write_section("exact at scale", "**Exact at scale.** " + body, command=" ".join(["python -m benchmarks cluster", *argv]))
+    write_section("exact at scale", "**Exact at scale.** " + body, command=" ".join(["python -m benchmarks cluster", *(a for a in argv if a != "--replay-only")]))
 
 
 if __name__ == "__main__":
