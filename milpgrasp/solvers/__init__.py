@@ -213,13 +213,19 @@ def check_extra(method: str) -> None:
         )
 
 
-def _solve(problem, method, polish, directions, options, cluster=None):
+def _solve(problem, method, polish, directions, options, cluster=None, connected=False):
+    if cluster is not None and not connected:
+        from .cluster import connect
+
+        # one client for the whole solve (the true-metric loop's rounds, the conflict branches)
+        with connect(cluster, method_info(method).name) as spec:
+            return _solve(problem, method, polish, directions, options, spec, connected=True)
     check_extra(method)
     func = _resolve(method)
     if cluster is not None:
-        from .cluster import check_cluster, cluster_wrapper
+        from .cluster import cluster_wrapper
 
-        func = cluster_wrapper(func, method_info(method).name, check_cluster(cluster, method_info(method).name))
+        func = cluster_wrapper(func, method_info(method).name, cluster)
     if not isinstance(polish, (bool, np.bool_)):
         raise TypeError(f"`polish` must be True or False, got {polish!r}")
     if polish and method_info(method).exact:

@@ -12,16 +12,18 @@ any number of workers (the scaling predictions of ``python -m benchmarks cluster
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import functools
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from ...problem import SelectionProblem
 from ...result import SelectionResult
 from .driver import ClusterOptions, cluster_solve
 
-__all__ = ["ClusterOptions", "cluster_solve", "check_cluster", "cluster_wrapper", "METHODS"]
+__all__ = ["ClusterOptions", "cluster_solve", "check_cluster", "connect", "cluster_wrapper", "METHODS"]
 
 #: the methods a cluster solve splits
 METHODS = ("bnb", "dsearch")
@@ -51,6 +53,23 @@ def check_cluster(cluster: Any, method: str) -> ClusterOptions:
                                       or spec.subtrees < 1):
         raise ValueError(f"`cluster.subtrees` must be a positive int or None, got {spec.subtrees!r}")
     return spec
+
+
+@contextlib.contextmanager
+def connect(cluster: Any, method: str) -> Iterator[ClusterOptions]:
+    """`cluster` checked (:func:`check_cluster`), with a client opened for the block when it
+    names a scheduler address (closed after it)."""
+    spec = check_cluster(cluster, method)
+    if not isinstance(spec.scheduler, str):
+        yield spec
+        return
+    from ...sweeps.executors import _dask_client
+
+    client, _ = _dask_client(spec.scheduler)
+    try:
+        yield dataclasses.replace(spec, scheduler=client)
+    finally:
+        client.close()
 
 
 def cluster_wrapper(func: Callable[..., SelectionResult], method: str, spec: ClusterOptions
