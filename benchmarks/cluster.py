@@ -173,11 +173,13 @@ def main(argv=()):
     if args.no_write or not outs:
         return
     load = statistics.median(out["load"] for out in outs)
+    limits = ", ".join(f"{o['time_limit']:g} s ({o['model']} {o['k']})" for o in outs)
     body = (
         f"One exact solve (`{outs[0]['method']}`) spread over a Dask `LocalCluster` on this machine "
         f"({machine()}; other jobs were running: load average {load:.1f} at the end), beside the single-machine "
         f"search in the same run. Suite instances (100 random faces, seed 0, frictionless Q∞, grid objective, "
-        f"2,916 directions), time limit {outs[0]['time_limit']:g} s, slices of {outs[0]['slice']:g} s. "
+        f"2,916 directions), time limits {limits}, "
+        f"slices of {outs[0]['slice']:g} s, the root split into {outs[0]['subtrees'] or 'four per thread'} pieces. "
         "'vs 1 core' is the single-machine one-core time over the row's time.\n\n"
         + table(["instance", "column", "status", "wall s", "gap", "vs 1 core"], measured)
         + "\n\nThe recorded task trees (`benchmarks/results/cluster_<model>_k<k>.json`) replayed on a virtual "
