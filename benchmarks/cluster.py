@@ -198,7 +198,8 @@ def main(argv=()):
         + ", ".join(f"{extrapolated[p]:.0f} s on {p}" for p in SCALES if p >= 8)
         + " workers (perfect balance; the critical path of that tree is not known without recording it)."
     )
-    write_section("exact at scale", "**Exact at scale.** " + body, command=" ".join(["python -m benchmarks cluster", *(a for a in argv if a != "--replay-only")]))
+    command = " ".join(["python -m benchmarks cluster", *(a for a in argv if a != "--replay-only")])
+    write_section("exact at scale", "**Exact at scale.** " + body, command=command)
 
 
 if __name__ == "__main__":

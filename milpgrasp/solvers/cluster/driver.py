@@ -121,6 +121,7 @@ class _Driver:
         self.best_set = np.zeros(0, dtype=np.int64)
         self.best = -math.inf
         self.n_threads = 1
+        self.status = None
 
     # -- the incumbent --------------------------------------------------------------------
     def elapsed(self):
@@ -272,7 +273,8 @@ class _Driver:
         if self.spec.record is None:
             return
         self.spec.record.append({
-            "task": task, "parent": tree.parent if parent is None else parent, "depth": tree.depth, "inside": int(tree.inside.size),
+            "task": task, "parent": tree.parent if parent is None else parent, "depth": tree.depth,
+            "inside": int(tree.inside.size),
             "free": int(tree.cols.size), "priority": float(tree.bound), "submitted": submitted,
             "start": None if out is None else out["start"] - self.epoch,
             "cost": None if out is None else out["cost"],
@@ -346,7 +348,7 @@ class _Driver:
             self.offer(saturate_polish(self.problem).selected)
 
     def run(self, incumbent):
-        from distributed import Variable, wait
+        from distributed import Variable
 
         self.seed(incumbent)
         self.level_var = Variable(self.level_name, client=self.client)
@@ -354,8 +356,28 @@ class _Driver:
         self.scatter()
         self.n_threads = self.threads()
         self.push(Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set))
-        status = None
         catcher = SigintCatcher()
+        try:
+            self.loop(catcher)
+        except BaseException:  # a task's own error (not a lost worker): stop the others first
+            if self.running:
+                self.client.cancel(list(self.running))
+            raise
+        status = self.status
+        bound = self.bound()
+        if self.running:
+            self.client.cancel(list(self.running))
+        if status is None:
+            status = Status.OPTIMAL if self.closed(bound) else Status.TIME_LIMIT
+        self.history.append((self.elapsed(), self.best, bound))
+        self.progress(force=True)
+        return status, bound
+
+    def loop(self, catcher):
+        """Submit, wait, take results, until every subtree is closed or a stop (``self.status``)."""
+        from distributed import wait
+
+        status = None
         with catcher:
             while self.queue or self.running:
                 self.fill()
@@ -381,14 +403,7 @@ class _Driver:
                 for future in done:
                     self.take(future)
                 self.progress()
-        bound = self.bound()
-        if self.running:
-            self.client.cancel(list(self.running))
-        if status is None:
-            status = Status.OPTIMAL if self.closed(bound) else Status.TIME_LIMIT
-        self.history.append((self.elapsed(), self.best, bound))
-        self.progress(force=True)
-        return status, bound
+        self.status = status
 
     def close(self):
         if self.level_var is not None:
