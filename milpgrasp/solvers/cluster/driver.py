@@ -1,0 +1,463 @@
+"""The client side of a cluster solve: the open subtrees, the queue, the proof.
+
+The driver holds every open subtree (module :mod:`.subtree`). The root is the first
+task (a solve shorter than a slice is one task); when its slice runs out the driver
+splits it, then the piece of largest bound, until there are ``subtrees`` pieces (four per
+worker thread by default), and keeps at most two tasks per worker thread in flight on the
+cluster and the rest in its own queue, best bound first: a worker that finishes takes the
+next subtree there (the cluster's own work stealing moves tasks queued on a busy worker to
+an idle one). A task searches its subtree for one slice (``slice_seconds``); what it
+returns decides the subtree's fate:
+
+* proven within the gap of the best margin known (or pruned by its trivial bound): closed,
+  its bound kept;
+* proven at a level that the best margin has since overtaken: searched again from its
+  best set (its bound stays);
+* stopped by the slice: split into two children (a free column IN and OUT), each with the
+  smaller of its parent's proven bound and its own trivial bound. A long task is thus
+  re-split into pieces that idle workers take.
+
+Every improvement of the best margin is written to a :class:`distributed.Variable` that
+tasks read when they start. A task lost with its worker (``KilledWorker``, a cancelled
+future after ``client.restart()``) leaves its subtree open: it is submitted again, and
+nothing it had proven was counted before its result arrived. The bound, at any moment and
+at the end, is the largest of the best margin, the closed subtrees' bounds and the open
+(queued or running) subtrees' bounds: a proof, since the subtrees, closed and open,
+partition the k-sets. The time limit and Ctrl-C (in the main thread) stop the loop within
+a quarter of a second: the running tasks are cancelled and the result carries that bound.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..._interrupt import SigintCatcher
+from ...problem import SelectionProblem
+from ...report import make_result, table_results
+from ...result import SelectionResult, Status, gap_closed
+from .subtree import Subtree, in_subtree, run_subtree, sub_problem
+
+__all__ = ["ClusterOptions", "cluster_solve"]
+
+#: a subtree whose slice ran out is split in this many pieces (its first children, one
+#: each, and the rest together), or one per idle worker thread when there are more: in
+#: two pieces, the rest is hardly easier than the subtree (gun k = 7: 44 of 48 tasks ran
+#: out of their slice)
+PIECES = 8
+
+#: options the driver applies itself; the rest go to each task's method call
+OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
+
+
+@dataclass
+class ClusterOptions:
+    """Where and how a cluster solve runs (``solve(..., cluster=ClusterOptions(...))``).
+
+    Attributes
+    ----------
+    scheduler : str or distributed.Client
+        A scheduler address (``"tcp://host:8786"``) or a connected client.
+    slice_seconds : float, default 4.0
+        A task's time on its subtree before the subtree is split in two.
+    subtrees : int, optional
+        Pieces the root is split into when its own first slice runs out (default: four
+        per worker thread, at least 4).
+    record : list, optional
+        Each finished task appends a dict (its id, parent, subtree, cost, start, worker,
+        outcome; see :mod:`.replay`) here: the task tree the scaling replay schedules.
+    verbose : bool, default False
+        One progress line a second.
+    """
+
+    scheduler: Any
+    slice_seconds: float = 4.0
+    subtrees: int | None = None
+    record: list[dict[str, Any]] | None = None
+    verbose: bool = False
+
+
+@dataclass(order=True)
+class _Queued:
+    priority: float
+    order: int
+    tree: Subtree = field(compare=False)
+
+
+class _Driver:
+    def __init__(self, problem, method, options, spec, client):
+        self.problem = problem
+        self.method = method
+        self.spec = spec
+        self.client = client
+        self.start = time.perf_counter()
+        self.epoch = time.time()
+        self.time_limit = options.get("time_limit")
+        self.node_limit = options.get("node_limit")
+        self.rel_gap = float(options.get("rel_gap", 1e-4))
+        self.abs_gap = float(options.get("abs_gap", 0.0))
+        self.task_options = {n: v for n, v in options.items() if n not in OWN}
+        self.scale = float(np.abs(problem.support).max()) if problem.support.size else 1.0
+        self.queue: list[_Queued] = []
+        self.counter = itertools.count()
+        self.task_ids = itertools.count()
+        self.running: dict[Any, tuple[int, Subtree, float]] = {}  # future -> (task id, subtree, submitted)
+        self.closed_bound = -math.inf
+        self.nodes = 0
+        self.tasks = 0
+        self.lost = 0
+        self.splits = 0
+        self.history: list[tuple[float, float, float]] = []
+        self.last_print = self.start
+        self.level_name = f"milpgrasp-level-{uuid.uuid4().hex}"
+        self.level_var = None
+        self.data = None
+        self.best_set = np.zeros(0, dtype=np.int64)
+        self.best = -math.inf
+        self.n_threads = 1
+        self.status = None
+
+    # -- the incumbent --------------------------------------------------------------------
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def offer(self, selected):
+        margin = self.problem.margin(selected)
+        if margin > self.best:
+            self.best_set, self.best = np.sort(np.asarray(selected, dtype=np.int64)), float(margin)
+            self.history.append((self.elapsed(), self.best, self.bound()))
+            if self.level_var is not None:
+                self.level_var.set(self.best)
+            return True
+        return False
+
+    def closed(self, bound):
+        return gap_closed(self.best, bound, self.rel_gap, self.abs_gap, scale=self.scale)
+
+    def bound(self):
+        open_bounds = [q.tree.bound for q in self.queue] + [t.bound for _, t, _ in self.running.values()]
+        return max([self.best, self.closed_bound] + open_bounds)
+
+    # -- subtrees -------------------------------------------------------------------------
+    def trivial(self, tree):
+        """The subtree's trivial bound, or its exact value when it holds a single set (None: empty)."""
+        k_left = self.problem.k - tree.inside.size
+        if k_left < 0 or tree.cols.size < k_left:
+            return None
+        if k_left == 0 or tree.cols.size == k_left:
+            only = np.concatenate([tree.inside, tree.cols]) if k_left else tree.inside
+            self.offer(only)
+            return -math.inf  # settled: its one set is offered
+        return sub_problem(self.problem, tree.inside, tree.cols).trivial_bound()
+
+    def push(self, tree):
+        """Queue `tree` unless its bound closes it (then its bound counts as closed)."""
+        value = self.trivial(tree)
+        if value is None:
+            return
+        tree.bound = min(tree.bound, value)
+        if value == -math.inf or self.closed(tree.bound):
+            if value != -math.inf:
+                self.closed_bound = max(self.closed_bound, tree.bound)
+            return
+        heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+
+    def row_values(self, tree):
+        """Each row's bound on the subtree (its trivial bound is their minimum), the sub-table's
+        rows ordered as the problem's."""
+        k_left = self.problem.k - tree.inside.size
+        sub = sub_problem(self.problem, tree.inside, tree.cols)
+        if self.problem.metric == "qinf":
+            top = np.partition(sub.support, sub.support.shape[1] - k_left, axis=1)[:, -k_left:].sum(axis=1)
+        else:
+            top = sub.support.max(axis=1)
+        return sub, top - sub.offset
+
+    def split(self, tree, parent, pieces=2):
+        """Split `tree` on its most constrained row, as the direction search branches.
+
+        The row ``j`` of smallest bound orders the free columns by ``support[j]``,
+        decreasing: ``c_1, c_2, ...``; child ``t`` holds the sets whose first column in that
+        order is ``c_t`` (``c_t`` IN, ``c_1 .. c_{t-1}`` OUT). The children partition the
+        subtree's sets, and their bound on row ``j`` does not increase with ``t``: once it
+        is within the gap of the best margin, that child and every later one are closed by
+        it. The first ``pieces - 1`` children become subtrees of their own, the rest one
+        subtree together (``c_1 .. c_{pieces-1}`` OUT, nothing more IN): few, coarse tasks,
+        each split again only when its slice runs out.
+        """
+        sub, values = self.row_values(tree)
+        j = int(np.argmin(values))
+        k_left = self.problem.k - tree.inside.size
+        row = sub.support[j]
+        order = tree.cols[np.argsort(-row, kind="stable")]
+        ranked = np.sort(row)[::-1]
+        fixed = values[j] - ranked[:k_left].sum() if self.problem.metric == "qinf" else None
+        self.splits += 1
+        last = order.size - k_left  # the last child's t
+        for t in range(last + 1):
+            if self.problem.metric == "qinf":
+                row_bound = fixed + ranked[t:t + k_left].sum()
+            else:
+                row_bound = ranked[t] - (ranked[0] - values[j])  # the clamped row's entry less its offset
+            bound = min(tree.bound, float(row_bound))
+            if self.closed(bound):
+                self.closed_bound = max(self.closed_bound, bound)
+                return
+            if t == pieces - 1 and t < last:  # children t.. together: c_1 .. c_t OUT
+                inside, cols = tree.inside, np.sort(order[t:])
+            else:
+                inside, cols = np.sort(np.append(tree.inside, order[t])), np.sort(order[t + 1:])
+            best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
+            self.push(Subtree(inside, cols, bound=bound, best=best, depth=tree.depth + 1, parent=parent))
+            if t == pieces - 1:
+                return
+
+    def first_split(self, root, parent):
+        """The root's slice ran out: split it, then the piece of largest bound, until there
+        are ``subtrees`` pieces (the root itself is the first task, so that a solve shorter
+        than a slice is one task)."""
+        count = self.spec.subtrees or max(4, 4 * self.n_threads)
+        self.split(root, parent)
+        while self.queue and len(self.queue) < count:
+            tree = heapq.heappop(self.queue).tree
+            self.split(tree, parent)
+
+    # -- tasks ----------------------------------------------------------------------------
+    def threads(self):
+        try:
+            return max(1, sum(self.client.nthreads().values()))
+        except Exception:
+            return 1
+
+    def seconds_left(self):
+        if self.time_limit is None:
+            return math.inf
+        return self.time_limit - self.elapsed()
+
+    def submit(self, tree):
+        seed = None
+        for candidate in (tree.best, self.best_set):
+            if candidate is not None and in_subtree(candidate, tree.inside, tree.cols) is not None:
+                if seed is None or self.problem.margin(candidate) > self.problem.margin(seed):
+                    seed = candidate
+        seconds = min(self.spec.slice_seconds, max(self.seconds_left(), 0.05))
+        task = next(self.task_ids)
+        future = self.client.submit(
+            run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=self.task_options,
+            seconds=seconds, level=self.best, level_name=self.level_name, seed=seed, pure=False,
+            key=f"milpgrasp-subtree-{self.level_name[-8:]}-{task}",
+        )
+        self.running[future] = (task, tree, self.elapsed())
+        self.tasks += 1
+
+    def fill(self):
+        room = 2 * self.threads() - len(self.running)
+        while room > 0 and self.queue:
+            tree = heapq.heappop(self.queue).tree
+            if self.closed(tree.bound):  # the best margin rose while it waited
+                self.closed_bound = max(self.closed_bound, tree.bound)
+                continue
+            self.submit(tree)
+            room -= 1
+
+    def scatter(self):
+        self.data = self.client.scatter(self.problem, broadcast=True, hash=False)
+
+    def record(self, task, tree, submitted, out, outcome, parent=None):
+        if self.spec.record is None:
+            return
+        self.spec.record.append({
+            "task": task, "parent": tree.parent if parent is None else parent, "depth": tree.depth,
+            "inside": int(tree.inside.size),
+            "free": int(tree.cols.size), "priority": float(tree.bound), "submitted": submitted,
+            "start": None if out is None else out["start"] - self.epoch,
+            "cost": None if out is None else out["cost"],
+            "finished": self.elapsed(), "worker": None if out is None else out["worker"],
+            "outcome": outcome, "status": None if out is None else out["status"],
+            "bound": None if out is None else float(out["bound"]),
+            "nodes": 0 if out is None else out["nodes"],
+            "level": None if out is None else float(out["level"]),
+            "margin": None if out is None or out["selected"] is None else float(out["margin"]),
+            "best": self.best,
+        })
+
+    def lost_task(self, future, task, tree, submitted):
+        self.lost += 1
+        tree.lost += 1
+        self.record(task, tree, submitted, None, "lost")
+        if tree.lost > 20:
+            raise RuntimeError(f"a subtree's task was lost {tree.lost} times: the cluster keeps losing workers")
+        if self.data is None or self.data.status != "finished":
+            self.scatter()  # the workers holding the problem went (client.restart())
+        heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+
+    def take(self, future):
+        task, tree, submitted = self.running.pop(future)
+        parent = tree.parent
+        try:
+            out = future.result()
+        except Exception as exc:
+            if _is_lost(exc):
+                self.lost_task(future, task, tree, submitted)
+                return
+            raise
+        self.nodes += int(out["nodes"])
+        if out["selected"] is not None:
+            self.offer(out["selected"])
+            if tree.best is None or self.problem.margin(out["selected"]) >= self.problem.margin(tree.best):
+                tree.best = out["selected"]
+        tree.bound = min(tree.bound, float(out["bound"]))
+        if self.closed(tree.bound):
+            self.closed_bound = max(self.closed_bound, tree.bound)
+            outcome = out["outcome"] if out["outcome"] == "pruned" else "closed"
+        elif out["status"] == Status.OPTIMAL.value and tree.reruns < 3:
+            tree.reruns += 1  # proven at a level the best margin has overtaken: search on from its best set
+            tree.parent = task
+            heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
+            outcome = "rerun"
+        else:
+            if tree.depth == 0:
+                self.first_split(tree, task)
+            else:
+                idle = self.n_threads - len(self.running) - len(self.queue)
+                self.split(tree, task, pieces=max(PIECES, idle + 1))
+            outcome = "split"
+        self.record(task, tree, submitted, out, outcome, parent=parent)
+
+    def progress(self, force=False):
+        now = time.perf_counter()
+        if not self.spec.verbose or (not force and now - self.last_print < 1.0):
+            return
+        self.last_print = now
+        print(f"cluster: {self.tasks} tasks, {len(self.running)} running, {len(self.queue)} queued, "
+              f"best {self.best:.6g}, bound {self.bound():.6g}, {self.elapsed():.1f} s", flush=True)
+
+    # -- the loop -------------------------------------------------------------------------
+    def seed(self, incumbent):
+        from ..saturate import saturate_polish
+
+        if incumbent is not None:
+            self.offer(self.problem.check_selection(incumbent))
+        with table_results():
+            self.offer(saturate_polish(self.problem).selected)
+
+    def run(self, incumbent):
+        from distributed import Variable
+
+        self.seed(incumbent)
+        self.level_var = Variable(self.level_name, client=self.client)
+        self.level_var.set(self.best)
+        self.scatter()
+        self.n_threads = self.threads()
+        self.push(Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set))
+        catcher = SigintCatcher()
+        try:
+            self.loop(catcher)
+        except BaseException:  # a task's own error (not a lost worker): stop the others first
+            if self.running:
+                self.client.cancel(list(self.running))
+            raise
+        status = self.status
+        bound = self.bound()
+        if self.running:
+            self.client.cancel(list(self.running))
+        if status is None:
+            status = Status.OPTIMAL if self.closed(bound) else Status.TIME_LIMIT
+        self.history.append((self.elapsed(), self.best, bound))
+        self.progress(force=True)
+        return status, bound
+
+    def loop(self, catcher):
+        """Submit, wait, take results, until every subtree is closed or a stop (``self.status``)."""
+        from distributed import wait
+
+        status = None
+        with catcher:
+            while self.queue or self.running:
+                self.fill()
+                if catcher.pressed:
+                    status = Status.INTERRUPTED
+                    break
+                if self.seconds_left() <= 0:
+                    status = Status.TIME_LIMIT
+                    break
+                if self.node_limit is not None and self.nodes >= self.node_limit:
+                    status = Status.NODE_LIMIT
+                    break
+                if not self.running:
+                    continue
+                try:
+                    done, _ = wait(list(self.running), timeout=0.25, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                except Exception:  # a cancelled future (client.restart()) makes the wait raise
+                    done = {f for f in self.running if f.status != "pending"}
+                    if not done:
+                        raise
+                for future in done:
+                    self.take(future)
+                self.progress()
+        self.status = status
+
+    def close(self):
+        if self.level_var is not None:
+            try:
+                self.level_var.delete()
+            except Exception:
+                pass
+
+
+def _is_lost(exc):
+    """A task that died with its worker (or was cancelled by a restart), not a failure of its own."""
+    from concurrent.futures import CancelledError
+
+    names = {type(exc).__name__} | {c.__name__ for c in type(exc).__mro__}
+    return isinstance(exc, CancelledError) or bool(names & {"KilledWorker", "CommClosedError", "CancelledError",
+                                                              "FutureCancelledError"})
+
+
+def cluster_solve(problem: SelectionProblem, method: str, options: dict[str, Any],
+                  spec: ClusterOptions) -> SelectionResult:
+    """One exact solve of `problem` by `method` ("bnb" or "dsearch") spread over a Dask cluster.
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+        Without conflicts (:func:`milpgrasp.solve` runs a problem with conflicts through
+        :mod:`milpgrasp.solvers.conflicts`, whose sub-problems come here).
+    method : {"bnb", "dsearch"}
+    options : dict
+        The method's options: ``time_limit``, ``node_limit`` (the tasks' nodes, summed),
+        ``incumbent``, ``rel_gap`` and ``abs_gap`` apply to the whole solve; the rest go to
+        each task's call (``race`` and ``workers`` are set to one core per task).
+    spec : ClusterOptions
+
+    Returns
+    -------
+    SelectionResult
+        OPTIMAL when every subtree was closed; else the status of the stop, with the bound
+        of module :mod:`.driver`.
+    """
+    from ...sweeps.executors import _dask_client
+
+    client, own = _dask_client(spec.scheduler)
+    driver = _Driver(problem, method, options, spec, client)
+    try:
+        status, bound = driver.run(options.get("incumbent"))
+    finally:
+        driver.close()
+        if own:
+            client.close()
+    message = (f"cluster: {driver.tasks} task(s) of {method} on {driver.n_threads} worker thread(s), "
+               f"{driver.splits} split(s), {driver.lost} lost and run again")
+    if status is not Status.OPTIMAL:
+        message += f"; stopped ({status.value}) with {len(driver.queue) + len(driver.running)} subtree(s) open"
+    return make_result(problem, driver.best_set, method=method, status=status, start_time=driver.start,
+                       bound=bound, message=message, nodes=driver.nodes, history=driver.history)
