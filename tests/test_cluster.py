@@ -152,11 +152,16 @@ def test_ctrl_c_gives_a_valid_bound(client):
     problem = _hard(4)
     truth = solve(problem, "bnb", race=None)
     timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    res = None
     timer.start()
     try:
         res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2))
-    finally:
+        timer.cancel()  # the solve may end before the signal: then it is not sent
         timer.join()
+    except KeyboardInterrupt:
+        if res is None:
+            raise  # the solve let the Ctrl-C escape
+        # else: the signal landed after the solve had returned its result
     assert res.status in (Status.INTERRUPTED, Status.OPTIMAL)
     assert res.bound >= truth.margin - 1e-9
 
