@@ -69,7 +69,7 @@ def _problem(model, friction, k, metric="qinf"):
 
 class _OracleClock:
     """Wall time of every oracle call (:func:`milpgrasp.true_quality`, and the loop's thresholded
-    :func:`milpgrasp.oracle.facets.separate` for polytopes) while active: an instrument, not a
+    :func:`milpgrasp.oracle.separation.separate`) while active: an instrument, not a
     stand-in, the calls run unchanged."""
 
     def __init__(self):
@@ -77,11 +77,11 @@ class _OracleClock:
 
     def __enter__(self):
         import milpgrasp.oracle as oracle
-        import milpgrasp.oracle.facets as facets
+        import milpgrasp.oracle.separation as separation
 
-        # the loop's looks at polytopes go through facets.separate (which may call the api's own
+        # the loop's looks go through separation.separate (which may call the api's own
         # true_quality, not this wrapper: one call, timed once)
-        self._saved = [(oracle, "true_quality", oracle.true_quality), (facets, "separate", facets.separate)]
+        self._saved = [(oracle, "true_quality", oracle.true_quality), (separation, "separate", separation.separate)]
         for module, name, func in self._saved:
             setattr(module, name, self._timed(func))
         return self

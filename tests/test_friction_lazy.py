@@ -71,7 +71,7 @@ def test_the_separator_spends_no_oracle_call_on_sets_that_cannot_matter(monkeypa
     lower end, and the converged incumbent itself, are answered without the oracle; a set
     above it gets rows that are the exact support values, each cutting it."""
     import milpgrasp.oracle as oracle
-    import milpgrasp.oracle.facets as facets
+    import milpgrasp.oracle.separation as separation
 
     problem = _spatial(mg.Coulomb(0.5), k=3, n=10)
     loop = lazy._Loop(problem, time.perf_counter(), None)
@@ -79,7 +79,7 @@ def test_the_separator_spends_no_oracle_call_on_sets_that_cannot_matter(monkeypa
     best, truth = loop.best
     assert loop.complete(truth)
     calls = []
-    for module, name in ((oracle, "true_quality"), (facets, "separate")):
+    for module, name in ((oracle, "true_quality"), (separation, "separate")):
         func = getattr(module, name)
         monkeypatch.setattr(module, name, lambda *a, _f=func, **kw: calls.append(1) or _f(*a, **kw))
     separate = loop.separator()

@@ -2,7 +2,7 @@
 
 * the compiled facet scan (:mod:`milpgrasp.oracle.kernels`) against the numpy enumeration it
   replaces for large sets, and against an SVD per subset;
-* the thresholded separation of the lazy-row loop (:func:`milpgrasp.oracle.facets.separate`)
+* the thresholded separation of the lazy-row loop (:func:`milpgrasp.oracle.separation.separate`)
   against the exact oracle: its bracket always contains the truth, and it is the truth
   whenever the scan completes;
 * the compiled swap evaluation of the polish against the numpy one (same sets, same swaps).
@@ -17,7 +17,8 @@ import pytest
 from milpgrasp import SelectionProblem, load_object, sample_contacts
 from milpgrasp.friction import Frictionless, PyramidFriction
 from milpgrasp.oracle import set_true_quality, true_quality
-from milpgrasp.oracle.facets import _facets, separate
+from milpgrasp.oracle.facets import _facets
+from milpgrasp.oracle.separation import separate
 from milpgrasp.oracle.result import _Best
 from milpgrasp.oracle.sets import _make_sets
 from milpgrasp.solvers.polish import polish_indices

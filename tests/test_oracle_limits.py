@@ -5,7 +5,7 @@ end, and the thresholded separation of cone and pyramid sets.
   against dense sampling of random cells (never above the sampled minimum);
 * a time limit is held (generously: no timing asserts beyond a limit check) and leaves a finite,
   certified lower end (below a dense-sampled upper bound), with the warning and the message;
-* :func:`milpgrasp.oracle.facets.separate` on cones and on pyramids too many for the scan: its
+* :func:`milpgrasp.oracle.separation.separate` on cones and on pyramids too many for the scan: its
   bracket contains the full oracle's, and an early stop is flagged as the contract says.
 """
 
@@ -18,7 +18,7 @@ from milpgrasp import SelectionProblem, load_object, sample_contacts
 from milpgrasp.friction import Coulomb, Frictionless, PyramidFriction, SoftFinger
 from milpgrasp.oracle import OracleLimitWarning, set_true_quality, true_quality
 from milpgrasp.oracle.bounds import _cell_batch_geometry, _contact_bound, _floor_over_cell
-from milpgrasp.oracle.facets import separate
+from milpgrasp.oracle.separation import separate
 from milpgrasp.oracle.sets import _make_sets
 
 

@@ -13,6 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: Modules whose public functions carry annotations; mypy must accept each of them.
 ANNOTATED = [
+    "milpgrasp/_dask.py",
     "milpgrasp/result.py",
     "milpgrasp/solvers/__init__.py",
     "milpgrasp/instances.py",

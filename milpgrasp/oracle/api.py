@@ -66,7 +66,7 @@ def _seed_directions(dim):
 
 def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None, direction=None, stop_below=-np.inf):
     """The oracle on `sets`; `direction` (dim,) a known weak direction (a seed of the search),
-    `stop_below` an early stop of the cell searches (:func:`.facets.separate`)."""
+    `stop_below` an early stop of the cell searches (:func:`.separation.separate`)."""
     from .cells import STOPPED
 
     start = time.perf_counter()

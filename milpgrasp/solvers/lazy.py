@@ -39,7 +39,7 @@ about a second. So the certified oracle is asked, in practice, only of sets that
 converged on the table (and could still beat the incumbent: :meth:`_Loop.passed_over`).
 
 Oracle economy: every model's look goes through the thresholded
-:func:`milpgrasp.oracle.facets.separate` (stopped once the set is shown below the incumbent);
+:func:`milpgrasp.oracle.separation.separate` (stopped once the set is shown below the incumbent);
 a set whose look an effort limit cut short is not asked again at the same effort during the
 polish (the final effort, :meth:`_Loop.settle`, decides between such sets); inside an exact
 method's search (:meth:`_Loop.separator`) a set whose table value is at most the incumbent's
@@ -48,7 +48,7 @@ cones are bracketed to :data:`REL_TOL` there (only the method's final set to the
 width).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
-only what the loop needs (:func:`milpgrasp.oracle.facets.separate`): the compiled scan
+only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
 abandons every facet whose value cannot go below the set's table margin, and stops once it
 holds a few violated facets and the set is shown not to beat the incumbent (its exact value
 could not change the incumbent, so it is not computed); every set that is kept, and every
@@ -255,7 +255,7 @@ class _Loop(ExactRounds):
         return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
 
     def threshold_truth(self, selected, values, budget, *, table=None, tight=True):
-        """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.facets.separate`).
+        """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.separation.separate`).
 
         `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
         is examined, and the search stops early once the set is shown not to beat the
@@ -267,7 +267,7 @@ class _Loop(ExactRounds):
         set whose bracket is wider than that is asked again by :meth:`truth` (within what is
         left of `budget`).
         """
-        from ..oracle.facets import separate
+        from ..oracle.separation import separate
 
         started = time.perf_counter()
         j = int(np.argmin(values))

@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from types import FrameType
 from typing import IO, TYPE_CHECKING, Any
 
+from .._dask import dask_client
 from .._interrupt import SigintCatcher
 from .._validation import check_bool, check_int
 from .config import Sweep
@@ -220,23 +221,8 @@ def _salvage(answers: queue.Queue[tuple[_Worker, dict[str, Any] | None]], on_row
             on_row(message["row"])
 
 
-def _dask_client(scheduler: str | distributed.Client) -> tuple[distributed.Client, bool]:
-    try:
-        import distributed
-    except ImportError:
-        raise ImportError("running a sweep on a Dask cluster needs dask.distributed: pip install milpgrasp[dask]") from None
-    if isinstance(scheduler, distributed.Client):
-        return scheduler, False
-    if not isinstance(scheduler, str):
-        raise TypeError(f"`scheduler` must be an address string or a distributed.Client, got {type(scheduler).__name__}")
-    try:
-        return distributed.Client(scheduler, timeout="10s", set_as_default=False), True
-    except OSError as exc:
-        raise OSError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
-
-
 def _run_dask(tasks: Sequence[Row], scheduler: str | distributed.Client, threads: int, on_row: OnRow) -> None:
-    client, own = _dask_client(scheduler)
+    client, own = dask_client(scheduler)
     import distributed
 
     try:

@@ -63,9 +63,9 @@ def connect(cluster: Any, method: str) -> Iterator[ClusterOptions]:
     if not isinstance(spec.scheduler, str):
         yield spec
         return
-    from ...sweeps.executors import _dask_client
+    from ..._dask import dask_client
 
-    client, _ = _dask_client(spec.scheduler)
+    client, _ = dask_client(spec.scheduler, name="cluster", purpose="an exact solve on a Dask cluster")
     try:
         yield dataclasses.replace(spec, scheduler=client)
     finally:

@@ -445,9 +445,9 @@ def cluster_solve(problem: SelectionProblem, method: str, options: dict[str, Any
         OPTIMAL when every subtree was closed; else the status of the stop, with the bound
         of module :mod:`.driver`.
     """
-    from ...sweeps.executors import _dask_client
+    from ..._dask import dask_client
 
-    client, own = _dask_client(spec.scheduler)
+    client, own = dask_client(spec.scheduler, name="cluster", purpose="an exact solve on a Dask cluster")
     driver = _Driver(problem, method, options, spec, client)
     try:
         status, bound = driver.run(options.get("incumbent"))
