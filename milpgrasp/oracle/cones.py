@@ -123,7 +123,7 @@ class _CellSOCP:
 
     def pool(self, x0, parent_point):
         """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
-        from .cells import _pool
+        from .cell_lp import _pool
 
         return _pool(self, x0, parent_point)
 
