@@ -104,7 +104,7 @@ class ExactRounds:
                     round_options["rel_gap"] = 0.5 * rel_gap
                 if "abs_gap" in accepted:
                     round_options["abs_gap"] = 0.5 * abs_gap
-            if self.deadline is not None and "time_limit" in accepted:
+            if self.budget.deadline is not None and "time_limit" in accepted:
                 round_options["time_limit"] = self.remaining()
             if node_limit is not None and "node_limit" in accepted:
                 round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)

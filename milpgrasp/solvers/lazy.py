@@ -71,6 +71,7 @@ from .._validation import check_choice
 from ..report import make_result, table_results
 from ..result import Status, gap_closed, relative_gap
 from ..tolerances import TOL
+from ._budget import Budget
 from ._probe import _near_facets, _table_values
 from ._lazy_exact import REL_TOL, ExactRounds, _converged, exact_rel_tol
 
@@ -139,7 +140,7 @@ class _Loop(ExactRounds):
         self.problem = problem
         self.current = problem
         self.start = start
-        self.deadline = None if time_limit is None else start + float(time_limit)
+        self.budget = Budget(time_limit, start=start)  # the loop's clock (:mod:`._budget`)
         self.best = None  # (selected, truth), by certified true margin
         self.bound = math.inf
         self.nodes = 0
@@ -161,13 +162,13 @@ class _Loop(ExactRounds):
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
 
     def remaining(self):
-        return None if self.deadline is None else max(self.deadline - time.perf_counter(), 0.0)
+        return self.budget.remaining()
 
     def expired(self):
         """The loop's check point: the clock, and a Ctrl-C a finalizer swallowed (raised again)."""
         if self.ctrl_c is not None:
             self.ctrl_c.check()
-        return self.deadline is not None and time.perf_counter() >= self.deadline
+        return self.budget.expired()
 
     def oracle_limit(self, budget):
         """Seconds for one oracle call: `budget` and what is left of the limit (None: no limit)."""
