@@ -29,8 +29,8 @@ import numpy as np
 from ._report import table, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
-METHODS = ("saturate", "saturate+polish", "random", "uniform", "bnb", "milp")
-EXACT = ("bnb", "milp")
+METHODS = ("saturate", "saturate+polish", "random", "uniform", "bnb", "dsearch", "milp")
+EXACT = ("bnb", "dsearch", "milp")
 
 
 def parse(argv):
@@ -47,6 +47,8 @@ def parse(argv):
     ap.add_argument("--quick", action="store_true", help="two models, k = 7, 23, 39, 5 s limit (a smoke run)")
     ap.add_argument("--no-write", action="store_true", help="do not touch docs/")
     ap.add_argument("--note", default="", help="a sentence on how the runs were made, added to the section")
+    ap.add_argument("--directions", choices=("grid", "true"), default="grid",
+                    help="the objective: the grid of directions as in the paper (default), or the true metric")
     return ap.parse_args(argv)
 
 
@@ -254,7 +256,11 @@ def main(argv=()):
         models = args.models.split(",") if args.models else bundled_models()
         k, limit = args.k, args.time_limit
     methods = args.methods.split(",")
-    options = {"time_limit": limit} if any(m in EXACT for m in methods) else {}
+    options = {"directions": args.directions}
+    if any(m in EXACT for m in methods):
+        options["time_limit"] = limit
+    if "dsearch" in methods:
+        options["dsearch"] = {"workers": 1}  # one core per run, as bnb (race=None) and milp (threads=1)
     sweep = Sweep(models, k, methods, seeds=[0], candidates=args.candidates, resolution=args.resolution, options=options)
     print(f"paper sweep: {len(sweep.runs())} runs, results in {args.results}", file=sys.stderr)
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
