@@ -131,11 +131,11 @@ def test_a_read_only_install_caches_once_in_the_users_cache_directory(install, t
 
 
 def test_the_users_cache_directory_follows_xdg_cache_home(monkeypatch, tmp_path):
-    from milpgrasp import _jit
+    from milpgrasp import _jit_cache
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     if sys.platform.startswith("linux"):
-        assert _jit._user_cache_dir() == os.path.join(str(tmp_path), "milpgrasp", "numba")
+        assert _jit_cache._user_cache_dir() == os.path.join(str(tmp_path), "milpgrasp", "numba")
 
 
 def test_no_writable_place_compiles_in_memory_with_one_warning(install, tmp_path):
@@ -184,12 +184,12 @@ def test_select_on_an_empty_cache_answers_within_its_limit_and_compiles_in_the_b
 def test_a_ready_mark_is_trusted_only_while_its_files_are_sound(monkeypatch, tmp_path):
     """A module marked compiled whose cache file was damaged (or removed) is compiled again in
     the background, not loaded: the mark and the damaged file go."""
-    from milpgrasp import _jit
+    from milpgrasp import _jit, _jit_cache
 
-    monkeypatch.setattr(_jit, "module_dir", lambda name: str(tmp_path))
+    monkeypatch.setattr(_jit_cache, "module_dir", lambda name: str(tmp_path))
     names = ["k.f-1.py311.nbi", "k.f-1.py311.1.nbc"]
     for n in names:
-        (tmp_path / n).write_bytes(_jit._seal(b"payload of " + n.encode()))
+        (tmp_path / n).write_bytes(_jit_cache._seal(b"payload of " + n.encode()))
     mark = tmp_path / "READY"
     mark.write_text(json.dumps({"files": names}))
     assert _jit.is_ready("sound")

@@ -49,6 +49,8 @@ ANNOTATED = [
     "milpgrasp/towing/plot.py",
     "milpgrasp/_logging.py",
     "milpgrasp/_jit.py",
+    "milpgrasp/_jit_cache.py",
+    "milpgrasp/_jit_background.py",
     "milpgrasp/scoring.py",
     "milpgrasp/robust.py",
 ]

@@ -3,8 +3,8 @@
 numba compiles one specialisation per argument-type signature, so a kernel is warm only
 for the types it was called with. Each function here calls the kernels through the code
 that calls them in a solve (the polish, the true-metric loop's sums, the facet scan's
-wrapper, the direction search's loader), on inputs a few entries large, so that it compiles
-exactly the specialisations a solve asks for. :mod:`milpgrasp._jit` names them in its
+wrapper, the direction search's loader, grasp scoring), on inputs a few entries large, so
+that it compiles exactly the specialisations a solve asks for. :mod:`milpgrasp._jit` names them in its
 registry and runs them in its background process (``python -m milpgrasp._jit warm``).
 """
 
@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["polish", "facets", "dsearch"]
+__all__ = ["polish", "facets", "dsearch", "score"]
 
 
 def _table(rng, n_rows=6, n_candidates=5, k=2):
@@ -51,3 +51,15 @@ def dsearch():
     from .dsearch import loader
 
     loader.wait()
+
+
+def score():
+    """The exact Q1 kernels of grasp scoring (Wolfe's nearest point and the polar's facets), through
+    ``polytope_q1``; ``robust``'s closure tests pass them the same array types."""
+    from ..scoring import polytope_q1
+
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(3, 8, 3))
+    points[2] += 5.0  # a hull that misses the centre: the nearest-point path as well as the facets
+    polytope_q1(points, np.zeros(3))
+    polytope_q1(points, np.full(3, 0.1))
