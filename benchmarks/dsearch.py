@@ -13,7 +13,10 @@ time to proof and the median gap left at the limit. The columns:
 - ``bnb-hybrid``: ``engine="lp"``, the LP search with its default hand-off;
 - ``bnb-filed``: method "bnb" as it was when issue 16 was filed (the issue's "today's
   bnb"), run from that commit's own code in a fresh interpreter (:mod:`._filed`);
-- ``milp``: HiGHS.
+- ``milp``: HiGHS;
+- ``gurobi``: Gurobi under the size limit of its pip licence, the rows beyond it lazy
+  constraints added in a callback (:mod:`._gurobi`); skipped, with a note printed and written
+  to the section, where gurobipy is not installed or its licence refuses (grid objective only).
 
 The column "root gap" is the relative gap between the root LP bound and the incumbent
 of a one-node LP search (the quantity engine "auto" decides on). A bound below a margin
@@ -28,8 +31,8 @@ report names the code commits and the time span of its rows.
 Usage::
 
     python -m benchmarks dsearch [--time-limit=S] [--models=a,b] [--ks=7,11]
-                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp,bnb-filed] [--workers=N]
-                                 [--results=FILE] [--no-write]
+                                 [--methods=dsearch,bnb,bnb-lp,bnb-hybrid,milp,bnb-filed,gurobi] [--workers=N]
+                                 [--results=FILE] [--section=NAME] [--no-write]
 """
 
 import argparse
@@ -45,7 +48,7 @@ from ._report import table, write_section
 from ._suite import KS, proof_cell, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
-METHODS = ("dsearch", "bnb", "bnb-lp", "milp", "bnb-filed")
+METHODS = ("dsearch", "bnb", "bnb-lp", "milp", "bnb-filed", "gurobi")
 #: method column -> (registry method, options)
 COLUMNS = {
     "dsearch": ("dsearch", {}),
@@ -54,6 +57,7 @@ COLUMNS = {
     "bnb-hybrid": ("bnb", {"engine": "lp"}),
     "bnb-filed": ("bnb", None),  # the old commit's code: benchmarks/_filed.py
     "milp": ("milp", {}),
+    "gurobi": ("gurobi", None),  # not a milpgrasp method: benchmarks/_gurobi.py
 }
 
 
@@ -86,6 +90,14 @@ def _solve_row(problem, name, k, method, options, args):
 
         fields, elapsed = solve_filed(problem, name, k, time_limit=args.time_limit, seed=args.seed)
         row.update(fields, elapsed=elapsed, grid_margin=fields["margin"], engine="lp", code=FILED_COMMIT)
+    elif method == "gurobi":
+        from importlib.metadata import version
+
+        from ._gurobi import solve_gurobi
+
+        fields = solve_gurobi(problem, time_limit=args.time_limit, rel_gap=1e-4)
+        fields.pop("selected")
+        row.update(fields, grid_margin=fields["margin"], engine=None, code=f"gurobipy {version('gurobipy')}")
     else:
         res, elapsed = timed_solve(problem, COLUMNS[method][0], time_limit=args.time_limit, rel_gap=1e-4,
                                    directions=args.directions, **options)
@@ -208,7 +220,8 @@ def _per_k(rows_of, pairs, methods, filed=None):
             line.append(f"{stats['filed'][0]}/{len(rs)}, {stats['filed'][1]:.2g}" if rs else "-")
         out.append(line)
         if k >= 15 and "bnb" in stats:
-            for other, label in (("bnb-lp", "bnb-lp"), ("bnb-filed", "bnb-filed"), ("filed", "bnb as filed")):
+            for other, label in (("bnb-lp", "bnb-lp"), ("bnb-filed", "bnb-filed"), ("filed", "bnb as filed"),
+                                 ("gurobi", "gurobi")):
                 if stats.get(other) is not None:
                     (p, g), (p0, g0) = stats["bnb"], stats[other]
                     verdicts.setdefault(label, []).append(
@@ -229,6 +242,8 @@ def main(argv=()):
                         help="grid: the problem's table (section dsearch); true: the true metric, directions "
                              "added on demand (section dsearch_true)")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
+    parser.add_argument("--section", default=None,
+                        help="the section of docs/benchmarks.md to write (default: dsearch, or dsearch_true)")
     parser.add_argument("--root-gap", action="store_true", help="add the column 'root gap' (a one-node LP search)")
     parser.add_argument("--instances", default="",
                         help="model:k pairs, e.g. airplane:7,gun:23 (instead of --models x --ks)")
@@ -254,6 +269,15 @@ def main(argv=()):
         parser.error(f"unknown --methods {', '.join(unknown)}; choose from {', '.join(COLUMNS)}")
     if "bnb-filed" in methods and args.directions != "grid":
         parser.error("--methods bnb-filed needs --directions=grid (the filed code knew only the grid)")
+    skipped = []  # notes on columns that cannot run here
+    if "gurobi" in methods:
+        from ._gurobi import unavailable
+
+        reason = "it solves the grid table only" if args.directions != "grid" else unavailable()
+        if reason is not None:
+            methods.remove("gurobi")
+            skipped.append(f"Column gurobi skipped: {reason}.")
+            print(skipped[-1], file=sys.stderr)
     options = {m: dict(COLUMNS[m][1] or {}) for m in methods}
     if args.workers is not None and "dsearch" in options:
         options["dsearch"]["workers"] = args.workers
@@ -330,7 +354,12 @@ def main(argv=()):
         f"each solve: median {statistics.median(loads):.1f}, max {max(loads):.1f} (a shared 2-core machine; dsearch "
         "and bnb use both cores, HiGHS its own threads). Columns: bnb = the default (engine auto), bnb-lp = "
         "engine='lp', handoff=None (bnb before the hybrid), bnb-hybrid = engine='lp' with the default hand-off."
+        + (" gurobi = Gurobi under its pip licence (size-limited: the model holds the 1,900 direction rows weakest at "
+           "a SATURATE+polish start, which is also its MIP start and counts in its time; the other rows are lazy "
+           "constraints, the most violated added at each new incumbent; Gurobi's own threads)."
+           if "gurobi" in methods else "")
     )
+    text += skipped
     body = "\n\n".join([
         " ".join(text),
         table(["method", "proven", "median time to proof", "median gap left"], summary_rows),
@@ -343,7 +372,8 @@ def main(argv=()):
     ])
     print(body)
     if not args.no_write:
-        write_section("dsearch" if args.directions == "grid" else "dsearch_true", body,
+        section = args.section or ("dsearch" if args.directions == "grid" else "dsearch_true")
+        write_section(section, body,
                       command=" ".join(["python -m benchmarks dsearch", *argv]))
     return 0
 
