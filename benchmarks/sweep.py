@@ -2,18 +2,23 @@
 
 Five bundled models, 100 random faces (seed 0), frictionless Q∞ at resolution n = 3
 (2,916 directions in 6-D), k = 7, 11, ..., 39, methods saturate, saturate+polish, random,
-uniform, bnb and milp, each exact run with a time limit. Writes the tables behind
-Figure 2 (Q∞ against k) and Figure 3 (run time against k) to the "paper" section of
-docs/benchmarks.md, with the findings set against the paper's claims in numbers, and the
-figures to docs/figures/.
+uniform and the exact methods bnb, dsearch and milp (each on one core, with a time limit),
+every method optimising the grid of directions as the paper does (``--directions true``: the
+true metric). Writes the tables behind Figure 2 (Q∞ against k) and Figure 3 (run time, for
+the exact methods the time to proof, against k) to the "paper" section of docs/benchmarks.md
+(``paper_true`` for the true metric), with the findings set against the paper's claims in
+numbers, and the figures to docs/figures/.
 
 Usage::
 
     python -m benchmarks sweep [--time-limit S] [--workers N] [--models a,b] [--k 7:39:4]
-                               [--methods m1,m2] [--results FILE] [--quick] [--no-write]
+                               [--methods m1,m2] [--directions grid|true] [--results FILE]
+                               [--quick] [--no-run] [--no-write]
 
-The results file (default benchmarks/results/paper.jsonl) makes the run resumable:
-rerunning the same command skips the runs already there.
+The results file (default benchmarks/results/paper_grid.jsonl, or paper_true.jsonl) makes
+the run resumable: rerunning the same command skips the runs already there, and
+``--no-run`` summarises and draws what is there without running the rest.
+(benchmarks/results/paper.jsonl holds the first sweep, of the first bnb at 60 s.)
 """
 
 import argparse
@@ -42,11 +47,15 @@ def parse(argv):
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--candidates", type=int, default=100)
     ap.add_argument("--resolution", type=int, default=3)
-    ap.add_argument("--results", default=str(ROOT / "benchmarks" / "results" / "paper.jsonl"))
-    ap.add_argument("--figures", default=str(ROOT / "docs" / "figures"))
+    ap.add_argument("--results", default=None,
+                    help="the results file (default benchmarks/results/paper_grid.jsonl or paper_true.jsonl)")
+    ap.add_argument("--figures", default=None,
+                    help="where the figures go (default docs/figures, or docs/figures/true for the true metric)")
     ap.add_argument("--quick", action="store_true", help="two models, k = 7, 23, 39, 5 s limit (a smoke run)")
     ap.add_argument("--no-write", action="store_true", help="do not touch docs/")
     ap.add_argument("--note", default="", help="a sentence on how the runs were made, added to the section")
+    ap.add_argument("--no-run", action="store_true",
+                    help="run nothing: summarise (and draw) the runs of this sweep already in the results file")
     ap.add_argument("--directions", choices=("grid", "true"), default="grid",
                     help="the objective: the grid of directions as in the paper (default), or the true metric")
     return ap.parse_args(argv)
@@ -66,15 +75,20 @@ def _slope(ks, ts):
     return float(np.polyfit(ks, ts, 1)[0])
 
 
-def summarise(rows, methods):
-    """Tables and findings from the rows of one sweep (one seed, one setting)."""
+def summarise(rows, methods, value="quality"):
+    """Tables and findings from the rows of one sweep (one seed, one setting).
+
+    `value` is the row field compared: ``"grid_margin"`` for a sweep on the grid (the value
+    the sets were chosen for and the exact methods' bounds are about), ``"quality"`` (the true
+    value) otherwise.
+    """
     inst = defaultdict(dict)  # (model, k) -> method -> row
     for r in rows:
         if r["status"] != "error":
             inst[(r["model"], r["k"])][r["method"]] = r
     ks = sorted({k for _, k in inst})
     models = sorted({m for m, _ in inst})
-    best = {key: max(r["quality"] for r in per.values()) for key, per in inst.items()}
+    best = {key: max(r[value] for r in per.values()) for key, per in inst.items()}
     # the best proven upper bound on each instance, when an exact method gave one
     bound = {}
     for key, per in inst.items():
@@ -90,12 +104,12 @@ def summarise(rows, methods):
 
     q_rows, t_rows, r_rows = [], [], []
     for k in ks:
-        q_rows.append([k] + [_fmt(statistics.mean(v)) if (v := cell(m, k, lambda r, _: r["quality"])) else "-" for m in present])
+        q_rows.append([k] + [_fmt(statistics.mean(v)) if (v := cell(m, k, lambda r, _: r[value])) else "-" for m in present])
         t_rows.append([k] + [_fmt(statistics.median(v), 2) if (v := cell(m, k, lambda r, _: r["wall_time"])) else "-" for m in present])
         r_rows.append(
             [k]
             + [
-                _fmt(100 * statistics.mean(v), 3) if (v := cell(m, k, lambda r, key: r["quality"] / best[key] if best[key] > 0 else None)) else "-"
+                _fmt(100 * statistics.mean(v), 3) if (v := cell(m, k, lambda r, key: r[value] / best[key] if best[key] > 0 else None)) else "-"
                 for m in present
             ]
         )
@@ -121,7 +135,7 @@ def summarise(rows, methods):
                 sum(r["nodes"] for r in rs),
             ]
         )
-    return dict(inst=inst, ks=ks, models=models, best=best, bound=bound, present=present, q_rows=q_rows, t_rows=t_rows, r_rows=r_rows, gap_rows=gap_rows, status_rows=status_rows)
+    return dict(value=value, inst=inst, ks=ks, models=models, best=best, bound=bound, present=present, q_rows=q_rows, t_rows=t_rows, r_rows=r_rows, gap_rows=gap_rows, status_rows=status_rows)
 
 
 def findings(s, time_limit):
@@ -130,7 +144,7 @@ def findings(s, time_limit):
     out = []
 
     def ratio(m, k=None):
-        vals = [per[m]["quality"] / s["best"][key] for key, per in inst.items() if m in per and s["best"][key] > 0 and (k is None or key[1] == k)]
+        vals = [per[m][s["value"]] / s["best"][key] for key, per in inst.items() if m in per and s["best"][key] > 0 and (k is None or key[1] == k)]
         return statistics.mean(vals) if vals else None
 
     def times(m):
@@ -145,7 +159,7 @@ def findings(s, time_limit):
             f"reaches on average {100 * r_all:.1f}% of the best value any method found ({100 * r7:.1f}% at k = {ks[0]}, "
             f"{100 * r39:.1f}% at k = {ks[-1]}); the best value is proven optimal on {len(proven_keys)} of {len(inst)} instances."
         )
-        lb = [per["saturate"]["quality"] / s["bound"][key] for key, per in inst.items() if "saturate" in per and key in s["bound"] and s["bound"][key] > 0]
+        lb = [per["saturate"][s["value"]] / s["bound"][key] for key, per in inst.items() if "saturate" in per and key in s["bound"] and s["bound"][key] > 0]
         if lb:
             out.append(
                 f"Against the proven upper bounds of the exact methods (valid even where they stopped at the time limit), "
@@ -246,6 +260,8 @@ def findings(s, time_limit):
 
 def main(argv=()):
     args = parse(list(argv))
+    if args.results is None:
+        args.results = str(ROOT / "benchmarks" / "results" / f"paper_{args.directions}.jsonl")
     from milpgrasp.sweeps import Sweep, read_results, run_sweep
     from milpgrasp.objects import bundled_models
 
@@ -264,12 +280,13 @@ def main(argv=()):
     sweep = Sweep(models, k, methods, seeds=[0], candidates=args.candidates, resolution=args.resolution, options=options)
     print(f"paper sweep: {len(sweep.runs())} runs, results in {args.results}", file=sys.stderr)
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    written = run_sweep(sweep, args.results, workers=args.workers)
+    written = [] if args.no_run else run_sweep(sweep, args.results, workers=args.workers)
     load_after = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     keys = {r.key for r in sweep.runs()}
     rows = [r for r in read_results(args.results) if r["key"] in keys]
     errors = [r for r in rows if r["status"] == "error"]
-    s = summarise(rows, methods)
+    value = "grid_margin" if args.directions == "grid" else "quality"
+    s = summarise(rows, methods, value)
     head = ["k"] + s["present"]
     body = [
         f"The paper's Section 7 experiment: {len(s['models'])} model(s) ({', '.join(s['models'])}), "
@@ -282,13 +299,16 @@ def main(argv=()):
             f"This invocation ran {len(written)} new runs (1-min load average {load_before:.1f} before, {load_after:.1f} after, "
             f"on {os.cpu_count()} cores shared with other work: times are noisy and exact runs got less than a full core). "
             if written
-            else "This invocation found every run already in the results file and only summarised it. "
+            else f"This invocation summarised the {len(rows)} runs of the sweep's {len(sweep.runs())} that are in the "
+            "results file" + (" (the rest are not run yet: the same command without `--no-run` resumes)"
+                              if len(rows) < len(sweep.runs()) else "") + ". "
         )
         + (args.note.strip() + " " if args.note else "")
         + "Versions and commit of each run are in its row of the results file "
         f"(`{Path(args.results).resolve().relative_to(ROOT) if Path(args.results).resolve().is_relative_to(ROOT) else args.results}`).",
         "",
-        "**Figure 2: Q∞ against k** (mean over the objects, normalised wrench units):",
+        f"**Figure 2: Q∞ against k** ({'the grid value, as the paper' if value == 'grid_margin' else 'the true value'}; "
+        "mean over the objects, normalised wrench units):",
         "",
         table(head, s["q_rows"]),
         "",
@@ -296,7 +316,8 @@ def main(argv=()):
         "",
         table(head, s["r_rows"]),
         "",
-        "**Figure 3: wall time in seconds against k** (median over the objects):",
+        "**Figure 3: wall time in seconds against k** (median over the objects; for an exact method the time to "
+        "proof, or the limit where it stopped without one):",
         "",
         table(head, s["t_rows"]),
         "",
@@ -318,11 +339,13 @@ def main(argv=()):
     if not args.no_write:
         from milpgrasp.figures import plot_results
 
-        written = plot_results(rows, args.figures, gravity_model="brain" if "brain" in bundled_models() else None)
+        grid = args.directions == "grid"
+        figures = args.figures or str(ROOT / "docs" / "figures" / ("" if grid else "true"))
+        written = plot_results(rows, figures, gravity_model="brain" if grid and "brain" in bundled_models() else None)
         rel = {n: Path(p).resolve().relative_to(ROOT / "docs") for n, p in written.items()}
         text += "\n\nFigures: " + ", ".join(f"[{n}]({p})" for n, p in rel.items())
         cmd = "python -m benchmarks sweep " + " ".join(a for a in argv)
-        write_section("paper", text, command=cmd.strip())
+        write_section("paper" if args.directions == "grid" else "paper_true", text, command=cmd.strip())
     return 0
 
 

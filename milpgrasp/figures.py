@@ -2,9 +2,10 @@
 
 * :func:`figure_quality` -- Figure 2: Q∞ against k per method, averaged over the objects,
   with the spread over the objects shaded;
-* :func:`figure_time` -- Figure 3: wall time against k per method, log scale;
+* :func:`figure_time` -- Figure 3: wall time against k per method, log scale; for the exact
+  methods the time to proof, each run drawn (hollow: stopped at its limit without a proof);
 * :func:`figure_anytime` -- incumbent and proven bound against time for the exact methods
-  ("bnb", "milp") on the instances where they took longest;
+  on the instances where they took longest;
 * :func:`figure_gravity` -- Figure 4: the contacts SATURATE chooses on an object without
   and with gravity.
 
@@ -53,6 +54,7 @@ _COLORS = {
     "random": "#7f7f7f",
     "uniform": "#bcbd22",
     "bnb": "#d62728",
+    "dsearch": "#2f4f4f",
     "milp": "#ff7f0e",
     "cover": "#8c564b",
     "cvxpy": "#e377c2",
@@ -60,7 +62,8 @@ _COLORS = {
     "brute": "#000000",
 }
 _ORDER = list(_COLORS)
-_MARKERS = {"bnb": "s", "milp": "D", "saturate": "o", "saturate+polish": "^", "random": "x", "uniform": "v"}
+_MARKERS = {"bnb": "s", "dsearch": "P", "milp": "D", "saturate": "o", "saturate+polish": "^", "random": "x",
+            "uniform": "v"}
 _QLABEL = {"qinf": "Q∞", "q1": "Q1"}
 # what figure_quality can plot, and its name on the axis
 _VALUES = {"quality": "true value", "grid_margin": "grid value"}
@@ -104,6 +107,12 @@ def select_rows(rows: Iterable[Row], **where: Any) -> list[Row]:
 def _methods_in(rows: Iterable[Row]) -> list[str]:
     found = {row["method"] for row in rows}
     return [m for m in _ORDER if m in found] + sorted(found - set(_ORDER))
+
+
+def _exact_methods(rows: Iterable[Row]) -> list[str]:
+    """The methods of `rows` that prove bounds (a row of theirs carries one), in the figures' order."""
+    rows = list(rows)
+    return [m for m in _methods_in(rows) if any(r["method"] == m and r.get("bound") is not None for r in rows)]
 
 
 def _per_model(
@@ -232,7 +241,14 @@ def figure_quality(rows: Iterable[Row], *, ax: Axes | None = None, value: str = 
 
 
 def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
-    """Figure 3: wall time against k per method (median over the objects, shaded min-max), log scale.
+    """Figure 3: wall time against k per method (median over the objects), log scale.
+
+    For a heuristic the line is its run time, shaded between the objects' min and max. For an
+    exact method (one whose rows carry a proven bound) the time is the time to proof: each run
+    is drawn too, filled where it proved its set optimal and hollow where it stopped at its
+    limit without a proof (its time is then the limit, not a measurement); the legend counts
+    the proofs, and a median at the limit means that at most half the objects were proven.
+    The labels of the exact methods' lines say how many of their runs were proven.
 
     Parameters
     ----------
@@ -247,21 +263,39 @@ def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
     data = _per_model(rows, lambda r: max(r["wall_time"], 1e-5))
     limits = sorted({r["options"].get("time_limit") for r in rows if r.get("options", {}).get("time_limit")})
     methods = _methods_in(rows)
+    exact = _exact_methods(rows)
     all_k = sorted({k for m in methods for k in data.get(m, {})})
     one_k = len(all_k) == 1
+    step = float(min(np.diff(all_k))) if len(all_k) > 1 else 1.0
     for i, method in enumerate(methods):
         ks = sorted(data[method])
         vals = [list(data[method][k].values()) for k in ks]
         color = method_color(method)
+        marker = _MARKERS.get(method, ".")
         if one_k:  # one k: dodged markers with min-max bars (a band of zero width shows nothing)
             x = ks[0] + _dodge(i, len(methods), 1.0, True)
             med = np.median(vals[0])
-            ax.plot([x], [med], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
+            ax.plot([x], [med], marker=marker, color=color, label=method, lw=1.8)
             ax.errorbar([x], [med], yerr=[[med - min(vals[0])], [max(vals[0]) - med]], fmt="none", ecolor=color,
                         elinewidth=1, capsize=2, alpha=0.6)
-            continue
-        ax.plot(ks, [np.median(v) for v in vals], marker=_MARKERS.get(method, "."), color=color, label=method, lw=1.8)
-        ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.08, lw=0)
+        else:
+            label = method
+            if method in exact:
+                runs = [r for r in rows if r["method"] == method]
+                label += f" ({sum(r.get('status') == 'optimal' for r in runs)}/{len(runs)} proven)"
+            ax.plot(ks, [np.median(v) for v in vals], marker=marker, color=color, label=label, lw=1.8,
+                    ms=4 if method in exact else 6)
+            if method not in exact:
+                ax.fill_between(ks, [min(v) for v in vals], [max(v) for v in vals], color=color, alpha=0.08, lw=0)
+        if method in exact:
+            runs = [r for r in rows if r["method"] == method]
+            dodge = _dodge(exact.index(method), len(exact), step, True)
+            proven = [r for r in runs if r.get("status") == "optimal"]
+            stopped = [r for r in runs if r.get("status") != "optimal"]
+            ax.scatter([r["k"] + dodge for r in proven], [max(r["wall_time"], 1e-5) for r in proven], marker=marker,
+                       s=22, color=color, alpha=0.75, zorder=4)
+            ax.scatter([r["k"] + dodge for r in stopped], [max(r["wall_time"], 1e-5) for r in stopped], marker=marker,
+                       s=22, facecolors="none", edgecolors=color, alpha=0.75, zorder=4)
     for limit in limits:
         ax.axhline(limit, color="k", ls=":", lw=1)
         ax.annotate(f"time limit {limit:g} s", (ax.get_xlim()[0], limit), xytext=(4, 3), textcoords="offset points", fontsize=8)
@@ -270,7 +304,12 @@ def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
     _integer_k_axis(ax, all_k)
     ax.set_ylabel("wall time per run (s, log scale)")
     over, spread = _title_suffix(rows)
-    ax.set_title(f"Run time against k: median over {over}\nshaded: min-max over {spread}", fontsize=10)
+    title = f"Run time against k: median over {over}"
+    if exact:
+        title += "\nexact methods: time to proof, a marker per run (hollow: stopped at the limit)"
+    elif not one_k:
+        title += f"\nshaded: min-max over {spread}"
+    ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.25)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
     fig.tight_layout()
@@ -281,7 +320,8 @@ def _instance(row: Row) -> tuple[Any, ...]:
     return (row["model"], row["k"], row["seed"], row["metric"], row["friction"], row["gravity"])
 
 
-def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "milp"), n_panels: int = 4) -> Figure:
+def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "dsearch", "milp"),
+                   n_panels: int = 4) -> Figure:
     """Incumbent and proven bound against time for the exact methods.
 
     Panels are spread over k (for each chosen k, the instance where `methods` took longest
@@ -291,7 +331,7 @@ def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "mil
     Parameters
     ----------
     rows : list of dict
-    methods : sequence of str, default ("bnb", "milp")
+    methods : sequence of str, default ("bnb", "dsearch", "milp")
     n_panels : int, default 4
 
     Returns
@@ -299,6 +339,7 @@ def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "mil
     matplotlib.figure.Figure
     """
     rows = [r for r in select_rows(rows) if r["method"] in methods and r.get("history")]
+    methods = [m for m in methods if any(r["method"] == m for r in rows)]
     if not rows:
         raise ValueError(f"`rows` holds no runs of {list(methods)} with an anytime history")
     by_instance: defaultdict[tuple[Any, ...], dict[str, Row]] = defaultdict(dict)
@@ -443,7 +484,8 @@ def plot_results(
     rows : list of dict
         Sweep rows (several settings are fine: Figures 2 and 3 use the rows at `metric`,
         frictionless and without gravity when there are such rows, else all rows at
-        `metric`).
+        `metric`). Figure 2 shows the grid value when every run optimised the grid
+        (``directions="grid"``, the paper's objective), else the true value.
     out : str or Path
         Output directory (created).
     metric : {"qinf", "q1"}, default "qinf"
@@ -470,14 +512,21 @@ def plot_results(
     if not chosen:
         raise ValueError(f"`rows` holds no successful runs at metric {metric!r}")
     written: dict[str, Path] = {}
-    for name, func in (("quality", figure_quality), ("time", figure_time)):
+    # Figure 2 in the value the sets were chosen for: the grid's when every run optimised the grid
+    grid = all(r.get("options", {}).get("directions") == "grid" and r.get("grid_margin") is not None for r in chosen)
+    figures: tuple[tuple[str, Callable[[list[Row]], Figure]], ...] = (
+        ("quality", lambda rs: figure_quality(rs, value="grid_margin" if grid else "quality")),
+        ("time", figure_time),
+    )
+    for name, func in figures:
         fig = func(chosen)
         path = folder / f"fig{2 if name == 'quality' else 3}_{name}.png"
         fig.savefig(path)
         plt.close(fig)
         written[name] = path
-    if any(r["method"] in ("bnb", "milp") and r.get("history") for r in chosen):
-        fig = figure_anytime(chosen)
+    exact = _exact_methods(chosen)
+    if any(r["method"] in exact and r.get("history") for r in chosen):
+        fig = figure_anytime(chosen, methods=exact)
         path = folder / "anytime.png"
         fig.savefig(path)
         plt.close(fig)

@@ -29,7 +29,8 @@ def rows(tmp_path_factory):
 
 
 def _line(ax, label):
-    (line,) = [ln for ln in ax.lines if ln.get_label() == label]
+    """The line of `label` (an exact method's label goes on with its proven count)."""
+    (line,) = [ln for ln in ax.lines if ln.get_label() == label or ln.get_label().startswith(label + " (")]
     return line
 
 
@@ -73,6 +74,24 @@ def test_figure_time_is_log_scale_median(rows):
     line = _line(ax, "milp")
     want = [statistics.median(r["wall_time"] for r in rows if r["method"] == "milp" and r["k"] == k) for k in (3, 5, 7)]
     np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12)
+
+
+def test_figure_time_draws_every_exact_run_hollow_where_it_stopped_at_the_limit():
+    base = {"metric": "qinf", "candidates": 9, "seed": 0, "options": {"time_limit": 5.0}, "quality": 0.5}
+    rows = [{**base, "model": o, "k": k, "method": "bnb", "bound": 1.0,
+             "status": "optimal" if o == "a" or k == 3 else "time_limit", "wall_time": 0.5 * k if o == "a" or k == 3 else 5.0}
+            for o in ("a", "b") for k in (3, 5)]
+    rows += [{**base, "model": o, "k": k, "method": "saturate", "bound": None, "status": "heuristic", "wall_time": 0.01}
+             for o in ("a", "b") for k in (3, 5)]
+    ax = figure_time(rows).axes[0]
+    assert _line(ax, "bnb").get_label() == "bnb (3/4 proven)"
+    assert _line(ax, "saturate").get_label() == "saturate"  # a heuristic: no count, no markers per run
+    points = [c for c in ax.collections if c.get_offsets().shape[0] and c.get_offsets().shape[1] == 2
+              and type(c).__name__ == "PathCollection"]
+    filled = [c for c in points if len(c.get_facecolors())]
+    hollow = [c for c in points if not len(c.get_facecolors())]
+    assert sorted(y for c in filled for _, y in c.get_offsets()) == [1.5, 1.5, 2.5]
+    assert [tuple(c.get_offsets()[:, 1]) for c in hollow] == [(5.0,)]  # b at k = 5: stopped, drawn at the limit
 
 
 def test_figure_anytime_draws_incumbent_and_bound(rows):
