@@ -230,6 +230,14 @@ def findings(s, time_limit):
                 "neither confirmed nor refuted at this limit"
             )
         out.append(line + ".")
+    checked = [(key, m) for key, per in inst.items() for m in exact_all if m in per and per[m].get("bound") is not None]
+    if checked:
+        wrong = [(key, m) for key, m in checked if inst[key][m]["bound"] < s["best"][key] - 1e-7]
+        out.append(
+            f"Every exact method's proven bound against the best value any method found on the instance: "
+            f"{len(wrong)} of {len(checked)} below it (wrong certificates)"
+            + (": " + ", ".join(f"{m} on {o} k = {k}" for (o, k), m in wrong[:5]) if wrong else "") + "."
+        )
     if "bnb" in present and "milp" in present:
         pairs = [(per["bnb"], per["milp"]) for per in inst.values() if "bnb" in per and "milp" in per]
         both = [(b["wall_time"], m["wall_time"]) for b, m in pairs if b["status"] == m["status"] == "optimal"]
