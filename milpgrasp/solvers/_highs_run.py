@@ -16,7 +16,7 @@ import time
 from .._interrupt import SigintCatcher
 from .._logging import TRACE, get_logger, solver_log_callback, solver_log_enabled
 from ..result import Status
-from ._budget import Budget, stop_words
+from ._budget import STOP_WORDS, Budget, stop_words
 
 __all__ = [
     "STATUS_TABLE",
@@ -53,11 +53,11 @@ _MS = highspy.HighsModelStatus
 # that ran out of memory reports ``mip_dual_bound`` 0.0, below sets it had found.
 STATUS_TABLE = {
     _MS.kOptimal: (Status.OPTIMAL, "optimal within the requested gap", True),
-    _MS.kTimeLimit: (Status.TIME_LIMIT, "time limit reached", True),
+    _MS.kTimeLimit: (Status.TIME_LIMIT, STOP_WORDS[Status.TIME_LIMIT], True),
     _MS.kIterationLimit: (Status.NODE_LIMIT, "iteration limit reached", True),
     _MS.kSolutionLimit: (Status.NODE_LIMIT, "node or solution limit reached", True),
-    _MS.kInterrupt: (Status.INTERRUPTED, "interrupted", True),
-    _MS.kHighsInterrupt: (Status.INTERRUPTED, "interrupted", True),
+    _MS.kInterrupt: (Status.INTERRUPTED, STOP_WORDS[Status.INTERRUPTED], True),
+    _MS.kHighsInterrupt: (Status.INTERRUPTED, STOP_WORDS[Status.INTERRUPTED], True),
     _MS.kObjectiveBound: (Status.HEURISTIC, "objective bound reached", False),
     _MS.kObjectiveTarget: (Status.HEURISTIC, "objective target reached", False),
     _MS.kMemoryLimit: (Status.MEMORY_LIMIT, "memory limit reached", False),

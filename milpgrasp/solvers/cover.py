@@ -18,6 +18,7 @@ from .._validation import check_bool
 from ..report import make_result
 from ..result import Status
 from . import _highs
+from ._budget import stop_words
 from ._highs_common import _monotone, check_limits, trivial_bound
 from ._memory import memory_safe
 from .saturate import saturate_indices
@@ -181,7 +182,7 @@ def _bisect(problem, values, levels, lo, hi, best_set, best_margin, history, mes
     while lo < hi:
         status = guard.stop_reason()
         if status is not None:
-            messages.append("interrupted" if status is Status.INTERRUPTED else "time limit reached")
+            messages.append(stop_words(status))
             break
         mid = (lo + hi + 1) // 2
         level = levels[mid]
