@@ -328,13 +328,22 @@ class SelectionProblem:
         bound stays valid (it bounds a superset of the feasible sets).
         """
         s = self.support
-        if self.metric == "qinf":
-            k = self.k
-            top = np.partition(s, s.shape[1] - k, axis=1)[:, s.shape[1] - k :] if k < s.shape[1] else s
-            per_row = top.sum(axis=1)
-        else:
-            per_row = s.max(axis=1)
-        return float((per_row - self.offset).min())
+        n = s.shape[1]
+        k = self.k
+        best = np.inf
+        # a block of rows at a time: the bound must be computable where memory is short (an
+        # exact method out of memory reports it), so no copy of the whole table is made
+        step = max(1, (1 << 17) // max(n, 1))
+        for lo in range(0, s.shape[0], step):
+            block = s[lo:lo + step]
+            if self.metric != "qinf":
+                per_row = block.max(axis=1)
+            elif k < n:
+                per_row = np.partition(block, n - k, axis=1)[:, n - k:].sum(axis=1)
+            else:
+                per_row = block.sum(axis=1)
+            best = min(best, float((per_row - self.offset[lo:lo + step]).min()))
+        return best
 
     def largest_columns(self) -> np.ndarray:
         """The ``k`` candidates of largest column sum, sorted: the set a method stands in

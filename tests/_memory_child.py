@@ -34,6 +34,12 @@ def main(argv):
     rng = np.random.default_rng(0)
     for method, *_, metric, _ in cases:
         mg.solve(mg.SelectionProblem.from_table(rng.random((12, 10)), 3, metric=metric), method, **options(method))
+    # OpenBLAS allocates its work buffer at a thread's first product, and aborts the process when
+    # that fails (native, not a MemoryError: docs/guarantees.md): a long-running process has it
+    # already, so it is made here, outside the limit, in single and double precision
+    for dtype in (np.float32, np.float64):
+        np.ones(256, dtype) @ np.ones((256, 256), dtype)
+        np.ones((256, 256), dtype) @ np.ones((256, 256), dtype)
     hard = resource.getrlimit(resource.RLIMIT_AS)[1]
     for method, m, n, k, metric, extra in cases:
         problem = mg.SelectionProblem.from_table(np.random.default_rng(1).random((m, n)), k, metric=metric)

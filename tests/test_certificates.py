@@ -369,3 +369,18 @@ def test_out_of_memory_before_the_root_bound_reports_the_trivial_bound(monkeypat
     assert len(calls) >= 2, "the root bound did not ask for the trivial bound"
     assert result.status is Status.MEMORY_LIMIT
     assert result.bound is not None and result.margin <= result.bound <= trivial * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+@pytest.mark.parametrize("k", [3, 2000])
+def test_the_trivial_bound_by_blocks_of_rows_equals_the_whole_table_formula(metric, k):
+    # computed a block of rows at a time (it must be computable where memory is short): the same
+    # number as the formula over the whole table, here over 4 blocks
+    rng = np.random.default_rng(4)
+    support, offset = rng.random((200, 2000)), rng.normal(size=200)
+    problem = mg.SelectionProblem.from_table(support, k, metric=metric, offset=offset)
+    if metric == "qinf":
+        per_row = np.sort(support, axis=1)[:, -k:].sum(axis=1)
+    else:
+        per_row = support.max(axis=1)
+    assert problem.trivial_bound() == pytest.approx(float((per_row - offset).min()), rel=1e-13, abs=0)

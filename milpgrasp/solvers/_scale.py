@@ -49,7 +49,10 @@ def normalised(problem: Any) -> tuple[Any, float]:
     """
     from ..problem import SelectionProblem
 
-    size = max(float(np.abs(problem.support).max()), float(np.abs(problem.offset).max()))
+    # the largest magnitude by reductions, without a copy of the table (no memory to spare when
+    # the table is near the limit: an exact method must still report a result)
+    size = max(abs(float(problem.support.max())), abs(float(problem.support.min())),
+               abs(float(problem.offset.max())), abs(float(problem.offset.min())))
     if size == 0.0 or SCALE_RANGE[0] <= size <= SCALE_RANGE[1]:
         return problem, 1.0
     factor = 2.0 ** int(np.ceil(np.log2(size)))

@@ -48,8 +48,8 @@ __all__ = ["branch_and_bound", "BnbOptions", "AUTO_ROOT_GAP", "AUTO_K", "auto_th
 
 _log = get_logger(__name__)
 
+@memory_safe("bnb")  # outermost: a MemoryError while rescaling is a result too
 @scale_free
-@memory_safe("bnb")
 def branch_and_bound(problem, **options):
     """Exact selection by branch-and-bound: the paper's Algorithm 3, corrected and fast.
 

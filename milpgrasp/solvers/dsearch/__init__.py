@@ -180,8 +180,8 @@ def prove_level(problem, level, *, include=None, exclude=None, node_limit=None, 
                         time_limit=time_limit, pairs=pairs)
 
 
+@memory_safe("dsearch")  # outermost: a MemoryError while rescaling is a result too
 @scale_free
-@memory_safe("dsearch")
 def direction_search(problem, **options):
     """Exact selection by a depth-first search that branches on directions (method "dsearch").
 
