@@ -239,15 +239,15 @@ def _paused_build(problem, guard):
 @functools.lru_cache(maxsize=1)
 def _stopped_build_pattern():
     from ..result import Status
-    from ..solvers._highs import stop_reason
+    from ..solvers._budget import stop_words
 
-    reasons = "|".join(re.escape(stop_reason(s)) for s in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED))
+    reasons = "|".join(re.escape(stop_words(s)) for s in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED))
     return re.compile(rf"Stopped: ({reasons})|BuildCancelled")
 
 
 def _drop_stopped_builds(record):
     # Pyomo logs "Rule failed ... Stopped: time limit reached" (the guard's words, from
-    # `stop_reason`: a pattern of its own went stale and let these through as ERRORs) when a
+    # `stop_words`: a pattern of its own went stale and let these through as ERRORs) when a
     # rule raises, and "... BuildCancelled" when call_guarded ends the build thread; the
     # thread may do so after the call has returned
     return _stopped_build_pattern().search(record.getMessage()) is None

@@ -45,7 +45,6 @@ from ._highs_run import (  # noqa: F401 (the runtime, importable from here)
     route_log,
     run_highs,
     runs_left_running,
-    stop_reason,
 )
 
 __all__ = [
@@ -265,6 +264,5 @@ def pass_model(h, model, *, maximize=True, guard=None):
 # HiGHS reads |values| >= 1e20 as infinite and drops matrix entries below 1e-9: a table whose
 # largest entry is outside this range is solved as an exact power-of-two rescaling (one
 # implementation for every exact method: :mod:`milpgrasp.solvers._scale`).
-from ._scale import SCALE_RANGE as _SCALE_RANGE  # noqa: E402
 from ._scale import normalised as scaled_for_highs  # noqa: E402
 from ._scale import unscaled_result  # noqa: E402,F401

@@ -34,7 +34,6 @@ __all__ = [
     "call_guarded",
     "runs_left_running",
     "exit_if_left_running",
-    "stop_reason",
     "highspy",
 ]
 
@@ -208,17 +207,13 @@ def route_log(h, *, verbose=False, level=logging.DEBUG, prefix=""):
     return on
 
 
-#: the words for why a solve stopped early: "time limit reached", "interrupted", ... (the budget's)
-stop_reason = stop_words
-
-
 class Stopped(Exception):
     """Raised inside a solve when its :class:`SolveGuard` says stop; `status` says why."""
 
     def __init__(self, status):
-        super().__init__(stop_reason(status))
+        super().__init__(stop_words(status))
         self.status = status
-        self.reason = stop_reason(status)
+        self.reason = stop_words(status)
 
 
 class SolveGuard(SigintCatcher):
@@ -383,13 +378,13 @@ def run_highs(h, guard=None):
     run_status = run()
     if run_status is None:
         status = guard.stop_reason()
-        return status, f"HiGHS left to stop by itself ({stop_reason(status)} in a phase without interrupt checks)", None
+        return status, f"HiGHS left to stop by itself ({stop_words(status)} in a phase without interrupt checks)", None
     if run_status == highspy.HighsStatus.kError and h.getModelStatus() == _MS.kNotset:
         highspy.Highs.resetGlobalScheduler(True)
         run_status = run()
         if run_status is None:
             status = guard.stop_reason()
-            return status, f"HiGHS left to stop by itself ({stop_reason(status)})", None
+            return status, f"HiGHS left to stop by itself ({stop_words(status)})", None
     model_status = h.getModelStatus()
     status, message = guarded_status(model_status, guard)
     return status, message, model_status

@@ -250,7 +250,7 @@ def _cover_milp(rows, k, guard, threads, conflicts=None, *, log_prefix=""):
                          log_prefix=log_prefix, mip_max_improving_sols=1)
     if not _highs.pass_model(h, model, guard=guard):
         status = guard.stop_reason()
-        return None, status, f"{_highs.stop_reason(status)} while loading a set-cover level into HiGHS", 0
+        return None, status, f"{stop_words(status)} while loading a set-cover level into HiGHS", 0
     status, message, model_status = _highs.run_highs(h, guard)
     if model_status is None:  # left running: stopped from outside, nothing to read
         return None, status, message, 0

@@ -28,6 +28,7 @@ from .._validation import check_bool
 from ..report import make_result
 from ..result import Status
 from . import _highs
+from ._budget import stop_words
 from ._highs_common import (  # noqa: F401 (finish_highs_result: importable from here, tests)
     HIGHS_SLACK,
     _gap_closed,
@@ -156,7 +157,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
     for attempt in range(0 if messages else 4):
         status = guard.stop_reason()
         if status is not None:
-            messages.append(f"{_highs.stop_reason(status)} before HiGHS could (re)start")
+            messages.append(f"{stop_words(status)} before HiGHS could (re)start")
             break
         h = _highs.new_highs(
             threads=threads,
@@ -170,7 +171,7 @@ def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
         _highs.pass_model(h, model, guard=guard)
         status = guard.stop_reason()
         if status is not None:
-            messages.append(f"{_highs.stop_reason(status)} while loading the model into HiGHS")
+            messages.append(f"{stop_words(status)} while loading the model into HiGHS")
             break
         x0 = np.zeros(model.n_cols)
         x0[best_set] = 1.0
