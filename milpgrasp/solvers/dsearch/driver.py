@@ -88,6 +88,13 @@ class Driver(ParallelRun):
     def out_of_nodes(self, search=None):
         return self.budget.out_of_nodes(self.nodes(search))
 
+    def limit_reached(self, search=None):
+        """TIME_LIMIT or NODE_LIMIT once a limit has run out, else None (a Ctrl-C is the check
+        points' to raise)."""
+        if self.budget.expired():
+            return Status.TIME_LIMIT
+        return Status.NODE_LIMIT if self.out_of_nodes(search) else None
+
     def slice_budget(self, search):
         """Nodes of the next kernel call: about `slice_seconds` of them, within the limits."""
         nodes = self.slice_nodes
@@ -310,11 +317,8 @@ class Driver(ParallelRun):
         try:
             while status is None:
                 self.checkpoint()
-                if self.budget.expired():
-                    status = Status.TIME_LIMIT
-                    break
-                if self.out_of_nodes(self.current):
-                    status = Status.NODE_LIMIT
+                status = self.limit_reached(self.current)
+                if status is not None:
                     break
                 if self.root_lp():
                     status = Status.OPTIMAL

@@ -158,16 +158,10 @@ class ParallelRun:
                             split_asked = True
                         for msg in peer.poll(0.01):
                             peer.pending.append(msg)
-                        if self.budget.expired():
-                            status = Status.TIME_LIMIT
-                        elif self.out_of_nodes():
-                            status = Status.NODE_LIMIT
+                        status = self.limit_reached()
                         continue
-                if self.budget.expired():
-                    status = Status.TIME_LIMIT
-                    break
-                if self.out_of_nodes(self.current):
-                    status = Status.NODE_LIMIT
+                status = self.limit_reached(self.current)
+                if status is not None:
                     break
                 if self.root_lp():
                     status = Status.OPTIMAL
