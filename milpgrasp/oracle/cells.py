@@ -73,6 +73,29 @@ def _cheap_bound_many(points, over, centre, corner_dirs):
     return float(_linear_minimum(corner_dirs @ points.T, corner_dirs, over, centre).max())
 
 
+def _over_estimate(axis, sign, u0, half, signs):
+    """The corners of `n` cells of one face (centres `u0`, half widths `half`), the norms of their
+    rays ``(1, corner)`` and a linear over-estimate ``over . y >= |y|`` on each cell.
+
+    ``|(1, u)| = f(u)`` is convex: its tangent at the centre plus the largest excess of ``f`` over
+    the tangent at a corner (a convex function's excess over a linear one is largest at a
+    corner of the box) bounds it from above on the whole cell; returns ``(corners (n, c, dim-1),
+    corner norms (n, c), over (n, dim))``.
+    """
+    n, d1 = u0.shape
+    others = [b for b in range(d1 + 1) if b != axis]
+    f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
+    grad = u0 / f0[:, None]
+    corners = u0[:, None, :] + half[:, None, :] * signs[None]
+    cnorm = np.sqrt(1.0 + np.einsum("nmj,nmj->nm", corners, corners))
+    excess = cnorm - (f0[:, None] + np.einsum("nmj,nj->nm", corners - u0[:, None, :], grad))
+    delta = np.maximum(excess.max(axis=1), 0.0) * (1.0 + 1e-12) + 1e-15
+    over = np.empty((n, d1 + 1))
+    over[:, axis] = sign * (f0 - np.einsum("ij,ij->i", grad, u0) + delta)
+    over[:, others] = grad
+    return corners, cnorm, over
+
+
 def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
     """Cell geometry and pooled cheap bounds of `n` cells of one face at once.
 
@@ -86,15 +109,7 @@ def _batch_cheap(sets, lp, axis, sign, lo, hi, parents, parent_points):
     others = [b for b in range(dim) if b != axis]
     signs = _corner_signs(d1)
     u0, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
-    grad = u0 / f0[:, None]
-    corners = u0[:, None, :] + half[:, None, :] * signs[None]
-    cnorm = np.sqrt(1.0 + np.einsum("nmj,nmj->nm", corners, corners))
-    excess = cnorm - (f0[:, None] + np.einsum("nmj,nj->nm", corners - u0[:, None, :], grad))
-    delta = np.maximum(excess.max(axis=1), 0.0) * (1.0 + 1e-12) + 1e-15
-    over = np.empty((n, dim))
-    over[:, axis] = sign * (f0 - np.einsum("ij,ij->i", grad, u0) + delta)
-    over[:, others] = grad
+    corners, cnorm, over = _over_estimate(axis, sign, u0, half, signs)
     centre = np.empty((n, dim))
     centre[:, axis] = sign
     centre[:, others] = u0
@@ -220,7 +235,7 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     """
     dim = sets.dim
     others = [b for b in range(dim) if b != axis]
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=dim - 1)))
+    signs = _corner_signs(dim - 1)
     parent = np.full(lo.shape[0], -np.inf)
     fine, pending = [], []
     least = np.inf
@@ -237,15 +252,7 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
             centre[:, others] = u0
             centre /= np.linalg.norm(centre, axis=1, keepdims=True)
             bounds.observe(centre)
-            f0 = np.sqrt(1.0 + np.einsum("ij,ij->i", u0, u0))
-            grad = u0 / f0[:, None]
-            corners = u0[:, None, :] + half[:, None, :] * signs[None]
-            corner_norm = np.sqrt(1.0 + np.einsum("nmj,nmj->nm", corners, corners))
-            excess = corner_norm - (f0[:, None] + np.einsum("nmj,nj->nm", corners - u0[:, None, :], grad))
-            delta = np.maximum(excess.max(axis=1), 0.0) * (1.0 + 1e-12) + 1e-15
-            over = np.empty((n, dim))
-            over[:, axis] = sign * (f0 - np.einsum("ij,ij->i", grad, u0) + delta)
-            over[:, others] = grad
+            corners, corner_norm, over = _over_estimate(axis, sign, u0, half, signs)
             cdirs = np.empty((n, signs.shape[0], dim))
             cdirs[:, :, axis] = sign
             cdirs[:, :, others] = corners
@@ -328,7 +335,6 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     parent_points = {}
 
     def bound(axis, sign, lo, hi, parent=-np.inf, parent_point=None):
-        nonlocal n_cells
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         x0 = sets.subgradients(centre[None, :])[0]
