@@ -40,10 +40,13 @@ from typing import Any
 import numpy as np
 
 from ..._interrupt import SigintCatcher
+from ..._logging import get_logger, progress
 from ...problem import SelectionProblem
 from ...report import make_result, table_results
 from ...result import SelectionResult, Status, gap_closed
 from .subtree import Subtree, in_subtree, run_subtree, sub_problem
+
+_log = get_logger(__name__)
 
 __all__ = ["ClusterOptions", "cluster_solve"]
 
@@ -333,11 +336,13 @@ class _Driver:
 
     def progress(self, force=False):
         now = time.perf_counter()
-        if not self.spec.verbose or (not force and now - self.last_print < 1.0):
+        if not force and now - self.last_print < 1.0:
             return
         self.last_print = now
-        print(f"cluster: {self.tasks} tasks, {len(self.running)} running, {len(self.queue)} queued, "
-              f"best {self.best:.6g}, bound {self.bound():.6g}, {self.elapsed():.1f} s", flush=True)
+        # the package's progress lines (stderr or the user's logging: stdout is the result's)
+        progress(_log, f"cluster: {self.tasks} tasks, {len(self.running)} running, {len(self.queue)} queued, "
+                       f"best {self.best:.6g}, bound {self.bound():.6g}, {self.elapsed():.1f} s",
+                 verbose=self.spec.verbose)
 
     # -- the loop -------------------------------------------------------------------------
     def seed(self, incumbent):
