@@ -5,7 +5,7 @@ certified oracle (:func:`milpgrasp.true_quality`, the baseline) in the same proc
 case, the SATURATE set on the grid table (100 candidates, seed 0) is given to the oracle, whose
 upper end ``U`` is then proven again to ``1e-3`` by a cell search that solves no programme: cells
 of the cube's faces are split best first, 512 at a time, on the cheap bound alone, until every
-cell's bound is at least ``U (1 - 1e-3)`` or a cell or time cap is reached.
+cell's bound is at least ``U (1 - 1e-3)`` or a time cap is reached.
 
 The cheap bound of a cell is the larger of the two the oracle already has: the linear bound of
 the supporting point of the whole set at the cell's centre (``phi(y) >= x . y`` for any point
@@ -17,11 +17,10 @@ and the oracle's seconds and programme count.
 
 Run::
 
-    python -m benchmarks cheap_cells [--cases gun:coulomb:6,vase:coulomb:8] [--max-cells 2000000] [--no-write]
+    python -m benchmarks cheap_cells [--cases gun:coulomb:6,vase:coulomb:8] [--seconds 60] [--no-write]
 """
 
 import argparse
-import heapq
 import itertools
 import os
 import sys
@@ -49,36 +48,25 @@ def cheap_bound(sets, axis, sign, lo, hi):
     return np.maximum(pooled, _contact_bound(sets, centre, cdirs, cnorm))
 
 
-def prove(sets, threshold, *, max_cells, seconds):
-    """Split the faces' cells on :func:`cheap_bound` until all are at least `threshold`.
+def prove(sets, threshold, *, seconds):
+    """Split the faces' cells on :func:`cheap_bound` until all are at least `threshold`
+    (:func:`milpgrasp.oracle.bounds._refine_open`, the oracle's anytime finish, with this bound).
 
     Returns ``(cells bounded, seconds, proven, least open bound)``."""
-    dim = sets.dim
-    counter = itertools.count()
-    work = [(-np.inf, next(counter), axis, sign, -np.ones(dim - 1), np.ones(dim - 1))
-            for axis in range(dim) for sign in (-1.0, 1.0)]
-    heapq.heapify(work)
-    cells, start = 0, time.perf_counter()
-    while work and cells < max_cells and time.perf_counter() - start < seconds:
-        faces = {}
-        for _ in range(min(BATCH, len(work))):
-            lb, _, axis, sign, lo, hi = heapq.heappop(work)
-            j = int(np.argmax(hi - lo))
-            mid = 0.5 * (lo[j] + hi[j])
-            lo2, hi1 = lo.copy(), hi.copy()
-            hi1[j], lo2[j] = mid, mid
-            face = faces.setdefault((axis, sign), ([], [], []))
-            face[0].extend((lo, lo2))
-            face[1].extend((hi1, hi))
-            face[2].extend((lb, lb))
-        for (axis, sign), (los, his, lbs) in faces.items():
-            los, his = np.array(los), np.array(his)
-            child = np.maximum(np.array(lbs), cheap_bound(sets, axis, sign, los, his))
-            cells += child.size
-            for i in np.flatnonzero(child < threshold):
-                heapq.heappush(work, (float(child[i]), next(counter), axis, sign, los[i], his[i]))
-    least = work[0][0] if work else np.inf
-    return cells, time.perf_counter() - start, not work, least
+    from milpgrasp.oracle.bounds import _refine_open
+
+    dim, cells = sets.dim, [0]
+
+    def counted(sets, axis, sign, lo, hi):
+        cells[0] += lo.shape[0]
+        return cheap_bound(sets, axis, sign, lo, hi)
+
+    faces = [(-np.inf, i, axis, sign, -np.ones(dim - 1), np.ones(dim - 1))
+             for i, (axis, sign) in enumerate(itertools.product(range(dim), (-1.0, 1.0)))]
+    start = time.perf_counter()
+    work, _ = _refine_open(sets, faces, threshold, start + seconds, batch=BATCH, bound=counted)
+    least = min(work)[0] if work else np.inf
+    return cells[0], time.perf_counter() - start, not work, least
 
 
 def main(argv=()):
@@ -89,7 +77,6 @@ def main(argv=()):
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks cheap_cells")
     parser.add_argument("--cases", default=",".join(CASES), help="model:friction:k, comma-separated")
-    parser.add_argument("--max-cells", type=int, default=2_000_000)
     parser.add_argument("--seconds", type=float, default=60.0, help="cap per case of the cheap search")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     args = parser.parse_args(list(argv))
@@ -104,8 +91,7 @@ def main(argv=()):
         truth = mg.true_quality(problem, selected)
         oracle_s = time.perf_counter() - t0
         threshold = truth.upper * (1.0 - REL)
-        cells, cheap_s, proven, least = prove(_problem_sets(problem, selected), threshold,
-                                              max_cells=args.max_cells, seconds=args.seconds)
+        cells, cheap_s, proven, least = prove(_problem_sets(problem, selected), threshold, seconds=args.seconds)
         if proven:  # a certified lower end: no direction of a dense sample may be below it
             rows_, offsets = direction_rows(problem, np.random.default_rng(0).normal(size=(20_000, problem.geometry.dim)))
             sampled = float((rows_[:, selected].sum(axis=1) - offsets).min())
@@ -118,8 +104,8 @@ def main(argv=()):
     body = (
         "The cone oracle's cheap bounds alone (no cell programme), proving the certified oracle's upper end "
         f"to {REL:g} by best-first splitting ({BATCH} cells a batch, NumPy), beside the oracle itself (the "
-        f"baseline, same process; its evaluations are its cell programmes and descents). Caps: "
-        f"{args.max_cells:,} cells, {args.seconds:g} s. Load average at the end: {load}.\n\n"
+        f"baseline, same process; its evaluations are its cell programmes and descents). Cap: "
+        f"{args.seconds:g} s a case. Load average at the end: {load}.\n\n"
         + table(["set (SATURATE's)", "oracle evaluations", "oracle s", "cheap cells", "cheap s", "proven"], rows)
     )
     print(body)

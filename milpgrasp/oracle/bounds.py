@@ -90,9 +90,12 @@ def _cell_batch_geometry(axis, sign, lo, hi):
     return centre, cdirs, np.sqrt(np.einsum("nmj,nmj->nm", cdirs, cdirs))
 
 
-def _refine_open(sets, heap, threshold, until, batch=256):
+def _refine_open(sets, heap, threshold, until, batch=256, bound=None):
     """Raise the least bound of the open cells of `heap` (consumed) by splitting the lowest cells on
     the per-contact bound (:func:`_contact_bound`, or the parent's bound if higher) until `until`.
+
+    `bound`, if given, replaces the per-contact bound: ``bound(sets, axis, sign, lo, hi)`` gives
+    certified lower bounds of `n` cells of one face (``lo``, ``hi`` of shape ``(n, dim - 1)``).
 
     Returns ``(open cells, least bound of a cell pruned here)``, the open cells as a heap of
     ``(bound, id, axis, sign, lo, hi)``: every direction of the sphere lies in an open or a pruned
@@ -120,8 +123,12 @@ def _refine_open(sets, heap, threshold, until, batch=256):
             face[2].extend((lb, lb))
         for (axis, sign), (los, his, lbs) in faces.items():
             los, his = np.array(los), np.array(his)
-            centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, los, his)
-            child = np.maximum(np.array(lbs), _contact_bound(sets, centre, cdirs, cnorm))
+            if bound is None:
+                centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, los, his)
+                cheap = _contact_bound(sets, centre, cdirs, cnorm)
+            else:
+                cheap = bound(sets, axis, sign, los, his)
+            child = np.maximum(np.array(lbs), cheap)
             for i in range(child.size):
                 if child[i] >= threshold:
                     least_pruned = min(least_pruned, float(child[i]))
