@@ -25,6 +25,8 @@ How each case is computed:
 * frictionless and pyramid friction, Q1: exact, by a compiled enumeration of the hull's facets
   (the vertices of its polar, by the double description method) on both cores, after an exact
   nearest-point test (Wolfe's algorithm) that settles grasps whose centre lies outside the hull;
+  while those kernels compile in the background (the first run on a machine), the oracle below
+  scores the grasps instead, exactly as well, until they are ready;
 * frictionless and pyramid friction, Q∞, and Coulomb or soft-finger cones (either metric): one
   call of the friction oracle (:func:`milpgrasp.oracle.set_true_quality`) per grasp, exact for
   polytopes and a certified bracket for cones.
@@ -35,7 +37,7 @@ How each case is computed:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -55,6 +57,8 @@ METRICS = ("q1", "qinf")
 CONE_REL_TOL = 1e-3
 #: Surface points used for the ellipsoid norm of an object.
 _NORM_POINTS = 500
+#: Grasps scored by the oracle between two looks at whether the Q1 kernels have compiled.
+_ORACLE_CHUNK = 8
 #: The compiled facet enumeration takes at most this many wrench points per grasp.
 _MAX_KERNEL_POINTS = 127
 
@@ -479,13 +483,49 @@ def score_geometry(geo: GraspGeometry, *, time_limit: float | None = None, start
         w = grasp_wrenches(geo)
         flat = w.reshape(n_grasps, -1, geo.dim)
         if flat.shape[1] + 1 <= _MAX_KERNEL_POINTS:
-            r = polytope_q1(flat, x_c)
+            # while the kernels compile in the background (a first run), the oracle scores the
+            # grasps, exactly for polytopes too, until they are ready for the rest
+            head = _oracle_until_compiled(geo, x_c, start)
+            if head is not None and len(head) == n_grasps:
+                return head
+            done = 0 if head is None else len(head)
+            r = polytope_q1(np.ascontiguousarray(flat[done:]), x_c)
             q = np.maximum(r["quality"], 0.0)
-            return GraspScores(quality=q, upper=q.copy(), exact=np.ones(n_grasps, bool),
+            tail = GraspScores(quality=q, upper=q.copy(), exact=np.ones(q.shape[0], bool),
                                force_closure=r["force_closure"], margin=r["margin"], direction=r["direction"],
-                               metric=geo.metric, friction=geo.friction.name, method=r["method"],
-                               wall_time=time.perf_counter() - start)
+                               metric=geo.metric, friction=geo.friction.name, method=r["method"])
+            return _joined(head, tail, time.perf_counter() - start)
     return _score_by_oracle(geo, x_c, time_limit, start)
+
+
+def _oracle_until_compiled(geo: GraspGeometry, x_c: NDArray[np.float64], start: float) -> GraspScores | None:
+    """The oracle's scores of the first grasps, in chunks, for as long as the Q1 kernels are not
+    available (:func:`milpgrasp._jit.available` starts their compile in the background); None
+    when they are available at once. Untimed, as the kernels are: exact for these polytopes."""
+    from ._jit import available
+
+    n_grasps = geo.points.shape[0]
+    done = 0
+    parts: list[GraspScores] = []
+    while done < n_grasps and not available("milpgrasp._score_kernels"):
+        rows = slice(done, min(done + _ORACLE_CHUNK, n_grasps))
+        chunk = replace(geo, points=geo.points[rows], inward=geo.inward[rows], centers=geo.centers[rows],
+                        mu=None if geo.mu is None else geo.mu[rows])
+        parts.append(_score_by_oracle(chunk, x_c, None, start))
+        done = rows.stop
+    head = None
+    for part in parts:
+        head = part if head is None else _joined(head, part, 0.0)
+    return head
+
+
+def _joined(head: GraspScores | None, tail: GraspScores, wall_time: float) -> GraspScores:
+    """The scores of `head`'s grasps followed by `tail`'s."""
+    if head is None:
+        return replace(tail, wall_time=wall_time)
+    arrays = {name: np.concatenate([getattr(head, name), getattr(tail, name)])
+              for name in ("quality", "upper", "exact", "force_closure", "margin", "direction", "method")}
+    return GraspScores(**arrays, metric=tail.metric, friction=tail.friction, wall_time=wall_time)
 
 
 def _score_by_oracle(geo: GraspGeometry, x_c: NDArray[np.float64], time_limit: float | None,

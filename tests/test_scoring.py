@@ -188,3 +188,32 @@ def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
     # bad input: one clear error, exit 2
     assert main(["score", str(tmp_path / "g.npz")]) == 2
     assert "`--center` (or `--model`) is required" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("ready_after", [0, 1, 99])
+def test_first_run_oracle_scores_until_kernels_compile(monkeypatch, ready_after):
+    """While the Q1 kernels compile (a first run) the oracle scores the grasps, chunk by chunk,
+    and the kernels take the rest once ready: the same numbers as the kernels alone."""
+    import milpgrasp._jit as jit
+
+    p, nout = _random_grasps(20, seed=4)
+    pyr = mg.PyramidFriction(0.6, edges=4)
+    ref = mg.score_grasps(p, nout, friction=pyr, center=[0.05, 0, 0])
+    looks = []
+
+    def available(name):
+        looks.append(name)
+        return len(looks) > ready_after
+
+    monkeypatch.setattr(jit, "available", available)
+    s = mg.score_grasps(p, nout, friction=pyr, center=[0.05, 0, 0])
+    assert set(looks) == {"milpgrasp._score_kernels"}
+    assert len(s) == 20
+    assert np.abs(s.quality - ref.quality).max() < 1e-9
+    assert np.abs(s.margin - ref.margin).max() < 1e-9
+    assert np.array_equal(s.force_closure, ref.force_closure) and s.exact.all()
+    assert 0 < ref.force_closure.sum() < 20  # both kinds of grasp
+    assert len(looks) == min(ready_after + 1, 3)  # one look a chunk of 8
+    first = min(8 * ready_after, 20)  # grasps the oracle scored: its method for an outside centre
+    assert "nearest" not in s.method[:first] and "projection" not in s.method[first:]
+    assert ("projection" in s.method[:first]) == (first > 0)
