@@ -49,6 +49,8 @@ def check_cluster(cluster: Any, method: str) -> ClusterOptions:
     from ..._validation import check_real
 
     check_real(spec.slice_seconds, "cluster.slice_seconds", low=0.0, low_open=True)
+    if spec.root_seconds is not None:
+        check_real(spec.root_seconds, "cluster.root_seconds", low=0.0, low_open=True)
     if spec.subtrees is not None and (isinstance(spec.subtrees, bool) or not isinstance(spec.subtrees, int)
                                       or spec.subtrees < 1):
         raise ValueError(f"`cluster.subtrees` must be a positive int or None, got {spec.subtrees!r}")

@@ -56,6 +56,24 @@ __all__ = ["ClusterOptions", "cluster_solve"]
 #: out of their slice)
 PIECES = 8
 
+#: a task's slice is ``slice_seconds`` of CPU: on workers that share their cores (other jobs,
+#: more worker processes than cores) its wall slice grows by the CPU share the last
+#: ``SHARE_TASKS`` tasks got (their process CPU over wall seconds, at least ``MIN_SHARE``).
+#: With wall slices, gun k = 11 on 2 workers under load 6 split 17 times against 4 on one
+#: worker, each split losing its slice's work: 161 tasks and 62.7 CPU-s against 57 and 29.3
+SHARE_TASKS = 8
+MIN_SHARE = 0.1
+
+#: the least default slice of the root task (``ClusterOptions.root_seconds``)
+ROOT_SECONDS = 0.5
+
+#: dsearch tunes the depth of its node LPs as it runs (``node_lp=True``), starting from
+#: checks at every node: a task of its own would pay that again on every subtree. The
+#: first task that tunes it (the root) hands its final depth to all later tasks, fixed
+#: (``node_lp=<depth>``), unless the caller set ``node_lp``. gun k = 7, the 32 pieces of
+#: the first split at the optimum's level, one process: 9.7 CPU s tuned per task, 4.9
+#: at the root's depth (5), 3.8 with no LPs; gun k = 11: 13.5, 13.4 (depth 6), 23.5.
+
 #: options the driver applies itself; the rest go to each task's method call
 OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
 
@@ -69,7 +87,9 @@ class ClusterOptions:
     scheduler : str or distributed.Client
         A scheduler address (``"tcp://host:8786"``) or a connected client.
     slice_seconds : float, default 4.0
-        A task's time on its subtree before the subtree is split in two.
+        A task's CPU time on its subtree before the subtree is split: its wall limit is
+        this over the CPU share the last tasks got (:data:`SHARE_TASKS`; this on workers
+        that have their cores to themselves).
     subtrees : int, optional
         Pieces the root is split into when its own first slice runs out (default: four
         per worker thread, at least 4).
@@ -78,6 +98,10 @@ class ClusterOptions:
         outcome; see :mod:`.replay`) here: the task tree the scaling replay schedules.
     verbose : bool, default False
         One progress line a second.
+    root_seconds : float, optional
+        The root task's CPU seconds (the first task, alone on the cluster while the
+        other workers wait): default ``slice_seconds`` over the worker threads, at least
+        :data:`ROOT_SECONDS`.
     """
 
     scheduler: Any
@@ -85,6 +109,7 @@ class ClusterOptions:
     subtrees: int | None = None
     record: list[dict[str, Any]] | None = None
     verbose: bool = False
+    root_seconds: float | None = None
 
 
 @dataclass(order=True)
@@ -126,6 +151,8 @@ class _Driver:
         self.best = -math.inf
         self.n_threads = 1
         self.status = None
+        self.lp_r = None  # dsearch: the node-LP depth the first tuned task ended with (NODE_LP)
+        self.shares: list[float] = []  # the CPU share of the last tasks (their CPU seconds over wall)
 
     # -- the incumbent --------------------------------------------------------------------
     def elapsed(self):
@@ -239,6 +266,22 @@ class _Driver:
         except Exception:
             return 1
 
+    def share(self):
+        """The CPU share the workers' tasks get (median of the last tasks' CPU over wall; 1 before any)."""
+        if not self.shares:
+            return 1.0
+        return max(MIN_SHARE, float(np.median(self.shares)))
+
+    def slice(self, tree=None):
+        """A task's wall seconds: ``slice_seconds`` of CPU at the share the tasks get
+        (the root's: ``root_seconds``)."""
+        seconds = self.spec.slice_seconds
+        if tree is not None and tree.depth == 0 and tree.reruns == 0:
+            seconds = self.spec.root_seconds
+            if seconds is None:
+                seconds = max(ROOT_SECONDS, min(self.spec.slice_seconds, self.spec.slice_seconds / self.n_threads))
+        return seconds / self.share()
+
     def seconds_left(self):
         if self.time_limit is None:
             return math.inf
@@ -250,10 +293,13 @@ class _Driver:
             if candidate is not None and in_subtree(candidate, tree.inside, tree.cols) is not None:
                 if seed is None or self.problem.margin(candidate) > self.problem.margin(seed):
                     seed = candidate
-        seconds = min(self.spec.slice_seconds, max(self.seconds_left(), 0.05))
+        seconds = min(self.slice(tree), max(self.seconds_left(), 0.05))
         task = next(self.task_ids)
+        options = self.task_options
+        if self.lp_r is not None and "node_lp" not in options:
+            options = {**options, "node_lp": self.lp_r}
         future = self.client.submit(
-            run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=self.task_options,
+            run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=options,
             seconds=seconds, level=self.best, level_name=self.level_name, seed=seed, pure=False,
             key=f"milpgrasp-subtree-{self.level_name[-8:]}-{task}",
         )
@@ -289,6 +335,8 @@ class _Driver:
             "level": None if out is None else float(out["level"]),
             "margin": None if out is None or out["selected"] is None else float(out["margin"]),
             "best": self.best,
+            **({} if out is None else {name: out[name] for name in ("cpu", "setup", "search", "read_level", "threads")
+                                       if name in out}),
         })
 
     def lost_task(self, future, task, tree, submitted):
@@ -312,6 +360,10 @@ class _Driver:
                 return
             raise
         self.nodes += int(out["nodes"])
+        if self.lp_r is None and out.get("lp_r") is not None:
+            self.lp_r = int(out["lp_r"])
+        if out.get("cpu") is not None and out["cost"] >= 0.1:
+            self.shares = (self.shares + [min(1.0, float(out["cpu"]) / float(out["cost"]))])[-SHARE_TASKS:]
         if out["selected"] is not None:
             self.offer(out["selected"])
             if tree.best is None or self.problem.margin(out["selected"]) >= self.problem.margin(tree.best):

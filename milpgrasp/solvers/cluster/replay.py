@@ -31,16 +31,20 @@ def dispatch_latency(records: Sequence[dict[str, Any]]) -> float:
     return max(0.0, statistics.median(gaps)) if gaps else 0.0
 
 
-def _tasks(records):
+def _tasks(records, key="cost"):
     done = [r for r in records if r.get("outcome") != "lost" and r.get("cost") is not None]
+    if key != "cost":
+        if any(r.get(key) is None for r in done):
+            raise ValueError(f"`cost` {key!r}: not every task record has it")
+        done = [{**r, "cost": float(r[key])} for r in done]
     ids = {r["task"] for r in done}
     return done, ids
 
 
-def critical_path(records: Sequence[dict[str, Any]], *, latency: float | None = None) -> float:
+def critical_path(records: Sequence[dict[str, Any]], *, latency: float | None = None, cost: str = "cost") -> float:
     """The longest chain of costs (plus one latency per task) from a first task to a leaf:
-    no number of workers finishes sooner."""
-    done, ids = _tasks(records)
+    no number of workers finishes sooner. `cost` as in :func:`replay`."""
+    done, ids = _tasks(records, cost)
     lat = dispatch_latency(records) if latency is None else latency
     by_id = {r["task"]: r for r in done}
     memo: dict[int, float] = {}
@@ -56,7 +60,7 @@ def critical_path(records: Sequence[dict[str, Any]], *, latency: float | None = 
 
 
 def replay(records: Sequence[dict[str, Any]], workers: int, *, latency: float | None = None,
-           setup: float | None = None, tail: float = 0.0) -> float:
+           setup: float | None = None, tail: float = 0.0, cost: str = "cost") -> float:
     """Predicted wall seconds of the recorded solve on `workers` workers (module docstring).
 
     Parameters
@@ -72,6 +76,9 @@ def replay(records: Sequence[dict[str, Any]], workers: int, *, latency: float | 
         The driver's seconds before the first task (default: the first submission recorded).
     tail : float, default 0.0
         Seconds after the last result (making the result).
+    cost : {"cost", "cpu"}, default "cost"
+        A task's cost: its wall seconds on its worker, or its CPU seconds (what it takes on
+        a core of its own: the replay of a tree recorded on a loaded machine).
 
     Returns
     -------
@@ -80,7 +87,7 @@ def replay(records: Sequence[dict[str, Any]], workers: int, *, latency: float | 
     """
     if workers < 1:
         raise ValueError(f"`workers` must be at least 1, got {workers!r}")
-    done, ids = _tasks(records)
+    done, ids = _tasks(records, cost)
     if not done:
         return 0.0 if setup is None else float(setup)
     lat = dispatch_latency(records) if latency is None else float(latency)

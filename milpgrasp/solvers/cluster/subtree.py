@@ -30,6 +30,7 @@ v + (level - v)``), instead of proving its own, lower, optimum.
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -157,18 +158,26 @@ def run_subtree(
     dict
         ``outcome`` ("pruned" or "searched"), ``status`` (a :class:`Status` value),
         ``bound`` (proven over the subtree), ``selected`` (original indices, or None),
-        ``margin``, ``nodes``, ``start`` (epoch seconds), ``cost`` (wall seconds) and
-        ``worker``.
+        ``margin``, ``nodes``, ``start`` (epoch seconds), ``cost`` (wall seconds), ``cpu``
+        (CPU seconds of the worker process and of child processes that ended meanwhile:
+        one core per task makes it at most ``cost`` on a worker of one thread),
+        ``setup`` and ``search`` (wall seconds before and in the method's call),
+        ``read_level`` (wall seconds reading the shared level), ``threads`` (the worker
+        process's threads at the end), ``lp_r`` (dsearch: the node-LP depth it ended
+        with, :func:`_lp_r`) and ``worker``.
     """
     start = time.time()
     t0 = time.perf_counter()
+    c0 = _cpu()
     level = read_level(level_name, level)
+    t_level = time.perf_counter() - t0
     sub = sub_problem(problem, inside, cols)
     trivial = sub.trivial_bound()
     out: dict[str, Any] = {"start": start, "worker": _worker_name(), "nodes": 0, "selected": None,
-                           "margin": -math.inf, "level": level}
+                           "margin": -math.inf, "level": level, "read_level": t_level}
     if trivial <= level:
-        out.update(outcome="pruned", status="optimal", bound=trivial, cost=time.perf_counter() - t0)
+        out.update(outcome="pruned", status="optimal", bound=trivial, cost=time.perf_counter() - t0,
+                   cpu=_cpu() - c0, threads=_threads())
         return out
     from ...report import table_results
     from .. import _resolve
@@ -191,18 +200,60 @@ def run_subtree(
         opts["race"] = None
     else:
         opts["workers"] = 1
+        if isinstance(opts.get("node_lp"), int) and not isinstance(opts["node_lp"], bool) \
+                and opts["node_lp"] > sub.k:
+            opts["node_lp"] = False  # the depth the driver fixed has no node here
         # node LPs stay as the method's default: off, a gun k = 7 piece with 3 contacts
         # fixed took 0.16 s instead of 0.33, but gun k = 11 (where the single search's node
         # LPs prune 1,153 of 1,881 nodes checked) ran 1.6 M nodes in 150 s without proving
         # what one core proves in 692 k nodes (benchmarks/results/cluster_gun_k11_nodelp_off.json)
+    t_setup = time.perf_counter() - t0
     with table_results():
         res = _resolve(method)(sub, **opts)
+    t_search = time.perf_counter() - t0 - t_setup
     selected = np.sort(np.concatenate([inside, cols[np.asarray(res.selected)]])).astype(np.int64)
     bound = trivial if res.bound is None else min(float(res.bound), trivial)
     out.update(outcome="searched", status=res.status.value, bound=max(bound, float(res.grid_margin)),
-               selected=selected, margin=problem.margin(selected), nodes=int(res.nodes),
-               cost=time.perf_counter() - t0)
+               selected=selected, margin=problem.margin(selected), nodes=int(res.nodes), lp_r=_lp_r(res.message),
+               cost=time.perf_counter() - t0, cpu=_cpu() - c0, setup=t_setup, search=t_search,
+               threads=_threads())
     return out
+
+
+_LP_R = re.compile(r"node LPs \(.*checked from (\d+) contacts left\)")
+
+
+def _lp_r(message: str) -> int | None:
+    """The direction search's node-LP depth at its end (``lp_r``: nodes with at least this
+    many contacts left were checked), from its result message; None when it ran no check."""
+    match = _LP_R.search(message)
+    return None if match is None else int(match.group(1))
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its children that have ended (a search that started
+    processes of its own would show here as more CPU than wall)."""
+    try:
+        import resource
+
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + children.ru_utime + children.ru_stime
+    except ImportError:  # not POSIX
+        return time.process_time()
+
+
+def _threads() -> int:
+    """The threads of this process now (Linux: /proc; elsewhere the Python threads)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Threads:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    import threading
+
+    return threading.active_count()
 
 
 def _worker_name() -> str:
