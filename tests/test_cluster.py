@@ -193,3 +193,78 @@ def test_the_replay_schedules_the_recorded_tree():
     assert replay(records, 2, latency=0.5) == pytest.approx(9.0)  # 1.5-3.5, 3-4, 4.5-8.5, +0.5
     lost = dict(_record(5, None, 100.0), outcome="lost")
     assert replay(records + [lost], 1, latency=0.0) == pytest.approx(11.0)
+
+
+def test_a_task_runs_on_one_core():
+    """Inside a task the method's second core is off (``bnb``'s raced search, ``dsearch``'s
+    second process), whatever the options say: no child process runs during the task. The
+    control, the same search outside a task with its second process on, shows the check
+    sees one."""
+    from milpgrasp.solvers.cluster.subtree import _children_cpu, run_subtree
+
+    problem = _hard(1)
+    everything = np.arange(problem.n_candidates)
+    before = _children_cpu()
+    control = solve(problem, "dsearch", workers=2, spawn_delay=0.0, time_limit=10.0)
+    assert "two processes" in control.message and _children_cpu() > before
+    for method, options in (("dsearch", {"workers": 2, "spawn_delay": 0.0}), ("bnb", {"race": "auto", "race_delay": 0.0})):
+        out = run_subtree(problem, np.zeros(0, dtype=np.int64), everything, method=method, options=options,
+                          seconds=1.5, level=-np.inf, level_name=None, seed=None)
+        assert out["outcome"] == "searched"
+        assert out["children_cpu"] == 0.0, method  # no second process
+        assert out["cpu"] <= out["cost"] + 0.05, method  # no busy second thread either
+
+
+def test_a_task_reads_the_shared_level(client):
+    """The best margin the driver publishes (a distributed.Variable) is what a task on a worker
+    searches against, not the stale value it was submitted with."""
+    from milpgrasp.solvers.cluster.subtree import run_subtree
+
+    problem = _table(2, 12, 4, "qinf")
+    truth = solve(problem, "brute").margin
+    name = "milpgrasp-level-test"
+    level = distributed.Variable(name, client=client)
+    level.set(truth)
+    try:
+        out = client.submit(run_subtree, problem, np.zeros(0, dtype=np.int64), np.arange(12), method="dsearch",
+                            options={}, seconds=5.0, level=-1e9, level_name=name, seed=None, pure=False).result()
+    finally:
+        level.delete()
+    assert out["level"] == pytest.approx(truth)
+    assert out["bound"] >= truth - 1e-9
+
+
+def test_the_root_hands_its_node_lp_depth_to_later_tasks(client):
+    record = []
+    res = solve(_hard(1), "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2, subtrees=6, record=record))
+    assert res.status is Status.OPTIMAL
+    searched = sorted((r for r in record if r.get("node_lp", "pruned") != "pruned" and r["outcome"] != "lost"),
+                      key=lambda r: r["task"])
+    first = next(r for r in searched if r.get("lp_r") is not None)  # the first task that tuned the depth
+    later = [r for r in searched if r["task"] > first["task"] and r["submitted"] > first["finished"]]
+    assert first.get("node_lp") is None  # it tuned (the method's default)
+    assert later  # the root's slice ran out: its pieces came after it
+    for r in later:
+        k_left = 6 - r["inside"]
+        assert r["node_lp"] == (first["lp_r"] if first["lp_r"] <= k_left else False)
+
+
+def test_a_slice_is_cpu_seconds_and_the_root_is_shorter_on_many_workers():
+    from milpgrasp.solvers.cluster.driver import MIN_SHARE, ROOT_SECONDS, _Driver
+    from milpgrasp.solvers.cluster.subtree import Subtree
+
+    driver = _Driver(_table(0, 8, 3, "qinf"), "dsearch", {}, ClusterOptions(None, slice_seconds=4.0), None)
+    root = Subtree(np.zeros(0, dtype=np.int64), np.arange(8))
+    piece = Subtree(np.array([1]), np.arange(2, 8), depth=1)
+    assert driver.slice(piece) == pytest.approx(4.0)  # no task back yet: a share of 1
+    driver.n_threads = 2
+    assert driver.slice(root) == pytest.approx(2.0)
+    driver.n_threads = 64
+    assert driver.slice(root) == pytest.approx(ROOT_SECONDS)
+    driver.shares = [0.5] * 8  # the tasks got half a core each
+    assert driver.slice(piece) == pytest.approx(8.0)
+    driver.shares = [0.01] * 8
+    assert driver.slice(piece) == pytest.approx(4.0 / MIN_SHARE)
+    driver.spec.root_seconds = 1.0
+    driver.shares = []
+    assert driver.slice(root) == pytest.approx(1.0)

@@ -335,7 +335,8 @@ class _Driver:
             "level": None if out is None else float(out["level"]),
             "margin": None if out is None or out["selected"] is None else float(out["margin"]),
             "best": self.best,
-            **({} if out is None else {name: out[name] for name in ("cpu", "setup", "search", "read_level", "threads")
+            **({} if out is None else {name: out[name] for name in ("cpu", "children_cpu", "setup", "search", "read_level",
+                                                                    "threads", "lp_r", "node_lp")
                                        if name in out}),
         })
 

@@ -161,14 +161,15 @@ def run_subtree(
         ``margin``, ``nodes``, ``start`` (epoch seconds), ``cost`` (wall seconds), ``cpu``
         (CPU seconds of the worker process and of child processes that ended meanwhile:
         one core per task makes it at most ``cost`` on a worker of one thread),
+        ``children_cpu`` (the part of ``cpu`` in child processes: 0, a task starts none),
         ``setup`` and ``search`` (wall seconds before and in the method's call),
         ``read_level`` (wall seconds reading the shared level), ``threads`` (the worker
         process's threads at the end), ``lp_r`` (dsearch: the node-LP depth it ended
-        with, :func:`_lp_r`) and ``worker``.
+        with, :func:`_lp_r`), ``node_lp`` (dsearch: the option it ran with) and ``worker``.
     """
     start = time.time()
     t0 = time.perf_counter()
-    c0 = _cpu()
+    c0, k0 = _cpu(), _children_cpu()
     level = read_level(level_name, level)
     t_level = time.perf_counter() - t0
     sub = sub_problem(problem, inside, cols)
@@ -177,7 +178,7 @@ def run_subtree(
                            "margin": -math.inf, "level": level, "read_level": t_level}
     if trivial <= level:
         out.update(outcome="pruned", status="optimal", bound=trivial, cost=time.perf_counter() - t0,
-                   cpu=_cpu() - c0, threads=_threads())
+                   cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, threads=_threads())
         return out
     from ...report import table_results
     from .. import _resolve
@@ -215,8 +216,8 @@ def run_subtree(
     bound = trivial if res.bound is None else min(float(res.bound), trivial)
     out.update(outcome="searched", status=res.status.value, bound=max(bound, float(res.grid_margin)),
                selected=selected, margin=problem.margin(selected), nodes=int(res.nodes), lp_r=_lp_r(res.message),
-               cost=time.perf_counter() - t0, cpu=_cpu() - c0, setup=t_setup, search=t_search,
-               threads=_threads())
+               cost=time.perf_counter() - t0, cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, setup=t_setup,
+               search=t_search, threads=_threads(), node_lp=opts.get("node_lp"))
     return out
 
 
@@ -230,16 +231,20 @@ def _lp_r(message: str) -> int | None:
     return None if match is None else int(match.group(1))
 
 
+def _children_cpu() -> float:
+    """CPU seconds of this process's children that have ended (0 where not POSIX)."""
+    try:
+        import resource
+    except ImportError:  # not POSIX
+        return 0.0
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return children.ru_utime + children.ru_stime
+
+
 def _cpu() -> float:
     """CPU seconds of this process and of its children that have ended (a search that started
     processes of its own would show here as more CPU than wall)."""
-    try:
-        import resource
-
-        children = resource.getrusage(resource.RUSAGE_CHILDREN)
-        return time.process_time() + children.ru_utime + children.ru_stime
-    except ImportError:  # not POSIX
-        return time.process_time()
+    return time.process_time() + _children_cpu()
 
 
 def _threads() -> int:
