@@ -27,7 +27,7 @@ Q∞, the grid objective at resolution 3, 2,916 directions).
 
 Usage::
 
-    python -m benchmarks cluster [--models=gun] [--ks=11] [--method=dsearch] [--time-limit=S]
+    python -m benchmarks cluster [--models=gun] [--ks=11] [--instances=gun:11,...] [--method=dsearch] [--time-limit=S]
                                  [--slice=S] [--subtrees=N] [--workers=1,2] [--no-single] [--no-ceiling]
                                  [--include=vase:11,...] [--replay-only] [--no-write]
 
@@ -173,7 +173,8 @@ def _has_cpu(record):
 
 def replay_rows(out):
     """The CPU-cost replay of each recorded tree at every scale (predicted seconds), its
-    critical path, and the wall-cost replay at P = 1 beside the measured time (the check)."""
+    critical path, and the wall-cost replay on as many workers as it was recorded on, beside
+    the measured time (the check)."""
     from milpgrasp.solvers.cluster.replay import critical_path, replay
 
     rows = []
@@ -192,7 +193,7 @@ def replay_rows(out):
         label = f"{n} worker(s)" + ("" if status == "optimal" else f" ({status}: partial tree)")
         rows.append([f"{out['model']} {out['k']}", label, str(len(done)), key, f"{cost:.0f}",
                      f"{nodes / 1e3:.0f} k", f"{nodes / max(cost, 1e-9) / 1e3:.1f} k",
-                     f"{rec['wall']:.1f}", f"{replay(record, 1, tail=tail):.1f}"]
+                     f"{rec['wall']:.1f}", f"{replay(record, int(n), tail=tail):.1f}"]
                     + [f"{t:.1f}" for t in predicted] + [f"{critical_path(record, cost=key):.1f}"])
     return rows
 
@@ -237,6 +238,8 @@ def main(argv=()):
     parser = argparse.ArgumentParser(prog="python -m benchmarks cluster")
     parser.add_argument("--models", default="gun")
     parser.add_argument("--ks", default="11")
+    parser.add_argument("--instances", default="",
+                        help="model:k,... to run instead of every model at every k (say gun:11,brain:12)")
     parser.add_argument("--method", default="dsearch", choices=("dsearch", "bnb"))
     parser.add_argument("--time-limit", type=float, default=120.0)
     parser.add_argument("--slice", type=float, default=4.0, help="a task's CPU seconds before its subtree is split")
@@ -251,14 +254,17 @@ def main(argv=()):
     args = parser.parse_args(list(argv))
     args.workers = [int(x) for x in args.workers.split(",") if x]
     outs = []
-    for model in args.models.split(","):
-        for k in (int(x) for x in args.ks.split(",")):
-            path = RESULTS / f"cluster_{model}_k{k}.json"
-            if args.replay_only:
-                if path.exists():
-                    outs.append(json.loads(path.read_text()))
-                continue
-            outs.append(record_instance(model, k, args))
+    if args.instances:
+        instances = [(m, int(k)) for m, k in (item.split(":") for item in args.instances.split(",") if item)]
+    else:
+        instances = [(m, int(k)) for m in args.models.split(",") for k in args.ks.split(",")]
+    for model, k in instances:
+        path = RESULTS / f"cluster_{model}_k{k}.json"
+        if args.replay_only:
+            if path.exists():
+                outs.append(json.loads(path.read_text()))
+            continue
+        outs.append(record_instance(model, k, args))
     for item in filter(None, args.include.split(",")):
         model, k = item.split(":")
         path = RESULTS / f"cluster_{model}_k{int(k)}.json"
@@ -319,12 +325,13 @@ def main(argv=()):
         + "\n\nThe recorded task trees (`benchmarks/results/cluster_<model>_k<k>.json`) replayed on a virtual "
         "clock (list scheduling, best bound first; the same tasks with their CPU costs, so the same tree: on more "
         "workers the incumbent could come sooner or later and prune other subtrees): predicted seconds on P "
-        "workers and the critical path (the longest chain of tasks, which no number of workers beats). 'P=1, "
-        "wall costs' replays the recorded wall costs beside the measured wall time: the replay's own check. A "
+        "workers and the critical path (the longest chain of tasks, which no number of workers beats). 'replay "
+        "as recorded' replays the recorded wall costs on the recorded number of workers, beside the measured wall "
+        "time: the replay's own check. A "
         "partial tree (a solve stopped by its limit) lacks the subtrees left open: its predictions are lower "
         "bounds.\n\n"
         + table(["instance", "recorded on", "tasks", "cost", "task s", "nodes", "nodes / task s", "measured s",
-                 "P=1, wall costs"] + [f"P={p}" for p in SCALES] + ["critical path s"], replayed)
+                 "replay as recorded"] + [f"P={p}" for p in SCALES] + ["critical path s"], replayed)
     )
     command = " ".join(["python -m benchmarks cluster", *(a for a in argv if a != "--replay-only")])
     write_section("exact at scale", "**Exact at scale.** " + body, command=command)

@@ -256,15 +256,15 @@ def test_a_slice_is_cpu_seconds_and_the_root_is_shorter_on_many_workers():
     driver = _Driver(_table(0, 8, 3, "qinf"), "dsearch", {}, ClusterOptions(None, slice_seconds=4.0), None)
     root = Subtree(np.zeros(0, dtype=np.int64), np.arange(8))
     piece = Subtree(np.array([1]), np.arange(2, 8), depth=1)
-    assert driver.slice(piece) == pytest.approx(4.0)  # no task back yet: a share of 1
+    assert driver.wall_slice(piece) == pytest.approx(4.0)  # no task back yet: a share of 1
     driver.n_threads = 2
-    assert driver.slice(root) == pytest.approx(2.0)
+    assert driver.wall_slice(root) == pytest.approx(2.0)
     driver.n_threads = 64
-    assert driver.slice(root) == pytest.approx(ROOT_SECONDS)
+    assert driver.wall_slice(root) == pytest.approx(ROOT_SECONDS)
     driver.shares = [0.5] * 8  # the tasks got half a core each
-    assert driver.slice(piece) == pytest.approx(8.0)
+    assert driver.wall_slice(piece) == pytest.approx(8.0)
     driver.shares = [0.01] * 8
-    assert driver.slice(piece) == pytest.approx(4.0 / MIN_SHARE)
+    assert driver.wall_slice(piece) == pytest.approx(4.0 / MIN_SHARE)
     driver.spec.root_seconds = 1.0
     driver.shares = []
-    assert driver.slice(root) == pytest.approx(1.0)
+    assert driver.wall_slice(root) == pytest.approx(1.0)

@@ -272,7 +272,7 @@ class _Driver:
             return 1.0
         return max(MIN_SHARE, float(np.median(self.shares)))
 
-    def slice(self, tree=None):
+    def wall_slice(self, tree=None):
         """A task's wall seconds: ``slice_seconds`` of CPU at the share the tasks get
         (the root's: ``root_seconds``)."""
         seconds = self.spec.slice_seconds
@@ -293,7 +293,7 @@ class _Driver:
             if candidate is not None and in_subtree(candidate, tree.inside, tree.cols) is not None:
                 if seed is None or self.problem.margin(candidate) > self.problem.margin(seed):
                     seed = candidate
-        seconds = min(self.slice(tree), max(self.seconds_left(), 0.05))
+        seconds = min(self.wall_slice(tree), max(self.seconds_left(), 0.05))
         task = next(self.task_ids)
         options = self.task_options
         if self.lp_r is not None and "node_lp" not in options:
