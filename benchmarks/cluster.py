@@ -199,13 +199,16 @@ def replay_rows(out):
 
 
 def _two_vs_one(out):
-    """``(wall ratio, CPU work ratio, CPU-replay ratio)`` of 2 workers against 1, or None."""
+    """``(wall ratio, CPU work ratio, CPU-replay ratio)`` of 2 workers against 1, or None (not
+    both run, or not both proven)."""
     from milpgrasp.solvers.cluster.replay import replay
 
     by = {r["column"]: r for r in out["rows"]}
     one, two = by.get("cluster, 1 worker(s)"), by.get("cluster, 2 worker(s)")
     recs = {int(n): rec for n, rec in out["records"].items()}
     if not (one and two and 1 in recs and 2 in recs):
+        return None
+    if one["status"] != "optimal" or two["status"] != "optimal":  # times at the limit compare nothing
         return None
     wall = one["wall"] / two["wall"]
     work = two["cpu"] / one["cpu"] if one.get("cpu") else float("nan")
@@ -316,7 +319,7 @@ def main(argv=()):
         + ("\n\n2 workers against 1 (the target: at least 1.7x faster): the wall ratio in this run, the CPU work "
            "of the 2-worker solve over the 1-worker one's (1.0: no work added by the split), and the ratio of "
            "their CPU-cost replays (1 worker's tree on P = 1 over 2 workers' on P = 2: the wall ratio on cores "
-           "of their own), beside this machine's ceiling in the same run: the one-core search run on one "
+           "of their own; instances where both proved), beside this machine's ceiling in the same run: the one-core search run on one "
            "worker alone, then on both at once (twice the time alone over the mean time at once: the speedup "
            "two independent searches get from the two worker processes here, with the other jobs running).\n\n"
            + table(["instance", "wall 1 / wall 2", "CPU work 2 / 1", "replay 1 / replay 2", "ceiling 2 at once"],
