@@ -319,9 +319,10 @@ def main(argv=()):
         + ("\n\n2 workers against 1 (the target: at least 1.7x faster): the wall ratio in this run, the CPU work "
            "of the 2-worker solve over the 1-worker one's (1.0: no work added by the split), and the ratio of "
            "their CPU-cost replays (1 worker's tree on P = 1 over 2 workers' on P = 2: the wall ratio on cores "
-           "of their own; instances where both proved), beside this machine's ceiling in the same run: the one-core search run on one "
-           "worker alone, then on both at once (twice the time alone over the mean time at once: the speedup "
-           "two independent searches get from the two worker processes here, with the other jobs running).\n\n"
+           "of their own; instances where both proved), beside this machine's ceiling in the same run: the "
+           "one-core search run on one worker alone, then on both at once (twice the time alone over the mean "
+           "time at once: the speedup two independent searches get from the two worker processes here, with "
+           "the other jobs running).\n\n"
            + table(["instance", "wall 1 / wall 2", "CPU work 2 / 1", "replay 1 / replay 2", "ceiling 2 at once"],
                    ratios)
            if ratios else "")

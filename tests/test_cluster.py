@@ -207,7 +207,8 @@ def test_a_task_runs_on_one_core():
     before = _children_cpu()
     control = solve(problem, "dsearch", workers=2, spawn_delay=0.0, time_limit=10.0)
     assert "two processes" in control.message and _children_cpu() > before
-    for method, options in (("dsearch", {"workers": 2, "spawn_delay": 0.0}), ("bnb", {"race": "auto", "race_delay": 0.0})):
+    second_core = {"dsearch": {"workers": 2, "spawn_delay": 0.0}, "bnb": {"race": "auto", "race_delay": 0.0}}
+    for method, options in second_core.items():
         out = run_subtree(problem, np.zeros(0, dtype=np.int64), everything, method=method, options=options,
                           seconds=1.5, level=-np.inf, level_name=None, seed=None)
         assert out["outcome"] == "searched"

@@ -74,6 +74,9 @@ ROOT_SECONDS = 0.5
 #: the first split at the optimum's level, one process: 9.7 CPU s tuned per task, 4.9
 #: at the root's depth (5), 3.8 with no LPs; gun k = 11: 13.5, 13.4 (depth 6), 23.5.
 
+#: what a task reports beyond its outcome, copied into the record (:func:`.subtree.run_subtree`)
+TASK_FIELDS = ("cpu", "children_cpu", "setup", "search", "read_level", "threads", "lp_r", "node_lp")
+
 #: options the driver applies itself; the rest go to each task's method call
 OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
 
@@ -335,9 +338,7 @@ class _Driver:
             "level": None if out is None else float(out["level"]),
             "margin": None if out is None or out["selected"] is None else float(out["margin"]),
             "best": self.best,
-            **({} if out is None else {name: out[name] for name in ("cpu", "children_cpu", "setup", "search", "read_level",
-                                                                    "threads", "lp_r", "node_lp")
-                                       if name in out}),
+            **({} if out is None else {name: out[name] for name in TASK_FIELDS if name in out}),
         })
 
     def lost_task(self, future, task, tree, submitted):
