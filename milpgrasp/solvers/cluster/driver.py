@@ -362,7 +362,7 @@ class _Driver:
                 return
             raise
         self.nodes += int(out["nodes"])
-        if self.lp_r is None and out.get("lp_r") is not None:
+        if self.method == "dsearch" and self.lp_r is None and out.get("lp_r") is not None:
             self.lp_r = int(out["lp_r"])
         if out.get("cpu") is not None and out["cost"] >= 0.1:
             self.shares = (self.shares + [min(1.0, float(out["cpu"]) / float(out["cost"]))])[-SHARE_TASKS:]

@@ -215,7 +215,8 @@ def run_subtree(
     selected = np.sort(np.concatenate([inside, cols[np.asarray(res.selected)]])).astype(np.int64)
     bound = trivial if res.bound is None else min(float(res.bound), trivial)
     out.update(outcome="searched", status=res.status.value, bound=max(bound, float(res.grid_margin)),
-               selected=selected, margin=problem.margin(selected), nodes=int(res.nodes), lp_r=_lp_r(res.message),
+               selected=selected, margin=problem.margin(selected), nodes=int(res.nodes),
+               lp_r=_lp_r(res.message) if method == "dsearch" else None,
                cost=time.perf_counter() - t0, cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, setup=t_setup,
                search=t_search, threads=_threads(), node_lp=opts.get("node_lp"))
     return out
