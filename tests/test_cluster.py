@@ -237,7 +237,12 @@ def test_a_task_reads_the_shared_level(client):
 
 def test_the_root_hands_its_node_lp_depth_to_later_tasks(client):
     record = []
-    res = solve(_hard(1), "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2, subtrees=6, record=record))
+    # a search of about a second on one core (130k nodes), so that the root's 0.1 s slice runs out
+    # whatever the machine's speed
+    rng = np.random.default_rng(1)
+    problem = SelectionProblem.from_table(rng.random((200, 36)), 7, offset=np.full(200, 1.5))
+    res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.2, root_seconds=0.1, subtrees=6,
+                                                           record=record))
     assert res.status is Status.OPTIMAL
     searched = sorted((r for r in record if r.get("node_lp", "pruned") != "pruned" and r["outcome"] != "lost"),
                       key=lambda r: r["task"])
@@ -246,7 +251,7 @@ def test_the_root_hands_its_node_lp_depth_to_later_tasks(client):
     assert first.get("node_lp") is None  # it tuned (the method's default)
     assert later  # the root's slice ran out: its pieces came after it
     for r in later:
-        k_left = 6 - r["inside"]
+        k_left = problem.k - r["inside"]
         assert r["node_lp"] == (first["lp_r"] if first["lp_r"] <= k_left else False)
 
 
