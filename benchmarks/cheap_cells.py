@@ -38,14 +38,11 @@ BATCH = 512
 
 
 def cheap_bound(sets, axis, sign, lo, hi):
-    """(n,) certified lower bounds of ``min phi`` over `n` cells of one face."""
-    from milpgrasp.oracle.bounds import _cell_batch_geometry, _contact_bound, _floor_over_cell
+    """(n,) certified lower bounds of ``min phi`` over `n` cells of one face (the oracle's
+    :func:`milpgrasp.oracle.bounds._cheap_cell_bound`, no pool)."""
+    from milpgrasp.oracle.bounds import _cheap_cell_bound
 
-    centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, lo, hi)
-    unit = cdirs / cnorm[:, :, None]
-    cos_max = np.einsum("ncd,nd->nc", unit, centre).min(axis=1)
-    pooled = _floor_over_cell(np.einsum("ncd,nd->nc", unit, sets.subgradients(centre)), cos_max)
-    return np.maximum(pooled, _contact_bound(sets, centre, cdirs, cnorm))
+    return _cheap_cell_bound(sets, axis, sign, lo, hi)
 
 
 def prove(sets, threshold, *, seconds):

@@ -39,6 +39,7 @@ KERNEL_MODULES = {
     "milpgrasp.solvers.dsearch.kernels": ("direction search", "milpgrasp.solvers._warm:dsearch"),
     "milpgrasp.solvers._probe_kernel": ("descent of the true metric's cheap looks", "milpgrasp.solvers._warm:probe"),
     "milpgrasp._score_kernels": ("grasp scoring", "milpgrasp.solvers._warm:score"),
+    "milpgrasp.oracle._cell_kernels": ("oracle cell search", "milpgrasp.oracle.fast_cells:warm"),
 }
 #: The modules whose callers have no NumPy path (they wait for the compile, within their limits).
 _NO_NUMPY_PATH = ("milpgrasp.solvers.dsearch.kernels",)

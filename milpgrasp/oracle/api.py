@@ -159,7 +159,7 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None, directio
         return max(_tol(value), _CONE_WIDTH * rel_tol * abs(value))
 
     lower, n, message = _cells(sets, best, deadline=deadline, max_cells=max_cells, tol=cone_tol, seed_dirs=seed,
-                               solver=_CellSOCP, stop_below=stop_below, want=count)
+                               solver=_CellSOCP, stop_below=stop_below, want=count, rel_width=_CONE_WIDTH * rel_tol)
     if best.value <= _tol(0.0):
         return outside(n)
     if message == STOPPED:

@@ -135,3 +135,23 @@ def _refine_open(sets, heap, threshold, until, batch=256, bound=None):
                 else:
                     heapq.heappush(work, (float(child[i]), next(counter), axis, sign, los[i], his[i]))
     return work, least_pruned
+
+
+def _cheap_cell_bound(sets, axis, sign, lo, hi, points=None):
+    """(n,) certified lower bounds of ``min phi`` over `n` cells of one face from cheap bounds alone:
+    the pooled supporting point of the whole set at each cell's centre
+    (:meth:`.sets._Sets.subgradients`), the rows of `points` ((m, dim) points of ``K - x_c``, e.g.
+    dual points of cell programmes; or (n, m, dim), per cell), each bounded over the cell by
+    :func:`_floor_over_cell`, and the per-contact bound :func:`_contact_bound`.
+
+    The NumPy statement of the compiled bound of :mod:`._cell_kernels` (which the tests compare).
+    """
+    centre, cdirs, cnorm = _cell_batch_geometry(axis, sign, lo, hi)
+    unit = cdirs / cnorm[:, :, None]
+    cos_max = np.einsum("ncd,nd->nc", unit, centre).min(axis=1)
+    pooled = _floor_over_cell(np.einsum("ncd,nd->nc", unit, sets.subgradients(centre)), cos_max)
+    if points is not None and len(points):
+        pts = np.broadcast_to(points, (lo.shape[0],) + np.shape(points)[-2:])
+        per = _floor_over_cell(np.einsum("ncd,npd->npc", unit, pts), cos_max[:, None])
+        pooled = np.maximum(pooled, per.max(axis=1))
+    return np.maximum(pooled, _contact_bound(sets, centre, cdirs, cnorm))

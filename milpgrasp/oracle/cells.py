@@ -297,7 +297,7 @@ STOPPED = "stopped early"
 
 
 def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, true_tol=None, solver=None,
-           stop_below=-np.inf, want=1):
+           stop_below=-np.inf, want=1, rel_width=0.0, compiled=None):
     """Branch-and-bound over cube-face cells; returns (lower, n_cells, limit message or None).
 
     With `true_best` (inscribed polytopes of cones), cells are pruned against the true ``phi``'s
@@ -306,6 +306,11 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     is :class:`.cones._CellSOCP`). The search stops early (message :data:`STOPPED`, the lower end
     then only that of the cells closed so far) once it holds `want` directions and the lowest
     value is at most `stop_below`.
+
+    The pooled searches (cones, pyramids; not `true_best`) run on the compiled cell loop of
+    :mod:`.fast_cells` when its kernels are available (`compiled` None) or when `compiled` says
+    so; `rel_width` is then the relative part of `tol` (``tol(v) = max(1e-9 max(1, |v|),
+    rel_width |v|)``).
     """
     # the last 10% of a time limit is kept for raising the open cells' bounds should it stop the
     # search, and the local descents get at most 30% of it (the cells then have time to be bounded)
@@ -422,8 +427,14 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         found = bounds.true_best
         return found.value <= stop_below and found.values.size >= min(want, found.count)
 
-    if seed_dirs is not None:
-        # a good upper bound first: descend from the best seeds (cells prune against it)
+    use_kernel = False
+    if pooled and not bounds.cone:
+        from .fast_cells import _kernel_cells, kernels_ready
+
+        use_kernel = compiled if compiled is not None else kernels_ready()
+    if seed_dirs is not None and not (use_kernel and sets.cone):
+        # a good upper bound first: descend from the best seeds (cells prune against it; the
+        # compiled loop on cones finds it at its cells' centres sooner than the cone programmes)
         descent = dict(getattr(lp, "descent", {}))
         steps = descent.pop("max_steps", 60)
         for j in np.argsort(seed_values)[:descent.pop("count", _DESCENTS)]:
@@ -434,6 +445,12 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
                                 **descent)
     if stopped():
         return -np.inf, n_cells, STOPPED
+    if use_kernel:
+        from .result import EXACT_WIDTH
+
+        return _kernel_cells(sets, bounds, lp, deadline=deadline, final=final, max_cells=max_cells, n_cells=n_cells,
+                             max_loss=max_loss, tol_abs=EXACT_WIDTH, tol_rel=rel_width, stopped=stopped,
+                             stop_below=stop_below, want=want, n0=n0)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     # every face refined on the cheap bounds first, then the programmes of all faces' cells, the
     # lowest cheap bound first: a limit then leaves open the cells already known to be highest

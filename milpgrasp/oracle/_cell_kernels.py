@@ -1,0 +1,426 @@
+"""Compiled cell search of the pooled oracle searches (cones, soft fingers, pyramids; numba, ``cache=True``).
+
+:func:`cell_bounds` is the cheap bound of :func:`.bounds._cheap_cell_bound` (NumPy), one cell at
+a time: at the cell's unit centre ``c`` the supporting points ``g_i(c)`` of the contacts, the
+pooled point ``x0 = sum_i g_i - x_c`` (Q∞; the top contact for Q1), the points of a pool
+(dual points of the cell programmes solved so far) and the cell's parent's point, each bounded
+over the cell by :func:`.bounds._floor_over_cell` (exact at the corners where positive), and the
+per-contact bound of :func:`.bounds._contact_bound` (the ``max(0, .)`` of each contact kept). The
+exact ``phi(c)`` comes for free: it is the upper end's candidate.
+
+:func:`search` is a best-first branch-and-bound on that bound alone: the lowest open cell is
+split in two along its widest coordinate, the children bounded (their parent's bound is a bound
+too) and pruned once at least ``upper - tol(upper)``; the upper end is the least exact ``phi``
+at a cell centre (and whatever the caller found). A cell whose bound stops improving (a full
+round of ``dim - 1`` splits that did not bring its gap to the threshold below `stall` times the
+gap of its ancestor a round before: the bound follows a kink of ``phi`` linearly, not
+quadratically; below a cell bounded by a programme, a split that did not bring the child's gap
+below `stall_child` times its parent's) is marked; when it comes up again it is handed back to the caller, for a cell
+programme. Every bound is a certified lower bound of ``min phi`` over its cell, so the least
+bound of the open and pruned cells is a certified lower end at any time.
+
+The cells live in arrays owned by the caller (:class:`.cells._KernelCells`): boxes ``lo``,
+``hi`` (cap, dim - 1) of the faces ``face = 2 axis + (sign < 0)``, with a binary heap of
+``(bound, id)``; the search returns after `max_evals` cells, or with a code saying why.
+"""
+
+import numpy as np
+
+from .._jit import njit
+
+#: Return codes of :func:`search`.
+DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
+#: ``ist`` slots: heap size, slots used, free slots, cells bounded (total), stalled cells handed back, kept.
+I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT = 0, 1, 2, 3, 4, 5
+#: ``fst`` slots: the upper end, the least bound of a pruned cell.
+F_UPPER, F_PRUNED = 0, 1
+
+
+@njit(cache=True)
+def _floor(point, ucorn, cos_max, nc, dim):
+    """``min point . y`` over the unit directions of a cell, from below (:func:`.bounds._floor_over_cell`)."""
+    m = np.inf
+    for j in range(nc):
+        s = 0.0
+        for d in range(dim):
+            s += point[d] * ucorn[j, d]
+        if s < m:
+            m = s
+    if m >= 0.0:
+        return m
+    if cos_max > 0.0:
+        return m / max(cos_max, 1e-300)
+    return -np.inf
+
+
+@njit(cache=True)
+def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
+    """The cell's unit centre and unit corner rays (written in place); returns the least cosine."""
+    d1 = lo.shape[0]
+    dim = d1 + 1
+    nc = signs.shape[0]
+    s2 = 1.0
+    b = 0
+    for d in range(dim):
+        if d == axis:
+            centre[d] = sign
+        else:
+            u = 0.5 * (lo[b] + hi[b])
+            centre[d] = u
+            s2 += u * u
+            b += 1
+    inv = 1.0 / np.sqrt(s2)
+    for d in range(dim):
+        centre[d] *= inv
+    cos_max = np.inf
+    for j in range(nc):
+        s2 = 1.0
+        b = 0
+        for d in range(dim):
+            if d == axis:
+                ucorn[j, d] = sign
+            else:
+                u = 0.5 * (lo[b] + hi[b]) + 0.5 * (hi[b] - lo[b]) * signs[j, b]
+                ucorn[j, d] = u
+                s2 += u * u
+                b += 1
+        inv = 1.0 / np.sqrt(s2)
+        c = 0.0
+        for d in range(dim):
+            ucorn[j, d] *= inv
+            c += ucorn[j, d] * centre[d]
+        if c < cos_max:
+            cos_max = c
+    return cos_max
+
+
+@njit(cache=True)
+def _contacts(cone, axs, tb, verts, centre, g, val, proj):
+    """The contacts' supporting points `g` (k, dim) at `centre` (0 where the support is not
+    positive) and their values ``val`` before the positive part (written in place)."""
+    dim = centre.shape[0]
+    if cone:
+        k, _, q = tb.shape
+        for i in range(k):
+            s2 = 0.0
+            a = 0.0
+            for d in range(dim):
+                a += axs[i, d] * centre[d]
+            for t in range(q):
+                p = 0.0
+                for d in range(dim):
+                    p += tb[i, d, t] * centre[d]
+                proj[t] = p
+                s2 += p * p
+            nrm = np.sqrt(s2)
+            val[i] = a + nrm
+            scale = 1.0 / nrm if nrm > 0.0 else 1.0
+            for d in range(dim):
+                x = axs[i, d]
+                for t in range(q):
+                    x += tb[i, d, t] * proj[t] * scale
+                g[i, d] = x
+    else:
+        k, nv, _ = verts.shape
+        for i in range(k):
+            top = 0
+            best = -np.inf
+            for v in range(nv):
+                s = 0.0
+                for d in range(dim):
+                    s += verts[i, v, d] * centre[d]
+                if s > best:
+                    best = s
+                    top = v
+            val[i] = best
+            for d in range(dim):
+                g[i, d] = verts[i, top, d]
+    for i in range(g.shape[0]):
+        if not val[i] > 0.0:
+            for d in range(dim):
+                g[i, d] = 0.0
+
+
+@njit(cache=True)
+def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_point, axis, sign, lo, hi,
+           centre, ucorn, g, val, work, proj):
+    """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`)."""
+    dim = centre.shape[0]
+    nc = signs.shape[0]
+    k = g.shape[0]
+    cos_max = _geometry(axis, sign, lo, hi, signs, centre, ucorn)
+    _contacts(cone, axs, tb, verts, centre, g, val, proj)
+    # exact phi at the centre, and the pooled supporting point x0 - x_c
+    agg = 0.0
+    top = -1
+    for i in range(k):
+        h = val[i] if val[i] > 0.0 else 0.0
+        if qinf:
+            agg += h
+        elif top < 0 or val[i] > val[top]:
+            top = i
+    if not qinf:
+        agg = val[top] if val[top] > 0.0 else 0.0
+    xc = 0.0
+    for d in range(dim):
+        xc += center[d] * centre[d]
+    phi_c = agg - xc
+    for d in range(dim):
+        if qinf:
+            s = 0.0
+            for i in range(k):
+                s += g[i, d]
+            work[d] = s - center[d]
+        else:
+            work[d] = g[top, d] - center[d]
+    bound = _floor(work, ucorn, cos_max, nc, dim)
+    for p in range(pool_lo, pool_hi):
+        b = _floor(pts[p], ucorn, cos_max, nc, dim)
+        if b > bound:
+            bound = b
+    if parent_point >= 0:
+        b = _floor(pts[parent_point], ucorn, cos_max, nc, dim)
+        if b > bound:
+            bound = b
+    # per contact: b_i = max(0, floor(g_i)); the contacts positive at every corner pooled
+    for d in range(dim):
+        work[d] = -center[d]
+    xterm = _floor(work, ucorn, cos_max, nc, dim)
+    sep = 0.0
+    for d in range(dim):
+        work[d] = -center[d]
+    any_together = False
+    for i in range(k):
+        f = _floor(g[i], ucorn, cos_max, nc, dim)
+        b = f if f > 0.0 else 0.0
+        if qinf:
+            sep += b
+            if f > 0.0:
+                any_together = True
+                for d in range(dim):
+                    work[d] += g[i, d]
+        elif b > sep:
+            sep = b
+    contact = sep + xterm
+    if qinf:
+        grouped = _floor(work, ucorn, cos_max, nc, dim) if any_together else xterm
+        if grouped > contact:
+            contact = grouped
+    if contact > bound:
+        bound = contact
+    return bound, phi_c, cos_max
+
+
+@njit(cache=True)
+def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points, axis, sign, lo, hi):
+    """``(bounds (n,), phi at the centres (n,), unit centres (n, dim))`` of `n` cells of one face
+    (for the tests and the NumPy comparison); `parent_points` (n,) indices into `pts` or -1."""
+    n, d1 = lo.shape
+    dim = d1 + 1
+    nc = signs.shape[0]
+    k = axs.shape[0] if cone else verts.shape[0]
+    out = np.empty(n)
+    phis = np.empty(n)
+    centres = np.empty((n, dim))
+    ucorn = np.empty((nc, dim))
+    g = np.empty((k, dim))
+    val = np.empty(k)
+    work = np.empty(dim)
+    proj = np.empty(tb.shape[2] if cone else 1)
+    for r in range(n):
+        b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
+                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj)
+        out[r] = b
+        phis[r] = phi_c
+    return out, phis, centres
+
+
+@njit(cache=True)
+def _sift_up(hkey, hid, pos):
+    key = hkey[pos]
+    ident = hid[pos]
+    while pos > 0:
+        parent = (pos - 1) >> 1
+        if hkey[parent] <= key:
+            break
+        hkey[pos] = hkey[parent]
+        hid[pos] = hid[parent]
+        pos = parent
+    hkey[pos] = key
+    hid[pos] = ident
+
+
+@njit(cache=True)
+def heap_push(hkey, hid, ist, key, ident):
+    """Push ``(key, ident)`` on the heap (the caller made room)."""
+    n = ist[I_HEAP]
+    hkey[n] = key
+    hid[n] = ident
+    ist[I_HEAP] = n + 1
+    _sift_up(hkey, hid, n)
+
+
+@njit(cache=True)
+def _heap_pop(hkey, hid, ist):
+    n = ist[I_HEAP] - 1
+    key = hkey[0]
+    ident = hid[0]
+    ist[I_HEAP] = n
+    if n > 0:
+        lk = hkey[n]
+        li = hid[n]
+        pos = 0
+        while True:
+            child = 2 * pos + 1
+            if child >= n:
+                break
+            if child + 1 < n and hkey[child + 1] < hkey[child]:
+                child += 1
+            if hkey[child] >= lk:
+                break
+            hkey[pos] = hkey[child]
+            hid[pos] = hid[child]
+            pos = child
+        hkey[pos] = lk
+        hid[pos] = li
+    return key, ident
+
+
+@njit(cache=True)
+def _tol(value, tol_abs, tol_rel):
+    a = abs(value)
+    return max(tol_abs * max(1.0, a), tol_rel * a)
+
+
+@njit(cache=True)
+def _keep(value, centre, top_vals, top_dirs, ist):
+    """Keep `centre` among the lowest values seen (``top_vals`` sorted ascending, ``ist[I_KEPT]`` held)."""
+    m = top_vals.shape[0]
+    held = ist[I_KEPT]
+    if held == m and not value < top_vals[m - 1]:
+        return
+    pos = held if held < m else m - 1
+    while pos > 0 and top_vals[pos - 1] > value:
+        top_vals[pos] = top_vals[pos - 1]
+        for d in range(centre.shape[0]):
+            top_dirs[pos, d] = top_dirs[pos - 1, d]
+        pos -= 1
+    top_vals[pos] = value
+    for d in range(centre.shape[0]):
+        top_dirs[pos, d] = centre[d]
+    if held < m:
+        ist[I_KEPT] = held + 1
+
+
+@njit(cache=True)
+def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
+           lo, hi, face, ref, age, pidx, flag, hkey, hid, free, ist, fst, top_vals, top_dirs, stalled_out, stalled_key,
+           tol_abs, tol_rel, max_evals, stall, stall_child, max_loss, allow_stall, entry, stop_below, want):
+    """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
+
+    On return the first ``ist[I_STALLED]`` entries of `stalled_out` (ids) and `stalled_key` (their
+    bounds) are cells popped from the heap for the caller (to bound by a programme and push back,
+    or free); :data:`STALLED` says the buffer is full.
+    """
+    dim = center.shape[0]
+    d1 = dim - 1
+    nc = signs.shape[0]
+    k = axs.shape[0] if cone else verts.shape[0]
+    cap = lo.shape[0]
+    centre = np.empty(dim)
+    ucorn = np.empty((nc, dim))
+    g = np.empty((k, dim))
+    val = np.empty(k)
+    work = np.empty(dim)
+    proj = np.empty(tb.shape[2] if cone else 1)
+    evals = 0
+    ist[I_STALLED] = 0
+    while True:
+        if ist[I_HEAP] == 0:
+            return DONE
+        upper = fst[F_UPPER]
+        if upper <= 0.0:
+            return OUTSIDE
+        if upper <= stop_below and ist[I_KEPT] >= want:
+            return STOPPED
+        threshold = upper - _tol(upper, tol_abs, tol_rel)
+        if hkey[0] >= threshold:
+            return DONE
+        if evals >= max_evals:
+            return CHUNK
+        if ist[I_HEAP] + 2 > cap or (ist[I_FREE] == 0 and ist[I_USED] + 1 > cap):
+            return FULL
+        key, cid = _heap_pop(hkey, hid, ist)
+        if flag[cid] & 1 and allow_stall:
+            ns = ist[I_STALLED]
+            stalled_out[ns] = cid
+            stalled_key[ns] = key
+            ist[I_STALLED] = ns + 1
+            if ns + 1 == stalled_out.shape[0]:
+                return STALLED
+            continue
+        # split along the widest coordinate: the first child in the parent's slot
+        j = 0
+        for b in range(1, d1):
+            if hi[cid, b] - lo[cid, b] > hi[cid, j] - lo[cid, j]:
+                j = b
+        if ist[I_FREE] > 0:
+            other = free[ist[I_FREE] - 1]
+            ist[I_FREE] -= 1
+        else:
+            other = ist[I_USED]
+            ist[I_USED] += 1
+        mid = 0.5 * (lo[cid, j] + hi[cid, j])
+        for b in range(d1):
+            lo[other, b] = lo[cid, b]
+            hi[other, b] = hi[cid, b]
+        hi[cid, j] = mid
+        lo[other, j] = mid
+        face[other] = face[cid]
+        pidx[other] = pidx[cid]
+        ref[other] = ref[cid]
+        a = age[cid] + 1
+        age[cid] = a
+        age[other] = a
+        lineage = flag[cid] & 6
+        flag[cid] = lineage
+        flag[other] = lineage
+        f = face[cid]
+        axis = f // 2
+        sign = -1.0 if f % 2 == 1 else 1.0
+        for child in (cid, other):
+            b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, pidx[child],
+                                       axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj)
+            evals += 1
+            if key > b:
+                b = key
+            if phi_c < fst[F_UPPER]:
+                fst[F_UPPER] = phi_c
+            _keep(phi_c, centre, top_vals, top_dirs, ist)
+            upper = fst[F_UPPER]
+            threshold = upper - _tol(upper, tol_abs, tol_rel)
+            if b >= threshold:
+                if b < fst[F_PRUNED]:
+                    fst[F_PRUNED] = b
+                free[ist[I_FREE]] = child
+                ist[I_FREE] += 1
+                continue
+            narrow = 1.0 / cos_max - 1.0 <= max_loss
+            if narrow and not lineage & 4:
+                # narrow enough for a programme for the first time: one programme says whether they pay here
+                flag[child] |= 4
+                if allow_stall and phi_c - threshold >= entry * (threshold - b):
+                    # its centre far above the threshold, its bound below: a kink the cheap bounds miss
+                    flag[child] |= 1
+            if lineage & 2 and allow_stall and narrow and threshold - b > stall_child * (threshold - key):
+                # below a programme's cell, the cheap bound did not follow the programme's
+                flag[child] |= 1
+            if a >= d1:
+                # a full round of splits: did the gap to the threshold shrink enough?
+                gap_ref = threshold - ref[child]
+                if allow_stall and narrow and threshold - b > stall * gap_ref:
+                    flag[child] |= 1
+                ref[child] = b
+                age[child] = 0
+            heap_push(hkey, hid, ist, b, child)
+        ist[I_EVALS] += 2
