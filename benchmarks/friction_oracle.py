@@ -9,7 +9,9 @@ max), the bracket width ``(upper - lower) / upper`` and how many sets hit the ef
 The former cone method (inscribed polytopes refined round by round, kept as
 ``set_true_quality(..., method="inner")``) runs as the baseline on the cone sets of one model in
 the same process (``--baseline MODEL``; ``--baseline none`` skips it), with its own default
-width of that time (``rel_tol=0.01``).
+width of that time (``rel_tol=0.01``). ``--baseline numpy`` instead runs every set again on the
+oracle's NumPy path (no compiled cell loop, :data:`milpgrasp.oracle.fast_cells.ENABLED` off)
+right after the compiled run: the before/after of the compiled loop in one process.
 
 ``--limits`` instead measures the effort limit (section "friction oracle limits"): the k = 6 and
 8 (unless ``--k`` says otherwise) SATURATE sets of every model and friction model under ``time_limit`` 0.1 s and 0.5 s, the wall
@@ -71,6 +73,22 @@ def measure(models, ks, metric, baseline_model):
                                upper=t.upper, width=t.width if t.upper > 0 else 0.0, limited=t.limited,
                                method=t.method, exact=t.exact)
                     rows.append(rec)
+                    if baseline_model == "numpy":
+                        from milpgrasp.oracle import fast_cells
+
+                        fast_cells.ENABLED = False
+                        try:
+                            with warnings.catch_warnings():
+                                warnings.simplefilter("ignore", OracleLimitWarning)
+                                old = true_quality(problem, sel, time_limit=LIMIT)
+                        finally:
+                            fast_cells.ENABLED = True
+                        base.append(dict(friction=label, k=k, kind=kind, model=model, new=t.wall_time, old=old.wall_time,
+                                         new_width=rec["width"], old_width=old.width if old.upper > 0 else 0.0,
+                                         limited=old.limited, numpy=True,
+                                         agree=max(t.lower, old.lower) <= min(t.upper, old.upper) + 1e-9 * max(1.0, abs(t.upper))))
+                        print(f"    NumPy path (baseline): {old.wall_time:7.3f} s width {base[-1]['old_width']:.2e}"
+                              f"{' LIMIT' if old.limited else ''}", flush=True)
                     print(f"{model:9s} {label:12s} k={k} {kind:8s} {t.wall_time:7.3f} s  {t.method:10s} "
                           f"[{t.lower:.6g}, {t.upper:.6g}] width {rec['width']:.2e}{' LIMIT' if t.limited else ''}",
                           flush=True)
@@ -166,6 +184,20 @@ def report(rows, base):
                   "outside (projection)"], out)
     if not base:
         return main, None
+    if base[0].get("numpy"):
+        brow = []
+        for label, _ in FRICTIONS:
+            sub = [b for b in base if b["friction"] == label]
+            if not sub:
+                continue
+            new = np.array([b["new"] for b in sub])
+            old = np.array([b["old"] for b in sub])
+            brow.append([label, str(len(sub)), f"{np.median(new) * 1e3:.0f}", f"{new.max() * 1e3:.0f}",
+                         f"{np.median(old) * 1e3:.0f}", f"{old.max() * 1e3:.0f}", f"{np.median(old) / np.median(new):.2f}",
+                         f"{np.median(old / new):.2f}", str(sum(b["limited"] for b in sub)),
+                         "yes" if all(b["agree"] for b in sub) else "NO"])
+        return main, table(["friction", "sets", "compiled median ms", "compiled max ms", "NumPy median ms",
+                            "NumPy max ms", "ratio of medians", "median ratio", "NumPy limited", "brackets meet"], brow)
     brow = [[b["friction"], str(b["k"]), b["kind"], f"{b['new'] * 1e3:.0f}", f"{b['old'] * 1e3:.0f}",
              f"{b['old'] / b['new']:.1f}", f"{b['new_width']:.1e}", f"{b['old_width']:.1e}",
              "yes" if b["agree"] else "NO"] for b in base]
@@ -182,7 +214,8 @@ def main(argv=()):
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--k", default=",".join(map(str, KS)))
     parser.add_argument("--metric", default="qinf", choices=("qinf", "q1"))
-    parser.add_argument("--baseline", default="gun", help="model whose cone sets also run the former method")
+    parser.add_argument("--baseline", default="gun", help="model whose cone sets also run the former method; "
+                        "'numpy': every set also on the oracle's NumPy path (no compiled cell loop)")
     parser.add_argument("--no-write", action="store_true")
     parser.add_argument("--limits", action="store_true", help="measure the effort limit instead")
     args = parser.parse_args(list(argv))
@@ -229,7 +262,11 @@ def main(argv=()):
         "*outside*: the disturbance centre outside the set (the projection, exact to solver precision).",
         summary,
         main_table,
-        None if base_table is None else
+        None if base_table is None or args.baseline != "numpy" else
+        "**Baseline** in the same process: the same oracle on its NumPy path (no compiled cell loop: "
+        "`milpgrasp.oracle.fast_cells.ENABLED = False`), on the same sets, each right after the compiled run "
+        "(*ratio* = NumPy / compiled):",
+        None if base_table is None or args.baseline == "numpy" else
         f"**Baseline** in the same process: the former cone method (`method=\"inner\"`, inscribed polytopes "
         f"refined round by round, its default `rel_tol=0.01`) on the {args.baseline} cone sets:",
         base_table,

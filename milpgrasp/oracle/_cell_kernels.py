@@ -8,20 +8,27 @@ over the cell by :func:`.bounds._floor_over_cell` (exact at the corners where po
 per-contact bound of :func:`.bounds._contact_bound` (the ``max(0, .)`` of each contact kept). The
 exact ``phi(c)`` comes for free: it is the upper end's candidate.
 
-:func:`search` is a best-first branch-and-bound on that bound alone: the lowest open cell is
-split in two along its widest coordinate, the children bounded (their parent's bound is a bound
-too) and pruned once at least ``upper - tol(upper)``; the upper end is the least exact ``phi``
-at a cell centre (and whatever the caller found). A cell whose bound stops improving (a full
-round of ``dim - 1`` splits that did not bring its gap to the threshold below `stall` times the
-gap of its ancestor a round before: the bound follows a kink of ``phi`` linearly, not
-quadratically; below a cell bounded by a programme, a split that did not bring the child's gap
-below `stall_child` times its parent's) is marked; when it comes up again it is handed back to the caller, for a cell
-programme. Every bound is a certified lower bound of ``min phi`` over its cell, so the least
-bound of the open and pruned cells is a certified lower end at any time.
+:func:`search` is a best-first branch-and-bound on that bound: the lowest open cell is split in
+two along its widest coordinate, the children bounded (their parent's bound is a bound too) and
+pruned once at least ``upper - tol(upper)``; the upper end is the least exact ``phi`` at a cell
+centre (and whatever the caller found).
 
-The cells live in arrays owned by the caller (:class:`.cells._KernelCells`): boxes ``lo``,
-``hi`` (cap, dim - 1) of the faces ``face = 2 axis + (sign < 0)``, with a binary heap of
-``(bound, id)``; the search returns after `max_evals` cells, or with a code saying why.
+Where the cheap bounds are slow (a kink of ``phi`` they follow only linearly: the vase's torque
+about its axis), a cell programme does better; which cells, is decided as renting against buying
+is: a cell narrow enough for a programme becomes an *ancestor* (so does, below a programmed
+ancestor, a cell a round of ``dim - 1`` splits further down), and the cheap cells spent below it
+are counted; once they cost as much as a programme (`cost`, in cheap cells, measured by the
+caller) and its cells are still open, the search hands the ancestor back for its programme
+(:data:`STALLED`) and every cell below it takes the programme's bound (lazily, when popped) and
+its dual point as a cheap bound. So no region costs more than twice what the better of the two
+ways would have, and easy regions go at microseconds a cell. Every bound is a certified lower
+bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
+certified lower end at any time.
+
+The cells live in arrays owned by the caller (:class:`.fast_cells._KernelCells`): boxes ``lo``,
+``hi`` (cap, dim - 1) of the faces ``face = 2 axis + (sign < 0)``, each with its ancestor (or -1),
+and a binary heap of ``(bound, id)``; the search returns after `max_evals` cells, or with a code
+saying why.
 """
 
 import numpy as np
@@ -30,8 +37,12 @@ from .._jit import njit
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
-#: ``ist`` slots: heap size, slots used, free slots, cells bounded (total), stalled cells handed back, kept.
-I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT = 0, 1, 2, 3, 4, 5
+#: ``ist`` slots: heap size, slots used, free slots, cells bounded (total), ancestors handed back, kept,
+#: ancestors.
+I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT, I_ANC = 0, 1, 2, 3, 4, 5, 6
+#: States of an ancestor: its cells split on cheap bounds; queued for its programme; programmed
+#: (its bound and dual point hold for every cell below it); closed (no cell below it matters).
+A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
 #: ``fst`` slots: the upper end, the least bound of a pruned cell.
 F_UPPER, F_PRUNED = 0, 1
 
@@ -314,19 +325,22 @@ def _keep(value, centre, top_vals, top_dirs, ist):
 
 @njit(cache=True)
 def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
-           lo, hi, face, ref, age, pidx, flag, hkey, hid, free, ist, fst, top_vals, top_dirs, stalled_out, stalled_key,
-           tol_abs, tol_rel, max_evals, stall, stall_child, max_loss, allow_stall, entry, stop_below, want):
+           lo, hi, face, anc, age, hkey, hid, free,
+           anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point,
+           ist, fst, top_vals, top_dirs, stalled_out,
+           tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, stop_below, want):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
-    On return the first ``ist[I_STALLED]`` entries of `stalled_out` (ids) and `stalled_key` (their
-    bounds) are cells popped from the heap for the caller (to bound by a programme and push back,
-    or free); :data:`STALLED` says the buffer is full.
+    On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
+    caller is to bound by a programme (``anc_bound``, ``anc_point``, state :data:`A_DONE`) or close
+    (state :data:`A_CLOSED`: every cell below it is then dropped, the caller counts its least value).
     """
     dim = center.shape[0]
     d1 = dim - 1
     nc = signs.shape[0]
     k = axs.shape[0] if cone else verts.shape[0]
     cap = lo.shape[0]
+    anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
     ucorn = np.empty((nc, dim))
     g = np.empty((k, dim))
@@ -348,17 +362,33 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
             return DONE
         if evals >= max_evals:
             return CHUNK
-        if ist[I_HEAP] + 2 > cap or (ist[I_FREE] == 0 and ist[I_USED] + 1 > cap):
+        if ist[I_HEAP] + 2 > cap or (ist[I_FREE] == 0 and ist[I_USED] + 1 > cap) or ist[I_ANC] + 2 > anc_cap:
             return FULL
         key, cid = _heap_pop(hkey, hid, ist)
-        if flag[cid] & 1 and allow_stall:
-            ns = ist[I_STALLED]
-            stalled_out[ns] = cid
-            stalled_key[ns] = key
-            ist[I_STALLED] = ns + 1
-            if ns + 1 == stalled_out.shape[0]:
+        a = anc[cid]
+        if a >= 0:
+            state = anc_state[a]
+            if state == A_CLOSED:
+                free[ist[I_FREE]] = cid
+                ist[I_FREE] += 1
+                continue
+            if anc_bound[a] > key:  # its ancestor's programme raised it (lazily)
+                key = anc_bound[a]
+                if key >= threshold:
+                    if key < fst[F_PRUNED]:
+                        fst[F_PRUNED] = key
+                    free[ist[I_FREE]] = cid
+                    ist[I_FREE] += 1
+                else:
+                    heap_push(hkey, hid, ist, key, cid)
+                continue
+            if state == A_OPEN and allow_stall and anc_spent[a] >= cost:
+                # the cheap bounds spent a programme's worth of cells below this ancestor: its programme now
+                anc_state[a] = A_QUEUED
+                heap_push(hkey, hid, ist, key, cid)
+                stalled_out[0] = a
+                ist[I_STALLED] = 1
                 return STALLED
-            continue
         # split along the widest coordinate: the first child in the parent's slot
         j = 0
         for b in range(1, d1):
@@ -377,23 +407,22 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         hi[cid, j] = mid
         lo[other, j] = mid
         face[other] = face[cid]
-        pidx[other] = pidx[cid]
-        ref[other] = ref[cid]
-        a = age[cid] + 1
-        age[cid] = a
-        age[other] = a
-        lineage = flag[cid] & 6
-        flag[cid] = lineage
-        flag[other] = lineage
+        anc[other] = a
+        depth = age[cid] + 1
+        age[cid] = depth
+        age[other] = depth
         f = face[cid]
         axis = f // 2
         sign = -1.0 if f % 2 == 1 else 1.0
+        point = anc_point[a] if a >= 0 else -1
         for child in (cid, other):
-            b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, pidx[child],
+            b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, point,
                                        axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj)
             evals += 1
             if key > b:
                 b = key
+            if a >= 0:
+                anc_spent[a] += 1
             if phi_c < fst[F_UPPER]:
                 fst[F_UPPER] = phi_c
             _keep(phi_c, centre, top_vals, top_dirs, ist)
@@ -405,22 +434,20 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 free[ist[I_FREE]] = child
                 ist[I_FREE] += 1
                 continue
-            narrow = 1.0 / cos_max - 1.0 <= max_loss
-            if narrow and not lineage & 4:
-                # narrow enough for a programme for the first time: one programme says whether they pay here
-                flag[child] |= 4
-                if allow_stall and phi_c - threshold >= entry * (threshold - b):
-                    # its centre far above the threshold, its bound below: a kink the cheap bounds miss
-                    flag[child] |= 1
-            if lineage & 2 and allow_stall and narrow and threshold - b > stall_child * (threshold - key):
-                # below a programme's cell, the cheap bound did not follow the programme's
-                flag[child] |= 1
-            if a >= d1:
-                # a full round of splits: did the gap to the threshold shrink enough?
-                gap_ref = threshold - ref[child]
-                if allow_stall and narrow and threshold - b > stall * gap_ref:
-                    flag[child] |= 1
-                ref[child] = b
+            if allow_stall and (a < 0 or (anc_state[a] == A_DONE and depth >= d1)) and 1.0 / cos_max - 1.0 <= max_loss:
+                # narrow enough for a programme (for the first time, or a round of splits below one):
+                # an ancestor, whose programme is solved once its cells cost as much
+                na = ist[I_ANC]
+                ist[I_ANC] = na + 1
+                for t in range(d1):
+                    anc_lo[na, t] = lo[child, t]
+                    anc_hi[na, t] = hi[child, t]
+                anc_face[na] = f
+                anc_spent[na] = 0
+                anc_bound[na] = b
+                anc_state[na] = A_OPEN
+                anc_point[na] = point
+                anc[child] = na
                 age[child] = 0
             heap_push(hkey, hid, ist, b, child)
         ist[I_EVALS] += 2

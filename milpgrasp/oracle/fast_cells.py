@@ -3,10 +3,11 @@
 :func:`_kernel_cells` is the part of :func:`.cells._cells` after its descents when the kernels are
 available: the cube faces' cells are split best first on the cheap bounds in compiled code
 (microseconds a cell), the upper end lowered by the exact ``phi`` at every cell centre; only the
-cells whose cheap bound stopped improving under splitting (a kink of ``phi`` the linear bounds
-follow slowly, the vase's torque about its axis) come back here for a cell programme (the cones'
-SOCP, the pyramids' LP, or the pyramids' exact closing by enumeration), whose bound and dual point
-go back with them into the compiled heap. When an effort limit stops the programmes, the compiled
+ancestors (cells narrow enough for a programme) below which the cheap cells already cost as much as
+a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
+come back here for a cell programme (the cones' SOCP, the pyramids' LP, or the pyramids' exact
+closing by enumeration), whose bound and dual point then hold for every cell below them. A
+programme's price in cheap cells is measured as the search goes. When an effort limit stops the programmes, the compiled
 loop alone refines the open cells for the rest of the limit (the anytime lower end). Every bound
 is certified, so the least bound over the open and pruned cells is a certified lower end.
 """
@@ -23,24 +24,17 @@ from .bounds import _corner_signs
 _KERNELS = "milpgrasp.oracle._cell_kernels"
 #: Cells bounded per call of the compiled loop (the deadline is looked at between calls).
 _CHUNK = 4096
-#: Stalled cells handed back per call.
-_STALLED = 32
-#: A cell stalls when a full round of ``dim - 1`` splits left its gap to the threshold above this
-#: fraction of the gap a round before (a smooth minimum's bounds close it about 4x a round, a
-#: kink's 2x).
-_STALL = 0.4
-#: Below a programme's cell, a child stalls when its cheap bound closed less than 10% of the gap.
-_STALL_CHILD = 0.9
-#: A cell that first becomes narrow enough for a programme gets one when its centre's ``phi`` is
-#: at least this many times as far above the threshold as its cheap bound is below (a kink there).
-_ENTRY = 3.0
-#: A programme that closed at least this fraction of its cell's gap to the threshold pays: the
-#: cell's descendants get programmes whenever their cheap bounds fall behind (_STALL_CHILD).
-_PAYS = 0.5
+#: A programme's time in cheap cells to start with (then measured as the search goes).
+_COST = 200.0
+#: The cheap cells an ancestor may spend before its programme, in programmes' worth (1 would be
+#: the classic rent-or-buy rule; less spends fewer cheap cells where programmes win, the kinks).
+_RENT = 0.5
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
 _CHEAP_PER_CELL = 200
+#: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
+ENABLED = True
 
 
 def _kernels():
@@ -49,16 +43,15 @@ def _kernels():
 
 def kernels_ready():
     """Whether the compiled cell loop can be called now (else the NumPy path of :mod:`.cells`)."""
-    return available(_KERNELS)
+    return ENABLED and available(_KERNELS)
 
 
 class _KernelCells:
-    """The open cells of a compiled search (arrays grown as needed) and its pool of points."""
+    """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
 
     def __init__(self, sets, cap=4096, count=1):
         k = _kernels()
         self.k = k
-        self.sets = sets
         dim = sets.dim
         self.dim = dim
         self.cone = bool(sets.cone)
@@ -74,30 +67,37 @@ class _KernelCells:
         self.lo = np.empty((cap, dim - 1))
         self.hi = np.empty((cap, dim - 1))
         self.face = np.empty(cap, dtype=np.int64)
-        self.ref = np.empty(cap)
+        self.anc = np.full(cap, -1, dtype=np.int64)
         self.age = np.zeros(cap, dtype=np.int64)
-        self.pidx = np.full(cap, -1, dtype=np.int64)
-        self.flag = np.zeros(cap, dtype=np.int8)
         self.hkey = np.empty(cap)
         self.hid = np.empty(cap, dtype=np.int64)
         self.free = np.empty(cap, dtype=np.int64)
-        self.ist = np.zeros(6, dtype=np.int64)
+        acap = 1024
+        self.anc_lo = np.empty((acap, dim - 1))
+        self.anc_hi = np.empty((acap, dim - 1))
+        self.anc_face = np.empty(acap, dtype=np.int64)
+        self.anc_spent = np.zeros(acap, dtype=np.int64)
+        self.anc_bound = np.empty(acap)
+        self.anc_state = np.zeros(acap, dtype=np.int64)
+        self.anc_point = np.full(acap, -1, dtype=np.int64)
+        self.ist = np.zeros(7, dtype=np.int64)
         self.fst = np.array([np.inf, np.inf])
         self.top_vals = np.full(max(1, count), np.inf)
         self.top_dirs = np.zeros((max(1, count), dim))
-        self.stalled = np.empty(_STALLED, dtype=np.int64)
-        self.stalled_key = np.empty(_STALLED)
+        self.stalled = np.empty(1, dtype=np.int64)
         self.pts = np.zeros((64, dim))
         self.n_pts = 0
+        self.cost = _COST
 
     def grow(self):
-        """Double the cells' capacity."""
-        cap = self.lo.shape[0]
-        for name in ("lo", "hi", "face", "ref", "age", "pidx", "flag", "hkey", "hid", "free"):
-            old = getattr(self, name)
-            new = np.empty((2 * cap,) + old.shape[1:], dtype=old.dtype)
-            new[:cap] = old
-            setattr(self, name, new)
+        """Double the capacity of the cells and of the ancestors."""
+        for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
+                      ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point")):
+            for name in names:
+                old = getattr(self, name)
+                new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
+                new[:old.shape[0]] = old
+                setattr(self, name, new)
 
     def add_point(self, point):
         """Store a point of ``K - x_c``; its index."""
@@ -107,38 +107,17 @@ class _KernelCells:
         self.n_pts += 1
         return self.n_pts - 1
 
-    def new_cell(self, face, lo, hi):
-        """A cell in a free slot (not yet on the heap); its id."""
+    def add_cell(self, face, lo, hi, bound):
+        """A new cell with no ancestor, on the heap with `bound`."""
         ist = self.ist
-        if ist[2] > 0:
-            cid = int(self.free[ist[2] - 1])
-            ist[2] -= 1
-        else:
-            if ist[1] == self.lo.shape[0]:
-                self.grow()
-            cid = int(ist[1])
-            ist[1] += 1
-        self.lo[cid], self.hi[cid], self.face[cid] = lo, hi, face
-        self.pidx[cid] = -1
-        self.age[cid] = 0
-        self.flag[cid] = 0
-        return cid
-
-    def push(self, cid, bound, point=-1, programmed=False):
-        """Put cell `cid` on the heap with `bound` (a new stall round starts from it; `programmed`:
-        bounded by a programme, its descendants stall as soon as their cheap bounds fall behind)."""
-        if self.ist[0] + 1 >= self.hkey.shape[0]:
+        if ist[1] == self.lo.shape[0] or ist[0] + 1 >= self.hkey.shape[0]:
             self.grow()
-        self.ref[cid] = bound
+        cid = int(ist[1])
+        ist[1] += 1
+        self.lo[cid], self.hi[cid], self.face[cid] = lo, hi, face
+        self.anc[cid] = -1
         self.age[cid] = 0
-        self.flag[cid] = (self.flag[cid] & 6) | (2 if programmed else 0)
-        if point >= 0:
-            self.pidx[cid] = point
-        self.k.heap_push(self.hkey, self.hid, self.ist, float(bound), int(cid))
-
-    def release(self, cid):
-        self.free[self.ist[2]] = cid
-        self.ist[2] += 1
+        self.k.heap_push(self.hkey, self.hid, self.ist, float(bound), cid)
 
     def bounds_of(self, axis, sign, lo, hi):
         """(bounds, phi at the centres, unit centres) of cells of one face (no parent)."""
@@ -154,13 +133,24 @@ class _KernelCells:
         lo_p, hi_p = self._pool()
         return int(self.k.search(
             self.cone, self.axs, self.tb, self.verts, self.center, self.qinf, self.signs, self.pts, lo_p, hi_p,
-            self.lo, self.hi, self.face, self.ref, self.age, self.pidx, self.flag, self.hkey, self.hid, self.free,
-            self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled, self.stalled_key,
-            float(tol_abs), float(tol_rel), int(max_evals), _STALL, _STALL_CHILD, float(max_loss), bool(allow_stall), float(_ENTRY),
+            self.lo, self.hi, self.face, self.anc, self.age, self.hkey, self.hid, self.free,
+            self.anc_lo, self.anc_hi, self.anc_face, self.anc_spent, self.anc_bound, self.anc_state, self.anc_point,
+            self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
+            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall), float(_RENT * self.cost),
             float(stop_below), int(want)))
 
     def open_lower(self):
-        return float(self.hkey[0]) if self.ist[0] else np.inf
+        """The least bound of the open cells (their ancestors' programmes counted; closed ones left out)."""
+        n = int(self.ist[0])
+        if not n:
+            return np.inf
+        ids = self.hid[:n]
+        keys = self.hkey[:n].copy()
+        a = self.anc[ids]
+        has = a >= 0
+        keys[has] = np.maximum(keys[has], self.anc_bound[a[has]])
+        keep = ~has | (self.anc_state[np.where(has, a, 0)] != self.k.A_CLOSED)
+        return float(keys[keep].min()) if keep.any() else np.inf
 
 
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
@@ -181,7 +171,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     pruned = np.inf
     point_bound = getattr(lp, "point_bound", False)
     # the dual points of the programmes already solved (the descents'): the first pool
-    for p in getattr(lp, "points", np.zeros((0, dim)))[-_POOL:]:
+    for p in getattr(lp, "points", None) if getattr(lp, "points", None) is not None else ():
         state.add_point(p)
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
@@ -192,21 +182,20 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             bounds.observe(centres[np.argsort(phis)[:count]])
             face = 2 * axis + (1 if sign < 0 else 0)
             for i in range(lo.shape[0]):
-                state.push(state.new_cell(face, lo[i], hi[i]), b[i])
-    # the directions the kernel found join the caller's best (their phi recomputed)
+                state.add_cell(face, lo[i], hi[i], b[i])
+
     def harvest():
+        # the directions the kernel found join the caller's best (their phi recomputed)
         held = int(state.ist[5])
         if held:
             bounds.observe(state.top_dirs[:held].copy())
         state.fst[0] = min(state.fst[0], bounds.true_best.value)
 
-    def threshold():
-        return bounds.threshold()
-
     state.fst[0] = bounds.true_best.value
     message = None
     cheap_budget = _CHEAP_PER_CELL * max_cells
     kernel_stop = stop_below
+    spent = [0.0, 0, 0.0, 0]  # seconds and cells of the compiled loop, seconds and count of programmes
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
@@ -219,54 +208,51 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                        else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
+        before, t0 = int(state.ist[3]), time.perf_counter()
         code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
                             stop_below=kernel_stop, want=want_more)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += int(state.ist[3]) - before
         harvest()
-        n_stalled = int(state.ist[4])
-        # the stalled cells: a programme each (or the exact closing of a pyramid's cell)
-        for s in range(n_stalled):
-            cid, key = int(state.stalled[s]), float(state.stalled_key[s])
-            out_of_effort = n_cells >= max_cells or (deadline is not None and time.perf_counter() > deadline)
-            if out_of_effort or key >= threshold():
-                if key >= threshold():
-                    pruned = min(pruned, key)
-                    state.release(cid)
-                else:
-                    state.push(cid, key)
-                continue
-            f = int(state.face[cid])
+        if code == k.STALLED:
+            # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
+            a = int(state.stalled[0])
+            f = int(state.anc_face[a])
             axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
-            lo, hi = state.lo[cid].copy(), state.hi[cid].copy()
+            lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
             over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
             cdirs = _corner_directions(axis, sign, corners, dim)
             n_cells += 1
             local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
+            t0 = time.perf_counter()
             if local is not None:
                 least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
-                if least is None:
-                    state.push(cid, key)
-                else:
+                if least is not None:
                     pruned = min(pruned, least)
-                    state.release(cid)
-                continue
-            value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
-            if value is not None and lp.last_point is not None and not point_bound:
-                value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
-            lb = key if value is None else max(value, key)
-            if y is not None and np.linalg.norm(y) > 0:
-                bounds.observe((y / np.linalg.norm(y))[None, :])
-                state.fst[0] = min(state.fst[0], bounds.true_best.value)
-            if lb < threshold():
-                point = state.add_point(lp.last_point) if value is not None and lp.last_point is not None else -1
-                pays = lb - key >= _PAYS * (threshold() - key)
-                state.push(cid, lb, point, programmed=pays)
+                    state.anc_state[a] = k.A_CLOSED
+                else:
+                    state.anc_state[a] = k.A_DONE
             else:
-                pruned = min(pruned, lb)
-                state.release(cid)
-        if code == k.DONE and state.ist[4] == 0 and (not state.ist[0] or state.hkey[0] >= threshold()):
+                value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+                if value is not None and lp.last_point is not None and not point_bound:
+                    value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
+                                                             centre)[0]))
+                if y is not None and np.linalg.norm(y) > 0:
+                    bounds.observe((y / np.linalg.norm(y))[None, :])
+                if value is not None:
+                    state.anc_bound[a] = max(float(state.anc_bound[a]), value)
+                    if lp.last_point is not None:
+                        state.anc_point[a] = state.add_point(lp.last_point)
+                state.anc_state[a] = k.A_DONE
+            spent[2] += time.perf_counter() - t0
+            spent[3] += 1
+            if spent[1] >= 1000 and spent[3] >= 4:
+                # a programme's time in cheap cells, as measured here (the price of the rule)
+                state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
+            state.fst[0] = min(state.fst[0], bounds.true_best.value)
+            continue
+        if code == k.DONE:
             break
-        if code == k.OUTSIDE:
-            continue  # the check at the top
         if code == k.STOPPED and not stopped():
             kernel_stop = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
         if code == k.FULL:
@@ -304,6 +290,6 @@ def warm():
             state = _KernelCells(sets, cap=64)
             lo, hi = -np.ones((1, 5)), np.ones((1, 5))
             b, _, _ = state.bounds_of(0, 1.0, lo, hi)
-            state.push(state.new_cell(0, lo[0], hi[0]), b[0])
+            state.add_cell(0, lo[0], hi[0], b[0])
             state.search(tol_abs=1e-9, tol_rel=1e-3, max_evals=4, allow_stall=True, max_loss=0.5, stop_below=-np.inf,
                          want=0)

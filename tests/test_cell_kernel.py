@@ -1,0 +1,165 @@
+"""The compiled cell loop of the pooled oracle searches (milpgrasp.oracle._cell_kernels, .fast_cells).
+
+Its cheap bounds against their NumPy statement, its certified lower ends against dense sampling on
+random small sets of every friction model (and a mesh that is not bundled), and its brackets
+against the NumPy path's and an independent conic evaluation (cvxpy + Clarabel) of the upper end.
+"""
+
+import numpy as np
+import pytest
+
+from milpgrasp import SelectionProblem, sample_contacts
+from milpgrasp.friction import Coulomb, PyramidFriction, SoftFinger
+from milpgrasp.oracle import fast_cells, set_true_quality
+from milpgrasp.oracle.bounds import _cheap_cell_bound
+from milpgrasp.oracle.sets import _make_sets
+
+MODELS = [Coulomb(0.4), SoftFinger(0.5, 0.2), PyramidFriction(0.5, 4), PyramidFriction(0.5, 8)]
+
+
+def _unit(x):
+    return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+
+def _random_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
+    rng = np.random.default_rng(seed)
+    m = 4 if isinstance(model, SoftFinger) else 3
+    bases = rng.normal(size=(k, dim, m))
+    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
+    return bases, center, _make_sets(bases, model, center, metric)
+
+
+@pytest.fixture
+def kernel_calls(monkeypatch):
+    """How many searches ran on the compiled loop (the real one, counted)."""
+    calls = []
+    real = fast_cells._kernel_cells
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fast_cells, "_kernel_cells", counted)
+    return calls
+
+
+def _method(model):
+    """Pyramids through the cell search (small sets would be enumerated or hulled otherwise)."""
+    return "cells" if isinstance(model, PyramidFriction) else None
+
+
+def _sampled_min(sets, rng, around, n=20_000):
+    """The least ``phi`` over uniform directions, a cloud round `around` and the cube grid's directions."""
+    from milpgrasp.sphere import sphere_directions
+
+    dim = sets.dim
+    dirs = np.vstack([_unit(rng.normal(size=(n, dim))), _unit(around + 0.02 * rng.normal(size=(n // 4, dim))),
+                      np.asarray(sphere_directions(3, dim))])
+    return float(sets.phi(dirs).min())
+
+
+def test_the_compiled_loop_is_the_default_when_its_kernels_are_there():
+    assert fast_cells.kernels_ready()  # (the tests compile in the caller: MILPGRASP_JIT=sync)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_compiled_cheap_bounds_equal_the_numpy_bounds(model, metric):
+    _, _, sets = _random_sets(model, metric, 7, k=4)
+    rng = np.random.default_rng(8)
+    state = fast_cells._KernelCells(sets)
+    points = sets.subgradients(_unit(rng.normal(size=(3, sets.dim))))  # points of K - x_c
+    for p in points:
+        state.add_point(p)
+    for axis, sign in ((0, 1.0), (3, -1.0), (5, 1.0)):
+        c = rng.uniform(-1.0, 1.0, size=(100, sets.dim - 1))
+        w = 10.0 ** rng.uniform(-3.0, 0.0, size=(100, 1))
+        lo, hi = np.clip(c - w, -1.0, 1.0), np.clip(c + w, -1.0, 1.0)
+        bounds, phis, centres = state.bounds_of(axis, sign, lo, hi)
+        expected = _cheap_cell_bound(sets, axis, sign, lo, hi, points)
+        np.testing.assert_allclose(bounds, expected, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(phis, sets.phi(centres), rtol=0.0, atol=1e-12)
+        # and each bound is below phi at the cell's directions
+        for i in range(0, 100, 25):
+            u = rng.uniform(lo[i], hi[i], size=(500, sets.dim - 1))
+            y = np.insert(u, axis, sign, axis=1)
+            assert sets.phi(_unit(y)).min() >= bounds[i] - 1e-12
+
+
+@pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_certified_lower_ends_never_pass_a_dense_sample(model, metric, kernel_calls):
+    bases, center, sets = _random_sets(model, metric, 11, k=3)
+    t = set_true_quality(bases, metric, center=center, friction=model, method=_method(model))
+    assert not t.limited, t.message
+    assert t.method == "cells" and kernel_calls
+    rng = np.random.default_rng(12)
+    assert _sampled_min(sets, rng, t.directions[0]) >= t.lower - 1e-12
+    assert t.upper - t.lower <= (1e-3 if sets.cone else 1e-9) * max(1.0, abs(t.upper))
+
+
+@pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])
+def test_brackets_meet_the_numpy_path_on_a_mesh_not_bundled(model, kernel_calls):
+    """A torus from trimesh (not one of the bundled meshes), k = 5: the compiled loop against the NumPy path."""
+    import trimesh
+
+    from milpgrasp.objects.meshes import mesh_object
+
+    mesh = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=24, minor_sections=12)
+    obj = mesh_object(mesh.vertices, mesh.faces, name="torus")
+    contacts = sample_contacts(obj, 30, rng=3)
+    geo = SelectionProblem.from_contacts(contacts, 5, friction=model).geometry
+    rng = np.random.default_rng(4)
+    for metric in ("qinf", "q1"):
+        sel = np.sort(rng.choice(30, 5, replace=False))
+        args = (geo.bases[sel], metric)
+        kw = dict(center=geo.center, friction=model, method=_method(model), time_limit=20.0)
+        new = set_true_quality(*args, **kw)
+        fast_cells.ENABLED = False
+        try:
+            old = set_true_quality(*args, **kw)
+        finally:
+            fast_cells.ENABLED = True
+        assert max(new.lower, old.lower) <= min(new.upper, old.upper) + 1e-9 * max(1.0, abs(new.upper))
+        assert not new.limited, new.message
+        sets = _make_sets(geo.bases[sel], model, geo.center, metric)
+        assert _sampled_min(sets, np.random.default_rng(5), new.directions[0]) >= new.lower - 1e-12
+    assert kernel_calls
+
+
+@pytest.mark.parametrize("model", [Coulomb(0.5), SoftFinger(0.5, 0.2)], ids=["coulomb", "soft"])
+def test_the_upper_end_is_the_conic_support_at_the_direction_found(model):
+    """The upper end is ``phi`` at the direction found: each contact's support there by cvxpy + Clarabel."""
+    import cvxpy as cp
+
+    bases, center, sets = _random_sets(model, "qinf", 21, k=3)
+    t = set_true_quality(bases, "qinf", center=center, friction=model)
+    y = t.directions[0]
+    total = 0.0
+    for i in range(bases.shape[0]):
+        x = cp.Variable(sets.dim)
+        lam = cp.Variable()
+        w = cp.Variable(sets.tb.shape[2])
+        # W_i = {lam axis_i + tb_i w : |w| <= lam <= 1}
+        prob = cp.Problem(cp.Maximize(y @ x), [x == lam * sets.axis[i] + sets.tb[i] @ w, cp.norm(w) <= lam,
+                                               lam <= 1.0])
+        prob.solve(solver=cp.CLARABEL)
+        total += max(prob.value, 0.0)
+    assert total - y @ center == pytest.approx(t.upper, abs=1e-6)
+    # and the bracket holds the NumPy path's
+    fast_cells.ENABLED = False
+    try:
+        old = set_true_quality(bases, "qinf", center=center, friction=model)
+    finally:
+        fast_cells.ENABLED = True
+    assert max(t.lower, old.lower) <= min(t.upper, old.upper) + 1e-12
+
+
+def test_an_effort_limit_leaves_a_certified_lower_end(kernel_calls):
+    bases, center, sets = _random_sets(Coulomb(0.5), "qinf", 31, k=4)
+    t = set_true_quality(bases, "qinf", center=center, friction=Coulomb(0.5), max_cells=1, warn=False)
+    if t.method == "projection":
+        pytest.skip("the centre is outside this set")
+    assert t.limited and "effort limit" in t.message and kernel_calls
+    assert np.isfinite(t.lower) and t.lower <= t.upper
+    assert _sampled_min(sets, np.random.default_rng(32), t.directions[0]) >= t.lower - 1e-12
