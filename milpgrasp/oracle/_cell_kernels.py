@@ -16,11 +16,13 @@ centre (and whatever the caller found).
 Where the cheap bounds are slow (a kink of ``phi`` they follow only linearly: the vase's torque
 about its axis), a cell programme does better; which cells, is decided as renting against buying
 is: a cell narrow enough for a programme becomes an *ancestor* (so does, below a programmed
-ancestor, a cell a round of ``dim - 1`` splits further down), and the cheap cells spent below it
+ancestor, a cell `nest` splits further down), and the cheap cells spent below it
 are counted; once they cost as much as a programme (`cost`, in cheap cells, measured by the
 caller) and its cells are still open, the search hands the ancestor back for its programme
 (:data:`STALLED`) and every cell below it takes the programme's bound (lazily, when popped) and
-its dual point as a cheap bound. So no region costs more than twice what the better of the two
+its dual point as a cheap bound. The caller sets `cost` from a programme's measured time in
+cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[I_BOUGHT]``):
+where nearly every ancestor ends up bought, little is spent renting. So no region costs more than twice what the better of the two
 ways would have, and easy regions go at microseconds a cell. Every bound is a certified lower
 bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
@@ -40,6 +42,9 @@ DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
 #: ``ist`` slots: heap size, slots used, free slots, cells bounded (total), ancestors handed back, kept,
 #: ancestors.
 I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT, I_ANC = 0, 1, 2, 3, 4, 5, 6
+#: ``ist`` slots: ancestors whose cells the cheap bounds all pruned before their programme was due
+#: (renting won), ancestors queued for their programme (buying did).
+I_WON, I_BOUGHT = 7, 8
 #: States of an ancestor: its cells split on cheap bounds; queued for its programme; programmed
 #: (its bound and dual point hold for every cell below it); closed (no cell below it matters).
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
@@ -324,11 +329,23 @@ def _keep(value, centre, top_vals, top_dirs, ist):
 
 
 @njit(cache=True)
+def _drop(a, anc_live, anc_state, ist):
+    """One cell fewer below ancestor `a` (-1: none); the ancestor's cells all gone before its
+    programme was due counts as a win of the cheap bounds."""
+    if a < 0:
+        return
+    anc_live[a] -= 1
+    if anc_live[a] == 0 and anc_state[a] == A_OPEN:
+        anc_state[a] = A_DONE
+        ist[I_WON] += 1
+
+
+@njit(cache=True)
 def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            lo, hi, face, anc, age, hkey, hid, free,
-           anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point,
+           anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
-           tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, stop_below, want):
+           tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -371,6 +388,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
             if state == A_CLOSED:
                 free[ist[I_FREE]] = cid
                 ist[I_FREE] += 1
+                _drop(a, anc_live, anc_state, ist)
                 continue
             if anc_bound[a] > key:  # its ancestor's programme raised it (lazily)
                 key = anc_bound[a]
@@ -379,12 +397,14 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                         fst[F_PRUNED] = key
                     free[ist[I_FREE]] = cid
                     ist[I_FREE] += 1
+                    _drop(a, anc_live, anc_state, ist)
                 else:
                     heap_push(hkey, hid, ist, key, cid)
                 continue
             if state == A_OPEN and allow_stall and anc_spent[a] >= cost:
                 # the cheap bounds spent a programme's worth of cells below this ancestor: its programme now
                 anc_state[a] = A_QUEUED
+                ist[I_BOUGHT] += 1
                 heap_push(hkey, hid, ist, key, cid)
                 stalled_out[0] = a
                 ist[I_STALLED] = 1
@@ -408,6 +428,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         lo[other, j] = mid
         face[other] = face[cid]
         anc[other] = a
+        if a >= 0:
+            anc_live[a] += 1
         depth = age[cid] + 1
         age[cid] = depth
         age[other] = depth
@@ -433,8 +455,9 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     fst[F_PRUNED] = b
                 free[ist[I_FREE]] = child
                 ist[I_FREE] += 1
+                _drop(a, anc_live, anc_state, ist)
                 continue
-            if allow_stall and (a < 0 or (anc_state[a] == A_DONE and depth >= d1)) and 1.0 / cos_max - 1.0 <= max_loss:
+            if allow_stall and (a < 0 or (anc_state[a] == A_DONE and depth >= nest)) and 1.0 / cos_max - 1.0 <= max_loss:
                 # narrow enough for a programme (for the first time, or a round of splits below one):
                 # an ancestor, whose programme is solved once its cells cost as much
                 na = ist[I_ANC]
@@ -448,6 +471,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 anc_state[na] = A_OPEN
                 anc_point[na] = point
                 anc[child] = na
+                anc_live[na] = 1
+                _drop(a, anc_live, anc_state, ist)
                 age[child] = 0
             heap_push(hkey, hid, ist, b, child)
         ist[I_EVALS] += 2

@@ -26,9 +26,15 @@ _KERNELS = "milpgrasp.oracle._cell_kernels"
 _CHUNK = 4096
 #: A programme's time in cheap cells to start with (then measured as the search goes).
 _COST = 200.0
-#: The cheap cells an ancestor may spend before its programme, in programmes' worth (1 would be
-#: the classic rent-or-buy rule; less spends fewer cheap cells where programmes win, the kinks).
-_RENT = 0.5
+#: The cheap cells an ancestor may spend before its programme, in programmes' worth, at most (the
+#: classic rent-or-buy rule; :meth:`_KernelCells.rent` lowers it where programmes keep winning).
+_RENT = 1.0
+#: Below a programmed ancestor, the cells this many splits down become ancestors of their own (each
+#: child the cheap bounds leave open gets its own rent, then its programme, as the NumPy path gives
+#: every such child a programme).
+_NEST = 1
+#: Whether the rent follows how often renting won (:meth:`_KernelCells.rent`).
+_ADAPT = True
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
@@ -80,7 +86,8 @@ class _KernelCells:
         self.anc_bound = np.empty(acap)
         self.anc_state = np.zeros(acap, dtype=np.int64)
         self.anc_point = np.full(acap, -1, dtype=np.int64)
-        self.ist = np.zeros(7, dtype=np.int64)
+        self.anc_live = np.zeros(acap, dtype=np.int64)
+        self.ist = np.zeros(9, dtype=np.int64)
         self.fst = np.array([np.inf, np.inf])
         self.top_vals = np.full(max(1, count), np.inf)
         self.top_dirs = np.zeros((max(1, count), dim))
@@ -92,7 +99,8 @@ class _KernelCells:
     def grow(self):
         """Double the capacity of the cells and of the ancestors."""
         for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
-                      ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point")):
+                      ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point",
+                       "anc_live")):
             for name in names:
                 old = getattr(self, name)
                 new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
@@ -135,9 +143,18 @@ class _KernelCells:
             self.cone, self.axs, self.tb, self.verts, self.center, self.qinf, self.signs, self.pts, lo_p, hi_p,
             self.lo, self.hi, self.face, self.anc, self.age, self.hkey, self.hid, self.free,
             self.anc_lo, self.anc_hi, self.anc_face, self.anc_spent, self.anc_bound, self.anc_state, self.anc_point,
-            self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
-            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall), float(_RENT * self.cost),
+            self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
+            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall), float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want)))
+
+    def rent(self):
+        """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
+        :data:`_RENT`, less as the ancestors bought outnumber those the cheap bounds pruned alone
+        (Laplace's estimate of the chance that renting wins, floored at a tenth of it)."""
+        if not _ADAPT:
+            return _RENT
+        won, bought = int(self.ist[7]), int(self.ist[8])
+        return _RENT * max((won + 1.0) / (won + bought + 2.0), 0.1)
 
     def open_lower(self):
         """The least bound of the open cells (their ancestors' programmes counted; closed ones left out)."""
