@@ -60,6 +60,7 @@ def _sampled_min(sets, rng, around, n=20_000):
 
 def test_the_compiled_loop_is_the_default_when_its_kernels_are_there():
     assert fast_cells.kernels_ready()  # (the tests compile in the caller: MILPGRASP_JIT=sync)
+    fast_cells.warm()  # loaded in this process: searches with short limits take it too
 
 
 @pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])

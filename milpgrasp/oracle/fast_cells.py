@@ -47,9 +47,18 @@ def _kernels():
     return import_deferred(_KERNELS)
 
 
-def kernels_ready():
-    """Whether the compiled cell loop can be called now (else the NumPy path of :mod:`.cells`)."""
-    return ENABLED and available(_KERNELS)
+#: Seconds the first search of a process takes to load the compiled loop from the cache (about 1 s):
+#: a search with less time than this left takes the NumPy path until one with more has loaded it.
+_LOAD_SECONDS = 2.0
+_loaded = [False]
+
+
+def kernels_ready(deadline=None):
+    """Whether the compiled cell loop can be called now (else the NumPy path of :mod:`.cells`):
+    its kernels compiled, and loaded in this process or time enough before `deadline` to load them."""
+    if not (ENABLED and available(_KERNELS)):
+        return False
+    return _loaded[0] or deadline is None or deadline - time.perf_counter() >= _LOAD_SECONDS
 
 
 class _KernelCells:
@@ -146,6 +155,23 @@ class _KernelCells:
             self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall), float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want)))
+
+    def pop(self):
+        """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
+        :meth:`release` it), or None when its ancestor was closed (the cell is gone)."""
+        key, cid = self.k._heap_pop(self.hkey, self.hid, self.ist)
+        a = int(self.anc[cid])
+        if a >= 0:
+            if self.anc_state[a] == self.k.A_CLOSED:
+                self.release(cid)
+                return None
+            key = max(float(key), float(self.anc_bound[a]))
+        return float(key), int(cid)
+
+    def release(self, cid):
+        """Free the slot of cell `cid` (off the heap)."""
+        self.free[self.ist[2]] = cid
+        self.ist[2] += 1
 
     def rent(self):
         """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
@@ -277,10 +303,13 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     if message == STOPPED:
         return -np.inf, n_cells, STOPPED
     if message is not None and state.ist[0]:
-        # stopped by a limit: the compiled loop alone raises the open cells' bounds for the rest of it
+        # stopped by a limit: for half the rest of it the compiled loop alone raises the open
+        # cells' bounds, then the programmes of the lowest open cells (wide cells, or kinks, whose
+        # cheap bounds say little), as the NumPy path's finish does
         now = time.perf_counter()
         until = now + 0.01 if final is None else max(final, now + 0.005)
-        while state.ist[0] and time.perf_counter() < until:
+        cheap_until = now + 0.5 * (until - now)
+        while state.ist[0] and time.perf_counter() < cheap_until:
             code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=False,
                                 max_loss=max_loss, stop_below=-np.inf, want=0)
             harvest()
@@ -288,6 +317,35 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.grow()
             elif code != k.CHUNK:
                 break
+        while state.ist[0] and time.perf_counter() < until:
+            popped = state.pop()
+            if popped is None:
+                continue
+            key, cid = popped
+            f = int(state.face[cid])
+            axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+            lo, hi = state.lo[cid].copy(), state.hi[cid].copy()
+            state.release(cid)
+            if key >= bounds.threshold():
+                pruned = min(pruned, key)
+                break  # the lowest open cell is high enough: every open cell is
+            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
+            if y is not None and np.linalg.norm(y) > 0:
+                bounds.observe((y / np.linalg.norm(y))[None, :])
+            if value is not None and value >= bounds.threshold():
+                pruned = min(pruned, max(value, key))
+            elif value is not None and value > key:
+                state.add_cell(f, lo, hi, value)
+            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
+                j = int(np.argmax(hi - lo))
+                mid = 0.5 * (lo[j] + hi[j])
+                hi1, lo2 = hi.copy(), lo.copy()
+                hi1[j] = mid
+                lo2[j] = mid
+                state.add_cell(f, lo, hi1, key)
+                state.add_cell(f, lo2, hi, key)
+    _loaded[0] = True
     pruned = min(pruned, float(state.fst[1]))
     lower = min(bounds.true_best.value, pruned, state.open_lower())
     return lower, n_cells, message
@@ -310,3 +368,5 @@ def warm():
             state.add_cell(0, lo[0], hi[0], b[0])
             state.search(tol_abs=1e-9, tol_rel=1e-3, max_evals=4, allow_stall=True, max_loss=0.5, stop_below=-np.inf,
                          want=0)
+            state.pop()
+    _loaded[0] = True
