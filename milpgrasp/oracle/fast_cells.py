@@ -158,7 +158,8 @@ class _KernelCells:
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
-        :meth:`release` it), or None when its ancestor was closed (the cell is gone)."""
+        :meth:`release` it), or None when its ancestor was closed (the cell is gone). The heap must
+        not be empty."""
         key, cid = self.k._heap_pop(self.hkey, self.hid, self.ist)
         a = int(self.anc[cid])
         if a >= 0:
@@ -368,5 +369,6 @@ def warm():
             state.add_cell(0, lo[0], hi[0], b[0])
             state.search(tol_abs=1e-9, tol_rel=1e-3, max_evals=4, allow_stall=True, max_loss=0.5, stop_below=-np.inf,
                          want=0)
-            state.pop()
+            if state.ist[0]:
+                state.pop()
     _loaded[0] = True
