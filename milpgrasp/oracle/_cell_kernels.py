@@ -53,15 +53,21 @@ F_UPPER, F_PRUNED = 0, 1
 
 
 @njit(cache=True)
-def _floor(point, ucorn, cos_max, nc, dim):
-    """``min point . y`` over the unit directions of a cell, from below (:func:`.bounds._floor_over_cell`)."""
-    m = np.inf
+def _floor(point, ucorn, cos_max, acc):
+    """``min point . y`` over the unit directions of a cell, from below (:func:`.bounds._floor_over_cell`);
+    `ucorn` (dim, c) the unit corner rays by coordinate (the corners inner: the loops vectorise),
+    `acc` (c,) scratch."""
+    dim, nc = ucorn.shape
+    p0 = point[0]
     for j in range(nc):
-        s = 0.0
-        for d in range(dim):
-            s += point[d] * ucorn[j, d]
-        if s < m:
-            m = s
+        acc[j] = p0 * ucorn[0, j]
+    for d in range(1, dim):
+        pd = point[d]
+        for j in range(nc):
+            acc[j] += pd * ucorn[d, j]
+    m = acc[0]
+    for j in range(1, nc):
+        m = min(m, acc[j])
     if m >= 0.0:
         return m
     if cos_max > 0.0:
@@ -94,17 +100,17 @@ def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
         b = 0
         for d in range(dim):
             if d == axis:
-                ucorn[j, d] = sign
+                ucorn[d, j] = sign
             else:
                 u = 0.5 * (lo[b] + hi[b]) + 0.5 * (hi[b] - lo[b]) * signs[j, b]
-                ucorn[j, d] = u
+                ucorn[d, j] = u
                 s2 += u * u
                 b += 1
         inv = 1.0 / np.sqrt(s2)
         c = 0.0
         for d in range(dim):
-            ucorn[j, d] *= inv
-            c += ucorn[j, d] * centre[d]
+            ucorn[d, j] *= inv
+            c += ucorn[d, j] * centre[d]
         if c < cos_max:
             cos_max = c
     return cos_max
@@ -159,7 +165,7 @@ def _contacts(cone, axs, tb, verts, centre, g, val, proj):
 
 @njit(cache=True)
 def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_point, axis, sign, lo, hi,
-           centre, ucorn, g, val, work, proj):
+           centre, ucorn, g, val, work, proj, acc):
     """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`)."""
     dim = centre.shape[0]
     nc = signs.shape[0]
@@ -189,25 +195,25 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
             work[d] = s - center[d]
         else:
             work[d] = g[top, d] - center[d]
-    bound = _floor(work, ucorn, cos_max, nc, dim)
+    bound = _floor(work, ucorn, cos_max, acc)
     for p in range(pool_lo, pool_hi):
-        b = _floor(pts[p], ucorn, cos_max, nc, dim)
+        b = _floor(pts[p], ucorn, cos_max, acc)
         if b > bound:
             bound = b
     if parent_point >= 0:
-        b = _floor(pts[parent_point], ucorn, cos_max, nc, dim)
+        b = _floor(pts[parent_point], ucorn, cos_max, acc)
         if b > bound:
             bound = b
     # per contact: b_i = max(0, floor(g_i)); the contacts positive at every corner pooled
     for d in range(dim):
         work[d] = -center[d]
-    xterm = _floor(work, ucorn, cos_max, nc, dim)
+    xterm = _floor(work, ucorn, cos_max, acc)
     sep = 0.0
     for d in range(dim):
         work[d] = -center[d]
     any_together = False
     for i in range(k):
-        f = _floor(g[i], ucorn, cos_max, nc, dim)
+        f = _floor(g[i], ucorn, cos_max, acc)
         b = f if f > 0.0 else 0.0
         if qinf:
             sep += b
@@ -219,7 +225,7 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
             sep = b
     contact = sep + xterm
     if qinf:
-        grouped = _floor(work, ucorn, cos_max, nc, dim) if any_together else xterm
+        grouped = _floor(work, ucorn, cos_max, acc) if any_together else xterm
         if grouped > contact:
             contact = grouped
     if contact > bound:
@@ -238,14 +244,15 @@ def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi
     out = np.empty(n)
     phis = np.empty(n)
     centres = np.empty((n, dim))
-    ucorn = np.empty((nc, dim))
+    ucorn = np.empty((dim, nc))
+    acc = np.empty(nc)
     g = np.empty((k, dim))
     val = np.empty(k)
     work = np.empty(dim)
     proj = np.empty(tb.shape[2] if cone else 1)
     for r in range(n):
         b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
-                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj)
+                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc)
         out[r] = b
         phis[r] = phi_c
     return out, phis, centres
@@ -359,7 +366,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     cap = lo.shape[0]
     anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
-    ucorn = np.empty((nc, dim))
+    ucorn = np.empty((dim, nc))
+    acc = np.empty(nc)
     g = np.empty((k, dim))
     val = np.empty(k)
     work = np.empty(dim)
@@ -439,7 +447,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         point = anc_point[a] if a >= 0 else -1
         for child in (cid, other):
             b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, point,
-                                       axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj)
+                                       axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj, acc)
             evals += 1
             if key > b:
                 b = key
