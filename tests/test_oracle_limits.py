@@ -103,9 +103,10 @@ def _cone_case(seed=4, k=4):
 def test_a_time_limit_holds_and_leaves_a_certified_lower_end():
     rng, bases, center = _cone_case()
     with pytest.warns(OracleLimitWarning, match=r"effort limit reached \(time limit\)"):
-        t = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.05)
+        # (0.01 s: the compiled cell loop brackets this set in about 0.05 s)
+        t = set_true_quality(bases, "qinf", friction=Coulomb(0.5), center=center, time_limit=0.01)
     assert t.limited and not t.exact and "effort limit reached (time limit)" in t.message
-    assert t.wall_time <= 0.05 * 1.1 + 0.5  # generous: a shared machine
+    assert t.wall_time <= 0.01 * 1.1 + 0.5  # generous: a shared machine
     assert np.isfinite(t.lower) and t.lower <= t.upper
     assert t.quality == max(t.lower, 0.0) == float(t) and t.quality_upper == max(t.upper, 0.0)
     # certified: never above a dense-sampled upper bound of the true minimum

@@ -14,6 +14,7 @@ is certified, so the least bound over the open and pruned cells is a certified l
 
 import itertools
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from .bounds import _corner_signs
 
 _KERNELS = "milpgrasp.oracle._cell_kernels"
 #: Cells bounded per call of the compiled loop (the deadline is looked at between calls).
-_CHUNK = 4096
+_CHUNK = 1024
 #: A programme's time in cheap cells to start with (then measured as the search goes).
 _COST = 200.0
 #: The cheap cells an ancestor may spend before its programme, in programmes' worth, at most (the
@@ -35,6 +36,12 @@ _RENT = 1.0
 _NEST = 1
 #: Whether the rent follows how often renting won (:meth:`_KernelCells.rent`).
 _ADAPT = True
+#: After this many ancestors bought, a polytope search where renting won for under this fraction
+#: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
+#: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
+#: as soon as they are small, and not for cones).
+_HANDOVER_AFTER = 64
+_HANDOVER_WON = 0.1
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
@@ -174,6 +181,21 @@ class _KernelCells:
         self.free[self.ist[2]] = cid
         self.ist[2] += 1
 
+    def open_cells(self):
+        """The open cells as ``(bound, axis, sign, lo, hi)`` (their ancestors' bounds counted, the
+        closed ones left out)."""
+        out = []
+        n = int(self.ist[0])
+        for key, cid in zip(self.hkey[:n].tolist(), self.hid[:n].tolist()):
+            a = int(self.anc[cid])
+            if a >= 0:
+                if self.anc_state[a] == self.k.A_CLOSED:
+                    continue
+                key = max(key, float(self.anc_bound[a]))
+            f = int(self.face[cid])
+            out.append((key, f // 2, -1.0 if f % 2 else 1.0, self.lo[cid].copy(), self.hi[cid].copy()))
+        return out
+
     def rent(self):
         """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
         :data:`_RENT`, less as the ancestors bought outnumber those the cheap bounds pruned alone
@@ -197,14 +219,25 @@ class _KernelCells:
         return float(keys[keep].min()) if keep.any() else np.inf
 
 
+@dataclass
+class _Handover:
+    """What :func:`_kernel_cells` leaves to the NumPy path's loop: the open cells ``(bound, axis,
+    sign, lo, hi)``, the least bound of a pruned cell, and the programmes solved so far."""
+
+    cells: list
+    pruned: float
+    n_cells: int
+
+
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
-                  stop_below, want, n0):
+                  stop_below, want, n0, handover=True):
     """The pooled cell search on the compiled loop (see the module docstring).
 
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
-    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit).
+    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or (with
+    `handover`) a :class:`_Handover` once programmes win nearly everywhere (:data:`_HANDOVER_WON`).
     """
     from .cells import _LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum
 
@@ -294,6 +327,12 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 # a programme's time in cheap cells, as measured here (the price of the rule)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
+            won, bought = int(state.ist[7]), int(state.ist[8])
+            if handover and not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
+                # programmes win nearly everywhere (kinks all over): the compiled loop is only
+                # overhead here; the NumPy path's loop, a programme for every open cell, goes on
+                _loaded[0] = True
+                return _Handover(state.open_cells(), min(pruned, float(state.fst[1])), n_cells)
             continue
         if code == k.DONE:
             break
