@@ -60,12 +60,30 @@ _LOAD_SECONDS = 2.0
 _loaded = [False]
 
 
+_loader = []
+
+
 def kernels_ready(deadline=None):
     """Whether the compiled cell loop can be called now (else the NumPy path of :mod:`.cells`):
-    its kernels compiled, and loaded in this process or time enough before `deadline` to load them."""
+    its kernels compiled, and loaded in this process or time enough before `deadline` to load them
+    (else a thread loads them, once, and the NumPy path serves meanwhile)."""
     if not (ENABLED and available(_KERNELS)):
         return False
-    return _loaded[0] or deadline is None or deadline - time.perf_counter() >= _LOAD_SECONDS
+    if _loaded[0] or deadline is None or deadline - time.perf_counter() >= _LOAD_SECONDS:
+        return True
+    if not _loader:
+        import threading
+
+        _loader.append(threading.Thread(target=_load_quietly, name="milpgrasp-cell-kernels", daemon=True))
+        _loader[0].start()
+    return False
+
+
+def _load_quietly():
+    try:
+        warm()
+    except Exception:  # (the NumPy path goes on serving; a search with time enough loads them itself)
+        pass
 
 
 class _KernelCells:
