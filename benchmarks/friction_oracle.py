@@ -86,7 +86,8 @@ def measure(models, ks, metric, baseline_model):
                         base.append(dict(friction=label, k=k, kind=kind, model=model, new=t.wall_time, old=old.wall_time,
                                          new_width=rec["width"], old_width=old.width if old.upper > 0 else 0.0,
                                          limited=old.limited, numpy=True,
-                                         agree=max(t.lower, old.lower) <= min(t.upper, old.upper) + 1e-9 * max(1.0, abs(t.upper))))
+                                         agree=max(t.lower, old.lower)
+                                         <= min(t.upper, old.upper) + 1e-9 * max(1.0, abs(t.upper))))
                         print(f"    NumPy path (baseline): {old.wall_time:7.3f} s width {base[-1]['old_width']:.2e}"
                               f"{' LIMIT' if old.limited else ''}", flush=True)
                     print(f"{model:9s} {label:12s} k={k} {kind:8s} {t.wall_time:7.3f} s  {t.method:10s} "

@@ -22,8 +22,9 @@ caller) and its cells are still open, the search hands the ancestor back for its
 (:data:`STALLED`) and every cell below it takes the programme's bound (lazily, when popped) and
 its dual point as a cheap bound. The caller sets `cost` from a programme's measured time in
 cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[I_BOUGHT]``):
-where nearly every ancestor ends up bought, little is spent renting. So no region costs more than twice what the better of the two
-ways would have, and easy regions go at microseconds a cell. Every bound is a certified lower
+where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
+costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
+and easy regions go at microseconds a cell. Every bound is a certified lower
 bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
@@ -465,7 +466,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 ist[I_FREE] += 1
                 _drop(a, anc_live, anc_state, ist)
                 continue
-            if allow_stall and (a < 0 or (anc_state[a] == A_DONE and depth >= nest)) and 1.0 / cos_max - 1.0 <= max_loss:
+            nested = a < 0 or (anc_state[a] == A_DONE and depth >= nest)
+            if allow_stall and nested and 1.0 / cos_max - 1.0 <= max_loss:
                 # narrow enough for a programme (for the first time, or a round of splits below one):
                 # an ancestor, whose programme is solved once its cells cost as much
                 na = ist[I_ANC]

@@ -178,7 +178,8 @@ class _KernelCells:
             self.lo, self.hi, self.face, self.anc, self.age, self.hkey, self.hid, self.free,
             self.anc_lo, self.anc_hi, self.anc_face, self.anc_spent, self.anc_bound, self.anc_state, self.anc_point,
             self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
-            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall), float(self.rent() * self.cost), int(_NEST),
+            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
+            float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want)))
 
     def pop(self):
@@ -248,14 +249,14 @@ class _Handover:
 
 
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
-                  stop_below, want, n0, handover=True):
+                  stop_below, want, n0):
     """The pooled cell search on the compiled loop (see the module docstring).
 
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
-    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or (with
-    `handover`) a :class:`_Handover` once programmes win nearly everywhere (:data:`_HANDOVER_WON`).
+    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or a
+    :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
     """
     from .cells import _LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum
 
@@ -346,7 +347,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
             won, bought = int(state.ist[7]), int(state.ist[8])
-            if handover and not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
+            if not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
                 # programmes win nearly everywhere (kinks all over): the compiled loop is only
                 # overhead here; the NumPy path's loop, a programme for every open cell, goes on
                 _loaded[0] = True
