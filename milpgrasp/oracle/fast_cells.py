@@ -7,9 +7,12 @@ ancestors (cells narrow enough for a programme) below which the cheap cells alre
 a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
 come back here for a cell programme (the cones' SOCP, the pyramids' LP, or the pyramids' exact
 closing by enumeration), whose bound and dual point then hold for every cell below them. A
-programme's price in cheap cells is measured as the search goes. When an effort limit stops the programmes, the compiled
-loop alone refines the open cells for the rest of the limit (the anytime lower end). Every bound
-is certified, so the least bound over the open and pruned cells is a certified lower end.
+programme's price in cheap cells is measured as the search goes. A polytope search in which
+programmes win nearly everywhere (kinks all over: the vase's pyramids) hands its open cells to
+the NumPy path's loop, which bounds each by its programme or closes it by enumeration. When an
+effort limit stops the programmes, the compiled loop alone refines the open cells for half the
+rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
+bound is certified, so the least bound over the open and pruned cells is a certified lower end.
 """
 
 import itertools
