@@ -43,7 +43,7 @@ _ADAPT = True
 #: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
 #: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
 #: as soon as they are small, and not for cones).
-_HANDOVER_AFTER = 16
+_HANDOVER_AFTER = 4
 _HANDOVER_WON = 0.1
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
