@@ -1,0 +1,435 @@
+"""The pooled cell searches (cones, soft fingers, pyramids) on the compiled cell loop of :mod:`._cell_kernels`.
+
+:func:`_kernel_cells` is the part of :func:`.cells._cells` after its descents when the kernels are
+available: the cube faces' cells are split best first on the cheap bounds in compiled code
+(microseconds a cell), the upper end lowered by the exact ``phi`` at every cell centre; only the
+ancestors (cells narrow enough for a programme) below which the cheap cells already cost as much as
+a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
+come back here for a cell programme (the cones' SOCP, the pyramids' LP, or the pyramids' exact
+closing by enumeration), whose bound and dual point then hold for every cell below them. A
+programme's price in cheap cells is measured as the search goes. A polytope search in which
+programmes win nearly everywhere (kinks all over: the vase's pyramids) hands its open cells to
+the NumPy path's loop, which bounds each by its programme or closes it by enumeration. When an
+effort limit stops the programmes, the compiled loop alone refines the open cells for half the
+rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
+bound is certified, so the least bound over the open and pruned cells is a certified lower end.
+"""
+
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._interrupt import import_deferred
+from .._jit import available
+from .bounds import _corner_signs
+
+_KERNELS = "milpgrasp.oracle._cell_kernels"
+#: Cells bounded per call of the compiled loop (the deadline is looked at between calls).
+_CHUNK = 1024
+#: A programme's time in cheap cells to start with (then measured as the search goes).
+_COST = 200.0
+#: The cheap cells an ancestor may spend before its programme, in programmes' worth, at most (the
+#: classic rent-or-buy rule; :meth:`_KernelCells.rent` lowers it where programmes keep winning).
+_RENT = 1.0
+#: Below a programmed ancestor, the cells this many splits down become ancestors of their own (each
+#: child the cheap bounds leave open gets its own rent, then its programme, as the NumPy path gives
+#: every such child a programme).
+_NEST = 1
+#: Whether the rent follows how often renting won (:meth:`_KernelCells.rent`).
+_ADAPT = True
+#: After this many ancestors bought, a polytope search where renting won for under this fraction
+#: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
+#: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
+#: as soon as they are small, and not for cones).
+_HANDOVER_AFTER = 4
+_HANDOVER_WON = 0.1
+#: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
+_POOL = 8
+#: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
+_CHEAP_PER_CELL = 200
+#: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
+ENABLED = True
+
+
+def _kernels():
+    return import_deferred(_KERNELS)
+
+
+#: Seconds the first search of a process takes to load the compiled loop from the cache (about 1 s):
+#: a search with less time than this left takes the NumPy path until one with more has loaded it.
+_LOAD_SECONDS = 2.0
+_loaded = [False]
+
+
+_loader = []
+
+
+def kernels_ready(deadline=None):
+    """Whether the compiled cell loop can be called now (else the NumPy path of :mod:`.cells`):
+    its kernels compiled, and loaded in this process or time enough before `deadline` to load them
+    (else a thread loads them, once, and the NumPy path serves meanwhile)."""
+    if not (ENABLED and available(_KERNELS)):
+        return False
+    if _loaded[0] or deadline is None or deadline - time.perf_counter() >= _LOAD_SECONDS:
+        return True
+    if not _loader:
+        import threading
+
+        _loader.append(threading.Thread(target=_load_quietly, name="milpgrasp-cell-kernels", daemon=True))
+        _loader[0].start()
+    return False
+
+
+def _load_quietly():
+    try:
+        warm()
+    except Exception:  # (the NumPy path goes on serving; a search with time enough loads them itself)
+        pass
+
+
+class _KernelCells:
+    """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
+
+    def __init__(self, sets, cap=4096, count=1):
+        k = _kernels()
+        self.k = k
+        dim = sets.dim
+        self.dim = dim
+        self.cone = bool(sets.cone)
+        if self.cone:
+            self.axs, self.tb = np.ascontiguousarray(sets.axis), np.ascontiguousarray(sets.tb)
+            self.verts = np.zeros((1, 1, dim))
+        else:
+            self.axs, self.tb = np.zeros((1, dim)), np.zeros((1, dim, 1))
+            self.verts = np.ascontiguousarray(sets.verts)
+        self.center = np.ascontiguousarray(sets.center, dtype=np.float64)
+        self.qinf = sets.metric == "qinf"
+        self.signs = np.ascontiguousarray(_corner_signs(dim - 1))
+        self.lo = np.empty((cap, dim - 1))
+        self.hi = np.empty((cap, dim - 1))
+        self.face = np.empty(cap, dtype=np.int64)
+        self.anc = np.full(cap, -1, dtype=np.int64)
+        self.age = np.zeros(cap, dtype=np.int64)
+        self.hkey = np.empty(cap)
+        self.hid = np.empty(cap, dtype=np.int64)
+        self.free = np.empty(cap, dtype=np.int64)
+        acap = 1024
+        self.anc_lo = np.empty((acap, dim - 1))
+        self.anc_hi = np.empty((acap, dim - 1))
+        self.anc_face = np.empty(acap, dtype=np.int64)
+        self.anc_spent = np.zeros(acap, dtype=np.int64)
+        self.anc_bound = np.empty(acap)
+        self.anc_state = np.zeros(acap, dtype=np.int64)
+        self.anc_point = np.full(acap, -1, dtype=np.int64)
+        self.anc_live = np.zeros(acap, dtype=np.int64)
+        self.ist = np.zeros(9, dtype=np.int64)
+        self.fst = np.array([np.inf, np.inf])
+        self.top_vals = np.full(max(1, count), np.inf)
+        self.top_dirs = np.zeros((max(1, count), dim))
+        self.stalled = np.empty(1, dtype=np.int64)
+        self.pts = np.zeros((64, dim))
+        self.n_pts = 0
+        self.cost = _COST
+
+    def grow(self):
+        """Double the capacity of the cells and of the ancestors."""
+        for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
+                      ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point",
+                       "anc_live")):
+            for name in names:
+                old = getattr(self, name)
+                new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
+                new[:old.shape[0]] = old
+                setattr(self, name, new)
+
+    def add_point(self, point):
+        """Store a point of ``K - x_c``; its index."""
+        if self.n_pts == self.pts.shape[0]:
+            self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
+        self.pts[self.n_pts] = point
+        self.n_pts += 1
+        return self.n_pts - 1
+
+    def add_cell(self, face, lo, hi, bound):
+        """A new cell with no ancestor, on the heap with `bound`."""
+        ist = self.ist
+        if ist[1] == self.lo.shape[0] or ist[0] + 1 >= self.hkey.shape[0]:
+            self.grow()
+        cid = int(ist[1])
+        ist[1] += 1
+        self.lo[cid], self.hi[cid], self.face[cid] = lo, hi, face
+        self.anc[cid] = -1
+        self.age[cid] = 0
+        self.k.heap_push(self.hkey, self.hid, self.ist, float(bound), cid)
+
+    def bounds_of(self, axis, sign, lo, hi):
+        """(bounds, phi at the centres, unit centres) of cells of one face (no parent)."""
+        lo_p, hi_p = self._pool()
+        return self.k.cell_bounds(self.cone, self.axs, self.tb, self.verts, self.center, self.qinf, self.signs,
+                                  self.pts, lo_p, hi_p, np.full(lo.shape[0], -1, dtype=np.int64), int(axis),
+                                  float(sign), np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+
+    def _pool(self):
+        return max(0, self.n_pts - _POOL), self.n_pts
+
+    def search(self, *, tol_abs, tol_rel, max_evals, allow_stall, max_loss, stop_below, want):
+        lo_p, hi_p = self._pool()
+        return int(self.k.search(
+            self.cone, self.axs, self.tb, self.verts, self.center, self.qinf, self.signs, self.pts, lo_p, hi_p,
+            self.lo, self.hi, self.face, self.anc, self.age, self.hkey, self.hid, self.free,
+            self.anc_lo, self.anc_hi, self.anc_face, self.anc_spent, self.anc_bound, self.anc_state, self.anc_point,
+            self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
+            float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
+            float(self.rent() * self.cost), int(_NEST),
+            float(stop_below), int(want)))
+
+    def pop(self):
+        """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
+        :meth:`release` it), or None when its ancestor was closed (the cell is gone). The heap must
+        not be empty."""
+        key, cid = self.k._heap_pop(self.hkey, self.hid, self.ist)
+        a = int(self.anc[cid])
+        if a >= 0:
+            if self.anc_state[a] == self.k.A_CLOSED:
+                self.release(cid)
+                return None
+            key = max(float(key), float(self.anc_bound[a]))
+        return float(key), int(cid)
+
+    def release(self, cid):
+        """Free the slot of cell `cid` (off the heap)."""
+        self.free[self.ist[2]] = cid
+        self.ist[2] += 1
+
+    def open_cells(self):
+        """The open cells as ``(bound, axis, sign, lo, hi)`` (their ancestors' bounds counted, the
+        closed ones left out)."""
+        out = []
+        n = int(self.ist[0])
+        for key, cid in zip(self.hkey[:n].tolist(), self.hid[:n].tolist()):
+            a = int(self.anc[cid])
+            if a >= 0:
+                if self.anc_state[a] == self.k.A_CLOSED:
+                    continue
+                key = max(key, float(self.anc_bound[a]))
+            f = int(self.face[cid])
+            out.append((key, f // 2, -1.0 if f % 2 else 1.0, self.lo[cid].copy(), self.hi[cid].copy()))
+        return out
+
+    def rent(self):
+        """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
+        :data:`_RENT`, less as the ancestors bought outnumber those the cheap bounds pruned alone
+        (Laplace's estimate of the chance that renting wins, floored at a tenth of it)."""
+        if not _ADAPT:
+            return _RENT
+        won, bought = int(self.ist[7]), int(self.ist[8])
+        return _RENT * max((won + 1.0) / (won + bought + 2.0), 0.1)
+
+    def open_lower(self):
+        """The least bound of the open cells (their ancestors' programmes counted; closed ones left out)."""
+        n = int(self.ist[0])
+        if not n:
+            return np.inf
+        ids = self.hid[:n]
+        keys = self.hkey[:n].copy()
+        a = self.anc[ids]
+        has = a >= 0
+        keys[has] = np.maximum(keys[has], self.anc_bound[a[has]])
+        keep = ~has | (self.anc_state[np.where(has, a, 0)] != self.k.A_CLOSED)
+        return float(keys[keep].min()) if keep.any() else np.inf
+
+
+@dataclass
+class _Handover:
+    """What :func:`_kernel_cells` leaves to the NumPy path's loop: the open cells ``(bound, axis,
+    sign, lo, hi)``, the least bound of a pruned cell, and the programmes solved so far."""
+
+    cells: list
+    pruned: float
+    n_cells: int
+
+
+def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
+                  stop_below, want, n0):
+    """The pooled cell search on the compiled loop (see the module docstring).
+
+    `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
+    tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
+    Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
+    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or a
+    :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
+    """
+    from .cells import _LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum
+
+    k = _kernels()
+    dim = sets.dim
+    count = bounds.true_best.count
+    state = _KernelCells(sets, count=count)
+    pruned = np.inf
+    point_bound = getattr(lp, "point_bound", False)
+    # the dual points of the programmes already solved (the descents'): the first pool
+    for p in getattr(lp, "points", None) if getattr(lp, "points", None) is not None else ():
+        state.add_point(p)
+    edges = np.linspace(-1.0, 1.0, n0 + 1)
+    boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+    for axis in range(dim):
+        for sign in (1.0, -1.0):
+            lo, hi = edges[boxes], edges[boxes + 1]
+            b, phis, centres = state.bounds_of(axis, sign, lo, hi)
+            bounds.observe(centres[np.argsort(phis)[:count]])
+            face = 2 * axis + (1 if sign < 0 else 0)
+            for i in range(lo.shape[0]):
+                state.add_cell(face, lo[i], hi[i], b[i])
+
+    def harvest():
+        # the directions the kernel found join the caller's best (their phi recomputed)
+        held = int(state.ist[5])
+        if held:
+            bounds.observe(state.top_dirs[:held].copy())
+        state.fst[0] = min(state.fst[0], bounds.true_best.value)
+
+    state.fst[0] = bounds.true_best.value
+    message = None
+    cheap_budget = _CHEAP_PER_CELL * max_cells
+    kernel_stop = stop_below
+    spent = [0.0, 0, 0.0, 0]  # seconds and cells of the compiled loop, seconds and count of programmes
+    while True:
+        if bounds.true_best.value <= 0.0:
+            break  # the centre is not inside: the projection answers (the caller's "outside")
+        if stopped():
+            message = STOPPED
+            break
+        now = time.perf_counter()
+        if (deadline is not None and now > deadline) or n_cells >= max_cells or state.ist[3] >= cheap_budget:
+            message = ("time limit" if deadline is not None and now > deadline
+                       else f"cell limit ({max_cells})")
+            break
+        want_more = max(0, min(want, count) - bounds.true_best.values.size)
+        before, t0 = int(state.ist[3]), time.perf_counter()
+        code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
+                            stop_below=kernel_stop, want=want_more)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += int(state.ist[3]) - before
+        harvest()
+        if code == k.STALLED:
+            # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
+            a = int(state.stalled[0])
+            f = int(state.anc_face[a])
+            axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+            lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
+            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+            cdirs = _corner_directions(axis, sign, corners, dim)
+            n_cells += 1
+            local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
+            t0 = time.perf_counter()
+            if local is not None:
+                least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
+                if least is not None:
+                    pruned = min(pruned, least)
+                    state.anc_state[a] = k.A_CLOSED
+                else:
+                    state.anc_state[a] = k.A_DONE
+            else:
+                value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+                if value is not None and lp.last_point is not None and not point_bound:
+                    value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
+                                                             centre)[0]))
+                if y is not None and np.linalg.norm(y) > 0:
+                    bounds.observe((y / np.linalg.norm(y))[None, :])
+                if value is not None:
+                    state.anc_bound[a] = max(float(state.anc_bound[a]), value)
+                    if lp.last_point is not None:
+                        state.anc_point[a] = state.add_point(lp.last_point)
+                state.anc_state[a] = k.A_DONE
+            spent[2] += time.perf_counter() - t0
+            spent[3] += 1
+            if spent[1] >= 1000 and spent[3] >= 4:
+                # a programme's time in cheap cells, as measured here (the price of the rule)
+                state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
+            state.fst[0] = min(state.fst[0], bounds.true_best.value)
+            won, bought = int(state.ist[7]), int(state.ist[8])
+            if not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
+                # programmes win nearly everywhere (kinks all over): the compiled loop is only
+                # overhead here; the NumPy path's loop, a programme for every open cell, goes on
+                _loaded[0] = True
+                return _Handover(state.open_cells(), min(pruned, float(state.fst[1])), n_cells)
+            continue
+        if code == k.DONE:
+            break
+        if code == k.STOPPED and not stopped():
+            kernel_stop = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
+        if code == k.FULL:
+            state.grow()
+    if message == STOPPED:
+        return -np.inf, n_cells, STOPPED
+    if message is not None and state.ist[0]:
+        # stopped by a limit: for half the rest of it the compiled loop alone raises the open
+        # cells' bounds, then the programmes of the lowest open cells (wide cells, or kinks, whose
+        # cheap bounds say little), as the NumPy path's finish does
+        now = time.perf_counter()
+        until = now + 0.01 if final is None else max(final, now + 0.005)
+        cheap_until = now + 0.5 * (until - now)
+        while state.ist[0] and time.perf_counter() < cheap_until:
+            code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=False,
+                                max_loss=max_loss, stop_below=-np.inf, want=0)
+            harvest()
+            if code == k.FULL:
+                state.grow()
+            elif code != k.CHUNK:
+                break
+        while state.ist[0] and time.perf_counter() < until:
+            popped = state.pop()
+            if popped is None:
+                continue
+            key, cid = popped
+            f = int(state.face[cid])
+            axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+            lo, hi = state.lo[cid].copy(), state.hi[cid].copy()
+            state.release(cid)
+            if key >= bounds.threshold():
+                pruned = min(pruned, key)
+                break  # the lowest open cell is high enough: every open cell is
+            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
+            if y is not None and np.linalg.norm(y) > 0:
+                bounds.observe((y / np.linalg.norm(y))[None, :])
+            if value is not None and value >= bounds.threshold():
+                pruned = min(pruned, max(value, key))
+            elif value is not None and value > key:
+                state.add_cell(f, lo, hi, value)
+            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
+                j = int(np.argmax(hi - lo))
+                mid = 0.5 * (lo[j] + hi[j])
+                hi1, lo2 = hi.copy(), lo.copy()
+                hi1[j] = mid
+                lo2[j] = mid
+                state.add_cell(f, lo, hi1, key)
+                state.add_cell(f, lo2, hi, key)
+    _loaded[0] = True
+    pruned = min(pruned, float(state.fst[1]))
+    lower = min(bounds.true_best.value, pruned, state.open_lower())
+    return lower, n_cells, message
+
+
+def warm():
+    """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses)."""
+    from ..friction import friction_model
+    from .sets import _make_sets
+
+    rng = np.random.default_rng(0)
+    bases = rng.normal(size=(3, 6, 3))
+    for friction in ("coulomb", "pyramid"):
+        for metric in ("qinf", "q1"):
+            model = friction_model(friction, mu=0.5)
+            sets = _make_sets(bases, model, np.zeros(6), metric)
+            state = _KernelCells(sets, cap=64)
+            lo, hi = -np.ones((1, 5)), np.ones((1, 5))
+            b, _, _ = state.bounds_of(0, 1.0, lo, hi)
+            state.add_cell(0, lo[0], hi[0], b[0])
+            state.search(tol_abs=1e-9, tol_rel=1e-3, max_evals=4, allow_stall=True, max_loss=0.5, stop_below=-np.inf,
+                         want=0)
+            if state.ist[0]:
+                state.pop()
+    _loaded[0] = True
