@@ -292,6 +292,12 @@ def _directions(problem, opts, budget, search, lp_bound):
     start = budget.start
     lp_nodes = 0 if search is None else search.nodes
     incumbent = opts.incumbent if search is None else search.incumbent
+    if opts.separate is not None and opts.incumbent is not None:
+        # true-metric mode: the caller's set has a certified value, the root's only its value on
+        # this table (which over-estimates until the separator has cut it): the search starts
+        # from the caller's, whose level is then never below what is known (a better set the
+        # root found is found again by the search)
+        incumbent = opts.incumbent
     if search is not None and opts.verbose:
         progress(_log, f"bnb: root bound {lp_bound:.6g}, incumbent {search.inc_value:.6g} ({_auto_reason(search)}): "
                        "the direction search takes over", verbose=True)

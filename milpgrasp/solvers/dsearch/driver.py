@@ -148,6 +148,9 @@ class Driver(ParallelRun):
         margin = self.tables.margin(sel)
         if self.options.separate is None:
             return margin
+        # the rows of every separator call on this set are appended at once (a grow copies the
+        # table: one per set, not one per call)
+        added_rows, added_offset = [], []
         for _ in range(100):
             out = self.options.separate(np.array(sel, dtype=np.int64))
             if out is None:
@@ -160,15 +163,20 @@ class Driver(ParallelRun):
                     f"`separate` must return None or (rows, offsets) of shapes (n_new, {self.tables.n_candidates}) "
                     f"and (n_new,), got {new_rows.shape} and {new_offset.shape}"
                 )
-            self.tables = self.tables.grow(new_rows, new_offset)
+            added_rows.append(new_rows)
+            added_offset.append(new_offset)
+            block = new_rows[:, sel]
+            lower = min(margin, float(((block.max(axis=1) if self.tables.q1 else block.sum(axis=1)) - new_offset).min()))
+            if not lower < margin:
+                break  # rows that do not lower the set: its value is known
+            margin = lower
+        if added_rows:
+            new_rows = np.vstack(added_rows)
+            self.tables = self.tables.grow(new_rows, np.concatenate(added_offset))
             self.rows_added += new_rows.shape[0]
             for s in self.searches():
                 s.retable(self.tables)  # and the NodeLP with them (a new search retables it too)
-            lower = self.tables.margin(sel)
-            if not lower < margin:
-                margin = lower
-                break  # rows that do not lower the set: its value is known
-            margin = lower
+            margin = self.tables.margin(sel)
         if self.incumbent is not None:
             self.inc_value = min(self.inc_value, self.tables.margin(self.incumbent))
         return margin

@@ -25,8 +25,13 @@ def rounding_slack(support, offset, k):
     A test ``value >= need`` in the kernel passes whenever ``value >= need - slack``, so a
     set whose exact margin reaches the level is never pruned by rounding.
     """
-    scale = k * float(np.abs(support).max(initial=0.0)) + float(np.abs(offset).max(initial=0.0)) + 1.0
-    return 8.0 * (k + 2) * EPS * scale
+    return _slack(float(np.abs(support).max(initial=0.0)), float(np.abs(offset).max(initial=0.0)), k)
+
+
+def _slack(support_max, offset_max, k):
+    """:func:`rounding_slack` from the largest ``|entry|`` and ``|offset|`` (a grown table's
+    slack from its parts' maxima, without a pass over the whole table)."""
+    return 8.0 * (k + 2) * EPS * (k * support_max + offset_max + 1.0)
 
 
 class Tables:
@@ -66,7 +71,8 @@ class Tables:
             self.use_pairs = bool((self.partner >= 0).any())
         else:
             self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
-        self.slack = rounding_slack(self.rows, self.offset, self.k)
+        self.maxima = (float(np.abs(self.rows).max(initial=0.0)), float(np.abs(self.offset).max(initial=0.0)))
+        self.slack = _slack(*self.maxima, self.k)
 
     def _antipodes(self, directions):
         keys = {tuple(np.round(d, 9)): j for j, d in enumerate(directions)}
@@ -113,7 +119,9 @@ class Tables:
         grown.nonneg = np.concatenate([self.nonneg, new_rows.min(axis=1) >= 0.0])
         grown.use_pairs = self.use_pairs
         grown.partner = np.concatenate([self.partner, np.full(new_rows.shape[0], -1, dtype=np.int64)])
-        grown.slack = rounding_slack(grown.rows, grown.offset, grown.k)
+        grown.maxima = (max(self.maxima[0], float(np.abs(new_rows).max(initial=0.0))),
+                        max(self.maxima[1], float(np.abs(new_offset).max(initial=0.0))))
+        grown.slack = _slack(*grown.maxima, grown.k)  # = rounding_slack(grown.rows, grown.offset, k)
         return grown
 
 
