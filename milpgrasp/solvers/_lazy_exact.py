@@ -67,6 +67,9 @@ class ExactRounds:
             dirs = self.probe(table[0], sel)
             if dirs is None:
                 dirs = self.probe(table[0], sel, deep=True)
+            if dirs is None and self.defer(sel):
+                self.deferred += 1
+                return None  # taken at its table value: the method's final set is certified (`look`)
             if dirs is None:
                 self.rounds += 1
                 truth = self.threshold_truth(sel, values, None, table=table[0], tight=False)
@@ -81,6 +84,24 @@ class ExactRounds:
             return rows, offsets
 
         return separate
+
+    def defer(self, selected):
+        """Whether the separator takes `selected` at its table value once both cheap looks found
+        nothing, leaving the oracle to the method's final set (:meth:`look` after the round).
+
+        Pyramids (polytopes with friction): the quick look scans the facets near the table's
+        weakest rows and the deep one descends from hundreds of starts, and a set both leave
+        alone has, in practice, its true value on the table (gun, pyramid 8 edges, k = 6: five
+        oracle calls of 2-3 s each after both looks, every one confirming the table value),
+        while the exact facet scan costs seconds; most such sets are only passing incumbents
+        of the search, superseded before its end. A set deferred wrongly costs a round: the
+        final look finds it below its table value, adds the rows and the method runs again
+        (the proof stays the final set's certified value). Cones are not deferred: the descent
+        ends a little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb
+        0.3, k = 6), more than an exact method's gap. Frictionless sets have no deep look.
+        """
+        friction = self.problem.geometry.friction
+        return friction.polyhedral and friction.name != "frictionless" and self.cheap(selected)
 
     def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
         """Rounds of an exact method until its set's table value is its true value, or a limit.

@@ -160,6 +160,7 @@ class _Loop(ExactRounds):
         self.rel_tol = REL_TOL  # the cones' bracket width asked of the oracle (tightened by `exact`)
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
+        self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
 
     def remaining(self):
         return self.budget.remaining()
@@ -300,6 +301,12 @@ class _Loop(ExactRounds):
             self.rounds += 1
             truth = self.threshold_truth(selected, values, self.look_budget(budget))
         else:
+            if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
+                    and self.complete(self.best[1]):
+                # the method's set is the incumbent, whose value the oracle has given to the width
+                # asked (polytopes: exact): asking again would give the same
+                truth = self.best[1]
+                return _converged(table_margin, truth)
             self.rounds += 1
             truth = self.truth(selected, budget)
         if budget is not None and truth.limited:
@@ -569,6 +576,9 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     f"{problem.n_directions} of the grid")
     if not truth.exact:
         notes.append(truth.message)
+    if loop.deferred:
+        notes.append(f"{loop.deferred} set(s) the search found taken at their table value after both cheap looks "
+                     "(the final set certified by the oracle)")
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
