@@ -9,7 +9,7 @@ final set's certified bracket to half of the method's gap (:func:`exact_rel_tol`
 import numpy as np
 
 from ..report import table_results
-from ..result import Status
+from ..result import Status, gap_closed
 from ..tolerances import TOL
 from ._probe import _table_values
 
@@ -85,6 +85,16 @@ class ExactRounds:
 
         return separate
 
+    def proven(self, rel_gap, abs_gap):
+        """Whether the smallest round bound is within the gap of the incumbent's certified lower
+        end (with the slack to which the table and the oracle agree): the true optimum is then
+        proven, as :func:`.lazy.solve_true_metric` reports it."""
+        if self.best is None or not np.isfinite(self.bound):
+            return False
+        truth = self.best[1]
+        slack = TOL.bound * max(1.0, abs(truth.upper))
+        return gap_closed(truth.lower, self.bound, rel_gap, abs_gap + slack)
+
     def defer(self, selected):
         """Whether the separator takes `selected` at its table value once both cheap looks found
         nothing, leaving the oracle to the method's final set (:meth:`look` after the round).
@@ -146,6 +156,12 @@ class ExactRounds:
                 converged = False  # cheap rows cut the set: solve again before asking the oracle
             else:
                 converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
+            if self.proven(rel_gap, abs_gap):
+                # the table's bound is within the gap of the incumbent's certified lower end: a proof
+                # for the true metric whether or not the method's set has converged on the table (its
+                # value there may still be a little above its bracket, which another round would fix
+                # only to prove what is proven)
+                return Status.OPTIMAL, True
             if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED,
                                            Status.MEMORY_LIMIT):
                 return res.status, converged
