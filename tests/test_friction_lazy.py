@@ -131,3 +131,56 @@ def test_the_default_solve_with_friction_is_certified_and_below_a_dense_sample(n
     sampled = np.random.default_rng(1).standard_normal((20_000, problem.geometry.dim))
     support, offset = direction_rows(problem, sampled)
     assert res.margin <= float((support[:, res.selected].sum(axis=1) - offset).min()) + 1e-9
+
+
+def _true_optimum(problem):
+    """Brute force over the true metric: the k-sets' certified brackets (the oracle), visited by
+    decreasing value on a dense random sample of directions (an upper bound on the true value:
+    its rows are exact supports) until that value is below the best certified lower end.
+    ``(best lower, best upper, set)``: a set left out could not beat the best lower end."""
+    dense = problem.with_directions(np.random.default_rng(0).standard_normal((20_000, problem.geometry.dim)))
+    sets = sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=dense.margin, reverse=True)
+    best_lower, best_upper, best = -np.inf, -np.inf, None
+    for sel in sets:
+        if dense.margin(sel) < best_lower:
+            break
+        t = true_quality(problem, sel, rel_tol=1e-5)
+        best_upper = max(best_upper, t.upper)
+        if t.lower > best_lower:
+            best_lower, best = t.lower, np.array(sel)
+    return best_lower, best_upper, best
+
+
+@pytest.mark.parametrize("name", ["coulomb", "pyramid"])
+def test_bnb_proves_the_true_optimum_with_friction_against_brute_force(name):
+    """The default exact method on the true metric (the direction search inside it, with the
+    separator's cheap looks, deferred pyramid sets and the proof without a converged round):
+    ``optimal``, its set's certified value within the gap of the brute-force optimum, and its
+    bound never below that optimum's certified lower end (a wrong certificate would be)."""
+    problem = mg.problem_from_model("gun", k=3, n_candidates=20, friction=FRICTIONS[name](), resolution=2, seed=1)
+    lower, upper, best = _true_optimum(problem)
+    res = mg.solve(problem, "bnb", time_limit=60)
+    assert res.objective == "true" and res.status is mg.Status.OPTIMAL, res.message
+    assert res.bound >= lower - 1e-9
+    rel_gap = 1e-4  # the method's default
+    assert res.bound - res.margin <= rel_gap * abs(res.bound) + TOL.bound * max(1.0, abs(res.bound)) + 1e-12
+    # the proof: the true optimum (at least `lower`) is at most the bound, within the gap of the set's lower end
+    assert res.margin >= lower - rel_gap * abs(lower) - TOL.bound * max(1.0, abs(lower)) - 1e-12, (res.selected, best)
+    assert res.margin <= upper + 1e-9
+    # the reported lower end is certified: an independent oracle call brackets the set above it
+    t = true_quality(problem, res.selected, rel_tol=1e-5)
+    assert res.margin <= t.upper + 1e-9
+
+
+def test_a_grown_direction_table_keeps_the_rounding_slack_of_the_whole_table():
+    """dsearch's tables grow by the separator's rows; their slack comes from the parts' maxima."""
+    from milpgrasp.solvers.dsearch.search import Tables, rounding_slack
+
+    rng = np.random.default_rng(4)
+    rows, offset = rng.standard_normal((30, 7)), rng.standard_normal(30)
+    tables = Tables(rows[:20], offset[:20], 3, "qinf")
+    for lo, hi in ((20, 25), (25, 30)):
+        tables = tables.grow(5.0 * rows[lo:hi], 3.0 * offset[lo:hi])  # larger entries: the slack grows
+    whole = np.vstack([rows[:20], 5.0 * rows[20:]]), np.concatenate([offset[:20], 3.0 * offset[20:]])
+    assert tables.slack == rounding_slack(*whole, 3)
+    np.testing.assert_array_equal(tables.rows, whole[0])
