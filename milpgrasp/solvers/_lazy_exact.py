@@ -19,6 +19,10 @@ from ._probe import _table_values
 #: is narrower (a proof needs ``bound - lower`` within the gap).
 REL_TOL = 1e-3
 
+#: An exact method's separator defers the oracle on pyramid sets (:meth:`ExactRounds.defer`) once
+#: the median oracle call of the solve takes at least this long (seconds).
+DEFER_SECONDS = 1.0
+
 
 def _converged(table_margin, truth):
     """The set's table value equals its true value (for a bracket: lies inside it)."""
@@ -99,19 +103,23 @@ class ExactRounds:
         """Whether the separator takes `selected` at its table value once both cheap looks found
         nothing, leaving the oracle to the method's final set (:meth:`look` after the round).
 
-        Pyramids (polytopes with friction): the quick look scans the facets near the table's
-        weakest rows and the deep one descends from hundreds of starts, and a set both leave
-        alone has, in practice, its true value on the table (gun, pyramid 8 edges, k = 6: five
-        oracle calls of 2-3 s each after both looks, every one confirming the table value),
-        while the exact facet scan costs seconds; most such sets are only passing incumbents
-        of the search, superseded before its end. A set deferred wrongly costs a round: the
-        final look finds it below its table value, adds the rows and the method runs again
-        (the proof stays the final set's certified value). Cones are not deferred: the descent
-        ends a little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb
-        0.3, k = 6), more than an exact method's gap. Frictionless sets have no deep look.
+        Pyramids (polytopes with friction) whose oracle is slow (a median full look of at least
+        :data:`DEFER_SECONDS` so far in this solve): the quick look scans the facets near the
+        table's weakest rows and the deep one descends from hundreds of starts, and a set both
+        leave alone has, as a rule, its true value on the table (gun, pyramid 8 edges, k = 6:
+        five oracle calls of 2-3 s each after both looks, every one confirming the table
+        value); most such sets are only passing incumbents of the search, superseded before
+        its end. A set deferred wrongly costs a round: the final look finds it below its table
+        value, adds the rows and the method searches again (gun, pyramid 4 edges, k = 6: a
+        second search of 20 s against oracle calls of 0.1 s, hence the threshold; the proof
+        stays the final set's certified value). Cones are not deferred: the descent ends a
+        little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb 0.3,
+        k = 6), more than an exact method's gap. Frictionless sets have no deep look.
         """
         friction = self.problem.geometry.friction
-        return friction.polyhedral and friction.name != "frictionless" and self.cheap(selected)
+        if self.defer_failed or not (friction.polyhedral and friction.name != "frictionless" and self.oracle_seconds):
+            return False
+        return float(np.median(self.oracle_seconds)) >= DEFER_SECONDS and self.cheap(selected)
 
     def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
         """Rounds of an exact method until its set's table value is its true value, or a limit.
@@ -165,5 +173,7 @@ class ExactRounds:
             if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED,
                                            Status.MEMORY_LIMIT):
                 return res.status, converged
+            if self.deferred:
+                self.defer_failed = True  # the final set was (or followed) a wrong deferral: no more of them
             if self.expired():
                 return Status.TIME_LIMIT, False

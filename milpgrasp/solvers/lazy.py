@@ -161,6 +161,8 @@ class _Loop(ExactRounds):
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
+        self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
+        self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
 
     def remaining(self):
         return self.budget.remaining()
@@ -184,8 +186,11 @@ class _Loop(ExactRounds):
         """
         from ..oracle import true_quality
 
-        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
-                            rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
+        started = time.perf_counter()
+        truth = true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+                             rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
+        self.oracle_seconds.append(time.perf_counter() - started)
+        return truth
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
@@ -277,6 +282,8 @@ class _Loop(ExactRounds):
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
                          stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        if math.isfinite(truth.lower):  # a full look (not one stopped below the incumbent)
+            self.oracle_seconds.append(time.perf_counter() - started)
         if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
                 and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
             left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
