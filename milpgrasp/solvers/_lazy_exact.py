@@ -89,6 +89,21 @@ class ExactRounds:
 
         return separate
 
+    def tighten_incumbent(self):
+        """Cones: bracket the incumbent to the proof's width (:attr:`rel_tol`) before the method
+        runs, not after: its certified lower end is then the floor of the separator's filter,
+        and a proof found near the time limit is not lost for want of a last oracle call (vase,
+        Coulomb 0.5, k = 6 under load: the table proven at 60 s, the bracket left at 1e-3)."""
+        if self.best is None or self.complete(self.best[1]) or self.expired():
+            return
+        selected, truth = self.best
+        tight = self.truth(selected, None)
+        if tight.directions.size:  # its weakest directions: the table then holds its value (`settled`)
+            self.current = self.current.with_directions(tight.directions)
+        if tight.upper - tight.lower < truth.upper - truth.lower:
+            self.best = (selected, tight)
+            self.keep(selected, tight)
+
     def proven(self, rel_gap, abs_gap):
         """Whether the smallest round bound is within the gap of the incumbent's certified lower
         end (with the slack to which the table and the oracle agree): the true optimum is then
@@ -136,6 +151,7 @@ class ExactRounds:
         cone = not self.problem.geometry.friction.polyhedral
         if cone:
             self.rel_tol = exact_rel_tol(rel_gap)
+            self.tighten_incumbent()
         while True:
             round_options = dict(options)
             if cone:
