@@ -3,7 +3,11 @@
 An exact method runs on the loop's table in rounds until its set's table value is its true value
 (:meth:`ExactRounds.exact`); a method that grows its own table inside its search (the direction
 search) takes the loop's separator (:meth:`ExactRounds.separator`). For cones the proof asks the
-final set's certified bracket to half of the method's gap (:func:`exact_rel_tol`).
+incumbent's certified bracket to half of the method's gap (:func:`exact_rel_tol`), before the
+method runs. The rounds stop once the smallest round bound is within the gap of the incumbent's
+certified lower end (:meth:`ExactRounds.proven`): the table holds valid rows only, so its bound
+is a proof for the true metric whether or not the method's set has converged on it. Pyramids
+whose oracle is slow defer it inside the search (:meth:`ExactRounds.defer`).
 """
 
 import numpy as np

@@ -172,8 +172,9 @@ def branch_and_bound(problem, **options):
         method "dsearch" (``separate(selected) -> (rows, offsets)`` or None), used by the
         direction search when it runs (engine ``"directions"``, or ``"auto"`` when it
         takes over), which then adds the rows inside its search and returns a result over
-        the grown table. The LP search solves the table as given; the true-metric loop
-        adds its rows between rounds.
+        the grown table, starting from `incumbent` when given (the caller's set has a
+        certified value; the LP root's has only its value on the table). The LP search
+        solves the table as given; the true-metric loop adds its rows between rounds.
 
     Returns
     -------
