@@ -135,10 +135,25 @@ class ExactRounds:
         little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb 0.3,
         k = 6), more than an exact method's gap. Frictionless sets have no deep look.
         """
+        return self.may_defer() and self.cheap(selected)
+
+    def may_defer(self):
+        """Whether :meth:`defer` may take sets now (pyramids, a slow oracle, no failed deferral)."""
         friction = self.problem.geometry.friction
         if self.defer_failed or not (friction.polyhedral and friction.name != "frictionless" and self.oracle_seconds):
             return False
-        return float(np.median(self.oracle_seconds)) >= DEFER_SECONDS and self.cheap(selected)
+        return float(np.median(self.oracle_seconds)) >= DEFER_SECONDS
+
+    def final_reserve(self):
+        """Seconds of the time limit kept from a round for the oracle on its final set when the
+        separator may defer (:meth:`defer`): that set may have no certified value yet, and a
+        limit reached inside the search would otherwise leave it none (the incumbent reported
+        would be an older, lower set). 1.5 times the median oracle call, at most a quarter of
+        what is left."""
+        left = self.remaining()
+        if not self.may_defer() or left is None:
+            return 0.0
+        return min(1.5 * float(np.median(self.oracle_seconds)), 0.25 * left)
 
     def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
         """Rounds of an exact method until its set's table value is its true value, or a limit.
@@ -164,7 +179,7 @@ class ExactRounds:
                 if "abs_gap" in accepted:
                     round_options["abs_gap"] = 0.5 * abs_gap
             if self.budget.deadline is not None and "time_limit" in accepted:
-                round_options["time_limit"] = self.remaining()
+                round_options["time_limit"] = max(self.remaining() - self.final_reserve(), 0.0)
             if node_limit is not None and "node_limit" in accepted:
                 round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
             lazy_rows = "separate" in accepted

@@ -189,8 +189,13 @@ class _Loop(ExactRounds):
         started = time.perf_counter()
         truth = true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
                              rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
-        self.oracle_seconds.append(time.perf_counter() - started)
+        self._clock_oracle(started, truth)
         return truth
+
+    def _clock_oracle(self, started, truth):
+        """Record the wall time of an oracle call on a set (:attr:`oracle_seconds`); one that an
+        effort limit cut short counts as infinitely slow (it would have taken longer)."""
+        self.oracle_seconds.append(math.inf if truth.limited else time.perf_counter() - started)
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
@@ -283,7 +288,7 @@ class _Loop(ExactRounds):
                          direction=(self.current if table is None else table).geometry.directions[j],
                          stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
         if math.isfinite(truth.lower):  # a full look (not one stopped below the incumbent)
-            self.oracle_seconds.append(time.perf_counter() - started)
+            self._clock_oracle(started, truth)
         if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
                 and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
             left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
