@@ -30,7 +30,7 @@ is about 1.5 hours alone) can be run in parts and resumed::
 
     python -m benchmarks friction [--models=a,b] [--frictions=coulomb-0.3,...] [--k=3,4,6,8]
                                   [--columns=default,grid,fc,exact] [--time-limit=60]
-                                  [--results=FILE] [--no-write] [--report-only]
+                                  [--results=FILE] [--baseline=FILE] [--no-write] [--report-only]
 """
 
 import argparse
@@ -223,9 +223,19 @@ def _med(values, fmt="{:.2f}"):
     return fmt.format(statistics.median(values)) if values else "-"
 
 
-def report(done, instances, args):
+def _exact_cell(row):
+    return ("proven " if row["optimal"] else f"gap {row['gap']:.2g} ") + f"{row['elapsed']:.0f} s"
+
+
+def report(done, instances, args, baseline=None):
+    """The section's targets line, summary and per-instance tables; `baseline` (key -> row, e.g. an
+    earlier code's exact rows, ``--baseline``) adds its exact column beside this run's."""
     rows_of = {(r["model"], r["friction"], r["k"], r["column"]): r for r in done.values()
                if r["key"] == _key(r["model"], r["friction"], r["k"], r["column"], args)}
+    base_of = {} if baseline is None else {(r["model"], r["friction"], r["k"]): r for r in baseline.values()
+                                           if r["column"] == "exact" and r["key"] == _key(
+                                               r["model"], r["friction"], r["k"], "exact", args)}
+    base_small = [0, 0, 0]  # the baseline's proven, run at k <= 6 where this run has the instance too; this run's proven
     per_friction = []
     detail = []
     all_default = []
@@ -249,14 +259,19 @@ def report(done, instances, args):
             if er is not None and k <= 6:
                 exact_small[0] += er["optimal"]
                 exact_small[1] += 1
+            br = base_of.get((m, friction, k))
+            if br is not None and er is not None and k <= 6:
+                base_small[0] += br["optimal"]
+                base_small[1] += 1
+                base_small[2] += er["optimal"]
             detail.append([m, friction, k]
                           + ([f"{dr['elapsed']:.2f}", f"{dr['cpu']:.2f}" if "cpu" in dr else "-", f"{dr['lower']:.4f}",
                               f"{_width(dr):.1e}",
                               f"{max(dr['oracle_times']) * 1e3:.0f}" if dr["oracle_times"] else "-"]
                              if dr else ["-"] * 5)
                           + ([f"{cols[1]['elapsed']:.2f}", f"{cols[1]['lower']:.4f}"] if cols[1] else ["-"] * 2)
-                          + ([("proven " if er["optimal"] else f"gap {er['gap']:.2g} ") + f"{er['elapsed']:.0f} s",
-                              f"{er['lower']:.4f}"] if er else ["-"] * 2)
+                          + ([_exact_cell(er), f"{er['lower']:.4f}"] if er else ["-"] * 2)
+                          + ([_exact_cell(br) if br else "-"] if base_of else [])
                           + [f"{best:.4f}" if best is not None else "-",
                              f"{dr['lower'] / best:.3f}" if dr and best and best > 0 else "-"])
         otimes = [t for r in d for t in r["oracle_times"]]
@@ -285,7 +300,10 @@ def report(done, instances, args):
            f"median, its wall time on a loaded machine {_med([r['elapsed'] for r in with_cpu])} s)" if with_cpu else "")
         + f", certified to 1e-3 in "
         f"{tight}/{n}, at least 95% of the best true value known in {good}/{n}. Default exact method ({EXACT_METHOD}, "
-        f"true metric, {args.time_limit:g} s): {exact_small[0]}/{exact_small[1]} of the k <= 6 instances run proven."
+        f"true metric, {args.time_limit:g} s): {exact_small[0]}/{exact_small[1]} of the k <= 6 instances run proven"
+        + (f"; on the {base_small[1]} of them in the baseline run (`--baseline`, code "
+           f"{', '.join(sorted(set(r['versions'].get('milpgrasp_commit', '?') for r in base_of.values())))}): "
+           f"{base_small[0]} proven there, {base_small[2]} here." if base_of else ".")
     )
     summary = table(["friction", "instances", "default median s", "default max s", "default median CPU s",
                      "oracle median ms",
@@ -293,7 +311,8 @@ def report(done, instances, args):
                      f"{EXACT_METHOD} proven", "Dex-Net hull ms", "certified Q1 ms",
                      "median (sampled - certified) / certified"], per_friction)
     details = table(["model", "friction", "k", "default s", "default CPU s", "default lower", "width", "oracle max ms", "grid s",
-                     "grid lower", f"{EXACT_METHOD}", f"{EXACT_METHOD} lower", "best known", "default / best"],
+                     "grid lower", f"{EXACT_METHOD}", f"{EXACT_METHOD} lower"]
+                    + ([f"{EXACT_METHOD} baseline"] if base_of else []) + ["best known", "default / best"],
                     detail)
     return targets, summary, details
 
@@ -307,6 +326,9 @@ def main(argv=()):
     parser.add_argument("--time-limit", type=float, default=60.0, help="of the exact column")
     parser.add_argument("--results", default=None, help="JSON-lines results file (resume); default a temporary one")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--baseline", default=None,
+                        help="a results file of an earlier code (e.g. the same instances' exact column before a "
+                             "change): its exact rows are reported beside this run's")
     parser.add_argument("--report-only", action="store_true",
                         help="solve nothing: report the rows already in --results (e.g. parts run separately, "
                              "their files concatenated)")
@@ -334,7 +356,12 @@ def main(argv=()):
     # the report covers every instance of the grid found in the results file (earlier parts of a resumed run)
     everything = [(m, f, k) for m in MODELS for f in FRICTIONS for k in KS
                   if any(_key(m, f, k, c, args) in done for c in COLUMNS)]
-    targets, summary, details = report(done, everything, args)
+    baseline = None
+    if args.baseline:
+        from milpgrasp.sweeps import read_results
+
+        baseline = {r["key"]: r for r in read_results(Path(args.baseline)) if r["status"] != "interrupted"}
+    targets, summary, details = report(done, everything, args, baseline)
     rows = list(done.values())
     loads = [r["load"] for r in rows]
     commits = sorted(set(r["versions"].get("milpgrasp_commit", "?") for r in rows))

@@ -26,3 +26,25 @@ def test_rows_resume_and_report(tmp_path, capsys):
     assert len(results.read_text().splitlines()) == 2 and "0 new rows" in capsys.readouterr().err
     assert bench.main([*argv, "--report-only"]) == 0
     assert "| gun | pyramid-4 | 3 |" in capsys.readouterr().out
+
+
+def test_the_report_sets_a_baseline_s_exact_column_beside_the_run_s():
+    from argparse import Namespace
+
+    args = Namespace(time_limit=60.0)
+
+    def row(k, optimal, elapsed, commit):
+        key = bench._key("gun", "coulomb-0.5", k, "exact", args)
+        return key, {"key": key, "model": "gun", "friction": "coulomb-0.5", "k": k, "column": "exact",
+                     "optimal": optimal, "gap": 1e-4 if optimal else 0.2, "elapsed": elapsed, "lower": 1.0,
+                     "upper": 1.0, "versions": {"milpgrasp_commit": commit}}
+
+    done = dict([row(4, True, 5.0, "new"), row(6, True, 30.0, "new")])
+    baseline = dict([row(4, True, 9.0, "old"), row(6, False, 60.0, "old")])
+    instances = [("gun", "coulomb-0.5", 4), ("gun", "coulomb-0.5", 6)]
+    targets, _, details = bench.report(done, instances, args, baseline)
+    assert "2/2 of the k <= 6 instances run proven; on the 2 of them in the baseline run" in targets
+    assert "code old): 1 proven there, 2 here." in targets
+    assert "bnb baseline" in details and "| gap 0.2 60 s |" in details and "| proven 9 s |" in details
+    targets, _, details = bench.report(done, instances, args)
+    assert targets.endswith("2/2 of the k <= 6 instances run proven.") and "baseline" not in details
