@@ -314,11 +314,11 @@ class _Loop(ExactRounds):
             truth = self.threshold_truth(selected, values, self.look_budget(budget))
         else:
             if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
-                    and self.complete(self.best[1]):
+                    and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
                 # the method's set is the incumbent, whose value the oracle has given to the width
-                # asked (polytopes: exact): asking again would give the same
-                truth = self.best[1]
-                return _converged(table_margin, truth)
+                # asked (polytopes: exact), and the method's table holds it: asking again would give
+                # the same (a table above it goes on to the oracle, whose directions are its rows)
+                return True
             self.rounds += 1
             truth = self.truth(selected, budget)
         if budget is not None and truth.limited:
