@@ -26,6 +26,9 @@ REL_TOL = 1e-3
 #: An exact method's separator defers the oracle on pyramid sets (:meth:`ExactRounds.defer`) once
 #: the median oracle call of the solve takes at least this long (seconds).
 DEFER_SECONDS = 1.0
+#: ... and only for a set whose table value is at most this much (relative) above the incumbent's
+#: certified lower end (the passing incumbents of gun, pyramid 8, k = 6 were 0.15-0.7% above it).
+DEFER_BAND = 0.01
 
 
 def _converged(table_margin, truth):
@@ -75,7 +78,7 @@ class ExactRounds:
             dirs = self.probe(table[0], sel)
             if dirs is None:
                 dirs = self.probe(table[0], sel, deep=True)
-            if dirs is None and self.defer(sel):
+            if dirs is None and self.defer(sel, margin):
                 self.deferred += 1
                 return None  # taken at its table value: the method's final set is certified (`look`)
             if dirs is None:
@@ -118,7 +121,7 @@ class ExactRounds:
         slack = TOL.bound * max(1.0, abs(truth.upper))
         return gap_closed(truth.lower, self.bound, rel_gap, abs_gap + slack)
 
-    def defer(self, selected):
+    def defer(self, selected, margin):
         """Whether the separator takes `selected` at its table value once both cheap looks found
         nothing, leaving the oracle to the method's final set (:meth:`look` after the round).
 
@@ -134,7 +137,15 @@ class ExactRounds:
         stays the final set's certified value). Cones are not deferred: the descent ends a
         little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb 0.3,
         k = 6), more than an exact method's gap. Frictionless sets have no deep look.
+
+        Only a set whose table value `margin` is within :data:`DEFER_BAND` (relative) of the
+        incumbent's certified lower end: one far above it is likelier to be an over-estimate the
+        looks missed (vase, pyramid 8, k = 6: a set taken at 1.402 over an incumbent at 1.344
+        raised the search's level above the optimum), and a large improvement is worth its
+        certificate.
         """
+        if self.best is None or margin > self.best[1].lower + DEFER_BAND * abs(self.best[1].lower):
+            return False
         return self.may_defer() and self.cheap(selected)
 
     def may_defer(self):
