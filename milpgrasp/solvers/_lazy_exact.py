@@ -3,13 +3,17 @@
 An exact method runs on the loop's table in rounds until its set's table value is its true value
 (:meth:`ExactRounds.exact`); a method that grows its own table inside its search (the direction
 search) takes the loop's separator (:meth:`ExactRounds.separator`). For cones the proof asks the
-final set's certified bracket to half of the method's gap (:func:`exact_rel_tol`).
+incumbent's certified bracket to half of the method's gap (:func:`exact_rel_tol`), before the
+method runs. The rounds stop once the smallest round bound is within the gap of the incumbent's
+certified lower end (:meth:`ExactRounds.proven`): the table holds valid rows only, so its bound
+is a proof for the true metric whether or not the method's set has converged on it. Pyramids
+whose oracle is slow defer it inside the search (:meth:`ExactRounds.defer`).
 """
 
 import numpy as np
 
 from ..report import table_results
-from ..result import Status
+from ..result import Status, gap_closed
 from ..tolerances import TOL
 from ._probe import _table_values
 
@@ -18,6 +22,13 @@ from ._probe import _table_values
 #: its lower end. Exact methods ask the final bracket of their set to half their gap when that
 #: is narrower (a proof needs ``bound - lower`` within the gap).
 REL_TOL = 1e-3
+
+#: An exact method's separator defers the oracle on pyramid sets (:meth:`ExactRounds.defer`) once
+#: the median oracle call of the solve takes at least this long (seconds).
+DEFER_SECONDS = 1.0
+#: ... and only for a set whose table value is at most this much (relative) above the incumbent's
+#: certified lower end (the passing incumbents of gun, pyramid 8, k = 6 were 0.15-0.7% above it).
+DEFER_BAND = 0.01
 
 
 def _converged(table_margin, truth):
@@ -67,6 +78,9 @@ class ExactRounds:
             dirs = self.probe(table[0], sel)
             if dirs is None:
                 dirs = self.probe(table[0], sel, deep=True)
+            if dirs is None and self.defer(sel, margin):
+                self.deferred += 1
+                return None  # taken at its table value: the method's final set is certified (`look`)
             if dirs is None:
                 self.rounds += 1
                 truth = self.threshold_truth(sel, values, None, table=table[0], tight=False)
@@ -81,6 +95,76 @@ class ExactRounds:
             return rows, offsets
 
         return separate
+
+    def tighten_incumbent(self):
+        """Cones: bracket the incumbent to the proof's width (:attr:`rel_tol`) before the method
+        runs, not after: its certified lower end is then the floor of the separator's filter,
+        and a proof found near the time limit is not lost for want of a last oracle call (vase,
+        Coulomb 0.5, k = 6 under load: the table proven at 60 s, the bracket left at 1e-3)."""
+        if self.best is None or self.complete(self.best[1]) or self.expired():
+            return
+        selected, truth = self.best
+        tight = self.truth(selected, None)
+        if tight.directions.size:  # its weakest directions: the table then holds its value (`settled`)
+            self.current = self.current.with_directions(tight.directions)
+        if tight.upper - tight.lower < truth.upper - truth.lower:
+            self.best = (selected, tight)
+            self.keep(selected, tight)
+
+    def proven(self, rel_gap, abs_gap):
+        """Whether the smallest round bound is within the gap of the incumbent's certified lower
+        end (with the slack to which the table and the oracle agree): the true optimum is then
+        proven, as :func:`.lazy.solve_true_metric` reports it."""
+        if self.best is None or not np.isfinite(self.bound):
+            return False
+        truth = self.best[1]
+        slack = TOL.bound * max(1.0, abs(truth.upper))
+        return gap_closed(truth.lower, self.bound, rel_gap, abs_gap + slack)
+
+    def defer(self, selected, margin):
+        """Whether the separator takes `selected` at its table value once both cheap looks found
+        nothing, leaving the oracle to the method's final set (:meth:`look` after the round).
+
+        Pyramids (polytopes with friction) whose oracle is slow (a median full look of at least
+        :data:`DEFER_SECONDS` so far in this solve): the quick look scans the facets near the
+        table's weakest rows and the deep one descends from hundreds of starts, and a set both
+        leave alone has, as a rule, its true value on the table (gun, pyramid 8 edges, k = 6:
+        five oracle calls of 2-3 s each after both looks, every one confirming the table
+        value); most such sets are only passing incumbents of the search, superseded before
+        its end. A set deferred wrongly costs a round: the final look finds it below its table
+        value, adds the rows and the method searches again (gun, pyramid 4 edges, k = 6: a
+        second search of 20 s against oracle calls of 0.1 s, hence the threshold; the proof
+        stays the final set's certified value). Cones are not deferred: the descent ends a
+        little above their kinks (0.1-0.3% above the oracle's bracket on gun, Coulomb 0.3,
+        k = 6), more than an exact method's gap. Frictionless sets have no deep look.
+
+        Only a set whose table value `margin` is within :data:`DEFER_BAND` (relative) of the
+        incumbent's certified lower end: one far above it is likelier to be an over-estimate the
+        looks missed (vase, pyramid 8, k = 6: a set taken at 1.402 over an incumbent at 1.344
+        raised the search's level above the optimum), and a large improvement is worth its
+        certificate.
+        """
+        if self.best is None or margin > self.best[1].lower + DEFER_BAND * abs(self.best[1].lower):
+            return False
+        return self.may_defer() and self.cheap(selected)
+
+    def may_defer(self):
+        """Whether :meth:`defer` may take sets now (pyramids, a slow oracle, no failed deferral)."""
+        friction = self.problem.geometry.friction
+        if self.defer_failed or not (friction.polyhedral and friction.name != "frictionless" and self.oracle_seconds):
+            return False
+        return float(np.median(self.oracle_seconds)) >= DEFER_SECONDS
+
+    def final_reserve(self):
+        """Seconds of the time limit kept from a round for the oracle on its final set when the
+        separator may defer (:meth:`defer`): that set may have no certified value yet, and a
+        limit reached inside the search would otherwise leave it none (the incumbent reported
+        would be an older, lower set). 1.5 times the median oracle call, at most a quarter of
+        what is left."""
+        left = self.remaining()
+        if not self.may_defer() or left is None:
+            return 0.0
+        return min(1.5 * float(np.median(self.oracle_seconds)), 0.25 * left)
 
     def exact(self, func, options, accepted, node_limit, rel_gap, abs_gap):
         """Rounds of an exact method until its set's table value is its true value, or a limit.
@@ -97,6 +181,7 @@ class ExactRounds:
         cone = not self.problem.geometry.friction.polyhedral
         if cone:
             self.rel_tol = exact_rel_tol(rel_gap)
+            self.tighten_incumbent()
         while True:
             round_options = dict(options)
             if cone:
@@ -105,7 +190,7 @@ class ExactRounds:
                 if "abs_gap" in accepted:
                     round_options["abs_gap"] = 0.5 * abs_gap
             if self.budget.deadline is not None and "time_limit" in accepted:
-                round_options["time_limit"] = self.remaining()
+                round_options["time_limit"] = max(self.remaining() - self.final_reserve(), 0.0)
             if node_limit is not None and "node_limit" in accepted:
                 round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
             lazy_rows = "separate" in accepted
@@ -125,8 +210,16 @@ class ExactRounds:
                 converged = False  # cheap rows cut the set: solve again before asking the oracle
             else:
                 converged = self.look(res.selected, None, table_margin=res.grid_margin if lazy_rows else None)
+            if self.proven(rel_gap, abs_gap):
+                # the table's bound is within the gap of the incumbent's certified lower end: a proof
+                # for the true metric whether or not the method's set has converged on the table (its
+                # value there may still be a little above its bracket, which another round would fix
+                # only to prove what is proven)
+                return Status.OPTIMAL, True
             if converged or res.status in (Status.TIME_LIMIT, Status.NODE_LIMIT, Status.INTERRUPTED,
                                            Status.MEMORY_LIMIT):
                 return res.status, converged
+            if self.deferred:
+                self.defer_failed = True  # the final set was (or followed) a wrong deferral: no more of them
             if self.expired():
                 return Status.TIME_LIMIT, False

@@ -160,6 +160,9 @@ class _Loop(ExactRounds):
         self.rel_tol = REL_TOL  # the cones' bracket width asked of the oracle (tightened by `exact`)
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
+        self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
+        self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
+        self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
 
     def remaining(self):
         return self.budget.remaining()
@@ -183,8 +186,16 @@ class _Loop(ExactRounds):
         """
         from ..oracle import true_quality
 
-        return true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
-                            rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
+        started = time.perf_counter()
+        truth = true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+                             rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
+        self._clock_oracle(started, truth)
+        return truth
+
+    def _clock_oracle(self, started, truth):
+        """Record the wall time of an oracle call on a set (:attr:`oracle_seconds`); one that an
+        effort limit cut short counts as infinitely slow (it would have taken longer)."""
+        self.oracle_seconds.append(math.inf if truth.limited else time.perf_counter() - started)
 
     def keep(self, selected, truth):
         """Make `selected` the incumbent when its certified true margin is the best yet."""
@@ -276,6 +287,8 @@ class _Loop(ExactRounds):
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
                          stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+        if math.isfinite(truth.lower):  # a full look (not one stopped below the incumbent)
+            self._clock_oracle(started, truth)
         if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
                 and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
             left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
@@ -300,6 +313,12 @@ class _Loop(ExactRounds):
             self.rounds += 1
             truth = self.threshold_truth(selected, values, self.look_budget(budget))
         else:
+            if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
+                    and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
+                # the method's set is the incumbent, whose value the oracle has given to the width
+                # asked (polytopes: exact), and the method's table holds it: asking again would give
+                # the same (a table above it goes on to the oracle, whose directions are its rows)
+                return True
             self.rounds += 1
             truth = self.truth(selected, budget)
         if budget is not None and truth.limited:
@@ -569,6 +588,9 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     f"{problem.n_directions} of the grid")
     if not truth.exact:
         notes.append(truth.message)
+    if loop.deferred:
+        notes.append(f"{loop.deferred} set(s) the search found taken at their table value after both cheap looks "
+                     "(the final set certified by the oracle)")
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
