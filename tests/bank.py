@@ -24,6 +24,19 @@ from milpgrasp.problem import SelectionProblem
 from milpgrasp.solvers.bnb.stopping import CtrlC
 
 
+def random_wrench_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
+    """Random wrench bases of `k` contacts under friction `model` and the oracle's sets of them:
+    ``(bases (k, dim, m), centre, sets)``, the centre a shrunk sum of the normal columns."""
+    from milpgrasp.friction import SoftFinger
+    from milpgrasp.oracle.sets import _make_sets
+
+    rng = np.random.default_rng(seed)
+    m = 4 if isinstance(model, SoftFinger) else 3
+    bases = rng.normal(size=(k, dim, m))
+    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
+    return bases, center, _make_sets(bases, model, center, metric)
+
+
 def random_table(seed, n_directions=40, n_candidates=10, k=3, metric="qinf", *, offset_scale=0.0, ties=False):
     """A random 'wrench-like' table: positive parts of unit directions against random vectors."""
     rng = np.random.default_rng(seed)

@@ -14,19 +14,13 @@ from milpgrasp.oracle import fast_cells, set_true_quality
 from milpgrasp.oracle.bounds import _cheap_cell_bound
 from milpgrasp.oracle.sets import _make_sets
 
+from bank import random_wrench_sets
+
 MODELS = [Coulomb(0.4), SoftFinger(0.5, 0.2), PyramidFriction(0.5, 4), PyramidFriction(0.5, 8)]
 
 
 def _unit(x):
     return x / np.linalg.norm(x, axis=-1, keepdims=True)
-
-
-def _random_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
-    rng = np.random.default_rng(seed)
-    m = 4 if isinstance(model, SoftFinger) else 3
-    bases = rng.normal(size=(k, dim, m))
-    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
-    return bases, center, _make_sets(bases, model, center, metric)
 
 
 @pytest.fixture
@@ -66,7 +60,7 @@ def test_the_compiled_loop_is_the_default_when_its_kernels_are_there():
 @pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_compiled_cheap_bounds_equal_the_numpy_bounds(model, metric):
-    _, _, sets = _random_sets(model, metric, 7, k=4)
+    _, _, sets = random_wrench_sets(model, metric, 7, k=4)
     rng = np.random.default_rng(8)
     state = fast_cells._KernelCells(sets)
     points = sets.subgradients(_unit(rng.normal(size=(3, sets.dim))))  # points of K - x_c
@@ -90,7 +84,7 @@ def test_compiled_cheap_bounds_equal_the_numpy_bounds(model, metric):
 @pytest.mark.parametrize("model", MODELS, ids=["coulomb", "soft", "pyramid4", "pyramid8"])
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_certified_lower_ends_never_pass_a_dense_sample(model, metric, kernel_calls):
-    bases, center, sets = _random_sets(model, metric, 11, k=3)
+    bases, center, sets = random_wrench_sets(model, metric, 11, k=3)
     t = set_true_quality(bases, metric, center=center, friction=model, method=_method(model))
     assert not t.limited, t.message
     assert t.method == "cells" and kernel_calls
@@ -133,7 +127,7 @@ def test_the_upper_end_is_the_conic_support_at_the_direction_found(model):
     """The upper end is ``phi`` at the direction found: each contact's support there by cvxpy + Clarabel."""
     import cvxpy as cp
 
-    bases, center, sets = _random_sets(model, "qinf", 21, k=3)
+    bases, center, sets = random_wrench_sets(model, "qinf", 21, k=3)
     t = set_true_quality(bases, "qinf", center=center, friction=model)
     y = t.directions[0]
     total = 0.0
@@ -157,7 +151,7 @@ def test_the_upper_end_is_the_conic_support_at_the_direction_found(model):
 
 
 def test_an_effort_limit_leaves_a_certified_lower_end(kernel_calls):
-    bases, center, sets = _random_sets(Coulomb(0.5), "qinf", 31, k=4)
+    bases, center, sets = random_wrench_sets(Coulomb(0.5), "qinf", 31, k=4)
     t = set_true_quality(bases, "qinf", center=center, friction=Coulomb(0.5), max_cells=1, warn=False)
     if t.method == "projection":
         pytest.skip("the centre is outside this set")

@@ -20,6 +20,8 @@ from milpgrasp.oracle import (
 )
 from milpgrasp.report import exact_quality
 
+from bank import random_wrench_sets
+
 
 def _unit(x):
     return x / np.linalg.norm(x, axis=-1, keepdims=True)
@@ -311,25 +313,15 @@ def test_problem_errors(gun_contacts):
 
 
 # -- cones: the cell programme against cvxpy, brackets against dense sampling --------------------
-def _cone_sets(model, metric, seed, k=3, dim=6, shrink=0.3):
-    from milpgrasp.oracle.sets import _make_sets
-
-    rng = np.random.default_rng(seed)
-    m = 3 if isinstance(model, Coulomb) else 4
-    bases = rng.normal(size=(k, dim, m))
-    center = shrink * bases[:, :, 0].sum(axis=0) / (1 if metric == "qinf" else k)
-    return bases, center, _make_sets(bases, model, center, metric)
-
-
 @pytest.mark.parametrize("model", [Coulomb(0.5), SoftFinger(0.5, 0.2)])
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_cell_cone_programme_matches_cvxpy(model, metric):
     import cvxpy as cp
 
-    from milpgrasp.oracle.cells import _cell_geometry, _corner_directions
+    from milpgrasp.oracle.cells import _cell_geometry
     from milpgrasp.oracle.cones import _SAFETY, _CellSOCP
 
-    bases, center, sets = _cone_sets(model, metric, 31)
+    bases, center, sets = random_wrench_sets(model, metric, 31)
     solver = _CellSOCP(sets)
     rng = np.random.default_rng(32)
     dim = 6
@@ -369,7 +361,7 @@ def test_cell_cone_programme_matches_cvxpy(model, metric):
     (SoftFinger(0.5, 0.2), "qinf", 44), (SoftFinger(0.4, 0.1), "q1", 45),
 ])
 def test_cone_bracket_is_certified_and_within_1e3(model, metric, seed):
-    bases, center, _ = _cone_sets(model, metric, seed)
+    bases, center, _ = random_wrench_sets(model, metric, seed)
     t = set_true_quality(bases, metric, center=center, friction=model)
     assert t.method == "cells" and not t.limited, t.message
     assert 0 < t.upper and t.upper - t.lower <= 1e-3 * t.upper
@@ -382,7 +374,7 @@ def test_cone_bracket_is_certified_and_within_1e3(model, metric, seed):
 
 def test_cone_bracket_meets_the_inscribed_polytope_method():
     model = Coulomb(0.5)
-    bases, center, _ = _cone_sets(model, "qinf", 46, k=2)
+    bases, center, _ = random_wrench_sets(model, "qinf", 46, k=2)
     new = set_true_quality(bases, "qinf", center=center, friction=model)
     # the former method, given 1 s: its bracket (certified, if wide) must meet the new one
     old = set_true_quality(bases, "qinf", center=center, friction=model, method="inner", rel_tol=0.05,

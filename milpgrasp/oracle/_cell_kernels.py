@@ -169,7 +169,6 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
            centre, ucorn, g, val, work, proj, acc):
     """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`)."""
     dim = centre.shape[0]
-    nc = signs.shape[0]
     k = g.shape[0]
     cos_max = _geometry(axis, sign, lo, hi, signs, centre, ucorn)
     _contacts(cone, axs, tb, verts, centre, g, val, proj)

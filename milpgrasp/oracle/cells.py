@@ -292,6 +292,29 @@ def _coarse_cells(sets, bounds, axis, sign, lo, hi, *, deadline, exact_norm=Fals
     return fine, pending, least
 
 
+def _programme_open_cell(lp, bounds, axis, sign, lo, hi, lb):
+    """The cell programme of an open cell of bound `lb`, in a limited search's finish.
+
+    Returns ``(closed, kept)``: the cell's bound when it reaches the threshold (else inf), and
+    the cells to keep open as ``(bound, lo, hi)``: the cell at the programme's bound when that
+    rose, else its two halves at `lb` (no progress: the next cell gets its turn).
+    """
+    over, centre, corners = _cell_geometry(axis, sign, lo, hi, lo.size + 1)
+    value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, lo.size + 1))
+    if y is not None and np.linalg.norm(y) > 0:
+        bounds.observe((y / np.linalg.norm(y))[None, :])
+    if value is not None and value >= bounds.threshold():
+        return max(value, lb), []
+    if value is not None and value > lb:
+        return np.inf, [(value, lo, hi)]
+    j = int(np.argmax(hi - lo))
+    mid = 0.5 * (lo[j] + hi[j])
+    lo2, hi1 = lo.copy(), hi.copy()
+    hi1[j] = mid
+    lo2[j] = mid
+    return np.inf, [(lb, lo, hi1), (lb, lo2, hi)]
+
+
 #: The message of :func:`_cells` when it stopped early at `stop_below` (not an effort limit).
 STOPPED = "stopped early"
 
@@ -519,22 +542,10 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         # then the cell programmes of the lowest open cells (wide cells whose cheap bounds say 0)
         while work and time.perf_counter() < until:
             lb, _, axis, sign, lo, hi = heapq.heappop(work)
-            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
-            if y is not None and np.linalg.norm(y) > 0:
-                bounds.observe((y / np.linalg.norm(y))[None, :])
-            if value is not None and value >= bounds.threshold():
-                least = min(least, max(value, lb))
-            elif value is not None and value > lb:
-                heapq.heappush(work, (value, next(counter), axis, sign, lo, hi))
-            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
-                j = int(np.argmax(hi - lo))
-                mid = 0.5 * (lo[j] + hi[j])
-                lo2, hi1 = lo.copy(), hi.copy()
-                hi1[j] = mid
-                lo2[j] = mid
-                heapq.heappush(work, (lb, next(counter), axis, sign, lo, hi1))
-                heapq.heappush(work, (lb, next(counter), axis, sign, lo2, hi))
+            closed, kept = _programme_open_cell(lp, bounds, axis, sign, lo, hi, lb)
+            least = min(least, closed)
+            for cell in kept:
+                heapq.heappush(work, (cell[0], next(counter), axis, sign, cell[1], cell[2]))
         open_lower = work[0][0] if work else np.inf
         pruned[0] = min(pruned[0], least)
     else:

@@ -261,7 +261,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or a
     :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
     """
-    from .cells import _LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum
+    from .cells import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum,
+                        _programme_open_cell)
 
     k = _kernels()
     dim = sets.dim
@@ -391,22 +392,10 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             if key >= bounds.threshold():
                 pruned = min(pruned, key)
                 break  # the lowest open cell is high enough: every open cell is
-            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-            value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
-            if y is not None and np.linalg.norm(y) > 0:
-                bounds.observe((y / np.linalg.norm(y))[None, :])
-            if value is not None and value >= bounds.threshold():
-                pruned = min(pruned, max(value, key))
-            elif value is not None and value > key:
-                state.add_cell(f, lo, hi, value)
-            else:  # no progress: split it (its halves keep its bound), so the next cell gets its turn
-                j = int(np.argmax(hi - lo))
-                mid = 0.5 * (lo[j] + hi[j])
-                hi1, lo2 = hi.copy(), lo.copy()
-                hi1[j] = mid
-                lo2[j] = mid
-                state.add_cell(f, lo, hi1, key)
-                state.add_cell(f, lo2, hi, key)
+            closed, kept = _programme_open_cell(lp, bounds, axis, sign, lo, hi, key)
+            pruned = min(pruned, closed)
+            for bound, lo_c, hi_c in kept:
+                state.add_cell(f, lo_c, hi_c, bound)
     _loaded[0] = True
     pruned = min(pruned, float(state.fst[1]))
     lower = min(bounds.true_best.value, pruned, state.open_lower())
