@@ -318,7 +318,7 @@ def test_problem_errors(gun_contacts):
 def test_cell_cone_programme_matches_cvxpy(model, metric):
     import cvxpy as cp
 
-    from milpgrasp.oracle.cells import _cell_geometry
+    from milpgrasp.oracle.cell_steps import _cell_geometry
     from milpgrasp.oracle.cones import _SAFETY, _CellSOCP
 
     bases, center, sets = random_wrench_sets(model, metric, 31)

@@ -67,7 +67,7 @@ def _seed_directions(dim):
 def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None, direction=None, stop_below=-np.inf):
     """The oracle on `sets`; `direction` (dim,) a known weak direction (a seed of the search),
     `stop_below` an early stop of the cell searches (:func:`.separation.separate`)."""
-    from .cells import STOPPED
+    from .cell_steps import STOPPED
 
     start = time.perf_counter()
     deadline = None if time_limit is None else start + time_limit

@@ -16,7 +16,7 @@ whose exact ``phi`` bounds the minimum from above.
 The bound a cell is given is not the solver's objective but that of the programme's dual point:
 the cone blocks of the dual give a point ``x`` of ``K - x_c`` (made exactly feasible), and
 ``phi(y) >= x . y`` everywhere, whose minimum over the cell (exact at its corners where positive,
-:func:`.cells._linear_minimum`) is a certified bound whatever the solver's accuracy. The dual
+:func:`.cell_steps._linear_minimum`) is a certified bound whatever the solver's accuracy. The dual
 points are also kept (:attr:`_CellSOCP.points`) as cheap bounds for other cells.
 
 The programme is written in the cell's own coordinates ``z = (tau, y_others)``, ``y = P z`` with
@@ -177,7 +177,7 @@ class _CellSOCP:
 
     def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
         """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
-        from .cells import _linear_minimum
+        from .cell_steps import _linear_minimum
 
         value, y = self._socp(axis, sign, lo, hi, over)
         if value is None:

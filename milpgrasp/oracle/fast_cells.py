@@ -258,11 +258,11 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
-    programmes and descents; `message` None, :data:`.cells.STOPPED` or the effort limit), or a
+    programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit), or a
     :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
     """
-    from .cells import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions, _linear_minimum,
-                        _programme_open_cell)
+    from .cell_steps import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions,
+                             _linear_minimum, _programme_open_cell)
 
     k = _kernels()
     dim = sets.dim
