@@ -234,22 +234,24 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
 
 
 @njit(cache=True)
+def _scratch(cone, axs, tb, verts, signs, dim):
+    """The work arrays of :func:`_bound`: ``(ucorn, acc, g, val, work, proj)``."""
+    nc = signs.shape[0]
+    k = axs.shape[0] if cone else verts.shape[0]
+    return (np.empty((dim, nc)), np.empty(nc), np.empty((k, dim)), np.empty(k), np.empty(dim),
+            np.empty(tb.shape[2] if cone else 1))
+
+
+@njit(cache=True)
 def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points, axis, sign, lo, hi):
     """``(bounds (n,), phi at the centres (n,), unit centres (n, dim))`` of `n` cells of one face
     (for the tests and the NumPy comparison); `parent_points` (n,) indices into `pts` or -1."""
     n, d1 = lo.shape
     dim = d1 + 1
-    nc = signs.shape[0]
-    k = axs.shape[0] if cone else verts.shape[0]
     out = np.empty(n)
     phis = np.empty(n)
     centres = np.empty((n, dim))
-    ucorn = np.empty((dim, nc))
-    acc = np.empty(nc)
-    g = np.empty((k, dim))
-    val = np.empty(k)
-    work = np.empty(dim)
-    proj = np.empty(tb.shape[2] if cone else 1)
+    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
     for r in range(n):
         b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
                              axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc)
@@ -361,17 +363,10 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     """
     dim = center.shape[0]
     d1 = dim - 1
-    nc = signs.shape[0]
-    k = axs.shape[0] if cone else verts.shape[0]
     cap = lo.shape[0]
     anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
-    ucorn = np.empty((dim, nc))
-    acc = np.empty(nc)
-    g = np.empty((k, dim))
-    val = np.empty(k)
-    work = np.empty(dim)
-    proj = np.empty(tb.shape[2] if cone else 1)
+    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
     evals = 0
     ist[I_STALLED] = 0
     while True:
