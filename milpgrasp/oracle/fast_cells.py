@@ -37,8 +37,6 @@ _RENT = 1.0
 #: child the cheap bounds leave open gets its own rent, then its programme, as the NumPy path gives
 #: every such child a programme).
 _NEST = 1
-#: Whether the rent follows how often renting won (:meth:`_KernelCells.rent`).
-_ADAPT = True
 #: After this many ancestors bought, a polytope search where renting won for under this fraction
 #: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
 #: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
@@ -222,8 +220,6 @@ class _KernelCells:
         """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
         :data:`_RENT`, less as the ancestors bought outnumber those the cheap bounds pruned alone
         (Laplace's estimate of the chance that renting wins, floored at a tenth of it)."""
-        if not _ADAPT:
-            return _RENT
         won, bought = int(self.ist[7]), int(self.ist[8])
         return _RENT * max((won + 1.0) / (won + bought + 2.0), 0.1)
 
