@@ -282,7 +282,7 @@ class _Driver:
         if tree is not None and tree.depth == 0 and tree.reruns == 0:
             seconds = self.spec.root_seconds
             if seconds is None:
-                seconds = max(ROOT_SECONDS, min(self.spec.slice_seconds, self.spec.slice_seconds / self.n_threads))
+                seconds = max(ROOT_SECONDS, self.spec.slice_seconds / max(self.n_threads, 1))
         return seconds / self.share()
 
     def seconds_left(self):

@@ -30,7 +30,6 @@ v + (level - v)``), instead of proving its own, lower, optimum.
 from __future__ import annotations
 
 import math
-import re
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -165,7 +164,7 @@ def run_subtree(
         ``setup`` and ``search`` (wall seconds before and in the method's call),
         ``read_level`` (wall seconds reading the shared level), ``threads`` (the worker
         process's threads at the end), ``lp_r`` (dsearch: the node-LP depth it ended
-        with, :func:`_lp_r`), ``node_lp`` (dsearch: the option it ran with) and ``worker``.
+        with), ``node_lp`` (dsearch: the option it ran with) and ``worker``.
     """
     start = time.time()
     t0 = time.perf_counter()
@@ -209,27 +208,23 @@ def run_subtree(
         # LPs prune 1,153 of 1,881 nodes checked) ran 1.6 M nodes in 150 s without proving
         # what one core proves in 692 k nodes (benchmarks/results/cluster_gun_k11_nodelp_off.json)
     t_setup = time.perf_counter() - t0
+    lp_r = None
     with table_results():
-        res = _resolve(method)(sub, **opts)
+        if method == "dsearch":  # its node-LP depth at the end as well (the driver hands it on)
+            from ..dsearch import DsearchOptions, search_table_and_depth
+
+            res, _, lp_r = search_table_and_depth(sub, DsearchOptions(**opts))
+        else:
+            res = _resolve(method)(sub, **opts)
     t_search = time.perf_counter() - t0 - t_setup
     selected = np.sort(np.concatenate([inside, cols[np.asarray(res.selected)]])).astype(np.int64)
     bound = trivial if res.bound is None else min(float(res.bound), trivial)
     out.update(outcome="searched", status=res.status.value, bound=max(bound, float(res.grid_margin)),
                selected=selected, margin=problem.margin(selected), nodes=int(res.nodes),
-               lp_r=_lp_r(res.message) if method == "dsearch" else None,
+               lp_r=lp_r,
                cost=time.perf_counter() - t0, cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, setup=t_setup,
                search=t_search, threads=_threads(), node_lp=opts.get("node_lp"))
     return out
-
-
-_LP_R = re.compile(r"node LPs \(.*checked from (\d+) contacts left\)")
-
-
-def _lp_r(message: str) -> int | None:
-    """The direction search's node-LP depth at its end (``lp_r``: nodes with at least this
-    many contacts left were checked), from its result message; None when it ran no check."""
-    match = _LP_R.search(message)
-    return None if match is None else int(match.group(1))
 
 
 def _children_cpu() -> float:

@@ -89,7 +89,7 @@ from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
 
 __all__ = ["DsearchOptions", "LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
-           "prove_level", "search_and_table"]
+           "prove_level", "search_and_table", "search_table_and_depth"]
 
 
 def _check_problem(problem):
@@ -248,6 +248,13 @@ def search_and_table(problem, options, budget=None):
     problem over through this, so that its result is about the same table, with what is
     left of its `budget` (:class:`~.._budget.Budget`; default: the options' limits from now).
     """
+    result, table, _ = search_table_and_depth(problem, options, budget)
+    return result, table
+
+
+def search_table_and_depth(problem, options, budget=None):
+    """:func:`search_and_table`, and the node-LP depth the search ended with (``lp_r``, None when
+    it checked no node LP): what a cluster's later tasks take as their fixed ``node_lp``."""
     _check_problem(problem)
     options = options.for_problem(problem)
     if budget is None:
@@ -286,7 +293,7 @@ def search_and_table(problem, options, budget=None):
         nodes=driver.nodes(),
         history=driver.history,
     )
-    return result, result_problem
+    return result, result_problem, (lp.lp_r if lp is not None and lp.checks else None)
 
 
 # the options are named once, in DsearchOptions: the signature (read by `method_options`,
