@@ -299,15 +299,18 @@ def as_center(points: ArrayLike) -> NDArray[np.float64]:
 
 #: Half-width of the cross-polytope of the sufficient interior test, relative to the wrenches' size.
 _CROSS = 1e-6
+#: The compiled kernels of the closure tests.
+_KERNELS = "milpgrasp._score_kernels"
 
 
 def _cross_inside(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.float64],
                   which: NDArray[np.intp]) -> NDArray[np.bool_]:
     """Whether ``+-eps e_i`` (every axis) lie in the hull of the edge wrenches: the origin interior."""
+    from ._jit import available
     from .scoring import _kernels
 
-    if which.size == 0:
-        return np.zeros(0, dtype=bool)
+    if which.size == 0 or not available(_KERNELS):
+        return np.zeros(which.size, dtype=bool)  # (no quick answer: the exact test decides)
     flat = _edge_wrenches(geo, mus, size, which)
     m, n, dim = flat.shape
     eps = _CROSS * np.abs(flat).max(axis=(1, 2))
@@ -343,6 +346,7 @@ def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.floa
     lies in the hull and the wrenches span the space (necessary; the two differ only when the
     origin is on the boundary).
     """
+    from ._jit import available
     from .scoring import _kernels
 
     idx = np.arange(geo.points.shape[0]) if which is None else which
@@ -350,6 +354,8 @@ def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.floa
         return np.zeros(0, dtype=bool)
     dim = geo.dim
     flat = _edge_wrenches(geo, mus, size, idx)
+    if not available(_KERNELS):
+        return _hull_interior(flat)
     if exact:
         from .scoring import polytope_q1
 
@@ -363,6 +369,31 @@ def _closure(geo: GraspGeometry, mus: NDArray[np.float64], size: NDArray[np.floa
     s = np.linalg.svd(flat, compute_uv=False)
     full = s[:, -1] > 1e-9 * s[:, 0]
     return inside & full
+
+
+def _hull_interior(flat: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether the origin is interior to the hull of each grasp's points ``(M, n, dim)``, by
+    Qhull's facets: the exact test while the compiled kernels are not available (a first run
+    compiles them in the background), with the kernels' relative threshold."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from ._score_kernels import DEPENDENT, TIGHT
+
+    out = np.zeros(flat.shape[0], dtype=bool)
+    for g, pts in enumerate(flat):
+        scale = np.abs(pts).max()
+        if not scale > 0:
+            continue
+        xs = pts / scale
+        s = np.linalg.svd(xs, compute_uv=False)
+        if s[-1] <= DEPENDENT * s[0]:
+            continue  # flat: the origin is not interior
+        try:
+            offsets = ConvexHull(xs).equations[:, -1]  # unit normals, n . x + offset <= 0 inside
+        except QhullError:
+            continue
+        out[g] = bool(np.all(offsets < -TIGHT))
+    return out
 
 
 def robust_problem(

@@ -32,6 +32,30 @@ def test_critical_mu_matches_a_dense_scan():
         assert fc[grid >= crit[g] + 1e-3, g].all()  # monotone: closure at every mu above
 
 
+@pytest.mark.parametrize("ready_after", [10**6, 5])
+def test_critical_mu_first_run_uses_qhull_until_kernels_compile(monkeypatch, ready_after):
+    """While the closure kernels compile (a first run) Qhull's facets decide closure, so a
+    first call does not wait for the compile; the answers are the kernels' within `tol`,
+    whether the kernels never become available or do so half-way through the bisection."""
+    import milpgrasp._jit as jit
+
+    p, nout = _grasps(6, seed=1)
+    ref = mg.critical_mu(p, nout, edges=8, tol=1e-4)
+    looks = []
+
+    def available(name):
+        looks.append(name)
+        return len(looks) > ready_after
+
+    monkeypatch.setattr(jit, "available", available)
+    crit = mg.critical_mu(p, nout, edges=8, tol=1e-4)
+    assert set(looks) == {"milpgrasp._score_kernels"} and len(looks) > 5
+    assert np.isfinite(ref).sum() >= 3
+    assert np.array_equal(np.isinf(crit), np.isinf(ref))
+    fin = np.isfinite(ref)
+    assert np.abs(crit[fin] - ref[fin]).max() <= 2e-4  # two bisections, each to 1e-4
+
+
 def test_critical_mu_zero_for_frictionless_closure_and_inf_when_never():
     p, nout = _grasps(16, seed=2, spread=0.8)
     p = np.concatenate([p, p[::-1] * [1, -1, 1]], axis=1)  # 8 contacts
