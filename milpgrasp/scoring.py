@@ -530,13 +530,8 @@ def _joined(head: GraspScores | None, tail: GraspScores, wall_time: float) -> Gr
 
 def _score_by_oracle(geo: GraspGeometry, x_c: NDArray[np.float64], time_limit: float | None,
                      start: float) -> GraspScores:
-    import inspect
-
     from .oracle import set_true_quality
 
-    # an oracle that warns when an effort limit cuts a bracket short: the scores' `exact`
-    # column says so for the whole batch instead of one warning per grasp
-    quiet: dict[str, Any] = {"warn": False} if "warn" in inspect.signature(set_true_quality).parameters else {}
     n_grasps = geo.points.shape[0]
     lower = np.empty(n_grasps)
     upper = np.empty(n_grasps)
@@ -551,7 +546,8 @@ def _score_by_oracle(geo: GraspGeometry, x_c: NDArray[np.float64], time_limit: f
             left = time_limit - (time.perf_counter() - start)
             limit = max(left, 0.0) / (n_grasps - g)
         tq = set_true_quality(_oracle_bases(geo, g), geo.metric, center=x_c, friction=model,
-                              rel_tol=CONE_REL_TOL, time_limit=limit, **quiet)
+                              rel_tol=CONE_REL_TOL, time_limit=limit,
+                              warn=False)  # the scores' `exact` column says so for the batch
         lower[g] = tq.lower
         upper[g] = tq.upper
         margin[g] = tq.margin
