@@ -88,6 +88,17 @@ _ORACLE_STARTS = 24
 # certified value is not worth an oracle call: it could beat the incumbent by at most this much
 _NEAR_TIE = 5e-3
 
+# with friction, a heuristic's look stops once it finds a direction this much (relative) below
+# the set's table margin (:meth:`_Loop.cut_level`): a set whose table overstates its truth by more
+# is only cut (its rows added, a few cells of the oracle), not certified (a second or so); the
+# oracle certifies only sets whose table value is already within this of their truth
+_LOOK_CUT = 1e-2
+# ... and, in a heuristic solve (not an exact method's start), it is given this many CPU seconds
+# (as wall seconds at the share of a core the solve has had so far: :meth:`_Loop.cut_budget`); one
+# that finds no cut by then is taken as converged on the table, its value provisional (the upper
+# end found), and the final effort (:meth:`_Loop.settle`) certifies the best such sets only
+_CUT_LOOK_CPU = 0.2
+
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
 
@@ -163,6 +174,9 @@ class _Loop(ExactRounds):
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
+        # a heuristic solve with friction: looks cut short (_CUT_LOOK_CPU), certified by `settle` only
+        self.short_looks = False
+        self.cpu_start = time.process_time()
 
     def remaining(self):
         return self.budget.remaining()
@@ -211,28 +225,42 @@ class _Loop(ExactRounds):
     def settle(self, budget):
         """Spend the final oracle effort on the sets that could still be the best.
 
-        A look's bracket may be cut short by its budget (a slow oracle on a hard set), and the
-        incumbent is ranked by certified lower ends: a set whose upper end is above the
-        incumbent's lower end may be better. The incumbent and up to two such sets (the
-        highest upper ends, each with an incomplete bracket) get `budget` seconds each
-        (None: what is left of the limit); the best certified lower end wins. When that still
-        certifies nothing above 0, the incumbent gets one more try with four times `budget`.
+        A look's bracket may be cut short by its budget (a slow oracle on a hard set, or the
+        short looks of a heuristic with friction), and the incumbent is ranked by certified
+        lower ends: a set whose upper end is above the incumbent's lower end may be better.
+        Up to three such sets, the incumbent among them while its bracket is incomplete, get
+        `budget` seconds each (None: what is left of the limit), the highest upper end first;
+        a set whose upper end is by then at most the incumbent's certified lower end is
+        skipped (it cannot beat it), and the best certified lower end wins. A set a look only
+        cut (stopped early, no limit reached) is not one: the polish went on from its rows,
+        and its truth is at most the value found. When that still certifies nothing above 0,
+        the incumbent gets one more try with four times `budget`.
         """
-        selected, truth = self.best
-        rivals = sorted(((known[0], key) for key, known in self.known.items()
-                         if not self.known_complete(known) and known[0] > truth.lower and key != tuple(int(i) for i in selected)),
-                        reverse=True)[:2]
-        todo = ([] if self.complete(truth) else [np.asarray(selected)]) + [np.array(key) for _, key in rivals]
-        for n, sel in enumerate(todo):
-            if self.expired():
+        done = set()
+        while not self.expired():
+            selected, truth = self.best
+            incumbent = tuple(int(i) for i in selected)
+            if self.complete(truth) or incumbent in done:
+                todo = []
+            elif len(done) >= 3:
+                todo = [(float(truth.upper), incumbent)]  # the incumbent is always bracketed
+            else:
+                todo = [(float(truth.upper), incumbent)] + [
+                    (known[0], key) for key, known in self.known.items()
+                    if key not in done and key != incumbent and not self.known_complete(known)
+                    and known[0] > truth.lower and (known[3] or math.isfinite(known[1]))]
+            todo = sorted(todo, reverse=True)
+            if not todo:
                 break
-            final = self.truth(sel, budget)
-            if n == 0 and np.array_equal(sel, selected):
+            key = todo[0][1]
+            done.add(key)
+            final = self.truth(np.array(key), budget)
+            if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
                     self.best = (selected, final)  # the same set, a narrower bracket
                     self.keep(selected, final)
             else:
-                self.keep(sel, final)
+                self.keep(np.array(key), final)
         selected, truth = self.best
         if budget is not None and not self.complete(truth) and truth.lower <= 0.0 < truth.upper and not self.expired():
             # nothing certified yet (a bracket from the floor): a last, longer try on the incumbent
@@ -266,7 +294,7 @@ class _Loop(ExactRounds):
         tol = self.rel_tol if rel_tol is None else rel_tol
         return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
 
-    def threshold_truth(self, selected, values, budget, *, table=None, tight=True):
+    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.separation.separate`).
 
         `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
@@ -277,13 +305,14 @@ class _Loop(ExactRounds):
         thresholded search). Cones: its bracket is the oracle's default width (:data:`REL_TOL`);
         an exact method's proof asks a narrower one (`rel_tol`), so with `tight` a converged
         set whose bracket is wider than that is asked again by :meth:`truth` (within what is
-        left of `budget`).
+        left of `budget`). `cut`: the search also stops early once it holds a direction at most
+        this value (:meth:`cut_level`; -inf: only at the incumbent's certified lower end).
         """
         from ..oracle.separation import separate
 
         started = time.perf_counter()
         j = int(np.argmin(values))
-        stop_below = self.best[1].lower if self.best is not None else -np.inf
+        stop_below = max(self.best[1].lower if self.best is not None else -np.inf, cut)
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
                          stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
@@ -311,7 +340,10 @@ class _Loop(ExactRounds):
             if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
                 return True  # its exact value is known (and kept or passed over) and the table has it
             self.rounds += 1
-            truth = self.threshold_truth(selected, values, self.look_budget(budget))
+            cut = self.cut_level(table_margin)
+            short = math.isfinite(cut)
+            truth = self.threshold_truth(selected, values, self.cut_budget(budget) if short else self.look_budget(budget),
+                                         cut=cut, tight=not short)
         else:
             if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
                     and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
@@ -321,7 +353,7 @@ class _Loop(ExactRounds):
                 return True
             self.rounds += 1
             truth = self.truth(selected, budget)
-        if budget is not None and truth.limited:
+        if budget is not None and truth.limited and not short:
             self.limited_looks += 1
         self.oracle_dirs.extend(truth.directions[:2])
         self.keep(selected, truth)
@@ -331,6 +363,48 @@ class _Loop(ExactRounds):
         if truth.directions.size:
             self.current = self.current.with_directions(truth.directions)
         return False
+
+    def cut_level(self, table_margin):
+        """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
+        above the incumbent's certified lower end).
+
+        With :attr:`short_looks` (a heuristic solve with friction; an exact method's start
+        keeps the full looks), :data:`_LOOK_CUT` below the table value: the oracle's best-first cell
+        search finds such a direction within a few cells when the table overstates the set by
+        more than that (tens of ms), where certifying the set costs about a second; the rows
+        it found are appended as any look's are, and only a set whose table value is within
+        the cut of its truth is certified. Frictionless sets: -inf (their facet scan is exact
+        and cheap; its worst facets are the best rows).
+        """
+        if not self.short_looks or self.problem.geometry.friction.name == "frictionless" \
+                or not math.isfinite(table_margin):
+            return -np.inf
+        return table_margin - _LOOK_CUT * abs(table_margin)
+
+    def cut_budget(self, budget):
+        """The wall seconds of a short look (:attr:`short_looks`): :data:`_CUT_LOOK_CPU` CPU
+        seconds (:meth:`cpu_seconds`), at most `budget`."""
+        seconds = self.cpu_seconds(_CUT_LOOK_CPU)
+        return seconds if budget is None else min(budget, seconds)
+
+    def cpu_seconds(self, seconds):
+        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
+        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
+        wall = time.perf_counter() - self.start
+        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
+        return seconds / min(max(share, 0.1), 1.0)
+
+    def reference(self):
+        """The value a heuristic's set must beat to be worth a look (:meth:`passed_over`): the
+        incumbent's certified lower end; with :attr:`short_looks`, also the value a short look
+        took as converged, less :data:`_LOOK_CUT` (provisional: such a set is certified by
+        :meth:`settle`)."""
+        lower = self.best[1].lower
+        if self.short_looks:
+            for upper, _, _, limited in self.known.values():
+                if limited:
+                    lower = max(lower, upper - _LOOK_CUT * abs(upper))
+        return lower
 
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
@@ -458,7 +532,7 @@ class _Loop(ExactRounds):
         """
         if self.best is None or not self.cheap(selected):
             return False
-        lower = self.best[1].lower
+        lower = self.reference()
         if self.problem.geometry.friction.name != "frictionless":
             lower += _NEAR_TIE * abs(lower)
         return float(_table_values(self.current, selected).min()) <= lower
@@ -571,6 +645,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     status = Status.TIME_LIMIT
             else:
                 starts = _saturate_starts(options) if method == "saturate+polish" else None
+                loop.short_looks = True
                 notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
@@ -581,7 +656,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                 loop.best = (first, loop.truth(first, 0.1))
 
     if status is not Status.INTERRUPTED:
-        loop.settle(None if exact else _FINAL_ORACLE_BUDGET)
+        # (a heuristic's final effort in CPU seconds, as its short looks are)
+        loop.settle(None if exact else loop.cpu_seconds(_FINAL_ORACLE_BUDGET) if loop.short_looks else _FINAL_ORACLE_BUDGET)
     selected, truth = loop.best
     added = loop.current.n_directions - problem.n_directions
     notes.insert(0, f"true metric: {loop.rounds} round(s), {added} direction(s) added to the "
