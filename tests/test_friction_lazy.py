@@ -13,6 +13,7 @@ import pytest
 
 import milpgrasp as mg
 from milpgrasp.oracle import direction_rows, true_quality
+from milpgrasp.oracle.separation import separate
 from milpgrasp.solvers import _probe, lazy
 from milpgrasp.tolerances import TOL
 
@@ -184,3 +185,78 @@ def test_a_grown_direction_table_keeps_the_rounding_slack_of_the_whole_table():
     whole = np.vstack([rows[:20], 5.0 * rows[20:]]), np.concatenate([offset[:20], 3.0 * offset[20:]])
     assert tables.slack == rounding_slack(*whole, 3)
     np.testing.assert_array_equal(tables.rows, whole[0])
+
+
+def _short_loop(problem):
+    """A loop as a heuristic solve with friction runs it (short looks: :meth:`_Loop.cut_level`)."""
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.short_looks = True
+    return loop
+
+
+def test_a_short_look_cuts_a_set_the_table_overstates_without_certifying_it():
+    """A heuristic's look with friction stops at a direction 1% below the set's table value: the
+    rows it adds are the exact supports and cut the set that far, none below its certified lower
+    end, and the set is left uncertified (no lower end); full looks (an exact method's start,
+    frictionless problems) never stop there."""
+    problem = _spatial(mg.Coulomb(0.5))
+    sel = _grid_best(problem)
+    margin = problem.margin(sel)
+    truth = true_quality(problem, sel)
+    assert truth.upper < margin * (1 - 2 * lazy._LOOK_CUT)  # the coarse grid overstates it by more than the cut
+    loop = _short_loop(problem)
+    cut = loop.cut_level(margin)
+    assert cut == pytest.approx(margin * (1 - lazy._LOOK_CUT))
+    assert not loop.look(sel, 5.0)
+    upper, lower, exact, limited = loop.known[tuple(int(i) for i in sel)]
+    assert lower == -np.inf and not exact and not limited and upper <= cut
+    added = loop.current.geometry.directions[problem.n_directions:]
+    support, offset = direction_rows(problem, added)
+    np.testing.assert_array_equal(loop.current.support[problem.n_directions:], support)
+    row_values = support[:, sel].sum(axis=1) - offset
+    assert row_values.min() <= cut and np.all(row_values >= truth.lower - 1e-9)
+    # the full looks
+    assert lazy._Loop(problem, time.perf_counter(), None).cut_level(margin) == -np.inf
+    frictionless = _spatial(mg.Frictionless())
+    assert _short_loop(frictionless).cut_level(frictionless.margin(_grid_best(frictionless))) == -np.inf
+
+
+def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_cannot_win():
+    """`settle`: the incumbent and the effort-limited sets, highest upper end first; a set whose
+    upper end is below the best certified lower end is not asked, nor a set a look only cut;
+    the winner's bracket is certified (below a dense sample) to the loop's width."""
+    problem = _spatial(mg.Coulomb(0.5))
+    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
+    ranked = sorted(values, key=values.get, reverse=True)
+    best, second, weak = np.array(ranked[0]), np.array(ranked[1]), np.array(ranked[5])  # (5: force closure still)
+    loop = _short_loop(problem)
+    limited = {}
+    for sel in (best, weak):
+        limited[tuple(sel)] = true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
+        assert limited[tuple(sel)].limited
+        loop.keep(sel, limited[tuple(sel)])
+    full_best = true_quality(problem, best)
+    assert limited[tuple(weak)].upper < full_best.lower  # the weak set cannot win once the best is certified
+    # a set a look only cut (stopped early, no limit): its upper end may be above, it is not a rival
+    j = int(np.argmin(problem.values(second)))
+    cut_only = separate(problem, second, threshold=values[ranked[1]], direction=problem.geometry.directions[j],
+                        stop_below=values[ranked[1]] * (1 - lazy._LOOK_CUT), count=8)
+    assert cut_only.lower == -np.inf and not cut_only.limited and cut_only.upper > full_best.lower
+    loop.keep(second, cut_only)
+    asked = []
+    truth = loop.truth
+    loop.truth = lambda sel, *a, **kw: asked.append(tuple(int(i) for i in sel)) or truth(sel, *a, **kw)
+    loop.settle(None)
+    assert asked == [tuple(best)]
+    sel, final = loop.best
+    assert tuple(sel) == tuple(best) and loop.complete(final) and not final.limited
+    sampled = np.random.default_rng(0).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    assert final.lower <= float((support[:, best].sum(axis=1) - offset).min()) + 1e-9
+
+
+def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
+    loop = lazy._Loop(_spatial(mg.Coulomb(0.5)), time.perf_counter() - 1.0, None)  # 1 s of wall, little CPU
+    seconds = loop.cpu_seconds(0.2)
+    assert 0.2 <= seconds <= 2.0 + 1e-12
+    assert loop.cut_budget(0.1) == pytest.approx(0.1)  # never above the look's own budget

@@ -192,16 +192,18 @@ class _Loop(ExactRounds):
         left = self.remaining()
         return budget if left is None else (left if budget is None else min(budget, left))
 
-    def truth(self, selected, budget, rel_tol=None):
+    def truth(self, selected, budget, rel_tol=None, count=_ROWS_PER_ROUND):
         """The oracle on `selected`, within `budget` seconds and what is left of the limit.
 
         Cones are bracketed to `rel_tol` of the value (default: the loop's, :data:`REL_TOL`
-        or tighter for an exact method's proof); polytopes are exact whatever it is.
+        or tighter for an exact method's proof); polytopes are exact whatever it is. `count`:
+        the directions asked (the rows a look adds; the final effort needs none but the worst,
+        and the oracle's search keeps the lowest `count` as it goes, which costs).
         """
         from ..oracle import true_quality
 
         started = time.perf_counter()
-        truth = true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+        truth = true_quality(self.problem, selected, count=count, time_limit=self.oracle_limit(budget),
                              rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
         self._clock_oracle(started, truth)
         return truth
@@ -254,7 +256,7 @@ class _Loop(ExactRounds):
                 break
             key = todo[0][1]
             done.add(key)
-            final = self.truth(np.array(key), budget)
+            final = self.truth(np.array(key), budget, count=1)  # (no rows are added after it)
             if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
                     self.best = (selected, final)  # the same set, a narrower bracket
@@ -264,7 +266,7 @@ class _Loop(ExactRounds):
         selected, truth = self.best
         if budget is not None and not self.complete(truth) and truth.lower <= 0.0 < truth.upper and not self.expired():
             # nothing certified yet (a bracket from the floor): a last, longer try on the incumbent
-            final = self.truth(selected, 4.0 * budget)
+            final = self.truth(selected, 4.0 * budget, count=1)
             if final.upper - final.lower < truth.upper - truth.lower:
                 self.best = (selected, final)
                 self.keep(selected, final)
