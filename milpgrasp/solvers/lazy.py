@@ -47,6 +47,20 @@ certified lower end, or whose value the oracle has already given, costs no oracl
 cones are bracketed to :data:`REL_TOL` there (only the method's final set to the proof's
 width).
 
+Short looks (a heuristic solve with friction: the default solve of every cone and pyramid
+model): certifying a good set of a cone model costs the oracle a second or more (thousands of
+cone programmes at k = 8), while a table that overstates a set by a few per cent is shown to
+do so within a few cells. So a heuristic's look stops at the first directions
+:data:`_LOOK_CUT` below the set's table value (:meth:`_Loop.cut_level`; they are its rows, and
+the polish goes on) or after :data:`_CUT_LOOK_CPU` CPU seconds, which leaves the set with an
+effort-limited bracket: taken as converged on the table, its upper end the provisional value.
+A set is certified during the polish only when a short look completes its bracket (an
+easy set); the final effort (:meth:`_Loop.settle`) certifies the
+sets that could be best, highest upper end first, until the next cannot beat the certified
+lower end of the best so far (usually one or two calls). The limits are CPU seconds
+(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. An exact method's start
+keeps the full looks (its incumbent's certified value prunes its search).
+
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
 abandons every facet whose value cannot go below the set's table margin, and stops once it
