@@ -410,18 +410,6 @@ class _Loop(ExactRounds):
         share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
         return seconds / min(max(share, 0.1), 1.0)
 
-    def reference(self):
-        """The value a heuristic's set must beat to be worth a look (:meth:`passed_over`): the
-        incumbent's certified lower end; with :attr:`short_looks`, also the value a short look
-        took as converged, less :data:`_LOOK_CUT` (provisional: such a set is certified by
-        :meth:`settle`)."""
-        lower = self.best[1].lower
-        if self.short_looks:
-            for upper, _, _, limited in self.known.values():
-                if limited:
-                    lower = max(lower, upper - _LOOK_CUT * abs(upper))
-        return lower
-
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
         geo = self.problem.geometry
@@ -548,7 +536,7 @@ class _Loop(ExactRounds):
         """
         if self.best is None or not self.cheap(selected):
             return False
-        lower = self.reference()
+        lower = self.best[1].lower
         if self.problem.geometry.friction.name != "frictionless":
             lower += _NEAR_TIE * abs(lower)
         return float(_table_values(self.current, selected).min()) <= lower
