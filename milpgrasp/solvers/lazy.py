@@ -58,8 +58,10 @@ A set is certified during the polish only when a short look completes its bracke
 easy set); the final effort (:meth:`_Loop.settle`) certifies the
 sets that could be best, highest upper end first, until the next cannot beat the certified
 lower end of the best so far (usually one or two calls). The limits are CPU seconds
-(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. An exact method's start
-keeps the full looks (its incumbent's certified value prunes its search).
+(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
+only once a full one has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
+certified incumbent ranks the sets better and passes more of them over), and an exact
+method's start keeps the full looks (its incumbent's certified value prunes its search).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
@@ -112,6 +114,11 @@ _LOOK_CUT = 1e-2
 # that finds no cut by then is taken as converged on the table, its value provisional (the upper
 # end found), and the final effort (:meth:`_Loop.settle`) certifies the best such sets only
 _CUT_LOOK_CPU = 0.2
+# the short looks start once a full look (which certifies the set when it may beat the incumbent)
+# has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and the certified incumbent
+# both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
+# default solve should take)
+_SHORTEN_AFTER = 0.5
 
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
@@ -188,7 +195,9 @@ class _Loop(ExactRounds):
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
-        # a heuristic solve with friction: looks cut short (_CUT_LOOK_CPU), certified by `settle` only
+        # a heuristic solve with friction may shorten its looks (`may_shorten`), and does once a
+        # full look has cost _SHORTEN_AFTER CPU seconds (`short_looks`: see `cut_level`)
+        self.may_shorten = False
         self.short_looks = False
         self.cpu_start = time.process_time()
 
@@ -256,15 +265,12 @@ class _Loop(ExactRounds):
         while not self.expired():
             selected, truth = self.best
             incumbent = tuple(int(i) for i in selected)
-            if self.complete(truth) or incumbent in done:
-                todo = []
-            elif len(done) >= 3:
-                todo = [(float(truth.upper), incumbent)]  # the incumbent is always bracketed
-            else:
-                todo = [(float(truth.upper), incumbent)] + [
-                    (known[0], key) for key, known in self.known.items()
-                    if key not in done and key != incumbent and not self.known_complete(known)
-                    and known[0] > truth.lower and (known[3] or math.isfinite(known[1]))]
+            # the incumbent is always bracketed (if its bracket is incomplete), up to three sets in all
+            todo = [] if self.complete(truth) or incumbent in done else [(float(truth.upper), incumbent)]
+            if len(done) < 3:
+                todo += [(known[0], key) for key, known in self.known.items()
+                         if key not in done and key != incumbent and not self.known_complete(known)
+                         and known[0] > truth.lower and (known[3] or math.isfinite(known[1]))]
             todo = sorted(todo, reverse=True)
             if not todo:
                 break
@@ -358,8 +364,17 @@ class _Loop(ExactRounds):
             self.rounds += 1
             cut = self.cut_level(table_margin)
             short = math.isfinite(cut)
-            truth = self.threshold_truth(selected, values, self.cut_budget(budget) if short else self.look_budget(budget),
-                                         cut=cut, tight=not short)
+            if short:
+                effort = self.cut_budget(budget)
+            elif self.may_shorten:  # a full look, at most _SHORTEN_AFTER CPU seconds (then the short ones)
+                effort = self.cpu_seconds(_SHORTEN_AFTER)
+                effort = effort if budget is None else min(self.look_budget(budget), effort)
+            else:
+                effort = self.look_budget(budget)
+            cpu = time.process_time()
+            truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
+            if self.may_shorten and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
+                self.short_looks = True
         else:
             if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
                     and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
@@ -384,8 +399,9 @@ class _Loop(ExactRounds):
         """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
         above the incumbent's certified lower end).
 
-        With :attr:`short_looks` (a heuristic solve with friction; an exact method's start
-        keeps the full looks), :data:`_LOOK_CUT` below the table value: the oracle's best-first cell
+        With :attr:`short_looks` (a heuristic solve with friction, once a full look has cost
+        :data:`_SHORTEN_AFTER` CPU seconds; an exact method's start keeps the full looks),
+        :data:`_LOOK_CUT` below the table value: the oracle's best-first cell
         search finds such a direction within a few cells when the table overstates the set by
         more than that (tens of ms), where certifying the set costs about a second; the rows
         it found are appended as any look's are, and only a set whose table value is within
@@ -649,7 +665,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     status = Status.TIME_LIMIT
             else:
                 starts = _saturate_starts(options) if method == "saturate+polish" else None
-                loop.short_looks = True
+                loop.may_shorten = True
                 notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
@@ -661,7 +677,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
 
     if status is not Status.INTERRUPTED:
         # (a heuristic's final effort in CPU seconds, as its short looks are)
-        loop.settle(None if exact else loop.cpu_seconds(_FINAL_ORACLE_BUDGET) if loop.short_looks else _FINAL_ORACLE_BUDGET)
+        loop.settle(None if exact else loop.cpu_seconds(_FINAL_ORACLE_BUDGET) if loop.may_shorten else _FINAL_ORACLE_BUDGET)
     selected, truth = loop.best
     added = loop.current.n_directions - problem.n_directions
     notes.insert(0, f"true metric: {loop.rounds} round(s), {added} direction(s) added to the "
