@@ -6,6 +6,7 @@ NumPy descent against the compiled one, and dense random sampling.
 """
 
 import itertools
+import math
 import time
 
 import numpy as np
@@ -260,3 +261,34 @@ def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
     seconds = loop.cpu_seconds(0.2)
     assert 0.2 <= seconds <= 2.0 + 1e-12
     assert loop.cut_budget(0.1) == pytest.approx(0.1)  # never above the look's own budget
+
+
+def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
+    """A heuristic solve with friction keeps the full looks while they are cheap (a 3-set of 10
+    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the first full look is
+    cut at once and the short ones follow."""
+    problem = _spatial(mg.Coulomb(0.5))
+    sel = _grid_best(problem)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.may_shorten = True
+    loop.look(sel, 5.0)
+    assert not loop.short_looks and loop.complete(loop.best[1])
+    monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.may_shorten = True
+    loop.look(sel, 5.0)
+    assert loop.short_looks and loop.best[1].limited and math.isfinite(loop.cut_level(problem.margin(sel)))
+
+
+@pytest.mark.parametrize("name", ["coulomb", "pyramid"])
+def test_the_default_solve_with_short_looks_from_the_start_is_certified(name, monkeypatch):
+    """The default solve when every look is short (the switch at 0 s, as on a hard instance): the
+    final effort still certifies the answer to the loop's width, below a dense sample."""
+    monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
+    problem = _spatial(FRICTIONS[name](), k=3, n=12)
+    res = mg.solve(problem)
+    assert res.objective == "true" and "effort limit" not in res.message, res.message
+    assert res.margin_upper - res.margin <= lazy.REL_TOL * abs(res.margin_upper) + 1e-9
+    sampled = np.random.default_rng(1).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    assert res.margin <= float((support[:, res.selected].sum(axis=1) - offset).min()) + 1e-9
