@@ -265,8 +265,8 @@ def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
 
 def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     """A heuristic solve with friction keeps the full looks while they are cheap (a 3-set of 10
-    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the first full look is
-    cut at once and the short ones follow."""
+    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the second full look is
+    cut at once (or stops below the certified incumbent) and the short ones follow."""
     problem = _spatial(mg.Coulomb(0.5))
     sel = _grid_best(problem)
     loop = lazy._Loop(problem, time.perf_counter(), None)
@@ -276,8 +276,12 @@ def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
     loop = lazy._Loop(problem, time.perf_counter(), None)
     loop.may_shorten = True
-    loop.look(sel, 5.0)
-    assert loop.short_looks and loop.best[1].limited and math.isfinite(loop.cut_level(problem.margin(sel)))
+    loop.look(sel, 5.0)  # the first full look is never cut (it may load the oracle's compiled loop)
+    assert not loop.short_looks and loop.complete(loop.best[1])
+    other = np.array(sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=problem.margin)[-2])
+    loop.look(other, 5.0)
+    known = loop.known[tuple(int(i) for i in other)]
+    assert loop.short_looks and (known[3] or known[1] == -np.inf) and math.isfinite(loop.cut_level(problem.margin(sel)))
 
 
 @pytest.mark.parametrize("name", ["coulomb", "pyramid"])

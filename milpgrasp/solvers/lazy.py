@@ -59,7 +59,7 @@ easy set); the final effort (:meth:`_Loop.settle`) certifies the
 sets that could be best, highest upper end first, until the next cannot beat the certified
 lower end of the best so far (usually one or two calls). The limits are CPU seconds
 (:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
-only once a full one has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
+only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
 certified incumbent ranks the sets better and passes more of them over), and an exact
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
@@ -114,8 +114,8 @@ _LOOK_CUT = 1e-2
 # that finds no cut by then is taken as converged on the table, its value provisional (the upper
 # end found), and the final effort (:meth:`_Loop.settle`) certifies the best such sets only
 _CUT_LOOK_CPU = 0.2
-# the short looks start once a full look (which certifies the set when it may beat the incumbent)
-# has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and the certified incumbent
+# the short looks start once a full look after the first (which certifies the set when it may beat
+# the incumbent) has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and the certified incumbent
 # both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
 # default solve should take)
 _SHORTEN_AFTER = 0.5
@@ -199,6 +199,7 @@ class _Loop(ExactRounds):
         # full look has cost _SHORTEN_AFTER CPU seconds (`short_looks`: see `cut_level`)
         self.may_shorten = False
         self.short_looks = False
+        self.full_looks = 0  # the looks of a heuristic with `may_shorten` before the short ones
         self.cpu_start = time.process_time()
 
     def remaining(self):
@@ -366,15 +367,19 @@ class _Loop(ExactRounds):
             short = math.isfinite(cut)
             if short:
                 effort = self.cut_budget(budget)
-            elif self.may_shorten:  # a full look, at most _SHORTEN_AFTER CPU seconds (then the short ones)
+            elif self.may_shorten and self.full_looks:
+                # a full look after the first (which may load the oracle's compiled loop, about a
+                # second): at most _SHORTEN_AFTER CPU seconds, then the short ones
                 effort = self.cpu_seconds(_SHORTEN_AFTER)
                 effort = effort if budget is None else min(self.look_budget(budget), effort)
             else:
                 effort = self.look_budget(budget)
             cpu = time.process_time()
             truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
-            if self.may_shorten and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
-                self.short_looks = True
+            if self.may_shorten and not short:
+                if self.full_looks and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
+                    self.short_looks = True
+                self.full_looks += 1
         else:
             if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
                     and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
@@ -399,8 +404,8 @@ class _Loop(ExactRounds):
         """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
         above the incumbent's certified lower end).
 
-        With :attr:`short_looks` (a heuristic solve with friction, once a full look has cost
-        :data:`_SHORTEN_AFTER` CPU seconds; an exact method's start keeps the full looks),
+        With :attr:`short_looks` (a heuristic solve with friction, once a full look after the
+        first has cost :data:`_SHORTEN_AFTER` CPU seconds; an exact method's start keeps the full looks),
         :data:`_LOOK_CUT` below the table value: the oracle's best-first cell
         search finds such a direction within a few cells when the table overstates the set by
         more than that (tens of ms), where certifying the set costs about a second; the rows
