@@ -670,7 +670,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     status = Status.TIME_LIMIT
             else:
                 starts = _saturate_starts(options) if method == "saturate+polish" else None
-                loop.may_shorten = True
+                # (with friction only: a frictionless look's facet scan is exact and cheap)
+                loop.may_shorten = problem.geometry.friction.name != "frictionless"
                 notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
