@@ -47,6 +47,22 @@ certified lower end, or whose value the oracle has already given, costs no oracl
 cones are bracketed to :data:`REL_TOL` there (only the method's final set to the proof's
 width).
 
+Short looks (a heuristic solve with friction: the default solve of every cone and pyramid
+model): certifying a good set of a cone model costs the oracle a second or more (thousands of
+cone programmes at k = 8), while a table that overstates a set by a few per cent is shown to
+do so within a few cells. So a heuristic's look stops at the first directions
+:data:`_LOOK_CUT` below the set's table value (:meth:`_Loop.cut_level`; they are its rows, and
+the polish goes on) or after :data:`_CUT_LOOK_CPU` CPU seconds, which leaves the set with an
+effort-limited bracket: taken as converged on the table, its upper end the provisional value.
+A set is certified during the polish only when a short look completes its bracket (an
+easy set); the final effort (:meth:`_Loop.settle`) certifies the
+sets that could be best, highest upper end first, until the next cannot beat the certified
+lower end of the best so far (usually one or two calls). The limits are CPU seconds
+(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
+only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
+certified incumbent ranks the sets better and passes more of them over), and an exact
+method's start keeps the full looks (its incumbent's certified value prunes its search).
+
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
 abandons every facet whose value cannot go below the set's table margin, and stops once it
@@ -87,6 +103,22 @@ _ORACLE_STARTS = 24
 # with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
 # certified value is not worth an oracle call: it could beat the incumbent by at most this much
 _NEAR_TIE = 5e-3
+
+# with friction, a heuristic's look stops once it finds a direction this much (relative) below
+# the set's table margin (:meth:`_Loop.cut_level`): a set whose table overstates its truth by more
+# is only cut (its rows added, a few cells of the oracle), not certified (a second or so); the
+# oracle certifies only sets whose table value is already within this of their truth
+_LOOK_CUT = 1e-2
+# ... and, in a heuristic solve (not an exact method's start), it is given this many CPU seconds
+# (as wall seconds at the share of a core the solve has had so far: :meth:`_Loop.cut_budget`); one
+# that finds no cut by then is taken as converged on the table, its value provisional (the upper
+# end found), and the final effort (:meth:`_Loop.settle`) certifies the best such sets only
+_CUT_LOOK_CPU = 0.2
+# the short looks start once a full look after the first (which certifies the set when it may beat
+# the incumbent) has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and the certified incumbent
+# both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
+# default solve should take)
+_SHORTEN_AFTER = 0.5
 
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
@@ -163,6 +195,12 @@ class _Loop(ExactRounds):
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
+        # a heuristic solve with friction may shorten its looks (`may_shorten`), and does once a
+        # full look has cost _SHORTEN_AFTER CPU seconds (`short_looks`: see `cut_level`)
+        self.may_shorten = False
+        self.short_looks = False
+        self.full_looks = 0  # the looks of a heuristic with `may_shorten` before the short ones
+        self.cpu_start = time.process_time()
 
     def remaining(self):
         return self.budget.remaining()
@@ -178,16 +216,18 @@ class _Loop(ExactRounds):
         left = self.remaining()
         return budget if left is None else (left if budget is None else min(budget, left))
 
-    def truth(self, selected, budget, rel_tol=None):
+    def truth(self, selected, budget, rel_tol=None, count=_ROWS_PER_ROUND):
         """The oracle on `selected`, within `budget` seconds and what is left of the limit.
 
         Cones are bracketed to `rel_tol` of the value (default: the loop's, :data:`REL_TOL`
-        or tighter for an exact method's proof); polytopes are exact whatever it is.
+        or tighter for an exact method's proof); polytopes are exact whatever it is. `count`:
+        the directions asked (the rows a look adds; the final effort needs none but the worst,
+        and the oracle's search keeps the lowest `count` as it goes, which costs).
         """
         from ..oracle import true_quality
 
         started = time.perf_counter()
-        truth = true_quality(self.problem, selected, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget),
+        truth = true_quality(self.problem, selected, count=count, time_limit=self.oracle_limit(budget),
                              rel_tol=self.rel_tol if rel_tol is None else rel_tol, warn=False)
         self._clock_oracle(started, truth)
         return truth
@@ -211,32 +251,43 @@ class _Loop(ExactRounds):
     def settle(self, budget):
         """Spend the final oracle effort on the sets that could still be the best.
 
-        A look's bracket may be cut short by its budget (a slow oracle on a hard set), and the
-        incumbent is ranked by certified lower ends: a set whose upper end is above the
-        incumbent's lower end may be better. The incumbent and up to two such sets (the
-        highest upper ends, each with an incomplete bracket) get `budget` seconds each
-        (None: what is left of the limit); the best certified lower end wins. When that still
-        certifies nothing above 0, the incumbent gets one more try with four times `budget`.
+        A look's bracket may be cut short by its budget (a slow oracle on a hard set, or the
+        short looks of a heuristic with friction), and the incumbent is ranked by certified
+        lower ends: a set whose upper end is above the incumbent's lower end may be better.
+        Up to three such sets, the incumbent among them while its bracket is incomplete, get
+        `budget` seconds each (None: what is left of the limit), the highest upper end first;
+        a set whose upper end is by then at most the incumbent's certified lower end is
+        skipped (it cannot beat it), and the best certified lower end wins. A set a look only
+        cut (stopped early, no limit reached) is not one: the polish went on from its rows,
+        and its truth is at most the value found. When that still certifies nothing above 0,
+        the incumbent gets one more try with four times `budget`.
         """
-        selected, truth = self.best
-        rivals = sorted(((known[0], key) for key, known in self.known.items()
-                         if not self.known_complete(known) and known[0] > truth.lower and key != tuple(int(i) for i in selected)),
-                        reverse=True)[:2]
-        todo = ([] if self.complete(truth) else [np.asarray(selected)]) + [np.array(key) for _, key in rivals]
-        for n, sel in enumerate(todo):
-            if self.expired():
+        done = set()
+        while not self.expired():
+            selected, truth = self.best
+            incumbent = tuple(int(i) for i in selected)
+            # the incumbent is always bracketed (if its bracket is incomplete), up to three sets in all
+            todo = [] if self.complete(truth) or incumbent in done else [(float(truth.upper), incumbent)]
+            if len(done) < 3:
+                todo += [(known[0], key) for key, known in self.known.items()
+                         if key not in done and key != incumbent and not self.known_complete(known)
+                         and known[0] > truth.lower and (known[3] or math.isfinite(known[1]))]
+            todo = sorted(todo, reverse=True)
+            if not todo:
                 break
-            final = self.truth(sel, budget)
-            if n == 0 and np.array_equal(sel, selected):
+            key = todo[0][1]
+            done.add(key)
+            final = self.truth(np.array(key), budget, count=1)  # (no rows are added after it)
+            if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
                     self.best = (selected, final)  # the same set, a narrower bracket
                     self.keep(selected, final)
             else:
-                self.keep(sel, final)
+                self.keep(np.array(key), final)
         selected, truth = self.best
         if budget is not None and not self.complete(truth) and truth.lower <= 0.0 < truth.upper and not self.expired():
             # nothing certified yet (a bracket from the floor): a last, longer try on the incumbent
-            final = self.truth(selected, 4.0 * budget)
+            final = self.truth(selected, 4.0 * budget, count=1)
             if final.upper - final.lower < truth.upper - truth.lower:
                 self.best = (selected, final)
                 self.keep(selected, final)
@@ -266,7 +317,7 @@ class _Loop(ExactRounds):
         tol = self.rel_tol if rel_tol is None else rel_tol
         return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
 
-    def threshold_truth(self, selected, values, budget, *, table=None, tight=True):
+    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.separation.separate`).
 
         `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
@@ -277,13 +328,14 @@ class _Loop(ExactRounds):
         thresholded search). Cones: its bracket is the oracle's default width (:data:`REL_TOL`);
         an exact method's proof asks a narrower one (`rel_tol`), so with `tight` a converged
         set whose bracket is wider than that is asked again by :meth:`truth` (within what is
-        left of `budget`).
+        left of `budget`). `cut`: the search also stops early once it holds a direction at most
+        this value (:meth:`cut_level`; -inf: only at the incumbent's certified lower end).
         """
         from ..oracle.separation import separate
 
         started = time.perf_counter()
         j = int(np.argmin(values))
-        stop_below = self.best[1].lower if self.best is not None else -np.inf
+        stop_below = max(self.best[1].lower if self.best is not None else -np.inf, cut)
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
                          stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
@@ -311,7 +363,23 @@ class _Loop(ExactRounds):
             if exact and table_margin <= upper + TOL.bound * max(1.0, abs(upper)):
                 return True  # its exact value is known (and kept or passed over) and the table has it
             self.rounds += 1
-            truth = self.threshold_truth(selected, values, self.look_budget(budget))
+            cut = self.cut_level(table_margin)
+            short = math.isfinite(cut)
+            if short:
+                effort = self.cut_budget(budget)
+            elif self.may_shorten and self.full_looks:
+                # a full look after the first (which may load the oracle's compiled loop, about a
+                # second): at most _SHORTEN_AFTER CPU seconds, then the short ones
+                effort = self.cpu_seconds(_SHORTEN_AFTER)
+                effort = effort if budget is None else min(self.look_budget(budget), effort)
+            else:
+                effort = self.look_budget(budget)
+            cpu = time.process_time()
+            truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
+            if self.may_shorten and not short:
+                if self.full_looks and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
+                    self.short_looks = True
+                self.full_looks += 1
         else:
             if self.best is not None and np.array_equal(np.sort(selected), np.sort(self.best[0])) \
                     and self.complete(self.best[1]) and _converged(table_margin, self.best[1]):
@@ -321,7 +389,7 @@ class _Loop(ExactRounds):
                 return True
             self.rounds += 1
             truth = self.truth(selected, budget)
-        if budget is not None and truth.limited:
+        if budget is not None and truth.limited and not short:
             self.limited_looks += 1
         self.oracle_dirs.extend(truth.directions[:2])
         self.keep(selected, truth)
@@ -331,6 +399,37 @@ class _Loop(ExactRounds):
         if truth.directions.size:
             self.current = self.current.with_directions(truth.directions)
         return False
+
+    def cut_level(self, table_margin):
+        """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
+        above the incumbent's certified lower end).
+
+        With :attr:`short_looks` (a heuristic solve with friction, once a full look after the
+        first has cost :data:`_SHORTEN_AFTER` CPU seconds; an exact method's start keeps the full looks),
+        :data:`_LOOK_CUT` below the table value: the oracle's best-first cell
+        search finds such a direction within a few cells when the table overstates the set by
+        more than that (tens of ms), where certifying the set costs about a second; the rows
+        it found are appended as any look's are, and only a set whose table value is within
+        the cut of its truth is certified. Frictionless sets: -inf (their facet scan is exact
+        and cheap; its worst facets are the best rows).
+        """
+        if not self.short_looks or self.problem.geometry.friction.name == "frictionless" \
+                or not math.isfinite(table_margin):
+            return -np.inf
+        return table_margin - _LOOK_CUT * abs(table_margin)
+
+    def cut_budget(self, budget):
+        """The wall seconds of a short look (:attr:`short_looks`): :data:`_CUT_LOOK_CPU` CPU
+        seconds (:meth:`cpu_seconds`), at most `budget`."""
+        seconds = self.cpu_seconds(_CUT_LOOK_CPU)
+        return seconds if budget is None else min(budget, seconds)
+
+    def cpu_seconds(self, seconds):
+        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
+        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
+        wall = time.perf_counter() - self.start
+        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
+        return seconds / min(max(share, 0.1), 1.0)
 
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
@@ -571,6 +670,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     status = Status.TIME_LIMIT
             else:
                 starts = _saturate_starts(options) if method == "saturate+polish" else None
+                # (with friction only: a frictionless look's facet scan is exact and cheap)
+                loop.may_shorten = problem.geometry.friction.name != "frictionless"
                 notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED
@@ -581,7 +682,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                 loop.best = (first, loop.truth(first, 0.1))
 
     if status is not Status.INTERRUPTED:
-        loop.settle(None if exact else _FINAL_ORACLE_BUDGET)
+        # (a heuristic's final effort in CPU seconds, as its short looks are)
+        loop.settle(None if exact else loop.cpu_seconds(_FINAL_ORACLE_BUDGET) if loop.may_shorten else _FINAL_ORACLE_BUDGET)
     selected, truth = loop.best
     added = loop.current.n_directions - problem.n_directions
     notes.insert(0, f"true metric: {loop.rounds} round(s), {added} direction(s) added to the "
