@@ -98,19 +98,21 @@ class _Best:
     def add(self, values, dirs):
         if values.size == 0:
             return
-        if values.size == 1 and self.values.size == self.count and not values[0] < self.values[-1]:
-            return  # not among the `count` lowest (ties keep the earlier direction)
+        if self.values.size == self.count and not values.min() < self.values[-1]:
+            return  # none among the `count` lowest (ties keep the earlier direction)
         take = min(self.count, values.size)
         part = np.argpartition(values, take - 1)[:take]
         vals = np.concatenate([self.values, values[part]])
         ds = dirs[part] if self.dirs is None else np.vstack([self.dirs, dirs[part]])
         order = np.argsort(vals, kind="stable")
-        keep = []
-        for j in order:  # distinct directions only
-            if all(np.abs(ds[j] - ds[i]).max() > 1e-12 for i in keep):
+        # distinct directions only: the pairs' differences at once (at most 2 count of them)
+        apart = (np.abs(ds[:, None, :] - ds[None, :, :]).max(axis=2) > 1e-12).tolist()
+        keep: list[int] = []
+        for j in order.tolist():
+            if all(apart[j][i] for i in keep):
                 keep.append(j)
-            if len(keep) == self.count:
-                break
+                if len(keep) == self.count:
+                    break
         self.values = vals[keep]
         self.dirs = ds[keep]
 
