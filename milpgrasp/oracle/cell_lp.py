@@ -10,6 +10,7 @@ from math import comb
 import numpy as np
 
 _POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
+_MAX_PIVOTS = 400  # of the compiled dual LP (its bound is certified wherever it stops)
 
 
 def _pool(solver, x0, parent_point):
@@ -57,6 +58,15 @@ class _CellLP:
         self.points = np.zeros((0, dim)) if g > 1 else None
         self.last_point = None
         self._geometry = {}
+        #: The compiled dual LP (:meth:`bound`) in place of HiGHS for the cell bounds (set by the caller
+        #: when the cell kernels are loaded; the descents keep HiGHS, whose minimisers are vertices).
+        self.fast = False
+        self._verts = None
+
+    @property
+    def point_bound(self):
+        """Whether a cell bound is already that of its dual point (:meth:`bound` with :attr:`fast`)."""
+        return self.fast and self.points is not None
 
     def pool(self, x0, parent_point):
         """(m, dim) points of ``K - x_c`` for the cheap bound of a cell."""
@@ -148,6 +158,29 @@ class _CellLP:
             return None, None
         self._remember(y)
         return value, y
+
+    def bound(self, axis, sign, lo, hi, over, centre, corner_dirs):
+        """(certified lower bound on ``min phi_poly(y) / |y|`` over the cell, a direction): the cell
+        bound of the searches. With :attr:`fast`, the compiled dual LP of
+        :func:`._cell_kernels.cell_lp_bound` (a tenth of HiGHS's time on these small LPs, and its bound
+        recomputed from its dual point ``x``, which becomes :attr:`last_point`); else :meth:`solve`."""
+        if not self.fast or self.points is None:
+            return self.solve(axis, sign, lo, hi, over, centre, corner_dirs)
+        from .fast_cells import _kernels
+
+        k = _kernels()
+        if self._verts is None:
+            self._verts = np.ascontiguousarray(self.cols[:, :-1])
+        cdirs = np.ascontiguousarray(corner_dirs)
+        value, x, y, _ = k.cell_lp_bound(self._verts, self.center, cdirs, over, over, centre, _MAX_PIVOTS)
+        if value < 0.0:  # the under-estimate of |y| normalises the negative part better (as in solve)
+            value2, x2, y2, _ = k.cell_lp_bound(self._verts, self.center, cdirs, centre, over, centre, _MAX_PIVOTS)
+            if value2 > value:
+                value, x, y = value2, x2, y2
+        self.n_lp += 1
+        self.last_point = x
+        self.points = np.vstack([self.points[-(_POOL - 1):], x[None, :]])
+        return float(value), y
 
     def _lp_geometry(self, axis, sign):
         """(indices, row starts after the vertex rows, row lower, row upper) of the cone and normalisation rows."""

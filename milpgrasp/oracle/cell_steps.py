@@ -133,7 +133,7 @@ def _programme_open_cell(lp, bounds, axis, sign, lo, hi, lb):
     rose, else its two halves at `lb` (no progress: the next cell gets its turn).
     """
     over, centre, corners = _cell_geometry(axis, sign, lo, hi, lo.size + 1)
-    value, y = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, lo.size + 1))
+    value, y = lp.bound(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, lo.size + 1))
     if y is not None and np.linalg.norm(y) > 0:
         bounds.observe((y / np.linalg.norm(y))[None, :])
     if value is not None and value >= bounds.threshold():

@@ -264,7 +264,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
             else:
                 pruned[0] = min(pruned[0], least)
             return
-        value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+        value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
         if pooled and value is not None and lp.last_point is not None and not getattr(lp, "point_bound", False):
             # the programme's dual point, with the exact normalisation, may say more than its value
             value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
@@ -322,6 +322,8 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         from .fast_cells import _Handover, _kernel_cells, kernels_ready
 
         use_kernel = compiled if compiled is not None else kernels_ready(final)
+        if use_kernel and hasattr(lp, "fast"):
+            lp.fast = True  # the pyramids' cell LPs compiled too (cell_lp._CellLP.bound)
     if seed_dirs is not None and not (use_kernel and sets.cone):
         # a good upper bound first: descend from the best seeds (cells prune against it; the
         # compiled loop on cones finds it at its cells' centres sooner than the cone programmes)

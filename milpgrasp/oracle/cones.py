@@ -193,6 +193,9 @@ class _CellSOCP:
                                                          centre)[0]))
         return bound, y
 
+    #: The cell bound of the searches (:meth:`.cell_lp._CellLP.bound`): the programme's certified bound.
+    bound = solve
+
     def _socp(self, axis, sign, lo, hi, norm_row):
         perm, template, cost = self._face(axis, sign)
         data = template.copy()

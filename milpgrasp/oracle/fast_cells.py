@@ -329,7 +329,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 else:
                     state.anc_state[a] = k.A_DONE
             else:
-                value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+                value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
                 if value is not None and lp.last_point is not None and not point_bound:
                     value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
                                                              centre)[0]))
