@@ -107,7 +107,7 @@ def _descend(lp, sets, y, best, *, half=0.25, min_half=1e-7, max_steps=60, min_g
         lo = np.maximum(u - half, -1.0)
         hi = np.minimum(u + half, 1.0)
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-        _, y_lp = lp.solve(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
+        _, y_lp = lp.bound(axis, sign, lo, hi, over, centre, _corner_directions(axis, sign, corners, dim))
         if y_lp is None or np.linalg.norm(y_lp) == 0.0:
             break
         y_lp = y_lp / np.linalg.norm(y_lp)
@@ -319,7 +319,7 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
 
     use_kernel = False
     if pooled and not bounds.cone:
-        from .fast_cells import _Handover, _kernel_cells, kernels_ready
+        from .fast_cells import _kernel_cells, kernels_ready
 
         use_kernel = compiled if compiled is not None else kernels_ready(final)
         if use_kernel and hasattr(lp, "fast"):
@@ -340,23 +340,15 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
     if use_kernel:
         from .result import EXACT_WIDTH
 
-        done = _kernel_cells(sets, bounds, lp, deadline=deadline, final=final, max_cells=max_cells, n_cells=n_cells,
+        return _kernel_cells(sets, bounds, lp, deadline=deadline, final=final, max_cells=max_cells, n_cells=n_cells,
                              max_loss=max_loss, tol_abs=EXACT_WIDTH, tol_rel=rel_width, stopped=stopped,
                              stop_below=stop_below, want=want, n0=n0)
-        if not isinstance(done, _Handover):
-            return done
-        # the compiled loop found programmes winning nearly everywhere: its open cells are bounded
-        # here, each by its programme, as this path bounds its fine cells
-        pruned[0] = min(pruned[0], done.pruned)
-        n_cells = done.n_cells
-        fine_all = sorted(done.cells, key=lambda cell: cell[0])
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
     # every face refined on the cheap bounds first, then the programmes of all faces' cells, the
     # lowest cheap bound first: a limit then leaves open the cells already known to be highest
     # (an anytime lower end), not whole faces never looked at
-    if not use_kernel:
-        fine_all = []
-    for axis in range(dim if not use_kernel else 0):
+    fine_all = []
+    for axis in range(dim):
         for sign in (1.0, -1.0):
             fine, pending, least = _coarse_cells(sets, bounds, axis, sign, edges[boxes], edges[boxes + 1],
                                                  deadline=deadline, exact_norm=pooled, max_loss=max_loss)

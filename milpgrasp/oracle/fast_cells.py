@@ -5,11 +5,10 @@ available: the cube faces' cells are split best first on the cheap bounds in com
 (microseconds a cell), the upper end lowered by the exact ``phi`` at every cell centre; only the
 ancestors (cells narrow enough for a programme) below which the cheap cells already cost as much as
 a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
-come back here for a cell programme (the cones' SOCP, the pyramids' LP, or the pyramids' exact
-closing by enumeration), whose bound and dual point then hold for every cell below them. A
-programme's price in cheap cells is measured as the search goes. A polytope search in which
-programmes win nearly everywhere (kinks all over: the vase's pyramids) hands its open cells to
-the NumPy path's loop, which bounds each by its programme or closes it by enumeration. When an
+come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
+:func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
+and dual point then hold for every cell below them. A programme's price in cheap cells is measured
+as the search goes. When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
@@ -17,7 +16,6 @@ bound is certified, so the least bound over the open and pruned cells is a certi
 
 import itertools
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,12 +35,6 @@ _RENT = 1.0
 #: child the cheap bounds leave open gets its own rent, then its programme, as the NumPy path gives
 #: every such child a programme).
 _NEST = 1
-#: After this many ancestors bought, a polytope search where renting won for under this fraction
-#: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
-#: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
-#: as soon as they are small, and not for cones).
-_HANDOVER_AFTER = 4
-_HANDOVER_WON = 0.1
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
@@ -201,21 +193,6 @@ class _KernelCells:
         self.free[self.ist[2]] = cid
         self.ist[2] += 1
 
-    def open_cells(self):
-        """The open cells as ``(bound, axis, sign, lo, hi)`` (their ancestors' bounds counted, the
-        closed ones left out)."""
-        out = []
-        n = int(self.ist[0])
-        for key, cid in zip(self.hkey[:n].tolist(), self.hid[:n].tolist()):
-            a = int(self.anc[cid])
-            if a >= 0:
-                if self.anc_state[a] == self.k.A_CLOSED:
-                    continue
-                key = max(key, float(self.anc_bound[a]))
-            f = int(self.face[cid])
-            out.append((key, f // 2, -1.0 if f % 2 else 1.0, self.lo[cid].copy(), self.hi[cid].copy()))
-        return out
-
     def rent(self):
         """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
         :data:`_RENT`, less as the ancestors bought outnumber those the cheap bounds pruned alone
@@ -237,16 +214,6 @@ class _KernelCells:
         return float(keys[keep].min()) if keep.any() else np.inf
 
 
-@dataclass
-class _Handover:
-    """What :func:`_kernel_cells` leaves to the NumPy path's loop: the open cells ``(bound, axis,
-    sign, lo, hi)``, the least bound of a pruned cell, and the programmes solved so far."""
-
-    cells: list
-    pruned: float
-    n_cells: int
-
-
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
                   stop_below, want, n0):
     """The pooled cell search on the compiled loop (see the module docstring).
@@ -254,8 +221,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
-    programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit), or a
-    :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
+    programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
     from .cell_steps import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions,
                              _linear_minimum, _programme_open_cell)
@@ -346,12 +312,6 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 # a programme's time in cheap cells, as measured here (the price of the rule)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
-            won, bought = int(state.ist[7]), int(state.ist[8])
-            if not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
-                # programmes win nearly everywhere (kinks all over): the compiled loop is only
-                # overhead here; the NumPy path's loop, a programme for every open cell, goes on
-                _loaded[0] = True
-                return _Handover(state.open_cells(), min(pruned, float(state.fst[1])), n_cells)
             continue
         if code == k.DONE:
             break
