@@ -158,3 +158,61 @@ def test_an_effort_limit_leaves_a_certified_lower_end(kernel_calls):
     assert t.limited and "effort limit" in t.message and kernel_calls
     assert np.isfinite(t.lower) and t.lower <= t.upper
     assert _sampled_min(sets, np.random.default_rng(32), t.directions[0]) >= t.lower - 1e-12
+
+
+def _cell(rng, dim, width):
+    axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
+    lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
+    return axis, sign, lo, lo + width
+
+
+def _clarabel_cell_lp(lp, axis, sign, lo, hi, over):
+    """``min phi_poly(y)`` over the cell's slice ``over . y = 1``, by cvxpy + Clarabel (the reference)."""
+    import cvxpy as cp
+
+    dim = lp.dim
+    y = cp.Variable(dim)
+    groups = [cp.max(cp.hstack([0.0] + [v @ y for v in lp.cols[g, :-1]])) for g in range(lp.cols.shape[0])]
+    others = [b for b in range(dim) if b != axis]
+    cons = [over @ y == 1]
+    for j, b in enumerate(others):
+        cons += [y[b] >= lo[j] * sign * y[axis], y[b] <= hi[j] * sign * y[axis]]
+    prob = cp.Problem(cp.Minimize(sum(groups) - lp.center @ y), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(prob.value)
+
+
+@pytest.mark.parametrize("metric", ["qinf", "q1"])
+def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
+    """The compiled dual LP of a pyramid cell (cell_lp._CellLP.bound): at least the cell LP's value by
+    cvxpy + Clarabel, at most the least ``phi / |y|`` sampled in the cell, its dual point in ``K - x_c``;
+    stopped after a few pivots it is weaker, never above the sample."""
+    from milpgrasp.oracle import _cell_kernels
+    from milpgrasp.oracle.cell_lp import _CellLP
+    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
+
+    _, _, sets = random_wrench_sets(PyramidFriction(0.5, 8), metric, 11, k=4)
+    lp = _CellLP(sets)
+    lp.fast = True
+    verts = np.ascontiguousarray(lp.cols[:, :-1])
+    rng = np.random.default_rng(12)
+    dim = sets.dim
+    checked = 0
+    for width in (1.0, 0.3, 0.05) * 6:
+        axis, sign, lo, hi = _cell(rng, dim, width)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        cdirs = _corner_directions(axis, sign, corners, dim)
+        bound, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
+        u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])
+        ys = np.insert(u, axis, sign, axis=1)
+        sampled = float((sets.phi_poly(ys) / np.linalg.norm(ys, axis=1)).min())
+        assert bound <= sampled + 1e-12
+        dirs = _unit(rng.normal(size=(500, dim)))
+        assert np.all(dirs @ lp.last_point <= sets.phi_poly(dirs) + 1e-12)  # a point of K - x_c
+        reference = _clarabel_cell_lp(lp, axis, sign, lo, hi, over)
+        if reference > 0.0:
+            assert bound >= reference - 1e-6 * max(1.0, abs(reference))
+            checked += 1
+        early, _, _, done = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, 3)
+        assert not done and early <= sampled + 1e-12
+    assert checked >= 6
