@@ -46,6 +46,11 @@ I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT, I_ANC = 0, 1, 2, 3, 4, 5, 6
 #: ``ist`` slots: ancestors whose cells the cheap bounds all pruned before their programme was due
 #: (renting won), ancestors queued for their programme (buying did).
 I_WON, I_BOUGHT = 7, 8
+#: ``ist`` slots: points held in ``pts``; cell LPs solved inside :func:`search` (polytopes).
+I_NPTS, I_LPS = 9, 10
+#: Corner-dominance limit of :func:`_closable`: a cell whose active edges have at most this many
+#: ``(dim-1)``-subsets goes back to the caller for its exact closing (:data:`.cell_steps._LOCAL_SUBSETS`).
+LOCAL_SUBSETS = 3000
 #: States of an ancestor: its cells split on cheap bounds; queued for its programme; programmed
 #: (its bound and dual point hold for every cell below it); closed (no cell below it matters).
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
@@ -350,16 +355,148 @@ def _drop(a, anc_live, anc_state, ist):
 
 
 @njit(cache=True)
+def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
+    """A cell's linear over-estimate `over` of ``|y|``, unit centre and corner rays (written in place;
+    :func:`.cell_steps._cell_geometry` and :func:`.cell_steps._corner_directions`)."""
+    d1 = lo.shape[0]
+    dim = d1 + 1
+    nc = signs.shape[0]
+    f0 = 1.0
+    for b in range(d1):
+        u = 0.5 * (lo[b] + hi[b])
+        f0 += u * u
+    f0 = np.sqrt(f0)
+    delta = 0.0
+    for j in range(nc):
+        c2 = 1.0
+        lin = f0
+        for b in range(d1):
+            u0 = 0.5 * (lo[b] + hi[b])
+            cb = u0 + 0.5 * (hi[b] - lo[b]) * signs[j, b]
+            c2 += cb * cb
+            lin += (cb - u0) * (u0 / f0)
+        delta = max(delta, np.sqrt(c2) - lin)
+    delta = delta * (1.0 + 1e-12) + 1e-15
+    g_u0 = 0.0
+    for b in range(d1):
+        u0 = 0.5 * (lo[b] + hi[b])
+        g_u0 += (u0 / f0) * u0
+    b = 0
+    s2 = 1.0
+    for d in range(dim):
+        if d == axis:
+            over[d] = sign * (f0 - g_u0 + delta)
+            centre[d] = sign
+        else:
+            u0 = 0.5 * (lo[b] + hi[b])
+            over[d] = u0 / f0
+            centre[d] = u0
+            s2 += u0 * u0
+            b += 1
+    inv = 1.0 / np.sqrt(s2)
+    for d in range(dim):
+        centre[d] *= inv
+    for j in range(nc):
+        b = 0
+        for d in range(dim):
+            if d == axis:
+                cdirs[j, d] = sign
+            else:
+                cdirs[j, d] = 0.5 * (lo[b] + hi[b]) + 0.5 * (hi[b] - lo[b]) * signs[j, b]
+                b += 1
+
+
+@njit(cache=True)
+def _closable(cols, cdirs, limit):
+    """Whether the vertices of `cols` (G, c, dim; the origin among them) that can be extreme somewhere
+    in the cell have at most `limit` ``(dim-1)``-subsets of edges (:meth:`.cell_lp._CellLP.local_edges`)."""
+    G, c, dim = cols.shape
+    nc = cdirs.shape[0]
+    vals = np.empty((nc, c))
+    n_edges = 0
+    for g in range(G):
+        for j in range(nc):
+            for v in range(c):
+                s = 0.0
+                for d in range(dim):
+                    s += cdirs[j, d] * cols[g, v, d]
+                vals[j, v] = s
+        alive = 0
+        for v in range(c):
+            dead = False
+            if c <= 12:
+                for w in range(c):
+                    if w != v:
+                        above = True
+                        for j in range(nc):
+                            if not vals[j, w] > vals[j, v]:
+                                above = False
+                                break
+                        if above:
+                            dead = True
+                            break
+            else:
+                for jt in range(nc):  # the column largest at corner jt
+                    w = 0
+                    for u in range(1, c):
+                        if vals[jt, u] > vals[jt, w]:
+                            w = u
+                    above = True
+                    for j in range(nc):
+                        if not vals[j, w] > vals[j, v]:
+                            above = False
+                            break
+                    if above:
+                        dead = True
+                        break
+            if not dead:
+                alive += 1
+        n_edges += alive * (alive - 1) // 2
+    # comb(n_edges, dim - 1) <= limit
+    r = dim - 1
+    if n_edges < r:
+        return True
+    total = 1.0
+    for i in range(r):
+        total = total * (n_edges - i) / (i + 1)
+        if total > limit * 1e6:
+            return False
+    return total <= limit
+
+
+@njit(cache=True)
+def _phi_poly_at(verts, center, qinf, y, g, val, proj):
+    """``phi_poly`` at the unit direction `y` (the polytope contacts of :func:`_contacts`)."""
+    _contacts(False, np.zeros((1, y.shape[0])), np.zeros((1, y.shape[0], 1)), verts, y, g, val, proj)
+    agg = 0.0
+    for i in range(val.shape[0]):
+        h = val[i] if val[i] > 0.0 else 0.0
+        if qinf:
+            agg += h
+        elif h > agg:
+            agg = h
+    for d in range(y.shape[0]):
+        agg -= center[d] * y[d]
+    return agg
+
+
+@njit(cache=True)
 def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            lo, hi, face, anc, age, hkey, hid, free,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
-           tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want):
+           tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
+           lp_cols, lp_in, max_pivots, pool_cap):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
     caller is to bound by a programme (``anc_bound``, ``anc_point``, state :data:`A_DONE`) or close
     (state :data:`A_CLOSED`: every cell below it is then dropped, the caller counts its least value).
+    With `lp_in` (polytopes: `lp_cols` (G, c, dim) the groups' columns of :class:`.cell_lp._CellLP`,
+    the origin last), an ancestor is bound here by the compiled cell LP (:func:`cell_lp_bound`, at
+    most `max_pivots` pivots), its dual point stored in ``pts`` (the pool its last `pool_cap` points)
+    and its minimiser's ``phi`` kept for the upper end; only an ancestor few enough edges can be active
+    in (:func:`_closable`) goes back for its exact closing.
     """
     dim = center.shape[0]
     d1 = dim - 1
@@ -367,6 +504,10 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
     ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
+    l_over = np.empty(dim)
+    l_centre = np.empty(dim)
+    l_cdirs = np.empty((signs.shape[0], dim))
+    l_dir = np.empty(dim)
     evals = 0
     ist[I_STALLED] = 0
     while True:
@@ -383,6 +524,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         if evals >= max_evals:
             return CHUNK
         if ist[I_HEAP] + 2 > cap or (ist[I_FREE] == 0 and ist[I_USED] + 1 > cap) or ist[I_ANC] + 2 > anc_cap:
+            return FULL
+        if lp_in and ist[I_NPTS] + 1 > pts.shape[0]:
             return FULL
         key, cid = _heap_pop(hkey, hid, ist)
         a = anc[cid]
@@ -409,9 +552,45 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 anc_state[a] = A_QUEUED
                 ist[I_BOUGHT] += 1
                 heap_push(hkey, hid, ist, key, cid)
-                stalled_out[0] = a
-                ist[I_STALLED] = 1
-                return STALLED
+                f = anc_face[a]
+                l_axis = f // 2
+                l_sign = -1.0 if f % 2 == 1 else 1.0
+                if lp_in:
+                    _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
+                if not lp_in or _closable(lp_cols, l_cdirs, LOCAL_SUBSETS):
+                    stalled_out[0] = a
+                    ist[I_STALLED] = 1
+                    return STALLED
+                lverts = lp_cols[:, :-1]
+                value, x, ylp, _ = cell_lp_bound(lverts, center, l_cdirs, l_over, l_over, l_centre, max_pivots)
+                if value < 0.0:  # the under-estimate of |y| normalises the negative part better
+                    value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
+                                                      max_pivots)
+                    if value2 > value:
+                        value, x, ylp = value2, x2, y2
+                ist[I_LPS] += 1
+                if value > anc_bound[a]:
+                    anc_bound[a] = value
+                n_p = ist[I_NPTS]
+                for d in range(dim):
+                    pts[n_p, d] = x[d]
+                ist[I_NPTS] = n_p + 1
+                anc_point[a] = n_p
+                pool_hi = n_p + 1
+                pool_lo = max(0, pool_hi - pool_cap)
+                anc_state[a] = A_DONE
+                s2 = 0.0
+                for d in range(dim):
+                    s2 += ylp[d] * ylp[d]
+                if s2 > 0.0:
+                    inv = 1.0 / np.sqrt(s2)
+                    for d in range(dim):
+                        l_dir[d] = ylp[d] * inv
+                    phi_y = _phi_poly_at(verts, center, qinf, l_dir, g, val, proj)
+                    if phi_y < fst[F_UPPER]:
+                        fst[F_UPPER] = phi_y
+                    _keep(phi_y, l_dir, top_vals, top_dirs, ist)
+                continue
         # split along the widest coordinate: the first child in the parent's slot
         j = 0
         for b in range(1, d1):

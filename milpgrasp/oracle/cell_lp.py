@@ -10,7 +10,6 @@ from math import comb
 import numpy as np
 
 _POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
-_MAX_PIVOTS = 400  # of the compiled dual LP (its bound is certified wherever it stops)
 
 
 def _pool(solver, x0, parent_point):
@@ -166,7 +165,7 @@ class _CellLP:
         recomputed from its dual point ``x``, which becomes :attr:`last_point`); else :meth:`solve`."""
         if not self.fast or self.points is None:
             return self.solve(axis, sign, lo, hi, over, centre, corner_dirs)
-        from .fast_cells import _kernels
+        from .fast_cells import _MAX_PIVOTS, _kernels
 
         k = _kernels()
         if self._verts is None:

@@ -39,6 +39,8 @@ _NEST = 1
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
 _CHEAP_PER_CELL = 200
+#: Pivots of a compiled cell LP at most (its bound is certified wherever it stops).
+_MAX_PIVOTS = 400
 #: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
 ENABLED = True
 
@@ -82,7 +84,7 @@ def _load_quietly():
 class _KernelCells:
     """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
 
-    def __init__(self, sets, cap=4096, count=1):
+    def __init__(self, sets, cap=4096, count=1, lp_cols=None):
         k = _kernels()
         self.k = k
         dim = sets.dim
@@ -114,17 +116,25 @@ class _KernelCells:
         self.anc_state = np.zeros(acap, dtype=np.int64)
         self.anc_point = np.full(acap, -1, dtype=np.int64)
         self.anc_live = np.zeros(acap, dtype=np.int64)
-        self.ist = np.zeros(9, dtype=np.int64)
+        self.ist = np.zeros(11, dtype=np.int64)
+        # polytopes with `lp_cols` (the groups' columns of the cell LP): ancestors bound in the compiled loop
+        self.lp_in = lp_cols is not None
+        self.lp_cols = np.ascontiguousarray(lp_cols) if self.lp_in else np.zeros((1, 2, dim))
         self.fst = np.array([np.inf, np.inf])
         self.top_vals = np.full(max(1, count), np.inf)
         self.top_dirs = np.zeros((max(1, count), dim))
         self.stalled = np.empty(1, dtype=np.int64)
         self.pts = np.zeros((64, dim))
-        self.n_pts = 0
         self.cost = _COST
 
+    @property
+    def n_pts(self):
+        """Points held in :attr:`pts`."""
+        return int(self.ist[self.k.I_NPTS])
+
     def grow(self):
-        """Double the capacity of the cells and of the ancestors."""
+        """Double the capacity of the cells, of the ancestors and of the points."""
+        self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
         for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
                       ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point",
                        "anc_live")):
@@ -136,11 +146,12 @@ class _KernelCells:
 
     def add_point(self, point):
         """Store a point of ``K - x_c``; its index."""
-        if self.n_pts == self.pts.shape[0]:
+        n = self.n_pts
+        if n == self.pts.shape[0]:
             self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
-        self.pts[self.n_pts] = point
-        self.n_pts += 1
-        return self.n_pts - 1
+        self.pts[n] = point
+        self.ist[self.k.I_NPTS] = n + 1
+        return n
 
     def add_cell(self, face, lo, hi, bound):
         """A new cell with no ancestor, on the heap with `bound`."""
@@ -173,7 +184,7 @@ class _KernelCells:
             self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
-            float(stop_below), int(want)))
+            float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -214,6 +225,19 @@ class _KernelCells:
         return float(keys[keep].min()) if keep.any() else np.inf
 
 
+def _fit_cost(fit, seconds, cheap, lps, cost):
+    """A compiled cell LP's price in cheap cells, fitted as the search goes: least squares of each
+    call's `seconds` on its `cheap` cells and its `lps` (the sums kept in `fit`); `cost` until the fit
+    holds (both prices positive)."""
+    fit += (cheap * cheap, cheap * lps, lps * lps, seconds * cheap, seconds * lps)
+    det = fit[0] * fit[2] - fit[1] * fit[1]
+    if det <= 1e-9 * fit[0] * fit[2]:
+        return cost
+    per_cheap = (fit[3] * fit[2] - fit[4] * fit[1]) / det
+    per_lp = (fit[0] * fit[4] - fit[1] * fit[3]) / det
+    return per_lp / per_cheap if per_cheap > 0.0 and per_lp > 0.0 else cost
+
+
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
                   stop_below, want, n0):
     """The pooled cell search on the compiled loop (see the module docstring).
@@ -229,7 +253,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     k = _kernels()
     dim = sets.dim
     count = bounds.true_best.count
-    state = _KernelCells(sets, count=count)
+    # pyramids: the cell LPs in the compiled loop too (the closings by enumeration come back here)
+    state = _KernelCells(sets, count=count, lp_cols=lp.cols if getattr(lp, "fast", False) else None)
+    fit = np.zeros(5)  # sums of the compiled loop's seconds against its cheap cells and cell LPs
     pruned = np.inf
     point_bound = getattr(lp, "point_bound", False)
     # the dual points of the programmes already solved (the descents'): the first pool
@@ -270,11 +296,16 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                        else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
-        before, t0 = int(state.ist[3]), time.perf_counter()
+        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.perf_counter()
         code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
                             stop_below=kernel_stop, want=want_more)
-        spent[0] += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        spent[0] += took
         spent[1] += int(state.ist[3]) - before
+        lps = int(state.ist[k.I_LPS]) - lps
+        n_cells += lps
+        if lps:
+            state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
             # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
@@ -308,7 +339,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.anc_state[a] = k.A_DONE
             spent[2] += time.perf_counter() - t0
             spent[3] += 1
-            if spent[1] >= 1000 and spent[3] >= 4:
+            if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
                 # a programme's time in cheap cells, as measured here (the price of the rule)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
