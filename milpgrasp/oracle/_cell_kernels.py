@@ -24,7 +24,9 @@ its dual point as a cheap bound. The caller sets `cost` from a programme's measu
 cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[I_BOUGHT]``):
 where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
-and easy regions go at microseconds a cell. Every bound is a certified lower
+and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
+their cell LP is compiled (:func:`cell_lp_bound`, the LP's dual by a dense simplex, its bound
+certified from its dual point); only a cell with few active edges goes back, for its exact closing. Every bound is a certified lower
 bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
