@@ -390,7 +390,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
 
 
 def warm():
-    """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses)."""
+    """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses,
+    the pyramids' cell LP of the descents among them)."""
     from ..friction import friction_model
     from .sets import _make_sets
 
@@ -400,7 +401,17 @@ def warm():
         for metric in ("qinf", "q1"):
             model = friction_model(friction, mu=0.5)
             sets = _make_sets(bases, model, np.zeros(6), metric)
-            state = _KernelCells(sets, cap=64)
+            lp_cols = None
+            if friction == "pyramid":
+                from .cell_lp import _CellLP
+                from .cell_steps import _cell_geometry, _corner_directions
+
+                lp = _CellLP(sets)
+                lp.fast = True
+                lp_cols = lp.cols
+                over, centre, corners = _cell_geometry(0, 1.0, -np.ones(5), np.ones(5), 6)
+                lp.bound(0, 1.0, -np.ones(5), np.ones(5), over, centre, _corner_directions(0, 1.0, corners, 6))
+            state = _KernelCells(sets, cap=64, lp_cols=lp_cols)
             lo, hi = -np.ones((1, 5)), np.ones((1, 5))
             b, _, _ = state.bounds_of(0, 1.0, lo, hi)
             state.add_cell(0, lo[0], hi[0], b[0])
