@@ -26,8 +26,8 @@ where nearly every ancestor ends up bought, little is spent renting. At the full
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
 their cell LP is compiled (:func:`cell_lp_bound`, the LP's dual by a dense simplex, its bound
-certified from its dual point); only a cell with few active edges goes back, for its exact closing. Every bound is a certified lower
-bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
+certified from its dual point); only a cell with few active edges goes back, for its exact closing.
+Every bound is a certified lower bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
 The cells live in arrays owned by the caller (:class:`.fast_cells._KernelCells`): boxes ``lo``,
@@ -50,9 +50,6 @@ I_HEAP, I_USED, I_FREE, I_EVALS, I_STALLED, I_KEPT, I_ANC = 0, 1, 2, 3, 4, 5, 6
 I_WON, I_BOUGHT = 7, 8
 #: ``ist`` slots: points held in ``pts``; cell LPs solved inside :func:`search` (polytopes).
 I_NPTS, I_LPS = 9, 10
-#: Corner-dominance limit of :func:`_closable`: a cell whose active edges have at most this many
-#: ``(dim-1)``-subsets goes back to the caller for its exact closing (:data:`.cell_steps._LOCAL_SUBSETS`).
-LOCAL_SUBSETS = 3000
 #: States of an ancestor: its cells split on cheap bounds; queued for its programme; programmed
 #: (its bound and dual point hold for every cell below it); closed (no cell below it matters).
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
@@ -488,7 +485,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -497,8 +494,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     With `lp_in` (polytopes: `lp_cols` (G, c, dim) the groups' columns of :class:`.cell_lp._CellLP`,
     the origin last), an ancestor is bound here by the compiled cell LP (:func:`cell_lp_bound`, at
     most `max_pivots` pivots), its dual point stored in ``pts`` (the pool its last `pool_cap` points)
-    and its minimiser's ``phi`` kept for the upper end; only an ancestor few enough edges can be active
-    in (:func:`_closable`) goes back for its exact closing.
+    and its minimiser's ``phi`` kept for the upper end; only an ancestor whose active edges have at most
+    `local_subsets` ``(dim-1)``-subsets (:func:`_closable`) goes back for its exact closing.
     """
     dim = center.shape[0]
     d1 = dim - 1
@@ -559,7 +556,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 l_sign = -1.0 if f % 2 == 1 else 1.0
                 if lp_in:
                     _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
-                if not lp_in or _closable(lp_cols, l_cdirs, LOCAL_SUBSETS):
+                if not lp_in or _closable(lp_cols, l_cdirs, local_subsets):
                     stalled_out[0] = a
                     ist[I_STALLED] = 1
                     return STALLED

@@ -10,6 +10,9 @@ from math import comb
 import numpy as np
 
 _POOL = 32  # supporting points of K - x_c kept for the cheap bounds of later cells
+_KERNELS = "milpgrasp.oracle._cell_kernels"
+#: Pivots of a compiled cell LP at most (its bound is certified wherever it stops).
+_MAX_PIVOTS = 400
 
 
 def _pool(solver, x0, parent_point):
@@ -165,9 +168,9 @@ class _CellLP:
         recomputed from its dual point ``x``, which becomes :attr:`last_point`); else :meth:`solve`."""
         if not self.fast or self.points is None:
             return self.solve(axis, sign, lo, hi, over, centre, corner_dirs)
-        from .fast_cells import _MAX_PIVOTS, _kernels
+        from .._interrupt import import_deferred
 
-        k = _kernels()
+        k = import_deferred(_KERNELS)
         if self._verts is None:
             self._verts = np.ascontiguousarray(self.cols[:, :-1])
         cdirs = np.ascontiguousarray(corner_dirs)

@@ -22,8 +22,9 @@ import numpy as np
 from .._interrupt import import_deferred
 from .._jit import available
 from .bounds import _corner_signs
+from .cell_lp import _KERNELS, _MAX_PIVOTS
+from .cell_steps import _LOCAL_SUBSETS
 
-_KERNELS = "milpgrasp.oracle._cell_kernels"
 #: Cells bounded per call of the compiled loop (the deadline is looked at between calls).
 _CHUNK = 1024
 #: A programme's time in cheap cells to start with (then measured as the search goes).
@@ -39,8 +40,6 @@ _NEST = 1
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
 _CHEAP_PER_CELL = 200
-#: Pivots of a compiled cell LP at most (its bound is certified wherever it stops).
-_MAX_PIVOTS = 400
 #: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
 ENABLED = True
 
@@ -184,7 +183,8 @@ class _KernelCells:
             self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
-            float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL)))
+            float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
+            int(_LOCAL_SUBSETS)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -247,7 +247,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
     programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
-    from .cell_steps import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions,
+    from .cell_steps import (STOPPED, _cell_geometry, _close_cell, _corner_directions,
                              _linear_minimum, _programme_open_cell)
 
     k = _kernels()
