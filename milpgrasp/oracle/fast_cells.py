@@ -5,11 +5,10 @@ available: the cube faces' cells are split best first on the cheap bounds in com
 (microseconds a cell), the upper end lowered by the exact ``phi`` at every cell centre; only the
 ancestors (cells narrow enough for a programme) below which the cheap cells already cost as much as
 a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
-come back here for a cell programme (the cones' SOCP, the pyramids' LP, or the pyramids' exact
-closing by enumeration), whose bound and dual point then hold for every cell below them. A
-programme's price in cheap cells is measured as the search goes. A polytope search in which
-programmes win nearly everywhere (kinks all over: the vase's pyramids) hands its open cells to
-the NumPy path's loop, which bounds each by its programme or closes it by enumeration. When an
+come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
+:func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
+and dual point then hold for every cell below them. A programme's price in cheap cells is measured
+as the search goes. When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
@@ -17,15 +16,15 @@ bound is certified, so the least bound over the open and pruned cells is a certi
 
 import itertools
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from .._interrupt import import_deferred
 from .._jit import available
 from .bounds import _corner_signs
+from .cell_lp import _KERNELS, _MAX_PIVOTS
+from .cell_steps import _LOCAL_SUBSETS
 
-_KERNELS = "milpgrasp.oracle._cell_kernels"
 #: Cells bounded per call of the compiled loop (the deadline is looked at between calls).
 _CHUNK = 1024
 #: A programme's time in cheap cells to start with (then measured as the search goes).
@@ -37,12 +36,6 @@ _RENT = 1.0
 #: child the cheap bounds leave open gets its own rent, then its programme, as the NumPy path gives
 #: every such child a programme).
 _NEST = 1
-#: After this many ancestors bought, a polytope search where renting won for under this fraction
-#: of them hands its open cells to the NumPy path's loop (a programme or an exact closing for each:
-#: :class:`_Handover`; measured, this pays for pyramids, whose cells that path closes by enumeration
-#: as soon as they are small, and not for cones).
-_HANDOVER_AFTER = 4
-_HANDOVER_WON = 0.1
 #: Points of ``K - x_c`` (the latest programmes' dual points) every cell's cheap bound tries.
 _POOL = 8
 #: Cheap cells per cell of the `max_cells` budget (the compiled loop's own effort limit).
@@ -90,7 +83,7 @@ def _load_quietly():
 class _KernelCells:
     """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
 
-    def __init__(self, sets, cap=4096, count=1):
+    def __init__(self, sets, cap=4096, count=1, lp_cols=None):
         k = _kernels()
         self.k = k
         dim = sets.dim
@@ -122,17 +115,25 @@ class _KernelCells:
         self.anc_state = np.zeros(acap, dtype=np.int64)
         self.anc_point = np.full(acap, -1, dtype=np.int64)
         self.anc_live = np.zeros(acap, dtype=np.int64)
-        self.ist = np.zeros(9, dtype=np.int64)
+        self.ist = np.zeros(11, dtype=np.int64)
+        # polytopes with `lp_cols` (the groups' columns of the cell LP): ancestors bound in the compiled loop
+        self.lp_in = lp_cols is not None
+        self.lp_cols = np.ascontiguousarray(lp_cols) if self.lp_in else np.zeros((1, 2, dim))
         self.fst = np.array([np.inf, np.inf])
         self.top_vals = np.full(max(1, count), np.inf)
         self.top_dirs = np.zeros((max(1, count), dim))
         self.stalled = np.empty(1, dtype=np.int64)
         self.pts = np.zeros((64, dim))
-        self.n_pts = 0
         self.cost = _COST
 
+    @property
+    def n_pts(self):
+        """Points held in :attr:`pts`."""
+        return int(self.ist[self.k.I_NPTS])
+
     def grow(self):
-        """Double the capacity of the cells and of the ancestors."""
+        """Double the capacity of the cells, of the ancestors and of the points."""
+        self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
         for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
                       ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point",
                        "anc_live")):
@@ -144,11 +145,12 @@ class _KernelCells:
 
     def add_point(self, point):
         """Store a point of ``K - x_c``; its index."""
-        if self.n_pts == self.pts.shape[0]:
+        n = self.n_pts
+        if n == self.pts.shape[0]:
             self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
-        self.pts[self.n_pts] = point
-        self.n_pts += 1
-        return self.n_pts - 1
+        self.pts[n] = point
+        self.ist[self.k.I_NPTS] = n + 1
+        return n
 
     def add_cell(self, face, lo, hi, bound):
         """A new cell with no ancestor, on the heap with `bound`."""
@@ -181,7 +183,8 @@ class _KernelCells:
             self.anc_live, self.ist, self.fst, self.top_vals, self.top_dirs, self.stalled,
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
-            float(stop_below), int(want)))
+            float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
+            int(_LOCAL_SUBSETS)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -200,21 +203,6 @@ class _KernelCells:
         """Free the slot of cell `cid` (off the heap)."""
         self.free[self.ist[2]] = cid
         self.ist[2] += 1
-
-    def open_cells(self):
-        """The open cells as ``(bound, axis, sign, lo, hi)`` (their ancestors' bounds counted, the
-        closed ones left out)."""
-        out = []
-        n = int(self.ist[0])
-        for key, cid in zip(self.hkey[:n].tolist(), self.hid[:n].tolist()):
-            a = int(self.anc[cid])
-            if a >= 0:
-                if self.anc_state[a] == self.k.A_CLOSED:
-                    continue
-                key = max(key, float(self.anc_bound[a]))
-            f = int(self.face[cid])
-            out.append((key, f // 2, -1.0 if f % 2 else 1.0, self.lo[cid].copy(), self.hi[cid].copy()))
-        return out
 
     def rent(self):
         """The fraction of a programme's worth of cheap cells an ancestor may spend first: at most
@@ -237,14 +225,17 @@ class _KernelCells:
         return float(keys[keep].min()) if keep.any() else np.inf
 
 
-@dataclass
-class _Handover:
-    """What :func:`_kernel_cells` leaves to the NumPy path's loop: the open cells ``(bound, axis,
-    sign, lo, hi)``, the least bound of a pruned cell, and the programmes solved so far."""
-
-    cells: list
-    pruned: float
-    n_cells: int
+def _fit_cost(fit, seconds, cheap, lps, cost):
+    """A compiled cell LP's price in cheap cells, fitted as the search goes: least squares of each
+    call's `seconds` on its `cheap` cells and its `lps` (the sums kept in `fit`); `cost` until the fit
+    holds (both prices positive)."""
+    fit += (cheap * cheap, cheap * lps, lps * lps, seconds * cheap, seconds * lps)
+    det = fit[0] * fit[2] - fit[1] * fit[1]
+    if det <= 1e-9 * fit[0] * fit[2]:
+        return cost
+    per_cheap = (fit[3] * fit[2] - fit[4] * fit[1]) / det
+    per_lp = (fit[0] * fit[4] - fit[1] * fit[3]) / det
+    return per_lp / per_cheap if per_cheap > 0.0 and per_lp > 0.0 else cost
 
 
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
@@ -254,16 +245,17 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
-    programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit), or a
-    :class:`_Handover` once programmes win nearly everywhere in a polytope search (:data:`_HANDOVER_WON`).
+    programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
-    from .cell_steps import (_LOCAL_SUBSETS, STOPPED, _cell_geometry, _close_cell, _corner_directions,
+    from .cell_steps import (STOPPED, _cell_geometry, _close_cell, _corner_directions,
                              _linear_minimum, _programme_open_cell)
 
     k = _kernels()
     dim = sets.dim
     count = bounds.true_best.count
-    state = _KernelCells(sets, count=count)
+    # pyramids: the cell LPs in the compiled loop too (the closings by enumeration come back here)
+    state = _KernelCells(sets, count=count, lp_cols=lp.cols if getattr(lp, "fast", False) else None)
+    fit = np.zeros(5)  # sums of the compiled loop's seconds against its cheap cells and cell LPs
     pruned = np.inf
     point_bound = getattr(lp, "point_bound", False)
     # the dual points of the programmes already solved (the descents'): the first pool
@@ -304,11 +296,16 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                        else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
-        before, t0 = int(state.ist[3]), time.perf_counter()
+        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.perf_counter()
         code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
                             stop_below=kernel_stop, want=want_more)
-        spent[0] += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        spent[0] += took
         spent[1] += int(state.ist[3]) - before
+        lps = int(state.ist[k.I_LPS]) - lps
+        n_cells += lps
+        if lps:
+            state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
             # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
@@ -329,7 +326,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 else:
                     state.anc_state[a] = k.A_DONE
             else:
-                value, y = lp.solve(axis, sign, lo, hi, over, centre, cdirs)
+                value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
                 if value is not None and lp.last_point is not None and not point_bound:
                     value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
                                                              centre)[0]))
@@ -342,16 +339,10 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.anc_state[a] = k.A_DONE
             spent[2] += time.perf_counter() - t0
             spent[3] += 1
-            if spent[1] >= 1000 and spent[3] >= 4:
+            if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
                 # a programme's time in cheap cells, as measured here (the price of the rule)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
-            won, bought = int(state.ist[7]), int(state.ist[8])
-            if not sets.cone and bought >= _HANDOVER_AFTER and won < _HANDOVER_WON * (won + bought):
-                # programmes win nearly everywhere (kinks all over): the compiled loop is only
-                # overhead here; the NumPy path's loop, a programme for every open cell, goes on
-                _loaded[0] = True
-                return _Handover(state.open_cells(), min(pruned, float(state.fst[1])), n_cells)
             continue
         if code == k.DONE:
             break
@@ -399,7 +390,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
 
 
 def warm():
-    """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses)."""
+    """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses,
+    the pyramids' cell LP of the descents among them)."""
     from ..friction import friction_model
     from .sets import _make_sets
 
@@ -409,7 +401,17 @@ def warm():
         for metric in ("qinf", "q1"):
             model = friction_model(friction, mu=0.5)
             sets = _make_sets(bases, model, np.zeros(6), metric)
-            state = _KernelCells(sets, cap=64)
+            lp_cols = None
+            if friction == "pyramid":
+                from .cell_lp import _CellLP
+                from .cell_steps import _cell_geometry, _corner_directions
+
+                lp = _CellLP(sets)
+                lp.fast = True
+                lp_cols = lp.cols
+                over, centre, corners = _cell_geometry(0, 1.0, -np.ones(5), np.ones(5), 6)
+                lp.bound(0, 1.0, -np.ones(5), np.ones(5), over, centre, _corner_directions(0, 1.0, corners, 6))
+            state = _KernelCells(sets, cap=64, lp_cols=lp_cols)
             lo, hi = -np.ones((1, 5)), np.ones((1, 5))
             b, _, _ = state.bounds_of(0, 1.0, lo, hi)
             state.add_cell(0, lo[0], hi[0], b[0])
