@@ -23,6 +23,13 @@ def _unit(x):
     return x / np.linalg.norm(x, axis=-1, keepdims=True)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compiled():
+    """The loop compiled before the tests time their searches (a cold cache compiles it in the
+    caller, tens of seconds on a loaded machine, inside a search's time limit otherwise)."""
+    fast_cells.warm()
+
+
 @pytest.fixture
 def kernel_calls(monkeypatch):
     """How many searches ran on the compiled loop (the real one, counted)."""
