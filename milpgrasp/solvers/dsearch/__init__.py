@@ -89,7 +89,7 @@ from .search import LevelOutcome, LevelSearch, Tables, node_upper_bound
 from .search import prove_level as _prove_level
 
 __all__ = ["DsearchOptions", "LevelOutcome", "LevelSearch", "Tables", "direction_search", "level_above", "node_upper_bound",
-           "prove_level", "search_and_table", "search_table_and_depth"]
+           "prove_level", "search_and_table", "search_frontier", "search_table_and_depth"]
 
 
 def _check_problem(problem):
@@ -255,6 +255,45 @@ def search_and_table(problem, options, budget=None):
 def search_table_and_depth(problem, options, budget=None):
     """:func:`search_and_table`, and the node-LP depth the search ended with (``lp_r``, None when
     it checked no node LP): what a cluster's later tasks take as their fixed ``node_lp``."""
+    result, table, driver = _search(problem, options, budget)
+    return result, table, _lp_depth(driver)
+
+
+def search_frontier(problem, options):
+    """:func:`search_table_and_depth` on `problem` itself, and the open frontier of a stopped
+    search (what a cluster task hands back instead of its whole subtree).
+
+    Returns
+    -------
+    result : SelectionResult
+    lp_r : int or None
+        The node-LP depth the search ended with.
+    frontier : (explored, nodes) or None
+        None when the search proved its level, or stopped before it searched, or ran in
+        two processes. Else every k-set of `problem` lies either in the part searched,
+        where no margin exceeds ``explored`` (the level reached, at most the result's
+        bound), or in exactly one of the ``nodes``: ``(include, exclude, bound)``
+        (:func:`.frontier.frontier`, each bound capped by the result's).
+    """
+    from .frontier import frontier
+
+    result, _, driver = _search(problem, options, None)
+    search = driver.stopped_search
+    if search is None or driver.rows_added or result.status is Status.OPTIMAL or search.exhausted:
+        return result, _lp_depth(driver), None
+    cap = float(result.bound)
+    explored = min(max(float(driver.level), float(driver.inc_value)), cap)
+    nodes = [(inc, exc, min(float(b), cap)) for inc, exc, b in frontier(search)]
+    return result, _lp_depth(driver), (explored, nodes)
+
+
+def _lp_depth(driver):
+    lp = driver.nodelp
+    return lp.lp_r if lp is not None and lp.checks else None
+
+
+def _search(problem, options, budget):
+    """The search: ``(result, the table it is about, the Driver)``."""
     _check_problem(problem)
     options = options.for_problem(problem)
     if budget is None:
@@ -293,7 +332,7 @@ def search_table_and_depth(problem, options, budget=None):
         nodes=driver.nodes(),
         history=driver.history,
     )
-    return result, result_problem, (lp.lp_r if lp is not None and lp.checks else None)
+    return result, result_problem, driver
 
 
 # the options are named once, in DsearchOptions: the signature (read by `method_options`,

@@ -77,6 +77,7 @@ class Driver(ParallelRun):
         self.note = ""
         self.phase = "in the SATURATE seed"  # where a stop before the search lands (`run`, `load`)
         self.ctrl_c = None  # the Sticky catcher while `run` runs
+        self.stopped_search = None  # the one-process search a stop left unfinished (its frontier: .frontier)
 
     # -- bookkeeping ---------------------------------------------------------------------
     def elapsed(self):
@@ -355,6 +356,7 @@ class Driver(ParallelRun):
         bound = self.proven_level if status is Status.OPTIMAL else self.bound_single()
         self.pair_cuts += self.current.pair_cuts
         self.nodes_done += self.current.nodes
+        self.stopped_search = None if status is Status.OPTIMAL else self.current
         self.current = None
         self.history.append((self.elapsed(), self.inc_value, bound))
         self.progress(bound, force=True)
