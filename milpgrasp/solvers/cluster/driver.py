@@ -145,6 +145,8 @@ class _Driver:
         self.tasks = 0
         self.lost = 0
         self.splits = 0
+        self.handed = 0  # tasks that handed back their open frontier
+        self.spreads = 0  # queued subtrees split (never searched: nothing lost) for idle workers
         self.history: list[tuple[float, float, float]] = []
         self.last_print = self.start
         self.level_name = f"milpgrasp-level-{uuid.uuid4().hex}"
@@ -232,7 +234,6 @@ class _Driver:
         order = tree.cols[np.argsort(-row, kind="stable")]
         ranked = np.sort(row)[::-1]
         fixed = values[j] - ranked[:k_left].sum() if self.problem.metric == "qinf" else None
-        self.splits += 1
         last = order.size - k_left  # the last child's t
         for t in range(last + 1):
             if self.problem.metric == "qinf":
@@ -251,6 +252,24 @@ class _Driver:
             self.push(Subtree(inside, cols, bound=bound, best=best, depth=tree.depth + 1, parent=parent))
             if t == pieces - 1:
                 return
+
+    def hand_back(self, tree, task, out):
+        """A dsearch task stopped by its slice with the part it searched closed: that part's bound
+        counts as closed, and its open frontier (the untaken siblings along its path, each a
+        subtree) is queued in its place, so that nothing it explored is explored again. Then,
+        while fewer subtrees are queued and running than the workers can take (at the root:
+        ``subtrees``), the queued subtree of largest bound (not yet searched: splitting it
+        loses nothing) is split."""
+        self.closed_bound = max(self.closed_bound, float(out["explored"]))
+        self.handed += 1
+        for inside, cols, bound in out["frontier"]:
+            best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
+            self.push(Subtree(inside, cols, bound=min(tree.bound, float(bound)), best=best, depth=tree.depth + 1,
+                              parent=task))
+        want = (self.spec.subtrees or max(4, 4 * self.n_threads)) if tree.depth == 0 else 2 * self.n_threads
+        while self.queue and len(self.queue) + len(self.running) < want:
+            self.split(heapq.heappop(self.queue).tree, task)
+            self.spreads += 1
 
     def first_split(self, root, parent):
         """The root's slice ran out: split it, then the piece of largest bound, until there
@@ -338,6 +357,7 @@ class _Driver:
             "level": None if out is None else float(out["level"]),
             "margin": None if out is None or out["selected"] is None else float(out["margin"]),
             "best": self.best,
+            "frontier": None if out is None or out.get("frontier") is None else len(out["frontier"]),
             **({} if out is None else {name: out[name] for name in TASK_FIELDS if name in out}),
         })
 
@@ -379,7 +399,11 @@ class _Driver:
             tree.parent = task
             heapq.heappush(self.queue, _Queued(-tree.bound, next(self.counter), tree))
             outcome = "rerun"
+        elif out.get("frontier") is not None and self.closed(float(out["explored"])):
+            self.hand_back(tree, task, out)
+            outcome = "frontier"
         else:
+            self.splits += 1  # the slice's work is lost: its pieces are searched from scratch
             if tree.depth == 0:
                 self.first_split(tree, task)
             else:
@@ -515,7 +539,8 @@ def cluster_solve(problem: SelectionProblem, method: str, options: dict[str, Any
         if own:
             client.close()
     message = (f"cluster: {driver.tasks} task(s) of {method} on {driver.n_threads} worker thread(s), "
-               f"{driver.splits} split(s), {driver.lost} lost and run again")
+               f"{driver.handed} frontier(s) handed back ({driver.spreads} queued subtree(s) split), "
+               f"{driver.splits} split(s) of searched subtrees, {driver.lost} lost and run again")
     if status is not Status.OPTIMAL:
         message += f"; stopped ({status.value}) with {len(driver.queue) + len(driver.running)} subtree(s) open"
     return make_result(problem, driver.best_set, method=method, status=status, start_time=driver.start,

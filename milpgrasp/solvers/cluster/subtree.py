@@ -164,7 +164,10 @@ def run_subtree(
         ``setup`` and ``search`` (wall seconds before and in the method's call),
         ``read_level`` (wall seconds reading the shared level), ``threads`` (the worker
         process's threads at the end), ``lp_r`` (dsearch: the node-LP depth it ended
-        with), ``node_lp`` (dsearch: the option it ran with) and ``worker``.
+        with), ``node_lp`` (dsearch: the option it ran with) and ``worker``; a dsearch task
+        stopped by its slice also returns its open frontier (:func:`..dsearch.search_frontier`):
+        ``explored`` (no set of the part searched has a larger margin) and ``frontier``, the
+        open rest as ``(inside, cols, bound)`` subtrees (original indices).
     """
     start = time.time()
     t0 = time.perf_counter()
@@ -209,11 +212,12 @@ def run_subtree(
         # what one core proves in 692 k nodes (benchmarks/results/cluster_gun_k11_nodelp_off.json)
     t_setup = time.perf_counter() - t0
     lp_r = None
+    frontier = None
     with table_results():
-        if method == "dsearch":  # its node-LP depth at the end as well (the driver hands it on)
-            from ..dsearch import DsearchOptions, search_table_and_depth
+        if method == "dsearch":  # its node-LP depth and, stopped, its open frontier as well
+            from ..dsearch import DsearchOptions, search_frontier
 
-            res, _, lp_r = search_table_and_depth(sub, DsearchOptions(**opts))
+            res, lp_r, frontier = search_frontier(sub, DsearchOptions(**opts))
         else:
             res = _resolve(method)(sub, **opts)
     t_search = time.perf_counter() - t0 - t_setup
@@ -224,7 +228,19 @@ def run_subtree(
                lp_r=lp_r,
                cost=time.perf_counter() - t0, cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, setup=t_setup,
                search=t_search, threads=_threads(), node_lp=opts.get("node_lp"))
+    if frontier is not None:
+        explored, nodes = frontier
+        out["explored"] = explored
+        out["frontier"] = [_as_subtree(inside, cols, inc, exc, min(b, trivial)) for inc, exc, b in nodes]
     return out
+
+
+def _as_subtree(inside, cols, include, exclude, bound):
+    """A frontier node of the sub-problem (its columns' indices) as ``(inside, cols, bound)`` of
+    the whole problem."""
+    taken = cols[include]
+    fixed = np.union1d(taken, cols[exclude])
+    return np.sort(np.concatenate([inside, taken])).astype(np.int64), np.setdiff1d(cols, fixed), float(bound)
 
 
 def _children_cpu() -> float:
