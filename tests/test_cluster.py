@@ -274,3 +274,26 @@ def test_a_slice_is_cpu_seconds_and_the_root_is_shorter_on_many_workers():
     driver.spec.root_seconds = 1.0
     driver.shares = []
     assert driver.wall_slice(root) == pytest.approx(1.0)
+
+
+def test_a_stopped_task_hands_back_its_frontier(client):
+    """With slices of 0.1-0.15 s (the one-core search takes 0.25 s) the dsearch tasks stop inside
+    their subtrees and hand back their open frontier, which the driver queues in place of the
+    subtree (the part searched closed): the solve agrees with brute force and with the
+    single-machine search."""
+    rng = np.random.default_rng(2)
+    problem = SelectionProblem.from_table(rng.random((150, 24)), 6, offset=np.full(150, 1.5))
+    truth = solve(problem, "brute")
+    single = solve(problem, "dsearch", workers=1)
+    record = []
+    res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.15, root_seconds=0.1,
+                                                           record=record))
+    assert single.status is Status.OPTIMAL and res.status is Status.OPTIMAL
+    assert res.margin == pytest.approx(truth.margin, abs=1e-12)
+    assert single.margin == pytest.approx(truth.margin, abs=1e-12)
+    assert truth.margin - 1e-12 <= res.bound <= truth.margin + 1e-4 * max(1.0, abs(truth.margin))
+    handed = [r for r in record if r["outcome"] == "frontier"]
+    assert handed and all(r["frontier"] >= 1 for r in handed)
+    children = {r["parent"] for r in record}
+    assert any(r["task"] in children for r in handed)  # its frontier became tasks of their own
+    assert f"{len(handed)} frontier(s) handed back" in res.message

@@ -13,9 +13,15 @@ returns decides the subtree's fate:
   its bound kept;
 * proven at a level that the best margin has since overtaken: searched again from its
   best set (its bound stays);
-* stopped by the slice: split into two children (a free column IN and OUT), each with the
-  smaller of its parent's proven bound and its own trivial bound. A long task is thus
-  re-split into pieces that idle workers take.
+* stopped by the slice, ``dsearch``: the part it searched is closed at the level it
+  reached, and its open frontier (the untaken siblings along its depth-first path, each a
+  subtree, :mod:`milpgrasp.solvers.dsearch.frontier`) is queued in its place, so that no
+  node is explored twice; queued subtrees (never searched) are split while fewer than
+  ``subtrees`` are open, so that idle workers find pieces;
+* stopped by the slice, ``bnb`` (or a ``dsearch`` task whose level the best margin
+  overtook): split into pieces on its most constrained row, each with the smaller of its
+  parent's proven bound and its own row bound, searched from scratch (the slice's work
+  is lost).
 
 Every improvement of the best margin is written to a :class:`distributed.Variable` that
 tasks read when they start. A task lost with its worker (``KilledWorker``, a cancelled
@@ -94,8 +100,9 @@ class ClusterOptions:
         this over the CPU share the last tasks got (:data:`SHARE_TASKS`; this on workers
         that have their cores to themselves).
     subtrees : int, optional
-        Pieces the root is split into when its own first slice runs out (default: four
-        per worker thread, at least 4).
+        Pieces the root is split into when its own first slice runs out, and (``dsearch``)
+        the open subtrees the driver keeps at least, splitting queued ones when the tasks'
+        frontiers give fewer (default: four per worker thread, at least 4).
     record : list, optional
         Each finished task appends a dict (its id, parent, subtree, cost, start, worker,
         outcome; see :mod:`.replay`) here: the task tree the scaling replay schedules.
@@ -257,16 +264,16 @@ class _Driver:
         """A dsearch task stopped by its slice with the part it searched closed: that part's bound
         counts as closed, and its open frontier (the untaken siblings along its path, each a
         subtree) is queued in its place, so that nothing it explored is explored again. Then,
-        while fewer subtrees are queued and running than the workers can take (at the root:
-        ``subtrees``), the queued subtree of largest bound (not yet searched: splitting it
-        loses nothing) is split."""
+        while fewer than ``subtrees`` are open (queued and running; four per worker thread by
+        default), the queued subtree of largest bound (not yet searched: splitting it loses
+        nothing) is split: the workers, and a replay of the record on more of them, find pieces."""
         self.closed_bound = max(self.closed_bound, float(out["explored"]))
         self.handed += 1
         for inside, cols, bound in out["frontier"]:
             best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
             self.push(Subtree(inside, cols, bound=min(tree.bound, float(bound)), best=best, depth=tree.depth + 1,
                               parent=task))
-        want = (self.spec.subtrees or max(4, 4 * self.n_threads)) if tree.depth == 0 else 2 * self.n_threads
+        want = self.spec.subtrees or max(4, 4 * self.n_threads)
         while self.queue and len(self.queue) + len(self.running) < want:
             self.split(heapq.heappop(self.queue).tree, task)
             self.spreads += 1
