@@ -1,6 +1,7 @@
 """The open frontier a stopped direction search hands back (milpgrasp.solvers.dsearch.frontier),
 checked against brute force: its nodes are disjoint, bound their sets, and hold every set the
-search has not ruled out; searching them finishes the proof."""
+search has not ruled out, as read off the stack and after the short search of each node
+(settle); searching them finishes the proof."""
 
 import itertools
 
@@ -13,7 +14,7 @@ from milpgrasp.result import Status
 from milpgrasp.solvers import solve
 from milpgrasp.solvers.dsearch import DsearchOptions, LevelSearch, Tables, loader, search_frontier
 from milpgrasp.solvers.dsearch.codes import BUDGET, EXHAUSTED, FOUND
-from milpgrasp.solvers.dsearch.frontier import frontier
+from milpgrasp.solvers.dsearch.frontier import frontier, settle
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -56,30 +57,32 @@ def test_the_frontier_covers_what_the_search_has_not_ruled_out():
             continue
         nodes = frontier(search)
         found = set(search.found.tolist()) if code == FOUND else None
+        settled, _ = settle(tables, nodes, level, budget=int(rng.integers(1, 8)))
         checked += 1
         for s, margin in margins.items():
             s = set(s)
             if not _in(s, include, exclude):
                 continue
-            holding = [b for inc, exc, b in nodes if _in(s, inc, exc)]
-            assert len(holding) <= 1  # disjoint
-            if holding:
-                assert margin <= holding[0] + 1e-12  # each node's bound bounds its sets
-            elif s != found:
-                assert margin < level  # outside the frontier: ruled out at the level
+            for front in (nodes, settled):  # as read off the stack, and after a short search of each node
+                holding = [b for inc, exc, b in front if _in(s, inc, exc)]
+                assert len(holding) <= 1  # disjoint
+                if holding:
+                    assert margin <= holding[0] + 1e-12  # each node's bound bounds its sets
+                elif s != found:
+                    assert margin < level  # outside the frontier: ruled out at the level
     assert checked >= 60  # most trials stopped before the end
 
 
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_searching_the_handed_back_frontier_finishes_the_proof(metric):
-    """A search stopped by its node limit, then its frontier nodes searched as sub-problems of
-    their own, again stopped and handed back, to the end: the best of the parts is the brute
+    """A search stopped by its node limit, then its frontier nodes (after two node evaluations
+    each) searched as sub-problems of their own, again stopped and handed back, to the end: the best of the parts is the brute
     force optimum, and the explored parts' bounds with the closed nodes' bound it."""
     rng = np.random.default_rng(3)
-    problem = SelectionProblem.from_table(rng.standard_normal((30, 12)), 4, metric=metric,
+    problem = SelectionProblem.from_table(rng.standard_normal((30, 14)), 4, metric=metric,
                                           offset=0.2 * rng.standard_normal(30))
     truth = solve(problem, "brute")
-    open_nodes = [(np.zeros(0, dtype=np.int64), np.arange(12))]
+    open_nodes = [(np.zeros(0, dtype=np.int64), np.arange(14))]
     best, bound, handed = -np.inf, -np.inf, 0
     with table_results():
         while open_nodes:
@@ -96,14 +99,15 @@ def test_searching_the_handed_back_frontier_finishes_the_proof(metric):
             if metric == "q1" and inside.size:
                 support = np.maximum(support, fixed.max(axis=1)[:, None])
             sub = SelectionProblem.from_table(support, k_left, metric=metric, offset=offset)
-            res, _, front = search_frontier(sub, DsearchOptions(workers=1, node_limit=3, node_lp=False))
+            res, _, front = search_frontier(sub, DsearchOptions(workers=1, node_limit=3, node_lp=False),
+                                             settle_nodes=2)
             best = max(best, problem.margin(np.concatenate([inside, cols[res.selected]])))
             if front is None:
                 assert res.status is Status.OPTIMAL
                 bound = max(bound, res.bound)
                 continue
             handed += 1
-            explored, nodes = front
+            explored, nodes, _ = front
             bound = max(bound, explored)
             for inc, exc, _ in nodes:
                 open_nodes.append((np.sort(np.concatenate([inside, cols[inc]])),

@@ -229,8 +229,9 @@ def run_subtree(
                cost=time.perf_counter() - t0, cpu=_cpu() - c0, children_cpu=_children_cpu() - k0, setup=t_setup,
                search=t_search, threads=_threads(), node_lp=opts.get("node_lp"))
     if frontier is not None:
-        explored, nodes = frontier
+        explored, nodes, settled = frontier
         out["explored"] = explored
+        out["nodes"] += int(settled)
         out["frontier"] = [_as_subtree(inside, cols, inc, exc, min(b, trivial)) for inc, exc, b in nodes]
     return out
 

@@ -259,7 +259,7 @@ def search_table_and_depth(problem, options, budget=None):
     return result, table, _lp_depth(driver)
 
 
-def search_frontier(problem, options):
+def search_frontier(problem, options, *, settle_nodes=None):
     """:func:`search_table_and_depth` on `problem` itself, and the open frontier of a stopped
     search (what a cluster task hands back instead of its whole subtree).
 
@@ -268,23 +268,28 @@ def search_frontier(problem, options):
     result : SelectionResult
     lp_r : int or None
         The node-LP depth the search ended with.
-    frontier : (explored, nodes) or None
+    frontier : (explored, nodes, settled) or None
         None when the search proved its level, or stopped before it searched, or ran in
         two processes. Else every k-set of `problem` lies either in the part searched,
         where no margin exceeds ``explored`` (the level reached, at most the result's
         bound), or in exactly one of the ``nodes``: ``(include, exclude, bound)``
-        (:func:`.frontier.frontier`, each bound capped by the result's).
+        (:func:`.frontier.frontier`, each bound capped by the result's), after a short
+        search of each at the same level (:func:`.frontier.settle`, `settle_nodes`
+        evaluations each, default :data:`.frontier.SETTLE_NODES`: ``settled`` node
+        evaluations, beyond the result's ``nodes``).
     """
-    from .frontier import frontier
+    from .frontier import SETTLE_NODES, frontier, settle
 
     result, _, driver = _search(problem, options, None)
     search = driver.stopped_search
     if search is None or driver.rows_added or result.status is Status.OPTIMAL or search.exhausted:
         return result, _lp_depth(driver), None
     cap = float(result.bound)
-    explored = min(max(float(driver.level), float(driver.inc_value)), cap)
-    nodes = [(inc, exc, min(float(b), cap)) for inc, exc, b in frontier(search)]
-    return result, _lp_depth(driver), (explored, nodes)
+    level = float(driver.level)
+    explored = min(max(level, float(driver.inc_value)), cap)
+    nodes, settled = settle(search.tables, frontier(search), level,
+                            budget=SETTLE_NODES if settle_nodes is None else settle_nodes)
+    return result, _lp_depth(driver), (explored, [(inc, exc, min(float(b), cap)) for inc, exc, b in nodes], settled)
 
 
 def _lp_depth(driver):

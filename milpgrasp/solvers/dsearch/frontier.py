@@ -25,7 +25,10 @@ import numpy as np
 from . import codes
 from .codes import EXCLUDED, FREE, SELECTED
 
-__all__ = ["frontier"]
+__all__ = ["frontier", "settle"]
+
+#: node evaluations a stopped search spends on each of its frontier nodes (:func:`settle`)
+SETTLE_NODES = 200
 
 
 def frontier(search):
@@ -72,3 +75,43 @@ def frontier(search):
     if ist[codes.I_EXPAND] == 1:
         out.append(node(include, exclude))
     return out
+
+
+def settle(tables, nodes, level, *, budget=SETTLE_NODES):
+    """Frontier `nodes` after a short search of each at `level` on `tables`.
+
+    Parameters
+    ----------
+    tables : Tables
+        The stopped search's tables.
+    nodes : list of (include, exclude, bound)
+        Its frontier (:func:`frontier`).
+    level : float
+        The level it searched at.
+    budget : int
+        Node evaluations per node at most (no node LPs).
+
+    Returns
+    -------
+    kept : list of (include, exclude, bound)
+        The nodes not ruled out: a node whose bound is below `level` and one its short search
+        exhausted are dropped; one where the search stopped is replaced by the search's
+        frontier; one where it found a set reaching `level` is kept whole (the set lies in
+        it, for the node's own search to find again).
+    evaluated : int
+        Node evaluations spent.
+    """
+    from .codes import EXHAUSTED, FOUND
+    from .search import LevelSearch
+
+    kept, evaluated = [], 0
+    for include, exclude, bound in nodes:
+        if bound < level:
+            continue
+        search = LevelSearch(tables, include, exclude)
+        code = search.run(level, budget)
+        evaluated += search.nodes
+        if code == EXHAUSTED:
+            continue
+        kept.extend([(include, exclude, bound)] if code == FOUND else frontier(search))
+    return kept, evaluated
