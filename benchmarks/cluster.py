@@ -282,8 +282,10 @@ def main(argv=()):
         for r in out["rows"]:
             ratio = base["wall"] / r["wall"] if base and r["wall"] else float("nan")
             cpu = r.get("cpu")
+            cpu_ratio = cpu / base["cpu"] if base and cpu and base.get("cpu") else None
             measured.append([f"{out['model']} {out['k']}", r["column"], r["status"], f"{r['wall']:.1f}",
-                             "-" if cpu is None else f"{cpu:.1f}", f"{r['nodes'] / 1e3:.0f} k",
+                             "-" if cpu is None else f"{cpu:.1f}", "-" if cpu_ratio is None else f"{cpu_ratio:.2f}",
+                             f"{r['nodes'] / 1e3:.0f} k",
                              "-" if not cpu else f"{r['nodes'] / cpu / 1e3:.1f} k", f"{r['gap']:.2g}",
                              "-" if base is None else f"{ratio:.2f}", _fmt_load(r.get("load"))])
         two = _two_vs_one(out)
@@ -311,10 +313,11 @@ def main(argv=()):
         f"run. Suite instances (100 random faces, seed 0, frictionless Q∞, grid objective, 2,916 directions), "
         f"time limits {limits}; slices of {outs[0]['slice']:g} CPU seconds, the root split into "
         f"{outs[0]['subtrees'] or 'four per thread'} pieces. CPU s: the single-machine search's process and "
-        "children, or the cluster solve's tasks summed. 'vs 1 core': the one-core search's wall time over the "
+        "children, or the cluster solve's tasks summed; 'CPU / 1 core': over the one-core search's (the cost of "
+        "splitting the search, on the cluster rows). 'vs 1 core': the one-core search's wall time over the "
         "row's. Load: the 1-minute load average at the start and end of the row (other jobs were running: "
         "wall times measure the load as much as the solve).\n\n"
-        + table(["instance", "column", "status", "wall s", "CPU s", "nodes", "nodes / CPU s", "gap",
+        + table(["instance", "column", "status", "wall s", "CPU s", "CPU / 1 core", "nodes", "nodes / CPU s", "gap",
                  "vs 1 core", "load"], measured)
         + ("\n\n2 workers against 1 (the target: at least 1.7x faster): the wall ratio in this run, the CPU work "
            "of the 2-worker solve over the 1-worker one's (1.0: no work added by the split), and the ratio of "
