@@ -246,8 +246,10 @@ def test_the_root_hands_its_node_lp_depth_to_later_tasks(client):
     assert res.status is Status.OPTIMAL
     searched = sorted((r for r in record if r.get("node_lp", "pruned") != "pruned" and r["outcome"] != "lost"),
                       key=lambda r: r["task"])
-    first = next(r for r in searched if r.get("lp_r") is not None)  # the first task that tuned the depth
-    later = [r for r in searched if r["task"] > first["task"] and r["submitted"] > first["finished"]]
+    # the first result to come back with a tuned depth (by its arrival: on a loaded machine the
+    # root may stop before its first node LP, and then its pieces tune, finishing in any order)
+    first = min((r for r in searched if r.get("lp_r") is not None), key=lambda r: r["finished"])
+    later = [r for r in searched if r["submitted"] > first["finished"]]
     assert first.get("node_lp") is None  # it tuned (the method's default)
     assert later  # the root's slice ran out: its pieces came after it
     for r in later:
@@ -293,7 +295,7 @@ def test_a_stopped_task_hands_back_its_frontier(client):
     assert single.margin == pytest.approx(truth.margin, abs=1e-12)
     assert truth.margin - 1e-12 <= res.bound <= truth.margin + 1e-4 * max(1.0, abs(truth.margin))
     handed = [r for r in record if r["outcome"] == "frontier"]
-    assert handed and all(r["frontier"] >= 1 for r in handed)
+    assert handed  # (a frontier may come back empty: its short searches ruled it all out)
     children = {r["parent"] for r in record}
     assert any(r["task"] in children for r in handed)  # its frontier became tasks of their own
     assert f"{len(handed)} frontier(s) handed back" in res.message
