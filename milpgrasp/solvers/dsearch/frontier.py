@@ -18,6 +18,12 @@ whose first member is the current child lies deeper on the path, and any other l
 level ``d``'s open node. So a search of the frontier nodes finishes the proof, and no
 node already explored is explored again (a cluster task hands the frontier back to the
 driver instead of its whole subtree, :mod:`milpgrasp.solvers.cluster`).
+
+Most frontier nodes lie deep on the path, with few contacts left to choose: searching one as
+a task of its own would cost more in set-up (its table, its LP) than its search.
+:func:`settle` gives each a short search on the tables at hand first, at the same level: a
+node it exhausts is ruled out; one it does not finish is handed back whole (at most those
+few evaluations are searched again).
 """
 
 import numpy as np
@@ -95,13 +101,13 @@ def settle(tables, nodes, level, *, budget=SETTLE_NODES):
     -------
     kept : list of (include, exclude, bound)
         The nodes not ruled out: a node whose bound is below `level` and one its short search
-        exhausted are dropped; one where the search stopped is replaced by the search's
-        frontier; one where it found a set reaching `level` is kept whole (the set lies in
-        it, for the node's own search to find again).
+        exhausted are dropped; the others are kept whole (the short search's own frontier
+        would multiply the nodes, each a task: gun k = 11 made 148 tasks so, against 25; at
+        most `budget` evaluations are searched again).
     evaluated : int
         Node evaluations spent.
     """
-    from .codes import EXHAUSTED, FOUND
+    from .codes import EXHAUSTED
     from .search import LevelSearch
 
     kept, evaluated = [], 0
@@ -111,7 +117,6 @@ def settle(tables, nodes, level, *, budget=SETTLE_NODES):
         search = LevelSearch(tables, include, exclude)
         code = search.run(level, budget)
         evaluated += search.nodes
-        if code == EXHAUSTED:
-            continue
-        kept.extend([(include, exclude, bound)] if code == FOUND else frontier(search))
+        if code != EXHAUSTED:
+            kept.append((include, exclude, bound))
     return kept, evaluated
