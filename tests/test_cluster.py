@@ -246,8 +246,10 @@ def test_the_root_hands_its_node_lp_depth_to_later_tasks(client):
     assert res.status is Status.OPTIMAL
     searched = sorted((r for r in record if r.get("node_lp", "pruned") != "pruned" and r["outcome"] != "lost"),
                       key=lambda r: r["task"])
-    first = next(r for r in searched if r.get("lp_r") is not None)  # the first task that tuned the depth
-    later = [r for r in searched if r["task"] > first["task"] and r["submitted"] > first["finished"]]
+    # the first result to come back with a tuned depth (by its arrival: on a loaded machine the
+    # root may stop before its first node LP, and then its pieces tune, finishing in any order)
+    first = min((r for r in searched if r.get("lp_r") is not None), key=lambda r: r["finished"])
+    later = [r for r in searched if r["submitted"] > first["finished"]]
     assert first.get("node_lp") is None  # it tuned (the method's default)
     assert later  # the root's slice ran out: its pieces came after it
     for r in later:
@@ -274,3 +276,26 @@ def test_a_slice_is_cpu_seconds_and_the_root_is_shorter_on_many_workers():
     driver.spec.root_seconds = 1.0
     driver.shares = []
     assert driver.wall_slice(root) == pytest.approx(1.0)
+
+
+def test_a_stopped_task_hands_back_its_frontier(client):
+    """With slices of 0.1-0.15 s (the one-core search takes 0.25 s) the dsearch tasks stop inside
+    their subtrees and hand back their open frontier, which the driver queues in place of the
+    subtree (the part searched closed): the solve agrees with brute force and with the
+    single-machine search."""
+    rng = np.random.default_rng(2)
+    problem = SelectionProblem.from_table(rng.random((150, 24)), 6, offset=np.full(150, 1.5))
+    truth = solve(problem, "brute")
+    single = solve(problem, "dsearch", workers=1)
+    record = []
+    res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.15, root_seconds=0.1,
+                                                           record=record))
+    assert single.status is Status.OPTIMAL and res.status is Status.OPTIMAL
+    assert res.margin == pytest.approx(truth.margin, abs=1e-12)
+    assert single.margin == pytest.approx(truth.margin, abs=1e-12)
+    assert truth.margin - 1e-12 <= res.bound <= truth.margin + 1e-4 * max(1.0, abs(truth.margin))
+    handed = [r for r in record if r["outcome"] == "frontier"]
+    assert handed  # (a frontier may come back empty: its short searches ruled it all out)
+    children = {r["parent"] for r in record}
+    assert any(r["task"] in children for r in handed)  # its frontier became tasks of their own
+    assert f"{len(handed)} frontier(s) handed back" in res.message
