@@ -190,7 +190,10 @@ class ExactRounds:
                 if "abs_gap" in accepted:
                     round_options["abs_gap"] = 0.5 * abs_gap
             if self.budget.deadline is not None and "time_limit" in accepted:
-                round_options["time_limit"] = max(self.remaining() - self.final_reserve(), 0.0)
+                seconds = self.remaining() - self.final_reserve()
+                if seconds <= 0.0:  # the heuristic start or the last round used it all (a method takes > 0 only)
+                    return Status.TIME_LIMIT, False
+                round_options["time_limit"] = seconds
             if node_limit is not None and "node_limit" in accepted:
                 round_options["node_limit"] = max(int(node_limit) - self.nodes, 1)
             lazy_rows = "separate" in accepted
