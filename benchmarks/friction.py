@@ -114,9 +114,14 @@ def _solve_row(problem, column, args):
         # heuristic's work is single-threaded)
         row.update(oracle_times=clock.times, cpu=cpu)
     else:
-        t0 = time.perf_counter()
+        from .cluster import _cpu
+
+        t0, c0 = time.perf_counter(), _cpu()
         res = mg.solve(problem, EXACT_METHOD, time_limit=args.time_limit)
         elapsed = time.perf_counter() - t0
+        # CPU seconds of this process and of the direction search's second process (reaped by the
+        # end of the solve): the wall limit is what a loaded machine leaves of it
+        row.update(cpu=_cpu() - c0)
     row.update(status=res.status.value, optimal=bool(res.optimal), elapsed=elapsed, lower=res.margin,
                upper=res.margin_upper, grid_margin=res.grid_margin, bound=res.bound,
                gap=res.gap if np.isfinite(res.gap) else None,
@@ -211,7 +216,8 @@ def _brief(row):
     if row["column"] == "fc":
         return (f"sampled {row['sampled']:.4g} ({row['hull_time'] * 1e3:.1f} ms), certified Q1 "
                 f"[{row['q1_lower']:.4g}, {row['q1_upper']:.4g}] ({row['q1_time'] * 1e3:.0f} ms)")
-    return (f"{row['status']} {row['elapsed']:.2f} s [{row['lower']:.5g}, {row['upper']:.5g}]"
+    return (f"{row['status']} {row['elapsed']:.2f} s" + (f" ({row['cpu']:.1f} CPU s)" if "cpu" in row else "")
+            + f" [{row['lower']:.5g}, {row['upper']:.5g}]"
             + (f" gap {row['gap']:.2g}" if row["gap"] is not None else ""))
 
 
@@ -224,7 +230,8 @@ def _med(values, fmt="{:.2f}"):
 
 
 def _exact_cell(row):
-    return ("proven " if row["optimal"] else f"gap {row['gap']:.2g} ") + f"{row['elapsed']:.0f} s"
+    cpu = f" ({row['cpu']:.0f} CPU s)" if "cpu" in row else ""
+    return ("proven " if row["optimal"] else f"gap {row['gap']:.2g} ") + f"{row['elapsed']:.0f} s{cpu}"
 
 
 def report(done, instances, args, baseline=None):
