@@ -83,6 +83,23 @@ def _remember(j, killers, ist):
 
 
 @njit(cache=True)
+def _leaf_alive(col, cur, thr, killers, ist):
+    """Q∞: whether the complete set of the selected candidates and `col`'s reaches the level on
+    every row (``cur + col >= thr``, the sums the select would form); the recent killers are
+    tried first, and the row that fails is remembered as one."""
+    m = col.shape[0]
+    for t in range(N_KILLERS):
+        j = killers[t]
+        if 0 <= j < m and cur[j] + col[j] < thr[j]:
+            return False
+    for j in range(m):
+        if cur[j] + col[j] < thr[j]:
+            _remember(j, killers, ist)
+            return False
+    return True
+
+
+@njit(cache=True)
 def _row_prefix(j, r, rows, order, status, prefix):
     """prefix[j, q] = sum of the q largest free entries of row j, q = 0..r; False if < r free."""
     n = rows.shape[1]
@@ -170,12 +187,19 @@ def _count_live(j, w, need, limit, rows, order, status, vals):
 
 
 @njit(cache=True)
-def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow, nch, chi,
-                   children, ist, found, use_pairs, nonneg, wsize):
+def _evaluate_qinf(rows, cols, order, partner, off, k, level, slack, status, cur, thr, prefix, killers, brow, nch,
+                   chi, children, ist, found, use_pairs, nonneg, wsize):
     """-1: dead; 1: found (a complete set reaching the level, in `found`); 0: branched.
 
     ``wsize[j]``: how many of the r contacts to come can add to row j (-1: row met). It is
     r, or with an antipodal partner the most the partner's need leaves to row j.
+
+    A node with one contact left is branched on its complete sets directly: each free
+    candidate's column is tested on every row (:func:`_leaf_alive`, the recent killers
+    first), and the children are those that reach the level (dead when none does). The
+    top-1 test of every row reads each row's first free entry (a random access per row,
+    most of the search's time on friction tables of 4,000 rows); the columns are
+    contiguous, and a child that reaches the level is found at once.
     """
     m, n = rows.shape
     r = k - ist[I_NSEL]
@@ -190,6 +214,25 @@ def _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, pref
                 found[c] = i
                 c += 1
         return 1
+    if r == 1:
+        for t in range(N_KILLERS):  # first the recent killers' best free entries (a node test each)
+            j = killers[t]
+            if 0 <= j < m and (not _row_prefix(j, 1, rows, order, status, prefix)
+                               or prefix[j, 1] < thr[j] - cur[j]):
+                return -1
+        d = ist[I_SP]
+        cnt = 0
+        for i in range(n):
+            if status[i] == FREE and _leaf_alive(cols[i], cur, thr, killers, ist):
+                children[d, cnt] = i
+                cnt += 1
+        if cnt == 0:
+            return -1
+        brow[d] = -1
+        nch[d] = cnt
+        chi[d] = -1
+        ist[I_SP] = d + 1
+        return 0
     # the directions that pruned recently first (most nodes die here)
     for t in range(N_KILLERS):
         j = killers[t]
@@ -464,8 +507,8 @@ def search_slice(rows, cols, order, partner, off, k, q1, level, slack, budget, s
                 res = _evaluate_q1(rows, order, thr, k, status, metc, killers, brow, nch, chi, children, stamp, ist,
                                    found)
             else:
-                res = _evaluate_qinf(rows, order, partner, off, k, level, slack, status, cur, prefix, killers, brow,
-                                     nch, chi, children, ist, found, use_pairs, nonneg, wsize)
+                res = _evaluate_qinf(rows, cols, order, partner, off, k, level, slack, status, cur, thr, prefix,
+                                     killers, brow, nch, chi, children, ist, found, use_pairs, nonneg, wsize)
             if res == 1:
                 ist[I_EXPAND] = 1
                 return FOUND
