@@ -215,15 +215,28 @@ def _evaluate_qinf(rows, cols, order, partner, off, k, level, slack, status, cur
                 c += 1
         return 1
     if r == 1:
-        for t in range(N_KILLERS):  # first the recent killers' best free entries (a node test each)
+        # the recent killers first, row by row (contiguous): a candidate below one's need is out
+        alive = prefix[m]  # scratch row: 1.0 while the candidate may complete the set
+        left = 0
+        for i in range(n):
+            alive[i] = 1.0 if status[i] == FREE else 0.0
+            left += status[i] == FREE
+        for t in range(N_KILLERS):
             j = killers[t]
-            if 0 <= j < m and (not _row_prefix(j, 1, rows, order, status, prefix)
-                               or prefix[j, 1] < thr[j] - cur[j]):
+            if j < 0 or j >= m:
+                continue
+            need = thr[j] - cur[j]
+            row = rows[j]
+            for i in range(n):
+                if alive[i] > 0.0 and row[i] < need:
+                    alive[i] = 0.0
+                    left -= 1
+            if left == 0:
                 return -1
         d = ist[I_SP]
         cnt = 0
         for i in range(n):
-            if status[i] == FREE and _leaf_alive(cols[i], cur, thr, killers, ist):
+            if alive[i] > 0.0 and _leaf_alive(cols[i], cur, thr, killers, ist):
                 children[d, cnt] = i
                 cnt += 1
         if cnt == 0:
