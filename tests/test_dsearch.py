@@ -226,6 +226,26 @@ def test_prove_level_on_sub_problems(metric):
                 assert problem.margin(out.selected) >= level - 1e-12
 
 
+def test_nodes_with_one_contact_left_are_decided_on_their_complete_sets():
+    # Q∞ nodes with one contact left branch on the free candidates that complete a set at the
+    # level (killer rows first, then each column): tables with more rows than the killer ring,
+    # the sub-problems' root itself a one-contact node (include k - 1) and whole searches
+    rng = np.random.default_rng(11)
+    for s in range(30):
+        problem = _table(800 + s, metric="qinf", n=12, m=60, k=3, offset_scale=0.3 * (s % 2), negative=s % 3 == 0)
+        perm = rng.permutation(12)
+        include, exclude = perm[:2], perm[2: 2 + s % 4]
+        best = _best_restricted(problem, include, exclude)
+        for level in (best, best + 1e-6, best - 0.1):
+            out = prove_level(problem, level, include=include, exclude=exclude)
+            assert out.proven == (level > best + 1e-12)
+            if out.selected is not None:
+                assert set(include) <= set(out.selected) and not set(exclude) & set(out.selected)
+                assert problem.margin(out.selected) >= level - 1e-12
+        brute = solve(problem, "brute", directions="grid").grid_margin
+        _check_optimal(problem, direction_search(problem, workers=1, rel_gap=0.0), brute)
+
+
 def test_node_limit_gives_a_valid_bound():
     for metric in ("qinf", "q1"):
         for s, problem in enumerate(_random_tables(metric, 40, 3000)):
