@@ -18,7 +18,11 @@ constrained direction: among the eight rows with the least slack, the one with t
 fewest live children. Its children are that row's free candidates in decreasing value;
 child ``p`` takes ``p`` and excludes those before it, so the children partition the
 node's sets, and a child lives only if its entry plus the next ``r - 1`` free entries
-meet the need (the later children's sets cannot do better).
+meet the need (the later children's sets cannot do better). A node with one contact left
+(``r = 1``) is decided on its complete sets instead: the recent killer rows, then each free
+candidate's column on every row; its children are the candidates that complete a set
+reaching the level (the per-row top-1 test reads one scattered entry of every row, most of
+the search's time on tables of thousands of rows; the columns are contiguous).
 
 Q1: direction ``j`` is met once a selected candidate has ``support[j, i] >= T +
 offset_j``. A node dies when an unmet direction has no free such candidate, or when more
