@@ -184,3 +184,17 @@ def test_a_grown_direction_table_keeps_the_rounding_slack_of_the_whole_table():
     whole = np.vstack([rows[:20], 5.0 * rows[20:]]), np.concatenate([offset[:20], 3.0 * offset[20:]])
     assert tables.slack == rounding_slack(*whole, 3)
     np.testing.assert_array_equal(tables.rows, whole[0])
+
+
+def test_an_exact_solve_whose_start_used_the_time_limit_stops_without_calling_the_method(monkeypatch):
+    """When no time is left for the method's round (here: a final reserve larger than the limit),
+    the exact rounds return ``time_limit`` with the start's certified set and a valid bound;
+    they used to call the method with ``time_limit=0``, which its options reject."""
+    from milpgrasp.solvers import _lazy_exact
+
+    problem = _spatial(FRICTIONS["pyramid"]())
+    monkeypatch.setattr(_lazy_exact.ExactRounds, "final_reserve", lambda self: 1e9)
+    res = mg.solve(problem, "bnb", time_limit=30)
+    assert res.status is mg.Status.TIME_LIMIT and res.objective == "true"
+    lower, _, _ = _true_optimum(problem)
+    assert res.bound >= lower - 1e-9 and res.margin <= lower + 1e-9
