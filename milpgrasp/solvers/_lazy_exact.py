@@ -85,6 +85,7 @@ class ExactRounds:
                 self.rounds += 1
                 truth = self.threshold_truth(sel, values, None, table=table[0], tight=False)
                 self.keep(sel, truth)
+                truth = self.tighten_found(sel, truth)
                 if _converged(margin, truth) or not truth.directions.size:
                     return None
                 dirs = truth.directions
@@ -95,6 +96,28 @@ class ExactRounds:
             return rows, offsets
 
         return separate
+
+    def tighten_found(self, selected, truth):
+        """Cones: a set of the method's search that has just become the incumbent (`truth`, its
+        :data:`REL_TOL` bracket, is the loop's best), bracketed to the proof's width
+        (:attr:`rel_tol`) at once; returns the bracket whose directions become its rows.
+
+        The search raises its level just above the set's value on its table, which may lie
+        anywhere in a 1e-3 bracket, while the proof asks ``bound - lower`` within the gap
+        (1e-4): a search that exhausts that level proves too little, and the next round
+        searches the whole tree again (brain, Coulomb 0.5, k = 6, one core: the optimum found
+        inside the search at 1.67917 on its table, the level 1.67926 exhausted, its lower end
+        1.67904; a second round of 150 s of a 450 s solve). With the narrow bracket's rows the
+        set's table value is within the proof's width of its lower end, and so is the level.
+        Polytopes are exact: nothing to do.
+        """
+        if self.best is None or self.best[1] is not truth or self.complete(truth) or self.expired():
+            return truth
+        tight = self.truth(selected, None)
+        if tight.upper - tight.lower < truth.upper - truth.lower:
+            self.best = (selected, tight)
+            self.keep(selected, tight)
+        return tight if tight.directions.size else truth
 
     def tighten_incumbent(self):
         """Cones: bracket the incumbent to the proof's width (:attr:`rel_tol`) before the method
