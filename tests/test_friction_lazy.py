@@ -198,3 +198,26 @@ def test_an_exact_solve_whose_start_used_the_time_limit_stops_without_calling_th
     assert res.status is mg.Status.TIME_LIMIT and res.objective == "true"
     lower, _, _ = _true_optimum(problem)
     assert res.bound >= lower - 1e-9 and res.margin <= lower + 1e-9
+
+
+def test_a_cone_set_that_becomes_the_incumbent_in_the_search_is_bracketed_to_the_proofs_width():
+    """tighten_found: the loop's best, bracketed at REL_TOL, comes back to the exact method's width
+    (its lower end still below a dense sample); a set that is not the best is left as it is."""
+    from milpgrasp.solvers import _lazy_exact
+
+    problem = _spatial(mg.Coulomb(0.5), k=3, n=10)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.rel_tol = _lazy_exact.exact_rel_tol(1e-4)
+    sel = _grid_best(problem)
+    wide = true_quality(problem, sel, rel_tol=_lazy_exact.REL_TOL, count=8, warn=False)
+    other = np.array([i for i in range(problem.n_candidates) if i not in set(sel)][: problem.k])
+    assert loop.tighten_found(other, wide) is wide and loop.best is None  # not the incumbent: untouched
+    loop.keep(sel, wide)
+    if loop.complete(wide):
+        pytest.skip("the oracle's REL_TOL bracket is already within the proof's width here")
+    tight = loop.tighten_found(sel, wide)
+    assert loop.complete(tight) and loop.best[1] is tight and tight.directions.size
+    sampled = np.random.default_rng(1).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    assert tight.lower <= float((support[:, sel].sum(axis=1) - offset).min()) + 1e-9
+    assert tight.upper - tight.lower <= wide.upper - wide.lower
