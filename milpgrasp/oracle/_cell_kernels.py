@@ -406,6 +406,15 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
 
 
 @njit(cache=True)
+def _above(vals, w, v):
+    """Whether column `w` of `vals` (corners, columns) is above column `v` at every corner."""
+    for j in range(vals.shape[0]):
+        if not vals[j, w] > vals[j, v]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _closable(cols, cdirs, limit):
     """Whether the vertices of `cols` (G, c, dim; the origin among them) that can be extreme somewhere
     in the cell have at most `limit` ``(dim-1)``-subsets of edges (:meth:`.cell_lp._CellLP.local_edges`)."""
@@ -425,27 +434,16 @@ def _closable(cols, cdirs, limit):
             dead = False
             if c <= 12:
                 for w in range(c):
-                    if w != v:
-                        above = True
-                        for j in range(nc):
-                            if not vals[j, w] > vals[j, v]:
-                                above = False
-                                break
-                        if above:
-                            dead = True
-                            break
+                    if w != v and _above(vals, w, v):
+                        dead = True
+                        break
             else:
                 for jt in range(nc):  # the column largest at corner jt
                     w = 0
                     for u in range(1, c):
                         if vals[jt, u] > vals[jt, w]:
                             w = u
-                    above = True
-                    for j in range(nc):
-                        if not vals[j, w] > vals[j, v]:
-                            above = False
-                            break
-                    if above:
+                    if _above(vals, w, v):
                         dead = True
                         break
             if not dead:
