@@ -279,16 +279,19 @@ def test_a_slice_is_cpu_seconds_and_the_root_is_shorter_on_many_workers():
 
 
 def test_a_stopped_task_hands_back_its_frontier(client):
-    """With slices of 0.1-0.15 s (the one-core search takes 0.25 s) the dsearch tasks stop inside
-    their subtrees and hand back their open frontier, which the driver queues in place of the
-    subtree (the part searched closed): the solve agrees with brute force and with the
-    single-machine search."""
+    """With slices of a third of the one-core search's time (measured here: the machine's speed
+    does not decide whether a task stops) the dsearch tasks stop inside their subtrees and hand
+    back their open frontier, which the driver queues in place of the subtree (the part searched
+    closed): the solve agrees with brute force and with the single-machine search."""
     rng = np.random.default_rng(2)
     problem = SelectionProblem.from_table(rng.random((150, 24)), 6, offset=np.full(150, 1.5))
     truth = solve(problem, "brute")
+    solve(problem, "dsearch", workers=1)  # (its kernels loaded: the next one is timed)
+    cpu = time.process_time()
     single = solve(problem, "dsearch", workers=1)
+    piece = (time.process_time() - cpu) / 3  # (slices are CPU seconds)
     record = []
-    res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=0.15, root_seconds=0.1,
+    res = solve(problem, "dsearch", cluster=ClusterOptions(client, slice_seconds=piece, root_seconds=piece / 2,
                                                            record=record))
     assert single.status is Status.OPTIMAL and res.status is Status.OPTIMAL
     assert res.margin == pytest.approx(truth.margin, abs=1e-12)
