@@ -81,14 +81,11 @@ def _floor(point, ucorn, cos_max, acc):
 
 
 @njit(cache=True)
-def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
-    """The cell's unit centre and unit corner rays (written in place); returns the least cosine."""
-    d1 = lo.shape[0]
-    dim = d1 + 1
-    nc = signs.shape[0]
+def _unit_centre(axis, sign, lo, hi, centre):
+    """The unit ray through the centre of the cell (`axis`, `sign`, ``[lo, hi]``), in place."""
     s2 = 1.0
     b = 0
-    for d in range(dim):
+    for d in range(centre.shape[0]):
         if d == axis:
             centre[d] = sign
         else:
@@ -97,8 +94,17 @@ def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
             s2 += u * u
             b += 1
     inv = 1.0 / np.sqrt(s2)
-    for d in range(dim):
+    for d in range(centre.shape[0]):
         centre[d] *= inv
+
+
+@njit(cache=True)
+def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
+    """The cell's unit centre and unit corner rays (written in place); returns the least cosine."""
+    d1 = lo.shape[0]
+    dim = d1 + 1
+    nc = signs.shape[0]
+    _unit_centre(axis, sign, lo, hi, centre)
     cos_max = np.inf
     for j in range(nc):
         s2 = 1.0
@@ -381,20 +387,13 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
         u0 = 0.5 * (lo[b] + hi[b])
         g_u0 += (u0 / f0) * u0
     b = 0
-    s2 = 1.0
     for d in range(dim):
         if d == axis:
             over[d] = sign * (f0 - g_u0 + delta)
-            centre[d] = sign
         else:
-            u0 = 0.5 * (lo[b] + hi[b])
-            over[d] = u0 / f0
-            centre[d] = u0
-            s2 += u0 * u0
+            over[d] = 0.5 * (lo[b] + hi[b]) / f0
             b += 1
-    inv = 1.0 / np.sqrt(s2)
-    for d in range(dim):
-        centre[d] *= inv
+    _unit_centre(axis, sign, lo, hi, centre)
     for j in range(nc):
         b = 0
         for d in range(dim):
