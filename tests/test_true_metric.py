@@ -142,10 +142,10 @@ def test_the_spatial_case_is_not_degenerate():
 @pytest.mark.parametrize("method", ["greedy", "saturate+polish"])
 def test_large_sets_take_cheap_local_cuts_and_still_report_the_truth(method):
     # k = 27 frictionless: C(27, 5) facet subsets, above the threshold of the local search
-    from milpgrasp.solvers import lazy
+    from milpgrasp.solvers import _lazy_cheap
 
     problem = mg.problem_from_model("airplane", k=27, n_candidates=60)
-    assert math.comb(27, 5) > lazy._CHEAP_FACETS
+    assert math.comb(27, 5) > _lazy_cheap._CHEAP_FACETS
     res = mg.solve(problem, method)
     truth = true_quality(problem, res.selected)
     assert res.quality <= truth.quality + 1e-12

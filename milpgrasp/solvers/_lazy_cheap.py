@@ -1,0 +1,99 @@
+"""The cheap looks of the true-metric loop (:mod:`milpgrasp.solvers.lazy`): rows without the oracle.
+
+Between two polish steps a direction where the set is below its table margin suffices to show
+that it is weaker than the table says: facets near the table's weakest rows for polytopes
+(:func:`._probe._near_facets`), then short descents of the exact ``phi`` on the sphere
+(:func:`._probe.violated_directions`). :class:`CheapLooks` is the part of the loop's state
+(`_Loop`) that asks them; only when they find nothing does the loop ask the certified oracle.
+"""
+
+import math
+
+from ._probe import _near_facets, _table_values
+
+__all__ = ["CheapLooks"]
+
+# rows added per round: the worst directions of the round's set
+_ROWS_PER_ROUND = 8
+# the cheap look also starts from the last directions where the oracle found sets weakest (the
+# weak directions of similar sets are near each other, and the table's weakest rows may miss them)
+_ORACLE_STARTS = 24
+# above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
+# search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
+# its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
+_CHEAP_FACETS = 10_000
+
+
+class CheapLooks:
+    """The cheap looks of a loop with ``problem``, ``current``, ``rng``, ``oracle_dirs`` and the
+    counters ``rounds``, ``cheap_cuts``, ``deep_cuts`` (:class:`milpgrasp.solvers.lazy._Loop`)."""
+
+    def facet_count(self, selected):
+        """The number of edge subsets a full facet enumeration of `selected` visits."""
+        geo = self.problem.geometry
+        if not geo.friction.polyhedral:
+            return 0  # cones: no facets to enumerate (the oracle brackets them)
+        g = geo.friction.generators(geo.bases[selected[:1]]).shape[1]
+        n_edges = len(selected) * (g if g == 1 else 2 * g)
+        return math.comb(n_edges, geo.dim - 1)
+
+    def cheap(self, selected):
+        """Whether a look at `selected` first tries the cheap local searches (:meth:`local_cut`).
+
+        Frictionless sets with few facet subsets skip them: the full facet scan is then as
+        cheap and its worst direction is the global one. Every other set (large frictionless
+        ones, pyramids, cones) tries them: the certified oracle costs far more than they do.
+        """
+        geo = self.problem.geometry
+        return not (geo.friction.name == "frictionless" and self.facet_count(selected) <= _CHEAP_FACETS)
+
+    def local_cut(self, selected):
+        """Rows from a cheap local search for a violated direction; True when some were added.
+
+        The full oracle finds the worst direction of the set over the whole sphere; between
+        two polish rounds a direction where the set is below its table margin suffices to
+        show it is weaker than the table says: facets near the table's weakest rows for
+        polytopes (:func:`_near_facets`), then a descent of the exact ``phi`` on the sphere
+        from those rows for every model (:func:`._probe.violated_directions`). Only when
+        they find nothing is the full oracle asked (it is the one that may declare
+        convergence).
+        """
+        return self._cut(self.probe(self.current, selected))
+
+    def deep_cut(self, selected):
+        """:meth:`local_cut` by the deep look (:meth:`probe`), asked right before the oracle."""
+        return self._cut(self.probe(self.current, selected, deep=True))
+
+    def _cut(self, dirs):
+        if dirs is None:
+            return False
+        self.current = self.current.with_directions(dirs)
+        return True
+
+    def probe(self, table, selected, deep=False):
+        """The cheap searches of :meth:`local_cut` on `table`: directions that cut `selected`, or None.
+
+        The quick look between two polish steps: facets near the weakest rows (polytopes),
+        then short descents of ``phi`` from the set's few weakest rows and the oracle's last
+        worst directions. `deep` (asked only when the certified oracle would be next, i.e.
+        after a quick look found nothing; with friction only): the descents from many more
+        weakest rows and from random directions (:data:`._probe.DEEP_STARTS`); a cut it finds
+        saves an oracle call.
+        """
+        if not self.cheap(selected) or (deep and self.problem.geometry.friction.name == "frictionless"):
+            return None  # (frictionless: the thresholded facet scan is itself cheap, no deep look before it)
+        from ._probe import DEEP_RANDOM, DEEP_STARTS, DEEP_STEPS, violated_directions
+
+        dirs = None if deep else _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
+        if dirs is None:
+            values = _table_values(table, selected)
+            effort = dict(n_starts=DEEP_STARTS, steps=DEEP_STEPS, random_starts=DEEP_RANDOM, rng=self.rng) if deep else {}
+            dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
+                                       table.geometry.directions, values, count=_ROWS_PER_ROUND,
+                                       extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None,
+                                       **effort)
+        if dirs is not None:
+            self.rounds += 1
+            self.cheap_cuts += 1
+            self.deep_cuts += deep
+        return dirs
