@@ -4,7 +4,8 @@ Every ``@njit(cache=True)`` of milpgrasp goes through :func:`njit` here (the ker
 import it instead of numba's), which gives the dispatcher milpgrasp's cache instead of
 numba's own. The policy has three rooms:
 
-- here, the face: :func:`njit`, and one log line when a compile in the caller's thread
+- here, the face: :func:`njit` (a kernel module split over files keeps one cache: a part
+  names its home in ``JIT_HOME``), and one log line when a compile in the caller's thread
   passes a second; the names the rest of the package uses are re-exported from the rooms;
 - :mod:`milpgrasp._jit_cache`, where and how: the cache's place (:func:`cache_root`: the
   first writable of ``MILPGRASP_CACHE_DIR`` (``none``: in memory), ``NUMBA_CACHE_DIR``, the
@@ -29,6 +30,7 @@ an installer may run.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 from typing import Any, Callable
@@ -65,7 +67,7 @@ def njit(*args: Any, **options: Any) -> Any:
             return dispatcher
         _watch_compiles()
         if cache:
-            path = module_dir(func.__module__)
+            path = module_dir(_home(func))
             if path is not None:
                 dispatcher._cache = _cache._cache_classes()["SealedCache"](dispatcher.py_func, path)
         return dispatcher
@@ -75,6 +77,27 @@ def njit(*args: Any, **options: Any) -> Any:
     if args:
         raise TypeError("milpgrasp._jit.njit takes no explicit signatures")
     return decorate
+
+
+def _home(func: Callable[..., Any]) -> str:
+    """The kernel module whose cache holds `func`: its own, or the one its module names in
+    ``JIT_HOME`` (a part of a kernel module split over files: the home imports the part, so the
+    home's cache key hashes the part's source, and the home's ``READY`` mark lists the part's files)."""
+    module = sys.modules.get(func.__module__)
+    home = getattr(module, "JIT_HOME", None)
+    if home is None:
+        return func.__module__
+    home = str(home)
+    if (home, func.__module__) not in _homes:
+        part = os.path.abspath(_cache._module_file(func.__module__))
+        if part not in map(os.path.abspath, _cache._imported_sources(_cache._module_file(home))):
+            raise ImportError(f"`JIT_HOME` of {func.__module__} names {home}, which does not import it "
+                              "relatively: the home's cache key would not see an edit of the part")
+        _homes.add((home, func.__module__))
+    return home
+
+
+_homes: set[tuple[str, str]] = set()  # (home, part) pairs checked: the home imports the part
 
 
 _watching: list[Any] = []

@@ -201,3 +201,82 @@ def test_a_ready_mark_is_trusted_only_while_its_files_are_sound(monkeypatch, tmp
     mark.write_text(json.dumps({"files": names}))
     assert not _jit.is_ready("missing")  # the removed file is not there any more
     assert not mark.exists()
+
+
+HOME_KERNEL = """\
+from milpgrasp._jit import njit
+from .part import scale
+
+
+@njit(cache=True)
+def add(x, y):
+    return x + scale(y)
+"""
+PART_KERNEL = """\
+from milpgrasp._jit import njit
+
+JIT_HOME = "tinypkg.home"
+
+
+@njit(cache=True)
+def scale(y):
+    return {factor} * y
+"""
+SPLIT_DRIVER = """\
+import json
+from milpgrasp import _jit
+from tinypkg import home, part
+value = home.add(1.0, 2.0)
+print(json.dumps({"value": value, "home": _jit.module_dir("tinypkg.home"), "part": _jit.module_dir("tinypkg.part"),
+                  "hits": sum(home.add.stats.cache_hits.values()),
+                  "misses": sum(home.add.stats.cache_misses.values()) + sum(part.scale.stats.cache_misses.values())}))
+"""
+
+
+def test_a_kernel_module_split_over_files_keeps_one_cache_keyed_by_both_files(install, tmp_path):
+    pkg = tmp_path / "src" / "tinypkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "home.py").write_text(HOME_KERNEL)
+    env = _env(install, tmp_path, MILPGRASP_CACHE_DIR=tmp_path / "c")
+    env["PYTHONPATH"] += os.pathsep + str(tmp_path / "src")
+
+    def run(factor):
+        (pkg / "part.py").write_text(PART_KERNEL.format(factor=factor))
+        proc = subprocess.run([sys.executable, "-c", SPLIT_DRIVER], env=env, capture_output=True, text=True,
+                              timeout=120, cwd=str(tmp_path))
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout)
+
+    first, again = run(2.0), run(2.0)
+    assert (first["value"], first["misses"]) == (5.0, 2)  # both compiled,
+    assert (again["hits"], again["misses"]) == (1, 0)  # then loaded: nothing compiles
+    files = sorted(p.name for p in Path(first["home"]).iterdir())
+    assert any(n.startswith("part.scale-") and n.endswith(".nbi") for n in files), files  # the part in the home
+    assert not (tmp_path / "c" / Path(first["part"]).name).exists()  # and no cache of its own
+    edited = run(3.0)  # an edit of the part is a new key of the home: never the stale kernel
+    assert (edited["value"], edited["misses"]) == (7.0, 2) and edited["home"] != first["home"]
+
+
+def test_a_part_whose_home_does_not_import_it_is_refused(install, tmp_path):
+    pkg = tmp_path / "src" / "tinypkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "home.py").write_text("x = 1\n")
+    (pkg / "part.py").write_text(PART_KERNEL.format(factor=2.0))
+    env = _env(install, tmp_path, MILPGRASP_CACHE_DIR=tmp_path / "c")
+    env["PYTHONPATH"] += os.pathsep + str(tmp_path / "src")
+    proc = subprocess.run([sys.executable, "-c", "import tinypkg.part"], env=env, capture_output=True, text=True,
+                          timeout=120, cwd=str(tmp_path))
+    assert proc.returncode != 0 and "`JIT_HOME` of tinypkg.part names tinypkg.home" in proc.stderr
+
+
+def test_the_package_s_split_kernel_modules_name_a_kernel_module_that_imports_them():
+    from milpgrasp import _jit
+    from milpgrasp.oracle import _cell_lp_kernels
+
+    home = _cell_lp_kernels.JIT_HOME
+    assert home in _jit.KERNEL_MODULES
+    assert _jit._home(_cell_lp_kernels.cell_lp_bound.py_func) == home
+    parts = [p for p in (ROOT / "milpgrasp").rglob("*.py") if "JIT_HOME =" in p.read_text()]
+    assert parts == [ROOT / "milpgrasp" / "oracle" / "_cell_lp_kernels.py"]  # a new part: add it here

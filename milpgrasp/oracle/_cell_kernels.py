@@ -25,7 +25,7 @@ cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[
 where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
-their cell LP is compiled (:func:`cell_lp_bound`, the LP's dual by a dense simplex, its bound
+their cell LP is compiled (:func:`._cell_lp_kernels.cell_lp_bound`, the LP's dual by a dense simplex, its bound
 certified from its dual point); only a cell with few active edges goes back, for its exact closing.
 Every bound is a certified lower bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
@@ -39,6 +39,7 @@ saying why.
 import numpy as np
 
 from .._jit import njit
+from ._cell_lp_kernels import _closable, cell_lp_bound  # (compiled into this module's cache)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -405,62 +406,6 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
 
 
 @njit(cache=True)
-def _above(vals, w, v):
-    """Whether column `w` of `vals` (corners, columns) is above column `v` at every corner."""
-    for j in range(vals.shape[0]):
-        if not vals[j, w] > vals[j, v]:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _closable(cols, cdirs, limit):
-    """Whether the vertices of `cols` (G, c, dim; the origin among them) that can be extreme somewhere
-    in the cell have at most `limit` ``(dim-1)``-subsets of edges (:meth:`.cell_lp._CellLP.local_edges`)."""
-    G, c, dim = cols.shape
-    nc = cdirs.shape[0]
-    vals = np.empty((nc, c))
-    n_edges = 0
-    for g in range(G):
-        for j in range(nc):
-            for v in range(c):
-                s = 0.0
-                for d in range(dim):
-                    s += cdirs[j, d] * cols[g, v, d]
-                vals[j, v] = s
-        alive = 0
-        for v in range(c):
-            dead = False
-            if c <= 12:
-                for w in range(c):
-                    if w != v and _above(vals, w, v):
-                        dead = True
-                        break
-            else:
-                for jt in range(nc):  # the column largest at corner jt
-                    w = 0
-                    for u in range(1, c):
-                        if vals[jt, u] > vals[jt, w]:
-                            w = u
-                    if _above(vals, w, v):
-                        dead = True
-                        break
-            if not dead:
-                alive += 1
-        n_edges += alive * (alive - 1) // 2
-    # comb(n_edges, dim - 1) <= limit
-    r = dim - 1
-    if n_edges < r:
-        return True
-    total = 1.0
-    for i in range(r):
-        total = total * (n_edges - i) / (i + 1)
-        if total > limit * 1e6:
-            return False
-    return total <= limit
-
-
-@njit(cache=True)
 def _phi_poly_at(verts, center, qinf, y, g, val, proj):
     """``phi_poly`` at the unit direction `y` (the polytope contacts of :func:`_contacts`)."""
     _contacts(False, np.zeros((1, y.shape[0])), np.zeros((1, y.shape[0], 1)), verts, y, g, val, proj)
@@ -655,153 +600,3 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 age[child] = 0
             heap_push(hkey, hid, ist, b, child)
         ist[I_EVALS] += 2
-
-
-@njit(cache=True)
-def _pivot(tab, basis, row, col):
-    """One simplex pivot of the dense tableau `tab` (objective last row) on ``(row, col)``."""
-    m1, n1 = tab.shape
-    inv = 1.0 / tab[row, col]
-    for c in range(n1):
-        tab[row, c] *= inv
-    for r in range(m1):
-        if r != row:
-            f = tab[r, col]
-            if f != 0.0:
-                for c in range(n1):
-                    tab[r, c] -= f * tab[row, c]
-    basis[row] = col
-
-
-@njit(cache=True)
-def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
-    """A certified lower bound of ``min phi_poly(y) / |y|`` over one cell, by the dual of its cell LP.
-
-    ``phi_poly(y) = sum_g max(0, max_v v . y) - x_c . y`` over the groups of `verts` (G, V, dim)
-    (one group: Q1). On the slice ``{y in cell : norm . y = 1}``, the convex hull of the corner
-    points ``p_j = c_j / (norm . c_j)`` (`cdirs` (c, dim) the corner rays), the LP's dual is
-
-        max z  s.t.  z <= x(lam) . p_j  for every corner j,  sum_v lam_gv <= 1,  lam >= 0,
-
-    ``x(lam) = sum_g sum_v lam_gv v - x_c`` (a point of ``K - x_c``: ``phi_poly(y) >= x . y``
-    everywhere). It is solved by a dense primal simplex from ``lam = 0`` (feasible with ``z`` at the
-    least corner value; Dantzig's rule, Bland's after ``max_iter / 2`` pivots, at most `max_iter`).
-    Whatever the simplex reaches, the bound returned is recomputed from the point ``x`` alone (``lam``
-    clipped into its simplices): ``min x . y / |y|`` over the cell, exact at the corners where positive,
-    else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
-    (:func:`.cell_steps._linear_minimum`), so a pivot's rounding or an unfinished simplex only weakens it.
-
-    Returns ``(bound, x (dim,), y (dim,), optimal)``: ``y = sum_j mu_j p_j`` from the optimal
-    corner multipliers (a minimiser of the LP's primal, a direction for the upper end).
-    """
-    nc, dim = cdirs.shape
-    G, V, _ = verts.shape
-    n_lam = G * V
-    m = nc + G
-    n = 1 + n_lam + m
-    tab = np.zeros((m + 1, n + 1))
-    basis = np.empty(m, dtype=np.int64)
-    p = np.empty((nc, dim))
-    a = np.empty(nc)
-    amin = np.inf
-    for j in range(nc):
-        w = 0.0
-        for d in range(dim):
-            w += norm[d] * cdirs[j, d]
-        s = 0.0
-        for d in range(dim):
-            p[j, d] = cdirs[j, d] / w
-            s -= center[d] * p[j, d]
-        a[j] = s
-        if s < amin:
-            amin = s
-    for j in range(nc):
-        tab[j, 0] = 1.0
-        for g in range(G):
-            for v in range(V):
-                s = 0.0
-                for d in range(dim):
-                    s += verts[g, v, d] * p[j, d]
-                tab[j, 1 + g * V + v] = -s
-        tab[j, 1 + n_lam + j] = 1.0
-        tab[j, n] = a[j] - amin
-        basis[j] = 1 + n_lam + j
-    for g in range(G):
-        r = nc + g
-        for v in range(V):
-            tab[r, 1 + g * V + v] = 1.0
-        tab[r, 1 + n_lam + r] = 1.0
-        tab[r, n] = 1.0
-        basis[r] = 1 + n_lam + r
-    tab[m, 0] = -1.0  # maximise z - amin
-    eps = 1e-12
-    optimal = False
-    for it in range(max_iter):
-        bland = it >= max_iter // 2
-        col = -1
-        best = -eps
-        for c in range(n):
-            rc = tab[m, c]
-            if rc < best:
-                col = c
-                if bland:
-                    break
-                best = rc
-        if col < 0:
-            optimal = True
-            break
-        row = -1
-        ratio = np.inf
-        for r in range(m):
-            t = tab[r, col]
-            if t > eps:
-                q = tab[r, n] / t
-                if q < ratio - 1e-15 or (q <= ratio + 1e-15 and row >= 0 and basis[r] < basis[row]):
-                    ratio = q
-                    row = r
-        if row < 0:
-            break  # unbounded: cannot happen (z <= the corner values of a bounded lam)
-        _pivot(tab, basis, row, col)
-    # the point x from lam, clipped into the groups' simplices (the certificate)
-    lam = np.zeros(n_lam)
-    for r in range(m):
-        b = basis[r]
-        if 1 <= b <= n_lam:
-            val = tab[r, n]
-            lam[b - 1] = val if val > 0.0 else 0.0
-    x = np.empty(dim)
-    for d in range(dim):
-        x[d] = -center[d]
-    for g in range(G):
-        s = 0.0
-        for v in range(V):
-            s += lam[g * V + v]
-        scale = 1.0 / s if s > 1.0 else 1.0
-        for v in range(V):
-            wgt = lam[g * V + v] * scale
-            if wgt > 0.0:
-                for d in range(dim):
-                    x[d] += wgt * verts[g, v, d]
-    exact = np.inf
-    loose = np.inf
-    for j in range(nc):
-        num = 0.0
-        ln = 0.0
-        d_over = 0.0
-        d_under = 0.0
-        for d in range(dim):
-            num += x[d] * cdirs[j, d]
-            ln += cdirs[j, d] * cdirs[j, d]
-            d_over += over[d] * cdirs[j, d]
-            d_under += under[d] * cdirs[j, d]
-        exact = min(exact, num / np.sqrt(ln))
-        loose = min(loose, min(num / d_over, num / d_under))
-    bound = max(exact, loose) if exact > 0.0 else loose
-    # the primal minimiser: the corner rows' multipliers (the slacks' reduced costs)
-    y = np.zeros(dim)
-    for j in range(nc):
-        mu = tab[m, 1 + n_lam + j]
-        if mu > 0.0:
-            for d in range(dim):
-                y[d] += mu * p[j, d]
-    return bound, x, y, optimal
