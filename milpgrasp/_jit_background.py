@@ -236,6 +236,8 @@ def warm(name: str) -> float:
                 json.dump({"seconds": round(seconds, 2), "numba": _numba_version(), "files": files}, f)
         except OSError:
             pass
+        else:
+            _cache.prune(name)
     return seconds
 
 

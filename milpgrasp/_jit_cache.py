@@ -22,6 +22,9 @@ run, and flipped bits crashed the interpreter) fails its seal, is deleted and re
 next compile. A write that fails (a full disk, a quota: ``OSError``) gives one warning and
 the process goes on without writing to the cache (``_disk_failed``, read by the other rooms
 as an attribute of this module: it changes while they run).
+
+Old keys: a module's caches under keys no longer in use (an edit, an upgrade) are removed by
+:func:`prune` once unused for two weeks, when a new cache of the module is marked ready.
 """
 
 from __future__ import annotations
@@ -33,13 +36,15 @@ import logging
 import os
 import pickle
 import platform
+import shutil
 import sys
 import tempfile
 import threading
+import time
 import warnings
 from typing import Any
 
-__all__ = ["cache_root", "module_dir", "is_ready", "CacheWarning"]
+__all__ = ["cache_root", "module_dir", "is_ready", "prune", "CacheWarning"]
 
 _LOG = logging.getLogger("milpgrasp.jit")
 
@@ -48,6 +53,9 @@ _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 #: what numba compiles (an edit there must not invalidate every cache).
 _FACE = os.path.join(_PACKAGE_DIR, "_jit.py")
 _READY = "READY"
+#: Days a kernel module's cache under another key (an older source, another numba or Python)
+#: stays unused before :func:`prune` removes it.
+_STALE_DAYS = 14.0
 
 
 class CacheWarning(UserWarning):
@@ -242,7 +250,49 @@ def is_ready(name: str) -> bool:
         _LOG.info("the compile cache of %s was incomplete or damaged: it is rebuilt", name)
         return False
     _checked.add(name)
+    try:  # the mark's time says when the cache was last used (read by prune)
+        os.utime(mark)
+    except OSError:
+        pass
     return True
+
+
+def prune(name: str) -> list[str]:
+    """Remove the caches of kernel module `name` under other keys unused for :data:`_STALE_DAYS`.
+
+    An edit of a kernel's source or an upgrade gives the module a new directory; the old ones
+    stay for other installs sharing the place (a user's cache directory), and go once their
+    ``READY`` mark (touched by :func:`is_ready`; the directory's own time where there is no mark)
+    is that old. Returns the directory names removed; called when a new cache is marked ready.
+    """
+    path = module_dir(name)
+    if path is None:
+        return []
+    root, own = os.path.split(path)
+    prefix = name + "-"
+    key_length = len(own) - len(prefix)
+    removed = []
+    try:
+        entries = os.listdir(root)
+    except OSError:
+        return []
+    for entry in entries:
+        key = entry[len(prefix):]
+        if entry == own or not entry.startswith(prefix) or len(key) != key_length:
+            continue
+        if any(c not in "0123456789abcdef" for c in key):
+            continue
+        folder = os.path.join(root, entry)
+        mark = os.path.join(folder, _READY)
+        try:
+            used = os.path.getmtime(mark if os.path.exists(mark) else folder)
+        except OSError:
+            continue
+        if time.time() - used >= _STALE_DAYS * 86400.0:
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(entry)
+            _LOG.info("removed the compile cache %s, unused for %.0f days", entry, _STALE_DAYS)
+    return removed
 
 
 # -- how: the sealed cache files ----------------------------------------------------------------

@@ -280,3 +280,25 @@ def test_the_package_s_split_kernel_modules_name_a_kernel_module_that_imports_th
     assert _jit._home(_cell_lp_kernels.cell_lp_bound.py_func) == home
     parts = [p for p in (ROOT / "milpgrasp").rglob("*.py") if "JIT_HOME =" in p.read_text()]
     assert parts == [ROOT / "milpgrasp" / "oracle" / "_cell_lp_kernels.py"]  # a new part: add it here
+
+
+def test_caches_of_old_keys_unused_for_two_weeks_are_pruned(monkeypatch, tmp_path):
+    """A kernel module's directories under other keys go once unused for `_STALE_DAYS`; its own
+    directory, recent ones and other modules' stay; :func:`is_ready` marks its cache as used."""
+    import time
+
+    from milpgrasp import _jit_cache
+
+    own = tmp_path / ("mod.k-" + "0" * 16)
+    monkeypatch.setattr(_jit_cache, "module_dir", lambda name: str(own))
+    old, recent, other = tmp_path / ("mod.k-" + "a" * 16), tmp_path / ("mod.k-" + "b" * 16), tmp_path / ("mod-" + "c" * 16)
+    stale = time.time() - (_jit_cache._STALE_DAYS + 1) * 86400.0
+    for folder in (own, old, recent, other):
+        folder.mkdir()
+        (folder / "READY").write_text(json.dumps({"files": []}))
+        os.utime(folder / "READY", (stale, stale))
+    os.utime(recent / "READY")  # used just now
+    (tmp_path / "mod.k-notakey").mkdir()
+    assert _jit_cache.prune("mod.k") == [old.name]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([own.name, recent.name, other.name, "mod.k-notakey"])
+    assert _jit_cache.is_ready("mod.k") and time.time() - (own / "READY").stat().st_mtime < 60
