@@ -20,13 +20,16 @@ _ROWS_PER_ROUND = 8
 _ORACLE_STARTS = 24
 # above this many facet subsets (k >= 19 frictionless in 6-D) a round first tries the local
 # search of _near_facets, and a polished set it leaves alone that cannot beat the incumbent ends
-# its start (_Loop.passed_over); below, every round asks the full scan, which is then cheap
+# its start (CheapLooks.passed_over); below, every round asks the full scan, which is then cheap
 _CHEAP_FACETS = 10_000
+# with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
+# certified value is not worth an oracle call: it could beat the incumbent by at most this much
+_NEAR_TIE = 5e-3
 
 
 class CheapLooks:
-    """The cheap looks of a loop with ``problem``, ``current``, ``rng``, ``oracle_dirs`` and the
-    counters ``rounds``, ``cheap_cuts``, ``deep_cuts`` (:class:`milpgrasp.solvers.lazy._Loop`)."""
+    """The cheap looks of a loop with ``problem``, ``current``, ``best``, ``rng``, ``oracle_dirs`` and
+    the counters ``rounds``, ``cheap_cuts``, ``deep_cuts`` (:class:`milpgrasp.solvers.lazy._Loop`)."""
 
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
@@ -97,3 +100,24 @@ class CheapLooks:
             self.cheap_cuts += 1
             self.deep_cuts += deep
         return dirs
+
+    def passed_over(self, selected):
+        """True when the full oracle is not worth asking about `selected`: the cheap searches
+        apply (:meth:`cheap`; :meth:`local_cut` found nothing) and the set's table value is at
+        most the incumbent's certified true value, so its exact value could not change the
+        incumbent; the scan would only say whether to go on polishing it.
+
+        With friction the oracle costs far more (a cone's or a large pyramid's certified
+        bracket, about a second), and a set whose table value is within :data:`_NEAR_TIE` of
+        the incumbent's certified value could beat it by at most that much: it is passed over
+        too (a heuristic's economy; the incumbent stays a set with a certified value).
+        """
+        if self.best is None or not self.cheap(selected):
+            return False
+        return float(_table_values(self.current, selected).min()) <= self.beat_level()
+
+    def beat_level(self):
+        """The table value a set needs to be worth a look (:meth:`passed_over`): the incumbent's
+        certified value, plus :data:`_NEAR_TIE` of it with friction."""
+        lower = self.best[1].lower
+        return lower + _NEAR_TIE * abs(lower) if self.problem.geometry.friction.name != "frictionless" else lower

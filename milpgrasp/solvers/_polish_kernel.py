@@ -287,3 +287,127 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
         n_swaps += 1
     margins[1] = margin
     return n_swaps
+
+
+#: Rows that abandoned a 2-swap in the full pass, kept to be checked first by the next survivors.
+_KILLERS = 16
+
+
+@njit(cache=True)
+def best_pair_swap(support, v, outs, ins, bar, head, out):
+    """The best 2-swap of a set: ``S - {o1, o2} + {i1, i2}`` of largest margin, when above `bar`.
+
+    Every pair of `outs` leaves and every pair of `ins` enters (``C(len(outs), 2) x
+    C(len(ins), 2)`` sets). A set's margin is ``min_j (v_j - H[j, o1] - H[j, o2]) + H[j, i1] +
+    H[j, i2]``, and a set is abandoned at the first row at or below the level: `bar`, then the
+    best margin found so far (only a strictly larger one replaces it, so ties go to the first
+    set in order: leaving pairs, then entering pairs, by position). For each leaving pair the
+    `head` weakest rows of ``v - H[:, o1] - H[:, o2]`` are copied (entering candidate by row);
+    an entering ``i1`` whose bound over them with the largest partner entry of each row is at or
+    below the level is skipped with all its partners, the other pairs are checked on these rows,
+    then on the last :data:`_KILLERS` rows that abandoned a set in the full pass, then on every
+    row (the weakest first).
+
+    Parameters
+    ----------
+    support : (n_rows, n_candidates) float64
+    v : (n_rows,) float64
+        Per-row values of the current set (offsets included).
+    outs : (n_outs,) int64
+        Candidates that may leave (members of the set).
+    ins : (n_ins,) int64
+        Candidates that may enter (not in the set).
+    bar : float
+        Only a set of margin above it is returned.
+    head : int
+        Rows of the small copy.
+    out : (4,) int64
+        Out: ``o1, o2, i1, i2`` of the best set (``-1`` when none beats `bar`).
+
+    Returns
+    -------
+    float
+        The best set's margin (``-inf`` when none beats `bar`).
+    """
+    n_rows = support.shape[0]
+    n_outs = outs.shape[0]
+    n_ins = ins.shape[0]
+    head = min(head, n_rows)
+    base = np.empty(n_rows)
+    small = np.empty((n_ins, head))
+    small_base = np.empty(head)
+    top = np.empty(head)
+    killers = np.zeros(_KILLERS, dtype=np.int64)
+    n_killers = 0
+    slot = 0
+    best = -np.inf
+    out[:] = -1
+    for a in range(n_outs):
+        oa = outs[a]
+        for b in range(a + 1, n_outs):
+            ob = outs[b]
+            for j in range(n_rows):
+                base[j] = (v[j] - support[j, oa]) - support[j, ob]
+            order = visit_order(base, head)
+            for t in range(head):
+                j = order[t]
+                small_base[t] = base[j]
+                row = support[j]
+                hi = -np.inf
+                for c in range(n_ins):
+                    x = row[ins[c]]
+                    small[c, t] = x
+                    hi = max(hi, x)
+                top[t] = hi
+            for c in range(n_ins):
+                level = max(bar, best)
+                bound = np.inf  # over every partner: the largest entry of each row
+                for t in range(head):
+                    x = (small_base[t] + small[c, t]) + top[t]
+                    if x < bound:
+                        bound = x
+                        if x <= level:
+                            break
+                if bound <= level:
+                    continue
+                sc = small[c]
+                ic = ins[c]
+                for d in range(c + 1, n_ins):
+                    level = max(bar, best)
+                    sd = small[d]
+                    mp = np.inf
+                    for t in range(head):
+                        x = (small_base[t] + sc[t]) + sd[t]
+                        if x < mp:
+                            mp = x
+                            if x <= level:
+                                break
+                    if mp <= level:
+                        continue
+                    id_ = ins[d]
+                    for q in range(n_killers):
+                        j = killers[q]
+                        x = (base[j] + support[j, ic]) + support[j, id_]
+                        if x < mp:
+                            mp = x
+                            if x <= level:
+                                break
+                    if mp <= level:
+                        continue
+                    for t in range(head, n_rows):
+                        j = order[t]
+                        x = (base[j] + support[j, ic]) + support[j, id_]
+                        if x < mp:
+                            mp = x
+                            if x <= level:
+                                killers[slot] = j
+                                slot = (slot + 1) % _KILLERS
+                                n_killers = min(n_killers + 1, _KILLERS)
+                                break
+                    if mp > level:
+                        best = mp
+                        out[0] = oa
+                        out[1] = ob
+                        out[2] = ic
+                        out[3] = id_
+    return best

@@ -25,12 +25,14 @@ def polish():
     """The polish kernels: the whole compiled search (with and without a known scale), the
     per-swap kernels (with a callback), and the true-metric loop's compiled row sums."""
     from ._probe import _table_values
+    from ._pair_swap import best_pair_swap
     from .polish import polish_indices
 
     problem = _table(np.random.default_rng(0))
     polish_indices(problem, [0, 1], compiled=True)
     polish_indices(problem, [0, 1], compiled=True, scale=2.0)
     polish_indices(problem, [0, 1], compiled=True, on_improve=lambda margin: None)
+    best_pair_swap(problem, [0, 1], compiled=True)  # the 2-swaps of the true-metric loop at small k
     _table_values(problem, np.array([0, 1]))
 
 

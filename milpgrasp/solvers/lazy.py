@@ -36,7 +36,7 @@ deep one (many more of the weakest rows, random starts, longer descents; compile
 first: a set whose table already knows its weak directions is often violated far from its
 weakest rows, and the deep look costs tens of milliseconds where a cone's oracle call costs
 about a second. So the certified oracle is asked, in practice, only of sets that have
-converged on the table (and could still beat the incumbent: :meth:`_Loop.passed_over`).
+converged on the table (and could still beat the incumbent: :meth:`CheapLooks.passed_over`).
 
 Oracle economy: every model's look goes through the thresholded
 :func:`milpgrasp.oracle.separation.separate` (stopped once the set is shown below the incumbent);
@@ -72,10 +72,11 @@ converged one, still has its exact true value. Between looks, cheap cuts from fa
 table's weakest rows (:func:`_near_facets`), and the polish runs compiled. A set whose exact
 value is known is not scanned again, and a heuristic's set that the cheap cuts leave alone
 while its table value is already at most the incumbent's true value ends its polish without
-the full scan (it could not become the incumbent; :meth:`_Loop.passed_over`).
+the full scan (it could not become the incumbent; :meth:`CheapLooks.passed_over`).
 """
 
 import inspect
+import itertools
 import math
 import time
 
@@ -89,6 +90,7 @@ from ..result import Status, gap_closed, relative_gap
 from ..tolerances import TOL
 from ._budget import Budget
 from ._lazy_cheap import _ROWS_PER_ROUND, CheapLooks
+from ._pair_swap import PairKicks
 from ._probe import _table_values
 from ._lazy_exact import REL_TOL, ExactRounds, _converged, exact_rel_tol
 
@@ -96,10 +98,6 @@ __all__ = ["DIRECTIONS", "REL_TOL", "choose_directions", "exact_rel_tol", "solve
 
 #: Values of ``solve(..., directions=...)``.
 DIRECTIONS = ("true", "grid")
-
-# with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
-# certified value is not worth an oracle call: it could beat the incumbent by at most this much
-_NEAR_TIE = 5e-3
 
 # with friction, a heuristic's look stops once it finds a direction this much (relative) below
 # the set's table margin (:meth:`_Loop.cut_level`): a set whose table overstates its truth by more
@@ -156,7 +154,7 @@ def _defaults(func):
     return {n: p.default for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
-class _Loop(ExactRounds, CheapLooks):
+class _Loop(ExactRounds, CheapLooks, PairKicks):
     """The state of one true-metric solve: the grown table, the incumbent, the bound."""
 
     def __init__(self, problem, start, time_limit):
@@ -465,24 +463,6 @@ class _Loop(ExactRounds, CheapLooks):
         self._scale = (support.shape[0], scale)
         return scale
 
-    def passed_over(self, selected):
-        """True when the full oracle is not worth asking about `selected`: the cheap searches
-        apply (:meth:`cheap`; :meth:`local_cut` found nothing) and the set's table value is at
-        most the incumbent's certified true value, so its exact value could not change the
-        incumbent; the scan would only say whether to go on polishing it.
-
-        With friction the oracle costs far more (a cone's or a large pyramid's certified
-        bracket, about a second), and a set whose table value is within :data:`_NEAR_TIE` of
-        the incumbent's certified value could beat it by at most that much: it is passed over
-        too (a heuristic's economy; the incumbent stays a set with a certified value).
-        """
-        if self.best is None or not self.cheap(selected):
-            return False
-        lower = self.best[1].lower
-        if self.problem.geometry.friction.name != "frictionless":
-            lower += _NEAR_TIE * abs(lower)
-        return float(_table_values(self.current, selected).min()) <= lower
-
     def heuristic(self, first, options, *, polish, starts=None):
         """Rounds of a heuristic: `first` on the table, then polish (or re-run) on the grown one.
 
@@ -496,10 +476,12 @@ class _Loop(ExactRounds, CheapLooks):
         """
         from .polish import polish_indices
 
-        def polished(selected):  # compiled once the kernels are (NumPy while they compile: _jit)
+        def polished(selected, pairs=False):  # compiled once the kernels are (NumPy while they compile: _jit)
             compiled = available(_POLISH)
-            return polish_indices(self.current, selected, compiled=compiled,
-                                  scale=self.table_scale() if compiled else None)[0]
+            scale = self.table_scale() if compiled else None
+            if self.kicking or (pairs and self.pairs_apply(selected)):  # (the 2-swaps too: PairKicks.pair_kicks)
+                return self.pair_polish(selected, compiled, scale)
+            return polish_indices(self.current, selected, compiled=compiled, scale=scale)[0]
 
         if starts is not None:
             with table_results():
@@ -508,14 +490,17 @@ class _Loop(ExactRounds, CheapLooks):
             with table_results():
                 queue = [first(self.current, **options).selected]
         note = ""
-        for selected in queue:
+        kicks = self.pair_kicks(lambda: available(_POLISH)) if polish else ()
+        for selected in itertools.chain(queue, kicks):  # the starts, then 2-swaps of the incumbent (small k)
             if polish:
-                selected = polished(selected)
+                selected = polished(selected, pairs=True)
             rounds = 0
             while self.advance(selected, polish):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
+                    break
+                if self.kicks_over():  # (the incumbent is certified as ever: the final effort)
                     break
                 previous = selected
                 if polish:
@@ -592,7 +577,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
             else:
                 starts = _saturate_starts(options) if method == "saturate+polish" else None
                 # (with friction only: a frictionless look's facet scan is exact and cheap)
-                loop.may_shorten = problem.geometry.friction.name != "frictionless"
+                loop.may_shorten = loop.pairs = problem.geometry.friction.name != "frictionless"
                 notes.append(loop.heuristic(func, options, polish=polish, starts=starts))
         except KeyboardInterrupt:
             status = Status.INTERRUPTED

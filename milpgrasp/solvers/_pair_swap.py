@@ -1,0 +1,187 @@
+"""The 2-swap neighbourhood of the polish: two contacts exchanged at once (``"qinf"`` tables).
+
+The swap polish (:mod:`.polish`) stops at a set no single exchange improves. At small ``k``
+such a local optimum is often far from the best set: with friction on the bundled airplane
+and vase at ``k = 4`` the polish's sets share one contact or none with the proven optima and
+hold 78-93% of their true value, whatever SATURATE level it starts from. Exchanging two
+contacts at once escapes many of these: the neighbourhood ``S - {o1, o2} + {i1, i2}`` has
+``C(k, 2) x C(n - k, 2)`` sets (27,360 at ``k = 4``, ``n = 100``), each evaluated on the
+table as ``min_j v_j - H[j, o1] - H[j, o2] + H[j, i1] + H[j, i2]``, the weakest rows first and
+abandoned at the first row below the bar (:func:`._polish_kernel.best_pair_swap`, or the NumPy
+screen of :func:`_best_pair_numpy`), so a full scan costs about a millisecond compiled.
+
+:func:`pair_polish` alternates: the 1-swap polish to its local optimum, then the best 2-swap
+when it raises the margin, then the 1-swap polish again, until no 2-swap improves (or
+`max_pairs` were taken). Each accepted step raises the table margin by more than the tie
+tolerance, so it cannot cycle, and the margin never goes down.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from .polish import _kernel, _readonly
+
+__all__ = ["PAIR_MAX_K", "best_pair_swap"]
+
+#: The 2-swaps are searched at this ``k`` and below (the neighbourhood grows as ``k^2 n^2 / 4``;
+#: the target of the default solve with friction is ``k <= 8``).
+PAIR_MAX_K = 8
+# rows every pair is checked on (from a small copy) before the survivors are finished on all rows
+_HEAD = 32
+# 2-swaps taken by one pair_polish at most (each followed by the swap polish)
+_MAX_PAIRS = 50
+# CPU seconds the kicks may take (as wall seconds at the solve's share of a core: _Loop.cpu_seconds)
+_KICK_CPU = 1.0
+# the NumPy screen's rows, and the largest block of entering pairs it evaluates at once
+_SCREEN_ROWS = 48
+_BLOCK = 4096
+
+
+def _values(support, offset, sel):
+    return -offset + support[:, sel].sum(axis=1)
+
+
+def _best_pair_numpy(support, v, outs, ins, bar):
+    """:func:`._polish_kernel.best_pair_swap` in NumPy: ``(margin, (o1, o2, i1, i2))`` of the best
+    2-swap above `bar` (ties: the first pair in the kernel's order), or ``(-inf, None)``."""
+    n_rows = support.shape[0]
+    first, second = np.triu_indices(ins.size, 1)
+    best, choice = -math.inf, None
+    for a in range(outs.size):
+        for b in range(a + 1, outs.size):
+            base = v - support[:, outs[a]] - support[:, outs[b]]
+            level = max(bar, best)
+            rows = np.argpartition(base, _SCREEN_ROWS)[:_SCREEN_ROWS] if n_rows > 2 * _SCREEN_ROWS else None
+            for s in range(0, first.size, _BLOCK):
+                c, d = first[s:s + _BLOCK], second[s:s + _BLOCK]
+                if rows is not None:  # the minimum over a subset of rows bounds the margin from above
+                    sub = support[rows]
+                    upper = ((base[rows, None] + sub[:, ins[c]]) + sub[:, ins[d]]).min(axis=0)
+                    keep = np.flatnonzero(upper > level)
+                    c, d = c[keep], d[keep]
+                if not c.size:
+                    continue
+                margins = ((base[:, None] + support[:, ins[c]]) + support[:, ins[d]]).min(axis=0)
+                at = int(np.argmax(margins))
+                if margins[at] > level:
+                    best, level = float(margins[at]), float(margins[at])
+                    choice = (int(outs[a]), int(outs[b]), int(ins[c[at]]), int(ins[d[at]]))
+    return best, choice
+
+
+def best_pair_swap(problem, selected, *, bar=None, compiled=False):
+    """The best 2-swap of `selected` on `problem`'s table (``"qinf"``, no conflicts).
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    selected : (k,) int array_like
+        The set; ``k >= 2``.
+    bar : float, optional
+        Only a set of margin strictly above it counts (default: the set's own margin).
+    compiled : bool, default False
+        With the compiled kernel (:func:`._polish_kernel.best_pair_swap`; same choice).
+
+    Returns
+    -------
+    margin : float
+        The best 2-swap's table margin, ``-inf`` when none is above `bar`.
+    swap : tuple of 4 int or None
+        ``(o1, o2, i1, i2)``: the two candidates that leave and the two that enter.
+    """
+    sel = problem.check_selection(selected)
+    if problem.metric != "qinf":
+        raise ValueError(f"`problem` must have metric 'qinf' for the 2-swaps, got {problem.metric!r}")
+    support = problem.support
+    v = _values(support, problem.offset, sel)
+    bar = float(v.min()) if bar is None else float(bar)
+    in_set = np.zeros(problem.n_candidates, dtype=bool)
+    in_set[sel] = True
+    ins = np.flatnonzero(~in_set)
+    if sel.size < 2 or ins.size < 2:
+        return -math.inf, None
+    if not compiled:
+        return _best_pair_numpy(support, v, sel, ins, bar)
+    out = np.empty(4, dtype=np.int64)
+    margin = float(_kernel().best_pair_swap(_readonly(support), _readonly(v), sel.astype(np.int64),
+                                            ins.astype(np.int64), bar, _HEAD, out))
+    return (margin, tuple(int(x) for x in out)) if out[0] >= 0 else (-math.inf, None)
+
+
+def _swapped(selected, swap):
+    """`selected` with ``swap = (o1, o2, i1, i2)`` made, sorted."""
+    return np.sort(np.concatenate([np.setdiff1d(selected, swap[:2]), np.asarray(swap[2:], dtype=np.intp)]))
+
+
+class PairKicks:
+    """The 2-swaps of the true-metric loop (:class:`milpgrasp.solvers.lazy._Loop`: a mixin that uses
+    its ``current``, ``best``, ``expired``, ``beat_level`` and ``cpu_seconds``)."""
+
+    pairs = False  # the 2-swaps are searched (a heuristic solve with friction: solve_true_metric sets it)
+    kicking = False  # the heuristic polishes with pair_polish (from the first kick on)
+    kicks_given = frozenset()  # the sets given as kicks (the incumbent's among them)
+    kick_deadline = None  # the wall clock (perf_counter) at which the kicks stop
+    pair_swaps = 0  # 2-swaps taken by pair_polish
+
+    def pairs_apply(self, selected):
+        """Whether the 2-swaps are searched around `selected`: :attr:`pairs`, ``k <= PAIR_MAX_K``,
+        a ``"qinf"`` table without conflicts."""
+        table = self.current
+        return self.pairs and 2 <= len(selected) <= PAIR_MAX_K and table.metric == "qinf" and not table.has_conflicts
+
+    def kicks_over(self):
+        """Whether the kicks' effort (:data:`_KICK_CPU`) is spent: the heuristic ends the kick's rounds."""
+        return self.kick_deadline is not None and time.perf_counter() > self.kick_deadline
+
+    def pair_polish(self, selected, compiled, scale):
+        """The swap polish on the current table, then the best 2-swap whose table value is above
+        both the set's and :meth:`beat_level` (once there is an incumbent), then the swap polish
+        again, until no 2-swap qualifies (at most :data:`_MAX_PAIRS`)."""
+        from .polish import polish_indices
+
+        table = self.current
+        sel = polish_indices(table, selected, compiled=compiled, scale=scale)[0]
+        step = 1e-9 * (max(1.0, float(np.abs(table.support).max())) if scale is None else scale)
+        floor = -math.inf if self.best is None else self.beat_level()
+        for _ in range(_MAX_PAIRS):
+            _, swap = best_pair_swap(table, sel, bar=max(table.margin(sel) + step, floor), compiled=compiled)
+            if swap is None:
+                break
+            sel = polish_indices(table, _swapped(sel, swap), compiled=compiled, scale=scale)[0]
+            self.pair_swaps += 1
+        return sel
+
+    def pair_kicks(self, compiled):
+        """Sets for the heuristic to polish after its starts: the incumbent, then 2-swaps of it that could beat it.
+
+        From the first on, the heuristic polishes with :meth:`pair_polish` (:attr:`kicking`).
+        Each later kick is the best 2-swap of the incumbent on the current table whose table
+        value is above :meth:`beat_level` (the incumbent's certified value, plus the near-tie
+        margin with friction): the table over-estimates every set, so no other 2-swap could
+        beat the incumbent. The heuristic polishes and looks at it as at a start (its rows are
+        added, or it becomes the incumbent), and the next kick is asked of the grown table and
+        the incumbent then. The kicks end when no 2-swap of the incumbent is above the level
+        (the incumbent is then a 2-swap local optimum of the true metric, to the near tie),
+        when the best one was already given (its value is known: the final effort decides),
+        after :data:`_KICK_CPU` CPU seconds (:meth:`kicks_over`), or at the loop's limit.
+        `compiled`: a function saying whether to use the compiled kernel now.
+        """
+        if self.best is None or not self.pairs_apply(self.best[0]):
+            return
+        self.kicking = True
+        self.kick_deadline = time.perf_counter() + self.cpu_seconds(_KICK_CPU)
+        given = self.kicks_given = {tuple(int(i) for i in self.best[0])}
+        yield self.best[0]
+        while self.best is not None and not self.expired() and not self.kicks_over():
+            selected = self.best[0]
+            _, swap = best_pair_swap(self.current, selected, bar=self.beat_level(), compiled=compiled())
+            if swap is None:
+                return
+            kick = _swapped(selected, swap)
+            key = tuple(int(i) for i in kick)
+            if key in given:
+                return
+            given.add(key)
+            yield kick
