@@ -1,19 +1,27 @@
-"""The 2-swap neighbourhood of the polish: two contacts exchanged at once (``"qinf"`` tables).
+"""The 2-swaps of the true-metric loop at small ``k``: two contacts exchanged at once (``"qinf"``).
 
 The swap polish (:mod:`.polish`) stops at a set no single exchange improves. At small ``k``
 such a local optimum is often far from the best set: with friction on the bundled airplane
-and vase at ``k = 4`` the polish's sets share one contact or none with the proven optima and
-hold 78-93% of their true value, whatever SATURATE level it starts from. Exchanging two
-contacts at once escapes many of these: the neighbourhood ``S - {o1, o2} + {i1, i2}`` has
-``C(k, 2) x C(n - k, 2)`` sets (27,360 at ``k = 4``, ``n = 100``), each evaluated on the
-table as ``min_j v_j - H[j, o1] - H[j, o2] + H[j, i1] + H[j, i2]``, the weakest rows first and
-abandoned at the first row below the bar (:func:`._polish_kernel.best_pair_swap`, or the NumPy
-screen of :func:`_best_pair_numpy`), so a full scan costs about a millisecond compiled.
+and vase at ``k = 4`` the loop's sets shared one contact or none with the optima the exact
+method proves, and held 78-93% of their true value, whatever SATURATE level they started
+from. The neighbourhood ``S - {o1, o2} + {i1, i2}`` has ``C(k, 2) x C(n - k, 2)`` sets (27,360
+at ``k = 4``, ``n = 100``); :func:`best_pair_swap` finds its best on a table, each set's margin
+``min_j v_j - H[j, o1] - H[j, o2] + H[j, i1] + H[j, i2]`` abandoned at the first row below the
+bar (compiled: :func:`._polish_kernel.best_pair_swap`, a few milliseconds on the loop's tables;
+NumPy: a screen on the weakest rows, then every row for the survivors).
 
-:func:`pair_polish` alternates: the 1-swap polish to its local optimum, then the best 2-swap
-when it raises the margin, then the 1-swap polish again, until no 2-swap improves (or
-`max_pairs` were taken). Each accepted step raises the table margin by more than the tie
-tolerance, so it cannot cycle, and the margin never goes down.
+The loop (:class:`PairKicks`, a heuristic solve with friction, ``k <= PAIR_MAX_K``) uses it twice:
+
+- each SATURATE start's first polish alternates the swap polish with the best 2-swap while
+  one raises the table margin (:meth:`PairKicks.pair_polish`): on the start's table, which
+  knows few of the true metric's weak directions, the 2-swaps reach the region of good sets
+  that the 1-swaps miss (airplane, every friction model, k = 4: the proven optimum);
+- after the starts, kicks (:meth:`PairKicks.pair_kicks`): the incumbent, then its best 2-swap
+  whose table value is above the level a set needs to be looked at (the incumbent's
+  certified value plus the near tie): the table over-estimates every set, so no other 2-swap
+  could beat the incumbent. Each kick is polished (with the 2-swaps) and looked at as a start
+  is, until none qualifies, a kick repeats, or the kicks have spent :data:`_KICK_CPU` CPU
+  seconds. The answer is the best certified set, as ever (the final effort, ``_Loop.settle``).
 """
 
 import math

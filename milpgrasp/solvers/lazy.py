@@ -63,6 +63,9 @@ only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds
 certified incumbent ranks the sets better and passes more of them over), and an exact
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
+Small ``k`` with friction (a heuristic solve, ``k <= 8``): the starts' first polish and the kicks
+after them search the 2-swaps too (:mod:`._pair_swap`), the kicks for at most a CPU second.
+
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
 abandons every facet whose value cannot go below the set's table margin, and stops once it
@@ -472,7 +475,9 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         from each set in turn on the same, growing table, which makes the later ones cheap.
         Each start is polished on the current table before its first look (the later ones
         then begin from a table that knows the weak directions of the earlier ones), and
-        with `polish` a start ends early when :meth:`passed_over`.
+        with `polish` a start ends early when :meth:`passed_over`. With :attr:`pairs` (friction,
+        small k) the starts' first polish takes 2-swaps too, and kicks follow the starts
+        (:meth:`pair_kicks`).
         """
         from .polish import polish_indices
 
