@@ -16,7 +16,7 @@ The loop (:class:`PairKicks`, a heuristic solve with friction, ``k <= PAIR_MAX_K
   one raises the table margin (:meth:`PairKicks.pair_polish`): on the start's table, which
   knows few of the true metric's weak directions, the 2-swaps reach the region of good sets
   that the 1-swaps miss (airplane, every friction model, k = 4: the proven optimum);
-- after the starts, kicks (:meth:`PairKicks.pair_kicks`): the incumbent, then its best 2-swap
+- after the starts (``k <= KICK_MAX_K``), kicks (:meth:`PairKicks.pair_kicks`): the incumbent, then its best 2-swap
   whose table value is above the level a set needs to be looked at (the incumbent's
   certified value plus the near tie): the table over-estimates every set, so no other 2-swap
   could beat the incumbent. Each kick is polished (with the 2-swaps) and looked at as a start
@@ -31,11 +31,14 @@ import numpy as np
 
 from .polish import _kernel, _readonly
 
-__all__ = ["PAIR_MAX_K", "best_pair_swap"]
+__all__ = ["KICK_MAX_K", "PAIR_MAX_K", "best_pair_swap"]
 
 #: The 2-swaps are searched at this ``k`` and below (the neighbourhood grows as ``k^2 n^2 / 4``;
 #: the target of the default solve with friction is ``k <= 8``).
 PAIR_MAX_K = 8
+#: ... and the kicks after the starts at this ``k`` and below: at k = 8 they spent their whole
+#: effort on brain and shark for nothing (about 1 CPU s a solve; the starts' 2-swaps stay).
+KICK_MAX_K = 6
 # rows every pair is checked on (from a small copy) before the survivors are finished on all rows
 _HEAD = 32
 # 2-swaps taken by one pair_polish at most (each followed by the swap polish)
@@ -176,7 +179,7 @@ class PairKicks:
         after :data:`_KICK_CPU` CPU seconds (:meth:`kicks_over`), or at the loop's limit.
         `compiled`: a function saying whether to use the compiled kernel now.
         """
-        if self.best is None or not self.pairs_apply(self.best[0]):
+        if self.best is None or not self.pairs_apply(self.best[0]) or len(self.best[0]) > KICK_MAX_K:
             return
         self.kicking = True
         self.kick_deadline = time.perf_counter() + self.cpu_seconds(_KICK_CPU)

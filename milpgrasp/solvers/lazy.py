@@ -63,8 +63,8 @@ only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds
 certified incumbent ranks the sets better and passes more of them over), and an exact
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
-Small ``k`` with friction (a heuristic solve, ``k <= 8``): the starts' first polish and the kicks
-after them search the 2-swaps too (:mod:`._pair_swap`), the kicks for at most a CPU second.
+Small ``k`` with friction (a heuristic solve): the starts' first polish (``k <= 8``) and kicks after
+them (``k <= 6``, at most a CPU second) search the 2-swaps too (:mod:`._pair_swap`).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
