@@ -11,7 +11,7 @@ around ``milpgrasp.solvers.solve`` in the CLI process, by a wrapper that calls t
 exact column proved in ``benchmarks/results/friction*.jsonl`` (bundled models), else the largest
 certified lower end of this run. Prints a Markdown table; writes nothing::
 
-    python -m benchmarks friction_cli [--trees=/work/main,.] [--models=airplane,...] [--k=4,8]
+    python -m benchmarks friction_cli [--trees=MAIN,BRANCH] [--models=airplane,...] [--k=4,8]
                                       [--frictions=coulomb,pyramid,soft] [--held-out] [--repeat=1]
 """
 
@@ -106,7 +106,7 @@ def run_one(tree, mesh, k, friction):
 
 def main(argv=()):
     ap = argparse.ArgumentParser(prog="python -m benchmarks friction_cli")
-    ap.add_argument("--trees", default="/work/main,.")
+    ap.add_argument("--trees", default=".", help="comma-separated source trees (e.g. a main checkout and a branch)")
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--k", default="4,8")
     ap.add_argument("--frictions", default="coulomb,pyramid,soft")
