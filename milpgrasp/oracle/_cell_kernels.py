@@ -177,8 +177,10 @@ def _contacts(cone, axs, tb, verts, centre, g, val, proj):
 
 @njit(cache=True)
 def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_point, axis, sign, lo, hi,
-           centre, ucorn, g, val, work, proj, acc):
-    """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`)."""
+           centre, ucorn, g, val, work, proj, acc, stop):
+    """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`); the
+    bound returned as soon as one of its parts reaches `stop` (the cell is pruned then: the rest could
+    only raise it)."""
     dim = centre.shape[0]
     k = g.shape[0]
     cos_max = _geometry(axis, sign, lo, hi, signs, centre, ucorn)
@@ -207,14 +209,18 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
         else:
             work[d] = g[top, d] - center[d]
     bound = _floor(work, ucorn, cos_max, acc)
-    for p in range(pool_lo, pool_hi):
-        b = _floor(pts[p], ucorn, cos_max, acc)
-        if b > bound:
-            bound = b
-    if parent_point >= 0:
+    if parent_point >= 0 and bound < stop:
         b = _floor(pts[parent_point], ucorn, cos_max, acc)
         if b > bound:
             bound = b
+    for p in range(pool_lo, pool_hi):
+        if bound >= stop:
+            return bound, phi_c, cos_max
+        b = _floor(pts[p], ucorn, cos_max, acc)
+        if b > bound:
+            bound = b
+    if bound >= stop:
+        return bound, phi_c, cos_max
     # per contact: b_i = max(0, floor(g_i)); the contacts positive at every corner pooled
     for d in range(dim):
         work[d] = -center[d]
@@ -265,7 +271,7 @@ def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi
     ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
     for r in range(n):
         b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
-                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc)
+                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc, np.inf)
         out[r] = b
         phis[r] = phi_c
     return out, phis, centres
@@ -562,7 +568,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         point = anc_point[a] if a >= 0 else -1
         for child in (cid, other):
             b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, point,
-                                       axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj, acc)
+                                       axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj, acc,
+                                       threshold)
             evals += 1
             if key > b:
                 b = key

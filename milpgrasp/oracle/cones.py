@@ -57,6 +57,7 @@ class _CellSOCP:
         self.n = n
         self.center = sets.center
         self.axis, self.tb = axis, tb
+        self.tb_flat = np.ascontiguousarray(tb.transpose(1, 0, 2).reshape(dim, k * q))  # (dim, k q)
         n_cell = 2 * (dim - 1)
         # rows: [norm (zero cone)] [cell rows, t >= 0 (nonnegative)] [per contact: 1 + q (SOC)]
         self.r_cell = 1
@@ -108,6 +109,7 @@ class _CellSOCP:
         cell_rows = self.r_cell + 2 * np.arange(dim - 1)
         self._pos_hi = pos[cell_rows, 0].copy()
         self._pos_lo = pos[cell_rows + 1, 0].copy()
+        self._pos_cell = np.concatenate([self._pos_norm, self._pos_hi, self._pos_lo])
         # the +-1 entries of the cell rows are the same in every cell
         for j in range(dim - 1):
             self.dense[self.r_cell + 2 * j, j + 1] = 1.0
@@ -141,9 +143,9 @@ class _CellSOCP:
         else:
             lam = lam / max(1.0, float(lam.sum()))
         w = blocks[:, 1:]
-        norms = np.linalg.norm(w, axis=1)
+        norms = np.sqrt((w * w).sum(axis=1))
         w = w * np.minimum(1.0, lam / np.where(norms > 0.0, norms, 1.0))[:, None]
-        return lam @ self.axis - np.einsum("kdq,kq->d", self.tb, w) - self.center
+        return lam @ self.axis - self.tb_flat @ w.ravel() - self.center
 
     def local_edges(self, corner_dirs, limit):
         """Cones have no finite facet set: a cell is never closed by enumeration."""
@@ -177,20 +179,27 @@ class _CellSOCP:
 
     def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
         """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
-        from .cell_steps import _linear_minimum
-
         value, y = self._socp(axis, sign, lo, hi, over)
         if value is None:
             return None, None
         # the certified bound is that of the dual point (a point of K - x_c, feasible by
         # construction), whatever the solver's accuracy: exact normalisation where positive
-        bound = float(_linear_minimum((corner_dirs @ self.last_point)[:, None], corner_dirs, over, centre)[0])
+        # (_linear_minimum, its corner terms computed once)
+        lengths = np.sqrt((corner_dirs * corner_dirs).sum(axis=1))
+        d_over, d_under = corner_dirs @ over, corner_dirs @ centre
+
+        def point_bound():
+            num = corner_dirs @ self.last_point
+            loose = float(np.minimum(num / d_over, num / d_under).min())
+            exact = float((num / lengths).min())
+            return max(exact, loose) if exact > 0.0 else loose
+
+        bound = point_bound()
         if value < 0.0:
             value2, y2 = self._socp(axis, sign, lo, hi, centre)
             if value2 is not None:
                 y = y2
-                bound = max(bound, float(_linear_minimum((corner_dirs @ self.last_point)[:, None], corner_dirs, over,
-                                                         centre)[0]))
+                bound = max(bound, point_bound())
         return bound, y
 
     #: The cell bound of the searches (:meth:`.cell_lp._CellLP.bound`): the programme's certified bound.
@@ -198,20 +207,21 @@ class _CellSOCP:
 
     def _socp(self, axis, sign, lo, hi, norm_row):
         perm, template, cost = self._face(axis, sign)
-        data = template.copy()
-        data[self._pos_norm] = norm_row @ perm
-        data[self._pos_hi] = -hi  # y_b - hi tau <= 0
-        data[self._pos_lo] = lo  # lo tau - y_b <= 0
+        # the entries that change from cell to cell: the normalisation and the cell rows
+        vals = np.concatenate([norm_row @ perm, -hi, lo])  # y_b - hi tau <= 0, lo tau - y_b <= 0
         new_face = self._current_face != (axis, sign)
         self._current_face = (axis, sign)
-        if self.solver is None:
-            a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=self.dense.shape)
-            p = self.sp.csc_matrix((self.n, self.n))
-            self.solver = self.clarabel.DefaultSolver(p, cost, a, self.b, self.cones, self.settings)
-        elif new_face:
-            self.solver.update(q=cost, A=data)
+        if self.solver is None or new_face:
+            data = template.copy()
+            data[self._pos_cell] = vals
+            if self.solver is None:
+                a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=self.dense.shape)
+                p = self.sp.csc_matrix((self.n, self.n))
+                self.solver = self.clarabel.DefaultSolver(p, cost, a, self.b, self.cones, self.settings)
+            else:
+                self.solver.update(q=cost, A=data)
         else:
-            self.solver.update(A=data)
+            self.solver.update(A=(self._pos_cell, vals))  # a partial update (a third of a full one's time)
         sol = self.solver.solve()
         self.n_lp += 1
         if sol.status != self.solved and sol.status != self.almost:

@@ -164,6 +164,19 @@ class _KernelCells:
         self.age[cid] = 0
         self.k.heap_push(self.hkey, self.hid, self.ist, float(bound), cid)
 
+    def seed(self, face, lo, hi, bound):
+        """The first cells (`face` (n,), boxes `lo`, `hi` (n, dim - 1), no ancestor) on the empty heap
+        with `bound` (n,), at once: sorted by bound, the keys are a binary heap already."""
+        n = face.shape[0]
+        while self.lo.shape[0] < n + 2:
+            self.grow()
+        order = np.argsort(bound, kind="stable")
+        self.lo[:n], self.hi[:n], self.face[:n] = lo, hi, face
+        self.anc[:n] = -1
+        self.age[:n] = 0
+        self.hkey[:n], self.hid[:n] = bound[order], order
+        self.ist[0] = self.ist[1] = n
+
     def bounds_of(self, axis, sign, lo, hi):
         """(bounds, phi at the centres, unit centres) of cells of one face (no parent)."""
         lo_p, hi_p = self._pool()
@@ -247,8 +260,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
     programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
-    from .cell_steps import (STOPPED, _cell_geometry, _close_cell, _corner_directions,
-                             _linear_minimum, _programme_open_cell)
+    from .cell_steps import STOPPED, _close_cell, _linear_minimum, _programme_open_cell
 
     k = _kernels()
     dim = sets.dim
@@ -263,19 +275,23 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         state.add_point(p)
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+    lo, hi = edges[boxes], edges[boxes + 1]
+    first = []
     for axis in range(dim):
         for sign in (1.0, -1.0):
-            lo, hi = edges[boxes], edges[boxes + 1]
             b, phis, centres = state.bounds_of(axis, sign, lo, hi)
-            bounds.observe(centres[np.argsort(phis)[:count]])
-            face = 2 * axis + (1 if sign < 0 else 0)
-            for i in range(lo.shape[0]):
-                state.add_cell(face, lo[i], hi[i], b[i])
+            first.append((b, phis, centres))
+    bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
+    state.seed(np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1)),
+               np.concatenate([f[0] for f in first]))
+
+    seen = [None]
 
     def harvest():
-        # the directions the kernel found join the caller's best (their phi recomputed)
+        # the directions the kernel found join the caller's best (their phi recomputed), when it found new ones
         held = int(state.ist[5])
-        if held:
+        if held and not (seen[0] is not None and np.array_equal(seen[0], state.top_vals[:held])):
+            seen[0] = state.top_vals[:held].copy()
             bounds.observe(state.top_dirs[:held].copy())
         state.fst[0] = min(state.fst[0], bounds.true_best.value)
 
@@ -313,8 +329,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             f = int(state.anc_face[a])
             axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
             lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
-            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-            cdirs = _corner_directions(axis, sign, corners, dim)
+            # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
+            over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
+            k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
             n_cells += 1
             local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
             t0 = time.perf_counter()
@@ -330,8 +347,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 if value is not None and lp.last_point is not None and not point_bound:
                     value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
                                                              centre)[0]))
-                if y is not None and np.linalg.norm(y) > 0:
-                    bounds.observe((y / np.linalg.norm(y))[None, :])
+                ny = 0.0 if y is None else float(np.sqrt(y @ y))
+                if ny > 0.0:
+                    bounds.observe((y / ny)[None, :])
                 if value is not None:
                     state.anc_bound[a] = max(float(state.anc_bound[a]), value)
                     if lp.last_point is not None:
