@@ -223,3 +223,41 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
         early, _, _, done = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, 3)
         assert not done and early <= sampled + 1e-12
     assert checked >= 6
+
+
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (SoftFinger(0.5, 0.2), "qinf"),
+                                          (Coulomb(0.5), "q1")])
+def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(model, metric):
+    """The compiled loop's first try at a cone ancestor (the cell LP over points of the cones at the
+    cell's rays, :func:`._cell_lp_kernels.cone_rim_verts`): never above the least ``phi / |y|`` sampled
+    in the cell, its dual point in ``K - x_c`` (below the exact ``phi`` everywhere), and on narrow
+    cells within 0.2% of the cone programme's certified bound (Clarabel, :class:`.cones._CellSOCP`)."""
+    from milpgrasp.oracle import _cell_lp_kernels as lk
+    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
+    from milpgrasp.oracle.cones import _CellSOCP
+
+    _, _, sets = random_wrench_sets(model, metric, 21, k=4)
+    socp = _CellSOCP(sets)
+    rng = np.random.default_rng(22)
+    dim = sets.dim
+    k, _, q = sets.tb.shape
+    close = 0
+    for width in (1.0, 0.2, 0.02) * 5:
+        axis, sign, lo, hi = _cell(rng, dim, width)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        cdirs = _corner_directions(axis, sign, corners, dim)
+        flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
+        n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, 0.005, flat, starts)
+        assert n_g == (k if metric == "qinf" else 1)
+        bound, x, _, _ = lk.groups_lp_bound(flat[:starts[n_g]], starts[:n_g + 1], sets.center, cdirs, over, over,
+                                            centre, 400)
+        u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])
+        ys = np.insert(u, axis, sign, axis=1)
+        assert bound <= float((sets.phi(ys) / np.linalg.norm(ys, axis=1)).min()) + 1e-12
+        dirs = _unit(rng.normal(size=(500, dim)))
+        assert np.all(dirs @ x <= sets.phi(dirs) + 1e-12)  # a point of K - x_c
+        reference, _ = socp.bound(axis, sign, lo, hi, over, centre, cdirs)
+        if width < 0.1 and reference is not None and reference > 0.0:
+            assert reference - 2e-3 * reference <= bound
+            close += 1
+    assert close >= 3

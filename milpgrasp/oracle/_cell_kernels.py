@@ -26,7 +26,9 @@ where nearly every ancestor ends up bought, little is spent renting. At the full
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
 their cell LP is compiled (:func:`._cell_lp_kernels.cell_lp_bound`, the LP's dual by a dense simplex, its bound
-certified from its dual point); only a cell with few active edges goes back, for its exact closing.
+certified from its dual point); only a cell with few active edges goes back, for its exact closing. Cones
+try the same LP on polytopes inscribed in their cones at the cell's rays first, and go back for the cone
+programme only where it leaves the ancestor open.
 Every bound is a certified lower bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
@@ -39,7 +41,7 @@ saying why.
 import numpy as np
 
 from .._jit import njit
-from ._cell_lp_kernels import _closable, cell_lp_bound  # (compiled into this module's cache)
+from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, groups_lp_bound  # (compiled here too)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -412,9 +414,9 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
 
 
 @njit(cache=True)
-def _phi_poly_at(verts, center, qinf, y, g, val, proj):
-    """``phi_poly`` at the unit direction `y` (the polytope contacts of :func:`_contacts`)."""
-    _contacts(False, np.zeros((1, y.shape[0])), np.zeros((1, y.shape[0], 1)), verts, y, g, val, proj)
+def _phi_at(cone, axs, tb, verts, center, qinf, y, g, val, proj):
+    """``phi`` (cones) or ``phi_poly`` at the unit direction `y` (the contacts of :func:`_contacts`)."""
+    _contacts(cone, axs, tb, verts, y, g, val, proj)
     agg = 0.0
     for i in range(val.shape[0]):
         h = val[i] if val[i] > 0.0 else 0.0
@@ -433,7 +435,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap, local_subsets):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -443,7 +445,10 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     the origin last), an ancestor is bound here by the compiled cell LP (:func:`cell_lp_bound`, at
     most `max_pivots` pivots), its dual point stored in ``pts`` (the pool its last `pool_cap` points)
     and its minimiser's ``phi`` kept for the upper end; only an ancestor whose active edges have at most
-    `local_subsets` ``(dim-1)``-subsets (:func:`_closable`) goes back for its exact closing.
+    `local_subsets` ``(dim-1)``-subsets (:func:`_closable`) goes back for its exact closing. Cones with
+    `cone_lp` try the same LP on polytopes inscribed in the cones first (rim points `rim_spacing` apart,
+    :func:`._cell_lp_kernels.cone_rim_verts`; certified from its dual point too): an ancestor it
+    prunes is done here, else it goes back for its cone programme.
     """
     dim = center.shape[0]
     d1 = dim - 1
@@ -455,6 +460,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     l_centre = np.empty(dim)
     l_cdirs = np.empty((signs.shape[0], dim))
     l_dir = np.empty(dim)
+    rim = np.empty((axs.shape[0] * (signs.shape[0] + 2 + 2 * tb.shape[2]) if cone_lp else 1, dim))
+    starts = np.empty(axs.shape[0] + 1, dtype=np.int64)
     evals = 0
     ist[I_STALLED] = 0
     while True:
@@ -472,7 +479,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
             return CHUNK
         if ist[I_HEAP] + 2 > cap or (ist[I_FREE] == 0 and ist[I_USED] + 1 > cap) or ist[I_ANC] + 2 > anc_cap:
             return FULL
-        if lp_in and ist[I_NPTS] + 1 > pts.shape[0]:
+        if (lp_in or cone_lp) and ist[I_NPTS] + 1 > pts.shape[0]:
             return FULL
         key, cid = _heap_pop(hkey, hid, ist)
         a = anc[cid]
@@ -502,20 +509,29 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 f = anc_face[a]
                 l_axis = f // 2
                 l_sign = -1.0 if f % 2 == 1 else 1.0
-                if lp_in:
+                if lp_in or cone_lp:
                     _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
-                if not lp_in or _closable(lp_cols, l_cdirs, local_subsets):
+                if cone_lp:  # the inscribed polytopes' LP: this ancestor done here if it prunes it
+                    n_g = cone_rim_verts(axs, tb, qinf, l_cdirs, l_centre, rim_spacing, rim, starts)
+                    value, x, ylp, _ = groups_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
+                                                       l_over, l_centre, max_pivots)
+                    ist[I_LPS] += 1
+                    if value > anc_bound[a]:
+                        anc_bound[a] = value
+                if (not lp_in and not cone_lp) or (cone_lp and value < threshold) or (
+                        lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
                     stalled_out[0] = a
                     ist[I_STALLED] = 1
                     return STALLED
-                lverts = lp_cols[:, :-1]
-                value, x, ylp, _ = cell_lp_bound(lverts, center, l_cdirs, l_over, l_over, l_centre, max_pivots)
-                if value < 0.0:  # the under-estimate of |y| normalises the negative part better
-                    value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
-                                                      max_pivots)
-                    if value2 > value:
-                        value, x, ylp = value2, x2, y2
-                ist[I_LPS] += 1
+                if lp_in:
+                    lverts = lp_cols[:, :-1]
+                    value, x, ylp, _ = cell_lp_bound(lverts, center, l_cdirs, l_over, l_over, l_centre, max_pivots)
+                    if value < 0.0:  # the under-estimate of |y| normalises the negative part better
+                        value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
+                                                          max_pivots)
+                        if value2 > value:
+                            value, x, ylp = value2, x2, y2
+                    ist[I_LPS] += 1
                 if value > anc_bound[a]:
                     anc_bound[a] = value
                 n_p = ist[I_NPTS]
@@ -533,7 +549,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     inv = 1.0 / np.sqrt(s2)
                     for d in range(dim):
                         l_dir[d] = ylp[d] * inv
-                    phi_y = _phi_poly_at(verts, center, qinf, l_dir, g, val, proj)
+                    phi_y = _phi_at(cone, axs, tb, verts, center, qinf, l_dir, g, val, proj)
                     if phi_y < fst[F_UPPER]:
                         fst[F_UPPER] = phi_y
                     _keep(phi_y, l_dir, top_vals, top_dirs, ist)

@@ -93,10 +93,21 @@ def _pivot(tab, basis, row, col):
 
 @njit(cache=True)
 def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
+    """:func:`groups_lp_bound` of the groups of `verts` (G, V, dim): every group `V` vertices."""
+    G, V, dim = verts.shape
+    starts = np.empty(G + 1, dtype=np.int64)
+    for g in range(G + 1):
+        starts[g] = g * V
+    return groups_lp_bound(np.ascontiguousarray(verts).reshape(G * V, dim), starts, center, cdirs, norm, over, under,
+                           max_iter)
+
+
+@njit(cache=True)
+def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
     """A certified lower bound of ``min phi_poly(y) / |y|`` over one cell, by the dual of its cell LP.
 
-    ``phi_poly(y) = sum_g max(0, max_v v . y) - x_c . y`` over the groups of `verts` (G, V, dim)
-    (one group: Q1). On the slice ``{y in cell : norm . y = 1}``, the convex hull of the corner
+    ``phi_poly(y) = sum_g max(0, max_v v . y) - x_c . y`` over the groups of `verts` (n_v, dim),
+    group `g` its rows ``starts[g]:starts[g + 1]`` (one group: Q1). On the slice ``{y in cell : norm . y = 1}``, the convex hull of the corner
     points ``p_j = c_j / (norm . c_j)`` (`cdirs` (c, dim) the corner rays), the LP's dual is
 
         max z  s.t.  z <= x(lam) . p_j  for every corner j,  sum_v lam_gv <= 1,  lam >= 0,
@@ -113,8 +124,8 @@ def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
     corner multipliers (a minimiser of the LP's primal, a direction for the upper end).
     """
     nc, dim = cdirs.shape
-    G, V, _ = verts.shape
-    n_lam = G * V
+    G = starts.shape[0] - 1
+    n_lam = starts[G]
     m = nc + G
     n = 1 + n_lam + m
     tab = np.zeros((m + 1, n + 1))
@@ -135,19 +146,18 @@ def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
             amin = s
     for j in range(nc):
         tab[j, 0] = 1.0
-        for g in range(G):
-            for v in range(V):
-                s = 0.0
-                for d in range(dim):
-                    s += verts[g, v, d] * p[j, d]
-                tab[j, 1 + g * V + v] = -s
+        for v in range(n_lam):
+            s = 0.0
+            for d in range(dim):
+                s += verts[v, d] * p[j, d]
+            tab[j, 1 + v] = -s
         tab[j, 1 + n_lam + j] = 1.0
         tab[j, n] = a[j] - amin
         basis[j] = 1 + n_lam + j
     for g in range(G):
         r = nc + g
-        for v in range(V):
-            tab[r, 1 + g * V + v] = 1.0
+        for v in range(starts[g], starts[g + 1]):
+            tab[r, 1 + v] = 1.0
         tab[r, 1 + n_lam + r] = 1.0
         tab[r, n] = 1.0
         basis[r] = 1 + n_lam + r
@@ -192,14 +202,14 @@ def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
         x[d] = -center[d]
     for g in range(G):
         s = 0.0
-        for v in range(V):
-            s += lam[g * V + v]
+        for v in range(starts[g], starts[g + 1]):
+            s += lam[v]
         scale = 1.0 / s if s > 1.0 else 1.0
-        for v in range(V):
-            wgt = lam[g * V + v] * scale
+        for v in range(starts[g], starts[g + 1]):
+            wgt = lam[v] * scale
             if wgt > 0.0:
                 for d in range(dim):
-                    x[d] += wgt * verts[g, v, d]
+                    x[d] += wgt * verts[v, d]
     exact = np.inf
     loose = np.inf
     for j in range(nc):
@@ -223,3 +233,75 @@ def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
             for d in range(dim):
                 y[d] += mu * p[j, d]
     return bound, x, y, optimal
+
+
+@njit(cache=True)
+def cone_rim_verts(axs, tb, qinf, cdirs, centre, spacing, flat, starts):
+    """The vertices of polytopes inscribed in the contacts' truncated cones, for one cell's LP (in place).
+
+    ``h_i(y) = max(0, axs_i . y + |tb_i^T y|)`` is attained at the rim point ``axs_i + tb_i u``,
+    ``u = tb_i^T y / |tb_i^T y|``: the rim points at the cell's centre and corner rays `cdirs` (c, dim)
+    are points of ``K_i`` whose hull (with the origin) is exact at those rays and close between them. A
+    rim point whose ``u`` is within `spacing` of one kept already is left out. The axis point ``axs_i``
+    is a vertex too, and where the cell's rim points are more than 60 degrees apart (the cone's apex
+    kink ``tb_i^T y = 0`` near the cell, where the cone's own minimiser lies inside the cone) so are
+    ``axs_i +- tb_i e_t``. Writes the rows of `flat` (k (c + 2 + 2 q), dim) and the group starts `starts`
+    (one group per contact; one group of all for Q1, whose ``K`` is the hull of the union); returns the
+    number of groups.
+    """
+    k, dim, q = tb.shape
+    nc = cdirs.shape[0]
+    us = np.empty((nc + 1, q))
+    u = np.empty(q)
+    sp2 = spacing * spacing
+    n = 0
+    starts[0] = 0
+    for i in range(k):
+        for d in range(dim):
+            flat[n, d] = axs[i, d]
+        n += 1
+        kept = 0
+        wide = False
+        for j in range(nc + 1):
+            s2 = 0.0
+            for t in range(q):
+                p = 0.0
+                for d in range(dim):
+                    p += tb[i, d, t] * (centre[d] if j == 0 else cdirs[j - 1, d])
+                u[t] = p
+                s2 += p * p
+            inv = 1.0 / np.sqrt(s2) if s2 > 0.0 else 0.0
+            for t in range(q):
+                u[t] *= inv
+            near = False
+            for r in range(kept):
+                e = 0.0
+                for t in range(q):
+                    e += (us[r, t] - u[t]) ** 2
+                if e <= sp2:
+                    near = True
+                    break
+                wide = wide or e > 1.0
+            if near:
+                continue
+            for t in range(q):
+                us[kept, t] = u[t]
+            kept += 1
+            for d in range(dim):
+                x = axs[i, d]
+                for t in range(q):
+                    x += tb[i, d, t] * u[t]
+                flat[n, d] = x
+            n += 1
+        if wide:
+            for t in range(q):
+                for d in range(dim):
+                    flat[n, d] = axs[i, d] + tb[i, d, t]
+                    flat[n + 1, d] = axs[i, d] - tb[i, d, t]
+                n += 2
+        if qinf:
+            starts[i + 1] = n
+    if qinf:
+        return k
+    starts[1] = n
+    return 1

@@ -1,8 +1,9 @@
 """The per-cell bound for polytopes: a linear programme (HiGHS) over a cell of directions.
 
 The interface every per-cell bound of :func:`.cells._cells` has (the cones' programme,
-:class:`.cones._CellSOCP`, is the other): ``solve`` of a cell, the supporting points kept as
-cheap bounds of later cells (``pool``), and the local edges of a cell for its exact closing.
+:class:`.cones._CellSOCP`, is the other): ``bound`` of a cell (certified), ``use_compiled`` when the
+search runs on the compiled loop, the supporting points kept as cheap bounds of later cells
+(``pool``), and the local edges of a cell for its exact closing.
 """
 
 from math import comb
@@ -64,6 +65,10 @@ class _CellLP:
         #: when the cell kernels are loaded; the descents keep HiGHS, whose minimisers are vertices).
         self.fast = False
         self._verts = None
+
+    def use_compiled(self):
+        """The cell search runs on the compiled loop: its cell bounds by the compiled dual LP (:attr:`fast`)."""
+        self.fast = True
 
     @property
     def point_bound(self):

@@ -322,8 +322,8 @@ def _cells(sets, best, *, deadline, max_cells, tol, seed_dirs, true_best=None, t
         from .fast_cells import _kernel_cells, kernels_ready
 
         use_kernel = compiled if compiled is not None else kernels_ready(final)
-        if use_kernel and hasattr(lp, "fast"):
-            lp.fast = True  # the pyramids' cell LPs compiled too (cell_lp._CellLP.bound)
+        if use_kernel:
+            lp.use_compiled()  # the pyramids' cell LPs compiled too (cell_lp._CellLP.bound)
     if seed_dirs is not None and not (use_kernel and sets.cone):
         # a good upper bound first: descend from the best seeds (cells prune against it; the
         # compiled loop on cones finds it at its cells' centres sooner than the cone programmes)

@@ -38,7 +38,7 @@ class _CellSOCP:
     """``min phi(y)`` over a cell's slice ``N . y = 1`` for cone sets (interface of ``_CellLP``)."""
 
     #: Options of the local descents that give the search its first upper bound (:func:`.cells._descend`).
-    #: :meth:`solve` returns the bound of its dual point already (:func:`.cells._cells` need not recompute it).
+    #: :meth:`bound` returns the bound of its dual point already (:func:`.cells._cells` need not recompute it).
     point_bound = True
     descent = {"count": 2, "max_steps": 24, "min_gain": 1e-4, "min_half": 1e-4}
 
@@ -177,8 +177,13 @@ class _CellSOCP:
             self._faces[key] = face
         return face
 
-    def solve(self, axis, sign, lo, hi, over, centre, corner_dirs):
-        """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None)."""
+    def use_compiled(self):
+        """The cell search runs on the compiled loop (:meth:`.cell_lp._CellLP.use_compiled`): the cone
+        programmes stay Clarabel's, handed back from the loop."""
+
+    def bound(self, axis, sign, lo, hi, over, centre, corner_dirs):
+        """(lower bound on ``min phi(y) / |y|`` over the cell, a minimising direction) or (None, None):
+        the cell bound of the searches (:meth:`.cell_lp._CellLP.bound`), the programme's certified bound."""
         value, y = self._socp(axis, sign, lo, hi, over)
         if value is None:
             return None, None
@@ -201,9 +206,6 @@ class _CellSOCP:
                 y = y2
                 bound = max(bound, point_bound())
         return bound, y
-
-    #: The cell bound of the searches (:meth:`.cell_lp._CellLP.bound`): the programme's certified bound.
-    bound = solve
 
     def _socp(self, axis, sign, lo, hi, norm_row):
         perm, template, cost = self._face(axis, sign)

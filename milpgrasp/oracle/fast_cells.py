@@ -7,7 +7,8 @@ ancestors (cells narrow enough for a programme) below which the cheap cells alre
 a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
 come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
 :func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
-and dual point then hold for every cell below them. A programme's price in cheap cells is measured
+and dual point then hold for every cell below them. A cone ancestor first gets the compiled cell LP
+of polytopes inscribed in its cones (:data:`CONE_LP`); only one that LP leaves open comes back. A programme's price in cheap cells is measured
 as the search goes. When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
@@ -42,6 +43,11 @@ _POOL = 8
 _CHEAP_PER_CELL = 200
 #: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
 ENABLED = True
+#: Cones: a bought ancestor first tries, in the compiled loop, the cell LP of polytopes inscribed in the
+#: cones (:func:`._cell_lp_kernels.cone_rim_verts`); only one it does not prune goes back for its cone programme.
+CONE_LP = True
+#: The rim points of those polytopes at least this far apart (unit tangential directions).
+RIM_SPACING = 0.005
 
 
 def _kernels():
@@ -197,7 +203,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS)))
+            int(_LOCAL_SUBSETS), self.cone and CONE_LP, float(RIM_SPACING)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -320,7 +326,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         spent[1] += int(state.ist[3]) - before
         lps = int(state.ist[k.I_LPS]) - lps
         n_cells += lps
-        if lps:
+        if lps and state.lp_in:
             state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
@@ -358,7 +364,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             spent[2] += time.perf_counter() - t0
             spent[3] += 1
             if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
-                # a programme's time in cheap cells, as measured here (the price of the rule)
+                # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
+                # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
             continue
@@ -425,7 +432,7 @@ def warm():
                 from .cell_steps import _cell_geometry, _corner_directions
 
                 lp = _CellLP(sets)
-                lp.fast = True
+                lp.use_compiled()
                 lp_cols = lp.cols
                 over, centre, corners = _cell_geometry(0, 1.0, -np.ones(5), np.ones(5), 6)
                 lp.bound(0, 1.0, -np.ones(5), np.ones(5), over, centre, _corner_directions(0, 1.0, corners, 6))
