@@ -131,6 +131,7 @@ class _KernelCells:
         self.stalled = np.empty(1, dtype=np.int64)
         self.pts = np.zeros((64, dim))
         self.cost = _COST
+        self.cone_lp = self.cone and CONE_LP
 
     @property
     def n_pts(self):
@@ -203,7 +204,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS), self.cone and CONE_LP, float(RIM_SPACING)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
