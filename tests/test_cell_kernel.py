@@ -261,3 +261,12 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
             assert reference - 2e-3 * reference <= bound
             close += 1
     assert close >= 3
+
+
+def test_the_compiled_loop_gets_writable_arrays_from_a_read_only_problem():
+    """A problem's centre is read-only; numba compiles a read-only array as a type of its own, which
+    the background warm never caches (the first search compiled in the caller): the loop copies it."""
+    _, _, sets = random_wrench_sets(Coulomb(0.5), "qinf", 41, k=3)
+    sets.center.setflags(write=False)
+    state = fast_cells._KernelCells(sets)
+    assert all(a.flags.writeable and a.flags.c_contiguous for a in (state.center, state.axs, state.tb))

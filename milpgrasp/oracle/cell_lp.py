@@ -50,7 +50,7 @@ class _CellLP:
             cols = np.concatenate([sets.verts.reshape(1, k * g, dim), np.zeros((1, 1, dim))], axis=1)
         self.cols = cols
         self.flat = np.ascontiguousarray(cols.reshape(-1, dim).T)
-        self.center = sets.center
+        self.center = np.array(sets.center, dtype=np.float64)  # writable (fast_cells._writable)
         self.inf = highspy.kHighsInf
         self.h = new_highs(presolve="off", primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10)
         self.optimal = highspy.HighsModelStatus.kOptimal

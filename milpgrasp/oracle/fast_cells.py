@@ -86,6 +86,12 @@ def _load_quietly():
         pass
 
 
+def _writable(a):
+    """A C-ordered float64 copy of `a`, writable: numba compiles a read-only array (a problem's centre)
+    as a type of its own, a specialisation the background warm has not cached (a compile in the caller)."""
+    return np.array(a, dtype=np.float64, order="C")
+
+
 class _KernelCells:
     """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
 
@@ -96,12 +102,12 @@ class _KernelCells:
         self.dim = dim
         self.cone = bool(sets.cone)
         if self.cone:
-            self.axs, self.tb = np.ascontiguousarray(sets.axis), np.ascontiguousarray(sets.tb)
+            self.axs, self.tb = _writable(sets.axis), _writable(sets.tb)
             self.verts = np.zeros((1, 1, dim))
         else:
             self.axs, self.tb = np.zeros((1, dim)), np.zeros((1, dim, 1))
-            self.verts = np.ascontiguousarray(sets.verts)
-        self.center = np.ascontiguousarray(sets.center, dtype=np.float64)
+            self.verts = _writable(sets.verts)
+        self.center = _writable(sets.center)
         self.qinf = sets.metric == "qinf"
         self.signs = np.ascontiguousarray(_corner_signs(dim - 1))
         self.lo = np.empty((cap, dim - 1))
