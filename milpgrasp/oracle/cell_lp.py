@@ -1,8 +1,9 @@
 """The per-cell bound for polytopes: a linear programme (HiGHS) over a cell of directions.
 
 The interface every per-cell bound of :func:`.cells._cells` has (the cones' programme,
-:class:`.cones._CellSOCP`, is the other): ``solve`` of a cell, the supporting points kept as
-cheap bounds of later cells (``pool``), and the local edges of a cell for its exact closing.
+:class:`.cones._CellSOCP`, is the other): ``bound`` of a cell (certified), ``use_compiled`` when the
+search runs on the compiled loop, the supporting points kept as cheap bounds of later cells
+(``pool``), and the local edges of a cell for its exact closing.
 """
 
 from math import comb
@@ -49,7 +50,7 @@ class _CellLP:
             cols = np.concatenate([sets.verts.reshape(1, k * g, dim), np.zeros((1, 1, dim))], axis=1)
         self.cols = cols
         self.flat = np.ascontiguousarray(cols.reshape(-1, dim).T)
-        self.center = sets.center
+        self.center = np.array(sets.center, dtype=np.float64)  # writable (fast_cells._writable)
         self.inf = highspy.kHighsInf
         self.h = new_highs(presolve="off", primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10)
         self.optimal = highspy.HighsModelStatus.kOptimal
@@ -64,6 +65,10 @@ class _CellLP:
         #: when the cell kernels are loaded; the descents keep HiGHS, whose minimisers are vertices).
         self.fast = False
         self._verts = None
+
+    def use_compiled(self):
+        """The cell search runs on the compiled loop: its cell bounds by the compiled dual LP (:attr:`fast`)."""
+        self.fast = True
 
     @property
     def point_bound(self):

@@ -7,7 +7,8 @@ ancestors (cells narrow enough for a programme) below which the cheap cells alre
 a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torque about its axis)
 come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
 :func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
-and dual point then hold for every cell below them. A programme's price in cheap cells is measured
+and dual point then hold for every cell below them. A cone ancestor first gets the compiled cell LP
+of polytopes inscribed in its cones (:data:`CONE_LP`); only one that LP leaves open comes back. A programme's price in cheap cells is measured
 as the search goes. When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
@@ -42,6 +43,11 @@ _POOL = 8
 _CHEAP_PER_CELL = 200
 #: Off: the NumPy path of :mod:`.cells` always (the benchmarks' baseline in the same process).
 ENABLED = True
+#: Cones: a bought ancestor first tries, in the compiled loop, the cell LP of polytopes inscribed in the
+#: cones (:func:`._cell_lp_kernels.cone_rim_verts`); only one it does not prune goes back for its cone programme.
+CONE_LP = True
+#: The rim points of those polytopes at least this far apart (unit tangential directions).
+RIM_SPACING = 0.005
 
 
 def _kernels():
@@ -80,6 +86,12 @@ def _load_quietly():
         pass
 
 
+def _writable(a):
+    """A C-ordered float64 copy of `a`, writable: numba compiles a read-only array (a problem's centre)
+    as a type of its own, a specialisation the background warm has not cached (a compile in the caller)."""
+    return np.array(a, dtype=np.float64, order="C")
+
+
 class _KernelCells:
     """The open cells of a compiled search and their ancestors (arrays grown as needed), and its pool."""
 
@@ -90,12 +102,12 @@ class _KernelCells:
         self.dim = dim
         self.cone = bool(sets.cone)
         if self.cone:
-            self.axs, self.tb = np.ascontiguousarray(sets.axis), np.ascontiguousarray(sets.tb)
+            self.axs, self.tb = _writable(sets.axis), _writable(sets.tb)
             self.verts = np.zeros((1, 1, dim))
         else:
             self.axs, self.tb = np.zeros((1, dim)), np.zeros((1, dim, 1))
-            self.verts = np.ascontiguousarray(sets.verts)
-        self.center = np.ascontiguousarray(sets.center, dtype=np.float64)
+            self.verts = _writable(sets.verts)
+        self.center = _writable(sets.center)
         self.qinf = sets.metric == "qinf"
         self.signs = np.ascontiguousarray(_corner_signs(dim - 1))
         self.lo = np.empty((cap, dim - 1))
@@ -125,6 +137,7 @@ class _KernelCells:
         self.stalled = np.empty(1, dtype=np.int64)
         self.pts = np.zeros((64, dim))
         self.cost = _COST
+        self.cone_lp = self.cone and CONE_LP
 
     @property
     def n_pts(self):
@@ -164,6 +177,19 @@ class _KernelCells:
         self.age[cid] = 0
         self.k.heap_push(self.hkey, self.hid, self.ist, float(bound), cid)
 
+    def seed(self, face, lo, hi, bound):
+        """The first cells (`face` (n,), boxes `lo`, `hi` (n, dim - 1), no ancestor) on the empty heap
+        with `bound` (n,), at once: sorted by bound, the keys are a binary heap already."""
+        n = face.shape[0]
+        while self.lo.shape[0] < n + 2:
+            self.grow()
+        order = np.argsort(bound, kind="stable")
+        self.lo[:n], self.hi[:n], self.face[:n] = lo, hi, face
+        self.anc[:n] = -1
+        self.age[:n] = 0
+        self.hkey[:n], self.hid[:n] = bound[order], order
+        self.ist[0] = self.ist[1] = n
+
     def bounds_of(self, axis, sign, lo, hi):
         """(bounds, phi at the centres, unit centres) of cells of one face (no parent)."""
         lo_p, hi_p = self._pool()
@@ -184,7 +210,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -247,8 +273,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
     programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
-    from .cell_steps import (STOPPED, _cell_geometry, _close_cell, _corner_directions,
-                             _linear_minimum, _programme_open_cell)
+    from .cell_steps import STOPPED, _close_cell, _linear_minimum, _programme_open_cell
 
     k = _kernels()
     dim = sets.dim
@@ -263,19 +288,23 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         state.add_point(p)
     edges = np.linspace(-1.0, 1.0, n0 + 1)
     boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+    lo, hi = edges[boxes], edges[boxes + 1]
+    first = []
     for axis in range(dim):
         for sign in (1.0, -1.0):
-            lo, hi = edges[boxes], edges[boxes + 1]
             b, phis, centres = state.bounds_of(axis, sign, lo, hi)
-            bounds.observe(centres[np.argsort(phis)[:count]])
-            face = 2 * axis + (1 if sign < 0 else 0)
-            for i in range(lo.shape[0]):
-                state.add_cell(face, lo[i], hi[i], b[i])
+            first.append((b, phis, centres))
+    bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
+    state.seed(np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1)),
+               np.concatenate([f[0] for f in first]))
+
+    seen = [None]
 
     def harvest():
-        # the directions the kernel found join the caller's best (their phi recomputed)
+        # the directions the kernel found join the caller's best (their phi recomputed), when it found new ones
         held = int(state.ist[5])
-        if held:
+        if held and not (seen[0] is not None and np.array_equal(seen[0], state.top_vals[:held])):
+            seen[0] = state.top_vals[:held].copy()
             bounds.observe(state.top_dirs[:held].copy())
         state.fst[0] = min(state.fst[0], bounds.true_best.value)
 
@@ -304,7 +333,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         spent[1] += int(state.ist[3]) - before
         lps = int(state.ist[k.I_LPS]) - lps
         n_cells += lps
-        if lps:
+        if lps and state.lp_in:
             state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
@@ -313,8 +342,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             f = int(state.anc_face[a])
             axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
             lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
-            over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-            cdirs = _corner_directions(axis, sign, corners, dim)
+            # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
+            over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
+            k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
             n_cells += 1
             local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
             t0 = time.perf_counter()
@@ -330,8 +360,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 if value is not None and lp.last_point is not None and not point_bound:
                     value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
                                                              centre)[0]))
-                if y is not None and np.linalg.norm(y) > 0:
-                    bounds.observe((y / np.linalg.norm(y))[None, :])
+                ny = 0.0 if y is None else float(np.sqrt(y @ y))
+                if ny > 0.0:
+                    bounds.observe((y / ny)[None, :])
                 if value is not None:
                     state.anc_bound[a] = max(float(state.anc_bound[a]), value)
                     if lp.last_point is not None:
@@ -340,7 +371,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             spent[2] += time.perf_counter() - t0
             spent[3] += 1
             if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
-                # a programme's time in cheap cells, as measured here (the price of the rule)
+                # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
+                # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
             state.fst[0] = min(state.fst[0], bounds.true_best.value)
             continue
@@ -407,7 +439,7 @@ def warm():
                 from .cell_steps import _cell_geometry, _corner_directions
 
                 lp = _CellLP(sets)
-                lp.fast = True
+                lp.use_compiled()
                 lp_cols = lp.cols
                 over, centre, corners = _cell_geometry(0, 1.0, -np.ones(5), np.ones(5), 6)
                 lp.bound(0, 1.0, -np.ones(5), np.ones(5), over, centre, _corner_directions(0, 1.0, corners, 6))
