@@ -229,14 +229,21 @@ def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_canno
     problem = _spatial(mg.Coulomb(0.5))
     values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
     ranked = sorted(values, key=values.get, reverse=True)
-    best, second, weak = np.array(ranked[0]), np.array(ranked[1]), np.array(ranked[5])  # (5: force closure still)
+    best, second = np.array(ranked[0]), np.array(ranked[1])
+    full_best = true_quality(problem, best)
+
+    def stopped(sel):
+        return true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
+
+    # the weak set: the highest-ranked one the limit stops (a set without force closure is decided
+    # at once, by projection) whose upper end is below the best's certified lower end
+    weak = next(np.array(s) for s in ranked[2:] if stopped(s).limited and stopped(s).upper < full_best.lower)
     loop = _short_loop(problem)
     limited = {}
     for sel in (best, weak):
-        limited[tuple(sel)] = true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
+        limited[tuple(sel)] = stopped(sel)
         assert limited[tuple(sel)].limited
         loop.keep(sel, limited[tuple(sel)])
-    full_best = true_quality(problem, best)
     assert limited[tuple(weak)].upper < full_best.lower  # the weak set cannot win once the best is certified
     # a set a look only cut (stopped early, no limit): its upper end may be above, it is not a rival
     j = int(np.argmin(problem.values(second)))
