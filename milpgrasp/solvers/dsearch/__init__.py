@@ -312,8 +312,8 @@ def _search(problem, options, budget):
     status, bound = driver.run()
     result_problem = problem
     if driver.rows_added:
-        t = driver.tables
-        result_problem = SelectionProblem(t.rows, problem.k, metric=problem.metric, offset=t.offset,
+        rows, offset = driver.tables.table_rows()
+        result_problem = SelectionProblem(rows, problem.k, metric=problem.metric, offset=offset,
                                           geometry=problem.geometry)
     if status is Status.OPTIMAL and not gap_closed(driver.inc_value, bound, options.rel_gap, options.abs_gap):
         raise RuntimeError(f"dsearch: closed with an unproven gap {relative_gap(driver.inc_value, bound)!r}")  # pragma: no cover
@@ -327,7 +327,7 @@ def _search(problem, options, budget):
     rows_note = f", {driver.rows_added} rows added by `separate`" if options.separate is not None else ""
     lp = driver.nodelp
     if lp is not None and lp.checks:
-        rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.seconds:.1f} s; "
+        rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.slot_cuts} of them by Lagrangian rows; {lp.seconds:.1f} s; "
                       f"checked from {lp.lp_r} contacts left)")
     result = make_result(
         result_problem,

@@ -229,7 +229,7 @@ class Driver(ParallelRun):
         self.phase = "while its tables were built"
         directions = getattr(self.problem.geometry, "directions", None)
         tables = Tables(self.problem.support, self.problem.offset, self.k, self.problem.metric,
-                        pairs=self.options.pairs, directions=directions)
+                        pairs=self.options.pairs, directions=directions, slots=self.options.slots())
         if self.budget.expired():  # a big table (1 s at 2,000 x 3,000): the seed stands
             return False
         self.tables = tables

@@ -35,6 +35,7 @@ import numpy as np
 from ..relax import RowPool, lp_rounding, row_family, solve_node
 from ..relax.node import BAD, GOOD
 from .codes import EXCLUDED, FREE, SELECTED
+from .surrogate import SurrogateRows
 
 # a kernel's status array is a node state of the kit as it stands
 assert (SELECTED, EXCLUDED) == (GOOD, BAD)
@@ -66,10 +67,16 @@ class NodeLP:
         Check the nodes with at least this many contacts left, fixed; default: tuned,
         starting at 1.
 
+    With Lagrangian slots in the table (``tables.n_slots``, :mod:`.surrogate`) each LP's
+    row weights are written into one, and a node whose slot rows already rule it out is
+    pruned before its LP is solved (a check and a cut, counted in ``slot_cuts`` too).
+
     Attributes
     ----------
     checks, cuts : int
         Nodes checked and nodes pruned.
+    slot_cuts : int
+        Of the cuts, those by the slot rows, without an LP.
     seconds : float
         Time spent in checks.
     lp_r : int
@@ -108,6 +115,11 @@ class NodeLP:
         self.idle_calls = 0
         self.idle_seconds = 0.0
         self.deadline = None
+        self.surrogates = SurrogateRows(tables) if tables.n_slots else None
+
+    @property
+    def slot_cuts(self):
+        return 0 if self.surrogates is None else self.surrogates.cuts
 
     def _late(self):
         return self.deadline is not None and time.perf_counter() >= self.deadline
@@ -118,6 +130,8 @@ class NodeLP:
             return
         self.pool.grow(row_family(tables.rows, tables.offset, tables.metric))
         self.tables = tables
+        if self.surrogates is not None:
+            self.surrogates.retable(tables)
 
     def check(self, status, level, slack):
         """The LP verdict on a node: ``(pruned, rounded)``.
@@ -136,7 +150,11 @@ class NodeLP:
         r = self.tables.k - int(good.sum())
         pruned, rounded = False, None
         try:
-            if r < 0 or r > int((status == FREE).sum()):
+            free = status == FREE
+            if r < 0 or r > int(free.sum()):
+                pruned = True
+                return pruned, rounded
+            if self.surrogates is not None and self.surrogates.prunes(good, free, r, level, slack):
                 pruned = True
                 return pruned, rounded
 
@@ -147,6 +165,8 @@ class NodeLP:
             run = solve_node(self.pool, status, self.tables.k, rows_per_round=self.rows_per_round,
                              max_solves=self.max_rounds + 1, on_round=on_round)
             pruned = run.last is not None and run.last.bound < level - slack
+            if run.last is not None and self.surrogates is not None:
+                self.surrogates.install(run.last.g, run.last.lam_b)
             if run.last is not None:
                 rounded = lp_rounding(status, run.last.sol.z, run.last.g, self.tables.k)  # largest z, ties by g
             self.pool.purge()

@@ -38,6 +38,11 @@ class DsearchOptions:
     pairs: bool = True
     spawn_delay: float = 0.5
     node_lp: bool | int = True
+    surrogate_rows: int = 16
+
+    def slots(self):
+        """Lagrangian slots of the search's tables: `surrogate_rows`, none without node LPs."""
+        return 0 if self.node_lp is False else self.surrogate_rows
 
     def __post_init__(self):
         checked = dict(
@@ -46,6 +51,7 @@ class DsearchOptions:
             verbose=check_bool(self.verbose, "verbose"),
             pairs=check_bool(self.pairs, "pairs"),
             spawn_delay=check_real(self.spawn_delay, "spawn_delay", low=0.0),
+            surrogate_rows=check_int(self.surrogate_rows, "surrogate_rows", low=0),
         )
         if self.time_limit is not None:
             checked["time_limit"] = check_real(self.time_limit, "time_limit", low=0.0, low_open=True)

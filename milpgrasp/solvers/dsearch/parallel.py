@@ -250,7 +250,8 @@ class WorkerProcess(WorkerLink):
             self.table_file.close()
             raise
         try:
-            arrays = {"rows": tables.rows, "offset": tables.offset}
+            rows, offset = tables.table_rows()  # the worker reserves its own Lagrangian slots
+            arrays = {"rows": rows, "offset": offset}
             if directions is not None:
                 arrays["directions"] = np.asarray(directions)
             np.savez(self.table_file, **arrays)

@@ -50,9 +50,13 @@ class Tables:
         The rows' directions: each row is paired with its antipode where their supports
         are disjoint; without them (or for rows left unpaired) the pairs are read off
         the table (:func:`.kernels.disjoint_partners`).
+    slots : int, default 0
+        Rows reserved after the table's own for the Lagrangian rows of node LPs
+        (:mod:`.surrogate`; Q∞ only): ``slot_start`` is the first, ``n_slots`` their count.
+        Each repeats the first row until written. :meth:`table_rows` is the table without them.
     """
 
-    def __init__(self, support, offset, k, metric, *, pairs=True, directions=None):
+    def __init__(self, support, offset, k, metric, *, pairs=True, directions=None, slots=0):
         # a fresh writeable copy: numba compiles (and caches) one specialisation per array
         # type, and a read-only table would make a second one
         self.rows = np.array(support, dtype=np.float64, order="C", copy=True)
@@ -73,6 +77,28 @@ class Tables:
             self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
         self.maxima = (float(np.abs(self.rows).max(initial=0.0)), float(np.abs(self.offset).max(initial=0.0)))
         self.slack = _slack(*self.maxima, self.k)
+        self.slot_start = self.rows.shape[0]
+        self.n_slots = 0
+        if slots and not self.q1 and self.rows.shape[0]:
+            self._add_slots(int(slots))
+
+    def _add_slots(self, slots):
+        """Reserve `slots` rows after the table's own, each a copy of the first (no partner)."""
+        self.n_slots = slots
+        self.rows = np.vstack([self.rows, np.repeat(self.rows[:1], slots, axis=0)])
+        self.cols = np.ascontiguousarray(self.rows.T)
+        self.offset = np.concatenate([self.offset, np.repeat(self.offset[:1], slots)])
+        self.order = np.vstack([self.order, np.repeat(self.order[:1], slots, axis=0)])
+        self.nonneg = np.concatenate([self.nonneg, np.repeat(self.nonneg[:1], slots)])
+        self.partner = np.concatenate([self.partner, np.full(slots, -1, dtype=np.int64)])
+
+    def table_rows(self):
+        """``(rows, offset)`` of the table without the Lagrangian slots (the rows of the
+        problem and those a separator added)."""
+        if self.n_slots == 0:
+            return self.rows, self.offset
+        keep = np.r_[0:self.slot_start, self.slot_start + self.n_slots:self.rows.shape[0]]
+        return self.rows[keep], self.offset[keep]
 
     def _antipodes(self, directions):
         keys = {tuple(np.round(d, 9)): j for j, d in enumerate(directions)}
@@ -122,6 +148,7 @@ class Tables:
         grown.maxima = (max(self.maxima[0], float(np.abs(new_rows).max(initial=0.0))),
                         max(self.maxima[1], float(np.abs(new_offset).max(initial=0.0))))
         grown.slack = _slack(*grown.maxima, grown.k)  # = rounding_slack(grown.rows, grown.offset, k)
+        grown.slot_start, grown.n_slots = self.slot_start, self.n_slots
         return grown
 
 

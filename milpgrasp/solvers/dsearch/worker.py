@@ -43,7 +43,7 @@ def main(argv):
         with np.load(fh) as data:
             rows, offset = data["rows"], data["offset"]
             directions = data.get("directions")
-    tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions)
+    tables = Tables(rows, offset, k, metric, pairs=pairs, directions=directions, slots=options.slots())
     nodelp = make_node_lp(tables, options.node_lp)
     from ...problem import SelectionProblem
     from ..polish import polish_indices
