@@ -133,15 +133,14 @@ class NodeLP:
         if self.surrogates is not None:
             self.surrogates.retable(tables)
 
-    def check(self, status, level, slack, killers=None):
+    def check(self, status, level, slack):
         """The LP verdict on a node: ``(pruned, rounded)``.
 
         `pruned` is True when the Lagrangian bound of the node's LP is below
         ``level - slack`` (no set of the node reaches the level); `rounded` is the
         LP point rounded to a k-set of the node (None when no LP was solved). Past the
         `deadline` the check ends after the LP solve it is in, keeping the node unless a
-        bound already prunes it. `killers` (the search's recent killer rows) are the
-        Lagrangian slots not to overwrite with this LP's row (:meth:`.SurrogateRows.install`).
+        bound already prunes it.
         """
         if self._late():
             return False, None  # not a check: no LP solved, the node kept
@@ -167,7 +166,7 @@ class NodeLP:
                              max_solves=self.max_rounds + 1, on_round=on_round)
             pruned = run.last is not None and run.last.bound < level - slack
             if run.last is not None and self.surrogates is not None:
-                self.surrogates.install(run.last.g, run.last.lam_b, killers)
+                self.surrogates.install(run.last.g, run.last.lam_b)
             if run.last is not None:
                 rounded = lp_rounding(status, run.last.sol.z, run.last.g, self.tables.k)  # largest z, ties by g
             self.pool.purge()

@@ -264,7 +264,7 @@ class LevelSearch:
                 return code
             if left <= 0:
                 return BUDGET  # the node awaits its check
-            pruned, rounded = lp.check(self.status, level, t.slack, self.killers)
+            pruned, rounded = lp.check(self.status, level, t.slack)
             lp.tune()
             if pruned:  # a node settled; the next kernel call backtracks from it, even with no budget left
                 ist[codes.I_EXPAND] = 0

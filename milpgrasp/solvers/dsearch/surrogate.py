@@ -53,7 +53,6 @@ class SurrogateRows:
     def __init__(self, tables):
         self.tables = tables
         self.installed = 0
-        self.next = 0  # the slot to write next (modulo the slots)
         self.cuts = 0
         self.filled = 0  # slots holding a row of weights (the rest repeat the table's first row)
 
@@ -61,24 +60,13 @@ class SurrogateRows:
         """Continue on a grown table (its slots are copies of these)."""
         self.tables = tables
 
-    #: spare the slots among the search's recent killer rows (see :meth:`install`)
-    KEEP_KILLERS = True
-
-    def install(self, g, lam_b, killers=None):
-        """Write the row ``(g, lam_b)`` of an LP's weights into the next slot, round robin,
-        skipping slots among `killers` (the search's rows that pruned last) when another is left."""
+    def install(self, g, lam_b):
+        """Write the row ``(g, lam_b)`` of an LP's weights into the next slot, round robin."""
         t = self.tables
         g = np.asarray(g, dtype=np.float64)
         if t.n_slots == 0 or g.shape != (t.n_candidates,) or not (np.all(np.isfinite(g)) and np.isfinite(lam_b)):
             return
-        j = t.slot_start + self.next % t.n_slots
-        if killers is not None and self.KEEP_KILLERS:
-            for step in range(t.n_slots):
-                jj = t.slot_start + (self.next + step) % t.n_slots
-                if jj not in killers:
-                    j = jj
-                    break
-        self.next = j - t.slot_start + 1
+        j = t.slot_start + self.installed % t.n_slots
         self.installed += 1
         self.filled = min(self.filled + 1, t.n_slots)
         t.rows[j] = g
