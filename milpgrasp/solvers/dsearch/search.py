@@ -59,38 +59,31 @@ class Tables:
     def __init__(self, support, offset, k, metric, *, pairs=True, directions=None, slots=0):
         # a fresh writeable copy: numba compiles (and caches) one specialisation per array
         # type, and a read-only table would make a second one
-        self.rows = np.array(support, dtype=np.float64, order="C", copy=True)
-        self.cols = np.ascontiguousarray(self.rows.T)
-        self.offset = np.array(offset, dtype=np.float64, order="C", copy=True)
+        support = np.asarray(support, dtype=np.float64)
+        offset = np.asarray(offset, dtype=np.float64)
         self.k = int(k)
         self.metric = metric
         self.q1 = metric == "q1"
+        m = support.shape[0]
+        self.slot_start = m
+        self.n_slots = int(slots) if slots and not self.q1 and m else 0
+        if self.n_slots:  # one copy of the table, the slots (copies of its first row) appended
+            support = np.vstack([support, np.repeat(support[:1], self.n_slots, axis=0)])
+            offset = np.concatenate([offset, np.repeat(offset[:1], self.n_slots)])
+        self.rows = support if self.n_slots else np.array(support, dtype=np.float64, order="C", copy=True)
+        self.cols = np.ascontiguousarray(self.rows.T)
+        self.offset = offset if self.n_slots else np.array(offset, dtype=np.float64, order="C", copy=True)
         self.order = loader.kernels().sort_rows(self.rows)
         self.nonneg = self.rows.min(axis=1) >= 0.0
         self.use_pairs = bool(pairs) and not self.q1
+        self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)  # the slots have none
         if self.use_pairs:
-            self.partner = loader.kernels().disjoint_partners(self.rows, 0.0)
-            if directions is not None and len(directions) == self.rows.shape[0]:
+            self.partner[:m] = loader.kernels().disjoint_partners(self.rows[:m], 0.0)
+            if directions is not None and len(directions) == m:
                 self._antipodes(np.asarray(directions, dtype=np.float64))
             self.use_pairs = bool((self.partner >= 0).any())
-        else:
-            self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
         self.maxima = (float(np.abs(self.rows).max(initial=0.0)), float(np.abs(self.offset).max(initial=0.0)))
         self.slack = _slack(*self.maxima, self.k)
-        self.slot_start = self.rows.shape[0]
-        self.n_slots = 0
-        if slots and not self.q1 and self.rows.shape[0]:
-            self._add_slots(int(slots))
-
-    def _add_slots(self, slots):
-        """Reserve `slots` rows after the table's own, each a copy of the first (no partner)."""
-        self.n_slots = slots
-        self.rows = np.vstack([self.rows, np.repeat(self.rows[:1], slots, axis=0)])
-        self.cols = np.ascontiguousarray(self.rows.T)
-        self.offset = np.concatenate([self.offset, np.repeat(self.offset[:1], slots)])
-        self.order = np.vstack([self.order, np.repeat(self.order[:1], slots, axis=0)])
-        self.nonneg = np.concatenate([self.nonneg, np.repeat(self.nonneg[:1], slots)])
-        self.partner = np.concatenate([self.partner, np.full(slots, -1, dtype=np.int64)])
 
     def table_rows(self):
         """``(rows, offset)`` of the table without the Lagrangian slots (the rows of the
