@@ -18,7 +18,7 @@ The rows live in ``slots`` rows of the :class:`~.search.Tables` (the rows after 
 table's own, before any row a separator adds), filled round robin as LPs are solved;
 until filled a slot repeats the table's first row. Their offset is lowered by a margin far
 above the rounding of ``lam^T A`` (:func:`install_margin`), so a slot never rejects a set
-its exact weighted mean admits. Measured in section "midk" of ``docs/benchmarks.md``.
+its exact weighted mean admits. Measured in section "dsearch_slots" of ``docs/benchmarks.md``.
 """
 
 import numpy as np
