@@ -135,3 +135,11 @@ def test_no_slots_without_node_lps_and_the_option_is_checked():
         DsearchOptions(surrogate_rows=-1)
     p = SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2)
     assert direction_search(p, workers=1, surrogate_rows=0).optimal
+
+
+def test_the_benchmark_refuses_malformed_instances(capsys):
+    from benchmarks import dsearch_slots
+
+    with pytest.raises(SystemExit):
+        dsearch_slots.main(["--solves=gun", "--levels=none", "--no-write"])
+    assert "--solves: expected model:k pairs" in capsys.readouterr().err
