@@ -327,7 +327,8 @@ def _search(problem, options, budget):
     rows_note = f", {driver.rows_added} rows added by `separate`" if options.separate is not None else ""
     lp = driver.nodelp
     if lp is not None and lp.checks:
-        rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.slot_cuts} of them by Lagrangian rows; {lp.seconds:.1f} s; "
+        rows_note += (f", {lp.checks} node LPs ({lp.cuts} pruned, {lp.slot_cuts} of them by Lagrangian rows; "
+                      f"{lp.seconds:.1f} s; "
                       f"checked from {lp.lp_r} contacts left)")
     result = make_result(
         result_problem,
