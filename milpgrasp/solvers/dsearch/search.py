@@ -50,29 +50,48 @@ class Tables:
         The rows' directions: each row is paired with its antipode where their supports
         are disjoint; without them (or for rows left unpaired) the pairs are read off
         the table (:func:`.kernels.disjoint_partners`).
+    slots : int, default 0
+        Rows reserved after the table's own for the Lagrangian rows of node LPs
+        (:mod:`.surrogate`; Q∞ only): ``slot_start`` is the first, ``n_slots`` their count.
+        Each repeats the first row until written. :meth:`table_rows` is the table without them.
     """
 
-    def __init__(self, support, offset, k, metric, *, pairs=True, directions=None):
+    def __init__(self, support, offset, k, metric, *, pairs=True, directions=None, slots=0):
         # a fresh writeable copy: numba compiles (and caches) one specialisation per array
         # type, and a read-only table would make a second one
-        self.rows = np.array(support, dtype=np.float64, order="C", copy=True)
-        self.cols = np.ascontiguousarray(self.rows.T)
-        self.offset = np.array(offset, dtype=np.float64, order="C", copy=True)
+        support = np.asarray(support, dtype=np.float64)
+        offset = np.asarray(offset, dtype=np.float64)
         self.k = int(k)
         self.metric = metric
         self.q1 = metric == "q1"
+        m = support.shape[0]
+        self.slot_start = m
+        self.n_slots = int(slots) if slots and not self.q1 and m else 0
+        if self.n_slots:  # one copy of the table, the slots (copies of its first row) appended
+            support = np.vstack([support, np.repeat(support[:1], self.n_slots, axis=0)])
+            offset = np.concatenate([offset, np.repeat(offset[:1], self.n_slots)])
+        self.rows = support if self.n_slots else np.array(support, dtype=np.float64, order="C", copy=True)
+        self.cols = np.ascontiguousarray(self.rows.T)
+        self.offset = offset if self.n_slots else np.array(offset, dtype=np.float64, order="C", copy=True)
         self.order = loader.kernels().sort_rows(self.rows)
         self.nonneg = self.rows.min(axis=1) >= 0.0
         self.use_pairs = bool(pairs) and not self.q1
+        self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)  # the slots have none
         if self.use_pairs:
-            self.partner = loader.kernels().disjoint_partners(self.rows, 0.0)
-            if directions is not None and len(directions) == self.rows.shape[0]:
+            self.partner[:m] = loader.kernels().disjoint_partners(self.rows[:m], 0.0)
+            if directions is not None and len(directions) == m:
                 self._antipodes(np.asarray(directions, dtype=np.float64))
             self.use_pairs = bool((self.partner >= 0).any())
-        else:
-            self.partner = np.full(self.rows.shape[0], -1, dtype=np.int64)
         self.maxima = (float(np.abs(self.rows).max(initial=0.0)), float(np.abs(self.offset).max(initial=0.0)))
         self.slack = _slack(*self.maxima, self.k)
+
+    def table_rows(self):
+        """``(rows, offset)`` of the table without the Lagrangian slots (the rows of the
+        problem and those a separator added)."""
+        if self.n_slots == 0:
+            return self.rows, self.offset
+        keep = np.r_[0:self.slot_start, self.slot_start + self.n_slots:self.rows.shape[0]]
+        return self.rows[keep], self.offset[keep]
 
     def _antipodes(self, directions):
         keys = {tuple(np.round(d, 9)): j for j, d in enumerate(directions)}
@@ -122,6 +141,7 @@ class Tables:
         grown.maxima = (max(self.maxima[0], float(np.abs(new_rows).max(initial=0.0))),
                         max(self.maxima[1], float(np.abs(new_offset).max(initial=0.0))))
         grown.slack = _slack(*grown.maxima, grown.k)  # = rounding_slack(grown.rows, grown.offset, k)
+        grown.slot_start, grown.n_slots = self.slot_start, self.n_slots
         return grown
 
 
