@@ -29,7 +29,8 @@ Usage::
 
     python -m benchmarks cluster [--models=gun] [--ks=11] [--instances=gun:11,...] [--method=dsearch] [--time-limit=S]
                                  [--slice=S] [--subtrees=N] [--workers=1,2] [--no-single] [--no-ceiling]
-                                 [--include=vase:11,...] [--replay-only] [--no-write]
+                                 [--include=vase:11,...] [--replay-only] [--no-write] [--record-log=PATH]
+                                 [--verbose]
 
 ``--include`` adds recorded instances (their results files) to the tables without running
 them again (a long recording, say ``nice -n 19 python -m benchmarks cluster --models=vase
@@ -108,13 +109,29 @@ def _ceiling(problem, method, args):
     return [("alone", *alone)] + [(f"2 at once, #{i + 1}", *b) for i, b in enumerate(both)]
 
 
+class _LoggedRecord(list):
+    """A task record that also writes each task as a JSON line as it arrives (``--record-log``:
+    a long recording stopped before its end keeps the tasks finished so far)."""
+
+    def __init__(self, path):
+        super().__init__()
+        self.path = path
+        Path(path).write_text("")
+
+    def append(self, item):
+        super().append(item)
+        with open(self.path, "a") as fh:
+            fh.write(json.dumps(item, default=float) + "\n")
+
+
 def _cluster_run(problem, method, n_workers, args):
     from milpgrasp.solvers.cluster import ClusterOptions
 
     cluster, client = _local_cluster(n_workers)
     try:
-        record = []
-        spec = ClusterOptions(client, slice_seconds=args.slice, subtrees=args.subtrees, record=record)
+        record = _LoggedRecord(f"{args.record_log}.w{n_workers}.jsonl") if args.record_log else []
+        spec = ClusterOptions(client, slice_seconds=args.slice, subtrees=args.subtrees, record=record,
+                              verbose=args.verbose)
         res, wall = timed_solve(problem, method, cluster=spec, time_limit=args.time_limit)
     finally:
         client.close()
@@ -254,6 +271,9 @@ def main(argv=()):
     parser.add_argument("--include", default="", help="model:k,... results files to add to the tables, not run")
     parser.add_argument("--replay-only", action="store_true", help="replay the results files, run nothing")
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
+    parser.add_argument("--record-log", default="",
+                        help="write each cluster task's record as it arrives to PATH.w<workers>.jsonl")
+    parser.add_argument("--verbose", action="store_true", help="the cluster solve's progress line every second")
     args = parser.parse_args(list(argv))
     args.workers = [int(x) for x in args.workers.split(",") if x]
     outs = []
