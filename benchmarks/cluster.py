@@ -30,7 +30,7 @@ Usage::
     python -m benchmarks cluster [--models=gun] [--ks=11] [--instances=gun:11,...] [--method=dsearch] [--time-limit=S]
                                  [--slice=S] [--subtrees=N] [--workers=1,2] [--no-single] [--no-ceiling]
                                  [--include=vase:11,...] [--replay-only] [--no-write] [--record-log=PATH]
-                                 [--verbose]
+                                 [--verbose] [--tables=worker,task] [--rest-pieces=N]
 
 ``--include`` adds recorded instances (their results files) to the tables without running
 them again (a long recording, say ``nice -n 19 python -m benchmarks cluster --models=vase
@@ -124,14 +124,17 @@ class _LoggedRecord(list):
             fh.write(json.dumps(item, default=float) + "\n")
 
 
-def _cluster_run(problem, method, n_workers, args):
-    from milpgrasp.solvers.cluster import ClusterOptions
+def _cluster_run(problem, method, n_workers, args, worker_tables=True):
+    from milpgrasp.solvers.cluster import ClusterOptions, driver
+
+    if args.rest_pieces is not None:
+        driver.REST_PIECES = args.rest_pieces
 
     cluster, client = _local_cluster(n_workers)
     try:
         record = _LoggedRecord(f"{args.record_log}.w{n_workers}.jsonl") if args.record_log else []
         spec = ClusterOptions(client, slice_seconds=args.slice, subtrees=args.subtrees, record=record,
-                              verbose=args.verbose)
+                              verbose=args.verbose, worker_tables=worker_tables)
         res, wall = timed_solve(problem, method, cluster=spec, time_limit=args.time_limit)
     finally:
         client.close()
@@ -170,18 +173,29 @@ def record_instance(model, k, args):
             print(f"{model} k={k} one-core search in a worker, {label}: {status} {wall:.1f} s, {cpu:.1f} CPU s, "
                   f"load {load:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
     for n in args.workers:
-        load = os.getloadavg()[0]
-        res, wall, record = _cluster_run(problem, args.method, n, args)
-        rows.append(_row(f"cluster, {n} worker(s)", res, wall, _task_cpu(record), (load, os.getloadavg()[0])))
-        records[n] = {"record": record, "wall": wall}
-        print(f"{model} k={k} cluster {n}: {res.status.value} {wall:.1f} s, {rows[-1]['cpu']:.1f} task CPU s, "
-              f"gap {res.gap:.3g}, load {load:.1f} -> {os.getloadavg()[0]:.1f}; {res.message}", flush=True)
+        for tables in args.tables:
+            load = os.getloadavg()[0]
+            res, wall, record = _cluster_run(problem, args.method, n, args, worker_tables=tables == "worker")
+            suffix = "" if tables == "worker" else ", per-task tables"
+            rows.append(_row(f"cluster, {n} worker(s){suffix}", res, wall, _task_cpu(record),
+                             (load, os.getloadavg()[0])))
+            records[f"{n}{'' if tables == 'worker' else '-task'}"] = {"record": record, "wall": wall}
+            done = [r for r in record if r.get("cost") is not None]
+            print(f"{model} k={k} cluster {n}{suffix}: {res.status.value} {wall:.1f} s, {rows[-1]['cpu']:.1f} task "
+                  f"CPU s, {len(done)} tasks ({len(done) / max(wall, 1e-9):.1f} a second, "
+                  f"{rows[-1]['cpu'] / max(len(done), 1):.3f} CPU s a task), "
+                  f"gap {res.gap:.3g}, load {load:.1f} -> {os.getloadavg()[0]:.1f}; {res.message}", flush=True)
     out = {"model": model, "k": k, "method": args.method, "time_limit": args.time_limit, "slice": args.slice,
-           "subtrees": args.subtrees, "rows": rows, "records": records, "ceiling": ceiling,
+           "subtrees": args.subtrees, "rest_pieces": args.rest_pieces, "tables": args.tables, "rows": rows, "records": records, "ceiling": ceiling,
            "finished": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load": os.getloadavg()[0]}
     path = RESULTS / f"cluster_{model}_k{k}.json"
     path.write_text(json.dumps(out, indent=1, default=float))
     return out
+
+
+def _workers_of(key):
+    """The workers of a records key ("2", or "2-task" for the per-task tables)."""
+    return int(str(key).split("-")[0])
 
 
 def _has_cpu(record):
@@ -196,7 +210,7 @@ def replay_rows(out):
 
     rows = []
     by = {r["column"]: r for r in out["rows"]}
-    for n, rec in sorted(out["records"].items(), key=lambda kv: int(kv[0])):
+    for n, rec in sorted(out["records"].items(), key=lambda kv: (_workers_of(kv[0]), str(kv[0]))):
         record = rec["record"]
         if not record:
             continue
@@ -206,11 +220,12 @@ def replay_rows(out):
         cost = sum(r[key] for r in done)
         predicted = [replay(record, p, tail=tail, cost=key) for p in SCALES]
         nodes = sum(r.get("nodes", 0) for r in record)
-        status = by.get(f"cluster, {n} worker(s)", {}).get("status", "?")
-        label = f"{n} worker(s)" + ("" if status == "optimal" else f" ({status}: partial tree)")
+        name = f"cluster, {_workers_of(n)} worker(s)" + (", per-task tables" if str(n).endswith("-task") else "")
+        status = by.get(name, {}).get("status", "?")
+        label = name[len("cluster, "):] + ("" if status == "optimal" else f" ({status}: partial tree)")
         rows.append([f"{out['model']} {out['k']}", label, str(len(done)), key, f"{cost:.0f}",
                      f"{nodes / 1e3:.0f} k", f"{nodes / max(cost, 1e-9) / 1e3:.1f} k",
-                     f"{rec['wall']:.1f}", f"{replay(record, int(n), tail=tail):.1f}"]
+                     f"{rec['wall']:.1f}", f"{replay(record, _workers_of(n), tail=tail):.1f}"]
                     + [f"{t:.1f}" for t in predicted] + [f"{critical_path(record, cost=key):.1f}"])
     return rows
 
@@ -222,7 +237,7 @@ def _two_vs_one(out):
 
     by = {r["column"]: r for r in out["rows"]}
     one, two = by.get("cluster, 1 worker(s)"), by.get("cluster, 2 worker(s)")
-    recs = {int(n): rec for n, rec in out["records"].items()}
+    recs = {int(n): rec for n, rec in out["records"].items() if str(n).isdigit()}
     if not (one and two and 1 in recs and 2 in recs):
         return None
     if one["status"] != "optimal" or two["status"] != "optimal":  # times at the limit compare nothing
@@ -273,9 +288,17 @@ def main(argv=()):
     parser.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks.md")
     parser.add_argument("--record-log", default="",
                         help="write each cluster task's record as it arrives to PATH.w<workers>.jsonl")
+    parser.add_argument("--tables", default="worker",
+                        help="dsearch tasks on each worker's tables ('worker', the default), on a sub-problem's "
+                             "tables built per task ('task'), or both in one run ('worker,task')")
+    parser.add_argument("--rest-pieces", type=int, default=None,
+                        help="pieces a handed-back top-level rest is split into (driver.REST_PIECES; 1: whole)")
     parser.add_argument("--verbose", action="store_true", help="the cluster solve's progress line every second")
     args = parser.parse_args(list(argv))
     args.workers = [int(x) for x in args.workers.split(",") if x]
+    args.tables = [x for x in args.tables.split(",") if x]
+    if not args.tables or set(args.tables) - {"worker", "task"}:
+        parser.error("--tables takes worker, task or both (comma-separated)")
     outs = []
     if args.instances:
         instances = [(m, int(k)) for m, k in (item.split(":") for item in args.instances.split(",") if item)]

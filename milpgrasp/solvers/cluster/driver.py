@@ -51,6 +51,7 @@ from ...problem import SelectionProblem
 from ...report import make_result, table_results
 from ...result import SelectionResult, Status, gap_closed
 from .subtree import Subtree, in_subtree, run_subtree, sub_problem
+from .tables import build_tables, search_subtree
 
 _log = get_logger(__name__)
 
@@ -61,6 +62,15 @@ __all__ = ["ClusterOptions", "cluster_solve"]
 #: two pieces, the rest is hardly easier than the subtree (gun k = 7: 44 of 48 tasks ran
 #: out of their slice)
 PIECES = 8
+
+#: a stopped dsearch task's frontier holds its top-level rest: its subtree less the first
+#: children its search took, nothing more IN, most of what it left. Queued whole it comes
+#: back as the rest of the rest, slice after slice: the critical path of the solve (vase k = 9,
+#: the 1-worker record of the frontier hand-back: a chain of six 4 s tasks, 99 -> 83 free
+#: columns, 27 s of 78 CPU s, so that 8-128 workers replayed to 27 s). It is split at once
+#: into this many pieces (its first children one each, the rest together; more when worker
+#: threads are idle); 1 queues it whole.
+REST_PIECES = 8
 
 #: a task's slice is ``slice_seconds`` of CPU: on workers that share their cores (other jobs,
 #: more worker processes than cores) its wall slice grows by the CPU share the last
@@ -81,7 +91,7 @@ ROOT_SECONDS = 0.5
 #: at the root's depth (5), 3.8 with no LPs; gun k = 11: 13.5, 13.4 (depth 6), 23.5.
 
 #: what a task reports beyond its outcome, copied into the record (:func:`.subtree.run_subtree`)
-TASK_FIELDS = ("cpu", "children_cpu", "setup", "search", "read_level", "threads", "lp_r", "node_lp")
+TASK_FIELDS = ("cpu", "children_cpu", "setup", "search", "read_level", "threads", "lp_r", "node_lp", "built")
 
 #: options the driver applies itself; the rest go to each task's method call
 OWN = ("time_limit", "node_limit", "incumbent", "verbose", "race", "workers", "separate")
@@ -112,6 +122,11 @@ class ClusterOptions:
         The root task's CPU seconds (the first task, alone on the cluster while the
         other workers wait): default ``slice_seconds`` over the worker threads, at least
         :data:`ROOT_SECONDS`.
+    worker_tables : bool, default True
+        ``dsearch``: each worker process builds the whole problem's tables once per solve
+        and searches every subtree as fixings on them (:mod:`.tables`); False: each task
+        builds the tables of its sub-problem (:func:`.subtree.run_subtree`, the way
+        ``bnb`` tasks run).
     """
 
     scheduler: Any
@@ -120,6 +135,7 @@ class ClusterOptions:
     record: list[dict[str, Any]] | None = None
     verbose: bool = False
     root_seconds: float | None = None
+    worker_tables: bool = True
 
 
 @dataclass(order=True)
@@ -154,6 +170,7 @@ class _Driver:
         self.splits = 0
         self.handed = 0  # tasks that handed back their open frontier
         self.spreads = 0  # queued subtrees split (never searched: nothing lost) for idle workers
+        self.rest_splits = 0  # handed-back top-level rests split at once (:data:`REST_PIECES`)
         self.history: list[tuple[float, float, float]] = []
         self.last_print = self.start
         self.level_name = f"milpgrasp-level-{uuid.uuid4().hex}"
@@ -165,6 +182,7 @@ class _Driver:
         self.status = None
         self.lp_r = None  # dsearch: the node-LP depth the first tuned task ended with (NODE_LP)
         self.shares: list[float] = []  # the CPU share of the last tasks (their CPU seconds over wall)
+        self.prebuilds: list[Any] = []  # the tasks building each worker's tables (dsearch, :mod:`.tables`)
 
     # -- the incumbent --------------------------------------------------------------------
     def elapsed(self):
@@ -271,8 +289,16 @@ class _Driver:
         self.handed += 1
         for inside, cols, bound in out["frontier"]:
             best = tree.best if tree.best is not None and in_subtree(tree.best, inside, cols) is not None else None
-            self.push(Subtree(inside, cols, bound=min(tree.bound, float(bound)), best=best, depth=tree.depth + 1,
-                              parent=task))
+            piece = Subtree(inside, cols, bound=min(tree.bound, float(bound)), best=best, depth=tree.depth + 1,
+                            parent=task)
+            if REST_PIECES > 1 and inside.size == tree.inside.size and cols.size > self.problem.k - inside.size:
+                # the task's top-level rest (nothing more IN): most of what it left, which would
+                # otherwise come back as the rest of the rest, a chain of slices one after another
+                idle = self.n_threads - len(self.running) - len(self.queue)
+                self.split(piece, task, pieces=max(REST_PIECES, idle + 1))
+                self.rest_splits += 1
+            else:
+                self.push(piece)
         want = self.spec.subtrees or max(4, 4 * self.n_threads)
         while self.queue and len(self.queue) + len(self.running) < want:
             self.split(heapq.heappop(self.queue).tree, task)
@@ -327,11 +353,17 @@ class _Driver:
         options = self.task_options
         if self.lp_r is not None and "node_lp" not in options:
             options = {**options, "node_lp": self.lp_r}
-        future = self.client.submit(
-            run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=options,
-            seconds=seconds, level=self.best, level_name=self.level_name, seed=seed, pure=False,
-            key=f"milpgrasp-subtree-{self.level_name[-8:]}-{task}",
-        )
+        key = f"milpgrasp-subtree-{self.level_name[-8:]}-{task}"
+        if self.shared_tables():
+            future = self.client.submit(
+                search_subtree, self.data, tree.inside, tree.cols, token=self.level_name, options=options,
+                seconds=seconds, level=self.best, level_name=self.level_name, pure=False, key=key,
+            )
+        else:
+            future = self.client.submit(
+                run_subtree, self.data, tree.inside, tree.cols, method=self.method, options=options,
+                seconds=seconds, level=self.best, level_name=self.level_name, seed=seed, pure=False, key=key,
+            )
         self.running[future] = (task, tree, self.elapsed())
         self.tasks += 1
 
@@ -345,8 +377,26 @@ class _Driver:
             self.submit(tree)
             room -= 1
 
+    def shared_tables(self):
+        return self.method == "dsearch" and self.spec.worker_tables
+
     def scatter(self):
         self.data = self.client.scatter(self.problem, broadcast=True, hash=False)
+
+    def prebuild(self):
+        """Build the whole problem's tables on every worker while the root task runs (module
+        :mod:`.tables`; a worker that joins or restarts later builds them at its first task)."""
+        if not self.shared_tables():
+            return
+        options = {n: v for n, v in self.task_options.items() if n in ("pairs", "node_lp")}
+        try:
+            workers = list(self.client.nthreads())
+        except Exception:
+            return
+        self.prebuilds = [self.client.submit(build_tables, self.data, token=self.level_name, workers=[w],
+                                             pure=False, key=f"milpgrasp-tables-{self.level_name[-8:]}-{i}",
+                                             **options)
+                          for i, w in enumerate(workers)]
 
     def record(self, task, tree, submitted, out, outcome, parent=None):
         if self.spec.record is None:
@@ -446,6 +496,7 @@ class _Driver:
         self.level_var.set(self.best)
         self.scatter()
         self.n_threads = self.threads()
+        self.prebuild()
         self.push(Subtree(np.zeros(0, dtype=np.int64), np.arange(self.problem.n_candidates), best=self.best_set))
         catcher = SigintCatcher()
         try:
@@ -497,6 +548,11 @@ class _Driver:
         self.status = status
 
     def close(self):
+        if self.prebuilds:
+            try:
+                self.client.cancel(self.prebuilds)
+            except Exception:
+                pass
         if self.level_var is not None:
             try:
                 self.level_var.delete()
@@ -547,7 +603,8 @@ def cluster_solve(problem: SelectionProblem, method: str, options: dict[str, Any
             client.close()
     message = (f"cluster: {driver.tasks} task(s) of {method} on {driver.n_threads} worker thread(s), "
                f"{driver.handed} frontier(s) handed back ({driver.spreads} queued subtree(s) split), "
-               f"{driver.splits} split(s) of searched subtrees, {driver.lost} lost and run again")
+               f"{driver.rest_splits} rest(s) split, {driver.splits} split(s) of searched subtrees, "
+               f"{driver.lost} lost and run again")
     if status is not Status.OPTIMAL:
         message += f"; stopped ({status.value}) with {len(driver.queue) + len(driver.running)} subtree(s) open"
     return make_result(problem, driver.best_set, method=method, status=status, start_time=driver.start,
