@@ -193,9 +193,9 @@ def search_subtree(
     opts = DsearchOptions(**{n: v for n, v in options.items() if n != "incumbent"}, workers=1)
     inside = np.asarray(inside, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
-    node_lp = opts.node_lp
+    node_lp, asked = opts.node_lp, options.get("node_lp")  # (reported as asked: None for the default)
     if not isinstance(node_lp, bool) and node_lp > problem.k - inside.size:
-        node_lp = False  # the depth the driver fixed has no node here
+        node_lp = asked = False  # the depth the driver fixed has no node here
     tables, lp, factor, built = worker_tables(problem, token, pairs=opts.pairs, node_lp=node_lp)
     deadline = time.perf_counter() + max(float(seconds), 1e-3)  # the slice is the search's (a build is set-up)
     status = np.full(problem.n_candidates, EXCLUDED, dtype=np.int8)
@@ -258,7 +258,7 @@ def search_subtree(
                 target = max(target, level_of(best))
     t_search = time.perf_counter() - t0 - t_setup
     fields: dict[str, Any] = {"outcome": "searched", "nodes": search.nodes, "setup": t_setup, "search": t_search,
-                              "lp_r": lp.lp_r if lp is not None and lp.checks else None, "node_lp": node_lp,
+                              "lp_r": lp.lp_r if lp is not None and lp.checks else None, "node_lp": asked,
                               "level": best}
     if found_set is not None:
         fields.update(selected=found_set, margin=found_value)
