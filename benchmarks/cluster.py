@@ -31,6 +31,7 @@ Usage::
                                  [--slice=S] [--subtrees=N] [--workers=1,2] [--no-single] [--no-ceiling]
                                  [--include=vase:11,...] [--replay-only] [--no-write] [--record-log=PATH]
                                  [--verbose] [--tables=worker,task] [--rest-pieces=N]
+                                 [--replay-log=model:k:workers:PATH,...]
 
 ``--include`` adds recorded instances (their results files) to the tables without running
 them again (a long recording, say ``nice -n 19 python -m benchmarks cluster --models=vase
@@ -198,6 +199,22 @@ def _workers_of(key):
     return int(str(key).split("-")[0])
 
 
+def _from_log(item):
+    """``model:k:workers:PATH`` (a ``--record-log`` file, the tasks finished so far) as a results
+    dict whose solve is marked unfinished unless the log's last task closed the proof (not
+    known from the log: its predictions are those of a partial tree, lower bounds)."""
+    model, k, n, path = item.split(":", 3)
+    record = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    wall = max((r["finished"] for r in record), default=0.0)
+    row = {"column": f"cluster, {int(n)} worker(s)", "status": "unfinished", "wall": wall,
+           "cpu": _task_cpu(record), "margin": max((r["best"] for r in record), default=float("nan")),
+           "bound": float("nan"), "gap": float("nan"), "nodes": sum(r.get("nodes", 0) for r in record),
+           "message": f"record log {path}", "load": None}
+    return {"model": model, "k": int(k), "method": "dsearch", "time_limit": float("nan"), "slice": float("nan"),
+            "subtrees": None, "rows": [row], "records": {str(int(n)): {"record": record, "wall": wall}},
+            "ceiling": [], "finished": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load": os.getloadavg()[0]}
+
+
 def _has_cpu(record):
     return bool(record) and all(r.get("cpu") is not None for r in record if r.get("cost") is not None)
 
@@ -291,6 +308,8 @@ def main(argv=()):
     parser.add_argument("--tables", default="worker",
                         help="dsearch tasks on each worker's tables ('worker', the default), on a sub-problem's "
                              "tables built per task ('task'), or both in one run ('worker,task')")
+    parser.add_argument("--replay-log", default="",
+                        help="model:k:workers:PATH,... record logs (--record-log) to replay as they stand")
     parser.add_argument("--rest-pieces", type=int, default=None,
                         help="pieces a handed-back top-level rest is split into (driver.REST_PIECES; 1: whole)")
     parser.add_argument("--verbose", action="store_true", help="the cluster solve's progress line every second")
@@ -311,6 +330,8 @@ def main(argv=()):
                 outs.append(json.loads(path.read_text()))
             continue
         outs.append(record_instance(model, k, args))
+    for item in filter(None, args.replay_log.split(",")):
+        outs.append(_from_log(item))
     for item in filter(None, args.include.split(",")):
         model, k = item.split(":")
         path = RESULTS / f"cluster_{model}_k{int(k)}.json"
