@@ -50,6 +50,7 @@ ANNOTATED = [
     "milpgrasp/solvers/cluster/driver.py",
     "milpgrasp/solvers/cluster/subtree.py",
     "milpgrasp/solvers/cluster/replay.py",
+    "milpgrasp/solvers/cluster/tables.py",
     "milpgrasp/towing/__init__.py",
     "milpgrasp/towing/positions.py",
     "milpgrasp/towing/ropes.py",

@@ -75,7 +75,8 @@ def _checksum(problem):
     return (float(s[:, 0].sum()), float(s[0].sum()), float(s[-1].sum()), float(problem.offset.sum()))
 
 
-def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True, node_lp: bool | int = True):
+def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
+                  node_lp: bool | int = True) -> tuple[Any, Any, float, bool]:
     """The whole problem's direction-search tables in this process, built once per solve.
 
     Parameters
