@@ -25,7 +25,10 @@ def _table(seed, n=12, k=4, metric="qinf", rows=40):
 def _subtree_max(problem, inside, cols):
     """The largest margin of a k-set of the subtree, by enumeration."""
     k_left = problem.k - inside.size
-    return max(problem.margin(np.concatenate([inside, c])) for c in itertools.combinations(cols, k_left))
+    sets = np.array([np.concatenate([inside, c]) for c in itertools.combinations(cols, k_left)], dtype=np.int64)
+    block = problem.support[:, sets]  # (rows, sets, k)
+    agg = block.max(axis=2) if problem.metric == "q1" else block.sum(axis=2)
+    return float((agg - problem.offset[:, None]).min(axis=0).max())
 
 
 def _a_subtree(problem, rng):
@@ -62,7 +65,7 @@ def test_a_stopped_task_hands_back_a_frontier_that_covers_the_rest():
     """Stopped at once (a slice of a microsecond: one kernel call), the part searched is below
     ``explored`` and every other k-set of the subtree lies in one of the frontier's subtrees,
     each bound valid: the subtree's best is reached by one of them."""
-    rng = np.random.default_rng(3)
+    stopped = 0
     for seed in range(4):
         problem = _table(10 + seed, n=16, k=5, rows=60)
         inside, cols = np.zeros(0, dtype=np.int64), np.arange(16)
@@ -70,12 +73,14 @@ def test_a_stopped_task_hands_back_a_frontier_that_covers_the_rest():
         out = _task(problem, inside, cols, level=truth - 0.3, seconds=1e-6, token=f"fr-{seed}")
         if out["status"] == "optimal":  # one kernel call finished it
             continue
+        stopped += 1
         covered = [out["explored"]] + [_subtree_max(problem, i, c) for i, c, _ in out["frontier"]
                                        if problem.k - i.size <= c.size]
         assert max(covered) >= truth - 1e-9
         for i, c, b in out["frontier"]:
             if problem.k - i.size <= c.size:
                 assert b >= _subtree_max(problem, i, c) - 1e-9
+    assert stopped  # the test saw frontiers
 
 
 def test_the_cache_keeps_one_table_per_solve_and_never_mixes_them():
