@@ -5,7 +5,8 @@ module :mod:`.subtree`), each an exact sub-problem that a worker searches with t
 method's own public entry point for a slice of time; the driver (module :mod:`.driver`)
 keeps the open subtrees, shares the best margin with the tasks, re-splits the subtrees
 whose slice ran out, submits again the tasks of lost workers, and returns a proven bound
-at any stop. Module :mod:`.replay` schedules a recorded task tree on a virtual clock for
+at any stop; a ``dsearch`` task searches on its worker's tables of the whole problem,
+built once per solve (module :mod:`.tables`). Module :mod:`.replay` schedules a recorded task tree on a virtual clock for
 any number of workers (the scaling predictions of ``python -m benchmarks cluster``).
 ``docs/cluster.md`` says how to run it on a real cluster and what it guarantees.
 """

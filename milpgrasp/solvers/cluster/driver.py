@@ -16,15 +16,18 @@ returns decides the subtree's fate:
 * stopped by the slice, ``dsearch``: the part it searched is closed at the level it
   reached, and its open frontier (the untaken siblings along its depth-first path, each a
   subtree, :mod:`milpgrasp.solvers.dsearch.frontier`) is queued in its place, so that no
-  node is explored twice; queued subtrees (never searched) are split while fewer than
+  node is explored twice; the frontier's top-level rest (nothing more IN) is split at once
+  (:data:`REST_PIECES`), and queued subtrees (never searched) are split while fewer than
   ``subtrees`` are open, so that idle workers find pieces;
 * stopped by the slice, ``bnb`` (or a ``dsearch`` task whose level the best margin
   overtook): split into pieces on its most constrained row, each with the smaller of its
   parent's proven bound and its own row bound, searched from scratch (the slice's work
   is lost).
 
-Every improvement of the best margin is written to a :class:`distributed.Variable` that
-tasks read when they start. A task lost with its worker (``KilledWorker``, a cancelled
+A ``dsearch`` task searches its subtree on its worker's tables of the whole problem, built
+once per solve and worker process (:mod:`.tables`). Every improvement of the best margin is
+written to a :class:`distributed.Variable` that tasks read when they start (``dsearch``
+tasks about every second after). A task lost with its worker (``KilledWorker``, a cancelled
 future after ``client.restart()``) leaves its subtree open: it is submitted again, and
 nothing it had proven was counted before its result arrived. The bound, at any moment and
 at the end, is the largest of the best margin, the closed subtrees' bounds and the open
