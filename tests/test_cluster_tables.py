@@ -129,3 +129,29 @@ def test_two_solves_in_a_row_on_one_cluster_keep_their_tables_apart():
     finally:
         client.close()
         cluster.close()
+
+
+def test_tables_with_lagrangian_slots_are_one_per_thread():
+    """The node LPs write their rows into the slots as a task searches: two threads of a worker
+    never share such tables (without slots they do), and the cache still counts solves."""
+    import threading
+
+    a = _table(3)
+    wt._CACHE.clear()
+    got = {}
+    both = threading.Barrier(2)  # both threads alive while they build (a thread's id is reused once it ends)
+
+    def build(name, slots):
+        both.wait()
+        got[name] = wt.worker_tables(a, "solve-s", slots=slots)[0]
+        both.wait()
+
+    for slots in (0, 4):
+        threads = [threading.Thread(target=build, args=((t, slots), slots)) for t in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    assert got[(0, 0)] is got[(1, 0)] and got[(0, 4)] is not got[(1, 4)]
+    assert got[(0, 4)].n_slots == 4 and np.array_equal(got[(0, 4)].table_rows()[0], a.support)
+    assert wt.cache_info()["tokens"] == ["solve-s"]

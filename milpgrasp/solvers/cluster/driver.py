@@ -54,7 +54,7 @@ from ...problem import SelectionProblem
 from ...report import make_result, table_results
 from ...result import SelectionResult, Status, gap_closed
 from .subtree import Subtree, in_subtree, run_subtree, sub_problem
-from .tables import build_tables, search_subtree
+from .tables import build_tables, search_subtree, task_slots
 
 _log = get_logger(__name__)
 
@@ -392,6 +392,7 @@ class _Driver:
         if not self.shared_tables():
             return
         options = {n: v for n, v in self.task_options.items() if n in ("pairs", "node_lp")}
+        options["slots"] = task_slots(self.task_options)
         try:
             workers = list(self.client.nthreads())
         except Exception:

@@ -51,7 +51,8 @@ LEVEL_EVERY = 1.0
 #: one kernel call lasts about this long (the dsearch driver's slice: clocks, the level)
 KERNEL_SECONDS = 0.05
 
-_CACHE: OrderedDict[str, dict[str, Any]] = OrderedDict()
+#: solve token -> ``(pairs, slots, thread or None)`` -> entry (the tables and their node LPs)
+_CACHE: OrderedDict[str, dict[tuple[Any, ...], dict[str, Any]]] = OrderedDict()
 _LOCK = threading.Lock()
 
 
@@ -75,8 +76,16 @@ def _checksum(problem):
     return (float(s[:, 0].sum()), float(s[0].sum()), float(s[-1].sum()), float(problem.offset.sum()))
 
 
+def task_slots(options: dict[str, Any]) -> int:
+    """The Lagrangian slots of a task's tables (:meth:`~..dsearch.options.DsearchOptions.slots`)
+    for the ``dsearch`` options `options` of a solve."""
+    from ..dsearch.options import DsearchOptions
+
+    return int(DsearchOptions(**{n: v for n, v in options.items() if n != "incumbent"}, workers=1).slots())
+
+
 def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
-                  node_lp: bool | int = True) -> tuple[Any, Any, float, bool]:
+                  node_lp: bool | int = True, slots: int = 0) -> tuple[Any, Any, float, bool]:
     """The whole problem's direction-search tables in this process, built once per solve.
 
     Parameters
@@ -90,6 +99,10 @@ def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
     node_lp : bool or int
         The node LP option (:func:`~..dsearch.nodelp.make_node_lp`): one NodeLP per thread of
         this process and option, kept with the tables.
+    slots : int
+        Lagrangian slots of the tables (:mod:`~..dsearch.surrogate`): the node LPs write their
+        rows there as the search goes, so tables with slots are one per thread (no thread reads
+        a row another is writing).
 
     Returns
     -------
@@ -106,10 +119,11 @@ def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
     from ..dsearch.nodelp import make_node_lp
     from ..dsearch.search import Tables
 
-    key = f"{token}/{bool(pairs)}"
+    key = (bool(pairs), int(slots), threading.get_ident() if slots else None)
     built = False
     with _LOCK:
-        entry = _CACHE.get(key)
+        solve_entries = _CACHE.setdefault(token, {})
+        entry = solve_entries.get(key)
         if entry is not None and not _matches(entry, problem):
             entry = None  # the token reused for another table: never search the wrong one
         if entry is None:
@@ -117,13 +131,14 @@ def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
             loader.wait(lambda: False)
             work, factor = normalised(problem)
             directions = getattr(problem.geometry, "directions", None)
-            tables = Tables(work.support, work.offset, work.k, work.metric, pairs=pairs, directions=directions)
+            tables = Tables(work.support, work.offset, work.k, work.metric, pairs=pairs, directions=directions,
+                            slots=slots)
             entry = {"shape": problem.support.shape, "k": problem.k, "metric": problem.metric,
                      "checksum": _checksum(problem), "tables": tables, "factor": factor, "lps": {}}
-            _CACHE[key] = entry
+            solve_entries[key] = entry
             _BUILDS[0] += 1
             built = True
-        _CACHE.move_to_end(key)
+        _CACHE.move_to_end(token)
         while len(_CACHE) > CACHE_SOLVES:
             _CACHE.popitem(last=False)
         lp_key = (threading.get_ident(), node_lp)
@@ -132,11 +147,12 @@ def worker_tables(problem: SelectionProblem, token: str, *, pairs: bool = True,
         return entry["tables"], entry["lps"][lp_key], entry["factor"], built
 
 
-def build_tables(problem: SelectionProblem, *, token: str, pairs: bool = True, node_lp: bool | int = True) -> float:
+def build_tables(problem: SelectionProblem, *, token: str, pairs: bool = True, node_lp: bool | int = True,
+                 slots: int = 0) -> float:
     """:func:`worker_tables` as a task (the driver submits one to each worker while the root
     task runs): the seconds it took."""
     t0 = time.perf_counter()
-    worker_tables(problem, token, pairs=pairs, node_lp=node_lp)
+    worker_tables(problem, token, pairs=pairs, node_lp=node_lp, slots=slots)
     return time.perf_counter() - t0
 
 
@@ -197,7 +213,8 @@ def search_subtree(
     node_lp, asked = opts.node_lp, options.get("node_lp")  # (reported as asked: None for the default)
     if not isinstance(node_lp, bool) and node_lp > problem.k - inside.size:
         node_lp = asked = False  # the depth the driver fixed has no node here
-    tables, lp, factor, built = worker_tables(problem, token, pairs=opts.pairs, node_lp=node_lp)
+    tables, lp, factor, built = worker_tables(problem, token, pairs=opts.pairs, node_lp=node_lp,
+                                              slots=opts.slots())
     deadline = time.perf_counter() + max(float(seconds), 1e-3)  # the slice is the search's (a build is set-up)
     status = np.full(problem.n_candidates, EXCLUDED, dtype=np.int8)
     status[cols] = FREE
