@@ -235,13 +235,14 @@ def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_canno
     def stopped(sel):
         return true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
 
-    # the weak set: the highest-ranked one the limit stops (a set without force closure is decided
-    # at once, by projection) whose upper end is below the best's certified lower end
-    weak = next(np.array(s) for s in ranked[2:] if stopped(s).limited and stopped(s).upper < full_best.lower)
+    # the weak set: the highest-ranked one the limit stopped (a set without force closure may be
+    # decided at once, by projection, before the limit is looked at) whose upper end is below the
+    # best's certified lower end; its stopped bracket is the one kept
+    tried = ((np.array(s), stopped(s)) for s in ranked[2:])
+    weak, weak_stopped = next((sel, t) for sel, t in tried if t.limited and t.upper < full_best.lower)
     loop = _short_loop(problem)
-    limited = {}
+    limited = {tuple(best): stopped(best), tuple(weak): weak_stopped}
     for sel in (best, weak):
-        limited[tuple(sel)] = stopped(sel)
         assert limited[tuple(sel)].limited
         loop.keep(sel, limited[tuple(sel)])
     assert limited[tuple(weak)].upper < full_best.lower  # the weak set cannot win once the best is certified
