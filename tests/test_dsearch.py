@@ -23,7 +23,7 @@ from milpgrasp.solvers.dsearch import (
     node_upper_bound,
     prove_level,
 )
-from milpgrasp.solvers.dsearch.codes import FREE, SELECTED
+from milpgrasp.solvers.dsearch.codes import EXCLUDED, FREE, SELECTED
 from milpgrasp.solvers.dsearch.kernels import EXHAUSTED, FOUND, disjoint_partners
 from milpgrasp.solvers.dsearch.loader import POLL_SECONDS
 
@@ -200,6 +200,17 @@ def test_compiled_kernel_agrees_with_its_interpreted_source():
         assert nodes >= 1
 
 
+def _random_fixings(rng, n, s):
+    """Case `s`'s fixings of `n` candidates: ``s % 3`` IN, ``s % 4`` OUT (a permutation of `rng`),
+    and the node's status array."""
+    perm = rng.permutation(n)
+    include, exclude = perm[: s % 3], perm[3: 3 + s % 4]
+    status = np.full(n, FREE, dtype=np.int8)
+    status[exclude] = EXCLUDED
+    status[include] = SELECTED
+    return include, exclude, status
+
+
 def _best_restricted(problem, include, exclude):
     n, k = problem.n_candidates, problem.k
     pool = [i for i in range(n) if i not in set(include) | set(exclude)]
@@ -214,8 +225,7 @@ def test_prove_level_on_sub_problems(metric):
     rng = np.random.default_rng(3)
     for s in range(40):
         problem = _table(400 + s, metric=metric, n=9, k=4, offset_scale=0.3 * (s % 2))
-        perm = rng.permutation(9)
-        include, exclude = perm[: s % 3], perm[3: 3 + s % 4]
+        include, exclude, _ = _random_fixings(rng, 9, s)
         best = _best_restricted(problem, include, exclude)
         for level in (best, best + 1e-6, best - 0.1):
             out = prove_level(problem, level, include=include, exclude=exclude)

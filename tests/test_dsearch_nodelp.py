@@ -15,7 +15,7 @@ from milpgrasp.solvers import solve
 from milpgrasp.solvers.dsearch import LevelSearch, Tables, direction_search
 from milpgrasp.solvers.dsearch.codes import EXCLUDED, EXHAUSTED, FOUND, FREE, SELECTED
 from milpgrasp.solvers.dsearch.nodelp import NodeLP
-from test_dsearch import AGREE, _best_restricted, _check_optimal, _random_tables
+from test_dsearch import _random_fixings, _best_restricted, _check_optimal, _random_tables
 
 
 def _run(search, level):
@@ -34,11 +34,7 @@ def test_a_pruned_node_holds_no_set_at_the_level(metric):
                                offset_scale=0.3 * (s % 2), ties=s % 5 == 0)
         tables = Tables(problem.support, problem.offset, problem.k, metric)
         lp = NodeLP(tables, lp_r=1)
-        perm = rng.permutation(9)
-        include, exclude = perm[: s % 3], perm[3: 3 + s % 4]
-        status = np.full(9, FREE, dtype=np.int8)
-        status[exclude] = EXCLUDED
-        status[include] = SELECTED
+        include, exclude, status = _random_fixings(rng, 9, s)
         best = _best_restricted(problem, include, exclude)
         for level in (best - 0.05, best, best + 1e-7, best + 0.05, best + 0.5):
             out, rounded = lp.check(status, level, tables.slack)

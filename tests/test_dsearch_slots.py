@@ -17,7 +17,7 @@ from milpgrasp.solvers import solve
 from milpgrasp.solvers.dsearch import DsearchOptions, Tables, direction_search, search_and_table
 from milpgrasp.solvers.dsearch.codes import EXCLUDED, FREE, SELECTED
 from milpgrasp.solvers.dsearch.nodelp import NodeLP
-from test_dsearch import _Revealer, _best_restricted, _check_optimal, _hidden_rows_problem, _random_tables
+from test_dsearch import _random_fixings, _Revealer, _best_restricted, _check_optimal, _hidden_rows_problem, _random_tables
 
 AGREE = 1e-9
 
@@ -68,11 +68,7 @@ def test_a_node_pruned_by_the_slots_holds_no_set_at_the_level(slots):
                                ties=s % 5 == 0)
         tables, lp = _filled(problem, slots, 50 + s)
         for _ in range(6):
-            perm = rng.permutation(9)
-            include, exclude = perm[: s % 3], perm[3: 3 + s % 4]
-            status = np.full(9, FREE, dtype=np.int8)
-            status[exclude] = EXCLUDED
-            status[include] = SELECTED
+            include, exclude, status = _random_fixings(rng, 9, s)
             best = _best_restricted(problem, include, exclude)
             for level in (best - 0.05, best, best + 1e-7, best + 0.05):
                 before = lp.slot_cuts
