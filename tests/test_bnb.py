@@ -95,7 +95,8 @@ def test_paper_absolute_gap():
                                      dict(lazy_children=False), dict(branching="lp", lazy_children=False),
                                      dict(reliability=1), dict(reliability=None), dict(strong_candidates=1),
                                      dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=None),
-                                     dict(strong_fix_rate=0.0)])
+                                     dict(strong_fix_rate=0.0), dict(inherit_order=False),
+                                     dict(inherit_order=False, branching="lp")])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
@@ -396,6 +397,7 @@ def test_quiet_by_default(capsys):
         (dict(warm_start_bases="no"), TypeError, "`warm_start_bases`"),
         (dict(heuristics=0), TypeError, "`heuristics`"),
         (dict(lazy_children=1), TypeError, "`lazy_children`"),
+        (dict(inherit_order="yes"), TypeError, "`inherit_order`"),
         (dict(branching="best"), ValueError, "`branching`"),
         (dict(strong_candidates=0), ValueError, "`strong_candidates`"),
         (dict(reliability=0), ValueError, "`reliability`"),

@@ -41,6 +41,7 @@ class BnbOptions:
     warm_start_bases: bool = True
     heuristics: bool = True
     lazy_children: bool = True
+    inherit_order: bool = True
     branching: str = "strong"
     strong_candidates: int = 12
     reliability: int | None = 2
@@ -68,6 +69,7 @@ class BnbOptions:
             warm_start_bases=check_bool(self.warm_start_bases, "warm_start_bases"),
             heuristics=check_bool(self.heuristics, "heuristics"),
             lazy_children=check_bool(self.lazy_children, "lazy_children"),
+            inherit_order=check_bool(self.inherit_order, "inherit_order"),
             branching=check_choice(self.branching, "branching", BRANCHINGS),
             strong_candidates=check_int(self.strong_candidates, "strong_candidates", low=1),
             race_delay=check_real(self.race_delay, "race_delay", low=0.0),

@@ -416,8 +416,8 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                         # the remainder excludes exactly maybe[0]: its LP was solved
                         rem_reuse = solved[(int(maybe[0]), BAD)][1:]
                 if not self.prunable(rem_bound):
-                    self.push(Node(rem_bound, rem, depth, stored, maybe[j + 1 :], rem_reuse,
-                                   self.node_trial))
+                    rem_order = maybe[j + 1 :] if self.options.inherit_order else None
+                    self.push(Node(rem_bound, rem, depth, stored, rem_order, rem_reuse, self.node_trial))
             reuse = first_reuse
             if reuse is None and j == 0 and solved is not None and (int(maybe[0]), GOOD) in solved:
                 reuse = solved[(int(maybe[0]), GOOD)][1:]
