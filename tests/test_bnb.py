@@ -117,6 +117,27 @@ def _random_node(rng, n, k):
     return state
 
 
+def test_child_bounds_match_their_definition(rng, monkeypatch):
+    """The (m, m) path and the heap path of child_bounds both give
+    ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]]) - lam_b``, -inf with too few left."""
+    from milpgrasp.solvers.relax import bounds
+
+    for trial in range(60):
+        n = int(rng.integers(1, 14))
+        g = rng.normal(size=n)
+        maybe = rng.permutation(n)[: int(rng.integers(1, n + 1))]
+        r = int(rng.integers(0, maybe.size + 3))
+        expect = np.full(maybe.size, -np.inf)
+        for i in range(maybe.size):
+            rest = np.sort(g[maybe[i + 1 :]])[::-1]
+            if rest.size >= r - 1:
+                expect[i] = 0.3 + g[maybe[i]] + rest[: max(r - 1, 0)].sum() - 0.1
+        for limit in (256, 0):
+            monkeypatch.setattr(bounds, "_VECTOR_CHILDREN", limit)
+            got = bounds.child_bounds(g, 0.1, 0.3, maybe, r)
+            np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
+
+
 def test_lagrangian_bounds_are_valid(rng):
     """Every bound is >= the brute-force optimum of its region, for random weights lam."""
     for trial in range(40):

@@ -93,6 +93,13 @@ def branch_and_bound(problem, **options):
         *remainder* node standing for all later children (the same partition), whose
         own LP bounds them together before any is created. False pushes every surviving
         child at once, bounded only by the parent's duals.
+    inherit_order : bool, default True
+        A remainder node (above) branches in the order its parent chose, restricted to
+        what is still free. False orders it afresh by its own LP and the branching rule
+        like any other node (so under ``"strong"`` it is strong-branched too): the
+        children's split is then the binary one of a MILP solver, ``MAYBE_1`` in or out,
+        with the variable chosen again at every node. Either way the children partition
+        the node. (``"row"`` reorders every node with an LP point already.)
     branching : {"strong", "lp", "row"}, default "strong"
         How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
         largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the

@@ -17,6 +17,9 @@ import numpy as np
 
 __all__ = ["lagrangian_bound", "child_bounds", "forced_bounds"]
 
+#: up to this many children, :func:`child_bounds` works on an (m, m) array instead of a heap
+_VECTOR_CHILDREN = 256
+
 
 def _top_sum(values, r):
     if r <= 0:
@@ -89,8 +92,18 @@ def child_bounds(g, lam_b, good_sum, maybe, r):
     """
     gm = g[maybe]
     m = gm.size
-    out = np.full(m, -np.inf)
     need = r - 1
+    if need <= 0:
+        return gm + (good_sum - lam_b)
+    if need >= m:
+        return np.full(m, -np.inf)
+    if m <= _VECTOR_CHILDREN:
+        # row i holds gm[i+1:] and -inf before: its `need` largest sum to -inf exactly
+        # when fewer than `need` candidates follow i
+        suffix = np.where(np.arange(m)[None, :] > np.arange(m)[:, None], gm[None, :], -np.inf)
+        top = np.partition(suffix, m - need, axis=1)[:, m - need :].sum(axis=1)
+        return gm + top + (good_sum - lam_b)
+    out = np.full(m, -np.inf)
     heap = []
     total = 0.0
     # walk from the end: `total` is the sum of the `need` largest of gm[i+1:]
