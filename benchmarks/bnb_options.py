@@ -25,7 +25,8 @@ INSTANCES = (("airplane", 7), ("airplane", 39), ("shark", 7))
 VARIANTS = (
     ("default", {}),
     ("reliability=None (strong branching at every node)", {"reliability": None}),
-    ("strong_fix_rate=None (pseudocosts after 2 samples)", {"strong_fix_rate": None}),
+    ("strong_fix_rate=0.1 (strong-branch all while it fixes; the old default)", {"strong_fix_rate": 0.1}),
+    ("inherit_order=True (remainders keep the parent's order; the old default)", {"inherit_order": True}),
     ("max_rows=None (keep every generated row)", {"max_rows": None}),
     ("race=None (one search: reliability branching alone, one core)", {"race": None}),
     ('branching="row", race=None (row branching alone, one core)', {"branching": "row", "race": None}),

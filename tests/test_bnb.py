@@ -94,9 +94,9 @@ def test_paper_absolute_gap():
                                      dict(rows_per_round=1, initial_rows=1), dict(branching="lp"),
                                      dict(lazy_children=False), dict(branching="lp", lazy_children=False),
                                      dict(reliability=1), dict(reliability=None), dict(strong_candidates=1),
-                                     dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=None),
-                                     dict(strong_fix_rate=0.0), dict(inherit_order=False),
-                                     dict(inherit_order=False, branching="lp")])
+                                     dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=0.1),
+                                     dict(strong_fix_rate=0.0), dict(inherit_order=True),
+                                     dict(inherit_order=True, branching="lp")])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)

@@ -93,13 +93,15 @@ def branch_and_bound(problem, **options):
         *remainder* node standing for all later children (the same partition), whose
         own LP bounds them together before any is created. False pushes every surviving
         child at once, bounded only by the parent's duals.
-    inherit_order : bool, default True
-        A remainder node (above) branches in the order its parent chose, restricted to
-        what is still free. False orders it afresh by its own LP and the branching rule
-        like any other node (so under ``"strong"`` it is strong-branched too): the
-        children's split is then the binary one of a MILP solver, ``MAYBE_1`` in or out,
-        with the variable chosen again at every node. Either way the children partition
-        the node. (``"row"`` reorders every node with an LP point already.)
+    inherit_order : bool, default False
+        True: a remainder node (above) branches in the order its parent chose, restricted
+        to what is still free (so under ``"strong"`` only half the nodes were
+        strong-branched, the rest took a stale order). False (the default) orders it
+        afresh by its own LP and the branching rule like any other node: the split is
+        then the binary one of a MILP solver, ``MAYBE_1`` in or out, with the candidate
+        chosen again at every node. Either way the children partition the node.
+        ``"row"`` reorders every node with an LP point either way. Measured in section
+        "bnb_large" of ``docs/benchmarks.md``.
     branching : {"strong", "lp", "row"}, default "strong"
         How a node orders MAYBE. ``"lp"`` is the paper's order: the node's LP solution,
         largest ``z`` first (ties by the dual weight ``g``). ``"strong"`` puts first the
@@ -121,12 +123,14 @@ def branch_and_bound(problem, **options):
     reliability : int or None, default 2
         Strong-branch a candidate only until it has this many samples each way, then use
         its pseudocosts (reliability branching); None always strong-branches.
-    strong_fix_rate : float or None, default 0.1
+    strong_fix_rate : float or None, default None
         Keep strong-branching every fractional candidate, reliable or not, while at least
         this fraction of the strong-branched candidates (after 20) had a side within the
-        tolerance and were fixed: near a small gap strong branching pays for itself by
-        fixing (measured in section "bnb_options" of ``docs/benchmarks.md``). None
-        disables it.
+        tolerance and were fixed (section "bnb_options" of ``docs/benchmarks.md``; it was
+        0.1 by default). None (the default) disables it: at k = 15-23 the rule kept
+        every node strong-branched, about 30 ms a node instead of 3 (shark k = 15), and
+        the bound rose more slowly per CPU second; at k = 7 and 39 the proofs took
+        about the same CPU time either way (section "bnb_large").
     max_rows : int, optional
         Largest number of direction rows kept in the LP: past it, the rows whose duals
         have been zero longest are deleted (they return through row generation when

@@ -41,11 +41,11 @@ class BnbOptions:
     warm_start_bases: bool = True
     heuristics: bool = True
     lazy_children: bool = True
-    inherit_order: bool = True
+    inherit_order: bool = False
     branching: str = "strong"
     strong_candidates: int = 12
     reliability: int | None = 2
-    strong_fix_rate: float | None = 0.1
+    strong_fix_rate: float | None = None
     max_rows: int | None = 200
     race: str | None = "auto"
     race_delay: float = 0.25
