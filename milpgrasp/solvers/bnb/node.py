@@ -25,7 +25,7 @@ class Node(NamedTuple):
     order : (m,) int or None
         None for a node of Algorithm 3 (its MAYBE order comes from its own LP); for a
         *remainder* -- the union of a node's children ``i, i+1, ...`` -- the inherited
-        MAYBE order.
+        MAYBE order under ``inherit_order=True`` (None by default: it is ordered afresh).
     reuse : (z, g, lam_b) or None
         The node's LP solution when it is already known (from the parent's LP or its
         strong branching), so that its first LP solve is skipped.

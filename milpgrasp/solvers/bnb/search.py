@@ -7,8 +7,10 @@ Lagrangian bounds of its duals (:mod:`.bounds`), and branched as in Algorithm 3 
 free candidates in the order of a branching rule (:mod:`.branching`).
 
 The children are created lazily: the first surviving child, plus one *remainder* node
-standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)`` with the inherited
-order, which the LP bounds as a whole before any of those children exists. Nodes are
+standing for all later children ``(GOOD, BAD + MAYBE_1..MAYBE_i)``, which the LP bounds
+as a whole before any of those children exists; it is branched as a node of its own (its
+candidates ordered afresh by its LP and the rule), or in the inherited order under
+``inherit_order=True``. Nodes are
 searched best-bound first with depth-first dives into the first surviving child (its LP
 warm-starts from the current basis, and is skipped outright when the child forces in a
 candidate the parent's LP already had at 1); a node taken from the queue warm-starts
