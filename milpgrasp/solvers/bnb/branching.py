@@ -12,8 +12,9 @@ again) or None (it proved the node holds no better k-set).
   fractional candidates, then the rest in the paper's order;
 - ``"row"`` (:class:`RowOrder`): one tight row's coefficients.
 
-A *remainder* node keeps its parent's order (restricted to what is still free), except
-under ``"row"``, which orders every node with an LP point by its own row.
+A *remainder* node is ordered like any other node by default; under ``inherit_order=True``
+it keeps its parent's order (restricted to what is still free), except under ``"row"``,
+which orders every node with an LP point by its own row.
 """
 
 from typing import NamedTuple
