@@ -94,8 +94,9 @@ def test_paper_absolute_gap():
                                      dict(rows_per_round=1, initial_rows=1), dict(branching="lp"),
                                      dict(lazy_children=False), dict(branching="lp", lazy_children=False),
                                      dict(reliability=1), dict(reliability=None), dict(strong_candidates=1),
-                                     dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=None),
-                                     dict(strong_fix_rate=0.0)])
+                                     dict(max_rows=4), dict(max_rows=None), dict(strong_fix_rate=0.1),
+                                     dict(strong_fix_rate=0.0), dict(inherit_order=True),
+                                     dict(inherit_order=True, branching="lp")])
 def test_search_variants_agree(options):
     for seed in (3, 4):
         problem = random_table(seed, n_directions=50, n_candidates=13, k=4)
@@ -114,6 +115,27 @@ def _random_node(rng, n, k):
     state[perm[:n_good]] = GOOD
     state[perm[n_good : n_good + n_bad]] = BAD
     return state
+
+
+def test_child_bounds_match_their_definition(rng, monkeypatch):
+    """The (m, m) path and the heap path of child_bounds both give
+    ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]]) - lam_b``, -inf with too few left."""
+    from milpgrasp.solvers.relax import bounds
+
+    for trial in range(60):
+        n = int(rng.integers(1, 14))
+        g = rng.normal(size=n)
+        maybe = rng.permutation(n)[: int(rng.integers(1, n + 1))]
+        r = int(rng.integers(0, maybe.size + 3))
+        expect = np.full(maybe.size, -np.inf)
+        for i in range(maybe.size):
+            rest = np.sort(g[maybe[i + 1 :]])[::-1]
+            if rest.size >= r - 1:
+                expect[i] = 0.3 + g[maybe[i]] + rest[: max(r - 1, 0)].sum() - 0.1
+        for limit in (256, 0):
+            monkeypatch.setattr(bounds, "_VECTOR_CHILDREN", limit)
+            got = bounds.child_bounds(g, 0.1, 0.3, maybe, r)
+            np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
 
 
 def test_lagrangian_bounds_are_valid(rng):
@@ -396,6 +418,7 @@ def test_quiet_by_default(capsys):
         (dict(warm_start_bases="no"), TypeError, "`warm_start_bases`"),
         (dict(heuristics=0), TypeError, "`heuristics`"),
         (dict(lazy_children=1), TypeError, "`lazy_children`"),
+        (dict(inherit_order="yes"), TypeError, "`inherit_order`"),
         (dict(branching="best"), ValueError, "`branching`"),
         (dict(strong_candidates=0), ValueError, "`strong_candidates`"),
         (dict(reliability=0), ValueError, "`reliability`"),
