@@ -79,6 +79,17 @@ def test_exact_methods_prove_the_true_optimum(name, method):
     assert res.grid_margin == pytest.approx(problem.margin(res.selected)) and res.grid_margin >= res.margin - 1e-9
 
 
+def test_the_separators_calls_are_reported_for_the_methods_that_take_it():
+    import re
+
+    problem, _ = _case("spatial-qinf")
+    res = mg.solve(problem, "dsearch", directions="true", time_limit=60, workers=1)
+    calls = re.search(r"separator: (\d+) call\(s\) from the method's search, [0-9.]+ s", res.message)
+    assert calls is not None and int(calls.group(1)) >= 1, res.message  # at least the seed, certified
+    res = mg.solve(problem, "milp", directions="true", time_limit=60)  # rounds on a fixed table: no separator
+    assert "separator:" not in res.message, res.message
+
+
 @pytest.mark.parametrize("method", HEURISTICS)
 @pytest.mark.parametrize("name", list(CASES))
 def test_heuristics_report_their_sets_true_quality(name, method):

@@ -185,6 +185,8 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
+        self.separations = 0  # calls of an exact method's separator, and their wall seconds (ExactRounds.separator)
+        self.separation_seconds = 0.0
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
         # a heuristic solve with friction may shorten its looks (`may_shorten`), and does once a
@@ -604,6 +606,8 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
     if loop.deferred:
         notes.append(f"{loop.deferred} set(s) the search found taken at their table value after both cheap looks "
                      "(the final set certified by the oracle)")
+    if loop.separations:
+        notes.append(f"separator: {loop.separations} call(s) from the method's search, {loop.separation_seconds:.2f} s")
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
