@@ -67,8 +67,8 @@ class ExactRounds:
         to :data:`REL_TOL` here, and the final set of the method to the proof's width
         (:meth:`exact`). Each call is counted in :attr:`separations` and its wall time in
         :attr:`separation_seconds` (the result's message reports both: on the suite the
-        separator costs well under 1% of a true-metric search, e.g. brain k = 11: 27 calls,
-        0.9 s of 180 s).
+        separator costs well under 1% of a true-metric search, e.g. brain k = 11: 52 calls,
+        0.2 s of 180 s; 0.9 s with the search's table grows after them).
         """
         table = [self.current]
 
