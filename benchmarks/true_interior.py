@@ -30,8 +30,9 @@ import numpy as np
 from ._report import table, write_section
 from ._suite import suite_problem
 
-#: best known true values of the suite (docs/benchmarks.md, sections true_quality_exact and dsearch_true)
-BEST_KNOWN = {("brain", 11): 1.0141, ("vase", 11): 1.0587, ("shark", 11): 0.9907, ("gun", 11): 0.9693}
+#: best known true values of the suite (docs/benchmarks.md, sections true_quality_exact and dsearch_true;
+#: brain 11: the direction search's set at 166 s of a 180 s true-metric run, 2026-12-24)
+BEST_KNOWN = {("brain", 11): 1.0238, ("vase", 11): 1.0587, ("shark", 11): 0.9907, ("gun", 11): 0.9693}
 
 
 class _NodeSampler:
