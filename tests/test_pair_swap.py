@@ -16,7 +16,7 @@ import pytest
 import milpgrasp as mg
 from milpgrasp.problem import SelectionProblem
 from milpgrasp.solvers import _pair_swap, lazy
-from milpgrasp.solvers._pair_swap import best_pair_swap
+from milpgrasp.solvers._pair_swap import best_pair_swap, pair_polish
 
 
 def _brute_pairs(problem, selected, bar):
@@ -71,6 +71,30 @@ def test_the_best_pair_swap_checks_its_metric():
     problem = SelectionProblem.from_table(np.ones((3, 5)), 2, metric="q1")
     with pytest.raises(ValueError, match="`problem` must have metric 'qinf'"):
         best_pair_swap(problem, [0, 1])
+
+
+def _brute_single(problem, selected):
+    """The best 1-swap's margin by enumeration."""
+    sel = sorted(int(i) for i in selected)
+    rest = [i for i in range(problem.n_candidates) if i not in sel]
+    return max(problem.margin(sorted(set(sel) - {o} | {i})) for o in sel for i in rest)
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_pair_polish_ends_on_a_set_no_swap_or_pair_swap_beats(compiled):
+    """The 2-swap polish ends where no 1-swap and no 2-swap raises the margin (by enumeration),
+    never below its start; a floor above every 2-swap takes none."""
+    rng = np.random.default_rng(11)
+    for trial in range(25):
+        problem, sel = _random_case(rng, ties=trial % 3 == 0)
+        got, pairs = pair_polish(problem, sel, compiled=compiled)
+        margin = problem.margin(got)
+        tol = 1e-9 * max(1.0, float(np.abs(problem.support).max()))
+        assert margin >= problem.margin(sel) - 1e-12
+        assert _brute_single(problem, got) <= margin + tol, trial
+        assert _brute_pairs(problem, got, margin + tol)[1] is None, trial
+        capped, none = pair_polish(problem, sel, floor=np.inf, compiled=compiled)
+        assert none == 0 and problem.margin(capped) <= margin + 1e-12
 
 
 def test_the_kicks_end_on_a_set_no_pair_swap_beats_on_the_table(monkeypatch):

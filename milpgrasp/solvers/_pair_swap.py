@@ -31,7 +31,7 @@ import numpy as np
 
 from .polish import _kernel, _readonly
 
-__all__ = ["KICK_MAX_K", "PAIR_MAX_K", "best_pair_swap"]
+__all__ = ["KICK_MAX_K", "PAIR_MAX_K", "best_pair_swap", "pair_polish"]
 
 #: The 2-swaps are searched at this ``k`` and below (the neighbourhood grows as ``k^2 n^2 / 4``;
 #: the target of the default solve with friction is ``k <= 8``).
@@ -121,6 +121,48 @@ def best_pair_swap(problem, selected, *, bar=None, compiled=False):
     return (margin, tuple(int(x) for x in out)) if out[0] >= 0 else (-math.inf, None)
 
 
+def pair_polish(problem, selected, *, floor=-math.inf, compiled=False, scale=None, max_pairs=_MAX_PAIRS, stop=None):
+    """The swap polish, then the best 2-swap whose table value is above both the set's and
+    `floor`, then the swap polish again, until no 2-swap qualifies (``"qinf"``, no conflicts).
+
+    Parameters
+    ----------
+    problem : SelectionProblem
+    selected : (k,) int array_like
+    floor : float, default -inf
+        A 2-swap is taken only when its table margin is above this too.
+    compiled : bool, default False
+        The compiled kernels (:func:`.polish.polish_indices`, :func:`best_pair_swap`).
+    scale : float, optional
+        As for :func:`.polish.polish_indices` (also the step a 2-swap must gain: ``1e-9 * scale``).
+    max_pairs : int, default :data:`_MAX_PAIRS`
+        2-swaps taken at most.
+    stop : callable, optional
+        Called before each 2-swap is searched for; True ends the polish with the set so far.
+
+    Returns
+    -------
+    selected : (k,) int ndarray
+        Sorted.
+    pairs : int
+        2-swaps taken.
+    """
+    from .polish import polish_indices
+
+    sel = polish_indices(problem, selected, compiled=compiled, scale=scale)[0]
+    step = 1e-9 * (max(1.0, float(np.abs(problem.support).max())) if scale is None else scale)
+    pairs = 0
+    for _ in range(max_pairs):
+        if stop is not None and stop():
+            break
+        _, swap = best_pair_swap(problem, sel, bar=max(problem.margin(sel) + step, floor), compiled=compiled)
+        if swap is None:
+            break
+        sel = polish_indices(problem, _swapped(sel, swap), compiled=compiled, scale=scale)[0]
+        pairs += 1
+    return sel, pairs
+
+
 def _swapped(selected, swap):
     """`selected` with ``swap = (o1, o2, i1, i2)`` made, sorted."""
     return np.sort(np.concatenate([np.setdiff1d(selected, swap[:2]), np.asarray(swap[2:], dtype=np.intp)]))
@@ -147,21 +189,11 @@ class PairKicks:
         return self.kick_deadline is not None and time.perf_counter() > self.kick_deadline
 
     def pair_polish(self, selected, compiled, scale):
-        """The swap polish on the current table, then the best 2-swap whose table value is above
-        both the set's and :meth:`beat_level` (once there is an incumbent), then the swap polish
-        again, until no 2-swap qualifies (at most :data:`_MAX_PAIRS`)."""
-        from .polish import polish_indices
-
-        table = self.current
-        sel = polish_indices(table, selected, compiled=compiled, scale=scale)[0]
-        step = 1e-9 * (max(1.0, float(np.abs(table.support).max())) if scale is None else scale)
+        """:func:`pair_polish` on the current table, its 2-swaps above :meth:`beat_level` too
+        (once there is an incumbent)."""
         floor = -math.inf if self.best is None else self.beat_level()
-        for _ in range(_MAX_PAIRS):
-            _, swap = best_pair_swap(table, sel, bar=max(table.margin(sel) + step, floor), compiled=compiled)
-            if swap is None:
-                break
-            sel = polish_indices(table, _swapped(sel, swap), compiled=compiled, scale=scale)[0]
-            self.pair_swaps += 1
+        sel, pairs = pair_polish(self.current, selected, floor=floor, compiled=compiled, scale=scale)
+        self.pair_swaps += pairs
         return sel
 
     def pair_kicks(self, compiled):
