@@ -306,7 +306,8 @@ def _directions(problem, opts, budget, search, lp_bound):
         rest = budget.rest(lp_nodes)  # what the LP search left, from now
         ds_options = DsearchOptions(time_limit=rest.time_limit, node_limit=rest.node_limit, rel_gap=opts.rel_gap,
                                     abs_gap=opts.abs_gap, verbose=opts.verbose, incumbent=incumbent,
-                                    separate=opts.separate, workers=1 if opts.race is None else None)
+                                    separate=opts.separate, workers=1 if opts.race is None else None,
+                                    kicks=True)  # (the root's incumbent: the kicks look for better sets)
         res, table = search_and_table(problem, ds_options, rest)
     except KeyboardInterrupt:  # before the direction search had a result: the root's
         if search is None:

@@ -232,6 +232,13 @@ def direction_search(problem, **options):
         level, and its LP point, rounded, is offered as an incumbent. True tunes ``lp_r``
         as the search runs; an int in ``[1, k]`` fixes it; False solves no LP below the
         root.
+    surrogate_rows : int, default 16
+        Lagrangian rows of the latest node LPs kept in slots of the table (:mod:`.surrogate`).
+    kicks : bool, optional
+        Look for better incumbents beside the search (:mod:`.kicks`: 2-swap polishes and
+        random kicks on the table, ``"qinf"`` without conflicts or `separate`, at most
+        :data:`.kicks.KICK_SHARE` of the time). Default: when the search seeds itself (no
+        `incumbent`).
 
     Returns
     -------
@@ -338,7 +345,7 @@ def _search(problem, options, budget):
         start_time=start,
         bound=bound,
         message=f"{STOP_WORDS[status]}; {driver.nodes()} nodes, level {driver.level:.9g}, {pairs_note}{rows_note}"
-                f"{driver.note}",
+                f"{driver.note}{'' if driver.kicker is None else driver.kicker.note()}",
         nodes=driver.nodes(),
         history=driver.history,
     )

@@ -21,6 +21,7 @@ from ..relax import root_bound
 from .._memory import capped_by_trivial
 from .codes import EXHAUSTED, FOUND
 from . import loader
+from .kicks import Kicker, kicks_apply
 from .nodelp import make_node_lp
 from .parallel import ParallelRun
 from .search import LevelSearch, Tables, rounding_slack
@@ -78,6 +79,7 @@ class Driver(ParallelRun):
         self.phase = "in the SATURATE seed"  # where a stop before the search lands (`run`, `load`)
         self.ctrl_c = None  # the Sticky catcher while `run` runs
         self.stopped_search = None  # the one-process search a stop left unfinished (its frontier: .frontier)
+        self.kicker = Kicker(problem) if kicks_apply(problem, options) else None  # (:mod:`.kicks`)
 
     # -- bookkeeping ---------------------------------------------------------------------
     def elapsed(self):
@@ -144,6 +146,14 @@ class Driver(ParallelRun):
         return gap_closed(self.inc_value, self.lp_bound, self.options.rel_gap, self.options.abs_gap)
 
     # -- incumbents ----------------------------------------------------------------------
+    def kick(self):
+        """One kick (:mod:`.kicks`) when one is due: True when it raised the incumbent."""
+        kicker = self.kicker
+        if kicker is None or self.incumbent is None or not kicker.due(self.elapsed()):
+            return False
+        sel = kicker.kick(self.incumbent, self.inc_value, stop=self.budget.expired)
+        return sel is not None and self.offer(sel)
+
     def certify(self, sel):
         """The set's margin after the separator has revealed its missing rows (true-metric mode)."""
         margin = self.tables.margin(sel)
@@ -334,6 +344,7 @@ class Driver(ParallelRun):
                     self.proven_level = min(self.proven_level, self.lp_bound) if self.proven_level > -np.inf \
                         else self.lp_bound
                     break
+                self.kick()
                 before, t0 = self.current.nodes, time.perf_counter()
                 code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)

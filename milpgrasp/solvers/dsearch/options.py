@@ -39,6 +39,7 @@ class DsearchOptions:
     spawn_delay: float = 0.5
     node_lp: bool | int = True
     surrogate_rows: int = 16
+    kicks: bool | None = None
 
     def slots(self):
         """Lagrangian slots of the search's tables: `surrogate_rows`, none without node LPs."""
@@ -53,6 +54,8 @@ class DsearchOptions:
             spawn_delay=check_real(self.spawn_delay, "spawn_delay", low=0.0),
             surrogate_rows=check_int(self.surrogate_rows, "surrogate_rows", low=0),
         )
+        if self.kicks is not None:
+            checked["kicks"] = check_bool(self.kicks, "kicks")
         if self.time_limit is not None:
             checked["time_limit"] = check_real(self.time_limit, "time_limit", low=0.0, low_open=True)
         if self.node_limit is not None:

@@ -166,6 +166,8 @@ class ParallelRun:
                 if self.root_lp():
                     status = Status.OPTIMAL
                     break
+                if self.kick() and peer is not None:
+                    peer.send(Incumbent(self.incumbent))
                 before, t0 = self.current.nodes, time.perf_counter()
                 code = self.current.run(self.level, self.slice_budget(self.current))
                 self.adapt(self.current.nodes - before, time.perf_counter() - t0)
