@@ -72,7 +72,8 @@ subprocess) as the reference path and compare it with the compiled one, node for
 Modules: :mod:`.kernels` (numba), :mod:`.codes` (their constants), :mod:`.loader` (their
 load in the background), :mod:`.search` (tables, the resumable search of one
 sub-problem, :func:`prove_level` for a hybrid), :mod:`.driver` (levels, limits),
-:mod:`.parallel` (the two processes), :mod:`.worker` (the second process), :mod:`.options`
+:mod:`.parallel` (the two processes), :mod:`.worker` (the second process), :mod:`.kicks`
+(better incumbents beside the search), :mod:`.options`
 (:class:`DsearchOptions`, every option named and checked once).
 """
 
