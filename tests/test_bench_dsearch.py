@@ -126,3 +126,16 @@ def test_the_friction_oracle_benchmark_prints_its_tables(monkeypatch, capsys):
     body = out[out.index("Targets (issue 25)"):]
     assert "| **coulomb 0.5** | all | 2 |" in body and "| **pyramid 4** | all | 2 |" in body
     assert "Baseline" not in body
+
+
+def test_the_kicks_benchmark_prints_both_parts(capsys):
+    from benchmarks import dsearch_kicks
+
+    assert dsearch_kicks.main(["--models=shark", "--ks=7", "--kick-cpu=0.5", "--solves=shark:7", "--time-limit=30",
+                               "--no-write"]) == 0
+    out = capsys.readouterr().out
+    body = out[out.index("**Starts**"):]
+    assert "**Whole solves**" in body and body.count("| shark k=7 |") == 3
+    assert "kicks=False (baseline)" in body and "kicks (default)" in body
+    with pytest.raises(SystemExit):
+        dsearch_kicks.main(["--solves=shark", "--no-write"])

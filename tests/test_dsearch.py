@@ -451,6 +451,7 @@ def test_registry_and_options():
         ({"separate": 3}, TypeError, "`separate`"),
         ({"incumbent": [0, 1]}, ValueError, "`selected`"),
         ({"verbose": 2}, TypeError, "`verbose`"),
+        ({"kicks": "yes"}, TypeError, "`kicks`"),
     ],
 )
 def test_validation(options, error, match):
