@@ -8,6 +8,7 @@
 """
 
 import itertools
+import time
 
 import numpy as np
 import pytest
@@ -35,7 +36,15 @@ def _improving_swaps(problem, sel, size, tol):
             if problem.margin(sorted(set(sel) - set(o) | set(i))) > own + tol]
 
 
+def _kernels_loaded():
+    deadline = time.perf_counter() + 120.0
+    while not kicks.polish_ready():
+        assert time.perf_counter() < deadline
+        time.sleep(0.01)
+
+
 def test_a_kick_returns_only_better_k_sets_the_first_a_two_swap_local_optimum():
+    _kernels_loaded()  # (loaded in a thread: a kick before that returns None)
     for seed in range(2):
         problem = _problem(seed)
         start = _worst_set(problem)

@@ -22,6 +22,7 @@ find is offered like one the search finds; the search goes on at the level above
 """
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -40,6 +41,41 @@ KICK_STALL = 100
 N_STARTS = 10
 
 _POLISH = "milpgrasp.solvers._polish_kernel"
+_polish_lock = threading.Lock()
+_polish_thread = None
+_polish_ready = threading.Event()
+
+
+def _load_polish():
+    """Load the 2-swap polish's compiled kernels (every specialisation a kick calls), in a thread."""
+    try:
+        from ...problem import SelectionProblem
+        from .._pair_swap import pair_polish
+
+        pair_polish(SelectionProblem.from_table(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5]]), 2), [0, 2],
+                    compiled=True)
+    except Exception:  # noqa: BLE001  (no kicks in this process: the search goes on without them)
+        return
+    _polish_ready.set()
+
+
+def polish_ready():
+    """Whether the kicks' compiled kernels are loaded in this process; never waits.
+
+    Once they are cached (:func:`milpgrasp._jit.available`), the first call starts their load
+    in a daemon thread, as the search's own kernels load (:mod:`.loader`): loading them in
+    the main thread took seconds on a loaded machine, and a Ctrl-C must not land inside it.
+    """
+    global _polish_thread
+    if _polish_ready.is_set():
+        return True
+    from ..._jit import available
+
+    with _polish_lock:
+        if _polish_thread is None and available(_POLISH):
+            _polish_thread = threading.Thread(target=_load_polish, name="dsearch-kicks", daemon=True)
+            _polish_thread.start()
+    return _polish_ready.is_set()
 
 
 def kicks_apply(problem, options):
@@ -99,13 +135,13 @@ class Kicker:
 
         The first kicks 2-swap polish the incumbent and SATURATE's starting sets, the later
         ones a random exchange of :data:`KICK_SIZE` members of the current set. None also
-        while the compiled kernels are not ready (the NumPy 2-swaps cost 100x more).
+        while the compiled kernels are not loaded (:func:`polish_ready`; the NumPy 2-swaps
+        cost 100x more).
         `stop` ends a 2-swap polish early (the solve's clock).
         """
-        from ..._jit import available
         from .._pair_swap import pair_polish
 
-        if not available(_POLISH):
+        if not polish_ready():
             return None
         t0 = time.perf_counter()
         try:
