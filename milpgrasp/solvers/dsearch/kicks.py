@@ -16,8 +16,8 @@ after 60 s). Two cheap local searches on the table close most of it:
   within 0.6 s, vase k = 11's 1.3135 at the 6th kick.
 
 The driver gives the kicks a share of its time (:data:`KICK_HEAD` seconds, then
-:data:`KICK_SHARE` of the time elapsed; one kick between two search slices), so a quick solve pays at most that share, and stops
-them after :data:`KICK_STALL` kicks in a row that found nothing better. A set the kicks
+:data:`KICK_SHARE` of the time elapsed; one kick between two search slices), so a quick
+solve pays at most that share, and stops them after :data:`KICK_STALL` kicks in a row that found nothing better. A set the kicks
 find is offered like one the search finds; the search goes on at the level above it.
 """
 
@@ -30,13 +30,14 @@ import numpy as np
 __all__ = ["Kicker", "KICK_HEAD", "KICK_SHARE", "KICK_SIZE", "KICK_STALL", "kicks_apply"]
 
 #: Share of the solve's elapsed time the kicks may take (between the search's slices) ...
-KICK_SHARE = 0.1
+KICK_SHARE = 0.05
 #: ... beyond these first seconds (the first kicks polish the starts: about 0.1-0.3 s at k = 11).
 KICK_HEAD = 0.2
 #: Members a kick exchanges at random (3 found vase k = 11's best set in 0.1 s, 2 in 3.5 s).
 KICK_SIZE = 3
-#: Kicks in a row without a better set, after which the kicks stop.
-KICK_STALL = 100
+#: Kicks in a row without a better set, after which the kicks stop (on the suite at k = 7 and 11,
+#: at most 26 random kicks came between two better sets, on brain k = 7; a kick costs 8-30 ms).
+KICK_STALL = 40
 #: SATURATE's starting sets 2-swap polished before the random kicks (after the incumbent).
 N_STARTS = 10
 
