@@ -32,14 +32,15 @@ MODELS = ("airplane", "shark", "brain", "gun", "vase")
 def bench_starts(pairs, kick_cpu):
     """Rows ``[instance, seed value, seed CPU, kicks' value, CPU to it, kicks, better sets]``."""
     from milpgrasp.report import table_results
+    from milpgrasp.solvers.dsearch import kicks
     from milpgrasp.solvers.dsearch.kicks import Kicker
     from milpgrasp.solvers.saturate import stoppable_saturate_polish
 
     rows = []
     for name, k in pairs:
         problem = suite_problem(name, k)
-        kicker = Kicker(problem)
-        kicker.kick(problem.largest_columns(), problem.margin(problem.largest_columns()))  # the kernels' load
+        while not kicks.polish_ready():  # the kernels' load (a thread) is not the kicks' time
+            time.sleep(0.01)
         kicker = Kicker(problem)
         start = time.process_time()
         with table_results():

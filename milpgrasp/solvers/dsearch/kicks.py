@@ -32,12 +32,12 @@ __all__ = ["Kicker", "KICK_HEAD", "KICK_SHARE", "KICK_SIZE", "KICK_STALL", "kick
 #: Share of the solve's elapsed time the kicks may take (between the search's slices) ...
 KICK_SHARE = 0.05
 #: ... beyond these first seconds (the first kicks polish the starts: about 0.1-0.3 s at k = 11).
-KICK_HEAD = 0.2
+KICK_HEAD = 0.1
 #: Members a kick exchanges at random (3 found vase k = 11's best set in 0.1 s, 2 in 3.5 s).
 KICK_SIZE = 3
 #: Kicks in a row without a better set, after which the kicks stop (on the suite at k = 7 and 11,
 #: at most 26 random kicks came between two better sets, on brain k = 7; a kick costs 8-30 ms).
-KICK_STALL = 40
+KICK_STALL = 30
 #: SATURATE's starting sets 2-swap polished before the random kicks (after the incumbent).
 N_STARTS = 10
 
