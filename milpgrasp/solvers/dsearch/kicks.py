@@ -13,7 +13,8 @@ after 60 s). Two cheap local searches on the table close most of it:
   members exchanged for random others, 2-swap polished, taken as the current set when it
   is at least as good (a walk on plateaus too). Measured on the suite at k = 7 and 11
   (``python -m benchmarks dsearch_kicks``): the best value known on 9 of 10 instances
-  within 0.6 s, vase k = 11's 1.3135 at the 6th kick.
+  within 0.6 CPU s, vase k = 11's 1.3135 within 0.4 CPU s
+  (brain k = 11 stays at 1.2200 against 1.2415).
 
 The driver gives the kicks a share of its time (:data:`KICK_HEAD` seconds, then
 :data:`KICK_SHARE` of the time elapsed; one kick between two search slices), so a quick
