@@ -18,8 +18,9 @@ after 60 s). Two cheap local searches on the table close most of it:
 
 The driver gives the kicks a share of its time (:data:`KICK_HEAD` seconds, then
 :data:`KICK_SHARE` of the time elapsed; one kick between two search slices), so a quick
-solve pays at most that share, and stops them after :data:`KICK_STALL` kicks in a row that found nothing better. A set the kicks
-find is offered like one the search finds; the search goes on at the level above it.
+solve pays at most that share, and stops them after :data:`KICK_STALL` kicks in a row that
+found nothing better. A set the kicks find is offered like one the search finds; the search
+goes on at the level above it.
 """
 
 import math
