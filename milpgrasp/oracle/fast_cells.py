@@ -424,13 +424,40 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
 def warm():
     """Compile the cell loop (cones and polytopes, both metrics: the specialisations the oracle uses,
     the pyramids' cell LP of the descents among them)."""
+    _run_tiny(("coulomb", "pyramid"), ("qinf", "q1"))
+    _loaded[0] = True
+
+
+def load(cone, metric="qinf"):
+    """Load the compiled cell loop of one kind of set (`cone`: cones, else polytopes) into this
+    process now, when its kernels are compiled (True) or not (False: the NumPy path serves).
+
+    A caller that limits its first search (a heuristic's first look, in CPU seconds) loads the loop
+    first, so that the load (most of a second) is not the search's, and the search's short limit
+    does not send it to the NumPy path (:func:`kernels_ready`).
+    """
+    if not (ENABLED and available(_KERNELS)):
+        return False
+    key = (bool(cone), metric)
+    if key not in _kinds:
+        _run_tiny(("coulomb" if cone else "pyramid",), (metric,))
+        _kinds.add(key)
+    _loaded[0] = True  # (as after any compiled search: kernels_ready no longer waits for a load)
+    return True
+
+
+_kinds = set()  # the (cone, metric) kinds :func:`load` ran
+
+
+def _run_tiny(frictions, metrics):
+    """A tiny search of each friction model and metric (compiles, or loads from the cache, what it calls)."""
     from ..friction import friction_model
     from .sets import _make_sets
 
     rng = np.random.default_rng(0)
     bases = rng.normal(size=(3, 6, 3))
-    for friction in ("coulomb", "pyramid"):
-        for metric in ("qinf", "q1"):
+    for friction in frictions:
+        for metric in metrics:
             model = friction_model(friction, mu=0.5)
             sets = _make_sets(bases, model, np.zeros(6), metric)
             lp_cols = None
@@ -451,4 +478,3 @@ def warm():
                          want=0)
             if state.ist[0]:
                 state.pop()
-    _loaded[0] = True

@@ -249,7 +249,11 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         Up to three such sets, the incumbent among them while its bracket is incomplete, get
         `budget` seconds each (None: what is left of the limit), the highest upper end first;
         a set whose upper end is by then at most the incumbent's certified lower end is
-        skipped (it cannot beat it), and the best certified lower end wins. A set a look only
+        skipped (it cannot beat it), and the best certified lower end wins. A rival of the
+        incumbent (a heuristic's, at the oracle's own width) is asked only as far as that needs
+        (:meth:`threshold_truth`): its search stops at the first direction at most the
+        incumbent's certified lower end (it cannot win: its value is then only bounded above),
+        and only a rival that may win is bracketed to the loop's width. A set a look only
         cut (stopped early, no limit reached) is not one: the polish went on from its rows,
         and its truth is at most the value found. When that still certifies nothing above 0,
         the incumbent gets one more try with four times `budget`.
@@ -269,7 +273,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
                 break
             key = todo[0][1]
             done.add(key)
-            final = self.truth(np.array(key), budget, count=1)  # (no rows are added after it)
+            sel = np.array(key)
+            if key == incumbent or self.rel_tol < REL_TOL:  # (an exact method's proof: the narrower bracket)
+                final = self.truth(sel, budget, count=1)  # (no rows are added after it)
+            else:
+                # a rival only as far as it matters: stopped once shown at most the best certified
+                # lower end (it cannot win), else bracketed to the loop's width (it may)
+                final = self.threshold_truth(sel, _table_values(self.current, sel), budget, count=1)
             if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
                     self.best = (selected, final)  # the same set, a narrower bracket
@@ -309,7 +319,8 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         tol = self.rel_tol if rel_tol is None else rel_tol
         return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
 
-    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf):
+    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf,
+                        count=_ROWS_PER_ROUND):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.separation.separate`).
 
         `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
@@ -322,6 +333,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         set whose bracket is wider than that is asked again by :meth:`truth` (within what is
         left of `budget`). `cut`: the search also stops early once it holds a direction at most
         this value (:meth:`cut_level`; -inf: only at the incumbent's certified lower end).
+        `count`: the directions asked (the rows of a look; the final effort asks one).
         """
         from ..oracle.separation import separate
 
@@ -330,13 +342,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         stop_below = max(self.best[1].lower if self.best is not None else -np.inf, cut)
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
-                         stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+                         stop_below=stop_below, count=count, time_limit=self.oracle_limit(budget))
         if math.isfinite(truth.lower):  # a full look (not one stopped below the incumbent)
             self._clock_oracle(started, truth)
         if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
                 and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
             left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
-            tight = self.truth(selected, left)
+            tight = self.truth(selected, left, count=count)
             if tight.upper - tight.lower < truth.upper - truth.lower:
                 truth = tight
         return truth
@@ -359,9 +371,11 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             short = math.isfinite(cut)
             if short:
                 effort = self.cut_budget(budget)
-            elif self.may_shorten and self.full_looks:
-                # a full look after the first (which may load the oracle's compiled loop, about a
-                # second): at most _SHORTEN_AFTER CPU seconds, then the short ones
+            elif self.may_shorten:
+                # a full look: at most _SHORTEN_AFTER CPU seconds, then the short ones (the first loads
+                # the oracle's compiled loop before its clock starts: about a second, once a process)
+                if not self.full_looks:
+                    self.load_oracle()
                 effort = self.cpu_seconds(_SHORTEN_AFTER)
                 effort = effort if budget is None else min(self.look_budget(budget), effort)
             else:
@@ -369,7 +383,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             cpu = time.process_time()
             truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
             if self.may_shorten and not short:
-                if self.full_looks and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
+                if truth.limited or time.process_time() - cpu > _SHORTEN_AFTER:
                     self.short_looks = True
                 self.full_looks += 1
         else:
@@ -391,6 +405,15 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         if truth.directions.size:
             self.current = self.current.with_directions(truth.directions)
         return False
+
+    def load_oracle(self):
+        """Load the oracle's compiled cell loop for this problem's sets now (when compiled:
+        :func:`milpgrasp.oracle.fast_cells.load`), outside the CPU limit of the first look."""
+        from ..oracle.fast_cells import load
+
+        geo = self.problem.geometry
+        if geo.friction.name != "frictionless":
+            load(not geo.friction.polyhedral, self.problem.metric)
 
     def cut_level(self, table_margin):
         """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
