@@ -264,6 +264,49 @@ def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_canno
     assert final.lower <= float((support[:, best].sum(axis=1) - offset).min()) + 1e-9
 
 
+def test_the_final_effort_drops_a_rival_once_it_is_shown_below_the_certified_incumbent():
+    """`settle` asks a rival whose upper end is above the certified incumbent only until a direction
+    shows it at most that incumbent's lower end: the rival's record is then an upper end only
+    (no certified lower end), and its full certified bracket (an independent oracle call) is
+    indeed below the answer's certified lower end."""
+    import dataclasses
+
+    problem = _spatial(mg.Coulomb(0.5))
+    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
+    ranked = sorted(values, key=values.get, reverse=True)
+    best = np.array(ranked[0])
+    full_best = true_quality(problem, best)
+    # a rival the table ranks above the best's certified value, whose truth is below it
+    rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
+                 and true_quality(problem, s).upper < full_best.lower)
+    full_rival = true_quality(problem, rival)
+
+    def provisional(sel, truth):  # a valid, uncertified bracket: the table's value above, the floor below
+        return dataclasses.replace(truth, upper=problem.margin(sel), margin=problem.margin(sel), lower=0.0,
+                                   quality=0.0, exact=False, limited=True)
+
+    loop = _short_loop(problem)
+    loop.keep(best, provisional(best, full_best))
+    loop.keep(rival, provisional(rival, full_rival))
+    asked, thresholded = [], []
+    truth, threshold_truth = loop.truth, loop.threshold_truth
+    loop.truth = lambda sel, *a, **kw: asked.append(tuple(int(i) for i in sel)) or truth(sel, *a, **kw)
+
+    def thresholded_truth(sel, *a, **kw):
+        thresholded.append((tuple(int(i) for i in sel), threshold_truth(sel, *a, **kw)))
+        return thresholded[-1][1]
+
+    loop.threshold_truth = thresholded_truth
+    loop.settle(None)
+    assert asked == [tuple(best)] and [key for key, _ in thresholded] == [tuple(rival)]
+    sel, final = loop.best
+    assert tuple(sel) == tuple(best) and loop.complete(final)
+    stopped = thresholded[0][1]
+    assert stopped.lower == -np.inf and not stopped.exact and stopped.upper <= final.lower  # it cannot win
+    assert loop.known[tuple(rival)][0] == stopped.upper
+    assert full_rival.upper <= final.lower  # and indeed it does not
+
+
 def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
     loop = lazy._Loop(_spatial(mg.Coulomb(0.5)), time.perf_counter() - 1.0, None)  # 1 s of wall, little CPU
     seconds = loop.cpu_seconds(0.2)
@@ -273,8 +316,10 @@ def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
 
 def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     """A heuristic solve with friction keeps the full looks while they are cheap (a 3-set of 10
-    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the second full look is
-    cut at once (or stops below the certified incumbent) and the short ones follow."""
+    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the first full look is
+    cut at once (the oracle's compiled loop loaded before its clock starts) and the short ones follow."""
+    from milpgrasp.oracle import fast_cells
+
     problem = _spatial(mg.Coulomb(0.5))
     sel = _grid_best(problem)
     loop = lazy._Loop(problem, time.perf_counter(), None)
@@ -282,14 +327,26 @@ def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     loop.look(sel, 5.0)
     assert not loop.short_looks and loop.complete(loop.best[1])
     monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
+    loaded = []
+    monkeypatch.setattr(fast_cells, "load", lambda cone, metric="qinf": loaded.append((cone, metric)) or True)
     loop = lazy._Loop(problem, time.perf_counter(), None)
     loop.may_shorten = True
-    loop.look(sel, 5.0)  # the first full look is never cut (it may load the oracle's compiled loop)
-    assert not loop.short_looks and loop.complete(loop.best[1])
+    loop.look(sel, 5.0)
+    assert loaded == [(True, "qinf")]  # once, before the first look's clock
+    known = loop.known[tuple(int(i) for i in sel)]
+    assert loop.short_looks and (known[3] or loop.complete(loop.best[1]))
+    assert math.isfinite(loop.cut_level(problem.margin(sel)))
     other = np.array(sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=problem.margin)[-2])
     loop.look(other, 5.0)
-    known = loop.known[tuple(int(i) for i in other)]
-    assert loop.short_looks and (known[3] or known[1] == -np.inf) and math.isfinite(loop.cut_level(problem.margin(sel)))
+    assert loaded == [(True, "qinf")]
+
+
+def test_loading_the_compiled_cell_loop_makes_it_ready_for_a_short_search():
+    from milpgrasp.oracle import fast_cells
+
+    if not fast_cells.load(True):
+        pytest.skip("the cell kernels are not compiled")
+    assert fast_cells.kernels_ready(time.perf_counter() + 0.01)  # a search with 10 ms left takes the compiled loop
 
 
 @pytest.mark.parametrize("name", ["coulomb", "pyramid"])
