@@ -28,6 +28,13 @@ def _separation_applies(sets):
     return comb(sets.edges.shape[0], sets.dim - 1) <= _MAX_ENUMERATED
 
 
+def uses_cells(problem, selected):
+    """Whether :func:`separate` answers `selected` by the oracle's cell search (cones, Q1, pyramids
+    too many for the facet scan), whose compiled loop :func:`.fast_cells.load` loads."""
+    sets = _problem_sets(problem, selected)
+    return not (sets.polyhedral and sets.metric == "qinf" and _separation_applies(sets))
+
+
 def separate(problem, selected, *, threshold, direction, stop_below=-np.inf, count=4, time_limit=None):
     """The true quality of `selected` where it matters to a lazy-row loop, by a thresholded scan.
 

@@ -375,7 +375,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
                 # a full look: at most _SHORTEN_AFTER CPU seconds, then the short ones (the first loads
                 # the oracle's compiled loop before its clock starts: about a second, once a process)
                 if not self.full_looks:
-                    self.load_oracle()
+                    self.load_oracle(selected)
                 effort = self.cpu_seconds(_SHORTEN_AFTER)
                 effort = effort if budget is None else min(self.look_budget(budget), effort)
             else:
@@ -406,14 +406,15 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             self.current = self.current.with_directions(truth.directions)
         return False
 
-    def load_oracle(self):
-        """Load the oracle's compiled cell loop for this problem's sets now (when compiled:
-        :func:`milpgrasp.oracle.fast_cells.load`), outside the CPU limit of the first look."""
+    def load_oracle(self, selected):
+        """Load the oracle's compiled cell loop for sets such as `selected` now, when the looks use
+        it (:func:`milpgrasp.oracle.separation.uses_cells`) and it is compiled
+        (:func:`milpgrasp.oracle.fast_cells.load`): outside the CPU limit of the first look."""
         from ..oracle.fast_cells import load
+        from ..oracle.separation import uses_cells
 
-        geo = self.problem.geometry
-        if geo.friction.name != "frictionless":
-            load(not geo.friction.polyhedral, self.problem.metric)
+        if uses_cells(self.problem, selected):
+            load(not self.problem.geometry.friction.polyhedral, self.problem.metric)
 
     def cut_level(self, table_margin):
         """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
