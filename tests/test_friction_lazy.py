@@ -316,7 +316,7 @@ def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
 
 def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     """A heuristic solve with friction keeps the full looks while they are cheap (a 3-set of 10
-    candidates: milliseconds, against 0.5 CPU s); with the switch at 0 s the first full look is
+    candidates: milliseconds, against 0.5 CPU s); with the switches at 0 s the first full look is
     cut at once (the oracle's compiled loop loaded before its clock starts) and the short ones follow."""
     from milpgrasp.oracle import fast_cells
 
@@ -327,6 +327,7 @@ def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     loop.look(sel, 5.0)
     assert not loop.short_looks and loop.complete(loop.best[1])
     monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
+    monkeypatch.setattr(lazy, "_FIRST_LOOK_CPU", 0.0)
     loaded = []
     monkeypatch.setattr(fast_cells, "load", lambda cone, metric="qinf": loaded.append((cone, metric)) or True)
     loop = lazy._Loop(problem, time.perf_counter(), None)
@@ -354,6 +355,7 @@ def test_the_default_solve_with_short_looks_from_the_start_is_certified(name, mo
     """The default solve when every look is short (the switch at 0 s, as on a hard instance): the
     final effort still certifies the answer to the loop's width, below a dense sample."""
     monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
+    monkeypatch.setattr(lazy, "_FIRST_LOOK_CPU", 0.0)
     problem = _spatial(FRICTIONS[name](), k=3, n=12)
     res = mg.solve(problem)
     assert res.objective == "true" and "effort limit" not in res.message, res.message

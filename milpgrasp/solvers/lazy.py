@@ -57,9 +57,11 @@ effort-limited bracket: taken as converged on the table, its upper end the provi
 A set is certified during the polish only when a short look completes its bracket (an
 easy set); the final effort (:meth:`_Loop.settle`) certifies the
 sets that could be best, highest upper end first, until the next cannot beat the certified
-lower end of the best so far (usually one or two calls). The limits are CPU seconds
+lower end of the best so far (usually one call: a rival is asked only until a direction shows
+it at most that lower end). The limits are CPU seconds
 (:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
-only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
+only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds, or the first
+was cut at :data:`_FIRST_LOOK_CPU` (where certifying is cheap, the
 certified incumbent ranks the sets better and passes more of them over), and an exact
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
@@ -117,6 +119,11 @@ _CUT_LOOK_CPU = 0.2
 # both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
 # default solve should take)
 _SHORTEN_AFTER = 0.5
+# ... and the first full look (the certified incumbent that ranks the later sets and passes them over)
+# is given this many CPU seconds at most, half the 2 s a default solve should take: a set whose
+# certificate alone costs more (the vase at k = 8: 1.2-1.6 CPU s) starts the short looks at once, and
+# only the final effort (:meth:`_Loop.settle`) certifies
+_FIRST_LOOK_CPU = 1.0
 
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
@@ -372,18 +379,19 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             if short:
                 effort = self.cut_budget(budget)
             elif self.may_shorten:
-                # a full look: at most _SHORTEN_AFTER CPU seconds, then the short ones (the first loads
-                # the oracle's compiled loop before its clock starts: about a second, once a process)
+                # a full look: the first at most _FIRST_LOOK_CPU CPU seconds (it loads the oracle's
+                # compiled loop before its clock starts: most of a second, once a process), a later one
+                # _SHORTEN_AFTER; one cut short there, or a later one that cost that much, starts the short ones
                 if not self.full_looks:
                     self.load_oracle(selected)
-                effort = self.cpu_seconds(_SHORTEN_AFTER)
+                effort = self.cpu_seconds(_SHORTEN_AFTER if self.full_looks else _FIRST_LOOK_CPU)
                 effort = effort if budget is None else min(self.look_budget(budget), effort)
             else:
                 effort = self.look_budget(budget)
             cpu = time.process_time()
             truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
             if self.may_shorten and not short:
-                if truth.limited or time.process_time() - cpu > _SHORTEN_AFTER:
+                if truth.limited or (self.full_looks and time.process_time() - cpu > _SHORTEN_AFTER):
                     self.short_looks = True
                 self.full_looks += 1
         else:
