@@ -101,6 +101,16 @@ class CheapLooks:
             self.deep_cuts += deep
         return dirs
 
+    def load_oracle(self, selected):
+        """Load the oracle's compiled cell loop for sets such as `selected` now, when the looks use
+        it (:func:`milpgrasp.oracle.separation.uses_cells`) and it is compiled
+        (:func:`milpgrasp.oracle.fast_cells.load`): outside the CPU limit of the first look."""
+        from ..oracle.fast_cells import load
+        from ..oracle.separation import uses_cells
+
+        if uses_cells(self.problem, selected):
+            load(not self.problem.geometry.friction.polyhedral, self.problem.metric)
+
     def passed_over(self, selected):
         """True when the full oracle is not worth asking about `selected`: the cheap searches
         apply (:meth:`cheap`; :meth:`local_cut` found nothing) and the set's table value is at

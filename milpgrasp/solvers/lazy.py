@@ -57,9 +57,8 @@ effort-limited bracket: taken as converged on the table, its upper end the provi
 A set is certified during the polish only when a short look completes its bracket (an
 easy set); the final effort (:meth:`_Loop.settle`) certifies the
 sets that could be best, highest upper end first, until the next cannot beat the certified
-lower end of the best so far (usually one call: a rival is asked only until a direction shows
-it at most that lower end). The limits are CPU seconds
-(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
+lower end of the best so far (usually one call; a rival only until shown below it). The limits
+are CPU seconds (:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
 only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds, or the first
 was cut at :data:`_FIRST_LOOK_CPU` (where certifying is cheap, the
 certified incumbent ranks the sets better and passes more of them over), and an exact
@@ -119,10 +118,8 @@ _CUT_LOOK_CPU = 0.2
 # both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
 # default solve should take)
 _SHORTEN_AFTER = 0.5
-# ... and the first full look (the certified incumbent that ranks the later sets and passes them over)
-# is given this many CPU seconds at most, half the 2 s a default solve should take: a set whose
-# certificate alone costs more (the vase at k = 8: 1.2-1.6 CPU s) starts the short looks at once, and
-# only the final effort (:meth:`_Loop.settle`) certifies
+# ... and the first full look gets this many at most (half the target): a set whose certificate alone
+# costs more (the vase at k = 8: 1.2-1.6 CPU s) starts the short looks at once
 _FIRST_LOOK_CPU = 1.0
 
 # a set the oracle has not looked at: see _Loop.known
@@ -256,11 +253,9 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         Up to three such sets, the incumbent among them while its bracket is incomplete, get
         `budget` seconds each (None: what is left of the limit), the highest upper end first;
         a set whose upper end is by then at most the incumbent's certified lower end is
-        skipped (it cannot beat it), and the best certified lower end wins. A rival of the
-        incumbent (a heuristic's, at the oracle's own width) is asked only as far as that needs
-        (:meth:`threshold_truth`): its search stops at the first direction at most the
-        incumbent's certified lower end (it cannot win: its value is then only bounded above),
-        and only a rival that may win is bracketed to the loop's width. A set a look only
+        skipped (it cannot beat it), and the best certified lower end wins. A rival (at the
+        oracle's own width) is asked only until a direction shows it at most the incumbent's
+        certified lower end (:meth:`threshold_truth`); only one that may win is bracketed. A set a look only
         cut (stopped early, no limit reached) is not one: the polish went on from its rows,
         and its truth is at most the value found. When that still certifies nothing above 0,
         the incumbent gets one more try with four times `budget`.
@@ -283,9 +278,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             sel = np.array(key)
             if key == incumbent or self.rel_tol < REL_TOL:  # (an exact method's proof: the narrower bracket)
                 final = self.truth(sel, budget, count=1)  # (no rows are added after it)
-            else:
-                # a rival only as far as it matters: stopped once shown at most the best certified
-                # lower end (it cannot win), else bracketed to the loop's width (it may)
+            else:  # a rival: stopped once shown at most the incumbent's certified lower end
                 final = self.threshold_truth(sel, _table_values(self.current, sel), budget, count=1)
             if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
@@ -379,9 +372,8 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             if short:
                 effort = self.cut_budget(budget)
             elif self.may_shorten:
-                # a full look: the first at most _FIRST_LOOK_CPU CPU seconds (it loads the oracle's
-                # compiled loop before its clock starts: most of a second, once a process), a later one
-                # _SHORTEN_AFTER; one cut short there, or a later one that cost that much, starts the short ones
+                # a full look: the first (the oracle's compiled loop loaded before its clock) at most
+                # _FIRST_LOOK_CPU CPU s, later ones _SHORTEN_AFTER; a look cut there starts the short ones
                 if not self.full_looks:
                     self.load_oracle(selected)
                 effort = self.cpu_seconds(_SHORTEN_AFTER if self.full_looks else _FIRST_LOOK_CPU)
@@ -413,16 +405,6 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         if truth.directions.size:
             self.current = self.current.with_directions(truth.directions)
         return False
-
-    def load_oracle(self, selected):
-        """Load the oracle's compiled cell loop for sets such as `selected` now, when the looks use
-        it (:func:`milpgrasp.oracle.separation.uses_cells`) and it is compiled
-        (:func:`milpgrasp.oracle.fast_cells.load`): outside the CPU limit of the first look."""
-        from ..oracle.fast_cells import load
-        from ..oracle.separation import uses_cells
-
-        if uses_cells(self.problem, selected):
-            load(not self.problem.geometry.friction.polyhedral, self.problem.metric)
 
     def cut_level(self, table_margin):
         """Where a heuristic look at a set of table value `table_margin` stops early (-inf: never
