@@ -48,6 +48,21 @@ class ExactRounds:
     """The exact-method rounds of :class:`milpgrasp.solvers.lazy._Loop` (a mixin: it uses the
     loop's table, incumbent, cheap looks and oracle calls)."""
 
+    #: calls of the separator from the method's search, and their wall seconds (:meth:`separator`)
+    separations = 0
+    separation_seconds = 0.0
+
+    def search_notes(self):
+        """The result message's lines on the method's own search: sets deferred, separator calls."""
+        notes = []
+        if self.deferred:
+            notes.append(f"{self.deferred} set(s) the search found taken at their table value after both cheap "
+                         "looks (the final set certified by the oracle)")
+        if self.separations:
+            notes.append(f"separator: {self.separations} call(s) from the method's search, "
+                         f"{self.separation_seconds:.2f} s")
+        return notes
+
     def separator(self):
         """``separate(selected)`` for methods that add rows inside their own search.
 

@@ -57,9 +57,10 @@ effort-limited bracket: taken as converged on the table, its upper end the provi
 A set is certified during the polish only when a short look completes its bracket (an
 easy set); the final effort (:meth:`_Loop.settle`) certifies the
 sets that could be best, highest upper end first, until the next cannot beat the certified
-lower end of the best so far (usually one or two calls). The limits are CPU seconds
-(:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
-only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds (where certifying is cheap, the
+lower end of the best so far (usually one call; a rival only until shown below it). The limits
+are CPU seconds (:meth:`_Loop.cpu_seconds`), so a loaded machine does the same work. The looks are shortened
+only once a full one after the first has cost :data:`_SHORTEN_AFTER` CPU seconds, or the first
+was cut at :data:`_FIRST_LOOK_CPU` (where certifying is cheap, the
 certified incumbent ranks the sets better and passes more of them over), and an exact
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
@@ -117,6 +118,9 @@ _CUT_LOOK_CPU = 0.2
 # both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
 # default solve should take)
 _SHORTEN_AFTER = 0.5
+# ... and the first full look gets this many at most (half the target): a set whose certificate alone
+# costs more (the vase at k = 8: 1.2-1.6 CPU s) starts the short looks at once
+_FIRST_LOOK_CPU = 1.0
 
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
@@ -185,8 +189,6 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
-        self.separations = 0  # calls of an exact method's separator, and their wall seconds (ExactRounds.separator)
-        self.separation_seconds = 0.0
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
         # a heuristic solve with friction may shorten its looks (`may_shorten`), and does once a
@@ -251,7 +253,9 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         Up to three such sets, the incumbent among them while its bracket is incomplete, get
         `budget` seconds each (None: what is left of the limit), the highest upper end first;
         a set whose upper end is by then at most the incumbent's certified lower end is
-        skipped (it cannot beat it), and the best certified lower end wins. A set a look only
+        skipped (it cannot beat it), and the best certified lower end wins. A rival (at the
+        oracle's own width) is asked only until a direction shows it at most the incumbent's
+        certified lower end (:meth:`threshold_truth`); only one that may win is bracketed. A set a look only
         cut (stopped early, no limit reached) is not one: the polish went on from its rows,
         and its truth is at most the value found. When that still certifies nothing above 0,
         the incumbent gets one more try with four times `budget`.
@@ -271,7 +275,11 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
                 break
             key = todo[0][1]
             done.add(key)
-            final = self.truth(np.array(key), budget, count=1)  # (no rows are added after it)
+            sel = np.array(key)
+            if key == incumbent or self.rel_tol < REL_TOL:  # (an exact method's proof: the narrower bracket)
+                final = self.truth(sel, budget, count=1)  # (no rows are added after it)
+            else:  # a rival: stopped once shown at most the incumbent's certified lower end
+                final = self.threshold_truth(sel, _table_values(self.current, sel), budget, count=1)
             if key == incumbent:
                 if final.upper - final.lower < truth.upper - truth.lower:
                     self.best = (selected, final)  # the same set, a narrower bracket
@@ -311,7 +319,8 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         tol = self.rel_tol if rel_tol is None else rel_tol
         return upper - lower <= tol * abs(upper) + TOL.bound * max(1.0, abs(upper))
 
-    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf):
+    def threshold_truth(self, selected, values, budget, *, table=None, tight=True, cut=-np.inf,
+                        count=_ROWS_PER_ROUND):
         """The oracle on `selected` as far as the loop needs it (:func:`milpgrasp.oracle.separation.separate`).
 
         `values` are the set's rows on `table` (default `current`). Only what can go below the set's table margin
@@ -324,6 +333,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         set whose bracket is wider than that is asked again by :meth:`truth` (within what is
         left of `budget`). `cut`: the search also stops early once it holds a direction at most
         this value (:meth:`cut_level`; -inf: only at the incumbent's certified lower end).
+        `count`: the directions asked (the rows of a look; the final effort asks one).
         """
         from ..oracle.separation import separate
 
@@ -332,13 +342,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         stop_below = max(self.best[1].lower if self.best is not None else -np.inf, cut)
         truth = separate(self.problem, selected, threshold=float(values[j]),
                          direction=(self.current if table is None else table).geometry.directions[j],
-                         stop_below=stop_below, count=_ROWS_PER_ROUND, time_limit=self.oracle_limit(budget))
+                         stop_below=stop_below, count=count, time_limit=self.oracle_limit(budget))
         if math.isfinite(truth.lower):  # a full look (not one stopped below the incumbent)
             self._clock_oracle(started, truth)
         if (tight and not self.problem.geometry.friction.polyhedral and math.isfinite(truth.lower) and not truth.limited
                 and not self.complete(truth) and _converged(float(values[j]), truth) and not self.expired()):
             left = None if budget is None else max(budget - (time.perf_counter() - started), 0.1)
-            tight = self.truth(selected, left)
+            tight = self.truth(selected, left, count=count)
             if tight.upper - tight.lower < truth.upper - truth.lower:
                 truth = tight
         return truth
@@ -361,17 +371,19 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             short = math.isfinite(cut)
             if short:
                 effort = self.cut_budget(budget)
-            elif self.may_shorten and self.full_looks:
-                # a full look after the first (which may load the oracle's compiled loop, about a
-                # second): at most _SHORTEN_AFTER CPU seconds, then the short ones
-                effort = self.cpu_seconds(_SHORTEN_AFTER)
+            elif self.may_shorten:
+                # a full look: the first (the oracle's compiled loop loaded before its clock) at most
+                # _FIRST_LOOK_CPU CPU s, later ones _SHORTEN_AFTER; a look cut there starts the short ones
+                if not self.full_looks:
+                    self.load_oracle(selected)
+                effort = self.cpu_seconds(_SHORTEN_AFTER if self.full_looks else _FIRST_LOOK_CPU)
                 effort = effort if budget is None else min(self.look_budget(budget), effort)
             else:
                 effort = self.look_budget(budget)
             cpu = time.process_time()
             truth = self.threshold_truth(selected, values, effort, cut=cut, tight=not short)
             if self.may_shorten and not short:
-                if self.full_looks and (truth.limited or time.process_time() - cpu > _SHORTEN_AFTER):
+                if truth.limited or (self.full_looks and time.process_time() - cpu > _SHORTEN_AFTER):
                     self.short_looks = True
                 self.full_looks += 1
         else:
@@ -603,11 +615,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     f"{problem.n_directions} of the grid")
     if not truth.exact:
         notes.append(truth.message)
-    if loop.deferred:
-        notes.append(f"{loop.deferred} set(s) the search found taken at their table value after both cheap looks "
-                     "(the final set certified by the oracle)")
-    if loop.separations:
-        notes.append(f"separator: {loop.separations} call(s) from the method's search, {loop.separation_seconds:.2f} s")
+    notes.extend(loop.search_notes())
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound
