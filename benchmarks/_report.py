@@ -72,6 +72,13 @@ def table(headers, rows):
     return "\n".join(out)
 
 
+def cpu_body(parts):
+    """A section's body: the load line of a benchmark that reports CPU seconds, then `parts`."""
+    load = os.getloadavg()
+    return "\n\n".join([f"Load average at the end: {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f} (a shared 2-core "
+                         "machine; CPU seconds of this process).", *parts])
+
+
 def write_section(name, body, *, command=None, argv=(), path=DOCS):
     """Replace (or append) section `name` of docs/benchmarks.md with `body`.
 

@@ -19,11 +19,10 @@ Usage::
 """
 
 import argparse
-import os
 import sys
 import time
 
-from ._report import table, write_section
+from ._report import cpu_body, table, write_section
 from ._suite import suite_problem, timed_solve
 
 # (model, k, level): just above the optima of section "dsearch" (rel gap 1e-4), and two
@@ -119,9 +118,7 @@ def main(argv=()):
         parts += [f"**Whole solves** (`dsearch`, `workers=1`, the {args.directions} metric, time limit "
                   f"{args.time_limit:g} s, rel gap 1e-4):",
                   table(["instance", "slots", "result", "nodes", "value", "nodes / baseline", "CPU / baseline"], rows)]
-    load = os.getloadavg()
-    body = "\n\n".join([f"Load average at the end: {load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f} (a shared 2-core "
-                        "machine; CPU seconds of this process).", *parts])
+    body = cpu_body(parts)
     print(body)
     if not args.no_write:
         section = "dsearch_slots" if args.directions == "grid" else "dsearch_slots_true"
