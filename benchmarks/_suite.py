@@ -37,6 +37,24 @@ def timed_solve(problem, method, **options):
     return res, time.perf_counter() - t0
 
 
+def level_outcome(tables, lp, level, limit, clock=time.perf_counter):
+    """``(proven or None, nodes, seconds of clock)`` of one direction-search level search in this
+    process on `tables` with node LP `lp`, run for `limit` seconds of `clock`: True when the level
+    is exhausted, False when a set reaches it, None when the limit came first."""
+    from milpgrasp.solvers.dsearch import LevelSearch
+    from milpgrasp.solvers.dsearch.codes import EXHAUSTED, FOUND
+
+    search = LevelSearch(tables, lp=lp)
+    start = clock()
+    outcome = None
+    while clock() - start < limit:
+        code = search.run(level, 5000)
+        if code in (EXHAUSTED, FOUND):
+            outcome = code == EXHAUSTED
+            break
+    return outcome, search.nodes, clock() - start
+
+
 def fmt_proof(res, elapsed):
     """A table cell: the time to proof, or the gap left at the limit ("-" without a run)."""
     if res is None:

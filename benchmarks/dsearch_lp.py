@@ -18,10 +18,9 @@ Usage::
 
 import argparse
 import sys
-import time
 
 from ._report import table, write_section
-from ._suite import suite_problem, variant_rows
+from ._suite import level_outcome, suite_problem, variant_rows
 
 # (model, k, level): levels just above the best margins of the side-by-side run (section
 # "dsearch"), and for vase k = 11 (best known 1.313518, not provable here) three above it
@@ -36,23 +35,14 @@ SOLVES = ("airplane:7", "shark:7", "brain:7", "gun:7", "vase:7", "airplane:11", 
 
 def level_search(problem, level, node_lp, time_limit):
     """``(proven or None, nodes, seconds, checks, cuts)`` of one level search in this process."""
-    from milpgrasp.solvers.dsearch import LevelSearch, Tables
-    from milpgrasp.solvers.dsearch.codes import EXHAUSTED, FOUND
+    from milpgrasp.solvers.dsearch import Tables
     from milpgrasp.solvers.dsearch.nodelp import make_node_lp
 
     tables = Tables(problem.support, problem.offset, problem.k, problem.metric,
                     directions=getattr(problem.geometry, "directions", None))
     lp = make_node_lp(tables, node_lp)
-    search = LevelSearch(tables, lp=lp)
-    start = time.perf_counter()
-    outcome = None
-    while time.perf_counter() - start < time_limit:
-        code = search.run(level, 5000)
-        if code in (EXHAUSTED, FOUND):
-            outcome = code == EXHAUSTED
-            break
-    elapsed = time.perf_counter() - start
-    return outcome, search.nodes, elapsed, 0 if lp is None else lp.checks, 0 if lp is None else lp.cuts
+    outcome, nodes, elapsed = level_outcome(tables, lp, level, time_limit)
+    return outcome, nodes, elapsed, 0 if lp is None else lp.checks, 0 if lp is None else lp.cuts
 
 
 def bench_levels(time_limit):

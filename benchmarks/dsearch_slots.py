@@ -23,7 +23,7 @@ import sys
 import time
 
 from ._report import cpu_body, table, write_section
-from ._suite import suite_problem, timed_solve
+from ._suite import level_outcome, suite_problem, timed_solve
 
 # (model, k, level): just above the optima of section "dsearch" (rel gap 1e-4), and two
 # levels above vase k = 11's best value known (1.313518), where the search is still provable
@@ -34,22 +34,14 @@ VARIANTS = (("surrogate_rows=0 (baseline)", 0), ("surrogate_rows=16 (default)", 
 
 def level_search(problem, level, slots, cpu_limit):
     """``(proven or None, nodes, CPU seconds, LP checks, LP cuts, cuts by slots)`` of one level search."""
-    from milpgrasp.solvers.dsearch import LevelSearch, Tables
-    from milpgrasp.solvers.dsearch.codes import EXHAUSTED, FOUND
+    from milpgrasp.solvers.dsearch import Tables
     from milpgrasp.solvers.dsearch.nodelp import NodeLP
 
     tables = Tables(problem.support, problem.offset, problem.k, problem.metric,
                     directions=getattr(problem.geometry, "directions", None), slots=slots)
     lp = NodeLP(tables)
-    search = LevelSearch(tables, lp=lp)
-    start = time.process_time()
-    outcome = None
-    while time.process_time() - start < cpu_limit:
-        code = search.run(level, 5000)
-        if code in (EXHAUSTED, FOUND):
-            outcome = code == EXHAUSTED
-            break
-    return outcome, search.nodes, time.process_time() - start, lp.checks, lp.cuts, lp.slot_cuts
+    outcome, nodes, cpu = level_outcome(tables, lp, level, cpu_limit, clock=time.process_time)
+    return outcome, nodes, cpu, lp.checks, lp.cuts, lp.slot_cuts
 
 
 def _ratio(value, base):
