@@ -2,6 +2,7 @@
 parts in ``except BaseException`` blocks, which ate a KeyboardInterrupt and left the parts
 out): it is raised once the import is whole, and the package works afterwards."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -43,7 +44,10 @@ print("clean", ",".join(wrapped) or "-", True)
 
 
 def _child(script):
-    out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    # no mesh cache: a mesh read before would load without importing trimesh at all
+    env = dict(os.environ, MILPGRASP_CACHE_DIR="none")
+    out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     return out.stdout.split()
 

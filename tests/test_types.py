@@ -26,6 +26,7 @@ ANNOTATED = [
     "milpgrasp/objects/meshes.py",
     "milpgrasp/objects/clouds.py",
     "milpgrasp/objects/files.py",
+    "milpgrasp/objects/cache.py",
     "milpgrasp/contacts.py",
     "milpgrasp/friction.py",
     "milpgrasp/metrics.py",

@@ -1,5 +1,6 @@
 """Reading shape files: the format from a file's first bytes (:func:`sniff_format`), meshes
-through trimesh, point clouds (a PLY without faces, ``.xyz`` / ``.txt``, ``.npy``)."""
+through trimesh (or from the mesh cache, :mod:`.cache`, when the same file was read before),
+point clouds (a PLY without faces, ``.xyz`` / ``.txt``, ``.npy``)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from numpy.typing import NDArray
 
 from .._interrupt import import_deferred
 from .._logging import get_logger
+from . import cache
 from .rigid import RigidObject
 from .clouds import point_cloud_object
 from .meshes import _build
@@ -78,8 +80,6 @@ def sniff_format(path: str | os.PathLike[str]) -> str | None:
 
 
 def _load_file(path: Path, *, name: str, repair: bool, center_of_mass: NDArray[np.float64] | None = None) -> RigidObject:
-    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
-
     if path.is_dir():
         raise IsADirectoryError(f"`source` {str(path)!r} is a directory; expected a mesh file")
     suffix = path.suffix.lower().lstrip(".")
@@ -90,8 +90,8 @@ def _load_file(path: Path, *, name: str, repair: bool, center_of_mass: NDArray[n
         )
     try:
         size = path.stat().st_size
-        with open(path, "rb"):
-            pass
+        with open(path, "rb") as fh:
+            data = fh.read()
     except OSError as exc:
         raise OSError(f"`source` {str(path)!r} cannot be read ({_one_line(exc.strerror or exc)})") from None
     if size == 0:
@@ -105,6 +105,14 @@ def _load_file(path: Path, *, name: str, repair: bool, center_of_mass: NDArray[n
     if file_type != suffix and {file_type, suffix} != {"glb", "gltf"}:
         _log.info("%s holds a %s mesh despite its .%s name; reading it as %s", path, file_type.upper(), suffix,
                   file_type.upper())
+    key = None
+    if file_type != "gltf":  # (a GLTF may read side files its bytes do not show)
+        key = cache.entry_key(data, name=name, repair=repair, file_type=file_type)
+        kept = cache.load_entry(key, source=str(path))
+        if kept is not None:  # read before: no trimesh
+            cache.replay(kept[1], stacklevel=3)
+            return kept[0]
+    trimesh = import_deferred("trimesh")  # trimesh's imports swallow a Ctrl-C (see _interrupt)
     if file_type == "ply":
         cloud = _ply_cloud(path, trimesh)
         if cloud is not None:
@@ -127,8 +135,15 @@ def _load_file(path: Path, *, name: str, repair: bool, center_of_mass: NDArray[n
         raise ValueError(f"`source` {str(path)!r} holds no triangles; expected a {suffix.upper()} triangle mesh")
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     faces = np.asarray(loaded.faces, dtype=np.int64)
-    return _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}",
-                  stacklevel=5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = _build(vertices, faces, name=name, source=str(path), repair=repair, label=f"`source` {str(path)!r}",
+                     stacklevel=5)
+    said = [(w.category, str(w.message)) for w in caught]
+    if key is not None:
+        cache.store_entry(key, obj, said)
+    cache.replay(said, stacklevel=3)
+    return obj
 
 
 def _ply_cloud(path: Path, trimesh: object) -> tuple[NDArray[np.float64], NDArray[np.float64] | None] | None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,7 +26,7 @@ from ..tolerances import TOL
 if TYPE_CHECKING:
     import trimesh
 
-__all__ = ["RigidObject", "MeshWarning", "PointCloudWarning", "planar_object"]
+__all__ = ["RigidObject", "MeshWarning", "PointCloudWarning", "planar_object", "MeshArrays"]
 
 
 class MeshWarning(UserWarning):
@@ -35,6 +35,59 @@ class MeshWarning(UserWarning):
 
 class PointCloudWarning(MeshWarning):
     """A point cloud was loaded with approximations (estimated normals, centre of mass from its hull)."""
+
+
+@dataclass(frozen=True, eq=False)
+class MeshArrays:
+    """A finished mesh as arrays: what the samplers read, without trimesh (see :mod:`.cache`).
+
+    Attributes
+    ----------
+    vertices : (n_vertices, 3) float
+    faces : (n_faces, 3) int
+    face_normals : (n_faces, 3) float
+        Unit outward normals (trimesh's ``face_normals`` of the finished mesh).
+    triangles_center : (n_faces, 3) float
+    area_faces : (n_faces,) float
+    """
+
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    face_normals: NDArray[np.float64]
+    triangles_center: NDArray[np.float64]
+    area_faces: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, mesh: trimesh.Trimesh) -> MeshArrays:
+        """The arrays of a finished trimesh mesh (copies, read-only)."""
+        made = cls(np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64),
+                   np.array(mesh.face_normals, dtype=np.float64), np.array(mesh.triangles_center, dtype=np.float64),
+                   np.array(mesh.area_faces, dtype=np.float64))
+        for a in (made.vertices, made.faces, made.face_normals, made.triangles_center, made.area_faces):
+            a.flags.writeable = False
+        return made
+
+    def trimesh(self) -> trimesh.Trimesh:
+        """The trimesh mesh of these arrays (nothing merged or reordered: the same faces and normals)."""
+        trimesh = import_deferred("trimesh")
+        return trimesh.Trimesh(vertices=np.array(self.vertices), faces=np.array(self.faces),
+                               face_normals=np.array(self.face_normals), process=False, validate=False)
+
+
+class _MeshSlot:
+    """The ``mesh`` field of :class:`RigidObject`: a trimesh mesh, made from its :class:`MeshArrays`
+    when first read (an object loaded from the mesh cache imports no trimesh until then)."""
+
+    def __get__(self, obj: Any, owner: Any = None) -> trimesh.Trimesh | None:
+        if obj is None:
+            return None  # the field's default
+        value = obj.__dict__.get("_mesh")
+        if isinstance(value, MeshArrays):
+            value = obj.__dict__["_mesh"] = value.trimesh()
+        return value
+
+    def __set__(self, obj: Any, value: trimesh.Trimesh | MeshArrays | None) -> None:
+        obj.__dict__["_mesh"] = value  # only __init__ gets here: the class is frozen
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +105,9 @@ class RigidObject:
     scale : float
         Largest distance from the centre of mass to a vertex.
     mesh : trimesh.Trimesh or None
-        The triangle mesh (3-D objects), faces wound outwards when watertight.
+        The triangle mesh (3-D objects), faces wound outwards when watertight. An object
+        loaded from the mesh cache (:mod:`milpgrasp.objects.cache`) is given its
+        :class:`MeshArrays` instead, and makes the trimesh mesh when ``mesh`` is first read.
     polygon : (n_vertices, 2) float or None
         The polygon's vertices, counter-clockwise (planar objects).
     watertight : bool
@@ -71,7 +126,7 @@ class RigidObject:
     name: str
     center_of_mass: NDArray[np.float64]
     scale: float
-    mesh: trimesh.Trimesh | None = None
+    mesh: _MeshSlot = _MeshSlot()
     polygon: NDArray[np.float64] | None = None
     watertight: bool = True
     com_method: str = "volume"
@@ -101,6 +156,12 @@ class RigidObject:
         return 3 if self.is_planar else 6
 
     @property
+    def _arrays(self) -> MeshArrays | None:
+        """The mesh's arrays while no trimesh mesh was made from them (a load from the cache)."""
+        value = self.__dict__.get("_mesh")
+        return value if isinstance(value, MeshArrays) else None
+
+    @property
     def _trimesh(self) -> trimesh.Trimesh:
         """The mesh of a 3-D object (a polygon has none)."""
         if self.mesh is None:
@@ -112,14 +173,16 @@ class RigidObject:
         """Number of boundary elements: triangles of a mesh, edges of a polygon."""
         if self.points is not None:
             return len(self.points)
-        return len(self.polygon) if self.polygon is not None else len(self._trimesh.faces)
+        if self.polygon is not None:
+            return len(self.polygon)
+        return len((self._arrays or self._trimesh).faces)
 
     @property
     def vertices(self) -> NDArray[np.float64]:
         """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
         if self.points is not None:
             return self.points
-        return self.polygon if self.polygon is not None else np.asarray(self._trimesh.vertices)
+        return self.polygon if self.polygon is not None else np.asarray((self._arrays or self._trimesh).vertices)
 
     # -- boundary elements -----------------------------------------------------------
     @property
@@ -129,7 +192,7 @@ class RigidObject:
             return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
         if self.points is not None:
             return self.points
-        return np.asarray(self._trimesh.triangles_center)
+        return np.asarray((self._arrays or self._trimesh).triangles_center)
 
     @property
     def face_areas(self) -> NDArray[np.float64]:
@@ -138,7 +201,7 @@ class RigidObject:
             return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
         if self.points is not None:
             return np.ones(len(self.points))  # a point cloud: every point weighs the same
-        return np.asarray(self._trimesh.area_faces)
+        return np.asarray((self._arrays or self._trimesh).area_faces)
 
     @property
     def inward_normals(self) -> NDArray[np.float64]:
@@ -153,7 +216,7 @@ class RigidObject:
             return inward / np.linalg.norm(inward, axis=1, keepdims=True)
         if self.point_normals is not None:
             return -self.point_normals
-        return -np.asarray(self._trimesh.face_normals)
+        return -np.asarray((self._arrays or self._trimesh).face_normals)
 
     @property
     def size(self) -> float:
