@@ -5,7 +5,8 @@ The 30 CLI solves of issue 25's default-solve target (five bundled models x {Cou
 trimesh (held-out shapes: a torus, a capsule, a noisy icosphere), each one
 ``python -m milpgrasp select MESH -k K --friction ... --json -`` in its own process, run once per
 source tree (e.g. main and a branch) one right after the other, so that both see the same load.
-Per solve: the solve's ``wall_time`` from the JSON, its CPU seconds (``time.process_time``
+Per solve: the solve's ``wall_time`` from the JSON, the whole process's wall seconds (``process``:
+the interpreter, the imports, the mesh load, the problem's build, the solve and the output), its CPU seconds (``time.process_time``
 around ``milpgrasp.solvers.solve`` in the CLI process, by a wrapper that calls the CLI's own
 ``main``), the certified lower end (``quality``) and its bracket. *Best known*: the optimum the
 exact column proved in ``benchmarks/results/friction*.jsonl`` (bundled models), else the largest
@@ -19,6 +20,7 @@ import argparse
 import glob
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -93,15 +95,18 @@ def run_one(tree, mesh, k, friction):
     """One CLI solve with `tree`'s milpgrasp: a dict of the figures."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     cmd = [sys.executable, "-c", _WRAPPER, "select", mesh, "-k", str(k), *FRICTIONS[friction][0], "--json", "-"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     elapsed = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # (one child at a time: this one's CPU)
+    process_cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     if proc.returncode != 0:
         return {"error": proc.stderr[-500:], "elapsed": elapsed}
     data = json.loads(proc.stdout)
     cpu = next((float(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("SOLVE_CPU")), float("nan"))
     return {"wall": data["wall_time"], "cpu": cpu, "lower": data["quality"], "upper": data["margin_upper"],
-            "selected": data["selected"], "elapsed": elapsed, "load": os.getloadavg()[0]}
+            "selected": data["selected"], "elapsed": elapsed, "process_cpu": process_cpu, "load": os.getloadavg()[0]}
 
 
 def main(argv=()):
@@ -129,7 +134,7 @@ def main(argv=()):
                 res = run_one(tree, mesh, inst[2], inst[1])
                 res.update(tree=str(tree), instance=inst, rep=rep)
                 rows.setdefault(inst, {}).setdefault(str(tree), []).append(res)
-                print(inst, tree.name, {k: v for k, v in res.items() if k in ("wall", "cpu", "lower", "error", "load")},
+                print(inst, tree.name, {k: v for k, v in res.items() if k in ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load")},
                       flush=True)
                 if args.jsonl:
                     with open(args.jsonl, "a") as f:
@@ -140,7 +145,8 @@ def main(argv=()):
 def report(rows, trees, instances):
     proven = proven_optima()
     names = [t.name or str(t) for t in trees]
-    head = ["instance"] + [f"{n} {c}" for n in names for c in ("wall s", "CPU s", "lower")] + ["best known"] + \
+    head = ["instance"] + [f"{n} {c}" for n in names for c in ("wall s", "process s", "CPU s", "lower")] + \
+        ["best known"] + \
         [f"{n} / best" for n in names]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
@@ -155,13 +161,13 @@ def report(rows, trees, instances):
         for t in trees:
             rs = [r for r in runs.get(str(t), []) if "lower" in r]
             if not rs:
-                cells += ["-", "-", "-"]
+                cells += ["-", "-", "-", "-"]
                 ratio.append("-")
                 continue
-            cells += [f"{statistics.median(r['wall'] for r in rs):.2f}", f"{statistics.median(r['cpu'] for r in rs):.2f}",
-                      f"{min(r['lower'] for r in rs):.4f}"]
+            cells += [f"{statistics.median(r['wall'] for r in rs):.2f}", f"{statistics.median(r['elapsed'] for r in rs):.2f}",
+                      f"{statistics.median(r['cpu'] for r in rs):.2f}", f"{min(r['lower'] for r in rs):.4f}"]
             share = min(r["lower"] for r in rs) / best if best > 0 else float("nan")
-            shares[str(t)].append((share, [r["wall"] for r in rs], [r["cpu"] for r in rs]))
+            shares[str(t)].append((share, [r["wall"] for r in rs], [r["cpu"] for r in rs], [r["elapsed"] for r in rs]))
             ratio.append(f"{share:.3f}")
         cells.append(f"{best:.4f}" + (" (proven)" if key in proven and proven[key] >= best - 1e-9 else ""))
         print("| " + " | ".join(cells + ratio) + " |")
@@ -170,11 +176,15 @@ def report(rows, trees, instances):
         s = shares[str(t)]
         if not s:
             continue
-        walls = [w for _, ws, _ in s for w in ws]
-        cpus = [c for _, _, cs in s for c in cs]
-        print(f"{n}: >= 95% of best known {sum(x >= 0.95 for x, _, _ in s)}/{len(s)}; median wall {statistics.median(walls):.2f} s, "
+        walls = [w for _, ws, _, _ in s for w in ws]
+        cpus = [c for _, _, cs, _ in s for c in cs]
+        whole = [e for _, _, _, es in s for e in es]
+        whole_cpu = [r.get("process_cpu", float("nan")) for rs in rows.values() for r in rs.get(str(t), []) if "lower" in r]
+        print(f"{n}: >= 95% of best known {sum(x >= 0.95 for x, _, _, _ in s)}/{len(s)}; median wall {statistics.median(walls):.2f} s, "
               f"median CPU {statistics.median(cpus):.2f} s, total CPU {sum(cpus):.1f} s; under 2 s wall "
-              f"{sum(w < 2 for w in walls)}/{len(walls)}, under 2 CPU s {sum(c < 2 for c in cpus)}/{len(cpus)}")
+              f"{sum(w < 2 for w in walls)}/{len(walls)}, under 2 CPU s {sum(c < 2 for c in cpus)}/{len(cpus)}; "
+              f"the whole process: median {statistics.median(whole):.2f} s, under 2 s {sum(e < 2 for e in whole)}/{len(whole)}, "
+              f"median CPU {statistics.median(whole_cpu):.2f} s")
 
 
 if __name__ == "__main__":
