@@ -10,7 +10,9 @@ a one-line message on stderr and exit status 2, never a traceback; a mistyped op
 choice gets a "did you mean" (:mod:`difflib`). The exit status follows one rule for every
 subcommand (:data:`milpgrasp.commands.EXIT_RULE`, printed by every ``--help``). SIGTERM is
 handled as Ctrl-C (the result is still written), with exit status 143. stdout carries the
-result only (:class:`milpgrasp._logging.CommandStdout`).
+result only (:class:`milpgrasp._logging.CommandStdout`). The command line's process ends by
+``os._exit`` once everything is written and the exit handlers have run (:func:`_end`: the
+interpreter's teardown after numba costs about 0.4 s).
 """
 
 import argparse
@@ -117,11 +119,37 @@ def flag_message(message, flags, rewrites=()):
 
 def main(argv=None):
     status = _main(argv)
-    if argv is None and "milpgrasp.solvers._highs" in sys.modules:
-        # the command line (not a call with arguments): a HiGHS run that Ctrl-C or a
-        # limit left running must not abort the interpreter's shutdown
-        sys.modules["milpgrasp.solvers._highs"].exit_if_left_running(status)
+    if argv is None:  # the command line (not a call with arguments)
+        if "milpgrasp.solvers._highs" in sys.modules:
+            # a HiGHS run that Ctrl-C or a limit left running must not abort the interpreter's shutdown
+            sys.modules["milpgrasp.solvers._highs"].exit_if_left_running(status)
+        _end(status)
     return status
+
+
+def _end(status):
+    """End the command-line process with `status` now, everything written, without the interpreter's teardown.
+
+    Once numba has loaded a kernel, the interpreter's own shutdown (freeing every module and
+    object, then LLVM's static destructors) takes about 0.4 s, a fifth of a default solve with
+    friction from the command line. The exit handlers (:mod:`atexit`: the log handlers'
+    ``logging.shutdown``, ``weakref.finalize`` hooks) are run and stdout and stderr flushed
+    first; every file of the command was closed when it was written. A thread that the
+    interpreter would wait for (not a daemon) keeps the ordinary shutdown.
+    """
+    import atexit
+    import os
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+        return
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):  # closed, or a pipe whose reader left
+            pass
+    os._exit(int(status))
 
 
 def _main(argv):

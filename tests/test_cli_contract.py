@@ -230,6 +230,30 @@ def test_a_closed_pipe_ends_quietly():
     assert proc.returncode == 1  # the usual rule: load 9 cannot be lifted by 3 vehicles
 
 
+_ENDING = r"""
+import atexit, sys, threading, time
+from pathlib import Path
+out = Path(sys.argv[1])
+atexit.register(lambda: print("exit handler ran", flush=True))
+if sys.argv[2] == "thread":  # a thread the interpreter waits for: the ordinary shutdown
+    threading.Thread(target=lambda: (time.sleep(0.3), (out / "late.txt").write_text("done"))).start()
+from milpgrasp.cli import main
+print("buffered, not flushed", end="")
+sys.argv = ["milpgrasp", "select", "no-such-model", "-k", "2"]
+sys.exit(main())  # as python -m milpgrasp does
+"""
+
+
+@pytest.mark.parametrize("thread", ["none", "thread"])
+def test_the_command_line_ends_with_its_exit_handlers_run_and_everything_written(tmp_path, thread):
+    proc = subprocess.run([sys.executable, "-c", _ENDING, str(tmp_path), thread], capture_output=True, text=True,
+                          timeout=120, env=ENV)
+    assert proc.returncode == 2  # the refusal's status, through the fast exit as through the ordinary one
+    assert proc.stdout == "buffered, not flushedexit handler ran\n"
+    assert "no such mesh file" in proc.stderr
+    assert (tmp_path / "late.txt").exists() == (thread == "thread")
+
+
 def test_pyomo_json_on_stdout_parses(capfd):
     # HiGHS warned about tiny coefficients on the console (stdout) while Pyomo loaded the rows
     pytest.importorskip("pyomo")
