@@ -149,6 +149,12 @@ def load_object(
         when its content is no mesh format (the format is read from the content, so a PLY
         file named ``.stl`` loads as PLY).
 
+    Notes
+    -----
+    A mesh file read before (the same bytes, name and `repair`) is loaded from the mesh cache
+    (:mod:`milpgrasp.objects.cache`) without importing trimesh, to the same arrays bit for bit
+    and with the same warnings; its ``mesh`` is made from them when first read.
+
     Examples
     --------
     >>> from milpgrasp import load_object
