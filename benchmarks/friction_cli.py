@@ -5,8 +5,9 @@ The 30 CLI solves of issue 25's default-solve target (five bundled models x {Cou
 trimesh (held-out shapes: a torus, a capsule, a noisy icosphere), each one
 ``python -m milpgrasp select MESH -k K --friction ... --json -`` in its own process, run once per
 source tree (e.g. main and a branch) one right after the other, so that both see the same load.
-Per solve: the solve's ``wall_time`` from the JSON, the whole process's wall seconds (``process``:
-the interpreter, the imports, the mesh load, the problem's build, the solve and the output), its CPU seconds (``time.process_time``
+Per solve: the solve's ``wall_time`` from the JSON, the whole process's wall and CPU seconds
+(``process``: the interpreter, the imports, the mesh load, the problem's build, the solve, the output
+and the exit; its CPU from ``RUSAGE_CHILDREN``), the solve's CPU seconds (``time.process_time``
 around ``milpgrasp.solvers.solve`` in the CLI process, by a wrapper that calls the CLI's own
 ``main``), the certified lower end (``quality``) and its bracket. *Best known*: the optimum the
 exact column proved in ``benchmarks/results/friction*.jsonl`` (bundled models), else the largest
@@ -134,7 +135,8 @@ def main(argv=()):
                 res = run_one(tree, mesh, inst[2], inst[1])
                 res.update(tree=str(tree), instance=inst, rep=rep)
                 rows.setdefault(inst, {}).setdefault(str(tree), []).append(res)
-                print(inst, tree.name, {k: v for k, v in res.items() if k in ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load")},
+                shown = ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load")
+                print(inst, tree.name, {k: v for k, v in res.items() if k in shown},
                       flush=True)
                 if args.jsonl:
                     with open(args.jsonl, "a") as f:
@@ -164,8 +166,8 @@ def report(rows, trees, instances):
                 cells += ["-", "-", "-", "-"]
                 ratio.append("-")
                 continue
-            cells += [f"{statistics.median(r['wall'] for r in rs):.2f}", f"{statistics.median(r['elapsed'] for r in rs):.2f}",
-                      f"{statistics.median(r['cpu'] for r in rs):.2f}", f"{min(r['lower'] for r in rs):.4f}"]
+            cells += [f"{statistics.median(r[c] for r in rs):.2f}" for c in ("wall", "elapsed", "cpu")]
+            cells.append(f"{min(r['lower'] for r in rs):.4f}")
             share = min(r["lower"] for r in rs) / best if best > 0 else float("nan")
             shares[str(t)].append((share, [r["wall"] for r in rs], [r["cpu"] for r in rs], [r["elapsed"] for r in rs]))
             ratio.append(f"{share:.3f}")
@@ -179,11 +181,14 @@ def report(rows, trees, instances):
         walls = [w for _, ws, _, _ in s for w in ws]
         cpus = [c for _, _, cs, _ in s for c in cs]
         whole = [e for _, _, _, es in s for e in es]
-        whole_cpu = [r.get("process_cpu", float("nan")) for rs in rows.values() for r in rs.get(str(t), []) if "lower" in r]
-        print(f"{n}: >= 95% of best known {sum(x >= 0.95 for x, _, _, _ in s)}/{len(s)}; median wall {statistics.median(walls):.2f} s, "
+        whole_cpu = [r.get("process_cpu", float("nan")) for rs in rows.values() for r in rs.get(str(t), [])
+                     if "lower" in r]
+        print(f"{n}: >= 95% of best known {sum(x >= 0.95 for x, _, _, _ in s)}/{len(s)}; "
+              f"median wall {statistics.median(walls):.2f} s, "
               f"median CPU {statistics.median(cpus):.2f} s, total CPU {sum(cpus):.1f} s; under 2 s wall "
               f"{sum(w < 2 for w in walls)}/{len(walls)}, under 2 CPU s {sum(c < 2 for c in cpus)}/{len(cpus)}; "
-              f"the whole process: median {statistics.median(whole):.2f} s, under 2 s {sum(e < 2 for e in whole)}/{len(whole)}, "
+              f"the whole process: median {statistics.median(whole):.2f} s, "
+              f"under 2 s {sum(e < 2 for e in whole)}/{len(whole)}, "
               f"median CPU {statistics.median(whole_cpu):.2f} s")
 
 

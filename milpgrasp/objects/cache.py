@@ -35,7 +35,6 @@ import warnings
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .. import _jit_cache
 from .rigid import MeshArrays, MeshWarning, PointCloudWarning, RigidObject
@@ -43,8 +42,8 @@ from .rigid import MeshArrays, MeshWarning, PointCloudWarning, RigidObject
 __all__ = ["entry_key", "load_entry", "store_entry", "cache_dir"]
 
 _FORMAT = 1
-#: Days an entry stays unused before :func:`store_entry` removes it.
-_STALE_DAYS = 14.0
+#: Days an entry stays unused before :func:`store_entry` removes it (as for the compile cache's keys).
+_STALE_DAYS = _jit_cache._STALE_DAYS
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _SOURCES = (os.path.join(_HERE, "files.py"), os.path.join(_HERE, "meshes.py"), os.path.join(_HERE, "rigid.py"),
             os.path.join(_HERE, "cache.py"), os.path.join(os.path.dirname(_HERE), "tolerances.py"))
@@ -114,7 +113,7 @@ def load_entry(key: str, *, source: str) -> tuple[RigidObject, list[tuple[type[W
         obj = RigidObject(name=str(meta["name"]), center_of_mass=com, scale=float(meta["scale"]), mesh=mesh,
                           watertight=bool(meta["watertight"]), com_method=str(meta["com_method"]), source=source)
     except Exception:  # noqa: BLE001  (a damaged or foreign entry: whatever reading it raises)
-        _remove(path)
+        _jit_cache._remove(path)
         return None
     for a in (*(getattr(mesh, n) for n in ("vertices", "faces", "face_normals", "triangles_center", "area_faces")),
               com):
@@ -135,7 +134,7 @@ def store_entry(key: str, obj: RigidObject, caught: list[tuple[type[Warning], st
     meta = {"name": obj.name, "scale": obj.scale, "watertight": obj.watertight, "com_method": obj.com_method,
             "warnings": [[c.__name__, m] for c, m in caught]}
     buffer = io.BytesIO()
-    arrays: dict[str, NDArray[Any]] = {n: getattr(mesh, n) for n in ("vertices", "faces", "face_normals",
+    arrays: dict[str, Any] = {n: getattr(mesh, n) for n in ("vertices", "faces", "face_normals",
                                                                     "triangles_center", "area_faces")}
     arrays.update(meta=np.array(json.dumps(meta)), center_of_mass=np.asarray(obj.center_of_mass))
     np.savez(buffer, **arrays)  # numbers and one string: nothing pickled (read with allow_pickle=False)
@@ -148,7 +147,7 @@ def store_entry(key: str, obj: RigidObject, caught: list[tuple[type[Warning], st
                 f.write(_jit_cache._seal(buffer.getvalue()))
             os.replace(tmp, path)  # whole or not at all, for a reader in another process
         except BaseException:
-            _remove(tmp)
+            _jit_cache._remove(tmp)
             raise
     except OSError:
         return False
@@ -166,16 +165,10 @@ def _prune(folder: str) -> None:
         file = os.path.join(folder, n)
         try:
             if now - os.path.getmtime(file) >= _STALE_DAYS * 86400.0:
-                _remove(file)
+                _jit_cache._remove(file)
         except OSError:
             pass
 
-
-def _remove(path: str) -> None:
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
 
 
 def replay(caught: list[tuple[type[Warning], str]], *, stacklevel: int) -> None:
