@@ -41,7 +41,7 @@ saying why.
 import numpy as np
 
 from .._jit import njit
-from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, groups_lp_bound  # (compiled here too)
+from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound, unit_lp_bound  # (compiled)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -414,6 +414,20 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
 
 
 @njit(cache=True)
+def _narrow(cdirs, centre, cos_min):
+    """Whether every corner ray of `cdirs` (c, dim) is within ``acos(cos_min)`` of the unit `centre`."""
+    for j in range(cdirs.shape[0]):
+        s = 0.0
+        n2 = 0.0
+        for d in range(centre.shape[0]):
+            s += cdirs[j, d] * centre[d]
+            n2 += cdirs[j, d] * cdirs[j, d]
+        if s < cos_min * np.sqrt(n2):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _phi_at(cone, axs, tb, verts, center, qinf, y, g, val, proj):
     """``phi`` (cones) or ``phi_poly`` at the unit direction `y` (the contacts of :func:`_contacts`)."""
     _contacts(cone, axs, tb, verts, y, g, val, proj)
@@ -435,7 +449,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -513,19 +527,19 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
                 if cone_lp:  # the inscribed polytopes' LP: this ancestor done here if it prunes it
                     n_g = cone_rim_verts(axs, tb, qinf, l_cdirs, l_centre, rim_spacing, rim, starts)
-                    value, x, ylp, _ = groups_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
-                                                       l_over, l_centre, max_pivots)
+                    value, x, ylp, _ = unit_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
+                                                     l_centre, max_pivots)
                     ist[I_LPS] += 1
                     if value > anc_bound[a]:
                         anc_bound[a] = value
-                if (not lp_in and not cone_lp) or (cone_lp and value < threshold) or (
+                if (not lp_in and not cone_lp) or (cone_lp and value < threshold and _narrow(l_cdirs, l_centre, back_cos)) or (
                         lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
                     stalled_out[0] = a
                     ist[I_STALLED] = 1
                     return STALLED
                 if lp_in:
                     lverts = lp_cols[:, :-1]
-                    value, x, ylp, _ = cell_lp_bound(lverts, center, l_cdirs, l_over, l_over, l_centre, max_pivots)
+                    value, x, ylp, _ = unit_cell_lp_bound(lverts, center, l_cdirs, l_over, l_centre, max_pivots)
                     if value < 0.0:  # the under-estimate of |y| normalises the negative part better
                         value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
                                                           max_pivots)

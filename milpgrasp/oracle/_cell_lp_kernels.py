@@ -92,14 +92,27 @@ def _pivot(tab, basis, row, col):
 
 
 @njit(cache=True)
-def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
-    """:func:`groups_lp_bound` of the groups of `verts` (G, V, dim): every group `V` vertices."""
+def _flat_groups(verts):
+    """The rows and group starts of the groups of `verts` (G, V, dim): every group `V` vertices."""
     G, V, dim = verts.shape
     starts = np.empty(G + 1, dtype=np.int64)
     for g in range(G + 1):
         starts[g] = g * V
-    return groups_lp_bound(np.ascontiguousarray(verts).reshape(G * V, dim), starts, center, cdirs, norm, over, under,
-                           max_iter)
+    return np.ascontiguousarray(verts).reshape(G * V, dim), starts
+
+
+@njit(cache=True)
+def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
+    """:func:`groups_lp_bound` of the groups of `verts` (G, V, dim): every group `V` vertices."""
+    flat, starts = _flat_groups(verts)
+    return groups_lp_bound(flat, starts, center, cdirs, norm, over, under, max_iter)
+
+
+@njit(cache=True)
+def unit_cell_lp_bound(verts, center, cdirs, over, under, max_iter):
+    """:func:`unit_lp_bound` of the groups of `verts` (G, V, dim): every group `V` vertices."""
+    flat, starts = _flat_groups(verts)
+    return unit_lp_bound(flat, starts, center, cdirs, over, under, max_iter)
 
 
 @njit(cache=True)
@@ -124,6 +137,38 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
     corner multipliers (a minimiser of the LP's primal, a direction for the upper end).
     """
     nc, dim = cdirs.shape
+    weights = np.empty(nc)
+    for j in range(nc):
+        w = 0.0
+        for d in range(dim):
+            w += norm[d] * cdirs[j, d]
+        weights[j] = w
+    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter)
+
+
+@njit(cache=True)
+def unit_lp_bound(verts, starts, center, cdirs, over, under, max_iter):
+    """:func:`groups_lp_bound` with the corner points on the unit sphere, ``p_j = c_j / |c_j|``.
+
+    Its LP then maximises ``min_j x . p_j``, which is the certified bound of ``x`` itself wherever it is
+    positive (``min x . y / |y|`` over the cell is at a corner there): of all the points of the polytope,
+    it finds the one whose bound is highest, where a linear normalisation ``N . y = 1`` weights the
+    corners by ``|c_j| / N . c_j`` (as much as ``1 / 1.5`` apart on a wide cell) and finds another.
+    """
+    nc, dim = cdirs.shape
+    weights = np.empty(nc)
+    for j in range(nc):
+        w = 0.0
+        for d in range(dim):
+            w += cdirs[j, d] * cdirs[j, d]
+        weights[j] = np.sqrt(w)
+    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter)
+
+
+@njit(cache=True)
+def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter):
+    """:func:`groups_lp_bound` with the corner points ``p_j = c_j / weights_j`` given by their weights (c,)."""
+    nc, dim = cdirs.shape
     G = starts.shape[0] - 1
     n_lam = starts[G]
     m = nc + G
@@ -134,9 +179,7 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
     a = np.empty(nc)
     amin = np.inf
     for j in range(nc):
-        w = 0.0
-        for d in range(dim):
-            w += norm[d] * cdirs[j, d]
+        w = weights[j]
         s = 0.0
         for d in range(dim):
             p[j, d] = cdirs[j, d] / w

@@ -47,7 +47,10 @@ ENABLED = True
 #: cones (:func:`._cell_lp_kernels.cone_rim_verts`); only one it does not prune goes back for its cone programme.
 CONE_LP = True
 #: The rim points of those polytopes at least this far apart (unit tangential directions).
-RIM_SPACING = 0.005
+RIM_SPACING = 0.2
+#: Cones: an ancestor that LP leaves open goes back for its cone programme only when it is this narrow at
+#: least (``1 / cos(radius) - 1``); a wider one is split, its LP's bound and dual point kept for its cells.
+BACK_LOSS = 0.05
 
 
 def _kernels():
@@ -210,7 +213,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -333,7 +336,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         spent[1] += int(state.ist[3]) - before
         lps = int(state.ist[k.I_LPS]) - lps
         n_cells += lps
-        if lps and state.lp_in:
+        if lps and (state.lp_in or state.cone_lp):
             state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
@@ -370,7 +373,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.anc_state[a] = k.A_DONE
             spent[2] += time.perf_counter() - t0
             spent[3] += 1
-            if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
+            if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
                 # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
                 # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
