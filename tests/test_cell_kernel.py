@@ -263,6 +263,66 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
     assert close >= 3
 
 
+def _clarabel_unit_corner_lp(flat, starts, center, cdirs):
+    """``max_x min_j x . c_j / |c_j|`` over the points ``x`` of the groups' hulls (with the origin) less
+    `center`, by cvxpy + Clarabel: the best certified bound of one point over the cell (the reference)."""
+    import cvxpy as cp
+
+    unit = cdirs / np.linalg.norm(cdirs, axis=1, keepdims=True)
+    lams = [cp.Variable(int(starts[g + 1] - starts[g]), nonneg=True) for g in range(starts.shape[0] - 1)]
+    x = sum(flat[starts[g]:starts[g + 1]].T @ lam for g, lam in enumerate(lams)) - center
+    z = cp.Variable()
+    prob = cp.Problem(cp.Maximize(z), [z <= unit @ x] + [cp.sum(lam) <= 1 for lam in lams])
+    prob.solve(solver=cp.CLARABEL)
+    return float(prob.value)
+
+
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (SoftFinger(0.5, 0.2), "qinf"),
+                                          (PyramidFriction(0.5, 8), "qinf"), (Coulomb(0.5), "q1")])
+def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
+    """The compiled loop's cell LP on the unit corner rays (:func:`._cell_lp_kernels.unit_lp_bound`, over
+    the cones' rim points as far apart as the loop takes them, or a pyramid's edges): where positive, its
+    certified bound is the best ``min_j x . c_j / |c_j|`` of any point of the polytope (cvxpy + Clarabel, both
+    ways), at least the bound of the LP normalised by the cell's over-estimate of ``|y|``; never above the
+    least ``phi / |y|`` sampled in the cell; its dual point in ``K - x_c``."""
+    from milpgrasp.oracle import _cell_lp_kernels as lk
+    from milpgrasp.oracle.cell_lp import _CellLP
+    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
+
+    _, _, sets = random_wrench_sets(model, metric, 31, k=4)
+    rng = np.random.default_rng(32)
+    dim = sets.dim
+    checked = 0
+    for width in (1.0, 0.3, 0.05) * 4:
+        axis, sign, lo, hi = _cell(rng, dim, width)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        cdirs = _corner_directions(axis, sign, corners, dim)
+        if sets.cone:
+            k, _, q = sets.tb.shape
+            flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
+            n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, fast_cells.RIM_SPACING,
+                                    flat, starts)
+            flat, starts = flat[:starts[n_g]], starts[:n_g + 1]
+            phi = sets.phi
+        else:
+            flat, starts = lk._flat_groups(np.ascontiguousarray(_CellLP(sets).cols[:, :-1]))
+            phi = sets.phi_poly
+        bound, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        normed = lk.groups_lp_bound(flat, starts, sets.center, cdirs, over, over, centre, 400)[0]
+        assert done
+        u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])
+        ys = np.insert(u, axis, sign, axis=1)
+        assert bound <= float((phi(ys) / np.linalg.norm(ys, axis=1)).min()) + 1e-12
+        dirs = _unit(rng.normal(size=(500, dim)))
+        assert np.all(dirs @ x <= phi(dirs) + 1e-12)  # a point of K - x_c
+        reference = _clarabel_unit_corner_lp(flat, starts, sets.center, cdirs)
+        if reference > 0.0:
+            assert abs(bound - reference) <= 1e-6 * max(1.0, abs(reference))
+            assert bound >= normed - 1e-12 * max(1.0, abs(normed))
+            checked += 1
+    assert checked >= 4
+
+
 def test_the_compiled_loop_gets_writable_arrays_from_a_read_only_problem():
     """A problem's centre is read-only; numba compiles a read-only array as a type of its own, which
     the background warm never caches (the first search compiled in the caller): the loop copies it."""

@@ -25,10 +25,11 @@ cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[
 where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
-their cell LP is compiled (:func:`._cell_lp_kernels.cell_lp_bound`, the LP's dual by a dense simplex, its bound
-certified from its dual point); only a cell with few active edges goes back, for its exact closing. Cones
-try the same LP on polytopes inscribed in their cones at the cell's rays first, and go back for the cone
-programme only where it leaves the ancestor open.
+their cell LP is compiled (:func:`._cell_lp_kernels.unit_cell_lp_bound`, the LP's dual by a dense simplex on
+the unit corner rays, its bound certified from its dual point); only a cell with few active edges goes back,
+for its exact closing. Cones try the same LP on polytopes inscribed in their cones at the cell's rays first,
+and go back for the cone programme only where it leaves a narrow ancestor open (a wide one is split, on the
+LP's bound and dual point: there the cone programme seldom prunes either).
 Every bound is a certified lower bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
@@ -456,13 +457,14 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     caller is to bound by a programme (``anc_bound``, ``anc_point``, state :data:`A_DONE`) or close
     (state :data:`A_CLOSED`: every cell below it is then dropped, the caller counts its least value).
     With `lp_in` (polytopes: `lp_cols` (G, c, dim) the groups' columns of :class:`.cell_lp._CellLP`,
-    the origin last), an ancestor is bound here by the compiled cell LP (:func:`cell_lp_bound`, at
+    the origin last), an ancestor is bound here by the compiled cell LP (:func:`unit_cell_lp_bound`, at
     most `max_pivots` pivots), its dual point stored in ``pts`` (the pool its last `pool_cap` points)
     and its minimiser's ``phi`` kept for the upper end; only an ancestor whose active edges have at most
     `local_subsets` ``(dim-1)``-subsets (:func:`_closable`) goes back for its exact closing. Cones with
     `cone_lp` try the same LP on polytopes inscribed in the cones first (rim points `rim_spacing` apart,
     :func:`._cell_lp_kernels.cone_rim_verts`; certified from its dual point too): an ancestor it
-    prunes is done here, else it goes back for its cone programme.
+    prunes is done here, and so is one wider than ``acos(back_cos)`` (its LP's bound and point kept, as a
+    polytope's are), else it goes back for its cone programme.
     """
     dim = center.shape[0]
     d1 = dim - 1

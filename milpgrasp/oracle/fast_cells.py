@@ -8,8 +8,9 @@ a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torqu
 come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
 :func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
 and dual point then hold for every cell below them. A cone ancestor first gets the compiled cell LP
-of polytopes inscribed in its cones (:data:`CONE_LP`); only one that LP leaves open comes back. A programme's price in cheap cells is measured
-as the search goes. When an
+of polytopes inscribed in its cones (:data:`CONE_LP`); only a narrow one that LP leaves open comes back
+(:data:`BACK_LOSS`). A programme's price in cheap cells is measured as the search goes (for the cell
+LPs of the compiled loop, by a fit of its time on its cheap cells and LPs: :func:`_fit_cost`). When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
@@ -46,7 +47,9 @@ ENABLED = True
 #: Cones: a bought ancestor first tries, in the compiled loop, the cell LP of polytopes inscribed in the
 #: cones (:func:`._cell_lp_kernels.cone_rim_verts`); only one it does not prune goes back for its cone programme.
 CONE_LP = True
-#: The rim points of those polytopes at least this far apart (unit tangential directions).
+#: The rim points of those polytopes at least this far apart (unit tangential directions; any spacing is
+#: certified, the points being on the cones: 0.2 halves the LP's time on the vase's k = 8 certificates, at
+#: the same number of LPs as 0.005).
 RIM_SPACING = 0.2
 #: Cones: an ancestor that LP leaves open goes back for its cone programme only when it is this narrow at
 #: least (``1 / cos(radius) - 1``); a wider one is split, its LP's bound and dual point kept for its cells.
