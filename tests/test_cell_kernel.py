@@ -323,6 +323,40 @@ def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
     assert checked >= 4
 
 
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (SoftFinger(0.5, 0.2), "qinf"),
+                                          (PyramidFriction(0.5, 8), "qinf"), (Coulomb(0.5), "q1")])
+def test_the_corner_ascent_raises_the_cheap_bound_and_stays_certified(model, metric):
+    """The corner ascent of the cheap bound (:func:`._cell_support.corner_ascent`) from the centre's pooled
+    point: never below that point's floor, never above the least ``phi / |y|`` sampled in the cell, the
+    point it ends at in ``K - x_c`` (below ``phi`` everywhere); on wide cells it raises the bound."""
+    from milpgrasp.oracle import _cell_kernels as ck
+    from milpgrasp.oracle._cell_support import _floor, corner_ascent
+
+    _, _, sets = random_wrench_sets(model, metric, 51, k=4)
+    state = fast_cells._KernelCells(sets)
+    rng = np.random.default_rng(52)
+    dim = sets.dim
+    phi = sets.phi if sets.cone else sets.phi_poly
+    ucorn, acc, g, val, work, proj, asc, va = ck._scratch(state.cone, state.axs, state.tb, state.verts, state.signs,
+                                                           dim)
+    centre = np.empty(dim)
+    raised = 0
+    for width in (1.0, 0.5, 0.1) * 6:
+        axis, sign, lo, hi = _cell(rng, dim, width)
+        cos_max = ck._geometry(axis, sign, lo, hi, state.signs, centre, ucorn)
+        x0 = sets.subgradients(centre[None, :])[0]
+        start = _floor(x0, ucorn, cos_max, acc)
+        bound = corner_ascent(state.cone, state.axs, state.tb, state.verts, state.center, state.qinf, x0, ucorn,
+                              cos_max, acc, asc, va, proj, np.inf)
+        u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), lo + (hi - lo) * (state.signs + 1) / 2])
+        ys = np.insert(u, axis, sign, axis=1)
+        assert start <= bound <= float((phi(ys) / np.linalg.norm(ys, axis=1)).min()) + 1e-12
+        dirs = _unit(rng.normal(size=(500, dim)))
+        assert np.all(dirs @ asc[-3] <= phi(dirs) + 1e-12)  # the point reached, in K - x_c
+        raised += bound > start + 1e-9 * max(1.0, abs(start))
+    assert raised >= 3
+
+
 def test_the_compiled_loop_gets_writable_arrays_from_a_read_only_problem():
     """A problem's centre is read-only; numba compiles a read-only array as a type of its own, which
     the background warm never caches (the first search compiled in the caller): the loop copies it."""

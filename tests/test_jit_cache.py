@@ -279,7 +279,8 @@ def test_the_package_s_split_kernel_modules_name_a_kernel_module_that_imports_th
     assert home in _jit.KERNEL_MODULES
     assert _jit._home(_cell_lp_kernels.cell_lp_bound.py_func) == home
     parts = [p for p in (ROOT / "milpgrasp").rglob("*.py") if "JIT_HOME =" in p.read_text()]
-    assert parts == [ROOT / "milpgrasp" / "oracle" / "_cell_lp_kernels.py"]  # a new part: add it here
+    assert sorted(parts) == [ROOT / "milpgrasp" / "oracle" / name  # a new part: add it here
+                             for name in ("_cell_lp_kernels.py", "_cell_support.py")]
 
 
 def test_caches_of_old_keys_unused_for_two_weeks_are_pruned(monkeypatch, tmp_path):

@@ -43,6 +43,7 @@ import numpy as np
 
 from .._jit import njit
 from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound, unit_lp_bound  # (compiled)
+from ._cell_support import _contacts, _floor, _phi_at, corner_ascent  # (compiled here too)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -59,29 +60,6 @@ I_NPTS, I_LPS = 9, 10
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
 #: ``fst`` slots: the upper end, the least bound of a pruned cell.
 F_UPPER, F_PRUNED = 0, 1
-
-
-@njit(cache=True)
-def _floor(point, ucorn, cos_max, acc):
-    """``min point . y`` over the unit directions of a cell, from below (:func:`.bounds._floor_over_cell`);
-    `ucorn` (dim, c) the unit corner rays by coordinate (the corners inner: the loops vectorise),
-    `acc` (c,) scratch."""
-    dim, nc = ucorn.shape
-    p0 = point[0]
-    for j in range(nc):
-        acc[j] = p0 * ucorn[0, j]
-    for d in range(1, dim):
-        pd = point[d]
-        for j in range(nc):
-            acc[j] += pd * ucorn[d, j]
-    m = acc[0]
-    for j in range(1, nc):
-        m = min(m, acc[j])
-    if m >= 0.0:
-        return m
-    if cos_max > 0.0:
-        return m / max(cos_max, 1e-300)
-    return -np.inf
 
 
 @njit(cache=True)
@@ -132,55 +110,8 @@ def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
 
 
 @njit(cache=True)
-def _contacts(cone, axs, tb, verts, centre, g, val, proj):
-    """The contacts' supporting points `g` (k, dim) at `centre` (0 where the support is not
-    positive) and their values ``val`` before the positive part (written in place)."""
-    dim = centre.shape[0]
-    if cone:
-        k, _, q = tb.shape
-        for i in range(k):
-            s2 = 0.0
-            a = 0.0
-            for d in range(dim):
-                a += axs[i, d] * centre[d]
-            for t in range(q):
-                p = 0.0
-                for d in range(dim):
-                    p += tb[i, d, t] * centre[d]
-                proj[t] = p
-                s2 += p * p
-            nrm = np.sqrt(s2)
-            val[i] = a + nrm
-            scale = 1.0 / nrm if nrm > 0.0 else 1.0
-            for d in range(dim):
-                x = axs[i, d]
-                for t in range(q):
-                    x += tb[i, d, t] * proj[t] * scale
-                g[i, d] = x
-    else:
-        k, nv, _ = verts.shape
-        for i in range(k):
-            top = 0
-            best = -np.inf
-            for v in range(nv):
-                s = 0.0
-                for d in range(dim):
-                    s += verts[i, v, d] * centre[d]
-                if s > best:
-                    best = s
-                    top = v
-            val[i] = best
-            for d in range(dim):
-                g[i, d] = verts[i, top, d]
-    for i in range(g.shape[0]):
-        if not val[i] > 0.0:
-            for d in range(dim):
-                g[i, d] = 0.0
-
-
-@njit(cache=True)
 def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_point, axis, sign, lo, hi,
-           centre, ucorn, g, val, work, proj, acc, stop):
+           centre, ucorn, g, val, work, proj, acc, asc, va, ascend, stop):
     """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`); the
     bound returned as soon as one of its parts reaches `stop` (the cell is pruned then: the rest could
     only raise it)."""
@@ -224,6 +155,12 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
             bound = b
     if bound >= stop:
         return bound, phi_c, cos_max
+    if ascend:  # the corner ascent from the centre's point (:func:`._cell_support.corner_ascent`)
+        b = corner_ascent(cone, axs, tb, verts, center, qinf, work, ucorn, cos_max, acc, asc, va, proj, stop)
+        if b > bound:
+            bound = b
+        if bound >= stop:
+            return bound, phi_c, cos_max
     # per contact: b_i = max(0, floor(g_i)); the contacts positive at every corner pooled
     for d in range(dim):
         work[d] = -center[d]
@@ -255,11 +192,11 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
 
 @njit(cache=True)
 def _scratch(cone, axs, tb, verts, signs, dim):
-    """The work arrays of :func:`_bound`: ``(ucorn, acc, g, val, work, proj)``."""
+    """The work arrays of :func:`_bound`: ``(ucorn, acc, g, val, work, proj, asc, va)``."""
     nc = signs.shape[0]
     k = axs.shape[0] if cone else verts.shape[0]
     return (np.empty((dim, nc)), np.empty(nc), np.empty((k, dim)), np.empty(k), np.empty(dim),
-            np.empty(tb.shape[2] if cone else 1))
+            np.empty(tb.shape[2] if cone else 1), np.empty((k + 3, dim)), np.empty(k + nc))
 
 
 @njit(cache=True)
@@ -271,10 +208,11 @@ def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi
     out = np.empty(n)
     phis = np.empty(n)
     centres = np.empty((n, dim))
-    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
+    ucorn, acc, g, val, work, proj, asc, va = _scratch(cone, axs, tb, verts, signs, dim)
     for r in range(n):
         b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
-                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc, np.inf)
+                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc, asc, va, False,
+                             np.inf)
         out[r] = b
         phis[r] = phi_c
     return out, phis, centres
@@ -429,22 +367,6 @@ def _narrow(cdirs, centre, cos_min):
 
 
 @njit(cache=True)
-def _phi_at(cone, axs, tb, verts, center, qinf, y, g, val, proj):
-    """``phi`` (cones) or ``phi_poly`` at the unit direction `y` (the contacts of :func:`_contacts`)."""
-    _contacts(cone, axs, tb, verts, y, g, val, proj)
-    agg = 0.0
-    for i in range(val.shape[0]):
-        h = val[i] if val[i] > 0.0 else 0.0
-        if qinf:
-            agg += h
-        elif h > agg:
-            agg = h
-    for d in range(y.shape[0]):
-        agg -= center[d] * y[d]
-    return agg
-
-
-@njit(cache=True)
 def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            lo, hi, face, anc, age, hkey, hid, free,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
@@ -471,7 +393,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     cap = lo.shape[0]
     anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
-    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
+    ucorn, acc, g, val, work, proj, asc, va = _scratch(cone, axs, tb, verts, signs, dim)
     l_over = np.empty(dim)
     l_centre = np.empty(dim)
     l_cdirs = np.empty((signs.shape[0], dim))
@@ -601,7 +523,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         for child in (cid, other):
             b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, point,
                                        axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj, acc,
-                                       threshold)
+                                       asc, va, True, threshold)
             evals += 1
             if key > b:
                 b = key
