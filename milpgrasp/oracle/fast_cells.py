@@ -318,7 +318,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     message = None
     cheap_budget = _CHEAP_PER_CELL * max_cells
     kernel_stop = stop_below
-    spent = [0.0, 0, 0.0, 0]  # seconds and cells of the compiled loop, seconds and count of programmes
+    spent = [0.0, 0, 0.0, 0]  # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
+    # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
@@ -331,10 +332,10 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                        else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
-        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.perf_counter()
+        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.process_time()
         code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
                             stop_below=kernel_stop, want=want_more)
-        took = time.perf_counter() - t0
+        took = time.process_time() - t0
         spent[0] += took
         spent[1] += int(state.ist[3]) - before
         lps = int(state.ist[k.I_LPS]) - lps
@@ -353,7 +354,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
             n_cells += 1
             local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             if local is not None:
                 least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
                 if least is not None:
@@ -374,7 +375,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                     if lp.last_point is not None:
                         state.anc_point[a] = state.add_point(lp.last_point)
                 state.anc_state[a] = k.A_DONE
-            spent[2] += time.perf_counter() - t0
+            spent[2] += time.process_time() - t0
             spent[3] += 1
             if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
                 # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
