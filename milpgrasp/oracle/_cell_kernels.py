@@ -43,7 +43,7 @@ import numpy as np
 
 from .._jit import njit
 from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound, unit_lp_bound  # (compiled)
-from ._cell_support import _contacts, _floor, _phi_at, corner_ascent  # (compiled here too)
+from ._cell_support import _contacts, _floor, _phi_at, _pooled_point, corner_ascent  # (compiled here too)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -134,14 +134,7 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
     for d in range(dim):
         xc += center[d] * centre[d]
     phi_c = agg - xc
-    for d in range(dim):
-        if qinf:
-            s = 0.0
-            for i in range(k):
-                s += g[i, d]
-            work[d] = s - center[d]
-        else:
-            work[d] = g[top, d] - center[d]
+    _pooled_point(g, val, center, qinf, work)
     bound = _floor(work, ucorn, cos_max, acc)
     if parent_point >= 0 and bound < stop:
         b = _floor(pts[parent_point], ucorn, cos_max, acc)

@@ -114,6 +114,25 @@ def _phi_at(cone, axs, tb, verts, center, qinf, y, g, val, proj):
 
 
 @njit(cache=True)
+def _pooled_point(g, val, center, qinf, out):
+    """The supporting point of ``K - x_c`` whose contacts' points are `g` (k, dim), their values `val` (k,): their
+    sum (Q∞) or the top contact's (Q1), less `center` (written in `out`)."""
+    k, dim = g.shape
+    top = 0
+    for i in range(1, k):
+        if val[i] > val[top]:
+            top = i
+    for d in range(dim):
+        if qinf:
+            t = 0.0
+            for i in range(k):
+                t += g[i, d]
+        else:
+            t = g[top, d]
+        out[d] = t - center[d]
+
+
+@njit(cache=True)
 def corner_ascent(cone, axs, tb, verts, center, qinf, x, ucorn, cos_max, acc, asc, va, proj, stop):
     """The floor over the cell (unit corner rays `ucorn` (dim, c), least cosine `cos_max`) of the best point
     the corner ascent (module docstring) finds from the point `x` (dim,) of ``K - x_c``, or as soon as one
@@ -139,18 +158,7 @@ def corner_ascent(cone, axs, tb, verts, center, qinf, x, ucorn, cos_max, acc, as
         for d in range(dim):
             yv[d] = ucorn[d, jmin]
         _contacts(cone, axs, tb, verts, yv, g, va, proj)
-        top = 0
-        for i in range(1, k):
-            if va[i] > va[top]:
-                top = i
-        for d in range(dim):
-            if qinf:
-                t = 0.0
-                for i in range(k):
-                    t += g[i, d]
-            else:
-                t = g[top, d]
-            s[d] = t - center[d]
+        _pooled_point(g, va, center, qinf, s)
         for j in range(nc):
             t = 0.0
             for d in range(dim):
