@@ -449,8 +449,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     ist[I_LPS] += 1
                     if value > anc_bound[a]:
                         anc_bound[a] = value
-                if (not lp_in and not cone_lp) or (cone_lp and value < threshold and _narrow(l_cdirs, l_centre, back_cos)) or (
-                        lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
+                back = cone_lp and value < threshold and _narrow(l_cdirs, l_centre, back_cos)
+                if (not lp_in and not cone_lp) or back or (lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
                     stalled_out[0] = a
                     ist[I_STALLED] = 1
                     return STALLED

@@ -318,8 +318,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     message = None
     cheap_budget = _CHEAP_PER_CELL * max_cells
     kernel_stop = stop_below
-    spent = [0.0, 0, 0.0, 0]  # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
+    # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
     # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
+    spent = [0.0, 0, 0.0, 0]
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
