@@ -25,10 +25,11 @@ cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[
 where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
-their cell LP is compiled (:func:`._cell_lp_kernels.cell_lp_bound`, the LP's dual by a dense simplex, its bound
-certified from its dual point); only a cell with few active edges goes back, for its exact closing. Cones
-try the same LP on polytopes inscribed in their cones at the cell's rays first, and go back for the cone
-programme only where it leaves the ancestor open.
+their cell LP is compiled (:func:`._cell_lp_kernels.unit_cell_lp_bound`, the LP's dual by a dense simplex on
+the unit corner rays, its bound certified from its dual point); only a cell with few active edges goes back,
+for its exact closing. Cones try the same LP on polytopes inscribed in their cones at the cell's rays first,
+and go back for the cone programme only where it leaves a narrow ancestor open (a wide one is split, on the
+LP's bound and dual point: there the cone programme seldom prunes either).
 Every bound is a certified lower bound of ``min phi`` over its cell, so the least bound of the open and pruned cells is a
 certified lower end at any time.
 
@@ -41,7 +42,8 @@ saying why.
 import numpy as np
 
 from .._jit import njit
-from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, groups_lp_bound  # (compiled here too)
+from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound, unit_lp_bound  # (compiled)
+from ._cell_support import _contacts, _floor, _phi_at, _pooled_point, corner_ascent  # (compiled here too)
 
 #: Return codes of :func:`search`.
 DONE, CHUNK, STALLED, FULL, OUTSIDE, STOPPED = 0, 1, 2, 3, 4, 5
@@ -58,29 +60,6 @@ I_NPTS, I_LPS = 9, 10
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
 #: ``fst`` slots: the upper end, the least bound of a pruned cell.
 F_UPPER, F_PRUNED = 0, 1
-
-
-@njit(cache=True)
-def _floor(point, ucorn, cos_max, acc):
-    """``min point . y`` over the unit directions of a cell, from below (:func:`.bounds._floor_over_cell`);
-    `ucorn` (dim, c) the unit corner rays by coordinate (the corners inner: the loops vectorise),
-    `acc` (c,) scratch."""
-    dim, nc = ucorn.shape
-    p0 = point[0]
-    for j in range(nc):
-        acc[j] = p0 * ucorn[0, j]
-    for d in range(1, dim):
-        pd = point[d]
-        for j in range(nc):
-            acc[j] += pd * ucorn[d, j]
-    m = acc[0]
-    for j in range(1, nc):
-        m = min(m, acc[j])
-    if m >= 0.0:
-        return m
-    if cos_max > 0.0:
-        return m / max(cos_max, 1e-300)
-    return -np.inf
 
 
 @njit(cache=True)
@@ -131,55 +110,8 @@ def _geometry(axis, sign, lo, hi, signs, centre, ucorn):
 
 
 @njit(cache=True)
-def _contacts(cone, axs, tb, verts, centre, g, val, proj):
-    """The contacts' supporting points `g` (k, dim) at `centre` (0 where the support is not
-    positive) and their values ``val`` before the positive part (written in place)."""
-    dim = centre.shape[0]
-    if cone:
-        k, _, q = tb.shape
-        for i in range(k):
-            s2 = 0.0
-            a = 0.0
-            for d in range(dim):
-                a += axs[i, d] * centre[d]
-            for t in range(q):
-                p = 0.0
-                for d in range(dim):
-                    p += tb[i, d, t] * centre[d]
-                proj[t] = p
-                s2 += p * p
-            nrm = np.sqrt(s2)
-            val[i] = a + nrm
-            scale = 1.0 / nrm if nrm > 0.0 else 1.0
-            for d in range(dim):
-                x = axs[i, d]
-                for t in range(q):
-                    x += tb[i, d, t] * proj[t] * scale
-                g[i, d] = x
-    else:
-        k, nv, _ = verts.shape
-        for i in range(k):
-            top = 0
-            best = -np.inf
-            for v in range(nv):
-                s = 0.0
-                for d in range(dim):
-                    s += verts[i, v, d] * centre[d]
-                if s > best:
-                    best = s
-                    top = v
-            val[i] = best
-            for d in range(dim):
-                g[i, d] = verts[i, top, d]
-    for i in range(g.shape[0]):
-        if not val[i] > 0.0:
-            for d in range(dim):
-                g[i, d] = 0.0
-
-
-@njit(cache=True)
 def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_point, axis, sign, lo, hi,
-           centre, ucorn, g, val, work, proj, acc, stop):
+           centre, ucorn, g, val, work, proj, acc, asc, va, ascend, stop):
     """``(bound, phi at the centre, least cosine)`` of one cell (:func:`.bounds._cheap_cell_bound`); the
     bound returned as soon as one of its parts reaches `stop` (the cell is pruned then: the rest could
     only raise it)."""
@@ -202,14 +134,7 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
     for d in range(dim):
         xc += center[d] * centre[d]
     phi_c = agg - xc
-    for d in range(dim):
-        if qinf:
-            s = 0.0
-            for i in range(k):
-                s += g[i, d]
-            work[d] = s - center[d]
-        else:
-            work[d] = g[top, d] - center[d]
+    _pooled_point(g, val, center, qinf, work)
     bound = _floor(work, ucorn, cos_max, acc)
     if parent_point >= 0 and bound < stop:
         b = _floor(pts[parent_point], ucorn, cos_max, acc)
@@ -223,6 +148,12 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
             bound = b
     if bound >= stop:
         return bound, phi_c, cos_max
+    if ascend:  # the corner ascent from the centre's point (:func:`._cell_support.corner_ascent`)
+        b = corner_ascent(cone, axs, tb, verts, center, qinf, work, ucorn, cos_max, acc, asc, va, proj, stop)
+        if b > bound:
+            bound = b
+        if bound >= stop:
+            return bound, phi_c, cos_max
     # per contact: b_i = max(0, floor(g_i)); the contacts positive at every corner pooled
     for d in range(dim):
         work[d] = -center[d]
@@ -254,11 +185,11 @@ def _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, par
 
 @njit(cache=True)
 def _scratch(cone, axs, tb, verts, signs, dim):
-    """The work arrays of :func:`_bound`: ``(ucorn, acc, g, val, work, proj)``."""
+    """The work arrays of :func:`_bound`: ``(ucorn, acc, g, val, work, proj, asc, va)``."""
     nc = signs.shape[0]
     k = axs.shape[0] if cone else verts.shape[0]
     return (np.empty((dim, nc)), np.empty(nc), np.empty((k, dim)), np.empty(k), np.empty(dim),
-            np.empty(tb.shape[2] if cone else 1))
+            np.empty(tb.shape[2] if cone else 1), np.empty((k + 3, dim)), np.empty(k + nc))
 
 
 @njit(cache=True)
@@ -270,10 +201,11 @@ def cell_bounds(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi
     out = np.empty(n)
     phis = np.empty(n)
     centres = np.empty((n, dim))
-    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
+    ucorn, acc, g, val, work, proj, asc, va = _scratch(cone, axs, tb, verts, signs, dim)
     for r in range(n):
         b, phi_c, _ = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, parent_points[r],
-                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc, np.inf)
+                             axis, sign, lo[r], hi[r], centres[r], ucorn, g, val, work, proj, acc, asc, va, False,
+                             np.inf)
         out[r] = b
         phis[r] = phi_c
     return out, phis, centres
@@ -414,19 +346,17 @@ def _lp_geometry(axis, sign, lo, hi, signs, over, centre, cdirs):
 
 
 @njit(cache=True)
-def _phi_at(cone, axs, tb, verts, center, qinf, y, g, val, proj):
-    """``phi`` (cones) or ``phi_poly`` at the unit direction `y` (the contacts of :func:`_contacts`)."""
-    _contacts(cone, axs, tb, verts, y, g, val, proj)
-    agg = 0.0
-    for i in range(val.shape[0]):
-        h = val[i] if val[i] > 0.0 else 0.0
-        if qinf:
-            agg += h
-        elif h > agg:
-            agg = h
-    for d in range(y.shape[0]):
-        agg -= center[d] * y[d]
-    return agg
+def _narrow(cdirs, centre, cos_min):
+    """Whether every corner ray of `cdirs` (c, dim) is within ``acos(cos_min)`` of the unit `centre`."""
+    for j in range(cdirs.shape[0]):
+        s = 0.0
+        n2 = 0.0
+        for d in range(centre.shape[0]):
+            s += cdirs[j, d] * centre[d]
+            n2 += cdirs[j, d] * cdirs[j, d]
+        if s < cos_min * np.sqrt(n2):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -435,27 +365,28 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
     caller is to bound by a programme (``anc_bound``, ``anc_point``, state :data:`A_DONE`) or close
     (state :data:`A_CLOSED`: every cell below it is then dropped, the caller counts its least value).
     With `lp_in` (polytopes: `lp_cols` (G, c, dim) the groups' columns of :class:`.cell_lp._CellLP`,
-    the origin last), an ancestor is bound here by the compiled cell LP (:func:`cell_lp_bound`, at
+    the origin last), an ancestor is bound here by the compiled cell LP (:func:`unit_cell_lp_bound`, at
     most `max_pivots` pivots), its dual point stored in ``pts`` (the pool its last `pool_cap` points)
     and its minimiser's ``phi`` kept for the upper end; only an ancestor whose active edges have at most
     `local_subsets` ``(dim-1)``-subsets (:func:`_closable`) goes back for its exact closing. Cones with
     `cone_lp` try the same LP on polytopes inscribed in the cones first (rim points `rim_spacing` apart,
     :func:`._cell_lp_kernels.cone_rim_verts`; certified from its dual point too): an ancestor it
-    prunes is done here, else it goes back for its cone programme.
+    prunes is done here, and so is one wider than ``acos(back_cos)`` (its LP's bound and point kept, as a
+    polytope's are), else it goes back for its cone programme.
     """
     dim = center.shape[0]
     d1 = dim - 1
     cap = lo.shape[0]
     anc_cap = anc_lo.shape[0]
     centre = np.empty(dim)
-    ucorn, acc, g, val, work, proj = _scratch(cone, axs, tb, verts, signs, dim)
+    ucorn, acc, g, val, work, proj, asc, va = _scratch(cone, axs, tb, verts, signs, dim)
     l_over = np.empty(dim)
     l_centre = np.empty(dim)
     l_cdirs = np.empty((signs.shape[0], dim))
@@ -513,19 +444,19 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
                 if cone_lp:  # the inscribed polytopes' LP: this ancestor done here if it prunes it
                     n_g = cone_rim_verts(axs, tb, qinf, l_cdirs, l_centre, rim_spacing, rim, starts)
-                    value, x, ylp, _ = groups_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
-                                                       l_over, l_centre, max_pivots)
+                    value, x, ylp, _ = unit_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
+                                                     l_centre, max_pivots)
                     ist[I_LPS] += 1
                     if value > anc_bound[a]:
                         anc_bound[a] = value
-                if (not lp_in and not cone_lp) or (cone_lp and value < threshold) or (
-                        lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
+                back = cone_lp and value < threshold and _narrow(l_cdirs, l_centre, back_cos)
+                if (not lp_in and not cone_lp) or back or (lp_in and _closable(lp_cols, l_cdirs, local_subsets)):
                     stalled_out[0] = a
                     ist[I_STALLED] = 1
                     return STALLED
                 if lp_in:
                     lverts = lp_cols[:, :-1]
-                    value, x, ylp, _ = cell_lp_bound(lverts, center, l_cdirs, l_over, l_over, l_centre, max_pivots)
+                    value, x, ylp, _ = unit_cell_lp_bound(lverts, center, l_cdirs, l_over, l_centre, max_pivots)
                     if value < 0.0:  # the under-estimate of |y| normalises the negative part better
                         value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
                                                           max_pivots)
@@ -585,7 +516,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
         for child in (cid, other):
             b, phi_c, cos_max = _bound(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi, point,
                                        axis, sign, lo[child], hi[child], centre, ucorn, g, val, work, proj, acc,
-                                       threshold)
+                                       asc, va, True, threshold)
             evals += 1
             if key > b:
                 b = key

@@ -8,8 +8,9 @@ a programme (a kink of ``phi`` the linear bounds follow slowly: the vase's torqu
 come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled too:
 :func:`._cell_kernels.cell_lp_bound`, or the pyramids' exact closing by enumeration), whose bound
 and dual point then hold for every cell below them. A cone ancestor first gets the compiled cell LP
-of polytopes inscribed in its cones (:data:`CONE_LP`); only one that LP leaves open comes back. A programme's price in cheap cells is measured
-as the search goes. When an
+of polytopes inscribed in its cones (:data:`CONE_LP`); only a narrow one that LP leaves open comes back
+(:data:`BACK_LOSS`). A programme's price in cheap cells is measured as the search goes (for the cell
+LPs of the compiled loop, by a fit of its time on its cheap cells and LPs: :func:`_fit_cost`). When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
@@ -46,8 +47,13 @@ ENABLED = True
 #: Cones: a bought ancestor first tries, in the compiled loop, the cell LP of polytopes inscribed in the
 #: cones (:func:`._cell_lp_kernels.cone_rim_verts`); only one it does not prune goes back for its cone programme.
 CONE_LP = True
-#: The rim points of those polytopes at least this far apart (unit tangential directions).
-RIM_SPACING = 0.005
+#: The rim points of those polytopes at least this far apart (unit tangential directions; any spacing is
+#: certified, the points being on the cones: 0.2 halves the LP's time on the vase's k = 8 certificates, at
+#: the same number of LPs as 0.005).
+RIM_SPACING = 0.2
+#: Cones: an ancestor that LP leaves open goes back for its cone programme only when it is this narrow at
+#: least (``1 / cos(radius) - 1``); a wider one is split, its LP's bound and dual point kept for its cells.
+BACK_LOSS = 0.05
 
 
 def _kernels():
@@ -210,7 +216,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -312,7 +318,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     message = None
     cheap_budget = _CHEAP_PER_CELL * max_cells
     kernel_stop = stop_below
-    spent = [0.0, 0, 0.0, 0]  # seconds and cells of the compiled loop, seconds and count of programmes
+    # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
+    # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
+    spent = [0.0, 0, 0.0, 0]
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
@@ -325,15 +333,15 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                        else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
-        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.perf_counter()
+        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.process_time()
         code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
                             stop_below=kernel_stop, want=want_more)
-        took = time.perf_counter() - t0
+        took = time.process_time() - t0
         spent[0] += took
         spent[1] += int(state.ist[3]) - before
         lps = int(state.ist[k.I_LPS]) - lps
         n_cells += lps
-        if lps and state.lp_in:
+        if lps and (state.lp_in or state.cone_lp):
             state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
         harvest()
         if code == k.STALLED:
@@ -347,7 +355,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
             n_cells += 1
             local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             if local is not None:
                 least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
                 if least is not None:
@@ -368,9 +376,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                     if lp.last_point is not None:
                         state.anc_point[a] = state.add_point(lp.last_point)
                 state.anc_state[a] = k.A_DONE
-            spent[2] += time.perf_counter() - t0
+            spent[2] += time.process_time() - t0
             spent[3] += 1
-            if spent[1] >= 1000 and spent[3] >= 4 and not state.lp_in:
+            if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
                 # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
                 # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
                 state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
