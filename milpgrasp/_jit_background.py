@@ -40,6 +40,7 @@ KERNEL_MODULES = {
     "milpgrasp.solvers._probe_kernel": ("descent of the true metric's cheap looks", "milpgrasp.solvers._warm:probe"),
     "milpgrasp._score_kernels": ("grasp scoring", "milpgrasp.solvers._warm:score"),
     "milpgrasp.oracle._cell_kernels": ("oracle cell search", "milpgrasp.oracle.fast_cells:warm"),
+    "milpgrasp.solvers.relax._simplex_kernel": ("dual simplex of the node LPs", "milpgrasp.solvers._warm:simplex"),
 }
 #: The modules whose callers have no NumPy path (they wait for the compile, within their limits).
 _NO_NUMPY_PATH = ("milpgrasp.solvers.dsearch.kernels",)

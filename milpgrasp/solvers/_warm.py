@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["polish", "facets", "dsearch", "probe", "score"]
+__all__ = ["polish", "facets", "dsearch", "probe", "score", "simplex"]
 
 
 def _table(rng, n_rows=6, n_candidates=5, k=2):
@@ -84,3 +84,14 @@ def score():
     points[2] += 5.0  # a hull that misses the centre: the nearest-point path as well as the facets
     polytope_q1(points, np.zeros(3))
     polytope_q1(points, np.full(3, 0.1))
+
+
+def simplex():
+    """The compiled dual simplex of the node LPs, through :class:`~.relax.lp.CompiledLP` (one
+    specialisation: float64 tables, int64 bases)."""
+    from .relax.lp import CompiledLP
+
+    rng = np.random.default_rng(0)
+    lp = CompiledLP(4, 2)
+    lp.add_rows(rng.random((3, 4)), rng.random(3))
+    lp.solve()

@@ -136,6 +136,15 @@ def branch_and_bound(problem, **options):
         have been zero longest are deleted (they return through row generation when
         violated again), down to half of it; the LP re-solves get several times faster
         (section "bnb_options" of ``docs/benchmarks.md``). None never deletes.
+    lp_solver : {"auto", "compiled", "highs"}, default "auto"
+        What solves the node LPs: the compiled dual simplex of
+        :mod:`milpgrasp.solvers.relax._simplex_kernel` (``"compiled"``: a few
+        microseconds a pivot on this LP's small basis kernel, where a highspy call costs
+        0.25 ms or more even without a pivot; a failed solve is finished by HiGHS), or
+        HiGHS (``"highs"``). ``"auto"`` takes the compiled one when its kernels are in the
+        cache, HiGHS otherwise (their compile then starts in the background). Either
+        way every bound is the Lagrangian bound of the duals, a proof whatever the LP
+        returned (section "bnb_large" of ``docs/benchmarks.md``).
     race : {"auto", "strong", "lp", "row"} or None, default "auto"
         Branching of a second search raced in a subprocess (module :mod:`.race`) once the
         solve has run `race_delay` seconds: ``"auto"`` is ``"row"``, or ``"strong"``

@@ -14,10 +14,11 @@ import numpy as np
 
 from ..._validation import check_bool, check_choice, check_int, check_real
 
-__all__ = ["BnbOptions", "BRANCHINGS", "ENGINES", "public_fields"]
+__all__ = ["BnbOptions", "BRANCHINGS", "ENGINES", "LP_SOLVERS", "public_fields"]
 
 BRANCHINGS = ("strong", "lp", "row")
 ENGINES = ("auto", "lp", "directions")
+LP_SOLVERS = ("auto", "compiled", "highs")
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,7 @@ class BnbOptions:
     reliability: int | None = 2
     strong_fix_rate: float | None = None
     max_rows: int | None = 200
+    lp_solver: str = "auto"
     race: str | None = "auto"
     race_delay: float = 0.25
     engine: str = "auto"
@@ -74,6 +76,7 @@ class BnbOptions:
             strong_candidates=check_int(self.strong_candidates, "strong_candidates", low=1),
             race_delay=check_real(self.race_delay, "race_delay", low=0.0),
             engine=check_choice(self.engine, "engine", ENGINES),
+            lp_solver=check_choice(self.lp_solver, "lp_solver", LP_SOLVERS),
             handoff_nodes=check_int(self.handoff_nodes, "handoff_nodes", low=1),
             nested=check_bool(self.nested, "nested"),
         )

@@ -51,7 +51,18 @@ from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
 
-__all__ = ["_Search"]
+__all__ = ["_Search", "compiled_lp"]
+
+
+def compiled_lp(lp_solver):
+    """True when the node LPs go to the compiled dual simplex (option ``lp_solver``; ``"auto"``:
+    when its kernels are cached, which otherwise starts their compile in the background)."""
+    if lp_solver == "auto":
+        from ..._jit import available
+        from ..relax.lp import SIMPLEX_KERNEL
+
+        return available(SIMPLEX_KERNEL)
+    return lp_solver == "compiled"
 
 
 class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
@@ -82,7 +93,8 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
-        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows)
+        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows,
+                               compiled=compiled_lp(options.lp_solver))
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CardinalityLP", "LPSolution"]
+__all__ = ["CardinalityLP", "CompiledLP", "LPSolution", "SIMPLEX_KERNEL"]
 
 
 @dataclass(slots=True, eq=False)
@@ -207,3 +207,204 @@ class CardinalityLP:
     def reset(self):
         """Forget the basis (the next solve starts from scratch)."""
         self._h.clearSolver()
+
+
+#: the compiled LP's kernel module (milpgrasp._jit.available)
+SIMPLEX_KERNEL = "milpgrasp.solvers.relax._simplex_kernel"
+
+
+class CompiledLP:
+    """:class:`CardinalityLP`'s model and interface, solved by the compiled dual simplex
+    of :mod:`._simplex_kernel` (a highspy call costs about 0.25 ms even when nothing
+    pivots; this LP's basis reduces to a kernel of a few dozen rows).
+
+    A basis is ``(basic columns, tight rows, at_up)``; stored bases name their tight rows
+    by serial number, so one survives the deletion of other rows (``epoch`` is kept for
+    the interface). A solve that fails in the kernel is retried from a cold basis, and
+    then by HiGHS on the same rows and bounds (its basis adopted), so a solve fails only
+    where HiGHS does.
+
+    Parameters
+    ----------
+    n : int
+        Number of candidate columns.
+    k : int
+        Right-hand side of the cardinality row.
+    """
+
+    def __init__(self, n, k):
+        self.n = int(n)
+        self.k = int(k)
+        self.n_rows = 0
+        self.epoch = 0
+        self._a = np.zeros((16, self.n))
+        self._b = np.zeros(16)
+        self._serial = np.zeros(16, dtype=np.int64)
+        self._next_serial = 0
+        self._lo = np.zeros(self.n)
+        self._hi = np.ones(self.n)
+        self._cols = np.zeros(self.n + 1, dtype=np.int64)
+        self._rows = np.zeros(self.n + 1, dtype=np.int64)
+        self._nb = 0  # 0: no basis (the next solve starts cold)
+        self._at_up = np.zeros(self.n, dtype=bool)
+        self._x = np.zeros(self.n + 1)
+        self._y = np.zeros(16)
+        self.fallbacks = 0  # solves that HiGHS finished
+        self.cold_starts = 0
+
+    # -- rows --------------------------------------------------------------------------
+    def add_rows(self, a, b):
+        """Add rows ``t <= a[r] . z - b[r]``; `a` is (m, n), `b` is (m,). Their slacks are basic."""
+        a = np.atleast_2d(np.asarray(a, dtype=np.float64))
+        b = np.atleast_1d(np.asarray(b, dtype=np.float64))
+        m = a.shape[0]
+        if m == 0:
+            return
+        need = self.n_rows + m
+        if need > self._a.shape[0]:
+            cap = max(need, 2 * self._a.shape[0])
+            for name in ("_a", "_b", "_serial", "_y"):
+                old = getattr(self, name)
+                new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
+                new[: self.n_rows] = old[: self.n_rows]
+                setattr(self, name, new)
+        self._a[self.n_rows : need] = a
+        self._b[self.n_rows : need] = b
+        self._serial[self.n_rows : need] = np.arange(self._next_serial, self._next_serial + m)
+        self._next_serial += m
+        self.n_rows = need
+
+    def _tight(self):
+        return self._rows[: max(self._nb - 1, 0)]
+
+    def basic_rows(self):
+        """(n_rows,) bool: which ``t`` rows have a basic slack in the current basis."""
+        out = np.ones(self.n_rows, dtype=bool)
+        out[self._tight()] = False
+        return out
+
+    def delete_rows(self, rows):
+        """Delete ``t`` rows (indices in the order added) whose slacks are basic; the basis
+        stays valid (ValueError for a tight row)."""
+        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        if rows.size == 0:
+            return
+        if rows[0] < 0 or rows[-1] >= self.n_rows:
+            raise ValueError(f"`rows` must lie in [0, {self.n_rows}), got {rows[0]}..{rows[-1]}")
+        if not self.basic_rows()[rows].all():
+            raise ValueError("`rows` must have basic slacks: deleting a tight row would lose the basis")
+        keep = np.ones(self.n_rows, dtype=bool)
+        keep[rows] = False
+        new_index = np.cumsum(keep) - 1
+        m = int(keep.sum())
+        self._a[:m] = self._a[: self.n_rows][keep]
+        self._b[:m] = self._b[: self.n_rows][keep]
+        self._serial[:m] = self._serial[: self.n_rows][keep]
+        tight = self._tight()
+        tight[:] = new_index[tight]
+        self.n_rows = m
+        self.epoch += 1
+
+    # -- bounds and bases ----------------------------------------------------------------
+    def set_bounds(self, lower, upper):
+        """Set the bounds of every candidate column."""
+        self._lo[:] = lower
+        self._hi[:] = upper
+
+    def get_basis(self):
+        """The current basis (None before any solve)."""
+        if self._nb == 0:
+            return None
+        nb = self._nb
+        return (self._cols[:nb].copy(), self._serial[self._rows[: nb - 1]], self._at_up.copy())
+
+    def set_basis(self, stored):
+        """Restore a basis from :meth:`get_basis`; False (and the current basis kept) when
+        one of its tight rows has been deleted since."""
+        if stored is None:
+            return False
+        cols, serials, at_up = stored
+        idx = np.searchsorted(self._serial[: self.n_rows], serials)
+        if np.any(idx >= self.n_rows) or np.any(self._serial[np.minimum(idx, self.n_rows - 1)] != serials):
+            return False
+        nb = cols.size
+        self._cols[:nb] = cols
+        self._rows[: nb - 1] = idx
+        self._nb = nb
+        self._at_up[:] = at_up
+        return True
+
+    def reset(self):
+        """Forget the basis (the next solve starts cold)."""
+        self._nb = 0
+
+    def _cold(self):
+        """A basis to start from: ``t`` and one free ``z`` basic, the tightest row at the
+        uniform point tight (the kernel flips the other ``z`` to dual feasibility)."""
+        free = np.flatnonzero(self._lo < self._hi)
+        if free.size == 0 or self.n_rows == 0:
+            return False
+        a = self._a[: self.n_rows]
+        r0 = int(np.argmin(a.sum(axis=1) * (self.k / self.n) - self._b[: self.n_rows]))
+        j0 = int(free[np.argmax(a[r0, free])])
+        self._cols[0], self._cols[1] = self.n, j0
+        self._rows[0] = r0
+        self._nb = 2
+        self._at_up[:] = False
+        self.cold_starts += 1
+        return True
+
+    # -- solving -------------------------------------------------------------------------
+    def _kernel(self):
+        from . import _simplex_kernel as ker
+
+        m = self.n_rows
+        if self._nb == 0 and not self._cold():
+            return ker.SINGULAR, 0
+        status, nb, its = ker.dual_simplex(
+            self._a, self._b, m, self._lo, self._hi, float(self.k), self._cols, self._rows, self._nb,
+            self._at_up, 20 * (m + self.n) + 100, 1e-9, 1e-9, self._x, self._y)
+        self._nb = nb
+        return status, its
+
+    def solve(self):
+        """Re-optimise and return an :class:`LPSolution`."""
+        from . import _simplex_kernel as ker
+
+        status, its = self._kernel()
+        if status != ker.OPTIMAL and self._nb != 0:
+            self._nb = 0
+            status, more = self._kernel()
+            its += more
+        if status != ker.OPTIMAL:
+            return self._highs(its)
+        m = self.n_rows
+        dual = np.maximum(self._y[:m], 0.0)
+        total = dual.sum()
+        if not np.isfinite(total) or total <= 0.0:
+            return self._highs(its)
+        z = np.clip(self._x[: self.n], 0.0, 1.0)
+        return LPSolution(True, "Optimal", float(self._x[self.n]), z, dual / total, its)
+
+    def _highs(self, its):
+        """The same LP by HiGHS (:class:`CardinalityLP`), its basis adopted when it fits."""
+        self.fallbacks += 1
+        lp = CardinalityLP(self.n, self.k)
+        lp.add_rows(self._a[: self.n_rows], self._b[: self.n_rows])
+        lp.set_bounds(self._lo, self._hi)
+        sol = lp.solve()
+        sol.iterations += its
+        self._nb = 0
+        if sol.ok:
+            basis = lp._h.getBasis()
+            basic = lp._basic
+            col_basic = np.fromiter((s == basic for s in basis.col_status), dtype=bool, count=self.n + 1)
+            row_basic = np.fromiter((s == basic for s in basis.row_status), dtype=bool, count=self.n_rows + 1)
+            cols = np.flatnonzero(col_basic)
+            tight = np.flatnonzero(~row_basic[1:])
+            if col_basic[self.n] and not row_basic[0] and cols.size == tight.size + 1:
+                self._cols[: cols.size] = cols
+                self._rows[: tight.size] = tight
+                self._nb = cols.size
+                self._at_up[:] = sol.z > 0.5
+        return sol

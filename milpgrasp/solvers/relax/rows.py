@@ -17,7 +17,7 @@ breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment mo
 
 import numpy as np
 
-from .lp import CardinalityLP
+from .lp import CardinalityLP, CompiledLP
 
 __all__ = ["RowPool", "row_family"]
 
@@ -121,22 +121,25 @@ class RowPool:
         Candidates to choose (the cardinality row).
     max_rows : int or None
         Rows kept in the LP at most before the idle ones are deleted (None never deletes).
+    compiled : bool, default False
+        Solve by the compiled dual simplex (:class:`~.lp.CompiledLP`) instead of HiGHS
+        (:class:`~.lp.CardinalityLP`).
 
     Attributes
     ----------
     family : _QinfRows or _Q1Rows
         Every row the LP may hold.
-    lp : CardinalityLP
+    lp : CardinalityLP or CompiledLP
     a : (n_rows, n_candidates) float
         The coefficients of the rows in the LP, in LP order (``b`` their offsets).
     solves, iterations, failures, deleted : int
         LP solves, simplex iterations, solves that failed and were recovered, rows deleted.
     """
 
-    def __init__(self, family, k, max_rows):
+    def __init__(self, family, k, max_rows, *, compiled=False):
         n = family.n
         self.family = family
-        self.lp = CardinalityLP(n, k)
+        self.lp = CompiledLP(n, k) if compiled else CardinalityLP(n, k)
         self.max_rows = max_rows
         self.active = np.zeros(self.family.n_total, dtype=bool)
         self.a = np.zeros((0, n))
@@ -149,9 +152,9 @@ class RowPool:
         self.deleted = 0
 
     @classmethod
-    def of(cls, support, offset, k, metric, max_rows):
+    def of(cls, support, offset, k, metric, max_rows, *, compiled=False):
         """The pool of the table ``support`` (directions x candidates) for `metric`."""
-        return cls(row_family(support, offset, metric), k, max_rows)
+        return cls(row_family(support, offset, metric), k, max_rows, compiled=compiled)
 
     def tightest(self, z, count):
         """The family's `count` rows of smallest value at the point `z` (the rows an LP starts from)."""

@@ -1,0 +1,332 @@
+"""Compiled bounded dual simplex for the node LP of the relaxation kit (numba, ``cache=True``).
+
+The LP (:class:`~.lp.CardinalityLP`'s model) over the structural columns ``x = (z, t)``::
+
+    maximise  t
+    s.t.      sum_i z_i = k                              (the cardinality row)
+              -a_r . z + t + s_r = -b_r,  s_r >= 0       (one row per active t row)
+              lo <= z <= hi,  t free
+
+A basis is kept in a small form: the basic structural columns ``S`` (``t`` always among
+them) and the *tight* rows ``T`` (nonbasic slack); every other row's slack is basic.
+``|S| = |T| + 1`` (the cardinality row is always tight), and the basis matrix reduces to
+the kernel ``K = M[card + T, S]``, a few dozen square at most, factorised afresh at every
+iteration (no drift). The nonbasic ``z`` sit at a bound (``at_up``). The duals ``y`` solve
+``K^T y = e_t``; they depend only on the basis, so a change of bounds (a node) keeps a
+basis dual feasible once the boxed ``z`` are flipped to the bound their reduced cost asks
+for, and the dual simplex re-optimises from there: the most violated bound or row leaves,
+the entering column comes from a Harris ratio test.
+
+A failure (a singular kernel, a tight row's dual below zero, the iteration limit) is
+reported; the caller (:class:`~.lp.CompiledLP`) then retries from a cold basis and last
+from HiGHS. The search only ever uses the duals through the Lagrangian bound, which is
+valid for any nonnegative weights, so an inexact answer can weaken a bound but never
+invalidate it.
+"""
+
+import numpy as np
+
+from ..._jit import njit
+
+__all__ = ["OPTIMAL", "SINGULAR", "DUAL_INFEASIBLE", "PRIMAL_INFEASIBLE", "ITERATION_LIMIT", "dual_simplex"]
+
+OPTIMAL, SINGULAR, DUAL_INFEASIBLE, PRIMAL_INFEASIBLE, ITERATION_LIMIT = 0, 1, 2, 3, 4
+
+_PIVOT_SMALL = 1e-11  # a kernel pivot below this (relative to the column) is singular
+
+
+@njit(cache=True)
+def _factor(K, nb, piv):
+    """In-place LU of ``K[:nb, :nb]`` with partial pivoting (``P K = L U``); False if singular."""
+    for c in range(nb):
+        p = c
+        best = abs(K[c, c])
+        scale = best
+        for r in range(c + 1, nb):
+            v = abs(K[r, c])
+            if v > best:
+                best = v
+                p = r
+        if best <= _PIVOT_SMALL:
+            return False
+        piv[c] = p
+        if p != c:
+            for cc in range(nb):
+                tmp = K[c, cc]
+                K[c, cc] = K[p, cc]
+                K[p, cc] = tmp
+        d = K[c, c]
+        for r in range(c + 1, nb):
+            f = K[r, c] / d
+            K[r, c] = f
+            if f != 0.0:
+                for cc in range(c + 1, nb):
+                    K[r, cc] -= f * K[c, cc]
+    return True
+
+
+@njit(cache=True)
+def _solve(K, nb, piv, rhs):
+    """``K x = rhs`` in place, from :func:`_factor`'s LU."""
+    for c in range(nb):
+        p = piv[c]
+        if p != c:
+            tmp = rhs[c]
+            rhs[c] = rhs[p]
+            rhs[p] = tmp
+    for r in range(nb):
+        acc = rhs[r]
+        for c in range(r):
+            acc -= K[r, c] * rhs[c]
+        rhs[r] = acc
+    for r in range(nb - 1, -1, -1):
+        acc = rhs[r]
+        for c in range(r + 1, nb):
+            acc -= K[r, c] * rhs[c]
+        rhs[r] = acc / K[r, r]
+
+
+@njit(cache=True)
+def _solve_t(K, nb, piv, rhs):
+    """``K^T y = rhs`` in place, from :func:`_factor`'s LU (``K^T = U^T L^T P``)."""
+    for r in range(nb):
+        acc = rhs[r]
+        for c in range(r):
+            acc -= K[c, r] * rhs[c]
+        rhs[r] = acc / K[r, r]
+    for r in range(nb - 1, -1, -1):
+        acc = rhs[r]
+        for c in range(r + 1, nb):
+            acc -= K[c, r] * rhs[c]
+        rhs[r] = acc
+    for c in range(nb - 1, -1, -1):
+        p = piv[c]
+        if p != c:
+            tmp = rhs[c]
+            rhs[c] = rhs[p]
+            rhs[p] = tmp
+
+
+@njit(cache=True)
+def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
+    """Re-optimise the LP from the basis ``(cols[:nb], rows[:nb-1], at_up)``, updated in place.
+
+    Parameters
+    ----------
+    A : (capacity, n) float64
+        Row coefficients ``a_r``; rows ``0 .. m-1`` are active.
+    b : (capacity,) float64
+        Row offsets ``b_r``.
+    m : int
+        Active rows.
+    lo, hi : (n,) float64
+        Bounds of ``z``.
+    k : float
+        Right-hand side of the cardinality row.
+    cols : (n + 1,) int64
+        Basic structural columns (``n`` is ``t``), first `nb` used.
+    rows : (n + 1,) int64
+        Tight rows (indices into `A`), first ``nb - 1`` used.
+    nb : int
+        Size of the kernel.
+    at_up : (n,) bool
+        Nonbasic ``z`` at their upper bound.
+    max_iter : int
+    ptol, dtol : float
+        Primal and dual feasibility tolerances.
+    x : (n + 1,) float64
+        Out: the primal point ``(z, t)``.
+    y_rows : (capacity,) float64
+        Out: the duals of the active rows (zero off the tight rows).
+
+    Returns
+    -------
+    (status, nb, iterations)
+    """
+    n = A.shape[1]
+    size = n + 1
+    K = np.empty((size, size))
+    piv = np.empty(size, dtype=np.int64)
+    y = np.empty(size)
+    rhs = np.empty(size)
+    beta = np.empty(n)
+    beta_s = np.empty(size)
+    d = np.empty(n)
+    is_basic = np.zeros(size, dtype=np.bool_)
+    tight = np.zeros(m, dtype=np.bool_)
+    s = np.empty(m)
+    for it in range(max_iter + 1):
+        is_basic[:] = False
+        for q in range(nb):
+            is_basic[cols[q]] = True
+        tight[:] = False
+        for i in range(nb - 1):
+            tight[rows[i]] = True
+        # the kernel: row 0 the cardinality row, row i the tight row rows[i-1]
+        for q in range(nb):
+            c = cols[q]
+            K[0, q] = 0.0 if c == n else 1.0
+            for i in range(1, nb):
+                K[i, q] = 1.0 if c == n else -A[rows[i - 1], c]
+        if not _factor(K, nb, piv):
+            return SINGULAR, nb, it
+        # duals: K^T y = c_S (the objective is t)
+        for q in range(nb):
+            y[q] = 1.0 if cols[q] == n else 0.0
+        _solve_t(K, nb, piv, y)
+        for i in range(1, nb):
+            if y[i] < -dtol:
+                return DUAL_INFEASIBLE, nb, it
+        # reduced costs of the nonbasic z, and the flips that make them dual feasible
+        for j in range(n):
+            if is_basic[j]:
+                continue
+            dj = -y[0]
+            for i in range(1, nb):
+                dj += y[i] * A[rows[i - 1], j]
+            d[j] = dj
+            if lo[j] < hi[j]:
+                if dj > dtol:
+                    at_up[j] = True
+                elif dj < -dtol:
+                    at_up[j] = False
+        # primal: nonbasic z at their bounds, the basic columns from the kernel
+        for j in range(n):
+            if not is_basic[j]:
+                x[j] = hi[j] if at_up[j] else lo[j]
+        acc = k
+        for j in range(n):
+            if not is_basic[j]:
+                acc -= x[j]
+        rhs[0] = acc
+        for i in range(1, nb):
+            r = rows[i - 1]
+            acc = -b[r]
+            for j in range(n):
+                if not is_basic[j]:
+                    acc += A[r, j] * x[j]
+            rhs[i] = acc
+        _solve(K, nb, piv, rhs)
+        for q in range(nb):
+            x[cols[q]] = rhs[q]
+        t = x[n]
+        # the leaving variable: the largest violation of a basic z's bound or of a row
+        worst = ptol
+        leave_col = -1
+        leave_row = -1
+        delta = 0
+        for q in range(nb):
+            c = cols[q]
+            if c == n:
+                continue
+            if lo[c] - x[c] > worst:
+                worst = lo[c] - x[c]
+                leave_col, leave_row, delta = q, -1, 1
+            elif x[c] - hi[c] > worst:
+                worst = x[c] - hi[c]
+                leave_col, leave_row, delta = q, -1, -1
+        for r in range(m):
+            if tight[r]:
+                s[r] = 0.0
+                continue
+            acc = -b[r] - t
+            for j in range(n):
+                acc += A[r, j] * x[j]
+            s[r] = acc
+            if -acc > worst:
+                worst = -acc
+                leave_col, leave_row, delta = -1, r, 1
+        if leave_col < 0 and leave_row < 0:
+            y_rows[:m] = 0.0
+            for i in range(1, nb):
+                y_rows[rows[i - 1]] = y[i]
+            return OPTIMAL, nb, it
+        if it == max_iter:
+            break
+        # the pivot row: the rate of change of the leaving variable per nonbasic column
+        if leave_col >= 0:
+            for q in range(nb):
+                rhs[q] = 0.0
+            rhs[leave_col] = 1.0
+            _solve_t(K, nb, piv, rhs)
+            for j in range(n):
+                if is_basic[j] or lo[j] == hi[j]:
+                    continue
+                acc = -rhs[0]
+                for i in range(1, nb):
+                    acc += rhs[i] * A[rows[i - 1], j]
+                beta[j] = acc
+            for i in range(1, nb):
+                beta_s[i] = -rhs[i]
+        else:
+            p = leave_row
+            for q in range(nb):
+                c = cols[q]
+                rhs[q] = 1.0 if c == n else -A[p, c]
+            _solve_t(K, nb, piv, rhs)
+            for j in range(n):
+                if is_basic[j] or lo[j] == hi[j]:
+                    continue
+                acc = A[p, j] + rhs[0]
+                for i in range(1, nb):
+                    acc -= rhs[i] * A[rows[i - 1], j]
+                beta[j] = acc
+            for i in range(1, nb):
+                beta_s[i] = rhs[i]
+        # Harris ratio test: the largest step within the relaxed tolerances, then the
+        # largest pivot among the columns whose ratio fits in it
+        big = 0.0
+        for j in range(n):
+            if not is_basic[j] and lo[j] < hi[j]:
+                big = max(big, abs(beta[j]))
+        for i in range(1, nb):
+            big = max(big, abs(beta_s[i]))
+        ptiny = 1e-9 * max(1.0, big)
+        theta = np.inf
+        for j in range(n):
+            if is_basic[j] or lo[j] == hi[j]:
+                continue
+            sig = -1.0 if at_up[j] else 1.0
+            rate = delta * beta[j] * sig
+            if rate > ptiny:
+                theta = min(theta, (abs(d[j]) + dtol) / rate)
+        for i in range(1, nb):
+            rate = delta * beta_s[i]
+            if rate > ptiny:
+                theta = min(theta, (max(y[i], 0.0) + dtol) / rate)
+        if theta == np.inf:
+            return PRIMAL_INFEASIBLE, nb, it
+        enter_col = -1
+        enter_slack = -1
+        best = 0.0
+        for j in range(n):
+            if is_basic[j] or lo[j] == hi[j]:
+                continue
+            sig = -1.0 if at_up[j] else 1.0
+            rate = delta * beta[j] * sig
+            if rate > ptiny and abs(d[j]) / rate <= theta and rate > best:
+                best = rate
+                enter_col, enter_slack = j, -1
+        for i in range(1, nb):
+            rate = delta * beta_s[i]
+            if rate > ptiny and max(y[i], 0.0) / rate <= theta and rate > best:
+                best = rate
+                enter_col, enter_slack = -1, i
+        # the basis change
+        if leave_col >= 0:
+            c = cols[leave_col]
+            at_up[c] = delta < 0  # it leaves at the bound it violated
+            if enter_col >= 0:
+                cols[leave_col] = enter_col
+            else:
+                nb -= 1
+                cols[leave_col] = cols[nb]
+                rows[enter_slack - 1] = rows[nb - 1]
+        else:
+            if enter_col >= 0:
+                cols[nb] = enter_col
+                rows[nb - 1] = leave_row
+                nb += 1
+            else:
+                rows[enter_slack - 1] = leave_row
+    return ITERATION_LIMIT, nb, max_iter
