@@ -108,6 +108,17 @@ def _solve_t(K, nb, piv, rhs):
 
 
 @njit(cache=True)
+def _activities(A, m, x, act):
+    """``act[r] = a_r . z`` for the active rows."""
+    n = A.shape[1]
+    for r in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += A[r, j] * x[j]
+        act[r] = acc
+
+
+@njit(cache=True)
 def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
     """Re-optimise the LP from the basis ``(cols[:nb], rows[:nb-1], at_up)``, updated in place.
 
@@ -154,7 +165,9 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
     d = np.empty(n)
     is_basic = np.zeros(size, dtype=np.bool_)
     tight = np.zeros(m, dtype=np.bool_)
-    s = np.empty(m)
+    act = np.empty(m)
+    zprev = np.empty(n)
+    moved = np.empty(n, dtype=np.int64)
     for it in range(max_iter + 1):
         is_basic[:] = False
         for q in range(nb):
@@ -210,32 +223,52 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
         for q in range(nb):
             x[cols[q]] = rhs[q]
         t = x[n]
+        # row activities a_r . z: updated over the columns that moved, recomputed from
+        # scratch at the start, every 32 iterations, when many moved, and before an optimum
+        n_moved = 0
+        for j in range(n):
+            if x[j] != zprev[j]:
+                moved[n_moved] = j
+                n_moved += 1
+        fresh = it == 0 or it % 32 == 0 or 3 * n_moved > n
+        if fresh:
+            _activities(A, m, x, act)
+        else:
+            for r in range(m):
+                acc = act[r]
+                for c in range(n_moved):
+                    j = moved[c]
+                    acc += A[r, j] * (x[j] - zprev[j])
+                act[r] = acc
+        for j in range(n):
+            zprev[j] = x[j]
         # the leaving variable: the largest violation of a basic z's bound or of a row
-        worst = ptol
-        leave_col = -1
-        leave_row = -1
-        delta = 0
-        for q in range(nb):
-            c = cols[q]
-            if c == n:
-                continue
-            if lo[c] - x[c] > worst:
-                worst = lo[c] - x[c]
-                leave_col, leave_row, delta = q, -1, 1
-            elif x[c] - hi[c] > worst:
-                worst = x[c] - hi[c]
-                leave_col, leave_row, delta = q, -1, -1
-        for r in range(m):
-            if tight[r]:
-                s[r] = 0.0
-                continue
-            acc = -b[r] - t
-            for j in range(n):
-                acc += A[r, j] * x[j]
-            s[r] = acc
-            if -acc > worst:
-                worst = -acc
-                leave_col, leave_row, delta = -1, r, 1
+        for attempt in range(2):
+            worst = ptol
+            leave_col = -1
+            leave_row = -1
+            delta = 0
+            for q in range(nb):
+                c = cols[q]
+                if c == n:
+                    continue
+                if lo[c] - x[c] > worst:
+                    worst = lo[c] - x[c]
+                    leave_col, leave_row, delta = q, -1, 1
+                elif x[c] - hi[c] > worst:
+                    worst = x[c] - hi[c]
+                    leave_col, leave_row, delta = q, -1, -1
+            for r in range(m):
+                if tight[r]:
+                    continue
+                viol = t + b[r] - act[r]
+                if viol > worst:
+                    worst = viol
+                    leave_col, leave_row, delta = -1, r, 1
+            if leave_col >= 0 or leave_row >= 0 or fresh:
+                break
+            _activities(A, m, x, act)  # an optimum is claimed on fresh activities only
+            fresh = True
         if leave_col < 0 and leave_row < 0:
             y_rows[:m] = 0.0
             for i in range(1, nb):
