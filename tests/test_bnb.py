@@ -429,6 +429,7 @@ def test_quiet_by_default(capsys):
         (dict(race="strong"), ValueError, "`race` must differ from `branching`"),
         (dict(branching="row", race="row"), ValueError, "`race` must differ"),
         (dict(race_delay=-1.0), ValueError, "`race_delay`"),
+        (dict(lp_solver="cplex"), ValueError, "`lp_solver`"),
         (dict(race_delay="soon"), TypeError, "`race_delay`"),
         (dict(incumbent=[0, 1]), ValueError, "`incumbent` is not a k-set.*exactly k="),
         (dict(incumbent=[0, 99, 2]), ValueError, "`incumbent` is not a k-set.*must lie in"),
