@@ -170,12 +170,13 @@ class StrongBranching:
         zc = z[cand]
         eps = 1e-9 * max(1.0, abs(bound))
         pc = self.pseudocosts
-        mean_in = np.where(pc[1, cand] > 0, pc[0, cand] / np.maximum(pc[1, cand], 1), np.nan)
-        mean_out = np.where(pc[3, cand] > 0, pc[2, cand] / np.maximum(pc[3, cand], 1), np.nan)
-        avg_in = np.nanmean(mean_in) if np.any(pc[1, cand] > 0) else 1.0
-        avg_out = np.nanmean(mean_out) if np.any(pc[3, cand] > 0) else 1.0
-        est_in = np.where(np.isnan(mean_in), avg_in, mean_in) * (1.0 - zc)
-        est_out = np.where(np.isnan(mean_out), avg_out, mean_out) * zc
+        seen_in, seen_out = pc[1, cand] > 0, pc[3, cand] > 0
+        mean_in = pc[0, cand] / np.maximum(pc[1, cand], 1)
+        mean_out = pc[2, cand] / np.maximum(pc[3, cand], 1)
+        avg_in = mean_in[seen_in].mean() if seen_in.any() else 1.0
+        avg_out = mean_out[seen_out].mean() if seen_out.any() else 1.0
+        est_in = np.where(seen_in, mean_in, avg_in) * (1.0 - zc)
+        est_out = np.where(seen_out, mean_out, avg_out) * zc
         scores = np.maximum(est_in, eps) * np.maximum(est_out, eps)
         reliable = (pc[1, cand] >= self.reliability) & (pc[3, cand] >= self.reliability)
         if self.fix_rate is not None and self.tried >= 20:

@@ -53,6 +53,9 @@ _log = get_logger(__name__)
 
 __all__ = ["_Search", "compiled_lp"]
 
+#: distinct LP roundings remembered at most (then forgotten all at once)
+ROUNDED_KEPT = 200_000
+
 
 def compiled_lp(lp_solver):
     """True when the node LPs go to the compiled dual simplex (option ``lp_solver``; ``"auto"``:
@@ -116,6 +119,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.root_rounds = 30
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
+        self.rounded = set()  # the LP roundings offered (each distinct set is evaluated once)
         self.race = Race(self, raced_branching(options), options.race_delay)
         # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
         self.after_root = after_root
@@ -247,10 +251,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             if current and self.current_bound is not None:
                 self.current_bound = min(self.current_bound, rnd.bound)
             sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
+            key = sel.tobytes()
+            if key in self.rounded:
+                # offered before: the incumbent and the polish window have only risen since
+                return self.prunable(rnd.bound)
+            if len(self.rounded) >= ROUNDED_KEPT:
+                self.rounded.clear()
+            self.rounded.add(key)
             value = margin_of(self.support_t, self.offset, self.metric, sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
-                key = sel.tobytes()
                 if key not in self.polished:
                     self.polished.add(key)
                     self.polish(sel)
