@@ -148,7 +148,9 @@ class StrongBranching:
         fix_in, fix_out, cand, scores = out
         if fix_in.size or fix_out.size:
             return Fixing(fix_in, fix_out)
-        rest = np.setdiff1d(np.flatnonzero(state == FREE), cand)
+        others = state == FREE
+        others[cand] = False
+        rest = np.flatnonzero(others)
         rest = rest[np.lexsort((-g[rest], -z[rest]))]
         maybe = np.concatenate([cand[np.argsort(-scores, kind="stable")], rest])
         return Branch(maybe, solved=self.lps)

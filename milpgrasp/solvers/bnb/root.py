@@ -9,7 +9,7 @@ search (:meth:`RootPhase.global_fix`); the root LP is solved again until the fix
 
 import numpy as np
 
-from ..relax import forced_bounds, lagrangian_bound, lp_rounding
+from ..relax import forced_bounds, lp_rounding
 from .heuristics import integral_parts
 from .node import BAD, FREE, GOOD
 
@@ -74,12 +74,23 @@ class RootPhase:
         return state
 
     def root_duals_bound(self, state, bound):
+        """The smallest Lagrangian bound of the node over the kept root duals (all at once:
+        :func:`lagrangian_bound` row by row, on the stacked weights)."""
         good = state == GOOD
         free = state == FREE
         r = self.k - int(good.sum())
-        for g, lam_b in self.root_duals:
-            bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
-        return bound
+        n_free = int(free.sum())
+        if r < 0 or r > n_free:
+            return -np.inf
+        if self.root_stack is None or self.root_stack[0] is not self.root_duals[-1][0]:
+            g_all = np.array([g for g, _ in self.root_duals])
+            self.root_stack = (self.root_duals[-1][0], g_all, np.array([lb for _, lb in self.root_duals]))
+        _, g_all, lam_b = self.root_stack
+        out = g_all[:, good].sum(axis=1) - lam_b
+        if r:
+            gf = g_all[:, free]
+            out += gf.sum(axis=1) if r == n_free else np.partition(gf, n_free - r, axis=1)[:, n_free - r :].sum(axis=1)
+        return min(bound, float(out.min()))
 
     def initial(self):
         k = self.k

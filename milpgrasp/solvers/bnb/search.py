@@ -111,6 +111,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
         self.root_duals = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
         self.root_duals_kept = 8
+        self.root_stack = None  # the root duals stacked for root_duals_bound: (newest g, (d, n) g's, (d,) lam_b's)
         self.in_global_fix = False
         self.closed = False
         # bound of the region being processed, in neither the heap nor pruned_max: the
@@ -345,10 +346,11 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             r = self.k - int(good.sum())
             b_in, b_out = forced_bounds(g, lam_b, good, free, r)
             fidx = np.flatnonzero(free)
-            fix_out = fidx[self.prunable_many(b_in[fidx])]
-            fix_in = fidx[self.prunable_many(b_out[fidx])]
-            if np.intersect1d(fix_in, fix_out).size:
+            dead_in = self.prunable_many(b_in[fidx])
+            dead_out = self.prunable_many(b_out[fidx])
+            if np.any(dead_in & dead_out):
                 return None  # every k-set of the node is within the tolerance
+            fix_out, fix_in = fidx[dead_in], fidx[dead_out]
             if fix_out.size == 0 and fix_in.size == 0:
                 break
             state[fix_out] = BAD
