@@ -15,7 +15,7 @@ iteration (no drift). The nonbasic ``z`` sit at a bound (``at_up``). The duals `
 ``K^T y = e_t``; they depend only on the basis, so a change of bounds (a node) keeps a
 basis dual feasible once the boxed ``z`` are flipped to the bound their reduced cost asks
 for, and the dual simplex re-optimises from there: the most violated bound or row leaves,
-the entering column comes from a Harris ratio test.
+the entering column comes from a bound-flipping ratio test (Harris's among the last).
 
 A failure (a singular kernel, a tight row's dual below zero, the iteration limit) is
 reported; the caller (:class:`~.lp.CompiledLP`) then retries from a cold basis and last
@@ -168,6 +168,10 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
     act = np.empty(m)
     zprev = np.empty(n)
     moved = np.empty(n, dtype=np.int64)
+    cand = np.empty(size + n, dtype=np.int64)
+    cand_rate = np.empty(size + n)
+    cand_ratio = np.empty(size + n)
+    cand_span = np.empty(size + n)
     for it in range(max_iter + 1):
         is_basic[:] = False
         for q in range(nb):
@@ -306,8 +310,11 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 beta[j] = acc
             for i in range(1, nb):
                 beta_s[i] = rhs[i]
-        # Harris ratio test: the largest step within the relaxed tolerances, then the
-        # largest pivot among the columns whose ratio fits in it
+        # bound-flipping ratio test: the candidates by their ratio |d_j| / rate_j; a boxed z
+        # whose breakpoint still leaves the leaving variable infeasible once it flips is
+        # passed (it moves to its other bound; the reduced costs at the next iteration flip
+        # it), the first one that would not is the entering column, chosen (Harris) as the
+        # largest pivot among those within the relaxed tolerance of its ratio
         big = 0.0
         for j in range(n):
             if not is_basic[j] and lo[j] < hi[j]:
@@ -315,36 +322,59 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
         for i in range(1, nb):
             big = max(big, abs(beta_s[i]))
         ptiny = 1e-9 * max(1.0, big)
-        theta = np.inf
+        nc = 0
         for j in range(n):
             if is_basic[j] or lo[j] == hi[j]:
                 continue
             sig = -1.0 if at_up[j] else 1.0
             rate = delta * beta[j] * sig
             if rate > ptiny:
-                theta = min(theta, (abs(d[j]) + dtol) / rate)
+                cand[nc] = j
+                cand_rate[nc] = rate
+                cand_ratio[nc] = abs(d[j]) / rate
+                cand_span[nc] = hi[j] - lo[j]
+                nc += 1
         for i in range(1, nb):
             rate = delta * beta_s[i]
             if rate > ptiny:
-                theta = min(theta, (max(y[i], 0.0) + dtol) / rate)
-        if theta == np.inf:
+                cand[nc] = -i  # a tight row's slack
+                cand_rate[nc] = rate
+                cand_ratio[nc] = max(y[i], 0.0) / rate
+                cand_span[nc] = np.inf
+                nc += 1
+        if nc == 0:
             return PRIMAL_INFEASIBLE, nb, it
+        order = np.argsort(cand_ratio[:nc])
+        slope = worst
+        first = nc - 1
+        for o in range(nc):
+            c = order[o]
+            slope -= cand_rate[c] * cand_span[c]
+            if not slope > 0.0:
+                first = o
+                break
+        # Harris among the candidates from `first` on: the largest pivot within the
+        # relaxed ratio bound
+        theta = np.inf
+        for o in range(first, nc):
+            c = order[o]
+            theta = min(theta, cand_ratio[c] + dtol / cand_rate[c])
         enter_col = -1
         enter_slack = -1
         best = 0.0
-        for j in range(n):
-            if is_basic[j] or lo[j] == hi[j]:
-                continue
-            sig = -1.0 if at_up[j] else 1.0
-            rate = delta * beta[j] * sig
-            if rate > ptiny and abs(d[j]) / rate <= theta and rate > best:
-                best = rate
-                enter_col, enter_slack = j, -1
-        for i in range(1, nb):
-            rate = delta * beta_s[i]
-            if rate > ptiny and max(y[i], 0.0) / rate <= theta and rate > best:
-                best = rate
-                enter_col, enter_slack = -1, i
+        for o in range(first, nc):
+            c = order[o]
+            if cand_ratio[c] > theta:
+                break
+            if cand_rate[c] > best:
+                best = cand_rate[c]
+                if cand[c] >= 0:
+                    enter_col, enter_slack = cand[c], -1
+                else:
+                    enter_col, enter_slack = -1, -cand[c]
+        for o in range(first):
+            c = order[o]
+            at_up[cand[c]] = not at_up[cand[c]]  # passed: to its other bound
         # the basis change
         if leave_col >= 0:
             c = cols[leave_col]
