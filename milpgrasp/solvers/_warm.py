@@ -87,11 +87,17 @@ def score():
 
 
 def simplex():
-    """The compiled dual simplex of the node LPs, through :class:`~.relax.lp.CompiledLP` (one
-    specialisation: float64 tables, int64 bases)."""
+    """The compiled node-LP kernels: the dual simplex through :class:`~.relax.lp.CompiledLP`, the
+    row values through the compiled row family, and the set margin (one specialisation each:
+    float64 tables, int64 indices)."""
+    from .relax._simplex_kernel import set_margin
     from .relax.lp import CompiledLP
+    from .relax.rows import row_family
 
     rng = np.random.default_rng(0)
     lp = CompiledLP(4, 2)
     lp.add_rows(rng.random((3, 4)), rng.random(3))
     lp.solve()
+    support, offset = rng.random((3, 4)), rng.random(3)
+    row_family(support, offset, "qinf", compiled=True).values(np.full(4, 0.5))
+    set_margin(np.ascontiguousarray(support.T), offset, np.array([0, 2]), np.empty(3))

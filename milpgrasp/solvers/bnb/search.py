@@ -89,15 +89,17 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.k = problem.k
         self.n = problem.n_candidates
         self.metric = problem.metric
-        self.support_t = np.ascontiguousarray(problem.support.T)
-        self.offset = problem.offset
+        self.support_t = np.ascontiguousarray(problem.support.T, dtype=np.float64)
+        self.offset = np.ascontiguousarray(problem.offset, dtype=np.float64)
         self.rel_gap = options.rel_gap
         self.abs_gap = options.abs_gap
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
+        compiled = compiled_lp(options.lp_solver)
         self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows,
-                               compiled=compiled_lp(options.lp_solver))
+                               compiled=compiled)
+        self.margin_work = np.empty(self.offset.size) if compiled and self.metric == "qinf" else None
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -193,7 +195,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         """
         sel = np.sort(np.asarray(sel, dtype=np.int64))
         if value is None:
-            value = margin_of(self.support_t, self.offset, self.metric, sel)
+            value = self.margin(sel)
         if value > self.inc_value:
             self.inc_value = value
             self.incumbent = sel
@@ -232,6 +234,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
             ), verbose=self.options.verbose)
 
+    def margin(self, sel):
+        """The table margin of the set `sel` (:func:`~.heuristics.margin_of`; by the compiled
+        :func:`~..relax._simplex_kernel.set_margin`, the same to the last bit, with the
+        compiled LP)."""
+        if self.margin_work is None:
+            return margin_of(self.support_t, self.offset, self.metric, sel)
+        from ..relax._simplex_kernel import set_margin
+
+        return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
+
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
@@ -259,7 +271,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             if len(self.rounded) >= ROUNDED_KEPT:
                 self.rounded.clear()
             self.rounded.add(key)
-            value = margin_of(self.support_t, self.offset, self.metric, sel)
+            value = self.margin(sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
                 if key not in self.polished:

@@ -393,3 +393,37 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
             else:
                 rows[enter_slack - 1] = leave_row
     return ITERATION_LIMIT, nb, max_iter
+
+
+@njit(cache=True)
+def row_values(support_t, offset, z, out):
+    """``out = support_t.T @ z - offset`` over the nonzero ``z`` only (an LP point has few:
+    the k-ish at 1 and the fractional ones), reading `support_t` (candidates x directions) a
+    candidate's row at a time."""
+    d = offset.shape[0]
+    for r in range(d):
+        out[r] = -offset[r]
+    for j in range(z.shape[0]):
+        zj = z[j]
+        if zj != 0.0:
+            for r in range(d):
+                out[r] += zj * support_t[j, r]
+
+
+@njit(cache=True)
+def set_margin(support_t, offset, sel, work):
+    """``min(support_t[sel].sum(axis=0) - offset)``, summed in the order of `sel` as numpy's
+    axis-0 sum of the rows is, to the last bit."""
+    d = offset.shape[0]
+    for r in range(d):
+        work[r] = support_t[sel[0], r]
+    for t in range(1, sel.shape[0]):
+        j = sel[t]
+        for r in range(d):
+            work[r] += support_t[j, r]
+    best = np.inf
+    for r in range(d):
+        v = work[r] - offset[r]
+        if v < best:
+            best = v
+    return best

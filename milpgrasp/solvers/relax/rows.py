@@ -49,16 +49,24 @@ class _Rows:
 
 
 class _QinfRows(_Rows):
-    """Rows ``t <= H[j] . z - h_c[j]``, one per direction."""
+    """Rows ``t <= H[j] . z - h_c[j]``, one per direction; `compiled` evaluates them by the
+    compiled :func:`~._simplex_kernel.row_values` (over the nonzero ``z`` only)."""
 
-    def __init__(self, support, offset):
+    def __init__(self, support, offset, compiled=False):
         self.support = np.ascontiguousarray(support)
-        self.offset = offset
+        self.offset = np.ascontiguousarray(offset, dtype=np.float64)
         self.n = self.support.shape[1]
         self.n_total = self.support.shape[0]
+        self.support_t = np.ascontiguousarray(self.support.T, dtype=np.float64) if compiled else None
 
     def _values(self, z):
-        return self.support @ z - self.offset
+        if self.support_t is None:
+            return self.support @ z - self.offset
+        from ._simplex_kernel import row_values
+
+        out = np.empty(self.n_total)
+        row_values(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64), out)
+        return out
 
     def most_violated(self, z, level, tol, limit):
         return _most_violated(self.values(z), level, tol, limit)
@@ -103,10 +111,11 @@ class _Q1Rows(_Rows):
 
 
 
-def row_family(support, offset, metric):
+def row_family(support, offset, metric, compiled=False):
     """The rows of a table ``support`` (directions x candidates) with `offset` for `metric`:
-    directions (``"qinf"``) or virtual rows (``"q1"``)."""
-    return _QinfRows(support, offset) if metric == "qinf" else _Q1Rows(support, offset)
+    directions (``"qinf"``, evaluated by the compiled kernel when `compiled`) or virtual rows
+    (``"q1"``)."""
+    return _QinfRows(support, offset, compiled) if metric == "qinf" else _Q1Rows(support, offset)
 
 
 class RowPool:
@@ -154,7 +163,7 @@ class RowPool:
     @classmethod
     def of(cls, support, offset, k, metric, max_rows, *, compiled=False):
         """The pool of the table ``support`` (directions x candidates) for `metric`."""
-        return cls(row_family(support, offset, metric), k, max_rows, compiled=compiled)
+        return cls(row_family(support, offset, metric, compiled), k, max_rows, compiled=compiled)
 
     def tightest(self, z, count):
         """The family's `count` rows of smallest value at the point `z` (the rows an LP starts from)."""
