@@ -136,3 +136,23 @@ def test_bnb_with_the_compiled_lp_proves_the_brute_optimum(seed):
         assert res.optimal
         assert res.grid_margin == pytest.approx(best, abs=tol(best))
         assert res.bound >= best - tol(best)
+
+
+def test_the_compiled_row_values_and_set_margins_match_numpy():
+    """The separation's row values (over the nonzero z) agree with the matrix product, and the
+    set margin is numpy's axis-0 sum to the last bit (an incumbent's value never depends on the LP
+    solver)."""
+    from milpgrasp.solvers.bnb.heuristics import margin_of
+    from milpgrasp.solvers.relax._simplex_kernel import set_margin
+    from milpgrasp.solvers.relax.rows import row_family
+
+    problem = random_table(5, n_directions=70, n_candidates=16, k=5, offset_scale=0.3)
+    h, c = problem.support, problem.offset
+    compiled = row_family(h, c, "qinf", compiled=True)
+    rng = np.random.default_rng(0)
+    support_t = np.ascontiguousarray(h.T)
+    for _ in range(20):
+        z = np.where(rng.random(16) < 0.5, 0.0, rng.random(16))
+        np.testing.assert_allclose(compiled.values(z), h @ z - c, rtol=0, atol=1e-12)
+        sel = np.sort(rng.choice(16, int(rng.integers(1, 8)), replace=False))
+        assert set_margin(support_t, c, sel, np.empty(c.size)) == margin_of(support_t, c, "qinf", sel)
