@@ -63,11 +63,15 @@ class IncumbentHeuristics:
     what they find through ``offer`` and end at the search's check points.
     """
 
+    def heuristic_due(self):
+        """True while the heuristics are within their share of the time (they run then)."""
+        return self.options.heuristics and self.heuristic_time <= self.options.heuristic_share * self.elapsed()
+
     def timed_heuristic(self, find, force=False):
         """Offer ``find()``'s set, within the heuristics' time share unless `force`."""
         if not self.options.heuristics:
             return
-        if not force and self.heuristic_time > self.options.heuristic_share * self.elapsed():
+        if not force and not self.heuristic_due():
             return
         t0 = time.perf_counter()
         try:

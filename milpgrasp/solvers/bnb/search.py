@@ -391,12 +391,13 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             state[decision.fix_in] = GOOD
             state[decision.fix_out] = BAD
             return self.process_fixed(bound, state, depth)
-        # heuristic seed on the sub-problem fixing the LP's integral components (safe)
-        if z is not None:
+        # heuristic seed on the sub-problem fixing the LP's integral components (safe), while
+        # the heuristics are within their time share (the first node's always)
+        if z is not None and (self.nodes == 1 or self.heuristic_due()):
             include, exclude = integral_parts(good, free, state == BAD, z)
             if include.size <= self.k and self.n - exclude.size >= self.k:
                 self.run_heuristic(include, exclude, force=self.nodes == 1)
-                if self.nodes % 64 == 0 and self.heuristic_time <= self.options.heuristic_share * self.elapsed():
+                if self.nodes % 64 == 0 and self.heuristic_due():
                     self.sub_search(include, exclude, 0.25 * self.sub_budget)
         return self.branch(bound, state, depth, decision, z, g, lam_b, converged)
 
