@@ -156,3 +156,29 @@ def test_the_compiled_row_values_and_set_margins_match_numpy():
         np.testing.assert_allclose(compiled.values(z), h @ z - c, rtol=0, atol=1e-12)
         sel = np.sort(rng.choice(16, int(rng.integers(1, 8)), replace=False))
         assert set_margin(support_t, c, sel, np.empty(c.size)) == margin_of(support_t, c, "qinf", sel)
+
+
+def test_the_compiled_fixing_and_child_bounds_match_numpy():
+    """The compiled forms of forced_bounds and child_bounds (used with the compiled LP) give the
+    numpy formulas' values, the same infinities and nans, ties included."""
+    from milpgrasp.solvers.relax import child_bounds, forced_bounds
+    from milpgrasp.solvers.relax._simplex_kernel import child_bounds_into, forced_bounds_into
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        n = int(rng.integers(1, 40))
+        g = rng.normal(size=n)
+        if rng.random() < 0.3:
+            g = np.round(g, 1)  # ties
+        state = rng.integers(0, 3, n)
+        good, free = state == 1, state == 0
+        r = int(rng.integers(0, free.sum() + 1))
+        got_in, got_out = np.empty(n), np.empty(n)
+        forced_bounds_into(g, 0.3, good, free, r, got_in, got_out)
+        for want, got in zip(forced_bounds(g, 0.3, good, free, r), (got_in, got_out)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)  # nan and inf where numpy has them
+        maybe = rng.permutation(n)[: int(rng.integers(1, n + 1))]
+        rr = int(rng.integers(1, maybe.size + 2))
+        got = np.empty(maybe.size)
+        child_bounds_into(g, 0.3, 1.5, maybe, rr, got)
+        np.testing.assert_allclose(got, child_bounds(g, 0.3, 1.5, maybe, rr), rtol=0, atol=1e-12)

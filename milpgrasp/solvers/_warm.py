@@ -101,3 +101,8 @@ def simplex():
     support, offset = rng.random((3, 4)), rng.random(3)
     row_family(support, offset, "qinf", compiled=True).values(np.full(4, 0.5))
     set_margin(np.ascontiguousarray(support.T), offset, np.array([0, 2]), np.empty(3))
+    from .relax._simplex_kernel import child_bounds_into, forced_bounds_into
+
+    g, mask = rng.random(4), np.array([True, False, True, True])
+    forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
+    child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))

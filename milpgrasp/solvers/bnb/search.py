@@ -244,6 +244,26 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
 
         return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
 
+    def forced(self, g, lam_b, good, free, r):
+        """:func:`~..relax.forced_bounds` (compiled with the compiled LP)."""
+        if self.margin_work is None:
+            return forced_bounds(g, lam_b, good, free, r)
+        from ..relax._simplex_kernel import forced_bounds_into
+
+        b_in, b_out = np.empty(self.n), np.empty(self.n)
+        forced_bounds_into(g, float(lam_b), good, free, r, b_in, b_out)
+        return b_in, b_out
+
+    def children(self, g, lam_b, good_sum, maybe, r):
+        """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
+        if self.margin_work is None:
+            return child_bounds(g, lam_b, good_sum, maybe, r)
+        from ..relax._simplex_kernel import child_bounds_into
+
+        out = np.empty(maybe.size)
+        child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
+        return out
+
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
@@ -356,7 +376,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             good = state == GOOD
             free = state == FREE
             r = self.k - int(good.sum())
-            b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+            b_in, b_out = self.forced(g, lam_b, good, free, r)
             fidx = np.flatnonzero(free)
             dead_in = self.prunable_many(b_in[fidx])
             dead_out = self.prunable_many(b_out[fidx])
@@ -408,7 +428,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         r = self.k - int(good.sum())
         maybe, rule_bounds, solved = decision
         if z is not None:
-            cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
+            cb = self.children(g, lam_b, float(g[good].sum()), maybe, r)
             cb = np.minimum(cb, bound)
             if rule_bounds is not None:
                 cb = np.minimum(cb, rule_bounds)

@@ -427,3 +427,82 @@ def set_margin(support_t, offset, sel, work):
         if v < best:
             best = v
     return best
+
+
+@njit(cache=True)
+def forced_bounds_into(g, lam_b, good, free, r, bound_in, bound_out):
+    """:func:`~.bounds.forced_bounds` into `bound_in` and `bound_out` (``nan`` off the free
+    candidates), the same formulas: ``base + top_r`` and its swaps at the r-th and
+    (r+1)-th largest free weights."""
+    n = g.shape[0]
+    base = -lam_b
+    m = 0
+    for j in range(n):
+        bound_in[j] = np.nan
+        bound_out[j] = np.nan
+        if good[j]:
+            base += g[j]
+        if free[j]:
+            m += 1
+    if m == 0:
+        return
+    gf = np.empty(m)
+    idx = np.empty(m, dtype=np.int64)
+    c = 0
+    for j in range(n):
+        if free[j]:
+            gf[c] = -g[j]
+            idx[c] = j
+            c += 1
+    order = np.argsort(gf, kind="mergesort")  # decreasing g, stable
+    top_r = 0.0
+    for t in range(min(r, m)):
+        top_r += -gf[order[t]]
+    rth = -gf[order[r - 1]] if 1 <= r <= m else 0.0
+    next_ = -gf[order[r]] if 0 <= r < m else 0.0
+    for t in range(m):
+        j = idx[order[t]]
+        in_top = t < r
+        if r >= 1:
+            bound_in[j] = base + top_r if in_top else base + top_r - rth + g[j]
+        else:
+            bound_in[j] = -np.inf
+        if m > r:
+            bound_out[j] = base + top_r - g[j] + next_ if in_top else base + top_r
+        else:
+            bound_out[j] = -np.inf
+
+
+@njit(cache=True)
+def child_bounds_into(g, lam_b, good_sum, maybe, r, out):
+    """:func:`~.bounds.child_bounds` into `out`: ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]])
+    - lam_b``, ``-inf`` where fewer than ``r - 1`` candidates follow ``i``; walks from the end
+    keeping the ``r - 1`` largest so far in a sorted buffer."""
+    m = maybe.shape[0]
+    need = r - 1
+    shift = good_sum - lam_b
+    if need <= 0:
+        for i in range(m):
+            out[i] = g[maybe[i]] + shift
+        return
+    buf = np.empty(need)  # the largest `have` values seen, increasing
+    have = 0
+    total = 0.0
+    for i in range(m - 1, -1, -1):
+        v = g[maybe[i]]
+        out[i] = v + total + shift if have >= need else -np.inf
+        if have < need:
+            p = have
+            while p > 0 and buf[p - 1] > v:
+                buf[p] = buf[p - 1]
+                p -= 1
+            buf[p] = v
+            have += 1
+            total += v
+        elif v > buf[0]:
+            total += v - buf[0]
+            p = 0
+            while p + 1 < need and buf[p + 1] < v:
+                buf[p] = buf[p + 1]
+                p += 1
+            buf[p] = v
