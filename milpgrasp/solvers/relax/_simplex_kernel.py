@@ -41,7 +41,6 @@ def _factor(K, nb, piv):
     for c in range(nb):
         p = c
         best = abs(K[c, c])
-        scale = best
         for r in range(c + 1, nb):
             v = abs(K[r, c])
             if v > best:
