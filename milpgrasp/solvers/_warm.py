@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["polish", "facets", "dsearch", "probe", "score"]
+__all__ = ["polish", "facets", "dsearch", "probe", "score", "simplex"]
 
 
 def _table(rng, n_rows=6, n_candidates=5, k=2):
@@ -84,3 +84,25 @@ def score():
     points[2] += 5.0  # a hull that misses the centre: the nearest-point path as well as the facets
     polytope_q1(points, np.zeros(3))
     polytope_q1(points, np.full(3, 0.1))
+
+
+def simplex():
+    """The compiled node-LP kernels: the dual simplex through :class:`~.relax.lp.CompiledLP`, the
+    row values through the compiled row family, and the set margin (one specialisation each:
+    float64 tables, int64 indices)."""
+    from .relax._simplex_kernel import set_margin
+    from .relax.lp import CompiledLP
+    from .relax.rows import row_family
+
+    rng = np.random.default_rng(0)
+    lp = CompiledLP(4, 2)
+    lp.add_rows(rng.random((3, 4)), rng.random(3))
+    lp.solve()
+    support, offset = rng.random((3, 4)), rng.random(3)
+    row_family(support, offset, "qinf", compiled=True).values(np.full(4, 0.5))
+    set_margin(np.ascontiguousarray(support.T), offset, np.array([0, 2]), np.empty(3))
+    from .relax._simplex_kernel import child_bounds_into, forced_bounds_into
+
+    g, mask = rng.random(4), np.array([True, False, True, True])
+    forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
+    child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))

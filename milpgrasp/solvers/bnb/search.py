@@ -51,7 +51,21 @@ from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
 
-__all__ = ["_Search"]
+__all__ = ["_Search", "compiled_lp"]
+
+#: distinct LP roundings remembered at most (then forgotten all at once)
+ROUNDED_KEPT = 200_000
+
+
+def compiled_lp(lp_solver):
+    """True when the node LPs go to the compiled dual simplex (option ``lp_solver``; ``"auto"``:
+    when its kernels are cached, which otherwise starts their compile in the background)."""
+    if lp_solver == "auto":
+        from ..._jit import available
+        from ..relax.lp import SIMPLEX_KERNEL
+
+        return available(SIMPLEX_KERNEL)
+    return lp_solver == "compiled"
 
 
 class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
@@ -75,14 +89,17 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.k = problem.k
         self.n = problem.n_candidates
         self.metric = problem.metric
-        self.support_t = np.ascontiguousarray(problem.support.T)
-        self.offset = problem.offset
+        self.support_t = np.ascontiguousarray(problem.support.T, dtype=np.float64)
+        self.offset = np.ascontiguousarray(problem.offset, dtype=np.float64)
         self.rel_gap = options.rel_gap
         self.abs_gap = options.abs_gap
         self.sub_searches = 0
         self.sub_budget = 2.0
         self.branching = branching_rule(options, self.n)
-        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows)
+        compiled = compiled_lp(options.lp_solver)
+        self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows,
+                               compiled=compiled)
+        self.margin_work = np.empty(self.offset.size) if compiled and self.metric == "qinf" else None
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -96,6 +113,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.gstate = np.zeros(self.n, dtype=np.int8)  # global fixings (valid for every node)
         self.root_duals = []  # (g, lam_b) of root LPs: their Lagrangian bounds hold at every node
         self.root_duals_kept = 8
+        self.root_stack = None  # the root duals stacked for root_duals_bound: (newest g, (d, n) g's, (d,) lam_b's)
         self.in_global_fix = False
         self.closed = False
         # bound of the region being processed, in neither the heap nor pruned_max: the
@@ -104,6 +122,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.root_rounds = 30
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
+        self.rounded = set()  # the LP roundings offered (each distinct set is evaluated once)
         self.race = Race(self, raced_branching(options), options.race_delay)
         # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
         self.after_root = after_root
@@ -176,7 +195,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         """
         sel = np.sort(np.asarray(sel, dtype=np.int64))
         if value is None:
-            value = margin_of(self.support_t, self.offset, self.metric, sel)
+            value = self.margin(sel)
         if value > self.inc_value:
             self.inc_value = value
             self.incumbent = sel
@@ -215,6 +234,36 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
             ), verbose=self.options.verbose)
 
+    def margin(self, sel):
+        """The table margin of the set `sel` (:func:`~.heuristics.margin_of`; by the compiled
+        :func:`~..relax._simplex_kernel.set_margin`, the same to the last bit, with the
+        compiled LP)."""
+        if self.margin_work is None:
+            return margin_of(self.support_t, self.offset, self.metric, sel)
+        from ..relax._simplex_kernel import set_margin
+
+        return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
+
+    def forced(self, g, lam_b, good, free, r):
+        """:func:`~..relax.forced_bounds` (compiled with the compiled LP)."""
+        if self.margin_work is None:
+            return forced_bounds(g, lam_b, good, free, r)
+        from ..relax._simplex_kernel import forced_bounds_into
+
+        b_in, b_out = np.empty(self.n), np.empty(self.n)
+        forced_bounds_into(g, float(lam_b), good, free, r, b_in, b_out)
+        return b_in, b_out
+
+    def children(self, g, lam_b, good_sum, maybe, r):
+        """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
+        if self.margin_work is None:
+            return child_bounds(g, lam_b, good_sum, maybe, r)
+        from ..relax._simplex_kernel import child_bounds_into
+
+        out = np.empty(maybe.size)
+        child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
+        return out
+
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
@@ -235,10 +284,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             if current and self.current_bound is not None:
                 self.current_bound = min(self.current_bound, rnd.bound)
             sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
-            value = margin_of(self.support_t, self.offset, self.metric, sel)
+            key = sel.tobytes()
+            if key in self.rounded:
+                # offered before: the incumbent and the polish window have only risen since
+                return self.prunable(rnd.bound)
+            if len(self.rounded) >= ROUNDED_KEPT:
+                self.rounded.clear()
+            self.rounded.add(key)
+            value = self.margin(sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
-                key = sel.tobytes()
                 if key not in self.polished:
                     self.polished.add(key)
                     self.polish(sel)
@@ -321,12 +376,13 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             good = state == GOOD
             free = state == FREE
             r = self.k - int(good.sum())
-            b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+            b_in, b_out = self.forced(g, lam_b, good, free, r)
             fidx = np.flatnonzero(free)
-            fix_out = fidx[self.prunable_many(b_in[fidx])]
-            fix_in = fidx[self.prunable_many(b_out[fidx])]
-            if np.intersect1d(fix_in, fix_out).size:
+            dead_in = self.prunable_many(b_in[fidx])
+            dead_out = self.prunable_many(b_out[fidx])
+            if np.any(dead_in & dead_out):
                 return None  # every k-set of the node is within the tolerance
+            fix_out, fix_in = fidx[dead_in], fidx[dead_out]
             if fix_out.size == 0 and fix_in.size == 0:
                 break
             state[fix_out] = BAD
@@ -355,12 +411,13 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             state[decision.fix_in] = GOOD
             state[decision.fix_out] = BAD
             return self.process_fixed(bound, state, depth)
-        # heuristic seed on the sub-problem fixing the LP's integral components (safe)
-        if z is not None:
+        # heuristic seed on the sub-problem fixing the LP's integral components (safe), while
+        # the heuristics are within their time share (the first node's always)
+        if z is not None and (self.nodes == 1 or self.heuristic_due()):
             include, exclude = integral_parts(good, free, state == BAD, z)
             if include.size <= self.k and self.n - exclude.size >= self.k:
                 self.run_heuristic(include, exclude, force=self.nodes == 1)
-                if self.nodes % 64 == 0 and self.heuristic_time <= self.options.heuristic_share * self.elapsed():
+                if self.nodes % 64 == 0 and self.heuristic_due():
                     self.sub_search(include, exclude, 0.25 * self.sub_budget)
         return self.branch(bound, state, depth, decision, z, g, lam_b, converged)
 
@@ -371,7 +428,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         r = self.k - int(good.sum())
         maybe, rule_bounds, solved = decision
         if z is not None:
-            cb = child_bounds(g, lam_b, float(g[good].sum()), maybe, r)
+            cb = self.children(g, lam_b, float(g[good].sum()), maybe, r)
             cb = np.minimum(cb, bound)
             if rule_bounds is not None:
                 cb = np.minimum(cb, rule_bounds)
