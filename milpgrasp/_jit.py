@@ -35,6 +35,7 @@ import sys
 import threading
 from typing import Any, Callable
 
+from . import _blas
 from . import _jit_background as _background
 from . import _jit_cache as _cache
 from ._jit_background import KERNEL_MODULES, available, loaded, prepare, warm
@@ -60,6 +61,7 @@ def njit(*args: Any, **options: Any) -> Any:
     cache = bool(options.pop("cache", False))
 
     def decorate(func: Callable[..., Any]) -> Any:
+        _blas.preload()  # (numba's registries then skip importing scipy.linalg: milpgrasp._blas)
         import numba
 
         dispatcher = numba.njit(**options)(func)

@@ -62,6 +62,7 @@ ANNOTATED = [
     "milpgrasp/towing/plot.py",
     "milpgrasp/_logging.py",
     "milpgrasp/_jit.py",
+    "milpgrasp/_blas.py",
     "milpgrasp/_jit_cache.py",
     "milpgrasp/_jit_background.py",
     "milpgrasp/scoring.py",
