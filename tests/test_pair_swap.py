@@ -127,26 +127,3 @@ def test_the_default_solve_reaches_a_held_out_optimum_the_swap_polish_alone_miss
     assert mg.solve(problem).margin >= proven.margin - tol
     monkeypatch.setattr(_pair_swap, "PAIR_MAX_K", 0)  # the 1-swap polish alone (the code before the 2-swaps)
     assert mg.solve(problem).margin < proven.margin - 0.02 * abs(proven.margin)
-
-
-def test_only_a_start_or_a_kick_takes_the_2_swaps(monkeypatch):
-    """The 2-swap polish runs once per start and per kick (their first polish); the polish after a
-    round's rows takes the 1-swaps only, and the kicks still end on a 2-swap local optimum."""
-    # (the vase, k = 4 of 20: the kicks have rounds; the 2-swaps after each of them took 24 polishes here)
-    problem = mg.problem_from_model("vase", k=4, n_candidates=20, friction=mg.Coulomb(0.5), resolution=2, seed=0)
-    loop = lazy._Loop(problem, time.perf_counter(), None)
-    loop.pairs = True
-    monkeypatch.setattr(_pair_swap, "_KICK_CPU", 1e9)
-    calls, polishes = [], []
-    pair_polish_method = lazy._Loop.pair_polish
-    monkeypatch.setattr(lazy._Loop, "pair_polish", lambda self, *a: calls.append(1) or pair_polish_method(self, *a))
-    import milpgrasp.solvers.polish as polish_module
-
-    polish = polish_module.polish_indices
-    monkeypatch.setattr(polish_module, "polish_indices", lambda *a, **k: polishes.append(1) or polish(*a, **k))
-    loop.heuristic(None, {}, polish=True, starts=lazy._saturate_starts({}))
-    assert 1 <= len(calls) <= 3 + len(loop.kicks_given)
-    assert len(polishes) > 2 * len(calls)  # (the rounds' polishes: 1-swaps)
-    level = loop.beat_level()
-    _, swap = _brute_pairs(loop.current, loop.best[0], level)
-    assert swap is None or tuple(_pair_swap._swapped(loop.best[0], swap)) in loop.kicks_given

@@ -19,8 +19,8 @@ The loop (:class:`PairKicks`, a heuristic solve with friction, ``k <= PAIR_MAX_K
 - after the starts (``k <= KICK_MAX_K``), kicks (:meth:`PairKicks.pair_kicks`): the incumbent, then its best 2-swap
   whose table value is above the level a set needs to be looked at (the incumbent's
   certified value plus the near tie): the table over-estimates every set, so no other 2-swap
-  could beat the incumbent. Each kick is polished (first with the 2-swaps, after its rounds' rows
-  with the 1-swaps) and looked at as a start is, until none qualifies, a kick repeats, or the kicks have spent :data:`_KICK_CPU` CPU
+  could beat the incumbent. Each kick is polished (with the 2-swaps) and looked at as a start
+  is, until none qualifies, a kick repeats, or the kicks have spent :data:`_KICK_CPU` CPU
   seconds. The answer is the best certified set, as ever (the final effort, ``_Loop.settle``).
 """
 
@@ -173,7 +173,7 @@ class PairKicks:
     its ``current``, ``best``, ``expired``, ``beat_level`` and ``cpu_seconds``)."""
 
     pairs = False  # the 2-swaps are searched (a heuristic solve with friction: solve_true_metric sets it)
-    kicking = False  # the kicks have started
+    kicking = False  # the heuristic polishes with pair_polish (from the first kick on)
     kicks_given = frozenset()  # the sets given as kicks (the incumbent's among them)
     kick_deadline = None  # the wall clock (perf_counter) at which the kicks stop
     pair_swaps = 0  # 2-swaps taken by pair_polish
@@ -199,9 +199,7 @@ class PairKicks:
     def pair_kicks(self, compiled):
         """Sets for the heuristic to polish after its starts: the incumbent, then 2-swaps of it that could beat it.
 
-        Each kick's first polish is :meth:`pair_polish` (a start's is too); the polish after its
-        rounds' rows takes the 1-swaps only (a 2-swap search after every round cost up to half a CPU
-        second at k = 4 for the same answers). :attr:`kicking` says that they have started.
+        From the first on, the heuristic polishes with :meth:`pair_polish` (:attr:`kicking`).
         Each later kick is the best 2-swap of the incumbent on the current table whose table
         value is above :meth:`beat_level` (the incumbent's certified value, plus the near-tie
         margin with friction): the table over-estimates every set, so no other 2-swap could

@@ -490,15 +490,15 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         Each start is polished on the current table before its first look (the later ones
         then begin from a table that knows the weak directions of the earlier ones), and
         with `polish` a start ends early when :meth:`passed_over`. With :attr:`pairs` (friction,
-        small k) the first polish of each start and of each kick after them (:meth:`pair_kicks`)
-        takes 2-swaps too; the polish after a round's rows, the 1-swaps only.
+        small k) the starts' first polish takes 2-swaps too, and kicks follow the starts
+        (:meth:`pair_kicks`).
         """
         from .polish import polish_indices
 
         def polished(selected, pairs=False):  # compiled once the kernels are (NumPy while they compile: _jit)
             compiled = available(_POLISH)
             scale = self.table_scale() if compiled else None
-            if pairs and self.pairs_apply(selected):  # (a start's or a kick's first polish: the 2-swaps too)
+            if self.kicking or (pairs and self.pairs_apply(selected)):  # (the 2-swaps too: PairKicks.pair_kicks)
                 return self.pair_polish(selected, compiled, scale)
             return polish_indices(self.current, selected, compiled=compiled, scale=scale)[0]
 
