@@ -61,6 +61,23 @@ class LPSolution:
     iterations: int
 
 
+def _rows_in(a, b):
+    """`a` as (m, n) and `b` as (m,) float arrays (the rows ``t <= a[r] . z - b[r]`` to add)."""
+    return np.atleast_2d(np.asarray(a, dtype=np.float64)), np.atleast_1d(np.asarray(b, dtype=np.float64))
+
+
+def _deletable(lp, rows):
+    """`rows` sorted and unique, checked to be rows of `lp` whose slacks are basic (ValueError otherwise)."""
+    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    if rows.size == 0:
+        return rows
+    if rows[0] < 0 or rows[-1] >= lp.n_rows:
+        raise ValueError(f"`rows` must lie in [0, {lp.n_rows}), got {rows[0]}..{rows[-1]}")
+    if not lp.basic_rows()[rows].all():
+        raise ValueError("`rows` must have basic slacks: deleting a tight row would lose the basis")
+    return rows
+
+
 class CardinalityLP:
     """The persistent LP ``max t : t <= A z - b (active rows), sum z = k, lo <= z <= hi``.
 
@@ -112,8 +129,7 @@ class CardinalityLP:
 
     def add_rows(self, a, b):
         """Add rows ``t <= a[r] . z - b[r]``; `a` is (m, n), `b` is (m,)."""
-        a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-        b = np.atleast_1d(np.asarray(b, dtype=np.float64))
+        a, b = _rows_in(a, b)
         m = a.shape[0]
         if m == 0:
             return
@@ -146,13 +162,9 @@ class CardinalityLP:
         from now on. Raises ValueError for a row whose slack is not basic (deleting it
         would lose the basis).
         """
-        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        rows = _deletable(self, rows)
         if rows.size == 0:
             return
-        if rows[0] < 0 or rows[-1] >= self.n_rows:
-            raise ValueError(f"`rows` must lie in [0, {self.n_rows}), got {rows[0]}..{rows[-1]}")
-        if not self.basic_rows()[rows].all():
-            raise ValueError("`rows` must have basic slacks: deleting a tight row would lose the basis")
         self._h.deleteRows(rows.size, (rows + 1).astype(np.int32))
         self.n_rows -= rows.size
         self.epoch += 1
@@ -255,8 +267,7 @@ class CompiledLP:
     # -- rows --------------------------------------------------------------------------
     def add_rows(self, a, b):
         """Add rows ``t <= a[r] . z - b[r]``; `a` is (m, n), `b` is (m,). Their slacks are basic."""
-        a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-        b = np.atleast_1d(np.asarray(b, dtype=np.float64))
+        a, b = _rows_in(a, b)
         m = a.shape[0]
         if m == 0:
             return
@@ -286,13 +297,9 @@ class CompiledLP:
     def delete_rows(self, rows):
         """Delete ``t`` rows (indices in the order added) whose slacks are basic; the basis
         stays valid (ValueError for a tight row)."""
-        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        rows = _deletable(self, rows)
         if rows.size == 0:
             return
-        if rows[0] < 0 or rows[-1] >= self.n_rows:
-            raise ValueError(f"`rows` must lie in [0, {self.n_rows}), got {rows[0]}..{rows[-1]}")
-        if not self.basic_rows()[rows].all():
-            raise ValueError("`rows` must have basic slacks: deleting a tight row would lose the basis")
         keep = np.ones(self.n_rows, dtype=bool)
         keep[rows] = False
         new_index = np.cumsum(keep) - 1
