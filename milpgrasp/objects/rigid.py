@@ -162,6 +162,12 @@ class RigidObject:
         return value if isinstance(value, MeshArrays) else None
 
     @property
+    def _faces_of(self) -> MeshArrays | trimesh.Trimesh:
+        """What the mesh's per-face arrays are read from: its cached arrays, else its trimesh mesh
+        (both name them alike), so a load from the cache makes no trimesh mesh for them."""
+        return self._arrays or self._trimesh
+
+    @property
     def _trimesh(self) -> trimesh.Trimesh:
         """The mesh of a 3-D object (a polygon has none)."""
         if self.mesh is None:
@@ -175,14 +181,14 @@ class RigidObject:
             return len(self.points)
         if self.polygon is not None:
             return len(self.polygon)
-        return len((self._arrays or self._trimesh).faces)
+        return len(self._faces_of.faces)
 
     @property
     def vertices(self) -> NDArray[np.float64]:
         """(n_vertices, dim) float: the mesh's or the polygon's vertices."""
         if self.points is not None:
             return self.points
-        return self.polygon if self.polygon is not None else np.asarray((self._arrays or self._trimesh).vertices)
+        return self.polygon if self.polygon is not None else np.asarray(self._faces_of.vertices)
 
     # -- boundary elements -----------------------------------------------------------
     @property
@@ -192,7 +198,7 @@ class RigidObject:
             return 0.5 * (self.polygon + np.roll(self.polygon, -1, axis=0))
         if self.points is not None:
             return self.points
-        return np.asarray((self._arrays or self._trimesh).triangles_center)
+        return np.asarray(self._faces_of.triangles_center)
 
     @property
     def face_areas(self) -> NDArray[np.float64]:
@@ -201,7 +207,7 @@ class RigidObject:
             return np.linalg.norm(np.roll(self.polygon, -1, axis=0) - self.polygon, axis=1)
         if self.points is not None:
             return np.ones(len(self.points))  # a point cloud: every point weighs the same
-        return np.asarray((self._arrays or self._trimesh).area_faces)
+        return np.asarray(self._faces_of.area_faces)
 
     @property
     def inward_normals(self) -> NDArray[np.float64]:
@@ -216,7 +222,7 @@ class RigidObject:
             return inward / np.linalg.norm(inward, axis=1, keepdims=True)
         if self.point_normals is not None:
             return -self.point_normals
-        return -np.asarray((self._arrays or self._trimesh).face_normals)
+        return -np.asarray(self._faces_of.face_normals)
 
     @property
     def size(self) -> float:
