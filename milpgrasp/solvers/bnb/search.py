@@ -99,7 +99,9 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         compiled = compiled_lp(options.lp_solver)
         self.rows = RowPool.of(problem.support, problem.offset, problem.k, problem.metric, options.max_rows,
                                compiled=compiled)
-        self.margin_work = np.empty(self.offset.size) if compiled and self.metric == "qinf" else None
+        # the node's margins and Lagrangian bounds by compiled kernels (with the compiled LP, Q-inf)
+        self.compiled_node = compiled and self.metric == "qinf"
+        self.margin_work = np.empty(self.offset.size) if self.compiled_node else None
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -238,7 +240,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         """The table margin of the set `sel` (:func:`~.heuristics.margin_of`; by the compiled
         :func:`~..relax._simplex_kernel.set_margin`, the same to the last bit, with the
         compiled LP)."""
-        if self.margin_work is None:
+        if not self.compiled_node:
             return margin_of(self.support_t, self.offset, self.metric, sel)
         from ..relax._simplex_kernel import set_margin
 
@@ -246,7 +248,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
 
     def forced(self, g, lam_b, good, free, r):
         """:func:`~..relax.forced_bounds` (compiled with the compiled LP)."""
-        if self.margin_work is None:
+        if not self.compiled_node:
             return forced_bounds(g, lam_b, good, free, r)
         from ..relax._simplex_kernel import forced_bounds_into
 
@@ -256,7 +258,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
 
     def children(self, g, lam_b, good_sum, maybe, r):
         """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
-        if self.margin_work is None:
+        if not self.compiled_node:
             return child_bounds(g, lam_b, good_sum, maybe, r)
         from ..relax._simplex_kernel import child_bounds_into
 
