@@ -80,10 +80,17 @@ def test_the_separator_spends_no_oracle_call_on_sets_that_cannot_matter(monkeypa
     loop.heuristic(None, {}, polish=True, starts=lazy._saturate_starts({}))
     best, truth = loop.best
     assert loop.complete(truth)
-    calls = []
+    calls = []  # every bracket the oracle returned to the separator, in order
+
+    def _recording(func):
+        def wrapped(*args, **kwargs):
+            out = func(*args, **kwargs)
+            calls.append(out)
+            return out
+        return wrapped
+
     for module, name in ((oracle, "true_quality"), (separation, "separate")):
-        func = getattr(module, name)
-        monkeypatch.setattr(module, name, lambda *a, _f=func, **kw: calls.append(1) or _f(*a, **kw))
+        monkeypatch.setattr(module, name, _recording(getattr(module, name)))
     separate = loop.separator()
     table = loop.current
     sets = sorted(itertools.combinations(range(problem.n_candidates), problem.k), key=table.margin)
@@ -96,8 +103,16 @@ def test_the_separator_spends_no_oracle_call_on_sets_that_cannot_matter(monkeypa
     assert margin > truth.lower
     out = separate(high)
     if out is None:
-        t = true_quality(problem, high)
-        assert margin <= t.upper + TOL.bound * max(1.0, abs(t.upper))
+        # converged: its table value lies in the bracket the separator was given (the upper end of a
+        # bracket is not unique: a fresh call may close on a lower one, hence no comparison of ends)
+        # (the oracle's last answer, else the loop's record of the set from its heuristic)
+        if calls:
+            upper, lower = calls[-1].upper, calls[-1].lower
+        else:
+            upper, lower = loop.known[tuple(int(i) for i in high)][:2]
+        assert margin <= upper + TOL.bound * max(1.0, abs(upper))
+        t = true_quality(problem, high)  # an independent bracket: both hold the true value
+        assert lower <= t.upper + TOL.bound and t.lower <= upper + TOL.bound
     else:
         rows, offsets = out
         support, offset = direction_rows(problem, loop.current.geometry.directions[table.n_directions:])
