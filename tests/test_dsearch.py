@@ -392,8 +392,9 @@ def _hidden_rows_problem(seed, metric):
 @pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("metric", ["qinf", "q1"])
 def test_separate_reveals_rows_lazily_and_finds_the_true_optimum(metric, workers):
-    # two workers: the second process sends its sets here to be certified (spawned at once)
-    for seed in range(12):
+    # two workers: the second process sends its sets here to be certified (spawned at once; a
+    # subprocess per solve, so fewer seeds)
+    for seed in range(12 if workers == 1 else 4):
         big, small = _hidden_rows_problem(600 + seed, metric)
         separate = _Revealer(big, small)
         r = direction_search(small, workers=workers, separate=separate, rel_gap=0.0, spawn_delay=0.0)
