@@ -307,6 +307,39 @@ def test_the_final_effort_drops_a_rival_once_it_is_shown_below_the_certified_inc
     assert full_rival.upper <= final.lower  # and indeed it does not
 
 
+def test_the_final_effort_ranks_a_set_by_its_grown_table_value_when_that_is_below_its_upper_end():
+    """`settle` bounds each set's truth by the lower of its oracle upper end and its value on the
+    grown table (valid rows only): a rival whose recorded upper end is far above everything, but
+    whose table rows show it below the best set's truth, is ranked after the best set and, once
+    that is certified, not asked at all (before, it was asked first and certified in vain)."""
+    import dataclasses
+
+    problem = _spatial(mg.Coulomb(0.5))
+    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
+    ranked = sorted(values, key=values.get, reverse=True)
+    best = np.array(ranked[0])
+    full_best = true_quality(problem, best)
+    rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
+                 and true_quality(problem, s).upper < full_best.lower)
+    full_rival = true_quality(problem, rival)
+    loop = _short_loop(problem)
+    loop.current = problem.with_directions(full_rival.directions)  # the rival's weakest directions as rows
+    assert float(loop.current.values(rival).min()) < full_best.lower
+    floor = dict(lower=0.0, quality=0.0, exact=False, limited=True)
+    loop.keep(best, dataclasses.replace(full_best, upper=values[tuple(best)], margin=values[tuple(best)], **floor))
+    loop.keep(rival, dataclasses.replace(full_rival, upper=values[tuple(rival)] + 1.0, margin=values[tuple(rival)] + 1.0,
+                                         **floor))
+    asked = []
+    truth, threshold_truth = loop.truth, loop.threshold_truth
+    loop.truth = lambda sel, *a, **kw: asked.append(tuple(int(i) for i in sel)) or truth(sel, *a, **kw)
+    loop.threshold_truth = lambda sel, *a, **kw: asked.append(tuple(int(i) for i in sel)) or threshold_truth(sel, *a,
+                                                                                                          **kw)
+    loop.settle(None)
+    assert asked == [tuple(best)]
+    sel, final = loop.best
+    assert tuple(sel) == tuple(best) and loop.complete(final) and final.lower > full_rival.upper
+
+
 def test_an_effort_limit_in_cpu_seconds_is_longer_on_a_loaded_machine():
     loop = lazy._Loop(_spatial(mg.Coulomb(0.5)), time.perf_counter() - 1.0, None)  # 1 s of wall, little CPU
     seconds = loop.cpu_seconds(0.2)

@@ -249,10 +249,11 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
 
         A look's bracket may be cut short by its budget (a slow oracle on a hard set, or the
         short looks of a heuristic with friction), and the incumbent is ranked by certified
-        lower ends: a set whose upper end is above the incumbent's lower end may be better.
+        lower ends: a set whose upper bound is above the incumbent's lower end may be better.
         Up to three such sets, the incumbent among them while its bracket is incomplete, get
-        `budget` seconds each (None: what is left of the limit), the highest upper end first;
-        a set whose upper end is by then at most the incumbent's certified lower end is
+        `budget` seconds each (None: what is left of the limit), the highest upper bound first
+        (the oracle's upper end, or the set's value on the grown table, whose rows are all valid,
+        when lower); a set whose upper bound is by then at most the incumbent's certified lower end is
         skipped (it cannot beat it), and the best certified lower end wins. A rival (at the
         oracle's own width) is asked only until a direction shows it at most the incumbent's
         certified lower end (:meth:`threshold_truth`); only one that may win is bracketed. A set a look only
@@ -265,12 +266,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             selected, truth = self.best
             incumbent = tuple(int(i) for i in selected)
             # the incumbent is always bracketed (if its bracket is incomplete), up to three sets in all
-            todo = [] if self.complete(truth) or incumbent in done else [(float(truth.upper), incumbent)]
+            cap = lambda key, upper: min(float(upper), float(_table_values(self.current, np.array(key)).min()))
+            todo = [] if self.complete(truth) or incumbent in done else [(cap(incumbent, truth.upper), incumbent)]
             if len(done) < 3:
-                todo += [(known[0], key) for key, known in self.known.items()
+                todo += [(cap(key, known[0]), key) for key, known in self.known.items()
                          if key not in done and key != incumbent and not self.known_complete(known)
                          and known[0] > truth.lower and (known[3] or math.isfinite(known[1]))]
-            todo = sorted(todo, reverse=True)
+            todo = sorted(((c, key) for c, key in todo if key == incumbent or c > truth.lower), reverse=True)
             if not todo:
                 break
             key = todo[0][1]
