@@ -25,17 +25,11 @@ _CHEAP_FACETS = 10_000
 # with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
 # certified value is not worth an oracle call: it could beat the incumbent by at most this much
 _NEAR_TIE = 5e-3
-# ... and there (`may_shorten`) a cheap look counts a direction only when it is this much (relative)
-# below the set's table margin: a smaller cut (a descent creeping down a cone's kink) is not worth a
-# round, and the next look (deep, then the oracle) decides the set
-_MIN_GAIN = 2e-4
 
 
 class CheapLooks:
     """The cheap looks of a loop with ``problem``, ``current``, ``best``, ``rng``, ``oracle_dirs`` and
     the counters ``rounds``, ``cheap_cuts``, ``deep_cuts`` (:class:`milpgrasp.solvers.lazy._Loop`)."""
-
-    may_shorten = False  # a heuristic solve with friction (set by the loop: see _MIN_GAIN)
 
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
@@ -100,7 +94,7 @@ class CheapLooks:
             dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
                                        table.geometry.directions, values, count=_ROWS_PER_ROUND,
                                        extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None,
-                                       min_gain=_MIN_GAIN if self.may_shorten else 0.0, **effort)
+                                       **effort)
         if dirs is not None:
             self.rounds += 1
             self.cheap_cuts += 1

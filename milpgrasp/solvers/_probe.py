@@ -37,10 +37,6 @@ DEEP_STARTS = 200
 DEEP_RANDOM = 128
 DEEP_STEPS = 60
 _FIRST_STEP = 0.2  # radians
-# a look that found violated directions descends on from them, with a fresh step, this many steps
-# (the first descent's few steps stall near a cone's kinks: the set was then cut again and again by
-# a little more, each cut a round of the loop; torus, Coulomb, k = 8: one set cut 40 times)
-REFINE_STEPS = 200
 # two directions closer than this (radians) are one row
 _DISTINCT = 1e-3
 
@@ -178,8 +174,7 @@ def _descend_compiled(model, starts, steps):
 
 
 def violated_directions(geometry, metric, selected, table_directions, values, *, count, extra_starts=None,
-                        n_starts=_STARTS, steps=_STEPS, random_starts=0, rng=None, refine=REFINE_STEPS,
-                        min_gain=0.0):
+                        n_starts=_STARTS, steps=_STEPS, random_starts=0, rng=None):
     """Unit directions where `selected` is below its table margin, the worst first, or None.
 
     Parameters
@@ -203,17 +198,12 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         Further descents from this many uniformly random directions (drawn from `rng`).
     rng : numpy.random.Generator, optional
         The random directions' source (required when `random_starts` > 0).
-    refine : int, default :data:`REFINE_STEPS`
-        The directions found descend on this many steps more (:func:`deeper`; 0: not).
-    min_gain : float, default 0
-        A direction counts only when its value is below ``min(values)`` by more than this
-        (relative to the margin) too, after `refine`: a cut that small is not worth a round.
 
     Returns
     -------
     (r, dim) float or None
         Directions whose exact value is below ``min(values)`` by more than the bound
-        tolerance and `min_gain` (``1 <= r <= count``), or None when the local search found none.
+        tolerance (``1 <= r <= count``), or None when the local search found none.
     """
     model = SetModel(geometry, selected, metric)
     if not model.supported:
@@ -229,38 +219,14 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         starts.append(rng.standard_normal((int(random_starts), starts[0].shape[1])))
     dirs, _ = descend(model, np.vstack(starts), steps=steps)
     phi = model.phi(dirs)  # the rows' own arithmetic
-    keep = _distinct_below(dirs, phi, limit, count)
-    if keep.size and refine:
-        dirs, phi = deeper(model, dirs[keep], phi[keep], steps=refine)
-        keep = _distinct_below(dirs, phi, limit, count)
-    if min_gain > 0.0:
-        keep = keep[phi[keep] < margin - min_gain * abs(margin)]
-    return dirs[keep] if keep.size else None
-
-
-def _distinct_below(dirs, phi, limit, count):
-    """Indices of at most `count` of `dirs` whose `phi` is below `limit`, lowest first, each more
-    than :data:`_DISTINCT` from those before it."""
+    order = np.argsort(phi)
     keep = []
-    for j in np.argsort(phi):
+    for j in order:
         if phi[j] >= limit or len(keep) == count:
             break
         if all(float(dirs[j] @ dirs[i]) < np.cos(_DISTINCT) for i in keep):
             keep.append(j)
-    return np.asarray(keep, dtype=np.intp)
-
-
-def deeper(model, dirs, phi, *, steps=REFINE_STEPS):
-    """`dirs` (n, dim), where ``phi`` is `phi` (n,), each replaced by where a descent of `steps`
-    from it ends when that is lower: ``(directions, values)``, the values recomputed by the
-    model's support function (a row's own arithmetic)."""
-    dirs = np.array(dirs, dtype=np.float64)
-    phi = np.array(phi, dtype=np.float64)
-    ends, _ = descend(model, dirs, steps=steps)
-    low = model.phi(ends)
-    better = low < phi
-    dirs[better], phi[better] = ends[better], low[better]
-    return dirs, phi
+    return dirs[keep] if keep else None
 
 
 def _table_values(table, selected):
