@@ -67,6 +67,34 @@ def test_the_best_pair_swap_on_a_tall_table_uses_the_numpy_screen_and_the_kernel
         assert swap == want[1] and abs(margin - want[0]) <= 1e-12
 
 
+def test_the_loops_table_by_candidate_follows_its_growing_table():
+    """`PairKicks.table_columns`: the loop's table by candidate as rows are appended (only the new
+    ones copied into a buffer wider than the table), copied anew for a table that is not a growth of
+    the one seen; the compiled 2-swap on that buffer makes the brute force's choice."""
+    problem = mg.problem_from_model("gun", k=3, n_candidates=12, friction=mg.Coulomb(0.5), resolution=2, seed=1)
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    rng = np.random.default_rng(2)
+    sel = np.array([0, 4, 9])
+    for _ in range(3):
+        columns = loop.table_columns()
+        n_rows = loop.current.n_directions
+        assert columns.shape[0] == problem.n_candidates and columns.shape[1] >= n_rows
+        assert np.array_equal(columns[:, :n_rows], loop.current.support.T)
+        bar = loop.current.margin(sel) - 0.2
+        assert best_pair_swap(loop.current, sel, bar=bar, compiled=True, columns=columns)[1] == \
+            _brute_pairs(loop.current, sel, bar)[1]
+        loop.current = loop.current.with_directions(rng.standard_normal((5, problem.geometry.dim)))
+    other = mg.problem_from_model("gun", k=3, n_candidates=12, friction=mg.Coulomb(0.3), resolution=2, seed=1)
+    loop.current = other  # as many rows as a table seen before, other values: not a growth
+    assert np.array_equal(loop.table_columns()[:, :other.n_directions], other.support.T)
+
+
+def test_the_best_pair_swap_checks_its_columns():
+    problem = SelectionProblem.from_table(np.ones((3, 5)), 2)
+    with pytest.raises(ValueError, match=r"`columns` must have shape \(5, m >= 3\)"):
+        best_pair_swap(problem, [0, 1], compiled=True, columns=np.ones((5, 2)))
+
+
 def test_the_best_pair_swap_checks_its_metric():
     problem = SelectionProblem.from_table(np.ones((3, 5)), 2, metric="q1")
     with pytest.raises(ValueError, match="`problem` must have metric 'qinf'"):

@@ -7,8 +7,10 @@ method proves, and held 78-93% of their true value, whatever SATURATE level they
 from. The neighbourhood ``S - {o1, o2} + {i1, i2}`` has ``C(k, 2) x C(n - k, 2)`` sets (27,360
 at ``k = 4``, ``n = 100``); :func:`best_pair_swap` finds its best on a table, each set's margin
 ``min_j v_j - H[j, o1] - H[j, o2] + H[j, i1] + H[j, i2]`` abandoned at the first row below the
-bar (compiled: :func:`._polish_kernel.best_pair_swap`, a few milliseconds on the loop's tables;
-NumPy: a screen on the weakest rows, then every row for the survivors).
+bar (compiled: :func:`._polish_kernel.best_pair_swap`, about a millisecond on the loop's tables,
+which reads the table by candidate: the loop keeps its transpose as the table grows,
+:meth:`PairKicks.table_columns`; NumPy: a screen on the weakest rows, then every row for the
+survivors).
 
 The loop (:class:`PairKicks`, a heuristic solve with friction, ``k <= PAIR_MAX_K``) uses it twice:
 
@@ -82,7 +84,12 @@ def _best_pair_numpy(support, v, outs, ins, bar):
     return best, choice
 
 
-def best_pair_swap(problem, selected, *, bar=None, compiled=False):
+def _transposed(support):
+    """The table by candidate, ``(n_candidates, n_rows)`` C-contiguous (the compiled 2-swap's input)."""
+    return np.ascontiguousarray(np.asarray(support, dtype=np.float64).T)
+
+
+def best_pair_swap(problem, selected, *, bar=None, compiled=False, columns=None):
     """The best 2-swap of `selected` on `problem`'s table (``"qinf"``, no conflicts).
 
     Parameters
@@ -94,6 +101,10 @@ def best_pair_swap(problem, selected, *, bar=None, compiled=False):
         Only a set of margin strictly above it counts (default: the set's own margin).
     compiled : bool, default False
         With the compiled kernel (:func:`._polish_kernel.best_pair_swap`; same choice).
+    columns : (n_candidates, m) float, optional
+        With `compiled`: the table by candidate, ``columns[i, j] == support[j, i]`` for every
+        row ``j`` of the table (``m >= n_directions``; e.g. the loop's buffer, grown with its
+        table: :meth:`PairKicks.table_columns`). Default: the table transposed here.
 
     Returns
     -------
@@ -115,13 +126,18 @@ def best_pair_swap(problem, selected, *, bar=None, compiled=False):
         return -math.inf, None
     if not compiled:
         return _best_pair_numpy(support, v, sel, ins, bar)
+    columns = _transposed(support) if columns is None else columns
+    if columns.shape[0] != problem.n_candidates or columns.shape[1] < support.shape[0]:
+        raise ValueError(f"`columns` must have shape ({problem.n_candidates}, m >= {support.shape[0]}), "
+                         f"got {columns.shape}")
     out = np.empty(4, dtype=np.int64)
-    margin = float(_kernel().best_pair_swap(_readonly(support), _readonly(v), sel.astype(np.int64),
+    margin = float(_kernel().best_pair_swap(_readonly(columns), _readonly(v), sel.astype(np.int64),
                                             ins.astype(np.int64), bar, _HEAD, out))
     return (margin, tuple(int(x) for x in out)) if out[0] >= 0 else (-math.inf, None)
 
 
-def pair_polish(problem, selected, *, floor=-math.inf, compiled=False, scale=None, max_pairs=_MAX_PAIRS, stop=None):
+def pair_polish(problem, selected, *, floor=-math.inf, compiled=False, scale=None, max_pairs=_MAX_PAIRS, stop=None,
+                columns=None):
     """The swap polish, then the best 2-swap whose table value is above both the set's and
     `floor`, then the swap polish again, until no 2-swap qualifies (``"qinf"``, no conflicts).
 
@@ -139,6 +155,8 @@ def pair_polish(problem, selected, *, floor=-math.inf, compiled=False, scale=Non
         2-swaps taken at most.
     stop : callable, optional
         Called before each 2-swap is searched for; True ends the polish with the set so far.
+    columns : (n_candidates, m) float, optional
+        As for :func:`best_pair_swap` (default: the table transposed once here, when `compiled`).
 
     Returns
     -------
@@ -155,7 +173,10 @@ def pair_polish(problem, selected, *, floor=-math.inf, compiled=False, scale=Non
     for _ in range(max_pairs):
         if stop is not None and stop():
             break
-        _, swap = best_pair_swap(problem, sel, bar=max(problem.margin(sel) + step, floor), compiled=compiled)
+        if compiled and columns is None:
+            columns = _transposed(problem.support)
+        _, swap = best_pair_swap(problem, sel, bar=max(problem.margin(sel) + step, floor), compiled=compiled,
+                                 columns=columns)
         if swap is None:
             break
         sel = polish_indices(problem, _swapped(sel, swap), compiled=compiled, scale=scale)[0]
@@ -177,6 +198,7 @@ class PairKicks:
     kicks_given = frozenset()  # the sets given as kicks (the incumbent's among them)
     kick_deadline = None  # the wall clock (perf_counter) at which the kicks stop
     pair_swaps = 0  # 2-swaps taken by pair_polish
+    _columns = None  # (buffer, rows filled): the table by candidate, grown with it (table_columns)
 
     def pairs_apply(self, selected):
         """Whether the 2-swaps are searched around `selected`: :attr:`pairs`, ``k <= PAIR_MAX_K``,
@@ -188,11 +210,31 @@ class PairKicks:
         """Whether the kicks' effort (:data:`_KICK_CPU`) is spent: the heuristic ends the kick's rounds."""
         return self.kick_deadline is not None and time.perf_counter() > self.kick_deadline
 
+    def table_columns(self):
+        """The current table by candidate (``(n_candidates, m)``, ``m`` at least its rows): a buffer
+        kept across the loop's rounds, into which only the rows appended since the last call are
+        copied (the table only grows; a table that is not a growth of the one seen is copied anew)."""
+        support = self.current.support
+        n_rows, n_cand = support.shape
+        buffer, filled = self._columns if self._columns is not None else (np.empty((n_cand, 0)), 0)
+        if (buffer.shape[0] != n_cand or filled > n_rows
+                or (filled and not np.array_equal(buffer[:, filled - 1], support[filled - 1]))):
+            buffer, filled = np.empty((n_cand, 0)), 0
+        if buffer.shape[1] < n_rows:  # (room for the rows of many more rounds)
+            grown = np.empty((n_cand, max(2 * n_rows, 1024)))
+            grown[:, :filled] = buffer[:, :filled]
+            buffer = grown
+        if n_rows > filled:
+            buffer[:, filled:n_rows] = support[filled:].T
+        self._columns = (buffer, n_rows)
+        return buffer
+
     def pair_polish(self, selected, compiled, scale):
         """:func:`pair_polish` on the current table, its 2-swaps above :meth:`beat_level` too
         (once there is an incumbent)."""
         floor = -math.inf if self.best is None else self.beat_level()
-        sel, pairs = pair_polish(self.current, selected, floor=floor, compiled=compiled, scale=scale)
+        sel, pairs = pair_polish(self.current, selected, floor=floor, compiled=compiled, scale=scale,
+                                 columns=self.table_columns() if compiled else None)
         self.pair_swaps += pairs
         return sel
 
@@ -219,7 +261,9 @@ class PairKicks:
         yield self.best[0]
         while self.best is not None and not self.expired() and not self.kicks_over():
             selected = self.best[0]
-            _, swap = best_pair_swap(self.current, selected, bar=self.beat_level(), compiled=compiled())
+            fast = compiled()
+            _, swap = best_pair_swap(self.current, selected, bar=self.beat_level(), compiled=fast,
+                                     columns=self.table_columns() if fast else None)
             if swap is None:
                 return
             kick = _swapped(selected, swap)

@@ -294,7 +294,29 @@ _KILLERS = 16
 
 
 @njit(cache=True)
-def best_pair_swap(support, v, outs, ins, bar, head, out):
+def _weakest(base, head, idx, vals):
+    """The `head` smallest entries of `base` into `idx` (their rows) and `vals`, smallest first (an
+    insertion into a sorted buffer: most rows fail the test against its largest at once)."""
+    m = 0
+    for j in range(base.shape[0]):
+        x = base[j]
+        if m < head:
+            p = m
+            m += 1
+        elif x < vals[head - 1]:
+            p = head - 1
+        else:
+            continue
+        while p > 0 and vals[p - 1] > x:
+            vals[p] = vals[p - 1]
+            idx[p] = idx[p - 1]
+            p -= 1
+        vals[p] = x
+        idx[p] = j
+
+
+@njit(cache=True)
+def best_pair_swap(columns, v, outs, ins, bar, head, out):
     """The best 2-swap of a set: ``S - {o1, o2} + {i1, i2}`` of largest margin, when above `bar`.
 
     Every pair of `outs` leaves and every pair of `ins` enters (``C(len(outs), 2) x
@@ -306,11 +328,16 @@ def best_pair_swap(support, v, outs, ins, bar, head, out):
     an entering ``i1`` whose bound over them with the largest partner entry of each row is at or
     below the level is skipped with all its partners, the other pairs are checked on these rows,
     then on the last :data:`_KILLERS` rows that abandoned a set in the full pass, then on every
-    row (the weakest first).
+    row. The table is read by candidate (`columns`, its transpose), so that each pass over a
+    set's rows reads two contiguous columns: read by row, the full passes of the survivors
+    fetched two cache lines a row and took most of the time (1.3-1.6 ms a call at 3,000 rows,
+    against 0.9 by columns).
 
     Parameters
     ----------
-    support : (n_rows, n_candidates) float64
+    columns : (n_candidates, m) float64
+        The table by candidate: ``columns[i, j] = H[j, i]`` for the ``n_rows = len(v)`` first
+        entries of each row (``m >= n_rows``: a buffer that grows with the table may be wider).
     v : (n_rows,) float64
         Per-row values of the current set (offsets included).
     outs : (n_outs,) int64
@@ -329,13 +356,14 @@ def best_pair_swap(support, v, outs, ins, bar, head, out):
     float
         The best set's margin (``-inf`` when none beats `bar`).
     """
-    n_rows = support.shape[0]
+    n_rows = v.shape[0]
     n_outs = outs.shape[0]
     n_ins = ins.shape[0]
     head = min(head, n_rows)
     base = np.empty(n_rows)
     small = np.empty((n_ins, head))
     small_base = np.empty(head)
+    rows = np.empty(head, dtype=np.int64)
     top = np.empty(head)
     killers = np.zeros(_KILLERS, dtype=np.int64)
     n_killers = 0
@@ -344,21 +372,21 @@ def best_pair_swap(support, v, outs, ins, bar, head, out):
     out[:] = -1
     for a in range(n_outs):
         oa = outs[a]
+        col_a = columns[oa]
         for b in range(a + 1, n_outs):
             ob = outs[b]
+            col_b = columns[ob]
             for j in range(n_rows):
-                base[j] = (v[j] - support[j, oa]) - support[j, ob]
-            order = visit_order(base, head)
+                base[j] = (v[j] - col_a[j]) - col_b[j]
+            _weakest(base, head, rows, small_base)
             for t in range(head):
-                j = order[t]
-                small_base[t] = base[j]
-                row = support[j]
-                hi = -np.inf
-                for c in range(n_ins):
-                    x = row[ins[c]]
+                top[t] = -np.inf
+            for c in range(n_ins):
+                col = columns[ins[c]]
+                for t in range(head):
+                    x = col[rows[t]]
                     small[c, t] = x
-                    hi = max(hi, x)
-                top[t] = hi
+                    top[t] = max(top[t], x)
             for c in range(n_ins):
                 level = max(bar, best)
                 bound = np.inf  # over every partner: the largest entry of each row
@@ -372,6 +400,7 @@ def best_pair_swap(support, v, outs, ins, bar, head, out):
                     continue
                 sc = small[c]
                 ic = ins[c]
+                col_c = columns[ic]
                 for d in range(c + 1, n_ins):
                     level = max(bar, best)
                     sd = small[d]
@@ -385,18 +414,18 @@ def best_pair_swap(support, v, outs, ins, bar, head, out):
                     if mp <= level:
                         continue
                     id_ = ins[d]
+                    col_d = columns[id_]
                     for q in range(n_killers):
                         j = killers[q]
-                        x = (base[j] + support[j, ic]) + support[j, id_]
+                        x = (base[j] + col_c[j]) + col_d[j]
                         if x < mp:
                             mp = x
                             if x <= level:
                                 break
                     if mp <= level:
                         continue
-                    for t in range(head, n_rows):
-                        j = order[t]
-                        x = (base[j] + support[j, ic]) + support[j, id_]
+                    for j in range(n_rows):
+                        x = (base[j] + col_c[j]) + col_d[j]
                         if x < mp:
                             mp = x
                             if x <= level:
