@@ -431,3 +431,28 @@ def test_a_cone_set_that_becomes_the_incumbent_in_the_search_is_bracketed_to_the
     support, offset = direction_rows(problem, sampled)
     assert tight.lower <= float((support[:, sel].sum(axis=1) - offset).min()) + 1e-9
     assert tight.upper - tight.lower <= wide.upper - wide.lower
+
+
+def test_the_first_of_each_distinct_row_is_numpys_unique_first_index():
+    """`_probe._first_of_each` (the near-facet look's dedupe) against ``np.unique(..., axis=0,
+    return_index=True)``: repeated rows, and -0.0 against 0.0, which are one value."""
+    rng = np.random.default_rng(4)
+    for trial in range(50):
+        rows = np.round(rng.standard_normal((int(rng.integers(1, 30)), 6)), 1)
+        if len(rows) > 3:
+            rows[2], rows[3] = rows[0], -0.0 * rows[1]
+            rows[1] = 0.0 * rows[1]
+        _, first = np.unique(rows, axis=0, return_index=True)
+        assert np.array_equal(_probe._first_of_each(rows), np.sort(first)), trial
+
+
+def test_the_near_facets_of_a_pyramid_set_cut_it_below_its_table_margin():
+    """`_probe._near_facets`: the facet normals it returns are exact rows below the set's table
+    margin (the weakest first), found on the grid's weakest rows of a set the grid over-estimates."""
+    problem = _spatial(mg.PyramidFriction(0.5, 4))
+    sel = _grid_best(problem)
+    dirs = _probe._near_facets(problem, sel, problem, count=8)
+    assert dirs is not None and 1 <= len(dirs) <= 8
+    support, offset = direction_rows(problem, dirs)
+    values = support[:, sel].sum(axis=1) - offset
+    assert np.all(values < problem.margin(sel)) and np.all(np.diff(values) >= 0)

@@ -242,6 +242,15 @@ def _table_values(table, selected):
     return out
 
 
+def _first_of_each(rows):
+    """Indices of the first of each distinct row of `rows` (m, d), in order (``np.unique(rows, axis=0,
+    return_index=True)`` sorted, without its sort of structured rows: a tenth of the time on a few dozen)."""
+    first = {}
+    for i, row in enumerate(rows + 0.0):  # (+ 0.0: -0.0 and 0.0 are one value, as for np.unique)
+        first.setdefault(row.tobytes(), i)
+    return np.fromiter(first.values(), dtype=np.intp, count=len(first))
+
+
 def _near_facets(problem, selected, table, *, count, n_near=9, n_starts=3):
     """Facet normals of `selected`'s polytope near the table's weakest rows that beat it.
 
@@ -278,7 +287,9 @@ def _near_facets(problem, selected, table, *, count, n_near=9, n_starts=3):
     kernels = _kernels()
     center = np.array(geo.center, dtype=np.float64)
     found = []
-    for j in np.argsort(values)[:n_starts]:
+    n = min(n_starts, len(values))  # the weakest rows, weakest first (not a sort of the whole table)
+    weakest = np.argpartition(values, n - 1)[:n] if n < len(values) else np.arange(len(values))
+    for j in weakest[np.argsort(values[weakest], kind="stable")]:
         near = np.argsort(np.abs(unit @ table.geometry.directions[j]))[: min(n_near, len(unit))]
         vals = np.full(count, np.inf)
         dirs = np.zeros((count, dim))
@@ -288,8 +299,7 @@ def _near_facets(problem, selected, table, *, count, n_near=9, n_starts=3):
     if not len(normals):
         return None
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    _, first = np.unique(np.round(normals, 12), axis=0, return_index=True)
-    normals = normals[np.sort(first)]  # one row per facet (the rows' near edges overlap)
+    normals = normals[_first_of_each(np.round(normals, 12))]  # one row per facet (the rows' near edges overlap)
     phi = geo.friction.support(geo.bases[selected], normals).sum(axis=1) - normals @ geo.center
     below = np.flatnonzero(phi < margin - TOL.bound * max(1.0, abs(margin)))
     if not below.size:
