@@ -42,7 +42,7 @@ saying why.
 import numpy as np
 
 from .._jit import njit
-from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound, unit_lp_bound  # (compiled)
+from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound_to, unit_lp_bound_to  # (compiled)
 from ._cell_support import _contacts, _floor, _phi_at, _pooled_point, corner_ascent  # (compiled here too)
 
 #: Return codes of :func:`search`.
@@ -365,7 +365,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos, lp_spare):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -442,10 +442,18 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                 l_sign = -1.0 if f % 2 == 1 else 1.0
                 if lp_in or cone_lp:
                     _lp_geometry(l_axis, l_sign, anc_lo[a], anc_hi[a], signs, l_over, l_centre, l_cdirs)
+                # the LPs stop once their bound prunes with `lp_spare` to spare (a relative margin: the point
+                # goes to the pool, and a point with some to spare prunes the cells beside this one too; at
+                # least a hair, for the rounding between the simplex's objective and the bound recomputed
+                # from its point); where negative, the bound's normalisation is looser than the objective's,
+                # and a negative `lp_spare` asks for the optimum: no early stop then
+                lp_stop = np.inf
+                if threshold > 0.0 and lp_spare >= 0.0:
+                    lp_stop = threshold + max(lp_spare * threshold, 1e-9 * max(1.0, threshold))
                 if cone_lp:  # the inscribed polytopes' LP: this ancestor done here if it prunes it
                     n_g = cone_rim_verts(axs, tb, qinf, l_cdirs, l_centre, rim_spacing, rim, starts)
-                    value, x, ylp, _ = unit_lp_bound(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
-                                                     l_centre, max_pivots)
+                    value, x, ylp, _ = unit_lp_bound_to(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
+                                                        l_centre, max_pivots, lp_stop)
                     ist[I_LPS] += 1
                     if value > anc_bound[a]:
                         anc_bound[a] = value
@@ -456,7 +464,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     return STALLED
                 if lp_in:
                     lverts = lp_cols[:, :-1]
-                    value, x, ylp, _ = unit_cell_lp_bound(lverts, center, l_cdirs, l_over, l_centre, max_pivots)
+                    value, x, ylp, _ = unit_cell_lp_bound_to(lverts, center, l_cdirs, l_over, l_centre, max_pivots,
+                                                             lp_stop)
                     if value < 0.0:  # the under-estimate of |y| normalises the negative part better
                         value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
                                                           max_pivots)

@@ -111,8 +111,14 @@ def cell_lp_bound(verts, center, cdirs, norm, over, under, max_iter):
 @njit(cache=True)
 def unit_cell_lp_bound(verts, center, cdirs, over, under, max_iter):
     """:func:`unit_lp_bound` of the groups of `verts` (G, V, dim): every group `V` vertices."""
+    return unit_cell_lp_bound_to(verts, center, cdirs, over, under, max_iter, np.inf)
+
+
+@njit(cache=True)
+def unit_cell_lp_bound_to(verts, center, cdirs, over, under, max_iter, stop):
+    """:func:`unit_cell_lp_bound` stopped once its bound reaches `stop` (:func:`weighted_lp_bound`)."""
     flat, starts = _flat_groups(verts)
-    return unit_lp_bound(flat, starts, center, cdirs, over, under, max_iter)
+    return unit_lp_bound_to(flat, starts, center, cdirs, over, under, max_iter, stop)
 
 
 @njit(cache=True)
@@ -143,7 +149,7 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
         for d in range(dim):
             w += norm[d] * cdirs[j, d]
         weights[j] = w
-    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter)
+    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter, np.inf)
 
 
 @njit(cache=True)
@@ -155,6 +161,12 @@ def unit_lp_bound(verts, starts, center, cdirs, over, under, max_iter):
     it finds the one whose bound is highest, where a linear normalisation ``N . y = 1`` weights the
     corners by ``|c_j| / N . c_j`` (as much as ``1 / 1.5`` apart on a wide cell) and finds another.
     """
+    return unit_lp_bound_to(verts, starts, center, cdirs, over, under, max_iter, np.inf)
+
+
+@njit(cache=True)
+def unit_lp_bound_to(verts, starts, center, cdirs, over, under, max_iter, stop):
+    """:func:`unit_lp_bound` stopped once its bound reaches `stop` (:func:`weighted_lp_bound`)."""
     nc, dim = cdirs.shape
     weights = np.empty(nc)
     for j in range(nc):
@@ -162,12 +174,19 @@ def unit_lp_bound(verts, starts, center, cdirs, over, under, max_iter):
         for d in range(dim):
             w += cdirs[j, d] * cdirs[j, d]
         weights[j] = np.sqrt(w)
-    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter)
+    return weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter, stop)
 
 
 @njit(cache=True)
-def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter):
-    """:func:`groups_lp_bound` with the corner points ``p_j = c_j / weights_j`` given by their weights (c,)."""
+def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_iter, stop):
+    """:func:`groups_lp_bound` with the corner points ``p_j = c_j / weights_j`` given by their weights (c,).
+
+    The simplex also stops once its objective ``z`` reaches `stop` (``inf``: never): every iterate is
+    feasible, and ``z <= x . p_j`` at every corner, so with unit corner points (``weights_j = |c_j|``) the
+    point's certified bound is then at least `stop` (where positive) and a caller that prunes at `stop`
+    needs no more pivots (the search prunes at its threshold; the pivots after it only raise a bound that
+    already prunes). ``optimal`` is False then, and ``y`` the corner multipliers of that iterate.
+    """
     nc, dim = cdirs.shape
     G = starts.shape[0] - 1
     n_lam = starts[G]
@@ -208,6 +227,8 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     eps = 1e-12
     optimal = False
     for it in range(max_iter):
+        if tab[m, n] + amin >= stop:
+            break
         bland = it >= max_iter // 2
         col = -1
         best = -eps

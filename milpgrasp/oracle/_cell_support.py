@@ -23,8 +23,6 @@ from .._jit import njit
 JIT_HOME = "milpgrasp.oracle._cell_kernels"
 #: Steps of the corner ascent per cell the centre's point leaves open.
 ASCENT_STEPS = 3
-#: Bisections of the line search of one step.
-_LINE_STEPS = 20
 
 
 @njit(cache=True)
@@ -133,6 +131,40 @@ def _pooled_point(g, val, center, qinf, out):
 
 
 @njit(cache=True)
+def _line_max(a, s):
+    """The ``t`` in ``[0, 1]`` that maximises ``f(t) = min_j (a_j + t s_j)`` (`a`, `s` (c,)), exactly.
+
+    ``f`` is concave and piecewise linear: from ``t = 0`` the walk follows the lowest line (of the least
+    slope among those tied) to where a line of a smaller slope crosses it, until the lowest line's slope is
+    not positive (there ``f`` stops rising) or ``t = 1``. The slopes fall at every step, so it ends within
+    ``c`` steps (one or two on a cell: a few hundred operations, where bisection to 1e-6 took 20 passes).
+    """
+    nc = a.shape[0]
+    cur = 0
+    for j in range(1, nc):
+        if a[j] < a[cur] or (a[j] == a[cur] and s[j] < s[cur]):
+            cur = j
+    t = 0.0
+    for _ in range(nc):
+        if not s[cur] > 0.0:
+            return t
+        nxt = -1
+        tn = 1.0
+        for j in range(nc):
+            if s[j] < s[cur]:
+                tj = (a[j] - a[cur]) / (s[cur] - s[j])
+                if tj < tn or (tj == tn and nxt >= 0 and s[j] < s[nxt]):
+                    tn = tj
+                    nxt = j
+        if nxt < 0:
+            return 1.0
+        if tn > t:
+            t = tn
+        cur = nxt
+    return t
+
+
+@njit(cache=True)
 def corner_ascent(cone, axs, tb, verts, center, qinf, x, ucorn, cos_max, acc, asc, va, proj, stop):
     """The floor over the cell (unit corner rays `ucorn` (dim, c), least cosine `cos_max`) of the best point
     the corner ascent (module docstring) finds from the point `x` (dim,) of ``K - x_c``, or as soon as one
@@ -164,22 +196,7 @@ def corner_ascent(cone, axs, tb, verts, center, qinf, x, ucorn, cos_max, acc, as
             for d in range(dim):
                 t += s[d] * ucorn[d, j]
             sc[j] = t - acc[j]
-        # f(t) = min_j (acc_j + t sc_j), sc_j = (s - xa) . c_j: concave, maximised on [0, 1] by bisection on its slope
-        lo_t, hi_t = 0.0, 1.0
-        for _ in range(_LINE_STEPS):
-            mid = 0.5 * (lo_t + hi_t)
-            jm = 0
-            fm = np.inf
-            for j in range(nc):
-                f = acc[j] + mid * sc[j]
-                if f < fm:
-                    fm = f
-                    jm = j
-            if sc[jm] > 0.0:
-                lo_t = mid
-            else:
-                hi_t = mid
-        t = lo_t
+        t = _line_max(acc, sc)
         if t <= 0.0:
             break
         for d in range(dim):

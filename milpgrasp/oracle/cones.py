@@ -44,7 +44,6 @@ class _CellSOCP:
 
     def __init__(self, sets):
         import clarabel
-        import scipy.sparse as sp
 
         self.clarabel = clarabel
         axis, tb = sets.axis, sets.tb
@@ -96,7 +95,6 @@ class _CellSOCP:
         settings.tol_feas = _SOLVER_TOL
         settings.max_iter = 100
         self.settings = settings
-        self.sp = sp
         self.solver = None
         rows, cols = np.nonzero(pattern.T)  # (column, row) pairs in CSC order
         self.csc_indices = cols.astype(np.int64)
@@ -217,9 +215,11 @@ class _CellSOCP:
             data = template.copy()
             data[self._pos_cell] = vals
             if self.solver is None:
-                a = self.sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=self.dense.shape)
-                p = self.sp.csc_matrix((self.n, self.n))
-                self.solver = self.clarabel.DefaultSolver(p, cost, a, self.b, self.cones, self.settings)
+                from ._clarabel import CscMatrix, solver
+
+                a = CscMatrix(data, self.csc_indices, self.csc_indptr, self.dense.shape)
+                p = CscMatrix(np.zeros(0), np.zeros(0), np.zeros(self.n + 1), (self.n, self.n))
+                self.solver = solver(p, cost, a, self.b, self.cones, self.settings)
             else:
                 self.solver.update(q=cost, A=data)
         else:

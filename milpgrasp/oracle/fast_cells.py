@@ -54,6 +54,10 @@ RIM_SPACING = 0.2
 #: Cones: an ancestor that LP leaves open goes back for its cone programme only when it is this narrow at
 #: least (``1 / cos(radius) - 1``); a wider one is split, its LP's bound and dual point kept for its cells.
 BACK_LOSS = 0.05
+#: The compiled loop's cell LPs (the cones' inscribed polytopes, the pyramids) stop once their certified
+#: bound prunes the cell with this relative margin to spare (:func:`._cell_lp_kernels.weighted_lp_bound`),
+#: not at their optimum; negative: at their optimum always.
+LP_SPARE = 0.0
 
 
 def _kernels():
@@ -216,7 +220,7 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS), float(LP_SPARE)))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:

@@ -14,7 +14,8 @@ def _projection(sets):
     at ``(x_c - p) / |x_c - p|``.
     """
     import clarabel
-    import scipy.sparse as sp
+
+    from ._clarabel import CscMatrix, solver as clarabel_solver
 
     k, dim, m = sets.bases.shape
     if sets.polyhedral:
@@ -32,40 +33,31 @@ def _projection(sets):
     normal_cols = np.arange(k) * (g if sets.polyhedral else m)
     if sets.polyhedral:
         per = [np.arange(i * g, (i + 1) * g) for i in range(k)]
-        a_nonneg = -sp.eye(n_f, n, format="csc")
-        rows.append(a_nonneg)
+        rows.append(-np.eye(n_f, n))
         blocks.append(np.zeros(n_f))
         cones.append(clarabel.NonnegativeConeT(n_f))
     else:
         per = [np.array([c]) for c in normal_cols]
-    if sets.metric == "qinf":
-        budget = sp.lil_matrix((k, n))
-        for i, cols in enumerate(per):
-            budget[i, cols] = 1.0
-        rows.append(budget.tocsc())
-        blocks.append(np.ones(k))
-        cones.append(clarabel.NonnegativeConeT(k))
-    else:
-        budget = sp.lil_matrix((1, n))
-        for cols in per:
-            budget[0, cols] = 1.0
-        rows.append(budget.tocsc())
-        blocks.append(np.ones(1))
-        cones.append(clarabel.NonnegativeConeT(1))
+    budget = np.zeros((k if sets.metric == "qinf" else 1, n))
+    for i, cols in enumerate(per):
+        budget[i if sets.metric == "qinf" else 0, cols] = 1.0
+    rows.append(budget)
+    blocks.append(np.ones(budget.shape[0]))
+    cones.append(clarabel.NonnegativeConeT(budget.shape[0]))
     if not sets.polyhedral:
         for i in range(k):
-            cols = np.arange(i * m, (i + 1) * m)
-            a = sp.csc_matrix((-np.ones(m), (np.arange(m), cols)), shape=(m, n))
+            a = np.zeros((m, n))
+            a[np.arange(m), np.arange(i * m, (i + 1) * m)] = -1.0
             rows.append(a)
             blocks.append(np.zeros(m))
             cones.append(clarabel.SecondOrderConeT(m))
-    dist = sp.lil_matrix((dim + 1, n))
+    dist = np.zeros((dim + 1, n))
     dist[0, n_f] = -1.0
     dist[1:, :n_f] = -gen
-    rows.append(dist.tocsc())
+    rows.append(dist)
     blocks.append(np.concatenate([[0.0], -sets.center]))
     cones.append(clarabel.SecondOrderConeT(dim + 1))
-    a_all = sp.vstack(rows, format="csc")
+    a_all = CscMatrix.from_dense(np.vstack(rows))
     b_all = np.concatenate(blocks)
     cost = np.zeros(n)
     cost[n_f] = 1.0
@@ -75,7 +67,8 @@ def _projection(sets):
     settings.tol_gap_rel = 1e-12
     settings.tol_feas = 1e-12
     settings.tol_ktratio = 1e-10
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), cost, a_all, b_all, cones, settings)
+    empty = CscMatrix(np.zeros(0), np.zeros(0), np.zeros(n + 1), (n, n))
+    solver = clarabel_solver(empty, cost, a_all, b_all, cones, settings)
     sol = solver.solve()
     f = np.asarray(sol.x)[:n_f]
     # make the forces exactly feasible, so that p is a point of K

@@ -1,0 +1,159 @@
+"""What makes an oracle call cheaper (issue 25) stays exact or certified.
+
+The corner ascent's exact line search against a dense grid; the compiled cell LP stopped at a threshold
+against its optimum and a dense sample of the cell; Clarabel's matrices without ``scipy.sparse`` against
+scipy's own, and a cone certificate in a fresh process that never imports ``scipy.sparse``.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from milpgrasp.friction import Coulomb, PyramidFriction, SoftFinger
+from milpgrasp.oracle import fast_cells
+
+from bank import random_wrench_sets
+
+
+def _unit(x):
+    return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _compiled():
+    fast_cells.warm()
+
+
+def test_the_exact_line_search_finds_the_maximum_of_a_lower_envelope():
+    """``_line_max``: ``max_t min_j (a_j + t s_j)`` on ``[0, 1]``, at least the best of a fine grid and
+    the bisection it replaced, on random envelopes (some with ties and all-positive or all-negative slopes)."""
+    from milpgrasp.oracle._cell_support import _line_max
+
+    rng = np.random.default_rng(3)
+    grid = np.linspace(0.0, 1.0, 20_001)
+    for trial in range(300):
+        n = int(rng.integers(1, 33))
+        a = rng.normal(size=n)
+        s = rng.normal(size=n) * 3.0
+        if trial % 7 == 0:
+            s = np.abs(s)
+        elif trial % 7 == 1:
+            s = -np.abs(s)
+        elif trial % 7 == 2:
+            a[: n // 2] = a[0]
+        t = _line_max(a, s)
+        assert 0.0 <= t <= 1.0
+        f = (a[None, :] + grid[:, None] * s[None, :]).min(axis=1)
+        value = float((a + t * s).min())
+        assert value >= float(f.max()) - 1e-12
+        lo, hi = 0.0, 1.0  # the former bisection on the slope of the lowest line
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            if s[int(np.argmin(a + mid * s))] > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        assert value >= float((a + lo * s).min()) - 1e-12
+
+
+def _cell(rng, dim, width):
+    axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
+    lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
+    return axis, sign, lo, lo + width
+
+
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (SoftFinger(0.5, 0.2), "qinf"),
+                                          (PyramidFriction(0.5, 8), "qinf"), (Coulomb(0.5), "q1")])
+def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, metric):
+    """``unit_lp_bound_to`` (the compiled loop's cell LP, stopped once its bound reaches `stop`): its bound
+    reaches `stop` whenever the optimum does, is never above the optimum nor the least ``phi / |y|`` sampled
+    in the cell, its point lies in ``K - x_c``; with ``stop = inf`` it is the optimum, bit for bit."""
+    from milpgrasp.oracle import _cell_lp_kernels as lk
+    from milpgrasp.oracle.cell_lp import _CellLP
+    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
+
+    _, _, sets = random_wrench_sets(model, metric, 61, k=4)
+    rng = np.random.default_rng(62)
+    dim = sets.dim
+    phi = sets.phi if sets.cone else sets.phi_poly
+    early = 0
+    for width in (1.0, 0.5, 0.2) * 5:
+        axis, sign, lo, hi = _cell(rng, dim, width)
+        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+        cdirs = _corner_directions(axis, sign, corners, dim)
+        if sets.cone:
+            k, _, q = sets.tb.shape
+            flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
+            n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, fast_cells.RIM_SPACING,
+                                    flat, starts)
+            flat, starts = flat[:starts[n_g]], starts[:n_g + 1]
+        else:
+            flat, starts = lk._flat_groups(np.ascontiguousarray(_CellLP(sets).cols[:, :-1]))
+        best, _, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        assert done
+        same = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, np.inf)[0]
+        assert same == best
+        u = np.vstack([rng.uniform(lo, hi, size=(2000, dim - 1)), corners])
+        ys = np.insert(u, axis, sign, axis=1)
+        sampled = float((phi(ys) / np.linalg.norm(ys, axis=1)).min())
+        for frac in (0.5, 0.9, 0.99):
+            if best <= 0.0:
+                continue
+            stop = frac * best
+            bound, x, _, optimal = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, stop)
+            assert stop - 1e-9 * max(1.0, stop) <= bound <= best + 1e-12 * max(1.0, abs(best))
+            assert bound <= sampled + 1e-12
+            dirs = _unit(rng.normal(size=(300, dim)))
+            assert np.all(dirs @ x <= phi(dirs) + 1e-12)  # a point of K - x_c
+            early += not optimal
+    assert early >= 5
+
+
+def test_clarabel_takes_the_plain_compressed_columns_as_scipy_sparse_ones():
+    """``CscMatrix.from_dense`` holds scipy's ``csc_matrix`` of the same array, and a second-order cone
+    programme solved with it (no ``scipy.sparse``) gives scipy's solution to the solver's accuracy."""
+    import clarabel
+    import scipy.sparse as sp
+
+    from milpgrasp.oracle._clarabel import CscMatrix, solver
+
+    rng = np.random.default_rng(7)
+    dense = rng.normal(size=(7, 5)) * (rng.uniform(size=(7, 5)) < 0.5)
+    mine, ref = CscMatrix.from_dense(dense), sp.csc_matrix(dense)
+    assert np.array_equal(mine.indptr, ref.indptr) and np.array_equal(mine.indices, ref.indices)
+    assert np.array_equal(mine.data, ref.data) and mine.shape == ref.shape
+    assert np.array_equal(mine.to_scipy().toarray(), dense)
+    # min c . x  s.t.  |x| <= 1 (a second-order cone (1, x)): x = -c / |c|
+    n = 4
+    c = rng.normal(size=n)
+    a = np.vstack([np.zeros((1, n)), -np.eye(n)])
+    b = np.concatenate([[1.0], np.zeros(n)])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cones = [clarabel.SecondOrderConeT(n + 1)]
+    empty = CscMatrix(np.zeros(0), np.zeros(0), np.zeros(n + 1), (n, n))
+    x_mine = np.asarray(solver(empty, c, CscMatrix.from_dense(a), b, cones, settings).solve().x)
+    x_ref = np.asarray(clarabel.DefaultSolver(sp.csc_matrix((n, n)), c, sp.csc_matrix(a), b, cones,
+                                              settings).solve().x)
+    assert np.allclose(x_mine, -c / np.linalg.norm(c), atol=1e-6)
+    assert np.allclose(x_mine, x_ref, atol=1e-8)
+
+
+def test_a_cone_certificate_does_not_import_scipy_sparse():
+    """A fresh process's Coulomb certificate (its projection and cell cone programmes through Clarabel)
+    leaves ``scipy.sparse`` unimported (0.1 CPU s of every command-line solve with cones)."""
+    code = (
+        "import sys, numpy as np\n"
+        "from milpgrasp.oracle import set_true_quality\n"
+        "rng = np.random.default_rng(0)\n"
+        "b = rng.normal(size=(4, 6, 3))\n"
+        "t = set_true_quality(b, friction='coulomb', center=0.2 * b[:, :, 0].sum(axis=0), warn=False)\n"
+        "t2 = set_true_quality(b, friction='coulomb', center=3.0 * b[:, :, 0].sum(axis=0), warn=False)\n"
+        "assert t.lower <= t.upper and t2.margin < 0, (t, t2)\n"
+        "print('scipy.sparse' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "False"
