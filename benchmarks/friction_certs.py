@@ -50,8 +50,10 @@ else:
     from milpgrasp.oracle import fast_cells
     fast_cells.load(True)
     fast_cells.load(False)
+    forget = getattr(fast_cells, "forget", lambda: None)  # (a tree that keeps searches for a resume: a fresh one)
     for key, (model, friction, k, selected) in tasks.items():
         problem = _problem(model, friction, k)
+        forget()
         t0 = time.process_time()
         t = mg.true_quality(problem, selected, time_limit=30.0, warn=False)
         res[key] = dict(cpu=time.process_time() - t0, lower=t.lower, upper=t.upper, limited=bool(t.limited),

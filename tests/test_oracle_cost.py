@@ -157,3 +157,49 @@ def test_a_cone_certificate_does_not_import_scipy_sparse():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (PyramidFriction(0.5, 8), "qinf"),
+                                          (SoftFinger(0.5, 0.2), "q1")])
+def test_a_search_cut_short_is_resumed_and_meets_a_fresh_one(model, metric, monkeypatch):
+    """The same set asked again (the contacts in another order, another count) resumes the kept search (no
+    new compiled search state is made for it): the bracket it ends with meets a fresh search's, is as narrow
+    as asked, and never passes a dense sample; an effort limit cut the first call short."""
+    from milpgrasp.oracle.api import _oracle
+
+    made = []
+    real_init = fast_cells._KernelCells.__init__
+
+    def counted(self, *args, **kwargs):
+        made.append(1)
+        real_init(self, *args, **kwargs)
+
+    monkeypatch.setattr(fast_cells._KernelCells, "__init__", counted)
+
+    rng = np.random.default_rng(71)
+    _, _, sets = random_wrench_sets(model, metric, 72, k=5)
+    _, _, reordered = random_wrench_sets(model, metric, 72, k=5)
+    order = np.array([3, 0, 4, 1, 2])
+    reordered.bases = np.ascontiguousarray(sets.bases[order])
+    from milpgrasp.oracle.sets import _make_sets
+
+    reordered = _make_sets(reordered.bases, sets.friction, sets.center, metric)
+    force = "cells" if sets.polyhedral else None
+    fast_cells.forget()
+    fresh = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=1, force=force)
+    fast_cells.forget()
+    cut = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=3, count=4, force=force)
+    assert cut.limited and len(made) == 2
+    resumed = _oracle(reordered, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=1, force=force)
+    assert len(made) == 2  # resumed, not started again
+    assert not resumed.limited and not fresh.limited
+    assert resumed.lower <= fresh.upper + 1e-9 and fresh.lower <= resumed.upper + 1e-9
+    assert resumed.upper - resumed.lower <= 1e-3 * abs(resumed.upper) + 1e-9
+    again = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=2, force=force)
+    assert len(made) == 2 and again.lower >= resumed.lower - 1e-12 and again.upper <= resumed.upper + 1e-12
+    from milpgrasp.sphere import sphere_directions
+
+    dirs = np.vstack([_unit(rng.normal(size=(20_000, sets.dim))), np.asarray(sphere_directions(3, sets.dim)),
+                      _unit(resumed.directions[0] + 0.02 * rng.normal(size=(5000, sets.dim)))])
+    assert resumed.lower <= float(sets.phi(dirs).min()) + 1e-12
+    fast_cells.forget()

@@ -14,6 +14,12 @@ LPs of the compiled loop, by a fit of its time on its cheap cells and LPs: :func
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
+
+A search's cells are kept when it returns (the latest :data:`_KEPT` sets'): the same set asked again with
+the same tolerances (a look an effort limit cut short, then the final effort's certificate of that set; a
+look stopped below the incumbent, then a full one) resumes the search where it stopped. Its open cells,
+pruned bounds, ancestors and pool are all certified for the set whatever the caller asks next: a resumed
+search's threshold can only fall (the upper end only falls), so a cell pruned before stays pruned.
 """
 
 import itertools
@@ -58,6 +64,36 @@ BACK_LOSS = 0.05
 #: bound prunes the cell with this relative margin to spare (:func:`._cell_lp_kernels.weighted_lp_bound`),
 #: not at their optimum; negative: at their optimum always.
 LP_SPARE = 0.0
+
+
+#: The searches kept for a resume (the latest sets'; see the module docstring).
+_KEPT = 4
+_kept = {}  # key (:func:`_resume_key`) -> (_KernelCells, fit, spent, pruned, directions): oldest first
+
+
+def _resume_key(sets, lp_in, tol_abs, tol_rel, max_loss, n0):
+    """What a kept search must share with a new one to be resumed by it: the set (its contacts' wrench bases
+    in any order, friction model, centre and metric) and the search's tolerances and cells."""
+    bases = np.ascontiguousarray(sets.bases, dtype=np.float64)
+    contacts = tuple(sorted(b.tobytes() for b in bases))
+    return (sets.metric, repr(sets.friction), bases.shape, contacts, np.asarray(sets.center, dtype=np.float64).tobytes(),
+            bool(lp_in), float(tol_abs), float(tol_rel), float(max_loss), int(n0))
+
+
+def _keep_search(key, record):
+    _kept.pop(key, None)
+    _kept[key] = record
+    while len(_kept) > _KEPT:
+        del _kept[next(iter(_kept))]
+
+
+def _copy(a):
+    return None if a is None else a.copy()
+
+
+def forget():
+    """Drop the kept searches (the benchmarks' fresh start; tests)."""
+    _kept.clear()
 
 
 def _kernels():
@@ -148,6 +184,17 @@ class _KernelCells:
         self.pts = np.zeros((64, dim))
         self.cost = _COST
         self.cone_lp = self.cone and CONE_LP
+
+    def recount(self, count):
+        """Keep the lowest `count` directions from now on (a resumed search asked for another count)."""
+        count = max(1, int(count))
+        if count == self.top_vals.shape[0]:
+            return
+        held = min(int(self.ist[self.k.I_KEPT]), count)
+        vals, dirs = np.full(count, np.inf), np.zeros((count, self.dim))
+        vals[:held], dirs[:held] = self.top_vals[:held], self.top_dirs[:held]
+        self.top_vals, self.top_dirs = vals, dirs
+        self.ist[self.k.I_KEPT] = held
 
     @property
     def n_pts(self):
@@ -289,24 +336,38 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     dim = sets.dim
     count = bounds.true_best.count
     # pyramids: the cell LPs in the compiled loop too (the closings by enumeration come back here)
-    state = _KernelCells(sets, count=count, lp_cols=lp.cols if getattr(lp, "fast", False) else None)
-    fit = np.zeros(5)  # sums of the compiled loop's seconds against its cheap cells and cell LPs
-    pruned = np.inf
+    lp_cols = lp.cols if getattr(lp, "fast", False) else None
+    resume_key = _resume_key(sets, lp_cols is not None, tol_abs, tol_rel, max_loss, n0)
+    # a search of this set kept from an earlier call: resumed (taken out while it runs: a search an
+    # exception stopped half-way is not kept)
+    kept = _kept.pop(resume_key, None)
     point_bound = getattr(lp, "point_bound", False)
-    # the dual points of the programmes already solved (the descents'): the first pool
-    for p in getattr(lp, "points", None) if getattr(lp, "points", None) is not None else ():
-        state.add_point(p)
-    edges = np.linspace(-1.0, 1.0, n0 + 1)
-    boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
-    lo, hi = edges[boxes], edges[boxes + 1]
-    first = []
-    for axis in range(dim):
-        for sign in (1.0, -1.0):
-            b, phis, centres = state.bounds_of(axis, sign, lo, hi)
-            first.append((b, phis, centres))
-    bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
-    state.seed(np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1)),
-               np.concatenate([f[0] for f in first]))
+    if kept is not None:
+        state, fit, spent, pruned, found = kept
+        state.recount(count)
+        if found is not None:
+            bounds.observe(found)
+    else:
+        state = _KernelCells(sets, count=count, lp_cols=lp_cols)
+        fit = np.zeros(5)  # sums of the compiled loop's seconds against its cheap cells and cell LPs
+        pruned = np.inf
+        # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
+        # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
+        spent = [0.0, 0, 0.0, 0]
+        # the dual points of the programmes already solved (the descents'): the first pool
+        for p in getattr(lp, "points", None) if getattr(lp, "points", None) is not None else ():
+            state.add_point(p)
+        edges = np.linspace(-1.0, 1.0, n0 + 1)
+        boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
+        lo, hi = edges[boxes], edges[boxes + 1]
+        first = []
+        for axis in range(dim):
+            for sign in (1.0, -1.0):
+                b, phis, centres = state.bounds_of(axis, sign, lo, hi)
+                first.append((b, phis, centres))
+        bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
+        state.seed(np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)),
+                   np.tile(hi, (2 * dim, 1)), np.concatenate([f[0] for f in first]))
 
     seen = [None]
 
@@ -318,13 +379,10 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             bounds.observe(state.top_dirs[:held].copy())
         state.fst[0] = min(state.fst[0], bounds.true_best.value)
 
-    state.fst[0] = bounds.true_best.value
+    state.fst[0] = min(float(state.fst[0]), bounds.true_best.value)
     message = None
-    cheap_budget = _CHEAP_PER_CELL * max_cells
+    cheap_budget = _CHEAP_PER_CELL * max_cells + int(state.ist[3])  # (this call's cheap cells)
     kernel_stop = stop_below
-    # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
-    # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
-    spent = [0.0, 0, 0.0, 0]
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
@@ -395,6 +453,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         if code == k.FULL:
             state.grow()
     if message == STOPPED:
+        _keep_search(resume_key, (state, fit, spent, pruned, _copy(bounds.true_best.dirs)))
         return -np.inf, n_cells, STOPPED
     if message is not None and state.ist[0]:
         # stopped by a limit: for half the rest of it the compiled loop alone raises the open
@@ -428,6 +487,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             for bound, lo_c, hi_c in kept:
                 state.add_cell(f, lo_c, hi_c, bound)
     _loaded[0] = True
+    _keep_search(resume_key, (state, fit, spent, pruned, _copy(bounds.true_best.dirs)))
     pruned = min(pruned, float(state.fst[1]))
     lower = min(bounds.true_best.value, pruned, state.open_lower())
     return lower, n_cells, message
