@@ -12,6 +12,17 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("MILPGRASP_JIT", "sync")
 
 
+@pytest.fixture(autouse=True)
+def _fresh_oracle_searches():
+    """Every test starts without the oracle's kept searches (milpgrasp.oracle.fast_cells resumes the
+    search of a set asked again): a test's first call on a set is a fresh search, whatever ran before."""
+    import sys
+
+    kept = sys.modules.get("milpgrasp.oracle.fast_cells")
+    if kept is not None:
+        kept.forget()
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

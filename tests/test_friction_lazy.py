@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import milpgrasp as mg
-from milpgrasp.oracle import direction_rows, true_quality
+from milpgrasp.oracle import direction_rows, fast_cells, true_quality
 from milpgrasp.oracle.separation import separate
 from milpgrasp.solvers import _probe, lazy
 from milpgrasp.tolerances import TOL
@@ -233,6 +233,7 @@ def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_canno
     full_best = true_quality(problem, best)
 
     def stopped(sel):
+        fast_cells.forget()  # a fresh search (the oracle resumes the kept search of a set asked again)
         return true_quality(problem, sel, time_limit=1e-9, count=8, warn=False)
 
     # the weak set: the highest-ranked one the limit stopped (a set without force closure may be
@@ -280,6 +281,7 @@ def test_the_final_effort_drops_a_rival_once_it_is_shown_below_the_certified_inc
     rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
                  and true_quality(problem, s).upper < full_best.lower)
     full_rival = true_quality(problem, rival)
+    fast_cells.forget()  # the settle's looks are fresh searches (the oracle resumes the kept search of a set)
 
     def provisional(sel, truth):  # a valid, uncertified bracket: the table's value above, the floor below
         return dataclasses.replace(truth, upper=problem.margin(sel), margin=problem.margin(sel), lower=0.0,
@@ -326,6 +328,7 @@ def test_the_looks_are_shortened_only_once_a_full_one_was_costly(monkeypatch):
     loop.may_shorten = True
     loop.look(sel, 5.0)
     assert not loop.short_looks and loop.complete(loop.best[1])
+    fast_cells.forget()  # the second loop's look a fresh search (not the first loop's, resumed)
     monkeypatch.setattr(lazy, "_SHORTEN_AFTER", 0.0)
     monkeypatch.setattr(lazy, "_FIRST_LOOK_CPU", 0.0)
     loaded = []

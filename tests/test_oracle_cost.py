@@ -203,3 +203,41 @@ def test_a_search_cut_short_is_resumed_and_meets_a_fresh_one(model, metric, monk
                       _unit(resumed.directions[0] + 0.02 * rng.normal(size=(5000, sets.dim)))])
     assert resumed.lower <= float(sets.phi(dirs).min()) + 1e-12
     fast_cells.forget()
+
+
+def test_the_compiled_loop_grows_only_what_is_full():
+    """``_KernelCells.grow`` after the loop's FULL: the points, the ancestors or the cells, each on its own
+    (the points of a long search once doubled every array with them), their contents kept."""
+    _, _, sets = random_wrench_sets(Coulomb(0.5), "qinf", 81, k=3)
+    state = fast_cells._KernelCells(sets, cap=64)
+    k = state.k
+    cells, ancestors, points = state.lo.shape[0], state.anc_lo.shape[0], state.pts.shape[0]
+    state.pts[:] = np.arange(state.pts.size).reshape(state.pts.shape)
+    before = state.pts.copy()
+    state.ist[k.I_NPTS] = points
+    state.grow()
+    assert state.pts.shape[0] == 2 * points and np.array_equal(state.pts[:points], before)
+    assert state.lo.shape[0] == cells and state.anc_lo.shape[0] == ancestors
+    state.ist[k.I_ANC] = ancestors - 1
+    state.grow()
+    assert state.anc_lo.shape[0] == 2 * ancestors and state.anc_state.shape[0] == 2 * ancestors
+    assert state.lo.shape[0] == cells and state.pts.shape[0] == 2 * points
+    state.ist[k.I_HEAP] = cells - 1
+    state.grow()
+    assert state.lo.shape[0] == 2 * cells and state.hkey.shape[0] == 2 * cells
+    assert state.anc_lo.shape[0] == 2 * ancestors and state.pts.shape[0] == 2 * points
+
+
+def test_the_kept_searches_are_bounded():
+    """At most ``_KEPT`` searches are kept, the latest ones."""
+    from milpgrasp.oracle.api import _oracle
+
+    fast_cells.forget()
+    searched = 0
+    for seed in range(fast_cells._KEPT + 3):
+        _, _, sets = random_wrench_sets(Coulomb(0.5), "qinf", 200 + seed, k=3)
+        searched += _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=2, count=1).method == "cells"
+        assert len(fast_cells._kept) == min(searched, fast_cells._KEPT)
+    assert searched > fast_cells._KEPT
+    fast_cells.forget()
+    assert not fast_cells._kept

@@ -66,8 +66,9 @@ BACK_LOSS = 0.05
 LP_SPARE = 0.0
 
 
-#: The searches kept for a resume (the latest sets'; see the module docstring).
-_KEPT = 4
+#: The searches kept for a resume (the latest sets'; see the module docstring). A vase k = 8 certificate's
+#: state is about 1.5 MB; in its solve the same set came back up to 15 oracle calls later.
+_KEPT = 16
 _kept = {}  # key (:func:`_resume_key`) -> (_KernelCells, fit, spent, pruned, directions): oldest first
 
 
@@ -185,6 +186,15 @@ class _KernelCells:
         self.cost = _COST
         self.cone_lp = self.cone and CONE_LP
 
+    def converged(self, tol_abs, tol_rel):
+        """Whether no open cell can lower the upper end by more than the tolerance (its least key,
+        a lower bound of its cell's, at least the threshold): the search is complete."""
+        n = int(self.ist[0])
+        if not n:
+            return True
+        upper = float(self.fst[0])
+        return float(self.hkey[0]) >= upper - max(tol_abs * max(1.0, abs(upper)), tol_rel * abs(upper))
+
     def recount(self, count):
         """Keep the lowest `count` directions from now on (a resumed search asked for another count)."""
         count = max(1, int(count))
@@ -201,12 +211,28 @@ class _KernelCells:
         """Points held in :attr:`pts`."""
         return int(self.ist[self.k.I_NPTS])
 
-    def grow(self):
-        """Double the capacity of the cells, of the ancestors and of the points."""
-        self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
-        for names in (("lo", "hi", "face", "anc", "age", "hkey", "hid", "free"),
-                      ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point",
-                       "anc_live")):
+    _CELLS = ("lo", "hi", "face", "anc", "age", "hkey", "hid", "free")
+    _ANCESTORS = ("anc_lo", "anc_hi", "anc_face", "anc_spent", "anc_bound", "anc_state", "anc_point", "anc_live")
+
+    def grow(self, cells=None):
+        """Double the capacity of what the compiled loop found full (its :data:`FULL`): the cells, the
+        ancestors, the points (each on its own, so that the points a long search accumulates do not double
+        the cells' arrays too); `cells` True: the cells (:meth:`add_cell`, :meth:`seed`)."""
+        ist = self.ist
+        if cells is None:
+            cap = self.lo.shape[0]
+            cells = ist[0] + 2 > cap or (ist[2] == 0 and ist[1] + 1 > cap)
+            ancestors = ist[6] + 2 > self.anc_lo.shape[0]
+            points = ist[self.k.I_NPTS] + 1 > self.pts.shape[0]
+            if not (cells or ancestors or points):
+                cells = ancestors = points = True
+        else:
+            ancestors = points = False
+        if points:
+            self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
+        for names, full in ((self._CELLS, cells), (self._ANCESTORS, ancestors)):
+            if not full:
+                continue
             for name in names:
                 old = getattr(self, name)
                 new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
@@ -226,7 +252,7 @@ class _KernelCells:
         """A new cell with no ancestor, on the heap with `bound`."""
         ist = self.ist
         if ist[1] == self.lo.shape[0] or ist[0] + 1 >= self.hkey.shape[0]:
-            self.grow()
+            self.grow(cells=True)
         cid = int(ist[1])
         ist[1] += 1
         self.lo[cid], self.hi[cid], self.face[cid] = lo, hi, face
@@ -239,7 +265,7 @@ class _KernelCells:
         with `bound` (n,), at once: sorted by bound, the keys are a binary heap already."""
         n = face.shape[0]
         while self.lo.shape[0] < n + 2:
-            self.grow()
+            self.grow(cells=True)
         order = np.argsort(bound, kind="stable")
         self.lo[:n], self.hi[:n], self.face[:n] = lo, hi, face
         self.anc[:n] = -1
@@ -391,8 +417,9 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             break
         now = time.perf_counter()
         if (deadline is not None and now > deadline) or n_cells >= max_cells or state.ist[3] >= cheap_budget:
-            message = ("time limit" if deadline is not None and now > deadline
-                       else f"cell limit ({max_cells})")
+            if not state.converged(tol_abs, tol_rel):  # (a resumed search may be complete already)
+                message = ("time limit" if deadline is not None and now > deadline
+                           else f"cell limit ({max_cells})")
             break
         want_more = max(0, min(want, count) - bounds.true_best.values.size)
         before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.process_time()
