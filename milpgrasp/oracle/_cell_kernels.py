@@ -25,7 +25,7 @@ cheap cells and from how often renting won so far (``ist[I_WON]`` against ``ist[
 where nearly every ancestor ends up bought, little is spent renting. At the full rent no region
 costs much more than twice what the better of the two ways would have (the rent-or-buy bound),
 and easy regions go at microseconds a cell. Polytopes (pyramids) buy here, without going back:
-their cell LP is compiled (:func:`._cell_lp_kernels.unit_cell_lp_bound`, the LP's dual by a dense simplex on
+their cell LP is compiled (:func:`._cell_lp_kernels.unit_cell_lp_bound_to`, the LP's dual by a dense simplex on
 the unit corner rays, its bound certified from its dual point); only a cell with few active edges goes back,
 for its exact closing. Cones try the same LP on polytopes inscribed in their cones at the cell's rays first,
 and go back for the cone programme only where it leaves a narrow ancestor open (a wide one is split, on the
@@ -42,7 +42,8 @@ saying why.
 import numpy as np
 
 from .._jit import njit
-from ._cell_lp_kernels import _closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound_to, unit_lp_bound_to  # (compiled)
+from ._cell_lp_kernels import (_closable, cell_lp_bound, cone_rim_verts, unit_cell_lp_bound_to,  # (compiled)
+                               unit_lp_bound_to)
 from ._cell_support import _contacts, _floor, _phi_at, _pooled_point, corner_ascent  # (compiled here too)
 
 #: Return codes of :func:`search`.

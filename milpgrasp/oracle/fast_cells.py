@@ -67,7 +67,7 @@ LP_SPARE = 0.0
 
 
 #: The searches kept for a resume (the latest sets'; see the module docstring). A vase k = 8 certificate's
-#: state is about 1.5 MB; in its solve the same set came back up to 15 oracle calls later.
+#: state is about 1.2 MB; in its solve the same set came back up to 15 oracle calls later.
 _KEPT = 16
 _kept = {}  # key (:func:`_resume_key`) -> (_KernelCells, fit, spent, pruned, directions): oldest first
 
@@ -77,8 +77,9 @@ def _resume_key(sets, lp_in, tol_abs, tol_rel, max_loss, n0):
     in any order, friction model, centre and metric) and the search's tolerances and cells."""
     bases = np.ascontiguousarray(sets.bases, dtype=np.float64)
     contacts = tuple(sorted(b.tobytes() for b in bases))
-    return (sets.metric, repr(sets.friction), bases.shape, contacts, np.asarray(sets.center, dtype=np.float64).tobytes(),
-            bool(lp_in), float(tol_abs), float(tol_rel), float(max_loss), int(n0))
+    center = np.asarray(sets.center, dtype=np.float64).tobytes()
+    return (sets.metric, repr(sets.friction), bases.shape, contacts, center, bool(lp_in), float(tol_abs),
+            float(tol_rel), float(max_loss), int(n0))
 
 
 def _keep_search(key, record):
