@@ -51,6 +51,7 @@ class BnbOptions:
     lp_solver: str = "auto"
     race: str | None = "auto"
     race_delay: float = 0.25
+    split_k: int | None = 12
     engine: str = "auto"
     handoff: int | None = 4
     handoff_nodes: int = 5000
@@ -90,6 +91,8 @@ class BnbOptions:
             checked["max_rows"] = check_int(self.max_rows, "max_rows", low=2)
         if self.strong_fix_rate is not None:
             checked["strong_fix_rate"] = check_real(self.strong_fix_rate, "strong_fix_rate", low=0.0, high=1.0)
+        if self.split_k is not None:
+            checked["split_k"] = check_int(self.split_k, "split_k", low=1)
         if self.handoff is not None:
             checked["handoff"] = check_int(self.handoff, "handoff", low=1)
         if self.incumbent is not None:

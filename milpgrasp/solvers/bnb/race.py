@@ -1,26 +1,52 @@
-"""A second branch-and-bound search raced in a subprocess (``bnb``'s ``race`` option).
+"""The second search of a bnb solve, in a subprocess: a raced rule or a share of the tree.
 
 No single branching rule wins on the paper-like suite: ordering MAYBE by a tight row
 (``branching="row"``) proves some instances ten times sooner than reliability branching
 and others six times later (``docs/benchmarks.md``, section "bnb_options"). HiGHS MILP
-uses both cores of a two-core machine; ``bnb`` uses the second one for the other rule:
-a solve still running after ``race_delay`` starts a second search with the other rule.
+uses both cores of a two-core machine; ``bnb`` uses the second one in one of two ways, by k
+(option ``split_k``):
 
-The two searches solve the same problem and talk over a private socket pair, one
-message type per kind:
+- **race** (k below ``split_k``): a solve still running after ``race_delay`` starts a second
+  search of the whole tree with the other rule; the first proof ends both.
+- **split** (k at least ``split_k``): at k = 15-23 the raced search's bound equals the main
+  search's, so it only duplicates the tree. Instead, once the solve has run ``race_delay``
+  and has two open nodes, the main search hands the subprocess every other open node (in
+  bound order) with its global fixings, root duals and LP rows; the subprocess searches
+  those nodes with the same rule, and either side that runs dry asks the other for half of
+  its open nodes (:class:`Hungry`, answered by :class:`Nodes`).
 
-- :class:`Start`: the problem, the raced search's options and the current incumbent;
+The two searches talk over a private socket pair, one message type per kind:
+
+- :class:`Start`: the problem, the second search's options, the current incumbent, and
+  in a split its seed (the first nodes);
 - :class:`Incumbent`: a new incumbent (the receiver re-evaluates it from its table);
-- :class:`Bound`: the sender's proven global bound, about four times a second;
+- :class:`Bound`: the sender's proven bound, about four times a second;
+- :class:`Nodes`: a batch of open nodes handed over (split);
+- :class:`Hungry`: the sender has no open node left (split);
 - :class:`Result`: the subprocess's last word;
 - :class:`Stop`: the main search is done, the subprocess reports and exits.
 
-Each side prunes against the better incumbent and may close on the other's bound: both
-bounds are proofs for the same table, so their minimum is one too; the first proof ends
-both, and the smaller of the two bounds is reported. The subprocess is a fresh
-interpreter (:mod:`.worker`), never a fork: a forked HiGHS thread pool can deadlock, and
-spawning through :mod:`multiprocessing` would re-import the caller's main module. POSIX
-only (it passes a descriptor to the child).
+Bounds. In a race both bounds are proofs for the same table, so their minimum is one too;
+the first proof ends both, and the smaller of the two bounds is reported. In a split each
+side's :class:`Bound` covers only its own regions -- its open nodes, the node it is
+processing, what it discarded within the tolerance, and every batch it has sent that the
+other side has not yet acknowledged -- so the proof is the *maximum* of the two. A batch is
+acknowledged by the ``acked`` field of the receiver's next :class:`Bound` (the highest batch
+number it has taken into its queue); the socket keeps messages in order, so a receiver never
+needs the sender's acknowledgement: every :class:`Bound` it read before a batch covers that
+batch. Only the main search ends a split (its own queue empty, nothing in flight, and the
+subprocess's last bound within the tolerance of the incumbent); the subprocess waits for
+more nodes or a :class:`Stop`.
+
+A lost subprocess (killed, crashed: the channel closes without a :class:`Result`) leaves
+the main search alone: every node it ever sent goes back into its queue with its bound and
+is searched again (the descendants the subprocess had are subsets of those nodes). After
+a :class:`Result`, only the batches it never acknowledged come back; its reported bound
+still covers the rest.
+
+The subprocess is a fresh interpreter (:mod:`.worker`), never a fork: a forked HiGHS
+thread pool can deadlock, and spawning through :mod:`multiprocessing` would re-import the
+caller's main module. POSIX only (it passes a descriptor to the child).
 """
 
 import dataclasses
@@ -33,7 +59,8 @@ from .._link import Incumbent, Link, Stop, WorkerLink
 
 import numpy as np
 
-__all__ = ["available", "raced_branching", "Link", "Peer", "Race", "Start", "Incumbent", "Bound", "Result", "Stop"]
+__all__ = ["available", "raced_branching", "Link", "Peer", "Race", "Start", "Incumbent", "Bound", "Nodes", "Hungry",
+           "Result", "Stop"]
 
 SHARE_EVERY = 0.25  # seconds between bound messages
 POLL_EVERY = 0.05  # seconds between the raced search's looks for a Stop at its check points
@@ -41,6 +68,7 @@ POLL_EVERY = 0.05  # seconds between the raced search's looks for a Stop at its 
 # node count is missing; after a limit or Ctrl-C, the result must come within the second
 # the caller allows for stopping (the last Bound received is a proof anyway)
 FINISH_WAIT = {True: 0.1, False: 0.3}
+IDLE_WAIT = 0.02  # seconds a split search with no open node waits for a message at a time
 
 
 class Start(NamedTuple):
@@ -49,13 +77,35 @@ class Start(NamedTuple):
     problem: object  # SelectionProblem
     options: dict  # BnbOptions fields, rebuilt (and checked) by the subprocess
     incumbent: np.ndarray | None
+    #: a split's seed (None: a race): ``nodes`` (a :class:`Nodes`, batch 0), ``gstate`` (the
+    #: global fixings), ``root_duals`` (list of (g, lam_b)) and ``rows`` (family row ids)
+    seed: dict | None = None
 
 
 class Bound(NamedTuple):
-    """The sender's proven global bound and its node count so far."""
+    """The sender's proven bound and its node count so far.
+
+    In a race the bound covers the whole tree; in a split only the sender's regions,
+    batches it sent and has not seen acknowledged included. `acked` is the highest
+    :class:`Nodes` batch number of the other side that the sender has taken in (-1: none).
+    """
 
     bound: float
     nodes: int
+    acked: int = -1
+
+
+class Nodes(NamedTuple):
+    """A batch of open nodes handed to the other search of a split (one row per node)."""
+
+    seq: int  # the batch number (the sender's, from 0)
+    bounds: np.ndarray  # (m,) float: each node's proven bound
+    states: np.ndarray  # (m, n_candidates) int8: FREE, GOOD or BAD
+    depths: np.ndarray  # (m,) int
+
+
+class Hungry(NamedTuple):
+    """The sender of a split has no open node left: the receiver hands it half of its own."""
 
 
 class Result(NamedTuple):
@@ -65,6 +115,7 @@ class Result(NamedTuple):
     bound: float
     selected: np.ndarray | None
     nodes: int
+    acked: int = -1  # as in Bound (a split)
 
 
 def available():
@@ -91,6 +142,8 @@ class Peer(WorkerLink):
         The raced search's ``BnbOptions`` fields (branching included).
     incumbent : (k,) int ndarray or None
         The main search's incumbent, handed over at the start.
+    seed : dict or None
+        A split's seed (:attr:`Start.seed`); None races.
 
     The Start message is sent from a thread: the socket takes only a part of a large
     table before the subprocess reads it, which is after its imports (a second or
@@ -98,13 +151,13 @@ class Peer(WorkerLink):
     the newest Incumbent is held back and Bound messages are dropped.
     """
 
-    def __init__(self, problem, options, incumbent):
+    def __init__(self, problem, options, incumbent, seed=None):
         self.error_text = ""  # the tail of its standard error, once it has ended
         self.killed = False  # True when `finish` had to kill it
         super().__init__("milpgrasp.solvers.bnb.worker")
         self.held = None  # the newest Incumbent, while the Start is being sent
         self.starting = threading.Thread(
-            target=Link.send, args=(self, Start(problem, options, incumbent)), name="bnb-race-start", daemon=True
+            target=Link.send, args=(self, Start(problem, options, incumbent, seed)), name="bnb-race-start", daemon=True
         )
         self.starting.start()
 
@@ -142,34 +195,43 @@ class Peer(WorkerLink):
 
 
 class Race:
-    """A search's side of the race: starts the raced search when due, exchanges messages.
+    """A search's side of the second search: starts it when due, exchanges messages.
 
     Parameters
     ----------
     search : _Search
-        This side's search (its incumbent, bounds and tolerance are read and offered to).
+        This side's search (its incumbent, bounds, queue and tolerance are read and offered to).
     branching : str or None
-        The raced search's branching (:func:`raced_branching`); None searches alone, as
-        does the subprocess's own side (its `link` is set by the worker).
+        The second search's branching (:func:`raced_branching`, or this search's own rule in
+        a split); None searches alone, as does the subprocess's own side (its `link` is set
+        by the worker, and :meth:`adopt` makes it a split's).
     delay : float
-        Seconds of `search` before the raced search starts.
+        Seconds of `search` before the second search starts.
+    split : bool, default False
+        Start a split (a share of this search's tree) instead of a race.
 
     Attributes
     ----------
     bound : float
-        The smallest proven bound received (``inf`` before any).
+        A race: the smallest proven bound received (``inf`` before any).
+    peer_bound : float
+        A split: the other side's last reported bound over its regions (``-inf`` before any).
     nodes : int
         The other search's node count, last reported.
     note : str
         What happened, for the result message (empty when alone).
     stop_requested : bool
         The other side asked this search to stop, or vanished.
+    splitting : bool
+        Nodes are exchanged with a live other side.
     """
 
-    def __init__(self, search, branching, delay):
+    def __init__(self, search, branching, delay, split=False):
         self.search = search
         self.branching = branching
         self.delay = delay
+        self.split = split  # a split (main side: once started; the subprocess: once adopted)
+        self.is_main = branching is not None  # the main search's side (it starts the second search)
         self.link = None  # the channel
         self.peer = None  # the subprocess (main side only)
         self.bound = np.inf
@@ -180,6 +242,20 @@ class Race:
         self.last_share = -np.inf
         self.last_poll = -np.inf
         self.backlog = []  # messages read at a check point, taken in at the next sync
+        # -- a split
+        self.splitting = False
+        self.peer_bound = -np.inf
+        self.out_seq = -1  # the last batch number sent
+        self.outbox = {}  # batch number -> Nodes, until the other side acknowledges it
+        self.outbox_max = -np.inf  # the largest bound in the outbox
+        self.sent = []  # main side: every batch sent (searched again if the subprocess is lost)
+        self.acked = -1  # the highest batch number of the other side taken in
+        self.ack_due = False  # a batch was taken in: acknowledge it at once
+        self.hungry_sent = False  # this side asked for nodes and has not had any since
+        self.peer_hungry = False  # the other side asked for nodes
+        self.given = 0  # nodes handed over
+        self.taken = 0  # nodes received
+        self.lost = False  # the subprocess vanished mid-split (its nodes were taken back)
 
     def share(self, selected):
         """Send a new incumbent of this search to the other one."""
@@ -188,44 +264,184 @@ class Race:
 
     def receive(self, msgs):
         """Take in the other search's messages: incumbents (re-evaluated from the table,
-        never trusted), proven bounds, its result, a request to stop."""
+        never trusted), proven bounds, nodes handed over, requests for nodes, its result, a
+        request to stop."""
         for msg in msgs:
             if isinstance(msg, Incumbent):
                 self.search.offer(msg.selected, shared=True)
             elif isinstance(msg, (Bound, Result)):
-                self.bound = min(self.bound, float(msg.bound))
                 self.nodes = int(msg.nodes)
+                if self.split:
+                    self.peer_bound = float(msg.bound)
+                    self.acknowledged(int(msg.acked))
+                else:
+                    self.bound = min(self.bound, float(msg.bound))
                 if isinstance(msg, Result):
                     self.result = msg
                     if msg.selected is not None:
                         self.search.offer(msg.selected, shared=True)
+            elif isinstance(msg, Nodes):
+                self.take(msg)
+            elif isinstance(msg, Hungry):
+                self.peer_hungry = True
             elif isinstance(msg, Stop):
                 self.stop_requested = True
 
-    def sync(self):
-        """Start the raced search when due; exchange messages with it."""
+    # -- a split's nodes ----------------------------------------------------------------
+    def acknowledged(self, acked):
+        """Drop the batches up to `acked` from the outbox: the other side's bound covers them."""
+        if not self.outbox or acked < min(self.outbox):
+            return
+        for seq in [s for s in self.outbox if s <= acked]:
+            del self.outbox[seq]
+        self.outbox_max = max((float(b.bounds.max()) for b in self.outbox.values()), default=-np.inf)
+
+    def take(self, batch):
+        """Push a batch of the other side's nodes into this search's queue (acknowledged in
+        the next Bound, sent at once)."""
+        from .node import Node
+
+        for bound, state, depth in zip(batch.bounds, batch.states, batch.depths):
+            self.search.push(Node(float(bound), state.copy(), int(depth)))
+        self.acked = max(self.acked, int(batch.seq))
+        self.taken += int(batch.bounds.size)
+        self.hungry_sent = False
+        self.ack_due = True
+
+    def give(self, count=None):
+        """Take every other open node (in bound order, the best kept) out of the queue, or the
+        only one; returns them as the next :class:`Nodes` batch, recorded in the outbox (None
+        when the queue is empty)."""
+        heap = self.search.heap
+        if not heap:
+            return None
+        heap.sort()  # (-bound, seq, node): a sorted list is a heap
+        if len(heap) == 1:
+            out, heap[:] = heap[:], []
+        else:
+            out, heap[:] = heap[1::2], heap[0::2]
+        nodes = [entry[2] for entry in out]
+        self.out_seq += 1
+        batch = Nodes(self.out_seq, np.array([nd.bound for nd in nodes], dtype=np.float64),
+                      np.stack([nd.state for nd in nodes]).astype(np.int8, copy=False),
+                      np.array([nd.depth for nd in nodes], dtype=np.int64))
+        self.outbox[batch.seq] = batch
+        self.outbox_max = max(self.outbox_max, float(batch.bounds.max()))
+        if self.is_main:
+            self.sent.append(batch)
+        self.given += len(nodes)
+        return batch
+
+    def take_back(self, batches):
+        """Push `batches` (sent before) into this search's own queue again."""
+        from .node import Node
+
+        for batch in batches:
+            for bound, state, depth in zip(batch.bounds, batch.states, batch.depths):
+                self.search.push(Node(float(bound), state.copy(), int(depth)))
+
+    def lose(self):
+        """The subprocess is gone mid-split: its regions come back to this search.
+
+        Without its Result every batch ever sent is searched again (the subprocess's
+        open nodes all lie in them); after it, only the batches it never acknowledged
+        (its reported bound covers the rest).
+        """
+        if self.result is None:
+            self.take_back(self.sent)
+            self.peer_bound = -np.inf
+            self.lost = True
+            self.note += f"; the split's second search was lost after {self.nodes} nodes: its {self.given} nodes re-searched here"
+        else:
+            self.take_back(self.outbox.values())
+        self.outbox.clear()
+        self.outbox_max = -np.inf
+        self.sent = []
+        self.splitting = False
+
+    def adopt(self, seed):
+        """The subprocess's side: start from a split's seed (the main search's fixings,
+        root duals, LP rows and first nodes) instead of a root of its own."""
         search = self.search
-        if self.branching is not None and search.elapsed() >= self.delay:
+        self.split = self.splitting = True
+        search.gstate = np.asarray(seed["gstate"], dtype=np.int8).copy()
+        search.root_duals = [(np.asarray(g, dtype=np.float64), float(lb)) for g, lb in seed["root_duals"]]
+        rows = np.asarray(seed["rows"], dtype=np.int64)
+        rows = rows[(rows >= 0) & (rows < search.rows.family.n_total)]
+        if rows.size:
+            search.rows.add(np.unique(rows))
+        search.current_bound = None
+        self.take(seed["nodes"])
+
+    def idle(self):
+        """A split search with no open node: ask for nodes and wait for messages; False when
+        the search is over (main side: nothing in flight and the other side's bound within the
+        tolerance of the incumbent; either side: the other side is gone).
+
+        Every region of this side is then in ``pruned_max`` or the outbox, so the stop that
+        :meth:`_Search.checkpoint` may raise here reports a proof.
+        """
+        if not self.splitting or self.link is None:
+            return False
+        search = self.search
+        if self.is_main and not self.outbox and search.incumbent is not None:
+            if self.peer_bound - search.inc_value <= search.tolerance(self.peer_bound):
+                search.pruned_max = max(search.pruned_max, self.peer_bound)
+                return False
+        if not self.hungry_sent and not self.starting():
+            self.hungry_sent = True
+            self.link.send(Hungry())
+            self.send_bound()
+        backlog, self.backlog = self.backlog, []
+        self.receive(backlog + self.link.poll(IDLE_WAIT))
+        search.checkpoint()
+        if not self.link.alive:
+            if not self.is_main:
+                return False
+            self.lose()
+        return True
+
+    def send_bound(self):
+        self.last_share = self.search.elapsed()
+        self.ack_due = False
+        self.link.send(Bound(self.search.own_bound(outbox=False), self.search.nodes, self.acked))
+
+    # -- the exchange -------------------------------------------------------------------
+    def sync(self):
+        """Start the second search when due; exchange messages with it."""
+        search = self.search
+        if self.branching is not None and search.elapsed() >= self.delay and (not self.split or len(search.heap) >= 2):
             self.start()
         if self.link is None:
             return
         backlog, self.backlog = self.backlog, []
         self.receive(backlog + self.link.poll())
-        if not self.link.alive and self.peer is None:
-            self.stop_requested = True  # the raced search lost its main search: stop, never orphan
-        now = search.elapsed()
-        if now - self.last_share >= SHARE_EVERY:
-            self.last_share = now
-            self.link.send(Bound(search.own_bound(), search.nodes))
+        if not self.link.alive:
+            if not self.is_main:
+                self.stop_requested = True  # the second search lost its main search: stop, never orphan
+            elif self.splitting:
+                self.lose()
+                return
+        if self.splitting and self.peer_hungry and search.heap and self.link.alive and not self.starting():
+            self.peer_hungry = False
+            batch = self.give()
+            if batch is not None:
+                self.link.send(batch)
+        if self.ack_due or search.elapsed() - self.last_share >= SHARE_EVERY:
+            self.send_bound()
+
+    def starting(self):
+        """True while the Start message is still being sent (nothing else gets through)."""
+        return self.peer is not None and self.peer.starting.is_alive()
 
     def stop_due(self):
         """True when the other side asked this search to stop (or vanished).
 
-        The raced search looks at its channel every `POLL_EVERY` seconds from its check
+        The second search looks at its channel every `POLL_EVERY` seconds from its check
         points, so a Stop reaches it inside long root loops and heuristics too; what it
         reads there waits in the backlog for the next :meth:`sync`.
         """
-        if self.stop_requested or self.peer is not None or self.link is None:
+        if self.stop_requested or self.is_main or self.link is None:
             return self.stop_requested
         now = time.perf_counter()
         if now - self.last_poll >= POLL_EVERY:
@@ -236,9 +452,16 @@ class Race:
             self.backlog.extend(msg for msg in msgs if not isinstance(msg, Stop))
         return self.stop_requested
 
+    def seed(self):
+        """A split's seed: the first batch (every other open node) and what the subprocess
+        needs to search it as this search would (global fixings, root duals, LP rows)."""
+        search = self.search
+        return dict(nodes=self.give(), gstate=search.gstate.copy(), root_duals=list(search.root_duals),
+                    rows=np.asarray(search.rows.row_ids, dtype=np.int64).copy())
+
     def start(self):
         search = self.search
-        # the raced search gets the current incumbent; `separate` (a callable of this process)
+        # the second search gets the current incumbent; `separate` (a callable of this process)
         # is the direction search's, which never runs there
         options = dataclasses.replace(search.options, branching=self.branching, race=None, verbose=False,
                                       incumbent=None, separate=None)
@@ -248,38 +471,58 @@ class Race:
             if remaining <= 0:
                 return
             options = dataclasses.replace(options, time_limit=remaining)
+        if self.split:
+            # the main search decides when the split ends (its own node limit included)
+            options = dataclasses.replace(options, node_limit=None)
+        seed = self.seed() if self.split else None
         try:
-            self.peer = Peer(search.problem, dataclasses.asdict(options), search.incumbent)
+            self.peer = Peer(search.problem, dataclasses.asdict(options), search.incumbent, seed)
         except (OSError, ValueError) as exc:
-            self.note = f"; the raced search could not start ({exc})"
+            self.note = f"; the second search could not start ({exc})"
+            if seed is not None:
+                self.take_back([seed["nodes"]])
+                self.outbox.clear()
+                self.outbox_max = -np.inf
+                self.given = 0
             return
         self.link = self.peer
-        self.note = f"; raced a branching={options.branching!r} search from {search.elapsed():.2f} s"
+        if self.split:
+            self.splitting = True
+            self.note = f"; split the tree with a second search from {search.elapsed():.2f} s"
+        else:
+            self.note = f"; raced a branching={options.branching!r} search from {search.elapsed():.2f} s"
 
     def finish(self, proven):
-        """Stop the raced search and take in its last incumbent and bound.
+        """Stop the second search and take in its last incumbent and bound.
 
         After a proof only its node count is missing, so it is not waited for long; after
         a limit or Ctrl-C its final bound may be the better one (it stops at its next
-        check point), but it is waited for at most `FINISH_WAIT` seconds.
+        check point), but it is waited for at most `FINISH_WAIT` seconds. In a split, its
+        last bound received (or its Result's) keeps covering its regions, and the batches
+        it never acknowledged stay in this side's outbox.
         """
         if self.peer is None:
             return
         self.peer.finish(self.receive, lambda: self.result is not None, timeout=FINISH_WAIT[bool(proven)])
         self.link = None
+        split = f" ({self.given} nodes handed over, {self.taken} taken back)" if self.split else ""
         if self.result is not None:
-            self.note += f" ({self.nodes} nodes, bound {self.bound:.6g}, {self.result.status.lower()})"
+            bound = self.result.bound if self.split else self.bound
+            self.note += f"{split} ({self.nodes} nodes, bound {bound:.6g}, {self.result.status.lower()})"
+        elif self.lost:
+            pass
         elif self.peer.killed or self.peer.proc.returncode == 0:
-            self.note += f" (stopped after {self.nodes} nodes)"
+            self.note += f"{split} (stopped after {self.nodes} nodes)"
         else:
             err = self.peer.error_text
-            self.note += " (it ended without a report" + (f": {err}" if err else "") + ")"
+            self.note += split + " (it ended without a report" + (f": {err}" if err else "") + ")"
 
     def closes(self):
-        """True when the other search's bound is within the tolerance of the incumbent;
-        the regions this search then drops are recorded as bounded by it."""
+        """A race: True when the other search's bound is within the tolerance of the
+        incumbent; the regions this search then drops are recorded as bounded by it.
+        (A split ends in :meth:`idle`.)"""
         search = self.search
-        if search.incumbent is None or not np.isfinite(self.bound):
+        if self.split or search.incumbent is None or not np.isfinite(self.bound):
             return False
         if self.bound - search.inc_value > search.tolerance(self.bound):
             return False

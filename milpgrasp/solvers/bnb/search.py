@@ -125,7 +125,10 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         self.polish_window = 0.1  # polish LP roundings within 10% of the incumbent
         self.polished = set()
         self.rounded = set()  # the LP roundings offered (each distinct set is evaluated once)
-        self.race = Race(self, raced_branching(options), options.race_delay)
+        # the second process: a race of the other rule, or (k >= split_k) a share of this tree
+        other = raced_branching(options)
+        split = other is not None and options.split_k is not None and self.k >= options.split_k
+        self.race = Race(self, options.branching if split else other, options.race_delay, split=split)
         # `after_root(search, root_bound)`: True stops the search after its root (engine "auto")
         self.after_root = after_root
         self.root_gap = None  # the root's relative gap, once `after_root` has looked at it
@@ -209,14 +212,26 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         return False
 
     def global_bound(self, current=None):
-        """The proven bound: this search's, or the raced search's where that is smaller."""
+        """The proven bound: this search's, or the raced search's where that is smaller; in a
+        split, the larger of this side's and the other side's (each covers its own regions)."""
         ub = self.own_bound(current)
+        if self.race.split:
+            if self.closed:  # the root duals' fixing closed every k-set: a proof for the whole tree
+                return max(self.inc_value, self.pruned_max)
+            return max(ub, self.race.peer_bound)
         if self.race.bound < ub:
             ub = max(self.race.bound, self.inc_value)
         return ub
 
-    def own_bound(self, current=None):
+    def own_bound(self, current=None, outbox=True):
+        """This search's bound: its incumbent, the regions discarded within the tolerance, the
+        node being processed, its queue, and (split, with `outbox`) the nodes sent and not yet
+        acknowledged. What a split side reports leaves those out: the other side has read
+        every batch sent before the report when it reads the report (the socket keeps the
+        order), so they are in its own queue."""
         ub = max(self.inc_value, self.pruned_max)
+        if outbox:
+            ub = max(ub, self.race.outbox_max)
         if self.current_bound is not None:
             ub = max(ub, self.current_bound)
         if self.heap:
@@ -509,26 +524,40 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         return self.process(Node(bound, state, depth, trial=self.node_trial))
 
     # -- main loop ------------------------------------------------------------------------
+    def root_node(self):
+        """The root phase; returns the root node to process, None when the root closed the
+        search, or False when `after_root` took the problem elsewhere."""
+        root_bound = self.initial()
+        self.history.append((self.elapsed(), self.inc_value, root_bound))
+        root_bound = self.root_phase(root_bound)
+        self.current_bound = root_bound
+        if self.after_root is not None and not self.closed and self.after_root(self, root_bound):
+            self.handed_over = True  # the root region stays in `current_bound`
+            return False
+        return None if self.closed else Node(root_bound, self.gstate.copy(), 0)
+
     def run(self):
         """Search until proven, a limit, a stop request or Ctrl-C; returns ``(status, bound)``."""
         status = Status.OPTIMAL
         current = None
         try:
-            root_bound = self.initial()
-            self.history.append((self.elapsed(), self.inc_value, root_bound))
-            root_bound = self.root_phase(root_bound)
-            self.current_bound = root_bound
-            if self.after_root is not None and not self.closed and self.after_root(self, root_bound):
-                self.handed_over = True  # the root region stays in `current_bound`
-                return None, self.global_bound()
-            if not self.closed:
-                current = Node(root_bound, self.gstate.copy(), 0)
+            if self.race.split and not self.race.is_main:
+                # a split's subprocess: the nodes handed over are in the queue (Race.adopt)
+                self.history.append((self.elapsed(), self.inc_value, self.global_bound()))
                 if self.handoff is not None:
                     from ..dsearch import loader
 
-                    # numba loads in the background during the first nodes (a solve that
-                    # ends in its root never imports it)
                     loader.start()
+            else:
+                current = self.root_node()
+            if current is False:
+                return None, self.global_bound()
+            if current is not None and self.handoff is not None:
+                from ..dsearch import loader
+
+                # numba loads in the background during the first nodes (a solve that
+                # ends in its root never imports it)
+                loader.start()
             while True:
                 self.race.sync()
                 if self.closed or self.race.closes():
@@ -544,6 +573,8 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                         current = node
                         break
                     if current is None:
+                        if self.race.idle():  # a split: nodes may come from the other side
+                            continue
                         break
                 self.checkpoint()
                 if self.budget.out_of_nodes(self.nodes):

@@ -1,8 +1,9 @@
 """The raced search's process: ``python -m milpgrasp.solvers.bnb.worker FD``.
 
-It reads the :class:`~.race.Start` message from the socket descriptor ``FD``, searches,
-exchanges incumbents and bounds with the main search while it runs, sends its
-:class:`~.race.Result` and exits.
+It reads the :class:`~.race.Start` message from the socket descriptor ``FD``, searches
+(the whole tree with its own rule, or in a split the main search's nodes handed over),
+exchanges incumbents, bounds and (split) nodes with the main search while it runs, sends
+its :class:`~.race.Result` and exits.
 """
 
 import signal
@@ -26,11 +27,15 @@ def main(argv):
     start = msgs[0]
     search = _Search(start.problem, BnbOptions(**start.options))
     search.race.link = link
+    if start.seed is not None:
+        search.race.adopt(start.seed)  # a split: the main search's nodes, not a root of our own
     if start.incumbent is not None:
         search.offer(start.incumbent, shared=True)
     search.race.receive(msgs[1:])
     status, bound = search.run()
-    link.send(Result(status.name, bound, search.incumbent, search.nodes))
+    if search.race.split:
+        bound = search.own_bound(outbox=False)  # our regions only (the main search adds its own)
+    link.send(Result(status.name, bound, search.incumbent, search.nodes, search.race.acked))
     link.close()
     return 0
 
