@@ -231,7 +231,7 @@ class Race:
         self.branching = branching
         self.delay = delay
         self.split = split  # a split (main side: once started; the subprocess: once adopted)
-        self.is_main = branching is not None  # the main search's side (it starts the second search)
+        self.starts = branching is not None  # this side starts the second search
         self.link = None  # the channel
         self.peer = None  # the subprocess (main side only)
         self.bound = np.inf
@@ -256,6 +256,11 @@ class Race:
         self.given = 0  # nodes handed over
         self.taken = 0  # nodes received
         self.lost = False  # the subprocess vanished mid-split (its nodes were taken back)
+
+    @property
+    def is_main(self):
+        """The main search's side: it starts (or has started) the second search."""
+        return self.starts or self.peer is not None
 
     def share(self, selected):
         """Send a new incumbent of this search to the other one."""
