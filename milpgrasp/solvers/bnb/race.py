@@ -69,6 +69,11 @@ POLL_EVERY = 0.05  # seconds between the raced search's looks for a Stop at its 
 # the caller allows for stopping (the last Bound received is a proof anyway)
 FINISH_WAIT = {True: 0.1, False: 0.3}
 IDLE_WAIT = 0.02  # seconds a split search with no open node waits for a message at a time
+# a split side asks for nodes (at most every REBALANCE_EVERY seconds) when the other side's
+# reported bound is above its own best open bound by more than REBALANCE_MARGIN of the gap:
+# both sides then work on the best nodes of the whole tree, which is what lowers the bound
+REBALANCE_EVERY = 1.0
+REBALANCE_MARGIN = 0.1
 
 
 class Start(NamedTuple):
@@ -256,6 +261,8 @@ class Race:
         self.given = 0  # nodes handed over
         self.taken = 0  # nodes received
         self.lost = False  # the subprocess vanished mid-split (its nodes were taken back)
+        self.last_ask = -np.inf  # when this side last asked for nodes to rebalance
+        self.asked = 0  # requests for nodes to rebalance
 
     @property
     def is_main(self):
@@ -432,8 +439,25 @@ class Race:
             batch = self.give()
             if batch is not None:
                 self.link.send(batch)
+        if self.splitting and not self.hungry_sent and self.link.alive and not self.starting():
+            self.rebalance()
         if self.ack_due or search.elapsed() - self.last_share >= SHARE_EVERY:
             self.send_bound()
+
+    def rebalance(self):
+        """Ask for nodes when the other side holds the better ones (see `REBALANCE_MARGIN`)."""
+        search = self.search
+        now = search.elapsed()
+        if now - self.last_ask < REBALANCE_EVERY or search.incumbent is None:
+            return
+        top = -search.heap[0][0] if search.heap else -np.inf
+        if search.current_bound is not None:
+            top = max(top, search.current_bound)
+        if self.peer_bound - top > REBALANCE_MARGIN * (self.peer_bound - search.inc_value):
+            self.last_ask = now
+            self.hungry_sent = True
+            self.asked += 1
+            self.link.send(Hungry())
 
     def starting(self):
         """True while the Start message is still being sent (nothing else gets through)."""
@@ -510,7 +534,8 @@ class Race:
             return
         self.peer.finish(self.receive, lambda: self.result is not None, timeout=FINISH_WAIT[bool(proven)])
         self.link = None
-        split = f" ({self.given} nodes handed over, {self.taken} taken back)" if self.split else ""
+        split = (f" ({self.given} nodes handed over, {self.taken} received, {self.asked} rebalancing requests)"
+                 if self.split else "")
         if self.result is not None:
             bound = self.result.bound if self.split else self.bound
             self.note += f"{split} ({self.nodes} nodes, bound {bound:.6g}, {self.result.status.lower()})"
