@@ -14,8 +14,9 @@ the race's, per instance.
 Each solve is a row of a JSON-lines results file (``--results``), appended as it ends; a run
 with the same settings skips the solves already there::
 
-    python -m benchmarks bnb_split [--models=shark,brain,gun] [--ks=15,19,23] [--time-limit=30]
-                                   [--variants=split,race] [--results=FILE] [--no-write]
+    python -m benchmarks bnb_split [--models=shark,brain,gun] [--ks=15,19,23] [--instances=shark:15,gun:23]
+                                   [--time-limit=30] [--nodes=N] [--variants=split,race] [--results=FILE]
+                                   [--no-write]
 """
 
 import argparse
@@ -39,19 +40,19 @@ def _cpu():
     return own.ru_utime + own.ru_stime, kids.ru_utime + kids.ru_stime
 
 
-def _solve(problem, variant, time_limit):
+def _solve(problem, variant, time_limit, nodes):
     from milpgrasp.result import relative_gap
 
     (c0, k0) = _cpu()
-    res, wall = timed_solve(problem, "bnb", time_limit=time_limit, **VARIANTS[variant])
+    res, wall = timed_solve(problem, "bnb", time_limit=time_limit, node_limit=nodes, **VARIANTS[variant])
     (c1, k1) = _cpu()
     return dict(status=res.status.name, optimal=bool(res.optimal), wall=wall, margin=float(res.grid_margin),
                 bound=float(res.bound), gap=float(relative_gap(res.grid_margin, res.bound)), nodes=int(res.nodes),
                 cpu=c1 - c0, child_cpu=k1 - k0, message=res.message[-400:])
 
 
-def _key(name, k, variant, limit):
-    return f"bnb_split|{name}|k={k}|limit={limit:g}|{variant}"
+def _key(name, k, variant, limit, nodes=None):
+    return f"bnb_split|{name}|k={k}|limit={limit:g}|{variant}" + ("" if nodes is None else f"|nodes={nodes}")
 
 
 def _load(path):
@@ -68,7 +69,10 @@ def main(argv=()):
     parser = argparse.ArgumentParser(prog="python -m benchmarks bnb_split")
     parser.add_argument("--models", default="shark,brain,gun")
     parser.add_argument("--ks", default="15,19,23")
+    parser.add_argument("--instances", default="", help="model:k pairs (e.g. shark:15,gun:23) instead of the product")
     parser.add_argument("--time-limit", type=float, default=30.0)
+    parser.add_argument("--nodes", type=int, default=None,
+                        help="the main search's node limit (the comparison then depends less on the load)")
     parser.add_argument("--variants", default="split,race")
     parser.add_argument("--results", default=None, help="JSON-lines file of the solves (resumed)")
     parser.add_argument("--note", default="", help="a sentence on the run's conditions, for the section")
@@ -83,17 +87,19 @@ def main(argv=()):
     simplex()  # the kernels loaded before any clock starts
     done = _load(args.results)
     instances = [(name, int(k)) for name in args.models.split(",") for k in args.ks.split(",")]
+    if args.instances:
+        instances = [(item.split(":")[0], int(item.split(":")[1])) for item in args.instances.split(",")]
     t_start = time.strftime("%H:%M", time.gmtime())
     for index, (name, k) in enumerate(instances):
         problem = None
         order = variants if index % 2 == 0 else variants[::-1]
         for variant in order:
-            key = _key(name, k, variant, args.time_limit)
+            key = _key(name, k, variant, args.time_limit, args.nodes)
             if key in done:
                 continue
             problem = problem or suite_problem(name, k)
             row = dict(key=key, model=name, k=k, variant=variant, limit=args.time_limit,
-                       load=os.getloadavg()[0], **_solve(problem, variant, args.time_limit))
+                       load=os.getloadavg()[0], **_solve(problem, variant, args.time_limit, args.nodes))
             done[key] = row
             print(f"{name} k={k} {variant}: {row['status']} gap {row['gap']:.4g} nodes {row['nodes']} "
                   f"wall {row['wall']:.1f} s cpu {row['cpu']:.1f}+{row['child_cpu']:.1f} s", flush=True)
@@ -103,7 +109,7 @@ def main(argv=()):
     t_end = time.strftime("%H:%M", time.gmtime())
     rows, ratios = [], []
     for name, k in instances:
-        got = {v: done.get(_key(name, k, v, args.time_limit)) for v in variants}
+        got = {v: done.get(_key(name, k, v, args.time_limit, args.nodes)) for v in variants}
         if any(r is None for r in got.values()):
             continue
         cells = [f"{name} k={k}"]
@@ -122,7 +128,7 @@ def main(argv=()):
         headers.append("gap split / race")
     summary = []
     for v in variants:
-        rs = [done[_key(n, k, v, args.time_limit)] for n, k in instances if _key(n, k, v, args.time_limit) in done]
+        rs = [done[_key(n, k, v, args.time_limit, args.nodes)] for n, k in instances if _key(n, k, v, args.time_limit, args.nodes) in done]
         if rs:
             summary.append(f"{v}: {sum(r['optimal'] for r in rs)}/{len(rs)} proven, median gap "
                            f"{statistics.median(r['gap'] for r in rs):.4f}, median nodes "
@@ -131,7 +137,9 @@ def main(argv=()):
         summary.append(f"median gap ratio split / race {statistics.median(ratios):.2f}")
     body = (
         f"Instances: {', '.join(f'{n} k={k}' for n, k in instances)} (suite, grid objective, frictionless Q∞); "
-        f"time limit {args.time_limit:g} s; `bnb` defaults, variant `split` (`split_k=12`: the second process "
+        f"time limit {args.time_limit:g} s"
+        + ("" if args.nodes is None else f", node limit {args.nodes:,} (the main search's)")
+        + "; `bnb` defaults, variant `split` (`split_k=12`: the second process "
         "searches a share of the tree) against `race` (`split_k=None`: it races the other rule over the whole "
         f"tree), back to back per instance in alternating order, {t_start}-{t_end} UTC. "
         f"{args.note}\n\n" + table(headers, rows) + "\n\n" + "; ".join(summary) + "."

@@ -11,7 +11,8 @@ candidates). The package, one concept per module:
 - :mod:`.branching`: the branching rules ``"strong"``, ``"lp"`` and ``"row"``;
 - :mod:`.node`: the node type; :mod:`.heuristics`: the incumbent heuristics;
 - :mod:`.search`: the search loop;
-- :mod:`.race`: the second search raced in a subprocess, :mod:`.worker` its process;
+- :mod:`.race`: the second search in a subprocess (racing the other rule, or from
+  ``split_k`` on searching a share of the same tree), :mod:`.worker` its process;
 - :mod:`.stopping`: Ctrl-C as a flag, and the check points where a search stops.
 
 Engines (option ``engine``): ``"lp"`` is the LP search above, handing nodes with few
@@ -157,6 +158,20 @@ def branch_and_bound(problem, **options):
     race_delay : float, default 0.25
         Seconds before the raced search starts, so that quick solves never start a
         process (0 starts it at once).
+    split_k : int or None, default 12
+        From this k up, the second process (when `race` is not None) searches a *share of
+        the same tree* instead of racing the other rule over the whole tree (module
+        :mod:`.race`): after `race_delay`, once two nodes are open, the main search hands
+        it every other open node in bound order, with its global fixings, root duals and LP
+        rows; it searches them with `branching`, and either side asks the other for half of
+        its open nodes when it runs dry or the other side's bound is clearly above its own
+        best. The bound stays a proof: a node sent stays in the sender's bound until the
+        receiver acknowledges it, and the reported bound is the larger of the two sides'.
+        A subprocess lost mid-run leaves the main search to finish alone, searching every
+        node it had sent again. At k = 15-23 the raced search's bound equals the main
+        search's (it only duplicates the tree); measured in section "bnb_split" of
+        ``docs/benchmarks.md``. None always races; the time and node limits are the main
+        search's (`node_limit` counts its own nodes).
     engine : {"auto", "lp", "directions"}, default "auto"
         ``"lp"``: the LP-based search described here (with the hand-off below).
         ``"directions"``: the direction search of method "dsearch" on the whole problem

@@ -72,8 +72,8 @@ IDLE_WAIT = 0.02  # seconds a split search with no open node waits for a message
 # a split side asks for nodes (at most every REBALANCE_EVERY seconds) when the other side's
 # reported bound is above its own best open bound by more than REBALANCE_MARGIN of the gap:
 # both sides then work on the best nodes of the whole tree, which is what lowers the bound
-REBALANCE_EVERY = 1.0
-REBALANCE_MARGIN = 0.1
+REBALANCE_EVERY = 0.5
+REBALANCE_MARGIN = 0.02
 
 
 class Start(NamedTuple):
