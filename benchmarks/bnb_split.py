@@ -31,7 +31,8 @@ from pathlib import Path
 from ._report import table, write_section
 from ._suite import suite_problem, timed_solve
 
-VARIANTS = {"split": {}, "race": {"split_k": None}}
+#: the default (split from k = 12), the race at every k (the default before), the split at every k
+VARIANTS = {"split": {}, "race": {"split_k": None}, "split-all": {"split_k": 1}}
 
 
 def _cpu():
@@ -117,14 +118,15 @@ def main(argv=()):
             r = got[v]
             cells.append(f"{r['wall']:.1f} s" if r["optimal"] else f"gap {r['gap']:.4f}")
             cells.append(f"{r['nodes']:,}")
-        if "split" in got and "race" in got:
-            a, b = got["split"]["gap"], got["race"]["gap"]
+        first = "split" if "split" in got else "split-all"
+        if first in got and "race" in got:
+            a, b = got[first]["gap"], got["race"]["gap"]
             ratio = a / b if b > 0 else (1.0 if a == 0 else float("inf"))
             ratios.append(ratio)
             cells.append(f"{ratio:.2f}")
         rows.append(cells)
     headers = ["instance"] + [h for v in variants for h in (v, f"{v} nodes")]
-    if len(rows) and "split" in variants and "race" in variants:
+    if len(rows) and ratios:
         headers.append("gap split / race")
     summary = []
     for v in variants:
