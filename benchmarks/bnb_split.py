@@ -77,6 +77,7 @@ def main(argv=()):
     parser.add_argument("--variants", default="split,race")
     parser.add_argument("--results", default=None, help="JSON-lines file of the solves (resumed)")
     parser.add_argument("--note", default="", help="a sentence on the run's conditions, for the section")
+    parser.add_argument("--section", default="bnb_split", help="the section of docs/benchmarks.md to write")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(list(argv))
     variants = args.variants.split(",")
@@ -148,7 +149,7 @@ def main(argv=()):
     )
     print(body)
     if not args.no_write:
-        write_section("bnb_split", body, argv=argv)
+        write_section(args.section, body, command=" ".join(["python -m benchmarks bnb_split", *argv]))
     return 0
 
 
