@@ -40,9 +40,10 @@ more nodes or a :class:`Stop`.
 
 A lost subprocess (killed, crashed: the channel closes without a :class:`Result`) leaves
 the main search alone: every node it ever sent goes back into its queue with its bound and
-is searched again (the descendants the subprocess had are subsets of those nodes). After
-a :class:`Result`, only the batches it never acknowledged come back; its reported bound
-still covers the rest.
+is searched again (the descendants the subprocess had are subsets of those nodes); so
+does one that ended by itself with its part still open (its own time limit, one second
+after the main search's). After a :class:`Result` that closes its part, only the batches
+it never acknowledged come back.
 
 The subprocess is a fresh interpreter (:mod:`.worker`), never a fork: a forked HiGHS
 thread pool can deadlock, and spawning through :mod:`multiprocessing` would re-import the
@@ -355,15 +356,21 @@ class Race:
     def lose(self):
         """The subprocess is gone mid-split: its regions come back to this search.
 
-        Without its Result every batch ever sent is searched again (the subprocess's
-        open nodes all lie in them); after it, only the batches it never acknowledged
-        (its reported bound covers the rest).
+        Without its Result, or with one whose bound is not within the tolerance of the
+        incumbent, every batch ever sent is searched again (the subprocess's open nodes all
+        lie in them); after a Result that closes its part, only the batches it never
+        acknowledged (its reported bound covers the rest).
         """
-        if self.result is None:
+        search = self.search
+        proven = (self.result is not None and search.incumbent is not None
+                  and self.peer_bound - search.inc_value <= search.tolerance(self.peer_bound))
+        if not proven:
+            # no Result, or one with open regions (its own limit, say): what it had is searched here
             self.take_back(self.sent)
             self.peer_bound = -np.inf
             self.lost = True
-            self.note += f"; the split's second search was lost after {self.nodes} nodes: its {self.given} nodes re-searched here"
+            self.note += (f"; the split's second search ended after {self.nodes} nodes with its part open: the "
+                          f"{self.given} nodes sent are searched again here")
         else:
             self.take_back(self.outbox.values())
         self.outbox.clear()
@@ -396,6 +403,7 @@ class Race:
         if not self.splitting or self.link is None:
             return False
         search = self.search
+        search.current_bound = None  # no node in process (the last one popped was pruned)
         if self.is_main and not self.outbox and search.incumbent is not None:
             if self.peer_bound - search.inc_value <= search.tolerance(self.peer_bound):
                 search.pruned_max = max(search.pruned_max, self.peer_bound)
@@ -501,8 +509,10 @@ class Race:
                 return
             options = dataclasses.replace(options, time_limit=remaining)
         if self.split:
-            # the main search decides when the split ends (its own node limit included)
-            options = dataclasses.replace(options, node_limit=None)
+            # the main search decides when the split ends (its own limits): the subprocess's
+            # limit is a second later, for a main search stuck in a long step
+            options = dataclasses.replace(options, node_limit=None,
+                                          time_limit=None if remaining is None else remaining + 1.0)
         seed = self.seed() if self.split else None
         try:
             self.peer = Peer(search.problem, dataclasses.asdict(options), search.incumbent, seed)
