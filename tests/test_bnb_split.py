@@ -166,3 +166,18 @@ def test_a_killed_subprocess_leaves_the_main_search_to_finish_alone():
     assert status is Status.OPTIMAL
     assert abs(search.inc_value - opt) <= tol(opt)
     assert bound >= opt - tol(opt)
+
+
+@pytest.mark.parametrize(
+    "value, error, match",
+    [(0, ValueError, r"`split_k` must be >= 1"), (2.5, TypeError, "`split_k`"), ("12", TypeError, "`split_k`")],
+)
+def test_split_k_is_checked(value, error, match):
+    with pytest.raises(error, match=match):
+        branch_and_bound(random_table(1, k=3), split_k=value)
+
+
+def test_split_k_is_a_public_option():
+    from milpgrasp.solvers import method_options
+
+    assert "split_k" in method_options("bnb")
