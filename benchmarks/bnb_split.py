@@ -91,7 +91,6 @@ def main(argv=()):
     instances = [(name, int(k)) for name in args.models.split(",") for k in args.ks.split(",")]
     if args.instances:
         instances = [(item.split(":")[0], int(item.split(":")[1])) for item in args.instances.split(",")]
-    t_start = time.strftime("%H:%M", time.gmtime())
     for index, (name, k) in enumerate(instances):
         problem = None
         order = variants if index % 2 == 0 else variants[::-1]
@@ -101,14 +100,16 @@ def main(argv=()):
                 continue
             problem = problem or suite_problem(name, k)
             row = dict(key=key, model=name, k=k, variant=variant, limit=args.time_limit,
-                       load=os.getloadavg()[0], **_solve(problem, variant, args.time_limit, args.nodes))
+                       load=os.getloadavg()[0], **_solve(problem, variant, args.time_limit, args.nodes),
+                       end=time.strftime("%H:%M", time.gmtime()))
             done[key] = row
             print(f"{name} k={k} {variant}: {row['status']} gap {row['gap']:.4g} nodes {row['nodes']} "
                   f"wall {row['wall']:.1f} s cpu {row['cpu']:.1f}+{row['child_cpu']:.1f} s", flush=True)
             if args.results is not None:
                 with open(args.results, "a") as fh:
                     fh.write(json.dumps(row) + "\n")
-    t_end = time.strftime("%H:%M", time.gmtime())
+    ends = sorted(r["end"] for r in done.values() if "end" in r)
+    span = f"solves ending {ends[0]}-{ends[-1]} UTC" if ends else "times not recorded"
     rows, ratios = [], []
     for name, k in instances:
         got = {v: done.get(_key(name, k, v, args.time_limit, args.nodes)) for v in variants}
@@ -144,7 +145,7 @@ def main(argv=()):
         + ("" if args.nodes is None else f", node limit {args.nodes:,} (the main search's)")
         + "; `bnb` defaults, variant `split` (`split_k=12`: the second process "
         "searches a share of the tree) against `race` (`split_k=None`: it races the other rule over the whole "
-        f"tree), back to back per instance in alternating order, {t_start}-{t_end} UTC. "
+        f"tree), back to back per instance in alternating order ({span}). "
         f"{args.note}\n\n" + table(headers, rows) + "\n\n" + "; ".join(summary) + "."
     )
     print(body)
