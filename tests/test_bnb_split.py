@@ -181,3 +181,18 @@ def test_split_k_is_a_public_option():
     from milpgrasp.solvers import method_options
 
     assert "split_k" in method_options("bnb")
+
+
+def test_a_batch_is_capped_to_fit_the_socket_buffer(monkeypatch):
+    """Every other node among the best ones, at most `BATCH_BYTES` of states; the rest stay."""
+    problem = random_table(36, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem)
+    search.offer(np.arange(5))
+    search.current_bound = None
+    v = search.inc_value
+    _open_nodes(search, v + np.arange(1.0, 11.0))
+    monkeypatch.setattr(race, "BATCH_BYTES", 3 * (search.n + 16))
+    batch = search.race.give()
+    assert batch.bounds.tolist() == [v + 9.0, v + 7.0, v + 5.0]
+    assert sorted(-e[0] for e in search.heap) == [v + 1.0, v + 2.0, v + 3.0, v + 4.0, v + 6.0, v + 8.0, v + 10.0]
+    assert search.own_bound() == v + 10.0 and search.race.outbox_max == v + 9.0

@@ -75,6 +75,9 @@ IDLE_WAIT = 0.02  # seconds a split search with no open node waits for a message
 # both sides then work on the best nodes of the whole tree, which is what lowers the bound
 REBALANCE_EVERY = 0.5
 REBALANCE_MARGIN = 0.02
+# bytes of node states in one batch, at most: a batch then always fits in the socket's buffer
+# (about 200 kB), so that two batches crossing each other never block both senders
+BATCH_BYTES = 48_000
 
 
 class Start(NamedTuple):
@@ -321,10 +324,11 @@ class Race:
         self.hungry_sent = False
         self.ack_due = True
 
-    def give(self, count=None):
+    def give(self):
         """Take every other open node (in bound order, the best kept) out of the queue, or the
         only one; returns them as the next :class:`Nodes` batch, recorded in the outbox (None
-        when the queue is empty)."""
+        when the queue is empty). A batch holds at most `BATCH_BYTES` of states: every other
+        node among the best ones."""
         heap = self.search.heap
         if not heap:
             return None
@@ -332,7 +336,9 @@ class Race:
         if len(heap) == 1:
             out, heap[:] = heap[:], []
         else:
-            out, heap[:] = heap[1::2], heap[0::2]
+            most = max(1, BATCH_BYTES // (self.search.n + 16))
+            out = heap[1 : 2 * most : 2]
+            heap[:] = heap[0 : 2 * most : 2] + heap[2 * most :]  # still sorted: still a heap
         nodes = [entry[2] for entry in out]
         self.out_seq += 1
         batch = Nodes(self.out_seq, np.array([nd.bound for nd in nodes], dtype=np.float64),
