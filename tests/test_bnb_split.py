@@ -196,3 +196,20 @@ def test_a_batch_is_capped_to_fit_the_socket_buffer(monkeypatch):
     assert batch.bounds.tolist() == [v + 9.0, v + 7.0, v + 5.0]
     assert sorted(-e[0] for e in search.heap) == [v + 1.0, v + 2.0, v + 3.0, v + 4.0, v + 6.0, v + 8.0, v + 10.0]
     assert search.own_bound() == v + 10.0 and search.race.outbox_max == v + 9.0
+
+
+def test_the_copies_of_sent_nodes_forget_what_the_incumbent_prunes():
+    problem = random_table(36, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem)
+    search.offer(np.arange(5))
+    search.current_bound = None
+    v = search.inc_value
+    tiny = 1e-12 * max(1.0, abs(v))  # within the gap tolerance of the incumbent
+    _open_nodes(search, [v + tiny, v + 2.0, v + 3.0, v + 4.0])
+    search.race.give()
+    (batch,) = search.race.sent
+    assert sorted(batch.bounds) == [v + tiny, v + 3.0]
+    search.race.compact()
+    (batch,) = search.race.sent
+    assert batch.bounds.tolist() == [v + 3.0] and batch.states.shape == (1, search.n)
+    assert search.pruned_max == v + tiny  # within the tolerance: recorded, the bound stays a proof

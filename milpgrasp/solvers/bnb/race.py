@@ -78,6 +78,7 @@ REBALANCE_MARGIN = 0.02
 # bytes of node states in one batch, at most: a batch then always fits in the socket's buffer
 # (about 200 kB), so that two batches crossing each other never block both senders
 BATCH_BYTES = 48_000
+COMPACT_EVERY = 32  # batches sent between two compactions of the main side's copies (`Race.compact`)
 
 
 class Start(NamedTuple):
@@ -348,8 +349,24 @@ class Race:
         self.outbox_max = max(self.outbox_max, float(batch.bounds.max()))
         if self.is_main:
             self.sent.append(batch)
+            if len(self.sent) % COMPACT_EVERY == 0:
+                self.compact()
         self.given += len(nodes)
         return batch
+
+    def compact(self):
+        """Forget the sent nodes the incumbent now prunes (their bounds recorded as pruned
+        ones): searched again after a loss, they would be dropped at once. What stays is
+        at most `BATCH_BYTES` a batch sent."""
+        search = self.search
+        kept = []
+        for batch in self.sent:
+            alive = ~search.prunable_many(batch.bounds)
+            if alive.all():
+                kept.append(batch)
+            elif alive.any():
+                kept.append(Nodes(batch.seq, batch.bounds[alive], batch.states[alive], batch.depths[alive]))
+        self.sent = kept
 
     def take_back(self, batches):
         """Push `batches` (sent before) into this search's own queue again."""
