@@ -43,7 +43,9 @@ the main search alone: every node it ever sent goes back into its queue with its
 is searched again (the descendants the subprocess had are subsets of those nodes); so
 does one that ended by itself with its part still open (its own time limit, one second
 after the main search's). After a :class:`Result` that closes its part, only the batches
-it never acknowledged come back.
+it never acknowledged come back. The main side's copies of what it sent forget the nodes the
+incumbent prunes (:meth:`Race.compact`), and a batch holds at most ``BATCH_BYTES`` of states,
+so that it always fits in the socket's buffer (two batches crossing never block both senders).
 
 The subprocess is a fresh interpreter (:mod:`.worker`), never a fork: a forked HiGHS
 thread pool can deadlock, and spawning through :mod:`multiprocessing` would re-import the
