@@ -39,9 +39,11 @@ FRICTIONS = {
 }
 HELD_OUT = ("torus", "capsule", "icosphere")
 
-# runs the CLI in-process and reports the solve's CPU seconds on stderr
+# runs the CLI as the console script does (``main()`` reads sys.argv, so the process ends by the
+# command line's own fast exit, as a user's does) and reports the solve's CPU seconds on stderr
+# from an exit handler (which that exit runs)
 _WRAPPER = """
-import sys, time
+import atexit, sys, time
 import milpgrasp.solvers as solvers
 solve = solvers.solve
 spent = []
@@ -52,10 +54,10 @@ def timed(*args, **kwargs):
     finally:
         spent.append(time.process_time() - cpu)
 solvers.solve = timed
+atexit.register(lambda: sys.stderr.write("SOLVE_CPU %r\\n" % (sum(spent),)))
 from milpgrasp.cli import main
-code = main(sys.argv[1:])
-sys.stderr.write("SOLVE_CPU %r\\n" % (sum(spent),))
-sys.exit(code)
+sys.argv[0] = "milpgrasp"
+sys.exit(main())
 """
 
 
