@@ -48,3 +48,15 @@ def test_the_report_sets_a_baseline_s_exact_column_beside_the_run_s():
     assert "bnb baseline" in details and "| gap 0.2 60 s |" in details and "| proven 9 s |" in details
     targets, _, details = bench.report(done, instances, args)
     assert targets.endswith("2/2 of the k <= 6 instances run proven.") and "baseline" not in details
+
+
+def test_the_cli_benchmark_times_the_process_a_user_runs():
+    """friction_cli runs the command line as the console script does: the process ends by its
+    fast exit, and the solve's CPU still reaches the benchmark (from an exit handler)."""
+    from benchmarks import friction_cli
+
+    tree = Path(__file__).resolve().parent.parent
+    row = friction_cli.run_one(tree, "gun", 3, "pyramid")
+    assert "error" not in row, row.get("error")
+    assert 0.0 < row["cpu"] <= row["process_cpu"] and 0.0 < row["wall"] <= row["elapsed"]
+    assert 0.0 < row["lower"] <= row["upper"] and len(row["selected"]) == 3
