@@ -287,3 +287,25 @@ class SigintInAFinalizer:
         for _ in range(100_000):  # the handler runs at the next check of the eval loop
             pass
         type(self).missed = True  # not reached: the KeyboardInterrupt ended the loop
+
+
+def random_cell(rng, dim, width):
+    """A random cell of directions: ``(axis, sign, lo, hi)``, a box `width` wide on the cube face."""
+    axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
+    lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
+    return axis, sign, lo, lo + width
+
+
+def cell_lp_points(sets, metric, cdirs, centre):
+    """The compiled cell LP's point groups ``(flat, starts)`` of `sets` on a cell with corner
+    directions `cdirs` and centre `centre`: the cones' rim points, a polytope's vertices."""
+    from milpgrasp.oracle import _cell_lp_kernels as lk
+    from milpgrasp.oracle import fast_cells
+    from milpgrasp.oracle.cell_lp import _CellLP
+
+    if not sets.cone:
+        return lk._flat_groups(np.ascontiguousarray(_CellLP(sets).cols[:, :-1]))
+    k, _, q = sets.tb.shape
+    flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), sets.dim)), np.empty(k + 1, dtype=np.int64)
+    n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, fast_cells.RIM_SPACING, flat, starts)
+    return flat[:starts[n_g]], starts[:n_g + 1]

@@ -52,6 +52,16 @@ def test_split_under_a_node_limit_keeps_a_proof():
     assert res.bound >= opt - tol(opt)
 
 
+def _offered(seed):
+    """A split search's main side on a small table, its incumbent offered and no node in hand:
+    ``(problem, search, incumbent value)``."""
+    problem = random_table(seed, n_directions=60, n_candidates=14, k=5)
+    search = _search(problem)
+    search.offer(np.arange(5))
+    search.current_bound = None
+    return problem, search, search.inc_value
+
+
 def _open_nodes(search, bounds):
     for b in bounds:
         search.push(Node(float(b), np.full(search.n, FREE, dtype=np.int8), 1))
@@ -59,11 +69,7 @@ def _open_nodes(search, bounds):
 
 def test_nodes_in_flight_stay_in_the_senders_bound_until_acknowledged():
     """The main side's bookkeeping over a socket pair (the other end played by the test)."""
-    problem = random_table(36, n_directions=60, n_candidates=14, k=5)
-    search = _search(problem)
-    search.offer(np.arange(5))
-    v = search.inc_value
-    search.current_bound = None
+    problem, search, v = _offered(36)
     _open_nodes(search, v + np.arange(1.0, 7.0))  # six open nodes, bounds v+1 .. v+6
     assert search.global_bound() == v + 6.0
     ours, theirs = socket.socketpair()
@@ -110,11 +116,7 @@ def test_nodes_in_flight_stay_in_the_senders_bound_until_acknowledged():
 
 
 def test_the_receiving_side_acknowledges_and_reports_without_its_outbox():
-    problem = random_table(37, n_directions=60, n_candidates=14, k=5)
-    main = _search(problem)
-    main.offer(np.arange(5))
-    main.current_bound = None
-    v = main.inc_value
+    problem, main, v = _offered(37)
     _open_nodes(main, v + np.arange(1.0, 5.0))
     seed = main.race.seed()
     worker = _Search(problem, dataclasses.replace(SEARCH, race=None))
@@ -185,11 +187,7 @@ def test_split_k_is_a_public_option():
 
 def test_a_batch_is_capped_to_fit_the_socket_buffer(monkeypatch):
     """Every other node among the best ones, at most `BATCH_BYTES` of states; the rest stay."""
-    problem = random_table(36, n_directions=60, n_candidates=14, k=5)
-    search = _search(problem)
-    search.offer(np.arange(5))
-    search.current_bound = None
-    v = search.inc_value
+    problem, search, v = _offered(36)
     _open_nodes(search, v + np.arange(1.0, 11.0))
     monkeypatch.setattr(race, "BATCH_BYTES", 3 * (search.n + 16))
     batch = search.race.give()
@@ -199,11 +197,7 @@ def test_a_batch_is_capped_to_fit_the_socket_buffer(monkeypatch):
 
 
 def test_the_copies_of_sent_nodes_forget_what_the_incumbent_prunes():
-    problem = random_table(36, n_directions=60, n_candidates=14, k=5)
-    search = _search(problem)
-    search.offer(np.arange(5))
-    search.current_bound = None
-    v = search.inc_value
+    problem, search, v = _offered(36)
     tiny = 1e-12 * max(1.0, abs(v))  # within the gap tolerance of the incumbent
     _open_nodes(search, [v + tiny, v + 2.0, v + 3.0, v + 4.0])
     search.race.give()

@@ -14,7 +14,7 @@ from milpgrasp.oracle import fast_cells, set_true_quality
 from milpgrasp.oracle.bounds import _cheap_cell_bound
 from milpgrasp.oracle.sets import _make_sets
 
-from bank import random_wrench_sets
+from bank import cell_lp_points, random_cell, random_wrench_sets
 
 MODELS = [Coulomb(0.4), SoftFinger(0.5, 0.2), PyramidFriction(0.5, 4), PyramidFriction(0.5, 8)]
 
@@ -167,11 +167,6 @@ def test_an_effort_limit_leaves_a_certified_lower_end(kernel_calls):
     assert _sampled_min(sets, np.random.default_rng(32), t.directions[0]) >= t.lower - 1e-12
 
 
-def _cell(rng, dim, width):
-    axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
-    lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
-    return axis, sign, lo, lo + width
-
 
 def _clarabel_cell_lp(lp, axis, sign, lo, hi, over):
     """``min phi_poly(y)`` over the cell's slice ``over . y = 1``, by cvxpy + Clarabel (the reference)."""
@@ -206,7 +201,7 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
     dim = sets.dim
     checked = 0
     for width in (1.0, 0.3, 0.05) * 6:
-        axis, sign, lo, hi = _cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         bound, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
@@ -243,7 +238,7 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
     k, _, q = sets.tb.shape
     close = 0
     for width in (1.0, 0.2, 0.02) * 5:
-        axis, sign, lo, hi = _cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
         flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
@@ -286,7 +281,6 @@ def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
     ways), at least the bound of the LP normalised by the cell's over-estimate of ``|y|``; never above the
     least ``phi / |y|`` sampled in the cell; its dual point in ``K - x_c``."""
     from milpgrasp.oracle import _cell_lp_kernels as lk
-    from milpgrasp.oracle.cell_lp import _CellLP
     from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
 
     _, _, sets = random_wrench_sets(model, metric, 31, k=4)
@@ -294,19 +288,11 @@ def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
     dim = sets.dim
     checked = 0
     for width in (1.0, 0.3, 0.05) * 4:
-        axis, sign, lo, hi = _cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
-        if sets.cone:
-            k, _, q = sets.tb.shape
-            flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
-            n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, fast_cells.RIM_SPACING,
-                                    flat, starts)
-            flat, starts = flat[:starts[n_g]], starts[:n_g + 1]
-            phi = sets.phi
-        else:
-            flat, starts = lk._flat_groups(np.ascontiguousarray(_CellLP(sets).cols[:, :-1]))
-            phi = sets.phi_poly
+        flat, starts = cell_lp_points(sets, metric, cdirs, centre)
+        phi = sets.phi if sets.cone else sets.phi_poly
         bound, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         normed = lk.groups_lp_bound(flat, starts, sets.center, cdirs, over, over, centre, 400)[0]
         assert done
@@ -342,7 +328,7 @@ def test_the_corner_ascent_raises_the_cheap_bound_and_stays_certified(model, met
     centre = np.empty(dim)
     raised = 0
     for width in (1.0, 0.5, 0.1) * 6:
-        axis, sign, lo, hi = _cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)
         cos_max = ck._geometry(axis, sign, lo, hi, state.signs, centre, ucorn)
         x0 = sets.subgradients(centre[None, :])[0]
         start = _floor(x0, ucorn, cos_max, acc)

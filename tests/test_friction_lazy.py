@@ -280,6 +280,18 @@ def test_the_final_effort_certifies_the_best_upper_end_and_skips_sets_that_canno
     assert final.lower <= float((support[:, best].sum(axis=1) - offset).min()) + 1e-9
 
 
+def _best_and_rival(problem):
+    """The set best on `problem`'s table and a rival the table ranks above the best's certified
+    value whose truth is below it, each with its full certified bracket."""
+    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
+    ranked = sorted(values, key=values.get, reverse=True)
+    best = np.array(ranked[0])
+    full_best = true_quality(problem, best)
+    rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
+                 and true_quality(problem, s).upper < full_best.lower)
+    return best, full_best, rival, true_quality(problem, rival)
+
+
 def test_the_final_effort_drops_a_rival_once_it_is_shown_below_the_certified_incumbent():
     """`settle` asks a rival whose upper end is above the certified incumbent only until a direction
     shows it at most that incumbent's lower end: the rival's record is then an upper end only
@@ -288,14 +300,7 @@ def test_the_final_effort_drops_a_rival_once_it_is_shown_below_the_certified_inc
     import dataclasses
 
     problem = _spatial(mg.Coulomb(0.5))
-    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
-    ranked = sorted(values, key=values.get, reverse=True)
-    best = np.array(ranked[0])
-    full_best = true_quality(problem, best)
-    # a rival the table ranks above the best's certified value, whose truth is below it
-    rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
-                 and true_quality(problem, s).upper < full_best.lower)
-    full_rival = true_quality(problem, rival)
+    best, full_best, rival, full_rival = _best_and_rival(problem)
     fast_cells.forget()  # the settle's looks are fresh searches (the oracle resumes the kept search of a set)
 
     def provisional(sel, truth):  # a valid, uncertified bracket: the table's value above, the floor below
@@ -332,20 +337,14 @@ def test_the_final_effort_ranks_a_set_by_its_grown_table_value_when_that_is_belo
     import dataclasses
 
     problem = _spatial(mg.Coulomb(0.5))
-    values = {s: problem.margin(s) for s in itertools.combinations(range(problem.n_candidates), problem.k)}
-    ranked = sorted(values, key=values.get, reverse=True)
-    best = np.array(ranked[0])
-    full_best = true_quality(problem, best)
-    rival = next(np.array(s) for s in ranked[1:40] if values[s] > full_best.lower
-                 and true_quality(problem, s).upper < full_best.lower)
-    full_rival = true_quality(problem, rival)
+    best, full_best, rival, full_rival = _best_and_rival(problem)
     loop = _short_loop(problem)
     loop.current = problem.with_directions(full_rival.directions)  # the rival's weakest directions as rows
     assert float(loop.current.values(rival).min()) < full_best.lower
     floor = dict(lower=0.0, quality=0.0, exact=False, limited=True)
-    loop.keep(best, dataclasses.replace(full_best, upper=values[tuple(best)], margin=values[tuple(best)], **floor))
-    loop.keep(rival, dataclasses.replace(full_rival, upper=values[tuple(rival)] + 1.0, margin=values[tuple(rival)] + 1.0,
-                                         **floor))
+    top, far = problem.margin(best), problem.margin(rival) + 1.0
+    loop.keep(best, dataclasses.replace(full_best, upper=top, margin=top, **floor))
+    loop.keep(rival, dataclasses.replace(full_rival, upper=far, margin=far, **floor))
     asked = []
     truth, threshold_truth = loop.truth, loop.threshold_truth
     loop.truth = lambda sel, *a, **kw: asked.append(tuple(int(i) for i in sel)) or truth(sel, *a, **kw)

@@ -14,7 +14,7 @@ import pytest
 from milpgrasp.friction import Coulomb, PyramidFriction, SoftFinger
 from milpgrasp.oracle import fast_cells
 
-from bank import random_wrench_sets
+from bank import cell_lp_points, random_cell, random_wrench_sets
 
 
 def _unit(x):
@@ -58,11 +58,6 @@ def test_the_exact_line_search_finds_the_maximum_of_a_lower_envelope():
         assert value >= float((a + lo * s).min()) - 1e-12
 
 
-def _cell(rng, dim, width):
-    axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
-    lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
-    return axis, sign, lo, lo + width
-
 
 @pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (SoftFinger(0.5, 0.2), "qinf"),
                                           (PyramidFriction(0.5, 8), "qinf"), (Coulomb(0.5), "q1")])
@@ -71,7 +66,6 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
     reaches `stop` whenever the optimum does, is never above the optimum nor the least ``phi / |y|`` sampled
     in the cell, its point lies in ``K - x_c``; with ``stop = inf`` it is the optimum, bit for bit."""
     from milpgrasp.oracle import _cell_lp_kernels as lk
-    from milpgrasp.oracle.cell_lp import _CellLP
     from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
 
     _, _, sets = random_wrench_sets(model, metric, 61, k=4)
@@ -80,17 +74,10 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
     phi = sets.phi if sets.cone else sets.phi_poly
     early = 0
     for width in (1.0, 0.5, 0.2) * 5:
-        axis, sign, lo, hi = _cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)
         over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
         cdirs = _corner_directions(axis, sign, corners, dim)
-        if sets.cone:
-            k, _, q = sets.tb.shape
-            flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
-            n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, fast_cells.RIM_SPACING,
-                                    flat, starts)
-            flat, starts = flat[:starts[n_g]], starts[:n_g + 1]
-        else:
-            flat, starts = lk._flat_groups(np.ascontiguousarray(_CellLP(sets).cols[:, :-1]))
+        flat, starts = cell_lp_points(sets, metric, cdirs, centre)
         best, _, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         assert done
         same = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, np.inf)[0]
