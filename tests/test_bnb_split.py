@@ -145,10 +145,13 @@ def test_the_receiving_side_acknowledges_and_reports_without_its_outbox():
 
 
 def test_a_killed_subprocess_leaves_the_main_search_to_finish_alone():
-    """The subprocess is killed once it has reported a part still open: its nodes are searched again here.
+    """The subprocess is killed as soon as it holds nodes of the split: without its Result every node
+    sent is searched again here. (Killed after a Result that closed its part, it would leave only
+    the unacknowledged batches to search again: that report is a proof.)
 
-    (Killed after its report closed its part, it would leave nothing to search again: that report is a proof.)"""
-    problem = random_table(33, n_directions=120, n_candidates=20, k=6, offset_scale=0.2)
+    A table whose search alone takes a few hundred nodes: a larger one (20 candidates, k = 6, about
+    5,000 nodes) took 1-3 minutes once all its nodes came back."""
+    problem = random_table(33, n_directions=120, n_candidates=14, k=5, offset_scale=0.2)
     opt = brute_optimum(problem)
     search = _search(problem, handoff=None)
     sync = search.race.sync
@@ -156,8 +159,7 @@ def test_a_killed_subprocess_leaves_the_main_search_to_finish_alone():
     def sync_and_kill():
         sync()
         r = search.race
-        open_part = r.peer_bound - search.inc_value > search.tolerance(r.peer_bound)  # reported, not closed
-        if r.splitting and r.peer is not None and r.peer.proc.poll() is None and open_part:
+        if r.splitting and r.given > 0 and r.peer is not None and r.peer.proc.poll() is None:
             r.peer.proc.kill()
             r.peer.proc.wait()
 
