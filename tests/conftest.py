@@ -10,6 +10,13 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # the kernels compile in the caller (milpgrasp._jit): a test never sees the NumPy stand-ins of a
 # cold cache in one run and the kernels in the next (tests/test_jit_cache.py tests the default)
 os.environ.setdefault("MILPGRASP_JIT", "sync")
+# A runner started as a background job (`make test &` in a script, nohup) inherits SIGINT ignored,
+# and the package keeps an ignored SIGINT ignored: the Ctrl-C tests would see no Ctrl-C (one
+# failed, then a SIGTERM test's KeyboardInterrupt ended the whole run). The suite runs with
+# Python's default handler, as an interactive user's shell gives; the tests of an ignored
+# SIGINT set it themselves.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True)
