@@ -290,10 +290,16 @@ class SigintInAFinalizer:
 
 
 def random_cell(rng, dim, width):
-    """A random cell of directions: ``(axis, sign, lo, hi)``, a box `width` wide on the cube face."""
+    """A random cell of directions, a box `width` wide on a cube face, with its geometry:
+    ``(axis, sign, lo, hi, over, centre, corners, cdirs)`` (``cell_steps._cell_geometry`` and the
+    corner directions)."""
+    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
+
     axis, sign = int(rng.integers(dim)), float(rng.choice([-1.0, 1.0]))
     lo = rng.uniform(-1.0, 1.0 - width, size=dim - 1)
-    return axis, sign, lo, lo + width
+    hi = lo + width
+    over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
+    return axis, sign, lo, hi, over, centre, corners, _corner_directions(axis, sign, corners, dim)
 
 
 def cell_lp_points(sets, metric, cdirs, centre):

@@ -191,7 +191,6 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
     stopped after a few pivots it is weaker, never above the sample."""
     from milpgrasp.oracle import _cell_kernels
     from milpgrasp.oracle.cell_lp import _CellLP
-    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
 
     _, _, sets = random_wrench_sets(PyramidFriction(0.5, 8), metric, 11, k=4)
     lp = _CellLP(sets)
@@ -201,9 +200,7 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
     dim = sets.dim
     checked = 0
     for width in (1.0, 0.3, 0.05) * 6:
-        axis, sign, lo, hi = random_cell(rng, dim, width)
-        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-        cdirs = _corner_directions(axis, sign, corners, dim)
+        axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         bound, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
         u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])
         ys = np.insert(u, axis, sign, axis=1)
@@ -228,7 +225,6 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
     in the cell, its dual point in ``K - x_c`` (below the exact ``phi`` everywhere), and on narrow
     cells within 0.2% of the cone programme's certified bound (Clarabel, :class:`.cones._CellSOCP`)."""
     from milpgrasp.oracle import _cell_lp_kernels as lk
-    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
     from milpgrasp.oracle.cones import _CellSOCP
 
     _, _, sets = random_wrench_sets(model, metric, 21, k=4)
@@ -238,9 +234,7 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
     k, _, q = sets.tb.shape
     close = 0
     for width in (1.0, 0.2, 0.02) * 5:
-        axis, sign, lo, hi = random_cell(rng, dim, width)
-        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-        cdirs = _corner_directions(axis, sign, corners, dim)
+        axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
         n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, 0.005, flat, starts)
         assert n_g == (k if metric == "qinf" else 1)
@@ -281,16 +275,13 @@ def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
     ways), at least the bound of the LP normalised by the cell's over-estimate of ``|y|``; never above the
     least ``phi / |y|`` sampled in the cell; its dual point in ``K - x_c``."""
     from milpgrasp.oracle import _cell_lp_kernels as lk
-    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
 
     _, _, sets = random_wrench_sets(model, metric, 31, k=4)
     rng = np.random.default_rng(32)
     dim = sets.dim
     checked = 0
     for width in (1.0, 0.3, 0.05) * 4:
-        axis, sign, lo, hi = random_cell(rng, dim, width)
-        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-        cdirs = _corner_directions(axis, sign, corners, dim)
+        axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
         phi = sets.phi if sets.cone else sets.phi_poly
         bound, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
@@ -328,7 +319,7 @@ def test_the_corner_ascent_raises_the_cheap_bound_and_stays_certified(model, met
     centre = np.empty(dim)
     raised = 0
     for width in (1.0, 0.5, 0.1) * 6:
-        axis, sign, lo, hi = random_cell(rng, dim, width)
+        axis, sign, lo, hi = random_cell(rng, dim, width)[:4]
         cos_max = ck._geometry(axis, sign, lo, hi, state.signs, centre, ucorn)
         x0 = sets.subgradients(centre[None, :])[0]
         start = _floor(x0, ucorn, cos_max, acc)

@@ -66,7 +66,6 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
     reaches `stop` whenever the optimum does, is never above the optimum nor the least ``phi / |y|`` sampled
     in the cell, its point lies in ``K - x_c``; with ``stop = inf`` it is the optimum, bit for bit."""
     from milpgrasp.oracle import _cell_lp_kernels as lk
-    from milpgrasp.oracle.cell_steps import _cell_geometry, _corner_directions
 
     _, _, sets = random_wrench_sets(model, metric, 61, k=4)
     rng = np.random.default_rng(62)
@@ -74,9 +73,7 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
     phi = sets.phi if sets.cone else sets.phi_poly
     early = 0
     for width in (1.0, 0.5, 0.2) * 5:
-        axis, sign, lo, hi = random_cell(rng, dim, width)
-        over, centre, corners = _cell_geometry(axis, sign, lo, hi, dim)
-        cdirs = _corner_directions(axis, sign, corners, dim)
+        axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
         best, _, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         assert done
