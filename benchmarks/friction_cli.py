@@ -55,6 +55,16 @@ def timed(*args, **kwargs):
         spent.append(time.process_time() - cpu)
 solvers.solve = timed
 atexit.register(lambda: sys.stderr.write("SOLVE_CPU %r\\n" % (sum(spent),)))
+def compiles():  # the kernels' specialisations this process compiled (a warm cache: none)
+    found = 0
+    for name, module in list(sys.modules.items()):
+        if name.startswith("milpgrasp.") and "numba" in sys.modules:
+            for value in list(vars(module).values()):
+                stats = getattr(value, "stats", None)
+                if getattr(value, "py_func", None) is not None and stats is not None and hasattr(stats, "cache_misses"):
+                    found += sum(stats.cache_misses.values())
+    sys.stderr.write("COMPILES %d\\n" % found)
+atexit.register(compiles)
 from milpgrasp.cli import main
 sys.argv[0] = "milpgrasp"
 sys.exit(main())
@@ -108,8 +118,10 @@ def run_one(tree, mesh, k, friction):
         return {"error": proc.stderr[-500:], "elapsed": elapsed}
     data = json.loads(proc.stdout)
     cpu = next((float(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("SOLVE_CPU")), float("nan"))
+    compiled = next((int(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("COMPILES")), None)
     return {"wall": data["wall_time"], "cpu": cpu, "lower": data["quality"], "upper": data["margin_upper"],
-            "selected": data["selected"], "elapsed": elapsed, "process_cpu": process_cpu, "load": os.getloadavg()[0]}
+            "selected": data["selected"], "elapsed": elapsed, "process_cpu": process_cpu, "load": os.getloadavg()[0],
+            "compiles": compiled}
 
 
 def main(argv=()):
@@ -137,7 +149,7 @@ def main(argv=()):
                 res = run_one(tree, mesh, inst[2], inst[1])
                 res.update(tree=str(tree), instance=inst, rep=rep)
                 rows.setdefault(inst, {}).setdefault(str(tree), []).append(res)
-                shown = ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load")
+                shown = ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load", "compiles")
                 print(inst, tree.name, {k: v for k, v in res.items() if k in shown},
                       flush=True)
                 if args.jsonl:

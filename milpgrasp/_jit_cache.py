@@ -324,6 +324,34 @@ def _remove(path: str) -> None:
         pass
 
 
+#: Load a cached kernel without numba's registries while nothing has compiled (:func:`_light_load`);
+#: False: numba's own way (the baseline of ``python -m benchmarks jit_start``).
+LIGHT_LOAD = True
+
+
+def _light_load(cache: Any, sig: Any, target_context: Any) -> Any:
+    """A cached kernel, loaded without numba's registries; None when the cache has no entry.
+
+    numba's ``Cache.load_overload`` first refreshes the target context: it imports and installs
+    every typing and lowering registry (``numba.np.arraymath``, ``numba.typed``, the random
+    generators, ...; 0.2-0.4 CPU s, the largest part of a first call), which a compile needs and
+    a load does not: the entry is machine code, the types of its signature and environment are
+    unpickled by module name, and what the code links against is the process's symbol table.
+    Every symbol numba registers there is registered here too: the C helpers and the exception
+    classes at the context's creation (``BaseContext.__init__``), the C maths functions
+    (``CPUContext.init``), the runtime's allocation functions (``rtsys.initialize``, the one part
+    of the refresh a load needs), the hash secret (importing ``numba.cpython.hashing``), and the
+    threading layer of a parallel kernel (its entry's ``reload_init``). A compile later in the
+    process refreshes by itself (numba's compiler pipeline does, whatever the cache did).
+    """
+    from numba.core.runtime import rtsys
+
+    import numba.cpython.hashing  # noqa: F401  (registers the hash secret's symbols at import)
+
+    rtsys.initialize(target_context)
+    return cache._load_overload(sig, target_context)
+
+
 _classes: dict[str, Any] = {}
 
 
@@ -414,6 +442,13 @@ def _cache_classes() -> dict[str, Any]:
         def load_overload(self, sig, target_context):
             if _disk_failed:
                 return None
+            if LIGHT_LOAD:
+                try:
+                    found = _light_load(self, sig, target_context)
+                except Exception:  # noqa: BLE001  (numba's own way below: the registries first)
+                    found = None
+                if found is not None:
+                    return found
             try:
                 return super().load_overload(sig, target_context)
             except Exception:  # noqa: BLE001  (a sealed file that numba still cannot rebuild)

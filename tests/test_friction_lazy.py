@@ -49,6 +49,27 @@ def test_the_compiled_descent_follows_the_numpy_one(name, metric):
     assert np.all(f1 <= model.phi(starts / np.linalg.norm(starts, axis=1, keepdims=True)) + 1e-12)  # a descent
 
 
+def test_the_compiled_descent_takes_one_specialisation_whatever_its_arrays_writability():
+    """numba compiles (and caches) one specialisation per array type, read-only or not: the warm
+    (milpgrasp.solvers._warm.probe) passes writable arrays where a solve's model holds the
+    geometry's read-only centre, so the first solve after a warm compiled the descent again
+    (2.5 s). Every call now passes the one kind (_probe._descend_compiled)."""
+    from types import SimpleNamespace
+
+    from milpgrasp.solvers import _probe_kernel
+
+    problem = _spatial(FRICTIONS["coulomb"]())
+    model = _probe.SetModel(problem.geometry, _grid_best(problem), "qinf")
+    assert not model.center.flags.writeable  # (the geometry's arrays are read-only)
+    starts = np.random.default_rng(3).standard_normal((4, problem.geometry.dim))
+    d0, f0 = _probe.descend(model, starts.copy(), steps=5, compiled=True)
+    copy = SimpleNamespace(**{n: getattr(model, n) for n in ("gens", "bases", "scales", "metric")},
+                           flat=np.array(model.flat), center=np.array(model.center))  # writable copies
+    d1, f1 = _probe._descend_compiled(copy, starts.copy(), 5)
+    np.testing.assert_array_equal(f1, f0)
+    assert len(_probe_kernel.descend.signatures) == 1, _probe_kernel.descend.signatures
+
+
 @pytest.mark.parametrize("name", list(FRICTIONS))
 def test_the_deep_look_finds_valid_cuts_never_below_the_certified_value(name):
     problem = _spatial(FRICTIONS[name]())

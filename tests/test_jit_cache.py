@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -303,3 +304,66 @@ def test_caches_of_old_keys_unused_for_two_weeks_are_pruned(monkeypatch, tmp_pat
     assert _jit_cache.prune("mod.k") == [old.name]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([own.name, recent.name, other.name, "mod.k-notakey"])
     assert _jit_cache.is_ready("mod.k") and time.time() - (own / "READY").stat().st_mtime < 60
+
+
+RICH_KERNEL = """\
+import numpy as np
+from milpgrasp._jit import njit
+
+
+@njit(cache=True)
+def rich(x):
+    seen = {}
+    for i in range(x.size):
+        seen[int(x[i] * 10.0) % 7] = hash(x[i])
+    return np.sort(x)[-1] + len(seen) + np.dot(x, x) + np.linalg.norm(x)
+"""
+
+RICH_DRIVER = """\
+import json, sys
+import numpy as np
+import richkern
+from numba.core.registry import cpu_target
+x = np.arange(5.0)
+value = richkern.rich(x)
+stats = richkern.rich.stats
+report = {"value": value, "hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
+          "registries": len(cpu_target.typing_context._registries)}
+if sys.argv[1] == "compile":  # a compile after the load: numba loads its registries itself
+    import numba
+
+    @numba.njit
+    def twice(y):
+        return 2.0 * richkern.rich(y) + y.sum()
+
+    report["twice"] = twice(x)
+print(json.dumps(report))
+"""
+
+
+def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_still_works(install, tmp_path):
+    """The light load (:func:`milpgrasp._jit_cache._light_load`): a kernel with a dict, a hash,
+    a sort and BLAS loads from the cache with none of numba's typing registries installed (a
+    fifth of a second of every solve), gives the value it gave when compiled, and a function
+    compiled afterwards in the same process calls it."""
+    (tmp_path / "richkern.py").write_text(RICH_KERNEL)
+    home = tmp_path / "home"
+    home.mkdir()
+    env = _env(install, home, MILPGRASP_CACHE_DIR=tmp_path / "c")
+    env["PYTHONPATH"] = os.pathsep.join([str(install), str(tmp_path)])
+
+    def run(mode):
+        proc = subprocess.run([sys.executable, "-c", RICH_DRIVER, mode], env=env, capture_output=True, text=True,
+                              timeout=120, cwd=str(tmp_path))
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout)
+
+    x = np.arange(5.0)
+    expected = 4.0 + len({int(v * 10.0) % 7 for v in x}) + float(x @ x) + float(np.linalg.norm(x))
+    compiled = run("load")
+    assert (compiled["misses"], compiled["hits"]) == (1, 0) and compiled["registries"] > 0
+    loaded = run("load")
+    assert (loaded["misses"], loaded["hits"], loaded["registries"]) == (0, 1, 0)
+    assert loaded["value"] == pytest.approx(expected, rel=1e-12) and loaded["value"] == compiled["value"]
+    later = run("compile")
+    assert later["hits"] == 1 and later["twice"] == pytest.approx(2.0 * expected + x.sum(), rel=1e-12)

@@ -158,18 +158,19 @@ def descend(model, starts, *, steps=_STEPS, compiled=None):
 def _descend_compiled(model, starts, steps):
     from .._interrupt import import_deferred
 
+    from .polish import _readonly  # (one specialisation: the model's arrays may be read-only views or not)
+
     kernel = import_deferred(_DESCENT)
     starts = np.array(starts, dtype=np.float64, order="C")
     n, dim = starts.shape
     cone = model.gens is None
     width = model.bases.shape[2] if cone else model.gens.shape[1]
     k = model.bases.shape[0]
-    scales = np.array(model.scales if cone else np.zeros(1), dtype=np.float64)
+    scales = _readonly(model.scales if cone else np.zeros(1))
     dirs = np.empty((n, dim))
     values = np.empty(n)
-    kernel.descend(starts, np.ascontiguousarray(model.flat, dtype=np.float64), k, width, cone, scales,
-                   model.metric == "q1", np.ascontiguousarray(model.center, dtype=np.float64), int(steps),
-                   float(_FIRST_STEP), float(TOL.zero), dirs, values)
+    kernel.descend(starts, _readonly(model.flat), k, width, cone, scales, model.metric == "q1",
+                   _readonly(model.center), int(steps), float(_FIRST_STEP), float(TOL.zero), dirs, values)
     return dirs, values
 
 
