@@ -36,6 +36,7 @@ import logging
 import os
 import pickle
 import platform
+import re
 import shutil
 import sys
 import tempfile
@@ -156,24 +157,33 @@ def _module_file(name: str) -> str:
     return str(module.__file__)
 
 
-def _imported_sources(path: str) -> list[str]:
-    """The files of the relative imports of `path` (the constants numba compiles in), but this one."""
-    import ast
+#: A top-level relative import: ``from .mod import ...`` at the start of a line (its dots, its module).
+_RELATIVE_IMPORT = re.compile(rb"^from[ \t]+(\.+)[ \t]*([\w.]*)[ \t]+import\b", re.MULTILINE)
 
+
+def _imported_sources(path: str) -> list[str]:
+    """The files of the relative imports of `path` (the constants numba compiles in), but this one.
+
+    Read from the lines that begin with ``from .``: every top-level ``from . import`` statement
+    of a module formatted as this package's are (each statement on its own line), found without
+    parsing the module (``ast.parse`` of the kernel modules took 0.04 CPU s of every process;
+    ``tests/test_jit_cache.py`` checks the two agree on every kernel module). A line of a string
+    that looks like one only adds a file to the key (an edit there recompiles for nothing).
+    """
     with open(path, "rb") as f:
-        tree = ast.parse(f.read())
+        source = f.read()
     here = os.path.dirname(path)
     out = []
-    for node in tree.body:
-        if isinstance(node, ast.ImportFrom) and node.level:
-            base = here
-            for _ in range(node.level - 1):
-                base = os.path.dirname(base)
-            target = os.path.join(base, *(node.module or "").split(".")) if node.module else base
-            for candidate in (target + ".py", os.path.join(target, "__init__.py")):
-                if os.path.isfile(candidate) and os.path.abspath(candidate) != _FACE:
-                    out.append(candidate)
-                    break
+    for dots, module in _RELATIVE_IMPORT.findall(source):
+        base = here
+        for _ in range(len(dots) - 1):
+            base = os.path.dirname(base)
+        name = module.decode()
+        target = os.path.join(base, *name.split(".")) if name else base
+        for candidate in (target + ".py", os.path.join(target, "__init__.py")):
+            if os.path.isfile(candidate) and os.path.abspath(candidate) != _FACE:
+                out.append(candidate)
+                break
     return sorted(set(out))
 
 

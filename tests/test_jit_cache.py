@@ -367,3 +367,38 @@ def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_st
     assert loaded["value"] == pytest.approx(expected, rel=1e-12) and loaded["value"] == compiled["value"]
     later = run("compile")
     assert later["hits"] == 1 and later["twice"] == pytest.approx(2.0 * expected + x.sum(), rel=1e-12)
+
+
+def _relative_imports_by_ast(path):
+    """The reference of :func:`milpgrasp._jit_cache._imported_sources`: the module parsed."""
+    import ast
+
+    from milpgrasp import _jit_cache
+
+    tree = ast.parse(Path(path).read_bytes())
+    out = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = os.path.dirname(path)
+            for _ in range(node.level - 1):
+                base = os.path.dirname(base)
+            target = os.path.join(base, *(node.module or "").split(".")) if node.module else base
+            for candidate in (target + ".py", os.path.join(target, "__init__.py")):
+                if os.path.isfile(candidate) and os.path.abspath(candidate) != _jit_cache._FACE:
+                    out.add(candidate)
+                    break
+    return sorted(out)
+
+
+def test_the_cache_key_s_sources_are_the_relative_imports_a_parse_finds():
+    """The key's sources, read from the lines (no parse: 0.04 s of every process), are those of
+    the module's top-level relative imports, on every module of the package (the kernel modules
+    among them); a kernel module's key then changes with an edit of any file it imports from."""
+    from milpgrasp import _jit_cache
+
+    files = sorted((ROOT / "milpgrasp").rglob("*.py"))
+    assert len(files) > 100
+    for path in files:
+        assert _jit_cache._imported_sources(str(path)) == _relative_imports_by_ast(str(path)), path
+    kernels = _jit_cache._imported_sources(str(ROOT / "milpgrasp" / "oracle" / "_cell_kernels.py"))
+    assert str(ROOT / "milpgrasp" / "oracle" / "_cell_lp_kernels.py") in kernels
