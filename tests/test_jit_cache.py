@@ -316,7 +316,7 @@ def rich(x):
     seen = {}
     for i in range(x.size):
         seen[int(x[i] * 10.0) % 7] = hash(x[i])
-    return np.sort(x)[-1] + len(seen) + np.dot(x, x) + np.linalg.norm(x)
+    return np.empty(2).size + len(seen) + np.dot(x, x)
 """
 
 RICH_DRIVER = """\
@@ -325,11 +325,18 @@ import numpy as np
 import richkern
 from numba.core.registry import cpu_target
 x = np.arange(5.0)
+if sys.argv[1] == "fallback":  # a light load that fails: numba's own load, the registries first
+    from milpgrasp import _jit_cache
+
+    def broken(*args):
+        raise RuntimeError("a light load that fails")
+
+    _jit_cache._light_load = broken
 value = richkern.rich(x)
 stats = richkern.rich.stats
 report = {"value": value, "hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
           "registries": len(cpu_target.typing_context._registries)}
-if sys.argv[1] == "compile":  # a compile after the load: numba loads its registries itself
+if sys.argv[1] == "load":  # a compile after the load: numba loads its registries itself
     import numba
 
     @numba.njit
@@ -342,10 +349,12 @@ print(json.dumps(report))
 
 
 def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_still_works(install, tmp_path):
-    """The light load (:func:`milpgrasp._jit_cache._light_load`): a kernel with a dict, a hash,
-    a sort and BLAS loads from the cache with none of numba's typing registries installed (a
-    fifth of a second of every solve), gives the value it gave when compiled, and a function
-    compiled afterwards in the same process calls it."""
+    """The light load (:func:`milpgrasp._jit_cache._light_load`): a kernel with a dict and a hash
+    (the hash secret's symbols), an allocation (the runtime's) and BLAS (the C helpers) loads
+    from the cache with none of numba's typing registries installed (a fifth of a second of
+    every solve), gives the value it gave when compiled, and a function compiled afterwards in
+    the same process calls it; a light load that fails falls back to numba's own load (the
+    registries first), from the same cache entry."""
     (tmp_path / "richkern.py").write_text(RICH_KERNEL)
     home = tmp_path / "home"
     home.mkdir()
@@ -359,14 +368,16 @@ def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_st
         return json.loads(proc.stdout)
 
     x = np.arange(5.0)
-    expected = 4.0 + len({int(v * 10.0) % 7 for v in x}) + float(x @ x) + float(np.linalg.norm(x))
-    compiled = run("load")
+    expected = 2.0 + len({int(v * 10.0) % 7 for v in x}) + float(x @ x)
+    compiled = run("compile")
     assert (compiled["misses"], compiled["hits"]) == (1, 0) and compiled["registries"] > 0
     loaded = run("load")
     assert (loaded["misses"], loaded["hits"], loaded["registries"]) == (0, 1, 0)
     assert loaded["value"] == pytest.approx(expected, rel=1e-12) and loaded["value"] == compiled["value"]
-    later = run("compile")
-    assert later["hits"] == 1 and later["twice"] == pytest.approx(2.0 * expected + x.sum(), rel=1e-12)
+    assert loaded["twice"] == pytest.approx(2.0 * expected + x.sum(), rel=1e-12)
+    fallback = run("fallback")
+    assert (fallback["misses"], fallback["hits"]) == (0, 1) and fallback["registries"] > 0
+    assert fallback["value"] == compiled["value"]
 
 
 def _relative_imports_by_ast(path):
