@@ -60,3 +60,4 @@ def test_the_cli_benchmark_times_the_process_a_user_runs():
     assert "error" not in row, row.get("error")
     assert 0.0 < row["cpu"] <= row["process_cpu"] and 0.0 < row["wall"] <= row["elapsed"]
     assert 0.0 < row["lower"] <= row["upper"] and len(row["selected"]) == 3
+    assert isinstance(row["compiles"], int) and row["compiles"] >= 0  # (the kernels' compiles in the process)
