@@ -352,14 +352,46 @@ def _light_load(cache: Any, sig: Any, target_context: Any) -> Any:
     (``CPUContext.init``), the runtime's allocation functions (``rtsys.initialize``, the one part
     of the refresh a load needs), the hash secret (importing ``numba.cpython.hashing``), and the
     threading layer of a parallel kernel (its entry's ``reload_init``). A compile later in the
-    process refreshes by itself (numba's compiler pipeline does, whatever the cache did).
+    process refreshes by itself (numba's compiler pipeline does, whatever the cache did). The
+    entry's environments are rebuilt without importing their modules
+    (:func:`_environment_without_import`).
     """
+    from numba.core import environment
     from numba.core.runtime import rtsys
 
     import numba.cpython.hashing  # noqa: F401  (registers the hash secret's symbols at import)
 
     rtsys.initialize(target_context)
-    return cache._load_overload(sig, target_context)
+    rebuild = environment._rebuild_env
+    environment._rebuild_env = _environment_without_import  # (under numba's compiler lock: its loads' unpickling)
+    try:
+        return cache._load_overload(sig, target_context)
+    finally:
+        environment._rebuild_env = rebuild
+
+
+def _environment_without_import(modname: str, consts: Any, env_name: str) -> Any:
+    """numba's ``_rebuild_env`` (what unpickling an entry's environments calls), without importing
+    a module that is not imported yet: its globals are then a dict holding only ``__name__``.
+
+    An entry's environments are those of every function compiled into it, numba's own overloads
+    among them (``np.empty`` from ``numba.np.arrayobj``, ``np.sort`` from ``arraymath``, ...); their
+    modules, imported only for their globals, cost about 0.1 CPU s of the first call. Only
+    object-mode code reads an environment's globals (``numba.core.pylowering``); nopython code, all
+    that ``njit`` compiles, reads its constants, which are unpickled as before (importing whatever
+    they need). An imported module's environment is numba's: its module's globals.
+    """
+    from numba.core import environment
+
+    env = environment.lookup_environment(env_name)
+    if env is not None:
+        return env
+    module = sys.modules.get(modname) if modname else None
+    env = environment.Environment(module.__dict__ if module is not None else {"__name__": modname})
+    env.consts[:] = consts
+    env.env_name = env_name
+    environment.Environment._memo[env_name] = env
+    return env
 
 
 _classes: dict[str, Any] = {}

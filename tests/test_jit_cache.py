@@ -313,6 +313,8 @@ from milpgrasp._jit import njit
 
 @njit(cache=True)
 def rich(x):
+    if x.size > 100:
+        raise ValueError("too many entries")
     seen = {}
     for i in range(x.size):
         seen[int(x[i] * 10.0) % 7] = hash(x[i])
@@ -334,8 +336,14 @@ if sys.argv[1] == "fallback":  # a light load that fails: numba's own load, the 
     _jit_cache._light_load = broken
 value = richkern.rich(x)
 stats = richkern.rich.stats
+try:
+    richkern.rich(np.zeros(101))
+    raised = ""
+except ValueError as exc:
+    raised = str(exc)
 report = {"value": value, "hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
-          "registries": len(cpu_target.typing_context._registries)}
+          "registries": len(cpu_target.typing_context._registries), "raised": raised,
+          "arrayobj": "numba.np.arrayobj" in sys.modules}  # (the module of np.empty's overload)
 if sys.argv[1] == "load":  # a compile after the load: numba loads its registries itself
     import numba
 
@@ -352,7 +360,8 @@ def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_st
     """The light load (:func:`milpgrasp._jit_cache._light_load`): a kernel with a dict and a hash
     (the hash secret's symbols), an allocation (the runtime's) and BLAS (the C helpers) loads
     from the cache with none of numba's typing registries installed (a fifth of a second of
-    every solve), gives the value it gave when compiled, and a function compiled afterwards in
+    every solve) nor the modules of its environments (numba's overloads: a tenth), gives the
+    value and the exception it gave when compiled, and a function compiled afterwards in
     the same process calls it; a light load that fails falls back to numba's own load (the
     registries first), from the same cache entry."""
     (tmp_path / "richkern.py").write_text(RICH_KERNEL)
@@ -372,7 +381,8 @@ def test_a_cached_kernel_loads_without_numba_s_registries_and_a_later_compile_st
     compiled = run("compile")
     assert (compiled["misses"], compiled["hits"]) == (1, 0) and compiled["registries"] > 0
     loaded = run("load")
-    assert (loaded["misses"], loaded["hits"], loaded["registries"]) == (0, 1, 0)
+    assert (loaded["misses"], loaded["hits"], loaded["registries"], loaded["arrayobj"]) == (0, 1, 0, False)
+    assert compiled["raised"] == loaded["raised"] == "too many entries"
     assert loaded["value"] == pytest.approx(expected, rel=1e-12) and loaded["value"] == compiled["value"]
     assert loaded["twice"] == pytest.approx(2.0 * expected + x.sum(), rel=1e-12)
     fallback = run("fallback")
