@@ -106,3 +106,11 @@ def simplex():
     g, mask = rng.random(4), np.array([True, False, True, True])
     forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
     child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))
+    from .relax._node_kernels import fix_by_bounds, lagrangian_state, lp_rounding_into, prune_mask, root_duals_min
+
+    state = np.array([0, 1, 0, 0], dtype=np.int8)  # the searches' node states
+    prune_mask(g, True, 0.5, 0.0, 1e-4, np.empty(4, dtype=bool))
+    lp_rounding_into(state, g, g, 2, np.empty(4, dtype=np.int64))
+    lagrangian_state(g, 0.5, state, 2, np.empty(4))
+    root_duals_min(rng.random((2, 4)), rng.random(2), state, 2, np.empty(4))
+    fix_by_bounds(g, 0.5, state, 2, True, 0.5, 0.0, 1e-4, np.empty(4), np.empty(4), np.empty(4, dtype=bool))

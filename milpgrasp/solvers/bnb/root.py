@@ -76,16 +76,20 @@ class RootPhase:
     def root_duals_bound(self, state, bound):
         """The smallest Lagrangian bound of the node over the kept root duals (all at once:
         :func:`lagrangian_bound` row by row, on the stacked weights)."""
+        if self.root_stack is None or self.root_stack[0] is not self.root_duals[-1][0]:
+            g_all = np.array([g for g, _ in self.root_duals])
+            self.root_stack = (self.root_duals[-1][0], g_all, np.array([lb for _, lb in self.root_duals]))
+        _, g_all, lam_b = self.root_stack
+        if self.compiled_node:
+            from ..relax._node_kernels import root_duals_min
+
+            return min(bound, float(root_duals_min(g_all, lam_b, state, self.k, np.empty(self.n))))
         good = state == GOOD
         free = state == FREE
         r = self.k - int(good.sum())
         n_free = int(free.sum())
         if r < 0 or r > n_free:
             return -np.inf
-        if self.root_stack is None or self.root_stack[0] is not self.root_duals[-1][0]:
-            g_all = np.array([g for g, _ in self.root_duals])
-            self.root_stack = (self.root_duals[-1][0], g_all, np.array([lb for _, lb in self.root_duals]))
-        _, g_all, lam_b = self.root_stack
         out = g_all[:, good].sum(axis=1) - lam_b
         if r:
             gf = g_all[:, free]

@@ -39,7 +39,7 @@ from ...result import Status, relative_gap
 from ...tolerances import TOL
 from .._budget import Budget
 from .._memory import capped_by_trivial
-from ..relax import RowPool, child_bounds, forced_bounds, lagrangian_bound, lp_rounding, solve_node
+from ..relax import RowPool, child_bounds, forced_bounds, lp_rounding, solve_node
 from .branching import Fixing, branching_rule
 # the policy's constants stay importable from here (tests/test_hybrid.py)
 from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, HandoffPolicy  # noqa: F401
@@ -180,6 +180,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         return False
 
     def prunable_many(self, bounds):
+        """:meth:`prunable` of each of `bounds` (compiled with the compiled LP)."""
+        if self.compiled_node:
+            from ..relax._node_kernels import prune_mask
+
+            out = np.empty(bounds.size, dtype=bool)
+            top = prune_mask(np.ascontiguousarray(bounds, dtype=np.float64), self.incumbent is not None,
+                             float(self.inc_value), float(self.abs_gap), float(self.rel_gap), out)
+            if top > self.pruned_max:
+                self.pruned_max = float(top)
+            return out
         if self.incumbent is None:
             return bounds == -np.inf
         inc = self.inc_value
@@ -261,16 +271,6 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
 
         return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
 
-    def forced(self, g, lam_b, good, free, r):
-        """:func:`~..relax.forced_bounds` (compiled with the compiled LP)."""
-        if not self.compiled_node:
-            return forced_bounds(g, lam_b, good, free, r)
-        from ..relax._simplex_kernel import forced_bounds_into
-
-        b_in, b_out = np.empty(self.n), np.empty(self.n)
-        forced_bounds_into(g, float(lam_b), good, free, r, b_in, b_out)
-        return b_in, b_out
-
     def children(self, g, lam_b, good_sum, maybe, r):
         """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
         if not self.compiled_node:
@@ -280,6 +280,43 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         out = np.empty(maybe.size)
         child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
         return out
+
+    def rounding(self, state, z, g):
+        """:func:`~..relax.lp_rounding` (compiled with the compiled LP)."""
+        if not self.compiled_node:
+            return lp_rounding(state, z, g, self.k)
+        from ..relax._node_kernels import lp_rounding_into
+
+        sel = np.empty(max(self.k, self.n), dtype=np.int64)
+        return sel[: lp_rounding_into(state, z, g, self.k, sel)]
+
+    def fix_step(self, g, lam_b, state):
+        """The fixing step of a node by the Lagrangian bounds of its duals: a free candidate
+        whose "in" region is within the gap tolerance of the incumbent is fixed out, one whose
+        "out" region is, fixed in (`state` changed in place). Returns the number fixed, or -1
+        when some candidate's both regions are (the node holds no better set)."""
+        if self.compiled_node:
+            from ..relax._node_kernels import fix_by_bounds
+
+            n = self.n
+            fixed, top = fix_by_bounds(g, float(lam_b), state, self.k, self.incumbent is not None,
+                                       float(self.inc_value), float(self.abs_gap), float(self.rel_gap),
+                                       np.empty(n), np.empty(n), np.empty(n, dtype=bool))
+            if top > self.pruned_max:
+                self.pruned_max = float(top)
+            return fixed
+        good = state == GOOD
+        free = state == FREE
+        r = self.k - int(good.sum())
+        b_in, b_out = forced_bounds(g, lam_b, good, free, r)
+        fidx = np.flatnonzero(free)
+        dead_in = self.prunable_many(b_in[fidx])
+        dead_out = self.prunable_many(b_out[fidx])
+        if np.any(dead_in & dead_out):
+            return -1  # every k-set of the node is within the tolerance
+        state[fidx[dead_in]] = BAD
+        state[fidx[dead_out]] = GOOD
+        return int(dead_in.sum() + dead_out.sum())
 
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
@@ -300,7 +337,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         def on_round(rnd):
             if current and self.current_bound is not None:
                 self.current_bound = min(self.current_bound, rnd.bound)
-            sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
+            sel = self.rounding(state, rnd.sol.z, rnd.g)  # GOOD and the r free candidates of largest z
             key = sel.tobytes()
             if key in self.rounded:
                 # offered before: the incumbent and the polish window have only risen since
@@ -372,8 +409,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 # a candidate the parent's LP had at 1, whose LP point stays optimal) or by
                 # the parent's strong branching (the same bounds)
                 z, g, lam_b = reuse
-                good = state == GOOD
-                bound = min(bound, lagrangian_bound(g, lam_b, good, state == FREE, self.k - int(good.sum())))
+                bound = min(bound, self.rows.bound_of(g, lam_b, state))
                 if self.prunable(bound):
                     return None
                 self.lp_reused += 1
@@ -390,20 +426,11 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 state[fr & (z >= 1.0 - TOL.integrality)] = GOOD
                 state[fr & (z <= TOL.integrality)] = BAD
                 break
-            good = state == GOOD
-            free = state == FREE
-            r = self.k - int(good.sum())
-            b_in, b_out = self.forced(g, lam_b, good, free, r)
-            fidx = np.flatnonzero(free)
-            dead_in = self.prunable_many(b_in[fidx])
-            dead_out = self.prunable_many(b_out[fidx])
-            if np.any(dead_in & dead_out):
+            fixed = self.fix_step(g, lam_b, state)
+            if fixed < 0:
                 return None  # every k-set of the node is within the tolerance
-            fix_out, fix_in = fidx[dead_in], fidx[dead_out]
-            if fix_out.size == 0 and fix_in.size == 0:
+            if fixed == 0:
                 break
-            state[fix_out] = BAD
-            state[fix_in] = GOOD
             r = self.k - int((state == GOOD).sum())
             n_free = int((state == FREE).sum())
             if r < 0 or n_free < r:

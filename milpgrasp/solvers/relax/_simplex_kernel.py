@@ -107,12 +107,20 @@ def _solve_t(K, nb, piv, rhs):
 
 
 @njit(cache=True)
-def _activities(A, m, x, act):
-    """``act[r] = a_r . z`` for the active rows."""
+def _activities(A, m, x, act, nz):
+    """``act[r] = a_r . z`` for the active rows, summed over the nonzero ``z`` only (an LP point
+    has few; a zero term adds nothing, so the sums are the full ones to the last bit); `nz` is
+    scratch of ``n`` ints."""
     n = A.shape[1]
+    n_nz = 0
+    for j in range(n):
+        if x[j] != 0.0:
+            nz[n_nz] = j
+            n_nz += 1
     for r in range(m):
         acc = 0.0
-        for j in range(n):
+        for c in range(n_nz):
+            j = nz[c]
             acc += A[r, j] * x[j]
         act[r] = acc
 
@@ -235,7 +243,7 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 n_moved += 1
         fresh = it == 0 or it % 32 == 0 or 3 * n_moved > n
         if fresh:
-            _activities(A, m, x, act)
+            _activities(A, m, x, act, moved)
         else:
             for r in range(m):
                 acc = act[r]
@@ -270,7 +278,7 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                     leave_col, leave_row, delta = -1, r, 1
             if leave_col >= 0 or leave_row >= 0 or fresh:
                 break
-            _activities(A, m, x, act)  # an optimum is claimed on fresh activities only
+            _activities(A, m, x, act, moved)  # an optimum is claimed on fresh activities only
             fresh = True
         if leave_col < 0 and leave_row < 0:
             y_rows[:m] = 0.0
@@ -428,80 +436,5 @@ def set_margin(support_t, offset, sel, work):
     return best
 
 
-@njit(cache=True)
-def forced_bounds_into(g, lam_b, good, free, r, bound_in, bound_out):
-    """:func:`~.bounds.forced_bounds` into `bound_in` and `bound_out` (``nan`` off the free
-    candidates), the same formulas: ``base + top_r`` and its swaps at the r-th and
-    (r+1)-th largest free weights."""
-    n = g.shape[0]
-    base = -lam_b
-    m = 0
-    for j in range(n):
-        bound_in[j] = np.nan
-        bound_out[j] = np.nan
-        if good[j]:
-            base += g[j]
-        if free[j]:
-            m += 1
-    if m == 0:
-        return
-    gf = np.empty(m)
-    idx = np.empty(m, dtype=np.int64)
-    c = 0
-    for j in range(n):
-        if free[j]:
-            gf[c] = -g[j]
-            idx[c] = j
-            c += 1
-    order = np.argsort(gf, kind="mergesort")  # decreasing g, stable
-    top_r = 0.0
-    for t in range(min(r, m)):
-        top_r += -gf[order[t]]
-    rth = -gf[order[r - 1]] if 1 <= r <= m else 0.0
-    next_ = -gf[order[r]] if 0 <= r < m else 0.0
-    for t in range(m):
-        j = idx[order[t]]
-        in_top = t < r
-        if r >= 1:
-            bound_in[j] = base + top_r if in_top else base + top_r - rth + g[j]
-        else:
-            bound_in[j] = -np.inf
-        if m > r:
-            bound_out[j] = base + top_r - g[j] + next_ if in_top else base + top_r
-        else:
-            bound_out[j] = -np.inf
-
-
-@njit(cache=True)
-def child_bounds_into(g, lam_b, good_sum, maybe, r, out):
-    """:func:`~.bounds.child_bounds` into `out`: ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]])
-    - lam_b``, ``-inf`` where fewer than ``r - 1`` candidates follow ``i``; walks from the end
-    keeping the ``r - 1`` largest so far in a sorted buffer."""
-    m = maybe.shape[0]
-    need = r - 1
-    shift = good_sum - lam_b
-    if need <= 0:
-        for i in range(m):
-            out[i] = g[maybe[i]] + shift
-        return
-    buf = np.empty(need)  # the largest `have` values seen, increasing
-    have = 0
-    total = 0.0
-    for i in range(m - 1, -1, -1):
-        v = g[maybe[i]]
-        out[i] = v + total + shift if have >= need else -np.inf
-        if have < need:
-            p = have
-            while p > 0 and buf[p - 1] > v:
-                buf[p] = buf[p - 1]
-                p -= 1
-            buf[p] = v
-            have += 1
-            total += v
-        elif v > buf[0]:
-            total += v - buf[0]
-            p = 0
-            while p + 1 < need and buf[p + 1] < v:
-                buf[p] = buf[p + 1]
-                p += 1
-            buf[p] = v
+# the node steps around the LP (a part of this module's compile cache)
+from ._node_kernels import child_bounds_into, forced_bounds_into  # noqa: E402,F401

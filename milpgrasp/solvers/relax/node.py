@@ -21,7 +21,6 @@ from typing import NamedTuple
 import numpy as np
 
 from ...tolerances import TOL
-from .bounds import lagrangian_bound
 from .lp import LPSolution
 from .rows import RowPool
 
@@ -134,7 +133,7 @@ def solve_node(pool: RowPool, state, k: int, *, rows_per_round: int, max_solves:
         if out is None:
             break
         sol, g, lam_b = out
-        bound = min(bound, lagrangian_bound(g, lam_b, good, free, r))
+        bound = min(bound, pool.bound_of(g, lam_b, state, good, free, r))
         last = NodeRound(sol, g, lam_b, bound)
         if on_round is not None and on_round(last):
             return NodeLPRun(last, False, True)

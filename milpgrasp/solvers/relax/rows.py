@@ -17,7 +17,10 @@ breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment mo
 
 import numpy as np
 
+from .bounds import lagrangian_bound
 from .lp import CardinalityLP, CompiledLP
+
+GOOD, FREE = 1, 0  # the kit's state codes (:mod:`.node`, which imports this module)
 
 __all__ = ["RowPool", "row_family"]
 
@@ -149,6 +152,8 @@ class RowPool:
         n = family.n
         self.family = family
         self.lp = CompiledLP(n, k) if compiled else CardinalityLP(n, k)
+        self.compiled = compiled
+        self._work = np.empty(n)
         self.max_rows = max_rows
         self.active = np.zeros(self.family.n_total, dtype=bool)
         self.a = np.zeros((0, n))
@@ -164,6 +169,19 @@ class RowPool:
     def of(cls, support, offset, k, metric, max_rows, *, compiled=False):
         """The pool of the table ``support`` (directions x candidates) for `metric`."""
         return cls(row_family(support, offset, metric, compiled), k, max_rows, compiled=compiled)
+
+    def bound_of(self, g, lam_b, state, good=None, free=None, r=None):
+        """:func:`~.bounds.lagrangian_bound` of the node `state` (``good``, ``free`` and ``r``
+        its masks and count when the caller has them), by the compiled
+        :func:`~._node_kernels.lagrangian_state` with the compiled LP."""
+        if self.compiled:
+            from ._node_kernels import lagrangian_state
+
+            return float(lagrangian_state(g, float(lam_b), state, self.lp.k, self._work))
+        if good is None:
+            good, free = state == GOOD, state == FREE
+            r = self.lp.k - int(good.sum())
+        return lagrangian_bound(g, lam_b, good, free, r)
 
     def tightest(self, z, count):
         """The family's `count` rows of smallest value at the point `z` (the rows an LP starts from)."""

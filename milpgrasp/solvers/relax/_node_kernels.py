@@ -1,0 +1,297 @@
+"""Compiled node steps of method "bnb" around its compiled node LP (numba, ``cache=True``).
+
+A node of the LP search spends most of its time in small NumPy calls around the LP: the prune
+test of a vector of bounds, the LP rounding, the Lagrangian bounds of the root duals and of the
+fixings. Each kernel here is one of those steps as one call, computing the same formulas as its
+NumPy form (the test file ``tests/test_relax_node_kernels.py`` holds them side by side):
+
+- :func:`prune_mask`: ``_Search.prunable_many`` (which bounds are within the gap tolerance);
+- :func:`lp_rounding_into`: :func:`~.node.lp_rounding` (GOOD and the ``r`` free candidates of
+  largest ``z``, ties by larger ``g`` and then by index, sorted);
+- :func:`lagrangian_state`: :func:`~.bounds.lagrangian_bound` of a node given by its state array;
+- :func:`root_duals_min`: ``_Search.root_duals_bound`` (the smallest of the stacked root duals'
+  bounds);
+- :func:`fix_by_bounds`: the fixing step of a node (the fixings' Lagrangian bounds, their prunes,
+  the fixings applied to the state).
+
+Every bound is the Lagrangian bound of the weights it is given, summed in another order than
+NumPy's at most (a few ulps), so each stays a proof (:mod:`.bounds`).
+
+These kernels compile into the cache of :mod:`._simplex_kernel` (:data:`JIT_HOME`), which imports
+them.
+"""
+
+import numpy as np
+
+from ..._jit import njit
+
+#: The kernel module whose compile cache holds these kernels (read by :func:`milpgrasp._jit.njit`).
+JIT_HOME = "milpgrasp.solvers.relax._simplex_kernel"
+
+FREE, GOOD, BAD = 0, 1, 2  # the kit's state codes (:mod:`.node`)
+
+
+@njit(cache=True)
+def _tolerance(bound, inc, abs_gap, rel_gap):
+    """``_Search.tolerance``: the gap tolerance of a finite `bound` against the incumbent `inc`."""
+    scale = max(abs(bound), abs(inc))
+    return max(max(abs_gap, rel_gap * scale), 1e-10 * max(1.0, scale))
+
+
+@njit(cache=True)
+def prune_mask(bounds, has_inc, inc, abs_gap, rel_gap, out):
+    """``out[i]``: whether a region of bound ``bounds[i]`` cannot beat the incumbent `inc` by the
+    gap tolerance (without an incumbent: ``bounds[i] == -inf``). Returns the largest pruned bound
+    above `inc` (``-inf`` if none): the caller's ``pruned_max`` must cover it."""
+    top = -np.inf
+    for i in range(bounds.shape[0]):
+        b = bounds[i]
+        if not has_inc:
+            out[i] = b == -np.inf
+            continue
+        if b <= inc:
+            out[i] = True
+        elif np.isfinite(b) and b - inc <= _tolerance(b, inc, abs_gap, rel_gap):
+            out[i] = True
+            if b > top:
+                top = b
+        else:
+            out[i] = False
+    return top
+
+
+@njit(cache=True)
+def _before(za, ga, a, zb, gb, b):
+    """Candidate `a` comes before `b` in the paper's order: larger z, then larger g, then index."""
+    if za != zb:
+        return za > zb
+    if ga != gb:
+        return ga > gb
+    return a < b
+
+
+@njit(cache=True)
+def lp_rounding_into(state, z, g, k, sel):
+    """:func:`~.node.lp_rounding` into `sel` (at least ``k`` long); returns the set's size (``k``,
+    or ``|GOOD|`` when it is ``k`` or more)."""
+    n = state.shape[0]
+    n_good = 0
+    for j in range(n):
+        if state[j] == GOOD:
+            n_good += 1
+    r = k - n_good
+    top = np.empty(max(r, 0), dtype=np.int64)
+    have = 0
+    if r > 0:
+        # the r first free candidates in the order, kept sorted (an insertion at most r deep)
+        for j in range(n):
+            if state[j] != FREE:
+                continue
+            if have == r and not _before(z[j], g[j], j, z[top[r - 1]], g[top[r - 1]], top[r - 1]):
+                continue
+            p = have if have < r else r - 1
+            while p > 0 and _before(z[j], g[j], j, z[top[p - 1]], g[top[p - 1]], top[p - 1]):
+                top[p] = top[p - 1]
+                p -= 1
+            top[p] = j
+            if have < r:
+                have += 1
+    chosen = np.zeros(n, dtype=np.bool_)
+    for t in range(have):
+        chosen[top[t]] = True
+    c = 0
+    for j in range(n):
+        if state[j] == GOOD or chosen[j]:
+            sel[c] = j
+            c += 1
+    return c
+
+
+@njit(cache=True)
+def _top_sum(values, m, r):
+    """The sum of the `r` largest of ``values[:m]`` (all of them when ``r >= m``); `values` is
+    reordered."""
+    if r <= 0:
+        return 0.0
+    total = 0.0
+    if r >= m:
+        for t in range(m):
+            total += values[t]
+        return total
+    # partial selection: the r largest moved to the front
+    for t in range(r):
+        best = t
+        for u in range(t + 1, m):
+            if values[u] > values[best]:
+                best = u
+        tmp = values[t]
+        values[t] = values[best]
+        values[best] = tmp
+        total += values[t]
+    return total
+
+
+@njit(cache=True)
+def lagrangian_state(g, lam_b, state, k, work):
+    """:func:`~.bounds.lagrangian_bound` of the node `state` (``r = k - |GOOD|``; ``-inf`` when it
+    holds no k-set); `work` is scratch of at least ``n`` floats."""
+    base = -lam_b
+    m = 0
+    n_good = 0
+    for j in range(state.shape[0]):
+        s = state[j]
+        if s == GOOD:
+            base += g[j]
+            n_good += 1
+        elif s == FREE:
+            work[m] = g[j]
+            m += 1
+    r = k - n_good
+    if r < 0 or r > m:
+        return -np.inf
+    return base + _top_sum(work, m, r)
+
+
+@njit(cache=True)
+def root_duals_min(g_all, lam_b, state, k, work):
+    """The smallest :func:`lagrangian_state` over the rows of `g_all` (root duals, ``(d, n)``)
+    with their ``lam . b`` in `lam_b`; ``-inf`` when the node holds no k-set."""
+    best = np.inf
+    for row in range(g_all.shape[0]):
+        v = lagrangian_state(g_all[row], lam_b[row], state, k, work)
+        if v < best:
+            best = v
+    return best
+
+
+@njit(cache=True)
+def fix_by_bounds(g, lam_b, state, k, has_inc, inc, abs_gap, rel_gap, b_in, b_out, dead):
+    """The fixing step of a node: the Lagrangian bounds of forcing each free candidate in and out
+    (:func:`forced_bounds_into`), pruned as :func:`prune_mask` prunes; a free
+    candidate whose "in" region is pruned is fixed out, one whose "out" region is pruned fixed in
+    (`state` changed in place).
+
+    Returns
+    -------
+    (status, pruned_top) : (int, float)
+        ``status`` -1 when some candidate's both regions are pruned (the node holds no better
+        set; `state` unchanged), else the number of candidates fixed; ``pruned_top`` the largest
+        pruned bound above `inc` (``-inf`` if none), over both regions of every free candidate.
+    """
+    n = state.shape[0]
+    good = np.empty(n, dtype=np.bool_)
+    free = np.empty(n, dtype=np.bool_)
+    n_good = 0
+    m = 0
+    for j in range(n):
+        good[j] = state[j] == GOOD
+        free[j] = state[j] == FREE
+        n_good += good[j]
+        m += free[j]
+    r = k - n_good
+    forced_bounds_into(g, lam_b, good, free, r, b_in, b_out)
+    fb_in = np.empty(m)
+    fb_out = np.empty(m)
+    fidx = np.empty(m, dtype=np.int64)
+    c = 0
+    for j in range(n):
+        if free[j]:
+            fidx[c] = j
+            fb_in[c] = b_in[j]
+            fb_out[c] = b_out[j]
+            c += 1
+    dead_in = dead[:m]
+    dead_out = np.empty(m, dtype=np.bool_)
+    top = max(prune_mask(fb_in, has_inc, inc, abs_gap, rel_gap, dead_in),
+              prune_mask(fb_out, has_inc, inc, abs_gap, rel_gap, dead_out))
+    for c in range(m):
+        if dead_in[c] and dead_out[c]:
+            return -1, top
+    fixed = 0
+    for c in range(m):
+        if dead_in[c]:
+            state[fidx[c]] = BAD
+            fixed += 1
+        elif dead_out[c]:
+            state[fidx[c]] = GOOD
+            fixed += 1
+    return fixed, top
+
+
+@njit(cache=True)
+def forced_bounds_into(g, lam_b, good, free, r, bound_in, bound_out):
+    """:func:`~.bounds.forced_bounds` into `bound_in` and `bound_out` (``nan`` off the free
+    candidates), the same formulas: ``base + top_r`` and its swaps at the r-th and
+    (r+1)-th largest free weights."""
+    n = g.shape[0]
+    base = -lam_b
+    m = 0
+    for j in range(n):
+        bound_in[j] = np.nan
+        bound_out[j] = np.nan
+        if good[j]:
+            base += g[j]
+        if free[j]:
+            m += 1
+    if m == 0:
+        return
+    gf = np.empty(m)
+    idx = np.empty(m, dtype=np.int64)
+    c = 0
+    for j in range(n):
+        if free[j]:
+            gf[c] = -g[j]
+            idx[c] = j
+            c += 1
+    order = np.argsort(gf, kind="mergesort")  # decreasing g, stable
+    top_r = 0.0
+    for t in range(min(r, m)):
+        top_r += -gf[order[t]]
+    rth = -gf[order[r - 1]] if 1 <= r <= m else 0.0
+    next_ = -gf[order[r]] if 0 <= r < m else 0.0
+    for t in range(m):
+        j = idx[order[t]]
+        in_top = t < r
+        if r >= 1:
+            bound_in[j] = base + top_r if in_top else base + top_r - rth + g[j]
+        else:
+            bound_in[j] = -np.inf
+        if m > r:
+            bound_out[j] = base + top_r - g[j] + next_ if in_top else base + top_r
+        else:
+            bound_out[j] = -np.inf
+
+
+@njit(cache=True)
+def child_bounds_into(g, lam_b, good_sum, maybe, r, out):
+    """:func:`~.bounds.child_bounds` into `out`: ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]])
+    - lam_b``, ``-inf`` where fewer than ``r - 1`` candidates follow ``i``; walks from the end
+    keeping the ``r - 1`` largest so far in a sorted buffer."""
+    m = maybe.shape[0]
+    need = r - 1
+    shift = good_sum - lam_b
+    if need <= 0:
+        for i in range(m):
+            out[i] = g[maybe[i]] + shift
+        return
+    buf = np.empty(need)  # the largest `have` values seen, increasing
+    have = 0
+    total = 0.0
+    for i in range(m - 1, -1, -1):
+        v = g[maybe[i]]
+        out[i] = v + total + shift if have >= need else -np.inf
+        if have < need:
+            p = have
+            while p > 0 and buf[p - 1] > v:
+                buf[p] = buf[p - 1]
+                p -= 1
+            buf[p] = v
+            have += 1
+            total += v
+        elif v > buf[0]:
+            total += v - buf[0]
+            p = 0
+            while p + 1 < need and buf[p + 1] < v:
+                buf[p] = buf[p + 1]
+                p += 1
+            buf[p] = v
