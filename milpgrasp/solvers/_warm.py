@@ -99,7 +99,9 @@ def simplex():
     lp.add_rows(rng.random((3, 4)), rng.random(3))
     lp.solve()
     support, offset = rng.random((3, 4)), rng.random(3)
-    row_family(support, offset, "qinf", compiled=True).values(np.full(4, 0.5))
+    family = row_family(support, offset, "qinf", compiled=True)
+    family.most_violated(np.full(4, 0.5), 1.0, 1e-9, 2)
+    family.values(np.full(4, 0.5))
     set_margin(np.ascontiguousarray(support.T), offset, np.array([0, 2]), np.empty(3))
     from .relax._simplex_kernel import child_bounds_into, forced_bounds_into
 

@@ -295,3 +295,59 @@ def child_bounds_into(g, lam_b, good_sum, maybe, r, out):
                 buf[p] = buf[p + 1]
                 p += 1
             buf[p] = v
+
+
+@njit(cache=True)
+def lp_weights(x, y_rows, m, A, b, z, lam, g):
+    """The end of a compiled LP solve (:meth:`~.lp.CompiledLP.solve`): ``z`` the LP point's
+    candidate columns clipped to ``[0, 1]``, ``lam`` the row duals clipped at zero and normalised,
+    ``g = lam^T A`` over the `m` active rows. Returns ``(total, lam_b)``: the duals' sum before
+    the normalisation (not positive, or not finite: no weights, `lam` and `g` unset) and
+    ``lam . b``."""
+    n = z.shape[0]
+    for j in range(n):
+        v = x[j]
+        z[j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+    total = 0.0
+    for r in range(m):
+        v = y_rows[r]
+        lam[r] = v if v > 0.0 else 0.0
+        total += lam[r]
+    if not (np.isfinite(total) and total > 0.0):
+        return total, 0.0
+    for j in range(n):
+        g[j] = 0.0
+    lam_b = 0.0
+    for r in range(m):
+        lam[r] /= total
+        w = lam[r]
+        if w != 0.0:
+            lam_b += w * b[r]
+            for j in range(n):
+                g[j] += w * A[r, j]
+    return total, lam_b
+
+
+@njit(cache=True)
+def violated_into(support_t, offset, z, threshold, values, ids):
+    """The separation's scan of every Q-inf row ``t <= H[j] . z - h_c[j]``: `values` its values
+    at `z` (:func:`~._simplex_kernel.row_values`, the same sums), `ids` (increasing) the rows
+    whose value is below `threshold`. Returns ``(count, smallest value)``."""
+    d = offset.shape[0]
+    for r in range(d):
+        values[r] = -offset[r]
+    for j in range(z.shape[0]):
+        zj = z[j]
+        if zj != 0.0:
+            for r in range(d):
+                values[r] += zj * support_t[j, r]
+    count = 0
+    smallest = np.inf
+    for r in range(d):
+        v = values[r]
+        if v < smallest:
+            smallest = v
+        if v < threshold:
+            ids[count] = r
+            count += 1
+    return count, smallest

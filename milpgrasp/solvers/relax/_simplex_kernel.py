@@ -437,4 +437,4 @@ def set_margin(support_t, offset, sel, work):
 
 
 # the node steps around the LP (a part of this module's compile cache)
-from ._node_kernels import child_bounds_into, forced_bounds_into  # noqa: E402,F401
+from ._node_kernels import child_bounds_into, forced_bounds_into, lp_weights  # noqa: E402,F401

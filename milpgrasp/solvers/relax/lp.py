@@ -51,6 +51,10 @@ class LPSolution:
         Normalised nonnegative duals of the active ``t`` rows, in the order they were added.
     iterations : int
         Simplex iterations of this solve.
+    g : (n,) float or None
+        ``lam^T A`` over the rows in the LP, when the solver computed it (the compiled LP).
+    lam_b : float
+        ``lam . b`` with `g`.
     """
 
     ok: bool
@@ -59,6 +63,8 @@ class LPSolution:
     z: object
     lam: object
     iterations: int
+    g: object = None
+    lam_b: float = float("nan")
 
 
 def _rows_in(a, b):
@@ -386,12 +392,11 @@ class CompiledLP:
         if status != ker.OPTIMAL:
             return self._highs(its)
         m = self.n_rows
-        dual = np.maximum(self._y[:m], 0.0)
-        total = dual.sum()
+        z, lam, g = np.empty(self.n), np.empty(m), np.empty(self.n)
+        total, lam_b = ker.lp_weights(self._x, self._y, m, self._a, self._b, z, lam, g)
         if not np.isfinite(total) or total <= 0.0:
             return self._highs(its)
-        z = np.clip(self._x[: self.n], 0.0, 1.0)
-        return LPSolution(True, "Optimal", float(self._x[self.n]), z, dual / total, its)
+        return LPSolution(True, "Optimal", float(self._x[self.n]), z, lam, its, g, float(lam_b))
 
     def _highs(self, its):
         """The same LP by HiGHS (:class:`CardinalityLP`), its basis adopted when it fits."""

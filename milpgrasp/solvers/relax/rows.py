@@ -72,7 +72,20 @@ class _QinfRows(_Rows):
         return out
 
     def most_violated(self, z, level, tol, limit):
-        return _most_violated(self.values(z), level, tol, limit)
+        if self.support_t is None or z is self._last[0]:
+            return _most_violated(self.values(z), level, tol, limit)
+        # compiled: the values and the violated rows in one scan (what _most_violated finds)
+        from ._node_kernels import violated_into
+
+        values = np.empty(self.n_total)
+        viol = np.empty(self.n_total, dtype=np.int64)
+        count, minv = violated_into(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64),
+                                    level - tol, values, viol)
+        self._last = (z, values)
+        viol = viol[:count]
+        if viol.size > limit:
+            viol = viol[np.argpartition(values[viol], limit)[:limit]]
+        return float(minv), viol
 
     def rows(self, ids):
         return self.support[ids], self.offset[ids]
@@ -156,14 +169,22 @@ class RowPool:
         self._work = np.empty(n)
         self.max_rows = max_rows
         self.active = np.zeros(self.family.n_total, dtype=bool)
-        self.a = np.zeros((0, n))
-        self.b = np.zeros(0)
+        self._a = np.zeros((0, n))  # the rows in the LP (the compiled LP holds its own: `a` views them)
+        self._b = np.zeros(0)
         self.row_ids = np.zeros(0, dtype=np.int64)  # the family row behind each LP row
         self.row_used = np.zeros(0, dtype=np.int64)  # LP solve that last gave it a positive dual
         self.solves = 0
         self.iterations = 0
         self.failures = 0
         self.deleted = 0
+
+    @property
+    def a(self):
+        return self.lp._a[: self.lp.n_rows] if self.compiled else self._a
+
+    @property
+    def b(self):
+        return self.lp._b[: self.lp.n_rows] if self.compiled else self._b
 
     @classmethod
     def of(cls, support, offset, k, metric, max_rows, *, compiled=False):
@@ -205,8 +226,9 @@ class RowPool:
         self.active[ids] = True
         a, b = self.family.rows(ids)
         self.lp.add_rows(a, b)
-        self.a = np.vstack([self.a, a])
-        self.b = np.concatenate([self.b, b])
+        if not self.compiled:
+            self._a = np.vstack([self._a, a])
+            self._b = np.concatenate([self._b, b])
         self.row_ids = np.concatenate([self.row_ids, ids])
         self.row_used = np.concatenate([self.row_used, np.full(ids.size, self.solves)])
         return ids.size
@@ -237,10 +259,11 @@ class RowPool:
             return 0
         drop = candidates[np.argsort(self.row_used[candidates], kind="stable")[:n_del]]
         self.lp.delete_rows(drop)
-        mask = np.ones(self.a.shape[0], dtype=bool)
+        mask = np.ones(self.row_ids.size, dtype=bool)
         mask[drop] = False
         self.active[self.row_ids[drop]] = False
-        self.a, self.b = self.a[mask], self.b[mask]
+        if not self.compiled:
+            self._a, self._b = self._a[mask], self._b[mask]
         self.row_ids, self.row_used = self.row_ids[mask], self.row_used[mask]
         self.deleted += drop.size
         return drop.size
@@ -271,4 +294,6 @@ class RowPool:
             if not sol.ok:
                 return None
         self.row_used[sol.lam > 0] = self.solves
+        if sol.g is not None:  # the compiled LP's weights
+            return sol, sol.g, sol.lam_b
         return sol, sol.lam @ self.a, float(sol.lam @ self.b)
