@@ -148,6 +148,10 @@ class StrongBranching:
         fix_in, fix_out, cand, scores = out
         if fix_in.size or fix_out.size:
             return Fixing(fix_in, fix_out)
+        if search.kernels is not None:
+            maybe = np.empty(state.size, dtype=np.int64)
+            maybe = maybe[: search.kernels.branching_order(state, z, g, cand, scores, maybe)]
+            return Branch(maybe, solved=self.lps)
         others = state == FREE
         others[cand] = False
         rest = np.flatnonzero(others)
@@ -155,22 +159,9 @@ class StrongBranching:
         maybe = np.concatenate([cand[np.argsort(-scores, kind="stable")], rest])
         return Branch(maybe, solved=self.lps)
 
-    def score(self, search, state, z, bound):
-        """Strong-branch and score the fractional candidates.
-
-        Returns ``(fix_in, fix_out, candidates, scores)`` -- candidates whose solved "out"
-        (resp. "in") branch is within the tolerance of the incumbent, and the product
-        score of the bound decreases -- or None when both solved branches of one
-        candidate are.
-        """
-        free = state == FREE
-        self.lps = {}
-        cand = np.flatnonzero(free & (z > TOL.integrality) & (z < 1.0 - TOL.integrality))
-        if cand.size == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), cand, np.zeros(0)
-        lp = search.rows.lp
-        zc = z[cand]
-        eps = 1e-9 * max(1.0, abs(bound))
+    def estimates(self, cand, zc, eps):
+        """The pseudocost scores of the candidates `cand` (at ``z = zc``) and whether they are
+        reliable (:func:`~..relax._node_kernels.pseudocost_scores` compiles the same)."""
         pc = self.pseudocosts
         seen_in, seen_out = pc[1, cand] > 0, pc[3, cand] > 0
         mean_in = pc[0, cand] / np.maximum(pc[1, cand], 1)
@@ -181,6 +172,32 @@ class StrongBranching:
         est_out = np.where(seen_out, mean_out, avg_out) * zc
         scores = np.maximum(est_in, eps) * np.maximum(est_out, eps)
         reliable = (pc[1, cand] >= self.reliability) & (pc[3, cand] >= self.reliability)
+        return scores, reliable
+
+    def score(self, search, state, z, bound):
+        """Strong-branch and score the fractional candidates.
+
+        Returns ``(fix_in, fix_out, candidates, scores)`` -- candidates whose solved "out"
+        (resp. "in") branch is within the tolerance of the incumbent, and the product
+        score of the bound decreases -- or None when both solved branches of one
+        candidate are.
+        """
+        self.lps = {}
+        eps = 1e-9 * max(1.0, abs(bound))
+        pc = self.pseudocosts
+        if search.kernels is not None:
+            n = state.size
+            cand, scores, reliable = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=bool)
+            nc = search.kernels.pseudocost_scores(state, z, pc, float(self.reliability), TOL.integrality, eps,
+                                                  cand, scores, reliable)
+            cand, scores, reliable = cand[:nc], scores[:nc], reliable[:nc]
+        else:
+            cand = np.flatnonzero((state == FREE) & (z > TOL.integrality) & (z < 1.0 - TOL.integrality))
+            scores, reliable = self.estimates(cand, z[cand], eps)
+        if cand.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), cand, np.zeros(0)
+        lp = search.rows.lp
+        zc = z[cand]
         if self.fix_rate is not None and self.tried >= 20:
             if self.fixed >= self.fix_rate * self.tried:
                 reliable[:] = False  # strong branching keeps fixing candidates: keep solving it

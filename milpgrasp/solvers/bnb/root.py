@@ -81,9 +81,7 @@ class RootPhase:
             self.root_stack = (self.root_duals[-1][0], g_all, np.array([lb for _, lb in self.root_duals]))
         _, g_all, lam_b = self.root_stack
         if self.compiled_node:
-            from ..relax._node_kernels import root_duals_min
-
-            return min(bound, float(root_duals_min(g_all, lam_b, state, self.k, np.empty(self.n))))
+            return min(bound, float(self.kernels.root_duals_min(g_all, lam_b, state, self.k, np.empty(self.n))))
         good = state == GOOD
         free = state == FREE
         r = self.k - int(good.sum())

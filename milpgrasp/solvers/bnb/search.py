@@ -102,6 +102,11 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         # the node's margins and Lagrangian bounds by compiled kernels (with the compiled LP, Q-inf)
         self.compiled_node = compiled and self.metric == "qinf"
         self.margin_work = np.empty(self.offset.size) if self.compiled_node else None
+        self.kernels = None  # the compiled node steps (relax._simplex_kernel, with its part _node_kernels)
+        if self.compiled_node:
+            from ..relax import _simplex_kernel
+
+            self.kernels = _simplex_kernel
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -182,10 +187,8 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
     def prunable_many(self, bounds):
         """:meth:`prunable` of each of `bounds` (compiled with the compiled LP)."""
         if self.compiled_node:
-            from ..relax._node_kernels import prune_mask
-
             out = np.empty(bounds.size, dtype=bool)
-            top = prune_mask(np.ascontiguousarray(bounds, dtype=np.float64), self.incumbent is not None,
+            top = self.kernels.prune_mask(np.ascontiguousarray(bounds, dtype=np.float64), self.incumbent is not None,
                              float(self.inc_value), float(self.abs_gap), float(self.rel_gap), out)
             if top > self.pruned_max:
                 self.pruned_max = float(top)
@@ -267,28 +270,22 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         compiled LP)."""
         if not self.compiled_node:
             return margin_of(self.support_t, self.offset, self.metric, sel)
-        from ..relax._simplex_kernel import set_margin
-
-        return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
+        return float(self.kernels.set_margin(self.support_t, self.offset, sel, self.margin_work))
 
     def children(self, g, lam_b, good_sum, maybe, r):
         """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
         if not self.compiled_node:
             return child_bounds(g, lam_b, good_sum, maybe, r)
-        from ..relax._simplex_kernel import child_bounds_into
-
         out = np.empty(maybe.size)
-        child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
+        self.kernels.child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
         return out
 
     def rounding(self, state, z, g):
         """:func:`~..relax.lp_rounding` (compiled with the compiled LP)."""
         if not self.compiled_node:
             return lp_rounding(state, z, g, self.k)
-        from ..relax._node_kernels import lp_rounding_into
-
         sel = np.empty(max(self.k, self.n), dtype=np.int64)
-        return sel[: lp_rounding_into(state, z, g, self.k, sel)]
+        return sel[: self.kernels.lp_rounding_into(state, z, g, self.k, sel)]
 
     def fix_step(self, g, lam_b, state):
         """The fixing step of a node by the Lagrangian bounds of its duals: a free candidate
@@ -296,10 +293,8 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         "out" region is, fixed in (`state` changed in place). Returns the number fixed, or -1
         when some candidate's both regions are (the node holds no better set)."""
         if self.compiled_node:
-            from ..relax._node_kernels import fix_by_bounds
-
             n = self.n
-            fixed, top = fix_by_bounds(g, float(lam_b), state, self.k, self.incumbent is not None,
+            fixed, top = self.kernels.fix_by_bounds(g, float(lam_b), state, self.k, self.incumbent is not None,
                                        float(self.inc_value), float(self.abs_gap), float(self.rel_gap),
                                        np.empty(n), np.empty(n), np.empty(n, dtype=bool))
             if top > self.pruned_max:

@@ -351,3 +351,63 @@ def violated_into(support_t, offset, z, threshold, values, ids):
             ids[count] = r
             count += 1
     return count, smallest
+
+
+@njit(cache=True)
+def pseudocost_scores(state, z, pc, reliability, tol_int, eps, cand, scores, reliable):
+    """The estimates of reliability branching (``bnb.branching.StrongBranching.score``): `cand`
+    the free candidates with a fractional ``z`` (increasing), `scores` the product of their
+    pseudocost estimates of the bound's decrease in and out (a candidate never measured takes the
+    mean of those measured, or 1), `reliable` whether both of its pseudocosts rest on
+    `reliability` samples. `pc` is ``(4, n)``: the sums and counts in, then out. Returns the
+    number of candidates."""
+    nc = 0
+    for j in range(state.shape[0]):
+        if state[j] == FREE and z[j] > tol_int and z[j] < 1.0 - tol_int:
+            cand[nc] = j
+            nc += 1
+    sum_in = 0.0
+    sum_out = 0.0
+    n_in = 0
+    n_out = 0
+    for c in range(nc):
+        j = cand[c]
+        if pc[1, j] > 0:
+            sum_in += pc[0, j] / max(pc[1, j], 1.0)
+            n_in += 1
+        if pc[3, j] > 0:
+            sum_out += pc[2, j] / max(pc[3, j], 1.0)
+            n_out += 1
+    avg_in = sum_in / n_in if n_in else 1.0
+    avg_out = sum_out / n_out if n_out else 1.0
+    for c in range(nc):
+        j = cand[c]
+        mean_in = pc[0, j] / max(pc[1, j], 1.0) if pc[1, j] > 0 else avg_in
+        mean_out = pc[2, j] / max(pc[3, j], 1.0) if pc[3, j] > 0 else avg_out
+        scores[c] = max(mean_in * (1.0 - z[j]), eps) * max(mean_out * z[j], eps)
+        reliable[c] = pc[1, j] >= reliability and pc[3, j] >= reliability
+    return nc
+
+
+@njit(cache=True)
+def branching_order(state, z, g, cand, scores, maybe):
+    """MAYBE of reliability branching: `cand` by decreasing `scores` (ties in `cand`'s order),
+    then the other free candidates in the paper's order (:func:`~.node.lp_order`: larger ``z``,
+    then larger ``g``, then index). Returns its length."""
+    nc = cand.shape[0]
+    order = np.argsort(-scores, kind="mergesort")
+    is_cand = np.zeros(state.shape[0], dtype=np.bool_)
+    for c in range(nc):
+        maybe[c] = cand[order[c]]
+        is_cand[cand[c]] = True
+    m = nc
+    for j in range(state.shape[0]):
+        if state[j] != FREE or is_cand[j]:
+            continue
+        p = m
+        while p > nc and _before(z[j], g[j], j, z[maybe[p - 1]], g[maybe[p - 1]], maybe[p - 1]):
+            maybe[p] = maybe[p - 1]
+            p -= 1
+        maybe[p] = j
+        m += 1
+    return m

@@ -269,6 +269,9 @@ class CompiledLP:
         self._y = np.zeros(16)
         self.fallbacks = 0  # solves that HiGHS finished
         self.cold_starts = 0
+        from . import _simplex_kernel
+
+        self._ker = _simplex_kernel
 
     # -- rows --------------------------------------------------------------------------
     def add_rows(self, a, b):
@@ -369,8 +372,7 @@ class CompiledLP:
 
     # -- solving -------------------------------------------------------------------------
     def _kernel(self):
-        from . import _simplex_kernel as ker
-
+        ker = self._ker
         m = self.n_rows
         if self._nb == 0 and not self._cold():
             return ker.SINGULAR, 0
@@ -382,8 +384,7 @@ class CompiledLP:
 
     def solve(self):
         """Re-optimise and return an :class:`LPSolution`."""
-        from . import _simplex_kernel as ker
-
+        ker = self._ker
         status, its = self._kernel()
         if status != ker.OPTIMAL and self._nb != 0:
             self._nb = 0

@@ -61,25 +61,25 @@ class _QinfRows(_Rows):
         self.n = self.support.shape[1]
         self.n_total = self.support.shape[0]
         self.support_t = np.ascontiguousarray(self.support.T, dtype=np.float64) if compiled else None
+        if compiled:
+            from . import _simplex_kernel
+
+            self._ker = _simplex_kernel
 
     def _values(self, z):
         if self.support_t is None:
             return self.support @ z - self.offset
-        from ._simplex_kernel import row_values
-
         out = np.empty(self.n_total)
-        row_values(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64), out)
+        self._ker.row_values(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64), out)
         return out
 
     def most_violated(self, z, level, tol, limit):
         if self.support_t is None or z is self._last[0]:
             return _most_violated(self.values(z), level, tol, limit)
         # compiled: the values and the violated rows in one scan (what _most_violated finds)
-        from ._node_kernels import violated_into
-
         values = np.empty(self.n_total)
         viol = np.empty(self.n_total, dtype=np.int64)
-        count, minv = violated_into(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64),
+        count, minv = self._ker.violated_into(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64),
                                     level - tol, values, viol)
         self._last = (z, values)
         viol = viol[:count]
@@ -196,9 +196,7 @@ class RowPool:
         its masks and count when the caller has them), by the compiled
         :func:`~._node_kernels.lagrangian_state` with the compiled LP."""
         if self.compiled:
-            from ._node_kernels import lagrangian_state
-
-            return float(lagrangian_state(g, float(lam_b), state, self.lp.k, self._work))
+            return float(self.lp._ker.lagrangian_state(g, float(lam_b), state, self.lp.k, self._work))
         if good is None:
             good, free = state == GOOD, state == FREE
             r = self.lp.k - int(good.sum())
