@@ -126,6 +126,20 @@ def _activities(A, m, x, act, nz):
 
 
 @njit(cache=True)
+def _axpy(w, A, r, out):
+    """``out += w * A[r]`` (a product then a sum per entry, as the column loops it replaces)."""
+    for j in range(out.shape[0]):
+        out[j] += w * A[r, j]
+
+
+@njit(cache=True)
+def _axpy_neg(w, A, r, out):
+    """``out -= w * A[r]``."""
+    for j in range(out.shape[0]):
+        out[j] -= w * A[r, j]
+
+
+@njit(cache=True)
 def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
     """Re-optimise the LP from the basis ``(cols[:nb], rows[:nb-1], at_up)``, updated in place.
 
@@ -201,14 +215,16 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
         for i in range(1, nb):
             if y[i] < -dtol:
                 return DUAL_INFEASIBLE, nb, it
-        # reduced costs of the nonbasic z, and the flips that make them dual feasible
+        # reduced costs of the nonbasic z, and the flips that make them dual feasible (summed a
+        # row at a time over every column: for each z the same terms in the same order)
+        for j in range(n):
+            d[j] = -y[0]
+        for i in range(1, nb):
+            _axpy(y[i], A, rows[i - 1], d)
         for j in range(n):
             if is_basic[j]:
                 continue
-            dj = -y[0]
-            for i in range(1, nb):
-                dj += y[i] * A[rows[i - 1], j]
-            d[j] = dj
+            dj = d[j]
             if lo[j] < hi[j]:
                 if dj > dtol:
                     at_up[j] = True
@@ -223,12 +239,17 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
             if not is_basic[j]:
                 acc -= x[j]
         rhs[0] = acc
+        n_nz = 0  # the nonbasic z away from zero (a zero term adds nothing: the same sums)
+        for j in range(n):
+            if not is_basic[j] and x[j] != 0.0:
+                moved[n_nz] = j
+                n_nz += 1
         for i in range(1, nb):
             r = rows[i - 1]
             acc = -b[r]
-            for j in range(n):
-                if not is_basic[j]:
-                    acc += A[r, j] * x[j]
+            for c in range(n_nz):
+                j = moved[c]
+                acc += A[r, j] * x[j]
             rhs[i] = acc
         _solve(K, nb, piv, rhs)
         for q in range(nb):
@@ -294,12 +315,9 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
             rhs[leave_col] = 1.0
             _solve_t(K, nb, piv, rhs)
             for j in range(n):
-                if is_basic[j] or lo[j] == hi[j]:
-                    continue
-                acc = -rhs[0]
-                for i in range(1, nb):
-                    acc += rhs[i] * A[rows[i - 1], j]
-                beta[j] = acc
+                beta[j] = -rhs[0]
+            for i in range(1, nb):
+                _axpy(rhs[i], A, rows[i - 1], beta)
             for i in range(1, nb):
                 beta_s[i] = -rhs[i]
         else:
@@ -309,12 +327,9 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 rhs[q] = 1.0 if c == n else -A[p, c]
             _solve_t(K, nb, piv, rhs)
             for j in range(n):
-                if is_basic[j] or lo[j] == hi[j]:
-                    continue
-                acc = A[p, j] + rhs[0]
-                for i in range(1, nb):
-                    acc -= rhs[i] * A[rows[i - 1], j]
-                beta[j] = acc
+                beta[j] = A[p, j] + rhs[0]
+            for i in range(1, nb):
+                _axpy_neg(rhs[i], A, rows[i - 1], beta)
             for i in range(1, nb):
                 beta_s[i] = rhs[i]
         # bound-flipping ratio test: the candidates by their ratio |d_j| / rate_j; a boxed z
