@@ -108,8 +108,8 @@ def simplex():
     g, mask = rng.random(4), np.array([True, False, True, True])
     forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
     child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))
-    from .relax._node_kernels import (branching_order, fix_by_bounds, lagrangian_state, lp_rounding_into, prune_mask,
-                                      pseudocost_scores, root_duals_min)
+    from .relax._node_kernels import (branching_order, fix_by_bounds, lagrangian_state, lp_rounding_into, node_prologue,
+                                      prune_mask, pseudocost_scores, root_duals_min)
 
     state = np.array([0, 1, 0, 0], dtype=np.int8)  # the searches' node states
     prune_mask(g, True, 0.5, 0.0, 1e-4, np.empty(4, dtype=bool))
@@ -120,3 +120,4 @@ def simplex():
     cand, scores, reliable = np.empty(4, dtype=np.int64), np.empty(4), np.empty(4, dtype=bool)
     nc = pseudocost_scores(state, g, rng.random((4, 4)), 2.0, 1e-6, 1e-9, cand, scores, reliable)
     branching_order(state, g, g, cand[:nc], scores[:nc], np.empty(4, dtype=np.int64))
+    node_prologue(state, state, np.empty_like(state))

@@ -177,9 +177,12 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         """True when a region with this bound cannot beat the incumbent by the gap tolerance."""
         if self.incumbent is None:
             return bound == -np.inf
-        if bound <= self.inc_value:
+        inc = self.inc_value
+        if bound <= inc:
             return True
-        if bound - self.inc_value <= self.tolerance(bound):
+        # the tolerance (:meth:`tolerance`) inline: this runs several times a node
+        scale = max(abs(bound), abs(inc))
+        if bound - inc <= max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale)):
             self.pruned_max = max(self.pruned_max, bound)
             return True
         return False
@@ -356,12 +359,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             return bound, None, None, 0.0, False
         return run.last.bound, run.last.sol.z, run.last.g, run.last.lam_b, run.converged
 
-    def settle(self, state):
+    def settle(self, state, counts=None):
         """Evaluate a node whose k-sets are few enough to list: a leaf (no choice left)
-        or a last choice (``r == 1``, one k-set per free candidate). Returns True if it was one."""
-        r = self.k - int((state == GOOD).sum())
+        or a last choice (``r == 1``, one k-set per free candidate). Returns True if it was one.
+        `counts` is ``(r, n_free)`` when the caller has them."""
+        if counts is None:
+            counts = (self.k - int((state == GOOD).sum()), int((state == FREE).sum()))
+        r, n_free = counts
+        if r not in (0, 1) and n_free != r:
+            return False
         free = state == FREE
-        n_free = int(free.sum())
         if r == 0 or n_free == r:
             sel = np.flatnonzero(state != BAD) if r else np.flatnonzero(state == GOOD)
             self.offer(sel)
@@ -386,14 +393,21 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         bound, state, depth, basis, order, reuse, trial = node
         self.node_trial = trial
         self.nodes += 1
-        state = self.apply_global(state)
+        counts = None
+        if self.kernels is not None:
+            out = np.empty_like(state)
+            ok, neg_good, n_free = self.kernels.node_prologue(self.gstate, state, out)
+            state = out if ok else None
+            counts = (self.k + neg_good, n_free)
+        else:
+            state = self.apply_global(state)
         if state is None or self.closed:
             return None
         if self.root_duals:
             bound = self.root_duals_bound(state, bound)
             if self.prunable(bound):
                 return None
-        if self.settle(state):
+        if self.settle(state, counts):
             return None
         if basis is not None and self.options.warm_start_bases:
             self.rows.lp.set_basis(basis)

@@ -411,3 +411,30 @@ def branching_order(state, z, g, cand, scores, maybe):
         maybe[p] = j
         m += 1
     return m
+
+
+@njit(cache=True)
+def node_prologue(gstate, state, out):
+    """A node taken up: `out` its `state` with the global fixings `gstate` applied. Returns
+    ``(ok, r, n_free)``: False when they contradict it (a GOOD fixed out or a BAD fixed in),
+    else the candidates still to choose beyond GOOD (``r`` without ``k``: ``-|GOOD|``) and the
+    free ones."""
+    n_good = 0
+    n_free = 0
+    for j in range(state.shape[0]):
+        s = state[j]
+        gs = gstate[j]
+        if gs == BAD:
+            if s == GOOD:
+                return False, 0, 0
+            s = BAD
+        elif gs == GOOD:
+            if s == BAD:
+                return False, 0, 0
+            s = GOOD
+        out[j] = s
+        if s == GOOD:
+            n_good += 1
+        elif s == FREE:
+            n_free += 1
+    return True, -n_good, n_free
