@@ -194,15 +194,18 @@ class StrongBranching:
         else:
             cand = np.flatnonzero((state == FREE) & (z > TOL.integrality) & (z < 1.0 - TOL.integrality))
             scores, reliable = self.estimates(cand, z[cand], eps)
+        none = np.zeros(0, np.int64)
         if cand.size == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), cand, np.zeros(0)
-        lp = search.rows.lp
-        zc = z[cand]
+            return none, none, cand, np.zeros(0)
         if self.fix_rate is not None and self.tried >= 20:
             if self.fixed >= self.fix_rate * self.tried:
                 reliable[:] = False  # strong branching keeps fixing candidates: keep solving it
         # strong-branch the unreliable candidates, most promising first
         todo = np.flatnonzero(~reliable)
+        if todo.size == 0:  # every candidate reliable (most nodes): nothing solved, nothing fixed
+            return none, none, cand, -1.0 / (1.0 + np.maximum(scores, 0.0)) if self.solved_first else scores
+        lp = search.rows.lp
+        zc = z[cand]
         todo = todo[np.argsort(-scores[todo], kind="stable")][: self.candidates]
         basis = lp.get_basis() if todo.size else None
         dead_in = np.zeros(cand.size, dtype=bool)
