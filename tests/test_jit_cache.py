@@ -280,7 +280,12 @@ def test_the_package_s_split_kernel_modules_name_a_kernel_module_that_imports_th
     assert _jit._home(_cell_lp_kernels.cell_lp_bound.py_func) == home
     parts = [p for p in (ROOT / "milpgrasp").rglob("*.py") if "JIT_HOME =" in p.read_text()]
     assert sorted(parts) == [ROOT / "milpgrasp" / "oracle" / name  # a new part: add it here
-                             for name in ("_cell_lp_kernels.py", "_cell_support.py")]
+                             for name in ("_cell_lp_kernels.py", "_cell_support.py")] + [
+        ROOT / "milpgrasp" / "solvers" / "relax" / "_node_kernels.py"]
+    from milpgrasp.solvers.relax import _node_kernels
+
+    assert _node_kernels.JIT_HOME in _jit.KERNEL_MODULES
+    assert _jit._home(_node_kernels.prune_mask.py_func) == _node_kernels.JIT_HOME
 
 
 def test_caches_of_old_keys_unused_for_two_weeks_are_pruned(monkeypatch, tmp_path):
