@@ -107,22 +107,18 @@ def _solve_t(K, nb, piv, rhs):
 
 
 @njit(cache=True)
-def _activities(A, m, x, act, nz):
-    """``act[r] = a_r . z`` for the active rows, summed over the nonzero ``z`` only (an LP point
-    has few; a zero term adds nothing, so the sums are the full ones to the last bit); `nz` is
-    scratch of ``n`` ints."""
-    n = A.shape[1]
-    n_nz = 0
-    for j in range(n):
-        if x[j] != 0.0:
-            nz[n_nz] = j
-            n_nz += 1
+def _activities(AT, m, x, act):
+    """``act[r] = a_r . z`` for the active rows, from the rows transposed (`AT`, a column's
+    coefficients contiguous), summed over the nonzero ``z`` only (an LP point has few; a zero
+    term adds nothing) in increasing column order: for each row the same sum as a row's loop
+    over its columns, to the last bit."""
     for r in range(m):
-        acc = 0.0
-        for c in range(n_nz):
-            j = nz[c]
-            acc += A[r, j] * x[j]
-        act[r] = acc
+        act[r] = 0.0
+    for j in range(AT.shape[0]):
+        xj = x[j]
+        if xj != 0.0:
+            for r in range(m):
+                act[r] += AT[j, r] * xj
 
 
 @njit(cache=True)
@@ -140,13 +136,15 @@ def _axpy_neg(w, A, r, out):
 
 
 @njit(cache=True)
-def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
+def dual_simplex(A, AT, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
     """Re-optimise the LP from the basis ``(cols[:nb], rows[:nb-1], at_up)``, updated in place.
 
     Parameters
     ----------
     A : (capacity, n) float64
         Row coefficients ``a_r``; rows ``0 .. m-1`` are active.
+    AT : (n, capacity) float64
+        The same coefficients transposed (the row activities read them a column at a time).
     b : (capacity,) float64
         Row offsets ``b_r``.
     m : int
@@ -264,14 +262,14 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 n_moved += 1
         fresh = it == 0 or it % 32 == 0 or 3 * n_moved > n
         if fresh:
-            _activities(A, m, x, act, moved)
+            _activities(AT, m, x, act)
         else:
-            for r in range(m):
-                acc = act[r]
-                for c in range(n_moved):
-                    j = moved[c]
-                    acc += A[r, j] * (x[j] - zprev[j])
-                act[r] = acc
+            # a column at a time (contiguous in AT): for each row the same terms in the same order
+            for c in range(n_moved):
+                j = moved[c]
+                dx = x[j] - zprev[j]
+                for r in range(m):
+                    act[r] += AT[j, r] * dx
         for j in range(n):
             zprev[j] = x[j]
         # the leaving variable: the largest violation of a basic z's bound or of a row
@@ -299,7 +297,7 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                     leave_col, leave_row, delta = -1, r, 1
             if leave_col >= 0 or leave_row >= 0 or fresh:
                 break
-            _activities(A, m, x, act, moved)  # an optimum is claimed on fresh activities only
+            _activities(AT, m, x, act)  # an optimum is claimed on fresh activities only
             fresh = True
         if leave_col < 0 and leave_row < 0:
             y_rows[:m] = 0.0

@@ -256,6 +256,7 @@ class CompiledLP:
         self.n_rows = 0
         self.epoch = 0
         self._a = np.zeros((16, self.n))
+        self._at = np.zeros((self.n, 16))  # the rows transposed (the kernel's row activities)
         self._b = np.zeros(16)
         self._serial = np.zeros(16, dtype=np.int64)
         self._next_serial = 0
@@ -288,7 +289,11 @@ class CompiledLP:
                 new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
                 new[: self.n_rows] = old[: self.n_rows]
                 setattr(self, name, new)
+            at = np.zeros((self.n, cap))
+            at[:, : self.n_rows] = self._at[:, : self.n_rows]
+            self._at = at
         self._a[self.n_rows : need] = a
+        self._at[:, self.n_rows : need] = a.T
         self._b[self.n_rows : need] = b
         self._serial[self.n_rows : need] = np.arange(self._next_serial, self._next_serial + m)
         self._next_serial += m
@@ -314,6 +319,7 @@ class CompiledLP:
         new_index = np.cumsum(keep) - 1
         m = int(keep.sum())
         self._a[:m] = self._a[: self.n_rows][keep]
+        self._at[:, :m] = self._at[:, : self.n_rows][:, keep]
         self._b[:m] = self._b[: self.n_rows][keep]
         self._serial[:m] = self._serial[: self.n_rows][keep]
         tight = self._tight()
@@ -377,7 +383,7 @@ class CompiledLP:
         if self._nb == 0 and not self._cold():
             return ker.SINGULAR, 0
         status, nb, its = ker.dual_simplex(
-            self._a, self._b, m, self._lo, self._hi, float(self.k), self._cols, self._rows, self._nb,
+            self._a, self._at, self._b, m, self._lo, self._hi, float(self.k), self._cols, self._rows, self._nb,
             self._at_up, 20 * (m + self.n) + 100, 1e-9, 1e-9, self._x, self._y)
         self._nb = nb
         return status, its
