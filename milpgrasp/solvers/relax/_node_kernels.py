@@ -12,7 +12,14 @@ NumPy form (the test file ``tests/test_relax_node_kernels.py`` holds them side b
 - :func:`root_duals_min`: ``_Search.root_duals_bound`` (the smallest of the stacked root duals'
   bounds);
 - :func:`fix_by_bounds`: the fixing step of a node (the fixings' Lagrangian bounds, their prunes,
-  the fixings applied to the state).
+  the fixings applied to the state), on :func:`forced_bounds_into` (:func:`~.bounds.forced_bounds`);
+- :func:`child_bounds_into`: :func:`~.bounds.child_bounds` (Algorithm 3's children);
+- :func:`node_prologue`: a node taken up, with the global fixings applied, and its counts;
+- :func:`pseudocost_scores` and :func:`branching_order`: reliability branching's estimates and its
+  MAYBE order (``bnb.branching.StrongBranching``);
+- :func:`lp_weights`: the end of a compiled LP solve (the point, the normalised duals, ``g = lam^T A``
+  and ``lam . b``, which ``RowPool.resolve`` computed by NumPy);
+- :func:`violated_into`: the separation's scan of every Q-inf row (``_QinfRows.most_violated``).
 
 Every bound is the Lagrangian bound of the weights it is given, summed in another order than
 NumPy's at most (a few ulps), so each stays a proof (:mod:`.bounds`).
