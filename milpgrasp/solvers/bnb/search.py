@@ -39,14 +39,15 @@ from ...result import Status, relative_gap
 from ...tolerances import TOL
 from .._budget import Budget
 from .._memory import capped_by_trivial
-from ..relax import RowPool, child_bounds, forced_bounds, lp_rounding, solve_node
+from ..relax import RowPool, solve_node
 from .branching import Fixing, branching_rule
 # the policy's constants stay importable from here (tests/test_hybrid.py)
 from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, HandoffPolicy  # noqa: F401
-from .heuristics import IncumbentHeuristics, integral_parts, margin_of
+from .heuristics import IncumbentHeuristics, integral_parts
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .root import RootPhase
+from .steps import NodeSteps
 from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
@@ -68,7 +69,7 @@ def compiled_lp(lp_solver):
     return lp_solver == "compiled"
 
 
-class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
+class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy, NodeSteps):
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
@@ -168,47 +169,6 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         if status is not None:
             raise SearchStopped(status)
 
-    def tolerance(self, bound):
-        inc = self.inc_value
-        scale = max(abs(bound), abs(inc))
-        return max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale))
-
-    def prunable(self, bound):
-        """True when a region with this bound cannot beat the incumbent by the gap tolerance."""
-        if self.incumbent is None:
-            return bound == -np.inf
-        inc = self.inc_value
-        if bound <= inc:
-            return True
-        # the tolerance (:meth:`tolerance`) inline: this runs several times a node
-        scale = max(abs(bound), abs(inc))
-        if bound - inc <= max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale)):
-            self.pruned_max = max(self.pruned_max, bound)
-            return True
-        return False
-
-    def prunable_many(self, bounds):
-        """:meth:`prunable` of each of `bounds` (compiled with the compiled LP)."""
-        if self.compiled_node:
-            out = np.empty(bounds.size, dtype=bool)
-            top = self.kernels.prune_mask(np.ascontiguousarray(bounds, dtype=np.float64), self.incumbent is not None,
-                             float(self.inc_value), float(self.abs_gap), float(self.rel_gap), out)
-            if top > self.pruned_max:
-                self.pruned_max = float(top)
-            return out
-        if self.incumbent is None:
-            return bounds == -np.inf
-        inc = self.inc_value
-        out = bounds <= inc
-        finite = np.isfinite(bounds)
-        scale = np.maximum(np.abs(np.where(finite, bounds, 0.0)), abs(inc))
-        tol = np.maximum(np.maximum(self.abs_gap, self.rel_gap * scale), 1e-10 * np.maximum(1.0, scale))
-        out |= finite & (bounds - inc <= tol)
-        above = out & (bounds > inc)
-        if above.any():
-            self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
-        return out
-
     def offer(self, sel, value=None, shared=False):
         """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``).
 
@@ -266,55 +226,6 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 f"bnb: nodes {self.nodes + self.race.nodes:8d}  open {len(self.heap):7d}  incumbent {self.inc_value:.6g}  "
                 f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
             ), verbose=self.options.verbose)
-
-    def margin(self, sel):
-        """The table margin of the set `sel` (:func:`~.heuristics.margin_of`; by the compiled
-        :func:`~..relax._simplex_kernel.set_margin`, the same to the last bit, with the
-        compiled LP)."""
-        if not self.compiled_node:
-            return margin_of(self.support_t, self.offset, self.metric, sel)
-        return float(self.kernels.set_margin(self.support_t, self.offset, sel, self.margin_work))
-
-    def children(self, g, lam_b, good_sum, maybe, r):
-        """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
-        if not self.compiled_node:
-            return child_bounds(g, lam_b, good_sum, maybe, r)
-        out = np.empty(maybe.size)
-        self.kernels.child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
-        return out
-
-    def rounding(self, state, z, g):
-        """:func:`~..relax.lp_rounding` (compiled with the compiled LP)."""
-        if not self.compiled_node:
-            return lp_rounding(state, z, g, self.k)
-        sel = np.empty(max(self.k, self.n), dtype=np.int64)
-        return sel[: self.kernels.lp_rounding_into(state, z, g, self.k, sel)]
-
-    def fix_step(self, g, lam_b, state):
-        """The fixing step of a node by the Lagrangian bounds of its duals: a free candidate
-        whose "in" region is within the gap tolerance of the incumbent is fixed out, one whose
-        "out" region is, fixed in (`state` changed in place). Returns the number fixed, or -1
-        when some candidate's both regions are (the node holds no better set)."""
-        if self.compiled_node:
-            n = self.n
-            fixed, top = self.kernels.fix_by_bounds(g, float(lam_b), state, self.k, self.incumbent is not None,
-                                       float(self.inc_value), float(self.abs_gap), float(self.rel_gap),
-                                       np.empty(n), np.empty(n), np.empty(n, dtype=bool))
-            if top > self.pruned_max:
-                self.pruned_max = float(top)
-            return fixed
-        good = state == GOOD
-        free = state == FREE
-        r = self.k - int(good.sum())
-        b_in, b_out = forced_bounds(g, lam_b, good, free, r)
-        fidx = np.flatnonzero(free)
-        dead_in = self.prunable_many(b_in[fidx])
-        dead_out = self.prunable_many(b_out[fidx])
-        if np.any(dead_in & dead_out):
-            return -1  # every k-set of the node is within the tolerance
-        state[fidx[dead_in]] = BAD
-        state[fidx[dead_out]] = GOOD
-        return int(dead_in.sum() + dead_out.sum())
 
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
