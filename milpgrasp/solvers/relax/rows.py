@@ -80,7 +80,7 @@ class _QinfRows(_Rows):
         values = np.empty(self.n_total)
         viol = np.empty(self.n_total, dtype=np.int64)
         count, minv = self._ker.violated_into(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64),
-                                    level - tol, values, viol)
+                                              level - tol, values, viol)
         self._last = (z, values)
         viol = viol[:count]
         if viol.size > limit:
