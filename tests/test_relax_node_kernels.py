@@ -170,3 +170,25 @@ def test_bnb_with_the_compiled_node_steps_proves_the_brute_optimum(seed):
     res = branch_and_bound(problem, lp_solver="compiled", **options)
     assert res.optimal and res.grid_margin == pytest.approx(best, abs=tol(best))
     assert res.bound >= best - tol(best)
+
+
+def test_a_sets_margin_over_the_lps_rows_bounds_its_margin_to_the_last_bit():
+    """`rows_upper` (the skip of a rounding's full margin) is `set_margin` over the LP's rows: at
+    least the margin over all rows, and equal to it when the LP holds the set's weakest row."""
+    from milpgrasp.solvers.relax._simplex_kernel import set_margin
+
+    rng = np.random.default_rng(5)
+    problem = random_table(5, n_directions=80, n_candidates=15, k=5, offset_scale=0.3)
+    h, c = problem.support, problem.offset
+    support_t = np.ascontiguousarray(h.T)
+    for _ in range(50):
+        sel = np.sort(rng.choice(15, int(rng.integers(1, 8)), replace=False))
+        rows = rng.choice(80, int(rng.integers(1, 80)), replace=False)
+        lp = CompiledLP(15, 5)
+        lp.add_rows(h[rows], c[rows])
+        got = nk.rows_upper(lp._a, lp._b, lp.n_rows, sel)
+        assert got == set_margin(np.ascontiguousarray(h[rows].T), c[rows], sel, np.empty(rows.size))
+        full = set_margin(support_t, c, sel, np.empty(80))
+        assert got >= full
+        if int(np.argmin(h[:, sel].sum(axis=1) - c)) in rows:
+            assert got == full

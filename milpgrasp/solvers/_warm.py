@@ -109,7 +109,7 @@ def simplex():
     forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
     child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))
     from .relax._node_kernels import (branching_order, fix_by_bounds, lagrangian_state, lp_rounding_into, node_prologue,
-                                      prune_mask, pseudocost_scores, root_duals_min)
+                                      prune_mask, pseudocost_scores, root_duals_min, rows_upper)
 
     state = np.array([0, 1, 0, 0], dtype=np.int8)  # the searches' node states
     prune_mask(g, True, 0.5, 0.0, 1e-4, np.empty(4, dtype=bool))
@@ -121,3 +121,4 @@ def simplex():
     nc = pseudocost_scores(state, g, rng.random((4, 4)), 2.0, 1e-6, 1e-9, cand, scores, reliable)
     branching_order(state, g, g, cand[:nc], scores[:nc], np.empty(4, dtype=np.int64))
     node_prologue(state, state, np.empty_like(state))
+    rows_upper(rng.random((3, 4)), rng.random(3), 2, np.array([0, 2]))

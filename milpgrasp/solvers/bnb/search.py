@@ -254,6 +254,14 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy, NodeSteps):
             if len(self.rounded) >= ROUNDED_KEPT:
                 self.rounded.clear()
             self.rounded.add(key)
+            if self.kernels is not None and self.incumbent is not None and sel.size:
+                # the set's margin over the LP's rows bounds its margin over every row: below the
+                # polish window it is neither an incumbent nor polished, so its full margin (2,916
+                # rows) is not needed (most roundings)
+                lp = self.rows.lp
+                window = self.inc_value - self.polish_window * abs(self.inc_value)
+                if self.kernels.rows_upper(lp._a, lp._b, lp.n_rows, sel) < window:
+                    return self.prunable(rnd.bound)
             value = self.margin(sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):

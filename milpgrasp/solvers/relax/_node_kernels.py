@@ -445,3 +445,19 @@ def node_prologue(gstate, state, out):
         elif s == FREE:
             n_free += 1
     return True, -n_good, n_free
+
+
+@njit(cache=True)
+def rows_upper(A, b, m, sel):
+    """``min_r (sum_{i in sel} A[r, i]) - b[r]`` over the `m` rows in the LP: the margin of the set
+    `sel` over those rows only, summed in `sel`'s order as :func:`~._simplex_kernel.set_margin`
+    sums every row, so an upper bound on the set's margin over all rows, to the last bit."""
+    best = np.inf
+    for r in range(m):
+        acc = A[r, sel[0]]
+        for t in range(1, sel.shape[0]):
+            acc += A[r, sel[t]]
+        v = acc - b[r]
+        if v < best:
+            best = v
+    return best

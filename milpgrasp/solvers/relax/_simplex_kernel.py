@@ -452,4 +452,4 @@ def set_margin(support_t, offset, sel, work):
 # the node steps around the LP (a part of this module's compile cache)
 from ._node_kernels import (child_bounds_into, fix_by_bounds, forced_bounds_into, lagrangian_state,  # noqa: E402,F401
                             branching_order, lp_rounding_into, lp_weights, node_prologue, prune_mask, pseudocost_scores,
-                            root_duals_min, violated_into)
+                            root_duals_min, rows_upper, violated_into)
