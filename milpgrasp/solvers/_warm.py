@@ -99,10 +99,26 @@ def simplex():
     lp.add_rows(rng.random((3, 4)), rng.random(3))
     lp.solve()
     support, offset = rng.random((3, 4)), rng.random(3)
-    row_family(support, offset, "qinf", compiled=True).values(np.full(4, 0.5))
+    family = row_family(support, offset, "qinf", compiled=True)
+    family.most_violated(np.full(4, 0.5), 1.0, 1e-9, 2)
+    family.values(np.full(4, 0.5))
     set_margin(np.ascontiguousarray(support.T), offset, np.array([0, 2]), np.empty(3))
     from .relax._simplex_kernel import child_bounds_into, forced_bounds_into
 
     g, mask = rng.random(4), np.array([True, False, True, True])
     forced_bounds_into(g, 0.5, ~mask, mask, 2, np.empty(4), np.empty(4))
     child_bounds_into(g, 0.5, 1.0, np.array([0, 2, 3]), 2, np.empty(3))
+    from .relax._node_kernels import (branching_order, fix_by_bounds, lagrangian_state, lp_rounding_into, node_prologue,
+                                      prune_mask, pseudocost_scores, root_duals_min, rows_upper)
+
+    state = np.array([0, 1, 0, 0], dtype=np.int8)  # the searches' node states
+    prune_mask(g, True, 0.5, 0.0, 1e-4, np.empty(4, dtype=bool))
+    lp_rounding_into(state, g, g, 2, np.empty(4, dtype=np.int64))
+    lagrangian_state(g, 0.5, state, 2, np.empty(4))
+    root_duals_min(rng.random((2, 4)), rng.random(2), state, 2, np.empty(4))
+    fix_by_bounds(g, 0.5, state, 2, True, 0.5, 0.0, 1e-4, np.empty(4), np.empty(4), np.empty(4, dtype=bool))
+    cand, scores, reliable = np.empty(4, dtype=np.int64), np.empty(4), np.empty(4, dtype=bool)
+    nc = pseudocost_scores(state, g, rng.random((4, 4)), 2.0, 1e-6, 1e-9, cand, scores, reliable)
+    branching_order(state, g, g, cand[:nc], scores[:nc], np.empty(4, dtype=np.int64))
+    node_prologue(state, state, np.empty_like(state))
+    rows_upper(rng.random((3, 4)), rng.random(3), 2, np.array([0, 2]))

@@ -39,14 +39,15 @@ from ...result import Status, relative_gap
 from ...tolerances import TOL
 from .._budget import Budget
 from .._memory import capped_by_trivial
-from ..relax import RowPool, child_bounds, forced_bounds, lagrangian_bound, lp_rounding, solve_node
+from ..relax import RowPool, solve_node
 from .branching import Fixing, branching_rule
 # the policy's constants stay importable from here (tests/test_hybrid.py)
 from .handoff import HANDOFF_ARM, HANDOFF_EXPLORE, HANDOFF_TRIALS, LP_ARM, HandoffPolicy  # noqa: F401
-from .heuristics import IncumbentHeuristics, integral_parts, margin_of
+from .heuristics import IncumbentHeuristics, integral_parts
 from .node import BAD, FREE, GOOD, Node
 from .race import Race, raced_branching
 from .root import RootPhase
+from .steps import NodeSteps
 from .stopping import CtrlC, SearchStopped
 
 _log = get_logger(__name__)
@@ -68,7 +69,7 @@ def compiled_lp(lp_solver):
     return lp_solver == "compiled"
 
 
-class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
+class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy, NodeSteps):
     """One branch-and-bound search of `problem` with `options` (a ``BnbOptions``).
 
     `ctrl_c` (a :class:`~.stopping.CtrlC`, shared with the nested searches) is read at
@@ -102,6 +103,11 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         # the node's margins and Lagrangian bounds by compiled kernels (with the compiled LP, Q-inf)
         self.compiled_node = compiled and self.metric == "qinf"
         self.margin_work = np.empty(self.offset.size) if self.compiled_node else None
+        self.kernels = None  # the compiled node steps (relax._simplex_kernel, with its part _node_kernels)
+        if self.compiled_node:
+            from ..relax import _simplex_kernel
+
+            self.kernels = _simplex_kernel
         self.incumbent = None
         self.inc_value = -np.inf
         self.pruned_max = -np.inf  # largest bound of a region discarded within the gap tolerance
@@ -163,36 +169,6 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         if status is not None:
             raise SearchStopped(status)
 
-    def tolerance(self, bound):
-        inc = self.inc_value
-        scale = max(abs(bound), abs(inc))
-        return max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale))
-
-    def prunable(self, bound):
-        """True when a region with this bound cannot beat the incumbent by the gap tolerance."""
-        if self.incumbent is None:
-            return bound == -np.inf
-        if bound <= self.inc_value:
-            return True
-        if bound - self.inc_value <= self.tolerance(bound):
-            self.pruned_max = max(self.pruned_max, bound)
-            return True
-        return False
-
-    def prunable_many(self, bounds):
-        if self.incumbent is None:
-            return bounds == -np.inf
-        inc = self.inc_value
-        out = bounds <= inc
-        finite = np.isfinite(bounds)
-        scale = np.maximum(np.abs(np.where(finite, bounds, 0.0)), abs(inc))
-        tol = np.maximum(np.maximum(self.abs_gap, self.rel_gap * scale), 1e-10 * np.maximum(1.0, scale))
-        out |= finite & (bounds - inc <= tol)
-        above = out & (bounds > inc)
-        if above.any():
-            self.pruned_max = max(self.pruned_max, float(bounds[above].max()))
-        return out
-
     def offer(self, sel, value=None, shared=False):
         """Errata 3: keep the GREATEST lower bound (``if Q_lower > Q_glb``).
 
@@ -251,36 +227,6 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 f"bound {ub:.6g}  gap {gap:.3g}  rows {self.rows.lp.n_rows}  elapsed {now - self.start:.1f}s"
             ), verbose=self.options.verbose)
 
-    def margin(self, sel):
-        """The table margin of the set `sel` (:func:`~.heuristics.margin_of`; by the compiled
-        :func:`~..relax._simplex_kernel.set_margin`, the same to the last bit, with the
-        compiled LP)."""
-        if not self.compiled_node:
-            return margin_of(self.support_t, self.offset, self.metric, sel)
-        from ..relax._simplex_kernel import set_margin
-
-        return float(set_margin(self.support_t, self.offset, sel, self.margin_work))
-
-    def forced(self, g, lam_b, good, free, r):
-        """:func:`~..relax.forced_bounds` (compiled with the compiled LP)."""
-        if not self.compiled_node:
-            return forced_bounds(g, lam_b, good, free, r)
-        from ..relax._simplex_kernel import forced_bounds_into
-
-        b_in, b_out = np.empty(self.n), np.empty(self.n)
-        forced_bounds_into(g, float(lam_b), good, free, r, b_in, b_out)
-        return b_in, b_out
-
-    def children(self, g, lam_b, good_sum, maybe, r):
-        """:func:`~..relax.child_bounds` (compiled with the compiled LP)."""
-        if not self.compiled_node:
-            return child_bounds(g, lam_b, good_sum, maybe, r)
-        from ..relax._simplex_kernel import child_bounds_into
-
-        out = np.empty(maybe.size)
-        child_bounds_into(g, float(lam_b), good_sum, np.ascontiguousarray(maybe, dtype=np.int64), r, out)
-        return out
-
     # -- heuristics -----------------------------------------------------------------------
     # -- the node -------------------------------------------------------------------------
     def push(self, node):
@@ -300,7 +246,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         def on_round(rnd):
             if current and self.current_bound is not None:
                 self.current_bound = min(self.current_bound, rnd.bound)
-            sel = lp_rounding(state, rnd.sol.z, rnd.g, self.k)  # GOOD and the r free candidates of largest z
+            sel = self.rounding(state, rnd.sol.z, rnd.g)  # GOOD and the r free candidates of largest z
             key = sel.tobytes()
             if key in self.rounded:
                 # offered before: the incumbent and the polish window have only risen since
@@ -308,6 +254,14 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             if len(self.rounded) >= ROUNDED_KEPT:
                 self.rounded.clear()
             self.rounded.add(key)
+            if self.kernels is not None and self.incumbent is not None and sel.size:
+                # the set's margin over the LP's rows bounds its margin over every row: below the
+                # polish window it is neither an incumbent nor polished, so its full margin (2,916
+                # rows) is not needed (most roundings)
+                lp = self.rows.lp
+                window = self.inc_value - self.polish_window * abs(self.inc_value)
+                if self.kernels.rows_upper(lp._a, lp._b, lp.n_rows, sel) < window:
+                    return self.prunable(rnd.bound)
             value = self.margin(sel)
             self.offer(sel, value)
             if value >= self.inc_value - self.polish_window * abs(self.inc_value):
@@ -324,12 +278,16 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
             return bound, None, None, 0.0, False
         return run.last.bound, run.last.sol.z, run.last.g, run.last.lam_b, run.converged
 
-    def settle(self, state):
+    def settle(self, state, counts=None):
         """Evaluate a node whose k-sets are few enough to list: a leaf (no choice left)
-        or a last choice (``r == 1``, one k-set per free candidate). Returns True if it was one."""
-        r = self.k - int((state == GOOD).sum())
+        or a last choice (``r == 1``, one k-set per free candidate). Returns True if it was one.
+        `counts` is ``(r, n_free)`` when the caller has them."""
+        if counts is None:
+            counts = (self.k - int((state == GOOD).sum()), int((state == FREE).sum()))
+        r, n_free = counts
+        if r not in (0, 1) and n_free != r:
+            return False
         free = state == FREE
-        n_free = int(free.sum())
         if r == 0 or n_free == r:
             sel = np.flatnonzero(state != BAD) if r else np.flatnonzero(state == GOOD)
             self.offer(sel)
@@ -354,14 +312,21 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
         bound, state, depth, basis, order, reuse, trial = node
         self.node_trial = trial
         self.nodes += 1
-        state = self.apply_global(state)
+        counts = None
+        if self.kernels is not None:
+            out = np.empty_like(state)
+            ok, neg_good, n_free = self.kernels.node_prologue(self.gstate, state, out)
+            state = out if ok else None
+            counts = (self.k + neg_good, n_free)
+        else:
+            state = self.apply_global(state)
         if state is None or self.closed:
             return None
         if self.root_duals:
             bound = self.root_duals_bound(state, bound)
             if self.prunable(bound):
                 return None
-        if self.settle(state):
+        if self.settle(state, counts):
             return None
         if basis is not None and self.options.warm_start_bases:
             self.rows.lp.set_basis(basis)
@@ -372,8 +337,7 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 # a candidate the parent's LP had at 1, whose LP point stays optimal) or by
                 # the parent's strong branching (the same bounds)
                 z, g, lam_b = reuse
-                good = state == GOOD
-                bound = min(bound, lagrangian_bound(g, lam_b, good, state == FREE, self.k - int(good.sum())))
+                bound = min(bound, self.rows.bound_of(g, lam_b, state))
                 if self.prunable(bound):
                     return None
                 self.lp_reused += 1
@@ -390,20 +354,11 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy):
                 state[fr & (z >= 1.0 - TOL.integrality)] = GOOD
                 state[fr & (z <= TOL.integrality)] = BAD
                 break
-            good = state == GOOD
-            free = state == FREE
-            r = self.k - int(good.sum())
-            b_in, b_out = self.forced(g, lam_b, good, free, r)
-            fidx = np.flatnonzero(free)
-            dead_in = self.prunable_many(b_in[fidx])
-            dead_out = self.prunable_many(b_out[fidx])
-            if np.any(dead_in & dead_out):
+            fixed = self.fix_step(g, lam_b, state)
+            if fixed < 0:
                 return None  # every k-set of the node is within the tolerance
-            fix_out, fix_in = fidx[dead_in], fidx[dead_out]
-            if fix_out.size == 0 and fix_in.size == 0:
+            if fixed == 0:
                 break
-            state[fix_out] = BAD
-            state[fix_in] = GOOD
             r = self.k - int((state == GOOD).sum())
             n_free = int((state == FREE).sum())
             if r < 0 or n_free < r:

@@ -107,24 +107,44 @@ def _solve_t(K, nb, piv, rhs):
 
 
 @njit(cache=True)
-def _activities(A, m, x, act):
-    """``act[r] = a_r . z`` for the active rows."""
-    n = A.shape[1]
+def _activities(AT, m, x, act):
+    """``act[r] = a_r . z`` for the active rows, from the rows transposed (`AT`, a column's
+    coefficients contiguous), summed over the nonzero ``z`` only (an LP point has few; a zero
+    term adds nothing) in increasing column order: for each row the same sum as a row's loop
+    over its columns, to the last bit."""
     for r in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += A[r, j] * x[j]
-        act[r] = acc
+        act[r] = 0.0
+    for j in range(AT.shape[0]):
+        xj = x[j]
+        if xj != 0.0:
+            for r in range(m):
+                act[r] += AT[j, r] * xj
 
 
 @njit(cache=True)
-def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
+def _axpy(w, A, r, out):
+    """``out += w * A[r]`` (a product then a sum per entry, as the column loops it replaces)."""
+    for j in range(out.shape[0]):
+        out[j] += w * A[r, j]
+
+
+@njit(cache=True)
+def _axpy_neg(w, A, r, out):
+    """``out -= w * A[r]``."""
+    for j in range(out.shape[0]):
+        out[j] -= w * A[r, j]
+
+
+@njit(cache=True)
+def dual_simplex(A, AT, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol, x, y_rows):
     """Re-optimise the LP from the basis ``(cols[:nb], rows[:nb-1], at_up)``, updated in place.
 
     Parameters
     ----------
     A : (capacity, n) float64
         Row coefficients ``a_r``; rows ``0 .. m-1`` are active.
+    AT : (n, capacity) float64
+        The same coefficients transposed (the row activities read them a column at a time).
     b : (capacity,) float64
         Row offsets ``b_r``.
     m : int
@@ -193,14 +213,16 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
         for i in range(1, nb):
             if y[i] < -dtol:
                 return DUAL_INFEASIBLE, nb, it
-        # reduced costs of the nonbasic z, and the flips that make them dual feasible
+        # reduced costs of the nonbasic z, and the flips that make them dual feasible (summed a
+        # row at a time over every column: for each z the same terms in the same order)
+        for j in range(n):
+            d[j] = -y[0]
+        for i in range(1, nb):
+            _axpy(y[i], A, rows[i - 1], d)
         for j in range(n):
             if is_basic[j]:
                 continue
-            dj = -y[0]
-            for i in range(1, nb):
-                dj += y[i] * A[rows[i - 1], j]
-            d[j] = dj
+            dj = d[j]
             if lo[j] < hi[j]:
                 if dj > dtol:
                     at_up[j] = True
@@ -215,12 +237,17 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
             if not is_basic[j]:
                 acc -= x[j]
         rhs[0] = acc
+        n_nz = 0  # the nonbasic z away from zero (a zero term adds nothing: the same sums)
+        for j in range(n):
+            if not is_basic[j] and x[j] != 0.0:
+                moved[n_nz] = j
+                n_nz += 1
         for i in range(1, nb):
             r = rows[i - 1]
             acc = -b[r]
-            for j in range(n):
-                if not is_basic[j]:
-                    acc += A[r, j] * x[j]
+            for c in range(n_nz):
+                j = moved[c]
+                acc += A[r, j] * x[j]
             rhs[i] = acc
         _solve(K, nb, piv, rhs)
         for q in range(nb):
@@ -235,14 +262,14 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 n_moved += 1
         fresh = it == 0 or it % 32 == 0 or 3 * n_moved > n
         if fresh:
-            _activities(A, m, x, act)
+            _activities(AT, m, x, act)
         else:
-            for r in range(m):
-                acc = act[r]
-                for c in range(n_moved):
-                    j = moved[c]
-                    acc += A[r, j] * (x[j] - zprev[j])
-                act[r] = acc
+            # a column at a time (contiguous in AT): for each row the same terms in the same order
+            for c in range(n_moved):
+                j = moved[c]
+                dx = x[j] - zprev[j]
+                for r in range(m):
+                    act[r] += AT[j, r] * dx
         for j in range(n):
             zprev[j] = x[j]
         # the leaving variable: the largest violation of a basic z's bound or of a row
@@ -270,7 +297,7 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                     leave_col, leave_row, delta = -1, r, 1
             if leave_col >= 0 or leave_row >= 0 or fresh:
                 break
-            _activities(A, m, x, act)  # an optimum is claimed on fresh activities only
+            _activities(AT, m, x, act)  # an optimum is claimed on fresh activities only
             fresh = True
         if leave_col < 0 and leave_row < 0:
             y_rows[:m] = 0.0
@@ -286,12 +313,9 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
             rhs[leave_col] = 1.0
             _solve_t(K, nb, piv, rhs)
             for j in range(n):
-                if is_basic[j] or lo[j] == hi[j]:
-                    continue
-                acc = -rhs[0]
-                for i in range(1, nb):
-                    acc += rhs[i] * A[rows[i - 1], j]
-                beta[j] = acc
+                beta[j] = -rhs[0]
+            for i in range(1, nb):
+                _axpy(rhs[i], A, rows[i - 1], beta)
             for i in range(1, nb):
                 beta_s[i] = -rhs[i]
         else:
@@ -301,12 +325,9 @@ def dual_simplex(A, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, dtol
                 rhs[q] = 1.0 if c == n else -A[p, c]
             _solve_t(K, nb, piv, rhs)
             for j in range(n):
-                if is_basic[j] or lo[j] == hi[j]:
-                    continue
-                acc = A[p, j] + rhs[0]
-                for i in range(1, nb):
-                    acc -= rhs[i] * A[rows[i - 1], j]
-                beta[j] = acc
+                beta[j] = A[p, j] + rhs[0]
+            for i in range(1, nb):
+                _axpy_neg(rhs[i], A, rows[i - 1], beta)
             for i in range(1, nb):
                 beta_s[i] = rhs[i]
         # bound-flipping ratio test: the candidates by their ratio |d_j| / rate_j; a boxed z
@@ -428,80 +449,7 @@ def set_margin(support_t, offset, sel, work):
     return best
 
 
-@njit(cache=True)
-def forced_bounds_into(g, lam_b, good, free, r, bound_in, bound_out):
-    """:func:`~.bounds.forced_bounds` into `bound_in` and `bound_out` (``nan`` off the free
-    candidates), the same formulas: ``base + top_r`` and its swaps at the r-th and
-    (r+1)-th largest free weights."""
-    n = g.shape[0]
-    base = -lam_b
-    m = 0
-    for j in range(n):
-        bound_in[j] = np.nan
-        bound_out[j] = np.nan
-        if good[j]:
-            base += g[j]
-        if free[j]:
-            m += 1
-    if m == 0:
-        return
-    gf = np.empty(m)
-    idx = np.empty(m, dtype=np.int64)
-    c = 0
-    for j in range(n):
-        if free[j]:
-            gf[c] = -g[j]
-            idx[c] = j
-            c += 1
-    order = np.argsort(gf, kind="mergesort")  # decreasing g, stable
-    top_r = 0.0
-    for t in range(min(r, m)):
-        top_r += -gf[order[t]]
-    rth = -gf[order[r - 1]] if 1 <= r <= m else 0.0
-    next_ = -gf[order[r]] if 0 <= r < m else 0.0
-    for t in range(m):
-        j = idx[order[t]]
-        in_top = t < r
-        if r >= 1:
-            bound_in[j] = base + top_r if in_top else base + top_r - rth + g[j]
-        else:
-            bound_in[j] = -np.inf
-        if m > r:
-            bound_out[j] = base + top_r - g[j] + next_ if in_top else base + top_r
-        else:
-            bound_out[j] = -np.inf
-
-
-@njit(cache=True)
-def child_bounds_into(g, lam_b, good_sum, maybe, r, out):
-    """:func:`~.bounds.child_bounds` into `out`: ``good_sum + g[maybe[i]] + top_{r-1}(g[maybe[i+1:]])
-    - lam_b``, ``-inf`` where fewer than ``r - 1`` candidates follow ``i``; walks from the end
-    keeping the ``r - 1`` largest so far in a sorted buffer."""
-    m = maybe.shape[0]
-    need = r - 1
-    shift = good_sum - lam_b
-    if need <= 0:
-        for i in range(m):
-            out[i] = g[maybe[i]] + shift
-        return
-    buf = np.empty(need)  # the largest `have` values seen, increasing
-    have = 0
-    total = 0.0
-    for i in range(m - 1, -1, -1):
-        v = g[maybe[i]]
-        out[i] = v + total + shift if have >= need else -np.inf
-        if have < need:
-            p = have
-            while p > 0 and buf[p - 1] > v:
-                buf[p] = buf[p - 1]
-                p -= 1
-            buf[p] = v
-            have += 1
-            total += v
-        elif v > buf[0]:
-            total += v - buf[0]
-            p = 0
-            while p + 1 < need and buf[p + 1] < v:
-                buf[p] = buf[p + 1]
-                p += 1
-            buf[p] = v
+# the node steps around the LP (a part of this module's compile cache)
+from ._node_kernels import (child_bounds_into, fix_by_bounds, forced_bounds_into, lagrangian_state,  # noqa: E402,F401
+                            branching_order, lp_rounding_into, lp_weights, node_prologue, prune_mask, pseudocost_scores,
+                            root_duals_min, rows_upper, violated_into)

@@ -51,6 +51,10 @@ class LPSolution:
         Normalised nonnegative duals of the active ``t`` rows, in the order they were added.
     iterations : int
         Simplex iterations of this solve.
+    g : (n,) float or None
+        ``lam^T A`` over the rows in the LP, when the solver computed it (the compiled LP).
+    lam_b : float
+        ``lam . b`` with `g`.
     """
 
     ok: bool
@@ -59,6 +63,8 @@ class LPSolution:
     z: object
     lam: object
     iterations: int
+    g: object = None
+    lam_b: float = float("nan")
 
 
 def _rows_in(a, b):
@@ -250,6 +256,7 @@ class CompiledLP:
         self.n_rows = 0
         self.epoch = 0
         self._a = np.zeros((16, self.n))
+        self._at = np.zeros((self.n, 16))  # the rows transposed (the kernel's row activities)
         self._b = np.zeros(16)
         self._serial = np.zeros(16, dtype=np.int64)
         self._next_serial = 0
@@ -263,6 +270,9 @@ class CompiledLP:
         self._y = np.zeros(16)
         self.fallbacks = 0  # solves that HiGHS finished
         self.cold_starts = 0
+        from . import _simplex_kernel
+
+        self._ker = _simplex_kernel
 
     # -- rows --------------------------------------------------------------------------
     def add_rows(self, a, b):
@@ -279,7 +289,11 @@ class CompiledLP:
                 new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
                 new[: self.n_rows] = old[: self.n_rows]
                 setattr(self, name, new)
+            at = np.zeros((self.n, cap))
+            at[:, : self.n_rows] = self._at[:, : self.n_rows]
+            self._at = at
         self._a[self.n_rows : need] = a
+        self._at[:, self.n_rows : need] = a.T
         self._b[self.n_rows : need] = b
         self._serial[self.n_rows : need] = np.arange(self._next_serial, self._next_serial + m)
         self._next_serial += m
@@ -305,6 +319,7 @@ class CompiledLP:
         new_index = np.cumsum(keep) - 1
         m = int(keep.sum())
         self._a[:m] = self._a[: self.n_rows][keep]
+        self._at[:, :m] = self._at[:, : self.n_rows][:, keep]
         self._b[:m] = self._b[: self.n_rows][keep]
         self._serial[:m] = self._serial[: self.n_rows][keep]
         tight = self._tight()
@@ -363,21 +378,19 @@ class CompiledLP:
 
     # -- solving -------------------------------------------------------------------------
     def _kernel(self):
-        from . import _simplex_kernel as ker
-
+        ker = self._ker
         m = self.n_rows
         if self._nb == 0 and not self._cold():
             return ker.SINGULAR, 0
         status, nb, its = ker.dual_simplex(
-            self._a, self._b, m, self._lo, self._hi, float(self.k), self._cols, self._rows, self._nb,
+            self._a, self._at, self._b, m, self._lo, self._hi, float(self.k), self._cols, self._rows, self._nb,
             self._at_up, 20 * (m + self.n) + 100, 1e-9, 1e-9, self._x, self._y)
         self._nb = nb
         return status, its
 
     def solve(self):
         """Re-optimise and return an :class:`LPSolution`."""
-        from . import _simplex_kernel as ker
-
+        ker = self._ker
         status, its = self._kernel()
         if status != ker.OPTIMAL and self._nb != 0:
             self._nb = 0
@@ -386,12 +399,11 @@ class CompiledLP:
         if status != ker.OPTIMAL:
             return self._highs(its)
         m = self.n_rows
-        dual = np.maximum(self._y[:m], 0.0)
-        total = dual.sum()
+        z, lam, g = np.empty(self.n), np.empty(m), np.empty(self.n)
+        total, lam_b = ker.lp_weights(self._x, self._y, m, self._a, self._b, z, lam, g)
         if not np.isfinite(total) or total <= 0.0:
             return self._highs(its)
-        z = np.clip(self._x[: self.n], 0.0, 1.0)
-        return LPSolution(True, "Optimal", float(self._x[self.n]), z, dual / total, its)
+        return LPSolution(True, "Optimal", float(self._x[self.n]), z, lam, its, g, float(lam_b))
 
     def _highs(self, its):
         """The same LP by HiGHS (:class:`CardinalityLP`), its basis adopted when it fits."""

@@ -17,7 +17,10 @@ breakpoint ``l``), whose LP relaxation is the LP relaxation of the assignment mo
 
 import numpy as np
 
+from .bounds import lagrangian_bound
 from .lp import CardinalityLP, CompiledLP
+
+GOOD, FREE = 1, 0  # the kit's state codes (:mod:`.node`, which imports this module)
 
 __all__ = ["RowPool", "row_family"]
 
@@ -58,18 +61,31 @@ class _QinfRows(_Rows):
         self.n = self.support.shape[1]
         self.n_total = self.support.shape[0]
         self.support_t = np.ascontiguousarray(self.support.T, dtype=np.float64) if compiled else None
+        if compiled:
+            from . import _simplex_kernel
+
+            self._ker = _simplex_kernel
 
     def _values(self, z):
         if self.support_t is None:
             return self.support @ z - self.offset
-        from ._simplex_kernel import row_values
-
         out = np.empty(self.n_total)
-        row_values(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64), out)
+        self._ker.row_values(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64), out)
         return out
 
     def most_violated(self, z, level, tol, limit):
-        return _most_violated(self.values(z), level, tol, limit)
+        if self.support_t is None or z is self._last[0]:
+            return _most_violated(self.values(z), level, tol, limit)
+        # compiled: the values and the violated rows in one scan (what _most_violated finds)
+        values = np.empty(self.n_total)
+        viol = np.empty(self.n_total, dtype=np.int64)
+        count, minv = self._ker.violated_into(self.support_t, self.offset, np.ascontiguousarray(z, dtype=np.float64),
+                                              level - tol, values, viol)
+        self._last = (z, values)
+        viol = viol[:count]
+        if viol.size > limit:
+            viol = viol[np.argpartition(values[viol], limit)[:limit]]
+        return float(minv), viol
 
     def rows(self, ids):
         return self.support[ids], self.offset[ids]
@@ -149,10 +165,12 @@ class RowPool:
         n = family.n
         self.family = family
         self.lp = CompiledLP(n, k) if compiled else CardinalityLP(n, k)
+        self.compiled = compiled
+        self._work = np.empty(n)
         self.max_rows = max_rows
         self.active = np.zeros(self.family.n_total, dtype=bool)
-        self.a = np.zeros((0, n))
-        self.b = np.zeros(0)
+        self._a = np.zeros((0, n))  # the rows in the LP (the compiled LP holds its own: `a` views them)
+        self._b = np.zeros(0)
         self.row_ids = np.zeros(0, dtype=np.int64)  # the family row behind each LP row
         self.row_used = np.zeros(0, dtype=np.int64)  # LP solve that last gave it a positive dual
         self.solves = 0
@@ -160,10 +178,29 @@ class RowPool:
         self.failures = 0
         self.deleted = 0
 
+    @property
+    def a(self):
+        return self.lp._a[: self.lp.n_rows] if self.compiled else self._a
+
+    @property
+    def b(self):
+        return self.lp._b[: self.lp.n_rows] if self.compiled else self._b
+
     @classmethod
     def of(cls, support, offset, k, metric, max_rows, *, compiled=False):
         """The pool of the table ``support`` (directions x candidates) for `metric`."""
         return cls(row_family(support, offset, metric, compiled), k, max_rows, compiled=compiled)
+
+    def bound_of(self, g, lam_b, state, good=None, free=None, r=None):
+        """:func:`~.bounds.lagrangian_bound` of the node `state` (``good``, ``free`` and ``r``
+        its masks and count when the caller has them), by the compiled
+        :func:`~._node_kernels.lagrangian_state` with the compiled LP."""
+        if self.compiled:
+            return float(self.lp._ker.lagrangian_state(g, float(lam_b), state, self.lp.k, self._work))
+        if good is None:
+            good, free = state == GOOD, state == FREE
+            r = self.lp.k - int(good.sum())
+        return lagrangian_bound(g, lam_b, good, free, r)
 
     def tightest(self, z, count):
         """The family's `count` rows of smallest value at the point `z` (the rows an LP starts from)."""
@@ -187,8 +224,9 @@ class RowPool:
         self.active[ids] = True
         a, b = self.family.rows(ids)
         self.lp.add_rows(a, b)
-        self.a = np.vstack([self.a, a])
-        self.b = np.concatenate([self.b, b])
+        if not self.compiled:
+            self._a = np.vstack([self._a, a])
+            self._b = np.concatenate([self._b, b])
         self.row_ids = np.concatenate([self.row_ids, ids])
         self.row_used = np.concatenate([self.row_used, np.full(ids.size, self.solves)])
         return ids.size
@@ -219,10 +257,11 @@ class RowPool:
             return 0
         drop = candidates[np.argsort(self.row_used[candidates], kind="stable")[:n_del]]
         self.lp.delete_rows(drop)
-        mask = np.ones(self.a.shape[0], dtype=bool)
+        mask = np.ones(self.row_ids.size, dtype=bool)
         mask[drop] = False
         self.active[self.row_ids[drop]] = False
-        self.a, self.b = self.a[mask], self.b[mask]
+        if not self.compiled:
+            self._a, self._b = self._a[mask], self._b[mask]
         self.row_ids, self.row_used = self.row_ids[mask], self.row_used[mask]
         self.deleted += drop.size
         return drop.size
@@ -253,4 +292,6 @@ class RowPool:
             if not sol.ok:
                 return None
         self.row_used[sol.lam > 0] = self.solves
+        if sol.g is not None:  # the compiled LP's weights
+            return sol, sol.g, sol.lam_b
         return sol, sol.lam @ self.a, float(sol.lam @ self.b)
