@@ -496,18 +496,15 @@ class _Search(RootPhase, IncumbentHeuristics, HandoffPolicy, NodeSteps):
         status = Status.OPTIMAL
         current = None
         try:
-            if self.race.split and not self.race.is_main:
+            subprocess = self.race.split and not self.race.is_main
+            if subprocess:
                 # a split's subprocess: the nodes handed over are in the queue (Race.adopt)
                 self.history.append((self.elapsed(), self.inc_value, self.global_bound()))
-                if self.handoff is not None:
-                    from ..dsearch import loader
-
-                    loader.start()
             else:
                 current = self.root_node()
             if current is False:
                 return None, self.global_bound()
-            if current is not None and self.handoff is not None:
+            if self.handoff is not None and (subprocess or current is not None):
                 from ..dsearch import loader
 
                 # numba loads in the background during the first nodes (a solve that
