@@ -188,7 +188,7 @@ def _clarabel_cell_lp(lp, axis, sign, lo, hi, over):
 def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
     """The compiled dual LP of a pyramid cell (cell_lp._CellLP.bound): at least the cell LP's value by
     cvxpy + Clarabel, at most the least ``phi / |y|`` sampled in the cell, its dual point in ``K - x_c``;
-    stopped after a few pivots it is weaker, never above the sample."""
+    stopped at its crash start or after one pivot it is certified too (never above the sample)."""
     from milpgrasp.oracle import _cell_kernels
     from milpgrasp.oracle.cell_lp import _CellLP
 
@@ -212,8 +212,11 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
         if reference > 0.0:
             assert bound >= reference - 1e-6 * max(1.0, abs(reference))
             checked += 1
-        early, _, _, done = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, 3)
-        assert not done and early <= sampled + 1e-12
+        # stopped at its crash start (no pivot) or after one: a point of K - x_c all the same, never above
+        for pivots in (0, 1):
+            early, x, _, done = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, pivots)
+            assert (pivots > 0 or not done) and early <= sampled + 1e-12
+            assert np.all(dirs @ x <= sets.phi_poly(dirs) + 1e-12)
     assert checked >= 6
 
 

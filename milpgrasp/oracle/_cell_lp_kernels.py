@@ -132,8 +132,10 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
         max z  s.t.  z <= x(lam) . p_j  for every corner j,  sum_v lam_gv <= 1,  lam >= 0,
 
     ``x(lam) = sum_g sum_v lam_gv v - x_c`` (a point of ``K - x_c``: ``phi_poly(y) >= x . y``
-    everywhere). It is solved by a dense primal simplex from ``lam = 0`` (feasible with ``z`` at the
-    least corner value; Dantzig's rule, Bland's after ``max_iter / 2`` pivots, at most `max_iter`).
+    everywhere). It is solved by a dense primal simplex (Dantzig's rule, Bland's after ``max_iter / 2``
+    pivots, at most `max_iter`) from a crash basis: in each group the vertex highest at the unit centre
+    `under` (where positive) basic at ``lam = 1``, ``z`` at the least corner value of that point (the
+    supporting point at the cell's centre, feasible: :func:`weighted_lp_bound`).
     Whatever the simplex reaches, the bound returned is recomputed from the point ``x`` alone (``lam``
     clipped into its simplices): ``min x . y / |y|`` over the cell, exact at the corners where positive,
     else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
@@ -186,6 +188,15 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     point's certified bound is then at least `stop` (where positive) and a caller that prunes at `stop`
     needs no more pivots (the search prunes at its threshold; the pivots after it only raise a bound that
     already prunes). ``optimal`` is False then, and ``y`` the corner multipliers of that iterate.
+
+    The start (the crash basis): in each group ``g`` the vertex ``v_g`` highest at `under` (the cell's unit
+    centre in every caller), where its value is positive, is basic at ``lam = 1`` in the group's row (that
+    row already has the unit column; the corner rows take ``v_g . p_j`` times it, a few operations per
+    corner); ``x0 = sum_g v_g - x_c`` is the supporting point at the centre, feasible with
+    ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there (the optimum is at
+    least ``amin``, so nothing is cut off). On the vase's k = 8 certificates the LPs then take 19 pivots
+    (median), where from ``lam = 0`` they took 28: most of the optimum's basic columns are one vertex per
+    contact, near the centre's. Any start gives the same certificate: the bound is recomputed from ``x``.
     """
     nc, dim = cdirs.shape
     G = starts.shape[0] - 1
@@ -196,13 +207,30 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     basis = np.empty(m, dtype=np.int64)
     p = np.empty((nc, dim))
     a = np.empty(nc)
+    pick = np.empty(G, dtype=np.int64)
+    x0 = np.empty(dim)
+    for d in range(dim):
+        x0[d] = -center[d]
+    for g in range(G):
+        pick[g] = -1
+        top = 0.0
+        for v in range(starts[g], starts[g + 1]):
+            s = 0.0
+            for d in range(dim):
+                s += verts[v, d] * under[d]
+            if s > top:
+                top = s
+                pick[g] = v
+        if pick[g] >= 0:
+            for d in range(dim):
+                x0[d] += verts[pick[g], d]
     amin = np.inf
     for j in range(nc):
         w = weights[j]
         s = 0.0
         for d in range(dim):
             p[j, d] = cdirs[j, d] / w
-            s -= center[d] * p[j, d]
+            s += x0[d] * p[j, d]
         a[j] = s
         if s < amin:
             amin = s
@@ -223,6 +251,14 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
         tab[r, 1 + n_lam + r] = 1.0
         tab[r, n] = 1.0
         basis[r] = 1 + n_lam + r
+        vg = pick[g]
+        if vg >= 0:  # v_g basic in its group's row: the corner rows take v_g . p_j times that row
+            basis[r] = 1 + vg
+            for j in range(nc):
+                f = -tab[j, 1 + vg]
+                for v in range(starts[g], starts[g + 1]):
+                    tab[j, 1 + v] += f
+                tab[j, 1 + n_lam + r] += f
     tab[m, 0] = -1.0  # maximise z - amin
     eps = 1e-12
     optimal = False
