@@ -1,7 +1,7 @@
 """What makes an oracle call cheaper (issue 25) stays exact or certified.
 
 The corner ascent's exact line search against a dense grid; the compiled cell LP stopped at a threshold
-against its optimum and a dense sample of the cell; Clarabel's matrices without ``scipy.sparse`` against
+against its optimum and a dense sample of the cell, its crash start and its optimum against HiGHS; Clarabel's matrices without ``scipy.sparse`` against
 scipy's own, and a cone certificate in a fresh process that never imports ``scipy.sparse``.
 """
 
@@ -93,6 +93,46 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
             assert np.all(dirs @ x <= phi(dirs) + 1e-12)  # a point of K - x_c
             early += not optimal
     assert early >= 5
+
+
+@pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (PyramidFriction(0.5, 8), "qinf"),
+                                          (Coulomb(0.5), "q1")])
+def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_optimum(model, metric):
+    """The compiled cell LP's crash start: with no pivot its point is the supporting point at the cell's unit
+    centre (in each group the vertex highest there, where positive, less ``x_c``); from it the simplex ends at
+    the LP's optimum ``max_lam min_j x(lam) . c_j / |c_j|``, as HiGHS solves it (scipy's ``linprog``)."""
+    from scipy.optimize import linprog
+
+    from milpgrasp.oracle import _cell_lp_kernels as lk
+
+    _, _, sets = random_wrench_sets(model, metric, 71, k=4)
+    rng = np.random.default_rng(72)
+    dim = sets.dim
+    for width in (1.0, 0.4, 0.1) * 4:
+        axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
+        flat, starts = cell_lp_points(sets, metric, cdirs, centre)
+        groups = [flat[starts[g]:starts[g + 1]] for g in range(starts.shape[0] - 1)]
+        x0 = -sets.center.copy()
+        for verts in groups:
+            top = verts @ centre
+            if top.max() > 0.0:
+                x0 += verts[int(np.argmax(top))]
+        _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 0)
+        assert not done and np.allclose(x, x0, rtol=0.0, atol=1e-12)
+        _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        assert done
+        p = cdirs / np.linalg.norm(cdirs, axis=1, keepdims=True)
+        n_lam = flat.shape[0]
+        # variables (z, lam): max z  s.t.  z - lam . (V p_j) <= -x_c . p_j,  sum of each group's lam <= 1
+        a_ub = np.hstack([np.ones((p.shape[0], 1)), -(p @ flat.T)])
+        g_rows = np.zeros((len(groups), 1 + n_lam))
+        for g in range(len(groups)):
+            g_rows[g, 1 + starts[g]:1 + starts[g + 1]] = 1.0
+        ref = linprog(np.concatenate([[-1.0], np.zeros(n_lam)]), A_ub=np.vstack([a_ub, g_rows]),
+                      b_ub=np.concatenate([-(p @ sets.center), np.ones(len(groups))]),
+                      bounds=[(None, None)] + [(0.0, None)] * n_lam, method="highs")
+        assert ref.status == 0
+        assert abs(float((p @ x).min()) - -ref.fun) <= 1e-8 * max(1.0, abs(ref.fun))
 
 
 def test_clarabel_takes_the_plain_compressed_columns_as_scipy_sparse_ones():
