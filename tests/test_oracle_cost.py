@@ -98,9 +98,10 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
 @pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (PyramidFriction(0.5, 8), "qinf"),
                                           (Coulomb(0.5), "q1")])
 def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_optimum(model, metric):
-    """The compiled cell LP's crash start: with no pivot its point is the supporting point at the cell's unit
-    centre (in each group the vertex highest there, where positive, less ``x_c``); from it the simplex ends at
-    the LP's optimum ``max_lam min_j x(lam) . c_j / |c_j|``, as HiGHS solves it (scipy's ``linprog``)."""
+    """The compiled cell LP's crash start: with no pivot its point is one vertex per group less ``x_c`` (the
+    vertex highest at its least unit corner where that is positive, else the one highest at the cell's unit
+    centre where positive, else the origin); from it the simplex ends at the LP's optimum
+    ``max_lam min_j x(lam) . c_j / |c_j|``, as HiGHS solves it (scipy's ``linprog``)."""
     from scipy.optimize import linprog
 
     from milpgrasp.oracle import _cell_lp_kernels as lk
@@ -112,16 +113,18 @@ def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_op
         axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
         groups = [flat[starts[g]:starts[g + 1]] for g in range(starts.shape[0] - 1)]
+        p = cdirs / np.linalg.norm(cdirs, axis=1, keepdims=True)
         x0 = -sets.center.copy()
         for verts in groups:
-            top = verts @ centre
-            if top.max() > 0.0:
+            least, top = (verts @ p.T).min(axis=1), verts @ centre
+            if least.max() > 0.0:
+                x0 += verts[int(np.argmax(least))]
+            elif top.max() > 0.0:
                 x0 += verts[int(np.argmax(top))]
         _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 0)
         assert not done and np.allclose(x, x0, rtol=0.0, atol=1e-12)
         _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         assert done
-        p = cdirs / np.linalg.norm(cdirs, axis=1, keepdims=True)
         n_lam = flat.shape[0]
         # variables (z, lam): max z  s.t.  z - lam . (V p_j) <= -x_c . p_j,  sum of each group's lam <= 1
         a_ub = np.hstack([np.ones((p.shape[0], 1)), -(p @ flat.T)])

@@ -133,9 +133,9 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
 
     ``x(lam) = sum_g sum_v lam_gv v - x_c`` (a point of ``K - x_c``: ``phi_poly(y) >= x . y``
     everywhere). It is solved by a dense primal simplex (Dantzig's rule, Bland's after ``max_iter / 2``
-    pivots, at most `max_iter`) from a crash basis: in each group the vertex highest at the unit centre
-    `under` (where positive) basic at ``lam = 1``, ``z`` at the least corner value of that point (the
-    supporting point at the cell's centre, feasible: :func:`weighted_lp_bound`).
+    pivots, at most `max_iter`) from a crash basis: one vertex per group basic at ``lam = 1`` (the one
+    highest at its least corner, else at the unit centre `under`), ``z`` at the least corner value of
+    that point (feasible: :func:`weighted_lp_bound`).
     Whatever the simplex reaches, the bound returned is recomputed from the point ``x`` alone (``lam``
     clipped into its simplices): ``min x . y / |y|`` over the cell, exact at the corners where positive,
     else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
@@ -189,14 +189,16 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     needs no more pivots (the search prunes at its threshold; the pivots after it only raise a bound that
     already prunes). ``optimal`` is False then, and ``y`` the corner multipliers of that iterate.
 
-    The start (the crash basis): in each group ``g`` the vertex ``v_g`` highest at `under` (the cell's unit
-    centre in every caller), where its value is positive, is basic at ``lam = 1`` in the group's row (that
-    row already has the unit column; the corner rows take ``v_g . p_j`` times it, a few operations per
-    corner); ``x0 = sum_g v_g - x_c`` is the supporting point at the centre, feasible with
-    ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there (the optimum is at
-    least ``amin``, so nothing is cut off). On the vase's k = 8 certificates the LPs then take 19 pivots
-    (median), where from ``lam = 0`` they took 28: most of the optimum's basic columns are one vertex per
-    contact, near the centre's. Any start gives the same certificate: the bound is recomputed from ``x``.
+    The start (the crash basis): in each group ``g`` one vertex ``v_g`` is basic at ``lam = 1`` in the
+    group's row (that row already has the unit column; the corner rows take ``v_g . p_j`` times it, a few
+    operations per corner): the vertex whose least corner value ``min_j v . p_j`` is highest, where that
+    is positive (above the origin at every corner), else the vertex highest at `under` (the cell's unit
+    centre in every caller), where positive, else none (the origin). ``x0 = sum_g v_g - x_c`` is feasible
+    with ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there (the optimum
+    is at least ``amin``: nothing is cut off). On the vase's k = 8 certificates the cone LPs then take
+    9-11 pivots (median) where from ``lam = 0`` they took 28 (19 from the centre's supporting point): the
+    optimum's basic columns are mostly one vertex per contact. Any start gives a certified bound: the bound
+    is recomputed from ``x``.
     """
     nc, dim = cdirs.shape
     G = starts.shape[0] - 1
@@ -208,33 +210,10 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     p = np.empty((nc, dim))
     a = np.empty(nc)
     pick = np.empty(G, dtype=np.int64)
-    x0 = np.empty(dim)
-    for d in range(dim):
-        x0[d] = -center[d]
-    for g in range(G):
-        pick[g] = -1
-        top = 0.0
-        for v in range(starts[g], starts[g + 1]):
-            s = 0.0
-            for d in range(dim):
-                s += verts[v, d] * under[d]
-            if s > top:
-                top = s
-                pick[g] = v
-        if pick[g] >= 0:
-            for d in range(dim):
-                x0[d] += verts[pick[g], d]
-    amin = np.inf
     for j in range(nc):
         w = weights[j]
-        s = 0.0
         for d in range(dim):
             p[j, d] = cdirs[j, d] / w
-            s += x0[d] * p[j, d]
-        a[j] = s
-        if s < amin:
-            amin = s
-    for j in range(nc):
         tab[j, 0] = 1.0
         for v in range(n_lam):
             s = 0.0
@@ -242,8 +221,43 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
                 s += verts[v, d] * p[j, d]
             tab[j, 1 + v] = -s
         tab[j, 1 + n_lam + j] = 1.0
-        tab[j, n] = a[j] - amin
         basis[j] = 1 + n_lam + j
+    # the crash: per group the vertex of the highest least corner value, where positive (it is above the
+    # origin at every corner), else the vertex highest at `under`, where positive, else none (the origin)
+    x0 = np.empty(dim)
+    for d in range(dim):
+        x0[d] = -center[d]
+    for g in range(G):
+        pick[g] = -1
+        top = 0.0
+        for v in range(starts[g], starts[g + 1]):
+            least = np.inf
+            for j in range(nc):
+                least = min(least, -tab[j, 1 + v])
+            if least > top:
+                top = least
+                pick[g] = v
+        if pick[g] < 0:
+            for v in range(starts[g], starts[g + 1]):
+                s = 0.0
+                for d in range(dim):
+                    s += verts[v, d] * under[d]
+                if s > top:
+                    top = s
+                    pick[g] = v
+        if pick[g] >= 0:
+            for d in range(dim):
+                x0[d] += verts[pick[g], d]
+    amin = np.inf
+    for j in range(nc):
+        s = 0.0
+        for d in range(dim):
+            s += x0[d] * p[j, d]
+        a[j] = s
+        if s < amin:
+            amin = s
+    for j in range(nc):
+        tab[j, n] = a[j] - amin
     for g in range(G):
         r = nc + g
         for v in range(starts[g], starts[g + 1]):
