@@ -97,11 +97,10 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
 
 @pytest.mark.parametrize("model,metric", [(Coulomb(0.5), "qinf"), (PyramidFriction(0.5, 8), "qinf"),
                                           (Coulomb(0.5), "q1")])
-def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_optimum(model, metric):
+def test_the_cell_lp_starts_at_one_vertex_per_group_and_ends_at_highs_optimum(model, metric):
     """The compiled cell LP's crash start: with no pivot its point is one vertex per group less ``x_c`` (the
-    vertex highest at its least unit corner where that is positive, else the one highest at the cell's unit
-    centre where positive, else the origin); from it the simplex ends at the LP's optimum
-    ``max_lam min_j x(lam) . c_j / |c_j|``, as HiGHS solves it (scipy's ``linprog``)."""
+    vertex highest at its least unit corner where that is positive, else the origin); from it the simplex
+    ends at the LP's optimum ``max_lam min_j x(lam) . c_j / |c_j|``, as HiGHS solves it (scipy's ``linprog``)."""
     from scipy.optimize import linprog
 
     from milpgrasp.oracle import _cell_lp_kernels as lk
@@ -109,6 +108,7 @@ def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_op
     _, _, sets = random_wrench_sets(model, metric, 71, k=4)
     rng = np.random.default_rng(72)
     dim = sets.dim
+    picked = [0, 0]  # groups started at a vertex, at the origin
     for width in (1.0, 0.4, 0.1) * 4:
         axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
@@ -116,11 +116,10 @@ def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_op
         p = cdirs / np.linalg.norm(cdirs, axis=1, keepdims=True)
         x0 = -sets.center.copy()
         for verts in groups:
-            least, top = (verts @ p.T).min(axis=1), verts @ centre
+            least = (verts @ p.T).min(axis=1)
+            picked[int(least.max() <= 0.0)] += 1
             if least.max() > 0.0:
                 x0 += verts[int(np.argmax(least))]
-            elif top.max() > 0.0:
-                x0 += verts[int(np.argmax(top))]
         _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 0)
         assert not done and np.allclose(x, x0, rtol=0.0, atol=1e-12)
         _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
@@ -136,6 +135,7 @@ def test_the_cell_lp_starts_at_the_centres_supporting_point_and_ends_at_highs_op
                       bounds=[(None, None)] + [(0.0, None)] * n_lam, method="highs")
         assert ref.status == 0
         assert abs(float((p @ x).min()) - -ref.fun) <= 1e-8 * max(1.0, abs(ref.fun))
+    assert min(picked) > 0
 
 
 def test_clarabel_takes_the_plain_compressed_columns_as_scipy_sparse_ones():

@@ -133,9 +133,9 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
 
     ``x(lam) = sum_g sum_v lam_gv v - x_c`` (a point of ``K - x_c``: ``phi_poly(y) >= x . y``
     everywhere). It is solved by a dense primal simplex (Dantzig's rule, Bland's after ``max_iter / 2``
-    pivots, at most `max_iter`) from a crash basis: one vertex per group basic at ``lam = 1`` (the one
-    highest at its least corner, else at the unit centre `under`), ``z`` at the least corner value of
-    that point (feasible: :func:`weighted_lp_bound`).
+    pivots, at most `max_iter`) from a crash basis: in each group the vertex highest at its least corner
+    basic at ``lam = 1`` where that value is positive, ``z`` at the least corner value of that point
+    (feasible: :func:`weighted_lp_bound`).
     Whatever the simplex reaches, the bound returned is recomputed from the point ``x`` alone (``lam``
     clipped into its simplices): ``min x . y / |y|`` over the cell, exact at the corners where positive,
     else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
@@ -192,13 +192,13 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     The start (the crash basis): in each group ``g`` one vertex ``v_g`` is basic at ``lam = 1`` in the
     group's row (that row already has the unit column; the corner rows take ``v_g . p_j`` times it, a few
     operations per corner): the vertex whose least corner value ``min_j v . p_j`` is highest, where that
-    is positive (above the origin at every corner), else the vertex highest at `under` (the cell's unit
-    centre in every caller), where positive, else none (the origin). ``x0 = sum_g v_g - x_c`` is feasible
-    with ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there (the optimum
-    is at least ``amin``: nothing is cut off). On the vase's k = 8 certificates the cone LPs then take
-    9-11 pivots (median) where from ``lam = 0`` they took 28 (19 from the centre's supporting point): the
-    optimum's basic columns are mostly one vertex per contact. Any start gives a certified bound: the bound
-    is recomputed from ``x``.
+    is positive (above the origin at every corner), else none (the origin). ``x0 = sum_g v_g - x_c`` is
+    feasible with ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there
+    (the optimum is at least ``amin``: nothing is cut off). On the vase's k = 8 certificates the cone LPs
+    then take 9-11 pivots (median) where from ``lam = 0`` they took 28 (19 from the supporting point at
+    the cell's centre, 15 from this crash with the centre's vertex where no vertex is positive at every
+    corner): the optimum's basic columns are mostly one vertex per contact. Any start gives a certified
+    bound: the bound is recomputed from ``x``.
     """
     nc, dim = cdirs.shape
     G = starts.shape[0] - 1
@@ -223,7 +223,8 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
         tab[j, 1 + n_lam + j] = 1.0
         basis[j] = 1 + n_lam + j
     # the crash: per group the vertex of the highest least corner value, where positive (it is above the
-    # origin at every corner), else the vertex highest at `under`, where positive, else none (the origin)
+    # origin at every corner), else none (the origin: the vertex highest at the centre there instead took
+    # 15 pivots where this takes 9-11)
     x0 = np.empty(dim)
     for d in range(dim):
         x0[d] = -center[d]
@@ -237,14 +238,6 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
             if least > top:
                 top = least
                 pick[g] = v
-        if pick[g] < 0:
-            for v in range(starts[g], starts[g + 1]):
-                s = 0.0
-                for d in range(dim):
-                    s += verts[v, d] * under[d]
-                if s > top:
-                    top = s
-                    pick[g] = v
         if pick[g] >= 0:
             for d in range(dim):
                 x0[d] += verts[pick[g], d]
