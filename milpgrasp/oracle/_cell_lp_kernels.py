@@ -132,8 +132,10 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
         max z  s.t.  z <= x(lam) . p_j  for every corner j,  sum_v lam_gv <= 1,  lam >= 0,
 
     ``x(lam) = sum_g sum_v lam_gv v - x_c`` (a point of ``K - x_c``: ``phi_poly(y) >= x . y``
-    everywhere). It is solved by a dense primal simplex from ``lam = 0`` (feasible with ``z`` at the
-    least corner value; Dantzig's rule, Bland's after ``max_iter / 2`` pivots, at most `max_iter`).
+    everywhere). It is solved by a dense primal simplex (Dantzig's rule, Bland's after ``max_iter / 2``
+    pivots, at most `max_iter`) from a crash basis: in each group the vertex highest at its least corner
+    basic at ``lam = 1`` where that value is positive, ``z`` at the least corner value of that point
+    (feasible: :func:`weighted_lp_bound`).
     Whatever the simplex reaches, the bound returned is recomputed from the point ``x`` alone (``lam``
     clipped into its simplices): ``min x . y / |y|`` over the cell, exact at the corners where positive,
     else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
@@ -186,6 +188,17 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     point's certified bound is then at least `stop` (where positive) and a caller that prunes at `stop`
     needs no more pivots (the search prunes at its threshold; the pivots after it only raise a bound that
     already prunes). ``optimal`` is False then, and ``y`` the corner multipliers of that iterate.
+
+    The start (the crash basis): in each group ``g`` one vertex ``v_g`` is basic at ``lam = 1`` in the
+    group's row (that row already has the unit column; the corner rows take ``v_g . p_j`` times it, a few
+    operations per corner): the vertex whose least corner value ``min_j v . p_j`` is highest, where that
+    is positive (above the origin at every corner), else none (the origin). ``x0 = sum_g v_g - x_c`` is
+    feasible with ``z = amin = min_j x0 . p_j``, and the simplex maximises ``z - amin >= 0`` from there
+    (the optimum is at least ``amin``: nothing is cut off). On the vase's k = 8 certificates the cone LPs
+    then take 9-11 pivots (median) where from ``lam = 0`` they took 28 (19 from the supporting point at
+    the cell's centre, 15 from this crash with the centre's vertex where no vertex is positive at every
+    corner): the optimum's basic columns are mostly one vertex per contact. Any start gives a certified
+    bound: the bound is recomputed from ``x``.
     """
     nc, dim = cdirs.shape
     G = starts.shape[0] - 1
@@ -196,17 +209,11 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     basis = np.empty(m, dtype=np.int64)
     p = np.empty((nc, dim))
     a = np.empty(nc)
-    amin = np.inf
+    pick = np.empty(G, dtype=np.int64)
     for j in range(nc):
         w = weights[j]
-        s = 0.0
         for d in range(dim):
             p[j, d] = cdirs[j, d] / w
-            s -= center[d] * p[j, d]
-        a[j] = s
-        if s < amin:
-            amin = s
-    for j in range(nc):
         tab[j, 0] = 1.0
         for v in range(n_lam):
             s = 0.0
@@ -214,8 +221,36 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
                 s += verts[v, d] * p[j, d]
             tab[j, 1 + v] = -s
         tab[j, 1 + n_lam + j] = 1.0
-        tab[j, n] = a[j] - amin
         basis[j] = 1 + n_lam + j
+    # the crash: per group the vertex of the highest least corner value, where positive (it is above the
+    # origin at every corner), else none (the origin: the vertex highest at the centre there instead took
+    # 15 pivots where this takes 9-11)
+    x0 = np.empty(dim)
+    for d in range(dim):
+        x0[d] = -center[d]
+    for g in range(G):
+        pick[g] = -1
+        top = 0.0
+        for v in range(starts[g], starts[g + 1]):
+            least = np.inf
+            for j in range(nc):
+                least = min(least, -tab[j, 1 + v])
+            if least > top:
+                top = least
+                pick[g] = v
+        if pick[g] >= 0:
+            for d in range(dim):
+                x0[d] += verts[pick[g], d]
+    amin = np.inf
+    for j in range(nc):
+        s = 0.0
+        for d in range(dim):
+            s += x0[d] * p[j, d]
+        a[j] = s
+        if s < amin:
+            amin = s
+    for j in range(nc):
+        tab[j, n] = a[j] - amin
     for g in range(G):
         r = nc + g
         for v in range(starts[g], starts[g + 1]):
@@ -223,6 +258,14 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
         tab[r, 1 + n_lam + r] = 1.0
         tab[r, n] = 1.0
         basis[r] = 1 + n_lam + r
+        vg = pick[g]
+        if vg >= 0:  # v_g basic in its group's row: the corner rows take v_g . p_j times that row
+            basis[r] = 1 + vg
+            for j in range(nc):
+                f = -tab[j, 1 + vg]
+                for v in range(starts[g], starts[g + 1]):
+                    tab[j, 1 + v] += f
+                tab[j, 1 + n_lam + r] += f
     tab[m, 0] = -1.0  # maximise z - amin
     eps = 1e-12
     optimal = False
