@@ -19,7 +19,7 @@ NumPy form (the test file ``tests/test_relax_node_kernels.py`` holds them side b
   MAYBE order (``bnb.branching.StrongBranching``);
 - :func:`lp_weights`: the end of a compiled LP solve (the point, the normalised duals, ``g = lam^T A``
   and ``lam . b``, which ``RowPool.resolve`` computed by NumPy);
-- :func:`violated_into`: the separation's scan of every Q-inf row (``_QinfRows.most_violated``).
+- :func:`row_values` (the table's rows at an LP point) and :func:`violated_into`: the separation's scan of every Q-inf row (``_QinfRows.most_violated``).
 
 Every bound is the Lagrangian bound of the weights it is given, summed in another order than
 NumPy's at most (a few ulps), so each stays a proof (:mod:`.bounds`).
@@ -336,18 +336,27 @@ def lp_weights(x, y_rows, m, A, b, z, lam, g):
 
 
 @njit(cache=True)
-def violated_into(support_t, offset, z, threshold, values, ids):
-    """The separation's scan of every Q-inf row ``t <= H[j] . z - h_c[j]``: `values` its values
-    at `z` (:func:`~._simplex_kernel.row_values`, the same sums), `ids` (increasing) the rows
-    whose value is below `threshold`. Returns ``(count, smallest value)``."""
+def row_values(support_t, offset, z, out):
+    """``out = support_t.T @ z - offset`` over the nonzero ``z`` only (an LP point has few:
+    the k-ish at 1 and the fractional ones), reading `support_t` (candidates x directions) a
+    candidate's row at a time."""
     d = offset.shape[0]
     for r in range(d):
-        values[r] = -offset[r]
+        out[r] = -offset[r]
     for j in range(z.shape[0]):
         zj = z[j]
         if zj != 0.0:
             for r in range(d):
-                values[r] += zj * support_t[j, r]
+                out[r] += zj * support_t[j, r]
+
+
+@njit(cache=True)
+def violated_into(support_t, offset, z, threshold, values, ids):
+    """The separation's scan of every Q-inf row ``t <= H[j] . z - h_c[j]``: `values` its values
+    at `z` (:func:`row_values`), `ids` (increasing) the rows whose value is below `threshold`.
+    Returns ``(count, smallest value)``."""
+    row_values(support_t, offset, z, values)
+    d = offset.shape[0]
     count = 0
     smallest = np.inf
     for r in range(d):

@@ -416,21 +416,6 @@ def dual_simplex(A, AT, b, m, lo, hi, k, cols, rows, nb, at_up, max_iter, ptol, 
 
 
 @njit(cache=True)
-def row_values(support_t, offset, z, out):
-    """``out = support_t.T @ z - offset`` over the nonzero ``z`` only (an LP point has few:
-    the k-ish at 1 and the fractional ones), reading `support_t` (candidates x directions) a
-    candidate's row at a time."""
-    d = offset.shape[0]
-    for r in range(d):
-        out[r] = -offset[r]
-    for j in range(z.shape[0]):
-        zj = z[j]
-        if zj != 0.0:
-            for r in range(d):
-                out[r] += zj * support_t[j, r]
-
-
-@njit(cache=True)
 def set_margin(support_t, offset, sel, work):
     """``min(support_t[sel].sum(axis=0) - offset)``, summed in the order of `sel` as numpy's
     axis-0 sum of the rows is, to the last bit."""
@@ -452,4 +437,4 @@ def set_margin(support_t, offset, sel, work):
 # the node steps around the LP (a part of this module's compile cache)
 from ._node_kernels import (child_bounds_into, fix_by_bounds, forced_bounds_into, lagrangian_state,  # noqa: E402,F401
                             branching_order, lp_rounding_into, lp_weights, node_prologue, prune_mask, pseudocost_scores,
-                            root_duals_min, rows_upper, violated_into)
+                            root_duals_min, row_values, rows_upper, violated_into)

@@ -53,7 +53,7 @@ class _Rows:
 
 class _QinfRows(_Rows):
     """Rows ``t <= H[j] . z - h_c[j]``, one per direction; `compiled` evaluates them by the
-    compiled :func:`~._simplex_kernel.row_values` (over the nonzero ``z`` only)."""
+    compiled :func:`~._node_kernels.row_values` (over the nonzero ``z`` only)."""
 
     def __init__(self, support, offset, compiled=False):
         self.support = np.ascontiguousarray(support)
