@@ -276,15 +276,17 @@ def test_sigint_at_check_points_of_the_hand_off_leaves_a_certificate(metric, def
 
 @pytest.fixture(scope="module")
 def gun():
-    """Two suite tables: k = 7 (root gap 0.56, engine "auto" takes the direction search)
-    and k = 23 (root gap 0.105, it keeps the LP search)."""
+    """Suite tables: k = 7 and 11 (root gaps 0.57 and 0.18, engine "auto" takes the direction
+    search) and k = 23 (root gap 0.105, it keeps the LP search)."""
     import milpgrasp
 
     contacts = milpgrasp.sample_contacts(milpgrasp.load_object("gun"), 100, rng=0)
-    return {k: SelectionProblem.from_contacts(contacts, k, resolution=3) for k in (7, 23)}
+    return {k: SelectionProblem.from_contacts(contacts, k, resolution=3) for k in (7, 11, 23)}
 
 
-@pytest.mark.parametrize("k,engine,chosen", [(7, "auto", "chose the direction search"),
+# k = 11, not 7, for the direction search: an idle machine proves gun k = 7 in about 2 s (6-12 s for
+# k = 11 on two cores), so a 2 s limit on k = 7 stopped only a slower machine's search
+@pytest.mark.parametrize("k,engine,chosen", [(11, "auto", "chose the direction search"),
                                              (23, "auto", "kept the LP search"), (23, "lp", "handed")])
 def test_time_limit_holds_on_a_hard_problem(gun, k, engine, chosen):
     problem = gun[k]
