@@ -17,6 +17,12 @@ def suite_problem(name, k, metric="qinf", *, seed=0):
     return milpgrasp.problem_from_model(name, k=k, n_candidates=100, metric=metric, resolution=3, seed=seed)
 
 
+def model_ks(text):
+    """The ``model:k`` pairs of a comma-separated option (``"gun:11,brain:12"``): ``[(model, k)]``,
+    empty items skipped; a ValueError for an item that is not ``model:k`` with an integer k."""
+    return [(m, int(k)) for m, k in (item.split(":") for item in text.split(",") if item)]
+
+
 def grid_solve(problem, method, *, directions="grid", **options):
     """:func:`milpgrasp.solve` on the problem's own direction grid by default.
 

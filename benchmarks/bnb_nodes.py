@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from ._report import table, write_section
+from ._suite import model_ks
 
 HERE = Path(__file__).resolve().parent.parent
 
@@ -57,7 +58,7 @@ def main(argv=()):
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(list(argv))
     trees = (("this tree", HERE), ("other", Path(args.against).resolve()))
-    instances = [(s.split(":")[0], int(s.split(":")[1])) for s in args.instances.split(",")]
+    instances = model_ks(args.instances)
     runs = {}
     for _ in range(args.reps):
         for name, k in instances:

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 from ._report import table, write_section
-from ._suite import suite_problem, timed_solve
+from ._suite import model_ks, suite_problem, timed_solve
 
 #: the default (split from k = 12), the race at every k (the default before), the split at every k
 VARIANTS = {"split": {}, "race": {"split_k": None}, "split-all": {"split_k": 1}}
@@ -90,7 +90,7 @@ def main(argv=()):
     done = _load(args.results)
     instances = [(name, int(k)) for name in args.models.split(",") for k in args.ks.split(",")]
     if args.instances:
-        instances = [(item.split(":")[0], int(item.split(":")[1])) for item in args.instances.split(",")]
+        instances = model_ks(args.instances)
     for index, (name, k) in enumerate(instances):
         problem = None
         order = variants if index % 2 == 0 else variants[::-1]

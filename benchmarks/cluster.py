@@ -48,7 +48,7 @@ import time
 from pathlib import Path
 
 from ._report import machine, table, write_section
-from ._suite import suite_problem, timed_solve
+from ._suite import model_ks, suite_problem, timed_solve
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SCALES = (1, 2, 8, 32, 128)
@@ -320,7 +320,7 @@ def main(argv=()):
         parser.error("--tables takes worker, task or both (comma-separated)")
     outs = []
     if args.instances:
-        instances = [(m, int(k)) for m, k in (item.split(":") for item in args.instances.split(",") if item)]
+        instances = model_ks(args.instances)
     else:
         instances = [(m, int(k)) for m in args.models.split(",") for k in args.ks.split(",")]
     for model, k in instances:

@@ -45,7 +45,7 @@ import time
 from pathlib import Path
 
 from ._report import table, write_section
-from ._suite import KS, proof_cell, suite_problem, timed_solve
+from ._suite import KS, model_ks, proof_cell, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 METHODS = ("dsearch", "bnb", "bnb-lp", "milp", "bnb-filed", "gurobi")
@@ -255,7 +255,7 @@ def main(argv=()):
     models = [m for m in args.models.split(",") if m]
     ks = [int(k) for k in args.ks.split(",") if k]
     try:
-        pairs = [(m, int(k)) for m, k in (p.split(":") for p in args.instances.split(",") if p)]
+        pairs = model_ks(args.instances)
     except ValueError:
         parser.error(f"--instances: expected model:k pairs separated by commas, got {args.instances!r}")
     if pairs:

@@ -23,7 +23,7 @@ import sys
 import time
 
 from ._report import cpu_body, table, write_section
-from ._suite import suite_problem, timed_solve
+from ._suite import model_ks, suite_problem, timed_solve
 
 MODELS = ("airplane", "shark", "brain", "gun", "vase")
 
@@ -88,7 +88,7 @@ def main(argv=()):
     args = parser.parse_args(list(argv))
     try:
         ks = [int(k) for k in args.ks.split(",") if k]
-        solves = [(m, int(k)) for m, k in (p.split(":") for p in args.solves.split(",") if p)]
+        solves = model_ks(args.solves)
     except ValueError:
         parser.error(f"--ks / --solves: expected integers and model:k pairs, got {args.ks!r}, {args.solves!r}")
     pairs = [(m, k) for m in args.models.split(",") if m for k in ks]
