@@ -25,11 +25,22 @@ _CHEAP_FACETS = 10_000
 # with friction, a heuristic's set whose table value is within this (relative) of the incumbent's
 # certified value is not worth an oracle call: it could beat the incumbent by at most this much
 _NEAR_TIE = 5e-3
+# a cheap cut that lowers a set's table value by less than this (relative: the cones' certified
+# width, REL_TOL) is a descent creeping down a kink of phi (a cone's apex), each cut one row and
+# smaller than the last, while the set's true weakness may be elsewhere: the set's rows are kept,
+# and its next look skips that kind of cheap look (quick, then deep; then the oracle decides)
+_CREEP = 1e-3
+
+
+def _key(selected):
+    return tuple(sorted(int(i) for i in selected))
 
 
 class CheapLooks:
     """The cheap looks of a loop with ``problem``, ``current``, ``best``, ``rng``, ``oracle_dirs`` and
     the counters ``rounds``, ``cheap_cuts``, ``deep_cuts`` (:class:`milpgrasp.solvers.lazy._Loop`)."""
+
+    creeping = None  # set (sorted tuple) -> the cheap looks it has crept under (1 quick, 2 deep too): _cut
 
     def facet_count(self, selected):
         """The number of edge subsets a full facet enumeration of `selected` visits."""
@@ -61,16 +72,27 @@ class CheapLooks:
         they find nothing is the full oracle asked (it is the one that may declare
         convergence).
         """
-        return self._cut(self.probe(self.current, selected))
+        if self.creeping.get(_key(selected), 0) < 1:
+            return self._cut(selected, self.probe(self.current, selected), 1)
+        return False
 
     def deep_cut(self, selected):
         """:meth:`local_cut` by the deep look (:meth:`probe`), asked right before the oracle."""
-        return self._cut(self.probe(self.current, selected, deep=True))
+        if self.creeping.get(_key(selected), 0) < 2:
+            return self._cut(selected, self.probe(self.current, selected, deep=True), 2)
+        return False
 
-    def _cut(self, dirs):
+    def _cut(self, selected, dirs, level):
+        """Append `dirs` (None: nothing found); a cut of `selected` smaller than :data:`_CREEP` of
+        its table value marks the set as creeping at `level` (1 quick, 2 deep: :attr:`creeping`)."""
         if dirs is None:
             return False
+        before = float(_table_values(self.current, selected).min())
         self.current = self.current.with_directions(dirs)
+        after = float(_table_values(self.current, selected).min())
+        if before - after < _CREEP * abs(before):
+            key = _key(selected)
+            self.creeping[key] = max(self.creeping.get(key, 0), level)
         return True
 
     def probe(self, table, selected, deep=False):

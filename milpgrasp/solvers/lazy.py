@@ -65,7 +65,10 @@ certified incumbent ranks the sets better and passes more of them over), and an 
 method's start keeps the full looks (its incumbent's certified value prunes its search).
 
 Small ``k`` with friction (a heuristic solve): the starts' first polish (``k <= 8``) and kicks after
-them (``k <= 6``, at most a CPU second) search the 2-swaps too (:mod:`._pair_swap`).
+them (``k <= 6``, at most a CPU second) search the 2-swaps too (:mod:`._pair_swap`); where no
+kicks follow (``k > 6``), each start's walk gets a CPU budget (:mod:`._walk`). A cheap cut
+smaller than the cones' width is a descent creeping down a kink: the set's next look skips that
+kind of cheap look (:meth:`CheapLooks._cut`).
 
 Speed (Q∞ of polytopes, where the oracle enumerates facets): a heuristic round's look asks
 only what the loop needs (:func:`milpgrasp.oracle.separation.separate`): the compiled scan
@@ -96,6 +99,7 @@ from ._budget import Budget
 from ._lazy_cheap import _ROWS_PER_ROUND, CheapLooks
 from ._pair_swap import PairKicks
 from ._probe import _table_values
+from ._walk import Walks
 from ._lazy_exact import REL_TOL, ExactRounds, _converged, exact_rel_tol
 
 __all__ = ["DIRECTIONS", "REL_TOL", "choose_directions", "exact_rel_tol", "solve_true_metric"]
@@ -113,10 +117,9 @@ _LOOK_CUT = 1e-2
 # that finds no cut by then is taken as converged on the table, its value provisional (the upper
 # end found), and the final effort (:meth:`_Loop.settle`) certifies the best such sets only
 _CUT_LOOK_CPU = 0.2
-# the short looks start once a full look after the first (which certifies the set when it may beat
-# the incumbent) has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and the certified incumbent
-# both ranks the sets and passes over those that cannot beat it (a quarter of the 2 s a
-# default solve should take)
+# the short looks start once a full look after the first (which certifies the set when it may beat the
+# incumbent) has cost this many CPU seconds (it is cut short there): until then certifying is cheap, and
+# the certified incumbent ranks the sets and passes over those that cannot beat it (a quarter of 2 s)
 _SHORTEN_AFTER = 0.5
 # ... and the first full look gets this many at most (half the target): a set whose certificate alone
 # costs more (the vase at k = 8: 1.2-1.6 CPU s) starts the short looks at once
@@ -125,11 +128,10 @@ _FIRST_LOOK_CPU = 1.0
 # a set the oracle has not looked at: see _Loop.known
 _UNKNOWN = (math.inf, -math.inf, False, False)
 
-# heuristics stop after this many rounds even if the set's table value is still above its truth
-_HEURISTIC_ROUNDS = 200
+# heuristics stop after this many rounds even if the set's table value is still above its truth;
 # seconds of oracle effort per heuristic round, and for the reported value of the final set
-_HEURISTIC_ORACLE_BUDGET = 5.0
-_FINAL_ORACLE_BUDGET = 5.0
+_HEURISTIC_ROUNDS = 200
+_HEURISTIC_ORACLE_BUDGET = _FINAL_ORACLE_BUDGET = 5.0
 # the kernel module the loop calls when it is compiled (milpgrasp._jit.available)
 _POLISH = "milpgrasp.solvers._polish_kernel"
 
@@ -161,7 +163,7 @@ def _defaults(func):
     return {n: p.default for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
-class _Loop(ExactRounds, CheapLooks, PairKicks):
+class _Loop(ExactRounds, CheapLooks, PairKicks, Walks):
     """The state of one true-metric solve: the grown table, the incumbent, the bound."""
 
     def __init__(self, problem, start, time_limit):
@@ -188,6 +190,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         self.rel_tol = REL_TOL  # the cones' bracket width asked of the oracle (tightened by `exact`)
         self.rng = np.random.default_rng(0)  # the deep look's random starts (_probe.violated_directions)
         self.deep_cuts = 0  # rounds whose rows came from the deep look (each an oracle call saved)
+        self.creeping = {}  # sets whose cheap cuts crept (CheapLooks._cut): their next looks skip them
         self.deferred = 0  # sets an exact method's separator took at their table value (ExactRounds.defer)
         self.defer_failed = False  # a round ended on a set a deferral had wrongly taken (ExactRounds.exact)
         self.oracle_seconds = []  # wall time of each oracle call on a set (ExactRounds.defer reads them)
@@ -432,13 +435,6 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
         seconds = self.cpu_seconds(_CUT_LOOK_CPU)
         return seconds if budget is None else min(budget, seconds)
 
-    def cpu_seconds(self, seconds):
-        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
-        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
-        wall = time.perf_counter() - self.start
-        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
-        return seconds / min(max(share, 0.1), 1.0)
-
     def settled(self, selected, table=None, *, limited=False, rel_tol=None):
         """Whether `table` (default `current`) already holds a row as low as the lowest value
         the oracle found for `selected`, and that value is exact (or a bracket complete to
@@ -516,10 +512,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks):
             if polish:
                 selected = polished(selected, pairs=True)
             rounds = 0
+            walk_end = self.walk_deadline(selected)  # (k > 6 with friction: _walk.WALK_CPU)
             while self.advance(selected, polish):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
+                    break
+                if self.walk_over(walk_end):
                     break
                 if self.kicks_over():  # (the incumbent is certified as ever: the final effort)
                     break
@@ -617,7 +616,7 @@ def solve_true_metric(problem, method, func, options, *, exact, polish=False):
                     f"{problem.n_directions} of the grid")
     if not truth.exact:
         notes.append(truth.message)
-    notes.extend(loop.search_notes())
+    notes.extend(loop.search_notes() + loop.walk_notes())
     if exact and loop.last_message:
         notes.append(f"last round: {loop.last_message}")
     bound = loop.bound

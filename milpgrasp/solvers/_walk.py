@@ -1,0 +1,59 @@
+"""The CPU budget of a start's walk in the true-metric loop with friction (:mod:`milpgrasp.solvers.lazy`).
+
+A heuristic solve with friction polishes each SATURATE start and then walks: look at the set
+(cheap cuts, the deep look, the oracle), add the rows found, polish again, until the set's
+table value meets its truth. At ``k = 8`` on the bundled vase such a walk ran 100-200 rounds
+(2-4 CPU s) over sets whose table values the cuts lower a little each round, while the answer
+came from another start (profiled: the first start's walk ended on a set 8-10% below the
+answer, after 2.6-3.9 of 6-9 CPU s). So, where no 2-swap kicks follow the starts
+(``k > KICK_MAX_K``, :mod:`._pair_swap`), each start's walk gets :data:`WALK_CPU` CPU seconds
+(as wall seconds at the solve's share of a core: ``_Loop.cpu_seconds``); a walk stopped there
+leaves its set to the final effort like any other (the incumbent is the best certified set,
+as ever). At small ``k`` the kicks walk from the incumbent afterwards and have their own
+budget; the starts' walks are left whole there.
+"""
+
+import time
+
+from ._pair_swap import KICK_MAX_K
+
+__all__ = ["WALK_CPU", "Walks"]
+
+#: CPU seconds of one start's walk (a heuristic solve with friction, ``k > KICK_MAX_K``). Measured
+#: on the vase at ``k = 8`` (Coulomb, soft finger, pyramid 8) and the torus: 0.6 left soft finger
+#: at 94% of the best known in one run of two; 0.9 kept every run above 97%.
+WALK_CPU = 0.9
+
+
+class Walks:
+    """The CPU budgets of a loop with ``start``, ``cpu_start``, ``may_shorten`` and ``kicking``
+    (:class:`milpgrasp.solvers.lazy._Loop`)."""
+
+    walks_cut = 0  # starts whose walk the budget ended
+
+    def cpu_seconds(self, seconds):
+        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
+        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
+        wall = time.perf_counter() - self.start
+        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
+        return seconds / min(max(share, 0.1), 1.0)
+
+    def walk_deadline(self, selected):
+        """The wall clock (``perf_counter``) at which the walk from `selected` stops, or None
+        (no budget: not a heuristic with friction, a kick, or ``k <= KICK_MAX_K``)."""
+        if not self.may_shorten or self.kicking or len(selected) <= KICK_MAX_K:
+            return None
+        return time.perf_counter() + self.cpu_seconds(WALK_CPU)
+
+    def walk_over(self, deadline):
+        """Whether the walk whose deadline is `deadline` (:meth:`walk_deadline`) is to stop now."""
+        if deadline is None or time.perf_counter() <= deadline:
+            return False
+        self.walks_cut += 1
+        return True
+
+    def walk_notes(self):
+        """The result message's line on the walks the budget ended."""
+        if not self.walks_cut:
+            return []
+        return [f"{self.walks_cut} start(s) ended at their walk's budget of {WALK_CPU:g} CPU s"]

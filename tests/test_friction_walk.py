@@ -1,0 +1,132 @@
+"""The heuristic walk of the true-metric loop with friction: creeping cuts and the walk's budget
+(solvers/_lazy_cheap.py ``CheapLooks._cut``, solvers/_walk.py).
+
+Independent references: the model's exact support values (a row the loop appends must be the
+support of its direction, computed here by :func:`milpgrasp.oracle.direction_rows`), the oracle's
+certified brackets, and dense random sampling (no certified lower end above a sampled value).
+"""
+
+import math
+import time
+
+import numpy as np
+
+import milpgrasp as mg
+from milpgrasp.oracle import direction_rows, true_quality
+from milpgrasp.solvers import _lazy_cheap, _walk, lazy
+from milpgrasp.tolerances import TOL
+
+
+def _problem(k=3, n=10):
+    return mg.problem_from_model("gun", k=k, n_candidates=n, friction=mg.Coulomb(0.5), resolution=2, seed=1)
+
+
+def _phi(problem, sel, y):
+    support, offset = direction_rows(problem, np.atleast_2d(y))
+    return float(support[0, sel].sum() - offset[0])
+
+
+def _between(problem, sel, start, end, target):
+    """A unit direction on the arc from `start` to `end` where the set's exact value is `target`
+    (bisection on a continuous function whose value at `start` is above it and at `end` below)."""
+    lo, hi = 0.0, 1.0
+    y = start
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        y = (1 - mid) * start + mid * end
+        y = y / np.linalg.norm(y)
+        if _phi(problem, sel, y) > target:
+            lo = mid
+        else:
+            hi = mid
+    y = (1 - hi) * start + hi * end
+    return y / np.linalg.norm(y)
+
+
+def _dense_min(problem, sel):
+    sampled = np.random.default_rng(3).standard_normal((20_000, problem.geometry.dim))
+    support, offset = direction_rows(problem, sampled)
+    return float((support[:, sel].sum(axis=1) - offset).min())
+
+
+def _grid_best(problem):
+    import itertools
+
+    return np.array(max(itertools.combinations(range(problem.n_candidates), problem.k), key=problem.margin))
+
+
+def test_a_creeping_cut_skips_that_cheap_look_next_and_the_oracle_then_decides():
+    """A cheap cut smaller than _CREEP of the set's table value (a descent creeping down a kink):
+    its row is kept (the exact support), the set's next look skips the quick look, a second such
+    cut by the deep look skips that too, and the oracle answers; a deep cut is not creeping."""
+    problem = _problem()
+    sel = _grid_best(problem)
+    values = problem.values(sel)
+    margin = float(values.min())
+    truth = true_quality(problem, sel)
+    assert truth.upper < margin * (1 - 10 * _lazy_cheap._CREEP)  # the grid overstates the set well beyond a creep
+    start = problem.geometry.directions[int(np.argmin(values))]
+    worst = truth.directions[0]
+    tiny = _between(problem, sel, start, worst, margin * (1 - 0.25 * _lazy_cheap._CREEP))
+    assert margin - 0.5 * _lazy_cheap._CREEP * margin < _phi(problem, sel, tiny) < margin - TOL.bound * margin
+
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    asked = []
+    answers = [tiny[None]]
+
+    def probe(table, selected, deep=False):
+        asked.append(deep)
+        return answers.pop(0) if answers else None
+
+    loop.probe = probe
+    key = tuple(int(i) for i in sel)
+    assert loop.local_cut(sel) and loop.creeping[key] == 1
+    support, offset = direction_rows(problem, tiny[None])
+    np.testing.assert_array_equal(loop.current.support[-1], support[0])
+    np.testing.assert_array_equal(loop.current.offset[-1], offset[0])
+    assert not loop.local_cut(sel) and asked == [False]  # the quick look is skipped: no probe
+    # the deep look still runs; a creeping deep cut marks it too
+    m1 = float(loop.current.values(sel).min())
+    tiny2 = _between(problem, sel, tiny, worst, m1 * (1 - 0.25 * _lazy_cheap._CREEP))
+    answers.append(tiny2[None])
+    assert loop.deep_cut(sel) and loop.creeping[key] == 2 and asked == [False, True]
+    assert not loop.deep_cut(sel) and asked == [False, True]
+    # what is left is the oracle: it cuts or certifies the set, never below its certified value
+    cut = not loop.advance(sel, polish=False)
+    assert asked == [False, True]
+    upper, lower, _, _ = loop.known[key]
+    assert upper <= m1 and (cut or math.isfinite(lower))
+    assert lower <= _dense_min(problem, sel) + 1e-9
+    added = loop.current.support[problem.n_directions:]
+    assert float((added[:, sel].sum(axis=1) - loop.current.offset[problem.n_directions:]).min()) >= truth.lower - 1e-9
+
+    # a cut deeper than _CREEP is an ordinary one
+    fresh = lazy._Loop(problem, time.perf_counter(), None)
+    fresh.probe = lambda table, selected, deep=False: worst[None]
+    assert fresh.local_cut(sel) and not fresh.creeping
+
+
+def test_the_walk_budget_applies_to_heuristic_starts_with_friction_above_the_kicks_k():
+    loop = lazy._Loop(_problem(k=7, n=12), time.perf_counter(), None)
+    assert loop.walk_deadline(np.arange(7)) is None  # not a heuristic with friction (an exact method's start)
+    loop.may_shorten = True
+    assert loop.walk_deadline(np.arange(7)) is not None
+    assert loop.walk_deadline(np.arange(6)) is None  # k <= KICK_MAX_K: the kicks follow, the walks stay whole
+    loop.kicking = True
+    assert loop.walk_deadline(np.arange(7)) is None  # a kick has its own budget
+    assert not loop.walk_over(None) and not loop.walk_over(time.perf_counter() + 100.0) and loop.walks_cut == 0
+    assert loop.walk_over(time.perf_counter() - 1.0) and loop.walks_cut == 1
+
+
+def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_dense_sample(monkeypatch):
+    """Every start's walk stopped after its first round (a zero budget): the answer is still the
+    best certified set, its bracket to the oracle's width, its lower end below a dense sample."""
+    monkeypatch.setattr(_walk, "WALK_CPU", 0.0)
+    problem = _problem(k=7, n=14)
+    res = mg.solve(problem)
+    assert res.objective == "true"
+    assert "ended at their walk's budget" in res.message
+    assert res.margin_upper - res.margin <= lazy.REL_TOL * abs(res.margin_upper) + 1e-9
+    assert res.margin <= _dense_min(problem, res.selected) + 1e-9
+    assert res.margin > 0
+
