@@ -115,7 +115,25 @@ def test_the_walk_budget_applies_to_heuristic_starts_with_friction_above_the_kic
     loop.kicking = True
     assert loop.walk_deadline(np.arange(7)) is None  # a kick has its own budget
     assert not loop.walk_over(None) and not loop.walk_over(time.perf_counter() + 100.0) and loop.walks_cut == 0
-    assert loop.walk_over(time.perf_counter() - 1.0) and loop.walks_cut == 1
+    # past the deadline: the oracle's looks only, for WALK_ORACLE_ROUNDS rounds, then the walk ends
+    past = time.perf_counter() - 1.0
+    assert not loop.walk_over(past) and loop.oracle_only and loop.walks_cut == 1
+    assert [loop.walk_over(past) for _ in range(_walk.WALK_ORACLE_ROUNDS + 1)] == \
+        [False] * _walk.WALK_ORACLE_ROUNDS + [True]
+    loop.walk_deadline(np.arange(7))
+    assert not loop.oracle_only  # a new walk has every look again
+
+
+def test_a_walk_past_its_budget_asks_no_cheap_look(monkeypatch):
+    """With oracle_only, a round's look is the oracle's: neither the quick nor the deep look runs."""
+    problem = _problem()
+    loop = lazy._Loop(problem, time.perf_counter(), None)
+    loop.oracle_only = True
+    asked = []
+    loop.probe = lambda table, selected, deep=False: asked.append(deep)
+    sel = _grid_best(problem)
+    loop.advance(sel, polish=False)
+    assert asked == [] and tuple(int(i) for i in sel) in loop.known
 
 
 def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_dense_sample(monkeypatch):
@@ -125,7 +143,7 @@ def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_
     problem = _problem(k=7, n=14)
     res = mg.solve(problem)
     assert res.objective == "true"
-    assert "ended at their walk's budget" in res.message
+    assert "walked past their budget" in res.message
     assert res.margin_upper - res.margin <= lazy.REL_TOL * abs(res.margin_upper) + 1e-9
     assert res.margin <= _dense_min(problem, res.selected) + 1e-9
     assert res.margin > 0

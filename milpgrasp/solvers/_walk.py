@@ -7,10 +7,15 @@ table value meets its truth. At ``k = 8`` on the bundled vase such a walk ran 10
 came from another start (profiled: the first start's walk ended on a set 8-10% below the
 answer, after 2.6-3.9 of 6-9 CPU s). So, where no 2-swap kicks follow the starts
 (``k > KICK_MAX_K``, :mod:`._pair_swap`), each start's walk gets :data:`WALK_CPU` CPU seconds
-(as wall seconds at the solve's share of a core: ``_Loop.cpu_seconds``); a walk stopped there
-leaves its set to the final effort like any other (the incumbent is the best certified set,
-as ever). At small ``k`` the kicks walk from the incumbent afterwards and have their own
-budget; the starts' walks are left whole there.
+of cheap looks (as wall seconds at the solve's share of a core: ``_Loop.cpu_seconds``). Past
+it the walk goes on with the oracle's looks only (:attr:`Walks.oracle_only`: no quick or deep
+look; a short look cuts a set the table overstates by 1% or more, by a few cells, and takes the
+set as converged otherwise) for at most :data:`WALK_ORACLE_ROUNDS` rounds: so the walk ends on
+a set the oracle has looked at, which the final effort may certify (a walk simply stopped at its
+budget left its set unknown to the final effort: in one run the vase at k = 8 then ended on the
+first start's certified set, 90% of the best known). The incumbent is the best certified set, as
+ever. At small ``k`` the kicks walk from the incumbent afterwards and have their own budget;
+the starts' walks are left whole there.
 """
 
 import time
@@ -23,13 +28,17 @@ __all__ = ["WALK_CPU", "Walks"]
 #: on the vase at ``k = 8`` (Coulomb, soft finger, pyramid 8) and the torus: 0.6 left soft finger
 #: at 94% of the best known in one run of two; 0.9 kept every run above 97%.
 WALK_CPU = 0.9
+#: Rounds of oracle looks only that a walk past its budget takes at most before it ends.
+WALK_ORACLE_ROUNDS = 4
 
 
 class Walks:
     """The CPU budgets of a loop with ``start``, ``cpu_start``, ``may_shorten`` and ``kicking``
     (:class:`milpgrasp.solvers.lazy._Loop`)."""
 
-    walks_cut = 0  # starts whose walk the budget ended
+    walks_cut = 0  # starts whose walk ran past its budget
+    oracle_only = False  # the current walk is past its budget: its looks are the oracle's only
+    _oracle_rounds = 0  # rounds the current walk took past its budget
 
     def cpu_seconds(self, seconds):
         """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
@@ -40,20 +49,30 @@ class Walks:
 
     def walk_deadline(self, selected):
         """The wall clock (``perf_counter``) at which the walk from `selected` stops, or None
-        (no budget: not a heuristic with friction, a kick, or ``k <= KICK_MAX_K``)."""
+        (no budget: not a heuristic with friction, a kick, or ``k <= KICK_MAX_K``). A new walk
+        starts with every look (:attr:`oracle_only` off)."""
+        self.oracle_only = False
         if not self.may_shorten or self.kicking or len(selected) <= KICK_MAX_K:
             return None
         return time.perf_counter() + self.cpu_seconds(WALK_CPU)
 
     def walk_over(self, deadline):
-        """Whether the walk whose deadline is `deadline` (:meth:`walk_deadline`) is to stop now."""
+        """Whether the walk whose deadline is `deadline` (:meth:`walk_deadline`) is to stop now:
+        past the deadline the walk's looks become the oracle's only (:attr:`oracle_only`), and
+        it stops after :data:`WALK_ORACLE_ROUNDS` more rounds."""
         if deadline is None or time.perf_counter() <= deadline:
             return False
-        self.walks_cut += 1
-        return True
+        if not self.oracle_only:
+            self.oracle_only = True
+            self.walks_cut += 1
+            self._oracle_rounds = 0
+            return False
+        self._oracle_rounds += 1
+        return self._oracle_rounds > WALK_ORACLE_ROUNDS
 
     def walk_notes(self):
         """The result message's line on the walks the budget ended."""
         if not self.walks_cut:
             return []
-        return [f"{self.walks_cut} start(s) ended at their walk's budget of {WALK_CPU:g} CPU s"]
+        return [f"{self.walks_cut} start(s) walked past their budget of {WALK_CPU:g} CPU s (then the oracle's "
+                "looks only)"]

@@ -457,11 +457,11 @@ class _Loop(ExactRounds, CheapLooks, PairKicks, Walks):
         (:meth:`settled`); otherwise the deep look, and only when that finds nothing too the
         oracle (:meth:`look`).
         """
-        if self.local_cut(selected):
+        if not self.oracle_only and self.local_cut(selected):  # (oracle_only: a walk past its budget, _walk)
             return True
         if (polish and self.passed_over(selected)) or self.settled(selected, limited=True):
             return False
-        if self.deep_cut(selected):
+        if not self.oracle_only and self.deep_cut(selected):
             return True
         return not self.look(selected, _HEURISTIC_ORACLE_BUDGET)
 
