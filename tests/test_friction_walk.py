@@ -148,26 +148,3 @@ def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_
     assert res.margin <= _dense_min(problem, res.selected) + 1e-9
     assert res.margin > 0
 
-
-
-def test_a_later_stage_of_the_deep_look_descends_from_the_next_weakest_rows():
-    """``skip_starts``: the descents start from the rows ranked ``skip .. n - 1`` by the set's value,
-    the same as those rows given as explicit starts; each direction returned cuts the set (the
-    model's exact support below its table margin)."""
-    from milpgrasp.solvers import _probe
-
-    problem = _problem()
-    geo = problem.geometry
-    sel = _grid_best(problem)
-    values = problem.values(sel)
-    ranked = np.argsort(values, kind="stable")
-    staged = _probe.violated_directions(geo, problem.metric, sel, geo.directions, values, count=8,
-                                        n_starts=40, skip_starts=10, steps=20)
-    explicit = _probe.violated_directions(geo, problem.metric, sel, geo.directions, values, count=8,
-                                          n_starts=1, skip_starts=1, steps=20,
-                                          extra_starts=geo.directions[ranked[10:40]])
-    assert staged is not None
-    np.testing.assert_allclose(staged, explicit, rtol=0, atol=1e-12)
-    support, offset = direction_rows(problem, staged)
-    margin = float(values.min())
-    assert np.all(support[:, sel].sum(axis=1) - offset < margin - TOL.bound * max(1.0, margin))

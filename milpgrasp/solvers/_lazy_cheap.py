@@ -102,27 +102,21 @@ class CheapLooks:
         then short descents of ``phi`` from the set's few weakest rows and the oracle's last
         worst directions. `deep` (asked only when the certified oracle would be next, i.e.
         after a quick look found nothing; with friction only): the descents from many more
-        weakest rows and from random directions (:data:`._probe.DEEP_STARTS`), in two stages
-        (:data:`._probe.DEEP_STAGES`: the second only when the first finds nothing); a cut it finds
+        weakest rows and from random directions (:data:`._probe.DEEP_STARTS`); a cut it finds
         saves an oracle call.
         """
         if not self.cheap(selected) or (deep and self.problem.geometry.friction.name == "frictionless"):
             return None  # (frictionless: the thresholded facet scan is itself cheap, no deep look before it)
-        from ._probe import DEEP_STAGES, DEEP_STEPS, violated_directions
+        from ._probe import DEEP_RANDOM, DEEP_STARTS, DEEP_STEPS, violated_directions
 
         dirs = None if deep else _near_facets(self.problem, selected, table, count=_ROWS_PER_ROUND)
         if dirs is None:
             values = _table_values(table, selected)
-            extra = self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None
-            # the deep look in stages (_probe.DEEP_STAGES: the second only when the first finds nothing)
-            stages = [dict(skip_starts=lo, n_starts=hi, steps=DEEP_STEPS, random_starts=r, rng=self.rng)
-                      for lo, hi, r in DEEP_STAGES] if deep else [{}]
-            for stage, effort in enumerate(stages):
-                dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
-                                           table.geometry.directions, values, count=_ROWS_PER_ROUND,
-                                           extra_starts=extra if not stage else None, **effort)
-                if dirs is not None:
-                    break
+            effort = dict(n_starts=DEEP_STARTS, steps=DEEP_STEPS, random_starts=DEEP_RANDOM, rng=self.rng) if deep else {}
+            dirs = violated_directions(self.problem.geometry, self.problem.metric, selected,
+                                       table.geometry.directions, values, count=_ROWS_PER_ROUND,
+                                       extra_starts=self.oracle_dirs[-_ORACLE_STARTS:] if self.oracle_dirs else None,
+                                       **effort)
         if dirs is not None:
             self.rounds += 1
             self.cheap_cuts += 1

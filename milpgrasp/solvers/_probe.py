@@ -36,11 +36,6 @@ _STEPS = 30
 DEEP_STARTS = 200
 DEEP_RANDOM = 128
 DEEP_STEPS = 60
-# ... asked in two stages, each half of the weakest rows (ranked 0-99, then 100-199) and half the
-# random starts: the second only when the first finds nothing. On 77 deep looks of six k = 4 and 8
-# solves (vase, torus, brain, shark; Coulomb, soft finger, pyramid) the first half alone found a cut
-# wherever the whole look did, at half its CPU; a look that finds nothing costs what it did
-DEEP_STAGES = ((0, 100, 64), (100, 200, 64))
 _FIRST_STEP = 0.2  # radians
 # two directions closer than this (radians) are one row
 _DISTINCT = 1e-3
@@ -180,7 +175,7 @@ def _descend_compiled(model, starts, steps):
 
 
 def violated_directions(geometry, metric, selected, table_directions, values, *, count, extra_starts=None,
-                        n_starts=_STARTS, steps=_STEPS, random_starts=0, rng=None, skip_starts=0):
+                        n_starts=_STARTS, steps=_STEPS, random_starts=0, rng=None):
     """Unit directions where `selected` is below its table margin, the worst first, or None.
 
     Parameters
@@ -204,9 +199,6 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
         Further descents from this many uniformly random directions (drawn from `rng`).
     rng : numpy.random.Generator, optional
         The random directions' source (required when `random_starts` > 0).
-    skip_starts : int, default 0
-        Leave out the `skip_starts` weakest rows: the descents start from the rows ranked
-        ``skip_starts .. n_starts - 1`` by value (a later stage of a staged look).
 
     Returns
     -------
@@ -221,8 +213,6 @@ def violated_directions(geometry, metric, selected, table_directions, values, *,
     limit = margin - TOL.bound * max(1.0, abs(margin))
     n = min(int(n_starts), len(values))
     weakest = np.argpartition(values, n - 1)[:n] if n < len(values) else np.arange(len(values))
-    if skip_starts:
-        weakest = weakest[np.argsort(values[weakest], kind="stable")][int(skip_starts):]
     starts = [np.array(table_directions[weakest], dtype=np.float64)]
     if extra_starts is not None and len(extra_starts):
         starts.append(np.asarray(extra_starts, dtype=np.float64))
