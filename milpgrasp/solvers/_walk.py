@@ -26,7 +26,7 @@ __all__ = ["WALK_CPU", "Walks"]
 
 #: CPU seconds of one start's walk (a heuristic solve with friction, ``k > KICK_MAX_K``). Measured
 #: on the vase at ``k = 8`` (Coulomb, soft finger, pyramid 8) and the torus: 0.6 left soft finger
-#: at 94% of the best known in one run of two; 0.9 kept every run above 97%.
+#: at 94% of the best known in one run of two; 0.9 kept every run measured at 95.9% or more.
 WALK_CPU = 0.9
 #: Rounds of oracle looks only that a walk past its budget takes at most before it ends.
 WALK_ORACLE_ROUNDS = 4

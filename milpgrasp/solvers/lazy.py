@@ -533,6 +533,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks, Walks):
                         break
             if self.expired():
                 break
+        self.oracle_only = False  # (the walks are over: every look again, e.g. for an exact method's rounds)
         if self.best is None:  # only cheap cuts so far: the answer still needs its true value
             self.look(selected, _HEURISTIC_ORACLE_BUDGET)
         return note
