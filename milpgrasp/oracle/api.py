@@ -164,7 +164,9 @@ def _oracle(sets, *, rel_tol, time_limit, max_cells, count, force=None, directio
         return outside(n)
     if message == STOPPED:
         return stopped("cells", n)
-    text = f"certified bracket (cells, {n} cone programmes, width {_width_text(lower, best.value)})"
+    # `n` counts every cell bound the search solved: the inscribed LPs tried first and the cone
+    # programmes bought where they fail (a vase k = 8 certificate: about 2,400, of which about 100 cones)
+    text = f"certified bracket (cells, {n} cell programmes: LPs and cones, width {_width_text(lower, best.value)})"
     if message is not None:
         text = f"effort limit reached ({message}): " + text
     return finish(lower, "cells", n, text, limited=message is not None)
