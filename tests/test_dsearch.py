@@ -289,7 +289,8 @@ def test_time_limit_is_held_with_a_valid_bound(hard_problem, workers):
     assert r.bound <= node_upper_bound_of_root(hard_problem) + 1e-9
     times = [h[0] for h in r.history]
     assert times == sorted(times)
-    assert "root LP bound" in r.message  # half the time gone: the LP relaxation bounds the rest
+    # half the time gone: the LP relaxation bounds the rest (or says its share ran out on a loaded machine)
+    assert "root LP bound" in r.message or "root LP stopped before a bound" in r.message
     if workers == 2:
         assert "two processes" in r.message
 

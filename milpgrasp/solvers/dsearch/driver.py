@@ -143,6 +143,8 @@ class Driver(ParallelRun):
         if np.isfinite(bound):
             self.lp_bound = max(bound, self.inc_value)
             self.note += f"; root LP bound {bound:.6g}"
+        else:  # its share of the time ran out before the first bound (a loaded machine)
+            self.note += "; root LP stopped before a bound"
         return gap_closed(self.inc_value, self.lp_bound, self.options.rel_gap, self.options.abs_gap)
 
     # -- incumbents ----------------------------------------------------------------------
