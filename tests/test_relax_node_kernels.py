@@ -38,6 +38,7 @@ def test_the_prune_mask_is_prunable_many():
     for trial in range(200):
         bounds = rng.normal(size=int(rng.integers(1, 30)))
         bounds[rng.random(bounds.size) < 0.2] = -np.inf
+        bounds[rng.random(bounds.size) < 0.1] = np.inf  # no bound: never pruned
         inc = None if trial % 7 == 0 else float(rng.normal())
         bounds[rng.random(bounds.size) < 0.3] = (inc or 0.0) + 1e-4 * rng.random()  # within the tolerance
         ref = numpy_search(inc, abs_gap=float(rng.choice([0.0, 1e-3])))
@@ -46,6 +47,9 @@ def test_the_prune_mask_is_prunable_many():
         top = nk.prune_mask(bounds, inc is not None, ref.inc_value, ref.abs_gap, ref.rel_gap, out)
         np.testing.assert_array_equal(out, want)
         assert max(top, -np.inf) == ref.pruned_max
+        one = numpy_search(inc, abs_gap=ref.abs_gap)  # the scalar test of a node, bound by bound
+        np.testing.assert_array_equal([_Search.prunable(one, float(b)) for b in bounds], want)
+        assert one.pruned_max == ref.pruned_max
 
 
 def test_the_compiled_rounding_and_lagrangian_bounds_are_the_numpy_ones():

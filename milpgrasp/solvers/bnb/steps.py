@@ -31,6 +31,8 @@ class NodeSteps:
         inc = self.inc_value
         if bound <= inc:
             return True
+        if bound == np.inf:  # no bound (the tolerance below would be inf too): as prunable_many
+            return False
         # the tolerance (:meth:`tolerance`) inline: this runs several times a node
         scale = max(abs(bound), abs(inc))
         if bound - inc <= max(self.abs_gap, self.rel_gap * scale, 1e-10 * max(1.0, scale)):
