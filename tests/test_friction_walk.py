@@ -108,20 +108,38 @@ def test_a_creeping_cut_skips_that_cheap_look_next_and_the_oracle_then_decides()
 
 def test_the_walk_budget_applies_to_heuristic_starts_with_friction_above_the_kicks_k():
     loop = lazy._Loop(_problem(k=7, n=12), time.perf_counter(), None)
-    assert loop.walk_deadline(np.arange(7)) is None  # not a heuristic with friction (an exact method's start)
+    assert loop.walk_budget(np.arange(7)) is None  # not a heuristic with friction (an exact method's start)
     loop.may_shorten = True
-    assert loop.walk_deadline(np.arange(7)) is not None
-    assert loop.walk_deadline(np.arange(6)) is None  # k <= KICK_MAX_K: the kicks follow, the walks stay whole
+    assert loop.walk_budget(np.arange(7)) == _walk.WALK_ROUNDS
+    assert loop.walk_budget(np.arange(6)) is None  # k <= KICK_MAX_K: the kicks follow, the walks stay whole
     loop.kicking = True
-    assert loop.walk_deadline(np.arange(7)) is None  # a kick has its own budget
-    assert not loop.walk_over(None) and not loop.walk_over(time.perf_counter() + 100.0) and loop.walks_cut == 0
-    # past the deadline: the oracle's looks only, for WALK_ORACLE_ROUNDS rounds, then the walk ends
-    past = time.perf_counter() - 1.0
-    assert not loop.walk_over(past) and loop.oracle_only and loop.walks_cut == 1
-    assert [loop.walk_over(past) for _ in range(_walk.WALK_ORACLE_ROUNDS + 1)] == \
+    assert loop.walk_budget(np.arange(7)) is None  # a kick has its own budget
+    budget = _walk.WALK_ROUNDS
+    assert not loop.walk_over(None, 10**6) and not loop.walk_over(budget, budget) and loop.walks_cut == 0
+    # past the budget: the oracle's looks only, for WALK_ORACLE_ROUNDS rounds, then the walk ends
+    assert not loop.walk_over(budget, budget + 1) and loop.oracle_only and loop.walks_cut == 1
+    assert [loop.walk_over(budget, budget + 2 + i) for i in range(_walk.WALK_ORACLE_ROUNDS + 1)] == \
         [False] * _walk.WALK_ORACLE_ROUNDS + [True]
-    loop.walk_deadline(np.arange(7))
+    loop.walk_budget(np.arange(7))
     assert not loop.oracle_only  # a new walk has every look again
+
+
+def test_the_walk_budget_counts_rounds_so_a_solve_is_the_same_at_any_speed(monkeypatch):
+    """The same problem gives the same set whether the walks' looks are slow or fast (a budget of
+    rounds, not seconds: a CPU budget let a sweep's row and the same solve run beside it differ)."""
+    monkeypatch.setattr(_walk, "WALK_ROUNDS", 2)
+    problem = _problem(k=7, n=14)
+    fast = mg.solve(problem)
+    slow_advance = lazy._Loop.advance
+
+    def slow(self, selected, polish):
+        time.sleep(0.02)
+        return slow_advance(self, selected, polish)
+
+    monkeypatch.setattr(lazy._Loop, "advance", slow)
+    slow_res = mg.solve(problem)
+    assert "walked past their budget" in fast.message
+    assert fast.selected.tolist() == slow_res.selected.tolist() and fast.margin == slow_res.margin
 
 
 def test_a_walk_past_its_budget_asks_no_cheap_look(monkeypatch):
@@ -137,9 +155,9 @@ def test_a_walk_past_its_budget_asks_no_cheap_look(monkeypatch):
 
 
 def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_dense_sample(monkeypatch):
-    """Every start's walk stopped after its first round (a zero budget): the answer is still the
+    """Every start's walk past its budget after its first round (a zero budget): the answer is still the
     best certified set, its bracket to the oracle's width, its lower end below a dense sample."""
-    monkeypatch.setattr(_walk, "WALK_CPU", 0.0)
+    monkeypatch.setattr(_walk, "WALK_ROUNDS", 0)
     problem = _problem(k=7, n=14)
     res = mg.solve(problem)
     assert res.objective == "true"

@@ -1,4 +1,4 @@
-"""The CPU budget of a start's walk in the true-metric loop with friction (:mod:`milpgrasp.solvers.lazy`).
+"""The budget of a start's walk in the true-metric loop with friction (:mod:`milpgrasp.solvers.lazy`).
 
 A heuristic solve with friction polishes each SATURATE start and then walks: look at the set
 (cheap cuts, the deep look, the oracle), add the rows found, polish again, until the set's
@@ -6,10 +6,11 @@ table value meets its truth. At ``k = 8`` on the bundled vase such a walk ran 10
 (2-4 CPU s) over sets whose table values the cuts lower a little each round, while the answer
 came from another start (profiled: the first start's walk ended on a set 8-10% below the
 answer, after 2.6-3.9 of 6-9 CPU s). So, where no 2-swap kicks follow the starts
-(``k > KICK_MAX_K``, :mod:`._pair_swap`), each start's walk gets :data:`WALK_CPU` CPU seconds
-of cheap looks (as wall seconds at the solve's share of a core: ``_Loop.cpu_seconds``). Past
-it the walk goes on with the oracle's looks only (:attr:`Walks.oracle_only`: no quick or deep
-look; a short look cuts a set the table overstates by 1% or more, by a few cells, and takes the
+(``k > KICK_MAX_K``, :mod:`._pair_swap`), each start's walk gets :data:`WALK_ROUNDS` rounds of
+cheap looks (a count, not a time, so that the same problem gets the same answer on any machine, at
+any load, compiled or not: a CPU budget first made a sweep's row and the same solve run beside it
+differ while the kernels compiled in the background). Past it the walk goes on with the
+oracle's looks only (:attr:`Walks.oracle_only`: no quick or deep look; a short look cuts a set the table overstates by 1% or more, by a few cells, and takes the
 set as converged otherwise) for at most :data:`WALK_ORACLE_ROUNDS` rounds: so the walk ends on
 a set the oracle has looked at, which the final effort may certify (a walk simply stopped at its
 budget left its set unknown to the final effort: in one run the vase at k = 8 then ended on the
@@ -22,18 +23,20 @@ import time
 
 from ._pair_swap import KICK_MAX_K
 
-__all__ = ["WALK_CPU", "Walks"]
+__all__ = ["WALK_ROUNDS", "Walks"]
 
-#: CPU seconds of one start's walk (a heuristic solve with friction, ``k > KICK_MAX_K``). Measured
-#: on the vase at ``k = 8`` (Coulomb, soft finger, pyramid 8) and the torus: 0.6 left soft finger
-#: at 94% of the best known in one run of two; 0.9 kept every run measured at 95.9% or more.
-WALK_CPU = 0.9
+#: Rounds of one start's walk before its looks become the oracle's only (a heuristic solve with
+#: friction, ``k > KICK_MAX_K``). Set from the CPU budget it replaces (0.9 s, measured on the vase at
+#: ``k = 8``, Coulomb, soft finger, pyramid 8, and the torus: 0.6 s left soft finger at 94% of the best
+#: known in one run of two, 0.9 s kept every run at 95.9% or more), which those walks reached after
+#: 18-58 rounds on this machine.
+WALK_ROUNDS = 40
 #: Rounds of oracle looks only that a walk past its budget takes at most before it ends.
 WALK_ORACLE_ROUNDS = 4
 
 
 class Walks:
-    """The CPU budgets of a loop with ``start``, ``cpu_start``, ``may_shorten`` and ``kicking``
+    """The budgets of the walks of a loop with ``start``, ``cpu_start``, ``may_shorten`` and ``kicking``
     (:class:`milpgrasp.solvers.lazy._Loop`)."""
 
     walks_cut = 0  # starts whose walk ran past its budget
@@ -42,25 +45,26 @@ class Walks:
 
     def cpu_seconds(self, seconds):
         """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
-        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
+        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work).
+        The loop's other effort limits (looks, kicks, the final effort) are these."""
         wall = time.perf_counter() - self.start
         share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
         return seconds / min(max(share, 0.1), 1.0)
 
-    def walk_deadline(self, selected):
-        """The wall clock (``perf_counter``) at which the walk from `selected` stops, or None
-        (no budget: not a heuristic with friction, a kick, or ``k <= KICK_MAX_K``). A new walk
+    def walk_budget(self, selected):
+        """The rounds the walk from `selected` gets before its looks become the oracle's only, or
+        None (no budget: not a heuristic with friction, a kick, or ``k <= KICK_MAX_K``). A new walk
         starts with every look (:attr:`oracle_only` off)."""
         self.oracle_only = False
         if not self.may_shorten or self.kicking or len(selected) <= KICK_MAX_K:
             return None
-        return time.perf_counter() + self.cpu_seconds(WALK_CPU)
+        return WALK_ROUNDS
 
-    def walk_over(self, deadline):
-        """Whether the walk whose deadline is `deadline` (:meth:`walk_deadline`) is to stop now:
-        past the deadline the walk's looks become the oracle's only (:attr:`oracle_only`), and
-        it stops after :data:`WALK_ORACLE_ROUNDS` more rounds."""
-        if deadline is None or time.perf_counter() <= deadline:
+    def walk_over(self, budget, rounds):
+        """Whether the walk with `budget` (:meth:`walk_budget`) is to stop after `rounds` rounds:
+        past the budget the walk's looks become the oracle's only (:attr:`oracle_only`), and it
+        stops after :data:`WALK_ORACLE_ROUNDS` more rounds."""
+        if budget is None or rounds <= budget:
             return False
         if not self.oracle_only:
             self.oracle_only = True
@@ -74,5 +78,5 @@ class Walks:
         """The result message's line on the walks the budget ended."""
         if not self.walks_cut:
             return []
-        return [f"{self.walks_cut} start(s) walked past their budget of {WALK_CPU:g} CPU s (then the oracle's "
+        return [f"{self.walks_cut} start(s) walked past their budget of {WALK_ROUNDS} rounds (then the oracle's "
                 "looks only)"]

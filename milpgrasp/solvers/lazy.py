@@ -66,7 +66,7 @@ method's start keeps the full looks (its incumbent's certified value prunes its 
 
 Small ``k`` with friction (a heuristic solve): the starts' first polish (``k <= 8``) and kicks after
 them (``k <= 6``, at most a CPU second) search the 2-swaps too (:mod:`._pair_swap`); where no
-kicks follow (``k > 6``), each start's walk gets a CPU budget (:mod:`._walk`). A cheap cut
+kicks follow (``k > 6``), each start's walk gets a budget of rounds (:mod:`._walk`). A cheap cut
 smaller than the cones' width is a descent creeping down a kink: the set's next look skips that
 kind of cheap look (:meth:`CheapLooks._cut`).
 
@@ -512,13 +512,13 @@ class _Loop(ExactRounds, CheapLooks, PairKicks, Walks):
             if polish:
                 selected = polished(selected, pairs=True)
             rounds = 0
-            walk_end = self.walk_deadline(selected)  # (k > 6 with friction: _walk.WALK_CPU)
+            walk_budget = self.walk_budget(selected)  # (k > 6 with friction: _walk.WALK_ROUNDS)
             while self.advance(selected, polish):
                 rounds += 1
                 if rounds >= _HEURISTIC_ROUNDS or self.expired():
                     note = f"stopped after {self.rounds} rounds with a set's table value above its true value"
                     break
-                if self.walk_over(walk_end):
+                if self.walk_over(walk_budget, rounds):
                     break
                 if self.kicks_over():  # (the incumbent is certified as ever: the final effort)
                     break
