@@ -151,10 +151,11 @@ def report_limits(rows):
                 continue
             over = np.array([r["wall"] / limit for r in sub])
             lim = [r for r in sub if r["limited"]]
-            ratios = np.array([r["ratio"] for r in lim]) if lim else np.array([np.nan])
+            ratios = np.array([r["ratio"] for r in lim], dtype=float)
+            known = ratios[np.isfinite(ratios)]
             out.append([f"{limit:g}", label, str(len(sub)), str(len(lim)), f"{np.median(over):.2f}", f"{over.max():.2f}",
                         str(sum(r["limited"] and r["warned"] and r["said"] for r in sub)),
-                        f"{np.nanmedian(ratios):.3f}", f"{np.nanmin(ratios):.3f}",
+                        *([f"{np.median(known):.3f}", f"{known.min():.3f}"] if known.size else ["-", "-"]),
                         str(int(np.sum(ratios <= 0.0)))])
     return table(["time limit s", "friction", "sets", "limited", "median wall / limit", "max wall / limit",
                   "limited with warning and message", "median lower / upper (limited)", "min lower / upper",

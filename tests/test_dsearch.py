@@ -110,6 +110,7 @@ def contact_problems():
     return out
 
 
+@pytest.mark.filterwarnings("ignore:k=\\d+ frictionless contacts cannot hold")  # (the grid value is what these test)
 def test_matches_brute_force_on_antipodal_contact_tables(contact_problems):
     for problem in contact_problems:
         best = solve(problem, "brute", directions="grid").grid_margin
@@ -345,6 +346,7 @@ def test_a_ctrl_c_swallowed_by_a_finalizer_still_stops_the_search(default_sigint
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+@pytest.mark.filterwarnings("ignore:k=\\d+ frictionless contacts cannot hold")  # (the grid value is what these test)
 def test_two_processes_match_brute_force(contact_problems):
     for problem in contact_problems[:6]:
         best = solve(problem, "brute", directions="grid").grid_margin
