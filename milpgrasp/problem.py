@@ -205,7 +205,10 @@ class SelectionProblem:
             ``(fx, fy, fz, tx, ty, tz)`` with torques about the centre of mass; 3 for planar,
             ``(fx, fy, torque)``). Their minimum-volume ellipsoid defines the wrench norm and,
             through its centre, the mean load. Without them the norm comes from the ellipsoid
-            of the contacts' normal wrenches and the mean load is zero.
+            of the contacts' normal wrenches and the mean load is zero; frictional contacts whose
+            normal wrenches do not span the wrench space (a ball, a body of revolution: every
+            normal meets the centre or the axis) get the ellipsoid of their friction boxes
+            (normal wrench +- ``mu`` times each tangential one, :func:`milpgrasp.problem_geometry._fitted_wrenches`).
         gravity : float or (dim_space,) float, optional
             The object's weight, applied at the centre of mass: a force vector (3 components,
             2 for planar contacts) or a magnitude ``g >= 0`` meaning ``(0, 0, -g)``

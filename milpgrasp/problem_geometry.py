@@ -113,7 +113,7 @@ def contact_table(
     else:
         dist_center = np.zeros(dim)
         if normalize:
-            A, fitted_center = _ellipsoid(min_volume_ellipsoid, bases[:, :, 0], "contacts")
+            A, fitted_center = _ellipsoid(min_volume_ellipsoid, _fitted_wrenches(bases, friction), "contacts")
         else:
             A, fitted_center = np.eye(dim), np.zeros(dim)
     required = -(dist_center + g_wrench)
@@ -282,6 +282,40 @@ def contact_wrench_bases(arms: np.ndarray, normals: np.ndarray, tangents: np.nda
     return np.ascontiguousarray(wrench.transpose(0, 2, 1))
 
 
+#: The contacts' normal wrenches fit the natural norm unless the smallest singular value of their spread is
+#: below this fraction of the largest: on a body of revolution (a cylinder, a cone, a bottle) every normal
+#: meets the axis, so no normal wrench has a torque about it, and from a mesh stored in float32 the
+#: spread there is rounding (about 3e-8 of the rest on a 20-sided cone), which made a norm 1e7 times
+#: steeper about that axis and tables whose entries spanned 1e-1 to 1e7.
+NORMALS_SPREAD = 1e-6
+
+
+def _fitted_wrenches(bases, friction):
+    """The wrenches the natural norm's ellipsoid encloses when no disturbances are given.
+
+    The contacts' normal wrenches (``bases[:, :, 0]``), as the paper's norm; where they span the
+    wrench space only up to :data:`NORMALS_SPREAD` and the friction model has tangential (or
+    torsional) columns, the corners of each contact's friction box instead: the normal wrench plus
+    and minus ``mu`` times each unit tangential wrench (``torsional_mu`` times the torsional one),
+    which a frictional contact can apply and which span the torques about the axis. Frictionless
+    contacts keep the normal wrenches (the ellipsoid's own rank check decides).
+    """
+    normals = bases[:, :, 0]
+    m = bases.shape[2]
+    if m == 1:
+        return normals
+    spread = normals - normals.mean(axis=0)
+    sing = np.linalg.svd(spread, compute_uv=False)
+    if sing.size == spread.shape[1] and sing[-1] >= NORMALS_SPREAD * sing[0]:
+        return normals
+    scales = friction._scales(m) if hasattr(friction, "_scales") else np.full(m - 1, float(getattr(friction, "mu", 0.0)))
+    corners = [normals]
+    for j in range(1, m):
+        for sign in (1.0, -1.0):
+            corners.append(normals + sign * scales[j - 1] * bases[:, :, j])
+    return np.concatenate(corners)
+
+
 def _ellipsoid(mve, points, name):
     try:
         return mve(points)
@@ -289,7 +323,8 @@ def _ellipsoid(mve, points, name):
         if name == "contacts":
             raise ValueError(
                 "the normal wrenches of `contacts` do not span the wrench space, so they define no "
-                f"ellipsoid norm ({exc}); pass `disturbances` or normalize=False"
+                f"ellipsoid norm ({exc}); pass `disturbances` or normalize=False (frictionless contacts "
+                "whose normals all meet one point or axis hold no set: choose a friction model)"
             ) from None
         raise ValueError(f"`disturbances` define no ellipsoid: {exc}") from None
 

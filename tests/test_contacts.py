@@ -398,6 +398,40 @@ def test_negative_mu_and_missing_com_and_wrong_type():
         SelectionProblem.from_contacts(np.eye(3), 1)
 
 
+def test_frictional_contacts_whose_normal_wrenches_are_flat_are_normed_by_their_friction_boxes(tmp_path):
+    """A ball, and a cone read from a float32 PLY, whose normals all meet the centre or the axis:
+    their normal wrenches span no torque about it (the ball none at all), while frictional contacts
+    can. The norm is then fitted to each contact's friction box (normal +- mu tangential, +-
+    torsional_mu torsion): well conditioned, where the cone's had an entry of 1.3e7 (its spread
+    there was float32 rounding) and HiGHS's MILP answered a table of entries from 1e-1 to 1e7 with
+    a bound below its own set's value. Contacts whose normals do span keep the normals' ellipsoid."""
+    from milpgrasp.instances import problem_from_model
+    from milpgrasp.problem_geometry import NORMALS_SPREAD, _fitted_wrenches
+
+    u = np.random.default_rng(0).normal(size=(30, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    ball = ContactSet(u, -u, center_of_mass=np.zeros(3))
+    for friction in ("coulomb", "pyramid", "soft"):
+        geometry = SelectionProblem.from_contacts(ball, 3, friction=friction, resolution=2).geometry
+        assert np.linalg.cond(geometry.transform) < 1e3, friction
+    path = tmp_path / "cone.ply"
+    trimesh.creation.cone(radius=1.0, height=2.0, sections=20).export(path)
+    problem = problem_from_model(path, k=3, n_candidates=20, friction="pyramid", edges=16)
+    normals = np.asarray(problem.geometry.raw_bases)[:, :, 0]
+    sing = np.linalg.svd(normals - normals.mean(axis=0), compute_uv=False)
+    assert sing[-1] < NORMALS_SPREAD * sing[0]  # (the case: flat up to rounding)
+    assert np.abs(problem.geometry.transform).max() < 1e2
+    milp, bnb = solve(problem, "milp"), solve(problem, "bnb")
+    assert milp.status is bnb.status is mg.Status.OPTIMAL
+    assert milp.margin == pytest.approx(bnb.margin, rel=1e-3)
+    # the vase's normals span: its norm is theirs, as before
+    vase = problem_from_model("vase", k=4, friction="coulomb").geometry
+    raw = np.asarray(vase.raw_bases)
+    assert _fitted_wrenches(raw, vase.friction).shape == raw[:, :, 0].shape  # (the normals, no corners)
+    fitted = mg.min_volume_ellipsoid(raw[:, :, 0])[0]
+    assert np.allclose(vase.transform, fitted)
+
+
 def test_contacts_whose_wrenches_are_flat_get_a_clear_error():
     # on a sphere every normal passes through the centre: no torque, a 3-D set of wrenches
     u = np.random.default_rng(0).normal(size=(30, 3))

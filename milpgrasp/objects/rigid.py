@@ -337,7 +337,10 @@ def _cloud_object(points: NDArray[np.float64], normals: NDArray[np.float64], *, 
 
 def _convex_hull(points: NDArray[np.float64]) -> trimesh.Trimesh:
     trimesh = import_deferred("trimesh")
-    return trimesh.convex.convex_hull(points)
+    with np.errstate(divide="ignore", invalid="ignore"):  # (trimesh divides by a flat hull's volume, 0)
+        hull = trimesh.convex.convex_hull(points)
+        hull.mass_properties  # noqa: B018  (computed, and cached, here)
+    return hull
 
 
 # -- polygons --------------------------------------------------------------------------
