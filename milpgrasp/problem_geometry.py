@@ -298,16 +298,23 @@ def _fitted_wrenches(bases, friction):
     torsional) columns, the corners of each contact's friction box instead: the normal wrench plus
     and minus ``mu`` times each unit tangential wrench (``torsional_mu`` times the torsional one),
     which a frictional contact can apply and which span the torques about the axis. Frictionless
-    contacts keep the normal wrenches (the ellipsoid's own rank check decides).
+    contacts so flat raise ValueError: no set of them holds the object (a norm fitted to rounding
+    would be steeper than ``1 / NORMALS_SPREAD`` about that axis and make every table value noise).
     """
     normals = bases[:, :, 0]
     m = bases.shape[2]
-    if m == 1:
-        return normals
     spread = normals - normals.mean(axis=0)
     sing = np.linalg.svd(spread, compute_uv=False)
     if sing.size == spread.shape[1] and sing[-1] >= NORMALS_SPREAD * sing[0]:
         return normals
+    if m == 1:
+        ratio = float(sing[-1] / sing[0]) if sing.size == spread.shape[1] and sing[0] > 0 else 0.0
+        raise ValueError(
+            "the normal wrenches of `contacts` do not span the wrench space, so they define no ellipsoid "
+            f"norm (their least spread is {ratio:.1e} of their largest: every normal meets one point or axis, "
+            "a ball or a body of revolution, and frictionless contacts there hold no set); choose a friction "
+            "model, or pass `disturbances` or normalize=False"
+        )
     scales = friction._scales(m) if hasattr(friction, "_scales") else np.full(m - 1, float(getattr(friction, "mu", 0.0)))
     corners = [normals]
     for j in range(1, m):

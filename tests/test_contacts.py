@@ -421,6 +421,8 @@ def test_frictional_contacts_whose_normal_wrenches_are_flat_are_normed_by_their_
     sing = np.linalg.svd(normals - normals.mean(axis=0), compute_uv=False)
     assert sing[-1] < NORMALS_SPREAD * sing[0]  # (the case: flat up to rounding)
     assert np.abs(problem.geometry.transform).max() < 1e2
+    with pytest.raises(ValueError, match=r"least spread is 3\.\de-08 of their largest.*choose a friction model"):
+        problem_from_model(path, k=3, n_candidates=20)  # (frictionless: it was a norm of entry 1.3e7)
     milp, bnb = solve(problem, "milp"), solve(problem, "bnb")
     assert milp.status is bnb.status is mg.Status.OPTIMAL
     assert milp.margin == pytest.approx(bnb.margin, rel=1e-3)
