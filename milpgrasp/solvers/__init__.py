@@ -250,6 +250,9 @@ def _solve(problem, method, polish, directions, options, cluster=None, connected
             func = conflict_wrapper(func, info.name)
     _warn_no_closure(problem)
     if mode == "true":
+        reason = no_closure(problem) if problem.metric in info.metrics and info.name != "brute" else None
+        if reason is not None and (not info.exact or set(options) <= set(_LIMITS)):
+            return _all_zero(problem, info, func, options, reason)
         continues = polish or info.name == "saturate+polish"
         if polish:
             from .polish import polish_result
@@ -278,6 +281,55 @@ def _interrupted_before_a_set(problem: SelectionProblem, info: MethodInfo) -> Se
         bound=problem.trivial_bound() if info.exact else None,
         message="interrupted before the method had a set: the k columns of largest sum stand in",
     )
+
+
+#: The options of an exact method that :func:`_all_zero` checks itself (any other: the method runs).
+_LIMITS = {"time_limit": (0.0, float), "node_limit": (1, int), "rel_gap": (0.0, float), "abs_gap": (0.0, float),
+           "threads": (1, int), "workers": (1, int), "verbose": (None, bool)}
+
+
+def _all_zero(problem, info, func, options, reason):
+    """The result where every set's true margin is 0 (:func:`no_closure`): an exact method's is any
+    set (the k columns of largest sum), ``optimal`` with bound 0, its limits checked as the method
+    would; a heuristic's is its own set on the grid (the true value of every set being 0)."""
+    from .._validation import check_bool, check_int, check_real
+
+    start = time.perf_counter()
+    if info.exact:
+        for name, value in options.items():
+            low, kind = _LIMITS[name]
+            if value is not None:
+                (check_bool(value, name) if kind is bool else check_int(value, name, low=low) if kind is int
+                 else check_real(value, name, low=low))
+        selected, status, bound, what = problem.largest_columns(), Status.OPTIMAL, 0.0, "any set is optimal, the k columns of largest sum stand in"
+    else:
+        selected, status, bound = func(problem, **options).selected, Status.HEURISTIC, None
+        what = "the method's set on the grid is returned"
+    return make_result(problem, selected, method=info.name, status=status, start_time=start, bound=bound,
+                       objective="true", message=f"every set has true margin 0 ({reason}): {what}; no search was needed")
+
+
+def no_closure(problem: SelectionProblem) -> str | None:
+    """Why every ``k``-set of `problem` has true margin exactly 0, or None.
+
+    With no offset (no gravity, no disturbance centre), each contact's wrench set contains the
+    origin, so every set's true margin is at least 0, and exactly 0 when the set's wrenches lie
+    in a half-space: one contact; ``k <= dim`` frictionless contacts (force closure needs
+    ``dim + 1``); two point contacts with friction in space (Coulomb or pyramid: no force at
+    either point has a moment about the line through both). An offset ranks such sets by their
+    signed margins, so it gets no such answer.
+    """
+    if not problem.has_geometry or np.any(problem.offset != 0.0):
+        return None
+    geometry, k = problem.geometry, problem.k
+    name = geometry.friction.name
+    if k == 1:
+        return "one contact cannot pull"
+    if name == "frictionless" and k <= geometry.dim:
+        return f"k={k} frictionless contacts in a wrench space of dim {geometry.dim}: force closure needs {geometry.dim + 1}"
+    if name in ("coulomb", "pyramid") and k == 2 and geometry.dim == 6:
+        return "two point contacts with friction have no moment about the line through them"
+    return None
 
 
 def _warn_no_closure(problem: SelectionProblem) -> None:
