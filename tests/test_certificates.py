@@ -67,6 +67,34 @@ def test_every_exact_method_is_a_proof_at_every_scale(scale, metric, seed):
         assert problem.margin(result.selected) == result.margin
 
 
+@pytest.mark.parametrize("big, metric", [(1e5, "qinf"), (1e9, "qinf"), (1e7, "q1")])
+def test_every_exact_method_is_a_proof_on_rows_of_very_different_scales(big, metric):
+    """A third of the rows `big` times the rest: HiGHS's MILP said ``optimal`` with a set 3% (1e5)
+    to 5.5% (1e9) below the optimum, its tolerances absolute on the model scaled to its largest
+    entry. The entries no set's margin can feel are cut first (:func:`_scale.bounded_support`):
+    every set's margin on the cut table is its margin on the table, by brute force over all sets."""
+    from itertools import combinations
+
+    from milpgrasp.solvers._scale import bounded_support
+
+    rng = np.random.default_rng(int(math.log10(big)))
+    table = rng.random((60, 12))
+    table[:20] *= big
+    table[20:25, :3] *= big  # rows with a few entries that dwarf the rest
+    problem = mg.SelectionProblem.from_table(table, 3, metric=metric, offset=rng.random(60) * 0.1)
+    cut = mg.SelectionProblem.from_table(bounded_support(problem), 3, metric=metric, offset=problem.offset)
+    assert np.abs(cut.support).max() < 10.0  # (the range HiGHS needs)
+    for s in combinations(range(12), 3):
+        assert cut.margin(list(s)) == pytest.approx(problem.margin(list(s)), rel=1e-12, abs=1e-12)
+    optimum = mg.solve(problem, "brute").margin
+    for method in EXACT_METHODS:
+        if metric not in method_info(method).metrics:
+            continue
+        result = mg.solve(problem, method, **({} if method == "brute" else {"time_limit": 20.0}))
+        _check_certificate(result, optimum)
+        assert result.status is Status.OPTIMAL, (method, result.message)
+
+
 def test_the_issue_instance_at_1e_12():
     # issue 29: brute force 1.4075e-12; dsearch, bnb and milp returned "optimal" at 1.3868e-12
     table = np.random.default_rng(5).random((50, 15))

@@ -270,7 +270,7 @@ def solve_cvxpy(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=
                                         start_time=start, rel_gap=rel_gap, abs_gap=abs_gap)
         result = _solve_cvxpy(cp, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                               finish=finish_highs_result)
-    return _highs.unscaled_result(problem, result, factor, start_time=start)
+    return _highs.unscaled_result(problem, result, factor, start_time=start, work=work)
 
 
 def _solve_cvxpy(cp, problem, guard, *, rel_gap, abs_gap, verbose, finish):

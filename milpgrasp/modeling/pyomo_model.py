@@ -197,7 +197,7 @@ def solve_pyomo(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, verbose=
         with _full_collections_paused():
             result = _solve_pyomo(opt, work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, verbose=verbose,
                                   finish=finish_highs_result)
-    return _highs.unscaled_result(problem, result, factor, start_time=start)
+    return _highs.unscaled_result(problem, result, factor, start_time=start, work=work)
 
 
 _gc_lock = threading.Lock()

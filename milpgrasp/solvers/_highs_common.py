@@ -32,7 +32,7 @@ def stopped_before_highs(problem, work, factor, stop, what, *, method, start_tim
     """
     result = finish_highs_result(work, None, None, stop.status, f"{stop.reason} {what}", method=method,
                                  start_time=start_time, rel_gap=rel_gap, abs_gap=abs_gap / factor)
-    return _highs.unscaled_result(problem, result, factor, start_time=start_time)
+    return _highs.unscaled_result(problem, result, factor, start_time=start_time, work=work)
 
 
 def check_limits(time_limit, rel_gap, abs_gap, threads, verbose):

@@ -23,7 +23,7 @@ import numpy as np
 from ..report import make_result
 from ..result import SelectionResult
 
-__all__ = ["SCALE_RANGE", "normalised", "unscaled_result", "scale_free"]
+__all__ = ["SCALE_RANGE", "BOUNDED_RANGE", "normalised", "bounded_support", "unscaled_result", "scale_free"]
 
 #: Largest absolute entries of ``support`` and ``offset`` solved as they are. HiGHS reads
 #: ``|values| >= 1e20`` as infinite and drops matrix entries below ``1e-9``; the exact
@@ -49,25 +49,68 @@ def normalised(problem: Any) -> tuple[Any, float]:
     """
     from ..problem import SelectionProblem
 
+    support = bounded_support(problem)
     # the largest magnitude by reductions, without a copy of the table (no memory to spare when
     # the table is near the limit: an exact method must still report a result)
-    size = max(abs(float(problem.support.max())), abs(float(problem.support.min())),
+    size = max(abs(float(support.max())), abs(float(support.min())),
                abs(float(problem.offset.max())), abs(float(problem.offset.min())))
-    if size == 0.0 or SCALE_RANGE[0] <= size <= SCALE_RANGE[1]:
+    in_range = size == 0.0 or SCALE_RANGE[0] <= size <= SCALE_RANGE[1]
+    if in_range and support is problem.support:
         return problem, 1.0
-    factor = 2.0 ** int(np.ceil(np.log2(size)))
-    work = SelectionProblem.from_table(problem.support / factor, problem.k, metric=problem.metric,
+    factor = 1.0 if in_range else 2.0 ** int(np.ceil(np.log2(size)))
+    work = SelectionProblem.from_table(support / factor, problem.k, metric=problem.metric,
                                        offset=problem.offset / factor, conflicts=problem.conflicts)
     return work, factor
 
 
-def unscaled_result(problem: Any, result: SelectionResult, factor: float, *, start_time: float) -> SelectionResult:
+#: A table whose largest entry is more than this times the size of its trivial bound and offsets is
+#: solved as :func:`bounded_support` has it.
+BOUNDED_RANGE = 2.0**10
+
+
+def bounded_support(problem: Any) -> Any:
+    """`problem`'s support with the entries no set's margin can feel cut down, where they dwarf it.
+
+    HiGHS's tolerances are absolute (feasibility 1e-7) on a model whose largest entries
+    :func:`normalised` brings to 1: on a table with 100 of 300 rows 1e5 times the rest, its MILP
+    answered ``optimal`` with a set 3% below the optimum (1e7: 1.6%, 1e9: 5.5%; ``bnb``,
+    ``dsearch`` and brute force agreed). With ``U`` the trivial bound (at least every set's margin),
+    ``r_j`` row ``j``'s least entry and ``c_j = max(U + offset_j - (k - 1) r_j, r_j)`` (Q1:
+    ``max(U + offset_j, r_j)``), every entry above ``c_j`` becomes ``c_j``: a set holding such an
+    entry has row value at least ``U + offset_j`` after the cut as before it, so no set's margin
+    changes, nor the optimum. A row no set can bring to ``U`` (its ``k`` least entries, Q1 its
+    least, minus the offset above ``U``) becomes the constant ``(U + offset_j) / k`` (Q1
+    ``U + offset_j``): the same for every set, it binds none. A table within
+    :data:`BOUNDED_RANGE` is returned as it is (the same array).
+    """
+    support, offset, k = problem.support, problem.offset, problem.k
+    bound = problem.trivial_bound()
+    size = max(abs(bound), float(np.abs(offset).max()) if offset.size else 0.0, np.finfo(float).tiny)
+    if not np.isfinite(bound) or max(abs(float(support.max())), abs(float(support.min()))) <= BOUNDED_RANGE * size:
+        return support
+    least = support.min(axis=1)
+    if problem.metric == "qinf":
+        n = support.shape[1]
+        lowest = np.partition(support, k - 1, axis=1)[:, :k].sum(axis=1) if k < n else support.sum(axis=1)
+        cap = np.maximum(bound + offset - (k - 1) * least, least)
+        flat = (bound + offset) / k
+    else:
+        lowest, cap, flat = least, np.maximum(bound + offset, least), bound + offset
+    out = np.minimum(support, cap[:, None])
+    never = lowest - offset > bound
+    out[never] = flat[never, None]
+    return out
+
+
+def unscaled_result(problem: Any, result: SelectionResult, factor: float, *, start_time: float,
+                    work: Any = None) -> SelectionResult:
     """The result of the rescaled problem of :func:`normalised` as a result of `problem`.
 
     The set and the status are kept; the margins are re-evaluated on `problem`
     (:func:`milpgrasp.report.make_result`), the bound and the history multiplied by `factor`.
+    `work`: the table solved (its result is `problem`'s as it is when that is `problem`, at factor 1).
     """
-    if factor == 1.0:
+    if factor == 1.0 and (work is None or work is problem):
         return result
     bound = None if result.bound is None else result.bound * factor
     return make_result(
@@ -99,11 +142,11 @@ def scale_free(func: Callable[..., SelectionResult]) -> Callable[..., SelectionR
                 or options.get("separate") is not None):
             return func(problem, **options)  # (the method's own validation names a wrong `problem`)
         work, factor = normalised(problem)
-        if factor == 1.0:
+        if work is problem:
             return func(problem, **options)
         start = time.perf_counter()
         if options.get("abs_gap"):
             options = {**options, "abs_gap": float(options["abs_gap"]) / factor}
-        return unscaled_result(problem, func(work, **options), factor, start_time=start)
+        return unscaled_result(problem, func(work, **options), factor, start_time=start, work=work)
 
     return wrapper

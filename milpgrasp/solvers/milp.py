@@ -99,7 +99,7 @@ def milp(problem, *, time_limit=None, rel_gap=1e-4, abs_gap=0.0, threads=None, v
     with _highs.SolveGuard(time_limit, start=start) as guard:
         result = _milp(work, guard, rel_gap=rel_gap, abs_gap=abs_gap / factor, threads=threads, verbose=verbose,
                        warm_start=warm_start)
-    return _highs.unscaled_result(problem, result, factor, start_time=start)
+    return _highs.unscaled_result(problem, result, factor, start_time=start, work=work)
 
 
 def _milp(problem, guard, *, rel_gap, abs_gap, threads, verbose, warm_start):
