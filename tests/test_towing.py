@@ -599,6 +599,9 @@ def test_cli_tow_min_separation(tmp_path, capsys):
     assert _closest(np.array(data["plans"][0]["positions"])) >= 3.5
     assert main(["tow", "--min-separation", "-2", "--candidates", "10", "--directions", "1"]) == 2
     assert "`--min-separation` must be >= 0" in capsys.readouterr().err
+    # degrees on the command line, and in its message (the API's check is in radians)
+    assert main(["tow", "--min-elevation", "95"]) == 2
+    assert "`--min-elevation` must be < 90.0, got 95.0" in capsys.readouterr().err
 
 
 def test_one_time_limit_covers_every_refining_round():

@@ -90,6 +90,7 @@ def run(args):
     import numpy as np
 
     from .. import towing
+    from .._validation import check_real
 
     from .select import _PLOT_SUFFIXES
 
@@ -113,6 +114,8 @@ def run(args):
     check_extra(args.method)  # an unknown method, or one whose extra is missing: refused before any solve
     options = _method_options(args.method, args)
     points = towing.attachment_points(args.ropes, size=args.size)
+    # (in degrees here: the API's check, in radians, would print the radians)
+    check_real(args.min_elevation, "min_elevation", low=0.0, high=90.0, high_open=True)
     from ..result import Status
 
     plans = []
