@@ -188,6 +188,16 @@ def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
     # bad input: one clear error, exit 2
     assert main(["score", str(tmp_path / "g.npz")]) == 2
     assert "`--center` (or `--model`) is required" in capsys.readouterr().err
+    # the friction names are select's: softfinger, and 'soft' for one release with a warning
+    assert main(["score", str(tmp_path / "g.npz"), "--friction", "softfinger", "--center", "0,0,0"]) == 0
+    soft = json.loads(capsys.readouterr().out)
+    assert main(["score", str(tmp_path / "g.npz"), "--friction", "soft", "--center", "0,0,0"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out) == soft and "'soft' is the old spelling of 'softfinger'" in err
+    # a file without the keys names the keys (not the flag they map to)
+    (tmp_path / "bad.json").write_text(json.dumps([{"points": [[0, 0, 1]]}]))
+    assert main(["score", str(tmp_path / "bad.json"), "--center", "0,0,0"]) == 2
+    assert 'keys "points" and "normals" are required in every grasp' in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("ready_after", [0, 1, 99])

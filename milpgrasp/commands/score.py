@@ -9,6 +9,8 @@ header line allowed), and writes one row per grasp as JSON or CSV (see
 :meth:`milpgrasp.scoring.GraspScores.rows`).
 """
 
+from . import FRICTION_NAMES, OLD_FRICTION_NAMES, canonical_friction
+
 HELP = "score given grasps (contact points and outward normals): Q1 / Q-inf, friction, critical mu"
 
 EPILOG = """\
@@ -36,8 +38,9 @@ def register(subparsers):
     p = subparsers.add_parser("score", help=HELP, description=HELP, epilog=EPILOG,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("grasps", metavar="GRASPS", help="grasps file: .npz, .json or .csv (formats below)")
-    p.add_argument("--friction", default="frictionless", choices=("frictionless", "none", "pyramid", "coulomb", "soft"),
-                   help="friction model (default frictionless)")
+    p.add_argument("--friction", default="frictionless", choices=FRICTION_NAMES + tuple(OLD_FRICTION_NAMES),
+                   help="friction model: frictionless, coulomb, pyramid or softfinger (default frictionless; "
+                        "'none' and 'soft' are accepted for one release)")
     p.add_argument("--mu", type=float, help="friction coefficient (overrides the file's mu; default 0.5)")
     p.add_argument("--edges", type=int, default=8, help="pyramid edges (default 8)")
     p.add_argument("--torsional-mu", type=float, default=0.1, help="soft finger's torsional coefficient (default 0.1)")
@@ -70,7 +73,7 @@ def _read(path):
         with np.load(file, allow_pickle=False) as data:
             missing = [k for k in ("points", "normals") if k not in data]
             if missing:
-                raise ValueError(f"`points` and `normals` arrays are required in {path!r}; missing {missing}")
+                raise ValueError(f'arrays "points" and "normals" are required in {path!r}; missing {missing}')
             mu = data["mu"] if "mu" in data else None
             center = data["center"] if "center" in data else None
             return data["points"], data["normals"], mu, center
@@ -85,7 +88,7 @@ def _read(path):
             return pts, -np.asarray(doc["normals"], dtype=float)[None], None, doc["object"].get("center_of_mass")
         grasps = doc if isinstance(doc, list) else [doc]
         if not grasps or not all(isinstance(g, dict) and "points" in g and "normals" in g for g in grasps):
-            raise ValueError(f"`points` and `normals` are required in every grasp of {path!r}")
+            raise ValueError(f'keys "points" and "normals" are required in every grasp of {path!r}')
         if len(grasps) == 1:
             g = grasps[0]
             mu = g.get("mu")
@@ -116,6 +119,7 @@ def _read(path):
 def run(args):
     import csv
     import json
+    import logging
     import sys
 
     import numpy as np
@@ -126,9 +130,9 @@ def run(args):
     from ..scoring import score_grasps
 
     points, normals, file_mu, file_center = _read(args.grasps)
-    name = "frictionless" if args.friction == "none" else args.friction
+    name = canonical_friction(args.friction, warn=logging.getLogger(__name__).warning)
     if args.mu is not None and name == "frictionless":
-        raise ValueError("`--mu` needs `--friction` pyramid, coulomb or soft")
+        raise ValueError("`--mu` needs `--friction` pyramid, coulomb or softfinger")
     model = friction_model(name, mu=0.5 if args.mu is None else args.mu, edges=args.edges,
                            torsional_mu=args.torsional_mu)
     mu = None if (args.mu is not None or name == "frictionless") else file_mu
