@@ -46,21 +46,38 @@ def suggest(word, choices):
 class _Parser(argparse.ArgumentParser):
     """argparse with "did you mean" for mistyped options and choices."""
 
-    def _option_strings(self):
-        # the top-level parser reports a subcommand's unknown options: offer the subcommands' too
-        names = []
+    def parse_known_args(self, args=None, namespace=None):
+        self._argv = list(sys.argv[1:] if args is None else args)  # (error() reads the subcommand from it)
+        return super().parse_known_args(args, namespace)
+
+    def _subcommands(self):
         for action in self._actions:
-            names += [s for s in action.option_strings if s.startswith("--")]
             if isinstance(action, argparse._SubParsersAction):
-                for sub in action.choices.values():
-                    names += sub._option_strings()
+                return action.choices
+        return {}
+
+    def _option_strings(self, only=None):
+        # the top-level parser reports a subcommand's unknown options: offer that subcommand's
+        # (`only`; every subcommand's when it is not known)
+        names = [s for action in self._actions for s in action.option_strings if s.startswith("--")]
+        for name, sub in self._subcommands().items():
+            if only is None or name == only:
+                names += sub._option_strings()
         return list(dict.fromkeys(names))
 
     def error(self, message):
         unknown = re.match(r"unrecognized arguments: (.*)", message)
         if unknown:
-            hints = [suggest(word.split("=", 1)[0], self._option_strings())
-                     for word in unknown.group(1).split() if word.startswith("-")]
+            subs = self._subcommands()
+            used = next((w for w in getattr(self, "_argv", ()) if w in subs), None)
+            hints = []
+            for word in unknown.group(1).split():
+                flag = word.split("=", 1)[0]
+                if not flag.startswith("-"):
+                    continue
+                other = [name for name, sub in subs.items() if name != used and flag in sub._option_strings()]
+                hints.append(f" ({flag} is an option of 'milpgrasp {other[0]}')" if used and other
+                             else suggest(flag, self._option_strings(used)))
             message += "".join(h for h in hints if h)
         choice = re.match(r"argument (\S+): invalid choice: '([^']*)' \(choose from (.*)\)", message)
         if choice:

@@ -119,6 +119,11 @@ def test_a_mistyped_option_or_choice_gets_a_suggestion(capsys):
     assert code == 2 and "invalid choice: 'bbn'" in err and "(did you mean bnb?)" in err
     code, err = _usage(capsys, "tow", "--rope", "pair", "--vehicels", "3")
     assert code == 2 and "(did you mean --vehicles?)" in err
+    # another command's option is named as such (it was offered as "did you mean" itself)
+    code, err = _usage(capsys, "select", "gun", "--min-separation", "0.5")
+    assert code == 2 and "--min-separation 0.5 (--min-separation is an option of 'milpgrasp tow')" in err
+    code, err = _usage(capsys, "select", "--vehicels", "3")
+    assert code == 2 and "--vehicles" not in err  # (tow's --vehicles is not select's)
 
 
 def test_library_hints_are_said_in_flags():
