@@ -15,7 +15,7 @@ import time
 
 from ..result import Status
 
-__all__ = ["Budget", "STOP_WORDS", "stop_words"]
+__all__ = ["Budget", "CpuShare", "STOP_WORDS", "stop_words"]
 
 #: what a result's message says for each way a solve ends (the searches' and HiGHS's)
 STOP_WORDS = {
@@ -119,3 +119,15 @@ class Budget:
         if left is not None:
             seconds = min(seconds, left)
         return Budget(seconds, catcher=self.catcher) if seconds > 0 else None
+
+
+class CpuShare:
+    """The effort limits of a loop with ``start`` (``perf_counter``) and ``cpu_start``
+    (``process_time``) given in CPU seconds (the true-metric loop's looks, kicks and final effort)."""
+
+    def cpu_seconds(self, seconds):
+        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
+        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work)."""
+        wall = time.perf_counter() - self.start
+        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
+        return seconds / min(max(share, 0.1), 1.0)

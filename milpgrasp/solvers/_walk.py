@@ -19,8 +19,6 @@ ever. At small ``k`` the kicks walk from the incumbent afterwards and have their
 the starts' walks are left whole there.
 """
 
-import time
-
 from ._pair_swap import KICK_MAX_K
 
 __all__ = ["WALK_ROUNDS", "Walks"]
@@ -36,20 +34,12 @@ WALK_ORACLE_ROUNDS = 4
 
 
 class Walks:
-    """The budgets of the walks of a loop with ``start``, ``cpu_start``, ``may_shorten`` and ``kicking``
+    """The budgets of the walks of a loop with ``may_shorten`` and ``kicking``
     (:class:`milpgrasp.solvers.lazy._Loop`)."""
 
     walks_cut = 0  # starts whose walk ran past its budget
     oracle_only = False  # the current walk is past its budget: its looks are the oracle's only
     _oracle_rounds = 0  # rounds the current walk took past its budget
-
-    def cpu_seconds(self, seconds):
-        """Wall seconds worth `seconds` of CPU at the share of a core the solve has had so far
-        (at most 10x: a loaded machine gives an effort limit longer, so that it does the same work).
-        The loop's other effort limits (looks, kicks, the final effort) are these."""
-        wall = time.perf_counter() - self.start
-        share = (time.process_time() - self.cpu_start) / wall if wall > 0.05 else 1.0
-        return seconds / min(max(share, 0.1), 1.0)
 
     def walk_budget(self, selected):
         """The rounds the walk from `selected` gets before its looks become the oracle's only, or

@@ -95,7 +95,7 @@ from .._validation import check_choice
 from ..report import make_result, table_results
 from ..result import Status, gap_closed, relative_gap
 from ..tolerances import TOL
-from ._budget import Budget
+from ._budget import Budget, CpuShare
 from ._lazy_cheap import _ROWS_PER_ROUND, CheapLooks
 from ._pair_swap import PairKicks
 from ._probe import _table_values
@@ -163,7 +163,7 @@ def _defaults(func):
     return {n: p.default for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
-class _Loop(ExactRounds, CheapLooks, PairKicks, Walks):
+class _Loop(ExactRounds, CheapLooks, PairKicks, Walks, CpuShare):
     """The state of one true-metric solve: the grown table, the incumbent, the bound."""
 
     def __init__(self, problem, start, time_limit):
