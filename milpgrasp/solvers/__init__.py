@@ -284,23 +284,23 @@ def _interrupted_before_a_set(problem: SelectionProblem, info: MethodInfo) -> Se
 
 
 #: The options of an exact method that :func:`_all_zero` checks itself (any other: the method runs).
-_LIMITS = {"time_limit": (0.0, float), "node_limit": (1, int), "rel_gap": (0.0, float), "abs_gap": (0.0, float),
-           "threads": (1, int), "workers": (1, int), "verbose": (None, bool)}
+_LIMITS = ("time_limit", "node_limit", "rel_gap", "abs_gap", "threads", "workers", "verbose")
 
 
 def _all_zero(problem, info, func, options, reason):
     """The result where every set's true margin is 0 (:func:`no_closure`): an exact method's is any
     set (the k columns of largest sum), ``optimal`` with bound 0, its limits checked as the method
     would; a heuristic's is its own set on the grid (the true value of every set being 0)."""
-    from .._validation import check_bool, check_int, check_real
+    from .._validation import check_int
+    from ._highs_common import check_limits
 
     start = time.perf_counter()
     if info.exact:
-        for name, value in options.items():
-            low, kind = _LIMITS[name]
-            if value is not None:
-                (check_bool(value, name) if kind is bool else check_int(value, name, low=low) if kind is int
-                 else check_real(value, name, low=low))
+        check_limits(options.get("time_limit"), options.get("rel_gap", 0.0), options.get("abs_gap", 0.0),
+                     options.get("threads"), options.get("verbose", False))
+        for name in ("node_limit", "workers"):
+            if options.get(name) is not None:
+                check_int(options[name], name, low=1)
         selected, status, bound, what = problem.largest_columns(), Status.OPTIMAL, 0.0, "any set is optimal, the k columns of largest sum stand in"
     else:
         selected, status, bound = func(problem, **options).selected, Status.HEURISTIC, None
