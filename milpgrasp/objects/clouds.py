@@ -124,8 +124,8 @@ def point_cloud_object(
     if center_of_mass is None:
         try:
             hull = _convex_hull(pts)
-            volume, com = float(hull.volume), np.asarray(hull.center_mass, dtype=np.float64)
-            if not (volume > 1e-12 * float(np.ptp(pts, axis=0).max()) ** 3 and np.all(np.isfinite(com))):
+            com = np.asarray(hull.center_mass, dtype=np.float64)
+            if not np.all(np.isfinite(com)) or hull.volume <= 0:
                 raise ValueError("flat hull")
         except Exception:
             raise ValueError("`points` span no volume (all in a plane?): give `center_of_mass`") from None
