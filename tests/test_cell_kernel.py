@@ -214,7 +214,7 @@ def test_the_compiled_cell_lp_meets_clarabel_and_never_passes_a_sample(metric):
             checked += 1
         # stopped at its crash start (no pivot) or after one: a point of K - x_c all the same, never above
         for pivots in (0, 1):
-            early, x, _, done = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, pivots)
+            early, x, _, done, _ = _cell_kernels.cell_lp_bound(verts, sets.center, cdirs, over, over, centre, pivots)
             assert (pivots > 0 or not done) and early <= sampled + 1e-12
             assert np.all(dirs @ x <= sets.phi_poly(dirs) + 1e-12)
     assert checked >= 6
@@ -241,7 +241,7 @@ def test_the_cones_inscribed_cell_lp_is_certified_and_near_the_cone_programme(mo
         flat, starts = np.empty((k * (cdirs.shape[0] + 2 + 2 * q), dim)), np.empty(k + 1, dtype=np.int64)
         n_g = lk.cone_rim_verts(sets.axis, sets.tb, metric == "qinf", cdirs, centre, 0.005, flat, starts)
         assert n_g == (k if metric == "qinf" else 1)
-        bound, x, _, _ = lk.groups_lp_bound(flat[:starts[n_g]], starts[:n_g + 1], sets.center, cdirs, over, over,
+        bound, x, _, _, _ = lk.groups_lp_bound(flat[:starts[n_g]], starts[:n_g + 1], sets.center, cdirs, over, over,
                                             centre, 400)
         u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])
         ys = np.insert(u, axis, sign, axis=1)
@@ -287,7 +287,7 @@ def test_the_unit_corner_cell_lp_finds_the_best_point_bound(model, metric):
         axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
         phi = sets.phi if sets.cone else sets.phi_poly
-        bound, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        bound, x, _, done, _ = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         normed = lk.groups_lp_bound(flat, starts, sets.center, cdirs, over, over, centre, 400)[0]
         assert done
         u = np.vstack([rng.uniform(lo, hi, size=(3000, dim - 1)), corners])

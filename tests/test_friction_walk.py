@@ -166,3 +166,19 @@ def test_a_solve_whose_walks_end_at_their_budget_is_still_certified_and_below_a_
     assert res.margin <= _dense_min(problem, res.selected) + 1e-9
     assert res.margin > 0
 
+
+
+def test_a_heuristic_solve_with_friction_is_the_same_on_every_run():
+    """The same solve three times from scratch (no kept oracle search) returns the same set, bracket and
+    rounds: the oracle's cell LPs are priced by arithmetic, not by measured seconds (with a price fitted on
+    CPU seconds, this solve took 147, 138 and 138 rounds in three runs)."""
+    from milpgrasp.oracle import fast_cells
+
+    problem = mg.problem_from_model("brain", k=4, n_candidates=100, friction="coulomb", mu=0.5, seed=0)
+    runs = []
+    for _ in range(3):
+        fast_cells.forget()
+        res = mg.solve(problem)
+        runs.append((res.selected.tolist(), res.quality, res.margin_upper, res.message))
+    assert runs[1] == runs[0] and runs[2] == runs[0]
+

@@ -75,7 +75,7 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
     for width in (1.0, 0.5, 0.2) * 5:
         axis, sign, lo, hi, over, centre, corners, cdirs = random_cell(rng, dim, width)
         flat, starts = cell_lp_points(sets, metric, cdirs, centre)
-        best, _, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        best, _, _, done, _ = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         assert done
         same = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, np.inf)[0]
         assert same == best
@@ -86,7 +86,7 @@ def test_the_cell_lp_stopped_at_a_threshold_prunes_and_stays_certified(model, me
             if best <= 0.0:
                 continue
             stop = frac * best
-            bound, x, _, optimal = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, stop)
+            bound, x, _, optimal, _ = lk.unit_lp_bound_to(flat, starts, sets.center, cdirs, over, centre, 400, stop)
             assert stop - 1e-9 * max(1.0, stop) <= bound <= best + 1e-12 * max(1.0, abs(best))
             assert bound <= sampled + 1e-12
             dirs = _unit(rng.normal(size=(300, dim)))
@@ -120,9 +120,9 @@ def test_the_cell_lp_starts_at_one_vertex_per_group_and_ends_at_highs_optimum(mo
             picked[int(least.max() <= 0.0)] += 1
             if least.max() > 0.0:
                 x0 += verts[int(np.argmax(least))]
-        _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 0)
+        _, x, _, done, _ = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 0)
         assert not done and np.allclose(x, x0, rtol=0.0, atol=1e-12)
-        _, x, _, done = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
+        _, x, _, done, _ = lk.unit_lp_bound(flat, starts, sets.center, cdirs, over, centre, 400)
         assert done
         n_lam = flat.shape[0]
         # variables (z, lam): max z  s.t.  z - lam . (V p_j) <= -x_c . p_j,  sum of each group's lam <= 1
@@ -268,3 +268,37 @@ def test_the_kept_searches_are_bounded():
     assert searched > fast_cells._KEPT
     fast_cells.forget()
     assert not fast_cells._kept
+
+
+@pytest.mark.parametrize("friction", ["coulomb", "pyramid"])
+def test_a_search_is_the_same_on_every_run(friction):
+    """The compiled loop prices its cell LPs by their arithmetic (``_lp_price``), not by measured seconds: the
+    same certificate asked three times from scratch searches the same cells, so it gives the same bracket and
+    the same directions (with a price fitted on CPU seconds, the vase's k = 8 certificate took 2210, 2168 and
+    2212 programmes in three runs, and its lower end moved in the sixth digit)."""
+    from milpgrasp import true_quality
+    from milpgrasp.instances import problem_from_model
+
+    problem = problem_from_model("vase", k=8, n_candidates=100, friction=friction, mu=0.5, edges=8, seed=0)
+    selected = [4, 27, 28, 39, 48, 78, 90, 94]
+    runs = []
+    for _ in range(3):
+        fast_cells.forget()
+        truth = true_quality(problem, selected, count=4)
+        runs.append((truth.lower, truth.upper, truth.message, truth.directions.tobytes()))
+    assert "programmes" in runs[0][2] or truth.exact
+    assert runs[1] == runs[0] and runs[2] == runs[0]
+    fast_cells.forget()
+
+
+def test_the_price_of_a_cell_lp_is_its_arithmetic_over_a_cheap_cells():
+    """``_lp_price``: the LPs' multiply-adds per LP (``fst[2]``) over a cheap cell's, and the price held before any LP."""
+    _, _, sets = random_wrench_sets(Coulomb(0.5), "qinf", 7, k=3)
+    state = fast_cells._KernelCells(sets)
+    state.cost = 123.0
+    assert fast_cells._lp_price(state) == 123.0
+    state.ist[state.k.I_LPS] = 4
+    state.fst[2] = 4.0e6
+    nc, dim = state.signs.shape[0], sets.dim
+    cell = nc * dim * (3 + 3 + fast_cells._CELL_FLOORS) + 3 * dim * (state.tb.shape[2] + 1)
+    assert fast_cells._lp_price(state) == pytest.approx(1.0e6 / cell / fast_cells._LP_SPEEDUP)

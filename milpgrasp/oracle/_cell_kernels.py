@@ -59,8 +59,9 @@ I_NPTS, I_LPS = 9, 10
 #: States of an ancestor: its cells split on cheap bounds; queued for its programme; programmed
 #: (its bound and dual point hold for every cell below it); closed (no cell below it matters).
 A_OPEN, A_QUEUED, A_DONE, A_CLOSED = 0, 1, 2, 3
-#: ``fst`` slots: the upper end, the least bound of a pruned cell.
-F_UPPER, F_PRUNED = 0, 1
+#: ``fst`` slots: the upper end, the least bound of a pruned cell, the multiply-adds of the cell LPs solved
+#: inside :func:`search` (:func:`._cell_lp_kernels.lp_work`: what prices an LP in cheap cells).
+F_UPPER, F_PRUNED, F_LPWORK = 0, 1, 2
 
 
 @njit(cache=True)
@@ -453,9 +454,11 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     lp_stop = threshold + max(lp_spare * threshold, 1e-9 * max(1.0, threshold))
                 if cone_lp:  # the inscribed polytopes' LP: this ancestor done here if it prunes it
                     n_g = cone_rim_verts(axs, tb, qinf, l_cdirs, l_centre, rim_spacing, rim, starts)
-                    value, x, ylp, _ = unit_lp_bound_to(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs, l_over,
-                                                        l_centre, max_pivots, lp_stop)
+                    value, x, ylp, _, work_lp = unit_lp_bound_to(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs,
+                                                                 l_over, l_centre, max_pivots, lp_stop)
                     ist[I_LPS] += 1
+                    # (the rim points' products too: every contact's tangential part at the centre and corners)
+                    fst[F_LPWORK] += work_lp + tb.shape[0] * (signs.shape[0] + 1.0) * tb.shape[2] * dim
                     if value > anc_bound[a]:
                         anc_bound[a] = value
                 back = cone_lp and value < threshold and _narrow(l_cdirs, l_centre, back_cos)
@@ -465,14 +468,16 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     return STALLED
                 if lp_in:
                     lverts = lp_cols[:, :-1]
-                    value, x, ylp, _ = unit_cell_lp_bound_to(lverts, center, l_cdirs, l_over, l_centre, max_pivots,
-                                                             lp_stop)
+                    value, x, ylp, _, work_lp = unit_cell_lp_bound_to(lverts, center, l_cdirs, l_over, l_centre,
+                                                                      max_pivots, lp_stop)
                     if value < 0.0:  # the under-estimate of |y| normalises the negative part better
-                        value2, x2, y2, _ = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
-                                                          max_pivots)
+                        value2, x2, y2, _, work2 = cell_lp_bound(lverts, center, l_cdirs, l_centre, l_over, l_centre,
+                                                                 max_pivots)
+                        work_lp += work2
                         if value2 > value:
                             value, x, ylp = value2, x2, y2
                     ist[I_LPS] += 1
+                    fst[F_LPWORK] += work_lp
                 if value > anc_bound[a]:
                     anc_bound[a] = value
                 n_p = ist[I_NPTS]

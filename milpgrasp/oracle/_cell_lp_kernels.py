@@ -141,8 +141,10 @@ def groups_lp_bound(verts, starts, center, cdirs, norm, over, under, max_iter):
     else linear-fractional with the over- and under-estimates `over`, `under` of ``|y|``
     (:func:`.cell_steps._linear_minimum`), so a pivot's rounding or an unfinished simplex only weakens it.
 
-    Returns ``(bound, x (dim,), y (dim,), optimal)``: ``y = sum_j mu_j p_j`` from the optimal
-    corner multipliers (a minimiser of the LP's primal, a direction for the upper end).
+    Returns ``(bound, x (dim,), y (dim,), optimal, work)``: ``y = sum_j mu_j p_j`` from the optimal
+    corner multipliers (a minimiser of the LP's primal, a direction for the upper end); `work` the
+    LP's arithmetic in multiply-adds (its tableau's set-up and pivots: :func:`lp_work`), by which the
+    cell search prices an LP against its cheap cells the same on every run.
     """
     nc, dim = cdirs.shape
     weights = np.empty(nc)
@@ -269,6 +271,7 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
     tab[m, 0] = -1.0  # maximise z - amin
     eps = 1e-12
     optimal = False
+    pivots = 0
     for it in range(max_iter):
         if tab[m, n] + amin >= stop:
             break
@@ -297,6 +300,7 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
         if row < 0:
             break  # unbounded: cannot happen (z <= the corner values of a bounded lam)
         _pivot(tab, basis, row, col)
+        pivots += 1
     # the point x from lam, clipped into the groups' simplices (the certificate)
     lam = np.zeros(n_lam)
     for r in range(m):
@@ -339,7 +343,17 @@ def weighted_lp_bound(verts, starts, center, cdirs, weights, over, under, max_it
         if mu > 0.0:
             for d in range(dim):
                 y[d] += mu * p[j, d]
-    return bound, x, y, optimal
+    return bound, x, y, optimal, lp_work(nc, n_lam, G, dim, pivots)
+
+
+@njit(cache=True)
+def lp_work(nc, n_lam, groups, dim, pivots):
+    """The multiply-adds of one cell LP of :func:`weighted_lp_bound` (`nc` corners, `n_lam` vertices in
+    `groups` groups, `pivots` pivots): the corner rows' products and the crash (``nc n_lam dim``, twice),
+    then each pivot's pass over the tableau (``(m + 1) (n + 1)``, ``m = nc + groups`` rows,
+    ``n = 1 + n_lam + m`` columns)."""
+    m = nc + groups
+    return 2.0 * nc * n_lam * dim + pivots * (m + 1.0) * (m + n_lam + 2.0)
 
 
 @njit(cache=True)

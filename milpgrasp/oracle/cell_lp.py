@@ -179,9 +179,9 @@ class _CellLP:
         if self._verts is None:
             self._verts = np.ascontiguousarray(self.cols[:, :-1])
         cdirs = np.ascontiguousarray(corner_dirs)
-        value, x, y, _ = k.cell_lp_bound(self._verts, self.center, cdirs, over, over, centre, _MAX_PIVOTS)
+        value, x, y, _, _ = k.cell_lp_bound(self._verts, self.center, cdirs, over, over, centre, _MAX_PIVOTS)
         if value < 0.0:  # the under-estimate of |y| normalises the negative part better (as in solve)
-            value2, x2, y2, _ = k.cell_lp_bound(self._verts, self.center, cdirs, centre, over, centre, _MAX_PIVOTS)
+            value2, x2, y2, _, _ = k.cell_lp_bound(self._verts, self.center, cdirs, centre, over, centre, _MAX_PIVOTS)
             if value2 > value:
                 value, x, y = value2, x2, y2
         self.n_lp += 1

@@ -10,7 +10,8 @@ come back here for a cell programme (the cones' SOCP, the pyramids' LP, compiled
 and dual point then hold for every cell below them. A cone ancestor first gets the compiled cell LP
 of polytopes inscribed in its cones (:data:`CONE_LP`); only a narrow one that LP leaves open comes back
 (:data:`BACK_LOSS`). A programme's price in cheap cells is measured as the search goes (for the cell
-LPs of the compiled loop, by a fit of its time on its cheap cells and LPs: :func:`_fit_cost`). When an
+LPs of the compiled loop, by their arithmetic against a cheap cell's: :func:`_lp_price`, the same on every
+run, so that a search, and the sets a solve chooses by it, do not change with the machine's load). When an
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
@@ -69,7 +70,7 @@ LP_SPARE = 0.0
 #: The searches kept for a resume (the latest sets'; see the module docstring). A vase k = 8 certificate's
 #: state is about 1.2 MB; in its solve the same set came back up to 15 oracle calls later.
 _KEPT = 16
-_kept = {}  # key (:func:`_resume_key`) -> (_KernelCells, fit, spent, pruned, directions): oldest first
+_kept = {}  # key (:func:`_resume_key`) -> (_KernelCells, spent, pruned, directions): oldest first
 
 
 def _resume_key(sets, lp_in, tol_abs, tol_rel, max_loss, n0):
@@ -179,7 +180,7 @@ class _KernelCells:
         # polytopes with `lp_cols` (the groups' columns of the cell LP): ancestors bound in the compiled loop
         self.lp_in = lp_cols is not None
         self.lp_cols = np.ascontiguousarray(lp_cols) if self.lp_in else np.zeros((1, 2, dim))
-        self.fst = np.array([np.inf, np.inf])
+        self.fst = np.array([np.inf, np.inf, 0.0])  # (upper end, least pruned bound, the cell LPs' work)
         self.top_vals = np.full(max(1, count), np.inf)
         self.top_dirs = np.zeros((max(1, count), dim))
         self.stalled = np.empty(1, dtype=np.int64)
@@ -335,17 +336,32 @@ class _KernelCells:
         return float(keys[keep].min()) if keep.any() else np.inf
 
 
-def _fit_cost(fit, seconds, cheap, lps, cost):
-    """A compiled cell LP's price in cheap cells, fitted as the search goes: least squares of each
-    call's `seconds` on its `cheap` cells and its `lps` (the sums kept in `fit`); `cost` until the fit
-    holds (both prices positive)."""
-    fit += (cheap * cheap, cheap * lps, lps * lps, seconds * cheap, seconds * lps)
-    det = fit[0] * fit[2] - fit[1] * fit[1]
-    if det <= 1e-9 * fit[0] * fit[2]:
-        return cost
-    per_cheap = (fit[3] * fit[2] - fit[4] * fit[1]) / det
-    per_lp = (fit[0] * fit[4] - fit[1] * fit[3]) / det
-    return per_lp / per_cheap if per_cheap > 0.0 and per_lp > 0.0 else cost
+#: Floors of a point over a cell (``c dim`` multiply-adds each, ``c`` corners) in a cheap cell's bound besides
+#: one per contact: its pooled point, its parent's, the pool's and the corner ascent's, as many as an
+#: average cell reaches before one of them prunes it (:func:`._cell_kernels._bound`).
+_CELL_FLOORS = 8
+#: How many times cheaper an LP's multiply-add is than a cheap cell's: the LP's dense rows vectorise, a cell's
+#: corner loops are short and branch (its floors stop where one prunes). Calibrated once, as the median ratio
+#: of the price by arithmetic to the price a least-squares fit of the loop's measured CPU seconds gave on the
+#: same searches (1.6-4, median 3.2, on cones and pyramids at k = 4-8, bundled and held-out meshes).
+_LP_SPEEDUP = 3.0
+
+
+def _lp_price(state):
+    """A compiled cell LP's price in cheap cells: the multiply-adds of the LPs solved so far (``fst[2]``,
+    :func:`._cell_lp_kernels.lp_work`) per LP over a cheap cell's (its geometry, the contacts' supporting
+    points and :data:`_CELL_FLOORS` floors besides one per contact), over :data:`_LP_SPEEDUP`; the current
+    price before any LP.
+    Arithmetic, not seconds: a price fitted on measured times moved with the load and the search with it, so
+    that two runs of one solve chose different sets (vase, k = 8: 91 and 101 rounds)."""
+    lps = int(state.ist[state.k.I_LPS])
+    if not lps:
+        return state.cost
+    nc, dim = state.signs.shape[0], state.dim
+    contacts = state.axs.shape[0] * dim * (state.tb.shape[2] + 1) if state.cone else state.verts.size
+    n_contacts = state.axs.shape[0] if state.cone else state.verts.shape[0]
+    cell = nc * dim * (3.0 + n_contacts + _CELL_FLOORS) + contacts
+    return float(state.fst[2]) / lps / cell / _LP_SPEEDUP
 
 
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
@@ -370,13 +386,12 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     kept = _kept.pop(resume_key, None)
     point_bound = getattr(lp, "point_bound", False)
     if kept is not None:
-        state, fit, spent, pruned, found = kept
+        state, spent, pruned, found = kept
         state.recount(count)
         if found is not None:
             bounds.observe(found)
     else:
         state = _KernelCells(sets, count=count, lp_cols=lp_cols)
-        fit = np.zeros(5)  # sums of the compiled loop's seconds against its cheap cells and cell LPs
         pruned = np.inf
         # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
         # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
@@ -432,7 +447,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         lps = int(state.ist[k.I_LPS]) - lps
         n_cells += lps
         if lps and (state.lp_in or state.cone_lp):
-            state.cost = _fit_cost(fit, took, int(state.ist[3]) - before, lps, state.cost)
+            state.cost = _lp_price(state)
         harvest()
         if code == k.STALLED:
             # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
@@ -481,7 +496,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         if code == k.FULL:
             state.grow()
     if message == STOPPED:
-        _keep_search(resume_key, (state, fit, spent, pruned, _copy(bounds.true_best.dirs)))
+        _keep_search(resume_key, (state, spent, pruned, _copy(bounds.true_best.dirs)))
         return -np.inf, n_cells, STOPPED
     if message is not None and state.ist[0]:
         # stopped by a limit: for half the rest of it the compiled loop alone raises the open
@@ -515,7 +530,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             for bound, lo_c, hi_c in kept:
                 state.add_cell(f, lo_c, hi_c, bound)
     _loaded[0] = True
-    _keep_search(resume_key, (state, fit, spent, pruned, _copy(bounds.true_best.dirs)))
+    _keep_search(resume_key, (state, spent, pruned, _copy(bounds.true_best.dirs)))
     pruned = min(pruned, float(state.fst[1]))
     lower = min(bounds.true_best.value, pruned, state.open_lower())
     return lower, n_cells, message
