@@ -182,3 +182,27 @@ def test_a_heuristic_solve_with_friction_is_the_same_on_every_run():
         runs.append((res.selected.tolist(), res.quality, res.margin_upper, res.message))
     assert runs[1] == runs[0] and runs[2] == runs[0]
 
+
+def test_walks_take_2_swaps_in_every_round_where_kicks_follow(monkeypatch):
+    """k <= KICK_MAX_K: every round of a start's walk polishes with 2-swaps (:meth:`pair_polish`), not only its
+    first; above it, only the first polish of each start does."""
+    from milpgrasp.solvers._pair_swap import KICK_MAX_K
+
+    calls = []
+    pair_polish = lazy._Loop.pair_polish
+
+    def counted(self, selected, compiled, scale):
+        calls.append(self.kicking)
+        return pair_polish(self, selected, compiled, scale)
+
+    monkeypatch.setattr(lazy._Loop, "pair_polish", counted)
+    for k in (KICK_MAX_K - 2, KICK_MAX_K + 1):
+        calls.clear()
+        problem = mg.problem_from_model("gun", k=k, n_candidates=30, friction="coulomb", mu=0.5, seed=0)
+        res = mg.solve(problem, "saturate+polish", n_starts=2)
+        rounds = int(res.message.split("true metric: ")[1].split(" round")[0])
+        in_walks = calls.count(False)  # (the kicks' polish: kicking True)
+        if k <= KICK_MAX_K:
+            assert in_walks > 2 and rounds > 2
+        else:
+            assert in_walks <= 2

@@ -97,7 +97,7 @@ from ..result import Status, gap_closed, relative_gap
 from ..tolerances import TOL
 from ._budget import Budget, CpuShare
 from ._lazy_cheap import _ROWS_PER_ROUND, CheapLooks
-from ._pair_swap import PairKicks
+from ._pair_swap import KICK_MAX_K, PairKicks
 from ._probe import _table_values
 from ._walk import Walks
 from ._lazy_exact import REL_TOL, ExactRounds, _converged, exact_rel_tol
@@ -488,8 +488,8 @@ class _Loop(ExactRounds, CheapLooks, PairKicks, Walks, CpuShare):
         Each start is polished on the current table before its first look (the later ones
         then begin from a table that knows the weak directions of the earlier ones), and
         with `polish` a start ends early when :meth:`passed_over`. With :attr:`pairs` (friction,
-        small k) the starts' first polish takes 2-swaps too, and kicks follow the starts
-        (:meth:`pair_kicks`).
+        small k) the starts' first polish takes 2-swaps too (every round where kicks follow the starts,
+        :meth:`pair_kicks`: the vase's k = 4 start walked to 0.93 of the optimum on 1-swaps).
         """
         from .polish import polish_indices
 
@@ -524,7 +524,7 @@ class _Loop(ExactRounds, CheapLooks, PairKicks, Walks, CpuShare):
                     break
                 previous = selected
                 if polish:
-                    selected = polished(selected)
+                    selected = polished(selected, pairs=len(selected) <= KICK_MAX_K)
                 else:
                     with table_results():
                         selected = first(self.current, **options).selected
