@@ -56,8 +56,14 @@ def _readonly(arr: NDArray[_S]) -> NDArray[_S]:
     return arr
 
 
+#: Normal components this close (unit normals) are a tie in :func:`tangent_frames`' choice of helper axis.
+FRAME_TIE = 1e-9
+
+
 def tangent_frames(normals: ArrayLike) -> NDArray[np.float64]:
-    """Right-handed orthonormal tangents for unit normals.
+    """Right-handed orthonormal tangents for unit normals (in 3-D, from the coordinate axis least aligned
+    with the normal, the first of those within :data:`FRAME_TIE` of it: the same frames for the same
+    mesh at any scale or position).
 
     Parameters
     ----------
@@ -72,8 +78,11 @@ def tangent_frames(normals: ArrayLike) -> NDArray[np.float64]:
     normals = np.asarray(normals, dtype=np.float64)
     if normals.shape[1] == 2:
         return np.stack([normals[:, 1], -normals[:, 0]], axis=1)[:, None, :]
-    # the coordinate axis least aligned with n keeps t1 well conditioned
-    axis = np.argmin(np.abs(normals), axis=1)
+    # the coordinate axis least aligned with n keeps t1 well conditioned; of axes tied to FRAME_TIE the
+    # first, so that rounding does not turn a pyramid about its normal (a symmetric mesh's |n_y| = |n_z|,
+    # scaled by 1000, gave 11 of a torus's 2,048 contacts other frames, and Q1 moved by up to 78%)
+    size = np.abs(normals)
+    axis = np.argmax(size <= size.min(axis=1, keepdims=True) + FRAME_TIE, axis=1)
     helper = np.zeros_like(normals)
     helper[np.arange(len(normals)), axis] = 1.0
     t1 = helper - np.einsum("ij,ij->i", helper, normals)[:, None] * normals

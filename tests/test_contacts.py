@@ -321,6 +321,31 @@ def test_normalisation_makes_quality_independent_of_units():
     assert SelectionProblem.from_contacts(c, 7, normalize=False).geometry.transform.tolist() == np.eye(6).tolist()
 
 
+def test_pyramid_frames_and_quality_are_the_same_for_a_mesh_at_any_scale():
+    """A torus's normals tie (|n_y| = |n_z| to rounding) on many faces: the tangent frames, hence the
+    pyramids and their Q1, are the same for the mesh scaled by 1000 and moved (11 of 2,048 frames turned
+    before, and four-finger Q1 moved by up to 78%), and a 1e-15 change of one such normal keeps its frame."""
+    base = trimesh.creation.torus(1.0, 0.3)
+    small = mesh_object(base.vertices, base.faces)
+    big = mesh_object(base.vertices * 1000.0 + [5.0e3, -2.0e3, 1.0e3], base.faces)
+    cs = [sample_contacts(o, o.n_faces, rng=0) for o in (small, big)]
+    np.testing.assert_allclose(cs[0].normals, cs[1].normals, atol=1e-12)
+    np.testing.assert_allclose(cs[0].tangents, cs[1].tangents, atol=1e-9)
+    tied = np.flatnonzero(np.abs(np.abs(cs[0].normals[:, 1]) - np.abs(cs[0].normals[:, 2])) < 1e-12)
+    assert len(tied) > 10
+    n = cs[0].normals[tied[:1]].copy()
+    for j in (1, 2):
+        nudged = n.copy()
+        nudged[0, j] *= 1.0 + 1e-15
+        np.testing.assert_allclose(ContactSet(np.zeros((1, 3)), nudged).tangents, cs[0].tangents[tied[:1]], atol=1e-9)
+    rng = np.random.default_rng(1)  # 300 four-finger grasps, each with a tied contact
+    picks = np.array([np.r_[rng.choice(tied), rng.choice(small.n_faces, 3, replace=False)] for _ in range(300)])
+    scores = [mg.score_grasps(c.points[picks], -c.normals[picks], friction=PyramidFriction(0.5, 4), obj=o)
+              for c, o in zip(cs, (small, big))]  # (outward normals)
+    assert scores[0].force_closure.sum() >= 20
+    np.testing.assert_allclose(scores[0].quality, scores[1].quality, rtol=1e-6, atol=1e-12)
+
+
 # -- gravity and disturbances ----------------------------------------------------------------------------
 def test_gravity_shifts_the_centre_to_the_supporting_wrench(brain_contacts):
     prob = SelectionProblem.from_contacts(brain_contacts, 8, gravity=2.0)
