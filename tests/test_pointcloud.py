@@ -44,6 +44,37 @@ def test_orientation_propagates_on_a_non_convex_shape():
     assert np.mean(np.sum(obj.point_normals * true, axis=1) > 0) > 0.99
 
 
+def test_repeated_points_get_the_normals_of_their_distinct_points():
+    """A cloud whose points are each repeated (overlapping scans): every copy's normal is its point's, as
+    estimated on the distinct points (20 copies each made 95% of the normals a coordinate axis)."""
+    pts, true = _ellipsoid(300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PointCloudWarning)
+        once = point_cloud_object(pts).point_normals
+        repeated = point_cloud_object(np.vstack([pts] * 20)).point_normals
+        near = point_cloud_object(np.vstack([pts, pts + 1e-12])).point_normals  # copies to rounding
+    np.testing.assert_allclose(repeated, np.vstack([once] * 20), atol=1e-12)
+    np.testing.assert_allclose(near, np.vstack([once] * 2), atol=1e-12)
+    assert np.median(np.sum(repeated[:300] * true, axis=1)) > 0.99
+    with pytest.raises(ValueError, match="only 3 distinct points"):
+        point_cloud_object(np.vstack([np.eye(3)] * 5))
+
+
+@pytest.mark.parametrize("scale", [1e-7, 1e-3, 1.0, 1e4])
+def test_the_centre_of_mass_of_a_cloud_scales_with_it(scale):
+    """The hull's volume centroid of the same cloud at any size and far from the origin (trimesh merges
+    vertices closer than an absolute 1e-8: a cloud a micrometre across lost 17% of its centre of mass,
+    and one of 0.3 micrometres was refused as flat)."""
+    pts, _ = _ellipsoid(300)
+    offset = np.array([3.0, -2.0, 5.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PointCloudWarning)
+        ref = point_cloud_object(pts)
+        obj = point_cloud_object((pts + offset) * scale)
+    np.testing.assert_allclose(obj.center_of_mass / scale - offset, ref.center_of_mass, atol=1e-9)
+    assert obj.scale / scale == pytest.approx(ref.scale, rel=1e-9)
+
+
 @pytest.mark.parametrize("kind", ["xyz3", "xyz6", "txt_commas", "npy6", "ply", "ply_normals"])
 def test_files(tmp_path, kind):
     pts, normals = _ellipsoid(200)

@@ -16,6 +16,8 @@ __all__ = ["point_cloud_object", "NORMAL_NEIGHBOURS"]
 
 #: Neighbours of the local PCA that estimates a point cloud's normals.
 NORMAL_NEIGHBOURS = 16
+#: Points of a cloud closer than this (relative to its size) are one point to the normals' estimate.
+DUPLICATE_TOL = 1e-9
 
 
 def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
@@ -24,8 +26,29 @@ def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[n
     Each normal is the least-variance axis of the point's `neighbours` nearest points. The
     signs are made to agree along a minimum spanning tree of the neighbour graph weighted by
     ``1 - |n_i . n_j|`` (smooth turns first), starting from the point farthest from the
-    centroid, whose normal points away from it (outwards on any shape).
+    centroid, whose normal points away from it (outwards on any shape). Points repeated (to
+    :data:`DUPLICATE_TOL` of the cloud's size: overlapping scans) are one point here, whose normal
+    each copy takes: a neighbourhood of copies has no least-variance axis (with each point of a
+    sphere repeated 20 times, 95% of the normals were a coordinate axis).
     """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    pairs = cKDTree(points).query_pairs(DUPLICATE_TOL * float(np.ptp(points, axis=0).max()), output_type="ndarray")
+    _, inverse = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)),
+                                      directed=False)
+    _, first = np.unique(inverse, return_index=True)  # (the first point of each group stands for it)
+    distinct = points[first]
+    if len(distinct) < 4:
+        raise ValueError(f"`points` holds only {len(distinct)} distinct points (to {DUPLICATE_TOL:g} of its size); "
+                         "at least 4 not in a plane are needed")
+    return _pca_normals(distinct, neighbours)[inverse]
+
+
+def _pca_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
+    """:func:`_estimate_normals` of distinct points."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
     from scipy.spatial import cKDTree

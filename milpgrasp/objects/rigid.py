@@ -336,9 +336,16 @@ def _cloud_object(points: NDArray[np.float64], normals: NDArray[np.float64], *, 
 
 
 def _convex_hull(points: NDArray[np.float64]) -> trimesh.Trimesh:
+    """The convex hull of `points`, built on them centred and scaled to unit size and mapped back (trimesh
+    merges vertices closer than an absolute 1e-8: a cloud a micrometre across lost 17% of its centre of
+    mass to it, and a smaller one was refused as flat)."""
     trimesh = import_deferred("trimesh")
+    centre = points.mean(axis=0)
+    size = float(np.abs(points - centre).max())
+    size = size if size > 0.0 else 1.0
     with np.errstate(divide="ignore", invalid="ignore"):  # (trimesh divides by a flat hull's volume, 0)
-        hull = trimesh.convex.convex_hull(points)
+        unit = trimesh.convex.convex_hull((points - centre) / size)
+        hull = trimesh.Trimesh(vertices=unit.vertices * size + centre, faces=unit.faces, process=False)
         hull.mass_properties  # noqa: B018  (computed, and cached, here)
     return hull
 
