@@ -111,6 +111,23 @@ def test_other_commands_check_their_outputs_first(capsys, tmp_path):
     assert rc == 2 and "`--out`" in err and "is a file, not a directory" in err
 
 
+def test_score_checks_its_output_and_its_centre_before_scoring(capsys, tmp_path, monkeypatch):
+    """An unwritable or mistyped ``--out`` and ``--center`` beside ``--model`` are refused before any grasp
+    is scored (an unwritable ``--out`` was found after 300 grasps, in Python's words; ``--center`` beside
+    ``--model`` was ignored)."""
+    import milpgrasp.scoring
+
+    grasps = tmp_path / "g.npz"
+    pts = np.random.default_rng(0).normal(size=(3, 4, 3))
+    np.savez(grasps, points=pts, normals=pts)
+    monkeypatch.setattr(milpgrasp.scoring, "score_grasps", lambda *a, **k: pytest.fail("scored"))
+    for extra, match in ((["--center", "0,0,0", "--out", str(tmp_path / "nodir" / "s.json")], "does not exist"),
+                         (["--center", "0,0,0", "--out", str(tmp_path / "s.txt")], "must end in .json, .csv"),
+                         (["--center", "1,1,1", "--model", "brain"], "not both")):
+        rc, out, err = _run(capsys, "score", str(grasps), *extra)
+        assert rc == 2 and match in err and out == "" and len(err.strip().splitlines()) == 1
+
+
 # -- one vocabulary, errors in the command line's words -----------------------------------------
 def test_a_mistyped_option_or_choice_gets_a_suggestion(capsys):
     code, err = _usage(capsys, "select", "--candidats", "5")

@@ -9,7 +9,7 @@ header line allowed), and writes one row per grasp as JSON or CSV (see
 :meth:`milpgrasp.scoring.GraspScores.rows`).
 """
 
-from . import FRICTION_NAMES, OLD_FRICTION_NAMES, canonical_friction
+from . import FRICTION_NAMES, OLD_FRICTION_NAMES, canonical_friction, check_output
 
 HELP = "score given grasps (contact points and outward normals): Q1 / Q-inf, friction, critical mu"
 
@@ -129,6 +129,10 @@ def run(args):
     from ..robust import critical_mu
     from ..scoring import score_grasps
 
+    check_output(args.out, "--out", suffixes=(".json", ".csv"))  # (before any grasp is scored)
+    if args.model is not None and args.center is not None:
+        raise ValueError("give `--center` or `--model`, not both: `--model` takes torques about the object's "
+                         "centre of mass")
     points, normals, file_mu, file_center = _read(args.grasps)
     name = canonical_friction(args.friction, warn=logging.getLogger(__name__).warning)
     if args.mu is not None and name == "frictionless":
