@@ -126,7 +126,7 @@ def _per_model(
     for row in rows:
         v = value(row)
         if v is not None and np.isfinite(v):
-            acc[row["method"]][row["k"]][row["seed"] if single else row["model"]].append(v)
+            acc[row["method"]][row["k"]][row.get("seed") if single else row["model"]].append(v)
     return {m: {k: {o: float(np.mean(v)) for o, v in byk.items()} for k, byk in d.items()} for m, d in acc.items()}
 
 
@@ -160,7 +160,7 @@ def _dodge(i: int, n: int, step: float, one_k: bool) -> float:
 
 def _title_suffix(rows: Sequence[Row]) -> tuple[str, str]:
     models = sorted({short_name(row["model"]) for row in rows})
-    seeds = sorted({row["seed"] for row in rows})
+    seeds = sorted({row.get("seed") for row in rows}, key=lambda s: (s is None, s or 0))  # (a hand-made row: none)
     # rows without a candidate count (None) last: None and int do not compare
     cands = sorted({row.get("candidates") for row in rows}, key=lambda c: (c is None, c or 0))
     if len(models) == 1:
@@ -317,7 +317,7 @@ def figure_time(rows: Iterable[Row], *, ax: Axes | None = None) -> Figure:
 
 
 def _instance(row: Row) -> tuple[Any, ...]:
-    return (row["model"], row["k"], row["seed"], row["metric"], row["friction"], row["gravity"])
+    return (row["model"], row["k"], row.get("seed"), row.get("metric"), row.get("friction"), row.get("gravity"))
 
 
 def figure_anytime(rows: Iterable[Row], *, methods: Sequence[str] = ("bnb", "dsearch", "milp"),
@@ -511,6 +511,9 @@ def plot_results(
     chosen = plain or chosen
     if not chosen:
         raise ValueError(f"`rows` holds no successful runs at metric {metric!r}")
+    timeless = next((r for r in chosen if not isinstance(r.get("wall_time"), (int, float))), None)
+    if timeless is not None:
+        raise ValueError(f"results row {timeless.get('key')!r} has no number `wall_time` (the time figure plots it)")
     written: dict[str, Path] = {}
     # Figure 2 in the value the sets were chosen for: the grid's when every run optimised the grid
     grid = all(r.get("options", {}).get("directions") == "grid" and r.get("grid_margin") is not None for r in chosen)

@@ -146,6 +146,17 @@ def test_errors():
     assert select_rows([{**row, "status": "error", "quality": None}]) == []
 
 
+def test_plot_results_takes_rows_with_only_the_keys_it_plots(tmp_path):
+    """A hand-made row needs no ``seed`` (a KeyError traceback before); one without ``wall_time`` is refused
+    by name."""
+    row = {"key": "a", "model": "brain", "k": 5, "method": "saturate", "status": "heuristic", "quality": 0.1,
+           "metric": "qinf"}
+    written = plot_results([{**row, "wall_time": 0.1}, {**row, "key": "b", "k": 6, "wall_time": 0.2}], tmp_path / "f")
+    assert set(written) == {"quality", "time"}
+    with pytest.raises(ValueError, match="row 'a' has no number `wall_time`"):
+        plot_results([row], tmp_path / "g")
+
+
 def test_k_axes_have_integer_ticks(rows):
     for figure in (figure_quality, figure_time):
         ax = figure(rows).axes[0]
