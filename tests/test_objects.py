@@ -162,6 +162,39 @@ def test_inside_out_and_miswound_meshes_are_fixed():
     assert np.all(np.einsum("ij,ij->i", fixed.inward_normals, fixed.center_of_mass - fixed.face_centers) > 0)
 
 
+@pytest.mark.parametrize("second", [1.0, 0.5])
+def test_a_body_inside_out_among_several_is_inverted_and_a_cavity_is_kept(second):
+    """Two disjoint boxes, the second wound inside out: it is inverted (its inward normals pointed out of
+    it, and the centre of mass was outside both, or on the surface centroid where the volumes cancelled).
+    A box with a cavity (an inner box wound inwards), as given and wholly inside out, keeps its cavity."""
+    a = trimesh.creation.box(extents=[1, 1, 1])
+    b = trimesh.creation.box(extents=[second] * 3)
+    b.apply_translation([5, 0, 0])
+    good = trimesh.util.concatenate([a, b])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = mesh_object(good.vertices, np.vstack([a.faces, b.faces[:, ::-1] + len(a.vertices)]))
+    said = [str(w.message) for w in caught]
+    assert any("1 of its 2 bodies were inside out" in m for m in said) and len(said) == 2  # (and "separate bodies")
+    assert obj.watertight and obj.com_method == "volume"
+    np.testing.assert_allclose(obj.center_of_mass, good.center_mass, atol=1e-12)
+    assert np.all(np.einsum("ij,ij->i", obj.inward_normals, obj.center_of_mass - obj.face_centers) != 0)
+    on_b = obj.face_centers[:, 0] > 2.5
+    assert np.all(np.einsum("ij,ij->i", obj.inward_normals[on_b], np.array([5.0, 0, 0]) - obj.face_centers[on_b]) > 0)
+    inner = trimesh.creation.box(extents=[1, 1, 1])
+    inner.apply_translation([1, 0, 0])
+    outer = trimesh.creation.box(extents=[4, 4, 4])
+    faces = np.vstack([outer.faces, inner.faces[:, ::-1] + len(outer.vertices)])
+    verts = np.vstack([outer.vertices, inner.vertices])
+    for f in (faces, faces[:, ::-1]):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            hollow = mesh_object(verts, f)
+        assert ["separate bodies" in str(w.message) for w in caught] == [True]  # (nothing inverted)
+        assert hollow.size == pytest.approx(63.0)
+        np.testing.assert_allclose(hollow.center_of_mass, [-1.0 / 63, 0, 0], atol=1e-12)
+
+
 # -- centre of mass --------------------------------------------------------------------
 def test_com_is_the_volume_centroid_not_the_mean_of_face_centres():
     """Errata 7: a cylinder whose faces crowd near its top (a revolved profile)."""

@@ -285,8 +285,14 @@ def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: 
         if not mesh.is_winding_consistent:
             trimesh.repair.fix_winding(mesh)
             warnings.warn(f"mesh {name!r}: inconsistent face winding was fixed", MeshWarning, stacklevel=stacklevel)
-        if mesh.volume < 0:
-            mesh.invert()
+        with np.errstate(divide="ignore", invalid="ignore"):  # (trimesh's centroid divides by a volume that
+            if mesh.volume < 0:                               # bodies wound both ways can cancel to 0)
+                mesh.invert()
+        inverted = _orient_bodies(mesh) if mesh.body_count > 1 else 0  # (after: a hollow body's cavity stays one)
+        if inverted:
+            warnings.warn(f"mesh {name!r}: {inverted} of its {mesh.body_count} bodies were inside out (not "
+                          "inside another body, with a negative volume) and were inverted", MeshWarning,
+                          stacklevel=stacklevel)
         watertight = bool(mesh.is_winding_consistent) and bool(mesh.volume > 0)
     if watertight:
         com = np.asarray(mesh.center_mass, dtype=np.float64)
@@ -321,6 +327,40 @@ def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: 
         com_method=method,
         source=source,
     )
+
+
+def _orient_bodies(mesh: trimesh.Trimesh) -> int:
+    """Invert, in place, the bodies (connected components) of a watertight `mesh` wound inside out: a body of
+    negative signed volume that no body of positive volume holds (one inside another is a cavity, rightly
+    negative). Returns how many were inverted. Without it, a mesh of two boxes, one inside out, loaded with
+    outward "inward" normals on that box and a centre of mass outside both (or 1e16 away where their volumes
+    cancelled)."""
+    trimesh = import_deferred("trimesh")
+    faces = np.asarray(mesh.faces)
+    tri = np.asarray(mesh.vertices)[faces]
+    signed = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
+    bodies = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(faces)), min_len=1)
+    volumes = [float(signed[b].sum()) for b in bodies]
+    solid = [tri[b] for b, v in zip(bodies, volumes) if v > 0.0]
+    flip = [b for b, v in zip(bodies, volumes)
+            if v < 0.0 and not any(_winding_number(s, tri[b[0], 0]) > 0.5 for s in solid)]
+    if flip:
+        faces = faces.copy()
+        for b in flip:
+            faces[b] = faces[b][:, ::-1]
+        mesh.faces = faces
+    return len(flip)
+
+
+def _winding_number(triangles: NDArray[np.float64], point: NDArray[np.float64]) -> float:
+    """The winding number of the closed surface `triangles` (n, 3, 3) about `point`: the triangles' solid
+    angles (Van Oosterom and Strackee) over 4 pi; 1 inside an outward body, 0 outside (no ray to cast)."""
+    a, b, c = (triangles[:, i] - point for i in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    num = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", a, c) * lb \
+        + np.einsum("ij,ij->i", b, c) * la
+    return float(2.0 * np.arctan2(num, den).sum() / (4.0 * np.pi))
 
 
 def _cloud_object(points: NDArray[np.float64], normals: NDArray[np.float64], *, name: str, source: str | None,
