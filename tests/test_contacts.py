@@ -321,6 +321,24 @@ def test_normalisation_makes_quality_independent_of_units():
     assert SelectionProblem.from_contacts(c, 7, normalize=False).geometry.transform.tolist() == np.eye(6).tolist()
 
 
+@pytest.mark.parametrize("scale", [1e-7, 1e-3, 1e3, 1e6, 1e7])
+def test_the_natural_norm_is_the_same_in_any_unit_of_length(scale):
+    """The same contacts in another unit are accepted alike and give the same norm, hence the same true quality
+    of every set: the spread test and the ellipsoid fit take the torques over the contacts' reach (a plate in
+    micrometres was refused as "every normal meets one point or axis", and a box 3e7 units across got a norm
+    whose qualities were up to 3% off)."""
+    plate = np.array([[0, 0], [4, 0], [4, 1], [2, 1], [2, 3], [0, 3]], float)
+    box = trimesh.creation.box(extents=[1, 2, 3])
+    for make, k in ((lambda s: planar_object(plate * s), 4), (lambda s: mesh_object(box.vertices * s, box.faces), 7)):
+        values = []
+        for s in (1.0, scale):
+            c = sample_contacts(make(s), 12, scheme="surface", rng=0)
+            problem = SelectionProblem.from_contacts(c, k, resolution=2)
+            values.append([exact_quality(problem, list(range(i, i + k))) for i in range(12 - k + 1)])
+        assert max(values[0]) > 0.0
+        np.testing.assert_allclose(values[1], values[0], rtol=1e-7, atol=1e-12)
+
+
 def test_pyramid_frames_and_quality_are_the_same_for_a_mesh_at_any_scale():
     """A torus's normals tie (|n_y| = |n_z| to rounding) on many faces: the tangent frames, hence the
     pyramids and their Q1, are the same for the mesh scaled by 1000 and moved (11 of 2,048 frames turned
@@ -446,7 +464,7 @@ def test_frictional_contacts_whose_normal_wrenches_are_flat_are_normed_by_their_
     sing = np.linalg.svd(normals - normals.mean(axis=0), compute_uv=False)
     assert sing[-1] < NORMALS_SPREAD * sing[0]  # (the case: flat up to rounding)
     assert np.abs(problem.geometry.transform).max() < 1e2
-    with pytest.raises(ValueError, match=r"least spread is 3\.\de-08 of their largest.*choose a friction model"):
+    with pytest.raises(ValueError, match=r"least spread is \d\.\de-08 of their largest.*choose a friction model"):
         problem_from_model(path, k=3, n_candidates=20)  # (frictionless: it was a norm of entry 1.3e7)
     milp, bnb = solve(problem, "milp"), solve(problem, "bnb")
     assert milp.status is bnb.status is mg.Status.OPTIMAL
@@ -454,7 +472,7 @@ def test_frictional_contacts_whose_normal_wrenches_are_flat_are_normed_by_their_
     # the vase's normals span: its norm is theirs, as before
     vase = problem_from_model("vase", k=4, friction="coulomb").geometry
     raw = np.asarray(vase.raw_bases)
-    assert _fitted_wrenches(raw, vase.friction).shape == raw[:, :, 0].shape  # (the normals, no corners)
+    assert _fitted_wrenches(raw, vase.friction, 3, 1.0).shape == raw[:, :, 0].shape  # (the normals, no corners)
     fitted = mg.min_volume_ellipsoid(raw[:, :, 0])[0]
     assert np.allclose(vase.transform, fitted)
 

@@ -222,7 +222,11 @@ class RigidObject:
             return inward / np.linalg.norm(inward, axis=1, keepdims=True)
         if self.point_normals is not None:
             return -self.point_normals
-        return -np.asarray(self._faces_of.face_normals)
+        # the faces' own cross products, normalised (trimesh zeroes a normal shorter than an absolute 1e-12:
+        # every face of a box 3e-7 across)
+        tri = np.asarray(self._faces_of.vertices)[np.asarray(self._faces_of.faces)]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        return -cross / np.linalg.norm(cross, axis=1, keepdims=True)
 
     @property
     def size(self) -> float:
