@@ -292,11 +292,15 @@ def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: 
         with np.errstate(divide="ignore", invalid="ignore"):  # (trimesh's centroid divides by a volume that
             if mesh.volume < 0:                               # bodies wound both ways can cancel to 0)
                 mesh.invert()
-        inverted = _orient_bodies(mesh) if mesh.body_count > 1 else 0  # (after: a hollow body's cavity stays one)
+        inverted, overlapping = _orient_bodies(mesh) if mesh.body_count > 1 else (0, 0)  # (after: a cavity stays one)
         if inverted:
             warnings.warn(f"mesh {name!r}: {inverted} of its {mesh.body_count} bodies were inside out (not "
                           "inside another body, with a negative volume) and were inverted", MeshWarning,
                           stacklevel=stacklevel)
+        if overlapping:
+            warnings.warn(f"mesh {name!r}: {overlapping} of its bodies lie inside another: the centre of mass "
+                          "counts their overlap twice, and their faces are inside the solid (candidates there "
+                          "cannot be touched); merge the bodies into one surface", MeshWarning, stacklevel=stacklevel)
         watertight = bool(mesh.is_winding_consistent) and bool(mesh.volume > 0)
     if watertight:
         com = np.asarray(mesh.center_mass, dtype=np.float64)
@@ -333,12 +337,13 @@ def _from_mesh(mesh: trimesh.Trimesh, name: str, source: str | None, *, repair: 
     )
 
 
-def _orient_bodies(mesh: trimesh.Trimesh) -> int:
+def _orient_bodies(mesh: trimesh.Trimesh) -> tuple[int, int]:
     """Invert, in place, the bodies (connected components) of a watertight `mesh` wound inside out: a body of
     negative signed volume that no body of positive volume holds (one inside another is a cavity, rightly
-    negative). Returns how many were inverted. Without it, a mesh of two boxes, one inside out, loaded with
-    outward "inward" normals on that box and a centre of mass outside both (or 1e16 away where their volumes
-    cancelled)."""
+    negative). Returns how many were inverted, and how many solid bodies then lie inside the others (their
+    winding number at a vertex of the body, up to :data:`_OVERLAP_BODIES` bodies). Without it, a mesh of two
+    boxes, one inside out, loaded with outward "inward" normals on that box and a centre of mass outside both
+    (or 1e16 away where their volumes cancelled)."""
     trimesh = import_deferred("trimesh")
     faces = np.asarray(mesh.faces)
     tri = np.asarray(mesh.vertices)[faces]
@@ -353,7 +358,18 @@ def _orient_bodies(mesh: trimesh.Trimesh) -> int:
         for b in flip:
             faces[b] = faces[b][:, ::-1]
         mesh.faces = faces
-    return len(flip)
+        tri = np.asarray(mesh.vertices)[faces]
+    overlapping = 0
+    if len(bodies) <= _OVERLAP_BODIES:
+        for i, b in enumerate(bodies):
+            if volumes[i] > 0.0 or any(b is f for f in flip):
+                others = np.concatenate([tri[o] for j, o in enumerate(bodies) if j != i])
+                overlapping += _winding_number(others, tri[b[0], 0]) > 0.5
+    return len(flip), overlapping
+
+
+#: Bodies up to which :func:`_orient_bodies` looks for solids inside others (each look reads every face).
+_OVERLAP_BODIES = 64
 
 
 def _winding_number(triangles: NDArray[np.float64], point: NDArray[np.float64]) -> float:
