@@ -194,8 +194,10 @@ def test_a_body_inside_out_among_several_is_inverted_and_a_cavity_is_kept(second
         assert hollow.size == pytest.approx(63.0)
         np.testing.assert_allclose(hollow.center_of_mass, [-1.0 / 63, 0, 0], atol=1e-12)
     # a solid box inside the other (both outward): said, since their overlap counts twice
-    with pytest.warns(MeshWarning, match="1 of its bodies lie inside another"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         mesh_object(verts, np.vstack([outer.faces, inner.faces + len(outer.vertices)]))
+    assert any("1 of its bodies lie inside another" in str(w.message) for w in caught)
 
 
 # -- centre of mass --------------------------------------------------------------------
