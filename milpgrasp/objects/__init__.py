@@ -9,7 +9,8 @@ Centre of mass (errata 7: never the mean of the face centres)
 --------------------------------------------------------------
 * A watertight mesh: the centroid of the enclosed volume (uniform density), which is
   trimesh's ``Trimesh.center_mass``. An inconsistently wound watertight mesh is rewound
-  first and an inside-out one inverted, so that its faces point outwards.
+  first and an inside-out one inverted, so that its faces point outwards; of several
+  bodies, each inside-out one not inside another (a cavity stays one).
 * A mesh that is not watertight has no inside: the fallback is the area-weighted
   centroid of its surface (a uniform thin shell), with a :class:`MeshWarning`.
 * A polygon: the centroid of its area.
