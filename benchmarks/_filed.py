@@ -5,16 +5,18 @@ Issue 16 compares the new exact methods with "today's bnb", the LP search of com
 :func:`solve_filed` extracts that commit's tree once (``git archive``) under
 ``benchmarks/.cache/`` and solves one suite instance with it in a fresh interpreter (same
 virtual environment), so the old code runs side by side with today's in one benchmark run.
-The instance is built by the old code from the same model, faces and seed; the table's hash
-is checked against today's, so both solve the same problem.
+The instance is built by the old code from the same model, faces and seed; its table is checked
+against today's to 1e-7 of its largest entry (the natural norm's ellipsoid fit is converged to its
+tolerance 1e-7: fitted in unit-free coordinates since 2026-12-25, the shark's entries moved by 2e-9),
+so both solve the same problem to that.
 """
 
-import hashlib
 import json
 import os
 import subprocess
 import sys
 import tarfile
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -25,24 +27,23 @@ CACHE = ROOT / "benchmarks" / ".cache"
 
 # run in the old tree: build the suite instance its way, solve, print one JSON line
 _SCRIPT = r"""
-import hashlib, json, sys, time
+import json, sys, time
 import numpy as np
 args = json.loads(sys.argv[1])
 from benchmarks._suite import suite_contacts, suite_problem, timed_solve
 problem = suite_problem(suite_contacts([args["model"]], seed=args["seed"]), args["model"], args["k"])
-table = np.round(np.ascontiguousarray(problem.support, dtype=np.float64), 9)
+np.save(args["table"], np.ascontiguousarray(problem.support, dtype=np.float64))
 res, elapsed = timed_solve(problem, "bnb", time_limit=args["time_limit"], rel_gap=1e-4)
 print(json.dumps({"status": res.status.value, "optimal": bool(res.optimal), "gap": float(res.gap),
                   "bound": None if res.bound is None else float(res.bound), "margin": float(res.margin),
-                  "nodes": int(res.nodes), "elapsed": elapsed,
-                  "table": hashlib.sha256(table.tobytes()).hexdigest()}))
+                  "nodes": int(res.nodes), "elapsed": elapsed}))
 """
 
 
-def table_hash(problem):
-    """The hash the old tree prints for its table (entries rounded to 1e-9)."""
-    table = np.round(np.ascontiguousarray(problem.support, dtype=np.float64), 9)
-    return hashlib.sha256(table.tobytes()).hexdigest()
+def same_table(old, problem):
+    """Whether the table `old` (the old code's) is today's `problem`'s, entry by entry to 1e-7 of its largest."""
+    new = np.asarray(problem.support, dtype=np.float64)
+    return old.shape == new.shape and bool(np.allclose(old, new, rtol=0.0, atol=1e-7 * max(1.0, np.abs(new).max())))
 
 
 def checkout(commit=FILED_COMMIT):
@@ -73,11 +74,14 @@ def solve_filed(problem, name, k, *, time_limit, seed):
     """
     tree = checkout()
     env = dict(os.environ, PYTHONPATH=str(tree))
-    args = json.dumps({"model": name, "k": k, "seed": seed, "time_limit": time_limit})
-    out = subprocess.run([sys.executable, "-c", _SCRIPT, args], cwd=tree, env=env, capture_output=True, text=True)
-    if out.returncode != 0:
-        raise RuntimeError(f"bnb-filed on {name} k={k} failed:\n{out.stderr[-2000:]}")
+    with tempfile.TemporaryDirectory() as folder:
+        saved = os.path.join(folder, "table.npy")
+        args = json.dumps({"model": name, "k": k, "seed": seed, "time_limit": time_limit, "table": saved})
+        out = subprocess.run([sys.executable, "-c", _SCRIPT, args], cwd=tree, env=env, capture_output=True, text=True)
+        if out.returncode != 0:
+            raise RuntimeError(f"bnb-filed on {name} k={k} failed:\n{out.stderr[-2000:]}")
+        old = np.load(saved)
     fields = json.loads(out.stdout.strip().splitlines()[-1])
-    if fields.pop("table") != table_hash(problem):
+    if not same_table(old, problem):
         raise RuntimeError(f"bnb-filed on {name} k={k}: the old code built another table than today's")
     return fields, fields.pop("elapsed")

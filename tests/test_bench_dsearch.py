@@ -65,7 +65,7 @@ def test_the_filed_bnb_runs_from_its_own_commit_on_the_same_table(tmp_path, caps
                        f"--results={results}"]) == 0
     (row,) = [json.loads(line) for line in results.read_text().splitlines()]
     assert row["method"] == "bnb-filed" and row["code"] == FILED_COMMIT
-    # the old code solved today's table (its hash is checked) and reports a valid bound
+    # the old code solved today's table (checked entry by entry) and reports a valid bound
     assert row["bound"] is None or row["bound"] >= row["grid_margin"] - 1e-9
     assert "bnb-filed" in capsys.readouterr().out
 
