@@ -146,9 +146,9 @@ def test_the_default_solve_reaches_a_held_out_optimum_the_swap_polish_alone_miss
     solve reaches it."""
     trimesh = pytest.importorskip("trimesh")
     path = str(tmp_path / "torus.ply")
-    trimesh.creation.torus(1.0, 0.35, 24, 12).export(path)
+    trimesh.creation.torus(1.0, 0.3, 32, 16).export(path)  # (the 24 x 12 torus of 0.35 lost its case when tied
     problem = mg.problem_from_model(path, k=3, n_candidates=16, friction=mg.PyramidFriction(0.5, 4), resolution=2,
-                                    seed=0)
+                                    seed=1)  # normals got one frame at any scale: its 1-swap polish reaches it now)
     proven = mg.solve(problem, "bnb", time_limit=60)
     assert proven.status is mg.Status.OPTIMAL
     tol = 1e-6 * max(1.0, abs(proven.margin))
