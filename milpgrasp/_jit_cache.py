@@ -244,6 +244,12 @@ def is_ready(name: str) -> bool:
             files = json.load(f).get("files", [])
     except (OSError, ValueError, AttributeError):
         return False
+    if not (isinstance(files, list) and all(_plain_name(n) for n in files)):
+        # a mark that is not a list of this directory's file names is damaged (nothing it names is touched:
+        # a "files" of null crashed every solve, and a name "../x" that failed its seal was deleted there)
+        _remove(mark)
+        _LOG.info("the compile cache mark of %s was damaged: it is rebuilt", name)
+        return False
     sound = True
     for n in files:
         file = os.path.join(path, str(n))
@@ -265,6 +271,12 @@ def is_ready(name: str) -> bool:
     except OSError:
         pass
     return True
+
+
+def _plain_name(name: object) -> bool:
+    """Whether `name` (read from a ``READY`` mark) is a plain file name: no directory, not hidden."""
+    return isinstance(name, str) and bool(name) and os.path.basename(name) == name and not name.startswith(".") \
+        and "/" not in name and "\\" not in name
 
 
 def prune(name: str) -> list[str]:

@@ -204,6 +204,24 @@ def test_a_ready_mark_is_trusted_only_while_its_files_are_sound(monkeypatch, tmp
     assert not mark.exists()
 
 
+@pytest.mark.parametrize("files", [None, 5, "k.nbi", [1], ["../outside.txt"], ["/abs/outside.txt"], [".hidden"]])
+def test_a_ready_mark_that_is_not_a_list_of_file_names_is_damaged_and_names_nothing_to_delete(monkeypatch, tmp_path,
+                                                                                              files):
+    """A mark whose ``files`` is not a list of plain file names is removed (the module is rebuilt), and what it
+    names is not touched (``null`` crashed every solve; a name ``../x`` that failed its seal was deleted there)."""
+    from milpgrasp import _jit_cache
+
+    cache = tmp_path / "mod"
+    cache.mkdir()
+    monkeypatch.setattr(_jit_cache, "module_dir", lambda name: str(cache))
+    (tmp_path / "outside.txt").write_text("not the cache's")
+    (cache / ".hidden").write_text("nor this")
+    mark = cache / "READY"
+    mark.write_text(json.dumps({"files": files}))
+    assert not _jit_cache.is_ready("odd") and not mark.exists()
+    assert (tmp_path / "outside.txt").exists() and (cache / ".hidden").exists()
+
+
 HOME_KERNEL = """\
 from milpgrasp._jit import njit
 from .part import scale
