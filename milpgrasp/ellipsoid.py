@@ -44,6 +44,15 @@ __all__ = ["min_volume_ellipsoid", "normalized_center", "normalize", "ellipsoid_
 METHODS = ("khachiyan", "cvxpy")
 
 
+def _right_singular(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The singular values of `a` (n, dim) and all `dim` right singular vectors (rows), without the
+    (n, n) left ones: the SVD of the R factor of ``a``'s QR (the same singular values and vectors) when
+    there are more rows than columns."""
+    r = np.linalg.qr(a, mode="r") if a.shape[0] > a.shape[1] else a
+    _, sing, vt = np.linalg.svd(r, full_matrices=True)
+    return sing, vt
+
+
 def min_volume_ellipsoid(
     points: ArrayLike,
     *,
@@ -105,7 +114,9 @@ def min_volume_ellipsoid(
         raise ValueError("`points` must contain at least two distinct points (all points coincide)")
     centred = centred / scale
 
-    _, sing, vt = np.linalg.svd(centred, full_matrices=True)
+    # (the right singular vectors only: U would be n_points x n_points, 6.7 GiB for 30,000 points; vt is
+    # completed to dim rows where there are fewer points than dimensions)
+    sing, vt = _right_singular(centred)
     rank = int(np.sum(sing > TOL.rank * max(1.0, np.sqrt(n_points)) * sing[0]))
     if rank < dim:
         if regularize is None:

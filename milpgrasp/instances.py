@@ -207,11 +207,16 @@ def _check_settings(
 
 def _random_table(settings):
     """The ``"random-table"`` instance (see the module docstring)."""
+    from .friction import Frictionless
     from .problem import SelectionProblem
+    from .problem_geometry import DEFAULT_MAX_TABLE_BYTES, _check_memory
 
     rng = np.random.default_rng(settings["seed"])
     dim = 6
     n_directions = 2 * dim * settings["resolution"] ** (dim - 1)
+    # (the same refusal as a mesh's table, before anything is drawn: it ran into numpy's MemoryError)
+    _check_memory(n_directions, settings["n_candidates"], dim, Frictionless(), DEFAULT_MAX_TABLE_BYTES,
+                  f"`resolution`={settings['resolution']} ({n_directions} directions in {dim}-D)")
     y = rng.normal(size=(n_directions, dim))
     y /= np.linalg.norm(y, axis=1, keepdims=True)
     w = rng.normal(size=(dim, settings["n_candidates"]))

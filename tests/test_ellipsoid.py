@@ -143,3 +143,19 @@ def test_normalisation_helpers():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_many_points_take_memory_in_proportion_to_their_number():
+    """The fit's SVD keeps only the right singular vectors: 8,000 points of 6-D peaked at the 8,000 x 8,000
+    left ones (512 MB; 30,000 points needed 6.7 GiB, before a table's size was checked)."""
+    import tracemalloc
+
+    pts = np.random.default_rng(0).normal(size=(8000, 6))
+    tracemalloc.start()
+    try:
+        A, c = min_volume_ellipsoid(pts)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6
+    assert np.all(np.linalg.norm((pts - c) @ A.T, axis=1) <= 1.0 + 1e-6)

@@ -58,6 +58,10 @@ def test_the_package_face_lists_it_and_the_sweeps():
         ("random-table", {"gravity": [0.0, 0.0, -1.0]}, ValueError, "`gravity`: the synthetic model .* takes a magnitude"),
         ("random-table", {"gravity": -1.0}, ValueError, "`gravity` must be >= 0"),
         ("random-table", {"directions": np.eye(6)}, ValueError, "`directions`: the synthetic model"),
+        # the mesh's refusal before anything is drawn (it was numpy's MemoryError, or a dimension error)
+        ("random-table", {"resolution": 12, "n_candidates": 100}, ValueError, r"needs about 5\.06 GB .*`max_table_bytes`"),
+        ("random-table", {"resolution": 10**4}, ValueError, "`max_table_bytes`"),
+        ("random-table", {"n_candidates": 10**8, "resolution": 3}, ValueError, "`max_table_bytes`"),
         ("brain", {"friction": "glue"}, ValueError, "`friction` must be one of 'frictionless'"),
         ("brain", {"friction": 0.5}, TypeError, "`friction` must be a friction model name"),
         ("brain", {"seed": -1}, ValueError, "`seed` must be >= 0"),
