@@ -66,7 +66,11 @@ def as_float_array(
         n_masked = int(np.ma.count_masked(value))
         raise ValueError(f"`{name}` is a masked array with {n_masked} masked entries, which cannot be honoured: "
                          "fill them (`.filled(value)`) or leave out the rows or columns they are in")
-    if np.iscomplexobj(value):
+    try:
+        complex_values = np.iscomplexobj(value)
+    except ValueError as exc:  # (a ragged nested list: numpy's "inhomogeneous shape", which names nothing)
+        raise ValueError(f"`{name}` must be an array of real numbers ({exc})") from None
+    if complex_values:
         # numpy would drop the imaginary part with only a ComplexWarning
         raise ValueError(f"`{name}` must be an array of real numbers, got complex values")
     try:

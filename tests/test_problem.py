@@ -105,6 +105,18 @@ def test_complex_tables_are_refused_naming_the_parameter(name):
             SelectionProblem.from_table(tables["support"], 2, offset=tables["offset"])
 
 
+def test_ragged_lists_are_refused_naming_the_parameter():
+    """A ragged nested list gets the parameter's name, not numpy's own "inhomogeneous shape" alone."""
+    import milpgrasp as mg
+
+    with pytest.raises(ValueError, match="`support` must be an array of real numbers"):
+        SelectionProblem([[1.0, 2.0], [3.0]], 1)
+    with pytest.raises(ValueError, match="`offset` must be an array of real numbers"):
+        SelectionProblem(np.ones((2, 2)), 1, offset=[[1.0], []])
+    with pytest.raises(ValueError, match="`points` must be an array of real numbers"):
+        mg.min_volume_ellipsoid([[0, 0], [1]])
+
+
 @pytest.mark.parametrize("gravity", [1e300, (0.0, 0.0, -1e300), 1e160])
 def test_from_contacts_refuses_an_overflowing_gravity(gravity):
     import warnings
