@@ -364,6 +364,24 @@ def test_two_processes_share_the_root_children():
     assert "two processes" in double.message
 
 
+def test_a_second_process_whose_table_cannot_be_written_leaves_the_search_to_one(monkeypatch):
+    """The table file of the second process cannot be written (a full disk, a quota): the search goes on in
+    this process and proves the optimum, saying so (the OSError threw the solve away)."""
+    from milpgrasp.solvers.dsearch import parallel
+
+    contacts = milpgrasp.sample_contacts(milpgrasp.load_object("shark"), 40, rng=1)
+    problem = SelectionProblem.from_contacts(contacts, 7, resolution=2)
+    single = direction_search(problem, workers=1)
+
+    def full(*args, **kwargs):
+        raise OSError(27, "File too large")
+
+    monkeypatch.setattr(parallel.np, "savez", full)
+    alone = direction_search(problem, workers=2, spawn_delay=0.0)
+    assert alone.optimal and alone.margin == pytest.approx(single.margin, rel=1e-4)
+    assert "one process (the second's table could not be written" in alone.message
+
+
 class _Revealer:
     """A separator that knows the big table: the hidden row most below the set's margin on
     the rows revealed so far, or None."""

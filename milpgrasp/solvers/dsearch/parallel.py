@@ -103,20 +103,25 @@ class ParallelRun:
             found = max(self.level, self.inc_value, *parts, *(t[2] for t in tasks))
             return min(found, max(min(self.root_bound, self.lp_bound), self.inc_value))
 
+        alone = False  # (the second process could not be started: the search goes on in this one)
         try:
             tasks = collections.deque(self.task(i, e) for i, e in self.make_tasks())
             while status is None:
                 self.checkpoint()
                 # never started past the limit: budget.left() >= WORKER_MIN_SECONDS
-                if (peer is None and self.elapsed() >= self.options.spawn_delay
+                if (peer is None and not alone and self.elapsed() >= self.options.spawn_delay
                         and self.budget.left() >= WORKER_MIN_SECONDS and (tasks or self.current is not None)):
-                    peer = WorkerProcess(self.tables, self.k, self.options, self.incumbent,
-                                         getattr(self.problem.geometry, "directions", None),
-                                         lazy_level=self.level if self.options.separate is not None else None)
-                    peer_rows = self.tables.n_directions
-                    if self.options.separate is not None:
-                        self.slice_seconds = LAZY_SLICE_SECONDS
-                    self.note = "; two processes"
+                    try:
+                        peer = WorkerProcess(self.tables, self.k, self.options, self.incumbent,
+                                             getattr(self.problem.geometry, "directions", None),
+                                             lazy_level=self.level if self.options.separate is not None else None)
+                        peer_rows = self.tables.n_directions
+                        if self.options.separate is not None:
+                            self.slice_seconds = LAZY_SLICE_SECONDS
+                        self.note = "; two processes"
+                    except OSError as exc:  # its table could not be written (a full disk, a quota): one process
+                        alone = True
+                        self.note = f"; one process (the second's table could not be written: {exc})"
                 if peer is not None:
                     for msg in peer.poll():
                         if isinstance(msg, Incumbent):
@@ -259,6 +264,10 @@ class WorkerProcess(WorkerLink):
             np.savez(self.table_file, **arrays)
             self.table_file.flush()
             table_fd = self.table_file.fileno()  # the same number in the worker (pass_fds)
+        except OSError:  # (a full disk or a quota: the worker, never started on a table, is stopped)
+            self.close()
+            self.reap(0.5)
+            raise
         finally:
             self.table_file.close()  # the worker's descriptor keeps the file until it has read it
         # the options the worker reads (`separate`, a callable of this process, stays here)
