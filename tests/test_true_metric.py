@@ -249,3 +249,24 @@ def test_a_ctrl_c_swallowed_by_a_finalizer_still_stops_the_true_metric_loop(defa
     assert res.status is Status.INTERRUPTED, res.message
     assert res.margin <= 0.284355 + 1e-6 <= res.bound + 2e-6
 
+
+
+_BAD_LIMITS = [
+    ({"node_limit": -1}, ValueError, "`node_limit` must be >= 1"),
+    ({"node_limit": 1.5}, TypeError, "`node_limit` must be an integer"),
+    ({"node_limit": "3"}, TypeError, "`node_limit` must be an integer"),
+    ({"node_limit": float("nan")}, TypeError, "`node_limit` must be an integer"),
+    ({"time_limit": -1}, ValueError, "`time_limit` must be >= 0"),
+    ({"time_limit": "5"}, TypeError, "`time_limit` must be a real number"),
+    ({"rel_gap": -0.1}, ValueError, "`rel_gap` must be >= 0"),
+]
+
+
+@pytest.mark.parametrize("method, option, error, match", [
+    (m, *bad) for m in ("bnb", "dsearch", "milp") for bad in _BAD_LIMITS if m != "milp" or "node_limit" not in bad[0]])
+def test_an_exact_method_on_the_true_metric_checks_its_limits_as_on_a_bare_table(method, option, error, match):
+    """The true-metric loop reads the limits before the method does: they are refused naming the parameter, as a
+    bare table's method refuses them (a node_limit of -1, 1.5 or "3" went through, and nan raised Python's own)."""
+    problem = mg.problem_from_model("gun", k=3, n_candidates=12, friction="coulomb", resolution=2, seed=0)
+    with pytest.raises(error, match=match):
+        mg.solve(problem, method, **option)

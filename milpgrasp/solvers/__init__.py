@@ -250,6 +250,8 @@ def _solve(problem, method, polish, directions, options, cluster=None, connected
             func = conflict_wrapper(func, info.name)
     _warn_no_closure(problem)
     if mode == "true":
+        if info.exact:
+            _check_limits(options)
         reason = no_closure(problem) if problem.metric in info.metrics and info.name != "brute" else None
         if reason is not None and (not info.exact or set(options) <= set(_LIMITS)):
             return _all_zero(problem, info, func, options, reason)
@@ -287,20 +289,27 @@ def _interrupted_before_a_set(problem: SelectionProblem, info: MethodInfo) -> Se
 _LIMITS = ("time_limit", "node_limit", "rel_gap", "abs_gap", "threads", "workers", "verbose")
 
 
+def _check_limits(options):
+    """Refuse, naming it, a limit or gap of an exact method that the method would refuse on a bare table (the
+    true-metric loop and :func:`_all_zero` read them before the method does: a ``node_limit`` of -1, 1.5 or
+    ``"3"`` went through, and one of nan raised Python's own error)."""
+    from .._validation import check_int
+    from ._highs_common import check_limits
+
+    check_limits(options.get("time_limit"), options.get("rel_gap", 0.0), options.get("abs_gap", 0.0),
+                 options.get("threads"), options.get("verbose", False))
+    for name in ("node_limit", "workers"):
+        if options.get(name) is not None:
+            check_int(options[name], name, low=1)
+
+
 def _all_zero(problem, info, func, options, reason):
     """The result where every set's true margin is 0 (:func:`no_closure`): an exact method's is any
     set (the k columns of largest sum), ``optimal`` with bound 0, its limits checked as the method
     would; a heuristic's is its own set on the grid (the true value of every set being 0)."""
-    from .._validation import check_int
-    from ._highs_common import check_limits
-
     start = time.perf_counter()
     if info.exact:
-        check_limits(options.get("time_limit"), options.get("rel_gap", 0.0), options.get("abs_gap", 0.0),
-                     options.get("threads"), options.get("verbose", False))
-        for name in ("node_limit", "workers"):
-            if options.get(name) is not None:
-                check_int(options[name], name, low=1)
+        _check_limits(options)
         selected, status, bound, what = problem.largest_columns(), Status.OPTIMAL, 0.0, "any set is optimal, the k columns of largest sum stand in"
     else:
         selected, status, bound = func(problem, **options).selected, Status.HEURISTIC, None
