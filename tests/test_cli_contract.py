@@ -347,8 +347,11 @@ def test_an_exact_zero_is_zero_in_the_title_as_in_the_summary():
 @pytest.mark.skipif(not hasattr(signal, "SIGTERM") or os.name != "posix", reason="POSIX signals")
 def test_sigterm_writes_the_result_and_exits_143(tmp_path):
     js = tmp_path / "term.json"
+    # (100 candidates: a proof of some 30 s; on the 30 of TINY the proof (1-2 s) could end between the
+    # progress line and the signal, and the test failed about one run in three)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "milpgrasp", "select", *TINY, "--method", "bnb", "--time-limit", "60", "-v",
+        [sys.executable, "-m", "milpgrasp", "select", "vase", "--candidates", "100", "-k", "8", "--resolution", "2",
+         "--method", "bnb", "--time-limit", "60", "-v",
          "--json", str(js)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )
