@@ -379,7 +379,7 @@ def test_a_second_process_whose_table_cannot_be_written_leaves_the_search_to_one
     monkeypatch.setattr(parallel.np, "savez", full)
     alone = direction_search(problem, workers=2, spawn_delay=0.0)
     assert alone.optimal and alone.margin == pytest.approx(single.margin, rel=1e-4)
-    assert "one process (the second's table could not be written" in alone.message
+    assert "one process (the second could not be started: [Errno 27] File too large)" in alone.message
 
 
 class _Revealer:

@@ -119,9 +119,9 @@ class ParallelRun:
                         if self.options.separate is not None:
                             self.slice_seconds = LAZY_SLICE_SECONDS
                         self.note = "; two processes"
-                    except OSError as exc:  # its table could not be written (a full disk, a quota): one process
+                    except OSError as exc:  # its table not written (a full disk, a quota) or no process: one
                         alone = True
-                        self.note = f"; one process (the second's table could not be written: {exc})"
+                        self.note = f"; one process (the second could not be started: {exc})"
                 if peer is not None:
                     for msg in peer.poll():
                         if isinstance(msg, Incumbent):
