@@ -118,7 +118,7 @@ def contact_table(
             reach = float(np.linalg.norm(contacts.points - com, axis=1).max())
             unit = np.ones(dim)
             unit[space:] = 1.0 / reach if reach > 0.0 else 1.0
-            A_unit, c_unit = _ellipsoid(min_volume_ellipsoid, _fitted_wrenches(bases, friction, space, reach) * unit,
+            A_unit, c_unit = _ellipsoid(min_volume_ellipsoid, _fitted_wrenches(bases * unit[:, None], friction),
                                         "contacts")
             _, sv, Vt = np.linalg.svd(A_unit * unit)  # (the symmetric A of the same norm: its polar factor)
             A, fitted_center = (Vt.T * sv) @ Vt, c_unit / unit
@@ -298,16 +298,15 @@ def contact_wrench_bases(arms: np.ndarray, normals: np.ndarray, tangents: np.nda
 NORMALS_SPREAD = 1e-6
 
 
-def _fitted_wrenches(bases, friction, space, reach):
+def _fitted_wrenches(bases, friction):
     """The wrenches the natural norm's ellipsoid encloses when no disturbances are given.
 
     The contacts' normal wrenches (``bases[:, :, 0]``), as the paper's norm; where they span the
-    wrench space only up to :data:`NORMALS_SPREAD` (their torques, the rows after the `space` force
-    rows, over `reach`, the contacts' largest distance from the centre of mass: the test is the same in
-    any unit of length, where a plate in micrometres was refused and in metres was not) and the
-    friction model has tangential (or
-    torsional) columns, the corners of each contact's friction box instead: the normal wrench plus
-    and minus ``mu`` times each unit tangential wrench (``torsional_mu`` times the torsional one),
+    wrench space only up to :data:`NORMALS_SPREAD` (the caller gives `bases` with their torques over the
+    contacts' reach, so the test is the same in any unit of length: a plate in micrometres was refused
+    and in metres was not) and the friction model has tangential (or torsional) columns, the corners
+    of each contact's friction box instead: the normal wrench plus and minus ``mu`` times each unit
+    tangential wrench (``torsional_mu`` times the torsional one),
     which a frictional contact can apply and which span the torques about the axis. Frictionless
     contacts so flat raise ValueError: no set of them holds the object (a norm fitted to rounding
     would be steeper than ``1 / NORMALS_SPREAD`` about that axis and make every table value noise).
@@ -315,8 +314,6 @@ def _fitted_wrenches(bases, friction, space, reach):
     normals = bases[:, :, 0]
     m = bases.shape[2]
     spread = normals - normals.mean(axis=0)
-    if reach > 0.0:
-        spread[:, space:] /= reach
     sing = np.linalg.svd(spread, compute_uv=False)
     if sing.size == spread.shape[1] and sing[-1] >= NORMALS_SPREAD * sing[0]:
         return normals

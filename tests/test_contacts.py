@@ -472,7 +472,7 @@ def test_frictional_contacts_whose_normal_wrenches_are_flat_are_normed_by_their_
     # the vase's normals span: its norm is theirs, as before
     vase = problem_from_model("vase", k=4, friction="coulomb").geometry
     raw = np.asarray(vase.raw_bases)
-    assert _fitted_wrenches(raw, vase.friction, 3, 1.0).shape == raw[:, :, 0].shape  # (the normals, no corners)
+    assert _fitted_wrenches(raw, vase.friction).shape == raw[:, :, 0].shape  # (the normals, no corners)
     fitted = mg.min_volume_ellipsoid(raw[:, :, 0])[0]
     assert np.allclose(vase.transform, fitted)
 

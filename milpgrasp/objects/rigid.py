@@ -351,18 +351,18 @@ def _orient_bodies(mesh: trimesh.Trimesh) -> tuple[int, int]:
     bodies = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(faces)), min_len=1)
     volumes = [float(signed[b].sum()) for b in bodies]
     solid = [tri[b] for b, v in zip(bodies, volumes) if v > 0.0]
-    flip = [b for b, v in zip(bodies, volumes)
+    flip = [i for i, (b, v) in enumerate(zip(bodies, volumes))
             if v < 0.0 and not any(_winding_number(s, tri[b[0], 0]) > 0.5 for s in solid)]
     if flip:
         faces = faces.copy()
-        for b in flip:
-            faces[b] = faces[b][:, ::-1]
+        for i in flip:
+            faces[bodies[i]] = faces[bodies[i]][:, ::-1]
         mesh.faces = faces
         tri = np.asarray(mesh.vertices)[faces]
     overlapping = 0
     if len(bodies) <= _OVERLAP_BODIES:
         for i, b in enumerate(bodies):
-            if volumes[i] > 0.0 or any(b is f for f in flip):
+            if volumes[i] > 0.0 or i in flip:  # (a solid now)
                 others = np.concatenate([tri[o] for j, o in enumerate(bodies) if j != i])
                 overlapping += _winding_number(others, tri[b[0], 0]) > 0.5
     return len(flip), overlapping

@@ -290,8 +290,8 @@ _LIMITS = ("time_limit", "node_limit", "rel_gap", "abs_gap", "threads", "workers
 
 
 def _check_limits(options):
-    """Refuse, naming it, a limit or gap of an exact method that the method would refuse on a bare table (the
-    true-metric loop and :func:`_all_zero` read them before the method does: a ``node_limit`` of -1, 1.5 or
+    """Refuse, naming it, a limit or gap of an exact method that the method would refuse on a bare table (on
+    the true metric, before the loop or :func:`_all_zero` reads them: a ``node_limit`` of -1, 1.5 or
     ``"3"`` went through, and one of nan raised Python's own error)."""
     from .._validation import check_int
     from ._highs_common import check_limits
@@ -305,11 +305,10 @@ def _check_limits(options):
 
 def _all_zero(problem, info, func, options, reason):
     """The result where every set's true margin is 0 (:func:`no_closure`): an exact method's is any
-    set (the k columns of largest sum), ``optimal`` with bound 0, its limits checked as the method
-    would; a heuristic's is its own set on the grid (the true value of every set being 0)."""
+    set (the k columns of largest sum), ``optimal`` with bound 0 (its limits checked by the caller,
+    :func:`_check_limits`); a heuristic's is its own set on the grid (the true value of every set being 0)."""
     start = time.perf_counter()
     if info.exact:
-        _check_limits(options)
         selected, status, bound, what = problem.largest_columns(), Status.OPTIMAL, 0.0, "any set is optimal, the k columns of largest sum stand in"
     else:
         selected, status, bound = func(problem, **options).selected, Status.HEURISTIC, None
