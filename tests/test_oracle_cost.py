@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from milpgrasp.friction import Coulomb, PyramidFriction, SoftFinger
-from milpgrasp.oracle import fast_cells
+from milpgrasp.oracle import cell_sides, fast_cells
 
 from bank import cell_lp_points, random_cell, random_wrench_sets
 
@@ -216,14 +216,15 @@ def test_a_search_cut_short_is_resumed_and_meets_a_fresh_one(model, metric, monk
     fresh = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=1, force=force)
     fast_cells.forget()
     cut = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=3, count=4, force=force)
-    assert cut.limited and len(made) == 2
+    sides = cell_sides.SIDES  # (a search's compiled states: one a side)
+    assert cut.limited and len(made) == 2 * sides
     resumed = _oracle(reordered, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=1, force=force)
-    assert len(made) == 2  # resumed, not started again
+    assert len(made) == 2 * sides  # resumed, not started again
     assert not resumed.limited and not fresh.limited
     assert resumed.lower <= fresh.upper + 1e-9 and fresh.lower <= resumed.upper + 1e-9
     assert resumed.upper - resumed.lower <= 1e-3 * abs(resumed.upper) + 1e-9
     again = _oracle(sets, rel_tol=1e-3, time_limit=None, max_cells=20_000, count=2, force=force)
-    assert len(made) == 2 and again.lower >= resumed.lower - 1e-12 and again.upper <= resumed.upper + 1e-12
+    assert len(made) == 2 * sides and again.lower >= resumed.lower - 1e-12 and again.upper <= resumed.upper + 1e-12
     from milpgrasp.sphere import sphere_directions
 
     dirs = np.vstack([_unit(rng.normal(size=(20_000, sets.dim))), np.asarray(sphere_directions(3, sets.dim)),

@@ -361,13 +361,13 @@ def _narrow(cdirs, centre, cos_min):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # (the sides of a search run it on two threads: .cell_sides)
 def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
            lo, hi, face, anc, age, hkey, hid, free,
            anc_lo, anc_hi, anc_face, anc_spent, anc_bound, anc_state, anc_point, anc_live,
            ist, fst, top_vals, top_dirs, stalled_out,
            tol_abs, tol_rel, max_evals, max_loss, allow_stall, cost, nest, stop_below, want,
-           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos, lp_spare):
+           lp_cols, lp_in, max_pivots, pool_cap, local_subsets, cone_lp, rim_spacing, back_cos, lp_spare, lp_evals):
     """Best-first splitting of the open cells on the cheap bound; returns a code (module docstring).
 
     On :data:`STALLED`, ``stalled_out[0]`` is an ancestor (state :data:`A_QUEUED`) whose cell the
@@ -381,7 +381,8 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
     `cone_lp` try the same LP on polytopes inscribed in the cones first (rim points `rim_spacing` apart,
     :func:`._cell_lp_kernels.cone_rim_verts`; certified from its dual point too): an ancestor it
     prunes is done here, and so is one wider than ``acos(back_cos)`` (its LP's bound and point kept, as a
-    polytope's are), else it goes back for its cone programme.
+    polytope's are), else it goes back for its cone programme. A cell LP counts as `lp_evals` cells of
+    `max_evals` (its price in cheap cells: a call's work is bounded, LPs included).
     """
     dim = center.shape[0]
     d1 = dim - 1
@@ -457,6 +458,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                     value, x, ylp, _, work_lp = unit_lp_bound_to(rim[:starts[n_g]], starts[:n_g + 1], center, l_cdirs,
                                                                  l_over, l_centre, max_pivots, lp_stop)
                     ist[I_LPS] += 1
+                    evals += lp_evals
                     # (the rim points' products too: every contact's tangential part at the centre and corners)
                     fst[F_LPWORK] += work_lp + tb.shape[0] * (signs.shape[0] + 1.0) * tb.shape[2] * dim
                     if value > anc_bound[a]:
@@ -477,6 +479,7 @@ def search(cone, axs, tb, verts, center, qinf, signs, pts, pool_lo, pool_hi,
                         if value2 > value:
                             value, x, ylp = value2, x2, y2
                     ist[I_LPS] += 1
+                    evals += lp_evals
                     fst[F_LPWORK] += work_lp
                 if value > anc_bound[a]:
                     anc_bound[a] = value

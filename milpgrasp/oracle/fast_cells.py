@@ -15,6 +15,8 @@ run, so that a search, and the sets a solve chooses by it, do not change with th
 effort limit stops the programmes, the compiled loop alone refines the open cells for half the
 rest of the limit, then the programmes of the lowest open cells (the anytime lower end). Every
 bound is certified, so the least bound over the open and pruned cells is a certified lower end.
+The first cells are dealt to the sides of :mod:`.cell_sides`, which search on two cores in epochs
+merged in a fixed order (the same search on one core or two).
 
 A search's cells are kept when it returns (the latest :data:`_KEPT` sets'): the same set asked again with
 the same tolerances (a look an effort limit cut short, then the final effort's certificate of that set; a
@@ -233,13 +235,16 @@ class _KernelCells:
         if points:
             self.pts = np.vstack([self.pts, np.zeros_like(self.pts)])
         for names, full in ((self._CELLS, cells), (self._ANCESTORS, ancestors)):
-            if not full:
-                continue
-            for name in names:
-                old = getattr(self, name)
-                new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
-                new[:old.shape[0]] = old
-                setattr(self, name, new)
+            if full:
+                self.double(names)
+
+    def double(self, names):
+        """Double the capacity of the arrays `names` (:attr:`_CELLS` or :attr:`_ANCESTORS`)."""
+        for name in names:
+            old = getattr(self, name)
+            new = np.empty((2 * old.shape[0],) + old.shape[1:], dtype=old.dtype)
+            new[:old.shape[0]] = old
+            setattr(self, name, new)
 
     def add_point(self, point):
         """Store a point of ``K - x_c``; its index."""
@@ -295,7 +300,8 @@ class _KernelCells:
             float(tol_abs), float(tol_rel), int(max_evals), float(max_loss), bool(allow_stall),
             float(self.rent() * self.cost), int(_NEST),
             float(stop_below), int(want), self.lp_cols, self.lp_in, int(_MAX_PIVOTS), int(_POOL),
-            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS), float(LP_SPARE)))
+            int(_LOCAL_SUBSETS), self.cone_lp, float(RIM_SPACING), 1.0 / (1.0 + BACK_LOSS), float(LP_SPARE),
+            int(min(self.cost, _CHUNK))))
 
     def pop(self):
         """``(bound, id)`` of the lowest open cell, its ancestor's bound counted (its slot still held:
@@ -366,14 +372,16 @@ def _lp_price(state):
 
 def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_loss, tol_abs, tol_rel, stopped,
                   stop_below, want, n0):
-    """The pooled cell search on the compiled loop (see the module docstring).
+    """The pooled cell search on the compiled loop (see the module docstring), its cells dealt to the
+    sides of :mod:`.cell_sides`.
 
     `tol_abs`, `tol_rel`: the compiled loop prunes at ``upper - max(tol_abs max(1, |upper|),
     tol_rel |upper|)`` (the caller's tolerance); `n0` cells a side per face to start with.
     Returns ``(lower, n_cells, message)`` as :func:`.cells._cells` does (`n_cells` counts the cell
     programmes and descents; `message` None, :data:`.cell_steps.STOPPED` or the effort limit).
     """
-    from .cell_steps import STOPPED, _close_cell, _linear_minimum, _programme_open_cell
+    from . import cell_sides
+    from .cell_steps import STOPPED
 
     k = _kernels()
     dim = sets.dim
@@ -386,45 +394,71 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
     kept = _kept.pop(resume_key, None)
     point_bound = getattr(lp, "point_bound", False)
     if kept is not None:
-        state, spent, pruned, found = kept
-        state.recount(count)
+        sides, pruned, found = kept
+        for side in sides:
+            side.state.recount(count)
         if found is not None:
             bounds.observe(found)
     else:
-        state = _KernelCells(sets, count=count, lp_cols=lp_cols)
         pruned = np.inf
-        # CPU seconds and cells of the compiled loop, CPU seconds and count of programmes (prices in CPU: a
-        # preempted chunk would read as a dear one, and its fit send the cheap cells up a hundredfold)
-        spent = [0.0, 0, 0.0, 0]
-        # the dual points of the programmes already solved (the descents'): the first pool
-        for p in getattr(lp, "points", None) if getattr(lp, "points", None) is not None else ():
-            state.add_point(p)
+        # the dual points of the programmes already solved (the descents'): every side's first pool
+        points = getattr(lp, "points", None)
+        points = None if points is None else np.array(points, dtype=np.float64)
+        states = [_KernelCells(sets, count=count, lp_cols=lp_cols) for _ in range(max(1, cell_sides.SIDES))]
+        for state in states:
+            for p in points if points is not None else ():
+                state.add_point(p)
         edges = np.linspace(-1.0, 1.0, n0 + 1)
         boxes = np.array(list(itertools.product(range(n0), repeat=dim - 1)))
         lo, hi = edges[boxes], edges[boxes + 1]
-        first = []
-        for axis in range(dim):
-            for sign in (1.0, -1.0):
-                b, phis, centres = state.bounds_of(axis, sign, lo, hi)
-                first.append((b, phis, centres))
+        first = [states[0].bounds_of(axis, sign, lo, hi) for axis in range(dim) for sign in (1.0, -1.0)]
         bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
-        state.seed(np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)),
-                   np.tile(hi, (2 * dim, 1)), np.concatenate([f[0] for f in first]))
+        faces, los, his = np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1))
+        first_bounds = np.concatenate([f[0] for f in first])
+        for state, idx in zip(states, cell_sides.deal(first_bounds, len(states))):
+            state.seed(faces[idx], los[idx], his[idx], first_bounds[idx])
+        sides = [cell_sides.Side(sets, state, lp, i == 0, points) for i, state in enumerate(states)]
 
-    seen = [None]
+    def sync():  # every side's upper end the least of all (after a merge)
+        upper = min([bounds.true_best.value] + [float(side.state.fst[0]) for side in sides])
+        for side in sides:
+            side.state.fst[0] = upper
 
-    def harvest():
-        # the directions the kernel found join the caller's best (their phi recomputed), when it found new ones
-        held = int(state.ist[5])
-        if held and not (seen[0] is not None and np.array_equal(seen[0], state.top_vals[:held])):
-            seen[0] = state.top_vals[:held].copy()
-            bounds.observe(state.top_dirs[:held].copy())
-        state.fst[0] = min(state.fst[0], bounds.true_best.value)
+    run = dict(kernel_stop=stop_below, want=0)
 
-    state.fst[0] = min(float(state.fst[0]), bounds.true_best.value)
+    def epoch(side):
+        # a side's epoch (cell_sides): the compiled loop in chunks and the programmes it hands back
+        state, work = side.state, 0.0
+        side.code = None
+        while True:
+            before, lps = int(state.ist[k.I_EVALS]), int(state.ist[k.I_LPS])
+            t0 = time.thread_time()
+            code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, allow_stall=True, max_loss=max_loss,
+                                max_evals=int(min(_CHUNK, max(2.0, cell_sides.EPOCH - work))),
+                                stop_below=run["kernel_stop"], want=run["want"])
+            side.spent[0] += time.thread_time() - t0
+            side.spent[1] += int(state.ist[k.I_EVALS]) - before
+            lps = int(state.ist[k.I_LPS]) - lps
+            side.n_cells += lps
+            if lps and (state.lp_in or state.cone_lp):
+                state.cost = _lp_price(state)
+            work += int(state.ist[k.I_EVALS]) - before + lps * state.cost
+            if code == k.STALLED:
+                _programme(side, k, sets, deadline, point_bound)
+                work += state.cost
+            elif code == k.FULL:
+                state.grow()
+            elif code != k.CHUNK:
+                side.code = code
+                side.done = code in (k.DONE, k.OUTSIDE)
+                return
+            if work >= cell_sides.EPOCH or side.n_cells >= side.cell_limit or int(state.ist[k.I_EVALS]) >= side.cheap_limit \
+                    or (deadline is not None and time.perf_counter() > deadline):
+                return  # (an effort limit: the caller says which)
+
+    sync()
     message = None
-    cheap_budget = _CHEAP_PER_CELL * max_cells + int(state.ist[3])  # (this call's cheap cells)
-    kernel_stop = stop_below
+    cheap_budget = _CHEAP_PER_CELL * max_cells + sum(int(side.state.ist[k.I_EVALS]) for side in sides)
     while True:
         if bounds.true_best.value <= 0.0:
             break  # the centre is not inside: the projection answers (the caller's "outside")
@@ -432,108 +466,130 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             message = STOPPED
             break
         now = time.perf_counter()
-        if (deadline is not None and now > deadline) or n_cells >= max_cells or state.ist[3] >= cheap_budget:
-            if not state.converged(tol_abs, tol_rel):  # (a resumed search may be complete already)
+        if (deadline is not None and now > deadline) or n_cells >= max_cells \
+                or sum(int(side.state.ist[k.I_EVALS]) for side in sides) >= cheap_budget:
+            if not all(side.state.converged(tol_abs, tol_rel) for side in sides):  # (a resumed one may be complete)
                 message = ("time limit" if deadline is not None and now > deadline
                            else f"cell limit ({max_cells})")
             break
-        want_more = max(0, min(want, count) - bounds.true_best.values.size)
-        before, lps, t0 = int(state.ist[3]), int(state.ist[k.I_LPS]), time.process_time()
-        code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=True, max_loss=max_loss,
-                            stop_below=kernel_stop, want=want_more)
-        took = time.process_time() - t0
-        spent[0] += took
-        spent[1] += int(state.ist[3]) - before
-        lps = int(state.ist[k.I_LPS]) - lps
-        n_cells += lps
-        if lps and (state.lp_in or state.cone_lp):
-            state.cost = _lp_price(state)
-        harvest()
-        if code == k.STALLED:
-            # an ancestor whose cheap cells cost a programme: its programme (or a pyramid's exact closing)
-            a = int(state.stalled[0])
-            f = int(state.anc_face[a])
-            axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
-            lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
-            # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
-            over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
-            k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
-            n_cells += 1
-            local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
-            t0 = time.process_time()
-            if local is not None:
-                least = _close_cell(sets, bounds, local, axis, sign, lo, hi, deadline)
-                if least is not None:
-                    pruned = min(pruned, least)
-                    state.anc_state[a] = k.A_CLOSED
-                else:
-                    state.anc_state[a] = k.A_DONE
-            else:
-                value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
-                if value is not None and lp.last_point is not None and not point_bound:
-                    value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over,
-                                                             centre)[0]))
-                ny = 0.0 if y is None else float(np.sqrt(y @ y))
-                if ny > 0.0:
-                    bounds.observe((y / ny)[None, :])
-                if value is not None:
-                    state.anc_bound[a] = max(float(state.anc_bound[a]), value)
-                    if lp.last_point is not None:
-                        state.anc_point[a] = state.add_point(lp.last_point)
-                state.anc_state[a] = k.A_DONE
-            spent[2] += time.process_time() - t0
-            spent[3] += 1
-            if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
-                # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
-                # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
-                state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
-            state.fst[0] = min(state.fst[0], bounds.true_best.value)
-            continue
-        if code == k.DONE:
+        live = [side for side in sides if not side.done]
+        if not live:
             break
-        if code == k.STOPPED and not stopped():
-            kernel_stop = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
-        if code == k.FULL:
-            state.grow()
+        run["want"] = max(0, min(want, count) - bounds.true_best.values.size)
+        # each live side's share of what is left of the effort limits (programmes, cheap cells)
+        cells_left = -(-(max_cells - n_cells) // len(live))
+        cheap_left = -(-(cheap_budget - sum(int(side.state.ist[k.I_EVALS]) for side in sides)) // len(live))
+        for side in live:
+            side.begin(bounds)
+            side.cell_limit, side.cheap_limit = cells_left, int(side.state.ist[k.I_EVALS]) + cheap_left
+        cell_sides.run(live, epoch)
+        for side in live:  # (in a fixed order: the same search at once or one after the other)
+            n_cells += side.n_cells
+            side.merge(bounds)
+        sync()
+        cell_sides.rebalance(sides)
+        if any(side.code == k.STOPPED for side in live) and not stopped():
+            run["kernel_stop"] = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
     if message == STOPPED:
-        _keep_search(resume_key, (state, spent, pruned, _copy(bounds.true_best.dirs)))
+        _keep_search(resume_key, (sides, pruned, _copy(bounds.true_best.dirs)))
         return -np.inf, n_cells, STOPPED
-    if message is not None and state.ist[0]:
-        # stopped by a limit: for half the rest of it the compiled loop alone raises the open
-        # cells' bounds, then the programmes of the lowest open cells (wide cells, or kinks, whose
-        # cheap bounds say little), as the NumPy path's finish does
-        now = time.perf_counter()
-        until = now + 0.01 if final is None else max(final, now + 0.005)
-        cheap_until = now + 0.5 * (until - now)
-        while state.ist[0] and time.perf_counter() < cheap_until:
-            code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, max_evals=_CHUNK, allow_stall=False,
-                                max_loss=max_loss, stop_below=-np.inf, want=0)
-            harvest()
-            if code == k.FULL:
-                state.grow()
-            elif code != k.CHUNK:
-                break
-        while state.ist[0] and time.perf_counter() < until:
-            popped = state.pop()
-            if popped is None:
-                continue
-            key, cid = popped
-            f = int(state.face[cid])
-            axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
-            lo, hi = state.lo[cid].copy(), state.hi[cid].copy()
-            state.release(cid)
-            if key >= bounds.threshold():
-                pruned = min(pruned, key)
-                break  # the lowest open cell is high enough: every open cell is
-            closed, kept = _programme_open_cell(lp, bounds, axis, sign, lo, hi, key)
-            pruned = min(pruned, closed)
-            for bound, lo_c, hi_c in kept:
-                state.add_cell(f, lo_c, hi_c, bound)
+    if message is not None and any(side.state.ist[0] for side in sides):
+        pruned = _finish(sides, sets, bounds, lp, final, pruned, sync, tol_abs=tol_abs, tol_rel=tol_rel,
+                         max_loss=max_loss)
     _loaded[0] = True
-    _keep_search(resume_key, (state, spent, pruned, _copy(bounds.true_best.dirs)))
-    pruned = min(pruned, float(state.fst[1]))
-    lower = min(bounds.true_best.value, pruned, state.open_lower())
+    _keep_search(resume_key, (sides, pruned, _copy(bounds.true_best.dirs)))
+    for side in sides:
+        pruned = min(pruned, side.pruned, float(side.state.fst[1]))
+    lower = min([bounds.true_best.value, pruned] + [side.state.open_lower() for side in sides])
     return lower, n_cells, message
+
+
+def _finish(sides, sets, bounds, lp, final, pruned, sync, **search):
+    """A search an effort limit stopped: for half the rest of it the compiled loop alone raises the open
+    cells' bounds (side by side, in turn), then the programmes of the lowest open cells (wide cells, or
+    kinks, whose cheap bounds say little), as the NumPy path's finish does. Returns `pruned` lowered."""
+    from .cell_steps import _programme_open_cell
+
+    k = _kernels()
+    now = time.perf_counter()
+    until = now + 0.01 if final is None else max(final, now + 0.005)
+    cheap_until = now + 0.5 * (until - now)
+    open_sides = [side for side in sides if side.state.ist[0]]
+    while open_sides and time.perf_counter() < cheap_until:
+        for side in list(open_sides):
+            code = side.state.search(max_evals=_CHUNK, allow_stall=False, stop_below=-np.inf, want=0, **search)
+            side.merge(bounds)
+            sync()
+            if code == k.FULL:
+                side.state.grow()
+            elif code != k.CHUNK or not side.state.ist[0]:
+                open_sides.remove(side)
+    while time.perf_counter() < until:
+        open_sides = [side for side in sides if side.state.ist[0]]
+        if not open_sides:
+            break
+        state = min(open_sides, key=lambda side: float(side.state.hkey[0])).state
+        popped = state.pop()
+        if popped is None:
+            continue
+        key, cid = popped
+        f = int(state.face[cid])
+        axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+        lo, hi = state.lo[cid].copy(), state.hi[cid].copy()
+        state.release(cid)
+        if key >= bounds.threshold():
+            pruned = min(pruned, key)
+            break  # the lowest open cell is high enough: every open cell is
+        closed, kept = _programme_open_cell(lp, bounds, axis, sign, lo, hi, key)
+        pruned = min(pruned, closed)
+        for bound, lo_c, hi_c in kept:
+            state.add_cell(f, lo_c, hi_c, bound)
+    return pruned
+
+
+def _programme(side, k, sets, deadline, point_bound):
+    """The programme of the ancestor `side`'s compiled loop handed back (:data:`._cell_kernels.STALLED`): its
+    cone programme (or a pyramid's exact closing), with the side's own solver and bounds."""
+    from .cell_steps import _close_cell, _linear_minimum
+
+    state, lp, dim = side.state, side.lp, sets.dim
+    a = int(state.stalled[0])
+    f = int(state.anc_face[a])
+    axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+    lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
+    # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
+    over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
+    k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
+    side.n_cells += 1
+    local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
+    t0 = time.thread_time()
+    if local is not None:
+        least = _close_cell(sets, side, local, axis, sign, lo, hi, deadline)
+        if least is not None:
+            side.pruned = min(side.pruned, least)
+            state.anc_state[a] = k.A_CLOSED
+        else:
+            state.anc_state[a] = k.A_DONE
+    else:
+        value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
+        if value is not None and lp.last_point is not None and not point_bound:
+            value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
+        ny = 0.0 if y is None else float(np.sqrt(y @ y))
+        if ny > 0.0:
+            side.observe((y / ny)[None, :])
+        if value is not None:
+            state.anc_bound[a] = max(float(state.anc_bound[a]), value)
+            if lp.last_point is not None:
+                state.anc_point[a] = state.add_point(lp.last_point)
+        state.anc_state[a] = k.A_DONE
+    side.spent[2] += time.thread_time() - t0
+    side.spent[3] += 1
+    spent = side.spent
+    if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
+        # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
+        # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
+        state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
+    state.fst[0] = min(state.fst[0], side.value)
 
 
 def warm():

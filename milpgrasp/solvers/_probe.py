@@ -18,6 +18,7 @@ the one the table rows use, so a direction is returned only if its row truly cut
 import numpy as np
 
 from .._jit import available
+from .._threads import each
 from ..friction import Coulomb, SoftFinger
 from ..tolerances import TOL
 
@@ -37,6 +38,8 @@ DEEP_STARTS = 200
 DEEP_RANDOM = 128
 DEEP_STEPS = 60
 _FIRST_STEP = 0.2  # radians
+#: Compiled descents from at least this many starts run in two halves, on two cores when there are.
+_SPLIT = 4
 # two directions closer than this (radians) are one row
 _DISTINCT = 1e-3
 
@@ -169,8 +172,14 @@ def _descend_compiled(model, starts, steps):
     scales = _readonly(model.scales if cone else np.zeros(1))
     dirs = np.empty((n, dim))
     values = np.empty(n)
-    kernel.descend(starts, _readonly(model.flat), k, width, cone, scales, model.metric == "q1",
-                   _readonly(model.center), int(steps), float(_FIRST_STEP), float(TOL.zero), dirs, values)
+    args = (_readonly(model.flat), k, width, cone, scales, model.metric == "q1", _readonly(model.center), int(steps),
+            float(_FIRST_STEP), float(TOL.zero))
+
+    def part(rows):  # (each start's descent is its own: the same on one core or two)
+        kernel.descend(starts[rows], *args, dirs[rows], values[rows])
+
+    half = (n + 1) // 2
+    each([slice(0, half), slice(half, n)] if n >= _SPLIT else [slice(0, n)], part)
     return dirs, values
 
 

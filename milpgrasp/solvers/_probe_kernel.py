@@ -86,7 +86,7 @@ def _phi_grad(y, flat, k, width, cone, scales, q1, center, zero, grad, proj):
     return value
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # (the starts in two halves on two threads: _probe._descend_compiled)
 def descend(starts, flat, k, width, cone, scales, q1, center, steps, first_step, zero, out_dirs, out_values):
     """Local minima of ``phi`` from each row of `starts` (n, dim) into `out_dirs`, `out_values`."""
     n, dim = starts.shape
