@@ -16,6 +16,8 @@ Each side's bounds are certified for its own cells, and the sides' cells cover t
 least bound of every side's open and pruned cells is a certified lower end, as one search's is.
 """
 
+import time
+
 import numpy as np
 
 from .._threads import each as run  # (the sides of an epoch at once, on two cores)
@@ -80,6 +82,52 @@ class Side:
         if held and not (self.seen is not None and np.array_equal(self.seen, state.top_vals[:held])):
             self.seen = state.top_vals[:held].copy()
             bounds.observe(state.top_dirs[:held].copy())
+
+    def programme(self, k, deadline, point_bound):
+        """The programme of the ancestor the side's compiled loop handed back (:data:`._cell_kernels.STALLED`):
+        its cone programme (or a pyramid's exact closing), with the side's own solver and bounds; `k` the
+        kernels' module."""
+        from .cell_steps import _LOCAL_SUBSETS, _close_cell, _linear_minimum
+
+        sets = self.sets
+        state, lp, dim = self.state, self.lp, sets.dim
+        a = int(state.stalled[0])
+        f = int(state.anc_face[a])
+        axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
+        lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
+        # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
+        over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
+        k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
+        self.n_cells += 1
+        local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
+        t0 = time.thread_time()
+        if local is not None:
+            least = _close_cell(sets, self, local, axis, sign, lo, hi, deadline)
+            if least is not None:
+                self.pruned = min(self.pruned, least)
+                state.anc_state[a] = k.A_CLOSED
+            else:
+                state.anc_state[a] = k.A_DONE
+        else:
+            value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
+            if value is not None and lp.last_point is not None and not point_bound:
+                value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
+            ny = 0.0 if y is None else float(np.sqrt(y @ y))
+            if ny > 0.0:
+                self.observe((y / ny)[None, :])
+            if value is not None:
+                state.anc_bound[a] = max(float(state.anc_bound[a]), value)
+                if lp.last_point is not None:
+                    state.anc_point[a] = state.add_point(lp.last_point)
+            state.anc_state[a] = k.A_DONE
+        self.spent[2] += time.thread_time() - t0
+        self.spent[3] += 1
+        spent = self.spent
+        if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
+            # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
+            # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
+            state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
+        state.fst[0] = min(state.fst[0], self.value)
 
 
 def twin(lp, sets, points):

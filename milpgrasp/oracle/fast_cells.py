@@ -413,7 +413,8 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         lo, hi = edges[boxes], edges[boxes + 1]
         first = [states[0].bounds_of(axis, sign, lo, hi) for axis in range(dim) for sign in (1.0, -1.0)]
         bounds.observe(np.concatenate([c[np.argsort(p)[:count]] for _, p, c in first]))  # each face's lowest
-        faces, los, his = np.repeat(np.arange(2 * dim), lo.shape[0]), np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1))
+        faces = np.repeat(np.arange(2 * dim), lo.shape[0])
+        los, his = np.tile(lo, (2 * dim, 1)), np.tile(hi, (2 * dim, 1))
         first_bounds = np.concatenate([f[0] for f in first])
         for state, idx in zip(states, cell_sides.deal(first_bounds, len(states))):
             state.seed(faces[idx], los[idx], his[idx], first_bounds[idx])
@@ -444,7 +445,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 state.cost = _lp_price(state)
             work += int(state.ist[k.I_EVALS]) - before + lps * state.cost
             if code == k.STALLED:
-                _programme(side, k, sets, deadline, point_bound)
+                side.programme(k, deadline, point_bound)
                 work += state.cost
             elif code == k.FULL:
                 state.grow()
@@ -452,9 +453,10 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
                 side.code = code
                 side.done = code in (k.DONE, k.OUTSIDE)
                 return
-            if work >= cell_sides.EPOCH or side.n_cells >= side.cell_limit or int(state.ist[k.I_EVALS]) >= side.cheap_limit \
-                    or (deadline is not None and time.perf_counter() > deadline):
-                return  # (an effort limit: the caller says which)
+            if (work >= cell_sides.EPOCH or side.n_cells >= side.cell_limit
+                    or int(state.ist[k.I_EVALS]) >= side.cheap_limit
+                    or (deadline is not None and time.perf_counter() > deadline)):
+                return  # (past an effort limit: the caller says which)
 
     sync()
     message = None
@@ -545,51 +547,6 @@ def _finish(sides, sets, bounds, lp, final, pruned, sync, **search):
         for bound, lo_c, hi_c in kept:
             state.add_cell(f, lo_c, hi_c, bound)
     return pruned
-
-
-def _programme(side, k, sets, deadline, point_bound):
-    """The programme of the ancestor `side`'s compiled loop handed back (:data:`._cell_kernels.STALLED`): its
-    cone programme (or a pyramid's exact closing), with the side's own solver and bounds."""
-    from .cell_steps import _close_cell, _linear_minimum
-
-    state, lp, dim = side.state, side.lp, sets.dim
-    a = int(state.stalled[0])
-    f = int(state.anc_face[a])
-    axis, sign = f // 2, (-1.0 if f % 2 else 1.0)
-    lo, hi = state.anc_lo[a].copy(), state.anc_hi[a].copy()
-    # the cell's geometry (:func:`.cell_steps._cell_geometry`, compiled: a hand-back's Python is its cost)
-    over, centre, cdirs = np.empty(dim), np.empty(dim), np.empty((state.signs.shape[0], dim))
-    k._lp_geometry(axis, sign, lo, hi, state.signs, over, centre, cdirs)
-    side.n_cells += 1
-    local = lp.local_edges(cdirs, _LOCAL_SUBSETS)
-    t0 = time.thread_time()
-    if local is not None:
-        least = _close_cell(sets, side, local, axis, sign, lo, hi, deadline)
-        if least is not None:
-            side.pruned = min(side.pruned, least)
-            state.anc_state[a] = k.A_CLOSED
-        else:
-            state.anc_state[a] = k.A_DONE
-    else:
-        value, y = lp.bound(axis, sign, lo, hi, over, centre, cdirs)
-        if value is not None and lp.last_point is not None and not point_bound:
-            value = max(value, float(_linear_minimum((cdirs @ lp.last_point)[:, None], cdirs, over, centre)[0]))
-        ny = 0.0 if y is None else float(np.sqrt(y @ y))
-        if ny > 0.0:
-            side.observe((y / ny)[None, :])
-        if value is not None:
-            state.anc_bound[a] = max(float(state.anc_bound[a]), value)
-            if lp.last_point is not None:
-                state.anc_point[a] = state.add_point(lp.last_point)
-        state.anc_state[a] = k.A_DONE
-    side.spent[2] += time.thread_time() - t0
-    side.spent[3] += 1
-    spent = side.spent
-    if spent[1] >= 1000 and spent[3] >= 4 and not (state.lp_in or state.cone_lp):
-        # a programme's time in cheap cells, as measured here (the price of the rule; for cones the
-        # compiled loop's time holds their inscribed LPs: an LP that prunes makes buying cheaper)
-        state.cost = (spent[2] / spent[3]) / (spent[0] / spent[1])
-    state.fst[0] = min(state.fst[0], side.value)
 
 
 def warm():
