@@ -1,4 +1,4 @@
-"""Benchmark "friction_certs": CPU seconds of one certificate with friction, source trees interleaved.
+"""Benchmark "friction_certs": CPU and wall seconds of one certificate with friction, source trees interleaved.
 
 The oracle's cost in the default solve is that of its certificates (``mg.true_quality`` at the default
 ``rel_tol=1e-3``). Fixed sets, the same in every tree: on the friction suite's problems
@@ -8,7 +8,8 @@ the default solve's answer (``mg.solve(problem)`` in the first tree) on the vase
 certificates of the CLI target (issue 25). Each tree certifies every set in a process of its own (its
 compiled cell loop loaded first), once per round, the trees' order reversed every other round, so that
 they see the same load. Per set: the CPU seconds (``time.process_time``) of the call, the least over
-the rounds; the brackets must meet across trees (each lower end at most every upper end)::
+the rounds, and the least wall seconds (the sides of a search run on two cores: :mod:`milpgrasp.oracle.cell_sides`);
+the brackets must meet across trees (each lower end at most every upper end)::
 
     python -m benchmarks friction_certs [--trees=/work/main,.] [--models=airplane,...] [--k=6,8]
                                         [--frictions=coulomb-0.5,...] [--repeat=2] [--no-answers] [--no-write]
@@ -21,6 +22,8 @@ import statistics
 import subprocess
 import sys
 import tempfile
+
+import numpy as np
 
 from ._report import cpu_body, table, write_section
 
@@ -54,10 +57,10 @@ else:
     for key, (model, friction, k, selected) in tasks.items():
         problem = _problem(model, friction, k)
         forget()
-        t0 = time.process_time()
+        t0, w0 = time.process_time(), time.perf_counter()
         t = mg.true_quality(problem, selected, time_limit=30.0, warn=False)
-        res[key] = dict(cpu=time.process_time() - t0, lower=t.lower, upper=t.upper, limited=bool(t.limited),
-                        cells=int(t.evaluations))
+        res[key] = dict(cpu=time.process_time() - t0, wall=time.perf_counter() - w0, lower=t.lower, upper=t.upper,
+                        limited=bool(t.limited), cells=int(t.evaluations))
 json.dump(res, open(out, "w"))
 """
 
@@ -89,7 +92,8 @@ def measure(trees, models, frictions, ks, repeat, answers):
             runs[tree].append(_run(tree, "certify", tasks))
     rows = {}
     for key in tasks:
-        rows[key] = {tree: dict(runs[tree][0][key], cpu=min(run[key]["cpu"] for run in runs[tree])) for tree in trees}
+        rows[key] = {tree: dict(runs[tree][0][key], cpu=min(run[key]["cpu"] for run in runs[tree]),
+                                wall=min(run[key].get("wall", np.nan) for run in runs[tree])) for tree in trees}
     return rows
 
 
@@ -104,22 +108,27 @@ def report(trees, rows):
     out = []
     for friction, pers in sorted(groups.items()):
         line = [friction, str(len(pers))]
-        for tree in trees:
-            line.append(f"{statistics.median(p[tree]['cpu'] for p in pers):.3f}")
-        for tree in trees[1:]:
-            line.append(f"{statistics.median(p[tree]['cpu'] / p[base]['cpu'] for p in pers):.2f}")
+        for what in ("cpu", "wall"):
+            for tree in trees:
+                line.append(f"{statistics.median(p[tree][what] for p in pers):.3f}")
+            for tree in trees[1:]:
+                line.append(f"{statistics.median(p[tree][what] / p[base][what] for p in pers):.2f}")
         out.append(line)
-    summary = table(["friction", "sets", *[f"{n} median CPU s" for n in names],
-                     *[f"{n} / {names[0]} (median ratio)" for n in names[1:]]], out)
+    heads = [head for what in ("CPU", "wall") for head in [f"{n} median {what} s" for n in names]
+             + [f"{n} / {names[0]} {what} (median ratio)" for n in names[1:]]]
+    summary = table(["friction", "sets", *heads], out)
     hard = sorted(rows, key=lambda key: -rows[key][base]["cpu"])[:10]
-    detail = table(["set", *[f"{n} CPU s" for n in names], *[f"{n} cells" for n in names], "lower", "upper"],
-                   [[key, *[f"{rows[key][t]['cpu']:.3f}" for t in trees], *[str(rows[key][t]["cells"]) for t in trees],
+    detail = table(["set", *[f"{n} CPU s" for n in names], *[f"{n} wall s" for n in names],
+                    *[f"{n} cells" for n in names], "lower", "upper"],
+                   [[key, *[f"{rows[key][t][what]:.3f}" for what in ("cpu", "wall") for t in trees],
+                     *[str(rows[key][t]["cells"]) for t in trees],
                      f"{rows[key][trees[-1]]['lower']:.6f}", f"{rows[key][trees[-1]]['upper']:.6f}"] for key in hard])
     totals = ", ".join(f"{n} {sum(rows[key][t]['cpu'] for key in rows):.2f} s" for n, t in zip(names, trees))
+    walls = ", ".join(f"{n} {sum(rows[key][t]['wall'] for key in rows):.2f} s" for n, t in zip(names, trees))
     limited = sum(rows[key][t]["limited"] for key in rows for t in trees)
     return "\n\n".join([
-        f"{len(rows)} sets. Total CPU: {totals}. Brackets meet across trees: {'yes' if meet else 'NO'}; "
-        f"effort limits hit: {limited}.",
+        f"{len(rows)} sets. Total CPU: {totals}; total wall: {walls}. Brackets meet across trees: "
+        f"{'yes' if meet else 'NO'}; effort limits hit: {limited}.",
         summary,
         f"The ten dearest certificates in {names[0]}:",
         detail,
