@@ -53,6 +53,15 @@ def _sets(problem, k, seed):
     return [("saturate", np.asarray(sat)), ("random", np.sort(rng.choice(problem.n_candidates, k, replace=False)))]
 
 
+def _fresh(oracle, *args, **kwargs):
+    """`oracle` on a fresh search: the oracle resumes the kept search of a set it was asked before (the
+    SATURATE loop that picked the set certified it already), which would time a look-up."""
+    from milpgrasp.oracle import fast_cells
+
+    fast_cells.forget()
+    return oracle(*args, **kwargs)
+
+
 def measure(models, ks, metric, baseline_model):
     import warnings
 
@@ -68,7 +77,7 @@ def measure(models, ks, metric, baseline_model):
                 for kind, sel in _sets(problem, k, seed=1000 * k + 7):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore", OracleLimitWarning)
-                        t = true_quality(problem, sel, time_limit=LIMIT)
+                        t = _fresh(true_quality, problem, sel, time_limit=LIMIT)
                     rec = dict(model=model, friction=label, k=k, kind=kind, time=t.wall_time, lower=t.lower,
                                upper=t.upper, width=t.width if t.upper > 0 else 0.0, limited=t.limited,
                                method=t.method, exact=t.exact)
@@ -80,7 +89,7 @@ def measure(models, ks, metric, baseline_model):
                         try:
                             with warnings.catch_warnings():
                                 warnings.simplefilter("ignore", OracleLimitWarning)
-                                old = true_quality(problem, sel, time_limit=LIMIT)
+                                old = _fresh(true_quality, problem, sel, time_limit=LIMIT)
                         finally:
                             fast_cells.ENABLED = True
                         base.append(dict(friction=label, k=k, kind=kind, model=model, new=t.wall_time, old=old.wall_time,
@@ -98,8 +107,8 @@ def measure(models, ks, metric, baseline_model):
                         start = time.perf_counter()
                         with warnings.catch_warnings():
                             warnings.simplefilter("ignore", OracleLimitWarning)
-                            old = set_true_quality(geo.bases[sel], metric, center=geo.center, friction=geo.friction,
-                                                   method="inner", rel_tol=0.01, time_limit=30.0)
+                            old = _fresh(set_true_quality, geo.bases[sel], metric, center=geo.center,
+                                         friction=geo.friction, method="inner", rel_tol=0.01, time_limit=30.0)
                         elapsed = time.perf_counter() - start
                         base.append(dict(friction=label, k=k, kind=kind, new=t.wall_time, old=elapsed,
                                          new_width=rec["width"], old_width=old.width, limited=old.limited,
@@ -127,7 +136,7 @@ def measure_limits(models, ks, metric):
                     with warnings.catch_warnings(record=True) as caught:
                         warnings.simplefilter("always", OracleLimitWarning)
                         start = time.perf_counter()
-                        t = true_quality(problem, sel, time_limit=limit)
+                        t = _fresh(true_quality, problem, sel, time_limit=limit)
                         wall = time.perf_counter() - start
                     if t.method == "projection":
                         continue

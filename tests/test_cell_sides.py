@@ -177,3 +177,23 @@ def test_the_second_cores_thread_is_a_daemon_and_hands_back_errors(monkeypatch):
     nested = []
     threads.each([0, 1], lambda i: threads.each([10 * i, 10 * i + 1], nested.append) if i else None)
     assert sorted(nested) == [10, 11]
+
+
+def test_a_forked_child_gets_its_own_second_core_thread(monkeypatch):
+    """A child forked after the worker thread started (a process pool of an exact solve) makes its own:
+    its two-sided searches do not wait for a thread that the fork left behind."""
+    import multiprocessing
+
+    monkeypatch.setattr(threads, "PARALLEL", True)
+    monkeypatch.setattr(threads, "_cores", [True])
+    threads.each([0, 1], lambda i: None)  # (the parent's worker started)
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:
+        done = pool.apply_async(_two_parts).get(timeout=60)
+    assert done == [0, 1]
+
+
+def _two_parts():
+    out = []
+    threads.each([0, 1], out.append)
+    return sorted(out)
