@@ -2,7 +2,8 @@
 
 :func:`each` runs a function on a few items, the first in the caller's thread and the others on one
 worker thread (a daemon, made on first use and again in a forked child), when this process may use
-two cores or more and :data:`PARALLEL`; else one after the other. Its callers split a computation
+two cores or more (its CPU affinity; ``MILPGRASP_THREADS=1`` says one) and :data:`PARALLEL`; else one
+after the other. Its callers split a computation
 into parts that read nothing another part writes (the sides of a cell search, :mod:`.oracle.cell_sides`;
 the starts of the probe's descents), so that its result is the same on one core or two.
 """
@@ -25,6 +26,11 @@ _cores = []
 
 
 def _two_cores():
+    """Whether this process may use two cores: its CPU affinity (``taskset``) allows two, and the
+    environment variable ``MILPGRASP_THREADS`` is not ``1`` (one thread: e.g. many solves in parallel
+    processes, one a core; the results are the same)."""
+    if os.environ.get("MILPGRASP_THREADS", "").strip() == "1":
+        return False
     try:
         return len(os.sched_getaffinity(0)) >= 2
     except (AttributeError, OSError):

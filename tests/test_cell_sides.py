@@ -197,3 +197,13 @@ def _two_parts():
     out = []
     threads.each([0, 1], out.append)
     return sorted(out)
+
+
+def test_one_thread_when_asked(monkeypatch):
+    """``MILPGRASP_THREADS=1``: every part in the caller's thread."""
+    monkeypatch.setenv("MILPGRASP_THREADS", "1")
+    monkeypatch.setattr(threads, "_cores", [])
+    names = []
+    threads.each([0, 1, 2], lambda i: names.append(threading.current_thread().name))
+    assert names == [threading.current_thread().name] * 3
+    assert threads._cores == [False]
