@@ -116,7 +116,13 @@ class _Worker:
 
 
 def _the_worker():
+    """This process's worker, made now if need be; None when no thread can be started (under an
+    address-space limit a thread's stack is refused first: the parts then run in turn, the same results)."""
     with _lock:
         if not _worker or _worker[0][0] != os.getpid():
-            _worker[:] = [(os.getpid(), _Worker())]
+            try:
+                made = _Worker()
+            except RuntimeError:  # "can't start new thread"
+                return None
+            _worker[:] = [(os.getpid(), made)]
         return _worker[0][1]

@@ -207,3 +207,19 @@ def test_one_thread_when_asked(monkeypatch):
     threads.each([0, 1, 2], lambda i: names.append(threading.current_thread().name))
     assert names == [threading.current_thread().name] * 3
     assert threads._cores == [False]
+
+
+def test_parts_run_in_turn_where_no_thread_can_start(monkeypatch):
+    """Under an address-space limit a thread's stack is refused first: the parts run in the caller's
+    thread (the same results), no error."""
+    monkeypatch.setattr(threads, "PARALLEL", True)
+    monkeypatch.setattr(threads, "_cores", [True])
+    monkeypatch.setattr(threads, "_worker", [])
+
+    def refuse(self):
+        raise RuntimeError("can't start new thread")
+
+    monkeypatch.setattr(threading.Thread, "start", refuse)
+    names = []
+    threads.each([0, 1], lambda i: names.append(threading.current_thread().name))
+    assert names == [threading.current_thread().name] * 2 and threads._worker == []

@@ -412,3 +412,32 @@ def test_the_trivial_bound_by_blocks_of_rows_equals_the_whole_table_formula(metr
     else:
         per_row = support.max(axis=1)
     assert problem.trivial_bound() == pytest.approx(float((per_row - offset).min()), rel=1e-13, abs=0)
+
+
+def test_an_import_or_fork_refused_for_memory_is_out_of_memory():
+    """Under an address-space limit a lazy import of an extension module fails in the dynamic loader
+    (``ImportError: ... failed to map segment``; seen for ``highspy`` in ``bnb`` with 2-30 MB left) and a
+    fork with ``ENOMEM``: both a ``memory_limit`` result with a proven bound; other import and OS errors
+    are raised as they are."""
+    import errno
+
+    from milpgrasp.solvers._memory import memory_safe
+
+    problem = mg.SelectionProblem.from_table(np.random.default_rng(2).random((30, 9)), 3)
+    raised = []
+
+    @memory_safe("bnb")
+    def method(problem, **options):
+        raise raised[-1]
+
+    for exc in (ImportError("/venv/highspy/_core.so: failed to map segment from shared object"),
+                OSError(errno.ENOMEM, "Cannot allocate memory"), RuntimeError("can't start new thread")):
+        raised.append(exc)
+        result = method(problem)
+        assert result.status is Status.MEMORY_LIMIT and type(exc).__name__ in result.message
+        assert problem.margin(result.selected) <= result.bound <= problem.trivial_bound() * (1 + 1e-12)
+    for exc in (ImportError("No module named 'gurobipy'"), OSError(errno.ENOENT, "No such file"),
+                RuntimeError("something else")):
+        raised.append(exc)
+        with pytest.raises(type(exc)):
+            method(problem)

@@ -4,7 +4,8 @@
 incumbent with the bound proven so far; HiGHS reports ``kMemoryLimit`` through
 :data:`milpgrasp.solvers._highs.STATUS_TABLE`. What is left is a ``MemoryError`` where no
 search state exists yet (building the tables or a model, a modelling layer's compilation),
-or a thread that cannot be started (its stack refused under ``ulimit -v``):
+or a thread that cannot be started (its stack refused under ``ulimit -v``), a fork or mapping refused
+(``ENOMEM``), an extension module the loader could not map (:func:`out_of_memory`):
 :func:`memory_safe` turns it into a result instead of a traceback, with the SATURATE set
 (or the ``k`` columns of largest sum when even that runs out of memory) and the trivial
 bound, which is a proof.
@@ -12,6 +13,7 @@ bound, which is a proof.
 
 from __future__ import annotations
 
+import errno
 import functools
 import gc
 import time
@@ -21,7 +23,7 @@ from typing import Any
 from ..report import make_result, table_results
 from ..result import SelectionResult, Status
 
-__all__ = ["memory_safe", "out_of_memory_result"]
+__all__ = ["memory_safe", "out_of_memory", "out_of_memory_result"]
 
 
 def out_of_memory_result(problem: Any, method: str, *, start_time: float, where: str) -> SelectionResult:
@@ -42,6 +44,21 @@ def out_of_memory_result(problem: Any, method: str, *, start_time: float, where:
                        "table's trivial bound")
 
 
+def out_of_memory(exc: BaseException) -> bool:
+    """Whether `exc` says the process ran out of memory: a ``MemoryError``; under an address-space
+    limit also a thread whose stack is refused (the threads that run HiGHS and the model builds), an
+    ``OSError`` with ``ENOMEM`` (a fork, a mapping) and an extension module the dynamic loader could not
+    map (a lazy import, e.g. ``highspy``'s, first made under the limit: "failed to map segment")."""
+    if isinstance(exc, MemoryError):
+        return True
+    text = str(exc).lower()
+    if isinstance(exc, RuntimeError):
+        return "can't start new thread" in text
+    if isinstance(exc, ImportError):
+        return "failed to map segment" in text or "cannot allocate memory" in text
+    return isinstance(exc, OSError) and exc.errno == errno.ENOMEM
+
+
 def memory_safe(method: str) -> Callable[[Callable[..., SelectionResult]], Callable[..., SelectionResult]]:
     """Decorate an exact method: a ``MemoryError`` that escapes it becomes :func:`out_of_memory_result`."""
 
@@ -51,13 +68,10 @@ def memory_safe(method: str) -> Callable[[Callable[..., SelectionResult]], Calla
             start = time.perf_counter()
             try:
                 return func(problem, **options)
-            except (MemoryError, RuntimeError) as exc:
+            except (MemoryError, RuntimeError, OSError, ImportError) as exc:
                 from ..problem import SelectionProblem
 
-                # under an address-space limit a thread's stack is the first thing refused
-                # (the threads that run HiGHS and the model builds): out of memory as well
-                memory = isinstance(exc, MemoryError) or "can't start new thread" in str(exc)
-                if not memory or not isinstance(problem, SelectionProblem):
+                if not out_of_memory(exc) or not isinstance(problem, SelectionProblem):
                     raise
                 where = f"({type(exc).__name__}: {str(exc)[:120]})" if str(exc) else f"({type(exc).__name__})"
                 del exc
