@@ -3,9 +3,9 @@
 :func:`each` runs a function on a few items, the first in the caller's thread and the others on one
 worker thread (a daemon, made on first use and again in a forked child), when this process may use
 two cores or more (its CPU affinity; ``MILPGRASP_THREADS=1`` says one) and :data:`PARALLEL`; else one
-after the other. Its callers split a computation
-into parts that read nothing another part writes (the sides of a cell search, :mod:`.oracle.cell_sides`;
-the starts of the probe's descents), so that its result is the same on one core or two.
+after the other. Its callers split a computation into parts that read nothing another part writes (the
+sides of a cell search, :mod:`.oracle.cell_sides`; the starts of the probe's descents), so that its result
+is the same on one core or two.
 """
 
 import os
@@ -110,7 +110,7 @@ class _Worker:
             job = self.jobs.get()
             try:
                 job.func(job.arg)
-            except BaseException as error:  # (raised in the caller's thread by run)
+            except BaseException as error:  # (raised in the caller's thread by each)
                 job.error = error
             job.done.set()
 

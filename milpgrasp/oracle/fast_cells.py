@@ -425,7 +425,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         for side in sides:
             side.state.fst[0] = upper
 
-    run = dict(kernel_stop=stop_below, want=0)
+    asked = dict(kernel_stop=stop_below, want=0)  # (what every side's compiled loop is asked, epoch by epoch)
 
     def epoch(side):
         # a side's epoch (cell_sides): the compiled loop in chunks and the programmes it hands back
@@ -436,7 +436,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
             t0 = time.thread_time()
             code = state.search(tol_abs=tol_abs, tol_rel=tol_rel, allow_stall=True, max_loss=max_loss,
                                 max_evals=int(min(_CHUNK, max(2.0, cell_sides.EPOCH - work))),
-                                stop_below=run["kernel_stop"], want=run["want"])
+                                stop_below=asked["kernel_stop"], want=asked["want"])
             side.spent[0] += time.thread_time() - t0
             side.spent[1] += int(state.ist[k.I_EVALS]) - before
             lps = int(state.ist[k.I_LPS]) - lps
@@ -477,7 +477,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         live = [side for side in sides if not side.done]
         if not live:
             break
-        run["want"] = max(0, min(want, count) - bounds.true_best.values.size)
+        asked["want"] = max(0, min(want, count) - bounds.true_best.values.size)
         # each live side's share of what is left of the effort limits (programmes, cheap cells)
         cells_left = -(-(max_cells - n_cells) // len(live))
         cheap_left = -(-(cheap_budget - sum(int(side.state.ist[k.I_EVALS]) for side in sides)) // len(live))
@@ -491,7 +491,7 @@ def _kernel_cells(sets, bounds, lp, *, deadline, final, max_cells, n_cells, max_
         sync()
         cell_sides.rebalance(sides)
         if any(side.code == k.STOPPED for side in live) and not stopped():
-            run["kernel_stop"] = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
+            asked["kernel_stop"] = -np.inf  # (rounding between the kernel's phi and NumPy's): no early stop here
     if message == STOPPED:
         _keep_search(resume_key, (sides, pruned, _copy(bounds.true_best.dirs)))
         return -np.inf, n_cells, STOPPED
