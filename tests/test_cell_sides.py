@@ -58,6 +58,7 @@ def test_two_cores_give_the_search_of_one(model, metric, monkeypatch, shares):
     epoch, so that there are many merges and a done side takes cells from the other."""
     monkeypatch.setattr(cell_sides, "EPOCH", 256)
     monkeypatch.setattr(cell_sides, "SHARE_MIN", 8)
+    monkeypatch.setattr(threads, "_cores", [True])  # (the worker thread even on a one-core machine)
     rng = np.random.default_rng(5)
     seen_shares = 0
     for seed in range(3):
@@ -145,6 +146,7 @@ def test_the_descents_in_two_halves_are_the_descents_in_one(monkeypatch):
     problem = problem_from_model("gun", k=4, friction="coulomb", mu=0.5, n_candidates=30)
     model = SetModel(problem.geometry, np.array([1, 5, 9, 20]), "qinf")
     starts = np.random.default_rng(0).normal(size=(41, problem.geometry.directions.shape[1]))
+    monkeypatch.setattr(threads, "_cores", [True])
     out = []
     for parallel in (True, False):
         monkeypatch.setattr(threads, "PARALLEL", parallel)
