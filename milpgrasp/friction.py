@@ -35,6 +35,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
+
+#: The largest friction coefficient taken: a cone's tangential columns are ``mu`` times the normal one, and
+#: beyond this the normal part's rounding (``1e-16 mu``) reaches the oracle's tolerances (at ``mu`` 1e155 its
+#: squares overflow). No contact comes near it: this much friction is infinite friction to any grasp.
+MU_MAX = 1e4
+#: The most pyramid edges taken (the tables and the critical friction's kernels hold ``edges`` columns per
+#: contact; 30,000 ran out of memory where 1,024 is already a cone to 5e-6).
+EDGES_MAX = 1024
 from .sphere import _directions_view
 
 __all__ = [
@@ -325,7 +333,7 @@ class Coulomb(FrictionModel):
     min_columns = 2
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0, high=MU_MAX))
 
     def _support(self, b: NDArray[np.float64], dirs: NDArray[np.float64]) -> NDArray[np.float64]:
         return _cone_support(b, dirs, np.full(b.shape[2] - 1, self.mu))
@@ -369,8 +377,8 @@ class PyramidFriction(FrictionModel):
     polyhedral = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
-        object.__setattr__(self, "edges", check_int(self.edges, "edges", low=3))
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0, high=MU_MAX))
+        object.__setattr__(self, "edges", check_int(self.edges, "edges", low=3, high=EDGES_MAX))
         object.__setattr__(self, "inscribed", check_bool(self.inscribed, "inscribed"))
 
     @property
@@ -439,7 +447,7 @@ class SoftFinger(FrictionModel):
     min_columns = 3
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0))
+        object.__setattr__(self, "mu", check_real(self.mu, "mu", low=0.0, high=MU_MAX))
         object.__setattr__(self, "torsional_mu", check_real(self.torsional_mu, "torsional_mu", low=0.0))
 
     def _columns(self, tangential: int) -> int:

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_choice, check_real
-from .friction import Coulomb, FrictionModel, Frictionless, PyramidFriction, SoftFinger, friction_model
+from .friction import MU_MAX, Coulomb, FrictionModel, Frictionless, PyramidFriction, SoftFinger, friction_model
 
 if TYPE_CHECKING:
     from .objects import RigidObject
@@ -237,8 +237,9 @@ def prepare_grasps(
             raise ValueError(f"`mu` must be a number, an ({n_grasps},) or an ({n_grasps}, {k}) array, got shape {arr.shape}")
         if arr.ndim == 2 and arr.shape != (n_grasps, k):
             raise ValueError(f"`mu` must be a number, an ({n_grasps},) or an ({n_grasps}, {k}) array, got shape {arr.shape}")
-        if np.any(arr < 0):
-            raise ValueError("`mu` must be >= 0")
+        if np.any(arr < 0) or np.any(arr > MU_MAX):
+            raise ValueError(f"`mu` must be >= 0 and <= {MU_MAX:g} (milpgrasp.friction.MU_MAX), got values from "
+                             f"{arr.min():g} to {arr.max():g}")
         mus = np.broadcast_to(arr[:, None] if arr.ndim == 1 else arr, (n_grasps, k)).astype(np.float64)
     elif base_mu is not None:
         mus = np.full((n_grasps, k), base_mu)
@@ -477,7 +478,12 @@ def score_geometry(geo: GraspGeometry, *, time_limit: float | None = None, start
     if start is None:
         start = time.perf_counter()
     n_grasps = geo.points.shape[0]
-    x_c = geo.transform @ geo.required
+    with np.errstate(over="ignore", invalid="ignore"):
+        x_c = geo.transform @ geo.required
+        reach = float(np.dot(x_c, x_c))
+    if not np.isfinite(reach):
+        raise ValueError("`gravity` is too large: it moves the disturbance centre beyond floating-point range; "
+                         "give a weight comparable to the contact forces")
     polyhedral = isinstance(geo.friction, (Frictionless, PyramidFriction))
     if polyhedral and geo.metric == "q1":
         w = grasp_wrenches(geo)

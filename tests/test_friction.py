@@ -254,3 +254,19 @@ def test_a_model_without_a_description_is_refused_by_the_oracle():
 
     with pytest.raises(TypeError, match="does not describe its wrench sets"):
         set_true_quality(_random_bases(1, 3), friction=Bare(), center=np.zeros(6))
+
+
+def test_friction_coefficients_and_edges_have_a_numerical_range():
+    """mu beyond 1e4 (its squares overflowed at 1e155, and a pyramid lost force closure there, reported
+    exact) and more than 1,024 pyramid edges (30,000 ran out of memory in the critical friction) are refused
+    by name; the largest taken still gives finite wrench sets."""
+    from milpgrasp.friction import EDGES_MAX, MU_MAX, Coulomb, PyramidFriction, SoftFinger
+
+    for make in (Coulomb, PyramidFriction, SoftFinger):
+        with pytest.raises(ValueError, match=r"`mu` must be <= 10000"):
+            make(mu=1e5)
+        assert make(mu=MU_MAX).mu == MU_MAX
+    with pytest.raises(ValueError, match=r"`edges` must be <= 1024"):
+        PyramidFriction(0.5, edges=EDGES_MAX + 1)
+    basis = np.random.default_rng(0).normal(size=(3, 6, 3))
+    assert np.isfinite(PyramidFriction(MU_MAX, edges=EDGES_MAX).generators(basis)).all()

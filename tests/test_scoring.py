@@ -200,6 +200,43 @@ def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
     assert 'keys "points" and "normals" are required in every grasp' in capsys.readouterr().err
 
 
+def test_cli_score_keeps_a_csvs_grasp_ids_and_refuses_what_it_would_drop(tmp_path, capsys):
+    """A CSV's grasps keep their own ids, in the file's order (they were renumbered 0..M-1 in sorted order,
+    so that a row named another grasp); coefficients the model does not use, a time limit of 0, a weight
+    or a friction coefficient beyond range and a damaged select --json are refused, exit 2, one line."""
+    import json
+
+    from milpgrasp.cli import main
+
+    p, nout = _random_grasps(3, seed=8)
+    ids = [7, 2, 40]
+    rows = [[ids[g], *p[g, i], *nout[g, i]] for g in range(3) for i in range(4)]
+    (tmp_path / "g.csv").write_text("grasp,x,y,z,nx,ny,nz\n" + "\n".join(",".join(map(str, r)) for r in rows))
+    assert main(["score", str(tmp_path / "g.csv"), "--friction", "pyramid", "--center", "0,0,0"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    ref = mg.score_grasps(p, nout, friction=mg.PyramidFriction(0.5, edges=8), center=[0, 0, 0])
+    assert [r["grasp"] for r in doc["grasps"]] == ids
+    assert [r["quality"] for r in doc["grasps"]] == pytest.approx(ref.quality.tolist(), abs=1e-12)
+    np.savez(tmp_path / "g.npz", points=p, normals=nout)
+    grasps = str(tmp_path / "g.npz")
+    for args, said in [(["--edges", "5"], "`--edges` does not apply to `--friction frictionless`"),
+                       (["--friction", "coulomb", "--torsional-mu", "0.2"], "`--torsional-mu` does not apply"),
+                       (["--friction", "coulomb", "--metric", "qinf", "--time-limit", "0"], "`--time-limit` must be > 0"),
+                       (["--friction", "coulomb", "--gravity", "1e160"], "`--gravity` is too large"),
+                       (["--friction", "coulomb", "--mu", "1e200"], "`--mu` must be <= 10000"),
+                       (["--critical-mu", "--edges", "30000"], "`--edges` must be <= 1024")]:
+        assert main(["score", grasps, "--center", "0,0,0", *args]) == 2, args
+        out, err = capsys.readouterr()
+        assert not out and said in err and "Traceback" not in err, (args, err)
+    assert main(["score", grasps, "--center", "0,0,0", "--critical-mu", "--edges", "6"]) == 0  # (edges of the crit)
+    capsys.readouterr()
+    for broken in ({"selected": [1], "object": {}}, {"selected": [1], "object": None, "points": [[0, 0, 1]],
+                                                      "normals": [[0, 0, 1]]}):
+        (tmp_path / "sel.json").write_text(json.dumps(broken))
+        assert main(["score", str(tmp_path / "sel.json")]) == 2
+        assert "reads as the --json of 'milpgrasp select'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("ready_after", [0, 1, 99])
 def test_first_run_oracle_scores_until_kernels_compile(monkeypatch, ready_after):
     """While the Q1 kernels compile (a first run) the oracle scores the grasps, chunk by chunk,

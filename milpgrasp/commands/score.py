@@ -42,8 +42,9 @@ def register(subparsers):
                    help="friction model: frictionless, coulomb, pyramid or softfinger (default frictionless; "
                         "'none' and 'soft' are accepted for one release)")
     p.add_argument("--mu", type=float, help="friction coefficient (overrides the file's mu; default 0.5)")
-    p.add_argument("--edges", type=int, default=8, help="pyramid edges (default 8)")
-    p.add_argument("--torsional-mu", type=float, default=0.1, help="soft finger's torsional coefficient (default 0.1)")
+    p.add_argument("--edges", type=int, help="pyramid edges, for --friction pyramid or --critical-mu (default 8)")
+    p.add_argument("--torsional-mu", type=float, help="soft finger's torsional coefficient, for --friction softfinger "
+                                                      "(default 0.1)")
     p.add_argument("--metric", default="q1", choices=("q1", "qinf"), help="metric (default q1: Ferrari-Canny)")
     p.add_argument("--center", help="x,y,z: the point torques are taken about (default: the file's, or --model's)")
     p.add_argument("--torque-scale", type=float, help="torques divided by this length (default 1)")
@@ -59,11 +60,14 @@ def register(subparsers):
 
 
 def _read(path):
-    """``(points, normals_outward, mu or None, center or None)`` from a grasps file."""
+    """``(points, normals_outward, mu or None, center or None[, ids])`` from a grasps file (a CSV's own grasp
+    ids, in the order the file first gives them)."""
     import json
     from pathlib import Path
 
     import numpy as np
+
+    from .._validation import as_float_array
 
     file = Path(path)
     if not file.is_file():
@@ -84,8 +88,13 @@ def _read(path):
             raise ValueError(f"grasps file {path!r} is not valid JSON ({exc})") from None
         if isinstance(doc, dict) and "selected" in doc and "object" in doc:
             # milpgrasp select's --json: one grasp, normals into the object
-            pts = np.asarray(doc["points"], dtype=float)[None]
-            return pts, -np.asarray(doc["normals"], dtype=float)[None], None, doc["object"].get("center_of_mass")
+            missing = [key for key in ("points", "normals") if doc.get(key) is None]
+            if missing or not isinstance(doc["object"], dict):
+                what = f"keys {missing} are missing" if missing else '"object" is not an object'
+                raise ValueError(f"grasps file {path!r} reads as the --json of 'milpgrasp select', but {what} "
+                                 "(write it again with 'milpgrasp select ... --json FILE')")
+            pts = as_float_array(doc["points"], "points")[None]
+            return pts, -as_float_array(doc["normals"], "normals")[None], None, doc["object"].get("center_of_mass")
         grasps = doc if isinstance(doc, list) else [doc]
         if not grasps or not all(isinstance(g, dict) and "points" in g and "normals" in g for g in grasps):
             raise ValueError(f'keys "points" and "normals" are required in every grasp of {path!r}')
@@ -106,13 +115,17 @@ def _read(path):
             raise ValueError(f"grasps file {path!r}: every row must be numbers grasp,x,y,z,nx,ny,nz[,mu] ({exc})") from None
         if table.ndim != 2 or table.shape[1] not in (7, 8):
             raise ValueError(f"grasps file {path!r}: rows must be grasp,x,y,z,nx,ny,nz[,mu] (7 or 8 columns)")
-        ids, counts = np.unique(table[:, 0], return_counts=True)
+        ids, first, counts = np.unique(table[:, 0], return_index=True, return_counts=True)
         if len(set(counts.tolist())) > 1:
-            raise ValueError(f"grasps file {path!r}: every grasp must have the same number of contacts, got {sorted(set(counts.tolist()))}")
-        order = np.argsort(table[:, 0], kind="stable")
+            raise ValueError(f"grasps file {path!r}: every grasp must have the same number of contacts, "
+                             f"got {sorted(set(counts.tolist()))}")
+        # the grasps in the order the file first names them, each keeping its own id
+        rank = np.empty(len(ids), dtype=np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(ids))
+        order = np.argsort(rank[np.searchsorted(ids, table[:, 0])], kind="stable")
         rows = table[order].reshape(len(ids), counts[0], table.shape[1])
         mu = rows[:, :, 7] if table.shape[1] == 8 else None
-        return rows[:, :, 1:4], rows[:, :, 4:7], mu, None
+        return rows[:, :, 1:4], rows[:, :, 4:7], mu, None, rows[:, 0, 0]
     raise ValueError(f"grasps file {path!r}: expected a .npz, .json or .csv file")
 
 
@@ -133,12 +146,26 @@ def run(args):
     if args.model is not None and args.center is not None:
         raise ValueError("give `--center` or `--model`, not both: `--model` takes torques about the object's "
                          "centre of mass")
-    points, normals, file_mu, file_center = _read(args.grasps)
+    read = _read(args.grasps)
+    points, normals, file_mu, file_center = read[:4]
+    ids = read[4] if len(read) > 4 else None
     name = canonical_friction(args.friction, warn=logging.getLogger(__name__).warning)
     if args.mu is not None and name == "frictionless":
         raise ValueError("`--mu` needs `--friction` pyramid, coulomb or softfinger")
-    model = friction_model(name, mu=0.5 if args.mu is None else args.mu, edges=args.edges,
-                           torsional_mu=args.torsional_mu)
+    if args.edges is not None and name != "pyramid" and not args.critical_mu:
+        raise ValueError(f"`--edges` does not apply to `--friction {name}`: it is used by `--friction pyramid` "
+                         "and `--critical-mu`")
+    if args.torsional_mu is not None and name != "softfinger":
+        raise ValueError(f"`--torsional-mu` does not apply to `--friction {name}`: it is used by "
+                         "`--friction softfinger`")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise ValueError(f"`--time-limit` must be > 0 seconds, got {args.time_limit}")
+    edges = 8 if args.edges is None else args.edges
+    model = friction_model(name, mu=0.5 if args.mu is None else args.mu, edges=edges,
+                           torsional_mu=0.1 if args.torsional_mu is None else args.torsional_mu)
+    if file_mu is not None and name == "frictionless":
+        logging.getLogger(__name__).warning("the grasps file gives `mu`, which `--friction frictionless` does not "
+                                            "use; choose a friction model to score with it")
     mu = None if (args.mu is not None or name == "frictionless") else file_mu
     obj = None
     center = None
@@ -154,8 +181,11 @@ def run(args):
     scores = score_grasps(points, normals, friction=model, metric=args.metric, mu=mu, center=center,
                           torque_scale=args.torque_scale, obj=obj, gravity=args.gravity, time_limit=args.time_limit)
     rows = scores.rows()
+    if ids is not None:  # (a CSV's grasps keep the file's ids)
+        for row, ident in zip(rows, ids):
+            row["grasp"] = int(ident) if float(ident).is_integer() else float(ident)
     if args.critical_mu:
-        crit = critical_mu(points, normals, edges=args.edges)
+        crit = critical_mu(points, normals, edges=edges)
         for row, value in zip(rows, crit):
             row["critical_mu"] = float(value) if np.isfinite(value) else None
     out = args.out
@@ -171,11 +201,11 @@ def run(args):
         print(f"scored {len(rows)} grasps ({scores.force_closure.sum()} force closure) -> {out}", file=sys.stderr)
         return 0
     doc = {"metric": scores.metric, "friction": scores.friction, "n_grasps": len(rows), "grasps": rows}
+    text = json.dumps(doc, indent=2, allow_nan=False)  # (strict JSON: a non-finite number is refused, not written)
     if out == "-":
-        json.dump(doc, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        sys.stdout.write(text + "\n")
     else:
         with open(out, "w") as fh:
-            json.dump(doc, fh, indent=2)
+            fh.write(text)
         print(f"scored {len(rows)} grasps ({scores.force_closure.sum()} force closure) -> {out}", file=sys.stderr)
     return 0
