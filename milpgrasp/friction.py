@@ -320,7 +320,7 @@ class Coulomb(FrictionModel):
     Parameters
     ----------
     mu : float
-        Friction coefficient, ``mu >= 0``.
+        Friction coefficient, ``0 <= mu <= MU_MAX`` (1e4).
 
     Notes
     -----
@@ -354,9 +354,9 @@ class PyramidFriction(FrictionModel):
     Parameters
     ----------
     mu : float
-        Friction coefficient, ``mu >= 0``.
+        Friction coefficient, ``0 <= mu <= MU_MAX`` (1e4).
     edges : int, default 4
-        Number of pyramid edges, ``edges >= 3`` (spatial contacts, two tangential columns).
+        Number of pyramid edges, ``3 <= edges <= EDGES_MAX`` (1,024) (spatial contacts, two tangential columns).
     inscribed : bool, default True
         Inscribed pyramid (edges ``G_perp + mu (cos a_k G_1 + sin a_k G_2)``,
         ``a_k = 2 pi k / edges``: inside the cone), or circumscribed (edge length
@@ -428,7 +428,7 @@ class SoftFinger(FrictionModel):
     Parameters
     ----------
     mu : float
-        Tangential friction coefficient, ``mu >= 0``.
+        Tangential friction coefficient, ``0 <= mu <= MU_MAX`` (1e4).
     torsional_mu : float
         Torsional coefficient (a length in the basis' units: the largest torsional moment
         per unit normal force when there is no tangential force), ``>= 0``.
