@@ -123,6 +123,12 @@ def test_plot_command(rows, tmp_path, capsys):
     assert (tmp_path / "out" / "fig2_quality.png").exists()
     assert main(["plot", str(tmp_path / "missing.jsonl")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    # a figure that fails (Figure 4's weights or model) leaves nothing: not even the figures before it
+    for bad in (["--gravity-model", "brain", "--gravity", "nan"], ["--gravity-model", str(tmp_path / "no.ply")],
+                ["--gravity", "0,3"]):
+        assert main(["plot", str(path), "--out", str(tmp_path / "failed"), *bad]) == 2, bad
+        err = capsys.readouterr().err
+        assert "`--gravity" in err and not (tmp_path / "failed").exists(), (bad, err)
 
 
 def test_figure_gravity_contacts_move_under_a_heavy_object():

@@ -13,6 +13,10 @@ examples:
 """
 
 
+#: Library parameter -> command-line flag, for error messages.
+FLAGS = {"gravity": "--gravity", "source": "--gravity-model", "metric": "--metric", "rows": "RESULTS"}
+
+
 def register(subparsers):
     import argparse
 
@@ -24,14 +28,16 @@ def register(subparsers):
     p.add_argument("--gravity-model", metavar="MODEL", help="also draw Figure 4 (contacts without/with gravity) on MODEL")
     p.add_argument(
         "--gravity",
-        default="0,3",
-        help="weights (in unit contact forces) of Figure 4's panels, comma separated (default 0,3)",
+        help="weights (in unit contact forces) of Figure 4's panels, comma separated (default 0,3; with "
+             "--gravity-model)",
     )
     p.set_defaults(run=run)
     return p
 
 
 def run(args):
+    import shutil
+    import tempfile
     from pathlib import Path
 
     from . import check_output
@@ -45,11 +51,19 @@ def run(args):
     rows = read_results(args.results)
     if not rows:
         raise ValueError(f"results file {args.results!r} holds no rows")
+    if args.gravity is not None and args.gravity_model is None:
+        raise ValueError("`--gravity` sets Figure 4's weights: it needs `--gravity-model`")
     try:
-        gravity = tuple(float(g) for g in args.gravity.split(","))
+        gravity = tuple(float(g) for g in ("0,3" if args.gravity is None else args.gravity).split(","))
     except ValueError:
         raise ValueError(f"`--gravity` must be comma-separated numbers, got {args.gravity!r}") from None
-    written = plot_results(rows, args.out, metric=args.metric, gravity_model=args.gravity_model, gravity=gravity)
+    # drawn into a folder of its own first: a figure that fails (Figure 4's model or weights) leaves
+    # nothing in --out, not the figures drawn before it
+    with tempfile.TemporaryDirectory(prefix="milpgrasp-plot-") as tmp:
+        drawn = plot_results(rows, tmp, metric=args.metric, gravity_model=args.gravity_model, gravity=gravity)
+        folder = Path(args.out)
+        folder.mkdir(parents=True, exist_ok=True)
+        written = {name: Path(shutil.move(str(path), str(folder / Path(path).name))) for name, path in drawn.items()}
     for name, path in written.items():
         print(f"{name}: {path}")
     return 0
