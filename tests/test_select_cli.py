@@ -386,6 +386,21 @@ def test_ctrl_c_writes_the_result_and_exits_130(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_tow_refuses_a_load_its_disturbances_cannot_be_told_from_before_planning_any(capsys, tmp_path):
+    """A load 1e12 times the expected disturbance: rounding swallows the disturbances (it failed with an
+    unrelated "`points` ... all points coincide"); every load is checked before the first is planned, so
+    `--load 1 1e12` prints no plan and writes no JSON before its exit 2."""
+    from milpgrasp import towing
+
+    with pytest.raises(ValueError, match=r"`load` 1e\+12 is too large against the expected disturbances"):
+        towing.disturbance_wrenches(towing.load_wrench(1e12))
+    assert towing.disturbance_wrenches(towing.load_wrench(1e8)).shape == (13, 6)
+    js = tmp_path / "plan.json"
+    assert main(["tow", "--load", "1", "1e12", "--json", str(js)]) == 2
+    out, err = capsys.readouterr()
+    assert not out and "`--load` 1e+12 is too large" in err and "--force-scale" in err and not js.exists()
+
+
 def test_tow_errors_name_its_flags(capsys):
     assert main(["tow", "--candidates", "3", "--directions", "1"]) == 2
     err = capsys.readouterr().err

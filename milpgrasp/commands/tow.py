@@ -118,6 +118,9 @@ def run(args):
     check_real(args.min_elevation, "min_elevation", low=0.0, high=90.0, high_open=True)
     from ..result import Status
 
+    for weight in args.load:  # (every load checked before the first is planned: no plan printed, then exit 2)
+        towing.disturbance_wrenches(towing.load_wrench(weight, acceleration=args.acceleration),
+                                    force_scale=args.force_scale, torque_scale=args.torque_scale)
     plans = []
     interrupted = False
     for weight in args.load:

@@ -89,8 +89,21 @@ def disturbance_wrenches(load: ArrayLike, *, force_scale: float = 0.5, torque_sc
     w = _as_load(load)
     force_scale = check_real(force_scale, "force_scale", low=0.0, low_open=True)
     torque_scale = check_real(torque_scale, "torque_scale", low=0.0, low_open=True)
+    # the disturbances are the load's neighbours: where the load is so large against them that rounding
+    # swallows them (a load 1e12 times the disturbance: "all points coincide" from the ellipsoid), refuse it
+    size, most = float(np.abs(w).max()), _LOAD_OVER_DISTURBANCE * min(force_scale, torque_scale)
+    if size > most:
+        raise ValueError(f"`load` {size:.3g} is too large against the expected disturbances (`force_scale` "
+                         f"{force_scale:g}, `torque_scale` {torque_scale:g}): at most {most:.3g}, "
+                         f"{_LOAD_OVER_DISTURBANCE:g} times the smaller (give the load in vehicle-thrust units, or "
+                         "larger disturbances)")
     steps = np.diag([force_scale] * 3 + [torque_scale] * 3)
     return np.vstack([w, w + steps, w - steps])
+
+
+#: The largest load, in units of the smaller expected disturbance, whose disturbances the float64 ellipsoid
+#: fit still tells apart (1e12 failed, 1e11 was planned): a factor of 100 to spare.
+_LOAD_OVER_DISTURBANCE = 1e9
 
 
 @overload
