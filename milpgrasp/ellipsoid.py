@@ -53,6 +53,39 @@ def _right_singular(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArra
     return sing, vt
 
 
+def symmetric_factor(a: NDArray[np.float64], *, sweeps: int = 60) -> NDArray[np.float64]:
+    """The symmetric positive semi-definite ``P`` with ``P^T P = a^T a`` (the polar factor of square `a`:
+    the same norm ``|a w| = |P w|``), to the relative accuracy of each singular value.
+
+    By one-sided Jacobi rotations of the columns (``a V = U S``, ``P = V S V^T``): unlike a bidiagonalising
+    SVD, it keeps the small singular values of a matrix whose columns differ in scale by many orders
+    (``a = B D`` with ``B`` well conditioned, as a norm fitted on unit-free torques and mapped back to a
+    mesh 1e30 units across; the SVD gave those singular values an error of about ``1e-16 max |a|``).
+    """
+    m = np.array(a, dtype=np.float64)
+    n = m.shape[1]
+    v = np.eye(n)
+    for _ in range(sweeps):
+        rotated = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                alpha, beta = float(m[:, i] @ m[:, i]), float(m[:, j] @ m[:, j])
+                gamma = float(m[:, i] @ m[:, j])
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = np.copysign(1.0, zeta) / (abs(zeta) + np.hypot(1.0, zeta))
+                c = 1.0 / np.hypot(1.0, t)
+                rot = np.array([[c, c * t], [-c * t, c]])
+                m[:, [i, j]] = m[:, [i, j]] @ rot
+                v[:, [i, j]] = v[:, [i, j]] @ rot
+        if not rotated:
+            break
+    sing = np.linalg.norm(m, axis=0)
+    return _symmetrize((v * sing) @ v.T)
+
+
 def min_volume_ellipsoid(
     points: ArrayLike,
     *,

@@ -55,7 +55,7 @@ def contact_table(
     docstring for the wrench bases, the normalisation and the sign convention).
     """
     from .contacts import ContactSet
-    from .ellipsoid import min_volume_ellipsoid
+    from .ellipsoid import min_volume_ellipsoid, symmetric_factor
     from .friction import FrictionModel, Frictionless, SoftFinger, friction_model
     from .sphere import as_directions, covering_angle
 
@@ -120,8 +120,9 @@ def contact_table(
             unit[space:] = 1.0 / reach if reach > 0.0 else 1.0
             A_unit, c_unit = _ellipsoid(min_volume_ellipsoid, _fitted_wrenches(bases * unit[:, None], friction),
                                         "contacts")
-            _, sv, Vt = np.linalg.svd(A_unit * unit)  # (the symmetric A of the same norm: its polar factor)
-            A, fitted_center = (Vt.T * sv) @ Vt, c_unit / unit
+            # (the symmetric A of the same norm, its polar factor: accurate in the torques too however far
+            # the reach is from 1, which the SVD was not: a tetrahedron 1e30 across got a bracket half its value)
+            A, fitted_center = symmetric_factor(A_unit * unit), c_unit / unit
         else:
             A, fitted_center = np.eye(dim), np.zeros(dim)
     required = -(dist_center + g_wrench)

@@ -321,12 +321,14 @@ def test_normalisation_makes_quality_independent_of_units():
     assert SelectionProblem.from_contacts(c, 7, normalize=False).geometry.transform.tolist() == np.eye(6).tolist()
 
 
-@pytest.mark.parametrize("scale", [1e-7, 1e-3, 1e3, 1e6, 1e7])
+@pytest.mark.parametrize("scale", [1e-12, 1e-9, 1e-7, 1e-3, 1e3, 1e6, 1e7, 1e12, 1e20, 1e30])
 def test_the_natural_norm_is_the_same_in_any_unit_of_length(scale):
     """The same contacts in another unit are accepted alike and give the same norm, hence the same true quality
     of every set: the spread test and the ellipsoid fit take the torques over the contacts' reach (a plate in
     micrometres was refused as "every normal meets one point or axis", and a box 3e7 units across got a norm
-    whose qualities were up to 3% off)."""
+    whose qualities were up to 3% off). At 1e12 units and more the mesh was refused as zero-area (trimesh's
+    vertex merge rounds to integers at 1e-8) and the norm's polar factor came from an SVD that lost the
+    torques (a tetrahedron 1e16 across had half its quality); at 1e-9 units the merge took every vertex."""
     plate = np.array([[0, 0], [4, 0], [4, 1], [2, 1], [2, 3], [0, 3]], float)
     box = trimesh.creation.box(extents=[1, 2, 3])
     for make, k in ((lambda s: planar_object(plate * s), 4), (lambda s: mesh_object(box.vertices * s, box.faces), 7)):

@@ -159,3 +159,22 @@ def test_many_points_take_memory_in_proportion_to_their_number():
         tracemalloc.stop()
     assert peak < 50e6
     assert np.all(np.linalg.norm((pts - c) @ A.T, axis=1) <= 1.0 + 1e-6)
+
+
+def test_the_symmetric_factor_is_the_polar_factor_at_any_grading():
+    """``symmetric_factor(a)`` is symmetric, positive semi-definite, with ``P^T P = a^T a``: against the SVD's
+    polar factor on random matrices, and on ``B D`` with ``D`` grading the columns by up to 1e-30 (a norm
+    fitted on unit-free torques, mapped back to a mesh 1e30 across), column by column to its scale."""
+    from milpgrasp.ellipsoid import symmetric_factor
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        a = rng.normal(size=(6, 6))
+        _, sv, vt = np.linalg.svd(a)
+        np.testing.assert_allclose(symmetric_factor(a), (vt.T * sv) @ vt, atol=1e-12)
+    for s in (1e-3, 1e-12, 1e-30):
+        b = rng.normal(size=(6, 6))
+        d = np.array([1.0, 1.0, 1.0, s, s, s])
+        p = symmetric_factor(b * d)
+        assert np.array_equal(p, p.T) and np.linalg.eigvalsh(p / np.sqrt(np.outer(d, d))).min() > 0
+        np.testing.assert_allclose((p.T @ p) / np.outer(d, d), b.T @ b, rtol=1e-10, atol=1e-12)

@@ -15,6 +15,10 @@ from .rigid import RigidObject, _from_mesh
 
 __all__ = ["mesh_object"]
 
+#: Sizes (half the extent) and offsets of a mesh whose vertices trimesh's absolute merge tolerance (1e-8) and
+#: integer rounding treat soundly; other meshes are processed at unit size.
+_MERGE_SOUND = (1e-3, 1e6)
+
 
 def _build(
     vertices: NDArray[np.float64],
@@ -40,9 +44,22 @@ def _build(
             raise ValueError(f"{label} has no face with finite vertices")
         used, faces = np.unique(faces, return_inverse=True)
         vertices, faces = vertices[used], faces.reshape(-1, 3)
+    # trimesh merges vertices within an absolute 1e-8 by rounding them to integers: at 1e12 units that
+    # overflowed and made every face zero-area, and below a micrometre's size it merges distinct vertices;
+    # outside the sizes where that is sound the mesh is processed centred at unit size (and mapped back)
+    used = vertices[np.unique(faces)] if faces.size else vertices
+    middle = 0.5 * (used.min(axis=0) + used.max(axis=0)) if used.size else np.zeros(3)
+    size = float(np.abs(used - middle).max()) if used.size else 1.0
+    rescale = not (_MERGE_SOUND[0] <= size <= _MERGE_SOUND[1] and float(np.abs(middle).max()) <= _MERGE_SOUND[1])
+    size = size if size > 0.0 else 1.0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
+        if rescale:
+            mesh = trimesh.Trimesh(vertices=(vertices - middle) / size, faces=faces, process=True)
+            mesh.apply_scale(size)
+            mesh.apply_translation(middle)
+        else:
+            mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
     if len(mesh.faces) == 0:
         raise ValueError(f"{label} holds no triangles after merging vertices")
     extent = float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
