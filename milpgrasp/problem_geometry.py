@@ -119,7 +119,7 @@ def contact_table(
             unit = np.ones(dim)
             unit[space:] = 1.0 / reach if reach > 0.0 else 1.0
             A_unit, c_unit = _ellipsoid(min_volume_ellipsoid, _fitted_wrenches(bases * unit[:, None], friction),
-                                        "contacts")
+                                        "contacts", friction, bases.shape[0])
             # (the symmetric A of the same norm, its polar factor: accurate in the torques too however far
             # the reach is from 1, which the SVD was not: a tetrahedron 1e30 across got a bracket half its value)
             A, fitted_center = symmetric_factor(A_unit * unit), c_unit / unit
@@ -320,11 +320,14 @@ def _fitted_wrenches(bases, friction):
         return normals
     if m == 1:
         ratio = float(sing[-1] / sing[0]) if sing.size == spread.shape[1] and sing[0] > 0 else 0.0
+        few = normals.shape[0] <= normals.shape[1]
         raise ValueError(
             "the normal wrenches of `contacts` do not span the wrench space, so they define no ellipsoid "
-            f"norm (their least spread is {ratio:.1e} of their largest: every normal meets one point or axis, "
-            "a ball or a body of revolution, and frictionless contacts there hold no set); choose a friction "
-            "model, or pass `disturbances` or normalize=False"
+            + (f"norm ({normals.shape[0]} contacts are too few in a {normals.shape[1]}-D wrench space); give "
+               "more contacts, or pass `disturbances` or normalize=False" if few else
+               f"norm (their least spread is {ratio:.1e} of their largest: every normal meets one point or axis, "
+               "a ball or a body of revolution, and frictionless contacts there hold no set); choose a friction "
+               "model, or pass `disturbances` or normalize=False")
         )
     scales = friction._scales(m) if hasattr(friction, "_scales") else np.full(m - 1, float(getattr(friction, "mu", 0.0)))
     corners = [normals]
@@ -334,15 +337,24 @@ def _fitted_wrenches(bases, friction):
     return np.concatenate(corners)
 
 
-def _ellipsoid(mve, points, name):
+def _ellipsoid(mve, points, name, friction=None, count=None):
     try:
         return mve(points)
     except ValueError as exc:
         if name == "contacts":
+            import re
+
+            # (the ellipsoid's own hint, `regularize`, is not this caller's: say what the contacts lack)
+            flat = re.search(r"affine subspace of dimension \d+ < \d+", str(exc))
+            why = flat.group(0) if flat else str(exc)
+            frictionless = friction is None or getattr(friction, "name", "") == "frictionless"
+            what = "normal wrenches" if frictionless else "wrenches (with their friction boxes)"
             raise ValueError(
-                "the normal wrenches of `contacts` do not span the wrench space, so they define no "
-                f"ellipsoid norm ({exc}); pass `disturbances` or normalize=False (frictionless contacts "
-                "whose normals all meet one point or axis hold no set: choose a friction model)"
+                f"the {what} of `contacts` ({count} of them) do not span the wrench space, so they define no "
+                f"ellipsoid norm (they span an {why}): give more contacts, or more varied ones, or pass "
+                "`disturbances` or normalize=False"
+                + (" (frictionless contacts whose normals all meet one point or axis hold no set: choose a "
+                   "friction model)" if frictionless else "")
             ) from None
         raise ValueError(f"`disturbances` define no ellipsoid: {exc}") from None
 

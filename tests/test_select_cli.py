@@ -401,6 +401,15 @@ def test_tow_refuses_a_load_its_disturbances_cannot_be_told_from_before_planning
     assert not out and "`--load` 1e+12 is too large" in err and "--force-scale" in err and not js.exists()
 
 
+def test_too_few_candidates_for_a_norm_are_said_in_the_commands_words(capsys):
+    """One or three candidates span no wrench space: the error says to give more `--candidates`, not the
+    library's `regularize=eps`, `disturbances` or normalize=False (which the command line has not)."""
+    for args in (["-k", "1", "--candidates", "1", "--friction", "coulomb"], ["-k", "1", "--candidates", "3"]):
+        rc, out, err = _run(capsys, "brain", *args)
+        assert rc == 2 and not out, args
+        assert "give more `--candidates`" in err and "regularize" not in err and "normalize=False" not in err, err
+
+
 def test_tow_errors_name_its_flags(capsys):
     assert main(["tow", "--candidates", "3", "--directions", "1"]) == 2
     err = capsys.readouterr().err

@@ -67,6 +67,10 @@ FLAGS = {
 
 #: Messages about parameters with no flag of their own, in the flags' terms.
 REWRITES = (
+    (r"choose a friction model, or pass `disturbances` or normalize=False", r"choose a friction model (`--friction`)"),
+    (r"give more contacts, or more varied ones, or pass `disturbances` or normalize=False",
+     r"give more `--candidates`, or another `--scheme`"),
+    (r"give more contacts, or pass `disturbances` or normalize=False", r"give more `--candidates`"),
     (r"^`resolution`=(\d+)", r"`--resolution` \1 is too large:"),
     (r" \(`max_table_bytes`\); use a smaller resolution", r"; use a smaller `--resolution` or fewer `--candidates`"),
     (r"more than `max_subsets`=(\d+); raise `max_subsets` or use an exact method such as 'milp'",
