@@ -147,8 +147,10 @@ def test_the_default_solve_reaches_a_held_out_optimum_the_swap_polish_alone_miss
     trimesh = pytest.importorskip("trimesh")
     path = str(tmp_path / "torus.ply")
     trimesh.creation.torus(1.0, 0.3, 32, 16).export(path)  # (the 24 x 12 torus of 0.35 lost its case when tied
+    # normals got one frame at any scale, and seed 1 when the cell searches went two-sided: the path of a
+    # polish follows the rows its looks find; seed 11's 1-swap polish ends at 0.28 of the optimum)
     problem = mg.problem_from_model(path, k=3, n_candidates=16, friction=mg.PyramidFriction(0.5, 4), resolution=2,
-                                    seed=1)  # normals got one frame at any scale: its 1-swap polish reaches it now)
+                                    seed=11)
     proven = mg.solve(problem, "bnb", time_limit=60)
     assert proven.status is mg.Status.OPTIMAL
     tol = 1e-6 * max(1.0, abs(proven.margin))
