@@ -279,11 +279,9 @@ class SelectionResult:
             status=status,
             message=str(data.get("message", "")),
             method=str(data["method"]),
-            nodes=int(data.get("nodes", 0)),
-            wall_time=float(data.get("wall_time", 0.0)),
-            history=tuple(
-                (float(t), float(a), float("inf") if b is None else float(b)) for t, a, b in history
-            ),
+            nodes=_count_from(data, "nodes"),
+            wall_time=0.0 if data.get("wall_time") is None else _seconds_from(data, "wall_time"),
+            history=tuple(_history_entry(entry) for entry in history),
             margin_upper=float("nan") if data.get("margin_upper") is None else _number_from(data, "margin_upper"),
             grid_margin=float("nan") if data.get("grid_margin") is None else _number_from(data, "grid_margin"),
             objective=_check_objective(data.get("objective", "table")),
@@ -321,6 +319,28 @@ def _number_from(data: dict[str, Any], key: str, *, none: bool = False, default:
     if value != value:
         raise ValueError(f"`data[{key!r}]` must be a number, got NaN")
     return value
+
+
+def _count_from(data: dict[str, Any], key: str) -> int:
+    """``data[key]`` (default 0) as a non-negative int, else a ValueError naming the key."""
+    value = data.get(key, 0)
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not float(value).is_integer() or value < 0:
+        raise ValueError(f"`data[{key!r}]` must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
+def _seconds_from(data: dict[str, Any], key: str) -> float:
+    value = _number_from(data, key)
+    if not 0.0 <= value < float("inf"):
+        raise ValueError(f"`data[{key!r}]` must be a finite number of seconds >= 0, got {value!r}")
+    return value
+
+
+def _history_entry(entry: Any) -> tuple[float, float, float]:
+    """One ``[seconds, incumbent, bound]`` of `data['history']` (the bound None for none yet): numbers, not NaN."""
+    seconds, incumbent, bound = (_number_from({"history": v}, "history", none=i == 2) for i, v in enumerate(entry))
+    return seconds, incumbent, float("inf") if bound is None else bound
 
 
 def _selected_from(value: Any) -> np.ndarray:

@@ -134,3 +134,18 @@ def test_the_report_of_an_interrupted_solve_waits_for_the_oracle_briefly():
     assert full.exact and full_seconds > quick_seconds
     # the quick bracket holds the exact value
     assert quick.margin <= full.margin + 1e-9 and full.margin <= quick.margin_upper + 1e-9
+
+
+def test_from_dict_refuses_a_nan_or_negative_time_count_or_history():
+    """A NaN or negative `wall_time`, a `nodes` of -1 or 1.5 and a NaN in `history` are refused by name, as
+    the guarantees say (they were taken as they were)."""
+    import json
+
+    problem = mg.SelectionProblem.from_table(np.eye(3), 2)
+    doc = json.loads(json.dumps(mg.solve(problem, "bnb").to_dict()))
+    assert doc["history"]
+    for key, bad, said in (("wall_time", float("nan"), "NaN"), ("wall_time", -1.0, "seconds >= 0"),
+                           ("nodes", -1, "non-negative integer"), ("nodes", 1.5, "non-negative integer"),
+                           ("history", [[0.0, float("nan"), None]], "NaN")):
+        with pytest.raises(ValueError, match=rf"`data\['{key}'\]`.*{said}"):
+            mg.SelectionResult.from_dict({**doc, key: bad})
