@@ -126,20 +126,7 @@ def contact_table(
         else:
             A, fitted_center = np.eye(dim), np.zeros(dim)
     required = -(dist_center + g_wrench)
-    with np.errstate(over="ignore", invalid="ignore"):
-        x_c = A @ required
-        centre_square = float(np.dot(x_c, x_c))
-    if not np.isfinite(centre_square):
-        # a load beyond floating-point range in normalised coordinates: every offset,
-        # margin and Lipschitz constant would overflow (numpy warnings, then inf or nan)
-        with np.errstate(over="ignore", invalid="ignore"):
-            g_part = A @ g_wrench
-            gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
-        name = "gravity" if gravity is not None and gravity_overflows else "disturbances"
-        raise ValueError(
-            f"`{name}` is too large: it moves the disturbance centre beyond floating-point range "
-            f"(|x_c| overflows in normalised wrench coordinates); give loads comparable to the contact wrenches"
-        )
+    x_c = check_centre_in_range(A, required, g_wrench, gravity is not None)
 
     if directions is None:
         resolution = check_int(resolution, "resolution", low=1)
@@ -297,6 +284,25 @@ def contact_wrench_bases(arms: np.ndarray, normals: np.ndarray, tangents: np.nda
 #: spread there is rounding (about 3e-8 of the rest on a 20-sided cone), which made a norm 1e7 times
 #: steeper about that axis and tables whose entries spanned 1e-1 to 1e7.
 NORMALS_SPREAD = 1e-6
+
+
+def check_centre_in_range(A, required, g_wrench, gravity_given):
+    """The normalised disturbance centre ``A @ required``; refuse, naming ``gravity`` (when given and it
+    alone overflows) or ``disturbances``, a load whose centre is beyond floating-point range in normalised coordinates: every
+    offset, margin and Lipschitz constant would overflow (numpy warnings, then inf or nan). Shared by the
+    tables of :func:`contact_table` and the grasps of :func:`milpgrasp.scoring.prepare_grasps`."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        x_c = A @ required
+        centre_square = float(np.dot(x_c, x_c))
+        g_part = A @ g_wrench
+        gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
+    if not np.isfinite(centre_square):
+        name = "gravity" if gravity_given and gravity_overflows else "disturbances"
+        raise ValueError(
+            f"`{name}` is too large: it moves the disturbance centre beyond floating-point range "
+            f"(|x_c| overflows in normalised wrench coordinates); give loads comparable to the contact wrenches"
+        )
+    return x_c
 
 
 def _fitted_wrenches(bases, friction):

@@ -274,6 +274,9 @@ def prepare_grasps(
             g_wrench[space - 1] = -g
         else:
             g_wrench[:space] = as_float_array(gravity, "gravity", shape=(space,))
+    from .problem_geometry import check_centre_in_range
+
+    check_centre_in_range(transform, -g_wrench, g_wrench, True)  # (a weight beyond range: NaN scores otherwise)
     return GraspGeometry(pts, inward, mus, np.ascontiguousarray(centers), transform, -g_wrench, friction, metric)
 
 
@@ -478,12 +481,7 @@ def score_geometry(geo: GraspGeometry, *, time_limit: float | None = None, start
     if start is None:
         start = time.perf_counter()
     n_grasps = geo.points.shape[0]
-    with np.errstate(over="ignore", invalid="ignore"):
-        x_c = geo.transform @ geo.required
-        reach = float(np.dot(x_c, x_c))
-    if not np.isfinite(reach):
-        raise ValueError("`gravity` is too large: it moves the disturbance centre beyond floating-point range; "
-                         "give a weight comparable to the contact forces")
+    x_c = geo.transform @ geo.required
     polyhedral = isinstance(geo.friction, (Frictionless, PyramidFriction))
     if polyhedral and geo.metric == "q1":
         w = grasp_wrenches(geo)

@@ -60,8 +60,8 @@ def register(subparsers):
 
 
 def _read(path):
-    """``(points, normals_outward, mu or None, center or None[, ids])`` from a grasps file (a CSV's own grasp
-    ids, in the order the file first gives them)."""
+    """``(points, normals_outward, mu or None, center or None, ids or None)`` from a grasps file (`ids`: a
+    CSV's own grasp ids, in the order the file first gives them)."""
     import json
     from pathlib import Path
 
@@ -80,7 +80,7 @@ def _read(path):
                 raise ValueError(f'arrays "points" and "normals" are required in {path!r}; missing {missing}')
             mu = data["mu"] if "mu" in data else None
             center = data["center"] if "center" in data else None
-            return data["points"], data["normals"], mu, center
+            return data["points"], data["normals"], mu, center, None
     if suffix == ".json":
         try:
             doc = json.loads(file.read_text())
@@ -94,17 +94,19 @@ def _read(path):
                 raise ValueError(f"grasps file {path!r} reads as the --json of 'milpgrasp select', but {what} "
                                  "(write it again with 'milpgrasp select ... --json FILE')")
             pts = as_float_array(doc["points"], "points")[None]
-            return pts, -as_float_array(doc["normals"], "normals")[None], None, doc["object"].get("center_of_mass")
+            center = doc["object"].get("center_of_mass")
+            return pts, -as_float_array(doc["normals"], "normals")[None], None, center, None
         grasps = doc if isinstance(doc, list) else [doc]
         if not grasps or not all(isinstance(g, dict) and "points" in g and "normals" in g for g in grasps):
             raise ValueError(f'keys "points" and "normals" are required in every grasp of {path!r}')
         if len(grasps) == 1:
             g = grasps[0]
             mu = g.get("mu")
-            return g["points"], g["normals"], None if mu is None else np.asarray(mu, dtype=float), g.get("center")
+            return (g["points"], g["normals"], None if mu is None else np.asarray(mu, dtype=float), g.get("center"),
+                    None)
         mus = [g.get("mu") for g in grasps]
         mu = None if all(m is None for m in mus) else np.asarray(mus, dtype=float)
-        return [g["points"] for g in grasps], [g["normals"] for g in grasps], mu, None
+        return [g["points"] for g in grasps], [g["normals"] for g in grasps], mu, None, None
     if suffix == ".csv":
         lines = [ln for ln in file.read_text().splitlines() if ln.strip()]
         if lines and not lines[0].split(",")[0].strip().lstrip("-").replace(".", "").isdigit():
@@ -146,9 +148,7 @@ def run(args):
     if args.model is not None and args.center is not None:
         raise ValueError("give `--center` or `--model`, not both: `--model` takes torques about the object's "
                          "centre of mass")
-    read = _read(args.grasps)
-    points, normals, file_mu, file_center = read[:4]
-    ids = read[4] if len(read) > 4 else None
+    points, normals, file_mu, file_center, ids = _read(args.grasps)
     name = canonical_friction(args.friction, warn=logging.getLogger(__name__).warning)
     if args.mu is not None and name == "frictionless":
         raise ValueError("`--mu` needs `--friction` pyramid, coulomb or softfinger")
