@@ -60,6 +60,25 @@ def each(items, func):
             raise job.error
 
 
+class one_thread:
+    """Within it, :func:`each` runs its items in turn when ``active`` (the command line's ``--jobs 1``;
+    the results are the same); :data:`PARALLEL` as it was after."""
+
+    def __init__(self, active=True):
+        self.active, self.before = active, None
+
+    def __enter__(self):
+        global PARALLEL
+        self.before = PARALLEL
+        if self.active:
+            PARALLEL = False
+        return self
+
+    def __exit__(self, *exc):
+        global PARALLEL
+        PARALLEL = self.before
+
+
 _switching = [0, None]  # callers of each running items at once, the switch interval before the first
 
 

@@ -216,6 +216,28 @@ def test_jobs_keeps_each_method_to_its_cores():
     assert _jobs_options("bnb", None, method_options("bnb")) == {}
 
 
+def test_jobs_one_keeps_the_friction_oracle_to_one_thread(capsys, monkeypatch):
+    """``--jobs 1`` reaches the cell searches of every method (they run their sides in turn), and
+    :data:`_threads.PARALLEL` is as it was after; cvxpy's HiGHS is not reached, and says so."""
+    from milpgrasp import _threads
+
+    seen = []
+    each = _threads.each
+    monkeypatch.setattr(_threads, "each", lambda items, func: (seen.append(_threads.PARALLEL), each(items, func))[1])
+    argv = ["select", "vase", "--candidates", "30", "-k", "4", "--friction", "coulomb", "--method", "saturate", "-q"]
+    rc, out, err = _run(capsys, *argv, "--jobs", "1")
+    assert rc == 0, err
+    assert seen and not any(seen) and _threads.PARALLEL
+    seen.clear()
+    rc, out2, err = _run(capsys, *argv)
+    drop_time = lambda text: [line for line in text.splitlines() if not line.startswith("time")]  # noqa: E731
+    assert rc == 0 and all(seen) and drop_time(out2) == drop_time(out)  # the same result on two threads
+    pytest.importorskip("cvxpy")
+    rc, out, err = _run(capsys, "select", "vase", "--candidates", "20", "-k", "7", "--resolution", "2",
+                       "--method", "cvxpy", "--jobs", "2")
+    assert rc == 0 and "--jobs ignored: method 'cvxpy' leaves HiGHS's threads to the modelling layer" in err
+
+
 # -- stdout is the result only ----------------------------------------------------------------
 def test_json_dash_is_stdout_for_tow_too(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

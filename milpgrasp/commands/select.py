@@ -234,6 +234,10 @@ def _check_arguments(args):
         raise ValueError(f"`--jobs` must be >= 1, got {args.jobs}")
 
 
+#: Methods whose solver picks its own threads, which ``--jobs`` does not reach.
+_OWN_THREADS = ("cvxpy", "pyomo")
+
+
 def _jobs_options(method, jobs, accepted):
     """The options of `method` that keep it to `jobs` cores."""
     options = {}
@@ -267,6 +271,7 @@ def run(args):
     import warnings
 
     from .._logging import get_logger
+    from .._threads import one_thread
     from ..contacts import face_area_concentration
     from ..result import Status
     from ..solvers import QualityWarning, method_info, method_options, solve
@@ -298,7 +303,10 @@ def run(args):
             warn(f"--time-limit ignored: method {args.method!r} takes no time limit", always=True)
     if "rng" in accepted:
         options["rng"] = args.seed
-    options.update(_jobs_options(args.method, args.jobs, accepted))
+    jobs_options = _jobs_options(args.method, args.jobs, accepted)
+    if args.jobs is not None and not jobs_options and args.method in _OWN_THREADS:
+        warn(f"--jobs ignored: method {args.method!r} leaves HiGHS's threads to the modelling layer", always=True)
+    options.update(jobs_options)
 
     t0 = time.perf_counter()
     obj = _load_object(args, warn)
@@ -314,7 +322,7 @@ def run(args):
     # DEBUG logger (-vv) by themselves, never stdout
     if "verbose" in accepted and args.method not in _SOLVER_LOG_METHODS and log.isEnabledFor(logging.INFO):
         options["verbose"] = True
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, one_thread(args.jobs == 1):  # (the oracle's too)
         warnings.simplefilter("always", QualityWarning)
         result = solve(problem, args.method, **options)
     for w in caught:

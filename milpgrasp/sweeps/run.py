@@ -146,10 +146,12 @@ def run_one(settings: Mapping[str, Any], *, threads: int = 1) -> dict[str, Any]:
     A run that raises is recorded, not propagated: its row has status ``"error"`` and
     the exception in ``message``. Methods that accept ``threads`` get `threads` unless
     the sweep sets it; with ``threads=1`` the branch-and-bound searches alone
-    (``race=None``: its raced search would be a second process); methods that accept
+    (``race=None``: its raced search would be a second process) and the friction oracle runs its
+    certificates on one thread (:class:`milpgrasp._threads.one_thread`); methods that accept
     ``rng`` get the run's seed.
     """
     _init_worker(threads)
+    from .._threads import one_thread
     from ..solvers import solve
 
     settings = {f: settings[f] for f in SETTING_FIELDS}
@@ -177,7 +179,8 @@ def run_one(settings: Mapping[str, Any], *, threads: int = 1) -> dict[str, Any]:
             opts.setdefault("rng", settings["seed"])
         if "verbose" in accepted:
             opts.setdefault("verbose", False)
-        result = solve(problem, settings["method"], **opts).to_dict()
+        with one_thread(threads < 2):  # the friction oracle's certificates too (the same results)
+            result = solve(problem, settings["method"], **opts).to_dict()
         result.pop("method")
         row.update(result)
         row["build_time"] = build_time
