@@ -178,6 +178,7 @@ def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
     ref = mg.score_grasps(p, nout, friction=mg.PyramidFriction(0.5, edges=8), center=[0, 0, 0])
     assert [r["quality"] for r in doc["grasps"]] == pytest.approx(ref.quality.tolist(), abs=1e-12)
     assert all("critical_mu" in r for r in doc["grasps"])
+    assert (doc["metric"], doc["friction"], doc["mu"], doc["edges"]) == ("q1", "pyramid", 0.5, 8)
     rows = [[g, *p[g, i], *nout[g, i]] for g in range(4) for i in range(4)]
     (tmp_path / "g.csv").write_text("grasp,x,y,z,nx,ny,nz\n" + "\n".join(",".join(map(str, r)) for r in rows))
     out = tmp_path / "o.csv"
@@ -191,6 +192,10 @@ def test_cli_score_npz_csv_and_a_selection(tmp_path, capsys):
     # the friction names are select's: softfinger, and 'soft' for one release with a warning
     assert main(["score", str(tmp_path / "g.npz"), "--friction", "softfinger", "--center", "0,0,0"]) == 0
     soft = json.loads(capsys.readouterr().out)
+    assert (soft["friction"], soft["mu"], soft["torsional_mu"]) == ("softfinger", 0.5, 0.1)  # (the library's 'soft')
+    np.savez(tmp_path / "mu.npz", points=p, normals=nout, mu=np.full(4, 0.3))
+    assert main(["score", str(tmp_path / "mu.npz"), "--friction", "coulomb", "--center", "0,0,0"]) == 0
+    assert json.loads(capsys.readouterr().out)["mu"] is None  # each grasp's from the file
     assert main(["score", str(tmp_path / "g.npz"), "--friction", "soft", "--center", "0,0,0"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out) == soft and "'soft' is the old spelling of 'softfinger'" in err

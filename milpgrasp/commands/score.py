@@ -18,7 +18,8 @@ GRASPS: an .npz with arrays points and normals of shape (M, k, 3), normals point
 object (optional mu, (M,) or (M, k)); a JSON file {"points": ..., "normals": ...}, a list of
 them, or the --json of 'milpgrasp select' (one grasp, its normals pointing in); or a CSV file
 with one row per contact: grasp,x,y,z,nx,ny,nz[,mu]. Output: one row per grasp (quality,
-upper, exact, force_closure, margin, method, worst direction).
+upper, exact, force_closure, margin, method, worst direction); the JSON's header names the metric,
+the friction model and its coefficients (mu null: each grasp's from the file).
 
 examples:
   milpgrasp score grasps.npz --friction pyramid --mu 0.5 --edges 8 --center 0,0,0
@@ -131,6 +132,19 @@ def _read(path):
     raise ValueError(f"grasps file {path!r}: expected a .npz, .json or .csv file")
 
 
+def _friction_settings(name, model, file_mu):
+    """The friction model in the command's words (``softfinger``, not the library's ``soft``) and the
+    coefficients it scored with: ``mu`` is null where each grasp's comes from the grasps file."""
+    settings = {"friction": name}
+    if name != "frictionless":
+        settings["mu"] = None if file_mu is not None else float(model.mu)
+    if name == "pyramid":
+        settings["edges"] = int(model.edges)
+    if name == "softfinger":
+        settings["torsional_mu"] = float(model.torsional_mu)
+    return settings
+
+
 def run(args):
     import csv
     import json
@@ -200,7 +214,7 @@ def run(args):
                 writer.writerow(flat)
         print(f"scored {len(rows)} grasps ({scores.force_closure.sum()} force closure) -> {out}", file=sys.stderr)
         return 0
-    doc = {"metric": scores.metric, "friction": scores.friction, "n_grasps": len(rows), "grasps": rows}
+    doc = {"metric": scores.metric, **_friction_settings(name, model, mu), "n_grasps": len(rows), "grasps": rows}
     text = json.dumps(doc, indent=2, allow_nan=False)  # (strict JSON: a non-finite number is refused, not written)
     if out == "-":
         sys.stdout.write(text + "\n")
