@@ -44,6 +44,28 @@ def test_orientation_propagates_on_a_non_convex_shape():
     assert np.mean(np.sum(obj.point_normals * true, axis=1) > 0) > 0.99
 
 
+def test_given_normals_pointing_inwards_are_refused_or_warned(tmp_path):
+    """Normals into the object make every contact pull: refused when most points of the convex hull
+    have them, warned about when a few do; outward normals of a non-convex torus pass silently."""
+    rng = np.random.default_rng(1)
+    a, b = rng.uniform(0, 2 * np.pi, (2, 1500))
+    pts = np.column_stack([(2 + 0.7 * np.cos(b)) * np.cos(a), (2 + 0.7 * np.cos(b)) * np.sin(a), 0.7 * np.sin(b)])
+    true = np.column_stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PointCloudWarning)
+        point_cloud_object(pts, true, center_of_mass=[0, 0, 0])
+    with pytest.raises(ValueError, match=r"`normals` point into the object at \d+ of the \d+ points on the convex hull"):
+        point_cloud_object(pts, -true, center_of_mass=[0, 0, 0])
+    some = true.copy()
+    some[::5] *= -1  # a fifth flipped
+    with pytest.warns(PointCloudWarning, match="point into the object at .* check their orientation"):
+        point_cloud_object(pts, some, center_of_mass=[0, 0, 0])
+    ell, normals = _ellipsoid(200)
+    np.save(tmp_path / "in.npy", np.hstack([ell, -normals]))
+    with pytest.raises(ValueError, match="`normals` point into the object at 200 of the 200"):
+        mg.load_object(tmp_path / "in.npy", center_of_mass=[0, 0, 0])
+
+
 def test_repeated_points_get_the_normals_of_their_distinct_points():
     """A cloud whose points are each repeated (overlapping scans): every copy's normal is its point's, as
     estimated on the distinct points (20 copies each made 95% of the normals a coordinate axis)."""

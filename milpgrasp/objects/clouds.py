@@ -18,6 +18,9 @@ __all__ = ["point_cloud_object", "NORMAL_NEIGHBOURS"]
 NORMAL_NEIGHBOURS = 16
 #: Points of a cloud closer than this (relative to its size) are one point to the normals' estimate.
 DUPLICATE_TOL = 1e-9
+#: Given normals pointing into the object at more than this share of the points on its convex hull are
+#: warned about (at more than half they are refused).
+INWARD_WARN = 0.05
 
 
 def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
@@ -80,6 +83,27 @@ def _pca_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.flo
     return normals
 
 
+def _inward_on_hull(points: NDArray[np.float64], normals: NDArray[np.float64]) -> tuple[int, int]:
+    """How many of the points on the convex hull of `points` have a normal pointing into it (below -0.1
+    against the mean outward normal of their hull facets), and how many points it has; (0, 0) when the
+    points span no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    centre = points.mean(axis=0)
+    size = float(np.abs(points - centre).max()) or 1.0
+    try:
+        hull = ConvexHull((points - centre) / size)
+    except (QhullError, ValueError):
+        return 0, 0
+    outward = np.zeros_like(points)
+    for column in range(hull.simplices.shape[1]):
+        np.add.at(outward, hull.simplices[:, column], hull.equations[:, :3])
+    on_hull = hull.vertices
+    length = np.linalg.norm(outward[on_hull], axis=1)
+    cosine = np.einsum("ij,ij->i", outward[on_hull], normals[on_hull]) / np.where(length > 0, length, 1.0)
+    return int(np.count_nonzero(cosine < -0.1)), len(on_hull)
+
+
 def point_cloud_object(
     points: ArrayLike,
     normals: ArrayLike | None = None,
@@ -97,7 +121,9 @@ def point_cloud_object(
     points : (n, 3) float
         Points on the object's surface (at least 4, not all in a plane).
     normals : (n, 3) float, optional
-        Outward normals (any nonzero length). Without them they are estimated by local PCA
+        Outward normals (any nonzero length). Normals pointing into the object at more than half of
+        the points on the convex hull are refused (at more than :data:`INWARD_WARN` of them, a
+        :class:`PointCloudWarning`). Without them they are estimated by local PCA
         over the `neighbours` nearest points and oriented outwards by propagation along a
         spanning tree of the neighbour graph (Hoppe et al. 1992), with a
         :class:`PointCloudWarning`.
@@ -144,6 +170,13 @@ def point_cloud_object(
         if np.any(length <= 1e-12):
             raise ValueError(f"`normals` must be nonzero vectors; row {int(np.argmin(length))} is zero")
         nrm = nrm / length[:, None]
+        inward, on_hull = _inward_on_hull(pts, nrm)
+        if inward > on_hull / 2:
+            raise ValueError(f"`normals` point into the object at {inward} of the {on_hull} points on the convex "
+                             "hull of `points`: give outward normals (e.g. `-normals`), or none to estimate them")
+        if inward > max(1, INWARD_WARN * on_hull):
+            approximated.append(f"`normals` point into the object at {inward} of the {on_hull} points on its convex "
+                                "hull: check their orientation (contacts are taken as pushing against them)")
     if center_of_mass is None:
         try:
             hull = _convex_hull(pts)
