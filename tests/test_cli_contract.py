@@ -220,7 +220,9 @@ def test_jobs_one_keeps_the_friction_oracle_to_one_thread(capsys, monkeypatch):
     """``--jobs 1`` reaches the cell searches of every method (they run their sides in turn), and
     :data:`_threads.PARALLEL` is as it was after; cvxpy's HiGHS is not reached, and says so."""
     from milpgrasp import _threads
+    from milpgrasp.oracle import fast_cells
 
+    monkeypatch.setattr(fast_cells, "_kept", {})  # (no certificate kept from another test's solve)
     seen = []
     each = _threads.each
     monkeypatch.setattr(_threads, "each", lambda items, func: (seen.append(_threads.PARALLEL), each(items, func))[1])
