@@ -233,6 +233,8 @@ def test_cli_score_keeps_a_csvs_grasp_ids_and_refuses_what_it_would_drop(tmp_pat
         assert main(["score", grasps, "--center", "0,0,0", *args]) == 2, args
         out, err = capsys.readouterr()
         assert not out and said in err and "Traceback" not in err, (args, err)
+    assert main(["score", grasps, "--model", str(tmp_path / "no.stl")]) == 2
+    assert "`--model` " in capsys.readouterr().err  # (the library's `source`)
     assert main(["score", grasps, "--center", "0,0,0", "--critical-mu", "--edges", "6"]) == 0  # (edges of the crit)
     capsys.readouterr()
     for broken in ({"selected": [1], "object": {}}, {"selected": [1], "object": None, "points": [[0, 0, 1]],

@@ -30,7 +30,7 @@ examples:
 #: Library parameter -> command-line flag, for error messages.
 FLAGS = {"points": "GRASPS", "normals": "GRASPS", "mu": "--mu", "center": "--center",
          "torque_scale": "--torque-scale", "obj": "--model", "metric": "--metric", "friction": "--friction",
-         "gravity": "--gravity", "time_limit": "--time-limit", "edges": "--edges"}
+         "gravity": "--gravity", "time_limit": "--time-limit", "edges": "--edges", "source": "--model"}
 
 
 def register(subparsers):
