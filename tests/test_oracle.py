@@ -124,16 +124,19 @@ def test_pyramid_qinf_equals_the_hull_of_vertex_sums(dim, k, edges, method):
     assert _dense_min(model, bases, center, "qinf", rng, t.directions[0]) >= t.lower - 1e-12
 
 
-def test_pyramid_q1_equals_the_hull_of_every_edge_wrench():
+@pytest.mark.parametrize("edges, default", [(4, "hull"), (24, "cells")])
+def test_pyramid_q1_equals_the_hull_of_every_edge_wrench(edges, default):
+    """Up to 100 points Qhull gives Q1 by default; beyond, the cell search (faster there), both exact."""
     rng = np.random.default_rng(3)
-    model = PyramidFriction(0.4, 4)
+    model = PyramidFriction(0.4, edges)
     bases = rng.normal(size=(5, 6, 3))
     verts = model.generators(bases)
     center = _interior_center(verts, "q1")
     want = _hull_margin(np.vstack([np.zeros(6), verts.reshape(-1, 6)]), center)
-    for method in (None, "cells"):
+    for method in (None, "cells", "hull"):
         t = set_true_quality(bases, "q1", center=center, friction=model, method=method)
         assert t.exact and t.margin == pytest.approx(want, abs=1e-9)
+        assert t.method == (method or default)
 
 
 # -- the centre outside: a negative margin, the distance ------------------------------------------
