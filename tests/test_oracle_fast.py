@@ -189,6 +189,25 @@ def test_compiled_polish_equals_the_numpy_polish():
         assert np.array_equal(ref[0], fast[0]) and ref[1] == fast[1], trial
 
 
+def test_the_compiled_q1_polish_equals_the_numpy_polish(gun_problem):
+    """A ``"q1"`` table's search compiled whole (local_search_max) takes the numpy loop's swaps, to the
+    same set and count: ties (plateaus), k = 1, sets held in or out, tall tables and a real Q1 table."""
+    rng = np.random.default_rng(21)
+    for trial in range(150):
+        p, start = _random_polish_case(rng, 4, 30, 400, trial % 2 == 0, 4)
+        p = SelectionProblem(p.support, p.k, metric="q1", offset=p.offset)
+        include = start[:1] if trial % 4 == 1 else ()
+        exclude = np.setdiff1d(np.arange(p.n_candidates), start)[:2] if trial % 5 == 2 else ()
+        ref = polish_indices(p, start, include=include, exclude=exclude)
+        fast = polish_indices(p, start, include=include, exclude=exclude, compiled=True)
+        assert np.array_equal(ref[0], fast[0]) and ref[1] == fast[1], trial
+    q1 = SelectionProblem(gun_problem.support, gun_problem.k, metric="q1", offset=gun_problem.offset)
+    for _ in range(3):
+        start = rng.choice(q1.n_candidates, q1.k, replace=False)
+        ref, fast = polish_indices(q1, start), polish_indices(q1, start, compiled=True)
+        assert np.array_equal(ref[0], fast[0]) and ref[1] == fast[1] and q1.margin(fast[0]) >= q1.margin(start)
+
+
 def test_compiled_polish_on_a_real_table(gun_problem):
     p = gun_problem
     rng = np.random.default_rng(4)

@@ -440,3 +440,151 @@ def best_pair_swap(columns, v, outs, ins, bar, head, out):
                         out[2] = ic
                         out[3] = id_
     return best
+
+
+
+@njit(cache=True)
+def _max_values(support, offset, sel, v):
+    """``v[j] = max_t (support[j, sel[t]] - offset[j])``: the ``"q1"`` row values of `sel` (exact in any order)."""
+    for j in range(v.shape[0]):
+        best = -np.inf
+        for t in range(sel.shape[0]):
+            best = max(best, support[j, sel[t]] - offset[j])
+        v[j] = best
+
+
+@njit(cache=True)
+def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margins):
+    """The whole swap search of :func:`milpgrasp.solvers.polish.polish_indices` on a ``"q1"`` table
+    (no conflicts), compiled: the same swaps, in the same order, as its numpy loop.
+
+    A swap's row value is ``max(g[j, i], b_o[j])``, ``g = support - offset[:, None]`` and ``b_o`` the
+    row maxima of ``S - o`` (from the per-row top two of the set); maxima and minima are exact in any
+    order, so every margin is the numpy loop's to the bit. The rows are visited weakest first, each
+    for every live swap (the table is read as stored), and a swap dies at the first row below the
+    current margin (it can neither improve nor tie). The swap of largest margin (the first by
+    position in the set, then by candidate) is taken when it beats the margin by more than
+    ``1e-12 * scale``; otherwise the first that keeps it with the fewest rows within ``1e-9 * scale``
+    of it, when that is fewer than the set's own (``scale = max(1, |g|)``, the numpy loop's).
+
+    Parameters
+    ----------
+    support : (n_rows, n_candidates) float64
+    offset : (n_rows,) float64
+    sel : (k,) int64
+        In/out: the set, sorted; replaced by the polished set (sorted).
+    fixed_in, fixed_out : (n_candidates,) bool
+    max_swaps : int
+    margins : (2,) float64
+        Out: the margins of the starting and of the polished set.
+
+    Returns
+    -------
+    int
+        Swaps accepted.
+    """
+    n_rows, n_cand = support.shape
+    k = sel.shape[0]
+    scale = 1.0
+    for j in range(n_rows):
+        for i in range(n_cand):
+            scale = max(scale, abs(support[j, i] - offset[j]))
+    tol = 1e-9 * scale
+    step = 1e-12 * scale
+    v = np.empty(n_rows)
+    _max_values(support, offset, sel, v)
+    margin = v.min()
+    margins[0] = margin
+    count = _count_at(v, margin + tol)
+    in_set = np.zeros(n_cand, dtype=np.bool_)
+    outs = np.empty(k, dtype=np.int64)
+    ins = np.empty(n_cand, dtype=np.int64)
+    first = np.empty(n_rows)
+    second = np.empty(n_rows)
+    top = np.empty(n_rows, dtype=np.int64)
+    n_swaps = 0
+    while n_swaps < max_swaps:
+        in_set[:] = False
+        for t in range(k):
+            in_set[sel[t]] = True
+        n_out = 0
+        for t in range(k):
+            if not fixed_in[sel[t]]:
+                outs[n_out] = t  # (a position in the set)
+                n_out += 1
+        n_in = 0
+        for i in range(n_cand):
+            if not in_set[i] and not fixed_out[i]:
+                ins[n_in] = i
+                n_in += 1
+        if n_out == 0 or n_in == 0:
+            break
+        for j in range(n_rows):  # the per-row top two (the first position at the maximum; ties kept)
+            first[j] = -np.inf
+            second[j] = -np.inf  # (k = 1: the set without its one member, below every entry)
+            top[j] = -1
+            for t in range(k):
+                x = support[j, sel[t]] - offset[j]
+                if x > first[j]:
+                    second[j] = first[j]
+                    first[j] = x
+                    top[j] = t
+                elif x > second[j]:
+                    second[j] = x
+        order = visit_order(v)  # (the weakest rows first; any order gives the same margins)
+        n_pairs = n_out * n_in
+        alive = np.empty(n_pairs, dtype=np.int64)
+        m = np.full(n_pairs, np.inf)
+        for q in range(n_pairs):
+            alive[q] = q
+        n_alive = n_pairs
+        for t in range(n_rows):
+            if n_alive == 0:
+                break
+            j = order[t]
+            row = support[j]
+            a = 0
+            while a < n_alive:
+                q = alive[a]
+                p = outs[q // n_in]
+                x = max(row[ins[q % n_in]] - offset[j], second[j] if top[j] == p else first[j])
+                if x < m[q]:
+                    m[q] = x
+                    if x < margin:  # below: abandoned
+                        n_alive -= 1
+                        alive[a] = alive[n_alive]
+                        continue
+                a += 1
+        best = -np.inf
+        bq = -1
+        for q in range(n_pairs):  # (the first of the largest, as numpy's argmax)
+            if m[q] >= margin and m[q] > best:
+                best = m[q]
+                bq = q
+        if not best > margin + step:
+            bq = -1
+            best_count = count
+            for q in range(n_pairs):
+                if m[q] >= margin:
+                    p = outs[q // n_in]
+                    i = ins[q % n_in]
+                    cnt = 0
+                    for t in range(n_rows):
+                        j = order[t]
+                        if max(support[j, i] - offset[j], second[j] if top[j] == p else first[j]) <= margin + tol:
+                            cnt += 1
+                            if cnt >= best_count:
+                                break
+                    if cnt < best_count:
+                        best_count = cnt
+                        bq = q
+            if bq < 0:
+                break
+        sel[outs[bq // n_in]] = ins[bq % n_in]
+        sel.sort()
+        _max_values(support, offset, sel, v)
+        margin = v.min()
+        count = _count_at(v, margin + tol)
+        n_swaps += 1
+    margins[1] = margin
+    return n_swaps

@@ -24,6 +24,7 @@ def _table(rng, n_rows=6, n_candidates=5, k=2):
 def polish():
     """The polish kernels: the whole compiled search (with and without a known scale), the
     per-swap kernels (with a callback), and the true-metric loop's compiled row sums."""
+    from ..problem import SelectionProblem
     from ._probe import _table_values
     from ._pair_swap import best_pair_swap
     from .polish import polish_indices
@@ -32,6 +33,8 @@ def polish():
     polish_indices(problem, [0, 1], compiled=True)
     polish_indices(problem, [0, 1], compiled=True, scale=2.0)
     polish_indices(problem, [0, 1], compiled=True, on_improve=lambda margin: None)
+    q1 = SelectionProblem.from_table(problem.support, 2, metric="q1", offset=problem.offset)
+    polish_indices(q1, [0, 1], compiled=True)  # (a "q1" table's whole search)
     best_pair_swap(problem, [0, 1], compiled=True)  # the 2-swaps of the true-metric loop at small k
     _table_values(problem, np.array([0, 1]))
 

@@ -105,7 +105,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         Evaluate the swaps of a ``"qinf"`` table with the compiled kernel (same result; it
         pays numba's one-time start, about half a second per process); without conflicts,
         `stop` or `on_improve` the whole search runs compiled
-        (:func:`._polish_kernel.local_search`). Ignored for ``"q1"``.
+        (:func:`._polish_kernel.local_search`). A ``"q1"`` table's search runs compiled whole under the
+        same conditions (:func:`._polish_kernel.local_search_max`), else in numpy.
     scale : float, optional
         With `compiled` on a ``"qinf"`` table: ``max(1, support.max(), -support.min())`` when
         the caller knows it (the tolerances are relative to it; the true-metric loop keeps it
@@ -130,6 +131,8 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     support = problem.support
     n_directions, n_candidates = support.shape
     is_sum = problem.metric == "qinf"
+    if compiled and not is_sum and stop is None and on_improve is None and not problem.has_conflicts:
+        return _local_search_max(problem, start_sel, include, exclude, max_swaps)
     kernel = _kernel() if compiled and is_sum else None
     # cols[i]: candidate i's contribution (offset folded in for "q1"); the kernel reads the table
     # as stored, cols gives candidate i's column as its row
@@ -276,6 +279,21 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     if problem.margin(sel) < problem.margin(start_sel):
         return start_sel, 0
     return sel, n_swaps
+
+
+def _local_search_max(problem, start_sel, include, exclude, max_swaps):
+    """:func:`polish_indices` of a ``"q1"`` table with nothing to call back between swaps, compiled
+    (:func:`._polish_kernel.local_search_max`: the same swaps, and margins exact in any order; the
+    table read as stored)."""
+    n_candidates = problem.n_candidates
+    fixed_in = np.zeros(n_candidates, dtype=bool)
+    fixed_in[include] = True
+    fixed_out = np.zeros(n_candidates, dtype=bool)
+    fixed_out[exclude] = True
+    sel = start_sel.astype(np.int64)
+    n_swaps = int(_kernel().local_search_max(_readonly(problem.support), _readonly(problem.offset), sel, fixed_in,
+                                             fixed_out, max_swaps, np.empty(2)))
+    return sel.astype(np.intp), n_swaps
 
 
 def polish_result(problem, result, *, max_swaps=None, method=None):
