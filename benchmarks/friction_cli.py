@@ -15,6 +15,7 @@ certified lower end of this run. Prints a Markdown table; writes nothing::
 
     python -m benchmarks friction_cli [--trees=MAIN,BRANCH] [--models=airplane,...] [--k=4,8]
                                       [--frictions=coulomb,pyramid,soft] [--held-out] [--repeat=1]
+                                      [--metric=qinf|q1]
 """
 
 import argparse
@@ -34,6 +35,8 @@ MODELS = ("airplane", "brain", "gun", "shark", "vase")
 FRICTIONS = {
     "coulomb": (["--friction", "coulomb", "--mu", "0.5"], "coulomb-0.5"),
     "pyramid": (["--friction", "pyramid", "--edges", "8"], "pyramid-8"),
+    "pyramid16": (["--friction", "pyramid", "--edges", "16"], "pyramid-16"),  # (finer pyramids: Q1's hull size)
+    "pyramid32": (["--friction", "pyramid", "--edges", "32"], "pyramid-32"),
     "soft": (["--friction", "soft", "--mu", "0.5"], "soft-0.5"),
     "frictionless": ([], "frictionless"),  # (not in the default set: the check that it did not get worse)
 }
@@ -104,10 +107,11 @@ def proven_optima():
     return best
 
 
-def run_one(tree, mesh, k, friction):
+def run_one(tree, mesh, k, friction, metric="qinf"):
     """One CLI solve with `tree`'s milpgrasp: a dict of the figures."""
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, "-c", _WRAPPER, "select", mesh, "-k", str(k), *FRICTIONS[friction][0], "--json", "-"]
+    cmd = [sys.executable, "-c", _WRAPPER, "select", mesh, "-k", str(k), *FRICTIONS[friction][0], "--metric", metric,
+           "--json", "-"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
@@ -133,6 +137,8 @@ def main(argv=()):
     ap.add_argument("--held-out", action="store_true", help="also the trimesh meshes")
     ap.add_argument("--only-held-out", action="store_true")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--metric", choices=("qinf", "q1"), default="qinf",
+                    help="the quality metric (q1: best known from this run; the proven optima are Q-inf's)")
     ap.add_argument("--jsonl", default=None, help="append every solve to this file")
     args = ap.parse_args(list(argv))
     trees = [Path(t).resolve() for t in args.trees.split(",")]
@@ -146,7 +152,7 @@ def main(argv=()):
         for inst in instances:
             for t, tree in enumerate(trees if (rep + len(rows)) % 2 == 0 else trees[::-1]):
                 mesh = meshes[inst[0]] if os.path.isabs(meshes[inst[0]]) else str(tree / meshes[inst[0]])
-                res = run_one(tree, mesh, inst[2], inst[1])
+                res = run_one(tree, mesh, inst[2], inst[1], args.metric)
                 res.update(tree=str(tree), instance=inst, rep=rep)
                 rows.setdefault(inst, {}).setdefault(str(tree), []).append(res)
                 shown = ("wall", "cpu", "elapsed", "process_cpu", "lower", "error", "load", "compiles")
@@ -155,11 +161,11 @@ def main(argv=()):
                 if args.jsonl:
                     with open(args.jsonl, "a") as f:
                         f.write(json.dumps(res) + "\n")
-    report(rows, trees, instances)
+    report(rows, trees, instances, args.metric)
 
 
-def report(rows, trees, instances):
-    proven = proven_optima()
+def report(rows, trees, instances, metric="qinf"):
+    proven = proven_optima() if metric == "qinf" else {}
     names = [t.name or str(t) for t in trees]
     head = ["instance"] + [f"{n} {c}" for n in names for c in ("wall s", "process s", "CPU s", "lower")] + \
         ["best known"] + \

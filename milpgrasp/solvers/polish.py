@@ -16,12 +16,13 @@ rounding made the search's set worse.
 Swaps are screened before they are evaluated in full: for each ``o`` the minimum over
 the 48 rows where ``S - o`` is weakest is an upper bound on the margin of every swap
 ``(o, i)``, and only the swaps whose bound reaches the current margin are evaluated on
-every row (the rest can neither improve nor tie). With ``compiled=True`` (``"qinf"`` only) the
-same margins are computed by :func:`._polish_kernel.swap_margins` (numba): each swap is
-abandoned at the first row that puts it below the current margin, which gives the same
-choices; the true-metric loop, which polishes hundreds of times on tall tables, uses it
-(there, with nothing to call back between swaps, the whole search runs compiled:
-:func:`._polish_kernel.local_search`, the same swaps in the same order).
+every row (the rest can neither improve nor tie). With ``compiled=True`` the same margins are
+computed by :func:`._polish_kernel.swap_margins` (numba, ``"qinf"``): each swap is abandoned at
+the first row that puts it below the current margin, which gives the same choices; the
+true-metric loop, which polishes hundreds of times on tall tables, uses it (there, with nothing
+to call back between swaps, the whole search runs compiled: :func:`._polish_kernel.local_search`
+for ``"qinf"`` and :func:`._polish_kernel.local_search_max` for ``"q1"``, the same swaps in the
+same order).
 
 Conflicts (:attr:`SelectionProblem.conflicts`): a swap ``(o, i)`` is allowed only when
 ``i`` conflicts with no member of ``S - o``, so a conflict-free start stays conflict-free.
