@@ -534,20 +534,27 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
         order = visit_order(v)  # (the weakest rows first; any order gives the same margins)
         n_pairs = n_out * n_in
         alive = np.empty(n_pairs, dtype=np.int64)
+        pair_out = np.empty(n_pairs, dtype=np.int64)  # (the position leaving and the candidate entering)
+        pair_in = np.empty(n_pairs, dtype=np.int64)
         m = np.full(n_pairs, np.inf)
         for q in range(n_pairs):
             alive[q] = q
+            pair_out[q] = outs[q // n_in]
+            pair_in[q] = ins[q % n_in]
         n_alive = n_pairs
         for t in range(n_rows):
             if n_alive == 0:
                 break
             j = order[t]
             row = support[j]
+            off = offset[j]
+            hi = first[j]
+            lo = second[j]
+            at = top[j]
             a = 0
             while a < n_alive:
                 q = alive[a]
-                p = outs[q // n_in]
-                x = max(row[ins[q % n_in]] - offset[j], second[j] if top[j] == p else first[j])
+                x = max(row[pair_in[q]] - off, lo if pair_out[q] == at else hi)
                 if x < m[q]:
                     m[q] = x
                     if x < margin:  # below: abandoned
@@ -566,8 +573,8 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
             best_count = count
             for q in range(n_pairs):
                 if m[q] >= margin:
-                    p = outs[q // n_in]
-                    i = ins[q % n_in]
+                    p = pair_out[q]
+                    i = pair_in[q]
                     cnt = 0
                     for t in range(n_rows):
                         j = order[t]
