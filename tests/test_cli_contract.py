@@ -217,27 +217,29 @@ def test_jobs_keeps_each_method_to_its_cores():
 
 
 def test_jobs_one_keeps_the_friction_oracle_to_one_thread(capsys, monkeypatch):
-    """``--jobs 1`` reaches the cell searches of every method (they run their sides in turn), and
-    :data:`_threads.PARALLEL` is as it was after; cvxpy's HiGHS is not reached, and says so."""
+    """``--jobs 1`` holds :data:`_threads.PARALLEL` off through the solve of any method, so the cell
+    searches run their sides in turn, and as it was after; cvxpy's HiGHS is not reached, and says so."""
+    import milpgrasp.solvers as solvers
     from milpgrasp import _threads
-    from milpgrasp.oracle import fast_cells
 
-    monkeypatch.setattr(fast_cells, "_kept", {})  # (no certificate kept from another test's solve)
-    seen = []
-    each = _threads.each
+    during, seen = [], []
+    solve, each = solvers.solve, _threads.each
+    monkeypatch.setattr(solvers, "solve", lambda *a, **kw: (during.append(_threads.PARALLEL), solve(*a, **kw))[1])
     monkeypatch.setattr(_threads, "each", lambda items, func: (seen.append(_threads.PARALLEL), each(items, func))[1])
     argv = ["select", "vase", "--candidates", "30", "-k", "4", "--friction", "coulomb", "--method", "saturate", "-q"]
     rc, out, err = _run(capsys, *argv, "--jobs", "1")
     assert rc == 0, err
-    assert seen and not any(seen) and _threads.PARALLEL
-    seen.clear()
+    assert during == [False] and not any(seen) and _threads.PARALLEL
     rc, out2, err = _run(capsys, *argv)
     drop_time = lambda text: [line for line in text.splitlines() if not line.startswith("time")]  # noqa: E731
-    assert rc == 0 and all(seen) and drop_time(out2) == drop_time(out)  # the same result on two threads
+    assert rc == 0 and during == [False, True] and drop_time(out2) == drop_time(out)  # the same on two threads
+    with pytest.raises(RuntimeError), _threads.one_thread():
+        raise RuntimeError
+    assert _threads.PARALLEL
     pytest.importorskip("cvxpy")
     rc, out, err = _run(capsys, "select", "vase", "--candidates", "20", "-k", "7", "--resolution", "2",
                        "--method", "cvxpy", "--jobs", "2")
-    assert rc == 0 and "--jobs ignored: method 'cvxpy' leaves HiGHS's threads to the modelling layer" in err
+    assert rc == 0 and "--jobs does not reach the HiGHS threads of method 'cvxpy'" in err
 
 
 # -- stdout is the result only ----------------------------------------------------------------

@@ -305,7 +305,8 @@ def run(args):
         options["rng"] = args.seed
     jobs_options = _jobs_options(args.method, args.jobs, accepted)
     if args.jobs is not None and not jobs_options and args.method in _OWN_THREADS:
-        warn(f"--jobs ignored: method {args.method!r} leaves HiGHS's threads to the modelling layer", always=True)
+        warn(f"--jobs does not reach the HiGHS threads of method {args.method!r} (its modelling layer sets them)",
+             always=True)
     options.update(jobs_options)
 
     t0 = time.perf_counter()

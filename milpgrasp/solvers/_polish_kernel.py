@@ -442,7 +442,6 @@ def best_pair_swap(columns, v, outs, ins, bar, head, out):
     return best
 
 
-
 @njit(cache=True)
 def _max_values(support, offset, sel, v):
     """``v[j] = max_t (support[j, sel[t]] - offset[j])``: the ``"q1"`` row values of `sel` (exact in any order)."""
