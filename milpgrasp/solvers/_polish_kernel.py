@@ -49,14 +49,7 @@ def swap_margins(support, v, order, outs, ins, margin, out):
     n_rows = v.shape[0]
     n_ins = ins.shape[0]
     n_pairs = outs.shape[0] * n_ins
-    alive = np.empty(n_pairs, dtype=np.int64)
-    col_out = np.empty(n_pairs, dtype=np.int64)
-    col_in = np.empty(n_pairs, dtype=np.int64)
-    m = np.full(n_pairs, np.inf)
-    for p in range(n_pairs):
-        alive[p] = p
-        col_out[p] = outs[p // n_ins]
-        col_in[p] = ins[p % n_ins]
+    alive, col_out, col_in, m = _pair_lists(outs, ins)
     n_alive = n_pairs
     for t in range(n_rows):
         if n_alive == 0:
@@ -100,6 +93,43 @@ def _count_at(v, level):
         if v[j] <= level:
             c += 1
     return c
+
+
+@njit(cache=True)
+def _moves(sel, fixed_in, fixed_out, in_set, outs, ins, positions):
+    """The swaps' two sides: into `outs` the members of `sel` that may leave (their positions in
+    `sel` when `positions`, else the candidates), into `ins` the candidates that may enter, in
+    increasing order; returns their counts."""
+    in_set[:] = False
+    for t in range(sel.shape[0]):
+        in_set[sel[t]] = True
+    n_out = 0
+    for t in range(sel.shape[0]):
+        if not fixed_in[sel[t]]:
+            outs[n_out] = t if positions else sel[t]
+            n_out += 1
+    n_in = 0
+    for i in range(in_set.shape[0]):
+        if not in_set[i] and not fixed_out[i]:
+            ins[n_in] = i
+            n_in += 1
+    return n_out, n_in
+
+
+@njit(cache=True)
+def _pair_lists(outs, ins):
+    """Every swap ``(outs[r], ins[c])`` as a pair ``r * len(ins) + c``: ``(alive, leaving, entering,
+    running minimum)``, every pair alive with minimum +inf."""
+    n_ins = ins.shape[0]
+    n_pairs = outs.shape[0] * n_ins
+    alive = np.empty(n_pairs, dtype=np.int64)
+    leaving = np.empty(n_pairs, dtype=np.int64)
+    entering = np.empty(n_pairs, dtype=np.int64)
+    for p in range(n_pairs):
+        alive[p] = p
+        leaving[p] = outs[p // n_ins]
+        entering[p] = ins[p % n_ins]
+    return alive, leaving, entering, np.full(n_pairs, np.inf)
 
 
 @njit(cache=True)
@@ -236,19 +266,7 @@ def local_search(support, offset, sel, fixed_in, fixed_out, max_swaps, tol, step
     ins = np.empty(n_cand, dtype=np.int64)
     n_swaps = 0
     while n_swaps < max_swaps:
-        in_set[:] = False
-        for t in range(k):
-            in_set[sel[t]] = True
-        n_out = 0
-        for t in range(k):
-            if not fixed_in[sel[t]]:
-                outs[n_out] = sel[t]
-                n_out += 1
-        n_in = 0
-        for i in range(n_cand):
-            if not in_set[i] and not fixed_out[i]:
-                ins[n_in] = i
-                n_in += 1
+        n_out, n_in = _moves(sel, fixed_in, fixed_out, in_set, outs, ins, False)
         if n_out == 0 or n_in == 0:
             break
         order = visit_order(v)
@@ -503,19 +521,7 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
     top = np.empty(n_rows, dtype=np.int64)
     n_swaps = 0
     while n_swaps < max_swaps:
-        in_set[:] = False
-        for t in range(k):
-            in_set[sel[t]] = True
-        n_out = 0
-        for t in range(k):
-            if not fixed_in[sel[t]]:
-                outs[n_out] = t  # (a position in the set)
-                n_out += 1
-        n_in = 0
-        for i in range(n_cand):
-            if not in_set[i] and not fixed_out[i]:
-                ins[n_in] = i
-                n_in += 1
+        n_out, n_in = _moves(sel, fixed_in, fixed_out, in_set, outs, ins, True)  # (positions leave)
         if n_out == 0 or n_in == 0:
             break
         for j in range(n_rows):  # the per-row top two (the first position at the maximum; ties kept)
@@ -532,14 +538,7 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
                     second[j] = x
         order = visit_order(v)  # (the weakest rows first; any order gives the same margins)
         n_pairs = n_out * n_in
-        alive = np.empty(n_pairs, dtype=np.int64)
-        pair_out = np.empty(n_pairs, dtype=np.int64)  # (the position leaving and the candidate entering)
-        pair_in = np.empty(n_pairs, dtype=np.int64)
-        m = np.full(n_pairs, np.inf)
-        for q in range(n_pairs):
-            alive[q] = q
-            pair_out[q] = outs[q // n_in]
-            pair_in[q] = ins[q % n_in]
+        alive, pair_out, pair_in, m = _pair_lists(outs[:n_out], ins[:n_in])  # (a position leaves)
         n_alive = n_pairs
         for t in range(n_rows):
             if n_alive == 0:
