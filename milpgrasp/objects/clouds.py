@@ -21,6 +21,8 @@ DUPLICATE_TOL = 1e-9
 #: Given normals pointing into the object at more than this share of the points on its convex hull are
 #: warned about (at more than half they are refused).
 INWARD_WARN = 0.05
+#: Clouds of more points are tested on a fixed sample of this many.
+_INWARD_SAMPLE = 50_000
 
 
 def _estimate_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.float64]:
@@ -85,19 +87,22 @@ def _pca_normals(points: NDArray[np.float64], neighbours: int) -> NDArray[np.flo
 
 def _inward_on_hull(points: NDArray[np.float64], normals: NDArray[np.float64]) -> tuple[int, int]:
     """How many of the points on the convex hull of `points` have a normal pointing into it (below -0.1
-    against the mean outward normal of their hull facets), and how many points it has; (0, 0) when the
-    points span no volume."""
+    against the mean outward normal of their hull facets), and how many points it has (of a fixed sample of
+    :data:`_INWARD_SAMPLE` points in a larger cloud); (0, 0) when the points span no volume."""
     from scipy.spatial import ConvexHull, QhullError
 
+    if len(points) > _INWARD_SAMPLE:  # (a fixed sample of a large cloud: the test is of orientation)
+        keep = np.random.default_rng(0).choice(len(points), _INWARD_SAMPLE, replace=False)
+        points, normals = points[keep], normals[keep]
     centre = points.mean(axis=0)
     size = float(np.abs(points - centre).max()) or 1.0
     try:
         hull = ConvexHull((points - centre) / size)
     except (QhullError, ValueError):
         return 0, 0
-    outward = np.zeros_like(points)
-    for column in range(hull.simplices.shape[1]):
-        np.add.at(outward, hull.simplices[:, column], hull.equations[:, :3])
+    corners = hull.simplices.ravel()
+    outward = np.column_stack([np.bincount(corners, weights=np.repeat(hull.equations[:, c], hull.simplices.shape[1]),
+                                           minlength=len(points)) for c in range(3)])
     on_hull = hull.vertices
     length = np.linalg.norm(outward[on_hull], axis=1)
     cosine = np.einsum("ij,ij->i", outward[on_hull], normals[on_hull]) / np.where(length > 0, length, 1.0)
@@ -171,12 +176,13 @@ def point_cloud_object(
             raise ValueError(f"`normals` must be nonzero vectors; row {int(np.argmin(length))} is zero")
         nrm = nrm / length[:, None]
         inward, on_hull = _inward_on_hull(pts, nrm)
+        of = f" (of a sample of {_INWARD_SAMPLE:,} points)" if len(pts) > _INWARD_SAMPLE else ""
         if inward > on_hull / 2:
             raise ValueError(f"`normals` point into the object at {inward} of the {on_hull} points on the convex "
-                             "hull of `points`: give outward normals (e.g. `-normals`), or none to estimate them")
+                             f"hull of `points`{of}: give outward normals (e.g. `-normals`), or none to estimate them")
         if inward > max(1, INWARD_WARN * on_hull):
             approximated.append(f"`normals` point into the object at {inward} of the {on_hull} points on its convex "
-                                "hull: check their orientation (contacts are taken as pushing against them)")
+                                f"hull{of}: check their orientation (contacts are taken as pushing against them)")
     if center_of_mass is None:
         try:
             hull = _convex_hull(pts)
