@@ -43,7 +43,7 @@ def each(items, func):
     here once all are done: none is still writing when the caller unwinds)."""
     if not _cores:
         _cores.append(_two_cores())
-    worker = _the_worker() if len(items) > 1 and PARALLEL and _cores[0] else None
+    worker = _the_worker() if len(items) > 1 and PARALLEL and _cores[0] and not in_turn() else None
     if worker is None or threading.current_thread() is worker.thread:  # (a job's own each: in turn)
         for item in items:
             func(item)
@@ -61,24 +61,29 @@ def each(items, func):
 
 
 class one_thread:
-    """Within it, :func:`each` runs its items in turn when ``active`` (the command line's ``--jobs 1``;
-    the results are the same); :data:`PARALLEL` as it was after."""
+    """Within it, :func:`each` called from this thread runs its items in turn when ``active`` (the
+    command line's ``--jobs 1``, a sweep's one thread a run; the results are the same). Per thread and
+    nestable, so solves in other threads are not affected."""
 
     def __init__(self, active=True):
-        self.active, self.before = active, None
+        self.active = bool(active)
 
     def __enter__(self):
-        global PARALLEL
-        self.before = PARALLEL
         if self.active:
-            PARALLEL = False
+            _local.in_turn = getattr(_local, "in_turn", 0) + 1
         return self
 
     def __exit__(self, *exc):
-        global PARALLEL
-        PARALLEL = self.before
+        if self.active:
+            _local.in_turn -= 1
 
 
+def in_turn():
+    """Whether :func:`each` runs its items in turn in this thread (inside :class:`one_thread`)."""
+    return getattr(_local, "in_turn", 0) > 0
+
+
+_local = threading.local()
 _switching = [0, None]  # callers of each running items at once, the switch interval before the first
 
 

@@ -217,25 +217,36 @@ def test_jobs_keeps_each_method_to_its_cores():
 
 
 def test_jobs_one_keeps_the_friction_oracle_to_one_thread(capsys, monkeypatch):
-    """``--jobs 1`` holds :data:`_threads.PARALLEL` off through the solve of any method, so the cell
-    searches run their sides in turn, and as it was after; cvxpy's HiGHS is not reached, and says so."""
+    """``--jobs 1`` runs the solve of any method inside :class:`_threads.one_thread`, so the cell
+    searches run their sides in turn, and nothing is left switched after; the switch is per thread
+    (solves in other threads, e.g. a sweep's, keep their own); cvxpy's HiGHS is not reached, and says so."""
+    import threading
+
     import milpgrasp.solvers as solvers
     from milpgrasp import _threads
 
     during, seen = [], []
     solve, each = solvers.solve, _threads.each
-    monkeypatch.setattr(solvers, "solve", lambda *a, **kw: (during.append(_threads.PARALLEL), solve(*a, **kw))[1])
-    monkeypatch.setattr(_threads, "each", lambda items, func: (seen.append(_threads.PARALLEL), each(items, func))[1])
+    monkeypatch.setattr(solvers, "solve", lambda *a, **kw: (during.append(_threads.in_turn()), solve(*a, **kw))[1])
+    monkeypatch.setattr(_threads, "each", lambda items, func: (seen.append(_threads.in_turn()), each(items, func))[1])
     argv = ["select", "vase", "--candidates", "30", "-k", "4", "--friction", "coulomb", "--method", "saturate", "-q"]
     rc, out, err = _run(capsys, *argv, "--jobs", "1")
     assert rc == 0, err
-    assert during == [False] and not any(seen) and _threads.PARALLEL
+    assert during == [True] and all(seen) and not _threads.in_turn()
+    seen.clear()
     rc, out2, err = _run(capsys, *argv)
     drop_time = lambda text: [line for line in text.splitlines() if not line.startswith("time")]  # noqa: E731
-    assert rc == 0 and during == [False, True] and drop_time(out2) == drop_time(out)  # the same on two threads
+    assert rc == 0 and during == [True, False] and not any(seen)
+    assert drop_time(out2) == drop_time(out)  # the same result on two threads
     with pytest.raises(RuntimeError), _threads.one_thread():
         raise RuntimeError
-    assert _threads.PARALLEL
+    other = []
+    with _threads.one_thread(), _threads.one_thread(False):
+        thread = threading.Thread(target=lambda: other.append(_threads.in_turn()))
+        thread.start()
+        thread.join()
+        assert _threads.in_turn()
+    assert other == [False] and not _threads.in_turn()
     pytest.importorskip("cvxpy")
     rc, out, err = _run(capsys, "select", "vase", "--candidates", "20", "-k", "7", "--resolution", "2",
                        "--method", "cvxpy", "--jobs", "2")
