@@ -165,6 +165,10 @@ def test_config_keys_checked():
         (["--models", "random-table", "--k", "3"], "at least --models, --k and --methods"),
         (["--models", "random-table", "--k", "3", "--methods", "saturate", "-o", "novalue"], "KEY=VALUE"),
         (["--models", "random-table", "--k", "3:1", "--methods", "saturate"], "`k` must"),
+        (["--models", "random-table", "--k", "3", "--methods", "saturate,bnb", "-o", "bnb.rel_gap=-1"],
+         "method 'bnb' refuses its options: `rel_gap` must be >= 0"),  # (before any run, not a row each)
+        (["--models", "random-table", "--k", "3", "--methods", "bnb", "-o", "engine=nope"],
+         "method 'bnb' refuses its options: `engine`"),
     ],
 )
 def test_cli_refuses_before_any_run(tmp_path, capsys, argv, match):

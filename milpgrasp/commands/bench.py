@@ -113,6 +113,27 @@ def _forget_handled_interrupt():
         pass
 
 
+def _try_options(sweep):
+    """Each method's options tried on a tiny table of each of the sweep's metrics, before the first run: a
+    value the method refuses (``rel_gap=-1``, an unknown engine) ends the command with exit status 2
+    rather than in one error row per run (a few ms a method)."""
+    import numpy as np
+
+    from ..problem import SelectionProblem
+    from ..solvers import method_info, solve
+
+    table = np.random.default_rng(0).random((6, 5)) - 0.3
+    for method in sweep.methods:
+        options = sweep.method_options(method)
+        for metric in (m for m in sweep.metrics if options and m in method_info(method).metrics):
+            try:
+                solve(SelectionProblem.from_table(table, 2, metric=metric, offset=np.zeros(6)), method, **options)
+            except ImportError:
+                break  # (an extra not installed: each run says so, as before)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"method {method!r} refuses its options: {exc}") from None
+
+
 def run(args):
     import warnings
 
@@ -149,6 +170,7 @@ def run(args):
         raise ValueError(f"`--workers` must be >= 1, got {args.workers}")
     if args.threads is not None and args.threads < 1:
         raise ValueError(f"`--threads` must be >= 1, got {args.threads}")
+    _try_options(sweep)
     if args.dry_run:
         from ..sweeps.results import pending_runs
 
