@@ -26,7 +26,9 @@ How each case is computed:
   (the vertices of its polar, by the double description method) on both cores, after an exact
   nearest-point test (Wolfe's algorithm) that settles grasps whose centre lies outside the hull;
   while those kernels compile in the background (the first run on a machine), the oracle below
-  scores the grasps instead, exactly as well, until they are ready;
+  scores the grasps instead, exactly as well, until they are ready; grasps of more wrench points
+  than :data:`_KERNEL_FASTER_UP_TO` (with the origin: e.g. 7 contacts of 16-edge pyramids) go to the
+  oracle too, whose cell search is faster there (the enumeration's facets grow fast with the points);
 * frictionless and pyramid friction, Q∞, and Coulomb or soft-finger cones (either metric): one
   call of the friction oracle (:func:`milpgrasp.oracle.set_true_quality`) per grasp, exact for
   polytopes and a certified bracket for cones.
@@ -61,6 +63,10 @@ _NORM_POINTS = 500
 _ORACLE_CHUNK = 8
 #: The compiled facet enumeration takes at most this many wrench points per grasp.
 _MAX_KERNEL_POINTS = 127
+#: ... and is used up to this many (with the origin): beyond, a grasp's facets are so many that the oracle's
+#: cell search is faster (30 random vase grasps a size, ms a grasp, kernel / oracle: 33 points 10 / 17,
+#: 81 points 46 / 49, 89 points 85 / 51, 97 points 130 / 99, 113 points 296 / 54; both exact).
+_KERNEL_FASTER_UP_TO = 85
 
 
 @dataclass(frozen=True)
@@ -451,9 +457,10 @@ def score_grasps(
         The object's weight at the centre, as in :meth:`SelectionProblem.from_contacts`
         (a magnitude means ``(0, 0, -g)``); the disturbance centre moves to minus its wrench.
     time_limit : float, optional
-        Seconds for the grasps scored by the oracle (Q∞, cones), shared among them; a grasp
-        reached after it gets the oracle's bracket at no effort (``exact`` False). The
-        compiled Q1 kernels are not timed (about a millisecond a grasp).
+        Seconds for the grasps scored by the oracle (Q∞, cones, Q1 of grasps beyond
+        :data:`_KERNEL_FASTER_UP_TO` wrench points), shared among them; a grasp reached after it
+        gets the oracle's bracket at no effort (``exact`` False). The compiled Q1 kernels are not
+        timed (about a millisecond a grasp).
 
     Returns
     -------
@@ -486,7 +493,7 @@ def score_geometry(geo: GraspGeometry, *, time_limit: float | None = None, start
     if polyhedral and geo.metric == "q1":
         w = grasp_wrenches(geo)
         flat = w.reshape(n_grasps, -1, geo.dim)
-        if flat.shape[1] + 1 <= _MAX_KERNEL_POINTS:
+        if flat.shape[1] + 1 <= min(_MAX_KERNEL_POINTS, _KERNEL_FASTER_UP_TO):
             # while the kernels compile in the background (a first run), the oracle scores the
             # grasps, exactly for polytopes too, until they are ready for the rest
             head = _oracle_until_compiled(geo, x_c, start)

@@ -271,3 +271,18 @@ def test_first_run_oracle_scores_until_kernels_compile(monkeypatch, ready_after)
     first = min(8 * ready_after, 20)  # grasps the oracle scored: its method for an outside centre
     assert "nearest" not in s.method[:first] and "projection" not in s.method[first:]
     assert ("projection" in s.method[:first]) == (first > 0)
+
+
+def test_q1_of_large_pyramid_grasps_goes_to_the_oracle_with_the_same_values(monkeypatch):
+    """Beyond _KERNEL_FASTER_UP_TO wrench points the oracle scores Q1 (7 contacts of 16-edge pyramids, 113
+    points: its cell search), faster there than the facet enumeration; both are exact and agree."""
+    import milpgrasp.scoring as scoring
+
+    p, nout = _random_grasps(4, k=7, seed=3)
+    model = mg.PyramidFriction(0.5, edges=16)
+    by_oracle = mg.score_grasps(p, nout, friction=model, center=[0, 0, 0])
+    assert 7 * 16 + 1 > scoring._KERNEL_FASTER_UP_TO and "cells" in set(by_oracle.method)
+    monkeypatch.setattr(scoring, "_KERNEL_FASTER_UP_TO", 1000)
+    by_kernel = mg.score_grasps(p, nout, friction=model, center=[0, 0, 0])
+    assert by_oracle.exact.all() and by_kernel.exact.all() and by_oracle.force_closure.any()
+    np.testing.assert_allclose(by_oracle.quality, by_kernel.quality, atol=1e-9)

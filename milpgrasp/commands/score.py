@@ -52,7 +52,8 @@ def register(subparsers):
     p.add_argument("--model", help="the object (mesh, point cloud or bundled name): its centre of mass and "
                                    "ellipsoid norm")
     p.add_argument("--gravity", type=float, help="the object's weight in unit contact forces, along -z")
-    p.add_argument("--time-limit", type=float, help="seconds for the grasps the oracle scores (Q-inf, cones)")
+    p.add_argument("--time-limit", type=float,
+                   help="seconds for the grasps the oracle scores (Q-inf, cones, Q1 of large pyramids)")
     p.add_argument("--critical-mu", action="store_true", help="add each grasp's critical friction coefficient "
                                                               "(pyramid with --edges)")
     p.add_argument("--out", default="-", help="output file, .json or .csv ('-': JSON on stdout, the default)")
