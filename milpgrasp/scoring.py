@@ -28,7 +28,8 @@ How each case is computed:
   while those kernels compile in the background (the first run on a machine), the oracle below
   scores the grasps instead, exactly as well, until they are ready; grasps of more wrench points
   than :data:`_KERNEL_FASTER_UP_TO` (with the origin: e.g. 7 contacts of 16-edge pyramids) go to the
-  oracle too, whose cell search is faster there (the enumeration's facets grow fast with the points);
+  oracle too, faster there (Qhull to 100 points, then its cell search: the enumeration's facets grow
+  fast with the points);
 * frictionless and pyramid friction, Q∞, and Coulomb or soft-finger cones (either metric): one
   call of the friction oracle (:func:`milpgrasp.oracle.set_true_quality`) per grasp, exact for
   polytopes and a certified bracket for cones.
@@ -63,8 +64,8 @@ _NORM_POINTS = 500
 _ORACLE_CHUNK = 8
 #: The compiled facet enumeration takes at most this many wrench points per grasp.
 _MAX_KERNEL_POINTS = 127
-#: ... and is used up to this many (with the origin): beyond, a grasp's facets are so many that the oracle's
-#: cell search is faster (30 random vase grasps a size, ms a grasp, kernel / oracle: 33 points 10 / 17,
+#: ... and is used up to this many (with the origin): beyond, a grasp's facets are so many that the oracle
+#: (Qhull to 100 points, then its cell search) is faster (30 random vase grasps a size, ms a grasp, kernel / oracle: 33 points 10 / 17,
 #: 81 points 46 / 49, 89 points 85 / 51, 97 points 130 / 99, 113 points 296 / 54; both exact).
 _KERNEL_FASTER_UP_TO = 85
 
