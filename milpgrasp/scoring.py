@@ -65,8 +65,9 @@ _ORACLE_CHUNK = 8
 #: The compiled facet enumeration takes at most this many wrench points per grasp.
 _MAX_KERNEL_POINTS = 127
 #: ... and is used up to this many (with the origin): beyond, a grasp's facets are so many that the oracle
-#: (Qhull to 100 points, then its cell search) is faster (30 random vase grasps a size, ms a grasp, kernel / oracle: 33 points 10 / 17,
-#: 81 points 46 / 49, 89 points 85 / 51, 97 points 130 / 99, 113 points 296 / 54; both exact).
+#: (Qhull to 100 points, then its cell search) is faster (30 random vase grasps a size, ms a grasp,
+#: kernel / oracle: 33 points 10 / 17, 81 points 46 / 49, 89 points 85 / 51, 97 points 130 / 99,
+#: 113 points 296 / 54; both exact).
 _KERNEL_FASTER_UP_TO = 85
 
 
