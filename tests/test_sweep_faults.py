@@ -201,7 +201,10 @@ def test_ctrl_c_stops_the_sweep_with_130_and_the_runs_in_flight_run_on_resume(tm
     assert_each_run_once(results, SLOW)
     if workers == 1:
         rows = {json.loads(line)["key"]: json.loads(line) for line in results.read_bytes().splitlines()}
-        assert rows[running]["status"] in ("time_limit", "optimal")
+        # rerun to its end: a result of its method, not an interrupted one (whether the run in flight was a
+        # bnb solve or the next saturate depends on how soon the bnb before it ended)
+        done = {"bnb": ("time_limit", "optimal"), "saturate": ("heuristic",)}[rows[running]["method"]]
+        assert rows[running]["status"] in done, rows[running]
 
 
 def test_a_torn_line_ending_in_a_newline_is_quarantined_and_the_sweep_resumes(tmp_path):
