@@ -35,14 +35,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import as_float_array, check_bool, check_choice, check_int, check_real
-
-#: The largest friction coefficient taken: a cone's tangential columns are ``mu`` times the normal one, and
-#: beyond this the normal part's rounding (``1e-16 mu``) reaches the oracle's tolerances (at ``mu`` 1e155 its
-#: squares overflow). No contact comes near it: this much friction is infinite friction to any grasp.
-MU_MAX = 1e4
-#: The most pyramid edges taken (the tables and the critical friction's kernels hold ``edges`` columns per
-#: contact; 30,000 ran out of memory where 1,024 is already a cone to 5e-6).
-EDGES_MAX = 1024
 from .sphere import _directions_view
 
 __all__ = [
@@ -56,6 +48,14 @@ __all__ = [
     "friction_model",
     "FRICTION_MODELS",
 ]
+
+#: The largest friction coefficient taken: a cone's tangential columns are ``mu`` times the normal one, and
+#: beyond this the normal part's rounding (``1e-16 mu``) reaches the oracle's tolerances (at ``mu`` 1e155 its
+#: squares overflow). No contact comes near it: this much friction is infinite friction to any grasp.
+MU_MAX = 1e4
+#: The most pyramid edges taken (the tables and the critical friction's kernels hold ``edges`` columns per
+#: contact; 30,000 ran out of memory where 1,024 is already a cone to 5e-6).
+EDGES_MAX = 1024
 
 
 def _as_basis(basis: ArrayLike, min_columns: int, max_columns: int | None = None, *, model: str) -> NDArray[np.float64]:

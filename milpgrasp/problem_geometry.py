@@ -294,9 +294,10 @@ def check_centre_in_range(A, required, g_wrench, gravity_given):
     with np.errstate(over="ignore", invalid="ignore"):
         x_c = A @ required
         centre_square = float(np.dot(x_c, x_c))
-        g_part = A @ g_wrench
-        gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
     if not np.isfinite(centre_square):
+        with np.errstate(over="ignore", invalid="ignore"):
+            g_part = A @ g_wrench
+            gravity_overflows = not np.isfinite(float(np.dot(g_part, g_part)))
         name = "gravity" if gravity_given and gravity_overflows else "disturbances"
         raise ValueError(
             f"`{name}` is too large: it moves the disturbance centre beyond floating-point range "

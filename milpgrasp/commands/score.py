@@ -133,7 +133,7 @@ def _read(path):
     raise ValueError(f"grasps file {path!r}: expected a .npz, .json or .csv file")
 
 
-def _friction_settings(name, model, file_mu):
+def _friction_header(name, model, file_mu):
     """The friction model in the command's words (``softfinger``, not the library's ``soft``) and the
     coefficients it scored with: ``mu`` is null where each grasp's comes from the grasps file."""
     settings = {"friction": name}
@@ -215,7 +215,7 @@ def run(args):
                 writer.writerow(flat)
         print(f"scored {len(rows)} grasps ({scores.force_closure.sum()} force closure) -> {out}", file=sys.stderr)
         return 0
-    doc = {"metric": scores.metric, **_friction_settings(name, model, mu), "n_grasps": len(rows), "grasps": rows}
+    doc = {"metric": scores.metric, **_friction_header(name, model, mu), "n_grasps": len(rows), "grasps": rows}
     text = json.dumps(doc, indent=2, allow_nan=False)  # (strict JSON: a non-finite number is refused, not written)
     if out == "-":
         sys.stdout.write(text + "\n")

@@ -471,7 +471,7 @@ def _max_values(support, offset, sel, v):
 
 
 @njit(cache=True)
-def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margins):
+def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps):
     """The whole swap search of :func:`milpgrasp.solvers.polish.polish_indices` on a ``"q1"`` table
     (no conflicts), compiled: the same swaps, in the same order, as its numpy loop.
 
@@ -492,8 +492,6 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
         In/out: the set, sorted; replaced by the polished set (sorted).
     fixed_in, fixed_out : (n_candidates,) bool
     max_swaps : int
-    margins : (2,) float64
-        Out: the margins of the starting and of the polished set.
 
     Returns
     -------
@@ -511,7 +509,6 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
     v = np.empty(n_rows)
     _max_values(support, offset, sel, v)
     margin = v.min()
-    margins[0] = margin
     count = _count_at(v, margin + tol)
     in_set = np.zeros(n_cand, dtype=np.bool_)
     outs = np.empty(k, dtype=np.int64)
@@ -591,5 +588,4 @@ def local_search_max(support, offset, sel, fixed_in, fixed_out, max_swaps, margi
         margin = v.min()
         count = _count_at(v, margin + tol)
         n_swaps += 1
-    margins[1] = margin
     return n_swaps

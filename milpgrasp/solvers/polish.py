@@ -132,8 +132,18 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     support = problem.support
     n_directions, n_candidates = support.shape
     is_sum = problem.metric == "qinf"
-    if compiled and not is_sum and stop is None and on_improve is None and not problem.has_conflicts:
-        return _local_search_max(problem, start_sel, include, exclude, max_swaps)
+    fixed_in = np.zeros(n_candidates, dtype=bool)
+    fixed_in[include] = True
+    fixed_out = np.zeros(n_candidates, dtype=bool)
+    fixed_out[exclude] = True
+    graph = problem.conflict_graph() if problem.has_conflicts else None
+    if compiled and not is_sum and graph is None and stop is None and on_improve is None:
+        # a "q1" table with nothing to call back between swaps: the whole search compiled, on the table as
+        # stored (the same swaps; its margins are exact in any order)
+        sel = start_sel.astype(np.int64)
+        n_swaps = int(_kernel().local_search_max(_readonly(support), _readonly(problem.offset), sel, fixed_in,
+                                                 fixed_out, max_swaps))
+        return sel.astype(np.intp), n_swaps
     kernel = _kernel() if compiled and is_sum else None
     # cols[i]: candidate i's contribution (offset folded in for "q1"); the kernel reads the table
     # as stored, cols gives candidate i's column as its row
@@ -148,11 +158,6 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
         g = support - problem.offset[:, None]
         cols = np.ascontiguousarray(g.T)
         empty = np.full(n_directions, float(g.min()))
-    fixed_in = np.zeros(n_candidates, dtype=bool)
-    fixed_in[include] = True
-    fixed_out = np.zeros(n_candidates, dtype=bool)
-    fixed_out[exclude] = True
-    graph = problem.conflict_graph() if problem.has_conflicts else None
 
     if kernel is not None:  # the tolerance scale, max(1, |entry|), in one pass (or the caller's)
         scale = max(1.0, *kernel.extremes(cols.support)) if scale is None else check_real(scale, "scale", low=1.0)
@@ -280,21 +285,6 @@ def polish_indices(problem, selected, *, include=(), exclude=(), max_swaps=None,
     if problem.margin(sel) < problem.margin(start_sel):
         return start_sel, 0
     return sel, n_swaps
-
-
-def _local_search_max(problem, start_sel, include, exclude, max_swaps):
-    """:func:`polish_indices` of a ``"q1"`` table with nothing to call back between swaps, compiled
-    (:func:`._polish_kernel.local_search_max`: the same swaps, and margins exact in any order; the
-    table read as stored)."""
-    n_candidates = problem.n_candidates
-    fixed_in = np.zeros(n_candidates, dtype=bool)
-    fixed_in[include] = True
-    fixed_out = np.zeros(n_candidates, dtype=bool)
-    fixed_out[exclude] = True
-    sel = start_sel.astype(np.int64)
-    n_swaps = int(_kernel().local_search_max(_readonly(problem.support), _readonly(problem.offset), sel, fixed_in,
-                                             fixed_out, max_swaps, np.empty(2)))
-    return sel.astype(np.intp), n_swaps
 
 
 def polish_result(problem, result, *, max_swaps=None, method=None):

@@ -64,6 +64,11 @@ def _as_load(load: ArrayLike) -> NDArray[np.float64]:
     return as_float_array(load, "load", shape=(6,))
 
 
+#: The largest load, in units of the smaller expected disturbance, whose disturbances the float64 ellipsoid
+#: fit still tells apart (1e12 failed, 1e11 was planned): a factor of 100 to spare.
+_LOAD_OVER_DISTURBANCE = 1e9
+
+
 def disturbance_wrenches(load: ArrayLike, *, force_scale: float = 0.5, torque_scale: float = 0.5) -> NDArray[np.float64]:
     """The default set of expected disturbance wrenches around the load.
 
@@ -99,11 +104,6 @@ def disturbance_wrenches(load: ArrayLike, *, force_scale: float = 0.5, torque_sc
                          "larger disturbances)")
     steps = np.diag([force_scale] * 3 + [torque_scale] * 3)
     return np.vstack([w, w + steps, w - steps])
-
-
-#: The largest load, in units of the smaller expected disturbance, whose disturbances the float64 ellipsoid
-#: fit still tells apart (1e12 failed, 1e11 was planned): a factor of 100 to spare.
-_LOAD_OVER_DISTURBANCE = 1e9
 
 
 @overload
