@@ -10,6 +10,9 @@ Parts, side by side in one process:
   grasps against the way Dex-Net does it (for each grasp build the grasp matrix of the
   4 x 8 edge wrenches and call :class:`scipy.spatial.ConvexHull`, the smallest facet offset),
   timed on ``--baseline`` grasps and scaled to ``M``; the values are compared on those grasps;
+* Q1 with 16-edge pyramids at 7 contacts (113 wrench points with the origin: beyond
+  ``scoring._KERNEL_FASTER_UP_TO``, so the oracle scores them) against the Qhull loop and against the
+  compiled facet enumeration forced on them;
 * Q1 frictionless (7 contacts: fewer never close in space), Q∞ with pyramids (4 edges) and
   Q1 with Coulomb cones (the oracle, one grasp at a time) on a few grasps each;
 * :func:`milpgrasp.critical_mu` of ``--critical`` grasps.
@@ -82,6 +85,31 @@ def main(argv=None):
     diff = float(np.abs(ref - s.quality[:nb]).max())
     rows.append(["Q1 pyramid 8 edges (exact)", args.grasps, f"{batch:.2f}", f"{loop:.1f} (from {nb})",
                  f"{loop / batch:.1f}x", f"{diff:.1e}", f"{s.force_closure.mean():.2f}"])
+
+    # Q1 of grasps beyond the facet enumeration's faster range (7 x 16 edge wrenches and the origin: 113 points):
+    # the oracle, against the Qhull loop and against the enumeration itself (forced, in the same process)
+    from milpgrasp import scoring
+
+    big, pyr16 = 20, mg.PyramidFriction(0.5, edges=16)
+    pb, nb16 = grasps(big, k=7, seed=3)
+    t0 = time.perf_counter()
+    sb = mg.score_grasps(pb, nb16, friction=pyr16, center=[0, 0, 0])
+    batch_big = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref_big = np.array([dexnet_q1(pb[g], nb16[g], edges=16) for g in range(big)])
+    loop_big = time.perf_counter() - t0
+    faster_up_to = scoring._KERNEL_FASTER_UP_TO
+    scoring._KERNEL_FASTER_UP_TO = scoring._MAX_KERNEL_POINTS
+    try:
+        t0 = time.perf_counter()
+        sk = mg.score_grasps(pb, nb16, friction=pyr16, center=[0, 0, 0])
+        kernel_big = time.perf_counter() - t0
+    finally:
+        scoring._KERNEL_FASTER_UP_TO = faster_up_to
+    diff_big = max(np.abs(ref_big - sb.quality).max(), np.abs(sk.quality - sb.quality).max())
+    rows.append([f"Q1 pyramid 16 edges, 7 contacts (exact, the oracle; the facet enumeration forced: "
+                 f"{kernel_big:.2f} s, {kernel_big / batch_big:.1f}x)", big, f"{batch_big:.2f}", f"{loop_big:.1f}",
+                 f"{loop_big / batch_big:.1f}x", f"{diff_big:.1e}", f"{sb.force_closure.mean():.2f}"])
 
     p7, n7 = grasps(2000, k=7, seed=1)
     t0 = time.perf_counter()
